@@ -1,0 +1,59 @@
+"""The `modgait` command line: one group, one module per family of subcommands.
+
+Subcommand modules are imported lazily so that `modgait --help` stays fast and
+`modgait server` never imports pybullet.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+
+import click
+
+# subcommand name -> (module, attribute, one-line help shown by `modgait --help`)
+_COMMANDS: dict[str, tuple[str, str, str]] = {
+    "server": ("modgait.cli.server_cmd", "server", "Run the task server (Flask API + dashboard)."),
+    "worker": ("modgait.cli.worker_cmd", "worker", "Run worker processes that simulate trials."),
+    "optimise": ("modgait.cli.optimise_cmd", "optimise", "Create a run and drive it with an optimiser."),
+    "resume": ("modgait.cli.optimise_cmd", "resume", "Continue a run whose task manager stopped."),
+    "runs": ("modgait.cli.runs_cmd", "runs", "List runs, or show one run's history."),
+    "simulate": ("modgait.cli.sim_cmd", "simulate", "Simulate trials of one parameter vector locally."),
+    "render": ("modgait.cli.render_cmd", "render", "Render a gait to an animated GIF."),
+    "robots": ("modgait.cli.sim_cmd", "robots", "List robot presets and their dimensions."),
+    "demo": ("modgait.cli.demo_cmd", "demo", "Zero-setup demo: server, workers and a run."),
+    "experiment": ("modgait.cli.experiment_cmd", "experiment", "Run the models x methods comparison grid."),
+}
+
+
+class LazyGroup(click.Group):
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return sorted(name for name, (mod, _, _) in _COMMANDS.items() if _module_exists(mod))
+
+    def get_command(self, ctx: click.Context, name: str) -> click.Command | None:
+        if name not in _COMMANDS:
+            return None
+        module_name, attr, _ = _COMMANDS[name]
+        module = importlib.import_module(module_name)
+        return getattr(module, attr)
+
+    def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
+        rows = [(name, _COMMANDS[name][2]) for name in self.list_commands(ctx)]
+        if rows:
+            with formatter.section("Commands"):
+                formatter.write_dl(rows)
+
+
+def _module_exists(module_name: str) -> bool:
+    return importlib.util.find_spec(module_name) is not None
+
+
+@click.group(cls=LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(package_name="modgait")
+def main() -> None:
+    """modgait: teach simulated modular robots to walk.
+
+    Start one task server, launch workers on every machine you have, start
+    optimisation runs and watch them over HTTP. Every option can also be set with a
+    MODGAIT_* environment variable (shown in each command's --help).
+    """
