@@ -1,0 +1,74 @@
+"""`modgait worker`: simulate trials for a task server, on this machine's cores."""
+
+from __future__ import annotations
+
+import logging
+import sys
+
+import click
+
+from modgait.client import DEFAULT_SERVER
+
+
+@click.command("worker")
+@click.option("--server", envvar="MODGAIT_SERVER", default=DEFAULT_SERVER, show_default=True,
+              show_envvar=True, help="Task server URL.")
+@click.option("--token", envvar="MODGAIT_TOKEN", default=None, show_envvar=True,
+              help="Bearer token of the server (if it has one).")
+@click.option("--procs", "-n", type=click.IntRange(min=0), default=0, show_default=True,
+              envvar="MODGAIT_WORKER_PROCS", show_envvar=True,
+              help="Worker processes; 0 = one per core.")
+@click.option("--max-jobs", type=click.IntRange(min=1), default=None,
+              help="Each process exits after this many trials.")
+@click.option("--run-id", default=None, help="Only take jobs of this run.")
+@click.option("--batch", type=click.IntRange(1, 64), default=2, show_default=True,
+              help="Jobs claimed per request by each process.")
+@click.option("--wait", "wait_s", type=click.FloatRange(0, 30), default=20.0, show_default=True,
+              help="Long-poll wait of a claim, in seconds.")
+@click.option("--idle-exit", "idle_exit_s", type=click.FloatRange(min=0), default=None,
+              help="Exit after this many seconds without a job (default: never).")
+@click.option("--status-every", "status_s", type=click.FloatRange(min=1), default=60.0,
+              show_default=True, help="Seconds between status lines.")
+@click.option("-v", "--verbose", count=True, help="More log output (-vv: debug).")
+@click.option("-q", "--quiet", is_flag=True, help="Only warnings and errors.")
+def worker(
+    server: str,
+    token: str | None,
+    procs: int,
+    max_jobs: int | None,
+    run_id: str | None,
+    batch: int,
+    wait_s: float,
+    idle_exit_s: float | None,
+    status_s: float,
+    verbose: int,
+    quiet: bool,
+) -> None:
+    """Pull trials from the task server, simulate them and post the results.
+
+    Needs only the server URL (and its token, if it has one); start it on as many
+    machines as you like. The first Ctrl-C / SIGTERM finishes the current trials and
+    exits, a second one abandons them (their leases expire and other workers retry them).
+    """
+    from worker import PoolConfig, WorkerConfig, run_workers
+    from worker.pool import LOG_FORMAT
+
+    level = logging.WARNING if quiet else (logging.DEBUG if verbose > 1 else logging.INFO)
+    logging.basicConfig(level=level, format=LOG_FORMAT)
+    if verbose < 2:
+        logging.getLogger("urllib3").setLevel(logging.WARNING)
+    config = PoolConfig(
+        server=server,
+        token=token,
+        procs=procs,
+        worker=WorkerConfig(
+            batch=batch,
+            wait_s=wait_s,
+            run_id=run_id,
+            max_jobs=max_jobs,
+            idle_exit_s=idle_exit_s,
+            status_interval_s=status_s,
+        ),
+        log_level=level,
+    )
+    sys.exit(run_workers(config))

@@ -1,0 +1,427 @@
+"""HTTP client of the modgait v1 API (`/work/shared/protocol.md`), used by workers, task
+managers, the command line and the tests.
+
+One `ApiClient` wraps one `requests.Session` (connection reuse), sends the bearer token,
+applies timeouts, and retries with exponential backoff and jitter when the server cannot be
+reached or answers 503 (store unreachable). Every non-2xx answer becomes an `ApiError`
+carrying the HTTP status and the protocol's error `code` and `message`; a server that stays
+unreachable after the retries raises `ServerUnavailable`, a subclass, so callers that must
+keep going (workers) can catch exactly that and back off further.
+
+Requests that are not idempotent (creating a run, claiming jobs) are retried only when the
+request certainly never reached the server (connection refused), never after a read timeout.
+
+An `ApiClient` is not thread-safe (neither is `requests.Session`); give each thread its own.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import random
+import time
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import requests
+
+__all__ = [
+    "DEFAULT_SERVER",
+    "ApiClient",
+    "ApiError",
+    "Retry",
+    "ServerUnavailable",
+]
+
+log = logging.getLogger(__name__)
+
+DEFAULT_SERVER = "http://127.0.0.1:8642"
+
+# Seconds added to a long poll's own wait before the client gives up on the answer.
+_LONG_POLL_SLACK_S = 15.0
+
+
+class ApiError(Exception):
+    """The server answered with an error, or could not be reached.
+
+    Attributes:
+        status: HTTP status code (0 when there was no HTTP answer at all).
+        code: the protocol's snake_case error code, e.g. ``"not_found"``, ``"lease_lost"``.
+        message: a human sentence.
+        details: the error's ``details`` field, if any.
+    """
+
+    def __init__(self, status: int, code: str, message: str, details: Any = None) -> None:
+        super().__init__(f"{status} {code}: {message}")
+        self.status = status
+        self.code = code
+        self.message = message
+        self.details = details
+
+
+class ServerUnavailable(ApiError):
+    """The server could not be reached, or kept answering 503, after all retries."""
+
+
+@dataclass(frozen=True)
+class Retry:
+    """Retry policy: up to `attempts` tries in all, sleeping `base_s * 2**k` (capped at
+    `max_s`) between them, with full jitter so that many workers do not return in step."""
+
+    attempts: int = 4
+    base_s: float = 0.5
+    max_s: float = 10.0
+
+    def delay(self, attempt: int, rng: random.Random | None = None) -> float:
+        """Sleep before retry number `attempt` (0-based): uniform in [d/2, d]."""
+        ceiling = min(self.max_s, self.base_s * (2**attempt))
+        return (rng or random).uniform(ceiling / 2, ceiling)
+
+
+NO_RETRY = Retry(attempts=1)
+
+
+class ApiClient:
+    """Client of one modgait server.
+
+    Args:
+        server: base URL, e.g. ``http://10.0.0.5:8642`` (default `$MODGAIT_SERVER`).
+        token: bearer token (default `$MODGAIT_TOKEN`); None sends no Authorization header.
+        timeout_s: read timeout for ordinary requests (long polls add their own wait).
+        connect_timeout_s: TCP connect timeout.
+        retry: policy for connection errors and 503 answers.
+    """
+
+    def __init__(
+        self,
+        server: str | None = None,
+        token: str | None = None,
+        *,
+        timeout_s: float = 30.0,
+        connect_timeout_s: float = 5.0,
+        retry: Retry | None = None,
+    ) -> None:
+        server = server or os.environ.get("MODGAIT_SERVER") or DEFAULT_SERVER
+        if not server.startswith(("http://", "https://")):
+            server = "http://" + server
+        self.server = server.rstrip("/")
+        self.base = self.server + "/api/v1"
+        token = token if token is not None else os.environ.get("MODGAIT_TOKEN")
+        self.timeout_s = timeout_s
+        self.connect_timeout_s = connect_timeout_s
+        self.retry = retry or Retry()
+        self._session = requests.Session()
+        self._session.headers["Accept"] = "application/json"
+        self._session.headers["User-Agent"] = "modgait-client"
+        if token:
+            self._session.headers["Authorization"] = f"Bearer {token}"
+
+    # -- plumbing ---------------------------------------------------------------------
+
+    def close(self) -> None:
+        self._session.close()
+
+    def __enter__(self) -> ApiClient:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __repr__(self) -> str:
+        return f"ApiClient({self.server!r})"
+
+    def request(
+        self,
+        method: str,
+        path: str,
+        *,
+        json: Any = None,
+        params: dict[str, Any] | None = None,
+        data: bytes | None = None,
+        headers: dict[str, str] | None = None,
+        idempotent: bool = True,
+        read_timeout_s: float | None = None,
+        retry: Retry | None = None,
+        stream: bool = False,
+    ) -> requests.Response:
+        """Send one request to `/api/v1{path}` and return the 2xx response.
+
+        Raises:
+            ApiError: the server answered 4xx/5xx (other than a 503 that retries cured).
+            ServerUnavailable: no answer (or only 503s) after the retries.
+        """
+        policy = retry or self.retry
+        url = self.base + path
+        if params:
+            params = {k: v for k, v in params.items() if v is not None}
+        timeout = (self.connect_timeout_s, read_timeout_s or self.timeout_s)
+        last: ApiError | None = None
+        for attempt in range(policy.attempts):
+            if attempt:
+                pause = policy.delay(attempt - 1)
+                log.debug("retrying %s %s in %.2fs (%s)", method, path, pause, last)
+                time.sleep(pause)
+            try:
+                resp = self._session.request(
+                    method,
+                    url,
+                    json=json,
+                    params=params,
+                    data=data,
+                    headers=headers,
+                    timeout=timeout,
+                    stream=stream,
+                )
+            except requests.ConnectionError as exc:
+                # A refused connection never reached the server, so even a non-idempotent
+                # request is safe to repeat; a connection dropped mid-answer is not.
+                refused = _is_refused(exc)
+                last = ServerUnavailable(0, "unreachable", f"cannot reach {self.server}: {_short(exc)}")
+                if idempotent or refused:
+                    continue
+                raise last from exc
+            except requests.Timeout as exc:
+                last = ServerUnavailable(0, "timeout", f"{self.server} did not answer in time")
+                if idempotent:
+                    continue
+                raise last from exc
+            if resp.status_code == 503:
+                err = _error_from(resp)
+                last = ServerUnavailable(err.status, err.code, err.message, err.details)
+                continue
+            if resp.status_code >= 400:
+                raise _error_from(resp)
+            return resp
+        assert last is not None
+        raise last
+
+    def _json(self, method: str, path: str, **kw: Any) -> Any:
+        resp = self.request(method, path, **kw)
+        try:
+            return resp.json()
+        except ValueError as exc:
+            raise ApiError(resp.status_code, "bad_response", f"{path}: answer is not JSON") from exc
+
+    def _pages(self, path: str, key: str, params: dict[str, Any]) -> Iterator[dict[str, Any]]:
+        cursor = None
+        while True:
+            page = self._json("GET", path, params={**params, "cursor": cursor})
+            yield from page[key]
+            cursor = page.get("next_cursor")
+            if not cursor:
+                return
+
+    # -- health -----------------------------------------------------------------------
+
+    def health(self) -> dict[str, Any]:
+        return self._json("GET", "/health")
+
+    def wait_until_up(self, timeout_s: float = 30.0) -> dict[str, Any]:
+        """Poll `/health` until the server answers (used right after starting one)."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            try:
+                return self._json("GET", "/health", retry=NO_RETRY, read_timeout_s=5.0)
+            except ServerUnavailable:
+                if time.monotonic() > deadline:
+                    raise
+                time.sleep(0.1)
+
+    # -- runs -------------------------------------------------------------------------
+
+    def create_run(self, spec: dict[str, Any]) -> dict[str, Any]:
+        """POST /runs with a run spec (name, problem, algorithm, budget, trials, aggregate, seed)."""
+        return self._json("POST", "/runs", json=spec, idempotent=False)
+
+    def list_runs(
+        self, status: str | None = None, limit: int = 100, cursor: str | None = None
+    ) -> dict[str, Any]:
+        return self._json("GET", "/runs", params={"status": status, "limit": limit, "cursor": cursor})
+
+    def iter_runs(self, status: str | None = None, page_size: int = 100) -> Iterator[dict[str, Any]]:
+        return self._pages("/runs", "runs", {"status": status, "limit": page_size})
+
+    def get_run(self, run_id: str) -> dict[str, Any]:
+        return self._json("GET", f"/runs/{_seg(run_id)}")
+
+    def patch_run(
+        self, run_id: str, *, status: str | None = None, generation: int | None = None
+    ) -> dict[str, Any]:
+        body: dict[str, Any] = {}
+        if status is not None:
+            body["status"] = status
+        if generation is not None:
+            body["generation"] = generation
+        return self._json("PATCH", f"/runs/{_seg(run_id)}", json=body)
+
+    def history(self, run_id: str) -> list[dict[str, Any]]:
+        return self._json("GET", f"/runs/{_seg(run_id)}/history")["generations"]
+
+    def best(self, run_id: str) -> dict[str, Any] | None:
+        """The run's best evaluation, or None while none is done (the run must exist)."""
+        try:
+            return self._json("GET", f"/runs/{_seg(run_id)}/best")
+        except ApiError as err:
+            if err.status == 404:
+                self.get_run(run_id)  # raises 404 itself when the run is what is missing
+                return None
+            raise
+
+    def export(self, run_id: str, fmt: str = "jsonl") -> Iterator[bytes]:
+        """Stream every evaluation of a run as CSV or JSON lines, chunk by chunk."""
+        resp = self.request(
+            "GET", f"/runs/{_seg(run_id)}/export", params={"format": fmt}, stream=True
+        )
+        try:
+            yield from resp.iter_content(chunk_size=65536)
+        finally:
+            resp.close()
+
+    # -- evaluations ------------------------------------------------------------------
+
+    def post_evaluations(
+        self, run_id: str, generation: int, batch_key: str, params: Sequence[Sequence[float]]
+    ) -> list[str]:
+        """Post one batch of parameter vectors; idempotent per `batch_key`. Returns the ids."""
+        body = {
+            "generation": generation,
+            "batch_key": batch_key,
+            "params": [[float(x) for x in vec] for vec in params],
+        }
+        return self._json("POST", f"/runs/{_seg(run_id)}/evaluations", json=body)["ids"]
+
+    def list_evaluations(
+        self,
+        run_id: str,
+        *,
+        generation: int | None = None,
+        status: str | None = None,
+        sort: str | None = None,
+        limit: int = 100,
+        cursor: str | None = None,
+    ) -> dict[str, Any]:
+        params = {"generation": generation, "status": status, "sort": sort, "limit": limit, "cursor": cursor}
+        return self._json("GET", f"/runs/{_seg(run_id)}/evaluations", params=params)
+
+    def iter_evaluations(
+        self,
+        run_id: str,
+        *,
+        generation: int | None = None,
+        status: str | None = None,
+        sort: str | None = "index",
+        page_size: int = 1000,
+    ) -> Iterator[dict[str, Any]]:
+        params = {"generation": generation, "status": status, "sort": sort, "limit": page_size}
+        return self._pages(f"/runs/{_seg(run_id)}/evaluations", "evaluations", params)
+
+    def get_evaluation(self, evaluation_id: str) -> dict[str, Any]:
+        return self._json("GET", f"/evaluations/{_seg(evaluation_id)}")
+
+    def wait_evaluations(self, ids: Sequence[str], timeout_s: float = 30.0) -> dict[str, Any]:
+        """Long poll: returns ``{"done": [Evaluation], "pending": [id]}`` as soon as all are
+        done, at the latest after `timeout_s` (the server caps it at 60)."""
+        timeout_s = max(0.0, min(60.0, timeout_s))
+        return self._json(
+            "POST",
+            "/evaluations/wait",
+            json={"ids": list(ids), "timeout_s": timeout_s},
+            read_timeout_s=timeout_s + _LONG_POLL_SLACK_S,
+        )
+
+    # -- jobs (worker side) -----------------------------------------------------------
+
+    def claim_jobs(
+        self, worker_id: str, max_jobs: int = 1, wait_s: float = 20.0, run_id: str | None = None
+    ) -> list[dict[str, Any]]:
+        """Long poll for up to `max_jobs` jobs; [] when none came within `wait_s` (<= 30)."""
+        wait_s = max(0.0, min(30.0, wait_s))
+        body = {"worker_id": worker_id, "max_jobs": max_jobs, "wait_s": wait_s, "run_id": run_id}
+        # Not idempotent: a repeated claim whose first answer was lost would strand jobs
+        # until their lease expires, so only refused connections are retried here.
+        return self._json(
+            "POST", "/jobs/claim", json=body, idempotent=False, read_timeout_s=wait_s + _LONG_POLL_SLACK_S
+        )["jobs"]
+
+    def heartbeat(self, job_id: str, worker_id: str) -> dict[str, Any]:
+        """Extend a job's lease. Raises ApiError 409 when the lease was lost."""
+        return self._json("POST", f"/jobs/{_seg(job_id)}/heartbeat", json={"worker_id": worker_id})
+
+    def post_result(self, job_id: str, body: dict[str, Any]) -> bool:
+        """Post a job's result body (`worker_id` + `fitness`/`metrics`/`wall_time_s`, or
+        `worker_id` + `error`). Idempotent on the server; returns whether it was accepted."""
+        return bool(self._json("POST", f"/jobs/{_seg(job_id)}/result", json=body)["accepted"])
+
+    def list_workers(self) -> list[dict[str, Any]]:
+        return self._json("GET", "/workers")["workers"]
+
+    # -- artifacts --------------------------------------------------------------------
+
+    def put_artifact(self, run_id: str, name: str, data: bytes, content_type: str) -> dict[str, Any]:
+        resp = self.request(
+            "PUT",
+            f"/runs/{_seg(run_id)}/artifacts/{_seg(name)}",
+            data=data,
+            headers={"Content-Type": content_type},
+            read_timeout_s=max(self.timeout_s, 120.0),
+        )
+        try:
+            return resp.json()
+        except ValueError:
+            return {}
+
+    def get_artifact(self, run_id: str, name: str) -> tuple[bytes, str]:
+        """Returns (bytes, content type)."""
+        resp = self.request("GET", f"/runs/{_seg(run_id)}/artifacts/{_seg(name)}")
+        return resp.content, resp.headers.get("Content-Type", "application/octet-stream")
+
+    def list_artifacts(self, run_id: str) -> list[dict[str, Any]]:
+        return self._json("GET", f"/runs/{_seg(run_id)}/artifacts")["artifacts"]
+
+
+def _seg(value: str) -> str:
+    """Quote one path segment so an id can never change which endpoint is hit."""
+    return requests.utils.quote(str(value), safe="")
+
+
+def _is_refused(exc: requests.ConnectionError) -> bool:
+    """True when the request certainly never reached the server."""
+    if isinstance(exc, requests.ConnectTimeout):
+        return True
+    # urllib3 reports the errno only inside its message, not as a typed cause.
+    text = str(exc)
+    return "Connection refused" in text or "Errno 111" in text or "Failed to resolve" in text
+
+
+def _short(exc: BaseException) -> str:
+    text = str(exc)
+    return text if len(text) <= 200 else text[:197] + "..."
+
+
+def _error_from(resp: requests.Response) -> ApiError:
+    """Turn an error answer into an ApiError, tolerating bodies that are not the protocol's."""
+    code, message, details = _default_code(resp.status_code), resp.reason or "error", None
+    try:
+        body = resp.json()
+    except ValueError:
+        body = None
+    if isinstance(body, dict) and isinstance(body.get("error"), dict):
+        err = body["error"]
+        code = str(err.get("code") or code)
+        message = str(err.get("message") or message)
+        details = err.get("details")
+    elif resp.text:
+        message = _short(resp.text.strip())
+    return ApiError(resp.status_code, code, message, details)
+
+
+def _default_code(status: int) -> str:
+    return {
+        400: "bad_request",
+        401: "unauthorized",
+        404: "not_found",
+        409: "conflict",
+        413: "too_large",
+        503: "unavailable",
+    }.get(status, "http_error")

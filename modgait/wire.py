@@ -1,0 +1,357 @@
+"""Pydantic models of the v1 wire contract (``docs/api.md``), shared by server and clients.
+
+Request models are strict (no string-to-number coercion, no booleans for integers),
+forbid unknown fields and refuse non-finite numbers; the server validates every body with
+them, and ``/api/v1/openapi.json`` is generated from them, so the document and the
+validation cannot drift. Response models describe what the server sends.
+
+The problem inside a run is validated by ``sim.problem.parse_problem`` (it knows robots and
+controllers); here it is a JSON object.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, StringConstraints, field_validator, model_validator
+
+# -------------------------------------------------------------------- limits
+MAX_BATCH = 10_000  # vectors in one POST .../evaluations
+MAX_WAIT_IDS = 10_000  # ids in one evaluations/wait
+MAX_JOBS_PER_CLAIM = 100
+MAX_WAIT_S = 30.0  # jobs/claim long poll cap
+MAX_TIMEOUT_S = 60.0  # evaluations/wait long poll cap
+MAX_TRIALS = 20
+MAX_SEED = 2**31 - 1
+MAX_ERROR_CHARS = 4000
+
+RunStatus = Literal["created", "running", "finished", "cancelled", "failed"]
+EvalStatus = Literal["pending", "running", "done", "failed"]
+TrialStatus = Literal["pending", "running", "done", "failed", "cancelled"]
+Aggregate = Literal["min", "mean", "max", "median"]
+AlgorithmName = Literal["ga", "nelder-mead", "random", "cma-es"]
+EvalSort = Literal["index", "fitness", "-fitness"]
+ExportFormat = Literal["csv", "jsonl"]
+
+ID_PATTERN = r"^[A-Za-z0-9_-]{1,64}$"
+Id = Annotated[str, StringConstraints(pattern=ID_PATTERN)]
+WorkerId = Annotated[str, StringConstraints(pattern=r"^[A-Za-z0-9._:@-]{1,128}$")]
+BatchKey = Annotated[str, StringConstraints(pattern=r"^[A-Za-z0-9._:-]{1,128}$")]
+Cursor = Annotated[str, StringConstraints(pattern=r"^[A-Za-z0-9_-]{1,512}$")]
+ARTIFACT_NAME_PATTERN = r"^[A-Za-z0-9._-]{1,64}$"
+ARTIFACT_TYPES = ("image/gif", "image/png", "text/csv", "application/json")
+LEGACY_PROBLEM_PATTERN = r"^[A-Za-z0-9._:-]{1,128}$"
+Vector = Annotated[list[float], Field(min_length=1, max_length=100_000)]
+
+
+def check_json_finite(value: Any, where: str = "value") -> Any:
+    """Raise ValueError if a JSON structure holds NaN or an infinity anywhere."""
+    stack = [value]
+    while stack:
+        item = stack.pop()
+        if isinstance(item, float) and not math.isfinite(item):
+            raise ValueError(f"{where} must hold only finite numbers")
+        if isinstance(item, dict):
+            stack.extend(item.values())
+        elif isinstance(item, list):
+            stack.extend(item)
+    return value
+
+
+class _Body(BaseModel):
+    """Request bodies: strict types, unknown fields refused, finite numbers only."""
+
+    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
+
+
+class _Query(BaseModel):
+    """Query strings: values arrive as text, so numbers are parsed (lax), nothing unknown."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+
+class _Out(BaseModel):
+    """Responses: the listed fields; servers may add more."""
+
+    model_config = ConfigDict(extra="allow")
+
+
+# ------------------------------------------------------------------- errors
+class ErrorDetail(_Out):
+    code: str = Field(description="snake_case error code, e.g. invalid_body, not_found, lease_lost")
+    message: str = Field(description="a human sentence")
+    details: Any = None
+
+
+class ErrorResponse(_Out):
+    error: ErrorDetail
+
+
+# --------------------------------------------------------------------- runs
+class AlgorithmSpec(_Body):
+    name: AlgorithmName = "ga"
+    options: dict[str, Any] = Field(default_factory=dict, description="optimiser options (see docs/optimisers)")
+
+    @field_validator("options")
+    @classmethod
+    def _finite(cls, value: dict[str, Any]) -> dict[str, Any]:
+        return check_json_finite(value, "options")
+
+
+class BudgetSpec(_Body):
+    max_evaluations: Annotated[int, Field(ge=1)] | None = None
+    max_generations: Annotated[int, Field(ge=1)] | None = None
+
+
+class RunCreate(_Body):
+    name: Annotated[str, StringConstraints(min_length=1, max_length=200)] | None = None
+    problem: dict[str, Any] = Field(description="a locomotion or benchmark problem (see Problem)")
+    algorithm: AlgorithmSpec = Field(default_factory=AlgorithmSpec)
+    budget: BudgetSpec = Field(default_factory=BudgetSpec)
+    trials: Annotated[int, Field(ge=1, le=MAX_TRIALS)] = 3
+    aggregate: Aggregate = "min"
+    seed: Annotated[int, Field(ge=0, le=MAX_SEED)] | None = None
+
+
+class RunPatch(_Body):
+    status: RunStatus | None = None
+    generation: Annotated[int, Field(ge=0)] | None = None
+
+    @model_validator(mode="after")
+    def _something(self) -> RunPatch:
+        if self.status is None and self.generation is None:
+            raise ValueError("give status and/or generation")
+        return self
+
+
+class RunCounts(_Out):
+    pending: int
+    running: int
+    done: int
+    failed: int
+
+
+class BestRef(_Out):
+    evaluation_id: str
+    fitness: float
+    params: list[float]
+
+
+class Run(_Out):
+    id: str
+    name: str
+    status: RunStatus
+    problem: dict[str, Any]
+    dimension: int
+    algorithm: dict[str, Any]
+    budget: dict[str, Any]
+    trials: int
+    aggregate: Aggregate
+    seed: int
+    generation: int
+    counts: RunCounts
+    best: BestRef | None
+    created_at: str
+    updated_at: str
+
+
+class RunList(_Out):
+    runs: list[Run]
+    next_cursor: str | None
+
+
+class RunsQuery(_Query):
+    status: RunStatus | None = None
+    limit: Annotated[int, Field(ge=1, le=1000)] = 100
+    cursor: Cursor | None = None
+
+
+class HistoryRow(_Out):
+    generation: int
+    evaluations: int = Field(description="done evaluations in this generation")
+    best: float
+    mean: float
+    median: float
+    worst: float
+    best_so_far: float
+
+
+class History(_Out):
+    generations: list[HistoryRow]
+
+
+class ExportQuery(_Query):
+    format: ExportFormat = "jsonl"
+
+
+# -------------------------------------------------------------- evaluations
+class EvaluationsCreate(_Body):
+    generation: Annotated[int, Field(ge=0)] = 0
+    batch_key: BatchKey | None = None
+    params: Annotated[list[Vector], Field(min_length=1, max_length=MAX_BATCH)]
+
+
+class IdList(_Out):
+    ids: list[str]
+
+
+class Trial(_Out):
+    trial: int
+    seed: int
+    status: TrialStatus
+    fitness: float | None
+    worker_id: str | None
+    attempts: int
+    metrics: dict[str, Any] | None
+    error: str | None = None
+    started_at: str | None
+    finished_at: str | None
+
+
+class Evaluation(_Out):
+    id: str
+    run_id: str
+    generation: int
+    index: int
+    params: list[float]
+    status: EvalStatus
+    fitness: float | None
+    trials: list[Trial]
+
+
+class EvaluationList(_Out):
+    evaluations: list[Evaluation]
+    next_cursor: str | None
+
+
+class EvaluationsQuery(_Query):
+    generation: Annotated[int, Field(ge=0)] | None = None
+    status: EvalStatus | None = None
+    sort: EvalSort = "index"
+    limit: Annotated[int, Field(ge=1, le=1000)] = 100
+    cursor: Cursor | None = None
+
+
+class WaitRequest(_Body):
+    ids: Annotated[list[Id], Field(min_length=1, max_length=MAX_WAIT_IDS)]
+    timeout_s: Annotated[float, Field(ge=0)] = Field(
+        default=MAX_TIMEOUT_S / 2, description=f"seconds to wait at most (capped at {MAX_TIMEOUT_S:g})"
+    )
+
+
+class WaitResponse(_Out):
+    done: list[Evaluation] = Field(description="the finished (done or failed) evaluations")
+    pending: list[str]
+
+
+# --------------------------------------------------------------------- jobs
+class ClaimRequest(_Body):
+    worker_id: WorkerId
+    max_jobs: Annotated[int, Field(ge=1, le=MAX_JOBS_PER_CLAIM)] = 1
+    wait_s: Annotated[float, Field(ge=0)] = Field(
+        default=0.0, description=f"seconds to wait for work (capped at {MAX_WAIT_S:g})"
+    )
+    run_id: Id | None = None
+    host: Annotated[str, StringConstraints(pattern=r"^[A-Za-z0-9._:-]{1,128}$")] | None = None
+
+
+class Job(_Out):
+    job_id: str
+    run_id: str
+    evaluation_id: str
+    trial: int
+    seed: int
+    params: list[float]
+    problem: dict[str, Any]
+    attempt: int
+    lease_expires_at: str
+
+
+class ClaimResponse(_Out):
+    jobs: list[Job]
+    retry_after_s: float | None = Field(
+        default=None, description="set when the server answered early because it is busy: wait this long"
+    )
+
+
+class HeartbeatRequest(_Body):
+    worker_id: WorkerId
+
+
+class HeartbeatResponse(_Out):
+    lease_expires_at: str
+
+
+class ResultRequest(_Body):
+    worker_id: WorkerId
+    fitness: float | None = None
+    metrics: dict[str, Any] | None = None
+    wall_time_s: Annotated[float, Field(ge=0)] | None = None
+    error: Annotated[str, StringConstraints(min_length=1, max_length=MAX_ERROR_CHARS)] | None = None
+
+    @field_validator("metrics")
+    @classmethod
+    def _finite(cls, value: dict[str, Any] | None) -> dict[str, Any] | None:
+        return check_json_finite(value, "metrics")
+
+    @model_validator(mode="after")
+    def _one_outcome(self) -> ResultRequest:
+        if (self.fitness is None) == (self.error is None):
+            raise ValueError("give exactly one of fitness and error")
+        return self
+
+
+class ResultResponse(_Out):
+    accepted: bool
+
+
+class Worker(_Out):
+    worker_id: str
+    host: str | None
+    last_seen: str
+    jobs_done: int
+    jobs_failed: int
+    alive: bool
+    current_job: str | None
+    running_jobs: int
+
+
+class WorkerList(_Out):
+    workers: list[Worker]
+
+
+# ---------------------------------------------------------------- artifacts
+class Artifact(_Out):
+    name: str
+    content_type: str
+    size: int
+    created_at: str
+
+
+class ArtifactList(_Out):
+    artifacts: list[Artifact]
+
+
+# ------------------------------------------------------------------ service
+class Health(_Out):
+    status: Literal["ok", "unavailable"]
+    store: str
+    auth: bool
+    version: str
+
+
+# ------------------------------------------------------------------- legacy
+class LegacyPostParams(_Body):
+    params: Vector
+    optim_problem: Annotated[str, StringConstraints(pattern=LEGACY_PROBLEM_PATTERN)]
+    optim_run: Annotated[int, Field(ge=0)] = 0
+
+
+REQUEST_MODELS: tuple[type[BaseModel], ...] = (
+    RunCreate, RunPatch, EvaluationsCreate, WaitRequest, ClaimRequest, HeartbeatRequest, ResultRequest,
+)  # fmt: skip
+RESPONSE_MODELS: tuple[type[BaseModel], ...] = (
+    ErrorResponse, Run, RunList, History, IdList, Evaluation, EvaluationList, WaitResponse, ClaimResponse,
+    HeartbeatResponse, ResultResponse, WorkerList, Artifact, ArtifactList, Health,
+)  # fmt: skip

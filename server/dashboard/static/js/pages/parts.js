@@ -1,0 +1,135 @@
+// Pieces of the run and evaluation pages: settings list, counts, charts, tables.
+
+import { PALETTE, histogram, lineChart, mount, tracks } from "../charts.js";
+import { command, empty, h } from "../dom.js";
+import * as fmt from "../format.js";
+
+// Nested settings as "a.b: value" rows, so any problem or algorithm option shows up.
+function flatten(obj, prefix = "", out = []) {
+  for (const [k, v] of Object.entries(obj || {})) {
+    const key = prefix ? `${prefix}.${k}` : k;
+    if (v && typeof v === "object" && !Array.isArray(v)) flatten(v, key, out);
+    else out.push([key, Array.isArray(v) ? JSON.stringify(v) : v === null ? "—" : String(v)]);
+  }
+  return out;
+}
+
+function dl(rows) {
+  return h("dl", { class: "kv" }, rows.map(([k, v]) => [h("dt", {}, k), h("dd", {}, v)]));
+}
+
+export function settings(run) {
+  const problem = flatten(run.problem).filter(([k]) => k !== "kind" && k !== "dimension");
+  const algo = flatten((run.algorithm && run.algorithm.options) || {});
+  const budget = flatten(run.budget || {}).filter(([, v]) => v !== "—");
+  return h("div", { class: "settings" },
+    h("h3", {}, `Problem: ${run.problem ? run.problem.kind : "?"}`),
+    dl([["dimension", String(run.dimension)], ...problem]),
+    h("h3", {}, `Algorithm: ${fmt.algorithm(run)}`),
+    algo.length ? dl(algo) : h("p", { class: "muted" }, "default options"),
+    h("h3", {}, "Evaluation"),
+    dl([["trials", String(run.trials)], ["aggregate", run.aggregate], ["seed", String(run.seed)], ...budget]),
+    h("details", {}, h("summary", {}, "Run as JSON"),
+      h("pre", { class: "json" }, JSON.stringify({ problem: run.problem, algorithm: run.algorithm, budget: run.budget }, null, 2))));
+}
+
+export function counts(run) {
+  const c = run.counts || {};
+  const stat = (label, value, cls) => h("div", { class: ["stat", cls] },
+    h("span", { class: "stat-value", dataset: { count: label } }, fmt.int(value)), h("span", { class: "stat-label" }, label));
+  const p = fmt.progress(run);
+  return h("div", { class: "stats" },
+    stat("pending", c.pending || 0, "st-pending"),
+    stat("running", c.running || 0, "st-running"),
+    stat("done", c.done || 0, "st-done"),
+    stat("failed", c.failed || 0, "st-failed"),
+    h("div", { class: "stat" }, h("span", { class: "stat-value" }, String(run.generation ?? 0)), h("span", { class: "stat-label" }, "generation")),
+    h("div", { class: "stat stat-wide" }, h("span", { class: "stat-value" }, p.label), h("span", { class: "stat-label" }, "progress (evaluations)")),
+    h("div", { class: "stat stat-wide" },
+      h("span", { class: "stat-value", id: "best-fitness", dataset: { fitness: run.best ? run.best.fitness : "" } },
+        fmt.fitness(run.best ? run.best.fitness : null)),
+      h("span", { class: "stat-label" }, "best fitness")));
+}
+
+export function learningCurve(target, generations) {
+  const pts = (key) => generations.map((g) => ({ x: g.generation, y: g[key] }));
+  const byGen = new Map(generations.map((g) => [g.generation, g]));
+  const series = [
+    { key: "best", label: "best of generation", color: PALETTE[0], points: pts("best"), dots: true },
+    { key: "mean", label: "mean", color: PALETTE[1], points: pts("mean"), dots: true, width: 1.5 },
+    { key: "best_so_far", label: "best so far", color: PALETTE[2], points: pts("best_so_far"), step: true, dash: "6 3" },
+  ];
+  const tooltip = (x) => {
+    const g = byGen.get(x);
+    if (!g) return [];
+    return [h("strong", {}, `generation ${g.generation}`), h("br"),
+      `${fmt.int(g.evaluations)} evaluations`, h("br"),
+      `best ${fmt.fitness(g.best)} · mean ${fmt.fitness(g.mean)}`, h("br"),
+      `median ${fmt.fitness(g.median)} · worst ${fmt.fitness(g.worst)}`, h("br"),
+      `best so far ${fmt.fitness(g.best_so_far)}`];
+  };
+  return mount(target, (w) => lineChart(w, { series, xLabel: "generation", yLabel: "fitness", tooltip,
+    height: w < 500 ? 240 : 300 }));
+}
+
+export function distribution(target, values) {
+  return mount(target, (w) => histogram(w, values, { height: w < 500 ? 200 : 240 }));
+}
+
+// Ground tracks of the given evaluations' trials (`metrics.path`), one colour each.
+export function groundTracks(target, evaluations, labelOf, caption) {
+  const traces = evaluations.map((ev, i) => ({
+    label: labelOf(ev, i),
+    color: PALETTE[i % PALETTE.length],
+    paths: (ev.trials || []).map((t) => (t.metrics && Array.isArray(t.metrics.path) ? t.metrics.path : [])),
+  })).filter((tr) => tr.paths.some((p) => p.length > 0));
+  if (traces.length === 0) return null;
+  return mount(target, (w) => tracks(w, traces, { maxHeight: w < 500 ? 360 : 440, caption }));
+}
+
+export function trialsCell(ev) {
+  return h("ul", { class: "trials" }, (ev.trials || []).map((t) =>
+    h("li", {}, h("span", { class: "num" }, fmt.fitness(t.fitness)),
+      h("span", { class: "muted" }, ` seed ${t.seed}`),
+      t.status !== "done" ? h("span", { class: ["badge", `status-${t.status}`] }, t.status) : null)));
+}
+
+export function workersOf(ev) {
+  const ids = [...new Set((ev.trials || []).map((t) => t.worker_id).filter(Boolean))];
+  return ids.length ? ids.join(", ") : "—";
+}
+
+export function bestTable(evaluations) {
+  const rows = evaluations.map((ev, i) => {
+    const href = `#/evaluations/${encodeURIComponent(ev.id)}`;
+    const tr = h("tr", { class: "clickable", dataset: { evaluationId: ev.id } },
+      h("td", { "data-label": "#" }, h("a", { href }, String(i + 1))),
+      h("td", { "data-label": "Fitness", class: "num" },
+        h("span", { class: "fitness", dataset: { fitness: ev.fitness } }, fmt.fitness(ev.fitness))),
+      h("td", { "data-label": "Trials (fitness, seed)" }, trialsCell(ev)),
+      h("td", { "data-label": "Params", class: "params", title: JSON.stringify(ev.params) },
+        h("code", {}, fmt.params(ev.params)), h("span", { class: "muted" }, ` ${(ev.params || []).length} values`)),
+      h("td", { "data-label": "Worker", class: "worker" }, workersOf(ev)),
+      h("td", { "data-label": "Gen / index", class: "num" }, `${ev.generation} / ${ev.index}`));
+    tr.addEventListener("click", (e) => {
+      if (!e.target.closest("a")) location.hash = href;
+    });
+    return tr;
+  });
+  return h("div", { class: "table-wrap" }, h("table", { class: "table best-table" },
+    h("thead", {}, h("tr", {}, ["#", "Fitness", "Trials (fitness, seed)", "Params", "Worker", "Gen / index"]
+      .map((c) => h("th", { scope: "col", class: ["Fitness", "Gen / index"].includes(c) ? "num" : null }, c)))),
+    h("tbody", {}, rows)));
+}
+
+export function waitingForWorkers(run, workerCmd, workersAlive) {
+  const c = run.counts || {};
+  if ((c.pending || 0) === 0) {
+    return empty("No evaluation has finished yet. The task manager has not posted a generation; is it running?",
+      command(`modgait resume ${run.id} --server ${location.origin}`));
+  }
+  const who = workersAlive === null ? "" : workersAlive === 0
+    ? "No worker is alive. " : `${workersAlive} worker${workersAlive === 1 ? " is" : "s are"} alive. `;
+  return empty(`No evaluation has finished yet: ${fmt.int(c.pending)} pending, ${fmt.int(c.running || 0)} running. ${who}Start workers on any machine:`,
+    command(workerCmd));
+}

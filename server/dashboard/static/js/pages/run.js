@@ -1,0 +1,231 @@
+// Run: settings, counts, learning curve, latest-generation distribution, ground tracks,
+// best evaluations and the best gait. While the run is live the page polls the run and
+// refreshes the parts whose data changed, in place.
+//
+// Only bounded queries are made, so a run with 100,000 evaluations opens as fast as a
+// small one: the run, its history (aggregated by the server), the best BEST_N
+// evaluations, at most DIST_MAX evaluations of the latest generation, and the artifacts.
+
+import { api, enc, qs } from "../api.js";
+import { card, command, empty, errorBox, h, replace } from "../dom.js";
+import * as fmt from "../format.js";
+import * as parts from "./parts.js";
+import { statusBadge, workerCommand } from "./runs.js";
+
+const POLL_MS = 2000;
+const BEST_N = 10;
+const TRACKS_N = 5;
+const DIST_MAX = 1000;
+// After a run ends the task manager may still upload best.gif; look for it this long.
+const GIF_GRACE_MS = 10 * 60 * 1000;
+
+function signature(run) {
+  return JSON.stringify([run.status, run.generation, run.counts, run.best && run.best.fitness, run.updated_at]);
+}
+
+export async function render(ctx, [runId]) {
+  const path = `/runs/${enc(runId)}`;
+  const opts = { signal: ctx.signal };
+  let run = await api(path, opts);
+
+  const head = h("div", { class: "page-head" });
+  const notice = h("div", { class: "notice" });
+  const summary = card(null);
+  const curve = card("Learning curve");
+  const dist = card("Fitness distribution");
+  const trk = card("Ground tracks of the best evaluations");
+  const best = card("Best evaluations");
+  const gait = card("Best gait");
+  const conf = card("Settings");
+  curve.classList.add("span-2");
+  best.classList.add("span-2");
+  // a benchmark function has no robot: no ground tracks and no gait to show
+  const robotic = run.problem?.kind !== "benchmark";
+  replace(ctx.root, head, notice, summary, h("div", { class: "grid" },
+    robotic ? [curve, dist, trk, best, gait, conf] : [curve, dist, conf, best]));
+
+  const unmounts = new Map(); // card -> function that stops its chart's resize observer
+  ctx.onClose(() => { for (const u of unmounts.values()) if (u) u(); });
+  const setChart = (c, fn) => {
+    const old = unmounts.get(c);
+    if (old) old();
+    const target = h("div", { class: "chart-host" });
+    replace(c.body, target);
+    const u = fn(target);
+    unmounts.set(c, u);
+    return u;
+  };
+
+  const drawHead = () => {
+    const cancel = fmt.LIVE_STATUSES.has(run.status)
+      ? h("button", { type: "button", class: "btn btn-danger", onclick: async () => {
+        if (!window.confirm(`Cancel run “${run.name || run.id}”? Pending jobs will not be handed out any more.`)) return;
+        try {
+          run = await api(path, { method: "PATCH", body: { status: "cancelled" }, signal: ctx.signal });
+          refresh(true);
+        } catch (err) {
+          replace(notice, errorBox(err, "Could not cancel the run"));
+        }
+      } }, "Cancel run")
+      : null;
+    replace(head,
+      h("div", {}, h("p", { class: "crumbs" }, h("a", { href: "#/runs" }, "Runs"), " / ", run.id),
+        h("h1", {}, run.name || run.id, " ", statusBadge(run.status))),
+      h("div", { class: "head-meta" },
+        h("span", { title: fmt.localTime(run.created_at) }, `created ${fmt.ago(run.created_at)}`),
+        h("span", { title: fmt.localTime(run.updated_at) }, `updated ${fmt.ago(run.updated_at)}`),
+        fmt.LIVE_STATUSES.has(run.status) ? h("span", { class: "live" }, "live") : null,
+        cancel));
+    replace(summary.body, parts.counts(run));
+    replace(conf.body, parts.settings(run));
+  };
+
+  let lastLatest = null; // [generation, evaluations] of the distribution shown
+  let workersAlive = null;
+
+  const loadHistory = async () => {
+    const hist = await api(`${path}/history`, opts);
+    const gens = hist.generations || [];
+    if (gens.length === 0) {
+      if ((run.counts?.pending || 0) > 0 && workersAlive === null) {
+        try {
+          const w = await api("/workers", opts);
+          workersAlive = (w.workers || []).filter((x) => x.alive).length;
+        } catch (err) {
+          if (err.name === "AbortError") throw err;
+        }
+      }
+      replace(curve.body, parts.waitingForWorkers(run, workerCommand(), workersAlive));
+      replace(dist.body, empty("The distribution appears when the first generation is done."));
+      curve.body.dataset.points = "0";
+      return;
+    }
+    setChart(curve, (t) => parts.learningCurve(t, gens));
+    curve.body.dataset.points = String(gens.length);
+    const latest = gens[gens.length - 1];
+    const key = JSON.stringify([latest.generation, latest.evaluations]);
+    if (key === lastLatest) return;
+    const limit = Math.max(1, Math.min(DIST_MAX, latest.evaluations));
+    const page = await api(`${path}/evaluations${qs({ generation: latest.generation, status: "done", sort: "index", limit })}`, opts);
+    const values = page.evaluations.map((e) => e.fitness).filter(Number.isFinite);
+    dist.querySelector(".card-title").textContent =
+      `Fitness distribution, generation ${latest.generation}`;
+    setChart(dist, (t) => parts.distribution(t, values));
+    dist.body.append(h("p", { class: "muted" }, values.length < latest.evaluations
+      ? `${fmt.int(values.length)} of ${fmt.int(latest.evaluations)} evaluations shown`
+      : `${fmt.int(values.length)} evaluations, ${fmt.fitness(latest.worst)} to ${fmt.fitness(latest.best)}`));
+    lastLatest = key;
+  };
+
+  const loadBest = async () => {
+    const page = await api(`${path}/evaluations${qs({ status: "done", sort: "-fitness", limit: BEST_N })}`, opts);
+    const evs = page.evaluations;
+    if (evs.length === 0) {
+      replace(best.body, empty("No evaluation is done yet."));
+      replace(trk.body, empty("Ground tracks appear when the first evaluations are done."));
+      return;
+    }
+    replace(best.body, parts.bestTable(evs), h("p", { class: "muted" },
+      "Fitness is the ", h("code", {}, run.aggregate), ` of the ${run.trials} trials. Click a row for the full evaluation. All evaluations: `,
+      h("code", {}, `GET /api/v1/runs/${run.id}/export?format=csv`)));
+    if (!robotic) return;
+    const shown = evs.slice(0, TRACKS_N);
+    const u = setChart(trk, (t) => parts.groundTracks(t, shown, (ev, i) => `#${i + 1} · ${fmt.fitness(ev.fitness)}`));
+    if (u === null) {
+      replace(trk.body, empty("The best evaluations' trials carry no ground track (metrics.path). Workers of this version send it with every locomotion trial."));
+    }
+  };
+
+  let gifUrl = null;
+  let gifShown = false;
+  ctx.onClose(() => { if (gifUrl) URL.revokeObjectURL(gifUrl); });
+  const loadArtifacts = async () => {
+    const list = await api(`${path}/artifacts`, opts);
+    const items = list.artifacts || [];
+    const gif = items.find((a) => a.name === "best.gif");
+    const others = items.filter((a) => a.name !== "best.gif");
+    const links = others.length ? h("ul", { class: "artifacts" }, others.map((a) => h("li", {},
+      h("a", { href: `/api/v1/runs/${enc(run.id)}/artifacts/${enc(a.name)}`, class: "artifact-link",
+        onclick: (ev) => { ev.preventDefault(); download(run.id, a.name, notice); } }, a.name),
+      h("span", { class: "muted" }, ` ${fmtBytes(a.size)}`)))) : null;
+    if (gif && !gifShown) {
+      const blob = await api(`${path}/artifacts/best.gif`, { ...opts, blob: true, accept: "image/gif" });
+      if (gifUrl) URL.revokeObjectURL(gifUrl);
+      gifUrl = URL.createObjectURL(blob);
+      gifShown = true;
+      replace(gait.body, h("img", { class: "gait", src: gifUrl, alt: `animation of the best gait of run ${run.name || run.id}` }),
+        h("p", { class: "muted" }, `best.gif, ${fmtBytes(gif.size)}`), links);
+    } else if (!gif) {
+      const msg = empty(fmt.LIVE_STATUSES.has(run.status)
+          ? "The best gait is rendered when the run finishes. To render the current best now:"
+          : "No gait has been rendered for this run. Render and upload the best one with:",
+        command(`modgait render ${run.id} --server ${location.origin} --upload`));
+      replace(gait.body, msg, links);
+    }
+    return Boolean(gif);
+  };
+
+  let lastSig = null;
+  let hasGif = false;
+  const refresh = async (force = false) => {
+    const sig = signature(run);
+    drawHead();
+    if (!force && sig === lastSig) return;
+    lastSig = sig;
+    const jobs = [loadHistory(), loadBest()];
+    if (robotic && !hasGif) jobs.push(loadArtifacts().then((g) => { hasGif = g; }));
+    const results = await Promise.allSettled(jobs);
+    const failed = results.filter((r) => r.status === "rejected").map((r) => r.reason);
+    const abort = failed.find((e) => e.name === "AbortError");
+    if (abort) throw abort;
+    replace(notice, failed.length ? errorBox(failed[0], "Part of the run could not be loaded") : null);
+  };
+
+  await refresh(true);
+  let endedAt = null;
+  let tick = 0;
+  await ctx.every(POLL_MS, async () => {
+    tick += 1;
+    // the page was just drawn: the first poll waits one period
+    if (tick > 1) {
+      try {
+        run = await api(path, opts);
+      } catch (err) {
+        if (err.name === "AbortError") throw err;
+        replace(notice, errorBox(err, "Lost contact with the server; retrying"));
+        return true;
+      }
+      await refresh();
+    }
+    if (fmt.LIVE_STATUSES.has(run.status)) return true;
+    // ended: the run no longer changes, but its gif may still be on its way
+    endedAt ??= fmt.parseTime(run.updated_at) || Date.now();
+    if (robotic && !hasGif && Date.now() - endedAt < GIF_GRACE_MS) {
+      if (tick % 5 === 0) hasGif = await loadArtifacts();
+      return !hasGif;
+    }
+    return false;
+  });
+}
+
+function fmtBytes(n) {
+  if (!Number.isFinite(n)) return "";
+  if (n < 1024) return `${n} B`;
+  if (n < 1024 * 1024) return `${(n / 1024).toFixed(1)} kB`;
+  return `${(n / 1024 / 1024).toFixed(1)} MB`;
+}
+
+// Artifacts need the bearer token, so they are fetched and saved from memory.
+async function download(runId, name, notice) {
+  try {
+    const blob = await api(`/runs/${enc(runId)}/artifacts/${enc(name)}`, { blob: true, accept: "*/*" });
+    const url = URL.createObjectURL(blob);
+    const a = h("a", { href: url, download: name });
+    document.body.append(a);
+    a.click();
+    a.remove();
+    setTimeout(() => URL.revokeObjectURL(url), 10000);
+  } catch (err) {
+    replace(notice, errorBox(err, `Could not download ${name}`));
+  }
+}

@@ -1,0 +1,129 @@
+// Runs: every run, newest first, filterable by status, paged with the API's cursors.
+
+import { api, hasToken, qs } from "../api.js";
+import { command, empty, errorBox, h, replace } from "../dom.js";
+import * as fmt from "../format.js";
+
+const STATUSES = ["running", "created", "finished", "cancelled", "failed"];
+const PAGE_SIZE = 50;
+const POLL_MS = 5000;
+
+// Cursors of the pages before the current one, per status filter, for "Previous".
+const back = new Map();
+
+export function statusBadge(status) {
+  return h("span", { class: ["badge", `status-${status}`] }, status);
+}
+
+export function progressBar(run) {
+  const p = fmt.progress(run);
+  const frac = p.total ? Math.min(1, p.done / p.total) : null;
+  const bar = frac === null ? null
+    : h("progress", { max: 1000, value: Math.round(frac * 1000), "aria-label": `progress ${p.label}` });
+  return h("span", { class: "progress" }, bar, h("span", { class: "progress-label" }, p.label));
+}
+
+export function workerCommand() {
+  return `modgait worker --server ${location.origin}${hasToken() ? " --token $MODGAIT_TOKEN" : ""}`;
+}
+
+function row(run) {
+  const href = `#/runs/${encodeURIComponent(run.id)}`;
+  const cells = [
+    ["Run", h("a", { href, class: "run-name" }, run.name || run.id)],
+    ["Status", statusBadge(run.status)],
+    ["Robot", fmt.robot(run.problem)],
+    ["Controller", fmt.controller(run.problem)],
+    ["Algorithm", fmt.algorithm(run)],
+    ["Progress", progressBar(run)],
+    ["Best fitness", h("span", { class: "num", dataset: { fitness: run.best ? run.best.fitness : "" } },
+      fmt.fitness(run.best ? run.best.fitness : null))],
+    ["Age", h("span", { title: fmt.localTime(run.created_at) }, fmt.ago(run.created_at))],
+  ];
+  const tr = h("tr", { class: "clickable", dataset: { runId: run.id } },
+    cells.map(([label, v]) => h("td", { "data-label": label, class: label === "Best fitness" ? "num" : null }, v)));
+  tr.addEventListener("click", (ev) => {
+    if (ev.target.closest("a")) return;
+    location.hash = href;
+  });
+  return tr;
+}
+
+function filters(status) {
+  const link = (value, label) => h("a", {
+    href: value ? `#/runs?status=${value}` : "#/runs",
+    class: ["chip", (status || "") === value ? "active" : null],
+    "aria-current": (status || "") === value ? "page" : null,
+  }, label);
+  return h("nav", { class: "filters", "aria-label": "Filter by status" },
+    link("", "all"), STATUSES.map((st) => link(st, st)));
+}
+
+function emptyState(status) {
+  if (status) {
+    return empty(`No run has status “${status}”.`, h("p", {}, h("a", { href: "#/runs" }, "Show all runs.")));
+  }
+  return empty("No runs yet. Start an optimisation run against this server:",
+    command(`modgait optimise --server ${location.origin} --robot quadruped --controller cpg --algorithm ga --budget 2000`),
+    h("p", {}, "and give it workers (on this or any other machine):"),
+    command(workerCommand()),
+    h("p", { class: "muted" }, "Or try everything at once on this machine with ", h("code", {}, "modgait demo"), "."));
+}
+
+export async function render(ctx, _args, query) {
+  const status = query.get("status") || "";
+  const cursor = query.get("cursor") || "";
+  const stack = back.get(status) || [];
+  if (!cursor) stack.length = 0;
+  back.set(status, stack);
+
+  const tbody = h("tbody");
+  const table = h("table", { class: "table runs-table" },
+    h("thead", {}, h("tr", {}, ["Run", "Status", "Robot", "Controller", "Algorithm", "Progress", "Best fitness", "Age"]
+      .map((c) => h("th", { scope: "col", class: c === "Best fitness" ? "num" : null }, c)))),
+    tbody);
+  const body = h("div", { class: "runs-body" });
+  const pager = h("div", { class: "pager" });
+  const notice = h("div");
+  replace(ctx.root,
+    h("div", { class: "page-head" }, h("h1", {}, "Runs"), filters(status)),
+    notice, body, pager);
+
+  const go = (c) => {
+    const q = qs({ status, cursor: c });
+    location.hash = `#/runs${q}`;
+  };
+
+  await ctx.every(POLL_MS, async () => {
+    let page;
+    try {
+      page = await api(`/runs${qs({ status, limit: PAGE_SIZE, cursor })}`, { signal: ctx.signal });
+    } catch (err) {
+      if (err.name === "AbortError") throw err;
+      replace(notice, errorBox(err, "Could not load the runs"));
+      return true;
+    }
+    replace(notice);
+    if (page.runs.length === 0 && !cursor) {
+      replace(body, emptyState(status));
+    } else {
+      replace(tbody, page.runs.map(row));
+      if (!body.contains(table)) replace(body, h("div", { class: "table-wrap" }, table));
+    }
+    const prev = stack.length || cursor
+      ? h("button", { type: "button", class: "btn", onclick: () => {
+        const c = stack.pop() || "";
+        go(c);
+      } }, "← Previous")
+      : null;
+    const next = page.next_cursor
+      ? h("button", { type: "button", class: "btn", onclick: () => {
+        stack.push(cursor);
+        go(page.next_cursor);
+      } }, "Next →")
+      : null;
+    replace(pager, prev, next,
+      h("span", { class: "muted" }, `${page.runs.length} run${page.runs.length === 1 ? "" : "s"} on this page`));
+    return true; // new runs and progress keep arriving; one small request every few seconds
+  });
+}

@@ -1,0 +1,246 @@
+"""The store contract: one abstract base class that every backend implements.
+
+Invariants every backend keeps (the shared suite in ``tests/store`` checks them):
+
+* **Thread and process safety.** One store object may be used from many threads at once,
+  and several server processes (gunicorn workers, or servers on other machines) may share
+  one database. No state that matters lives in the Python object, except caches of
+  immutable data (a run's problem).
+* **Plain data out.** Every method returns fresh ``dict``/``list`` objects shaped like the
+  wire models of ``modgait.wire`` (ids as strings, times as ISO-8601 UTC strings);
+  callers may mutate them freely.
+* **Atomic claim.** A job is held by at most one live lease at any moment; an expired lease
+  is reclaimed lazily by the next ``claim`` (attempt + 1), and after ``max_attempts``
+  claims the trial fails, and with it its evaluation.
+* **Idempotent results.** A second result for a finished job returns ``False`` and changes
+  nothing. A result or heartbeat from a worker that does not hold the job's lease raises
+  ``LeaseLost`` and changes nothing.
+* **One aggregate.** When the last trial of an evaluation finishes, exactly one writer
+  computes its fitness (the run's ``aggregate`` of the trial fitnesses) and the run's
+  ``best`` only ever moves to a better evaluation.
+* **Errors.** Driver errors become ``StoreUnavailable``; unknown ids raise ``NotFound``;
+  state conflicts raise ``Conflict``; malformed arguments raise ``InvalidArgument``.
+"""
+
+from __future__ import annotations
+
+import time
+from abc import ABC, abstractmethod
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from typing import Any
+
+from .common import DEFAULT_POOL
+
+Page = tuple[list[dict[str, Any]], str | None]
+
+
+class Store(ABC):
+    """Abstract store. Construct backends through ``server.store.open_store(url)``.
+
+    Args:
+        lease_s: seconds a claim holds a job before it may be handed to another worker.
+        max_attempts: claims of one trial (expiries and error results) before it fails.
+        clock: returns the current time in epoch seconds (tests pass a fake one).
+    """
+
+    url: str = ""
+
+    def __init__(
+        self,
+        *,
+        lease_s: float = 60.0,
+        max_attempts: int = 3,
+        clock: Callable[[], float] = time.time,
+    ) -> None:
+        if lease_s <= 0:
+            raise ValueError("lease_s must be positive")
+        if max_attempts < 1:
+            raise ValueError("max_attempts must be at least 1")
+        self.lease_s = float(lease_s)
+        self.max_attempts = int(max_attempts)
+        self.clock = clock
+
+    # ------------------------------------------------------------------ runs
+    @abstractmethod
+    def create_run(self, spec: dict[str, Any]) -> dict[str, Any]:
+        """Create a run.
+
+        Args:
+            spec: ``name``, ``problem`` (normalised JSON), ``dimension``, ``algorithm``,
+                ``budget``, ``trials``, ``aggregate`` and ``seed`` (all already validated).
+        Returns:
+            The new Run (status ``created``).
+        """
+
+    @abstractmethod
+    def get_run(self, run_id: str) -> dict[str, Any]:
+        """Returns the Run. Raises ``NotFound``."""
+
+    @abstractmethod
+    def list_runs(self, *, status: str | None = None, limit: int = 100, cursor: str | None = None) -> Page:
+        """Runs, newest first. Returns ``(runs, next_cursor)``; ``next_cursor`` is None on
+        the last page. Raises ``InvalidArgument`` for a cursor it did not produce."""
+
+    @abstractmethod
+    def update_run(self, run_id: str, *, status: str | None = None, generation: int | None = None) -> dict[str, Any]:
+        """Change a run's status and/or generation. Closing a run (cancelled/failed)
+        cancels its pending jobs. Raises ``NotFound``; ``Conflict`` (``run_closed``) when
+        changing the status of a finished/cancelled/failed run."""
+
+    # ----------------------------------------------------------- evaluations
+    @abstractmethod
+    def add_evaluations(
+        self,
+        run_id: str,
+        *,
+        generation: int,
+        params: Sequence[Sequence[float]],
+        batch_key: str | None = None,
+    ) -> tuple[list[str], bool]:
+        """Create one evaluation per vector, with one pending job per trial.
+
+        Returns:
+            ``(ids, created)``. When ``batch_key`` was seen before for this run, returns
+            the ids of that batch and ``created=False`` and creates nothing.
+        Raises:
+            ``NotFound``; ``Conflict`` (``run_closed``) for a closed run, or
+            (``batch_key_conflict``) when the key was used with different vectors;
+            ``InvalidArgument`` for a vector of the wrong dimension.
+        """
+
+    @abstractmethod
+    def get_evaluation(self, evaluation_id: str) -> dict[str, Any]:
+        """Returns the Evaluation with its trials. Raises ``NotFound``."""
+
+    @abstractmethod
+    def get_evaluations(self, ids: Sequence[str]) -> list[dict[str, Any]]:
+        """The Evaluations of ``ids``, in that order. Raises ``NotFound`` for any unknown id."""
+
+    @abstractmethod
+    def evaluation_statuses(self, ids: Sequence[str]) -> dict[str, str]:
+        """Status of each id (cheap: no trials). Raises ``NotFound`` for any unknown id."""
+
+    @abstractmethod
+    def list_evaluations(
+        self,
+        run_id: str,
+        *,
+        generation: int | None = None,
+        status: str | None = None,
+        sort: str = "index",
+        limit: int = 100,
+        cursor: str | None = None,
+    ) -> Page:
+        """A page of a run's evaluations. ``sort`` is ``index``, ``fitness`` or
+        ``-fitness``; evaluations without fitness come last, by index. Raises ``NotFound``,
+        ``InvalidArgument``."""
+
+    @abstractmethod
+    def best_evaluation(self, run_id: str) -> dict[str, Any] | None:
+        """The run's best done Evaluation, or None. Raises ``NotFound``."""
+
+    @abstractmethod
+    def history(self, run_id: str) -> list[dict[str, Any]]:
+        """Per generation with done evaluations: ``generation``, ``evaluations`` (done
+        count), ``best``, ``mean``, ``median``, ``worst``, ``best_so_far``; computed by the
+        database, not by loading every evaluation. Raises ``NotFound``."""
+
+    @abstractmethod
+    def iter_evaluations(self, run_id: str, *, chunk: int = 1000) -> Iterator[dict[str, Any]]:
+        """Every Evaluation of a run by index, fetched ``chunk`` at a time (for export).
+        Raises ``NotFound`` (before the first item)."""
+
+    @abstractmethod
+    def insert_finished_evaluations(self, run_id: str, rows: Iterable[tuple[int, Sequence[float], float]]) -> int:
+        """Bulk-insert done evaluations ``(generation, params, fitness)`` whose trials all
+        scored ``fitness``, bypassing jobs (benchmarks, fixtures, imports). Updates the
+        run's best. Returns the number inserted."""
+
+    # ------------------------------------------------------------------ jobs
+    @abstractmethod
+    def claim(
+        self,
+        worker_id: str,
+        *,
+        max_jobs: int = 1,
+        run_id: str | None = None,
+        host: str | None = None,
+        pool: str = DEFAULT_POOL,
+    ) -> list[dict[str, Any]]:
+        """Atomically lease up to ``max_jobs`` pending jobs, oldest first (of one run when
+        ``run_id`` is given), reclaiming expired leases first. Records the worker as seen.
+        Returns Jobs (possibly none); never waits."""
+
+    @abstractmethod
+    def heartbeat(self, job_id: str, worker_id: str) -> str:
+        """Extend the lease. Returns the new ``lease_expires_at``. Raises ``NotFound``,
+        ``LeaseLost``."""
+
+    @abstractmethod
+    def post_result(
+        self,
+        job_id: str,
+        worker_id: str,
+        *,
+        fitness: float | None = None,
+        metrics: dict[str, Any] | None = None,
+        wall_time_s: float | None = None,
+        error: str | None = None,
+        force: bool = False,
+    ) -> bool:
+        """Record a trial's fitness (or ``error``). An error puts the job back to pending
+        until ``max_attempts`` is reached, then fails the trial and its evaluation.
+
+        Args:
+            force: accept from any poster while the job is not finished (legacy API,
+                whose workers have no identity).
+        Returns:
+            True when recorded; False when the job was already finished (nothing changes).
+        Raises:
+            ``NotFound``; ``LeaseLost`` when another worker holds it or it is pending.
+        """
+
+    @abstractmethod
+    def list_workers(self) -> list[dict[str, Any]]:
+        """Every worker seen: ``worker_id``, ``host``, ``last_seen``, ``jobs_done``,
+        ``jobs_failed``, ``current_job``, ``alive`` (seen within two lease periods)."""
+
+    # ------------------------------------------------------------- artifacts
+    @abstractmethod
+    def put_artifact(self, run_id: str, name: str, content_type: str, data: bytes) -> dict[str, Any]:
+        """Store (or replace) a run's artifact. Returns its metadata (``name``,
+        ``content_type``, ``size``, ``created_at``). Raises ``NotFound``."""
+
+    @abstractmethod
+    def get_artifact(self, run_id: str, name: str) -> tuple[dict[str, Any], bytes]:
+        """Returns ``(metadata, bytes)``. Raises ``NotFound``."""
+
+    @abstractmethod
+    def list_artifacts(self, run_id: str) -> list[dict[str, Any]]:
+        """Metadata of a run's artifacts, by name. Raises ``NotFound``."""
+
+    # ---------------------------------------------------------------- legacy
+    @abstractmethod
+    def legacy_run(self, optim_problem: str, optim_run: int, dimension: int) -> str:
+        """Find or create the run behind a legacy ``(optim_problem, optim_run)``; its jobs
+        live in pool ``legacy:<optim_problem>`` so v1 workers never get them. Returns its id."""
+
+    @abstractmethod
+    def legacy_next_run_num(self, optim_problem: str) -> int:
+        """A run number for ``optim_problem`` not used and not handed out before."""
+
+    @abstractmethod
+    def job_ids_of(self, evaluation_id: str) -> list[str]:
+        """Job ids of an evaluation, by trial. Raises ``NotFound``."""
+
+    # --------------------------------------------------------------- service
+    @abstractmethod
+    def ping(self) -> None:
+        """Raises ``StoreUnavailable`` when the database cannot be reached."""
+
+    def close(self) -> None:  # noqa: B027 - optional hook, most backends need nothing
+        """Release connections (the object must not be used afterwards)."""
+
+    # --------------------------------------------------------------- helpers
+    def _alive(self, last_seen: float | None) -> bool:
+        return last_seen is not None and self.clock() - last_seen <= 2 * self.lease_s

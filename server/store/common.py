@@ -1,0 +1,163 @@
+"""Pieces shared by the store backends: ids, seeds, aggregates, times and cursors."""
+
+from __future__ import annotations
+
+import base64
+import binascii
+import functools
+import hashlib
+import inspect
+import json
+import math
+import statistics
+import uuid
+from collections.abc import Callable, Iterable, Sequence
+from datetime import UTC, datetime
+from typing import Any, TypeVar
+
+from .errors import InvalidArgument, StoreError, StoreUnavailable
+
+RUN_STATUSES = ("created", "running", "finished", "cancelled", "failed")
+TERMINAL_RUN_STATUSES = frozenset({"finished", "cancelled", "failed"})
+EVAL_STATUSES = ("pending", "running", "done", "failed")
+FINAL_EVAL_STATUSES = frozenset({"done", "failed"})
+# a job (= one trial) may also be "cancelled" when its evaluation failed or its run closed
+FINAL_JOB_STATUSES = frozenset({"done", "failed", "cancelled"})
+AGGREGATES = ("min", "mean", "max", "median")
+DEFAULT_POOL = "default"
+SEED_MODULUS = 2**31
+
+
+def new_id() -> str:
+    """A fresh opaque id (uuid4 hex, 32 characters)."""
+    return uuid.uuid4().hex
+
+
+def job_id_for(evaluation_id: str, trial: int) -> str:
+    """Job ids are derived from their evaluation so a half-written batch can be completed
+    idempotently (re-inserting the same job is a no-op, not a duplicate)."""
+    return f"{evaluation_id}-{trial}"
+
+
+def derive_seed(run_seed: int, index: int, trial: int) -> int:
+    """Trial seed in [0, 2**31), a pure function of (run seed, evaluation index, trial).
+
+    A hash (not Python's randomised ``hash``) so every process and machine agrees.
+    """
+    digest = hashlib.blake2b(f"modgait:{run_seed}:{index}:{trial}".encode(), digest_size=8).digest()
+    return int.from_bytes(digest, "big") % SEED_MODULUS
+
+
+def aggregate(name: str, values: Sequence[float]) -> float:
+    """The evaluation fitness from its trial fitnesses."""
+    if not values:
+        raise ValueError("aggregate of no values")
+    if name == "min":
+        return float(min(values))
+    if name == "max":
+        return float(max(values))
+    if name == "mean":
+        return float(math.fsum(values) / len(values))
+    if name == "median":
+        return float(statistics.median(values))
+    raise ValueError(f"unknown aggregate {name!r}")
+
+
+def params_hash(params: Sequence[Sequence[float]]) -> str:
+    """Fingerprint of a batch, to tell a safe re-post from a different batch under one key."""
+    text = json.dumps([[float(x) for x in row] for row in params], separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def iso(ts: float | None) -> str | None:
+    """Epoch seconds -> ISO-8601 UTC string (millisecond precision), None stays None."""
+    if ts is None:
+        return None
+    return datetime.fromtimestamp(ts, UTC).isoformat(timespec="milliseconds").replace("+00:00", "Z")
+
+
+def encode_cursor(state: dict[str, Any]) -> str:
+    raw = json.dumps(state, separators=(",", ":")).encode()
+    return base64.urlsafe_b64encode(raw).decode().rstrip("=")
+
+
+def decode_cursor(cursor: str, fields: dict[str, tuple[type, ...]]) -> dict[str, Any]:
+    """Decode an opaque cursor and check every field's type, so nothing a client
+    crafted reaches a query unchecked."""
+    try:
+        padded = cursor + "=" * (-len(cursor) % 4)
+        state = json.loads(base64.urlsafe_b64decode(padded.encode()))
+    except (binascii.Error, ValueError, UnicodeDecodeError) as exc:
+        raise InvalidArgument("cursor is not valid") from exc
+    if not isinstance(state, dict) or set(state) != set(fields):
+        raise InvalidArgument("cursor is not valid")
+    for key, types in fields.items():
+        value = state[key]
+        if isinstance(value, bool) or not isinstance(value, types):
+            raise InvalidArgument("cursor is not valid")
+        if isinstance(value, float) and not math.isfinite(value):
+            raise InvalidArgument("cursor is not valid")
+    return state
+
+
+def median_of_sorted(values: Sequence[float]) -> float:
+    n = len(values)
+    mid = n // 2
+    return float(values[mid]) if n % 2 else float((values[mid - 1] + values[mid]) / 2)
+
+
+def cumulative_best(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Add ``best_so_far`` (running max of ``best``) to generation rows sorted by generation."""
+    out = []
+    best: float | None = None
+    for row in rows:
+        best = row["best"] if best is None else max(best, row["best"])
+        out.append({**row, "best_so_far": best})
+    return out
+
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def translate_errors(driver_errors: tuple[type[BaseException], ...]) -> Callable[[type], type]:
+    """Class decorator: every public method turns ``driver_errors`` into ``StoreUnavailable``.
+
+    Generators are wrapped too, so a failure while streaming an export is translated.
+    Our own ``StoreError``\\ s pass through untouched.
+    """
+
+    def wrap(fn: F) -> F:
+        if inspect.isgeneratorfunction(fn):
+
+            @functools.wraps(fn)
+            def gen_wrapper(*args: Any, **kwargs: Any) -> Any:
+                try:
+                    yield from fn(*args, **kwargs)
+                except StoreError:
+                    raise
+                except driver_errors as exc:
+                    raise StoreUnavailable(f"store unavailable: {type(exc).__name__}") from exc
+
+            return gen_wrapper  # type: ignore[return-value]
+
+        @functools.wraps(fn)
+        def wrapper(*args: Any, **kwargs: Any) -> Any:
+            try:
+                return fn(*args, **kwargs)
+            except StoreError:
+                raise
+            except driver_errors as exc:
+                raise StoreUnavailable(f"store unavailable: {type(exc).__name__}") from exc
+
+        return wrapper  # type: ignore[return-value]
+
+    def decorate(cls: type) -> type:
+        for name in dir(cls):
+            if name.startswith("_"):
+                continue
+            attr = inspect.getattr_static(cls, name)
+            if inspect.isfunction(attr):
+                setattr(cls, name, wrap(attr))
+        return cls
+
+    return decorate

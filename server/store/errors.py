@@ -1,0 +1,48 @@
+"""Errors raised by every store backend.
+
+Backends translate their driver's errors at their own edge (see ``server.store.base``),
+so the HTTP layer only ever sees these classes.
+"""
+
+from __future__ import annotations
+
+
+class StoreError(Exception):
+    """Base class of every store error."""
+
+
+class StoreUnavailable(StoreError):
+    """The database cannot be reached or is locked for too long (HTTP 503)."""
+
+
+class InvalidArgument(StoreError, ValueError):
+    """A request the store refuses as malformed, e.g. a forged cursor or a vector of the
+    wrong dimension (HTTP 400). The HTTP layer validates first; this is the last line."""
+
+
+class NotFound(StoreError):
+    """An id that does not exist (HTTP 404)."""
+
+    def __init__(self, kind: str, ident: str) -> None:
+        super().__init__(f"{kind} {ident!r} not found")
+        self.kind = kind
+        self.ident = ident
+
+
+class Conflict(StoreError):
+    """The request conflicts with the stored state (HTTP 409).
+
+    ``code`` is the snake_case error code returned to clients.
+    """
+
+    def __init__(self, code: str, message: str) -> None:
+        super().__init__(message)
+        self.code = code
+
+
+class LeaseLost(Conflict):
+    """A worker acted on a job it no longer holds (expired and reclaimed, or done)."""
+
+    def __init__(self, job_id: str) -> None:
+        super().__init__("lease_lost", f"the lease of job {job_id!r} is not held by this worker")
+        self.job_id = job_id

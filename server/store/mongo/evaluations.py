@@ -1,0 +1,271 @@
+"""MongoDB: evaluations, batches, history and export."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Iterator, Sequence
+from typing import Any
+
+import pymongo
+import pymongo.errors
+
+from ..common import (
+    TERMINAL_RUN_STATUSES,
+    cumulative_best,
+    decode_cursor,
+    derive_seed,
+    encode_cursor,
+    job_id_for,
+    new_id,
+    params_hash,
+)
+from ..errors import Conflict, InvalidArgument, NotFound
+from ..records import evaluation_record
+from .runs import as_row
+
+_EVAL_FIELDS = {"tf": 0, "batch_key": 0}
+
+
+def insert_ignoring_duplicates(collection: Any, docs: list[dict[str, Any]]) -> None:
+    """Insert documents whose ``_id``\\ s may already exist (completing a half-written batch)."""
+    if not docs:
+        return
+    try:
+        collection.insert_many(docs, ordered=False)
+    except pymongo.errors.BulkWriteError as exc:
+        if any(err.get("code") != 11000 for err in exc.details.get("writeErrors", [])):
+            raise
+
+
+class EvaluationsMixin:
+    """Needs ``RunsMixin._run_doc`` (composed in ``MongoStore``)."""
+
+    _runs: Any
+    _evals: Any
+    _jobs: Any
+    _mdb: Any
+    clock: Any
+
+    # ------------------------------------------------------------ helpers
+    def _eval_records(self, docs: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+        if not docs:
+            return []
+        ids = [doc["_id"] for doc in docs]
+        trials: dict[str, list[dict[str, Any]]] = {eid: [] for eid in ids}
+        for job in self._jobs.find({"evaluation_id": {"$in": ids}}):
+            trials[job["evaluation_id"]].append(as_row(job))
+        return [evaluation_record(as_row(doc), trials[doc["_id"]]) for doc in docs]
+
+    def _check_run(self, run_id: str) -> None:
+        if self._runs.count_documents({"_id": run_id}, limit=1) == 0:
+            raise NotFound("run", run_id)
+
+    def _eval_doc(self, run: dict[str, Any], eid: str, idx: int, generation: int, vec: Sequence[float], now: float) -> dict[str, Any]:
+        return {
+            "_id": eid, "run_id": run["_id"], "generation": int(generation), "idx": idx,
+            "params": [float(x) for x in vec], "status": "pending", "fitness": None,
+            "trials": run["trials"], "aggregate": run["aggregate"], "tf": {}, "n_done": 0, "n_failed": 0,
+            "created_at": now, "updated_at": now, "finished_at": None,
+        }  # fmt: skip
+
+    def _job_docs(self, run: dict[str, Any], eid: str, idx: int, now: float) -> list[dict[str, Any]]:
+        return [
+            {
+                "_id": job_id_for(eid, t), "run_id": run["_id"], "evaluation_id": eid, "idx": idx, "trial": t,
+                "seed": derive_seed(run["seed"], idx, t), "pool": run["pool"], "status": "pending", "attempt": 0,
+                "worker_id": None, "lease_expires_at": None, "created_at": now,
+            }  # fmt: skip
+            for t in range(run["trials"])
+        ]
+
+    # ----------------------------------------------------------- writes
+    def add_evaluations(
+        self,
+        run_id: str,
+        *,
+        generation: int,
+        params: Sequence[Sequence[float]],
+        batch_key: str | None = None,
+    ) -> tuple[list[str], bool]:
+        now = self.clock()
+        run = self._run_doc(run_id)  # type: ignore[attr-defined]
+        digest = params_hash(params)
+        batches = self._mdb.batches
+        batch_id = f"{run_id}:{batch_key}"
+        batch = batches.find_one({"_id": batch_id}) if batch_key is not None else None
+        if batch is not None:
+            if batch["params_hash"] != digest:
+                raise Conflict("batch_key_conflict", f"batch_key {batch_key!r} was already used with different params")
+            if batch.get("complete"):
+                return list(batch["ids"]), False
+        elif run["status"] in TERMINAL_RUN_STATUSES:
+            raise Conflict("run_closed", f"run {run_id!r} is {run['status']}; it takes no new evaluations")
+        for vec in params:
+            if len(vec) != run["dimension"]:
+                raise InvalidArgument(f"params vectors must have dimension {run['dimension']}, got {len(vec)}")
+        created = batch is None
+        if batch_key is not None and batch is None:
+            # claim the key first: of two concurrent identical posts exactly one inserts
+            batch = {"_id": batch_id, "run_id": run_id, "ids": [new_id() for _ in params], "params_hash": digest, "complete": False}
+            try:
+                batches.insert_one(batch)
+            except pymongo.errors.DuplicateKeyError:
+                return self.add_evaluations(run_id, generation=generation, params=params, batch_key=batch_key)
+        ids = list(batch["ids"]) if batch is not None else [new_id() for _ in params]
+        start = batch.get("index_start") if batch is not None else None
+        if start is None:
+            before = self._runs.find_one_and_update({"_id": run_id}, {"$inc": {"next_index": len(ids)}})
+            start = before["next_index"]
+            if batch is not None:
+                res = batches.update_one({"_id": batch_id, "index_start": {"$exists": False}}, {"$set": {"index_start": start}})
+                if res.modified_count == 0:  # a concurrent completer fixed the range first
+                    start = batches.find_one({"_id": batch_id})["index_start"]
+        evals, jobs = [], []
+        for i, (eid, vec) in enumerate(zip(ids, params, strict=True)):
+            evals.append(self._eval_doc(run, eid, start + i, generation, vec, now))
+            jobs.extend(self._job_docs(run, eid, start + i, now))
+        insert_ignoring_duplicates(self._evals, evals)
+        insert_ignoring_duplicates(self._jobs, jobs)
+        if batch is not None:
+            batches.update_one({"_id": batch_id}, {"$set": {"complete": True}})
+        self._runs.update_one({"_id": run_id, "status": "created"}, {"$set": {"status": "running", "updated_at": now}})
+        return ids, created
+
+    def insert_finished_evaluations(self, run_id: str, rows: Iterable[tuple[int, Sequence[float], float]]) -> int:
+        now = self.clock()
+        run = self._run_doc(run_id)  # type: ignore[attr-defined]
+        items = list(rows)
+        for _, vec, _ in items:
+            if len(vec) != run["dimension"]:
+                raise InvalidArgument(f"params vectors must have dimension {run['dimension']}")
+        before = self._runs.find_one_and_update({"_id": run_id}, {"$inc": {"next_index": len(items)}})
+        start = before["next_index"]
+        evals, jobs = [], []
+        best: tuple[float, str] | None = None
+        for i, (generation, vec, fitness) in enumerate(items):
+            eid, f = new_id(), float(fitness)
+            doc = self._eval_doc(run, eid, start + i, generation, vec, now)
+            doc.update(status="done", fitness=f, n_done=run["trials"], finished_at=now,
+                       tf={str(t): f for t in range(run["trials"])})  # fmt: skip
+            evals.append(doc)
+            for job in self._job_docs(run, eid, start + i, now):
+                job.update(status="done", attempt=1, fitness=f, started_at=now, finished_at=now)
+                jobs.append(job)
+            if best is None or f > best[0]:
+                best = (f, eid)
+        for chunk in range(0, len(evals), 10_000):
+            self._evals.insert_many(evals[chunk : chunk + 10_000], ordered=False)
+        for chunk in range(0, len(jobs), 10_000):
+            self._jobs.insert_many(jobs[chunk : chunk + 10_000], ordered=False)
+        if best is not None:
+            self._update_best(run_id, best[1], best[0], now)
+        return len(items)
+
+    def _update_best(self, run_id: str, evaluation_id: str, fitness: float, now: float) -> None:
+        # conditional on being better: concurrent finishers converge on the maximum
+        self._runs.update_one(
+            {"_id": run_id, "$or": [{"best_fitness": None}, {"best_fitness": {"$lt": fitness}}]},
+            {"$set": {"best_eval": evaluation_id, "best_fitness": fitness, "updated_at": now}},
+        )
+
+    # ------------------------------------------------------------ reads
+    def get_evaluation(self, evaluation_id: str) -> dict[str, Any]:
+        return self.get_evaluations([evaluation_id])[0]
+
+    def get_evaluations(self, ids: Sequence[str]) -> list[dict[str, Any]]:
+        found = {doc["_id"]: doc for doc in self._evals.find({"_id": {"$in": list(ids)}}, _EVAL_FIELDS)}
+        for eid in ids:
+            if eid not in found:
+                raise NotFound("evaluation", eid)
+        return self._eval_records([found[eid] for eid in ids])
+
+    def evaluation_statuses(self, ids: Sequence[str]) -> dict[str, str]:
+        out = {doc["_id"]: doc["status"] for doc in self._evals.find({"_id": {"$in": list(ids)}}, {"status": 1})}
+        for eid in ids:
+            if eid not in out:
+                raise NotFound("evaluation", eid)
+        return out
+
+    def list_evaluations(
+        self,
+        run_id: str,
+        *,
+        generation: int | None = None,
+        status: str | None = None,
+        sort: str = "index",
+        limit: int = 100,
+        cursor: str | None = None,
+    ):
+        if sort not in ("index", "fitness", "-fitness"):
+            raise InvalidArgument(f"unknown sort {sort!r}")
+        state = decode_cursor(cursor, {"f": (float, int, type(None)), "i": (int,)}) if cursor else None
+        self._check_run(run_id)
+        base: dict[str, Any] = {"run_id": run_id}
+        if generation is not None:
+            base["generation"] = generation
+        if status is not None:
+            base["status"] = status
+        docs: list[dict[str, Any]] = []
+        if sort == "index":
+            query = dict(base)
+            if state:
+                query["idx"] = {"$gt": state["i"]}
+            docs = list(self._evals.find(query, _EVAL_FIELDS).sort("idx", 1).limit(limit + 1))
+        else:
+            desc = sort == "-fitness"
+            if state is None or state["f"] is not None:
+                query = {**base, "fitness": {"$ne": None}}
+                if state is not None:
+                    cmp = "$lt" if desc else "$gt"
+                    query = {"$and": [query, {"$or": [{"fitness": {cmp: state["f"]}},
+                                                       {"fitness": state["f"], "idx": {"$gt": state["i"]}}]}]}  # fmt: skip
+                order = [("fitness", -1 if desc else 1), ("idx", 1)]
+                docs = list(self._evals.find(query, _EVAL_FIELDS).sort(order).limit(limit + 1))
+            if len(docs) <= limit:
+                query = {**base, "fitness": None}
+                if state is not None and state["f"] is None:
+                    query["idx"] = {"$gt": state["i"]}
+                docs += list(self._evals.find(query, _EVAL_FIELDS).sort("idx", 1).limit(limit + 1 - len(docs)))
+        more = len(docs) > limit
+        docs = docs[:limit]
+        next_cursor = None
+        if more:
+            last = docs[-1]
+            next_cursor = encode_cursor({"f": None if sort == "index" else last["fitness"], "i": last["idx"]})
+        return self._eval_records(docs), next_cursor
+
+    def best_evaluation(self, run_id: str) -> dict[str, Any] | None:
+        run = self._run_doc(run_id)  # type: ignore[attr-defined]
+        if not run.get("best_eval"):
+            return None
+        return self.get_evaluation(run["best_eval"])
+
+    def history(self, run_id: str) -> list[dict[str, Any]]:
+        self._check_run(run_id)
+        # sorted before grouping, so each generation's pushed fitnesses arrive in order and
+        # the median is picked inside the database; only one row per generation comes back
+        pipeline = [
+            {"$match": {"run_id": run_id, "status": "done"}},
+            {"$sort": {"generation": 1, "fitness": 1}},
+            {"$group": {"_id": "$generation", "n": {"$sum": 1}, "best": {"$max": "$fitness"},
+                        "worst": {"$min": "$fitness"}, "mean": {"$avg": "$fitness"}, "fs": {"$push": "$fitness"}}},
+            {"$project": {"n": 1, "best": 1, "worst": 1, "mean": 1,
+                          "lo": {"$arrayElemAt": ["$fs", {"$floor": {"$divide": [{"$subtract": ["$n", 1]}, 2]}}]},
+                          "hi": {"$arrayElemAt": ["$fs", {"$floor": {"$divide": ["$n", 2]}}]}}},
+            {"$sort": {"_id": 1}},
+        ]  # fmt: skip
+        rows = [
+            {"generation": row["_id"], "evaluations": row["n"], "best": row["best"], "mean": row["mean"],
+             "median": (row["lo"] + row["hi"]) / 2, "worst": row["worst"]}
+            for row in self._evals.aggregate(pipeline, allowDiskUse=True)
+        ]  # fmt: skip
+        return cumulative_best(rows)
+
+    def iter_evaluations(self, run_id: str, *, chunk: int = 1000) -> Iterator[dict[str, Any]]:
+        self._check_run(run_id)
+        last = -1
+        while True:
+            docs = list(self._evals.find({"run_id": run_id, "idx": {"$gt": last}}, _EVAL_FIELDS).sort("idx", 1).limit(chunk))
+            yield from self._eval_records(docs)
+            if len(docs) < chunk:
+                return
+            last = docs[-1]["idx"]

@@ -1,0 +1,117 @@
+"""Build wire-shaped records from the rows/documents of any backend.
+
+Backends hand in plain dicts with one internal field set (``id`` for the primary key,
+epoch-second floats for times, JSON text for user-supplied structures) and get back the
+dicts the API returns, so both backends answer byte-for-byte alike.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+from .common import iso
+
+COUNT_KEYS = ("pending", "running", "done", "failed")
+
+
+def loads(text: str | None) -> Any:
+    return None if text is None else json.loads(text)
+
+
+def run_record(row: dict[str, Any], counts: dict[str, int], best_params: list[float] | None) -> dict[str, Any]:
+    best = None
+    if row.get("best_eval") is not None and best_params is not None:
+        best = {"evaluation_id": row["best_eval"], "fitness": row["best_fitness"], "params": best_params}
+    return {
+        "id": row["id"],
+        "name": row["name"],
+        "status": row["status"],
+        "problem": loads(row["problem"]),
+        "dimension": row["dimension"],
+        "algorithm": loads(row["algorithm"]),
+        "budget": loads(row["budget"]),
+        "trials": row["trials"],
+        "aggregate": row["aggregate"],
+        "seed": row["seed"],
+        "generation": row["generation"],
+        "counts": {key: int(counts.get(key, 0)) for key in COUNT_KEYS},
+        "best": best,
+        "created_at": iso(row["created_at"]),
+        "updated_at": iso(row["updated_at"]),
+    }
+
+
+def trial_record(job: dict[str, Any]) -> dict[str, Any]:
+    return {
+        "trial": job["trial"],
+        "seed": job["seed"],
+        "status": job["status"],
+        "fitness": job.get("fitness"),
+        "worker_id": job.get("worker_id"),
+        "attempts": job.get("attempt", 0),
+        "metrics": loads(job.get("metrics")),
+        "error": job.get("error"),
+        "wall_time_s": job.get("wall_time_s"),
+        "started_at": iso(job.get("started_at")),
+        "finished_at": iso(job.get("finished_at")),
+    }
+
+
+def evaluation_record(ev: dict[str, Any], trials: list[dict[str, Any]]) -> dict[str, Any]:
+    return {
+        "id": ev["id"],
+        "run_id": ev["run_id"],
+        "generation": ev["generation"],
+        "index": ev["idx"],
+        "params": ev["params"],
+        "status": ev["status"],
+        "fitness": ev.get("fitness"),
+        "trials": [trial_record(job) for job in sorted(trials, key=lambda j: j["trial"])],
+        "created_at": iso(ev["created_at"]),
+        "finished_at": iso(ev.get("finished_at")),
+    }
+
+
+def job_record(job: dict[str, Any], params: list[float], problem: dict[str, Any]) -> dict[str, Any]:
+    return {
+        "job_id": job["id"],
+        "run_id": job["run_id"],
+        "evaluation_id": job["evaluation_id"],
+        "trial": job["trial"],
+        "seed": job["seed"],
+        "params": params,
+        "problem": problem,
+        "attempt": job["attempt"],
+        "lease_expires_at": iso(job["lease_expires_at"]),
+    }
+
+
+def worker_record(row: dict[str, Any], alive: bool) -> dict[str, Any]:
+    return {
+        "worker_id": row["worker_id"],
+        "host": row.get("host"),
+        "first_seen": iso(row.get("first_seen")),
+        "last_seen": iso(row["last_seen"]),
+        "jobs_done": int(row.get("jobs_done", 0)),
+        "jobs_failed": int(row.get("jobs_failed", 0)),
+        "current_job": row.get("current_job"),
+        "alive": alive,
+    }
+
+
+def artifact_record(row: dict[str, Any]) -> dict[str, Any]:
+    return {
+        "name": row["name"],
+        "content_type": row["content_type"],
+        "size": int(row["size"]),
+        "created_at": iso(row["created_at"]),
+    }
+
+
+def host_of(worker_id: str) -> str:
+    """``host-1234-0`` -> ``host``: worker ids name host, pid and slot (see worker/)."""
+    parts = worker_id.rsplit("-", 2)
+    if len(parts) == 3 and parts[1].isdigit() and parts[2].isdigit():
+        return parts[0]
+    return worker_id

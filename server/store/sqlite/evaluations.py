@@ -1,0 +1,303 @@
+"""SQLite: evaluations, batches, history and export."""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+from collections.abc import Iterable, Iterator, Sequence
+from typing import Any
+
+from ..common import (
+    TERMINAL_RUN_STATUSES,
+    decode_cursor,
+    derive_seed,
+    encode_cursor,
+    job_id_for,
+    new_id,
+    params_hash,
+)
+from ..errors import Conflict, InvalidArgument, NotFound
+from ..records import evaluation_record
+from .connection import Database
+
+_EVAL_COLS = "id, run_id, generation, idx, params, status, fitness, created_at, finished_at"
+
+
+class EvaluationsMixin:
+    """Needs ``RunsMixin._run_row`` (composed in ``SqliteStore``)."""
+
+    _db: Database
+    clock: Any
+
+    # ------------------------------------------------------------ helpers
+    def _eval_records(self, conn: sqlite3.Connection, rows: Sequence[sqlite3.Row]) -> list[dict[str, Any]]:
+        if not rows:
+            return []
+        ids = [row["id"] for row in rows]
+        trials: dict[str, list[dict[str, Any]]] = {eid: [] for eid in ids}
+        # chunks keep us below SQLite's bound-parameter limit
+        for start in range(0, len(ids), 500):
+            part = ids[start : start + 500]
+            marks = ",".join("?" * len(part))
+            for job in conn.execute(f"SELECT * FROM jobs WHERE evaluation_id IN ({marks})", part):
+                trials[job["evaluation_id"]].append(dict(job))
+        out = []
+        for row in rows:
+            ev = dict(row)
+            ev["params"] = json.loads(ev["params"])
+            out.append(evaluation_record(ev, trials[ev["id"]]))
+        return out
+
+    def _check_run(self, conn: sqlite3.Connection, run_id: str) -> None:
+        if conn.execute("SELECT 1 FROM runs WHERE id = ?", (run_id,)).fetchone() is None:
+            raise NotFound("run", run_id)
+
+    # ----------------------------------------------------------- writes
+    def add_evaluations(
+        self,
+        run_id: str,
+        *,
+        generation: int,
+        params: Sequence[Sequence[float]],
+        batch_key: str | None = None,
+    ) -> tuple[list[str], bool]:
+        now = self.clock()
+        digest = params_hash(params)
+        with self._db.write() as conn:
+            run = self._run_row(conn, run_id)
+            if batch_key is not None:
+                seen = conn.execute(
+                    "SELECT ids, params_hash FROM batches WHERE run_id = ? AND batch_key = ?", (run_id, batch_key)
+                ).fetchone()
+                if seen is not None:
+                    if seen["params_hash"] != digest:
+                        raise Conflict(
+                            "batch_key_conflict",
+                            f"batch_key {batch_key!r} was already used with different params",
+                        )
+                    return json.loads(seen["ids"]), False
+            if run["status"] in TERMINAL_RUN_STATUSES:
+                raise Conflict("run_closed", f"run {run_id!r} is {run['status']}; it takes no new evaluations")
+            for row in params:
+                if len(row) != run["dimension"]:
+                    raise InvalidArgument(f"params vectors must have dimension {run['dimension']}, got {len(row)}")
+            start = run["next_index"]
+            ids = [new_id() for _ in params]
+            conn.executemany(
+                "INSERT INTO evaluations (id, run_id, generation, idx, params, status, batch_key, created_at, updated_at)"
+                " VALUES (?, ?, ?, ?, ?, 'pending', ?, ?, ?)",
+                [
+                    (eid, run_id, generation, start + i, json.dumps([float(x) for x in row]), batch_key, now, now)
+                    for i, (eid, row) in enumerate(zip(ids, params, strict=True))
+                ],
+            )
+            conn.executemany(
+                "INSERT INTO jobs (id, run_id, evaluation_id, trial, seed, pool, status) VALUES (?, ?, ?, ?, ?, ?, 'pending')",
+                [
+                    (job_id_for(eid, t), run_id, eid, t, derive_seed(run["seed"], start + i, t), run["pool"])
+                    for i, eid in enumerate(ids)
+                    for t in range(run["trials"])
+                ],
+            )
+            status = "running" if run["status"] == "created" else run["status"]
+            conn.execute(
+                "UPDATE runs SET next_index = ?, status = ?, updated_at = ? WHERE id = ?",
+                (start + len(ids), status, now, run_id),
+            )
+            if batch_key is not None:
+                conn.execute(
+                    "INSERT INTO batches (run_id, batch_key, ids, params_hash) VALUES (?, ?, ?, ?)",
+                    (run_id, batch_key, json.dumps(ids), digest),
+                )
+        return ids, True
+
+    def insert_finished_evaluations(self, run_id: str, rows: Iterable[tuple[int, Sequence[float], float]]) -> int:
+        now = self.clock()
+        count = 0
+        with self._db.write() as conn:
+            run = self._run_row(conn, run_id)
+            start = run["next_index"]
+            evals, jobs = [], []
+            best: tuple[float, str] | None = None
+            for i, (generation, vec, fitness) in enumerate(rows):
+                if len(vec) != run["dimension"]:
+                    raise InvalidArgument(f"params vectors must have dimension {run['dimension']}")
+                eid = new_id()
+                idx = start + i
+                evals.append((eid, run_id, int(generation), idx, json.dumps([float(x) for x in vec]), float(fitness), now, now, now))
+                for t in range(run["trials"]):
+                    jobs.append((job_id_for(eid, t), run_id, eid, t, derive_seed(run["seed"], idx, t), run["pool"], float(fitness), now, now))
+                if best is None or fitness > best[0]:
+                    best = (float(fitness), eid)
+                count += 1
+            conn.executemany(
+                "INSERT INTO evaluations (id, run_id, generation, idx, params, status, fitness, created_at, updated_at, finished_at)"
+                " VALUES (?, ?, ?, ?, ?, 'done', ?, ?, ?, ?)",
+                evals,
+            )
+            conn.executemany(
+                "INSERT INTO jobs (id, run_id, evaluation_id, trial, seed, pool, status, attempt, fitness, started_at, finished_at)"
+                " VALUES (?, ?, ?, ?, ?, ?, 'done', 1, ?, ?, ?)",
+                jobs,
+            )
+            conn.execute("UPDATE runs SET next_index = ?, updated_at = ? WHERE id = ?", (start + count, now, run_id))
+            if best is not None:
+                conn.execute(
+                    "UPDATE runs SET best_eval = ?, best_fitness = ? WHERE id = ? AND (best_fitness IS NULL OR best_fitness < ?)",
+                    (best[1], best[0], run_id, best[0]),
+                )
+        return count
+
+    # ------------------------------------------------------------ reads
+    def get_evaluation(self, evaluation_id: str) -> dict[str, Any]:
+        return self.get_evaluations([evaluation_id])[0]
+
+    def get_evaluations(self, ids: Sequence[str]) -> list[dict[str, Any]]:
+        with self._db.read() as conn:
+            found: dict[str, sqlite3.Row] = {}
+            for start in range(0, len(ids), 500):
+                part = list(ids[start : start + 500])
+                marks = ",".join("?" * len(part))
+                for row in conn.execute(f"SELECT {_EVAL_COLS} FROM evaluations WHERE id IN ({marks})", part):
+                    found[row["id"]] = row
+            for eid in ids:
+                if eid not in found:
+                    raise NotFound("evaluation", eid)
+            return self._eval_records(conn, [found[eid] for eid in ids])
+
+    def evaluation_statuses(self, ids: Sequence[str]) -> dict[str, str]:
+        out: dict[str, str] = {}
+        conn = self._db.conn()
+        for start in range(0, len(ids), 500):
+            part = list(ids[start : start + 500])
+            marks = ",".join("?" * len(part))
+            for eid, status in conn.execute(f"SELECT id, status FROM evaluations WHERE id IN ({marks})", part):
+                out[eid] = status
+        for eid in ids:
+            if eid not in out:
+                raise NotFound("evaluation", eid)
+        return out
+
+    def list_evaluations(
+        self,
+        run_id: str,
+        *,
+        generation: int | None = None,
+        status: str | None = None,
+        sort: str = "index",
+        limit: int = 100,
+        cursor: str | None = None,
+    ):
+        if sort not in ("index", "fitness", "-fitness"):
+            raise InvalidArgument(f"unknown sort {sort!r}")
+        base, args = ["run_id = ?"], [run_id]
+        if generation is not None:
+            base.append("generation = ?")
+            args.append(generation)
+        if status is not None:
+            base.append("status = ?")
+            args.append(status)
+        state = decode_cursor(cursor, {"f": (float, int, type(None)), "i": (int,)}) if cursor else None
+        with self._db.read() as conn:
+            self._check_run(conn, run_id)
+            rows: list[sqlite3.Row] = []
+            if sort == "index":
+                where = list(base)
+                wargs = list(args)
+                if state:
+                    where.append("idx > ?")
+                    wargs.append(state["i"])
+                rows = conn.execute(
+                    f"SELECT {_EVAL_COLS} FROM evaluations WHERE {' AND '.join(where)} ORDER BY idx LIMIT ?",
+                    [*wargs, limit + 1],
+                ).fetchall()
+            else:
+                # two phases with one meaning on every backend: evaluations with a fitness by
+                # (fitness, index), then those without one by index
+                desc = sort == "-fitness"
+                if state is None or state["f"] is not None:
+                    where = [*base, "fitness IS NOT NULL"]
+                    wargs = list(args)
+                    if state is not None:
+                        cmp = "<" if desc else ">"
+                        where.append(f"(fitness {cmp} ? OR (fitness = ? AND idx > ?))")
+                        wargs += [state["f"], state["f"], state["i"]]
+                    order = "fitness DESC, idx" if desc else "fitness, idx"
+                    rows = conn.execute(
+                        f"SELECT {_EVAL_COLS} FROM evaluations WHERE {' AND '.join(where)} ORDER BY {order} LIMIT ?",
+                        [*wargs, limit + 1],
+                    ).fetchall()
+                if len(rows) <= limit:
+                    where = [*base, "fitness IS NULL"]
+                    wargs = list(args)
+                    if state is not None and state["f"] is None:
+                        where.append("idx > ?")
+                        wargs.append(state["i"])
+                    rows += conn.execute(
+                        f"SELECT {_EVAL_COLS} FROM evaluations WHERE {' AND '.join(where)} ORDER BY idx LIMIT ?",
+                        [*wargs, limit + 1 - len(rows)],
+                    ).fetchall()
+            more = len(rows) > limit
+            rows = rows[:limit]
+            records = self._eval_records(conn, rows)
+        next_cursor = None
+        if more:
+            last = rows[-1]
+            next_cursor = encode_cursor({"f": None if sort == "index" else last["fitness"], "i": last["idx"]})
+        return records, next_cursor
+
+    def best_evaluation(self, run_id: str) -> dict[str, Any] | None:
+        with self._db.read() as conn:
+            run = self._run_row(conn, run_id)
+            if run["best_eval"] is None:
+                return None
+            row = conn.execute(f"SELECT {_EVAL_COLS} FROM evaluations WHERE id = ?", (run["best_eval"],)).fetchone()
+            return self._eval_records(conn, [row])[0]
+
+    def history(self, run_id: str) -> list[dict[str, Any]]:
+        # fitness IS NOT NULL exactly for done evaluations; the (run_id, generation, fitness)
+        # index delivers rows already partitioned and ordered, so the window needs no sort
+        sql = """
+        WITH d AS (
+            SELECT generation AS g, fitness AS f,
+                   ROW_NUMBER() OVER (PARTITION BY generation ORDER BY fitness) AS rn,
+                   COUNT(*) OVER (PARTITION BY generation) AS n
+            FROM evaluations WHERE run_id = ? AND fitness IS NOT NULL
+        )
+        SELECT g, MAX(n) AS n, MAX(f) AS best, AVG(f) AS mean, MIN(f) AS worst,
+               AVG(CASE WHEN rn IN ((n + 1) / 2, (n + 2) / 2) THEN f END) AS median,
+               MAX(MAX(f)) OVER (ORDER BY g ROWS UNBOUNDED PRECEDING) AS best_so_far
+        FROM d GROUP BY g ORDER BY g
+        """
+        with self._db.read() as conn:
+            self._check_run(conn, run_id)
+            rows = conn.execute(sql, (run_id,)).fetchall()
+        return [
+            {
+                "generation": row["g"],
+                "evaluations": row["n"],
+                "best": row["best"],
+                "mean": row["mean"],
+                "median": row["median"],
+                "worst": row["worst"],
+                "best_so_far": row["best_so_far"],
+            }
+            for row in rows
+        ]
+
+    def iter_evaluations(self, run_id: str, *, chunk: int = 1000) -> Iterator[dict[str, Any]]:
+        with self._db.read() as conn:
+            self._check_run(conn, run_id)
+        last = -1
+        while True:
+            # a fresh snapshot per chunk: a long export never pins the WAL
+            with self._db.read() as conn:
+                rows = conn.execute(
+                    f"SELECT {_EVAL_COLS} FROM evaluations WHERE run_id = ? AND idx > ? ORDER BY idx LIMIT ?",
+                    (run_id, last, chunk),
+                ).fetchall()
+                records = self._eval_records(conn, rows)
+            yield from records
+            if len(rows) < chunk:
+                return
+            last = rows[-1]["idx"]

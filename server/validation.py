@@ -1,0 +1,104 @@
+"""Validation at the boundary: JSON bodies, query strings and path ids.
+
+Bodies are parsed with a JSON reader that refuses NaN/Infinity (and numbers that overflow
+to infinity), then validated by the strict models of ``modgait.wire``. Nothing from a
+request reaches a store query without passing through here.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from typing import Any, TypeVar
+
+from flask import current_app, request
+from pydantic import BaseModel, ValidationError
+from werkzeug.routing import BaseConverter
+
+from modgait.wire import ARTIFACT_NAME_PATTERN, ID_PATTERN
+
+from .errors import ApiError
+
+M = TypeVar("M", bound=BaseModel)
+
+
+class IdConverter(BaseConverter):
+    """``<id:run_id>``: a path segment that is a well-formed id (others are plain 404s)."""
+
+    regex = ID_PATTERN.strip("^$")
+
+
+class ArtifactNameConverter(BaseConverter):
+    regex = ARTIFACT_NAME_PATTERN.strip("^$")
+
+
+def _reject_constant(name: str) -> float:
+    raise ValueError(f"{name} is not allowed: numbers must be finite")
+
+
+def _finite_float(text: str) -> float:
+    value = float(text)
+    if not math.isfinite(value):
+        raise ValueError(f"number {text[:40]} is out of range")
+    return value
+
+
+def loads_strict(data: bytes | str) -> Any:
+    """``json.loads`` that refuses non-finite numbers. Raises ``ApiError`` (400)."""
+    try:
+        return json.loads(data, parse_constant=_reject_constant, parse_float=_finite_float)
+    except RecursionError:
+        raise ApiError(400, "invalid_json", "JSON nested too deeply") from None
+    except ValueError as exc:  # includes JSONDecodeError and UnicodeDecodeError
+        raise ApiError(400, "invalid_json", f"body is not valid JSON: {str(exc)[:200]}") from None
+
+
+def read_json(*, require_type: bool = True) -> Any:
+    """The request's JSON document, size-checked (413) and parsed strictly (400/415)."""
+    if require_type and request.mimetype != "application/json":
+        raise ApiError(415, "unsupported_media_type", "send the body as application/json")
+    limit = current_app.config["MAX_JSON_BYTES"]
+    if request.content_length is not None and request.content_length > limit:
+        raise ApiError(413, "payload_too_large", f"JSON bodies are limited to {limit} bytes")
+    data = request.get_data(cache=False)
+    if len(data) > limit:
+        raise ApiError(413, "payload_too_large", f"JSON bodies are limited to {limit} bytes")
+    return loads_strict(data)
+
+
+def _errors(exc: ValidationError) -> list[dict[str, str]]:
+    # loc + message only: echoing the input could reflect huge or hostile values
+    return [
+        {"loc": ".".join(str(part) for part in err["loc"]), "msg": err["msg"], "type": err["type"]}
+        for err in exc.errors(include_url=False, include_input=False)[:20]
+    ]
+
+
+def _summary(details: list[dict[str, str]]) -> str:
+    first = details[0] if details else {"loc": "", "msg": "invalid"}
+    where = f"{first['loc']}: " if first["loc"] else ""
+    more = f" (and {len(details) - 1} more)" if len(details) > 1 else ""
+    return f"{where}{first['msg']}{more}"
+
+
+def parse_body(model: type[M], *, require_type: bool = True) -> M:
+    """Validate the JSON body against ``model`` (400 ``invalid_body`` with details)."""
+    data = read_json(require_type=require_type)
+    try:
+        return model.model_validate(data)
+    except ValidationError as exc:
+        details = _errors(exc)
+        raise ApiError(400, "invalid_body", f"invalid body: {_summary(details)}", details) from None
+
+
+def parse_query(model: type[M]) -> M:
+    """Validate the query string against ``model`` (400 ``invalid_query``)."""
+    args = request.args
+    for key in args:
+        if len(args.getlist(key)) > 1:
+            raise ApiError(400, "invalid_query", f"query parameter {key!r} given more than once")
+    try:
+        return model.model_validate(args.to_dict())
+    except ValidationError as exc:
+        details = _errors(exc)
+        raise ApiError(400, "invalid_query", f"invalid query: {_summary(details)}", details) from None

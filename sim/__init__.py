@@ -1,0 +1,66 @@
+"""modgait simulation: robots, controllers and one-trial evaluation in pybullet.
+
+Public API (pybullet is imported only when a locomotion trial is simulated, so
+``import sim`` and ``import sim.problem`` stay light for the server):
+
+- ``parse_problem(data) -> Problem``, ``ProblemError``, ``problem_json_schema()``
+- ``evaluate(problem, params, seed) -> TrialResult``
+- ``evaluate_many(problem, params, seeds) -> list[TrialResult]`` and
+  ``evaluate_min(problem, params, seeds) -> (fitness, [TrialResult])`` (min of N trials)
+- ``render_gif(problem, params, seed, out_path, ...)``
+- ``PRESET_NAMES``, ``PRESET_HELP``, ``Builder``, ``build_layout``, ``DEFAULTS``
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+from sim.defaults import DEFAULTS, PERTURBATION, PhysicalDefaults
+from sim.problem import (
+    BenchmarkProblem,
+    LocomotionProblem,
+    Problem,
+    ProblemError,
+    parse_problem,
+    problem_json_schema,
+)
+from sim.robot import PRESET_HELP, PRESET_NAMES, Builder, ModuleSpec, RobotError, build_layout
+
+# names served lazily from their modules (``sim.render`` pulls in pybullet when used)
+_LAZY: dict[str, str] = {
+    "TrialResult": "sim.trial",
+    "evaluate": "sim.trial",
+    "evaluate_many": "sim.trial",
+    "evaluate_min": "sim.trial",
+    "render_gif": "sim.render",
+}
+
+__all__ = [
+    "DEFAULTS",
+    "PERTURBATION",
+    "PRESET_HELP",
+    "PRESET_NAMES",
+    "BenchmarkProblem",
+    "Builder",
+    "LocomotionProblem",
+    "ModuleSpec",
+    "PhysicalDefaults",
+    "Problem",
+    "ProblemError",
+    "RobotError",
+    "TrialResult",
+    "build_layout",
+    "evaluate",
+    "evaluate_many",
+    "evaluate_min",
+    "parse_problem",
+    "problem_json_schema",
+    "render_gif",
+]
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'sim' has no attribute {name!r}")

@@ -1,0 +1,90 @@
+"""Controller specifications: the ``controller`` part of a problem (no physics, no state).
+
+Each spec knows its parameter count for a robot (``dimension(n_dofs)``); the stateful
+controllers live in ``sim.controllers.fourier`` / ``cpg`` / ``lsm`` and are created by
+``sim.controllers.make_controller``. Parameters are always in [-1, 1]; the mapping to
+physical values is documented on each model and in docs/sim.md.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+
+class _ControllerBase(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    def dimension(self, n_dofs: int) -> int:  # pragma: no cover - overridden
+        raise NotImplementedError
+
+
+class FourierSpec(_ControllerBase):
+    """theta_j(t) = h_j * (c_j/2 + sum_k (a_jk cos(2 pi k f t) + b_jk sin(2 pi k f t)) / H).
+
+    Per DoF j: offset c_j, then (a_jk, b_jk) for k = 1..H; h_j is the half range of the
+    joint. Dimension = n_dofs * (1 + 2H): 20 for the quadruped with H = 2.
+    """
+
+    type: Literal["fourier"]
+    harmonics: int = Field(2, ge=1, le=8, description="harmonics H per joint")
+    frequency_hz: float = Field(1.0, gt=0.0, le=5.0, description="base frequency f")
+
+    def dimension(self, n_dofs: int) -> int:
+        return n_dofs * (1 + 2 * self.harmonics)
+
+
+class CPGSpec(_ControllerBase):
+    """EPFL coupled phase oscillators (report ch. 3.2), one per DoF, coupled along the body.
+
+    Parameters (3 n_dofs): [frequency, amplitude_1..n, offset_1..n, phase_2..n]:
+    frequency f = freq_min + (p+1)/2 (freq_max - freq_min) shared by all oscillators;
+    amplitude R_j = (p+1)/2 h_j; offset X_j = p h_j / 2; phase psi_j = p pi (psi_1 = 0),
+    giving phase biases phi_ij = psi_j - psi_i on every coupling edge (so any gait of
+    fixed phase lags is reachable). Dimension: 12 for the quadruped.
+    """
+
+    type: Literal["cpg"]
+    freq_min_hz: float = Field(0.2, gt=0.0, le=10.0)
+    freq_max_hz: float = Field(2.0, gt=0.0, le=10.0)
+    coupling_weight: float = Field(10.0, ge=0.0, le=100.0, description="w_ij on coupling edges (1/s)")
+    convergence_gain: float = Field(20.0, gt=0.0, le=200.0, description="a_r = a_x (1/s)")
+    feedback_gain: float = Field(
+        0.0, ge=0.0, le=10.0, description="a_phi of the sensory-feedback term (0 = off)"
+    )
+
+    @model_validator(mode="after")
+    def _freq_order(self) -> CPGSpec:
+        if self.freq_min_hz >= self.freq_max_hz:
+            raise ValueError("freq_min_hz must be smaller than freq_max_hz")
+        return self
+
+    def dimension(self, n_dofs: int) -> int:
+        return 1 + n_dofs + n_dofs + (n_dofs - 1)
+
+
+class LSMSpec(_ControllerBase):
+    """Echo-state reservoir (report ch. 3.3) with learned output weights.
+
+    A fixed random reservoir of ``neurons`` tanh units (built from ``reservoir_seed``, so
+    every worker builds the same one) runs tau dx/dt = -x + tanh(W_r x); joint angles are
+    (pi/2) tanh(W_o x), clipped to the joint range. Parameters: W_o (n_dofs x neurons,
+    row-major) = p * weight_scale. Dimension: 20 for the quadruped with 5 neurons.
+    """
+
+    type: Literal["lsm"]
+    neurons: int = Field(5, ge=2, le=64, description="reservoir size N")
+    spectral_radius: float = Field(
+        1.5, gt=1.0, le=5.0, description="spectral radius of W_r (> 1 so the reservoir oscillates)"
+    )
+    frequency_hz: float = Field(1.0, gt=0.0, le=5.0, description="target oscillation frequency")
+    reservoir_seed: int = Field(0, ge=0, le=2**31 - 1)
+    weight_scale: float = Field(2.0, gt=0.0, le=20.0, description="|W_o| for a parameter of 1")
+
+    def dimension(self, n_dofs: int) -> int:
+        return n_dofs * self.neurons
+
+
+ControllerSpec = Annotated[FourierSpec | CPGSpec | LSMSpec, Field(discriminator="type")]
+CONTROLLER_NAMES: tuple[str, ...] = ("fourier", "cpg", "lsm")

@@ -1,0 +1,76 @@
+"""Physical and numerical defaults of the simulation, in one place (SI units).
+
+Every number a robot or a trial needs and that a problem JSON does not set comes from
+``DEFAULTS`` below. The values follow small hobby-grade modular robots: 0.1 m cubes,
+hobby servos of about 1.5 N·m, rubber-ish feet on a wooden floor (friction 0.9).
+``docs/sim.md`` repeats this table.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class PhysicalDefaults:
+    # geometry: every module occupies one cell of a cubic grid of this pitch
+    module_size_m: float = 0.1
+    # hinge/vertebra halves are slimmer than a cube so a bent joint does not rub its parent
+    joint_width_m: float = 0.08
+    # masses (a servo is ~55 g, a cube with battery/electronics a few hundred grams)
+    core_mass_kg: float = 0.30
+    block_mass_kg: float = 0.15
+    hinge_half_mass_kg: float = 0.06
+    vertebra_half_mass_kg: float = 0.09
+    # hobby servo: +-90 deg, 1.5 N·m; a vertebra bends less but is stronger (report ch. 2.3)
+    hinge_range_rad: float = math.pi / 2
+    hinge_torque_nm: float = 1.5
+    vertebra_range_rad: float = math.pi / 4
+    vertebra_torque_nm: float = 2.5
+    # position servo gains of pybullet's POSITION_CONTROL (unitless, per step)
+    servo_position_gain: float = 0.3
+    servo_velocity_gain: float = 1.0
+    # optional PID servo (report ch. 3.1): torque = kp*e + ki*int(e) + kd*de/dt, clipped
+    pid_kp: float = 8.0
+    pid_ki: float = 0.5
+    pid_kd: float = 0.2
+    # contact and world
+    friction: float = 0.9
+    gravity_m_s2: float = 9.81
+    # numerics
+    timestep_s: float = 1.0 / 240.0
+    control_hz: float = 100.0
+    duration_s: float = 20.0
+    settle_max_s: float = 1.5
+    settle_min_s: float = 0.25
+    # the robot is considered at rest when the core moves slower than this
+    settle_speed_m_s: float = 0.01
+    spawn_clearance_m: float = 0.005
+    # unphysical-behaviour guards: a servo of this class cannot exceed ~6 rad/s; far above
+    # that (or a core faster than a sprinter) means the solver blew up
+    max_joint_speed_rad_s: float = 40.0
+    max_core_speed_m_s: float = 8.0
+    max_core_height_m: float = 3.0
+    penalty_fitness: float = -1.0
+    # size limits that keep a trial fast and the JSON small
+    max_modules: int = 40
+    max_dofs: int = 24
+    path_points: int = 200
+
+
+DEFAULTS = PhysicalDefaults()
+
+
+@dataclass(frozen=True)
+class PerturbationDefaults:
+    """Spread of the per-trial perturbations drawn from the trial seed (uniform +-value)."""
+
+    heading_rad: float = math.pi  # initial yaw: any direction
+    friction_rel: float = 0.10  # ground friction x (1 +- 10 %)
+    joint_angle_rad: float = 0.05  # initial joint angles
+    mass_rel: float = 0.05  # every link's mass x (1 +- 5 %)
+    torque_rel: float = 0.05  # every servo's torque limit x (1 +- 5 %)
+
+
+PERTURBATION = PerturbationDefaults()

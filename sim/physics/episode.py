@@ -1,0 +1,251 @@
+"""One trial in pybullet: build, settle, run the controller, watch for blow-ups.
+
+The loop runs the controller at the control rate (not every physics step): per control
+tick it sends one ``setJointMotorControlArray``, steps the physics the 2-3 steps of the
+period, then reads all joint states and the core pose in one call each. That keeps the
+Python overhead a small fraction of ``stepSimulation`` itself (see bench/sim_speed.py).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import pybullet as pb
+
+from sim.controllers.base import Controller
+from sim.defaults import DEFAULTS
+from sim.physics.body import BuiltRobot, build_robot
+from sim.physics.world import fresh_world
+from sim.problem import SimSettings
+from sim.robot.layout import RobotLayout
+
+
+@dataclass(frozen=True)
+class EpisodePlan:
+    """Everything a trial needs besides the controller (perturbations already drawn)."""
+
+    layout: RobotLayout
+    settings: SimSettings
+    heading_rad: float
+    friction: float
+    joint_noise: np.ndarray  # added to the initial joint angles (rad), per DoF
+    module_mass_factors: np.ndarray  # per module (all links of a module share it)
+    torque_factors: np.ndarray  # per DoF
+
+
+@dataclass
+class EpisodeOutcome:
+    start_xy: tuple[float, float] = (0.0, 0.0)
+    end_xyz: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    end_yaw: float = 0.0
+    flipped: bool = False
+    settled: bool = False
+    settle_time_s: float = 0.0
+    sim_time_s: float = 0.0
+    steps: int = 0
+    energy_j: float = 0.0
+    max_joint_speed: float = 0.0
+    unphysical: str | None = None
+    path: list[list[float]] = field(default_factory=list)
+    wall_time_s: float = 0.0
+
+
+FrameHook = Callable[[float, tuple[float, float, float]], None]
+
+
+def _tick_boundaries(n_ticks: int, ratio: float) -> list[int]:
+    """Physics step index at which each control tick starts (ratio = steps per tick)."""
+    return [int(math.floor(k * ratio + 1e-9)) for k in range(n_ticks + 1)]
+
+
+class _Servos:
+    """Joint servos: pybullet's torque-limited position motor, or the report's PID."""
+
+    def __init__(self, built: BuiltRobot, layout: RobotLayout, plan: EpisodePlan) -> None:
+        self.body = built.body
+        self.joints = built.joint_indices
+        self.torque = np.array([d.torque for d in layout.dofs]) * plan.torque_factors
+        self.pid = plan.settings.servo == "pid"
+        n = len(self.joints)
+        self._kp = [DEFAULTS.servo_position_gain] * n
+        self._kd = [DEFAULTS.servo_velocity_gain] * n
+        self._forces = self.torque.tolist()
+        self._integral = np.zeros(n)
+        self.hold = np.zeros(n)  # PID torque held over the control period
+        if self.pid:  # switch pybullet's default velocity motors off
+            pb.setJointMotorControlArray(self.body, self.joints, pb.VELOCITY_CONTROL, forces=[0.0] * n)
+
+    def command(self, targets: np.ndarray, q: np.ndarray, qd: np.ndarray, dt: float) -> None:
+        if not self.pid:
+            pb.setJointMotorControlArray(
+                self.body, self.joints, pb.POSITION_CONTROL, targetPositions=targets.tolist(),
+                forces=self._forces, positionGains=self._kp, velocityGains=self._kd,
+            )
+            return
+        err = targets - q
+        self._integral = np.clip(self._integral + err * dt, -1.0, 1.0)
+        tau = DEFAULTS.pid_kp * err + DEFAULTS.pid_ki * self._integral - DEFAULTS.pid_kd * qd
+        self.hold = np.clip(tau, -self.torque, self.torque)
+
+    def before_step(self) -> None:
+        # pybullet clears TORQUE_CONTROL after every step: re-apply the held torque
+        if self.pid:
+            pb.setJointMotorControlArray(self.body, self.joints, pb.TORQUE_CONTROL, forces=self.hold.tolist())
+
+
+def _spawn(plan: EpisodePlan, controller: Controller, visual: bool) -> tuple[BuiltRobot, np.ndarray]:
+    layout = plan.layout
+    link_modules = _link_modules(layout)
+    factors = np.concatenate([[plan.module_mass_factors[0]], plan.module_mass_factors[link_modules]])
+    orn = pb.getQuaternionFromEuler((0.0, 0.0, plan.heading_rad))
+    built = build_robot(layout, (0.0, 0.0, 1.0), orn, factors, visual=visual)
+    lower, upper = layout.joint_ranges()
+    q_hold = controller.initial_targets()
+    q0 = np.clip(q_hold + plan.joint_noise, lower, upper)
+    for j, q in zip(built.joint_indices, q0, strict=True):
+        pb.resetJointState(built.body, j, float(q))
+    # start just above the ground: lowest point of any part at the clearance height
+    min_z = min(pb.getAABB(built.body, link)[0][2] for link in range(-1, built.n_links))
+    pos, orn = pb.getBasePositionAndOrientation(built.body)
+    pb.resetBasePositionAndOrientation(built.body, (pos[0], pos[1], pos[2] - min_z + DEFAULTS.spawn_clearance_m), orn)
+    return built, q_hold
+
+
+def _link_modules(layout: RobotLayout) -> np.ndarray:
+    """Module index of every link (base excluded), in the order body.py creates them."""
+    out: list[int] = []
+    for m in layout.modules[1:]:
+        n = {"block": 1, "hinge": 2, "vertebra": 3}[m.type]
+        out += [m.index] * n
+    return np.array(out, dtype=int)
+
+
+def run_episode(
+    plan: EpisodePlan,
+    controller: Controller,
+    frame_hook: FrameHook | None = None,
+    frame_interval_s: float = 0.1,
+) -> EpisodeOutcome:
+    wall0 = time.perf_counter()
+    s = plan.settings
+    dt = s.timestep_s
+    fresh_world(dt, s.gravity_m_s2, plan.friction)
+    built, q_hold = _spawn(plan, controller, visual=frame_hook is not None)
+    body, joints = built.body, built.joint_indices
+    servos = _Servos(built, plan.layout, plan)
+    out = EpisodeOutcome()
+    ratio = 1.0 / (s.control_hz * dt)
+    limits = (DEFAULTS.max_joint_speed_rad_s, DEFAULTS.max_core_speed_m_s, DEFAULTS.max_core_height_m)
+    n = len(joints)
+    q, qd = np.zeros(n), np.zeros(n)
+
+    def read() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        states = pb.getJointStates(body, joints)
+        return (np.fromiter((st[0] for st in states), float, n), np.fromiter((st[1] for st in states), float, n),
+                np.fromiter((st[3] for st in states), float, n))
+
+    def check(qd_now: np.ndarray) -> tuple[tuple[float, float, float], str | None]:
+        pos, _ = pb.getBasePositionAndOrientation(body)
+        vel, _ = pb.getBaseVelocity(body)
+        speed = math.sqrt(vel[0] ** 2 + vel[1] ** 2 + vel[2] ** 2)
+        if not (math.isfinite(speed) and math.isfinite(pos[0] + pos[1] + pos[2]) and np.all(np.isfinite(qd_now))):
+            return pos, "nan"
+        if qd_now.size and float(np.max(np.abs(qd_now))) > limits[0]:
+            return pos, "joint_speed"
+        if speed > limits[1]:
+            return pos, "core_speed"
+        if pos[2] > limits[2]:
+            return pos, "exploded"
+        return pos, None
+
+    # settle: hold the initial posture until the robot is at rest (or settle_max_s)
+    settle_ticks = int(s.settle_max_s * s.control_hz)
+    bounds = _tick_boundaries(settle_ticks, ratio)
+    servos.command(q_hold, q, qd, 1.0 / s.control_hz)
+    steps = 0
+    for k in range(settle_ticks):
+        for _ in range(bounds[k + 1] - bounds[k]):
+            servos.before_step()
+            pb.stepSimulation()
+        steps = bounds[k + 1]
+        q, qd, _ = read()
+        if servos.pid:
+            servos.command(q_hold, q, qd, (bounds[k + 1] - bounds[k]) * dt)
+        pos, bad = check(qd)
+        if bad:
+            out.unphysical = bad
+            break
+        t = steps * dt
+        if t >= DEFAULTS.settle_min_s:
+            lin, ang = pb.getBaseVelocity(body)
+            if math.hypot(*lin) < DEFAULTS.settle_speed_m_s and math.hypot(*ang) < 10 * DEFAULTS.settle_speed_m_s:
+                out.settled = True
+                break
+    out.settle_time_s = steps * dt
+    pos, _ = pb.getBasePositionAndOrientation(body)
+    x0, y0 = pos[0], pos[1]
+    out.start_xy = (x0, y0)
+    out.path = [[0.0, 0.0, 0.0]]
+    run_steps = int(round(s.duration_s / dt))
+    n_ticks = max(1, int(math.ceil(run_steps / ratio - 1e-9)))
+    bounds = [min(b, run_steps) for b in _tick_boundaries(n_ticks, ratio)]
+    stride = max(1, math.ceil(n_ticks / (DEFAULTS.path_points - 2)))
+    frame_every = max(1, int(round(frame_interval_s * s.control_hz)))
+    if frame_hook is not None:
+        frame_hook(0.0, pos)
+    energy, max_qd = 0.0, 0.0
+    done_steps = 0
+    for k in range(n_ticks if out.unphysical is None else 0):
+        n_steps = bounds[k + 1] - bounds[k]
+        if n_steps <= 0:
+            continue
+        period = n_steps * dt
+        targets = controller.step(period, qd)
+        servos.command(targets, q, qd, period)
+        for _ in range(n_steps):
+            servos.before_step()
+            pb.stepSimulation()
+        done_steps = bounds[k + 1]
+        q, qd, tau = read()
+        energy += float(np.abs(tau * qd).sum()) * period
+        pos, bad = check(qd)
+        if qd.size:
+            max_qd = max(max_qd, float(np.max(np.abs(qd))))
+        if bad:
+            out.unphysical = bad
+            break
+        t = done_steps * dt
+        if (k + 1) % stride == 0 or k == n_ticks - 1:
+            out.path.append([round(t, 4), round(pos[0] - x0, 5), round(pos[1] - y0, 5)])
+        if frame_hook is not None and (k + 1) % frame_every == 0:
+            frame_hook(t, pos)
+    pos, orn = pb.getBasePositionAndOrientation(body)
+    rot = pb.getMatrixFromQuaternion(orn)
+    out.end_xyz = (pos[0], pos[1], pos[2])
+    out.end_yaw = math.atan2(rot[3], rot[0])
+    out.flipped = rot[8] < 0.0  # core's up axis points down
+    out.sim_time_s = done_steps * dt
+    out.steps = steps + done_steps
+    out.energy_j = energy
+    out.max_joint_speed = max_qd
+    out.wall_time_s = time.perf_counter() - wall0
+    return out
+
+
+def bare_stepping_time(plan: EpisodePlan, controller: Controller, n_steps: int) -> float:
+    """Wall time of ``n_steps`` bare stepSimulation calls on the same freshly built robot
+    (servos holding the initial posture); the baseline of bench/sim_speed.py."""
+    s = plan.settings
+    fresh_world(s.timestep_s, s.gravity_m_s2, plan.friction)
+    built, q_hold = _spawn(plan, controller, visual=False)
+    servos = _Servos(built, plan.layout, plan)
+    servos.command(q_hold, np.zeros(len(q_hold)), np.zeros(len(q_hold)), 0.01)
+    step = pb.stepSimulation
+    t0 = time.perf_counter()
+    for _ in range(n_steps):
+        step()
+    return time.perf_counter() - t0

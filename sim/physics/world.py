@@ -1,0 +1,41 @@
+"""The process-wide pybullet client and a clean world per trial.
+
+One DIRECT client per process is reused across trials, but every trial starts with
+``resetSimulation`` and rebuilds the plane and the robot from scratch, so no hidden
+contact or solver state survives from one trial to the next (the report's "jumping bug").
+"""
+
+from __future__ import annotations
+
+import pybullet as pb
+
+_client: int | None = None
+
+
+def client() -> int:
+    """Connect once per process (DIRECT: headless, no GUI, no threads)."""
+    global _client
+    if _client is None or not pb.isConnected(_client):
+        _client = pb.connect(pb.DIRECT)
+    return _client
+
+
+def fresh_world(timestep_s: float, gravity_m_s2: float, friction: float) -> int:
+    """Reset to an empty world with a flat ground plane; returns the plane's body id."""
+    cid = client()
+    pb.resetSimulation(physicsClientId=cid)
+    pb.setPhysicsEngineParameter(
+        fixedTimeStep=timestep_s,
+        numSubSteps=0,
+        deterministicOverlappingPairs=1,
+        physicsClientId=cid,
+    )
+    pb.setGravity(0.0, 0.0, -gravity_m_s2, physicsClientId=cid)
+    plane = pb.createMultiBody(0.0, pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=cid), physicsClientId=cid)
+    # pybullet multiplies the two bodies' frictions: robot links get 1, the ground mu
+    pb.changeDynamics(plane, -1, lateralFriction=friction, restitution=0.0, physicsClientId=cid)
+    return plane
+
+
+def step() -> None:
+    pb.stepSimulation()

@@ -1,0 +1,180 @@
+"""The problem JSON of protocol.md as pydantic models (pure: no pybullet).
+
+``parse_problem(data)`` validates and normalises a problem (defaults filled in, unknown
+fields refused), ``Problem.dimension`` is the length of its parameter vectors and
+``problem_json_schema()`` the JSON schema for OpenAPI. Locomotion robots are placed and
+checked here (``sim.robot.layout``), so an impossible robot is refused when a run is
+created, not when the first worker simulates it.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Any, Literal
+
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    PrivateAttr,
+    TypeAdapter,
+    ValidationError,
+    model_validator,
+)
+
+from sim.controllers.spec import CONTROLLER_NAMES, ControllerSpec, CPGSpec, FourierSpec, LSMSpec
+from sim.defaults import DEFAULTS, PERTURBATION
+from sim.robot.layout import RobotError, RobotLayout, build_layout
+from sim.robot.presets import PRESET_NAMES, RobotSpec
+from sim.robot.spec import ModuleSpec
+
+BENCHMARK_FUNCTIONS: tuple[str, ...] = ("sphere", "rosenbrock", "rastrigin")
+MAX_BENCHMARK_DIMENSION = 1000
+
+__all__ = [
+    "BENCHMARK_FUNCTIONS",
+    "CONTROLLER_NAMES",
+    "PRESET_NAMES",
+    "BenchmarkProblem",
+    "CPGSpec",
+    "FourierSpec",
+    "LSMSpec",
+    "LocomotionProblem",
+    "ModuleSpec",
+    "PerturbationSpec",
+    "Problem",
+    "ProblemError",
+    "SimSettings",
+    "parse_problem",
+    "problem_json_schema",
+]
+
+
+class ProblemError(ValueError):
+    """An invalid problem. ``details`` lists ``{"loc": "a.b.c", "msg": "..."}`` entries."""
+
+    def __init__(self, message: str, details: list[dict[str, Any]] | None = None) -> None:
+        super().__init__(message)
+        self.details: list[dict[str, Any]] = details or []
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class PerturbationSpec(_Strict):
+    """Per-trial perturbations drawn from the trial seed (uniform in +-value)."""
+
+    enabled: bool = True
+    heading_rad: float = Field(PERTURBATION.heading_rad, ge=0.0, le=math.pi)
+    friction_rel: float = Field(PERTURBATION.friction_rel, ge=0.0, le=0.5)
+    joint_angle_rad: float = Field(PERTURBATION.joint_angle_rad, ge=0.0, le=0.5)
+    mass_rel: float = Field(PERTURBATION.mass_rel, ge=0.0, le=0.5)
+    torque_rel: float = Field(PERTURBATION.torque_rel, ge=0.0, le=0.5)
+
+
+class SimSettings(_Strict):
+    """World and numerics of one trial. Defaults: ``sim.defaults.DEFAULTS``."""
+
+    duration_s: float = Field(DEFAULTS.duration_s, gt=0.0, le=300.0, description="controlled run time")
+    timestep_s: float = Field(DEFAULTS.timestep_s, ge=1.0 / 2000.0, le=1.0 / 50.0)
+    control_hz: float = Field(DEFAULTS.control_hz, ge=1.0, le=2000.0, description="servo/controller rate")
+    settle_max_s: float = Field(
+        DEFAULTS.settle_max_s, ge=0.0, le=10.0, description="longest settle phase before the run"
+    )
+    servo: Literal["position", "pid"] = Field("position", description="pybullet position servo or the report's PID")
+    friction: float = Field(DEFAULTS.friction, gt=0.0, le=5.0)
+    gravity_m_s2: float = Field(DEFAULTS.gravity_m_s2, ge=0.0, le=30.0)
+    terrain: Literal["flat"] = "flat"
+    perturbation: PerturbationSpec = Field(default_factory=PerturbationSpec)
+
+    @model_validator(mode="after")
+    def _rate(self) -> SimSettings:
+        if self.control_hz * self.timestep_s > 1.0 + 1e-9:
+            raise ValueError(
+                f"control_hz ({self.control_hz:g}) cannot exceed the physics rate 1/timestep_s "
+                f"({1.0 / self.timestep_s:g})"
+            )
+        return self
+
+
+class LocomotionProblem(_Strict):
+    kind: Literal["locomotion"]
+    robot: RobotSpec
+    controller: ControllerSpec
+    sim: SimSettings = Field(default_factory=SimSettings)
+    _layout: RobotLayout = PrivateAttr()
+
+    @model_validator(mode="after")
+    def _place(self) -> LocomotionProblem:
+        try:
+            self._layout = build_layout(self.robot.body())
+        except RobotError as exc:
+            raise ValueError(f"robot: {exc}") from None
+        return self
+
+    @property
+    def layout(self) -> RobotLayout:
+        return self._layout
+
+    @property
+    def dimension(self) -> int:
+        return self.controller.dimension(self._layout.n_dofs)
+
+
+class BenchmarkProblem(_Strict):
+    kind: Literal["benchmark"]
+    function: Literal["sphere", "rosenbrock", "rastrigin"]
+    dimension: int = Field(ge=1, le=MAX_BENCHMARK_DIMENSION)
+
+
+Problem = Annotated[LocomotionProblem | BenchmarkProblem, Field(discriminator="kind")]
+_ADAPTER: TypeAdapter[LocomotionProblem | BenchmarkProblem] = TypeAdapter(Problem)
+
+
+def parse_problem(data: Any) -> LocomotionProblem | BenchmarkProblem:
+    """Validate and normalise a problem dict (an already-parsed problem is returned as is).
+
+    Raises ``ProblemError`` whose message names the offending field or module.
+    """
+    if isinstance(data, LocomotionProblem | BenchmarkProblem):
+        return data
+    if not isinstance(data, dict):
+        raise ProblemError("problem must be a JSON object", [{"loc": "", "msg": "not an object"}])
+    try:
+        return _ADAPTER.validate_python(data)
+    except ValidationError as exc:
+        details = [
+            {"loc": _clean_loc(err["loc"]), "msg": err["msg"].removeprefix("Value error, ")}
+            for err in exc.errors(include_url=False, include_input=False, include_context=False)
+        ]
+        for d in details:  # model-level robot checks carry their field in the message
+            if not d["loc"] and d["msg"].startswith("robot: "):
+                d["loc"], d["msg"] = "robot", d["msg"][len("robot: ") :]
+        summary = "; ".join(f"{d['loc']}: {d['msg']}" if d["loc"] else d["msg"] for d in details[:5])
+        if len(details) > 5:
+            summary += f"; and {len(details) - 5} more"
+        raise ProblemError(f"invalid problem: {summary}", details) from None
+
+
+_UNION_TAGS = {
+    "": ("locomotion", "benchmark"),
+    "robot": (*PRESET_NAMES, "tree"),
+    "controller": CONTROLLER_NAMES,
+}
+
+
+def _clean_loc(loc: tuple[int | str, ...]) -> str:
+    """Drop pydantic's union-tag entries ('locomotion', 'quadruped', ...) from a location."""
+    out: list[str] = []
+    for part in loc:
+        prev = out[-1] if out else ""
+        if isinstance(part, str) and part in _UNION_TAGS.get(prev, ()) and (prev or not out):
+            continue
+        out.append(str(part))
+    return ".".join(out)
+
+
+def problem_json_schema() -> dict[str, Any]:
+    """JSON schema of a problem (a discriminated union on ``kind``)."""
+    return _ADAPTER.json_schema()

@@ -1,0 +1,148 @@
+"""One trial -> one fitness: ``evaluate(problem, params, seed) -> TrialResult``.
+
+Locomotion: the world is rebuilt from scratch, the robot is spawned just above the
+ground with perturbations drawn from ``seed``, settles while holding the controller's
+initial posture, then runs ``sim.duration_s``. Fitness is the planar distance of the core
+from its settled position. Unphysical behaviour (NaN, a joint faster than
+``DEFAULTS.max_joint_speed_rad_s``, a core faster than ``max_core_speed_m_s`` or higher
+than ``max_core_height_m``) stops the trial with ``DEFAULTS.penalty_fitness`` and
+``metrics["unphysical"]`` naming the reason; it never raises.
+
+Perturbations (uniform, drawn in this order from ``numpy.random.default_rng(seed)``):
+initial heading +-heading_rad, ground friction x (1 +- friction_rel), initial joint
+angles +-joint_angle_rad, mass of each module x (1 +- mass_rel), torque limit of each
+servo x (1 +- torque_rel). Same problem + params + seed -> bit-identical result.
+
+Benchmark problems return -f(x) without pybullet (see ``sim.benchmarks``).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from sim import benchmarks
+from sim.controllers import check_params, make_controller
+from sim.defaults import DEFAULTS
+from sim.problem import BenchmarkProblem, LocomotionProblem, parse_problem
+
+log = logging.getLogger(__name__)
+
+ProblemLike = dict[str, Any] | LocomotionProblem | BenchmarkProblem
+
+
+@dataclass(frozen=True)
+class TrialResult:
+    fitness: float  # maximised, always finite
+    metrics: dict[str, Any] = field(default_factory=dict)  # JSON-safe
+
+    def to_json(self) -> dict[str, Any]:
+        return {"fitness": self.fitness, "metrics": self.metrics}
+
+
+def draw_plan(problem: LocomotionProblem, seed: int) -> Any:
+    """The ``EpisodePlan`` of a trial: nominal values plus the seed's perturbations."""
+    from sim.physics.episode import EpisodePlan  # pybullet only when simulating
+
+    layout = problem.layout
+    pert = problem.sim.perturbation
+    rng = np.random.default_rng(int(seed))
+    n_dofs, n_modules = layout.n_dofs, len(layout.modules)
+    u = rng.uniform  # draw every value even when disabled, so the stream never shifts
+    heading = u(-1.0, 1.0)
+    friction = u(-1.0, 1.0)
+    joints = u(-1.0, 1.0, n_dofs)
+    masses = u(-1.0, 1.0, n_modules)
+    torques = u(-1.0, 1.0, n_dofs)
+    on = 1.0 if pert.enabled else 0.0
+    return EpisodePlan(
+        layout=layout,
+        settings=problem.sim,
+        heading_rad=float(on * pert.heading_rad * heading),
+        friction=float(problem.sim.friction * (1.0 + on * pert.friction_rel * friction)),
+        joint_noise=on * pert.joint_angle_rad * joints,
+        module_mass_factors=1.0 + on * pert.mass_rel * masses,
+        torque_factors=1.0 + on * pert.torque_rel * torques,
+    )
+
+
+def evaluate(problem: ProblemLike, params: Sequence[float] | np.ndarray, seed: int) -> TrialResult:
+    """Evaluate one trial. Raises ``ProblemError``/``ValueError`` only for invalid input
+    (bad problem, wrong-length or non-finite params); simulation trouble is penalised."""
+    prob = parse_problem(problem)
+    if isinstance(prob, BenchmarkProblem):
+        vec = check_params(np.asarray(params, dtype=float), prob.dimension)
+        f = benchmarks.value(prob.function, vec)
+        fitness = -f if math.isfinite(f) else -1e300
+        return TrialResult(fitness, {"value": f if math.isfinite(f) else None})
+    return _locomotion(prob, params, seed)
+
+
+def _locomotion(prob: LocomotionProblem, params: Sequence[float] | np.ndarray, seed: int) -> TrialResult:
+    from sim.physics import run_episode
+
+    wall0 = time.perf_counter()
+    controller = make_controller(prob.controller, params, prob.layout)  # validates params
+    plan = draw_plan(prob, seed)
+    out = run_episode(plan, controller)
+    return result_from_outcome(out, plan, time.perf_counter() - wall0, seed)
+
+
+def result_from_outcome(out: Any, plan: Any, wall_s: float, seed: int) -> TrialResult:
+    dx = out.end_xyz[0] - out.start_xy[0]
+    dy = out.end_xyz[1] - out.start_xy[1]
+    distance = math.hypot(dx, dy)
+    finite = all(math.isfinite(v) for v in (distance, out.energy_j, out.max_joint_speed, out.end_yaw))
+    unphysical = out.unphysical or (None if finite else "nan")
+    fitness = DEFAULTS.penalty_fitness if unphysical else distance
+    if unphysical:
+        log.warning("trial seed=%s unphysical=%s at t=%.2fs: penalised", seed, unphysical, out.sim_time_s)
+
+    def num(v: float, nd: int = 6) -> float | None:
+        return round(float(v), nd) if math.isfinite(v) else None
+
+    metrics: dict[str, Any] = {
+        "distance": num(distance) if finite else None,
+        "displacement": [num(dx), num(dy)],
+        "heading_rad": num(out.end_yaw),
+        "initial_heading_rad": num(plan.heading_rad),
+        "travel_direction_rad": num(math.atan2(dy, dx)) if distance > 1e-9 else None,
+        "energy_j": num(out.energy_j),
+        "max_joint_speed_rad_s": num(out.max_joint_speed),
+        "flipped": bool(out.flipped),
+        "settled": bool(out.settled),
+        "settle_time_s": num(out.settle_time_s),
+        "sim_time_s": num(out.sim_time_s),
+        "sim_steps": int(out.steps),
+        "wall_time_s": round(wall_s, 4),
+        "unphysical": unphysical,
+        "friction": num(plan.friction),
+        "path": [p for p in out.path if all(math.isfinite(v) for v in p)][: DEFAULTS.path_points],
+    }
+    return TrialResult(float(fitness), metrics)
+
+
+def evaluate_many(problem: ProblemLike, params: Sequence[float] | np.ndarray, seeds: Sequence[int]) -> list[TrialResult]:
+    """One trial per seed, in order (same process, each from a fresh world)."""
+    prob = parse_problem(problem)
+    return [evaluate(prob, params, s) for s in seeds]
+
+
+def evaluate_min(problem: ProblemLike, params: Sequence[float] | np.ndarray, seeds: Sequence[int]) -> tuple[float, list[TrialResult]]:
+    """The min-of-N fitness (robust, not lucky) and the individual trials."""
+    if not seeds:
+        raise ValueError("evaluate_min needs at least one seed")
+    results = evaluate_many(problem, params, seeds)
+    return min(r.fitness for r in results), results
+
+
+def trial_seeds(base_seed: int, trials: int) -> list[int]:
+    """Seeds for ``trials`` local trials of one vector (the CLI's convention)."""
+    ss = np.random.SeedSequence(int(base_seed))
+    return [int(s.generate_state(1)[0]) for s in ss.spawn(trials)]

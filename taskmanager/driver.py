@@ -1,0 +1,360 @@
+"""The run driver: the task manager's loop over one run.
+
+    ask a population -> POST it as batch "g<generation>" -> wait until all are done
+    -> tell the fitnesses (a failed evaluation counts as -inf) -> PATCH the run's
+    generation -> ... until the budget or the optimiser's own stop -> mark it finished
+
+Resuming needs no state besides the server's: the optimiser is rebuilt from the run's
+algorithm and seed, and the stored generations are replayed through it (ask, check the
+asked vectors equal the stored batch, tell the stored fitnesses). Because optimisers are
+deterministic and trials seeded by the server, a driver killed at any moment and started
+again reaches the same final result, and the stored batches are reused rather than
+evaluated again (re-posting a batch key is idempotent).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import random
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from modgait.client import ApiClient, ServerUnavailable
+
+log = logging.getLogger(__name__)
+
+FINAL_STATUSES = ("done", "failed")
+_MATCH_ATOL = 1e-9
+
+
+class DriverError(RuntimeError):
+    """The run cannot be driven (its stored history does not fit its optimiser, ...)."""
+
+
+class RunStopped(DriverError):
+    """Somebody else ended the run (e.g. cancelled it from the command line)."""
+
+
+@dataclass
+class GenerationReport:
+    """What one finished generation looks like; passed to the progress callback."""
+
+    run_id: str
+    generation: int
+    evaluations_done: int
+    max_evaluations: int | None
+    size: int
+    failed: int
+    best: float | None
+    mean: float | None
+    best_so_far: float | None
+    replayed: bool
+
+
+@dataclass
+class DriveResult:
+    run_id: str
+    status: str
+    generations: int
+    evaluations: int
+    best_fitness: float | None
+    best_params: list[float] | None
+    best_evaluation_id: str | None
+    gif_path: str | None = None
+    reused_evaluations: int = 0
+    posted_evaluations: int = 0
+    history: list[GenerationReport] = field(default_factory=list)
+
+
+def _default_make_optimiser(name: str, dimension: int, seed: int, options: dict[str, Any]) -> Any:
+    from taskmanager.optimisers import make_optimiser
+
+    return make_optimiser(name, dimension, seed, options)
+
+
+class RunDriver:
+    """Drives one run already created on the server.
+
+    Args:
+        client: API client.
+        run_id: the run.
+        make_optimiser: ``(name, dimension, seed, options) -> Optimiser``.
+        on_generation: progress callback, one call per finished generation.
+        on_wait: called while waiting, with (generation, done, total).
+        wait_s: long-poll length of each `evaluations/wait`.
+        patience_s: how long to keep retrying while the server is unreachable (None: forever).
+    """
+
+    def __init__(
+        self,
+        client: ApiClient,
+        run_id: str,
+        *,
+        make_optimiser: Callable[[str, int, int, dict[str, Any]], Any] = _default_make_optimiser,
+        on_generation: Callable[[GenerationReport], None] | None = None,
+        on_wait: Callable[[int, int, int], None] | None = None,
+        wait_s: float = 30.0,
+        patience_s: float | None = None,
+    ) -> None:
+        self.client = client
+        self.run_id = run_id
+        self.make_optimiser = make_optimiser
+        self.on_generation = on_generation
+        self.on_wait = on_wait
+        self.wait_s = wait_s
+        self.patience_s = patience_s
+        self._rng = random.Random()
+
+    # -- server calls that survive the server going away ------------------------------
+
+    def _call(self, what: str, fn: Callable[[], Any]) -> Any:
+        """Every call the driver makes is idempotent, so it can be repeated until the
+        server is back (bounded by `patience_s`)."""
+        started = time.monotonic()
+        failures = 0
+        while True:
+            try:
+                return fn()
+            except ServerUnavailable as err:
+                waited = time.monotonic() - started
+                if self.patience_s is not None and waited > self.patience_s:
+                    raise
+                pause = self._rng.uniform(0.5, 1.0) * min(30.0, 2.0 ** min(failures, 5))
+                failures += 1
+                log.warning(
+                    "run %s: server unavailable during %s (%s); retrying in %.1fs",
+                    self.run_id,
+                    what,
+                    err.message,
+                    pause,
+                )
+                time.sleep(pause)
+
+    # -- the loop ---------------------------------------------------------------------
+
+    def drive(self) -> DriveResult:
+        run = self._call("get run", lambda: self.client.get_run(self.run_id))
+        budget = run.get("budget") or {}
+        max_evals = budget.get("max_evaluations")
+        max_gens = budget.get("max_generations")
+        result = DriveResult(self.run_id, run["status"], 0, 0, None, None, None)
+        if run["status"] in ("finished", "cancelled"):
+            log.info("run %s is already %s", self.run_id, run["status"])
+            self._fill_best(result)
+            return result
+
+        algorithm = run["algorithm"]
+        optimiser = self.make_optimiser(
+            algorithm["name"], int(run["dimension"]), int(run["seed"]), dict(algorithm.get("options") or {})
+        )
+        stored = self._stored_generations()
+        if stored:
+            log.info(
+                "run %s: replaying %d stored generation(s) (%d evaluations)",
+                self.run_id,
+                len(stored),
+                sum(len(v) for v in stored.values()),
+            )
+        if run["status"] != "running":
+            run = self._call("mark running", lambda: self.client.patch_run(self.run_id, status="running"))
+        current_generation = int(run.get("generation") or 0)
+
+        best_so_far: float | None = None
+        generation = 0
+        while True:
+            if max_evals is not None and result.evaluations >= max_evals:
+                log.info("run %s: evaluation budget %d reached", self.run_id, max_evals)
+                break
+            if max_gens is not None and generation >= max_gens:
+                log.info("run %s: generation budget %d reached", self.run_id, max_gens)
+                break
+            if optimiser.done:
+                log.info("run %s: optimiser %s stopped by itself", self.run_id, algorithm["name"])
+                break
+            vectors = [np.asarray(v, dtype=float) for v in optimiser.ask()]
+            batch = vectors
+            if max_evals is not None and len(vectors) > max_evals - result.evaluations:
+                # The last population would overrun the budget: evaluate only what fits.
+                # It is never told (the run ends here), so optimisers needing whole
+                # populations are not fed a partial one.
+                batch = vectors[: max_evals - result.evaluations]
+            existing = stored.pop(generation, None)
+            if existing is not None:
+                ids = self._check_stored(generation, batch, existing)
+                result.reused_evaluations += len(ids)
+                evaluations = {e["id"]: e for e in existing if e["status"] in FINAL_STATUSES}
+            else:
+                ids = self._call(
+                    f"post generation {generation}",
+                    lambda g=generation, b=batch: self.client.post_evaluations(
+                        self.run_id, g, f"g{g}", [v.tolist() for v in b]
+                    ),
+                )
+                result.posted_evaluations += len(ids)
+                evaluations = {}
+                log.info("run %s: posted generation %d (%d evaluations)", self.run_id, generation, len(ids))
+            if generation != current_generation:
+                self._call(
+                    "record generation",
+                    lambda g=generation: self.client.patch_run(self.run_id, generation=g),
+                )
+                current_generation = generation
+            replayed = len(evaluations) == len(ids)
+            if not replayed:
+                evaluations.update(self._wait(generation, ids, evaluations))
+            fitnesses = [_fitness(evaluations[i]) for i in ids]
+            result.evaluations += len(ids)
+            if len(batch) == len(vectors):
+                optimiser.tell(vectors, fitnesses)
+            report = self._report(generation, ids, fitnesses, evaluations, result, max_evals, replayed)
+            if report.best is not None and (best_so_far is None or report.best > best_so_far):
+                best_so_far = report.best
+            report.best_so_far = best_so_far
+            result.history.append(report)
+            if self.on_generation is not None:
+                self.on_generation(report)
+            generation += 1
+            result.generations = generation
+            if len(batch) < len(vectors):
+                break
+        if stored:
+            log.warning(
+                "run %s: stored generations %s were not reached by the optimiser and are ignored",
+                self.run_id,
+                sorted(stored),
+            )
+        self._call("mark finished", lambda: self.client.patch_run(self.run_id, status="finished"))
+        result.status = "finished"
+        log.info("run %s finished: %d generations, %d evaluations", self.run_id, result.generations, result.evaluations)
+        self._fill_best(result)
+        return result
+
+    # -- pieces -----------------------------------------------------------------------
+
+    def _stored_generations(self) -> dict[int, list[dict[str, Any]]]:
+        evaluations = self._call(
+            "read stored evaluations",
+            lambda: list(self.client.iter_evaluations(self.run_id, sort="index")),
+        )
+        by_generation: dict[int, list[dict[str, Any]]] = {}
+        for ev in evaluations:
+            by_generation.setdefault(int(ev["generation"]), []).append(ev)
+        for evs in by_generation.values():
+            evs.sort(key=lambda e: int(e["index"]))
+        return by_generation
+
+    def _check_stored(
+        self, generation: int, batch: Sequence[np.ndarray], existing: list[dict[str, Any]]
+    ) -> list[str]:
+        """The replayed optimiser must ask exactly what was stored, or resuming would
+        silently diverge from the original run."""
+        if len(existing) != len(batch):
+            raise DriverError(
+                f"run {self.run_id}: stored generation {generation} has {len(existing)} "
+                f"evaluations but the optimiser asks for {len(batch)}; the run's algorithm, "
+                "options or budget do not match its history"
+            )
+        for k, (vec, ev) in enumerate(zip(batch, existing, strict=True)):
+            stored = np.asarray(ev["params"], dtype=float)
+            if stored.shape != vec.shape or not np.allclose(stored, vec, rtol=0, atol=_MATCH_ATOL):
+                raise DriverError(
+                    f"run {self.run_id}: generation {generation} vector {k} differs from the "
+                    f"stored evaluation {ev['id']}; the optimiser is not reproducing this run"
+                )
+        return [ev["id"] for ev in existing]
+
+    def _wait(
+        self, generation: int, ids: list[str], known: dict[str, dict[str, Any]]
+    ) -> dict[str, dict[str, Any]]:
+        done: dict[str, dict[str, Any]] = dict(known)
+        pending = [i for i in ids if i not in done]
+        while pending:
+            answer = self._call(
+                f"wait for generation {generation}",
+                lambda p=pending: self.client.wait_evaluations(p, self.wait_s),
+            )
+            for ev in answer.get("done", []):
+                if ev.get("status") in FINAL_STATUSES:
+                    done[ev["id"]] = ev
+            pending = [i for i in ids if i not in done]
+            if self.on_wait is not None:
+                self.on_wait(generation, len(ids) - len(pending), len(ids))
+            if pending:
+                run = self._call("check run", lambda: self.client.get_run(self.run_id))
+                if run["status"] in ("cancelled", "finished", "failed"):
+                    raise RunStopped(f"run {self.run_id} was {run['status']} by someone else")
+                log.debug(
+                    "run %s generation %d: %d/%d done", self.run_id, generation, len(ids) - len(pending), len(ids)
+                )
+        return done
+
+    def _report(
+        self,
+        generation: int,
+        ids: list[str],
+        fitnesses: list[float],
+        evaluations: dict[str, dict[str, Any]],
+        result: DriveResult,
+        max_evals: int | None,
+        replayed: bool,
+    ) -> GenerationReport:
+        finite = [f for f in fitnesses if math.isfinite(f)]
+        return GenerationReport(
+            run_id=self.run_id,
+            generation=generation,
+            evaluations_done=result.evaluations,
+            max_evaluations=max_evals,
+            size=len(ids),
+            failed=sum(1 for i in ids if evaluations[i]["status"] == "failed"),
+            best=max(finite) if finite else None,
+            mean=sum(finite) / len(finite) if finite else None,
+            best_so_far=None,
+            replayed=replayed,
+        )
+
+    def _fill_best(self, result: DriveResult) -> None:
+        best = self._call("read best", lambda: self.client.best(self.run_id))
+        if best is not None:
+            result.best_fitness = best.get("fitness")
+            result.best_params = best.get("params")
+            result.best_evaluation_id = best.get("id")
+
+
+def _fitness(evaluation: dict[str, Any]) -> float:
+    """The value told to the optimiser: a failed evaluation is the worst possible."""
+    if evaluation["status"] != "done" or evaluation.get("fitness") is None:
+        return -math.inf
+    return float(evaluation["fitness"])
+
+
+def run_spec(
+    problem: dict[str, Any],
+    *,
+    algorithm: str,
+    options: dict[str, Any] | None = None,
+    max_evaluations: int | None = None,
+    max_generations: int | None = None,
+    trials: int = 3,
+    aggregate: str = "min",
+    seed: int = 0,
+    name: str | None = None,
+) -> dict[str, Any]:
+    """The body of ``POST /runs`` (protocol.md, Runs)."""
+    if max_evaluations is None and max_generations is None:
+        raise ValueError("a run needs a budget: max_evaluations and/or max_generations")
+    spec: dict[str, Any] = {
+        "problem": problem,
+        "algorithm": {"name": algorithm, "options": dict(options or {})},
+        "budget": {"max_evaluations": max_evaluations, "max_generations": max_generations},
+        "trials": trials,
+        "aggregate": aggregate,
+        "seed": seed,
+    }
+    if name:
+        spec["name"] = name
+    return spec

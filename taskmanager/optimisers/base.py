@@ -1,0 +1,235 @@
+"""The optimiser contract shared by every algorithm.
+
+An optimiser is a pure, seeded state machine driven by ask/tell:
+
+    opt = make_optimiser("ga", dimension=9, seed=7, options={})
+    while not opt.done:
+        batch = opt.ask()                       # evaluate all of these, in parallel
+        opt.tell(batch, [f(x) for x in batch])  # same vectors, same order
+
+Invariants (relied on by the task manager's resume, which replays a run's stored
+history through a fresh optimiser):
+
+* No I/O, no printing, no global random state, nothing that depends on wall time
+  or on dict/set iteration order. All randomness comes from one per-instance
+  ``numpy.random.Generator`` built from the seed.
+* Same seed + same fitnesses => the same sequence of asked vectors, bit for bit.
+* ``ask()`` called again before ``tell()`` returns the same pending batch (copies)
+  without consuming randomness, so a caller may ask, crash, and ask again.
+* Vectors are float64 arrays of shape ``(dimension,)`` inside the bounds [-1, 1];
+  callers get copies, so mutating them cannot corrupt the optimiser.
+* Fitness is MAXIMISED. ``None``, NaN and ``-inf`` mean "failed evaluation" and are
+  treated as the worst possible value; ``+inf`` is rejected.
+"""
+
+from __future__ import annotations
+
+import abc
+import math
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+
+LOWER = -1.0
+UPPER = 1.0
+# Vectors told back may have gone through JSON and a database; both keep float64
+# exactly, but accept tiny differences rather than fail a run on a float32 hop.
+_TELL_ATOL = 1e-9
+
+
+class OptimiserError(RuntimeError):
+    """Base class of every error raised by an optimiser at run time."""
+
+
+class TellMismatchError(OptimiserError, ValueError):
+    """``tell()`` was given vectors or fitnesses that do not match the last ``ask()``."""
+
+
+class OptimiserDoneError(OptimiserError):
+    """``ask()`` was called on an optimiser whose own stop criterion has fired."""
+
+
+class OptionsError(ValueError):
+    """Unknown algorithm, or options that do not validate (message names the option)."""
+
+
+def clip(x: np.ndarray) -> np.ndarray:
+    """Project onto the box [-1, 1]^n (returns a new float64 array)."""
+    return np.clip(np.asarray(x, dtype=float), LOWER, UPPER)
+
+
+def uniform(rng: np.random.Generator, count: int, dimension: int) -> np.ndarray:
+    """``count`` points drawn uniformly in the box, shape ``(count, dimension)``."""
+    return rng.uniform(LOWER, UPPER, size=(count, dimension))
+
+
+def as_fitness_array(fitnesses: Sequence[float | None], expected: int) -> np.ndarray:
+    """Validate told fitnesses; failures (None, NaN, -inf) become ``-inf``."""
+    values = list(fitnesses)
+    if len(values) != expected:
+        raise TellMismatchError(
+            f"tell() got {len(values)} fitnesses for a batch of {expected} vectors"
+        )
+    out = np.empty(expected, dtype=float)
+    for i, value in enumerate(values):
+        if value is None:
+            out[i] = -math.inf
+            continue
+        try:
+            f = float(value)
+        except (TypeError, ValueError) as exc:
+            raise TellMismatchError(f"fitness #{i} is not a number: {value!r}") from exc
+        if math.isnan(f):
+            f = -math.inf
+        elif f == math.inf:
+            raise TellMismatchError(
+                f"fitness #{i} is +inf; report failed evaluations as None or -inf"
+            )
+        out[i] = f
+    return out
+
+
+class Optimiser(abc.ABC):
+    """Base class: batch bookkeeping, tell validation and best-ever tracking.
+
+    Subclasses implement ``_propose()`` (the next batch, as an ``(m, n)`` array
+    already inside the bounds), ``_update(vectors, fitnesses)`` (fitnesses already
+    validated, failures as ``-inf``) and may override ``_is_done()`` and
+    ``_summary()``. ``generation`` counts completed ask/tell rounds.
+    """
+
+    name: str = "optimiser"
+
+    def __init__(self, dimension: int, seed: int) -> None:
+        if isinstance(dimension, bool) or not isinstance(dimension, int) or dimension < 1:
+            raise ValueError(f"dimension must be a positive integer, got {dimension!r}")
+        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+            raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+        self.dimension = dimension
+        self.seed = seed
+        self.rng = np.random.default_rng(seed)
+        self.generation = 0
+        self.evaluations = 0
+        self._pending: np.ndarray | None = None
+        self._best_x: np.ndarray | None = None
+        self._best_f = -math.inf
+
+    # -- public contract -------------------------------------------------------------
+
+    def ask(self) -> list[np.ndarray]:
+        """Return the next batch of vectors to evaluate (all of them, in parallel).
+
+        Raises:
+            OptimiserDoneError: the optimiser's own stop criterion has fired.
+        """
+        if self._pending is None:
+            if self.done:
+                raise OptimiserDoneError(f"{self.name} optimiser is done; do not ask again")
+            batch = np.atleast_2d(np.asarray(self._propose(), dtype=float))
+            if batch.shape[1] != self.dimension or batch.shape[0] == 0:
+                raise AssertionError(f"{self.name} proposed a batch of shape {batch.shape}")
+            self._pending = clip(batch)
+        return [row.copy() for row in self._pending]
+
+    def tell(self, vectors: Sequence[Sequence[float]], fitnesses: Sequence[float | None]) -> None:
+        """Report the fitnesses of the last asked batch.
+
+        Args:
+            vectors: exactly the vectors of the last ``ask()``, in the same order.
+            fitnesses: one value per vector, maximised; None/NaN/-inf = failed.
+
+        Raises:
+            TellMismatchError: nothing was asked, or vectors/fitnesses do not match.
+        """
+        if self._pending is None:
+            raise TellMismatchError("tell() without a pending ask()")
+        pending = self._pending
+        if len(vectors) != len(pending):
+            raise TellMismatchError(
+                f"tell() got {len(vectors)} vectors but the last ask() returned {len(pending)}"
+            )
+        for i, (given, asked) in enumerate(zip(vectors, pending, strict=True)):
+            arr = np.asarray(given, dtype=float)
+            if arr.shape != asked.shape or not np.allclose(arr, asked, rtol=0.0, atol=_TELL_ATOL):
+                raise TellMismatchError(
+                    f"tell() vector #{i} is not vector #{i} of the last ask() "
+                    "(tell exactly the asked vectors, in the same order)"
+                )
+        values = as_fitness_array(fitnesses, len(pending))
+        # State is updated from our own copies, so round-trip noise never leaks in.
+        self._pending = None
+        for x, f in zip(pending, values, strict=True):
+            if f > self._best_f:
+                self._best_f = float(f)
+                self._best_x = x.copy()
+        self.evaluations += len(pending)
+        self.generation += 1
+        self._update(pending, values)
+
+    @property
+    def done(self) -> bool:
+        """True once the optimiser's own stop criterion has fired (a budget is the caller's)."""
+        return self._pending is None and self._is_done()
+
+    @property
+    def best(self) -> tuple[np.ndarray, float] | None:
+        """Best vector ever told with a finite fitness, and that fitness (or None)."""
+        if self._best_x is None:
+            return None
+        return self._best_x.copy(), self._best_f
+
+    @property
+    def pending(self) -> bool:
+        """True between an ``ask()`` and its ``tell()``."""
+        return self._pending is not None
+
+    def state_summary(self) -> dict[str, Any]:
+        """Small JSON-safe dict for progress display."""
+        summary: dict[str, Any] = {
+            "algorithm": self.name,
+            "generation": self.generation,
+            "evaluations": self.evaluations,
+            "best_fitness": None if self._best_x is None else self._best_f,
+        }
+        summary.update(self._summary())
+        return summary
+
+    # -- for subclasses ----------------------------------------------------------
+
+    @abc.abstractmethod
+    def _propose(self) -> np.ndarray:
+        """The next batch, shape ``(m, dimension)`` with m >= 1."""
+
+    @abc.abstractmethod
+    def _update(self, vectors: np.ndarray, fitnesses: np.ndarray) -> None:
+        """Absorb the results of the batch ``_propose()`` returned last."""
+
+    def _is_done(self) -> bool:
+        return False
+
+    def _summary(self) -> dict[str, Any]:
+        return {}
+
+
+def replay(
+    optimiser: Optimiser,
+    lookup: Callable[[list[np.ndarray]], Sequence[float | None] | None],
+) -> int:
+    """Rebuild an optimiser's state from stored results; returns batches replayed.
+
+    Repeatedly asks, and passes the batch to ``lookup``, which returns the stored
+    fitnesses of those vectors in order, or None when that batch was not (fully)
+    evaluated yet. Stops at the first None (the batch stays pending, ready to be
+    posted) or when the optimiser is done. Because optimisers are deterministic,
+    this reproduces exactly the state of the run that produced the history.
+    """
+    replayed = 0
+    while not optimiser.done:
+        batch = optimiser.ask()
+        fitnesses = lookup(batch)
+        if fitnesses is None:
+            break
+        optimiser.tell(batch, fitnesses)
+        replayed += 1
+    return replayed

@@ -1,0 +1,157 @@
+"""CMA-ES through pycma (``cma.CMAEvolutionStrategy``), made pure and replayable.
+
+* Bounds [-1, 1] by pycma's ``BoundTransform``; pycma minimises, so it is told
+  ``-fitness``. A failed evaluation gets a finite cost worse than every finite one
+  of its batch (pycma's stop criteria do arithmetic on costs).
+* Determinism without global state: pycma draws its Gaussian samples through the
+  ``randn`` option, which is bound here to the instance's ``numpy.random.Generator``;
+  pycma's own ``seed`` is disabled (it would call ``np.random.seed``), and the global
+  ``np.random`` state is saved and restored around every pycma call, since pycma
+  still consumes it in places where the draw does not matter (stochastic rounding of
+  an integer number of mirrored samples).
+* Silent: ``verbose=-9``, no console output, no log files, no signals file read.
+* Stop: pycma's ``stop()`` (tolx, tolfun, stagnation, ...) makes the optimiser done,
+  unless ``max_restarts`` allows an IPOP restart: a new strategy from a fresh random
+  mean with the population multiplied by ``incpopsize``.
+
+Batching: each ask returns one full CMA-ES population (``popsize`` vectors).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import warnings
+from collections.abc import Iterator
+from typing import Any, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from .base import LOWER, UPPER, Optimiser
+
+with warnings.catch_warnings():
+    # pycma warns at import time when matplotlib is missing; plotting is not used here.
+    warnings.simplefilter("ignore")
+    import cma
+
+
+class CMAESOptions(BaseModel):
+    """Options of CMA-ES (all optional)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    popsize: int | None = Field(
+        None, ge=2, description="Population per generation; default pycma's 4 + floor(3 ln n)."
+    )
+    sigma0: float = Field(
+        0.4, gt=0.0, le=2.0, description="Initial step size, in box units (range is 2)."
+    )
+    start: Literal["random", "center"] = Field(
+        "random", description="Initial mean: a uniform random point, or the centre 0."
+    )
+    max_restarts: int = Field(
+        0, ge=0, description="IPOP restarts after pycma stops (0 = done at the first stop)."
+    )
+    incpopsize: float = Field(
+        2.0, ge=1.0, description="Population multiplier applied at each restart."
+    )
+    tolx: float = Field(1e-11, gt=0.0, description="pycma tolx: stop when steps are this small.")
+    tolfun: float = Field(
+        1e-11, ge=0.0, description="pycma tolfun: stop when fitness differences are this small."
+    )
+
+
+@contextlib.contextmanager
+def _isolated_numpy_global_state() -> Iterator[None]:
+    state = np.random.get_state()
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            yield
+    finally:
+        np.random.set_state(state)
+
+
+class CMAES(Optimiser):
+    name = "cma-es"
+
+    def __init__(self, dimension: int, seed: int, options: CMAESOptions | None = None) -> None:
+        super().__init__(dimension, seed)
+        self.options = options or CMAESOptions()
+        self.restarts = 0
+        self.last_stop: dict[str, Any] = {}
+        self._stopped = False
+        self._solutions: list[np.ndarray] = []
+        self._es = self._new_strategy(self.options.popsize)
+
+    def _randn(self, *shape: int) -> np.ndarray:
+        return self.rng.standard_normal(shape)
+
+    def _new_strategy(self, popsize: int | None) -> cma.CMAEvolutionStrategy:
+        if self.restarts == 0 and self.options.start == "center":
+            x0 = np.zeros(self.dimension)
+        else:
+            x0 = self.rng.uniform(LOWER, UPPER, size=self.dimension)
+        opts: dict[str, Any] = {
+            "bounds": [LOWER, UPPER],
+            "randn": self._randn,
+            "seed": math.nan,  # never touch np.random.seed; randn above is the source
+            "verbose": -9,
+            "verb_disp": 0,
+            "verb_log": 0,
+            "verb_time": False,
+            "signals_filename": "",
+            "tolx": self.options.tolx,
+            "tolfun": self.options.tolfun,
+        }
+        if popsize is not None:
+            opts["popsize"] = popsize
+        with _isolated_numpy_global_state():
+            return cma.CMAEvolutionStrategy(x0, self.options.sigma0, opts)
+
+    # -- ask/tell ------------------------------------------------------------------
+
+    def _propose(self) -> np.ndarray:
+        with _isolated_numpy_global_state():
+            self._solutions = self._es.ask()
+        return np.array(self._solutions, dtype=float)
+
+    def _update(self, vectors: np.ndarray, fitnesses: np.ndarray) -> None:
+        costs = -fitnesses
+        finite = costs[np.isfinite(costs)]
+        if len(finite) < len(costs):
+            worst = float(np.max(finite)) if len(finite) else 0.0
+            costs = np.where(np.isfinite(costs), costs, worst + max(1.0, abs(worst)))
+        with _isolated_numpy_global_state():
+            # pycma wants the very objects its ask() returned
+            self._es.tell(self._solutions, [float(c) for c in costs])
+            stop = dict(self._es.stop())
+        self._solutions = []
+        if not stop:
+            return
+        self.last_stop = {str(k): _json_safe(v) for k, v in sorted(stop.items())}
+        if self.restarts < self.options.max_restarts:
+            self.restarts += 1
+            popsize = int(round(self._es.popsize * self.options.incpopsize))
+            self._es = self._new_strategy(popsize)
+        else:
+            self._stopped = True
+
+    def _is_done(self) -> bool:
+        return self._stopped
+
+    def _summary(self) -> dict[str, Any]:
+        return {
+            "sigma": float(self._es.sigma),
+            "popsize": int(self._es.popsize),
+            "restarts": self.restarts,
+            "stop": dict(self.last_stop),
+        }
+
+
+def _json_safe(value: Any) -> Any:
+    if isinstance(value, int | float | np.floating | np.integer) and not isinstance(value, bool):
+        number = float(value)
+        return number if math.isfinite(number) else None
+    return str(value)

@@ -1,0 +1,229 @@
+"""The worker loop against an in-memory fake of the client: results always delivered,
+server outages survived with results kept, trial errors reported, quotas and stops obeyed.
+(The loop over real HTTP is covered in test_worker_live.py and tests/e2e.)"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import pytest
+
+from modgait.client import ApiError, Retry, ServerUnavailable
+from worker import Shutdown, Worker, WorkerConfig
+from worker.heartbeat import heartbeat_interval
+
+QUICK = Retry(attempts=1, base_s=0.01, max_s=0.05)
+
+
+@dataclass
+class Trial:
+    fitness: float
+    metrics: dict[str, Any] = field(default_factory=dict)
+
+
+class FakeServer:
+    """Just enough of the jobs API, shared by all fake clients of one test."""
+
+    def __init__(self, jobs: int, *, lease_s: float = 30.0) -> None:
+        self.lock = threading.Lock()
+        self.pending = [
+            {"job_id": f"j{i}", "run_id": "r", "evaluation_id": f"e{i}", "trial": 0, "seed": i,
+             "params": [i / 100], "problem": {"kind": "benchmark"}, "attempt": 1,
+             "lease_expires_at": None}
+            for i in range(jobs)
+        ]
+        self.results: dict[str, dict[str, Any]] = {}
+        self.posts: list[str] = []
+        self.beats: list[str] = []
+        self.away = False  # every call raises ServerUnavailable
+        self.claims = 0
+        self.reject_results: set[str] = set()
+
+    def client(self) -> FakeClient:
+        return FakeClient(self)
+
+
+class FakeClient:
+    server = "fake://"
+
+    def __init__(self, srv: FakeServer) -> None:
+        self.srv = srv
+
+    def _check(self) -> None:
+        if self.srv.away:
+            raise ServerUnavailable(0, "unreachable", "fake server is away")
+
+    def claim_jobs(self, worker_id, max_jobs=1, wait_s=20.0, run_id=None):
+        self._check()
+        with self.srv.lock:
+            self.srv.claims += 1
+            got, self.srv.pending = self.srv.pending[:max_jobs], self.srv.pending[max_jobs:]
+        if not got:
+            time.sleep(min(wait_s, 0.01))
+        return got
+
+    def heartbeat(self, job_id, worker_id):
+        self._check()
+        self.srv.beats.append(job_id)
+        return {"lease_expires_at": None}
+
+    def post_result(self, job_id, body):
+        self._check()
+        if job_id in self.srv.reject_results:
+            raise ApiError(409, "lease_lost", "job belongs to another worker")
+        self.srv.posts.append(job_id)
+        if job_id in self.srv.results:
+            return False
+        self.srv.results[job_id] = body
+        return True
+
+    def close(self):
+        pass
+
+
+def make_worker(srv: FakeServer, evaluate, **cfg) -> Worker:
+    config = WorkerConfig(**{"wait_s": 0.01, "backoff": QUICK, "final_flush_s": 0.5, **cfg})
+    return Worker(srv.client, "host-1-0", config, evaluate=evaluate)
+
+
+def sphere(problem, params, seed):
+    return Trial(-sum(x * x for x in params), {"seed": seed})
+
+
+def test_every_job_done_once_with_result_body():
+    srv = FakeServer(7)
+    stats = make_worker(srv, sphere, batch=3, idle_exit_s=0.1).work()
+    assert stats.done == 7 and stats.failed == 0 and stats.unsent == 0
+    assert sorted(srv.results) == sorted(f"j{i}" for i in range(7))
+    body = srv.results["j5"]
+    assert body["worker_id"] == "host-1-0"
+    assert body["fitness"] == pytest.approx(-0.0025)
+    assert body["metrics"] == {"seed": 5}
+    assert body["wall_time_s"] >= 0
+    assert len(srv.posts) == 7  # nothing posted twice
+
+
+def test_trial_that_raises_is_posted_as_error_and_worker_goes_on():
+    srv = FakeServer(4)
+
+    def flaky(problem, params, seed):
+        if seed == 1:
+            raise RuntimeError("robot exploded")
+        if seed == 2:
+            return Trial(math.nan)
+        return Trial(1.0)
+
+    stats = make_worker(srv, flaky, idle_exit_s=0.1).work()
+    assert (stats.done, stats.failed) == (2, 2)
+    assert "RuntimeError: robot exploded" in srv.results["j1"]["error"]
+    assert "non-finite" in srv.results["j2"]["error"]
+    assert "fitness" not in srv.results["j1"]
+    assert srv.results["j3"]["fitness"] == 1.0
+
+
+def test_results_kept_while_server_away_and_posted_when_back():
+    srv = FakeServer(3)
+    calls = []
+
+    def evaluate_then_outage(problem, params, seed):
+        calls.append(seed)
+        if seed == 0:
+            srv.away = True  # the server goes away while the first trial runs
+            threading.Timer(0.3, lambda: setattr(srv, "away", False)).start()
+        return Trial(float(seed))
+
+    stats = make_worker(srv, evaluate_then_outage, batch=1, idle_exit_s=1.0).work()
+    assert stats.unsent == 0
+    assert calls == [0, 1, 2]  # no trial simulated twice
+    assert sorted(srv.results) == ["j0", "j1", "j2"]
+    assert srv.claims >= 3
+
+
+def test_unsent_results_survive_a_stop_during_outage_until_final_flush():
+    srv = FakeServer(1)
+
+    def evaluate(problem, params, seed):
+        srv.away = True
+        threading.Timer(0.2, lambda: setattr(srv, "away", False)).start()
+        return Trial(3.0)
+
+    stats = make_worker(srv, evaluate, max_jobs=1, final_flush_s=5.0).work()
+    assert stats.done == 1 and stats.unsent == 0
+    assert srv.results["j0"]["fitness"] == 3.0
+
+
+def test_result_that_can_never_be_delivered_is_dropped_not_retried_forever():
+    srv = FakeServer(2)
+    srv.reject_results.add("j0")
+    stats = make_worker(srv, sphere, idle_exit_s=0.1).work()
+    assert stats.unsent == 0
+    assert list(srv.results) == ["j1"]
+
+
+def test_max_jobs_limits_claims():
+    srv = FakeServer(10)
+    stats = make_worker(srv, sphere, batch=4, max_jobs=5).work()
+    assert stats.done == 5
+    assert len(srv.results) == 5
+    assert len(srv.pending) == 5  # never claimed more than it would run
+
+
+def test_warm_shutdown_finishes_current_job():
+    srv = FakeServer(5)
+    shutdown = Shutdown()
+    worker = Worker(srv.client, "h-1-0", WorkerConfig(wait_s=0.01, batch=2, backoff=QUICK),
+                    evaluate=None, shutdown=shutdown)
+
+    def slow(problem, params, seed):
+        if seed == 0:
+            shutdown.request("test")  # as the first SIGTERM would, mid-trial
+        return Trial(1.0)
+
+    worker.evaluate = slow
+    stats = worker.work()
+    assert stats.done == 1
+    assert list(srv.results) == ["j0"]  # the current job finished and was delivered
+
+
+def test_heartbeats_sent_while_simulating():
+    srv = FakeServer(1)
+    srv.pending[0]["lease_expires_at"] = "2000-01-01T00:00:00Z"  # implausible -> default
+
+    def slow(problem, params, seed):
+        time.sleep(0.7)
+        return Trial(1.0)
+
+    import worker.heartbeat as hb
+
+    old = hb.DEFAULT_INTERVAL_S
+    hb.DEFAULT_INTERVAL_S = 0.2
+    try:
+        make_worker(srv, slow, max_jobs=1).work()
+    finally:
+        hb.DEFAULT_INTERVAL_S = old
+    assert 2 <= srv.beats.count("j0") <= 5
+
+
+def test_heartbeat_interval_from_lease():
+    from datetime import UTC, datetime, timedelta
+
+    now = datetime(2024, 1, 1, tzinfo=UTC)
+    assert heartbeat_interval((now + timedelta(seconds=30)).isoformat(), now) == 10.0
+    assert heartbeat_interval((now + timedelta(seconds=1.5)).isoformat(), now) == 0.5
+    assert heartbeat_interval((now + timedelta(seconds=600)).isoformat(), now) == 15.0
+    assert heartbeat_interval("2024-01-01T00:00:03Z", now) == 1.0
+    assert heartbeat_interval("garbage", now) == 10.0
+    assert heartbeat_interval(None, now) == 10.0
+
+
+def test_non_json_metrics_are_cleaned():
+    srv = FakeServer(1)
+    stats = make_worker(
+        srv, lambda p, x, s: Trial(1.0, {"ok": [1, 2], "bad": math.inf, "obj": object()}), max_jobs=1
+    ).work()
+    assert stats.done == 1
+    assert srv.results["j0"]["metrics"] == {"ok": [1, 2]}

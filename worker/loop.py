@@ -1,0 +1,346 @@
+"""The worker loop of one process (after rq's `Worker.work()`): claim, simulate while
+heartbeating, report, repeat.
+
+    while not stopping:
+        post results still waiting from earlier
+        claim a few jobs (long poll)
+        for each job: simulate it (leases heartbeated meanwhile), queue its result, post it
+
+A server that goes away is waited for with exponential backoff and jitter; results
+computed meanwhile wait in the outbox and are posted when it is back. A trial that raises
+is reported as an error and the loop goes on.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import os
+import random
+import time
+import traceback
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+from modgait.client import ApiClient, ApiError, Retry, ServerUnavailable
+from worker.heartbeat import Heartbeater
+from worker.outbox import Outbox
+from worker.shutdown import ColdShutdown, Shutdown
+
+log = logging.getLogger(__name__)
+
+
+class TrialResultLike(Protocol):
+    fitness: float
+    metrics: dict[str, Any]
+
+
+Evaluate = Callable[[dict[str, Any], Sequence[float], int], TrialResultLike]
+
+
+class FatalWorkerError(RuntimeError):
+    """The server refuses this worker for good (bad token, bad request): retrying is pointless."""
+
+
+@dataclass(frozen=True)
+class WorkerConfig:
+    """Settings of one worker process.
+
+    Attributes:
+        batch: jobs claimed per request; small, so that work spreads over all workers.
+        wait_s: long-poll wait of a claim (server caps it at 30 s).
+        run_id: only take jobs of this run.
+        max_jobs: exit after this many trials (None: no limit).
+        idle_exit_s: exit after this long without any job (None: never).
+        status_interval_s: period of the status log line.
+        backoff: waits while the server is away (attempts are ignored: retried forever).
+        final_flush_s: how long a stopping worker keeps trying to deliver unsent results.
+    """
+
+    batch: int = 2
+    wait_s: float = 20.0
+    run_id: str | None = None
+    max_jobs: int | None = None
+    idle_exit_s: float | None = None
+    status_interval_s: float = 60.0
+    backoff: Retry = Retry(attempts=1, base_s=1.0, max_s=30.0)
+    final_flush_s: float = 30.0
+
+
+@dataclass
+class WorkerStats:
+    done: int = 0
+    failed: int = 0
+    lost_leases: int = 0
+    unsent: int = 0
+    started: float = field(default_factory=time.monotonic)
+
+
+def default_evaluate(problem: dict[str, Any], params: Sequence[float], seed: int) -> TrialResultLike:
+    import sim  # imported here: pybullet loads only in processes that simulate
+
+    return sim.evaluate(problem, params, seed)
+
+
+class Worker:
+    """One worker process' loop.
+
+    Args:
+        make_client: builds a fresh `ApiClient` (the heartbeat thread gets its own).
+        worker_id: unique name, ``host-pid-slot``.
+        config: see `WorkerConfig`.
+        evaluate: trial function, ``sim.evaluate`` by default.
+        shutdown: stop state shared with the signal handlers.
+        should_stop: extra stop condition checked between jobs (e.g. parent process gone).
+    """
+
+    def __init__(
+        self,
+        make_client: Callable[[], ApiClient],
+        worker_id: str,
+        config: WorkerConfig | None = None,
+        *,
+        evaluate: Evaluate | None = None,
+        shutdown: Shutdown | None = None,
+        should_stop: Callable[[], str | None] | None = None,
+    ) -> None:
+        self.make_client = make_client
+        self.worker_id = worker_id
+        self.config = config or WorkerConfig()
+        self.evaluate = evaluate or default_evaluate
+        self.shutdown = shutdown or Shutdown()
+        self.should_stop = should_stop
+        self.stats = WorkerStats()
+        self.outbox = Outbox()
+        self._client = make_client()
+        self._heartbeat = Heartbeater(make_client, worker_id)
+        self._rng = random.Random(f"{worker_id}-{os.getpid()}")
+        self._away_since: float | None = None
+        self._failures = 0
+        self._last_job = time.monotonic()
+        self._last_status = time.monotonic()
+        self._current = "idle"
+
+    # -- the loop ---------------------------------------------------------------------
+
+    def work(self) -> WorkerStats:
+        """Run until stopped, the job quota is reached or the idle limit passes."""
+        log.info("worker %s started on %s", self.worker_id, self._client.server)
+        self._heartbeat.start()
+        try:
+            while not self._stopping():
+                self._deliver()
+                jobs = self._claim()
+                for n, job in enumerate(jobs):
+                    if self._stopping():
+                        self._abandon(jobs[n:])
+                        break
+                    self._perform(job)
+                    self._deliver()
+                self._status_line()
+        except ColdShutdown:
+            log.warning("worker %s: stopped while %s", self.worker_id, self._current)
+        finally:
+            self._heartbeat.stop()
+            self._final_flush()
+            self._client.close()
+        self.stats.unsent = len(self.outbox)
+        log.info(
+            "worker %s stopped: %d done, %d failed, %d unsent",
+            self.worker_id,
+            self.stats.done,
+            self.stats.failed,
+            self.stats.unsent,
+        )
+        return self.stats
+
+    def _stopping(self) -> bool:
+        if self.shutdown.requested.is_set():
+            return True
+        quota = self.config.max_jobs
+        if quota is not None and self.stats.done + self.stats.failed >= quota:
+            log.info("worker %s: reached --max-jobs %d", self.worker_id, quota)
+            self.shutdown.request("max jobs reached")
+            return True
+        idle = self.config.idle_exit_s
+        if idle is not None and time.monotonic() - self._last_job > idle:
+            self.shutdown.request(f"idle for {idle:g}s")
+            return True
+        if self.should_stop is not None and (reason := self.should_stop()):
+            self.shutdown.request(reason)
+            return True
+        return False
+
+    # -- claiming ---------------------------------------------------------------------
+
+    def _claim(self) -> list[dict[str, Any]]:
+        want = self.config.batch
+        if self.config.max_jobs is not None:
+            want = min(want, self.config.max_jobs - self.stats.done - self.stats.failed)
+        wait_s = self.config.wait_s
+        if self.config.idle_exit_s is not None:
+            wait_s = max(0.0, min(wait_s, self.config.idle_exit_s - (time.monotonic() - self._last_job)))
+        self._current = "waiting for jobs"
+        self.shutdown.idle = True  # a signal during the long poll interrupts it at once
+        try:
+            jobs = self._client.claim_jobs(self.worker_id, want, wait_s, self.config.run_id)
+        except ServerUnavailable as err:
+            self.shutdown.idle = False
+            self._server_away(err)
+            return []
+        except ApiError as err:
+            self.shutdown.idle = False
+            if err.status in (400, 401, 403, 404):
+                raise FatalWorkerError(f"server refuses this worker: {err}") from err
+            self._server_away(err)
+            return []
+        finally:
+            self.shutdown.idle = False
+        self._server_back()
+        for job in jobs:
+            self._heartbeat.hold(job)
+            log.info(
+                "claimed job %s: run %s evaluation %s trial %s attempt %s",
+                job["job_id"],
+                job.get("run_id"),
+                job.get("evaluation_id"),
+                job.get("trial"),
+                job.get("attempt"),
+            )
+        if jobs:
+            self._last_job = time.monotonic()
+        return jobs
+
+    def _server_away(self, err: ApiError) -> None:
+        if self._away_since is None:
+            self._away_since = time.monotonic()
+            log.warning("worker %s: server away (%s), retrying with backoff", self.worker_id, err)
+        pause = self.config.backoff.delay(min(self._failures, 16), self._rng)
+        self._failures += 1
+        self._current = "waiting for the server"
+        self.shutdown.idle = True
+        try:
+            self.shutdown.requested.wait(pause)
+        finally:
+            self.shutdown.idle = False
+
+    def _server_back(self) -> None:
+        if self._away_since is not None:
+            log.info(
+                "worker %s: server back after %.1fs",
+                self.worker_id,
+                time.monotonic() - self._away_since,
+            )
+        self._away_since = None
+        self._failures = 0
+
+    def _abandon(self, jobs: list[dict[str, Any]]) -> None:
+        for job in jobs:
+            self._heartbeat.release(job["job_id"])
+            log.info("job %s left unstarted; its lease will expire", job["job_id"])
+
+    # -- running one trial ------------------------------------------------------------
+
+    def _perform(self, job: dict[str, Any]) -> None:
+        job_id = job["job_id"]
+        label = f"(run {job.get('run_id')} evaluation {job.get('evaluation_id')} trial {job.get('trial')})"
+        self._current = f"simulating job {job_id}"
+        started = time.perf_counter()
+        try:
+            body = self._simulate(job)
+        finally:
+            if self._heartbeat.release(job_id):
+                self.stats.lost_leases += 1
+            self._current = "idle"
+        wall = time.perf_counter() - started
+        if "error" in body:
+            self.stats.failed += 1
+            log.warning("job %s %s raised after %.2fs: %s", job_id, label, wall, body["error"])
+        else:
+            body["wall_time_s"] = round(wall, 6)
+            self.stats.done += 1
+            log.info("job %s %s: fitness %.6g in %.2fs", job_id, label, body["fitness"], wall)
+        self._last_job = time.monotonic()
+        self.outbox.add(job_id, body, label)
+
+    def _simulate(self, job: dict[str, Any]) -> dict[str, Any]:
+        """Result body for a job; a trial that raises becomes an error body."""
+        try:
+            result = self.evaluate(job["problem"], job["params"], int(job["seed"]))
+            fitness = float(result.fitness)
+            if not math.isfinite(fitness):
+                raise ValueError(f"simulation returned a non-finite fitness {fitness!r}")
+            metrics = _json_safe(dict(result.metrics or {}), job["job_id"])
+        except Exception as exc:  # any failure of a trial is reported, never kills the worker
+            detail = "".join(traceback.format_exception_only(type(exc), exc)).strip()
+            log.debug("traceback of job %s:\n%s", job["job_id"], traceback.format_exc())
+            return {"worker_id": self.worker_id, "error": detail[:2000]}
+        return {"worker_id": self.worker_id, "fitness": fitness, "metrics": metrics}
+
+    # -- delivering results -----------------------------------------------------------
+
+    def _deliver(self) -> None:
+        if not len(self.outbox):
+            return
+        try:
+            report = self.outbox.flush(self._client)
+        except ApiError as err:
+            raise FatalWorkerError(f"server refuses results: {err}") from err
+        if report.server_away:
+            self._server_away(ServerUnavailable(0, "unreachable", "results could not be posted"))
+        else:
+            self._server_back()
+
+    def _final_flush(self) -> None:
+        if not len(self.outbox):
+            return
+        # After a cold shutdown the user wants out: one quick try. Otherwise keep trying
+        # for a while, since these results cost simulation time.
+        deadline = 2.0 if self.shutdown.signals >= 2 else self.config.final_flush_s
+        try:
+            emptied = self.outbox.flush_until(self._client, deadline)
+        except (ApiError, ColdShutdown) as err:
+            log.error("worker %s: giving up on %d unsent result(s): %s", self.worker_id, len(self.outbox), err)
+            return
+        if not emptied:
+            log.error(
+                "worker %s: server unreachable, %d result(s) could not be delivered",
+                self.worker_id,
+                len(self.outbox),
+            )
+
+    def _status_line(self) -> None:
+        now = time.monotonic()
+        if now - self._last_status < self.config.status_interval_s:
+            return
+        self._last_status = now
+        up = now - self.stats.started
+        log.info(
+            "status %s: %d done, %d failed, %d unsent, %d leases lost, up %.0fs, %s",
+            self.worker_id,
+            self.stats.done,
+            self.stats.failed,
+            len(self.outbox),
+            self.stats.lost_leases,
+            up,
+            "server away" if self._away_since is not None else "server ok",
+        )
+
+
+def _json_safe(metrics: dict[str, Any], job_id: str) -> dict[str, Any]:
+    """Metrics as the server will store them; drops what JSON cannot carry (NaN, objects)."""
+    try:
+        json.dumps(metrics, allow_nan=False)
+        return metrics
+    except (TypeError, ValueError) as exc:
+        log.warning("job %s: metrics not JSON-safe (%s); keeping only the JSON-safe ones", job_id, exc)
+    safe: dict[str, Any] = {}
+    for key, value in metrics.items():
+        try:
+            json.dumps(value, allow_nan=False)
+        except (TypeError, ValueError):
+            continue
+        safe[str(key)] = value
+    return safe

@@ -1,0 +1,122 @@
+"""Start N worker processes (default: one per core) and supervise them.
+
+The children ignore SIGINT: a Ctrl-C in the terminal reaches the whole process group, and
+it is the supervisor that turns each SIGINT/SIGTERM it gets into one SIGTERM per child, so
+that the first Ctrl-C is a warm shutdown everywhere and the second a cold one. Children
+also stop when their supervisor disappears (e.g. killed with SIGKILL).
+"""
+
+from __future__ import annotations
+
+import logging
+import multiprocessing
+import os
+import signal
+import socket
+from dataclasses import dataclass
+from types import FrameType
+
+from modgait.client import ApiClient
+from worker.loop import FatalWorkerError, Worker, WorkerConfig, WorkerStats
+from worker.shutdown import ColdShutdown, Shutdown
+
+log = logging.getLogger(__name__)
+
+LOG_FORMAT = "%(asctime)s %(levelname)s %(processName)s %(name)s: %(message)s"
+
+
+def make_worker_id(slot: int, pid: int | None = None, host: str | None = None) -> str:
+    """``host-pid-slot``: which machine, which `modgait worker` command, which process."""
+    host = (host or socket.gethostname()).split(".")[0] or "host"
+    return f"{host}-{pid if pid is not None else os.getpid()}-{slot}"
+
+
+@dataclass(frozen=True)
+class PoolConfig:
+    server: str | None
+    token: str | None
+    procs: int = 0  # 0: one per core
+    worker: WorkerConfig = WorkerConfig()
+    log_level: int = logging.INFO
+
+
+def default_procs() -> int:
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def run_workers(config: PoolConfig) -> int:
+    """Run the workers until they stop; returns a process exit code (0 = clean)."""
+    procs = config.procs or default_procs()
+    supervisor = os.getpid()
+    if procs == 1:
+        return _run_one(config, 0, supervisor, in_child=False)
+    ctx = multiprocessing.get_context("spawn")  # fresh interpreters: no pybullet state forked
+    children = [
+        ctx.Process(
+            target=_child_main,
+            args=(config, slot, supervisor),
+            name=f"worker-{slot}",
+            daemon=False,
+        )
+        for slot in range(procs)
+    ]
+    signals = 0
+
+    def forward(signum: int, frame: FrameType | None) -> None:
+        nonlocal signals
+        signals += 1
+        what = "warm" if signals == 1 else "cold"
+        log.info("%s shutdown of %d worker process(es) (%s)", what, procs, signal.Signals(signum).name)
+        for child in children:
+            if child.pid is not None and child.is_alive():
+                os.kill(child.pid, signal.SIGTERM)
+
+    previous = {s: signal.signal(s, forward) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        for child in children:
+            child.start()
+        log.info(
+            "started %d worker process(es) %s against %s",
+            procs,
+            ", ".join(make_worker_id(c, supervisor) for c in range(procs)),
+            config.server,
+        )
+        while any(child.is_alive() for child in children):
+            for child in children:
+                child.join(timeout=0.5)
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+    codes = [child.exitcode or 0 for child in children]
+    return max(codes, key=abs) if any(codes) else 0
+
+
+def _child_main(config: PoolConfig, slot: int, supervisor: int) -> None:
+    logging.basicConfig(level=config.log_level, format=LOG_FORMAT)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the supervisor forwards Ctrl-C as SIGTERM
+    raise SystemExit(_run_one(config, slot, supervisor, in_child=True))
+
+
+def _run_one(config: PoolConfig, slot: int, supervisor: int, *, in_child: bool) -> int:
+    shutdown = Shutdown()
+    shutdown.install((signal.SIGTERM,) if in_child else (signal.SIGTERM, signal.SIGINT))
+
+    def orphaned() -> str | None:
+        return "supervisor gone" if in_child and os.getppid() != supervisor else None
+
+    def make_client() -> ApiClient:
+        return ApiClient(config.server, config.token)
+
+    worker_id = make_worker_id(slot, supervisor)
+    try:
+        worker = Worker(make_client, worker_id, config.worker, shutdown=shutdown, should_stop=orphaned)
+        stats: WorkerStats = worker.work()
+    except FatalWorkerError as err:
+        log.error("worker %s: %s", worker_id, err)
+        return 2
+    except ColdShutdown:
+        return 0
+    return 0 if stats.unsent == 0 else 1
