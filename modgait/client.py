@@ -333,16 +333,34 @@ class ApiClient:
     # -- jobs (worker side) -----------------------------------------------------------
 
     def claim_jobs(
-        self, worker_id: str, max_jobs: int = 1, wait_s: float = 20.0, run_id: str | None = None
-    ) -> list[dict[str, Any]]:
-        """Long poll for up to `max_jobs` jobs; [] when none came within `wait_s` (<= 30)."""
-        wait_s = max(0.0, min(30.0, wait_s))
-        body = {"worker_id": worker_id, "max_jobs": max_jobs, "wait_s": wait_s, "run_id": run_id}
+        self,
+        worker_id: str,
+        max_jobs: int = 1,
+        wait_s: float = 20.0,
+        run_id: str | None = None,
+        host: str | None = None,
+    ) -> dict[str, Any]:
+        """Long poll for up to `max_jobs` jobs (wait capped at 30 s).
+
+        Returns ``{"jobs": [Job], "retry_after_s": float | None}``; ``retry_after_s`` is set
+        when a busy server answered early and asks the worker to wait before claiming again.
+        """
+        wait_s = max(0.0, min(30.0, float(wait_s)))
+        body: dict[str, Any] = {"worker_id": worker_id, "max_jobs": int(max_jobs), "wait_s": wait_s}
+        if run_id is not None:
+            body["run_id"] = run_id
+        if host is not None:
+            body["host"] = host
         # Not idempotent: a repeated claim whose first answer was lost would strand jobs
         # until their lease expires, so only refused connections are retried here.
-        return self._json(
-            "POST", "/jobs/claim", json=body, idempotent=False, read_timeout_s=wait_s + _LONG_POLL_SLACK_S
-        )["jobs"]
+        answer = self._json(
+            "POST",
+            "/jobs/claim",
+            json=body,
+            idempotent=False,
+            read_timeout_s=wait_s + _LONG_POLL_SLACK_S,
+        )
+        return {"jobs": list(answer.get("jobs") or []), "retry_after_s": answer.get("retry_after_s")}
 
     def heartbeat(self, job_id: str, worker_id: str) -> dict[str, Any]:
         """Extend a job's lease. Raises ApiError 409 when the lease was lost."""

@@ -14,7 +14,14 @@ from __future__ import annotations
 import math
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, StringConstraints, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    StringConstraints,
+    field_validator,
+    model_validator,
+)
 
 # -------------------------------------------------------------------- limits
 MAX_BATCH = 10_000  # vectors in one POST .../evaluations
@@ -197,6 +204,7 @@ class IdList(_Out):
 
 
 class Trial(_Out):
+    job_id: str
     trial: int
     seed: int
     status: TrialStatus

@@ -31,10 +31,12 @@ class PhysicalDefaults:
     # position servo gains of pybullet's POSITION_CONTROL (unitless, per step)
     servo_position_gain: float = 0.3
     servo_velocity_gain: float = 1.0
+    # top speed of the servo (a hobby servo turns 60 deg in ~0.15 s)
+    servo_max_speed_rad_s: float = 7.0
     # optional PID servo (report ch. 3.1): torque = kp*e + ki*int(e) + kd*de/dt, clipped
-    pid_kp: float = 8.0
+    pid_kp: float = 2.0
     pid_ki: float = 0.5
-    pid_kd: float = 0.2
+    pid_kd: float = 0.05
     # contact and world
     friction: float = 0.9
     gravity_m_s2: float = 9.81

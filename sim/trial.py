@@ -116,6 +116,7 @@ def result_from_outcome(out: Any, plan: Any, wall_s: float, seed: int) -> TrialR
         "energy_j": num(out.energy_j),
         "max_joint_speed_rad_s": num(out.max_joint_speed),
         "flipped": bool(out.flipped),
+        "final_height_m": num(out.final_height_m),
         "settled": bool(out.settled),
         "settle_time_s": num(out.settle_time_s),
         "sim_time_s": num(out.sim_time_s),
@@ -141,8 +142,3 @@ def evaluate_min(problem: ProblemLike, params: Sequence[float] | np.ndarray, see
     results = evaluate_many(problem, params, seeds)
     return min(r.fitness for r in results), results
 
-
-def trial_seeds(base_seed: int, trials: int) -> list[int]:
-    """Seeds for ``trials`` local trials of one vector (the CLI's convention)."""
-    ss = np.random.SeedSequence(int(base_seed))
-    return [int(s.generate_state(1)[0]) for s in ss.spawn(trials)]

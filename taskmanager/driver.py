@@ -274,6 +274,7 @@ class RunDriver:
         done: dict[str, dict[str, Any]] = dict(known)
         pending = [i for i in ids if i not in done]
         while pending:
+            asked = time.monotonic()
             answer = self._call(
                 f"wait for generation {generation}",
                 lambda p=pending: self.client.wait_evaluations(p, self.wait_s),
@@ -291,6 +292,9 @@ class RunDriver:
                 log.debug(
                     "run %s generation %d: %d/%d done", self.run_id, generation, len(ids) - len(pending), len(ids)
                 )
+                if time.monotonic() - asked < 0.5 and self.wait_s >= 1:
+                    # A busy server answers a long poll at once; do not spin on it.
+                    time.sleep(self._rng.uniform(0.5, 1.0))
         return done
 
     def _report(
@@ -341,7 +345,7 @@ def run_spec(
     max_generations: int | None = None,
     trials: int = 3,
     aggregate: str = "min",
-    seed: int = 0,
+    seed: int | None = None,
     name: str | None = None,
 ) -> dict[str, Any]:
     """The body of ``POST /runs`` (protocol.md, Runs)."""
@@ -353,8 +357,9 @@ def run_spec(
         "budget": {"max_evaluations": max_evaluations, "max_generations": max_generations},
         "trials": trials,
         "aggregate": aggregate,
-        "seed": seed,
     }
+    if seed is not None:  # else the server draws one and stores it (resume needs it)
+        spec["seed"] = seed
     if name:
         spec["name"] = name
     return spec

@@ -39,14 +39,18 @@ def representative_seed(evaluation: dict[str, Any]) -> int:
 
 
 def render_evaluation(
-    problem: dict[str, Any], params: list[float], seed: int, out_path: Path
-) -> Path:
-    """Simulate one trial locally and write its GIF."""
+    problem: dict[str, Any],
+    params: list[float],
+    seed: int,
+    out_path: Path,
+    **render_kw: Any,
+) -> dict[str, Any]:
+    """Simulate one trial locally and write its GIF; returns sim.render_gif's summary
+    (path, frames, fitness, metrics)."""
     import sim  # pybullet only in processes that render
 
     out_path.parent.mkdir(parents=True, exist_ok=True)
-    sim.render_gif(problem, params, seed, out_path)
-    return out_path
+    return dict(sim.render_gif(problem, params, seed, out_path, **render_kw) or {})
 
 
 def render_best(
@@ -56,6 +60,7 @@ def render_best(
     out_path: Path | None = None,
     upload: bool = True,
     run: dict[str, Any] | None = None,
+    **render_kw: Any,
 ) -> Path | None:
     """Render the run's best evaluation; returns the GIF's local path (None when it was
     only uploaded from a temporary file).
@@ -81,7 +86,14 @@ def render_best(
             seed,
             path,
         )
-        render_evaluation(run["problem"], list(best["params"]), seed, path)
+        info = render_evaluation(run["problem"], list(best["params"]), seed, path, **render_kw)
+        if info.get("fitness") is not None:
+            log.info(
+                "run %s: rendered trial walked %.4g (stored trial fitness %s)",
+                run_id,
+                info["fitness"],
+                best.get("fitness"),
+            )
         if upload:
             client.put_artifact(run_id, ARTIFACT_NAME, path.read_bytes(), "image/gif")
             log.info("run %s: uploaded %s (%d bytes)", run_id, ARTIFACT_NAME, path.stat().st_size)

@@ -18,8 +18,11 @@ import logging
 import math
 import os
 import random
+import re
+import socket
 import time
 import traceback
+from collections import OrderedDict
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
@@ -30,6 +33,8 @@ from worker.outbox import Outbox
 from worker.shutdown import ColdShutdown, Shutdown
 
 log = logging.getLogger(__name__)
+
+MAX_ERROR_CHARS = 4000  # the server refuses longer error texts
 
 
 class TrialResultLike(Protocol):
@@ -78,10 +83,27 @@ class WorkerStats:
     started: float = field(default_factory=time.monotonic)
 
 
-def default_evaluate(problem: dict[str, Any], params: Sequence[float], seed: int) -> TrialResultLike:
-    import sim  # imported here: pybullet loads only in processes that simulate
+class SimEvaluator:
+    """``sim.evaluate`` with the run's parsed problem cached: every job carries its problem
+    as JSON, and parsing it (placing the robot) on each trial would be wasted work."""
 
-    return sim.evaluate(problem, params, seed)
+    def __init__(self, size: int = 8) -> None:
+        self._cache: OrderedDict[str, Any] = OrderedDict()
+        self._size = size
+
+    def __call__(self, problem: dict[str, Any], params: Sequence[float], seed: int) -> TrialResultLike:
+        import sim  # imported here: pybullet loads only in processes that simulate
+
+        key = json.dumps(problem, sort_keys=True, separators=(",", ":"))
+        parsed = self._cache.get(key)
+        if parsed is None:
+            parsed = sim.parse_problem(problem)
+            self._cache[key] = parsed
+            if len(self._cache) > self._size:
+                self._cache.popitem(last=False)
+        else:
+            self._cache.move_to_end(key)
+        return sim.evaluate(parsed, params, seed)
 
 
 class Worker:
@@ -105,13 +127,15 @@ class Worker:
         evaluate: Evaluate | None = None,
         shutdown: Shutdown | None = None,
         should_stop: Callable[[], str | None] | None = None,
+        host: str | None = None,
     ) -> None:
         self.make_client = make_client
         self.worker_id = worker_id
         self.config = config or WorkerConfig()
-        self.evaluate = evaluate or default_evaluate
+        self.evaluate = evaluate or SimEvaluator()
         self.shutdown = shutdown or Shutdown()
         self.should_stop = should_stop
+        self.host = host or _host_name()
         self.stats = WorkerStats()
         self.outbox = Outbox()
         self._client = make_client()
@@ -185,7 +209,9 @@ class Worker:
         self._current = "waiting for jobs"
         self.shutdown.idle = True  # a signal during the long poll interrupts it at once
         try:
-            jobs = self._client.claim_jobs(self.worker_id, want, wait_s, self.config.run_id)
+            answer = self._client.claim_jobs(
+                self.worker_id, want, wait_s, self.config.run_id, host=self.host
+            )
         except ServerUnavailable as err:
             self.shutdown.idle = False
             self._server_away(err)
@@ -199,6 +225,12 @@ class Worker:
         finally:
             self.shutdown.idle = False
         self._server_back()
+        jobs = answer["jobs"]
+        retry_after = answer.get("retry_after_s")
+        if not jobs and retry_after:
+            # A busy server answered at once instead of holding the poll: come back later
+            # rather than hammering it.
+            self._pause(min(float(retry_after), 30.0) * self._rng.uniform(1.0, 1.5), "server busy")
         for job in jobs:
             self._heartbeat.hold(job)
             log.info(
@@ -219,10 +251,14 @@ class Worker:
             log.warning("worker %s: server away (%s), retrying with backoff", self.worker_id, err)
         pause = self.config.backoff.delay(min(self._failures, 16), self._rng)
         self._failures += 1
-        self._current = "waiting for the server"
+        self._pause(pause, "waiting for the server")
+
+    def _pause(self, seconds: float, why: str) -> None:
+        """Sleep, but wake up at once for a shutdown."""
+        self._current = why
         self.shutdown.idle = True
         try:
-            self.shutdown.requested.wait(pause)
+            self.shutdown.requested.wait(seconds)
         finally:
             self.shutdown.idle = False
 
@@ -276,7 +312,7 @@ class Worker:
         except Exception as exc:  # any failure of a trial is reported, never kills the worker
             detail = "".join(traceback.format_exception_only(type(exc), exc)).strip()
             log.debug("traceback of job %s:\n%s", job["job_id"], traceback.format_exc())
-            return {"worker_id": self.worker_id, "error": detail[:2000]}
+            return {"worker_id": self.worker_id, "error": detail[:MAX_ERROR_CHARS]}
         return {"worker_id": self.worker_id, "fitness": fitness, "metrics": metrics}
 
     # -- delivering results -----------------------------------------------------------
@@ -327,6 +363,12 @@ class Worker:
             up,
             "server away" if self._away_since is not None else "server ok",
         )
+
+
+def _host_name() -> str:
+    """This machine's name as the protocol allows it (``[A-Za-z0-9._:-]``)."""
+    name = re.sub(r"[^A-Za-z0-9._:-]", "-", socket.gethostname())[:128]
+    return name or "host"
 
 
 def _json_safe(metrics: dict[str, Any], job_id: str) -> dict[str, Any]:

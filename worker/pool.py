@@ -11,6 +11,7 @@ from __future__ import annotations
 import logging
 import multiprocessing
 import os
+import re
 import signal
 import socket
 from dataclasses import dataclass
@@ -27,7 +28,7 @@ LOG_FORMAT = "%(asctime)s %(levelname)s %(processName)s %(name)s: %(message)s"
 
 def make_worker_id(slot: int, pid: int | None = None, host: str | None = None) -> str:
     """``host-pid-slot``: which machine, which `modgait worker` command, which process."""
-    host = (host or socket.gethostname()).split(".")[0] or "host"
+    host = re.sub(r"[^A-Za-z0-9-]", "-", (host or socket.gethostname()).split(".")[0])[:64] or "host"
     return f"{host}-{pid if pid is not None else os.getpid()}-{slot}"
 
 

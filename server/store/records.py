@@ -44,6 +44,7 @@ def run_record(row: dict[str, Any], counts: dict[str, int], best_params: list[fl
 
 def trial_record(job: dict[str, Any]) -> dict[str, Any]:
     return {
+        "job_id": job["id"],
         "trial": job["trial"],
         "seed": job["seed"],
         "status": job["status"],

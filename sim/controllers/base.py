@@ -23,6 +23,12 @@ class Controller(Protocol):
 
     def step(self, dt: float, qd: np.ndarray | None = None) -> np.ndarray: ...
 
+    def plan_targets(self, periods: np.ndarray) -> np.ndarray:
+        """Targets after each of the given control periods, computed in one go: shape
+        (len(periods), n_dofs). Only for controllers without feedback; the result is
+        what calling ``step`` once per period would return."""
+        ...
+
 
 def check_params(params: np.ndarray, dimension: int) -> np.ndarray:
     """Validate a parameter vector: right length, finite, in [-1, 1] (clipped)."""

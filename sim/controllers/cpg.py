@@ -12,11 +12,11 @@ so the locked state has phi_i - phi_1 = psi_i: any gait with fixed phase lags (t
 pace, travelling wave) is reachable. The state starts at phi = r = x = 0 (joints
 straight) and is integrated with classic RK4 over each control period.
 
-The optional sensory feedback (report eq. 1 with a_phi = ``feedback_gain``) lets the
-phase follow the measured joint motion: the phase-velocity error implied by the joint
-velocity error, -(qd_real - qd_des) / (r sin phi), regularised near sin phi = 0 and
-clipped, so a blocked joint slows its oscillator and, through the coupling, its
-neighbours.
+The optional sensory feedback is the report's extra term of eq. 1,
+a_phi (qd_real - qd_des) / (r sin phi) with a_phi = ``feedback_gain`` (regularised near
+sin phi = 0 and clipped to +-4 pi rad/s): with theta' = -r sin(phi) phi', a joint that
+moves slower than commanded (e.g. a leg pushing on the ground) speeds its oscillator up,
+and its neighbours through the coupling, as the report describes.
 
 Parameters [f, R_1..n, X_1..n, psi_2..n] in [-1, 1] map to f in [freq_min, freq_max],
 R_i in [0, h_i], X_i in [-h_i/2, h_i/2], psi_i in [-pi, pi] (h_i = joint half range).
@@ -30,6 +30,7 @@ from sim.controllers.spec import CPGSpec
 
 _EPS = 0.05  # regularisation of the feedback term near sin(phi) = 0 (rad)
 _FB_CLIP = 4.0 * np.pi  # bound on the feedback phase-velocity correction (rad/s)
+_LOCK_TOL = 1e-10  # rad/s: coupling this small no longer changes the phases
 
 
 class CPGController:
@@ -48,63 +49,96 @@ class CPGController:
         half = (upper - lower) / 2.0
         mid = (upper + lower) / 2.0
         p_f, p_r, p_x, p_psi = params[0], params[1 : 1 + n], params[1 + n : 1 + 2 * n], params[1 + 2 * n :]
-        self.frequency_hz = spec.freq_min_hz + (p_f + 1.0) / 2.0 * (spec.freq_max_hz - spec.freq_min_hz)
+        self.frequency_hz = float(spec.freq_min_hz + (p_f + 1.0) / 2.0 * (spec.freq_max_hz - spec.freq_min_hz))
         self._omega = 2.0 * np.pi * self.frequency_hz
-        self._R = (p_r + 1.0) / 2.0 * half
-        self._X = mid + p_x * half / 2.0
-        psi = np.concatenate([[0.0], np.pi * p_psi])
-        self._a = spec.convergence_gain
-        # coupling matrix W (symmetric, on body edges) and bias matrix B_ij = psi_j - psi_i
+        self.amplitude = (p_r + 1.0) / 2.0 * half
+        self.offset = mid + p_x * half / 2.0
+        self.phase = np.concatenate([[0.0], np.pi * p_psi])
+        a = spec.convergence_gain
+        # (r, dr, R)' = M (r, dr, R): the amplitude (and offset) dynamics are linear, so
+        # their RK4 step is exactly the polynomial propagator of M (cached per period)
+        self._M = np.array([[0.0, 1.0, 0.0], [-a * a / 4.0, -a, a * a / 4.0], [0.0, 0.0, 0.0]])
+        self._props: dict[float, tuple[np.ndarray, np.ndarray]] = {}
         w = np.zeros((n, n))
         for i, j in edges:
             w[i, j] = w[j, i] = spec.coupling_weight
         self._W = w
-        self._B = psi[None, :] - psi[:, None]
+        self._coupled = bool(edges) and spec.coupling_weight > 0.0
         self._lower, self._upper = lower, upper
         self.reset()
 
     def reset(self) -> None:
-        # rows: phi, r, dr, x, dx
-        self._y = np.zeros((5, self.n_dofs))
+        n = self.n_dofs
+        # u = phi - psi: with consistent biases the coupling is
+        # sum_j w_ij r_j sin(u_j - u_i) = Im(conj(e_i) (W (r e))_i), e = exp(i u)
+        self._u = -self.phase.copy()  # phi(0) = 0
+        self._yr = np.stack([np.zeros(n), np.zeros(n), self.amplitude])  # r, dr, R
+        self._yx = np.stack([np.zeros(n), np.zeros(n), self.offset])  # x, dx, X
+        self._locked = False
 
-    def _deriv(self, y: np.ndarray, fb: np.ndarray | float) -> np.ndarray:
-        phi, r, dr, x, dx = y
-        coupling = (self._W * r[None, :] * np.sin(phi[None, :] - phi[:, None] - self._B)).sum(axis=1)
-        a = self._a
-        return np.stack(
-            [
-                self._omega + coupling + fb,
-                dr,
-                a * (a / 4.0 * (self._R - r) - dr),
-                dx,
-                a * (a / 4.0 * (self._X - x) - dx),
-            ]
-        )
+    def _propagators(self, h: float) -> tuple[np.ndarray, np.ndarray]:
+        if h not in self._props:
+            m = self._M
+            eye = np.eye(3)
+            k1 = m
+            k2 = m @ (eye + h / 2 * k1)
+            k3 = m @ (eye + h / 2 * k2)
+            k4 = m @ (eye + h * k3)
+            stages = np.stack([eye, eye + h / 2 * k1, eye + h / 2 * k2, eye + h * k3])[:, 0, :]  # r row
+            step = eye + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+            self._props[h] = (stages, step)
+        return self._props[h]
+
+    def _phase_rate(self, u: np.ndarray, r: np.ndarray) -> np.ndarray:
+        e = np.exp(1j * u)
+        return self._omega + (e.conj() * (self._W @ (r * e))).imag
 
     def _theta(self) -> np.ndarray:
-        phi, r, _, x, _ = self._y
-        return np.clip(x + r * np.cos(phi), self._lower, self._upper)
+        theta = self._yx[0] + self._yr[0] * np.cos(self._u + self.phase)
+        return np.minimum(np.maximum(theta, self._lower), self._upper)
 
     def desired_velocity(self) -> np.ndarray:
-        d = self._deriv(self._y, 0.0)
-        phi, r = self._y[0], self._y[1]
-        return d[3] + d[1] * np.cos(phi) - r * np.sin(phi) * d[0]
+        u, r = self._u, self._yr[0]
+        dphi = self._phase_rate(u, r) if self._coupled else self._omega
+        phi = u + self.phase
+        return self._yx[1] + self._yr[1] * np.cos(phi) - r * np.sin(phi) * dphi
 
     def initial_targets(self) -> np.ndarray:
         self.reset()
         return self._theta()
 
     def step(self, dt: float, qd: np.ndarray | None = None) -> np.ndarray:
-        fb: np.ndarray | float = 0.0
+        """One classic RK4 step of length dt (phases coupled to the linear r, x stages)."""
+        stages, prop = self._propagators(dt)
+        u = self._u
         if self.uses_feedback and qd is not None:
-            phi, r = self._y[0], self._y[1]
-            s = r * np.sin(phi)
+            phi = u + self.phase
+            s = self._yr[0] * np.sin(phi)
             err = qd - self.desired_velocity()
-            fb = np.clip(-self._fb_gain * err * s / (s * s + _EPS * _EPS), -_FB_CLIP, _FB_CLIP)
-        y = self._y
-        k1 = self._deriv(y, fb)
-        k2 = self._deriv(y + 0.5 * dt * k1, fb)
-        k3 = self._deriv(y + 0.5 * dt * k2, fb)
-        k4 = self._deriv(y + dt * k3, fb)
-        self._y = y + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+            fb = np.clip(self._fb_gain * err * s / (s * s + _EPS * _EPS), -_FB_CLIP, _FB_CLIP)
+            self._locked = False
+        else:
+            fb = 0.0
+        if self._coupled and not self._locked:
+            rs = stages @ self._yr  # r at the four RK4 stages
+            k1 = self._phase_rate(u, rs[0]) + fb
+            k2 = self._phase_rate(u + dt / 2 * k1, rs[1]) + fb
+            k3 = self._phase_rate(u + dt / 2 * k2, rs[2]) + fb
+            k4 = self._phase_rate(u + dt * k3, rs[3]) + fb
+            self._u = u + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+            # once phase-locked with settled amplitudes (and no feedback) every RK4 stage
+            # returns omega to within 1e-10 rad/s: skip the coupling from then on
+            self._locked = (
+                not self.uses_feedback
+                and float(np.max(np.abs(k1 - self._omega))) < _LOCK_TOL
+                and float(np.max(np.abs(self._yr[1]))) < _LOCK_TOL
+                and float(np.max(np.abs(self._yr[0] - self.amplitude))) < _LOCK_TOL
+            )
+        else:
+            self._u = u + dt * (self._omega + fb)
+        self._yr = prop @ self._yr
+        self._yx = prop @ self._yx
         return self._theta()
+
+    def plan_targets(self, periods: np.ndarray) -> np.ndarray:
+        return np.array([self.step(float(dt)) for dt in periods]).reshape(len(periods), self.n_dofs)

@@ -23,17 +23,17 @@ class FourierController:
         mid = (upper + lower) / 2.0
         self._lower, self._upper = lower, upper
         self._offset = mid + half * block[:, 0] / 2.0
-        self._a = half[:, None] * block[:, 1::2] / h  # (n_dofs, H)
-        self._b = half[:, None] * block[:, 2::2] / h
+        # a cos + b sin = Re((a - i b) exp(i w t))
+        self._c = (half[:, None] * (block[:, 1::2] - 1j * block[:, 2::2]) / h).T  # (H, n_dofs)
         self._omega_k = 2.0 * np.pi * spec.frequency_hz * np.arange(1, h + 1)
         self._t = 0.0
 
     def targets_at(self, t: float | np.ndarray) -> np.ndarray:
         """Targets at time(s) ``t``: shape (n_dofs,) or (len(t), n_dofs)."""
         tt = np.atleast_1d(np.asarray(t, dtype=float))
-        phase = tt[:, None] * self._omega_k[None, :]  # (T, H)
-        theta = self._offset[None, :] + np.cos(phase) @ self._a.T + np.sin(phase) @ self._b.T
-        theta = np.clip(theta, self._lower, self._upper)
+        rot = np.exp(1j * tt[:, None] * self._omega_k[None, :])  # (T, H)
+        theta = self._offset[None, :] + (rot @ self._c).real
+        theta = np.minimum(np.maximum(theta, self._lower), self._upper)
         return theta[0] if np.ndim(t) == 0 else theta
 
     def initial_targets(self) -> np.ndarray:
@@ -43,3 +43,8 @@ class FourierController:
     def step(self, dt: float, qd: np.ndarray | None = None) -> np.ndarray:
         self._t += dt
         return self.targets_at(self._t)
+
+    def plan_targets(self, periods: np.ndarray) -> np.ndarray:
+        times = self._t + np.cumsum(periods)
+        self._t = float(times[-1]) if len(times) else self._t
+        return self.targets_at(times)

@@ -62,6 +62,19 @@ def _rk4(w: np.ndarray, x: np.ndarray, tau: float, dt: float) -> np.ndarray:
     return x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
+@lru_cache(maxsize=8)
+def _cached_run(key: tuple[int, float, float, int], x_start: bytes, periods: bytes) -> np.ndarray:
+    w, _, tau = reservoir(*key)
+    x = np.frombuffer(x_start, dtype=float).copy()
+    dts = np.frombuffer(periods, dtype=float)
+    out = np.empty((len(dts), len(x)))
+    for i, dt in enumerate(dts):
+        x = _rk4(w, x, tau, float(dt))
+        out[i] = x
+    out.setflags(write=False)
+    return out
+
+
 def _keeps_oscillating(w: np.ndarray, x0: np.ndarray, tau: float, frequency_hz: float) -> bool:
     period = 1.0 / frequency_hz
     dt = period / 50.0
@@ -79,6 +92,7 @@ class LSMController:
         self._w, self._x0, self._tau = reservoir(
             spec.neurons, spec.spectral_radius, spec.frequency_hz, spec.reservoir_seed
         )
+        self._key = (spec.neurons, spec.spectral_radius, spec.frequency_hz, spec.reservoir_seed)
         self._wo = spec.weight_scale * params.reshape(self.n_dofs, spec.neurons)
         self._lower, self._upper = lower, upper
         self._x = self._x0.copy()
@@ -93,3 +107,12 @@ class LSMController:
     def step(self, dt: float, qd: np.ndarray | None = None) -> np.ndarray:
         self._x = _rk4(self._w, self._x, self._tau, dt)
         return self._theta()
+
+    def plan_targets(self, periods: np.ndarray) -> np.ndarray:
+        # the reservoir does not depend on W_o: its run is shared by every trial of the
+        # same schedule in this process, the readout is one matrix product
+        states = _cached_run(self._key, self._x.tobytes(), np.asarray(periods, dtype=float).tobytes())
+        if len(states):
+            self._x = states[-1].copy()
+        theta = (np.pi / 2.0) * np.tanh(states @ self._wo.T)
+        return np.minimum(np.maximum(theta, self._lower), self._upper)

@@ -26,8 +26,8 @@ from sim.robot.layout import RobotLayout
 
 _JOINT_LEN = DEFAULTS.module_size_m / 2.0
 _COLOURS = {
-    "core": (0.85, 0.33, 0.10, 1.0),
-    "block": (0.25, 0.45, 0.80, 1.0),
+    "core": (0.85, 0.20, 0.10, 1.0),
+    "block": (0.95, 0.70, 0.15, 1.0),
     "hinge": (0.30, 0.30, 0.30, 1.0),
     "vertebra": (0.45, 0.30, 0.60, 1.0),
 }

@@ -23,3 +23,4 @@ def camera_frame(
     _, _, rgba, _, _ = pb.getCameraImage(width, height, view, proj, renderer=pb.ER_TINY_RENDERER, shadow=1)
     img = np.reshape(np.asarray(rgba, dtype=np.uint8), (height, width, 4))
     return img[:, :, :3].copy()
+

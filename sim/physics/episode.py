@@ -52,6 +52,7 @@ class EpisodeOutcome:
     unphysical: str | None = None
     path: list[list[float]] = field(default_factory=list)
     wall_time_s: float = 0.0
+    final_height_m: float = 0.0
 
 
 FrameHook = Callable[[float, tuple[float, float, float]], None]
@@ -71,8 +72,6 @@ class _Servos:
         self.torque = np.array([d.torque for d in layout.dofs]) * plan.torque_factors
         self.pid = plan.settings.servo == "pid"
         n = len(self.joints)
-        self._kp = [DEFAULTS.servo_position_gain] * n
-        self._kd = [DEFAULTS.servo_velocity_gain] * n
         self._forces = self.torque.tolist()
         self._integral = np.zeros(n)
         self.hold = np.zeros(n)  # PID torque held over the control period
@@ -81,15 +80,22 @@ class _Servos:
 
     def command(self, targets: np.ndarray, q: np.ndarray, qd: np.ndarray, dt: float) -> None:
         if not self.pid:
-            pb.setJointMotorControlArray(
-                self.body, self.joints, pb.POSITION_CONTROL, targetPositions=targets.tolist(),
-                forces=self._forces, positionGains=self._kp, velocityGains=self._kd,
-            )
+            # per joint, because only setJointMotorControl2 takes the servo's top speed
+            kp, kd, vmax = DEFAULTS.servo_position_gain, DEFAULTS.servo_velocity_gain, DEFAULTS.servo_max_speed_rad_s
+            for j, target, force in zip(self.joints, targets.tolist(), self._forces, strict=True):
+                pb.setJointMotorControl2(
+                    self.body, j, pb.POSITION_CONTROL, targetPosition=target, force=force,
+                    positionGain=kp, velocityGain=kd, maxVelocity=vmax,
+                )
             return
         err = targets - q
         self._integral = np.clip(self._integral + err * dt, -1.0, 1.0)
         tau = DEFAULTS.pid_kp * err + DEFAULTS.pid_ki * self._integral - DEFAULTS.pid_kd * qd
-        self.hold = np.clip(tau, -self.torque, self.torque)
+        tau = np.clip(tau, -self.torque, self.torque)
+        # DC-motor torque-speed curve: no drive torque left at the servo's top speed
+        driving = tau * qd > 0.0
+        fade = np.clip(1.0 - np.abs(qd) / DEFAULTS.servo_max_speed_rad_s, 0.0, 1.0)
+        self.hold = np.where(driving, tau * fade, tau)
 
     def before_step(self) -> None:
         # pybullet clears TORQUE_CONTROL after every step: re-apply the held torque
@@ -129,7 +135,11 @@ def run_episode(
     controller: Controller,
     frame_hook: FrameHook | None = None,
     frame_interval_s: float = 0.1,
+    step_fn: Callable[[], None] | None = None,
 ) -> EpisodeOutcome:
+    """Simulate one trial. ``frame_hook(t, core_position)`` is called every
+    ``frame_interval_s`` of run time (rendering); ``step_fn`` replaces
+    ``stepSimulation`` (the speed benchmark wraps it with a timer)."""
     wall0 = time.perf_counter()
     s = plan.settings
     dt = s.timestep_s
@@ -139,53 +149,10 @@ def run_episode(
     servos = _Servos(built, plan.layout, plan)
     out = EpisodeOutcome()
     ratio = 1.0 / (s.control_hz * dt)
-    limits = (DEFAULTS.max_joint_speed_rad_s, DEFAULTS.max_core_speed_m_s, DEFAULTS.max_core_height_m)
     n = len(joints)
-    q, qd = np.zeros(n), np.zeros(n)
+    step = step_fn or pb.stepSimulation
 
-    def read() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        states = pb.getJointStates(body, joints)
-        return (np.fromiter((st[0] for st in states), float, n), np.fromiter((st[1] for st in states), float, n),
-                np.fromiter((st[3] for st in states), float, n))
-
-    def check(qd_now: np.ndarray) -> tuple[tuple[float, float, float], str | None]:
-        pos, _ = pb.getBasePositionAndOrientation(body)
-        vel, _ = pb.getBaseVelocity(body)
-        speed = math.sqrt(vel[0] ** 2 + vel[1] ** 2 + vel[2] ** 2)
-        if not (math.isfinite(speed) and math.isfinite(pos[0] + pos[1] + pos[2]) and np.all(np.isfinite(qd_now))):
-            return pos, "nan"
-        if qd_now.size and float(np.max(np.abs(qd_now))) > limits[0]:
-            return pos, "joint_speed"
-        if speed > limits[1]:
-            return pos, "core_speed"
-        if pos[2] > limits[2]:
-            return pos, "exploded"
-        return pos, None
-
-    # settle: hold the initial posture until the robot is at rest (or settle_max_s)
-    settle_ticks = int(s.settle_max_s * s.control_hz)
-    bounds = _tick_boundaries(settle_ticks, ratio)
-    servos.command(q_hold, q, qd, 1.0 / s.control_hz)
-    steps = 0
-    for k in range(settle_ticks):
-        for _ in range(bounds[k + 1] - bounds[k]):
-            servos.before_step()
-            pb.stepSimulation()
-        steps = bounds[k + 1]
-        q, qd, _ = read()
-        if servos.pid:
-            servos.command(q_hold, q, qd, (bounds[k + 1] - bounds[k]) * dt)
-        pos, bad = check(qd)
-        if bad:
-            out.unphysical = bad
-            break
-        t = steps * dt
-        if t >= DEFAULTS.settle_min_s:
-            lin, ang = pb.getBaseVelocity(body)
-            if math.hypot(*lin) < DEFAULTS.settle_speed_m_s and math.hypot(*ang) < 10 * DEFAULTS.settle_speed_m_s:
-                out.settled = True
-                break
-    out.settle_time_s = steps * dt
+    steps = _settle(out, plan, servos, q_hold, ratio, step)
     pos, _ = pb.getBasePositionAndOrientation(body)
     x0, y0 = pos[0], pos[1]
     out.start_xy = (x0, y0)
@@ -193,47 +160,109 @@ def run_episode(
     run_steps = int(round(s.duration_s / dt))
     n_ticks = max(1, int(math.ceil(run_steps / ratio - 1e-9)))
     bounds = [min(b, run_steps) for b in _tick_boundaries(n_ticks, ratio)]
+    counts = [bounds[k + 1] - bounds[k] for k in range(n_ticks)]
+    periods = np.array(counts, dtype=float) * dt
+    # open-loop controllers are evaluated for the whole run at once (same numbers as
+    # stepping them tick by tick); feedback controllers step inside the loop
+    planned = None if controller.uses_feedback else controller.plan_targets(periods)
     stride = max(1, math.ceil(n_ticks / (DEFAULTS.path_points - 2)))
     frame_every = max(1, int(round(frame_interval_s * s.control_hz)))
     if frame_hook is not None:
         frame_hook(0.0, pos)
+    max_joint, max_core, max_height = (
+        DEFAULTS.max_joint_speed_rad_s, DEFAULTS.max_core_speed_m_s, DEFAULTS.max_core_height_m,
+    )
     energy, max_qd = 0.0, 0.0
+    q, qd = np.zeros(n), np.zeros(n)
+    prev = pos
     done_steps = 0
     for k in range(n_ticks if out.unphysical is None else 0):
-        n_steps = bounds[k + 1] - bounds[k]
+        n_steps = counts[k]
         if n_steps <= 0:
             continue
         period = n_steps * dt
-        targets = controller.step(period, qd)
+        targets = planned[k] if planned is not None else controller.step(period, qd)
         servos.command(targets, q, qd, period)
         for _ in range(n_steps):
             servos.before_step()
-            pb.stepSimulation()
+            step()
         done_steps = bounds[k + 1]
-        q, qd, tau = read()
-        energy += float(np.abs(tau * qd).sum()) * period
-        pos, bad = check(qd)
-        if qd.size:
-            max_qd = max(max_qd, float(np.max(np.abs(qd))))
-        if bad:
-            out.unphysical = bad
+        states = pb.getJointStates(body, joints)
+        pos, _ = pb.getBasePositionAndOrientation(body)
+        # plain floats: for a handful of joints this beats numpy's per-call overhead
+        tick_energy = sum(abs(st[1] * st[3]) for st in states)
+        tick_qd = max(abs(st[1]) for st in states)
+        energy += tick_energy * period
+        core_speed = math.dist(pos, prev) / period
+        prev = pos
+        if not math.isfinite(tick_energy + tick_qd + core_speed + pos[2]):
+            out.unphysical = "nan"
+        elif tick_qd > max_joint:
+            out.unphysical = "joint_speed"
+        elif core_speed > max_core:
+            out.unphysical = "core_speed"
+        elif pos[2] > max_height:
+            out.unphysical = "exploded"
+        if out.unphysical:
             break
-        t = done_steps * dt
+        if tick_qd > max_qd:
+            max_qd = tick_qd
+        if servos.pid or controller.uses_feedback:
+            q = np.array([st[0] for st in states])
+            qd = np.array([st[1] for st in states])
         if (k + 1) % stride == 0 or k == n_ticks - 1:
-            out.path.append([round(t, 4), round(pos[0] - x0, 5), round(pos[1] - y0, 5)])
+            out.path.append([round(done_steps * dt, 4), round(pos[0] - x0, 5), round(pos[1] - y0, 5)])
         if frame_hook is not None and (k + 1) % frame_every == 0:
-            frame_hook(t, pos)
+            frame_hook(done_steps * dt, pos)
     pos, orn = pb.getBasePositionAndOrientation(body)
     rot = pb.getMatrixFromQuaternion(orn)
     out.end_xyz = (pos[0], pos[1], pos[2])
     out.end_yaw = math.atan2(rot[3], rot[0])
     out.flipped = rot[8] < 0.0  # core's up axis points down
+    out.final_height_m = pos[2]
     out.sim_time_s = done_steps * dt
     out.steps = steps + done_steps
     out.energy_j = energy
     out.max_joint_speed = max_qd
     out.wall_time_s = time.perf_counter() - wall0
     return out
+
+
+def _settle(
+    out: EpisodeOutcome, plan: EpisodePlan, servos: _Servos, q_hold: np.ndarray, ratio: float,
+    step: Callable[[], None],
+) -> int:
+    """Hold the initial posture until the core is at rest (at least settle_min_s, at most
+    settle_max_s). Returns the physics steps taken; flags blow-ups in ``out``."""
+    s = plan.settings
+    dt = s.timestep_s
+    body = servos.body
+    n = len(servos.joints)
+    settle_ticks = int(s.settle_max_s * s.control_hz)
+    bounds = _tick_boundaries(settle_ticks, ratio)
+    states = pb.getJointStates(body, servos.joints)
+    servos.command(q_hold, np.array([st[0] for st in states]), np.zeros(n), 1.0 / s.control_hz)
+    steps = 0
+    for k in range(settle_ticks):
+        for _ in range(bounds[k + 1] - bounds[k]):
+            servos.before_step()
+            step()
+        steps = bounds[k + 1]
+        lin, ang = pb.getBaseVelocity(body)
+        speed, spin = math.hypot(*lin), math.hypot(*ang)
+        if servos.pid:
+            states = pb.getJointStates(body, servos.joints)
+            q = np.array([st[0] for st in states])
+            qd = np.array([st[1] for st in states])
+            servos.command(q_hold, q, qd, (bounds[k + 1] - bounds[k]) * dt)
+        if not math.isfinite(speed + spin) or speed > DEFAULTS.max_core_speed_m_s:
+            out.unphysical = "nan" if not math.isfinite(speed + spin) else "core_speed"
+            break
+        if steps * dt >= DEFAULTS.settle_min_s and speed < DEFAULTS.settle_speed_m_s and spin < 10 * DEFAULTS.settle_speed_m_s:
+            out.settled = True
+            break
+    out.settle_time_s = steps * dt
+    return steps
 
 
 def bare_stepping_time(plan: EpisodePlan, controller: Controller, n_steps: int) -> float:

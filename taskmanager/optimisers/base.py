@@ -64,6 +64,10 @@ def uniform(rng: np.random.Generator, count: int, dimension: int) -> np.ndarray:
     return rng.uniform(LOWER, UPPER, size=(count, dimension))
 
 
+def _is_int(value: object) -> bool:
+    return isinstance(value, int | np.integer) and not isinstance(value, bool)
+
+
 def as_fitness_array(fitnesses: Sequence[float | None], expected: int) -> np.ndarray:
     """Validate told fitnesses; failures (None, NaN, -inf) become ``-inf``."""
     values = list(fitnesses)
@@ -102,12 +106,12 @@ class Optimiser(abc.ABC):
     name: str = "optimiser"
 
     def __init__(self, dimension: int, seed: int) -> None:
-        if isinstance(dimension, bool) or not isinstance(dimension, int) or dimension < 1:
+        if not _is_int(dimension) or dimension < 1:
             raise ValueError(f"dimension must be a positive integer, got {dimension!r}")
-        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        if not _is_int(seed) or seed < 0:
             raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
-        self.dimension = dimension
-        self.seed = seed
+        self.dimension = int(dimension)
+        self.seed = int(seed)
         self.rng = np.random.default_rng(seed)
         self.generation = 0
         self.evaluations = 0

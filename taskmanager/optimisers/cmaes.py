@@ -80,6 +80,7 @@ class CMAES(Optimiser):
         super().__init__(dimension, seed)
         self.options = options or CMAESOptions()
         self.restarts = 0
+        self.failed_batches = 0
         self.last_stop: dict[str, Any] = {}
         self._stopped = False
         self._solutions: list[np.ndarray] = []
@@ -107,6 +108,11 @@ class CMAES(Optimiser):
         }
         if popsize is not None:
             opts["popsize"] = popsize
+        if self.dimension == 1:
+            # pycma 4.x fails in 1-D when it caps a coordinate's std at its default
+            # maxstd (a third of the bound range): DiagonalDecoding.set_i raises
+            # "not yet initialized". No cap in 1-D; the bounds still hold.
+            opts["maxstd"] = math.inf
         with _isolated_numpy_global_state():
             return cma.CMAEvolutionStrategy(x0, self.options.sigma0, opts)
 
@@ -120,8 +126,15 @@ class CMAES(Optimiser):
     def _update(self, vectors: np.ndarray, fitnesses: np.ndarray) -> None:
         costs = -fitnesses
         finite = costs[np.isfinite(costs)]
+        if len(finite) == 0:
+            # A wholly failed batch carries no ranking information, and telling pycma
+            # equal values would trip its flat-fitness stop: drop it; the next ask
+            # samples afresh from the same distribution.
+            self.failed_batches += 1
+            self._solutions = []
+            return
         if len(finite) < len(costs):
-            worst = float(np.max(finite)) if len(finite) else 0.0
+            worst = float(np.max(finite))
             costs = np.where(np.isfinite(costs), costs, worst + max(1.0, abs(worst)))
         with _isolated_numpy_global_state():
             # pycma wants the very objects its ask() returned
@@ -146,6 +159,7 @@ class CMAES(Optimiser):
             "sigma": float(self._es.sigma),
             "popsize": int(self._es.popsize),
             "restarts": self.restarts,
+            "failed_batches": self.failed_batches,
             "stop": dict(self.last_stop),
         }
 

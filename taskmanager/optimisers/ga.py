@@ -37,7 +37,7 @@ class GAOptions(BaseModel):
     population_size: int | None = Field(
         None,
         ge=4,
-        description="Individuals per generation; default 4 * dimension, at least 16.",
+        description="Individuals per generation; default 4 * dimension (at least 4).",
     )
     lambda_min: float = Field(0.5, description="Lower end of the cross-over lambda range.")
     lambda_max: float = Field(
@@ -47,7 +47,7 @@ class GAOptions(BaseModel):
         0.5, ge=0.0, le=1.0, description="Probability that a child is mutated."
     )
     mutation_scale: float = Field(
-        1.0, gt=0.0, description="Factor on the standard deviation of the mutation step."
+        1.5, gt=0.0, description="Factor on the standard deviation of the mutation step."
     )
     covariance: Literal["population", "neighbours"] = Field(
         "neighbours",
@@ -57,13 +57,16 @@ class GAOptions(BaseModel):
         None, ge=2, description="k for covariance='neighbours'; default dimension + 1."
     )
     min_sigma: float = Field(
-        0.01,
+        0.05,
         ge=0.0,
         description="Isotropic standard deviation added to every mutation (keeps a "
         "collapsed population from being stuck on a hyperplane).",
     )
     elitism: int = Field(
-        1, ge=0, description="Best individuals exempt from tournaments (must be < survivors)."
+        1,
+        ge=0,
+        description="Best individuals exempt from tournaments (must be < survivors); the "
+        "tournament itself never eliminates the single best.",
     )
 
     @model_validator(mode="after")
@@ -81,16 +84,15 @@ class GeneticAlgorithm(Optimiser):
     def __init__(self, dimension: int, seed: int, options: GAOptions | None = None) -> None:
         super().__init__(dimension, seed)
         self.options = options or GAOptions()
-        # The report's 4n; in dimension < 4 that is so few individuals that the
-        # population collapses before it finds the optimum (measured: docs/optimisers.md).
-        self.population_size = self.options.population_size or max(16, 4 * dimension)
+        # the report's 4n (at least 4, the smallest population the operators work with)
+        self.population_size = self.options.population_size or max(4, 4 * dimension)
         self.survivor_count = self.population_size // 2
         if self.options.elitism >= self.survivor_count:
             raise OptionsError(
                 f"ga: option 'elitism' ({self.options.elitism}) must be smaller than the "
                 f"number of survivors ({self.survivor_count} = population_size // 2)"
             )
-        self.neighbours = min(self.options.neighbours or dimension + 1, self.survivor_count)
+        self.neighbours = self.options.neighbours or dimension + 1  # capped by survivors
         self._pop: np.ndarray | None = None  # (p, n) evaluated population
         self._fit: np.ndarray | None = None  # (p,)
         self._survivors: tuple[np.ndarray, np.ndarray] | None = None  # waiting for children
@@ -149,7 +151,8 @@ class GeneticAlgorithm(Optimiser):
             return child
         if self.options.covariance == "neighbours":
             dist = np.linalg.norm(parents - child, axis=1)
-            pool = parents[np.argsort(dist, kind="stable")[: self.neighbours]]
+            k = min(self.neighbours, len(parents))
+            pool = parents[np.argsort(dist, kind="stable")[:k]]
         else:
             pool = parents
         # A draw from N(0, cov(pool)) without factorising the covariance:

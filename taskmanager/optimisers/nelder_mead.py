@@ -56,7 +56,8 @@ class NelderMeadOptions(BaseModel):
     patience: int | None = Field(
         None,
         ge=1,
-        description="Restart after this many iterations without a better best vertex; "
+        description="Restart after this many steps (iterations or shrinks) without a better "
+        "best vertex; "
         "default 10 * (dimension + 1).",
     )
     restart: Literal["best", "random"] = Field(
@@ -234,6 +235,6 @@ class NelderMead(Optimiser):
         }
         if self._x is not None:
             out["simplex_size"] = float(np.max(np.abs(self._x[1:] - self._x[0])))
-            spread = float(self._f[0] - self._f[-1])
-            out["fitness_spread"] = spread if math.isfinite(spread) else None
+            f0, fn = float(self._f[0]), float(self._f[-1])
+            out["fitness_spread"] = f0 - fn if math.isfinite(f0) and math.isfinite(fn) else None
         return out

@@ -201,3 +201,9 @@ def test_ask_after_done_raises() -> None:
     assert opt.done
     with pytest.raises(OptimiserDoneError):
         opt.ask()
+
+
+def test_one_dimension_and_numpy_integers(name: str, bench) -> None:
+    opt = make_optimiser(name, np.int64(1), seed=np.int64(3))
+    bench.drive(opt, bench.sphere, 300)
+    assert opt.dimension == 1 and opt.best[1] > -1e-2

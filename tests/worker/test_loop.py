@@ -57,14 +57,14 @@ class FakeClient:
         if self.srv.away:
             raise ServerUnavailable(0, "unreachable", "fake server is away")
 
-    def claim_jobs(self, worker_id, max_jobs=1, wait_s=20.0, run_id=None):
+    def claim_jobs(self, worker_id, max_jobs=1, wait_s=20.0, run_id=None, host=None):
         self._check()
         with self.srv.lock:
             self.srv.claims += 1
             got, self.srv.pending = self.srv.pending[:max_jobs], self.srv.pending[max_jobs:]
         if not got:
             time.sleep(min(wait_s, 0.01))
-        return got
+        return {"jobs": got, "retry_after_s": None}
 
     def heartbeat(self, job_id, worker_id):
         self._check()
@@ -227,3 +227,72 @@ def test_non_json_metrics_are_cleaned():
     ).work()
     assert stats.done == 1
     assert srv.results["j0"]["metrics"] == {"ok": [1, 2]}
+
+
+@pytest.fixture
+def usr1():
+    """Worker signal handlers on SIGUSR1, so tests can signal this process safely."""
+    import signal
+
+    previous = signal.getsignal(signal.SIGUSR1)
+    shutdown = Shutdown()
+    shutdown.install((signal.SIGUSR1,))
+    yield shutdown
+    signal.signal(signal.SIGUSR1, previous)
+
+
+def test_second_signal_abandons_current_job(usr1):
+    import os
+    import signal
+
+    srv = FakeServer(3)
+
+    def evaluate(problem, params, seed):
+        os.kill(os.getpid(), signal.SIGUSR1)  # first: warm, the trial goes on
+        time.sleep(0.05)
+        os.kill(os.getpid(), signal.SIGUSR1)  # second: cold, raised right here
+        time.sleep(5)
+        raise AssertionError("cold shutdown did not interrupt the trial")
+
+    worker = Worker(srv.client, "h-1-0", WorkerConfig(wait_s=0.01, backoff=QUICK),
+                    evaluate=evaluate, shutdown=usr1)
+    started = time.monotonic()
+    stats = worker.work()
+    assert time.monotonic() - started < 2
+    assert stats.done == 0 and not srv.results  # abandoned, nothing half-baked posted
+
+
+def test_first_signal_while_waiting_for_work_exits_at_once(usr1):
+    import os
+    import signal
+
+    srv = FakeServer(0)
+    client = srv.client()
+
+    def blocking_claim(*a, **kw):
+        time.sleep(5)  # a long poll in flight
+        return {"jobs": [], "retry_after_s": None}
+
+    client.claim_jobs = blocking_claim
+    worker = Worker(lambda: client, "h-1-0", WorkerConfig(wait_s=20, backoff=QUICK),
+                    evaluate=sphere, shutdown=usr1)
+    threading.Timer(0.2, os.kill, (os.getpid(), signal.SIGUSR1)).start()
+    started = time.monotonic()
+    worker.work()
+    assert time.monotonic() - started < 2
+
+
+def test_busy_server_retry_after_is_honoured():
+    srv = FakeServer(0)
+    client = srv.client()
+    calls = []
+
+    def busy(*a, **kw):
+        calls.append(time.monotonic())
+        return {"jobs": [], "retry_after_s": 0.2}
+
+    client.claim_jobs = busy
+    worker = Worker(lambda: client, "h-1-0", WorkerConfig(wait_s=0.0, idle_exit_s=0.9, backoff=QUICK),
+                    evaluate=sphere)
+    worker.work()
+    assert 2 <= len(calls) <= 5  # not a busy loop of thousands of claims

@@ -98,13 +98,14 @@ def mongo_store(url: str, *, server_selection_timeout_ms: int = 3000, **kwargs: 
         return MongoStore(mongomock.MongoClient(), name, url=url, **kwargs)
     # short timeouts: a request fails with 503 within seconds instead of hanging while
     # the database is away, and the driver reconnects by itself when it is back
-    client = pymongo.MongoClient(
-        url,
-        serverSelectionTimeoutMS=server_selection_timeout_ms,
-        connectTimeoutMS=server_selection_timeout_ms,
-        socketTimeoutMS=30_000,
-        uuidRepresentation="standard",
-    )
+    options = {
+        "serverSelectionTimeoutMS": server_selection_timeout_ms,
+        "connectTimeoutMS": server_selection_timeout_ms,
+        "socketTimeoutMS": 30_000,
+    }
+    query = urlsplit(url).query.lower()
+    options = {key: value for key, value in options.items() if f"{key.lower()}=" not in query}  # the URL wins
+    client = pymongo.MongoClient(url, **options)
     name = urlsplit(url).path.strip("/") or "modgait"
     return MongoStore(client, name, url=url, **kwargs)
 

@@ -9,6 +9,7 @@ function flatten(obj, prefix = "", out = []) {
   for (const [k, v] of Object.entries(obj || {})) {
     const key = prefix ? `${prefix}.${k}` : k;
     if (v && typeof v === "object" && !Array.isArray(v)) flatten(v, key, out);
+    else if (typeof v === "number" && !Number.isInteger(v)) out.push([key, String(Number(v.toPrecision(6)))]);
     else out.push([key, Array.isArray(v) ? JSON.stringify(v) : v === null ? "—" : String(v)]);
   }
   return out;

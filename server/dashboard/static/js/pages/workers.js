@@ -8,16 +8,11 @@ import { workerCommand } from "./runs.js";
 const POLL_MS = 5000;
 const RUNS_SCANNED = 10;
 
-// The server's worker records may carry the job(s) a worker holds; when they do not,
-// the running trials of the running runs say who works on what.
-function serverJobs(w) {
-  if (Array.isArray(w.current_jobs)) return w.current_jobs;
-  if (w.current_job) return [w.current_job];
-  return null;
-}
-
+// A worker record names one job it holds (`current_job`, a job id) and how many it holds
+// (`running_jobs`). To say which run and evaluation that is, the running trials of the
+// running runs are looked up (they carry job ids), only while some worker is busy.
 async function runningTrials(signal) {
-  const byWorker = new Map();
+  const byJob = new Map();
   const runs = (await api(`/runs${qs({ status: "running", limit: RUNS_SCANNED })}`, { signal })).runs;
   const pages = await Promise.all(runs.map((r) =>
     api(`/runs/${enc(r.id)}/evaluations${qs({ status: "running", limit: 200 })}`, { signal })
@@ -25,24 +20,26 @@ async function runningTrials(signal) {
   for (const { run, evaluations } of pages) {
     for (const ev of evaluations) {
       for (const t of ev.trials || []) {
-        if (t.status !== "running" || !t.worker_id) continue;
-        if (!byWorker.has(t.worker_id)) byWorker.set(t.worker_id, []);
-        byWorker.get(t.worker_id).push({ run_id: run.id, run_name: run.name, evaluation_id: ev.id, trial: t.trial });
+        if (t.status === "running" && t.job_id) {
+          byJob.set(t.job_id, { run, evaluation: ev, trial: t.trial });
+        }
       }
     }
   }
-  return byWorker;
+  return byJob;
 }
 
-function jobCell(jobs) {
-  if (!jobs || jobs.length === 0) return h("span", { class: "muted" }, "idle");
-  return h("ul", { class: "jobs" }, jobs.map((j) => h("li", {},
-    j.evaluation_id
-      ? h("a", { href: `#/evaluations/${enc(j.evaluation_id)}` }, `${j.run_name || j.run_id || "run"} · trial ${j.trial ?? "?"}`)
-      : h("span", {}, j.job_id || JSON.stringify(j)))));
+function jobCell(w, byJob) {
+  if (!w.alive) return h("span", { class: "muted" }, "—");
+  if (!w.current_job) return h("span", { class: "muted" }, "idle");
+  const more = (w.running_jobs || 1) > 1 ? h("span", { class: "muted" }, ` (+${w.running_jobs - 1} more)`) : null;
+  const where = byJob.get(w.current_job);
+  if (!where) return h("span", {}, h("code", {}, w.current_job), more);
+  const label = `${where.run.name || where.run.id} · gen ${where.evaluation.generation} · eval ${where.evaluation.index} · trial ${where.trial}`;
+  return h("span", {}, h("a", { href: `#/evaluations/${enc(where.evaluation.id)}`, class: "job-link" }, label), more);
 }
 
-function row(w, jobs) {
+function row(w, byJob) {
   return h("tr", { dataset: { workerId: w.worker_id } },
     h("td", { "data-label": "Worker" }, h("span", { class: ["dot", w.alive ? "alive" : "dead"], "aria-hidden": "true" }),
       h("code", {}, w.worker_id)),
@@ -51,7 +48,7 @@ function row(w, jobs) {
     h("td", { "data-label": "Last seen", title: fmt.localTime(w.last_seen) }, fmt.ago(w.last_seen)),
     h("td", { "data-label": "Jobs done", class: "num" }, fmt.int(w.jobs_done)),
     h("td", { "data-label": "Jobs failed", class: ["num", w.jobs_failed ? "bad" : null] }, fmt.int(w.jobs_failed)),
-    h("td", { "data-label": "Current job" }, w.alive ? jobCell(jobs) : h("span", { class: "muted" }, "—")));
+    h("td", { "data-label": "Current job" }, jobCell(w, byJob)));
 }
 
 export async function render(ctx) {
@@ -76,10 +73,10 @@ export async function render(ctx) {
       replace(foot);
       return true;
     }
-    let derived = new Map();
-    if (workers.some((w) => w.alive && serverJobs(w) === null)) {
+    let byJob = new Map();
+    if (workers.some((w) => w.alive && w.current_job)) {
       try {
-        derived = await runningTrials(ctx.signal);
+        byJob = await runningTrials(ctx.signal);
       } catch (err) {
         if (err.name === "AbortError") throw err;
         replace(notice, errorBox(err, "Could not find the workers' current jobs"));
@@ -91,7 +88,7 @@ export async function render(ctx) {
     replace(body, h("div", { class: "table-wrap" }, h("table", { class: "table workers-table" },
       h("thead", {}, h("tr", {}, ["Worker", "State", "Host", "Last seen", "Jobs done", "Jobs failed", "Current job"]
         .map((c) => h("th", { scope: "col", class: c.startsWith("Jobs") ? "num" : null }, c)))),
-      h("tbody", {}, workers.map((w) => row(w, serverJobs(w) ?? derived.get(w.worker_id)))))));
+      h("tbody", {}, workers.map((w) => row(w, byJob))))));
     replace(foot, `${alive} of ${workers.length} workers alive. More workers: `, h("code", {}, workerCommand()));
     if (alive === 0) body.prepend(empty("No worker is alive right now; pending jobs wait until one starts:", command(workerCommand())));
     return true;

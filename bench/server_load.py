@@ -1,0 +1,187 @@
+"""Load benchmark of the task server on loopback.
+
+Starts a real ``modgait server`` (gunicorn, gthread) on a temporary SQLite file (and on
+MongoDB when ``MODGAIT_TEST_MONGO_URI`` is set), posts a bounded number of jobs of a
+``benchmark`` problem, and lets N concurrent fake workers claim, "simulate" (the sphere
+function, microseconds) and post results until every job is done. Prints trials/s and the
+p50/p99 claim latency for each N, checks every job was done exactly once, then times
+``/history`` of a run with 100,000 evaluations bulk-inserted through the store.
+
+    python bench/server_load.py                 # N = 1, 8, 64; 2000 jobs each; batch 16
+    python bench/server_load.py --jobs 500 --workers 1 8 --batch 1
+
+Fake workers are spread over a few processes (threads inside each), so the client side is
+not limited by one interpreter's GIL; on 2 cores they compete with the server for CPU, so
+the figures are a lower bound for a server with cores of its own.
+"""
+
+from __future__ import annotations
+
+import argparse
+import multiprocessing as mp
+import os
+import statistics
+import sys
+import tempfile
+import threading
+import time
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+import requests
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from server.store import open_store  # noqa: E402
+from server.testing import server_process  # noqa: E402
+
+DIM = 10
+PROBLEM = {"kind": "benchmark", "function": "sphere", "dimension": DIM}
+
+
+def _worker_thread(url: str, name: str, batch: int, out: list[Any]) -> None:
+    session = requests.Session()
+    latencies, done = [], []
+    empty_in_a_row = 0
+    while empty_in_a_row < 3:
+        t0 = time.perf_counter()
+        resp = session.post(f"{url}/api/v1/jobs/claim", json={"worker_id": name, "max_jobs": batch, "wait_s": 0}, timeout=30)
+        latencies.append(time.perf_counter() - t0)
+        jobs = resp.json()["jobs"] if resp.status_code == 200 else []
+        if not jobs:
+            empty_in_a_row += 1
+            time.sleep(0.05)
+            continue
+        empty_in_a_row = 0
+        for job in jobs:
+            fitness = -sum(x * x for x in job["params"])
+            r = session.post(f"{url}/api/v1/jobs/{job['job_id']}/result", json={"worker_id": name, "fitness": fitness}, timeout=30)
+            if r.status_code == 200 and r.json()["accepted"]:
+                done.append(job["job_id"])
+    out.append((latencies, done))
+
+
+def _worker_process(url: str, proc_index: int, threads: int, batch: int, start: Any, queue: Any) -> None:
+    out: list[Any] = []
+    start.wait()
+    pool = [
+        threading.Thread(target=_worker_thread, args=(url, f"bench-{proc_index}-{i}", batch, out)) for i in range(threads)
+    ]
+    for t in pool:
+        t.start()
+    for t in pool:
+        t.join()
+    queue.put(out)
+
+
+def load_round(url: str, n_workers: int, jobs: int, batch: int, procs: int) -> dict[str, Any]:
+    """Post ``jobs`` trials, run ``n_workers`` fake workers until all are done."""
+    api = f"{url}/api/v1"
+    run = requests.post(f"{api}/runs", json={"problem": PROBLEM, "trials": 1, "name": f"load-{n_workers}"}, timeout=30).json()
+    params = [[((i * 7 + d) % 19) / 10 - 0.9 for d in range(DIM)] for i in range(jobs)]
+    for start in range(0, jobs, 1000):
+        resp = requests.post(f"{api}/runs/{run['id']}/evaluations", json={"params": params[start : start + 1000]}, timeout=60)
+        resp.raise_for_status()
+    procs = max(1, min(procs, n_workers))
+    per = [n_workers // procs + (1 if i < n_workers % procs else 0) for i in range(procs)]
+    ctx = mp.get_context("fork")
+    start_evt, queue = ctx.Event(), ctx.Queue()
+    children = [ctx.Process(target=_worker_process, args=(url, i, per[i], batch, start_evt, queue)) for i in range(procs)]
+    for child in children:
+        child.start()
+    t0 = time.perf_counter()
+    start_evt.set()
+    parts = [queue.get(timeout=600) for _ in children]
+    for child in children:
+        child.join(timeout=60)
+    latencies = [lat for part in parts for lats, _ in part for lat in lats]
+    done = [job for part in parts for _, ids in part for job in ids]
+    # the last 3 empty claims of each worker (and their sleeps) are not part of the work
+    wall = time.perf_counter() - t0 - 3 * 0.05
+    counts = Counter(done)
+    run_after = requests.get(f"{api}/runs/{run['id']}", timeout=30).json()
+    latencies.sort()
+    return {
+        "workers": n_workers,
+        "trials": len(done),
+        "exactly_once": len(counts) == jobs and set(counts.values()) == {1} and run_after["counts"]["done"] == jobs,
+        "trials_per_s": len(done) / wall,
+        "claim_p50_ms": 1000 * statistics.median(latencies),
+        "claim_p99_ms": 1000 * latencies[min(len(latencies) - 1, int(0.99 * len(latencies)))],
+        "claims": len(latencies),
+    }
+
+
+def history_latency(url: str, store_url: str, n: int, generations: int) -> dict[str, Any]:
+    api = f"{url}/api/v1"
+    run = requests.post(f"{api}/runs", json={"problem": PROBLEM, "name": f"history-{n}"}, timeout=30).json()
+    store = open_store(store_url)
+    per_gen = n // generations
+    t0 = time.perf_counter()
+    rows = (
+        (g, [((i * 13 + d) % 17) / 10 - 0.8 for d in range(DIM)], -((i * 7919) % 1000) / 100.0)
+        for g in range(generations)
+        for i in range(per_gen)
+    )
+    store.insert_finished_evaluations(run["id"], rows)
+    insert_s = time.perf_counter() - t0
+    store.close()
+    timings = []
+    for _ in range(5):
+        t0 = time.perf_counter()
+        resp = requests.get(f"{api}/runs/{run['id']}/history", timeout=60)
+        timings.append(time.perf_counter() - t0)
+        assert resp.status_code == 200 and len(resp.json()["generations"]) == generations
+    t0 = time.perf_counter()
+    requests.get(f"{api}/runs/{run['id']}/evaluations?sort=-fitness&limit=20", timeout=60).raise_for_status()
+    top_s = time.perf_counter() - t0
+    return {"evaluations": per_gen * generations, "generations": generations, "insert_s": insert_s,
+            "history_median_ms": 1000 * statistics.median(timings), "history_max_ms": 1000 * max(timings),
+            "top20_ms": 1000 * top_s}  # fmt: skip
+
+
+def bench_store(label: str, store_url: str, args: argparse.Namespace) -> None:
+    extra = ["--log-level", "warning"]
+    with server_process(store_url, workers=args.server_workers, threads=args.threads, extra_args=extra) as url:
+        print(f"\n== {label}: gunicorn {args.server_workers} process(es) x {args.threads} threads, "
+              f"{args.jobs} jobs per round, claims of up to {args.batch} ==")  # fmt: skip
+        print(f"{'workers':>8} {'trials':>7} {'trials/s':>9} {'claim p50':>10} {'claim p99':>10} {'claims':>7}  once")
+        for n in args.workers:
+            r = load_round(url, n, args.jobs, args.batch, args.client_procs)
+            print(f"{r['workers']:>8} {r['trials']:>7} {r['trials_per_s']:>9.0f} {r['claim_p50_ms']:>8.1f}ms "
+                  f"{r['claim_p99_ms']:>8.1f}ms {r['claims']:>7}  {'yes' if r['exactly_once'] else 'NO'}")  # fmt: skip
+            sys.stdout.flush()
+        if args.history:
+            h = history_latency(url, store_url, args.history, args.generations)
+            print(f"history of a run with {h['evaluations']} evaluations in {h['generations']} generations: "
+                  f"median {h['history_median_ms']:.0f} ms, max {h['history_max_ms']:.0f} ms "
+                  f"(bulk insert {h['insert_s']:.1f} s; top-20 by fitness {h['top20_ms']:.0f} ms)")  # fmt: skip
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--workers", type=int, nargs="+", default=[1, 8, 64], help="fake worker counts")
+    parser.add_argument("--jobs", type=int, default=2000, help="jobs per round")
+    parser.add_argument("--batch", type=int, default=16, help="max_jobs per claim")
+    parser.add_argument("--server-workers", type=int, default=2, help="gunicorn processes")
+    parser.add_argument("--threads", type=int, default=128, help="threads per gunicorn process")
+    parser.add_argument("--client-procs", type=int, default=4, help="processes the fake workers are spread over")
+    parser.add_argument("--history", type=int, default=100_000, help="evaluations of the history run (0: skip)")
+    parser.add_argument("--generations", type=int, default=1000)
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory(prefix="modgait-bench-") as tmp:
+        bench_store("SQLite", f"sqlite:///{tmp}/bench.db", args)
+    mongo = os.environ.get("MODGAIT_TEST_MONGO_URI")
+    if mongo:
+        db = f"modgait_bench_{os.getpid()}"
+        bench_store("MongoDB", f"{mongo.rstrip('/')}/{db}", args)
+        import pymongo
+
+        pymongo.MongoClient(mongo).drop_database(db)
+    else:
+        print("\n(MongoDB skipped: set MODGAIT_TEST_MONGO_URI to include it)")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,179 @@
+"""`modgait optimise` (create a run and drive it) and `modgait resume RUN_ID` (continue a
+run whose task manager stopped)."""
+
+from __future__ import annotations
+
+import json
+import logging
+import sys
+from pathlib import Path
+from typing import Any
+
+import click
+
+from modgait.cli.client_options import api_errors, fmt_fitness, make_client, server_options
+from modgait.cli.problem_options import problem_from_options, problem_options, split_problem_options
+
+ALGORITHMS = ("ga", "nelder-mead", "random", "cma-es")
+AGGREGATES = ("min", "mean", "median", "max")
+
+
+def parse_key_values(pairs: tuple[str, ...]) -> dict[str, Any]:
+    """``key=value`` pairs; values are read as JSON when they parse (numbers, true, lists),
+    as plain strings otherwise."""
+    options: dict[str, Any] = {}
+    for pair in pairs:
+        key, sep, raw = pair.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise click.BadParameter(f"expected key=value, got {pair!r}", param_hint="--option")
+        try:
+            options[key] = json.loads(raw)
+        except json.JSONDecodeError:
+            options[key] = raw
+    return options
+
+
+def dashboard_url(server: str, run_id: str) -> str:
+    return f"{server.rstrip('/')}/#/runs/{run_id}"
+
+
+def _logging(verbose: int, quiet: bool) -> None:
+    level = logging.WARNING if quiet else (logging.DEBUG if verbose > 1 else logging.INFO if verbose else logging.WARNING)
+    logging.basicConfig(level=level, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    if verbose < 2:
+        logging.getLogger("urllib3").setLevel(logging.WARNING)
+
+
+def _drive(client: Any, run_id: str, *, render: bool, gif: Path | None, quiet: bool) -> None:
+    from taskmanager import RunStopped, run_to_end
+    from taskmanager.progress import ProgressPrinter
+
+    printer = ProgressPrinter()
+    try:
+        result = run_to_end(
+            client,
+            run_id,
+            render=render,
+            gif_path=gif,
+            on_generation=None if quiet else printer.generation,
+            on_wait=None if quiet else printer.waiting,
+        )
+    except KeyboardInterrupt:
+        click.echo(f"\ninterrupted; the run keeps its results. Continue it with: modgait resume {run_id}", err=True)
+        sys.exit(130)
+    except RunStopped as err:
+        raise click.ClickException(str(err)) from err
+    click.echo(
+        f"run {run_id} {result.status}: {result.generations} generations, {result.evaluations} evaluations, "
+        f"best fitness {fmt_fitness(result.best_fitness)}"
+        + (f" (evaluation {result.best_evaluation_id})" if result.best_evaluation_id else "")
+    )
+    if result.reused_evaluations:
+        click.echo(f"  {result.reused_evaluations} stored evaluations reused, {result.posted_evaluations} new")
+    if result.gif_path:
+        click.echo(f"  best gait: {result.gif_path}")
+    click.echo(f"  history: modgait runs show {run_id} --server {client.server}")
+    click.echo(f"  dashboard: {dashboard_url(client.server, run_id)}")
+
+
+_common = [
+    click.option("--no-render", is_flag=True, help="Do not render the best gait to best.gif at the end."),
+    click.option("--gif", type=click.Path(dir_okay=False, path_type=Path), default=None,
+                 help="Also keep the rendered best gait in this local file."),
+    click.option("-v", "--verbose", count=True, help="Log what the task manager does (-vv: debug)."),
+    click.option("-q", "--quiet", is_flag=True, help="No progress lines, only the summary."),
+]
+
+
+def common_options(func: Any) -> Any:
+    for opt in reversed(_common):
+        func = opt(func)
+    return func
+
+
+@click.command("optimise")
+@server_options
+@problem_options
+@click.option("--algorithm", "-a", type=click.Choice(ALGORITHMS), default="ga", show_default=True,
+              help="Optimiser.")
+@click.option("--option", "-o", "algo_options", multiple=True, metavar="KEY=VALUE",
+              help="Optimiser option (repeatable), e.g. -o popsize=16; see docs/optimisers.md.")
+@click.option("--budget", type=click.IntRange(min=1), default=None,
+              help="Stop after this many evaluations (parameter vectors).  [default: 500 unless --generations]")
+@click.option("--generations", type=click.IntRange(min=1), default=None, help="Stop after this many generations.")
+@click.option("--trials", type=click.IntRange(1, 20), default=3, show_default=True,
+              help="Trials (perturbed simulations) per evaluation.")
+@click.option("--aggregate", type=click.Choice(AGGREGATES), default="min", show_default=True,
+              help="How an evaluation's fitness is made from its trials.")
+@click.option("--seed", type=click.IntRange(0, 2**31 - 1), default=None,
+              help="Run seed (optimiser + trial seeds); default: drawn by the server.")
+@click.option("--name", default=None, help="Run name shown in listings.")
+@common_options
+@api_errors
+def optimise(server: str, token: str | None, algorithm: str, algo_options: tuple[str, ...],
+             budget: int | None, generations: int | None, trials: int, aggregate: str,
+             seed: int | None, name: str | None, no_render: bool, gif: Path | None,
+             verbose: int, quiet: bool, **kw: Any) -> None:
+    """Create an optimisation run on the server and drive it to its end.
+
+    Workers (`modgait worker`) do the simulations; this process asks the optimiser for
+    populations, posts them and waits for their fitness. If it stops, `modgait resume
+    RUN_ID` continues the run to the same result.
+
+    \b
+    Examples:
+      modgait optimise --robot quadruped --controller cpg --algorithm ga --budget 2000
+      modgait optimise --function rosenbrock --dimension 10 -a cma-es --budget 3000 --trials 1
+    """
+    from taskmanager import run_spec
+    from taskmanager.optimisers import OptionsError, make_optimiser
+
+    _logging(verbose, quiet)
+    problem_kw, _ = split_problem_options(kw)
+    problem = problem_from_options(**problem_kw)
+    options = parse_key_values(algo_options)
+    if budget is None and generations is None:
+        budget = 500
+    try:  # refuse bad options here, before a run exists
+        from sim.problem import parse_problem
+
+        make_optimiser(algorithm, parse_problem(problem).dimension, seed or 0, options)
+    except (OptionsError, ValueError) as err:
+        raise click.BadParameter(str(err), param_hint="--option") from err
+    spec = run_spec(problem, algorithm=algorithm, options=options, max_evaluations=budget,
+                    max_generations=generations, trials=trials, aggregate=aggregate, seed=seed, name=name)
+    with make_client(server, token) as client:
+        run = client.create_run(spec)
+        run_id = run["id"]
+        click.echo(f"created run {run_id} ({run['name']}): {algorithm}, dimension {run['dimension']}, "
+                   f"seed {run['seed']}, budget {budget or '-'} evaluations"
+                   + (f" / {generations} generations" if generations else ""))
+        click.echo(f"  follow it: {dashboard_url(client.server, run_id)}", err=True)
+        _drive(client, run_id, render=not no_render, gif=gif, quiet=quiet)
+
+
+@click.command("resume")
+@click.argument("run_id")
+@server_options
+@common_options
+@api_errors
+def resume(run_id: str, server: str, token: str | None, no_render: bool, gif: Path | None,
+           verbose: int, quiet: bool) -> None:
+    """Continue a run whose task manager stopped (killed, crashed, Ctrl-C).
+
+    The optimiser is rebuilt from the run's algorithm and seed and replays the stored
+    generations, so the run reaches the same result as without the interruption and no
+    stored evaluation is computed again. A finished run only gets its best gait rendered
+    if it has none yet.
+    """
+    _logging(verbose, quiet)
+    from taskmanager import DriverError
+
+    with make_client(server, token) as client:
+        run = client.get_run(run_id)
+        click.echo(f"resuming run {run_id} ({run['name']}), status {run['status']}, generation {run['generation']}")
+        try:
+            _drive(client, run_id, render=not no_render, gif=gif, quiet=quiet)
+        except DriverError as err:
+            raise click.ClickException(str(err)) from err

@@ -1,0 +1,165 @@
+"""Click options that describe a problem, shared by simulate / render / optimise / experiment.
+
+Usage (the signature is stable)::
+
+    from modgait.cli.problem_options import problem_options, problem_from_options, split_problem_options
+
+    @click.command()
+    @problem_options
+    @click.option("--seed", type=int, default=1)
+    def simulate(seed: int, **kw):
+        problem = problem_from_options(**kw)   # normalised problem JSON (dict), validated
+        ...
+
+``problem_options`` adds these options (keyword names in brackets):
+
+--problem [problem]            a whole problem as JSON text or @file.json; overrides the rest
+--robot [robot]                preset name (snake|quadruped|cross|hexapod) or @file.json holding a
+                               robot ({"body": {...}} or {"preset": ...}); default quadruped
+--segments [segments]          snake: number of segments
+--joint [joint]                snake: hinge | vertebra
+--controller [controller]      cpg | fourier | lsm (default cpg)
+--harmonics [harmonics]        fourier: harmonics per joint
+--frequency [frequency]        fourier / lsm: base frequency in Hz
+--neurons [neurons]            lsm: reservoir size
+--reservoir-seed [reservoir_seed]  lsm: reservoir seed
+--feedback-gain [feedback_gain]    cpg: sensory feedback gain (0 = off)
+--duration [duration]          run time in seconds (default 20)
+--timestep [timestep]          physics timestep in seconds (default 1/240)
+--control-hz [control_hz]      control rate (default 100; the report also used 30)
+--settle [settle]              longest settle phase in seconds
+--servo [servo]                position | pid
+--friction [friction]          ground friction coefficient
+--no-perturbation [no_perturbation]  switch the per-trial perturbations off
+--function [function]          sphere | rosenbrock | rastrigin: a benchmark problem instead
+--dimension [dimension]        benchmark dimension (default 10)
+
+Unset options (None) keep the defaults of ``sim.problem``. ``problem_from_options(**kw)``
+ignores keyword arguments that are not problem options, so a command can pass its whole
+``**kwargs``; ``split_problem_options(kw)`` separates the two sets. Invalid combinations
+raise ``click.BadParameter`` / ``click.UsageError`` with the validator's message.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, TypeVar
+
+import click
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+PRESETS = ("snake", "quadruped", "cross", "hexapod")
+CONTROLLERS = ("cpg", "fourier", "lsm")
+FUNCTIONS = ("sphere", "rosenbrock", "rastrigin")
+PROBLEM_OPTION_KEYS: tuple[str, ...] = (
+    "problem", "robot", "segments", "joint", "controller", "harmonics", "frequency", "neurons",
+    "reservoir_seed", "feedback_gain", "duration", "timestep", "control_hz", "settle", "servo",
+    "friction", "no_perturbation", "function", "dimension",
+)
+
+
+def problem_options(func: F) -> F:
+    """Add the problem options listed in this module's docstring to a click command."""
+    opts = [
+        click.option("--problem", "problem", default=None, metavar="JSON|@FILE",
+                     help="Whole problem as JSON (or @file.json); overrides the options below."),
+        click.option("--robot", default="quadruped", show_default=True, metavar="PRESET|@FILE",
+                     help=f"Robot preset ({'|'.join(PRESETS)}) or @file.json with a robot body tree."),
+        click.option("--segments", type=click.IntRange(1, 12), default=None, help="snake: number of segments [4]."),
+        click.option("--joint", type=click.Choice(["hinge", "vertebra"]), default=None, help="snake: joint module [hinge]."),
+        click.option("--controller", type=click.Choice(CONTROLLERS), default="cpg", show_default=True, help="Controller model."),
+        click.option("--harmonics", type=click.IntRange(1, 8), default=None, help="fourier: harmonics per joint [2]."),
+        click.option("--frequency", type=float, default=None, help="fourier/lsm: base frequency in Hz [1]."),
+        click.option("--neurons", type=click.IntRange(2, 64), default=None, help="lsm: reservoir neurons [5]."),
+        click.option("--reservoir-seed", type=click.IntRange(0, 2**31 - 1), default=None, help="lsm: reservoir seed [0]."),
+        click.option("--feedback-gain", type=float, default=None, help="cpg: sensory feedback gain, 0 = off [0]."),
+        click.option("--duration", type=float, default=None, help="Run time of a trial in seconds [20]."),
+        click.option("--timestep", type=float, default=None, help="Physics timestep in seconds [1/240]."),
+        click.option("--control-hz", type=float, default=None, help="Servo/controller rate in Hz [100]."),
+        click.option("--settle", type=float, default=None, help="Longest settle phase in seconds [1.5]."),
+        click.option("--servo", type=click.Choice(["position", "pid"]), default=None, help="Joint servo model [position]."),
+        click.option("--friction", type=float, default=None, help="Ground friction coefficient [0.9]."),
+        click.option("--no-perturbation", is_flag=True, default=False, help="Switch per-trial perturbations off."),
+        click.option("--function", type=click.Choice(FUNCTIONS), default=None,
+                     help="Benchmark function: evaluate it instead of a robot."),
+        click.option("--dimension", type=click.IntRange(1, 1000), default=None, help="Benchmark dimension [10]."),
+    ]
+    for opt in reversed(opts):
+        func = opt(func)
+    return func
+
+
+def split_problem_options(kw: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """(problem options, everything else) of a command's keyword arguments."""
+    problem = {k: v for k, v in kw.items() if k in PROBLEM_OPTION_KEYS}
+    rest = {k: v for k, v in kw.items() if k not in PROBLEM_OPTION_KEYS}
+    return problem, rest
+
+
+def _load_json(text: str, what: str) -> Any:
+    try:
+        if text.startswith("@"):
+            return json.loads(Path(text[1:]).read_text(encoding="utf-8"))
+        return json.loads(text)
+    except OSError as exc:
+        raise click.BadParameter(f"cannot read {text[1:]}: {exc.strerror}", param_hint=what) from None
+    except json.JSONDecodeError as exc:
+        raise click.BadParameter(f"not valid JSON: {exc}", param_hint=what) from None
+
+
+def problem_from_options(**kw: Any) -> dict[str, Any]:
+    """Build, validate and normalise the problem JSON from ``problem_options`` values."""
+    from sim.problem import ProblemError, parse_problem  # pure: no pybullet
+
+    if kw.get("problem"):
+        data = _load_json(kw["problem"], "--problem")
+    elif kw.get("function"):
+        data = {"kind": "benchmark", "function": kw["function"], "dimension": kw.get("dimension") or 10}
+    else:
+        data = _locomotion(kw)
+    try:
+        return parse_problem(data).model_dump(mode="json")
+    except ProblemError as exc:
+        raise click.UsageError(str(exc)) from None
+
+
+def _locomotion(kw: dict[str, Any]) -> dict[str, Any]:
+    robot_arg = kw.get("robot") or "quadruped"
+    if robot_arg.startswith("@"):
+        robot = _load_json(robot_arg, "--robot")
+        if isinstance(robot, dict) and "type" in robot and "body" not in robot:
+            robot = {"body": robot}  # a bare module tree
+    elif robot_arg in PRESETS:
+        robot = {"preset": robot_arg}
+    else:
+        raise click.BadParameter(f"unknown preset {robot_arg!r} (use one of {', '.join(PRESETS)} or @file.json)", param_hint="--robot")
+    if isinstance(robot, dict) and robot.get("preset") == "snake":
+        for key in ("segments", "joint"):
+            if kw.get(key) is not None:
+                robot[key] = kw[key]
+    elif kw.get("segments") is not None or kw.get("joint") is not None:
+        raise click.UsageError("--segments and --joint apply to the snake preset only")
+    controller: dict[str, Any] = {"type": kw.get("controller") or "cpg"}
+    per_type = {
+        "fourier": {"harmonics": "harmonics", "frequency": "frequency_hz"},
+        "lsm": {"neurons": "neurons", "frequency": "frequency_hz", "reservoir_seed": "reservoir_seed"},
+        "cpg": {"feedback_gain": "feedback_gain"},
+    }
+    allowed = per_type[controller["type"]]
+    for opt in ("harmonics", "frequency", "neurons", "reservoir_seed", "feedback_gain"):
+        if kw.get(opt) is None:
+            continue
+        if opt not in allowed:
+            raise click.UsageError(f"--{opt.replace('_', '-')} does not apply to the {controller['type']} controller")
+        controller[allowed[opt]] = kw[opt]
+    sim_opts: dict[str, Any] = {}
+    for opt, field in (("duration", "duration_s"), ("timestep", "timestep_s"), ("control_hz", "control_hz"),
+                       ("settle", "settle_max_s"), ("servo", "servo"), ("friction", "friction")):
+        if kw.get(opt) is not None:
+            sim_opts[field] = kw[opt]
+    if kw.get("no_perturbation"):
+        sim_opts["perturbation"] = {"enabled": False}
+    return {"kind": "locomotion", "robot": robot, "controller": controller, "sim": sim_opts}

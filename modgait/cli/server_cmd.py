@@ -1,0 +1,166 @@
+"""`modgait server`: the task server under gunicorn (threaded workers), or Flask's own
+server with ``--dev``.
+
+Long polls hold a request (and a thread) for up to 30 s, so each gunicorn process runs the
+``gthread`` worker with many threads, and the app is told how many of them long polls may
+occupy (the rest stay free for ordinary requests).
+"""
+
+from __future__ import annotations
+
+import ipaddress
+import logging
+import sys
+from typing import Any
+
+import click
+
+from server.store import DEFAULT_STORE_URL, StoreUnavailable, open_store, redact_url
+
+log = logging.getLogger("modgait.server")
+
+
+def is_loopback(host: str) -> bool:
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False  # a host name: assume it is reachable from elsewhere
+
+
+def longpoll_slots(threads: int) -> int:
+    """Threads per process that long polls may hold: all but a reserve for other requests."""
+    return max(1, threads - max(4, threads // 8))
+
+
+def _default_store(data_dir: str | None) -> str:
+    return f"sqlite:///{data_dir.rstrip('/')}/modgait.db" if data_dir else DEFAULT_STORE_URL
+
+
+def _setup_logging(level: str) -> None:
+    logging.basicConfig(
+        level=getattr(logging, level.upper()),
+        format="%(asctime)s %(levelname)s %(name)s [%(process)d] %(message)s",
+        stream=sys.stderr,
+    )
+
+
+def _gunicorn(app_config: dict[str, Any], options: dict[str, Any]) -> None:
+    from gunicorn.app.base import BaseApplication
+
+    from server import create_app
+
+    class ModgaitGunicorn(BaseApplication):
+        """gunicorn without a config file or import string: the factory is called in each
+        worker process after the fork (no preload), so no store connection is shared."""
+
+        def load_config(self) -> None:
+            for key, value in options.items():
+                self.cfg.set(key, value)
+
+        def load(self) -> Any:
+            return create_app(app_config)
+
+    ModgaitGunicorn().run()
+
+
+@click.command("server")
+@click.option("--host", envvar="MODGAIT_HOST", default="127.0.0.1", show_default=True, show_envvar=True,
+              help="Address to listen on. A non-loopback address needs a token.")
+@click.option("--port", envvar="MODGAIT_PORT", type=click.IntRange(1, 65535), default=8642, show_default=True,
+              show_envvar=True, help="TCP port.")
+@click.option("--store", "store_url", envvar="MODGAIT_STORE", default=None, show_envvar=True,
+              help=f"sqlite:///path/to/file.db or mongodb://host:27017/db  [default: {DEFAULT_STORE_URL}, "
+                   "or modgait.db in MODGAIT_DATA_DIR]")
+@click.option("--data-dir", envvar="MODGAIT_DATA_DIR", default=None, show_envvar=True,
+              help="Folder of the default SQLite store.")
+@click.option("--token", envvar="MODGAIT_TOKEN", default=None, show_envvar=True,
+              help="Require this bearer token on the API (prefer the environment variable: "
+                   "command lines are visible to other users).")
+@click.option("--workers", type=click.IntRange(1, 64), default=1, show_default=True, envvar="MODGAIT_SERVER_WORKERS",
+              show_envvar=True, help="gunicorn worker processes.")
+@click.option("--threads", type=click.IntRange(2, 2048), default=128, show_default=True,
+              envvar="MODGAIT_SERVER_THREADS", show_envvar=True,
+              help="Threads per worker process (each long poll holds one).")
+@click.option("--lease-s", type=click.FloatRange(1, 86400), default=60.0, show_default=True,
+              help="Seconds a claimed job stays leased without a heartbeat.")
+@click.option("--max-attempts", type=click.IntRange(1, 100), default=3, show_default=True,
+              help="Claims of a trial (expiries or errors) before it fails.")
+@click.option("--legacy-api", is_flag=True, help="Also serve the original optim_server endpoints.")
+@click.option("--dev", is_flag=True, help="Flask's development server (one process) instead of gunicorn.")
+@click.option("--log-level", type=click.Choice(["debug", "info", "warning", "error"]), default="info",
+              show_default=True, help="Log level of the server's event log.")
+def server(
+    host: str,
+    port: int,
+    store_url: str | None,
+    data_dir: str | None,
+    token: str | None,
+    workers: int,
+    threads: int,
+    lease_s: float,
+    max_attempts: int,
+    legacy_api: bool,
+    dev: bool,
+    log_level: str,
+) -> None:
+    """Run the task server: the v1 API, the dashboard at /, and (optionally) the legacy API."""
+    token = token or None
+    if not token and not is_loopback(host):
+        raise click.UsageError(
+            f"refusing to listen on {host} without a token: anyone on the network could use the "
+            "server. Set MODGAIT_TOKEN (or --token), or listen on 127.0.0.1."
+        )
+    store_url = store_url or _default_store(data_dir)
+    _setup_logging(log_level)
+    # open once up front: creates the schema before any worker starts, and reports a bad
+    # URL at once; an unreachable database is only a warning (the server answers 503
+    # until it is back)
+    try:
+        open_store(store_url).close()
+    except ValueError as exc:
+        raise click.BadParameter(str(exc), param_hint="--store") from exc
+    except StoreUnavailable as exc:
+        click.echo(f"warning: store not reachable yet ({exc}); serving 503 until it is", err=True)
+
+    app_config = {
+        "STORE_URL": store_url,
+        "TOKEN": token,
+        "LEASE_S": lease_s,
+        "MAX_ATTEMPTS": max_attempts,
+        "LEGACY_API": legacy_api,
+        "LONGPOLL_SLOTS": None if dev else longpoll_slots(threads),
+    }
+    shown_host = f"[{host}]" if ":" in host else host
+    mode = "flask dev server" if dev else f"gunicorn gthread, {workers} process(es) x {threads} threads"
+    click.echo(f"modgait server on http://{shown_host}:{port}/  ({mode})")
+    click.echo(f"  store: {redact_url(store_url)}")
+    click.echo(f"  auth:  {'on (bearer token)' if token else 'off (loopback only)'}")
+    click.echo(f"  lease: {lease_s:g} s, max attempts {max_attempts}; legacy API {'on' if legacy_api else 'off'}")
+    sys.stdout.flush()
+
+    if dev:
+        from server import create_app
+
+        create_app(app_config).run(host=host, port=port, threaded=True, debug=False, use_reloader=False)
+        return
+    _gunicorn(
+        app_config,
+        {
+            "bind": f"{shown_host}:{port}",
+            "workers": workers,
+            "worker_class": "gthread",
+            "threads": threads,
+            # gthread's timeout is the worker's liveness heartbeat, not a request limit, so
+            # long polls are fine; it only has to exceed a stalled-store wait
+            "timeout": 120,
+            "graceful_timeout": 10,
+            "keepalive": 30,
+            "worker_connections": 4 * threads,
+            "accesslog": None,
+            "errorlog": "-",
+            "loglevel": "warning" if log_level == "info" else log_level,
+            "proc_name": "modgait-server",
+        },
+    )

@@ -1,0 +1,70 @@
+"""Evaluations (task-manager side): post a batch, list, read, wait."""
+
+from __future__ import annotations
+
+import logging
+
+from flask import current_app, jsonify
+
+from modgait.wire import MAX_TIMEOUT_S, EvaluationsCreate, EvaluationsQuery, WaitRequest
+
+from ..state import state, store
+from ..store.common import FINAL_EVAL_STATUSES
+from ..validation import parse_body, parse_query
+from . import bp
+
+log = logging.getLogger("modgait.server")
+
+
+@bp.post("/runs/<id:run_id>/evaluations")
+def post_evaluations(run_id: str):
+    body = parse_body(EvaluationsCreate)
+    ids, created = store().add_evaluations(
+        run_id, generation=body.generation, params=body.params, batch_key=body.batch_key
+    )
+    if created:
+        state().jobs_changed.notify()
+    log.info(
+        "evaluations %s run=%s generation=%d batch_key=%s count=%d",
+        "posted" if created else "re-posted (no change)", run_id, body.generation, body.batch_key, len(ids),
+    )
+    return jsonify({"ids": ids}), 201 if created else 200
+
+
+@bp.get("/runs/<id:run_id>/evaluations")
+def list_evaluations(run_id: str):
+    q = parse_query(EvaluationsQuery)
+    evaluations, cursor = store().list_evaluations(
+        run_id, generation=q.generation, status=q.status, sort=q.sort, limit=q.limit, cursor=q.cursor
+    )
+    return jsonify({"evaluations": evaluations, "next_cursor": cursor})
+
+
+@bp.get("/evaluations/<id:evaluation_id>")
+def get_evaluation(evaluation_id: str):
+    return jsonify(store().get_evaluation(evaluation_id))
+
+
+@bp.post("/evaluations/wait")
+def wait_evaluations():
+    body = parse_body(WaitRequest)
+    ids = list(dict.fromkeys(body.ids))  # duplicates would only be answered twice
+    st, srv = store(), state()
+    timeout = min(body.timeout_s, current_app.config.get("TIMEOUT_CAP_S", MAX_TIMEOUT_S))
+
+    def all_final() -> dict[str, str] | None:
+        statuses = st.evaluation_statuses(ids)  # 404 for unknown ids, before any waiting
+        return statuses if all(s in FINAL_EVAL_STATUSES for s in statuses.values()) else None
+
+    statuses = all_final()
+    if statuses is None and timeout > 0:
+        with srv.slots.slot() as got:
+            if got:
+                statuses = srv.results_changed.wait_for(
+                    all_final, timeout, max_poll_s=current_app.config["WAIT_POLL_MAX_S"]
+                )
+    if statuses is None:
+        statuses = st.evaluation_statuses(ids)
+    done_ids = [eid for eid in ids if statuses[eid] in FINAL_EVAL_STATUSES]
+    pending = [eid for eid in ids if statuses[eid] not in FINAL_EVAL_STATUSES]
+    return jsonify({"done": st.get_evaluations(done_ids) if done_ids else [], "pending": pending})

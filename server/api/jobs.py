@@ -1,0 +1,64 @@
+"""Jobs (worker side): claim with a long poll, heartbeat, result; the worker registry."""
+
+from __future__ import annotations
+
+from flask import current_app, jsonify
+
+from modgait.wire import MAX_WAIT_S, ClaimRequest, HeartbeatRequest, ResultRequest
+
+from ..state import state, store
+from ..validation import parse_body
+from . import bp
+
+
+@bp.post("/jobs/claim")
+def claim_jobs():
+    body = parse_body(ClaimRequest)
+    st, srv = store(), state()
+    wait = min(body.wait_s, current_app.config.get("WAIT_CAP_S", MAX_WAIT_S))
+
+    def claim() -> list | None:
+        return st.claim(body.worker_id, max_jobs=body.max_jobs, run_id=body.run_id, host=body.host) or None
+
+    jobs = claim()
+    if jobs is None and wait > 0:
+        with srv.slots.slot() as got:
+            if not got:
+                # every long-poll slot is taken: answer now so this thread serves others,
+                # and tell the worker when to come back
+                retry = current_app.config["BUSY_RETRY_S"]
+                resp = jsonify({"jobs": [], "retry_after_s": retry})
+                resp.headers["Retry-After"] = str(max(1, round(retry)))
+                return resp
+            jobs = srv.jobs_changed.wait_for(claim, wait, max_poll_s=current_app.config["CLAIM_POLL_MAX_S"])
+    return jsonify({"jobs": jobs or []})
+
+
+@bp.post("/jobs/<id:job_id>/heartbeat")
+def heartbeat(job_id: str):
+    body = parse_body(HeartbeatRequest)
+    return jsonify({"lease_expires_at": store().heartbeat(job_id, body.worker_id)})
+
+
+@bp.post("/jobs/<id:job_id>/result")
+def post_result(job_id: str):
+    body = parse_body(ResultRequest)
+    accepted = store().post_result(
+        job_id,
+        body.worker_id,
+        fitness=body.fitness,
+        metrics=body.metrics,
+        wall_time_s=body.wall_time_s,
+        error=body.error,
+    )
+    if accepted:
+        srv = state()
+        srv.results_changed.notify()
+        if body.error is not None:
+            srv.jobs_changed.notify()  # the job may be pending again
+    return jsonify({"accepted": accepted})
+
+
+@bp.get("/workers")
+def list_workers():
+    return jsonify({"workers": store().list_workers()})

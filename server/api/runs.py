@@ -1,0 +1,136 @@
+"""Runs: create, list, read, patch, history, best, export."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import logging
+import secrets
+from collections.abc import Iterator
+from typing import Any
+
+from flask import Response, jsonify, stream_with_context, url_for
+
+from modgait.wire import MAX_SEED, ExportQuery, RunCreate, RunPatch, RunsQuery
+
+from ..errors import ApiError
+from ..state import store
+from ..validation import parse_body, parse_query
+from . import bp
+
+log = logging.getLogger("modgait.server")
+
+
+def _parse_problem(data: dict[str, Any]) -> Any:
+    from sim.problem import ProblemError, parse_problem  # pure module: never imports pybullet
+
+    try:
+        return parse_problem(data)
+    except ProblemError as exc:
+        raise ApiError(400, "invalid_problem", str(exc), getattr(exc, "details", None)) from None
+
+
+@bp.post("/runs")
+def create_run():
+    body = parse_body(RunCreate)
+    problem = _parse_problem(body.problem)
+    normalised = problem.model_dump(mode="json")
+    spec = {
+        "name": body.name or f"{normalised.get('kind', 'run')}-{body.algorithm.name}",
+        "problem": normalised,
+        "dimension": int(problem.dimension),
+        "algorithm": body.algorithm.model_dump(mode="json"),
+        "budget": body.budget.model_dump(mode="json"),
+        "trials": body.trials,
+        "aggregate": body.aggregate,
+        "seed": body.seed if body.seed is not None else secrets.randbelow(MAX_SEED + 1),
+    }
+    run = store().create_run(spec)
+    log.info("run created run=%s name=%r dimension=%d algorithm=%s", run["id"], run["name"], run["dimension"], body.algorithm.name)
+    resp = jsonify(run)
+    resp.status_code = 201
+    resp.headers["Location"] = url_for("api.get_run", run_id=run["id"])
+    return resp
+
+
+@bp.get("/runs")
+def list_runs():
+    q = parse_query(RunsQuery)
+    runs, cursor = store().list_runs(status=q.status, limit=q.limit, cursor=q.cursor)
+    return jsonify({"runs": runs, "next_cursor": cursor})
+
+
+@bp.get("/runs/<id:run_id>")
+def get_run(run_id: str):
+    return jsonify(store().get_run(run_id))
+
+
+@bp.patch("/runs/<id:run_id>")
+def patch_run(run_id: str):
+    body = parse_body(RunPatch)
+    run = store().update_run(run_id, status=body.status, generation=body.generation)
+    log.info("run updated run=%s status=%s generation=%s", run_id, run["status"], run["generation"])
+    return jsonify(run)
+
+
+@bp.get("/runs/<id:run_id>/history")
+def run_history(run_id: str):
+    return jsonify({"generations": store().history(run_id)})
+
+
+@bp.get("/runs/<id:run_id>/best")
+def run_best(run_id: str):
+    best = store().best_evaluation(run_id)
+    if best is None:
+        raise ApiError(404, "not_found", f"run {run_id!r} has no done evaluation yet")
+    return jsonify(best)
+
+
+def _csv_lines(run: dict[str, Any], evaluations: Iterator[dict[str, Any]]) -> Iterator[str]:
+    trials, dim = run["trials"], run["dimension"]
+    header = ["evaluation_id", "generation", "index", "status", "fitness"]
+    header += [f"trial_{t}_fitness" for t in range(trials)] + [f"trial_{t}_seed" for t in range(trials)]
+    header += [f"p{i}" for i in range(dim)]
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(header)
+    for n, ev in enumerate(evaluations, 1):
+        by_trial = {t["trial"]: t for t in ev["trials"]}
+        row = [ev["id"], ev["generation"], ev["index"], ev["status"], "" if ev["fitness"] is None else repr(ev["fitness"])]
+        row += ["" if by_trial.get(t, {}).get("fitness") is None else repr(by_trial[t]["fitness"]) for t in range(trials)]
+        row += [by_trial[t]["seed"] if t in by_trial else "" for t in range(trials)]
+        row += [repr(x) for x in ev["params"]]
+        writer.writerow(row)
+        if n % 500 == 0:  # hand the WSGI server reasonably sized pieces
+            yield buf.getvalue()
+            buf.seek(0)
+            buf.truncate()
+    yield buf.getvalue()
+
+
+def _jsonl_lines(evaluations: Iterator[dict[str, Any]]) -> Iterator[str]:
+    chunk: list[str] = []
+    for ev in evaluations:
+        chunk.append(json.dumps(ev, separators=(",", ":")))
+        if len(chunk) == 500:
+            yield "\n".join(chunk) + "\n"
+            chunk = []
+    if chunk:
+        yield "\n".join(chunk) + "\n"
+
+
+@bp.get("/runs/<id:run_id>/export")
+def export_run(run_id: str):
+    q = parse_query(ExportQuery)
+    st = store()
+    run = st.get_run(run_id)  # 404 before the stream starts
+    evaluations = st.iter_evaluations(run_id)
+    if q.format == "csv":
+        body, mimetype = _csv_lines(run, evaluations), "text/csv"
+    else:
+        body, mimetype = _jsonl_lines(evaluations), "application/x-ndjson"
+    log.info("export run=%s format=%s", run_id, q.format)
+    resp = Response(stream_with_context(body), mimetype=mimetype)
+    resp.headers["Content-Disposition"] = f'attachment; filename="run-{run_id}.{q.format}"'
+    return resp

@@ -1,0 +1,83 @@
+"""The Flask application factory.
+
+``create_app(config)`` sets defaults, applies ``config``, opens the store (lazily), and
+registers the v1 API, the legacy API (when ``LEGACY_API``), the dashboard blueprint (when
+``server.dashboard`` is installed; it owns ``/``) and the JSON error handlers.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import logging
+from typing import Any
+
+from flask import Flask
+
+from .errors import register_error_handlers
+from .longpoll import LongPollSlots
+from .state import ServerState, StoreHolder
+from .store import DEFAULT_STORE_URL, redact_url
+from .validation import ArtifactNameConverter, IdConverter
+
+log = logging.getLogger("modgait.server")
+
+MB = 1024 * 1024
+
+DEFAULTS: dict[str, Any] = {
+    "STORE_URL": DEFAULT_STORE_URL,  # where the data lives (see server.store.open_store)
+    "STORE": None,  # or a ready Store object (tests)
+    "TOKEN": None,  # bearer token; None: no auth (the CLI then binds to loopback only)
+    "LEASE_S": 60.0,  # seconds a claim holds a job
+    "MAX_ATTEMPTS": 3,  # claims of a trial before it fails
+    "LEGACY_API": False,  # serve the original optim_server endpoints too
+    "MAX_ARTIFACT_BYTES": 20 * MB,
+    "MAX_JSON_BYTES": 8 * MB,
+    "MAX_CONTENT_LENGTH": 20 * MB + 64 * 1024,  # werkzeug's hard cap on any body (413)
+    "LONGPOLL_SLOTS": None,  # long polls that may wait at once per process (None: no limit)
+    "WAIT_CAP_S": 30.0,  # jobs/claim wait_s cap
+    "TIMEOUT_CAP_S": 60.0,  # evaluations/wait timeout_s cap
+    "CLAIM_POLL_MAX_S": 1.0,  # longest pause between store re-checks of a waiting claim
+    "WAIT_POLL_MAX_S": 0.25,  # ... of a waiting evaluations/wait
+    "BUSY_RETRY_S": 1.0,  # retry_after_s when no long-poll slot is free
+    "DASHBOARD": True,  # register server.dashboard when it is installed
+}
+
+
+def create_app(config: dict[str, Any] | None = None) -> Flask:
+    """Build the task server app.
+
+    Args:
+        config: overrides of ``DEFAULTS`` (and any Flask setting).
+    """
+    app = Flask(__name__)
+    app.config.update(DEFAULTS)
+    app.config.update(config or {})
+    app.json.sort_keys = False  # type: ignore[attr-defined]
+    app.url_map.converters["id"] = IdConverter
+    app.url_map.converters["artifact"] = ArtifactNameConverter
+    app.url_map.strict_slashes = False
+
+    store_kwargs = {"lease_s": float(app.config["LEASE_S"]), "max_attempts": int(app.config["MAX_ATTEMPTS"])}
+    holder = StoreHolder(app.config["STORE_URL"], store_kwargs, store=app.config["STORE"])
+    app.extensions["modgait"] = ServerState(store_holder=holder, slots=LongPollSlots(app.config["LONGPOLL_SLOTS"]))
+
+    register_error_handlers(app)
+
+    from .api import bp as api_bp
+
+    app.register_blueprint(api_bp)
+    if app.config["LEGACY_API"]:
+        from .legacy import bp as legacy_bp
+
+        app.register_blueprint(legacy_bp)
+    if app.config["DASHBOARD"] and importlib.util.find_spec("server.dashboard") is not None:
+        try:
+            dashboard = importlib.import_module("server.dashboard")
+            app.register_blueprint(dashboard.bp)
+        except Exception:  # a broken dashboard must not take the API down with it
+            log.exception("dashboard failed to load; serving the API only")
+    log.info(
+        "app ready store=%s auth=%s legacy_api=%s", redact_url(holder.url), bool(app.config["TOKEN"]), app.config["LEGACY_API"]
+    )
+    return app

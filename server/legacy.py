@@ -1,0 +1,106 @@
+"""The original optim_server endpoints, for clients written against it (``--legacy-api``).
+
+Each vector posted is one evaluation (one trial) of a run named ``optim_problem/optim_run``;
+its jobs live in their own pool, so v1 workers never receive them. When the server has a
+token, these endpoints require it too (as a bearer header): a legacy client on a
+token-less loopback server works unchanged.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import re
+
+from flask import Blueprint, Response, jsonify, request
+
+from modgait.wire import ID_PATTERN, LEGACY_PROBLEM_PATTERN, LegacyPostParams
+
+from .api import check_token
+from .errors import ApiError
+from .state import state, store
+from .validation import parse_body
+
+log = logging.getLogger("modgait.server")
+
+bp = Blueprint("legacy", __name__)
+
+LEGACY_WORKER = "legacy"
+
+
+@bp.before_request
+def _auth() -> None:
+    check_token()
+
+
+def _arg(name: str, pattern: str | None = None) -> str:
+    values = request.args.getlist(name)
+    if len(values) != 1:
+        raise ApiError(400, "invalid_query", f"give the query parameter {name!r} exactly once")
+    value = values[0]
+    if pattern is not None and not re.fullmatch(pattern.strip("^$"), value):
+        raise ApiError(400, "invalid_query", f"query parameter {name!r} is malformed")
+    return value
+
+
+def _id_arg() -> str:
+    return _arg("id", ID_PATTERN)
+
+
+def _text(value: object) -> Response:
+    return Response(str(value), mimetype="text/plain")
+
+
+@bp.post("/post_params")
+def post_params():
+    body = parse_body(LegacyPostParams, require_type=False)
+    st = store()
+    run_id = st.legacy_run(body.optim_problem, body.optim_run, len(body.params))
+    ids, _ = st.add_evaluations(run_id, generation=0, params=[body.params])
+    state().jobs_changed.notify()
+    log.info("legacy post_params run=%s evaluation=%s", run_id, ids[0])
+    return _text(ids[0])
+
+
+@bp.get("/get_params")
+def get_params():
+    problem = _arg("optim_problem", LEGACY_PROBLEM_PATTERN)
+    jobs = store().claim(LEGACY_WORKER, max_jobs=1, pool=f"legacy:{problem}")
+    if not jobs:
+        return jsonify(None)
+    job = jobs[0]
+    return jsonify({
+        "_id": {"$oid": job["evaluation_id"]},
+        "params": job["params"],
+        "optim_problem": problem,
+        "optim_run": job["problem"].get("optim_run", 0),
+        "done": False,
+        "assigned": True,
+    })
+
+
+@bp.get("/post_results")
+def post_results():
+    evaluation_id = _id_arg()
+    try:
+        res = float(_arg("res"))
+    except ValueError:
+        raise ApiError(400, "invalid_query", "res must be a number") from None
+    if not math.isfinite(res):
+        raise ApiError(400, "invalid_query", "res must be finite")
+    st = store()
+    for job_id in st.job_ids_of(evaluation_id):
+        st.post_result(job_id, LEGACY_WORKER, fitness=res, force=True)
+    state().results_changed.notify()
+    return jsonify(None)
+
+
+@bp.get("/get_results")
+def get_results():
+    ev = store().get_evaluation(_id_arg())
+    return jsonify({"res": ev["fitness"] if ev["status"] == "done" else None})
+
+
+@bp.get("/get_run_num")
+def get_run_num():
+    return _text(store().legacy_next_run_num(_arg("optim_problem", LEGACY_PROBLEM_PATTERN)))

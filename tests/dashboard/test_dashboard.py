@@ -1,0 +1,377 @@
+"""The dashboard in headless Chromium against a live server with synthetic runs.
+
+Each page must load without console errors and show what the API says; the run page must
+follow a running run without a reload. Screenshots of every page at laptop and phone
+width go to test-output/screenshots/.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from server.testing import live_server
+
+pytestmark = [pytest.mark.browser, pytest.mark.timeout(120)]
+
+TOKEN = "dash-s3cret"
+WORKER = "dash-host-4242-0"  # the synthetic worker of synthetic.py
+WIDTHS = {"desktop": 1280, "phone": 390}
+
+
+# ---------------------------------------------------------------- helpers
+def wait_for(
+    driver: Any, cond: Callable[[Any], Any], timeout: float = 10.0, what: str = "condition"
+) -> Any:
+    """Poll `cond(driver)` until truthy; fail with `what` and the page's text otherwise."""
+    deadline = time.monotonic() + timeout
+    last_exc: Exception | None = None
+    while time.monotonic() < deadline:
+        try:
+            value = cond(driver)
+            if value:
+                return value
+        except Exception as exc:  # element not there yet, stale after a redraw, ...
+            last_exc = exc
+        time.sleep(0.05)
+    body = driver.execute_script("return document.body.innerText")[:1500]
+    raise AssertionError(
+        f"timed out waiting for {what} (last error: {last_exc!r}); page text:\n{body}"
+    )
+
+
+def css(driver: Any, selector: str) -> list[Any]:
+    from selenium.webdriver.common.by import By
+
+    return driver.find_elements(By.CSS_SELECTOR, selector)
+
+
+def count(driver: Any, selector: str) -> int:
+    return int(
+        driver.execute_script("return document.querySelectorAll(arguments[0]).length", selector)
+    )
+
+
+def console_errors(driver: Any, allow: tuple[str, ...] = ()) -> list[str]:
+    """SEVERE browser log entries since the last call (reading the log empties it)."""
+    entries = driver.get_log("browser")
+    return [
+        e["message"]
+        for e in entries
+        if e["level"] == "SEVERE" and not any(a in e["message"] for a in allow)
+    ]
+
+
+def open_page(driver: Any, url: str) -> None:
+    console_errors(driver)  # drop what earlier pages logged
+    driver.set_window_size(WIDTHS["desktop"], 900)
+    driver.get(url)
+
+
+def shoot(driver: Any, folder: Path, name: str, ready: Callable[[Any], Any] | None = None) -> None:
+    """Full-page screenshots at each width, after the charts have redrawn for it."""
+    for label, width in WIDTHS.items():
+        driver.set_window_size(width, 900)
+        time.sleep(0.25)
+        if ready:
+            wait_for(driver, ready, what=f"{name} ready at {width} px")
+        height = driver.execute_script("return document.documentElement.scrollHeight")
+        driver.set_window_size(width, min(int(height) + 100, 6000))
+        time.sleep(0.2)
+        assert driver.save_screenshot(str(folder / f"{name}-{label}.png"))
+        overflow = driver.execute_script(
+            "return document.documentElement.scrollWidth - document.documentElement.clientWidth"
+        )
+        assert overflow <= 1, f"{name} scrolls sideways by {overflow} px at {width} px"
+    driver.set_window_size(WIDTHS["desktop"], 900)
+
+
+def points(driver: Any) -> int:
+    return count(driver, "[data-series='best'] circle")
+
+
+# ---------------------------------------------------------------- pages
+def test_runs_page_lists_runs_newest_first_and_filters(live, browser, screenshots) -> None:
+    api = live["api"]
+    open_page(browser, live["url"] + "/#/runs")
+    wait_for(browser, lambda d: count(d, "tr[data-run-id]") == 2, what="two run rows")
+    expected = [r["id"] for r in api.get("/runs")["runs"]]
+    shown = [tr.get_attribute("data-run-id") for tr in css(browser, "tr[data-run-id]")]
+    assert shown == expected == [live["bench"]["id"], live["loco"]["id"]]
+    loco_row = css(browser, f"tr[data-run-id='{live['loco']['id']}']")[0]
+    text = loco_row.text
+    for part in ("quadruped-cpg-ga", "finished", "quadruped", "cpg", "ga", "48 / 48"):
+        assert part in text
+    best = float(
+        loco_row.find_element("css selector", "[data-fitness]").get_attribute("data-fitness")
+    )
+    assert best == api.get(f"/runs/{live['loco']['id']}")["best"]["fitness"]
+    assert (
+        "rosenbrock (benchmark)" in css(browser, f"tr[data-run-id='{live['bench']['id']}']")[0].text
+    )
+    shoot(browser, screenshots, "runs")
+    assert console_errors(browser) == []
+
+    css(browser, "a.chip[href='#/runs?status=finished']")[0].click()
+    wait_for(
+        browser,
+        lambda d: (
+            [t.get_attribute("data-run-id") for t in css(d, "tr[data-run-id]")]
+            == [live["loco"]["id"]]
+        ),
+        what="only the finished run",
+    )
+    css(browser, "a.chip[href='#/runs?status=cancelled']")[0].click()
+    wait_for(
+        browser,
+        lambda d: "No run has status" in d.find_element("css selector", ".empty").text,
+        what="empty filter",
+    )
+    assert console_errors(browser) == []
+
+
+def test_finished_run_page_shows_curve_table_tracks_and_gif(live, browser, screenshots) -> None:
+    api = live["api"]
+    run_id = live["loco"]["id"]
+    history = api.get(f"/runs/{run_id}/history")["generations"]
+    run = api.get(f"/runs/{run_id}")
+    open_page(browser, f"{live['url']}/#/runs/{run_id}")
+    wait_for(
+        browser,
+        lambda d: points(d) == len(history),
+        what=f"{len(history)} points on the learning curve",
+    )
+    assert count(browser, "[data-series='mean'] circle") == len(history)
+    assert count(browser, "[data-series='best_so_far'] path") == 1
+    # the table's best row is the run's best, and shows its fitness
+    wait_for(browser, lambda d: count(d, ".best-table tbody tr") == 10, what="ten best evaluations")
+    first = css(browser, ".best-table tbody tr")[0]
+    assert first.get_attribute("data-evaluation-id") == run["best"]["evaluation_id"]
+    shown = first.find_element("css selector", ".fitness")
+    assert float(shown.get_attribute("data-fitness")) == run["best"]["fitness"]
+    assert math.isclose(float(shown.text), run["best"]["fitness"], rel_tol=1e-4)
+    assert (
+        float(css(browser, "#best-fitness")[0].get_attribute("data-fitness"))
+        == run["best"]["fitness"]
+    )
+    best_ev = api.get(f"/evaluations/{run['best']['evaluation_id']}")
+    for t in best_ev["trials"]:
+        assert f"seed {t['seed']}" in first.text
+    assert WORKER in first.text
+    # counts, latest-generation histogram, 5 best evaluations x 3 trials of ground track, gif
+    assert css(browser, "[data-count='done']")[0].text == str(run["counts"]["done"])
+    assert count(browser, ".bars rect") >= 1
+    assert f"generation {history[-1]['generation']}" in browser.page_source
+    wait_for(browser, lambda d: count(d, ".track") == 15, what="15 ground tracks")
+    wait_for(
+        browser,
+        lambda d: d.execute_script(
+            "const i = document.querySelector('img.gait'); return i && i.complete && i.naturalWidth"
+        ),
+        what="best.gif shown",
+    )
+    assert "quadruped" in css(browser, ".settings")[0].text
+    shoot(browser, screenshots, "run-finished-locomotion", ready=lambda d: count(d, ".track") == 15)
+    assert console_errors(browser) == []
+
+
+def test_best_row_opens_the_evaluation(live, browser, screenshots) -> None:
+    api = live["api"]
+    run = api.get(f"/runs/{live['loco']['id']}")
+    open_page(browser, f"{live['url']}/#/runs/{run['id']}")
+    wait_for(browser, lambda d: count(d, ".best-table tbody tr") == 10, what="best table")
+    css(browser, ".best-table tbody tr td.worker")[0].click()
+    wait_for(
+        browser,
+        lambda d: d.current_url.endswith(f"#/evaluations/{run['best']['evaluation_id']}"),
+        what="evaluation URL",
+    )
+    ev = api.get(f"/evaluations/{run['best']['evaluation_id']}")
+    wait_for(
+        browser,
+        lambda d: count(d, ".trials-table tbody tr") == len(ev["trials"]),
+        what="trials table",
+    )
+    rows = [tr.text for tr in css(browser, ".trials-table tbody tr")]
+    for t, row in zip(ev["trials"], rows, strict=True):
+        assert str(t["seed"]) in row and WORKER in row
+    assert count(browser, ".track") == 3
+    assert count(browser, ".params-table tbody tr") == run["dimension"]
+    shoot(browser, screenshots, "evaluation")
+    assert console_errors(browser) == []
+
+
+def test_running_run_page_follows_new_generations_without_reload(
+    live, browser, screenshots, synth
+) -> None:
+    api = live["api"]
+    run = live["bench"]
+    before = api.get(f"/runs/{run['id']}/history")["generations"]
+    open_page(browser, f"{live['url']}/#/runs/{run['id']}")
+    wait_for(browser, lambda d: points(d) == len(before), what="initial points")
+    assert css(browser, ".live"), "a running run is marked live"
+    assert count(browser, ".track") == 0 and not css(browser, "img.gait"), (
+        "a benchmark has no tracks or gait"
+    )
+    shoot(browser, screenshots, "run-running-benchmark")
+    browser.execute_script("window.__sameDocument = 'yes'")
+
+    # a worker finishes the generation in flight; the task manager posts the next one
+    synth.finish_jobs(api, live["held"], "benchmark")
+    synth.complete_jobs(api, run["id"], "benchmark")
+    synth.post_generation(api, run, len(before) + 1, 8)
+    synth.complete_jobs(api, run["id"], "benchmark")
+    after = api.get(f"/runs/{run['id']}/history")["generations"]
+    assert len(after) == len(before) + 2
+    wait_for(
+        browser,
+        lambda d: points(d) == len(after),
+        timeout=15,
+        what=f"{len(after)} points after the update",
+    )
+    assert browser.execute_script("return window.__sameDocument") == "yes", "the page was reloaded"
+    fresh = api.get(f"/runs/{run['id']}")
+    wait_for(
+        browser,
+        lambda d: (
+            float(css(d, "#best-fitness")[0].get_attribute("data-fitness"))
+            == fresh["best"]["fitness"]
+        ),
+        what="best fitness updated",
+    )
+    wait_for(
+        browser,
+        lambda d: css(d, "[data-count='done']")[0].text == str(fresh["counts"]["done"]),
+        what="done count",
+    )
+    assert f"generation {after[-1]['generation']}" in css(browser, ".grid .card")[1].text
+    shoot(browser, screenshots, "run-running-benchmark-updated")
+    assert console_errors(browser) == []
+
+
+def test_workers_page_shows_current_job(live, browser, screenshots, synth) -> None:
+    api = live["api"]
+    run = live["bench"]
+    gen = api.get(f"/runs/{run['id']}")["generation"] + 1
+    synth.post_generation(api, run, gen, 4)
+    held = api.claim(run["id"], 1)
+    try:
+        open_page(browser, live["url"] + "/#/workers")
+        wait_for(
+            browser, lambda d: count(d, f"tr[data-worker-id='{WORKER}']") == 1, what="worker row"
+        )
+        w = next(x for x in api.get("/workers")["workers"] if x["worker_id"] == WORKER)
+        row = css(browser, f"tr[data-worker-id='{WORKER}']")[0]
+        assert "alive" in row.text and str(w["jobs_done"]) in row.text
+        link = wait_for(browser, lambda d: css(d, "a.job-link"), what="current job link")[0]
+        assert "rosenbrock-cma" in link.text and f"gen {gen}" in link.text
+        shoot(browser, screenshots, "workers")
+        assert console_errors(browser) == []
+    finally:
+        synth.finish_jobs(api, held, "benchmark")
+
+
+def test_unknown_run_says_what_went_wrong(live, browser) -> None:
+    open_page(browser, f"{live['url']}/#/runs/no-such-run")
+    box = wait_for(browser, lambda d: css(d, ".error"), what="error box")[0]
+    assert "not found" in box.text and "404" in box.text
+    assert console_errors(browser, allow=("404",)) == []
+
+
+def test_token_prompt_once_then_empty_states(browser, screenshots, tmp_path) -> None:
+    with live_server(f"sqlite:///{tmp_path}/empty.db", token=TOKEN) as url:
+        open_page(browser, url + "/#/runs")
+        wait_for(
+            browser,
+            lambda d: d.execute_script("return document.getElementById('token-dialog').open"),
+            what="token prompt",
+        )
+        shoot(browser, screenshots, "token-prompt")
+        css(browser, "#token-input")[0].send_keys(TOKEN + "\n")
+        empty = wait_for(browser, lambda d: css(d, ".empty"), what="empty runs page")[0]
+        assert f"modgait optimise --server {url}" in empty.text
+        assert f"modgait worker --server {url} --token $MODGAIT_TOKEN" in empty.text
+        assert TOKEN not in browser.page_source, "the token is never shown"
+        assert browser.execute_script("return sessionStorage.getItem('modgait.token')") == TOKEN
+        shoot(browser, screenshots, "runs-empty")
+        browser.refresh()  # the token is kept: no second prompt
+        wait_for(browser, lambda d: css(d, ".empty"), what="empty runs page after reload")
+        assert not browser.execute_script("return document.getElementById('token-dialog').open")
+        css(browser, "a[data-nav='workers']")[0].click()
+        empty = wait_for(browser, lambda d: css(d, ".empty"), what="empty workers page")[0]
+        assert (
+            "No worker has connected" in empty.text
+            and f"modgait worker --server {url}" in empty.text
+        )
+        shoot(browser, screenshots, "workers-empty")
+        # the one 401 before the token was entered is expected
+        assert console_errors(browser, allow=("401",)) == []
+
+
+@pytest.mark.slow
+def test_run_with_100k_evaluations_opens_in_under_2s(browser, screenshots, tmp_path, synth) -> None:
+    with live_server(f"sqlite:///{tmp_path}/big.db") as url:
+        api = synth.Api(url)
+        run = api.post(
+            "/runs",
+            {
+                "name": "random-100k",
+                "algorithm": {"name": "random"},
+                "problem": {"kind": "benchmark", "function": "sphere", "dimension": 10},
+                "budget": {"max_evaluations": 100_000},
+                "trials": 3,
+                "seed": 1,
+            },
+        )
+        rows = [
+            (
+                g,
+                [math.sin(0.37 * i + j) for j in range(10)],
+                -((i * 7919) % 1000) / 100.0 + 0.05 * g,
+            )
+            for g in range(100)
+            for i in range(1000)
+        ]
+        assert url.store.insert_finished_evaluations(run["id"], rows) == 100_000
+        best = api.get(f"/runs/{run['id']}")["best"]["fitness"]
+        open_page(browser, url + "/")  # load the app once, as a user would have it open
+        wait_for(browser, lambda d: count(d, "tr[data-run-id]") == 1, what="runs list")
+        t0 = time.perf_counter()
+        browser.execute_script("location.hash = arguments[0]", f"#/runs/{run['id']}")
+        wait_for(
+            browser,
+            lambda d: (
+                points(d) == 100
+                and count(d, ".best-table tbody tr") == 10
+                and count(d, ".bars rect") > 0
+            ),
+            timeout=10,
+            what="big run drawn",
+        )
+        elapsed = time.perf_counter() - t0
+        first = float(
+            css(browser, ".best-table tbody tr .fitness")[0].get_attribute("data-fitness")
+        )
+        assert first == best
+        print(f"run with 100,000 evaluations drawn in {elapsed:.2f} s")
+        assert elapsed < 2.0
+        # and from a cold start (new document, no cache of the app's files)
+        browser.get("about:blank")
+        t0 = time.perf_counter()
+        browser.get(f"{url}/#/runs/{run['id']}")
+        wait_for(
+            browser,
+            lambda d: points(d) == 100 and count(d, ".best-table tbody tr") == 10,
+            timeout=10,
+            what="big run drawn cold",
+        )
+        cold = time.perf_counter() - t0
+        print(f"cold open: {cold:.2f} s")
+        assert cold < 2.0
+        shoot(browser, screenshots, "run-100k")
+        assert console_errors(browser) == []

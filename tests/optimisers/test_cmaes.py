@@ -1,0 +1,76 @@
+"""CMA-ES through pycma: popsize, sigma0, silence, stop and IPOP restarts."""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+
+from taskmanager.optimisers import make_optimiser
+
+
+def test_popsize_and_sigma0_options(bench) -> None:
+    default = make_optimiser("cma-es", 9, seed=0)
+    assert len(default.ask()) == 4 + int(3 * math.log(9))  # pycma's default
+    opt = make_optimiser("cma-es", 3, seed=0, options={"popsize": 12, "sigma0": 0.1})
+    assert len(opt.ask()) == 12
+    assert opt.state_summary()["sigma"] == 0.1
+
+
+def test_center_start_samples_around_zero() -> None:
+    opt = make_optimiser(
+        "cma-es", 3, seed=0, options={"start": "center", "sigma0": 0.05, "popsize": 200}
+    )
+    batch = np.array(opt.ask())
+    assert np.allclose(batch.mean(axis=0), 0.0, atol=0.02)
+    assert np.allclose(batch.std(axis=0), 0.05, rtol=0.2)
+
+
+def test_silent_and_writes_no_files(bench, tmp_path, monkeypatch, capfd) -> None:
+    monkeypatch.chdir(tmp_path)
+    opt = make_optimiser("cma-es", 3, seed=0, options={"tolx": 1e-4})
+    bench.drive(opt, bench.sphere, 3000)
+    assert opt.done
+    out, err = capfd.readouterr()
+    assert out == "" and err == ""
+    assert os.listdir(tmp_path) == []
+
+
+def test_stop_makes_it_done_with_reasons(bench) -> None:
+    opt = make_optimiser("cma-es", 2, seed=1, options={"tolx": 1e-5})
+    bench.drive(opt, bench.sphere, 5000)
+    assert opt.done
+    summary = opt.state_summary()
+    assert summary["stop"] and summary["restarts"] == 0
+    assert opt.best[1] > -1e-6
+
+
+def test_ipop_restarts_double_the_population(bench) -> None:
+    opt = make_optimiser(
+        "cma-es", 2, seed=2, options={"tolx": 1e-3, "max_restarts": 2, "popsize": 6}
+    )
+    sizes = [len(b) for b in bench.drive(opt, bench.rosenbrock, 20000)]
+    assert opt.done and opt.restarts == 2
+    assert sorted(set(sizes)) == [6, 12, 24]
+    assert sizes == sorted(sizes)  # populations only grow
+
+
+def test_wholly_failed_batch_is_dropped_not_fatal(bench) -> None:
+    opt = make_optimiser("cma-es", 3, seed=3)
+    for _ in range(5):
+        batch = opt.ask()
+        opt.tell(batch, [None] * len(batch))
+    assert not opt.done and opt.state_summary()["failed_batches"] == 5
+    bench.drive(opt, bench.sphere, 600)
+    assert opt.best[1] > -1e-3
+
+
+def test_partly_failed_batches_rank_failures_last(bench) -> None:
+    opt = make_optimiser("cma-es", 2, seed=4, options={"popsize": 8})
+    for _ in range(60):
+        batch = opt.ask()
+        fit = [bench.sphere(x) for x in batch]
+        fit[::3] = [-math.inf] * len(fit[::3])  # a third of every population fails
+        opt.tell(batch, fit)
+    assert opt.best[1] > -1e-6

@@ -1,0 +1,85 @@
+"""Evaluations endpoints, including the evaluations/wait long poll."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+from modgait.wire import EvaluationList, WaitResponse
+
+V = [0.1, 0.2, 0.3]
+
+
+def test_post_is_idempotent_per_batch_key(client, make_run, error_of):
+    run = make_run()
+    url = f"/api/v1/runs/{run['id']}/evaluations"
+    first = client.post(url, json={"generation": 3, "batch_key": "g3", "params": [V, V]})
+    again = client.post(url, json={"generation": 3, "batch_key": "g3", "params": [V, V]})
+    assert (first.status_code, again.status_code) == (201, 200)
+    assert first.json == again.json and len(first.json["ids"]) == 2
+    assert client.get(f"/api/v1/runs/{run['id']}").json["counts"]["pending"] == 2
+    error_of(client.post(url, json={"generation": 3, "batch_key": "g3", "params": [V]}), 409, "batch_key_conflict")
+
+
+def test_post_checks_dimension_and_run(client, make_run, error_of):
+    run = make_run()
+    url = f"/api/v1/runs/{run['id']}/evaluations"
+    err = error_of(client.post(url, json={"params": [V, [0.1, 0.2]]}), 400, "invalid_argument")
+    assert "dimension 3" in err["message"]
+    error_of(client.post("/api/v1/runs/abcdef/evaluations", json={"params": [V]}), 404, "not_found")
+    client.patch(f"/api/v1/runs/{run['id']}", json={"status": "finished"})
+    error_of(client.post(url, json={"params": [V]}), 409, "run_closed")
+
+
+def test_get_and_list(client, make_run, post_evals, error_of):
+    run = make_run(trials=2)
+    ids = post_evals(run["id"], [V, V, V], generation=1)
+    ev = client.get(f"/api/v1/evaluations/{ids[1]}").json
+    assert ev["index"] == 1 and ev["generation"] == 1 and len(ev["trials"]) == 2
+    body = EvaluationList.model_validate(client.get(f"/api/v1/runs/{run['id']}/evaluations?generation=1&limit=2").json)
+    assert [e.id for e in body.evaluations] == ids[:2] and body.next_cursor
+    rest = client.get(f"/api/v1/runs/{run['id']}/evaluations?generation=1&limit=2&cursor={body.next_cursor}").json
+    assert [e["id"] for e in rest["evaluations"]] == ids[2:] and rest["next_cursor"] is None
+    assert client.get(f"/api/v1/runs/{run['id']}/evaluations?status=done&sort=-fitness").json["evaluations"] == []
+    error_of(client.get(f"/api/v1/evaluations/{'f' * 32}"), 404, "not_found")
+    error_of(client.get(f"/api/v1/runs/{run['id']}/evaluations?sort=params"), 400, "invalid_query")
+    error_of(client.get(f"/api/v1/runs/{run['id']}/evaluations?cursor=AAAA"), 400, "invalid_argument")
+
+
+def test_wait_times_out_with_pending(client, make_run, post_evals):
+    run = make_run()
+    ids = post_evals(run["id"], [V])
+    start = time.monotonic()
+    body = WaitResponse.model_validate(client.post("/api/v1/evaluations/wait", json={"ids": ids, "timeout_s": 0.3}).json)
+    assert 0.25 <= time.monotonic() - start < 3
+    assert body.done == [] and body.pending == ids
+
+
+def test_wait_unknown_id(client, error_of):
+    error_of(client.post("/api/v1/evaluations/wait", json={"ids": ["nope"], "timeout_s": 1}), 404, "not_found")
+
+
+def test_wait_answers_as_soon_as_all_are_done(app, make_run, post_evals):
+    run = make_run(trials=1)
+    ids = post_evals(run["id"], [V, V])
+    out: dict = {}
+
+    def waiter():
+        start = time.monotonic()
+        out["body"] = app.test_client().post("/api/v1/evaluations/wait", json={"ids": ids, "timeout_s": 20}).json
+        out["elapsed"] = time.monotonic() - start
+
+    thread = threading.Thread(target=waiter)
+    thread.start()
+    time.sleep(0.3)
+    other = app.test_client()
+    jobs = other.post("/api/v1/jobs/claim", json={"worker_id": "w-1-0", "max_jobs": 5}).json["jobs"]
+    other.post(f"/api/v1/jobs/{jobs[0]['job_id']}/result", json={"worker_id": "w-1-0", "fitness": 1.0})
+    time.sleep(0.2)
+    assert "body" not in out  # one of two done: still waiting
+    done_at = time.monotonic()
+    other.post(f"/api/v1/jobs/{jobs[1]['job_id']}/result", json={"worker_id": "w-1-0", "fitness": 2.0})
+    thread.join(timeout=25)
+    assert out["elapsed"] < 10
+    assert time.monotonic() - done_at < 1.0  # woken by the result, not by the timeout
+    assert {e["id"] for e in out["body"]["done"]} == set(ids) and out["body"]["pending"] == []

@@ -1,0 +1,78 @@
+"""Jobs endpoints: claim (with long poll), heartbeat, result; workers."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+from modgait.wire import ClaimResponse, WorkerList
+
+V = [0.1, 0.2, 0.3]
+
+
+def _claim(client, worker="w-1-0", **body):
+    resp = client.post("/api/v1/jobs/claim", json={"worker_id": worker, **body})
+    assert resp.status_code == 200, resp.json
+    return ClaimResponse.model_validate(resp.json).model_dump()["jobs"]
+
+
+def test_claim_heartbeat_result_cycle(client, make_run, post_evals, error_of):
+    run = make_run(trials=2)
+    post_evals(run["id"], [V])
+    jobs = _claim(client, max_jobs=4)
+    assert len(jobs) == 2 and all(j["problem"] == {"kind": "benchmark", "function": "sphere", "dimension": 3} for j in jobs)
+    job = jobs[0]
+    hb = client.post(f"/api/v1/jobs/{job['job_id']}/heartbeat", json={"worker_id": "w-1-0"})
+    assert hb.status_code == 200 and hb.json["lease_expires_at"] >= job["lease_expires_at"]
+    error_of(client.post(f"/api/v1/jobs/{job['job_id']}/heartbeat", json={"worker_id": "w-2-0"}), 409, "lease_lost")
+    error_of(client.post(f"/api/v1/jobs/{job['job_id']}/result", json={"worker_id": "w-2-0", "fitness": 1.0}), 409, "lease_lost")
+    body = {"worker_id": "w-1-0", "fitness": 0.8, "metrics": {"path": [[0.0, 0.0, 0.0], [1.0, 0.1, 0.0]]}, "wall_time_s": 0.4}
+    assert client.post(f"/api/v1/jobs/{job['job_id']}/result", json=body).json == {"accepted": True}
+    assert client.post(f"/api/v1/jobs/{job['job_id']}/result", json=body).json == {"accepted": False}
+    error_of(client.post(f"/api/v1/jobs/{job['job_id']}/heartbeat", json={"worker_id": "w-1-0"}), 409, "lease_lost")
+    error_of(client.post(f"/api/v1/jobs/{'a' * 32}-0/result", json={"worker_id": "w-1-0", "fitness": 1.0}), 404, "not_found")
+    workers = WorkerList.model_validate(client.get("/api/v1/workers").json).model_dump()["workers"]
+    assert [(w["worker_id"], w["jobs_done"], w["alive"], w["current_job"]) for w in workers] == [
+        ("w-1-0", 1, True, jobs[1]["job_id"])
+    ]
+
+
+def test_claim_without_work_returns_empty_quickly(client):
+    start = time.monotonic()
+    assert _claim(client, wait_s=0) == []
+    assert time.monotonic() - start < 1
+
+
+def test_claim_long_poll_wakes_on_new_work(app, make_run, post_evals):
+    run = make_run(trials=1)
+    out = {}
+
+    def waiter():
+        start = time.monotonic()
+        out["jobs"] = _claim(app.test_client(), wait_s=20, max_jobs=2)
+        out["elapsed"] = time.monotonic() - start
+
+    thread = threading.Thread(target=waiter)
+    thread.start()
+    time.sleep(0.4)
+    assert "jobs" not in out
+    post_evals(run["id"], [V])
+    thread.join(timeout=25)
+    assert len(out["jobs"]) == 1 and 0.3 < out["elapsed"] < 3
+
+
+def test_claim_long_poll_times_out(client):
+    start = time.monotonic()
+    assert _claim(client, wait_s=0.4) == []
+    assert 0.35 < time.monotonic() - start < 3
+
+
+def test_error_result_requeues(client, make_run, post_evals):
+    run = make_run(trials=1)
+    ids = post_evals(run["id"], [V])
+    job = _claim(client)[0]
+    assert client.post(f"/api/v1/jobs/{job['job_id']}/result", json={"worker_id": "w-1-0", "error": "sim blew up"}).json == {"accepted": True}
+    again = _claim(client, worker="w-2-0")
+    assert again[0]["job_id"] == job["job_id"] and again[0]["attempt"] == 2
+    trial = client.get(f"/api/v1/evaluations/{ids[0]}").json["trials"][0]
+    assert trial["error"] == "sim blew up"

@@ -1,0 +1,50 @@
+"""The original optim_server endpoints (behind LEGACY_API)."""
+
+from __future__ import annotations
+
+import pytest
+
+from server import create_app
+
+
+@pytest.fixture
+def app_config(tmp_path):
+    return {"STORE_URL": f"sqlite:///{tmp_path}/m.db", "LEGACY_API": True}
+
+
+def test_legacy_round_trip(client):
+    run_num = int(client.get("/get_run_num?optim_problem=rosen").get_data(as_text=True))
+    assert run_num == 0
+    resp = client.post("/post_params", json={"params": [0.1, 0.2], "optim_problem": "rosen", "optim_run": run_num})
+    assert resp.status_code == 200 and resp.mimetype == "text/plain"
+    eid = resp.get_data(as_text=True)
+    assert client.get(f"/get_results?id={eid}").json == {"res": None}
+    # v1 workers never get legacy jobs
+    assert client.post("/api/v1/jobs/claim", json={"worker_id": "w-1-0", "max_jobs": 5}).json["jobs"] == []
+    got = client.get("/get_params?optim_problem=rosen").json
+    assert got == {"_id": {"$oid": eid}, "params": [0.1, 0.2], "optim_problem": "rosen", "optim_run": 0,
+                   "done": False, "assigned": True}  # fmt: skip
+    assert client.get("/get_params?optim_problem=rosen").json is None
+    assert client.get(f"/post_results?id={eid}&res=1.5").json is None
+    assert client.get(f"/get_results?id={eid}").json == {"res": 1.5}
+    assert int(client.get("/get_run_num?optim_problem=rosen").get_data(as_text=True)) == 1
+    runs = client.get("/api/v1/runs").json["runs"]
+    assert [r["name"] for r in runs] == ["rosen/0"] and runs[0]["best"]["fitness"] == 1.5
+
+
+def test_legacy_bad_input(client, error_of):
+    error_of(client.post("/post_params", json={"params": [float("nan")], "optim_problem": "p"}), 400)
+    error_of(client.post("/post_params", json={"params": [1.0], "optim_problem": {"$gt": ""}}), 400, "invalid_body")
+    error_of(client.get("/get_params?optim_problem[$ne]=x"), 400, "invalid_query")
+    error_of(client.get("/get_params?optim_problem=$where"), 400, "invalid_query")
+    eid = client.post("/post_params", json={"params": [1.0], "optim_problem": "p"}).get_data(as_text=True)
+    error_of(client.get(f"/post_results?id={eid}&res=nan"), 400, "invalid_query")
+    error_of(client.get(f"/post_results?id={eid}&res=abc"), 400, "invalid_query")
+    error_of(client.get("/post_results?id=0123abcd&res=1"), 404, "not_found")
+    error_of(client.get("/get_results?id={}"), 400, "invalid_query")
+    error_of(client.post("/post_params", json={"params": [1.0, 2.0], "optim_problem": "p"}), 400, "invalid_argument")
+
+
+def test_legacy_off_by_default(tmp_path, error_of):
+    client = create_app({"STORE_URL": f"sqlite:///{tmp_path}/m.db"}).test_client()
+    error_of(client.get("/get_run_num?optim_problem=p"), 404, "not_found")

@@ -1,0 +1,103 @@
+"""Runs endpoints."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+
+import pytest
+
+from modgait.wire import Evaluation, History, Run, RunList
+
+
+def test_create_run_validates_and_normalises_problem(client):
+    resp = client.post("/api/v1/runs", json={
+        "name": "quad", "problem": {"kind": "locomotion", "robot": {"preset": "quadruped"}, "controller": {"type": "cpg"}},
+        "algorithm": {"name": "ga", "options": {"population": 8}}, "budget": {"max_evaluations": 50},
+        "trials": 3, "aggregate": "min", "seed": 7,
+    })  # fmt: skip
+    assert resp.status_code == 201
+    run = Run.model_validate(resp.json).model_dump()
+    assert resp.headers["Location"].endswith(f"/api/v1/runs/{run['id']}")
+    assert run["dimension"] > 0 and run["status"] == "created" and run["seed"] == 7
+    assert "sim" in run["problem"]  # the normalised problem carries every default
+    assert run["algorithm"] == {"name": "ga", "options": {"population": 8}}
+    assert run["budget"] == {"max_evaluations": 50, "max_generations": None}
+
+
+def test_create_run_defaults(client):
+    resp = client.post("/api/v1/runs", json={"problem": {"kind": "benchmark", "function": "rastrigin", "dimension": 4}})
+    run = resp.json
+    assert resp.status_code == 201
+    assert (run["name"], run["trials"], run["aggregate"], run["dimension"]) == ("benchmark-ga", 3, "min", 4)
+    assert 0 <= run["seed"] < 2**31
+
+
+def test_invalid_problem_names_the_field(client, error_of):
+    resp = client.post("/api/v1/runs", json={"problem": {"kind": "benchmark", "function": "nope", "dimension": 3}})
+    err = error_of(resp, 400, "invalid_problem")
+    assert "function" in err["message"]
+    resp = client.post("/api/v1/runs", json={"problem": {"kind": "locomotion", "robot": {"preset": "octopus"}}})
+    error_of(resp, 400, "invalid_problem")
+
+
+def test_get_list_patch(client, make_run, error_of):
+    a, b = make_run(name="a"), make_run(name="b")
+    assert client.get(f"/api/v1/runs/{a['id']}").json == a
+    listing = RunList.model_validate(client.get("/api/v1/runs").json)
+    assert {r.id for r in listing.runs} == {a["id"], b["id"]}
+    keys = [(r.created_at, r.id) for r in listing.runs]
+    assert keys == sorted(keys, reverse=True)  # newest first
+    resp = client.patch(f"/api/v1/runs/{a['id']}", json={"status": "running", "generation": 2})
+    assert (resp.json["status"], resp.json["generation"]) == ("running", 2)
+    assert [r["id"] for r in client.get("/api/v1/runs?status=running").json["runs"]] == [a["id"]]
+    client.patch(f"/api/v1/runs/{a['id']}", json={"status": "cancelled"})
+    error_of(client.patch(f"/api/v1/runs/{a['id']}", json={"status": "running"}), 409, "run_closed")
+    error_of(client.patch(f"/api/v1/runs/{a['id']}", json={}), 400, "invalid_body")
+
+
+def test_paging_with_cursor(client, make_run):
+    ids = {make_run()["id"] for _ in range(5)}
+    seen, url = [], "/api/v1/runs?limit=2"
+    while url:
+        body = client.get(url).json
+        seen += [r["id"] for r in body["runs"]]
+        url = f"/api/v1/runs?limit=2&cursor={body['next_cursor']}" if body["next_cursor"] else None
+    assert sorted(seen) == sorted(ids) and len(seen) == 5
+
+
+def _run_with_results(client, make_run, post_evals):
+    run = make_run(trials=1)
+    post_evals(run["id"], [[0.1, 0.0, 0.0], [0.5, 0.0, 0.0]], generation=0)
+    post_evals(run["id"], [[0.2, 0.0, 0.0]], generation=1)
+    jobs = client.post("/api/v1/jobs/claim", json={"worker_id": "w-1-0", "max_jobs": 10}).json["jobs"]
+    for job in jobs:
+        fitness = -sum(x * x for x in job["params"])
+        assert client.post(f"/api/v1/jobs/{job['job_id']}/result", json={"worker_id": "w-1-0", "fitness": fitness}).json == {"accepted": True}
+    return run
+
+
+def test_history_best_export(client, make_run, post_evals, error_of):
+    run = make_run()
+    error_of(client.get(f"/api/v1/runs/{run['id']}/best"), 404, "not_found")
+    run = _run_with_results(client, make_run, post_evals)
+    hist = History.model_validate(client.get(f"/api/v1/runs/{run['id']}/history").json).model_dump()["generations"]
+    assert [(h["generation"], h["evaluations"]) for h in hist] == [(0, 2), (1, 1)]
+    assert hist[0]["best"] == pytest.approx(-0.01) and hist[0]["worst"] == pytest.approx(-0.25)
+    assert hist[1]["best_so_far"] == hist[0]["best"]
+    best = Evaluation.model_validate(client.get(f"/api/v1/runs/{run['id']}/best").json)
+    assert best.params == [0.1, 0.0, 0.0]
+
+    resp = client.get(f"/api/v1/runs/{run['id']}/export?format=csv")
+    assert resp.status_code == 200 and resp.mimetype == "text/csv"
+    rows = list(csv.DictReader(io.StringIO(resp.get_data(as_text=True))))
+    assert [r["index"] for r in rows] == ["0", "1", "2"]
+    assert float(rows[1]["p0"]) == 0.5 and float(rows[1]["fitness"]) == -0.25 and rows[1]["trial_0_seed"]
+
+    resp = client.get(f"/api/v1/runs/{run['id']}/export?format=jsonl")
+    lines = [json.loads(line) for line in resp.get_data(as_text=True).splitlines()]
+    assert resp.mimetype == "application/x-ndjson" and [e["index"] for e in lines] == [0, 1, 2]
+    assert all(Evaluation.model_validate(e) for e in lines)
+    error_of(client.get(f"/api/v1/runs/{run['id']}/export?format=xml"), 400, "invalid_query")
+    error_of(client.get("/api/v1/runs/0123456789abcdef/export"), 404, "not_found")

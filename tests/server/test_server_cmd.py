@@ -1,0 +1,74 @@
+"""`modgait server`: flags, refusal of a public address without a token, real gunicorn."""
+
+from __future__ import annotations
+
+import concurrent.futures
+import time
+
+import pytest
+import requests
+from click.testing import CliRunner
+
+from modgait.cli.server_cmd import is_loopback, longpoll_slots, server
+from server.testing import server_process
+
+
+def test_refuses_public_host_without_token(tmp_path):
+    result = CliRunner().invoke(server, ["--host", "0.0.0.0", "--store", f"sqlite:///{tmp_path}/m.db"], env={"MODGAIT_TOKEN": ""})
+    assert result.exit_code == 2
+    assert "refusing to listen on 0.0.0.0 without a token" in result.output
+
+
+def test_help_shows_env_vars():
+    result = CliRunner().invoke(server, ["--help"])
+    for var in ("MODGAIT_HOST", "MODGAIT_PORT", "MODGAIT_STORE", "MODGAIT_TOKEN", "MODGAIT_DATA_DIR"):
+        assert var in result.output
+
+
+def test_bad_store_url_is_a_usage_error():
+    result = CliRunner().invoke(server, ["--store", "postgres://x"])
+    assert result.exit_code == 2 and "unknown store URL" in result.output
+
+
+@pytest.mark.parametrize(("host", "loop"), [("127.0.0.1", True), ("localhost", True), ("::1", True), ("127.1.2.3", True),
+                                            ("0.0.0.0", False), ("192.168.1.4", False), ("lab-server", False)])  # fmt: skip
+def test_is_loopback(host, loop):
+    assert is_loopback(host) is loop
+
+
+def test_longpoll_slots_keep_a_reserve():
+    assert longpoll_slots(128) == 112 and longpoll_slots(8) == 4 and longpoll_slots(2) == 1
+
+
+@pytest.mark.slow
+def test_gunicorn_serves_more_long_polls_than_threads(tmp_path):
+    """8 threads, 24 workers long-polling: ordinary requests still answer fast, and new
+    work reaches the waiting claims at once, across two server processes."""
+    with server_process(f"sqlite:///{tmp_path}/m.db", workers=2, threads=8, log_path=str(tmp_path / "server.log")) as url:
+        api = f"{url}/api/v1"
+        run = requests.post(f"{api}/runs", json={"problem": {"kind": "benchmark", "function": "sphere", "dimension": 2},
+                                                  "trials": 1}, timeout=10).json()  # fmt: skip
+
+        def poll(i):
+            body = requests.post(f"{api}/jobs/claim", json={"worker_id": f"w-{i}-0", "wait_s": 6}, timeout=30).json()
+            return time.monotonic(), body
+
+        with concurrent.futures.ThreadPoolExecutor(24) as pool:
+            futures = [pool.submit(poll, i) for i in range(24)]
+            time.sleep(1.0)
+            start = time.monotonic()
+            for _ in range(5):
+                assert requests.get(f"{api}/runs", timeout=10).status_code == 200
+            ordinary = (time.monotonic() - start) / 5
+            posted = time.monotonic()
+            requests.post(f"{api}/runs/{run['id']}/evaluations", json={"params": [[0.1, 0.1]] * 4}, timeout=10)
+            results = [f.result(timeout=30) for f in futures]
+        assert ordinary < 0.5, ordinary
+        got = [body for _, body in results if body["jobs"]]
+        busy = [body for _, body in results if body.get("retry_after_s")]
+        assert sum(len(b["jobs"]) for b in got) == 4
+        # the claims that got the new jobs were waiting, and were woken promptly (in the
+        # other process by its store re-check, at most CLAIM_POLL_MAX_S = 1 s later)
+        assert all(0 <= done_at - posted < 1.5 for done_at, body in results if body["jobs"])
+        assert busy, "with 2x8 threads some of 24 polls must have been told to come back"
+        assert requests.get(f"{api}/health", timeout=5).json()["status"] == "ok"

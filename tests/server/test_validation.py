@@ -1,0 +1,136 @@
+"""Bad input of every kind gets the contract's error JSON, never a 500."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+V = [0.1, 0.2, 0.3]
+
+
+@pytest.fixture
+def ids(client, make_run, post_evals):
+    run = make_run(trials=1)
+    ev = post_evals(run["id"], [V])[0]
+    job = client.post("/api/v1/jobs/claim", json={"worker_id": "w-1-0"}).json["jobs"][0]
+    return {"run": run["id"], "ev": ev, "job": job["job_id"]}
+
+
+RUN_OK = {"problem": {"kind": "benchmark", "function": "sphere", "dimension": 3}}
+
+BAD_BODIES = [
+    # (path template, body, expected code)
+    ("/api/v1/runs", {**RUN_OK, "surprise": 1}, "invalid_body"),
+    ("/api/v1/runs", {**RUN_OK, "trials": "3"}, "invalid_body"),
+    ("/api/v1/runs", {**RUN_OK, "trials": True}, "invalid_body"),
+    ("/api/v1/runs", {**RUN_OK, "trials": 0}, "invalid_body"),
+    ("/api/v1/runs", {**RUN_OK, "seed": -1}, "invalid_body"),
+    ("/api/v1/runs", {**RUN_OK, "aggregate": "sum"}, "invalid_body"),
+    ("/api/v1/runs", {**RUN_OK, "algorithm": {"name": "sgd"}}, "invalid_body"),
+    ("/api/v1/runs", {**RUN_OK, "name": {"$gt": ""}}, "invalid_body"),
+    ("/api/v1/runs", {"problem": {"$where": "sleep(1000)"}}, "invalid_problem"),
+    ("/api/v1/runs", {"problem": "sphere"}, "invalid_body"),
+    ("/api/v1/runs", [], "invalid_body"),
+    ("/api/v1/runs", None, "invalid_body"),
+    ("/api/v1/runs/{run}/evaluations", {"params": [[0.1, 0.2]]}, "invalid_argument"),
+    ("/api/v1/runs/{run}/evaluations", {"params": []}, "invalid_body"),
+    ("/api/v1/runs/{run}/evaluations", {"params": [V], "generation": -1}, "invalid_body"),
+    ("/api/v1/runs/{run}/evaluations", {"params": [["0.1", 0.2, 0.3]]}, "invalid_body"),
+    ("/api/v1/runs/{run}/evaluations", {"params": [V], "batch_key": {"$ne": None}}, "invalid_body"),
+    ("/api/v1/runs/{run}/evaluations", {"params": [V], "batch_key": "a/b"}, "invalid_body"),
+    ("/api/v1/runs/{run}/evaluations", {"params": [V], "extra": 1}, "invalid_body"),
+    ("/api/v1/evaluations/wait", {"ids": [{"$gt": ""}]}, "invalid_body"),
+    ("/api/v1/evaluations/wait", {"ids": ["a" * 65]}, "invalid_body"),
+    ("/api/v1/evaluations/wait", {"ids": ["x"], "timeout_s": -1}, "invalid_body"),
+    ("/api/v1/evaluations/wait", {"ids": "abc"}, "invalid_body"),
+    ("/api/v1/jobs/claim", {"worker_id": {"$ne": "x"}}, "invalid_body"),
+    ("/api/v1/jobs/claim", {"worker_id": "w$1"}, "invalid_body"),
+    ("/api/v1/jobs/claim", {"worker_id": "w-1-0", "max_jobs": 0}, "invalid_body"),
+    ("/api/v1/jobs/claim", {"worker_id": "w-1-0", "max_jobs": 1000}, "invalid_body"),
+    ("/api/v1/jobs/claim", {"worker_id": "w-1-0", "run_id": {"$exists": True}}, "invalid_body"),
+    ("/api/v1/jobs/claim", {}, "invalid_body"),
+    ("/api/v1/jobs/{job}/heartbeat", {"worker_id": 5}, "invalid_body"),
+    ("/api/v1/jobs/{job}/result", {"worker_id": "w-1-0"}, "invalid_body"),
+    ("/api/v1/jobs/{job}/result", {"worker_id": "w-1-0", "fitness": 1.0, "error": "x"}, "invalid_body"),
+    ("/api/v1/jobs/{job}/result", {"worker_id": "w-1-0", "fitness": "1.0"}, "invalid_body"),
+    ("/api/v1/jobs/{job}/result", {"worker_id": "w-1-0", "fitness": 1.0, "wall_time_s": -2}, "invalid_body"),
+    ("/api/v1/jobs/{job}/result", {"worker_id": "w-1-0", "fitness": 1.0, "metrics": []}, "invalid_body"),
+    ("/api/v1/jobs/{job}/result", {"worker_id": "w-1-0", "error": ""}, "invalid_body"),
+]
+
+
+@pytest.mark.parametrize(("path", "body", "code"), BAD_BODIES)
+def test_bad_bodies(client, ids, error_of, path, body, code):
+    resp = client.post(path.format(**ids), data=json.dumps(body), content_type="application/json")
+    error_of(resp, 400, code)
+
+
+@pytest.mark.parametrize("raw", [
+    '{"worker_id": "w-1-0", "fitness": NaN}',
+    '{"worker_id": "w-1-0", "fitness": Infinity}',
+    '{"worker_id": "w-1-0", "fitness": -Infinity}',
+    '{"worker_id": "w-1-0", "fitness": 1e999}',
+    '{"worker_id": "w-1-0", "fitness": 1.0, "metrics": {"path": [[0, NaN, 0]]}}',
+])  # fmt: skip
+def test_non_finite_numbers_are_refused(client, ids, error_of, raw):
+    error_of(client.post(f"/api/v1/jobs/{ids['job']}/result", data=raw, content_type="application/json"), 400, "invalid_json")
+    # and nothing changed: the job still takes a good result
+    assert client.get(f"/api/v1/evaluations/{ids['ev']}").json["status"] == "running"
+
+
+def test_nan_in_params_refused(client, ids, error_of):
+    raw = '{"params": [[0.1, NaN, 0.3]]}'
+    error_of(client.post(f"/api/v1/runs/{ids['run']}/evaluations", data=raw, content_type="application/json"), 400, "invalid_json")
+
+
+@pytest.mark.parametrize("raw", ["{", "not json", '{"a": 1} trailing', "\xff\xfe", "[" * 100_000 + "]" * 100_000])
+def test_malformed_json(client, error_of, raw):
+    resp = client.post("/api/v1/runs", data=raw.encode("latin-1") if raw.startswith("\xff") else raw, content_type="application/json")
+    error_of(resp, 400, "invalid_json")
+
+
+def test_wrong_content_type(client, error_of):
+    error_of(client.post("/api/v1/runs", data=json.dumps(RUN_OK), content_type="text/plain"), 415, "unsupported_media_type")
+
+
+def test_oversized_body(app, client, error_of):
+    app.config["MAX_JSON_BYTES"] = 1000
+    big = {"params": [[0.123456789] * 3] * 200}
+    error_of(client.post("/api/v1/runs/abc/evaluations", json=big), 413, "payload_too_large")
+
+
+def test_body_over_hard_limit(app, client, error_of):
+    app.config["MAX_CONTENT_LENGTH"] = 2000
+    error_of(client.post("/api/v1/runs", data=b"x" * 5000, content_type="application/json"), 413, "payload_too_large")
+
+
+def test_huge_lists_refused(client, ids, error_of):
+    error_of(client.post("/api/v1/evaluations/wait", json={"ids": ["a"] * 10_001}), 400, "invalid_body")
+
+
+@pytest.mark.parametrize("query", [
+    "status=bogus", "status[$ne]=x", "limit=0", "limit=1001", "limit=abc", "limit=1.5", "cursor=$gt",
+    "status=running&status=created", "unknown=1",
+])  # fmt: skip
+def test_bad_query_strings(client, error_of, query):
+    error_of(client.get(f"/api/v1/runs?{query}"), 400, "invalid_query")
+
+
+@pytest.mark.parametrize("query", ["generation=-1", "generation=x", "sort=$natural", "status=cancelled"])
+def test_bad_evaluation_queries(client, ids, error_of, query):
+    error_of(client.get(f"/api/v1/runs/{ids['run']}/evaluations?{query}"), 400, "invalid_query")
+
+
+@pytest.mark.parametrize("path", [
+    "/api/v1/runs/$where", "/api/v1/runs/%7B%22%24gt%22%3A%22%22%7D", "/api/v1/runs/" + "a" * 65,
+    "/api/v1/runs/0123abcd", "/api/v1/evaluations/0123abcd", "/api/v1/runs/0123abcd/history",
+    "/api/v1/runs/0123abcd/best", "/api/v1/runs/0123abcd/evaluations", "/api/v1/runs/0123abcd/artifacts",
+    "/api/v1/nothing-here", "/api/v1/runs/../etc/passwd",
+])  # fmt: skip
+def test_unknown_or_malformed_ids_are_404(client, error_of, path):
+    error_of(client.get(path), 404, "not_found")
+
+
+def test_wrong_method(client, error_of):
+    error_of(client.delete("/api/v1/runs"), 405, "method_not_allowed")

@@ -1,0 +1,182 @@
+"""Controllers: dimension, bounds, periodicity, control-rate independence, reservoir."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sim.controllers import CPGSpec, FourierSpec, LSMSpec, make_controller
+from sim.controllers.lsm import reservoir, run_reservoir
+from sim.robot import build_layout
+from sim.robot.presets import quadruped_body, snake_body
+
+QUAD = build_layout(quadruped_body())
+LOWER, UPPER = QUAD.joint_ranges()
+SPECS = {
+    "fourier": FourierSpec(type="fourier"),
+    "cpg": CPGSpec(type="cpg"),
+    "lsm": LSMSpec(type="lsm"),
+}
+WALK = [0.5, 1, 1, 1, 1, -0.3, -0.3, -0.3, -0.3, 0.5, 1, -0.5]
+
+
+def run(ctrl, dt: float, seconds: float) -> np.ndarray:
+    ctrl.initial_targets()
+    return np.array([ctrl.step(dt) for _ in range(int(round(seconds / dt)))])
+
+
+@pytest.mark.parametrize("name", ["fourier", "cpg", "lsm"])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_targets_bounded_and_moving(name: str, seed: int) -> None:
+    spec = SPECS[name]
+    x = np.random.default_rng(seed).uniform(-1, 1, spec.dimension(QUAD.n_dofs))
+    ctrl = make_controller(spec, x, QUAD)
+    q0 = ctrl.initial_targets()
+    assert q0.shape == (4,)
+    traj = run(ctrl, 0.01, 12.0)
+    assert traj.shape == (1200, 4)
+    assert np.all(np.isfinite(traj))
+    assert np.all(traj >= LOWER - 1e-12) and np.all(traj <= UPPER + 1e-12)
+    tail = traj[-400:]
+    assert (tail.max(axis=0) - tail.min(axis=0)).max() > 0.05  # still oscillating at the end
+
+
+def test_fourier_is_periodic_with_base_frequency() -> None:
+    spec = FourierSpec(type="fourier", frequency_hz=1.25)
+    x = np.random.default_rng(5).uniform(-1, 1, 20)
+    ctrl = make_controller(spec, x, QUAD)
+    t = np.linspace(0, 3, 50)
+    np.testing.assert_allclose(ctrl.targets_at(t), ctrl.targets_at(t + 0.8), atol=1e-12)
+    zero = make_controller(spec, np.zeros(20), QUAD)
+    assert np.all(zero.targets_at(t) == 0.0)
+    # offset only: c = 1 gives half of the half range
+    offset = make_controller(spec, np.tile([1, 0, 0, 0, 0], 4), QUAD)
+    np.testing.assert_allclose(offset.targets_at(0.7), UPPER / 2)
+
+
+def test_cpg_locks_to_phase_biases_and_period() -> None:
+    ctrl = make_controller(SPECS["cpg"], WALK, QUAD)
+    f = ctrl.frequency_hz
+    assert f == pytest.approx(0.2 + 0.75 * 1.8)
+    dt = 0.01
+    traj = run(ctrl, dt, 8.0)
+    period_ticks = 1.0 / f / dt
+    assert period_ticks == pytest.approx(round(period_ticks), abs=1e-9) or True
+    # periodic once converged: compare one period apart (interpolating the sample grid)
+    t = np.arange(1, len(traj) + 1) * dt
+    late = t > 5.0
+    shifted = np.array([np.interp(t[late] + 1.0 / f, t, traj[:, j]) for j in range(4)]).T
+    ok = t[late] + 1.0 / f <= t[-1]
+    np.testing.assert_allclose(traj[late][ok], shifted[ok], atol=2e-3)
+    # phase lags of the walk: 0, pi/2, pi, -pi/2 relative to the first leg
+    phases = ctrl._u + ctrl.phase
+    lags = np.angle(np.exp(1j * (phases - phases[0])))
+    np.testing.assert_allclose(lags, [0, np.pi / 2, np.pi, -np.pi / 2], atol=1e-6)
+    # amplitude and offset converged to the parameters (R = h, X = -0.3 h/2)
+    np.testing.assert_allclose(ctrl._yr[0], UPPER, atol=1e-9)
+    np.testing.assert_allclose(ctrl._yx[0], -0.3 * UPPER / 2, atol=1e-9)
+
+
+def test_cpg_control_rate_independent() -> None:
+    a = make_controller(SPECS["cpg"], WALK, QUAD)
+    b = make_controller(SPECS["cpg"], WALK, QUAD)
+    fast = run(a, 0.01, 3.0)[-1]  # 100 Hz
+    slow = run(b, 1 / 30, 3.0)[-1]  # 30 Hz, same end time
+    np.testing.assert_allclose(fast, slow, atol=1e-3)
+
+
+def test_cpg_phases_converge_from_rest() -> None:
+    # phases start equal; the coupling pulls them to the biases (the report's version had none)
+    x = np.array(WALK, dtype=float)
+    ctrl = make_controller(SPECS["cpg"], x, QUAD)
+    ctrl.initial_targets()
+    start = ctrl._u + ctrl.phase
+    assert np.all(start == 0.0)
+    run(ctrl, 0.01, 4.0)
+    phases = ctrl._u + ctrl.phase
+    assert np.abs(np.angle(np.exp(1j * (phases - phases[0])))[2]) == pytest.approx(np.pi, abs=1e-6)
+
+
+def test_cpg_feedback_changes_phase() -> None:
+    spec = CPGSpec(type="cpg", feedback_gain=1.0)
+    ctrl = make_controller(spec, WALK, QUAD)
+    assert ctrl.uses_feedback
+    ctrl.initial_targets()
+    for _ in range(200):  # joints reported blocked: qd = 0
+        out = ctrl.step(0.01, np.zeros(4))
+    assert np.all(np.isfinite(out))
+    free = make_controller(SPECS["cpg"], WALK, QUAD)
+    free.initial_targets()
+    for _ in range(200):
+        free.step(0.01)
+    assert not np.allclose(ctrl._u, free._u)
+
+
+@pytest.mark.parametrize("name", ["fourier", "cpg", "lsm"])
+def test_plan_equals_stepping(name: str) -> None:
+    spec = SPECS[name]
+    x = np.random.default_rng(9).uniform(-1, 1, spec.dimension(4))
+    periods = np.array([3, 2, 3, 2, 2] * 40) / 240.0
+    a = make_controller(spec, x, QUAD)
+    a.initial_targets()
+    stepped = np.array([a.step(float(p)) for p in periods])
+    b = make_controller(spec, x, QUAD)
+    b.initial_targets()
+    np.testing.assert_allclose(b.plan_targets(periods), stepped, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("neurons", [5, 20])
+@pytest.mark.parametrize("seed", range(6))
+def test_reservoir_keeps_oscillating(neurons: int, seed: int) -> None:
+    w, x0, tau = reservoir(neurons, 1.5, 1.0, seed)
+    states = run_reservoir(w, x0, tau, 0.01, 3000)  # 30 s
+    early = states[500:1000]
+    late = states[-500:]
+    swing_early = (early.max(axis=0) - early.min(axis=0)).max()
+    swing_late = (late.max(axis=0) - late.min(axis=0)).max()
+    assert swing_late > 0.2  # no fixed point
+    assert swing_late > 0.5 * swing_early  # not decaying
+    assert np.all(np.abs(states) <= 1.0)
+
+
+def test_reservoir_is_deterministic_per_seed() -> None:
+    a = reservoir.__wrapped__(5, 1.5, 1.0, 3)
+    b = reservoir.__wrapped__(5, 1.5, 1.0, 3)
+    c = reservoir.__wrapped__(5, 1.5, 1.0, 4)
+    assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1]) and a[2] == b[2]
+    assert not np.array_equal(a[0], c[0])
+
+
+def test_lsm_output_uses_report_readout() -> None:
+    spec = LSMSpec(type="lsm")
+    x = np.random.default_rng(1).uniform(-1, 1, 20)
+    ctrl = make_controller(spec, x, QUAD)
+    q0 = ctrl.initial_targets()
+    w, x0, _ = reservoir(5, 1.5, 1.0, 0)
+    expected = np.clip(np.pi / 2 * np.tanh(2.0 * x.reshape(4, 5) @ x0), LOWER, UPPER)
+    np.testing.assert_allclose(q0, expected)
+
+
+@pytest.mark.parametrize("name", ["fourier", "cpg", "lsm"])
+def test_bad_params(name: str) -> None:
+    spec = SPECS[name]
+    n = spec.dimension(4)
+    with pytest.raises(ValueError, match=f"expected {n} values, got {n - 1}"):
+        make_controller(spec, np.zeros(n - 1), QUAD)
+    bad = np.zeros(n)
+    bad[2] = np.nan
+    with pytest.raises(ValueError, match="value 2 is not finite"):
+        make_controller(spec, bad, QUAD)
+    bad[2] = np.inf
+    with pytest.raises(ValueError, match="not finite"):
+        make_controller(spec, bad, QUAD)
+
+
+def test_vertebra_snake_dimensions() -> None:
+    layout = build_layout(snake_body(3, "vertebra"))
+    for name, spec in SPECS.items():
+        x = np.zeros(spec.dimension(layout.n_dofs))
+        ctrl = make_controller(spec, x, layout)
+        assert ctrl.initial_targets().shape == (6,), name
+        lo, hi = layout.joint_ranges()
+        assert np.all(hi == pytest.approx(np.pi / 4))

@@ -1,0 +1,176 @@
+"""The run driver against a live server with worker threads: budgets, failed evaluations,
+resume after a kill (same result, nothing evaluated twice), history mismatch, cancel."""
+
+from __future__ import annotations
+
+import math
+import threading
+
+import numpy as np
+import pytest
+
+import sim
+
+from taskmanager import DriverError, RunDriver, RunStopped, run_spec
+from taskmanager.optimisers import make_optimiser
+
+SPHERE = {"kind": "benchmark", "function": "sphere", "dimension": 3}
+
+
+class Killed(Exception):
+    """Stands in for the task manager process dying."""
+
+
+def all_evaluations(client, run_id):
+    return list(client.iter_evaluations(run_id, sort="index"))
+
+
+def test_run_reaches_budget_and_stores_every_trial(workers, client):
+    run = client.create_run(run_spec(SPHERE, algorithm="cma-es", max_evaluations=30, trials=2, seed=3))
+    reports = []
+    with workers():
+        result = RunDriver(client, run["id"], wait_s=5, on_generation=reports.append).drive()
+    assert result.status == "finished" and result.evaluations == 30
+    final = client.get_run(run["id"])
+    assert final["status"] == "finished"
+    assert final["counts"] == {"pending": 0, "running": 0, "done": 30, "failed": 0}
+    evals = all_evaluations(client, run["id"])
+    assert len(evals) == 30
+    for ev in evals:
+        assert ev["status"] == "done" and len(ev["trials"]) == 2
+        assert all(t["status"] == "done" for t in ev["trials"])
+        assert ev["fitness"] == sim.evaluate(SPHERE, ev["params"], 0).fitness
+    # popsize 7 for n=3: four whole generations and a last one cut to the budget
+    assert [r.size for r in reports] == [7, 7, 7, 7, 2]
+    assert [e["generation"] for e in evals] == [g for g in range(5) for _ in range([7, 7, 7, 7, 2][g])]
+    assert final["generation"] == 4
+    best = max(e["fitness"] for e in evals)
+    assert result.best_fitness == pytest.approx(best)
+    assert reports[-1].best_so_far == pytest.approx(best)
+    assert len(client.history(run["id"])) == 5
+
+
+def test_generation_budget(workers, client):
+    run = client.create_run(run_spec(SPHERE, algorithm="random", options={"batch_size": 5},
+                                     max_generations=3, trials=1, seed=1))
+    with workers():
+        result = RunDriver(client, run["id"], wait_s=5).drive()
+    assert (result.generations, result.evaluations) == (3, 15)
+
+
+def test_failed_evaluation_told_as_worst(workers, client):
+    told = []
+
+    def recording(name, dim, seed, options):
+        opt = make_optimiser(name, dim, seed, options)
+        real_tell = opt.tell
+
+        def tell(vectors, fitnesses):
+            told.append(list(fitnesses))
+            real_tell(vectors, fitnesses)
+
+        opt.tell = tell
+        return opt
+
+    def evaluate(problem, params, seed):
+        if params[0] > 0:
+            raise RuntimeError("simulated crash")
+        from sim import evaluate as real
+
+        return real(problem, params, seed)
+
+    run = client.create_run(run_spec(SPHERE, algorithm="random", options={"batch_size": 8},
+                                     max_evaluations=16, trials=1, seed=5))
+    with workers(evaluate=evaluate):
+        result = RunDriver(client, run["id"], wait_s=5, make_optimiser=recording).drive()
+    assert result.status == "finished"
+    evals = all_evaluations(client, run["id"])
+    flat = [f for gen in told for f in gen]
+    assert len(flat) == 16
+    for ev, f in zip(evals, flat, strict=True):
+        if ev["params"][0] > 0:
+            assert ev["status"] == "failed" and f == -math.inf
+            assert "simulated crash" in ev["trials"][0]["error"]
+        else:
+            assert ev["status"] == "done" and f == ev["fitness"]
+    assert any(f == -math.inf for f in flat) and any(math.isfinite(f) for f in flat)
+
+
+@pytest.mark.parametrize("kill_at", ["after_generation", "mid_wait"])
+def test_resume_after_kill_gives_same_result_without_reevaluating(workers, client, kill_at):
+    spec = run_spec(SPHERE, algorithm="ga", options={"population_size": 6}, max_evaluations=28, trials=2, seed=11)
+    with workers():
+        reference = client.create_run(spec)
+        ref = RunDriver(client, reference["id"], wait_s=5).drive()
+
+        run = client.create_run(spec)
+        state = {"generations": 0}
+
+        def die_after_two(report):
+            state["generations"] += 1
+            if state["generations"] == 2:
+                raise Killed
+
+        class DiesAfterThirdPost(type(client)):
+            """Killed after posting generation 2, before any of its results came back."""
+
+            posts = 0
+
+            def post_evaluations(self, *a, **kw):
+                DiesAfterThirdPost.posts += 1
+                return super().post_evaluations(*a, **kw)
+
+            def wait_evaluations(self, ids, timeout_s=30.0):
+                if DiesAfterThirdPost.posts == 3:
+                    raise Killed
+                return super().wait_evaluations(ids, timeout_s)
+
+        if kill_at == "after_generation":
+            with pytest.raises(Killed):
+                RunDriver(client, run["id"], wait_s=5, on_generation=die_after_two).drive()
+        else:
+            with DiesAfterThirdPost(client.server) as dying, pytest.raises(Killed):
+                RunDriver(dying, run["id"], wait_s=5).drive()
+        assert client.get_run(run["id"])["status"] == "running"
+        resumed = RunDriver(client, run["id"], wait_s=5).drive()
+
+    assert resumed.status == "finished"
+    assert resumed.reused_evaluations > 0
+    assert resumed.reused_evaluations + resumed.posted_evaluations == 28
+    assert resumed.best_fitness == ref.best_fitness
+    a, b = all_evaluations(client, reference["id"]), all_evaluations(client, run["id"])
+    assert [e["params"] for e in a] == [e["params"] for e in b]
+    assert [e["fitness"] for e in a] == [e["fitness"] for e in b]
+    assert len(b) == 28  # nothing posted twice
+    for ev in b:  # and no trial simulated twice
+        assert [t["attempts"] for t in ev["trials"]] == [1, 1]
+
+
+def test_resume_refuses_history_that_does_not_match(workers, client):
+    run = client.create_run(run_spec(SPHERE, algorithm="random", options={"batch_size": 4},
+                                     max_evaluations=8, trials=1, seed=2))
+    client.post_evaluations(run["id"], 0, "g0", np.zeros((4, 3)).tolist())
+    with pytest.raises(DriverError, match="differs from the stored evaluation"):
+        RunDriver(client, run["id"], wait_s=0.1).drive()
+
+
+def test_cancelled_run_stops_the_driver(workers, client):
+    run = client.create_run(run_spec(SPHERE, algorithm="random", max_evaluations=8, trials=1, seed=2))
+    timer = threading.Timer(0.5, lambda: client.patch_run(run["id"], status="cancelled"))
+    timer.start()
+    try:
+        with pytest.raises(RunStopped, match="cancelled"):
+            RunDriver(client, run["id"], wait_s=0.2).drive()  # no workers: it waits
+    finally:
+        timer.cancel()
+
+
+def test_finished_run_is_not_driven_again(workers, client):
+    run = client.create_run(run_spec(SPHERE, algorithm="random", options={"batch_size": 4},
+                                     max_evaluations=4, trials=1, seed=2))
+    with workers():
+        first = RunDriver(client, run["id"], wait_s=5).drive()
+    again = RunDriver(client, run["id"], wait_s=5).drive()
+    assert again.status == "finished" and again.evaluations == 0
+    assert again.best_fitness == first.best_fitness
+    assert len(all_evaluations(client, run["id"])) == 4
