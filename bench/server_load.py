@@ -8,7 +8,10 @@ p50/p99 claim latency for each N, checks every job was done exactly once, then t
 ``/history`` of a run with 100,000 evaluations bulk-inserted through the store.
 
     python bench/server_load.py                 # N = 1, 8, 64; 2000 jobs each; batch 16
-    python bench/server_load.py --jobs 500 --workers 1 8 --batch 1
+    python bench/server_load.py --jobs 500 --workers 1 8 --batch 1 --results single
+
+Results are posted both ways: one request per trial (``/jobs/{id}/result``, the contract's
+endpoint) and one request per claimed batch (``/jobs/results``, the server's extension).
 
 Fake workers are spread over a few processes (threads inside each), so the client side is
 not limited by one interpreter's GIL; on 2 cores they compete with the server for CPU, so
@@ -18,8 +21,11 @@ the figures are a lower bound for a server with cores of its own.
 from __future__ import annotations
 
 import argparse
+import http.client
+import json
 import multiprocessing as mp
 import os
+import random
 import statistics
 import sys
 import tempfile
@@ -28,6 +34,7 @@ import time
 from collections import Counter
 from pathlib import Path
 from typing import Any
+from urllib.parse import urlsplit
 
 import requests
 
@@ -37,36 +44,67 @@ from server.store import open_store  # noqa: E402
 from server.testing import server_process  # noqa: E402
 
 DIM = 10
+STAGGER_S = 0.5
 PROBLEM = {"kind": "benchmark", "function": "sphere", "dimension": DIM}
 
 
-def _worker_thread(url: str, name: str, batch: int, out: list[Any]) -> None:
-    session = requests.Session()
+class LeanClient:
+    """A keep-alive JSON client on ``http.client``: a load generator should spend its CPU
+    on load, and ``requests`` costs several times more per call."""
+
+    def __init__(self, url: str) -> None:
+        parts = urlsplit(url)
+        self.conn = http.client.HTTPConnection(parts.hostname, parts.port, timeout=60)
+
+    def post(self, path: str, body: dict[str, Any]) -> tuple[int, Any]:
+        data = json.dumps(body).encode()
+        self.conn.request("POST", path, body=data, headers={"Content-Type": "application/json"})
+        resp = self.conn.getresponse()
+        return resp.status, json.loads(resp.read())
+
+
+def _worker_thread(url: str, name: str, batch: int, batched_results: bool, work_s: float, out: list[Any]) -> None:
+    client = LeanClient(url)
     latencies, done = [], []
+    # workers do not start in the same millisecond in real life: spread the first claims
+    time.sleep(random.Random(name).uniform(0, STAGGER_S))
+    first, last = time.monotonic(), time.monotonic()
     empty_in_a_row = 0
     while empty_in_a_row < 3:
         t0 = time.perf_counter()
-        resp = session.post(f"{url}/api/v1/jobs/claim", json={"worker_id": name, "max_jobs": batch, "wait_s": 0}, timeout=30)
+        status, body = client.post("/api/v1/jobs/claim", {"worker_id": name, "max_jobs": batch, "wait_s": 0})
         latencies.append(time.perf_counter() - t0)
-        jobs = resp.json()["jobs"] if resp.status_code == 200 else []
+        jobs = body["jobs"] if status == 200 else []
         if not jobs:
             empty_in_a_row += 1
             time.sleep(0.05)
             continue
+        last = time.monotonic()
         empty_in_a_row = 0
-        for job in jobs:
-            fitness = -sum(x * x for x in job["params"])
-            r = session.post(f"{url}/api/v1/jobs/{job['job_id']}/result", json={"worker_id": name, "fitness": fitness}, timeout=30)
-            if r.status_code == 200 and r.json()["accepted"]:
-                done.append(job["job_id"])
-    out.append((latencies, done))
+        results = [{"job_id": job["job_id"], "fitness": -sum(x * x for x in job["params"])} for job in jobs]
+        if work_s:
+            time.sleep(work_s * len(jobs))  # stands for simulating the trials elsewhere
+        if batched_results:
+            status, body = client.post("/api/v1/jobs/results", {"worker_id": name, "results": results})
+            done += [o["job_id"] for o in body["results"] if o["accepted"]] if status == 200 else []
+            last = time.monotonic()
+            continue
+        for item in results:
+            status, body = client.post(f"/api/v1/jobs/{item['job_id']}/result", {"worker_id": name, "fitness": item["fitness"]})
+            if status == 200 and body["accepted"]:
+                done.append(item["job_id"])
+        last = time.monotonic()
+    out.append((latencies, done, first, last))
 
 
-def _worker_process(url: str, proc_index: int, threads: int, batch: int, start: Any, queue: Any) -> None:
+def _worker_process(
+    url: str, proc_index: int, threads: int, batch: int, batched: bool, work_s: float, start: Any, queue: Any
+) -> None:
     out: list[Any] = []
     start.wait()
     pool = [
-        threading.Thread(target=_worker_thread, args=(url, f"bench-{proc_index}-{i}", batch, out)) for i in range(threads)
+        threading.Thread(target=_worker_thread, args=(url, f"bench-{proc_index}-{i}", batch, batched, work_s, out))
+        for i in range(threads)
     ]
     for t in pool:
         t.start()
@@ -75,7 +113,9 @@ def _worker_process(url: str, proc_index: int, threads: int, batch: int, start: 
     queue.put(out)
 
 
-def load_round(url: str, n_workers: int, jobs: int, batch: int, procs: int) -> dict[str, Any]:
+def load_round(
+    url: str, n_workers: int, jobs: int, batch: int, procs: int, batched: bool, work_s: float = 0.0
+) -> dict[str, Any]:
     """Post ``jobs`` trials, run ``n_workers`` fake workers until all are done."""
     api = f"{url}/api/v1"
     run = requests.post(f"{api}/runs", json={"problem": PROBLEM, "trials": 1, "name": f"load-{n_workers}"}, timeout=30).json()
@@ -87,18 +127,18 @@ def load_round(url: str, n_workers: int, jobs: int, batch: int, procs: int) -> d
     per = [n_workers // procs + (1 if i < n_workers % procs else 0) for i in range(procs)]
     ctx = mp.get_context("fork")
     start_evt, queue = ctx.Event(), ctx.Queue()
-    children = [ctx.Process(target=_worker_process, args=(url, i, per[i], batch, start_evt, queue)) for i in range(procs)]
+    children = [ctx.Process(target=_worker_process, args=(url, i, per[i], batch, batched, work_s, start_evt, queue)) for i in range(procs)]
     for child in children:
         child.start()
-    t0 = time.perf_counter()
     start_evt.set()
     parts = [queue.get(timeout=600) for _ in children]
     for child in children:
         child.join(timeout=60)
-    latencies = [lat for part in parts for lats, _ in part for lat in lats]
-    done = [job for part in parts for _, ids in part for job in ids]
-    # the last 3 empty claims of each worker (and their sleeps) are not part of the work
-    wall = time.perf_counter() - t0 - 3 * 0.05
+    threads = [item for part in parts for item in part]
+    latencies = [lat for lats, _, _, _ in threads for lat in lats]
+    done = [job for _, ids, _, _ in threads for job in ids]
+    # from the first claim to the last result: the empty claims at the end are not work
+    wall = max(t[3] for t in threads) - min(t[2] for t in threads)
     counts = Counter(done)
     run_after = requests.get(f"{api}/runs/{run['id']}", timeout=30).json()
     latencies.sort()
@@ -145,13 +185,15 @@ def bench_store(label: str, store_url: str, args: argparse.Namespace) -> None:
     extra = ["--log-level", "warning"]
     with server_process(store_url, workers=args.server_workers, threads=args.threads, extra_args=extra) as url:
         print(f"\n== {label}: gunicorn {args.server_workers} process(es) x {args.threads} threads, "
-              f"{args.jobs} jobs per round, claims of up to {args.batch} ==")  # fmt: skip
-        print(f"{'workers':>8} {'trials':>7} {'trials/s':>9} {'claim p50':>10} {'claim p99':>10} {'claims':>7}  once")
-        for n in args.workers:
-            r = load_round(url, n, args.jobs, args.batch, args.client_procs)
-            print(f"{r['workers']:>8} {r['trials']:>7} {r['trials_per_s']:>9.0f} {r['claim_p50_ms']:>8.1f}ms "
-                  f"{r['claim_p99_ms']:>8.1f}ms {r['claims']:>7}  {'yes' if r['exactly_once'] else 'NO'}")  # fmt: skip
-            sys.stdout.flush()
+              f"{args.jobs} jobs per round, claims of up to {args.batch}, {args.work_ms:g} ms of work per trial ==")  # fmt: skip
+        print(f"{'results':>8} {'workers':>8} {'trials':>7} {'trials/s':>9} {'claim p50':>10} {'claim p99':>10} "
+              f"{'claims':>7}  once")  # fmt: skip
+        for mode in args.results:
+            for n in args.workers:
+                r = load_round(url, n, args.jobs, args.batch, args.client_procs, mode == "batch", args.work_ms / 1000)
+                print(f"{mode:>8} {r['workers']:>8} {r['trials']:>7} {r['trials_per_s']:>9.0f} {r['claim_p50_ms']:>8.1f}ms "
+                      f"{r['claim_p99_ms']:>8.1f}ms {r['claims']:>7}  {'yes' if r['exactly_once'] else 'NO'}")  # fmt: skip
+                sys.stdout.flush()
         if args.history:
             h = history_latency(url, store_url, args.history, args.generations)
             print(f"history of a run with {h['evaluations']} evaluations in {h['generations']} generations: "
@@ -164,6 +206,10 @@ def main() -> None:
     parser.add_argument("--workers", type=int, nargs="+", default=[1, 8, 64], help="fake worker counts")
     parser.add_argument("--jobs", type=int, default=2000, help="jobs per round")
     parser.add_argument("--batch", type=int, default=16, help="max_jobs per claim")
+    parser.add_argument("--results", nargs="+", choices=["single", "batch"], default=["single", "batch"],
+                        help="post results one per request (the contract's /result) or per claim (/jobs/results)")
+    parser.add_argument("--work-ms", type=float, default=0.0,
+                        help="sleep per trial, standing for the simulation (0: saturate the server)")
     parser.add_argument("--server-workers", type=int, default=2, help="gunicorn processes")
     parser.add_argument("--threads", type=int, default=128, help="threads per gunicorn process")
     parser.add_argument("--client-procs", type=int, default=4, help="processes the fake workers are spread over")

@@ -32,8 +32,12 @@ WALK = [0.5, 1, 1, 1, 1, -0.3, -0.3, -0.3, -0.3, 0.5, 1, -0.5]  # docs/sim.md: h
 
 
 def problem(controller: str, duration: float) -> dict:
-    return {"kind": "locomotion", "robot": {"preset": "quadruped"}, "controller": {"type": controller},
-            "sim": {"duration_s": duration}}
+    return {
+        "kind": "locomotion",
+        "robot": {"preset": "quadruped"},
+        "controller": {"type": controller},
+        "sim": {"duration_s": duration},
+    }
 
 
 def params_for(controller: str, dimension: int, k: int) -> list[float]:
@@ -51,8 +55,9 @@ def _batch(args: tuple[str, float, int, int]) -> int:
 
 
 def overheads(controller: str, duration: float, reps: int) -> dict[str, float]:
-    from sim.physics import bare_stepping_time, run_episode
     import pybullet as pb
+
+    from sim.physics import bare_stepping_time, run_episode
 
     prob = sim.parse_problem(problem(controller, duration))
     walls, sims, ratio_bare, ratio_inside = [], [], [], []
@@ -61,23 +66,29 @@ def overheads(controller: str, duration: float, reps: int) -> dict[str, float]:
         plan = draw_plan(prob, k)
         inside = [0.0]
 
-        def timed_step() -> None:
+        def timed_step(acc: list[float] = inside) -> None:
             t0 = time.perf_counter()
             pb.stepSimulation()
-            inside[0] += time.perf_counter() - t0
+            acc[0] += time.perf_counter() - t0
 
         t0 = time.perf_counter()
         out = run_episode(plan, make_controller(prob.controller, x, prob.layout))
         wall = time.perf_counter() - t0
-        out_timed = run_episode(plan, make_controller(prob.controller, x, prob.layout), step_fn=timed_step)
+        out_timed = run_episode(
+            plan, make_controller(prob.controller, x, prob.layout), step_fn=timed_step
+        )
         wall_timed = out_timed.wall_time_s
         bare = bare_stepping_time(plan, make_controller(prob.controller, x, prob.layout), out.steps)
         walls.append(wall)
         sims.append(out.steps * prob.sim.timestep_s / wall)
         ratio_bare.append(wall / bare)
         ratio_inside.append(wall_timed / inside[0])
-    return {"wall": statistics.median(walls), "sim_per_wall": statistics.median(sims),
-            "ratio_bare": statistics.median(ratio_bare), "ratio_inside": statistics.median(ratio_inside)}
+    return {
+        "wall": statistics.median(walls),
+        "sim_per_wall": statistics.median(sims),
+        "ratio_bare": statistics.median(ratio_bare),
+        "ratio_inside": statistics.median(ratio_inside),
+    }
 
 
 def throughput(controller: str, duration: float, trials: int, procs: int) -> float:
@@ -99,15 +110,22 @@ def main() -> None:
     ap.add_argument("--trials", type=int, default=6, help="trials per throughput measurement")
     ap.add_argument("--reps", type=int, default=3, help="repetitions of the overhead measurement")
     args = ap.parse_args()
-    print(f"quadruped, {args.duration:g} s trials, timestep 1/240 s, control 100 Hz, cpus={os.cpu_count()}")
-    print(f"{'controller':<11}{'trial wall s':>13}{'sim s/wall s':>14}{'trials/s 1p':>13}{'trials/s 2p':>13}"
-          f"{'full/bare':>11}{'full/inside':>13}")
+    print(
+        f"quadruped, {args.duration:g} s trials, timestep 1/240 s, control 100 Hz, cpus={os.cpu_count()}"
+    )
+    print(
+        f"{'controller':<11}{'trial wall s':>13}{'sim s/wall s':>14}{'trials/s 1p':>13}{'trials/s 2p':>13}"
+        f"{'full/bare':>11}{'full/inside':>13}"
+    )
     for controller in ("cpg", "fourier", "lsm"):
         o = overheads(controller, args.duration, args.reps)
         t1 = throughput(controller, args.duration, args.trials, 1)
         t2 = throughput(controller, args.duration, 2 * args.trials, 2)
-        print(f"{controller:<11}{o['wall']:>13.3f}{o['sim_per_wall']:>14.1f}{t1:>13.2f}{t2:>13.2f}"
-              f"{o['ratio_bare']:>11.2f}{o['ratio_inside']:>13.2f}", flush=True)
+        print(
+            f"{controller:<11}{o['wall']:>13.3f}{o['sim_per_wall']:>14.1f}{t1:>13.2f}{t2:>13.2f}"
+            f"{o['ratio_bare']:>11.2f}{o['ratio_inside']:>13.2f}",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

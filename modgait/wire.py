@@ -291,8 +291,9 @@ class HeartbeatResponse(_Out):
     lease_expires_at: str
 
 
-class ResultRequest(_Body):
-    worker_id: WorkerId
+class _Outcome(_Body):
+    """A trial's outcome: a finite ``fitness`` (with optional metrics) or an ``error``."""
+
     fitness: float | None = None
     metrics: dict[str, Any] | None = None
     wall_time_s: Annotated[float, Field(ge=0)] | None = None
@@ -304,10 +305,40 @@ class ResultRequest(_Body):
         return check_json_finite(value, "metrics")
 
     @model_validator(mode="after")
-    def _one_outcome(self) -> ResultRequest:
+    def _one_outcome(self) -> _Outcome:
         if (self.fitness is None) == (self.error is None):
             raise ValueError("give exactly one of fitness and error")
         return self
+
+
+class ResultRequest(_Outcome):
+    worker_id: WorkerId
+
+
+class ResultItem(_Outcome):
+    job_id: Id
+
+
+class ResultsRequest(_Body):
+    """Extension: several results of one worker in one request (one store transaction)."""
+
+    worker_id: WorkerId
+    results: Annotated[list[ResultItem], Field(min_length=1, max_length=MAX_JOBS_PER_CLAIM)]
+
+
+class ItemError(_Out):
+    code: str
+    message: str
+
+
+class ResultOutcome(_Out):
+    job_id: str
+    accepted: bool
+    error: ItemError | None = Field(description="not_found or lease_lost for this item; null otherwise")
+
+
+class ResultsResponse(_Out):
+    results: list[ResultOutcome]
 
 
 class ResultResponse(_Out):
@@ -358,8 +389,9 @@ class LegacyPostParams(_Body):
 
 REQUEST_MODELS: tuple[type[BaseModel], ...] = (
     RunCreate, RunPatch, EvaluationsCreate, WaitRequest, ClaimRequest, HeartbeatRequest, ResultRequest,
+    ResultsRequest,
 )  # fmt: skip
 RESPONSE_MODELS: tuple[type[BaseModel], ...] = (
     ErrorResponse, Run, RunList, History, IdList, Evaluation, EvaluationList, WaitResponse, ClaimResponse,
-    HeartbeatResponse, ResultResponse, WorkerList, Artifact, ArtifactList, Health,
+    HeartbeatResponse, ResultResponse, ResultsResponse, WorkerList, Artifact, ArtifactList, Health,
 )  # fmt: skip

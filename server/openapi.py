@@ -116,6 +116,8 @@ def _paths() -> dict[str, Any]:
         "/api/v1/jobs/{job_id}/result": {"post": _op("post_result", "Post a trial's result (idempotent)",
                                                      resp=w.ResultResponse, body=w.ResultRequest, params=job,
                                                      errors=(401, 409, 503))},
+        "/api/v1/jobs/results": {"post": _op("post_results", "Extension: post several results in one request",
+                                             resp=w.ResultsResponse, body=w.ResultsRequest)},
         "/api/v1/workers": {"get": _op("list_workers", "Workers seen", resp=w.WorkerList)},
         "/api/v1/runs/{run_id}/artifacts": {"get": _op("list_artifacts", "A run's artifacts", resp=w.ArtifactList, params=run)},
         "/api/v1/runs/{run_id}/artifacts/{name}": {

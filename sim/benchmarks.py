@@ -32,7 +32,11 @@ def value(function: str, params: np.ndarray) -> float:
     if function == "sphere":
         return float(np.sum(x * x))
     if function == "rosenbrock":
-        return float(np.sum(100.0 * (x[1:] - x[:-1] ** 2) ** 2) + np.sum((1.0 - x[:-1]) ** 2)) if x.size > 1 else float((1.0 - x[0]) ** 2)
+        return (
+            float(np.sum(100.0 * (x[1:] - x[:-1] ** 2) ** 2) + np.sum((1.0 - x[:-1]) ** 2))
+            if x.size > 1
+            else float((1.0 - x[0]) ** 2)
+        )
     if function == "rastrigin":
         return float(10.0 * x.size + np.sum(x * x - 10.0 * np.cos(2.0 * np.pi * x)))
     raise ValueError(f"unknown benchmark function {function!r}")

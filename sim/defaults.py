@@ -33,7 +33,8 @@ class PhysicalDefaults:
     servo_velocity_gain: float = 1.0
     # top speed of the servo (a hobby servo turns 60 deg in ~0.15 s)
     servo_max_speed_rad_s: float = 7.0
-    # optional PID servo (report ch. 3.1): torque = kp*e + ki*int(e) + kd*de/dt, clipped
+    # optional PID servo (report ch. 3.1), run at the control rate:
+    # torque = kp*e + ki*int(e) - kd*qd (derivative on the measured speed), torque-limited
     pid_kp: float = 2.0
     pid_ki: float = 0.5
     pid_kd: float = 0.05
@@ -49,8 +50,8 @@ class PhysicalDefaults:
     # the robot is considered at rest when the core moves slower than this
     settle_speed_m_s: float = 0.01
     spawn_clearance_m: float = 0.005
-    # unphysical-behaviour guards: a servo of this class cannot exceed ~6 rad/s; far above
-    # that (or a core faster than a sprinter) means the solver blew up
+    # unphysical-behaviour guards: the servos top out at 7 rad/s, impacts add a little;
+    # far above that (or a core faster than a sprinter) means the solver blew up
     max_joint_speed_rad_s: float = 40.0
     max_core_speed_m_s: float = 8.0
     max_core_height_m: float = 3.0
@@ -71,7 +72,7 @@ class PerturbationDefaults:
     heading_rad: float = math.pi  # initial yaw: any direction
     friction_rel: float = 0.10  # ground friction x (1 +- 10 %)
     joint_angle_rad: float = 0.05  # initial joint angles
-    mass_rel: float = 0.05  # every link's mass x (1 +- 5 %)
+    mass_rel: float = 0.05  # every module's mass x (1 +- 5 %)
     torque_rel: float = 0.05  # every servo's torque limit x (1 +- 5 %)
 
 

@@ -76,13 +76,19 @@ class PerturbationSpec(_Strict):
 class SimSettings(_Strict):
     """World and numerics of one trial. Defaults: ``sim.defaults.DEFAULTS``."""
 
-    duration_s: float = Field(DEFAULTS.duration_s, gt=0.0, le=300.0, description="controlled run time")
+    duration_s: float = Field(
+        DEFAULTS.duration_s, gt=0.0, le=300.0, description="controlled run time"
+    )
     timestep_s: float = Field(DEFAULTS.timestep_s, ge=1.0 / 2000.0, le=1.0 / 50.0)
-    control_hz: float = Field(DEFAULTS.control_hz, ge=1.0, le=2000.0, description="servo/controller rate")
+    control_hz: float = Field(
+        DEFAULTS.control_hz, ge=1.0, le=2000.0, description="servo/controller rate"
+    )
     settle_max_s: float = Field(
         DEFAULTS.settle_max_s, ge=0.0, le=10.0, description="longest settle phase before the run"
     )
-    servo: Literal["position", "pid"] = Field("position", description="pybullet position servo or the report's PID")
+    servo: Literal["position", "pid"] = Field(
+        "position", description="pybullet position servo or the report's PID"
+    )
     friction: float = Field(DEFAULTS.friction, gt=0.0, le=5.0)
     gravity_m_s2: float = Field(DEFAULTS.gravity_m_s2, ge=0.0, le=30.0)
     terrain: Literal["flat"] = "flat"
@@ -151,7 +157,9 @@ def parse_problem(data: Any) -> LocomotionProblem | BenchmarkProblem:
         for d in details:  # model-level robot checks carry their field in the message
             if not d["loc"] and d["msg"].startswith("robot: "):
                 d["loc"], d["msg"] = "robot", d["msg"][len("robot: ") :]
-        summary = "; ".join(f"{d['loc']}: {d['msg']}" if d["loc"] else d["msg"] for d in details[:5])
+        summary = "; ".join(
+            f"{d['loc']}: {d['msg']}" if d["loc"] else d["msg"] for d in details[:5]
+        )
         if len(details) > 5:
             summary += f"; and {len(details) - 5} more"
         raise ProblemError(f"invalid problem: {summary}", details) from None

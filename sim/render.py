@@ -46,7 +46,9 @@ def render_gif(
 
     prob = parse_problem(problem)
     if isinstance(prob, BenchmarkProblem):
-        raise ProblemError("a benchmark problem has no robot to render", [{"loc": "kind", "msg": "benchmark"}])
+        raise ProblemError(
+            "a benchmark problem has no robot to render", [{"loc": "kind", "msg": "benchmark"}]
+        )
     if duration_s is not None:
         data = prob.model_dump(mode="json")
         data["sim"]["duration_s"] = float(duration_s)
@@ -68,13 +70,27 @@ def render_gif(
         # exponential smoothing of the camera target (time constant ~0.5 s)
         focus[0] += 0.2 * (pos[0] - focus[0])
         focus[1] += 0.2 * (pos[1] - focus[1])
-        img = camera_frame((focus[0], focus[1], pos[2]), width, height, distance_m, yaw_deg, pitch_deg)
+        img = camera_frame(
+            (focus[0], focus[1], pos[2]), width, height, distance_m, yaw_deg, pitch_deg
+        )
         frames.append(Image.fromarray(img).quantize(colors=128, method=Image.Quantize.MEDIANCUT))
 
     out = run_episode(plan, controller, frame_hook=hook, frame_interval_s=1.0 / fps)
     result = result_from_outcome(out, plan, time.perf_counter() - wall0, seed)
     path = Path(out_path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    frames[0].save(path, save_all=True, append_images=frames[1:], duration=int(round(1000.0 / fps)), loop=0, optimize=False)
+    frames[0].save(
+        path,
+        save_all=True,
+        append_images=frames[1:],
+        duration=int(round(1000.0 / fps)),
+        loop=0,
+        optimize=False,
+    )
     log.info("rendered %d frames to %s in %.1fs", len(frames), path, time.perf_counter() - wall0)
-    return {"path": str(path), "frames": len(frames), "fitness": result.fitness, "metrics": result.metrics}
+    return {
+        "path": str(path),
+        "frames": len(frames),
+        "fitness": result.fitness,
+        "metrics": result.metrics,
+    }

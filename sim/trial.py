@@ -60,15 +60,24 @@ def draw_plan(problem: LocomotionProblem, seed: int) -> Any:
     joints = u(-1.0, 1.0, n_dofs)
     masses = u(-1.0, 1.0, n_modules)
     torques = u(-1.0, 1.0, n_dofs)
-    on = 1.0 if pert.enabled else 0.0
+    if not pert.enabled:  # nominal values (exactly: no -0.0 from scaling by zero)
+        return EpisodePlan(
+            layout,
+            problem.sim,
+            0.0,
+            problem.sim.friction,
+            np.zeros(n_dofs),
+            np.ones(n_modules),
+            np.ones(n_dofs),
+        )
     return EpisodePlan(
         layout=layout,
         settings=problem.sim,
-        heading_rad=float(on * pert.heading_rad * heading),
-        friction=float(problem.sim.friction * (1.0 + on * pert.friction_rel * friction)),
-        joint_noise=on * pert.joint_angle_rad * joints,
-        module_mass_factors=1.0 + on * pert.mass_rel * masses,
-        torque_factors=1.0 + on * pert.torque_rel * torques,
+        heading_rad=float(pert.heading_rad * heading),
+        friction=float(problem.sim.friction * (1.0 + pert.friction_rel * friction)),
+        joint_noise=pert.joint_angle_rad * joints,
+        module_mass_factors=1.0 + pert.mass_rel * masses,
+        torque_factors=1.0 + pert.torque_rel * torques,
     )
 
 
@@ -84,13 +93,19 @@ def evaluate(problem: ProblemLike, params: Sequence[float] | np.ndarray, seed: i
     return _locomotion(prob, params, seed)
 
 
-def _locomotion(prob: LocomotionProblem, params: Sequence[float] | np.ndarray, seed: int) -> TrialResult:
-    from sim.physics import run_episode
+def _locomotion(
+    prob: LocomotionProblem, params: Sequence[float] | np.ndarray, seed: int
+) -> TrialResult:
+    from sim.physics import EpisodeOutcome, PhysicsError, run_episode
 
     wall0 = time.perf_counter()
     controller = make_controller(prob.controller, params, prob.layout)  # validates params
     plan = draw_plan(prob, seed)
-    out = run_episode(plan, controller)
+    try:
+        out = run_episode(plan, controller)
+    except PhysicsError as exc:  # never kill a worker over one trial: penalise and flag it
+        log.error("trial seed=%s: pybullet failed: %s", seed, exc)
+        out = EpisodeOutcome(unphysical=f"physics_error: {exc}"[:200])
     return result_from_outcome(out, plan, time.perf_counter() - wall0, seed)
 
 
@@ -98,11 +113,15 @@ def result_from_outcome(out: Any, plan: Any, wall_s: float, seed: int) -> TrialR
     dx = out.end_xyz[0] - out.start_xy[0]
     dy = out.end_xyz[1] - out.start_xy[1]
     distance = math.hypot(dx, dy)
-    finite = all(math.isfinite(v) for v in (distance, out.energy_j, out.max_joint_speed, out.end_yaw))
+    finite = all(
+        math.isfinite(v) for v in (distance, out.energy_j, out.max_joint_speed, out.end_yaw)
+    )
     unphysical = out.unphysical or (None if finite else "nan")
     fitness = DEFAULTS.penalty_fitness if unphysical else distance
     if unphysical:
-        log.warning("trial seed=%s unphysical=%s at t=%.2fs: penalised", seed, unphysical, out.sim_time_s)
+        log.warning(
+            "trial seed=%s unphysical=%s at t=%.2fs: penalised", seed, unphysical, out.sim_time_s
+        )
 
     def num(v: float, nd: int = 6) -> float | None:
         return round(float(v), nd) if math.isfinite(v) else None
@@ -129,16 +148,19 @@ def result_from_outcome(out: Any, plan: Any, wall_s: float, seed: int) -> TrialR
     return TrialResult(float(fitness), metrics)
 
 
-def evaluate_many(problem: ProblemLike, params: Sequence[float] | np.ndarray, seeds: Sequence[int]) -> list[TrialResult]:
+def evaluate_many(
+    problem: ProblemLike, params: Sequence[float] | np.ndarray, seeds: Sequence[int]
+) -> list[TrialResult]:
     """One trial per seed, in order (same process, each from a fresh world)."""
     prob = parse_problem(problem)
     return [evaluate(prob, params, s) for s in seeds]
 
 
-def evaluate_min(problem: ProblemLike, params: Sequence[float] | np.ndarray, seeds: Sequence[int]) -> tuple[float, list[TrialResult]]:
+def evaluate_min(
+    problem: ProblemLike, params: Sequence[float] | np.ndarray, seeds: Sequence[int]
+) -> tuple[float, list[TrialResult]]:
     """The min-of-N fitness (robust, not lucky) and the individual trials."""
     if not seeds:
         raise ValueError("evaluate_min needs at least one seed")
     results = evaluate_many(problem, params, seeds)
     return min(r.fitness for r in results), results
-

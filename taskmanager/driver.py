@@ -86,7 +86,8 @@ class RunDriver:
         make_optimiser: ``(name, dimension, seed, options) -> Optimiser``.
         on_generation: progress callback, one call per finished generation.
         on_wait: called while waiting, with (generation, done, total).
-        wait_s: long-poll length of each `evaluations/wait`.
+        wait_s: long-poll length of each `evaluations/wait`; the run's status (cancelled by a
+            user?) is checked between polls, so this is also how soon a cancel is noticed.
         patience_s: how long to keep retrying while the server is unreachable (None: forever).
     """
 
@@ -98,7 +99,7 @@ class RunDriver:
         make_optimiser: Callable[[str, int, int, dict[str, Any]], Any] = _default_make_optimiser,
         on_generation: Callable[[GenerationReport], None] | None = None,
         on_wait: Callable[[int, int, int], None] | None = None,
-        wait_s: float = 30.0,
+        wait_s: float = 10.0,
         patience_s: float | None = None,
     ) -> None:
         self.client = client

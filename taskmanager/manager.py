@@ -22,7 +22,7 @@ def run_to_end(
     gif_path: Path | None = None,
     on_generation: Callable[[GenerationReport], None] | None = None,
     on_wait: Callable[[int, int, int], None] | None = None,
-    wait_s: float = 30.0,
+    wait_s: float = 10.0,
     make_optimiser: Callable[[str, int, int, dict[str, Any]], Any] | None = None,
 ) -> DriveResult:
     """Drive (or resume) a run to its end; then, for locomotion runs, render the best

@@ -55,37 +55,130 @@ PRESETS = ("snake", "quadruped", "cross", "hexapod")
 CONTROLLERS = ("cpg", "fourier", "lsm")
 FUNCTIONS = ("sphere", "rosenbrock", "rastrigin")
 PROBLEM_OPTION_KEYS: tuple[str, ...] = (
-    "problem", "robot", "segments", "joint", "controller", "harmonics", "frequency", "neurons",
-    "reservoir_seed", "feedback_gain", "duration", "timestep", "control_hz", "settle", "servo",
-    "friction", "no_perturbation", "function", "dimension",
+    "problem",
+    "robot",
+    "segments",
+    "joint",
+    "controller",
+    "harmonics",
+    "frequency",
+    "neurons",
+    "reservoir_seed",
+    "feedback_gain",
+    "duration",
+    "timestep",
+    "control_hz",
+    "settle",
+    "servo",
+    "friction",
+    "no_perturbation",
+    "function",
+    "dimension",
 )
 
 
 def problem_options(func: F) -> F:
     """Add the problem options listed in this module's docstring to a click command."""
     opts = [
-        click.option("--problem", "problem", default=None, metavar="JSON|@FILE",
-                     help="Whole problem as JSON (or @file.json); overrides the options below."),
-        click.option("--robot", default="quadruped", show_default=True, metavar="PRESET|@FILE",
-                     help=f"Robot preset ({'|'.join(PRESETS)}) or @file.json with a robot body tree."),
-        click.option("--segments", type=click.IntRange(1, 12), default=None, help="snake: number of segments [4]."),
-        click.option("--joint", type=click.Choice(["hinge", "vertebra"]), default=None, help="snake: joint module [hinge]."),
-        click.option("--controller", type=click.Choice(CONTROLLERS), default="cpg", show_default=True, help="Controller model."),
-        click.option("--harmonics", type=click.IntRange(1, 8), default=None, help="fourier: harmonics per joint [2]."),
-        click.option("--frequency", type=float, default=None, help="fourier/lsm: base frequency in Hz [1]."),
-        click.option("--neurons", type=click.IntRange(2, 64), default=None, help="lsm: reservoir neurons [5]."),
-        click.option("--reservoir-seed", type=click.IntRange(0, 2**31 - 1), default=None, help="lsm: reservoir seed [0]."),
-        click.option("--feedback-gain", type=float, default=None, help="cpg: sensory feedback gain, 0 = off [0]."),
-        click.option("--duration", type=float, default=None, help="Run time of a trial in seconds [20]."),
-        click.option("--timestep", type=float, default=None, help="Physics timestep in seconds [1/240]."),
-        click.option("--control-hz", type=float, default=None, help="Servo/controller rate in Hz [100]."),
-        click.option("--settle", type=float, default=None, help="Longest settle phase in seconds [1.5]."),
-        click.option("--servo", type=click.Choice(["position", "pid"]), default=None, help="Joint servo model [position]."),
-        click.option("--friction", type=float, default=None, help="Ground friction coefficient [0.9]."),
-        click.option("--no-perturbation", is_flag=True, default=False, help="Switch per-trial perturbations off."),
-        click.option("--function", type=click.Choice(FUNCTIONS), default=None,
-                     help="Benchmark function: evaluate it instead of a robot."),
-        click.option("--dimension", type=click.IntRange(1, 1000), default=None, help="Benchmark dimension [10]."),
+        click.option(
+            "--problem",
+            "problem",
+            default=None,
+            metavar="JSON|@FILE",
+            help="Whole problem as JSON (or @file.json); overrides the options below.",
+        ),
+        click.option(
+            "--robot",
+            default="quadruped",
+            show_default=True,
+            metavar="PRESET|@FILE",
+            help=f"Robot preset ({'|'.join(PRESETS)}) or @file.json with a robot body tree.",
+        ),
+        click.option(
+            "--segments",
+            type=click.IntRange(1, 12),
+            default=None,
+            help="snake: number of segments [4].",
+        ),
+        click.option(
+            "--joint",
+            type=click.Choice(["hinge", "vertebra"]),
+            default=None,
+            help="snake: joint module [hinge].",
+        ),
+        click.option(
+            "--controller",
+            type=click.Choice(CONTROLLERS),
+            default="cpg",
+            show_default=True,
+            help="Controller model.",
+        ),
+        click.option(
+            "--harmonics",
+            type=click.IntRange(1, 8),
+            default=None,
+            help="fourier: harmonics per joint [2].",
+        ),
+        click.option(
+            "--frequency", type=float, default=None, help="fourier/lsm: base frequency in Hz [1]."
+        ),
+        click.option(
+            "--neurons",
+            type=click.IntRange(2, 64),
+            default=None,
+            help="lsm: reservoir neurons [5].",
+        ),
+        click.option(
+            "--reservoir-seed",
+            type=click.IntRange(0, 2**31 - 1),
+            default=None,
+            help="lsm: reservoir seed [0].",
+        ),
+        click.option(
+            "--feedback-gain",
+            type=float,
+            default=None,
+            help="cpg: sensory feedback gain, 0 = off [0].",
+        ),
+        click.option(
+            "--duration", type=float, default=None, help="Run time of a trial in seconds [20]."
+        ),
+        click.option(
+            "--timestep", type=float, default=None, help="Physics timestep in seconds [1/240]."
+        ),
+        click.option(
+            "--control-hz", type=float, default=None, help="Servo/controller rate in Hz [100]."
+        ),
+        click.option(
+            "--settle", type=float, default=None, help="Longest settle phase in seconds [1.5]."
+        ),
+        click.option(
+            "--servo",
+            type=click.Choice(["position", "pid"]),
+            default=None,
+            help="Joint servo model [position].",
+        ),
+        click.option(
+            "--friction", type=float, default=None, help="Ground friction coefficient [0.9]."
+        ),
+        click.option(
+            "--no-perturbation",
+            is_flag=True,
+            default=False,
+            help="Switch per-trial perturbations off.",
+        ),
+        click.option(
+            "--function",
+            type=click.Choice(FUNCTIONS),
+            default=None,
+            help="Benchmark function: evaluate it instead of a robot.",
+        ),
+        click.option(
+            "--dimension",
+            type=click.IntRange(1, 1000),
+            default=None,
+            help="Benchmark dimension [10].",
+        ),
     ]
     for opt in reversed(opts):
         func = opt(func)
@@ -105,7 +198,9 @@ def _load_json(text: str, what: str) -> Any:
             return json.loads(Path(text[1:]).read_text(encoding="utf-8"))
         return json.loads(text)
     except OSError as exc:
-        raise click.BadParameter(f"cannot read {text[1:]}: {exc.strerror}", param_hint=what) from None
+        raise click.BadParameter(
+            f"cannot read {text[1:]}: {exc.strerror}", param_hint=what
+        ) from None
     except json.JSONDecodeError as exc:
         raise click.BadParameter(f"not valid JSON: {exc}", param_hint=what) from None
 
@@ -117,7 +212,11 @@ def problem_from_options(**kw: Any) -> dict[str, Any]:
     if kw.get("problem"):
         data = _load_json(kw["problem"], "--problem")
     elif kw.get("function"):
-        data = {"kind": "benchmark", "function": kw["function"], "dimension": kw.get("dimension") or 10}
+        data = {
+            "kind": "benchmark",
+            "function": kw["function"],
+            "dimension": kw.get("dimension") or 10,
+        }
     else:
         data = _locomotion(kw)
     try:
@@ -135,7 +234,10 @@ def _locomotion(kw: dict[str, Any]) -> dict[str, Any]:
     elif robot_arg in PRESETS:
         robot = {"preset": robot_arg}
     else:
-        raise click.BadParameter(f"unknown preset {robot_arg!r} (use one of {', '.join(PRESETS)} or @file.json)", param_hint="--robot")
+        raise click.BadParameter(
+            f"unknown preset {robot_arg!r} (use one of {', '.join(PRESETS)} or @file.json)",
+            param_hint="--robot",
+        )
     if isinstance(robot, dict) and robot.get("preset") == "snake":
         for key in ("segments", "joint"):
             if kw.get(key) is not None:
@@ -145,7 +247,11 @@ def _locomotion(kw: dict[str, Any]) -> dict[str, Any]:
     controller: dict[str, Any] = {"type": kw.get("controller") or "cpg"}
     per_type = {
         "fourier": {"harmonics": "harmonics", "frequency": "frequency_hz"},
-        "lsm": {"neurons": "neurons", "frequency": "frequency_hz", "reservoir_seed": "reservoir_seed"},
+        "lsm": {
+            "neurons": "neurons",
+            "frequency": "frequency_hz",
+            "reservoir_seed": "reservoir_seed",
+        },
         "cpg": {"feedback_gain": "feedback_gain"},
     }
     allowed = per_type[controller["type"]]
@@ -153,11 +259,19 @@ def _locomotion(kw: dict[str, Any]) -> dict[str, Any]:
         if kw.get(opt) is None:
             continue
         if opt not in allowed:
-            raise click.UsageError(f"--{opt.replace('_', '-')} does not apply to the {controller['type']} controller")
+            raise click.UsageError(
+                f"--{opt.replace('_', '-')} does not apply to the {controller['type']} controller"
+            )
         controller[allowed[opt]] = kw[opt]
     sim_opts: dict[str, Any] = {}
-    for opt, field in (("duration", "duration_s"), ("timestep", "timestep_s"), ("control_hz", "control_hz"),
-                       ("settle", "settle_max_s"), ("servo", "servo"), ("friction", "friction")):
+    for opt, field in (
+        ("duration", "duration_s"),
+        ("timestep", "timestep_s"),
+        ("control_hz", "control_hz"),
+        ("settle", "settle_max_s"),
+        ("servo", "servo"),
+        ("friction", "friction"),
+    ):
         if kw.get(opt) is not None:
             sim_opts[field] = kw[opt]
     if kw.get("no_perturbation"):

@@ -7,6 +7,7 @@ import logging
 import math
 import statistics
 import sys
+from pathlib import Path
 from typing import Any
 
 import click
@@ -24,15 +25,23 @@ def _parse_params(text: str, dimension: int, seed: int) -> list[float]:
     if text == "zeros":
         return [0.0] * dimension
     try:
-        raw = json.loads(open(text[1:], encoding="utf-8").read() if text.startswith("@") else text)
+        raw = json.loads(
+            Path(text[1:]).read_text(encoding="utf-8") if text.startswith("@") else text
+        )
     except (OSError, json.JSONDecodeError) as exc:
-        raise click.BadParameter(f"expected 'random', 'zeros', a JSON list or @file.json ({exc})", param_hint="--params") from None
+        raise click.BadParameter(
+            f"expected 'random', 'zeros', a JSON list or @file.json ({exc})", param_hint="--params"
+        ) from None
     if isinstance(raw, dict) and "params" in raw:  # e.g. an exported evaluation
         raw = raw["params"]
-    if not isinstance(raw, list) or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in raw):
+    if not isinstance(raw, list) or not all(
+        isinstance(v, int | float) and not isinstance(v, bool) for v in raw
+    ):
         raise click.BadParameter("expected a JSON list of numbers", param_hint="--params")
     if len(raw) != dimension:
-        raise click.BadParameter(f"this problem needs {dimension} values, got {len(raw)}", param_hint="--params")
+        raise click.BadParameter(
+            f"this problem needs {dimension} values, got {len(raw)}", param_hint="--params"
+        )
     if not all(math.isfinite(float(v)) for v in raw):
         raise click.BadParameter("all values must be finite", param_hint="--params")
     return [float(v) for v in raw]
@@ -40,11 +49,34 @@ def _parse_params(text: str, dimension: int, seed: int) -> list[float]:
 
 @click.command("simulate")
 @problem_options
-@click.option("--params", "params_text", default="random", show_default=True, metavar="random|zeros|JSON|@FILE",
-              help="Parameter vector in [-1, 1]^n: 'random' (drawn from --seed), 'zeros', a JSON list or @file.json.")
-@click.option("--seed", type=int, default=1, show_default=True, help="Seed of the first trial; trial i uses seed + i.")
-@click.option("--trials", type=click.IntRange(1, 100), default=3, show_default=True, help="Trials; the fitness is their min.")
-@click.option("--with-path", is_flag=True, default=False, help="Include each trial's ground track in the output.")
+@click.option(
+    "--params",
+    "params_text",
+    default="random",
+    show_default=True,
+    metavar="random|zeros|JSON|@FILE",
+    help="Parameter vector in [-1, 1]^n: 'random' (drawn from --seed), 'zeros', a JSON list or @file.json.",
+)
+@click.option(
+    "--seed",
+    type=int,
+    default=1,
+    show_default=True,
+    help="Seed of the first trial; trial i uses seed + i.",
+)
+@click.option(
+    "--trials",
+    type=click.IntRange(1, 100),
+    default=3,
+    show_default=True,
+    help="Trials; the fitness is their min.",
+)
+@click.option(
+    "--with-path",
+    is_flag=True,
+    default=False,
+    help="Include each trial's ground track in the output.",
+)
 def simulate(params_text: str, seed: int, trials: int, with_path: bool, **kw: Any) -> None:
     """Simulate trials of one parameter vector locally and print JSON.
 
@@ -69,8 +101,11 @@ def simulate(params_text: str, seed: int, trials: int, with_path: bool, **kw: An
             metrics.pop("path", None)
         results.append({"trial": i, "seed": trial_seed, "fitness": res.fitness, "metrics": metrics})
         wall = metrics.get("wall_time_s")
-        click.echo(f"trial {i + 1}/{trials} seed={trial_seed} fitness={res.fitness:.4f}"
-                   + (f" ({wall:.2f} s)" if wall is not None else ""), err=True)
+        click.echo(
+            f"trial {i + 1}/{trials} seed={trial_seed} fitness={res.fitness:.4f}"
+            + (f" ({wall:.2f} s)" if wall is not None else ""),
+            err=True,
+        )
     fits = [r["fitness"] for r in results]
     out = {
         "problem": problem,
@@ -85,7 +120,9 @@ def simulate(params_text: str, seed: int, trials: int, with_path: bool, **kw: An
 
 
 @click.command("robots")
-@click.option("--json", "as_json", is_flag=True, default=False, help="Print JSON instead of a table.")
+@click.option(
+    "--json", "as_json", is_flag=True, default=False, help="Print JSON instead of a table."
+)
 def robots(as_json: bool) -> None:
     """List robot presets with their degrees of freedom and parameter counts per controller."""
     from sim.problem import parse_problem
@@ -105,15 +142,29 @@ def robots(as_json: bool) -> None:
             dims[ctrl] = p.dimension
             dofs = p.layout.n_dofs
             modules = len(p.layout.modules)
-        rows.append({"preset": label, "robot": robot, "modules": modules, "dofs": dofs, "dimension": dims,
-                     "description": PRESET_HELP[robot["preset"]]})
+        rows.append(
+            {
+                "preset": label,
+                "robot": robot,
+                "modules": modules,
+                "dofs": dofs,
+                "dimension": dims,
+                "description": PRESET_HELP[robot["preset"]],
+            }
+        )
     if as_json:
         json.dump(rows, sys.stdout, indent=2)
         sys.stdout.write("\n")
         return
-    click.echo(f"{'preset':<18}{'modules':>8}{'dofs':>6}{'cpg':>6}{'fourier':>9}{'lsm':>6}  description")
+    click.echo(
+        f"{'preset':<18}{'modules':>8}{'dofs':>6}{'cpg':>6}{'fourier':>9}{'lsm':>6}  description"
+    )
     for r in rows:
         d = r["dimension"]
-        click.echo(f"{r['preset']:<18}{r['modules']:>8}{r['dofs']:>6}{d['cpg']:>6}{d['fourier']:>9}{d['lsm']:>6}  {r['description']}")
-    click.echo("dimensions use the controller defaults (fourier: 2 harmonics, lsm: 5 neurons); "
-               "snake: 4 segments (--segments)")
+        click.echo(
+            f"{r['preset']:<18}{r['modules']:>8}{r['dofs']:>6}{d['cpg']:>6}{d['fourier']:>9}{d['lsm']:>6}  {r['description']}"
+        )
+    click.echo(
+        "dimensions use the controller defaults (fourier: 2 harmonics, lsm: 5 neurons); "
+        "snake: 4 segments (--segments)"
+    )

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from flask import current_app, jsonify
 
-from modgait.wire import MAX_WAIT_S, ClaimRequest, HeartbeatRequest, ResultRequest
+from modgait.wire import MAX_WAIT_S, ClaimRequest, HeartbeatRequest, ResultRequest, ResultsRequest
 
 from ..state import state, store
 from ..validation import parse_body
@@ -57,6 +57,21 @@ def post_result(job_id: str):
         if body.error is not None:
             srv.jobs_changed.notify()  # the job may be pending again
     return jsonify({"accepted": accepted})
+
+
+@bp.post("/jobs/results")
+def post_results():
+    """Extension of the contract: many results in one request; each item's outcome is
+    reported on its own (accepted / duplicate / not_found / lease_lost)."""
+    body = parse_body(ResultsRequest)
+    items = [item.model_dump() for item in body.results]
+    outcomes = store().post_results(body.worker_id, items)
+    if any(o["accepted"] for o in outcomes):
+        srv = state()
+        srv.results_changed.notify()
+        if any(item["error"] is not None for item in items):
+            srv.jobs_changed.notify()
+    return jsonify({"results": outcomes})
 
 
 @bp.get("/workers")

@@ -30,6 +30,8 @@ from collections.abc import Callable, Iterable, Iterator, Sequence
 from typing import Any
 
 from .common import DEFAULT_POOL
+from .errors import LeaseLost, NotFound
+from .records import result_outcome
 
 Page = tuple[list[dict[str, Any]], str | None]
 
@@ -199,6 +201,23 @@ class Store(ABC):
         Raises:
             ``NotFound``; ``LeaseLost`` when another worker holds it or it is pending.
         """
+
+    def post_results(self, worker_id: str, items: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+        """Several results of one worker (items: ``job_id`` plus the ``post_result``
+        keywords). Never raises ``NotFound``/``LeaseLost``: each item's outcome is reported
+        as ``{"job_id", "accepted", "error": None | {"code", "message"}}``. Backends may
+        apply the batch in one transaction; the default posts one by one."""
+        outcomes = []
+        for item in items:
+            try:
+                accepted = self.post_result(
+                    item["job_id"], worker_id, fitness=item.get("fitness"), metrics=item.get("metrics"),
+                    wall_time_s=item.get("wall_time_s"), error=item.get("error"),
+                )  # fmt: skip
+                outcomes.append(result_outcome(item["job_id"], accepted))
+            except (NotFound, LeaseLost) as exc:
+                outcomes.append(result_outcome(item["job_id"], False, exc))
+        return outcomes
 
     @abstractmethod
     def list_workers(self) -> list[dict[str, Any]]:

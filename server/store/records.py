@@ -116,3 +116,12 @@ def host_of(worker_id: str) -> str:
     if len(parts) == 3 and parts[1].isdigit() and parts[2].isdigit():
         return parts[0]
     return worker_id
+
+
+def result_outcome(job_id: str, accepted: bool, error: Exception | None = None) -> dict[str, Any]:
+    """One item of a batched result post: accepted, a duplicate (False), or an error."""
+    failure = None
+    if error is not None:
+        code = getattr(error, "code", "not_found")
+        failure = {"code": code, "message": str(error)}
+    return {"job_id": job_id, "accepted": accepted, "error": failure}

@@ -32,7 +32,9 @@ __all__ = [
 ]
 
 
-def make_controller(spec: FourierSpec | CPGSpec | LSMSpec, params: Sequence[float] | np.ndarray, layout: RobotLayout) -> Controller:
+def make_controller(
+    spec: FourierSpec | CPGSpec | LSMSpec, params: Sequence[float] | np.ndarray, layout: RobotLayout
+) -> Controller:
     vec = check_params(np.asarray(params, dtype=float), spec.dimension(layout.n_dofs))
     lower, upper = layout.joint_ranges()
     if isinstance(spec, FourierSpec):

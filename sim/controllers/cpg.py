@@ -9,8 +9,10 @@ One oscillator per DoF, coupled along the body (``RobotLayout.edges``):
 
 with phase biases phi_ij = psi_j - psi_i from learnable per-DoF phases psi (psi_1 = 0),
 so the locked state has phi_i - phi_1 = psi_i: any gait with fixed phase lags (trot,
-pace, travelling wave) is reachable. The state starts at phi = r = x = 0 (joints
-straight) and is integrated with classic RK4 over each control period.
+pace, walk, travelling wave) is reachable. The state starts at r = x = 0 (joints
+straight; amplitudes and offsets then converge smoothly) with the phases at their
+biases, and is integrated with classic RK4 over each control period. The coupling pulls
+perturbed phases back to the pattern (and spreads the feedback term to neighbours).
 
 The optional sensory feedback is the report's extra term of eq. 1,
 a_phi (qd_real - qd_des) / (r sin phi) with a_phi = ``feedback_gain`` (regularised near
@@ -48,8 +50,15 @@ class CPGController:
         self._fb_gain = spec.feedback_gain
         half = (upper - lower) / 2.0
         mid = (upper + lower) / 2.0
-        p_f, p_r, p_x, p_psi = params[0], params[1 : 1 + n], params[1 + n : 1 + 2 * n], params[1 + 2 * n :]
-        self.frequency_hz = float(spec.freq_min_hz + (p_f + 1.0) / 2.0 * (spec.freq_max_hz - spec.freq_min_hz))
+        p_f, p_r, p_x, p_psi = (
+            params[0],
+            params[1 : 1 + n],
+            params[1 + n : 1 + 2 * n],
+            params[1 + 2 * n :],
+        )
+        self.frequency_hz = float(
+            spec.freq_min_hz + (p_f + 1.0) / 2.0 * (spec.freq_max_hz - spec.freq_min_hz)
+        )
         self._omega = 2.0 * np.pi * self.frequency_hz
         self.amplitude = (p_r + 1.0) / 2.0 * half
         self.offset = mid + p_x * half / 2.0
@@ -71,7 +80,10 @@ class CPGController:
         n = self.n_dofs
         # u = phi - psi: with consistent biases the coupling is
         # sum_j w_ij r_j sin(u_j - u_i) = Im(conj(e_i) (W (r e))_i), e = exp(i u)
-        self._u = -self.phase.copy()  # phi(0) = 0
+        # phases start locked at their biases (phi(0) = psi): starting them equal would put
+        # patterns like the walk's equal spacing exactly on an unstable equilibrium of the
+        # coupling, where rounding decides which way the phases slip
+        self._u = np.zeros(n)
         self._yr = np.stack([np.zeros(n), np.zeros(n), self.amplitude])  # r, dr, R
         self._yx = np.stack([np.zeros(n), np.zeros(n), self.offset])  # x, dx, X
         self._locked = False
@@ -84,7 +96,9 @@ class CPGController:
             k2 = m @ (eye + h / 2 * k1)
             k3 = m @ (eye + h / 2 * k2)
             k4 = m @ (eye + h * k3)
-            stages = np.stack([eye, eye + h / 2 * k1, eye + h / 2 * k2, eye + h * k3])[:, 0, :]  # r row
+            stages = np.stack([eye, eye + h / 2 * k1, eye + h / 2 * k2, eye + h * k3])[
+                :, 0, :
+            ]  # r row
             step = eye + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
             self._props[h] = (stages, step)
         return self._props[h]

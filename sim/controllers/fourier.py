@@ -15,7 +15,9 @@ from sim.controllers.spec import FourierSpec
 class FourierController:
     uses_feedback = False
 
-    def __init__(self, spec: FourierSpec, params: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> None:
+    def __init__(
+        self, spec: FourierSpec, params: np.ndarray, lower: np.ndarray, upper: np.ndarray
+    ) -> None:
         self.n_dofs = len(lower)
         h = spec.harmonics
         block = params.reshape(self.n_dofs, 1 + 2 * h)

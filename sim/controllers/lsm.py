@@ -25,7 +25,9 @@ _MAX_CANDIDATES = 500
 
 
 @lru_cache(maxsize=32)
-def reservoir(neurons: int, spectral_radius: float, frequency_hz: float, seed: int) -> tuple[np.ndarray, np.ndarray, float]:
+def reservoir(
+    neurons: int, spectral_radius: float, frequency_hz: float, seed: int
+) -> tuple[np.ndarray, np.ndarray, float]:
     """(W_r, x0, tau) of the reservoir; deterministic in its arguments."""
     rng = np.random.default_rng([seed, neurons])
     for _ in range(_MAX_CANDIDATES):
@@ -41,7 +43,9 @@ def reservoir(neurons: int, spectral_radius: float, frequency_hz: float, seed: i
         tau = abs(lead.imag) / (2.0 * np.pi * frequency_hz)
         if _keeps_oscillating(w, x0, tau, frequency_hz):
             return w, x0, tau
-    raise RuntimeError(f"no oscillating reservoir found for seed {seed}, {neurons} neurons")  # pragma: no cover
+    raise RuntimeError(
+        f"no oscillating reservoir found for seed {seed}, {neurons} neurons"
+    )  # pragma: no cover
 
 
 def run_reservoir(w: np.ndarray, x0: np.ndarray, tau: float, dt: float, steps: int) -> np.ndarray:
@@ -87,7 +91,9 @@ def _keeps_oscillating(w: np.ndarray, x0: np.ndarray, tau: float, frequency_hz: 
 class LSMController:
     uses_feedback = False
 
-    def __init__(self, spec: LSMSpec, params: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> None:
+    def __init__(
+        self, spec: LSMSpec, params: np.ndarray, lower: np.ndarray, upper: np.ndarray
+    ) -> None:
         self.n_dofs = len(lower)
         self._w, self._x0, self._tau = reservoir(
             spec.neurons, spec.spectral_radius, spec.frequency_hz, spec.reservoir_seed
@@ -111,7 +117,9 @@ class LSMController:
     def plan_targets(self, periods: np.ndarray) -> np.ndarray:
         # the reservoir does not depend on W_o: its run is shared by every trial of the
         # same schedule in this process, the readout is one matrix product
-        states = _cached_run(self._key, self._x.tobytes(), np.asarray(periods, dtype=float).tobytes())
+        states = _cached_run(
+            self._key, self._x.tobytes(), np.asarray(periods, dtype=float).tobytes()
+        )
         if len(states):
             self._x = states[-1].copy()
         theta = (np.pi / 2.0) * np.tanh(states @ self._wo.T)

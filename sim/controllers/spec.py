@@ -48,7 +48,9 @@ class CPGSpec(_ControllerBase):
     type: Literal["cpg"]
     freq_min_hz: float = Field(0.2, gt=0.0, le=10.0)
     freq_max_hz: float = Field(2.0, gt=0.0, le=10.0)
-    coupling_weight: float = Field(10.0, ge=0.0, le=100.0, description="w_ij on coupling edges (1/s)")
+    coupling_weight: float = Field(
+        10.0, ge=0.0, le=100.0, description="w_ij on coupling edges (1/s)"
+    )
     convergence_gain: float = Field(20.0, gt=0.0, le=200.0, description="a_r = a_x (1/s)")
     feedback_gain: float = Field(
         0.0, ge=0.0, le=10.0, description="a_phi of the sensory-feedback term (0 = off)"

@@ -5,6 +5,19 @@ for GIFs; ``bare_stepping_time`` is the speed baseline.
 """
 
 from sim.physics.camera import camera_frame
-from sim.physics.episode import EpisodeOutcome, EpisodePlan, bare_stepping_time, run_episode
+from sim.physics.episode import (
+    EpisodeOutcome,
+    EpisodePlan,
+    PhysicsError,
+    bare_stepping_time,
+    run_episode,
+)
 
-__all__ = ["EpisodeOutcome", "EpisodePlan", "bare_stepping_time", "camera_frame", "run_episode"]
+__all__ = [
+    "EpisodeOutcome",
+    "EpisodePlan",
+    "PhysicsError",
+    "bare_stepping_time",
+    "camera_frame",
+    "run_episode",
+]

@@ -95,12 +95,38 @@ def _plan_links(layout: RobotLayout) -> tuple[list[_Link], list[int]]:
         rel_orn = _quat(pm.rotation.T @ m.rotation)
         group = group_of[parent_link]
         if m.type == "block":
-            links.append(_Link(parent_link, pb.JOINT_FIXED, (0, 0, 1), rel_pos, rel_orn, DEFAULTS.block_mass_kg, "cube", m.type, group))
+            links.append(
+                _Link(
+                    parent_link,
+                    pb.JOINT_FIXED,
+                    (0, 0, 1),
+                    rel_pos,
+                    rel_orn,
+                    DEFAULTS.block_mass_kg,
+                    "cube",
+                    m.type,
+                    group,
+                )
+            )
             distal[m.index] = len(links) - 1
             group_of[len(links) - 1] = group
             continue
-        half_mass = DEFAULTS.hinge_half_mass_kg if m.type == "hinge" else DEFAULTS.vertebra_half_mass_kg
-        links.append(_Link(parent_link, pb.JOINT_FIXED, (0, 0, 1), rel_pos, rel_orn, half_mass, "half_a", m.type, group))
+        half_mass = (
+            DEFAULTS.hinge_half_mass_kg if m.type == "hinge" else DEFAULTS.vertebra_half_mass_kg
+        )
+        links.append(
+            _Link(
+                parent_link,
+                pb.JOINT_FIXED,
+                (0, 0, 1),
+                rel_pos,
+                rel_orn,
+                half_mass,
+                "half_a",
+                m.type,
+                group,
+            )
+        )
         prev = len(links) - 1
         group_of[prev] = group
         dof_ids = dofs_by_module[m.index]
@@ -110,9 +136,34 @@ def _plan_links(layout: RobotLayout) -> tuple[list[_Link], list[int]]:
             new_group = n_groups
             n_groups += 1
             if last:
-                links.append(_Link(prev, pb.JOINT_REVOLUTE, axis, np.zeros(3), ident, half_mass, "half_b", m.type, new_group))
+                links.append(
+                    _Link(
+                        prev,
+                        pb.JOINT_REVOLUTE,
+                        axis,
+                        np.zeros(3),
+                        ident,
+                        half_mass,
+                        "half_b",
+                        m.type,
+                        new_group,
+                    )
+                )
             else:
-                links.append(_Link(prev, pb.JOINT_REVOLUTE, axis, np.zeros(3), ident, 0.005, "tiny", m.type, new_group, collides=False))
+                links.append(
+                    _Link(
+                        prev,
+                        pb.JOINT_REVOLUTE,
+                        axis,
+                        np.zeros(3),
+                        ident,
+                        0.005,
+                        "tiny",
+                        m.type,
+                        new_group,
+                        collides=False,
+                    )
+                )
             prev = len(links) - 1
             group_of[prev] = new_group
             dof_links.append(prev)
@@ -133,11 +184,24 @@ def build_robot(
     factors = np.ones(n + 1) if mass_factors is None else np.asarray(mass_factors, dtype=float)
     half = DEFAULTS.module_size_m / 2.0
     w = DEFAULTS.joint_width_m / 2.0
-    offsets = {"cube": (0.0, 0.0, 0.0), "half_a": (-_JOINT_LEN / 2, 0.0, 0.0), "half_b": (_JOINT_LEN / 2, 0.0, 0.0), "tiny": (0.0, 0.0, 0.0)}
+    offsets = {
+        "cube": (0.0, 0.0, 0.0),
+        "half_a": (-_JOINT_LEN / 2, 0.0, 0.0),
+        "half_b": (_JOINT_LEN / 2, 0.0, 0.0),
+        "tiny": (0.0, 0.0, 0.0),
+    }
     shapes = {
         "cube": pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[half] * 3),
-        "half_a": pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[_JOINT_LEN / 2, w, w], collisionFramePosition=offsets["half_a"]),
-        "half_b": pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[_JOINT_LEN / 2, w, w], collisionFramePosition=offsets["half_b"]),
+        "half_a": pb.createCollisionShape(
+            pb.GEOM_BOX,
+            halfExtents=[_JOINT_LEN / 2, w, w],
+            collisionFramePosition=offsets["half_a"],
+        ),
+        "half_b": pb.createCollisionShape(
+            pb.GEOM_BOX,
+            halfExtents=[_JOINT_LEN / 2, w, w],
+            collisionFramePosition=offsets["half_b"],
+        ),
         "tiny": pb.createCollisionShape(pb.GEOM_SPHERE, radius=0.005),
     }
 
@@ -145,7 +209,12 @@ def build_robot(
         if not visual or shape == "tiny":
             return -1
         ext = [half] * 3 if shape == "cube" else [_JOINT_LEN / 2, w, w]
-        return pb.createVisualShape(pb.GEOM_BOX, halfExtents=ext, rgbaColor=_COLOURS[module_type], visualFramePosition=offsets[shape])
+        return pb.createVisualShape(
+            pb.GEOM_BOX,
+            halfExtents=ext,
+            rgbaColor=_COLOURS[module_type],
+            visualFramePosition=offsets[shape],
+        )
 
     body = pb.createMultiBody(
         baseMass=DEFAULTS.core_mass_kg * float(factors[0]),
@@ -183,6 +252,11 @@ def _filter_collisions(body: int, links: list[_Link]) -> None:
         for b in ids[a_pos + 1 :]:
             joined = parent.get(b) == a or parent.get(a) == b
             # a vertebra's halves meet through the tiny link: grandparent pairs too
-            through_tiny = (b in parent and parent[b] >= 0 and not links[parent[b]].collides and parent[parent[b]] == a)
+            through_tiny = (
+                b in parent
+                and parent[b] >= 0
+                and not links[parent[b]].collides
+                and parent[parent[b]] == a
+            )
             if group[a] == group[b] or joined or through_tiny:
                 pb.setCollisionFilterPair(body, body, a, b, enableCollision=0)

@@ -1,9 +1,10 @@
 """One trial in pybullet: build, settle, run the controller, watch for blow-ups.
 
 The loop runs the controller at the control rate (not every physics step): per control
-tick it sends one ``setJointMotorControlArray``, steps the physics the 2-3 steps of the
-period, then reads all joint states and the core pose in one call each. That keeps the
-Python overhead a small fraction of ``stepSimulation`` itself (see bench/sim_speed.py).
+tick it sends the targets to the servos, steps the physics the 2-3 steps of the period,
+then reads all joint states and the core pose in one call each. Open-loop controllers are
+evaluated for the whole run before the loop. That keeps the Python overhead a small
+fraction of ``stepSimulation`` itself (see bench/sim_speed.py).
 """
 
 from __future__ import annotations
@@ -76,16 +77,28 @@ class _Servos:
         self._integral = np.zeros(n)
         self.hold = np.zeros(n)  # PID torque held over the control period
         if self.pid:  # switch pybullet's default velocity motors off
-            pb.setJointMotorControlArray(self.body, self.joints, pb.VELOCITY_CONTROL, forces=[0.0] * n)
+            pb.setJointMotorControlArray(
+                self.body, self.joints, pb.VELOCITY_CONTROL, forces=[0.0] * n
+            )
 
     def command(self, targets: np.ndarray, q: np.ndarray, qd: np.ndarray, dt: float) -> None:
         if not self.pid:
             # per joint, because only setJointMotorControl2 takes the servo's top speed
-            kp, kd, vmax = DEFAULTS.servo_position_gain, DEFAULTS.servo_velocity_gain, DEFAULTS.servo_max_speed_rad_s
+            kp, kd, vmax = (
+                DEFAULTS.servo_position_gain,
+                DEFAULTS.servo_velocity_gain,
+                DEFAULTS.servo_max_speed_rad_s,
+            )
             for j, target, force in zip(self.joints, targets.tolist(), self._forces, strict=True):
                 pb.setJointMotorControl2(
-                    self.body, j, pb.POSITION_CONTROL, targetPosition=target, force=force,
-                    positionGain=kp, velocityGain=kd, maxVelocity=vmax,
+                    self.body,
+                    j,
+                    pb.POSITION_CONTROL,
+                    targetPosition=target,
+                    force=force,
+                    positionGain=kp,
+                    velocityGain=kd,
+                    maxVelocity=vmax,
                 )
             return
         err = targets - q
@@ -100,13 +113,19 @@ class _Servos:
     def before_step(self) -> None:
         # pybullet clears TORQUE_CONTROL after every step: re-apply the held torque
         if self.pid:
-            pb.setJointMotorControlArray(self.body, self.joints, pb.TORQUE_CONTROL, forces=self.hold.tolist())
+            pb.setJointMotorControlArray(
+                self.body, self.joints, pb.TORQUE_CONTROL, forces=self.hold.tolist()
+            )
 
 
-def _spawn(plan: EpisodePlan, controller: Controller, visual: bool) -> tuple[BuiltRobot, np.ndarray]:
+def _spawn(
+    plan: EpisodePlan, controller: Controller, visual: bool
+) -> tuple[BuiltRobot, np.ndarray]:
     layout = plan.layout
     link_modules = _link_modules(layout)
-    factors = np.concatenate([[plan.module_mass_factors[0]], plan.module_mass_factors[link_modules]])
+    factors = np.concatenate(
+        [[plan.module_mass_factors[0]], plan.module_mass_factors[link_modules]]
+    )
     orn = pb.getQuaternionFromEuler((0.0, 0.0, plan.heading_rad))
     built = build_robot(layout, (0.0, 0.0, 1.0), orn, factors, visual=visual)
     lower, upper = layout.joint_ranges()
@@ -117,7 +136,9 @@ def _spawn(plan: EpisodePlan, controller: Controller, visual: bool) -> tuple[Bui
     # start just above the ground: lowest point of any part at the clearance height
     min_z = min(pb.getAABB(built.body, link)[0][2] for link in range(-1, built.n_links))
     pos, orn = pb.getBasePositionAndOrientation(built.body)
-    pb.resetBasePositionAndOrientation(built.body, (pos[0], pos[1], pos[2] - min_z + DEFAULTS.spawn_clearance_m), orn)
+    pb.resetBasePositionAndOrientation(
+        built.body, (pos[0], pos[1], pos[2] - min_z + DEFAULTS.spawn_clearance_m), orn
+    )
     return built, q_hold
 
 
@@ -130,6 +151,10 @@ def _link_modules(layout: RobotLayout) -> np.ndarray:
     return np.array(out, dtype=int)
 
 
+class PhysicsError(RuntimeError):
+    """pybullet itself failed during a trial (translated at this adapter's edge)."""
+
+
 def run_episode(
     plan: EpisodePlan,
     controller: Controller,
@@ -139,7 +164,21 @@ def run_episode(
 ) -> EpisodeOutcome:
     """Simulate one trial. ``frame_hook(t, core_position)`` is called every
     ``frame_interval_s`` of run time (rendering); ``step_fn`` replaces
-    ``stepSimulation`` (the speed benchmark wraps it with a timer)."""
+    ``stepSimulation`` (the speed benchmark wraps it with a timer). Raises
+    ``PhysicsError`` if pybullet reports an error."""
+    try:
+        return _run_episode(plan, controller, frame_hook, frame_interval_s, step_fn)
+    except pb.error as exc:
+        raise PhysicsError(str(exc)) from exc
+
+
+def _run_episode(
+    plan: EpisodePlan,
+    controller: Controller,
+    frame_hook: FrameHook | None,
+    frame_interval_s: float,
+    step_fn: Callable[[], None] | None,
+) -> EpisodeOutcome:
     wall0 = time.perf_counter()
     s = plan.settings
     dt = s.timestep_s
@@ -170,7 +209,9 @@ def run_episode(
     if frame_hook is not None:
         frame_hook(0.0, pos)
     max_joint, max_core, max_height = (
-        DEFAULTS.max_joint_speed_rad_s, DEFAULTS.max_core_speed_m_s, DEFAULTS.max_core_height_m,
+        DEFAULTS.max_joint_speed_rad_s,
+        DEFAULTS.max_core_speed_m_s,
+        DEFAULTS.max_core_height_m,
     )
     energy, max_qd = 0.0, 0.0
     q, qd = np.zeros(n), np.zeros(n)
@@ -211,7 +252,9 @@ def run_episode(
             q = np.array([st[0] for st in states])
             qd = np.array([st[1] for st in states])
         if (k + 1) % stride == 0 or k == n_ticks - 1:
-            out.path.append([round(done_steps * dt, 4), round(pos[0] - x0, 5), round(pos[1] - y0, 5)])
+            out.path.append(
+                [round(done_steps * dt, 4), round(pos[0] - x0, 5), round(pos[1] - y0, 5)]
+            )
         if frame_hook is not None and (k + 1) % frame_every == 0:
             frame_hook(done_steps * dt, pos)
     pos, orn = pb.getBasePositionAndOrientation(body)
@@ -229,7 +272,11 @@ def run_episode(
 
 
 def _settle(
-    out: EpisodeOutcome, plan: EpisodePlan, servos: _Servos, q_hold: np.ndarray, ratio: float,
+    out: EpisodeOutcome,
+    plan: EpisodePlan,
+    servos: _Servos,
+    q_hold: np.ndarray,
+    ratio: float,
     step: Callable[[], None],
 ) -> int:
     """Hold the initial posture until the core is at rest (at least settle_min_s, at most
@@ -258,7 +305,11 @@ def _settle(
         if not math.isfinite(speed + spin) or speed > DEFAULTS.max_core_speed_m_s:
             out.unphysical = "nan" if not math.isfinite(speed + spin) else "core_speed"
             break
-        if steps * dt >= DEFAULTS.settle_min_s and speed < DEFAULTS.settle_speed_m_s and spin < 10 * DEFAULTS.settle_speed_m_s:
+        if (
+            steps * dt >= DEFAULTS.settle_min_s
+            and speed < DEFAULTS.settle_speed_m_s
+            and spin < 10 * DEFAULTS.settle_speed_m_s
+        ):
             out.settled = True
             break
     out.settle_time_s = steps * dt

@@ -31,7 +31,9 @@ def fresh_world(timestep_s: float, gravity_m_s2: float, friction: float) -> int:
         physicsClientId=cid,
     )
     pb.setGravity(0.0, 0.0, -gravity_m_s2, physicsClientId=cid)
-    plane = pb.createMultiBody(0.0, pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=cid), physicsClientId=cid)
+    plane = pb.createMultiBody(
+        0.0, pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=cid), physicsClientId=cid
+    )
     # pybullet multiplies the two bodies' frictions: robot links get 1, the ground mu
     pb.changeDynamics(plane, -1, lateralFriction=friction, restitution=0.0, physicsClientId=cid)
     return plane

@@ -40,7 +40,9 @@ class Builder:
         """Hang a new module on ``face`` of the cursor module (the cursor stays)."""
         allowed = FACES_BY_TYPE.get(self._cursor.type, ())
         if face not in allowed:
-            raise ValueError(f"a {self._cursor.type} has no face '{face}' (allowed: {', '.join(allowed)})")
+            raise ValueError(
+                f"a {self._cursor.type} has no face '{face}' (allowed: {', '.join(allowed)})"
+            )
         if face in self._cursor.children:
             raise ValueError(f"face '{face}' of this {self._cursor.type} is already taken")
         self._cursor.children[face] = _Node(module_type, orientation, parent=self._cursor)

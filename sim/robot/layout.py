@@ -97,7 +97,9 @@ class RobotLayout:
         return lo, hi
 
 
-def build_layout(body: ModuleSpec, *, max_modules: int | None = None, max_dofs: int | None = None) -> RobotLayout:
+def build_layout(
+    body: ModuleSpec, *, max_modules: int | None = None, max_dofs: int | None = None
+) -> RobotLayout:
     """Validate ``body`` and place it. Raises ``RobotError`` naming the offending module."""
     max_modules = DEFAULTS.max_modules if max_modules is None else max_modules
     max_dofs = DEFAULTS.max_dofs if max_dofs is None else max_dofs
@@ -112,12 +114,16 @@ def build_layout(body: ModuleSpec, *, max_modules: int | None = None, max_dofs: 
     while stack:
         spec, path, parent, face, cell, rot = stack.pop()
         if len(modules) >= max_modules:
-            raise RobotError(f"module '{path}': robot has more than {max_modules} modules (the limit)")
+            raise RobotError(
+                f"module '{path}': robot has more than {max_modules} modules (the limit)"
+            )
         if spec.type == "core" and parent is not None:
             raise RobotError(f"module '{path}': a robot has exactly one core (at the root)")
         key = (int(cell[0]), int(cell[1]), int(cell[2]))
         if key in occupied:
-            raise RobotError(f"module '{path}' overlaps module '{occupied[key]}' (same grid cell {key})")
+            raise RobotError(
+                f"module '{path}' overlaps module '{occupied[key]}' (same grid cell {key})"
+            )
         occupied[key] = path
         index = len(modules)
         modules.append(PlacedModule(index, path, spec.type, key, rot, parent, face))
@@ -131,12 +137,16 @@ def build_layout(body: ModuleSpec, *, max_modules: int | None = None, max_dofs: 
             child = spec.children[child_face]
             normal = rot @ FACE_ROTATION[child_face] @ np.array([1, 0, 0], dtype=np.int64)
             child_rot = rot @ FACE_ROTATION[child_face] @ _rx(child.orientation)
-            stack.append((child, f"{path}/{child_face}", index, child_face, cell + normal, child_rot))
+            stack.append(
+                (child, f"{path}/{child_face}", index, child_face, cell + normal, child_rot)
+            )
     dofs = _dofs(modules)
     if not dofs:
         raise RobotError("module 'core': robot has no actuated joint (add a hinge or vertebra)")
     if len(dofs) > max_dofs:
-        raise RobotError(f"module 'core': robot has {len(dofs)} degrees of freedom, more than {max_dofs}")
+        raise RobotError(
+            f"module 'core': robot has {len(dofs)} degrees of freedom, more than {max_dofs}"
+        )
     return RobotLayout(tuple(modules), tuple(dofs), _coupling_edges(modules, dofs))
 
 

@@ -48,7 +48,10 @@ def snake_body(segments: int, joint: str = "hinge") -> ModuleSpec:
 
 def quadruped_body() -> ModuleSpec:
     b = Builder()
-    for side, (front_face, back_face) in (("left", ("right", "left")), ("right", ("left", "right"))):
+    for side, (front_face, back_face) in (
+        ("left", ("right", "left")),
+        ("right", ("left", "right")),
+    ):
         b.add(side, "block").follow(side)
         rot = FACE_ROTATION[side]
         _leg(b, rot, front_face)
@@ -120,7 +123,9 @@ class TreeRobot(_RobotBase):
     """Any robot, given as its module tree (see ``sim.robot.spec``)."""
 
     body_: ModuleSpec = Field(alias="body")
-    model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True, serialize_by_alias=True)
+    model_config = ConfigDict(
+        extra="forbid", frozen=True, populate_by_name=True, serialize_by_alias=True
+    )
 
     def body(self) -> ModuleSpec:
         return self.body_

@@ -39,7 +39,8 @@ class ModuleSpec(BaseModel):
 
     type: ModuleType = Field(description="core (one, at the root) | block | hinge | vertebra")
     orientation: Literal[0, 90, 180, 270] = Field(
-        0, description="roll about the attachment axis in degrees; for a hinge it selects the bending axis"
+        0,
+        description="roll about the attachment axis in degrees; for a hinge it selects the bending axis",
     )
     children: dict[str, ModuleSpec] = Field(
         default_factory=dict,

@@ -68,7 +68,10 @@ def console_errors(driver: Any, allow: tuple[str, ...] = ()) -> list[str]:
 
 
 def open_page(driver: Any, url: str) -> None:
-    console_errors(driver)  # drop what earlier pages logged
+    # stop the previous page (its polling may still hit a server an earlier test closed),
+    # then drop what it logged, so each test sees only its own page's messages
+    driver.get("about:blank")
+    console_errors(driver)
     driver.set_window_size(WIDTHS["desktop"], 900)
     driver.get(url)
 
@@ -176,6 +179,17 @@ def test_finished_run_page_shows_curve_table_tracks_and_gif(live, browser, scree
         what="best.gif shown",
     )
     assert "quadruped" in css(browser, ".settings")[0].text
+    # hovering the curve names the generation under the pointer
+    from selenium.webdriver.common.action_chains import ActionChains
+
+    overlay = css(browser, ".chart-svg rect.overlay")[0]
+    ActionChains(browser).move_to_element_with_offset(
+        overlay, overlay.size["width"] // 2 - 2, 0
+    ).perform()
+    tip = wait_for(
+        browser, lambda d: [t for t in css(d, ".tooltip") if t.is_displayed()], what="tooltip"
+    )
+    assert "generation" in tip[0].text and "evaluations" in tip[0].text
     shoot(browser, screenshots, "run-finished-locomotion", ready=lambda d: count(d, ".track") == 15)
     assert console_errors(browser) == []
 
@@ -292,6 +306,15 @@ def test_token_prompt_once_then_empty_states(browser, screenshots, tmp_path) -> 
             what="token prompt",
         )
         shoot(browser, screenshots, "token-prompt")
+        css(browser, "#token-input")[0].send_keys("wrong-token\n")
+        wait_for(
+            browser,
+            lambda d: (
+                "rejected" in css(d, "#token-reason")[0].text
+                and d.execute_script("return document.getElementById('token-dialog').open")
+            ),
+            what="the prompt again, saying the token was rejected",
+        )
         css(browser, "#token-input")[0].send_keys(TOKEN + "\n")
         empty = wait_for(browser, lambda d: css(d, ".empty"), what="empty runs page")[0]
         assert f"modgait optimise --server {url}" in empty.text
@@ -311,6 +334,42 @@ def test_token_prompt_once_then_empty_states(browser, screenshots, tmp_path) -> 
         shoot(browser, screenshots, "workers-empty")
         # the one 401 before the token was entered is expected
         assert console_errors(browser, allow=("401",)) == []
+
+
+def test_runs_are_paged_and_a_waiting_run_says_what_to_do(
+    browser, screenshots, tmp_path, synth
+) -> None:
+    with live_server(f"sqlite:///{tmp_path}/many.db") as url:
+        api = synth.Api(url)
+        problem = {"kind": "benchmark", "function": "sphere", "dimension": 3}
+        ids = [
+            api.post("/runs", {"name": f"sphere-{i:02d}", "problem": problem})["id"]
+            for i in range(55)
+        ]
+        waiting = api.get(f"/runs/{ids[-1]}")
+        synth.post_generation(api, waiting, 0, 4)  # nobody works on it
+        open_page(browser, url + "/#/runs")
+        wait_for(browser, lambda d: count(d, "tr[data-run-id]") == 50, what="first page of 50")
+        assert css(browser, "tr[data-run-id]")[0].get_attribute("data-run-id") == ids[-1]
+        next(b for b in css(browser, ".pager button") if "Next" in b.text).click()
+        wait_for(browser, lambda d: count(d, "tr[data-run-id]") == 5, what="second page of 5")
+        assert [t.get_attribute("data-run-id") for t in css(browser, "tr[data-run-id]")] == ids[
+            4::-1
+        ]
+        next(b for b in css(browser, ".pager button") if "Previous" in b.text).click()
+        wait_for(
+            browser, lambda d: count(d, "tr[data-run-id]") == 50, what="back to the first page"
+        )
+
+        open_page(browser, f"{url}/#/runs/{ids[-1]}")
+        empty = wait_for(
+            browser,
+            lambda d: [e for e in css(d, ".empty") if "No worker is alive" in e.text],
+            what="the waiting run's hint",
+        )[0]
+        assert "4 pending" in empty.text and f"modgait worker --server {url}" in empty.text
+        shoot(browser, screenshots, "run-waiting-for-workers")
+        assert console_errors(browser) == []
 
 
 @pytest.mark.slow

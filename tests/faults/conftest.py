@@ -78,7 +78,8 @@ class Proc:
                 self._log.close()
 
     def output(self) -> str:
-        self._log.flush()
+        if not self._log.closed:
+            self._log.flush()
         return self.log_path.read_text(errors="replace")
 
     def close(self) -> None:
@@ -110,6 +111,31 @@ class Snapshot:
             rows.append((ev["index"], ev["generation"], tuple(ev["params"]), ev["status"], ev["fitness"], trials))
         return rows
 
+    def diff(self, reference: Snapshot, limit: int = 12) -> str:
+        """The differing trials, one line each (with the workers that computed them)."""
+        lines = []
+        ref = {ev["index"]: ev for ev in reference.evaluations}
+        for ev in self.evaluations:
+            other = ref.get(ev["index"])
+            if other is None:
+                lines.append(f"evaluation {ev['index']}: not in the reference")
+                continue
+            if ev["params"] != other["params"]:
+                lines.append(f"evaluation {ev['index']} (generation {ev['generation']}): other params")
+                continue
+            theirs = {t["trial"]: t for t in other["trials"]}
+            for t in ev["trials"]:
+                o = theirs.get(t["trial"], {})
+                if (t["seed"], t["fitness"]) != (o.get("seed"), o.get("fitness")):
+                    lines.append(
+                        f"evaluation {ev['index']} trial {t['trial']}: seed {t['seed']} fitness {t['fitness']!r} "
+                        f"by {t['worker_id']} (attempts {t['attempts']}) vs seed {o.get('seed')} "
+                        f"fitness {o.get('fitness')!r} by {o.get('worker_id')}"
+                    )
+        if len(self.evaluations) != len(reference.evaluations):
+            lines.append(f"{len(self.evaluations)} evaluations vs {len(reference.evaluations)}")
+        return "\n".join(lines[:limit] + ([f"... {len(lines) - limit} more"] if len(lines) > limit else []))
+
     def trials(self) -> list[dict[str, Any]]:
         return [t for ev in self.evaluations for t in ev["trials"]]
 
@@ -135,7 +161,9 @@ class Snapshot:
 
     def assert_same_as(self, reference: Snapshot) -> None:
         self.check_complete()
-        assert self.canonical() == reference.canonical()
+        mine, theirs = self.canonical(), reference.canonical()
+        if mine != theirs:
+            raise AssertionError("run differs from the undisturbed reference:\n" + self.diff(reference))
         assert self.run["best"]["params"] == reference.run["best"]["params"]
         assert self.run["best"]["fitness"] == reference.run["best"]["fitness"]
 
@@ -166,6 +194,11 @@ class Cluster:
         proc = Proc(name, [*MODGAIT, *args], self.root / f"{self._counter:02d}-{name}.log", self._env())
         self.procs.append(proc)
         return proc
+
+    def attach(self, url: str) -> None:
+        """Use a server this harness did not start (e.g. one running in the test process)."""
+        self.url = url.rstrip("/")
+        self.port = int(self.url.rsplit(":", 1)[1])
 
     def start_server(self, *, dev: bool = False, timeout_s: float = 30.0) -> Proc:
         args = ["server", "--host", "127.0.0.1", "--port", str(self.port), "--store", self.store_url,

@@ -76,3 +76,27 @@ def test_error_result_requeues(client, make_run, post_evals):
     assert again[0]["job_id"] == job["job_id"] and again[0]["attempt"] == 2
     trial = client.get(f"/api/v1/evaluations/{ids[0]}").json["trials"][0]
     assert trial["error"] == "sim blew up"
+
+
+def test_batched_results(client, make_run, post_evals, error_of):
+    run = make_run(trials=2)
+    post_evals(run["id"], [V, V])
+    jobs = _claim(client, max_jobs=3)
+    items = [{"job_id": jobs[0]["job_id"], "fitness": 1.0, "metrics": {"x": 1}},
+             {"job_id": jobs[1]["job_id"], "fitness": 2.0},
+             {"job_id": jobs[2]["job_id"], "error": "segfault"},
+             {"job_id": "0123abcd-0", "fitness": 1.0}]  # fmt: skip
+    body = client.post("/api/v1/jobs/results", json={"worker_id": "w-1-0", "results": items}).json["results"]
+    assert [(o["accepted"], o["error"] and o["error"]["code"]) for o in body] == [
+        (True, None), (True, None), (True, None), (False, "not_found")
+    ]
+    again = client.post("/api/v1/jobs/results", json={"worker_id": "w-2-0", "results": items[:3]}).json["results"]
+    assert [(o["accepted"], o["error"] and o["error"]["code"]) for o in again] == [
+        (False, None), (False, None), (False, "lease_lost")
+    ]
+    # evaluation 0: both trials done; evaluation 1: trial 0 errored (pending again), trial 1 never claimed
+    assert client.get(f"/api/v1/runs/{run['id']}").json["counts"] == {"pending": 0, "running": 1, "done": 1, "failed": 0}
+    first = client.get(f"/api/v1/evaluations/{jobs[0]['evaluation_id']}").json
+    assert first["status"] == "done" and first["fitness"] == 1.0
+    error_of(client.post("/api/v1/jobs/results", json={"worker_id": "w-1-0", "results": []}), 400, "invalid_body")
+    error_of(client.post("/api/v1/jobs/results", json={"worker_id": "w-1-0", "results": [{"job_id": "a", "fitness": 1, "error": "x"}]}), 400, "invalid_body")

@@ -19,7 +19,11 @@ def test_optimum_is_zero(function: str, dimension: int) -> None:
     assert benchmarks.value(function, x) == pytest.approx(0.0, abs=1e-9)
     res = sim.evaluate({"kind": "benchmark", "function": function, "dimension": dimension}, x, 0)
     assert res.fitness == pytest.approx(0.0, abs=1e-9)
-    worse = sim.evaluate({"kind": "benchmark", "function": function, "dimension": dimension}, np.full(dimension, 0.9), 0)
+    worse = sim.evaluate(
+        {"kind": "benchmark", "function": function, "dimension": dimension},
+        np.full(dimension, 0.9),
+        0,
+    )
     assert worse.fitness < -1e-3
 
 

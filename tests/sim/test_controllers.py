@@ -55,19 +55,15 @@ def test_fourier_is_periodic_with_base_frequency() -> None:
 
 
 def test_cpg_locks_to_phase_biases_and_period() -> None:
-    ctrl = make_controller(SPECS["cpg"], WALK, QUAD)
-    f = ctrl.frequency_hz
-    assert f == pytest.approx(0.2 + 0.75 * 1.8)
-    dt = 0.01
-    traj = run(ctrl, dt, 8.0)
-    period_ticks = 1.0 / f / dt
-    assert period_ticks == pytest.approx(round(period_ticks), abs=1e-9) or True
-    # periodic once converged: compare one period apart (interpolating the sample grid)
-    t = np.arange(1, len(traj) + 1) * dt
-    late = t > 5.0
-    shifted = np.array([np.interp(t[late] + 1.0 / f, t, traj[:, j]) for j in range(4)]).T
-    ok = t[late] + 1.0 / f <= t[-1]
-    np.testing.assert_allclose(traj[late][ok], shifted[ok], atol=2e-3)
+    x = np.array(WALK, dtype=float)
+    x[0] = (1.25 - 0.2) / 1.8 * 2 - 1  # 1.25 Hz: a period of exactly 80 ticks of 10 ms
+    ctrl = make_controller(SPECS["cpg"], x, QUAD)
+    assert ctrl.frequency_hz == pytest.approx(1.25)
+    traj = run(ctrl, 0.01, 8.0)
+    np.testing.assert_allclose(traj[500:720], traj[580:800], atol=1e-9)  # periodic once converged
+    assert not np.allclose(
+        traj[500:540], traj[520:560], atol=1e-3
+    )  # ... and not with a shorter period
     # phase lags of the walk: 0, pi/2, pi, -pi/2 relative to the first leg
     phases = ctrl._u + ctrl.phase
     lags = np.angle(np.exp(1j * (phases - phases[0])))
@@ -85,16 +81,23 @@ def test_cpg_control_rate_independent() -> None:
     np.testing.assert_allclose(fast, slow, atol=1e-3)
 
 
-def test_cpg_phases_converge_from_rest() -> None:
-    # phases start equal; the coupling pulls them to the biases (the report's version had none)
-    x = np.array(WALK, dtype=float)
-    ctrl = make_controller(SPECS["cpg"], x, QUAD)
+def test_cpg_coupling_restores_the_pattern() -> None:
+    ctrl = make_controller(SPECS["cpg"], WALK, QUAD)
     ctrl.initial_targets()
-    start = ctrl._u + ctrl.phase
-    assert np.all(start == 0.0)
-    run(ctrl, 0.01, 4.0)
+    run(ctrl, 0.01, 3.0)
+    ctrl._u = ctrl._u + np.array([0.0, 0.8, -0.6, 0.4])  # kick the phases off the pattern
+    ctrl._locked = False
+    for _ in range(300):
+        ctrl.step(0.01)
     phases = ctrl._u + ctrl.phase
-    assert np.abs(np.angle(np.exp(1j * (phases - phases[0])))[2]) == pytest.approx(np.pi, abs=1e-6)
+    lags = np.angle(np.exp(1j * (phases - phases[0])))
+    np.testing.assert_allclose(lags, [0, np.pi / 2, np.pi, -np.pi / 2], atol=1e-4)
+    uncoupled = make_controller(CPGSpec(type="cpg", coupling_weight=0.0), WALK, QUAD)
+    uncoupled.initial_targets()
+    uncoupled._u = uncoupled._u + np.array([0.0, 0.8, -0.6, 0.4])
+    for _ in range(300):
+        uncoupled.step(0.01)
+    assert np.ptp(uncoupled._u) == pytest.approx(1.4)  # without coupling the kick stays
 
 
 def test_cpg_feedback_changes_phase() -> None:

@@ -14,7 +14,12 @@ from sim.robot.presets import quadruped_body, snake_body
 
 
 def loco(robot: dict, controller: dict | None = None, **extra: object) -> dict:
-    return {"kind": "locomotion", "robot": robot, "controller": controller or {"type": "cpg"}, **extra}
+    return {
+        "kind": "locomotion",
+        "robot": robot,
+        "controller": controller or {"type": "cpg"},
+        **extra,
+    }
 
 
 @pytest.mark.parametrize(
@@ -36,8 +41,13 @@ def test_preset_dimensions(robot: dict, dofs: int, dims: dict) -> None:
 
 
 def test_controller_options_change_dimension() -> None:
-    assert parse_problem(loco({"preset": "quadruped"}, {"type": "fourier", "harmonics": 3})).dimension == 28
-    assert parse_problem(loco({"preset": "quadruped"}, {"type": "lsm", "neurons": 20})).dimension == 80
+    assert (
+        parse_problem(loco({"preset": "quadruped"}, {"type": "fourier", "harmonics": 3})).dimension
+        == 28
+    )
+    assert (
+        parse_problem(loco({"preset": "quadruped"}, {"type": "lsm", "neurons": 20})).dimension == 80
+    )
 
 
 def test_defaults_filled_and_round_trip() -> None:
@@ -70,7 +80,10 @@ def test_tree_robot_round_trip() -> None:
         (loco({"preset": "quadruped"}, {"type": "cpg", "gain": 1}), "controller.gain"),
         (loco({"preset": "quadruped"}, sim={"duration": 3}), "sim.duration"),
         (loco({"preset": "quadruped"}, sim={"perturbation": {"wind": 1}}), "sim.perturbation.wind"),
-        (loco({"body": {"type": "core", "colour": 1, "children": {"front": {"type": "hinge"}}}}), "robot.body.colour"),
+        (
+            loco({"body": {"type": "core", "colour": 1, "children": {"front": {"type": "hinge"}}}}),
+            "robot.body.colour",
+        ),
         ({"kind": "benchmark", "function": "sphere", "dimension": 3, "x": 1}, "x"),
     ],
 )
@@ -82,8 +95,13 @@ def test_unknown_fields_rejected(data: dict, loc: str) -> None:
 
 
 def test_benchmark_dimension_bounds() -> None:
-    assert parse_problem({"kind": "benchmark", "function": "rastrigin", "dimension": 1}).dimension == 1
-    assert parse_problem({"kind": "benchmark", "function": "rastrigin", "dimension": 1000}).dimension == 1000
+    assert (
+        parse_problem({"kind": "benchmark", "function": "rastrigin", "dimension": 1}).dimension == 1
+    )
+    assert (
+        parse_problem({"kind": "benchmark", "function": "rastrigin", "dimension": 1000}).dimension
+        == 1000
+    )
     for bad in (0, 1001, -3, 2.5, "ten"):
         with pytest.raises(ProblemError, match="dimension"):
             parse_problem({"kind": "benchmark", "function": "rastrigin", "dimension": bad})
@@ -103,7 +121,9 @@ def test_sim_settings_checked() -> None:
     with pytest.raises(ProblemError, match="duration_s"):
         parse_problem(loco({"preset": "quadruped"}, sim={"duration_s": -1}))
     with pytest.raises(ProblemError, match="freq_min_hz"):
-        parse_problem(loco({"preset": "quadruped"}, {"type": "cpg", "freq_min_hz": 3, "freq_max_hz": 2}))
+        parse_problem(
+            loco({"preset": "quadruped"}, {"type": "cpg", "freq_min_hz": 3, "freq_max_hz": 2})
+        )
     ok = parse_problem(loco({"preset": "quadruped"}, sim={"control_hz": 30, "timestep_s": 1 / 480}))
     assert ok.sim.control_hz == 30
 
@@ -114,8 +134,16 @@ def _tree(children: dict) -> dict:
 
 def test_overlap_names_both_modules() -> None:
     # blocks turning left three times come back onto the hinge's cell
-    turn = {"type": "block", "children": {"left": {"type": "block", "children": {"left": {"type": "block"}}}}}
-    ring = {"front": {"type": "hinge", "children": {"front": {"type": "block", "children": {"left": turn}}}}}
+    turn = {
+        "type": "block",
+        "children": {"left": {"type": "block", "children": {"left": {"type": "block"}}}},
+    }
+    ring = {
+        "front": {
+            "type": "hinge",
+            "children": {"front": {"type": "block", "children": {"left": turn}}},
+        }
+    }
     with pytest.raises(ProblemError) as err:
         parse_problem(_tree(ring))
     msg = str(err.value)
@@ -203,5 +231,7 @@ def test_importing_sim_does_not_import_pybullet() -> None:
         "assert p.dimension == 20 and r.fitness == 0.0\n"
         "print('pybullet' in sys.modules)\n"
     )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True)
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True
+    )
     assert out.stdout.strip() == "False"

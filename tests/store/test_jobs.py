@@ -197,3 +197,19 @@ def test_legacy_run_numbers_are_fresh(store):
     numbers = [store.legacy_next_run_num("p") for _ in range(3)]
     assert numbers == [5, 6, 7]
     assert store.legacy_next_run_num("other") == 0
+
+
+def test_batched_results_report_each_outcome(store, make_run):
+    run = make_run(trials=1)
+    store.add_evaluations(run["id"], generation=0, params=[V, V, V])
+    jobs = store.claim("w-1-0", max_jobs=2)
+    other = store.claim("w-2-0", max_jobs=1)[0]
+    items = [{"job_id": jobs[0]["job_id"], "fitness": 1.0}, {"job_id": other["job_id"], "fitness": 5.0},
+             {"job_id": "nope", "fitness": 1.0}, {"job_id": jobs[1]["job_id"], "error": "boom"}]  # fmt: skip
+    out = store.post_results("w-1-0", items)
+    assert [(o["accepted"], o["error"] and o["error"]["code"]) for o in out] == [
+        (True, None), (False, "lease_lost"), (False, "not_found"), (True, None)
+    ]
+    assert store.post_results("w-1-0", items[:1]) == [{"job_id": jobs[0]["job_id"], "accepted": False, "error": None}]
+    assert store.get_evaluation(jobs[0]["evaluation_id"])["fitness"] == 1.0
+    assert store.get_evaluation(other["evaluation_id"])["status"] == "running"

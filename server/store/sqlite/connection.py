@@ -8,9 +8,11 @@ makes a writer wait for the lock instead of failing at once.
 
 from __future__ import annotations
 
+import fcntl
 import os
 import sqlite3
 import threading
+import time
 from collections.abc import Iterator
 from contextlib import contextmanager, suppress
 from pathlib import Path
@@ -117,6 +119,9 @@ CREATE TABLE IF NOT EXISTS legacy_counters (
 """
 
 
+CHECKPOINT_S = 1.0
+
+
 class Database:
     """Hands each thread its own connection to one SQLite file."""
 
@@ -125,8 +130,21 @@ class Database:
         self.busy_timeout_ms = busy_timeout_ms
         self._local = threading.local()
         self._lock = threading.Lock()
-        self._all: list[sqlite3.Connection] = []
+        # Writers queue here rather than in SQLite's busy handler, which polls by sleeping
+        # 1, 2, 5, 10, ... 100 ms and so adds tens of ms under load: threads of one process
+        # on a Python lock (immediate hand-over), processes on a sidecar flock polled at
+        # sub-millisecond steps. SQLite's own lock and busy_timeout still guard against
+        # writers that do not take these locks (another program, an old server).
+        self._write_lock = threading.Lock()
+        self._lock_path = f"{path}-writelock"
+        self._lock_fds: dict[int, int] = {}
+        # (owning thread, connection): connections of finished threads are closed when the
+        # next one is opened (werkzeug's threaded server runs each request on a new thread)
+        self._all: list[tuple[threading.Thread, sqlite3.Connection]] = []
+        self._owner_pid = os.getpid()
         Path(path).parent.mkdir(parents=True, exist_ok=True)
+        self._closed = threading.Event()
+        self._checkpointer_pid: int | None = None
         # CREATE ... IF NOT EXISTS is safe when several processes start on one file at once
         self.conn().executescript(SCHEMA)
 
@@ -145,8 +163,19 @@ class Database:
         # NORMAL is durable against process crashes in WAL mode (only an OS crash may lose
         # the last transactions) and makes commits cheap.
         conn.execute("PRAGMA synchronous = NORMAL")
+        # no checkpoint inside a request's COMMIT (it fsyncs the database file, which can
+        # take long on a busy disk, while writers wait): a background thread does them
+        conn.execute("PRAGMA wal_autocheckpoint = 0")
         with self._lock:
-            self._all.append(conn)
+            if self._owner_pid != os.getpid():
+                # forked: the parent's connections are the parent's business, never touch them
+                self._all, self._owner_pid = [], os.getpid()
+            dead = [c for t, c in self._all if not t.is_alive()]
+            self._all = [(t, c) for t, c in self._all if t.is_alive()]
+            self._all.append((threading.current_thread(), conn))
+        for old in dead:
+            with suppress(sqlite3.Error):
+                old.close()
         return conn
 
     def conn(self) -> sqlite3.Connection:
@@ -155,20 +184,70 @@ class Database:
         if getattr(local, "pid", None) != os.getpid():
             local.conn = self._connect()
             local.pid = os.getpid()
+            self._ensure_checkpointer()
         return local.conn
+
+    def _ensure_checkpointer(self) -> None:
+        """One daemon thread per process folds the WAL back into the database file every
+        ``CHECKPOINT_S`` (PASSIVE: it never blocks readers or writers)."""
+        if self._checkpointer_pid == os.getpid():
+            return
+        self._checkpointer_pid = os.getpid()
+        threading.Thread(target=self._checkpoint_loop, name="sqlite-checkpoint", daemon=True).start()
+
+    def _checkpoint_loop(self) -> None:
+        conn: sqlite3.Connection | None = None
+        pid = os.getpid()
+        while not self._closed.wait(CHECKPOINT_S) and os.getpid() == pid:
+            try:
+                conn = conn or self._connect()
+                conn.execute("PRAGMA wal_checkpoint(PASSIVE)").fetchone()
+            except sqlite3.Error:
+                conn = None  # the file may be away for a moment; try again next time
+
+    def _lock_fd(self) -> int:
+        pid = os.getpid()  # flocks belong to open files: one per process, never inherited
+        fd = self._lock_fds.get(pid)
+        if fd is None:
+            fd = os.open(self._lock_path, os.O_RDWR | os.O_CREAT, 0o644)
+            self._lock_fds = {pid: fd}
+        return fd
+
+    def _acquire_file_lock(self, deadline: float) -> int:
+        fd = self._lock_fd()
+        pause = 0.0001
+        while True:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                return fd
+            except BlockingIOError:
+                if time.monotonic() > deadline:
+                    raise sqlite3.OperationalError("database is locked (write lock held by another process)") from None
+                time.sleep(pause)
+                pause = min(pause * 2, 0.002)
 
     @contextmanager
     def write(self) -> Iterator[sqlite3.Connection]:
         """A write transaction holding the database's write lock from its first statement."""
         conn = self.conn()
-        conn.execute("BEGIN IMMEDIATE")
+        deadline = time.monotonic() + self.busy_timeout_ms / 1000
+        if not self._write_lock.acquire(timeout=self.busy_timeout_ms / 1000):
+            raise sqlite3.OperationalError("database is locked (by other threads of this process)")
         try:
-            yield conn
-        except BaseException:
-            if conn.in_transaction:
-                conn.execute("ROLLBACK")
-            raise
-        conn.execute("COMMIT")
+            fd = self._acquire_file_lock(deadline)
+            try:
+                conn.execute("BEGIN IMMEDIATE")
+                try:
+                    yield conn
+                except BaseException:
+                    if conn.in_transaction:
+                        conn.execute("ROLLBACK")
+                    raise
+                conn.execute("COMMIT")
+            finally:
+                fcntl.flock(fd, fcntl.LOCK_UN)
+        finally:
+            self._write_lock.release()
 
     @contextmanager
     def read(self) -> Iterator[sqlite3.Connection]:
@@ -182,8 +261,13 @@ class Database:
                 conn.execute("COMMIT")
 
     def close(self) -> None:
+        self._closed.set()
         with self._lock:
-            conns, self._all = self._all, []
+            conns, self._all = [c for _, c in self._all], []
         for conn in conns:
             with suppress(sqlite3.Error):
                 conn.close()
+        fds, self._lock_fds = self._lock_fds, {}
+        for fd in fds.values():
+            with suppress(OSError):
+                os.close(fd)

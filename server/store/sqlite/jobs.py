@@ -9,11 +9,12 @@ from __future__ import annotations
 import json
 import logging
 import sqlite3
+from collections.abc import Sequence
 from typing import Any
 
 from ..common import DEFAULT_POOL, FINAL_JOB_STATUSES, aggregate, iso
 from ..errors import LeaseLost, NotFound
-from ..records import host_of, job_record, worker_record
+from ..records import host_of, job_record, result_outcome, worker_record
 from .connection import Database
 
 log = logging.getLogger("modgait.store")
@@ -144,37 +145,66 @@ class JobsMixin:
     ) -> bool:
         now = self.clock()
         with self._db.write() as conn:
-            job = conn.execute("SELECT * FROM jobs WHERE id = ?", (job_id,)).fetchone()
-            if job is None:
-                raise NotFound("job", job_id)
-            if job["status"] in FINAL_JOB_STATUSES:
-                return False
-            if not force and (job["status"] != "running" or job["worker_id"] != worker_id):
-                raise LeaseLost(job_id)
-            if error is not None:
-                final = job["attempt"] >= self.max_attempts
-                if final:
-                    conn.execute(
-                        "UPDATE jobs SET status = 'failed', error = ?, wall_time_s = ?, finished_at = ? WHERE id = ?",
-                        (error, wall_time_s, now, job_id),
-                    )
-                else:
-                    conn.execute(
-                        "UPDATE jobs SET status = 'pending', worker_id = NULL, lease_expires_at = NULL, error = ?"
-                        " WHERE id = ?",
-                        (error, job_id),
-                    )
-                self._touch_worker(conn, worker_id, now, failed=1)
-            else:
-                final = True
-                conn.execute(
-                    "UPDATE jobs SET status = 'done', worker_id = ?, fitness = ?, metrics = ?, wall_time_s = ?,"
-                    " error = NULL, finished_at = ? WHERE id = ?",
-                    (worker_id, fitness, json.dumps(metrics or {}), wall_time_s, now, job_id),
-                )
-                self._touch_worker(conn, worker_id, now, done=1)
+            return self._apply_result(conn, now, job_id, worker_id, fitness, metrics, wall_time_s, error, force)
+
+    def post_results(self, worker_id: str, items: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+        # one transaction for the whole batch: one lock hand-over and one commit
+        now = self.clock()
+        outcomes = []
+        with self._db.write() as conn:
+            for item in items:
+                try:
+                    accepted = self._apply_result(
+                        conn, now, item["job_id"], worker_id, item.get("fitness"), item.get("metrics"),
+                        item.get("wall_time_s"), item.get("error"), False,
+                    )  # fmt: skip
+                    outcomes.append(result_outcome(item["job_id"], accepted))
+                except (NotFound, LeaseLost) as exc:
+                    outcomes.append(result_outcome(item["job_id"], False, exc))
+        return outcomes
+
+    def _apply_result(
+        self,
+        conn: sqlite3.Connection,
+        now: float,
+        job_id: str,
+        worker_id: str,
+        fitness: float | None,
+        metrics: dict[str, Any] | None,
+        wall_time_s: float | None,
+        error: str | None,
+        force: bool,
+    ) -> bool:
+        job = conn.execute("SELECT * FROM jobs WHERE id = ?", (job_id,)).fetchone()
+        if job is None:
+            raise NotFound("job", job_id)
+        if job["status"] in FINAL_JOB_STATUSES:
+            return False
+        if not force and (job["status"] != "running" or job["worker_id"] != worker_id):
+            raise LeaseLost(job_id)
+        if error is not None:
+            final = job["attempt"] >= self.max_attempts
             if final:
-                self._settle(conn, job["evaluation_id"], now)
+                conn.execute(
+                    "UPDATE jobs SET status = 'failed', error = ?, wall_time_s = ?, finished_at = ? WHERE id = ?",
+                    (error, wall_time_s, now, job_id),
+                )
+            else:
+                conn.execute(
+                    "UPDATE jobs SET status = 'pending', worker_id = NULL, lease_expires_at = NULL, error = ? WHERE id = ?",
+                    (error, job_id),
+                )
+            self._touch_worker(conn, worker_id, now, failed=1)
+        else:
+            final = True
+            conn.execute(
+                "UPDATE jobs SET status = 'done', worker_id = ?, fitness = ?, metrics = ?, wall_time_s = ?,"
+                " error = NULL, finished_at = ? WHERE id = ?",
+                (worker_id, fitness, json.dumps(metrics or {}), wall_time_s, now, job_id),
+            )
+            self._touch_worker(conn, worker_id, now, done=1)
+        if final:
+            self._settle(conn, job["evaluation_id"], now)
         log.info(
             "result job=%s run=%s evaluation=%s worker=%s %s",
             job_id, job["run_id"], job["evaluation_id"], worker_id,

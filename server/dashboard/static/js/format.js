@@ -84,7 +84,7 @@ export function progress(run) {
     return { done: run.generation || 0, total: b.max_generations,
       label: `gen ${run.generation || 0} / ${b.max_generations}` };
   }
-  return { done, total: null, label: int(done) };
+  return { done, total: null, label: `${int(done)} (no budget)` };
 }
 
 export function params(vec, max = 4) {

@@ -17,15 +17,18 @@ function paramsTable(params) {
       h("td", {}, h("meter", { min: -1, max: 1, value: v, "aria-label": `parameter ${i}` })))))));
 }
 
-function trialsTable(ev) {
+function trialsTable(ev, aggregate) {
   return h("div", { class: "table-wrap" }, h("table", { class: "table trials-table" },
     h("thead", {}, h("tr", {}, ["Trial", "Seed", "Status", "Fitness", "Worker", "Attempts", "Started", "Finished"]
       .map((c) => h("th", { scope: "col", class: c === "Fitness" ? "num" : null }, c)))),
-    h("tbody", {}, (ev.trials || []).map((t) => h("tr", { class: t.fitness !== null && t.fitness === ev.fitness ? "aggregate" : null },
+    h("tbody", {}, (ev.trials || []).map((t) => h("tr", {},
       h("td", { "data-label": "Trial" }, String(t.trial)),
       h("td", { "data-label": "Seed" }, String(t.seed)),
       h("td", { "data-label": "Status" }, statusBadge(t.status)),
-      h("td", { "data-label": "Fitness", class: "num" }, fmt.fitness(t.fitness)),
+      h("td", { "data-label": "Fitness", class: "num" }, fmt.fitness(t.fitness),
+        t.fitness !== null && t.fitness === ev.fitness && aggregate !== "mean"
+          ? h("span", { class: "badge agg", title: `this trial's fitness is the evaluation's (${aggregate})` }, aggregate)
+          : null),
       h("td", { "data-label": "Worker" }, t.worker_id || "—"),
       h("td", { "data-label": "Attempts" }, String(t.attempts ?? "—")),
       h("td", { "data-label": "Started", title: t.started_at || "" }, t.started_at ? fmt.localTime(t.started_at) : "—"),
@@ -78,7 +81,7 @@ export async function render(ctx, [evaluationId]) {
       h("div", { class: "stat" }, h("span", { class: "stat-value" }, String(ev.generation)), h("span", { class: "stat-label" }, "generation")),
       h("div", { class: "stat" }, h("span", { class: "stat-value" }, String(ev.index)), h("span", { class: "stat-label" }, "index")),
       h("div", { class: "stat stat-wide" }, h("span", { class: "stat-value stat-small" }, ev.id), h("span", { class: "stat-label" }, "evaluation id"))));
-    replace(trials.body, trialsTable(ev));
+    replace(trials.body, trialsTable(ev, run.aggregate));
     replace(metrics.body, metricsTable(ev));
     replace(params.body, h("p", { class: "muted" }, `${ev.params.length} values; the controller maps each from [-1, 1] to a physical value.`),
       paramsTable(ev.params),

@@ -123,11 +123,11 @@ export function bestTable(evaluations) {
     h("tbody", {}, rows)));
 }
 
-export function waitingForWorkers(run, workerCmd, workersAlive) {
+export function waitingForWorkers(run, workerCmd, workersAlive, resumeCmd) {
   const c = run.counts || {};
   if ((c.pending || 0) === 0) {
     return empty("No evaluation has finished yet. The task manager has not posted a generation; is it running?",
-      command(`modgait resume ${run.id} --server ${location.origin}`));
+      command(resumeCmd));
   }
   const who = workersAlive === null ? "" : workersAlive === 0
     ? "No worker is alive. " : `${workersAlive} worker${workersAlive === 1 ? " is" : "s are"} alive. `;

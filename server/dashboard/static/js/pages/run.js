@@ -10,12 +10,16 @@ import { api, enc, qs } from "../api.js";
 import { card, command, empty, errorBox, h, replace } from "../dom.js";
 import * as fmt from "../format.js";
 import * as parts from "./parts.js";
-import { statusBadge, workerCommand } from "./runs.js";
+import { serverArgs, statusBadge, workerCommand } from "./runs.js";
 
 const POLL_MS = 2000;
 const BEST_N = 10;
 const TRACKS_N = 5;
-const DIST_MAX = 1000;
+const HISTORY_MS = 5000;
+const BEST_MS = 10000;
+// Listed evaluations carry their trials' metrics, ground tracks included (~40 kB each for
+// a locomotion run), so the distribution of a big generation is drawn from a sample.
+const DIST_MAX = { benchmark: 1000, locomotion: 250 };
 // After a run ends the task manager may still upload best.gif; look for it this long.
 const GIF_GRACE_MS = 10 * 60 * 1000;
 
@@ -87,7 +91,7 @@ export async function render(ctx, [runId]) {
     const hist = await api(`${path}/history`, opts);
     const gens = hist.generations || [];
     if (gens.length === 0) {
-      if ((run.counts?.pending || 0) > 0 && workersAlive === null) {
+      if ((run.counts?.pending || 0) > 0) {
         try {
           const w = await api("/workers", opts);
           workersAlive = (w.workers || []).filter((x) => x.alive).length;
@@ -95,7 +99,8 @@ export async function render(ctx, [runId]) {
           if (err.name === "AbortError") throw err;
         }
       }
-      replace(curve.body, parts.waitingForWorkers(run, workerCommand(), workersAlive));
+      replace(curve.body, parts.waitingForWorkers(run, workerCommand(), workersAlive,
+        `modgait resume ${run.id} ${serverArgs()}`));
       replace(dist.body, empty("The distribution appears when the first generation is done."));
       curve.body.dataset.points = "0";
       return;
@@ -105,7 +110,7 @@ export async function render(ctx, [runId]) {
     const latest = gens[gens.length - 1];
     const key = JSON.stringify([latest.generation, latest.evaluations]);
     if (key === lastLatest) return;
-    const limit = Math.max(1, Math.min(DIST_MAX, latest.evaluations));
+    const limit = Math.max(1, Math.min(robotic ? DIST_MAX.locomotion : DIST_MAX.benchmark, latest.evaluations));
     const page = await api(`${path}/evaluations${qs({ generation: latest.generation, status: "done", sort: "index", limit })}`, opts);
     const values = page.evaluations.map((e) => e.fitness).filter(Number.isFinite);
     dist.querySelector(".card-title").textContent =
@@ -159,7 +164,7 @@ export async function render(ctx, [runId]) {
       const msg = empty(fmt.LIVE_STATUSES.has(run.status)
           ? "The best gait is rendered when the run finishes. To render the current best now:"
           : "No gait has been rendered for this run. Render and upload the best one with:",
-        command(`modgait render ${run.id} --server ${location.origin} --upload`));
+        command(`modgait render ${run.id} ${serverArgs()} --upload`));
       replace(gait.body, msg, links);
     }
     return Boolean(gif);
@@ -167,12 +172,32 @@ export async function render(ctx, [runId]) {
 
   let lastSig = null;
   let hasGif = false;
+  // While workers finish trials the run changes on every poll. The history and the best
+  // table (whose trials carry ground tracks) are then refreshed at once when a generation
+  // or the best changes, and otherwise at most every HISTORY_MS / BEST_MS.
+  let shown = { generation: null, status: null, bestId: null, history: 0, best: 0 };
+  let stale = { history: true, best: true }; // the run changed since these were loaded
   const refresh = async (force = false) => {
     const sig = signature(run);
     drawHead();
-    if (!force && sig === lastSig) return;
+    if (sig !== lastSig) stale = { history: true, best: true };
     lastSig = sig;
-    const jobs = [loadHistory(), loadBest()];
+    const now = Date.now();
+    const bestId = run.best ? run.best.evaluation_id : null;
+    const turned = run.generation !== shown.generation || run.status !== shown.status;
+    const jobs = [];
+    if (force || turned || (stale.history && now - shown.history >= HISTORY_MS)) {
+      jobs.push(loadHistory());
+      shown.history = now;
+      stale.history = false;
+    }
+    if (force || turned || bestId !== shown.bestId || (stale.best && now - shown.best >= BEST_MS)) {
+      jobs.push(loadBest());
+      shown.best = now;
+      stale.best = false;
+    }
+    shown = { ...shown, generation: run.generation, status: run.status, bestId };
+    if (jobs.length === 0) return;
     if (robotic && !hasGif) jobs.push(loadArtifacts().then((g) => { hasGif = g; }));
     const results = await Promise.allSettled(jobs);
     const failed = results.filter((r) => r.status === "rejected").map((r) => r.reason);

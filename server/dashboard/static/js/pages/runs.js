@@ -23,8 +23,13 @@ export function progressBar(run) {
   return h("span", { class: "progress" }, bar, h("span", { class: "progress-label" }, p.label));
 }
 
+// `--server URL`, plus the token option when this server wants one (never the token itself)
+export function serverArgs() {
+  return `--server ${location.origin}${hasToken() ? " --token $MODGAIT_TOKEN" : ""}`;
+}
+
 export function workerCommand() {
-  return `modgait worker --server ${location.origin}${hasToken() ? " --token $MODGAIT_TOKEN" : ""}`;
+  return `modgait worker ${serverArgs()}`;
 }
 
 function row(run) {
@@ -64,7 +69,7 @@ function emptyState(status) {
     return empty(`No run has status “${status}”.`, h("p", {}, h("a", { href: "#/runs" }, "Show all runs.")));
   }
   return empty("No runs yet. Start an optimisation run against this server:",
-    command(`modgait optimise --server ${location.origin} --robot quadruped --controller cpg --algorithm ga --budget 2000`),
+    command(`modgait optimise ${serverArgs()} --robot quadruped --controller cpg --algorithm ga --budget 2000`),
     h("p", {}, "and give it workers (on this or any other machine):"),
     command(workerCommand()),
     h("p", { class: "muted" }, "Or try everything at once on this machine with ", h("code", {}, "modgait demo"), "."));
@@ -122,8 +127,8 @@ export async function render(ctx, _args, query) {
         go(page.next_cursor);
       } }, "Next →")
       : null;
-    replace(pager, prev, next,
-      h("span", { class: "muted" }, `${page.runs.length} run${page.runs.length === 1 ? "" : "s"} on this page`));
+    replace(pager, prev, next, page.runs.length === 0 ? null
+      : h("span", { class: "muted" }, `${page.runs.length} run${page.runs.length === 1 ? "" : "s"} on this page`));
     return true; // new runs and progress keep arriving; one small request every few seconds
   });
 }

@@ -1,0 +1,133 @@
+"""The store going away for a few seconds: the server answers 503, clients ride it out.
+
+An embedded SQLite file cannot become "unreachable" the way a database server can (there is
+no connection to lose, and as root a chmod does not lock the server out), so two faults
+stand in for it:
+
+* an outage injected in-process: a store wrapper that raises ``StoreUnavailable`` on every
+  call for a few seconds, behind the real app and a real HTTP server, with real worker and
+  task-manager processes as clients: exactly what a stopped MongoDB looks like to the server;
+* the real SQLite failure that comes closest: another process holding the database's write
+  lock (a stuck `sqlite3` shell, a backup tool) for longer than the server's busy timeout,
+  so that writes fail with "database is locked" and are answered 503.
+
+A stopped MongoDB server is not tested here: no mongod runs on this machine (the store
+contract suite covers MongoDB through mongomock and, with MODGAIT_TEST_MONGO_URI, a live one).
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import threading
+import time
+from typing import Any
+
+import pytest
+import requests
+
+from server.store import StoreUnavailable, open_store
+from server.testing import live_server
+
+pytestmark = [pytest.mark.e2e, pytest.mark.timeout(150)]
+
+
+class FlakyStore:
+    """Wraps a real store; while `down` is set, every call raises StoreUnavailable."""
+
+    def __init__(self, inner: Any) -> None:
+        self._inner = inner
+        self.down = threading.Event()
+        self.refused = 0
+        self._lock = threading.Lock()
+
+    def __getattr__(self, name: str) -> Any:
+        attr = getattr(self._inner, name)
+        if not callable(attr) or name == "close":
+            return attr
+
+        def call(*args: Any, **kwargs: Any) -> Any:
+            if self.down.is_set():
+                with self._lock:
+                    self.refused += 1
+                raise StoreUnavailable("injected outage")
+            return attr(*args, **kwargs)
+
+        return call
+
+
+def assert_unavailable(resp: requests.Response) -> None:
+    assert resp.status_code == 503, resp.text
+    assert resp.json()["error"]["code"] == "store_unavailable"
+    assert "Traceback" not in resp.text and "injected" not in resp.text
+
+
+def test_store_outage_gives_503_then_everyone_recovers(cluster: Any, reference: Any, tmp_path: Any) -> None:
+    c = cluster
+    flaky = FlakyStore(open_store(f"sqlite:///{tmp_path}/outage.db", lease_s=c.lease_s))
+    with live_server(config={"STORE": flaky, "LEASE_S": c.lease_s}) as url:
+        c.attach(url)
+        workers = [c.start_worker(), c.start_worker()]
+        tm = c.start_optimise()
+        run_id = c.wait_run_id()
+        c.wait_until(lambda: (c.counts(run_id) or {}).get("done", 0) >= 6, 60, "6 evaluations done", proc=tm, poll_s=0.01)
+        done_before = c.counts(run_id)["done"]
+        flaky.down.set()
+        try:
+            assert_unavailable(requests.get(f"{url}/api/v1/health", timeout=5))
+            assert_unavailable(requests.get(f"{url}/api/v1/runs/{run_id}", timeout=5))
+            assert_unavailable(requests.post(f"{url}/api/v1/jobs/claim", json={"worker_id": "probe"}, timeout=5))
+            time.sleep(3.0)  # longer than a lease
+            for proc in [*workers, tm]:
+                assert proc.alive(), f"{proc.name} gave up during the outage\n{proc.output()[-2000:]}"
+            refused = flaky.refused
+            assert refused > 3, "the clients kept trying (and got 503s)"
+        finally:
+            flaky.down.clear()
+        c.finish(tm)
+        snap = c.snapshot(run_id)
+    snap.assert_same_as(reference)
+    assert 0 < done_before < 24
+
+
+LOCKER = """
+import sqlite3, sys, time
+conn = sqlite3.connect(sys.argv[1], isolation_level=None, timeout=30)
+conn.execute("BEGIN IMMEDIATE")  # the write lock: every other writer waits, then fails
+print("locked", flush=True)
+time.sleep(float(sys.argv[2]))
+conn.execute("ROLLBACK")
+print("released", flush=True)
+"""
+
+
+@pytest.mark.slow
+def test_sqlite_write_lock_held_elsewhere_gives_503_then_recovers(cluster: Any, reference: Any) -> None:
+    c = cluster
+    c.start_server()
+    workers = [c.start_worker(), c.start_worker()]
+    tm = c.start_optimise()
+    run_id = c.wait_run_id()
+    c.wait_until(lambda: (c.counts(run_id) or {}).get("done", 0) >= 6, 60, "6 evaluations done", proc=tm, poll_s=0.01)
+    # the server's busy timeout is 10 s: hold the lock for longer, so writes time out
+    locker = subprocess.Popen([sys.executable, "-c", LOCKER, str(c.db), "12"], stdout=subprocess.PIPE, text=True)
+    try:
+        assert locker.stdout is not None and locker.stdout.readline().strip() == "locked"
+        started = time.monotonic()
+        # a write (creating a run) waits for the lock, then gets the contract's 503
+        probe = requests.post(f"{c.url}/api/v1/runs", timeout=30,
+                              json={"problem": {"kind": "benchmark", "function": "sphere", "dimension": 2}})
+        waited = time.monotonic() - started
+        assert_unavailable(probe)
+        assert 5 < waited < 15, waited
+        # reads go on in WAL mode: the dashboard and task managers still see the run
+        assert requests.get(f"{c.url}/api/v1/runs/{run_id}", timeout=5).status_code == 200
+        assert locker.wait(timeout=20) == 0
+    finally:
+        if locker.poll() is None:
+            locker.kill()
+            locker.wait()
+    for proc in [*workers, tm]:
+        assert proc.alive(), f"{proc.name} gave up while the store was locked\n{proc.output()[-2000:]}"
+    c.finish(tm)
+    c.snapshot(run_id).assert_same_as(reference)

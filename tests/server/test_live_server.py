@@ -1,0 +1,52 @@
+"""The test helpers other parts use: a real HTTP server in-process, on either backend;
+and a smoke run of the load benchmark so it cannot rot."""
+
+from __future__ import annotations
+
+import importlib.util
+import uuid
+from pathlib import Path
+
+import pytest
+import requests
+
+from server.testing import live_server
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.mark.parametrize("backend", ["sqlite", "mongomock"])
+def test_full_cycle_over_http(tmp_path, backend):
+    url = f"sqlite:///{tmp_path}/m.db" if backend == "sqlite" else f"mongomock://live{uuid.uuid4().hex[:8]}"
+    with live_server(url, token="tok") as srv:
+        assert srv.startswith("http://127.0.0.1:") and srv.url == str(srv)
+        h = srv.headers()
+        api = f"{srv}/api/v1"
+        assert requests.get(f"{api}/runs", timeout=5).status_code == 401
+        run = requests.post(f"{api}/runs", json={"problem": {"kind": "benchmark", "function": "rosenbrock", "dimension": 2},
+                                                 "trials": 3, "seed": 1}, headers=h, timeout=5).json()  # fmt: skip
+        ids = requests.post(f"{api}/runs/{run['id']}/evaluations", json={"params": [[0.0, 0.0], [0.5, 0.5]], "batch_key": "g0"},
+                            headers=h, timeout=5).json()["ids"]  # fmt: skip
+        jobs = requests.post(f"{api}/jobs/claim", json={"worker_id": "w-1-0", "max_jobs": 10, "wait_s": 1}, headers=h, timeout=5).json()["jobs"]
+        assert len(jobs) == 6
+        for job in jobs:
+            r = requests.post(f"{api}/jobs/{job['job_id']}/result",
+                              json={"worker_id": "w-1-0", "fitness": float(job["trial"]) - job["params"][0]}, headers=h, timeout=5)  # fmt: skip
+            assert r.json() == {"accepted": True}
+        waited = requests.post(f"{api}/evaluations/wait", json={"ids": ids, "timeout_s": 5}, headers=h, timeout=10).json()
+        assert waited["pending"] == [] and [e["fitness"] for e in waited["done"]] == [0.0, -0.5]
+        hist = requests.get(f"{api}/runs/{run['id']}/history", headers=h, timeout=5).json()["generations"]
+        assert hist[0]["best"] == 0.0 and hist[0]["median"] == -0.25
+        assert srv.store.get_run(run["id"])["counts"]["done"] == 2
+
+
+def test_load_bench_smoke(tmp_path):
+    spec = importlib.util.spec_from_file_location("server_load", ROOT / "bench" / "server_load.py")
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    with live_server(f"sqlite:///{tmp_path}/m.db") as url:
+        for batched in (False, True):
+            result = bench.load_round(url, n_workers=4, jobs=60, batch=4, procs=2, batched=batched)
+            assert result["exactly_once"] and result["trials"] == 60 and result["trials_per_s"] > 0
+        h = bench.history_latency(url, f"sqlite:///{tmp_path}/m.db", 2000, 20)
+        assert h["evaluations"] == 2000 and h["history_median_ms"] > 0

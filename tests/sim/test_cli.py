@@ -1,0 +1,158 @@
+"""`modgait simulate` / `modgait robots` and the shared problem options."""
+
+from __future__ import annotations
+
+import json
+
+import click
+import pytest
+from click.testing import CliRunner
+
+from modgait.cli.problem_options import problem_from_options, problem_options, split_problem_options
+from modgait.cli.sim_cmd import robots, simulate
+
+
+def test_simulate_prints_trials_and_min(tmp_path) -> None:
+    res = CliRunner().invoke(
+        simulate,
+        [
+            "--robot",
+            "quadruped",
+            "--controller",
+            "cpg",
+            "--params",
+            "random",
+            "--seed",
+            "1",
+            "--trials",
+            "2",
+            "--duration",
+            "1",
+        ],
+    )
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.stdout)
+    assert out["dimension"] == 12 and len(out["params"]) == 12
+    assert [t["seed"] for t in out["trials"]] == [1, 2]
+    fits = [t["fitness"] for t in out["trials"]]
+    assert out["fitness"] == out["aggregate"]["min"] == min(fits)
+    assert "path" not in out["trials"][0]["metrics"]
+    assert out["problem"]["sim"]["duration_s"] == 1.0
+    # the same vector again from a file gives the same trial results
+    (tmp_path / "x.json").write_text(json.dumps(out["params"]))
+    again = CliRunner().invoke(
+        simulate,
+        ["--params", f"@{tmp_path / 'x.json'}", "--trials", "1", "--duration", "1", "--with-path"],
+    )
+    first = json.loads(again.stdout)["trials"][0]
+    assert first["fitness"] == out["trials"][0]["fitness"] and first["metrics"]["path"]
+
+
+def test_simulate_benchmark_and_bad_params() -> None:
+    res = CliRunner().invoke(
+        simulate,
+        ["--function", "sphere", "--dimension", "3", "--params", "[0, 0, 0]", "--trials", "1"],
+    )
+    assert res.exit_code == 0, res.output
+    assert json.loads(res.stdout)["fitness"] == 0.0
+    bad = CliRunner().invoke(
+        simulate, ["--function", "sphere", "--dimension", "3", "--params", "[0, 0]"]
+    )
+    assert bad.exit_code == 2 and "needs 3 values, got 2" in bad.output
+    bad = CliRunner().invoke(simulate, ["--params", "[0, 1"])
+    assert bad.exit_code == 2 and "JSON" in bad.output
+    bad = CliRunner().invoke(simulate, ["--robot", "octopus"])
+    assert bad.exit_code == 2 and "unknown preset" in bad.output
+
+
+def test_robots_lists_dimensions() -> None:
+    res = CliRunner().invoke(robots, ["--json"])
+    assert res.exit_code == 0
+    rows = {r["preset"]: r for r in json.loads(res.stdout)}
+    assert rows["quadruped"]["dimension"] == {"cpg": 12, "fourier": 20, "lsm": 20}
+    assert rows["quadruped"]["dofs"] == 4
+    assert set(rows) >= {"snake", "cross", "hexapod", "snake (vertebra)"}
+    table = CliRunner().invoke(robots, [])
+    assert "quadruped" in table.output and "fourier" in table.output
+
+
+def _options(args: list[str]) -> dict:
+    @click.command()
+    @problem_options
+    @click.option("--seed", type=int, default=1)
+    def cmd(seed: int, **kw: object) -> None:
+        problem_kw, rest = split_problem_options(kw)
+        assert rest == {}
+        click.echo(json.dumps(problem_from_options(**problem_kw)))
+
+    res = CliRunner().invoke(cmd, args)
+    if res.exit_code != 0:
+        raise click.UsageError(res.output)
+    return json.loads(res.stdout)
+
+
+def test_problem_options_build_problems(tmp_path) -> None:
+    p = _options(
+        [
+            "--robot",
+            "snake",
+            "--segments",
+            "6",
+            "--joint",
+            "vertebra",
+            "--controller",
+            "fourier",
+            "--harmonics",
+            "3",
+            "--duration",
+            "5",
+            "--control-hz",
+            "30",
+            "--servo",
+            "pid",
+            "--no-perturbation",
+        ]
+    )
+    assert p["robot"] == {"preset": "snake", "segments": 6, "joint": "vertebra"}
+    assert p["controller"]["harmonics"] == 3
+    assert (
+        p["sim"]["duration_s"] == 5.0
+        and p["sim"]["control_hz"] == 30.0
+        and p["sim"]["servo"] == "pid"
+    )
+    assert p["sim"]["perturbation"]["enabled"] is False
+    assert _options(["--function", "rosenbrock", "--dimension", "7"]) == {
+        "kind": "benchmark",
+        "function": "rosenbrock",
+        "dimension": 7,
+    }
+    tree = {
+        "type": "core",
+        "children": {"front": {"type": "hinge", "children": {"front": {"type": "block"}}}},
+    }
+    (tmp_path / "robot.json").write_text(json.dumps(tree))
+    p = _options(
+        ["--robot", f"@{tmp_path / 'robot.json'}", "--controller", "lsm", "--neurons", "7"]
+    )
+    assert p["robot"]["body"]["type"] == "core" and p["controller"]["neurons"] == 7
+    whole = {"kind": "benchmark", "function": "sphere", "dimension": 2}
+    assert _options(["--problem", json.dumps(whole), "--robot", "snake"]) == whole
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--robot", "quadruped", "--segments", "3"], "snake preset only"),
+        (["--controller", "cpg", "--harmonics", "3"], "does not apply to the cpg controller"),
+        (["--control-hz", "1000"], "control_hz"),
+        (["--problem", '{"kind": "benchmark"}'], "function"),
+    ],
+)
+def test_problem_options_errors(args: list[str], message: str) -> None:
+    with pytest.raises(click.UsageError, match=message):
+        _options(args)
+
+
+def test_problem_from_options_ignores_other_keywords() -> None:
+    p = problem_from_options(robot="cross", controller="fourier", seed=3, out="x.gif")
+    assert p["robot"] == {"preset": "cross"} and p["controller"]["type"] == "fourier"
