@@ -66,9 +66,9 @@ services:
       mongo:
         condition: service_healthy
     restart: unless-stopped
-    # Long polls (jobs/claim, evaluations/wait) are answered within 60 s at the latest;
-    # give in-flight requests that long to finish on `docker compose stop`.
-    stop_grace_period: 65s
+    # gunicorn lets requests in flight finish for up to 10 s after SIGTERM (clients
+    # repeat a long poll that was cut short); then compose may kill it.
+    stop_grace_period: 15s
     healthcheck:
       # python:3.11-slim has no curl; /health needs no token and reports the store.
       test:
@@ -96,8 +96,8 @@ services:
       server:
         condition: service_healthy
     restart: unless-stopped
-    # A worker abandons its current trial on SIGTERM; its lease then lets another
-    # worker redo it, so nothing is lost even when this grace period runs out.
+    # On SIGTERM a worker finishes its current trials and exits; if this grace period
+    # runs out first, their leases expire and other workers redo them: nothing is lost.
     stop_grace_period: 30s
 
   taskmanager:

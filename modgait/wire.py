@@ -11,6 +11,7 @@ controllers); here it is a JSON object.
 
 from __future__ import annotations
 
+import json
 import math
 from typing import Annotated, Any, Literal
 
@@ -32,6 +33,8 @@ MAX_TIMEOUT_S = 60.0  # evaluations/wait long poll cap
 MAX_TRIALS = 20
 MAX_SEED = 2**31 - 1
 MAX_ERROR_CHARS = 4000
+MAX_METRICS_BYTES = 1024 * 1024  # a 200-point path is ~6 KB
+MAX_INT = 2**63 - 1  # SQLite INTEGER and BSON int64: larger ints would crash the store (500)
 
 RunStatus = Literal["created", "running", "finished", "cancelled", "failed"]
 EvalStatus = Literal["pending", "running", "done", "failed"]
@@ -53,12 +56,15 @@ Vector = Annotated[list[float], Field(min_length=1, max_length=100_000)]
 
 
 def check_json_finite(value: Any, where: str = "value") -> Any:
-    """Raise ValueError if a JSON structure holds NaN or an infinity anywhere."""
+    """Raise ValueError if a JSON structure holds NaN, an infinity or an integer beyond
+    64 bits (which neither SQLite nor BSON can store) anywhere."""
     stack = [value]
     while stack:
         item = stack.pop()
         if isinstance(item, float) and not math.isfinite(item):
             raise ValueError(f"{where} must hold only finite numbers")
+        if isinstance(item, int) and not -MAX_INT - 1 <= item <= MAX_INT:
+            raise ValueError(f"{where} must hold only integers of at most 64 bits")
         if isinstance(item, dict):
             stack.extend(item.values())
         elif isinstance(item, list):
@@ -107,8 +113,8 @@ class AlgorithmSpec(_Body):
 
 
 class BudgetSpec(_Body):
-    max_evaluations: Annotated[int, Field(ge=1)] | None = None
-    max_generations: Annotated[int, Field(ge=1)] | None = None
+    max_evaluations: Annotated[int, Field(ge=1, le=MAX_INT)] | None = None
+    max_generations: Annotated[int, Field(ge=1, le=MAX_INT)] | None = None
 
 
 class RunCreate(_Body):
@@ -123,7 +129,7 @@ class RunCreate(_Body):
 
 class RunPatch(_Body):
     status: RunStatus | None = None
-    generation: Annotated[int, Field(ge=0)] | None = None
+    generation: Annotated[int, Field(ge=0, le=MAX_INT)] | None = None
 
     @model_validator(mode="after")
     def _something(self) -> RunPatch:
@@ -194,7 +200,7 @@ class ExportQuery(_Query):
 
 # -------------------------------------------------------------- evaluations
 class EvaluationsCreate(_Body):
-    generation: Annotated[int, Field(ge=0)] = 0
+    generation: Annotated[int, Field(ge=0, le=MAX_INT)] = 0
     batch_key: BatchKey | None = None
     params: Annotated[list[Vector], Field(min_length=1, max_length=MAX_BATCH)]
 
@@ -234,7 +240,7 @@ class EvaluationList(_Out):
 
 
 class EvaluationsQuery(_Query):
-    generation: Annotated[int, Field(ge=0)] | None = None
+    generation: Annotated[int, Field(ge=0, le=MAX_INT)] | None = None
     status: EvalStatus | None = None
     sort: EvalSort = "index"
     limit: Annotated[int, Field(ge=1, le=1000)] = 100
@@ -302,6 +308,8 @@ class _Outcome(_Body):
     @field_validator("metrics")
     @classmethod
     def _finite(cls, value: dict[str, Any] | None) -> dict[str, Any] | None:
+        if value is not None and len(json.dumps(value, separators=(",", ":"))) > MAX_METRICS_BYTES:
+            raise ValueError(f"metrics are limited to {MAX_METRICS_BYTES} bytes of JSON")
         return check_json_finite(value, "metrics")
 
     @model_validator(mode="after")
@@ -384,7 +392,7 @@ class Health(_Out):
 class LegacyPostParams(_Body):
     params: Vector
     optim_problem: Annotated[str, StringConstraints(pattern=LEGACY_PROBLEM_PATTERN)]
-    optim_run: Annotated[int, Field(ge=0)] = 0
+    optim_run: Annotated[int, Field(ge=0, le=MAX_INT)] = 0
 
 
 REQUEST_MODELS: tuple[type[BaseModel], ...] = (

@@ -34,8 +34,6 @@ class StoreHolder:
             if self._store is None:
                 try:
                     self._store = open_store(self.url, **self._kwargs)
-                except StoreUnavailable:
-                    raise
                 except OSError as exc:
                     raise StoreUnavailable(f"cannot open store: {exc}") from exc
                 log.info("store opened %s", redact_url(self.url))

@@ -86,7 +86,7 @@ class Heartbeater(threading.Thread):
         self._halt.set()
         self._wake.set()
         if self.is_alive():
-            self.join(timeout=10)
+            self.join(timeout=2)  # a daemon thread: never hold the exit up for long
 
     def run(self) -> None:
         client = self._make_client()

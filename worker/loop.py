@@ -55,7 +55,8 @@ class WorkerConfig:
 
     Attributes:
         batch: jobs claimed per request; small, so that work spreads over all workers.
-        wait_s: long-poll wait of a claim (server caps it at 30 s).
+        wait_s: long-poll wait of a claim (server caps it at 30 s); also the longest a warm
+            shutdown of an idle worker takes.
         run_id: only take jobs of this run.
         max_jobs: exit after this many trials (None: no limit).
         idle_exit_s: exit after this long without any job (None: never).
@@ -65,7 +66,7 @@ class WorkerConfig:
     """
 
     batch: int = 2
-    wait_s: float = 20.0
+    wait_s: float = 10.0
     run_id: str | None = None
     max_jobs: int | None = None
     idle_exit_s: float | None = None
@@ -156,11 +157,9 @@ class Worker:
         try:
             while not self._stopping():
                 self._deliver()
-                jobs = self._claim()
-                for n, job in enumerate(jobs):
-                    if self._stopping():
-                        self._abandon(jobs[n:])
-                        break
+                # Jobs already claimed are finished even after a warm shutdown request:
+                # abandoning them would leave them leased to nobody until the lease ends.
+                for job in self._claim():
                     self._perform(job)
                     self._deliver()
                 self._status_line()
@@ -204,26 +203,28 @@ class Worker:
         if self.config.max_jobs is not None:
             want = min(want, self.config.max_jobs - self.stats.done - self.stats.failed)
         wait_s = self.config.wait_s
+        if self.shutdown.requested.is_set():
+            return []
         if self.config.idle_exit_s is not None:
             wait_s = max(0.0, min(wait_s, self.config.idle_exit_s - (time.monotonic() - self._last_job)))
         self._current = "waiting for jobs"
-        self.shutdown.idle = True  # a signal during the long poll interrupts it at once
+        self.shutdown.claiming = True
         try:
             answer = self._client.claim_jobs(
                 self.worker_id, want, wait_s, self.config.run_id, host=self.host
             )
         except ServerUnavailable as err:
-            self.shutdown.idle = False
+            self.shutdown.claiming = False
             self._server_away(err)
             return []
         except ApiError as err:
-            self.shutdown.idle = False
+            self.shutdown.claiming = False
             if err.status in (400, 401, 403, 404):
                 raise FatalWorkerError(f"server refuses this worker: {err}") from err
             self._server_away(err)
             return []
         finally:
-            self.shutdown.idle = False
+            self.shutdown.claiming = False
         self._server_back()
         jobs = answer["jobs"]
         retry_after = answer.get("retry_after_s")
@@ -256,11 +257,7 @@ class Worker:
     def _pause(self, seconds: float, why: str) -> None:
         """Sleep, but wake up at once for a shutdown."""
         self._current = why
-        self.shutdown.idle = True
-        try:
-            self.shutdown.requested.wait(seconds)
-        finally:
-            self.shutdown.idle = False
+        self.shutdown.requested.wait(seconds)
 
     def _server_back(self) -> None:
         if self._away_since is not None:
@@ -271,11 +268,6 @@ class Worker:
             )
         self._away_since = None
         self._failures = 0
-
-    def _abandon(self, jobs: list[dict[str, Any]]) -> None:
-        for job in jobs:
-            self._heartbeat.release(job["job_id"])
-            log.info("job %s left unstarted; its lease will expire", job["job_id"])
 
     # -- running one trial ------------------------------------------------------------
 

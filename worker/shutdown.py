@@ -1,6 +1,11 @@
 """Signal handling for a worker process, as in rq: the first SIGTERM/SIGINT asks for a
-warm shutdown (finish the current job, post its result, exit); the second one is a cold
-shutdown (abandon the current job at once; its lease expires and another worker takes it).
+warm shutdown (finish the jobs already claimed, post their results, exit); the second one
+is a cold shutdown (abandon them at once; their leases expire and other workers take them).
+
+Unlike rq's blocking pop on Redis, an HTTP long poll cannot be withdrawn: the server would
+still hand jobs to a claim whose worker stopped listening, and they would sit leased to
+nobody until the lease expires. So a warm shutdown never interrupts a claim in flight; it
+waits for its answer (at most the claim's wait) and finishes whatever that answer brought.
 """
 
 from __future__ import annotations
@@ -24,19 +29,19 @@ class ColdShutdown(BaseException):
 class Shutdown:
     """Shared stop state of one worker process.
 
-    `requested` is set by the first signal (or by `request()`); while the worker is `idle`
-    (waiting for work or backing off) the first signal already interrupts it, because there
-    is nothing to finish.
+    `requested` is set by the first signal (or by `request()`); pauses of the worker wait
+    on it, so they end at once. `claiming` is set while a claim is in flight, only to tell
+    the user why the worker does not stop immediately.
     """
 
     def __init__(self) -> None:
         self.requested = threading.Event()
         self.signals = 0
-        self.idle = False
+        self.claiming = False
 
     def request(self, reason: str = "requested") -> None:
         if not self.requested.is_set():
-            log.info("warm shutdown (%s): finishing the current job, then exiting", reason)
+            log.info("warm shutdown (%s): finishing the claimed jobs, then exiting", reason)
         self.requested.set()
 
     def install(self, signums: tuple[int, ...] = (signal.SIGTERM, signal.SIGINT)) -> None:
@@ -49,9 +54,9 @@ class Shutdown:
         name = signal.Signals(signum).name
         if self.signals == 1:
             self.request(name)
-            if self.idle:
-                raise ColdShutdown(name)
+            if self.claiming:
+                log.info("waiting for the claim in flight to answer (send %s again to quit now)", name)
         else:
-            log.warning("cold shutdown (second %s): abandoning the current job", name)
+            log.warning("cold shutdown (second %s): abandoning the claimed jobs", name)
             self.requested.set()
             raise ColdShutdown(name)

@@ -23,8 +23,8 @@ from modgait.client import DEFAULT_SERVER
 @click.option("--run-id", default=None, help="Only take jobs of this run.")
 @click.option("--batch", type=click.IntRange(1, 64), default=2, show_default=True,
               help="Jobs claimed per request by each process.")
-@click.option("--wait", "wait_s", type=click.FloatRange(0, 30), default=20.0, show_default=True,
-              help="Long-poll wait of a claim, in seconds.")
+@click.option("--wait", "wait_s", type=click.FloatRange(0, 30), default=10.0, show_default=True,
+              help="Long-poll wait of a claim, in seconds (an idle worker stops within it).")
 @click.option("--idle-exit", "idle_exit_s", type=click.FloatRange(min=0), default=None,
               help="Exit after this many seconds without a job (default: never).")
 @click.option("--status-every", "status_s", type=click.FloatRange(min=1), default=60.0,
@@ -47,8 +47,9 @@ def worker(
     """Pull trials from the task server, simulate them and post the results.
 
     Needs only the server URL (and its token, if it has one); start it on as many
-    machines as you like. The first Ctrl-C / SIGTERM finishes the current trials and
-    exits, a second one abandons them (their leases expire and other workers retry them).
+    machines as you like. The first Ctrl-C / SIGTERM finishes the trials already claimed
+    (a --batch per process) and exits, a second one abandons them at once (their leases
+    expire and other workers retry them).
     """
     from worker import PoolConfig, WorkerConfig, run_workers
     from worker.pool import LOG_FORMAT

@@ -20,7 +20,11 @@ def claim_jobs():
     def claim() -> list | None:
         return st.claim(body.worker_id, max_jobs=body.max_jobs, run_id=body.run_id, host=body.host) or None
 
-    jobs = claim()
+    def claim_if_any() -> list | None:
+        # waiting claims re-check with a read first: idle workers cost no write transactions
+        return claim() if st.has_claimable(run_id=body.run_id) else None
+
+    jobs = claim()  # always once: it also records the worker as seen
     if jobs is None and wait > 0:
         with srv.slots.slot() as got:
             if not got:
@@ -30,7 +34,7 @@ def claim_jobs():
                 resp = jsonify({"jobs": [], "retry_after_s": retry})
                 resp.headers["Retry-After"] = str(max(1, round(retry)))
                 return resp
-            jobs = srv.jobs_changed.wait_for(claim, wait, max_poll_s=current_app.config["CLAIM_POLL_MAX_S"])
+            jobs = srv.jobs_changed.wait_for(claim_if_any, wait, max_poll_s=current_app.config["CLAIM_POLL_MAX_S"])
     return jsonify({"jobs": jobs or []})
 
 

@@ -173,6 +173,12 @@ class Store(ABC):
         ``run_id`` is given), reclaiming expired leases first. Records the worker as seen.
         Returns Jobs (possibly none); never waits."""
 
+    def has_claimable(self, *, run_id: str | None = None, pool: str = DEFAULT_POOL) -> bool:
+        """Cheap read-only hint for long polls: might a ``claim`` get something now (a
+        pending job, or an expired lease)? May say True wrongly, never False wrongly
+        except for races a later re-check resolves. The default always says True."""
+        return True
+
     @abstractmethod
     def heartbeat(self, job_id: str, worker_id: str) -> str:
         """Extend the lease. Returns the new ``lease_expires_at``. Raises ``NotFound``,

@@ -100,12 +100,6 @@ def decode_cursor(cursor: str, fields: dict[str, tuple[type, ...]]) -> dict[str,
     return state
 
 
-def median_of_sorted(values: Sequence[float]) -> float:
-    n = len(values)
-    mid = n // 2
-    return float(values[mid]) if n % 2 else float((values[mid - 1] + values[mid]) / 2)
-
-
 def cumulative_best(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
     """Add ``best_so_far`` (running max of ``best``) to generation rows sorted by generation."""
     out = []
@@ -119,8 +113,11 @@ def cumulative_best(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
 F = TypeVar("F", bound=Callable[..., Any])
 
 
-def translate_errors(driver_errors: tuple[type[BaseException], ...]) -> Callable[[type], type]:
-    """Class decorator: every public method turns ``driver_errors`` into ``StoreUnavailable``.
+def translate_errors(
+    driver_errors: tuple[type[BaseException], ...], bugs: tuple[type[BaseException], ...] = ()
+) -> Callable[[type], type]:
+    """Class decorator: every public method turns ``driver_errors`` into ``StoreUnavailable``,
+    except ``bugs`` (e.g. a constraint violation: our mistake, not an outage; it stays a 500).
 
     Generators are wrapped too, so a failure while streaming an export is translated.
     Our own ``StoreError``\\ s pass through untouched.
@@ -133,7 +130,7 @@ def translate_errors(driver_errors: tuple[type[BaseException], ...]) -> Callable
             def gen_wrapper(*args: Any, **kwargs: Any) -> Any:
                 try:
                     yield from fn(*args, **kwargs)
-                except StoreError:
+                except (StoreError, *bugs):
                     raise
                 except driver_errors as exc:
                     raise StoreUnavailable(f"store unavailable: {type(exc).__name__}") from exc
@@ -144,7 +141,7 @@ def translate_errors(driver_errors: tuple[type[BaseException], ...]) -> Callable
         def wrapper(*args: Any, **kwargs: Any) -> Any:
             try:
                 return fn(*args, **kwargs)
-            except StoreError:
+            except (StoreError, *bugs):
                 raise
             except driver_errors as exc:
                 raise StoreUnavailable(f"store unavailable: {type(exc).__name__}") from exc

@@ -151,3 +151,22 @@ def test_interpolation_semantics(kit: Any) -> None:
     with pytest.raises(kit.MissingVariable, match="needed"):
         kit.interpolate("${B:?needed}", env)
     assert not re.search(r"\$\{", str(kit.interpolate_tree({"a": ["${A}"]}, env)))
+
+
+def test_server_healthcheck_command_works(compose: dict[str, Any], tmp_path: Any) -> None:
+    """Run the server's healthcheck as written (with this interpreter as `python`, and the
+    live test server's port): healthy while the server answers, failing once it is gone."""
+    import subprocess
+    import sys
+
+    from server.testing import live_server
+
+    test = compose["services"]["server"]["healthcheck"]["test"]
+    assert test[:2] == ["CMD", "python"]
+    argv = [sys.executable, *test[2:]]
+    with live_server(f"sqlite:///{tmp_path}/h.db", token="t0ken") as url:
+        port = url.rsplit(":", 1)[1]
+        live = [arg.replace("127.0.0.1:8642", f"127.0.0.1:{port}") for arg in argv]
+        assert live != argv, "the healthcheck names the server's port"
+        assert subprocess.run(live, capture_output=True, timeout=30).returncode == 0
+    assert subprocess.run(live, capture_output=True, timeout=30).returncode != 0

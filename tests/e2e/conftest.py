@@ -90,9 +90,10 @@ def store_url(tmp_path) -> str:
 
 
 @pytest.fixture
-def server(store_url, tmp_path) -> Iterator[Any]:
+def server(store_url, tmp_path, procs) -> Iterator[Any]:
     with server_process(store_url, lease_s=5, log_path=str(tmp_path / "server.log")) as url:
         yield url
+        procs.stop_all()  # clients first, so that no long poll holds the server's shutdown up
 
 
 @pytest.fixture

@@ -172,3 +172,23 @@ def test_loopback_without_token_starts(tmp_path: Path) -> None:
     finally:
         proc.terminate()
         proc.wait(timeout=10)
+
+
+def test_token_never_in_the_server_process_output(tmp_path: Path, token: str) -> None:
+    """The real `modgait server` (gunicorn, debug logging): banner, event log and error
+    log never show the token, whatever the clients send."""
+    from server.testing import server_process
+
+    log = tmp_path / "server.log"
+    with server_process(f"sqlite:///{tmp_path}/p.db", token=token, extra_args=["--log-level", "debug"],
+                        log_path=str(log)) as url:
+        good = {"Authorization": f"Bearer {token}"}
+        run = requests.post(f"{url}/api/v1/runs", headers=good, timeout=10,
+                            json={"problem": {"kind": "benchmark", "function": "sphere", "dimension": 2}})
+        assert run.status_code == 201
+        requests.get(f"{url}/api/v1/runs", headers={"Authorization": f"Bearer {token}-wrong"}, timeout=10)
+        requests.get(f"{url}/api/v1/runs?token={token}", headers=good, timeout=10)  # 400: unknown query parameter
+        requests.get(f"{url}/api/v1/evaluations/nosuch", headers=good, timeout=10)
+    text = log.read_text()
+    assert "auth:  on" in text and "store:" in text, text[:500]
+    assert token not in text and token[:12] not in text

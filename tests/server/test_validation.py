@@ -105,6 +105,11 @@ def test_body_over_hard_limit(app, client, error_of):
     error_of(client.post("/api/v1/runs", data=b"x" * 5000, content_type="application/json"), 413, "payload_too_large")
 
 
+def test_huge_metrics_refused(client, ids, error_of):
+    body = {"worker_id": "w-1-0", "fitness": 1.0, "metrics": {"path": [[0.123456, 0.123456, 0.123456]] * 60_000}}
+    error_of(client.post(f"/api/v1/jobs/{ids['job']}/result", json=body), 400, "invalid_body")
+
+
 def test_huge_lists_refused(client, ids, error_of):
     error_of(client.post("/api/v1/evaluations/wait", json={"ids": ["a"] * 10_001}), 400, "invalid_body")
 

@@ -11,6 +11,7 @@ import os
 import uuid
 from collections.abc import Callable, Iterator
 from typing import Any
+from urllib.parse import urlsplit, urlunsplit
 
 import pytest
 
@@ -40,7 +41,9 @@ def _mongo_store(**kwargs: Any) -> tuple[Store, Callable[[], None]]:
 
     client = pymongo.MongoClient(MONGO_URI, serverSelectionTimeoutMS=3000)
     name = f"modgait_test_{uuid.uuid4().hex[:12]}"
-    store = MongoStore(client, name, url=f"{MONGO_URI} ({name})", **kwargs)
+    parts = urlsplit(MONGO_URI)
+    url = urlunsplit((parts.scheme, parts.netloc, f"/{name}", parts.query, ""))  # openable by other processes
+    store = MongoStore(client, name, url=url, **kwargs)
 
     def cleanup() -> None:
         client.drop_database(name)

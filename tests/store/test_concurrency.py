@@ -107,8 +107,9 @@ def _process_main(url, worker, queue, start):
     store.close()
 
 
-def test_processes_on_one_sqlite_file_claim_every_job_once(store_factory):
-    store = store_factory("sqlite")
+@pytest.mark.parametrize("backend_name", ["sqlite", "mongo"])
+def test_processes_claim_every_job_once(store_factory, backend_name):
+    store = store_factory(backend_name)
     run = store.create_run({**SPEC, "trials": 2})
     store.add_evaluations(run["id"], generation=0, params=[[i / 100, 0.0] for i in range(60)])
     ctx = mp.get_context("fork")

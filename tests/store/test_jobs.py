@@ -213,3 +213,15 @@ def test_batched_results_report_each_outcome(store, make_run):
     assert store.post_results("w-1-0", items[:1]) == [{"job_id": jobs[0]["job_id"], "accepted": False, "error": None}]
     assert store.get_evaluation(jobs[0]["evaluation_id"])["fitness"] == 1.0
     assert store.get_evaluation(other["evaluation_id"])["status"] == "running"
+
+
+def test_has_claimable_hint(store, make_run, clock):
+    run = make_run(trials=1)
+    assert not store.has_claimable()
+    store.add_evaluations(run["id"], generation=0, params=[V])
+    assert store.has_claimable() and store.has_claimable(run_id=run["id"])
+    assert not store.has_claimable(run_id="other") and not store.has_claimable(pool="legacy:x")
+    store.claim("w-1-0")
+    assert not store.has_claimable()
+    clock.advance(61)
+    assert store.has_claimable()  # an expired lease can be reclaimed

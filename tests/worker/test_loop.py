@@ -185,8 +185,10 @@ def test_warm_shutdown_finishes_current_job():
 
     worker.evaluate = slow
     stats = worker.work()
-    assert stats.done == 1
-    assert list(srv.results) == ["j0"]  # the current job finished and was delivered
+    # the claimed batch (j0, j1) is finished and delivered, nothing more is claimed
+    assert stats.done == 2
+    assert list(srv.results) == ["j0", "j1"]
+    assert len(srv.pending) == 3
 
 
 def test_heartbeats_sent_while_simulating():
@@ -262,7 +264,29 @@ def test_second_signal_abandons_current_job(usr1):
     assert stats.done == 0 and not srv.results  # abandoned, nothing half-baked posted
 
 
-def test_first_signal_while_waiting_for_work_exits_at_once(usr1):
+def test_first_signal_lets_the_claim_in_flight_answer_and_runs_what_it_brought(usr1):
+    import os
+    import signal
+
+    srv = FakeServer(2)
+    client = srv.client()
+    real_claim = client.claim_jobs
+
+    def slow_claim(*a, **kw):
+        time.sleep(0.5)  # a long poll in flight when the signal comes
+        return real_claim(*a, **kw)
+
+    client.claim_jobs = slow_claim
+    worker = Worker(lambda: client, "h-1-0", WorkerConfig(wait_s=20, batch=2, backoff=QUICK),
+                    evaluate=sphere, shutdown=usr1)
+    threading.Timer(0.1, os.kill, (os.getpid(), signal.SIGUSR1)).start()
+    stats = worker.work()
+    # the server handed out j0 and j1 to this claim: they must not be stranded
+    assert stats.done == 2 and sorted(srv.results) == ["j0", "j1"]
+    assert srv.claims == 1
+
+
+def test_second_signal_during_a_claim_exits_at_once(usr1):
     import os
     import signal
 
@@ -270,13 +294,14 @@ def test_first_signal_while_waiting_for_work_exits_at_once(usr1):
     client = srv.client()
 
     def blocking_claim(*a, **kw):
-        time.sleep(5)  # a long poll in flight
+        time.sleep(5)
         return {"jobs": [], "retry_after_s": None}
 
     client.claim_jobs = blocking_claim
     worker = Worker(lambda: client, "h-1-0", WorkerConfig(wait_s=20, backoff=QUICK),
                     evaluate=sphere, shutdown=usr1)
-    threading.Timer(0.2, os.kill, (os.getpid(), signal.SIGUSR1)).start()
+    threading.Timer(0.1, os.kill, (os.getpid(), signal.SIGUSR1)).start()
+    threading.Timer(0.3, os.kill, (os.getpid(), signal.SIGUSR1)).start()
     started = time.monotonic()
     worker.work()
     assert time.monotonic() - started < 2

@@ -46,7 +46,7 @@ INDEXES: dict[str, list[tuple[list[tuple[str, int]], dict[str, Any]]]] = {
 }
 
 
-@translate_errors((pymongo.errors.PyMongoError,))
+@translate_errors((pymongo.errors.PyMongoError,), bugs=(pymongo.errors.DuplicateKeyError,))
 class MongoStore(RunsMixin, EvaluationsMixin, JobsMixin, ArtifactsMixin, Store):
     """Store in a MongoDB database.
 

@@ -245,12 +245,13 @@ class EvaluationsMixin:
         # the median is picked inside the database; only one row per generation comes back
         pipeline = [
             {"$match": {"run_id": run_id, "status": "done"}},
+            {"$project": {"_id": 0, "generation": 1, "fitness": 1}},  # sort two numbers, not documents
             {"$sort": {"generation": 1, "fitness": 1}},
             {"$group": {"_id": "$generation", "n": {"$sum": 1}, "best": {"$max": "$fitness"},
                         "worst": {"$min": "$fitness"}, "mean": {"$avg": "$fitness"}, "fs": {"$push": "$fitness"}}},
             {"$project": {"n": 1, "best": 1, "worst": 1, "mean": 1,
-                          "lo": {"$arrayElemAt": ["$fs", {"$floor": {"$divide": [{"$subtract": ["$n", 1]}, 2]}}]},
-                          "hi": {"$arrayElemAt": ["$fs", {"$floor": {"$divide": ["$n", 2]}}]}}},
+                          "lo": {"$arrayElemAt": ["$fs", {"$toInt": {"$floor": {"$divide": [{"$subtract": ["$n", 1]}, 2]}}}]},
+                          "hi": {"$arrayElemAt": ["$fs", {"$toInt": {"$floor": {"$divide": ["$n", 2]}}}]}}},
             {"$sort": {"_id": 1}},
         ]  # fmt: skip
         rows = [

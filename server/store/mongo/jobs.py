@@ -84,6 +84,14 @@ class JobsMixin:
             )
         return [job_record(job, params[job["evaluation_id"]], self._problem(job["run_id"])) for job in jobs]
 
+    def has_claimable(self, *, run_id: str | None = None, pool: str = DEFAULT_POOL) -> bool:
+        query: dict[str, Any] = {"pool": pool, "status": "pending"}
+        if run_id is not None:
+            query["run_id"] = run_id
+        if self._jobs.count_documents(query, limit=1):
+            return True
+        return bool(self._jobs.count_documents({"status": "running", "lease_expires_at": {"$lt": self.clock()}}, limit=1))
+
     def _problem(self, run_id: str) -> Any:
         text = self._problems.get(run_id)
         if text is None:

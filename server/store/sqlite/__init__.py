@@ -15,7 +15,7 @@ from .jobs import JobsMixin
 from .runs import RunsMixin
 
 
-@translate_errors((sqlite3.OperationalError, sqlite3.DatabaseError))
+@translate_errors((sqlite3.DatabaseError,), bugs=(sqlite3.IntegrityError, sqlite3.ProgrammingError))
 class SqliteStore(RunsMixin, EvaluationsMixin, JobsMixin, ArtifactsMixin, Store):
     """Store in one SQLite file (WAL mode; safe for several processes on one machine).
 

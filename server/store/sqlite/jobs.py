@@ -81,6 +81,19 @@ class JobsMixin:
             )
         return records
 
+    def has_claimable(self, *, run_id: str | None = None, pool: str = DEFAULT_POOL) -> bool:
+        conn = self._db.conn()
+        if run_id is not None:
+            pending = conn.execute(
+                "SELECT 1 FROM jobs WHERE run_id = ? AND status = 'pending' AND pool = ? LIMIT 1", (run_id, pool)
+            ).fetchone()
+        else:
+            pending = conn.execute("SELECT 1 FROM jobs WHERE pool = ? AND status = 'pending' LIMIT 1", (pool,)).fetchone()
+        expired = conn.execute(
+            "SELECT 1 FROM jobs WHERE status = 'running' AND lease_expires_at < ? LIMIT 1", (self.clock(),)
+        ).fetchone()
+        return pending is not None or expired is not None
+
     def _problem(self, conn: sqlite3.Connection, run_id: str) -> Any:
         # a run's problem never changes: cache its text instead of re-reading it for every job
         text = self._problems.get(run_id)

@@ -1,0 +1,60 @@
+"""Read a grid's finished runs back from the server: fitness histories (CSV export), the
+best evaluation of each run, and the time span the runs took."""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from modgait.client import ApiClient
+from taskmanager.experiment.aggregate import RunHistory, parse_export_csv
+from taskmanager.experiment.execute import runs_by_name
+from taskmanager.experiment.grid import Cell
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class Collected:
+    histories: list[RunHistory] = field(default_factory=list)
+    missing: list[Cell] = field(default_factory=list)  # not finished (yet)
+    first_created: str | None = None
+    last_updated: str | None = None
+    problems: dict[str, dict[str, Any]] = field(default_factory=dict)  # controller -> problem
+
+
+def collect(client: ApiClient, cells: Sequence[Cell]) -> Collected:
+    runs = runs_by_name(client, [c.name for c in cells])
+    out = Collected()
+    for cell in cells:
+        run = runs.get(cell.name)
+        if run is None or run["status"] != "finished":
+            out.missing.append(cell)
+            continue
+        text = b"".join(client.export(run["id"], "csv")).decode()
+        history = RunHistory(cell.name, cell.controller, cell.method, cell.seed, parse_export_csv(text),
+                             run_id=run["id"])
+        best = client.best(run["id"])
+        if best is not None:
+            history.best_params = [float(x) for x in best["params"]]
+            trials = best.get("trials") or []
+            history.best_trial_seeds = [int(t["seed"]) for t in trials]
+            history.trial_wall_s = [float(w) for w in (_wall(t) for t in trials) if w is not None]
+        out.histories.append(history)
+        out.problems.setdefault(cell.controller, run["problem"])
+        created, updated = str(run.get("created_at") or ""), str(run.get("updated_at") or "")
+        if created and (out.first_created is None or created < out.first_created):
+            out.first_created = created
+        if updated and (out.last_updated is None or updated > out.last_updated):
+            out.last_updated = updated
+    log.info("collected %d finished runs, %d missing", len(out.histories), len(out.missing))
+    return out
+
+
+def _wall(trial: dict[str, Any]) -> float | None:
+    value = trial.get("wall_time_s")
+    if value is None:
+        value = (trial.get("metrics") or {}).get("wall_time_s")
+    return None if value is None else float(value)

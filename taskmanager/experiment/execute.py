@@ -1,0 +1,172 @@
+"""Resumable execution of a grid: several task managers at once, each in its own thread
+with its own API client, so the workers stay busy while one GA waits for its slowest trial.
+
+For every cell the server's runs are looked up by the cell's deterministic name:
+a finished run is reused as it is, a created/running one is resumed (the driver replays
+its stored generations, so no evaluation is computed twice), and a missing one is created.
+A cancelled or failed run with that name is reported and left alone (delete it or change
+the grid to redo it).
+"""
+
+from __future__ import annotations
+
+import logging
+import queue
+import threading
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from typing import Any
+
+from modgait.client import ApiClient, ApiError
+from taskmanager.driver import DriverError, GenerationReport
+from taskmanager.experiment.grid import Cell
+
+log = logging.getLogger(__name__)
+
+_TERMINAL_BAD = ("cancelled", "failed")
+
+
+@dataclass
+class Outcome:
+    cell: Cell
+    action: str  # "reused" | "resumed" | "created" | "skipped" | "error"
+    run_id: str | None
+    status: str | None
+    evaluations: int = 0
+    best_fitness: float | None = None
+    wall_s: float = 0.0
+    message: str = ""
+
+
+def runs_by_name(client: ApiClient, names: Iterable[str]) -> dict[str, dict[str, Any]]:
+    """The server's run for each wanted name. With duplicates (e.g. a run created twice
+    by hand) a finished run wins, then a live one, then the newest."""
+    wanted = set(names)
+    rank = {"finished": 3, "running": 2, "created": 2}
+    found: dict[str, dict[str, Any]] = {}
+    for run in client.iter_runs():
+        name = run.get("name")
+        if name not in wanted:
+            continue
+        old = found.get(name)
+        key = (rank.get(run["status"], 0), str(run.get("created_at") or ""))
+        if old is None or key > (rank.get(old["status"], 0), str(old.get("created_at") or "")):
+            found[name] = run
+    return found
+
+
+class GridExecutor:
+    """Runs cells through a server with `concurrency` task managers at a time.
+
+    Args:
+        make_client: a fresh ApiClient (one per thread: a requests session is not shared).
+        on_outcome: called (from the main thread) once per finished cell.
+        on_tick: called every `tick_s` seconds with (finished cells, total cells,
+            evaluations done in this session).
+    """
+
+    def __init__(
+        self,
+        make_client: Callable[[], ApiClient],
+        *,
+        concurrency: int = 3,
+        on_outcome: Callable[[Outcome], None] | None = None,
+        on_tick: Callable[[int, int, int], None] | None = None,
+        tick_s: float = 60.0,
+    ) -> None:
+        if concurrency < 1:
+            raise ValueError("concurrency must be at least 1")
+        self.make_client = make_client
+        self.concurrency = concurrency
+        self.on_outcome = on_outcome
+        self.on_tick = on_tick
+        self.tick_s = tick_s
+        self._lock = threading.Lock()
+        self._new_evaluations = 0
+
+    def run(self, cells: list[Cell]) -> list[Outcome]:
+        with self.make_client() as client:
+            existing = runs_by_name(client, [c.name for c in cells])
+        todo: queue.Queue[Cell] = queue.Queue()
+        for cell in cells:
+            todo.put(cell)
+        results: queue.Queue[Outcome] = queue.Queue()
+        # Daemon threads: on Ctrl-C the process exits at once and the runs stay "running"
+        # on the server, to be resumed by the next invocation.
+        threads = [
+            threading.Thread(target=self._worker, args=(todo, results, existing), daemon=True,
+                             name=f"taskmanager-{k}")
+            for k in range(min(self.concurrency, len(cells)))
+        ]
+        for t in threads:
+            t.start()
+        outcomes: list[Outcome] = []
+        last_tick = time.monotonic()
+        while len(outcomes) < len(cells):
+            try:
+                outcome = results.get(timeout=1.0)
+            except queue.Empty:
+                outcome = None
+            if outcome is not None:
+                outcomes.append(outcome)
+                if self.on_outcome is not None:
+                    self.on_outcome(outcome)
+            if self.on_tick is not None and time.monotonic() - last_tick >= self.tick_s:
+                last_tick = time.monotonic()
+                self.on_tick(len(outcomes), len(cells), self._new_evaluations)
+        for t in threads:
+            t.join(timeout=5)
+        order = {c: k for k, c in enumerate(cells)}
+        return sorted(outcomes, key=lambda o: order[o.cell])
+
+    def _worker(self, todo: queue.Queue[Cell], results: queue.Queue[Outcome],
+                existing: dict[str, dict[str, Any]]) -> None:
+        with self.make_client() as client:
+            while True:
+                try:
+                    cell = todo.get_nowait()
+                except queue.Empty:
+                    return
+                started = time.monotonic()
+                try:
+                    outcome = self._one(client, cell, existing.get(cell.name))
+                except (ApiError, DriverError) as err:
+                    log.error("cell %s: %s", cell.name, err)
+                    outcome = Outcome(cell, "error", None, None, message=str(err))
+                except Exception as err:  # noqa: BLE001 - one broken cell must not stop the grid
+                    log.exception("cell %s failed", cell.name)
+                    outcome = Outcome(cell, "error", None, None, message=f"{type(err).__name__}: {err}")
+                outcome.wall_s = time.monotonic() - started
+                results.put(outcome)
+
+    def _count(self, report: GenerationReport) -> None:
+        if not report.replayed:
+            with self._lock:
+                self._new_evaluations += report.size
+
+    def _one(self, client: ApiClient, cell: Cell, run: dict[str, Any] | None) -> Outcome:
+        from taskmanager.manager import run_to_end
+
+        if run is not None and run["status"] == "finished":
+            best = client.best(run["id"])
+            return Outcome(cell, "reused", run["id"], "finished", _done(run),
+                           best.get("fitness") if best else None)
+        if run is not None and run["status"] in _TERMINAL_BAD:
+            return Outcome(cell, "skipped", run["id"], run["status"],
+                           message=f"run {run['id']} is {run['status']}; delete it to redo this cell")
+        if run is None:
+            run = client.create_run(cell.spec())
+            action = "created"
+            log.info("cell %s: created run %s", cell.name, run["id"])
+        else:
+            action = "resumed"
+            log.info("cell %s: resuming run %s (%s)", cell.name, run["id"], run["status"])
+        # No per-run GIF: the report renders only the best gait of each controller.
+        result = run_to_end(client, run["id"], render=False, on_generation=self._count)
+        return Outcome(cell, action, run["id"], result.status, result.evaluations, result.best_fitness)
+
+
+def _done(run: dict[str, Any]) -> int:
+    counts = run.get("counts") or {}
+    return int(counts.get("done", 0)) + int(counts.get("failed", 0))

@@ -1,0 +1,45 @@
+"""Learning-curve plots (matplotlib, imported only here and only when plotting)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from taskmanager.experiment.aggregate import CellStats
+
+_COLOURS = {"ga": "#1f77b4", "nelder-mead": "#d62728", "random": "#7f7f7f", "cma-es": "#2ca02c",
+            "ga-report": "#17becf", "cma-es-tuned": "#9467bd"}
+
+
+def learning_curves(controller: str, stats: Sequence[CellStats], out_path: Path, *,
+                    title: str | None = None) -> Path:
+    """One PNG: best-so-far fitness vs evaluations, one line per method (mean over seeds,
+    shaded between the worst and the best seed)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=80)
+    try:
+        for cell in stats:
+            mean, low, high = cell.mean_curve()
+            x = np.arange(1, len(mean) + 1)
+            colour = _COLOURS.get(cell.method)
+            ax.plot(x, mean, label=f"{cell.method} (n={cell.n})", color=colour, linewidth=1.6)
+            if cell.n > 1:
+                ax.fill_between(x, low, high, color=colour, alpha=0.15, linewidth=0)
+        ax.set_xlabel("evaluations (each the min of its trials)")
+        ax.set_ylabel("best fitness so far (m)")
+        ax.set_title(title or f"quadruped, {controller}: best so far (mean over seeds, band = min..max)")
+        ax.title.set_fontsize(9)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8, loc="lower right")
+        fig.tight_layout()
+        out_path.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(out_path)
+    finally:
+        plt.close(fig)
+    return out_path

@@ -1,0 +1,48 @@
+"""A live server (real HTTP on loopback, SQLite in tmp) with worker threads, and a grid
+cell on a benchmark problem so a whole grid runs in a second without pybullet."""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Iterator
+from dataclasses import dataclass
+from typing import Any
+
+import pytest
+
+from modgait.client import ApiClient, Retry
+from server.testing import live_server
+from taskmanager.experiment.grid import Cell
+from worker import Worker, WorkerConfig
+
+FAST_RETRY = Retry(attempts=3, base_s=0.05, max_s=0.2)
+
+
+@dataclass(frozen=True)
+class BenchCell(Cell):
+    """A grid cell whose problem is 4-D sphere (same naming, spec and budget logic)."""
+
+    def problem(self) -> dict[str, Any]:
+        return {"kind": "benchmark", "function": "sphere", "dimension": 4}
+
+
+@pytest.fixture
+def server(tmp_path) -> Iterator[Any]:
+    with live_server(f"sqlite:///{tmp_path}/modgait.db") as url:
+        workers = [Worker(lambda: ApiClient(url, retry=FAST_RETRY), f"exp-test-{i}",
+                          WorkerConfig(wait_s=0.5, batch=4, final_flush_s=2.0)) for i in range(2)]
+        threads = [threading.Thread(target=w.work, daemon=True) for w in workers]
+        for t in threads:
+            t.start()
+        try:
+            yield url
+        finally:
+            for w in workers:
+                w.shutdown.request("test over")
+            for t in threads:
+                t.join(timeout=10)
+
+
+@pytest.fixture
+def make_client(server):
+    return lambda: ApiClient(server, retry=FAST_RETRY)

@@ -1,0 +1,69 @@
+from taskmanager.experiment.aggregate import RunHistory, cell_stats
+from taskmanager.experiment.grid import GridConfig
+from taskmanager.experiment.machine import quote_table
+from taskmanager.experiment.report import ReportInput, command_for, render_markdown, speed_bl_s
+
+MACHINE = {"cpus": "2", "cpu_model": "Test CPU", "system": "Linux", "python": "3.11", "date": "2026-01-01 00:00 UTC"}
+
+
+def _runs():
+    out = []
+    table = {  # (controller, method): per-seed fitness histories
+        ("cpg", "ga"): [[1.0, 2.0, 6.0], [1.0, 5.0, 4.0]],
+        ("cpg", "nelder-mead"): [[3.0, 3.0, 3.0], [2.0, 2.0, 2.0]],
+        ("fourier", "ga"): [[1.0, 1.0, 2.0], [1.0, 1.5, 1.5]],
+        ("fourier", "nelder-mead"): [[1.0, 1.0, 1.0], [0.5, 1.0, 1.0]],
+        ("cpg", "ga-report"): [[1.0, 2.0, 2.0], [1.0, 1.0, 2.0]],
+        ("cpg", "cma-es-tuned"): [[1.0, 4.0, 8.0], [2.0, 6.0, 6.0]],
+    }
+    for (controller, method), seeds in table.items():
+        for seed, fitness in enumerate(seeds):
+            out.append(RunHistory(f"{controller}-{method}-{seed}", controller, method, seed, fitness))
+    return out
+
+
+def _input(**kw):
+    config = GridConfig(controllers=("fourier", "cpg"), methods=("ga", "nelder-mead"), seeds=(0, 1), budget=3,
+                        push_methods=("ga-report", "cma-es-tuned"))
+    return ReportInput(config, cell_stats(_runs()), 0.5, MACHINE, **kw)
+
+
+def test_table_has_mean_spread_speed_and_evaluations_per_cell():
+    md = render_markdown(_input(wall_s=600.0, evaluations=36, plots={"cpg": "x/curves-cpg.png"}))
+    # cpg/ga: finals 6 and 5 -> 5.50 ± 0.71; best 6 m in 10 s of a 0.5 m body = 1.2 BL/s;
+    # half own best: 3 (6.0 at the 3rd) and 2 (5.0 at the 2nd); grid best 8 -> half 4: 3, 2
+    assert "| cpg | ga | 2 | 5.50 ± 0.71 | 5.00 … 6.00 | 1.200 | 2 (3, 2) | 3, 2 |" in md
+    assert "| fourier | nelder-mead | 2 | 1.00 ± 0.00 | 1.00 … 1.00 | 0.200 | 1 (1, 2) | —, — |" in md
+    assert "![cpg: best so far vs evaluations](x/curves-cpg.png)" in md
+    assert "10.0 min for 36 evaluations (108 trials)" in md
+    assert "budget **3 evaluations**" in md and "Test CPU" in md
+
+
+def test_comparison_says_where_it_agrees_and_where_not():
+    md = render_markdown(_input())
+    assert "GA's mean final best is higher on 2 of 2 controllers — agrees" in md
+    assert "NM reaches half of its own best sooner on 2 of 2 controllers — agrees" in md
+    assert "the best cell here is ga + cpg (5.50 m mean) — agrees" in md
+    # push: report GA mean 2.0, tuned CMA-ES 7.0 -> 3.50x, best run 8 m = 1.6 BL/s
+    assert "cma-es-tuned, 7.00 m (3.50x)" in md and "1.600 body lengths per second" in md
+
+
+def test_missing_runs_are_listed_with_the_command_to_finish_them():
+    md = render_markdown(_input(missing=["cmp-x"]))
+    assert "Not finished when this report was written (1 runs):** `cmp-x`" in md
+    assert command_for(GridConfig(seeds=(0, 1, 2), budget=250)) in md or "modgait experiment" in md
+
+
+def test_command_for_round_trips_the_grid_settings():
+    cmd = command_for(GridConfig(seeds=(0, 1, 2), budget=250, duration_s=7.5, push_methods=("ga-report",)))
+    assert cmd == ("modgait experiment --controllers fourier,cpg,lsm --methods ga,nelder-mead,random,cma-es "
+                   "--seeds 3 --budget 250 --duration 7.5 --trials 3 --push")
+    assert "--seeds 0,4" in command_for(GridConfig(seeds=(0, 4)))
+
+
+def test_speed_and_quoted_tables(tmp_path):
+    assert speed_bl_s(5.0, 10.0, 0.5) == 1.0 and speed_bl_s(None, 10.0, 0.5) is None
+    doc = tmp_path / "d.md"
+    doc.write_text("# T\n\n## Speed\n\ntext\n\n| a | b |\n|---|---|\n| 1 | 2 |\n\nafter\n## Other\n| z |\n")
+    assert quote_table(doc, "speed") == "| a | b |\n|---|---|\n| 1 | 2 |"
+    assert quote_table(doc, "missing") is None and quote_table(tmp_path / "none.md", "x") is None

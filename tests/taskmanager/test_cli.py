@@ -1,0 +1,111 @@
+"""The task-manager side commands through click against a live server: optimise, resume,
+runs, runs show, runs cancel, render (server and local forms)."""
+
+from __future__ import annotations
+
+import json
+import re
+
+import pytest
+from click.testing import CliRunner
+
+from modgait.cli import main
+from modgait.cli.optimise_cmd import parse_key_values
+from taskmanager import RunDriver, run_spec
+
+SPHERE = ["--function", "sphere", "--dimension", "3", "--trials", "1"]
+
+
+def invoke(*args: str):
+    return CliRunner().invoke(main, list(args), catch_exceptions=False)
+
+
+def test_parse_key_values():
+    assert parse_key_values(("popsize=8", "start=random", "sigma0=0.3", "x=[1, 2]")) == {
+        "popsize": 8, "start": "random", "sigma0": 0.3, "x": [1, 2]}
+    with pytest.raises(Exception, match="key=value"):
+        parse_key_values(("novalue",))
+
+
+def test_optimise_then_runs_and_show(workers, server, client):
+    with workers():
+        out = invoke("optimise", "--server", server, *SPHERE, "-a", "cma-es", "--budget", "21",
+                     "--seed", "4", "--name", "cli-test")
+    assert out.exit_code == 0, out.output
+    run_id = re.search(r"created run (\w+)", out.output).group(1)
+    assert f"run {run_id} finished: 3 generations, 21 evaluations" in out.output
+    assert client.get_run(run_id)["status"] == "finished"
+
+    listing = invoke("runs", "--server", server)
+    assert listing.exit_code == 0
+    (row,) = [line for line in listing.output.splitlines() if line.startswith(run_id)]
+    assert "cli-test" in row and "finished" in row and "sphere-3" in row and "21/21" in row
+
+    show = invoke("runs", "show", run_id, "--server", server)
+    assert show.exit_code == 0, show.output
+    best = client.best(run_id)
+    assert f"best        {best['fitness']:.4g}" in show.output
+    history_rows = [line for line in show.output.splitlines() if re.match(r"\s*\d+\s+7\s", line)]
+    assert len(history_rows) == 3  # one line per generation, 7 evaluations each
+
+    as_json = json.loads(invoke("runs", "show", run_id, "--server", server, "--json").output)
+    assert as_json["run"]["id"] == run_id and len(as_json["history"]) == 3
+
+    assert run_id not in invoke("runs", "--server", server, "--status", "running").output
+
+
+def test_bad_algorithm_option_refused_before_a_run_exists(server, client):
+    out = CliRunner().invoke(main, ["optimise", "--server", server, *SPHERE, "-o", "bogus=1"])
+    assert out.exit_code == 2 and "bogus" in out.output
+    assert list(client.iter_runs()) == []
+
+
+def test_resume_of_finished_run_reuses_everything(workers, server, client):
+    run = client.create_run(run_spec({"kind": "benchmark", "function": "sphere", "dimension": 2},
+                                     algorithm="random", options={"batch_size": 4}, max_evaluations=8,
+                                     trials=1, seed=3))
+    with workers():
+        RunDriver(client, run["id"], wait_s=2).drive()
+    out = invoke("resume", run["id"], "--server", server)
+    assert out.exit_code == 0, out.output
+    assert f"run {run['id']} finished" in out.output
+
+
+def test_cancel_and_unknown_run(server, client):
+    run = client.create_run(run_spec({"kind": "benchmark", "function": "sphere", "dimension": 2},
+                                     algorithm="random", max_evaluations=8, trials=1))
+    out = invoke("runs", "cancel", run["id"], "--server", server)
+    assert out.exit_code == 0 and "cancelled" in out.output
+    missing = CliRunner().invoke(main, ["runs", "show", "doesnotexist", "--server", server])
+    assert missing.exit_code == 1 and "HTTP 404" in missing.output and "Traceback" not in missing.output
+
+
+def test_unreachable_server_is_a_clear_error():
+    out = CliRunner().invoke(main, ["runs", "--server", "http://127.0.0.1:9"])  # nothing listens on 9
+    assert out.exit_code == 1 and "cannot reach http://127.0.0.1:9" in out.output
+    assert "Traceback" not in out.output
+
+
+def test_render_run_and_local(workers, server, client, tmp_path):
+    problem = {"kind": "locomotion", "robot": {"preset": "quadruped"}, "controller": {"type": "cpg"},
+               "sim": {"duration_s": 0.5}}
+    run = client.create_run(run_spec(problem, algorithm="random", options={"batch_size": 2},
+                                     max_evaluations=2, trials=1, seed=9))
+    with workers(n=1):  # one simulating thread at a time
+        RunDriver(client, run["id"], wait_s=2).drive()
+    gif = tmp_path / "run.gif"
+    out = invoke("render", run["id"], "--server", server, "--out", str(gif), "--upload", "--width", "64",
+                 "--height", "48")
+    assert out.exit_code == 0, out.output
+    assert gif.read_bytes()[:3] == b"GIF"
+    data, ctype = client.get_artifact(run["id"], "best.gif")
+    assert data == gif.read_bytes() and ctype == "image/gif"
+
+    local = tmp_path / "local.gif"
+    out = invoke("render", "--robot", "quadruped", "--duration", "0.5", "--params", "zeros",
+                 "--out", str(local), "--width", "64", "--height", "48")
+    assert out.exit_code == 0, out.output
+    assert local.read_bytes()[:3] == b"GIF"
+
+    bench = CliRunner().invoke(main, ["render", "--function", "sphere", "--params", "zeros"])
+    assert bench.exit_code != 0 and "benchmark" in bench.output
