@@ -58,7 +58,9 @@ def _trial(args: tuple[dict[str, Any], list[float], int]) -> float:
     return sim.evaluate(problem, params, seed).fitness
 
 
-def in_process(problem: dict[str, Any], dimension: int, args: argparse.Namespace) -> tuple[float, float]:
+def in_process(
+    problem: dict[str, Any], dimension: int, args: argparse.Namespace
+) -> tuple[float, float]:
     """Path A: (wall seconds, best fitness)."""
     ctx = multiprocessing.get_context("spawn")
     with ctx.Pool(args.procs, initializer=_warm, initargs=(problem,)) as pool:
@@ -69,10 +71,16 @@ def in_process(problem: dict[str, Any], dimension: int, args: argparse.Namespace
         while done < args.evaluations and not opt.done:
             vectors = opt.ask()
             batch = vectors[: args.evaluations - done]
-            jobs = [(problem, [float(x) for x in v], derive_seed(args.seed, done + i, t))
-                    for i, v in enumerate(batch) for t in range(args.trials)]
+            jobs = [
+                (problem, [float(x) for x in v], derive_seed(args.seed, done + i, t))
+                for i, v in enumerate(batch)
+                for t in range(args.trials)
+            ]
             trial_fitness = pool.map(_trial, jobs, chunksize=1)
-            fitnesses = [min(trial_fitness[i * args.trials:(i + 1) * args.trials]) for i in range(len(batch))]
+            fitnesses = [
+                min(trial_fitness[i * args.trials : (i + 1) * args.trials])
+                for i in range(len(batch))
+            ]
             done += len(batch)
             best = max(best, *fitnesses)
             if len(batch) == len(vectors):
@@ -80,24 +88,50 @@ def in_process(problem: dict[str, Any], dimension: int, args: argparse.Namespace
         return time.perf_counter() - started, best
 
 
-def distributed(problem: dict[str, Any], args: argparse.Namespace, tmp: Path) -> tuple[float, float]:
+def distributed(
+    problem: dict[str, Any], args: argparse.Namespace, tmp: Path
+) -> tuple[float, float]:
     """Path B: (wall seconds, best fitness)."""
     store = f"sqlite:///{tmp / f'bench-{time.monotonic_ns()}.db'}"
     with server_process(store, log_path=str(tmp / "server.log")) as url:
         env = {**os.environ}
         env.pop("MODGAIT_TOKEN", None)
         with open(tmp / "workers.log", "ab") as log:
-            workers = subprocess.Popen([*MODGAIT, "worker", "--server", url, "--procs", str(args.procs),
-                                        "--wait", "5", "-q"], stdout=log, stderr=subprocess.STDOUT, env=env)
+            workers = subprocess.Popen(
+                [
+                    *MODGAIT,
+                    "worker",
+                    "--server",
+                    url,
+                    "--procs",
+                    str(args.procs),
+                    "--wait",
+                    "5",
+                    "-q",
+                ],
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                env=env,
+            )
         try:
             client = ApiClient(url)
             # warm-up run: every worker process imports pybullet and simulates once
             short = {**problem, "sim": {**problem.get("sim", {}), "duration_s": 0.5}}
-            warm = client.create_run(run_spec(short, algorithm="random", max_evaluations=args.procs * 4,
-                                              trials=1, seed=1))
+            warm = client.create_run(
+                run_spec(
+                    short, algorithm="random", max_evaluations=args.procs * 4, trials=1, seed=1
+                )
+            )
             RunDriver(client, warm["id"]).drive()
-            run = client.create_run(run_spec(problem, algorithm=args.algorithm, max_evaluations=args.evaluations,
-                                             trials=args.trials, seed=args.seed))
+            run = client.create_run(
+                run_spec(
+                    problem,
+                    algorithm=args.algorithm,
+                    max_evaluations=args.evaluations,
+                    trials=args.trials,
+                    seed=args.seed,
+                )
+            )
             started = time.perf_counter()
             result = RunDriver(client, run["id"]).drive()
             wall = time.perf_counter() - started
@@ -108,7 +142,9 @@ def distributed(problem: dict[str, Any], args: argparse.Namespace, tmp: Path) ->
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--evaluations", type=int, default=66)
     parser.add_argument("--trials", type=int, default=3)
     parser.add_argument("--duration", type=float, default=10.0, help="simulated seconds per trial")
@@ -120,28 +156,46 @@ def main() -> None:
 
     from sim.problem import parse_problem
 
-    problem = parse_problem({"kind": "locomotion", "robot": {"preset": "quadruped"},
-                             "controller": {"type": "cpg"}, "sim": {"duration_s": args.duration}}
-                            ).model_dump(mode="json")
+    problem = parse_problem(
+        {
+            "kind": "locomotion",
+            "robot": {"preset": "quadruped"},
+            "controller": {"type": "cpg"},
+            "sim": {"duration_s": args.duration},
+        }
+    ).model_dump(mode="json")
     dimension = parse_problem(problem).dimension
-    print(f"experiment: quadruped/cpg, {args.algorithm}, {args.evaluations} evaluations x {args.trials} trials "
-          f"of {args.duration:g} s, seed {args.seed}, {args.procs} processes")
+    print(
+        f"experiment: quadruped/cpg, {args.algorithm}, {args.evaluations} evaluations x {args.trials} trials "
+        f"of {args.duration:g} s, seed {args.seed}, {args.procs} processes"
+    )
     ratios = []
     with tempfile.TemporaryDirectory(prefix="modgait-bench-") as tmp:
         for k in range(args.repeat):
             order = ("A", "B") if k % 2 == 0 else ("B", "A")
             res: dict[str, tuple[float, float]] = {}
             for path in order:
-                res[path] = in_process(problem, dimension, args) if path == "A" else distributed(problem, args, Path(tmp))
-                print(f"  {'A in-process ' if path == 'A' else 'B server+workers'}: {res[path][0]:7.2f} s   "
-                      f"best fitness {res[path][1]:.6f}", flush=True)
+                res[path] = (
+                    in_process(problem, dimension, args)
+                    if path == "A"
+                    else distributed(problem, args, Path(tmp))
+                )
+                print(
+                    f"  {'A in-process ' if path == 'A' else 'B server+workers'}: {res[path][0]:7.2f} s   "
+                    f"best fitness {res[path][1]:.6f}",
+                    flush=True,
+                )
             ratio = res["B"][0] / res["A"][0]
             ratios.append(ratio)
             same = np.isclose(res["A"][1], res["B"][1], rtol=0, atol=1e-12)
-            print(f"  ratio B/A = {ratio:.3f}  (overhead {100 * (ratio - 1):+.1f}%), same best: {'yes' if same else 'NO'}")
+            print(
+                f"  ratio B/A = {ratio:.3f}  (overhead {100 * (ratio - 1):+.1f}%), same best: {'yes' if same else 'NO'}"
+            )
     if len(ratios) > 1:
         med = statistics.median(ratios)
-        print(f"median ratio over {len(ratios)} pairs: {med:.3f} (overhead {100 * (med - 1):+.1f}%)")
+        print(
+            f"median ratio over {len(ratios)} pairs: {med:.3f} (overhead {100 * (med - 1):+.1f}%)"
+        )
 
 
 if __name__ == "__main__":

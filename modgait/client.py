@@ -177,7 +177,9 @@ class ApiClient:
                 # A refused connection never reached the server, so even a non-idempotent
                 # request is safe to repeat; a connection dropped mid-answer is not.
                 refused = _is_refused(exc)
-                last = ServerUnavailable(0, "unreachable", f"cannot reach {self.server}: {_short(exc)}")
+                last = ServerUnavailable(
+                    0, "unreachable", f"cannot reach {self.server}: {_short(exc)}"
+                )
                 if idempotent or refused:
                     continue
                 raise last from exc
@@ -237,9 +239,13 @@ class ApiClient:
     def list_runs(
         self, status: str | None = None, limit: int = 100, cursor: str | None = None
     ) -> dict[str, Any]:
-        return self._json("GET", "/runs", params={"status": status, "limit": limit, "cursor": cursor})
+        return self._json(
+            "GET", "/runs", params={"status": status, "limit": limit, "cursor": cursor}
+        )
 
-    def iter_runs(self, status: str | None = None, page_size: int = 100) -> Iterator[dict[str, Any]]:
+    def iter_runs(
+        self, status: str | None = None, page_size: int = 100
+    ) -> Iterator[dict[str, Any]]:
         return self._pages("/runs", "runs", {"status": status, "limit": page_size})
 
     def get_run(self, run_id: str) -> dict[str, Any]:
@@ -301,7 +307,13 @@ class ApiClient:
         limit: int = 100,
         cursor: str | None = None,
     ) -> dict[str, Any]:
-        params = {"generation": generation, "status": status, "sort": sort, "limit": limit, "cursor": cursor}
+        params = {
+            "generation": generation,
+            "status": status,
+            "sort": sort,
+            "limit": limit,
+            "cursor": cursor,
+        }
         return self._json("GET", f"/runs/{_seg(run_id)}/evaluations", params=params)
 
     def iter_evaluations(
@@ -360,7 +372,10 @@ class ApiClient:
             idempotent=False,
             read_timeout_s=wait_s + _LONG_POLL_SLACK_S,
         )
-        return {"jobs": list(answer.get("jobs") or []), "retry_after_s": answer.get("retry_after_s")}
+        return {
+            "jobs": list(answer.get("jobs") or []),
+            "retry_after_s": answer.get("retry_after_s"),
+        }
 
     def heartbeat(self, job_id: str, worker_id: str) -> dict[str, Any]:
         """Extend a job's lease. Raises ApiError 409 when the lease was lost."""
@@ -376,7 +391,9 @@ class ApiClient:
 
     # -- artifacts --------------------------------------------------------------------
 
-    def put_artifact(self, run_id: str, name: str, data: bytes, content_type: str) -> dict[str, Any]:
+    def put_artifact(
+        self, run_id: str, name: str, data: bytes, content_type: str
+    ) -> dict[str, Any]:
         resp = self.request(
             "PUT",
             f"/runs/{_seg(run_id)}/artifacts/{_seg(name)}",

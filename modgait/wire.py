@@ -257,6 +257,9 @@ class WaitRequest(_Body):
 class WaitResponse(_Out):
     done: list[Evaluation] = Field(description="the finished (done or failed) evaluations")
     pending: list[str]
+    retry_after_s: float | None = Field(
+        default=None, description="set when the server answered early because it is busy: wait this long"
+    )
 
 
 # --------------------------------------------------------------------- jobs

@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from modgait.client import ApiClient, ServerUnavailable
+from modgait.client import ApiClient, ApiError, ServerUnavailable
 
 log = logging.getLogger(__name__)
 
@@ -121,8 +121,14 @@ class RunDriver:
         while True:
             try:
                 return fn()
-            except ServerUnavailable as err:
-                waited = time.monotonic() - started
+            except ApiError as err:
+                if err.status == 409 and err.code == "run_closed":
+                    raise RunStopped(
+                        f"run {self.run_id} was closed by someone else: {err.message}"
+                    ) from err
+                if not isinstance(err, ServerUnavailable):
+                    raise
+                waited = time.monotonic() - started  # err is ServerUnavailable here
                 if self.patience_s is not None and waited > self.patience_s:
                     raise
                 pause = self._rng.uniform(0.5, 1.0) * min(30.0, 2.0 ** min(failures, 5))
@@ -144,14 +150,17 @@ class RunDriver:
         max_evals = budget.get("max_evaluations")
         max_gens = budget.get("max_generations")
         result = DriveResult(self.run_id, run["status"], 0, 0, None, None, None)
-        if run["status"] in ("finished", "cancelled"):
+        if run["status"] in ("finished", "cancelled", "failed"):
             log.info("run %s is already %s", self.run_id, run["status"])
             self._fill_best(result)
             return result
 
         algorithm = run["algorithm"]
         optimiser = self.make_optimiser(
-            algorithm["name"], int(run["dimension"]), int(run["seed"]), dict(algorithm.get("options") or {})
+            algorithm["name"],
+            int(run["dimension"]),
+            int(run["seed"]),
+            dict(algorithm.get("options") or {}),
         )
         stored = self._stored_generations()
         if stored:
@@ -162,7 +171,9 @@ class RunDriver:
                 sum(len(v) for v in stored.values()),
             )
         if run["status"] != "running":
-            run = self._call("mark running", lambda: self.client.patch_run(self.run_id, status="running"))
+            run = self._call(
+                "mark running", lambda: self.client.patch_run(self.run_id, status="running")
+            )
         current_generation = int(run.get("generation") or 0)
 
         best_so_far: float | None = None
@@ -198,8 +209,13 @@ class RunDriver:
                 )
                 result.posted_evaluations += len(ids)
                 evaluations = {}
-                log.info("run %s: posted generation %d (%d evaluations)", self.run_id, generation, len(ids))
-            if generation != current_generation:
+                log.info(
+                    "run %s: posted generation %d (%d evaluations)",
+                    self.run_id,
+                    generation,
+                    len(ids),
+                )
+            if generation > current_generation:  # replayed generations are already recorded
                 self._call(
                     "record generation",
                     lambda g=generation: self.client.patch_run(self.run_id, generation=g),
@@ -212,7 +228,9 @@ class RunDriver:
             result.evaluations += len(ids)
             if len(batch) == len(vectors):
                 optimiser.tell(vectors, fitnesses)
-            report = self._report(generation, ids, fitnesses, evaluations, result, max_evals, replayed)
+            report = self._report(
+                generation, ids, fitnesses, evaluations, result, max_evals, replayed
+            )
             if report.best is not None and (best_so_far is None or report.best > best_so_far):
                 best_so_far = report.best
             report.best_so_far = best_so_far
@@ -231,7 +249,12 @@ class RunDriver:
             )
         self._call("mark finished", lambda: self.client.patch_run(self.run_id, status="finished"))
         result.status = "finished"
-        log.info("run %s finished: %d generations, %d evaluations", self.run_id, result.generations, result.evaluations)
+        log.info(
+            "run %s finished: %d generations, %d evaluations",
+            self.run_id,
+            result.generations,
+            result.evaluations,
+        )
         self._fill_best(result)
         return result
 
@@ -240,7 +263,8 @@ class RunDriver:
     def _stored_generations(self) -> dict[int, list[dict[str, Any]]]:
         evaluations = self._call(
             "read stored evaluations",
-            lambda: list(self.client.iter_evaluations(self.run_id, sort="index")),
+            # pages of 200: locomotion evaluations carry every trial's ground track (~40 kB)
+            lambda: list(self.client.iter_evaluations(self.run_id, sort="index", page_size=200)),
         )
         by_generation: dict[int, list[dict[str, Any]]] = {}
         for ev in evaluations:
@@ -291,7 +315,11 @@ class RunDriver:
                 if run["status"] in ("cancelled", "finished", "failed"):
                     raise RunStopped(f"run {self.run_id} was {run['status']} by someone else")
                 log.debug(
-                    "run %s generation %d: %d/%d done", self.run_id, generation, len(ids) - len(pending), len(ids)
+                    "run %s generation %d: %d/%d done",
+                    self.run_id,
+                    generation,
+                    len(ids) - len(pending),
+                    len(ids),
                 )
                 if time.monotonic() - asked < 0.5 and self.wait_s >= 1:
                     # A busy server answers a long poll at once; do not spin on it.

@@ -92,7 +92,9 @@ class SimEvaluator:
         self._cache: OrderedDict[str, Any] = OrderedDict()
         self._size = size
 
-    def __call__(self, problem: dict[str, Any], params: Sequence[float], seed: int) -> TrialResultLike:
+    def __call__(
+        self, problem: dict[str, Any], params: Sequence[float], seed: int
+    ) -> TrialResultLike:
         import sim  # imported here: pybullet loads only in processes that simulate
 
         key = json.dumps(problem, sort_keys=True, separators=(",", ":"))
@@ -206,7 +208,9 @@ class Worker:
         if self.shutdown.requested.is_set():
             return []
         if self.config.idle_exit_s is not None:
-            wait_s = max(0.0, min(wait_s, self.config.idle_exit_s - (time.monotonic() - self._last_job)))
+            wait_s = max(
+                0.0, min(wait_s, self.config.idle_exit_s - (time.monotonic() - self._last_job))
+            )
         self._current = "waiting for jobs"
         self.shutdown.claiming = True
         try:
@@ -330,7 +334,12 @@ class Worker:
         try:
             emptied = self.outbox.flush_until(self._client, deadline)
         except (ApiError, ColdShutdown) as err:
-            log.error("worker %s: giving up on %d unsent result(s): %s", self.worker_id, len(self.outbox), err)
+            log.error(
+                "worker %s: giving up on %d unsent result(s): %s",
+                self.worker_id,
+                len(self.outbox),
+                err,
+            )
             return
         if not emptied:
             log.error(
@@ -369,7 +378,9 @@ def _json_safe(metrics: dict[str, Any], job_id: str) -> dict[str, Any]:
         json.dumps(metrics, allow_nan=False)
         return metrics
     except (TypeError, ValueError) as exc:
-        log.warning("job %s: metrics not JSON-safe (%s); keeping only the JSON-safe ones", job_id, exc)
+        log.warning(
+            "job %s: metrics not JSON-safe (%s); keeping only the JSON-safe ones", job_id, exc
+        )
     safe: dict[str, Any] = {}
     for key, value in metrics.items():
         try:

@@ -49,7 +49,9 @@ class Outbox:
             try:
                 accepted = client.post_result(job_id, body)
             except ServerUnavailable as err:
-                log.warning("server away, %d result(s) kept for later: %s", len(self._items), err.message)
+                log.warning(
+                    "server away, %d result(s) kept for later: %s", len(self._items), err.message
+                )
                 report.server_away = True
                 return report
             except ApiError as err:

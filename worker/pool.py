@@ -23,12 +23,14 @@ from worker.shutdown import ColdShutdown, Shutdown
 
 log = logging.getLogger(__name__)
 
-LOG_FORMAT = "%(asctime)s %(levelname)s %(processName)s %(name)s: %(message)s"
+LOG_FORMAT = "%(asctime)s %(levelname)s %(processName)s[%(process)d] %(name)s: %(message)s"
 
 
 def make_worker_id(slot: int, pid: int | None = None, host: str | None = None) -> str:
     """``host-pid-slot``: which machine, which `modgait worker` command, which process."""
-    host = re.sub(r"[^A-Za-z0-9-]", "-", (host or socket.gethostname()).split(".")[0])[:64] or "host"
+    host = (
+        re.sub(r"[^A-Za-z0-9-]", "-", (host or socket.gethostname()).split(".")[0])[:64] or "host"
+    )
     return f"{host}-{pid if pid is not None else os.getpid()}-{slot}"
 
 
@@ -70,7 +72,9 @@ def run_workers(config: PoolConfig) -> int:
         nonlocal signals
         signals += 1
         what = "warm" if signals == 1 else "cold"
-        log.info("%s shutdown of %d worker process(es) (%s)", what, procs, signal.Signals(signum).name)
+        log.info(
+            "%s shutdown of %d worker process(es) (%s)", what, procs, signal.Signals(signum).name
+        )
         for child in children:
             if child.pid is not None and child.is_alive():
                 os.kill(child.pid, signal.SIGTERM)
@@ -113,7 +117,9 @@ def _run_one(config: PoolConfig, slot: int, supervisor: int, *, in_child: bool) 
 
     worker_id = make_worker_id(slot, supervisor)
     try:
-        worker = Worker(make_client, worker_id, config.worker, shutdown=shutdown, should_stop=orphaned)
+        worker = Worker(
+            make_client, worker_id, config.worker, shutdown=shutdown, should_stop=orphaned
+        )
         stats: WorkerStats = worker.work()
     except FatalWorkerError as err:
         log.error("worker %s: %s", worker_id, err)

@@ -55,7 +55,9 @@ class Shutdown:
         if self.signals == 1:
             self.request(name)
             if self.claiming:
-                log.info("waiting for the claim in flight to answer (send %s again to quit now)", name)
+                log.info(
+                    "waiting for the claim in flight to answer (send %s again to quit now)", name
+                )
         else:
             log.warning("cold shutdown (second %s): abandoning the claimed jobs", name)
             self.requested.set()

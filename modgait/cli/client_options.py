@@ -19,12 +19,19 @@ F = TypeVar("F", bound=Callable[..., Any])
 def server_options(func: F) -> F:
     """Add ``--server`` and ``--token`` (also read from MODGAIT_SERVER / MODGAIT_TOKEN)."""
     func = click.option(
-        "--token", envvar="MODGAIT_TOKEN", default=None, show_envvar=True,
+        "--token",
+        envvar="MODGAIT_TOKEN",
+        default=None,
+        show_envvar=True,
         help="Bearer token of the server (if it has one).",
     )(func)
     func = click.option(
-        "--server", envvar="MODGAIT_SERVER", default=DEFAULT_SERVER, show_default=True,
-        show_envvar=True, help="Task server URL.",
+        "--server",
+        envvar="MODGAIT_SERVER",
+        default=DEFAULT_SERVER,
+        show_default=True,
+        show_envvar=True,
+        help="Task server URL.",
     )(func)
     return func
 

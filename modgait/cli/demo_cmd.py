@@ -23,25 +23,73 @@ MODGAIT = [sys.executable, "-c", "from modgait.cli import main; main()"]
 
 
 @click.command("demo")
-@click.option("--data-dir", type=click.Path(file_okay=False, path_type=Path), default=Path("modgait-data"),
-              envvar="MODGAIT_DATA_DIR", show_envvar=True, show_default=True,
-              help="Folder for the SQLite store, logs and the GIF.")
-@click.option("--procs", type=click.IntRange(min=0), default=0, show_default=True,
-              help="Worker processes; 0 = one per core.")
-@click.option("--algorithm", "-a", type=click.Choice(["cma-es", "ga", "nelder-mead", "random"]),
-              default="cma-es", show_default=True, help="Optimiser.")
-@click.option("--budget", type=click.IntRange(min=1), default=165, show_default=True,
-              help="Evaluations (parameter vectors), each of --trials trials.")
-@click.option("--trials", type=click.IntRange(1, 20), default=3, show_default=True,
-              help="Trials per evaluation (min is kept).")
-@click.option("--duration", type=click.FloatRange(0.5, 60), default=10.0, show_default=True,
-              help="Simulated seconds of one trial.")
-@click.option("--seed", type=click.IntRange(0, 2**31 - 1), default=7, show_default=True, help="Run seed.")
+@click.option(
+    "--data-dir",
+    type=click.Path(file_okay=False, path_type=Path),
+    default=Path("modgait-data"),
+    envvar="MODGAIT_DATA_DIR",
+    show_envvar=True,
+    show_default=True,
+    help="Folder for the SQLite store, logs and the GIF.",
+)
+@click.option(
+    "--procs",
+    type=click.IntRange(min=0),
+    default=0,
+    show_default=True,
+    help="Worker processes; 0 = one per core.",
+)
+@click.option(
+    "--algorithm",
+    "-a",
+    type=click.Choice(["cma-es", "ga", "nelder-mead", "random"]),
+    default="cma-es",
+    show_default=True,
+    help="Optimiser.",
+)
+@click.option(
+    "--budget",
+    type=click.IntRange(min=1),
+    default=165,
+    show_default=True,
+    help="Evaluations (parameter vectors), each of --trials trials.",
+)
+@click.option(
+    "--trials",
+    type=click.IntRange(1, 20),
+    default=3,
+    show_default=True,
+    help="Trials per evaluation (min is kept).",
+)
+@click.option(
+    "--duration",
+    type=click.FloatRange(0.5, 60),
+    default=10.0,
+    show_default=True,
+    help="Simulated seconds of one trial.",
+)
+@click.option(
+    "--seed", type=click.IntRange(0, 2**31 - 1), default=7, show_default=True, help="Run seed."
+)
 @click.option("--no-render", is_flag=True, help="Skip rendering the best gait.")
-@click.option("--port", type=click.IntRange(0, 65535), default=0, show_default=True,
-              help="Server port on 127.0.0.1; 0 = a free one.")
-def demo(data_dir: Path, procs: int, algorithm: str, budget: int, trials: int, duration: float,
-         seed: int, no_render: bool, port: int) -> None:
+@click.option(
+    "--port",
+    type=click.IntRange(0, 65535),
+    default=0,
+    show_default=True,
+    help="Server port on 127.0.0.1; 0 = a free one.",
+)
+def demo(
+    data_dir: Path,
+    procs: int,
+    algorithm: str,
+    budget: int,
+    trials: int,
+    duration: float,
+    seed: int,
+    no_render: bool,
+    port: int,
+) -> None:
     """Zero-setup demo: server, workers and an optimisation run on this machine.
 
     Teaches the quadruped to walk with a CPG controller (CMA-ES, about 2-4 minutes on two
@@ -67,36 +115,63 @@ def demo(data_dir: Path, procs: int, algorithm: str, budget: int, trials: int, d
         stack.callback(_stop_workers, workers)
         click.echo(f"workers  {procs} process(es), log {data_dir / 'workers.log'}")
         client = stack.enter_context(ApiClient(url))
-        problem = {"kind": "locomotion", "robot": {"preset": "quadruped"}, "controller": {"type": "cpg"},
-                   "sim": {"duration_s": duration}}
-        run = client.create_run(run_spec(problem, algorithm=algorithm, max_evaluations=budget, trials=trials,
-                                         aggregate="min", seed=seed, name="demo-quadruped-cpg"))
+        problem = {
+            "kind": "locomotion",
+            "robot": {"preset": "quadruped"},
+            "controller": {"type": "cpg"},
+            "sim": {"duration_s": duration},
+        }
+        run = client.create_run(
+            run_spec(
+                problem,
+                algorithm=algorithm,
+                max_evaluations=budget,
+                trials=trials,
+                aggregate="min",
+                seed=seed,
+                name="demo-quadruped-cpg",
+            )
+        )
         run_id = run["id"]
-        click.echo(f"run      {run_id}: quadruped + CPG ({run['dimension']} parameters), {algorithm}, "
-                   f"{budget} evaluations x {trials} trials of {duration:g} s")
+        click.echo(
+            f"run      {run_id}: quadruped + CPG ({run['dimension']} parameters), {algorithm}, "
+            f"{budget} evaluations x {trials} trials of {duration:g} s"
+        )
         click.echo(f"watch    {url}/#/runs/{run_id}\n")
         gif = data_dir / f"{run_id}-best.gif"
         printer = ProgressPrinter()
         try:
             if not no_render:
                 click.echo("(the best gait is rendered at the end)", err=True)
-            result = run_to_end(client, run_id, render=not no_render, gif_path=None if no_render else gif,
-                                on_generation=printer.generation, on_wait=printer.waiting)
+            result = run_to_end(
+                client,
+                run_id,
+                render=not no_render,
+                gif_path=None if no_render else gif,
+                on_generation=printer.generation,
+                on_wait=printer.waiting,
+            )
         except KeyboardInterrupt:
             click.echo("\ninterrupted: stopping workers and server ...", err=True)
             _hint_resume(store_url, run_id)
             sys.exit(130)
         elapsed = time.monotonic() - started
         click.echo("")
-        click.echo(f"best fitness  {fmt_fitness(result.best_fitness)} m walked in {duration:g} s "
-                   f"(worst of {trials} trials, evaluation {result.best_evaluation_id})")
-        click.echo(f"run id        {run_id}  ({result.generations} generations, {result.evaluations} evaluations, "
-                   f"{elapsed:.0f} s)")
+        click.echo(
+            f"best fitness  {fmt_fitness(result.best_fitness)} m walked in {duration:g} s "
+            f"(worst of {trials} trials, evaluation {result.best_evaluation_id})"
+        )
+        click.echo(
+            f"run id        {run_id}  ({result.generations} generations, {result.evaluations} evaluations, "
+            f"{elapsed:.0f} s)"
+        )
         if result.gif_path:
             click.echo(f"best gait     {result.gif_path}")
         click.echo(f"history       {data_dir / 'modgait.db'} (SQLite); to browse it again:")
         click.echo(f"                modgait server --store {store_url}")
-        click.echo(f"              then open http://127.0.0.1:8642/#/runs/{run_id}  or  modgait runs show {run_id}")
+        click.echo(
+            f"              then open http://127.0.0.1:8642/#/runs/{run_id}  or  modgait runs show {run_id}"
+        )
 
 
 def _start_workers(url: str, procs: int, log_path: Path) -> subprocess.Popen[bytes]:
@@ -107,9 +182,24 @@ def _start_workers(url: str, procs: int, log_path: Path) -> subprocess.Popen[byt
         # stops the workers itself (warm first). --idle-exit ends them even if the demo
         # were killed outright.
         return subprocess.Popen(
-            [*MODGAIT, "worker", "--server", url, "--procs", str(procs), "--wait", "2",
-             "--idle-exit", "120", "--status-every", "30"],
-            stdout=log, stderr=subprocess.STDOUT, env=env, start_new_session=True,
+            [
+                *MODGAIT,
+                "worker",
+                "--server",
+                url,
+                "--procs",
+                str(procs),
+                "--wait",
+                "2",
+                "--idle-exit",
+                "120",
+                "--status-every",
+                "30",
+            ],
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            env=env,
+            start_new_session=True,
         )
 
 
@@ -132,4 +222,7 @@ def _stop_workers(proc: subprocess.Popen[Any]) -> None:
 
 def _hint_resume(store_url: str, run_id: str) -> None:
     click.echo("the run keeps its results; to continue it later:", err=True)
-    click.echo(f"  modgait server --store {store_url} &  modgait worker &  modgait resume {run_id}", err=True)
+    click.echo(
+        f"  modgait server --store {store_url} &  modgait worker &  modgait resume {run_id}",
+        err=True,
+    )

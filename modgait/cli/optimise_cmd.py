@@ -39,7 +39,11 @@ def dashboard_url(server: str, run_id: str) -> str:
 
 
 def _logging(verbose: int, quiet: bool) -> None:
-    level = logging.WARNING if quiet else (logging.DEBUG if verbose > 1 else logging.INFO if verbose else logging.WARNING)
+    level = (
+        logging.WARNING
+        if quiet
+        else (logging.DEBUG if verbose > 1 else logging.INFO if verbose else logging.WARNING)
+    )
     logging.basicConfig(level=level, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     if verbose < 2:
         logging.getLogger("urllib3").setLevel(logging.WARNING)
@@ -60,7 +64,10 @@ def _drive(client: Any, run_id: str, *, render: bool, gif: Path | None, quiet: b
             on_wait=None if quiet else printer.waiting,
         )
     except KeyboardInterrupt:
-        click.echo(f"\ninterrupted; the run keeps its results. Continue it with: modgait resume {run_id}", err=True)
+        click.echo(
+            f"\ninterrupted; the run keeps its results. Continue it with: modgait resume {run_id}",
+            err=True,
+        )
         sys.exit(130)
     except RunStopped as err:
         raise click.ClickException(str(err)) from err
@@ -70,7 +77,9 @@ def _drive(client: Any, run_id: str, *, render: bool, gif: Path | None, quiet: b
         + (f" (evaluation {result.best_evaluation_id})" if result.best_evaluation_id else "")
     )
     if result.reused_evaluations:
-        click.echo(f"  {result.reused_evaluations} stored evaluations reused, {result.posted_evaluations} new")
+        click.echo(
+            f"  {result.reused_evaluations} stored evaluations reused, {result.posted_evaluations} new"
+        )
     if result.gif_path:
         click.echo(f"  best gait: {result.gif_path}")
     click.echo(f"  history: modgait runs show {run_id} --server {client.server}")
@@ -78,10 +87,18 @@ def _drive(client: Any, run_id: str, *, render: bool, gif: Path | None, quiet: b
 
 
 _common = [
-    click.option("--no-render", is_flag=True, help="Do not render the best gait to best.gif at the end."),
-    click.option("--gif", type=click.Path(dir_okay=False, path_type=Path), default=None,
-                 help="Also keep the rendered best gait in this local file."),
-    click.option("-v", "--verbose", count=True, help="Log what the task manager does (-vv: debug)."),
+    click.option(
+        "--no-render", is_flag=True, help="Do not render the best gait to best.gif at the end."
+    ),
+    click.option(
+        "--gif",
+        type=click.Path(dir_okay=False, path_type=Path),
+        default=None,
+        help="Also keep the rendered best gait in this local file.",
+    ),
+    click.option(
+        "-v", "--verbose", count=True, help="Log what the task manager does (-vv: debug)."
+    ),
     click.option("-q", "--quiet", is_flag=True, help="No progress lines, only the summary."),
 ]
 
@@ -95,26 +112,74 @@ def common_options(func: Any) -> Any:
 @click.command("optimise")
 @server_options
 @problem_options
-@click.option("--algorithm", "-a", type=click.Choice(ALGORITHMS), default="ga", show_default=True,
-              help="Optimiser.")
-@click.option("--option", "-o", "algo_options", multiple=True, metavar="KEY=VALUE",
-              help="Optimiser option (repeatable), e.g. -o popsize=16; see docs/optimisers.md.")
-@click.option("--budget", type=click.IntRange(min=1), default=None,
-              help="Stop after this many evaluations (parameter vectors).  [default: 500 unless --generations]")
-@click.option("--generations", type=click.IntRange(min=1), default=None, help="Stop after this many generations.")
-@click.option("--trials", type=click.IntRange(1, 20), default=3, show_default=True,
-              help="Trials (perturbed simulations) per evaluation.")
-@click.option("--aggregate", type=click.Choice(AGGREGATES), default="min", show_default=True,
-              help="How an evaluation's fitness is made from its trials.")
-@click.option("--seed", type=click.IntRange(0, 2**31 - 1), default=None,
-              help="Run seed (optimiser + trial seeds); default: drawn by the server.")
+@click.option(
+    "--algorithm",
+    "-a",
+    type=click.Choice(ALGORITHMS),
+    default="ga",
+    show_default=True,
+    help="Optimiser.",
+)
+@click.option(
+    "--option",
+    "-o",
+    "algo_options",
+    multiple=True,
+    metavar="KEY=VALUE",
+    help="Optimiser option (repeatable), e.g. -o popsize=16; see docs/optimisers.md.",
+)
+@click.option(
+    "--budget",
+    type=click.IntRange(min=1),
+    default=None,
+    help="Stop after this many evaluations (parameter vectors).  [default: 500 unless --generations]",
+)
+@click.option(
+    "--generations",
+    type=click.IntRange(min=1),
+    default=None,
+    help="Stop after this many generations.",
+)
+@click.option(
+    "--trials",
+    type=click.IntRange(1, 20),
+    default=3,
+    show_default=True,
+    help="Trials (perturbed simulations) per evaluation.",
+)
+@click.option(
+    "--aggregate",
+    type=click.Choice(AGGREGATES),
+    default="min",
+    show_default=True,
+    help="How an evaluation's fitness is made from its trials.",
+)
+@click.option(
+    "--seed",
+    type=click.IntRange(0, 2**31 - 1),
+    default=None,
+    help="Run seed (optimiser + trial seeds); default: drawn by the server.",
+)
 @click.option("--name", default=None, help="Run name shown in listings.")
 @common_options
 @api_errors
-def optimise(server: str, token: str | None, algorithm: str, algo_options: tuple[str, ...],
-             budget: int | None, generations: int | None, trials: int, aggregate: str,
-             seed: int | None, name: str | None, no_render: bool, gif: Path | None,
-             verbose: int, quiet: bool, **kw: Any) -> None:
+def optimise(
+    server: str,
+    token: str | None,
+    algorithm: str,
+    algo_options: tuple[str, ...],
+    budget: int | None,
+    generations: int | None,
+    trials: int,
+    aggregate: str,
+    seed: int | None,
+    name: str | None,
+    no_render: bool,
+    gif: Path | None,
+    verbose: int,
+    quiet: bool,
+    **kw: Any,
+) -> None:
     """Create an optimisation run on the server and drive it to its end.
 
     Workers (`modgait worker`) do the simulations; this process asks the optimiser for
@@ -141,14 +206,25 @@ def optimise(server: str, token: str | None, algorithm: str, algo_options: tuple
         make_optimiser(algorithm, parse_problem(problem).dimension, seed or 0, options)
     except (OptionsError, ValueError) as err:
         raise click.BadParameter(str(err), param_hint="--option") from err
-    spec = run_spec(problem, algorithm=algorithm, options=options, max_evaluations=budget,
-                    max_generations=generations, trials=trials, aggregate=aggregate, seed=seed, name=name)
+    spec = run_spec(
+        problem,
+        algorithm=algorithm,
+        options=options,
+        max_evaluations=budget,
+        max_generations=generations,
+        trials=trials,
+        aggregate=aggregate,
+        seed=seed,
+        name=name,
+    )
     with make_client(server, token) as client:
         run = client.create_run(spec)
         run_id = run["id"]
-        click.echo(f"created run {run_id} ({run['name']}): {algorithm}, dimension {run['dimension']}, "
-                   f"seed {run['seed']}, budget {budget or '-'} evaluations"
-                   + (f" / {generations} generations" if generations else ""))
+        click.echo(
+            f"created run {run_id} ({run['name']}): {algorithm}, dimension {run['dimension']}, "
+            f"seed {run['seed']}, budget {budget or '-'} evaluations"
+            + (f" / {generations} generations" if generations else "")
+        )
         click.echo(f"  follow it: {dashboard_url(client.server, run_id)}", err=True)
         _drive(client, run_id, render=not no_render, gif=gif, quiet=quiet)
 
@@ -158,8 +234,15 @@ def optimise(server: str, token: str | None, algorithm: str, algo_options: tuple
 @server_options
 @common_options
 @api_errors
-def resume(run_id: str, server: str, token: str | None, no_render: bool, gif: Path | None,
-           verbose: int, quiet: bool) -> None:
+def resume(
+    run_id: str,
+    server: str,
+    token: str | None,
+    no_render: bool,
+    gif: Path | None,
+    verbose: int,
+    quiet: bool,
+) -> None:
     """Continue a run whose task manager stopped (killed, crashed, Ctrl-C).
 
     The optimiser is rebuilt from the run's algorithm and seed and replays the stored
@@ -172,7 +255,9 @@ def resume(run_id: str, server: str, token: str | None, no_render: bool, gif: Pa
 
     with make_client(server, token) as client:
         run = client.get_run(run_id)
-        click.echo(f"resuming run {run_id} ({run['name']}), status {run['status']}, generation {run['generation']}")
+        click.echo(
+            f"resuming run {run_id} ({run['name']}), status {run['status']}, generation {run['generation']}"
+        )
         try:
             _drive(client, run_id, render=not no_render, gif=gif, quiet=quiet)
         except DriverError as err:

@@ -18,20 +18,56 @@ from modgait.cli.problem_options import problem_from_options, problem_options, s
 @click.argument("run_id", required=False)
 @server_options
 @problem_options
-@click.option("--params", "params_text", default=None, metavar="random|zeros|JSON|@FILE",
-              help="Local form: the parameter vector (JSON list, @file.json, an exported evaluation).")
-@click.option("--seed", type=int, default=None,
-              help="Trial seed. Default: the best evaluation's trial seed (RUN_ID form), 1 otherwise.")
-@click.option("--out", "-o", type=click.Path(dir_okay=False, path_type=Path), default=None,
-              help="GIF file to write [RUN_ID-best.gif or gait.gif].")
-@click.option("--upload", is_flag=True, help="RUN_ID form: also upload it as the run's best.gif artifact.")
-@click.option("--width", type=click.IntRange(16, 1280), default=320, show_default=True, help="Frame width.")
-@click.option("--height", type=click.IntRange(16, 960), default=240, show_default=True, help="Frame height.")
-@click.option("--fps", type=click.FloatRange(1, 50), default=10.0, show_default=True, help="Frames per second.")
+@click.option(
+    "--params",
+    "params_text",
+    default=None,
+    metavar="random|zeros|JSON|@FILE",
+    help="Local form: the parameter vector (JSON list, @file.json, an exported evaluation).",
+)
+@click.option(
+    "--seed",
+    type=int,
+    default=None,
+    help="Trial seed. Default: the best evaluation's trial seed (RUN_ID form), 1 otherwise.",
+)
+@click.option(
+    "--out",
+    "-o",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="GIF file to write [RUN_ID-best.gif or gait.gif].",
+)
+@click.option(
+    "--upload", is_flag=True, help="RUN_ID form: also upload it as the run's best.gif artifact."
+)
+@click.option(
+    "--width", type=click.IntRange(16, 1280), default=320, show_default=True, help="Frame width."
+)
+@click.option(
+    "--height", type=click.IntRange(16, 960), default=240, show_default=True, help="Frame height."
+)
+@click.option(
+    "--fps",
+    type=click.FloatRange(1, 50),
+    default=10.0,
+    show_default=True,
+    help="Frames per second.",
+)
 @api_errors
-def render(run_id: str | None, server: str, token: str | None, params_text: str | None,
-           seed: int | None, out: Path | None, upload: bool, width: int, height: int, fps: float,
-           **kw: Any) -> None:
+def render(
+    run_id: str | None,
+    server: str,
+    token: str | None,
+    params_text: str | None,
+    seed: int | None,
+    out: Path | None,
+    upload: bool,
+    width: int,
+    height: int,
+    fps: float,
+    **kw: Any,
+) -> None:
     """Render a gait to an animated GIF (the camera follows the robot).
 
     With RUN_ID, the run's best parameters and problem come from the server; without,
@@ -59,11 +95,20 @@ def render(run_id: str | None, server: str, token: str | None, params_text: str 
     params = _parse_params(params_text, parsed.dimension, seed)
     out = out or Path("gait.gif")
     info = render_evaluation(problem, params, seed, out, **look)
-    click.echo(f"wrote {out} ({info.get('frames', '?')} frames, walked {fmt_fitness(info.get('fitness'))})")
+    click.echo(
+        f"wrote {out} ({info.get('frames', '?')} frames, walked {fmt_fitness(info.get('fitness'))})"
+    )
 
 
-def _render_run(run_id: str, server: str, token: str | None, seed: int | None, out: Path,
-                upload: bool, look: dict[str, Any]) -> None:
+def _render_run(
+    run_id: str,
+    server: str,
+    token: str | None,
+    seed: int | None,
+    out: Path,
+    upload: bool,
+    look: dict[str, Any],
+) -> None:
     from taskmanager.render import (
         ARTIFACT_NAME,
         NothingToRender,
@@ -74,7 +119,9 @@ def _render_run(run_id: str, server: str, token: str | None, seed: int | None, o
     with make_client(server, token) as client:
         run = client.get_run(run_id)
         if run["problem"].get("kind") != "locomotion":
-            raise click.ClickException(f"run {run_id} optimises a benchmark function: no gait to render")
+            raise click.ClickException(
+                f"run {run_id} optimises a benchmark function: no gait to render"
+            )
         best = client.best(run_id)
         if best is None:
             raise click.ClickException(f"run {run_id} has no done evaluation yet")
@@ -82,10 +129,17 @@ def _render_run(run_id: str, server: str, token: str | None, seed: int | None, o
             trial_seed = representative_seed(best) if seed is None else seed
         except NothingToRender as err:
             raise click.ClickException(str(err)) from err
-        click.echo(f"rendering evaluation {best['id']} of run {run_id} (fitness {fmt_fitness(best.get('fitness'))}, "
-                   f"seed {trial_seed}) ...", err=True)
+        click.echo(
+            f"rendering evaluation {best['id']} of run {run_id} (fitness {fmt_fitness(best.get('fitness'))}, "
+            f"seed {trial_seed}) ...",
+            err=True,
+        )
         info = render_evaluation(run["problem"], list(best["params"]), trial_seed, out, **look)
-        click.echo(f"wrote {out} ({info.get('frames', '?')} frames, walked {fmt_fitness(info.get('fitness'))})")
+        click.echo(
+            f"wrote {out} ({info.get('frames', '?')} frames, walked {fmt_fitness(info.get('fitness'))})"
+        )
         if upload:
             client.put_artifact(run_id, ARTIFACT_NAME, out.read_bytes(), "image/gif")
-            click.echo(f"uploaded as {client.server}/api/v1/runs/{run_id}/artifacts/{ARTIFACT_NAME}")
+            click.echo(
+                f"uploaded as {client.server}/api/v1/runs/{run_id}/artifacts/{ARTIFACT_NAME}"
+            )

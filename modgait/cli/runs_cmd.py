@@ -23,14 +23,27 @@ STATUSES = ("created", "running", "finished", "cancelled", "failed")
 
 @click.group("runs", invoke_without_command=True)
 @server_options
-@click.option("--status", type=click.Choice(STATUSES), default=None, help="Only runs with this status.")
-@click.option("--limit", type=click.IntRange(1, 100000), default=50, show_default=True,
-              help="Show at most this many runs (newest first).")
+@click.option(
+    "--status", type=click.Choice(STATUSES), default=None, help="Only runs with this status."
+)
+@click.option(
+    "--limit",
+    type=click.IntRange(1, 100000),
+    default=50,
+    show_default=True,
+    help="Show at most this many runs (newest first).",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print the runs as JSON lines.")
 @click.pass_context
 @api_errors
-def runs(ctx: click.Context, server: str, token: str | None, status: str | None, limit: int,
-         as_json: bool) -> None:
+def runs(
+    ctx: click.Context,
+    server: str,
+    token: str | None,
+    status: str | None,
+    limit: int,
+    as_json: bool,
+) -> None:
     """List runs (newest first) with status, progress and best fitness."""
     ctx.obj = {"server": server, "token": token}
     if ctx.invoked_subcommand is not None:
@@ -46,12 +59,19 @@ def runs(ctx: click.Context, server: str, token: str | None, status: str | None,
             click.echo(json.dumps(run))
         return
     if not found:
-        click.echo("no runs" + (f" with status {status}" if status else "") +
-                   "; start one with: modgait optimise --robot quadruped --controller cpg")
+        click.echo(
+            "no runs"
+            + (f" with status {status}" if status else "")
+            + "; start one with: modgait optimise --robot quadruped --controller cpg"
+        )
         return
     rows = [_run_row(run) for run in found]
-    click.echo(table(["id", "name", "status", "problem", "algorithm", "gen", "evaluations",
-                      "best", "age"], rows))
+    click.echo(
+        table(
+            ["id", "name", "status", "problem", "algorithm", "gen", "evaluations", "best", "age"],
+            rows,
+        )
+    )
 
 
 def _run_row(run: dict[str, Any]) -> list[str]:
@@ -72,7 +92,9 @@ def _run_row(run: dict[str, Any]) -> list[str]:
     ]
 
 
-def _connection(ctx: click.Context, server: str | None, token: str | None) -> tuple[str, str | None]:
+def _connection(
+    ctx: click.Context, server: str | None, token: str | None
+) -> tuple[str, str | None]:
     parent = ctx.obj or {}
     return server or parent.get("server"), token if token is not None else parent.get("token")
 
@@ -84,7 +106,9 @@ def _connection(ctx: click.Context, server: str | None, token: str | None) -> tu
 @click.option("--json", "as_json", is_flag=True, help="Print run + history as one JSON object.")
 @click.pass_context
 @api_errors
-def show(ctx: click.Context, run_id: str, server: str | None, token: str | None, as_json: bool) -> None:
+def show(
+    ctx: click.Context, run_id: str, server: str | None, token: str | None, as_json: bool
+) -> None:
     """A run's settings, status, best evaluation and per-generation history."""
     server, token = _connection(ctx, server, token)
     with make_client(server, token) as client:
@@ -93,25 +117,39 @@ def show(ctx: click.Context, run_id: str, server: str | None, token: str | None,
         best = client.best(run_id)
         artifacts = _artifacts(client, run_id)
     if as_json:
-        click.echo(json.dumps({"run": run, "history": history, "best": best, "artifacts": artifacts}))
+        click.echo(
+            json.dumps({"run": run, "history": history, "best": best, "artifacts": artifacts})
+        )
         return
     counts = run.get("counts") or {}
     budget = run.get("budget") or {}
     algorithm = run.get("algorithm") or {}
     click.echo(f"run {run['id']}  {run.get('name') or ''}".rstrip())
     click.echo(f"  status      {run['status']} (generation {run.get('generation', 0)})")
-    click.echo(f"  problem     {problem_label(run.get('problem') or {})}  dimension {run.get('dimension')}")
-    click.echo(f"  algorithm   {algorithm.get('name')} {json.dumps(algorithm.get('options') or {})}")
-    click.echo(f"  budget      max_evaluations={budget.get('max_evaluations')} "
-               f"max_generations={budget.get('max_generations')}")
-    click.echo(f"  trials      {run.get('trials')} per evaluation, aggregate {run.get('aggregate')}, "
-               f"seed {run.get('seed')}")
-    click.echo("  counts      " + ", ".join(f"{k} {counts.get(k, 0)}" for k in
-                                            ("pending", "running", "done", "failed")))
+    click.echo(
+        f"  problem     {problem_label(run.get('problem') or {})}  dimension {run.get('dimension')}"
+    )
+    click.echo(
+        f"  algorithm   {algorithm.get('name')} {json.dumps(algorithm.get('options') or {})}"
+    )
+    click.echo(
+        f"  budget      max_evaluations={budget.get('max_evaluations')} "
+        f"max_generations={budget.get('max_generations')}"
+    )
+    click.echo(
+        f"  trials      {run.get('trials')} per evaluation, aggregate {run.get('aggregate')}, "
+        f"seed {run.get('seed')}"
+    )
+    click.echo(
+        "  counts      "
+        + ", ".join(f"{k} {counts.get(k, 0)}" for k in ("pending", "running", "done", "failed"))
+    )
     if best is not None:
         params = ", ".join(f"{x:.3f}" for x in best.get("params") or [])
-        click.echo(f"  best        {fmt_fitness(best.get('fitness'))} (evaluation {best['id']}, "
-                   f"generation {best.get('generation')})")
+        click.echo(
+            f"  best        {fmt_fitness(best.get('fitness'))} (evaluation {best['id']}, "
+            f"generation {best.get('generation')})"
+        )
         click.echo(f"  best params [{params}]")
     else:
         click.echo("  best        - (no evaluation done yet)")
@@ -120,9 +158,18 @@ def show(ctx: click.Context, run_id: str, server: str | None, token: str | None,
     click.echo(f"  created     {run.get('created_at')}   updated {run.get('updated_at')}")
     if history:
         click.echo("")
-        rows = [[str(h.get("generation")), str(h.get("evaluations")), fmt_fitness(h.get("best")),
-                 fmt_fitness(h.get("mean")), fmt_fitness(h.get("median")), fmt_fitness(h.get("worst")),
-                 fmt_fitness(h.get("best_so_far"))] for h in history]
+        rows = [
+            [
+                str(h.get("generation")),
+                str(h.get("evaluations")),
+                fmt_fitness(h.get("best")),
+                fmt_fitness(h.get("mean")),
+                fmt_fitness(h.get("median")),
+                fmt_fitness(h.get("worst")),
+                fmt_fitness(h.get("best_so_far")),
+            ]
+            for h in history
+        ]
         click.echo(table(["gen", "evals", "best", "mean", "median", "worst", "best so far"], rows))
 
 

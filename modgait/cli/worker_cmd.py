@@ -11,24 +11,68 @@ from modgait.client import DEFAULT_SERVER
 
 
 @click.command("worker")
-@click.option("--server", envvar="MODGAIT_SERVER", default=DEFAULT_SERVER, show_default=True,
-              show_envvar=True, help="Task server URL.")
-@click.option("--token", envvar="MODGAIT_TOKEN", default=None, show_envvar=True,
-              help="Bearer token of the server (if it has one).")
-@click.option("--procs", "-n", type=click.IntRange(min=0), default=0, show_default=True,
-              envvar="MODGAIT_WORKER_PROCS", show_envvar=True,
-              help="Worker processes; 0 = one per core.")
-@click.option("--max-jobs", type=click.IntRange(min=1), default=None,
-              help="Each process exits after this many trials.")
+@click.option(
+    "--server",
+    envvar="MODGAIT_SERVER",
+    default=DEFAULT_SERVER,
+    show_default=True,
+    show_envvar=True,
+    help="Task server URL.",
+)
+@click.option(
+    "--token",
+    envvar="MODGAIT_TOKEN",
+    default=None,
+    show_envvar=True,
+    help="Bearer token of the server (if it has one).",
+)
+@click.option(
+    "--procs",
+    "-n",
+    type=click.IntRange(min=0),
+    default=0,
+    show_default=True,
+    envvar="MODGAIT_WORKER_PROCS",
+    show_envvar=True,
+    help="Worker processes; 0 = one per core.",
+)
+@click.option(
+    "--max-jobs",
+    type=click.IntRange(min=1),
+    default=None,
+    help="Each process exits after this many trials.",
+)
 @click.option("--run-id", default=None, help="Only take jobs of this run.")
-@click.option("--batch", type=click.IntRange(1, 64), default=2, show_default=True,
-              help="Jobs claimed per request by each process.")
-@click.option("--wait", "wait_s", type=click.FloatRange(0, 30), default=10.0, show_default=True,
-              help="Long-poll wait of a claim, in seconds (an idle worker stops within it).")
-@click.option("--idle-exit", "idle_exit_s", type=click.FloatRange(min=0), default=None,
-              help="Exit after this many seconds without a job (default: never).")
-@click.option("--status-every", "status_s", type=click.FloatRange(min=1), default=60.0,
-              show_default=True, help="Seconds between status lines.")
+@click.option(
+    "--batch",
+    type=click.IntRange(1, 64),
+    default=2,
+    show_default=True,
+    help="Jobs claimed per request by each process.",
+)
+@click.option(
+    "--wait",
+    "wait_s",
+    type=click.FloatRange(0, 30),
+    default=10.0,
+    show_default=True,
+    help="Long-poll wait of a claim, in seconds (an idle worker stops within it).",
+)
+@click.option(
+    "--idle-exit",
+    "idle_exit_s",
+    type=click.FloatRange(min=0),
+    default=None,
+    help="Exit after this many seconds without a job (default: never).",
+)
+@click.option(
+    "--status-every",
+    "status_s",
+    type=click.FloatRange(min=1),
+    default=60.0,
+    show_default=True,
+    help="Seconds between status lines.",
+)
 @click.option("-v", "--verbose", count=True, help="More log output (-vv: debug).")
 @click.option("-q", "--quiet", is_flag=True, help="Only warnings and errors.")
 def worker(

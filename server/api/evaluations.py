@@ -57,8 +57,10 @@ def wait_evaluations():
         return statuses if all(s in FINAL_EVAL_STATUSES for s in statuses.values()) else None
 
     statuses = all_final()
+    busy = False
     if statuses is None and timeout > 0:
         with srv.slots.slot() as got:
+            busy = not got
             if got:
                 statuses = srv.results_changed.wait_for(
                     all_final, timeout, max_poll_s=current_app.config["WAIT_POLL_MAX_S"]
@@ -67,4 +69,7 @@ def wait_evaluations():
         statuses = st.evaluation_statuses(ids)
     done_ids = [eid for eid in ids if statuses[eid] in FINAL_EVAL_STATUSES]
     pending = [eid for eid in ids if statuses[eid] not in FINAL_EVAL_STATUSES]
-    return jsonify({"done": st.get_evaluations(done_ids) if done_ids else [], "pending": pending})
+    body = {"done": st.get_evaluations(done_ids) if done_ids else [], "pending": pending}
+    if busy:  # no long-poll slot was free: tell the caller when to ask again
+        body["retry_after_s"] = current_app.config["BUSY_RETRY_S"]
+    return jsonify(body)

@@ -144,7 +144,11 @@ def render_markdown(r: ReportInput) -> str:
             out += [f"**{controller}** — best evaluation {fitness:.2f} m in {c.duration_s:g} s, minimum of its "
                     f"trials ({_fmt(speed, 3)} BL/s), run `{run}`; the GIF shows its first trial:", "", f"![{controller} best gait]({path})", ""]
     if push:
-        out += ["## Push past the report: tuned methods on the CPG, same budget", "",
+        out += ["## Push past the report: other settings on the CPG, same budget", "",
+                "`ga-report` is the report's GA with its own operators only (no isotropic mutation floor, no "
+                "elitism); `ga` and `cma-es` are modgait's defaults; `cma-es-tuned` is a hand-picked setting "
+                "(larger population and step size for the noisy min-of-three fitness), not the outcome of a "
+                "parameter search — there was no time budget for one here.", "",
                 table(push, c.duration_s, r.body_length_m), ""]
     out += ["## Comparison with the report (ch. 5.3)", ""]
     out += comparison_lines(base, push, c, r.body_length_m)

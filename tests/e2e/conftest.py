@@ -42,17 +42,32 @@ class Procs:
             proc.wait(timeout=timeout)
         except subprocess.TimeoutExpired:
             proc.kill()
-            raise AssertionError(f"{' '.join(args[:2])} did not end in {timeout}s:\n{self.log(log)}") from None
+            raise AssertionError(
+                f"{' '.join(args[:2])} did not end in {timeout}s:\n{self.log(log)}"
+            ) from None
         return subprocess.CompletedProcess(args, proc.returncode, self.log(log), "")
 
     def log(self, name: str) -> str:
         path = self.tmp / name
         return path.read_text(errors="replace") if path.exists() else ""
 
-    def workers(self, url: str, n: int = 2, *extra: str, log: str = "workers.log") -> subprocess.Popen[bytes]:
+    def workers(
+        self, url: str, n: int = 2, *extra: str, log: str = "workers.log"
+    ) -> subprocess.Popen[bytes]:
         """`modgait worker --procs n`: one supervisor with n worker processes."""
-        return self.start("worker", "--server", url, "--procs", str(n), "--wait", "2",
-                          "--status-every", "5", *extra, log=log)
+        return self.start(
+            "worker",
+            "--server",
+            url,
+            "--procs",
+            str(n),
+            "--wait",
+            "2",
+            "--status-every",
+            "5",
+            *extra,
+            log=log,
+        )
 
     @staticmethod
     def wait_for(predicate: Any, timeout_s: float, what: str, pause_s: float = 0.05) -> Any:

@@ -19,8 +19,8 @@ MODGAIT = [sys.executable, "-c", "from modgait.cli import main; main()"]
 
 
 def session_processes(sid: int) -> list[int]:
-    """Pids still alive in a session (the demo's workers run in a session of their own,
-    so look for anything whose parent chain started in the demo)."""
+    """Pids still alive (not zombies) in a session; the demo's workers have a session of
+    their own and are checked through the pids in their log instead."""
     alive = []
     for entry in Path("/proc").iterdir():
         if not entry.name.isdigit():
@@ -29,7 +29,7 @@ def session_processes(sid: int) -> list[int]:
             stat = (entry / "stat").read_text()
         except OSError:
             continue
-        fields = stat[stat.rindex(")") + 2:].split()
+        fields = stat[stat.rindex(")") + 2 :].split()
         if fields[0] != "Z" and int(fields[3]) == sid:
             alive.append(int(entry.name))
     return alive
@@ -37,7 +37,7 @@ def session_processes(sid: int) -> list[int]:
 
 def worker_pids_of(data_dir: Path) -> set[int]:
     log = (data_dir / "workers.log").read_text() if (data_dir / "workers.log").exists() else ""
-    return {int(p) for p in re.findall(r"worker [\w-]+?-(\d+)-\d", log)}
+    return {int(p) for p in re.findall(r"\[(\d+)\] worker\.", log)}  # supervisor + worker processes
 
 
 def alive(pid: int) -> bool:
@@ -52,9 +52,24 @@ def alive(pid: int) -> bool:
 def start_demo(data_dir: Path, *extra: str) -> subprocess.Popen[str]:
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     return subprocess.Popen(
-        [*MODGAIT, "demo", "--data-dir", str(data_dir), "--procs", "2", "--trials", "1",
-         "--duration", "0.5", *extra],
-        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env, start_new_session=True,
+        [
+            *MODGAIT,
+            "demo",
+            "--data-dir",
+            str(data_dir),
+            "--procs",
+            "2",
+            "--trials",
+            "1",
+            "--duration",
+            "0.5",
+            *extra,
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        env=env,
+        start_new_session=True,
     )
 
 
@@ -70,7 +85,7 @@ def test_demo_runs_to_the_end_and_stops_everything(tmp_path):
     assert (data / "modgait.db").exists()
     assert "modgait server --store sqlite:///" in out
     pids = worker_pids_of(data)
-    assert pids and not any(alive(p) for p in pids)
+    assert len(pids) == 3 and not any(alive(p) for p in pids)
     assert session_processes(proc.pid) == []
 
 
@@ -89,4 +104,5 @@ def test_demo_ctrl_c_stops_everything(tmp_path):
     assert proc.returncode == 130, out
     assert "modgait resume" in out
     pids = worker_pids_of(data)
-    assert pids and not any(alive(p) for p in pids)
+    assert len(pids) == 3 and not any(alive(p) for p in pids)
+    assert session_processes(proc.pid) == []

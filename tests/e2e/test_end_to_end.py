@@ -41,8 +41,20 @@ def assert_complete(client, run_id, count, trials):
 
 def test_benchmark_run_end_to_end(procs, server, client):
     procs.workers(server, 2)
-    out = procs.run("optimise", "--server", server, *BENCH, "-a", "cma-es", "--budget", "40",
-                    "--seed", "7", log="tm.log", timeout=90)
+    out = procs.run(
+        "optimise",
+        "--server",
+        server,
+        *BENCH,
+        "-a",
+        "cma-es",
+        "--budget",
+        "40",
+        "--seed",
+        "7",
+        log="tm.log",
+        timeout=90,
+    )
     assert out.returncode == 0, out.stdout
     run_id = run_id_from(out.stdout)
     evs = assert_complete(client, run_id, 40, 2)
@@ -56,9 +68,31 @@ def test_benchmark_run_end_to_end(procs, server, client):
 def test_locomotion_run_with_gait_rendering(procs, server, client, tmp_path):
     procs.workers(server, 2)
     gif = tmp_path / "best.gif"
-    out = procs.run("optimise", "--server", server, "--robot", "quadruped", "--controller", "cpg",
-                    "--duration", "1", "-a", "random", "-o", "batch_size=4", "--budget", "8",
-                    "--trials", "2", "--seed", "3", "--gif", str(gif), log="tm.log", timeout=150)
+    out = procs.run(
+        "optimise",
+        "--server",
+        server,
+        "--robot",
+        "quadruped",
+        "--controller",
+        "cpg",
+        "--duration",
+        "1",
+        "-a",
+        "random",
+        "-o",
+        "batch_size=4",
+        "--budget",
+        "8",
+        "--trials",
+        "2",
+        "--seed",
+        "3",
+        "--gif",
+        str(gif),
+        log="tm.log",
+        timeout=150,
+    )
     assert out.returncode == 0, out.stdout
     run_id = run_id_from(out.stdout)
     evs = assert_complete(client, run_id, 8, 2)
@@ -80,8 +114,12 @@ def test_killed_task_manager_resumes_to_the_same_result(procs, server, client):
 
     # 1: killed while waiting for generation 0 (no workers yet)
     tm = procs.start("optimise", "--server", server, *spec, log="tm1.log")
-    run_id = procs.wait_for(lambda: re.search(r"created run (\w+)", procs.log("tm1.log")), 30, "run").group(1)
-    procs.wait_for(lambda: client.get_run(run_id)["counts"]["pending"] == 8, 30, "generation 0 posted")
+    run_id = procs.wait_for(
+        lambda: re.search(r"created run (\w+)", procs.log("tm1.log")), 30, "run"
+    ).group(1)
+    procs.wait_for(
+        lambda: client.get_run(run_id)["counts"]["pending"] == 8, 30, "generation 0 posted"
+    )
     tm.kill()
     tm.wait(timeout=10)
     # 2: resumed with workers, killed again after a few generations
@@ -116,6 +154,7 @@ def kill_tree(pid: int) -> None:
     os.kill(pid, signal.SIGKILL)
 
 
+@pytest.mark.slow
 def test_workers_and_task_manager_survive_a_server_restart(procs, store_url, tmp_path):
     from modgait.client import ApiClient, Retry
     from server.testing import free_port, server_process
@@ -125,10 +164,31 @@ def test_workers_and_task_manager_survive_a_server_restart(procs, store_url, tmp
     with server_process(store_url, port=port, lease_s=3, log_path=log) as url:
         client = ApiClient(url, retry=Retry(attempts=3, base_s=0.1, max_s=0.5))
         procs.workers(url, 2)
-        tm = procs.start("optimise", "--server", url, "--robot", "quadruped", "--duration", "3",
-                         "-a", "cma-es", "-o", "popsize=6", "--budget", "36", "--trials", "2",
-                         "--seed", "5", "--no-render", "-v", log="tm.log")
-        run_id = procs.wait_for(lambda: re.search(r"created run (\w+)", procs.log("tm.log")), 30, "run").group(1)
+        tm = procs.start(
+            "optimise",
+            "--server",
+            url,
+            "--robot",
+            "quadruped",
+            "--duration",
+            "3",
+            "-a",
+            "cma-es",
+            "-o",
+            "popsize=6",
+            "--budget",
+            "36",
+            "--trials",
+            "2",
+            "--seed",
+            "5",
+            "--no-render",
+            "-v",
+            log="tm.log",
+        )
+        run_id = procs.wait_for(
+            lambda: re.search(r"created run (\w+)", procs.log("tm.log")), 30, "run"
+        ).group(1)
         procs.wait_for(lambda: client.get_run(run_id)["generation"] >= 1, 60, "generation 1")
         kill_tree(url.proc.pid)  # the server dies mid-run
         url.proc.wait(timeout=10)
@@ -142,12 +202,33 @@ def test_workers_and_task_manager_survive_a_server_restart(procs, store_url, tmp
     assert "server unavailable" in procs.log("tm.log")
 
 
+@pytest.mark.slow
 def test_worker_sigterm_finishes_current_job_and_exits(procs, server, client):
     workers = procs.workers(server, 2, "--batch", "1")
-    tm = procs.start("optimise", "--server", server, "--robot", "quadruped", "--duration", "10",
-                     "-a", "random", "-o", "batch_size=6", "--budget", "60", "--trials", "1",
-                     "--seed", "1", "--no-render", log="tm.log")
-    run_id = procs.wait_for(lambda: re.search(r"created run (\w+)", procs.log("tm.log")), 30, "run").group(1)
+    tm = procs.start(
+        "optimise",
+        "--server",
+        server,
+        "--robot",
+        "quadruped",
+        "--duration",
+        "10",
+        "-a",
+        "random",
+        "-o",
+        "batch_size=6",
+        "--budget",
+        "60",
+        "--trials",
+        "1",
+        "--seed",
+        "1",
+        "--no-render",
+        log="tm.log",
+    )
+    run_id = procs.wait_for(
+        lambda: re.search(r"created run (\w+)", procs.log("tm.log")), 30, "run"
+    ).group(1)
     procs.wait_for(lambda: client.get_run(run_id)["counts"]["done"] >= 2, 60, "two evaluations")
     workers.send_signal(signal.SIGTERM)
     started = time.monotonic()

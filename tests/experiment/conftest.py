@@ -46,3 +46,10 @@ def server(tmp_path) -> Iterator[Any]:
 @pytest.fixture
 def make_client(server):
     return lambda: ApiClient(server, retry=FAST_RETRY)
+
+
+@pytest.fixture
+def bench_cell():
+    """``bench_cell(method, seed=0, budget=16)``: a 1-trial sphere cell named like a grid run."""
+    return lambda method, seed=0, budget=16: BenchCell("cpg", method, seed, budget, 10.0, 1, "quadruped",
+                                                       prefix="t")

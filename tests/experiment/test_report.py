@@ -33,7 +33,7 @@ def test_table_has_mean_spread_speed_and_evaluations_per_cell():
     # cpg/ga: finals 6 and 5 -> 5.50 ± 0.71; best 6 m in 10 s of a 0.5 m body = 1.2 BL/s;
     # half own best: 3 (6.0 at the 3rd) and 2 (5.0 at the 2nd); grid best 8 -> half 4: 3, 2
     assert "| cpg | ga | 2 | 5.50 ± 0.71 | 5.00 … 6.00 | 1.200 | 2 (3, 2) | 3, 2 |" in md
-    assert "| fourier | nelder-mead | 2 | 1.00 ± 0.00 | 1.00 … 1.00 | 0.200 | 1 (1, 2) | —, — |" in md
+    assert "| fourier | nelder-mead | 2 | 1.00 ± 0.00 | 1.00 … 1.00 | 0.200 | 1 (1, 1) | —, — |" in md
     assert "![cpg: best so far vs evaluations](x/curves-cpg.png)" in md
     assert "10.0 min for 36 evaluations (108 trials)" in md
     assert "budget **3 evaluations**" in md and "Test CPU" in md
@@ -42,8 +42,9 @@ def test_table_has_mean_spread_speed_and_evaluations_per_cell():
 def test_comparison_says_where_it_agrees_and_where_not():
     md = render_markdown(_input())
     assert "GA's mean final best is higher on 2 of 2 controllers — agrees" in md
-    assert "NM reaches half of its own best sooner on 2 of 2 controllers — agrees" in md
+    assert "NM reaches half of its own best sooner on 1 of 2 controllers — partly agrees" in md
     assert "the best cell here is ga + cpg (5.50 m mean) — agrees" in md
+    # fourier: both reach half their best at once (1 vs 1); cpg: NM 1 vs GA 2.5
     # push: report GA mean 2.0, tuned CMA-ES 7.0 -> 3.50x, best run 8 m = 1.6 BL/s
     assert "cma-es-tuned, 7.00 m (3.50x)" in md and "1.600 body lengths per second" in md
 

@@ -87,7 +87,11 @@ def test_token_paths_and_json(srv):
     # the id is quoted as one path segment: it cannot address another endpoint
     assert req["path"] == "/api/v1/runs/run%2F1/evaluations"
     assert req["headers"]["Authorization"] == "Bearer s3cret"
-    assert json.loads(req["body"]) == {"generation": 2, "batch_key": "g2", "params": [[0.5, -1.0], [1.0, 0.0]]}
+    assert json.loads(req["body"]) == {
+        "generation": 2,
+        "batch_key": "g2",
+        "params": [[0.5, -1.0], [1.0, 0.0]],
+    }
 
 
 def test_no_token_sends_no_auth_header(srv, monkeypatch):
@@ -99,11 +103,18 @@ def test_no_token_sends_no_auth_header(srv, monkeypatch):
 
 
 def test_error_body_becomes_api_error(srv):
-    srv.answer(409, {"error": {"code": "lease_lost", "message": "job taken over", "details": {"x": 1}}})
+    srv.answer(
+        409, {"error": {"code": "lease_lost", "message": "job taken over", "details": {"x": 1}}}
+    )
     with pytest.raises(ApiError) as info:
         ApiClient(srv.url, retry=FAST).heartbeat("j1", "w")
     err = info.value
-    assert (err.status, err.code, err.message, err.details) == (409, "lease_lost", "job taken over", {"x": 1})
+    assert (err.status, err.code, err.message, err.details) == (
+        409,
+        "lease_lost",
+        "job taken over",
+        {"x": 1},
+    )
     assert not isinstance(err, ServerUnavailable)
     assert len(srv.seen) == 1  # a 4xx is never retried
 

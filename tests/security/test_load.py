@@ -46,14 +46,14 @@ while True:
         r = s.post(f"{url}/api/v1/jobs/{job['job_id']}/result",
                    json={"worker_id": "victim-0", "fitness": -sum(v * v for v in x)}, timeout=30).json()
         if r.get("accepted"):
-            print(job["job_id"], flush=True)
+            print(job["evaluation_id"], job["trial"], flush=True)
 """
 
 
 class Tally:
     def __init__(self) -> None:
         self.lock = threading.Lock()
-        self.accepted: list[str] = []
+        self.accepted: list[tuple[str, int, str]] = []  # (evaluation id, trial, worker id)
         self.ignored = 0  # accepted: false (a result for a job already done)
         self.lost = 0  # 409 lease_lost
         self.claim_ms: list[float] = []
@@ -90,7 +90,7 @@ def fake_worker(url: str, run_id: str, wid: str, tally: Tally, finished: threadi
                 with tally.lock:
                     tally.result_ms.append((time.perf_counter() - t0) * 1000)
                     if r.status_code == 200 and r.json()["accepted"]:
-                        tally.accepted.append(job["job_id"])
+                        tally.accepted.append((job["evaluation_id"], job["trial"], wid))
                     elif r.status_code == 200:
                         tally.ignored += 1
                     elif r.status_code == 409:
@@ -140,15 +140,17 @@ def test_64_workers_one_killed_every_job_done_once(tmp_path: Path, capsys: pytes
                 os.killpg(victim.pid, signal.SIGSTOP)
                 workers = {w["worker_id"]: w for w in api.get(f"{url}/api/v1/workers", timeout=10).json()["workers"]}
                 held = workers.get("victim-0", {}).get("running_jobs", 0)
-                if held:
+                # two or more: at most one of them can be a result already on its way
+                if held >= 2:
                     break
                 os.killpg(victim.pid, signal.SIGCONT)
                 time.sleep(0.01)
             os.killpg(victim.pid, signal.SIGKILL)
             victim.wait(timeout=10)
             killed_at = time.perf_counter() - started
-            assert held, "the victim never held a lease"
-            victim_accepted = victim.stdout.read().split() if victim.stdout else []
+            assert held >= 2, "the victim never held two leases"
+            lines = victim.stdout.read().splitlines() if victim.stdout else []
+            victim_accepted = [(ev, int(trial), "victim-0") for ev, trial in (line.split() for line in lines)]
 
             def all_done() -> bool:
                 return api.get(f"{url}/api/v1/runs/{run_id}", timeout=10).json()["counts"]["done"] == JOBS
@@ -167,21 +169,33 @@ def test_64_workers_one_killed_every_job_done_once(tmp_path: Path, capsys: pytes
         assert not tally.errors, tally.errors[:5]
         counts = api.get(f"{url}/api/v1/runs/{run_id}", timeout=10).json()["counts"]
         assert counts == {"pending": 0, "running": 0, "done": JOBS, "failed": 0}, counts
-        per_job = collections.Counter(tally.accepted + victim_accepted)
-        assert len(per_job) == JOBS, f"{JOBS - len(per_job)} jobs never accepted"
-        twice = [j for j, n in per_job.items() if n > 1]
-        assert not twice, f"accepted twice: {twice[:5]}"
         export = api.get(f"{url}/api/v1/runs/{run_id}/export", params={"format": "jsonl"}, timeout=30).text
         assert len(export.strip().splitlines()) == JOBS
-        retried = 0
+        stored: dict[tuple[str, int], tuple[str, int]] = {}  # (evaluation, trial) -> (worker, attempts)
         cursor = None
         while True:
             query: dict[str, Any] = {"sort": "index", "limit": 1000, **({"cursor": cursor} if cursor else {})}
             page = api.get(f"{url}/api/v1/runs/{run_id}/evaluations", params=query, timeout=30).json()
-            retried += sum(1 for ev in page["evaluations"] if any(t["attempts"] > 1 for t in ev["trials"]))
+            for ev in page["evaluations"]:
+                for t in ev["trials"]:
+                    assert t["status"] == "done", t
+                    stored[(ev["id"], t["trial"])] = (t["worker_id"], t["attempts"])
             cursor = page["next_cursor"]
             if not cursor:
                 break
+        assert len(stored) == JOBS
+        # exactly once: no job accepted twice, and every accepted result is the stored one
+        acknowledged = collections.Counter((ev, trial) for ev, trial, _ in tally.accepted + victim_accepted)
+        twice = [key for key, n in acknowledged.items() if n > 1]
+        assert not twice, f"accepted twice: {twice[:5]}"
+        for ev, trial, wid in tally.accepted + victim_accepted:
+            assert stored[(ev, trial)][0] == wid, "the stored result is the accepted one"
+        # the only results stored without an acknowledgement: ones the victim had in flight
+        # when it was stopped (the server accepted them; the answer never reached it)
+        unacknowledged = [key for key in stored if key not in acknowledged]
+        assert all(stored[key][0] == "victim-0" for key in unacknowledged), unacknowledged
+        assert len(unacknowledged) <= 1, unacknowledged
+        retried = sum(1 for _, attempts in stored.values() if attempts > 1)
         assert retried >= 1, "the killed worker's leased jobs were redone by others"
         with capsys.disabled():
             print(

@@ -37,3 +37,15 @@ def test_slots_limit_waiting_claims(app):
 def test_unlimited_by_default(tmp_path):
     app = create_app({"STORE_URL": f"sqlite:///{tmp_path}/m.db"})
     assert app.extensions["modgait"].slots.limit is None
+
+
+def test_busy_wait_says_when_to_retry(app):
+    client = app.test_client()
+    run = client.post("/api/v1/runs", json={"problem": {"kind": "benchmark", "function": "sphere", "dimension": 2}}).json
+    ids = client.post(f"/api/v1/runs/{run['id']}/evaluations", json={"params": [[0.0, 0.0]]}).json["ids"]
+    slots = app.extensions["modgait"].slots
+    with slots.slot(), slots.slot():  # both slots taken
+        start = time.monotonic()
+        body = client.post("/api/v1/evaluations/wait", json={"ids": ids, "timeout_s": 5}).json
+    assert time.monotonic() - start < 1
+    assert body == {"done": [], "pending": ids, "retry_after_s": 1.5}

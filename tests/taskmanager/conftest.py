@@ -29,12 +29,17 @@ def client(server) -> Iterator[ApiClient]:
 
 
 @contextmanager
-def worker_threads(url: str, n: int = 2, evaluate: Callable[..., Any] | None = None,
-                   batch: int = 4) -> Iterator[list[Worker]]:
+def worker_threads(
+    url: str, n: int = 2, evaluate: Callable[..., Any] | None = None, batch: int = 4
+) -> Iterator[list[Worker]]:
     """n workers in threads of this process (benchmark problems need no pybullet)."""
     workers = [
-        Worker(lambda: ApiClient(url, retry=FAST_RETRY), f"test-0-{i}",
-               WorkerConfig(wait_s=0.5, batch=batch, final_flush_s=2.0), evaluate=evaluate)
+        Worker(
+            lambda: ApiClient(url, retry=FAST_RETRY),
+            f"test-0-{i}",
+            WorkerConfig(wait_s=0.5, batch=batch, final_flush_s=2.0),
+            evaluate=evaluate,
+        )
         for i in range(n)
     ]
     threads = [threading.Thread(target=w.work, name=w.worker_id, daemon=True) for w in workers]

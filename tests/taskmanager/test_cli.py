@@ -22,15 +22,31 @@ def invoke(*args: str):
 
 def test_parse_key_values():
     assert parse_key_values(("popsize=8", "start=random", "sigma0=0.3", "x=[1, 2]")) == {
-        "popsize": 8, "start": "random", "sigma0": 0.3, "x": [1, 2]}
+        "popsize": 8,
+        "start": "random",
+        "sigma0": 0.3,
+        "x": [1, 2],
+    }
     with pytest.raises(Exception, match="key=value"):
         parse_key_values(("novalue",))
 
 
 def test_optimise_then_runs_and_show(workers, server, client):
     with workers():
-        out = invoke("optimise", "--server", server, *SPHERE, "-a", "cma-es", "--budget", "21",
-                     "--seed", "4", "--name", "cli-test")
+        out = invoke(
+            "optimise",
+            "--server",
+            server,
+            *SPHERE,
+            "-a",
+            "cma-es",
+            "--budget",
+            "21",
+            "--seed",
+            "4",
+            "--name",
+            "cli-test",
+        )
     assert out.exit_code == 0, out.output
     run_id = re.search(r"created run (\w+)", out.output).group(1)
     assert f"run {run_id} finished: 3 generations, 21 evaluations" in out.output
@@ -61,9 +77,16 @@ def test_bad_algorithm_option_refused_before_a_run_exists(server, client):
 
 
 def test_resume_of_finished_run_reuses_everything(workers, server, client):
-    run = client.create_run(run_spec({"kind": "benchmark", "function": "sphere", "dimension": 2},
-                                     algorithm="random", options={"batch_size": 4}, max_evaluations=8,
-                                     trials=1, seed=3))
+    run = client.create_run(
+        run_spec(
+            {"kind": "benchmark", "function": "sphere", "dimension": 2},
+            algorithm="random",
+            options={"batch_size": 4},
+            max_evaluations=8,
+            trials=1,
+            seed=3,
+        )
+    )
     with workers():
         RunDriver(client, run["id"], wait_s=2).drive()
     out = invoke("resume", run["id"], "--server", server)
@@ -72,38 +95,86 @@ def test_resume_of_finished_run_reuses_everything(workers, server, client):
 
 
 def test_cancel_and_unknown_run(server, client):
-    run = client.create_run(run_spec({"kind": "benchmark", "function": "sphere", "dimension": 2},
-                                     algorithm="random", max_evaluations=8, trials=1))
+    run = client.create_run(
+        run_spec(
+            {"kind": "benchmark", "function": "sphere", "dimension": 2},
+            algorithm="random",
+            max_evaluations=8,
+            trials=1,
+        )
+    )
     out = invoke("runs", "cancel", run["id"], "--server", server)
     assert out.exit_code == 0 and "cancelled" in out.output
     missing = CliRunner().invoke(main, ["runs", "show", "doesnotexist", "--server", server])
-    assert missing.exit_code == 1 and "HTTP 404" in missing.output and "Traceback" not in missing.output
+    assert (
+        missing.exit_code == 1
+        and "HTTP 404" in missing.output
+        and "Traceback" not in missing.output
+    )
 
 
 def test_unreachable_server_is_a_clear_error():
-    out = CliRunner().invoke(main, ["runs", "--server", "http://127.0.0.1:9"])  # nothing listens on 9
+    out = CliRunner().invoke(
+        main, ["runs", "--server", "http://127.0.0.1:9"]
+    )  # nothing listens on 9
     assert out.exit_code == 1 and "cannot reach http://127.0.0.1:9" in out.output
     assert "Traceback" not in out.output
 
 
 def test_render_run_and_local(workers, server, client, tmp_path):
-    problem = {"kind": "locomotion", "robot": {"preset": "quadruped"}, "controller": {"type": "cpg"},
-               "sim": {"duration_s": 0.5}}
-    run = client.create_run(run_spec(problem, algorithm="random", options={"batch_size": 2},
-                                     max_evaluations=2, trials=1, seed=9))
+    problem = {
+        "kind": "locomotion",
+        "robot": {"preset": "quadruped"},
+        "controller": {"type": "cpg"},
+        "sim": {"duration_s": 0.5},
+    }
+    run = client.create_run(
+        run_spec(
+            problem,
+            algorithm="random",
+            options={"batch_size": 2},
+            max_evaluations=2,
+            trials=1,
+            seed=9,
+        )
+    )
     with workers(n=1):  # one simulating thread at a time
         RunDriver(client, run["id"], wait_s=2).drive()
     gif = tmp_path / "run.gif"
-    out = invoke("render", run["id"], "--server", server, "--out", str(gif), "--upload", "--width", "64",
-                 "--height", "48")
+    out = invoke(
+        "render",
+        run["id"],
+        "--server",
+        server,
+        "--out",
+        str(gif),
+        "--upload",
+        "--width",
+        "64",
+        "--height",
+        "48",
+    )
     assert out.exit_code == 0, out.output
     assert gif.read_bytes()[:3] == b"GIF"
     data, ctype = client.get_artifact(run["id"], "best.gif")
     assert data == gif.read_bytes() and ctype == "image/gif"
 
     local = tmp_path / "local.gif"
-    out = invoke("render", "--robot", "quadruped", "--duration", "0.5", "--params", "zeros",
-                 "--out", str(local), "--width", "64", "--height", "48")
+    out = invoke(
+        "render",
+        "--robot",
+        "quadruped",
+        "--duration",
+        "0.5",
+        "--params",
+        "zeros",
+        "--out",
+        str(local),
+        "--width",
+        "64",
+        "--height",
+        "48",
+    )
     assert out.exit_code == 0, out.output
     assert local.read_bytes()[:3] == b"GIF"
 

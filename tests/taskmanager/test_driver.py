@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 
 import sim
-
 from taskmanager import DriverError, RunDriver, RunStopped, run_spec
 from taskmanager.optimisers import make_optimiser
 
@@ -26,7 +25,9 @@ def all_evaluations(client, run_id):
 
 
 def test_run_reaches_budget_and_stores_every_trial(workers, client):
-    run = client.create_run(run_spec(SPHERE, algorithm="cma-es", max_evaluations=30, trials=2, seed=3))
+    run = client.create_run(
+        run_spec(SPHERE, algorithm="cma-es", max_evaluations=30, trials=2, seed=3)
+    )
     reports = []
     with workers():
         result = RunDriver(client, run["id"], wait_s=5, on_generation=reports.append).drive()
@@ -42,7 +43,9 @@ def test_run_reaches_budget_and_stores_every_trial(workers, client):
         assert ev["fitness"] == sim.evaluate(SPHERE, ev["params"], 0).fitness
     # popsize 7 for n=3: four whole generations and a last one cut to the budget
     assert [r.size for r in reports] == [7, 7, 7, 7, 2]
-    assert [e["generation"] for e in evals] == [g for g in range(5) for _ in range([7, 7, 7, 7, 2][g])]
+    assert [e["generation"] for e in evals] == [
+        g for g in range(5) for _ in range([7, 7, 7, 7, 2][g])
+    ]
     assert final["generation"] == 4
     best = max(e["fitness"] for e in evals)
     assert result.best_fitness == pytest.approx(best)
@@ -51,8 +54,16 @@ def test_run_reaches_budget_and_stores_every_trial(workers, client):
 
 
 def test_generation_budget(workers, client):
-    run = client.create_run(run_spec(SPHERE, algorithm="random", options={"batch_size": 5},
-                                     max_generations=3, trials=1, seed=1))
+    run = client.create_run(
+        run_spec(
+            SPHERE,
+            algorithm="random",
+            options={"batch_size": 5},
+            max_generations=3,
+            trials=1,
+            seed=1,
+        )
+    )
     with workers():
         result = RunDriver(client, run["id"], wait_s=5).drive()
     assert (result.generations, result.evaluations) == (3, 15)
@@ -79,8 +90,16 @@ def test_failed_evaluation_told_as_worst(workers, client):
 
         return real(problem, params, seed)
 
-    run = client.create_run(run_spec(SPHERE, algorithm="random", options={"batch_size": 8},
-                                     max_evaluations=16, trials=1, seed=5))
+    run = client.create_run(
+        run_spec(
+            SPHERE,
+            algorithm="random",
+            options={"batch_size": 8},
+            max_evaluations=16,
+            trials=1,
+            seed=5,
+        )
+    )
     with workers(evaluate=evaluate):
         result = RunDriver(client, run["id"], wait_s=5, make_optimiser=recording).drive()
     assert result.status == "finished"
@@ -98,7 +117,14 @@ def test_failed_evaluation_told_as_worst(workers, client):
 
 @pytest.mark.parametrize("kill_at", ["after_generation", "mid_wait"])
 def test_resume_after_kill_gives_same_result_without_reevaluating(workers, client, kill_at):
-    spec = run_spec(SPHERE, algorithm="ga", options={"population_size": 6}, max_evaluations=28, trials=2, seed=11)
+    spec = run_spec(
+        SPHERE,
+        algorithm="ga",
+        options={"population_size": 6},
+        max_evaluations=28,
+        trials=2,
+        seed=11,
+    )
     with workers():
         reference = client.create_run(spec)
         ref = RunDriver(client, reference["id"], wait_s=5).drive()
@@ -147,15 +173,25 @@ def test_resume_after_kill_gives_same_result_without_reevaluating(workers, clien
 
 
 def test_resume_refuses_history_that_does_not_match(workers, client):
-    run = client.create_run(run_spec(SPHERE, algorithm="random", options={"batch_size": 4},
-                                     max_evaluations=8, trials=1, seed=2))
+    run = client.create_run(
+        run_spec(
+            SPHERE,
+            algorithm="random",
+            options={"batch_size": 4},
+            max_evaluations=8,
+            trials=1,
+            seed=2,
+        )
+    )
     client.post_evaluations(run["id"], 0, "g0", np.zeros((4, 3)).tolist())
     with pytest.raises(DriverError, match="differs from the stored evaluation"):
         RunDriver(client, run["id"], wait_s=0.1).drive()
 
 
 def test_cancelled_run_stops_the_driver(workers, client):
-    run = client.create_run(run_spec(SPHERE, algorithm="random", max_evaluations=8, trials=1, seed=2))
+    run = client.create_run(
+        run_spec(SPHERE, algorithm="random", max_evaluations=8, trials=1, seed=2)
+    )
     timer = threading.Timer(0.5, lambda: client.patch_run(run["id"], status="cancelled"))
     timer.start()
     try:
@@ -166,8 +202,16 @@ def test_cancelled_run_stops_the_driver(workers, client):
 
 
 def test_finished_run_is_not_driven_again(workers, client):
-    run = client.create_run(run_spec(SPHERE, algorithm="random", options={"batch_size": 4},
-                                     max_evaluations=4, trials=1, seed=2))
+    run = client.create_run(
+        run_spec(
+            SPHERE,
+            algorithm="random",
+            options={"batch_size": 4},
+            max_evaluations=4,
+            trials=1,
+            seed=2,
+        )
+    )
     with workers():
         first = RunDriver(client, run["id"], wait_s=5).drive()
     again = RunDriver(client, run["id"], wait_s=5).drive()

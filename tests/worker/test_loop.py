@@ -31,9 +31,17 @@ class FakeServer:
     def __init__(self, jobs: int, *, lease_s: float = 30.0) -> None:
         self.lock = threading.Lock()
         self.pending = [
-            {"job_id": f"j{i}", "run_id": "r", "evaluation_id": f"e{i}", "trial": 0, "seed": i,
-             "params": [i / 100], "problem": {"kind": "benchmark"}, "attempt": 1,
-             "lease_expires_at": None}
+            {
+                "job_id": f"j{i}",
+                "run_id": "r",
+                "evaluation_id": f"e{i}",
+                "trial": 0,
+                "seed": i,
+                "params": [i / 100],
+                "problem": {"kind": "benchmark"},
+                "attempt": 1,
+                "lease_expires_at": None,
+            }
             for i in range(jobs)
         ]
         self.results: dict[str, dict[str, Any]] = {}
@@ -175,8 +183,13 @@ def test_max_jobs_limits_claims():
 def test_warm_shutdown_finishes_current_job():
     srv = FakeServer(5)
     shutdown = Shutdown()
-    worker = Worker(srv.client, "h-1-0", WorkerConfig(wait_s=0.01, batch=2, backoff=QUICK),
-                    evaluate=None, shutdown=shutdown)
+    worker = Worker(
+        srv.client,
+        "h-1-0",
+        WorkerConfig(wait_s=0.01, batch=2, backoff=QUICK),
+        evaluate=None,
+        shutdown=shutdown,
+    )
 
     def slow(problem, params, seed):
         if seed == 0:
@@ -225,7 +238,9 @@ def test_heartbeat_interval_from_lease():
 def test_non_json_metrics_are_cleaned():
     srv = FakeServer(1)
     stats = make_worker(
-        srv, lambda p, x, s: Trial(1.0, {"ok": [1, 2], "bad": math.inf, "obj": object()}), max_jobs=1
+        srv,
+        lambda p, x, s: Trial(1.0, {"ok": [1, 2], "bad": math.inf, "obj": object()}),
+        max_jobs=1,
     ).work()
     assert stats.done == 1
     assert srv.results["j0"]["metrics"] == {"ok": [1, 2]}
@@ -256,8 +271,13 @@ def test_second_signal_abandons_current_job(usr1):
         time.sleep(5)
         raise AssertionError("cold shutdown did not interrupt the trial")
 
-    worker = Worker(srv.client, "h-1-0", WorkerConfig(wait_s=0.01, backoff=QUICK),
-                    evaluate=evaluate, shutdown=usr1)
+    worker = Worker(
+        srv.client,
+        "h-1-0",
+        WorkerConfig(wait_s=0.01, backoff=QUICK),
+        evaluate=evaluate,
+        shutdown=usr1,
+    )
     started = time.monotonic()
     stats = worker.work()
     assert time.monotonic() - started < 2
@@ -277,8 +297,13 @@ def test_first_signal_lets_the_claim_in_flight_answer_and_runs_what_it_brought(u
         return real_claim(*a, **kw)
 
     client.claim_jobs = slow_claim
-    worker = Worker(lambda: client, "h-1-0", WorkerConfig(wait_s=20, batch=2, backoff=QUICK),
-                    evaluate=sphere, shutdown=usr1)
+    worker = Worker(
+        lambda: client,
+        "h-1-0",
+        WorkerConfig(wait_s=20, batch=2, backoff=QUICK),
+        evaluate=sphere,
+        shutdown=usr1,
+    )
     threading.Timer(0.1, os.kill, (os.getpid(), signal.SIGUSR1)).start()
     stats = worker.work()
     # the server handed out j0 and j1 to this claim: they must not be stranded
@@ -298,8 +323,13 @@ def test_second_signal_during_a_claim_exits_at_once(usr1):
         return {"jobs": [], "retry_after_s": None}
 
     client.claim_jobs = blocking_claim
-    worker = Worker(lambda: client, "h-1-0", WorkerConfig(wait_s=20, backoff=QUICK),
-                    evaluate=sphere, shutdown=usr1)
+    worker = Worker(
+        lambda: client,
+        "h-1-0",
+        WorkerConfig(wait_s=20, backoff=QUICK),
+        evaluate=sphere,
+        shutdown=usr1,
+    )
     threading.Timer(0.1, os.kill, (os.getpid(), signal.SIGUSR1)).start()
     threading.Timer(0.3, os.kill, (os.getpid(), signal.SIGUSR1)).start()
     started = time.monotonic()
@@ -317,7 +347,11 @@ def test_busy_server_retry_after_is_honoured():
         return {"jobs": [], "retry_after_s": 0.2}
 
     client.claim_jobs = busy
-    worker = Worker(lambda: client, "h-1-0", WorkerConfig(wait_s=0.0, idle_exit_s=0.9, backoff=QUICK),
-                    evaluate=sphere)
+    worker = Worker(
+        lambda: client,
+        "h-1-0",
+        WorkerConfig(wait_s=0.0, idle_exit_s=0.9, backoff=QUICK),
+        evaluate=sphere,
+    )
     worker.work()
     assert 2 <= len(calls) <= 5  # not a busy loop of thousands of claims

@@ -26,21 +26,34 @@ class Trial:
 
 @pytest.fixture
 def server(tmp_path):
-    with live_server(f"sqlite:///{tmp_path}/m.db", config={"LEASE_S": 0.6, "MAX_ATTEMPTS": 3}) as url:
+    with live_server(
+        f"sqlite:///{tmp_path}/m.db", config={"LEASE_S": 0.6, "MAX_ATTEMPTS": 3}
+    ) as url:
         yield url
 
 
 def start(url, worker_id, evaluate, **cfg):
-    w = Worker(lambda: ApiClient(url, retry=FAST), worker_id,
-               WorkerConfig(**{"wait_s": 0.2, "batch": 1, "final_flush_s": 2.0, **cfg}), evaluate=evaluate)
+    w = Worker(
+        lambda: ApiClient(url, retry=FAST),
+        worker_id,
+        WorkerConfig(**{"wait_s": 0.2, "batch": 1, "final_flush_s": 2.0, **cfg}),
+        evaluate=evaluate,
+    )
     t = threading.Thread(target=w.work, daemon=True)
     t.start()
     return w, t
 
 
 def one_evaluation(client, trials=1):
-    run = client.create_run({"problem": SPHERE, "algorithm": {"name": "random"},
-                             "budget": {"max_evaluations": 1}, "trials": trials, "seed": 1})
+    run = client.create_run(
+        {
+            "problem": SPHERE,
+            "algorithm": {"name": "random"},
+            "budget": {"max_evaluations": 1},
+            "trials": trials,
+            "seed": 1,
+        }
+    )
     (eid,) = client.post_evaluations(run["id"], 0, "g0", [[0.5, -0.5]])
     return eid
 

@@ -148,7 +148,7 @@ class Database:
         # CREATE ... IF NOT EXISTS is safe when several processes start on one file at once
         self.conn().executescript(SCHEMA)
 
-    def _connect(self) -> sqlite3.Connection:
+    def _open(self) -> sqlite3.Connection:
         # isolation_level=None: we issue BEGIN/COMMIT ourselves; check_same_thread=False
         # only so close() may run from another thread, each connection is used by one.
         conn = sqlite3.connect(
@@ -166,6 +166,11 @@ class Database:
         # no checkpoint inside a request's COMMIT (it fsyncs the database file, which can
         # take long on a busy disk, while writers wait): a background thread does them
         conn.execute("PRAGMA wal_autocheckpoint = 0")
+        return conn
+
+    def _connect(self) -> sqlite3.Connection:
+        """A new connection for the calling thread, registered so ``close`` finds it."""
+        conn = self._open()
         with self._lock:
             if self._owner_pid != os.getpid():
                 # forked: the parent's connections are the parent's business, never touch them
@@ -196,14 +201,20 @@ class Database:
         threading.Thread(target=self._checkpoint_loop, name="sqlite-checkpoint", daemon=True).start()
 
     def _checkpoint_loop(self) -> None:
-        conn: sqlite3.Connection | None = None
+        conn: sqlite3.Connection | None = None  # its own, unregistered: only this thread closes it
         pid = os.getpid()
         while not self._closed.wait(CHECKPOINT_S) and os.getpid() == pid:
             try:
-                conn = conn or self._connect()
+                conn = conn or self._open()
                 conn.execute("PRAGMA wal_checkpoint(PASSIVE)").fetchone()
             except sqlite3.Error:
+                if conn is not None:
+                    with suppress(sqlite3.Error):
+                        conn.close()
                 conn = None  # the file may be away for a moment; try again next time
+        if conn is not None:
+            with suppress(sqlite3.Error):
+                conn.close()
 
     def _lock_fd(self) -> int:
         pid = os.getpid()  # flocks belong to open files: one per process, never inherited
@@ -261,9 +272,16 @@ class Database:
                 conn.execute("COMMIT")
 
     def close(self) -> None:
+        """Close this thread's connection and those of finished threads. Connections of
+        threads still running (a request in flight) are left to them: closing a connection
+        another thread is using can crash the interpreter. They are closed when freed."""
         self._closed.set()
+        me = threading.current_thread()
         with self._lock:
-            conns, self._all = [c for _, c in self._all], []
+            conns = [c for t, c in self._all if t is me or not t.is_alive()]
+            self._all = []
+        if getattr(self._local, "pid", None) == os.getpid():
+            del self._local.conn, self._local.pid
         for conn in conns:
             with suppress(sqlite3.Error):
                 conn.close()

@@ -1,0 +1,55 @@
+"""The grid through a real server and workers (4-D sphere cells, no pybullet): finished runs
+are reused by name, an interrupted one is resumed without re-evaluating, closed ones skipped."""
+
+from taskmanager.experiment.execute import GridExecutor, runs_by_name
+from taskmanager.optimisers import make_optimiser
+
+
+def _run_count(make_client):
+    with make_client() as c:
+        return sum(1 for _ in c.iter_runs())
+
+
+def test_grid_runs_then_reuses_finished_runs(make_client, bench_cell):
+    grid = [bench_cell("ga"), bench_cell("cma-es"), bench_cell("random", seed=1)]
+    seen = []
+    first = GridExecutor(make_client, concurrency=2, on_outcome=seen.append).run(grid)
+    assert [o.action for o in first] == ["created"] * 3
+    assert all(o.status == "finished" and o.evaluations == 16 for o in first)
+    assert len(seen) == 3 and _run_count(make_client) == 3
+    again = GridExecutor(make_client, concurrency=3).run(grid)
+    assert [o.action for o in again] == ["reused"] * 3
+    assert [o.run_id for o in again] == [o.run_id for o in first]
+    assert [o.best_fitness for o in again] == [o.best_fitness for o in first]
+    assert _run_count(make_client) == 3  # nothing new was created
+
+
+def test_interrupted_run_is_resumed_and_stored_evaluations_are_reused(make_client, bench_cell):
+    cell = bench_cell("cma-es", budget=20)
+    with make_client() as c:
+        run = c.create_run(cell.spec())
+        # what a task manager killed after posting its first generation leaves behind
+        batch = make_optimiser("cma-es", 4, cell.seed, {}).ask()
+        first_ids = c.post_evaluations(run["id"], 0, "g0", [v.tolist() for v in batch])
+    [outcome] = GridExecutor(make_client).run([cell])
+    assert outcome.action == "resumed" and outcome.run_id == run["id"] and outcome.status == "finished"
+    with make_client() as c:
+        evaluations = list(c.iter_evaluations(run["id"]))
+    assert len(evaluations) == 20  # the budget, no evaluation twice
+    assert [e["id"] for e in evaluations[: len(first_ids)]] == first_ids
+    assert _run_count(make_client) == 1
+
+
+def test_cancelled_run_is_skipped_and_names_prefer_finished_runs(make_client, bench_cell):
+    cell = bench_cell("random")
+    with make_client() as c:
+        run = c.create_run(cell.spec())
+        c.patch_run(run["id"], status="cancelled")
+    [outcome] = GridExecutor(make_client).run([cell])
+    assert outcome.action == "skipped" and "cancelled" in outcome.message
+    [done] = GridExecutor(make_client).run([bench_cell("ga")])
+    with make_client() as c:
+        dup = c.create_run(bench_cell("ga").spec())  # same name, not finished
+        found = runs_by_name(c, [bench_cell("ga").name, cell.name])
+    assert found[bench_cell("ga").name]["id"] == done.run_id != dup["id"]
+    assert found[cell.name]["status"] == "cancelled"
