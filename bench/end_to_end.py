@@ -8,8 +8,12 @@ Runs the same small, fixed-seed experiment twice:
      the task manager's RunDriver over loopback.
 
 Both start warm (pool processes / workers have imported pybullet and simulated once) and
-are timed from the first ask to the last tell. Prints both wall times, the ratio B/A and
-whether both found the same best fitness (they must: trials are deterministic).
+are measured from the first ask to the last tell: wall time, and CPU time summed over every
+process taking part (pool processes or server + worker processes, plus this one; read from
+/proc). The CPU ratio B/A is what the server path costs on top of the simulations and
+barely moves when other jobs load the machine; the wall ratio is what a user waits, and is
+only meaningful on an otherwise idle machine. Also checks that both found the same best
+fitness (they must: trials are deterministic).
 
     python bench/end_to_end.py                      # 66 evaluations x 3 trials of 10 s, 2 procs
     python bench/end_to_end.py --repeat 2 --duration 20
@@ -44,6 +48,34 @@ from taskmanager.optimisers import make_optimiser  # noqa: E402
 MODGAIT = [sys.executable, "-c", "from modgait.cli import main; main()"]
 
 
+def _descendants(pid: int) -> list[int]:
+    kids_file = Path(f"/proc/{pid}/task/{pid}/children")
+    try:
+        kids = [int(k) for k in kids_file.read_text().split()]
+    except OSError:
+        return [pid]
+    return [pid] + [d for k in kids for d in _descendants(k)]
+
+
+def cpu_seconds(pids: list[int]) -> dict[int, float]:
+    """user + system CPU seconds so far of each live process."""
+    tick = os.sysconf("SC_CLK_TCK")
+    out: dict[int, float] = {}
+    for pid in pids:
+        try:
+            stat = Path(f"/proc/{pid}/stat").read_text()
+        except OSError:
+            continue
+        fields = stat[stat.rindex(")") + 2 :].split()
+        out[pid] = (int(fields[11]) + int(fields[12])) / tick
+    return out
+
+
+def cpu_used(before: dict[int, float], pids: list[int]) -> float:
+    after = cpu_seconds(pids)
+    return sum(after[p] - before.get(p, 0.0) for p in after)
+
+
 def _warm(problem: dict[str, Any]) -> None:
     import sim
 
@@ -65,6 +97,8 @@ def in_process(
     ctx = multiprocessing.get_context("spawn")
     with ctx.Pool(args.procs, initializer=_warm, initargs=(problem,)) as pool:
         pool.map(_warm, [problem] * args.procs)  # wait until every process is up and warm
+        pids = [os.getpid(), *(p.pid for p in pool._pool)]  # type: ignore[attr-defined]
+        cpu0 = cpu_seconds(pids)
         started = time.perf_counter()
         opt = make_optimiser(args.algorithm, dimension, args.seed, {})
         done, best = 0, -math.inf
@@ -85,7 +119,7 @@ def in_process(
             best = max(best, *fitnesses)
             if len(batch) == len(vectors):
                 opt.tell(vectors, fitnesses)
-        return time.perf_counter() - started, best
+        return time.perf_counter() - started, cpu_used(cpu0, pids), best
 
 
 def distributed(
@@ -132,13 +166,16 @@ def distributed(
                     seed=args.seed,
                 )
             )
+            pids = [os.getpid(), *_descendants(url.proc.pid), *_descendants(workers.pid)]
+            cpu0 = cpu_seconds(pids)
             started = time.perf_counter()
             result = RunDriver(client, run["id"]).drive()
             wall = time.perf_counter() - started
+            cpu = cpu_used(cpu0, pids)
         finally:
             workers.send_signal(signal.SIGTERM)
             workers.wait(timeout=30)
-        return wall, float(result.best_fitness)
+        return wall, cpu, float(result.best_fitness)
 
 
 def main() -> None:
@@ -169,33 +206,36 @@ def main() -> None:
         f"experiment: quadruped/cpg, {args.algorithm}, {args.evaluations} evaluations x {args.trials} trials "
         f"of {args.duration:g} s, seed {args.seed}, {args.procs} processes"
     )
-    ratios = []
+    walls, cpus = [], []
     with tempfile.TemporaryDirectory(prefix="modgait-bench-") as tmp:
         for k in range(args.repeat):
             order = ("A", "B") if k % 2 == 0 else ("B", "A")
-            res: dict[str, tuple[float, float]] = {}
+            res: dict[str, tuple[float, float, float]] = {}
             for path in order:
-                res[path] = (
-                    in_process(problem, dimension, args)
-                    if path == "A"
-                    else distributed(problem, args, Path(tmp))
-                )
+                if path == "A":
+                    res[path] = in_process(problem, dimension, args)
+                else:
+                    res[path] = distributed(problem, args, Path(tmp))
+                label = "A in-process     " if path == "A" else "B server+workers "
+                wall, cpu, best = res[path]
                 print(
-                    f"  {'A in-process ' if path == 'A' else 'B server+workers'}: {res[path][0]:7.2f} s   "
-                    f"best fitness {res[path][1]:.6f}",
+                    f"  {label}: wall {wall:7.2f} s  cpu {cpu:7.2f} s  best fitness {best:.6f}",
                     flush=True,
                 )
-            ratio = res["B"][0] / res["A"][0]
-            ratios.append(ratio)
-            same = np.isclose(res["A"][1], res["B"][1], rtol=0, atol=1e-12)
+            walls.append(res["B"][0] / res["A"][0])
+            cpus.append(res["B"][1] / res["A"][1])
+            same = np.isclose(res["A"][2], res["B"][2], rtol=0, atol=1e-12)
             print(
-                f"  ratio B/A = {ratio:.3f}  (overhead {100 * (ratio - 1):+.1f}%), same best: {'yes' if same else 'NO'}"
+                f"  ratio B/A: cpu {cpus[-1]:.3f} ({100 * (cpus[-1] - 1):+.1f}%), "
+                f"wall {walls[-1]:.3f} ({100 * (walls[-1] - 1):+.1f}%), same best: {'yes' if same else 'NO'}"
             )
-    if len(ratios) > 1:
-        med = statistics.median(ratios)
+    if args.repeat > 1:
+        cpu, wall = statistics.median(cpus), statistics.median(walls)
         print(
-            f"median ratio over {len(ratios)} pairs: {med:.3f} (overhead {100 * (med - 1):+.1f}%)"
+            f"median over {args.repeat} pairs: cpu ratio {cpu:.3f} ({100 * (cpu - 1):+.1f}%), "
+            f"wall ratio {wall:.3f} ({100 * (wall - 1):+.1f}%)"
         )
+    print(f"load average now: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
 
 
 if __name__ == "__main__":

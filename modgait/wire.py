@@ -37,12 +37,15 @@ MAX_METRICS_BYTES = 1024 * 1024  # a 200-point path is ~6 KB
 MAX_INT = 2**63 - 1  # SQLite INTEGER and BSON int64: larger ints would crash the store (500)
 
 RunStatus = Literal["created", "running", "finished", "cancelled", "failed"]
-EvalStatus = Literal["pending", "running", "done", "failed"]
+EvalStatus = Literal["pending", "running", "done", "failed", "cancelled"]
 TrialStatus = Literal["pending", "running", "done", "failed", "cancelled"]
 Aggregate = Literal["min", "mean", "max", "median"]
 AlgorithmName = Literal["ga", "nelder-mead", "random", "cma-es"]
 EvalSort = Literal["index", "fitness", "-fitness"]
 ExportFormat = Literal["csv", "jsonl"]
+# "summary": evaluations without their trials' metrics (a locomotion trial's ground track
+# is most of an evaluation's size); everything else, trial fitness/seed/status included
+EvalFields = Literal["full", "summary"]
 
 ID_PATTERN = r"^[A-Za-z0-9_-]{1,64}$"
 Id = Annotated[str, StringConstraints(pattern=ID_PATTERN)]
@@ -143,6 +146,7 @@ class RunCounts(_Out):
     running: int
     done: int
     failed: int
+    cancelled: int = Field(default=0, description="listed only when non-zero (a cancelled or failed run)")
 
 
 class BestRef(_Out):
@@ -217,7 +221,7 @@ class Trial(_Out):
     fitness: float | None
     worker_id: str | None
     attempts: int
-    metrics: dict[str, Any] | None
+    metrics: dict[str, Any] | None = Field(default=None, description="what the worker sent; left out with fields=summary")
     error: str | None = None
     started_at: str | None
     finished_at: str | None
@@ -245,6 +249,7 @@ class EvaluationsQuery(_Query):
     sort: EvalSort = "index"
     limit: Annotated[int, Field(ge=1, le=1000)] = 100
     cursor: Cursor | None = None
+    fields: EvalFields = Field(default="full", description="summary: leave out trials[].metrics")
 
 
 class WaitRequest(_Body):
@@ -252,10 +257,11 @@ class WaitRequest(_Body):
     timeout_s: Annotated[float, Field(ge=0)] = Field(
         default=MAX_TIMEOUT_S / 2, description=f"seconds to wait at most (capped at {MAX_TIMEOUT_S:g})"
     )
+    fields: EvalFields = Field(default="full", description="summary: leave out trials[].metrics of the done ones")
 
 
 class WaitResponse(_Out):
-    done: list[Evaluation] = Field(description="the finished (done or failed) evaluations")
+    done: list[Evaluation] = Field(description="the finished (done, failed or cancelled) evaluations")
     pending: list[str]
     retry_after_s: float | None = Field(
         default=None, description="set when the server answered early because it is busy: wait this long"

@@ -196,6 +196,18 @@ class RunDriver:
                 # populations are not fed a partial one.
                 batch = vectors[: max_evals - result.evaluations]
             existing = stored.pop(generation, None)
+            if existing is not None and len(existing) < len(batch):
+                # A batch the server only half stored (it died mid-insert): posting the
+                # same batch key again completes it, keeping the evaluations it has.
+                self._check_stored(generation, batch[: len(existing)], existing)
+                log.warning(
+                    "run %s: generation %d has %d of %d evaluations stored; completing it",
+                    self.run_id,
+                    generation,
+                    len(existing),
+                    len(batch),
+                )
+                existing = None
             if existing is not None:
                 ids = self._check_stored(generation, batch, existing)
                 result.reused_evaluations += len(ids)

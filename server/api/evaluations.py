@@ -35,7 +35,8 @@ def post_evaluations(run_id: str):
 def list_evaluations(run_id: str):
     q = parse_query(EvaluationsQuery)
     evaluations, cursor = store().list_evaluations(
-        run_id, generation=q.generation, status=q.status, sort=q.sort, limit=q.limit, cursor=q.cursor
+        run_id, generation=q.generation, status=q.status, sort=q.sort, limit=q.limit, cursor=q.cursor,
+        with_metrics=q.fields == "full",
     )
     return jsonify({"evaluations": evaluations, "next_cursor": cursor})
 
@@ -69,7 +70,8 @@ def wait_evaluations():
         statuses = st.evaluation_statuses(ids)
     done_ids = [eid for eid in ids if statuses[eid] in FINAL_EVAL_STATUSES]
     pending = [eid for eid in ids if statuses[eid] not in FINAL_EVAL_STATUSES]
-    body = {"done": st.get_evaluations(done_ids) if done_ids else [], "pending": pending}
+    done = st.get_evaluations(done_ids, with_metrics=body.fields == "full") if done_ids else []
+    body = {"done": done, "pending": pending}
     if busy:  # no long-poll slot was free: tell the caller when to ask again
         body["retry_after_s"] = current_app.config["BUSY_RETRY_S"]
     return jsonify(body)

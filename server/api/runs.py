@@ -15,7 +15,8 @@ from flask import Response, jsonify, stream_with_context, url_for
 from modgait.wire import MAX_SEED, ExportQuery, RunCreate, RunPatch, RunsQuery
 
 from ..errors import ApiError
-from ..state import store
+from ..state import state, store
+from ..store.common import CLOSING_RUN_STATUSES
 from ..validation import parse_body, parse_query
 from . import bp
 
@@ -70,6 +71,9 @@ def get_run(run_id: str):
 def patch_run(run_id: str):
     body = parse_body(RunPatch)
     run = store().update_run(run_id, status=body.status, generation=body.generation)
+    if body.status in CLOSING_RUN_STATUSES:
+        # its open evaluations are now cancelled: wake the task managers waiting for them
+        state().results_changed.notify()
     log.info("run updated run=%s status=%s generation=%s", run_id, run["status"], run["generation"])
     return jsonify(run)
 

@@ -115,8 +115,10 @@ class Store(ABC):
         """Returns the Evaluation with its trials. Raises ``NotFound``."""
 
     @abstractmethod
-    def get_evaluations(self, ids: Sequence[str]) -> list[dict[str, Any]]:
-        """The Evaluations of ``ids``, in that order. Raises ``NotFound`` for any unknown id."""
+    def get_evaluations(self, ids: Sequence[str], *, with_metrics: bool = True) -> list[dict[str, Any]]:
+        """The Evaluations of ``ids``, in that order. ``with_metrics=False`` leaves the
+        ``metrics`` key out of every trial, and the query does not read them. Raises
+        ``NotFound`` for any unknown id."""
 
     @abstractmethod
     def evaluation_statuses(self, ids: Sequence[str]) -> dict[str, str]:
@@ -132,10 +134,11 @@ class Store(ABC):
         sort: str = "index",
         limit: int = 100,
         cursor: str | None = None,
+        with_metrics: bool = True,
     ) -> Page:
         """A page of a run's evaluations. ``sort`` is ``index``, ``fitness`` or
-        ``-fitness``; evaluations without fitness come last, by index. Raises ``NotFound``,
-        ``InvalidArgument``."""
+        ``-fitness``; evaluations without fitness come last, by index. ``with_metrics`` as
+        in ``get_evaluations``. Raises ``NotFound``, ``InvalidArgument``."""
 
     @abstractmethod
     def best_evaluation(self, run_id: str) -> dict[str, Any] | None:

@@ -19,8 +19,13 @@ from .errors import InvalidArgument, StoreError, StoreUnavailable
 
 RUN_STATUSES = ("created", "running", "finished", "cancelled", "failed")
 TERMINAL_RUN_STATUSES = frozenset({"finished", "cancelled", "failed"})
-EVAL_STATUSES = ("pending", "running", "done", "failed")
-FINAL_EVAL_STATUSES = frozenset({"done", "failed"})
+# an evaluation is "cancelled" when its run was cancelled or failed before it finished
+EVAL_STATUSES = ("pending", "running", "done", "failed", "cancelled")
+FINAL_EVAL_STATUSES = frozenset({"done", "failed", "cancelled"})
+OPEN_STATUSES = ("pending", "running")  # of evaluations and jobs: not final yet
+# closing a run with one of these stops its work: open evaluations and jobs are cancelled
+# ("finished" does not: the task manager finishes a run once its work is done)
+CLOSING_RUN_STATUSES = frozenset({"cancelled", "failed"})
 # a job (= one trial) may also be "cancelled" when its evaluation failed or its run closed
 FINAL_JOB_STATUSES = frozenset({"done", "failed", "cancelled"})
 AGGREGATES = ("min", "mean", "max", "median")
@@ -96,6 +101,9 @@ def decode_cursor(cursor: str, fields: dict[str, tuple[type, ...]]) -> dict[str,
         if isinstance(value, bool) or not isinstance(value, types):
             raise InvalidArgument("cursor is not valid")
         if isinstance(value, float) and not math.isfinite(value):
+            raise InvalidArgument("cursor is not valid")
+        # neither SQLite nor BSON stores integers beyond 64 bits: the query would crash (500)
+        if isinstance(value, int) and not -(2**63) <= value < 2**63:
             raise InvalidArgument("cursor is not valid")
     return state
 

@@ -13,6 +13,9 @@ from typing import Any
 from .common import iso
 
 COUNT_KEYS = ("pending", "running", "done", "failed")
+# listed only when non-zero (runs that were cancelled or failed), so the counts of every
+# other run keep their original four keys
+OPTIONAL_COUNT_KEYS = ("cancelled",)
 
 
 def loads(text: str | None) -> Any:
@@ -35,15 +38,18 @@ def run_record(row: dict[str, Any], counts: dict[str, int], best_params: list[fl
         "aggregate": row["aggregate"],
         "seed": row["seed"],
         "generation": row["generation"],
-        "counts": {key: int(counts.get(key, 0)) for key in COUNT_KEYS},
+        "counts": {
+            **{key: int(counts.get(key, 0)) for key in COUNT_KEYS},
+            **{key: int(counts[key]) for key in OPTIONAL_COUNT_KEYS if counts.get(key)},
+        },
         "best": best,
         "created_at": iso(row["created_at"]),
         "updated_at": iso(row["updated_at"]),
     }
 
 
-def trial_record(job: dict[str, Any]) -> dict[str, Any]:
-    return {
+def trial_record(job: dict[str, Any], with_metrics: bool = True) -> dict[str, Any]:
+    record = {
         "job_id": job["id"],
         "trial": job["trial"],
         "seed": job["seed"],
@@ -57,9 +63,12 @@ def trial_record(job: dict[str, Any]) -> dict[str, Any]:
         "started_at": iso(job.get("started_at")),
         "finished_at": iso(job.get("finished_at")),
     }
+    if not with_metrics:
+        del record["metrics"]  # the backends did not even read them
+    return record
 
 
-def evaluation_record(ev: dict[str, Any], trials: list[dict[str, Any]]) -> dict[str, Any]:
+def evaluation_record(ev: dict[str, Any], trials: list[dict[str, Any]], with_metrics: bool = True) -> dict[str, Any]:
     return {
         "id": ev["id"],
         "run_id": ev["run_id"],
@@ -68,7 +77,7 @@ def evaluation_record(ev: dict[str, Any], trials: list[dict[str, Any]]) -> dict[
         "params": ev["params"],
         "status": ev["status"],
         "fitness": ev.get("fitness"),
-        "trials": [trial_record(job) for job in sorted(trials, key=lambda j: j["trial"])],
+        "trials": [trial_record(job, with_metrics) for job in sorted(trials, key=lambda j: j["trial"])],
         "created_at": iso(ev["created_at"]),
         "finished_at": iso(ev.get("finished_at")),
     }

@@ -14,7 +14,7 @@ from typing import Any
 from modgait.client import ApiClient
 from taskmanager.experiment.aggregate import CellStats, RunHistory, cell_stats
 from taskmanager.experiment.compare import comparison_lines
-from taskmanager.experiment.grid import METHODS, PUSH_METHODS, GridConfig, cells
+from taskmanager.experiment.grid import METHODS, PUSH_METHODS, Cell, GridConfig, cells
 
 log = logging.getLogger(__name__)
 
@@ -34,6 +34,12 @@ class ReportInput:
     gifs: dict[str, tuple[str, float, str]] = field(default_factory=dict)  # controller -> (path, fitness, run)
     quoted: dict[str, str] = field(default_factory=dict)  # title -> markdown table
     command: str = ""
+    reference: tuple[float, list[float]] | None = None  # hand-made walk: (min, per-trial fitness)
+
+
+# The hand-made four-beat CPG walk of docs/sim.md (also bench/sim_speed.py): a yardstick
+# for what the learned gaits reach.
+HANDMADE_CPG_WALK = [0.5, 1, 1, 1, 1, -0.3, -0.3, -0.3, -0.3, 0.5, 1, -0.5]
 
 
 def _fmt(x: float | None, digits: int = 2) -> str:
@@ -119,6 +125,12 @@ def render_markdown(r: ReportInput) -> str:
         out.append(f"- one {c.duration_s:g} s trial took {r.trial_wall_s:.2f} s of worker wall time on average "
                    "(best evaluations of every run); the machine was shared with other jobs, so this is slower "
                    "than a quiet machine")
+    if r.reference is not None:
+        ref, trials = r.reference
+        out.append(f"- yardstick: the hand-made CPG walk of docs/sim.md scores **{ref:.2f} m** as one evaluation "
+                   f"here (min of trials with seeds 0..{len(trials) - 1}: "
+                   + ", ".join(f"{t:.2f}" for t in trials)
+                   + f"), {_fmt(speed_bl_s(ref, c.duration_s, r.body_length_m), 3)} BL/s")
     if r.missing:
         out += ["", f"**Not finished when this report was written ({len(r.missing)} runs):** "
                 + ", ".join(f"`{n}`" for n in r.missing)
@@ -169,10 +181,15 @@ def write_results(client: ApiClient, config: GridConfig, report_path: Path, out_
     info = info or {}
     grid = cells(config)
     got = collect(client, grid)
-    stats = cell_stats(got.histories)
+    order = {(ctl, m): k for k, (ctl, m) in enumerate(
+        (ctl, m) for ctl in config.controllers for m in config.methods + config.push_methods)}
+    stats = sorted(cell_stats(got.histories), key=lambda s: order.get((s.controller, s.method), len(order)))
     problem = grid[0].problem()
     r = ReportInput(config, stats, body_length_m(problem), machine_info(),
                     missing=[c.name for c in got.missing], command=info.get("command", ""))
+    if "cpg" in config.controllers:
+        r.reference = _reference(Cell("cpg", "ga", 0, config.budget, config.duration_s, config.trials,
+                                      config.robot).problem(), config.trials)
     start, end = parse_iso(got.first_created), parse_iso(got.last_updated)
     if start and end:
         r.wall_s = (end - start).total_seconds()
@@ -212,6 +229,13 @@ def write_results(client: ApiClient, config: GridConfig, report_path: Path, out_
     report_path.parent.mkdir(parents=True, exist_ok=True)
     report_path.write_text(render_markdown(r))
     return report_path
+
+
+def _reference(problem: dict[str, Any], trials: int) -> tuple[float, list[float]]:
+    import sim
+
+    fitness, results = sim.evaluate_min(problem, HANDMADE_CPG_WALK, seeds=list(range(trials)))
+    return float(fitness), [float(t.fitness) for t in results]
 
 
 def _best_run(histories: Sequence[RunHistory]) -> RunHistory | None:

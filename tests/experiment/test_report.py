@@ -68,3 +68,8 @@ def test_speed_and_quoted_tables(tmp_path):
     doc.write_text("# T\n\n## Speed\n\ntext\n\n| a | b |\n|---|---|\n| 1 | 2 |\n\nafter\n## Other\n| z |\n")
     assert quote_table(doc, "speed") == "| a | b |\n|---|---|\n| 1 | 2 |"
     assert quote_table(doc, "missing") is None and quote_table(tmp_path / "none.md", "x") is None
+
+
+def test_the_hand_made_walk_is_quoted_as_a_yardstick():
+    md = render_markdown(_input(reference=(3.0, [3.2, 3.1, 3.0])))
+    assert "scores **3.00 m** as one evaluation here (min of trials with seeds 0..2: 3.20, 3.10, 3.00), 0.600 BL/s" in md

@@ -200,13 +200,22 @@ class Cluster:
         self.url = url.rstrip("/")
         self.port = int(self.url.rsplit(":", 1)[1])
 
-    def start_server(self, *, dev: bool = False, timeout_s: float = 30.0) -> Proc:
-        args = ["server", "--host", "127.0.0.1", "--port", str(self.port), "--store", self.store_url,
+    def start_server(self, *, dev: bool = False, timeout_s: float = 30.0, store_url: str | None = None,
+                     wait: Callable[[], bool] | None = None) -> Proc:
+        args = ["server", "--host", "127.0.0.1", "--port", str(self.port), "--store", store_url or self.store_url,
                 "--lease-s", str(self.lease_s)]  # fmt: skip
         args += ["--dev"] if dev else ["--workers", "1", "--threads", "32"]
         self.server = self.spawn("server", args)
-        self.wait_until(lambda: self.healthy(), timeout_s, "server healthy", proc=self.server)
+        self.wait_until(wait or self.healthy, timeout_s, "server up", proc=self.server)
         return self.server
+
+    def answers(self) -> bool:
+        """The server answers HTTP at all (healthy or not)."""
+        try:
+            self.http.get(f"{self.url}/api/v1/health", timeout=10)
+            return True
+        except requests.RequestException:
+            return False
 
     def start_worker(self, *, procs: int = 1, batch: int = 2) -> Proc:
         return self.spawn("worker", ["worker", "--server", self.url, "--procs", str(procs),

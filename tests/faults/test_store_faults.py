@@ -11,8 +11,11 @@ stand in for it:
   lock (a stuck `sqlite3` shell, a backup tool) for longer than the server's busy timeout,
   so that writes fail with "database is locked" and are answered 503.
 
-A stopped MongoDB server is not tested here: no mongod runs on this machine (the store
-contract suite covers MongoDB through mongomock and, with MODGAIT_TEST_MONGO_URI, a live one).
+For MongoDB, what can be tested without a mongod on this machine is the real driver's
+failure path: a server whose MongoDB does not answer (nothing listens on its port) serves
+503s promptly, without hanging requests, and workers wait for it. The recovery half needs a
+MongoDB that can be stopped and started, which is not available here (the store contract
+suite covers MongoDB through mongomock and, with MODGAIT_TEST_MONGO_URI, a live one).
 """
 
 from __future__ import annotations
@@ -27,7 +30,7 @@ import pytest
 import requests
 
 from server.store import StoreUnavailable, open_store
-from server.testing import live_server
+from server.testing import free_port, live_server
 
 pytestmark = [pytest.mark.e2e, pytest.mark.timeout(150)]
 
@@ -131,3 +134,45 @@ def test_sqlite_write_lock_held_elsewhere_gives_503_then_recovers(cluster: Any, 
         assert proc.alive(), f"{proc.name} gave up while the store was locked\n{proc.output()[-2000:]}"
     c.finish(tm)
     c.snapshot(run_id).assert_same_as(reference)
+
+
+def test_unreachable_mongodb_gives_prompt_503s(cluster: Any) -> None:
+    c = cluster
+    nobody = free_port()  # nothing listens there: connection refused, like a stopped mongod
+    c.start_server(store_url=f"mongodb://127.0.0.1:{nobody}/modgait", wait=c.answers)
+    worker = c.start_worker()
+
+    # many clients at once: each must get its 503 within about one connect attempt (3 s),
+    # not queue behind the others' attempts (the N-th used to wait N x 3 s)
+    answers: list[tuple[float, requests.Response | Exception]] = []
+
+    def one() -> None:
+        started = time.monotonic()
+        try:
+            resp: requests.Response | Exception = requests.get(f"{c.url}/api/v1/runs", timeout=60)
+        except requests.RequestException as exc:
+            resp = exc
+        answers.append((time.monotonic() - started, resp))
+
+    threads = [threading.Thread(target=one) for _ in range(16)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(timeout=90)
+    assert len(answers) == 16
+    for _, resp in answers:
+        assert isinstance(resp, requests.Response), resp
+        assert_unavailable(resp)
+    slowest = max(seconds for seconds, _ in answers)
+    assert slowest < 8, f"requests queued behind each other: slowest {slowest:.1f} s"
+
+    for method, path, body in (("GET", "/health", None),
+                               ("POST", "/jobs/claim", {"worker_id": "probe-0", "wait_s": 5}),
+                               ("POST", "/runs", {"problem": {"kind": "benchmark", "function": "sphere", "dimension": 2}})):
+        started = time.monotonic()
+        resp = c.http.request(method, f"{c.url}/api/v1{path}", json=body, timeout=30)
+        assert_unavailable(resp)
+        assert resp.headers.get("Retry-After")
+        assert time.monotonic() - started < 8, f"{path} took too long to give up"
+    assert worker.alive(), f"the worker gave up on a server whose store is away\n{worker.output()[-2000:]}"
+    assert c.server is not None and c.server.alive()

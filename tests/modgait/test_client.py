@@ -211,3 +211,10 @@ def test_artifact_put_sends_raw_bytes(srv):
 def test_server_from_environment(monkeypatch):
     monkeypatch.setenv("MODGAIT_SERVER", "10.1.2.3:9000/")
     assert ApiClient().base == "http://10.1.2.3:9000/api/v1"
+
+
+def test_export_streams_bytes(srv):
+    srv.answer(200, b'{"id": "1"}\n{"id": "2"}\n')
+    chunks = list(ApiClient(srv.url, retry=FAST).export("r", "jsonl"))
+    assert b"".join(chunks) == b'{"id": "1"}\n{"id": "2"}\n'
+    assert srv.seen[0]["path"] == "/api/v1/runs/r/export?format=jsonl"

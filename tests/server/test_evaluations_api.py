@@ -83,3 +83,54 @@ def test_wait_answers_as_soon_as_all_are_done(app, make_run, post_evals):
     assert out["elapsed"] < 10
     assert time.monotonic() - done_at < 1.0  # woken by the result, not by the timeout
     assert {e["id"] for e in out["body"]["done"]} == set(ids) and out["body"]["pending"] == []
+
+
+def test_wait_wakes_when_the_run_is_cancelled(app, make_run, post_evals):
+    run = make_run(trials=1)
+    ids = post_evals(run["id"], [V, V])
+    out: dict = {}
+
+    def waiter():
+        out["body"] = app.test_client().post("/api/v1/evaluations/wait", json={"ids": ids, "timeout_s": 20}).json
+
+    thread = threading.Thread(target=waiter)
+    thread.start()
+    time.sleep(0.3)
+    assert "body" not in out
+    cancelled_at = time.monotonic()
+    resp = app.test_client().patch(f"/api/v1/runs/{run['id']}", json={"status": "cancelled"})
+    assert resp.json["counts"]["cancelled"] == 2
+    thread.join(timeout=25)
+    assert time.monotonic() - cancelled_at < 1.0  # woken by the PATCH, not by the timeout
+    body = WaitResponse.model_validate(out["body"])
+    assert body.pending == [] and [e.status for e in body.done] == ["cancelled", "cancelled"]
+    # and any later wait for them answers at once
+    start = time.monotonic()
+    again = app.test_client().post("/api/v1/evaluations/wait", json={"ids": ids, "timeout_s": 20}).json
+    assert time.monotonic() - start < 1.0 and again["pending"] == []
+
+
+def test_fields_summary_leaves_out_trial_metrics(client, make_run, post_evals, error_of):
+    run = make_run(trials=2)
+    ids = post_evals(run["id"], [V, V])
+    jobs = client.post("/api/v1/jobs/claim", json={"worker_id": "w-1-0", "max_jobs": 4}).json["jobs"]
+    path = [[0.1 * i, 0.0, 0.0] for i in range(200)]
+    for job in jobs:
+        client.post(f"/api/v1/jobs/{job['job_id']}/result", json={"worker_id": "w-1-0", "fitness": 0.5, "metrics": {"path": path}})
+    url = f"/api/v1/runs/{run['id']}/evaluations"
+    full = client.get(url + "?status=done")
+    summary = client.get(url + "?status=done&fields=summary")
+    assert len(summary.get_data()) * 5 < len(full.get_data())
+    body = EvaluationList.model_validate(summary.json)
+    assert [e.id for e in body.evaluations] == ids
+    for ev in summary.json["evaluations"]:
+        assert ev["fitness"] == 0.5 and len(ev["trials"]) == 2
+        for trial in ev["trials"]:
+            assert "metrics" not in trial
+            assert trial["fitness"] == 0.5 and trial["status"] == "done" and trial["worker_id"] == "w-1-0"
+            assert isinstance(trial["seed"], int)
+    assert all(t["metrics"] == {"path": path} for e in full.json["evaluations"] for t in e["trials"])
+    waited = client.post("/api/v1/evaluations/wait", json={"ids": ids, "timeout_s": 1, "fields": "summary"}).json
+    assert waited["done"] == summary.json["evaluations"]
+    error_of(client.get(url + "?fields=metrics"), 400, "invalid_query")
+    error_of(client.post("/api/v1/evaluations/wait", json={"ids": ids, "fields": "none"}), 400, "invalid_body")

@@ -45,3 +45,13 @@ def test_every_operation_documents_errors(client):
             assert "503" in op["responses"], (path, method)
             if "requestBody" in op and method != "put":
                 assert {"400", "413"} <= set(op["responses"]), (path, method)
+
+
+def test_summary_fields_and_cancelled_status_are_documented(client):
+    doc = client.get("/api/v1/openapi.json").json
+    params = {p["name"]: p for p in doc["paths"]["/api/v1/runs/{run_id}/evaluations"]["get"]["parameters"]}
+    assert params["fields"]["schema"]["enum"] == ["full", "summary"]
+    schemas = doc["components"]["schemas"]
+    assert "fields" in schemas["WaitRequest"]["properties"]
+    assert "cancelled" in str(schemas["Evaluation"]["properties"]["status"])
+    assert "metrics" not in schemas["Trial"].get("required", [])

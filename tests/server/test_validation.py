@@ -122,7 +122,7 @@ def test_bad_query_strings(client, error_of, query):
     error_of(client.get(f"/api/v1/runs?{query}"), 400, "invalid_query")
 
 
-@pytest.mark.parametrize("query", ["generation=-1", "generation=x", "sort=$natural", "status=cancelled"])
+@pytest.mark.parametrize("query", ["generation=-1", "generation=x", "sort=$natural", "status=canceled", "fields=all"])
 def test_bad_evaluation_queries(client, ids, error_of, query):
     error_of(client.get(f"/api/v1/runs/{ids['run']}/evaluations?{query}"), 400, "invalid_query")
 

@@ -181,3 +181,99 @@ def test_insert_finished_evaluations(store, make_run):
     ev = store.best_evaluation(run["id"])
     assert [t["status"] for t in ev["trials"]] == ["done"] * 3
     assert store.claim("w-1-0", max_jobs=10) == []
+
+
+def test_evaluations_without_metrics(store, make_run):
+    run = make_run(trials=2)
+    ids, _ = store.add_evaluations(run["id"], generation=0, params=[_vec(0.1), _vec(0.2)])
+    for job in store.claim("w-1-0", max_jobs=4):
+        store.post_result(job["job_id"], "w-1-0", fitness=0.5, metrics={"path": [[0.0, 0.1, 0.2]] * 50}, wall_time_s=0.1)
+    full, _ = store.list_evaluations(run["id"])
+    summary, _ = store.list_evaluations(run["id"], with_metrics=False)
+    assert all(t["metrics"]["path"] for e in full for t in e["trials"])
+    assert [e["id"] for e in summary] == ids
+    for f, s in zip(full, summary, strict=True):
+        assert all("metrics" not in t for t in s["trials"])
+        # everything else is the same: trial fitness, seed, status, worker
+        assert s == {**f, "trials": [{k: v for k, v in t.items() if k != "metrics"} for t in f["trials"]]}
+    got = store.get_evaluations(ids, with_metrics=False)
+    assert got == summary
+    assert "metrics" in store.get_evaluation(ids[0])["trials"][0]  # the default stays full
+
+
+@pytest.mark.parametrize("big", [2**63, -(2**63) - 1, 10**30])
+def test_cursor_with_an_integer_beyond_64_bits_is_refused(store, make_run, big):
+    """SQLite and BSON cannot take such integers: a forged cursor must be a 400, not a 500."""
+    import base64
+    import json
+
+    run = make_run()
+
+    def forge(state):
+        return base64.urlsafe_b64encode(json.dumps(state).encode()).decode().rstrip("=")
+
+    with pytest.raises(InvalidArgument):
+        store.list_evaluations(run["id"], cursor=forge({"f": None, "i": big}))
+    with pytest.raises(InvalidArgument):
+        store.list_runs(cursor=forge({"t": big, "id": "a"}))
+
+
+def test_mongo_post_interrupted_before_its_jobs_is_repaired(store_factory, spec_factory, clock, monkeypatch):
+    """A server dying between inserting a batch's evaluations and their jobs must not leave
+    evaluations pending forever: the next claims give them their jobs (exactly once)."""
+    import pymongo.errors
+
+    from server.store import StoreUnavailable
+    from server.store.mongo import evaluations as mongo_evals
+
+    store = store_factory("mongomock", clock=clock, lease_s=600.0)
+    run = store.create_run(spec_factory(trials=2))
+    real = mongo_evals.insert_ignoring_duplicates
+
+    def flaky(collection, docs):
+        if collection.name == "jobs":
+            real(collection, docs[:1])  # part of the jobs made it, then the connection dropped
+            raise pymongo.errors.AutoReconnect("connection reset")
+        real(collection, docs)
+
+    monkeypatch.setattr(mongo_evals, "insert_ignoring_duplicates", flaky)
+    monkeypatch.setattr(mongo_evals.time, "sleep", lambda s: None)
+    with pytest.raises(StoreUnavailable):
+        store.add_evaluations(run["id"], generation=0, params=[_vec(0.1), _vec(0.2)])
+    monkeypatch.setattr(mongo_evals, "insert_ignoring_duplicates", real)
+    assert store.get_run(run["id"])["counts"]["pending"] == 2
+    first = store.claim("w-1-0", max_jobs=10)
+    assert len(first) == 1  # within the grace period: no repair yet
+    clock.advance(mongo_evals.STAGING_GRACE_S + 1)
+    repaired = store.claim("w-1-0", max_jobs=10)
+    evs = store.list_evaluations(run["id"])[0]
+    assert sorted(j["job_id"] for j in first + repaired) == sorted(t["job_id"] for e in evs for t in e["trials"])
+    assert all(t["seed"] == derive_seed(7, e["index"], t["trial"]) for e in evs for t in e["trials"])
+    clock.advance(mongo_evals.STAGING_GRACE_S + 1)
+    assert store.claim("w-1-0", max_jobs=10) == []  # repaired once, nothing duplicated
+    assert store._jobs.count_documents({"run_id": run["id"]}) == 4
+
+
+def test_mongo_post_retries_a_dropped_connection_without_duplicates(store_factory, spec_factory, monkeypatch):
+    import pymongo.errors
+
+    from server.store.mongo import evaluations as mongo_evals
+
+    store = store_factory("mongomock")
+    run = store.create_run(spec_factory(trials=3))
+    real, calls = mongo_evals.insert_ignoring_duplicates, []
+
+    def flaky(collection, docs):
+        calls.append(collection.name)
+        real(collection, docs[: len(docs) // 2] if len(calls) == 2 else docs)
+        if len(calls) == 2:
+            raise pymongo.errors.AutoReconnect("connection reset")
+
+    monkeypatch.setattr(mongo_evals, "insert_ignoring_duplicates", flaky)
+    monkeypatch.setattr(mongo_evals.time, "sleep", lambda s: None)
+    ids, created = store.add_evaluations(run["id"], generation=0, params=[_vec(0.1)] * 4)
+    assert created and calls == ["evaluations", "jobs", "evaluations", "jobs"]
+    assert store._evals.count_documents({"run_id": run["id"]}) == 4
+    assert store._jobs.count_documents({"run_id": run["id"]}) == 12
+    assert store._evals.count_documents({"staging": True}) == 0
+    assert len(store.claim("w-1-0", max_jobs=100)) == 12

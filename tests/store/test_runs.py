@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from server.store import Conflict, InvalidArgument, NotFound
+from server.store import Conflict, InvalidArgument, LeaseLost, NotFound
 
 
 def test_create_and_get_round_trip(store, make_run):
@@ -100,3 +100,50 @@ def test_cancel_cancels_pending_jobs(store, make_run):
 def test_update_unknown_run(store):
     with pytest.raises(NotFound):
         store.update_run("missing", status="running")
+
+
+@pytest.mark.parametrize("closing", ["cancelled", "failed"])
+def test_closing_run_cancels_open_evaluations_and_jobs(store, make_run, closing):
+    run = make_run(trials=2)
+    ids, _ = store.add_evaluations(run["id"], generation=0, params=[[0.1, 0.2, 0.3]] * 3)
+    jobs = store.claim("w-1-0", max_jobs=3)  # evaluation 0 fully claimed, evaluation 1 half
+    assert store.post_result(jobs[0]["job_id"], "w-1-0", fitness=1.0)
+    assert store.post_result(jobs[1]["job_id"], "w-1-0", fitness=2.0)  # evaluation 0 done
+    closed = store.update_run(run["id"], status=closing)
+    assert closed["counts"] == {"pending": 0, "running": 0, "done": 1, "failed": 0, "cancelled": 2}
+    assert store.evaluation_statuses(ids) == {ids[0]: "done", ids[1]: "cancelled", ids[2]: "cancelled"}
+    ev1, ev2 = store.get_evaluations(ids[1:])
+    assert [t["status"] for t in ev1["trials"]] == ["cancelled", "cancelled"]  # the running one too
+    assert ev1["fitness"] is None and ev1["finished_at"] is not None
+    assert [t["status"] for t in ev2["trials"]] == ["cancelled", "cancelled"]
+    # the worker still holding a trial of the closed run learns it and nothing changes
+    with pytest.raises(LeaseLost):
+        store.heartbeat(jobs[2]["job_id"], "w-1-0")
+    assert store.post_result(jobs[2]["job_id"], "w-1-0", fitness=3.0) is False
+    assert store.get_evaluation(ids[1])["status"] == "cancelled"
+    assert store.claim("w-1-0", max_jobs=10) == []
+    listed, _ = store.list_evaluations(run["id"], status="cancelled")
+    assert [e["id"] for e in listed] == ids[1:]
+    # closing again with the same status is fine (and changes nothing)
+    assert store.update_run(run["id"], status=closing)["counts"] == closed["counts"]
+
+
+def test_finishing_a_run_leaves_its_evaluations_alone(store, make_run):
+    run = make_run(trials=1)
+    ids, _ = store.add_evaluations(run["id"], generation=0, params=[[0.1, 0.2, 0.3]])
+    finished = store.update_run(run["id"], status="finished")
+    assert finished["counts"] == {"pending": 1, "running": 0, "done": 0, "failed": 0}  # no "cancelled" key
+    assert store.evaluation_statuses(ids) == {ids[0]: "pending"}
+
+
+def test_mongo_post_racing_a_cancel_is_cancelled_too(store_factory, spec_factory):
+    """MongoDB checks the run's status, then inserts: a cancel landing in between must not
+    leave open evaluations behind in the closed run."""
+    store = store_factory("mongomock")
+    run = store.create_run(spec_factory(trials=1))
+    stale = store._run_doc(run["id"])
+    store.update_run(run["id"], status="cancelled")
+    store._run_doc = lambda run_id: stale  # the status check saw the run before the cancel
+    ids, _ = store.add_evaluations(run["id"], generation=0, params=[[0.0, 0.0, 0.0]] * 2)
+    assert set(store.evaluation_statuses(ids).values()) == {"cancelled"}
+    assert store.claim("w-1-0", max_jobs=5) == []

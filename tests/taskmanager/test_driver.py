@@ -218,3 +218,27 @@ def test_finished_run_is_not_driven_again(workers, client):
     assert again.status == "finished" and again.evaluations == 0
     assert again.best_fitness == first.best_fitness
     assert len(all_evaluations(client, run["id"])) == 4
+
+
+def test_two_task_managers_drive_two_runs_at_once(workers, client, server):
+    from modgait.client import ApiClient
+
+    runs = [
+        client.create_run(run_spec(SPHERE, algorithm=alg, max_evaluations=24, trials=2, seed=s))
+        for alg, s in (("cma-es", 1), ("nelder-mead", 2))
+    ]
+    results: dict[str, object] = {}
+
+    def drive(run_id: str) -> None:
+        with ApiClient(server) as own:  # one client per thread
+            results[run_id] = RunDriver(own, run_id, wait_s=5).drive()
+
+    with workers():
+        threads = [threading.Thread(target=drive, args=(r["id"],)) for r in runs]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join(timeout=60)
+    for r in runs:
+        assert results[r["id"]].status == "finished"
+        assert client.get_run(r["id"])["counts"]["done"] == 24

@@ -35,6 +35,7 @@ INDEXES: dict[str, list[tuple[list[tuple[str, int]], dict[str, Any]]]] = {
         ([("run_id", ASC), ("generation", ASC), ("fitness", ASC)], {}),
         ([("run_id", ASC), ("fitness", DESC), ("idx", ASC)], {}),
         ([("run_id", ASC), ("status", ASC)], {}),
+        ([("staging", ASC)], {"sparse": True}),  # only evaluations of a post in progress
     ],
     "jobs": [
         ([("pool", ASC), ("status", ASC), ("created_at", ASC), ("idx", ASC), ("trial", ASC)], {}),
@@ -59,7 +60,9 @@ class MongoStore(RunsMixin, EvaluationsMixin, JobsMixin, ArtifactsMixin, Store):
         super().__init__(**kwargs)
         self.url = url
         self._client = client
-        self._mdb = client[db_name]
+        # primary reads whatever the URL says: a claim reads the evaluations it just
+        # marked running, and a secondary may not have them yet (read-your-writes)
+        self._mdb = client.get_database(db_name, read_preference=pymongo.ReadPreference.PRIMARY)
         self._problems: dict[str, str] = {}
         self._next_sweep = 0.0
         try:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import logging
+import time
 from collections.abc import Iterable, Iterator, Sequence
 from typing import Any
 
@@ -9,6 +11,8 @@ import pymongo
 import pymongo.errors
 
 from ..common import (
+    CLOSING_RUN_STATUSES,
+    OPEN_STATUSES,
     TERMINAL_RUN_STATUSES,
     cumulative_best,
     decode_cursor,
@@ -22,7 +26,11 @@ from ..errors import Conflict, InvalidArgument, NotFound
 from ..records import evaluation_record
 from .runs import as_row
 
-_EVAL_FIELDS = {"tf": 0, "batch_key": 0}
+_EVAL_FIELDS = {"tf": 0, "batch_key": 0, "staging": 0}
+WRITE_RETRIES = 2  # of a batch's inserts after a dropped connection (they are idempotent)
+STAGING_GRACE_S = 30.0  # a post this old whose evaluations still lack jobs has died
+
+log = logging.getLogger("modgait.store")
 
 
 def insert_ignoring_duplicates(collection: Any, docs: list[dict[str, Any]]) -> None:
@@ -46,14 +54,15 @@ class EvaluationsMixin:
     clock: Any
 
     # ------------------------------------------------------------ helpers
-    def _eval_records(self, docs: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    def _eval_records(self, docs: Sequence[dict[str, Any]], with_metrics: bool = True) -> list[dict[str, Any]]:
         if not docs:
             return []
         ids = [doc["_id"] for doc in docs]
         trials: dict[str, list[dict[str, Any]]] = {eid: [] for eid in ids}
-        for job in self._jobs.find({"evaluation_id": {"$in": ids}}):
+        # without metrics the server never receives them (a ground track is ~6 kB a trial)
+        for job in self._jobs.find({"evaluation_id": {"$in": ids}}, None if with_metrics else {"metrics": 0}):
             trials[job["evaluation_id"]].append(as_row(job))
-        return [evaluation_record(as_row(doc), trials[doc["_id"]]) for doc in docs]
+        return [evaluation_record(as_row(doc), trials[doc["_id"]], with_metrics) for doc in docs]
 
     def _check_run(self, run_id: str) -> None:
         if self._runs.count_documents({"_id": run_id}, limit=1) == 0:
@@ -121,14 +130,47 @@ class EvaluationsMixin:
                     start = batches.find_one({"_id": batch_id})["index_start"]
         evals, jobs = [], []
         for i, (eid, vec) in enumerate(zip(ids, params, strict=True)):
-            evals.append(self._eval_doc(run, eid, start + i, generation, vec, now))
+            doc = self._eval_doc(run, eid, start + i, generation, vec, now)
+            doc["staging"] = True  # until its jobs are in: see _repair_staged
+            evals.append(doc)
             jobs.extend(self._job_docs(run, eid, start + i, now))
-        insert_ignoring_duplicates(self._evals, evals)
-        insert_ignoring_duplicates(self._jobs, jobs)
+        # ids (evaluations and jobs) and the index range are fixed before the first write,
+        # so these steps can be repeated: a retry after a dropped connection, or a re-post
+        # of the batch_key, completes the batch instead of duplicating any of it
+        for attempt in range(WRITE_RETRIES + 1):
+            try:
+                insert_ignoring_duplicates(self._evals, evals)
+                insert_ignoring_duplicates(self._jobs, jobs)
+                self._evals.update_many({"_id": {"$in": ids}, "staging": True}, {"$unset": {"staging": ""}})
+                break
+            except pymongo.errors.AutoReconnect:
+                if attempt == WRITE_RETRIES:
+                    raise
+                time.sleep(0.2 * (attempt + 1))
         if batch is not None:
             batches.update_one({"_id": batch_id}, {"$set": {"complete": True}})
         self._runs.update_one({"_id": run_id, "status": "created"}, {"$set": {"status": "running", "updated_at": now}})
+        # a cancel that landed between our status check and the inserts cancelled the run's
+        # open work before these existed: close them too (SQLite does all of it in one
+        # transaction and needs no such check)
+        if self._runs.find_one({"_id": run_id}, {"status": 1})["status"] in CLOSING_RUN_STATUSES:
+            self._close_run_work(run_id, now)  # type: ignore[attr-defined]
         return ids, created
+
+    def _repair_staged(self, now: float) -> None:
+        """Give their jobs to evaluations left without them by a post that died between
+        inserting the evaluations and their jobs (a server killed mid-request): otherwise
+        they would stay pending forever. Job ids and seeds are derived, so this inserts
+        exactly the missing ones, even alongside a post still in flight."""
+        cutoff = now - STAGING_GRACE_S
+        for doc in list(self._evals.find({"staging": True, "created_at": {"$lt": cutoff}}).limit(100)):
+            run = self._runs.find_one({"_id": doc["run_id"]})
+            if run is not None and doc["status"] in OPEN_STATUSES and run["status"] not in CLOSING_RUN_STATUSES:
+                insert_ignoring_duplicates(self._jobs, self._job_docs(run, doc["_id"], doc["idx"], doc["created_at"]))
+                if self._runs.find_one({"_id": run["_id"]}, {"status": 1})["status"] in CLOSING_RUN_STATUSES:
+                    self._close_run_work(run["_id"], now)  # type: ignore[attr-defined]
+            self._evals.update_one({"_id": doc["_id"]}, {"$unset": {"staging": ""}})
+            log.warning("evaluation repaired evaluation=%s run=%s (its post was interrupted)", doc["_id"], doc["run_id"])
 
     def insert_finished_evaluations(self, run_id: str, rows: Iterable[tuple[int, Sequence[float], float]]) -> int:
         now = self.clock()
@@ -171,12 +213,12 @@ class EvaluationsMixin:
     def get_evaluation(self, evaluation_id: str) -> dict[str, Any]:
         return self.get_evaluations([evaluation_id])[0]
 
-    def get_evaluations(self, ids: Sequence[str]) -> list[dict[str, Any]]:
+    def get_evaluations(self, ids: Sequence[str], *, with_metrics: bool = True) -> list[dict[str, Any]]:
         found = {doc["_id"]: doc for doc in self._evals.find({"_id": {"$in": list(ids)}}, _EVAL_FIELDS)}
         for eid in ids:
             if eid not in found:
                 raise NotFound("evaluation", eid)
-        return self._eval_records([found[eid] for eid in ids])
+        return self._eval_records([found[eid] for eid in ids], with_metrics)
 
     def evaluation_statuses(self, ids: Sequence[str]) -> dict[str, str]:
         out = {doc["_id"]: doc["status"] for doc in self._evals.find({"_id": {"$in": list(ids)}}, {"status": 1})}
@@ -194,6 +236,7 @@ class EvaluationsMixin:
         sort: str = "index",
         limit: int = 100,
         cursor: str | None = None,
+        with_metrics: bool = True,
     ):
         if sort not in ("index", "fitness", "-fitness"):
             raise InvalidArgument(f"unknown sort {sort!r}")
@@ -231,7 +274,7 @@ class EvaluationsMixin:
         if more:
             last = docs[-1]
             next_cursor = encode_cursor({"f": None if sort == "index" else last["fitness"], "i": last["idx"]})
-        return self._eval_records(docs), next_cursor
+        return self._eval_records(docs, with_metrics), next_cursor
 
     def best_evaluation(self, run_id: str) -> dict[str, Any] | None:
         run = self._run_doc(run_id)  # type: ignore[attr-defined]
@@ -243,10 +286,13 @@ class EvaluationsMixin:
         self._check_run(run_id)
         # sorted before grouping, so each generation's pushed fitnesses arrive in order and
         # the median is picked inside the database; only one row per generation comes back
+        # $match + $sort first: they run as one query the (run_id, generation, fitness) index
+        # answers in order (fitness is set exactly on done evaluations), no blocking sort;
+        # $push keeps the order of the documents entering $group (documented behaviour)
         pipeline = [
-            {"$match": {"run_id": run_id, "status": "done"}},
-            {"$project": {"_id": 0, "generation": 1, "fitness": 1}},  # sort two numbers, not documents
+            {"$match": {"run_id": run_id, "fitness": {"$ne": None}}},
             {"$sort": {"generation": 1, "fitness": 1}},
+            {"$project": {"_id": 0, "generation": 1, "fitness": 1}},
             {"$group": {"_id": "$generation", "n": {"$sum": 1}, "best": {"$max": "$fitness"},
                         "worst": {"$min": "$fitness"}, "mean": {"$avg": "$fitness"}, "fs": {"$push": "$fitness"}}},
             {"$project": {"n": 1, "best": 1, "worst": 1, "mean": 1,

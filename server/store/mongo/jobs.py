@@ -53,6 +53,7 @@ class JobsMixin:
             # every worker would only add round trips
             self._next_sweep = now + min(1.0, self.lease_s / 4)
             self._sweep_expired(now)
+            self._repair_staged(now)  # type: ignore[attr-defined]
         query: dict[str, Any] = {"pool": pool, "status": "pending"}
         if run_id is not None:
             query["run_id"] = run_id

@@ -6,7 +6,15 @@ import json
 from collections.abc import Sequence
 from typing import Any
 
-from ..common import DEFAULT_POOL, TERMINAL_RUN_STATUSES, decode_cursor, encode_cursor, new_id
+from ..common import (
+    CLOSING_RUN_STATUSES,
+    DEFAULT_POOL,
+    OPEN_STATUSES,
+    TERMINAL_RUN_STATUSES,
+    decode_cursor,
+    encode_cursor,
+    new_id,
+)
 from ..errors import Conflict, NotFound
 from ..records import run_record
 
@@ -47,6 +55,17 @@ class RunsMixin:
             ev["_id"]: ev["params"] for ev in self._evals.find({"_id": {"$in": best_ids}}, {"params": 1})
         } if best_ids else {}
         return [run_record(as_row(doc), counts[doc["_id"]], best_params.get(doc.get("best_eval"))) for doc in docs]
+
+    def _close_run_work(self, run_id: str, now: float) -> None:
+        """Cancel a closing run's open jobs, then its open evaluations.
+
+        Jobs first: a result racing with this either lands before (the evaluation may
+        still finish as done) or finds its job cancelled (``accepted: false``); the
+        evaluation update is guarded by status, so a finished evaluation stays finished.
+        """
+        open_ = {"run_id": run_id, "status": {"$in": list(OPEN_STATUSES)}}
+        self._jobs.update_many(open_, {"$set": {"status": "cancelled", "finished_at": now}})
+        self._evals.update_many(open_, {"$set": {"status": "cancelled", "updated_at": now, "finished_at": now}})
 
     def create_run(self, spec: dict[str, Any]) -> dict[str, Any]:
         return self._insert_run(spec, pool=DEFAULT_POOL, legacy_key=None)
@@ -111,10 +130,10 @@ class RunsMixin:
                 current = self._run_doc(run_id)["status"]
                 if current != status:
                     raise Conflict("run_closed", f"run {run_id!r} is {current}; its status cannot change")
-            if status in ("cancelled", "failed"):
-                self._jobs.update_many(
-                    {"run_id": run_id, "status": "pending"}, {"$set": {"status": "cancelled", "finished_at": now}}
-                )
+        if status in CLOSING_RUN_STATUSES:
+            # also when the run already had this status: the steps are idempotent, so a
+            # PATCH repeated after a crash between them completes the close
+            self._close_run_work(run_id, now)
         if generation is not None:
             self._runs.update_one({"_id": run_id}, {"$set": {"generation": generation, "updated_at": now}})
         return self.get_run(run_id)

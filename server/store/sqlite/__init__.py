@@ -30,6 +30,7 @@ class SqliteStore(RunsMixin, EvaluationsMixin, JobsMixin, ArtifactsMixin, Store)
         self.path = path
         self.url = f"sqlite:///{path}"
         self._problems: dict[str, str] = {}
+        self._aggregates: dict[str, str] = {}
         try:
             self._db = Database(path, busy_timeout_ms=busy_timeout_ms)
         except sqlite3.Error as exc:

@@ -21,6 +21,7 @@ from ..records import evaluation_record
 from .connection import Database
 
 _EVAL_COLS = "id, run_id, generation, idx, params, status, fitness, created_at, finished_at"
+_TRIAL_COLS = "id, evaluation_id, trial, seed, status, attempt, worker_id, fitness, error, wall_time_s, started_at, finished_at"
 
 
 class EvaluationsMixin:
@@ -30,22 +31,25 @@ class EvaluationsMixin:
     clock: Any
 
     # ------------------------------------------------------------ helpers
-    def _eval_records(self, conn: sqlite3.Connection, rows: Sequence[sqlite3.Row]) -> list[dict[str, Any]]:
+    def _eval_records(
+        self, conn: sqlite3.Connection, rows: Sequence[sqlite3.Row], with_metrics: bool = True
+    ) -> list[dict[str, Any]]:
         if not rows:
             return []
+        cols = f"{_TRIAL_COLS}, metrics" if with_metrics else _TRIAL_COLS
         ids = [row["id"] for row in rows]
         trials: dict[str, list[dict[str, Any]]] = {eid: [] for eid in ids}
         # chunks keep us below SQLite's bound-parameter limit
         for start in range(0, len(ids), 500):
             part = ids[start : start + 500]
             marks = ",".join("?" * len(part))
-            for job in conn.execute(f"SELECT * FROM jobs WHERE evaluation_id IN ({marks})", part):
+            for job in conn.execute(f"SELECT {cols} FROM jobs WHERE evaluation_id IN ({marks})", part):
                 trials[job["evaluation_id"]].append(dict(job))
         out = []
         for row in rows:
             ev = dict(row)
             ev["params"] = json.loads(ev["params"])
-            out.append(evaluation_record(ev, trials[ev["id"]]))
+            out.append(evaluation_record(ev, trials[ev["id"]], with_metrics))
         return out
 
     def _check_run(self, conn: sqlite3.Connection, run_id: str) -> None:
@@ -152,7 +156,7 @@ class EvaluationsMixin:
     def get_evaluation(self, evaluation_id: str) -> dict[str, Any]:
         return self.get_evaluations([evaluation_id])[0]
 
-    def get_evaluations(self, ids: Sequence[str]) -> list[dict[str, Any]]:
+    def get_evaluations(self, ids: Sequence[str], *, with_metrics: bool = True) -> list[dict[str, Any]]:
         with self._db.read() as conn:
             found: dict[str, sqlite3.Row] = {}
             for start in range(0, len(ids), 500):
@@ -163,7 +167,7 @@ class EvaluationsMixin:
             for eid in ids:
                 if eid not in found:
                     raise NotFound("evaluation", eid)
-            return self._eval_records(conn, [found[eid] for eid in ids])
+            return self._eval_records(conn, [found[eid] for eid in ids], with_metrics)
 
     def evaluation_statuses(self, ids: Sequence[str]) -> dict[str, str]:
         out: dict[str, str] = {}
@@ -187,6 +191,7 @@ class EvaluationsMixin:
         sort: str = "index",
         limit: int = 100,
         cursor: str | None = None,
+        with_metrics: bool = True,
     ):
         if sort not in ("index", "fitness", "-fitness"):
             raise InvalidArgument(f"unknown sort {sort!r}")
@@ -239,7 +244,7 @@ class EvaluationsMixin:
                     ).fetchall()
             more = len(rows) > limit
             rows = rows[:limit]
-            records = self._eval_records(conn, rows)
+            records = self._eval_records(conn, rows, with_metrics)
         next_cursor = None
         if more:
             last = rows[-1]

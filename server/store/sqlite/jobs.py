@@ -12,7 +12,7 @@ import sqlite3
 from collections.abc import Sequence
 from typing import Any
 
-from ..common import DEFAULT_POOL, FINAL_JOB_STATUSES, aggregate, iso
+from ..common import DEFAULT_POOL, FINAL_EVAL_STATUSES, FINAL_JOB_STATUSES, aggregate, iso
 from ..errors import LeaseLost, NotFound
 from ..records import host_of, job_record, result_outcome, worker_record
 from .connection import Database
@@ -26,6 +26,7 @@ class JobsMixin:
     lease_s: float
     max_attempts: int
     _problems: dict[str, str]
+    _aggregates: dict[str, str]
 
     # ------------------------------------------------------------ claim
     def claim(
@@ -68,12 +69,13 @@ class JobsMixin:
                     f"UPDATE evaluations SET status = 'running', updated_at = ? WHERE id IN ({marks}) AND status = 'pending'",
                     [now, *eval_ids],
                 )
-                params = {
-                    eid: json.loads(text)
-                    for eid, text in conn.execute(f"SELECT id, params FROM evaluations WHERE id IN ({marks})", eval_ids)
-                }
+                params = dict(conn.execute(f"SELECT id, params FROM evaluations WHERE id IN ({marks})", eval_ids).fetchall())
             self._touch_worker(conn, worker_id, now, host=host)
-            records = [job_record(job, params[job["evaluation_id"]], self._problem(conn, job["run_id"])) for job in jobs]
+            problems = {run: self._problem_text(conn, run) for run in {job["run_id"] for job in jobs}}
+        # decoding and shaping happen after the commit: the write lock is held only for SQL
+        records = [
+            job_record(job, json.loads(params[job["evaluation_id"]]), json.loads(problems[job["run_id"]])) for job in jobs
+        ]
         for job in jobs:
             log.info(
                 "claim job=%s run=%s evaluation=%s worker=%s attempt=%d",
@@ -94,13 +96,21 @@ class JobsMixin:
         ).fetchone()
         return pending is not None or expired is not None
 
-    def _problem(self, conn: sqlite3.Connection, run_id: str) -> Any:
+    def _problem_text(self, conn: sqlite3.Connection, run_id: str) -> str:
         # a run's problem never changes: cache its text instead of re-reading it for every job
         text = self._problems.get(run_id)
         if text is None:
             text = conn.execute("SELECT problem FROM runs WHERE id = ?", (run_id,)).fetchone()["problem"]
             self._problems[run_id] = text
-        return json.loads(text)
+        return text
+
+    def _aggregate_of(self, conn: sqlite3.Connection, run_id: str) -> str:
+        # immutable too: one query less for every finished evaluation
+        name = self._aggregates.get(run_id)
+        if name is None:
+            name = conn.execute("SELECT aggregate FROM runs WHERE id = ?", (run_id,)).fetchone()["aggregate"]
+            self._aggregates[run_id] = name
+        return name
 
     def _sweep_expired(self, conn: sqlite3.Connection, now: float) -> None:
         """Lazily reclaim expired leases: back to pending, or failed after max_attempts."""
@@ -164,16 +174,19 @@ class JobsMixin:
         # one transaction for the whole batch: one lock hand-over and one commit
         now = self.clock()
         outcomes = []
+        tally = {"done": 0, "failed": 0}
         with self._db.write() as conn:
             for item in items:
                 try:
                     accepted = self._apply_result(
                         conn, now, item["job_id"], worker_id, item.get("fitness"), item.get("metrics"),
-                        item.get("wall_time_s"), item.get("error"), False,
+                        item.get("wall_time_s"), item.get("error"), False, tally,
                     )  # fmt: skip
                     outcomes.append(result_outcome(item["job_id"], accepted))
                 except (NotFound, LeaseLost) as exc:
                     outcomes.append(result_outcome(item["job_id"], False, exc))
+            if tally["done"] or tally["failed"]:  # one upsert for the batch, not one per result
+                self._touch_worker(conn, worker_id, now, done=tally["done"], failed=tally["failed"])
         return outcomes
 
     def _apply_result(
@@ -187,7 +200,10 @@ class JobsMixin:
         wall_time_s: float | None,
         error: str | None,
         force: bool,
+        tally: dict[str, int] | None = None,
     ) -> bool:
+        """Apply one result inside the caller's transaction. With ``tally`` the worker's
+        counters are added up there for the caller to record once."""
         job = conn.execute("SELECT * FROM jobs WHERE id = ?", (job_id,)).fetchone()
         if job is None:
             raise NotFound("job", job_id)
@@ -207,7 +223,7 @@ class JobsMixin:
                     "UPDATE jobs SET status = 'pending', worker_id = NULL, lease_expires_at = NULL, error = ? WHERE id = ?",
                     (error, job_id),
                 )
-            self._touch_worker(conn, worker_id, now, failed=1)
+            self._count_result(conn, worker_id, now, "failed", tally)
         else:
             final = True
             conn.execute(
@@ -215,7 +231,7 @@ class JobsMixin:
                 " error = NULL, finished_at = ? WHERE id = ?",
                 (worker_id, fitness, json.dumps(metrics or {}), wall_time_s, now, job_id),
             )
-            self._touch_worker(conn, worker_id, now, done=1)
+            self._count_result(conn, worker_id, now, "done", tally)
         if final:
             self._settle(conn, job["evaluation_id"], now)
         log.info(
@@ -229,7 +245,7 @@ class JobsMixin:
         """Finish an evaluation whose trials are all finished (inside the caller's transaction,
         which holds the write lock: exactly one writer computes the aggregate)."""
         ev = conn.execute("SELECT run_id, status FROM evaluations WHERE id = ?", (evaluation_id,)).fetchone()
-        if ev is None or ev["status"] in ("done", "failed"):
+        if ev is None or ev["status"] in FINAL_EVAL_STATUSES:
             return
         trials = conn.execute("SELECT status, fitness FROM jobs WHERE evaluation_id = ?", (evaluation_id,)).fetchall()
         if any(t["status"] == "failed" for t in trials):
@@ -245,8 +261,7 @@ class JobsMixin:
             return
         if not all(t["status"] == "done" for t in trials):
             return
-        run = conn.execute("SELECT aggregate FROM runs WHERE id = ?", (ev["run_id"],)).fetchone()
-        fitness = aggregate(run["aggregate"], [t["fitness"] for t in trials])
+        fitness = aggregate(self._aggregate_of(conn, ev["run_id"]), [t["fitness"] for t in trials])
         conn.execute(
             "UPDATE evaluations SET status = 'done', fitness = ?, updated_at = ?, finished_at = ? WHERE id = ?",
             (fitness, now, now, evaluation_id),
@@ -259,6 +274,14 @@ class JobsMixin:
         log.info("evaluation done evaluation=%s run=%s fitness=%s", evaluation_id, ev["run_id"], fitness)
 
     # ---------------------------------------------------------- workers
+    def _count_result(
+        self, conn: sqlite3.Connection, worker_id: str, now: float, kind: str, tally: dict[str, int] | None
+    ) -> None:
+        if tally is not None:
+            tally[kind] += 1
+        else:
+            self._touch_worker(conn, worker_id, now, **{kind: 1})
+
     def _touch_worker(
         self, conn: sqlite3.Connection, worker_id: str, now: float, *, host: str | None = None, done: int = 0, failed: int = 0
     ) -> None:

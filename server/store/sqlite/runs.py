@@ -7,10 +7,35 @@ import sqlite3
 from collections.abc import Sequence
 from typing import Any
 
-from ..common import DEFAULT_POOL, TERMINAL_RUN_STATUSES, decode_cursor, encode_cursor, new_id
+from ..common import (
+    CLOSING_RUN_STATUSES,
+    DEFAULT_POOL,
+    TERMINAL_RUN_STATUSES,
+    decode_cursor,
+    encode_cursor,
+    new_id,
+)
 from ..errors import Conflict, NotFound
 from ..records import run_record
 from .connection import Database
+
+
+def close_run_work(conn: sqlite3.Connection, run_id: str, now: float) -> None:
+    """Cancel a closing run's open jobs and evaluations (inside the caller's transaction).
+
+    Nobody should spend time on trials of a closed run: a worker still holding one is told
+    ``lease_lost`` at its next heartbeat and its result is answered ``accepted: false``;
+    and a task manager waiting for the evaluations gets them at once, as ``cancelled``.
+    """
+    conn.execute(
+        "UPDATE jobs SET status = 'cancelled', finished_at = ? WHERE run_id = ? AND status IN ('pending', 'running')",
+        (now, run_id),
+    )
+    conn.execute(
+        "UPDATE evaluations SET status = 'cancelled', updated_at = ?, finished_at = ?"
+        " WHERE run_id = ? AND status IN ('pending', 'running')",
+        (now, now, run_id),
+    )
 
 
 class RunsMixin:
@@ -106,12 +131,8 @@ class RunsMixin:
                 if row["status"] in TERMINAL_RUN_STATUSES:
                     raise Conflict("run_closed", f"run {run_id!r} is {row['status']}; its status cannot change")
                 conn.execute("UPDATE runs SET status = ?, updated_at = ? WHERE id = ?", (status, now, run_id))
-                if status in ("cancelled", "failed"):
-                    # nobody should spend time on trials of a closed run
-                    conn.execute(
-                        "UPDATE jobs SET status = 'cancelled', finished_at = ? WHERE run_id = ? AND status = 'pending'",
-                        (now, run_id),
-                    )
+                if status in CLOSING_RUN_STATUSES:
+                    close_run_work(conn, run_id, now)
             if generation is not None:
                 conn.execute("UPDATE runs SET generation = ?, updated_at = ? WHERE id = ?", (generation, now, run_id))
             return self._run_records(conn, [self._run_row(conn, run_id)])[0]

@@ -17,9 +17,9 @@ const BEST_N = 10;
 const TRACKS_N = 5;
 const HISTORY_MS = 5000;
 const BEST_MS = 10000;
-// Listed evaluations carry their trials' metrics, ground tracks included (~40 kB each for
-// a locomotion run), so the distribution of a big generation is drawn from a sample.
-const DIST_MAX = { benchmark: 1000, locomotion: 250 };
+// The distribution lists evaluations with fields=summary (no trial metrics, so a few
+// hundred bytes each even for a locomotion run): one page of the API's maximum.
+const DIST_MAX = { benchmark: 1000, locomotion: 1000 };
 // After a run ends the task manager may still upload best.gif; look for it this long.
 const GIF_GRACE_MS = 10 * 60 * 1000;
 
@@ -111,7 +111,7 @@ export async function render(ctx, [runId]) {
     const key = JSON.stringify([latest.generation, latest.evaluations]);
     if (key === lastLatest) return;
     const limit = Math.max(1, Math.min(robotic ? DIST_MAX.locomotion : DIST_MAX.benchmark, latest.evaluations));
-    const page = await api(`${path}/evaluations${qs({ generation: latest.generation, status: "done", sort: "index", limit })}`, opts);
+    const page = await api(`${path}/evaluations${qs({ generation: latest.generation, status: "done", sort: "index", limit, fields: "summary" })}`, opts);
     const values = page.evaluations.map((e) => e.fitness).filter(Number.isFinite);
     dist.querySelector(".card-title").textContent =
       `Fitness distribution, generation ${latest.generation}`;
