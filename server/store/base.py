@@ -86,8 +86,10 @@ class Store(ABC):
     @abstractmethod
     def update_run(self, run_id: str, *, status: str | None = None, generation: int | None = None) -> dict[str, Any]:
         """Change a run's status and/or generation. Closing a run (cancelled/failed)
-        cancels its pending jobs. Raises ``NotFound``; ``Conflict`` (``run_closed``) when
-        changing the status of a finished/cancelled/failed run."""
+        cancels its open work: pending and running evaluations become ``cancelled``, and so
+        do their unfinished jobs (a holder then gets ``LeaseLost`` / ``False``). Raises
+        ``NotFound``; ``Conflict`` (``run_closed``) when changing the status of a
+        finished/cancelled/failed run."""
 
     # ----------------------------------------------------------- evaluations
     @abstractmethod
