@@ -306,13 +306,16 @@ class ApiClient:
         sort: str | None = None,
         limit: int = 100,
         cursor: str | None = None,
+        fields: str | None = None,
     ) -> dict[str, Any]:
+        """One page of a run's evaluations; ``fields="summary"`` leaves out trial metrics."""
         params = {
             "generation": generation,
             "status": status,
             "sort": sort,
             "limit": limit,
             "cursor": cursor,
+            "fields": fields,
         }
         return self._json("GET", f"/runs/{_seg(run_id)}/evaluations", params=params)
 
@@ -324,21 +327,34 @@ class ApiClient:
         status: str | None = None,
         sort: str | None = "index",
         page_size: int = 1000,
+        fields: str | None = None,
     ) -> Iterator[dict[str, Any]]:
-        params = {"generation": generation, "status": status, "sort": sort, "limit": page_size}
+        params = {
+            "generation": generation,
+            "status": status,
+            "sort": sort,
+            "limit": page_size,
+            "fields": fields,
+        }
         return self._pages(f"/runs/{_seg(run_id)}/evaluations", "evaluations", params)
 
     def get_evaluation(self, evaluation_id: str) -> dict[str, Any]:
         return self._json("GET", f"/evaluations/{_seg(evaluation_id)}")
 
-    def wait_evaluations(self, ids: Sequence[str], timeout_s: float = 30.0) -> dict[str, Any]:
+    def wait_evaluations(
+        self, ids: Sequence[str], timeout_s: float = 30.0, fields: str | None = None
+    ) -> dict[str, Any]:
         """Long poll: returns ``{"done": [Evaluation], "pending": [id]}`` as soon as all are
-        done, at the latest after `timeout_s` (the server caps it at 60)."""
+        done, at the latest after `timeout_s` (the server caps it at 60).
+        ``fields="summary"`` leaves out trial metrics."""
         timeout_s = max(0.0, min(60.0, timeout_s))
+        body: dict[str, Any] = {"ids": list(ids), "timeout_s": timeout_s}
+        if fields is not None:
+            body["fields"] = fields
         return self._json(
             "POST",
             "/evaluations/wait",
-            json={"ids": list(ids), "timeout_s": timeout_s},
+            json=body,
             read_timeout_s=timeout_s + _LONG_POLL_SLACK_S,
         )
 

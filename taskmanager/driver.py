@@ -275,8 +275,12 @@ class RunDriver:
     def _stored_generations(self) -> dict[int, list[dict[str, Any]]]:
         evaluations = self._call(
             "read stored evaluations",
-            # pages of 200: locomotion evaluations carry every trial's ground track (~40 kB)
-            lambda: list(self.client.iter_evaluations(self.run_id, sort="index", page_size=200)),
+            # the replay needs params and fitness only, not every trial's ground track
+            lambda: list(
+                self.client.iter_evaluations(
+                    self.run_id, sort="index", page_size=1000, fields="summary"
+                )
+            ),
         )
         by_generation: dict[int, list[dict[str, Any]]] = {}
         for ev in evaluations:
@@ -314,7 +318,7 @@ class RunDriver:
             asked = time.monotonic()
             answer = self._call(
                 f"wait for generation {generation}",
-                lambda p=pending: self.client.wait_evaluations(p, self.wait_s),
+                lambda p=pending: self.client.wait_evaluations(p, self.wait_s, fields="summary"),
             )
             for ev in answer.get("done", []):
                 if ev.get("status") in FINAL_STATUSES:

@@ -146,10 +146,10 @@ def test_resume_after_kill_gives_same_result_without_reevaluating(workers, clien
                 DiesAfterThirdPost.posts += 1
                 return super().post_evaluations(*a, **kw)
 
-            def wait_evaluations(self, ids, timeout_s=30.0):
+            def wait_evaluations(self, ids, timeout_s=30.0, fields=None):
                 if DiesAfterThirdPost.posts == 3:
                     raise Killed
-                return super().wait_evaluations(ids, timeout_s)
+                return super().wait_evaluations(ids, timeout_s, fields)
 
         if kill_at == "after_generation":
             with pytest.raises(Killed):
