@@ -1,9 +1,10 @@
 #!/bin/sh
-# The grid behind docs/results.md, as it was launched (resumable: rerun to complete it).
-# Phase 1: every cell with seeds 0,1 plus the push variants; phase 2 adds seed 2.
+# The grid behind docs/results.md, in one resumable command (rerun it after an interrupt:
+# finished runs are reused by name, interrupted ones resumed), then the report.
+# It was launched in four steps (seeds 0-1 + push; seed 2; the 720-evaluation comparison;
+# seed 3), which is the same set of runs as this one command; logs: experiments/grid*.log.
 set -e
 cd "$(dirname "$0")/.."
-M=/work/venv/bin/modgait
-COMMON="--budget 250 --duration 10 --push -j 4 --port 8650 --no-report"
-$M experiment --seeds 2 $COMMON
-$M experiment --seeds 3 $COMMON
+GRID="--seeds 4 --budget 250 --duration 10 --push --long-push 720 --long-push-methods ga-report,cma-es-tuned --long-push-seeds 2"
+modgait experiment $GRID -j 4 --no-report
+modgait experiment $GRID --report-only

@@ -38,6 +38,9 @@ log = logging.getLogger(__name__)
 
 DEFAULT_SERVER = "http://127.0.0.1:8642"
 
+# Answers of a proxy in front of the server when the server itself cannot be reached.
+_GATEWAY_ERRORS = frozenset({502, 504})
+
 # Seconds added to a long poll's own wait before the client gives up on the answer.
 _LONG_POLL_SLACK_S = 15.0
 
@@ -61,7 +64,8 @@ class ApiError(Exception):
 
 
 class ServerUnavailable(ApiError):
-    """The server could not be reached, or kept answering 503, after all retries."""
+    """The server could not be reached, or kept answering 503 (or a proxy in front of it
+    502/504), after all retries."""
 
 
 @dataclass(frozen=True)
@@ -149,7 +153,7 @@ class ApiClient:
 
         Raises:
             ApiError: the server answered 4xx/5xx (other than a 503 that retries cured).
-            ServerUnavailable: no answer (or only 503s) after the retries.
+            ServerUnavailable: no answer (or only 503s, or a proxy's 502/504) after the retries.
         """
         policy = retry or self.retry
         url = self.base + path
@@ -192,6 +196,15 @@ class ApiClient:
                 err = _error_from(resp)
                 last = ServerUnavailable(err.status, err.code, err.message, err.details)
                 continue
+            if resp.status_code in _GATEWAY_ERRORS:
+                # a reverse proxy (TLS in front, docs/deploy.md) whose server is away: the
+                # same outage as no answer at all; after a 504 the request may have run, so
+                # only idempotent requests are repeated
+                err = _error_from(resp)
+                last = ServerUnavailable(err.status, err.code, err.message, err.details)
+                if idempotent:
+                    continue
+                raise last
             if resp.status_code >= 400:
                 raise _error_from(resp)
             return resp

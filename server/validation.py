@@ -53,17 +53,22 @@ def loads_strict(data: bytes | str) -> Any:
         raise ApiError(400, "invalid_json", f"body is not valid JSON: {str(exc)[:200]}") from None
 
 
+def read_body(limit: int, what: str) -> bytes:
+    """The request's raw body, at most ``limit`` bytes (else 413 "<what> are limited to ...").
+    The declared length is checked first, so an oversized upload is refused unread."""
+    if request.content_length is not None and request.content_length > limit:
+        raise ApiError(413, "payload_too_large", f"{what} are limited to {limit} bytes")
+    data = request.get_data(cache=False)
+    if len(data) > limit:
+        raise ApiError(413, "payload_too_large", f"{what} are limited to {limit} bytes")
+    return data
+
+
 def read_json(*, require_type: bool = True) -> Any:
     """The request's JSON document, size-checked (413) and parsed strictly (400/415)."""
     if require_type and request.mimetype != "application/json":
         raise ApiError(415, "unsupported_media_type", "send the body as application/json")
-    limit = current_app.config["MAX_JSON_BYTES"]
-    if request.content_length is not None and request.content_length > limit:
-        raise ApiError(413, "payload_too_large", f"JSON bodies are limited to {limit} bytes")
-    data = request.get_data(cache=False)
-    if len(data) > limit:
-        raise ApiError(413, "payload_too_large", f"JSON bodies are limited to {limit} bytes")
-    return loads_strict(data)
+    return loads_strict(read_body(current_app.config["MAX_JSON_BYTES"], "JSON bodies"))
 
 
 def _errors(exc: ValidationError) -> list[dict[str, str]]:

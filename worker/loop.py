@@ -35,6 +35,9 @@ from worker.shutdown import ColdShutdown, Shutdown
 log = logging.getLogger(__name__)
 
 MAX_ERROR_CHARS = 4000  # the server refuses longer error texts
+# An empty answer sooner than this (a claim with --wait 0, or the last moments before
+# --idle-exit) is followed by a pause, so an idle worker never claims in a tight loop.
+MIN_EMPTY_CLAIM_S = 0.25
 
 
 class TrialResultLike(Protocol):
@@ -213,6 +216,7 @@ class Worker:
             )
         self._current = "waiting for jobs"
         self.shutdown.claiming = True
+        asked = time.monotonic()
         try:
             answer = self._client.claim_jobs(
                 self.worker_id, want, wait_s, self.config.run_id, host=self.host
@@ -236,6 +240,8 @@ class Worker:
             # A busy server answered at once instead of holding the poll: come back later
             # rather than hammering it.
             self._pause(min(float(retry_after), 30.0) * self._rng.uniform(1.0, 1.5), "server busy")
+        elif not jobs and (took := time.monotonic() - asked) < MIN_EMPTY_CLAIM_S:
+            self._pause((MIN_EMPTY_CLAIM_S - took) * self._rng.uniform(1.0, 1.5), "no jobs")
         for job in jobs:
             self._heartbeat.hold(job)
             log.info(

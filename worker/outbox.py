@@ -55,6 +55,12 @@ class Outbox:
                 report.server_away = True
                 return report
             except ApiError as err:
+                if err.status >= 500:
+                    # the server failed on this one (a bug, an overloaded proxy): it may well
+                    # take it later, so keep it, try the others, and back off as if away
+                    log.warning("server error on result of job %s %s, kept: %s", job_id, label, err)
+                    report.server_away = True
+                    continue
                 if err.status not in _UNDELIVERABLE:
                     # e.g. 401 after a token change: keep the result, the caller decides.
                     raise

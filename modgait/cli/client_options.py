@@ -36,6 +36,16 @@ def server_options(func: F) -> F:
     return func
 
 
+def subcommand_server_options(func: F) -> F:
+    """``--server`` / ``--token`` of a `modgait runs` subcommand (the group has them too):
+    None means "as given to the group", resolved by the subcommand."""
+    func = click.option("--token", default=None, help="Bearer token.")(func)
+    func = click.option(
+        "--server", default=None, help="Task server URL (default: as for `modgait runs`)."
+    )(func)
+    return func
+
+
 def make_client(server: str, token: str | None) -> ApiClient:
     return ApiClient(server, token)
 

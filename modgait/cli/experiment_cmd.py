@@ -71,6 +71,13 @@ def _methods() -> tuple[str, ...]:
               help="Trials per evaluation (fitness = their minimum).")
 @click.option("--push/--no-push", default=False, show_default=True,
               help="Also run the tuned-vs-report variants (ga-report, cma-es-tuned) on the CPG.")
+@click.option("--long-push", "long_push_budget", type=click.IntRange(min=1), default=None,
+              help="Also compare --long-push-methods on the CPG at this budget (e.g. 720, what the "
+                   "report's GA needed to converge there).")
+@click.option("--long-push-methods", default="ga-report,cma-es", show_default=True, callback=_csv("method"),
+              help="Methods of the --long-push comparison.")
+@click.option("--long-push-seeds", default="2", show_default=True, callback=_seeds,
+              help="Seeds of the --long-push comparison (count or comma list).")
 @click.option("--concurrency", "-j", type=click.IntRange(1, 64), default=3, show_default=True,
               help="Runs driven at the same time.")
 @click.option("--report", "report_path", default="docs/results.md", show_default=True,
@@ -83,7 +90,8 @@ def _methods() -> tuple[str, ...]:
 @click.option("-v", "--verbose", count=True, help="Log what the task managers do (-vv: debug).")
 def experiment(server: str | None, token: str | None, data_dir: Path, port: int, procs: int | None,
                controllers: tuple[str, ...], methods: tuple[str, ...], seeds: tuple[int, ...],
-               budget: int, duration_s: float, trials: int, push: bool, concurrency: int,
+               budget: int, duration_s: float, trials: int, push: bool, long_push_budget: int | None,
+               long_push_methods: tuple[str, ...], long_push_seeds: tuple[int, ...], concurrency: int,
                report_path: Path, out_dir: Path, no_report: bool, report_only: bool, no_gif: bool,
                verbose: int) -> None:
     """Run the comparison grid: quadruped x controllers x methods x seeds, one equal
@@ -107,13 +115,15 @@ def experiment(server: str | None, token: str | None, data_dir: Path, port: int,
     logging.basicConfig(level=level, format="%(asctime)s %(levelname)s %(threadName)s %(name)s: %(message)s")
     logging.getLogger("urllib3").setLevel(logging.WARNING)
     methods_all = _methods()
-    bad = [m for m in methods if m not in methods_all]
+    bad = [m for m in methods + long_push_methods if m not in methods_all]
     if bad:
         raise click.BadParameter(f"unknown method {', '.join(bad)} (choose from {', '.join(methods_all)})",
                                  param_hint="--methods")
     config = GridConfig(controllers=controllers, methods=methods, seeds=seeds, budget=budget,
                         duration_s=duration_s, trials=trials,
-                        push_methods=("ga-report", "cma-es-tuned") if push else ())
+                        push_methods=("ga-report", "cma-es-tuned") if push else (),
+                        long_push=(long_push_budget, long_push_methods, long_push_seeds)
+                        if long_push_budget else None)
     grid = cells(config)
     with ExitStack() as stack:
         if server is None:
@@ -139,7 +149,7 @@ def experiment(server: str | None, token: str | None, data_dir: Path, port: int,
 
             progress = GridProgress(len(grid), budget)
             click.echo(f"grid: {len(grid)} runs ({len(controllers)} controllers x {len(methods)} methods x "
-                       f"{len(seeds)} seeds{' + push variants' if push else ''}), budget {budget} evaluations "
+                       f"{len(seeds)} seeds{' + push variants' if push or long_push_budget else ''}), budget {budget} evaluations "
                        f"of {trials} x {duration_s:g} s trials, {concurrency} at a time")
             executor = GridExecutor(make_client, concurrency=concurrency, on_outcome=progress.outcome,
                                     on_tick=progress.tick)

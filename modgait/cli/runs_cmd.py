@@ -15,6 +15,7 @@ from modgait.cli.client_options import (
     make_client,
     problem_label,
     server_options,
+    subcommand_server_options,
     table,
 )
 
@@ -101,8 +102,7 @@ def _connection(
 
 @runs.command("show")
 @click.argument("run_id")
-@click.option("--server", default=None, help="Task server URL (default: as for `modgait runs`).")
-@click.option("--token", default=None, help="Bearer token.")
+@subcommand_server_options
 @click.option("--json", "as_json", is_flag=True, help="Print run + history as one JSON object.")
 @click.pass_context
 @api_errors
@@ -186,8 +186,7 @@ def _artifacts(client: Any, run_id: str) -> list[dict[str, Any]]:
 
 @runs.command("cancel")
 @click.argument("run_id")
-@click.option("--server", default=None, help="Task server URL (default: as for `modgait runs`).")
-@click.option("--token", default=None, help="Bearer token.")
+@subcommand_server_options
 @click.pass_context
 @api_errors
 def cancel(ctx: click.Context, run_id: str, server: str | None, token: str | None) -> None:

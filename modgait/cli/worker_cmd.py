@@ -7,25 +7,11 @@ import sys
 
 import click
 
-from modgait.client import DEFAULT_SERVER
+from modgait.cli.client_options import server_options
 
 
 @click.command("worker")
-@click.option(
-    "--server",
-    envvar="MODGAIT_SERVER",
-    default=DEFAULT_SERVER,
-    show_default=True,
-    show_envvar=True,
-    help="Task server URL.",
-)
-@click.option(
-    "--token",
-    envvar="MODGAIT_TOKEN",
-    default=None,
-    show_envvar=True,
-    help="Bearer token of the server (if it has one).",
-)
+@server_options
 @click.option(
     "--procs",
     "-n",

@@ -10,6 +10,7 @@ from modgait.wire import ARTIFACT_TYPES
 
 from ..errors import ApiError
 from ..state import store
+from ..validation import read_body
 from . import bp
 
 log = logging.getLogger("modgait.server")
@@ -25,12 +26,7 @@ def put_artifact(run_id: str, name: str):
     _check_name(name)
     if request.mimetype not in ARTIFACT_TYPES:
         raise ApiError(415, "unsupported_media_type", f"artifact Content-Type must be one of {', '.join(ARTIFACT_TYPES)}")
-    limit = current_app.config["MAX_ARTIFACT_BYTES"]
-    if request.content_length is not None and request.content_length > limit:
-        raise ApiError(413, "payload_too_large", f"artifacts are limited to {limit} bytes")
-    data = request.get_data(cache=False)
-    if len(data) > limit:
-        raise ApiError(413, "payload_too_large", f"artifacts are limited to {limit} bytes")
+    data = read_body(current_app.config["MAX_ARTIFACT_BYTES"], "artifacts")
     meta = store().put_artifact(run_id, name, request.mimetype, data)
     log.info("artifact stored run=%s name=%s bytes=%d", run_id, name, len(data))
     return jsonify(meta), 201

@@ -17,7 +17,8 @@ Invariants every backend keeps (the shared suite in ``tests/store`` checks them)
   ``LeaseLost`` and changes nothing.
 * **One aggregate.** When the last trial of an evaluation finishes, exactly one writer
   computes its fitness (the run's ``aggregate`` of the trial fitnesses) and the run's
-  ``best`` only ever moves to a better evaluation.
+  ``best`` only ever moves to a better evaluation; of equally fit ones it is the one with
+  the lowest index, whatever order they finished in (so a rerun gives the same best).
 * **Errors.** Driver errors become ``StoreUnavailable``; unknown ids raise ``NotFound``;
   state conflicts raise ``Conflict``; malformed arguments raise ``InvalidArgument``.
 """
@@ -144,7 +145,7 @@ class Store(ABC):
 
     @abstractmethod
     def best_evaluation(self, run_id: str) -> dict[str, Any] | None:
-        """The run's best done Evaluation, or None. Raises ``NotFound``."""
+        """The run's best done Evaluation (ties: lowest index), or None. Raises ``NotFound``."""
 
     @abstractmethod
     def history(self, run_id: str) -> list[dict[str, Any]]:

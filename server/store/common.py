@@ -11,11 +11,11 @@ import json
 import math
 import statistics
 import uuid
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Container, Iterable, Sequence
 from datetime import UTC, datetime
 from typing import Any, TypeVar
 
-from .errors import InvalidArgument, StoreError, StoreUnavailable
+from .errors import InvalidArgument, NotFound, StoreError, StoreUnavailable
 
 RUN_STATUSES = ("created", "running", "finished", "cancelled", "failed")
 TERMINAL_RUN_STATUSES = frozenset({"finished", "cancelled", "failed"})
@@ -62,10 +62,42 @@ def aggregate(name: str, values: Sequence[float]) -> float:
     if name == "max":
         return float(max(values))
     if name == "mean":
-        return float(math.fsum(values) / len(values))
+        return safe_mean(values)
     if name == "median":
-        return float(statistics.median(values))
+        return safe_median(values)
     raise ValueError(f"unknown aggregate {name!r}")
+
+
+# Every fitness is finite, but the sum (or the middle pair) of values near the float limit
+# is not: fsum would raise (a 500) and an average come out infinite (invalid JSON). These
+# give the usual result, and divide before adding only when the usual way overflows.
+
+
+def safe_mean(values: Sequence[float]) -> float:
+    n = len(values)
+    try:
+        mean = math.fsum(values) / n
+    except OverflowError:
+        mean = math.inf
+    return float(mean if math.isfinite(mean) else math.fsum(v / n for v in values))
+
+
+def safe_median(values: Sequence[float]) -> float:
+    median = float(statistics.median(values))
+    if math.isfinite(median):
+        return median
+    ordered = sorted(values)
+    lo, hi = ordered[(len(ordered) - 1) // 2], ordered[len(ordered) // 2]
+    return float(lo / 2 + hi / 2)
+
+
+def finite_stats(row: dict[str, Any], fitnesses: Callable[[], Sequence[float]]) -> dict[str, Any]:
+    """A history row whose database-computed mean or median overflowed, recomputed from the
+    generation's ``fitnesses()`` (only then: it costs a query)."""
+    if all(math.isfinite(row[key]) for key in ("mean", "median")):
+        return row
+    values = fitnesses()
+    return {**row, "mean": safe_mean(values), "median": safe_median(values)}
 
 
 def params_hash(params: Sequence[Sequence[float]]) -> str:
@@ -106,6 +138,52 @@ def decode_cursor(cursor: str, fields: dict[str, tuple[type, ...]]) -> dict[str,
         if isinstance(value, int) and not -(2**63) <= value < 2**63:
             raise InvalidArgument("cursor is not valid")
     return state
+
+
+# what the cursors of the two paged listings carry (checked by ``decode_cursor``)
+RUN_CURSOR = {"t": (float, int), "id": (str,)}  # created_at, id of the last run
+EVAL_CURSOR = {"f": (float, int, type(None)), "i": (int,)}  # fitness, index of the last one
+EVAL_SORTS = ("index", "fitness", "-fitness")
+
+
+def check_sort(sort: str) -> None:
+    if sort not in EVAL_SORTS:
+        raise InvalidArgument(f"unknown sort {sort!r}")
+
+
+def eval_cursor(sort: str, fitness: float | None, idx: int) -> str:
+    """The cursor after an evaluation of a listing sorted by ``sort``."""
+    return encode_cursor({"f": None if sort == "index" else fitness, "i": idx})
+
+
+def require_found(kind: str, ids: Iterable[str], found: Container[str]) -> None:
+    """Raise ``NotFound`` for the first of ``ids`` that is not in ``found``."""
+    for item in ids:
+        if item not in found:
+            raise NotFound(kind, item)
+
+
+def legacy_key(optim_problem: str, optim_run: int) -> str:
+    return json.dumps([optim_problem, optim_run])
+
+
+def legacy_pool(optim_problem: str) -> str:
+    """Legacy runs of one problem share a job pool: a legacy worker asks per problem."""
+    return f"legacy:{optim_problem}"
+
+
+def legacy_run_spec(optim_problem: str, optim_run: int, dimension: int) -> dict[str, Any]:
+    """The run that holds the vectors of one legacy (problem, run number): one trial each."""
+    return {
+        "name": f"{optim_problem}/{optim_run}",
+        "problem": {"kind": "legacy", "optim_problem": optim_problem, "optim_run": optim_run},
+        "dimension": dimension,
+        "algorithm": {"name": "legacy", "options": {}},
+        "budget": {"max_evaluations": None, "max_generations": None},
+        "trials": 1,
+        "aggregate": "min",
+        "seed": 0,
+    }
 
 
 def cumulative_best(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:

@@ -94,6 +94,19 @@ class CellStats:
     def n(self) -> int:
         return len(self.seeds)
 
+    def evals_to_fraction(self, fraction: float) -> list[int | None]:
+        """Per seed: evaluations until the best so far reached `fraction` of that seed's
+        final best (0.9 = where the run had nearly converged); None if the best is <= 0."""
+        out: list[int | None] = []
+        for curve in self.curves:
+            finite = curve[~np.isnan(curve)]
+            if finite.size == 0 or finite[-1] <= 0:
+                out.append(None)
+                continue
+            hit = np.nonzero(np.nan_to_num(curve, nan=-np.inf) >= fraction * finite[-1])[0]
+            out.append(int(hit[0]) + 1)
+        return out
+
     def mean_curve(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(mean, min, max) over seeds of the best-so-far curves, up to the shortest one."""
         length = min(len(c) for c in self.curves)

@@ -4,7 +4,7 @@ best evaluation of each run, and the time span the runs took."""
 from __future__ import annotations
 
 import logging
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -25,7 +25,8 @@ class Collected:
     problems: dict[str, dict[str, Any]] = field(default_factory=dict)  # controller -> problem
 
 
-def collect(client: ApiClient, cells: Sequence[Cell]) -> Collected:
+def collect(client: ApiClient, cells: Sequence[Cell], label: Callable[[Cell], str] | None = None) -> Collected:
+    """`label` names a cell's method in the histories (default: the method)."""
     runs = runs_by_name(client, [c.name for c in cells])
     out = Collected()
     for cell in cells:
@@ -34,7 +35,8 @@ def collect(client: ApiClient, cells: Sequence[Cell]) -> Collected:
             out.missing.append(cell)
             continue
         text = b"".join(client.export(run["id"], "csv")).decode()
-        history = RunHistory(cell.name, cell.controller, cell.method, cell.seed, parse_export_csv(text),
+        method = label(cell) if label is not None else cell.method
+        history = RunHistory(cell.name, cell.controller, method, cell.seed, parse_export_csv(text),
                              run_id=run["id"])
         best = client.best(run["id"])
         if best is not None:

@@ -8,7 +8,7 @@ same command finds the runs it already made and reuses or resumes them.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 CONTROLLERS: tuple[str, ...] = ("fourier", "cpg", "lsm")
@@ -45,16 +45,19 @@ class GridConfig:
     push_methods: tuple[str, ...] = ()  # extra methods, on push_controllers only
     push_controllers: tuple[str, ...] = ("cpg",)
     prefix: str = "cmp"
-    extra: dict[str, Any] = field(default_factory=dict)  # reserved for future knobs
+    # a longer "push" comparison at the budget the report's GA needed to converge on the
+    # CPG (720 evaluations, ch. 5.3.2): (budget, methods, seeds), None = not run
+    long_push: tuple[int, tuple[str, ...], tuple[int, ...]] | None = None
 
     def __post_init__(self) -> None:
         for name in self.controllers + self.push_controllers:
             if name not in CONTROLLERS:
                 raise ValueError(f"unknown controller {name!r} (choose from {', '.join(CONTROLLERS)})")
-        for name in self.methods + self.push_methods:
+        long_methods = self.long_push[1] if self.long_push else ()
+        for name in self.methods + self.push_methods + long_methods:
             if name not in METHODS:
                 raise ValueError(f"unknown method {name!r} (choose from {', '.join(METHODS)})")
-        if self.budget < 1:
+        if self.budget < 1 or (self.long_push is not None and self.long_push[0] < 1):
             raise ValueError("budget must be at least 1 evaluation")
         if not self.seeds:
             raise ValueError("at least one seed is needed")
@@ -131,4 +134,17 @@ def cells(config: GridConfig) -> list[Cell]:
                 cell = Cell(controller, method, seed, **common)
                 if cell not in out:
                     out.append(cell)
+    if config.long_push is not None:
+        budget, methods, seeds = config.long_push
+        for seed in seeds:
+            for controller in config.push_controllers:
+                for method in methods:
+                    cell = Cell(controller, method, seed, **{**common, "budget": budget})
+                    if cell not in out:
+                        out.append(cell)
     return out
+
+
+def label(cell: Cell, config: GridConfig) -> str:
+    """The method's name in tables: ``cma-es``, or ``cma-es@720`` at another budget."""
+    return cell.method if cell.budget == config.budget else f"{cell.method}@{cell.budget}"

@@ -14,7 +14,7 @@ from typing import Any
 from modgait.client import ApiClient
 from taskmanager.experiment.aggregate import CellStats, RunHistory, cell_stats
 from taskmanager.experiment.compare import comparison_lines
-from taskmanager.experiment.grid import METHODS, PUSH_METHODS, Cell, GridConfig, cells
+from taskmanager.experiment.grid import METHODS, PUSH_METHODS, Cell, GridConfig, cells, label
 
 log = logging.getLogger(__name__)
 
@@ -72,6 +72,17 @@ def table(stats: Sequence[CellStats], duration_s: float, body_length_m: float) -
     return "\n".join(rows)
 
 
+def split_stats(stats: Sequence[CellStats], c: GridConfig) -> tuple[list[CellStats], list[CellStats]]:
+    """(the main grid's cells, the push comparison's cells: the report's GA and the
+    alternatives on the push controller, at the grid budget and at the long-push budget)."""
+    base = [s for s in stats if s.method in c.methods and s.method not in PUSH_METHODS]
+    push = [s for s in stats if s.controller in c.push_controllers
+            and (s.method in ("ga", "cma-es") + PUSH_METHODS or "@" in s.method)]
+    if not any(s.method.split("@")[0] in PUSH_METHODS or "@" in s.method for s in push):
+        push = []
+    return base, push
+
+
 def command_for(c: GridConfig, *, seeds: int | None = None, budget: int | None = None,
                 duration_s: float | None = None, server: str | None = None) -> str:
     """The `modgait experiment` command line of a grid (or of a bigger variant of it)."""
@@ -82,6 +93,9 @@ def command_for(c: GridConfig, *, seeds: int | None = None, budget: int | None =
              f"--duration {duration_s or c.duration_s:g}", f"--trials {c.trials}"]
     if c.push_methods:
         parts.append("--push")
+    if c.long_push is not None:
+        parts.append(f"--long-push {c.long_push[0]} --long-push-methods {','.join(c.long_push[1])} "
+                     f"--long-push-seeds {len(c.long_push[2])}")
     if server:
         parts.append(f"--server {server}")
     return " ".join(parts)
@@ -89,11 +103,7 @@ def command_for(c: GridConfig, *, seeds: int | None = None, budget: int | None =
 
 def render_markdown(r: ReportInput) -> str:
     c = r.config
-    base = [s for s in r.stats if s.method not in PUSH_METHODS]
-    push = [s for s in r.stats if s.controller in c.push_controllers
-            and s.method in ("ga", "cma-es") + PUSH_METHODS]
-    if not any(s.method in PUSH_METHODS for s in push):
-        push = []
+    base, push = split_stats(r.stats, c)
     out: list[str] = [
         "# Results: models × learning methods on the quadruped",
         "",
@@ -110,7 +120,7 @@ def render_markdown(r: ReportInput) -> str:
         "  heading, friction, masses, torques and initial joint angles (docs/sim.md)",
         f"- seeds per cell: {', '.join(str(s) for s in c.seeds)} (seed = optimiser seed = trial-seed root)",
         "- methods: " + "; ".join(f"`{m}` = {METHODS[m][0]} {METHODS[m][1] or '(defaults)'}"
-                                  for m in dict.fromkeys(c.methods + c.push_methods)),
+                                  for m in dict.fromkeys(c.methods + c.push_methods + (c.long_push[1] if c.long_push else ()))),
         f"- machine: {r.machine.get('cpus')} CPUs ({r.machine.get('cpu_model')}), "
         f"{r.machine.get('system')}, Python {r.machine.get('python')}; report written {r.machine.get('date')}",
     ]
@@ -160,7 +170,9 @@ def render_markdown(r: ReportInput) -> str:
                 "`ga-report` is the report's GA with its own operators only (no isotropic mutation floor, no "
                 "elitism); `ga` and `cma-es` are modgait's defaults; `cma-es-tuned` is a hand-picked setting "
                 "(larger population and step size for the noisy min-of-three fitness), not the outcome of a "
-                "parameter search — there was no time budget for one here.", "",
+                "parameter search — there was no time budget for one here. `method@N` rows ran with a budget of N "
+                "evaluations instead of the grid's (720 = what the report's GA needed to converge on its CPG, "
+                "ch. 5.3.2).", "",
                 table(push, c.duration_s, r.body_length_m), ""]
     out += ["## Comparison with the report (ch. 5.3)", ""]
     out += comparison_lines(base, push, c, r.body_length_m)
@@ -180,7 +192,7 @@ def write_results(client: ApiClient, config: GridConfig, report_path: Path, out_
 
     info = info or {}
     grid = cells(config)
-    got = collect(client, grid)
+    got = collect(client, grid, lambda cell: label(cell, config))
     order = {(ctl, m): k for k, (ctl, m) in enumerate(
         (ctl, m) for ctl in config.controllers for m in config.methods + config.push_methods)}
     stats = sorted(cell_stats(got.histories), key=lambda s: order.get((s.controller, s.method), len(order)))
@@ -197,17 +209,16 @@ def write_results(client: ApiClient, config: GridConfig, report_path: Path, out_
     walls = [w for h in got.histories for w in h.trial_wall_s]
     r.trial_wall_s = sum(walls) / len(walls) if walls else None
     rel = Path(os.path.relpath(out_dir, report_path.parent))
+    base, push = split_stats(stats, config)
     for controller in config.controllers:
-        mine = [s for s in stats if s.controller == controller and s.method not in PUSH_METHODS]
+        mine = [s for s in base if s.controller == controller]
         if mine:
             learning_curves(controller, mine, out_dir / f"curves-{controller}.png")
             r.plots[controller] = str(rel / f"curves-{controller}.png")
-    push = [s for s in stats if s.method in PUSH_METHODS or (s.controller in config.push_controllers
-                                                           and s.method in ("ga", "cma-es"))]
-    if any(s.method in PUSH_METHODS for s in push):
+    if push:
         pc = config.push_controllers[0]
         learning_curves(pc, [s for s in push if s.controller == pc], out_dir / f"curves-{pc}-push.png",
-                        title=f"quadruped, {pc}: report's GA vs tuned methods (mean over seeds)")
+                        title=f"quadruped, {pc}: the report's GA vs other settings (mean over seeds)")
         r.plots[f"{pc} (push)"] = str(rel / f"curves-{pc}-push.png")
     if gifs:
         for controller in config.controllers:

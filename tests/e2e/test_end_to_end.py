@@ -15,10 +15,18 @@ pytestmark = pytest.mark.e2e
 BENCH = ["--function", "rosenbrock", "--dimension", "4", "--trials", "2"]
 
 
+CREATED_RUN = re.compile(r"created run ([A-Za-z0-9_-]+)")
+
+
 def run_id_from(output: str) -> str:
-    match = re.search(r"created run ([A-Za-z0-9_-]+)", output)
+    match = CREATED_RUN.search(output)
     assert match, output
     return match.group(1)
+
+
+def wait_run_id(procs, log: str) -> str:
+    """The id of the run a task manager started in the background announces in its log."""
+    return procs.wait_for(lambda: CREATED_RUN.search(procs.log(log)), 30, "run").group(1)
 
 
 def evaluations(client, run_id):
@@ -114,9 +122,7 @@ def test_killed_task_manager_resumes_to_the_same_result(procs, server, client):
 
     # 1: killed while waiting for generation 0 (no workers yet)
     tm = procs.start("optimise", "--server", server, *spec, log="tm1.log")
-    run_id = procs.wait_for(
-        lambda: re.search(r"created run (\w+)", procs.log("tm1.log")), 30, "run"
-    ).group(1)
+    run_id = wait_run_id(procs, "tm1.log")
     procs.wait_for(
         lambda: client.get_run(run_id)["counts"]["pending"] == 8, 30, "generation 0 posted"
     )
@@ -186,9 +192,7 @@ def test_workers_and_task_manager_survive_a_server_restart(procs, store_url, tmp
             "-v",
             log="tm.log",
         )
-        run_id = procs.wait_for(
-            lambda: re.search(r"created run (\w+)", procs.log("tm.log")), 30, "run"
-        ).group(1)
+        run_id = wait_run_id(procs, "tm.log")
         procs.wait_for(lambda: client.get_run(run_id)["generation"] >= 1, 60, "generation 1")
         kill_tree(url.proc.pid)  # the server dies mid-run
         url.proc.wait(timeout=10)
@@ -226,9 +230,7 @@ def test_worker_sigterm_finishes_current_job_and_exits(procs, server, client):
         "--no-render",
         log="tm.log",
     )
-    run_id = procs.wait_for(
-        lambda: re.search(r"created run (\w+)", procs.log("tm.log")), 30, "run"
-    ).group(1)
+    run_id = wait_run_id(procs, "tm.log")
     procs.wait_for(lambda: client.get_run(run_id)["counts"]["done"] >= 2, 60, "two evaluations")
     workers.send_signal(signal.SIGTERM)
     started = time.monotonic()

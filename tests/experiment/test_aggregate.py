@@ -54,6 +54,7 @@ def test_cell_stats_on_synthetic_histories():
     assert nm.half_own == [1, 2] and nm.half_own_mean == 1.5
     # grid best 4.0: half is 2.0
     assert ga.half_grid == [3, 3] and nm.half_grid == [1, None]
+    assert ga.evals_to_fraction(0.9) == [4, 3] and nm.evals_to_fraction(0.9) == [1, 2]
     mean, low, high = ga.mean_curve()
     assert mean.tolist() == [0.5, 1.0, 2.5, 3.5]
     assert low.tolist() == [0.0, 1.0, 2.0, 3.0] and high.tolist() == [1.0, 1.0, 3.0, 4.0]

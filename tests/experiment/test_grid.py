@@ -48,3 +48,17 @@ def test_every_spec_is_a_valid_run_with_valid_options():
 def test_bad_grids_are_refused(kw):
     with pytest.raises(ValueError):
         GridConfig(**kw)
+
+
+def test_long_push_cells_run_at_their_own_budget_and_are_labelled_with_it():
+    from taskmanager.experiment.grid import label
+
+    config = GridConfig(seeds=(0,), budget=250, push_methods=("ga-report",),
+                        long_push=(720, ("ga-report", "cma-es"), (0, 1)))
+    grid = cells(config)
+    long = [c for c in grid if c.budget == 720]
+    assert [(c.method, c.seed) for c in long] == [("ga-report", 0), ("cma-es", 0), ("ga-report", 1), ("cma-es", 1)]
+    assert all(c.controller == "cpg" and c.name.endswith("-b720-d10-t3") for c in long)
+    assert label(long[1], config) == "cma-es@720" and label(grid[0], config) == "ga"
+    # the grid's own cells keep their names whatever push settings are added
+    assert [c.name for c in grid[:12]] == [c.name for c in cells(GridConfig(seeds=(0,), budget=250))]

@@ -42,11 +42,13 @@ def test_table_has_mean_spread_speed_and_evaluations_per_cell():
 def test_comparison_says_where_it_agrees_and_where_not():
     md = render_markdown(_input())
     assert "GA's mean final best is higher on 2 of 2 controllers — agrees" in md
-    assert "NM reaches half of its own best sooner on 1 of 2 controllers — partly agrees" in md
+    # 90 % of own final best: cpg GA after 3 and 2 evaluations vs NM 1 and 1; fourier GA 3, 2 vs NM 1, 2
+    assert "reaches 90 % of its own final best sooner on 2 of 2 controllers — agrees" in md
+    assert "fourier 32% (agrees) of the CPG's best cell" in md
+    assert "The best cell (ga + cpg) is ahead of every other by more than its own seed-to-seed" in md
     assert "the best cell here is ga + cpg (5.50 m mean) — agrees" in md
-    # fourier: both reach half their best at once (1 vs 1); cpg: NM 1 vs GA 2.5
     # push: report GA mean 2.0, tuned CMA-ES 7.0 -> 3.50x, best run 8 m = 1.6 BL/s
-    assert "cma-es-tuned, 7.00 m (3.50x)" in md and "1.600 body lengths per second" in md
+    assert "cma-es-tuned, 7.00 m (3.50x, mean of 2)" in md and "1.600 body lengths per second" in md
 
 
 def test_missing_runs_are_listed_with_the_command_to_finish_them():
@@ -73,3 +75,27 @@ def test_speed_and_quoted_tables(tmp_path):
 def test_the_hand_made_walk_is_quoted_as_a_yardstick():
     md = render_markdown(_input(reference=(3.0, [3.2, 3.1, 3.0])))
     assert "scores **3.00 m** as one evaluation here (min of trials with seeds 0..2: 3.20, 3.10, 3.00), 0.600 BL/s" in md
+
+
+def test_long_push_is_compared_at_its_own_budget():
+    runs = _runs() + [
+        RunHistory("l1", "cpg", "ga-report@720", 0, [1.0, 2.0, 4.0, 4.0]),
+        RunHistory("l2", "cpg", "cma-es@720", 0, [1.0, 5.0, 5.0, 9.0]),
+    ]
+    config = GridConfig(controllers=("fourier", "cpg"), methods=("ga", "nelder-mead"), seeds=(0, 1), budget=3,
+                        push_methods=("ga-report", "cma-es-tuned"), long_push=(720, ("ga-report", "cma-es"), (0,)))
+    md = render_markdown(ReportInput(config, cell_stats(runs), 0.5, MACHINE))
+    assert "| cpg | cma-es@720 | 1 | 9.00 ± 0.00 |" in md
+    assert "**Past the report, 720 evaluations:** the report's GA (its operators only) reaches 4.00 m" in md
+    assert "cma-es@720, 9.00 m (2.25x, mean of 1)" in md
+    assert "**Past the report, 3 evaluations:**" in md  # the grid-budget comparison stays
+    assert "--long-push 720 --long-push-methods ga-report,cma-es --long-push-seeds 1" in md
+
+
+def test_close_cells_get_a_caveat():
+    runs = [RunHistory("a0", "cpg", "ga", 0, [2.0]), RunHistory("a1", "cpg", "ga", 1, [4.0]),
+            RunHistory("b0", "fourier", "ga", 0, [2.5]), RunHistory("b1", "fourier", "ga", 1, [2.6])]
+    config = GridConfig(controllers=("fourier", "cpg"), methods=("ga",), seeds=(0, 1), budget=1)
+    md = render_markdown(ReportInput(config, cell_stats(runs), 0.5, MACHINE))
+    assert "**Caveat:** 1 other cell(s) are within one standard deviation (1.41 m) of the best cell's mean" in md
+    assert "fourier 85% (agrees)" in md

@@ -143,6 +143,20 @@ def test_503_forever_raises_server_unavailable(srv):
     assert len(srv.seen) == 4
 
 
+def test_proxy_gateway_errors_are_an_outage_retried_only_when_idempotent(srv):
+    # a reverse proxy in front of a restarting server answers 502/504 (HTML, not our JSON)
+    srv.answer(502, b"<html>Bad Gateway</html>")
+    srv.answer(504, b"<html>Gateway Time-out</html>")
+    srv.answer(200, {"accepted": True})
+    client = ApiClient(srv.url, retry=FAST)
+    assert client.post_result("j1", {"worker_id": "w", "fitness": 1.0}) is True
+    assert len(srv.seen) == 3
+    srv.answer(504, b"<html>Gateway Time-out</html>")
+    with pytest.raises(ServerUnavailable) as info:  # a claim may have run: not repeated
+        client.claim_jobs("w", 1, 0.0)
+    assert info.value.status == 504 and len(srv.seen) == 4
+
+
 def test_refused_connection_retried_and_reported():
     port = free_port()
     client = ApiClient(f"http://127.0.0.1:{port}", retry=FAST)

@@ -161,6 +161,33 @@ def test_best_evaluation(store, make_run):
     assert store.get_run(run["id"])["best"] == {"evaluation_id": best["id"], "fitness": 4.0, "params": _vec(0.2)}
 
 
+def test_best_of_equally_fit_evaluations_is_the_lowest_index_whatever_finishes_first(store, make_run):
+    # finishing order depends on the workers; the run's best must not
+    run = make_run(trials=1)
+    store.add_evaluations(run["id"], generation=0, params=[_vec(0.1), _vec(0.2), _vec(0.3)])
+    jobs = {store.get_evaluation(j["evaluation_id"])["index"]: j for j in store.claim("w-1-0", max_jobs=3)}
+    for index in (2, 1, 0):  # the last-indexed one first
+        store.post_result(jobs[index]["job_id"], "w-1-0", fitness=4.0 if index else 1.0)
+    best = store.get_run(run["id"])["best"]
+    assert best["fitness"] == 4.0 and best["params"] == _vec(0.2)
+    assert store.best_evaluation(run["id"])["index"] == 1
+
+
+@pytest.mark.parametrize("aggregate", ["mean", "median"])
+def test_fitness_near_the_float_limit_gives_finite_aggregates_and_history(store, make_run, aggregate):
+    # each value is finite (the protocol allows it) but their sum is not: the aggregate
+    # raised OverflowError (a 500) and the history's mean came out as invalid JSON Infinity
+    big = 1.7e308
+    run = make_run(trials=2, aggregate=aggregate)
+    store.add_evaluations(run["id"], generation=0, params=[_vec(0.1), _vec(0.2)])
+    for job in store.claim("w-1-0", max_jobs=4):
+        assert store.post_result(job["job_id"], "w-1-0", fitness=big)
+    evaluations, _ = store.list_evaluations(run["id"])
+    assert [ev["fitness"] for ev in evaluations] == [big, big]
+    (row,) = store.history(run["id"])
+    assert (row["best"], row["mean"], row["median"], row["worst"]) == (big, big, big, big)
+
+
 def test_iter_evaluations_streams_all_in_index_order(store, make_run):
     run = make_run(trials=2)
     store.add_evaluations(run["id"], generation=0, params=[_vec(i / 100) for i in range(23)])

@@ -50,6 +50,8 @@ class FakeServer:
         self.away = False  # every call raises ServerUnavailable
         self.claims = 0
         self.reject_results: set[str] = set()
+        self.result_errors = 0  # the next this many result posts answer 500
+        self.broken_results: set[str] = set()  # results of these jobs always answer 500
 
     def client(self) -> FakeClient:
         return FakeClient(self)
@@ -83,6 +85,9 @@ class FakeClient:
         self._check()
         if job_id in self.srv.reject_results:
             raise ApiError(409, "lease_lost", "job belongs to another worker")
+        if self.srv.result_errors or job_id in self.srv.broken_results:
+            self.srv.result_errors = max(0, self.srv.result_errors - 1)
+            raise ApiError(500, "internal_error", "the server failed")
         self.srv.posts.append(job_id)
         if job_id in self.srv.results:
             return False
@@ -170,6 +175,24 @@ def test_result_that_can_never_be_delivered_is_dropped_not_retried_forever():
     stats = make_worker(srv, sphere, idle_exit_s=0.1).work()
     assert stats.unsent == 0
     assert list(srv.results) == ["j1"]
+
+
+def test_result_answered_with_a_server_error_is_kept_and_posted_later():
+    # a 5xx is the server's trouble, not the result's: the worker keeps the result and
+    # goes on instead of exiting and losing it
+    srv = FakeServer(2)
+    srv.result_errors = 3
+    stats = make_worker(srv, sphere, batch=1, idle_exit_s=0.3).work()
+    assert stats.unsent == 0 and stats.done == 2
+    assert sorted(srv.results) == ["j0", "j1"]
+
+
+def test_result_the_server_keeps_failing_on_does_not_hold_up_the_others():
+    srv = FakeServer(3)
+    srv.broken_results.add("j0")
+    stats = make_worker(srv, sphere, batch=1, idle_exit_s=0.3, final_flush_s=0.3).work()
+    assert sorted(srv.results) == ["j1", "j2"]
+    assert stats.unsent == 1  # kept to the end, reported as not delivered
 
 
 def test_max_jobs_limits_claims():
@@ -355,3 +378,24 @@ def test_busy_server_retry_after_is_honoured():
     )
     worker.work()
     assert 2 <= len(calls) <= 5  # not a busy loop of thousands of claims
+
+
+def test_claims_answered_at_once_without_jobs_are_paced_not_a_busy_loop():
+    # --wait 0: the server answers every claim at once; the worker must not hammer it
+    srv = FakeServer(0)
+    client = srv.client()
+    calls = []
+
+    def empty(*a, **kw):
+        calls.append(time.monotonic())
+        return {"jobs": [], "retry_after_s": None}
+
+    client.claim_jobs = empty
+    worker = Worker(
+        lambda: client,
+        "h-1-0",
+        WorkerConfig(wait_s=0.0, idle_exit_s=1.0, backoff=QUICK),
+        evaluate=sphere,
+    )
+    worker.work()
+    assert 2 <= len(calls) <= 6, len(calls)  # ~4 at 0.25-0.375 s apart; thousands before

@@ -9,7 +9,7 @@ import pymongo.errors
 from bson import Binary
 from pymongo import ReturnDocument
 
-from ..common import new_id
+from ..common import legacy_key, legacy_pool, legacy_run_spec, new_id
 from ..errors import NotFound
 from ..records import artifact_record
 
@@ -58,29 +58,20 @@ class ArtifactsMixin:
 
     # ----------------------------------------------------------- legacy
     def legacy_run(self, optim_problem: str, optim_run: int, dimension: int) -> str:
-        key = json.dumps([optim_problem, optim_run])
+        key = legacy_key(optim_problem, optim_run)
         doc = self._runs.find_one({"legacy_key": key}, {"_id": 1})
         if doc is not None:
             return doc["_id"]
-        spec = {
-            "name": f"{optim_problem}/{optim_run}",
-            "problem": {"kind": "legacy", "optim_problem": optim_problem, "optim_run": optim_run},
-            "dimension": dimension,
-            "algorithm": {"name": "legacy", "options": {}},
-            "budget": {"max_evaluations": None, "max_generations": None},
-            "trials": 1,
-            "aggregate": "min",
-            "seed": 0,
-        }
+        spec = legacy_run_spec(optim_problem, optim_run, dimension)
         try:
-            return self._insert_run(spec, pool=f"legacy:{optim_problem}", legacy_key=key)["id"]  # type: ignore[attr-defined]
+            return self._insert_run(spec, pool=legacy_pool(optim_problem), legacy_key=key)["id"]  # type: ignore[attr-defined]
         except pymongo.errors.DuplicateKeyError:
             return self._runs.find_one({"legacy_key": key}, {"_id": 1})["_id"]
 
     def legacy_next_run_num(self, optim_problem: str) -> int:
         used = [
             json.loads(doc["legacy_key"])[1]
-            for doc in self._runs.find({"pool": f"legacy:{optim_problem}"}, {"legacy_key": 1})
+            for doc in self._runs.find({"pool": legacy_pool(optim_problem)}, {"legacy_key": 1})
         ]
         counters = self._mdb.legacy_counters
         # raise the counter past every used number, then take one: $inc hands each caller

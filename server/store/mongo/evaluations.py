@@ -12,15 +12,19 @@ import pymongo.errors
 
 from ..common import (
     CLOSING_RUN_STATUSES,
+    EVAL_CURSOR,
     OPEN_STATUSES,
     TERMINAL_RUN_STATUSES,
+    check_sort,
     cumulative_best,
     decode_cursor,
     derive_seed,
-    encode_cursor,
+    eval_cursor,
+    finite_stats,
     job_id_for,
     new_id,
     params_hash,
+    require_found,
 )
 from ..errors import Conflict, InvalidArgument, NotFound
 from ..records import evaluation_record
@@ -182,7 +186,7 @@ class EvaluationsMixin:
         before = self._runs.find_one_and_update({"_id": run_id}, {"$inc": {"next_index": len(items)}})
         start = before["next_index"]
         evals, jobs = [], []
-        best: tuple[float, str] | None = None
+        best: tuple[float, str, int] | None = None
         for i, (generation, vec, fitness) in enumerate(items):
             eid, f = new_id(), float(fitness)
             doc = self._eval_doc(run, eid, start + i, generation, vec, now)
@@ -193,20 +197,22 @@ class EvaluationsMixin:
                 job.update(status="done", attempt=1, fitness=f, started_at=now, finished_at=now)
                 jobs.append(job)
             if best is None or f > best[0]:
-                best = (f, eid)
+                best = (f, eid, start + i)
         for chunk in range(0, len(evals), 10_000):
             self._evals.insert_many(evals[chunk : chunk + 10_000], ordered=False)
         for chunk in range(0, len(jobs), 10_000):
             self._jobs.insert_many(jobs[chunk : chunk + 10_000], ordered=False)
         if best is not None:
-            self._update_best(run_id, best[1], best[0], now)
+            self._update_best(run_id, best[1], best[2], best[0], now)
         return len(items)
 
-    def _update_best(self, run_id: str, evaluation_id: str, fitness: float, now: float) -> None:
-        # conditional on being better: concurrent finishers converge on the maximum
+    def _update_best(self, run_id: str, evaluation_id: str, idx: int, fitness: float, now: float) -> None:
+        # conditional on being better (a tie: a lower index): concurrent finishers converge on
+        # the same best whatever order they finished in
+        better = [{"best_fitness": None}, {"best_fitness": {"$lt": fitness}}, {"best_fitness": fitness, "best_idx": {"$gt": idx}}]
         self._runs.update_one(
-            {"_id": run_id, "$or": [{"best_fitness": None}, {"best_fitness": {"$lt": fitness}}]},
-            {"$set": {"best_eval": evaluation_id, "best_fitness": fitness, "updated_at": now}},
+            {"_id": run_id, "$or": better},
+            {"$set": {"best_eval": evaluation_id, "best_idx": idx, "best_fitness": fitness, "updated_at": now}},
         )
 
     # ------------------------------------------------------------ reads
@@ -215,16 +221,12 @@ class EvaluationsMixin:
 
     def get_evaluations(self, ids: Sequence[str], *, with_metrics: bool = True) -> list[dict[str, Any]]:
         found = {doc["_id"]: doc for doc in self._evals.find({"_id": {"$in": list(ids)}}, _EVAL_FIELDS)}
-        for eid in ids:
-            if eid not in found:
-                raise NotFound("evaluation", eid)
+        require_found("evaluation", ids, found)
         return self._eval_records([found[eid] for eid in ids], with_metrics)
 
     def evaluation_statuses(self, ids: Sequence[str]) -> dict[str, str]:
         out = {doc["_id"]: doc["status"] for doc in self._evals.find({"_id": {"$in": list(ids)}}, {"status": 1})}
-        for eid in ids:
-            if eid not in out:
-                raise NotFound("evaluation", eid)
+        require_found("evaluation", ids, out)
         return out
 
     def list_evaluations(
@@ -238,9 +240,8 @@ class EvaluationsMixin:
         cursor: str | None = None,
         with_metrics: bool = True,
     ):
-        if sort not in ("index", "fitness", "-fitness"):
-            raise InvalidArgument(f"unknown sort {sort!r}")
-        state = decode_cursor(cursor, {"f": (float, int, type(None)), "i": (int,)}) if cursor else None
+        check_sort(sort)
+        state = decode_cursor(cursor, EVAL_CURSOR) if cursor else None
         self._check_run(run_id)
         base: dict[str, Any] = {"run_id": run_id}
         if generation is not None:
@@ -273,7 +274,7 @@ class EvaluationsMixin:
         next_cursor = None
         if more:
             last = docs[-1]
-            next_cursor = encode_cursor({"f": None if sort == "index" else last["fitness"], "i": last["idx"]})
+            next_cursor = eval_cursor(sort, last["fitness"], last["idx"])
         return self._eval_records(docs, with_metrics), next_cursor
 
     def best_evaluation(self, run_id: str) -> dict[str, Any] | None:
@@ -305,7 +306,12 @@ class EvaluationsMixin:
              "median": (row["lo"] + row["hi"]) / 2, "worst": row["worst"]}
             for row in self._evals.aggregate(pipeline, allowDiskUse=True)
         ]  # fmt: skip
-        return cumulative_best(rows)
+
+        def fitnesses(generation: int) -> list[float]:
+            query = {"run_id": run_id, "generation": generation, "fitness": {"$ne": None}}
+            return [doc["fitness"] for doc in self._evals.find(query, {"fitness": 1})]
+
+        return cumulative_best([finite_stats(row, lambda g=row["generation"]: fitnesses(g)) for row in rows])
 
     def iter_evaluations(self, run_id: str, *, chunk: int = 1000) -> Iterator[dict[str, Any]]:
         self._check_run(run_id)

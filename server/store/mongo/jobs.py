@@ -230,7 +230,7 @@ class JobsMixin:
             {"$set": {"status": "done", "fitness": fitness, "updated_at": now, "finished_at": now}},
         )
         if res.modified_count:
-            self._update_best(ev["run_id"], evaluation_id, fitness, now)  # type: ignore[attr-defined]
+            self._update_best(ev["run_id"], evaluation_id, ev["idx"], fitness, now)  # type: ignore[attr-defined]
             log.info("evaluation done evaluation=%s run=%s fitness=%s", evaluation_id, ev["run_id"], fitness)
 
     # ---------------------------------------------------------- workers

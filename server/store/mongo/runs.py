@@ -10,6 +10,7 @@ from ..common import (
     CLOSING_RUN_STATUSES,
     DEFAULT_POOL,
     OPEN_STATUSES,
+    RUN_CURSOR,
     TERMINAL_RUN_STATUSES,
     decode_cursor,
     encode_cursor,
@@ -89,6 +90,7 @@ class RunsMixin:
             "next_index": 0,
             "best_eval": None,
             "best_fitness": None,
+            "best_idx": None,
             "pool": pool,
             "created_at": now,
             "updated_at": now,
@@ -106,7 +108,7 @@ class RunsMixin:
         if status is not None:
             query["status"] = status
         if cursor is not None:
-            state = decode_cursor(cursor, {"t": (float, int), "id": (str,)})
+            state = decode_cursor(cursor, RUN_CURSOR)
             query["$or"] = [
                 {"created_at": {"$lt": state["t"]}},
                 {"created_at": state["t"], "_id": {"$lt": state["id"]}},

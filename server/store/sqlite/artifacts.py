@@ -6,6 +6,7 @@ import json
 import sqlite3
 from typing import Any
 
+from ..common import legacy_key, legacy_pool, legacy_run_spec
 from ..errors import NotFound
 from ..records import artifact_record
 from .connection import Database
@@ -47,22 +48,13 @@ class ArtifactsMixin:
 
     # ----------------------------------------------------------- legacy
     def legacy_run(self, optim_problem: str, optim_run: int, dimension: int) -> str:
-        key = json.dumps([optim_problem, optim_run])
+        key = legacy_key(optim_problem, optim_run)
         row = self._db.conn().execute("SELECT id FROM runs WHERE legacy_key = ?", (key,)).fetchone()
         if row is not None:
             return row["id"]
-        spec = {
-            "name": f"{optim_problem}/{optim_run}",
-            "problem": {"kind": "legacy", "optim_problem": optim_problem, "optim_run": optim_run},
-            "dimension": dimension,
-            "algorithm": {"name": "legacy", "options": {}},
-            "budget": {"max_evaluations": None, "max_generations": None},
-            "trials": 1,
-            "aggregate": "min",
-            "seed": 0,
-        }
+        spec = legacy_run_spec(optim_problem, optim_run, dimension)
         try:
-            return self._insert_run(spec, pool=f"legacy:{optim_problem}", legacy_key=key)["id"]  # type: ignore[attr-defined]
+            return self._insert_run(spec, pool=legacy_pool(optim_problem), legacy_key=key)["id"]  # type: ignore[attr-defined]
         except sqlite3.IntegrityError:
             # another request created it between our SELECT and INSERT
             return self._db.conn().execute("SELECT id FROM runs WHERE legacy_key = ?", (key,)).fetchone()["id"]
@@ -72,7 +64,7 @@ class ArtifactsMixin:
             used = [
                 json.loads(key)[1]
                 for (key,) in conn.execute(
-                    "SELECT legacy_key FROM runs WHERE pool = ? AND legacy_key IS NOT NULL", (f"legacy:{optim_problem}",)
+                    "SELECT legacy_key FROM runs WHERE pool = ? AND legacy_key IS NOT NULL", (legacy_pool(optim_problem),)
                 )
             ]
             row = conn.execute("SELECT next_run FROM legacy_counters WHERE optim_problem = ?", (optim_problem,)).fetchone()

@@ -250,11 +250,14 @@ class Database:
                 conn.execute("BEGIN IMMEDIATE")
                 try:
                     yield conn
+                    conn.execute("COMMIT")
                 except BaseException:
+                    # also when COMMIT itself failed (disk full, I/O error): a transaction
+                    # left open would make every later BEGIN on this thread's connection
+                    # fail, and the server would answer 503 until restarted
                     if conn.in_transaction:
                         conn.execute("ROLLBACK")
                     raise
-                conn.execute("COMMIT")
             finally:
                 fcntl.flock(fd, fcntl.LOCK_UN)
         finally:

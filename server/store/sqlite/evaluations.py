@@ -8,13 +8,17 @@ from collections.abc import Iterable, Iterator, Sequence
 from typing import Any
 
 from ..common import (
+    EVAL_CURSOR,
     TERMINAL_RUN_STATUSES,
+    check_sort,
     decode_cursor,
     derive_seed,
-    encode_cursor,
+    eval_cursor,
+    finite_stats,
     job_id_for,
     new_id,
     params_hash,
+    require_found,
 )
 from ..errors import Conflict, InvalidArgument, NotFound
 from ..records import evaluation_record
@@ -164,9 +168,7 @@ class EvaluationsMixin:
                 marks = ",".join("?" * len(part))
                 for row in conn.execute(f"SELECT {_EVAL_COLS} FROM evaluations WHERE id IN ({marks})", part):
                     found[row["id"]] = row
-            for eid in ids:
-                if eid not in found:
-                    raise NotFound("evaluation", eid)
+            require_found("evaluation", ids, found)
             return self._eval_records(conn, [found[eid] for eid in ids], with_metrics)
 
     def evaluation_statuses(self, ids: Sequence[str]) -> dict[str, str]:
@@ -177,9 +179,7 @@ class EvaluationsMixin:
             marks = ",".join("?" * len(part))
             for eid, status in conn.execute(f"SELECT id, status FROM evaluations WHERE id IN ({marks})", part):
                 out[eid] = status
-        for eid in ids:
-            if eid not in out:
-                raise NotFound("evaluation", eid)
+        require_found("evaluation", ids, out)
         return out
 
     def list_evaluations(
@@ -193,8 +193,7 @@ class EvaluationsMixin:
         cursor: str | None = None,
         with_metrics: bool = True,
     ):
-        if sort not in ("index", "fitness", "-fitness"):
-            raise InvalidArgument(f"unknown sort {sort!r}")
+        check_sort(sort)
         base, args = ["run_id = ?"], [run_id]
         if generation is not None:
             base.append("generation = ?")
@@ -202,7 +201,7 @@ class EvaluationsMixin:
         if status is not None:
             base.append("status = ?")
             args.append(status)
-        state = decode_cursor(cursor, {"f": (float, int, type(None)), "i": (int,)}) if cursor else None
+        state = decode_cursor(cursor, EVAL_CURSOR) if cursor else None
         with self._db.read() as conn:
             self._check_run(conn, run_id)
             rows: list[sqlite3.Row] = []
@@ -248,7 +247,7 @@ class EvaluationsMixin:
         next_cursor = None
         if more:
             last = rows[-1]
-            next_cursor = encode_cursor({"f": None if sort == "index" else last["fitness"], "i": last["idx"]})
+            next_cursor = eval_cursor(sort, last["fitness"], last["idx"])
         return records, next_cursor
 
     def best_evaluation(self, run_id: str) -> dict[str, Any] | None:
@@ -277,18 +276,31 @@ class EvaluationsMixin:
         with self._db.read() as conn:
             self._check_run(conn, run_id)
             rows = conn.execute(sql, (run_id,)).fetchall()
-        return [
-            {
-                "generation": row["g"],
-                "evaluations": row["n"],
-                "best": row["best"],
-                "mean": row["mean"],
-                "median": row["median"],
-                "worst": row["worst"],
-                "best_so_far": row["best_so_far"],
-            }
-            for row in rows
-        ]
+
+            def fitnesses(generation: int) -> list[float]:
+                return [
+                    f
+                    for (f,) in conn.execute(
+                        "SELECT fitness FROM evaluations WHERE run_id = ? AND generation = ? AND fitness IS NOT NULL",
+                        (run_id, generation),
+                    )
+                ]
+
+            return [
+                finite_stats(
+                    {
+                        "generation": row["g"],
+                        "evaluations": row["n"],
+                        "best": row["best"],
+                        "mean": row["mean"],
+                        "median": row["median"],
+                        "worst": row["worst"],
+                        "best_so_far": row["best_so_far"],
+                    },
+                    lambda g=row["g"]: fitnesses(g),
+                )
+                for row in rows
+            ]
 
     def iter_evaluations(self, run_id: str, *, chunk: int = 1000) -> Iterator[dict[str, Any]]:
         with self._db.read() as conn:

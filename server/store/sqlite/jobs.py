@@ -244,7 +244,7 @@ class JobsMixin:
     def _settle(self, conn: sqlite3.Connection, evaluation_id: str, now: float) -> None:
         """Finish an evaluation whose trials are all finished (inside the caller's transaction,
         which holds the write lock: exactly one writer computes the aggregate)."""
-        ev = conn.execute("SELECT run_id, status FROM evaluations WHERE id = ?", (evaluation_id,)).fetchone()
+        ev = conn.execute("SELECT run_id, status, idx FROM evaluations WHERE id = ?", (evaluation_id,)).fetchone()
         if ev is None or ev["status"] in FINAL_EVAL_STATUSES:
             return
         trials = conn.execute("SELECT status, fitness FROM jobs WHERE evaluation_id = ?", (evaluation_id,)).fetchall()
@@ -266,10 +266,12 @@ class JobsMixin:
             "UPDATE evaluations SET status = 'done', fitness = ?, updated_at = ?, finished_at = ? WHERE id = ?",
             (fitness, now, now, evaluation_id),
         )
+        # a tie goes to the lower index, so the best does not depend on which finished first
         conn.execute(
             "UPDATE runs SET best_eval = ?, best_fitness = ?, updated_at = ?"
-            " WHERE id = ? AND (best_fitness IS NULL OR best_fitness < ?)",
-            (evaluation_id, fitness, now, ev["run_id"], fitness),
+            " WHERE id = ? AND (best_fitness IS NULL OR best_fitness < ?"
+            " OR (best_fitness = ? AND (SELECT idx FROM evaluations WHERE id = runs.best_eval) > ?))",
+            (evaluation_id, fitness, now, ev["run_id"], fitness, fitness, ev["idx"]),
         )
         log.info("evaluation done evaluation=%s run=%s fitness=%s", evaluation_id, ev["run_id"], fitness)
 

@@ -10,6 +10,7 @@ from typing import Any
 from ..common import (
     CLOSING_RUN_STATUSES,
     DEFAULT_POOL,
+    RUN_CURSOR,
     TERMINAL_RUN_STATUSES,
     decode_cursor,
     encode_cursor,
@@ -107,7 +108,7 @@ class RunsMixin:
             where.append("status = ?")
             args.append(status)
         if cursor is not None:
-            state = decode_cursor(cursor, {"t": (float, int), "id": (str,)})
+            state = decode_cursor(cursor, RUN_CURSOR)
             where.append("(created_at < ? OR (created_at = ? AND id < ?))")
             args += [state["t"], state["t"], state["id"]]
         sql = "SELECT * FROM runs"

@@ -1,0 +1,42 @@
+"""SQLite's write transactions recover from a failed COMMIT (the backend's own plumbing)."""
+
+from __future__ import annotations
+
+import sqlite3
+from typing import Any
+
+import pytest
+
+from server.store.sqlite.connection import Database
+
+
+class FailingCommit:
+    """A connection whose next COMMIT fails, as on a full disk."""
+
+    def __init__(self, conn: sqlite3.Connection) -> None:
+        self._conn = conn
+        self.fail_next_commit = True
+
+    def execute(self, sql: str, *args: Any) -> Any:
+        if sql == "COMMIT" and self.fail_next_commit:
+            self.fail_next_commit = False
+            raise sqlite3.OperationalError("database or disk is full")
+        return self._conn.execute(sql, *args)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._conn, name)
+
+
+def test_failed_commit_rolls_back_and_the_next_write_works(tmp_path: Any, monkeypatch: pytest.MonkeyPatch) -> None:
+    db = Database(str(tmp_path / "t.db"))
+    conn = FailingCommit(db.conn())
+    monkeypatch.setattr(db, "conn", lambda: conn)
+    with pytest.raises(sqlite3.OperationalError, match="disk is full"), db.write() as c:
+        c.execute("INSERT INTO legacy_counters (optim_problem, next_run) VALUES ('a', 1)")
+    assert not conn.in_transaction  # left open, every later BEGIN IMMEDIATE would fail
+    with db.write() as c:
+        c.execute("INSERT INTO legacy_counters (optim_problem, next_run) VALUES ('b', 1)")
+    names = [row[0] for row in db.conn().execute("SELECT optim_problem FROM legacy_counters")]
+    assert names == ["b"]
+    monkeypatch.undo()
+    db.close()
