@@ -56,6 +56,10 @@ ARTIFACT_NAME_PATTERN = r"^[A-Za-z0-9._-]{1,64}$"
 ARTIFACT_TYPES = ("image/gif", "image/png", "text/csv", "application/json")
 LEGACY_PROBLEM_PATTERN = r"^[A-Za-z0-9._:-]{1,128}$"
 Vector = Annotated[list[float], Field(min_length=1, max_length=100_000)]
+# protocol.md: "All parameters live in [-1, 1]; the controller maps them to physical values."
+UnitVector = Annotated[
+    list[Annotated[float, Field(ge=-1.0, le=1.0)]], Field(min_length=1, max_length=100_000)
+]
 
 
 def check_json_finite(value: Any, where: str = "value") -> Any:
@@ -206,7 +210,7 @@ class ExportQuery(_Query):
 class EvaluationsCreate(_Body):
     generation: Annotated[int, Field(ge=0, le=MAX_INT)] = 0
     batch_key: BatchKey | None = None
-    params: Annotated[list[Vector], Field(min_length=1, max_length=MAX_BATCH)]
+    params: Annotated[list[UnitVector], Field(min_length=1, max_length=MAX_BATCH)]
 
 
 class IdList(_Out):

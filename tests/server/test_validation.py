@@ -139,3 +139,15 @@ def test_unknown_or_malformed_ids_are_404(client, error_of, path):
 
 def test_wrong_method(client, error_of):
     error_of(client.delete("/api/v1/runs"), 405, "method_not_allowed")
+
+
+def test_params_outside_the_unit_box_are_refused(client, error_of):
+    """protocol.md: all parameters live in [-1, 1]; a vector outside is a 400, not a trial."""
+    run = client.post(
+        "/api/v1/runs", json={"problem": {"kind": "benchmark", "function": "sphere", "dimension": 2}}
+    ).get_json()
+    for bad in ([1.5, 0.0], [0.0, -1.0000001], [1e308, 0.0]):
+        resp = client.post(f"/api/v1/runs/{run['id']}/evaluations", json={"params": [bad]})
+        error_of(resp, 400)
+    ok = client.post(f"/api/v1/runs/{run['id']}/evaluations", json={"params": [[1.0, -1.0]]})
+    assert ok.status_code == 201
