@@ -134,10 +134,15 @@ def push_lines(push: Sequence[CellStats], config: GridConfig, body_length_m: flo
         gain = (best.final_mean or 0.0) / report_ga.final_mean
         top = max(best.finals)
         budget = suffix[1:] if suffix else str(config.budget)
+        spread = max(report_ga.final_std or 0.0, best.final_std or 0.0)
+        clear = ((best.final_mean or 0.0) - report_ga.final_mean > spread)
+        verdict = ("clearly ahead (by more than either cell's seed-to-seed standard deviation)" if clear else
+                   f"not a clear win: the gap is within one standard deviation ({spread:.2f} m) with "
+                   f"{min(report_ga.n, best.n)} seeds")
         out.append(
             f"- **Past the report, {budget} evaluations:** the report's GA (its operators only) reaches "
             f"{_m(report_ga.final_mean)} m on the {report_ga.controller} (mean of {report_ga.n}); the best other "
-            f"method, {best.method}, {_m(best.final_mean)} m ({gain:.2f}x, mean of {best.n}); its best run "
-            f"{top:.2f} m in {config.duration_s:g} s = {top / config.duration_s / body_length_m:.3f} body lengths "
-            "per second.")
+            f"method, {best.method}, {_m(best.final_mean)} m ({gain:.2f}x, mean of {best.n}) — {verdict}; its "
+            f"best run {top:.2f} m in {config.duration_s:g} s = {top / config.duration_s / body_length_m:.3f} "
+            "body lengths per second.")
     return out

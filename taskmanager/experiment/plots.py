@@ -27,8 +27,10 @@ def learning_curves(controller: str, stats: Sequence[CellStats], out_path: Path,
         for cell in stats:
             mean, low, high = cell.mean_curve()
             x = np.arange(1, len(mean) + 1)
-            colour = _COLOURS.get(cell.method)
-            ax.plot(x, mean, label=f"{cell.method} (n={cell.n})", color=colour, linewidth=1.6)
+            # same colour per method; a run at another budget (``method@720``) is dashed
+            colour = _COLOURS.get(cell.method.split("@")[0])
+            style = "--" if "@" in cell.method else "-"
+            ax.plot(x, mean, style, label=f"{cell.method} (n={cell.n})", color=colour, linewidth=1.6)
             if cell.n > 1:
                 ax.fill_between(x, low, high, color=colour, alpha=0.15, linewidth=0)
         ax.set_xlabel("evaluations (each the min of its trials)")

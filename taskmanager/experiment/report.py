@@ -133,8 +133,7 @@ def render_markdown(r: ReportInput) -> str:
                    f"on {r.machine.get('cpus')} worker processes")
     if r.trial_wall_s is not None:
         out.append(f"- one {c.duration_s:g} s trial took {r.trial_wall_s:.2f} s of worker wall time on average "
-                   "(best evaluations of every run); the machine was shared with other jobs, so this is slower "
-                   "than a quiet machine")
+                   "(the best evaluation of every run), on a machine shared with other jobs")
     if r.reference is not None:
         ref, trials = r.reference
         out.append(f"- yardstick: the hand-made CPG walk of docs/sim.md scores **{ref:.2f} m** as one evaluation "
@@ -175,7 +174,15 @@ def render_markdown(r: ReportInput) -> str:
                 "ch. 5.3.2).", "",
                 table(push, c.duration_s, r.body_length_m), ""]
     out += ["## Comparison with the report (ch. 5.3)", ""]
-    out += comparison_lines(base, push, c, r.body_length_m)
+    comparison = comparison_lines(base, push, c, r.body_length_m)
+    out += comparison[:-2]  # the closing paragraph (blank line + text) goes after the yardstick
+    bests = [(max(s.finals), s) for s in r.stats if s.finals]
+    if r.reference is not None and bests:
+        top, cell = max(bests, key=lambda b: b[0])
+        out.append(f"- The best learned evaluation ({cell.method} + {cell.controller}, {top:.2f} m) "
+                   f"{'beats' if top > r.reference[0] else 'does not reach'} the hand-made CPG walk "
+                   f"({r.reference[0]:.2f} m) under the same min-of-{c.trials} scoring.")
+    out += comparison[-2:]
     if r.quoted:
         out += ["", "## What one machine does", ""]
         for title, tab in r.quoted.items():
@@ -195,7 +202,9 @@ def write_results(client: ApiClient, config: GridConfig, report_path: Path, out_
     got = collect(client, grid, lambda cell: label(cell, config))
     order = {(ctl, m): k for k, (ctl, m) in enumerate(
         (ctl, m) for ctl in config.controllers for m in config.methods + config.push_methods)}
-    stats = sorted(cell_stats(got.histories), key=lambda s: order.get((s.controller, s.method), len(order)))
+    # "half of the grid's best" refers to the main grid only (not the longer push runs)
+    base_bests = [h.best for h in got.histories if h.method in config.methods and h.best is not None]
+    stats = sorted(cell_stats(got.histories, max(base_bests) if base_bests else None), key=lambda s: order.get((s.controller, s.method), len(order)))
     problem = grid[0].problem()
     r = ReportInput(config, stats, body_length_m(problem), machine_info(),
                     missing=[c.name for c in got.missing], command=info.get("command", ""))

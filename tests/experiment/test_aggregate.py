@@ -72,3 +72,13 @@ def test_quadruped_body_length_is_half_a_metre():
     problem = {"kind": "locomotion", "robot": {"preset": "quadruped"}, "controller": {"type": "cpg"}}
     assert body_length_m(problem) == pytest.approx(0.5)
     assert np.isfinite(body_length_m({**problem, "robot": {"preset": "snake"}}))
+
+
+def test_learning_curves_write_a_small_png(tmp_path):
+    from taskmanager.experiment.plots import learning_curves
+
+    stats = cell_stats([_h("ga", 0, [0.0, 1.0, 2.0]), _h("ga", 1, [1.0, 1.0, 3.0]),
+                        _h("cma-es@720", 0, [0.5, 2.5, 2.5, 4.0])])
+    out = learning_curves("cpg", stats, tmp_path / "c.png")
+    data = out.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n" and 5_000 < len(data) < 200_000

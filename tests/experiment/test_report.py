@@ -48,7 +48,7 @@ def test_comparison_says_where_it_agrees_and_where_not():
     assert "The best cell (ga + cpg) is ahead of every other by more than its own seed-to-seed" in md
     assert "the best cell here is ga + cpg (5.50 m mean) — agrees" in md
     # push: report GA mean 2.0, tuned CMA-ES 7.0 -> 3.50x, best run 8 m = 1.6 BL/s
-    assert "cma-es-tuned, 7.00 m (3.50x, mean of 2)" in md and "1.600 body lengths per second" in md
+    assert "cma-es-tuned, 7.00 m (3.50x, mean of 2) — clearly ahead" in md and "1.600 body lengths per second" in md
 
 
 def test_missing_runs_are_listed_with_the_command_to_finish_them():
