@@ -40,7 +40,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from modgait.client import ApiClient  # noqa: E402
-from server.store.common import derive_seed  # noqa: E402
+from modgait.seeds import derive_seed  # noqa: E402
 from server.testing import server_process  # noqa: E402
 from taskmanager import RunDriver, run_spec  # noqa: E402
 from taskmanager.optimisers import make_optimiser  # noqa: E402

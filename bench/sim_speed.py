@@ -26,9 +26,10 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 import sim  # noqa: E402
 from sim.controllers import make_controller  # noqa: E402
+from sim.gaits import quadruped_cpg_walk  # noqa: E402
 from sim.trial import draw_plan  # noqa: E402
 
-WALK = [0.5, 1, 1, 1, 1, -0.3, -0.3, -0.3, -0.3, 0.5, 1, -0.5]  # docs/sim.md: hand-made CPG walk
+WALK = quadruped_cpg_walk()  # docs/sim.md: the hand-made walk, for the default CPG
 
 
 def problem(controller: str, duration: float) -> dict:

@@ -381,6 +381,13 @@ def _fitness(evaluation: dict[str, Any]) -> float:
     return float(evaluation["fitness"])
 
 
+def resolved_options(algorithm: str, options: dict[str, Any] | None) -> dict[str, Any]:
+    """`options` validated and completed with the algorithm's defaults (JSON-ready)."""
+    from taskmanager.optimisers import validate_options
+
+    return validate_options(algorithm, options or {}).model_dump(mode="json")
+
+
 def run_spec(
     problem: dict[str, Any],
     *,
@@ -398,7 +405,9 @@ def run_spec(
         raise ValueError("a run needs a budget: max_evaluations and/or max_generations")
     spec: dict[str, Any] = {
         "problem": problem,
-        "algorithm": {"name": algorithm, "options": dict(options or {})},
+        # Every option stored, defaults included: a run replays (resume) and reads back
+        # exactly as it ran even after a library default changes.
+        "algorithm": {"name": algorithm, "options": resolved_options(algorithm, options)},
         "budget": {"max_evaluations": max_evaluations, "max_generations": max_generations},
         "trials": trials,
         "aggregate": aggregate,

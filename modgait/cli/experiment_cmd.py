@@ -70,7 +70,8 @@ def _methods() -> tuple[str, ...]:
 @click.option("--trials", type=click.IntRange(1, 20), default=3, show_default=True,
               help="Trials per evaluation (fitness = their minimum).")
 @click.option("--push/--no-push", default=False, show_default=True,
-              help="Also run the tuned-vs-report variants (ga-report, cma-es-tuned) on the CPG.")
+              help="Also run the report's winner and the pre-tuning variant (ga-report, cma-es-tuned; "
+                   "docs/results.md) on the CPG, next to the tuned defaults.")
 @click.option("--long-push", "long_push_budget", type=click.IntRange(min=1), default=None,
               help="Also compare --long-push-methods on the CPG at this budget (e.g. 720, what the "
                    "report's GA needed to converge there).")
@@ -108,7 +109,7 @@ def experiment(server: str | None, token: str | None, data_dir: Path, port: int,
       modgait experiment --report-only                    # rewrite docs/results.md
     """
     from modgait.client import ApiClient
-    from taskmanager.experiment.grid import GridConfig, cells
+    from taskmanager.experiment.grid import PUSH_METHODS, GridConfig, cells
     from taskmanager.experiment.progress import GridProgress
 
     level = logging.DEBUG if verbose > 1 else logging.INFO if verbose else logging.WARNING
@@ -121,7 +122,7 @@ def experiment(server: str | None, token: str | None, data_dir: Path, port: int,
                                  param_hint="--methods")
     config = GridConfig(controllers=controllers, methods=methods, seeds=seeds, budget=budget,
                         duration_s=duration_s, trials=trials,
-                        push_methods=("ga-report", "cma-es-tuned") if push else (),
+                        push_methods=PUSH_METHODS if push else (),
                         long_push=(long_push_budget, long_push_methods, long_push_seeds)
                         if long_push_budget else None)
     grid = cells(config)

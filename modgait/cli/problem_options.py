@@ -24,6 +24,7 @@ Usage (the signature is stable)::
 --neurons [neurons]            lsm: reservoir size
 --reservoir-seed [reservoir_seed]  lsm: reservoir seed
 --feedback-gain [feedback_gain]    cpg: sensory feedback gain (0 = off)
+--freq-range [freq_range]      cpg: oscillator frequency range "MIN,MAX" in Hz (default 1,2.5)
 --duration [duration]          run time in seconds (default 20)
 --timestep [timestep]          physics timestep in seconds (default 1/240)
 --control-hz [control_hz]      control rate (default 100; the report also used 30)
@@ -52,6 +53,16 @@ import click
 F = TypeVar("F", bound=Callable[..., Any])
 
 PRESETS = ("snake", "quadruped", "cross", "hexapod")
+
+
+def _freq_range(ctx: click.Context, param: click.Parameter, value: str | None) -> tuple[float, float] | None:
+    if value is None:
+        return None
+    try:
+        low, high = (float(x) for x in value.split(","))
+    except ValueError:
+        raise click.BadParameter("give MIN,MAX in Hz, e.g. 1,2.5") from None
+    return low, high
 CONTROLLERS = ("cpg", "fourier", "lsm")
 FUNCTIONS = ("sphere", "rosenbrock", "rastrigin")
 PROBLEM_OPTION_KEYS: tuple[str, ...] = (
@@ -65,6 +76,7 @@ PROBLEM_OPTION_KEYS: tuple[str, ...] = (
     "neurons",
     "reservoir_seed",
     "feedback_gain",
+    "freq_range",
     "duration",
     "timestep",
     "control_hz",
@@ -133,6 +145,13 @@ def problem_options(func: F) -> F:
             type=click.IntRange(0, 2**31 - 1),
             default=None,
             help="lsm: reservoir seed [0].",
+        ),
+        click.option(
+            "--freq-range",
+            callback=_freq_range,
+            default=None,
+            metavar="MIN,MAX",
+            help="cpg: frequency range in Hz the frequency parameter spans [1,2.5].",
         ),
         click.option(
             "--feedback-gain",
@@ -252,17 +271,20 @@ def _locomotion(kw: dict[str, Any]) -> dict[str, Any]:
             "frequency": "frequency_hz",
             "reservoir_seed": "reservoir_seed",
         },
-        "cpg": {"feedback_gain": "feedback_gain"},
+        "cpg": {"feedback_gain": "feedback_gain", "freq_range": "freq_range"},
     }
     allowed = per_type[controller["type"]]
-    for opt in ("harmonics", "frequency", "neurons", "reservoir_seed", "feedback_gain"):
+    for opt in ("harmonics", "frequency", "neurons", "reservoir_seed", "feedback_gain", "freq_range"):
         if kw.get(opt) is None:
             continue
         if opt not in allowed:
             raise click.UsageError(
                 f"--{opt.replace('_', '-')} does not apply to the {controller['type']} controller"
             )
-        controller[allowed[opt]] = kw[opt]
+        if opt == "freq_range":
+            controller["freq_min_hz"], controller["freq_max_hz"] = kw[opt]
+        else:
+            controller[allowed[opt]] = kw[opt]
     sim_opts: dict[str, Any] = {}
     for opt, field in (
         ("duration", "duration_s"),

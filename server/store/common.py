@@ -15,6 +15,8 @@ from collections.abc import Callable, Container, Iterable, Sequence
 from datetime import UTC, datetime
 from typing import Any, TypeVar
 
+from modgait.seeds import SEED_MODULUS, derive_seed  # noqa: F401 - part of the store's API
+
 from .errors import InvalidArgument, NotFound, StoreError, StoreUnavailable
 
 RUN_STATUSES = ("created", "running", "finished", "cancelled", "failed")
@@ -30,7 +32,6 @@ CLOSING_RUN_STATUSES = frozenset({"cancelled", "failed"})
 FINAL_JOB_STATUSES = frozenset({"done", "failed", "cancelled"})
 AGGREGATES = ("min", "mean", "max", "median")
 DEFAULT_POOL = "default"
-SEED_MODULUS = 2**31
 
 
 def new_id() -> str:
@@ -42,15 +43,6 @@ def job_id_for(evaluation_id: str, trial: int) -> str:
     """Job ids are derived from their evaluation so a half-written batch can be completed
     idempotently (re-inserting the same job is a no-op, not a duplicate)."""
     return f"{evaluation_id}-{trial}"
-
-
-def derive_seed(run_seed: int, index: int, trial: int) -> int:
-    """Trial seed in [0, 2**31), a pure function of (run seed, evaluation index, trial).
-
-    A hash (not Python's randomised ``hash``) so every process and machine agrees.
-    """
-    digest = hashlib.blake2b(f"modgait:{run_seed}:{index}:{trial}".encode(), digest_size=8).digest()
-    return int.from_bytes(digest, "big") % SEED_MODULUS
 
 
 def aggregate(name: str, values: Sequence[float]) -> float:

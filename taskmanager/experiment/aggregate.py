@@ -24,7 +24,10 @@ class RunHistory:
     run_id: str = ""
     best_params: list[float] | None = None
     best_trial_seeds: list[int] = field(default_factory=list)
+    best_trial_fitness: list[float | None] = field(default_factory=list)
     trial_wall_s: list[float] = field(default_factory=list)
+    problem: dict | None = None  # the run's stored (normalised) problem
+    held_out: float | None = None  # mean distance of best_params on held-out trial seeds
 
     @property
     def best(self) -> float | None:
@@ -89,6 +92,9 @@ class CellStats:
     half_own_mean: float | None
     half_grid: list[int | None]  # per seed: evaluations to half of the grid's best
     curves: list[np.ndarray]  # best-so-far per seed
+    held_out: list[float] = field(default_factory=list)  # per seed with one: held-out mean
+    held_out_mean: float | None = None
+    held_out_std: float | None = None
 
     @property
     def n(self) -> int:
@@ -135,9 +141,12 @@ def cell_stats(histories: Iterable[RunHistory], grid_best: float | None = None) 
             for r in members
         ]
         mean, std = mean_std(finals)
+        held = [r.held_out for r in members if r.held_out is not None]
+        held_mean, held_std = mean_std(held)
         out.append(CellStats(
             controller, method, [r.seed for r in members], finals, mean, std, half_own,
             float(np.mean(known)) if known else None, half_grid, [best_so_far(r.fitness) for r in members],
+            held, held_mean, held_std,
         ))
     return out
 

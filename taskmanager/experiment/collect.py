@@ -22,12 +22,11 @@ class Collected:
     missing: list[Cell] = field(default_factory=list)  # not finished (yet)
     first_created: str | None = None
     last_updated: str | None = None
-    problems: dict[str, dict[str, Any]] = field(default_factory=dict)  # controller -> problem
 
 
 def collect(client: ApiClient, cells: Sequence[Cell], label: Callable[[Cell], str] | None = None) -> Collected:
     """`label` names a cell's method in the histories (default: the method)."""
-    runs = runs_by_name(client, [c.name for c in cells])
+    runs = runs_by_name(client, cells)
     out = Collected()
     for cell in cells:
         run = runs.get(cell.name)
@@ -43,9 +42,11 @@ def collect(client: ApiClient, cells: Sequence[Cell], label: Callable[[Cell], st
             history.best_params = [float(x) for x in best["params"]]
             trials = best.get("trials") or []
             history.best_trial_seeds = [int(t["seed"]) for t in trials]
+            history.best_trial_fitness = [None if t.get("fitness") is None else float(t["fitness"])
+                                          for t in trials]
             history.trial_wall_s = [float(w) for w in (_wall(t) for t in trials) if w is not None]
+        history.problem = run["problem"]
         out.histories.append(history)
-        out.problems.setdefault(cell.controller, run["problem"])
         created, updated = str(run.get("created_at") or ""), str(run.get("updated_at") or "")
         if created and (out.first_created is None or created < out.first_created):
             out.first_created = created

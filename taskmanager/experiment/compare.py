@@ -119,9 +119,14 @@ def spread_lines(finals: Sequence[CellStats]) -> list[str]:
             "reliable."]
 
 
+def _score(s: CellStats, held_out: bool) -> tuple[float | None, float | None]:
+    return (s.held_out_mean, s.held_out_std) if held_out else (s.final_mean, s.final_std)
+
+
 def push_lines(push: Sequence[CellStats], config: GridConfig, body_length_m: float) -> list[str]:
     """Per budget: the report's GA (its operators only) against the best other method on
-    the push controller at that same budget."""
+    the push controller at that same budget. Judged on the held-out re-evaluation among
+    the cells that have one for every seed (the final best is biased upwards), else on it."""
     out: list[str] = []
     suffixes = dict.fromkeys(("@" + s.method.split("@")[1]) if "@" in s.method else "" for s in push)
     for suffix in suffixes:
@@ -130,19 +135,28 @@ def push_lines(push: Sequence[CellStats], config: GridConfig, body_length_m: flo
         contenders = [s for s in group if s.method != "ga-report" + suffix and s.finals]
         if report_ga is None or not report_ga.final_mean or not contenders:
             continue
-        best = max(contenders, key=lambda s: s.final_mean or 0.0)
-        gain = (best.final_mean or 0.0) / report_ga.final_mean
+        full = [s for s in contenders if len(s.held_out) == s.n]
+        held = len(report_ga.held_out) == report_ga.n and bool(full)
+        if held:
+            contenders = full  # compare like with like
+        what = "held-out distance" if held else "final best"
+        ref_mean, ref_std = _score(report_ga, held)
+        best = max(contenders, key=lambda s: _score(s, held)[0] or 0.0)
+        mean, std = _score(best, held)
+        if not ref_mean or mean is None:
+            continue
+        gain = mean / ref_mean
         top = max(best.finals)
         budget = suffix[1:] if suffix else str(config.budget)
-        spread = max(report_ga.final_std or 0.0, best.final_std or 0.0)
-        clear = ((best.final_mean or 0.0) - report_ga.final_mean > spread)
+        spread = max(ref_std or 0.0, std or 0.0)
+        clear = mean - ref_mean > spread
         verdict = ("clearly ahead (by more than either cell's seed-to-seed standard deviation)" if clear else
                    f"not a clear win: the gap is within one standard deviation ({spread:.2f} m) with "
                    f"{min(report_ga.n, best.n)} seeds")
         out.append(
-            f"- **Past the report, {budget} evaluations:** the report's GA (its operators only) reaches "
-            f"{_m(report_ga.final_mean)} m on the {report_ga.controller} (mean of {report_ga.n}); the best other "
-            f"method, {best.method}, {_m(best.final_mean)} m ({gain:.2f}x, mean of {best.n}) — {verdict}; its "
+            f"- **Past the report, {budget} evaluations** (mean {what}): the report's GA (its operators only) "
+            f"reaches {_m(ref_mean)} m on the {report_ga.controller} (mean of {report_ga.n}); the best other "
+            f"method, {best.method}, {_m(mean)} m ({gain:.2f}x, mean of {best.n}) — {verdict}; its "
             f"best run {top:.2f} m in {config.duration_s:g} s = {top / config.duration_s / body_length_m:.3f} "
-            "body lengths per second.")
+            "body lengths per second (min of its trials).")
     return out

@@ -39,20 +39,62 @@ class Outcome:
     message: str = ""
 
 
-def runs_by_name(client: ApiClient, names: Iterable[str]) -> dict[str, dict[str, Any]]:
-    """The server's run for each wanted name. With duplicates (e.g. a run created twice
-    by hand) a finished run wins, then a live one, then the newest."""
-    wanted = set(names)
+def mismatch(run: dict[str, Any], cell: Cell) -> str | None:
+    """Why a stored run carrying the cell's name is not that cell's run (None: it is).
+
+    Names encode the grid settings, not every default: after a library default changes
+    (a method's options, a controller's parameterisation) an old run of the same name
+    was made with other settings and must not be reused or resumed as if it were new.
+    Both sides are normalised with today's schemas before comparing.
+    """
+    from sim.problem import ProblemError, parse_problem
+    from taskmanager.optimisers import OptionsError, validate_options
+
+    spec = cell.spec()
+    try:
+        stored = parse_problem(run.get("problem")).model_dump(mode="json")
+    except ProblemError:
+        return "its problem no longer validates"
+    if stored != parse_problem(spec["problem"]).model_dump(mode="json"):
+        return "its problem differs"
+    algorithm = run.get("algorithm") or {}
+    if algorithm.get("name") != cell.algorithm:
+        return f"its algorithm is {algorithm.get('name')}"
+    try:
+        options = validate_options(cell.algorithm, algorithm.get("options") or {}).model_dump()
+    except OptionsError:
+        return "its options no longer validate"
+    if options != validate_options(cell.algorithm, cell.options).model_dump():
+        return "its algorithm options differ"
+    budget = run.get("budget") or {}
+    for key, want, got in (("seed", spec["seed"], run.get("seed")), ("trials", spec["trials"], run.get("trials")),
+                           ("aggregate", spec["aggregate"], run.get("aggregate")),
+                           ("budget", spec["budget"]["max_evaluations"], budget.get("max_evaluations"))):
+        if want != got:
+            return f"its {key} is {got!r}, not {want!r}"
+    return None
+
+
+def runs_by_name(client: ApiClient, cells: Iterable[Cell]) -> dict[str, dict[str, Any]]:
+    """The server's run for each cell, by name. A run whose settings differ from the
+    cell's (see `mismatch`) is stale and never chosen. With duplicates (e.g. a run created
+    twice by hand) a finished run wins, then a live one, then the newest."""
+    wanted = {c.name: c for c in cells}
     rank = {"finished": 3, "running": 2, "created": 2}
     found: dict[str, dict[str, Any]] = {}
     for run in client.iter_runs():
-        name = run.get("name")
-        if name not in wanted:
+        cell = wanted.get(run.get("name"))  # type: ignore[arg-type]
+        if cell is None:
             continue
-        old = found.get(name)
+        why = mismatch(run, cell)
+        if why is not None:
+            log.warning("run %s (%s) is stale: %s; a new run will be made for this cell", run["id"],
+                        cell.name, why)
+            continue
+        old = found.get(cell.name)
         key = (rank.get(run["status"], 0), str(run.get("created_at") or ""))
         if old is None or key > (rank.get(old["status"], 0), str(old.get("created_at") or "")):
-            found[name] = run
+            found[cell.name] = run
     return found
 
 
@@ -87,7 +129,7 @@ class GridExecutor:
 
     def run(self, cells: list[Cell]) -> list[Outcome]:
         with self.make_client() as client:
-            existing = runs_by_name(client, [c.name for c in cells])
+            existing = runs_by_name(client, cells)
         todo: queue.Queue[Cell] = queue.Queue()
         for cell in cells:
             todo.put(cell)

@@ -8,26 +8,54 @@ same command finds the runs it already made and reuses or resumes them.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 CONTROLLERS: tuple[str, ...] = ("fourier", "cpg", "lsm")
 
-# method label -> (algorithm, options). The four plain labels are the methods with
-# their library defaults (docs/optimisers.md); the others are the "push past the report"
-# variants, run on the CPG only unless asked otherwise.
-METHODS: dict[str, tuple[str, dict[str, Any]]] = {
-    "ga": ("ga", {}),
-    "nelder-mead": ("nelder-mead", {}),
-    "random": ("random", {}),
-    "cma-es": ("cma-es", {}),
-    # The report's GA (ch. 4.2): population 4n, its operators only -- tournament
-    # selection, lambda in [0.5, 1.4], mutation with the covariance of the nearest
-    # neighbours, no isotropic floor and no elitism beyond the tournament.
-    "ga-report": ("ga", {"min_sigma": 0.0, "elitism": 0}),
-    # CMA-ES with a larger population and step size: fewer, better-informed updates for a
-    # noisy (min-of-three, randomised) fitness, and one IPOP restart if it stalls.
-    "cma-es-tuned": ("cma-es", {"popsize": 16, "sigma0": 0.6, "max_restarts": 2}),
+@dataclass(frozen=True)
+class Method:
+    """A learning method of the grid: an optimiser with options, and the controller
+    settings it runs on where they differ from the library defaults (per controller type)."""
+
+    algorithm: str
+    options: dict[str, Any] = field(default_factory=dict)
+    controller: dict[str, dict[str, Any]] = field(default_factory=dict)
+    note: str = ""  # what it is and why, for the report
+
+    def describe(self) -> str:
+        parts = [self.algorithm, str(self.options) if self.options else "(defaults)"]
+        parts += [f"on {kind} {opts}" for kind, opts in self.controller.items()]
+        return " ".join(parts)
+
+
+# The CPG parameterisation modgait had before the tuning pass (bench/tune_push.py):
+# the report states no frequency range, this was ours. The report-era baseline keeps it.
+REPORT_ERA_CPG: dict[str, Any] = {"freq_min_hz": 0.2, "freq_max_hz": 2.0}
+_DEFAULTS_NOTE = "modgait's defaults (docs/optimisers.md) on the tuned default CPG (1-2.5 Hz, docs/sim.md)"
+
+# The four plain labels are the methods with their library defaults (docs/optimisers.md);
+# the others are the "push past the report" variants, run on the CPG only unless asked.
+METHODS: dict[str, Method] = {
+    "ga": Method("ga", note=_DEFAULTS_NOTE + "; the GA's mutation floor and scale are tuned defaults"),
+    "nelder-mead": Method("nelder-mead", note=_DEFAULTS_NOTE),
+    "random": Method("random", note=_DEFAULTS_NOTE),
+    "cma-es": Method("cma-es", note=_DEFAULTS_NOTE),
+    # The report's winner (ch. 4.2, 5.3): its GA with its operators only -- population
+    # 4n, tournament selection, lambda in [0.5, 1.4], mutation with the covariance of the
+    # nearest neighbours, no isotropic floor, no elitism beyond the tournament -- on the
+    # CPG as it was before any tuning.
+    "ga-report": Method(
+        "ga", {"min_sigma": 0.0, "elitism": 0}, {"cpg": REPORT_ERA_CPG},
+        note="the report's winner: its GA with its own operators only (population 4n, tournament, "
+             "lambda in [0.5, 1.4], nearest-neighbour covariance mutation; no mutation floor, no elitism) "
+             "on the CPG as modgait had it before tuning (0.2-2 Hz)"),
+    # A hand-picked CMA-ES (larger population and step size, IPOP restarts) on the
+    # report-era CPG: what the first session tried before the tuning pass.
+    "cma-es-tuned": Method(
+        "cma-es", {"popsize": 16, "sigma0": 0.6, "max_restarts": 2}, {"cpg": REPORT_ERA_CPG},
+        note="a hand-picked CMA-ES (larger population and step size) on the report-era CPG, tried "
+             "before the tuning pass; no search behind it"),
 }
 BASE_METHODS: tuple[str, ...] = ("ga", "nelder-mead", "random", "cma-es")
 PUSH_METHODS: tuple[str, ...] = ("ga-report", "cma-es-tuned")
@@ -88,17 +116,18 @@ class Cell:
 
     @property
     def algorithm(self) -> str:
-        return METHODS[self.method][0]
+        return METHODS[self.method].algorithm
 
     @property
     def options(self) -> dict[str, Any]:
-        return dict(METHODS[self.method][1])
+        return dict(METHODS[self.method].options)
 
     def problem(self) -> dict[str, Any]:
+        controller = METHODS[self.method].controller.get(self.controller, {})
         return {
             "kind": "locomotion",
             "robot": {"preset": self.robot},
-            "controller": {"type": self.controller},
+            "controller": {"type": self.controller, **controller},
             "sim": {"duration_s": self.duration_s},
         }
 

@@ -15,6 +15,7 @@ from modgait.client import ApiClient
 from taskmanager.experiment.aggregate import CellStats, RunHistory, cell_stats
 from taskmanager.experiment.compare import comparison_lines
 from taskmanager.experiment.grid import METHODS, PUSH_METHODS, Cell, GridConfig, cells, label
+from taskmanager.experiment.validate import HELD_OUT_EVALUATIONS
 
 log = logging.getLogger(__name__)
 
@@ -37,11 +38,6 @@ class ReportInput:
     reference: tuple[float, list[float]] | None = None  # hand-made walk: (min, per-trial fitness)
 
 
-# The hand-made four-beat CPG walk of docs/sim.md (also bench/sim_speed.py): a yardstick
-# for what the learned gaits reach.
-HANDMADE_CPG_WALK = [0.5, 1, 1, 1, 1, -0.3, -0.3, -0.3, -0.3, 0.5, 1, -0.5]
-
-
 def _fmt(x: float | None, digits: int = 2) -> str:
     return "—" if x is None else f"{x:.{digits}f}"
 
@@ -58,14 +54,15 @@ def speed_bl_s(fitness: float | None, duration_s: float, body_length_m: float) -
 
 
 def table(stats: Sequence[CellStats], duration_s: float, body_length_m: float) -> str:
-    rows = ["| controller | method | n | final best (m), mean ± std | min … max | best speed (BL/s) "
-            "| evals to ½ own best, mean (per seed) | evals to ½ grid best (per seed) |",
-            "|---|---|---|---|---|---|---|---|"]
+    rows = ["| controller | method | n | final best (m), mean ± std | min … max | held-out (m), mean ± std "
+            "| best speed (BL/s) | evals to ½ own best, mean (per seed) | evals to ½ grid best (per seed) |",
+            "|---|---|---|---|---|---|---|---|---|"]
     for s in stats:
         best = max(s.finals) if s.finals else None
+        held = f"{_fmt(s.held_out_mean)} ± {_fmt(s.held_out_std)}" if s.held_out else "—"
         rows.append(
             f"| {s.controller} | {s.method} | {s.n} | {_fmt(s.final_mean)} ± {_fmt(s.final_std)} "
-            f"| {_fmt(min(s.finals) if s.finals else None)} … {_fmt(best)} "
+            f"| {_fmt(min(s.finals) if s.finals else None)} … {_fmt(best)} | {held} "
             f"| {_fmt(speed_bl_s(best, duration_s, body_length_m), 3)} "
             f"| {_fmt(s.half_own_mean, 0)} ({_evals(s.half_own)}) | {_evals(s.half_grid)} |"
         )
@@ -119,7 +116,7 @@ def render_markdown(r: ReportInput) -> str:
         f"  of **{c.duration_s:g} s** simulated (after settling), each trial with its own randomised",
         "  heading, friction, masses, torques and initial joint angles (docs/sim.md)",
         f"- seeds per cell: {', '.join(str(s) for s in c.seeds)} (seed = optimiser seed = trial-seed root)",
-        "- methods: " + "; ".join(f"`{m}` = {METHODS[m][0]} {METHODS[m][1] or '(defaults)'}"
+        "- methods: " + "; ".join(f"`{m}` = {METHODS[m].describe()}"
                                   for m in dict.fromkeys(c.methods + c.push_methods + (c.long_push[1] if c.long_push else ()))),
         f"- machine: {r.machine.get('cpus')} CPUs ({r.machine.get('cpu_model')}), "
         f"{r.machine.get('system')}, Python {r.machine.get('python')}; report written {r.machine.get('date')}",
@@ -151,7 +148,10 @@ def render_markdown(r: ReportInput) -> str:
                                                    server="http://SERVER:8642") + " -j 12", "```", "",
             "## Final best fitness and evaluations needed", "",
             "Fitness = planar distance (m) the core travelled in one trial, minimum over the trials of "
-            "the best evaluation. *Evals to ½ own best*: evaluations until the best so far reached half of "
+            "the best evaluation. *Held-out*: each run's best vector evaluated again "
+            f"{HELD_OUT_EVALUATIONS} times on trial seeds no run used, each again the minimum of {c.trials} "
+            "trials; the mean per run, then mean ± std over seeds. The final best is the luckiest of hundreds "
+            "of noisy evaluations and so biased upwards; the held-out score is not. *Evals to ½ own best*: evaluations until the best so far reached half of "
             "that run's final best (how fast a method converges to what it finds). *Evals to ½ grid best*: "
             "until it reached half of the best fitness of the whole grid (— = never).", "",
             table(base, c.duration_s, r.body_length_m), ""]
@@ -163,15 +163,18 @@ def render_markdown(r: ReportInput) -> str:
         for controller, (path, fitness, run) in r.gifs.items():
             speed = speed_bl_s(fitness, c.duration_s, r.body_length_m)
             out += [f"**{controller}** — best evaluation {fitness:.2f} m in {c.duration_s:g} s, minimum of its "
-                    f"trials ({_fmt(speed, 3)} BL/s), run `{run}`; the GIF shows its first trial:", "", f"![{controller} best gait]({path})", ""]
+                    f"trials ({_fmt(speed, 3)} BL/s), run `{run}`; the GIF shows the trial that scored that "
+                    "minimum:", "", f"![{controller} best gait]({path})", ""]
     if push:
+        shown = dict.fromkeys(s.method.split("@")[0] for s in push)
         out += ["## Push past the report: other settings on the CPG, same budget", "",
-                "`ga-report` is the report's GA with its own operators only (no isotropic mutation floor, no "
-                "elitism); `ga` and `cma-es` are modgait's defaults; `cma-es-tuned` is a hand-picked setting "
-                "(larger population and step size for the noisy min-of-three fitness), not the outcome of a "
-                "parameter search — there was no time budget for one here. `method@N` rows ran with a budget of N "
-                "evaluations instead of the grid's (720 = what the report's GA needed to converge on its CPG, "
-                "ch. 5.3.2).", "",
+                "The tuned defaults come from a tuning pass (`python bench/tune_push.py`, on seeds 100-102, "
+                "disjoint from the seeds here; every candidate and its figures in [tuning.md](tuning.md)). "
+                "Methods compared:", ""]
+        out += [f"- `{m}` = {METHODS[m].describe()}" + (f": {METHODS[m].note}" if METHODS[m].note else "")
+                for m in shown if m in METHODS]
+        out += ["", "`method@N` rows ran with a budget of N evaluations instead of the grid's (720 = what the "
+                "report's GA needed to converge on its CPG, ch. 5.3.2).", "",
                 table(push, c.duration_s, r.body_length_m), ""]
     out += ["## Comparison with the report (ch. 5.3)", ""]
     comparison = comparison_lines(base, push, c, r.body_length_m)
@@ -191,7 +194,7 @@ def render_markdown(r: ReportInput) -> str:
 
 
 def write_results(client: ApiClient, config: GridConfig, report_path: Path, out_dir: Path, *,
-                  gifs: bool = True, info: dict[str, Any] | None = None) -> Path:
+                  gifs: bool = True, validate: bool = True, info: dict[str, Any] | None = None) -> Path:
     from taskmanager.experiment.aggregate import body_length_m
     from taskmanager.experiment.collect import collect
     from taskmanager.experiment.machine import machine_info, parse_iso, quote_table
@@ -200,6 +203,14 @@ def write_results(client: ApiClient, config: GridConfig, report_path: Path, out_
     info = info or {}
     grid = cells(config)
     got = collect(client, grid, lambda cell: label(cell, config))
+    if validate:
+        from taskmanager.experiment.validate import held_out_means
+
+        runs = [h for h in got.histories if h.best_params is not None and h.problem is not None]
+        means = held_out_means([(h.run_id, h.seed, h.problem, h.best_params) for h in runs],  # type: ignore[misc]
+                               out_dir / "held-out.json", trials=config.trials)
+        for h in runs:
+            h.held_out = means.get(h.run_id)
     order = {(ctl, m): k for k, (ctl, m) in enumerate(
         (ctl, m) for ctl in config.controllers for m in config.methods + config.push_methods)}
     # "half of the grid's best" refers to the main grid only (not the longer push runs)
@@ -235,7 +246,7 @@ def write_results(client: ApiClient, config: GridConfig, report_path: Path, out_
             if best is None or best.best_params is None:
                 continue
             path = out_dir / f"best-{controller}.gif"
-            _render(got.problems.get(controller, problem), best, path)
+            _render(best.problem or problem, best, path)
             r.gifs[controller] = (str(rel / path.name), float(best.best or 0.0), best.name)
     root = Path(__file__).resolve().parents[2]
     sim_table = quote_table(root / "docs" / "sim.md", "Speed")
@@ -252,9 +263,13 @@ def write_results(client: ApiClient, config: GridConfig, report_path: Path, out_
 
 
 def _reference(problem: dict[str, Any], trials: int) -> tuple[float, list[float]]:
+    """The hand-made four-beat CPG walk of docs/sim.md (sim.gaits): a yardstick for what
+    the learned gaits reach."""
     import sim
+    from sim.gaits import quadruped_cpg_walk
 
-    fitness, results = sim.evaluate_min(problem, HANDMADE_CPG_WALK, seeds=list(range(trials)))
+    walk = quadruped_cpg_walk(sim.parse_problem(problem).controller)  # type: ignore[union-attr]
+    fitness, results = sim.evaluate_min(problem, walk, seeds=list(range(trials)))
     return float(fitness), [float(t.fitness) for t in results]
 
 
@@ -263,10 +278,19 @@ def _best_run(histories: Sequence[RunHistory]) -> RunHistory | None:
     return max(ranked, key=lambda h: h.best or 0.0) if ranked else None
 
 
+def scoring_trial_seed(run: RunHistory) -> int:
+    """The seed of the best evaluation's lowest trial: the one its min-of-N fitness is."""
+    scored = [(f, s) for f, s in zip(run.best_trial_fitness, run.best_trial_seeds, strict=False)
+              if f is not None]
+    if scored:
+        return min(scored)[1]
+    return run.best_trial_seeds[0] if run.best_trial_seeds else 0
+
+
 def _render(problem: dict[str, Any], run: RunHistory, path: Path) -> None:
     import sim
 
-    seed = run.best_trial_seeds[0] if run.best_trial_seeds else 0
+    seed = scoring_trial_seed(run)
     path.parent.mkdir(parents=True, exist_ok=True)
     # small and short enough to commit: 240x180, 8 frames per simulated second
     sim.render_gif(problem, run.best_params or [], seed, path, width=240, height=180, fps=8.0)

@@ -32,8 +32,8 @@ def test_table_has_mean_spread_speed_and_evaluations_per_cell():
     md = render_markdown(_input(wall_s=600.0, evaluations=36, plots={"cpg": "x/curves-cpg.png"}))
     # cpg/ga: finals 6 and 5 -> 5.50 ± 0.71; best 6 m in 10 s of a 0.5 m body = 1.2 BL/s;
     # half own best: 3 (6.0 at the 3rd) and 2 (5.0 at the 2nd); grid best 8 -> half 4: 3, 2
-    assert "| cpg | ga | 2 | 5.50 ± 0.71 | 5.00 … 6.00 | 1.200 | 2 (3, 2) | 3, 2 |" in md
-    assert "| fourier | nelder-mead | 2 | 1.00 ± 0.00 | 1.00 … 1.00 | 0.200 | 1 (1, 1) | —, — |" in md
+    assert "| cpg | ga | 2 | 5.50 ± 0.71 | 5.00 … 6.00 | — | 1.200 | 2 (3, 2) | 3, 2 |" in md
+    assert "| fourier | nelder-mead | 2 | 1.00 ± 0.00 | 1.00 … 1.00 | — | 0.200 | 1 (1, 1) | —, — |" in md
     assert "![cpg: best so far vs evaluations](x/curves-cpg.png)" in md
     assert "10.0 min for 36 evaluations (108 trials)" in md
     assert "budget **3 evaluations**" in md and "Test CPU" in md
@@ -86,9 +86,9 @@ def test_long_push_is_compared_at_its_own_budget():
                         push_methods=("ga-report", "cma-es-tuned"), long_push=(720, ("ga-report", "cma-es"), (0,)))
     md = render_markdown(ReportInput(config, cell_stats(runs), 0.5, MACHINE))
     assert "| cpg | cma-es@720 | 1 | 9.00 ± 0.00 |" in md
-    assert "**Past the report, 720 evaluations:** the report's GA (its operators only) reaches 4.00 m" in md
+    assert "**Past the report, 720 evaluations** (mean final best): the report's GA (its operators only) reaches 4.00 m" in md
     assert "cma-es@720, 9.00 m (2.25x, mean of 1)" in md
-    assert "**Past the report, 3 evaluations:**" in md  # the grid-budget comparison stays
+    assert "**Past the report, 3 evaluations** (mean final best)" in md  # the grid-budget comparison stays
     assert "--long-push 720 --long-push-methods ga-report,cma-es --long-push-seeds 1" in md
 
 
@@ -99,3 +99,28 @@ def test_close_cells_get_a_caveat():
     md = render_markdown(ReportInput(config, cell_stats(runs), 0.5, MACHINE))
     assert "**Caveat:** 1 other cell(s) are within one standard deviation (1.41 m) of the best cell's mean" in md
     assert "fourier 85% (agrees)" in md
+
+
+def test_push_is_judged_on_held_out_figures_when_every_run_has_one():
+    """The final best of a lucky run does not win the push: with held-out re-evaluations
+    of every run's best vector the verdict uses those."""
+    runs = _runs()
+    held = {"ga-report": (2.0, 2.2), "cma-es-tuned": (2.1, 2.3)}  # tuned's lead was luck
+    for r in runs:
+        if r.method in held:
+            r.held_out = held[r.method][r.seed]
+    stats = cell_stats(runs)
+    tuned = next(s for s in stats if s.method == "cma-es-tuned")
+    assert tuned.held_out == [2.1, 2.3] and abs(tuned.held_out_mean - 2.2) < 1e-12
+    md = render_markdown(ReportInput(_input().config, stats, 0.5, MACHINE))
+    assert "(mean held-out distance): the report's GA (its operators only) reaches 2.10 m" in md
+    assert "cma-es-tuned, 2.20 m (1.05x, mean of 2) — not a clear win" in md
+    assert "| cpg | cma-es-tuned | 2 | 7.00 ± 1.41 | 6.00 … 8.00 | 2.20 ± 0.14 |" in md
+
+
+def test_the_gif_shows_the_trial_that_scored_the_minimum():
+    from taskmanager.experiment.report import scoring_trial_seed
+
+    run = RunHistory("r", "cpg", "ga", 0, [1.0], best_trial_seeds=[11, 22, 33], best_trial_fitness=[3.0, 2.5, 2.9])
+    assert scoring_trial_seed(run) == 22
+    assert scoring_trial_seed(RunHistory("r", "cpg", "ga", 0, [1.0], best_trial_seeds=[5])) == 5

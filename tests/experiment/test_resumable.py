@@ -50,6 +50,21 @@ def test_cancelled_run_is_skipped_and_names_prefer_finished_runs(make_client, be
     [done] = GridExecutor(make_client).run([bench_cell("ga")])
     with make_client() as c:
         dup = c.create_run(bench_cell("ga").spec())  # same name, not finished
-        found = runs_by_name(c, [bench_cell("ga").name, cell.name])
+        found = runs_by_name(c, [bench_cell("ga"), cell])
     assert found[bench_cell("ga").name]["id"] == done.run_id != dup["id"]
     assert found[cell.name]["status"] == "cancelled"
+
+
+def test_a_run_of_the_same_name_with_other_settings_is_stale_and_not_reused(make_client, bench_cell):
+    """After a default changes, the old run carrying a cell's name was made with other
+    settings: a new run is made instead of reusing (or resuming) it."""
+    cell = bench_cell("cma-es")
+    with make_client() as c:
+        spec = cell.spec()
+        spec["algorithm"]["options"] = {"sigma0": 0.9}  # what an older default would have stored
+        old = c.create_run(spec)
+    [outcome] = GridExecutor(make_client).run([cell])
+    assert outcome.action == "created" and outcome.run_id != old["id"] and outcome.status == "finished"
+    with make_client() as c:
+        assert runs_by_name(c, [cell])[cell.name]["id"] == outcome.run_id
+        assert c.get_run(old["id"])["status"] == "created"  # left alone, not resumed

@@ -137,6 +137,8 @@ def test_problem_options_build_problems(tmp_path) -> None:
     assert p["robot"]["body"]["type"] == "core" and p["controller"]["neurons"] == 7
     whole = {"kind": "benchmark", "function": "sphere", "dimension": 2}
     assert _options(["--problem", json.dumps(whole), "--robot", "snake"]) == whole
+    cpg = _options(["--freq-range", "0.2,2"])["controller"]
+    assert (cpg["freq_min_hz"], cpg["freq_max_hz"]) == (0.2, 2.0)
 
 
 @pytest.mark.parametrize(
@@ -146,6 +148,9 @@ def test_problem_options_build_problems(tmp_path) -> None:
         (["--controller", "cpg", "--harmonics", "3"], "does not apply to the cpg controller"),
         (["--control-hz", "1000"], "control_hz"),
         (["--problem", '{"kind": "benchmark"}'], "function"),
+        (["--controller", "fourier", "--freq-range", "1,2"], "does not apply to the fourier"),
+        (["--freq-range", "2"], "MIN,MAX"),
+        (["--freq-range", "3,2"], "freq_min_hz must be smaller"),
     ],
 )
 def test_problem_options_errors(args: list[str], message: str) -> None:

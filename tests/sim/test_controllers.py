@@ -7,6 +7,7 @@ import pytest
 
 from sim.controllers import CPGSpec, FourierSpec, LSMSpec, make_controller
 from sim.controllers.lsm import reservoir, run_reservoir
+from sim.gaits import frequency_param, quadruped_cpg_walk
 from sim.robot import build_layout
 from sim.robot.presets import quadruped_body, snake_body
 
@@ -17,7 +18,7 @@ SPECS = {
     "cpg": CPGSpec(type="cpg"),
     "lsm": LSMSpec(type="lsm"),
 }
-WALK = [0.5, 1, 1, 1, 1, -0.3, -0.3, -0.3, -0.3, 0.5, 1, -0.5]
+WALK = quadruped_cpg_walk()  # docs/sim.md: the hand-made walk, for the default CPG
 
 
 def run(ctrl, dt: float, seconds: float) -> np.ndarray:
@@ -56,7 +57,7 @@ def test_fourier_is_periodic_with_base_frequency() -> None:
 
 def test_cpg_locks_to_phase_biases_and_period() -> None:
     x = np.array(WALK, dtype=float)
-    x[0] = (1.25 - 0.2) / 1.8 * 2 - 1  # 1.25 Hz: a period of exactly 80 ticks of 10 ms
+    x[0] = frequency_param(SPECS["cpg"], 1.25)  # 1.25 Hz: a period of exactly 80 ticks of 10 ms
     ctrl = make_controller(SPECS["cpg"], x, QUAD)
     assert ctrl.frequency_hz == pytest.approx(1.25)
     traj = run(ctrl, 0.01, 8.0)
@@ -183,3 +184,25 @@ def test_vertebra_snake_dimensions() -> None:
         assert ctrl.initial_targets().shape == (6,), name
         lo, hi = layout.joint_ranges()
         assert np.all(hi == pytest.approx(np.pi / 4))
+
+
+def test_cpg_default_frequency_range_is_the_tuned_one() -> None:
+    """1-2.5 Hz (docs/tuning.md): the range the tuning pass picked; changing it changes
+    what every stored-by-default vector means, so it is pinned here and in docs/sim.md."""
+    spec = CPGSpec(type="cpg")
+    assert (spec.freq_min_hz, spec.freq_max_hz) == (1.0, 2.5)
+    low, mid, high = (make_controller(spec, np.r_[p, np.zeros(11)], QUAD).frequency_hz for p in (-1, 0, 1))
+    assert (low, mid, high) == pytest.approx((1.0, 1.75, 2.5))
+
+
+def test_hand_made_walk_is_the_same_gait_under_any_frequency_range() -> None:
+    """sim.gaits encodes the walk's 1.55 Hz for the spec it is given, so the yardstick
+    does not change meaning when the default range does."""
+    old = CPGSpec(type="cpg", freq_min_hz=0.2, freq_max_hz=2.0)
+    assert quadruped_cpg_walk(old) == [0.5, 1, 1, 1, 1, -0.3, -0.3, -0.3, -0.3, 0.5, 1, -0.5]
+    a = make_controller(old, quadruped_cpg_walk(old), QUAD)
+    b = make_controller(SPECS["cpg"], quadruped_cpg_walk(), QUAD)
+    assert a.frequency_hz == pytest.approx(b.frequency_hz) == pytest.approx(1.55)
+    np.testing.assert_allclose(run(a, 0.01, 3.0), run(b, 0.01, 3.0), atol=1e-9)
+    with pytest.raises(ValueError, match="outside"):
+        quadruped_cpg_walk(CPGSpec(type="cpg", freq_min_hz=2.0, freq_max_hz=3.0))

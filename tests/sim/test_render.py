@@ -6,8 +6,9 @@ import pytest
 from PIL import Image
 
 import sim
+from sim.gaits import quadruped_cpg_walk
 
-WALK = [0.5, 1, 1, 1, 1, -0.3, -0.3, -0.3, -0.3, 0.5, 1, -0.5]
+WALK = quadruped_cpg_walk()  # docs/sim.md: the hand-made walk, for the default CPG
 
 
 def test_render_gif(tmp_path) -> None:

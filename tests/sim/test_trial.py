@@ -13,8 +13,9 @@ import pytest
 
 import sim
 import sim.physics.episode as episode
+from sim.gaits import quadruped_cpg_walk
 
-WALK = [0.5, 1, 1, 1, 1, -0.3, -0.3, -0.3, -0.3, 0.5, 1, -0.5]  # docs/sim.md: the hand-made walk
+WALK = quadruped_cpg_walk()  # docs/sim.md: the hand-made walk, for the default CPG
 
 
 def quad(controller: str = "cpg", **sim_opts: object) -> dict:

@@ -3,6 +3,7 @@ resume after a kill (same result, nothing evaluated twice), history mismatch, ca
 
 from __future__ import annotations
 
+import json
 import math
 import threading
 
@@ -242,3 +243,13 @@ def test_two_task_managers_drive_two_runs_at_once(workers, client, server):
     for r in runs:
         assert results[r["id"]].status == "finished"
         assert client.get_run(r["id"])["counts"]["done"] == 24
+
+
+def test_run_spec_stores_every_option_so_a_later_default_change_cannot_alter_a_run():
+    from taskmanager.optimisers import default_options
+
+    spec = run_spec({"kind": "benchmark", "function": "sphere", "dimension": 3}, algorithm="cma-es",
+                    options={"popsize": 6}, max_evaluations=10)
+    stored = spec["algorithm"]["options"]
+    assert stored == {**default_options("cma-es"), "popsize": 6}
+    assert json.loads(json.dumps(stored)) == stored  # JSON-ready as it is

@@ -1,0 +1,29 @@
+"""Hand-made gaits: reference parameter vectors written in physical terms, encoded for a
+controller spec's parameterisation (so they stay the same gait when a default range
+changes). Used as yardsticks by the tests, the benchmark and the experiment report.
+"""
+
+from __future__ import annotations
+
+from sim.controllers.spec import CPGSpec
+
+# The four-beat lateral-sequence walk of the quadruped (docs/sim.md): legs a quarter
+# period apart (phases 0, pi/2, pi, -pi/2), full amplitude, legs pressed slightly down.
+WALK_FREQUENCY_HZ = 1.55
+_WALK_AMPLITUDES = [1.0, 1.0, 1.0, 1.0]  # (p+1)/2 of the half range: full
+_WALK_OFFSETS = [-0.3, -0.3, -0.3, -0.3]  # p * h / 2
+_WALK_PHASES = [0.5, 1.0, -0.5]  # psi_2..4 / pi
+
+
+def frequency_param(spec: CPGSpec, frequency_hz: float) -> float:
+    """The parameter in [-1, 1] that gives `frequency_hz` under `spec`'s range."""
+    lo, hi = spec.freq_min_hz, spec.freq_max_hz
+    if not lo <= frequency_hz <= hi:
+        raise ValueError(f"{frequency_hz} Hz is outside the CPG's range [{lo}, {hi}] Hz")
+    return 2.0 * (frequency_hz - lo) / (hi - lo) - 1.0
+
+
+def quadruped_cpg_walk(spec: CPGSpec | None = None) -> list[float]:
+    """The hand-made walk as a 12-parameter CPG vector for `spec` (default: CPG defaults)."""
+    spec = spec or CPGSpec(type="cpg")
+    return [frequency_param(spec, WALK_FREQUENCY_HZ), *_WALK_AMPLITUDES, *_WALK_OFFSETS, *_WALK_PHASES]
