@@ -161,3 +161,15 @@ def body_length_m(problem: dict) -> float:
     cells = np.array([m.cell for m in prob.layout.modules], dtype=float)
     extent = cells.max(axis=0) - cells.min(axis=0) + 1.0
     return float(max(extent[0], extent[1]) * DEFAULTS.module_size_m)
+
+
+def busy_seconds(spans: Iterable[tuple[float, float]]) -> float:
+    """Length of the union of (start, end) intervals: the time at least one run was
+    active, so a grid finished over several sittings is not charged for the pauses."""
+    total, end = 0.0, -math.inf
+    for a, b in sorted(spans):
+        if b <= end:
+            continue
+        total += b - max(a, end)
+        end = b
+    return total

@@ -20,8 +20,7 @@ log = logging.getLogger(__name__)
 class Collected:
     histories: list[RunHistory] = field(default_factory=list)
     missing: list[Cell] = field(default_factory=list)  # not finished (yet)
-    first_created: str | None = None
-    last_updated: str | None = None
+    spans: list[tuple[str, str]] = field(default_factory=list)  # per run: (created, last updated)
 
 
 def collect(client: ApiClient, cells: Sequence[Cell], label: Callable[[Cell], str] | None = None) -> Collected:
@@ -48,10 +47,8 @@ def collect(client: ApiClient, cells: Sequence[Cell], label: Callable[[Cell], st
         history.problem = run["problem"]
         out.histories.append(history)
         created, updated = str(run.get("created_at") or ""), str(run.get("updated_at") or "")
-        if created and (out.first_created is None or created < out.first_created):
-            out.first_created = created
-        if updated and (out.last_updated is None or updated > out.last_updated):
-            out.last_updated = updated
+        if created and updated:
+            out.spans.append((created, updated))
     log.info("collected %d finished runs, %d missing", len(out.histories), len(out.missing))
     return out
 

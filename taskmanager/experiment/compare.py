@@ -93,7 +93,9 @@ def comparison_lines(base: Sequence[CellStats], push: Sequence[CellStats], confi
         "world units over an unstated trial length, with budgets of 720-8000 evaluations on 8 processors "
         f"for 12 hours; here trials are {config.duration_s:g} s in pybullet with randomised heading, friction, "
         f"masses and torques, the minimum of {config.trials} trials is kept (a lucky trial does not count), "
-        f"and the budget is {config.budget} evaluations per run. Our CPG also has learnable phase biases "
+        f"and the budget is {config.budget} evaluations per run"
+        + (f" ({config.long_push[0]} in the longer push)" if config.long_push else "")
+        + ". Our CPG also has learnable phase biases "
         "(12 parameters instead of the report's 9), which make the asymmetric walk this body needs reachable "
         "(docs/sim.md). At this budget a GA runs only a handful of generations (population 4n = 48 on the CPG, "
         "80 on Fourier and LSM), so every statement above is about an early stage of learning, not about "

@@ -27,7 +27,7 @@ class ReportInput:
     body_length_m: float
     machine: dict[str, str]
     missing: list[str] = field(default_factory=list)  # names of runs not finished
-    wall_s: float | None = None  # first run created -> last run finished
+    wall_s: float | None = None  # time at least one run was active (union of the runs' spans)
     evaluations: int = 0
     trial_wall_s: float | None = None  # mean wall time of one trial on a worker
     workers: int | None = None
@@ -36,6 +36,7 @@ class ReportInput:
     quoted: dict[str, str] = field(default_factory=dict)  # title -> markdown table
     command: str = ""
     reference: tuple[float, list[float]] | None = None  # hand-made walk: (min, per-trial fitness)
+    controller_defaults: dict[str, dict[str, Any]] = field(default_factory=dict)  # type -> settings
 
 
 def _fmt(x: float | None, digits: int = 2) -> str:
@@ -116,6 +117,8 @@ def render_markdown(r: ReportInput) -> str:
         f"  of **{c.duration_s:g} s** simulated (after settling), each trial with its own randomised",
         "  heading, friction, masses, torques and initial joint angles (docs/sim.md)",
         f"- seeds per cell: {', '.join(str(s) for s in c.seeds)} (seed = optimiser seed = trial-seed root)",
+        *([("- controllers at the library defaults unless a method below says otherwise: "
+            + "; ".join(f"{k} {v}" for k, v in r.controller_defaults.items()))] if r.controller_defaults else []),
         "- methods: " + "; ".join(f"`{m}` = {METHODS[m].describe()}"
                                   for m in dict.fromkeys(c.methods + c.push_methods + (c.long_push[1] if c.long_push else ()))),
         f"- machine: {r.machine.get('cpus')} CPUs ({r.machine.get('cpu_model')}), "
@@ -123,7 +126,8 @@ def render_markdown(r: ReportInput) -> str:
     ]
     if r.wall_s is not None:
         rate = r.evaluations / r.wall_s if r.wall_s > 0 else 0.0
-        out.append(f"- wall time of the finished runs (first created → last finished): {r.wall_s / 60:.1f} min "
+        out.append(f"- wall time while runs were active (union of each run's created → finished span, so "
+                   f"pauses between sittings do not count): {r.wall_s / 60:.1f} min "
                    f"for {r.evaluations} evaluations ({r.evaluations * c.trials} trials): "
                    f"{rate:.2f} evaluations/s, {rate * 3600:.0f} per hour, "
                    f"{rate * c.trials * c.duration_s:.0f} simulated seconds per wall second "
@@ -195,7 +199,7 @@ def render_markdown(r: ReportInput) -> str:
 
 def write_results(client: ApiClient, config: GridConfig, report_path: Path, out_dir: Path, *,
                   gifs: bool = True, validate: bool = True, info: dict[str, Any] | None = None) -> Path:
-    from taskmanager.experiment.aggregate import body_length_m
+    from taskmanager.experiment.aggregate import body_length_m, busy_seconds
     from taskmanager.experiment.collect import collect
     from taskmanager.experiment.machine import machine_info, parse_iso, quote_table
     from taskmanager.experiment.plots import learning_curves
@@ -219,12 +223,20 @@ def write_results(client: ApiClient, config: GridConfig, report_path: Path, out_
     problem = grid[0].problem()
     r = ReportInput(config, stats, body_length_m(problem), machine_info(),
                     missing=[c.name for c in got.missing], command=info.get("command", ""))
+    from sim.problem import parse_problem
+
+    for controller in config.controllers:
+        spec = parse_problem(Cell(controller, "ga", 0, 1, config.duration_s, config.trials, config.robot).problem())
+        settings = spec.controller.model_dump(mode="json")  # type: ignore[union-attr]
+        settings.pop("type", None)
+        r.controller_defaults[controller] = settings
     if "cpg" in config.controllers:
         r.reference = _reference(Cell("cpg", "ga", 0, config.budget, config.duration_s, config.trials,
                                       config.robot).problem(), config.trials)
-    start, end = parse_iso(got.first_created), parse_iso(got.last_updated)
-    if start and end:
-        r.wall_s = (end - start).total_seconds()
+    spans = [(parse_iso(a), parse_iso(b)) for a, b in got.spans]
+    known = [(a.timestamp(), b.timestamp()) for a, b in spans if a and b]
+    if known:
+        r.wall_s = busy_seconds(known)
     r.evaluations = sum(len(h.fitness) for h in got.histories)
     walls = [w for h in got.histories for w in h.trial_wall_s]
     r.trial_wall_s = sum(walls) / len(walls) if walls else None

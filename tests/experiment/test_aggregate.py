@@ -82,3 +82,10 @@ def test_learning_curves_write_a_small_png(tmp_path):
     out = learning_curves("cpg", stats, tmp_path / "c.png")
     data = out.read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and 5_000 < len(data) < 200_000
+
+
+def test_busy_seconds_counts_overlaps_once_and_skips_pauses():
+    from taskmanager.experiment.aggregate import busy_seconds
+
+    assert busy_seconds([(0, 10), (5, 15), (12, 14), (100, 110)]) == 25.0
+    assert busy_seconds([]) == 0.0

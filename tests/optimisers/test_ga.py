@@ -136,3 +136,28 @@ def test_invalid_options_are_named() -> None:
         make_optimiser("ga", 2, seed=0, options={"population_size": 3})
     with pytest.raises(OptionsError, match="covariance"):
         make_optimiser("ga", 2, seed=0, options={"covariance": "global"})
+
+
+def test_tuned_mutation_defaults_are_pinned_and_beat_the_reports_bare_operators(bench) -> None:
+    """The GA's tuned defaults (docs/optimisers.md): a 0.05 isotropic mutation floor,
+    scale 1.5, neighbour covariance, one elite. Without the floor the report's operators
+    let the population collapse and stall even on a linear function."""
+    defaults = GAOptions()
+    assert (defaults.min_sigma, defaults.mutation_scale, defaults.covariance, defaults.elitism) == (
+        0.05, 1.5, "neighbours", 1)
+
+    def gap(options: dict) -> float:
+        gaps = []
+        for seed in range(4):
+            opt = make_optimiser("ga", 4, seed=seed, options=options)
+            best = -np.inf
+            for _ in range(600 // 16):
+                batch = opt.ask()
+                fits = [float(np.sum(x)) for x in batch]  # optimum 4 in the corner (1, 1, 1, 1)
+                best = max(best, *fits)
+                opt.tell(batch, fits)
+            gaps.append(4.0 - best)
+        return float(np.mean(gaps))
+
+    tuned, bare = gap({}), gap({"min_sigma": 0.0, "elitism": 0})
+    assert tuned < 0.5 * bare, (tuned, bare)
