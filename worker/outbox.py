@@ -19,6 +19,19 @@ log = logging.getLogger(__name__)
 # Answers after which a result can never be delivered, so keeping it would only retry forever:
 # 400 (the server rejects the body), 404 (job gone), 409 (job no longer ours and not storable).
 _UNDELIVERABLE = {400, 404, 409, 413}
+# Answers about the body itself (too large, e.g. huge metrics; or invalid metrics): the
+# fitness is still worth storing, so the result is sent once more without its metrics
+# rather than dropped (which would leave the trial to fail only after its leases expire).
+_BODY_REFUSED = {400, 413}
+
+
+def slim(body: dict[str, Any], status: int) -> dict[str, Any] | None:
+    """The result without its metrics, or None when it had none to drop."""
+    if not body.get("metrics"):
+        return None
+    out = {k: v for k, v in body.items() if k != "metrics"}
+    out["metrics"] = {"metrics_dropped": f"the server refused the full result ({status})"}
+    return out
 
 
 @dataclass
@@ -47,7 +60,7 @@ class Outbox:
             body = self._items[job_id]
             label = self._meta.get(job_id, "")
             try:
-                accepted = client.post_result(job_id, body)
+                accepted, body = self._post(client, job_id, body, label)
             except ServerUnavailable as err:
                 log.warning(
                     "server away, %d result(s) kept for later: %s", len(self._items), err.message
@@ -79,6 +92,19 @@ class Outbox:
             del self._items[job_id]
             self._meta.pop(job_id, None)
         return report
+
+    @staticmethod
+    def _post(client: ApiClient, job_id: str, body: dict[str, Any], label: str) -> tuple[bool, dict[str, Any]]:
+        """Post one result; a body the server refuses is sent once more without metrics.
+        Returns (accepted, the body that was stored)."""
+        try:
+            return client.post_result(job_id, body), body
+        except ApiError as err:
+            smaller = slim(body, err.status) if err.status in _BODY_REFUSED else None
+            if smaller is None:
+                raise
+            log.warning("result of job %s %s refused (%s): sending it without metrics", job_id, label, err)
+            return client.post_result(job_id, smaller), smaller
 
     def flush_until(self, client: ApiClient, deadline_s: float, pause_s: float = 1.0) -> bool:
         """Keep flushing until empty or `deadline_s` seconds passed; True when empty."""

@@ -17,7 +17,7 @@ from typing import Any, TypeVar
 
 from modgait.seeds import SEED_MODULUS, derive_seed  # noqa: F401 - part of the store's API
 
-from .errors import InvalidArgument, NotFound, StoreError, StoreUnavailable
+from .errors import Conflict, InvalidArgument, NotFound, StoreError, StoreUnavailable
 
 RUN_STATUSES = ("created", "running", "finished", "cancelled", "failed")
 TERMINAL_RUN_STATUSES = frozenset({"finished", "cancelled", "failed"})
@@ -32,6 +32,13 @@ CLOSING_RUN_STATUSES = frozenset({"cancelled", "failed"})
 FINAL_JOB_STATUSES = frozenset({"done", "failed", "cancelled"})
 AGGREGATES = ("min", "mean", "max", "median")
 DEFAULT_POOL = "default"
+
+
+def refuse_restart(run_id: str, current: str, new: str) -> None:
+    """A run that has started never goes back to "created" (that would make a second task
+    manager think nobody drives it). Terminal statuses are checked by each backend."""
+    if new == "created" and current != "created":
+        raise Conflict("invalid_transition", f"run {run_id!r} is {current}; it cannot go back to created")
 
 
 def new_id() -> str:

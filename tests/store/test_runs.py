@@ -88,6 +88,16 @@ def test_terminal_status_is_final(store, make_run):
     assert info.value.code == "run_closed"
 
 
+def test_a_started_run_cannot_go_back_to_created(store, make_run):
+    run = make_run()
+    assert store.update_run(run["id"], status="created")["status"] == "created"  # no change: fine
+    store.update_run(run["id"], status="running")
+    with pytest.raises(Conflict) as info:
+        store.update_run(run["id"], status="created")
+    assert info.value.code == "invalid_transition"
+    assert store.get_run(run["id"])["status"] == "running"
+
+
 def test_cancel_cancels_pending_jobs(store, make_run):
     run = make_run(trials=1)
     store.add_evaluations(run["id"], generation=0, params=[[0.0, 0.0, 0.0]] * 3)

@@ -52,6 +52,7 @@ class FakeServer:
         self.reject_results: set[str] = set()
         self.result_errors = 0  # the next this many result posts answer 500
         self.broken_results: set[str] = set()  # results of these jobs always answer 500
+        self.too_large: set[str] = set()  # these jobs' results answer 413 unless slimmed
 
     def client(self) -> FakeClient:
         return FakeClient(self)
@@ -85,6 +86,8 @@ class FakeClient:
         self._check()
         if job_id in self.srv.reject_results:
             raise ApiError(409, "lease_lost", "job belongs to another worker")
+        if job_id in self.srv.too_large and "metrics_dropped" not in body.get("metrics", {}):
+            raise ApiError(413, "payload_too_large", "request body too large")
         if self.srv.result_errors or job_id in self.srv.broken_results:
             self.srv.result_errors = max(0, self.srv.result_errors - 1)
             raise ApiError(500, "internal_error", "the server failed")
@@ -175,6 +178,17 @@ def test_result_that_can_never_be_delivered_is_dropped_not_retried_forever():
     stats = make_worker(srv, sphere, idle_exit_s=0.1).work()
     assert stats.unsent == 0
     assert list(srv.results) == ["j1"]
+
+
+def test_result_refused_as_too_large_is_stored_without_its_metrics():
+    """The fitness is what matters: a 413 (e.g. an enormous metrics dict) costs the
+    metrics, not the trial (which would otherwise fail only after its leases expire)."""
+    srv = FakeServer(2)
+    srv.too_large.add("j0")
+    stats = make_worker(srv, sphere, idle_exit_s=0.1).work()
+    assert stats.unsent == 0 and sorted(srv.results) == ["j0", "j1"]
+    assert srv.results["j0"]["fitness"] == 0.0 and "413" in srv.results["j0"]["metrics"]["metrics_dropped"]
+    assert srv.results["j1"]["metrics"] == {"seed": 1}
 
 
 def test_result_answered_with_a_server_error_is_kept_and_posted_later():

@@ -119,3 +119,21 @@ def test_worker_registry_sees_the_worker(server):
     t.join(5)
     (entry,) = [x for x in client.list_workers() if x["worker_id"] == "labpc-42-0"]
     assert entry["jobs_done"] == 3 and entry["jobs_failed"] == 0
+
+
+def test_result_with_metrics_over_the_limit_is_stored_at_the_first_attempt(server):
+    """Metrics over the server's 1 MB limit are refused (400); the worker sends the
+    result again without them, so the fitness lands at once instead of the trial failing
+    after its leases expire."""
+    from modgait.wire import MAX_METRICS_BYTES
+
+    client = ApiClient(server, retry=FAST)
+    eid = one_evaluation(client)
+    huge = {"blob": "x" * (MAX_METRICS_BYTES + 10)}
+    w, t = start(server, "host-7-0", lambda p, x, s: Trial(0.75, huge), idle_exit_s=1.0)
+    ev = wait_done(client, eid)
+    w.shutdown.request("test over")
+    t.join(5)
+    (trial,) = ev["trials"]
+    assert ev["status"] == "done" and ev["fitness"] == 0.75 and trial["attempts"] == 1
+    assert "metrics_dropped" in trial["metrics"] and "blob" not in trial["metrics"]

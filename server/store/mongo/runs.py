@@ -15,6 +15,7 @@ from ..common import (
     decode_cursor,
     encode_cursor,
     new_id,
+    refuse_restart,
 )
 from ..errors import Conflict, NotFound
 from ..records import run_record
@@ -123,6 +124,7 @@ class RunsMixin:
         now = self.clock()
         doc = self._run_doc(run_id)
         if status is not None and status != doc["status"]:
+            refuse_restart(run_id, doc["status"], status)
             # the filter makes "closed runs stay closed" atomic against a concurrent PATCH
             result = self._runs.update_one(
                 {"_id": run_id, "status": {"$nin": sorted(TERMINAL_RUN_STATUSES)}},

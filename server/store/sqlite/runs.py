@@ -15,6 +15,7 @@ from ..common import (
     decode_cursor,
     encode_cursor,
     new_id,
+    refuse_restart,
 )
 from ..errors import Conflict, NotFound
 from ..records import run_record
@@ -129,6 +130,7 @@ class RunsMixin:
         with self._db.write() as conn:
             row = self._run_row(conn, run_id)
             if status is not None and status != row["status"]:
+                refuse_restart(run_id, row["status"], status)
                 if row["status"] in TERMINAL_RUN_STATUSES:
                     raise Conflict("run_closed", f"run {run_id!r} is {row['status']}; its status cannot change")
                 conn.execute("UPDATE runs SET status = ?, updated_at = ? WHERE id = ?", (status, now, run_id))
