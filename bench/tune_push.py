@@ -34,9 +34,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from modgait.seeds import derive_seed  # noqa: E402
 from sim.problem import parse_problem  # noqa: E402
-from sim.trial import evaluate  # noqa: E402
 from taskmanager.experiment.grid import METHODS, REPORT_ERA_CPG, Method  # noqa: E402
-from taskmanager.experiment.validate import HELD_OUT_EVALUATIONS, held_out_score, held_out_seeds  # noqa: E402
+from taskmanager.experiment.validate import (  # noqa: E402
+    HELD_OUT_EVALUATIONS,
+    held_out_score,
+    held_out_seeds,
+    trial_fitness,
+)
 from taskmanager.optimisers import make_optimiser  # noqa: E402
 
 # label -> Method (optimiser, options, CPG settings over the library defaults). Labels of
@@ -66,11 +70,6 @@ def problem(cpg: dict[str, Any], duration_s: float) -> dict[str, Any]:
     }
 
 
-def _trial(args: tuple[dict[str, Any], list[float], int]) -> float:
-    prob, params, seed = args
-    return evaluate(prob, params, seed).fitness
-
-
 def run_one(
     pool: Any, label: str, seed: int, budget: int, trials: int, duration_s: float
 ) -> dict[str, Any]:
@@ -84,7 +83,7 @@ def run_one(
         batch_fits = batch[: budget - index]
         jobs = [(prob, list(map(float, x)), derive_seed(seed, index + i, t))
                 for i, x in enumerate(batch_fits) for t in range(trials)]  # fmt: skip
-        trial_fits = pool.map(_trial, jobs, chunksize=trials)
+        trial_fits = pool.map(trial_fitness, jobs, chunksize=trials)
         fits = [min(trial_fits[i * trials : (i + 1) * trials]) for i in range(len(batch_fits))]
         for x, f in zip(batch_fits, fits, strict=True):
             index += 1
@@ -105,7 +104,7 @@ def rescore(pool: Any, record: dict[str, Any]) -> None:
     (taskmanager/experiment/validate.py): HELD_OUT_EVALUATIONS fresh min-of-N evaluations."""
     n = record["trials"] * HELD_OUT_EVALUATIONS
     seeds = held_out_seeds(record["seed"], n)
-    fits = pool.map(_trial, [(record["problem"], record["params"], s) for s in seeds])
+    fits = pool.map(trial_fitness, [(record["problem"], record["params"], s) for s in seeds])
     record["held_out_trials"] = fits
     record["held_out_mean"] = held_out_score(fits, record["trials"])
 

@@ -61,10 +61,10 @@ def mismatch(run: dict[str, Any], cell: Cell) -> str | None:
     if algorithm.get("name") != cell.algorithm:
         return f"its algorithm is {algorithm.get('name')}"
     try:
-        options = validate_options(cell.algorithm, algorithm.get("options") or {}).model_dump()
+        options = validate_options(cell.algorithm, algorithm.get("options") or {}).model_dump(mode="json")
     except OptionsError:
         return "its options no longer validate"
-    if options != validate_options(cell.algorithm, cell.options).model_dump():
+    if options != spec["algorithm"]["options"]:  # run_spec stores them resolved the same way
         return "its algorithm options differ"
     budget = run.get("budget") or {}
     for key, want, got in (("seed", spec["seed"], run.get("seed")), ("trials", spec["trials"], run.get("trials")),

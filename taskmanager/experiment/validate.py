@@ -52,7 +52,8 @@ def _key(run_id: str, params: Sequence[float], problem: dict[str, Any], trials: 
     return f"{run_id}:{hashlib.sha256(blob.encode()).hexdigest()[:16]}"
 
 
-def _trial(args: tuple[dict[str, Any], list[float], int]) -> float:
+def trial_fitness(args: tuple[dict[str, Any], list[float], int]) -> float:
+    """One trial's fitness from (problem, params, seed): a picklable pool task."""
     from sim import evaluate
 
     problem, params, seed = args
@@ -87,7 +88,7 @@ def held_out_means(
         log.info("held-out re-evaluation of %d runs x %d trials", len(todo), per_run)
         flat = [job for _, _, jobs in todo for job in jobs]
         with ProcessPoolExecutor(max_workers=procs or os.cpu_count() or 1) as pool:
-            fits = list(pool.map(_trial, flat, chunksize=trials))
+            fits = list(pool.map(trial_fitness, flat, chunksize=trials))
         for k, (run_id, key, _) in enumerate(todo):
             out[run_id] = cache[key] = held_out_score(fits[k * per_run : (k + 1) * per_run], trials)
         if cache_path is not None:
