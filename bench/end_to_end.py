@@ -39,9 +39,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from modgait.client import ApiClient  # noqa: E402
-from modgait.seeds import derive_seed  # noqa: E402
-from server.testing import server_process  # noqa: E402
+from protocol.client import ApiClient  # noqa: E402
+from protocol.seeds import derive_seed  # noqa: E402
+from server.embedded import server_process  # noqa: E402
 from taskmanager import RunDriver, run_spec  # noqa: E402
 from taskmanager.optimisers import make_optimiser  # noqa: E402
 

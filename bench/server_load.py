@@ -40,8 +40,8 @@ import requests
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from server.embedded import server_process  # noqa: E402
 from server.store import open_store  # noqa: E402
-from server.testing import server_process  # noqa: E402
 
 DIM = 10
 STAGGER_S = 0.5

@@ -32,15 +32,15 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from modgait.seeds import derive_seed  # noqa: E402
-from sim.problem import parse_problem  # noqa: E402
-from taskmanager.experiment.grid import METHODS, REPORT_ERA_CPG, Method  # noqa: E402
-from taskmanager.experiment.validate import (  # noqa: E402
+from modgait.experiment.grid import METHODS, REPORT_ERA_CPG, Method  # noqa: E402
+from modgait.experiment.validate import (  # noqa: E402
     HELD_OUT_EVALUATIONS,
     held_out_score,
     held_out_seeds,
     trial_fitness,
 )
+from protocol.seeds import derive_seed  # noqa: E402
+from sim.problem import parse_problem  # noqa: E402
 from taskmanager.optimisers import make_optimiser  # noqa: E402
 
 # label -> Method (optimiser, options, CPG settings over the library defaults). Labels of
@@ -101,7 +101,7 @@ def run_one(
 
 def rescore(pool: Any, record: dict[str, Any]) -> None:
     """The held-out score of a record's best vector, as the report computes it
-    (taskmanager/experiment/validate.py): HELD_OUT_EVALUATIONS fresh min-of-N evaluations."""
+    (modgait/experiment/validate.py): HELD_OUT_EVALUATIONS fresh min-of-N evaluations."""
     n = record["trials"] * HELD_OUT_EVALUATIONS
     seeds = held_out_seeds(record["seed"], n)
     fits = pool.map(trial_fitness, [(record["problem"], record["params"], s) for s in seeds])

@@ -1,7 +1,10 @@
 """modgait: teach simulated modular robots to walk, distributed over many machines.
 
-This package holds what every part shares: the command line (`modgait.cli`), the wire
-models of the HTTP contract (`modgait.wire`) and the HTTP client (`modgait.client`).
+This package is the top of the package graph: the command line (`modgait.cli`) and the
+models x methods experiment application (`modgait.experiment`). Nothing below imports it;
+the shared wire models and client live in `protocol`.
 """
 
-__version__ = "0.1.0"
+from protocol import __version__
+
+__all__ = ["__version__"]

@@ -14,7 +14,7 @@ import re
 
 from flask import Blueprint, Response, jsonify, request
 
-from modgait.wire import ID_PATTERN, LEGACY_PROBLEM_PATTERN, LegacyPostParams
+from protocol.wire import ID_PATTERN, LEGACY_PROBLEM_PATTERN, LegacyPostParams
 
 from .api import check_token
 from .errors import ApiError

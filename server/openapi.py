@@ -1,4 +1,4 @@
-"""The OpenAPI 3.1 document of the v1 API, generated from ``modgait.wire`` (and the
+"""The OpenAPI 3.1 document of the v1 API, generated from ``protocol.wire`` (and the
 problem schema of ``sim.problem``), so documentation and validation cannot drift."""
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from typing import Any
 from pydantic import BaseModel
 from pydantic.json_schema import models_json_schema
 
-from modgait import wire
+from protocol import wire
 
 REF = "#/components/schemas/{model}"
 

@@ -1,7 +1,7 @@
 """Validation at the boundary: JSON bodies, query strings and path ids.
 
 Bodies are parsed with a JSON reader that refuses NaN/Infinity (and numbers that overflow
-to infinity), then validated by the strict models of ``modgait.wire``. Nothing from a
+to infinity), then validated by the strict models of ``protocol.wire``. Nothing from a
 request reaches a store query without passing through here.
 """
 
@@ -15,7 +15,7 @@ from flask import current_app, request
 from pydantic import BaseModel, ValidationError
 from werkzeug.routing import BaseConverter
 
-from modgait.wire import ARTIFACT_NAME_PATTERN, ID_PATTERN
+from protocol.wire import ARTIFACT_NAME_PATTERN, ID_PATTERN
 
 from .errors import ApiError
 

@@ -1,7 +1,7 @@
 """Task manager: optimisers (pure ask/tell, `taskmanager.optimisers`) and the run driver
 that talks to the server (`taskmanager.driver`), with rendering of the best gait at the end.
 
-    from modgait.client import ApiClient
+    from protocol.client import ApiClient
     from taskmanager import run_spec, run_to_end
     client = ApiClient("http://127.0.0.1:8642")
     run = client.create_run(run_spec({"kind": "benchmark", "function": "sphere", "dimension": 4},

@@ -24,11 +24,11 @@ from typing import Any
 
 import numpy as np
 
-from modgait.client import ApiClient, ApiError, ServerUnavailable
+from protocol.client import ApiClient, ApiError, ServerUnavailable
+from protocol.status import FINAL_EVAL_STATUSES, TERMINAL_RUN_STATUSES
 
 log = logging.getLogger(__name__)
 
-FINAL_STATUSES = ("done", "failed")
 _MATCH_ATOL = 1e-9
 
 
@@ -150,7 +150,7 @@ class RunDriver:
         max_evals = budget.get("max_evaluations")
         max_gens = budget.get("max_generations")
         result = DriveResult(self.run_id, run["status"], 0, 0, None, None, None)
-        if run["status"] in ("finished", "cancelled", "failed"):
+        if run["status"] in TERMINAL_RUN_STATUSES:
             log.info("run %s is already %s", self.run_id, run["status"])
             self._fill_best(result)
             return result
@@ -211,7 +211,7 @@ class RunDriver:
             if existing is not None:
                 ids = self._check_stored(generation, batch, existing)
                 result.reused_evaluations += len(ids)
-                evaluations = {e["id"]: e for e in existing if e["status"] in FINAL_STATUSES}
+                evaluations = {e["id"]: e for e in existing if e["status"] in FINAL_EVAL_STATUSES}
             else:
                 ids = self._call(
                     f"post generation {generation}",
@@ -321,14 +321,14 @@ class RunDriver:
                 lambda p=pending: self.client.wait_evaluations(p, self.wait_s, fields="summary"),
             )
             for ev in answer.get("done", []):
-                if ev.get("status") in FINAL_STATUSES:
+                if ev.get("status") in FINAL_EVAL_STATUSES:
                     done[ev["id"]] = ev
             pending = [i for i in ids if i not in done]
             if self.on_wait is not None:
                 self.on_wait(generation, len(ids) - len(pending), len(ids))
             if pending:
                 run = self._call("check run", lambda: self.client.get_run(self.run_id))
-                if run["status"] in ("cancelled", "finished", "failed"):
+                if run["status"] in TERMINAL_RUN_STATUSES:
                     raise RunStopped(f"run {self.run_id} was {run['status']} by someone else")
                 log.debug(
                     "run %s generation %d: %d/%d done",

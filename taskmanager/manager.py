@@ -7,7 +7,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from modgait.client import ApiClient, ApiError
+from protocol.client import ApiClient, ApiError
 from taskmanager.driver import DriveResult, GenerationReport, RunDriver
 from taskmanager.render import ARTIFACT_NAME, NothingToRender, render_best
 

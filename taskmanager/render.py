@@ -11,7 +11,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from modgait.client import ApiClient
+from protocol.client import ApiClient
 
 log = logging.getLogger(__name__)
 

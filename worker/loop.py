@@ -27,7 +27,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
-from modgait.client import ApiClient, ApiError, Retry, ServerUnavailable
+from protocol.client import ApiClient, ApiError, Retry, ServerUnavailable
 from worker.heartbeat import Heartbeater
 from worker.outbox import Outbox
 from worker.shutdown import ColdShutdown, Shutdown

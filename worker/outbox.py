@@ -12,7 +12,7 @@ from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Any
 
-from modgait.client import ApiClient, ApiError, ServerUnavailable
+from protocol.client import ApiClient, ApiError, ServerUnavailable
 
 log = logging.getLogger(__name__)
 

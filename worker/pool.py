@@ -17,7 +17,7 @@ import socket
 from dataclasses import dataclass
 from types import FrameType
 
-from modgait.client import ApiClient
+from protocol.client import ApiClient
 from worker.loop import FatalWorkerError, Worker, WorkerConfig, WorkerStats
 from worker.shutdown import ColdShutdown, Shutdown
 

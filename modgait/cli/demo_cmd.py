@@ -96,8 +96,8 @@ def demo(
     cores), then prints the best fitness and renders its gait. Everything it starts is
     stopped at the end; the results stay in --data-dir.
     """
-    from modgait.client import ApiClient
-    from server.testing import free_port, live_server
+    from protocol.client import ApiClient
+    from server.embedded import free_port, live_server
     from taskmanager import run_spec, run_to_end
     from taskmanager.progress import ProgressPrinter
     from worker import default_procs

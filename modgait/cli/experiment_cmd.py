@@ -39,7 +39,7 @@ def _seeds(ctx: click.Context, param: click.Parameter, value: str) -> tuple[int,
 
 
 def _methods() -> tuple[str, ...]:
-    from taskmanager.experiment.grid import METHODS
+    from modgait.experiment.grid import METHODS
 
     return tuple(METHODS)
 
@@ -108,9 +108,9 @@ def experiment(server: str | None, token: str | None, data_dir: Path, port: int,
       modgait experiment --seeds 5 --budget 2000 --duration 20 --server http://10.0.0.5:8642
       modgait experiment --report-only                    # rewrite docs/results.md
     """
-    from modgait.client import ApiClient
-    from taskmanager.experiment.grid import PUSH_METHODS, GridConfig, cells
-    from taskmanager.experiment.progress import GridProgress
+    from modgait.experiment.grid import PUSH_METHODS, GridConfig, cells
+    from modgait.experiment.progress import GridProgress
+    from protocol.client import ApiClient
 
     level = logging.DEBUG if verbose > 1 else logging.INFO if verbose else logging.WARNING
     logging.basicConfig(level=level, format="%(asctime)s %(levelname)s %(threadName)s %(name)s: %(message)s")
@@ -128,7 +128,7 @@ def experiment(server: str | None, token: str | None, data_dir: Path, port: int,
     grid = cells(config)
     with ExitStack() as stack:
         if server is None:
-            from taskmanager.experiment.local import embedded_server, local_workers
+            from modgait.experiment.local import embedded_server, local_workers
             from worker.pool import default_procs
 
             server = stack.enter_context(embedded_server(data_dir, port=port or None))
@@ -137,7 +137,7 @@ def experiment(server: str | None, token: str | None, data_dir: Path, port: int,
                 stack.enter_context(local_workers(server, n, data_dir))
             click.echo(f"embedded server {server} (store {data_dir}/modgait.db), {n} local worker process(es)")
         elif procs and not report_only:
-            from taskmanager.experiment.local import local_workers
+            from modgait.experiment.local import local_workers
 
             data_dir.mkdir(parents=True, exist_ok=True)
             stack.enter_context(local_workers(server, procs, data_dir, token))
@@ -146,7 +146,7 @@ def experiment(server: str | None, token: str | None, data_dir: Path, port: int,
             return ApiClient(server, token)
 
         if not report_only:
-            from taskmanager.experiment.execute import GridExecutor
+            from modgait.experiment.execute import GridExecutor
 
             progress = GridProgress(len(grid), budget)
             click.echo(f"grid: {len(grid)} runs ({len(controllers)} controllers x {len(methods)} methods x "
@@ -161,7 +161,7 @@ def experiment(server: str | None, token: str | None, data_dir: Path, port: int,
                 sys.exit(130)
             progress.summary(outcomes)
         if not no_report:
-            from taskmanager.experiment.report import write_results
+            from modgait.experiment.report import write_results
 
             with make_client() as client:
                 path = write_results(client, config, report_path, out_dir, gifs=not no_gif)

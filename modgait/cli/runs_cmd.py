@@ -18,8 +18,9 @@ from modgait.cli.client_options import (
     subcommand_server_options,
     table,
 )
+from protocol.status import RunStatus
 
-STATUSES = ("created", "running", "finished", "cancelled", "failed")
+STATUSES = tuple(RunStatus)
 
 
 @click.group("runs", invoke_without_command=True)
@@ -174,7 +175,7 @@ def show(
 
 
 def _artifacts(client: Any, run_id: str) -> list[dict[str, Any]]:
-    from modgait.client import ApiError
+    from protocol.client import ApiError
 
     try:
         return client.list_artifacts(run_id)

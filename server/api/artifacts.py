@@ -6,7 +6,7 @@ import logging
 
 from flask import Response, current_app, jsonify, request
 
-from modgait.wire import ARTIFACT_TYPES
+from protocol.wire import ARTIFACT_TYPES
 
 from ..errors import ApiError
 from ..state import store

@@ -6,7 +6,7 @@ import logging
 
 from flask import current_app, jsonify
 
-from modgait.wire import MAX_TIMEOUT_S, EvaluationsCreate, EvaluationsQuery, WaitRequest
+from protocol.wire import MAX_TIMEOUT_S, EvaluationsCreate, EvaluationsQuery, WaitRequest
 
 from ..state import state, store
 from ..store.common import FINAL_EVAL_STATUSES

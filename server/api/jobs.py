@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from flask import current_app, jsonify
 
-from modgait.wire import MAX_WAIT_S, ClaimRequest, HeartbeatRequest, ResultRequest, ResultsRequest
+from protocol.wire import MAX_WAIT_S, ClaimRequest, HeartbeatRequest, ResultRequest, ResultsRequest
 
 from ..state import state, store
 from ..validation import parse_body

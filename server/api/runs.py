@@ -12,7 +12,7 @@ from typing import Any
 
 from flask import Response, jsonify, stream_with_context, url_for
 
-from modgait.wire import MAX_SEED, ExportQuery, RunCreate, RunPatch, RunsQuery
+from protocol.wire import MAX_SEED, ExportQuery, RunCreate, RunPatch, RunsQuery
 
 from ..errors import ApiError
 from ..state import state, store

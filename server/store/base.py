@@ -7,7 +7,7 @@ Invariants every backend keeps (the shared suite in ``tests/store`` checks them)
   one database. No state that matters lives in the Python object, except caches of
   immutable data (a run's problem).
 * **Plain data out.** Every method returns fresh ``dict``/``list`` objects shaped like the
-  wire models of ``modgait.wire`` (ids as strings, times as ISO-8601 UTC strings);
+  wire models of ``protocol.wire`` (ids as strings, times as ISO-8601 UTC strings);
   callers may mutate them freely.
 * **Atomic claim.** A job is held by at most one live lease at any moment; an expired lease
   is reclaimed lazily by the next ``claim`` (attempt + 1), and after ``max_attempts``

@@ -15,22 +15,17 @@ from collections.abc import Callable, Container, Iterable, Sequence
 from datetime import UTC, datetime
 from typing import Any, TypeVar
 
-from modgait.seeds import SEED_MODULUS, derive_seed  # noqa: F401 - part of the store's API
+from protocol.seeds import SEED_MODULUS, derive_seed  # noqa: F401 - part of the store's API
+from protocol.status import (  # noqa: F401 - part of the store's API
+    CLOSING_RUN_STATUSES,
+    FINAL_EVAL_STATUSES,
+    OPEN_STATUSES,
+    TERMINAL_RUN_STATUSES,
+)
+from protocol.status import FINAL_TRIAL_STATUSES as FINAL_JOB_STATUSES  # noqa: F401
 
 from .errors import Conflict, InvalidArgument, NotFound, StoreError, StoreUnavailable
 
-RUN_STATUSES = ("created", "running", "finished", "cancelled", "failed")
-TERMINAL_RUN_STATUSES = frozenset({"finished", "cancelled", "failed"})
-# an evaluation is "cancelled" when its run was cancelled or failed before it finished
-EVAL_STATUSES = ("pending", "running", "done", "failed", "cancelled")
-FINAL_EVAL_STATUSES = frozenset({"done", "failed", "cancelled"})
-OPEN_STATUSES = ("pending", "running")  # of evaluations and jobs: not final yet
-# closing a run with one of these stops its work: open evaluations and jobs are cancelled
-# ("finished" does not: the task manager finishes a run once its work is done)
-CLOSING_RUN_STATUSES = frozenset({"cancelled", "failed"})
-# a job (= one trial) may also be "cancelled" when its evaluation failed or its run closed
-FINAL_JOB_STATUSES = frozenset({"done", "failed", "cancelled"})
-AGGREGATES = ("min", "mean", "max", "median")
 DEFAULT_POOL = "default"
 
 

@@ -17,7 +17,7 @@ from typing import Any
 
 import pytest
 
-from server.testing import live_server
+from server.embedded import live_server
 
 SCREENSHOTS = Path(__file__).resolve().parents[2] / "test-output" / "screenshots"
 WIDTHS = {"desktop": 1280, "phone": 390}

@@ -15,7 +15,7 @@ from typing import Any
 
 import pytest
 
-from server.testing import live_server
+from server.embedded import live_server
 
 pytestmark = [pytest.mark.browser, pytest.mark.timeout(120)]
 

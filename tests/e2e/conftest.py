@@ -14,8 +14,8 @@ from typing import Any
 
 import pytest
 
-from modgait.client import ApiClient, Retry
-from server.testing import server_process
+from protocol.client import ApiClient, Retry
+from server.embedded import server_process
 
 MODGAIT = [sys.executable, "-c", "from modgait.cli import main; main()"]
 

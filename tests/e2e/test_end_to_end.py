@@ -162,8 +162,8 @@ def kill_tree(pid: int) -> None:
 
 @pytest.mark.slow
 def test_workers_and_task_manager_survive_a_server_restart(procs, store_url, tmp_path):
-    from modgait.client import ApiClient, Retry
-    from server.testing import free_port, server_process
+    from protocol.client import ApiClient, Retry
+    from server.embedded import free_port, server_process
 
     port = free_port()
     log = str(tmp_path / "server.log")

@@ -29,8 +29,8 @@ from typing import Any
 import pytest
 import requests
 
+from server.embedded import free_port, live_server
 from server.store import StoreUnavailable, open_store
-from server.testing import free_port, live_server
 
 pytestmark = [pytest.mark.e2e, pytest.mark.timeout(150)]
 

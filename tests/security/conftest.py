@@ -12,7 +12,7 @@ from typing import Any
 import pytest
 import requests
 
-from server.testing import live_server
+from server.embedded import live_server
 
 TOKEN = "sec-tok-5f2a9c81d3e04b7a9e61"
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import threading
 import time
 
-from modgait.wire import ClaimResponse, WorkerList
+from protocol.wire import ClaimResponse, WorkerList
 
 V = [0.1, 0.2, 0.3]
 

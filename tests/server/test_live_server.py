@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 import requests
 
-from server.testing import live_server
+from server.embedded import live_server
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import re
 
-from modgait import wire
+from protocol import wire
 
 
 def _doc_paths(app):

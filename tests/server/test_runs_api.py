@@ -8,7 +8,7 @@ import json
 
 import pytest
 
-from modgait.wire import Evaluation, History, Run, RunList
+from protocol.wire import Evaluation, History, Run, RunList
 
 
 def test_create_run_validates_and_normalises_problem(client):

@@ -9,8 +9,8 @@ from typing import Any
 
 import pytest
 
-from modgait.client import ApiClient, Retry
-from server.testing import live_server
+from protocol.client import ApiClient, Retry
+from server.embedded import live_server
 from worker import Worker, WorkerConfig
 
 FAST_RETRY = Retry(attempts=3, base_s=0.05, max_s=0.2)

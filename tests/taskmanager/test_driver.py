@@ -222,7 +222,7 @@ def test_finished_run_is_not_driven_again(workers, client):
 
 
 def test_two_task_managers_drive_two_runs_at_once(workers, client, server):
-    from modgait.client import ApiClient
+    from protocol.client import ApiClient
 
     runs = [
         client.create_run(run_spec(SPHERE, algorithm=alg, max_evaluations=24, trials=2, seed=s))

@@ -12,7 +12,7 @@ from typing import Any
 
 import pytest
 
-from modgait.client import ApiError, Retry, ServerUnavailable
+from protocol.client import ApiError, Retry, ServerUnavailable
 from worker import Shutdown, Worker, WorkerConfig
 from worker.heartbeat import heartbeat_interval
 

@@ -9,8 +9,8 @@ from dataclasses import dataclass, field
 
 import pytest
 
-from modgait.client import ApiClient, Retry
-from server.testing import live_server
+from protocol.client import ApiClient, Retry
+from server.embedded import live_server
 from worker import Worker, WorkerConfig
 from worker.heartbeat import Heartbeater
 
@@ -125,7 +125,7 @@ def test_result_with_metrics_over_the_limit_is_stored_at_the_first_attempt(serve
     """Metrics over the server's 1 MB limit are refused (400); the worker sends the
     result again without them, so the fitness lands at once instead of the trial failing
     after its leases expire."""
-    from modgait.wire import MAX_METRICS_BYTES
+    from protocol.wire import MAX_METRICS_BYTES
 
     client = ApiClient(server, retry=FAST)
     eid = one_evaluation(client)

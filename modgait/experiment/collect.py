@@ -8,10 +8,10 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from modgait.client import ApiClient
-from taskmanager.experiment.aggregate import RunHistory, parse_export_csv
-from taskmanager.experiment.execute import runs_by_name
-from taskmanager.experiment.grid import Cell
+from modgait.experiment.aggregate import RunHistory, parse_export_csv
+from modgait.experiment.execute import runs_by_name
+from modgait.experiment.grid import Cell
+from protocol.client import ApiClient
 
 log = logging.getLogger(__name__)
 

@@ -1,7 +1,7 @@
-from taskmanager.experiment.aggregate import RunHistory, cell_stats
-from taskmanager.experiment.grid import GridConfig
-from taskmanager.experiment.machine import quote_table
-from taskmanager.experiment.report import ReportInput, command_for, render_markdown, speed_bl_s
+from modgait.experiment.aggregate import RunHistory, cell_stats
+from modgait.experiment.grid import GridConfig
+from modgait.experiment.machine import quote_table
+from modgait.experiment.report import ReportInput, command_for, render_markdown, speed_bl_s
 
 MACHINE = {"cpus": "2", "cpu_model": "Test CPU", "system": "Linux", "python": "3.11", "date": "2026-01-01 00:00 UTC"}
 
@@ -119,7 +119,7 @@ def test_push_is_judged_on_held_out_figures_when_every_run_has_one():
 
 
 def test_the_gif_shows_the_trial_that_scored_the_minimum():
-    from taskmanager.experiment.report import scoring_trial_seed
+    from modgait.experiment.report import scoring_trial_seed
 
     run = RunHistory("r", "cpg", "ga", 0, [1.0], best_trial_seeds=[11, 22, 33], best_trial_fitness=[3.0, 2.5, 2.9])
     assert scoring_trial_seed(run) == 22

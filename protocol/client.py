@@ -1,4 +1,4 @@
-"""HTTP client of the modgait v1 API (`/work/shared/protocol.md`), used by workers, task
+"""HTTP client of the modgait v1 API (docs/api.md), used by workers, task
 managers, the command line and the tests.
 
 One `ApiClient` wraps one `requests.Session` (connection reuse), sends the bearer token,

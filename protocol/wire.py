@@ -24,6 +24,8 @@ from pydantic import (
     model_validator,
 )
 
+from .status import EvalStatusName, RunStatusName
+
 # -------------------------------------------------------------------- limits
 MAX_BATCH = 10_000  # vectors in one POST .../evaluations
 MAX_WAIT_IDS = 10_000  # ids in one evaluations/wait
@@ -36,9 +38,9 @@ MAX_ERROR_CHARS = 4000
 MAX_METRICS_BYTES = 1024 * 1024  # a 200-point path is ~6 KB
 MAX_INT = 2**63 - 1  # SQLite INTEGER and BSON int64: larger ints would crash the store (500)
 
-RunStatus = Literal["created", "running", "finished", "cancelled", "failed"]
-EvalStatus = Literal["pending", "running", "done", "failed", "cancelled"]
-TrialStatus = Literal["pending", "running", "done", "failed", "cancelled"]
+RunStatus = RunStatusName
+EvalStatus = EvalStatusName
+TrialStatus = EvalStatusName
 Aggregate = Literal["min", "mean", "max", "median"]
 AlgorithmName = Literal["ga", "nelder-mead", "random", "cma-es"]
 EvalSort = Literal["index", "fitness", "-fitness"]

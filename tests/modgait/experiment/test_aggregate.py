@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from taskmanager.experiment.aggregate import (
+from modgait.experiment.aggregate import (
     RunHistory,
     best_so_far,
     body_length_m,
@@ -75,7 +75,7 @@ def test_quadruped_body_length_is_half_a_metre():
 
 
 def test_learning_curves_write_a_small_png(tmp_path):
-    from taskmanager.experiment.plots import learning_curves
+    from modgait.experiment.plots import learning_curves
 
     stats = cell_stats([_h("ga", 0, [0.0, 1.0, 2.0]), _h("ga", 1, [1.0, 1.0, 3.0]),
                         _h("cma-es@720", 0, [0.5, 2.5, 2.5, 4.0])])
@@ -85,7 +85,7 @@ def test_learning_curves_write_a_small_png(tmp_path):
 
 
 def test_busy_seconds_counts_overlaps_once_and_skips_pauses():
-    from taskmanager.experiment.aggregate import busy_seconds
+    from modgait.experiment.aggregate import busy_seconds
 
     assert busy_seconds([(0, 10), (5, 15), (12, 14), (100, 110)]) == 25.0
     assert busy_seconds([]) == 0.0

@@ -18,9 +18,9 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any
 
-from modgait.client import ApiClient, ApiError
+from modgait.experiment.grid import Cell
+from protocol.client import ApiClient, ApiError
 from taskmanager.driver import DriverError, GenerationReport
-from taskmanager.experiment.grid import Cell
 
 log = logging.getLogger(__name__)
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from taskmanager.experiment.aggregate import CellStats
-from taskmanager.experiment.grid import GridConfig
+from modgait.experiment.aggregate import CellStats
+from modgait.experiment.grid import GridConfig
 
 
 def _cell(stats: Sequence[CellStats], controller: str, method: str) -> CellStats | None:

@@ -2,10 +2,10 @@ import json
 
 import pytest
 
-from modgait.seeds import derive_seed
+from modgait.experiment import validate
+from modgait.experiment.validate import held_out_means, held_out_score, held_out_seeds
+from protocol.seeds import derive_seed
 from sim.trial import evaluate
-from taskmanager.experiment import validate
-from taskmanager.experiment.validate import held_out_means, held_out_score, held_out_seeds
 
 SPHERE = {"kind": "benchmark", "function": "sphere", "dimension": 2}
 

@@ -1,4 +1,4 @@
-"""modgait.client against a scripted loopback HTTP server: URLs, auth, error mapping,
+"""protocol.client against a scripted loopback HTTP server: URLs, auth, error mapping,
 retries with backoff on 503 and refused connections, no blind retry of non-idempotent calls."""
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 
 import pytest
 
-from modgait.client import ApiClient, ApiError, Retry, ServerUnavailable
+from protocol.client import ApiClient, ApiError, Retry, ServerUnavailable
 
 FAST = Retry(attempts=4, base_s=0.01, max_s=0.02)
 

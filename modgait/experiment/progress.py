@@ -6,7 +6,7 @@ import sys
 import time
 from typing import TextIO
 
-from taskmanager.experiment.execute import Outcome
+from modgait.experiment.execute import Outcome
 
 
 def _f(value: float | None) -> str:

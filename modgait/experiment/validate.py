@@ -24,7 +24,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
-from modgait.seeds import derive_seed
+from protocol.seeds import derive_seed
 
 log = logging.getLogger(__name__)
 

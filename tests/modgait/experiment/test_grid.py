@@ -1,7 +1,7 @@
 import pytest
 
+from modgait.experiment.grid import BASE_METHODS, METHODS, Cell, GridConfig, cells
 from sim.problem import parse_problem
-from taskmanager.experiment.grid import BASE_METHODS, METHODS, Cell, GridConfig, cells
 from taskmanager.optimisers import make_optimiser
 
 
@@ -51,7 +51,7 @@ def test_bad_grids_are_refused(kw):
 
 
 def test_long_push_cells_run_at_their_own_budget_and_are_labelled_with_it():
-    from taskmanager.experiment.grid import label
+    from modgait.experiment.grid import label
 
     config = GridConfig(seeds=(0,), budget=250, push_methods=("ga-report",),
                         long_push=(720, ("ga-report", "cma-es"), (0, 1)))

@@ -1,7 +1,7 @@
 """The grid through a real server and workers (4-D sphere cells, no pybullet): finished runs
 are reused by name, an interrupted one is resumed without re-evaluating, closed ones skipped."""
 
-from taskmanager.experiment.execute import GridExecutor, runs_by_name
+from modgait.experiment.execute import GridExecutor, runs_by_name
 from taskmanager.optimisers import make_optimiser
 
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from taskmanager.experiment.aggregate import CellStats
+from modgait.experiment.aggregate import CellStats
 
 _COLOURS = {"ga": "#1f77b4", "nelder-mead": "#d62728", "random": "#7f7f7f", "cma-es": "#2ca02c",
             "ga-report": "#17becf", "cma-es-tuned": "#9467bd"}
