@@ -18,6 +18,7 @@ RUN apt-get update \
 WORKDIR /src
 # Only what the package needs (see .dockerignore): metadata first, then the packages.
 COPY pyproject.toml README.md ./
+COPY protocol ./protocol
 COPY modgait ./modgait
 COPY sim ./sim
 COPY server ./server
