@@ -113,6 +113,13 @@ class RunDriver:
 
     # -- server calls that survive the server going away ------------------------------
 
+    def _closed_status(self) -> str:
+        """The status of a run the server just called closed ("closed" if it cannot say)."""
+        try:
+            return str(self.client.get_run(self.run_id)["status"])
+        except ApiError:
+            return "closed"
+
     def _call(self, what: str, fn: Callable[[], Any]) -> Any:
         """Every call the driver makes is idempotent, so it can be repeated until the
         server is back (bounded by `patience_s`)."""
@@ -123,8 +130,9 @@ class RunDriver:
                 return fn()
             except ApiError as err:
                 if err.status == 409 and err.code == "run_closed":
+                    # Same words as when a wait finds the run closed, whichever call sees it first.
                     raise RunStopped(
-                        f"run {self.run_id} was closed by someone else: {err.message}"
+                        f"run {self.run_id} was {self._closed_status()} by someone else: {err.message}"
                     ) from err
                 if not isinstance(err, ServerUnavailable):
                     raise
