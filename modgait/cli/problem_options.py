@@ -50,9 +50,11 @@ from typing import Any, TypeVar
 
 import click
 
+from sim.robot.presets import PRESET_NAMES
+
 F = TypeVar("F", bound=Callable[..., Any])
 
-PRESETS = ("snake", "quadruped", "cross", "hexapod")
+PRESETS = PRESET_NAMES
 
 
 def _freq_range(ctx: click.Context, param: click.Parameter, value: str | None) -> tuple[float, float] | None:
