@@ -49,7 +49,9 @@ RUN groupadd --system --gid 10001 modgait \
 ENV MODGAIT_DATA_DIR=/data \
     MODGAIT_PORT=8642
 WORKDIR /data
-VOLUME ["/data"]
+# No VOLUME here: only the server keeps state in /data, so docker-compose.yml mounts a
+# volume on the server service alone; an image-level VOLUME would give every worker and
+# task manager container an anonymous volume that nothing ever uses.
 USER modgait:modgait
 EXPOSE 8642
 ENTRYPOINT ["modgait"]

@@ -125,6 +125,9 @@ services:
       - quad-cpg-ga
     environment:
       MODGAIT_SERVER: http://server:8642
+      # `server` resolves only inside the compose network: the dashboard links it prints
+      # use this URL instead (the published port on this host, or the TLS proxy's URL).
+      MODGAIT_PUBLIC_URL: ${MODGAIT_PUBLIC_URL:-http://localhost:8642}
       MODGAIT_TOKEN: ${MODGAIT_TOKEN:?MODGAIT_TOKEN must be set to a long random secret, see docs/deploy.md}
     depends_on:
       server:

@@ -34,8 +34,11 @@ def parse_key_values(pairs: tuple[str, ...]) -> dict[str, Any]:
     return options
 
 
-def dashboard_url(server: str, run_id: str) -> str:
-    return f"{server.rstrip('/')}/#/runs/{run_id}"
+def dashboard_url(server: str, run_id: str, public_url: str | None = None) -> str:
+    """The run's dashboard page; `public_url` is the server as a person's browser reaches it
+    (in docker compose the task manager talks to `http://server:8642`, a name only the
+    compose network resolves)."""
+    return f"{(public_url or server).rstrip('/')}/#/runs/{run_id}"
 
 
 def _logging(verbose: int, quiet: bool) -> None:
@@ -49,7 +52,15 @@ def _logging(verbose: int, quiet: bool) -> None:
         logging.getLogger("urllib3").setLevel(logging.WARNING)
 
 
-def _drive(client: Any, run_id: str, *, render: bool, gif: Path | None, quiet: bool) -> None:
+def _drive(
+    client: Any,
+    run_id: str,
+    *,
+    render: bool,
+    gif: Path | None,
+    quiet: bool,
+    public_url: str | None = None,
+) -> None:
     from taskmanager import RunStopped, run_to_end
     from taskmanager.progress import ProgressPrinter
 
@@ -83,7 +94,7 @@ def _drive(client: Any, run_id: str, *, render: bool, gif: Path | None, quiet: b
     if result.gif_path:
         click.echo(f"  best gait: {result.gif_path}")
     click.echo(f"  history: modgait runs show {run_id} --server {client.server}")
-    click.echo(f"  dashboard: {dashboard_url(client.server, run_id)}")
+    click.echo(f"  dashboard: {dashboard_url(client.server, run_id, public_url)}")
 
 
 _common = [
@@ -100,6 +111,14 @@ _common = [
         "-v", "--verbose", count=True, help="Log what the task manager does (-vv: debug)."
     ),
     click.option("-q", "--quiet", is_flag=True, help="No progress lines, only the summary."),
+    click.option(
+        "--public-url",
+        envvar="MODGAIT_PUBLIC_URL",
+        show_envvar=True,
+        default=None,
+        help="The server's URL as a browser reaches it, for the dashboard links printed "
+        "[default: --server].",
+    ),
 ]
 
 
@@ -178,6 +197,7 @@ def optimise(
     gif: Path | None,
     verbose: int,
     quiet: bool,
+    public_url: str | None,
     **kw: Any,
 ) -> None:
     """Create an optimisation run on the server and drive it to its end.
@@ -225,8 +245,10 @@ def optimise(
             f"seed {run['seed']}, budget {budget or '-'} evaluations"
             + (f" / {generations} generations" if generations else "")
         )
-        click.echo(f"  follow it: {dashboard_url(client.server, run_id)}", err=True)
-        _drive(client, run_id, render=not no_render, gif=gif, quiet=quiet)
+        click.echo(f"  follow it: {dashboard_url(client.server, run_id, public_url)}", err=True)
+        _drive(
+            client, run_id, render=not no_render, gif=gif, quiet=quiet, public_url=public_url
+        )
 
 
 @click.command("resume")
@@ -242,6 +264,7 @@ def resume(
     gif: Path | None,
     verbose: int,
     quiet: bool,
+    public_url: str | None,
 ) -> None:
     """Continue a run whose task manager stopped (killed, crashed, Ctrl-C).
 
@@ -259,6 +282,13 @@ def resume(
             f"resuming run {run_id} ({run['name']}), status {run['status']}, generation {run['generation']}"
         )
         try:
-            _drive(client, run_id, render=not no_render, gif=gif, quiet=quiet)
+            _drive(
+                client,
+                run_id,
+                render=not no_render,
+                gif=gif,
+                quiet=quiet,
+                public_url=public_url,
+            )
         except DriverError as err:
             raise click.ClickException(str(err)) from err

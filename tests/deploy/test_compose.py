@@ -170,3 +170,24 @@ def test_server_healthcheck_command_works(compose: dict[str, Any], tmp_path: Any
         assert live != argv, "the healthcheck names the server's port"
         assert subprocess.run(live, capture_output=True, timeout=30).returncode == 0
     assert subprocess.run(live, capture_output=True, timeout=30).returncode != 0
+
+
+def test_taskmanager_prints_a_url_the_hosts_browser_reaches(
+    compose: dict[str, Any], parsed: dict[str, Any]
+) -> None:
+    # `server` resolves only inside the compose network; the dashboard links must not use it
+    public = urlparse(parsed["taskmanager"].value("--public-url"))
+    assert public.scheme in ("http", "https") and public.hostname
+    assert public.hostname not in compose["services"], "a compose service name is not reachable from the host"
+    published = [str(p).split(":")[-2] if str(p).count(":") else str(p) for p in compose["services"]["server"]["ports"]]
+    assert str(public.port or 80) in published, "the public URL uses the server's published port"
+
+
+def test_only_the_server_has_a_data_volume(kit: Any, compose: dict[str, Any]) -> None:
+    # an image-level VOLUME would give every worker container an anonymous, unused volume
+    assert not [args for ins, args in kit.dockerfile_instructions() if ins == "VOLUME"]
+    data_dir = kit.dockerfile_env()["MODGAIT_DATA_DIR"]
+    server_targets = [v.split(":")[1] for v in compose["services"]["server"]["volumes"]]
+    assert data_dir in server_targets
+    for name in ("worker", "taskmanager"):
+        assert not compose["services"][name].get("volumes"), name

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import os
 import re
 import shlex
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -121,3 +123,24 @@ def test_caddy_accepts_the_example(root: Path) -> None:
                              "--adapter", "caddyfile"], capture_output=True, text=True, timeout=30)
     assert result.returncode == 0, result.stderr
     assert '"response_header_timeout":120000000000' in result.stdout.replace(" ", "")
+
+
+def test_worker_unit_does_not_restart_a_refused_worker(unit: dict[str, Any]) -> None:
+    # `modgait worker` exits 2 when the server refuses it (bad token): restarting it every
+    # RestartSec would retry the same token forever (test_refused_worker_exits_2 below).
+    statuses = " ".join(unit["Service"].get("RestartPreventExitStatus", [])).split()
+    assert "2" in statuses
+
+
+def test_refused_worker_exits_2(tmp_path: Path) -> None:
+    from server.embedded import live_server
+
+    with live_server(f"sqlite:///{tmp_path}/modgait.db", token="the-right-token") as url:
+        result = subprocess.run(
+            [sys.executable, "-c", "from modgait.cli import main; main()", "worker", "--server", url, "--procs", "1",
+             "--wait", "0", "--idle-exit", "30"],
+            env={**os.environ, "MODGAIT_TOKEN": "a-wrong-token"},
+            capture_output=True, text=True, timeout=120,
+        )
+    assert result.returncode == 2, (result.returncode, result.stderr[-2000:])
+    assert "refuses" in result.stderr
