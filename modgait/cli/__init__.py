@@ -22,7 +22,7 @@ _COMMANDS: dict[str, tuple[str, str, str]] = {
     "render": ("modgait.cli.render_cmd", "render", "Render a gait to an animated GIF."),
     "robots": ("modgait.cli.sim_cmd", "robots", "List robot presets and their dimensions."),
     "demo": ("modgait.cli.demo_cmd", "demo", "Zero-setup demo: server, workers and a run."),
-    "experiment": ("modgait.cli.experiment_cmd", "experiment", "Run the models x methods comparison grid."),
+    "experiment": ("modgait.cli.experiment_cmd", "experiment", "The models x methods comparison: run, export, report."),
 }
 
 

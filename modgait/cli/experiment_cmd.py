@@ -1,5 +1,9 @@
-"""`modgait experiment`: the models x methods comparison grid on the quadruped, through a
-real server and workers, resumable, then docs/results.md (see docs/results.md)."""
+"""`modgait experiment`: the models x methods comparison (docs/results.md).
+
+    modgait experiment run      # the grid (or --tuning: the tuning pass) through a server + workers
+    modgait experiment export   # the runs -> experiments/evaluations.jsonl.gz, runs.json, held-out.jsonl
+    modgait experiment report   # docs/results.md from those committed files only
+"""
 
 from __future__ import annotations
 
@@ -12,7 +16,9 @@ import click
 
 
 def _csv(kind: str, allowed: tuple[str, ...] | None = None):  # type: ignore[no-untyped-def]
-    def convert(ctx: click.Context, param: click.Parameter, value: str) -> tuple[str, ...]:
+    def convert(ctx: click.Context, param: click.Parameter, value: str | None) -> tuple[str, ...] | None:
+        if value is None:
+            return None
         items = tuple(x.strip() for x in value.split(",") if x.strip())
         if not items:
             raise click.BadParameter(f"give at least one {kind}")
@@ -25,10 +31,12 @@ def _csv(kind: str, allowed: tuple[str, ...] | None = None):  # type: ignore[no-
     return convert
 
 
-def _seeds(ctx: click.Context, param: click.Parameter, value: str) -> tuple[int, ...]:
+def _seeds(ctx: click.Context, param: click.Parameter, value: str | None) -> tuple[int, ...] | None:
     """``3`` means seeds 0,1,2; ``0,4,7`` lists them."""
+    if value is None:
+        return None
     try:
-        if "," not in value and "-" not in value:
+        if "," not in value:
             n = int(value)
             if n < 1:
                 raise ValueError
@@ -38,131 +46,170 @@ def _seeds(ctx: click.Context, param: click.Parameter, value: str) -> tuple[int,
         raise click.BadParameter("a count (e.g. 3) or a comma list of seeds (e.g. 0,1,5)") from None
 
 
-def _methods() -> tuple[str, ...]:
-    from modgait.experiment.grid import METHODS
-
-    return tuple(METHODS)
-
-
-@click.command("experiment")
-@click.option("--server", envvar="MODGAIT_SERVER", default=None, show_envvar=True,
-              help="Use this task server (and its workers) instead of an embedded one.")
-@click.option("--token", envvar="MODGAIT_TOKEN", default=None, show_envvar=True,
-              help="Bearer token of --server.")
-@click.option("--data-dir", envvar="MODGAIT_DATA_DIR", show_envvar=True, default="./modgait-data/experiment",
-              show_default=True, type=click.Path(file_okay=False, path_type=Path),
-              help="Folder of the embedded server's SQLite store and logs.")
-@click.option("--port", type=click.IntRange(0, 65535), default=0, show_default=True,
-              help="Port of the embedded server (0: a free one).")
-@click.option("--workers", "procs", type=click.IntRange(min=0), default=None,
-              help="Local worker processes with the embedded server [default: one per core]; "
-                   "0 = none (workers started elsewhere). With --server: none unless given.")
-@click.option("--controllers", default="fourier,cpg,lsm", show_default=True,
-              callback=_csv("controller", ("fourier", "cpg", "lsm")), help="Controllers (comma list).")
-@click.option("--methods", default="ga,nelder-mead,random,cma-es", show_default=True,
-              callback=_csv("method"), help="Methods (comma list; see docs/results.md for the variants).")
-@click.option("--seeds", default="2", show_default=True, callback=_seeds,
-              help="Seeds per cell: a count (3 = 0,1,2) or a comma list.")
-@click.option("--budget", type=click.IntRange(min=1), default=300, show_default=True,
-              help="Evaluations per run (each the min of --trials trials).")
-@click.option("--duration", "duration_s", type=click.FloatRange(0.5, 300), default=10.0, show_default=True,
-              help="Simulated seconds per trial.")
-@click.option("--trials", type=click.IntRange(1, 20), default=3, show_default=True,
-              help="Trials per evaluation (fitness = their minimum).")
-@click.option("--push/--no-push", default=False, show_default=True,
-              help="Also run the report's winner and the pre-tuning variant (ga-report, cma-es-tuned; "
-                   "docs/results.md) on the CPG, next to the tuned defaults.")
-@click.option("--long-push", "long_push_budget", type=click.IntRange(min=1), default=None,
-              help="Also compare --long-push-methods on the CPG at this budget (e.g. 720, what the "
-                   "report's GA needed to converge there).")
-@click.option("--long-push-methods", default="ga-report,cma-es", show_default=True, callback=_csv("method"),
-              help="Methods of the --long-push comparison.")
-@click.option("--long-push-seeds", default="2", show_default=True, callback=_seeds,
-              help="Seeds of the --long-push comparison (count or comma list).")
-@click.option("--concurrency", "-j", type=click.IntRange(1, 64), default=3, show_default=True,
-              help="Runs driven at the same time.")
-@click.option("--report", "report_path", default="docs/results.md", show_default=True,
-              type=click.Path(dir_okay=False, path_type=Path), help="Markdown report to write.")
-@click.option("--out-dir", default="experiments", show_default=True,
-              type=click.Path(file_okay=False, path_type=Path), help="Folder for plots and GIFs.")
-@click.option("--no-report", is_flag=True, help="Only run the grid.")
-@click.option("--report-only", is_flag=True, help="Do not run anything: report on the finished runs.")
-@click.option("--no-gif", is_flag=True, help="Do not render the best gait of each controller.")
-@click.option("-v", "--verbose", count=True, help="Log what the task managers do (-vv: debug).")
-def experiment(server: str | None, token: str | None, data_dir: Path, port: int, procs: int | None,
-               controllers: tuple[str, ...], methods: tuple[str, ...], seeds: tuple[int, ...],
-               budget: int, duration_s: float, trials: int, push: bool, long_push_budget: int | None,
-               long_push_methods: tuple[str, ...], long_push_seeds: tuple[int, ...], concurrency: int,
-               report_path: Path, out_dir: Path, no_report: bool, report_only: bool, no_gif: bool,
-               verbose: int) -> None:
-    """Run the comparison grid: quadruped x controllers x methods x seeds, one equal
-    budget of evaluations each, through a task server and workers; then write the report.
-
-    Without --server an embedded server (SQLite in --data-dir) and one worker per core
-    are started and stopped again. Runs are named after their settings, so running the
-    same command again reuses finished runs and resumes interrupted ones.
-
-    \b
-    Examples:
-      modgait experiment                                  # the default grid (about an hour on 2 cores)
-      modgait experiment --seeds 5 --budget 2000 --duration 20 --server http://10.0.0.5:8642
-      modgait experiment --report-only                    # rewrite docs/results.md
-    """
-    from modgait.experiment.grid import PUSH_METHODS, GridConfig, cells
-    from modgait.experiment.progress import GridProgress
-    from protocol.client import ApiClient
-
+def _logging(verbose: int) -> None:
     level = logging.DEBUG if verbose > 1 else logging.INFO if verbose else logging.WARNING
     logging.basicConfig(level=level, format="%(asctime)s %(levelname)s %(threadName)s %(name)s: %(message)s")
     logging.getLogger("urllib3").setLevel(logging.WARNING)
-    methods_all = _methods()
-    bad = [m for m in methods + long_push_methods if m not in methods_all]
-    if bad:
-        raise click.BadParameter(f"unknown method {', '.join(bad)} (choose from {', '.join(methods_all)})",
-                                 param_hint="--methods")
-    config = GridConfig(controllers=controllers, methods=methods, seeds=seeds, budget=budget,
-                        duration_s=duration_s, trials=trials,
-                        push_methods=PUSH_METHODS if push else (),
-                        long_push=(long_push_budget, long_push_methods, long_push_seeds)
-                        if long_push_budget else None)
-    grid = cells(config)
+
+
+def _configs(controllers, methods, seeds, duration_s, tuning_budget):  # type: ignore[no-untyped-def]
+    from modgait.experiment.grid import GridConfig, TuningConfig
+
+    grid_kw: dict = {}
+    if controllers:
+        grid_kw["controllers"] = controllers
+    if methods:
+        grid_kw["methods"] = methods
+    if seeds:
+        grid_kw["seeds"] = seeds
+    if duration_s:
+        grid_kw["duration_s"] = duration_s
+    try:
+        grid = GridConfig(**grid_kw)
+        tune = TuningConfig(controllers=controllers or GridConfig().controllers, duration_s=grid.duration_s,
+                            **({"budget": tuning_budget} if tuning_budget else {}))
+    except ValueError as err:
+        raise click.UsageError(str(err)) from None
+    return grid, tune
+
+
+def _grid_options(f):  # type: ignore[no-untyped-def]
+    from modgait.experiment.grid import CONTROLLERS, METHODS
+
+    for deco in reversed([
+        click.option("--controllers", default=None, callback=_csv("controller", CONTROLLERS),
+                     help=f"Controllers (comma list) [default: {','.join(CONTROLLERS)}]."),
+        click.option("--methods", default=None, callback=_csv("method", tuple(METHODS)),
+                     help=f"Methods (comma list) [default: {','.join(METHODS)}]."),
+        click.option("--seeds", default=None, callback=_seeds,
+                     help="Seeds per cell: a count (5 = 0..4) or a comma list [default: 5]."),
+        click.option("--duration", "duration_s", type=click.FloatRange(0.5, 300), default=None,
+                     help="Simulated seconds per trial [default: the library's, docs/sim.md]."),
+        click.option("--tuning-budget", type=click.IntRange(min=1), default=None,
+                     help="Evaluations per tuning run [default: 64]."),
+    ]):
+        f = deco(f)
+    return f
+
+
+@click.group("experiment")
+def experiment() -> None:
+    """The models x methods comparison of the report (ch. 5.3): run it, export the
+    data, write docs/results.md from the committed data."""
+
+
+@experiment.command("run")
+@click.option("--server", envvar="MODGAIT_SERVER", default=None, show_envvar=True,
+              help="Use this task server (and its workers) instead of an embedded one.")
+@click.option("--token", envvar="MODGAIT_TOKEN", default=None, show_envvar=True, help="Bearer token of --server.")
+@click.option("--data-dir", envvar="MODGAIT_DATA_DIR", show_envvar=True, default="./modgait-data/experiment",
+              show_default=True, type=click.Path(file_okay=False, path_type=Path),
+              help="Folder of the embedded server's SQLite store and logs.")
+@click.option("--workers", "procs", type=click.IntRange(min=0), default=None,
+              help="Local worker processes [default: one per core with the embedded server, none with --server].")
+@_grid_options
+@click.option("--tuning", is_flag=True, help="Run the tuning pass instead of the grid.")
+@click.option("--no-headline", is_flag=True, help="Leave out the 40-generation headline run.")
+@click.option("--concurrency", "-j", type=click.IntRange(1, 64), default=3, show_default=True,
+              help="Runs driven at the same time.")
+@click.option("-v", "--verbose", count=True, help="Log what the task managers do (-vv: debug).")
+def run_cmd(server: str | None, token: str | None, data_dir: Path, procs: int | None, controllers, methods, seeds,
+            duration_s, tuning_budget, tuning: bool, no_headline: bool, concurrency: int, verbose: int) -> None:
+    """Run the grid (or the tuning pass) through a task server and workers. Runs are
+    named after their settings: rerunning reuses finished runs and resumes interrupted
+    ones. The order is the priority: the headline run, then per controller the methods
+    two at a time over all seeds."""
+    from dataclasses import replace
+
+    from modgait.experiment.execute import GridExecutor
+    from modgait.experiment.grid import cells, tuning_cells
+    from modgait.experiment.progress import GridProgress
+    from protocol.client import ApiClient
+
+    _logging(verbose)
+    grid_config, tune_config = _configs(controllers, methods, seeds, duration_s, tuning_budget)
+    if no_headline:
+        grid_config = replace(grid_config, headline=False)
+    todo = tuning_cells(tune_config) if tuning else cells(grid_config)
     with ExitStack() as stack:
         if server is None:
             from modgait.experiment.local import embedded_server, local_workers
             from worker.pool import default_procs
 
-            server = stack.enter_context(embedded_server(data_dir, port=port or None))
-            n = 0 if report_only else default_procs() if procs is None else procs
+            server = stack.enter_context(embedded_server(data_dir))
+            n = default_procs() if procs is None else procs
             if n:
                 stack.enter_context(local_workers(server, n, data_dir))
             click.echo(f"embedded server {server} (store {data_dir}/modgait.db), {n} local worker process(es)")
-        elif procs and not report_only:
+        elif procs:
             from modgait.experiment.local import local_workers
 
             data_dir.mkdir(parents=True, exist_ok=True)
             stack.enter_context(local_workers(server, procs, data_dir, token))
+        url = server
+        progress = GridProgress(len(todo), max(c.budget for c in todo))
+        click.echo(f"{'tuning' if tuning else 'grid'}: {len(todo)} runs, {concurrency} at a time, "
+                   f"{sum(c.budget for c in todo)} evaluations in all")
+        executor = GridExecutor(lambda: ApiClient(url, token), concurrency=concurrency,
+                                on_outcome=progress.outcome, on_tick=progress.tick)
+        try:
+            outcomes = executor.run(todo)
+        except KeyboardInterrupt:
+            click.echo("\ninterrupted; rerun the same command to resume", err=True)
+            sys.exit(130)
+        progress.summary(outcomes)
 
-        def make_client() -> ApiClient:
-            return ApiClient(server, token)
 
-        if not report_only:
-            from modgait.experiment.execute import GridExecutor
+@experiment.command("export")
+@click.option("--server", envvar="MODGAIT_SERVER", required=True, show_envvar=True, help="The task server.")
+@click.option("--token", envvar="MODGAIT_TOKEN", default=None, show_envvar=True, help="Bearer token of --server.")
+@click.option("--to", "out_dir", default="experiments", show_default=True,
+              type=click.Path(file_okay=False, path_type=Path), help="Folder of the committed data.")
+@_grid_options
+@click.option("--tuning/--no-tuning", default=True, show_default=True, help="Export the tuning runs too.")
+@click.option("--held-out/--no-held-out", default=True, show_default=True,
+              help="Re-evaluate each finished run's best vector on held-out seeds (local process pool).")
+@click.option("--procs", type=click.IntRange(min=1), default=None, help="Processes of the held-out pool.")
+@click.option("--computed-on", default=None,
+              help="What computed the runs, for the report [default: 'modgait server at URL + modgait worker "
+                   "processes'].")
+@click.option("-v", "--verbose", count=True)
+def export_cmd(server: str, token: str | None, out_dir: Path, controllers, methods, seeds, duration_s, tuning_budget,
+               tuning: bool, held_out: bool, procs: int | None, computed_on: str | None, verbose: int) -> None:
+    """Write the grid's (and the tuning pass's) runs from the server into the committed
+    files: evaluations.jsonl.gz, runs.json and held-out.jsonl."""
+    from modgait.experiment.export import export
+    from modgait.experiment.grid import cells, tuning_cells
+    from protocol.client import ApiClient
 
-            progress = GridProgress(len(grid), budget)
-            click.echo(f"grid: {len(grid)} runs ({len(controllers)} controllers x {len(methods)} methods x "
-                       f"{len(seeds)} seeds{' + push variants' if push or long_push_budget else ''}), budget {budget} evaluations "
-                       f"of {trials} x {duration_s:g} s trials, {concurrency} at a time")
-            executor = GridExecutor(make_client, concurrency=concurrency, on_outcome=progress.outcome,
-                                    on_tick=progress.tick)
-            try:
-                outcomes = executor.run(grid)
-            except KeyboardInterrupt:
-                click.echo("\ninterrupted; rerun the same command to resume the grid", err=True)
-                sys.exit(130)
-            progress.summary(outcomes)
-        if not no_report:
-            from modgait.experiment.report import write_results
+    _logging(verbose)
+    grid_config, tune_config = _configs(controllers, methods, seeds, duration_s, tuning_budget)
+    all_cells = cells(grid_config)
+    groups = [("headline", [c for c in all_cells if c.tag]), ("grid", [c for c in all_cells if not c.tag])]
+    if tuning:
+        groups.append(("tuning", tuning_cells(tune_config)))
+    note = computed_on or f"`modgait server` (embedded SQLite store) at {server} + `modgait worker` processes"
+    with ApiClient(server, token) as client:
+        summary = export(client, groups, out_dir, server_note=note, held_out=held_out, procs=procs)
+    click.echo(f"exported {summary.runs} runs ({summary.finished} finished, {summary.evaluations} evaluations) "
+               f"to {out_dir}; held-out records for {summary.held_out} runs")
 
-            with make_client() as client:
-                path = write_results(client, config, report_path, out_dir, gifs=not no_gif)
-            click.echo(f"wrote {path}")
+
+@experiment.command("report")
+@click.option("--from", "from_dir", default="experiments", show_default=True,
+              type=click.Path(file_okay=False, exists=True, path_type=Path), help="Folder of the committed data.")
+@click.option("--out", "report_path", default="docs/results.md", show_default=True,
+              type=click.Path(dir_okay=False, path_type=Path), help="Markdown report to write.")
+@_grid_options
+@click.option("--no-plots", is_flag=True, help="Do not draw the learning curves.")
+def report_cmd(from_dir: Path, report_path: Path, controllers, methods, seeds, duration_s, tuning_budget,
+               no_plots: bool) -> None:
+    """Write docs/results.md (and tuning.json) from the committed data alone: no server,
+    no simulation."""
+    from modgait.experiment.report import write_report
+
+    config = tune = None
+    if any(v is not None for v in (controllers, methods, seeds, duration_s, tuning_budget)):
+        config, tune = _configs(controllers, methods, seeds, duration_s, tuning_budget)
+    path = write_report(from_dir, report_path, config, tune, plots=not no_plots)
+    click.echo(f"wrote {path}")

@@ -1,101 +1,139 @@
-"""The comparison grid: which runs make up an experiment and how each one is named.
+"""The comparison grid and the tuning pass: which runs make up an experiment and how each
+one is named.
 
-A cell is (controller, method); each cell is run once per seed at one equal budget of
-evaluations. Run names are deterministic (``cmp-cpg-ga-s0-b300-d10``) and encode
-everything that changes a run's result besides the method's options, so rerunning the
-same command finds the runs it already made and reuses or resumes them.
+A cell is (controller, method); each cell runs once per seed at its controller's budget.
+Within one controller every method runs on exactly the same problem (robot, controller
+settings, sim settings): a method is an optimiser with options, nothing else. The
+controller settings are the library defaults, which the tuning pass (``tuning_cells``,
+one procedure for every controller, on seeds disjoint from the grid's) picked.
+
+Run names are deterministic (``cmp-quadruped-cpg-ga-report-s0-b720-d20-t3``) and encode
+everything that changes a run's result besides the settings the server stores (those are
+checked by ``execute.mismatch``), so rerunning the same command finds the runs it already
+made and reuses or resumes them.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Literal
 
-CONTROLLERS: tuple[str, ...] = ("fourier", "cpg", "lsm")
+CONTROLLERS: tuple[str, ...] = ("cpg", "fourier", "lsm")
+
 
 @dataclass(frozen=True)
 class Method:
-    """A learning method of the grid: an optimiser with options, and the controller
-    settings it runs on where they differ from the library defaults (per controller type)."""
+    """A learning method of the grid: an optimiser and its options.
+
+    ``origin`` says whose method it is: ``report`` = as the report describes it (ch. 4),
+    ``ours`` = a modgait variant. ``unspecified`` lists the settings a report method needs
+    that the report does not give (what we chose for them).
+    """
 
     algorithm: str
     options: dict[str, Any] = field(default_factory=dict)
-    controller: dict[str, dict[str, Any]] = field(default_factory=dict)
-    note: str = ""  # what it is and why, for the report
+    origin: Literal["report", "ours"] = "ours"
+    note: str = ""
+    unspecified: tuple[str, ...] = ()
 
     def describe(self) -> str:
-        parts = [self.algorithm, str(self.options) if self.options else "(defaults)"]
-        parts += [f"on {kind} {opts}" for kind, opts in self.controller.items()]
-        return " ".join(parts)
+        return f"{self.algorithm} {self.options}" if self.options else f"{self.algorithm} (defaults)"
 
 
-# The CPG parameterisation modgait had before the tuning pass (bench/tune_push.py):
-# the report states no frequency range, this was ours. The report-era baseline keeps it.
-REPORT_ERA_CPG: dict[str, Any] = {"freq_min_hz": 0.2, "freq_max_hz": 2.0}
-_DEFAULTS_NOTE = "modgait's defaults (docs/optimisers.md) on the tuned default CPG (1-2.5 Hz, docs/sim.md)"
+# The report's GA (ch. 4.2): population 4n, uniform initialisation in [-1, 1], tournament
+# elimination of half the population, barycentric cross-over with lambda ~ U[0.5, 1.4],
+# Gaussian mutation with the covariance of the nearest neighbours. No isotropic floor and
+# no elitism: the report has neither (the tournament never loses the single best).
+REPORT_GA = Method(
+    "ga", {"min_sigma": 0.0, "elitism": 0}, "report",
+    note="the report's GA (ch. 4.2): population 4n, tournament elimination of half, barycentric "
+         "cross-over lambda ~ U[0.5, 1.4], Gaussian mutation with the covariance of the nearest neighbours; "
+         "no mutation floor, no elitism",
+    unspecified=(
+        "how many children are mutated (report: 'some elements'; we: each with probability 0.5)",
+        "the scale of the mutation step (we: 1.5 x the neighbours' standard deviation)",
+        "how many neighbours (report: 'p-nearest neighbours', p not given; we: n + 1)",
+        "whether the two tournament contestants may be the same element (we: never)",
+        "that survivors keep their fitness (we do not re-evaluate them: 4n first, then 2n per generation)",
+    ),
+)
+# The report's simplex (ch. 4.3): one point at a time (sequential), as its Algorithm 3.
+REPORT_NM = Method(
+    "nelder-mead", {"speculative": False}, "report",
+    note="the report's simplex (ch. 4.3, Algorithm 3): reflection, expansion, contraction, shrink "
+         "('homotetia'), evaluated one point at a time (sequential)",
+    unspecified=(
+        "the initial simplex (we: a random vertex and edges of 0.5 in random orthogonal directions)",
+        "the inside contraction and the tie rules (we: Lagarias et al. 1998, which the listing abbreviates)",
+        "what happens after convergence (report: 'until convergence'; we restart around the best point)",
+    ),
+)
 
-# The four plain labels are the methods with their library defaults (docs/optimisers.md);
-# the others are the "push past the report" variants, run on the CPG only unless asked.
+# Table order = run priority: the report's GA and the strongest variant first, so an
+# interrupted grid has the comparison that matters most.
 METHODS: dict[str, Method] = {
-    "ga": Method("ga", note=_DEFAULTS_NOTE + "; the GA's mutation floor and scale are tuned defaults"),
-    "nelder-mead": Method("nelder-mead", note=_DEFAULTS_NOTE),
-    "random": Method("random", note=_DEFAULTS_NOTE),
-    "cma-es": Method("cma-es", note=_DEFAULTS_NOTE),
-    # The report's winner (ch. 4.2, 5.3): its GA with its operators only -- population
-    # 4n, tournament selection, lambda in [0.5, 1.4], mutation with the covariance of the
-    # nearest neighbours, no isotropic floor, no elitism beyond the tournament -- on the
-    # CPG as it was before any tuning.
-    "ga-report": Method(
-        "ga", {"min_sigma": 0.0, "elitism": 0}, {"cpg": REPORT_ERA_CPG},
-        note="the report's winner: its GA with its own operators only (population 4n, tournament, "
-             "lambda in [0.5, 1.4], nearest-neighbour covariance mutation; no mutation floor, no elitism) "
-             "on the CPG as modgait had it before tuning (0.2-2 Hz)"),
-    # A hand-picked CMA-ES (larger population and step size, IPOP restarts) on the
-    # report-era CPG: what the first session tried before the tuning pass.
-    "cma-es-tuned": Method(
-        "cma-es", {"popsize": 16, "sigma0": 0.6, "max_restarts": 2}, {"cpg": REPORT_ERA_CPG},
-        note="a hand-picked CMA-ES (larger population and step size) on the report-era CPG, tried "
-             "before the tuning pass; no search behind it"),
+    "ga-report": REPORT_GA,
+    "cma-es": Method("cma-es", {}, note="CMA-ES (pycma) with modgait's defaults (docs/optimisers.md)"),
+    "nm-report": REPORT_NM,
+    "ga-floor": Method("ga", {}, note="modgait's GA defaults: the report's operators plus an isotropic "
+                                      "mutation floor (min_sigma 0.05) and elitism 1"),
+    "nm-spec": Method("nelder-mead", {"speculative": True},
+                      note="modgait's batched simplex: the four candidate points of an iteration in one batch"),
+    "random": Method("random", {}, note="uniform random search (the baseline)"),
 }
-BASE_METHODS: tuple[str, ...] = ("ga", "nelder-mead", "random", "cma-es")
-PUSH_METHODS: tuple[str, ...] = ("ga-report", "cma-es-tuned")
+REPORT_METHODS: tuple[str, ...] = tuple(k for k, m in METHODS.items() if m.origin == "report")
+
+# Budgets (evaluations per run). CPG: the report's GA needed 20 generations = 720
+# evaluations to converge there (ch. 5.3.2). Fourier and LSM: the report's simplex
+# converged on Fourier after ~400 evaluations (ch. 5.3.1); twice that shows whether ours
+# levels off there and gives the GA (population 80) 19 generations.
+BUDGETS: dict[str, int] = {"cpg": 720, "fourier": 800, "lsm": 800}
+GRID_SEEDS: tuple[int, ...] = (0, 1, 2, 3, 4)
+TUNING_SEEDS: tuple[int, ...] = (100, 101, 102)  # disjoint from GRID_SEEDS
+HEADLINE_GENERATIONS = 40  # ch. 5.3.2: "The 40 generation took 12 hours on a 8 processor machine"
+
+
+def default_duration_s() -> float:
+    """The library's trial length (the report: 'about 20 sec of simulation', ch. 4.4)."""
+    from sim.defaults import DEFAULTS
+
+    return float(DEFAULTS.duration_s)
 
 
 @dataclass(frozen=True)
 class GridConfig:
     controllers: tuple[str, ...] = CONTROLLERS
-    methods: tuple[str, ...] = BASE_METHODS
-    seeds: tuple[int, ...] = (0, 1)
-    budget: int = 300  # evaluations per run
-    duration_s: float = 10.0  # controlled run time of one trial
-    trials: int = 3  # trials per evaluation (min of three, as the report)
+    methods: tuple[str, ...] = tuple(METHODS)
+    seeds: tuple[int, ...] = GRID_SEEDS
+    budgets: tuple[tuple[str, int], ...] = tuple(BUDGETS.items())
+    duration_s: float = field(default_factory=default_duration_s)
+    trials: int = 3  # trials per evaluation: the minimum of 3 (ch. 4.1)
     robot: str = "quadruped"
-    push_methods: tuple[str, ...] = ()  # extra methods, on push_controllers only
-    push_controllers: tuple[str, ...] = ("cpg",)
     prefix: str = "cmp"
-    # a longer "push" comparison at the budget the report's GA needed to converge on the
-    # CPG (720 evaluations, ch. 5.3.2): (budget, methods, seeds), None = not run
-    long_push: tuple[int, tuple[str, ...], tuple[int, ...]] | None = None
+    headline: bool = True  # the report's GA on the CPG for HEADLINE_GENERATIONS generations
 
     def __post_init__(self) -> None:
-        for name in self.controllers + self.push_controllers:
+        for name in self.controllers:
             if name not in CONTROLLERS:
                 raise ValueError(f"unknown controller {name!r} (choose from {', '.join(CONTROLLERS)})")
-        long_methods = self.long_push[1] if self.long_push else ()
-        for name in self.methods + self.push_methods + long_methods:
+        for name in self.methods:
             if name not in METHODS:
                 raise ValueError(f"unknown method {name!r} (choose from {', '.join(METHODS)})")
-        if self.budget < 1 or (self.long_push is not None and self.long_push[0] < 1):
+        if any(b < 1 for _, b in self.budgets):
             raise ValueError("budget must be at least 1 evaluation")
         if not self.seeds:
             raise ValueError("at least one seed is needed")
         if not 0 < self.duration_s <= 300:
             raise ValueError("duration_s must be in (0, 300]")
 
+    def budget(self, controller: str) -> int:
+        return dict(BUDGETS, **dict(self.budgets))[controller]
+
 
 @dataclass(frozen=True)
 class Cell:
-    """One run of the grid."""
+    """One run. ``settings`` = controller settings given explicitly (tuning candidates;
+    the grid itself runs on the library defaults); ``tag`` names them in the run name."""
 
     controller: str
     method: str
@@ -105,12 +143,15 @@ class Cell:
     trials: int
     robot: str
     prefix: str = "cmp"
+    settings: tuple[tuple[str, Any], ...] = ()
+    tag: str = ""
 
     @property
     def name(self) -> str:
         duration = f"{self.duration_s:g}".replace(".", "p")
+        tag = f"-{self.tag}" if self.tag else ""
         return (
-            f"{self.prefix}-{self.robot}-{self.controller}-{self.method}-s{self.seed}"
+            f"{self.prefix}-{self.robot}-{self.controller}{tag}-{self.method}-s{self.seed}"
             f"-b{self.budget}-d{duration}-t{self.trials}"
         )
 
@@ -123,11 +164,10 @@ class Cell:
         return dict(METHODS[self.method].options)
 
     def problem(self) -> dict[str, Any]:
-        controller = METHODS[self.method].controller.get(self.controller, {})
         return {
             "kind": "locomotion",
             "robot": {"preset": self.robot},
-            "controller": {"type": self.controller, **controller},
+            "controller": {"type": self.controller, **dict(self.settings)},
             "sim": {"duration_s": self.duration_s},
         }
 
@@ -147,33 +187,98 @@ class Cell:
         )
 
 
+def generations_budget(problem: dict[str, Any], method: str, generations: int) -> int:
+    """Evaluations of `generations` generations of a GA method on `problem`: the first
+    generation evaluates the whole population, every later one only the children."""
+    from sim.problem import parse_problem
+    from taskmanager.optimisers import make_optimiser
+
+    opt = make_optimiser(METHODS[method].algorithm, parse_problem(problem).dimension, 0,
+                         METHODS[method].options)
+    population = opt.population_size  # type: ignore[attr-defined]
+    return population + (generations - 1) * (population - population // 2)
+
+
+def headline_cell(config: GridConfig) -> Cell:
+    """The report's headline experiment: its GA on the CPG for 40 generations."""
+    base = Cell("cpg", "ga-report", 0, 1, config.duration_s, config.trials, config.robot, config.prefix,
+                tag=f"{HEADLINE_GENERATIONS}gen")
+    budget = generations_budget(base.problem(), "ga-report", HEADLINE_GENERATIONS)
+    return Cell("cpg", "ga-report", 0, budget, config.duration_s, config.trials, config.robot, config.prefix,
+                tag=f"{HEADLINE_GENERATIONS}gen")
+
+
 def cells(config: GridConfig) -> list[Cell]:
-    """Every run of the grid, seed-major so that an interrupted grid has whole seeds
-    of every cell done first (a partial grid still compares every cell)."""
+    """Every run of the grid, in the order they are run: the headline run, then per
+    controller the methods two at a time (in table order), all seeds of a pair before
+    the next pair, so an interrupted grid has whole comparisons of the leading methods."""
     out: list[Cell] = []
-    common = dict(budget=config.budget, duration_s=config.duration_s, trials=config.trials,
-                  robot=config.robot, prefix=config.prefix)
-    for seed in config.seeds:
-        for controller in config.controllers:
-            for method in config.methods:
-                out.append(Cell(controller, method, seed, **common))
-    for seed in config.seeds:
-        for controller in config.push_controllers:
-            for method in config.push_methods:
-                cell = Cell(controller, method, seed, **common)
-                if cell not in out:
-                    out.append(cell)
-    if config.long_push is not None:
-        budget, methods, seeds = config.long_push
-        for seed in seeds:
-            for controller in config.push_controllers:
-                for method in methods:
-                    cell = Cell(controller, method, seed, **{**common, "budget": budget})
-                    if cell not in out:
-                        out.append(cell)
+    if config.headline and "cpg" in config.controllers:
+        out.append(headline_cell(config))
+    for controller in config.controllers:
+        for k in range(0, len(config.methods), 2):
+            for seed in config.seeds:
+                for method in config.methods[k:k + 2]:
+                    out.append(Cell(controller, method, seed, config.budget(controller), config.duration_s,
+                                    config.trials, config.robot, config.prefix))
     return out
 
 
-def label(cell: Cell, config: GridConfig) -> str:
-    """The method's name in tables: ``cma-es``, or ``cma-es@720`` at another budget."""
-    return cell.method if cell.budget == config.budget else f"{cell.method}@{cell.budget}"
+# -- the tuning pass ---------------------------------------------------------------------
+
+# Candidate settings per controller: the frequency (range) and, where the controller has
+# one, its scale parameter. Four candidates for every controller (the first is the
+# setting the grid used before the pass), so every controller gets the same effort.
+TUNING_CANDIDATES: dict[str, dict[str, dict[str, Any]]] = {
+    "cpg": {
+        "f1-2p5": {"freq_min_hz": 1.0, "freq_max_hz": 2.5},
+        "f0p2-2": {"freq_min_hz": 0.2, "freq_max_hz": 2.0},
+        "f0p5-3": {"freq_min_hz": 0.5, "freq_max_hz": 3.0},
+        "f1p5-3": {"freq_min_hz": 1.5, "freq_max_hz": 3.0},
+    },
+    "fourier": {
+        "f1": {"frequency_hz": 1.0},
+        "f0p5": {"frequency_hz": 0.5},
+        "f1p5": {"frequency_hz": 1.5},
+        "f2": {"frequency_hz": 2.0},
+    },
+    "lsm": {
+        "f1-w2": {"frequency_hz": 1.0, "weight_scale": 2.0},
+        "f1-w4": {"frequency_hz": 1.0, "weight_scale": 4.0},
+        "f2-w2": {"frequency_hz": 2.0, "weight_scale": 2.0},
+        "f2-w4": {"frequency_hz": 2.0, "weight_scale": 4.0},
+    },
+}
+# Random search: the same for every controller and neutral between the compared
+# learners (at this budget every population method is still in its random first
+# generation anyway: 48 on the CPG, 80 on Fourier and LSM).
+TUNING_METHOD = "random"
+
+
+@dataclass(frozen=True)
+class TuningConfig:
+    controllers: tuple[str, ...] = CONTROLLERS
+    seeds: tuple[int, ...] = TUNING_SEEDS
+    budget: int = 64
+    duration_s: float = field(default_factory=default_duration_s)
+    trials: int = 3
+    robot: str = "quadruped"
+    prefix: str = "tune"
+
+    def __post_init__(self) -> None:
+        clash = set(self.seeds) & set(GRID_SEEDS)
+        if clash:
+            raise ValueError(f"tuning seeds {sorted(clash)} are grid seeds; tuning must use other seeds")
+        for name in self.controllers:
+            if name not in CONTROLLERS:
+                raise ValueError(f"unknown controller {name!r}")
+        if self.budget < 1 or not self.seeds:
+            raise ValueError("a tuning pass needs a budget and seeds")
+
+
+def tuning_cells(config: TuningConfig) -> list[Cell]:
+    """Every candidate of every controller on every tuning seed (seed-major)."""
+    return [Cell(controller, TUNING_METHOD, seed, config.budget, config.duration_s, config.trials, config.robot,
+                 config.prefix, tuple(sorted(settings.items())), tag)
+            for seed in config.seeds for controller in config.controllers
+            for tag, settings in TUNING_CANDIDATES[controller].items()]

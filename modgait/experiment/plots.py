@@ -9,8 +9,8 @@ import numpy as np
 
 from modgait.experiment.aggregate import CellStats
 
-_COLOURS = {"ga": "#1f77b4", "nelder-mead": "#d62728", "random": "#7f7f7f", "cma-es": "#2ca02c",
-            "ga-report": "#17becf", "cma-es-tuned": "#9467bd"}
+_COLOURS = {"ga-report": "#1f77b4", "nm-report": "#d62728", "ga-floor": "#17becf", "nm-spec": "#ff7f0e",
+            "random": "#7f7f7f", "cma-es": "#2ca02c"}
 
 
 def learning_curves(controller: str, stats: Sequence[CellStats], out_path: Path, *,
@@ -27,9 +27,9 @@ def learning_curves(controller: str, stats: Sequence[CellStats], out_path: Path,
         for cell in stats:
             mean, low, high = cell.mean_curve()
             x = np.arange(1, len(mean) + 1)
-            # same colour per method; a run at another budget (``method@720``) is dashed
-            colour = _COLOURS.get(cell.method.split("@")[0])
-            style = "--" if "@" in cell.method else "-"
+            # the report's methods solid, ours dashed
+            colour = _COLOURS.get(cell.method)
+            style = "-" if cell.method.endswith("-report") else "--"
             ax.plot(x, mean, style, label=f"{cell.method} (n={cell.n})", color=colour, linewidth=1.6)
             if cell.n > 1:
                 ax.fill_between(x, low, high, color=colour, alpha=0.15, linewidth=0)

@@ -1,309 +1,423 @@
-"""docs/results.md: the comparison table, learning curves, best gaits, setup and an honest
-comparison with the report (ch. 5.3). `render_markdown` is pure; `write_results` reads
-the runs from the server, plots, renders the GIFs and writes the file."""
+"""docs/results.md, written from the committed data alone (modgait.experiment.dataset):
+the grid's status, the main table, every verdict with its test, the headline run, the
+tuning pass and the deviations from the report. `render_markdown` is pure; `write_report`
+reads the files, draws the learning curves and writes the report and tuning.json."""
 
 from __future__ import annotations
 
+import json
 import logging
+import math
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from modgait.experiment.aggregate import CellStats, RunHistory, cell_stats
-from modgait.experiment.compare import comparison_lines
-from modgait.experiment.grid import METHODS, PUSH_METHODS, Cell, GridConfig, cells, label
-from modgait.experiment.validate import HELD_OUT_EVALUATIONS
-from protocol.client import ApiClient
+from modgait.experiment.aggregate import CellStats, RunHistory, busy_seconds, cell_stats
+from modgait.experiment.dataset import Run
+from modgait.experiment.grid import (
+    BUDGETS,
+    HEADLINE_GENERATIONS,
+    METHODS,
+    GridConfig,
+    TuningConfig,
+    cells,
+    tuning_cells,
+)
+from modgait.experiment.quotes import DEVIATIONS, REPORT_CLAIMS
+from modgait.experiment.stats import ALPHA, compare
 
 log = logging.getLogger(__name__)
+REPORT_COMMAND = "modgait experiment report --from experiments/"
 
 
 @dataclass
-class ReportInput:
+class ReportData:
     config: GridConfig
-    stats: list[CellStats]
-    body_length_m: float
-    machine: dict[str, str]
-    missing: list[str] = field(default_factory=list)  # names of runs not finished
-    wall_s: float | None = None  # time at least one run was active (union of the runs' spans)
-    evaluations: int = 0
-    trial_wall_s: float | None = None  # mean wall time of one trial on a worker
-    workers: int | None = None
-    plots: dict[str, str] = field(default_factory=dict)  # controller -> relative path
-    gifs: dict[str, tuple[str, float, str]] = field(default_factory=dict)  # controller -> (path, fitness, run)
-    quoted: dict[str, str] = field(default_factory=dict)  # title -> markdown table
-    command: str = ""
-    reference: tuple[float, list[float]] | None = None  # hand-made walk: (min, per-trial fitness)
-    controller_defaults: dict[str, dict[str, Any]] = field(default_factory=dict)  # type -> settings
+    tuning_config: TuningConfig
+    runs: list[Run]
+    machine: dict[str, str] = field(default_factory=dict)
+    tuning: dict[str, Any] = field(default_factory=dict)
+    plots: dict[str, str] = field(default_factory=dict)  # title -> relative path
 
 
 def _fmt(x: float | None, digits: int = 2) -> str:
-    return "—" if x is None else f"{x:.{digits}f}"
+    return "—" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.{digits}f}"
 
 
-def _evals(values: Sequence[int | None]) -> str:
-    return ", ".join("—" if v is None else str(v) for v in values)
+def _pm(mean: float | None, std: float | None) -> str:
+    return "—" if mean is None else f"{mean:.2f} ± {_fmt(std)}"
 
 
-def speed_bl_s(fitness: float | None, duration_s: float, body_length_m: float) -> float | None:
-    """Body lengths per second of a distance covered in one trial's run time."""
-    if fitness is None or body_length_m <= 0:
-        return None
-    return fitness / duration_s / body_length_m
+def body_length(run: Run) -> float:
+    from modgait.experiment.aggregate import body_length_m
+
+    return body_length_m(run.problem)
 
 
-def table(stats: Sequence[CellStats], duration_s: float, body_length_m: float) -> str:
-    rows = ["| controller | method | n | final best (m), mean ± std | min … max | held-out (m), mean ± std "
-            "| best speed (BL/s) | evals to ½ own best, mean (per seed) | evals to ½ grid best (per seed) |",
+def duration(run: Run) -> float:
+    return float(run.problem["sim"]["duration_s"])
+
+
+def histories(runs: Sequence[Run]) -> list[RunHistory]:
+    return [RunHistory(r.name, r.controller, r.method, r.seed, r.fitness, problem=r.problem,
+                       best_params=r.best_params, held_out=r.held_out_mean) for r in runs]
+
+
+def grid_runs(data: ReportData) -> list[Run]:
+    """The finished runs of the planned grid (not the headline, not tuning)."""
+    planned = {c.name for c in cells(data.config) if not c.tag}
+    return [r for r in data.runs if r.name in planned and r.finished]
+
+
+def main_stats(data: ReportData) -> list[CellStats]:
+    order = {(c, m): k for k, (c, m) in enumerate((c, m) for c in data.config.controllers
+                                                  for m in data.config.methods)}
+    stats = cell_stats(histories(grid_runs(data)))
+    return sorted(stats, key=lambda s: order.get((s.controller, s.method), len(order)))
+
+
+def _cell(stats: Sequence[CellStats], controller: str, method: str) -> CellStats | None:
+    return next((s for s in stats if s.controller == controller and s.method == method), None)
+
+
+def _mean(values: Sequence[int | None]) -> float | None:
+    known = [v for v in values if v is not None]
+    return sum(known) / len(known) if known else None
+
+
+# -- sections -------------------------------------------------------------------------------
+
+
+def provenance(data: ReportData) -> list[str]:
+    learned = [r for r in data.runs]
+    workers = sorted({w for r in learned for w in r.meta.get("workers", [])})
+    notes = sorted({r.meta.get("computed_on", "") for r in learned if r.meta.get("computed_on")})
+    held = sorted({(r.held_out or {}).get("computed_on", "") for r in data.runs if r.held_out})
+    m = data.machine
+    return [
+        "## Where every figure was computed", "",
+        f"- **Every learning run** (grid, headline and tuning runs): {'; '.join(notes) or 'no runs yet'}"
+        + (f"; {len(workers)} worker process id(s) computed their trials: " + ", ".join(f"`{w}`" for w in workers)
+           if workers else "") + ". Every evaluation, with its trial seeds, fitnesses, wall times and worker, is in "
+        "`experiments/evaluations.jsonl.gz`; run status and times in `experiments/runs.json`.",
+        f"- **Held-out scores**: {'; '.join(held) or 'none yet'} — not through the server; the trial seeds are in "
+        "`experiments/held-out.jsonl`.",
+        f"- **Machine**: {m.get('cpus', '?')} CPUs ({m.get('cpu_model', '?')}), {m.get('system', '?')}, "
+        f"Python {m.get('python', '?')}, shared with other jobs; data exported {m.get('date', '?')}.",
+        "- **Everything else** (tables, tests, intervals, curves) is computed by this command from those files; "
+        "no figure here comes from anywhere else.", "",
+    ]
+
+
+def status(data: ReportData) -> list[str]:
+    planned = [c for c in cells(data.config)]
+    by_name = {r.name: r for r in data.runs}
+    rows = ["| controller | method | budget | seeds finished | seeds planned | partial (evaluations done) |",
+            "|---|---|---|---|---|---|"]
+    groups: dict[tuple[str, str, int, str], list[Any]] = {}
+    for c in planned:
+        groups.setdefault((c.controller, c.method, c.budget, c.tag), []).append(c)
+    done_all = True
+    for (controller, method, budget, tag), members in groups.items():
+        fin = [c.seed for c in members if c.name in by_name and by_name[c.name].finished]
+        part = [f"s{c.seed}: {len(by_name[c.name].fitness)}" for c in members
+                if c.name in by_name and not by_name[c.name].finished]
+        done_all &= len(fin) == len(members)
+        label = method + (f" ({tag})" if tag else "")
+        rows.append(f"| {controller} | {label} | {budget} | {len(fin)} ({', '.join(map(str, fin)) or '—'}) "
+                    f"| {len(members)} | {', '.join(part) or '—'} |")
+    spans = [(r.meta["created_at"], r.meta["updated_at"]) for r in data.runs
+             if r.meta.get("created_at") and r.meta.get("updated_at")]
+    from modgait.experiment.machine import parse_iso
+
+    stamps = [(parse_iso(a), parse_iso(b)) for a, b in spans]
+    known = [(a.timestamp(), b.timestamp()) for a, b in stamps if a and b]
+    total_evals = sum(len(r.fitness) for r in data.runs)
+    out = ["## Status of the grid", "",
+           ("Every planned cell is complete." if done_all else
+            "**The grid is not complete.** Cells with fewer finished seeds than planned are still to run; "
+            "rerun the command of [Reproduce](#reproduce) to continue them (finished runs are reused, "
+            "interrupted ones resumed, nothing is computed twice)."), "", *rows, ""]
+    if known:
+        wall = busy_seconds(known)
+        rate = total_evals / wall if wall > 0 else 0.0
+        trials = sum(len(ts) for r in data.runs for ts in r.trials)
+        out += [f"Compute so far: {total_evals} evaluations ({trials} trials) of every run in the data (grid, "
+                f"headline and tuning), in {wall / 60:.1f} min while at least one run was active (the union of "
+                f"the runs' created → last-update spans, so pauses between sittings do not count): {rate:.2f} "
+                f"evaluations/s on the worker processes listed above.", ""]
+    return out
+
+
+def setup(data: ReportData) -> list[str]:
+    c = data.config
+    first = {r.controller: r for r in grid_runs(data) + [r for r in data.runs if r.kind == "headline"]}
+    out = ["## Setup", "",
+           f"- robot `{c.robot}`; one evaluation = the **minimum of {c.trials} trials** (the report, ch. 4.1) of "
+           f"**{c.duration_s:g} s** simulated after settling, each trial with its own randomised heading, friction, "
+           "masses, torques and initial joint angles (docs/sim.md); fitness = planar distance (m) of the core",
+           f"- seeds per cell: {', '.join(map(str, c.seeds))} (seed = optimiser seed = trial-seed root); tuning "
+           f"seeds {', '.join(map(str, data.tuning_config.seeds))} are disjoint from them",
+           "- budgets (evaluations per run): " + ", ".join(f"{k} **{c.budget(k)}**" for k in c.controllers)
+           + f". CPG: the report's GA needed 20 generations = {BUDGETS['cpg']} evaluations to converge there "
+           "(ch. 5.3.2). Fourier and LSM: the report's simplex converged on Fourier after ~400 evaluations "
+           f"(ch. 5.3.1); {BUDGETS['fourier']} is twice that, so a simplex that levels off there shows a flat tail "
+           "as long again, and the GA (population 80) gets 19 generations.",
+           "- **within one controller every method runs on exactly the same problem** (the library defaults "
+           "picked by the [tuning pass](#tuning-pass)); the problem of each controller, as stored with its runs:", ""]
+    for controller in c.controllers:
+        run = first.get(controller)
+        if run is not None:
+            ctl = dict(run.problem["controller"])
+            out.append(f"  - {controller}: `{json.dumps(ctl, sort_keys=True)}`; sim `{json.dumps(run.problem['sim'], sort_keys=True)}`")
+        else:
+            out.append(f"  - {controller}: no run yet")
+    out += ["", "Methods (*report* = as the report describes it; *ours* = a modgait variant):", "",
+            "| method | origin | optimiser and options (resolved, as stored with the runs) | what it is | "
+            "settings the report does not specify (what we use) |", "|---|---|---|---|---|"]
+    algos = {r.method: r.algorithm for r in data.runs if r.kind != "tuning"}
+    for name in c.methods:
+        m = METHODS[name]
+        resolved = algos.get(name)
+        shown = f"`{resolved['name']}` `{json.dumps(resolved.get('options', {}), sort_keys=True)}`" if resolved else \
+            f"`{m.describe()}`"
+        out.append(f"| `{name}` | {m.origin} | {shown} | {m.note} | {'; '.join(m.unspecified) or '—'} |")
+    return out + [""]
+
+
+def main_table(data: ReportData, stats: Sequence[CellStats]) -> list[str]:
+    bl = {r.controller: (body_length(r), duration(r)) for r in grid_runs(data)}
+    rows = ["| controller | method | origin | n | final best (m), mean ± std | min … max | held-out (m), mean ± std "
+            "| held-out speed (BL/s) | evals to 90 % of own final best, mean (per seed) |",
             "|---|---|---|---|---|---|---|---|---|"]
     for s in stats:
-        best = max(s.finals) if s.finals else None
-        held = f"{_fmt(s.held_out_mean)} ± {_fmt(s.held_out_std)}" if s.held_out else "—"
+        length, dur = bl.get(s.controller, (0.0, 1.0))
+        speed = s.held_out_mean / dur / length if s.held_out_mean is not None and length else None
+        e90 = s.evals_to_fraction(0.9)
         rows.append(
-            f"| {s.controller} | {s.method} | {s.n} | {_fmt(s.final_mean)} ± {_fmt(s.final_std)} "
-            f"| {_fmt(min(s.finals) if s.finals else None)} … {_fmt(best)} | {held} "
-            f"| {_fmt(speed_bl_s(best, duration_s, body_length_m), 3)} "
-            f"| {_fmt(s.half_own_mean, 0)} ({_evals(s.half_own)}) | {_evals(s.half_grid)} |"
-        )
-    return "\n".join(rows)
+            f"| {s.controller} | {s.method} | {METHODS[s.method].origin} | {s.n} | {_pm(s.final_mean, s.final_std)} "
+            f"| {_fmt(min(s.finals) if s.finals else None)} … {_fmt(max(s.finals) if s.finals else None)} "
+            f"| {_pm(s.held_out_mean, s.held_out_std) if s.held_out else '—'} | {_fmt(speed, 3)} "
+            f"| {_fmt(_mean(e90), 0)} ({', '.join('—' if v is None else str(v) for v in e90)}) |")
+    return ["## Final best and held-out scores", "",
+            "*Final best* = each run's best `fitness` (the min of its trials); the cell's mean is the mean over "
+            "its runs of that value. *Held-out* = that best vector evaluated again 3 times on trial seeds no run "
+            "used, each the min of 3 trials; per run the mean, then mean ± std over the cell's runs (the final "
+            "best is the luckiest of hundreds of noisy evaluations and biased upwards; the held-out score is not). "
+            "*Speed* = held-out mean / trial length / body length. Only finished runs count; the "
+            "[status](#status-of-the-grid) says which are missing.", "", *rows, ""]
 
 
-def split_stats(stats: Sequence[CellStats], c: GridConfig) -> tuple[list[CellStats], list[CellStats]]:
-    """(the main grid's cells, the push comparison's cells: the report's GA and the
-    alternatives on the push controller, at the grid budget and at the long-push budget)."""
-    base = [s for s in stats if s.method in c.methods and s.method not in PUSH_METHODS]
-    push = [s for s in stats if s.controller in c.push_controllers
-            and (s.method in ("ga", "cma-es") + PUSH_METHODS or "@" in s.method)]
-    if not any(s.method.split("@")[0] in PUSH_METHODS or "@" in s.method for s in push):
-        push = []
-    return base, push
+def _values(s: CellStats | None, held: bool) -> list[float]:
+    if s is None:
+        return []
+    return list(s.held_out) if held and len(s.held_out) == s.n else list(s.finals)
 
 
-def command_for(c: GridConfig, *, seeds: int | None = None, budget: int | None = None,
-                duration_s: float | None = None, server: str | None = None) -> str:
-    """The `modgait experiment` command line of a grid (or of a bigger variant of it)."""
-    seed_arg = str(seeds) if seeds is not None else (
-        str(len(c.seeds)) if c.seeds == tuple(range(len(c.seeds))) else ",".join(map(str, c.seeds)))
-    parts = ["modgait experiment", f"--controllers {','.join(c.controllers)}", f"--methods {','.join(c.methods)}",
-             f"--seeds {seed_arg}", f"--budget {budget or c.budget}",
-             f"--duration {duration_s or c.duration_s:g}", f"--trials {c.trials}"]
-    if c.push_methods:
-        parts.append("--push")
-    if c.long_push is not None:
-        parts.append(f"--long-push {c.long_push[0]} --long-push-methods {','.join(c.long_push[1])} "
-                     f"--long-push-seeds {len(c.long_push[2])}")
-    if server:
-        parts.append(f"--server {server}")
-    return " ".join(parts)
+def verdicts(data: ReportData, stats: Sequence[CellStats]) -> list[str]:
+    out = ["## The report's claims, tested", "",
+           f"Each verdict: a two-sided Mann-Whitney U test (scipy.stats.mannwhitneyu) of one value per run, "
+           f"\"ahead\" only at p < {ALPHA}, with the 95 % percentile-bootstrap interval of the difference of "
+           "means (10,000 resamples, seed 0). Scores are held-out where every run of both cells has one, else the "
+           "final best (said each time). With 5 runs a side the smallest possible two-sided p is 0.008; with 2, "
+           "0.33 — a cell with fewer than 5 seeds can rarely be separated.", ""]
+    ctrls = data.config.controllers
+
+    def line(claim: str, a: CellStats | None, b: CellStats | None, la: str, lb: str) -> str:
+        if a is None or b is None:
+            return f"- {claim}: **not tested yet** ({la if a is None else lb} has no finished run)."
+        held = len(a.held_out) == a.n and len(b.held_out) == b.n
+        cmp = compare(_values(a, held), _values(b, held))
+        what = "held-out" if held else "final best"
+        return (f"- {claim}: {la} {cmp.mean_a:.2f} m vs {lb} {cmp.mean_b:.2f} m ({what}) — "
+                f"**{cmp.verdict(la, lb)}** ({cmp.figures()}).")
+
+    out.append(f"**GA ends higher than the simplex** ({REPORT_CLAIMS['ga_vs_nm']}):")
+    out.append("")
+    for controller in ctrls:
+        out.append(line(controller, _cell(stats, controller, "ga-report"), _cell(stats, controller, "nm-report"),
+                        "ga-report", "nm-report"))
+    out += ["", f"**The simplex converges in fewer evaluations** ({REPORT_CLAIMS['nm_faster']}); evaluations until "
+            "the best so far reached 90 % of the run's own final best:", ""]
+    for controller in ctrls:
+        a, b = _cell(stats, controller, "nm-report"), _cell(stats, controller, "ga-report")
+        if a is None or b is None:
+            out.append(f"- {controller}: **not tested yet**.")
+            continue
+        xa = [v for v in a.evals_to_fraction(0.9) if v is not None]
+        xb = [v for v in b.evals_to_fraction(0.9) if v is not None]
+        cmp = compare(xa, xb)
+        if cmp.p is None or not cmp.significant:
+            verdict = cmp.verdict("nm-report", "ga-report")
+        else:
+            verdict = "nm-report needs fewer" if cmp.mean_a < cmp.mean_b else "nm-report needs more"
+        out.append(f"- {controller}: nm-report {cmp.mean_a:.0f} vs ga-report {cmp.mean_b:.0f} evaluations — "
+                   f"**{verdict}** ({cmp.figures('evaluations')}).")
+    best_per: dict[str, CellStats] = {}
+    for controller in ctrls:
+        mine = [s for s in stats if s.controller == controller and (s.held_out_mean or s.final_mean) is not None]
+        if mine:
+            best_per[controller] = max(mine, key=lambda s: (s.held_out_mean if s.held_out_mean is not None
+                                                            else s.final_mean) or 0.0)
+    out += ["", f"**The CPG learns best; Fourier and the LSM stay below it** ({REPORT_CLAIMS['cpg_best']}); "
+            "best cell of each controller (by held-out mean):", ""]
+    cpg = best_per.get("cpg")
+    for controller in ctrls:
+        if controller == "cpg":
+            continue
+        other = best_per.get(controller)
+        out.append(line(f"cpg vs {controller}", cpg, other,
+                        f"cpg/{cpg.method}" if cpg else "cpg", f"{controller}/{other.method}" if other else controller))
+    out += ["", "**Past the report: our variants against the report's GA** (same controller, problem and budget):", ""]
+    for controller in ctrls:
+        ref = _cell(stats, controller, "ga-report")
+        for method in data.config.methods:
+            if METHODS[method].origin == "ours":
+                s = _cell(stats, controller, method)
+                if s is not None or ref is not None:
+                    out.append(line(f"{controller}, {method}", s, ref, method, "ga-report"))
+    return out + [""]
 
 
-def render_markdown(r: ReportInput) -> str:
-    c = r.config
-    base, push = split_stats(r.stats, c)
-    out: list[str] = [
-        "# Results: models × learning methods on the quadruped",
-        "",
-        "Generated by `modgait experiment` (modgait/experiment/); do not edit by hand — rerun",
-        "the command instead. Every number below was measured by the runs listed here, through",
-        "the real task server (embedded SQLite) and `modgait worker` processes.",
-        "",
-        "## Setup",
-        "",
-        f"- robot `{c.robot}` (body length {r.body_length_m:.2f} m: the longest horizontal extent of",
-        "  its modules in the straight posture, used for speeds in body lengths per second, BL/s)",
-        f"- budget **{c.budget} evaluations** per run; one evaluation = the **minimum of {c.trials} trials**",
-        f"  of **{c.duration_s:g} s** simulated (after settling), each trial with its own randomised",
-        "  heading, friction, masses, torques and initial joint angles (docs/sim.md)",
-        f"- seeds per cell: {', '.join(str(s) for s in c.seeds)} (seed = optimiser seed = trial-seed root)",
-        *([("- controllers at the library defaults unless a method below says otherwise: "
-            + "; ".join(f"{k} {v}" for k, v in r.controller_defaults.items()))] if r.controller_defaults else []),
-        "- methods: " + "; ".join(f"`{m}` = {METHODS[m].describe()}"
-                                  for m in dict.fromkeys(c.methods + c.push_methods + (c.long_push[1] if c.long_push else ()))),
-        f"- machine: {r.machine.get('cpus')} CPUs ({r.machine.get('cpu_model')}), "
-        f"{r.machine.get('system')}, Python {r.machine.get('python')}; report written {r.machine.get('date')}",
-    ]
-    if r.wall_s is not None:
-        rate = r.evaluations / r.wall_s if r.wall_s > 0 else 0.0
-        out.append(f"- wall time while runs were active (union of each run's created → finished span, so "
-                   f"pauses between sittings do not count): {r.wall_s / 60:.1f} min "
-                   f"for {r.evaluations} evaluations ({r.evaluations * c.trials} trials): "
-                   f"{rate:.2f} evaluations/s, {rate * 3600:.0f} per hour, "
-                   f"{rate * c.trials * c.duration_s:.0f} simulated seconds per wall second "
-                   f"on {r.machine.get('cpus')} worker processes")
-    if r.trial_wall_s is not None:
-        out.append(f"- one {c.duration_s:g} s trial took {r.trial_wall_s:.2f} s of worker wall time on average "
-                   "(the best evaluation of every run), on a machine shared with other jobs")
-    if r.reference is not None:
-        ref, trials = r.reference
-        out.append(f"- yardstick: the hand-made CPG walk of docs/sim.md scores **{ref:.2f} m** as one evaluation "
-                   f"here (min of trials with seeds 0..{len(trials) - 1}: "
-                   + ", ".join(f"{t:.2f}" for t in trials)
-                   + f"), {_fmt(speed_bl_s(ref, c.duration_s, r.body_length_m), 3)} BL/s")
-    if r.missing:
-        out += ["", f"**Not finished when this report was written ({len(r.missing)} runs):** "
-                + ", ".join(f"`{n}`" for n in r.missing)
-                + ". Rerun the same command to complete them (finished runs are reused)."]
-    out += ["", "To reproduce or extend (same names: finished runs are reused, interrupted ones resumed):", "",
-            "```", r.command or command_for(c), "```", "",
-            "A larger grid on more workers (start `modgait server` and `modgait worker` on every machine "
-            "first), e.g.:", "", "```", command_for(c, seeds=5, budget=2000, duration_s=20.0,
-                                                   server="http://SERVER:8642") + " -j 12", "```", "",
-            "## Final best fitness and evaluations needed", "",
-            "Fitness = planar distance (m) the core travelled in one trial, minimum over the trials of "
-            "the best evaluation. *Held-out*: each run's best vector evaluated again "
-            f"{HELD_OUT_EVALUATIONS} times on trial seeds no run used, each again the minimum of {c.trials} "
-            "trials; the mean per run, then mean ± std over seeds. The final best is the luckiest of hundreds "
-            "of noisy evaluations and so biased upwards; the held-out score is not. *Evals to ½ own best*: evaluations until the best so far reached half of "
-            "that run's final best (how fast a method converges to what it finds). *Evals to ½ grid best*: "
-            "until it reached half of the best fitness of the whole grid (— = never).", "",
-            table(base, c.duration_s, r.body_length_m), ""]
-    out += ["## Learning curves", ""]
-    for controller, path in r.plots.items():
-        out += [f"![{controller}: best so far vs evaluations]({path})", ""]
-    if r.gifs:
-        out += ["## Best gait per controller", ""]
-        for controller, (path, fitness, run) in r.gifs.items():
-            speed = speed_bl_s(fitness, c.duration_s, r.body_length_m)
-            out += [f"**{controller}** — best evaluation {fitness:.2f} m in {c.duration_s:g} s, minimum of its "
-                    f"trials ({_fmt(speed, 3)} BL/s), run `{run}`; the GIF shows the trial that scored that "
-                    "minimum:", "", f"![{controller} best gait]({path})", ""]
-    if push:
-        shown = dict.fromkeys(s.method.split("@")[0] for s in push)
-        out += ["## Push past the report: other settings on the CPG, same budget", "",
-                "The tuned defaults come from a tuning pass (`python bench/tune_push.py`, on seeds 100-102, "
-                "disjoint from the seeds here; every candidate and its figures in [tuning.md](tuning.md)). "
-                "Methods compared:", ""]
-        out += [f"- `{m}` = {METHODS[m].describe()}" + (f": {METHODS[m].note}" if METHODS[m].note else "")
-                for m in shown if m in METHODS]
-        out += ["", "`method@N` rows ran with a budget of N evaluations instead of the grid's (720 = what the "
-                "report's GA needed to converge on its CPG, ch. 5.3.2).", "",
-                table(push, c.duration_s, r.body_length_m), ""]
-    out += ["## Comparison with the report (ch. 5.3)", ""]
-    comparison = comparison_lines(base, push, c, r.body_length_m)
-    out += comparison[:-2]  # the closing paragraph (blank line + text) goes after the yardstick
-    bests = [(max(s.finals), s) for s in r.stats if s.finals]
-    if r.reference is not None and bests:
-        top, cell = max(bests, key=lambda b: b[0])
-        out.append(f"- The best learned evaluation ({cell.method} + {cell.controller}, {top:.2f} m) "
-                   f"{'beats' if top > r.reference[0] else 'does not reach'} the hand-made CPG walk "
-                   f"({r.reference[0]:.2f} m) under the same min-of-{c.trials} scoring.")
-    out += comparison[-2:]
-    if r.quoted:
-        out += ["", "## What one machine does", ""]
-        for title, tab in r.quoted.items():
-            out += [title, "", tab, ""]
+def headline(data: ReportData) -> list[str]:
+    from modgait.experiment.machine import parse_iso
+
+    runs = [r for r in data.runs if r.kind == "headline"]
+    quote = REPORT_CLAIMS["headline"]
+    if not runs:
+        return ["## The report's headline experiment: 40 generations", "",
+                f"Not run yet. The report: {quote}.", ""]
+    r = runs[0]
+    a, b = parse_iso(r.meta.get("created_at")), parse_iso(r.meta.get("updated_at"))
+    wall = (b - a).total_seconds() if a and b else None
+    workers = r.meta.get("workers", [])
+    done = len(r.fitness)
+    state = "finished" if r.finished else f"**not finished** ({done} of {r.budget} evaluations so far)"
+    speed = r.held_out_mean / duration(r) / body_length(r) if r.held_out_mean is not None else None
+    wall_txt = f"{wall / 60:.1f} min ({wall / 3600:.2f} h) wall" if wall is not None else "an unknown wall time"
+    return ["## The report's headline experiment: 40 generations", "",
+            f"- {HEADLINE_GENERATIONS} generations of the report's GA (`ga-report`) on the quadruped's CPG, "
+            f"{r.budget} evaluations of the min of {r.trials_per_evaluation} trials of {duration(r):g} s, through "
+            f"`modgait server` + `modgait worker` on this machine's {data.machine.get('cpus', '?')} cores "
+            f"({len(workers)} worker process id(s)): **{wall_txt}**, {state} — the report, {quote}",
+            f"- run `{r.name}`: best evaluation {_fmt(r.best)} m; held-out {_fmt(r.held_out_mean)} m "
+            f"({_fmt(speed, 3)} body lengths/s).", ""]
+
+
+def tuning_section(data: ReportData) -> list[str]:
+    t = data.tuning
+    tc = data.tuning_config
+    out = ["## Tuning pass", "",
+           f"One procedure for every controller: four candidate settings of its frequency (range) and, where it has "
+           f"one, its scale parameter; each candidate runs `{tuning_cells(tc)[0].method if tuning_cells(tc) else 'random'}` "
+           f"search for {tc.budget} evaluations (min of {tc.trials} trials of {tc.duration_s:g} s) on each tuning "
+           f"seed {', '.join(map(str, tc.seeds))}, through the same server and workers as the grid; then each run's "
+           f"best vector is scored on held-out trial seeds. Rule: {t.get('rule', '—')}. The winners are the library "
+           "defaults (docs/sim.md; tests/sim/test_tuned_defaults.py pins them) and so the problem of every grid cell. "
+           "Random search is the tuning method because it is none of the compared learners (at this budget every "
+           "population method would still be in its random first generation anyway).", "",
+           "| controller | candidate | settings | seeds done | final best (m), mean | held-out (m), per seed | "
+           "held-out mean (m) | winner |", "|---|---|---|---|---|---|---|---|"]
+    for controller, entry in (t.get("controllers") or {}).items():
+        for c in entry["candidates"]:
+            fb = sum(c["final_best"]) / len(c["final_best"]) if c["final_best"] else None
+            out.append(f"| {controller} | `{c['tag']}` | `{json.dumps(c['settings'], sort_keys=True)}` "
+                       f"| {', '.join(map(str, c['seeds']))} | {_fmt(fb)} | {', '.join(f'{h:.2f}' for h in c['held_out'])} "
+                       f"| {_fmt(c['held_out_mean'])} | {'**yes**' if entry['winner'] == c['tag'] else ''} |")
+    if not t.get("controllers"):
+        out.append("| — | not run yet | | | | | | |")
+    return out + [""]
+
+
+def deviations() -> list[str]:
+    rows = ["| topic | the report says (chapter: words) | modgait does | why |", "|---|---|---|---|"]
+    rows += [f"| {d['topic']} | {d['report']} | {d['ours']} | {d['why']} |" for d in DEVIATIONS]
+    return ["## Deviations from the report's models and methods", "",
+            "Every difference we know of, in one table. Quotes are the report's words "
+            "(*Learning walking skills for modular robots*, chapters 3-5).", "", *rows, ""]
+
+
+def runs_list(data: ReportData) -> list[str]:
+    used = {c.name for c in cells(data.config)} | {c.name for c in tuning_cells(data.tuning_config)}
+    rows = ["| run | kind | status | evaluations | best (m) | held-out (m) | used in |", "|---|---|---|---|---|---|---|"]
+    for r in sorted(data.runs, key=lambda r: (r.kind, r.name)):
+        where = {"grid": "main table, verdicts", "headline": "headline", "tuning": "tuning table"}.get(r.kind, "")
+        if r.name not in used:
+            where = "**left out**: not in the planned grid of this report"
+        elif not r.finished:
+            where = "left out of tables until finished (counted in the status)"
+        rows.append(f"| `{r.name}` | {r.kind} | {r.status} | {len(r.fitness)} | {_fmt(r.best)} "
+                    f"| {_fmt(r.held_out_mean)} | {where} |")
+    return ["## Every run in the data", "", "Every run in `experiments/evaluations.jsonl.gz`, and where it is used. "
+            "The grids of earlier sessions (10 s trials, a separate report-era CPG range for the report's GA, "
+            "250-evaluation cells; in the git history before the committed evaluations) are superseded and used "
+            "nowhere here: their problems differ from this grid's and their evaluations were never committed, so "
+            "none of their figures could be recomputed.", "", *rows, ""]
+
+
+def reproduce(data: ReportData) -> list[str]:
+    c = data.config
+    return ["## Reproduce", "",
+            "Rewrite this file from the committed data (no simulation, no server):", "",
+            "```", REPORT_COMMAND, "```", "",
+            "Continue or redo the measurements (a server and workers, then the runs, then the export; finished runs "
+            "are reused, interrupted ones resumed):", "",
+            "```",
+            "modgait server --port 8642 --data-dir RUN_DATA &",
+            "modgait worker --server http://127.0.0.1:8642 --procs 2 &",
+            "modgait experiment run --tuning --server http://127.0.0.1:8642",
+            f"modgait experiment run --server http://127.0.0.1:8642 --seeds {len(c.seeds)} -j 3",
+            "modgait experiment export --server http://127.0.0.1:8642 --tuning --to experiments/",
+            REPORT_COMMAND, "```", ""]
+
+
+def render_markdown(data: ReportData) -> str:
+    stats = main_stats(data)
+    out = ["# Results: models × learning methods on the quadruped (the report's ch. 5.3, redone)", "",
+           f"Generated by `{REPORT_COMMAND}` from the committed files `experiments/evaluations.jsonl.gz`, "
+           "`experiments/runs.json`, `experiments/held-out.jsonl` and `experiments/tuning.json` only; do not edit by "
+           "hand. Every number below recomputes from them with that one command.", ""]
+    out += provenance(data) + status(data) + headline(data) + setup(data) + main_table(data, stats)
+    out += verdicts(data, stats)
+    if data.plots:
+        out += ["## Learning curves", ""]
+        for title, path in data.plots.items():
+            out += [f"![{title}]({path})", ""]
+    out += tuning_section(data) + deviations() + runs_list(data) + reproduce(data)
     return "\n".join(out).rstrip() + "\n"
 
 
-def write_results(client: ApiClient, config: GridConfig, report_path: Path, out_dir: Path, *,
-                  gifs: bool = True, validate: bool = True, info: dict[str, Any] | None = None) -> Path:
-    from modgait.experiment.aggregate import body_length_m, busy_seconds
-    from modgait.experiment.collect import collect
-    from modgait.experiment.machine import machine_info, parse_iso, quote_table
-    from modgait.experiment.plots import learning_curves
+def write_report(directory: Path, report_path: Path, config: GridConfig | None = None,
+                 tuning_config: TuningConfig | None = None, *, plots: bool = True) -> Path:
+    """Read the committed files in `directory`, write tuning.json there and the report."""
+    from modgait.experiment import dataset
+    from modgait.experiment.tuning import summarise
 
-    info = info or {}
-    grid = cells(config)
-    got = collect(client, grid, lambda cell: label(cell, config))
-    if validate:
-        from modgait.experiment.validate import held_out_means
+    runs = dataset.load(directory)
+    config = config or _config_from(runs)
+    tuning_config = tuning_config or TuningConfig(duration_s=config.duration_s)
+    data = ReportData(config, tuning_config, runs, dataset.read_meta(directory).get("machine", {}))
+    data.tuning = summarise(runs, tuning_config.seeds)
+    (directory / dataset.TUNING).write_text(json.dumps(data.tuning, indent=1, sort_keys=True) + "\n")
+    if plots:
+        from modgait.experiment.plots import learning_curves
 
-        runs = [h for h in got.histories if h.best_params is not None and h.problem is not None]
-        means = held_out_means([(h.run_id, h.seed, h.problem, h.best_params) for h in runs],  # type: ignore[misc]
-                               out_dir / "held-out.json", trials=config.trials)
-        for h in runs:
-            h.held_out = means.get(h.run_id)
-    order = {(ctl, m): k for k, (ctl, m) in enumerate(
-        (ctl, m) for ctl in config.controllers for m in config.methods + config.push_methods)}
-    # "half of the grid's best" refers to the main grid only (not the longer push runs)
-    base_bests = [h.best for h in got.histories if h.method in config.methods and h.best is not None]
-    stats = sorted(cell_stats(got.histories, max(base_bests) if base_bests else None), key=lambda s: order.get((s.controller, s.method), len(order)))
-    problem = grid[0].problem()
-    r = ReportInput(config, stats, body_length_m(problem), machine_info(),
-                    missing=[c.name for c in got.missing], command=info.get("command", ""))
-    from sim.problem import parse_problem
-
-    for controller in config.controllers:
-        spec = parse_problem(Cell(controller, "ga", 0, 1, config.duration_s, config.trials, config.robot).problem())
-        settings = spec.controller.model_dump(mode="json")  # type: ignore[union-attr]
-        settings.pop("type", None)
-        r.controller_defaults[controller] = settings
-    if "cpg" in config.controllers:
-        r.reference = _reference(Cell("cpg", "ga", 0, config.budget, config.duration_s, config.trials,
-                                      config.robot).problem(), config.trials)
-    spans = [(parse_iso(a), parse_iso(b)) for a, b in got.spans]
-    known = [(a.timestamp(), b.timestamp()) for a, b in spans if a and b]
-    if known:
-        r.wall_s = busy_seconds(known)
-    r.evaluations = sum(len(h.fitness) for h in got.histories)
-    walls = [w for h in got.histories for w in h.trial_wall_s]
-    r.trial_wall_s = sum(walls) / len(walls) if walls else None
-    rel = Path(os.path.relpath(out_dir, report_path.parent))
-    base, push = split_stats(stats, config)
-    for controller in config.controllers:
-        mine = [s for s in base if s.controller == controller]
-        if mine:
-            learning_curves(controller, mine, out_dir / f"curves-{controller}.png")
-            r.plots[controller] = str(rel / f"curves-{controller}.png")
-    if push:
-        pc = config.push_controllers[0]
-        learning_curves(pc, [s for s in push if s.controller == pc], out_dir / f"curves-{pc}-push.png",
-                        title=f"quadruped, {pc}: the report's GA vs other settings (mean over seeds)")
-        r.plots[f"{pc} (push)"] = str(rel / f"curves-{pc}-push.png")
-    if gifs:
+        rel = Path(os.path.relpath(directory, report_path.parent))
+        stats = main_stats(data)
         for controller in config.controllers:
-            best = _best_run([h for h in got.histories if h.controller == controller])
-            if best is None or best.best_params is None:
-                continue
-            path = out_dir / f"best-{controller}.gif"
-            _render(best.problem or problem, best, path)
-            r.gifs[controller] = (str(rel / path.name), float(best.best or 0.0), best.name)
-    root = Path(__file__).resolve().parents[2]
-    sim_table = quote_table(root / "docs" / "sim.md", "Speed")
-    if sim_table:
-        r.quoted["Simulation throughput, quoted from docs/sim.md (`python bench/sim_speed.py`, "
-                 "20 s quadruped trials):"] = sim_table
-    e2e = quote_table(root / "docs" / "workers.md", "end-to-end") or quote_table(root / "docs" / "workers.md",
-                                                                                "overhead")
-    if e2e:
-        r.quoted["Server overhead, quoted from docs/workers.md (`python bench/end_to_end.py`):"] = e2e
+            mine = [s for s in stats if s.controller == controller]
+            if mine:
+                path = directory / f"curves-{controller}.png"
+                learning_curves(controller, mine, path)
+                data.plots[f"{controller}: best so far vs evaluations"] = str(rel / path.name)
     report_path.parent.mkdir(parents=True, exist_ok=True)
-    report_path.write_text(render_markdown(r))
+    report_path.write_text(render_markdown(data))
     return report_path
 
 
-def _reference(problem: dict[str, Any], trials: int) -> tuple[float, list[float]]:
-    """The hand-made four-beat CPG walk of docs/sim.md (sim.gaits): a yardstick for what
-    the learned gaits reach."""
-    import sim
-    from sim.gaits import quadruped_cpg_walk
-
-    walk = quadruped_cpg_walk(sim.parse_problem(problem).controller)  # type: ignore[union-attr]
-    fitness, results = sim.evaluate_min(problem, walk, seeds=list(range(trials)))
-    return float(fitness), [float(t.fitness) for t in results]
-
-
-def _best_run(histories: Sequence[RunHistory]) -> RunHistory | None:
-    ranked = [h for h in histories if h.best is not None]
-    return max(ranked, key=lambda h: h.best or 0.0) if ranked else None
-
-
-def scoring_trial_seed(run: RunHistory) -> int:
-    """The seed of the best evaluation's lowest trial: the one its min-of-N fitness is."""
-    scored = [(f, s) for f, s in zip(run.best_trial_fitness, run.best_trial_seeds, strict=False)
-              if f is not None]
-    if scored:
-        return min(scored)[1]
-    return run.best_trial_seeds[0] if run.best_trial_seeds else 0
-
-
-def _render(problem: dict[str, Any], run: RunHistory, path: Path) -> None:
-    import sim
-
-    seed = scoring_trial_seed(run)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    # small and short enough to commit: 240x180, 8 frames per simulated second
-    sim.render_gif(problem, run.best_params or [], seed, path, width=240, height=180, fps=8.0)
-    log.info("rendered %s (run %s, seed %d)", path, run.run_id, seed)
+def _config_from(runs: Sequence[Run]) -> GridConfig:
+    """The planned grid of the data: the default grid at the trial length the runs used."""
+    durations = {duration(r) for r in runs if r.kind != "tuning"}
+    return GridConfig(duration_s=durations.pop()) if len(durations) == 1 else GridConfig()

@@ -7,14 +7,13 @@ gives an unbiased figure of what the learned gait does; the report shows both. T
 held-out score is on the runs' own scale: the mean of ``HELD_OUT_EVALUATIONS`` fresh
 evaluations, each the minimum of the run's trials per evaluation.
 
-Results are cached in a JSON file keyed by run id and params, so rewriting the report
-does not simulate again; the trials run in a local process pool (sim is pure and
-deterministic, so the cache can never go stale for the same key).
+The records are kept in experiments/held-out.jsonl (committed), so the report reads them
+and never simulates; the trials run in a local process pool (sim is pure and
+deterministic, so a record can never go stale for the same run and params).
 """
 
 from __future__ import annotations
 
-import hashlib
 import json
 import logging
 import os
@@ -47,11 +46,6 @@ def held_out_score(fitness: Sequence[float], trials_per_evaluation: int) -> floa
     return statistics.fmean(min(fitness[k : k + n]) for k in range(0, len(fitness), n))
 
 
-def _key(run_id: str, params: Sequence[float], problem: dict[str, Any], trials: int, evaluations: int) -> str:
-    blob = json.dumps([list(map(float, params)), problem, trials, evaluations], sort_keys=True)
-    return f"{run_id}:{hashlib.sha256(blob.encode()).hexdigest()[:16]}"
-
-
 def trial_fitness(args: tuple[dict[str, Any], list[float], int]) -> float:
     """One trial's fitness from (problem, params, seed): a picklable pool task."""
     from sim import evaluate
@@ -60,38 +54,58 @@ def trial_fitness(args: tuple[dict[str, Any], list[float], int]) -> float:
     return float(evaluate(problem, params, seed).fitness)
 
 
-def held_out_means(
+def read_held_out(path: Path) -> dict[str, dict[str, Any]]:
+    """experiments/held-out.jsonl: one record per run, by run name."""
+    if not path.exists():
+        return {}
+    out: dict[str, dict[str, Any]] = {}
+    for line in path.read_text().splitlines():
+        if line.strip():
+            record = json.loads(line)
+            out[record["run"]] = record
+    return out
+
+
+def write_held_out(path: Path, records: dict[str, dict[str, Any]]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text("".join(json.dumps(records[k], sort_keys=True) + "\n" for k in sorted(records)))
+
+
+def held_out(
     items: Sequence[tuple[str, int, dict[str, Any], Sequence[float]]],
-    cache_path: Path | None = None,
+    path: Path,
     *,
     trials: int = 3,
     evaluations: int = HELD_OUT_EVALUATIONS,
     procs: int | None = None,
-) -> dict[str, float]:
-    """Held-out score per run (see `held_out_score`): items are (run id, run seed, problem,
-    best params); `trials` is the runs' trials per evaluation."""
-    cache: dict[str, float] = {}
-    if cache_path is not None and cache_path.exists():
-        cache = {k: float(v) for k, v in json.loads(cache_path.read_text()).items()}
-    out: dict[str, float] = {}
-    todo: list[tuple[str, str, list[tuple[dict[str, Any], list[float], int]]]] = []
-    for run_id, seed, problem, params in items:
-        key = _key(run_id, params, problem, trials, evaluations)
-        if key in cache:
-            out[run_id] = cache[key]
-        else:
-            seeds = held_out_seeds(seed, trials * evaluations)
-            jobs = [(problem, [float(x) for x in params], s) for s in seeds]
-            todo.append((run_id, key, jobs))
+) -> dict[str, dict[str, Any]]:
+    """Held-out records of runs (items: run name, run seed, problem, best params), kept in
+    `path` (JSON lines ``{"run", "params", "scores", ...}``; scores = the `evaluations`
+    held-out min-of-`trials` values). A run already there with the same params is not
+    simulated again (sim is deterministic in problem, params and seed). The trials run
+    in a local process pool, which each record says (``computed_on``)."""
+    records = read_held_out(path)
+    todo: list[tuple[str, int, dict[str, Any], list[float]]] = []
+    for run, seed, problem, params in items:
+        vec = [float(x) for x in params]
+        old = records.get(run)
+        if old is None or old["params"] != vec or old.get("trials_per_evaluation") != trials \
+                or len(old["scores"]) != evaluations:
+            todo.append((run, int(seed), problem, vec))
     if todo:
+        n = procs or os.cpu_count() or 1
         per_run = trials * evaluations
-        log.info("held-out re-evaluation of %d runs x %d trials", len(todo), per_run)
-        flat = [job for _, _, jobs in todo for job in jobs]
-        with ProcessPoolExecutor(max_workers=procs or os.cpu_count() or 1) as pool:
-            fits = list(pool.map(trial_fitness, flat, chunksize=trials))
-        for k, (run_id, key, _) in enumerate(todo):
-            out[run_id] = cache[key] = held_out_score(fits[k * per_run : (k + 1) * per_run], trials)
-        if cache_path is not None:
-            cache_path.parent.mkdir(parents=True, exist_ok=True)
-            cache_path.write_text(json.dumps(cache, indent=0, sort_keys=True) + "\n")
-    return out
+        log.info("held-out re-evaluation of %d runs x %d trials on %d local processes", len(todo), per_run, n)
+        jobs = [(problem, vec, s) for _, seed, problem, vec in todo for s in held_out_seeds(seed, per_run)]
+        with ProcessPoolExecutor(max_workers=n) as pool:
+            fits = list(pool.map(trial_fitness, jobs, chunksize=trials))
+        for k, (run, seed, _problem, vec) in enumerate(todo):
+            mine = fits[k * per_run:(k + 1) * per_run]
+            records[run] = {
+                "run": run, "params": vec, "seed": seed, "trials_per_evaluation": trials,
+                "trial_seeds": held_out_seeds(seed, per_run), "trial_fitness": mine,
+                "scores": [min(mine[i:i + trials]) for i in range(0, per_run, trials)],
+                "computed_on": f"local process pool ({n} processes, sim.evaluate in-process, no server)",
+            }
+        write_held_out(path, records)
+    return {run: records[run] for run, *_ in items}

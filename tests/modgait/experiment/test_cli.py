@@ -3,27 +3,33 @@ from click.testing import CliRunner
 from modgait.cli import main
 
 
-def test_help_lists_the_grid_options():
+def test_help_lists_the_subcommands_and_their_options():
     result = CliRunner().invoke(main, ["experiment", "--help"])
     assert result.exit_code == 0
-    for option in ("--server", "--budget", "--duration", "--seeds", "--push", "--report-only", "--concurrency"):
+    for sub in ("run", "export", "report"):
+        assert sub in result.output
+    result = CliRunner().invoke(main, ["experiment", "run", "--help"])
+    for option in ("--server", "--seeds", "--duration", "--tuning", "--concurrency", "--methods"):
         assert option in result.output
+    result = CliRunner().invoke(main, ["experiment", "report", "--help"])
+    assert "--from" in result.output and "--out" in result.output
 
 
-def test_bad_method_and_seeds_are_usage_errors():
-    result = CliRunner().invoke(main, ["experiment", "--methods", "ga,pso", "--report-only"])
+def test_bad_method_and_seeds_are_usage_errors(tmp_path):
+    result = CliRunner().invoke(main, ["experiment", "report", "--from", str(tmp_path), "--methods", "ga,pso"])
     assert result.exit_code == 2 and "pso" in result.output
-    result = CliRunner().invoke(main, ["experiment", "--seeds", "x", "--report-only"])
+    result = CliRunner().invoke(main, ["experiment", "run", "--seeds", "x"])
     assert result.exit_code == 2
 
 
-def test_report_only_on_an_empty_server_lists_every_run_as_missing(server, tmp_path):
-    report = tmp_path / "results.md"
-    result = CliRunner().invoke(main, ["experiment", "--server", server, "--report-only", "--no-gif",
-                                       "--controllers", "cpg", "--methods", "ga,random", "--seeds", "1",
-                                       "--budget", "20", "--report", str(report), "--out-dir", str(tmp_path)])
+def test_report_on_empty_data_lists_every_planned_cell_as_still_to_run(tmp_path):
+    out = tmp_path / "results.md"
+    result = CliRunner().invoke(main, ["experiment", "report", "--from", str(tmp_path), "--out", str(out),
+                                       "--controllers", "cpg", "--methods", "ga-report,random", "--seeds", "5",
+                                       "--duration", "20", "--no-plots"])
     assert result.exit_code == 0, result.output
-    md = report.read_text()
-    assert "Not finished when this report was written (2 runs)" in md
-    assert "`cmp-quadruped-cpg-ga-s0-b20-d10-t3`" in md
-    assert "modgait experiment --controllers cpg --methods ga,random --seeds 1 --budget 20" in md
+    md = out.read_text()
+    assert "**The grid is not complete.**" in md
+    assert "| cpg | ga-report | 720 | 0 (—) | 5 | — |" in md and "| cpg | random | 720 | 0 (—) | 5 | — |" in md
+    assert "| cpg | ga-report (40gen) | 984 | 0 (—) | 1 | — |" in md
+    assert (tmp_path / "tuning.json").exists()

@@ -1,64 +1,103 @@
 import pytest
 
-from modgait.experiment.grid import BASE_METHODS, METHODS, Cell, GridConfig, cells
+from modgait.experiment.grid import (
+    BUDGETS,
+    GRID_SEEDS,
+    METHODS,
+    TUNING_CANDIDATES,
+    TUNING_SEEDS,
+    Cell,
+    GridConfig,
+    TuningConfig,
+    cells,
+    generations_budget,
+    headline_cell,
+    tuning_cells,
+)
 from sim.problem import parse_problem
 from taskmanager.optimisers import make_optimiser
 
 
-def test_default_grid_is_controllers_x_methods_x_seeds_with_unique_stable_names():
-    config = GridConfig(seeds=(0, 1))
+def test_default_grid_runs_every_method_on_one_problem_per_controller():
+    config = GridConfig(duration_s=20.0)
     grid = cells(config)
-    assert len(grid) == 3 * 4 * 2
+    assert grid[0] == headline_cell(config)  # the headline run first
+    main = [c for c in grid if not c.tag]
+    assert len(main) == 3 * len(METHODS) * len(GRID_SEEDS) and len(GRID_SEEDS) >= 5
     names = [c.name for c in grid]
     assert len(set(names)) == len(names)
-    assert names == [c.name for c in cells(GridConfig(seeds=(0, 1)))]
-    assert grid[0].name == "cmp-quadruped-fourier-ga-s0-b300-d10-t3"
-    # seed-major: every cell's seed 0 comes before any seed 1
-    assert {c.seed for c in grid[:12]} == {0}
+    for controller in ("cpg", "fourier", "lsm"):
+        mine = [c for c in main if c.controller == controller]
+        # same problem and budget for every method of a controller: no per-method settings
+        assert len({str(parse_problem(c.problem()).model_dump(mode="json")) for c in mine}) == 1
+        assert {c.budget for c in mine} == {BUDGETS[controller]}
+    assert BUDGETS["cpg"] == 720 and BUDGETS["fourier"] >= 400 and BUDGETS["lsm"] >= 400
+
+
+def test_cells_run_the_report_ga_and_cma_es_first_over_all_seeds():
+    grid = [c for c in cells(GridConfig(duration_s=20.0, seeds=(0, 1))) if not c.tag]
+    assert [(c.controller, c.method, c.seed) for c in grid[:4]] == [
+        ("cpg", "ga-report", 0), ("cpg", "cma-es", 0), ("cpg", "ga-report", 1), ("cpg", "cma-es", 1)]
+    assert grid[0].name == "cmp-quadruped-cpg-ga-report-s0-b720-d20-t3"
+
+
+def test_the_report_methods_are_the_reports_and_labelled_so():
+    assert METHODS["ga-report"].origin == "report" and METHODS["nm-report"].origin == "report"
+    assert METHODS["ga-report"].options == {"min_sigma": 0.0, "elitism": 0}
+    assert METHODS["nm-report"].options == {"speculative": False}
+    assert METHODS["nm-spec"].options == {"speculative": True}
+    assert {k for k, m in METHODS.items() if m.origin == "ours"} == {"cma-es", "ga-floor", "nm-spec", "random"}
+    assert METHODS["ga-report"].unspecified and METHODS["nm-report"].unspecified
+
+
+def test_headline_is_40_generations_of_the_report_ga():
+    config = GridConfig(duration_s=20.0)
+    cell = headline_cell(config)
+    assert cell.method == "ga-report" and cell.controller == "cpg" and cell.tag == "40gen"
+    # 12 CPG parameters: population 48, then 24 children per generation
+    assert cell.budget == generations_budget(cell.problem(), "ga-report", 40) == 48 + 39 * 24
+    assert "-cpg-40gen-ga-report-s0-b984-" in cell.name
 
 
 def test_name_encodes_everything_that_changes_a_result():
-    a = Cell("cpg", "ga", 0, 300, 10.0, 3, "quadruped")
-    for other in (Cell("cpg", "ga", 1, 300, 10.0, 3, "quadruped"), Cell("cpg", "ga", 0, 301, 10.0, 3, "quadruped"),
-                  Cell("cpg", "ga", 0, 300, 7.5, 3, "quadruped"), Cell("cpg", "ga", 0, 300, 10.0, 1, "quadruped"),
-                  Cell("lsm", "ga", 0, 300, 10.0, 3, "quadruped"), Cell("cpg", "ga-report", 0, 300, 10.0, 3, "quadruped")):
+    a = Cell("cpg", "ga-report", 0, 300, 10.0, 3, "quadruped")
+    for other in (Cell("cpg", "ga-report", 1, 300, 10.0, 3, "quadruped"),
+                  Cell("cpg", "ga-report", 0, 301, 10.0, 3, "quadruped"),
+                  Cell("cpg", "ga-report", 0, 300, 7.5, 3, "quadruped"),
+                  Cell("cpg", "ga-report", 0, 300, 10.0, 1, "quadruped"),
+                  Cell("lsm", "ga-report", 0, 300, 10.0, 3, "quadruped"),
+                  Cell("cpg", "nm-report", 0, 300, 10.0, 3, "quadruped"),
+                  Cell("cpg", "ga-report", 0, 300, 10.0, 3, "quadruped", tag="x")):
         assert other.name != a.name
-    assert Cell("cpg", "ga", 0, 300, 7.5, 3, "quadruped").name.endswith("-d7p5-t3")
-
-
-def test_push_variants_are_added_on_the_cpg_only():
-    grid = cells(GridConfig(seeds=(0,), push_methods=("ga-report", "cma-es-tuned")))
-    extra = grid[12:]
-    assert [(c.controller, c.method) for c in extra] == [("cpg", "ga-report"), ("cpg", "cma-es-tuned")]
+    assert Cell("cpg", "ga-report", 0, 300, 7.5, 3, "quadruped").name.endswith("-d7p5-t3")
 
 
 def test_every_spec_is_a_valid_run_with_valid_options():
-    for cell in cells(GridConfig(seeds=(0,), push_methods=("ga-report", "cma-es-tuned"))):
+    for cell in cells(GridConfig(seeds=(0,), duration_s=20.0)) + tuning_cells(TuningConfig(seeds=(100,))):
         spec = cell.spec()
         problem = parse_problem(spec["problem"])
-        assert problem.model_dump(mode="json")["sim"]["duration_s"] == 10.0
-        assert spec["budget"]["max_evaluations"] == 300 and spec["trials"] == 3 and spec["aggregate"] == "min"
-        assert spec["seed"] == 0 and spec["name"] == cell.name
+        assert spec["trials"] == 3 and spec["aggregate"] == "min" and spec["name"] == cell.name
         make_optimiser(spec["algorithm"]["name"], problem.dimension, 0, spec["algorithm"]["options"])
-    assert set(BASE_METHODS) <= set(METHODS)
 
 
-@pytest.mark.parametrize("kw", [{"controllers": ("snake",)}, {"methods": ("pso",)}, {"budget": 0},
+def test_tuning_gives_every_controller_the_same_effort_on_other_seeds():
+    config = TuningConfig(duration_s=20.0)
+    grid = tuning_cells(config)
+    assert not set(TUNING_SEEDS) & set(GRID_SEEDS)
+    for controller, candidates in TUNING_CANDIDATES.items():
+        mine = [c for c in grid if c.controller == controller]
+        assert len(candidates) == 4 and len(mine) == 4 * len(TUNING_SEEDS)
+        assert {c.budget for c in mine} == {config.budget} and {c.method for c in mine} == {"random"}
+        # a candidate's settings are in its problem
+        for c in mine:
+            assert parse_problem(c.problem()).controller.model_dump() | dict(c.settings) == \
+                parse_problem(c.problem()).controller.model_dump()
+    with pytest.raises(ValueError, match="grid seeds"):
+        TuningConfig(seeds=(0, 100))
+
+
+@pytest.mark.parametrize("kw", [{"controllers": ("snake",)}, {"methods": ("pso",)}, {"budgets": (("cpg", 0),)},
                                 {"seeds": ()}, {"duration_s": 0.0}])
 def test_bad_grids_are_refused(kw):
     with pytest.raises(ValueError):
         GridConfig(**kw)
-
-
-def test_long_push_cells_run_at_their_own_budget_and_are_labelled_with_it():
-    from modgait.experiment.grid import label
-
-    config = GridConfig(seeds=(0,), budget=250, push_methods=("ga-report",),
-                        long_push=(720, ("ga-report", "cma-es"), (0, 1)))
-    grid = cells(config)
-    long = [c for c in grid if c.budget == 720]
-    assert [(c.method, c.seed) for c in long] == [("ga-report", 0), ("cma-es", 0), ("ga-report", 1), ("cma-es", 1)]
-    assert all(c.controller == "cpg" and c.name.endswith("-b720-d10-t3") for c in long)
-    assert label(long[1], config) == "cma-es@720" and label(grid[0], config) == "ga"
-    # the grid's own cells keep their names whatever push settings are added
-    assert [c.name for c in grid[:12]] == [c.name for c in cells(GridConfig(seeds=(0,), budget=250))]

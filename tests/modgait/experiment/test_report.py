@@ -1,126 +1,132 @@
-from modgait.experiment.aggregate import RunHistory, cell_stats
-from modgait.experiment.grid import GridConfig
-from modgait.experiment.machine import quote_table
-from modgait.experiment.report import ReportInput, command_for, render_markdown, speed_bl_s
+"""docs/results.md from committed data alone: synthetic runs written as the export writes
+them (no server, no simulation), then the report read back."""
 
-MACHINE = {"cpus": "2", "cpu_model": "Test CPU", "system": "Linux", "python": "3.11", "date": "2026-01-01 00:00 UTC"}
+import json
+
+import pytest
+
+from modgait.experiment import dataset
+from modgait.experiment.grid import GridConfig, TuningConfig, cells, tuning_cells
+from modgait.experiment.report import REPORT_COMMAND, write_report
+from modgait.experiment.validate import write_held_out
+from sim.problem import parse_problem
+from taskmanager.driver import resolved_options
+
+CONFIG = GridConfig(controllers=("cpg", "fourier"), methods=("ga-report", "cma-es", "nm-report"),
+                    seeds=(0, 1, 2, 3, 4), duration_s=20.0)
+TUNING = TuningConfig(controllers=("cpg", "fourier"), seeds=(100, 101), budget=4, duration_s=20.0)
 
 
-def _runs():
+def lines(cell, fitness, kind="grid"):
+    problem = parse_problem(cell.problem()).model_dump(mode="json")
+    dim = parse_problem(problem).dimension
     out = []
-    table = {  # (controller, method): per-seed fitness histories
-        ("cpg", "ga"): [[1.0, 2.0, 6.0], [1.0, 5.0, 4.0]],
-        ("cpg", "nelder-mead"): [[3.0, 3.0, 3.0], [2.0, 2.0, 2.0]],
-        ("fourier", "ga"): [[1.0, 1.0, 2.0], [1.0, 1.5, 1.5]],
-        ("fourier", "nelder-mead"): [[1.0, 1.0, 1.0], [0.5, 1.0, 1.0]],
-        ("cpg", "ga-report"): [[1.0, 2.0, 2.0], [1.0, 1.0, 2.0]],
-        ("cpg", "cma-es-tuned"): [[1.0, 4.0, 8.0], [2.0, 6.0, 6.0]],
-    }
-    for (controller, method), seeds in table.items():
-        for seed, fitness in enumerate(seeds):
-            out.append(RunHistory(f"{controller}-{method}-{seed}", controller, method, seed, fitness))
+    for k, f in enumerate(fitness):
+        out.append({
+            "run": cell.name, "kind": kind, "controller": cell.controller, "method": cell.method, "origin": "x",
+            "seed": cell.seed, "budget": cell.budget, "robot": cell.robot, "tag": cell.tag,
+            "settings": dict(cell.settings), "problem": problem,
+            "algorithm": {"name": cell.algorithm, "options": resolved_options(cell.algorithm, cell.options)},
+            "trials_per_evaluation": 3, "index": k, "generation": 0, "status": "done",
+            "params": [round(k / 100, 3)] * dim, "fitness": f,
+            "trials": [{"seed": 10 * k + t, "fitness": f + 0.1 * t, "wall_time_s": 0.3, "worker_id": "h-1-0"}
+                       for t in range(3)],
+        })
     return out
 
 
-def _input(**kw):
-    config = GridConfig(controllers=("fourier", "cpg"), methods=("ga", "nelder-mead"), seeds=(0, 1), budget=3,
-                        push_methods=("ga-report", "cma-es-tuned"))
-    return ReportInput(config, cell_stats(_runs()), 0.5, MACHINE, **kw)
+def held(run_name, fitness, scores, dim):
+    best = max(range(len(fitness)), key=lambda k: (fitness[k], -k))
+    return {"run": run_name, "params": [round(best / 100, 3)] * dim, "scores": scores, "trials_per_evaluation": 3,
+            "computed_on": "local process pool (2 processes)"}
 
 
-def test_table_has_mean_spread_speed_and_evaluations_per_cell():
-    md = render_markdown(_input(wall_s=600.0, evaluations=36, plots={"cpg": "x/curves-cpg.png"}))
-    # cpg/ga: finals 6 and 5 -> 5.50 ± 0.71; best 6 m in 10 s of a 0.5 m body = 1.2 BL/s;
-    # half own best: 3 (6.0 at the 3rd) and 2 (5.0 at the 2nd); grid best 8 -> half 4: 3, 2
-    assert "| cpg | ga | 2 | 5.50 ± 0.71 | 5.00 … 6.00 | — | 1.200 | 2 (3, 2) | 3, 2 |" in md
-    assert "| fourier | nelder-mead | 2 | 1.00 ± 0.00 | 1.00 … 1.00 | — | 0.200 | 1 (1, 1) | —, — |" in md
-    assert "![cpg: best so far vs evaluations](x/curves-cpg.png)" in md
-    assert "10.0 min for 36 evaluations (108 trials)" in md
-    assert "budget **3 evaluations**" in md and "Test CPU" in md
+@pytest.fixture
+def data_dir(tmp_path):
+    rows, metas, records = [], [], {}
+    grid = {c.name: c for c in cells(CONFIG)}
+    for cell in grid.values():
+        if cell.controller == "fourier" and cell.method == "nm-report":
+            continue  # a cell still to run
+        budget = 4
+        if cell.tag:  # the headline run
+            fitness = [1.0, 2.0, 2.5, 2.4]
+        elif cell.method == "cma-es":
+            fitness = [1.0, 3.0 + cell.seed / 10, 2.0, 3.5 + cell.seed / 10]
+        else:
+            fitness = [1.0, 2.0 + cell.seed / 10, 1.5, 1.0]
+        rows += lines(cell, fitness, "headline" if cell.tag else "grid")
+        dim = parse_problem(cell.problem()).dimension
+        score = max(fitness) - 0.1
+        records[cell.name] = held(cell.name, fitness, [score - 0.1, score, score + 0.1], dim)
+        metas.append({"run": cell.name, "kind": "grid", "status": "finished",
+                      "created_at": "2026-01-01T00:00:00Z", "updated_at": "2026-01-01T00:10:00Z",
+                      "evaluations": budget, "workers": ["h-1-0", "h-1-1"], "computed_on": "test server + 2 workers"})
+    for k, cell in enumerate(tuning_cells(TUNING)):
+        fitness = [1.0, 1.0 + k / 10]
+        rows += lines(cell, fitness, "tuning")
+        dim = parse_problem(cell.problem()).dimension
+        records[cell.name] = held(cell.name, fitness, [1.0 + k / 10] * 3, dim)
+        metas.append({"run": cell.name, "kind": "tuning", "status": "finished", "workers": [],
+                      "computed_on": "test server + 2 workers"})
+    partial = cells(GridConfig(controllers=("lsm",), methods=("ga-report",), seeds=(0,), duration_s=20.0,
+                               headline=False))[0]
+    rows += lines(partial, [0.5, 0.7])  # a run of another grid: listed as left out
+    dataset.write_jsonl_gz(tmp_path / dataset.EVALUATIONS, rows)
+    (tmp_path / dataset.RUNS).write_text(json.dumps({"machine": {"cpus": "2", "cpu_model": "Test CPU"},
+                                                     "runs": metas}))
+    write_held_out(tmp_path / dataset.HELD_OUT, records)
+    return tmp_path
 
 
-def test_comparison_says_where_it_agrees_and_where_not():
-    md = render_markdown(_input())
-    assert "GA's mean final best is higher on 2 of 2 controllers — agrees" in md
-    # 90 % of own final best: cpg GA after 3 and 2 evaluations vs NM 1 and 1; fourier GA 3, 2 vs NM 1, 2
-    assert "reaches 90 % of its own final best sooner on 2 of 2 controllers — agrees" in md
-    assert "fourier 32% (agrees) of the CPG's best cell" in md
-    assert "The best cell (ga + cpg) is ahead of every other by more than its own seed-to-seed" in md
-    assert "the best cell here is ga + cpg (5.50 m mean) — agrees" in md
-    # push: report GA mean 2.0, tuned CMA-ES 7.0 -> 3.50x, best run 8 m = 1.6 BL/s
-    assert "cma-es-tuned, 7.00 m (3.50x, mean of 2) — clearly ahead" in md and "1.600 body lengths per second" in md
+def test_the_report_is_written_from_the_committed_files_alone(data_dir, tmp_path):
+    md = write_report(data_dir, tmp_path / "docs" / "results.md", CONFIG, TUNING, plots=False).read_text()
+    assert REPORT_COMMAND in md and "test server + 2 workers" in md and "local process pool (2 processes)" in md
+    # cpg / cma-es: final bests 3.5 .. 3.9 -> mean 3.70; held-out means = final best - 0.1
+    assert "| cpg | cma-es | ours | 5 | 3.70 ± 0.16 | 3.50 … 3.90 | 3.60 ± 0.16 |" in md
+    # held-out speed: 3.60 m / 20 s / 0.5 m body
+    assert "| 0.360 |" in md
+    assert "| cpg | ga-report | report | 5 | 2.20 ± 0.16 |" in md
 
 
-def test_missing_runs_are_listed_with_the_command_to_finish_them():
-    md = render_markdown(_input(missing=["cmp-x"]))
-    assert "Not finished when this report was written (1 runs):** `cmp-x`" in md
-    assert command_for(GridConfig(seeds=(0, 1, 2), budget=250)) in md or "modgait experiment" in md
+def test_verdicts_print_the_test_next_to_them(data_dir, tmp_path):
+    md = write_report(data_dir, tmp_path / "r.md", CONFIG, TUNING, plots=False).read_text()
+    assert ("- cpg, cma-es: cma-es 3.60 m vs ga-report 2.10 m (held-out) — **cma-es ahead of ga-report** "
+            "(Mann-Whitney U = 25, two-sided p = 0.00794, n = 5 vs 5; 95 % bootstrap CI") in md
+    # every seed of nm-report equals ga-report's: not separated, with the p-value
+    assert "- cpg: ga-report 2.10 m vs nm-report 2.10 m (held-out) — **ga-report and nm-report are not separated**" in md
+    assert "- fourier: **not tested yet** (nm-report has no finished run)." in md
+    assert "one-standard" not in md and "clearly ahead" not in md
 
 
-def test_command_for_round_trips_the_grid_settings():
-    cmd = command_for(GridConfig(seeds=(0, 1, 2), budget=250, duration_s=7.5, push_methods=("ga-report",)))
-    assert cmd == ("modgait experiment --controllers fourier,cpg,lsm --methods ga,nelder-mead,random,cma-es "
-                   "--seeds 3 --budget 250 --duration 7.5 --trials 3 --push")
-    assert "--seeds 0,4" in command_for(GridConfig(seeds=(0, 4)))
+def test_missing_cells_and_foreign_runs_are_said(data_dir, tmp_path):
+    md = write_report(data_dir, tmp_path / "r.md", CONFIG, TUNING, plots=False).read_text()
+    assert "**The grid is not complete.**" in md
+    assert "| fourier | nm-report | 800 | 0 (—) | 5 | — |" in md
+    assert "| cpg | ga-report | 720 | 5 (0, 1, 2, 3, 4) | 5 | — |" in md
+    assert "not in the planned grid of this report" in md  # the lsm run of another grid
+    assert "modgait experiment run --server http://127.0.0.1:8642 --seeds 5 -j 3" in md
 
 
-def test_speed_and_quoted_tables(tmp_path):
-    assert speed_bl_s(5.0, 10.0, 0.5) == 1.0 and speed_bl_s(None, 10.0, 0.5) is None
-    doc = tmp_path / "d.md"
-    doc.write_text("# T\n\n## Speed\n\ntext\n\n| a | b |\n|---|---|\n| 1 | 2 |\n\nafter\n## Other\n| z |\n")
-    assert quote_table(doc, "speed") == "| a | b |\n|---|---|\n| 1 | 2 |"
-    assert quote_table(doc, "missing") is None and quote_table(tmp_path / "none.md", "x") is None
+def test_headline_wall_time_sits_next_to_the_reports_12_hours(data_dir, tmp_path):
+    md = write_report(data_dir, tmp_path / "r.md", CONFIG, TUNING, plots=False).read_text()
+    line = next(x for x in md.splitlines() if "40 generations" in x and "12 hours" in x)
+    assert "**10.0 min (0.17 h) wall**" in line and "The 40 generation took 12 hours on a 8 processor machine" in line
 
 
-def test_the_hand_made_walk_is_quoted_as_a_yardstick():
-    md = render_markdown(_input(reference=(3.0, [3.2, 3.1, 3.0])))
-    assert "scores **3.00 m** as one evaluation here (min of trials with seeds 0..2: 3.20, 3.10, 3.00), 0.600 BL/s" in md
+def test_tuning_winner_is_the_best_mean_held_out_and_is_written(data_dir, tmp_path):
+    md = write_report(data_dir, tmp_path / "r.md", CONFIG, TUNING, plots=False).read_text()
+    tuning = json.loads((data_dir / dataset.TUNING).read_text())
+    # the last candidate of each controller has the highest held-out scores on both seeds
+    assert tuning["controllers"]["cpg"]["winner"] == "f1p5-3"
+    assert tuning["controllers"]["fourier"]["winner"] == "f2"
+    assert "| cpg | `f1p5-3` |" in md and "**yes**" in md
 
 
-def test_long_push_is_compared_at_its_own_budget():
-    runs = _runs() + [
-        RunHistory("l1", "cpg", "ga-report@720", 0, [1.0, 2.0, 4.0, 4.0]),
-        RunHistory("l2", "cpg", "cma-es@720", 0, [1.0, 5.0, 5.0, 9.0]),
-    ]
-    config = GridConfig(controllers=("fourier", "cpg"), methods=("ga", "nelder-mead"), seeds=(0, 1), budget=3,
-                        push_methods=("ga-report", "cma-es-tuned"), long_push=(720, ("ga-report", "cma-es"), (0,)))
-    md = render_markdown(ReportInput(config, cell_stats(runs), 0.5, MACHINE))
-    assert "| cpg | cma-es@720 | 1 | 9.00 ± 0.00 |" in md
-    assert "**Past the report, 720 evaluations** (mean final best): the report's GA (its operators only) reaches 4.00 m" in md
-    assert "cma-es@720, 9.00 m (2.25x, mean of 1)" in md
-    assert "**Past the report, 3 evaluations** (mean final best)" in md  # the grid-budget comparison stays
-    assert "--long-push 720 --long-push-methods ga-report,cma-es --long-push-seeds 1" in md
+def test_deviations_quote_the_report(data_dir, tmp_path):
+    md = write_report(data_dir, tmp_path / "r.md", CONFIG, TUNING, plots=False).read_text()
+    for words in ("a phase bias matrix between nodes", "there is only 9 free parameters",
+                  "about 20 sec of simulation", "only keep the minimum of these 3 test samples",
+                  "with the same timestep as the simulation", "sin(φ_i − φ_j − φ_ij)"):
+        assert words in md
 
-
-def test_close_cells_get_a_caveat():
-    runs = [RunHistory("a0", "cpg", "ga", 0, [2.0]), RunHistory("a1", "cpg", "ga", 1, [4.0]),
-            RunHistory("b0", "fourier", "ga", 0, [2.5]), RunHistory("b1", "fourier", "ga", 1, [2.6])]
-    config = GridConfig(controllers=("fourier", "cpg"), methods=("ga",), seeds=(0, 1), budget=1)
-    md = render_markdown(ReportInput(config, cell_stats(runs), 0.5, MACHINE))
-    assert "**Caveat:** 1 other cell(s) are within one standard deviation (1.41 m) of the best cell's mean" in md
-    assert "fourier 85% (agrees)" in md
-
-
-def test_push_is_judged_on_held_out_figures_when_every_run_has_one():
-    """The final best of a lucky run does not win the push: with held-out re-evaluations
-    of every run's best vector the verdict uses those."""
-    runs = _runs()
-    held = {"ga-report": (2.0, 2.2), "cma-es-tuned": (2.1, 2.3)}  # tuned's lead was luck
-    for r in runs:
-        if r.method in held:
-            r.held_out = held[r.method][r.seed]
-    stats = cell_stats(runs)
-    tuned = next(s for s in stats if s.method == "cma-es-tuned")
-    assert tuned.held_out == [2.1, 2.3] and abs(tuned.held_out_mean - 2.2) < 1e-12
-    md = render_markdown(ReportInput(_input().config, stats, 0.5, MACHINE))
-    assert "(mean held-out distance): the report's GA (its operators only) reaches 2.10 m" in md
-    assert "cma-es-tuned, 2.20 m (1.05x, mean of 2) — not a clear win" in md
-    assert "| cpg | cma-es-tuned | 2 | 7.00 ± 1.41 | 6.00 … 8.00 | 2.20 ± 0.14 |" in md
-
-
-def test_the_gif_shows_the_trial_that_scored_the_minimum():
-    from modgait.experiment.report import scoring_trial_seed
-
-    run = RunHistory("r", "cpg", "ga", 0, [1.0], best_trial_seeds=[11, 22, 33], best_trial_fitness=[3.0, 2.5, 2.9])
-    assert scoring_trial_seed(run) == 22
-    assert scoring_trial_seed(RunHistory("r", "cpg", "ga", 0, [1.0], best_trial_seeds=[5])) == 5

@@ -11,7 +11,7 @@ def _run_count(make_client):
 
 
 def test_grid_runs_then_reuses_finished_runs(make_client, bench_cell):
-    grid = [bench_cell("ga"), bench_cell("cma-es"), bench_cell("random", seed=1)]
+    grid = [bench_cell("ga-floor"), bench_cell("cma-es"), bench_cell("random", seed=1)]
     seen = []
     first = GridExecutor(make_client, concurrency=2, on_outcome=seen.append).run(grid)
     assert [o.action for o in first] == ["created"] * 3
@@ -47,11 +47,11 @@ def test_cancelled_run_is_skipped_and_names_prefer_finished_runs(make_client, be
         c.patch_run(run["id"], status="cancelled")
     [outcome] = GridExecutor(make_client).run([cell])
     assert outcome.action == "skipped" and "cancelled" in outcome.message
-    [done] = GridExecutor(make_client).run([bench_cell("ga")])
+    [done] = GridExecutor(make_client).run([bench_cell("ga-floor")])
     with make_client() as c:
-        dup = c.create_run(bench_cell("ga").spec())  # same name, not finished
-        found = runs_by_name(c, [bench_cell("ga"), cell])
-    assert found[bench_cell("ga").name]["id"] == done.run_id != dup["id"]
+        dup = c.create_run(bench_cell("ga-floor").spec())  # same name, not finished
+        found = runs_by_name(c, [bench_cell("ga-floor"), cell])
+    assert found[bench_cell("ga-floor").name]["id"] == done.run_id != dup["id"]
     assert found[cell.name]["status"] == "cancelled"
 
 

@@ -1,9 +1,8 @@
-import json
 
 import pytest
 
 from modgait.experiment import validate
-from modgait.experiment.validate import held_out_means, held_out_score, held_out_seeds
+from modgait.experiment.validate import held_out, held_out_score, held_out_seeds, read_held_out
 from protocol.seeds import derive_seed
 from sim.trial import evaluate
 
@@ -25,21 +24,23 @@ def test_held_out_score_is_the_mean_of_min_of_n_evaluations():
         held_out_score([1.0, 2.0], 3)
 
 
-def test_means_are_computed_once_then_read_from_the_cache(tmp_path, monkeypatch):
-    cache = tmp_path / "held-out.json"
+def test_records_are_computed_once_then_read_from_the_file(tmp_path, monkeypatch):
+    path = tmp_path / "held-out.jsonl"
     items = [("run-a", 0, SPHERE, [0.5, 0.5]), ("run-b", 1, SPHERE, [0.0, 1.0])]
-    got = held_out_means(items, cache, trials=3, procs=1)
-    # a benchmark ignores the trial seed: the mean is its one fitness
-    assert got == {"run-a": evaluate(SPHERE, [0.5, 0.5], 0).fitness, "run-b": evaluate(SPHERE, [0.0, 1.0], 0).fitness}
-    assert got["run-a"] < 0
-    assert len(json.loads(cache.read_text())) == 2
+    got = held_out(items, path, trials=3, procs=1)
+    # a benchmark ignores the trial seed: every held-out score is its one fitness
+    assert got["run-a"]["scores"] == [evaluate(SPHERE, [0.5, 0.5], 0).fitness] * 3
+    assert got["run-b"]["trial_seeds"] == held_out_seeds(1, 9) and len(got["run-b"]["trial_fitness"]) == 9
+    assert "local process pool" in got["run-a"]["computed_on"]
+    assert read_held_out(path) == got and len(path.read_text().splitlines()) == 2
 
     def boom(*a, **k):
-        raise AssertionError("simulated again although cached")
+        raise AssertionError("simulated again although recorded")
 
     monkeypatch.setattr(validate, "ProcessPoolExecutor", boom)
-    assert held_out_means(items, cache, trials=3) == got
-    # other params of the same run are a different key: not served from the cache
+    assert held_out(items, path, trials=3) == got
+    # other params of the same run are re-evaluated
     monkeypatch.undo()
-    again = held_out_means([("run-a", 0, SPHERE, [1.0, 0.0])], cache, trials=3, procs=1)
-    assert again == {"run-a": evaluate(SPHERE, [1.0, 0.0], 0).fitness}
+    again = held_out([("run-a", 0, SPHERE, [1.0, 0.0])], path, trials=3, procs=1)
+    assert again["run-a"]["scores"] == [evaluate(SPHERE, [1.0, 0.0], 0).fitness] * 3
+    assert read_held_out(path)["run-b"] == got["run-b"]

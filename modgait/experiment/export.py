@@ -1,0 +1,95 @@
+"""Export an experiment's runs from the task server into the committed files
+(modgait.experiment.dataset), and re-evaluate each finished run's best vector on held-out
+trial seeds. This is the only part of the report pipeline that talks to a server.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from modgait.experiment import dataset
+from modgait.experiment.execute import runs_by_name
+from modgait.experiment.grid import METHODS, Cell
+from protocol.client import ApiClient
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class ExportSummary:
+    runs: int
+    finished: int
+    evaluations: int
+    held_out: int
+
+
+def evaluation_line(cell: Cell, kind: str, run: dict[str, Any], ev: dict[str, Any]) -> dict[str, Any]:
+    trials = sorted(ev.get("trials") or [], key=lambda t: int(t.get("trial", 0)))
+    return {
+        "run": cell.name, "run_id": run["id"], "kind": kind, "controller": cell.controller, "method": cell.method,
+        "origin": METHODS[cell.method].origin, "seed": cell.seed, "budget": cell.budget, "robot": cell.robot,
+        "tag": cell.tag, "settings": dict(cell.settings), "problem": run["problem"], "algorithm": run["algorithm"],
+        "trials_per_evaluation": run.get("trials"), "index": int(ev["index"]),
+        "generation": int(ev.get("generation") or 0), "status": ev["status"], "params": ev["params"],
+        "fitness": ev.get("fitness"),
+        "trials": [{"seed": t.get("seed"), "fitness": t.get("fitness"), "wall_time_s": t.get("wall_time_s"),
+                    "worker_id": t.get("worker_id")} for t in trials],
+    }
+
+
+def export(client: ApiClient, groups: Sequence[tuple[str, Sequence[Cell]]], out_dir: Path, *,
+           server_note: str, held_out: bool = True, procs: int | None = None) -> ExportSummary:
+    """Write evaluations.jsonl.gz and runs.json for the runs of `groups` ((kind, cells)
+    pairs) found on the server, then held-out.jsonl for the finished ones.
+    `server_note` says what computed the runs (written into runs.json)."""
+    lines: list[dict[str, Any]] = []
+    metas: list[dict[str, Any]] = []
+    finished: list[tuple[Cell, dict[str, Any], list[dict[str, Any]]]] = []
+    for kind, cells in groups:
+        found = runs_by_name(client, cells)
+        for cell in cells:
+            run = found.get(cell.name)
+            if run is None:
+                continue
+            evs = [ev for ev in client.iter_evaluations(run["id"], fields="summary")]
+            mine = [evaluation_line(cell, kind, run, ev) for ev in evs]
+            lines += mine
+            workers = sorted({t["worker_id"] for line in mine for t in line["trials"] if t.get("worker_id")})
+            metas.append({"run": cell.name, "run_id": run["id"], "kind": kind, "status": run["status"],
+                          "created_at": run.get("created_at"), "updated_at": run.get("updated_at"),
+                          "evaluations": len(mine), "workers": workers, "computed_on": server_note})
+            if run["status"] == "finished":
+                finished.append((cell, run, mine))
+    out_dir.mkdir(parents=True, exist_ok=True)
+    n = dataset.write_jsonl_gz(out_dir / dataset.EVALUATIONS, lines)
+    from modgait.experiment.machine import machine_info
+
+    (out_dir / dataset.RUNS).write_text(json.dumps({"machine": machine_info(), "runs": metas}, indent=1,
+                                                   sort_keys=True) + "\n")
+    done = 0
+    if held_out and finished:
+        from modgait.experiment.validate import held_out as held_out_records
+
+        items = []
+        for cell, run, mine in finished:
+            best = _best(mine)
+            if best is not None:
+                items.append((cell.name, cell.seed, run["problem"], best["params"]))
+        done = len(held_out_records(items, out_dir / dataset.HELD_OUT, trials=cell.trials, procs=procs))
+    log.info("exported %d runs (%d finished), %d evaluations", len(metas), len(finished), n)
+    return ExportSummary(len(metas), len(finished), n, done)
+
+
+def _best(lines: Sequence[dict[str, Any]]) -> dict[str, Any] | None:
+    """The first evaluation with the highest fitness (dataset.Run.best_index's rule)."""
+    best = None
+    for line in sorted(lines, key=lambda x: x["index"]):
+        f = line["fitness"]
+        if f is not None and (best is None or f > best["fitness"]):
+            best = line
+    return best

@@ -1,0 +1,119 @@
+"""What the report says, in its own words (chapter + quote), and how modgait differs.
+
+The report is *Learning walking skills for modular robots* (chapters 3-5). Quotes are
+verbatim, typos included; equations are copied in the report's notation.
+"""
+
+from __future__ import annotations
+
+REPORT_CLAIMS: dict[str, str] = {
+    "ga_vs_nm": 'ch. 5.3.1: "the Simplex method converge toward a value of 3 where the Genetic Algorithm converge '
+                'to a value of 5"; ch. 5.3.2: "the Simplex method converges toward a value of 20 and the Genetic '
+                'Algorithm toward a value of 30"; ch. 5.3.3: "a convergence toward 4.0 after 10 generations for the '
+                'Simplex method and 6.0 after 30 generation for the Genetic Algorithm"',
+    "nm_faster": 'ch. 5.3.1: "it takes about 100 generations, which means 8000 [...] parameters trials for the GA '
+                 'to converge, where the the Simplex method require 400 parameters trials"',
+    "cpg_best": 'ch. 5.3.3: "The best results have been obtained using the CPG and the Genetic Algorithm" and, for '
+                'Fourier and the LSM, "the learning algorithms are stuck in local minimum for these models"',
+    "headline": 'ch. 5.3.2: "The 40 generation took 12 hours on a 8 processor machine."',
+}
+
+# One row per difference: topic, the report's words, what modgait does, why.
+DEVIATIONS: list[dict[str, str]] = [
+    {"topic": "CPG phase biases",
+     "report": 'ch. 3.2: "The dynamic of the CPG is determined by a coupling weight matrix w_{ij} , a phase bias '
+               'matrix between nodes φ_{ij} , the frequency of the different oscillator ω_i and the desired '
+               'amplitude and offset of the oscillation."; ch. 5.3.2: "there is only 9 free parameters for this '
+               'model" (1 frequency + 4 amplitudes + 4 offsets on 4 joints: the biases existed but were not learned; '
+               'their values are not given)',
+     "ours": "the biases are learned: φ_ij = ψ_j − ψ_i from per-joint phases ψ_2..ψ_4 (ψ_1 = 0), 12 parameters",
+     "why": "the report does not give its fixed biases; learning them makes every fixed-lag gait (walk, trot, "
+            "pace) reachable instead of imposing one"},
+    {"topic": "CPG coupling sign",
+     "report": "ch. 3.2, eq. (1): `φ̇_i = ω_i + Σ w_ij r_j sin(φ_i − φ_j − φ_ij)`",
+     "ours": "`φ̇_i = 2π f + Σ w_ij r_j sin(φ_j − φ_i − φ_ij)` (sim/controllers/cpg.py)",
+     "why": "with the report's sign and w_ij > 0 the locked pattern is unstable (two oscillators: "
+            "d(φ_i − φ_j − φ_ij)/dt = +2 w r sin(·), the phases are pushed apart); ours is the attractive form of "
+            "the EPFL model the report follows ([2]), so the coupling holds the pattern"},
+    {"topic": "CPG integration",
+     "report": 'ch. 3.2.1: "we used a runge-kutta 4 integration method, with the same timestep as the simulation"',
+     "ours": "one classic RK4 step per control period (control_hz, 100 Hz by default), several physics steps per "
+             "control period",
+     "why": "the oscillator's targets only reach the servos once per control period; the phase moves by at most "
+            "2π · 3 Hz · 10 ms per step, well inside RK4's accuracy, at a fraction of the cost"},
+    {"topic": "CPG amplitude / offset dynamics",
+     "report": 'ch. 3.2: "a_r and a_x are gains to control the dynamic ($a_r = a_x = 20rad/s$ [2])"',
+     "ours": "the same critically damped second-order dynamics, a_r = a_x = 20/s (`convergence_gain`)",
+     "why": "as the report"},
+    {"topic": "CPG frequency range",
+     "report": "not stated",
+     "ours": "one shared frequency f = freq_min + (p + 1)/2 (freq_max − freq_min); the range is the tuning pass's "
+             "winner (below)",
+     "why": "the report gives no range; the same tuning procedure picks it for the CPG as the frequency of the "
+            "other controllers"},
+    {"topic": "Fourier base frequency",
+     "report": 'not stated; ch. 3: "The Fourier Decomposition model [...] represent the angle functions with their '
+               'Fourier Decomposition"; ch. 5.3.1: "n is the number of parameters, 20 for the Fourier '
+               'Decomposition"',
+     "ours": "a fixed base frequency `frequency_hz` (the tuning pass's winner) and 2 harmonics: 4 × (1 + 2·2) = 20 "
+             "parameters, as the report",
+     "why": "20 parameters on 4 joints fits an offset and two harmonics per joint; the frequency is not learned "
+            "(the report's count leaves no room for it), so it is tuned like the other controllers' frequencies"},
+    {"topic": "LSM reservoir",
+     "report": 'ch. 3.3: "$$X_{t+1} = f(W_r * X_t)$$" and "we used 5 neurons so that the total number of '
+               'parameters to be learned for a 4 degrees of freedom creature is 20"',
+     "ours": "5 neurons, 20 learned output weights (× `weight_scale`), but in continuous time, "
+             "τ dx/dt = −x + tanh(W_r x), τ set so the reservoir oscillates at `frequency_hz`",
+     "why": "the discrete map's period is in simulation steps, so it would change with the timestep; the "
+            "frequency and weight scale are tuned like the other controllers'"},
+    {"topic": "trial length",
+     "report": 'ch. 4.4: "A first way to correct this was to take longer sample (about 20 sec of simulation)."',
+     "ours": "the library default `duration_s` (see Setup: the length every run here used)",
+     "why": "as the report unless the physics study (docs/sim.md) showed a shorter trial ranks gaits the same"},
+    {"topic": "min of 3 trials",
+     "report": 'ch. 4.1: "compute the results of the fitness function 3 times for each set of Parameters and only '
+               'keep the minimum of these 3 test samples"',
+     "ours": "the same (aggregate `min`, 3 trials); our three trials differ by seeded perturbations (heading, "
+             "friction, masses, torques, initial angles)",
+     "why": "the report's trials differed by the simulator's chaos; ours are reproducible from the trial seed"},
+    {"topic": "settling",
+     "report": 'ch. 4.4: "set all angles to a default value and wait for the structure to have a null velocity"',
+     "ours": "a settle phase (at most `settle_max_s`) with the joints at their initial targets until the core rests",
+     "why": "as the report"},
+    {"topic": "fitness",
+     "report": 'ch. 5.3: "the distance that a four-legged creature has walked during the learning period"',
+     "ours": "planar distance (m) of the core from its settled position after one trial",
+     "why": "the report's unit is its ODE world's; its numbers (3-30) cannot be compared with ours, only the ranking"},
+    {"topic": "physics engine",
+     "report": 'ch. 2.1: "I choose ODE for its simplicity to control different joints using this motors."',
+     "ours": "pybullet",
+     "why": "maintained, deterministic, installable with pip"},
+    {"topic": "joint servo",
+     "report": 'ch. 3.1: "though the use of PID is necessary in many robotics applications, we will try to avoid '
+               'using the in the second part of the project"',
+     "ours": "pybullet's position servo (a PID servo is an option, `servo: pid`)",
+     "why": "the comparison (the second part) avoided the PID, as the report"},
+    {"topic": "GA",
+     "report": 'ch. 4.2.4: "we choose to use the population size to be 4n"; ch. 4.2.2: "λ = randomfloat([0.5; '
+               '1.4])"; ch. 4.2.3: "We choose some elements to be mutated" with "a covariance matrix that depends '
+               'of the population (for instance the co variance of p-nearest neighbours)"',
+     "ours": "`ga-report`: exactly those operators, no mutation floor, no elitism; the settings the report leaves "
+             "open are listed with the method in Setup. `ga-floor` (ours) adds a floor and elitism",
+     "why": "a method labelled the report's must be the report's; our improvements carry our label"},
+    {"topic": "GA generations vs evaluations",
+     "report": 'ch. 5.3.2: "It did require 20 generation for the genetic algorithm to converge, so 720 parameters '
+               'estimations, as there is only 9 free parameters" (20 × 4 · 9: every generation evaluated 4n)',
+     "ours": "survivors keep their fitness, so a generation after the first evaluates only the 2n children: "
+             "720 evaluations = 29 generations of 48 on our 12-parameter CPG; 40 generations = 984 evaluations",
+     "why": "re-evaluating survivors would only re-draw their noise; budgets are compared in evaluations"},
+    {"topic": "simplex",
+     "report": "ch. 4.3, Algorithm 3: one point (reflection, then expansion or contraction) at a time",
+     "ours": "`nm-report`: sequential (`speculative: false`); `nm-spec` (ours) evaluates the four candidate points "
+             "of an iteration in one batch",
+     "why": "the speculative batch costs up to 4 evaluations per iteration; the report's claim on evaluations needed "
+            "is about the sequential simplex"},
+    {"topic": "budgets",
+     "report": "CPG: 720 evaluations (ch. 5.3.2); Fourier: 400 (simplex) to 8000 (GA) (ch. 5.3.1)",
+     "ours": "CPG 720 for every method; Fourier and LSM 800 for every method",
+     "why": "one budget per controller for every method, so the comparison is at equal cost"},
+]

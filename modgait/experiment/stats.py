@@ -1,0 +1,69 @@
+"""The tests behind every verdict of the report: a two-sided Mann-Whitney U test of two
+samples (one value per run) and a bootstrap confidence interval of the difference of
+their means. Both are printed next to each verdict; a verdict says "ahead" only when the
+test rejects equality at ALPHA."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+ALPHA = 0.05
+BOOTSTRAP_RESAMPLES = 10_000
+BOOTSTRAP_SEED = 0  # fixed, so the report's intervals recompute exactly
+
+
+@dataclass(frozen=True)
+class Comparison:
+    n_a: int
+    n_b: int
+    mean_a: float
+    mean_b: float
+    u: float | None
+    p: float | None  # two-sided Mann-Whitney U p-value; None with fewer than 2 values a side
+    ci_low: float | None  # 95 % bootstrap CI of mean(a) - mean(b)
+    ci_high: float | None
+
+    @property
+    def significant(self) -> bool:
+        return self.p is not None and self.p < ALPHA
+
+    def verdict(self, a: str, b: str) -> str:
+        """`a` ahead of `b`, behind, or not separated, by the U test at ALPHA."""
+        if self.p is None:
+            return f"not tested ({min(self.n_a, self.n_b)} run(s) a side; at least 2 each are needed)"
+        if not self.significant:
+            return f"{a} and {b} are not separated"
+        return f"{a} ahead of {b}" if self.mean_a > self.mean_b else f"{b} ahead of {a}"
+
+    def figures(self, unit: str = "m") -> str:
+        """'Mann-Whitney U = 25.0, p = 0.008; 95 % bootstrap CI of the difference [0.41, 0.97] m'."""
+        if self.p is None:
+            return f"n = {self.n_a} vs {self.n_b}"
+        ci = "" if self.ci_low is None else f"; 95 % bootstrap CI of the difference of means [{self.ci_low:+.2f}, {self.ci_high:+.2f}] {unit}"
+        return f"Mann-Whitney U = {self.u:g}, two-sided p = {self.p:.3g}, n = {self.n_a} vs {self.n_b}{ci}"
+
+
+def compare(a: Sequence[float], b: Sequence[float]) -> Comparison:
+    from scipy.stats import mannwhitneyu
+
+    xa, xb = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    mean_a = float(xa.mean()) if xa.size else float("nan")
+    mean_b = float(xb.mean()) if xb.size else float("nan")
+    if xa.size < 2 or xb.size < 2:
+        return Comparison(len(xa), len(xb), mean_a, mean_b, None, None, None, None)
+    res = mannwhitneyu(xa, xb, alternative="two-sided", method="auto")
+    low, high = bootstrap_ci(xa, xb)
+    return Comparison(len(xa), len(xb), mean_a, mean_b, float(res.statistic), float(res.pvalue), low, high)
+
+
+def bootstrap_ci(a: np.ndarray, b: np.ndarray, level: float = 0.95) -> tuple[float, float]:
+    """Percentile bootstrap interval of mean(a) - mean(b), each sample resampled on its own."""
+    rng = np.random.default_rng(BOOTSTRAP_SEED)
+    da = rng.choice(a, size=(BOOTSTRAP_RESAMPLES, a.size)).mean(axis=1)
+    db = rng.choice(b, size=(BOOTSTRAP_RESAMPLES, b.size)).mean(axis=1)
+    diff = da - db
+    tail = (1.0 - level) / 2.0 * 100.0
+    return float(np.percentile(diff, tail)), float(np.percentile(diff, 100.0 - tail))

@@ -1,0 +1,35 @@
+"""Server -> committed files -> report data: the export keeps every evaluation with its
+trials, the run's problem and resolved algorithm, and the held-out scores."""
+
+from modgait.experiment import dataset
+from modgait.experiment.execute import GridExecutor
+from modgait.experiment.export import export
+
+
+def test_export_writes_every_evaluation_with_its_trials_and_the_held_out_scores(make_client, bench_cell, tmp_path):
+    grid = [bench_cell("ga-report", budget=12), bench_cell("random", seed=1, budget=8)]
+    unfinished = bench_cell("cma-es", seed=2, budget=8)
+    GridExecutor(make_client, concurrency=2).run(grid)
+    with make_client() as c:
+        c.create_run(unfinished.spec())  # created, never driven
+        summary = export(c, [("grid", grid + [unfinished])], tmp_path, server_note="test server", procs=1)
+    assert (summary.runs, summary.finished, summary.evaluations, summary.held_out) == (3, 2, 20, 2)
+    rows = list(dataset.read_jsonl_gz(tmp_path / dataset.EVALUATIONS))
+    assert len(rows) == 20
+    for row in rows:
+        assert set(dataset.EVALUATION_KEYS) <= set(row)
+        assert row["fitness"] == min(t["fitness"] for t in row["trials"])  # min of the trials
+        assert row["algorithm"]["name"] in ("ga", "random") and "options" in row["algorithm"]
+        assert row["problem"] == {"kind": "benchmark", "function": "sphere", "dimension": 4}
+    ga = [r for r in rows if r["method"] == "ga-report"]
+    assert [r["index"] for r in ga] == list(range(12)) and ga[0]["algorithm"]["options"]["min_sigma"] == 0.0
+    runs = {r.name: r for r in dataset.load(tmp_path)}
+    assert runs[grid[0].name].finished and runs[grid[0].name].meta["computed_on"] == "test server"
+    held = runs[grid[0].name].held_out
+    assert held["params"] == runs[grid[0].name].best_params and len(held["scores"]) == 3
+    assert "local process pool" in held["computed_on"]
+    # an unchanged export gives the same bytes (no git churn), held-out is not simulated again
+    before = (tmp_path / dataset.EVALUATIONS).read_bytes()
+    with make_client() as c:
+        export(c, [("grid", grid)], tmp_path, server_note="test server", procs=1)
+    assert (tmp_path / dataset.EVALUATIONS).read_bytes() == before  # the unfinished run had no evaluation
