@@ -204,7 +204,7 @@ def export_cmd(server: str, token: str | None, out_dir: Path, controllers, metho
 @click.option("--no-plots", is_flag=True, help="Do not draw the learning curves.")
 def report_cmd(from_dir: Path, report_path: Path, controllers, methods, seeds, duration_s, tuning_budget,
                no_plots: bool) -> None:
-    """Write docs/results.md (and tuning.json) from the committed data alone: no server,
+    """Write docs/results.md (and tuning-pass.json) from the committed data alone: no server,
     no simulation."""
     from modgait.experiment.report import write_report
 

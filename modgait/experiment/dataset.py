@@ -25,7 +25,7 @@ from typing import Any
 EVALUATIONS = "evaluations.jsonl.gz"
 RUNS = "runs.json"
 HELD_OUT = "held-out.jsonl"
-TUNING = "tuning.json"
+TUNING = "tuning-pass.json"  # experiments/tuning.json is the earlier CMA-ES pass (bench/physics_settings.py reads it)
 EVALUATION_KEYS = ("run", "kind", "controller", "method", "origin", "seed", "budget", "robot", "tag",
                    "settings", "problem", "algorithm", "trials_per_evaluation", "index", "generation",
                    "status", "params", "fitness", "trials")

@@ -32,4 +32,4 @@ def test_report_on_empty_data_lists_every_planned_cell_as_still_to_run(tmp_path)
     assert "**The grid is not complete.**" in md
     assert "| cpg | ga-report | 720 | 0 (—) | 5 | — |" in md and "| cpg | random | 720 | 0 (—) | 5 | — |" in md
     assert "| cpg | ga-report (40gen) | 984 | 0 (—) | 1 | — |" in md
-    assert (tmp_path / "tuning.json").exists()
+    assert (tmp_path / "tuning-pass.json").exists()
