@@ -16,6 +16,7 @@ An `ApiClient` is not thread-safe (neither is `requests.Session`); give each thr
 
 from __future__ import annotations
 
+import json as json_module  # `json` is a keyword argument of ApiClient.request
 import logging
 import os
 import random
@@ -30,6 +31,8 @@ __all__ = [
     "DEFAULT_SERVER",
     "ApiClient",
     "ApiError",
+    "MissingExtra",
+    "optional_import",
     "Retry",
     "ServerUnavailable",
 ]
@@ -297,6 +300,46 @@ class ApiClient:
         finally:
             resp.close()
 
+    def iter_export(self, run_id: str) -> Iterator[dict[str, Any]]:
+        """Every evaluation of a run (with its trials' metrics), parsed line by line from
+        the streamed JSON-lines export, so a large run is never held whole."""
+        resp = self.request(
+            "GET", f"/runs/{_seg(run_id)}/export", params={"format": "jsonl"}, stream=True
+        )
+        try:
+            for line in resp.iter_lines(chunk_size=65536):
+                if line.strip():
+                    yield json_module.loads(line)
+        finally:
+            resp.close()
+
+    def dataframe(self, run_id: str, per: str = "evaluation") -> Any:
+        """A run's results as a pandas DataFrame (needs the optional extra:
+        ``pip install 'modgait[data]'``).
+
+        ``per="evaluation"``: one row per evaluation (fitness, each trial's fitness and
+        seed, the parameters ``p0..``), the columns of the server's CSV export.
+        ``per="trial"``: one row per trial with every scalar metric the worker recorded
+        (``m_distance``, ``m_energy_j``, ...), the columns of ``modgait runs export``.
+        See protocol/tables.py for the columns.
+        """
+        from protocol import tables
+
+        pd = optional_import("pandas")
+        if per == "trial":
+            rows = list(tables.trial_rows(self.iter_export(run_id)))
+            return pd.DataFrame(rows, columns=tables.trial_columns(rows))
+        if per == "evaluation":
+            run = self.get_run(run_id)
+            trials = int(run["trials"])
+            columns = tables.evaluation_columns(trials, int(run["dimension"]))
+            values = [
+                tables.evaluation_row(ev, trials)
+                for ev in self.iter_evaluations(run_id, fields="summary")
+            ]
+            return pd.DataFrame(values, columns=columns)
+        raise ValueError(f"per must be 'evaluation' or 'trial', not {per!r}")
+
     # -- evaluations ------------------------------------------------------------------
 
     def post_evaluations(
@@ -442,6 +485,23 @@ class ApiClient:
 
     def list_artifacts(self, run_id: str) -> list[dict[str, Any]]:
         return self._json("GET", f"/runs/{_seg(run_id)}/artifacts")["artifacts"]
+
+
+class MissingExtra(ImportError):
+    """An optional dependency (pandas, pyarrow) is not installed."""
+
+
+def optional_import(module: str) -> Any:
+    """Import an optional dependency, or say which extra installs it."""
+    import importlib
+
+    try:
+        return importlib.import_module(module)
+    except ImportError as exc:
+        raise MissingExtra(
+            f"{module} is not installed; it comes with modgait's data extra: "
+            f"pip install 'modgait[data]' (or pip install {module})"
+        ) from exc
 
 
 def _seg(value: str) -> str:

@@ -1,9 +1,12 @@
 """`modgait runs`: list a server's runs; `modgait runs show RUN_ID`: one run's status, best
-evaluation and per-generation history; `modgait runs cancel RUN_ID`."""
+evaluation and per-generation history; `modgait runs cancel RUN_ID`; `modgait runs export
+RUN_ID`: its results as a CSV, JSON-lines or Parquet table."""
 
 from __future__ import annotations
 
 import json
+import sys
+from pathlib import Path
 from typing import Any
 
 import click
@@ -196,3 +199,76 @@ def cancel(ctx: click.Context, run_id: str, server: str | None, token: str | Non
     with make_client(server, token) as client:
         run = client.patch_run(run_id, status="cancelled")
     click.echo(f"run {run['id']} is {run['status']}")
+
+
+@runs.command("export")
+@click.argument("run_id")
+@subcommand_server_options
+@click.option(
+    "--format",
+    "fmt",
+    type=click.Choice(["csv", "jsonl", "parquet"]),
+    default="csv",
+    show_default=True,
+    help="File format (parquet needs pyarrow: pip install 'modgait[data]').",
+)
+@click.option(
+    "--per",
+    type=click.Choice(["trial", "evaluation"]),
+    default="trial",
+    show_default=True,
+    help="One row per trial (with every scalar metric the worker recorded) or per evaluation.",
+)
+@click.option(
+    "--out",
+    type=click.Path(dir_okay=False, allow_dash=True, path_type=Path),
+    default=None,
+    help="File to write; '-' for standard output (csv, jsonl)  [default: run-RUN_ID-PER.FORMAT].",
+)
+@click.pass_context
+@api_errors
+def export(
+    ctx: click.Context,
+    run_id: str,
+    server: str | None,
+    token: str | None,
+    fmt: str,
+    per: str,
+    out: Path | None,
+) -> None:
+    """Write a run's results as a table: CSV, JSON lines or Parquet.
+
+    Per trial (default): run_id, evaluation_id, generation, index, evaluation_status,
+    evaluation_fitness, trial, job_id, seed, status, fitness, worker_id, attempts, error,
+    started_at, finished_at, the trial's metrics as m_* columns (m_distance, m_energy_j,
+    m_flipped, ...; the ground track is left out) and the parameters p0, p1, ...
+    In Python, ApiClient(server).dataframe(RUN_ID, per="trial") gives the same table.
+    """
+    from modgait.results import write_table
+    from protocol import tables
+    from protocol.client import MissingExtra
+
+    server, token = _connection(ctx, server, token)
+    target: Path | None = None if out is not None and str(out) == "-" else (
+        out or Path(f"run-{run_id}-{per}s.{fmt}")
+    )
+    if target is None and fmt == "parquet":
+        raise click.UsageError("parquet is binary: give --out FILE, not '-'")
+    with make_client(server, token) as client:
+        if per == "trial":
+            rows = list(tables.trial_rows(client.iter_export(run_id)))
+            columns = tables.trial_columns(rows)
+        else:
+            run = client.get_run(run_id)
+            trials = int(run["trials"])
+            columns = tables.evaluation_columns(trials, int(run["dimension"]))
+            rows = [
+                dict(zip(columns, tables.evaluation_row(ev, trials), strict=True))
+                for ev in client.iter_evaluations(run_id, fields="summary")
+            ]
+    try:
+        write_table(rows, columns, fmt, target if target is not None else sys.stdout)
+    except MissingExtra as err:
+        raise click.ClickException(str(err)) from err
+    if target is not None:
+        click.echo(f"wrote {target}: {len(rows)} rows x {len(columns)} columns ({per}s of run {run_id})", err=True)

@@ -12,6 +12,7 @@ from typing import Any
 
 from flask import Response, jsonify, stream_with_context, url_for
 
+from protocol.tables import evaluation_columns, evaluation_row
 from protocol.wire import MAX_SEED, ExportQuery, RunCreate, RunPatch, RunsQuery
 
 from ..errors import ApiError
@@ -92,20 +93,13 @@ def run_best(run_id: str):
 
 
 def _csv_lines(run: dict[str, Any], evaluations: Iterator[dict[str, Any]]) -> Iterator[str]:
-    trials, dim = run["trials"], run["dimension"]
-    header = ["evaluation_id", "generation", "index", "status", "fitness"]
-    header += [f"trial_{t}_fitness" for t in range(trials)] + [f"trial_{t}_seed" for t in range(trials)]
-    header += [f"p{i}" for i in range(dim)]
+    # the columns are protocol.tables' (one definition for the server, the CLI and pandas)
+    trials = run["trials"]
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
-    writer.writerow(header)
+    writer.writerow(evaluation_columns(trials, run["dimension"]))
     for n, ev in enumerate(evaluations, 1):
-        by_trial = {t["trial"]: t for t in ev["trials"]}
-        row = [ev["id"], ev["generation"], ev["index"], ev["status"], "" if ev["fitness"] is None else repr(ev["fitness"])]
-        row += ["" if by_trial.get(t, {}).get("fitness") is None else repr(by_trial[t]["fitness"]) for t in range(trials)]
-        row += [by_trial[t]["seed"] if t in by_trial else "" for t in range(trials)]
-        row += [repr(x) for x in ev["params"]]
-        writer.writerow(row)
+        writer.writerow(evaluation_row(ev, trials))  # None -> "", floats as repr
         if n % 500 == 0:  # hand the WSGI server reasonably sized pieces
             yield buf.getvalue()
             buf.seek(0)

@@ -1,0 +1,66 @@
+"""protocol.tables: the flat columns of a run's results."""
+
+from __future__ import annotations
+
+import math
+
+from protocol import tables
+
+
+def _evaluation(index: int, fitness: float | None, status: str = "done") -> dict:
+    trials = [
+        {"job_id": f"e{index}-{t}", "trial": t, "seed": 100 * index + t, "status": status,
+         "fitness": None if fitness is None else fitness + t, "worker_id": "w-1", "attempts": 1,
+         "error": None, "started_at": "a", "finished_at": "b",
+         "metrics": {"distance": 1.5 + t, "displacement": [0.1, 0.2], "flipped": t == 1,
+                     "path": [[0.0, 0.0, 0.0]] * 50, "joints": {"count": 8, "series": list(range(20))}}}
+        for t in (1, 0)  # out of order: rows come sorted by trial
+    ]
+    return {"id": f"e{index}", "run_id": "r", "generation": index // 2, "index": index,
+            "params": [0.5, -0.25], "status": status, "fitness": fitness, "trials": trials}
+
+
+def test_flatten_metrics_keeps_scalars_and_short_lists_only() -> None:
+    flat = tables.flatten_metrics({"a": 1, "b": None, "v": [1, 2], "long": list(range(9)),
+                                   "nested": {"x": 2.5, "deep": {"y": True}}, "mixed": [1, [2]]})
+    assert flat == {"m_a": 1, "m_b": None, "m_v_0": 1, "m_v_1": 2, "m_nested_x": 2.5,
+                    "m_nested_deep_y": True}
+
+
+def test_trial_rows_one_per_trial_with_metrics_and_params() -> None:
+    rows = list(tables.trial_rows([_evaluation(0, 2.0), _evaluation(1, None, "failed")]))
+    assert [(r["evaluation_id"], r["trial"]) for r in rows] == [("e0", 0), ("e0", 1), ("e1", 0), ("e1", 1)]
+    first = rows[0]
+    assert first["seed"] == 0 and first["fitness"] == 2.0 and first["evaluation_fitness"] == 2.0
+    assert first["m_distance"] == 1.5 and first["m_displacement_1"] == 0.2 and first["m_flipped"] is False
+    assert first["m_joints_count"] == 8 and "m_path_0" not in first and "m_joints_series_0" not in first
+    assert first["p0"] == 0.5 and first["p1"] == -0.25
+    assert rows[2]["evaluation_status"] == "failed" and rows[2]["fitness"] is None
+
+
+def test_trial_columns_order_and_union() -> None:
+    rows = list(tables.trial_rows([_evaluation(0, 2.0)]))
+    rows[1]["m_extra"] = 3  # another trial recorded one more metric
+    columns = tables.trial_columns(rows)
+    assert columns[: len(tables.EVALUATION_FIELDS)] == list(tables.EVALUATION_FIELDS)
+    metric_cols = [c for c in columns if c.startswith("m_")]
+    assert metric_cols == sorted(metric_cols) and "m_extra" in metric_cols
+    assert columns[-2:] == ["p0", "p1"]
+    assert set(columns) == set().union(*rows)
+
+
+def test_evaluation_row_matches_its_columns() -> None:
+    ev = _evaluation(3, 1.0)
+    columns = tables.evaluation_columns(2, 2)
+    row = dict(zip(columns, tables.evaluation_row(ev, 2), strict=True))
+    assert row["trial_0_fitness"] == 1.0 and row["trial_1_fitness"] == 2.0
+    assert row["trial_1_seed"] == 301 and row["p1"] == -0.25
+    # a run with 3 trials per evaluation whose third trial is missing
+    assert tables.evaluation_row(ev, 3)[7] is None
+
+
+def test_learning_curve_is_the_running_best_over_evaluations() -> None:
+    evs = [_evaluation(2, 0.5), _evaluation(0, 1.0), _evaluation(1, None, "failed"),
+           _evaluation(3, 3.0), _evaluation(4, None, "pending"), _evaluation(5, -math.inf)]
+    assert tables.learning_curve(evs) == [(1, 1.0), (2, 1.0), (3, 1.0), (4, 3.0), (5, 3.0)]
+    assert tables.learning_curve([_evaluation(0, None, "failed")]) == []
