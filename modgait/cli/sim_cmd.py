@@ -119,12 +119,18 @@ def simulate(params_text: str, seed: int, trials: int, with_path: bool, **kw: An
     sys.stdout.write("\n")
 
 
-@click.command("robots")
+@click.group("robots", invoke_without_command=True)
 @click.option(
     "--json", "as_json", is_flag=True, default=False, help="Print JSON instead of a table."
 )
-def robots(as_json: bool) -> None:
-    """List robot presets with their degrees of freedom and parameter counts per controller."""
+@click.pass_context
+def robots(ctx: click.Context, as_json: bool) -> None:
+    """List robot presets with their degrees of freedom and parameter counts per controller.
+
+    `modgait robots export NAME --urdf FILE` writes a body as URDF.
+    """
+    if ctx.invoked_subcommand is not None:
+        return
     from sim.problem import parse_problem
     from sim.robot import PRESET_HELP, PRESET_NAMES
 
@@ -167,4 +173,45 @@ def robots(as_json: bool) -> None:
     click.echo(
         "dimensions use the controller defaults (fourier: 2 harmonics, lsm: 5 neurons); "
         "snake: 4 segments (--segments)"
+    )
+
+
+@robots.command("export")
+@click.argument("name", metavar="PRESET|@FILE")
+@click.option(
+    "--urdf",
+    "urdf_path",
+    type=click.Path(dir_okay=False, allow_dash=True, path_type=Path),
+    required=True,
+    help="URDF file to write ('-': standard output).",
+)
+@click.option("--segments", type=click.IntRange(1, 12), default=None, help="snake: segments [4].")
+@click.option(
+    "--joint", type=click.Choice(["hinge", "vertebra"]), default=None, help="snake: joint module."
+)
+def export_robot(name: str, urdf_path: Path, segments: int | None, joint: str | None) -> None:
+    """Write a robot body as URDF: its links, joints (revolute with the servo's limits and
+    torque), masses, inertias and boxes, as the simulation builds it.
+
+    NAME is a preset (snake, quadruped, cross, hexapod) or @file.json with a robot body.
+
+    \b
+    Example: modgait robots export quadruped --urdf quadruped.urdf
+    """
+    from modgait.cli.problem_options import problem_from_options
+    from sim.physics.urdf import layout_to_urdf
+    from sim.problem import parse_problem
+
+    problem = problem_from_options(robot=name, segments=segments, joint=joint)
+    layout = parse_problem(problem).layout
+    label = Path(name[1:]).stem if name.startswith("@") else name
+    text = layout_to_urdf(layout, label)
+    if str(urdf_path) == "-":
+        sys.stdout.write(text)
+        return
+    urdf_path.parent.mkdir(parents=True, exist_ok=True)
+    urdf_path.write_text(text, encoding="utf-8")
+    click.echo(
+        f"wrote {urdf_path}: {len(layout.modules)} modules, {layout.n_dofs} revolute joints",
+        err=True,
     )

@@ -161,3 +161,33 @@ def test_problem_options_errors(args: list[str], message: str) -> None:
 def test_problem_from_options_ignores_other_keywords() -> None:
     p = problem_from_options(robot="cross", controller="fourier", seed=3, out="x.gif")
     assert p["robot"] == {"preset": "cross"} and p["controller"]["type"] == "fourier"
+
+
+def test_robots_export_writes_a_urdf_pybullet_loads(tmp_path) -> None:
+    import pybullet as pb
+
+    from sim.problem import parse_problem
+
+    out = tmp_path / "snake.urdf"
+    res = CliRunner().invoke(robots, ["export", "snake", "--segments", "3", "--joint", "vertebra", "--urdf", str(out)])
+    assert res.exit_code == 0, res.output
+    layout = parse_problem(
+        {"kind": "locomotion", "robot": {"preset": "snake", "segments": 3, "joint": "vertebra"},
+         "controller": {"type": "cpg"}}
+    ).layout
+    cid = pb.connect(pb.DIRECT)
+    try:
+        body = pb.loadURDF(str(out), physicsClientId=cid)
+        joints = [pb.getJointInfo(body, j, physicsClientId=cid)[2] for j in range(pb.getNumJoints(body, physicsClientId=cid))]
+    finally:
+        pb.disconnect(cid)
+    assert joints.count(pb.JOINT_REVOLUTE) == layout.n_dofs == 6  # 3 vertebrae x 2 axes
+    assert f"{layout.n_dofs} revolute joints" in res.stderr
+
+
+def test_robots_export_refuses_an_unknown_body(tmp_path) -> None:
+    res = CliRunner().invoke(robots, ["export", "octopus", "--urdf", str(tmp_path / "x.urdf")])
+    assert res.exit_code == 2 and "unknown preset" in res.output
+    assert not (tmp_path / "x.urdf").exists()
+    res = CliRunner().invoke(robots, ["export", "quadruped", "--urdf", "-"])
+    assert res.exit_code == 0 and res.stdout.startswith("<?xml")
