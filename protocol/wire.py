@@ -312,8 +312,14 @@ class HeartbeatResponse(_Out):
     lease_expires_at: str
 
 
-class _Outcome(_Body):
-    """A trial's outcome: a finite ``fitness`` (with optional metrics) or an ``error``."""
+class TrialOutcome(_Body):
+    """A trial's outcome: a finite ``fitness`` (with optional metrics) or an ``error``.
+
+    The one value a result travels as: validated here at the boundary, handed by the API to
+    the store as it is (``Store.post_result``), and applied there by ``server.store.rules``.
+    """
+
+    model_config = ConfigDict(frozen=True)
 
     fitness: float | None = None
     metrics: dict[str, Any] | None = None
@@ -328,17 +334,17 @@ class _Outcome(_Body):
         return check_json_finite(value, "metrics")
 
     @model_validator(mode="after")
-    def _one_outcome(self) -> _Outcome:
+    def _one_outcome(self) -> TrialOutcome:
         if (self.fitness is None) == (self.error is None):
             raise ValueError("give exactly one of fitness and error")
         return self
 
 
-class ResultRequest(_Outcome):
+class ResultRequest(TrialOutcome):
     worker_id: WorkerId
 
 
-class ResultItem(_Outcome):
+class ResultItem(TrialOutcome):
     job_id: Id
 
 

@@ -19,13 +19,12 @@ from protocol.wire import ID_PATTERN, LEGACY_PROBLEM_PATTERN, LegacyPostParams
 from .api import check_token
 from .errors import ApiError
 from .state import state, store
+from .store.legacy import LEGACY_WORKER, LegacyStore, legacy_pool
 from .validation import parse_body
 
 log = logging.getLogger("modgait.server")
 
 bp = Blueprint("legacy", __name__)
-
-LEGACY_WORKER = "legacy"
 
 
 @bp.before_request
@@ -51,10 +50,18 @@ def _text(value: object) -> Response:
     return Response(str(value), mimetype="text/plain")
 
 
+def legacy_store() -> LegacyStore:
+    """The store, as the legacy part of the contract (every backend offers it)."""
+    st = store()
+    if not isinstance(st, LegacyStore):
+        raise ApiError(501, "not_implemented", "this store does not serve the legacy API")
+    return st
+
+
 @bp.post("/post_params")
 def post_params():
     body = parse_body(LegacyPostParams, require_type=False)
-    st = store()
+    st = legacy_store()
     run_id = st.legacy_run(body.optim_problem, body.optim_run, len(body.params))
     ids, _ = st.add_evaluations(run_id, generation=0, params=[body.params])
     state().jobs_changed.notify()
@@ -65,7 +72,7 @@ def post_params():
 @bp.get("/get_params")
 def get_params():
     problem = _arg("optim_problem", LEGACY_PROBLEM_PATTERN)
-    jobs = store().claim(LEGACY_WORKER, max_jobs=1, pool=f"legacy:{problem}")
+    jobs = store().claim(LEGACY_WORKER, max_jobs=1, pool=legacy_pool(problem))
     if not jobs:
         return jsonify(None)
     job = jobs[0]
@@ -88,9 +95,7 @@ def post_results():
         raise ApiError(400, "invalid_query", "res must be a number") from None
     if not math.isfinite(res):
         raise ApiError(400, "invalid_query", "res must be finite")
-    st = store()
-    for job_id in st.job_ids_of(evaluation_id):
-        st.post_result(job_id, LEGACY_WORKER, fitness=res, force=True)
+    legacy_store().legacy_post_result(evaluation_id, res)
     state().results_changed.notify()
     return jsonify(None)
 
@@ -103,4 +108,4 @@ def get_results():
 
 @bp.get("/get_run_num")
 def get_run_num():
-    return _text(store().legacy_next_run_num(_arg("optim_problem", LEGACY_PROBLEM_PATTERN)))
+    return _text(legacy_store().legacy_next_run_num(_arg("optim_problem", LEGACY_PROBLEM_PATTERN)))

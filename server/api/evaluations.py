@@ -6,10 +6,10 @@ import logging
 
 from flask import current_app, jsonify
 
+from protocol.status import FINAL_EVAL_STATUSES
 from protocol.wire import MAX_TIMEOUT_S, EvaluationsCreate, EvaluationsQuery, WaitRequest
 
 from ..state import state, store
-from ..store.common import FINAL_EVAL_STATUSES
 from ..validation import parse_body, parse_query
 from . import bp
 

@@ -46,15 +46,8 @@ def heartbeat(job_id: str):
 
 @bp.post("/jobs/<id:job_id>/result")
 def post_result(job_id: str):
-    body = parse_body(ResultRequest)
-    accepted = store().post_result(
-        job_id,
-        body.worker_id,
-        fitness=body.fitness,
-        metrics=body.metrics,
-        wall_time_s=body.wall_time_s,
-        error=body.error,
-    )
+    body = parse_body(ResultRequest)  # a TrialOutcome, handed to the store as it is
+    accepted = store().post_result(job_id, body.worker_id, body)
     if accepted:
         srv = state()
         srv.results_changed.notify()
@@ -68,12 +61,11 @@ def post_results():
     """Extension of the contract: many results in one request; each item's outcome is
     reported on its own (accepted / duplicate / not_found / lease_lost)."""
     body = parse_body(ResultsRequest)
-    items = [item.model_dump() for item in body.results]
-    outcomes = store().post_results(body.worker_id, items)
+    outcomes = store().post_results(body.worker_id, [(item.job_id, item) for item in body.results])
     if any(o["accepted"] for o in outcomes):
         srv = state()
         srv.results_changed.notify()
-        if any(item["error"] is not None for item in items):
+        if any(item.error is not None for item in body.results):
             srv.jobs_changed.notify()
     return jsonify({"results": outcomes})
 

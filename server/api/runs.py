@@ -12,12 +12,12 @@ from typing import Any
 
 from flask import Response, jsonify, stream_with_context, url_for
 
+from protocol.status import CLOSING_RUN_STATUSES
 from protocol.tables import evaluation_columns, evaluation_row
 from protocol.wire import MAX_SEED, ExportQuery, RunCreate, RunPatch, RunsQuery
 
 from ..errors import ApiError
 from ..state import state, store
-from ..store.common import CLOSING_RUN_STATUSES
 from ..validation import parse_body, parse_query
 from . import bp
 

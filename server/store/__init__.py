@@ -11,8 +11,11 @@ from __future__ import annotations
 
 from typing import Any
 
+from protocol.wire import TrialOutcome
+
 from .base import Store
 from .errors import Conflict, InvalidArgument, LeaseLost, NotFound, StoreError, StoreUnavailable
+from .legacy import LegacyStore
 
 DEFAULT_STORE_URL = "sqlite:///./modgait-data/modgait.db"
 
@@ -47,10 +50,12 @@ __all__ = [
     "Conflict",
     "InvalidArgument",
     "LeaseLost",
+    "LegacyStore",
     "NotFound",
     "Store",
     "StoreError",
     "StoreUnavailable",
+    "TrialOutcome",
     "open_store",
     "redact_url",
 ]

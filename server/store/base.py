@@ -1,6 +1,6 @@
 """The store contract: one abstract base class that every backend implements.
 
-Invariants every backend keeps (the shared suite in ``tests/store`` checks them):
+Invariants every backend keeps (the shared suite in ``tests/server/store`` checks them):
 
 * **Thread and process safety.** One store object may be used from many threads at once,
   and several server processes (gunicorn workers, or servers on other machines) may share
@@ -15,6 +15,12 @@ Invariants every backend keeps (the shared suite in ``tests/store`` checks them)
 * **Idempotent results.** A second result for a finished job returns ``False`` and changes
   nothing. A result or heartbeat from a worker that does not hold the job's lease raises
   ``LeaseLost`` and changes nothing.
+* **One set of rules.** What a result or an expired lease does to a trial, when an
+  evaluation settles, which evaluation is the best, what a batch must satisfy and which
+  run status changes are allowed are the pure functions of ``server.store.rules``; a
+  backend translates their answers into its database's writes and adds no rule of its own.
+* **Idempotent close.** Closing a run (cancelled/failed) cancels its open work; the same
+  status again changes nothing on healthy data and completes a close a crash interrupted.
 * **One aggregate.** When the last trial of an evaluation finishes, exactly one writer
   computes its fitness (the run's ``aggregate`` of the trial fitnesses) and the run's
   ``best`` only ever moves to a better evaluation; of equally fit ones it is the one with
@@ -30,8 +36,10 @@ from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from typing import Any
 
-from .common import DEFAULT_POOL
+from protocol.wire import TrialOutcome
+
 from .errors import LeaseLost, NotFound
+from .ids import DEFAULT_POOL
 from .records import result_outcome
 
 Page = tuple[list[dict[str, Any]], str | None]
@@ -86,11 +94,13 @@ class Store(ABC):
 
     @abstractmethod
     def update_run(self, run_id: str, *, status: str | None = None, generation: int | None = None) -> dict[str, Any]:
-        """Change a run's status and/or generation. Closing a run (cancelled/failed)
-        cancels its open work: pending and running evaluations become ``cancelled``, and so
-        do their unfinished jobs (a holder then gets ``LeaseLost`` / ``False``). Raises
-        ``NotFound``; ``Conflict`` (``run_closed``) when changing the status of a
-        finished/cancelled/failed run."""
+        """Change a run's status and/or generation (``rules.run_transition``). Closing a run
+        (cancelled/failed) cancels its open work: pending and running evaluations become
+        ``cancelled``, and so do their unfinished jobs (a holder then gets ``LeaseLost`` /
+        ``False``); closing it again with the same status does that step again (a no-op
+        unless a crash interrupted the first close). Raises ``NotFound``; ``Conflict``
+        (``run_closed``) when changing the status of a finished/cancelled/failed run,
+        (``invalid_transition``) when a started run is set back to created."""
 
     # ----------------------------------------------------------- evaluations
     @abstractmethod
@@ -191,50 +201,35 @@ class Store(ABC):
         ``LeaseLost``."""
 
     @abstractmethod
-    def post_result(
-        self,
-        job_id: str,
-        worker_id: str,
-        *,
-        fitness: float | None = None,
-        metrics: dict[str, Any] | None = None,
-        wall_time_s: float | None = None,
-        error: str | None = None,
-        force: bool = False,
-    ) -> bool:
-        """Record a trial's fitness (or ``error``). An error puts the job back to pending
-        until ``max_attempts`` is reached, then fails the trial and its evaluation.
+    def post_result(self, job_id: str, worker_id: str, outcome: TrialOutcome) -> bool:
+        """Record a trial's outcome (``rules.on_result``): a fitness finishes the trial; an
+        error puts it back to pending until ``max_attempts`` is reached, then fails the
+        trial and its evaluation.
 
-        Args:
-            force: accept from any poster while the job is not finished (legacy API,
-                whose workers have no identity).
         Returns:
             True when recorded; False when the job was already finished (nothing changes).
         Raises:
             ``NotFound``; ``LeaseLost`` when another worker holds it or it is pending.
         """
 
-    def post_results(self, worker_id: str, items: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
-        """Several results of one worker (items: ``job_id`` plus the ``post_result``
-        keywords). Never raises ``NotFound``/``LeaseLost``: each item's outcome is reported
-        as ``{"job_id", "accepted", "error": None | {"code", "message"}}``. Backends may
-        apply the batch in one transaction; the default posts one by one."""
+    def post_results(self, worker_id: str, results: Sequence[tuple[str, TrialOutcome]]) -> list[dict[str, Any]]:
+        """Several results of one worker, as ``(job_id, outcome)``. Never raises
+        ``NotFound``/``LeaseLost``: each item's outcome is reported as
+        ``{"job_id", "accepted", "error": None | {"code", "message"}}``. Backends may apply
+        the batch in one transaction; the default posts one by one."""
         outcomes = []
-        for item in items:
+        for job_id, outcome in results:
             try:
-                accepted = self.post_result(
-                    item["job_id"], worker_id, fitness=item.get("fitness"), metrics=item.get("metrics"),
-                    wall_time_s=item.get("wall_time_s"), error=item.get("error"),
-                )  # fmt: skip
-                outcomes.append(result_outcome(item["job_id"], accepted))
+                outcomes.append(result_outcome(job_id, self.post_result(job_id, worker_id, outcome)))
             except (NotFound, LeaseLost) as exc:
-                outcomes.append(result_outcome(item["job_id"], False, exc))
+                outcomes.append(result_outcome(job_id, False, exc))
         return outcomes
 
     @abstractmethod
     def list_workers(self) -> list[dict[str, Any]]:
         """Every worker seen: ``worker_id``, ``host``, ``last_seen``, ``jobs_done``,
-        ``jobs_failed``, ``current_job``, ``alive`` (seen within two lease periods)."""
+        ``jobs_failed``, ``current_job``, ``running_jobs``, ``alive``
+        (``rules.worker_alive``)."""
 
     # ------------------------------------------------------------- artifacts
     @abstractmethod
@@ -250,20 +245,6 @@ class Store(ABC):
     def list_artifacts(self, run_id: str) -> list[dict[str, Any]]:
         """Metadata of a run's artifacts, by name. Raises ``NotFound``."""
 
-    # ---------------------------------------------------------------- legacy
-    @abstractmethod
-    def legacy_run(self, optim_problem: str, optim_run: int, dimension: int) -> str:
-        """Find or create the run behind a legacy ``(optim_problem, optim_run)``; its jobs
-        live in pool ``legacy:<optim_problem>`` so v1 workers never get them. Returns its id."""
-
-    @abstractmethod
-    def legacy_next_run_num(self, optim_problem: str) -> int:
-        """A run number for ``optim_problem`` not used and not handed out before."""
-
-    @abstractmethod
-    def job_ids_of(self, evaluation_id: str) -> list[str]:
-        """Job ids of an evaluation, by trial. Raises ``NotFound``."""
-
     # --------------------------------------------------------------- service
     @abstractmethod
     def ping(self) -> None:
@@ -271,7 +252,3 @@ class Store(ABC):
 
     def close(self) -> None:  # noqa: B027 - optional hook, most backends need nothing
         """Release connections (the object must not be used afterwards)."""
-
-    # --------------------------------------------------------------- helpers
-    def _alive(self, last_seen: float | None) -> bool:
-        return last_seen is not None and self.clock() - last_seen <= 2 * self.lease_s

@@ -6,6 +6,8 @@ so the HTTP layer only ever sees these classes.
 
 from __future__ import annotations
 
+from collections.abc import Container, Iterable
+
 
 class StoreError(Exception):
     """Base class of every store error."""
@@ -46,3 +48,10 @@ class LeaseLost(Conflict):
     def __init__(self, job_id: str) -> None:
         super().__init__("lease_lost", f"the lease of job {job_id!r} is not held by this worker")
         self.job_id = job_id
+
+
+def require_found(kind: str, ids: Iterable[str], found: Container[str]) -> None:
+    """Raise ``NotFound`` for the first of ``ids`` that is not in ``found``."""
+    for item in ids:
+        if item not in found:
+            raise NotFound(kind, item)

@@ -10,7 +10,7 @@ from __future__ import annotations
 import json
 from typing import Any
 
-from .common import iso
+from .times import iso
 
 COUNT_KEYS = ("pending", "running", "done", "failed")
 # listed only when non-zero (runs that were cancelled or failed), so the counts of every
@@ -97,7 +97,8 @@ def job_record(job: dict[str, Any], params: list[float], problem: dict[str, Any]
     }
 
 
-def worker_record(row: dict[str, Any], alive: bool) -> dict[str, Any]:
+def worker_record(row: dict[str, Any], alive: bool, running: tuple[str | None, int]) -> dict[str, Any]:
+    """A worker, with ``running``: the first of the jobs it holds (or None) and how many."""
     return {
         "worker_id": row["worker_id"],
         "host": row.get("host"),
@@ -105,7 +106,8 @@ def worker_record(row: dict[str, Any], alive: bool) -> dict[str, Any]:
         "last_seen": iso(row["last_seen"]),
         "jobs_done": int(row.get("jobs_done", 0)),
         "jobs_failed": int(row.get("jobs_failed", 0)),
-        "current_job": row.get("current_job"),
+        "current_job": running[0],
+        "running_jobs": running[1],
         "alive": alive,
     }
 

@@ -57,6 +57,17 @@ def test_get_list_patch(client, make_run, error_of):
     error_of(client.patch(f"/api/v1/runs/{a['id']}", json={}), 400, "invalid_body")
 
 
+def test_a_repeated_cancel_answers_the_same_run(client, make_run, post_evals):
+    run = make_run()
+    ids = post_evals(run["id"], [[0.1, 0.2, 0.3]] * 2)
+    first = client.patch(f"/api/v1/runs/{run['id']}", json={"status": "cancelled"})
+    second = client.patch(f"/api/v1/runs/{run['id']}", json={"status": "cancelled"})
+    assert first.status_code == second.status_code == 200
+    assert second.json == first.json and first.json["counts"]["cancelled"] == 2
+    wait = client.post("/api/v1/evaluations/wait", json={"ids": ids, "timeout_s": 0})
+    assert [e["status"] for e in wait.json["done"]] == ["cancelled", "cancelled"]
+
+
 def test_paging_with_cursor(client, make_run):
     ids = {make_run()["id"] for _ in range(5)}
     seen, url = [], "/api/v1/runs?limit=2"

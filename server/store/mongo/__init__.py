@@ -14,81 +14,17 @@ from urllib.parse import urlsplit
 import pymongo
 import pymongo.errors
 
-from ..base import Store
-from ..common import translate_errors
-from ..errors import StoreUnavailable
-from .artifacts import ArtifactsMixin
-from .evaluations import EvaluationsMixin
-from .jobs import JobsMixin
-from .runs import RunsMixin
-
-ASC, DESC = pymongo.ASCENDING, pymongo.DESCENDING
-
-INDEXES: dict[str, list[tuple[list[tuple[str, int]], dict[str, Any]]]] = {
-    "runs": [
-        ([("created_at", DESC), ("_id", DESC)], {}),
-        ([("status", ASC), ("created_at", DESC), ("_id", DESC)], {}),
-        ([("legacy_key", ASC)], {"unique": True, "sparse": True}),
-    ],
-    "evaluations": [
-        ([("run_id", ASC), ("idx", ASC)], {"unique": True}),
-        ([("run_id", ASC), ("generation", ASC), ("fitness", ASC)], {}),
-        ([("run_id", ASC), ("fitness", DESC), ("idx", ASC)], {}),
-        ([("run_id", ASC), ("status", ASC)], {}),
-        ([("staging", ASC)], {"sparse": True}),  # only evaluations of a post in progress
-    ],
-    "jobs": [
-        ([("pool", ASC), ("status", ASC), ("created_at", ASC), ("idx", ASC), ("trial", ASC)], {}),
-        ([("run_id", ASC), ("status", ASC), ("created_at", ASC), ("idx", ASC), ("trial", ASC)], {}),
-        ([("status", ASC), ("lease_expires_at", ASC)], {}),
-        ([("evaluation_id", ASC), ("trial", ASC)], {}),
-    ],
-    "artifact_chunks": [([("artifact", ASC), ("version", ASC), ("n", ASC)], {})],
-}
+from ..translate import translate_errors
+from .artifacts import MongoArtifacts
+from .evaluations import MongoEvaluations
+from .legacy import MongoLegacy
+from .runs import MongoRuns
 
 
 @translate_errors((pymongo.errors.PyMongoError,), bugs=(pymongo.errors.DuplicateKeyError,))
-class MongoStore(RunsMixin, EvaluationsMixin, JobsMixin, ArtifactsMixin, Store):
-    """Store in a MongoDB database.
-
-    Args:
-        client: a ``pymongo.MongoClient`` (or ``mongomock.MongoClient``).
-        db_name: the database to use.
-    """
-
-    def __init__(self, client: Any, db_name: str, *, url: str = "", **kwargs: Any) -> None:
-        super().__init__(**kwargs)
-        self.url = url
-        self._client = client
-        # primary reads whatever the URL says: a claim reads the evaluations it just
-        # marked running, and a secondary may not have them yet (read-your-writes)
-        self._mdb = client.get_database(db_name, read_preference=pymongo.ReadPreference.PRIMARY)
-        self._problems: dict[str, str] = {}
-        self._next_sweep = 0.0
-        try:
-            for coll, specs in INDEXES.items():
-                for keys, opts in specs:
-                    self._mdb[coll].create_index(keys, **opts)
-        except pymongo.errors.PyMongoError as exc:
-            raise StoreUnavailable(f"cannot reach MongoDB: {type(exc).__name__}") from exc
-
-    @property
-    def _runs(self) -> Any:
-        return self._mdb.runs
-
-    @property
-    def _evals(self) -> Any:
-        return self._mdb.evaluations
-
-    @property
-    def _jobs(self) -> Any:
-        return self._mdb.jobs
-
-    def ping(self) -> None:
-        self._mdb.command("ping")
-
-    def close(self) -> None:
-        self._client.close()
+class MongoStore(MongoRuns, MongoEvaluations, MongoLegacy, MongoArtifacts):
+    """The MongoDB store: its sections (each a ``MongoBase``) put together. Arguments as
+    in ``MongoBase``."""
 
 
 def mongo_store(url: str, *, server_selection_timeout_ms: int = 3000, **kwargs: Any) -> MongoStore:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import logging
 import time
 from collections.abc import Iterable, Iterator, Sequence
 from typing import Any
@@ -10,53 +9,21 @@ from typing import Any
 import pymongo
 import pymongo.errors
 
-from ..common import (
-    CLOSING_RUN_STATUSES,
-    EVAL_CURSOR,
-    OPEN_STATUSES,
-    TERMINAL_RUN_STATUSES,
-    check_sort,
-    cumulative_best,
-    decode_cursor,
-    derive_seed,
-    eval_cursor,
-    finite_stats,
-    job_id_for,
-    new_id,
-    params_hash,
-    require_found,
-)
-from ..errors import Conflict, InvalidArgument, NotFound
+from .. import rules
+from ..aggregates import cumulative_best, finite_stats
+from ..base import Page
+from ..cursors import EVAL_CURSOR, check_sort, decode_cursor, eval_cursor
+from ..errors import require_found
+from ..ids import new_id, params_hash
 from ..records import evaluation_record
-from .runs import as_row
+from .base import MongoBase
+from .documents import as_row, eval_doc, insert_ignoring_duplicates, job_docs
 
 _EVAL_FIELDS = {"tf": 0, "batch_key": 0, "staging": 0}
 WRITE_RETRIES = 2  # of a batch's inserts after a dropped connection (they are idempotent)
-STAGING_GRACE_S = 30.0  # a post this old whose evaluations still lack jobs has died
-
-log = logging.getLogger("modgait.store")
 
 
-def insert_ignoring_duplicates(collection: Any, docs: list[dict[str, Any]]) -> None:
-    """Insert documents whose ``_id``\\ s may already exist (completing a half-written batch)."""
-    if not docs:
-        return
-    try:
-        collection.insert_many(docs, ordered=False)
-    except pymongo.errors.BulkWriteError as exc:
-        if any(err.get("code") != 11000 for err in exc.details.get("writeErrors", [])):
-            raise
-
-
-class EvaluationsMixin:
-    """Needs ``RunsMixin._run_doc`` (composed in ``MongoStore``)."""
-
-    _runs: Any
-    _evals: Any
-    _jobs: Any
-    _mdb: Any
-    clock: Any
-
+class MongoEvaluations(MongoBase):
     # ------------------------------------------------------------ helpers
     def _eval_records(self, docs: Sequence[dict[str, Any]], with_metrics: bool = True) -> list[dict[str, Any]]:
         if not docs:
@@ -68,28 +35,6 @@ class EvaluationsMixin:
             trials[job["evaluation_id"]].append(as_row(job))
         return [evaluation_record(as_row(doc), trials[doc["_id"]], with_metrics) for doc in docs]
 
-    def _check_run(self, run_id: str) -> None:
-        if self._runs.count_documents({"_id": run_id}, limit=1) == 0:
-            raise NotFound("run", run_id)
-
-    def _eval_doc(self, run: dict[str, Any], eid: str, idx: int, generation: int, vec: Sequence[float], now: float) -> dict[str, Any]:
-        return {
-            "_id": eid, "run_id": run["_id"], "generation": int(generation), "idx": idx,
-            "params": [float(x) for x in vec], "status": "pending", "fitness": None,
-            "trials": run["trials"], "aggregate": run["aggregate"], "tf": {}, "n_done": 0, "n_failed": 0,
-            "created_at": now, "updated_at": now, "finished_at": None,
-        }  # fmt: skip
-
-    def _job_docs(self, run: dict[str, Any], eid: str, idx: int, now: float) -> list[dict[str, Any]]:
-        return [
-            {
-                "_id": job_id_for(eid, t), "run_id": run["_id"], "evaluation_id": eid, "idx": idx, "trial": t,
-                "seed": derive_seed(run["seed"], idx, t), "pool": run["pool"], "status": "pending", "attempt": 0,
-                "worker_id": None, "lease_expires_at": None, "created_at": now,
-            }  # fmt: skip
-            for t in range(run["trials"])
-        ]
-
     # ----------------------------------------------------------- writes
     def add_evaluations(
         self,
@@ -100,21 +45,17 @@ class EvaluationsMixin:
         batch_key: str | None = None,
     ) -> tuple[list[str], bool]:
         now = self.clock()
-        run = self._run_doc(run_id)  # type: ignore[attr-defined]
+        run = self._run_doc(run_id)
         digest = params_hash(params)
         batches = self._mdb.batches
         batch_id = f"{run_id}:{batch_key}"
         batch = batches.find_one({"_id": batch_id}) if batch_key is not None else None
-        if batch is not None:
-            if batch["params_hash"] != digest:
-                raise Conflict("batch_key_conflict", f"batch_key {batch_key!r} was already used with different params")
-            if batch.get("complete"):
-                return list(batch["ids"]), False
-        elif run["status"] in TERMINAL_RUN_STATUSES:
-            raise Conflict("run_closed", f"run {run_id!r} is {run['status']}; it takes no new evaluations")
-        for vec in params:
-            if len(vec) != run["dimension"]:
-                raise InvalidArgument(f"params vectors must have dimension {run['dimension']}, got {len(vec)}")
+        rules.check_batch(
+            run_id, run_status=run["status"], dimension=run["dimension"], params=params, batch_key=batch_key,
+            seen_hash=batch["params_hash"] if batch is not None else None, digest=digest,
+        )  # fmt: skip
+        if batch is not None and batch.get("complete"):
+            return list(batch["ids"]), False
         created = batch is None
         if batch_key is not None and batch is None:
             # claim the key first: of two concurrent identical posts exactly one inserts
@@ -134,10 +75,10 @@ class EvaluationsMixin:
                     start = batches.find_one({"_id": batch_id})["index_start"]
         evals, jobs = [], []
         for i, (eid, vec) in enumerate(zip(ids, params, strict=True)):
-            doc = self._eval_doc(run, eid, start + i, generation, vec, now)
+            doc = eval_doc(run, eid, start + i, generation, vec, now)
             doc["staging"] = True  # until its jobs are in: see _repair_staged
             evals.append(doc)
-            jobs.extend(self._job_docs(run, eid, start + i, now))
+            jobs.extend(job_docs(run, eid, start + i, now))
         # ids (evaluations and jobs) and the index range are fixed before the first write,
         # so these steps can be repeated: a retry after a dropped connection, or a re-post
         # of the batch_key, completes the batch instead of duplicating any of it
@@ -153,67 +94,44 @@ class EvaluationsMixin:
                 time.sleep(0.2 * (attempt + 1))
         if batch is not None:
             batches.update_one({"_id": batch_id}, {"$set": {"complete": True}})
-        self._runs.update_one({"_id": run_id, "status": "created"}, {"$set": {"status": "running", "updated_at": now}})
+        started = rules.status_after_batch(run["status"])
+        if started != run["status"]:
+            guard = {"_id": run_id, "status": run["status"]}
+            self._runs.update_one(guard, {"$set": {"status": started, "updated_at": now}})
         # a cancel that landed between our status check and the inserts cancelled the run's
         # open work before these existed: close them too (SQLite does all of it in one
         # transaction and needs no such check)
-        if self._runs.find_one({"_id": run_id}, {"status": 1})["status"] in CLOSING_RUN_STATUSES:
-            self._close_run_work(run_id, now)  # type: ignore[attr-defined]
+        if self._is_closing(run_id):
+            self._close_run_work(run_id, now)
         return ids, created
-
-    def _repair_staged(self, now: float) -> None:
-        """Give their jobs to evaluations left without them by a post that died between
-        inserting the evaluations and their jobs (a server killed mid-request): otherwise
-        they would stay pending forever. Job ids and seeds are derived, so this inserts
-        exactly the missing ones, even alongside a post still in flight."""
-        cutoff = now - STAGING_GRACE_S
-        for doc in list(self._evals.find({"staging": True, "created_at": {"$lt": cutoff}}).limit(100)):
-            run = self._runs.find_one({"_id": doc["run_id"]})
-            if run is not None and doc["status"] in OPEN_STATUSES and run["status"] not in CLOSING_RUN_STATUSES:
-                insert_ignoring_duplicates(self._jobs, self._job_docs(run, doc["_id"], doc["idx"], doc["created_at"]))
-                if self._runs.find_one({"_id": run["_id"]}, {"status": 1})["status"] in CLOSING_RUN_STATUSES:
-                    self._close_run_work(run["_id"], now)  # type: ignore[attr-defined]
-            self._evals.update_one({"_id": doc["_id"]}, {"$unset": {"staging": ""}})
-            log.warning("evaluation repaired evaluation=%s run=%s (its post was interrupted)", doc["_id"], doc["run_id"])
 
     def insert_finished_evaluations(self, run_id: str, rows: Iterable[tuple[int, Sequence[float], float]]) -> int:
         now = self.clock()
-        run = self._run_doc(run_id)  # type: ignore[attr-defined]
+        run = self._run_doc(run_id)
         items = list(rows)
-        for _, vec, _ in items:
-            if len(vec) != run["dimension"]:
-                raise InvalidArgument(f"params vectors must have dimension {run['dimension']}")
+        rules.check_dimensions([vec for _, vec, _ in items], run["dimension"])
         before = self._runs.find_one_and_update({"_id": run_id}, {"$inc": {"next_index": len(items)}})
         start = before["next_index"]
         evals, jobs = [], []
         best: tuple[float, str, int] | None = None
         for i, (generation, vec, fitness) in enumerate(items):
             eid, f = new_id(), float(fitness)
-            doc = self._eval_doc(run, eid, start + i, generation, vec, now)
+            doc = eval_doc(run, eid, start + i, generation, vec, now)
             doc.update(status="done", fitness=f, n_done=run["trials"], finished_at=now,
                        tf={str(t): f for t in range(run["trials"])})  # fmt: skip
             evals.append(doc)
-            for job in self._job_docs(run, eid, start + i, now):
+            for job in job_docs(run, eid, start + i, now):
                 job.update(status="done", attempt=1, fitness=f, started_at=now, finished_at=now)
                 jobs.append(job)
-            if best is None or f > best[0]:
+            if rules.is_better(f, start + i, best and (best[0], best[2])):
                 best = (f, eid, start + i)
         for chunk in range(0, len(evals), 10_000):
             self._evals.insert_many(evals[chunk : chunk + 10_000], ordered=False)
         for chunk in range(0, len(jobs), 10_000):
             self._jobs.insert_many(jobs[chunk : chunk + 10_000], ordered=False)
         if best is not None:
-            self._update_best(run_id, best[1], best[2], best[0], now)
+            self._offer_best(run_id, best[1], best[2], best[0], now)
         return len(items)
-
-    def _update_best(self, run_id: str, evaluation_id: str, idx: int, fitness: float, now: float) -> None:
-        # conditional on being better (a tie: a lower index): concurrent finishers converge on
-        # the same best whatever order they finished in
-        better = [{"best_fitness": None}, {"best_fitness": {"$lt": fitness}}, {"best_fitness": fitness, "best_idx": {"$gt": idx}}]
-        self._runs.update_one(
-            {"_id": run_id, "$or": better},
-            {"$set": {"best_eval": evaluation_id, "best_idx": idx, "best_fitness": fitness, "updated_at": now}},
-        )
 
     # ------------------------------------------------------------ reads
     def get_evaluation(self, evaluation_id: str) -> dict[str, Any]:
@@ -239,7 +157,7 @@ class EvaluationsMixin:
         limit: int = 100,
         cursor: str | None = None,
         with_metrics: bool = True,
-    ):
+    ) -> Page:
         check_sort(sort)
         state = decode_cursor(cursor, EVAL_CURSOR) if cursor else None
         self._check_run(run_id)
@@ -278,7 +196,7 @@ class EvaluationsMixin:
         return self._eval_records(docs, with_metrics), next_cursor
 
     def best_evaluation(self, run_id: str) -> dict[str, Any] | None:
-        run = self._run_doc(run_id)  # type: ignore[attr-defined]
+        run = self._run_doc(run_id)
         if not run.get("best_eval"):
             return None
         return self.get_evaluation(run["best_eval"])

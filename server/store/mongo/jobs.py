@@ -15,10 +15,16 @@ from typing import Any
 
 from pymongo import ReturnDocument
 
-from ..common import DEFAULT_POOL, FINAL_EVAL_STATUSES, FINAL_JOB_STATUSES, aggregate, iso
+from protocol.status import FINAL_EVAL_STATUSES, FINAL_TRIAL_STATUSES, EvalStatus, TrialStatus
+from protocol.wire import TrialOutcome
+
+from .. import rules
 from ..errors import LeaseLost, NotFound
+from ..ids import DEFAULT_POOL
 from ..records import host_of, job_record, worker_record
-from .runs import as_row
+from ..times import iso
+from .base import MongoBase
+from .documents import as_row
 
 log = logging.getLogger("modgait.store")
 
@@ -26,17 +32,7 @@ _CLAIM_ORDER = [("created_at", 1), ("idx", 1), ("trial", 1)]
 _FINAL = sorted(FINAL_EVAL_STATUSES)
 
 
-class JobsMixin:
-    _runs: Any
-    _evals: Any
-    _jobs: Any
-    _mdb: Any
-    clock: Any
-    lease_s: float
-    max_attempts: int
-    _problems: dict[str, str]
-    _next_sweep: float
-
+class MongoJobs(MongoBase):
     # ------------------------------------------------------------ claim
     def claim(
         self,
@@ -53,7 +49,7 @@ class JobsMixin:
             # every worker would only add round trips
             self._next_sweep = now + min(1.0, self.lease_s / 4)
             self._sweep_expired(now)
-            self._repair_staged(now)  # type: ignore[attr-defined]
+            self._repair_staged(now)
         query: dict[str, Any] = {"pool": pool, "status": "pending"}
         if run_id is not None:
             query["run_id"] = run_id
@@ -101,29 +97,32 @@ class JobsMixin:
         return json.loads(text)
 
     def _sweep_expired(self, now: float) -> None:
-        """Lazily reclaim expired leases: failed after max_attempts, else back to pending."""
-        for _ in range(1000):
-            doc = self._jobs.find_one_and_update(
-                {"status": "running", "lease_expires_at": {"$lt": now}, "attempt": {"$gte": self.max_attempts}},
-                {"$set": {"status": "failed", "error": "lease expired on the last attempt", "finished_at": now}},
+        """Lazily reclaim expired leases (``rules.on_lease_expiry``). Each update is guarded
+        by the state the rule judged (still running, expired, same attempt), so a job that
+        another sweeper or a claim moved meanwhile is left alone."""
+        expired = {"status": TrialStatus.RUNNING.value, "lease_expires_at": {"$lt": now}}
+        released: dict[int, list[str]] = {}  # by attempt
+        for doc in self._jobs.find(expired, {"_id": 1, "attempt": 1}).limit(1000):
+            change = rules.on_lease_expiry(doc["attempt"], max_attempts=self.max_attempts, now=now)
+            if not change.final:
+                released.setdefault(doc["attempt"], []).append(doc["_id"])
+                continue
+            new = self._jobs.find_one_and_update(
+                {**expired, "_id": doc["_id"], "attempt": doc["attempt"]}, {"$set": change.fields},
                 return_document=ReturnDocument.AFTER,
             )
-            if doc is None:
-                break
+            if new is None:
+                continue
             log.warning(
                 "trial failed job=%s run=%s evaluation=%s worker=%s reason=lease expired (attempt %d)",
-                doc["_id"], doc["run_id"], doc["evaluation_id"], doc["worker_id"], doc["attempt"],
+                new["_id"], new["run_id"], new["evaluation_id"], new.get("worker_id"), new["attempt"],
             )
-            self._record_trial(as_row(doc))
-            self._settle(doc["evaluation_id"], now)
-        expired = {"status": "running", "lease_expires_at": {"$lt": now}, "attempt": {"$lt": self.max_attempts}}
-        ids = [doc["_id"] for doc in self._jobs.find(expired, {"_id": 1}).limit(1000)]
-        if ids:
-            self._jobs.update_many(
-                {**expired, "_id": {"$in": ids}},
-                {"$set": {"status": "pending", "worker_id": None, "lease_expires_at": None}},
-            )
-            log.info("lease expired jobs=%s", ",".join(ids))
+            self._record_trial(as_row(new))
+            self._settle(new["evaluation_id"], now)
+        for attempt, ids in released.items():
+            change = rules.on_lease_expiry(attempt, max_attempts=self.max_attempts, now=now)
+            self._jobs.update_many({**expired, "_id": {"$in": ids}, "attempt": attempt}, {"$set": change.fields})
+            log.info("lease expired jobs=%s attempt=%d", ",".join(ids), attempt)
 
     # -------------------------------------------------------- heartbeat
     def heartbeat(self, job_id: str, worker_id: str) -> str:
@@ -137,101 +136,90 @@ class JobsMixin:
                 raise NotFound("job", job_id)
             raise LeaseLost(job_id)
         self._touch_worker(worker_id, now)
-        return iso(lease)  # type: ignore[return-value]
+        return iso(lease)
 
     # ----------------------------------------------------------- result
-    def post_result(
-        self,
-        job_id: str,
-        worker_id: str,
-        *,
-        fitness: float | None = None,
-        metrics: dict[str, Any] | None = None,
-        wall_time_s: float | None = None,
-        error: str | None = None,
-        force: bool = False,
-    ) -> bool:
+    def post_result(self, job_id: str, worker_id: str, outcome: TrialOutcome) -> bool:
+        return self._apply_result(job_id, worker_id, outcome) is not None
+
+    def _apply_result(
+        self, job_id: str, worker_id: str, outcome: TrialOutcome, *, force: bool = False
+    ) -> rules.TrialChange | None:
+        """Apply one result (``rules.on_result``): the job's update is guarded by the state
+        the rule judged, so of two writers racing only one moves it. Returns the change made,
+        or None for a duplicate (whose follow-up steps are redone, see ``_repair``)."""
         now = self.clock()
         job = self._jobs.find_one({"_id": job_id})
         if job is None:
             raise NotFound("job", job_id)
-        if job["status"] in FINAL_JOB_STATUSES:
+        change = rules.on_result(
+            job_id, status=job["status"], holder=job.get("worker_id"), attempt=job["attempt"], worker_id=worker_id,
+            outcome=outcome, max_attempts=self.max_attempts, now=now, force=force,
+        )  # fmt: skip
+        if change is None:
             self._repair(job, now)
-            return False
-        if not force and (job["status"] != "running" or job["worker_id"] != worker_id):
-            raise LeaseLost(job_id)
-        if force:
-            cond: dict[str, Any] = {"_id": job_id, "status": {"$in": ["pending", "running"]}}
-        else:
-            cond = {"_id": job_id, "status": "running", "worker_id": worker_id}
-        if error is not None:
-            final = job["attempt"] >= self.max_attempts
-            if final:
-                update = {"status": "failed", "error": error, "wall_time_s": wall_time_s, "finished_at": now}
-            else:
-                update = {"status": "pending", "worker_id": None, "lease_expires_at": None, "error": error}
-        else:
-            final = True
-            update = {"status": "done", "worker_id": worker_id, "fitness": fitness, "metrics": json.dumps(metrics or {}),
-                      "wall_time_s": wall_time_s, "error": None, "finished_at": now}  # fmt: skip
-        new = self._jobs.find_one_and_update(cond, {"$set": update}, return_document=ReturnDocument.AFTER)
+            return None
+        judged = {"_id": job_id, "status": job["status"], "worker_id": job.get("worker_id"), "attempt": job["attempt"]}
+        new = self._jobs.find_one_and_update(judged, {"$set": change.fields}, return_document=ReturnDocument.AFTER)
         if new is None:  # lost a race with another writer since our read
             current = self._jobs.find_one({"_id": job_id})
-            if current is not None and current["status"] in FINAL_JOB_STATUSES:
-                return False
+            if current is not None and current["status"] in FINAL_TRIAL_STATUSES:
+                return None
             raise LeaseLost(job_id)
-        self._touch_worker(worker_id, now, done=int(error is None), failed=int(error is not None))
-        if final:
+        self._touch_worker(worker_id, now, **change.tally)
+        if change.final:
             self._record_trial(as_row(new))
             self._settle(new["evaluation_id"], now)
         log.info(
             "result job=%s run=%s evaluation=%s worker=%s %s",
             job_id, new["run_id"], new["evaluation_id"], worker_id,
-            f"error={error!r}" if error is not None else f"fitness={fitness}",
+            f"error={outcome.error!r}" if outcome.error is not None else f"fitness={outcome.fitness}",
         )
-        return True
+        return change
 
     def _repair(self, job: dict[str, Any], now: float) -> None:
         """A retried result for a finished job: redo the (idempotent) follow-up steps, in
         case the process that finished the job died before doing them."""
-        if job["status"] in ("done", "failed"):
+        if job["status"] in (TrialStatus.DONE, TrialStatus.FAILED):
             self._record_trial(as_row(job))
             self._settle(job["evaluation_id"], now)
 
     def _record_trial(self, job: dict[str, Any]) -> None:
         key = f"tf.{job['trial']}"
-        counter = "n_done" if job["status"] == "done" else "n_failed"
+        counter = "n_done" if job["status"] == TrialStatus.DONE else "n_failed"
         self._evals.update_one(
             {"_id": job["evaluation_id"], key: {"$exists": False}},
             {"$set": {key: job.get("fitness")}, "$inc": {counter: 1}},
         )
 
     def _settle(self, evaluation_id: str, now: float) -> None:
+        """Finish an evaluation whose trials are all recorded (``rules.settle``): the update is
+        guarded by its status, so exactly one writer settles it and sets the best."""
         ev = self._evals.find_one({"_id": evaluation_id})
         if ev is None or ev["status"] in FINAL_EVAL_STATUSES:
             return
-        if ev["n_failed"] > 0:
-            res = self._evals.update_one(
-                {"_id": evaluation_id, "status": {"$nin": _FINAL}},
-                {"$set": {"status": "failed", "updated_at": now, "finished_at": now}},
-            )
-            if res.modified_count:
-                self._jobs.update_many(
-                    {"evaluation_id": evaluation_id, "status": "pending"},
-                    {"$set": {"status": "cancelled", "finished_at": now}},
-                )
-                log.warning("evaluation failed evaluation=%s run=%s", evaluation_id, ev["run_id"])
+        result = rules.settle(
+            [float(v) for v in ev["tf"].values() if v is not None], failed=ev["n_failed"], trials=ev["trials"],
+            aggregate_name=ev["aggregate"],
+        )  # fmt: skip
+        if result is None:
             return
-        if ev["n_done"] < ev["trials"]:
-            return
-        fitness = aggregate(ev["aggregate"], [float(v) for v in ev["tf"].values()])
         res = self._evals.update_one(
             {"_id": evaluation_id, "status": {"$nin": _FINAL}},
-            {"$set": {"status": "done", "fitness": fitness, "updated_at": now, "finished_at": now}},
+            {"$set": {"status": result.status, "fitness": result.fitness, "updated_at": now, "finished_at": now}},
         )
-        if res.modified_count:
-            self._update_best(ev["run_id"], evaluation_id, ev["idx"], fitness, now)  # type: ignore[attr-defined]
-            log.info("evaluation done evaluation=%s run=%s fitness=%s", evaluation_id, ev["run_id"], fitness)
+        if not res.modified_count:
+            return
+        if result.status == EvalStatus.FAILED:
+            self._jobs.update_many(
+                {"evaluation_id": evaluation_id, "status": TrialStatus.PENDING.value},
+                {"$set": {"status": TrialStatus.CANCELLED.value, "finished_at": now}},
+            )
+            log.warning("evaluation failed evaluation=%s run=%s", evaluation_id, ev["run_id"])
+            return
+        assert result.fitness is not None  # a done settlement always has one
+        self._offer_best(ev["run_id"], evaluation_id, ev["idx"], result.fitness, now)
+        log.info("evaluation done evaluation=%s run=%s fitness=%s", evaluation_id, ev["run_id"], result.fitness)
 
     # ---------------------------------------------------------- workers
     def _touch_worker(self, worker_id: str, now: float, *, host: str | None = None, done: int = 0, failed: int = 0) -> None:
@@ -256,13 +244,9 @@ class JobsMixin:
                 ]
             )
         }
-        out = []
-        for doc in self._mdb.workers.find().sort([("last_seen", -1), ("_id", 1)]):
-            row = dict(doc)
-            row["worker_id"] = row.pop("_id")
-            rec = worker_record(row, self._alive(row["last_seen"]))  # type: ignore[attr-defined]
-            job, n = current.get(rec["worker_id"], (None, 0))
-            rec["current_job"] = job
-            rec["running_jobs"] = n
-            out.append(rec)
-        return out
+        now = self.clock()
+        return [
+            worker_record(row, rules.worker_alive(row["last_seen"], now=now, lease_s=self.lease_s),
+                          current.get(row["worker_id"], (None, 0)))
+            for row in ({**doc, "worker_id": doc["_id"]} for doc in self._mdb.workers.find().sort([("last_seen", -1), ("_id", 1)]))
+        ]  # fmt: skip

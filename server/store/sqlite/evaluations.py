@@ -7,33 +7,22 @@ import sqlite3
 from collections.abc import Iterable, Iterator, Sequence
 from typing import Any
 
-from ..common import (
-    EVAL_CURSOR,
-    TERMINAL_RUN_STATUSES,
-    check_sort,
-    decode_cursor,
-    derive_seed,
-    eval_cursor,
-    finite_stats,
-    job_id_for,
-    new_id,
-    params_hash,
-    require_found,
-)
-from ..errors import Conflict, InvalidArgument, NotFound
+from protocol.seeds import derive_seed
+
+from .. import rules
+from ..aggregates import finite_stats
+from ..base import Page
+from ..cursors import EVAL_CURSOR, check_sort, decode_cursor, eval_cursor
+from ..errors import require_found
+from ..ids import job_id_for, new_id, params_hash
 from ..records import evaluation_record
-from .connection import Database
+from .base import SqliteBase
 
 _EVAL_COLS = "id, run_id, generation, idx, params, status, fitness, created_at, finished_at"
 _TRIAL_COLS = "id, evaluation_id, trial, seed, status, attempt, worker_id, fitness, error, wall_time_s, started_at, finished_at"
 
 
-class EvaluationsMixin:
-    """Needs ``RunsMixin._run_row`` (composed in ``SqliteStore``)."""
-
-    _db: Database
-    clock: Any
-
+class SqliteEvaluations(SqliteBase):
     # ------------------------------------------------------------ helpers
     def _eval_records(
         self, conn: sqlite3.Connection, rows: Sequence[sqlite3.Row], with_metrics: bool = True
@@ -56,10 +45,6 @@ class EvaluationsMixin:
             out.append(evaluation_record(ev, trials[ev["id"]], with_metrics))
         return out
 
-    def _check_run(self, conn: sqlite3.Connection, run_id: str) -> None:
-        if conn.execute("SELECT 1 FROM runs WHERE id = ?", (run_id,)).fetchone() is None:
-            raise NotFound("run", run_id)
-
     # ----------------------------------------------------------- writes
     def add_evaluations(
         self,
@@ -73,22 +58,17 @@ class EvaluationsMixin:
         digest = params_hash(params)
         with self._db.write() as conn:
             run = self._run_row(conn, run_id)
+            seen = None
             if batch_key is not None:
                 seen = conn.execute(
                     "SELECT ids, params_hash FROM batches WHERE run_id = ? AND batch_key = ?", (run_id, batch_key)
                 ).fetchone()
-                if seen is not None:
-                    if seen["params_hash"] != digest:
-                        raise Conflict(
-                            "batch_key_conflict",
-                            f"batch_key {batch_key!r} was already used with different params",
-                        )
-                    return json.loads(seen["ids"]), False
-            if run["status"] in TERMINAL_RUN_STATUSES:
-                raise Conflict("run_closed", f"run {run_id!r} is {run['status']}; it takes no new evaluations")
-            for row in params:
-                if len(row) != run["dimension"]:
-                    raise InvalidArgument(f"params vectors must have dimension {run['dimension']}, got {len(row)}")
+            rules.check_batch(
+                run_id, run_status=run["status"], dimension=run["dimension"], params=params, batch_key=batch_key,
+                seen_hash=seen["params_hash"] if seen is not None else None, digest=digest,
+            )  # fmt: skip
+            if seen is not None:
+                return json.loads(seen["ids"]), False
             start = run["next_index"]
             ids = [new_id() for _ in params]
             conn.executemany(
@@ -107,10 +87,9 @@ class EvaluationsMixin:
                     for t in range(run["trials"])
                 ],
             )
-            status = "running" if run["status"] == "created" else run["status"]
             conn.execute(
                 "UPDATE runs SET next_index = ?, status = ?, updated_at = ? WHERE id = ?",
-                (start + len(ids), status, now, run_id),
+                (start + len(ids), rules.status_after_batch(run["status"]), now, run_id),
             )
             if batch_key is not None:
                 conn.execute(
@@ -126,17 +105,15 @@ class EvaluationsMixin:
             run = self._run_row(conn, run_id)
             start = run["next_index"]
             evals, jobs = [], []
-            best: tuple[float, str] | None = None
+            best: tuple[float, int, str] | None = None
             for i, (generation, vec, fitness) in enumerate(rows):
-                if len(vec) != run["dimension"]:
-                    raise InvalidArgument(f"params vectors must have dimension {run['dimension']}")
-                eid = new_id()
-                idx = start + i
-                evals.append((eid, run_id, int(generation), idx, json.dumps([float(x) for x in vec]), float(fitness), now, now, now))
+                rules.check_dimensions([vec], run["dimension"])
+                eid, idx, f = new_id(), start + i, float(fitness)
+                evals.append((eid, run_id, int(generation), idx, json.dumps([float(x) for x in vec]), f, now, now, now))
                 for t in range(run["trials"]):
-                    jobs.append((job_id_for(eid, t), run_id, eid, t, derive_seed(run["seed"], idx, t), run["pool"], float(fitness), now, now))
-                if best is None or fitness > best[0]:
-                    best = (float(fitness), eid)
+                    jobs.append((job_id_for(eid, t), run_id, eid, t, derive_seed(run["seed"], idx, t), run["pool"], f, now, now))
+                if rules.is_better(f, idx, best and best[:2]):
+                    best = (f, idx, eid)
                 count += 1
             conn.executemany(
                 "INSERT INTO evaluations (id, run_id, generation, idx, params, status, fitness, created_at, updated_at, finished_at)"
@@ -150,10 +127,7 @@ class EvaluationsMixin:
             )
             conn.execute("UPDATE runs SET next_index = ?, updated_at = ? WHERE id = ?", (start + count, now, run_id))
             if best is not None:
-                conn.execute(
-                    "UPDATE runs SET best_eval = ?, best_fitness = ? WHERE id = ? AND (best_fitness IS NULL OR best_fitness < ?)",
-                    (best[1], best[0], run_id, best[0]),
-                )
+                self._offer_best(conn, run_id, best[2], best[1], best[0], now)
         return count
 
     # ------------------------------------------------------------ reads
@@ -192,9 +166,10 @@ class EvaluationsMixin:
         limit: int = 100,
         cursor: str | None = None,
         with_metrics: bool = True,
-    ):
+    ) -> Page:
         check_sort(sort)
-        base, args = ["run_id = ?"], [run_id]
+        base: list[str] = ["run_id = ?"]
+        args: list[Any] = [run_id]
         if generation is not None:
             base.append("generation = ?")
             args.append(generation)

@@ -12,22 +12,20 @@ import sqlite3
 from collections.abc import Sequence
 from typing import Any
 
-from ..common import DEFAULT_POOL, FINAL_EVAL_STATUSES, FINAL_JOB_STATUSES, aggregate, iso
+from protocol.status import FINAL_EVAL_STATUSES, EvalStatus, TrialStatus
+from protocol.wire import TrialOutcome
+
+from .. import rules
 from ..errors import LeaseLost, NotFound
+from ..ids import DEFAULT_POOL
 from ..records import host_of, job_record, result_outcome, worker_record
-from .connection import Database
+from ..times import iso
+from .base import SqliteBase, set_clause
 
 log = logging.getLogger("modgait.store")
 
 
-class JobsMixin:
-    _db: Database
-    clock: Any
-    lease_s: float
-    max_attempts: int
-    _problems: dict[str, str]
-    _aggregates: dict[str, str]
-
+class SqliteJobs(SqliteBase):
     # ------------------------------------------------------------ claim
     def claim(
         self,
@@ -97,7 +95,6 @@ class JobsMixin:
         return pending is not None or expired is not None
 
     def _problem_text(self, conn: sqlite3.Connection, run_id: str) -> str:
-        # a run's problem never changes: cache its text instead of re-reading it for every job
         text = self._problems.get(run_id)
         if text is None:
             text = conn.execute("SELECT problem FROM runs WHERE id = ?", (run_id,)).fetchone()["problem"]
@@ -105,7 +102,6 @@ class JobsMixin:
         return text
 
     def _aggregate_of(self, conn: sqlite3.Connection, run_id: str) -> str:
-        # immutable too: one query less for every finished evaluation
         name = self._aggregates.get(run_id)
         if name is None:
             name = conn.execute("SELECT aggregate FROM runs WHERE id = ?", (run_id,)).fetchone()["aggregate"]
@@ -113,32 +109,30 @@ class JobsMixin:
         return name
 
     def _sweep_expired(self, conn: sqlite3.Connection, now: float) -> None:
-        """Lazily reclaim expired leases: back to pending, or failed after max_attempts."""
+        """Lazily reclaim expired leases (``rules.on_lease_expiry``)."""
         expired = conn.execute(
             "SELECT id, run_id, evaluation_id, attempt, worker_id FROM jobs"
             " WHERE status = 'running' AND lease_expires_at < ? LIMIT 1000",
             (now,),
         ).fetchall()
         for job in expired:
-            if job["attempt"] >= self.max_attempts:
-                conn.execute(
-                    "UPDATE jobs SET status = 'failed', error = ?, finished_at = ? WHERE id = ?",
-                    (f"lease expired {job['attempt']} times", now, job["id"]),
-                )
+            change = rules.on_lease_expiry(job["attempt"], max_attempts=self.max_attempts, now=now)
+            self._set_job(conn, job["id"], change.fields)
+            if change.final:
                 log.warning(
                     "trial failed job=%s run=%s evaluation=%s worker=%s reason=lease expired (attempt %d)",
                     job["id"], job["run_id"], job["evaluation_id"], job["worker_id"], job["attempt"],
                 )
                 self._settle(conn, job["evaluation_id"], now)
             else:
-                conn.execute(
-                    "UPDATE jobs SET status = 'pending', worker_id = NULL, lease_expires_at = NULL WHERE id = ?",
-                    (job["id"],),
-                )
                 log.info(
                     "lease expired job=%s run=%s evaluation=%s worker=%s attempt=%d",
                     job["id"], job["run_id"], job["evaluation_id"], job["worker_id"], job["attempt"],
                 )
+
+    def _set_job(self, conn: sqlite3.Connection, job_id: str, fields: dict[str, Any]) -> None:
+        clause, values = set_clause(fields)
+        conn.execute(f"UPDATE jobs SET {clause} WHERE id = ?", [*values, job_id])
 
     # -------------------------------------------------------- heartbeat
     def heartbeat(self, job_id: str, worker_id: str) -> str:
@@ -152,138 +146,91 @@ class JobsMixin:
                 raise LeaseLost(job_id)
             conn.execute("UPDATE jobs SET lease_expires_at = ? WHERE id = ?", (lease, job_id))
             self._touch_worker(conn, worker_id, now)
-        return iso(lease)  # type: ignore[return-value]
+        return iso(lease)
 
     # ----------------------------------------------------------- result
-    def post_result(
-        self,
-        job_id: str,
-        worker_id: str,
-        *,
-        fitness: float | None = None,
-        metrics: dict[str, Any] | None = None,
-        wall_time_s: float | None = None,
-        error: str | None = None,
-        force: bool = False,
-    ) -> bool:
+    def post_result(self, job_id: str, worker_id: str, outcome: TrialOutcome) -> bool:
         now = self.clock()
         with self._db.write() as conn:
-            return self._apply_result(conn, now, job_id, worker_id, fitness, metrics, wall_time_s, error, force)
+            change = self._apply_result(conn, now, job_id, worker_id, outcome)
+            if change is not None:
+                self._touch_worker(conn, worker_id, now, **change.tally)
+        return change is not None
 
-    def post_results(self, worker_id: str, items: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    def post_results(self, worker_id: str, results: Sequence[tuple[str, TrialOutcome]]) -> list[dict[str, Any]]:
         # one transaction for the whole batch: one lock hand-over and one commit
         now = self.clock()
         outcomes = []
         tally = {"done": 0, "failed": 0}
         with self._db.write() as conn:
-            for item in items:
+            for job_id, outcome in results:
                 try:
-                    accepted = self._apply_result(
-                        conn, now, item["job_id"], worker_id, item.get("fitness"), item.get("metrics"),
-                        item.get("wall_time_s"), item.get("error"), False, tally,
-                    )  # fmt: skip
-                    outcomes.append(result_outcome(item["job_id"], accepted))
+                    change = self._apply_result(conn, now, job_id, worker_id, outcome)
                 except (NotFound, LeaseLost) as exc:
-                    outcomes.append(result_outcome(item["job_id"], False, exc))
+                    outcomes.append(result_outcome(job_id, False, exc))
+                    continue
+                if change is not None:
+                    tally = {key: n + change.tally[key] for key, n in tally.items()}
+                outcomes.append(result_outcome(job_id, change is not None))
             if tally["done"] or tally["failed"]:  # one upsert for the batch, not one per result
                 self._touch_worker(conn, worker_id, now, done=tally["done"], failed=tally["failed"])
         return outcomes
 
     def _apply_result(
-        self,
-        conn: sqlite3.Connection,
-        now: float,
-        job_id: str,
-        worker_id: str,
-        fitness: float | None,
-        metrics: dict[str, Any] | None,
-        wall_time_s: float | None,
-        error: str | None,
-        force: bool,
-        tally: dict[str, int] | None = None,
-    ) -> bool:
-        """Apply one result inside the caller's transaction. With ``tally`` the worker's
-        counters are added up there for the caller to record once."""
+        self, conn: sqlite3.Connection, now: float, job_id: str, worker_id: str, outcome: TrialOutcome, *, force: bool = False
+    ) -> rules.TrialChange | None:
+        """Apply one result (``rules.on_result``) inside the caller's transaction, which holds
+        the write lock: the state the rule judged is the state written over. Returns the
+        change made, or None for a duplicate; the caller counts it for the worker."""
         job = conn.execute("SELECT * FROM jobs WHERE id = ?", (job_id,)).fetchone()
         if job is None:
             raise NotFound("job", job_id)
-        if job["status"] in FINAL_JOB_STATUSES:
-            return False
-        if not force and (job["status"] != "running" or job["worker_id"] != worker_id):
-            raise LeaseLost(job_id)
-        if error is not None:
-            final = job["attempt"] >= self.max_attempts
-            if final:
-                conn.execute(
-                    "UPDATE jobs SET status = 'failed', error = ?, wall_time_s = ?, finished_at = ? WHERE id = ?",
-                    (error, wall_time_s, now, job_id),
-                )
-            else:
-                conn.execute(
-                    "UPDATE jobs SET status = 'pending', worker_id = NULL, lease_expires_at = NULL, error = ? WHERE id = ?",
-                    (error, job_id),
-                )
-            self._count_result(conn, worker_id, now, "failed", tally)
-        else:
-            final = True
-            conn.execute(
-                "UPDATE jobs SET status = 'done', worker_id = ?, fitness = ?, metrics = ?, wall_time_s = ?,"
-                " error = NULL, finished_at = ? WHERE id = ?",
-                (worker_id, fitness, json.dumps(metrics or {}), wall_time_s, now, job_id),
-            )
-            self._count_result(conn, worker_id, now, "done", tally)
-        if final:
+        change = rules.on_result(
+            job_id, status=job["status"], holder=job["worker_id"], attempt=job["attempt"], worker_id=worker_id,
+            outcome=outcome, max_attempts=self.max_attempts, now=now, force=force,
+        )  # fmt: skip
+        if change is None:
+            return None
+        self._set_job(conn, job_id, change.fields)
+        if change.final:
             self._settle(conn, job["evaluation_id"], now)
         log.info(
             "result job=%s run=%s evaluation=%s worker=%s %s",
             job_id, job["run_id"], job["evaluation_id"], worker_id,
-            f"error={error!r}" if error is not None else f"fitness={fitness}",
+            f"error={outcome.error!r}" if outcome.error is not None else f"fitness={outcome.fitness}",
         )
-        return True
+        return change
 
     def _settle(self, conn: sqlite3.Connection, evaluation_id: str, now: float) -> None:
-        """Finish an evaluation whose trials are all finished (inside the caller's transaction,
-        which holds the write lock: exactly one writer computes the aggregate)."""
+        """Finish an evaluation whose trials are all finished (``rules.settle``; inside the
+        caller's transaction, which holds the write lock: exactly one writer settles it)."""
         ev = conn.execute("SELECT run_id, status, idx FROM evaluations WHERE id = ?", (evaluation_id,)).fetchone()
         if ev is None or ev["status"] in FINAL_EVAL_STATUSES:
             return
         trials = conn.execute("SELECT status, fitness FROM jobs WHERE evaluation_id = ?", (evaluation_id,)).fetchall()
-        if any(t["status"] == "failed" for t in trials):
-            conn.execute(
-                "UPDATE evaluations SET status = 'failed', updated_at = ?, finished_at = ? WHERE id = ?",
-                (now, now, evaluation_id),
-            )
+        result = rules.settle(
+            [t["fitness"] for t in trials if t["status"] == TrialStatus.DONE],
+            failed=sum(t["status"] == TrialStatus.FAILED for t in trials), trials=len(trials),
+            aggregate_name=self._aggregate_of(conn, ev["run_id"]),
+        )  # fmt: skip
+        if result is None:
+            return
+        conn.execute(
+            "UPDATE evaluations SET status = ?, fitness = ?, updated_at = ?, finished_at = ? WHERE id = ?",
+            (result.status, result.fitness, now, now, evaluation_id),
+        )
+        if result.status == EvalStatus.FAILED:
             conn.execute(
                 "UPDATE jobs SET status = 'cancelled', finished_at = ? WHERE evaluation_id = ? AND status = 'pending'",
                 (now, evaluation_id),
             )
             log.warning("evaluation failed evaluation=%s run=%s", evaluation_id, ev["run_id"])
             return
-        if not all(t["status"] == "done" for t in trials):
-            return
-        fitness = aggregate(self._aggregate_of(conn, ev["run_id"]), [t["fitness"] for t in trials])
-        conn.execute(
-            "UPDATE evaluations SET status = 'done', fitness = ?, updated_at = ?, finished_at = ? WHERE id = ?",
-            (fitness, now, now, evaluation_id),
-        )
-        # a tie goes to the lower index, so the best does not depend on which finished first
-        conn.execute(
-            "UPDATE runs SET best_eval = ?, best_fitness = ?, updated_at = ?"
-            " WHERE id = ? AND (best_fitness IS NULL OR best_fitness < ?"
-            " OR (best_fitness = ? AND (SELECT idx FROM evaluations WHERE id = runs.best_eval) > ?))",
-            (evaluation_id, fitness, now, ev["run_id"], fitness, fitness, ev["idx"]),
-        )
-        log.info("evaluation done evaluation=%s run=%s fitness=%s", evaluation_id, ev["run_id"], fitness)
+        assert result.fitness is not None  # a done settlement always has one
+        self._offer_best(conn, ev["run_id"], evaluation_id, ev["idx"], result.fitness, now)
+        log.info("evaluation done evaluation=%s run=%s fitness=%s", evaluation_id, ev["run_id"], result.fitness)
 
     # ---------------------------------------------------------- workers
-    def _count_result(
-        self, conn: sqlite3.Connection, worker_id: str, now: float, kind: str, tally: dict[str, int] | None
-    ) -> None:
-        if tally is not None:
-            tally[kind] += 1
-        else:
-            self._touch_worker(conn, worker_id, now, **{kind: 1})
-
     def _touch_worker(
         self, conn: sqlite3.Connection, worker_id: str, now: float, *, host: str | None = None, done: int = 0, failed: int = 0
     ) -> None:
@@ -305,11 +252,9 @@ class JobsMixin:
                     "SELECT worker_id, MIN(id), COUNT(*) FROM jobs WHERE status = 'running' GROUP BY worker_id"
                 )
             }
-        out = []
-        for row in rows:
-            rec = worker_record(dict(row), self._alive(row["last_seen"]))
-            job, n = current.get(row["worker_id"], (None, 0))
-            rec["current_job"] = job
-            rec["running_jobs"] = n
-            out.append(rec)
-        return out
+        now = self.clock()
+        return [
+            worker_record(dict(row), rules.worker_alive(row["last_seen"], now=now, lease_s=self.lease_s),
+                          current.get(row["worker_id"], (None, 0)))
+            for row in rows
+        ]  # fmt: skip

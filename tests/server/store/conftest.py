@@ -15,7 +15,7 @@ from urllib.parse import urlsplit, urlunsplit
 
 import pytest
 
-from server.store import Store, open_store
+from server.store import Store, TrialOutcome, open_store
 
 MONGO_URI = os.environ.get("MODGAIT_TEST_MONGO_URI")
 BACKENDS = ["sqlite", "mongomock", "mongo"]
@@ -113,7 +113,7 @@ def finish() -> Callable[..., None]:
 
     def post(store: Store, jobs: list[dict[str, Any]], worker: str, fitness_of: Callable[[dict[str, Any]], float]) -> None:
         for job in jobs:
-            assert store.post_result(job["job_id"], worker, fitness=fitness_of(job), metrics={"trial": job["trial"]})
+            assert store.post_result(job["job_id"], worker, TrialOutcome(fitness=fitness_of(job), metrics={"trial": job["trial"]}))
 
     return post
 
@@ -136,3 +136,24 @@ def store_factory(tmp_path: Any) -> Iterator[Callable[..., Store]]:
     yield factory
     for cleanup in cleanups:
         cleanup()
+
+
+@pytest.fixture
+def reopen_work() -> Callable[[Store, list[str]], None]:
+    """``reopen_work(store, evaluation_ids)``: put evaluations and their jobs back to pending
+    behind the store's back: what a close that a crash interrupted leaves in a closed run
+    (MongoDB closes in steps), or a database written by an older server."""
+
+    def reopen(store: Store, ids: list[str]) -> None:
+        from server.store.sqlite import SqliteStore
+
+        if isinstance(store, SqliteStore):
+            marks = ",".join("?" * len(ids))
+            with store._db.write() as conn:
+                conn.execute(f"UPDATE evaluations SET status = 'pending', finished_at = NULL WHERE id IN ({marks})", ids)
+                conn.execute(f"UPDATE jobs SET status = 'pending', finished_at = NULL WHERE evaluation_id IN ({marks})", ids)
+        else:
+            store._evals.update_many({"_id": {"$in": ids}}, {"$set": {"status": "pending", "finished_at": None}})
+            store._jobs.update_many({"evaluation_id": {"$in": ids}}, {"$set": {"status": "pending", "finished_at": None}})
+
+    return reopen

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from server.store import Conflict, InvalidArgument, LeaseLost, NotFound
+from server.store import Conflict, InvalidArgument, LeaseLost, NotFound, TrialOutcome
 
 
 def test_create_and_get_round_trip(store, make_run):
@@ -117,8 +117,8 @@ def test_closing_run_cancels_open_evaluations_and_jobs(store, make_run, closing)
     run = make_run(trials=2)
     ids, _ = store.add_evaluations(run["id"], generation=0, params=[[0.1, 0.2, 0.3]] * 3)
     jobs = store.claim("w-1-0", max_jobs=3)  # evaluation 0 fully claimed, evaluation 1 half
-    assert store.post_result(jobs[0]["job_id"], "w-1-0", fitness=1.0)
-    assert store.post_result(jobs[1]["job_id"], "w-1-0", fitness=2.0)  # evaluation 0 done
+    assert store.post_result(jobs[0]["job_id"], "w-1-0", TrialOutcome(fitness=1.0))
+    assert store.post_result(jobs[1]["job_id"], "w-1-0", TrialOutcome(fitness=2.0))  # evaluation 0 done
     closed = store.update_run(run["id"], status=closing)
     assert closed["counts"] == {"pending": 0, "running": 0, "done": 1, "failed": 0, "cancelled": 2}
     assert store.evaluation_statuses(ids) == {ids[0]: "done", ids[1]: "cancelled", ids[2]: "cancelled"}
@@ -129,13 +129,30 @@ def test_closing_run_cancels_open_evaluations_and_jobs(store, make_run, closing)
     # the worker still holding a trial of the closed run learns it and nothing changes
     with pytest.raises(LeaseLost):
         store.heartbeat(jobs[2]["job_id"], "w-1-0")
-    assert store.post_result(jobs[2]["job_id"], "w-1-0", fitness=3.0) is False
+    assert store.post_result(jobs[2]["job_id"], "w-1-0", TrialOutcome(fitness=3.0)) is False
     assert store.get_evaluation(ids[1])["status"] == "cancelled"
     assert store.claim("w-1-0", max_jobs=10) == []
     listed, _ = store.list_evaluations(run["id"], status="cancelled")
     assert [e["id"] for e in listed] == ids[1:]
     # closing again with the same status is fine (and changes nothing)
     assert store.update_run(run["id"], status=closing)["counts"] == closed["counts"]
+
+
+@pytest.mark.parametrize("closing", ["cancelled", "failed"])
+def test_closing_again_is_a_no_op_that_completes_an_interrupted_close(store, make_run, reopen_work, closing):
+    """The same closing status again answers the run unchanged on every backend, and closes
+    any open work left behind (SQLite once skipped this step, MongoDB redid it)."""
+    run = make_run(trials=2)
+    ids, _ = store.add_evaluations(run["id"], generation=0, params=[[0.1, 0.2, 0.3]] * 2)
+    closed = store.update_run(run["id"], status=closing)
+    assert store.update_run(run["id"], status=closing) == closed  # healthy data: nothing changes
+    reopen_work(store, ids)  # a close interrupted half-way
+    assert set(store.evaluation_statuses(ids).values()) == {"pending"}
+    again = store.update_run(run["id"], status=closing)
+    assert again == closed  # same status, counts and updated_at
+    assert store.evaluation_statuses(ids) == {eid: "cancelled" for eid in ids}
+    assert {t["status"] for ev in store.get_evaluations(ids) for t in ev["trials"]} == {"cancelled"}
+    assert store.claim("w-1-0", max_jobs=10) == []
 
 
 def test_finishing_a_run_leaves_its_evaluations_alone(store, make_run):

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from server.store import Conflict, InvalidArgument, NotFound
-from server.store.common import derive_seed
+from protocol.seeds import derive_seed
+from server.store import Conflict, InvalidArgument, NotFound, TrialOutcome
 
 
 def _vec(x: float) -> list[float]:
@@ -97,7 +97,7 @@ def _finish_all(store, fitness_by_index):
     for job in jobs:
         index = store.get_evaluation(job["evaluation_id"])["index"]
         if index in fitness_by_index:  # others stay running
-            store.post_result(job["job_id"], "w-1-0", fitness=fitness_by_index[index])
+            store.post_result(job["job_id"], "w-1-0", TrialOutcome(fitness=fitness_by_index[index]))
 
 
 def test_list_sorted_by_fitness_pages_through_done_then_pending(store, make_run):
@@ -127,7 +127,7 @@ def test_list_filters(store, make_run):
     gen1, _ = store.list_evaluations(run["id"], generation=1)
     assert [e["index"] for e in gen1] == [2, 3, 4]
     job = store.claim("w-1-0")[0]
-    store.post_result(job["job_id"], "w-1-0", fitness=1.0)
+    store.post_result(job["job_id"], "w-1-0", TrialOutcome(fitness=1.0))
     done, _ = store.list_evaluations(run["id"], status="done")
     pending, _ = store.list_evaluations(run["id"], status="pending")
     assert [e["index"] for e in done] == [0] and len(pending) == 4
@@ -167,7 +167,7 @@ def test_best_of_equally_fit_evaluations_is_the_lowest_index_whatever_finishes_f
     store.add_evaluations(run["id"], generation=0, params=[_vec(0.1), _vec(0.2), _vec(0.3)])
     jobs = {store.get_evaluation(j["evaluation_id"])["index"]: j for j in store.claim("w-1-0", max_jobs=3)}
     for index in (2, 1, 0):  # the last-indexed one first
-        store.post_result(jobs[index]["job_id"], "w-1-0", fitness=4.0 if index else 1.0)
+        store.post_result(jobs[index]["job_id"], "w-1-0", TrialOutcome(fitness=4.0 if index else 1.0))
     best = store.get_run(run["id"])["best"]
     assert best["fitness"] == 4.0 and best["params"] == _vec(0.2)
     assert store.best_evaluation(run["id"])["index"] == 1
@@ -181,7 +181,7 @@ def test_fitness_near_the_float_limit_gives_finite_aggregates_and_history(store,
     run = make_run(trials=2, aggregate=aggregate)
     store.add_evaluations(run["id"], generation=0, params=[_vec(0.1), _vec(0.2)])
     for job in store.claim("w-1-0", max_jobs=4):
-        assert store.post_result(job["job_id"], "w-1-0", fitness=big)
+        assert store.post_result(job["job_id"], "w-1-0", TrialOutcome(fitness=big))
     evaluations, _ = store.list_evaluations(run["id"])
     assert [ev["fitness"] for ev in evaluations] == [big, big]
     (row,) = store.history(run["id"])
@@ -214,7 +214,7 @@ def test_evaluations_without_metrics(store, make_run):
     run = make_run(trials=2)
     ids, _ = store.add_evaluations(run["id"], generation=0, params=[_vec(0.1), _vec(0.2)])
     for job in store.claim("w-1-0", max_jobs=4):
-        store.post_result(job["job_id"], "w-1-0", fitness=0.5, metrics={"path": [[0.0, 0.1, 0.2]] * 50}, wall_time_s=0.1)
+        store.post_result(job["job_id"], "w-1-0", TrialOutcome(fitness=0.5, metrics={"path": [[0.0, 0.1, 0.2]] * 50}, wall_time_s=0.1))
     full, _ = store.list_evaluations(run["id"])
     summary, _ = store.list_evaluations(run["id"], with_metrics=False)
     assert all(t["metrics"]["path"] for e in full for t in e["trials"])
@@ -251,6 +251,7 @@ def test_mongo_post_interrupted_before_its_jobs_is_repaired(store_factory, spec_
     import pymongo.errors
 
     from server.store import StoreUnavailable
+    from server.store.mongo import base as mongo_base
     from server.store.mongo import evaluations as mongo_evals
 
     store = store_factory("mongomock", clock=clock, lease_s=600.0)
@@ -271,12 +272,12 @@ def test_mongo_post_interrupted_before_its_jobs_is_repaired(store_factory, spec_
     assert store.get_run(run["id"])["counts"]["pending"] == 2
     first = store.claim("w-1-0", max_jobs=10)
     assert len(first) == 1  # within the grace period: no repair yet
-    clock.advance(mongo_evals.STAGING_GRACE_S + 1)
+    clock.advance(mongo_base.STAGING_GRACE_S + 1)
     repaired = store.claim("w-1-0", max_jobs=10)
     evs = store.list_evaluations(run["id"])[0]
     assert sorted(j["job_id"] for j in first + repaired) == sorted(t["job_id"] for e in evs for t in e["trials"])
     assert all(t["seed"] == derive_seed(7, e["index"], t["trial"]) for e in evs for t in e["trials"])
-    clock.advance(mongo_evals.STAGING_GRACE_S + 1)
+    clock.advance(mongo_base.STAGING_GRACE_S + 1)
     assert store.claim("w-1-0", max_jobs=10) == []  # repaired once, nothing duplicated
     assert store._jobs.count_documents({"run_id": run["id"]}) == 4
 

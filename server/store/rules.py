@@ -1,0 +1,220 @@
+"""The store's rules, written once.
+
+Pure functions of the stored state: what a result or an expired lease does to a trial, when
+an evaluation is finished and with what fitness, which evaluation is a run's best, what a
+batch post must satisfy and which run status changes are allowed. Each backend only
+translates their answers: SQLite into statements of one transaction, MongoDB into updates
+guarded by the state the rule was given (so a concurrent writer makes them match nothing).
+``tests/server/store/test_rules.py`` checks them without a database.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any, Literal
+
+from protocol.status import (
+    CLOSING_RUN_STATUSES,
+    FINAL_TRIAL_STATUSES,
+    TERMINAL_RUN_STATUSES,
+    EvalStatus,
+    RunStatus,
+    TrialStatus,
+)
+from protocol.wire import TrialOutcome
+
+from .aggregates import aggregate
+from .errors import Conflict, InvalidArgument, LeaseLost
+
+__all__ = [
+    "RunTransition",
+    "Settlement",
+    "TrialChange",
+    "TrialOutcome",
+    "check_batch",
+    "check_dimensions",
+    "is_better",
+    "on_lease_expiry",
+    "on_result",
+    "run_transition",
+    "settle",
+    "status_after_batch",
+    "worker_alive",
+]
+
+
+# ------------------------------------------------------------------ trials
+@dataclass(frozen=True)
+class TrialChange:
+    """What happens to a trial (one job).
+
+    Attributes:
+        fields: the job's columns to set (user structures already as JSON text, as every
+            backend stores them).
+        final: the trial is finished now, so its evaluation may settle.
+        counter: the worker counter the result adds to (``None`` for an expiry).
+    """
+
+    fields: dict[str, Any]
+    final: bool
+    counter: Literal["done", "failed"] | None = None
+
+    @property
+    def tally(self) -> dict[str, int]:
+        """The change to the worker's ``done``/``failed`` counters."""
+        return {"done": int(self.counter == "done"), "failed": int(self.counter == "failed")}
+
+
+def on_result(
+    job_id: str,
+    *,
+    status: str,
+    holder: str | None,
+    attempt: int,
+    worker_id: str,
+    outcome: TrialOutcome,
+    max_attempts: int,
+    now: float,
+    force: bool = False,
+) -> TrialChange | None:
+    """A result for a trial in state (``status``, ``holder``, ``attempt``).
+
+    Returns ``None`` when the trial is already final: a duplicate, answered ``False``, that
+    changes nothing. Raises ``LeaseLost`` when ``worker_id`` does not hold the lease (it
+    expired and was reclaimed, or the job is pending), unless ``force`` (the legacy API's
+    workers have no identity). An error puts the trial back to pending until the trial has
+    been claimed ``max_attempts`` times; then it fails.
+    """
+    if status in FINAL_TRIAL_STATUSES:
+        return None
+    if not force and (status != TrialStatus.RUNNING or holder != worker_id):
+        raise LeaseLost(job_id)
+    if outcome.error is None:
+        fields = {
+            "status": TrialStatus.DONE.value, "worker_id": worker_id, "fitness": outcome.fitness,
+            "metrics": json.dumps(outcome.metrics or {}), "wall_time_s": outcome.wall_time_s, "error": None,
+            "finished_at": now,
+        }  # fmt: skip
+        return TrialChange(fields, final=True, counter="done")
+    if attempt >= max_attempts:
+        fields = {"status": TrialStatus.FAILED.value, "error": outcome.error, "wall_time_s": outcome.wall_time_s,
+                  "finished_at": now}  # fmt: skip
+        return TrialChange(fields, final=True, counter="failed")
+    return TrialChange({**_RELEASED, "error": outcome.error}, final=False, counter="failed")
+
+
+# a trial handed back: anyone may claim it again
+_RELEASED: dict[str, Any] = {"status": TrialStatus.PENDING.value, "worker_id": None, "lease_expires_at": None}
+
+
+def on_lease_expiry(attempt: int, *, max_attempts: int, now: float) -> TrialChange:
+    """A running trial whose lease has expired: back to pending, or failed once it has been
+    claimed ``max_attempts`` times."""
+    if attempt >= max_attempts:
+        fields = {"status": TrialStatus.FAILED.value, "error": f"lease expired {attempt} times", "finished_at": now}
+        return TrialChange(fields, final=True)
+    return TrialChange(dict(_RELEASED), final=False)
+
+
+# ------------------------------------------------------------- evaluations
+@dataclass(frozen=True)
+class Settlement:
+    """How an evaluation finishes: ``done`` with a fitness, or ``failed`` (its still pending
+    trials are then cancelled)."""
+
+    status: Literal["done", "failed"]
+    fitness: float | None = None
+
+
+def settle(done: Sequence[float], *, failed: int, trials: int, aggregate_name: str) -> Settlement | None:
+    """An evaluation of ``trials`` trials, of which those in ``done`` finished with these
+    fitnesses and ``failed`` failed. One failed trial fails it; with every trial done its
+    fitness is the run's aggregate; otherwise it is not finished (``None``)."""
+    if failed:
+        return Settlement(EvalStatus.FAILED.value)
+    if len(done) < trials:
+        return None
+    return Settlement(EvalStatus.DONE.value, aggregate(aggregate_name, done))
+
+
+def is_better(fitness: float, index: int, best: tuple[float, int] | None) -> bool:
+    """Does a done evaluation (``fitness``, ``index``) replace the run's ``best`` (its fitness
+    and index, or ``None``)? Higher fitness wins; of equal ones the lower index, so the best
+    does not depend on the order in which evaluations finished."""
+    if best is None:
+        return True
+    return fitness > best[0] or (fitness == best[0] and index < best[1])
+
+
+# ------------------------------------------------------------------ batches
+def check_dimensions(params: Sequence[Sequence[float]], dimension: int) -> None:
+    """Every vector has the run's dimension (the API checked already: this is the last line)."""
+    for vec in params:
+        if len(vec) != dimension:
+            raise InvalidArgument(f"params vectors must have dimension {dimension}, got {len(vec)}")
+
+
+def check_batch(
+    run_id: str,
+    *,
+    run_status: str,
+    dimension: int,
+    params: Sequence[Sequence[float]],
+    batch_key: str | None,
+    seen_hash: str | None,
+    digest: str,
+) -> None:
+    """A batch post, in this order: a ``batch_key`` seen before (``seen_hash``) with other
+    vectors conflicts (``batch_key_conflict``), with the same ones it is a re-post, accepted
+    whatever the run's status since; a new batch for a finished/cancelled/failed run is
+    refused (``run_closed``); every vector has the run's dimension."""
+    if seen_hash is not None:
+        if seen_hash != digest:
+            raise Conflict("batch_key_conflict", f"batch_key {batch_key!r} was already used with different params")
+    elif run_status in TERMINAL_RUN_STATUSES:
+        raise Conflict("run_closed", f"run {run_id!r} is {run_status}; it takes no new evaluations")
+    check_dimensions(params, dimension)
+
+
+# --------------------------------------------------------------------- runs
+@dataclass(frozen=True)
+class RunTransition:
+    """What a status PATCH does: write the new status, and/or close the run's open work."""
+
+    write: bool
+    close: bool
+
+
+def run_transition(run_id: str, current: str, new: str | None) -> RunTransition:
+    """A run's status change from ``current`` to ``new`` (``None``: no status given).
+
+    * The same status again is allowed and writes nothing; for a closing status
+      (cancelled/failed) it closes the open work again. That step is idempotent: on healthy
+      data it finds nothing, after a close a crash interrupted it completes it. Every
+      backend does it, so a repeated PATCH answers alike everywhere.
+    * A started run never goes back to ``created`` (``invalid_transition``): a second task
+      manager would think nobody drives it.
+    * A finished/cancelled/failed run keeps its status (``run_closed``).
+    """
+    if new is None:
+        return RunTransition(write=False, close=False)
+    if new == current:
+        return RunTransition(write=False, close=new in CLOSING_RUN_STATUSES)
+    if new == RunStatus.CREATED:
+        raise Conflict("invalid_transition", f"run {run_id!r} is {current}; it cannot go back to created")
+    if current in TERMINAL_RUN_STATUSES:
+        raise Conflict("run_closed", f"run {run_id!r} is {current}; its status cannot change")
+    return RunTransition(write=True, close=new in CLOSING_RUN_STATUSES)
+
+
+def status_after_batch(current: str) -> str:
+    """The first batch starts a created run."""
+    return RunStatus.RUNNING.value if current == RunStatus.CREATED else current
+
+
+# ------------------------------------------------------------------ workers
+def worker_alive(last_seen: float | None, *, now: float, lease_s: float) -> bool:
+    """A worker is alive when seen within two lease periods."""
+    return last_seen is not None and now - last_seen <= 2 * lease_s

@@ -1,0 +1,56 @@
+"""SQLite: the legacy API's runs, run numbers and results (``server.store.legacy``)."""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+
+from protocol.wire import TrialOutcome
+
+from ..errors import NotFound
+from ..legacy import LEGACY_WORKER, LegacyStore, legacy_key, legacy_pool, legacy_run_spec
+from .jobs import SqliteJobs
+
+
+class SqliteLegacy(SqliteJobs, LegacyStore):
+    def legacy_run(self, optim_problem: str, optim_run: int, dimension: int) -> str:
+        key = legacy_key(optim_problem, optim_run)
+        row = self._db.conn().execute("SELECT id FROM runs WHERE legacy_key = ?", (key,)).fetchone()
+        if row is not None:
+            return row["id"]
+        spec = legacy_run_spec(optim_problem, optim_run, dimension)
+        try:
+            return self._insert_run(spec, pool=legacy_pool(optim_problem), legacy_key=key)["id"]
+        except sqlite3.IntegrityError:
+            # another request created it between our SELECT and INSERT
+            return self._db.conn().execute("SELECT id FROM runs WHERE legacy_key = ?", (key,)).fetchone()["id"]
+
+    def legacy_next_run_num(self, optim_problem: str) -> int:
+        with self._db.write() as conn:
+            used = [
+                json.loads(key)[1]
+                for (key,) in conn.execute(
+                    "SELECT legacy_key FROM runs WHERE pool = ? AND legacy_key IS NOT NULL", (legacy_pool(optim_problem),)
+                )
+            ]
+            row = conn.execute("SELECT next_run FROM legacy_counters WHERE optim_problem = ?", (optim_problem,)).fetchone()
+            number = max([row["next_run"] if row else 0, *(n + 1 for n in used)])
+            conn.execute(
+                "INSERT INTO legacy_counters (optim_problem, next_run) VALUES (?, ?)"
+                " ON CONFLICT (optim_problem) DO UPDATE SET next_run = excluded.next_run",
+                (optim_problem, number + 1),
+            )
+        return number
+
+    def legacy_post_result(self, evaluation_id: str, fitness: float) -> None:
+        now = self.clock()
+        outcome = TrialOutcome(fitness=fitness)
+        with self._db.write() as conn:
+            ids = [row["id"] for row in conn.execute("SELECT id FROM jobs WHERE evaluation_id = ? ORDER BY trial", (evaluation_id,))]
+            if not ids:
+                raise NotFound("evaluation", evaluation_id)
+            done = 0
+            for job_id in ids:
+                done += self._apply_result(conn, now, job_id, LEGACY_WORKER, outcome, force=True) is not None
+            if done:
+                self._touch_worker(conn, LEGACY_WORKER, now, done=done)

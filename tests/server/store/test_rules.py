@@ -1,0 +1,188 @@
+"""The store's rules (``server.store.rules``), without a database."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from server.store import Conflict, InvalidArgument, LeaseLost, TrialOutcome, rules
+
+NOW = 1_800_000_000.0
+
+
+def result(status="running", holder="w-1", attempt=1, worker="w-1", max_attempts=3, force=False, **outcome):
+    return rules.on_result(
+        "j-0", status=status, holder=holder, attempt=attempt, worker_id=worker, outcome=TrialOutcome(**outcome),
+        max_attempts=max_attempts, now=NOW, force=force,
+    )  # fmt: skip
+
+
+# ------------------------------------------------------------------ results
+def test_a_fitness_from_the_holder_finishes_the_trial():
+    change = result(fitness=2.5, metrics={"path": [[0, 1]]}, wall_time_s=0.3)
+    assert change is not None and change.final and change.counter == "done"
+    assert change.fields["status"] == "done" and change.fields["fitness"] == 2.5
+    assert json.loads(change.fields["metrics"]) == {"path": [[0, 1]]}  # stored as JSON text
+    assert change.fields["worker_id"] == "w-1" and change.fields["finished_at"] == NOW
+    assert change.fields["error"] is None
+    assert change.tally == {"done": 1, "failed": 0}
+
+
+def test_no_metrics_are_stored_as_an_empty_object():
+    assert json.loads(result(fitness=1.0).fields["metrics"]) == {}
+
+
+@pytest.mark.parametrize("status", ["done", "failed", "cancelled"])
+def test_a_result_for_a_final_trial_is_a_duplicate(status):
+    assert result(status=status, holder="someone-else", fitness=1.0) is None
+    assert result(status=status, error="late") is None
+
+
+@pytest.mark.parametrize(("status", "holder"), [("running", "w-2"), ("pending", None), ("pending", "w-1")])
+def test_a_result_from_a_non_holder_loses_the_lease(status, holder):
+    with pytest.raises(LeaseLost):
+        result(status=status, holder=holder, fitness=1.0)
+
+
+def test_force_accepts_any_poster_of_an_unfinished_trial():
+    change = result(status="pending", holder=None, worker="legacy", force=True, fitness=1.0)
+    assert change is not None and change.fields["worker_id"] == "legacy"
+    assert result(status="done", force=True, fitness=1.0) is None
+
+
+def test_an_error_hands_the_trial_back_until_the_last_attempt():
+    retry = result(attempt=2, error="boom")
+    assert retry is not None and not retry.final and retry.counter == "failed"
+    assert retry.fields == {"status": "pending", "worker_id": None, "lease_expires_at": None, "error": "boom"}
+    last = result(attempt=3, error="boom", wall_time_s=1.5)
+    assert last is not None and last.final and last.counter == "failed"
+    assert last.fields == {"status": "failed", "error": "boom", "wall_time_s": 1.5, "finished_at": NOW}
+
+
+def test_the_outcome_is_one_of_fitness_and_error():
+    with pytest.raises(ValueError, match="exactly one"):
+        TrialOutcome(fitness=1.0, error="both")
+    with pytest.raises(ValueError, match="exactly one"):
+        TrialOutcome()
+
+
+# ------------------------------------------------------------------- expiry
+def test_an_expired_lease_hands_the_trial_back():
+    change = rules.on_lease_expiry(2, max_attempts=3, now=NOW)
+    assert not change.final and change.counter is None
+    assert change.fields == {"status": "pending", "worker_id": None, "lease_expires_at": None}
+
+
+def test_an_expired_last_attempt_fails_the_trial():
+    change = rules.on_lease_expiry(3, max_attempts=3, now=NOW)
+    assert change.final
+    assert change.fields == {"status": "failed", "error": "lease expired 3 times", "finished_at": NOW}
+    # a lower max_attempts after a restart: a trial claimed more often than that fails too
+    assert rules.on_lease_expiry(5, max_attempts=3, now=NOW).final
+
+
+# -------------------------------------------------------------- settlement
+def test_settle_waits_for_every_trial():
+    assert rules.settle([1.0, 2.0], failed=0, trials=3, aggregate_name="min") is None
+
+
+@pytest.mark.parametrize(("name", "fitness"), [("min", 1.0), ("max", 4.0), ("mean", 7 / 3), ("median", 2.0)])
+def test_settle_aggregates_the_done_trials(name, fitness):
+    assert rules.settle([2.0, 1.0, 4.0], failed=0, trials=3, aggregate_name=name) == rules.Settlement("done", pytest.approx(fitness))
+
+
+def test_one_failed_trial_fails_the_evaluation_at_once():
+    assert rules.settle([1.0], failed=1, trials=3, aggregate_name="min") == rules.Settlement("failed", None)
+
+
+def test_the_best_is_the_fittest_then_the_lowest_index():
+    assert rules.is_better(1.0, 5, None)
+    assert rules.is_better(2.0, 9, (1.0, 0))
+    assert not rules.is_better(0.5, 0, (1.0, 9))
+    assert rules.is_better(1.0, 3, (1.0, 7))  # a tie goes to the lower index ...
+    assert not rules.is_better(1.0, 7, (1.0, 3))  # ... whichever finished first
+    assert not rules.is_better(1.0, 3, (1.0, 3))
+
+
+# ------------------------------------------------------------------ batches
+def batch(**kw):
+    args = {"run_status": "running", "dimension": 2, "params": [[0.1, 0.2]], "batch_key": "g0", "seen_hash": None,
+            "digest": "h1"}  # fmt: skip
+    rules.check_batch("r1", **{**args, **kw})
+
+
+def test_a_new_batch_for_an_open_run_passes():
+    batch()
+    batch(run_status="created", batch_key=None)
+
+
+def test_a_batch_key_reused_with_other_vectors_conflicts():
+    with pytest.raises(Conflict) as info:
+        batch(seen_hash="h0")
+    assert info.value.code == "batch_key_conflict"
+
+
+@pytest.mark.parametrize("status", ["finished", "cancelled", "failed"])
+def test_a_closed_run_takes_no_new_batch_but_a_repost_is_answered(status):
+    with pytest.raises(Conflict) as info:
+        batch(run_status=status)
+    assert info.value.code == "run_closed"
+    batch(run_status=status, seen_hash="h1")  # the same batch again: its ids are returned
+
+
+def test_every_vector_has_the_run_dimension():
+    with pytest.raises(InvalidArgument, match="dimension 2, got 3"):
+        batch(params=[[0.1, 0.2], [0.1, 0.2, 0.3]])
+
+
+# --------------------------------------------------------------------- runs
+@pytest.mark.parametrize(
+    ("current", "new", "write", "close"),
+    [
+        ("created", "running", True, False),
+        ("created", "cancelled", True, True),
+        ("running", "failed", True, True),
+        ("running", "finished", True, False),
+        ("running", "running", False, False),
+        ("created", "created", False, False),
+        ("finished", "finished", False, False),
+        # the same closing status again closes again: idempotent, it completes a close that a
+        # crash interrupted (the repeated-cancel rule both backends follow)
+        ("cancelled", "cancelled", False, True),
+        ("failed", "failed", False, True),
+        ("cancelled", None, False, False),
+    ],
+)
+def test_run_transitions(current, new, write, close):
+    assert rules.run_transition("r1", current, new) == rules.RunTransition(write=write, close=close)
+
+
+CLOSED = ["finished", "cancelled", "failed"]
+
+
+@pytest.mark.parametrize(("current", "new"), [(c, n) for c in CLOSED for n in ["running", *CLOSED] if n != c])
+def test_a_closed_run_keeps_its_status(current, new):
+    with pytest.raises(Conflict) as info:
+        rules.run_transition("r1", current, new)
+    assert info.value.code == "run_closed"
+
+
+@pytest.mark.parametrize("current", ["running", "finished", "cancelled"])
+def test_a_started_run_never_goes_back_to_created(current):
+    with pytest.raises(Conflict) as info:
+        rules.run_transition("r1", current, "created")
+    assert info.value.code == "invalid_transition"
+
+
+def test_the_first_batch_starts_a_created_run():
+    assert rules.status_after_batch("created") == "running"
+    assert rules.status_after_batch("running") == "running"
+    assert rules.status_after_batch("finished") == "finished"
+
+
+# ------------------------------------------------------------------ workers
+def test_a_worker_is_alive_for_two_lease_periods():
+    assert rules.worker_alive(NOW - 120, now=NOW, lease_s=60)
+    assert not rules.worker_alive(NOW - 120.5, now=NOW, lease_s=60)
+    assert not rules.worker_alive(None, now=NOW, lease_s=60)
