@@ -42,7 +42,12 @@ RunStatus = RunStatusName
 EvalStatus = EvalStatusName
 TrialStatus = EvalStatusName
 Aggregate = Literal["min", "mean", "max", "median"]
-AlgorithmName = Literal["ga", "nelder-mead", "random", "cma-es"]
+# Optimisers, controllers and objectives are plugins (entry points, ``sim.plugins``): the
+# wire only checks a name's form; the server checks it against what is installed (400
+# ``unknown_plugin`` naming the installed ones)
+PLUGIN_NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$"
+PluginName = Annotated[str, StringConstraints(pattern=PLUGIN_NAME_PATTERN)]
+AlgorithmName = PluginName
 EvalSort = Literal["index", "fitness", "-fitness"]
 ExportFormat = Literal["csv", "jsonl"]
 # "summary": evaluations without their trials' metrics (a locomotion trial's ground track
@@ -112,8 +117,8 @@ class ErrorResponse(_Out):
 
 # --------------------------------------------------------------------- runs
 class AlgorithmSpec(_Body):
-    name: AlgorithmName = "ga"
-    options: dict[str, Any] = Field(default_factory=dict, description="optimiser options (see docs/optimisers)")
+    name: AlgorithmName = Field("ga", description="an installed optimiser plugin (entry-point group modgait.optimisers)")
+    options: dict[str, Any] = Field(default_factory=dict, description="optimiser options, validated by the plugin's options model (see docs/optimisers)")
 
     @field_validator("options")
     @classmethod

@@ -391,9 +391,9 @@ def _fitness(evaluation: dict[str, Any]) -> float:
 
 def resolved_options(algorithm: str, options: dict[str, Any] | None) -> dict[str, Any]:
     """`options` validated and completed with the algorithm's defaults (JSON-ready)."""
-    from taskmanager.optimisers import validate_options
+    from taskmanager.optimisers import resolved_options as resolve
 
-    return validate_options(algorithm, options or {}).model_dump(mode="json")
+    return resolve(algorithm, options or {})
 
 
 def run_spec(

@@ -13,8 +13,10 @@ import click
 
 from modgait.cli.client_options import api_errors, fmt_fitness, make_client, server_options
 from modgait.cli.problem_options import problem_from_options, problem_options, split_problem_options
+from sim.plugins import optimisers
 
-ALGORITHMS = ("ga", "nelder-mead", "random", "cma-es")
+# every installed optimiser plugin (entry-point metadata only: nothing is imported)
+ALGORITHMS = tuple(optimisers.names())
 AGGREGATES = ("min", "mean", "median", "max")
 
 
@@ -137,7 +139,7 @@ def common_options(func: Any) -> Any:
     type=click.Choice(ALGORITHMS),
     default="ga",
     show_default=True,
-    help="Optimiser.",
+    help="Optimiser: any installed optimiser plugin (`modgait plugins` lists them).",
 )
 @click.option(
     "--option",

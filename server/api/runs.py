@@ -33,16 +33,33 @@ def _parse_problem(data: dict[str, Any]) -> Any:
         raise ApiError(400, "invalid_problem", str(exc), getattr(exc, "details", None)) from None
 
 
+def _algorithm(name: str, options: dict[str, Any]) -> dict[str, Any]:
+    """The run's optimiser, checked against the installed plugins; its options validated
+    by the plugin's model and completed with its defaults (so a resume replays the same
+    even after a default changes). Loads the plugin's options model only."""
+    from sim.plugins import PluginError, PluginOptionsError, UnknownPlugin, optimisers
+
+    try:
+        return {"name": name, "options": optimisers.resolved_options(name, options)}
+    except UnknownPlugin as exc:
+        raise ApiError(400, "unknown_plugin", str(exc), {"kind": "optimiser", "name": name, "installed": exc.installed}) from None
+    except PluginOptionsError as exc:
+        raise ApiError(400, "invalid_options", f"algorithm.options: {exc}", exc.details) from None
+    except PluginError as exc:  # installed but broken (fails to import, name registered twice)
+        raise ApiError(400, "plugin_unavailable", str(exc), {"kind": "optimiser", "name": name}) from None
+
+
 @bp.post("/runs")
 def create_run():
     body = parse_body(RunCreate)
     problem = _parse_problem(body.problem)
+    algorithm = _algorithm(body.algorithm.name, body.algorithm.options)
     normalised = problem.model_dump(mode="json")
     spec = {
         "name": body.name or f"{normalised.get('kind', 'run')}-{body.algorithm.name}",
         "problem": normalised,
         "dimension": int(problem.dimension),
-        "algorithm": body.algorithm.model_dump(mode="json"),
+        "algorithm": algorithm,
         "budget": body.budget.model_dump(mode="json"),
         "trials": body.trials,
         "aggregate": body.aggregate,

@@ -1,10 +1,12 @@
-"""Pure ask/tell optimisers: GA, Nelder-Mead, random search and CMA-ES.
+"""Pure ask/tell optimisers: GA, Nelder-Mead, random search, CMA-ES, and any plugin.
 
     from taskmanager.optimisers import make_optimiser
     opt = make_optimiser("cma-es", dimension=9, seed=7, options={"popsize": 12})
 
-Names are those of the wire protocol (``algorithm.name``). Options are validated
-by one pydantic model per algorithm (unknown keys are rejected); see
+Names are those of the entry-point group ``modgait.optimisers`` (``algorithm.name`` on the
+wire): modgait's own, Optuna's samplers (``modgait[optuna]``) and any installed plugin
+package's. Options are validated by each algorithm's pydantic model (unknown keys are
+rejected); see
 ``options_schema(name)`` and ``default_options(name)``, and docs/optimisers.md.
 """
 
@@ -14,7 +16,9 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from pydantic import BaseModel, ValidationError
+from pydantic import BaseModel
+
+from sim.plugins import PluginError, UnknownPlugin, optimisers
 
 from .base import (
     Optimiser,
@@ -40,6 +44,8 @@ class Algorithm:
     summary: str
 
 
+# modgait's own optimisers (every lookup goes through the registry, ``sim.plugins``, where
+# these are registered by modgait's entry points like any plugin's)
 ALGORITHMS: dict[str, Algorithm] = {
     a.name: a
     for a in (
@@ -53,44 +59,37 @@ ALGORITHMS: dict[str, Algorithm] = {
 }
 
 
-def _algorithm(name: str) -> Algorithm:
-    try:
-        return ALGORITHMS[name]
-    except (KeyError, TypeError):
-        known = ", ".join(sorted(ALGORITHMS))
-        raise OptionsError(f"unknown algorithm {name!r} (known: {known})") from None
+def _registry_error(exc: PluginError) -> OptionsError:
+    if isinstance(exc, UnknownPlugin):
+        known = ", ".join(exc.installed) or "(none)"
+        return OptionsError(
+            f"unknown algorithm {exc.name!r} (known: {known}; more come from packages "
+            "registering the entry-point group 'modgait.optimisers')"
+        )
+    return OptionsError(str(exc))
 
 
-def validate_options(name: str, options: Mapping[str, Any] | None = None) -> BaseModel:
-    """Validate ``options`` for algorithm ``name``; returns the options model.
+def validate_options(name: str, options: Mapping[str, Any] | None = None) -> Any:
+    """Validate ``options`` for the algorithm ``name`` (any registered optimiser plugin);
+    returns its options model (or the dict, for a plugin without a model).
 
     Raises:
         OptionsError: unknown algorithm, unknown option, or a bad value; the message
             names the algorithm and every offending option.
     """
-    algorithm = _algorithm(name)
-    if options is None:
-        options = {}
-    if not isinstance(options, Mapping):
-        raise OptionsError(f"{name}: options must be an object, got {type(options).__name__}")
     try:
-        return algorithm.options_model.model_validate(dict(options))
-    except ValidationError as exc:
-        problems = []
-        for err in exc.errors():
-            where = ".".join(str(p) for p in err["loc"]) or "options"
-            msg = "unknown option" if err["type"] == "extra_forbidden" else err["msg"]
-            problems.append(f"option {where!r}: {msg}")
-        raise OptionsError(f"{name}: " + "; ".join(problems)) from None
+        return optimisers.validate_options(name, options)
+    except PluginError as exc:
+        raise _registry_error(exc) from None
 
 
 def make_optimiser(
     name: str, dimension: int, seed: int, options: Mapping[str, Any] | None = None
 ) -> Optimiser:
-    """Build a fresh optimiser.
+    """Build a fresh optimiser of any registered optimiser plugin.
 
     Args:
-        name: "ga" | "nelder-mead" | "random" | "cma-es".
+        name: a name of the entry-point group ``modgait.optimisers`` ("ga", "cma-es", ...).
         dimension: length of the parameter vectors (>= 1).
         seed: non-negative integer; same seed + same fitnesses => same vectors.
         options: algorithm options (see ``options_schema``); None means defaults.
@@ -100,19 +99,38 @@ def make_optimiser(
             are invalid for this dimension, e.g. GA elitism >= survivors).
         ValueError: bad dimension or seed.
     """
-    algorithm = _algorithm(name)
     model = validate_options(name, options)
-    return algorithm.cls(dimension, seed, model)
+    try:
+        plugin = optimisers.load(name)
+    except PluginError as exc:
+        raise _registry_error(exc) from None
+    return plugin.make(dimension, seed, model)
+
+
+def algorithm_names() -> list[str]:
+    """Every installed optimiser plugin, sorted."""
+    return optimisers.names()
 
 
 def default_options(name: str) -> dict[str, Any]:
     """The default options of an algorithm, JSON-safe (None = derived from the dimension)."""
-    return _algorithm(name).options_model().model_dump(mode="json")
+    return resolved_options(name, {})
+
+
+def resolved_options(name: str, options: Mapping[str, Any] | None) -> dict[str, Any]:
+    """``options`` validated and completed with the algorithm's defaults (JSON-ready)."""
+    try:
+        return optimisers.resolved_options(name, options)
+    except PluginError as exc:
+        raise _registry_error(exc) from None
 
 
 def options_schema(name: str) -> dict[str, Any]:
     """JSON schema of an algorithm's options (descriptions and defaults included)."""
-    return _algorithm(name).options_model.model_json_schema()
+    try:
+        return optimisers.options_schema(name)
+    except PluginError as exc:
+        raise _registry_error(exc) from None
 
 
 __all__ = [
@@ -122,6 +140,8 @@ __all__ = [
     "GeneticAlgorithm",
     "NelderMead",
     "Optimiser",
+    "algorithm_names",
+    "resolved_options",
     "OptimiserDoneError",
     "OptimiserError",
     "OptionsError",

@@ -14,7 +14,7 @@ from protocol.wire import Evaluation, History, Run, RunList
 def test_create_run_validates_and_normalises_problem(client):
     resp = client.post("/api/v1/runs", json={
         "name": "quad", "problem": {"kind": "locomotion", "robot": {"preset": "quadruped"}, "controller": {"type": "cpg"}},
-        "algorithm": {"name": "ga", "options": {"population": 8}}, "budget": {"max_evaluations": 50},
+        "algorithm": {"name": "ga", "options": {"population_size": 8}}, "budget": {"max_evaluations": 50},
         "trials": 3, "aggregate": "min", "seed": 7,
     })  # fmt: skip
     assert resp.status_code == 201
@@ -22,7 +22,10 @@ def test_create_run_validates_and_normalises_problem(client):
     assert resp.headers["Location"].endswith(f"/api/v1/runs/{run['id']}")
     assert run["dimension"] > 0 and run["status"] == "created" and run["seed"] == 7
     assert "sim" in run["problem"]  # the normalised problem carries every default
-    assert run["algorithm"] == {"name": "ga", "options": {"population": 8}}
+    # options validated by the optimiser plugin and stored with every default filled in
+    from taskmanager.optimisers import default_options
+
+    assert run["algorithm"] == {"name": "ga", "options": {**default_options("ga"), "population_size": 8}}
     assert run["budget"] == {"max_evaluations": 50, "max_generations": None}
 
 
@@ -112,3 +115,31 @@ def test_history_best_export(client, make_run, post_evals, error_of):
     assert all(Evaluation.model_validate(e) for e in lines)
     error_of(client.get(f"/api/v1/runs/{run['id']}/export?format=xml"), 400, "invalid_query")
     error_of(client.get("/api/v1/runs/0123456789abcdef/export"), 404, "not_found")
+
+
+BENCH = {"kind": "benchmark", "function": "sphere", "dimension": 3}
+
+
+def test_invalid_optimiser_options_are_refused_at_creation(client):
+    # issue 12: this used to be stored (201) and then killed `modgait resume` with a traceback
+    resp = client.post("/api/v1/runs", json={"problem": BENCH, "algorithm": {"name": "random", "options": {"turbo": 1}}})
+    assert resp.status_code == 400
+    err = resp.get_json()["error"]
+    assert err["code"] == "invalid_options"
+    assert "random: option 'turbo': unknown option" in err["message"]
+    assert err["details"] == [{"loc": "turbo", "msg": "unknown option"}]
+    resp = client.post("/api/v1/runs", json={"problem": BENCH, "algorithm": {"name": "cma-es", "options": {"popsize": 1}}})
+    assert resp.status_code == 400 and "'popsize'" in resp.get_json()["error"]["message"]
+    assert client.get("/api/v1/runs").get_json()["runs"] == []
+
+
+def test_unknown_optimiser_is_refused_naming_the_installed_ones(client):
+    resp = client.post("/api/v1/runs", json={"problem": BENCH, "algorithm": {"name": "pso"}})
+    assert resp.status_code == 400
+    err = resp.get_json()["error"]
+    assert err["code"] == "unknown_plugin"
+    assert "unknown optimiser 'pso'" in err["message"]
+    assert {"cma-es", "ga", "nelder-mead", "random", "optuna-tpe"} <= set(err["details"]["installed"])
+    assert all(name in err["message"] for name in err["details"]["installed"])
+    bad = client.post("/api/v1/runs", json={"problem": BENCH, "algorithm": {"name": "../x"}})
+    assert bad.status_code == 400 and bad.get_json()["error"]["code"] == "invalid_body"

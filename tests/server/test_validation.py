@@ -27,7 +27,7 @@ BAD_BODIES = [
     ("/api/v1/runs", {**RUN_OK, "trials": 0}, "invalid_body"),
     ("/api/v1/runs", {**RUN_OK, "seed": -1}, "invalid_body"),
     ("/api/v1/runs", {**RUN_OK, "aggregate": "sum"}, "invalid_body"),
-    ("/api/v1/runs", {**RUN_OK, "algorithm": {"name": "sgd"}}, "invalid_body"),
+    ("/api/v1/runs", {**RUN_OK, "algorithm": {"name": "sgd"}}, "unknown_plugin"),
     ("/api/v1/runs", {**RUN_OK, "name": {"$gt": ""}}, "invalid_body"),
     ("/api/v1/runs", {"problem": {"$where": "sleep(1000)"}}, "invalid_problem"),
     ("/api/v1/runs", {"problem": "sphere"}, "invalid_body"),

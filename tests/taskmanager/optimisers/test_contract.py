@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import math
 
@@ -9,14 +10,15 @@ import numpy as np
 import pytest
 
 from taskmanager.optimisers import (
-    ALGORITHMS,
     OptimiserDoneError,
     TellMismatchError,
+    algorithm_names,
     make_optimiser,
     replay,
 )
 
-NAMES = sorted(ALGORITHMS)
+# every registered optimiser: ours and the optuna-* plugins (optuna-gp needs torch)
+NAMES = [n for n in algorithm_names() if n != "optuna-gp" or importlib.util.find_spec("torch")]
 
 
 @pytest.fixture(params=NAMES)

@@ -9,6 +9,7 @@ import pytest
 from taskmanager.optimisers import (
     ALGORITHMS,
     OptionsError,
+    algorithm_names,
     default_options,
     make_optimiser,
     options_schema,
@@ -18,6 +19,7 @@ from taskmanager.optimisers import (
 
 def test_names_are_those_of_the_protocol() -> None:
     assert sorted(ALGORITHMS) == ["cma-es", "ga", "nelder-mead", "random"]
+    assert set(ALGORITHMS) <= set(algorithm_names())  # registered through entry points
     for name, algorithm in ALGORITHMS.items():
         assert algorithm.cls.name == name
         assert make_optimiser(name, 3, seed=0).name == name
