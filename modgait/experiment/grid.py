@@ -277,8 +277,9 @@ class TuningConfig:
 
 
 def tuning_cells(config: TuningConfig) -> list[Cell]:
-    """Every candidate of every controller on every tuning seed (seed-major)."""
+    """Every candidate of every controller on every tuning seed, controller by controller
+    (CPG first: its winner is the default the headline run and the first grid cells need)."""
     return [Cell(controller, TUNING_METHOD, seed, config.budget, config.duration_s, config.trials, config.robot,
                  config.prefix, tuple(sorted(settings.items())), tag)
-            for seed in config.seeds for controller in config.controllers
+            for controller in config.controllers for seed in config.seeds
             for tag, settings in TUNING_CANDIDATES[controller].items()]
