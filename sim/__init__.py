@@ -7,7 +7,8 @@ Public API (pybullet is imported only when a locomotion trial is simulated, so
 - ``evaluate(problem, params, seed) -> TrialResult``
 - ``evaluate_many(problem, params, seeds) -> list[TrialResult]`` and
   ``evaluate_min(problem, params, seeds) -> (fitness, [TrialResult])`` (min of N trials)
-- ``render_gif(problem, params, seed, out_path, ...)``
+- ``render_gif(problem, params, seed, out_path, ...)``, ``render_mp4(...)`` (with ffmpeg)
+- ``replay_gui(problem, params, seed)``: the trial in pybullet's GUI window (a desktop)
 - ``PRESET_NAMES``, ``PRESET_HELP``, ``Builder``, ``build_layout``, ``DEFAULTS``
 """
 
@@ -34,6 +35,9 @@ _LAZY: dict[str, str] = {
     "evaluate_many": "sim.trial",
     "evaluate_min": "sim.trial",
     "render_gif": "sim.render",
+    "render_mp4": "sim.render",
+    "ffmpeg_path": "sim.render",
+    "replay_gui": "sim.replay",
 }
 
 __all__ = [
@@ -56,7 +60,10 @@ __all__ = [
     "evaluate_min",
     "parse_problem",
     "problem_json_schema",
+    "ffmpeg_path",
     "render_gif",
+    "render_mp4",
+    "replay_gui",
 ]
 
 

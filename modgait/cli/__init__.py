@@ -20,7 +20,8 @@ _COMMANDS: dict[str, tuple[str, str, str]] = {
     "runs": ("modgait.cli.runs_cmd", "runs", "List runs, or show one run's history."),
     "simulate": ("modgait.cli.sim_cmd", "simulate", "Simulate trials of one parameter vector locally."),
     "render": ("modgait.cli.render_cmd", "render", "Render a gait to an animated GIF."),
-    "robots": ("modgait.cli.sim_cmd", "robots", "List robot presets and their dimensions."),
+    "replay": ("modgait.cli.replay_cmd", "replay", "Watch a stored gait: GUI window, or MP4/GIF headless."),
+    "robots": ("modgait.cli.sim_cmd", "robots", "List robot presets; export one as URDF."),
     "demo": ("modgait.cli.demo_cmd", "demo", "Zero-setup demo: server, workers and a run."),
     "experiment": ("modgait.cli.experiment_cmd", "experiment", "The models x methods comparison: run, export, report."),
 }

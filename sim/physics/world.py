@@ -20,6 +20,29 @@ def client() -> int:
     return _client
 
 
+def connect_gui() -> int:
+    """Make this process's client a GUI window (``modgait replay`` on a desktop) instead of
+    DIRECT; the trials that follow draw in it. Must come before any other connection:
+    the robot builder draws in pybullet's default client. Raises RuntimeError when no
+    window can be opened (no display, no OpenGL)."""
+    global _client
+    if _client is not None and pb.isConnected(_client):
+        raise RuntimeError("a pybullet client is already connected in this process")
+    cid = pb.connect(pb.GUI)
+    if cid < 0:
+        raise RuntimeError("pybullet could not open a GUI window (is DISPLAY set, with OpenGL?)")
+    _client = cid
+    return cid
+
+
+def disconnect() -> None:
+    """Close this process's client (and its window, if any)."""
+    global _client
+    if _client is not None and pb.isConnected(_client):
+        pb.disconnect(_client)
+    _client = None
+
+
 def fresh_world(timestep_s: float, gravity_m_s2: float, friction: float) -> int:
     """Reset to an empty world with a flat ground plane; returns the plane's body id."""
     cid = client()

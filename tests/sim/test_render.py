@@ -41,3 +41,32 @@ def test_render_refuses_benchmarks_and_bad_sizes(tmp_path) -> None:
             tmp_path / "x.gif",
             width=5000,
         )
+
+
+@pytest.mark.skipif(sim.ffmpeg_path() is None, reason="no ffmpeg (apt-get install ffmpeg)")
+def test_render_mp4_is_the_evaluated_trial(tmp_path) -> None:
+    import json
+    import shutil
+    import subprocess
+
+    prob = {"kind": "locomotion", "robot": {"preset": "quadruped"}, "controller": {"type": "cpg"}}
+    out = tmp_path / "gait.mp4"
+    info = sim.render_mp4(prob, WALK, 1, out, width=96, height=71, fps=20, duration_s=0.6)
+    assert info["frames"] == 13 and out.stat().st_size > 0  # frame 0 and one per 1/20 s
+    assert info["fitness"] == sim.evaluate({**prob, "sim": {"duration_s": 0.6}}, WALK, 1).fitness
+    probe = shutil.which("ffprobe")
+    if probe:  # the file is a real video of those frames (odd height padded to even)
+        meta = json.loads(subprocess.run(
+            [probe, "-v", "error", "-count_frames", "-select_streams", "v:0", "-show_entries",
+             "stream=width,height,nb_read_frames", "-of", "json", str(out)],
+            capture_output=True, text=True, timeout=60, check=True).stdout)["streams"][0]
+        assert (meta["width"], meta["height"], int(meta["nb_read_frames"])) == (96, 72, 13)
+
+
+def test_render_mp4_without_ffmpeg_says_so(tmp_path, monkeypatch) -> None:
+    import sim.render as render
+
+    monkeypatch.setattr(render, "ffmpeg_path", lambda: None)
+    with pytest.raises(FileNotFoundError, match="ffmpeg"):
+        render.render_mp4({"kind": "locomotion", "robot": {"preset": "quadruped"},
+                           "controller": {"type": "cpg"}}, WALK, 1, tmp_path / "x.mp4")

@@ -1,0 +1,130 @@
+"""Replay one trial in pybullet's GUI window, in real time, the camera following the robot.
+
+The trial is simulated exactly as ``sim.evaluate`` does it (same plan for the same seed),
+so the window shows the gait that earned the stored fitness; only the pacing (sleeping to
+keep simulated time in step with the wall clock) and the camera are added.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import re
+import socket
+import sys
+import time
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+import pybullet as pb
+
+from sim.controllers import make_controller
+from sim.render import _locomotion
+from sim.trial import ProblemLike, draw_plan, result_from_outcome
+
+log = logging.getLogger(__name__)
+
+FRAME_S = 1.0 / 60.0  # camera updates and pacing checks per simulated second: 60
+
+
+def display_problem(display: str | None = None) -> str | None:
+    """Why no X window can be opened (None: one can). pybullet's GUI ends the whole
+    process when it cannot reach the X server, so this is checked before connecting:
+    the display's socket must accept a connection. Only Linux/BSD desktops use X here."""
+    if not sys.platform.startswith(("linux", "freebsd", "openbsd")):
+        return None  # macOS and Windows windows need no DISPLAY
+    display = os.environ.get("DISPLAY") if display is None else display
+    if not display:
+        return "DISPLAY is not set (no desktop session)"
+    match = re.fullmatch(r"(?P<host>[^:]*):(?P<num>\d+)(?:\.\d+)?", display)
+    if not match:
+        return f"DISPLAY={display!r} is not an X display name"
+    host, num = match["host"], int(match["num"])
+    try:
+        if host in ("", "unix"):
+            with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as sock:
+                sock.settimeout(2.0)
+                sock.connect(f"/tmp/.X11-unix/X{num}")
+        else:
+            socket.create_connection((host, 6000 + num), timeout=2.0).close()
+    except OSError as exc:
+        return f"cannot reach the X server of DISPLAY={display} ({exc.strerror or exc})"
+    return None
+
+
+def replay_gui(
+    problem: ProblemLike,
+    params: Sequence[float] | np.ndarray,
+    seed: int,
+    *,
+    speed: float = 1.0,
+    duration_s: float | None = None,
+    hold: Callable[[], bool] | None = None,
+    distance_m: float = 1.2,
+    yaw_deg: float = 45.0,
+    pitch_deg: float = -30.0,
+) -> dict[str, Any]:
+    """Open a GUI window and play the trial at ``speed`` x real time.
+
+    ``hold`` is polled (every 0.1 s) after the trial ends while the window stays open:
+    return False to close it (None: close at once). Closing the window ends the replay
+    early. Returns ``{"fitness", "metrics", "sim_time_s", "closed_by_user"}``.
+
+    Raises:
+        RuntimeError: no window could be opened (see sim.physics.world.connect_gui).
+    """
+    from sim.physics import run_episode, world
+
+    if not 0.05 <= speed <= 20.0:
+        raise ValueError("speed must be between 0.05 and 20")
+    prob = _locomotion(problem, duration_s)
+    problem_text = display_problem()
+    if problem_text is not None:
+        raise RuntimeError(f"no window: {problem_text}")
+    cid = world.connect_gui()
+    closed = False
+    try:
+        pb.configureDebugVisualizer(pb.COV_ENABLE_GUI, 0, physicsClientId=cid)
+        controller = make_controller(prob.controller, params, prob.layout)
+        plan = draw_plan(prob, seed)
+        wall0 = time.perf_counter()
+        start: list[float] = []
+
+        def hook(t: float, pos: tuple[float, float, float]) -> None:
+            nonlocal closed
+            if not pb.isConnected(cid):
+                closed = True
+                raise _WindowClosed
+            if not start:
+                start.append(time.perf_counter() - t / speed)
+            pb.resetDebugVisualizerCamera(distance_m, yaw_deg, pitch_deg, [pos[0], pos[1], 0.05],
+                                          physicsClientId=cid)
+            ahead = start[0] + t / speed - time.perf_counter()
+            if ahead > 0:
+                time.sleep(ahead)
+
+        try:
+            out = run_episode(plan, controller, frame_hook=hook, frame_interval_s=FRAME_S)
+        except _WindowClosed:
+            return {"fitness": None, "metrics": {}, "sim_time_s": None, "closed_by_user": True}
+        except pb.error:  # the window was closed between our check and pybullet's next call
+            if not pb.isConnected(cid):
+                return {"fitness": None, "metrics": {}, "sim_time_s": None, "closed_by_user": True}
+            raise
+        result = result_from_outcome(out, plan, time.perf_counter() - wall0, seed)
+        while hold is not None and pb.isConnected(cid) and hold():
+            time.sleep(0.1)
+        closed = not pb.isConnected(cid)
+        return {
+            "fitness": result.fitness,
+            "metrics": result.metrics,
+            "sim_time_s": result.metrics.get("sim_time_s"),
+            "closed_by_user": closed,
+        }
+    finally:
+        world.disconnect()
+
+
+class _WindowClosed(Exception):
+    """The user closed the GUI window mid-trial."""
