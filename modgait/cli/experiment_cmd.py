@@ -130,7 +130,7 @@ def run_cmd(server: str | None, token: str | None, data_dir: Path, procs: int | 
     grid_config, tune_config = _configs(controllers, methods, seeds, duration_s, tuning_budget)
     if no_headline:
         grid_config = replace(grid_config, headline=False)
-    todo = tuning_cells(tune_config) if tuning else cells(grid_config)
+    todo = tuning_cells(tune_config) if tuning else cells(grid_config, runnable=True)
     with ExitStack() as stack:
         if server is None:
             from modgait.experiment.local import embedded_server, local_workers

@@ -137,13 +137,33 @@ def load(directory: Path) -> list[Run]:
         for meta in json.loads(meta_path.read_text()).get("runs", []):
             if meta["run"] in runs:
                 runs[meta["run"]].meta = meta
+    from modgait.experiment.grid import HEADLINE_GENERATIONS, GridConfig, prefix_cell
     from modgait.experiment.validate import read_held_out
 
+    for run in [r for r in runs.values() if r.kind == "headline"]:
+        duration = float(run.problem["sim"]["duration_s"])
+        cell = prefix_cell(GridConfig(duration_s=duration, trials=run.trials_per_evaluation, robot=run.robot))
+        if cell is not None and run.tag == f"{HEADLINE_GENERATIONS}gen" and cell.name not in runs:
+            derived = prefix_run(run, cell.name, cell.budget)
+            if derived is not None:
+                runs[cell.name] = derived
     for name, record in read_held_out(directory / HELD_OUT).items():
         run = runs.get(name)
         if run is not None and run.best_params == record["params"]:
             run.held_out = record
     return list(runs.values())
+
+
+def prefix_run(source: Run, name: str, budget: int, kind: str = "grid") -> Run | None:
+    """The run made of `source`'s first `budget` evaluations (grid.prefix_cell), or None
+    while they are not all done. Its status is finished once they are."""
+    if len(source.fitness) < budget or any(ts and any(t.get("fitness") is None for t in ts)
+                                           for ts in source.trials[:budget]):
+        return None
+    meta = dict(source.meta, run=name, status="finished", derived_from=source.name)
+    return Run(name, kind, source.controller, source.method, source.origin, source.seed, budget, source.robot, "",
+               dict(source.settings), source.problem, source.algorithm, source.trials_per_evaluation,
+               source.fitness[:budget], source.params[:budget], source.trials[:budget], meta)
 
 
 def read_meta(directory: Path) -> dict[str, Any]:

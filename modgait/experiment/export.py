@@ -49,7 +49,7 @@ def export(client: ApiClient, groups: Sequence[tuple[str, Sequence[Cell]]], out_
     `server_note` says what computed the runs (written into runs.json)."""
     lines: list[dict[str, Any]] = []
     metas: list[dict[str, Any]] = []
-    finished: list[tuple[Cell, dict[str, Any], list[dict[str, Any]]]] = []
+    finished: list[str] = []
     for kind, cells in groups:
         found = runs_by_name(client, cells)
         for cell in cells:
@@ -64,7 +64,7 @@ def export(client: ApiClient, groups: Sequence[tuple[str, Sequence[Cell]]], out_
                           "created_at": run.get("created_at"), "updated_at": run.get("updated_at"),
                           "evaluations": len(mine), "workers": workers, "computed_on": server_note})
             if run["status"] == "finished":
-                finished.append((cell, run, mine))
+                finished.append(cell.name)
     out_dir.mkdir(parents=True, exist_ok=True)
     n = dataset.write_jsonl_gz(out_dir / dataset.EVALUATIONS, lines)
     from modgait.experiment.machine import machine_info
@@ -75,21 +75,14 @@ def export(client: ApiClient, groups: Sequence[tuple[str, Sequence[Cell]]], out_
     if held_out and finished:
         from modgait.experiment.validate import held_out as held_out_records
 
-        items = []
-        for cell, run, mine in finished:
-            best = _best(mine)
-            if best is not None:
-                items.append((cell.name, cell.seed, run["problem"], best["params"]))
-        done = len(held_out_records(items, out_dir / dataset.HELD_OUT, trials=cell.trials, procs=procs))
+        # read back as the report reads it, so runs derived from a prefix of the headline
+        # run (grid.prefix_cell) get their own held-out score too
+        runs = [r for r in dataset.load(out_dir) if r.finished and r.best_params is not None]
+        items = [(r.name, r.seed, r.problem, r.best_params) for r in runs]
+        trials = {r.trials_per_evaluation for r in runs}
+        for n_trials in sorted(trials):
+            mine = [it for it, r in zip(items, runs, strict=True) if r.trials_per_evaluation == n_trials]
+            done += len(held_out_records(mine, out_dir / dataset.HELD_OUT, trials=n_trials, procs=procs))
     log.info("exported %d runs (%d finished), %d evaluations", len(metas), len(finished), n)
     return ExportSummary(len(metas), len(finished), n, done)
 
-
-def _best(lines: Sequence[dict[str, Any]]) -> dict[str, Any] | None:
-    """The first evaluation with the highest fitness (dataset.Run.best_index's rule)."""
-    best = None
-    for line in sorted(lines, key=lambda x: x["index"]):
-        f = line["fitness"]
-        if f is not None and (best is None or f > best["fitness"]):
-            best = line
-    return best

@@ -208,19 +208,45 @@ def headline_cell(config: GridConfig) -> Cell:
                 tag=f"{HEADLINE_GENERATIONS}gen")
 
 
-def cells(config: GridConfig) -> list[Cell]:
+def prefix_cell(config: GridConfig) -> Cell | None:
+    """The grid cell whose run is the first evaluations of the headline run, or None.
+
+    The headline run and the grid's ``ga-report`` seed-0 CPG cell have the same problem,
+    options and seed; neither the GA's asks nor the trial seeds (derived from run seed,
+    evaluation index and trial) depend on the budget, and the driver cuts a population
+    only at the very end. When the CPG budget ends on a generation boundary (720 = 48 +
+    28 x 24) the cell's run would repeat the headline's first evaluations exactly, so it
+    is not run again: its evaluations are those of the headline run (dataset.prefix_run).
+    """
+    if not (config.headline and "cpg" in config.controllers and "ga-report" in config.methods
+            and 0 in config.seeds):
+        return None
+    head = headline_cell(config)
+    population = generations_budget(head.problem(), "ga-report", 1)
+    children = population - population // 2
+    budget = config.budget("cpg")
+    if budget > head.budget or budget < population or (budget - population) % children:
+        return None
+    return Cell("cpg", "ga-report", 0, budget, config.duration_s, config.trials, config.robot, config.prefix)
+
+
+def cells(config: GridConfig, *, runnable: bool = False) -> list[Cell]:
     """Every run of the grid, in the order they are run: the headline run, then per
     controller the methods two at a time (in table order), all seeds of a pair before
-    the next pair, so an interrupted grid has whole comparisons of the leading methods."""
+    the next pair, so an interrupted grid has whole comparisons of the leading methods.
+    ``runnable=True`` leaves out the cell that is a prefix of the headline run."""
     out: list[Cell] = []
     if config.headline and "cpg" in config.controllers:
         out.append(headline_cell(config))
+    skip = prefix_cell(config) if runnable else None
     for controller in config.controllers:
         for k in range(0, len(config.methods), 2):
             for seed in config.seeds:
                 for method in config.methods[k:k + 2]:
-                    out.append(Cell(controller, method, seed, config.budget(controller), config.duration_s,
-                                    config.trials, config.robot, config.prefix))
+                    cell = Cell(controller, method, seed, config.budget(controller), config.duration_s,
+                                config.trials, config.robot, config.prefix)
+                    if cell != skip:
+                        out.append(cell)
     return out
 
 

@@ -165,6 +165,10 @@ def setup(data: ReportData) -> list[str]:
            "(ch. 5.3.2). Fourier and LSM: the report's simplex converged on Fourier after ~400 evaluations "
            f"(ch. 5.3.1); {BUDGETS['fourier']} is twice that, so a simplex that levels off there shows a flat tail "
            "as long again, and the GA (population 80) gets 19 generations.",
+           "- the `ga-report` CPG cell's seed-0 run is the first 720 evaluations of the headline run: same "
+           "problem, options and seed, and neither the GA's asks nor the trial seeds (derived from run seed, "
+           "evaluation index and trial) depend on the budget; 720 = 48 + 28 × 24 ends on a generation boundary, so "
+           "a separate run would repeat them exactly (a test checks this through the server)",
            "- **within one controller every method runs on exactly the same problem** (the library defaults "
            "picked by the [tuning pass](#tuning-pass)); the problem of each controller, as stored with its runs:", ""]
     for controller in c.controllers:
@@ -348,6 +352,9 @@ def runs_list(data: ReportData) -> list[str]:
             where = "**left out**: not in the planned grid of this report"
         elif not r.finished:
             where = "left out of tables until finished (counted in the status)"
+        if r.meta.get("derived_from"):
+            where += (f"; = the first {r.budget} evaluations of `{r.meta['derived_from']}` (same problem, options "
+                      "and seed; not run twice, see Setup)")
         rows.append(f"| `{r.name}` | {r.kind} | {r.status} | {len(r.fitness)} | {_fmt(r.best)} "
                     f"| {_fmt(r.held_out_mean)} | {where} |")
     return ["## Every run in the data", "", "Every run in `experiments/evaluations.jsonl.gz`, and where it is used. "

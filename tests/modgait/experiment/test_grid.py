@@ -101,3 +101,24 @@ def test_tuning_gives_every_controller_the_same_effort_on_other_seeds():
 def test_bad_grids_are_refused(kw):
     with pytest.raises(ValueError):
         GridConfig(**kw)
+
+
+def test_the_720_cell_of_the_report_ga_is_the_headline_runs_prefix():
+    from modgait.experiment.dataset import Run, prefix_run
+    from modgait.experiment.grid import prefix_cell
+
+    config = GridConfig(duration_s=20.0)
+    cell = prefix_cell(config)
+    assert (cell.controller, cell.method, cell.seed, cell.budget, cell.tag) == ("cpg", "ga-report", 0, 720, "")
+    assert cell in cells(config) and cell not in cells(config, runnable=True)
+    assert prefix_cell(GridConfig(duration_s=20.0, budgets=(("cpg", 700),))) is None  # not a generation boundary
+    assert prefix_cell(GridConfig(duration_s=20.0, headline=False)) is None
+    head = headline_cell(config)
+    trials = [[{"seed": k, "fitness": float(k)}] for k in range(800)]
+    source = Run(head.name, "headline", "cpg", "ga-report", "report", 0, head.budget, "quadruped", head.tag, {},
+                 head.problem(), {"name": "ga"}, 3, [float(k % 700) for k in range(800)],
+                 [[float(k)] for k in range(800)], trials, {"status": "running"})
+    derived = prefix_run(source, cell.name, 720)
+    assert derived.finished and len(derived.fitness) == 720 and derived.best == 699.0
+    assert derived.meta["derived_from"] == head.name
+    assert prefix_run(source, cell.name, 801) is None

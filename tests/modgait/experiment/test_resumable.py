@@ -68,3 +68,15 @@ def test_a_run_of_the_same_name_with_other_settings_is_stale_and_not_reused(make
     with make_client() as c:
         assert runs_by_name(c, [cell])[cell.name]["id"] == outcome.run_id
         assert c.get_run(old["id"])["status"] == "created"  # left alone, not resumed
+
+
+def test_a_runs_first_evaluations_do_not_depend_on_its_budget(make_client, bench_cell):
+    """What grid.prefix_cell relies on: the 720-evaluation ga-report cell is the first 720
+    evaluations of the headline run (same seed and options, budget on a generation boundary)."""
+    short, long = bench_cell("ga-report", budget=24), bench_cell("ga-report", budget=40)  # 16 + 8, 16 + 3 x 8
+    outcomes = GridExecutor(make_client, concurrency=2).run([short, long])
+    with make_client() as c:
+        a, b = (list(c.iter_evaluations(o.run_id, fields="summary")) for o in outcomes)
+    assert len(a) == 24 and len(b) == 40
+    assert [(e["params"], e["fitness"], [t["seed"] for t in e["trials"]]) for e in a] == \
+        [(e["params"], e["fitness"], [t["seed"] for t in e["trials"]]) for e in b[:24]]
