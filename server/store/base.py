@@ -40,6 +40,7 @@ from protocol.wire import TrialOutcome
 
 from .errors import LeaseLost, NotFound
 from .ids import DEFAULT_POOL
+from .listing import EvalListing
 from .records import result_outcome
 
 Page = tuple[list[dict[str, Any]], str | None]
@@ -137,7 +138,6 @@ class Store(ABC):
     def evaluation_statuses(self, ids: Sequence[str]) -> dict[str, str]:
         """Status of each id (cheap: no trials). Raises ``NotFound`` for any unknown id."""
 
-    @abstractmethod
     def list_evaluations(
         self,
         run_id: str,
@@ -152,6 +152,14 @@ class Store(ABC):
         """A page of a run's evaluations. ``sort`` is ``index``, ``fitness`` or
         ``-fitness``; evaluations without fitness come last, by index. ``with_metrics`` as
         in ``get_evaluations``. Raises ``NotFound``, ``InvalidArgument``."""
+        listing = EvalListing.of(run_id, generation=generation, status=status, sort=sort, limit=limit, cursor=cursor)
+        records, more = self._list_evaluations(listing, with_metrics)
+        return records, listing.next_cursor(records, more)
+
+    @abstractmethod
+    def _list_evaluations(self, listing: EvalListing, with_metrics: bool) -> tuple[list[dict[str, Any]], bool]:
+        """The Evaluations of ``listing`` (each of its phases one query) and whether more
+        follow. Raises ``NotFound`` for an unknown run."""
 
     @abstractmethod
     def best_evaluation(self, run_id: str) -> dict[str, Any] | None:

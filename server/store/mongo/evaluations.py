@@ -11,10 +11,9 @@ import pymongo.errors
 
 from .. import rules
 from ..aggregates import cumulative_best, finite_stats
-from ..base import Page
-from ..cursors import EVAL_CURSOR, check_sort, decode_cursor, eval_cursor
 from ..errors import require_found
 from ..ids import new_id, params_hash
+from ..listing import EvalListing, Phase
 from ..records import evaluation_record
 from .base import MongoBase
 from .documents import as_row, eval_doc, insert_ignoring_duplicates, job_docs
@@ -147,53 +146,26 @@ class MongoEvaluations(MongoBase):
         require_found("evaluation", ids, out)
         return out
 
-    def list_evaluations(
-        self,
-        run_id: str,
-        *,
-        generation: int | None = None,
-        status: str | None = None,
-        sort: str = "index",
-        limit: int = 100,
-        cursor: str | None = None,
-        with_metrics: bool = True,
-    ) -> Page:
-        check_sort(sort)
-        state = decode_cursor(cursor, EVAL_CURSOR) if cursor else None
-        self._check_run(run_id)
-        base: dict[str, Any] = {"run_id": run_id}
-        if generation is not None:
-            base["generation"] = generation
-        if status is not None:
-            base["status"] = status
-        docs: list[dict[str, Any]] = []
-        if sort == "index":
-            query = dict(base)
-            if state:
-                query["idx"] = {"$gt": state["i"]}
-            docs = list(self._evals.find(query, _EVAL_FIELDS).sort("idx", 1).limit(limit + 1))
-        else:
-            desc = sort == "-fitness"
-            if state is None or state["f"] is not None:
-                query = {**base, "fitness": {"$ne": None}}
-                if state is not None:
-                    cmp = "$lt" if desc else "$gt"
-                    query = {"$and": [query, {"$or": [{"fitness": {cmp: state["f"]}},
-                                                       {"fitness": state["f"], "idx": {"$gt": state["i"]}}]}]}  # fmt: skip
-                order = [("fitness", -1 if desc else 1), ("idx", 1)]
-                docs = list(self._evals.find(query, _EVAL_FIELDS).sort(order).limit(limit + 1))
-            if len(docs) <= limit:
-                query = {**base, "fitness": None}
-                if state is not None and state["f"] is None:
-                    query["idx"] = {"$gt": state["i"]}
-                docs += list(self._evals.find(query, _EVAL_FIELDS).sort("idx", 1).limit(limit + 1 - len(docs)))
-        more = len(docs) > limit
-        docs = docs[:limit]
-        next_cursor = None
-        if more:
-            last = docs[-1]
-            next_cursor = eval_cursor(sort, last["fitness"], last["idx"])
-        return self._eval_records(docs, with_metrics), next_cursor
+    def _list_evaluations(self, listing: EvalListing, with_metrics: bool) -> tuple[list[dict[str, Any]], bool]:
+        self._check_run(listing.run_id)
+        docs, more = listing.collect(lambda phase, n: self._eval_phase(listing, phase, n))
+        return self._eval_records(docs, with_metrics), more
+
+    def _eval_phase(self, listing: EvalListing, phase: Phase, n: int) -> list[dict[str, Any]]:
+        query: dict[str, Any] = {"run_id": listing.run_id}
+        for field in ("generation", "status"):
+            if getattr(listing, field) is not None:
+                query[field] = getattr(listing, field)
+        if phase.has_fitness is not None:
+            query["fitness"] = {"$ne": None} if phase.has_fitness else None
+        if phase.after is not None and phase.by_fitness:
+            fitness, idx = phase.after
+            later = [{"fitness": {"$lt" if phase.descending else "$gt": fitness}}, {"fitness": fitness, "idx": {"$gt": idx}}]
+            query = {"$and": [query, {"$or": later}]}
+        elif phase.after is not None:
+            query["idx"] = {"$gt": phase.after[1]}
+        order = [("fitness", -1 if phase.descending else 1), ("idx", 1)] if phase.by_fitness else [("idx", 1)]
+        return list(self._evals.find(query, _EVAL_FIELDS).sort(order).limit(n))
 
     def best_evaluation(self, run_id: str) -> dict[str, Any] | None:
         run = self._run_doc(run_id)

@@ -11,10 +11,9 @@ from protocol.seeds import derive_seed
 
 from .. import rules
 from ..aggregates import finite_stats
-from ..base import Page
-from ..cursors import EVAL_CURSOR, check_sort, decode_cursor, eval_cursor
 from ..errors import require_found
 from ..ids import job_id_for, new_id, params_hash
+from ..listing import EvalListing, Phase
 from ..records import evaluation_record
 from .base import SqliteBase
 
@@ -156,74 +155,30 @@ class SqliteEvaluations(SqliteBase):
         require_found("evaluation", ids, out)
         return out
 
-    def list_evaluations(
-        self,
-        run_id: str,
-        *,
-        generation: int | None = None,
-        status: str | None = None,
-        sort: str = "index",
-        limit: int = 100,
-        cursor: str | None = None,
-        with_metrics: bool = True,
-    ) -> Page:
-        check_sort(sort)
-        base: list[str] = ["run_id = ?"]
-        args: list[Any] = [run_id]
-        if generation is not None:
-            base.append("generation = ?")
-            args.append(generation)
-        if status is not None:
-            base.append("status = ?")
-            args.append(status)
-        state = decode_cursor(cursor, EVAL_CURSOR) if cursor else None
-        with self._db.read() as conn:
-            self._check_run(conn, run_id)
-            rows: list[sqlite3.Row] = []
-            if sort == "index":
-                where = list(base)
-                wargs = list(args)
-                if state:
-                    where.append("idx > ?")
-                    wargs.append(state["i"])
-                rows = conn.execute(
-                    f"SELECT {_EVAL_COLS} FROM evaluations WHERE {' AND '.join(where)} ORDER BY idx LIMIT ?",
-                    [*wargs, limit + 1],
-                ).fetchall()
-            else:
-                # two phases with one meaning on every backend: evaluations with a fitness by
-                # (fitness, index), then those without one by index
-                desc = sort == "-fitness"
-                if state is None or state["f"] is not None:
-                    where = [*base, "fitness IS NOT NULL"]
-                    wargs = list(args)
-                    if state is not None:
-                        cmp = "<" if desc else ">"
-                        where.append(f"(fitness {cmp} ? OR (fitness = ? AND idx > ?))")
-                        wargs += [state["f"], state["f"], state["i"]]
-                    order = "fitness DESC, idx" if desc else "fitness, idx"
-                    rows = conn.execute(
-                        f"SELECT {_EVAL_COLS} FROM evaluations WHERE {' AND '.join(where)} ORDER BY {order} LIMIT ?",
-                        [*wargs, limit + 1],
-                    ).fetchall()
-                if len(rows) <= limit:
-                    where = [*base, "fitness IS NULL"]
-                    wargs = list(args)
-                    if state is not None and state["f"] is None:
-                        where.append("idx > ?")
-                        wargs.append(state["i"])
-                    rows += conn.execute(
-                        f"SELECT {_EVAL_COLS} FROM evaluations WHERE {' AND '.join(where)} ORDER BY idx LIMIT ?",
-                        [*wargs, limit + 1 - len(rows)],
-                    ).fetchall()
-            more = len(rows) > limit
-            rows = rows[:limit]
-            records = self._eval_records(conn, rows, with_metrics)
-        next_cursor = None
-        if more:
-            last = rows[-1]
-            next_cursor = eval_cursor(sort, last["fitness"], last["idx"])
-        return records, next_cursor
+    def _list_evaluations(self, listing: EvalListing, with_metrics: bool) -> tuple[list[dict[str, Any]], bool]:
+        with self._db.read() as conn:  # one snapshot for every phase
+            self._check_run(conn, listing.run_id)
+            rows, more = listing.collect(lambda phase, n: self._eval_phase(conn, listing, phase, n))
+            return self._eval_records(conn, rows, with_metrics), more
+
+    def _eval_phase(self, conn: sqlite3.Connection, listing: EvalListing, phase: Phase, n: int) -> list[sqlite3.Row]:
+        where: list[str] = ["run_id = ?"]
+        args: list[Any] = [listing.run_id]
+        for column in ("generation", "status"):
+            if getattr(listing, column) is not None:
+                where.append(f"{column} = ?")
+                args.append(getattr(listing, column))
+        if phase.has_fitness is not None:
+            where.append("fitness IS NOT NULL" if phase.has_fitness else "fitness IS NULL")
+        if phase.after is not None and phase.by_fitness:
+            where.append(f"(fitness {'<' if phase.descending else '>'} ? OR (fitness = ? AND idx > ?))")
+            args += [phase.after[0], phase.after[0], phase.after[1]]
+        elif phase.after is not None:
+            where.append("idx > ?")
+            args.append(phase.after[1])
+        order = ("fitness DESC, idx" if phase.descending else "fitness, idx") if phase.by_fitness else "idx"
+        sql = f"SELECT {_EVAL_COLS} FROM evaluations WHERE {' AND '.join(where)} ORDER BY {order} LIMIT ?"
+        return conn.execute(sql, [*args, n]).fetchall()
 
     def best_evaluation(self, run_id: str) -> dict[str, Any] | None:
         with self._db.read() as conn:
