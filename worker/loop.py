@@ -28,13 +28,13 @@ from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 from protocol.client import ApiClient, ApiError, Retry, ServerUnavailable
+from protocol.wire import MAX_ERROR_CHARS  # the server refuses longer error texts
 from worker.heartbeat import Heartbeater
 from worker.outbox import Outbox
 from worker.shutdown import ColdShutdown, Shutdown
 
 log = logging.getLogger(__name__)
 
-MAX_ERROR_CHARS = 4000  # the server refuses longer error texts
 # An empty answer sooner than this (a claim with --wait 0, or the last moments before
 # --idle-exit) is followed by a pause, so an idle worker never claims in a tight loop.
 MIN_EMPTY_CLAIM_S = 0.25
