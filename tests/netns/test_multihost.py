@@ -136,9 +136,9 @@ def test_link_down_mid_result_post(cluster: Any, reference: Any) -> None:
     assert not c.bed.link_is_up("lab2")
     release.touch()
     c.wait_until(lambda: c.events(ev, "cut"), 30, "the post cut off")
-    # the server got half a body: nothing stored for that job, by lab2 or anybody
+    # the server got half a body and stored nothing (still leased, or expired on a slow machine)
     job = c.trial(c.snapshot(run_id), held["job_id"])
-    assert job["status"] == "running" and job["worker_id"].startswith("lab2-"), job
+    assert job["status"] in ("running", "pending") and job["fitness"] is None, job
     time.sleep(1.0)  # down for a moment (less than a lease): a short outage, not a lost host
     c.bed.link("lab2", up=True)
     c.finish(tm)
@@ -207,9 +207,10 @@ def test_server_restarted_while_hosts_keep_polling(cluster: Any, reference: Any)
     tm = c.start_optimise("netns-run")
     run_id = c.run_id("netns-run")
     c.wait_until(lambda: c.counts(run_id).get("done", 0) >= 6, 90, "6 evaluations done", proc=tm, poll_s=0.01)
+    before = c.counts(run_id)
     server.kill()  # gunicorn master and worker at once, mid-request for some hosts
     assert not c.healthy()
-    down = c.counts(run_id)
+    assert before["done"] < 24, f"the run finished before the restart: {before}"
     time.sleep(c.LEASE_S + 1)  # longer than a lease: leases held at the crash expire meanwhile
     for proc in [*c.workers.values(), tm]:
         assert proc.alive(), f"{proc.name} gave up while the server was down\n{proc.output()[-2000:]}"
@@ -218,7 +219,6 @@ def test_server_restarted_while_hosts_keep_polling(cluster: Any, reference: Any)
 
     snap = c.snapshot(run_id)
     snap.assert_same_as(reference)
-    assert down == {} or down.get("done", 24) < 24
     for lab, proc in c.workers.items():
         log = proc.output()
         assert proc.alive(), f"{lab} did not ride out the restart\n{log}"
