@@ -52,10 +52,12 @@ def _logging(verbose: int) -> None:
     logging.getLogger("urllib3").setLevel(logging.WARNING)
 
 
-def _configs(controllers, methods, seeds, duration_s, tuning_budget):  # type: ignore[no-untyped-def]
+def _configs(controllers, methods, seeds, duration_s, tuning_budget, robots=None):  # type: ignore[no-untyped-def]
     from modgait.experiment.grid import GridConfig, TuningConfig
 
     grid_kw: dict = {}
+    if robots:
+        grid_kw["robots"] = robots
     if controllers:
         grid_kw["controllers"] = controllers
     if methods:
@@ -87,6 +89,8 @@ def _grid_options(f):  # type: ignore[no-untyped-def]
                      help="Simulated seconds per trial [default: the library's, docs/sim.md]."),
         click.option("--tuning-budget", type=click.IntRange(min=1), default=None,
                      help="Evaluations per tuning run [default: 64]."),
+        click.option("--robots", default=None, callback=_csv("robot", ("snake", "cross", "hexapod")),
+                     help="Also run CMA-ES on the CPG of these bodies (comma list), after the grid."),
     ]):
         f = deco(f)
     return f
@@ -114,7 +118,7 @@ def experiment() -> None:
               help="Runs driven at the same time.")
 @click.option("-v", "--verbose", count=True, help="Log what the task managers do (-vv: debug).")
 def run_cmd(server: str | None, token: str | None, data_dir: Path, procs: int | None, controllers, methods, seeds,
-            duration_s, tuning_budget, tuning: bool, no_headline: bool, concurrency: int, verbose: int) -> None:
+            duration_s, tuning_budget, robots, tuning: bool, no_headline: bool, concurrency: int, verbose: int) -> None:
     """Run the grid (or the tuning pass) through a task server and workers. Runs are
     named after their settings: rerunning reuses finished runs and resumes interrupted
     ones. The order is the priority: the headline run, then per controller the methods
@@ -127,7 +131,7 @@ def run_cmd(server: str | None, token: str | None, data_dir: Path, procs: int | 
     from protocol.client import ApiClient
 
     _logging(verbose)
-    grid_config, tune_config = _configs(controllers, methods, seeds, duration_s, tuning_budget)
+    grid_config, tune_config = _configs(controllers, methods, seeds, duration_s, tuning_budget, robots)
     if no_headline:
         grid_config = replace(grid_config, headline=False)
     todo = tuning_cells(tune_config) if tuning else cells(grid_config, runnable=True)
@@ -175,7 +179,7 @@ def run_cmd(server: str | None, token: str | None, data_dir: Path, procs: int | 
                    "processes'].")
 @click.option("-v", "--verbose", count=True)
 def export_cmd(server: str, token: str | None, out_dir: Path, controllers, methods, seeds, duration_s, tuning_budget,
-               tuning: bool, held_out: bool, procs: int | None, computed_on: str | None, verbose: int) -> None:
+               robots, tuning: bool, held_out: bool, procs: int | None, computed_on: str | None, verbose: int) -> None:
     """Write the grid's (and the tuning pass's) runs from the server into the committed
     files: evaluations.jsonl.gz, runs.json and held-out.jsonl."""
     from modgait.experiment.export import export
@@ -183,7 +187,7 @@ def export_cmd(server: str, token: str | None, out_dir: Path, controllers, metho
     from protocol.client import ApiClient
 
     _logging(verbose)
-    grid_config, tune_config = _configs(controllers, methods, seeds, duration_s, tuning_budget)
+    grid_config, tune_config = _configs(controllers, methods, seeds, duration_s, tuning_budget, robots)
     all_cells = cells(grid_config)
     groups = [("headline", [c for c in all_cells if c.tag]), ("grid", [c for c in all_cells if not c.tag])]
     if tuning:
@@ -202,14 +206,14 @@ def export_cmd(server: str, token: str | None, out_dir: Path, controllers, metho
               type=click.Path(dir_okay=False, path_type=Path), help="Markdown report to write.")
 @_grid_options
 @click.option("--no-plots", is_flag=True, help="Do not draw the learning curves.")
-def report_cmd(from_dir: Path, report_path: Path, controllers, methods, seeds, duration_s, tuning_budget,
+def report_cmd(from_dir: Path, report_path: Path, controllers, methods, seeds, duration_s, tuning_budget, robots,
                no_plots: bool) -> None:
     """Write docs/results.md (and tuning-pass.json) from the committed data alone: no server,
     no simulation."""
     from modgait.experiment.report import write_report
 
     config = tune = None
-    if any(v is not None for v in (controllers, methods, seeds, duration_s, tuning_budget)):
-        config, tune = _configs(controllers, methods, seeds, duration_s, tuning_budget)
+    if any(v is not None for v in (controllers, methods, seeds, duration_s, tuning_budget, robots)):
+        config, tune = _configs(controllers, methods, seeds, duration_s, tuning_budget, robots)
     path = write_report(from_dir, report_path, config, tune, plots=not no_plots)
     click.echo(f"wrote {path}")

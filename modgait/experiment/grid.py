@@ -111,12 +111,15 @@ class GridConfig:
     robot: str = "quadruped"
     prefix: str = "cmp"
     headline: bool = True  # the report's GA on the CPG for HEADLINE_GENERATIONS generations
+    # past the report: one method on other bodies (CPG, its budget, the same seeds), run last
+    robots: tuple[str, ...] = ()
+    robot_method: str = "cma-es"
 
     def __post_init__(self) -> None:
         for name in self.controllers:
             if name not in CONTROLLERS:
                 raise ValueError(f"unknown controller {name!r} (choose from {', '.join(CONTROLLERS)})")
-        for name in self.methods:
+        for name in (*self.methods, self.robot_method):
             if name not in METHODS:
                 raise ValueError(f"unknown method {name!r} (choose from {', '.join(METHODS)})")
         if any(b < 1 for _, b in self.budgets):
@@ -247,6 +250,10 @@ def cells(config: GridConfig, *, runnable: bool = False) -> list[Cell]:
                                 config.trials, config.robot, config.prefix)
                     if cell != skip:
                         out.append(cell)
+    for robot in config.robots:
+        for seed in config.seeds:
+            out.append(Cell("cpg", config.robot_method, seed, config.budget("cpg"), config.duration_s, config.trials,
+                            robot, config.prefix))
     return out
 
 

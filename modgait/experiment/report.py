@@ -67,8 +67,36 @@ def histories(runs: Sequence[Run]) -> list[RunHistory]:
 
 def grid_runs(data: ReportData) -> list[Run]:
     """The finished runs of the planned grid (not the headline, not tuning)."""
-    planned = {c.name for c in cells(data.config) if not c.tag}
+    planned = {c.name for c in cells(data.config) if not c.tag and c.robot == data.config.robot}
     return [r for r in data.runs if r.name in planned and r.finished]
+
+
+def robot_runs(data: ReportData) -> list[Run]:
+    """The finished runs on the other bodies (GridConfig.robots)."""
+    planned = {c.name for c in cells(data.config) if c.robot != data.config.robot}
+    return [r for r in data.runs if r.name in planned and r.finished]
+
+
+def robots_section(data: ReportData) -> list[str]:
+    c = data.config
+    if not c.robots:
+        return ["## Other bodies", "", "Not run in this grid: the best method on the snake, the cross and the hexapod "
+                "(`GridConfig.robots`) is still to do.", ""]
+    rows = ["| robot | method | n | final best (m), mean ± std | held-out (m), mean ± std | held-out speed (BL/s) |",
+            "|---|---|---|---|---|---|"]
+    runs = robot_runs(data)
+    for robot in c.robots:
+        mine = [r for r in runs if r.robot == robot]
+        stats = cell_stats(histories(mine))
+        if not stats:
+            rows.append(f"| {robot} | {c.robot_method} | 0 | — | — | — |")
+            continue
+        s = stats[0]
+        speed = (s.held_out_mean / duration(mine[0]) / body_length(mine[0])) if s.held_out_mean is not None else None
+        rows.append(f"| {robot} | {s.method} | {s.n} | {_pm(s.final_mean, s.final_std)} "
+                    f"| {_pm(s.held_out_mean, s.held_out_std) if s.held_out else '—'} | {_fmt(speed, 3)} |")
+    return ["## Other bodies", "", f"`{c.robot_method}` on the CPG of each body, the CPG budget, seeds "
+            f"{', '.join(map(str, c.seeds))}; speeds in that body's lengths per second.", "", *rows, ""]
 
 
 def main_stats(data: ReportData) -> list[CellStats]:
@@ -116,16 +144,16 @@ def status(data: ReportData) -> list[str]:
     by_name = {r.name: r for r in data.runs}
     rows = ["| controller | method | budget | seeds finished | seeds planned | partial (evaluations done) |",
             "|---|---|---|---|---|---|"]
-    groups: dict[tuple[str, str, int, str], list[Any]] = {}
+    groups: dict[tuple[str, str, int, str, str], list[Any]] = {}
     for c in planned:
-        groups.setdefault((c.controller, c.method, c.budget, c.tag), []).append(c)
+        groups.setdefault((c.controller, c.method, c.budget, c.tag, c.robot), []).append(c)
     done_all = True
-    for (controller, method, budget, tag), members in groups.items():
+    for (controller, method, budget, tag, robot), members in groups.items():
         fin = [c.seed for c in members if c.name in by_name and by_name[c.name].finished]
         part = [f"s{c.seed}: {len(by_name[c.name].fitness)}" for c in members
                 if c.name in by_name and not by_name[c.name].finished]
         done_all &= len(fin) == len(members)
-        label = method + (f" ({tag})" if tag else "")
+        label = method + (f" ({tag})" if tag else "") + (f" on the {robot}" if robot != data.config.robot else "")
         rows.append(f"| {controller} | {label} | {budget} | {len(fin)} ({', '.join(map(str, fin)) or '—'}) "
                     f"| {len(members)} | {', '.join(part) or '—'} |")
     spans = [(r.meta["created_at"], r.meta["updated_at"]) for r in data.runs
@@ -389,7 +417,7 @@ def render_markdown(data: ReportData) -> str:
            "`experiments/runs.json`, `experiments/held-out.jsonl` and `experiments/tuning-pass.json` only; do not edit by "
            "hand. Every number below recomputes from them with that one command.", ""]
     out += provenance(data) + status(data) + headline(data) + setup(data) + main_table(data, stats)
-    out += verdicts(data, stats)
+    out += verdicts(data, stats) + robots_section(data)
     if data.plots:
         out += ["## Learning curves", ""]
         for title, path in data.plots.items():
@@ -429,4 +457,8 @@ def write_report(directory: Path, report_path: Path, config: GridConfig | None =
 def _config_from(runs: Sequence[Run]) -> GridConfig:
     """The planned grid of the data: the default grid at the trial length the runs used."""
     durations = {duration(r) for r in runs if r.kind != "tuning"}
-    return GridConfig(duration_s=durations.pop()) if len(durations) == 1 else GridConfig()
+    robots = tuple(sorted({r.robot for r in runs if r.kind == "grid" and r.robot != "quadruped"}))
+    kw: dict[str, Any] = {"robots": robots}
+    if robots:
+        kw["robot_method"] = next(r.method for r in runs if r.kind == "grid" and r.robot in robots)
+    return GridConfig(duration_s=durations.pop(), **kw) if len(durations) == 1 else GridConfig(**kw)

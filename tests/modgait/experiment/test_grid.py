@@ -122,3 +122,11 @@ def test_the_720_cell_of_the_report_ga_is_the_headline_runs_prefix():
     assert derived.finished and len(derived.fitness) == 720 and derived.best == 699.0
     assert derived.meta["derived_from"] == head.name
     assert prefix_run(source, cell.name, 801) is None
+
+
+def test_other_bodies_run_last_on_the_cpg_at_its_budget():
+    grid = cells(GridConfig(duration_s=20.0, seeds=(0, 1), robots=("snake", "hexapod")))
+    tail = grid[-4:]
+    assert [(c.robot, c.seed) for c in tail] == [("snake", 0), ("snake", 1), ("hexapod", 0), ("hexapod", 1)]
+    assert {(c.controller, c.method, c.budget) for c in tail} == {("cpg", "cma-es", 720)}
+    assert len({c.name for c in grid}) == len(grid)

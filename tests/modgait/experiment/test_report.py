@@ -130,3 +130,21 @@ def test_deviations_quote_the_report(data_dir, tmp_path):
                   "with the same timestep as the simulation", "sin(φ_i − φ_j − φ_ij)"):
         assert words in md
 
+
+
+def test_other_bodies_get_a_row_each_and_stay_out_of_the_main_table(tmp_path):
+    config = GridConfig(controllers=("cpg",), methods=("cma-es",), seeds=(0, 1), duration_s=20.0, headline=False,
+                        robots=("snake", "hexapod"))
+    rows, records = [], {}
+    for cell in cells(config):
+        fitness = [1.0, 4.0 if cell.robot == "snake" else 2.0]
+        rows += lines(cell, fitness)
+        records[cell.name] = held(cell.name, fitness, [3.0, 3.0, 3.0], parse_problem(cell.problem()).dimension)
+    dataset.write_jsonl_gz(tmp_path / dataset.EVALUATIONS, rows)
+    (tmp_path / dataset.RUNS).write_text(json.dumps({"runs": [{"run": n, "status": "finished"} for n in records]}))
+    write_held_out(tmp_path / dataset.HELD_OUT, records)
+    md = write_report(tmp_path, tmp_path / "r.md", config, TUNING, plots=False).read_text()
+    assert "| cpg | cma-es | ours | 2 | 2.00 ± 0.00 |" in md  # the quadruped's runs only
+    snake = next(x for x in md.splitlines() if x.startswith("| snake |"))
+    assert snake.startswith("| snake | cma-es | 2 | 4.00 ± 0.00 | 3.00 ± 0.00 |")
+    assert "| cpg | cma-es on the hexapod | 720 | 2 (0, 1) | 2 | — |" in md
