@@ -52,8 +52,8 @@ services:
       - "8642"
       - --store
       - mongodb://mongo:27017/modgait
-      - --workers
-      - "${MODGAIT_SERVER_WORKERS:-4}"
+      - --http-procs
+      - "${MODGAIT_SERVER_HTTP_PROCS:-4}"
     environment:
       MODGAIT_TOKEN: ${MODGAIT_TOKEN:?MODGAIT_TOKEN must be set to a long random secret, see docs/deploy.md}
     ports:

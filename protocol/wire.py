@@ -116,8 +116,13 @@ class ErrorResponse(_Out):
 
 
 # --------------------------------------------------------------------- runs
+# The default optimiser: the one docs/results.md shows learning best (CMA-ES led on every
+# controller of the models x methods grid). One place: the API, `modgait optimise` and the demo.
+DEFAULT_ALGORITHM = "cma-es"
+
+
 class AlgorithmSpec(_Body):
-    name: AlgorithmName = Field("ga", description="an installed optimiser plugin (entry-point group modgait.optimisers)")
+    name: AlgorithmName = Field(DEFAULT_ALGORITHM, description="an installed optimiser plugin (entry-point group modgait.optimisers)")
     options: dict[str, Any] = Field(default_factory=dict, description="optimiser options, validated by the plugin's options model (see docs/optimisers)")
 
     @field_validator("options")

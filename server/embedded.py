@@ -134,7 +134,7 @@ def server_process(
     if dev:
         args.append("--dev")
     else:
-        args += ["--workers", str(workers), "--threads", str(threads)]
+        args += ["--http-procs", str(workers), "--threads", str(threads)]
     if lease_s is not None:
         args += ["--lease-s", str(lease_s)]
     args += list(extra_args)

@@ -11,6 +11,8 @@ import importlib.util
 
 import click
 
+from modgait.cli.conventions import ENV_PREFIX, apply_envvars
+
 # subcommand name -> (module, attribute, one-line help shown by `modgait --help`)
 _COMMANDS: dict[str, tuple[str, str, str]] = {
     "server": ("modgait.cli.server_cmd", "server", "Run the task server (Flask API + dashboard)."),
@@ -36,7 +38,9 @@ class LazyGroup(click.Group):
             return None
         module_name, attr, _ = _COMMANDS[name]
         module = importlib.import_module(module_name)
-        return getattr(module, attr)
+        command: click.Command = getattr(module, attr)
+        apply_envvars(command, [name])  # MODGAIT_<COMMAND>_<FLAG> for every option
+        return command
 
     def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
         rows = [(name, _COMMANDS[name][2]) for name in self.list_commands(ctx)]
@@ -49,12 +53,17 @@ def _module_exists(module_name: str) -> bool:
     return importlib.util.find_spec(module_name) is not None
 
 
-@click.group(cls=LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})
+@click.group(
+    cls=LazyGroup,
+    context_settings={"help_option_names": ["-h", "--help"], "auto_envvar_prefix": ENV_PREFIX},
+)
 @click.version_option(package_name="modgait")
 def main() -> None:
     """modgait: teach simulated modular robots to walk.
 
     Start one task server, launch workers on every machine you have, start
     optimisation runs and watch them over HTTP. Every option can also be set with a
-    MODGAIT_* environment variable (shown in each command's --help).
+    MODGAIT_* environment variable, shown in each command's --help: MODGAIT_SERVER,
+    MODGAIT_TOKEN, MODGAIT_STORE, MODGAIT_DATA_DIR and MODGAIT_PUBLIC_URL wherever they
+    apply, MODGAIT_<COMMAND>_<FLAG> for the rest (e.g. MODGAIT_WORKER_BATCH).
     """

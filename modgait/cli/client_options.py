@@ -39,9 +39,12 @@ def server_options(func: F) -> F:
 def subcommand_server_options(func: F) -> F:
     """``--server`` / ``--token`` of a `modgait runs` subcommand (the group has them too):
     None means "as given to the group", resolved by the subcommand."""
-    func = click.option("--token", default=None, help="Bearer token.")(func)
+    func = click.option("--token", envvar="MODGAIT_TOKEN", default=None, help="Bearer token.")(func)
     func = click.option(
-        "--server", default=None, help="Task server URL (default: as for `modgait runs`)."
+        "--server",
+        envvar="MODGAIT_SERVER",
+        default=None,
+        help="Task server URL (default: as for `modgait runs`).",
     )(func)
     return func
 

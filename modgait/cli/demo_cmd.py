@@ -18,6 +18,7 @@ from typing import Any
 import click
 
 from modgait.cli.client_options import fmt_fitness
+from protocol.wire import DEFAULT_ALGORITHM
 
 MODGAIT = [sys.executable, "-c", "from modgait.cli import main; main()"]
 
@@ -43,7 +44,7 @@ MODGAIT = [sys.executable, "-c", "from modgait.cli import main; main()"]
     "--algorithm",
     "-a",
     type=click.Choice(["cma-es", "ga", "nelder-mead", "random"]),
-    default="cma-es",
+    default=DEFAULT_ALGORITHM,
     show_default=True,
     help="Optimiser.",
 )

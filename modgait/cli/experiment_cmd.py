@@ -14,6 +14,8 @@ from pathlib import Path
 
 import click
 
+from modgait.cli.conventions import RenamedOption
+
 
 def _csv(kind: str, allowed: tuple[str, ...] | None = None):  # type: ignore[no-untyped-def]
     def convert(ctx: click.Context, param: click.Parameter, value: str | None) -> tuple[str, ...] | None:
@@ -109,7 +111,8 @@ def experiment() -> None:
 @click.option("--data-dir", envvar="MODGAIT_DATA_DIR", show_envvar=True, default="./modgait-data/experiment",
               show_default=True, type=click.Path(file_okay=False, path_type=Path),
               help="Folder of the embedded server's SQLite store and logs.")
-@click.option("--workers", "procs", type=click.IntRange(min=0), default=None,
+@click.option("--procs", "--workers", "procs", cls=RenamedOption, old=("--workers",),
+              type=click.IntRange(min=0), default=None,
               help="Local worker processes [default: one per core with the embedded server, none with --server].")
 @_grid_options
 @click.option("--tuning", is_flag=True, help="Run the tuning pass instead of the grid.")

@@ -13,6 +13,7 @@ import click
 
 from modgait.cli.client_options import api_errors, fmt_fitness, make_client, server_options
 from modgait.cli.problem_options import problem_from_options, problem_options, split_problem_options
+from protocol.wire import DEFAULT_ALGORITHM
 from sim.plugins import optimisers
 
 # every installed optimiser plugin (entry-point metadata only: nothing is imported)
@@ -137,7 +138,7 @@ def common_options(func: Any) -> Any:
     "--algorithm",
     "-a",
     type=click.Choice(ALGORITHMS),
-    default="ga",
+    default=DEFAULT_ALGORITHM,
     show_default=True,
     help="Optimiser: any installed optimiser plugin (`modgait plugins` lists them).",
 )

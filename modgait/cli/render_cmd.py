@@ -33,7 +33,7 @@ from modgait.cli.problem_options import problem_from_options, problem_options, s
 )
 @click.option(
     "--out",
-    "-o",
+    # no -o: in `modgait optimise` -o is --option (one meaning per flag)
     type=click.Path(dir_okay=False, path_type=Path),
     default=None,
     help="GIF file to write [RUN_ID-best.gif or gait.gif].",

@@ -15,6 +15,7 @@ from typing import Any
 
 import click
 
+from modgait.cli.conventions import RenamedOption
 from server.store import DEFAULT_STORE_URL, StoreUnavailable, open_store, redact_url
 
 log = logging.getLogger("modgait.server")
@@ -78,11 +79,15 @@ def _gunicorn(app_config: dict[str, Any], options: dict[str, Any]) -> None:
 @click.option("--token", envvar="MODGAIT_TOKEN", default=None, show_envvar=True,
               help="Require this bearer token on the API (prefer the environment variable: "
                    "command lines are visible to other users).")
-@click.option("--workers", type=click.IntRange(1, 64), default=1, show_default=True, envvar="MODGAIT_SERVER_WORKERS",
-              show_envvar=True, help="gunicorn worker processes.")
+# `--http-procs`, not `--workers`: in modgait a worker is a simulator process (`modgait worker`,
+# `--procs`); the old spelling and MODGAIT_SERVER_WORKERS still work.
+@click.option("--http-procs", "--workers", "workers", cls=RenamedOption, old=("--workers",),
+              type=click.IntRange(1, 64), default=1, show_default=True,
+              envvar=["MODGAIT_SERVER_HTTP_PROCS", "MODGAIT_SERVER_WORKERS"], show_envvar=True,
+              help="HTTP server (gunicorn) processes.")
 @click.option("--threads", type=click.IntRange(2, 2048), default=128, show_default=True,
               envvar="MODGAIT_SERVER_THREADS", show_envvar=True,
-              help="Threads per worker process (each long poll holds one).")
+              help="Threads per HTTP server process (each long poll holds one).")
 @click.option("--lease-s", type=click.FloatRange(1, 86400), default=60.0, show_default=True,
               help="Seconds a claimed job stays leased without a heartbeat.")
 @click.option("--max-attempts", type=click.IntRange(1, 100), default=3, show_default=True,

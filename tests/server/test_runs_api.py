@@ -8,7 +8,7 @@ import json
 
 import pytest
 
-from protocol.wire import Evaluation, History, Run, RunList
+from protocol.wire import DEFAULT_ALGORITHM, Evaluation, History, Run, RunList
 
 
 def test_create_run_validates_and_normalises_problem(client):
@@ -33,7 +33,9 @@ def test_create_run_defaults(client):
     resp = client.post("/api/v1/runs", json={"problem": {"kind": "benchmark", "function": "rastrigin", "dimension": 4}})
     run = resp.json
     assert resp.status_code == 201
-    assert (run["name"], run["trials"], run["aggregate"], run["dimension"]) == ("benchmark-ga", 3, "min", 4)
+    # the default optimiser is the one docs/results.md shows learning best
+    assert run["algorithm"]["name"] == DEFAULT_ALGORITHM == "cma-es"
+    assert (run["name"], run["trials"], run["aggregate"], run["dimension"]) == ("benchmark-cma-es", 3, "min", 4)
     assert 0 <= run["seed"] < 2**31
 
 
