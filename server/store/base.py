@@ -31,19 +31,48 @@ Invariants every backend keeps (the shared suite in ``tests/server/store`` check
 
 from __future__ import annotations
 
+import logging
 import time
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterable, Iterator, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 from protocol.wire import TrialOutcome
 
 from .errors import LeaseLost, NotFound
-from .ids import DEFAULT_POOL
+from .ids import DEFAULT_POOL, params_hash
 from .listing import EvalListing
 from .records import result_outcome
 
 Page = tuple[list[dict[str, Any]], str | None]
+
+log = logging.getLogger("modgait.store")
+
+
+@dataclass(frozen=True)
+class Batch:
+    """A batch post: ``params`` for a generation of ``run_id``, with the ``batch_key`` that
+    makes a re-post safe and the fingerprint (``ids.params_hash``) a re-post must match."""
+
+    run_id: str
+    generation: int
+    params: Sequence[Sequence[float]]
+    batch_key: str | None
+    digest: str
+
+
+@dataclass(frozen=True)
+class Claim:
+    """A claim of ``worker_id`` at time ``now`` for jobs leased until ``lease``."""
+
+    worker_id: str
+    max_jobs: int
+    run_id: str | None
+    host: str | None
+    pool: str
+    now: float
+    lease: float
 
 
 class Store(ABC):
@@ -104,7 +133,6 @@ class Store(ABC):
         (``invalid_transition``) when a started run is set back to created."""
 
     # ----------------------------------------------------------- evaluations
-    @abstractmethod
     def add_evaluations(
         self,
         run_id: str,
@@ -121,8 +149,13 @@ class Store(ABC):
         Raises:
             ``NotFound``; ``Conflict`` (``run_closed``) for a closed run, or
             (``batch_key_conflict``) when the key was used with different vectors;
-            ``InvalidArgument`` for a vector of the wrong dimension.
+            ``InvalidArgument`` for a vector of the wrong dimension (``rules.check_batch``).
         """
+        return self._add_evaluations(Batch(run_id, generation, params, batch_key, params_hash(params)))
+
+    @abstractmethod
+    def _add_evaluations(self, batch: Batch) -> tuple[list[str], bool]:
+        """``add_evaluations`` of one ``Batch``."""
 
     @abstractmethod
     def get_evaluation(self, evaluation_id: str) -> dict[str, Any]:
@@ -183,7 +216,6 @@ class Store(ABC):
         run's best. Returns the number inserted."""
 
     # ------------------------------------------------------------------ jobs
-    @abstractmethod
     def claim(
         self,
         worker_id: str,
@@ -196,6 +228,18 @@ class Store(ABC):
         """Atomically lease up to ``max_jobs`` pending jobs, oldest first (of one run when
         ``run_id`` is given), reclaiming expired leases first. Records the worker as seen.
         Returns Jobs (possibly none); never waits."""
+        now = self.clock()
+        jobs = self._claim(Claim(worker_id, max_jobs, run_id, host, pool, now, now + self.lease_s))
+        for job in jobs:
+            log.info(
+                "claim job=%s run=%s evaluation=%s worker=%s attempt=%d",
+                job["job_id"], job["run_id"], job["evaluation_id"], worker_id, job["attempt"],
+            )  # fmt: skip
+        return jobs
+
+    @abstractmethod
+    def _claim(self, claim: Claim) -> list[dict[str, Any]]:
+        """``claim`` of one ``Claim``: the Jobs leased until ``claim.lease``."""
 
     def has_claimable(self, *, run_id: str | None = None, pool: str = DEFAULT_POOL) -> bool:
         """Cheap read-only hint for long polls: might a ``claim`` get something now (a

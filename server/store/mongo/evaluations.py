@@ -11,8 +11,9 @@ import pymongo.errors
 
 from .. import rules
 from ..aggregates import cumulative_best, finite_stats
+from ..base import Batch
 from ..errors import require_found
-from ..ids import new_id, params_hash
+from ..ids import new_id
 from ..listing import EvalListing, Phase
 from ..records import evaluation_record
 from .base import MongoBase
@@ -35,74 +36,76 @@ class MongoEvaluations(MongoBase):
         return [evaluation_record(as_row(doc), trials[doc["_id"]], with_metrics) for doc in docs]
 
     # ----------------------------------------------------------- writes
-    def add_evaluations(
-        self,
-        run_id: str,
-        *,
-        generation: int,
-        params: Sequence[Sequence[float]],
-        batch_key: str | None = None,
-    ) -> tuple[list[str], bool]:
+    def _add_evaluations(self, batch: Batch) -> tuple[list[str], bool]:
         now = self.clock()
-        run = self._run_doc(run_id)
-        digest = params_hash(params)
-        batches = self._mdb.batches
-        batch_id = f"{run_id}:{batch_key}"
-        batch = batches.find_one({"_id": batch_id}) if batch_key is not None else None
+        run = self._run_doc(batch.run_id)
+        batch_id = f"{batch.run_id}:{batch.batch_key}"
+        seen = self._mdb.batches.find_one({"_id": batch_id}) if batch.batch_key is not None else None
         rules.check_batch(
-            run_id, run_status=run["status"], dimension=run["dimension"], params=params, batch_key=batch_key,
-            seen_hash=batch["params_hash"] if batch is not None else None, digest=digest,
+            batch.run_id, run_status=run["status"], dimension=run["dimension"], params=batch.params,
+            batch_key=batch.batch_key, seen_hash=seen["params_hash"] if seen is not None else None, digest=batch.digest,
         )  # fmt: skip
-        if batch is not None and batch.get("complete"):
-            return list(batch["ids"]), False
-        created = batch is None
-        if batch_key is not None and batch is None:
+        if seen is not None and seen.get("complete"):
+            return list(seen["ids"]), False
+        if batch.batch_key is not None and seen is None:
             # claim the key first: of two concurrent identical posts exactly one inserts
-            batch = {"_id": batch_id, "run_id": run_id, "ids": [new_id() for _ in params], "params_hash": digest, "complete": False}
+            seen = {"_id": batch_id, "run_id": batch.run_id, "ids": [new_id() for _ in batch.params],
+                    "params_hash": batch.digest, "complete": False}  # fmt: skip
             try:
-                batches.insert_one(batch)
+                self._mdb.batches.insert_one(seen)
             except pymongo.errors.DuplicateKeyError:
-                return self.add_evaluations(run_id, generation=generation, params=params, batch_key=batch_key)
-        ids = list(batch["ids"]) if batch is not None else [new_id() for _ in params]
-        start = batch.get("index_start") if batch is not None else None
-        if start is None:
-            before = self._runs.find_one_and_update({"_id": run_id}, {"$inc": {"next_index": len(ids)}})
-            start = before["next_index"]
-            if batch is not None:
-                res = batches.update_one({"_id": batch_id, "index_start": {"$exists": False}}, {"$set": {"index_start": start}})
-                if res.modified_count == 0:  # a concurrent completer fixed the range first
-                    start = batches.find_one({"_id": batch_id})["index_start"]
+                return self._add_evaluations(batch)
+            created = True
+        else:
+            created = seen is None
+        ids = list(seen["ids"]) if seen is not None else [new_id() for _ in batch.params]
+        self._insert_batch(run, batch, ids, self._index_range(batch.run_id, seen, len(ids)), now)
+        if seen is not None:
+            self._mdb.batches.update_one({"_id": batch_id}, {"$set": {"complete": True}})
+        started = rules.status_after_batch(run["status"])
+        if started != run["status"]:
+            self._runs.update_one({"_id": batch.run_id, "status": run["status"]}, {"$set": {"status": started, "updated_at": now}})
+        # a cancel that landed between our status check and the inserts cancelled the run's
+        # open work before these existed: close them too (SQLite does all of it in one
+        # transaction and needs no such check)
+        if self._is_closing(batch.run_id):
+            self._close_run_work(batch.run_id, now)
+        return ids, created
+
+    def _index_range(self, run_id: str, seen: dict[str, Any] | None, n: int) -> int:
+        """The first index of a batch of ``n``: taken from the run's counter once, and
+        recorded on a keyed batch (``seen``) so whoever completes a half-written one reuses it."""
+        if seen is not None and seen.get("index_start") is not None:
+            return int(seen["index_start"])
+        start = int(self._runs.find_one_and_update({"_id": run_id}, {"$inc": {"next_index": n}})["next_index"])
+        if seen is not None:
+            batches = self._mdb.batches
+            res = batches.update_one({"_id": seen["_id"], "index_start": {"$exists": False}}, {"$set": {"index_start": start}})
+            if res.modified_count == 0:  # a concurrent completer fixed the range first
+                start = int(batches.find_one({"_id": seen["_id"]})["index_start"])
+        return start
+
+    def _insert_batch(self, run: dict[str, Any], batch: Batch, ids: list[str], start: int, now: float) -> None:
+        """Insert a batch's evaluations and jobs. Their ids and the index range are fixed
+        before the first write, so these steps can be repeated: a retry after a dropped
+        connection, or a re-post of the batch_key, completes the batch instead of
+        duplicating any of it."""
         evals, jobs = [], []
-        for i, (eid, vec) in enumerate(zip(ids, params, strict=True)):
-            doc = eval_doc(run, eid, start + i, generation, vec, now)
+        for i, (eid, vec) in enumerate(zip(ids, batch.params, strict=True)):
+            doc = eval_doc(run, eid, start + i, batch.generation, vec, now)
             doc["staging"] = True  # until its jobs are in: see _repair_staged
             evals.append(doc)
             jobs.extend(job_docs(run, eid, start + i, now))
-        # ids (evaluations and jobs) and the index range are fixed before the first write,
-        # so these steps can be repeated: a retry after a dropped connection, or a re-post
-        # of the batch_key, completes the batch instead of duplicating any of it
         for attempt in range(WRITE_RETRIES + 1):
             try:
                 insert_ignoring_duplicates(self._evals, evals)
                 insert_ignoring_duplicates(self._jobs, jobs)
                 self._evals.update_many({"_id": {"$in": ids}, "staging": True}, {"$unset": {"staging": ""}})
-                break
+                return
             except pymongo.errors.AutoReconnect:
                 if attempt == WRITE_RETRIES:
                     raise
                 time.sleep(0.2 * (attempt + 1))
-        if batch is not None:
-            batches.update_one({"_id": batch_id}, {"$set": {"complete": True}})
-        started = rules.status_after_batch(run["status"])
-        if started != run["status"]:
-            guard = {"_id": run_id, "status": run["status"]}
-            self._runs.update_one(guard, {"$set": {"status": started, "updated_at": now}})
-        # a cancel that landed between our status check and the inserts cancelled the run's
-        # open work before these existed: close them too (SQLite does all of it in one
-        # transaction and needs no such check)
-        if self._is_closing(run_id):
-            self._close_run_work(run_id, now)
-        return ids, created
 
     def insert_finished_evaluations(self, run_id: str, rows: Iterable[tuple[int, Sequence[float], float]]) -> int:
         now = self.clock()

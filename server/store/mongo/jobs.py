@@ -19,6 +19,7 @@ from protocol.status import FINAL_EVAL_STATUSES, FINAL_TRIAL_STATUSES, EvalStatu
 from protocol.wire import TrialOutcome
 
 from .. import rules
+from ..base import Claim
 from ..errors import LeaseLost, NotFound
 from ..ids import DEFAULT_POOL
 from ..records import host_of, job_record, worker_record
@@ -34,39 +35,26 @@ _FINAL = sorted(FINAL_EVAL_STATUSES)
 
 class MongoJobs(MongoBase):
     # ------------------------------------------------------------ claim
-    def claim(
-        self,
-        worker_id: str,
-        *,
-        max_jobs: int = 1,
-        run_id: str | None = None,
-        host: str | None = None,
-        pool: str = DEFAULT_POOL,
-    ) -> list[dict[str, Any]]:
-        now = self.clock()
+    def _claim(self, claim: Claim) -> list[dict[str, Any]]:
+        now = claim.now
         if now >= self._next_sweep:
             # throttled per process: a lease is many seconds, sweeping on every claim of
             # every worker would only add round trips
             self._next_sweep = now + min(1.0, self.lease_s / 4)
             self._sweep_expired(now)
             self._repair_staged(now)
-        query: dict[str, Any] = {"pool": pool, "status": "pending"}
-        if run_id is not None:
-            query["run_id"] = run_id
-        lease = now + self.lease_s
+        query: dict[str, Any] = {"pool": claim.pool, "status": TrialStatus.PENDING.value}
+        if claim.run_id is not None:
+            query["run_id"] = claim.run_id
+        take = {"$set": {"status": TrialStatus.RUNNING.value, "worker_id": claim.worker_id,
+                         "lease_expires_at": claim.lease, "started_at": now}, "$inc": {"attempt": 1}}  # fmt: skip
         jobs = []
-        for _ in range(max_jobs):
-            doc = self._jobs.find_one_and_update(
-                query,
-                {"$set": {"status": "running", "worker_id": worker_id, "lease_expires_at": lease, "started_at": now},
-                 "$inc": {"attempt": 1}},
-                sort=_CLAIM_ORDER,
-                return_document=ReturnDocument.AFTER,
-            )  # fmt: skip
+        for _ in range(claim.max_jobs):
+            doc = self._jobs.find_one_and_update(query, take, sort=_CLAIM_ORDER, return_document=ReturnDocument.AFTER)
             if doc is None:
                 break
             jobs.append(as_row(doc))
-        self._touch_worker(worker_id, now, host=host)
+        self._touch_worker(claim.worker_id, now, host=claim.host)
         if not jobs:
             return []
         eval_ids = sorted({job["evaluation_id"] for job in jobs})
@@ -74,11 +62,6 @@ class MongoJobs(MongoBase):
             {"_id": {"$in": eval_ids}, "status": "pending"}, {"$set": {"status": "running", "updated_at": now}}
         )
         params = {doc["_id"]: doc["params"] for doc in self._evals.find({"_id": {"$in": eval_ids}}, {"params": 1})}
-        for job in jobs:
-            log.info(
-                "claim job=%s run=%s evaluation=%s worker=%s attempt=%d",
-                job["id"], job["run_id"], job["evaluation_id"], worker_id, job["attempt"],
-            )
         return [job_record(job, params[job["evaluation_id"]], self._problem(job["run_id"])) for job in jobs]
 
     def has_claimable(self, *, run_id: str | None = None, pool: str = DEFAULT_POOL) -> bool:

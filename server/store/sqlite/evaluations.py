@@ -11,8 +11,9 @@ from protocol.seeds import derive_seed
 
 from .. import rules
 from ..aggregates import finite_stats
+from ..base import Batch
 from ..errors import require_found
-from ..ids import job_id_for, new_id, params_hash
+from ..ids import job_id_for, new_id
 from ..listing import EvalListing, Phase
 from ..records import evaluation_record
 from .base import SqliteBase
@@ -45,57 +46,52 @@ class SqliteEvaluations(SqliteBase):
         return out
 
     # ----------------------------------------------------------- writes
-    def add_evaluations(
-        self,
-        run_id: str,
-        *,
-        generation: int,
-        params: Sequence[Sequence[float]],
-        batch_key: str | None = None,
-    ) -> tuple[list[str], bool]:
-        now = self.clock()
-        digest = params_hash(params)
+    def _add_evaluations(self, batch: Batch) -> tuple[list[str], bool]:
         with self._db.write() as conn:
-            run = self._run_row(conn, run_id)
+            run = self._run_row(conn, batch.run_id)
             seen = None
-            if batch_key is not None:
+            if batch.batch_key is not None:
                 seen = conn.execute(
-                    "SELECT ids, params_hash FROM batches WHERE run_id = ? AND batch_key = ?", (run_id, batch_key)
+                    "SELECT ids, params_hash FROM batches WHERE run_id = ? AND batch_key = ?", (batch.run_id, batch.batch_key)
                 ).fetchone()
             rules.check_batch(
-                run_id, run_status=run["status"], dimension=run["dimension"], params=params, batch_key=batch_key,
-                seen_hash=seen["params_hash"] if seen is not None else None, digest=digest,
+                batch.run_id, run_status=run["status"], dimension=run["dimension"], params=batch.params,
+                batch_key=batch.batch_key, seen_hash=seen["params_hash"] if seen is not None else None, digest=batch.digest,
             )  # fmt: skip
             if seen is not None:
                 return json.loads(seen["ids"]), False
-            start = run["next_index"]
-            ids = [new_id() for _ in params]
-            conn.executemany(
-                "INSERT INTO evaluations (id, run_id, generation, idx, params, status, batch_key, created_at, updated_at)"
-                " VALUES (?, ?, ?, ?, ?, 'pending', ?, ?, ?)",
-                [
-                    (eid, run_id, generation, start + i, json.dumps([float(x) for x in row]), batch_key, now, now)
-                    for i, (eid, row) in enumerate(zip(ids, params, strict=True))
-                ],
-            )
-            conn.executemany(
-                "INSERT INTO jobs (id, run_id, evaluation_id, trial, seed, pool, status) VALUES (?, ?, ?, ?, ?, ?, 'pending')",
-                [
-                    (job_id_for(eid, t), run_id, eid, t, derive_seed(run["seed"], start + i, t), run["pool"])
-                    for i, eid in enumerate(ids)
-                    for t in range(run["trials"])
-                ],
-            )
+            return self._insert_batch(conn, run, batch), True
+
+    def _insert_batch(self, conn: sqlite3.Connection, run: sqlite3.Row, batch: Batch) -> list[str]:
+        now = self.clock()
+        start, run_id = run["next_index"], batch.run_id
+        ids = [new_id() for _ in batch.params]
+        conn.executemany(
+            "INSERT INTO evaluations (id, run_id, generation, idx, params, status, batch_key, created_at, updated_at)"
+            " VALUES (?, ?, ?, ?, ?, 'pending', ?, ?, ?)",
+            [
+                (eid, run_id, batch.generation, start + i, json.dumps([float(x) for x in row]), batch.batch_key, now, now)
+                for i, (eid, row) in enumerate(zip(ids, batch.params, strict=True))
+            ],
+        )
+        conn.executemany(
+            "INSERT INTO jobs (id, run_id, evaluation_id, trial, seed, pool, status) VALUES (?, ?, ?, ?, ?, ?, 'pending')",
+            [
+                (job_id_for(eid, t), run_id, eid, t, derive_seed(run["seed"], start + i, t), run["pool"])
+                for i, eid in enumerate(ids)
+                for t in range(run["trials"])
+            ],
+        )
+        conn.execute(
+            "UPDATE runs SET next_index = ?, status = ?, updated_at = ? WHERE id = ?",
+            (start + len(ids), rules.status_after_batch(run["status"]), now, run_id),
+        )
+        if batch.batch_key is not None:
             conn.execute(
-                "UPDATE runs SET next_index = ?, status = ?, updated_at = ? WHERE id = ?",
-                (start + len(ids), rules.status_after_batch(run["status"]), now, run_id),
+                "INSERT INTO batches (run_id, batch_key, ids, params_hash) VALUES (?, ?, ?, ?)",
+                (run_id, batch.batch_key, json.dumps(ids), batch.digest),
             )
-            if batch_key is not None:
-                conn.execute(
-                    "INSERT INTO batches (run_id, batch_key, ids, params_hash) VALUES (?, ?, ?, ?)",
-                    (run_id, batch_key, json.dumps(ids), digest),
-                )
-        return ids, True
+        return ids
 
     def insert_finished_evaluations(self, run_id: str, rows: Iterable[tuple[int, Sequence[float], float]]) -> int:
         now = self.clock()

@@ -16,6 +16,7 @@ from protocol.status import FINAL_EVAL_STATUSES, EvalStatus, TrialStatus
 from protocol.wire import TrialOutcome
 
 from .. import rules
+from ..base import Claim
 from ..errors import LeaseLost, NotFound
 from ..ids import DEFAULT_POOL
 from ..records import host_of, job_record, result_outcome, worker_record
@@ -27,34 +28,23 @@ log = logging.getLogger("modgait.store")
 
 class SqliteJobs(SqliteBase):
     # ------------------------------------------------------------ claim
-    def claim(
-        self,
-        worker_id: str,
-        *,
-        max_jobs: int = 1,
-        run_id: str | None = None,
-        host: str | None = None,
-        pool: str = DEFAULT_POOL,
-    ) -> list[dict[str, Any]]:
-        now = self.clock()
-        lease = now + self.lease_s
+    def _claim(self, claim: Claim) -> list[dict[str, Any]]:
+        now, lease, worker_id = claim.now, claim.lease, claim.worker_id
         with self._db.write() as conn:
             self._sweep_expired(conn, now)
-            if run_id is not None:
+            if claim.run_id is not None:
                 rows = conn.execute(
                     "SELECT * FROM jobs WHERE run_id = ? AND status = 'pending' AND pool = ? ORDER BY seq LIMIT ?",
-                    (run_id, pool, max_jobs),
+                    (claim.run_id, claim.pool, claim.max_jobs),
                 ).fetchall()
             else:
                 rows = conn.execute(
                     "SELECT * FROM jobs WHERE pool = ? AND status = 'pending' ORDER BY seq LIMIT ?",
-                    (pool, max_jobs),
+                    (claim.pool, claim.max_jobs),
                 ).fetchall()
-            jobs = []
-            for row in rows:
-                job = dict(row)
-                job.update(status="running", worker_id=worker_id, attempt=job["attempt"] + 1, lease_expires_at=lease)
-                jobs.append(job)
+            jobs = [{**row, "status": "running", "worker_id": worker_id, "attempt": row["attempt"] + 1,
+                     "lease_expires_at": lease} for row in map(dict, rows)]  # fmt: skip
+            params: dict[str, str] = {}
             if jobs:
                 conn.executemany(
                     "UPDATE jobs SET status = 'running', worker_id = ?, attempt = ?, lease_expires_at = ?, started_at = ?"
@@ -68,18 +58,12 @@ class SqliteJobs(SqliteBase):
                     [now, *eval_ids],
                 )
                 params = dict(conn.execute(f"SELECT id, params FROM evaluations WHERE id IN ({marks})", eval_ids).fetchall())
-            self._touch_worker(conn, worker_id, now, host=host)
+            self._touch_worker(conn, worker_id, now, host=claim.host)
             problems = {run: self._problem_text(conn, run) for run in {job["run_id"] for job in jobs}}
         # decoding and shaping happen after the commit: the write lock is held only for SQL
-        records = [
+        return [
             job_record(job, json.loads(params[job["evaluation_id"]]), json.loads(problems[job["run_id"]])) for job in jobs
         ]
-        for job in jobs:
-            log.info(
-                "claim job=%s run=%s evaluation=%s worker=%s attempt=%d",
-                job["id"], job["run_id"], job["evaluation_id"], worker_id, job["attempt"],
-            )
-        return records
 
     def has_claimable(self, *, run_id: str | None = None, pool: str = DEFAULT_POOL) -> bool:
         conn = self._db.conn()
