@@ -227,10 +227,10 @@ class Cluster:
         self.procs.append(proc)
         return proc
 
-    def start_server(self) -> Proc:
+    def start_server(self, *extra: str) -> Proc:
         self.server = self.spawn("server", "srv", [
             *MODGAIT, "server", "--host", SERVER_IP, "--port", str(PORT), "--store", self.store_url,
-            "--lease-s", str(self.lease_s), "--workers", "1", "--threads", "32",
+            "--lease-s", str(self.lease_s), "--workers", "1", "--threads", "32", *extra,
         ])  # fmt: skip
         self.wait_until(self.healthy, 60, "server up", proc=self.server)
         return self.server

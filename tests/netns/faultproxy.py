@@ -5,6 +5,7 @@ namespaces and the server. Run as a script inside a namespace:
 
     python faultproxy.py --listen 198.18.0.1:8643 --upstream 198.18.0.1:8642 --events FILE
         [--latency-ms 20] [--drop-every 9] [--hold-result-from 198.18.0.12 --release FILE]
+        [--hold-jobs FILE --release FILE]
 
 * latency: every chunk, in both directions, is forwarded ``--latency-ms`` late.
 * loss: TCP never loses data, so a lost packet shows up to HTTP as a connection that dies.
@@ -17,6 +18,10 @@ namespaces and the server. Run as a script inside a namespace:
   ``--release`` file (the test cuts the client's link meanwhile), then closes both sides, so
   the server sees a result post cut off mid-body. When the same job's result comes through
   again (the client retrying), a ``posted_again`` event is appended.
+* hold jobs: result posts of the job ids listed in the ``--hold-jobs`` file (written by the
+  test while the proxy runs) are held whole, not forwarded, until ``--release`` exists; then
+  they go on to the server intact (``held_job`` / ``forwarded_job`` events). This keeps a
+  trial leased to the host that re-claimed it for as long as a test needs.
 
 Every fault is appended to ``--events`` as one JSON line, so a test can check it happened.
 All waits are bounded; the proxy runs until it is killed.
@@ -111,6 +116,10 @@ class Proxy:
                     return
                 if job_id and job_id == self.held:
                     self.event("posted_again", peer=peer, job_id=job_id)
+                if job_id and self.listed(job_id):
+                    self.event("held_job", peer=peer, job_id=job_id)
+                    released = self.wait_release()
+                    self.event("forwarded_job", peer=peer, job_id=job_id, released=released)
                 self.delay()
                 upstream.sendall(head + body)
         except OSError:
@@ -147,15 +156,27 @@ class Proxy:
             self.held = job_id
             return True
 
+    def listed(self, job_id: str) -> bool:
+        """The job is in the --hold-jobs file and --release does not exist yet."""
+        path = self.args.hold_jobs
+        if not path or not os.path.exists(path) or os.path.exists(self.args.release):
+            return False
+        with open(path, encoding="utf-8") as f:
+            return job_id in f.read().split()
+
+    def wait_release(self) -> bool:
+        deadline = time.monotonic() + HOLD_MAX_S
+        while not os.path.exists(self.args.release) and time.monotonic() < deadline:
+            time.sleep(0.02)
+        return os.path.exists(self.args.release)
+
     def hold(self, upstream: socket.socket, head: bytes, body: bytes, peer: str, job_id: str) -> None:
         half = len(body) // 2
         upstream.sendall(head + body[:half])
         self.event("held", peer=peer, job_id=job_id, sent=half, of=len(body))
-        deadline = time.monotonic() + HOLD_MAX_S
-        while not os.path.exists(self.args.release) and time.monotonic() < deadline:
-            time.sleep(0.02)
+        released = self.wait_release()
         # the rest of the body never arrives: the server sees the post cut off mid-body
-        self.event("cut", peer=peer, job_id=job_id, released=os.path.exists(self.args.release))
+        self.event("cut", peer=peer, job_id=job_id, released=released)
 
     def delay(self) -> None:
         if self.latency_s:
@@ -205,7 +226,8 @@ def main() -> None:
     parser.add_argument("--latency-ms", type=float, default=0.0)
     parser.add_argument("--drop-every", type=int, default=0, help="kill every Nth request's connection")
     parser.add_argument("--hold-result-from", default=None, help="client address whose first result post is held")
-    parser.add_argument("--release", default="", help="file whose appearance ends the hold")
+    parser.add_argument("--hold-jobs", default="", help="file of job ids whose result posts are held whole")
+    parser.add_argument("--release", default="", help="file whose appearance ends the holds")
     Proxy(parser.parse_args()).serve()
 
 

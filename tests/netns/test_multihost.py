@@ -120,6 +120,45 @@ def test_link_down_longer_than_lease(cluster: Any, reference: Any) -> None:
     assert c.trial(c.snapshot(run_id), claimed[0]) == c.trial(snap, claimed[0]), "nothing changed after"
 
 
+def test_suspended_host_unplugged_gets_409_for_its_late_result(cluster: Any, reference: Any) -> None:
+    """lab1 is suspended (SIGSTOP) while it holds leases and unplugged for longer than a lease.
+    One of its trials is re-leased to lab2 or lab3, whose result post for it a proxy holds, so
+    that trial is still leased to another host when lab1 is plugged in and resumed: lab1's late
+    result is answered 409 lease_lost (the test above sees the other answer, "already done")."""
+    c = cluster
+    c.start_server("--max-attempts", "5")  # a held re-lease may expire once more; nothing fails
+    hold_jobs, release = c.root / "hold-jobs", c.root / "release"
+    _, ev = c.start_proxy("proxy", c.PROXY_PORT, "--hold-jobs", str(hold_jobs), "--release", str(release))
+    via = f"http://{c.SERVER_IP}:{c.PROXY_PORT}"
+    c.start_workers(urls={"lab2": via, "lab3": via})  # lab1 talks to the server directly
+    tm = c.start_optimise("netns-run")
+    run_id = c.run_id("netns-run")
+    c.wait_until(lambda: c.counts(run_id).get("done", 0) >= 2, 60, "work under way", proc=tm)
+    held = hold_lab_with_leases(c, run_id, "lab1")  # lab1 stays suspended from here on
+    c.bed.link("lab1", up=False)
+    job_id = held[0]["job_id"]
+    hold_jobs.write_text(job_id + "\n")
+
+    kept = c.wait_until(lambda: c.events(ev, "held_job"), 90, "the trial re-leased, redone and its post held")[0]
+    assert kept["job_id"] == job_id and kept["peer"] in (c.HOSTS["lab2"], c.HOSTS["lab3"]), kept
+    assert re.search(rf"lease expired job={job_id} .*worker=lab1-", c.server.output())
+    t = c.trial(c.snapshot(run_id), job_id)
+    assert t["status"] == "running" and not t["worker_id"].startswith("lab1-") and t["attempts"] == 2, t
+    c.bed.link("lab1", up=True)
+    c.thaw([c.workers["lab1"]])
+    log = c.workers["lab1"].output
+    c.wait_until(lambda: late_outcome(log(), job_id), 60, "lab1 posting its late result", poll_s=0.1)
+    assert late_outcome(log(), job_id) == "409 lease_lost", log()
+    release.touch()
+    c.finish(tm)
+
+    snap = c.snapshot(run_id)
+    snap.assert_same_as(reference)
+    assert c.events(ev, "forwarded_job"), "the held post went on"
+    assert c.trial(snap, job_id)["attempts"] >= 2
+    assert c.workers["lab1"].alive() and "Traceback" not in log(), log()
+
+
 def test_link_down_mid_result_post(cluster: Any, reference: Any) -> None:
     """lab2's link goes down while its result post is half way to the server (the proxy in
     front of the server holds the post after half its body); the link comes back shortly."""
@@ -173,7 +212,7 @@ def test_task_manager_host_cut_off_mid_generation(cluster: Any, reference: Any, 
             return False
         c.freeze(labs)  # hold the labs still for the check and the cut (milliseconds)
         counts = c.counts(run_id)
-        if counts["done"] >= 8 and counts["pending"] + counts["running"] > 0:
+        if counts.get("done", 0) >= 8 and counts.get("pending", 0) + counts.get("running", 0) > 0:
             return True
         c.thaw(labs)
         return False
