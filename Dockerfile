@@ -24,7 +24,8 @@ COPY sim ./sim
 COPY server ./server
 COPY worker ./worker
 COPY taskmanager ./taskmanager
-RUN pip wheel --wheel-dir /wheels .
+# The server extra too: this one image runs the server as well as workers and task managers.
+RUN pip wheel --wheel-dir /wheels '.[server]'
 
 # ---- runtime stage ----------------------------------------------------------------
 FROM python:3.11-slim
@@ -36,7 +37,7 @@ ENV PYTHONDONTWRITEBYTECODE=1 \
 # and installs exactly what the build stage resolved. The bind mount keeps /wheels out
 # of the image layers.
 RUN --mount=type=bind,from=build,source=/wheels,target=/wheels \
-    pip install --no-index --find-links /wheels modgait \
+    pip install --no-index --find-links /wheels 'modgait[server]' \
  && modgait --version
 
 # An unprivileged user owns the data directory (the embedded SQLite store and any

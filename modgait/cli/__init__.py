@@ -29,6 +29,34 @@ _COMMANDS: dict[str, tuple[str, str, str]] = {
 }
 
 
+# Optional dependencies -> the extra that installs them (pyproject.toml), so a command
+# whose extra is missing says what to install instead of printing a traceback.
+EXTRA_OF: dict[str, str] = {
+    "flask": "server",
+    "werkzeug": "server",
+    "gunicorn": "server",
+    "pymongo": "server",
+    "bson": "server",
+    "matplotlib": "experiment",
+    "scipy": "experiment",
+    "pandas": "data",
+    "pyarrow": "data",
+    "optuna": "optuna",
+}
+
+
+def missing_extra(exc: ModuleNotFoundError, command: str | None) -> click.ClickException | None:
+    """The message for a missing optional dependency, or None when `exc` is something else."""
+    top = (exc.name or "").split(".")[0]
+    extra = EXTRA_OF.get(top)
+    if extra is None:
+        return None
+    what = f"modgait {command}" if command else "this command"
+    return click.ClickException(
+        f"{what} needs {top}, which comes with the {extra!r} extra: pip install 'modgait[{extra}]'"
+    )
+
+
 class LazyGroup(click.Group):
     def list_commands(self, ctx: click.Context) -> list[str]:
         return sorted(name for name, (mod, _, _) in _COMMANDS.items() if _module_exists(mod))
@@ -37,10 +65,25 @@ class LazyGroup(click.Group):
         if name not in _COMMANDS:
             return None
         module_name, attr, _ = _COMMANDS[name]
-        module = importlib.import_module(module_name)
+        try:
+            module = importlib.import_module(module_name)
+        except ModuleNotFoundError as exc:
+            err = missing_extra(exc, name)
+            if err is None:
+                raise
+            raise err from exc
         command: click.Command = getattr(module, attr)
         apply_envvars(command, [name])  # MODGAIT_<COMMAND>_<FLAG> for every option
         return command
+
+    def invoke(self, ctx: click.Context) -> object:
+        try:
+            return super().invoke(ctx)
+        except ModuleNotFoundError as exc:  # a command imports its optional parts lazily
+            err = missing_extra(exc, ctx.invoked_subcommand)
+            if err is None:
+                raise
+            raise err from exc
 
     def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
         rows = [(name, _COMMANDS[name][2]) for name in self.list_commands(ctx)]

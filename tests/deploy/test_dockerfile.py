@@ -132,3 +132,17 @@ def test_no_compiler_in_the_runtime_stage(kit: Any) -> None:
     runtime = " ".join(args for ins, args in instructions[last_from:] if ins == "RUN")
     assert not re.search(r"build-essential|\bgcc\b|g\+\+", runtime)
     assert "--no-index" in runtime, "the runtime stage installs the build stage's wheels only"
+
+
+def test_image_installs_the_extras_its_services_need(kit: Any, root: Path, modgait_services: dict[str, Any]) -> None:
+    # the core is a worker's; the compose file runs `modgait server` from this image too,
+    # which needs the server extra (flask, gunicorn, pymongo)
+    pyproject = tomllib.loads((root / "pyproject.toml").read_text())
+    assert not any(r.startswith(("flask", "gunicorn", "pymongo")) for r in pyproject["project"]["dependencies"])
+    assert "server" in pyproject["project"]["optional-dependencies"]
+    assert any(svc["command"][0] == "server" for svc in modgait_services.values())
+    runs = [args for ins, args in kit.dockerfile_instructions() if ins == "RUN"]
+    wheel = [r for r in runs if "pip wheel" in r]
+    install = [r for r in runs if "pip install" in r and "--no-index" in r]
+    assert wheel and re.search(r"'?\.\[[^\]]*\bserver\b[^\]]*\]'?", wheel[0]), wheel
+    assert install and re.search(r"modgait\[[^\]]*\bserver\b[^\]]*\]", install[0]), install
