@@ -38,9 +38,8 @@ class SqliteBase(Store):
         super().__init__(**kwargs)
         self.path = path
         self.url = f"sqlite:///{path}"
-        # a run's problem and aggregate never change: cached instead of re-read for every job
-        self._problems: dict[str, str] = {}
-        self._aggregates: dict[str, str] = {}
+        # (run id, column) -> a column of a run that never changes (see SqliteJobs._run_constant)
+        self._constants: dict[tuple[str, str], str] = {}
         try:
             self._db = Database(path, busy_timeout_ms=busy_timeout_ms)
         except sqlite3.Error as exc:

@@ -10,7 +10,7 @@ import json
 import logging
 import sqlite3
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, Literal
 
 from protocol.status import FINAL_EVAL_STATUSES, EvalStatus, TrialStatus
 from protocol.wire import TrialOutcome
@@ -26,22 +26,22 @@ from .base import SqliteBase, set_clause
 log = logging.getLogger("modgait.store")
 
 
+def pending_filter(pool: str, run_id: str | None) -> tuple[str, list[Any]]:
+    """The pending jobs of a pool (of one run when ``run_id`` is given), in the column order
+    of the index that answers it."""
+    if run_id is None:
+        return "pool = ? AND status = 'pending'", [pool]
+    return "run_id = ? AND status = 'pending' AND pool = ?", [run_id, pool]
+
+
 class SqliteJobs(SqliteBase):
     # ------------------------------------------------------------ claim
     def _claim(self, claim: Claim) -> list[dict[str, Any]]:
         now, lease, worker_id = claim.now, claim.lease, claim.worker_id
         with self._db.write() as conn:
             self._sweep_expired(conn, now)
-            if claim.run_id is not None:
-                rows = conn.execute(
-                    "SELECT * FROM jobs WHERE run_id = ? AND status = 'pending' AND pool = ? ORDER BY seq LIMIT ?",
-                    (claim.run_id, claim.pool, claim.max_jobs),
-                ).fetchall()
-            else:
-                rows = conn.execute(
-                    "SELECT * FROM jobs WHERE pool = ? AND status = 'pending' ORDER BY seq LIMIT ?",
-                    (claim.pool, claim.max_jobs),
-                ).fetchall()
+            where, args = pending_filter(claim.pool, claim.run_id)
+            rows = conn.execute(f"SELECT * FROM jobs WHERE {where} ORDER BY seq LIMIT ?", [*args, claim.max_jobs]).fetchall()
             jobs = [{**row, "status": "running", "worker_id": worker_id, "attempt": row["attempt"] + 1,
                      "lease_expires_at": lease} for row in map(dict, rows)]  # fmt: skip
             params: dict[str, str] = {}
@@ -59,7 +59,7 @@ class SqliteJobs(SqliteBase):
                 )
                 params = dict(conn.execute(f"SELECT id, params FROM evaluations WHERE id IN ({marks})", eval_ids).fetchall())
             self._touch_worker(conn, worker_id, now, host=claim.host)
-            problems = {run: self._problem_text(conn, run) for run in {job["run_id"] for job in jobs}}
+            problems = {run: self._run_constant(conn, run, "problem") for run in {job["run_id"] for job in jobs}}
         # decoding and shaping happen after the commit: the write lock is held only for SQL
         return [
             job_record(job, json.loads(params[job["evaluation_id"]]), json.loads(problems[job["run_id"]])) for job in jobs
@@ -67,30 +67,21 @@ class SqliteJobs(SqliteBase):
 
     def has_claimable(self, *, run_id: str | None = None, pool: str = DEFAULT_POOL) -> bool:
         conn = self._db.conn()
-        if run_id is not None:
-            pending = conn.execute(
-                "SELECT 1 FROM jobs WHERE run_id = ? AND status = 'pending' AND pool = ? LIMIT 1", (run_id, pool)
-            ).fetchone()
-        else:
-            pending = conn.execute("SELECT 1 FROM jobs WHERE pool = ? AND status = 'pending' LIMIT 1", (pool,)).fetchone()
+        where, args = pending_filter(pool, run_id)
+        pending = conn.execute(f"SELECT 1 FROM jobs WHERE {where} LIMIT 1", args).fetchone()
         expired = conn.execute(
             "SELECT 1 FROM jobs WHERE status = 'running' AND lease_expires_at < ? LIMIT 1", (self.clock(),)
         ).fetchone()
         return pending is not None or expired is not None
 
-    def _problem_text(self, conn: sqlite3.Connection, run_id: str) -> str:
-        text = self._problems.get(run_id)
-        if text is None:
-            text = conn.execute("SELECT problem FROM runs WHERE id = ?", (run_id,)).fetchone()["problem"]
-            self._problems[run_id] = text
-        return text
-
-    def _aggregate_of(self, conn: sqlite3.Connection, run_id: str) -> str:
-        name = self._aggregates.get(run_id)
-        if name is None:
-            name = conn.execute("SELECT aggregate FROM runs WHERE id = ?", (run_id,)).fetchone()["aggregate"]
-            self._aggregates[run_id] = name
-        return name
+    def _run_constant(self, conn: sqlite3.Connection, run_id: str, column: Literal["problem", "aggregate"]) -> str:
+        """A run's problem or aggregate: they never change, so they are read once per
+        process instead of for every job."""
+        value = self._constants.get((run_id, column))
+        if value is None:
+            value = conn.execute(f"SELECT {column} FROM runs WHERE id = ?", (run_id,)).fetchone()[column]
+            self._constants[(run_id, column)] = value
+        return value
 
     def _sweep_expired(self, conn: sqlite3.Connection, now: float) -> None:
         """Lazily reclaim expired leases (``rules.on_lease_expiry``)."""
@@ -195,7 +186,7 @@ class SqliteJobs(SqliteBase):
         result = rules.settle(
             [t["fitness"] for t in trials if t["status"] == TrialStatus.DONE],
             failed=sum(t["status"] == TrialStatus.FAILED for t in trials), trials=len(trials),
-            aggregate_name=self._aggregate_of(conn, ev["run_id"]),
+            aggregate_name=self._run_constant(conn, ev["run_id"], "aggregate"),
         )  # fmt: skip
         if result is None:
             return
