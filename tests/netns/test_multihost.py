@@ -74,7 +74,8 @@ def late_outcome(log: str, job_id: str) -> str | None:
 
 def test_link_down_longer_than_lease(cluster: Any, reference: Any) -> None:
     """lab1 is cut off while holding leases, for longer than a lease: the others redo its
-    trials; when it comes back its late results are refused cleanly."""
+    trials; when it comes back its late results are refused cleanly ({"accepted": false}:
+    already done; the next test makes the 409 lease_lost case)."""
     c = cluster
     c.start_server()
     c.start_workers()
@@ -115,7 +116,8 @@ def test_link_down_longer_than_lease(cluster: Any, reference: Any) -> None:
         120, "lab1 posting its late results", poll_s=0.2,
     )  # fmt: skip
     print(f"lab1 held {len(held)} trial(s) when cut; its late results: {outcomes}")
-    assert set(outcomes.values()) <= {"409 lease_lost", "not accepted: already done"}, outcomes
+    # its link came back only after the others had finished them: the answer is "already done"
+    assert set(outcomes.values()) == {"not accepted: already done"}, outcomes
     assert c.workers["lab1"].alive() and "Traceback" not in log(), log()
     assert c.trial(c.snapshot(run_id), claimed[0]) == c.trial(snap, claimed[0]), "nothing changed after"
 
