@@ -434,3 +434,105 @@ def test_run_with_100k_evaluations_opens_in_under_2s(browser, screenshots, tmp_p
         assert cold < 2.0
         shoot(browser, screenshots, "run-100k")
         assert console_errors(browser) == []
+
+
+# ---------------------------------------------------------------- compare + downloads
+@pytest.fixture(scope="module")
+def compare_live(tmp_path_factory, synth):
+    """Two benchmark runs of the same function with different generation sizes (so
+    their curves differ against generations and against evaluations) and a third run."""
+    db = tmp_path_factory.mktemp("compare") / "modgait.db"
+    with live_server(f"sqlite:///{db}") as url:
+        api = synth.Api(url)
+        runs = []
+        for name, generations, size, seed in (("cma-small", 5, 4, 1), ("ga-large", 3, 9, 2), ("other", 1, 3, 3)):
+            run = api.post("/runs", {"name": name, "problem": {"kind": "benchmark", "function": "sphere", "dimension": 3},
+                                     "algorithm": {"name": "random", "options": {}}, "budget": {"max_evaluations": 100},
+                                     "trials": 2, "seed": seed})
+            for g in range(generations):
+                synth.post_generation(api, run, g, size)
+                synth.complete_jobs(api, run["id"], "benchmark")
+            runs.append(api.get(f"/runs/{run['id']}"))
+        yield {"url": str(url), "api": api, "runs": runs}
+
+
+def _expected_curve(api, run_id):
+    """Best so far per evaluation (protocol.tables.learning_curve) as the page draws it:
+    the points where it improves, plus the last evaluation."""
+    from protocol.tables import learning_curve
+
+    evaluations = api.get(f"/runs/{run_id}/evaluations", limit=1000, fields="summary")["evaluations"]
+    curve = learning_curve(evaluations)
+    corners = [p for i, p in enumerate(curve) if i == 0 or p[1] != curve[i - 1][1]]
+    if corners[-1] != curve[-1]:
+        corners.append(curve[-1])
+    return corners
+
+
+def test_compare_page_overlays_learning_curves_against_evaluations(compare_live, browser, screenshots) -> None:
+    api, (a, b, _) = compare_live["api"], compare_live["runs"]
+    open_page(browser, f"{compare_live['url']}/#/compare?runs={a['id']},{b['id']}")
+    wait_for(browser, lambda d: count(d, ".chart-host[data-axis='evaluations'] .series") == 2, what="two curves")
+    assert {s.get_attribute("data-series") for s in css(browser, ".series")} == {a["id"], b["id"]}
+    legend = css(browser, ".legend")[0].text
+    assert "cma-small" in legend and "ga-large" in legend
+    assert "evaluations" in [t.text for t in css(browser, ".axis .label")]
+    for run in (a, b):
+        corners = _expected_curve(api, run["id"])
+        path = css(browser, f".series[data-series='{run['id']}'] path")[0].get_attribute("d")
+        assert path.count("H") == len(corners) - 1, "a step at every improvement, and to the last evaluation"
+        row = css(browser, f".compare-table tr[data-run-id='{run['id']}']")[0]
+        done = run["counts"]["done"] + run["counts"]["failed"]
+        assert int(row.get_attribute("data-spent")) == done == corners[-1][0]
+        assert float(row.get_attribute("data-best")) == run["best"]["fitness"] == corners[-1][1]
+    # the hover names every run's best so far at that point
+    from selenium.webdriver.common.action_chains import ActionChains
+
+    overlay = css(browser, ".chart-svg rect.overlay")[0]
+    ActionChains(browser).move_to_element_with_offset(overlay, overlay.size["width"] // 2 - 2, 0).perform()
+    tip = wait_for(browser, lambda d: [t for t in css(d, ".tooltip") if t.is_displayed()], what="tooltip")
+    assert "cma-small" in tip[0].text and "ga-large" in tip[0].text and "evaluations" in tip[0].text
+    shoot(browser, screenshots, "compare-evaluations", ready=lambda d: count(d, ".series") == 2)
+    # ... and against generations, from the runs' histories
+    css(browser, "[data-axis='generations']")[0].click()
+    wait_for(browser, lambda d: count(d, ".chart-host[data-axis='generations'] .series") == 2, what="per generation")
+    assert "generation" in [t.text for t in css(browser, ".axis .label")]
+    for run in (a, b):
+        history = api.get(f"/runs/{run['id']}/history")["generations"]
+        path = css(browser, f".series[data-series='{run['id']}'] path")[0].get_attribute("d")
+        assert path.count("H") == len(history) - 1
+    assert console_errors(browser) == []
+
+
+def test_compare_picker_chooses_runs(compare_live, browser) -> None:
+    a, b, c = compare_live["runs"]
+    open_page(browser, f"{compare_live['url']}/#/compare")
+    wait_for(browser, lambda d: count(d, ".pick input[type=checkbox]") == 3, what="the runs to pick from")
+    assert count(browser, ".series") == 0
+    for run in (a, c):
+        css(browser, f".pick input[value='{run['id']}']")[0].click()
+    css(browser, ".picker button[type=submit]")[0].click()
+    wait_for(browser, lambda d: count(d, ".series") == 2, what="the two picked runs")
+    assert f"runs={a['id']},{c['id']}" in browser.current_url or f"runs={c['id']},{a['id']}" in browser.current_url
+    assert {s.get_attribute("data-series") for s in css(browser, ".series")} == {a["id"], c["id"]}
+    # an unknown run id is reported, the others still drawn
+    open_page(browser, f"{compare_live['url']}/#/compare?runs={b['id']},nope")
+    wait_for(browser, lambda d: count(d, ".series") == 1 and count(d, ".notice .error") == 1, what="error + curve")
+    assert console_errors(browser, allow=("404",)) == []
+
+
+def test_run_page_download_buttons_fetch_the_exports(compare_live, browser) -> None:
+    import requests
+
+    run = compare_live["runs"][1]
+    open_page(browser, f"{compare_live['url']}/#/runs/{run['id']}")
+    for fmt in ("csv", "jsonl"):
+        button = wait_for(browser, lambda d, f=fmt: css(d, f"[data-export='{f}']"), what=f"{fmt} button")[0]
+        button.click()
+        size = wait_for(browser, lambda d, f=fmt: css(d, f"[data-export='{f}']")[0].get_attribute("data-bytes"),
+                        what=f"{fmt} downloaded")
+        body = requests.get(f"{compare_live['url']}/api/v1/runs/{run['id']}/export", params={"format": fmt}, timeout=30)
+        assert int(size) == len(body.content) > 0
+    link = css(browser, ".downloads a[href^='#/compare']")[0]
+    assert link.get_attribute("href").endswith(f"#/compare?runs={run['id']}")
+    assert console_errors(browser) == []

@@ -1,9 +1,11 @@
 // Router of the single-page dashboard. Routes live in the URL fragment:
 //   #/runs[?status=running]   #/runs/<run_id>   #/evaluations/<evaluation_id>   #/workers
+//   #/compare?runs=<id>,<id>[&x=generations]
 // Each page gets a context whose AbortSignal fires when the user navigates away, which
 // cancels its requests and stops its polling loops.
 
 import { errorBox, h, replace } from "./dom.js";
+import * as comparePage from "./pages/compare.js";
 import * as evaluationPage from "./pages/evaluation.js";
 import * as runPage from "./pages/run.js";
 import * as runsPage from "./pages/runs.js";
@@ -14,6 +16,7 @@ const ROUTES = [
   { re: /^\/runs\/([^/]+)$/, page: runPage, nav: "runs" },
   { re: /^\/evaluations\/([^/]+)$/, page: evaluationPage, nav: "runs" },
   { re: /^\/workers\/?$/, page: workersPage, nav: "workers" },
+  { re: /^\/compare\/?$/, page: comparePage, nav: "compare" },
 ];
 
 let current = null;

@@ -131,8 +131,8 @@ export async function render(ctx, [runId]) {
       return;
     }
     replace(best.body, parts.bestTable(evs), h("p", { class: "muted" },
-      "Fitness is the ", h("code", {}, run.aggregate), ` of the ${run.trials} trials. Click a row for the full evaluation. All evaluations: `,
-      h("code", {}, `GET /api/v1/runs/${run.id}/export?format=csv`)));
+      "Fitness is the ", h("code", {}, run.aggregate), ` of the ${run.trials} trials. Click a row for the full evaluation.`),
+    downloads(run, notice));
     if (!robotic) return;
     const shown = evs.slice(0, TRACKS_N);
     const u = setChart(trk, (t) => parts.groundTracks(t, shown, (ev, i) => `#${i + 1} · ${fmt.fitness(ev.fitness)}`));
@@ -233,6 +233,28 @@ export async function render(ctx, [runId]) {
   });
 }
 
+// Every evaluation of the run as a file: the server's export, fetched with the token.
+// (Per trial, with every metric as a column, or as Parquet: `modgait runs export`.)
+const EXPORTS = [
+  { format: "csv", label: "Download CSV", title: "one row per evaluation: fitness, each trial's fitness and seed, parameters" },
+  { format: "jsonl", label: "Download JSON lines", title: "every evaluation with its trials and their metrics, one JSON object per line" },
+];
+
+function downloads(run, notice) {
+  return h("div", { class: "downloads" },
+    EXPORTS.map((e) => h("button", { type: "button", class: "btn", title: e.title, dataset: { export: e.format },
+      onclick: async (ev) => {
+        const btn = ev.currentTarget;
+        btn.disabled = true;
+        const size = await download(run.id, `run-${run.id}.${e.format}`, notice,
+          `/runs/${enc(run.id)}/export${qs({ format: e.format })}`);
+        btn.disabled = false;
+        if (size !== null) btn.dataset.bytes = String(size);
+      } }, e.label)),
+    h("a", { href: `#/compare?runs=${enc(run.id)}`, class: "btn" }, "Compare with other runs"),
+    h("span", { class: "muted" }, "per trial, or Parquet: ", h("code", {}, `modgait runs export ${run.id}`)));
+}
+
 function fmtBytes(n) {
   if (!Number.isFinite(n)) return "";
   if (n < 1024) return `${n} B`;
@@ -240,17 +262,20 @@ function fmtBytes(n) {
   return `${(n / 1024 / 1024).toFixed(1)} MB`;
 }
 
-// Artifacts need the bearer token, so they are fetched and saved from memory.
-async function download(runId, name, notice) {
+// Artifacts and exports need the bearer token, so they are fetched and saved from memory.
+// Returns the size in bytes, or null when the download failed (the notice says why).
+async function download(runId, name, notice, path = `/runs/${enc(runId)}/artifacts/${enc(name)}`) {
   try {
-    const blob = await api(`/runs/${enc(runId)}/artifacts/${enc(name)}`, { blob: true, accept: "*/*" });
+    const blob = await api(path, { blob: true, accept: "*/*" });
     const url = URL.createObjectURL(blob);
     const a = h("a", { href: url, download: name });
     document.body.append(a);
     a.click();
     a.remove();
     setTimeout(() => URL.revokeObjectURL(url), 10000);
+    return blob.size;
   } catch (err) {
     replace(notice, errorBox(err, `Could not download ${name}`));
+    return null;
   }
 }
