@@ -14,7 +14,7 @@ import re
 
 from flask import Blueprint, Response, jsonify, request
 
-from protocol.wire import ID_PATTERN, LEGACY_PROBLEM_PATTERN, LegacyPostParams
+from protocol.wire import ID_PATTERN, LEGACY_PROBLEM_PATTERN, LegacyPostParams, TrialOutcome
 
 from .api import check_token
 from .errors import ApiError
@@ -89,14 +89,23 @@ def get_params():
 @bp.get("/post_results")
 def post_results():
     evaluation_id = _id_arg()
+    raw = _arg("res")
     try:
-        res = float(_arg("res"))
+        res = float(raw)
     except ValueError:
         raise ApiError(400, "invalid_query", "res must be a number") from None
-    if not math.isfinite(res):
-        raise ApiError(400, "invalid_query", "res must be finite")
-    legacy_store().legacy_post_result(evaluation_id, res)
-    state().results_changed.notify()
+    # Original workers send whatever their simulation returned (``"...&res={}".format(score)``),
+    # so a diverged one sends nan or inf, and an HTTP error would crash it: that is a failed
+    # attempt (retried like any trial error, up to the server's max attempts), not bad input.
+    if math.isfinite(res):
+        outcome = TrialOutcome(fitness=res)
+    else:
+        outcome = TrialOutcome(error=f"the worker reported res={raw}, not a finite number")
+    legacy_store().legacy_post_result(evaluation_id, outcome)
+    srv = state()
+    srv.results_changed.notify()
+    if outcome.error is not None:
+        srv.jobs_changed.notify()  # the trial may be pending again
     return jsonify(None)
 
 

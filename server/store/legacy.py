@@ -12,6 +12,8 @@ import json
 from abc import ABC, abstractmethod
 from typing import Any
 
+from protocol.wire import TrialOutcome
+
 
 class LegacyStore(ABC):
     @abstractmethod
@@ -23,9 +25,10 @@ class LegacyStore(ABC):
         """A run number for ``optim_problem`` not used and not handed out before."""
 
     @abstractmethod
-    def legacy_post_result(self, evaluation_id: str, fitness: float) -> None:
-        """Record ``fitness`` for every unfinished trial of an evaluation, whoever posts it
-        (legacy workers have no identity); finished trials keep theirs. Raises ``NotFound``."""
+    def legacy_post_result(self, evaluation_id: str, outcome: TrialOutcome) -> None:
+        """Record ``outcome`` (a fitness, or an error: a failed attempt) for every unfinished
+        trial of an evaluation, whoever posts it (legacy workers have no identity); finished
+        trials keep theirs. Raises ``NotFound``."""
 
 
 def legacy_key(optim_problem: str, optim_run: int) -> str:

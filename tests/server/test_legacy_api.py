@@ -38,11 +38,29 @@ def test_legacy_bad_input(client, error_of):
     error_of(client.get("/get_params?optim_problem[$ne]=x"), 400, "invalid_query")
     error_of(client.get("/get_params?optim_problem=$where"), 400, "invalid_query")
     eid = client.post("/post_params", json={"params": [1.0], "optim_problem": "p"}).get_data(as_text=True)
-    error_of(client.get(f"/post_results?id={eid}&res=nan"), 400, "invalid_query")
     error_of(client.get(f"/post_results?id={eid}&res=abc"), 400, "invalid_query")
     error_of(client.get("/post_results?id=0123abcd&res=1"), 404, "not_found")
     error_of(client.get("/get_results?id={}"), 400, "invalid_query")
     error_of(client.post("/post_params", json={"params": [1.0, 2.0], "optim_problem": "p"}), 400, "invalid_argument")
+
+
+@pytest.mark.parametrize("res", ["nan", "inf", "-inf"])
+def test_legacy_worker_reporting_a_non_finite_result_gets_a_failed_trial(client, res):
+    """An original worker sends whatever its simulation returned (``res={}".format(score)``):
+    a diverged one sends nan, which must fail the trial, not answer an HTTP error that would
+    crash the worker. The trial is retried like any failed one, then its evaluation fails."""
+    eid = client.post("/post_params", json={"params": [1.0], "optim_problem": "p"}).get_data(as_text=True)
+    for attempt in (1, 2, 3):  # the server's default max attempts
+        assert client.get("/get_params?optim_problem=p").json["_id"] == {"$oid": eid}
+        resp = client.get(f"/post_results?id={eid}&res={res}")
+        assert resp.status_code == 200 and resp.json is None
+        ev = client.get(f"/api/v1/evaluations/{eid}").json
+        trial = ev["trials"][0]
+        assert trial["status"] == ("failed" if attempt == 3 else "pending"), attempt
+        assert res in trial["error"]
+    assert ev["status"] == "failed"
+    assert client.get("/get_params?optim_problem=p").json is None  # not handed out again
+    assert client.get(f"/get_results?id={eid}").json == {"res": None}
 
 
 def test_legacy_off_by_default(tmp_path, error_of):

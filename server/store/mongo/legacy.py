@@ -40,10 +40,9 @@ class MongoLegacy(MongoJobs, LegacyStore):
         )
         return int(doc["next_run"])
 
-    def legacy_post_result(self, evaluation_id: str, fitness: float) -> None:
+    def legacy_post_result(self, evaluation_id: str, outcome: TrialOutcome) -> None:
         ids = [doc["_id"] for doc in self._jobs.find({"evaluation_id": evaluation_id}, {"_id": 1}).sort("trial", 1)]
         if not ids:
             raise NotFound("evaluation", evaluation_id)
-        outcome = TrialOutcome(fitness=fitness)
         for job_id in ids:
             self._apply_result(job_id, LEGACY_WORKER, outcome, force=True)

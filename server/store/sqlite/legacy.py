@@ -42,15 +42,16 @@ class SqliteLegacy(SqliteJobs, LegacyStore):
             )
         return number
 
-    def legacy_post_result(self, evaluation_id: str, fitness: float) -> None:
+    def legacy_post_result(self, evaluation_id: str, outcome: TrialOutcome) -> None:
         now = self.clock()
-        outcome = TrialOutcome(fitness=fitness)
         with self._db.write() as conn:
             ids = [row["id"] for row in conn.execute("SELECT id FROM jobs WHERE evaluation_id = ? ORDER BY trial", (evaluation_id,))]
             if not ids:
                 raise NotFound("evaluation", evaluation_id)
-            done = 0
+            tally = {"done": 0, "failed": 0}
             for job_id in ids:
-                done += self._apply_result(conn, now, job_id, LEGACY_WORKER, outcome, force=True) is not None
-            if done:
-                self._touch_worker(conn, LEGACY_WORKER, now, done=done)
+                change = self._apply_result(conn, now, job_id, LEGACY_WORKER, outcome, force=True)
+                if change is not None:
+                    tally = {key: n + change.tally[key] for key, n in tally.items()}
+            if tally["done"] or tally["failed"]:
+                self._touch_worker(conn, LEGACY_WORKER, now, **tally)

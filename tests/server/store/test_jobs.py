@@ -187,12 +187,12 @@ def test_legacy_pool_is_separate(store):
     assert store.claim("w-1-0", max_jobs=5) == []
     jobs = store.claim("legacy", max_jobs=5, pool="legacy:rosen")
     assert len(jobs) == 1 and jobs[0]["problem"]["optim_run"] == 0
-    store.legacy_post_result(jobs[0]["evaluation_id"], 1.5)  # from anyone: legacy workers have no id
+    store.legacy_post_result(jobs[0]["evaluation_id"], TrialOutcome(fitness=1.5))  # from anyone: legacy workers have no id
     assert store.get_evaluation(jobs[0]["evaluation_id"])["fitness"] == 1.5
-    store.legacy_post_result(jobs[0]["evaluation_id"], 9.0)  # a finished trial keeps its fitness
+    store.legacy_post_result(jobs[0]["evaluation_id"], TrialOutcome(fitness=9.0))  # a finished trial keeps its fitness
     assert store.get_evaluation(jobs[0]["evaluation_id"])["fitness"] == 1.5
     with pytest.raises(NotFound):
-        store.legacy_post_result("nope", 1.0)
+        store.legacy_post_result("nope", TrialOutcome(fitness=1.0))
 
 
 def test_legacy_run_numbers_are_fresh(store):
