@@ -23,6 +23,8 @@ from worker.shutdown import ColdShutdown, Shutdown
 
 log = logging.getLogger(__name__)
 
+_STOP_SIGNALS = {signal.SIGINT, signal.SIGTERM}
+
 LOG_FORMAT = "%(asctime)s %(levelname)s %(processName)s[%(process)d] %(name)s: %(message)s"
 
 
@@ -79,10 +81,18 @@ def run_workers(config: PoolConfig) -> int:
             if child.pid is not None and child.is_alive():
                 os.kill(child.pid, signal.SIGTERM)
 
-    previous = {s: signal.signal(s, forward) for s in (signal.SIGINT, signal.SIGTERM)}
+    # A stop signal that comes while the children are being started must reach every one
+    # of them, not only those started before it: it is held back (blocked) until all have
+    # started. (A child that gets it before its handlers are in place simply ends: it holds
+    # no job yet.)
+    signal.pthread_sigmask(signal.SIG_BLOCK, _STOP_SIGNALS)
+    previous = {s: signal.signal(s, forward) for s in _STOP_SIGNALS}
     try:
-        for child in children:
-            child.start()
+        try:
+            for child in children:
+                child.start()
+        finally:
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, _STOP_SIGNALS)
         log.info(
             "started %d worker process(es) %s against %s",
             procs,

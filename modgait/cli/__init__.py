@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
+from typing import Any
 
 import click
 
@@ -84,6 +85,15 @@ class LazyGroup(click.Group):
             if err is None:
                 raise
             raise err from exc
+
+    def invoke(self, ctx: click.Context) -> Any:
+        # Ctrl-C anywhere, the subcommand's lazy import included, exits with status 130
+        # (128 + SIGINT, as a shell reports it) instead of click's "Aborted!" with status 1.
+        try:
+            return super().invoke(ctx)
+        except KeyboardInterrupt:
+            click.echo("\ninterrupted", err=True)
+            ctx.exit(130)
 
     def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
         rows = [(name, _COMMANDS[name][2]) for name in self.list_commands(ctx)]

@@ -11,8 +11,10 @@ import signal
 import subprocess
 import sys
 import time
-from contextlib import ExitStack
+from collections.abc import Iterator
+from contextlib import ExitStack, contextmanager
 from pathlib import Path
+from types import FrameType
 from typing import Any
 
 import click
@@ -97,6 +99,70 @@ def demo(
     cores), then prints the best fitness and renders its gait. Everything it starts is
     stopped at the end; the results stay in --data-dir.
     """
+    interrupt = _Interrupt()
+    interrupt.install()
+    try:
+        _demo(interrupt, data_dir, procs, algorithm, budget, trials, duration, seed, no_render, port)
+    except KeyboardInterrupt:
+        # Everything started has been stopped on the way out (the ExitStack below).
+        sys.exit(130)
+    finally:
+        interrupt.uninstall()
+
+
+class _Interrupt:
+    """Ctrl-C as the demo needs it, at any moment: the first SIGINT raises
+    ``KeyboardInterrupt`` wherever the demo is (start-up included); later ones are ignored,
+    since stopping what was started is already under way and bounded. Inside ``shielded()``
+    the first one waits for the block's end, so that a child process is never started
+    without its stop being registered."""
+
+    def __init__(self) -> None:
+        self.raised = False
+        self._pending = False
+        self._shield = 0
+        self._previous: Any = None
+
+    def install(self) -> None:
+        self._previous = signal.signal(signal.SIGINT, self._handle)
+
+    def uninstall(self) -> None:
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+
+    def _handle(self, signum: int, frame: FrameType | None) -> None:
+        if self.raised:
+            return
+        if self._shield:
+            self._pending = True
+            return
+        self.raised = True
+        raise KeyboardInterrupt
+
+    @contextmanager
+    def shielded(self) -> Iterator[None]:
+        self._shield += 1
+        try:
+            yield
+        finally:
+            self._shield -= 1
+        if self._pending and not self._shield and not self.raised:
+            self.raised = True
+            raise KeyboardInterrupt
+
+
+def _demo(
+    interrupt: _Interrupt,
+    data_dir: Path,
+    procs: int,
+    algorithm: str,
+    budget: int,
+    trials: int,
+    duration: float,
+    seed: int,
+    no_render: bool,
+    port: int,
+) -> None:
     from protocol.client import ApiClient
     from server.embedded import free_port, live_server
     from taskmanager import run_spec, run_to_end
@@ -109,39 +175,41 @@ def demo(
     store_url = f"sqlite:///{data_dir / 'modgait.db'}"
     procs = procs or default_procs()
     started = time.monotonic()
+    run_id: str | None = None
     with ExitStack() as stack:
-        url = stack.enter_context(live_server(store_url, port=port or free_port()))
-        click.echo(f"server   {url}  (store {store_url})")
-        workers = _start_workers(url, procs, data_dir / "workers.log")
-        stack.callback(_stop_workers, workers)
-        click.echo(f"workers  {procs} process(es), log {data_dir / 'workers.log'}")
-        client = stack.enter_context(ApiClient(url))
-        problem = {
-            "kind": "locomotion",
-            "robot": {"preset": "quadruped"},
-            "controller": {"type": "cpg"},
-            "sim": {"duration_s": duration},
-        }
-        run = client.create_run(
-            run_spec(
-                problem,
-                algorithm=algorithm,
-                max_evaluations=budget,
-                trials=trials,
-                aggregate="min",
-                seed=seed,
-                name="demo-quadruped-cpg",
-            )
-        )
-        run_id = run["id"]
-        click.echo(
-            f"run      {run_id}: quadruped + CPG ({run['dimension']} parameters), {algorithm}, "
-            f"{budget} evaluations x {trials} trials of {duration:g} s"
-        )
-        click.echo(f"watch    {url}/#/runs/{run_id}\n")
-        gif = data_dir / f"{run_id}-best.gif"
-        printer = ProgressPrinter()
         try:
+            url = stack.enter_context(live_server(store_url, port=port or free_port()))
+            click.echo(f"server   {url}  (store {store_url})")
+            with interrupt.shielded():  # the workers' stop is registered as they start
+                workers = _start_workers(url, procs, data_dir / "workers.log")
+                stack.callback(_stop_workers, workers)
+            click.echo(f"workers  {procs} process(es), log {data_dir / 'workers.log'}")
+            client = stack.enter_context(ApiClient(url))
+            problem = {
+                "kind": "locomotion",
+                "robot": {"preset": "quadruped"},
+                "controller": {"type": "cpg"},
+                "sim": {"duration_s": duration},
+            }
+            run = client.create_run(
+                run_spec(
+                    problem,
+                    algorithm=algorithm,
+                    max_evaluations=budget,
+                    trials=trials,
+                    aggregate="min",
+                    seed=seed,
+                    name="demo-quadruped-cpg",
+                )
+            )
+            run_id = run["id"]
+            click.echo(
+                f"run      {run_id}: quadruped + CPG ({run['dimension']} parameters), {algorithm}, "
+                f"{budget} evaluations x {trials} trials of {duration:g} s"
+            )
+            click.echo(f"watch    {url}/#/runs/{run_id}\n")
+            gif = data_dir / f"{run_id}-best.gif"
+            printer = ProgressPrinter()
             if not no_render:
                 click.echo("(the best gait is rendered at the end)", err=True)
             result = run_to_end(
@@ -154,8 +222,9 @@ def demo(
             )
         except KeyboardInterrupt:
             click.echo("\ninterrupted: stopping workers and server ...", err=True)
-            _hint_resume(store_url, run_id)
-            sys.exit(130)
+            if run_id is not None:
+                _hint_resume(store_url, run_id)
+            raise
         elapsed = time.monotonic() - started
         click.echo("")
         click.echo(

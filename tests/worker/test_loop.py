@@ -112,7 +112,7 @@ def sphere(problem, params, seed):
 
 def test_every_job_done_once_with_result_body():
     srv = FakeServer(7)
-    stats = make_worker(srv, sphere, batch=3, idle_exit_s=0.1).work()
+    stats = make_worker(srv, sphere, batch=3, max_jobs=7).work()
     assert stats.done == 7 and stats.failed == 0 and stats.unsent == 0
     assert sorted(srv.results) == sorted(f"j{i}" for i in range(7))
     body = srv.results["j5"]
@@ -133,7 +133,7 @@ def test_trial_that_raises_is_posted_as_error_and_worker_goes_on():
             return Trial(math.nan)
         return Trial(1.0)
 
-    stats = make_worker(srv, flaky, idle_exit_s=0.1).work()
+    stats = make_worker(srv, flaky, max_jobs=4).work()
     assert (stats.done, stats.failed) == (2, 2)
     assert "RuntimeError: robot exploded" in srv.results["j1"]["error"]
     assert "non-finite" in srv.results["j2"]["error"]
@@ -152,7 +152,7 @@ def test_results_kept_while_server_away_and_posted_when_back():
             threading.Timer(0.3, lambda: setattr(srv, "away", False)).start()
         return Trial(float(seed))
 
-    stats = make_worker(srv, evaluate_then_outage, batch=1, idle_exit_s=1.0).work()
+    stats = make_worker(srv, evaluate_then_outage, batch=1, max_jobs=3, final_flush_s=10.0).work()
     assert stats.unsent == 0
     assert calls == [0, 1, 2]  # no trial simulated twice
     assert sorted(srv.results) == ["j0", "j1", "j2"]
@@ -175,7 +175,7 @@ def test_unsent_results_survive_a_stop_during_outage_until_final_flush():
 def test_result_that_can_never_be_delivered_is_dropped_not_retried_forever():
     srv = FakeServer(2)
     srv.reject_results.add("j0")
-    stats = make_worker(srv, sphere, idle_exit_s=0.1).work()
+    stats = make_worker(srv, sphere, max_jobs=2).work()
     assert stats.unsent == 0
     assert list(srv.results) == ["j1"]
 
@@ -185,7 +185,7 @@ def test_result_refused_as_too_large_is_stored_without_its_metrics():
     metrics, not the trial (which would otherwise fail only after its leases expire)."""
     srv = FakeServer(2)
     srv.too_large.add("j0")
-    stats = make_worker(srv, sphere, idle_exit_s=0.1).work()
+    stats = make_worker(srv, sphere, max_jobs=2).work()
     assert stats.unsent == 0 and sorted(srv.results) == ["j0", "j1"]
     assert srv.results["j0"]["fitness"] == 0.0 and "413" in srv.results["j0"]["metrics"]["metrics_dropped"]
     assert srv.results["j1"]["metrics"] == {"seed": 1}
@@ -196,7 +196,7 @@ def test_result_answered_with_a_server_error_is_kept_and_posted_later():
     # goes on instead of exiting and losing it
     srv = FakeServer(2)
     srv.result_errors = 3
-    stats = make_worker(srv, sphere, batch=1, idle_exit_s=0.3).work()
+    stats = make_worker(srv, sphere, batch=1, max_jobs=2, final_flush_s=10.0).work()
     assert stats.unsent == 0 and stats.done == 2
     assert sorted(srv.results) == ["j0", "j1"]
 
@@ -204,7 +204,7 @@ def test_result_answered_with_a_server_error_is_kept_and_posted_later():
 def test_result_the_server_keeps_failing_on_does_not_hold_up_the_others():
     srv = FakeServer(3)
     srv.broken_results.add("j0")
-    stats = make_worker(srv, sphere, batch=1, idle_exit_s=0.3, final_flush_s=0.3).work()
+    stats = make_worker(srv, sphere, batch=1, max_jobs=3, final_flush_s=0.3).work()
     assert sorted(srv.results) == ["j1", "j2"]
     assert stats.unsent == 1  # kept to the end, reported as not delivered
 
@@ -244,9 +244,16 @@ def test_warm_shutdown_finishes_current_job():
 def test_heartbeats_sent_while_simulating():
     srv = FakeServer(1)
     srv.pending[0]["lease_expires_at"] = "2000-01-01T00:00:00Z"  # implausible -> default
+    seen: dict[str, float] = {}
 
     def slow(problem, params, seed):
-        time.sleep(0.7)
+        # simulate until the lease has been extended twice (bounded): however slow the
+        # machine, the heartbeat thread must do it while the main thread is busy here
+        started = time.monotonic()
+        while srv.beats.count("j0") < 2 and time.monotonic() - started < 30:
+            time.sleep(0.01)
+        seen["busy_s"] = time.monotonic() - started
+        seen["beats"] = srv.beats.count("j0")
         return Trial(1.0)
 
     import worker.heartbeat as hb
@@ -257,7 +264,10 @@ def test_heartbeats_sent_while_simulating():
         make_worker(srv, slow, max_jobs=1).work()
     finally:
         hb.DEFAULT_INTERVAL_S = old
-    assert 2 <= srv.beats.count("j0") <= 5
+    assert seen["beats"] >= 2
+    # paced by the interval, not a busy loop: a slower machine only makes fewer beats
+    assert seen["beats"] <= seen["busy_s"] / 0.2 + 1
+    assert srv.beats.count("j0") <= seen["beats"] + 1  # released with the trial
 
 
 def test_heartbeat_interval_from_lease():
@@ -305,7 +315,7 @@ def test_second_signal_abandons_current_job(usr1):
         os.kill(os.getpid(), signal.SIGUSR1)  # first: warm, the trial goes on
         time.sleep(0.05)
         os.kill(os.getpid(), signal.SIGUSR1)  # second: cold, raised right here
-        time.sleep(5)
+        time.sleep(30)
         raise AssertionError("cold shutdown did not interrupt the trial")
 
     worker = Worker(
@@ -317,7 +327,7 @@ def test_second_signal_abandons_current_job(usr1):
     )
     started = time.monotonic()
     stats = worker.work()
-    assert time.monotonic() - started < 2
+    assert time.monotonic() - started < 10  # far below the 30 s the trial would have taken
     assert stats.done == 0 and not srv.results  # abandoned, nothing half-baked posted
 
 
@@ -330,7 +340,8 @@ def test_first_signal_lets_the_claim_in_flight_answer_and_runs_what_it_brought(u
     real_claim = client.claim_jobs
 
     def slow_claim(*a, **kw):
-        time.sleep(0.5)  # a long poll in flight when the signal comes
+        os.kill(os.getpid(), signal.SIGUSR1)  # the first signal, while this long poll is in flight
+        time.sleep(0.05)
         return real_claim(*a, **kw)
 
     client.claim_jobs = slow_claim
@@ -341,7 +352,6 @@ def test_first_signal_lets_the_claim_in_flight_answer_and_runs_what_it_brought(u
         evaluate=sphere,
         shutdown=usr1,
     )
-    threading.Timer(0.1, os.kill, (os.getpid(), signal.SIGUSR1)).start()
     stats = worker.work()
     # the server handed out j0 and j1 to this claim: they must not be stranded
     assert stats.done == 2 and sorted(srv.results) == ["j0", "j1"]
@@ -356,8 +366,10 @@ def test_second_signal_during_a_claim_exits_at_once(usr1):
     client = srv.client()
 
     def blocking_claim(*a, **kw):
-        time.sleep(5)
-        return {"jobs": [], "retry_after_s": None}
+        os.kill(os.getpid(), signal.SIGUSR1)  # warm: the claim in flight is waited for
+        os.kill(os.getpid(), signal.SIGUSR1)  # cold: raised right here
+        time.sleep(30)
+        raise AssertionError("the second signal did not interrupt the claim")
 
     client.claim_jobs = blocking_claim
     worker = Worker(
@@ -367,49 +379,49 @@ def test_second_signal_during_a_claim_exits_at_once(usr1):
         evaluate=sphere,
         shutdown=usr1,
     )
-    threading.Timer(0.1, os.kill, (os.getpid(), signal.SIGUSR1)).start()
-    threading.Timer(0.3, os.kill, (os.getpid(), signal.SIGUSR1)).start()
     started = time.monotonic()
     worker.work()
-    assert time.monotonic() - started < 2
+    assert time.monotonic() - started < 10  # far below the 30 s the claim would have taken
+
+
+def _claims_until(worker: Worker, n: int, answer: dict[str, Any]) -> list[float]:
+    """Make the worker's claims answer `answer` at once; stop it after `n` claims."""
+    calls: list[float] = []
+
+    def claim(*a, **kw):
+        calls.append(time.monotonic())
+        if len(calls) >= n:
+            worker.shutdown.request("test: enough claims")
+        return dict(answer)
+
+    worker._client.claim_jobs = claim
+    return calls
 
 
 def test_busy_server_retry_after_is_honoured():
     srv = FakeServer(0)
-    client = srv.client()
-    calls = []
-
-    def busy(*a, **kw):
-        calls.append(time.monotonic())
-        return {"jobs": [], "retry_after_s": 0.2}
-
-    client.claim_jobs = busy
-    worker = Worker(
-        lambda: client,
-        "h-1-0",
-        WorkerConfig(wait_s=0.0, idle_exit_s=0.9, backoff=QUICK),
-        evaluate=sphere,
-    )
+    worker = Worker(srv.client, "h-1-0", WorkerConfig(wait_s=0.0, backoff=QUICK), evaluate=sphere)
+    calls = _claims_until(worker, 4, {"jobs": [], "retry_after_s": 0.2})
     worker.work()
-    assert 2 <= len(calls) <= 5  # not a busy loop of thousands of claims
+    gaps = [b - a for a, b in zip(calls, calls[1:], strict=False)]
+    assert len(calls) == 4 and min(gaps) >= 0.2 * 0.99, gaps  # never sooner than the server asked
 
 
 def test_claims_answered_at_once_without_jobs_are_paced_not_a_busy_loop():
     # --wait 0: the server answers every claim at once; the worker must not hammer it
+    from worker.loop import MIN_EMPTY_CLAIM_S
+
     srv = FakeServer(0)
-    client = srv.client()
-    calls = []
-
-    def empty(*a, **kw):
-        calls.append(time.monotonic())
-        return {"jobs": [], "retry_after_s": None}
-
-    client.claim_jobs = empty
-    worker = Worker(
-        lambda: client,
-        "h-1-0",
-        WorkerConfig(wait_s=0.0, idle_exit_s=1.0, backoff=QUICK),
-        evaluate=sphere,
-    )
+    worker = Worker(srv.client, "h-1-0", WorkerConfig(wait_s=0.0, backoff=QUICK), evaluate=sphere)
+    calls = _claims_until(worker, 4, {"jobs": [], "retry_after_s": None})
     worker.work()
-    assert 2 <= len(calls) <= 6, len(calls)  # ~4 at 0.25-0.375 s apart; thousands before
+    gaps = [b - a for a, b in zip(calls, calls[1:], strict=False)]
+    assert len(calls) == 4 and min(gaps) >= MIN_EMPTY_CLAIM_S * 0.99, gaps
+
+
+def test_idle_worker_exits_after_idle_exit_s():
+    srv = FakeServer(0)
+    started = time.monotonic()
+    stats = make_worker(srv, sphere, idle_exit_s=0.3).work()
+    assert stats.done == 0 and time.monotonic() - started >= 0.3
+    assert srv.claims >= 1
