@@ -155,7 +155,7 @@ def test_demo_ctrl_c_stops_everything(tmp_path, monkeypatch, moment):
         "server-up": lambda: out.has("server "),
         "workers-started": lambda: out.has("workers "),
         "run-created": lambda: out.has("run "),
-        "simulating": lambda: worker_pids_of(data),
+        "simulating": lambda: len(worker_pids_of(data)) == 3,  # supervisor and both workers
     }[moment]
     deadline = time.monotonic() + 90
     while not ready():
