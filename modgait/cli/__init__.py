@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
-from typing import Any
 
 import click
 
@@ -85,13 +84,9 @@ class LazyGroup(click.Group):
             if err is None:
                 raise
             raise err from exc
-
-    def invoke(self, ctx: click.Context) -> Any:
-        # Ctrl-C anywhere, the subcommand's lazy import included, exits with status 130
-        # (128 + SIGINT, as a shell reports it) instead of click's "Aborted!" with status 1.
-        try:
-            return super().invoke(ctx)
         except KeyboardInterrupt:
+            # Ctrl-C anywhere, the subcommand's lazy import included, exits with status 130
+            # (128 + SIGINT, as a shell reports it) instead of click's "Aborted!" with status 1.
             click.echo("\ninterrupted", err=True)
             ctx.exit(130)
 
