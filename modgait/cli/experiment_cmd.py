@@ -90,7 +90,7 @@ def _grid_options(f):  # type: ignore[no-untyped-def]
         click.option("--duration", "duration_s", type=click.FloatRange(0.5, 300), default=None,
                      help="Simulated seconds per trial [default: the library's, docs/sim.md]."),
         click.option("--tuning-budget", type=click.IntRange(min=1), default=None,
-                     help="Evaluations per tuning run [default: 64]."),
+                     help="Evaluations per tuning run [default: 48]."),
         click.option("--robots", default=None, callback=_csv("robot", ("snake", "cross", "hexapod")),
                      help="Also run CMA-ES on the CPG of these bodies (comma list), after the grid."),
     ]):

@@ -292,7 +292,7 @@ TUNING_METHOD = "random"
 class TuningConfig:
     controllers: tuple[str, ...] = CONTROLLERS
     seeds: tuple[int, ...] = TUNING_SEEDS
-    budget: int = 64
+    budget: int = 48  # = one GA population on the CPG; 4 candidates x 3 seeds per controller
     duration_s: float = field(default_factory=default_duration_s)
     trials: int = 3
     robot: str = "quadruped"
