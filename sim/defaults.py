@@ -43,6 +43,9 @@ class PhysicalDefaults:
     gravity_m_s2: float = 9.81
     # numerics
     timestep_s: float = 1.0 / 240.0
+    # contact/constraint solver iterations per step (pybullet's numSolverIterations; its own
+    # default is 50): 10 ranks gaits the same at ~1.3x the speed (docs/sim.md, bench/physics_settings.py)
+    solver_iterations: int = 10
     control_hz: float = 100.0
     duration_s: float = 20.0
     settle_max_s: float = 1.5

@@ -80,6 +80,12 @@ class SimSettings(_Strict):
         DEFAULTS.duration_s, gt=0.0, le=300.0, description="controlled run time"
     )
     timestep_s: float = Field(DEFAULTS.timestep_s, ge=1.0 / 2000.0, le=1.0 / 50.0)
+    solver_iterations: int = Field(
+        DEFAULTS.solver_iterations,
+        ge=1,
+        le=1000,
+        description="contact/constraint solver iterations per physics step",
+    )
     control_hz: float = Field(
         DEFAULTS.control_hz, ge=1.0, le=2000.0, description="servo/controller rate"
     )

@@ -182,7 +182,7 @@ def _run_episode(
     wall0 = time.perf_counter()
     s = plan.settings
     dt = s.timestep_s
-    fresh_world(dt, s.gravity_m_s2, plan.friction)
+    fresh_world(dt, s.gravity_m_s2, plan.friction, s.solver_iterations)
     built, q_hold = _spawn(plan, controller, visual=frame_hook is not None)
     body, joints = built.body, built.joint_indices
     servos = _Servos(built, plan.layout, plan)
@@ -320,7 +320,7 @@ def bare_stepping_time(plan: EpisodePlan, controller: Controller, n_steps: int) 
     """Wall time of ``n_steps`` bare stepSimulation calls on the same freshly built robot
     (servos holding the initial posture); the baseline of bench/sim_speed.py."""
     s = plan.settings
-    fresh_world(s.timestep_s, s.gravity_m_s2, plan.friction)
+    fresh_world(s.timestep_s, s.gravity_m_s2, plan.friction, s.solver_iterations)
     built, q_hold = _spawn(plan, controller, visual=False)
     servos = _Servos(built, plan.layout, plan)
     servos.command(q_hold, np.zeros(len(q_hold)), np.zeros(len(q_hold)), 0.01)

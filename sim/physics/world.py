@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import pybullet as pb
 
+from sim.defaults import DEFAULTS
+
 _client: int | None = None
 
 
@@ -43,13 +45,19 @@ def disconnect() -> None:
     _client = None
 
 
-def fresh_world(timestep_s: float, gravity_m_s2: float, friction: float) -> int:
+def fresh_world(
+    timestep_s: float,
+    gravity_m_s2: float,
+    friction: float,
+    solver_iterations: int = DEFAULTS.solver_iterations,
+) -> int:
     """Reset to an empty world with a flat ground plane; returns the plane's body id."""
     cid = client()
     pb.resetSimulation(physicsClientId=cid)
     pb.setPhysicsEngineParameter(
         fixedTimeStep=timestep_s,
         numSubSteps=0,
+        numSolverIterations=solver_iterations,
         deterministicOverlappingPairs=1,
         physicsClientId=cid,
     )

@@ -58,6 +58,7 @@ def test_defaults_filled_and_round_trip() -> None:
     assert dumped["sim"]["duration_s"] == 20.0
     assert dumped["sim"]["control_hz"] == 100.0
     assert abs(dumped["sim"]["timestep_s"] - 1 / 240) < 1e-15
+    assert dumped["sim"]["solver_iterations"] == 10  # docs/sim.md: the physics settings study
     again = parse_problem(json.loads(json.dumps(dumped)))
     assert again.model_dump(mode="json") == dumped
     assert again.dimension == p.dimension

@@ -181,7 +181,15 @@ def test_bad_params_raise_clear_errors() -> None:
 
 
 @pytest.mark.parametrize(
-    "opts", [{"control_hz": 30.0}, {"servo": "pid"}, {"timestep_s": 1 / 480}, {"friction": 0.5}]
+    "opts",
+    [
+        {"control_hz": 30.0},
+        {"servo": "pid"},
+        {"timestep_s": 1 / 480},
+        {"friction": 0.5},
+        {"solver_iterations": 50},
+        {"solver_iterations": 5},
+    ],
 )
 def test_sim_options_run(opts: dict) -> None:
     res = sim.evaluate(quad(duration_s=2.0, **opts), WALK, 1)
@@ -191,6 +199,13 @@ def test_sim_options_run(opts: dict) -> None:
         assert res.metrics["sim_steps"] == pytest.approx(
             (2.0 + res.metrics["settle_time_s"]) * 480, abs=2
         )
+
+
+def test_solver_iterations_reach_the_engine() -> None:
+    # a different iteration count changes the contact solution, so the trial differs
+    a = sim.evaluate(quad(duration_s=2.0, solver_iterations=10), WALK, 1)
+    b = sim.evaluate(quad(duration_s=2.0, solver_iterations=50), WALK, 1)
+    assert a.fitness != b.fitness
 
 
 def test_cpg_feedback_trial() -> None:
