@@ -281,14 +281,15 @@ class ApiClient:
         return self._json("GET", f"/runs/{_seg(run_id)}/history")["generations"]
 
     def best(self, run_id: str) -> dict[str, Any] | None:
-        """The run's best evaluation, or None while none is done (the run must exist)."""
+        """The run's best evaluation, or None while none is done (the run must exist:
+        ApiError 404 otherwise)."""
+        resp = self.request("GET", f"/runs/{_seg(run_id)}/best")
+        if resp.status_code == 204:
+            return None
         try:
-            return self._json("GET", f"/runs/{_seg(run_id)}/best")
-        except ApiError as err:
-            if err.status == 404:
-                self.get_run(run_id)  # raises 404 itself when the run is what is missing
-                return None
-            raise
+            return resp.json()
+        except ValueError as exc:
+            raise ApiError(resp.status_code, "bad_response", f"/runs/{run_id}/best: answer is not JSON") from exc
 
     def export(self, run_id: str, fmt: str = "jsonl") -> Iterator[bytes]:
         """Stream every evaluation of a run as CSV or JSON lines, chunk by chunk."""

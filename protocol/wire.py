@@ -1,9 +1,11 @@
 """Pydantic models of the v1 wire contract (``docs/api.md``), shared by server and clients.
 
-Request models are strict (no string-to-number coercion, no booleans for integers),
+Request models are strict (no string-to-number coercion, no booleans for numbers),
 forbid unknown fields and refuse non-finite numbers; the server validates every body with
 them, and ``/api/v1/openapi.json`` is generated from them, so the document and the
-validation cannot drift. Response models describe what the server sends.
+validation cannot drift: a rule across fields (PATCH needs a field, a result needs exactly
+one of fitness and error) is written into the model's schema next to its check. Response
+models describe what the server sends.
 
 The problem inside a run is validated by ``sim.problem.parse_problem`` (it knows robots and
 controllers); here it is a JSON object.
@@ -13,10 +15,12 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Callable
 from typing import Annotated, Any, Literal
 
 from pydantic import (
     BaseModel,
+    BeforeValidator,
     ConfigDict,
     Field,
     StringConstraints,
@@ -55,10 +59,21 @@ ExportFormat = Literal["csv", "jsonl"]
 EvalFields = Literal["full", "summary"]
 
 ID_PATTERN = r"^[A-Za-z0-9_-]{1,64}$"
+# evaluations/{evaluation_id} and evaluations/wait are siblings: "wait" is no evaluation id,
+# so GET /evaluations/wait is a 405 (Allow: POST), not a lookup of an evaluation "wait"
+EVALUATION_ID_PATTERN = r"^(?!wait$)[A-Za-z0-9_-]{1,64}$"
 Id = Annotated[str, StringConstraints(pattern=ID_PATTERN)]
 WorkerId = Annotated[str, StringConstraints(pattern=r"^[A-Za-z0-9._:@-]{1,128}$")]
 BatchKey = Annotated[str, StringConstraints(pattern=r"^[A-Za-z0-9._:-]{1,128}$")]
-Cursor = Annotated[str, StringConstraints(pattern=r"^[A-Za-z0-9_-]{1,512}$")]
+# Page cursors are positions, written as text so that their grammar is the document's
+# pattern: every string that matches names a position (server.store.common reads them).
+# A number is what Python's repr writes (a value too large for a double is +-infinity, a
+# position before or after everything); "n" is "no fitness".
+CURSOR_NUMBER = r"-?[0-9]{1,17}(?:\.[0-9]{1,20})?(?:e[+-]?[0-9]{1,3})?"
+RUN_CURSOR_PATTERN = rf"^({CURSOR_NUMBER})~([A-Za-z0-9_-]{{1,64}})$"  # created_at ~ id
+EVAL_CURSOR_PATTERN = rf"^(n|{CURSOR_NUMBER})~([0-9]{{1,18}})$"  # fitness ~ index
+RunCursor = Annotated[str, StringConstraints(pattern=RUN_CURSOR_PATTERN)]
+EvalCursor = Annotated[str, StringConstraints(pattern=EVAL_CURSOR_PATTERN)]
 ARTIFACT_NAME_PATTERN = r"^[A-Za-z0-9._-]{1,64}$"
 ARTIFACT_TYPES = ("image/gif", "image/png", "text/csv", "application/json")
 LEGACY_PROBLEM_PATTERN = r"^[A-Za-z0-9._:-]{1,128}$"
@@ -69,21 +84,67 @@ UnitVector = Annotated[
 ]
 
 
-def check_json_finite(value: Any, where: str = "value") -> Any:
-    """Raise ValueError if a JSON structure holds NaN, an infinity or an integer beyond
-    64 bits (which neither SQLite nor BSON can store) anywhere."""
+def _integral(value: Any) -> Any:
+    """JSON Schema's ``integer`` is a value, not a spelling: ``32.0`` is the integer 32."""
+    if isinstance(value, float) and value.is_integer() and abs(value) <= MAX_INT:
+        return int(value)
+    return value
+
+
+def Int(ge: int, le: int) -> Any:  # noqa: N802 - used as a type: Int(1, 100)
+    """An integer of a request body in [ge, le]: no booleans, no strings, but 32.0 (see
+    ``_integral``). The bounds come before the validator so the schema shows them."""
+    return Annotated[int, Field(ge=ge, le=le), BeforeValidator(_integral)]
+
+
+def _storable_number(item: Any, where: str) -> Any:
+    if isinstance(item, float) and not math.isfinite(item):
+        raise ValueError(f"{where} must hold only finite numbers")
+    if isinstance(item, int) and not isinstance(item, bool) and not -MAX_INT - 1 <= item <= MAX_INT:
+        try:
+            return float(item)
+        except OverflowError:
+            raise ValueError(f"{where} must hold only numbers within a double's range") from None
+    return item
+
+
+def storable_json(value: Any, where: str = "value") -> Any:
+    """A JSON structure as the stores can hold it: an integer beyond 64 bits (which neither
+    SQLite nor BSON stores) becomes the nearest double, as most JSON readers would read it,
+    so every finite JSON number is accepted, as the document says. Raises ValueError for
+    NaN or an infinity (or an integer too large even for a double). Containers are fixed
+    in place, with a stack rather than recursion (a deeply nested body must not crash)."""
+    value = _storable_number(value, where)
     stack = [value]
     while stack:
         item = stack.pop()
-        if isinstance(item, float) and not math.isfinite(item):
-            raise ValueError(f"{where} must hold only finite numbers")
-        if isinstance(item, int) and not -MAX_INT - 1 <= item <= MAX_INT:
-            raise ValueError(f"{where} must hold only integers of at most 64 bits")
-        if isinstance(item, dict):
-            stack.extend(item.values())
-        elif isinstance(item, list):
-            stack.extend(item)
+        if isinstance(item, dict | list):
+            keys = item.keys() if isinstance(item, dict) else range(len(item))
+            for key in keys:
+                item[key] = _storable_number(item[key], where)
+                stack.append(item[key])
     return value
+
+
+def _given(*names: str, exactly_one: bool) -> Callable[[dict[str, Any]], None]:
+    """The JSON schema of a rule over optional fields that a model validator checks: at
+    least one (``anyOf``) or exactly one (``oneOf``) of ``names`` is given and not null.
+    Each branch repeats its field's own schema, so a generator reading only the branch
+    still writes valid values."""
+
+    def extra(schema: dict[str, Any]) -> None:
+        props = schema["properties"]
+        branches = []
+        for name in names:
+            alternatives = [a for a in props[name].get("anyOf", [props[name]]) if a.get("type") != "null"]
+            own = alternatives[0] if len(alternatives) == 1 else {"anyOf": alternatives}
+            branch = {"required": [name], "properties": {name: own}}
+            if exactly_one:  # the others absent or null
+                branch["properties"].update({other: {"type": "null"} for other in names if other != name})
+            branches.append(branch)
+        schema["oneOf" if exactly_one else "anyOf"] = branches
+
+    return extra
 
 
 class _Body(BaseModel):
@@ -129,12 +190,12 @@ class AlgorithmSpec(_Body):
     @field_validator("options")
     @classmethod
     def _finite(cls, value: dict[str, Any]) -> dict[str, Any]:
-        return check_json_finite(value, "options")
+        return storable_json(value, "options")
 
 
 class BudgetSpec(_Body):
-    max_evaluations: Annotated[int, Field(ge=1, le=MAX_INT)] | None = None
-    max_generations: Annotated[int, Field(ge=1, le=MAX_INT)] | None = None
+    max_evaluations: Int(1, MAX_INT) | None = None
+    max_generations: Int(1, MAX_INT) | None = None
 
 
 class RunCreate(_Body):
@@ -142,14 +203,16 @@ class RunCreate(_Body):
     problem: dict[str, Any] = Field(description="a locomotion or benchmark problem (see Problem)")
     algorithm: AlgorithmSpec = Field(default_factory=AlgorithmSpec)
     budget: BudgetSpec = Field(default_factory=BudgetSpec)
-    trials: Annotated[int, Field(ge=1, le=MAX_TRIALS)] = 3
+    trials: Int(1, MAX_TRIALS) = 3
     aggregate: Aggregate = "min"
-    seed: Annotated[int, Field(ge=0, le=MAX_SEED)] | None = None
+    seed: Int(0, MAX_SEED) | None = None
 
 
 class RunPatch(_Body):
+    model_config = ConfigDict(json_schema_extra=_given("status", "generation", exactly_one=False))
+
     status: RunStatus | None = None
-    generation: Annotated[int, Field(ge=0, le=MAX_INT)] | None = None
+    generation: Int(0, MAX_INT) | None = None
 
     @model_validator(mode="after")
     def _something(self) -> RunPatch:
@@ -198,7 +261,7 @@ class RunList(_Out):
 class RunsQuery(_Query):
     status: RunStatus | None = None
     limit: Annotated[int, Field(ge=1, le=1000)] = 100
-    cursor: Cursor | None = None
+    cursor: RunCursor | None = Field(default=None, description="next_cursor of the previous page")
 
 
 class HistoryRow(_Out):
@@ -221,7 +284,7 @@ class ExportQuery(_Query):
 
 # -------------------------------------------------------------- evaluations
 class EvaluationsCreate(_Body):
-    generation: Annotated[int, Field(ge=0, le=MAX_INT)] = 0
+    generation: Int(0, MAX_INT) = 0
     batch_key: BatchKey | None = None
     params: Annotated[list[UnitVector], Field(min_length=1, max_length=MAX_BATCH)]
 
@@ -265,7 +328,7 @@ class EvaluationsQuery(_Query):
     status: EvalStatus | None = None
     sort: EvalSort = "index"
     limit: Annotated[int, Field(ge=1, le=1000)] = 100
-    cursor: Cursor | None = None
+    cursor: EvalCursor | None = Field(default=None, description="next_cursor of the previous page")
     fields: EvalFields = Field(default="full", description="summary: leave out trials[].metrics")
 
 
@@ -288,7 +351,7 @@ class WaitResponse(_Out):
 # --------------------------------------------------------------------- jobs
 class ClaimRequest(_Body):
     worker_id: WorkerId
-    max_jobs: Annotated[int, Field(ge=1, le=MAX_JOBS_PER_CLAIM)] = 1
+    max_jobs: Int(1, MAX_JOBS_PER_CLAIM) = 1
     wait_s: Annotated[float, Field(ge=0)] = Field(
         default=0.0, description=f"seconds to wait for work (capped at {MAX_WAIT_S:g})"
     )
@@ -332,6 +395,8 @@ class TrialOutcome(_Body):
 
     model_config = ConfigDict(frozen=True)
 
+    model_config = ConfigDict(json_schema_extra=_given("fitness", "error", exactly_one=True))
+
     fitness: float | None = None
     metrics: dict[str, Any] | None = None
     wall_time_s: Annotated[float, Field(ge=0)] | None = None
@@ -342,7 +407,7 @@ class TrialOutcome(_Body):
     def _finite(cls, value: dict[str, Any] | None) -> dict[str, Any] | None:
         if value is not None and len(json.dumps(value, separators=(",", ":"))) > MAX_METRICS_BYTES:
             raise ValueError(f"metrics are limited to {MAX_METRICS_BYTES} bytes of JSON")
-        return check_json_finite(value, "metrics")
+        return storable_json(value, "metrics")
 
     @model_validator(mode="after")
     def _one_outcome(self) -> TrialOutcome:
@@ -424,7 +489,7 @@ class Health(_Out):
 class LegacyPostParams(_Body):
     params: Vector
     optim_problem: Annotated[str, StringConstraints(pattern=LEGACY_PROBLEM_PATTERN)]
-    optim_run: Annotated[int, Field(ge=0, le=MAX_INT)] = 0
+    optim_run: Int(0, MAX_INT) = 0
 
 
 REQUEST_MODELS: tuple[type[BaseModel], ...] = (

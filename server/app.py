@@ -18,7 +18,7 @@ from .errors import register_error_handlers
 from .longpoll import LongPollSlots
 from .state import ServerState, StoreHolder
 from .store import DEFAULT_STORE_URL, redact_url
-from .validation import ArtifactNameConverter, IdConverter
+from .validation import ArtifactNameConverter, EvaluationIdConverter, IdConverter
 
 log = logging.getLogger("modgait.server")
 
@@ -55,6 +55,7 @@ def create_app(config: dict[str, Any] | None = None) -> Flask:
     app.config.update(config or {})
     app.json.sort_keys = False  # type: ignore[attr-defined]
     app.url_map.converters["id"] = IdConverter
+    app.url_map.converters["evaluation_id"] = EvaluationIdConverter
     app.url_map.converters["artifact"] = ArtifactNameConverter
     app.url_map.strict_slashes = False
 

@@ -4,6 +4,9 @@ problem schema of ``sim.problem``), so documentation and validation cannot drift
 from __future__ import annotations
 
 import json
+import logging
+import re
+from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any
 
@@ -13,6 +16,49 @@ from pydantic.json_schema import models_json_schema
 from protocol import wire
 
 REF = "#/components/schemas/{model}"
+log = logging.getLogger("modgait.server")
+
+
+@dataclass(frozen=True)
+class Refusal:
+    """A schema-valid request the server refuses: the rule depends on stored state (the
+    run's dimension) or relates fields in a way JSON Schema cannot state. Each is written
+    into its operation's description (and docs/api.md); ``matches`` is the test's check
+    that a refusal is one of these (the error's code, then each detail or the message)."""
+
+    operation: str
+    code: str
+    pattern: str  # searched in "loc: msg" of each detail, or in the message without details
+    text: str
+
+    def matches(self, operation: str, error: dict[str, Any]) -> bool:
+        if operation != self.operation or error.get("code") != self.code:
+            return False
+        details = error.get("details")
+        lines = [f"{d.get('loc', '')}: {d.get('msg', '')}" for d in details] if isinstance(details, list) else []
+        return all(re.search(self.pattern, line) for line in lines or [str(error.get("message", ""))])
+
+
+REFUSALS: tuple[Refusal, ...] = (
+    Refusal("post_evaluations", "invalid_argument", r"^params vectors must have dimension \d+",
+            "a vector whose length is not its run's `dimension` (400 invalid_argument)"),
+    Refusal("create_run", "invalid_options", r"^options: ",
+            "`algorithm.options` that break a rule across options of the optimiser, e.g. ga's "
+            "`lambda_min` above its `lambda_max` (400 invalid_options, `loc` options)"),
+    Refusal("create_run", "invalid_problem", r"^sim: control_hz \(.*\) cannot exceed the physics rate",
+            "`sim.control_hz` above the physics rate `1 / sim.timestep_s` (400 invalid_problem)"),
+    Refusal("create_run", "invalid_problem", r"^controller: freq_min_hz must be smaller than freq_max_hz",
+            "a `cpg` controller whose `freq_min_hz` is not below its `freq_max_hz` (400 invalid_problem)"),
+    Refusal("create_run", "invalid_problem", r"^robot: ",
+            "a `robot.body` tree that breaks the module rules: a core at the root and nowhere else, only "
+            "the faces of each module type, no two modules in one grid cell, at least one joint, at most "
+            "the module and degree-of-freedom limits (400 invalid_problem, `loc` robot)"),
+)  # fmt: skip
+
+
+def _refusals(op_id: str) -> str:
+    texts = [r.text for r in REFUSALS if r.operation == op_id]
+    return "Refused although the schema allows it: " + "; ".join(texts) + "." if texts else ""
 
 
 def _ref(model: type[BaseModel] | str) -> dict[str, str]:
@@ -38,13 +84,88 @@ def _query(model: type[BaseModel]) -> list[dict[str, Any]]:
     ]
 
 
+_PATH_PATTERNS = {"name": wire.ARTIFACT_NAME_PATTERN, "evaluation_id": wire.EVALUATION_ID_PATTERN}
+
+
 def _path(*names: str) -> list[dict[str, Any]]:
-    pattern = wire.ARTIFACT_NAME_PATTERN
     return [
         {"name": n, "in": "path", "required": True,
-         "schema": {"type": "string", "pattern": pattern if n == "name" else wire.ID_PATTERN}}
+         "schema": {"type": "string", "pattern": _PATH_PATTERNS.get(n, wire.ID_PATTERN)}}
         for n in names
     ]  # fmt: skip
+
+
+def _link(op_id: str, description: str, parameters: dict[str, str] | None = None,
+          body: dict[str, Any] | None = None) -> dict[str, Any]:
+    link: dict[str, Any] = {"operationId": op_id, "description": description}
+    if parameters:
+        link["parameters"] = parameters
+    if body is not None:
+        link["requestBody"] = body
+    return link
+
+
+# OpenAPI links: where a response's ids are used next (a run's id, the ids of posted
+# evaluations, a claimed job's id), so clients and stateful testers (schemathesis) can
+# follow a run from creation through claims and results to its best evaluation.
+RUN_ID = "$response.body#/id"
+_RUN_LINKS = {name: _link(op, f"this run's {what}", {"run_id": RUN_ID}) for name, op, what in (
+    ("GetRun", "get_run", "state"), ("PatchRun", "patch_run", "status or generation"),
+    ("PostEvaluations", "post_evaluations", "new evaluations"), ("ListEvaluations", "list_evaluations", "evaluations"),
+    ("History", "run_history", "statistics"), ("Export", "export_run", "evaluations, streamed"),
+    ("ListArtifacts", "list_artifacts", "artifacts"), ("PutArtifact", "put_artifact", "new artifact"),
+    ("Best", "run_best", "best evaluation (204 while none is done)"),
+)}  # fmt: skip
+_LINKS: dict[str, dict[str, dict[str, Any]]] = {
+    "create_run": _RUN_LINKS,
+    "get_run": _RUN_LINKS,
+    "patch_run": {k: v for k, v in _RUN_LINKS.items() if k in ("GetRun", "PostEvaluations")},
+    "list_runs": {"GetRun": _link("get_run", "the first run of the page", {"run_id": "$response.body#/runs/0/id"})},
+    "post_evaluations": {
+        "GetEvaluation": _link("get_evaluation", "the first posted evaluation",
+                               {"evaluation_id": "$response.body#/ids/0"}),
+        "Wait": _link("wait_evaluations", "wait for the posted evaluations", body={"ids": "$response.body#/ids"}),
+        "Claim": _link("claim_jobs", "lease the trials of this run", body={"run_id": "$request.path.run_id"}),
+        "ListEvaluations": _link("list_evaluations", "the run's evaluations", {"run_id": "$request.path.run_id"}),
+    },
+    "list_evaluations": {
+        "GetEvaluation": _link("get_evaluation", "the first evaluation of the page",
+                               {"evaluation_id": "$response.body#/evaluations/0/id"}),
+        "Wait": _link("wait_evaluations", "wait for the first evaluation of the page",
+                      body={"ids": ["$response.body#/evaluations/0/id"]}),
+    },
+    "get_evaluation": {
+        "Wait": _link("wait_evaluations", "wait for this evaluation", body={"ids": ["$response.body#/id"]}),
+        "GetRun": _link("get_run", "its run", {"run_id": "$response.body#/run_id"}),
+    },
+    "wait_evaluations": {
+        "GetEvaluation": _link("get_evaluation", "the first finished one", {"evaluation_id": "$response.body#/done/0/id"}),
+        "Best": _link("run_best", "its run's best evaluation", {"run_id": "$response.body#/done/0/run_id"}),
+        "History": _link("run_history", "its run's statistics", {"run_id": "$response.body#/done/0/run_id"}),
+    },
+    "claim_jobs": {
+        "Heartbeat": _link("heartbeat", "extend the first lease", {"job_id": "$response.body#/jobs/0/job_id"},
+                           {"worker_id": "$request.body#/worker_id"}),
+        "PostResult": _link("post_result", "the first job's result", {"job_id": "$response.body#/jobs/0/job_id"},
+                            {"worker_id": "$request.body#/worker_id"}),
+        "PostResults": _link("post_results", "the first job's result, batched", body={
+            "worker_id": "$request.body#/worker_id",
+            "results": [{"job_id": "$response.body#/jobs/0/job_id", "fitness": 0.5}]}),
+        "GetEvaluation": _link("get_evaluation", "the first job's evaluation",
+                               {"evaluation_id": "$response.body#/jobs/0/evaluation_id"}),
+        "Wait": _link("wait_evaluations", "wait for the first job's evaluation",
+                      body={"ids": ["$response.body#/jobs/0/evaluation_id"]}),
+        "ListEvaluations": _link("list_evaluations", "the first job's run's evaluations",
+                                 {"run_id": "$response.body#/jobs/0/run_id"}),
+        "Best": _link("run_best", "the first job's run's best evaluation", {"run_id": "$response.body#/jobs/0/run_id"}),
+    },
+    "post_result": {"Heartbeat": _link("heartbeat", "a lease after its result (409 lease_lost)",
+                                       {"job_id": "$request.path.job_id"}, {"worker_id": "$request.body#/worker_id"})},
+    "list_artifacts": {"GetArtifact": _link("get_artifact", "the first artifact", {
+        "run_id": "$request.path.run_id", "name": "$response.body#/artifacts/0/name"})},
+    "put_artifact": {"GetArtifact": _link("get_artifact", "the stored artifact", {
+        "run_id": "$request.path.run_id", "name": "$request.path.name"})},
+}
 
 
 def _op(
@@ -61,6 +182,9 @@ def _op(
     content = resp if isinstance(resp, dict) else (_json(resp) if resp is not None else None)
     responses: dict[str, Any] = {ok: {"description": "success", **({"content": content} if content else {})}}
     responses.update(extra_ok or {})
+    if op_id in _LINKS:
+        for status in (ok, *(extra_ok or {})):
+            responses[status]["links"] = _LINKS[op_id]
     statuses = set(errors) | ({400, 413, 415} if body is not None else set())
     if params and any(p["in"] == "query" for p in params):
         statuses.add(400)
@@ -68,6 +192,8 @@ def _op(
         statuses.add(404)
     responses.update(_errors(*sorted(statuses)))
     operation: dict[str, Any] = {"operationId": op_id, "summary": summary, "responses": responses}
+    if _refusals(op_id):
+        operation["description"] = _refusals(op_id)
     if params:
         operation["parameters"] = params
     if body is not None:
@@ -78,7 +204,9 @@ def _op(
 def _paths() -> dict[str, Any]:
     w = wire
     run, ev, job = _path("run_id"), _path("evaluation_id"), _path("job_id")
+    # what each artifact type's bytes are: a JSON artifact is checked to be JSON when stored
     binary = {t: {"schema": {"type": "string", "format": "binary"}} for t in w.ARTIFACT_TYPES}
+    binary["application/json"] = {"schema": {}}
     return {
         "/api/v1/health": {"get": {**_op("health", "Liveness and store reachability", resp=w.Health, errors=(503,)),
                                    "security": []}},
@@ -93,7 +221,8 @@ def _paths() -> dict[str, Any]:
                          params=run, errors=(401, 409, 503)),
         },
         "/api/v1/runs/{run_id}/history": {"get": _op("run_history", "Per-generation statistics", resp=w.History, params=run)},
-        "/api/v1/runs/{run_id}/best": {"get": _op("run_best", "The best done evaluation", resp=w.Evaluation, params=run)},
+        "/api/v1/runs/{run_id}/best": {"get": _op("run_best", "The best done evaluation", resp=w.Evaluation, params=run,
+                                                   extra_ok={"204": {"description": "no evaluation of the run is done yet"}})},
         "/api/v1/runs/{run_id}/export": {"get": _op(
             "export_run", "Every evaluation, streamed",
             resp={"text/csv": {"schema": {"type": "string"}}, "application/x-ndjson": {"schema": {"type": "string"}}},
@@ -134,6 +263,50 @@ def _rewrite_refs(node: Any) -> Any:
     return json.loads(text)
 
 
+def _int64(node: Any) -> None:
+    """Bound every integer of a plugin's options schema to 64 bits, as the server does (the
+    stores hold no larger integer; a larger one arrives as a double and is refused)."""
+    if isinstance(node, dict):
+        if node.get("type") == "integer":
+            node.setdefault("minimum", -wire.MAX_INT - 1)
+            node.setdefault("maximum", wire.MAX_INT)
+        for value in node.values():
+            _int64(value)
+    elif isinstance(node, list):
+        for value in node:
+            _int64(value)
+
+
+def _algorithm_schema(schemas: dict[str, Any]) -> None:
+    """``AlgorithmSpec`` as this server checks it: one of the installed optimisers, each
+    with its plugin's options schema (``sim.plugins``; its ``$defs`` go to components as
+    ``Options.<name>.<def>``). A plugin that fails to load is left out, as runs naming it
+    are refused."""
+    from sim.plugins import PluginError, optimisers
+
+    default = wire.AlgorithmSpec.model_fields["name"].default
+    branches, names = [], []
+    for name in optimisers.names():
+        try:
+            options = optimisers.options_schema(name)
+        except PluginError as exc:
+            log.warning("optimiser %r left out of the OpenAPI document: %s", name, exc)
+            continue
+        _int64(options)
+        prefix = f"Options.{name}."
+        options = json.loads(json.dumps(options).replace('"#/$defs/', f'"{REF.format(model=prefix)}'))
+        schemas.update({prefix + key: value for key, value in options.pop("$defs", {}).items()})
+        branch: dict[str, Any] = {"properties": {"name": {"const": name}, "options": options}}
+        if name != default:  # no name means the default
+            branch["required"] = ["name"]
+        branches.append(branch)
+        names.append(name)
+    spec = schemas["AlgorithmSpec"]
+    spec["properties"]["name"] = {**spec["properties"]["name"], "type": "string", "enum": names}
+    spec["properties"]["name"].pop("pattern", None)
+    spec["oneOf"] = branches
+
+
 @lru_cache(maxsize=1)
 def _document_text(version: str) -> str:
     models = [(m, "validation") for m in wire.REQUEST_MODELS] + [(m, "serialization") for m in wire.RESPONSE_MODELS]
@@ -147,6 +320,7 @@ def _document_text(version: str) -> str:
         problem = {"type": "object"}
     schemas.update(problem.pop("$defs", {}))
     schemas["Problem"] = problem
+    _algorithm_schema(schemas)
     for name in ("RunCreate",):
         schemas[name]["properties"]["problem"] = {**_ref("Problem"), "description": "what one trial evaluates"}
     doc = {

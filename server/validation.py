@@ -15,7 +15,7 @@ from flask import current_app, request
 from pydantic import BaseModel, ValidationError
 from werkzeug.routing import BaseConverter
 
-from protocol.wire import ARTIFACT_NAME_PATTERN, ID_PATTERN
+from protocol.wire import ARTIFACT_NAME_PATTERN, EVALUATION_ID_PATTERN, ID_PATTERN
 
 from .errors import ApiError
 
@@ -26,6 +26,12 @@ class IdConverter(BaseConverter):
     """``<id:run_id>``: a path segment that is a well-formed id (others are plain 404s)."""
 
     regex = ID_PATTERN.strip("^$")
+
+
+class EvaluationIdConverter(BaseConverter):
+    """``<evaluation_id:...>``: an id other than "wait" (``/evaluations/wait`` is POST only)."""
+
+    regex = EVALUATION_ID_PATTERN.strip("^$")
 
 
 class ArtifactNameConverter(BaseConverter):

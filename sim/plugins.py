@@ -30,7 +30,7 @@ at import time and the heavy parts (physics, a third-party optimiser library) in
 The registries live in ``sim`` (not in ``taskmanager``) because sim is the lowest layer
 that every user of a registry may import: the server (validation), the task manager
 (optimisers), the workers (what they advertise) and sim itself (controllers, objectives).
-This module imports nothing of ours and no physics.
+This module imports nothing of ours but ``sim.strict``, and no physics.
 """
 
 from __future__ import annotations
@@ -42,6 +42,8 @@ from importlib.metadata import EntryPoint, PackageNotFoundError, entry_points, v
 from typing import Any
 
 from pydantic import BaseModel, ValidationError
+
+from sim.strict import integral_floats
 
 OPTIMISERS_GROUP = "modgait.optimisers"
 CONTROLLERS_GROUP = "modgait.controllers"
@@ -202,10 +204,14 @@ class Registry:
     def options_model(self, name: str) -> type[BaseModel] | None:
         return getattr(self.load(name), "options_model", None)
 
-    def validate_options(self, name: str, options: Mapping[str, Any] | None) -> Any:
+    def validate_options(
+        self, name: str, options: Mapping[str, Any] | None, *, strict: bool = False
+    ) -> Any:
         """``options`` validated by the plugin's options model: the model instance, or the
         dict itself for a plugin without one. Raises ``PluginOptionsError`` naming every
-        offending option, ``UnknownPlugin`` for a name nobody registers."""
+        offending option, ``UnknownPlugin`` for a name nobody registers. ``strict`` (the
+        server's HTTP boundary): no strings or booleans for numbers, as the document says
+        (``sim.strict``)."""
         model = self.options_model(name)
         if options is None:
             options = {}
@@ -219,6 +225,8 @@ class Registry:
         if model is None:
             return dict(options)
         try:
+            if strict:
+                return model.model_validate(integral_floats(dict(options)), strict=True)
             return model.model_validate(dict(options))
         except ValidationError as exc:
             details = []
@@ -233,10 +241,12 @@ class Registry:
                 f"{name}: {text}", kind=self.kind, name=name, details=details
             ) from None
 
-    def resolved_options(self, name: str, options: Mapping[str, Any] | None) -> dict[str, Any]:
+    def resolved_options(
+        self, name: str, options: Mapping[str, Any] | None, *, strict: bool = False
+    ) -> dict[str, Any]:
         """Validated options with every default filled in, as JSON (what a run stores, so
         it replays the same after a plugin's default changes)."""
-        validated = self.validate_options(name, options)
+        validated = self.validate_options(name, options, strict=strict)
         if isinstance(validated, BaseModel):
             return validated.model_dump(mode="json")
         return validated

@@ -1,7 +1,7 @@
 """The problem JSON of protocol.md as pydantic models (pure: no pybullet).
 
 ``parse_problem(data)`` validates and normalises a problem (defaults filled in, unknown
-fields refused), ``Problem.dimension`` is the length of its parameter vectors and
+fields refused, strict types: no strings or booleans for numbers), ``Problem.dimension`` is the length of its parameter vectors and
 ``problem_json_schema()`` the JSON schema for OpenAPI. Locomotion robots are placed and
 checked here (``sim.robot.layout``), so an impossible robot is refused when a run is
 created, not when the first worker simulates it.
@@ -27,6 +27,7 @@ from sim.defaults import DEFAULTS, PERTURBATION
 from sim.robot.layout import RobotError, RobotLayout, build_layout
 from sim.robot.presets import PRESET_NAMES, RobotSpec
 from sim.robot.spec import ModuleSpec
+from sim.strict import integral_floats
 
 BENCHMARK_FUNCTIONS: tuple[str, ...] = ("sphere", "rosenbrock", "rastrigin")
 MAX_BENCHMARK_DIMENSION = 1000
@@ -154,7 +155,9 @@ def parse_problem(data: Any) -> LocomotionProblem | BenchmarkProblem:
     if not isinstance(data, dict):
         raise ProblemError("problem must be a JSON object", [{"loc": "", "msg": "not an object"}])
     try:
-        return _ADAPTER.validate_python(data)
+        # strict: a string is no number and a boolean no number (they were coerced before);
+        # 32.0 is the integer 32, as in JSON Schema, so the document's types are exact
+        return _ADAPTER.validate_python(integral_floats(data), strict=True)
     except ValidationError as exc:
         details = [
             {"loc": _clean_loc(err["loc"]), "msg": err["msg"].removeprefix("Value error, ")}

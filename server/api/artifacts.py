@@ -10,7 +10,7 @@ from protocol.wire import ARTIFACT_TYPES
 
 from ..errors import ApiError
 from ..state import store
-from ..validation import read_body
+from ..validation import loads_strict, read_body
 from . import bp
 
 log = logging.getLogger("modgait.server")
@@ -27,6 +27,8 @@ def put_artifact(run_id: str, name: str):
     if request.mimetype not in ARTIFACT_TYPES:
         raise ApiError(415, "unsupported_media_type", f"artifact Content-Type must be one of {', '.join(ARTIFACT_TYPES)}")
     data = read_body(current_app.config["MAX_ARTIFACT_BYTES"], "artifacts")
+    if request.mimetype == "application/json":
+        loads_strict(data)  # a JSON artifact is JSON (400 invalid_json otherwise), as documented
     meta = store().put_artifact(run_id, name, request.mimetype, data)
     log.info("artifact stored run=%s name=%s bytes=%d", run_id, name, len(data))
     return jsonify(meta), 201

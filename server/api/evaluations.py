@@ -41,7 +41,7 @@ def list_evaluations(run_id: str):
     return jsonify({"evaluations": evaluations, "next_cursor": cursor})
 
 
-@bp.get("/evaluations/<id:evaluation_id>")
+@bp.get("/evaluations/<evaluation_id:evaluation_id>")
 def get_evaluation(evaluation_id: str):
     return jsonify(store().get_evaluation(evaluation_id))
 

@@ -40,7 +40,7 @@ def _algorithm(name: str, options: dict[str, Any]) -> dict[str, Any]:
     from sim.plugins import PluginError, PluginOptionsError, UnknownPlugin, optimisers
 
     try:
-        return {"name": name, "options": optimisers.resolved_options(name, options)}
+        return {"name": name, "options": optimisers.resolved_options(name, options, strict=True)}
     except UnknownPlugin as exc:
         raise ApiError(400, "unknown_plugin", str(exc), {"kind": "optimiser", "name": name, "installed": exc.installed}) from None
     except PluginOptionsError as exc:
@@ -103,9 +103,9 @@ def run_history(run_id: str):
 
 @bp.get("/runs/<id:run_id>/best")
 def run_best(run_id: str):
-    best = store().best_evaluation(run_id)
-    if best is None:
-        raise ApiError(404, "not_found", f"run {run_id!r} has no done evaluation yet")
+    best = store().best_evaluation(run_id)  # NotFound (404) for an unknown run
+    if best is None:  # the run exists and has no best yet: nothing to send, not a 404
+        return Response(status=204)
     return jsonify(best)
 
 

@@ -209,9 +209,17 @@ def test_wait_caps_timeout_and_extends_read_timeout(srv):
 
 
 def test_best_none_while_nothing_done(srv):
-    srv.answer(404, {"error": {"code": "not_found", "message": "no evaluation done yet"}})
-    srv.answer(200, {"id": "r"})
+    srv.answer(204, b"")
     assert ApiClient(srv.url, retry=FAST).best("r") is None
+    srv.answer(200, {"id": "e", "fitness": 1.0})
+    assert ApiClient(srv.url, retry=FAST).best("r") == {"id": "e", "fitness": 1.0}
+
+
+def test_best_of_an_unknown_run_raises(srv):
+    srv.answer(404, {"error": {"code": "not_found", "message": "no run 'r'"}})
+    with pytest.raises(ApiError) as err:
+        ApiClient(srv.url, retry=FAST).best("r")
+    assert err.value.status == 404
 
 
 def test_artifact_put_sends_raw_bytes(srv):

@@ -62,7 +62,8 @@ CASES: list[tuple[str, str, str, dict[str, Any], set[int]]] = [
     ("generation huge", "POST", "/runs/{run}/evaluations", {"json": {"generation": 2**64, "params": [[0, 0, 0]]}}, {400}),
     ("budget huge", "POST", "/runs", run_with(budget={"max_evaluations": 2**64}), {400}),
     ("options huge int", "POST", "/runs", run_with(algorithm={"name": "ga", "options": {"population_size": 2**70}}), {400}),
-    ("metrics huge int", "POST", "/jobs/{job}/result", {"json": {"worker_id": "w-sec-0", "fitness": 1.0, "metrics": {"steps": 2**70}}}, {400}),
+    # an integer beyond 64 bits is stored as a double; beyond a double's range it is refused
+    ("metrics huge int", "POST", "/jobs/{job}/result", {"json": {"worker_id": "w-sec-0", "fitness": 1.0, "metrics": {"steps": 10**400}}}, {400}),
     ("legacy optim_run huge", "POST", "/post_params", {"json": {"params": [0.1], "optim_problem": "p", "optim_run": 2**64}, "legacy": True}, {400}),
     ("patch generation huge", "PATCH", "/runs/{run}", {"json": {"generation": 2**63}}, {400}),
     ("patch status unknown", "PATCH", "/runs/{run}", {"json": {"status": "exploded"}}, {400}),

@@ -1,136 +1,159 @@
-"""Property-based fuzzing of the whole v1 API from its own OpenAPI document (schemathesis).
+"""The OpenAPI document says what the server enforces: schemathesis against a live server.
 
-Every operation of `/api/v1/openapi.json` gets generated requests, valid and invalid,
-sent to the real app (in process, through WSGI: no sockets, so it is fast). Checks: no 5xx,
-every status code, content type, header and body as the document says. Path ids are
-usually swapped for ids that exist, so the fuzzing gets past 404 into the handlers.
+``schemathesis run --checks all`` (its CLI, as a user would run it) against a real server
+with a token, every phase: examples, coverage (every boundary and type of every field),
+fuzzing, and stateful (the document's OpenAPI links chain create run -> post evaluations
+-> claim -> heartbeat / result -> wait -> best). The server holds a little pending work
+first, so claims return jobs and the stateful phase reaches leases and results.
 
-Bounded for CI: a few examples per operation, derandomized (the same examples on every
-run), no example database, long polls capped at a fraction of a second.
+Every check must pass except the refusals the document itself lists
+(``server.openapi.REFUSALS``: a vector of the wrong dimension for its run, and the rules
+of a problem that relate its fields in ways JSON Schema cannot state). Anything else, a
+5xx, a response off the schema, a schema-valid request refused, a schema-violating one
+accepted, a wrong ``Allow`` header, fails the test with schemathesis's own report.
+
+Bounded for CI: a few examples per operation, a fixed seed and deterministic generation,
+long polls capped at a fraction of a second, and a hard time limit on the child.
 """
 
 from __future__ import annotations
 
+import base64
+import json
 import os
-import zlib
+import subprocess
+import sys
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import pytest
+import requests
 
-schemathesis = pytest.importorskip("schemathesis", reason="schemathesis is in the test extra")
-from hypothesis import HealthCheck, given, settings  # noqa: E402
-from schemathesis import GenerationMode  # noqa: E402
-from schemathesis.checks import not_a_server_error  # noqa: E402
-from schemathesis.specs.openapi.checks import (  # noqa: E402
-    content_type_conformance,
-    response_headers_conformance,
-    response_schema_conformance,
-    status_code_conformance,
-)
+pytest.importorskip("schemathesis", reason="schemathesis is in the test extra")
 
-from server import create_app  # noqa: E402
+from server.embedded import live_server  # noqa: E402
+from server.openapi import REFUSALS, openapi_document  # noqa: E402
 
 TOKEN = "fuzz-token-7d41c0e2"
-AUTH = {"Authorization": f"Bearer {TOKEN}"}
-CHECKS = [not_a_server_error, status_code_conformance, content_type_conformance,
-          response_headers_conformance, response_schema_conformance]  # fmt: skip
-EXAMPLES_PER_OPERATION = int(os.environ.get("MODGAIT_FUZZ_EXAMPLES", "30"))
+SEED = 20261216
+MAX_EXAMPLES = int(os.environ.get("MODGAIT_FUZZ_EXAMPLES", "5"))
+TIME_LIMIT_S = 100  # hard limit on the schemathesis child (it takes ~20-60 s on 2 cores)
+CONFIG = {"LEASE_S": 30.0, "WAIT_CAP_S": 0.05, "TIMEOUT_CAP_S": 0.05, "DASHBOARD": False}
 
 
-class Ids:
-    run_id = ""  # open run with a done evaluation
-    closable_run_id = ""  # PATCH fuzzing may finish or cancel this one
-    evaluation_id = ""
-    job_id = ""
-
-
-def seed(app: Any) -> None:
-    client = app.test_client()
-    problem = {"kind": "benchmark", "function": "rosenbrock", "dimension": 2}
-    run = client.post("/api/v1/runs", headers=AUTH, json={"problem": problem, "trials": 2, "seed": 3}).get_json()
-    Ids.run_id = run["id"]
-    Ids.closable_run_id = client.post("/api/v1/runs", headers=AUTH, json={"problem": problem}).get_json()["id"]
-    ids = client.post(f"/api/v1/runs/{run['id']}/evaluations", headers=AUTH,
-                      json={"params": [[0.5, 0.5], [0.1, -0.2], [0.0, 0.0]]}).get_json()["ids"]
-    Ids.evaluation_id = ids[0]
-    jobs = client.post("/api/v1/jobs/claim", headers=AUTH, json={"worker_id": "fz-0", "max_jobs": 6}).get_json()["jobs"]
-    first = [j for j in jobs if j["evaluation_id"] == ids[0]]
-    for job in first:  # evaluation 0 done: /best and history have something to show
-        client.post(f"/api/v1/jobs/{job['job_id']}/result", headers=AUTH, json={"worker_id": "fz-0", "fitness": -1.0})
-    Ids.job_id = next(j["job_id"] for j in jobs if j["evaluation_id"] != ids[0])
-    client.put(f"/api/v1/runs/{run['id']}/artifacts/best.gif", headers={**AUTH, "Content-Type": "image/gif"},
-               data=b"GIF89a\x01\x00\x01\x00")
-
-
-def documented_operations() -> list[tuple[str, str]]:
-    """(METHOD, path) of every operation, from the same generator the server serves."""
-    from server.openapi import openapi_document
-
-    doc = openapi_document("0")
-    return [(method.upper(), path) for path, ops in doc["paths"].items() for method in ops]
-
-
-OPERATIONS = documented_operations()
+def seed_work(url: str) -> None:
+    """A run with pending trials (claims get jobs), one with a done evaluation (/best)."""
+    s = requests.Session()
+    s.headers["Authorization"] = f"Bearer {TOKEN}"
+    problem = {"kind": "benchmark", "function": "sphere", "dimension": 2}
+    for trials, vectors in ((1, 40), (2, 1)):
+        run = s.post(f"{url}/api/v1/runs", json={"problem": problem, "trials": trials, "seed": 3}, timeout=10)
+        assert run.status_code == 201, run.text
+        posted = s.post(f"{url}/api/v1/runs/{run.json()['id']}/evaluations",
+                        json={"params": [[0.1, -0.2]] * vectors}, timeout=10)  # fmt: skip
+        assert posted.status_code == 201, posted.text
+    jobs = s.post(f"{url}/api/v1/jobs/claim", json={"worker_id": "seed-0", "max_jobs": 2, "run_id": run.json()["id"]},
+                  timeout=10).json()["jobs"]  # fmt: skip
+    for job in jobs:
+        done = s.post(f"{url}/api/v1/jobs/{job['job_id']}/result", json={"worker_id": "seed-0", "fitness": -0.05},
+                      timeout=10)  # fmt: skip
+        assert done.json() == {"accepted": True}
 
 
 @pytest.fixture(scope="module")
-def api_schema(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Any]:
+def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
     path: Path = tmp_path_factory.mktemp("fuzz")
-    app = create_app({
-        "STORE_URL": f"sqlite:///{path}/modgait.db", "TOKEN": TOKEN, "LEASE_S": 30.0,
-        "WAIT_CAP_S": 0.05, "TIMEOUT_CAP_S": 0.05, "DASHBOARD": False,
-    })
-    seed(app)
-    loaded = schemathesis.openapi.from_wsgi("/api/v1/openapi.json", app, headers=AUTH)
-    served = {(method.upper(), p) for p, ops in loaded.raw_schema["paths"].items() for method in ops}
-    assert served == set(OPERATIONS), "the served document is the generated one"
-    yield loaded
+    with live_server(f"sqlite:///{path}/modgait.db", token=TOKEN, config=CONFIG) as url:
+        seed_work(url)
+        yield str(url)
 
 
-def use_real_ids(case: Any) -> None:
-    """Most generated ids are replaced by ones that exist (chosen by a hash of the
-    generated value, so the choice is as deterministic as the generation)."""
-
-    def often(value: Any) -> bool:
-        return zlib.crc32(repr(value).encode()) % 4 != 0
-
-    params = case.path_parameters or {}
-    run_id = Ids.closable_run_id if case.method.upper() == "PATCH" else Ids.run_id
-    for name, real in (("run_id", run_id), ("evaluation_id", Ids.evaluation_id),
-                       ("job_id", Ids.job_id), ("name", "best.gif")):  # fmt: skip
-        if name in params and often(params[name]):
-            params[name] = real
-    body = case.body
-    if isinstance(body, dict) and isinstance(body.get("ids"), list) and often(body["ids"]):
-        body["ids"] = [Ids.evaluation_id]
-    vectors = body.get("params") if isinstance(body, dict) else None
-    if isinstance(vectors, list) and vectors and all(isinstance(v, list) for v in vectors) and often(vectors):
-        # the run's dimension is 2: make the vectors fit, to reach the store as well
-        body["params"] = [[*v, 0.0, 0.0][:2] for v in vectors]
+def _decode(blob: Any) -> bytes:
+    if isinstance(blob, dict) and "$base64" in blob:
+        return base64.b64decode(blob["$base64"])
+    return str(blob or "").encode()
 
 
-@pytest.mark.timeout(120)
-@pytest.mark.parametrize("mode", ["positive", "negative"])
-@pytest.mark.parametrize(("method", "path"), OPERATIONS, ids=[f"{m} {p}" for m, p in OPERATIONS])
-def test_api_conforms_to_its_openapi_document(api_schema: Any, method: str, path: str, mode: str) -> None:
-    operation = api_schema[path][method]
-    definition = api_schema.raw_schema["paths"][path][method.lower()]
-    if mode == "negative" and not (definition.get("parameters") or definition.get("requestBody")):
-        pytest.skip("no parameters or body to make invalid")
-    strategy = operation.as_strategy(generation_mode=GenerationMode(mode))
+def failed_checks(ndjson: Path) -> list[dict[str, Any]]:
+    """Every failed check of the run, with its operation and the response it judged."""
+    out = []
+    for line in ndjson.read_text().splitlines():
+        event = json.loads(line) if line.strip() else {}
+        finished = event.get("ScenarioFinished")
+        if not finished:
+            continue
+        recorder = finished.get("recorder") or {}
+        for case_id, checks in (recorder.get("checks") or {}).items():
+            for check in checks:
+                if check["status"] == "success":
+                    continue
+                response = (recorder.get("interactions") or {}).get(case_id, {}).get("response") or {}
+                try:
+                    body = json.loads(_decode(response.get("content")))
+                except ValueError:
+                    body = None
+                failure = (check.get("failure_info") or {}).get("failure") or {}
+                out.append({"check": check["name"], "code": failure.get("code"), "title": failure.get("title"),
+                            "operation": failure.get("operation") or recorder.get("label"),
+                            "status": response.get("status_code"), "body": body})  # fmt: skip
+    return out
 
-    @given(case=strategy)
-    @settings(
-        max_examples=EXAMPLES_PER_OPERATION,
-        deadline=None,
-        derandomize=True,
-        database=None,
-        suppress_health_check=list(HealthCheck),
-    )
-    def check(case: Any) -> None:
-        use_real_ids(case)
-        case.call_and_validate(headers=AUTH, checks=CHECKS)
 
-    check()
+def operation_ids() -> dict[str, str]:
+    doc = openapi_document("0")
+    return {f"{m.upper()} {p}": op["operationId"] for p, ops in doc["paths"].items() for m, op in ops.items()}
+
+
+def is_documented_refusal(failure: dict[str, Any], op_ids: dict[str, str]) -> bool:
+    body = failure["body"]
+    if failure["check"] != "positive_data_acceptance" or failure["status"] != 400 or not isinstance(body, dict):
+        return False
+    op_id = op_ids.get(failure["operation"], "")
+    return any(r.matches(op_id, body.get("error") or {}) for r in REFUSALS)
+
+
+def test_documented_refusals_are_operations_of_the_document():
+    ids = set(operation_ids().values())
+    assert {r.operation for r in REFUSALS} <= ids
+
+
+def test_refusal_matching_needs_every_detail_documented():
+    dim = next(r for r in REFUSALS if r.operation == "post_evaluations")
+    assert dim.matches("post_evaluations", {"code": "invalid_argument", "message": "params vectors must have dimension 2, got 3"})
+    assert not dim.matches("post_evaluations", {"code": "invalid_argument", "message": "cursor is not valid"})
+    assert not dim.matches("create_run", {"code": "invalid_argument", "message": "params vectors must have dimension 2"})
+    rate = next(r for r in REFUSALS if "control_hz" in r.pattern)
+    one = {"loc": "sim", "msg": "control_hz (100) cannot exceed the physics rate 1/timestep_s (50)"}
+    assert rate.matches("create_run", {"code": "invalid_problem", "details": [one]})
+    assert not rate.matches("create_run", {"code": "invalid_problem", "details": [one, {"loc": "sim.friction", "msg": "x"}]})
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(TIME_LIMIT_S + 30)
+def test_schemathesis_finds_only_the_documented_refusals(server: str, tmp_path: Path) -> None:
+    report = tmp_path / "report"
+    cmd = [
+        sys.executable, "-m", "schemathesis.cli", "run", f"{server}/api/v1/openapi.json",
+        "--checks", "all", "--phases", "examples,coverage,fuzzing,stateful",
+        "--header", f"Authorization: Bearer {TOKEN}",
+        "--max-examples", str(MAX_EXAMPLES), "--seed", str(SEED), "--generation-deterministic",
+        "--workers", "1", "--continue-on-failure",
+        "--request-timeout", "10", "--no-color", "--report", "ndjson,json", "--report-dir", str(report),
+    ]  # fmt: skip
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=TIME_LIMIT_S, cwd=tmp_path)
+    output = proc.stdout + proc.stderr
+    assert "Stateful" in output and "Coverage" in output and "Fuzzing" in output, output[-4000:]
+    ndjson, summary = list(report.glob("*.ndjson")), list(report.glob("*.json"))
+    assert len(ndjson) == 1 and len(summary) == 1, output[-4000:]
+    run = json.loads(summary[0].read_text())
+    assert run["complete"] and not run["errors"], json.dumps(run["errors"])[:4000] + output[-4000:]
+    assert {name: phase["status"] != "skip" for name, phase in run["phases"].items()} == {
+        "examples": False, "coverage": True, "fuzzing": True, "stateful": True}  # no examples in the document
+    op_ids = operation_ids()
+    failures = failed_checks(ndjson[0])
+    unexpected = [f for f in failures if not is_documented_refusal(f, op_ids)]
+    assert not unexpected, json.dumps(unexpected[:10], indent=1)[:6000] + "\n" + output[-6000:]
+    # exit code 1 only for the documented refusals; anything else (2: usage or schema error) is a failure
+    assert proc.returncode in (0, 1), output[-4000:]
+    assert proc.returncode == 0 or failures, output[-4000:]

@@ -43,7 +43,7 @@ def test_get_and_list(client, make_run, post_evals, error_of):
     assert client.get(f"/api/v1/runs/{run['id']}/evaluations?status=done&sort=-fitness").json["evaluations"] == []
     error_of(client.get(f"/api/v1/evaluations/{'f' * 32}"), 404, "not_found")
     error_of(client.get(f"/api/v1/runs/{run['id']}/evaluations?sort=params"), 400, "invalid_query")
-    error_of(client.get(f"/api/v1/runs/{run['id']}/evaluations?cursor=AAAA"), 400, "invalid_argument")
+    error_of(client.get(f"/api/v1/runs/{run['id']}/evaluations?cursor=AAAA"), 400, "invalid_query")
 
 
 def test_wait_times_out_with_pending(client, make_run, post_evals):

@@ -55,3 +55,51 @@ def test_summary_fields_and_cancelled_status_are_documented(client):
     assert "fields" in schemas["WaitRequest"]["properties"]
     assert "cancelled" in str(schemas["Evaluation"]["properties"]["status"])
     assert "metrics" not in schemas["Trial"].get("required", [])
+
+
+def test_algorithm_is_one_of_the_installed_optimisers(client):
+    from sim.plugins import optimisers
+
+    spec = client.get("/api/v1/openapi.json").json["components"]["schemas"]["AlgorithmSpec"]
+    assert spec["properties"]["name"]["enum"] == optimisers.names()
+    by_name = {b["properties"]["name"]["const"]: b for b in spec["oneOf"]}
+    assert set(by_name) == set(optimisers.names())
+    assert "required" not in by_name[wire.DEFAULT_ALGORITHM]  # no name means the default
+    assert all("required" in b for n, b in by_name.items() if n != wire.DEFAULT_ALGORITHM)
+    assert by_name["ga"]["properties"]["options"]["additionalProperties"] is False
+    assert "population_size" in by_name["ga"]["properties"]["options"]["properties"]
+
+
+def test_links_name_real_operations_and_parameters(client):
+    doc = client.get("/api/v1/openapi.json").json
+    ops = {op["operationId"]: op for ops in doc["paths"].values() for op in ops.values()}
+    links = [(src, status, name, link) for src, op in ops.items() for status, resp in op["responses"].items()
+             for name, link in resp.get("links", {}).items()]  # fmt: skip
+    assert len(links) >= 20
+    for src, status, name, link in links:
+        target = ops[link["operationId"]]
+        params = {p["name"] for p in target.get("parameters", [])}
+        assert set(link.get("parameters", {})) <= params, (src, name)
+        assert ("requestBody" in link) <= ("requestBody" in target), (src, name)
+        assert status.startswith("2"), (src, name)
+    edges = {(src, link["operationId"]) for src, _, _, link in links}
+    for edge in [("create_run", "post_evaluations"), ("post_evaluations", "wait_evaluations"),
+                 ("post_evaluations", "claim_jobs"), ("claim_jobs", "heartbeat"), ("claim_jobs", "post_result"),
+                 ("claim_jobs", "post_results"), ("wait_evaluations", "run_best")]:  # fmt: skip
+        assert edge in edges
+
+
+def test_evaluations_wait_allows_post_only(client):
+    for method in ("get", "options", "delete"):
+        resp = client.open("/api/v1/evaluations/wait", method=method.upper())
+        assert resp.headers["Allow"].replace(" ", "").split(",") in (["POST", "OPTIONS"], ["OPTIONS", "POST"]), method
+    assert client.get("/api/v1/evaluations/waits").status_code == 404  # any other id is an id
+
+
+def test_documented_refusals_are_in_their_operations(client):
+    from server.openapi import REFUSALS
+
+    doc = client.get("/api/v1/openapi.json").json
+    ops = {op["operationId"]: op for ops in doc["paths"].values() for op in ops.values()}
+    for refusal in REFUSALS:
+        assert refusal.text in ops[refusal.operation]["description"]

@@ -96,7 +96,7 @@ def _run_with_results(client, make_run, post_evals):
 
 def test_history_best_export(client, make_run, post_evals, error_of):
     run = make_run()
-    error_of(client.get(f"/api/v1/runs/{run['id']}/best"), 404, "not_found")
+    assert client.get(f"/api/v1/runs/{run['id']}/best").status_code == 204  # none done yet
     run = _run_with_results(client, make_run, post_evals)
     hist = History.model_validate(client.get(f"/api/v1/runs/{run['id']}/history").json).model_dump()["generations"]
     assert [(h["generation"], h["evaluations"]) for h in hist] == [(0, 2), (1, 1)]

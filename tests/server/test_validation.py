@@ -57,7 +57,42 @@ BAD_BODIES = [
     ("/api/v1/jobs/{job}/result", {"worker_id": "w-1-0", "fitness": 1.0, "wall_time_s": -2}, "invalid_body"),
     ("/api/v1/jobs/{job}/result", {"worker_id": "w-1-0", "fitness": 1.0, "metrics": []}, "invalid_body"),
     ("/api/v1/jobs/{job}/result", {"worker_id": "w-1-0", "error": ""}, "invalid_body"),
+    ("/api/v1/jobs/{job}/result", {"worker_id": "w-1-0", "fitness": None, "error": None}, "invalid_body"),
+    ("/api/v1/jobs/claim", {"worker_id": "w-1-0", "max_jobs": 2.5}, "invalid_body"),
+    ("/api/v1/runs", {**RUN_OK, "algorithm": {"name": "ga", "options": {"population_size": "8"}}}, "invalid_options"),
+    ("/api/v1/runs", {**RUN_OK, "algorithm": {"name": "ga", "options": {"population_size": 8.5}}}, "invalid_options"),
+    ("/api/v1/runs", {"problem": {**RUN_OK["problem"], "dimension": "3"}}, "invalid_problem"),
 ]
+
+
+def test_integral_floats_are_integers(client, ids):
+    """JSON Schema's integer is a value: 2.0 is the integer 2 (the document says integer)."""
+    resp = client.post("/api/v1/jobs/claim", json={"worker_id": "w-1-0", "max_jobs": 2.0})
+    assert resp.status_code == 200, resp.json
+    run = client.post("/api/v1/runs", json={**RUN_OK, "trials": 2.0, "seed": 7.0,
+                                            "algorithm": {"name": "ga", "options": {"population_size": 8.0}}})  # fmt: skip
+    assert run.status_code == 201, run.json
+    assert (run.json["trials"], run.json["seed"], run.json["algorithm"]["options"]["population_size"]) == (2, 7, 8)
+
+
+def test_patch_needs_a_field_that_is_not_null(client, ids, error_of):
+    for body in ({}, {"status": None}, {"status": None, "generation": None}):
+        error_of(client.patch(f"/api/v1/runs/{ids['run']}", json=body), 400, "invalid_body")
+    assert client.patch(f"/api/v1/runs/{ids['run']}", json={"status": None, "generation": 2}).json["generation"] == 2
+
+
+def test_metrics_integers_beyond_64_bits_become_doubles(client, ids):
+    resp = client.post(f"/api/v1/jobs/{ids['job']}/result",
+                       json={"worker_id": "w-1-0", "fitness": 1.0, "metrics": {"n": 2**70, "m": [-(2**64)]}})  # fmt: skip
+    assert resp.json == {"accepted": True}
+    trial = client.get(f"/api/v1/evaluations/{ids['ev']}").json["trials"][0]
+    assert trial["metrics"] == {"n": float(2**70), "m": [-float(2**64)]}
+
+
+def test_json_artifacts_must_be_json(client, ids, error_of):
+    url = f"/api/v1/runs/{ids['run']}/artifacts/a.json"
+    error_of(client.put(url, data=b"{not json", content_type="application/json"), 400, "invalid_json")
+    assert client.put(url, data=b'{"a": [1, 2]}', content_type="application/json").status_code == 201
 
 
 @pytest.mark.parametrize(("path", "body", "code"), BAD_BODIES)

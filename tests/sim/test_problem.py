@@ -236,3 +236,36 @@ def test_importing_sim_does_not_import_pybullet() -> None:
         [sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True
     )
     assert out.stdout.strip() == "False"
+
+
+@pytest.mark.parametrize(
+    ("path", "value"),
+    [
+        (("sim", "settle_max_s"), False),  # was coerced to 0.0
+        (("sim", "duration_s"), "20"),  # was coerced to 20.0
+        (("sim", "perturbation", "enabled"), 1),  # was coerced to True
+        (("robot", "segments"), 4.5),
+        (("robot", "segments"), True),
+        (("controller", "harmonics"), "2"),
+    ],
+)
+def test_types_are_strict(path: tuple[str, ...], value: object) -> None:
+    """The problem's fields refuse wrong types instead of coercing them, as its schema says."""
+    data: dict = {"kind": "locomotion", "robot": {"preset": "snake"}, "controller": {"type": "fourier"}}
+    node = data
+    for key in path[:-1]:
+        node = node.setdefault(key, {})
+    node[path[-1]] = value
+    with pytest.raises(ProblemError) as err:
+        parse_problem(data)
+    assert ".".join(path) in str(err.value)
+
+
+def test_integral_floats_are_integers_and_ints_are_floats() -> None:
+    """JSON Schema's integer is a value: 4.0 is the integer 4; a number field takes 20."""
+    p = parse_problem({"kind": "locomotion", "robot": {"preset": "snake", "segments": 4.0},
+                       "controller": {"type": "fourier", "harmonics": 2.0}, "sim": {"duration_s": 20}})  # fmt: skip
+    dumped = p.model_dump(mode="json")
+    assert dumped["robot"]["segments"] == 4 and isinstance(dumped["robot"]["segments"], int)
+    assert dumped["sim"]["duration_s"] == 20.0 and isinstance(dumped["sim"]["duration_s"], float)
+    assert parse_problem({"kind": "benchmark", "function": "sphere", "dimension": 3.0}).dimension == 3

@@ -228,21 +228,31 @@ def test_evaluations_without_metrics(store, make_run):
     assert "metrics" in store.get_evaluation(ids[0])["trials"][0]  # the default stays full
 
 
-@pytest.mark.parametrize("big", [2**63, -(2**63) - 1, 10**30])
-def test_cursor_with_an_integer_beyond_64_bits_is_refused(store, make_run, big):
-    """SQLite and BSON cannot take such integers: a forged cursor must be a 400, not a 500."""
-    import base64
-    import json
-
+@pytest.mark.parametrize("cursor", ["n~" + "9" * 19, "0~-1", "0~1.5", "nan~0", "inf~0", "0.5~", "~3", "AAAA"])
+def test_cursor_outside_its_grammar_is_refused(store, make_run, cursor):
+    """protocol.wire's pattern is the grammar (an index of at most 18 digits fits SQLite
+    and BSON); anything else is refused before a query sees it."""
     run = make_run()
-
-    def forge(state):
-        return base64.urlsafe_b64encode(json.dumps(state).encode()).decode().rstrip("=")
-
     with pytest.raises(InvalidArgument):
-        store.list_evaluations(run["id"], cursor=forge({"f": None, "i": big}))
-    with pytest.raises(InvalidArgument):
-        store.list_runs(cursor=forge({"t": big, "id": "a"}))
+        store.list_evaluations(run["id"], sort="fitness", cursor=cursor)
+
+
+def test_every_cursor_of_the_grammar_is_a_position(store, make_run):
+    """A number beyond a double's range is +-infinity: before or after every fitness."""
+    run = make_run(trials=1)
+    ids, _ = store.add_evaluations(run["id"], generation=0, params=[_vec(0)] * 3)
+    _finish_all(store, {0: 2.0, 1: 1.0})
+
+    def listed(sort, cursor):
+        return [e["id"] for e in store.list_evaluations(run["id"], sort=sort, cursor=cursor)[0]]
+
+    assert listed("fitness", "-1e999~0") == [ids[1], ids[0], ids[2]]  # all, the unfinished last
+    assert listed("fitness", "1e999~0") == [ids[2]]  # past every fitness: the unfinished one
+    assert listed("-fitness", "1e999~0") == [ids[0], ids[1], ids[2]]
+    assert listed("fitness", "n~0") == [ids[2]]
+    assert listed("index", "n~999999999999999999") == []
+    assert [r["id"] for r in store.list_runs(cursor="1e999~z")[0]] == [run["id"]]
+    assert store.list_runs(cursor="-1e999~z")[0] == []
 
 
 def test_mongo_post_interrupted_before_its_jobs_is_repaired(store_factory, spec_factory, clock, monkeypatch):
