@@ -134,3 +134,22 @@ def test_readme_documents_the_scheme_and_the_glossary() -> None:
     glossary = readme[readme.index("## Glossary"):]
     for word in ("run", "evaluation", "trial", "job", "generation"):
         assert re.search(rf"\*\*{word}\*\*", glossary, flags=re.I), word
+
+
+# variables the docs name that are not command options: the test suite's, compose's
+# interpolation and the Slurm script's own
+NOT_OPTIONS = {"MODGAIT_TEST_MONGO_URI", "MODGAIT_PUBLISH", "MODGAIT_VENV", "MODGAIT_ENV_FILE"}
+
+
+def test_every_variable_the_docs_name_is_read_by_a_command() -> None:
+    read = {name for _, cmd in commands() for option in options(cmd) for name in envvars(option)}
+    files = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md")), ROOT / "docker-compose.yml",
+             *sorted((ROOT / "deploy").rglob("*")), ROOT / "Dockerfile"]
+    named: dict[str, str] = {}
+    for path in files:
+        if path.is_file():
+            for name in re.findall(r"MODGAIT_[A-Z0-9_]*[A-Z0-9]", path.read_text(errors="replace")):
+                named.setdefault(name, path.relative_to(ROOT).as_posix())
+    assert len(named) > 10
+    stale = {name: where for name, where in named.items() if name not in read | NOT_OPTIONS}
+    assert stale == {}, "documented variables no command reads"
