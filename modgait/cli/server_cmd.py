@@ -67,9 +67,9 @@ def _gunicorn(app_config: dict[str, Any], options: dict[str, Any]) -> None:
 
 
 @click.command("server")
-@click.option("--host", envvar="MODGAIT_HOST", default="127.0.0.1", show_default=True, show_envvar=True,
+@click.option("--host", envvar=["MODGAIT_HOST", "MODGAIT_SERVER_HOST"], default="127.0.0.1", show_default=True, show_envvar=True,
               help="Address to listen on. A non-loopback address needs a token.")
-@click.option("--port", envvar="MODGAIT_PORT", type=click.IntRange(1, 65535), default=8642, show_default=True,
+@click.option("--port", envvar=["MODGAIT_PORT", "MODGAIT_SERVER_PORT"], type=click.IntRange(1, 65535), default=8642, show_default=True,
               show_envvar=True, help="TCP port.")
 @click.option("--store", "store_url", envvar="MODGAIT_STORE", default=None, show_envvar=True,
               help=f"sqlite:///path/to/file.db or mongodb://host:27017/db  [default: {DEFAULT_STORE_URL}, "

@@ -73,6 +73,8 @@ def test_every_option_has_its_variable(path: str) -> None:
         (["server"], {"MODGAIT_SERVER_LEASE_S": "7"}, "lease_s", 7.0),
         (["server"], {"MODGAIT_SERVER_HTTP_PROCS": "3"}, "workers", 3),
         (["server"], {"MODGAIT_SERVER_WORKERS": "2"}, "workers", 2),  # the old name
+        (["server"], {"MODGAIT_SERVER_PORT": "9001"}, "port", 9001),
+        (["server"], {"MODGAIT_PORT": "9002", "MODGAIT_SERVER_PORT": "9001"}, "port", 9002),
         (["optimise"], {"MODGAIT_OPTIMISE_BUDGET": "40"}, "budget", 40),
         (["optimise"], {"MODGAIT_OPTIMISE_ROBOT": "snake"}, "robot", "snake"),
         (["replay", "R"], {"MODGAIT_REPLAY_SPEED": "2"}, "speed", 2.0),
