@@ -56,9 +56,7 @@ def _batch(args: tuple[str, float, int, int]) -> int:
 
 
 def overheads(controller: str, duration: float, reps: int) -> dict[str, float]:
-    import pybullet as pb
-
-    from sim.physics import bare_stepping_time, run_episode
+    from sim.physics import bare_stepping_time, engine, run_episode
 
     prob = sim.parse_problem(problem(controller, duration))
     walls, sims, ratio_bare, ratio_inside = [], [], [], []
@@ -69,7 +67,7 @@ def overheads(controller: str, duration: float, reps: int) -> dict[str, float]:
 
         def timed_step(acc: list[float] = inside) -> None:
             t0 = time.perf_counter()
-            pb.stepSimulation()
+            engine.step()
             acc[0] += time.perf_counter() - t0
 
         t0 = time.perf_counter()

@@ -38,7 +38,7 @@ import sim  # noqa: E402
 import sim.physics.episode as episode  # noqa: E402
 from sim.controllers import make_controller  # noqa: E402
 from sim.gaits import quadruped_cpg_walk  # noqa: E402
-from sim.physics import run_episode  # noqa: E402
+from sim.physics import engine, run_episode  # noqa: E402
 from sim.trial import draw_plan  # noqa: E402
 
 _FRESH_WORLD = episode.fresh_world
@@ -88,9 +88,7 @@ def vectors(dimension: int, n: int) -> list[list[float]]:
 
 
 def timed_stepper(acc: list[float]) -> Callable[[], None]:
-    import pybullet as pb
-
-    step = pb.stepSimulation
+    step = engine.step
 
     def timed() -> None:
         t0 = time.perf_counter()

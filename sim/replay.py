@@ -17,7 +17,6 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
-import pybullet as pb
 
 from sim.controllers import make_controller
 from sim.render import _locomotion
@@ -72,9 +71,9 @@ def replay_gui(
     early. Returns ``{"fitness", "metrics", "sim_time_s", "closed_by_user"}``.
 
     Raises:
-        RuntimeError: no window could be opened (see sim.physics.world.connect_gui).
+        RuntimeError: no window could be opened (see sim.physics.engine.connect_gui).
     """
-    from sim.physics import run_episode, world
+    from sim.physics import engine, run_episode
 
     if not 0.05 <= speed <= 20.0:
         raise ValueError("speed must be between 0.05 and 20")
@@ -82,10 +81,10 @@ def replay_gui(
     problem_text = display_problem()
     if problem_text is not None:
         raise RuntimeError(f"no window: {problem_text}")
-    cid = world.connect_gui()
+    engine.connect_gui()
     closed = False
     try:
-        pb.configureDebugVisualizer(pb.COV_ENABLE_GUI, 0, physicsClientId=cid)
+        engine.hide_gui_panels()
         controller = make_controller(prob.controller, params, prob.layout)
         plan = draw_plan(prob, seed)
         wall0 = time.perf_counter()
@@ -93,13 +92,12 @@ def replay_gui(
 
         def hook(t: float, pos: tuple[float, float, float]) -> None:
             nonlocal closed
-            if not pb.isConnected(cid):
+            if not engine.is_connected():
                 closed = True
                 raise _WindowClosed
             if not start:
                 start.append(time.perf_counter() - t / speed)
-            pb.resetDebugVisualizerCamera(distance_m, yaw_deg, pitch_deg, [pos[0], pos[1], 0.05],
-                                          physicsClientId=cid)
+            engine.point_gui_camera(distance_m, yaw_deg, pitch_deg, (pos[0], pos[1], 0.05))
             ahead = start[0] + t / speed - time.perf_counter()
             if ahead > 0:
                 time.sleep(ahead)
@@ -108,14 +106,14 @@ def replay_gui(
             out = run_episode(plan, controller, frame_hook=hook, frame_interval_s=FRAME_S)
         except _WindowClosed:
             return {"fitness": None, "metrics": {}, "sim_time_s": None, "closed_by_user": True}
-        except pb.error:  # the window was closed between our check and pybullet's next call
-            if not pb.isConnected(cid):
+        except engine.EngineError:  # the window closed between our check and pybullet's next call
+            if not engine.is_connected():
                 return {"fitness": None, "metrics": {}, "sim_time_s": None, "closed_by_user": True}
             raise
         result = result_from_outcome(out, plan, time.perf_counter() - wall0, seed)
-        while hold is not None and pb.isConnected(cid) and hold():
+        while hold is not None and engine.is_connected() and hold():
             time.sleep(0.1)
-        closed = not pb.isConnected(cid)
+        closed = not engine.is_connected()
         return {
             "fitness": result.fitness,
             "metrics": result.metrics,
@@ -123,7 +121,7 @@ def replay_gui(
             "closed_by_user": closed,
         }
     finally:
-        world.disconnect()
+        engine.disconnect()
 
 
 class _WindowClosed(Exception):

@@ -30,6 +30,7 @@ import numpy as np
 from sim import benchmarks
 from sim.controllers import check_params, make_controller
 from sim.defaults import DEFAULTS
+from sim.episode_values import EpisodeOutcome, EpisodePlan
 from sim.problem import BenchmarkProblem, LocomotionProblem, parse_problem
 
 log = logging.getLogger(__name__)
@@ -46,10 +47,8 @@ class TrialResult:
         return {"fitness": self.fitness, "metrics": self.metrics}
 
 
-def draw_plan(problem: LocomotionProblem, seed: int) -> Any:
+def draw_plan(problem: LocomotionProblem, seed: int) -> EpisodePlan:
     """The ``EpisodePlan`` of a trial: nominal values plus the seed's perturbations."""
-    from sim.physics.episode import EpisodePlan  # pybullet only when simulating
-
     layout = problem.layout
     pert = problem.sim.perturbation
     rng = np.random.default_rng(int(seed))
@@ -96,7 +95,7 @@ def evaluate(problem: ProblemLike, params: Sequence[float] | np.ndarray, seed: i
 def _locomotion(
     prob: LocomotionProblem, params: Sequence[float] | np.ndarray, seed: int
 ) -> TrialResult:
-    from sim.physics import EpisodeOutcome, PhysicsError, run_episode
+    from sim.physics import PhysicsError, run_episode  # pybullet only when simulating
 
     wall0 = time.perf_counter()
     controller = make_controller(prob.controller, params, prob.layout)  # validates params
@@ -109,7 +108,9 @@ def _locomotion(
     return result_from_outcome(out, plan, time.perf_counter() - wall0, seed)
 
 
-def result_from_outcome(out: Any, plan: Any, wall_s: float, seed: int) -> TrialResult:
+def result_from_outcome(
+    out: EpisodeOutcome, plan: EpisodePlan, wall_s: float, seed: int
+) -> TrialResult:
     dx = out.end_xyz[0] - out.start_xy[0]
     dy = out.end_xyz[1] - out.start_xy[1]
     distance = math.hypot(dx, dy)

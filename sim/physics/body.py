@@ -19,9 +19,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import pybullet as pb
 
 from sim.defaults import DEFAULTS
+from sim.physics import engine
 from sim.robot.layout import RobotLayout
 
 _JOINT_LEN = DEFAULTS.module_size_m / 2.0
@@ -98,7 +98,7 @@ def _plan_links(layout: RobotLayout) -> tuple[list[_Link], list[int]]:
             links.append(
                 _Link(
                     parent_link,
-                    pb.JOINT_FIXED,
+                    engine.JOINT_FIXED,
                     (0, 0, 1),
                     rel_pos,
                     rel_orn,
@@ -117,7 +117,7 @@ def _plan_links(layout: RobotLayout) -> tuple[list[_Link], list[int]]:
         links.append(
             _Link(
                 parent_link,
-                pb.JOINT_FIXED,
+                engine.JOINT_FIXED,
                 (0, 0, 1),
                 rel_pos,
                 rel_orn,
@@ -139,7 +139,7 @@ def _plan_links(layout: RobotLayout) -> tuple[list[_Link], list[int]]:
                 links.append(
                     _Link(
                         prev,
-                        pb.JOINT_REVOLUTE,
+                        engine.JOINT_REVOLUTE,
                         axis,
                         np.zeros(3),
                         ident,
@@ -153,7 +153,7 @@ def _plan_links(layout: RobotLayout) -> tuple[list[_Link], list[int]]:
                 links.append(
                     _Link(
                         prev,
-                        pb.JOINT_REVOLUTE,
+                        engine.JOINT_REVOLUTE,
                         axis,
                         np.zeros(3),
                         ident,
@@ -191,32 +191,20 @@ def build_robot(
         "tiny": (0.0, 0.0, 0.0),
     }
     shapes = {
-        "cube": pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[half] * 3),
-        "half_a": pb.createCollisionShape(
-            pb.GEOM_BOX,
-            halfExtents=[_JOINT_LEN / 2, w, w],
-            collisionFramePosition=offsets["half_a"],
-        ),
-        "half_b": pb.createCollisionShape(
-            pb.GEOM_BOX,
-            halfExtents=[_JOINT_LEN / 2, w, w],
-            collisionFramePosition=offsets["half_b"],
-        ),
-        "tiny": pb.createCollisionShape(pb.GEOM_SPHERE, radius=0.005),
+        "cube": engine.box_shape([half] * 3),
+        "half_a": engine.box_shape([_JOINT_LEN / 2, w, w], offsets["half_a"]),
+        "half_b": engine.box_shape([_JOINT_LEN / 2, w, w], offsets["half_b"]),
+        "tiny": engine.sphere_shape(0.005),
     }
 
     def vis(shape: str, module_type: str) -> int:
         if not visual or shape == "tiny":
             return -1
         ext = [half] * 3 if shape == "cube" else [_JOINT_LEN / 2, w, w]
-        return pb.createVisualShape(
-            pb.GEOM_BOX,
-            halfExtents=ext,
-            rgbaColor=_COLOURS[module_type],
-            visualFramePosition=offsets[shape],
-        )
+        return engine.box_visual(ext, _COLOURS[module_type], offsets[shape])
 
-    body = pb.createMultiBody(
+    body = engine.create_multibody(
+        self_collision=True,
         baseMass=DEFAULTS.core_mass_kg * float(factors[0]),
         baseCollisionShapeIndex=shapes["cube"],
         baseVisualShapeIndex=vis("cube", "core"),
@@ -233,11 +221,10 @@ def build_robot(
         linkParentIndices=[lk.parent + 1 for lk in links],
         linkJointTypes=[lk.joint_type for lk in links],
         linkJointAxis=[lk.axis for lk in links],
-        flags=pb.URDF_USE_SELF_COLLISION,
     )
     _filter_collisions(body, links)
     for dof, link in zip(layout.dofs, dof_links, strict=True):
-        pb.changeDynamics(body, link, jointLowerLimit=dof.lower, jointUpperLimit=dof.upper)
+        engine.set_joint_limits(body, link, dof.lower, dof.upper)
     return BuiltRobot(body=body, joint_indices=dof_links, n_links=n)
 
 
@@ -247,7 +234,7 @@ def _filter_collisions(body: int, links: list[_Link]) -> None:
     parent = {i: lk.parent for i, lk in enumerate(links)}
     for i, lk in enumerate(links):
         if not lk.collides:
-            pb.setCollisionFilterGroupMask(body, i, 0, 0)
+            engine.disable_link_collisions(body, i)
     for a_pos, a in enumerate(ids):
         for b in ids[a_pos + 1 :]:
             joined = parent.get(b) == a or parent.get(a) == b
@@ -259,4 +246,4 @@ def _filter_collisions(body: int, links: list[_Link]) -> None:
                 and parent[parent[b]] == a
             )
             if group[a] == group[b] or joined or through_tiny:
-                pb.setCollisionFilterPair(body, body, a, b, enableCollision=0)
+                engine.disable_pair_collision(body, a, b)

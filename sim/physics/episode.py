@@ -12,49 +12,16 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
 
 import numpy as np
-import pybullet as pb
 
 from sim.controllers.base import Controller
 from sim.defaults import DEFAULTS
+from sim.episode_values import EpisodeOutcome, EpisodePlan
+from sim.physics import engine
 from sim.physics.body import BuiltRobot, build_robot
 from sim.physics.world import fresh_world
-from sim.problem import SimSettings
 from sim.robot.layout import RobotLayout
-
-
-@dataclass(frozen=True)
-class EpisodePlan:
-    """Everything a trial needs besides the controller (perturbations already drawn)."""
-
-    layout: RobotLayout
-    settings: SimSettings
-    heading_rad: float
-    friction: float
-    joint_noise: np.ndarray  # added to the initial joint angles (rad), per DoF
-    module_mass_factors: np.ndarray  # per module (all links of a module share it)
-    torque_factors: np.ndarray  # per DoF
-
-
-@dataclass
-class EpisodeOutcome:
-    start_xy: tuple[float, float] = (0.0, 0.0)
-    end_xyz: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    end_yaw: float = 0.0
-    flipped: bool = False
-    settled: bool = False
-    settle_time_s: float = 0.0
-    sim_time_s: float = 0.0
-    steps: int = 0
-    energy_j: float = 0.0
-    max_joint_speed: float = 0.0
-    unphysical: str | None = None
-    path: list[list[float]] = field(default_factory=list)
-    wall_time_s: float = 0.0
-    final_height_m: float = 0.0
-
 
 FrameHook = Callable[[float, tuple[float, float, float]], None]
 
@@ -77,29 +44,19 @@ class _Servos:
         self._integral = np.zeros(n)
         self.hold = np.zeros(n)  # PID torque held over the control period
         if self.pid:  # switch pybullet's default velocity motors off
-            pb.setJointMotorControlArray(
-                self.body, self.joints, pb.VELOCITY_CONTROL, forces=[0.0] * n
-            )
+            engine.motors_off(self.body, self.joints)
 
     def command(self, targets: np.ndarray, q: np.ndarray, qd: np.ndarray, dt: float) -> None:
         if not self.pid:
             # per joint, because only setJointMotorControl2 takes the servo's top speed
+            servo = engine.position_servo
             kp, kd, vmax = (
                 DEFAULTS.servo_position_gain,
                 DEFAULTS.servo_velocity_gain,
                 DEFAULTS.servo_max_speed_rad_s,
             )
             for j, target, force in zip(self.joints, targets.tolist(), self._forces, strict=True):
-                pb.setJointMotorControl2(
-                    self.body,
-                    j,
-                    pb.POSITION_CONTROL,
-                    targetPosition=target,
-                    force=force,
-                    positionGain=kp,
-                    velocityGain=kd,
-                    maxVelocity=vmax,
-                )
+                servo(self.body, j, target, force, kp, kd, vmax)
             return
         err = targets - q
         self._integral = np.clip(self._integral + err * dt, -1.0, 1.0)
@@ -113,9 +70,7 @@ class _Servos:
     def before_step(self) -> None:
         # pybullet clears TORQUE_CONTROL after every step: re-apply the held torque
         if self.pid:
-            pb.setJointMotorControlArray(
-                self.body, self.joints, pb.TORQUE_CONTROL, forces=self.hold.tolist()
-            )
+            engine.apply_torques(self.body, self.joints, self.hold.tolist())
 
 
 def _spawn(
@@ -126,17 +81,17 @@ def _spawn(
     factors = np.concatenate(
         [[plan.module_mass_factors[0]], plan.module_mass_factors[link_modules]]
     )
-    orn = pb.getQuaternionFromEuler((0.0, 0.0, plan.heading_rad))
+    orn = engine.quaternion_from_yaw(plan.heading_rad)
     built = build_robot(layout, (0.0, 0.0, 1.0), orn, factors, visual=visual)
     lower, upper = layout.joint_ranges()
     q_hold = controller.initial_targets()
     q0 = np.clip(q_hold + plan.joint_noise, lower, upper)
     for j, q in zip(built.joint_indices, q0, strict=True):
-        pb.resetJointState(built.body, j, float(q))
+        engine.reset_joint(built.body, j, float(q))
     # start just above the ground: lowest point of any part at the clearance height
-    min_z = min(pb.getAABB(built.body, link)[0][2] for link in range(-1, built.n_links))
-    pos, orn = pb.getBasePositionAndOrientation(built.body)
-    pb.resetBasePositionAndOrientation(
+    min_z = engine.lowest_point(built.body, built.n_links)
+    pos, orn = engine.base_pose(built.body)
+    engine.reset_base_pose(
         built.body, (pos[0], pos[1], pos[2] - min_z + DEFAULTS.spawn_clearance_m), orn
     )
     return built, q_hold
@@ -168,7 +123,7 @@ def run_episode(
     ``PhysicsError`` if pybullet reports an error."""
     try:
         return _run_episode(plan, controller, frame_hook, frame_interval_s, step_fn)
-    except pb.error as exc:
+    except engine.EngineError as exc:
         raise PhysicsError(str(exc)) from exc
 
 
@@ -189,10 +144,10 @@ def _run_episode(
     out = EpisodeOutcome()
     ratio = 1.0 / (s.control_hz * dt)
     n = len(joints)
-    step = step_fn or pb.stepSimulation
+    step = step_fn or engine.step
 
     steps = _settle(out, plan, servos, q_hold, ratio, step)
-    pos, _ = pb.getBasePositionAndOrientation(body)
+    pos, _ = engine.base_pose(body)
     x0, y0 = pos[0], pos[1]
     out.start_xy = (x0, y0)
     out.path = [[0.0, 0.0, 0.0]]
@@ -228,8 +183,8 @@ def _run_episode(
             servos.before_step()
             step()
         done_steps = bounds[k + 1]
-        states = pb.getJointStates(body, joints)
-        pos, _ = pb.getBasePositionAndOrientation(body)
+        states = engine.joint_states(body, joints)
+        pos, _ = engine.base_pose(body)
         # plain floats: for a handful of joints this beats numpy's per-call overhead
         tick_energy = sum(abs(st[1] * st[3]) for st in states)
         tick_qd = max(abs(st[1]) for st in states)
@@ -257,8 +212,8 @@ def _run_episode(
             )
         if frame_hook is not None and (k + 1) % frame_every == 0:
             frame_hook(done_steps * dt, pos)
-    pos, orn = pb.getBasePositionAndOrientation(body)
-    rot = pb.getMatrixFromQuaternion(orn)
+    pos, orn = engine.base_pose(body)
+    rot = engine.rotation_matrix(orn)
     out.end_xyz = (pos[0], pos[1], pos[2])
     out.end_yaw = math.atan2(rot[3], rot[0])
     out.flipped = rot[8] < 0.0  # core's up axis points down
@@ -287,7 +242,7 @@ def _settle(
     n = len(servos.joints)
     settle_ticks = int(s.settle_max_s * s.control_hz)
     bounds = _tick_boundaries(settle_ticks, ratio)
-    states = pb.getJointStates(body, servos.joints)
+    states = engine.joint_states(body, servos.joints)
     servos.command(q_hold, np.array([st[0] for st in states]), np.zeros(n), 1.0 / s.control_hz)
     steps = 0
     for k in range(settle_ticks):
@@ -295,10 +250,10 @@ def _settle(
             servos.before_step()
             step()
         steps = bounds[k + 1]
-        lin, ang = pb.getBaseVelocity(body)
+        lin, ang = engine.base_velocity(body)
         speed, spin = math.hypot(*lin), math.hypot(*ang)
         if servos.pid:
-            states = pb.getJointStates(body, servos.joints)
+            states = engine.joint_states(body, servos.joints)
             q = np.array([st[0] for st in states])
             qd = np.array([st[1] for st in states])
             servos.command(q_hold, q, qd, (bounds[k + 1] - bounds[k]) * dt)
@@ -324,7 +279,7 @@ def bare_stepping_time(plan: EpisodePlan, controller: Controller, n_steps: int) 
     built, q_hold = _spawn(plan, controller, visual=False)
     servos = _Servos(built, plan.layout, plan)
     servos.command(q_hold, np.zeros(len(q_hold)), np.zeros(len(q_hold)), 0.01)
-    step = pb.stepSimulation
+    step = engine.step
     t0 = time.perf_counter()
     for _ in range(n_steps):
         step()

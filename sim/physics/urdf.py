@@ -18,9 +18,9 @@ import math
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
-import pybullet as pb
 
 from sim.defaults import DEFAULTS
+from sim.physics import engine
 from sim.physics.body import _COLOURS, _JOINT_LEN, _Link, _plan_links
 from sim.robot.layout import RobotLayout
 
@@ -128,7 +128,7 @@ def layout_to_urdf(layout: RobotLayout, name: str = "modgait_robot") -> str:
     for i, lk in enumerate(links):
         parent = "core" if lk.parent < 0 else link_names[lk.parent]
         dof = dof_of_link.get(i)
-        if lk.joint_type == pb.JOINT_REVOLUTE:
+        if lk.joint_type == engine.JOINT_REVOLUTE:
             assert dof is not None
             joint_name, kind = _safe(dof.name), "revolute"
         else:

@@ -1,0 +1,258 @@
+"""The pybullet adapter: the only module that imports pybullet.
+
+Everything the simulation asks of the engine goes through the small functions below, each
+bound to this process's one client (``client()``), so the rest of ``sim`` speaks in its own
+terms (worlds, bodies, servos, poses) and a change of engine or of pybullet's API touches
+this file only. The calls are thin on purpose: the per-tick ones (servo commands, state
+reads, ``step``) run thousands of times per trial.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import pybullet as pb
+
+EngineError = pb.error  # what pybullet raises; sim.physics.episode turns it into PhysicsError
+JOINT_FIXED: int = pb.JOINT_FIXED
+JOINT_REVOLUTE: int = pb.JOINT_REVOLUTE
+
+Vec3 = tuple[float, float, float]
+Quat = tuple[float, float, float, float]
+
+_client: int | None = None
+
+
+# --- the client ----------------------------------------------------------------------
+
+
+def client() -> int:
+    """Connect once per process (DIRECT: headless, no GUI, no threads)."""
+    global _client
+    if _client is None or not pb.isConnected(_client):
+        _client = pb.connect(pb.DIRECT)
+    return _client
+
+
+def _cid() -> int:
+    # the per-call client: connected by client() at the latest when a world is reset; no
+    # isConnected round trip per call (a closed GUI window then raises EngineError)
+    return _client if _client is not None else client()
+
+
+def connect_gui() -> int:
+    """Make this process's client a GUI window (``modgait replay`` on a desktop) instead of
+    DIRECT; the trials that follow draw in it. Must come before any other connection in
+    the process. Raises RuntimeError when no window can be opened (no display, no OpenGL)."""
+    global _client
+    if _client is not None and pb.isConnected(_client):
+        raise RuntimeError("a pybullet client is already connected in this process")
+    cid = pb.connect(pb.GUI)
+    if cid < 0:
+        raise RuntimeError("pybullet could not open a GUI window (is DISPLAY set, with OpenGL?)")
+    _client = cid
+    return cid
+
+
+def is_connected() -> bool:
+    return _client is not None and bool(pb.isConnected(_client))
+
+
+def disconnect() -> None:
+    """Close this process's client (and its window, if any)."""
+    global _client
+    if is_connected():
+        pb.disconnect(_client)
+    _client = None
+
+
+# --- world ---------------------------------------------------------------------------
+
+
+def reset_world(timestep_s: float, gravity_m_s2: float, solver_iterations: int) -> None:
+    """An empty world: no body, no contact or solver state left from before."""
+    cid = client()
+    pb.resetSimulation(physicsClientId=cid)
+    pb.setPhysicsEngineParameter(
+        fixedTimeStep=timestep_s,
+        numSubSteps=0,
+        numSolverIterations=solver_iterations,
+        deterministicOverlappingPairs=1,
+        physicsClientId=cid,
+    )
+    pb.setGravity(0.0, 0.0, -gravity_m_s2, physicsClientId=cid)
+
+
+def add_ground_plane(friction: float) -> int:
+    cid = _cid()
+    plane = pb.createMultiBody(
+        0.0, pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=cid), physicsClientId=cid
+    )
+    pb.changeDynamics(plane, -1, lateralFriction=friction, restitution=0.0, physicsClientId=cid)
+    return plane
+
+
+def step() -> None:
+    pb.stepSimulation(physicsClientId=_cid())
+
+
+# --- building bodies -----------------------------------------------------------------
+
+
+def box_shape(half_extents: Sequence[float], offset: Vec3 = (0.0, 0.0, 0.0)) -> int:
+    return pb.createCollisionShape(
+        pb.GEOM_BOX,
+        halfExtents=list(half_extents),
+        collisionFramePosition=offset,
+        physicsClientId=_cid(),
+    )
+
+
+def sphere_shape(radius: float) -> int:
+    return pb.createCollisionShape(pb.GEOM_SPHERE, radius=radius, physicsClientId=_cid())
+
+
+def box_visual(half_extents: Sequence[float], rgba: Sequence[float], offset: Vec3) -> int:
+    return pb.createVisualShape(
+        pb.GEOM_BOX,
+        halfExtents=list(half_extents),
+        rgbaColor=list(rgba),
+        visualFramePosition=offset,
+        physicsClientId=_cid(),
+    )
+
+
+def create_multibody(self_collision: bool, **kwargs: Any) -> int:
+    """pybullet's createMultiBody (base* and link* keyword arguments as pybullet names them)."""
+    flags = pb.URDF_USE_SELF_COLLISION if self_collision else 0
+    return pb.createMultiBody(flags=flags, physicsClientId=_cid(), **kwargs)
+
+
+def disable_link_collisions(body: int, link: int) -> None:
+    pb.setCollisionFilterGroupMask(body, link, 0, 0, physicsClientId=_cid())
+
+
+def disable_pair_collision(body: int, link_a: int, link_b: int) -> None:
+    pb.setCollisionFilterPair(body, body, link_a, link_b, enableCollision=0, physicsClientId=_cid())
+
+
+def set_joint_limits(body: int, link: int, lower: float, upper: float) -> None:
+    pb.changeDynamics(
+        body, link, jointLowerLimit=lower, jointUpperLimit=upper, physicsClientId=_cid()
+    )
+
+
+def reset_joint(body: int, joint: int, angle: float) -> None:
+    pb.resetJointState(body, joint, angle, physicsClientId=_cid())
+
+
+def lowest_point(body: int, n_links: int) -> float:
+    """Lowest z of the bounding boxes of the base (-1) and every link."""
+    cid = _cid()
+    return min(pb.getAABB(body, link, physicsClientId=cid)[0][2] for link in range(-1, n_links))
+
+
+def reset_base_pose(body: int, position: Vec3, orientation: Quat) -> None:
+    pb.resetBasePositionAndOrientation(body, position, orientation, physicsClientId=_cid())
+
+
+# --- per-tick state and servos -------------------------------------------------------
+
+
+def base_pose(body: int) -> tuple[Vec3, Quat]:
+    return pb.getBasePositionAndOrientation(body, physicsClientId=_cid())
+
+
+def base_velocity(body: int) -> tuple[Vec3, Vec3]:
+    return pb.getBaseVelocity(body, physicsClientId=_cid())
+
+
+def joint_states(body: int, joints: Sequence[int]) -> list[tuple[Any, ...]]:
+    """Per joint (angle, speed, reaction forces, applied motor torque)."""
+    return pb.getJointStates(body, joints, physicsClientId=_cid())
+
+
+def position_servo(
+    body: int,
+    joint: int,
+    target: float,
+    force: float,
+    position_gain: float,
+    velocity_gain: float,
+    max_velocity: float,
+) -> None:
+    """pybullet's torque- and speed-limited POSITION_CONTROL motor on one joint (only the
+    per-joint call takes the top speed)."""
+    pb.setJointMotorControl2(
+        body,
+        joint,
+        pb.POSITION_CONTROL,
+        targetPosition=target,
+        force=force,
+        positionGain=position_gain,
+        velocityGain=velocity_gain,
+        maxVelocity=max_velocity,
+        physicsClientId=_cid(),
+    )
+
+
+def motors_off(body: int, joints: Sequence[int]) -> None:
+    """Switch pybullet's default velocity motors off (before driving joints by torque)."""
+    pb.setJointMotorControlArray(
+        body, joints, pb.VELOCITY_CONTROL, forces=[0.0] * len(joints), physicsClientId=_cid()
+    )
+
+
+def apply_torques(body: int, joints: Sequence[int], torques: Sequence[float]) -> None:
+    """Torques for the next step only (pybullet clears TORQUE_CONTROL after every step)."""
+    pb.setJointMotorControlArray(
+        body, joints, pb.TORQUE_CONTROL, forces=list(torques), physicsClientId=_cid()
+    )
+
+
+# --- maths pybullet does for us ------------------------------------------------------
+
+
+def quaternion_from_yaw(yaw_rad: float) -> Quat:
+    return pb.getQuaternionFromEuler((0.0, 0.0, yaw_rad))
+
+
+def rotation_matrix(orientation: Quat) -> tuple[float, ...]:
+    """Row-major 3x3 rotation matrix of a quaternion."""
+    return pb.getMatrixFromQuaternion(orientation)
+
+
+# --- pictures ------------------------------------------------------------------------
+
+
+def camera_image_rgba(
+    target: Vec3,
+    width: int,
+    height: int,
+    distance: float,
+    yaw_deg: float,
+    pitch_deg: float,
+) -> Any:
+    """TinyRenderer image (flat RGBA values) of a camera looking at ``target``."""
+    view = pb.computeViewMatrixFromYawPitchRoll(
+        cameraTargetPosition=list(target),
+        distance=distance,
+        yaw=yaw_deg,
+        pitch=pitch_deg,
+        roll=0.0,
+        upAxisIndex=2,
+    )
+    proj = pb.computeProjectionMatrixFOV(fov=50.0, aspect=width / height, nearVal=0.05, farVal=20.0)
+    _, _, rgba, _, _ = pb.getCameraImage(
+        width, height, view, proj, renderer=pb.ER_TINY_RENDERER, shadow=1, physicsClientId=_cid()
+    )
+    return rgba
+
+
+def hide_gui_panels() -> None:
+    pb.configureDebugVisualizer(pb.COV_ENABLE_GUI, 0, physicsClientId=_cid())
+
+
+def point_gui_camera(distance: float, yaw_deg: float, pitch_deg: float, target: Vec3) -> None:
+    pb.resetDebugVisualizerCamera(distance, yaw_deg, pitch_deg, list(target), physicsClientId=_cid())
