@@ -23,17 +23,26 @@ import contextlib
 import math
 import warnings
 from collections.abc import Iterator
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from .base import LOWER, UPPER, Optimiser
 
-with warnings.catch_warnings():
-    # pycma warns at import time when matplotlib is missing; plotting is not used here.
-    warnings.simplefilter("ignore")
+if TYPE_CHECKING:
     import cma
+
+
+def _cma() -> Any:
+    """pycma, imported on first use: it pulls in scipy.stats and matplotlib (seconds), and
+    the server loads this module for CMAESOptions alone (sim.plugins: heavy parts in make)."""
+    with warnings.catch_warnings():
+        # pycma warns at import time when matplotlib is missing; plotting is not used here.
+        warnings.simplefilter("ignore")
+        import cma
+
+    return cma
 
 
 class CMAESOptions(BaseModel):
@@ -114,7 +123,7 @@ class CMAES(Optimiser):
             # "not yet initialized". No cap in 1-D; the bounds still hold.
             opts["maxstd"] = math.inf
         with _isolated_numpy_global_state():
-            return cma.CMAEvolutionStrategy(x0, self.options.sigma0, opts)
+            return _cma().CMAEvolutionStrategy(x0, self.options.sigma0, opts)
 
     # -- ask/tell ------------------------------------------------------------------
 

@@ -38,7 +38,7 @@ from server.openapi import REFUSALS, openapi_document  # noqa: E402
 TOKEN = "fuzz-token-7d41c0e2"
 SEED = 20261216
 MAX_EXAMPLES = int(os.environ.get("MODGAIT_FUZZ_EXAMPLES", "5"))
-TIME_LIMIT_S = 100  # hard limit on the schemathesis child (it takes ~20-60 s on 2 cores)
+TIME_LIMIT_S = 100  # hard limit on the schemathesis child (25-40 s on 2 shared cores)
 CONFIG = {"LEASE_S": 30.0, "WAIT_CAP_S": 0.05, "TIMEOUT_CAP_S": 0.05, "DASHBOARD": False}
 
 
@@ -66,6 +66,10 @@ def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
     path: Path = tmp_path_factory.mktemp("fuzz")
     with live_server(f"sqlite:///{path}/modgait.db", token=TOKEN, config=CONFIG) as url:
         seed_work(url)
+        # the first answer builds the document (it loads every optimiser's options model):
+        # build it here, not inside schemathesis's schema-loading timeout
+        doc = requests.get(f"{url}/api/v1/openapi.json", headers={"Authorization": f"Bearer {TOKEN}"}, timeout=60)
+        assert doc.status_code == 200
         yield str(url)
 
 
@@ -133,8 +137,11 @@ def test_refusal_matching_needs_every_detail_documented():
 @pytest.mark.timeout(TIME_LIMIT_S + 30)
 def test_schemathesis_finds_only_the_documented_refusals(server: str, tmp_path: Path) -> None:
     report = tmp_path / "report"
+    config = tmp_path / "schemathesis.toml"
+    # the stateful phase is cheap and the one that reaches leases and results: more of it
+    config.write_text(f"[phases.stateful.generation]\nmax-examples = {4 * MAX_EXAMPLES}\n")
     cmd = [
-        sys.executable, "-m", "schemathesis.cli", "run", f"{server}/api/v1/openapi.json",
+        sys.executable, "-m", "schemathesis.cli", "--config-file", str(config), "run", f"{server}/api/v1/openapi.json",
         "--checks", "all", "--phases", "examples,coverage,fuzzing,stateful",
         "--header", f"Authorization: Bearer {TOKEN}",
         "--max-examples", str(MAX_EXAMPLES), "--seed", str(SEED), "--generation-deterministic",
