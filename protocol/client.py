@@ -459,6 +459,14 @@ class ApiClient:
         `worker_id` + `error`). Idempotent on the server; returns whether it was accepted."""
         return bool(self._json("POST", f"/jobs/{_seg(job_id)}/result", json=body)["accepted"])
 
+    def post_results(self, worker_id: str, results: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+        """Post several results in one request (`/jobs/results`; each item is `job_id` plus
+        the fields of `post_result`'s body without `worker_id`). Idempotent on the server.
+        Returns each item's outcome: ``{"job_id", "accepted", "error": None | {"code",
+        "message"}}`` (`not_found` or `lease_lost` for a result that can never be stored)."""
+        body = {"worker_id": worker_id, "results": list(results)}
+        return self._json("POST", "/jobs/results", json=body)["results"]
+
     def list_workers(self) -> list[dict[str, Any]]:
         return self._json("GET", "/workers")["workers"]
 

@@ -43,9 +43,6 @@ class TrialResult:
     fitness: float  # maximised, always finite
     metrics: dict[str, Any] = field(default_factory=dict)  # JSON-safe
 
-    def to_json(self) -> dict[str, Any]:
-        return {"fitness": self.fitness, "metrics": self.metrics}
-
 
 def draw_plan(problem: LocomotionProblem, seed: int) -> EpisodePlan:
     """The ``EpisodePlan`` of a trial: nominal values plus the seed's perturbations."""

@@ -77,11 +77,6 @@ class Heartbeater(threading.Thread):
             held = self._held.pop(job_id, None)
         return bool(held and held.lost)
 
-    def is_lost(self, job_id: str) -> bool:
-        with self._lock:
-            held = self._held.get(job_id)
-            return bool(held and held.lost)
-
     def stop(self) -> None:
         self._halt.set()
         self._wake.set()

@@ -2,9 +2,10 @@
 heartbeating, report, repeat.
 
     while not stopping:
-        post results still waiting from earlier
-        claim a few jobs (long poll)
-        for each job: simulate it (leases heartbeated meanwhile), queue its result, post it
+        post the results still waiting
+        claim a batch of jobs (long poll), about a second's work
+        for each job: simulate it (leases heartbeated meanwhile), queue its result, and post
+            the queue when its oldest result has waited long enough
 
 A server that goes away is waited for with exponential backoff and jitter; results
 computed meanwhile wait in the outbox and are posted when it is back. A trial that raises
@@ -13,9 +14,7 @@ is reported as an error and the loop goes on.
 
 from __future__ import annotations
 
-import json
 import logging
-import math
 import os
 import random
 import re
@@ -38,6 +37,7 @@ log = logging.getLogger(__name__)
 # An empty answer sooner than this (a claim with --wait 0, or the last moments before
 # --idle-exit) is followed by a pause, so an idle worker never claims in a tight loop.
 MIN_EMPTY_CLAIM_S = 0.25
+PROBLEMS_KEPT = 8  # parsed problems of the most recent runs
 
 
 class TrialResultLike(Protocol):
@@ -57,7 +57,14 @@ class WorkerConfig:
     """Settings of one worker process.
 
     Attributes:
-        batch: jobs claimed per request; small, so that work spreads over all workers.
+        batch: the fewest jobs claimed per request; small, so that slow trials spread over
+            all workers. Fast trials are claimed by as many as take about `claim_span_s`
+            (at most `max_batch`), so that one claim is not one request per trial.
+        max_batch: the most jobs claimed per request.
+        claim_span_s: how much work (in trial time) one claim asks for.
+        result_flush_s: the longest a finished result waits to be posted with later ones
+            (results are posted in one request per batch; the queue is always posted
+            before claiming, and at once after a trial that took longer than this).
         wait_s: long-poll wait of a claim (server caps it at 30 s); also the longest a warm
             shutdown of an idle worker takes.
         run_id: only take jobs of this run.
@@ -69,6 +76,9 @@ class WorkerConfig:
     """
 
     batch: int = 2
+    max_batch: int = 64
+    claim_span_s: float = 1.0
+    result_flush_s: float = 0.5
     wait_s: float = 10.0
     run_id: str | None = None
     max_jobs: int | None = None
@@ -88,28 +98,19 @@ class WorkerStats:
 
 
 class SimEvaluator:
-    """``sim.evaluate`` with the run's parsed problem cached: every job carries its problem
-    as JSON, and parsing it (placing the robot) on each trial would be wasted work."""
+    """``sim.evaluate``; ``prepare`` is ``sim.parse_problem``, which the worker runs once per
+    run (every job carries its run's problem as JSON, and parsing it, placing the robot,
+    on each trial would be wasted work)."""
 
-    def __init__(self, size: int = 8) -> None:
-        self._cache: OrderedDict[str, Any] = OrderedDict()
-        self._size = size
-
-    def __call__(
-        self, problem: dict[str, Any], params: Sequence[float], seed: int
-    ) -> TrialResultLike:
+    def prepare(self, problem: dict[str, Any]) -> Any:
         import sim  # imported here: pybullet loads only in processes that simulate
 
-        key = json.dumps(problem, sort_keys=True, separators=(",", ":"))
-        parsed = self._cache.get(key)
-        if parsed is None:
-            parsed = sim.parse_problem(problem)
-            self._cache[key] = parsed
-            if len(self._cache) > self._size:
-                self._cache.popitem(last=False)
-        else:
-            self._cache.move_to_end(key)
-        return sim.evaluate(parsed, params, seed)
+        return sim.parse_problem(problem)
+
+    def __call__(self, problem: Any, params: Sequence[float], seed: int) -> TrialResultLike:
+        import sim
+
+        return sim.evaluate(problem, params, seed)
 
 
 class Worker:
@@ -144,6 +145,10 @@ class Worker:
         self.host = host or _host_name()
         self.stats = WorkerStats()
         self.outbox = Outbox()
+        # a run's problem never changes: parsed once per run (the last few runs kept)
+        self._problems: OrderedDict[str, Any] = OrderedDict()
+        self._trial_s: float | None = None  # moving average of trial wall times
+        self._last_wall = 0.0
         self._client = make_client()
         self._heartbeat = Heartbeater(make_client, worker_id)
         self._rng = random.Random(f"{worker_id}-{os.getpid()}")
@@ -166,7 +171,8 @@ class Worker:
                 # abandoning them would leave them leased to nobody until the lease ends.
                 for job in self._claim():
                     self._perform(job)
-                    self._deliver()
+                    if self._results_due():
+                        self._deliver()
                 self._status_line()
         except ColdShutdown:
             log.warning("worker %s: stopped while %s", self.worker_id, self._current)
@@ -203,8 +209,16 @@ class Worker:
 
     # -- claiming ---------------------------------------------------------------------
 
+    def _claim_size(self) -> int:
+        """About `claim_span_s` of work at the trial times seen so far, within
+        [batch, max_batch]; `batch` until a trial has been timed."""
+        cfg = self.config
+        if not self._trial_s:
+            return cfg.batch
+        return max(cfg.batch, min(cfg.max_batch, int(cfg.claim_span_s / self._trial_s)))
+
     def _claim(self) -> list[dict[str, Any]]:
-        want = self.config.batch
+        want = self._claim_size()
         if self.config.max_jobs is not None:
             want = min(want, self.config.max_jobs - self.stats.done - self.stats.failed)
         wait_s = self.config.wait_s
@@ -293,37 +307,66 @@ class Worker:
                 self.stats.lost_leases += 1
             self._current = "idle"
         wall = time.perf_counter() - started
+        self._last_wall = wall
+        self._trial_s = wall if self._trial_s is None else 0.8 * self._trial_s + 0.2 * wall
         if "error" in body:
             self.stats.failed += 1
             log.warning("job %s %s raised after %.2fs: %s", job_id, label, wall, body["error"])
         else:
-            body["wall_time_s"] = round(wall, 6)
+            body["wall_time_s"] = round(wall, 6)  # the one wall-time figure of a trial
             self.stats.done += 1
             log.info("job %s %s: fitness %.6g in %.2fs", job_id, label, body["fitness"], wall)
         self._last_job = time.monotonic()
         self.outbox.add(job_id, body, label)
 
+    def _problem_of(self, job: dict[str, Any]) -> Any:
+        """The job's problem, prepared by the evaluator once per run."""
+        run_id = str(job.get("run_id"))
+        problem = self._problems.get(run_id)
+        if problem is None:
+            prepare = getattr(self.evaluate, "prepare", None)
+            problem = prepare(job["problem"]) if prepare is not None else job["problem"]
+            self._problems[run_id] = problem
+            if len(self._problems) > PROBLEMS_KEPT:
+                self._problems.popitem(last=False)
+        else:
+            self._problems.move_to_end(run_id)
+        return problem
+
     def _simulate(self, job: dict[str, Any]) -> dict[str, Any]:
-        """Result body for a job; a trial that raises becomes an error body."""
+        """Result body for a job; a trial that raises becomes an error body.
+
+        The fitness and metrics are sent as the evaluator returns them: ``sim`` guarantees
+        a finite fitness and JSON-safe metrics, and the server checks every result it
+        receives (one it refuses is sent again smaller, see ``worker.outbox``)."""
         try:
-            result = self.evaluate(job["problem"], job["params"], int(job["seed"]))
-            fitness = float(result.fitness)
-            if not math.isfinite(fitness):
-                raise ValueError(f"simulation returned a non-finite fitness {fitness!r}")
-            metrics = _json_safe(dict(result.metrics or {}), job["job_id"])
+            result = self.evaluate(self._problem_of(job), job["params"], int(job["seed"]))
         except Exception as exc:  # any failure of a trial is reported, never kills the worker
             detail = "".join(traceback.format_exception_only(type(exc), exc)).strip()
             log.debug("traceback of job %s:\n%s", job["job_id"], traceback.format_exc())
-            return {"worker_id": self.worker_id, "error": detail[:MAX_ERROR_CHARS]}
-        return {"worker_id": self.worker_id, "fitness": fitness, "metrics": metrics}
+            return {"error": detail[:MAX_ERROR_CHARS]}
+        metrics = dict(result.metrics or {})
+        # sim times its own trials too; the job's wall_time_s (set by _perform, which also
+        # counts the worker's part) is the figure kept, so the copy in the metrics goes
+        metrics.pop("wall_time_s", None)
+        return {"fitness": result.fitness, "metrics": metrics}
 
     # -- delivering results -----------------------------------------------------------
+
+    def _results_due(self) -> bool:
+        """Post now, or let the result wait for the next ones (one request for many)?"""
+        flush_s = self.config.result_flush_s
+        return (
+            len(self.outbox) >= self.outbox.batch
+            or self.outbox.oldest_age() >= flush_s
+            or self._last_wall >= flush_s  # the next trial will likely take as long
+        )
 
     def _deliver(self) -> None:
         if not len(self.outbox):
             return
         try:
-            report = self.outbox.flush(self._client)
+            report = self.outbox.flush(self._client, self.worker_id)
         except ApiError as err:
             raise FatalWorkerError(f"server refuses results: {err}") from err
         if report.server_away:
@@ -338,7 +381,7 @@ class Worker:
         # for a while, since these results cost simulation time.
         deadline = 2.0 if self.shutdown.signals >= 2 else self.config.final_flush_s
         try:
-            emptied = self.outbox.flush_until(self._client, deadline)
+            emptied = self.outbox.flush_until(self._client, self.worker_id, deadline)
         except (ApiError, ColdShutdown) as err:
             log.error(
                 "worker %s: giving up on %d unsent result(s): %s",
@@ -376,22 +419,3 @@ def _host_name() -> str:
     """This machine's name as the protocol allows it (``[A-Za-z0-9._:-]``)."""
     name = re.sub(r"[^A-Za-z0-9._:-]", "-", socket.gethostname())[:128]
     return name or "host"
-
-
-def _json_safe(metrics: dict[str, Any], job_id: str) -> dict[str, Any]:
-    """Metrics as the server will store them; drops what JSON cannot carry (NaN, objects)."""
-    try:
-        json.dumps(metrics, allow_nan=False)
-        return metrics
-    except (TypeError, ValueError) as exc:
-        log.warning(
-            "job %s: metrics not JSON-safe (%s); keeping only the JSON-safe ones", job_id, exc
-        )
-    safe: dict[str, Any] = {}
-    for key, value in metrics.items():
-        try:
-            json.dumps(value, allow_nan=False)
-        except (TypeError, ValueError):
-            continue
-        safe[str(key)] = value
-    return safe

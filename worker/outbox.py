@@ -1,37 +1,42 @@
 """Results computed but not yet delivered to the server.
 
 A worker never throws away a result it could still deliver: when the server is away the
-result waits here (in memory, in order) and is posted on the next flush.
+result waits here (in memory, in order) and is posted on the next flush. Results travel in
+batches (``POST /jobs/results``, one request and one store transaction for many), and each
+item's outcome comes back on its own.
+
+Retrying is the client's job (connection errors, 503) and the worker loop's (backing off
+while the server is away); the outbox only decides what happens to a result the server
+answered about. A request whose body the server refuses (400: e.g. metrics the server does
+not accept; 413: too large) is not retried as it was: the batch is split until the refused
+result is alone, then that result goes down one step, without its metrics and finally as an
+error naming the refusal, so the trial is recorded (as failed at worst) instead of hanging
+until its lease ends.
 """
 
 from __future__ import annotations
 
 import logging
 import time
-from collections import OrderedDict
+from collections import OrderedDict, deque
 from dataclasses import dataclass
 from typing import Any
 
 from protocol.client import ApiClient, ApiError, ServerUnavailable
+from protocol.wire import MAX_ERROR_CHARS, MAX_JOBS_PER_CLAIM
 
 log = logging.getLogger(__name__)
 
-# Answers after which a result can never be delivered, so keeping it would only retry forever:
-# 400 (the server rejects the body), 404 (job gone), 409 (job no longer ours and not storable).
-_UNDELIVERABLE = {400, 404, 409, 413}
-# Answers about the body itself (too large, e.g. huge metrics; or invalid metrics): the
-# fitness is still worth storing, so the result is sent once more without its metrics
-# rather than dropped (which would leave the trial to fail only after its leases expire).
+# Answers about the request body itself rather than the server's state.
 _BODY_REFUSED = {400, 413}
 
 
-def slim(body: dict[str, Any], status: int) -> dict[str, Any] | None:
-    """The result without its metrics, or None when it had none to drop."""
-    if not body.get("metrics"):
-        return None
-    out = {k: v for k, v in body.items() if k != "metrics"}
-    out["metrics"] = {"metrics_dropped": f"the server refused the full result ({status})"}
-    return out
+@dataclass
+class _Item:
+    body: dict[str, Any]  # job_id + fitness/metrics/wall_time_s, or job_id + error
+    label: str
+    added: float
+    refusals: int = 0  # how many times the server refused this result's body
 
 
 @dataclass
@@ -41,76 +46,120 @@ class FlushReport:
     server_away: bool = False
 
 
+def degrade(body: dict[str, Any], refusals: int, reason: str) -> dict[str, Any] | None:
+    """The next smaller form of a refused result: without metrics, then as an error that
+    says why; None when even that was refused."""
+    if refusals == 1 and body.get("metrics"):
+        return {k: v for k, v in body.items() if k != "metrics"} | {
+            "metrics": {"metrics_dropped": f"the server refused the full result ({reason})"}
+        }
+    if "error" not in body:
+        error = f"the server refused this trial's result: {reason}"[:MAX_ERROR_CHARS]
+        return {"job_id": body["job_id"], "error": error}
+    return None
+
+
 class Outbox:
-    def __init__(self) -> None:
-        self._items: OrderedDict[str, dict[str, Any]] = OrderedDict()
-        self._meta: dict[str, str] = {}
+    """Results waiting for delivery, oldest first.
+
+    Args:
+        batch: the most results posted in one request.
+    """
+
+    def __init__(self, batch: int = MAX_JOBS_PER_CLAIM) -> None:
+        self._items: OrderedDict[str, _Item] = OrderedDict()
+        self.batch = max(1, min(batch, MAX_JOBS_PER_CLAIM))
 
     def __len__(self) -> int:
         return len(self._items)
 
     def add(self, job_id: str, body: dict[str, Any], label: str = "") -> None:
-        self._items[job_id] = body
-        self._meta[job_id] = label
+        self._items[job_id] = _Item({"job_id": job_id, **body}, label, time.monotonic())
 
-    def flush(self, client: ApiClient) -> FlushReport:
-        """Post every waiting result; stops at the first sign that the server is away."""
+    def oldest_age(self) -> float:
+        """Seconds the oldest waiting result has waited (0 when empty)."""
+        if not self._items:
+            return 0.0
+        return time.monotonic() - next(iter(self._items.values())).added
+
+    def flush(self, client: ApiClient, worker_id: str) -> FlushReport:
+        """Post every waiting result; stops at the first sign that the server is away.
+
+        A request the server fails on (5xx) or whose body it refuses (400/413) is split in
+        halves until the result at fault is alone: a server error on one result keeps it
+        for later without holding up the others, a refused one goes down a step (`degrade`).
+
+        Raises:
+            ApiError: an answer that is about this worker rather than a result (401/403:
+                e.g. a changed token); the results are kept and the caller decides.
+        """
         report = FlushReport()
-        for job_id in list(self._items):
-            body = self._items[job_id]
-            label = self._meta.get(job_id, "")
+        ids = list(self._items)
+        todo = deque(ids[i : i + self.batch] for i in range(0, len(ids), self.batch))
+        while todo:
+            chunk = [job_id for job_id in todo.popleft() if job_id in self._items]
+            if not chunk:
+                continue
             try:
-                accepted, body = self._post(client, job_id, body, label)
+                outcomes = client.post_results(worker_id, [self._items[j].body for j in chunk])
             except ServerUnavailable as err:
-                log.warning(
-                    "server away, %d result(s) kept for later: %s", len(self._items), err.message
-                )
+                log.warning("server away, %d result(s) kept for later: %s", len(self._items), err.message)
                 report.server_away = True
                 return report
             except ApiError as err:
-                if err.status >= 500:
-                    # the server failed on this one (a bug, an overloaded proxy): it may well
-                    # take it later, so keep it, try the others, and back off as if away
-                    log.warning("server error on result of job %s %s, kept: %s", job_id, label, err)
-                    report.server_away = True
-                    continue
-                if err.status not in _UNDELIVERABLE:
-                    # e.g. 401 after a token change: keep the result, the caller decides.
+                if err.status < 500 and err.status not in _BODY_REFUSED:
                     raise
-                log.warning("result of job %s %s dropped: %s", job_id, label, err)
-                report.dropped += 1
-            else:
-                kind = "error" if "error" in body else f"fitness {body.get('fitness'):.6g}"
-                log.info(
-                    "posted job %s %s: %s%s",
-                    job_id,
-                    label,
-                    kind,
-                    "" if accepted else " (not accepted: already done)",
-                )
-                report.posted += 1
-            del self._items[job_id]
-            self._meta.pop(job_id, None)
+                if len(chunk) > 1:
+                    half = len(chunk) // 2
+                    todo.extendleft([chunk[half:], chunk[:half]])
+                elif err.status >= 500:
+                    # the server failed on this one (a bug, an overloaded proxy): it may well
+                    # take it later, so keep it, post the others, and back off as if away
+                    log.warning("server error on the result of job %s, kept: %s", chunk[0], err)
+                    report.server_away = True
+                else:
+                    self._refused(chunk[0], err, report)
+                    todo.appendleft(chunk)  # its smaller form, at once
+                continue
+            for outcome in outcomes:
+                self._settled(outcome, report)
         return report
 
-    @staticmethod
-    def _post(client: ApiClient, job_id: str, body: dict[str, Any], label: str) -> tuple[bool, dict[str, Any]]:
-        """Post one result; a body the server refuses is sent once more without metrics.
-        Returns (accepted, the body that was stored)."""
-        try:
-            return client.post_result(job_id, body), body
-        except ApiError as err:
-            smaller = slim(body, err.status) if err.status in _BODY_REFUSED else None
-            if smaller is None:
-                raise
-            log.warning("result of job %s %s refused (%s): sending it without metrics", job_id, label, err)
-            return client.post_result(job_id, smaller), smaller
+    def _settled(self, outcome: dict[str, Any], report: FlushReport) -> None:
+        job_id = outcome["job_id"]
+        item = self._items.pop(job_id, None)
+        if item is None:
+            return
+        if outcome.get("error"):
+            # not_found / lease_lost: this result can never be stored (the job went to
+            # another worker after the lease expired, or is gone)
+            log.warning("result of job %s %s dropped: %s", job_id, item.label, outcome["error"].get("message"))
+            report.dropped += 1
+            return
+        body = item.body
+        kind = "error" if "error" in body else f"fitness {body.get('fitness'):.6g}"
+        accepted = "" if outcome.get("accepted") else " (not accepted: already done)"
+        log.info("posted job %s %s: %s%s", job_id, item.label, kind, accepted)
+        report.posted += 1
 
-    def flush_until(self, client: ApiClient, deadline_s: float, pause_s: float = 1.0) -> bool:
+    def _refused(self, job_id: str, err: ApiError, report: FlushReport) -> None:
+        item = self._items[job_id]
+        item.refusals += 1
+        smaller = degrade(item.body, item.refusals, f"{err.status} {err.message}")
+        if smaller is None:
+            log.error("result of job %s %s dropped: the server refuses it (%s)", job_id, item.label, err)
+            del self._items[job_id]
+            report.dropped += 1
+            return
+        what = "without metrics" if "metrics" in smaller else "as an error"
+        log.warning("result of job %s %s refused (%s): sending it %s", job_id, item.label, err, what)
+        item.body = smaller
+
+    def flush_until(self, client: ApiClient, worker_id: str, deadline_s: float, pause_s: float = 1.0) -> bool:
         """Keep flushing until empty or `deadline_s` seconds passed; True when empty."""
         end = time.monotonic() + deadline_s
         while self._items:
-            if not self.flush(client).server_away or not self._items:
+            if not self.flush(client, worker_id).server_away or not self._items:
                 continue
             if time.monotonic() + pause_s > end:
                 break

@@ -4,6 +4,7 @@ server outages survived with results kept, trial errors reported, quotas and sto
 
 from __future__ import annotations
 
+import json
 import math
 import threading
 import time
@@ -13,6 +14,7 @@ from typing import Any
 import pytest
 
 from protocol.client import ApiError, Retry, ServerUnavailable
+from protocol.wire import ResultsRequest
 from worker import Shutdown, Worker, WorkerConfig
 from worker.heartbeat import heartbeat_interval
 
@@ -53,6 +55,7 @@ class FakeServer:
         self.result_errors = 0  # the next this many result posts answer 500
         self.broken_results: set[str] = set()  # results of these jobs always answer 500
         self.too_large: set[str] = set()  # these jobs' results answer 413 unless slimmed
+        self.requests = 0  # result requests
 
     def client(self) -> FakeClient:
         return FakeClient(self)
@@ -82,20 +85,33 @@ class FakeClient:
         self.srv.beats.append(job_id)
         return {"lease_expires_at": None}
 
-    def post_result(self, job_id, body):
+    def post_results(self, worker_id, items):
+        """As the server does: strict JSON and the wire model first (400), then each item."""
         self._check()
-        if job_id in self.srv.reject_results:
-            raise ApiError(409, "lease_lost", "job belongs to another worker")
-        if job_id in self.srv.too_large and "metrics_dropped" not in body.get("metrics", {}):
+        self.srv.requests += 1
+        try:
+            json.dumps(items, allow_nan=False)
+            ResultsRequest.model_validate({"worker_id": worker_id, "results": items})
+        except (TypeError, ValueError) as exc:
+            raise ApiError(400, "invalid_body", str(exc)[:200]) from None
+        ids = [item["job_id"] for item in items]
+        if any(j in self.srv.too_large and "metrics_dropped" not in (i.get("metrics") or {}) for j, i in zip(ids, items, strict=True)):
             raise ApiError(413, "payload_too_large", "request body too large")
-        if self.srv.result_errors or job_id in self.srv.broken_results:
+        if self.srv.result_errors or self.srv.broken_results & set(ids):
             self.srv.result_errors = max(0, self.srv.result_errors - 1)
             raise ApiError(500, "internal_error", "the server failed")
-        self.srv.posts.append(job_id)
-        if job_id in self.srv.results:
-            return False
-        self.srv.results[job_id] = body
-        return True
+        outcomes = []
+        for job_id, item in zip(ids, items, strict=True):
+            if job_id in self.srv.reject_results:
+                outcomes.append({"job_id": job_id, "accepted": False,
+                                 "error": {"code": "lease_lost", "message": "job belongs to another worker"}})  # fmt: skip
+                continue
+            self.srv.posts.append(job_id)
+            accepted = job_id not in self.srv.results
+            if accepted:
+                self.srv.results[job_id] = {"worker_id": worker_id, **{k: v for k, v in item.items() if k != "job_id"}}
+            outcomes.append({"job_id": job_id, "accepted": accepted, "error": None})
+        return outcomes
 
     def close(self):
         pass
@@ -134,9 +150,11 @@ def test_trial_that_raises_is_posted_as_error_and_worker_goes_on():
         return Trial(1.0)
 
     stats = make_worker(srv, flaky, max_jobs=4).work()
-    assert (stats.done, stats.failed) == (2, 2)
+    assert (stats.done, stats.failed) == (3, 1) and stats.unsent == 0
     assert "RuntimeError: robot exploded" in srv.results["j1"]["error"]
-    assert "non-finite" in srv.results["j2"]["error"]
+    # sim never returns a NaN fitness; were an evaluator to, the server refuses it and the
+    # trial is recorded as failed, saying why, rather than left to its lease
+    assert "the server refused this trial's result: 400" in srv.results["j2"]["error"]
     assert "fitness" not in srv.results["j1"]
     assert srv.results["j3"]["fitness"] == 1.0
 
@@ -152,7 +170,7 @@ def test_results_kept_while_server_away_and_posted_when_back():
             threading.Timer(0.3, lambda: setattr(srv, "away", False)).start()
         return Trial(float(seed))
 
-    stats = make_worker(srv, evaluate_then_outage, batch=1, max_jobs=3, final_flush_s=10.0).work()
+    stats = make_worker(srv, evaluate_then_outage, batch=1, max_batch=1, max_jobs=3, final_flush_s=10.0).work()
     assert stats.unsent == 0
     assert calls == [0, 1, 2]  # no trial simulated twice
     assert sorted(srv.results) == ["j0", "j1", "j2"]
@@ -282,15 +300,62 @@ def test_heartbeat_interval_from_lease():
     assert heartbeat_interval(None, now) == 10.0
 
 
-def test_non_json_metrics_are_cleaned():
+def test_result_the_server_refuses_for_its_metrics_keeps_its_fitness():
+    # the worker does not re-check what sim guarantees (JSON-safe metrics); if an evaluator
+    # breaks it, the server's refusal costs the metrics, not the fitness
+    srv = FakeServer(2)
+    stats = make_worker(srv, lambda p, x, s: Trial(1.0, {"ok": [1, 2], "bad": math.inf}), max_jobs=2).work()
+    assert stats.done == 2 and stats.unsent == 0
+    assert srv.results["j0"]["fitness"] == 1.0
+    assert "400" in srv.results["j0"]["metrics"]["metrics_dropped"]
+
+
+def test_results_are_posted_in_batches_and_claims_grow_with_fast_trials():
+    srv = FakeServer(40)
+    stats = make_worker(srv, sphere, max_jobs=40, max_batch=16, result_flush_s=60.0).work()
+    assert stats.done == 40 and sorted(srv.results) == sorted(f"j{i}" for i in range(40))
+    assert srv.requests < 40 / 2  # many results per request, not one each
+    assert srv.claims < 40 / 2  # fast trials: claims of up to 16, not 2
+
+
+def test_a_slow_trial_result_is_posted_at_once():
+    srv = FakeServer(2)
+    posted_before_second: list[int] = []
+
+    def slow(problem, params, seed):
+        if seed == 1:
+            posted_before_second.append(len(srv.results))
+        time.sleep(0.05)
+        return Trial(1.0)
+
+    make_worker(srv, slow, batch=2, max_jobs=2, result_flush_s=0.01).work()
+    assert posted_before_second == [1]  # the first result did not wait for the second trial
+
+
+def test_the_evaluator_prepares_each_run_problem_once():
+    srv = FakeServer(6)
+    for job in srv.pending[3:]:
+        job["run_id"] = "r2"
+    prepared: list[str] = []
+
+    class Evaluator:
+        def prepare(self, problem):
+            prepared.append("p")
+            return ("prepared", problem["kind"])
+
+        def __call__(self, problem, params, seed):
+            assert problem == ("prepared", "benchmark")
+            return Trial(1.0)
+
+    stats = make_worker(srv, Evaluator(), max_jobs=6).work()
+    assert stats.done == 6 and len(prepared) == 2  # once per run, not once per trial
+
+
+def test_sim_wall_time_is_not_stored_twice():
     srv = FakeServer(1)
-    stats = make_worker(
-        srv,
-        lambda p, x, s: Trial(1.0, {"ok": [1, 2], "bad": math.inf, "obj": object()}),
-        max_jobs=1,
-    ).work()
-    assert stats.done == 1
-    assert srv.results["j0"]["metrics"] == {"ok": [1, 2]}
+    make_worker(srv, lambda p, x, s: Trial(1.0, {"wall_time_s": 0.1, "distance": 1.0}), max_jobs=1).work()
+    body = srv.results["j0"]
+    assert body["metrics"] == {"distance": 1.0} and body["wall_time_s"] >= 0
 
 
 @pytest.fixture
