@@ -9,9 +9,18 @@ p50/p99 claim latency for each N, checks every job was done exactly once, then t
 
     python bench/server_load.py                 # N = 1, 8, 64; 2000 jobs each; batch 16
     python bench/server_load.py --jobs 500 --workers 1 8 --batch 1 --results single
+    python bench/server_load.py --clients real --workers 64 --work-ms 50 --history 0
+    python bench/server_load.py --clients real --workers 8 --server-procs 1 2 4 --history 0
 
 Results are posted both ways: one request per trial (``/jobs/{id}/result``, the contract's
 endpoint) and one request per claimed batch (``/jobs/results``, the server's extension).
+
+``--clients real`` drives the real worker loop instead (``worker.Worker``: its claim sizing,
+outbox, batched results, heartbeat thread and ``ApiClient`` over ``requests``) with a
+zero-cost evaluator (or ``--work-ms`` of sleep per trial); its claim latency is measured
+over the claims that brought jobs (an empty claim is a long poll that waits on purpose).
+``--server-procs 1 2 4`` repeats everything for each number of gunicorn processes on one
+SQLite file.
 
 Fake workers are spread over a few processes (threads inside each), so the client side is
 not limited by one interpreter's GIL; on 2 cores they compete with the server for CPU, so
@@ -23,6 +32,7 @@ from __future__ import annotations
 import argparse
 import http.client
 import json
+import math
 import multiprocessing as mp
 import os
 import random
@@ -40,8 +50,10 @@ import requests
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from protocol.client import ApiClient, Retry  # noqa: E402
 from server.embedded import server_process  # noqa: E402
 from server.store import open_store  # noqa: E402
+from worker import Worker, WorkerConfig  # noqa: E402
 
 DIM = 10
 STAGGER_S = 0.5
@@ -113,10 +125,69 @@ def _worker_process(
     queue.put(out)
 
 
+class _Trial:
+    __slots__ = ("fitness", "metrics")
+
+    def __init__(self, fitness: float) -> None:
+        self.fitness = fitness
+        self.metrics: dict[str, Any] = {}
+
+
+class TimedClient(ApiClient):
+    """The real client, recording when claims answer with jobs and which results landed."""
+
+    def __init__(self, url: str, record: dict[str, Any]) -> None:
+        super().__init__(url, retry=Retry(attempts=8, base_s=0.05, max_s=1.0))
+        self.record = record
+
+    def claim_jobs(self, *args: Any, **kwargs: Any) -> dict[str, Any]:
+        t0 = time.perf_counter()
+        answer = super().claim_jobs(*args, **kwargs)
+        if answer["jobs"]:
+            self.record["latencies"].append(time.perf_counter() - t0)
+            self.record["first"] = min(self.record["first"], time.monotonic())
+        return answer
+
+    def post_results(self, worker_id: str, results: Any) -> list[dict[str, Any]]:
+        outcomes = super().post_results(worker_id, results)
+        self.record["done"] += [o["job_id"] for o in outcomes if o["accepted"]]
+        self.record["last"] = time.monotonic()
+        return outcomes
+
+
+def _real_worker_thread(url: str, name: str, work_s: float, out: list[Any]) -> None:
+    record: dict[str, Any] = {"latencies": [], "done": [], "first": math.inf, "last": 0.0}
+
+    def evaluate(problem: Any, params: Any, seed: int) -> _Trial:
+        if work_s:
+            time.sleep(work_s)  # stands for simulating the trial
+        return _Trial(-sum(x * x for x in params))
+
+    time.sleep(random.Random(name).uniform(0, STAGGER_S))
+    config = WorkerConfig(wait_s=2.0, idle_exit_s=1.5, status_interval_s=1e9, final_flush_s=10.0)
+    Worker(lambda: TimedClient(url, record), name, config, evaluate=evaluate, host="bench").work()
+    out.append((record["latencies"], record["done"], record["first"], record["last"]))
+
+
+def _real_worker_process(url: str, proc_index: int, threads: int, work_s: float, start: Any, queue: Any) -> None:
+    out: list[Any] = []
+    start.wait()
+    pool = [
+        threading.Thread(target=_real_worker_thread, args=(url, f"bench-{proc_index}-{i}", work_s, out))
+        for i in range(threads)
+    ]
+    for t in pool:
+        t.start()
+    for t in pool:
+        t.join()
+    queue.put(out)
+
+
 def load_round(
-    url: str, n_workers: int, jobs: int, batch: int, procs: int, batched: bool, work_s: float = 0.0
+    url: str, n_workers: int, jobs: int, batch: int, procs: int, batched: bool, work_s: float = 0.0,
+    real: bool = False,
 ) -> dict[str, Any]:
-    """Post ``jobs`` trials, run ``n_workers`` fake workers until all are done."""
+    """Post ``jobs`` trials, run ``n_workers`` fake (or real) workers until all are done."""
     api = f"{url}/api/v1"
     run = requests.post(f"{api}/runs", json={"problem": PROBLEM, "trials": 1, "name": f"load-{n_workers}"}, timeout=30).json()
     params = [[((i * 7 + d) % 19) / 10 - 0.9 for d in range(DIM)] for i in range(jobs)]
@@ -127,14 +198,17 @@ def load_round(
     per = [n_workers // procs + (1 if i < n_workers % procs else 0) for i in range(procs)]
     ctx = mp.get_context("fork")
     start_evt, queue = ctx.Event(), ctx.Queue()
-    children = [ctx.Process(target=_worker_process, args=(url, i, per[i], batch, batched, work_s, start_evt, queue)) for i in range(procs)]
+    if real:
+        children = [ctx.Process(target=_real_worker_process, args=(url, i, per[i], work_s, start_evt, queue)) for i in range(procs)]
+    else:
+        children = [ctx.Process(target=_worker_process, args=(url, i, per[i], batch, batched, work_s, start_evt, queue)) for i in range(procs)]
     for child in children:
         child.start()
     start_evt.set()
     parts = [queue.get(timeout=600) for _ in children]
     for child in children:
         child.join(timeout=60)
-    threads = [item for part in parts for item in part]
+    threads = [item for part in parts for item in part if item[1]]  # workers that got jobs
     latencies = [lat for lats, _, _, _ in threads for lat in lats]
     done = [job for _, ids, _, _ in threads for job in ids]
     # from the first claim to the last result: the empty claims at the end are not work
@@ -181,18 +255,22 @@ def history_latency(url: str, store_url: str, n: int, generations: int) -> dict[
             "top20_ms": 1000 * top_s}  # fmt: skip
 
 
-def bench_store(label: str, store_url: str, args: argparse.Namespace) -> None:
+def bench_store(label: str, store_url: str, args: argparse.Namespace, server_procs: int) -> None:
     extra = ["--log-level", "warning"]
-    with server_process(store_url, workers=args.server_workers, threads=args.threads, extra_args=extra) as url:
-        print(f"\n== {label}: gunicorn {args.server_workers} process(es) x {args.threads} threads, "
-              f"{args.jobs} jobs per round, claims of up to {args.batch}, {args.work_ms:g} ms of work per trial ==")  # fmt: skip
-        print(f"{'results':>8} {'workers':>8} {'trials':>7} {'trials/s':>9} {'claim p50':>10} {'claim p99':>10} "
-              f"{'claims':>7}  once")  # fmt: skip
-        for mode in args.results:
+    with server_process(store_url, workers=server_procs, threads=args.threads, extra_args=extra) as url:
+        print(f"\n== {label}: gunicorn {server_procs} process(es) x {args.threads} threads, "
+              f"{args.jobs} jobs per round, {args.work_ms:g} ms of work per trial ==")  # fmt: skip
+        print(f"{'client':>9} {'results':>8} {'workers':>8} {'trials':>7} {'trials/s':>9} {'claim p50':>10} "
+              f"{'claim p99':>10} {'claims':>7}  once")  # fmt: skip
+        rounds = [(c, m) for c in args.clients for m in (["batch"] if c == "real" else args.results)]
+        for client, mode in rounds:
             for n in args.workers:
-                r = load_round(url, n, args.jobs, args.batch, args.client_procs, mode == "batch", args.work_ms / 1000)
-                print(f"{mode:>8} {r['workers']:>8} {r['trials']:>7} {r['trials_per_s']:>9.0f} {r['claim_p50_ms']:>8.1f}ms "
-                      f"{r['claim_p99_ms']:>8.1f}ms {r['claims']:>7}  {'yes' if r['exactly_once'] else 'NO'}")  # fmt: skip
+                r = load_round(url, n, args.jobs, args.batch, args.client_procs, mode == "batch", args.work_ms / 1000,
+                               real=client == "real")  # fmt: skip
+                what = "worker" if client == "real" else f"synth/{args.batch}"
+                print(f"{what:>9} {mode:>8} {r['workers']:>8} {r['trials']:>7} {r['trials_per_s']:>9.0f} "
+                      f"{r['claim_p50_ms']:>8.1f}ms {r['claim_p99_ms']:>8.1f}ms {r['claims']:>7}  "
+                      f"{'yes' if r['exactly_once'] else 'NO'}")  # fmt: skip
                 sys.stdout.flush()
         if args.history:
             h = history_latency(url, store_url, args.history, args.generations)
@@ -210,18 +288,22 @@ def main() -> None:
                         help="post results one per request (the contract's /result) or per claim (/jobs/results)")
     parser.add_argument("--work-ms", type=float, default=0.0,
                         help="sleep per trial, standing for the simulation (0: saturate the server)")
-    parser.add_argument("--server-workers", type=int, default=2, help="gunicorn processes")
+    parser.add_argument("--server-procs", type=int, nargs="+", default=[2],
+                        help="gunicorn processes (several: one server, on a fresh SQLite file, each)")
+    parser.add_argument("--clients", nargs="+", choices=["synthetic", "real"], default=["synthetic", "real"],
+                        help="the lean synthetic client, or the real worker loop (worker.Worker)")
     parser.add_argument("--threads", type=int, default=128, help="threads per gunicorn process")
     parser.add_argument("--client-procs", type=int, default=4, help="processes the fake workers are spread over")
     parser.add_argument("--history", type=int, default=100_000, help="evaluations of the history run (0: skip)")
     parser.add_argument("--generations", type=int, default=1000)
     args = parser.parse_args()
-    with tempfile.TemporaryDirectory(prefix="modgait-bench-") as tmp:
-        bench_store("SQLite", f"sqlite:///{tmp}/bench.db", args)
+    for procs in args.server_procs:
+        with tempfile.TemporaryDirectory(prefix="modgait-bench-") as tmp:
+            bench_store("SQLite", f"sqlite:///{tmp}/bench.db", args, procs)
     mongo = os.environ.get("MODGAIT_TEST_MONGO_URI")
     if mongo:
         db = f"modgait_bench_{os.getpid()}"
-        bench_store("MongoDB", f"{mongo.rstrip('/')}/{db}", args)
+        bench_store("MongoDB", f"{mongo.rstrip('/')}/{db}", args, args.server_procs[0])
         import pymongo
 
         pymongo.MongoClient(mongo).drop_database(db)

@@ -110,6 +110,7 @@ class RunDriver:
         self.wait_s = wait_s
         self.patience_s = patience_s
         self._rng = random.Random()
+        self._history: dict[int, dict[str, Any]] | None = None  # the server's /history rows
 
     # -- server calls that survive the server going away ------------------------------
 
@@ -184,7 +185,6 @@ class RunDriver:
             )
         current_generation = int(run.get("generation") or 0)
 
-        best_so_far: float | None = None
         generation = 0
         while True:
             if max_evals is not None and result.evaluations >= max_evals:
@@ -248,12 +248,7 @@ class RunDriver:
             result.evaluations += len(ids)
             if len(batch) == len(vectors):
                 optimiser.tell(vectors, fitnesses)
-            report = self._report(
-                generation, ids, fitnesses, evaluations, result, max_evals, replayed
-            )
-            if report.best is not None and (best_so_far is None or report.best > best_so_far):
-                best_so_far = report.best
-            report.best_so_far = best_so_far
+            report = self._report(generation, ids, evaluations, result, max_evals, replayed)
             result.history.append(report)
             if self.on_generation is not None:
                 self.on_generation(report)
@@ -354,13 +349,18 @@ class RunDriver:
         self,
         generation: int,
         ids: list[str],
-        fitnesses: list[float],
         evaluations: dict[str, dict[str, Any]],
         result: DriveResult,
         max_evals: int | None,
         replayed: bool,
     ) -> GenerationReport:
-        finite = [f for f in fitnesses if math.isfinite(f)]
+        """The generation's figures as the server serves them (``/history``: computed by the
+        database, the same numbers the dashboard and ``modgait runs show`` print), fetched
+        once for all replayed generations and once after each evaluated one."""
+        if self._history is None or not replayed:
+            rows = self._call("read history", lambda: self.client.history(self.run_id))
+            self._history = {int(row["generation"]): row for row in rows}
+        row = self._history.get(generation) or {}
         return GenerationReport(
             run_id=self.run_id,
             generation=generation,
@@ -368,9 +368,9 @@ class RunDriver:
             max_evaluations=max_evals,
             size=len(ids),
             failed=sum(1 for i in ids if evaluations[i]["status"] == "failed"),
-            best=max(finite) if finite else None,
-            mean=sum(finite) / len(finite) if finite else None,
-            best_so_far=None,
+            best=row.get("best"),
+            mean=row.get("mean"),
+            best_so_far=row.get("best_so_far"),
             replayed=replayed,
         )
 
