@@ -10,7 +10,7 @@ p50/p99 claim latency for each N, checks every job was done exactly once, then t
     python bench/server_load.py                 # N = 1, 8, 64; 2000 jobs each; batch 16
     python bench/server_load.py --jobs 500 --workers 1 8 --batch 1 --results single
     python bench/server_load.py --clients real --workers 64 --work-ms 50 --history 0
-    python bench/server_load.py --clients real --workers 8 --server-procs 1 2 4 --history 0
+    python bench/server_load.py --clients real --workers 8 --server-workers 1 2 4 --history 0
 
 Results are posted both ways: one request per trial (``/jobs/{id}/result``, the contract's
 endpoint) and one request per claimed batch (``/jobs/results``, the server's extension).
@@ -19,7 +19,7 @@ endpoint) and one request per claimed batch (``/jobs/results``, the server's ext
 outbox, batched results, heartbeat thread and ``ApiClient`` over ``requests``) with a
 zero-cost evaluator (or ``--work-ms`` of sleep per trial); its claim latency is measured
 over the claims that brought jobs (an empty claim is a long poll that waits on purpose).
-``--server-procs 1 2 4`` repeats everything for each number of gunicorn processes on one
+``--server-workers 1 2 4`` repeats everything for each number of gunicorn processes on one
 SQLite file.
 
 Fake workers are spread over a few processes (threads inside each), so the client side is
@@ -288,7 +288,7 @@ def main() -> None:
                         help="post results one per request (the contract's /result) or per claim (/jobs/results)")
     parser.add_argument("--work-ms", type=float, default=0.0,
                         help="sleep per trial, standing for the simulation (0: saturate the server)")
-    parser.add_argument("--server-procs", type=int, nargs="+", default=[2],
+    parser.add_argument("--server-workers", type=int, nargs="+", default=[2],
                         help="gunicorn processes (several: one server, on a fresh SQLite file, each)")
     parser.add_argument("--clients", nargs="+", choices=["synthetic", "real"], default=["synthetic", "real"],
                         help="the lean synthetic client, or the real worker loop (worker.Worker)")
@@ -297,13 +297,13 @@ def main() -> None:
     parser.add_argument("--history", type=int, default=100_000, help="evaluations of the history run (0: skip)")
     parser.add_argument("--generations", type=int, default=1000)
     args = parser.parse_args()
-    for procs in args.server_procs:
+    for procs in args.server_workers:
         with tempfile.TemporaryDirectory(prefix="modgait-bench-") as tmp:
             bench_store("SQLite", f"sqlite:///{tmp}/bench.db", args, procs)
     mongo = os.environ.get("MODGAIT_TEST_MONGO_URI")
     if mongo:
         db = f"modgait_bench_{os.getpid()}"
-        bench_store("MongoDB", f"{mongo.rstrip('/')}/{db}", args, args.server_procs[0])
+        bench_store("MongoDB", f"{mongo.rstrip('/')}/{db}", args, args.server_workers[0])
         import pymongo
 
         pymongo.MongoClient(mongo).drop_database(db)
