@@ -19,11 +19,17 @@ from pydantic import (
     PrivateAttr,
     TypeAdapter,
     ValidationError,
+    WithJsonSchema,
+    field_serializer,
+    field_validator,
     model_validator,
 )
 
-from sim.controllers.spec import CONTROLLER_NAMES, ControllerSpec, CPGSpec, FourierSpec, LSMSpec
+from sim.controllers import registry as controller_registry
+from sim.controllers.spec import CONTROLLER_NAMES, CPGSpec, FourierSpec, LSMSpec
 from sim.defaults import DEFAULTS, PERTURBATION
+from sim.objectives import DEFAULT_OBJECTIVE
+from sim.plugins import PluginError, objectives
 from sim.robot.layout import RobotError, RobotLayout, build_layout
 from sim.robot.presets import PRESET_NAMES, RobotSpec
 from sim.robot.spec import ModuleSpec
@@ -42,6 +48,7 @@ __all__ = [
     "LSMSpec",
     "LocomotionProblem",
     "ModuleSpec",
+    "ObjectiveSpec",
     "PerturbationSpec",
     "Problem",
     "ProblemError",
@@ -111,20 +118,85 @@ class SimSettings(_Strict):
         return self
 
 
+_CONTROLLER_SCHEMA = {
+    "type": "object",
+    "required": ["type"],
+    "properties": {"type": {"type": "string", "description": "an installed controller plugin: fourier, cpg, lsm, ..."}},
+    "additionalProperties": True,
+    "description": "{\"type\": NAME, ...options}: the options are validated by the controller plugin's spec",
+}
+
+
+class ObjectiveSpec(_Strict):
+    """Which objective scores a trial (``sim.objectives``), with its options."""
+
+    name: str = Field(DEFAULT_OBJECTIVE, description="an installed objective plugin: distance, directed, distance-per-joule, ...")
+    options: dict[str, Any] = Field(default_factory=dict, description="validated by the objective plugin's options model")
+    _validated: Any = PrivateAttr(default=None)
+
+    @model_validator(mode="after")
+    def _check(self) -> ObjectiveSpec:
+        try:
+            self._validated = objectives.validate_options(self.name, self.options)
+        except PluginError:
+            raise  # a ValueError: pydantic reports it at "objective", parse_problem refines it
+        if isinstance(self._validated, BaseModel):  # normalised: every default filled in
+            object.__setattr__(self, "options", self._validated.model_dump(mode="json"))
+        return self
+
+    @property
+    def validated_options(self) -> Any:
+        """The options as the plugin's options model (or the dict, for a plugin without one)."""
+        return self._validated
+
+
 class LocomotionProblem(_Strict):
     kind: Literal["locomotion"]
     robot: RobotSpec
-    controller: ControllerSpec
+    # a controller plugin's spec (``sim.controllers.registry``); JSON {"type": NAME, ...}
+    controller: Annotated[Any, WithJsonSchema(_CONTROLLER_SCHEMA)]
+    objective: ObjectiveSpec = Field(default_factory=ObjectiveSpec)
     sim: SimSettings = Field(default_factory=SimSettings)
     _layout: RobotLayout = PrivateAttr()
+    _controller_name: str = PrivateAttr()
 
-    @model_validator(mode="after")
-    def _place(self) -> LocomotionProblem:
+    @field_validator("controller", mode="before")
+    @classmethod
+    def _controller(cls, value: Any) -> Any:
+        if isinstance(value, BaseModel):  # an already validated spec
+            return value
+        _, spec = controller_registry.parse_spec(value)
+        return spec
+
+    @model_validator(mode="wrap")
+    @classmethod
+    def _controller_plugin(cls, data: Any, handler: Any) -> LocomotionProblem:
+        """Places the robot (an impossible one is refused here, not by the first worker)
+        and checks the controller's dimension for it."""
+        raw = data.get("controller") if isinstance(data, dict) else None
+        problem = handler(data)
+        name = raw.get("type") if isinstance(raw, dict) else getattr(problem.controller, "type", None)
+        if not isinstance(name, str):
+            raise ValueError("controller: give the controller plugin's name as 'type'")
+        problem._controller_name = name
         try:
-            self._layout = build_layout(self.robot.body())
+            problem._layout = build_layout(problem.robot.body())
         except RobotError as exc:
             raise ValueError(f"robot: {exc}") from None
-        return self
+        try:
+            controller_registry.dimension(problem.controller, problem._layout)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"controller: {exc}") from None
+        return problem
+
+    @field_serializer("controller")
+    def _dump_controller(self, spec: Any) -> dict[str, Any]:
+        return controller_registry.dump_spec(self._controller_name, spec)
+
+    @property
+    def controller_name(self) -> str:
+        """The controller plugin's name (the JSON's ``controller.type``)."""
+        return self._controller_name
 
     @property
     def layout(self) -> RobotLayout:
@@ -132,7 +204,7 @@ class LocomotionProblem(_Strict):
 
     @property
     def dimension(self) -> int:
-        return self.controller.dimension(self._layout.n_dofs)
+        return controller_registry.dimension(self.controller, self._layout)
 
 
 class BenchmarkProblem(_Strict):
@@ -159,10 +231,20 @@ def parse_problem(data: Any) -> LocomotionProblem | BenchmarkProblem:
         # 32.0 is the integer 32, as in JSON Schema, so the document's types are exact
         return _ADAPTER.validate_python(integral_floats(data), strict=True)
     except ValidationError as exc:
-        details = [
-            {"loc": _clean_loc(err["loc"]), "msg": err["msg"].removeprefix("Value error, ")}
-            for err in exc.errors(include_url=False, include_input=False, include_context=False)
-        ]
+        details = []
+        for err in exc.errors(include_url=False, include_input=False):
+            loc = _clean_loc(err["loc"])
+            cause = (err.get("ctx") or {}).get("error")
+            if isinstance(cause, PluginError) and cause.details:
+                # a plugin's options model names the option: keep it in the location
+                # (objective options live under "objective.options")
+                where = f"{loc}.options" if loc == "objective" else loc
+                details.extend(
+                    {"loc": f"{where}.{d['loc']}" if d["loc"] != "options" else where, "msg": d["msg"]}
+                    for d in cause.details
+                )
+                continue
+            details.append({"loc": loc, "msg": err["msg"].removeprefix("Value error, ")})
         for d in details:  # model-level robot checks carry their field in the message
             if not d["loc"] and d["msg"].startswith("robot: "):
                 d["loc"], d["msg"] = "robot", d["msg"][len("robot: ") :]

@@ -182,7 +182,7 @@ def _film(
         raise ValueError("fps must be between 1 and 60")
     distance_m, yaw_deg, pitch_deg = camera
     wall0 = time.perf_counter()
-    controller = make_controller(prob.controller, params, prob.layout)
+    controller = make_controller(prob.controller, params, prob.layout, prob.controller_name)
     plan = draw_plan(prob, seed)
     focus: list[float] = []
 
@@ -195,7 +195,7 @@ def _film(
         on_frame(camera_frame((focus[0], focus[1], pos[2]), width, height, distance_m, yaw_deg, pitch_deg))
 
     out = run_episode(plan, controller, frame_hook=hook, frame_interval_s=1.0 / fps)
-    return result_from_outcome(out, plan, time.perf_counter() - wall0, seed)
+    return result_from_outcome(out, plan, time.perf_counter() - wall0, seed, prob.objective)
 
 
 def _locomotion(problem: ProblemLike, duration_s: float | None) -> LocomotionProblem:

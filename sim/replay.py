@@ -85,7 +85,7 @@ def replay_gui(
     closed = False
     try:
         engine.hide_gui_panels()
-        controller = make_controller(prob.controller, params, prob.layout)
+        controller = make_controller(prob.controller, params, prob.layout, prob.controller_name)
         plan = draw_plan(prob, seed)
         wall0 = time.perf_counter()
         start: list[float] = []
@@ -110,7 +110,7 @@ def replay_gui(
             if not engine.is_connected():
                 return {"fitness": None, "metrics": {}, "sim_time_s": None, "closed_by_user": True}
             raise
-        result = result_from_outcome(out, plan, time.perf_counter() - wall0, seed)
+        result = result_from_outcome(out, plan, time.perf_counter() - wall0, seed, prob.objective)
         while hold is not None and engine.is_connected() and hold():
             time.sleep(0.1)
         closed = not engine.is_connected()

@@ -2,8 +2,9 @@
 
 Locomotion: the world is rebuilt from scratch, the robot is spawned just above the
 ground with perturbations drawn from ``seed``, settles while holding the controller's
-initial posture, then runs ``sim.duration_s``. Fitness is the planar distance of the core
-from its settled position. Unphysical behaviour (NaN, a joint faster than
+initial posture, then runs ``sim.duration_s``. Fitness is the problem's objective
+(``sim.objectives``) of what the trial recorded; the default, ``distance``, is the planar
+distance of the core from its settled position. Unphysical behaviour (NaN, a joint faster than
 ``DEFAULTS.max_joint_speed_rad_s``, a core faster than ``max_core_speed_m_s`` or higher
 than ``max_core_height_m``) stops the trial with ``DEFAULTS.penalty_fitness`` and
 ``metrics["unphysical"]`` naming the reason; it never raises.
@@ -31,7 +32,8 @@ from sim import benchmarks
 from sim.controllers import check_params, make_controller
 from sim.defaults import DEFAULTS
 from sim.episode_values import EpisodeOutcome, EpisodePlan
-from sim.problem import BenchmarkProblem, LocomotionProblem, parse_problem
+from sim.objectives import TrialRecord, fitness_of
+from sim.problem import BenchmarkProblem, LocomotionProblem, ObjectiveSpec, parse_problem
 
 log = logging.getLogger(__name__)
 
@@ -95,27 +97,79 @@ def _locomotion(
     from sim.physics import PhysicsError, run_episode  # pybullet only when simulating
 
     wall0 = time.perf_counter()
-    controller = make_controller(prob.controller, params, prob.layout)  # validates params
+    # validates params
+    controller = make_controller(prob.controller, params, prob.layout, prob.controller_name)
     plan = draw_plan(prob, seed)
     try:
         out = run_episode(plan, controller)
     except PhysicsError as exc:  # never kill a worker over one trial: penalise and flag it
         log.error("trial seed=%s: pybullet failed: %s", seed, exc)
         out = EpisodeOutcome(unphysical=f"physics_error: {exc}"[:200])
-    return result_from_outcome(out, plan, time.perf_counter() - wall0, seed)
+    return result_from_outcome(out, plan, time.perf_counter() - wall0, seed, prob.objective)
+
+
+def _module_mass_kg(kind: str) -> float:
+    """Nominal mass of one module (the masses ``sim.physics.body`` gives its links)."""
+    if kind == "core":
+        return DEFAULTS.core_mass_kg
+    if kind == "block":
+        return DEFAULTS.block_mass_kg
+    half = DEFAULTS.hinge_half_mass_kg if kind == "hinge" else DEFAULTS.vertebra_half_mass_kg
+    return 2.0 * half
+
+
+def trial_record(out: EpisodeOutcome, plan: EpisodePlan) -> TrialRecord:
+    """What an objective sees of a trial (``sim.objectives.TrialRecord``)."""
+    dx = out.end_xyz[0] - out.start_xy[0]
+    dy = out.end_xyz[1] - out.start_xy[1]
+    layout = plan.layout
+    mass = sum(
+        _module_mass_kg(m.type) * float(f)
+        for m, f in zip(layout.modules, plan.module_mass_factors, strict=True)
+    )
+    return TrialRecord(
+        displacement=(dx, dy),
+        distance=math.hypot(dx, dy),
+        path=tuple(tuple(p) for p in out.path),
+        heading_rad=out.end_yaw,
+        initial_heading_rad=plan.heading_rad,
+        energy_j=out.energy_j,
+        max_joint_speed_rad_s=out.max_joint_speed,
+        flipped=bool(out.flipped),
+        final_height_m=out.final_height_m,
+        settled=bool(out.settled),
+        sim_time_s=out.sim_time_s,
+        duration_s=plan.settings.duration_s,
+        mass_kg=mass,
+        gravity_m_s2=plan.settings.gravity_m_s2,
+        n_dofs=layout.n_dofs,
+        outcome=out,
+    )
 
 
 def result_from_outcome(
-    out: EpisodeOutcome, plan: EpisodePlan, wall_s: float, seed: int
+    out: EpisodeOutcome,
+    plan: EpisodePlan,
+    wall_s: float,
+    seed: int,
+    objective: ObjectiveSpec | None = None,
 ) -> TrialResult:
-    dx = out.end_xyz[0] - out.start_xy[0]
-    dy = out.end_xyz[1] - out.start_xy[1]
-    distance = math.hypot(dx, dy)
+    objective = objective or ObjectiveSpec()
+    record = trial_record(out, plan)
+    (dx, dy), distance = record.displacement, record.distance
     finite = all(
         math.isfinite(v) for v in (distance, out.energy_j, out.max_joint_speed, out.end_yaw)
     )
     unphysical = out.unphysical or (None if finite else "nan")
-    fitness = DEFAULTS.penalty_fitness if unphysical else distance
+    invalid = None
+    if unphysical:
+        fitness = DEFAULTS.penalty_fitness
+    else:
+        fitness = fitness_of(objective.name, objective.validated_options, record)
+        if not math.isfinite(fitness):  # a plugin's bad value must not reach the optimiser
+            invalid = f"objective {objective.name!r} gave {fitness!r}"
+            log.warning("trial seed=%s: %s: penalised", seed, invalid)
+            fitness = DEFAULTS.penalty_fitness
     if unphysical:
         log.warning(
             "trial seed=%s unphysical=%s at t=%.2fs: penalised", seed, unphysical, out.sim_time_s
@@ -142,7 +196,10 @@ def result_from_outcome(
         "unphysical": unphysical,
         "friction": num(plan.friction),
         "path": [p for p in out.path if all(math.isfinite(v) for v in p)][: DEFAULTS.path_points],
+        "objective": objective.name,
     }
+    if invalid:
+        metrics["objective_invalid"] = invalid
     return TrialResult(float(fitness), metrics)
 
 

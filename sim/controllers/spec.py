@@ -1,6 +1,6 @@
 """Controller specifications: the ``controller`` part of a problem (no physics, no state).
 
-Each spec knows its parameter count for a robot (``dimension(n_dofs)``); the stateful
+Each spec knows its parameter count for a robot (``dimension(layout)``); the stateful
 controllers live in ``sim.controllers.fourier`` / ``cpg`` / ``lsm`` and are created by
 ``sim.controllers.make_controller``. Parameters are always in [-1, 1]; the mapping to
 physical values is documented on each model and in docs/sim.md.
@@ -8,15 +8,24 @@ physical values is documented on each model and in docs/sim.md.
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+
+def _n_dofs(layout: Any) -> int:
+    """A layout's DoF count (an int is taken as the count itself)."""
+    return layout if isinstance(layout, int) else int(layout.n_dofs)
 
 
 class _ControllerBase(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    def dimension(self, n_dofs: int) -> int:  # pragma: no cover - overridden
+    def dimension(self, layout: Any) -> int:
+        """Parameter count for a robot layout (or a DoF count)."""
+        return self._dimension(_n_dofs(layout))
+
+    def _dimension(self, n_dofs: int) -> int:  # pragma: no cover - overridden
         raise NotImplementedError
 
 
@@ -31,7 +40,7 @@ class FourierSpec(_ControllerBase):
     harmonics: int = Field(2, ge=1, le=8, description="harmonics H per joint")
     frequency_hz: float = Field(1.0, gt=0.0, le=5.0, description="base frequency f")
 
-    def dimension(self, n_dofs: int) -> int:
+    def _dimension(self, n_dofs: int) -> int:
         return n_dofs * (1 + 2 * self.harmonics)
 
 
@@ -67,7 +76,7 @@ class CPGSpec(_ControllerBase):
             raise ValueError("freq_min_hz must be smaller than freq_max_hz")
         return self
 
-    def dimension(self, n_dofs: int) -> int:
+    def _dimension(self, n_dofs: int) -> int:
         return 1 + n_dofs + n_dofs + (n_dofs - 1)
 
 
@@ -89,9 +98,10 @@ class LSMSpec(_ControllerBase):
     reservoir_seed: int = Field(0, ge=0, le=2**31 - 1)
     weight_scale: float = Field(2.0, gt=0.0, le=20.0, description="|W_o| for a parameter of 1")
 
-    def dimension(self, n_dofs: int) -> int:
+    def _dimension(self, n_dofs: int) -> int:
         return n_dofs * self.neurons
 
 
 ControllerSpec = Annotated[FourierSpec | CPGSpec | LSMSpec, Field(discriminator="type")]
+# modgait's own controllers; every installed one: ``sim.controllers.registry.controller_names()``
 CONTROLLER_NAMES: tuple[str, ...] = ("fourier", "cpg", "lsm")
