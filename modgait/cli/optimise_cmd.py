@@ -3,7 +3,6 @@ run whose task manager stopped)."""
 
 from __future__ import annotations
 
-import json
 import logging
 import sys
 from pathlib import Path
@@ -12,7 +11,12 @@ from typing import Any
 import click
 
 from modgait.cli.client_options import api_errors, fmt_fitness, make_client, server_options
-from modgait.cli.problem_options import problem_from_options, problem_options, split_problem_options
+from modgait.cli.problem_options import (
+    key_values,
+    problem_from_options,
+    problem_options,
+    split_problem_options,
+)
 from protocol.wire import DEFAULT_ALGORITHM
 from sim.plugins import optimisers
 
@@ -22,19 +26,8 @@ AGGREGATES = ("min", "mean", "median", "max")
 
 
 def parse_key_values(pairs: tuple[str, ...]) -> dict[str, Any]:
-    """``key=value`` pairs; values are read as JSON when they parse (numbers, true, lists),
-    as plain strings otherwise."""
-    options: dict[str, Any] = {}
-    for pair in pairs:
-        key, sep, raw = pair.partition("=")
-        key = key.strip()
-        if not sep or not key:
-            raise click.BadParameter(f"expected key=value, got {pair!r}", param_hint="--option")
-        try:
-            options[key] = json.loads(raw)
-        except json.JSONDecodeError:
-            options[key] = raw
-    return options
+    """``key=value`` pairs of ``--option`` (see ``problem_options.key_values``)."""
+    return key_values(pairs, "--option")
 
 
 def dashboard_url(server: str, run_id: str, public_url: str | None = None) -> str:

@@ -18,7 +18,10 @@ Usage (the signature is stable)::
                                robot ({"body": {...}} or {"preset": ...}); default quadruped
 --segments [segments]          snake: number of segments
 --joint [joint]                snake: hinge | vertebra
---controller [controller]      cpg | fourier | lsm (default cpg)
+--controller [controller]      an installed controller plugin: cpg | fourier | lsm | ... (default cpg)
+--controller-option [controller_options]  KEY=VALUE controller options (repeatable)
+--objective [objective]        an installed objective plugin: distance | directed | distance-per-joule | ...
+--objective-option [objective_options]    KEY=VALUE objective options (repeatable)
 --harmonics [harmonics]        fourier: harmonics per joint
 --frequency [frequency]        fourier / lsm: base frequency in Hz
 --neurons [neurons]            lsm: reservoir size
@@ -50,6 +53,7 @@ from typing import Any, TypeVar
 
 import click
 
+from sim.plugins import controllers, objectives
 from sim.robot.presets import PRESET_NAMES
 
 F = TypeVar("F", bound=Callable[..., Any])
@@ -65,7 +69,9 @@ def _freq_range(ctx: click.Context, param: click.Parameter, value: str | None) -
     except ValueError:
         raise click.BadParameter("give MIN,MAX in Hz, e.g. 1,2.5") from None
     return low, high
-CONTROLLERS = ("cpg", "fourier", "lsm")
+# every installed controller / objective plugin (entry-point metadata only)
+CONTROLLERS = tuple(controllers.names())
+OBJECTIVES = tuple(objectives.names())
 FUNCTIONS = ("sphere", "rosenbrock", "rastrigin")
 PROBLEM_OPTION_KEYS: tuple[str, ...] = (
     "problem",
@@ -73,6 +79,9 @@ PROBLEM_OPTION_KEYS: tuple[str, ...] = (
     "segments",
     "joint",
     "controller",
+    "controller_options",
+    "objective",
+    "objective_options",
     "harmonics",
     "frequency",
     "neurons",
@@ -125,7 +134,27 @@ def problem_options(func: F) -> F:
             type=click.Choice(CONTROLLERS),
             default="cpg",
             show_default=True,
-            help="Controller model.",
+            help="Controller: any installed controller plugin (`modgait plugins` lists them).",
+        ),
+        click.option(
+            "--controller-option",
+            "controller_options",
+            multiple=True,
+            metavar="KEY=VALUE",
+            help="Controller option (repeatable; values read as JSON when they parse), e.g. for a plugin's controller.",
+        ),
+        click.option(
+            "--objective",
+            type=click.Choice(OBJECTIVES),
+            default=None,
+            help="Objective that scores a trial [distance]; e.g. directed, distance-per-joule.",
+        ),
+        click.option(
+            "--objective-option",
+            "objective_options",
+            multiple=True,
+            metavar="KEY=VALUE",
+            help="Objective option (repeatable), e.g. --objective directed --objective-option heading_rad=1.57.",
         ),
         click.option(
             "--harmonics",
@@ -275,7 +304,7 @@ def _locomotion(kw: dict[str, Any]) -> dict[str, Any]:
         },
         "cpg": {"feedback_gain": "feedback_gain", "freq_range": "freq_range"},
     }
-    allowed = per_type[controller["type"]]
+    allowed = per_type.get(controller["type"], {})
     for opt in ("harmonics", "frequency", "neurons", "reservoir_seed", "feedback_gain", "freq_range"):
         if kw.get(opt) is None:
             continue
@@ -300,4 +329,27 @@ def _locomotion(kw: dict[str, Any]) -> dict[str, Any]:
             sim_opts[field] = kw[opt]
     if kw.get("no_perturbation"):
         sim_opts["perturbation"] = {"enabled": False}
-    return {"kind": "locomotion", "robot": robot, "controller": controller, "sim": sim_opts}
+    controller.update(key_values(kw.get("controller_options") or (), "--controller-option"))
+    problem = {"kind": "locomotion", "robot": robot, "controller": controller, "sim": sim_opts}
+    if kw.get("objective") or kw.get("objective_options"):
+        problem["objective"] = {
+            "name": kw.get("objective") or "distance",
+            "options": key_values(kw.get("objective_options") or (), "--objective-option"),
+        }
+    return problem
+
+
+def key_values(pairs: tuple[str, ...] | list[str], hint: str) -> dict[str, Any]:
+    """``key=value`` pairs; values are read as JSON when they parse (numbers, true, lists),
+    as plain strings otherwise."""
+    options: dict[str, Any] = {}
+    for pair in pairs:
+        key, sep, raw = pair.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise click.BadParameter(f"expected key=value, got {pair!r}", param_hint=hint)
+        try:
+            options[key] = json.loads(raw)
+        except json.JSONDecodeError:
+            options[key] = raw
+    return options

@@ -1,0 +1,114 @@
+"""The example plugin package (examples/modgait-example-plugins) through modgait's
+registries, as a lab's package would be used: discovered by entry points, validated by
+the server, run by sim and the task manager's optimiser code, replayed for resume."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+QUAD_SINE = {
+    "kind": "locomotion",
+    "robot": {"preset": "quadruped"},
+    "controller": {"type": "example-sine", "frequency_hz": 1.2},
+    "objective": {"name": "example-distance-minus-energy", "options": {"energy_weight": 0.05}},
+    "sim": {"duration_s": 1.5},
+}
+
+
+def test_discovered_through_entry_points(example_plugins) -> None:
+    from click.testing import CliRunner
+
+    from modgait.cli.plugins_cmd import plugins
+    from sim.plugins import controllers, objectives, optimisers
+
+    assert "example-hill-climber" in optimisers.names()
+    assert "example-sine" in controllers.names()
+    assert "example-distance-minus-energy" in objectives.names()
+    out = CliRunner().invoke(plugins, ["--json"])
+    rows = {(r["kind"], r["name"]): r for r in json.loads(out.output)}
+    row = rows[("controller", "example-sine")]
+    assert (row["package"], row["version"]) == ("modgait-example-plugins", "0.1.0")
+    assert rows[("optimiser", "ga")]["package"] == "modgait"
+
+
+def test_without_the_package_the_names_are_unknown() -> None:
+    from sim.plugins import controllers
+    from sim.problem import ProblemError, parse_problem
+
+    assert "example-sine" not in controllers.names()
+    with pytest.raises(ProblemError, match="unknown controller 'example-sine': installed controllers are cpg, fourier, lsm"):
+        parse_problem(QUAD_SINE)
+
+
+def test_optimiser_contract(example_plugins) -> None:
+    from taskmanager.optimisers import OptionsError, make_optimiser, replay
+
+    def sphere(x: np.ndarray) -> float:
+        return -float(np.sum((5.12 * x) ** 2))
+
+    opt = make_optimiser("example-hill-climber", 3, seed=4, options={"batch_size": 6})
+    history = []
+    first = None
+    for _ in range(40):
+        batch = opt.ask()
+        assert all(np.array_equal(a, b) for a, b in zip(batch, opt.ask(), strict=True))
+        values = [sphere(x) for x in batch]
+        history.append((batch, values))
+        opt.tell(batch, values)
+        first = first if first is not None else opt.best[1]
+    assert -opt.best[1] < 0.05 * -first  # it climbs
+    # resume: a fresh instance replayed on the stored fitnesses asks the same next batch
+    fresh = make_optimiser("example-hill-climber", 3, seed=4, options={"batch_size": 6})
+    told = iter(history)
+    assert replay(fresh, lambda batch: next(told, (None, None))[1]) == len(history)
+    assert all(np.array_equal(a, b) for a, b in zip(fresh.ask(), opt.ask(), strict=True))
+    with pytest.raises(OptionsError, match="example-hill-climber: option 'turbo': unknown option"):
+        make_optimiser("example-hill-climber", 3, seed=0, options={"turbo": 1})
+
+
+def test_controller_and_objective_contracts(example_plugins) -> None:
+    import sim
+    from sim.controllers import make_controller
+    from sim.problem import ProblemError, parse_problem
+
+    prob = parse_problem(QUAD_SINE)
+    assert prob.dimension == 12 and prob.controller_name == "example-sine"
+    normalised = prob.model_dump(mode="json")
+    assert normalised["controller"] == {"type": "example-sine", "frequency_hz": 1.2}
+    assert normalised["objective"]["options"] == {"energy_weight": 0.05, "flipped_penalty": 1.0}
+    assert parse_problem(normalised).model_dump(mode="json") == normalised
+
+    params = np.random.default_rng(0).uniform(-1, 1, 12)
+    ctrl = make_controller(prob.controller, params, prob.layout, prob.controller_name)
+    ctrl.initial_targets()
+    planned = ctrl.plan_targets(np.full(5, 0.01))
+    ctrl.initial_targets()
+    stepped = np.array([ctrl.step(0.01) for _ in range(5)])
+    np.testing.assert_allclose(planned, stepped)
+
+    a = sim.evaluate(QUAD_SINE, params, 7)
+    b = sim.evaluate(QUAD_SINE, params, 7)
+    assert a.fitness == b.fitness  # deterministic in problem, params, seed
+    m = a.metrics
+    expected = m["distance"] - 0.05 * m["energy_j"] - (1.0 if m["flipped"] else 0.0)
+    assert a.fitness == pytest.approx(expected, abs=1e-5)
+    assert m["objective"] == "example-distance-minus-energy"
+    with pytest.raises(ProblemError) as err:
+        parse_problem({**QUAD_SINE, "controller": {"type": "example-sine", "frequency_hz": 50}})
+    assert "controller.frequency_hz" in [d["loc"] for d in err.value.details]
+
+
+def test_the_server_accepts_and_validates_them(example_plugins, tmp_path) -> None:
+    from server import create_app
+
+    client = create_app({"STORE_URL": f"sqlite:///{tmp_path}/m.db"}).test_client()
+    ok = client.post("/api/v1/runs", json={"problem": QUAD_SINE, "algorithm": {"name": "example-hill-climber", "options": {"batch_size": 4}}})
+    assert ok.status_code == 201, ok.get_json()
+    run = ok.get_json()
+    assert run["dimension"] == 12
+    assert run["algorithm"]["options"] == {"batch_size": 4, "step": 0.3, "shrink": 0.85, "min_step": 1e-6}
+    bad = client.post("/api/v1/runs", json={"problem": QUAD_SINE, "algorithm": {"name": "example-hill-climber", "options": {"step": -1}}})
+    assert bad.status_code == 400 and bad.get_json()["error"]["code"] == "invalid_options"
