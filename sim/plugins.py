@@ -227,7 +227,8 @@ class Registry:
         try:
             if strict:
                 return model.model_validate(integral_floats(dict(options)), strict=True)
-            return model.model_validate(dict(options))
+            # strict, as the problem: no strings or booleans for numbers (32.0 is 32)
+            return model.model_validate(integral_floats(dict(options)), strict=True)
         except ValidationError as exc:
             details = []
             for err in exc.errors(include_url=False, include_input=False, include_context=False):

@@ -145,3 +145,10 @@ def test_unknown_optimiser_is_refused_naming_the_installed_ones(client):
     assert all(name in err["message"] for name in err["details"]["installed"])
     bad = client.post("/api/v1/runs", json={"problem": BENCH, "algorithm": {"name": "../x"}})
     assert bad.status_code == 400 and bad.get_json()["error"]["code"] == "invalid_body"
+
+
+def test_optimiser_options_are_strict_like_the_problem(client):
+    resp = client.post("/api/v1/runs", json={"problem": BENCH, "algorithm": {"name": "random", "options": {"batch_size": "4"}}})
+    assert resp.status_code == 400 and resp.get_json()["error"]["code"] == "invalid_options"
+    ok = client.post("/api/v1/runs", json={"problem": BENCH, "algorithm": {"name": "random", "options": {"batch_size": 4.0}}})
+    assert ok.status_code == 201 and ok.get_json()["algorithm"]["options"] == {"batch_size": 4}

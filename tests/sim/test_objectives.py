@@ -79,8 +79,8 @@ def test_distance_per_joule() -> None:
 
 def test_unphysical_trials_are_penalised_whatever_the_objective() -> None:
     from sim.defaults import DEFAULTS
-    from sim.objectives import ObjectivePlugin  # noqa: F401  (the contract's helper exists)
     from sim.episode_values import EpisodeOutcome
+    from sim.objectives import ObjectivePlugin  # noqa: F401  (the contract's helper exists)
     from sim.trial import result_from_outcome
 
     prob = parse_problem(quad({"name": "directed"}))
@@ -103,10 +103,9 @@ def test_record_carries_what_objectives_need() -> None:
     # the mass pybullet simulates for the nominal robot (perturbations: +-5 % per module)
     import pybullet as pb
 
+    from sim.physics import engine
     from sim.physics.body import build_robot
     from sim.physics.world import fresh_world
-
-    from sim.physics import engine
 
     fresh_world(1 / 240, 9.81, 0.9)
     body = build_robot(prob.layout, (0.0, 0.0, 1.0), (0.0, 0.0, 0.0, 1.0)).body
