@@ -221,7 +221,7 @@ def summarise(done: dict[str, dict[str, Any]], length_setting: str | None) -> di
             continue
         col = column(setting)
         walk = done[_key(setting, 20.0, WALK_INDEX)]["mean"]
-        learned = [i for i, k in enumerate(kinds) if k != "random"]
+        learned = [i for i, k in enumerate(kinds) if k != "random"]  # the last 50
         rows.append(
             {
                 "setting": setting,
@@ -255,6 +255,8 @@ def summarise(done: dict[str, dict[str, Any]], length_setting: str | None) -> di
         out["trial_length"] = {
             "setting": length_setting,
             "rho_10_vs_20": float(spearmanr(short, long_).statistic),
+            "rho_random": float(spearmanr(short[:50], long_[:50]).statistic),
+            "rho_learned": float(spearmanr(short[50:], long_[50:]).statistic),
             "speedup": cpu20 / cpu10 if cpu10 > 0 else None,
             "fitness_10": short,
             "fitness_20": long_,
@@ -279,7 +281,7 @@ def print_table(summary: dict[str, Any]) -> None:
     if tl:
         print(
             f"\ntrial length ({tl['setting']}): Spearman rho of min-of-3 fitness, 10 s vs 20 s = "
-            f"{tl['rho_10_vs_20']:.3f}"
+            f"{tl['rho_10_vs_20']:.3f} (random {tl['rho_random']:.3f}, learned {tl['rho_learned']:.3f})"
             + (f"; 10 s trials are {tl['speedup']:.2f}x faster" if tl["speedup"] else "")
         )
 

@@ -10,11 +10,11 @@ random vectors. Prints three views:
    function): stepping, world/robot setup calls, per-tick pybullet I/O, controller code,
    episode loop, trial bookkeeping (problem parsing, perturbations, metrics, path). The
    profiler inflates the Python parts, so read this view for the split among them.
-3. Contact solving inside ``stepSimulation``: the same episodes stepped with
+3. Contact solving inside ``stepSimulation``: CPU seconds of the same trials with
    ``solver_iterations`` 50, 10 and 1 (``sim.solver_iterations``, pybullet's
    numSolverIterations); the solver's share is estimated from the slope (time per
-   iteration) x 50 over the total. Contacts differ a little between the runs (the gait
-   changes slightly), so read it as an estimate.
+   iteration). The gait changes slightly with the iterations (and so the contacts), so
+   read it as an estimate.
 
 Figures are medians / sums over the repetitions; on a shared machine compare ratios.
 """
@@ -25,7 +25,6 @@ import argparse
 import cProfile
 import os
 import pstats
-import statistics
 import sys
 import time
 from collections.abc import Callable
@@ -153,6 +152,8 @@ def _group(file: str, func: str) -> str:
     norm = file.replace(os.sep, "/")
     if "/sim/controllers/" in norm:
         return "controller (CPG integration)"
+    if norm.endswith("/sim/physics/engine.py"):
+        return "engine adapter wrappers (sim/physics/engine.py)"
     if "/sim/physics/" in norm:
         return "episode loop, servo wrapper, checks (Python)"
     if "/sim/" in norm:
@@ -183,30 +184,26 @@ def profiled(prob: sim.LocomotionProblem, xs: list[list[float]], reps: int) -> N
 
 
 def solver_share(duration: float, xs: list[list[float]], reps: int) -> None:
-    """View 3: stepping time with fewer solver iterations (same episodes otherwise)."""
-    per_iter: dict[int, float] = {}
-    for iters in (50, 10, 1):
-        prob = problem(duration, solver_iterations=iters)
-        samples = []
-        for rep in range(reps):
-            inside = [0.0]
-            steps = 0
-            for i, x in enumerate(xs):
-                plan = draw_plan(prob, 1000 * rep + i)
-                ctrl = make_controller(prob.controller, x, prob.layout)
-                out = run_episode(plan, ctrl, step_fn=timed_stepper(inside))
-                steps += out.steps
-            samples.append(inside[0] / steps)
-        per_iter[iters] = statistics.median(samples)
-    slope = (per_iter[50] - per_iter[1]) / 49.0
-    print("3. stepSimulation time per step vs numSolverIterations (median over reps)")
-    for iters, v in per_iter.items():
-        print(f"   {iters:>3} iterations: {1e6 * v:8.1f} us/step")
-    share = 50 * slope / per_iter[50]
+    """View 3: CPU seconds of whole trials with fewer solver iterations, the iteration
+    counts interleaved per trial so machine load hits them alike; everything but the
+    solver is the same work, so the differences are solver time."""
+    counts = (50, 10, 1)
+    probs = {k: problem(duration, solver_iterations=k) for k in counts}
+    cpu = dict.fromkeys(counts, 0.0)
+    for rep in range(reps):
+        for i, x in enumerate(xs):
+            for k in counts:
+                c0 = time.process_time()
+                sim.evaluate(probs[k], x, 1000 * rep + i)
+                cpu[k] += time.process_time() - c0
+    n = reps * len(xs)
+    print(f"3. CPU s per trial vs solver iterations ({n} trials each, interleaved)")
+    for k in counts:
+        print(f"   {k:>3} iterations: {cpu[k] / n:.3f} s ({cpu[50] / cpu[k]:.2f}x of 50)")
     print(
-        f"   -> constraint/contact solver ~{100 * share:.0f} % of stepSimulation at 50 iterations; "
-        f"the rest ({1e6 * (per_iter[50] - 50 * slope):.1f} us/step) is collision detection, "
-        "multibody dynamics and integration"
+        f"   -> solver iterations 2-50 are ~{100 * (cpu[50] - cpu[1]) / cpu[50]:.0f} % of a trial "
+        f"at 50, ~{100 * (cpu[10] - cpu[1]) / cpu[10]:.0f} % at 10 (pybullet stops early once "
+        "the solution converges, so the cost is not linear in the count)"
     )
 
 

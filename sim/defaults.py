@@ -44,7 +44,7 @@ class PhysicalDefaults:
     # numerics
     timestep_s: float = 1.0 / 240.0
     # contact/constraint solver iterations per step (pybullet's numSolverIterations; its own
-    # default is 50): 10 ranks gaits the same at ~1.3x the speed (docs/sim.md, bench/physics_settings.py)
+    # default is 50): 10 ranks gaits the same at ~1.2x the speed (docs/sim.md, bench/physics_settings.py)
     solver_iterations: int = 10
     control_hz: float = 100.0
     duration_s: float = 20.0
