@@ -31,3 +31,27 @@ def test_episode_values_are_pure() -> None:
     tree = ast.parse((ROOT / "sim" / "episode_values.py").read_text())
     modules = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
     assert not any(m and m.startswith("sim.physics") for m in modules)
+
+
+def test_trials_use_the_engine_client_even_if_another_connected_first() -> None:
+    # before the adapter, body and episode calls went to pybullet's default client (the
+    # first one connected in the process), so a client opened earlier by someone else
+    # silently got half the trial: the walk "walked" 4 mm
+    import json
+    import subprocess
+    import sys
+
+    import sim
+    from sim.gaits import quadruped_cpg_walk
+
+    prob = {"kind": "locomotion", "robot": {"preset": "quadruped"}, "controller": {"type": "cpg"},
+            "sim": {"duration_s": 2.0}}
+    code = (
+        "import json, sys, pybullet, sim\n"
+        "pybullet.connect(pybullet.DIRECT)\n"
+        "from sim.gaits import quadruped_cpg_walk\n"
+        "print(repr(sim.evaluate(json.loads(sys.argv[1]), quadruped_cpg_walk(), 3).fitness))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code, json.dumps(prob)], capture_output=True, text=True,
+                         timeout=120, check=True)
+    assert out.stdout.strip() == repr(sim.evaluate(prob, quadruped_cpg_walk(), 3).fitness)
