@@ -277,34 +277,71 @@ def _int64(node: Any) -> None:
             _int64(value)
 
 
-def _algorithm_schema(schemas: dict[str, Any]) -> None:
-    """``AlgorithmSpec`` as this server checks it: one of the installed optimisers, each
-    with its plugin's options schema (``sim.plugins``; its ``$defs`` go to components as
-    ``Options.<name>.<def>``). A plugin that fails to load is left out, as runs naming it
-    are refused."""
-    from sim.plugins import PluginError, optimisers
+def _plugin_options(registry: Any, name: str, schemas: dict[str, Any]) -> dict[str, Any] | None:
+    """A plugin's options schema, its integers bounded to 64 bits and its ``$defs`` moved
+    to components as ``<Kind>.<name>.<def>``; None (and a warning) for a plugin that fails
+    to load, which the document leaves out, as the server refuses runs naming it."""
+    from sim.plugins import PluginError
 
-    default = wire.AlgorithmSpec.model_fields["name"].default
+    try:
+        options = registry.options_schema(name)
+    except PluginError as exc:
+        log.warning("%s %r left out of the OpenAPI document: %s", registry.kind, name, exc)
+        return None
+    _int64(options)
+    prefix = f"{registry.kind.capitalize()}.{name}."
+    options = json.loads(json.dumps(options).replace('"#/$defs/', f'"{REF.format(model=prefix)}'))
+    schemas.update({prefix + key: value for key, value in options.pop("$defs", {}).items()})
+    return options
+
+
+def _named_plugin(spec: dict[str, Any], registry: Any, default: str, schemas: dict[str, Any]) -> None:
+    """A ``{"name", "options"}`` object (the run's algorithm, the problem's objective) as
+    this server checks it: one of the installed plugins, each with its options schema."""
     branches, names = [], []
-    for name in optimisers.names():
-        try:
-            options = optimisers.options_schema(name)
-        except PluginError as exc:
-            log.warning("optimiser %r left out of the OpenAPI document: %s", name, exc)
+    for name in registry.names():
+        options = _plugin_options(registry, name, schemas)
+        if options is None:
             continue
-        _int64(options)
-        prefix = f"Options.{name}."
-        options = json.loads(json.dumps(options).replace('"#/$defs/', f'"{REF.format(model=prefix)}'))
-        schemas.update({prefix + key: value for key, value in options.pop("$defs", {}).items()})
         branch: dict[str, Any] = {"properties": {"name": {"const": name}, "options": options}}
         if name != default:  # no name means the default
             branch["required"] = ["name"]
         branches.append(branch)
         names.append(name)
-    spec = schemas["AlgorithmSpec"]
     spec["properties"]["name"] = {**spec["properties"]["name"], "type": "string", "enum": names}
     spec["properties"]["name"].pop("pattern", None)
     spec["oneOf"] = branches
+
+
+def _controller(registry: Any, schemas: dict[str, Any]) -> dict[str, Any]:
+    """A problem's ``controller``, ``{"type": NAME, **options}``: one of the installed
+    controller plugins' specs (``sim.controllers.registry``)."""
+    branches = []
+    for name in registry.names():
+        spec = _plugin_options(registry, name, schemas)
+        if spec is None:
+            continue
+        spec.setdefault("properties", {})["type"] = {"const": name, "type": "string"}
+        spec["required"] = sorted({*spec.get("required", []), "type"})
+        branches.append(spec)
+    return {"description": "one of the controller plugins installed on this server", "oneOf": branches}
+
+
+def _plugin_schemas(schemas: dict[str, Any]) -> None:
+    """The plugin-checked parts of a request as this server checks them (``sim.plugins``):
+    ``AlgorithmSpec`` is one of the installed optimisers, a problem's ``objective`` one of
+    the installed objectives and its ``controller`` one of the installed controllers, each
+    with its own options schema."""
+    from sim.plugins import controllers, objectives, optimisers
+
+    _named_plugin(schemas["AlgorithmSpec"], optimisers, wire.AlgorithmSpec.model_fields["name"].default, schemas)
+    if "ObjectiveSpec" in schemas:
+        from sim.problem import ObjectiveSpec
+
+        _named_plugin(schemas["ObjectiveSpec"], objectives, ObjectiveSpec.model_fields["name"].default, schemas)
+    locomotion = schemas.get("LocomotionProblem", {}).get("properties", {})
+    if "controller" in locomotion:
+        locomotion["controller"] = _controller(controllers, schemas)
 
 
 @lru_cache(maxsize=1)
@@ -320,7 +357,7 @@ def _document_text(version: str) -> str:
         problem = {"type": "object"}
     schemas.update(problem.pop("$defs", {}))
     schemas["Problem"] = problem
-    _algorithm_schema(schemas)
+    _plugin_schemas(schemas)
     for name in ("RunCreate",):
         schemas[name]["properties"]["problem"] = {**_ref("Problem"), "description": "what one trial evaluates"}
     doc = {

@@ -103,3 +103,15 @@ def test_documented_refusals_are_in_their_operations(client):
     ops = {op["operationId"]: op for ops in doc["paths"].values() for op in ops.values()}
     for refusal in REFUSALS:
         assert refusal.text in ops[refusal.operation]["description"]
+
+
+def test_problem_controller_and_objective_are_the_installed_plugins(client):
+    from sim.plugins import controllers, objectives
+
+    schemas = client.get("/api/v1/openapi.json").json["components"]["schemas"]
+    branches = schemas["LocomotionProblem"]["properties"]["controller"]["oneOf"]
+    assert [b["properties"]["type"]["const"] for b in branches] == controllers.names()
+    assert all("type" in b["required"] and b["additionalProperties"] is False for b in branches)
+    objective = schemas["ObjectiveSpec"]
+    assert objective["properties"]["name"]["enum"] == objectives.names()
+    assert {b["properties"]["name"]["const"] for b in objective["oneOf"]} == set(objectives.names())
