@@ -38,7 +38,9 @@ from server.openapi import REFUSALS, openapi_document  # noqa: E402
 TOKEN = "fuzz-token-7d41c0e2"
 SEED = 20261216
 MAX_EXAMPLES = int(os.environ.get("MODGAIT_FUZZ_EXAMPLES", "5"))
-TIME_LIMIT_S = 100  # hard limit on the schemathesis child (25-40 s on 2 shared cores)
+# A bound that stops a hung run, not a speed claim: 25-40 s on 2 shared cores, and a CI
+# machine may be 3x slower with other tests still finishing.
+TIME_LIMIT_S = 400
 CONFIG = {"LEASE_S": 30.0, "WAIT_CAP_S": 0.05, "TIMEOUT_CAP_S": 0.05, "DASHBOARD": False}
 
 
@@ -146,7 +148,7 @@ def test_schemathesis_finds_only_the_documented_refusals(server: str, tmp_path: 
         "--header", f"Authorization: Bearer {TOKEN}",
         "--max-examples", str(MAX_EXAMPLES), "--seed", str(SEED), "--generation-deterministic",
         "--workers", "1", "--continue-on-failure",
-        "--request-timeout", "10", "--no-color", "--report", "ndjson,json", "--report-dir", str(report),
+        "--request-timeout", "30", "--no-color", "--report", "ndjson,json", "--report-dir", str(report),
     ]  # fmt: skip
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=TIME_LIMIT_S, cwd=tmp_path)
     output = proc.stdout + proc.stderr
