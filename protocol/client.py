@@ -424,8 +424,10 @@ class ApiClient:
         wait_s: float = 20.0,
         run_id: str | None = None,
         host: str | None = None,
+        plugins: list[str] | None = None,
     ) -> dict[str, Any]:
-        """Long poll for up to `max_jobs` jobs (wait capped at 30 s).
+        """Long poll for up to `max_jobs` jobs (wait capped at 30 s); with `plugins` (the
+        "kind:name" plugins this worker can run) only jobs of runs it can run.
 
         Returns ``{"jobs": [Job], "retry_after_s": float | None}``; ``retry_after_s`` is set
         when a busy server answered early and asks the worker to wait before claiming again.
@@ -436,6 +438,8 @@ class ApiClient:
             body["run_id"] = run_id
         if host is not None:
             body["host"] = host
+        if plugins is not None:
+            body["plugins"] = list(plugins)
         # Not idempotent: a repeated claim whose first answer was lost would strand jobs
         # until their lease expires, so only refused connections are retried here.
         answer = self._json(
@@ -469,6 +473,11 @@ class ApiClient:
 
     def list_workers(self) -> list[dict[str, Any]]:
         return self._json("GET", "/workers")["workers"]
+
+    def workers_overview(self) -> dict[str, Any]:
+        """``{"workers": [...], "waiting": [...]}``: the workers, and the runs whose work
+        waits because no live worker has their plugins."""
+        return self._json("GET", "/workers")
 
     # -- artifacts --------------------------------------------------------------------
 

@@ -51,6 +51,9 @@ Aggregate = Literal["min", "mean", "max", "median"]
 # ``unknown_plugin`` naming the installed ones)
 PLUGIN_NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$"
 PluginName = Annotated[str, StringConstraints(pattern=PLUGIN_NAME_PATTERN)]
+# what a run requires of a worker and a worker advertises: "controller:cpg", "objective:distance"
+PluginRef = Annotated[str, StringConstraints(pattern=r"^(optimiser|controller|objective):[A-Za-z0-9][A-Za-z0-9._-]{0,63}$")]
+MAX_PLUGINS = 1000
 AlgorithmName = PluginName
 EvalSort = Literal["index", "fitness", "-fitness"]
 ExportFormat = Literal["csv", "jsonl"]
@@ -249,6 +252,10 @@ class Run(_Out):
     generation: int
     counts: RunCounts
     best: BestRef | None
+    requires: list[str] = Field(default_factory=list, description='"kind:name" plugins a worker needs to run this run\'s trials')
+    environment: dict[str, Any] | None = Field(
+        default=None, description="versions of modgait, pybullet and each plugin's package on the server when the run was created"
+    )
     created_at: str
     updated_at: str
 
@@ -357,6 +364,11 @@ class ClaimRequest(_Body):
     )
     run_id: Id | None = None
     host: Annotated[str, StringConstraints(pattern=r"^[A-Za-z0-9._:-]{1,128}$")] | None = None
+    plugins: Annotated[list[PluginRef], Field(max_length=MAX_PLUGINS)] | None = Field(
+        default=None,
+        description='"kind:name" plugins this worker can run (controllers, objectives); it is handed '
+        "only jobs of runs whose requires are all among them; left out: any job",
+    )
 
 
 class Job(_Out):
@@ -459,10 +471,22 @@ class Worker(_Out):
     alive: bool
     current_job: str | None
     running_jobs: int
+    plugins: list[str] | None = Field(default=None, description='"kind:name" plugins it advertised at its last claim')
+
+
+class WaitingRun(_Out):
+    run_id: str
+    name: str
+    pending: int = Field(description="evaluations waiting")
+    requires: list[str]
+    missing: list[str] = Field(description="required plugins that no live worker advertises")
 
 
 class WorkerList(_Out):
     workers: list[Worker]
+    waiting: list[WaitingRun] = Field(
+        default_factory=list, description="open runs with waiting work that no live worker can run, and why"
+    )
 
 
 # ---------------------------------------------------------------- artifacts

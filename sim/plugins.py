@@ -277,6 +277,21 @@ REGISTRIES: dict[str, Registry] = {
 }
 
 
+def runnable(kinds: tuple[str, ...] = ("controller", "objective")) -> list[str]:
+    """``"kind:name"`` of every plugin of ``kinds`` that loads here: what a worker can run
+    (it advertises them when it claims; a broken plugin is not advertised)."""
+    out = []
+    for kind in kinds:
+        registry = REGISTRIES[kind]
+        for name in registry.names():
+            try:
+                registry.load(name)
+            except PluginError:
+                continue
+            out.append(f"{kind}:{name}")
+    return out
+
+
 def installed() -> dict[str, list[str]]:
     """Every installed plugin name by kind (what a worker advertises, what errors list)."""
     return {kind + "s": reg.names() for kind, reg in REGISTRIES.items()}

@@ -28,6 +28,7 @@ from typing import Any, Protocol
 
 from protocol.client import ApiClient, ApiError, Retry, ServerUnavailable
 from protocol.wire import MAX_ERROR_CHARS  # the server refuses longer error texts
+from sim.plugins import runnable as runnable_plugins
 from worker.heartbeat import Heartbeater
 from worker.outbox import Outbox
 from worker.shutdown import ColdShutdown, Shutdown
@@ -143,6 +144,9 @@ class Worker:
         self.shutdown = shutdown or Shutdown()
         self.should_stop = should_stop
         self.host = host or _host_name()
+        # the controllers and objectives that load here: a claim gets only jobs of runs
+        # whose plugins this host has (a mixed fleet of lab machines)
+        self.plugins = runnable_plugins()
         self.stats = WorkerStats()
         self.outbox = Outbox()
         # a run's problem never changes: parsed once per run (the last few runs kept)
@@ -233,7 +237,7 @@ class Worker:
         asked = time.monotonic()
         try:
             answer = self._client.claim_jobs(
-                self.worker_id, want, wait_s, self.config.run_id, host=self.host
+                self.worker_id, want, wait_s, self.config.run_id, host=self.host, plugins=self.plugins
             )
         except ServerUnavailable as err:
             self.shutdown.claiming = False

@@ -26,6 +26,7 @@ _COMMANDS: dict[str, tuple[str, str, str]] = {
     "robots": ("modgait.cli.sim_cmd", "robots", "List robot presets; export one as URDF."),
     "demo": ("modgait.cli.demo_cmd", "demo", "Zero-setup demo: server, workers and a run."),
     "experiment": ("modgait.cli.experiment_cmd", "experiment", "The models x methods comparison: run, export, report."),
+    "workers": ("modgait.cli.workers_cmd", "workers", "List a server's workers and why jobs are waiting."),
     "plugins": ("modgait.cli.plugins_cmd", "plugins", "List the installed optimisers, controllers and objectives."),
 }
 

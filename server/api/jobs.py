@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 from flask import current_app, jsonify
 
 from protocol.wire import MAX_WAIT_S, ClaimRequest, HeartbeatRequest, ResultRequest, ResultsRequest
@@ -18,11 +20,11 @@ def claim_jobs():
     wait = min(body.wait_s, current_app.config.get("WAIT_CAP_S", MAX_WAIT_S))
 
     def claim() -> list | None:
-        return st.claim(body.worker_id, max_jobs=body.max_jobs, run_id=body.run_id, host=body.host) or None
+        return st.claim(body.worker_id, max_jobs=body.max_jobs, run_id=body.run_id, host=body.host, plugins=body.plugins) or None
 
     def claim_if_any() -> list | None:
         # waiting claims re-check with a read first: idle workers cost no write transactions
-        return claim() if st.has_claimable(run_id=body.run_id) else None
+        return claim() if st.has_claimable(run_id=body.run_id, plugins=body.plugins) else None
 
     jobs = claim()  # always once: it also records the worker as seen
     if jobs is None and wait > 0:
@@ -72,4 +74,24 @@ def post_results():
 
 @bp.get("/workers")
 def list_workers():
-    return jsonify({"workers": store().list_workers()})
+    workers = store().list_workers()
+    return jsonify({"workers": workers, "waiting": waiting_runs(workers)})
+
+
+def waiting_runs(workers: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Running runs with waiting evaluations that no live worker can run (it lacks one of
+    the run's plugins), with the plugins no live worker advertises. A worker that did not
+    say what it can run (an older one) is taken to run anything."""
+    alive = [w for w in workers if w["alive"]]
+    runs, _ = store().list_runs(status="running", limit=1000)
+    out = []
+    for run in runs:
+        need = set(run.get("requires") or [])
+        if not need or not run["counts"]["pending"]:
+            continue
+        if any(w.get("plugins") is None or need <= set(w["plugins"]) for w in alive):
+            continue
+        have = set().union(*(w["plugins"] for w in alive)) if alive else set()
+        out.append({"run_id": run["id"], "name": run["name"], "pending": run["counts"]["pending"],
+                    "requires": sorted(need), "missing": sorted(need - have)})  # fmt: skip
+    return out

@@ -49,11 +49,28 @@ def _algorithm(name: str, options: dict[str, Any]) -> dict[str, Any]:
         raise ApiError(400, "plugin_unavailable", str(exc), {"kind": "optimiser", "name": name}) from None
 
 
+def _plugins_of(problem: Any, algorithm: str) -> tuple[list[str], dict[str, Any]]:
+    """What a worker needs to run the run's trials ("kind:name"), and the versions of
+    modgait, pybullet and each plugin's package here (read from package metadata:
+    pybullet is never imported by the server)."""
+    from sim.plugins import REGISTRIES, package_version
+
+    used = [("optimiser", algorithm)]
+    requires = []
+    if hasattr(problem, "controller_name"):  # a locomotion problem
+        used += [("controller", problem.controller_name), ("objective", problem.objective.name)]
+        requires = [f"controller:{problem.controller_name}", f"objective:{problem.objective.name}"]
+    plugins = {kind: REGISTRIES[kind].info(name).to_json() for kind, name in used}
+    environment = {"modgait": package_version("modgait"), "pybullet": package_version("pybullet"), "plugins": plugins}
+    return requires, environment
+
+
 @bp.post("/runs")
 def create_run():
     body = parse_body(RunCreate)
     problem = _parse_problem(body.problem)
     algorithm = _algorithm(body.algorithm.name, body.algorithm.options)
+    requires, environment = _plugins_of(problem, algorithm["name"])
     normalised = problem.model_dump(mode="json")
     spec = {
         "name": body.name or f"{normalised.get('kind', 'run')}-{body.algorithm.name}",
@@ -64,6 +81,8 @@ def create_run():
         "trials": body.trials,
         "aggregate": body.aggregate,
         "seed": body.seed if body.seed is not None else secrets.randbelow(MAX_SEED + 1),
+        "requires": requires,
+        "environment": environment,
     }
     run = store().create_run(spec)
     log.info("run created run=%s name=%r dimension=%d algorithm=%s", run["id"], run["name"], run["dimension"], body.algorithm.name)

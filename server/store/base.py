@@ -73,6 +73,8 @@ class Claim:
     pool: str
     now: float
     lease: float
+    # "kind:name" plugins the worker can run; None: any (workers that do not say)
+    plugins: frozenset[str] | None = None
 
 
 class Store(ABC):
@@ -224,12 +226,15 @@ class Store(ABC):
         run_id: str | None = None,
         host: str | None = None,
         pool: str = DEFAULT_POOL,
+        plugins: Iterable[str] | None = None,
     ) -> list[dict[str, Any]]:
         """Atomically lease up to ``max_jobs`` pending jobs, oldest first (of one run when
         ``run_id`` is given), reclaiming expired leases first. Records the worker as seen.
-        Returns Jobs (possibly none); never waits."""
+        With ``plugins`` (the ``"kind:name"`` plugins the worker can run), only jobs of runs
+        whose ``requires`` are all among them. Returns Jobs (possibly none); never waits."""
         now = self.clock()
-        jobs = self._claim(Claim(worker_id, max_jobs, run_id, host, pool, now, now + self.lease_s))
+        can = None if plugins is None else frozenset(plugins)
+        jobs = self._claim(Claim(worker_id, max_jobs, run_id, host, pool, now, now + self.lease_s, can))
         for job in jobs:
             log.info(
                 "claim job=%s run=%s evaluation=%s worker=%s attempt=%d",
@@ -241,7 +246,9 @@ class Store(ABC):
     def _claim(self, claim: Claim) -> list[dict[str, Any]]:
         """``claim`` of one ``Claim``: the Jobs leased until ``claim.lease``."""
 
-    def has_claimable(self, *, run_id: str | None = None, pool: str = DEFAULT_POOL) -> bool:
+    def has_claimable(
+        self, *, run_id: str | None = None, pool: str = DEFAULT_POOL, plugins: Iterable[str] | None = None
+    ) -> bool:
         """Cheap read-only hint for long polls: might a ``claim`` get something now (a
         pending job, or an expired lease)? May say True wrongly, never False wrongly
         except for races a later re-check resolves. The default always says True."""

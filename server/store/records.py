@@ -22,6 +22,12 @@ def loads(text: str | None) -> Any:
     return None if text is None else json.loads(text)
 
 
+def _requires(value: Any) -> list[str]:
+    if isinstance(value, str):  # SQLite keeps JSON text, MongoDB a list
+        return list(loads(value))
+    return list(value or [])
+
+
 def run_record(row: dict[str, Any], counts: dict[str, int], best_params: list[float] | None) -> dict[str, Any]:
     best = None
     if row.get("best_eval") is not None and best_params is not None:
@@ -43,6 +49,9 @@ def run_record(row: dict[str, Any], counts: dict[str, int], best_params: list[fl
             **{key: int(counts[key]) for key in OPTIONAL_COUNT_KEYS if counts.get(key)},
         },
         "best": best,
+        # "kind:name" plugins a worker needs for this run's trials; what the server had
+        "requires": _requires(row.get("requires")),
+        "environment": loads(row["environment"]) if row.get("environment") else None,
         "created_at": iso(row["created_at"]),
         "updated_at": iso(row["updated_at"]),
     }
@@ -109,6 +118,8 @@ def worker_record(row: dict[str, Any], alive: bool, running: tuple[str | None, i
         "current_job": running[0],
         "running_jobs": running[1],
         "alive": alive,
+        # what it advertised at its last claim ("kind:name"); None: it did not say
+        "plugins": loads(row["plugins"]) if row.get("plugins") else None,
     }
 
 

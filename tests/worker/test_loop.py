@@ -51,6 +51,7 @@ class FakeServer:
         self.beats: list[str] = []
         self.away = False  # every call raises ServerUnavailable
         self.claims = 0
+        self.advertised: list[str] | None = None  # the plugins of the last claim
         self.reject_results: set[str] = set()
         self.result_errors = 0  # the next this many result posts answer 500
         self.broken_results: set[str] = set()  # results of these jobs always answer 500
@@ -71,10 +72,11 @@ class FakeClient:
         if self.srv.away:
             raise ServerUnavailable(0, "unreachable", "fake server is away")
 
-    def claim_jobs(self, worker_id, max_jobs=1, wait_s=20.0, run_id=None, host=None):
+    def claim_jobs(self, worker_id, max_jobs=1, wait_s=20.0, run_id=None, host=None, plugins=None):
         self._check()
         with self.srv.lock:
             self.srv.claims += 1
+            self.srv.advertised = plugins
             got, self.srv.pending = self.srv.pending[:max_jobs], self.srv.pending[max_jobs:]
         if not got:
             time.sleep(min(wait_s, 0.01))
@@ -490,3 +492,11 @@ def test_idle_worker_exits_after_idle_exit_s():
     stats = make_worker(srv, sphere, idle_exit_s=0.3).work()
     assert stats.done == 0 and time.monotonic() - started >= 0.3
     assert srv.claims >= 1
+
+
+def test_claims_advertise_the_plugins_this_host_can_run():
+    srv = FakeServer(2)
+    make_worker(srv, sphere, max_jobs=2).work()
+    assert srv.advertised is not None
+    assert {"controller:cpg", "controller:fourier", "controller:lsm", "objective:distance", "objective:directed"} <= set(srv.advertised)
+    assert all(p.split(":")[0] in ("controller", "objective") for p in srv.advertised)

@@ -158,6 +158,9 @@ class MongoBase(Store):
             "pool": pool,
             "created_at": now,
             "updated_at": now,
+            # server-made "kind:name" strings (never user keys); a list, so claims query it
+            "requires": sorted(spec.get("requires") or []),
+            "environment": None if spec.get("environment") is None else json.dumps(spec["environment"]),
         }
         if legacy_key is not None:
             doc["legacy_key"] = legacy_key  # only legacy runs carry it (sparse unique index)

@@ -15,7 +15,13 @@ from typing import Any
 
 from pymongo import ReturnDocument
 
-from protocol.status import FINAL_EVAL_STATUSES, FINAL_TRIAL_STATUSES, EvalStatus, TrialStatus
+from protocol.status import (
+    FINAL_EVAL_STATUSES,
+    FINAL_TRIAL_STATUSES,
+    TERMINAL_RUN_STATUSES,
+    EvalStatus,
+    TrialStatus,
+)
 from protocol.wire import TrialOutcome
 
 from .. import rules
@@ -43,9 +49,7 @@ class MongoJobs(MongoBase):
             self._next_sweep = now + min(1.0, self.lease_s / 4)
             self._sweep_expired(now)
             self._repair_staged(now)
-        query: dict[str, Any] = {"pool": claim.pool, "status": TrialStatus.PENDING.value}
-        if claim.run_id is not None:
-            query["run_id"] = claim.run_id
+        query = self._pending_query(claim.pool, claim.run_id, claim.plugins)
         take = {"$set": {"status": TrialStatus.RUNNING.value, "worker_id": claim.worker_id,
                          "lease_expires_at": claim.lease, "started_at": now}, "$inc": {"attempt": 1}}  # fmt: skip
         jobs = []
@@ -54,7 +58,7 @@ class MongoJobs(MongoBase):
             if doc is None:
                 break
             jobs.append(as_row(doc))
-        self._touch_worker(claim.worker_id, now, host=claim.host)
+        self._touch_worker(claim.worker_id, now, host=claim.host, plugins=claim.plugins)
         if not jobs:
             return []
         eval_ids = sorted({job["evaluation_id"] for job in jobs})
@@ -64,10 +68,24 @@ class MongoJobs(MongoBase):
         params = {doc["_id"]: doc["params"] for doc in self._evals.find({"_id": {"$in": eval_ids}}, {"params": 1})}
         return [job_record(job, params[job["evaluation_id"]], self._problem(job["run_id"])) for job in jobs]
 
-    def has_claimable(self, *, run_id: str | None = None, pool: str = DEFAULT_POOL) -> bool:
-        query: dict[str, Any] = {"pool": pool, "status": "pending"}
+    def _pending_query(self, pool: str, run_id: str | None, plugins: frozenset[str] | None) -> dict[str, Any]:
+        """Pending jobs of a pool (of one run; of runs whose ``requires`` are all in
+        ``plugins`` when that is given)."""
+        query: dict[str, Any] = {"pool": pool, "status": TrialStatus.PENDING.value}
         if run_id is not None:
             query["run_id"] = run_id
+        if plugins is not None:
+            # open runs needing something this worker lacks (few: most runs are finished)
+            blocked = self._runs.distinct(
+                "_id",
+                {"status": {"$nin": sorted(s.value for s in TERMINAL_RUN_STATUSES)}, "requires": {"$elemMatch": {"$nin": sorted(plugins)}}},
+            )
+            if blocked:
+                query["run_id"] = {"$eq": run_id, "$nin": blocked} if run_id is not None else {"$nin": blocked}
+        return query
+
+    def has_claimable(self, *, run_id: str | None = None, pool: str = DEFAULT_POOL, plugins: Any = None) -> bool:
+        query = self._pending_query(pool, run_id, None if plugins is None else frozenset(plugins))
         if self._jobs.count_documents(query, limit=1):
             return True
         return bool(self._jobs.count_documents({"status": "running", "lease_expires_at": {"$lt": self.clock()}}, limit=1))
@@ -205,9 +223,12 @@ class MongoJobs(MongoBase):
         log.info("evaluation done evaluation=%s run=%s fitness=%s", evaluation_id, ev["run_id"], result.fitness)
 
     # ---------------------------------------------------------- workers
-    def _touch_worker(self, worker_id: str, now: float, *, host: str | None = None, done: int = 0, failed: int = 0) -> None:
+    def _touch_worker(
+        self, worker_id: str, now: float, *, host: str | None = None, done: int = 0, failed: int = 0,
+        plugins: frozenset[str] | None = None,
+    ) -> None:
         update: dict[str, Any] = {
-            "$set": {"last_seen": now},
+            "$set": {"last_seen": now, **({} if plugins is None else {"plugins": json.dumps(sorted(plugins))})},
             "$setOnInsert": {"first_seen": now},
             "$inc": {"jobs_done": done, "jobs_failed": failed},
         }

@@ -88,12 +88,14 @@ class SqliteBase(Store):
         with self._db.write() as conn:
             conn.execute(
                 "INSERT INTO runs (id, name, status, problem, dimension, algorithm, budget, trials,"
-                " aggregate, seed, pool, legacy_key, created_at, updated_at)"
-                " VALUES (?, ?, 'created', ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                " aggregate, seed, pool, legacy_key, created_at, updated_at, requires, environment)"
+                " VALUES (?, ?, 'created', ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
                 (
                     run_id, spec["name"], json.dumps(spec["problem"]), int(spec["dimension"]),
                     json.dumps(spec["algorithm"]), json.dumps(spec["budget"]), int(spec["trials"]),
                     spec["aggregate"], int(spec["seed"]), pool, legacy_key, now, now,
+                    json.dumps(sorted(spec.get("requires") or [])),
+                    None if spec.get("environment") is None else json.dumps(spec["environment"]),
                 ),
             )  # fmt: skip
             return self._run_records(conn, [self._run_row(conn, run_id)])[0]

@@ -37,7 +37,9 @@ CREATE TABLE IF NOT EXISTS runs (
     pool         TEXT NOT NULL,
     legacy_key   TEXT UNIQUE,
     created_at   REAL NOT NULL,
-    updated_at   REAL NOT NULL
+    updated_at   REAL NOT NULL,
+    requires     TEXT NOT NULL DEFAULT '[]',
+    environment  TEXT
 );
 CREATE INDEX IF NOT EXISTS runs_by_created ON runs (created_at, id);
 CREATE INDEX IF NOT EXISTS runs_by_status ON runs (status, created_at, id);
@@ -99,7 +101,8 @@ CREATE TABLE IF NOT EXISTS workers (
     last_seen   REAL NOT NULL,
     jobs_done   INTEGER NOT NULL DEFAULT 0,
     jobs_failed INTEGER NOT NULL DEFAULT 0,
-    current_job TEXT
+    current_job TEXT,
+    plugins     TEXT
 );
 
 CREATE TABLE IF NOT EXISTS artifacts (
@@ -147,6 +150,19 @@ class Database:
         self._checkpointer_pid: int | None = None
         # CREATE ... IF NOT EXISTS is safe when several processes start on one file at once
         self.conn().executescript(SCHEMA)
+        self._add_columns()
+
+    def _add_columns(self) -> None:
+        """Columns added after a database was created: a file from an older modgait gets
+        them (its runs require no plugin and record no environment)."""
+        conn = self.conn()
+        added = (("runs", "requires", "TEXT NOT NULL DEFAULT '[]'"), ("runs", "environment", "TEXT"),
+                 ("workers", "plugins", "TEXT"))  # fmt: skip
+        for table, name, decl in added:
+            have = {row[1] for row in conn.execute(f"PRAGMA table_info({table})")}
+            if name not in have:
+                with suppress(sqlite3.OperationalError):  # another process added it first
+                    conn.execute(f"ALTER TABLE {table} ADD COLUMN {name} {decl}")
 
     def _open(self) -> sqlite3.Connection:
         # isolation_level=None: we issue BEGIN/COMMIT ourselves; check_same_thread=False

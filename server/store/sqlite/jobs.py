@@ -12,7 +12,7 @@ import sqlite3
 from collections.abc import Sequence
 from typing import Any, Literal
 
-from protocol.status import FINAL_EVAL_STATUSES, EvalStatus, TrialStatus
+from protocol.status import FINAL_EVAL_STATUSES, TERMINAL_RUN_STATUSES, EvalStatus, TrialStatus
 from protocol.wire import TrialOutcome
 
 from .. import rules
@@ -26,12 +26,25 @@ from .base import SqliteBase, set_clause
 log = logging.getLogger("modgait.store")
 
 
-def pending_filter(pool: str, run_id: str | None) -> tuple[str, list[Any]]:
-    """The pending jobs of a pool (of one run when ``run_id`` is given), in the column order
-    of the index that answers it."""
+_TERMINAL_JSON = json.dumps(sorted(s.value for s in TERMINAL_RUN_STATUSES))
+
+
+def pending_filter(pool: str, run_id: str | None, plugins: frozenset[str] | None = None) -> tuple[str, list[Any]]:
+    """The pending jobs of a pool (of one run when ``run_id`` is given; of runs whose
+    ``requires`` are all in ``plugins`` when that is given), in the column order of the
+    index that answers it."""
     if run_id is None:
-        return "pool = ? AND status = 'pending'", [pool]
-    return "run_id = ? AND status = 'pending' AND pool = ?", [run_id, pool]
+        where, args = "pool = ? AND status = 'pending'", [pool]
+    else:
+        where, args = "run_id = ? AND status = 'pending' AND pool = ?", [run_id, pool]
+    if plugins is not None:
+        where += (
+            " AND run_id NOT IN (SELECT runs.id FROM runs, json_each(runs.requires) AS need"
+            " WHERE runs.status NOT IN (SELECT value FROM json_each(?))"
+            " AND need.value NOT IN (SELECT value FROM json_each(?)))"
+        )
+        args += [_TERMINAL_JSON, json.dumps(sorted(plugins))]
+    return where, args
 
 
 class SqliteJobs(SqliteBase):
@@ -40,7 +53,7 @@ class SqliteJobs(SqliteBase):
         now, lease, worker_id = claim.now, claim.lease, claim.worker_id
         with self._db.write() as conn:
             self._sweep_expired(conn, now)
-            where, args = pending_filter(claim.pool, claim.run_id)
+            where, args = pending_filter(claim.pool, claim.run_id, claim.plugins)
             rows = conn.execute(f"SELECT * FROM jobs WHERE {where} ORDER BY seq LIMIT ?", [*args, claim.max_jobs]).fetchall()
             jobs = [{**row, "status": "running", "worker_id": worker_id, "attempt": row["attempt"] + 1,
                      "lease_expires_at": lease} for row in map(dict, rows)]  # fmt: skip
@@ -58,16 +71,16 @@ class SqliteJobs(SqliteBase):
                     [now, *eval_ids],
                 )
                 params = dict(conn.execute(f"SELECT id, params FROM evaluations WHERE id IN ({marks})", eval_ids).fetchall())
-            self._touch_worker(conn, worker_id, now, host=claim.host)
+            self._touch_worker(conn, worker_id, now, host=claim.host, plugins=claim.plugins)
             problems = {run: self._run_constant(conn, run, "problem") for run in {job["run_id"] for job in jobs}}
         # decoding and shaping happen after the commit: the write lock is held only for SQL
         return [
             job_record(job, json.loads(params[job["evaluation_id"]]), json.loads(problems[job["run_id"]])) for job in jobs
         ]
 
-    def has_claimable(self, *, run_id: str | None = None, pool: str = DEFAULT_POOL) -> bool:
+    def has_claimable(self, *, run_id: str | None = None, pool: str = DEFAULT_POOL, plugins: Any = None) -> bool:
         conn = self._db.conn()
-        where, args = pending_filter(pool, run_id)
+        where, args = pending_filter(pool, run_id, None if plugins is None else frozenset(plugins))
         pending = conn.execute(f"SELECT 1 FROM jobs WHERE {where} LIMIT 1", args).fetchone()
         expired = conn.execute(
             "SELECT 1 FROM jobs WHERE status = 'running' AND lease_expires_at < ? LIMIT 1", (self.clock(),)
@@ -207,15 +220,17 @@ class SqliteJobs(SqliteBase):
 
     # ---------------------------------------------------------- workers
     def _touch_worker(
-        self, conn: sqlite3.Connection, worker_id: str, now: float, *, host: str | None = None, done: int = 0, failed: int = 0
+        self, conn: sqlite3.Connection, worker_id: str, now: float, *, host: str | None = None, done: int = 0, failed: int = 0,
+        plugins: frozenset[str] | None = None,
     ) -> None:
+        can = None if plugins is None else json.dumps(sorted(plugins))
         conn.execute(
-            "INSERT INTO workers (worker_id, host, first_seen, last_seen, jobs_done, jobs_failed)"
-            " VALUES (?, ?, ?, ?, ?, ?)"
+            "INSERT INTO workers (worker_id, host, first_seen, last_seen, jobs_done, jobs_failed, plugins)"
+            " VALUES (?, ?, ?, ?, ?, ?, ?)"
             " ON CONFLICT (worker_id) DO UPDATE SET last_seen = excluded.last_seen,"
             " host = COALESCE(?, workers.host), jobs_done = workers.jobs_done + excluded.jobs_done,"
-            " jobs_failed = workers.jobs_failed + excluded.jobs_failed",
-            (worker_id, host or host_of(worker_id), now, now, done, failed, host),
+            " jobs_failed = workers.jobs_failed + excluded.jobs_failed, plugins = COALESCE(?, workers.plugins)",
+            (worker_id, host or host_of(worker_id), now, now, done, failed, can, host, can),
         )
 
     def list_workers(self) -> list[dict[str, Any]]:

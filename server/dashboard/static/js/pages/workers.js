@@ -51,15 +51,27 @@ function row(w, byJob) {
     h("td", { "data-label": "Current job" }, jobCell(w, byJob)));
 }
 
+// Runs whose work waits because no live worker has their plugins (the server lists them).
+function waitingBox(waiting) {
+  return h("div", { class: "notice warn waiting-runs", role: "status" },
+    h("p", {}, h("strong", {}, "Jobs waiting: "), "no live worker has the plugins these runs need. Install the plugin package on some workers (",
+      h("code", {}, "modgait plugins"), " lists what a host has) and restart them."),
+    h("ul", {}, waiting.map((r) => h("li", { dataset: { runId: r.run_id } },
+      h("a", { href: `#/runs/${enc(r.run_id)}` }, r.name || r.run_id),
+      ` — ${fmt.int(r.pending)} evaluations waiting; needs `,
+      ...r.requires.map((p, i) => h("code", { class: r.missing.includes(p) ? "bad" : null }, (i ? ", " : "") + p)),
+      r.missing.length ? ` (no live worker has ${r.missing.join(", ")})` : " (no live worker has all of them)"))));
+}
+
 export async function render(ctx) {
   const notice = h("div");
   const body = h("div");
   const foot = h("p", { class: "muted" });
   replace(ctx.root, h("div", { class: "page-head" }, h("h1", {}, "Workers")), notice, body, foot);
   await ctx.every(POLL_MS, async () => {
-    let workers;
+    let workers, waiting;
     try {
-      workers = (await api("/workers", { signal: ctx.signal })).workers;
+      ({ workers, waiting = [] } = await api("/workers", { signal: ctx.signal }));
     } catch (err) {
       if (err.name === "AbortError") throw err;
       replace(notice, errorBox(err, "Could not load the workers"));
@@ -90,6 +102,7 @@ export async function render(ctx) {
         .map((c) => h("th", { scope: "col", class: c.startsWith("Jobs") ? "num" : null }, c)))),
       h("tbody", {}, workers.map((w) => row(w, byJob))))));
     replace(foot, `${alive} of ${workers.length} workers alive. More workers: `, h("code", {}, workerCommand()));
+    if (waiting.length) body.prepend(waitingBox(waiting));
     if (alive === 0) body.prepend(empty("No worker is alive right now; pending jobs wait until one starts:", command(workerCommand())));
     return true;
   });
