@@ -34,7 +34,7 @@ from modgait.cli.client_options import server_options
     type=click.IntRange(1, 64),
     default=2,
     show_default=True,
-    help="Jobs claimed per request by each process.",
+    help="Fewest jobs claimed per request by each process (fast trials: about a second's worth).",
 )
 @click.option(
     "--wait",
