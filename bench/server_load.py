@@ -20,7 +20,8 @@ outbox, batched results, heartbeat thread and ``ApiClient`` over ``requests``) w
 zero-cost evaluator (or ``--work-ms`` of sleep per trial); its claim latency is measured
 over the claims that brought jobs (an empty claim is a long poll that waits on purpose).
 ``--server-workers 1 2 4`` repeats everything for each number of gunicorn processes on one
-SQLite file.
+SQLite file. ``--claim-span`` and ``--result-flush`` set the real workers' claim size (in
+seconds of work) and the longest wait of a result.
 
 Fake workers are spread over a few processes (threads inside each), so the client side is
 not limited by one interpreter's GIL; on 2 cores they compete with the server for CPU, so
@@ -155,7 +156,7 @@ class TimedClient(ApiClient):
         return outcomes
 
 
-def _real_worker_thread(url: str, name: str, work_s: float, out: list[Any]) -> None:
+def _real_worker_thread(url: str, name: str, work_s: float, out: list[Any], tuning: dict[str, float]) -> None:
     record: dict[str, Any] = {"latencies": [], "done": [], "first": math.inf, "last": 0.0}
 
     def evaluate(problem: Any, params: Any, seed: int) -> _Trial:
@@ -164,16 +165,18 @@ def _real_worker_thread(url: str, name: str, work_s: float, out: list[Any]) -> N
         return _Trial(-sum(x * x for x in params))
 
     time.sleep(random.Random(name).uniform(0, STAGGER_S))
-    config = WorkerConfig(wait_s=2.0, idle_exit_s=1.5, status_interval_s=1e9, final_flush_s=10.0)
+    config = WorkerConfig(wait_s=2.0, idle_exit_s=1.5, status_interval_s=1e9, final_flush_s=10.0, **tuning)
     Worker(lambda: TimedClient(url, record), name, config, evaluate=evaluate, host="bench").work()
     out.append((record["latencies"], record["done"], record["first"], record["last"]))
 
 
-def _real_worker_process(url: str, proc_index: int, threads: int, work_s: float, start: Any, queue: Any) -> None:
+def _real_worker_process(
+    url: str, proc_index: int, threads: int, work_s: float, tuning: dict[str, float], start: Any, queue: Any
+) -> None:
     out: list[Any] = []
     start.wait()
     pool = [
-        threading.Thread(target=_real_worker_thread, args=(url, f"bench-{proc_index}-{i}", work_s, out))
+        threading.Thread(target=_real_worker_thread, args=(url, f"bench-{proc_index}-{i}", work_s, out, tuning))
         for i in range(threads)
     ]
     for t in pool:
@@ -185,7 +188,7 @@ def _real_worker_process(url: str, proc_index: int, threads: int, work_s: float,
 
 def load_round(
     url: str, n_workers: int, jobs: int, batch: int, procs: int, batched: bool, work_s: float = 0.0,
-    real: bool = False,
+    real: bool = False, tuning: dict[str, float] | None = None,
 ) -> dict[str, Any]:
     """Post ``jobs`` trials, run ``n_workers`` fake (or real) workers until all are done."""
     api = f"{url}/api/v1"
@@ -199,7 +202,7 @@ def load_round(
     ctx = mp.get_context("fork")
     start_evt, queue = ctx.Event(), ctx.Queue()
     if real:
-        children = [ctx.Process(target=_real_worker_process, args=(url, i, per[i], work_s, start_evt, queue)) for i in range(procs)]
+        children = [ctx.Process(target=_real_worker_process, args=(url, i, per[i], work_s, tuning or {}, start_evt, queue)) for i in range(procs)]
     else:
         children = [ctx.Process(target=_worker_process, args=(url, i, per[i], batch, batched, work_s, start_evt, queue)) for i in range(procs)]
     for child in children:
@@ -255,6 +258,12 @@ def history_latency(url: str, store_url: str, n: int, generations: int) -> dict[
             "top20_ms": 1000 * top_s}  # fmt: skip
 
 
+def _tuning(args: argparse.Namespace) -> dict[str, float]:
+    """WorkerConfig settings of the real workers given on the command line."""
+    names = {"claim_span": "claim_span_s", "result_flush": "result_flush_s"}
+    return {field: getattr(args, arg) for arg, field in names.items() if getattr(args, arg) is not None}
+
+
 def bench_store(label: str, store_url: str, args: argparse.Namespace, server_procs: int) -> None:
     extra = ["--log-level", "warning"]
     with server_process(store_url, workers=server_procs, threads=args.threads, extra_args=extra) as url:
@@ -266,7 +275,7 @@ def bench_store(label: str, store_url: str, args: argparse.Namespace, server_pro
         for client, mode in rounds:
             for n in args.workers:
                 r = load_round(url, n, args.jobs, args.batch, args.client_procs, mode == "batch", args.work_ms / 1000,
-                               real=client == "real")  # fmt: skip
+                               real=client == "real", tuning=_tuning(args))  # fmt: skip
                 what = "worker" if client == "real" else f"synth/{args.batch}"
                 print(f"{what:>9} {mode:>8} {r['workers']:>8} {r['trials']:>7} {r['trials_per_s']:>9.0f} "
                       f"{r['claim_p50_ms']:>8.1f}ms {r['claim_p99_ms']:>8.1f}ms {r['claims']:>7}  "
@@ -293,6 +302,10 @@ def main() -> None:
     parser.add_argument("--clients", nargs="+", choices=["synthetic", "real"], default=["synthetic", "real"],
                         help="the lean synthetic client, or the real worker loop (worker.Worker)")
     parser.add_argument("--threads", type=int, default=128, help="threads per gunicorn process")
+    parser.add_argument("--claim-span", type=float, default=None,
+                        help="real workers: seconds of work per claim (WorkerConfig.claim_span_s)")
+    parser.add_argument("--result-flush", type=float, default=None,
+                        help="real workers: longest wait of a result (WorkerConfig.result_flush_s)")
     parser.add_argument("--client-procs", type=int, default=4, help="processes the fake workers are spread over")
     parser.add_argument("--history", type=int, default=100_000, help="evaluations of the history run (0: skip)")
     parser.add_argument("--generations", type=int, default=1000)
