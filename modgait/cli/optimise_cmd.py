@@ -30,6 +30,30 @@ def parse_key_values(pairs: tuple[str, ...]) -> dict[str, Any]:
     return key_values(pairs, "--option")
 
 
+def version_drift(run: dict[str, Any]) -> list[str]:
+    """How this host differs from what the run was created with (``run["environment"]``):
+    a plugin missing here or of another package version, another modgait. A replay through
+    a different optimiser version may ask other vectors, which the driver then refuses."""
+    from sim.plugins import REGISTRIES, PluginError, package_version
+
+    env = run.get("environment") or {}
+    out = []
+    if env.get("modgait") and env["modgait"] != package_version("modgait"):
+        out.append(f"the run was created with modgait {env['modgait']}, this is {package_version('modgait')}")
+    for kind, used in (env.get("plugins") or {}).items():
+        if kind not in REGISTRIES:
+            continue
+        try:
+            here = REGISTRIES[kind].info(used["name"])
+        except PluginError:
+            out.append(f"{kind} {used['name']!r} (package {used.get('package')} {used.get('version')}) is not installed here")
+            continue
+        if (here.package, here.version) != (used.get("package"), used.get("version")):
+            out.append(f"{kind} {used['name']!r}: the run used {used.get('package')} {used.get('version')}, "
+                       f"this host has {here.package} {here.version}")  # fmt: skip
+    return out
+
+
 def dashboard_url(server: str, run_id: str, public_url: str | None = None) -> str:
     """The run's dashboard page; `public_url` is the server as a person's browser reaches it
     (in docker compose the task manager talks to `http://server:8642`, a name only the
@@ -271,12 +295,15 @@ def resume(
     """
     _logging(verbose, quiet)
     from taskmanager import DriverError
+    from taskmanager.optimisers import OptionsError
 
     with make_client(server, token) as client:
         run = client.get_run(run_id)
         click.echo(
             f"resuming run {run_id} ({run['name']}), status {run['status']}, generation {run['generation']}"
         )
+        for line in version_drift(run):
+            click.echo(f"warning: {line}", err=True)
         try:
             _drive(
                 client,
@@ -286,5 +313,5 @@ def resume(
                 quiet=quiet,
                 public_url=public_url,
             )
-        except DriverError as err:
+        except (DriverError, OptionsError) as err:  # e.g. its optimiser plugin is not installed here
             raise click.ClickException(str(err)) from err

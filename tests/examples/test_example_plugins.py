@@ -112,3 +112,31 @@ def test_the_server_accepts_and_validates_them(example_plugins, tmp_path) -> Non
     assert run["algorithm"]["options"] == {"batch_size": 4, "step": 0.3, "shrink": 0.85, "min_step": 1e-6}
     bad = client.post("/api/v1/runs", json={"problem": QUAD_SINE, "algorithm": {"name": "example-hill-climber", "options": {"step": -1}}})
     assert bad.status_code == 400 and bad.get_json()["error"]["code"] == "invalid_options"
+
+
+def test_resume_on_a_host_without_the_optimiser_refuses_clearly(example_plugins, tmp_path) -> None:
+    import sys
+
+    from click.testing import CliRunner
+
+    from modgait.cli.optimise_cmd import resume, version_drift
+    from protocol.client import ApiClient
+    from server.embedded import live_server
+    from sim.plugins import REGISTRIES
+
+    with live_server(f"sqlite:///{tmp_path}/m.db") as url:
+        with ApiClient(url) as client:
+            run = client.create_run({"problem": QUAD_SINE, "algorithm": {"name": "example-hill-climber"},
+                                     "budget": {"max_evaluations": 8}, "seed": 3})  # fmt: skip
+        assert version_drift(run) == []  # same host, same packages
+        # this host loses the package (a task manager's machine where it was never installed)
+        for entry in example_plugins:
+            sys.path.remove(entry)
+        for registry in REGISTRIES.values():
+            registry.refresh()
+        drift = version_drift(run)
+        assert any("optimiser 'example-hill-climber' (package modgait-example-plugins 0.1.0) is not installed here" in d for d in drift)
+        out = CliRunner().invoke(resume, [run["id"], "--server", url, "--no-render", "-q"])
+        assert out.exit_code == 1, out.output
+        assert "unknown algorithm 'example-hill-climber'" in out.output
+        assert "Traceback" not in out.output
