@@ -89,7 +89,7 @@ REPORT_METHODS: tuple[str, ...] = tuple(k for k, m in METHODS.items() if m.origi
 # levels off there and gives the GA (population 80) 19 generations.
 BUDGETS: dict[str, int] = {"cpg": 720, "fourier": 800, "lsm": 800}
 GRID_SEEDS: tuple[int, ...] = (0, 1, 2, 3, 4)
-TUNING_SEEDS: tuple[int, ...] = (100, 101, 102)  # disjoint from GRID_SEEDS
+TUNING_SEEDS: tuple[int, ...] = (100, 101)  # disjoint from GRID_SEEDS
 HEADLINE_GENERATIONS = 40  # ch. 5.3.2: "The 40 generation took 12 hours on a 8 processor machine"
 
 
@@ -292,7 +292,7 @@ TUNING_METHOD = "random"
 class TuningConfig:
     controllers: tuple[str, ...] = CONTROLLERS
     seeds: tuple[int, ...] = TUNING_SEEDS
-    budget: int = 48  # = one GA population on the CPG; 4 candidates x 3 seeds per controller
+    budget: int = 48  # = one GA population on the CPG; 4 candidates x 2 seeds per controller
     duration_s: float = field(default_factory=default_duration_s)
     trials: int = 3
     robot: str = "quadruped"
