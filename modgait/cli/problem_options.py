@@ -27,7 +27,7 @@ Usage (the signature is stable)::
 --neurons [neurons]            lsm: reservoir size
 --reservoir-seed [reservoir_seed]  lsm: reservoir seed
 --feedback-gain [feedback_gain]    cpg: sensory feedback gain (0 = off)
---freq-range [freq_range]      cpg: oscillator frequency range "MIN,MAX" in Hz (default 1,2.5)
+--freq-range [freq_range]      cpg: oscillator frequency range "MIN,MAX" in Hz (default 1.5,3)
 --duration [duration]          run time in seconds (default 20)
 --timestep [timestep]          physics timestep in seconds (default 1/240)
 --control-hz [control_hz]      control rate (default 100; the report also used 30)

@@ -55,13 +55,12 @@ class CPGSpec(_ControllerBase):
     """
 
     type: Literal["cpg"]
-    # Tuned (bench/tune_push.py, docs/tuning.md): every good quadruped gait of the first
-    # grid sat at 1.5-2 Hz, against the old upper bound of 2 Hz, while 0.2-1 Hz (45 % of the
-    # old axis) held only slow shuffles. 1-2.5 Hz gave CMA-ES +15 % held-out distance at 250
-    # evaluations over 0.2-2 Hz (1-3 Hz tied; 1.5-2.5 Hz was less reliable); above ~2.5 Hz
-    # the 7 rad/s servos no longer follow a full swing.
-    freq_min_hz: float = Field(1.0, gt=0.0, le=10.0, description="frequency at parameter -1 (Hz)")
-    freq_max_hz: float = Field(2.5, gt=0.0, le=10.0, description="frequency at parameter +1 (Hz)")
+    # The tuning pass's winner (docs/results.md, "Tuning pass": the same procedure for every
+    # controller, random search on tuning seeds disjoint from the comparison's; highest mean
+    # held-out score wins): 1.5-3 Hz over 1-2.5, 0.2-2 (the range the report-era code had;
+    # the report states none) and 0.5-3 Hz. Pinned by tests/sim/test_tuned_defaults.py.
+    freq_min_hz: float = Field(1.5, gt=0.0, le=10.0, description="frequency at parameter -1 (Hz)")
+    freq_max_hz: float = Field(3.0, gt=0.0, le=10.0, description="frequency at parameter +1 (Hz)")
     coupling_weight: float = Field(
         10.0, ge=0.0, le=100.0, description="w_ij on coupling edges (1/s)"
     )

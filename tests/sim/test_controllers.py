@@ -57,11 +57,11 @@ def test_fourier_is_periodic_with_base_frequency() -> None:
 
 def test_cpg_locks_to_phase_biases_and_period() -> None:
     x = np.array(WALK, dtype=float)
-    x[0] = frequency_param(SPECS["cpg"], 1.25)  # 1.25 Hz: a period of exactly 80 ticks of 10 ms
+    x[0] = frequency_param(SPECS["cpg"], 2.5)  # 2.5 Hz: a period of exactly 40 ticks of 10 ms
     ctrl = make_controller(SPECS["cpg"], x, QUAD)
-    assert ctrl.frequency_hz == pytest.approx(1.25)
+    assert ctrl.frequency_hz == pytest.approx(2.5)
     traj = run(ctrl, 0.01, 8.0)
-    np.testing.assert_allclose(traj[500:720], traj[580:800], atol=1e-9)  # periodic once converged
+    np.testing.assert_allclose(traj[500:720], traj[580:800], atol=1e-9)  # periodic (2 periods) once converged
     assert not np.allclose(
         traj[500:540], traj[520:560], atol=1e-3
     )  # ... and not with a shorter period
@@ -187,12 +187,13 @@ def test_vertebra_snake_dimensions() -> None:
 
 
 def test_cpg_default_frequency_range_is_the_tuned_one() -> None:
-    """1-2.5 Hz (docs/tuning.md): the range the tuning pass picked; changing it changes
-    what every stored-by-default vector means, so it is pinned here and in docs/sim.md."""
+    """1.5-3 Hz (docs/results.md, Tuning pass): the range the tuning pass picked; changing it
+    changes what every stored-by-default vector means, so it is pinned here, in
+    tests/sim/test_tuned_defaults.py and in docs/sim.md."""
     spec = CPGSpec(type="cpg")
-    assert (spec.freq_min_hz, spec.freq_max_hz) == (1.0, 2.5)
+    assert (spec.freq_min_hz, spec.freq_max_hz) == (1.5, 3.0)
     low, mid, high = (make_controller(spec, np.r_[p, np.zeros(11)], QUAD).frequency_hz for p in (-1, 0, 1))
-    assert (low, mid, high) == pytest.approx((1.0, 1.75, 2.5))
+    assert (low, mid, high) == pytest.approx((1.5, 2.25, 3.0))
 
 
 def test_hand_made_walk_is_the_same_gait_under_any_frequency_range() -> None:
