@@ -529,3 +529,20 @@ def test_run_page_download_buttons_fetch_the_exports(compare_live, browser) -> N
     link = css(browser, ".downloads a[href^='#/compare']")[0]
     assert link.get_attribute("href").endswith(f"#/compare?runs={run['id']}")
     assert console_errors(browser) == []
+
+
+def test_workers_page_says_why_jobs_wait(browser, screenshots, tmp_path) -> None:
+    """A run needing a controller no live worker has: the workers page says so."""
+    from protocol.client import ApiClient
+
+    with live_server(f"sqlite:///{tmp_path}/m.db") as url, ApiClient(str(url)) as client:
+        problem = {"kind": "locomotion", "robot": {"preset": "quadruped"}, "controller": {"type": "lsm"}}
+        run = client.create_run({"name": "lsm-waits", "problem": problem, "algorithm": {"name": "random"}})
+        client.post_evaluations(run["id"], 0, "g0", [[0.0] * run["dimension"]] * 2)
+        got = client.claim_jobs("lab-1-1-0", 1, 0.0, plugins=["controller:cpg", "objective:distance"])
+        assert got["jobs"] == []  # it cannot run the lsm run, so it gets nothing
+        open_page(browser, f"{url}/#/workers")
+        box = wait_for(browser, lambda d: css(d, ".waiting-runs"), what="waiting box")[0]
+        assert "lsm-waits" in box.text and "controller:lsm" in box.text and "2 evaluations waiting" in box.text
+        shoot(browser, screenshots, "workers-waiting")
+        assert console_errors(browser) == []
