@@ -128,7 +128,9 @@ CASES: list[tuple[str, str, str, dict[str, Any], set[int]]] = [
     ("export format", "GET", "/runs/{run}/export", {"params": {"format": "pickle"}}, {400}),
     ("legacy $where", "GET", "/get_params", {"params": {"optim_problem": "$where"}, "legacy": True}, {400}),
     ("legacy id operator", "GET", "/get_results", {"params": {"id": '{"$gt": ""}'}, "legacy": True}, {400, 404}),
-    ("legacy res NaN", "GET", "/post_results", {"params": {"id": "{ev}", "res": "nan"}, "legacy": True}, {400, 404}),
+    # (res=nan is no bad input: an original worker's diverged trial, recorded as a failed
+    # trial; tests/server/test_legacy_api.py)
+    ("legacy res text", "GET", "/post_results", {"params": {"id": "{ev}", "res": "fast"}, "legacy": True}, {400}),
     ("$where run id", "GET", "/runs/$where", {}, {404}),
     ("operator run id", "GET", "/runs/%7B%22%24gt%22%3A%22%22%7D", {}, {404}),
     # ---- artifact names
