@@ -13,7 +13,7 @@ import click
 from modgait.cli.client_options import api_errors, fmt_fitness, make_client, server_options
 from modgait.cli.problem_options import (
     key_values,
-    problem_from_options,
+    parsed_problem_from_options,
     problem_options,
     split_problem_options,
 )
@@ -236,14 +236,13 @@ def optimise(
 
     _logging(verbose, quiet)
     problem_kw, _ = split_problem_options(kw)
-    problem = problem_from_options(**problem_kw)
+    parsed = parsed_problem_from_options(**problem_kw)
+    problem = parsed.model_dump(mode="json")
     options = parse_key_values(algo_options)
     if budget is None and generations is None:
         budget = 500
     try:  # refuse bad options here, before a run exists
-        from sim.problem import parse_problem
-
-        make_optimiser(algorithm, parse_problem(problem).dimension, seed or 0, options)
+        make_optimiser(algorithm, parsed.dimension, seed or 0, options)
     except (OptionsError, ValueError) as err:
         raise click.BadParameter(str(err), param_hint="--option") from err
     spec = run_spec(

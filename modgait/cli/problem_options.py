@@ -257,6 +257,12 @@ def _load_json(text: str, what: str) -> Any:
 
 def problem_from_options(**kw: Any) -> dict[str, Any]:
     """Build, validate and normalise the problem JSON from ``problem_options`` values."""
+    return parsed_problem_from_options(**kw).model_dump(mode="json")
+
+
+def parsed_problem_from_options(**kw: Any) -> Any:
+    """The validated problem model (``sim.problem``) from ``problem_options`` values, for
+    callers that need more than its JSON (its dimension), so it is parsed once."""
     from sim.problem import ProblemError, parse_problem  # pure: no pybullet
 
     if kw.get("problem"):
@@ -270,7 +276,7 @@ def problem_from_options(**kw: Any) -> dict[str, Any]:
     else:
         data = _locomotion(kw)
     try:
-        return parse_problem(data).model_dump(mode="json")
+        return parse_problem(data)
     except ProblemError as exc:
         raise click.UsageError(str(exc)) from None
 
