@@ -21,6 +21,7 @@ import click
 
 from modgait.cli.client_options import fmt_fitness
 from protocol.wire import DEFAULT_ALGORITHM
+from sim.plugins import optimisers
 
 MODGAIT = [sys.executable, "-c", "from modgait.cli import main; main()"]
 
@@ -45,7 +46,7 @@ MODGAIT = [sys.executable, "-c", "from modgait.cli import main; main()"]
 @click.option(
     "--algorithm",
     "-a",
-    type=click.Choice(["cma-es", "ga", "nelder-mead", "random"]),
+    type=click.Choice(tuple(optimisers.names())),
     default=DEFAULT_ALGORITHM,
     show_default=True,
     help="Optimiser.",
