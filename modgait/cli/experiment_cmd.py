@@ -174,6 +174,10 @@ def run_cmd(server: str | None, token: str | None, data_dir: Path, procs: int | 
               type=click.Path(file_okay=False, path_type=Path), help="Folder of the committed data.")
 @_grid_options
 @click.option("--tuning/--no-tuning", default=True, show_default=True, help="Export the tuning runs too.")
+@click.option("--tuning-seeds", default=None, callback=_seeds,
+              help="Tuning seeds whose runs to export (comma list) [default: the pass's seeds]; runs of other "
+                   "seeds are exported too so that every run made is in the data, and the report lists them as "
+                   "left out.")
 @click.option("--held-out/--no-held-out", default=True, show_default=True,
               help="Re-evaluate each finished run's best vector on held-out seeds (local process pool).")
 @click.option("--procs", type=click.IntRange(min=1), default=None, help="Processes of the held-out pool.")
@@ -182,7 +186,7 @@ def run_cmd(server: str | None, token: str | None, data_dir: Path, procs: int | 
                    "processes'].")
 @click.option("-v", "--verbose", count=True)
 def export_cmd(server: str, token: str | None, out_dir: Path, controllers, methods, seeds, duration_s, tuning_budget,
-               robots, tuning: bool, held_out: bool, procs: int | None, computed_on: str | None, verbose: int) -> None:
+               robots, tuning: bool, tuning_seeds, held_out: bool, procs: int | None, computed_on: str | None, verbose: int) -> None:
     """Write the grid's (and the tuning pass's) runs from the server into the committed
     files: evaluations.jsonl.gz, runs.json and held-out.jsonl."""
     from modgait.experiment.export import export
@@ -194,6 +198,10 @@ def export_cmd(server: str, token: str | None, out_dir: Path, controllers, metho
     all_cells = cells(grid_config)
     groups = [("headline", [c for c in all_cells if c.tag]), ("grid", [c for c in all_cells if not c.tag])]
     if tuning:
+        if tuning_seeds:
+            from dataclasses import replace
+
+            tune_config = replace(tune_config, seeds=tuple(dict.fromkeys(tune_config.seeds + tuning_seeds)))
         groups.append(("tuning", tuning_cells(tune_config)))
     note = computed_on or f"`modgait server` (embedded SQLite store) at {server} + `modgait worker` processes"
     with ApiClient(server, token) as client:

@@ -376,7 +376,10 @@ def runs_list(data: ReportData) -> list[str]:
     rows = ["| run | kind | status | evaluations | best (m) | held-out (m) | used in |", "|---|---|---|---|---|---|---|"]
     for r in sorted(data.runs, key=lambda r: (r.kind, r.name)):
         where = {"grid": "main table, verdicts", "headline": "headline", "tuning": "tuning table"}.get(r.kind, "")
-        if r.name not in used:
+        if r.kind == "tuning" and r.seed not in data.tuning_config.seeds:
+            where = (f"**left out**: seed {r.seed} is not one of the tuning pass's seeds "
+                     f"({', '.join(map(str, data.tuning_config.seeds))})")
+        elif r.name not in used:
             where = "**left out**: not in the planned grid of this report"
         elif not r.finished:
             where = "left out of tables until finished (counted in the status)"
