@@ -110,6 +110,11 @@ class Run:
         return float(sum(scores) / len(scores))
 
     @property
+    def done(self) -> int:
+        """Evaluations with a fitness (the others were pending, running or failed at export)."""
+        return sum(1 for f in self.fitness if f is not None)
+
+    @property
     def trial_wall_s(self) -> list[float]:
         return [float(t["wall_time_s"]) for ts in self.trials for t in ts if t.get("wall_time_s") is not None]
 

@@ -150,7 +150,7 @@ def status(data: ReportData) -> list[str]:
     done_all = True
     for (controller, method, budget, tag, robot), members in groups.items():
         fin = [c.seed for c in members if c.name in by_name and by_name[c.name].finished]
-        part = [f"s{c.seed}: {len(by_name[c.name].fitness)}" for c in members
+        part = [f"s{c.seed}: {by_name[c.name].done}" for c in members
                 if c.name in by_name and not by_name[c.name].finished]
         done_all &= len(fin) == len(members)
         label = method + (f" ({tag})" if tag else "") + (f" on the {robot}" if robot != data.config.robot else "")
@@ -162,7 +162,7 @@ def status(data: ReportData) -> list[str]:
 
     stamps = [(parse_iso(a), parse_iso(b)) for a, b in spans]
     known = [(a.timestamp(), b.timestamp()) for a, b in stamps if a and b]
-    total_evals = sum(len(r.fitness) for r in data.runs)
+    total_evals = sum(r.done for r in data.runs if not r.meta.get("derived_from"))
     out = ["## Status of the grid", "",
            ("Every planned cell is complete." if done_all else
             "**The grid is not complete.** Cells with fewer finished seeds than planned are still to run; "
@@ -171,7 +171,8 @@ def status(data: ReportData) -> list[str]:
     if known:
         wall = busy_seconds(known)
         rate = total_evals / wall if wall > 0 else 0.0
-        trials = sum(len(ts) for r in data.runs for ts in r.trials)
+        trials = sum(1 for r in data.runs if not r.meta.get("derived_from")
+                     for ts in r.trials for t in ts if t.get("fitness") is not None)
         out += [f"Compute so far: {total_evals} evaluations ({trials} trials) of every run in the data (grid, "
                 f"headline and tuning), in {wall / 60:.1f} min while at least one run was active (the union of "
                 f"the runs' created → last-update spans, so pauses between sittings do not count): {rate:.2f} "
@@ -325,8 +326,7 @@ def headline(data: ReportData) -> list[str]:
     a, b = parse_iso(r.meta.get("created_at")), parse_iso(r.meta.get("updated_at"))
     wall = (b - a).total_seconds() if a and b else None
     workers = r.meta.get("workers", [])
-    done = len(r.fitness)
-    state = "finished" if r.finished else f"**not finished** ({done} of {r.budget} evaluations so far)"
+    state = "finished" if r.finished else f"**not finished** ({r.done} of {r.budget} evaluations so far)"
     speed = r.held_out_mean / duration(r) / body_length(r) if r.held_out_mean is not None else None
     wall_txt = f"{wall / 60:.1f} min ({wall / 3600:.2f} h) wall" if wall is not None else "an unknown wall time"
     return ["## The report's headline experiment: 40 generations", "",
@@ -360,6 +360,18 @@ def tuning_section(data: ReportData) -> list[str]:
                        f"| {_fmt(c['held_out_mean'])} | {'**yes**' if entry['winner'] == c['tag'] else ''} |")
     if not t.get("controllers"):
         out.append("| — | not run yet | | | | | | |")
+    out.append("")
+    for controller, entry in (t.get("controllers") or {}).items():
+        win = next((c for c in entry["candidates"] if c["tag"] == entry["winner"]), None)
+        if win is None:
+            out.append(f"- {controller}: no winner yet (a candidate needs a held-out score on every tuning seed).")
+            continue
+        tests = [f"`{c['tag']}` p = {compare(win['held_out'], c['held_out']).p:.2g}" for c in entry["candidates"]
+                 if c is not win and len(c["held_out"]) >= 2 and len(win["held_out"]) >= 2]
+        out.append(f"- {controller}: `{win['tag']}` wins by the rule; the winner against each other candidate by the "
+                   f"test of the verdicts (Mann-Whitney U, two-sided): {', '.join(tests) or 'not testable'}. "
+                   + ("With two tuning seeds no p-value can fall below 0.33: the pick is the rule's, not a "
+                      "demonstrated difference." if len(win["held_out"]) < 3 else ""))
     return out + [""]
 
 
@@ -386,7 +398,7 @@ def runs_list(data: ReportData) -> list[str]:
         if r.meta.get("derived_from"):
             where += (f"; = the first {r.budget} evaluations of `{r.meta['derived_from']}` (same problem, options "
                       "and seed; not run twice, see Setup)")
-        rows.append(f"| `{r.name}` | {r.kind} | {r.status} | {len(r.fitness)} | {_fmt(r.best)} "
+        rows.append(f"| `{r.name}` | {r.kind} | {r.status} | {r.done} | {_fmt(r.best)} "
                     f"| {_fmt(r.held_out_mean)} | {where} |")
     return ["## Every run in the data", "", "Every run in `experiments/evaluations.jsonl.gz`, and where it is used. "
             "The grids of earlier sessions (10 s trials, a separate report-era CPG range for the report's GA, "

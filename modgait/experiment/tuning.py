@@ -25,7 +25,7 @@ def summarise(runs: Sequence[Run], seeds: Sequence[int]) -> dict[str, Any]:
     out: dict[str, Any] = {"rule": RULE, "seeds": list(seeds), "controllers": {}}
     groups: dict[tuple[str, str], list[Run]] = {}
     for run in runs:
-        if run.kind == "tuning" and run.finished:
+        if run.kind == "tuning" and run.finished and run.seed in seeds:  # other seeds are not the procedure
             groups.setdefault((run.controller, run.tag), []).append(run)
     for (controller, tag), members in groups.items():
         members.sort(key=lambda r: r.seed)

@@ -70,8 +70,9 @@ def data_dir(tmp_path):
         metas.append({"run": cell.name, "kind": "tuning", "status": "finished", "workers": [],
                       "computed_on": "test server + 2 workers"})
     extra = tuning_cells(TuningConfig(controllers=("cpg",), seeds=(102,), budget=4, duration_s=20.0))[0]
-    rows += lines(extra, [1.0, 9.0], "tuning")  # a seed the pass does not use: listed, never a winner
-    metas.append({"run": extra.name, "kind": "tuning", "status": "cancelled", "workers": []})
+    rows += lines(extra, [1.0, 9.0], "tuning")  # a seed the pass does not use: listed, never counted
+    records[extra.name] = held(extra.name, [1.0, 9.0], [9.0] * 3, parse_problem(extra.problem()).dimension)
+    metas.append({"run": extra.name, "kind": "tuning", "status": "finished", "workers": []})
     partial = cells(GridConfig(controllers=("lsm",), methods=("ga-report",), seeds=(0,), duration_s=20.0,
                                headline=False))[0]
     rows += lines(partial, [0.5, 0.7])  # a run of another grid: listed as left out
@@ -108,7 +109,7 @@ def test_missing_cells_and_foreign_runs_are_said(data_dir, tmp_path):
     assert "| fourier | nm-report | 800 | 0 (—) | 5 | — |" in md
     assert "| cpg | ga-report | 720 | 5 (0, 1, 2, 3, 4) | 5 | — |" in md
     assert "not in the planned grid of this report" in md  # the lsm run of another grid
-    assert "| cancelled | 2 | 9.00 | — | **left out**: seed 102 is not one of the tuning pass's seeds (100, 101) |" in md
+    assert "| finished | 2 | 9.00 | 9.00 | **left out**: seed 102 is not one of the tuning pass's seeds (100, 101) |" in md
     assert "modgait experiment run --server http://127.0.0.1:8642 --seeds 5 -j 3" in md
 
 
@@ -124,6 +125,8 @@ def test_tuning_winner_is_the_best_mean_held_out_and_is_written(data_dir, tmp_pa
     # the last candidate of each controller has the highest held-out scores on both seeds
     assert tuning["controllers"]["cpg"]["winner"] == "f1p5-3"
     assert tuning["controllers"]["fourier"]["winner"] == "f2"
+    first = tuning["controllers"]["cpg"]["candidates"][0]  # its seed-102 run (9 m) is not the procedure's
+    assert (first["tag"], first["seeds"], first["complete"]) == ("f1-2p5", [100, 101], True)
     assert "| cpg | `f1p5-3` |" in md and "**yes**" in md
 
 
