@@ -12,16 +12,22 @@ namespaces and the server. Run as a script inside a namespace:
   Every ``--drop-every``-th request seen by this proxy kills its connection, alternately
   *before* it reaches the server (the client's request is gone) and *after* the server
   answered (the server did the work, the client never hears of it) — the two cases a
-  client must tell apart. The count is deterministic (no clock, no randomness).
-* hold: the first ``POST .../jobs/<id>/result`` from the given client address is forwarded
-  up to half of its body and then held; the proxy appends a ``held`` event and waits for the
-  ``--release`` file (the test cuts the client's link meanwhile), then closes both sides, so
-  the server sees a result post cut off mid-body. When the same job's result comes through
-  again (the client retrying), a ``posted_again`` event is appended.
-* hold jobs: result posts of the job ids listed in the ``--hold-jobs`` file (written by the
-  test while the proxy runs) are held whole, not forwarded, until ``--release`` exists; then
-  they go on to the server intact (``held_job`` / ``forwarded_job`` events). This keeps a
-  trial leased to the host that re-claimed it for as long as a test needs.
+  client must tell apart. The count is deterministic (no clock, no randomness). A ``drop``
+  event names the request and, for a result post, its job ids (``job_ids``, else null).
+* result posts: both ``POST .../jobs/<id>/result`` (one result) and ``POST .../jobs/results``
+  (a batch, what ``modgait worker`` sends: the job ids are read from the JSON body, which is
+  always read whole by its Content-Length first) count; a post's job ids are in its events.
+* hold: the first result post from the given client address is forwarded up to half of its
+  body and then held; the proxy appends a ``held`` event (``job_ids``: every result in it)
+  and waits for the ``--release`` file (the test cuts the client's link meanwhile), then
+  closes both sides, so the server sees a result post cut off mid-body. When any of those
+  jobs' results comes through again (the client retrying), a ``posted_again`` event is
+  appended with the ones it carries.
+* hold jobs: result posts carrying any job id listed in the ``--hold-jobs`` file (written by
+  the test while the proxy runs) are held whole, not forwarded, until ``--release`` exists;
+  then they go on to the server intact (``held_job`` / ``forwarded_job`` events, ``job_ids``:
+  the listed ones in the post, ``of``: how many results it carries). This keeps a trial
+  leased to the host that re-claimed it for as long as a test needs.
 
 Every fault is appended to ``--events`` as one JSON line, so a test can check it happened.
 All waits are bounded; the proxy runs until it is killed.
@@ -43,7 +49,24 @@ MAX_HEAD = 64 * 1024
 MAX_BODY = 16 * 1024 * 1024
 IO_TIMEOUT_S = 120.0  # a connection idle this long is dropped (no thread waits forever)
 HOLD_MAX_S = 120.0
-RESULT_PATH = re.compile(rb"^POST /api/v1/jobs/([^/ ]+)/result ")
+# one result (the job id in the path) and a batch of results (the job ids in the body)
+RESULT_PATH = re.compile(rb"^POST /api/v1/jobs/([^/? ]+)/result[? ]")
+RESULTS_PATH = re.compile(rb"^POST /api/v1/jobs/results[? ]")
+
+
+def result_job_ids(head: bytes, body: bytes) -> list[str] | None:
+    """The job ids whose results this request posts, in order; None when it posts none.
+    A batch whose body is not the JSON we expect counts as a result post of no job."""
+    match = RESULT_PATH.match(head)
+    if match:
+        return [match.group(1).decode("latin-1")]
+    if not RESULTS_PATH.match(head):
+        return None
+    try:
+        items = json.loads(body)["results"]
+        return [str(item["job_id"]) for item in items if isinstance(item, dict) and "job_id" in item]
+    except (ValueError, KeyError, TypeError):
+        return []
 
 
 class Proxy:
@@ -54,7 +77,7 @@ class Proxy:
         self.latency_s = args.latency_ms / 1000.0
         self.lock = threading.Lock()
         self.requests = 0
-        self.held: str | None = None  # the job whose result post was held
+        self.held: set[str] | None = None  # the jobs whose result post was held
 
     # -- events -----------------------------------------------------------------------
     def event(self, kind: str, **fields: Any) -> None:
@@ -95,31 +118,32 @@ class Proxy:
                     self.requests += 1
                     n = self.requests
                 line = head.split(b"\r\n", 1)[0].decode("latin-1")
+                job_ids = result_job_ids(head, body)
                 if self.args.drop_every and n % self.args.drop_every == 0:
                     when = "before" if (n // self.args.drop_every) % 2 else "after"
                     if when == "before":
-                        self.event("drop", when="before", peer=peer, request=line)
+                        self.event("drop", when="before", peer=peer, request=line, job_ids=job_ids)
                         return
                     swallow.set()
                     self.delay()
                     upstream.sendall(head + body)
-                    self.event("drop", when="after", peer=peer, request=line)
+                    self.event("drop", when="after", peer=peer, request=line, job_ids=job_ids)
                     # answers() closes both sides on the first byte of the answer
                     swallow_deadline = time.monotonic() + IO_TIMEOUT_S
                     while swallow.is_set() and time.monotonic() < swallow_deadline:
                         time.sleep(0.01)
                     return
-                match = RESULT_PATH.match(head)
-                job_id = match.group(1).decode() if match else None
-                if job_id and self.should_hold(peer, job_id):
-                    self.hold(upstream, head, body, peer, job_id)
+                if job_ids and self.should_hold(peer, job_ids):
+                    self.hold(upstream, head, body, peer, job_ids)
                     return
-                if job_id and job_id == self.held:
-                    self.event("posted_again", peer=peer, job_id=job_id)
-                if job_id and self.listed(job_id):
-                    self.event("held_job", peer=peer, job_id=job_id)
+                again = [j for j in job_ids or () if self.held and j in self.held]
+                if again:
+                    self.event("posted_again", peer=peer, job_ids=again, of=len(job_ids or ()))
+                listed = self.listed(job_ids or [])
+                if listed:
+                    self.event("held_job", peer=peer, job_ids=listed, of=len(job_ids or ()))
                     released = self.wait_release()
-                    self.event("forwarded_job", peer=peer, job_id=job_id, released=released)
+                    self.event("forwarded_job", peer=peer, job_ids=listed, released=released)
                 self.delay()
                 upstream.sendall(head + body)
         except OSError:
@@ -147,22 +171,23 @@ class Proxy:
             close(upstream)
             swallow.clear()
 
-    def should_hold(self, peer: str, job_id: str) -> bool:
+    def should_hold(self, peer: str, job_ids: list[str]) -> bool:
         if not self.args.hold_result_from or peer != self.args.hold_result_from:
             return False
         with self.lock:
-            if self.held:
+            if self.held is not None:
                 return False
-            self.held = job_id
+            self.held = set(job_ids)
             return True
 
-    def listed(self, job_id: str) -> bool:
-        """The job is in the --hold-jobs file and --release does not exist yet."""
+    def listed(self, job_ids: list[str]) -> list[str]:
+        """Those of `job_ids` in the --hold-jobs file, while --release does not exist yet."""
         path = self.args.hold_jobs
-        if not path or not os.path.exists(path) or os.path.exists(self.args.release):
-            return False
+        if not job_ids or not path or not os.path.exists(path) or os.path.exists(self.args.release):
+            return []
         with open(path, encoding="utf-8") as f:
-            return job_id in f.read().split()
+            wanted = set(f.read().split())
+        return [j for j in job_ids if j in wanted]
 
     def wait_release(self) -> bool:
         deadline = time.monotonic() + HOLD_MAX_S
@@ -170,13 +195,13 @@ class Proxy:
             time.sleep(0.02)
         return os.path.exists(self.args.release)
 
-    def hold(self, upstream: socket.socket, head: bytes, body: bytes, peer: str, job_id: str) -> None:
+    def hold(self, upstream: socket.socket, head: bytes, body: bytes, peer: str, job_ids: list[str]) -> None:
         half = len(body) // 2
         upstream.sendall(head + body[:half])
-        self.event("held", peer=peer, job_id=job_id, sent=half, of=len(body))
+        self.event("held", peer=peer, job_ids=job_ids, sent=half, of=len(body))
         released = self.wait_release()
         # the rest of the body never arrives: the server sees the post cut off mid-body
-        self.event("cut", peer=peer, job_id=job_id, released=released)
+        self.event("cut", peer=peer, job_ids=job_ids, released=released)
 
     def delay(self) -> None:
         if self.latency_s:

@@ -61,13 +61,23 @@ def hold_lab_with_leases(c: Any, run_id: str, lab: str, tries: int = 300) -> lis
     raise AssertionError(f"never caught {lab} holding a lease\n{c.logs()}")
 
 
+# How worker/outbox.py logs a result the server answered about. Results go in batches
+# (`POST /jobs/results`), answered item by item: a lost lease is that item's error
+# ({"code": "lease_lost", "message": "the lease of job '...' is not held by this worker"}),
+# which the worker logs by its message; a duplicate is `accepted: false` without an error.
+LEASE_LOST_LINE = r"result of job {job} .*dropped: the lease of job '{job}' is not held by this worker"
+ALREADY_DONE_LINE = r"posted job {job} .*\(not accepted: already done\)"
+POSTED_LINE = r"posted job {job} "
+
+
 def late_outcome(log: str, job_id: str) -> str | None:
     """How the server answered the worker's late result for `job_id`, from the worker's log."""
-    if re.search(rf"result of job {re.escape(job_id)} .*dropped: 409 lease_lost", log):
-        return "409 lease_lost"
-    if re.search(rf"posted job {re.escape(job_id)} .*not accepted: already done", log):
+    job = re.escape(job_id)
+    if re.search(LEASE_LOST_LINE.format(job=job), log):
+        return "lease_lost"
+    if re.search(ALREADY_DONE_LINE.format(job=job), log):
         return "not accepted: already done"
-    if re.search(rf"posted job {re.escape(job_id)} ", log):
+    if re.search(POSTED_LINE.format(job=job), log):
         return "accepted"
     return None
 
@@ -75,7 +85,7 @@ def late_outcome(log: str, job_id: str) -> str | None:
 def test_link_down_longer_than_lease(cluster: Any, reference: Any) -> None:
     """lab1 is cut off while holding leases, for longer than a lease: the others redo its
     trials; when it comes back its late results are refused cleanly ({"accepted": false}:
-    already done; the next test makes the 409 lease_lost case)."""
+    already done; the next test makes the lease_lost case)."""
     c = cluster
     c.start_server()
     c.start_workers()
@@ -126,7 +136,9 @@ def test_suspended_host_unplugged_gets_409_for_its_late_result(cluster: Any, ref
     """lab1 is suspended (SIGSTOP) while it holds leases and unplugged for longer than a lease.
     One of its trials is re-leased to lab2 or lab3, whose result post for it a proxy holds, so
     that trial is still leased to another host when lab1 is plugged in and resumed: lab1's late
-    result is answered 409 lease_lost (the test above sees the other answer, "already done")."""
+    result is refused as lease_lost (the test above sees the other answer, "already done").
+    lab1 posts its results in a batch, so the refusal is that item's error in a 200 answer, not
+    a 409 of the whole request (the single-result endpoint's form, docs/api.md)."""
     c = cluster
     c.start_server("--max-attempts", "5")  # a held re-lease may expire once more; nothing fails
     hold_jobs, release = c.root / "hold-jobs", c.root / "release"
@@ -142,7 +154,7 @@ def test_suspended_host_unplugged_gets_409_for_its_late_result(cluster: Any, ref
     hold_jobs.write_text(job_id + "\n")
 
     kept = c.wait_until(lambda: c.events(ev, "held_job"), 90, "the trial re-leased, redone and its post held")[0]
-    assert kept["job_id"] == job_id and kept["peer"] in (c.HOSTS["lab2"], c.HOSTS["lab3"]), kept
+    assert kept["job_ids"] == [job_id] and kept["peer"] in (c.HOSTS["lab2"], c.HOSTS["lab3"]), kept
     assert re.search(rf"lease expired job={job_id} .*worker=lab1-", c.server.output())
     t = c.trial(c.snapshot(run_id), job_id)
     assert t["status"] == "running" and not t["worker_id"].startswith("lab1-") and t["attempts"] == 2, t
@@ -150,7 +162,7 @@ def test_suspended_host_unplugged_gets_409_for_its_late_result(cluster: Any, ref
     c.thaw([c.workers["lab1"]])
     log = c.workers["lab1"].output
     c.wait_until(lambda: late_outcome(log(), job_id), 60, "lab1 posting its late result", poll_s=0.1)
-    assert late_outcome(log(), job_id) == "409 lease_lost", log()
+    assert late_outcome(log(), job_id) == "lease_lost", log()
     release.touch()
     c.finish(tm)
 
@@ -172,26 +184,34 @@ def test_link_down_mid_result_post(cluster: Any, reference: Any) -> None:
     tm = c.start_optimise("netns-run")
     run_id = c.run_id("netns-run")
     held = c.wait_until(lambda: c.events(ev, "held"), 90, "a result post of lab2 held mid-body", proc=tm)[0]
-    assert 0 < held["sent"] < held["of"], held
+    assert 0 < held["sent"] < held["of"] and held["job_ids"], held
+    held_ids = held["job_ids"]  # a batch: every result in it was cut off
     c.bed.link("lab2", up=False)
     assert not c.bed.link_is_up("lab2")
     release.touch()
     c.wait_until(lambda: c.events(ev, "cut"), 30, "the post cut off")
     # the server got half a body and stored nothing (still leased, or expired on a slow machine)
-    job = c.trial(c.snapshot(run_id), held["job_id"])
-    assert job["status"] in ("running", "pending") and job["fitness"] is None, job
+    cut_snap = c.snapshot(run_id)
+    for job_id in held_ids:
+        job = c.trial(cut_snap, job_id)
+        assert job["status"] in ("running", "pending") and job["fitness"] is None, job
     time.sleep(1.0)  # down for a moment (less than a lease): a short outage, not a lost host
     c.bed.link("lab2", up=True)
     c.finish(tm)
 
     snap = c.snapshot(run_id)
     snap.assert_same_as(reference)
-    job = c.trial(snap, held["job_id"])
-    assert job["status"] == "done", job
-    again = c.wait_until(lambda: c.events(ev, "posted_again"), 60, "lab2 posting that result again")
-    assert again[0]["job_id"] == held["job_id"] and again[0]["t"] > c.events(ev, "cut")[0]["t"]
-    print(f"held post of job {held['job_id']} ({held['sent']} of {held['of']} body bytes sent) finally stored "
-          f"by {job['worker_id']} at attempt {job['attempts']}")
+    jobs = [c.trial(snap, job_id) for job_id in held_ids]
+    assert all(job["status"] == "done" for job in jobs), jobs
+    cut_t = c.events(ev, "cut")[0]["t"]
+
+    def all_posted_again() -> bool:
+        again = {j for e in c.events(ev, "posted_again") if e["t"] > cut_t for j in e["job_ids"]}
+        return again == set(held_ids)
+
+    c.wait_until(all_posted_again, 60, "lab2 posting those results again")
+    print(f"held post of job(s) {held_ids} ({held['sent']} of {held['of']} body bytes sent) finally stored: "
+          + ", ".join(f"{job['job_id']} by {job['worker_id']} at attempt {job['attempts']}" for job in jobs))
     log = c.workers["lab2"].output()
     assert c.workers["lab2"].alive() and "Traceback" not in log, log
 
@@ -286,7 +306,13 @@ def test_latency_and_loss_between_hosts(cluster: Any, reference: Any) -> None:
     drops = c.events(lab_ev, "drop")
     assert {d["when"] for d in drops} == {"before", "after"}, drops
     assert {d["peer"] for d in drops} <= {c.HOSTS[lab] for lab in c.LABS}
-    lost_answers = [d for d in drops if d["when"] == "after" and "/result" in d["request"]]
+    lost_answers = [d for d in drops if d["when"] == "after" and d["job_ids"]]
     claims_lost = [d for d in drops if d["when"] == "after" and "/jobs/claim" in d["request"]]
+    # a result post whose answer was lost had been stored: the worker posted it again and was
+    # told so (already done; lease_lost when the first post was itself a late one)
+    logs = {c.HOSTS[lab]: proc.output() for lab, proc in c.workers.items()}
+    for d in lost_answers:
+        outcomes = {j: late_outcome(logs[d["peer"]], j) for j in d["job_ids"]}
+        assert all(o in ("not accepted: already done", "lease_lost") for o in outcomes.values()), (d, outcomes)
     print(f"proxy: {len(drops)} connections killed ({len(lost_answers)} result answers lost, "
           f"{len(claims_lost)} claim answers lost); task manager proxy events: {len(c.events(tm_ev))}")  # fmt: skip
