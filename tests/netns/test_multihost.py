@@ -280,11 +280,16 @@ def test_server_restarted_while_hosts_keep_polling(cluster: Any, reference: Any)
 
     snap = c.snapshot(run_id)
     snap.assert_same_as(reference)
-    for lab, proc in c.workers.items():
-        log = proc.output()
-        assert proc.alive(), f"{lab} did not ride out the restart\n{log}"
+    def noticed(log: str) -> bool:
         away = log.find("server away")
-        assert away >= 0 and log.find("server back", away) > away, f"{lab} never noticed\n{log}"
+        return away >= 0 and log.find("server back", away) > away
+
+    for lab, proc in c.workers.items():
+        assert proc.alive(), f"{lab} did not ride out the restart\n{proc.output()}"
+        assert "server away" in proc.output(), f"{lab} never noticed\n{proc.output()}"
+        # a lab may still be in its backoff pause (up to 30 s, jittered) when the others have
+        # finished the run: it says "server back" at its next request, so wait for that
+        c.wait_until(lambda p=proc: noticed(p.output()), 90, f"{lab} back after the restart", proc=proc)
 
 
 def test_latency_and_loss_between_hosts(cluster: Any, reference: Any) -> None:
