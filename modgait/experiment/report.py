@@ -329,6 +329,8 @@ def headline(data: ReportData) -> list[str]:
     state = "finished" if r.finished else f"**not finished** ({r.done} of {r.budget} evaluations so far)"
     speed = r.held_out_mean / duration(r) / body_length(r) if r.held_out_mean is not None else None
     wall_txt = f"{wall / 60:.1f} min ({wall / 3600:.2f} h) wall" if wall is not None else "an unknown wall time"
+    if wall is not None and not r.finished:
+        wall_txt += " so far"
     return ["## The report's headline experiment: 40 generations", "",
             f"- {HEADLINE_GENERATIONS} generations of the report's GA (`ga-report`) on the quadruped's CPG, "
             f"{r.budget} evaluations of the min of {r.trials_per_evaluation} trials of {duration(r):g} s, through "
