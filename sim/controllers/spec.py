@@ -38,7 +38,8 @@ class FourierSpec(_ControllerBase):
 
     type: Literal["fourier"]
     harmonics: int = Field(2, ge=1, le=8, description="harmonics H per joint")
-    frequency_hz: float = Field(1.0, gt=0.0, le=5.0, description="base frequency f")
+    # The tuning pass's winner (docs/results.md, "Tuning pass"; tests/sim/test_tuned_defaults.py)
+    frequency_hz: float = Field(1.5, gt=0.0, le=5.0, description="base frequency f")
 
     def _dimension(self, n_dofs: int) -> int:
         return n_dofs * (1 + 2 * self.harmonics)
@@ -93,7 +94,8 @@ class LSMSpec(_ControllerBase):
     spectral_radius: float = Field(
         1.5, gt=1.0, le=5.0, description="spectral radius of W_r (> 1 so the reservoir oscillates)"
     )
-    frequency_hz: float = Field(1.0, gt=0.0, le=5.0, description="target oscillation frequency")
+    # frequency_hz and weight_scale: the tuning pass's winner (docs/results.md, "Tuning pass")
+    frequency_hz: float = Field(2.0, gt=0.0, le=5.0, description="target oscillation frequency")
     reservoir_seed: int = Field(0, ge=0, le=2**31 - 1)
     weight_scale: float = Field(2.0, gt=0.0, le=20.0, description="|W_o| for a parameter of 1")
 

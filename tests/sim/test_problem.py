@@ -54,7 +54,7 @@ def test_defaults_filled_and_round_trip() -> None:
     p = parse_problem(loco({"preset": "snake"}, {"type": "fourier"}))
     dumped = p.model_dump(mode="json")
     assert dumped["robot"] == {"preset": "snake", "segments": 4, "joint": "hinge"}
-    assert dumped["controller"] == {"type": "fourier", "harmonics": 2, "frequency_hz": 1.0}
+    assert dumped["controller"] == {"type": "fourier", "harmonics": 2, "frequency_hz": 1.5}
     assert dumped["sim"]["duration_s"] == 20.0
     assert dumped["sim"]["control_hz"] == 100.0
     assert abs(dumped["sim"]["timestep_s"] - 1 / 240) < 1e-15

@@ -15,6 +15,13 @@ TUNED = {
     "cpg": {
         "freq_max_hz": 3.0,
         "freq_min_hz": 1.5
+    },
+    "fourier": {
+        "frequency_hz": 1.5
+    },
+    "lsm": {
+        "frequency_hz": 2.0,
+        "weight_scale": 2.0
     }
 }
 SPECS = {"cpg": CPGSpec(type="cpg"), "fourier": FourierSpec(type="fourier"), "lsm": LSMSpec(type="lsm")}
