@@ -230,9 +230,11 @@ def main_table(data: ReportData, stats: Sequence[CellStats]) -> list[str]:
         speed = s.held_out_mean / dur / length if s.held_out_mean is not None and length else None
         e90 = s.evals_to_fraction(0.9)
         rows.append(
-            f"| {s.controller} | {s.method} | {METHODS[s.method].origin} | {s.n} | {_pm(s.final_mean, s.final_std)} "
+            f"| {s.controller} | {s.method} | {METHODS[s.method].origin} | {s.n} "
+            f"| {_pm(s.final_mean, s.final_std if s.n > 1 else None)} "
             f"| {_fmt(min(s.finals) if s.finals else None)} … {_fmt(max(s.finals) if s.finals else None)} "
-            f"| {_pm(s.held_out_mean, s.held_out_std) if s.held_out else '—'} | {_fmt(speed, 3)} "
+            f"| {_pm(s.held_out_mean, s.held_out_std if len(s.held_out) > 1 else None) if s.held_out else '—'} "
+            f"| {_fmt(speed, 3)} "
             f"| {_fmt(_mean(e90), 0)} ({', '.join('—' if v is None else str(v) for v in e90)}) |")
     return ["## Final best and held-out scores", "",
             "*Final best* = each run's best `fitness` (the min of its trials); the cell's mean is the mean over "
