@@ -180,10 +180,11 @@ class ApiClient:
                     timeout=timeout,
                     stream=stream,
                 )
-            except requests.ConnectionError as exc:
+            except (requests.ConnectionError, requests.exceptions.ChunkedEncodingError) as exc:
                 # A refused connection never reached the server, so even a non-idempotent
-                # request is safe to repeat; a connection dropped mid-answer is not.
-                refused = _is_refused(exc)
+                # request is safe to repeat; a connection dropped mid-answer is not. (An
+                # answer cut off mid-body, a server killed while sending it, is the latter.)
+                refused = isinstance(exc, requests.ConnectionError) and _is_refused(exc)
                 last = ServerUnavailable(
                     0, "unreachable", f"cannot reach {self.server}: {_short(exc)}"
                 )

@@ -144,4 +144,4 @@ def test_server_killed_and_restarted_on_the_same_file(cluster: Any, reference: A
     snap = c.snapshot(run_id)
     snap.assert_same_as(reference)
     for proc in workers:
-        assert proc.alive(), f"{proc.name} did not ride out the restart"
+        assert proc.alive(), f"{proc.name} did not ride out the restart\n{proc.output()[-3000:]}"

@@ -17,6 +17,9 @@ from protocol.client import ApiClient, ApiError, Retry, ServerUnavailable
 FAST = Retry(attempts=4, base_s=0.01, max_s=0.02)
 
 
+CUT = b"<cut mid-answer>"
+
+
 class Scripted(ThreadingHTTPServer):
     daemon_threads = True
 
@@ -49,10 +52,12 @@ class Handler(BaseHTTPRequestHandler):
         if delay:
             time.sleep(delay)
         data = body if isinstance(body, bytes) else json.dumps(body).encode()
+        if body is CUT:  # the server dies mid-answer: headers promise more than arrives
+            data = b'{"jobs": ['
         try:
             self.send_response(status)
             self.send_header("Content-Type", "application/json")
-            self.send_header("Content-Length", str(len(data)))
+            self.send_header("Content-Length", str(len(data) + (100 if body is CUT else 0)))
             self.end_headers()
             self.wfile.write(data)
         except (BrokenPipeError, ConnectionResetError):
@@ -183,6 +188,21 @@ def test_read_timeout_not_retried_for_claims(srv):
     with pytest.raises(ServerUnavailable):
         client.request("POST", "/jobs/claim", json={}, idempotent=False, read_timeout_s=0.2)
     assert len(srv.seen) == 1
+
+
+def test_answer_cut_mid_body_is_an_outage_not_a_crash(srv):
+    # A server killed while sending its answer: the request may have run, so a claim is
+    # not repeated, but the caller sees ServerUnavailable (and backs off), not a raw
+    # requests exception that would end a worker.
+    srv.answer(200, CUT)
+    client = ApiClient(srv.url, retry=FAST)
+    with pytest.raises(ServerUnavailable):
+        client.request("POST", "/jobs/claim", json={}, idempotent=False)
+    assert len(srv.seen) == 1
+    srv.answer(200, CUT)
+    srv.answer(200, {"id": "r"})
+    assert client.get_run("r") == {"id": "r"}  # idempotent: repeated
+    assert len(srv.seen) == 3
 
 
 def test_read_timeout_retried_for_idempotent(srv):
