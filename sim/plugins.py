@@ -204,14 +204,12 @@ class Registry:
     def options_model(self, name: str) -> type[BaseModel] | None:
         return getattr(self.load(name), "options_model", None)
 
-    def validate_options(
-        self, name: str, options: Mapping[str, Any] | None, *, strict: bool = False
-    ) -> Any:
+    def validate_options(self, name: str, options: Mapping[str, Any] | None) -> Any:
         """``options`` validated by the plugin's options model: the model instance, or the
-        dict itself for a plugin without one. Raises ``PluginOptionsError`` naming every
-        offending option, ``UnknownPlugin`` for a name nobody registers. ``strict`` (the
-        server's HTTP boundary): no strings or booleans for numbers, as the document says
-        (``sim.strict``)."""
+        dict itself for a plugin without one. Always strict, as the problem and the HTTP
+        document are: no strings or booleans for numbers, 32.0 is 32 (``sim.strict``).
+        Raises ``PluginOptionsError`` naming every offending option, ``UnknownPlugin`` for
+        a name nobody registers."""
         model = self.options_model(name)
         if options is None:
             options = {}
@@ -225,9 +223,6 @@ class Registry:
         if model is None:
             return dict(options)
         try:
-            if strict:
-                return model.model_validate(integral_floats(dict(options)), strict=True)
-            # strict, as the problem: no strings or booleans for numbers (32.0 is 32)
             return model.model_validate(integral_floats(dict(options)), strict=True)
         except ValidationError as exc:
             details = []
@@ -242,12 +237,10 @@ class Registry:
                 f"{name}: {text}", kind=self.kind, name=name, details=details
             ) from None
 
-    def resolved_options(
-        self, name: str, options: Mapping[str, Any] | None, *, strict: bool = False
-    ) -> dict[str, Any]:
+    def resolved_options(self, name: str, options: Mapping[str, Any] | None) -> dict[str, Any]:
         """Validated options with every default filled in, as JSON (what a run stores, so
         it replays the same after a plugin's default changes)."""
-        validated = self.validate_options(name, options, strict=strict)
+        validated = self.validate_options(name, options)
         if isinstance(validated, BaseModel):
             return validated.model_dump(mode="json")
         return validated

@@ -40,7 +40,7 @@ def _algorithm(name: str, options: dict[str, Any]) -> dict[str, Any]:
     from sim.plugins import PluginError, PluginOptionsError, UnknownPlugin, optimisers
 
     try:
-        return {"name": name, "options": optimisers.resolved_options(name, options, strict=True)}
+        return {"name": name, "options": optimisers.resolved_options(name, options)}
     except UnknownPlugin as exc:
         raise ApiError(400, "unknown_plugin", str(exc), {"kind": "optimiser", "name": name, "installed": exc.installed}) from None
     except PluginOptionsError as exc:
