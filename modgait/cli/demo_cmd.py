@@ -83,17 +83,7 @@ MODGAIT = [sys.executable, "-c", "from modgait.cli import main; main()"]
     show_default=True,
     help="Server port on 127.0.0.1; 0 = a free one.",
 )
-def demo(
-    data_dir: Path,
-    procs: int,
-    algorithm: str,
-    budget: int,
-    trials: int,
-    duration: float,
-    seed: int,
-    no_render: bool,
-    port: int,
-) -> None:
+def demo(**options: Any) -> None:
     """Zero-setup demo: server, workers and an optimisation run on this machine.
 
     Teaches the quadruped to walk with a CPG controller (CMA-ES, about 2-4 minutes on two
@@ -103,7 +93,7 @@ def demo(
     interrupt = _Interrupt()
     interrupt.install()
     try:
-        _demo(interrupt, data_dir, procs, algorithm, budget, trials, duration, seed, no_render, port)
+        _demo(interrupt, **options)  # typed there; click checked every value
     except KeyboardInterrupt:
         # Everything started has been stopped on the way out (the ExitStack below).
         sys.exit(130)
