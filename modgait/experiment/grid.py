@@ -69,25 +69,26 @@ REPORT_NM = Method(
     ),
 )
 
-# Table order = run priority: the report's GA and the strongest variant first, so an
-# interrupted grid has the comparison that matters most.
+# Table order = run priority: the report's two methods first (its GA-vs-simplex claims),
+# then the strongest variant and the baseline, so an interrupted grid has the comparisons
+# that matter most.
 METHODS: dict[str, Method] = {
     "ga-report": REPORT_GA,
-    "cma-es": Method("cma-es", {}, note="CMA-ES (pycma) with modgait's defaults (docs/optimisers.md)"),
     "nm-report": REPORT_NM,
+    "cma-es": Method("cma-es", {}, note="CMA-ES (pycma) with modgait's defaults (docs/optimisers.md)"),
+    "random": Method("random", {}, note="uniform random search (the baseline)"),
     "ga-floor": Method("ga", {}, note="modgait's GA defaults: the report's operators plus an isotropic "
                                       "mutation floor (min_sigma 0.05) and elitism 1"),
     "nm-spec": Method("nelder-mead", {"speculative": True},
                       note="modgait's batched simplex: the four candidate points of an iteration in one batch"),
-    "random": Method("random", {}, note="uniform random search (the baseline)"),
 }
 REPORT_METHODS: tuple[str, ...] = tuple(k for k, m in METHODS.items() if m.origin == "report")
 
 # Budgets (evaluations per run). CPG: the report's GA needed 20 generations = 720
 # evaluations to converge there (ch. 5.3.2). Fourier and LSM: the report's simplex
-# converged on Fourier after ~400 evaluations (ch. 5.3.1); twice that shows whether ours
-# levels off there and gives the GA (population 80) 19 generations.
-BUDGETS: dict[str, int] = {"cpg": 720, "fourier": 800, "lsm": 800}
+# converged on Fourier after ~400 evaluations (ch. 5.3.1); 600 = 1.5 x that shows whether
+# ours levels off there, and ends on a generation boundary of the GA (80 + 13 x 40).
+BUDGETS: dict[str, int] = {"cpg": 720, "fourier": 600, "lsm": 600}
 GRID_SEEDS: tuple[int, ...] = (0, 1, 2, 3, 4)
 TUNING_SEEDS: tuple[int, ...] = (100, 101)  # disjoint from GRID_SEEDS
 HEADLINE_GENERATIONS = 40  # ch. 5.3.2: "The 40 generation took 12 hours on a 8 processor machine"

@@ -114,6 +114,6 @@ DEVIATIONS: list[dict[str, str]] = [
             "is about the sequential simplex"},
     {"topic": "budgets",
      "report": "CPG: 720 evaluations (ch. 5.3.2); Fourier: 400 (simplex) to 8000 (GA) (ch. 5.3.1)",
-     "ours": "CPG 720 for every method; Fourier and LSM 800 for every method",
+     "ours": "CPG 720 for every method; Fourier and LSM 600 for every method",
      "why": "one budget per controller for every method, so the comparison is at equal cost"},
 ]

@@ -192,8 +192,9 @@ def setup(data: ReportData) -> list[str]:
            "- budgets (evaluations per run): " + ", ".join(f"{k} **{c.budget(k)}**" for k in c.controllers)
            + f". CPG: the report's GA needed 20 generations = {BUDGETS['cpg']} evaluations to converge there "
            "(ch. 5.3.2). Fourier and LSM: the report's simplex converged on Fourier after ~400 evaluations "
-           f"(ch. 5.3.1); {BUDGETS['fourier']} is twice that, so a simplex that levels off there shows a flat tail "
-           "as long again, and the GA (population 80) gets 19 generations.",
+           f"(ch. 5.3.1); {BUDGETS['fourier']} is {BUDGETS['fourier'] / 400:g} times that, so a simplex that levels "
+           f"off there shows a flat tail after it, and the GA (population 80) gets "
+           f"{1 + (BUDGETS['fourier'] - 80) // 40} generations.",
            "- the `ga-report` CPG cell's seed-0 run is the first 720 evaluations of the headline run: same "
            "problem, options and seed, and neither the GA's asks nor the trial seeds (derived from run seed, "
            "evaluation index and trial) depend on the budget; 720 = 48 + 28 × 24 ends on a generation boundary, so "

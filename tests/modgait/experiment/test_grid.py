@@ -34,10 +34,10 @@ def test_default_grid_runs_every_method_on_one_problem_per_controller():
     assert BUDGETS["cpg"] == 720 and BUDGETS["fourier"] >= 400 and BUDGETS["lsm"] >= 400
 
 
-def test_cells_run_the_report_ga_and_cma_es_first_over_all_seeds():
+def test_cells_run_the_report_methods_first_over_all_seeds():
     grid = [c for c in cells(GridConfig(duration_s=20.0, seeds=(0, 1))) if not c.tag]
     assert [(c.controller, c.method, c.seed) for c in grid[:4]] == [
-        ("cpg", "ga-report", 0), ("cpg", "cma-es", 0), ("cpg", "ga-report", 1), ("cpg", "cma-es", 1)]
+        ("cpg", "ga-report", 0), ("cpg", "nm-report", 0), ("cpg", "ga-report", 1), ("cpg", "nm-report", 1)]
     assert grid[0].name == "cmp-quadruped-cpg-ga-report-s0-b720-d20-t3"
 
 

@@ -106,7 +106,7 @@ def test_verdicts_print_the_test_next_to_them(data_dir, tmp_path):
 def test_missing_cells_and_foreign_runs_are_said(data_dir, tmp_path):
     md = write_report(data_dir, tmp_path / "r.md", CONFIG, TUNING, plots=False).read_text()
     assert "**The grid is not complete.**" in md
-    assert "| fourier | nm-report | 800 | 0 (—) | 5 | — |" in md
+    assert "| fourier | nm-report | 600 | 0 (—) | 5 | — |" in md
     assert "| cpg | ga-report | 720 | 5 (0, 1, 2, 3, 4) | 5 | — |" in md
     assert "not in the planned grid of this report" in md  # the lsm run of another grid
     assert "| finished | 2 | 9.00 | 9.00 | **left out**: seed 102 is not one of the tuning pass's seeds (100, 101) |" in md
