@@ -24,6 +24,8 @@ def frequency_param(spec: CPGSpec, frequency_hz: float) -> float:
 
 
 def quadruped_cpg_walk(spec: CPGSpec | None = None) -> list[float]:
-    """The hand-made walk as a 12-parameter CPG vector for `spec` (default: CPG defaults)."""
+    """The hand-made walk as a 12-parameter CPG vector for `spec` (default: CPG defaults);
+    its frequency and phases are encoded for the spec's range and phase span."""
     spec = spec or CPGSpec(type="cpg")
-    return [frequency_param(spec, WALK_FREQUENCY_HZ), *_WALK_AMPLITUDES, *_WALK_OFFSETS, *_WALK_PHASES]
+    phases = _WALK_PHASES if spec.phase_span == 1.0 else [p / spec.phase_span for p in _WALK_PHASES]
+    return [frequency_param(spec, WALK_FREQUENCY_HZ), *_WALK_AMPLITUDES, *_WALK_OFFSETS, *phases]

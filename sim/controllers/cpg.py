@@ -21,7 +21,9 @@ moves slower than commanded (e.g. a leg pushing on the ground) speeds its oscill
 and its neighbours through the coupling, as the report describes.
 
 Parameters [f, R_1..n, X_1..n, psi_2..n] in [-1, 1] map to f in [freq_min, freq_max],
-R_i in [0, h_i], X_i in [-h_i/2, h_i/2], psi_i in [-pi, pi] (h_i = joint half range).
+R_i in [0, h_i], X_i in [-o h_i/2, o h_i/2], psi_i in [-s pi, s pi] (h_i = joint half range;
+o = ``offset_span`` and s = ``phase_span``, both 1 by default: with o = 2 the offset spans the
+whole joint range, with s = 2 every phase lag is interior to the box).
 """
 
 from __future__ import annotations
@@ -61,8 +63,10 @@ class CPGController:
         )
         self._omega = 2.0 * np.pi * self.frequency_hz
         self.amplitude = (p_r + 1.0) / 2.0 * half
-        self.offset = mid + p_x * half / 2.0
-        self.phase = np.concatenate([[0.0], np.pi * p_psi])
+        # the default span keeps the report-era expression (bit-identical targets)
+        span = spec.offset_span
+        self.offset = mid + p_x * half / 2.0 if span == 1.0 else mid + p_x * (span * half) / 2.0
+        self.phase = np.concatenate([[0.0], np.pi * spec.phase_span * p_psi])
         a = spec.convergence_gain
         # (r, dr, R)' = M (r, dr, R): the amplitude (and offset) dynamics are linear, so
         # their RK4 step is exactly the polynomial propagator of M (cached per period)

@@ -50,7 +50,7 @@ class CPGSpec(_ControllerBase):
 
     Parameters (3 n_dofs): [frequency, amplitude_1..n, offset_1..n, phase_2..n]:
     frequency f = freq_min + (p+1)/2 (freq_max - freq_min) shared by all oscillators;
-    amplitude R_j = (p+1)/2 h_j; offset X_j = p h_j / 2; phase psi_j = p pi (psi_1 = 0),
+    amplitude R_j = (p+1)/2 h_j; offset X_j = p offset_span h_j / 2; phase psi_j = p phase_span pi (psi_1 = 0),
     giving phase biases phi_ij = psi_j - psi_i on every coupling edge (so any gait of
     fixed phase lags is reachable). Dimension: 12 for the quadruped.
     """
@@ -68,6 +68,19 @@ class CPGSpec(_ControllerBase):
     convergence_gain: float = Field(20.0, gt=0.0, le=200.0, description="a_r = a_x (1/s)")
     feedback_gain: float = Field(
         0.0, ge=0.0, le=10.0, description="a_phi of the sensory-feedback term (0 = off)"
+    )
+    # A phase is periodic but the optimiser's box is not: with psi = p pi, a lag of pi
+    # (a leg in antiphase to the first) sits on the box's edge and a search cannot step
+    # "through" it to -pi. A span of 2 maps [-1, 1] onto two periods, so every lag is
+    # inside the box (twice). 1 = the report-era mapping, bit for bit.
+    # The fast quadruped gaits press every leg down as far as the offset allows (X = -h/2,
+    # docs/fast-gaits.md); a span of 2 lets the offset reach the whole joint range.
+    # 1 = the report-era mapping, bit for bit.
+    offset_span: float = Field(
+        1.0, ge=1.0, le=2.0, description="X_i = p * offset_span * h_i / 2 (1: half the range; 2: all of it)"
+    )
+    phase_span: float = Field(
+        1.0, ge=1.0, le=2.0, description="psi_i = p * phase_span * pi (1: one period; 2: every lag interior)"
     )
 
     @model_validator(mode="after")

@@ -207,3 +207,60 @@ def test_hand_made_walk_is_the_same_gait_under_any_frequency_range() -> None:
     np.testing.assert_allclose(run(a, 0.01, 3.0), run(b, 0.01, 3.0), atol=1e-9)
     with pytest.raises(ValueError, match="outside"):
         quadruped_cpg_walk(CPGSpec(type="cpg", freq_min_hz=2.0, freq_max_hz=3.0))
+
+
+def test_cpg_phase_span_default_is_the_one_period_mapping() -> None:
+    """phase_span 1 (the default) keeps psi = p pi exactly, so stored vectors keep their gait."""
+    assert CPGSpec(type="cpg").phase_span == 1.0
+    x = np.random.default_rng(3).uniform(-1, 1, 12)
+    ctrl = make_controller(SPECS["cpg"], x, QUAD)
+    assert np.array_equal(ctrl.phase, np.concatenate([[0.0], np.pi * x[9:]]))
+
+
+def test_cpg_phase_span_two_puts_every_lag_inside_the_box() -> None:
+    """With span 2, psi = 2 pi p: antiphase (pi) is p = 0.5, not the box's edge, and the
+    hand-made walk encoded for the span is the same gait (same targets, bit for bit)."""
+    wide = CPGSpec(type="cpg", phase_span=2.0)
+    walk = quadruped_cpg_walk(wide)
+    assert walk[9:] == [0.25, 0.5, -0.25]
+    assert max(abs(p) for p in walk[9:]) < 1.0
+    a = make_controller(wide, walk, QUAD)
+    b = make_controller(SPECS["cpg"], WALK, QUAD)
+    np.testing.assert_array_equal(a.phase, b.phase)
+    np.testing.assert_array_equal(run(a, 0.01, 3.0), run(b, 0.01, 3.0))
+    x = np.random.default_rng(4).uniform(-1, 1, 12)
+    c = make_controller(wide, x, QUAD)
+    np.testing.assert_allclose(c.phase[1:], 2.0 * np.pi * x[9:])
+
+
+@pytest.mark.parametrize("span", [0.5, 2.5, "2"])
+def test_cpg_phase_span_is_validated(span: object) -> None:
+    from sim.problem import ProblemError, parse_problem
+
+    problem = {"kind": "locomotion", "robot": {"preset": "quadruped"},
+               "controller": {"type": "cpg", "phase_span": span}}
+    with pytest.raises(ProblemError, match="phase_span"):
+        parse_problem(problem)
+
+
+def test_cpg_offset_span_reaches_the_whole_joint_range() -> None:
+    """offset_span 1 (default): X = p h / 2 exactly; 2: X = p h, the whole range."""
+    assert CPGSpec(type="cpg").offset_span == 1.0
+    x = np.random.default_rng(6).uniform(-1, 1, 12)
+    base = make_controller(SPECS["cpg"], x, QUAD)
+    assert np.array_equal(base.offset, (UPPER + LOWER) / 2 + x[5:9] * ((UPPER - LOWER) / 2) / 2.0)
+    wide = make_controller(CPGSpec(type="cpg", offset_span=2.0), x, QUAD)
+    np.testing.assert_allclose(wide.offset, 2.0 * base.offset)
+    down = make_controller(CPGSpec(type="cpg", offset_span=2.0), np.r_[0, -np.ones(4), -np.ones(4), 0, 0, 0], QUAD)
+    traj = run(down, 0.01, 2.0)  # zero amplitude, offset -1: the legs settle at the lower stop
+    np.testing.assert_allclose(traj[-1], LOWER, atol=1e-6)
+
+
+@pytest.mark.parametrize("span", [0.9, 2.1, True])
+def test_cpg_offset_span_is_validated(span: object) -> None:
+    from sim.problem import ProblemError, parse_problem
+
+    problem = {"kind": "locomotion", "robot": {"preset": "quadruped"},
+               "controller": {"type": "cpg", "offset_span": span}}
+    with pytest.raises(ProblemError, match="offset_span"):
+        parse_problem(problem)
