@@ -3,6 +3,7 @@
     modgait experiment run      # the grid (or --tuning: the tuning pass) through a server + workers
     modgait experiment export   # the runs -> experiments/evaluations.jsonl.gz, runs.json, held-out.jsonl
     modgait experiment report   # docs/results.md from those committed files only
+    modgait experiment audit    # re-simulate a sample of the committed trials, bit for bit
 """
 
 from __future__ import annotations
@@ -228,3 +229,27 @@ def report_cmd(from_dir: Path, report_path: Path, controllers, methods, seeds, d
         config, tune = _configs(controllers, methods, seeds, duration_s, tuning_budget, robots)
     path = write_report(from_dir, report_path, config, tune, plots=not no_plots)
     click.echo(f"wrote {path}")
+
+
+@experiment.command("audit")
+@click.option("--from", "from_dir", default="experiments", show_default=True,
+              type=click.Path(file_okay=False, exists=True, path_type=Path), help="Folder of the committed data.")
+@click.option("--sample", type=click.IntRange(min=1), default=50, show_default=True,
+              help="Trials to re-simulate, drawn at random from the evaluations and held-out records.")
+@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the draw (the same seed, the same trials).")
+@click.option("--procs", type=click.IntRange(min=1), default=1, show_default=True, help="Local simulation processes.")
+@click.option("-v", "--verbose", count=True)
+def audit_cmd(from_dir: Path, sample: int, seed: int, procs: int, verbose: int) -> None:
+    """Check the committed data against this checkout's simulator: re-simulate a random
+    sample of the stored trials (problem, params, seed) and compare each fitness bit for
+    bit. Exits 1 if any differs (or there is nothing to check)."""
+    from modgait.experiment.audit import audit
+
+    _logging(verbose)
+    result = audit(from_dir, sample=sample, seed=seed, procs=procs)
+    for trial, fit in result.mismatches:
+        click.echo(f"MISMATCH {trial.where} (seed {trial.seed}): committed {trial.fitness!r}, simulated {fit!r}")
+    click.echo(f"{len(result.checked)} trials re-simulated, {len(result.mismatches)} differ "
+               f"({'the data is reproduced bit for bit' if result.ok else 'NOT reproduced'})")
+    if not result.ok:
+        sys.exit(1)

@@ -30,6 +30,7 @@ from modgait.experiment.stats import ALPHA, compare
 
 log = logging.getLogger(__name__)
 REPORT_COMMAND = "modgait experiment report --from experiments/"
+AUDIT_COMMAND = "modgait experiment audit --from experiments/ --sample 200 --procs 2"
 
 
 @dataclass
@@ -419,6 +420,9 @@ def reproduce(data: ReportData) -> list[str]:
     return ["## Reproduce", "",
             "Rewrite this file from the committed data (no simulation, no server):", "",
             "```", REPORT_COMMAND, "```", "",
+            "Check that the committed trials are what this checkout's simulator gives (re-simulates a random sample "
+            "of them, problem + params + seed, and compares each fitness bit for bit; exits 1 on any difference):",
+            "", "```", AUDIT_COMMAND, "```", "",
             "Continue or redo the measurements (a server and workers, then the runs, then the export; finished runs "
             "are reused, interrupted ones resumed):", "",
             "```",
