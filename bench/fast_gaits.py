@@ -1,0 +1,388 @@
+"""Gaits past 1 body length per second? `python bench/fast_gaits.py {scan,run,summary}`.
+
+Issue 11, point 7: how fast can the quadruped go with these servos, and which controller
+and method learn it. Every figure of docs/fast-gaits.md comes from the JSON-lines file this
+script appends to (``--out``, default experiments/fast-gait-exploration.jsonl), one line per
+experiment; ``summary`` reprints the tables from it.
+
+* ``scan NAME``: a hand-made grid of CPG gaits in physical terms (frequency, amplitude,
+  offset, phase pattern; ``SCANS`` below), each scored like the server scores a vector:
+  the min of 3 trials of 20 s, trial seeds ``derive_seed(SCAN_ROOT, i, t)``.
+* ``run``: one optimiser run, as the task manager drives it (ask/tell, one evaluation =
+  min of ``--trials`` trials with seeds ``derive_seed(seed, index, t)``), then its best
+  vector's held-out score exactly as ``modgait.experiment.validate`` computes it (3 fresh
+  min-of-3 evaluations on ``held_out_seeds(seed, 9)``, trial seeds no run uses).
+
+Everything runs in a local process pool (``sim.evaluate`` in-process, no server); the
+records say so. Exploration seeds are 200 and up: disjoint from the grid's 0-4 and the
+tuning pass's 100-101. ``--lock FILE`` takes an flock on FILE around chunks of at most
+``--chunk-s`` seconds of compute (released between chunks so other users of the lock get in).
+"""
+
+from __future__ import annotations
+
+import argparse
+import fcntl
+import itertools
+import json
+import math
+import os
+import statistics
+import sys
+import time
+from collections.abc import Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from modgait.experiment.validate import held_out_score, held_out_seeds  # noqa: E402
+from protocol.seeds import derive_seed  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
+OUT = ROOT / "experiments" / "fast-gait-exploration.jsonl"
+SCAN_ROOT = 300  # scan trial seeds derive_seed(300, i, t): not a grid, tuning or run seed
+BODY_LENGTH_M = 0.5  # the quadruped (modgait.experiment.aggregate.body_length_m)
+TRIALS = 3
+HELD_OUT_EVALS = 3
+
+# phase patterns psi_1..4 / pi of the quadruped's legs (DoF order: left-front, left-back,
+# right-front, right-back)
+PATTERNS: dict[str, tuple[float, float, float, float]] = {
+    "walk-ls": (0.0, 0.5, 1.0, -0.5),  # sim.gaits: the hand-made walk
+    "walk-rev": (0.0, -0.5, 1.0, 0.5),
+    "trot": (0.0, 1.0, 1.0, 0.0),
+    "pace": (0.0, 1.0, 0.0, 1.0),
+    "bound": (0.0, 0.0, 1.0, 1.0),
+    "pronk": (0.0, 0.0, 0.0, 0.0),
+}
+
+
+def _all_patterns() -> dict[str, tuple[float, ...]]:
+    """Every pattern with psi_2..4 in multiples of pi/2 (64)."""
+    steps = (0.0, 0.5, 1.0, -0.5)
+    return {f"q{a:+.1f},{b:+.1f},{c:+.1f}": (0.0, a, b, c) for a, b, c in itertools.product(steps, repeat=3)}
+
+
+def scan_points(name: str) -> list[dict[str, Any]]:
+    """The gaits of scan `name`: dicts of freq (Hz), amp (fraction of the half range),
+    offset (p of X = p h / 2), pattern, psi (4 phases / pi)."""
+    pts: list[dict[str, Any]] = []
+    if name == "phases":  # every pattern at the walk's amplitude and offset, three frequencies
+        for f in (1.55, 2.0, 2.5):
+            for pat, psi in _all_patterns().items():
+                pts.append({"freq": f, "amp": 1.0, "offset": -0.3, "pattern": pat, "psi": psi})
+    elif name == "amp-freq":  # the walk's pattern over amplitude x frequency
+        for f in (1.0, 1.55, 2.0, 2.5, 3.0, 4.0, 5.0):
+            for a in (0.25, 0.4, 0.55, 0.7, 0.85, 1.0):
+                for off in (-0.6, -0.3, 0.0):
+                    pts.append({"freq": f, "amp": a, "offset": off, "pattern": "walk-ls",
+                                "psi": PATTERNS["walk-ls"]})
+    elif name == "walk":  # the walk's pattern, a small amplitude x frequency grid (for controller options)
+        for f in (1.55, 2.0, 2.5, 3.0):
+            for a in (0.55, 0.7, 0.85, 1.0):
+                pts.append({"freq": f, "amp": a, "offset": -0.3, "pattern": "walk-ls", "psi": PATTERNS["walk-ls"]})
+    else:
+        raise SystemExit(f"unknown scan {name!r} (phases, amp-freq, walk)")
+    return pts
+
+
+def scan_vector(pt: dict[str, Any], fmin: float, fmax: float) -> list[float]:
+    pf = 2.0 * (pt["freq"] - fmin) / (fmax - fmin) - 1.0
+    amp = 2.0 * pt["amp"] - 1.0
+    return [pf, *[amp] * 4, *[pt["offset"]] * 4, *pt["psi"][1:]]
+
+
+def quadruped_problem(controller: dict[str, Any], robot: str = "quadruped",
+                      duration_s: float = 20.0) -> dict[str, Any]:
+    return {"kind": "locomotion", "robot": {"preset": robot}, "controller": controller,
+            "sim": {"duration_s": duration_s}}
+
+
+def _evaluation(args: tuple[dict[str, Any], list[float], list[int]]) -> list[float]:
+    """Trial fitnesses of one evaluation (a picklable pool task)."""
+    from sim import evaluate
+
+    problem, params, seeds = args
+    return [float(evaluate(problem, params, s).fitness) for s in seeds]
+
+
+class Compute:
+    """A local process pool with an optional flock held in bounded chunks."""
+
+    def __init__(self, procs: int, lock: str | None, chunk_s: float) -> None:
+        self.pool = ProcessPoolExecutor(max_workers=procs)
+        self.lock_path, self.chunk_s = lock, chunk_s
+        self._fd: int | None = None
+        self._since = 0.0
+        self.procs = procs
+
+    def _hold(self) -> None:
+        if self.lock_path is None:
+            return
+        if self._fd is not None and time.monotonic() - self._since > self.chunk_s:
+            self.release()
+            time.sleep(2.0)  # let a waiting user of the lock in
+        if self._fd is None:
+            self._fd = os.open(self.lock_path, os.O_RDWR | os.O_CREAT, 0o666)
+            fcntl.flock(self._fd, fcntl.LOCK_EX)
+            self._since = time.monotonic()
+
+    def release(self) -> None:
+        if self._fd is not None:
+            fcntl.flock(self._fd, fcntl.LOCK_UN)
+            os.close(self._fd)
+            self._fd = None
+
+    def map(self, jobs: Sequence[tuple[dict[str, Any], list[float], list[int]]]) -> list[list[float]]:
+        self._hold()
+        return list(self.pool.map(_evaluation, jobs))
+
+    def close(self) -> None:
+        self.release()
+        self.pool.shutdown()
+
+
+@contextmanager
+def compute(args: argparse.Namespace) -> Iterator[Compute]:
+    c = Compute(args.procs, args.lock, args.chunk_s)
+    try:
+        yield c
+    finally:
+        c.close()
+
+
+def where(procs: int) -> str:
+    return f"local process pool ({procs} processes, sim.evaluate in-process, no server)"
+
+
+def append(path: Path, record: dict[str, Any]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("a") as fh:
+        fh.write(json.dumps(record, sort_keys=True) + "\n")
+
+
+def read(path: Path) -> list[dict[str, Any]]:
+    return [json.loads(x) for x in path.read_text().splitlines() if x.strip()] if path.exists() else []
+
+
+# -- scan ---------------------------------------------------------------------------------
+
+def cmd_scan(args: argparse.Namespace) -> None:
+    pts = scan_points(args.name)
+    controller = {"type": "cpg", "freq_min_hz": 0.5, "freq_max_hz": 6.0, **json.loads(args.controller)}
+    problem = quadruped_problem(controller)
+    fmin, fmax = controller["freq_min_hz"], controller["freq_max_hz"]
+    jobs = [(problem, scan_vector(p, fmin, fmax), [derive_seed(SCAN_ROOT, i, t) for t in range(TRIALS)])
+            for i, p in enumerate(pts)]
+    t0 = time.time()
+    results: list[list[float]] = []
+    with compute(args) as c:
+        for k in range(0, len(jobs), 8 * args.procs):
+            results += c.map(jobs[k:k + 8 * args.procs])
+    rows = [{**p, "trials": r, "fitness": min(r)} for p, r in zip(pts, results, strict=True)]
+    rows.sort(key=lambda r: -r["fitness"])
+    record = {"kind": "scan", "scan": args.name, "problem": problem, "trial_seed_root": SCAN_ROOT,
+              "points": rows, "wall_s": round(time.time() - t0, 1), "computed_on": where(args.procs)}
+    append(Path(args.out), record)
+    for r in rows[:15]:
+        print(f"{r['fitness']:6.2f}  f={r['freq']:.2f} amp={r['amp']:.2f} off={r['offset']:+.1f} {r['pattern']}")
+
+
+def _servo_evaluation(args: tuple[float, dict[str, Any], list[float], list[int]]) -> list[float]:
+    """An evaluation with the servo's top speed replaced (a diagnostic of what limits the
+    gaits, not a setting anything else uses: the robot's servos are 7 rad/s)."""
+    import dataclasses
+
+    import sim.physics.episode as episode
+    from sim import evaluate
+    from sim.defaults import DEFAULTS
+
+    vmax, problem, params, seeds = args
+    episode.DEFAULTS = dataclasses.replace(DEFAULTS, servo_max_speed_rad_s=vmax)  # type: ignore[attr-defined]
+    try:
+        return [float(evaluate(problem, params, s).fitness) for s in seeds]
+    finally:
+        episode.DEFAULTS = DEFAULTS  # type: ignore[attr-defined]
+
+
+def cmd_servo(args: argparse.Namespace) -> None:
+    """The walk's pattern over frequency x amplitude with faster (hypothetical) servos."""
+    controller = {"type": "cpg", "freq_min_hz": 0.5, "freq_max_hz": 6.0}
+    problem = quadruped_problem(controller)
+    pts = [{"vmax": v, "freq": f, "amp": a, "offset": -0.3, "pattern": "walk-ls", "psi": PATTERNS["walk-ls"]}
+           for v in (7.0, 14.0, 28.0) for f in (1.55, 2.0, 2.5, 3.0, 4.0) for a in (0.55, 1.0)]
+    jobs = [(p["vmax"], problem, scan_vector(p, 0.5, 6.0), [derive_seed(SCAN_ROOT, i, t) for t in range(TRIALS)])
+            for i, p in enumerate(pts)]
+    t0 = time.time()
+    with compute(args) as c:
+        c._hold()
+        results = list(c.pool.map(_servo_evaluation, jobs))
+    rows = [{**p, "trials": r, "fitness": min(r)} for p, r in zip(pts, results, strict=True)]
+    append(Path(args.out), {"kind": "servo-diagnostic", "problem": problem, "trial_seed_root": SCAN_ROOT,
+                            "points": rows, "wall_s": round(time.time() - t0, 1), "computed_on": where(args.procs)})
+    for r in rows:
+        print(f"vmax {r['vmax']:4.0f}  f={r['freq']:.2f} amp={r['amp']:.2f}: {r['fitness']:6.2f}")
+
+
+def cmd_probe(args: argparse.Namespace) -> None:
+    """A found CPG vector at other frequencies (re-encoded for a 0.5-6 Hz range)."""
+    source = json.loads(args.controller)
+    x = json.loads(args.params)
+    f0 = source.get("freq_min_hz", 1.5) + (x[0] + 1) / 2 * (source.get("freq_max_hz", 3.0) - source.get("freq_min_hz", 1.5))
+    controller = {**source, "freq_min_hz": 0.5, "freq_max_hz": 6.0}
+    problem = quadruped_problem(controller)
+    freqs = [float(f) for f in args.freqs.split(",")]
+    jobs = [(problem, [2 * (f - 0.5) / 5.5 - 1, *x[1:]], [derive_seed(SCAN_ROOT, i, t) for t in range(TRIALS)])
+            for i, f in enumerate(freqs)]
+    with compute(args) as c:
+        results = c.map(jobs)
+    rows = [{"freq": f, "trials": r, "fitness": min(r)} for f, r in zip(freqs, results, strict=True)]
+    append(Path(args.out), {"kind": "probe", "label": args.label, "problem": problem, "params": x,
+                            "found_at_hz": f0, "trial_seed_root": SCAN_ROOT, "points": rows,
+                            "computed_on": where(args.procs)})
+    for r in rows:
+        print(f"f={r['freq']:.2f}: {r['fitness']:6.2f}  {[round(t, 2) for t in r['trials']]}")
+
+
+# -- run ----------------------------------------------------------------------------------
+
+def cmd_run(args: argparse.Namespace) -> None:
+    from sim.problem import parse_problem
+    from taskmanager.optimisers import make_optimiser
+
+    controller = json.loads(args.controller)
+    problem = quadruped_problem(controller, args.robot)
+    dim = parse_problem(problem).dimension
+    options = json.loads(args.options)
+    opt = make_optimiser(args.algorithm, dim, args.seed, options)
+    # --around: a diagnostic local search, not a learner: the optimiser's x in [-1, 1]^n
+    # becomes clip(x0 + scale x) around a given (hand-made) vector
+    x0 = np.array(json.loads(args.around)) if args.around else None
+
+    def vec(x: np.ndarray) -> list[float]:
+        y = x if x0 is None else np.clip(x0 + args.scale * x, -1.0, 1.0)
+        return [float(v) for v in y]
+    t0 = time.time()
+    fitness: list[float] = []
+    best_x: list[float] | None = None
+    best_f = -math.inf
+    with compute(args) as c:
+        while len(fitness) < args.budget and not opt.done:
+            batch = opt.ask()
+            room = args.budget - len(fitness)
+            base = len(fitness)
+            jobs = [(problem, vec(x), [derive_seed(args.seed, base + i, t) for t in range(args.trials)])
+                    for i, x in enumerate(batch[:room])]
+            fits = [min(r) for r in c.map(jobs)]
+            for x, f in zip(batch, fits, strict=False):
+                if f > best_f:
+                    best_f, best_x = f, vec(x)
+            fitness += fits
+            if len(fits) < len(batch):  # the budget cut the last batch: the driver does the same
+                break
+            opt.tell(batch, fits)
+            print(f"  {len(fitness):5d} evals  best {best_f:6.2f}", flush=True)
+        assert best_x is not None
+        seeds = held_out_seeds(args.seed, args.trials * HELD_OUT_EVALS)
+        trials = c.map([(problem, best_x, seeds)])[0]
+    scores = [min(trials[k:k + args.trials]) for k in range(0, len(trials), args.trials)]
+    held = held_out_score(trials, args.trials)
+    curve = np.maximum.accumulate(np.array(fitness)).tolist()
+    record = {
+        "kind": "run", "label": args.label, "around": x0.tolist() if x0 is not None else None,
+        "around_scale": args.scale if x0 is not None else None, "robot": args.robot, "problem": problem,
+        "algorithm": {"name": args.algorithm, "options": options}, "seed": args.seed,
+        "budget": args.budget, "evaluations": len(fitness), "trials": args.trials,
+        "best": best_f, "best_params": best_x, "held_out_trial_seeds": seeds,
+        "held_out_trial_fitness": trials, "held_out_scores": scores, "held_out": held,
+        "held_out_bl_s": held / 20.0 / BODY_LENGTH_M,
+        "best_so_far": [curve[k - 1] for k in (48, 100, 200, 360, 720, 1000, 1500, 2000, 3000) if k <= len(curve)],
+        "wall_s": round(time.time() - t0, 1), "computed_on": where(args.procs),
+        "fitness": fitness, "optimiser": opt.state_summary(),
+    }
+    append(Path(args.out), record)
+    print(f"{args.label} seed {args.seed}: best {best_f:.2f} m, held-out {held:.2f} m "
+          f"({record['held_out_bl_s']:.3f} BL/s) {scores}")
+
+
+# -- summary ------------------------------------------------------------------------------
+
+def cmd_summary(args: argparse.Namespace) -> None:
+    recs = read(Path(args.out))
+    for r in recs:
+        if r["kind"] == "scan":
+            top = r["points"][0]
+            print(f"scan {r['scan']} ({len(r['points'])} gaits, {json.dumps(r['problem']['controller'])}): best "
+                  f"{top['fitness']:.2f} m at f={top['freq']} amp={top['amp']} off={top['offset']} {top['pattern']}")
+        elif r["kind"] in ("probe", "servo-diagnostic"):
+            pts = ", ".join(f"{'v' + str(int(p['vmax'])) + ' ' if 'vmax' in p else ''}"
+                            f"{p['freq']:g} Hz{' a' + str(p['amp']) if 'amp' in p else ''}: {p['fitness']:.2f}"
+                            for p in r["points"])
+            print(f"{r['kind']} {r.get('label', '')} {json.dumps(r['problem']['controller'])}: {pts}")
+    marks = (48, 100, 200, 360, 720, 1000, 1500, 2000, 3000)  # cmd_run's best_so_far checkpoints
+    print("\n| run | controller | algorithm | seed | budget | best so far at 360 / 720 / 1000 (m) | final best (m) "
+          "| held-out scores (m) | held-out (m) | BL/s | wall (s) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    for r in recs:
+        if r["kind"] != "run":
+            continue
+        at = dict(zip(marks, r["best_so_far"], strict=False))
+        ctl = {k: v for k, v in r["problem"]["controller"].items() if k != "type"}
+        print(f"| {r['label']} | `{json.dumps(ctl) if ctl else 'defaults'}` | {r['algorithm']['name']} "
+              f"`{json.dumps(r['algorithm']['options'])}` | {r['seed']} | {r['budget']} | "
+              + " / ".join(f"{at[k]:.2f}" if k in at else "—" for k in (360, 720, 1000))
+              + f" | {r['best']:.2f} | {', '.join(f'{v:.2f}' for v in r['held_out_scores'])} | {r['held_out']:.2f} "
+              f"| {r['held_out_bl_s']:.3f} | {r['wall_s']:.0f} |")
+    print()
+    groups: dict[str, list[dict[str, Any]]] = {}
+    for r in recs:
+        if r["kind"] == "run":
+            groups.setdefault(f"{r['label']} b{r['budget']}", []).append(r)
+    print("| label | budget | seeds | final best (m) | held-out per seed (m) | held-out mean (m) | BL/s |")
+    print("|---|---|---|---|---|---|---|")
+    for rs in groups.values():
+        held = [r["held_out"] for r in rs]
+        print(f"| {rs[0]['label']} | {rs[0]['budget']} | {', '.join(str(r['seed']) for r in rs)} "
+              f"| {statistics.fmean(r['best'] for r in rs):.2f} | {', '.join(f'{h:.2f}' for h in held)} "
+              f"| {statistics.fmean(held):.2f} | {statistics.fmean(held) / 20 / BODY_LENGTH_M:.3f} |")
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default=str(OUT))
+    ap.add_argument("--procs", type=int, default=2)
+    ap.add_argument("--lock", default=None, help="flock this file around compute chunks")
+    ap.add_argument("--chunk-s", type=float, default=240.0)
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    s = sub.add_parser("scan")
+    s.add_argument("name")
+    s.add_argument("--controller", default="{}", help="extra CPG options (JSON)")
+    r = sub.add_parser("run")
+    r.add_argument("--label", required=True)
+    r.add_argument("--controller", default='{"type": "cpg"}', help="controller spec (JSON)")
+    r.add_argument("--robot", default="quadruped")
+    r.add_argument("--algorithm", default="cma-es")
+    r.add_argument("--options", default="{}", help="optimiser options (JSON)")
+    r.add_argument("--seed", type=int, required=True)
+    r.add_argument("--budget", type=int, required=True)
+    r.add_argument("--trials", type=int, default=TRIALS)
+    r.add_argument("--around", default=None, help="diagnostic: search clip(x0 + scale x) around x0 (JSON list)")
+    r.add_argument("--scale", type=float, default=0.3)
+    sub.add_parser("servo", help="diagnostic: the walk with faster hypothetical servos")
+    pr = sub.add_parser("probe", help="a found vector at other frequencies")
+    pr.add_argument("--label", required=True)
+    pr.add_argument("--controller", default='{"type": "cpg"}')
+    pr.add_argument("--params", required=True)
+    pr.add_argument("--freqs", default="2,2.5,3,3.5,4,4.5,5")
+    sub.add_parser("summary")
+    args = ap.parse_args(argv)
+    {"scan": cmd_scan, "run": cmd_run, "servo": cmd_servo, "probe": cmd_probe, "summary": cmd_summary}[args.cmd](args)
+
+
+if __name__ == "__main__":
+    main()
