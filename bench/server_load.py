@@ -23,9 +23,13 @@ over the claims that brought jobs (an empty claim is a long poll that waits on p
 SQLite file. ``--claim-span`` and ``--result-flush`` set the real workers' claim size (in
 seconds of work) and the longest wait of a result.
 
-Fake workers are spread over a few processes (threads inside each), so the client side is
-not limited by one interpreter's GIL; on 2 cores they compete with the server for CPU, so
-the figures are a lower bound for a server with cores of its own.
+Fake workers are spread over a few processes (``--client-procs``, threads inside each), so
+the client side is not limited by one interpreter's GIL; on 2 cores they compete with the
+server for CPU, so the figures are a lower bound for a server with cores of its own (real
+workers are processes on other hosts). For the real clients the table also gives the p99
+of the server's own time per claim and of its wait for the SQLite write lock, read from
+each answer's ``Server-Timing`` header: the claim latency less these is the client's and
+the network's part.
 """
 
 from __future__ import annotations
@@ -107,7 +111,7 @@ def _worker_thread(url: str, name: str, batch: int, batched_results: bool, work_
             if status == 200 and body["accepted"]:
                 done.append(item["job_id"])
         last = time.monotonic()
-    out.append((latencies, done, first, last))
+    out.append((latencies, done, first, last, []))
 
 
 def _worker_process(
@@ -134,6 +138,16 @@ class _Trial:
         self.metrics: dict[str, Any] = {}
 
 
+def server_timing(value: str) -> dict[str, float]:
+    """The server's ``Server-Timing`` header as seconds by name (app, lockwait, lock)."""
+    out = {}
+    for part in value.split(","):
+        name, _, dur = part.strip().partition(";dur=")
+        if dur:
+            out[name] = float(dur) / 1000
+    return out
+
+
 class TimedClient(ApiClient):
     """The real client, recording when claims answer with jobs and which results landed."""
 
@@ -141,11 +155,17 @@ class TimedClient(ApiClient):
         super().__init__(url, retry=Retry(attempts=8, base_s=0.05, max_s=1.0))
         self.record = record
 
+    def request(self, *args: Any, **kwargs: Any) -> Any:
+        resp = super().request(*args, **kwargs)
+        self._timing = resp.headers.get("Server-Timing", "")
+        return resp
+
     def claim_jobs(self, *args: Any, **kwargs: Any) -> dict[str, Any]:
         t0 = time.perf_counter()
         answer = super().claim_jobs(*args, **kwargs)
         if answer["jobs"]:
             self.record["latencies"].append(time.perf_counter() - t0)
+            self.record["server"].append(server_timing(self._timing))
             self.record["first"] = min(self.record["first"], time.monotonic())
         return answer
 
@@ -157,7 +177,7 @@ class TimedClient(ApiClient):
 
 
 def _real_worker_thread(url: str, name: str, work_s: float, out: list[Any], tuning: dict[str, float]) -> None:
-    record: dict[str, Any] = {"latencies": [], "done": [], "first": math.inf, "last": 0.0}
+    record: dict[str, Any] = {"latencies": [], "done": [], "first": math.inf, "last": 0.0, "server": []}
 
     def evaluate(problem: Any, params: Any, seed: int) -> _Trial:
         if work_s:
@@ -167,7 +187,7 @@ def _real_worker_thread(url: str, name: str, work_s: float, out: list[Any], tuni
     time.sleep(random.Random(name).uniform(0, STAGGER_S))
     config = WorkerConfig(wait_s=2.0, idle_exit_s=1.5, status_interval_s=1e9, final_flush_s=10.0, **tuning)
     Worker(lambda: TimedClient(url, record), name, config, evaluate=evaluate, host="bench").work()
-    out.append((record["latencies"], record["done"], record["first"], record["last"]))
+    out.append((record["latencies"], record["done"], record["first"], record["last"], record["server"]))
 
 
 def _real_worker_process(
@@ -212,21 +232,29 @@ def load_round(
     for child in children:
         child.join(timeout=60)
     threads = [item for part in parts for item in part if item[1]]  # workers that got jobs
-    latencies = [lat for lats, _, _, _ in threads for lat in lats]
-    done = [job for _, ids, _, _ in threads for job in ids]
+    latencies = [lat for lats, *_ in threads for lat in lats]
+    done = [job for _, ids, *_ in threads for job in ids]
+    # where the claims' time went on the server (real clients read the Server-Timing header)
+    server = [t for *_, timings in threads for t in timings]
     # from the first claim to the last result: the empty claims at the end are not work
     wall = max(t[3] for t in threads) - min(t[2] for t in threads)
     counts = Counter(done)
     run_after = requests.get(f"{api}/runs/{run['id']}", timeout=30).json()
     latencies.sort()
+
+    def p99(values: list[float]) -> float | None:
+        return 1000 * sorted(values)[min(len(values) - 1, int(0.99 * len(values)))] if values else None
+
     return {
         "workers": n_workers,
         "trials": len(done),
         "exactly_once": len(counts) == jobs and set(counts.values()) == {1} and run_after["counts"]["done"] == jobs,
         "trials_per_s": len(done) / wall,
         "claim_p50_ms": 1000 * statistics.median(latencies),
-        "claim_p99_ms": 1000 * latencies[min(len(latencies) - 1, int(0.99 * len(latencies)))],
+        "claim_p99_ms": p99(latencies),
         "claims": len(latencies),
+        "server_p99_ms": p99([t.get("app", 0.0) for t in server]),
+        "lockwait_p99_ms": p99([t.get("lockwait", 0.0) for t in server]),
     }
 
 
@@ -264,13 +292,17 @@ def _tuning(args: argparse.Namespace) -> dict[str, float]:
     return {field: getattr(args, arg) for arg, field in names.items() if getattr(args, arg) is not None}
 
 
+def _ms(value: float | None) -> str:
+    return "-" if value is None else f"{value:.1f}ms"
+
+
 def bench_store(label: str, store_url: str, args: argparse.Namespace, server_procs: int) -> None:
     extra = ["--log-level", "warning"]
     with server_process(store_url, workers=server_procs, threads=args.threads, extra_args=extra) as url:
         print(f"\n== {label}: gunicorn {server_procs} process(es) x {args.threads} threads, "
               f"{args.jobs} jobs per round, {args.work_ms:g} ms of work per trial ==")  # fmt: skip
         print(f"{'client':>9} {'results':>8} {'workers':>8} {'trials':>7} {'trials/s':>9} {'claim p50':>10} "
-              f"{'claim p99':>10} {'claims':>7}  once")  # fmt: skip
+              f"{'claim p99':>10} {'claims':>7}  once {'server p99':>11} {'lock wait p99':>14}")  # fmt: skip
         rounds = [(c, m) for c in args.clients for m in (["batch"] if c == "real" else args.results)]
         for client, mode in rounds:
             for n in args.workers:
@@ -279,7 +311,7 @@ def bench_store(label: str, store_url: str, args: argparse.Namespace, server_pro
                 what = "worker" if client == "real" else f"synth/{args.batch}"
                 print(f"{what:>9} {mode:>8} {r['workers']:>8} {r['trials']:>7} {r['trials_per_s']:>9.0f} "
                       f"{r['claim_p50_ms']:>8.1f}ms {r['claim_p99_ms']:>8.1f}ms {r['claims']:>7}  "
-                      f"{'yes' if r['exactly_once'] else 'NO'}")  # fmt: skip
+                      f"{'yes' if r['exactly_once'] else 'NO':>4} {_ms(r['server_p99_ms']):>11} {_ms(r['lockwait_p99_ms']):>14}")  # fmt: skip
                 sys.stdout.flush()
         if args.history:
             h = history_latency(url, store_url, args.history, args.generations)

@@ -12,12 +12,12 @@ import importlib.util
 import logging
 from typing import Any
 
-from flask import Flask
+from flask import Flask, Response
 
 from .errors import register_error_handlers
 from .longpoll import LongPollSlots
 from .state import ServerState, StoreHolder
-from .store import DEFAULT_STORE_URL, redact_url
+from .store import DEFAULT_STORE_URL, redact_url, timing
 from .validation import ArtifactNameConverter, EvaluationIdConverter, IdConverter
 
 log = logging.getLogger("modgait.server")
@@ -44,6 +44,23 @@ DEFAULTS: dict[str, Any] = {
 }
 
 
+def register_server_timing(app: Flask) -> None:
+    """Every answer says where its time went on the server (``Server-Timing``: the write
+    lock's wait and hold, the whole request), so a client can tell server time from the
+    network and its own (``bench/server_load.py`` prints it)."""
+
+    @app.before_request
+    def _timing_begin() -> None:
+        timing.begin()
+
+    @app.after_request
+    def _timing_end(resp: Response) -> Response:
+        value = timing.header()
+        if value:
+            resp.headers["Server-Timing"] = value
+        return resp
+
+
 def create_app(config: dict[str, Any] | None = None) -> Flask:
     """Build the task server app.
 
@@ -64,6 +81,7 @@ def create_app(config: dict[str, Any] | None = None) -> Flask:
     app.extensions["modgait"] = ServerState(store_holder=holder, slots=LongPollSlots(app.config["LONGPOLL_SLOTS"]))
 
     register_error_handlers(app)
+    register_server_timing(app)
 
     from .api import bp as api_bp
 

@@ -14,6 +14,7 @@ import re
 
 from flask import Blueprint, Response, jsonify, request
 
+from protocol.status import FINAL_EVAL_STATUSES, EvalStatus
 from protocol.wire import ID_PATTERN, LEGACY_PROBLEM_PATTERN, LegacyPostParams, TrialOutcome
 
 from .api import check_token
@@ -112,7 +113,15 @@ def post_results():
 @bp.get("/get_results")
 def get_results():
     ev = store().get_evaluation(_id_arg())
-    return jsonify({"res": ev["fitness"] if ev["status"] == "done" else None})
+    if ev["status"] == EvalStatus.DONE:
+        return jsonify({"res": ev["fitness"]})
+    if ev["status"] in FINAL_EVAL_STATUSES:
+        # Failed (or cancelled) for good. An original client polls while ``res`` is null, then
+        # takes ``float(res)``: null forever would hang it, so it gets "nan" (float("nan") is
+        # NaN, the no-number its own workers send for a failed trial; a string, since JSON has
+        # no NaN), and the status for clients that look.
+        return jsonify({"res": "nan", "status": ev["status"]})
+    return jsonify({"res": None})
 
 
 @bp.get("/get_run_num")

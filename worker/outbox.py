@@ -133,7 +133,8 @@ class Outbox:
         if outcome.get("error"):
             # not_found / lease_lost: this result can never be stored (the job went to
             # another worker after the lease expired, or is gone)
-            log.warning("result of job %s %s dropped: %s", job_id, item.label, outcome["error"].get("message"))
+            error = outcome["error"]
+            log.warning("result of job %s %s dropped: %s (%s)", job_id, item.label, error.get("message"), error.get("code"))
             report.dropped += 1
             return
         body = item.body

@@ -100,3 +100,17 @@ def test_batched_results(client, make_run, post_evals, error_of):
     assert first["status"] == "done" and first["fitness"] == 1.0
     error_of(client.post("/api/v1/jobs/results", json={"worker_id": "w-1-0", "results": []}), 400, "invalid_body")
     error_of(client.post("/api/v1/jobs/results", json={"worker_id": "w-1-0", "results": [{"job_id": "a", "fitness": 1, "error": "x"}]}), 400, "invalid_body")
+
+
+def test_answers_say_where_their_time_went(client, make_run, post_evals):
+    """``Server-Timing``: the whole request, and for a write on the SQLite store the write
+    lock's wait and hold (what bench/server_load.py compares with what workers measure)."""
+    run = make_run()
+    post_evals(run["id"], [V])
+    resp = client.post("/api/v1/jobs/claim", json={"worker_id": "w-1-0", "max_jobs": 1})
+    parts = dict(part.strip().split(";dur=") for part in resp.headers["Server-Timing"].split(","))
+    assert set(parts) == {"lockwait", "lock", "app"}
+    assert all(float(ms) >= 0 for ms in parts.values())
+    assert float(parts["app"]) >= float(parts["lockwait"]) + float(parts["lock"])
+    health = client.get("/api/v1/health").headers["Server-Timing"]
+    assert health.startswith("app;dur=")  # no store write: only the request's time

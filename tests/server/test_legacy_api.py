@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import pytest
 
 from server import create_app
@@ -60,7 +62,19 @@ def test_legacy_worker_reporting_a_non_finite_result_gets_a_failed_trial(client,
         assert res in trial["error"]
     assert ev["status"] == "failed"
     assert client.get("/get_params?optim_problem=p").json is None  # not handed out again
-    assert client.get(f"/get_results?id={eid}").json == {"res": None}
+    # finished, as a number an original client's float(res) takes: NaN, as its workers send
+    answer = client.get(f"/get_results?id={eid}").json
+    assert answer == {"res": "nan", "status": "failed"} and math.isnan(float(answer["res"]))
+
+
+def test_legacy_results_of_a_cancelled_run_are_final_too(client):
+    """An original client polls get_results while res is null: a vector whose run was
+    cancelled must not keep it waiting forever."""
+    eid = client.post("/post_params", json={"params": [1.0], "optim_problem": "p"}).get_data(as_text=True)
+    assert client.get(f"/get_results?id={eid}").json == {"res": None}  # pending: keep polling
+    run_id = client.get(f"/api/v1/evaluations/{eid}").json["run_id"]
+    assert client.patch(f"/api/v1/runs/{run_id}", json={"status": "cancelled"}).status_code == 200
+    assert client.get(f"/get_results?id={eid}").json == {"res": "nan", "status": "cancelled"}
 
 
 def test_legacy_off_by_default(tmp_path, error_of):

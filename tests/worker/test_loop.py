@@ -5,6 +5,7 @@ server outages survived with results kept, trial errors reported, quotas and sto
 from __future__ import annotations
 
 import json
+import logging
 import math
 import threading
 import time
@@ -192,12 +193,16 @@ def test_unsent_results_survive_a_stop_during_outage_until_final_flush():
     assert srv.results["j0"]["fitness"] == 3.0
 
 
-def test_result_that_can_never_be_delivered_is_dropped_not_retried_forever():
+def test_result_that_can_never_be_delivered_is_dropped_not_retried_forever(caplog):
     srv = FakeServer(2)
     srv.reject_results.add("j0")
-    stats = make_worker(srv, sphere, max_jobs=2).work()
+    with caplog.at_level(logging.WARNING, logger="worker.outbox"):
+        stats = make_worker(srv, sphere, max_jobs=2).work()
     assert stats.unsent == 0
     assert list(srv.results) == ["j1"]
+    # the line says why, with the server's code (what a script or an operator greps for)
+    (line,) = [r.getMessage() for r in caplog.records if "dropped" in r.getMessage()]
+    assert line.startswith("result of job j0 ") and line.endswith("dropped: job belongs to another worker (lease_lost)")
 
 
 def test_result_refused_as_too_large_is_stored_without_its_metrics():

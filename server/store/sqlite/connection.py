@@ -13,9 +13,13 @@ import os
 import sqlite3
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager, suppress
 from pathlib import Path
+from typing import TypeVar
+
+from .. import timing
+from .combine import MAX_PASSES, Slot, WriteQueue
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS runs (
@@ -123,6 +127,22 @@ CREATE TABLE IF NOT EXISTS legacy_counters (
 
 
 CHECKPOINT_S = 1.0
+T = TypeVar("T")
+
+
+def _run_in_savepoint(conn: sqlite3.Connection, slot: Slot) -> None:
+    """One op of a group: its own failure undoes only its own writes. A failure that broke
+    the transaction itself (ROLLBACK TO fails) propagates and fails the whole group."""
+    conn.execute("SAVEPOINT op")
+    slot.started = time.perf_counter()
+    try:
+        slot.result = slot.op(conn)  # type: ignore[misc]
+    except Exception as exc:
+        slot.error = exc
+        conn.execute("ROLLBACK TO op")
+    finally:
+        slot.finished = time.perf_counter()
+    conn.execute("RELEASE op")
 
 
 class Database:
@@ -135,10 +155,11 @@ class Database:
         self._lock = threading.Lock()
         # Writers queue here rather than in SQLite's busy handler, which polls by sleeping
         # 1, 2, 5, 10, ... 100 ms and so adds tens of ms under load: threads of one process
-        # on a Python lock (immediate hand-over), processes on a sidecar flock polled at
-        # sub-millisecond steps. SQLite's own lock and busy_timeout still guard against
-        # writers that do not take these locks (another program, an old server).
-        self._write_lock = threading.Lock()
+        # in a FIFO queue whose head runs the queued writes too (combine.py), processes on
+        # a sidecar flock polled at sub-millisecond steps. SQLite's own lock and
+        # busy_timeout still guard against writers that do not take these locks (another
+        # program, an old server).
+        self._writes = WriteQueue()
         self._lock_path = f"{path}-writelock"
         self._lock_fds: dict[int, int] = {}
         # (owning thread, connection): connections of finished threads are closed when the
@@ -255,13 +276,13 @@ class Database:
 
     @contextmanager
     def write(self) -> Iterator[sqlite3.Connection]:
-        """A write transaction holding the database's write lock from its first statement."""
-        conn = self.conn()
-        deadline = time.monotonic() + self.busy_timeout_ms / 1000
-        if not self._write_lock.acquire(timeout=self.busy_timeout_ms / 1000):
-            raise sqlite3.OperationalError("database is locked (by other threads of this process)")
+        """A write transaction holding the database's write lock from its first statement
+        (for writes that are not hot enough to be worth ``run``)."""
+        slot = Slot(None)
+        self._wait_turn(slot)  # a write block is never run by another thread: our turn
         try:
-            fd = self._acquire_file_lock(deadline)
+            conn = self.conn()
+            fd = self._acquire_file_lock(time.monotonic() + self.busy_timeout_ms / 1000)
             try:
                 conn.execute("BEGIN IMMEDIATE")
                 try:
@@ -277,7 +298,68 @@ class Database:
             finally:
                 fcntl.flock(fd, fcntl.LOCK_UN)
         finally:
-            self._write_lock.release()
+            self._writes.hand_on()
+
+    def run(self, op: Callable[[sqlite3.Connection], T]) -> T:
+        """``op(conn)`` in a write transaction, and its result (or exception). Under load the
+        transaction may be shared with other threads' ops, each in a savepoint of its own,
+        and run by whichever thread holds the write role (``combine``): ``op`` must only
+        use the connection it is given, and is answered once the transaction committed."""
+        slot = Slot(op)
+        t0 = time.perf_counter()
+        if self._wait_turn(slot):
+            try:
+                group, passes = [slot, *self._writes.take_ops()], 0
+                while group:
+                    self._run_group(group)
+                    passes += 1
+                    group = self._writes.take_ops() if passes < MAX_PASSES else []
+            finally:
+                self._writes.hand_on()
+        timing.add("lockwait", slot.started - t0)
+        timing.add("lock", slot.finished - slot.started)
+        return slot.outcome()
+
+    def _wait_turn(self, slot: Slot) -> bool:
+        try:
+            return self._writes.wait_turn(slot, self.busy_timeout_ms / 1000)
+        except TimeoutError:
+            raise sqlite3.OperationalError("database is locked (by other threads of this process)") from None
+
+    def _run_group(self, group: list[Slot]) -> None:
+        """Run the ops of ``group`` in one transaction (each in a savepoint when there are
+        several) and wake their threads. When the transaction fails, every op of the group
+        fails (nothing of it was written)."""
+        conn = self.conn()
+        try:
+            fd = self._acquire_file_lock(time.monotonic() + self.busy_timeout_ms / 1000)
+            try:
+                conn.execute("BEGIN IMMEDIATE")
+                try:
+                    if len(group) == 1:
+                        slot = group[0]
+                        slot.started = time.perf_counter()
+                        slot.result = slot.op(conn)  # type: ignore[misc]
+                        slot.finished = time.perf_counter()
+                    else:
+                        for slot in group:
+                            _run_in_savepoint(conn, slot)
+                    conn.execute("COMMIT")
+                except BaseException:
+                    if conn.in_transaction:
+                        conn.execute("ROLLBACK")  # see write()
+                    raise
+            finally:
+                fcntl.flock(fd, fcntl.LOCK_UN)
+        except BaseException as exc:
+            for slot in group:
+                slot.result = None
+                slot.error = slot.error or exc
+                slot.finished = slot.finished or time.perf_counter()
+                slot.started = slot.started or slot.finished
+        finally:
+            for slot in group:
+                slot.done.set()
 
     @contextmanager
     def read(self) -> Iterator[sqlite3.Connection]:

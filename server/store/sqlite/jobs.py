@@ -50,33 +50,38 @@ def pending_filter(pool: str, run_id: str | None, plugins: frozenset[str] | None
 class SqliteJobs(SqliteBase):
     # ------------------------------------------------------------ claim
     def _claim(self, claim: Claim) -> list[dict[str, Any]]:
-        now, lease, worker_id = claim.now, claim.lease, claim.worker_id
-        with self._db.write() as conn:
-            self._sweep_expired(conn, now)
-            where, args = pending_filter(claim.pool, claim.run_id, claim.plugins)
-            rows = conn.execute(f"SELECT * FROM jobs WHERE {where} ORDER BY seq LIMIT ?", [*args, claim.max_jobs]).fetchall()
-            jobs = [{**row, "status": "running", "worker_id": worker_id, "attempt": row["attempt"] + 1,
-                     "lease_expires_at": lease} for row in map(dict, rows)]  # fmt: skip
-            params: dict[str, str] = {}
-            if jobs:
-                conn.executemany(
-                    "UPDATE jobs SET status = 'running', worker_id = ?, attempt = ?, lease_expires_at = ?, started_at = ?"
-                    " WHERE id = ?",
-                    [(worker_id, job["attempt"], lease, now, job["id"]) for job in jobs],
-                )
-                eval_ids = sorted({job["evaluation_id"] for job in jobs})
-                marks = ",".join("?" * len(eval_ids))
-                conn.execute(
-                    f"UPDATE evaluations SET status = 'running', updated_at = ? WHERE id IN ({marks}) AND status = 'pending'",
-                    [now, *eval_ids],
-                )
-                params = dict(conn.execute(f"SELECT id, params FROM evaluations WHERE id IN ({marks})", eval_ids).fetchall())
-            self._touch_worker(conn, worker_id, now, host=claim.host, plugins=claim.plugins)
-            problems = {run: self._run_constant(conn, run, "problem") for run in {job["run_id"] for job in jobs}}
+        jobs, params, problems = self._db.run(lambda conn: self._claim_in(conn, claim))
         # decoding and shaping happen after the commit: the write lock is held only for SQL
         return [
             job_record(job, json.loads(params[job["evaluation_id"]]), json.loads(problems[job["run_id"]])) for job in jobs
         ]
+
+    def _claim_in(self, conn: sqlite3.Connection, claim: Claim) -> tuple[list[dict[str, Any]], dict[str, str], dict[str, str]]:
+        """The claim's statements (inside a write transaction): the jobs leased, their
+        evaluations' params and their runs' problems, as stored."""
+        now, lease, worker_id = claim.now, claim.lease, claim.worker_id
+        self._sweep_expired(conn, now)
+        where, args = pending_filter(claim.pool, claim.run_id, claim.plugins)
+        rows = conn.execute(f"SELECT * FROM jobs WHERE {where} ORDER BY seq LIMIT ?", [*args, claim.max_jobs]).fetchall()
+        jobs = [{**row, "status": "running", "worker_id": worker_id, "attempt": row["attempt"] + 1,
+                 "lease_expires_at": lease} for row in map(dict, rows)]  # fmt: skip
+        params: dict[str, str] = {}
+        if jobs:
+            conn.executemany(
+                "UPDATE jobs SET status = 'running', worker_id = ?, attempt = ?, lease_expires_at = ?, started_at = ?"
+                " WHERE id = ?",
+                [(worker_id, job["attempt"], lease, now, job["id"]) for job in jobs],
+            )
+            eval_ids = sorted({job["evaluation_id"] for job in jobs})
+            marks = ",".join("?" * len(eval_ids))
+            conn.execute(
+                f"UPDATE evaluations SET status = 'running', updated_at = ? WHERE id IN ({marks}) AND status = 'pending'",
+                [now, *eval_ids],
+            )
+            params = dict(conn.execute(f"SELECT id, params FROM evaluations WHERE id IN ({marks})", eval_ids).fetchall())
+        self._touch_worker(conn, worker_id, now, host=claim.host, plugins=claim.plugins)
+        problems = {run: self._run_constant(conn, run, "problem") for run in {job["run_id"] for job in jobs}}
+        return jobs, params, problems
 
     def has_claimable(self, *, run_id: str | None = None, pool: str = DEFAULT_POOL, plugins: Any = None) -> bool:
         conn = self._db.conn()
@@ -126,7 +131,8 @@ class SqliteJobs(SqliteBase):
     def heartbeat(self, job_id: str, worker_id: str) -> str:
         now = self.clock()
         lease = now + self.lease_s
-        with self._db.write() as conn:
+
+        def extend(conn: sqlite3.Connection) -> None:
             row = conn.execute("SELECT status, worker_id FROM jobs WHERE id = ?", (job_id,)).fetchone()
             if row is None:
                 raise NotFound("job", job_id)
@@ -134,23 +140,29 @@ class SqliteJobs(SqliteBase):
                 raise LeaseLost(job_id)
             conn.execute("UPDATE jobs SET lease_expires_at = ? WHERE id = ?", (lease, job_id))
             self._touch_worker(conn, worker_id, now)
+
+        self._db.run(extend)
         return iso(lease)
 
     # ----------------------------------------------------------- result
     def post_result(self, job_id: str, worker_id: str, outcome: TrialOutcome) -> bool:
         now = self.clock()
-        with self._db.write() as conn:
+
+        def record(conn: sqlite3.Connection) -> bool:
             change = self._apply_result(conn, now, job_id, worker_id, outcome)
             if change is not None:
                 self._touch_worker(conn, worker_id, now, **change.tally)
-        return change is not None
+            return change is not None
+
+        return self._db.run(record)
 
     def post_results(self, worker_id: str, results: Sequence[tuple[str, TrialOutcome]]) -> list[dict[str, Any]]:
         # one transaction for the whole batch: one lock hand-over and one commit
         now = self.clock()
-        outcomes = []
-        tally = {"done": 0, "failed": 0}
-        with self._db.write() as conn:
+
+        def record(conn: sqlite3.Connection) -> list[dict[str, Any]]:
+            outcomes = []
+            tally = {"done": 0, "failed": 0}
             for job_id, outcome in results:
                 try:
                     change = self._apply_result(conn, now, job_id, worker_id, outcome)
@@ -162,7 +174,9 @@ class SqliteJobs(SqliteBase):
                 outcomes.append(result_outcome(job_id, change is not None))
             if tally["done"] or tally["failed"]:  # one upsert for the batch, not one per result
                 self._touch_worker(conn, worker_id, now, done=tally["done"], failed=tally["failed"])
-        return outcomes
+            return outcomes
+
+        return self._db.run(record)
 
     def _apply_result(
         self, conn: sqlite3.Connection, now: float, job_id: str, worker_id: str, outcome: TrialOutcome, *, force: bool = False
