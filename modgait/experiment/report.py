@@ -30,6 +30,7 @@ from modgait.experiment.stats import ALPHA, compare
 
 log = logging.getLogger(__name__)
 REPORT_COMMAND = "modgait experiment report --from experiments/"
+SPEED_TARGET_BL_S = 1.0  # issue goal for the best learned gait (held-out mean)
 AUDIT_COMMAND = "modgait experiment audit --from experiments/ --sample 200 --procs 2"
 
 
@@ -315,7 +316,24 @@ def verdicts(data: ReportData, stats: Sequence[CellStats]) -> list[str]:
                 s = _cell(stats, controller, method)
                 if s is not None or ref is not None:
                     out.append(line(f"{controller}, {method}", s, ref, method, "ga-report"))
-    return out + [""]
+    return out + ["", *speed_target(data, stats), ""]
+
+
+def speed_target(data: ReportData, stats: Sequence[CellStats]) -> list[str]:
+    """The goal past the report (not one of its claims): a learned gait whose held-out
+    mean is at least SPEED_TARGET_BL_S body lengths per second on the grid's body."""
+    runs = {(r.controller, r.method): r for r in grid_runs(data)}
+    speeds = [(s.held_out_mean / duration(runs[s.controller, s.method]) / body_length(runs[s.controller, s.method]), s)
+              for s in stats if s.held_out_mean is not None and s.n == len(s.held_out)]
+    head = (f"**Goal past the report: a held-out mean of at least {SPEED_TARGET_BL_S:g} body length per second** "
+            f"on the {data.config.robot} (ours, not a claim of the report): ")
+    if not speeds:
+        return [head + "**not tested yet** (no cell has held-out scores)."]
+    speed, best = max(speeds, key=lambda x: x[0])
+    met = "**met**" if speed >= SPEED_TARGET_BL_S else "**not met**"
+    return [head + f"{met} by the grid so far: the fastest cell, {best.controller}/{best.method}, "
+            f"{speed:.3f} BL/s held-out ({best.n} seeds; finished cells only). Searches beyond the grid (local "
+            "process pool, seeds disjoint from the grid's) are in [fast-gaits.md](fast-gaits.md)."]
 
 
 def headline(data: ReportData) -> list[str]:

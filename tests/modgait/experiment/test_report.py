@@ -103,6 +103,19 @@ def test_verdicts_print_the_test_next_to_them(data_dir, tmp_path):
     assert "one-standard" not in md and "clearly ahead" not in md
 
 
+def test_the_speed_goal_is_judged_on_the_fastest_cell_held_out(data_dir, tmp_path):
+    md = write_report(data_dir, tmp_path / "r.md", CONFIG, TUNING, plots=False).read_text()
+    # cpg / cma-es: held-out 3.60 m / 20 s / 0.5 m = 0.360 BL/s, the fastest cell
+    assert ("**not met** by the grid so far: the fastest cell, cpg/cma-es, 0.360 BL/s held-out (5 seeds;" in md)
+    records = {r["run"]: r for r in map(json.loads, (data_dir / dataset.HELD_OUT).read_text().splitlines())}
+    for name, record in records.items():
+        if "-cpg-cma-es-" in name:
+            record["scores"] = [10.5] * 3  # 10.5 m / 20 s / 0.5 m = 1.05 BL/s
+    write_held_out(data_dir / dataset.HELD_OUT, records)
+    md = write_report(data_dir, tmp_path / "r.md", CONFIG, TUNING, plots=False).read_text()
+    assert "**met** by the grid so far: the fastest cell, cpg/cma-es, 1.050 BL/s held-out" in md
+
+
 def test_missing_cells_and_foreign_runs_are_said(data_dir, tmp_path):
     md = write_report(data_dir, tmp_path / "r.md", CONFIG, TUNING, plots=False).read_text()
     assert "**The grid is not complete.**" in md
