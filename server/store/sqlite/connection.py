@@ -330,8 +330,10 @@ class Database:
         """Run the ops of ``group`` in one transaction (each in a savepoint when there are
         several) and wake their threads. When the transaction fails, every op of the group
         fails (nothing of it was written)."""
-        conn = self.conn()
         try:
+            # inside the try: the ops of ``group`` are out of the queue, so however this
+            # fails (a new thread's connection may not open), their threads must be woken
+            conn = self.conn()
             fd = self._acquire_file_lock(time.monotonic() + self.busy_timeout_ms / 1000)
             try:
                 conn.execute("BEGIN IMMEDIATE")

@@ -141,3 +141,45 @@ def test_write_blocks_and_ops_share_the_queue(tmp_path: Any) -> None:
     assert record == [("a", "t0"), ("block", "blocker"), ("b", "later")]
     assert names(db) == ["a", "b", "block"]
     db.close()
+
+
+def test_ops_taken_by_a_writer_whose_connection_cannot_open_are_answered(
+    tmp_path: Any, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The writer opens its connection (a new request thread's first write, e.g. on too many
+    open files) only after it took the ops queued behind it: they must get its error, not
+    wait for an answer that never comes."""
+    db = Database(str(tmp_path / "t.db"))
+    opened = db.conn
+
+    def conn() -> sqlite3.Connection:
+        if threading.current_thread().name == "t0":
+            raise sqlite3.OperationalError("unable to open database file")
+        return opened()
+
+    outcomes: dict[int, Any] = {}
+
+    def call(i: int) -> None:
+        try:
+            outcomes[i] = db.run(insert(f"op{i}"))
+        except Exception as exc:  # the test looks at it
+            outcomes[i] = exc
+
+    with db.write():
+        monkeypatch.setattr(db, "conn", conn)
+        # daemon threads: with the bug, t1 waits forever and must not hold pytest's exit up
+        threads = [threading.Thread(target=call, args=(i,), name=f"t{i}", daemon=True) for i in range(2)]
+        for i, t in enumerate(threads):
+            t.start()
+            deadline = time.monotonic() + 10
+            while len(db._writes._queue) < i + 1:  # bounded: the thread queues itself at once
+                assert time.monotonic() < deadline, "op never queued"
+                time.sleep(0.001)
+    for t in threads:
+        t.join(10)
+    assert not any(t.is_alive() for t in threads), "an op taken by the writer was never answered"
+    assert all(isinstance(o, sqlite3.OperationalError) and "unable to open" in str(o) for o in outcomes.values())
+    monkeypatch.undo()
+    assert db.run(insert("next")) == "next"  # the write role was handed on
+    assert names(db) == ["next"]
+    db.close()
