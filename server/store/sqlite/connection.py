@@ -309,6 +309,9 @@ class Database:
         t0 = time.perf_counter()
         if self._wait_turn(slot):
             try:
+                # this thread's connection before others' ops are taken: when it cannot
+                # open (a new thread, out of file descriptors), only this op fails
+                self.conn()
                 group, passes = [slot, *self._writes.take_ops()], 0
                 while group:
                     self._run_group(group)

@@ -143,12 +143,12 @@ def test_write_blocks_and_ops_share_the_queue(tmp_path: Any) -> None:
     db.close()
 
 
-def test_ops_taken_by_a_writer_whose_connection_cannot_open_are_answered(
+def test_a_writer_whose_connection_cannot_open_fails_only_its_own_op(
     tmp_path: Any, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """The writer opens its connection (a new request thread's first write, e.g. on too many
-    open files) only after it took the ops queued behind it: they must get its error, not
-    wait for an answer that never comes."""
+    """A writer whose connection cannot open (a new request thread's first write, out of
+    file descriptors) fails its own op only: the ops queued behind it neither wait for an
+    answer that never comes nor get its error, the next in line runs them."""
     db = Database(str(tmp_path / "t.db"))
     opened = db.conn
 
@@ -177,9 +177,10 @@ def test_ops_taken_by_a_writer_whose_connection_cannot_open_are_answered(
                 time.sleep(0.001)
     for t in threads:
         t.join(10)
-    assert not any(t.is_alive() for t in threads), "an op taken by the writer was never answered"
-    assert all(isinstance(o, sqlite3.OperationalError) and "unable to open" in str(o) for o in outcomes.values())
+    assert not any(t.is_alive() for t in threads), "an op queued behind the writer was never answered"
+    assert isinstance(outcomes[0], sqlite3.OperationalError) and "unable to open" in str(outcomes[0])
+    assert outcomes[1] == "op1"
     monkeypatch.undo()
     assert db.run(insert("next")) == "next"  # the write role was handed on
-    assert names(db) == ["next"]
+    assert names(db) == ["next", "op1"]
     db.close()
