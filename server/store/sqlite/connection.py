@@ -281,24 +281,33 @@ class Database:
         slot = Slot(None)
         self._wait_turn(slot)  # a write block is never run by another thread: our turn
         try:
-            conn = self.conn()
-            fd = self._acquire_file_lock(time.monotonic() + self.busy_timeout_ms / 1000)
-            try:
-                conn.execute("BEGIN IMMEDIATE")
-                try:
-                    yield conn
-                    conn.execute("COMMIT")
-                except BaseException:
-                    # also when COMMIT itself failed (disk full, I/O error): a transaction
-                    # left open would make every later BEGIN on this thread's connection
-                    # fail, and the server would answer 503 until restarted
-                    if conn.in_transaction:
-                        conn.execute("ROLLBACK")
-                    raise
-            finally:
-                fcntl.flock(fd, fcntl.LOCK_UN)
+            with self._transaction(self.conn()) as conn:
+                yield conn
         finally:
             self._writes.hand_on()
+
+    @contextmanager
+    def _transaction(self, conn: sqlite3.Connection) -> Iterator[sqlite3.Connection]:
+        """One write transaction on ``conn`` under the cross-process file lock: committed
+        when the block ends, rolled back when it (or COMMIT) raises. The caller holds this
+        process's write turn."""
+        fd = self._acquire_file_lock(time.monotonic() + self.busy_timeout_ms / 1000)
+        try:
+            if conn.in_transaction:  # a ROLLBACK that failed earlier: never build on it
+                conn.rollback()
+            conn.execute("BEGIN IMMEDIATE")
+            try:
+                yield conn
+                conn.execute("COMMIT")
+            except BaseException:
+                # also when COMMIT itself failed (disk full, I/O error): a transaction
+                # left open would make every later BEGIN on this thread's connection
+                # fail, and the server would answer 503 until restarted
+                if conn.in_transaction:
+                    conn.execute("ROLLBACK")
+                raise
+        finally:
+            fcntl.flock(fd, fcntl.LOCK_UN)
 
     def run(self, op: Callable[[sqlite3.Connection], T]) -> T:
         """``op(conn)`` in a write transaction, and its result (or exception). Under load the
@@ -336,26 +345,15 @@ class Database:
         try:
             # inside the try: the ops of ``group`` are out of the queue, so however this
             # fails (a new thread's connection may not open), their threads must be woken
-            conn = self.conn()
-            fd = self._acquire_file_lock(time.monotonic() + self.busy_timeout_ms / 1000)
-            try:
-                conn.execute("BEGIN IMMEDIATE")
-                try:
-                    if len(group) == 1:
-                        slot = group[0]
-                        slot.started = time.perf_counter()
-                        slot.result = slot.op(conn)  # type: ignore[misc]
-                        slot.finished = time.perf_counter()
-                    else:
-                        for slot in group:
-                            _run_in_savepoint(conn, slot)
-                    conn.execute("COMMIT")
-                except BaseException:
-                    if conn.in_transaction:
-                        conn.execute("ROLLBACK")  # see write()
-                    raise
-            finally:
-                fcntl.flock(fd, fcntl.LOCK_UN)
+            with self._transaction(self.conn()) as conn:
+                if len(group) == 1:
+                    slot = group[0]
+                    slot.started = time.perf_counter()
+                    slot.result = slot.op(conn)  # type: ignore[misc]
+                    slot.finished = time.perf_counter()
+                else:
+                    for slot in group:
+                        _run_in_savepoint(conn, slot)
         except BaseException as exc:
             for slot in group:
                 slot.result = None

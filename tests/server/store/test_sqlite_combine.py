@@ -184,3 +184,17 @@ def test_a_writer_whose_connection_cannot_open_fails_only_its_own_op(
     assert db.run(insert("next")) == "next"  # the write role was handed on
     assert names(db) == ["next", "op1"]
     db.close()
+
+
+def test_a_connection_left_inside_a_transaction_is_rolled_back_before_the_next_write(tmp_path: Any) -> None:
+    # e.g. a ROLLBACK that failed: the thread's next write must neither fail on BEGIN
+    # ("cannot start a transaction within a transaction") nor commit the stale statements
+    db = Database(str(tmp_path / "t.db"))
+    conn = db.conn()
+    conn.execute("BEGIN")
+    conn.execute("INSERT INTO legacy_counters (optim_problem, next_run) VALUES ('stale', 1)")
+    assert db.run(insert("a")) == "a"
+    with db.write() as c:
+        c.execute("INSERT INTO legacy_counters (optim_problem, next_run) VALUES ('b', 1)")
+    assert names(db) == ["a", "b"]
+    db.close()
