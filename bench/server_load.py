@@ -255,6 +255,7 @@ def load_round(
         "claims": len(latencies),
         "server_p99_ms": p99([t.get("app", 0.0) for t in server]),
         "lockwait_p99_ms": p99([t.get("lockwait", 0.0) for t in server]),
+        "commit_p99_ms": p99([t.get("commit", 0.0) for t in server]),
     }
 
 
@@ -302,7 +303,7 @@ def bench_store(label: str, store_url: str, args: argparse.Namespace, server_pro
         print(f"\n== {label}: gunicorn {server_procs} process(es) x {args.threads} threads, "
               f"{args.jobs} jobs per round, {args.work_ms:g} ms of work per trial ==")  # fmt: skip
         print(f"{'client':>9} {'results':>8} {'workers':>8} {'trials':>7} {'trials/s':>9} {'claim p50':>10} "
-              f"{'claim p99':>10} {'claims':>7}  once {'server p99':>11} {'lock wait p99':>14}")  # fmt: skip
+              f"{'claim p99':>10} {'claims':>7}  once {'server p99':>11} {'lock wait p99':>14} {'commit p99':>11}")  # fmt: skip
         rounds = [(c, m) for c in args.clients for m in (["batch"] if c == "real" else args.results)]
         for client, mode in rounds:
             for n in args.workers:
@@ -311,7 +312,7 @@ def bench_store(label: str, store_url: str, args: argparse.Namespace, server_pro
                 what = "worker" if client == "real" else f"synth/{args.batch}"
                 print(f"{what:>9} {mode:>8} {r['workers']:>8} {r['trials']:>7} {r['trials_per_s']:>9.0f} "
                       f"{r['claim_p50_ms']:>8.1f}ms {r['claim_p99_ms']:>8.1f}ms {r['claims']:>7}  "
-                      f"{'yes' if r['exactly_once'] else 'NO':>4} {_ms(r['server_p99_ms']):>11} {_ms(r['lockwait_p99_ms']):>14}")  # fmt: skip
+                      f"{'yes' if r['exactly_once'] else 'NO':>4} {_ms(r['server_p99_ms']):>11} {_ms(r['lockwait_p99_ms']):>14} {_ms(r.get('commit_p99_ms')):>11}")  # fmt: skip
                 sys.stdout.flush()
         if args.history:
             h = history_latency(url, store_url, args.history, args.generations)

@@ -1,6 +1,6 @@
 """Where a request's time went on the server: per-thread sums that the store adds to
 (``lockwait``: waiting for the write lock; ``lock``: the request's own writes while holding
-it) and the app reports, with the request's whole time (``app``), in a ``Server-Timing``
+it; ``commit``: from the end of its writes until it is answered) and the app reports, with the request's whole time (``app``), in a ``Server-Timing``
 header (the W3C format: ``name;dur=milliseconds``)."""
 
 from __future__ import annotations

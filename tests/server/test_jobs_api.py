@@ -109,8 +109,8 @@ def test_answers_say_where_their_time_went(client, make_run, post_evals):
     post_evals(run["id"], [V])
     resp = client.post("/api/v1/jobs/claim", json={"worker_id": "w-1-0", "max_jobs": 1})
     parts = dict(part.strip().split(";dur=") for part in resp.headers["Server-Timing"].split(","))
-    assert set(parts) == {"lockwait", "lock", "app"}
+    assert set(parts) == {"lockwait", "lock", "commit", "app"}
     assert all(float(ms) >= 0 for ms in parts.values())
-    assert float(parts["app"]) >= float(parts["lockwait"]) + float(parts["lock"])
+    assert float(parts["app"]) >= float(parts["lockwait"]) + float(parts["lock"]) + float(parts["commit"])
     health = client.get("/api/v1/health").headers["Server-Timing"]
     assert health.startswith("app;dur=")  # no store write: only the request's time

@@ -330,6 +330,9 @@ class Database:
                 self._writes.hand_on()
         timing.add("lockwait", slot.started - t0)
         timing.add("lock", slot.finished - slot.started)
+        # after its own writes until it is answered: the rest of its group, the COMMIT and,
+        # for the thread that ran the group, the further groups it ran for others
+        timing.add("commit", time.perf_counter() - slot.finished)
         return slot.outcome()
 
     def _wait_turn(self, slot: Slot) -> bool:
