@@ -57,7 +57,7 @@ class Run:
     """One run as committed: its settings and its evaluations in index order."""
 
     name: str
-    kind: str  # "grid" | "headline" | "tuning"
+    kind: str  # "grid" | "headline" | "tuning" | "separate" (see load)
     controller: str
     method: str
     origin: str
@@ -148,10 +148,22 @@ def load(directory: Path) -> list[Run]:
     for run in [r for r in runs.values() if r.kind == "headline"]:
         duration = float(run.problem["sim"]["duration_s"])
         cell = prefix_cell(GridConfig(duration_s=duration, trials=run.trials_per_evaluation, robot=run.robot))
-        if cell is not None and run.tag == f"{HEADLINE_GENERATIONS}gen" and cell.name not in runs:
-            derived = prefix_run(run, cell.name, cell.budget)
-            if derived is not None:
-                runs[cell.name] = derived
+        if cell is None or run.tag != f"{HEADLINE_GENERATIONS}gen":
+            continue
+        own = runs.get(cell.name)
+        if own is not None and own.finished:
+            continue  # the cell also ran on its own to the end: that run counts
+        derived = prefix_run(run, cell.name, cell.budget)
+        if derived is None:
+            continue
+        if own is not None:
+            # an unfinished run of the cell's own (e.g. a grid started without the headline
+            # run): kept and listed, never counted; the headline's prefix stands for the cell
+            own.name, own.kind = f"{cell.name} (separate)", "separate"
+            own.meta = dict(own.meta, superseded_by=run.name,
+                            repeats_prefix=own.fitness == run.fitness[:len(own.fitness)])
+            runs[own.name] = own
+        runs[cell.name] = derived
     for name, record in read_held_out(directory / HELD_OUT).items():
         run = runs.get(name)
         if run is not None and run.best_params == record["params"]:

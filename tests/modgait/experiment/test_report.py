@@ -168,3 +168,24 @@ def test_other_bodies_get_a_row_each_and_stay_out_of_the_main_table(tmp_path):
     snake = next(x for x in md.splitlines() if x.startswith("| snake |"))
     assert snake.startswith("| snake | cma-es | 2 | 4.00 ± 0.00 | 3.00 ± 0.00 |")
     assert "| cpg | cma-es on the hexapod | 720 | 2 (0, 1) | 2 | — |" in md
+
+
+def test_an_unfinished_separate_run_of_the_prefix_cell_is_listed_not_counted(tmp_path):
+    from modgait.experiment.grid import headline_cell, prefix_cell
+
+    config = GridConfig(controllers=("cpg",), methods=("ga-report",), seeds=(0,), duration_s=20.0)
+    head, cell = headline_cell(config), prefix_cell(config)
+    fitness = [float(k % 700) for k in range(head.budget)]
+    rows = lines(head, fitness, "headline") + lines(cell, fitness[:72])  # a separate run, stopped early
+    dataset.write_jsonl_gz(tmp_path / dataset.EVALUATIONS, rows)
+    (tmp_path / dataset.RUNS).write_text(json.dumps({"runs": [
+        {"run": head.name, "kind": "headline", "status": "finished"},
+        {"run": cell.name, "kind": "grid", "status": "cancelled"}]}))
+    runs = {r.name: r for r in dataset.load(tmp_path)}
+    assert runs[cell.name].finished and runs[cell.name].meta["derived_from"] == head.name
+    separate = runs[f"{cell.name} (separate)"]
+    assert (separate.kind, separate.done, separate.meta["repeats_prefix"]) == ("separate", 72, True)
+    md = write_report(tmp_path, tmp_path / "r.md", config, TUNING, plots=False).read_text()
+    assert "| cpg | ga-report | 720 | 1 (0) | 1 | — |" in md  # the prefix counts, the separate run does not
+    assert "**left out**: an unfinished run of that cell of its own (72 evaluations" in md
+    assert "its fitnesses are the same values as the first ones of" in md
