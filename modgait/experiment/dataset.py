@@ -160,8 +160,7 @@ def load(directory: Path) -> list[Run]:
             # an unfinished run of the cell's own (e.g. a grid started without the headline
             # run): kept and listed, never counted; the headline's prefix stands for the cell
             own.name, own.kind = f"{cell.name} (separate)", "separate"
-            own.meta = dict(own.meta, superseded_by=run.name,
-                            repeats_prefix=own.fitness == run.fitness[:len(own.fitness)])
+            own.meta = dict(own.meta, superseded_by=run.name, repeats_prefix=_repeats(own, run))
             runs[own.name] = own
         runs[cell.name] = derived
     for name, record in read_held_out(directory / HELD_OUT).items():
@@ -169,6 +168,14 @@ def load(directory: Path) -> list[Run]:
         if run is not None and run.best_params == record["params"]:
             run.held_out = record
     return list(runs.values())
+
+
+def _repeats(run: Run, source: Run) -> bool:
+    """Whether `run`'s evaluations are `source`'s first ones: the same vectors, and the same
+    fitness wherever `run` has one (a stopped run leaves its last evaluations without)."""
+    return len(run.params) <= len(source.params) and all(
+        p == q and (f is None or f == g)
+        for p, q, f, g in zip(run.params, source.params, run.fitness, source.fitness, strict=False))
 
 
 def prefix_run(source: Run, name: str, budget: int, kind: str = "grid") -> Run | None:

@@ -420,9 +420,9 @@ def runs_list(data: ReportData) -> list[str]:
         elif not r.finished:
             where = "left out of tables until finished (counted in the status)"
         if r.kind == "separate":
-            same = "the same values" if r.meta.get("repeats_prefix") else "**values that differ**"
+            same = "are identical to" if r.meta.get("repeats_prefix") else "**differ from**"
             where = (f"**left out**: an unfinished run of that cell of its own ({r.done} evaluations, from a grid "
-                     f"run started without the headline run); its fitnesses are {same} as the first ones of "
+                     f"run started without the headline run); its vectors and fitnesses {same} the first ones of "
                      f"`{r.meta.get('superseded_by')}`, whose first evaluations stand for the cell")
         if r.meta.get("derived_from"):
             where += (f"; = the first {r.budget} evaluations of `{r.meta['derived_from']}` (same problem, options "

@@ -176,7 +176,10 @@ def test_an_unfinished_separate_run_of_the_prefix_cell_is_listed_not_counted(tmp
     config = GridConfig(controllers=("cpg",), methods=("ga-report",), seeds=(0,), duration_s=20.0)
     head, cell = headline_cell(config), prefix_cell(config)
     fitness = [float(k % 700) for k in range(head.budget)]
-    rows = lines(head, fitness, "headline") + lines(cell, fitness[:72])  # a separate run, stopped early
+    separate = lines(cell, fitness[:80])  # a separate run, stopped with its last 8 evaluations pending
+    for row in separate[72:]:
+        row.update(fitness=None, trials=[], status="cancelled")
+    rows = lines(head, fitness, "headline") + separate
     dataset.write_jsonl_gz(tmp_path / dataset.EVALUATIONS, rows)
     (tmp_path / dataset.RUNS).write_text(json.dumps({"runs": [
         {"run": head.name, "kind": "headline", "status": "finished"},
@@ -188,4 +191,7 @@ def test_an_unfinished_separate_run_of_the_prefix_cell_is_listed_not_counted(tmp
     md = write_report(tmp_path, tmp_path / "r.md", config, TUNING, plots=False).read_text()
     assert "| cpg | ga-report | 720 | 1 (0) | 1 | — |" in md  # the prefix counts, the separate run does not
     assert "**left out**: an unfinished run of that cell of its own (72 evaluations" in md
-    assert "its fitnesses are the same values as the first ones of" in md
+    assert "its vectors and fitnesses are identical to the first ones of" in md
+    rows[-20]["params"] = [9.0] * len(rows[-20]["params"])  # one vector that is not the headline's
+    dataset.write_jsonl_gz(tmp_path / dataset.EVALUATIONS, rows)
+    assert not {r.name: r for r in dataset.load(tmp_path)}[f"{cell.name} (separate)"].meta["repeats_prefix"]
