@@ -11,7 +11,7 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import ExitStack, contextmanager
 from pathlib import Path
 from types import FrameType
@@ -103,13 +103,16 @@ def demo(**options: Any) -> None:
 
 class _Interrupt:
     """Ctrl-C as the demo needs it, at any moment: the first SIGINT raises
-    ``KeyboardInterrupt`` wherever the demo is (start-up included); later ones are ignored,
-    since stopping what was started is already under way and bounded. Inside ``shielded()``
+    ``KeyboardInterrupt`` wherever the demo is (start-up included); once the demo's handler
+    has caught it, later ones are ignored, since stopping what was started is under way and
+    bounded (before that, another Ctrl-C raises again, and ``check`` re-raises one that
+    Python dropped). Inside ``shielded()``
     the first one waits for the block's end, so that a child process is never started
     without its stop being registered."""
 
     def __init__(self) -> None:
         self.raised = False
+        self.delivered = False  # the demo's own handler caught it: stopping is under way
         self._pending = False
         self._shield = 0
         self._previous: Any = None
@@ -122,13 +125,20 @@ class _Interrupt:
             signal.signal(signal.SIGINT, self._previous)
 
     def _handle(self, signum: int, frame: FrameType | None) -> None:
-        if self.raised:
+        if self.delivered:
             return
         if self._shield:
             self._pending = True
             return
         self.raised = True
         raise KeyboardInterrupt
+
+    def check(self) -> None:
+        """Raise the interrupt again if it was raised but never reached the demo's handler:
+        Python drops an exception raised while it runs a ``__del__`` or a finaliser (it
+        only prints "Exception ignored"), and a signal can land in one."""
+        if self.raised and not self.delivered:
+            raise KeyboardInterrupt
 
     @contextmanager
     def shielded(self) -> Iterator[None]:
@@ -140,6 +150,16 @@ class _Interrupt:
         if self._pending and not self._shield and not self.raised:
             self.raised = True
             raise KeyboardInterrupt
+
+
+def _checked(interrupt: _Interrupt, callback: Callable[..., None]) -> Callable[..., None]:
+    """``callback``, after re-raising an interrupt that never reached the demo's handler."""
+
+    def call(*args: Any) -> None:
+        interrupt.check()
+        callback(*args)
+
+    return call
 
 
 def _demo(
@@ -194,6 +214,7 @@ def _demo(
                 )
             )
             run_id = run["id"]
+            interrupt.check()
             click.echo(
                 f"run      {run_id}: quadruped + CPG ({run['dimension']} parameters), {algorithm}, "
                 f"{budget} evaluations x {trials} trials of {duration:g} s"
@@ -208,10 +229,12 @@ def _demo(
                 run_id,
                 render=not no_render,
                 gif_path=None if no_render else gif,
-                on_generation=printer.generation,
-                on_wait=printer.waiting,
+                on_generation=_checked(interrupt, printer.generation),
+                on_wait=_checked(interrupt, printer.waiting),
             )
+            interrupt.check()
         except KeyboardInterrupt:
+            interrupt.delivered = True
             click.echo("\ninterrupted: stopping workers and server ...", err=True)
             if run_id is not None:
                 _hint_resume(store_url, run_id)
