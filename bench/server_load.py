@@ -114,15 +114,14 @@ def _worker_thread(url: str, name: str, batch: int, batched_results: bool, work_
     out.append((latencies, done, first, last, []))
 
 
-def _worker_process(
-    url: str, proc_index: int, threads: int, batch: int, batched: bool, work_s: float, start: Any, queue: Any
+def _client_process(
+    target: Any, url: str, proc_index: int, threads: int, extra: tuple[Any, ...], start: Any, queue: Any
 ) -> None:
+    """One client process: ``threads`` threads of ``target(url, name, *extra, out)``, started
+    together when ``start`` is set; their records go to ``queue``."""
     out: list[Any] = []
     start.wait()
-    pool = [
-        threading.Thread(target=_worker_thread, args=(url, f"bench-{proc_index}-{i}", batch, batched, work_s, out))
-        for i in range(threads)
-    ]
+    pool = [threading.Thread(target=target, args=(url, f"bench-{proc_index}-{i}", *extra, out)) for i in range(threads)]
     for t in pool:
         t.start()
     for t in pool:
@@ -176,7 +175,7 @@ class TimedClient(ApiClient):
         return outcomes
 
 
-def _real_worker_thread(url: str, name: str, work_s: float, out: list[Any], tuning: dict[str, float]) -> None:
+def _real_worker_thread(url: str, name: str, work_s: float, tuning: dict[str, float], out: list[Any]) -> None:
     record: dict[str, Any] = {"latencies": [], "done": [], "first": math.inf, "last": 0.0, "server": []}
 
     def evaluate(problem: Any, params: Any, seed: int) -> _Trial:
@@ -188,22 +187,6 @@ def _real_worker_thread(url: str, name: str, work_s: float, out: list[Any], tuni
     config = WorkerConfig(wait_s=2.0, idle_exit_s=1.5, status_interval_s=1e9, final_flush_s=10.0, **tuning)
     Worker(lambda: TimedClient(url, record), name, config, evaluate=evaluate, host="bench").work()
     out.append((record["latencies"], record["done"], record["first"], record["last"], record["server"]))
-
-
-def _real_worker_process(
-    url: str, proc_index: int, threads: int, work_s: float, tuning: dict[str, float], start: Any, queue: Any
-) -> None:
-    out: list[Any] = []
-    start.wait()
-    pool = [
-        threading.Thread(target=_real_worker_thread, args=(url, f"bench-{proc_index}-{i}", work_s, out, tuning))
-        for i in range(threads)
-    ]
-    for t in pool:
-        t.start()
-    for t in pool:
-        t.join()
-    queue.put(out)
 
 
 def load_round(
@@ -222,9 +205,11 @@ def load_round(
     ctx = mp.get_context("fork")
     start_evt, queue = ctx.Event(), ctx.Queue()
     if real:
-        children = [ctx.Process(target=_real_worker_process, args=(url, i, per[i], work_s, tuning or {}, start_evt, queue)) for i in range(procs)]
+        target, extra = _real_worker_thread, (work_s, tuning or {})
     else:
-        children = [ctx.Process(target=_worker_process, args=(url, i, per[i], batch, batched, work_s, start_evt, queue)) for i in range(procs)]
+        target, extra = _worker_thread, (batch, batched, work_s)
+    children = [ctx.Process(target=_client_process, args=(target, url, i, per[i], extra, start_evt, queue))
+                for i in range(procs)]
     for child in children:
         child.start()
     start_evt.set()
