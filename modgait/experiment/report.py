@@ -62,6 +62,11 @@ def duration(run: Run) -> float:
     return float(run.problem["sim"]["duration_s"])
 
 
+def speed(held_out_mean: float | None, run: Run) -> float | None:
+    """Body lengths per second of a held-out mean scored on `run`'s body and trial length."""
+    return None if held_out_mean is None else held_out_mean / duration(run) / body_length(run)
+
+
 def histories(runs: Sequence[Run]) -> list[RunHistory]:
     return [RunHistory(r.name, r.controller, r.method, r.seed, r.fitness, problem=r.problem,
                        best_params=r.best_params, held_out=r.held_out_mean) for r in runs]
@@ -94,9 +99,9 @@ def robots_section(data: ReportData) -> list[str]:
             rows.append(f"| {robot} | {c.robot_method} | 0 | — | — | — |")
             continue
         s = stats[0]
-        speed = (s.held_out_mean / duration(mine[0]) / body_length(mine[0])) if s.held_out_mean is not None else None
         rows.append(f"| {robot} | {s.method} | {s.n} | {_pm(s.final_mean, s.final_std)} "
-                    f"| {_pm(s.held_out_mean, s.held_out_std) if s.held_out else '—'} | {_fmt(speed, 3)} |")
+                    f"| {_pm(s.held_out_mean, s.held_out_std) if s.held_out else '—'} "
+                    f"| {_fmt(speed(s.held_out_mean, mine[0]), 3)} |")
     return ["## Other bodies", "", f"`{c.robot_method}` on the CPG of each body, the CPG budget, seeds "
             f"{', '.join(map(str, c.seeds))}; speeds in that body's lengths per second.", "", *rows, ""]
 
@@ -224,20 +229,19 @@ def setup(data: ReportData) -> list[str]:
 
 
 def main_table(data: ReportData, stats: Sequence[CellStats]) -> list[str]:
-    bl = {r.controller: (body_length(r), duration(r)) for r in grid_runs(data)}
+    first = {r.controller: r for r in grid_runs(data)}
     rows = ["| controller | method | origin | n | final best (m), mean ± std | min … max | held-out (m), mean ± std "
             "| held-out speed (BL/s) | evals to 90 % of own final best, mean (per seed) |",
             "|---|---|---|---|---|---|---|---|---|"]
     for s in stats:
-        length, dur = bl.get(s.controller, (0.0, 1.0))
-        speed = s.held_out_mean / dur / length if s.held_out_mean is not None and length else None
+        bls = speed(s.held_out_mean, first[s.controller]) if s.controller in first else None
         e90 = s.evals_to_fraction(0.9)
         rows.append(
             f"| {s.controller} | {s.method} | {METHODS[s.method].origin} | {s.n} "
             f"| {_pm(s.final_mean, s.final_std if s.n > 1 else None)} "
             f"| {_fmt(min(s.finals) if s.finals else None)} … {_fmt(max(s.finals) if s.finals else None)} "
             f"| {_pm(s.held_out_mean, s.held_out_std if len(s.held_out) > 1 else None) if s.held_out else '—'} "
-            f"| {_fmt(speed, 3)} "
+            f"| {_fmt(bls, 3)} "
             f"| {_fmt(_mean(e90), 0)} ({', '.join('—' if v is None else str(v) for v in e90)}) |")
     return ["## Final best and held-out scores", "",
             "*Final best* = each run's best `fitness` (the min of its trials); the cell's mean is the mean over "
@@ -323,16 +327,16 @@ def speed_target(data: ReportData, stats: Sequence[CellStats]) -> list[str]:
     """The goal past the report (not one of its claims): a learned gait whose held-out
     mean is at least SPEED_TARGET_BL_S body lengths per second on the grid's body."""
     runs = {(r.controller, r.method): r for r in grid_runs(data)}
-    speeds = [(s.held_out_mean / duration(runs[s.controller, s.method]) / body_length(runs[s.controller, s.method]), s)
+    speeds = [(speed(s.held_out_mean, runs[s.controller, s.method]), s)
               for s in stats if s.held_out_mean is not None and s.n == len(s.held_out)]
     head = (f"**Goal past the report: a held-out mean of at least {SPEED_TARGET_BL_S:g} body length per second** "
             f"on the {data.config.robot} (ours, not a claim of the report): ")
     if not speeds:
         return [head + "**not tested yet** (no cell has held-out scores)."]
-    speed, best = max(speeds, key=lambda x: x[0])
-    met = "**met**" if speed >= SPEED_TARGET_BL_S else "**not met**"
+    fastest, best = max(speeds, key=lambda x: x[0])
+    met = "**met**" if fastest >= SPEED_TARGET_BL_S else "**not met**"
     return [head + f"{met} by the grid so far: the fastest cell, {best.controller}/{best.method}, "
-            f"{speed:.3f} BL/s held-out ({best.n} seeds; finished cells only). Searches beyond the grid (local "
+            f"{fastest:.3f} BL/s held-out ({best.n} seeds; finished cells only). Searches beyond the grid (local "
             "process pool, seeds disjoint from the grid's) are in [fast-gaits.md](fast-gaits.md)."]
 
 
@@ -349,7 +353,7 @@ def headline(data: ReportData) -> list[str]:
     wall = (b - a).total_seconds() if a and b else None
     workers = r.meta.get("workers", [])
     state = "finished" if r.finished else f"**not finished** ({r.done} of {r.budget} evaluations so far)"
-    speed = r.held_out_mean / duration(r) / body_length(r) if r.held_out_mean is not None else None
+    bls = speed(r.held_out_mean, r)
     wall_txt = f"{wall / 60:.1f} min ({wall / 3600:.2f} h) wall" if wall is not None else "an unknown wall time"
     if wall is not None and not r.finished:
         wall_txt += " so far"
@@ -359,7 +363,7 @@ def headline(data: ReportData) -> list[str]:
             f"`modgait server` + `modgait worker` on this machine's {data.machine.get('cpus', '?')} cores "
             f"({len(workers)} worker process id(s)): **{wall_txt}**, {state} — the report, {quote}",
             f"- run `{r.name}`: best evaluation {_fmt(r.best)} m; held-out {_fmt(r.held_out_mean)} m "
-            f"({_fmt(speed, 3)} body lengths/s).", ""]
+            f"({_fmt(bls, 3)} body lengths/s).", ""]
 
 
 def tuning_section(data: ReportData) -> list[str]:
