@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from modgait.experiment import dataset
-from modgait.experiment.validate import read_held_out, trial_fitness
+from modgait.experiment.validate import trial_fitness
 
 log = logging.getLogger(__name__)
 
@@ -47,31 +47,24 @@ class AuditResult:
 
 def stored_trials(directory: Path) -> list[StoredTrial]:
     """Every committed trial with a fitness, in file order: the evaluations' trials, then
-    the held-out records' trials."""
+    the trials of the held-out records the report uses (read once, as the report reads them)."""
+    runs = dataset.load(directory) if (directory / dataset.EVALUATIONS).exists() else []
     out: list[StoredTrial] = []
-    path = directory / dataset.EVALUATIONS
-    if path.exists():
-        for row in dataset.read_jsonl_gz(path):
-            for t, trial in enumerate(row["trials"]):
+    for run in runs:
+        if run.meta.get("derived_from"):
+            continue  # the first evaluations of another run: its trials are that run's
+        for index, (params, trials) in enumerate(zip(run.params, run.trials, strict=True)):
+            for t, trial in enumerate(trials):
                 if trial.get("fitness") is not None and trial.get("seed") is not None:
-                    out.append(StoredTrial(f"run {row['run']} evaluation {row['index']} trial {t}", row["problem"],
-                                           [float(x) for x in row["params"]], int(trial["seed"]),
-                                           float(trial["fitness"])))
-    problems = _problems(directory)
-    for name, record in read_held_out(directory / dataset.HELD_OUT).items():
-        problem = problems.get(name)
-        if problem is None:  # a record of a run no longer in the data
-            continue
-        for t, (seed, fit) in enumerate(zip(record["trial_seeds"], record["trial_fitness"], strict=True)):
-            out.append(StoredTrial(f"held-out {name} trial {t}", problem, [float(x) for x in record["params"]],
-                                   int(seed), float(fit)))
+                    out.append(StoredTrial(f"run {run.name} evaluation {index} trial {t}", run.problem, params,
+                                           int(trial["seed"]), float(trial["fitness"])))
+    for run in runs:
+        record = run.held_out
+        if record:
+            for t, (seed, fit) in enumerate(zip(record["trial_seeds"], record["trial_fitness"], strict=True)):
+                out.append(StoredTrial(f"held-out {run.name} trial {t}", run.problem,
+                                       [float(x) for x in record["params"]], int(seed), float(fit)))
     return out
-
-
-def _problems(directory: Path) -> dict[str, dict[str, Any]]:
-    """Each run's problem by name, the runs derived from a prefix of another included."""
-    return {run.name: run.problem for run in dataset.load(directory)} if (directory / dataset.EVALUATIONS).exists() \
-        else {}
 
 
 def draw(trials: Sequence[StoredTrial], n: int, seed: int) -> list[StoredTrial]:
