@@ -117,7 +117,9 @@ def experiment() -> None:
               help="Local worker processes [default: one per core with the embedded server, none with --server].")
 @_grid_options
 @click.option("--tuning", is_flag=True, help="Run the tuning pass instead of the grid.")
-@click.option("--no-headline", is_flag=True, help="Leave out the 40-generation headline run.")
+@click.option("--no-headline", is_flag=True,
+              help="Leave out the 40-generation headline run (a finished one on the server still stands in "
+                   "for the ga-report seed-0 CPG cell, its first 720 evaluations).")
 @click.option("--concurrency", "-j", type=click.IntRange(1, 64), default=3, show_default=True,
               help="Runs driven at the same time.")
 @click.option("-v", "--verbose", count=True, help="Log what the task managers do (-vv: debug).")
@@ -129,7 +131,7 @@ def run_cmd(server: str | None, token: str | None, data_dir: Path, procs: int | 
     two at a time over all seeds."""
     from dataclasses import replace
 
-    from modgait.experiment.execute import GridExecutor
+    from modgait.experiment.execute import GridExecutor, headline_finished
     from modgait.experiment.grid import cells, tuning_cells
     from modgait.experiment.progress import GridProgress
     from protocol.client import ApiClient
@@ -138,7 +140,6 @@ def run_cmd(server: str | None, token: str | None, data_dir: Path, procs: int | 
     grid_config, tune_config = _configs(controllers, methods, seeds, duration_s, tuning_budget, robots)
     if no_headline:
         grid_config = replace(grid_config, headline=False)
-    todo = tuning_cells(tune_config) if tuning else cells(grid_config, runnable=True)
     with ExitStack() as stack:
         if server is None:
             from modgait.experiment.local import embedded_server, local_workers
@@ -155,6 +156,13 @@ def run_cmd(server: str | None, token: str | None, data_dir: Path, procs: int | 
             data_dir.mkdir(parents=True, exist_ok=True)
             stack.enter_context(local_workers(server, procs, data_dir, token))
         url = server
+        if tuning:
+            todo = tuning_cells(tune_config)
+        else:
+            # without the headline in this invocation, a finished headline run on the server
+            # still holds the ga-report seed-0 CPG cell's evaluations (grid.prefix_cell)
+            done = not grid_config.headline and headline_finished(ApiClient(url, token), grid_config)
+            todo = cells(grid_config, runnable=True, headline_finished=done)
         progress = GridProgress(len(todo), max(c.budget for c in todo))
         click.echo(f"{'tuning' if tuning else 'grid'}: {len(todo)} runs, {concurrency} at a time, "
                    f"{sum(c.budget for c in todo)} evaluations in all")

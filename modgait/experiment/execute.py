@@ -18,7 +18,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any
 
-from modgait.experiment.grid import Cell
+from modgait.experiment.grid import Cell, GridConfig, headline_cell
 from protocol.client import ApiClient, ApiError
 from taskmanager.driver import DriverError, GenerationReport
 
@@ -96,6 +96,12 @@ def runs_by_name(client: ApiClient, cells: Iterable[Cell]) -> dict[str, dict[str
         if old is None or key > (rank.get(old["status"], 0), str(old.get("created_at") or "")):
             found[cell.name] = run
     return found
+
+
+def headline_finished(client: ApiClient, config: GridConfig) -> bool:
+    """Whether the server holds a finished headline run of this grid's settings."""
+    run = runs_by_name(client, [headline_cell(config)]).get(headline_cell(config).name)
+    return run is not None and run["status"] == "finished"
 
 
 class GridExecutor:

@@ -221,9 +221,9 @@ def prefix_cell(config: GridConfig) -> Cell | None:
     only at the very end. When the CPG budget ends on a generation boundary (720 = 48 +
     28 x 24) the cell's run would repeat the headline's first evaluations exactly, so it
     is not run again: its evaluations are those of the headline run (dataset.prefix_run).
+    Whether the headline run exists is the caller's question (`cells`).
     """
-    if not (config.headline and "cpg" in config.controllers and "ga-report" in config.methods
-            and 0 in config.seeds):
+    if not ("cpg" in config.controllers and "ga-report" in config.methods and 0 in config.seeds):
         return None
     head = headline_cell(config)
     population = generations_budget(head.problem(), "ga-report", 1)
@@ -234,15 +234,18 @@ def prefix_cell(config: GridConfig) -> Cell | None:
     return Cell("cpg", "ga-report", 0, budget, config.duration_s, config.trials, config.robot, config.prefix)
 
 
-def cells(config: GridConfig, *, runnable: bool = False) -> list[Cell]:
+def cells(config: GridConfig, *, runnable: bool = False, headline_finished: bool = False) -> list[Cell]:
     """Every run of the grid, in the order they are run: the headline run, then per
     controller the methods two at a time (in table order), all seeds of a pair before
     the next pair, so an interrupted grid has whole comparisons of the leading methods.
-    ``runnable=True`` leaves out the cell that is a prefix of the headline run."""
+
+    ``runnable=True`` leaves out the cell that is a prefix of the headline run whenever
+    that run is made anyway: when the headline is part of the grid, or (``headline_finished``)
+    when a finished headline run already exists, e.g. for a grid run without the headline."""
     out: list[Cell] = []
     if config.headline and "cpg" in config.controllers:
         out.append(headline_cell(config))
-    skip = prefix_cell(config) if runnable else None
+    skip = prefix_cell(config) if runnable and (config.headline or headline_finished) else None
     for controller in config.controllers:
         for k in range(0, len(config.methods), 2):
             for seed in config.seeds:

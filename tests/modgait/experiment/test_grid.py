@@ -112,7 +112,11 @@ def test_the_720_cell_of_the_report_ga_is_the_headline_runs_prefix():
     assert (cell.controller, cell.method, cell.seed, cell.budget, cell.tag) == ("cpg", "ga-report", 0, 720, "")
     assert cell in cells(config) and cell not in cells(config, runnable=True)
     assert prefix_cell(GridConfig(duration_s=20.0, budgets=(("cpg", 700),))) is None  # not a generation boundary
-    assert prefix_cell(GridConfig(duration_s=20.0, headline=False)) is None
+    bare = GridConfig(duration_s=20.0, headline=False)  # a grid run without its headline run
+    assert prefix_cell(bare) == cell
+    assert cell in cells(bare, runnable=True)  # no headline run to take its evaluations from
+    assert cell not in cells(bare, runnable=True, headline_finished=True)
+    assert headline_cell(bare) not in cells(bare, runnable=True, headline_finished=True)
     head = headline_cell(config)
     trials = [[{"seed": k, "fitness": float(k)}] for k in range(800)]
     source = Run(head.name, "headline", "cpg", "ga-report", "report", 0, head.budget, "quadruped", head.tag, {},

@@ -1,7 +1,8 @@
 """The grid through a real server and workers (4-D sphere cells, no pybullet): finished runs
 are reused by name, an interrupted one is resumed without re-evaluating, closed ones skipped."""
 
-from modgait.experiment.execute import GridExecutor, runs_by_name
+from modgait.experiment.execute import GridExecutor, headline_finished, runs_by_name
+from modgait.experiment.grid import GridConfig, headline_cell
 from taskmanager.optimisers import make_optimiser
 
 
@@ -80,3 +81,27 @@ def test_a_runs_first_evaluations_do_not_depend_on_its_budget(make_client, bench
     assert len(a) == 24 and len(b) == 40
     assert [(e["params"], e["fitness"], [t["seed"] for t in e["trials"]]) for e in a] == \
         [(e["params"], e["fitness"], [t["seed"] for t in e["trials"]]) for e in b[:24]]
+
+
+class _Runs:
+    """Just enough of an ApiClient for runs_by_name: the server's runs."""
+
+    def __init__(self, *runs):
+        self.runs = runs
+
+    def iter_runs(self):
+        return iter(self.runs)
+
+
+def _stored(cell, status, **changes):
+    spec = cell.spec()
+    return {**spec, **changes, "id": f"run-{status}", "status": status, "created_at": "2026-12-16T00:00:00Z"}
+
+
+def test_only_a_finished_headline_run_of_the_same_settings_counts_as_finished():
+    config = GridConfig(duration_s=20.0, headline=False)
+    head = headline_cell(config)
+    assert headline_finished(_Runs(_stored(head, "finished")), config)
+    assert not headline_finished(_Runs(_stored(head, "running")), config)
+    assert not headline_finished(_Runs(), config)
+    assert not headline_finished(_Runs(_stored(head, "finished", seed=7)), config)  # another run's settings
