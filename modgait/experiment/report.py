@@ -26,7 +26,7 @@ from modgait.experiment.grid import (
     tuning_cells,
 )
 from modgait.experiment.quotes import DEVIATIONS, REPORT_CLAIMS
-from modgait.experiment.stats import ALPHA, compare
+from modgait.experiment.stats import ALPHA, compare, holm_family
 
 log = logging.getLogger(__name__)
 REPORT_COMMAND = "modgait experiment report --from experiments/"
@@ -258,45 +258,77 @@ def _values(s: CellStats | None, held: bool) -> list[float]:
     return list(s.held_out) if held and len(s.held_out) == s.n else list(s.finals)
 
 
-def verdicts(data: ReportData, stats: Sequence[CellStats]) -> list[str]:
-    out = ["## The report's claims, tested", "",
-           f"Each verdict: a two-sided Mann-Whitney U test (scipy.stats.mannwhitneyu) of one value per run, "
-           f"\"ahead\" only at p < {ALPHA}, with the 95 % percentile-bootstrap interval of the difference of "
-           "means (10,000 resamples, seed 0). Scores are held-out where every run of both cells has one, else the "
-           "final best (said each time). With 5 runs a side the smallest possible two-sided p is 0.008; with 2, "
-           "0.33 — a cell with fewer than 5 seeds can rarely be separated.", ""]
-    ctrls = data.config.controllers
+@dataclass
+class _Test:
+    """One verdict of a family: the claim, the two cells and their labels."""
+    claim: str
+    a: CellStats | None
+    b: CellStats | None
+    la: str
+    lb: str
 
-    def line(claim: str, a: CellStats | None, b: CellStats | None, la: str, lb: str) -> str:
-        if a is None or b is None:
-            return f"- {claim}: **not tested yet** ({la if a is None else lb} has no finished run)."
-        held = len(a.held_out) == a.n and len(b.held_out) == b.n
-        cmp = compare(_values(a, held), _values(b, held))
+
+def _verdict_lines(tests: Sequence[_Test]) -> list[str]:
+    """One line per test of a family; the verdicts rest on the family's Holm-adjusted p."""
+    helds, cmps = [], []
+    for t in tests:
+        if t.a is None or t.b is None:
+            helds.append(False)
+            cmps.append(None)
+            continue
+        held = len(t.a.held_out) == t.a.n and len(t.b.held_out) == t.b.n
+        helds.append(held)
+        cmps.append(compare(_values(t.a, held), _values(t.b, held)))
+    out = []
+    for t, held, cmp in zip(tests, helds, holm_family(cmps), strict=True):
+        if cmp is None:
+            out.append(f"- {t.claim}: **not tested yet** ({t.la if t.a is None else t.lb} has no finished run).")
+            continue
         what = "held-out" if held else "final best"
-        return (f"- {claim}: {la} {cmp.mean_a:.2f} m vs {lb} {cmp.mean_b:.2f} m ({what}) — "
-                f"**{cmp.verdict(la, lb)}** ({cmp.figures()}).")
+        out.append(f"- {t.claim}: {t.la} {cmp.mean_a:.2f} m vs {t.lb} {cmp.mean_b:.2f} m ({what}) — "
+                   f"**{cmp.verdict(t.la, t.lb)}** ({cmp.figures()}).")
+    return out
 
-    out.append(f"**GA ends higher than the simplex** ({REPORT_CLAIMS['ga_vs_nm']}):")
-    out.append("")
-    for controller in ctrls:
-        out.append(line(controller, _cell(stats, controller, "ga-report"), _cell(stats, controller, "nm-report"),
-                        "ga-report", "nm-report"))
-    out += ["", f"**The simplex converges in fewer evaluations** ({REPORT_CLAIMS['nm_faster']}); evaluations until "
-            "the best so far reached 90 % of the run's own final best:", ""]
-    for controller in ctrls:
-        a, b = _cell(stats, controller, "nm-report"), _cell(stats, controller, "ga-report")
-        if a is None or b is None:
+
+def _convergence_lines(data: ReportData, stats: Sequence[CellStats]) -> list[str]:
+    """The simplex-converges-faster claim: evaluations to 90 % of each run's own final best."""
+    ctrls = data.config.controllers
+    pairs = [(_cell(stats, c, "nm-report"), _cell(stats, c, "ga-report")) for c in ctrls]
+    cmps = holm_family([None if a is None or b is None else
+                        compare([v for v in a.evals_to_fraction(0.9) if v is not None],
+                                [v for v in b.evals_to_fraction(0.9) if v is not None]) for a, b in pairs])
+    out = []
+    for controller, cmp in zip(ctrls, cmps, strict=True):
+        if cmp is None:
             out.append(f"- {controller}: **not tested yet**.")
             continue
-        xa = [v for v in a.evals_to_fraction(0.9) if v is not None]
-        xb = [v for v in b.evals_to_fraction(0.9) if v is not None]
-        cmp = compare(xa, xb)
-        if cmp.p is None or not cmp.significant:
+        if not cmp.significant:
             verdict = cmp.verdict("nm-report", "ga-report")
         else:
             verdict = "nm-report needs fewer" if cmp.mean_a < cmp.mean_b else "nm-report needs more"
         out.append(f"- {controller}: nm-report {cmp.mean_a:.0f} vs ga-report {cmp.mean_b:.0f} evaluations — "
                    f"**{verdict}** ({cmp.figures('evaluations')}).")
+    return out
+
+
+def verdicts(data: ReportData, stats: Sequence[CellStats]) -> list[str]:
+    out = ["## The report's claims, tested", "",
+           "Each verdict: a two-sided Mann-Whitney U test (scipy.stats.mannwhitneyu) of one value per run, with "
+           "the 95 % percentile-bootstrap interval of the difference of means (10,000 resamples, seed 0). Each "
+           "list below is one family of tests: its p-values are adjusted by Holm's step-down method over the "
+           f"tests of the list that ran, and a verdict says \"ahead\" only when the adjusted p is below {ALPHA} "
+           "(a lone test is not adjusted). Scores are held-out where every run of both cells has one, else the "
+           "final best (said each time). With 5 runs a side the smallest possible two-sided p is 0.008, so a "
+           "family of up to 6 tests can still separate cells; with 2 runs a side the smallest p is 0.33 — a cell "
+           "with fewer than 5 seeds can rarely be separated.", ""]
+    ctrls = data.config.controllers
+    out.append(f"**GA ends higher than the simplex** ({REPORT_CLAIMS['ga_vs_nm']}):")
+    out.append("")
+    out += _verdict_lines([_Test(c, _cell(stats, c, "ga-report"), _cell(stats, c, "nm-report"), "ga-report",
+                                 "nm-report") for c in ctrls])
+    out += ["", f"**The simplex converges in fewer evaluations** ({REPORT_CLAIMS['nm_faster']}); evaluations until "
+            "the best so far reached 90 % of the run's own final best:", ""]
+    out += _convergence_lines(data, stats)
     best_per: dict[str, CellStats] = {}
     for controller in ctrls:
         mine = [s for s in stats if s.controller == controller and (s.held_out_mean or s.final_mean) is not None]
@@ -306,20 +338,16 @@ def verdicts(data: ReportData, stats: Sequence[CellStats]) -> list[str]:
     out += ["", f"**The CPG learns best; Fourier and the LSM stay below it** ({REPORT_CLAIMS['cpg_best']}); "
             "best cell of each controller (by held-out mean):", ""]
     cpg = best_per.get("cpg")
-    for controller in ctrls:
-        if controller == "cpg":
-            continue
-        other = best_per.get(controller)
-        out.append(line(f"cpg vs {controller}", cpg, other,
-                        f"cpg/{cpg.method}" if cpg else "cpg", f"{controller}/{other.method}" if other else controller))
-    out += ["", "**Past the report: our variants against the report's GA** (same controller, problem and budget):", ""]
+    out += _verdict_lines([_Test(f"cpg vs {c}", cpg, best_per.get(c), f"cpg/{cpg.method}" if cpg else "cpg",
+                                 f"{c}/{best_per[c].method}" if c in best_per else c)
+                           for c in ctrls if c != "cpg"])
+    out += ["", "**Past the report: our variants against the report's GA** (same controller, problem and budget; "
+            "one family per controller):", ""]
     for controller in ctrls:
         ref = _cell(stats, controller, "ga-report")
-        for method in data.config.methods:
-            if METHODS[method].origin == "ours":
-                s = _cell(stats, controller, method)
-                if s is not None or ref is not None:
-                    out.append(line(f"{controller}, {method}", s, ref, method, "ga-report"))
+        family = [_Test(f"{controller}, {m}", _cell(stats, controller, m), ref, m, "ga-report")
+                  for m in data.config.methods if METHODS[m].origin == "ours"]
+        out += _verdict_lines([t for t in family if t.a is not None or t.b is not None])
     return out + ["", *speed_target(data, stats), ""]
 
 

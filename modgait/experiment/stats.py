@@ -1,12 +1,14 @@
 """The tests behind every verdict of the report: a two-sided Mann-Whitney U test of two
 samples (one value per run) and a bootstrap confidence interval of the difference of
-their means. Both are printed next to each verdict; a verdict says "ahead" only when the
-test rejects equality at ALPHA."""
+their means. Both are printed next to each verdict. Verdicts come in families (one claim
+tested on several controllers, or several methods against one reference): a verdict says
+"ahead" only when the family's Holm-adjusted p-value is below ALPHA, so that the chance
+of any false "ahead" in a family stays at most ALPHA however many tests it holds."""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -25,10 +27,17 @@ class Comparison:
     p: float | None  # two-sided Mann-Whitney U p-value; None with fewer than 2 values a side
     ci_low: float | None  # 95 % bootstrap CI of mean(a) - mean(b)
     ci_high: float | None
+    p_holm: float | None = None  # Holm-adjusted p within its family (see `holm_family`)
+    family: int = 1  # tests in that family
+
+    @property
+    def p_verdict(self) -> float | None:
+        """The p-value the verdict rests on: the family's adjusted one when there is a family."""
+        return self.p if self.family == 1 else self.p_holm
 
     @property
     def significant(self) -> bool:
-        return self.p is not None and self.p < ALPHA
+        return self.p_verdict is not None and self.p_verdict < ALPHA
 
     def verdict(self, a: str, b: str) -> str:
         """`a` ahead of `b`, behind, or not separated, by the U test at ALPHA."""
@@ -43,7 +52,8 @@ class Comparison:
         if self.p is None:
             return f"n = {self.n_a} vs {self.n_b}"
         ci = "" if self.ci_low is None else f"; 95 % bootstrap CI of the difference of means [{self.ci_low:+.2f}, {self.ci_high:+.2f}] {unit}"
-        return f"Mann-Whitney U = {self.u:g}, two-sided p = {self.p:.3g}, n = {self.n_a} vs {self.n_b}{ci}"
+        holm = "" if self.family == 1 else f", Holm-adjusted over the {self.family} tests of this list p = {self.p_holm:.3g}"
+        return f"Mann-Whitney U = {self.u:g}, two-sided p = {self.p:.3g}{holm}, n = {self.n_a} vs {self.n_b}{ci}"
 
 
 def compare(a: Sequence[float], b: Sequence[float]) -> Comparison:
@@ -67,3 +77,26 @@ def bootstrap_ci(a: np.ndarray, b: np.ndarray, level: float = 0.95) -> tuple[flo
     diff = da - db
     tail = (1.0 - level) / 2.0 * 100.0
     return float(np.percentile(diff, tail)), float(np.percentile(diff, 100.0 - tail))
+
+
+def holm(pvalues: Sequence[float]) -> list[float]:
+    """Holm's step-down adjusted p-values (Holm 1979), in the order given: the k-th
+    smallest p is multiplied by (m - k + 1), made monotone, capped at 1."""
+    order = sorted(range(len(pvalues)), key=lambda i: pvalues[i])
+    adjusted = [1.0] * len(pvalues)
+    running = 0.0
+    for rank, i in enumerate(order):
+        running = max(running, min(1.0, (len(pvalues) - rank) * pvalues[i]))
+        adjusted[i] = running
+    return adjusted
+
+
+def holm_family(comparisons: Sequence[Comparison | None]) -> list[Comparison | None]:
+    """The family's comparisons with their Holm-adjusted p-values; the family is the
+    comparisons that were tested (p not None), the others are returned unchanged."""
+    tested = [i for i, c in enumerate(comparisons) if c is not None and c.p is not None]
+    adjusted = holm([comparisons[i].p for i in tested])  # type: ignore[union-attr,misc]
+    out = list(comparisons)
+    for i, p in zip(tested, adjusted, strict=True):
+        out[i] = replace(comparisons[i], p_holm=p, family=len(tested))  # type: ignore[arg-type]
+    return out

@@ -12,7 +12,7 @@ from modgait.experiment.validate import write_held_out
 from sim.problem import parse_problem
 from taskmanager.driver import resolved_options
 
-CONFIG = GridConfig(controllers=("cpg", "fourier"), methods=("ga-report", "cma-es", "nm-report"),
+CONFIG = GridConfig(controllers=("cpg", "fourier"), methods=("ga-report", "cma-es", "nm-report", "random"),
                     seeds=(0, 1, 2, 3, 4), duration_s=20.0)
 TUNING = TuningConfig(controllers=("cpg", "fourier"), seeds=(100, 101), budget=4, duration_s=20.0)
 
@@ -95,8 +95,12 @@ def test_the_report_is_written_from_the_committed_files_alone(data_dir, tmp_path
 
 def test_verdicts_print_the_test_next_to_them(data_dir, tmp_path):
     md = write_report(data_dir, tmp_path / "r.md", CONFIG, TUNING, plots=False).read_text()
+    # our two variants on the CPG are one family: cma-es (every seed ahead) stays ahead after Holm's
+    # correction over the 2 tests; random has ga-report's values
     assert ("- cpg, cma-es: cma-es 3.60 m vs ga-report 2.10 m (held-out) — **cma-es ahead of ga-report** "
-            "(Mann-Whitney U = 25, two-sided p = 0.00794, n = 5 vs 5; 95 % bootstrap CI") in md
+            "(Mann-Whitney U = 25, two-sided p = 0.00794, Holm-adjusted over the 2 tests of this list "
+            "p = 0.0159, n = 5 vs 5; 95 % bootstrap CI") in md
+    assert "- cpg, random: random 2.10 m vs ga-report 2.10 m (held-out) — **random and ga-report are not separated**" in md
     # every seed of nm-report equals ga-report's: not separated, with the p-value
     assert "- cpg: ga-report 2.10 m vs nm-report 2.10 m (held-out) — **ga-report and nm-report are not separated**" in md
     assert "- fourier: **not tested yet** (nm-report has no finished run)." in md
