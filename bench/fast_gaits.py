@@ -49,6 +49,7 @@ SCAN_ROOT = 300  # scan trial seeds derive_seed(300, i, t): not a grid, tuning o
 BODY_LENGTH_M = 0.5  # the quadruped (modgait.experiment.aggregate.body_length_m)
 TRIALS = 3
 HELD_OUT_EVALS = 3
+PAIR_WITH = "cma-es-default"  # summary: every other run is paired with this one (same seed, budget)
 
 # phase patterns psi_1..4 / pi of the quadruped's legs (DoF order: left-front, left-back,
 # right-front, right-back)
@@ -251,6 +252,39 @@ def cmd_probe(args: argparse.Namespace) -> None:
 
 # -- run ----------------------------------------------------------------------------------
 
+# the CMA-ES options that act only in pycma's stop() or after it (restarts): two runs whose
+# options differ only in these ask the same vectors until the first stop fires
+STOP_OPTIONS = ("tolx", "tolfun", "max_restarts", "incpopsize")
+
+
+def _reusable_prefix(args: argparse.Namespace, problem: dict[str, Any],
+                     options: dict[str, Any]) -> tuple[list[float], dict[str, Any] | None]:
+    """``--reuse``: the longest recorded fitness trace of a run that asked the same vectors
+    as this one does before its first restart (same problem, seed, trials, CMA-ES options
+    equal but for STOP_OPTIONS, no restart of its own), and where it came from."""
+    from taskmanager.optimisers import resolved_options
+
+    if args.algorithm != "cma-es" or args.around:
+        raise SystemExit("--reuse is for cma-es runs without --around")
+
+    def sampling(o: dict[str, Any]) -> dict[str, Any]:
+        return {k: v for k, v in resolved_options("cma-es", o).items() if k not in STOP_OPTIONS}
+
+    best: tuple[list[float], dict[str, Any] | None] = ([], None)
+    for line, r in enumerate(read(Path(args.out)), start=1):
+        if (r["kind"] == "run" and r.get("fitness") and r["problem"] == problem and r["seed"] == args.seed
+                and r["trials"] == args.trials and r.get("around") is None
+                and r["algorithm"]["name"] == "cma-es"
+                and sampling(r["algorithm"]["options"]) == sampling(options)
+                and r.get("optimiser", {}).get("restarts") == 0 and not r.get("reused")
+                and len(r["fitness"]) > len(best[0])):
+            best = (r["fitness"], {"from_line": line, "from_label": r["label"], "from_budget": r["budget"],
+                                   "from_options": r["algorithm"]["options"]})
+    if best[1] is None:
+        raise SystemExit("--reuse: no recorded run with a fitness trace matches this one")
+    return best
+
+
 def cmd_run(args: argparse.Namespace) -> None:
     from sim.problem import parse_problem
     from taskmanager.optimisers import make_optimiser
@@ -271,22 +305,50 @@ def cmd_run(args: argparse.Namespace) -> None:
     fitness: list[float] = []
     best_x: list[float] | None = None
     best_f = -math.inf
+    prefix, source = _reusable_prefix(args, problem, options) if args.reuse else ([], None)
+    reused: dict[str, Any] | None = None
+    last_reused: tuple[int, list[list[float]]] | None = None
+
+    def verify(c: Compute) -> None:
+        """Re-simulate the last reused batch: its fitnesses must be the recorded ones, bit
+        for bit, or the asked vectors were not the source run's and nothing is reused."""
+        assert last_reused is not None and reused is not None
+        base, xs = last_reused
+        jobs = [(problem, x, [derive_seed(args.seed, base + i, t) for t in range(args.trials)])
+                for i, x in enumerate(xs)]
+        again = [min(r) for r in c.map(jobs)]
+        if again != prefix[base:base + len(xs)]:
+            raise SystemExit("--reuse: the re-simulated batch differs from the source run's fitnesses")
+        reused["verified_evaluations"] = len(xs)
+
     with compute(args) as c:
         while len(fitness) < args.budget and not opt.done:
             batch = opt.ask()
             room = args.budget - len(fitness)
             base = len(fitness)
-            jobs = [(problem, vec(x), [derive_seed(args.seed, base + i, t) for t in range(args.trials)])
-                    for i, x in enumerate(batch[:room])]
-            fits = [min(r) for r in c.map(jobs)]
-            for x, f in zip(batch, fits, strict=False):
+            xs = [vec(x) for x in batch[:room]]
+            if getattr(opt, "restarts", 0) == 0 and base + len(xs) <= len(prefix):
+                # before the first restart the asks are the source run's (same seed, problem
+                # and sampling options; the stop options only act in stop()): its fitnesses
+                fits = prefix[base:base + len(xs)]
+                last_reused = (base, xs)
+                reused = {**(source or {}), "evaluations": base + len(xs)}
+            else:
+                if reused is not None and "verified_evaluations" not in reused:
+                    verify(c)
+                jobs = [(problem, x, [derive_seed(args.seed, base + i, t) for t in range(args.trials)])
+                        for i, x in enumerate(xs)]
+                fits = [min(r) for r in c.map(jobs)]
+            for x, f in zip(xs, fits, strict=True):
                 if f > best_f:
-                    best_f, best_x = f, vec(x)
+                    best_f, best_x = f, x
             fitness += fits
             if len(fits) < len(batch):  # the budget cut the last batch: the driver does the same
                 break
             opt.tell(batch, fits)
             print(f"  {len(fitness):5d} evals  best {best_f:6.2f}", flush=True)
+        if reused is not None and "verified_evaluations" not in reused:
+            verify(c)
         assert best_x is not None
         seeds = held_out_seeds(args.seed, args.trials * HELD_OUT_EVALS)
         trials = c.map([(problem, best_x, seeds)])[0]
@@ -303,7 +365,7 @@ def cmd_run(args: argparse.Namespace) -> None:
         "held_out_bl_s": held / 20.0 / BODY_LENGTH_M,
         "best_so_far": [curve[k - 1] for k in (48, 100, 200, 360, 720, 1000, 1500, 2000, 3000) if k <= len(curve)],
         "wall_s": round(time.time() - t0, 1), "computed_on": where(args.procs),
-        "fitness": fitness, "optimiser": opt.state_summary(),
+        "fitness": fitness, "optimiser": opt.state_summary(), "reused": reused,
     }
     append(Path(args.out), record)
     print(f"{args.label} seed {args.seed}: best {best_f:.2f} m, held-out {held:.2f} m "
@@ -311,6 +373,73 @@ def cmd_run(args: argparse.Namespace) -> None:
 
 
 # -- summary ------------------------------------------------------------------------------
+
+def _restarts(r: dict[str, Any]) -> str:
+    """Evaluations at which the optimiser restarted (older records did not keep it: —)."""
+    summary = r.get("optimiser", {})
+    at = summary.get("restarted_at", [] if summary.get("restarts") == 0 else None)
+    if at is None:
+        return "—"
+    return ", ".join(str(k) for k in at) if at else "none"
+
+
+def _wall(r: dict[str, Any]) -> str:
+    """Wall time of the compute this record did; a --reuse run did not simulate its prefix."""
+    reused = r.get("reused")
+    if not reused:
+        return f"{r['wall_s']:.0f}"
+    return (f"{r['wall_s']:.0f} (evaluations 1-{reused['evaluations']} reused from line {reused['from_line']}, "
+            f"its last {reused['verified_evaluations']} re-simulated to check)")
+
+
+TOLX = (0.2, 0.15, 0.1, 0.07, 0.05, 0.03, 0.02)
+TOLFUN = (2.0, 1.0, 0.7, 0.5, 0.3)
+
+
+def _stop_table(r: dict[str, Any]) -> None:
+    """Where pycma's tolx / tolfun would have fired in a recorded restart-free CMA-ES run:
+    its fitness trace replayed through the optimiser (no simulation; before the first stop
+    the asks are the recorded run's, as for --reuse), and its step sizes on the way."""
+    from taskmanager.optimisers import make_optimiser
+
+    fit = r["fitness"]
+
+    def replay(options: dict[str, Any], each: Any = None) -> Any:
+        opt = make_optimiser("cma-es", len(r["best_params"]), r["seed"], {**r["algorithm"]["options"], **options})
+        told = 0
+        while not opt.done:
+            batch = opt.ask()
+            if told + len(batch) > len(fit):
+                break
+            opt.tell(batch, fit[told:told + len(batch)])
+            told += len(batch)
+            if each is not None:
+                each(opt, told)
+        return opt, told
+
+    steps: dict[int, tuple[float, float]] = {}
+
+    def step(opt: Any, told: int) -> None:
+        es = opt._es  # the pycma strategy: its step per coordinate, as tolx reads it
+        sx = es.sigma * es.sigma_vec.scaling * np.sqrt(es.dC)
+        pc = np.abs(es.sigma * es.sigma_vec.scaling * es.pc)
+        steps[told] = (float(es.sigma), float(max(sx.max(), pc.max())))
+
+    replay({}, step)
+    print(f"\n{r['label']} seed {r['seed']} ({len(fit)} evaluations): sigma / tolx's max step at")
+    print("| evaluations | " + " | ".join(str(k) for k in sorted(steps) if k % 110 == 0) + " |")
+    print("|---|" + "---|" * sum(1 for k in steps if k % 110 == 0))
+    print("| sigma / max step | " + " | ".join(f"{steps[k][0]:.3f} / {steps[k][1]:.3f}"
+                                              for k in sorted(steps) if k % 110 == 0) + " |")
+    curve = np.maximum.accumulate(np.array(fit))
+    print("\n| stop | fires after (evaluations) | best so far then (m) |")
+    print("|---|---|---|")
+    for key, values in (("tolx", TOLX), ("tolfun", TOLFUN)):
+        for v in values:
+            opt, told = replay({key: v})
+            fired = f"{told}" if opt.done else f"not within {len(fit)}"
+            print(f"| {key} {v:g} | {fired} | {curve[told - 1]:.2f} |")
+
 
 def cmd_summary(args: argparse.Namespace) -> None:
     recs = read(Path(args.out))
@@ -325,9 +454,9 @@ def cmd_summary(args: argparse.Namespace) -> None:
                             for p in r["points"])
             print(f"{r['kind']} {r.get('label', '')} {json.dumps(r['problem']['controller'])}: {pts}")
     marks = (48, 100, 200, 360, 720, 1000, 1500, 2000, 3000)  # cmd_run's best_so_far checkpoints
-    print("\n| run | controller | algorithm | seed | budget | best so far at 360 / 720 / 1000 (m) | final best (m) "
-          "| held-out scores (m) | held-out (m) | BL/s | wall (s) |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    print("\n| run | controller | algorithm | seed | budget | best so far at 360 / 720 / 1000 (m) | restarts at "
+          "| final best (m) | held-out scores (m) | held-out (m) | BL/s | wall (s) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in recs:
         if r["kind"] != "run":
             continue
@@ -336,8 +465,8 @@ def cmd_summary(args: argparse.Namespace) -> None:
         print(f"| {r['label']} | `{json.dumps(ctl) if ctl else 'defaults'}` | {r['algorithm']['name']} "
               f"`{json.dumps(r['algorithm']['options'])}` | {r['seed']} | {r['budget']} | "
               + " / ".join(f"{at[k]:.2f}" if k in at else "—" for k in (360, 720, 1000))
-              + f" | {r['best']:.2f} | {', '.join(f'{v:.2f}' for v in r['held_out_scores'])} | {r['held_out']:.2f} "
-              f"| {r['held_out_bl_s']:.3f} | {r['wall_s']:.0f} |")
+              + f" | {_restarts(r)} | {r['best']:.2f} | {', '.join(f'{v:.2f}' for v in r['held_out_scores'])} "
+              f"| {r['held_out']:.2f} | {r['held_out_bl_s']:.3f} | {_wall(r)} |")
     print()
     groups: dict[str, list[dict[str, Any]]] = {}
     for r in recs:
@@ -350,6 +479,20 @@ def cmd_summary(args: argparse.Namespace) -> None:
         print(f"| {rs[0]['label']} | {rs[0]['budget']} | {', '.join(str(r['seed']) for r in rs)} "
               f"| {statistics.fmean(r['best'] for r in rs):.2f} | {', '.join(f'{h:.2f}' for h in held)} "
               f"| {statistics.fmean(held):.2f} | {statistics.fmean(held) / 20 / BODY_LENGTH_M:.3f} |")
+    # paired: the same seed and budget with the library defaults (same first random mean, same
+    # trial seeds; a restart variant asks the same vectors as the default until its first restart)
+    default = {(r["seed"], r["budget"]): r for r in recs if r["kind"] == "run" and r["label"] == PAIR_WITH}
+    pairs = [(r, default[(r["seed"], r["budget"])]) for r in recs if r["kind"] == "run"
+             and r["label"] != PAIR_WITH and (r["seed"], r["budget"]) in default]
+    print(f"\n| label | seed | budget | held-out (m) | {PAIR_WITH} held-out (m) | difference (m) |")
+    print("|---|---|---|---|---|---|")
+    for r, d in pairs:
+        print(f"| {r['label']} | {r['seed']} | {r['budget']} | {r['held_out']:.2f} | {d['held_out']:.2f} "
+              f"| {r['held_out'] - d['held_out']:+.2f} |")
+    for r in recs:
+        if (r["kind"] == "run" and r.get("fitness") and r["algorithm"]["name"] == "cma-es"
+                and r.get("optimiser", {}).get("restarts") == 0 and r.get("around") is None):
+            _stop_table(r)
 
 
 def main(argv: Sequence[str] | None = None) -> None:
@@ -373,6 +516,9 @@ def main(argv: Sequence[str] | None = None) -> None:
     r.add_argument("--trials", type=int, default=TRIALS)
     r.add_argument("--around", default=None, help="diagnostic: search clip(x0 + scale x) around x0 (JSON list)")
     r.add_argument("--scale", type=float, default=0.3)
+    r.add_argument("--reuse", action="store_true",
+                   help="cma-es: take the evaluations before the first restart from a recorded run "
+                        "(verified by re-simulating its last reused batch)")
     sub.add_parser("servo", help="diagnostic: the walk with faster hypothetical servos")
     pr = sub.add_parser("probe", help="a found vector at other frequencies")
     pr.add_argument("--label", required=True)

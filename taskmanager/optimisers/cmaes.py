@@ -89,6 +89,7 @@ class CMAES(Optimiser):
         super().__init__(dimension, seed)
         self.options = options or CMAESOptions()
         self.restarts = 0
+        self.restarted_at: list[int] = []  # evaluations told when each restart fired
         self.failed_batches = 0
         self.last_stop: dict[str, Any] = {}
         self._stopped = False
@@ -155,6 +156,7 @@ class CMAES(Optimiser):
         self.last_stop = {str(k): _json_safe(v) for k, v in sorted(stop.items())}
         if self.restarts < self.options.max_restarts:
             self.restarts += 1
+            self.restarted_at.append(self.evaluations)
             popsize = int(round(self._es.popsize * self.options.incpopsize))
             self._es = self._new_strategy(popsize)
         else:
@@ -168,6 +170,7 @@ class CMAES(Optimiser):
             "sigma": float(self._es.sigma),
             "popsize": int(self._es.popsize),
             "restarts": self.restarts,
+            "restarted_at": list(self.restarted_at),
             "failed_batches": self.failed_batches,
             "stop": dict(self.last_stop),
         }

@@ -253,3 +253,44 @@ def test_run_spec_stores_every_option_so_a_later_default_change_cannot_alter_a_r
     stored = spec["algorithm"]["options"]
     assert stored == {**default_options("cma-es"), "popsize": 6}
     assert json.loads(json.dumps(stored)) == stored  # JSON-ready as it is
+
+
+def test_ipop_restarts_through_the_driver_respect_the_budget_and_resume(workers, client):
+    """CMA-ES restarts happen inside ask/tell: through the server the population grows at a
+    restart, the last one is cut to the budget, and a run killed after a restart resumes
+    (by replay) into the very same run."""
+    spec = run_spec(
+        SPHERE,
+        algorithm="cma-es",
+        options={"tolx": 0.2, "max_restarts": 3},
+        max_evaluations=100,
+        trials=1,
+        seed=11,
+    )
+    with workers():
+        reference = client.create_run(spec)
+        reports: list = []
+        ref = RunDriver(client, reference["id"], wait_s=5, on_generation=reports.append).drive()
+
+        sizes = [r.size for r in reports]
+        first = sizes.index(14)  # the first restart doubled pycma's 7
+        assert set(sizes[:first]) == {7} and sum(sizes) == 100
+        assert all(s == 14 for s in sizes[first:-1]) and sizes[-1] <= 14
+
+        run = client.create_run(spec)
+        seen = {"generations": 0}
+
+        def die_after_a_restart(report):
+            seen["generations"] += 1
+            if seen["generations"] == first + 2:
+                raise Killed
+
+        with pytest.raises(Killed):
+            RunDriver(client, run["id"], wait_s=5, on_generation=die_after_a_restart).drive()
+        resumed = RunDriver(client, run["id"], wait_s=5).drive()
+
+    assert ref.status == resumed.status == "finished" and ref.evaluations == 100
+    assert resumed.reused_evaluations == sum(sizes[: first + 2])
+    a, b = all_evaluations(client, reference["id"]), all_evaluations(client, run["id"])
+    assert [e["params"] for e in a] == [e["params"] for e in b]
+    assert resumed.best_fitness == ref.best_fitness

@@ -7,7 +7,7 @@ import os
 
 import numpy as np
 
-from taskmanager.optimisers import make_optimiser
+from taskmanager.optimisers import make_optimiser, replay
 
 
 def test_popsize_and_sigma0_options(bench) -> None:
@@ -74,3 +74,64 @@ def test_partly_failed_batches_rank_failures_last(bench) -> None:
         fit[::3] = [-math.inf] * len(fit[::3])  # a third of every population fails
         opt.tell(batch, fit)
     assert opt.best[1] > -1e-6
+
+
+IPOP = {"tolx": 1e-2, "max_restarts": 2, "popsize": 6}
+
+
+def test_ipop_is_deterministic_per_seed_and_records_each_restart(bench) -> None:
+    def run(seed: int):
+        opt = make_optimiser("cma-es", 3, seed=seed, options=IPOP)
+        return opt, bench.drive(opt, bench.sphere, 3000)
+
+    a, batches = run(5)
+    b, again = run(5)
+    _, other = run(6)
+    assert a.restarts == 2 and a.done  # every restart fired, then the last stop ended it
+    assert len(batches) == len(again)
+    assert all(np.array_equal(x, y) for x, y in zip(batches, again, strict=True))
+    assert a.state_summary()["restarted_at"] == b.state_summary()["restarted_at"]
+    assert not np.array_equal(batches[0], other[0])
+    sizes = [len(x) for x in batches]
+    told = np.cumsum(sizes)
+    grew = [int(told[i - 1]) for i in range(1, len(sizes)) if sizes[i] != sizes[i - 1]]
+    assert a.state_summary()["restarted_at"] == grew  # a restart is where the population grew
+    assert sorted(set(sizes)) == [6, 12, 24]
+
+
+def test_a_restart_is_a_fresh_strategy_not_a_continuation(bench) -> None:
+    opt = make_optimiser("cma-es", 3, seed=8, options=IPOP)
+    batches = bench.drive(opt, bench.sphere, 3000)
+    sizes = [len(x) for x in batches]
+    first = sizes.index(12)
+    before, after = batches[first - 1], batches[first]
+    # the stopped strategy had shrunk to tolx; the new one samples at sigma0 again, around
+    # a new random mean
+    assert before.std(axis=0).max() < 0.01
+    assert after.std(axis=0).min() > 0.1
+    assert opt.state_summary()["stop"]  # the reasons of the last stop are kept
+
+
+def test_resume_by_replay_across_a_restart_asks_the_same_vectors(bench) -> None:
+    """The task manager resumes a run by replaying its stored history through a fresh
+    optimiser (``replay``): a history that spans a restart must come back to the same state."""
+    reference = make_optimiser("cma-es", 3, seed=9, options=IPOP)
+    batches = bench.drive(reference, bench.sphere, 3000)
+    sizes = [len(x) for x in batches]
+    cut = sizes.index(12) + 2  # two generations into the first restarted strategy
+    stored = iter(batches[:cut])
+
+    def lookup(batch: list[np.ndarray]) -> list[float] | None:
+        expected = next(stored, None)
+        if expected is None:
+            return None
+        assert np.array_equal(np.array(batch), expected)
+        return [bench.sphere(x) for x in batch]
+
+    fresh = make_optimiser("cma-es", 3, seed=9, options=IPOP)
+    assert replay(fresh, lookup) == cut
+    assert fresh.restarts == 1 and fresh.pending
+    rest = bench.drive(fresh, bench.sphere, 3000)
+    assert len(rest) == len(batches) - cut
+    assert all(np.array_equal(x, y) for x, y in zip(rest, batches[cut:], strict=True))
+    assert fresh.state_summary() == reference.state_summary()
