@@ -19,12 +19,6 @@ from ..records import run_record
 from .connection import Database
 
 
-def set_clause(fields: dict[str, Any]) -> tuple[str, list[Any]]:
-    """``col = ?, ...`` and its values for the fields a rule gave (column names come from
-    ``server.store.rules``, never from a request)."""
-    return ", ".join(f"{name} = ?" for name in fields), list(fields.values())
-
-
 class SqliteBase(Store):
     """Store in one SQLite file (WAL mode; safe for several processes on one machine).
 
@@ -100,16 +94,19 @@ class SqliteBase(Store):
             )  # fmt: skip
             return self._run_records(conn, [self._run_row(conn, run_id)])[0]
 
-    def _offer_best(self, conn: sqlite3.Connection, run_id: str, evaluation_id: str, idx: int, fitness: float, now: float) -> None:
-        """Make a done evaluation the run's best if ``rules.is_better`` says so (inside the
-        caller's transaction, which holds the write lock: the read and the write are one)."""
+    def _current_best(self, conn: sqlite3.Connection, run_id: str) -> tuple[float, int] | None:
+        """A run's best as ``rules.is_better`` takes it: (fitness, index), or None."""
         row = conn.execute(
             "SELECT runs.best_fitness, evaluations.idx FROM runs LEFT JOIN evaluations ON evaluations.id = runs.best_eval"
             " WHERE runs.id = ?",
             (run_id,),
         ).fetchone()
-        best = None if row["best_fitness"] is None else (row["best_fitness"], row["idx"])
-        if rules.is_better(fitness, idx, best):
+        return None if row["best_fitness"] is None else (row["best_fitness"], row["idx"])
+
+    def _offer_best(self, conn: sqlite3.Connection, run_id: str, evaluation_id: str, idx: int, fitness: float, now: float) -> None:
+        """Make a done evaluation the run's best if ``rules.is_better`` says so (inside the
+        caller's transaction, which holds the write lock: the read and the write are one)."""
+        if rules.is_better(fitness, idx, self._current_best(conn, run_id)):
             conn.execute(
                 "UPDATE runs SET best_eval = ?, best_fitness = ?, updated_at = ? WHERE id = ?",
                 (evaluation_id, fitness, now, run_id),

@@ -12,7 +12,7 @@ import sqlite3
 from collections.abc import Sequence
 from typing import Any, Literal
 
-from protocol.status import FINAL_EVAL_STATUSES, TERMINAL_RUN_STATUSES, EvalStatus, TrialStatus
+from protocol.status import TERMINAL_RUN_STATUSES
 from protocol.wire import TrialOutcome
 
 from .. import rules
@@ -21,7 +21,8 @@ from ..errors import LeaseLost, NotFound
 from ..ids import DEFAULT_POOL
 from ..records import host_of, job_record, result_outcome, worker_record
 from ..times import iso
-from .base import SqliteBase, set_clause
+from .base import SqliteBase
+from .trials import TrialSet
 
 log = logging.getLogger("modgait.store")
 
@@ -62,23 +63,28 @@ class SqliteJobs(SqliteBase):
         now, lease, worker_id = claim.now, claim.lease, claim.worker_id
         self._sweep_expired(conn, now)
         where, args = pending_filter(claim.pool, claim.run_id, claim.plugins)
-        rows = conn.execute(f"SELECT * FROM jobs WHERE {where} ORDER BY seq LIMIT ?", [*args, claim.max_jobs]).fetchall()
+        # the jobs with their evaluations' params in one statement, and each table written
+        # in one statement for the whole claim: few rounds through sqlite3 under the lock
+        rows = conn.execute(
+            "SELECT pick.*, evaluations.params FROM"
+            f" (SELECT id, run_id, evaluation_id, trial, seed, attempt, seq FROM jobs WHERE {where} ORDER BY seq LIMIT ?)"
+            " AS pick JOIN evaluations ON evaluations.id = pick.evaluation_id ORDER BY pick.seq",
+            [*args, claim.max_jobs],
+        ).fetchall()
         jobs = [{**row, "status": "running", "worker_id": worker_id, "attempt": row["attempt"] + 1,
                  "lease_expires_at": lease} for row in map(dict, rows)]  # fmt: skip
-        params: dict[str, str] = {}
+        params = {job["evaluation_id"]: job.pop("params") for job in jobs}
         if jobs:
-            conn.executemany(
-                "UPDATE jobs SET status = 'running', worker_id = ?, attempt = ?, lease_expires_at = ?, started_at = ?"
-                " WHERE id = ?",
-                [(worker_id, job["attempt"], lease, now, job["id"]) for job in jobs],
-            )
-            eval_ids = sorted({job["evaluation_id"] for job in jobs})
-            marks = ",".join("?" * len(eval_ids))
             conn.execute(
-                f"UPDATE evaluations SET status = 'running', updated_at = ? WHERE id IN ({marks}) AND status = 'pending'",
-                [now, *eval_ids],
+                "UPDATE jobs SET status = 'running', worker_id = ?, attempt = attempt + 1, lease_expires_at = ?,"
+                " started_at = ? WHERE id IN (SELECT value FROM json_each(?))",
+                (worker_id, lease, now, json.dumps([job["id"] for job in jobs])),
             )
-            params = dict(conn.execute(f"SELECT id, params FROM evaluations WHERE id IN ({marks})", eval_ids).fetchall())
+            conn.execute(
+                "UPDATE evaluations SET status = 'running', updated_at = ?"
+                " WHERE id IN (SELECT value FROM json_each(?)) AND status = 'pending'",
+                (now, json.dumps(sorted(params))),
+            )
         self._touch_worker(conn, worker_id, now, host=claim.host, plugins=claim.plugins)
         problems = {run: self._run_constant(conn, run, "problem") for run in {job["run_id"] for job in jobs}}
         return jobs, params, problems
@@ -108,24 +114,32 @@ class SqliteJobs(SqliteBase):
             " WHERE status = 'running' AND lease_expires_at < ? LIMIT 1000",
             (now,),
         ).fetchall()
+        if not expired:
+            return
+        trials = self._trial_set(conn, now, [job["id"] for job in expired])
         for job in expired:
             change = rules.on_lease_expiry(job["attempt"], max_attempts=self.max_attempts, now=now)
-            self._set_job(conn, job["id"], change.fields)
+            trials.change(job["id"], change)
             if change.final:
                 log.warning(
                     "trial failed job=%s run=%s evaluation=%s worker=%s reason=lease expired (attempt %d)",
                     job["id"], job["run_id"], job["evaluation_id"], job["worker_id"], job["attempt"],
                 )
-                self._settle(conn, job["evaluation_id"], now)
             else:
                 log.info(
                     "lease expired job=%s run=%s evaluation=%s worker=%s attempt=%d",
                     job["id"], job["run_id"], job["evaluation_id"], job["worker_id"], job["attempt"],
                 )
 
-    def _set_job(self, conn: sqlite3.Connection, job_id: str, fields: dict[str, Any]) -> None:
-        clause, values = set_clause(fields)
-        conn.execute(f"UPDATE jobs SET {clause} WHERE id = ?", [*values, job_id])
+        trials.write()
+
+    def _trial_set(self, conn: sqlite3.Connection, now: float, job_ids: Sequence[str]) -> TrialSet:
+        """The trials of the evaluations of ``job_ids``, to change by the rules and write."""
+        return TrialSet(
+            conn, now, job_ids,
+            aggregate_of=lambda run_id: self._run_constant(conn, run_id, "aggregate"),
+            best_of=lambda run_id: self._current_best(conn, run_id),
+        )  # fmt: skip
 
     # -------------------------------------------------------- heartbeat
     def heartbeat(self, job_id: str, worker_id: str) -> str:
@@ -149,7 +163,9 @@ class SqliteJobs(SqliteBase):
         now = self.clock()
 
         def record(conn: sqlite3.Connection) -> bool:
-            change = self._apply_result(conn, now, job_id, worker_id, outcome)
+            (change,) = self._apply_results(conn, now, worker_id, [(job_id, outcome)])
+            if isinstance(change, Exception):
+                raise change
             if change is not None:
                 self._touch_worker(conn, worker_id, now, **change.tally)
             return change is not None
@@ -163,11 +179,9 @@ class SqliteJobs(SqliteBase):
         def record(conn: sqlite3.Connection) -> list[dict[str, Any]]:
             outcomes = []
             tally = {"done": 0, "failed": 0}
-            for job_id, outcome in results:
-                try:
-                    change = self._apply_result(conn, now, job_id, worker_id, outcome)
-                except (NotFound, LeaseLost) as exc:
-                    outcomes.append(result_outcome(job_id, False, exc))
+            for (job_id, _), change in zip(results, self._apply_results(conn, now, worker_id, results), strict=True):
+                if isinstance(change, Exception):
+                    outcomes.append(result_outcome(job_id, False, change))
                     continue
                 if change is not None:
                     tally = {key: n + change.tally[key] for key, n in tally.items()}
@@ -178,59 +192,40 @@ class SqliteJobs(SqliteBase):
 
         return self._db.run(record)
 
-    def _apply_result(
-        self, conn: sqlite3.Connection, now: float, job_id: str, worker_id: str, outcome: TrialOutcome, *, force: bool = False
-    ) -> rules.TrialChange | None:
-        """Apply one result (``rules.on_result``) inside the caller's transaction, which holds
-        the write lock: the state the rule judged is the state written over. Returns the
-        change made, or None for a duplicate; the caller counts it for the worker."""
-        job = conn.execute("SELECT * FROM jobs WHERE id = ?", (job_id,)).fetchone()
-        if job is None:
-            raise NotFound("job", job_id)
-        change = rules.on_result(
-            job_id, status=job["status"], holder=job["worker_id"], attempt=job["attempt"], worker_id=worker_id,
-            outcome=outcome, max_attempts=self.max_attempts, now=now, force=force,
-        )  # fmt: skip
-        if change is None:
-            return None
-        self._set_job(conn, job_id, change.fields)
-        if change.final:
-            self._settle(conn, job["evaluation_id"], now)
-        log.info(
-            "result job=%s run=%s evaluation=%s worker=%s %s",
-            job_id, job["run_id"], job["evaluation_id"], worker_id,
-            f"error={outcome.error!r}" if outcome.error is not None else f"fitness={outcome.fitness}",
-        )
-        return change
-
-    def _settle(self, conn: sqlite3.Connection, evaluation_id: str, now: float) -> None:
-        """Finish an evaluation whose trials are all finished (``rules.settle``; inside the
-        caller's transaction, which holds the write lock: exactly one writer settles it)."""
-        ev = conn.execute("SELECT run_id, status, idx FROM evaluations WHERE id = ?", (evaluation_id,)).fetchone()
-        if ev is None or ev["status"] in FINAL_EVAL_STATUSES:
-            return
-        trials = conn.execute("SELECT status, fitness FROM jobs WHERE evaluation_id = ?", (evaluation_id,)).fetchall()
-        result = rules.settle(
-            [t["fitness"] for t in trials if t["status"] == TrialStatus.DONE],
-            failed=sum(t["status"] == TrialStatus.FAILED for t in trials), trials=len(trials),
-            aggregate_name=self._run_constant(conn, ev["run_id"], "aggregate"),
-        )  # fmt: skip
-        if result is None:
-            return
-        conn.execute(
-            "UPDATE evaluations SET status = ?, fitness = ?, updated_at = ?, finished_at = ? WHERE id = ?",
-            (result.status, result.fitness, now, now, evaluation_id),
-        )
-        if result.status == EvalStatus.FAILED:
-            conn.execute(
-                "UPDATE jobs SET status = 'cancelled', finished_at = ? WHERE evaluation_id = ? AND status = 'pending'",
-                (now, evaluation_id),
-            )
-            log.warning("evaluation failed evaluation=%s run=%s", evaluation_id, ev["run_id"])
-            return
-        assert result.fitness is not None  # a done settlement always has one
-        self._offer_best(conn, ev["run_id"], evaluation_id, ev["idx"], result.fitness, now)
-        log.info("evaluation done evaluation=%s run=%s fitness=%s", evaluation_id, ev["run_id"], result.fitness)
+    def _apply_results(
+        self, conn: sqlite3.Connection, now: float, worker_id: str, results: Sequence[tuple[str, TrialOutcome]],
+        *, force: bool = False,
+    ) -> list[rules.TrialChange | None | NotFound | LeaseLost]:
+        """Apply results in their order (``rules.on_result``) inside the caller's transaction,
+        which holds the write lock: the state the rule judged is the state written over
+        (``TrialSet``: read in one statement, written back in a few). Returns per result
+        the change made, None for a duplicate, or the error it is refused with; the caller
+        counts the changes for the worker."""
+        trials = self._trial_set(conn, now, [job_id for job_id, _ in results])
+        applied: list[rules.TrialChange | None | NotFound | LeaseLost] = []
+        for job_id, outcome in results:
+            job = trials.jobs.get(job_id)
+            if job is None:
+                applied.append(NotFound("job", job_id))
+                continue
+            try:
+                change = rules.on_result(
+                    job_id, status=job["status"], holder=job["worker_id"], attempt=job["attempt"], worker_id=worker_id,
+                    outcome=outcome, max_attempts=self.max_attempts, now=now, force=force,
+                )  # fmt: skip
+            except LeaseLost as exc:
+                applied.append(exc)
+                continue
+            if change is not None:
+                trials.change(job_id, change)
+                log.info(
+                    "result job=%s run=%s evaluation=%s worker=%s %s",
+                    job_id, job["run_id"], job["evaluation_id"], worker_id,
+                    f"error={outcome.error!r}" if outcome.error is not None else f"fitness={outcome.fitness}",
+                )  # fmt: skip
+            applied.append(change)
+        trials.write()
+        return applied
 
     # ---------------------------------------------------------- workers
     def _touch_worker(

@@ -49,8 +49,8 @@ class SqliteLegacy(SqliteJobs, LegacyStore):
             if not ids:
                 raise NotFound("evaluation", evaluation_id)
             tally = {"done": 0, "failed": 0}
-            for job_id in ids:
-                change = self._apply_result(conn, now, job_id, LEGACY_WORKER, outcome, force=True)
+            for change in self._apply_results(conn, now, LEGACY_WORKER, [(job_id, outcome) for job_id in ids], force=True):
+                assert not isinstance(change, Exception)  # the jobs exist, and force takes any holder
                 if change is not None:
                     tally = {key: n + change.tally[key] for key, n in tally.items()}
             if tally["done"] or tally["failed"]:
