@@ -279,9 +279,10 @@ class Database:
         """A write transaction holding the database's write lock from its first statement
         (for writes that are not hot enough to be worth ``run``)."""
         slot = Slot(None)
+        conn = self.conn()  # before queueing, as in ``run``
         self._wait_turn(slot)  # a write block is never run by another thread: our turn
         try:
-            with self._transaction(self.conn()) as conn:
+            with self._transaction(conn):
                 yield conn
         finally:
             self._writes.hand_on()
@@ -315,12 +316,14 @@ class Database:
         and run by whichever thread holds the write role (``combine``): ``op`` must only
         use the connection it is given, and is answered once the transaction committed."""
         slot = Slot(op)
+        # this thread's connection before it queues: opening one (a request thread's first
+        # write: connect, pragmas, the schema read, statements prepared anew) costs about
+        # as much as a write, better not spent holding the write role while others wait;
+        # and when it cannot open (out of file descriptors), only this op fails
+        self.conn()
         t0 = time.perf_counter()
         if self._wait_turn(slot):
             try:
-                # this thread's connection before others' ops are taken: when it cannot
-                # open (a new thread, out of file descriptors), only this op fails
-                self.conn()
                 group, passes = [slot, *self._writes.take_ops()], 0
                 while group:
                     self._run_group(group)

@@ -99,6 +99,50 @@ def test_a_failed_commit_fails_every_op_of_the_group_and_the_next_write_works(
     db.close()
 
 
+def test_a_failed_commit_leaves_an_op_that_failed_first_its_own_error(
+    tmp_path: Any, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    db = Database(str(tmp_path / "t.db"))
+    failing = FailingCommit(db.conn())
+    with db.write():
+        monkeypatch.setattr(db, "conn", lambda: failing)
+        threads, outcomes = queue_behind_a_write(db, [insert("a"), insert("b", fail=True)])
+    for t in threads:
+        t.join(10)
+    assert isinstance(outcomes[0], sqlite3.OperationalError) and "disk is full" in str(outcomes[0])
+    assert isinstance(outcomes[1], ValueError) and str(outcomes[1]) == "b refused"  # not the COMMIT's error
+    monkeypatch.undo()
+    assert names(db) == []
+    db.close()
+
+
+def test_an_op_taken_by_the_writer_is_waited_for_past_its_timeout(tmp_path: Any) -> None:
+    """Once the writer has taken an op out of the queue, the op's thread waits for its
+    answer however long the writer takes: it was not withdrawn, so giving up would leave
+    a write done (or to be done) that its caller was told had failed."""
+    timeout_s = 0.5
+    db = Database(str(tmp_path / "t.db"), busy_timeout_ms=int(timeout_s * 1000))
+    queued: dict[str, float] = {}
+
+    def slow(conn: sqlite3.Connection) -> str:
+        # run by the writer with "late" already taken along: outlast late's timeout, from
+        # when it queued (waiting on the clock, not for a fixed time, so a slow machine
+        # only makes this longer)
+        deadline = queued["late"] + timeout_s + 0.3
+        while time.monotonic() < deadline:
+            time.sleep(0.01)
+        return insert("slow")(conn)
+
+    with db.write():
+        threads, outcomes = queue_behind_a_write(db, [slow, insert("late")])
+        queued["late"] = time.monotonic()
+    for t in threads:
+        t.join(10)
+    assert outcomes == {0: "slow", 1: "late"}
+    assert names(db) == ["late", "slow"]
+    db.close()
+
+
 def test_an_op_that_cannot_start_in_time_is_withdrawn(tmp_path: Any) -> None:
     db = Database(str(tmp_path / "t.db"), busy_timeout_ms=200)
     with db.write():
@@ -143,17 +187,17 @@ def test_write_blocks_and_ops_share_the_queue(tmp_path: Any) -> None:
     db.close()
 
 
-def test_a_writer_whose_connection_cannot_open_fails_only_its_own_op(
+def test_a_writer_whose_connection_cannot_open_fails_at_once_without_queueing(
     tmp_path: Any, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """A writer whose connection cannot open (a new request thread's first write, out of
-    file descriptors) fails its own op only: the ops queued behind it neither wait for an
-    answer that never comes nor get its error, the next in line runs them."""
+    file descriptors) fails its own op only, before it queues: it neither waits for the
+    write role nor holds it (a connection opens outside it), and the ops queued go on."""
     db = Database(str(tmp_path / "t.db"))
     opened = db.conn
 
     def conn() -> sqlite3.Connection:
-        if threading.current_thread().name == "t0":
+        if threading.current_thread().name == "t1":
             raise sqlite3.OperationalError("unable to open database file")
         return opened()
 
@@ -167,22 +211,24 @@ def test_a_writer_whose_connection_cannot_open_fails_only_its_own_op(
 
     with db.write():
         monkeypatch.setattr(db, "conn", conn)
-        # daemon threads: with the bug, t1 waits forever and must not hold pytest's exit up
+        # daemon threads: with a bug, one may wait forever and must not hold pytest's exit up
         threads = [threading.Thread(target=call, args=(i,), name=f"t{i}", daemon=True) for i in range(2)]
-        for i, t in enumerate(threads):
-            t.start()
-            deadline = time.monotonic() + 10
-            while len(db._writes._queue) < i + 1:  # bounded: the thread queues itself at once
-                assert time.monotonic() < deadline, "op never queued"
-                time.sleep(0.001)
-    for t in threads:
-        t.join(10)
-    assert not any(t.is_alive() for t in threads), "an op queued behind the writer was never answered"
-    assert isinstance(outcomes[0], sqlite3.OperationalError) and "unable to open" in str(outcomes[0])
-    assert outcomes[1] == "op1"
+        threads[0].start()
+        deadline = time.monotonic() + 10
+        while len(db._writes._queue) < 1:  # bounded: the thread queues itself at once
+            assert time.monotonic() < deadline, "op never queued"
+            time.sleep(0.001)
+        threads[1].start()
+        threads[1].join(10)  # while the write block still holds the role: t1 never waited for it
+        assert not threads[1].is_alive(), "the op whose connection failed waited for the write role"
+        assert len(db._writes._queue) == 1
+    threads[0].join(10)
+    assert not threads[0].is_alive(), "an op queued behind the writer was never answered"
+    assert isinstance(outcomes[1], sqlite3.OperationalError) and "unable to open" in str(outcomes[1])
+    assert outcomes[0] == "op0"
     monkeypatch.undo()
     assert db.run(insert("next")) == "next"  # the write role was handed on
-    assert names(db) == ["next", "op1"]
+    assert names(db) == ["next", "op0"]
     db.close()
 
 
