@@ -29,8 +29,11 @@ from .. import rules
 
 log = logging.getLogger("modgait.store")
 
-# rows per UPDATE: (1 + columns) bound parameters each, well below SQLite's limit of 32,766
-_CHUNK = 500
+# bound parameters per statement: the lowest limit any SQLite has had (999 before 3.32)
+_MAX_VARIABLES = 999
+# UPDATE ... FROM came with SQLite 3.33 (2020); older libraries (Ubuntu 20.04's 3.31) get
+# one UPDATE per row instead
+_UPDATE_FROM = sqlite3.sqlite_version_info >= (3, 33, 0)
 
 
 def update_rows(conn: sqlite3.Connection, table: str, changes: dict[str, dict[str, Any]]) -> None:
@@ -40,15 +43,19 @@ def update_rows(conn: sqlite3.Connection, table: str, changes: dict[str, dict[st
     groups: dict[tuple[str, ...], list[tuple[Any, ...]]] = {}
     for row_id, fields in changes.items():
         cols = tuple(fields)
-        groups.setdefault(cols, []).append((row_id, *fields.values()))
+        groups.setdefault(cols, []).append((*fields.values(), row_id))
     for cols, rows in groups.items():
-        assign = ", ".join(f"{col} = v.column{i + 2}" for i, col in enumerate(cols))
-        for start in range(0, len(rows), _CHUNK):
-            part = rows[start : start + _CHUNK]
-            one = "(" + ", ".join("?" * (len(cols) + 1)) + ")"
+        if not _UPDATE_FROM:
+            conn.executemany(f"UPDATE {table} SET {', '.join(f'{col} = ?' for col in cols)} WHERE id = ?", rows)
+            continue
+        assign = ", ".join(f"{col} = v.column{i + 1}" for i, col in enumerate(cols))
+        one = "(" + ", ".join("?" * (len(cols) + 1)) + ")"
+        per = max(1, _MAX_VARIABLES // (len(cols) + 1))
+        for start in range(0, len(rows), per):
+            part = rows[start : start + per]
             conn.execute(
                 f"UPDATE {table} SET {assign} FROM (VALUES {', '.join([one] * len(part))}) AS v"
-                f" WHERE {table}.id = v.column1",
+                f" WHERE {table}.id = v.column{len(cols) + 1}",
                 [value for row in part for value in row],
             )
 

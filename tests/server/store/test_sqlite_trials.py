@@ -105,6 +105,8 @@ def count_statements(store: Any, call: Any) -> int:
 
 
 def test_a_batch_of_results_takes_as_many_statements_for_30_results_as_for_3(tmp_path: Any) -> None:
+    if not trials._UPDATE_FROM:
+        pytest.skip(f"SQLite {sqlite3.sqlite_version} has no UPDATE ... FROM (3.33+): one UPDATE per row")
     store, cleanup = make_store("sqlite", tmp_path)
     try:
         run = store.create_run(run_spec(trials=1))
@@ -120,8 +122,14 @@ def test_a_batch_of_results_takes_as_many_statements_for_30_results_as_for_3(tmp
         cleanup()
 
 
-def test_update_rows_writes_each_set_of_columns_in_chunks_exactly(tmp_path: Any, monkeypatch: Any) -> None:
-    monkeypatch.setattr(trials, "_CHUNK", 2)
+@pytest.mark.parametrize("update_from", [True, False], ids=["update-from", "row-by-row"])
+def test_update_rows_writes_each_set_of_columns_in_chunks_exactly(
+    tmp_path: Any, monkeypatch: Any, update_from: bool
+) -> None:
+    if update_from and not trials._UPDATE_FROM:
+        pytest.skip(f"SQLite {sqlite3.sqlite_version} has no UPDATE ... FROM (3.33+)")
+    monkeypatch.setattr(trials, "_MAX_VARIABLES", 6)  # 2 rows of (a, b) per statement
+    monkeypatch.setattr(trials, "_UPDATE_FROM", update_from)
     conn = sqlite3.connect(str(tmp_path / "t.db"))
     conn.execute("CREATE TABLE t (id TEXT PRIMARY KEY, a REAL, b TEXT)")
     conn.executemany("INSERT INTO t VALUES (?, 0.0, 'old')", [(f"r{i}",) for i in range(6)])
@@ -129,6 +137,7 @@ def test_update_rows_writes_each_set_of_columns_in_chunks_exactly(tmp_path: Any,
     conn.set_trace_callback(statements.append)
     changes = {f"r{i}": {"a": i / 3, "b": None} for i in range(5)} | {"r5": {"b": "only b"}}
     trials.update_rows(conn, "t", changes)
-    assert len(statements) == 4  # 5 rows of (a, b) in chunks of 2, and 1 row of (b)
+    # 5 rows of (a, b) in chunks of 2 and 1 row of (b); or one UPDATE per row
+    assert len(statements) == (4 if update_from else 6)
     rows = {row[0]: row[1:] for row in conn.execute("SELECT * FROM t")}
     assert rows == {**{f"r{i}": (i / 3, None) for i in range(5)}, "r5": (0.0, "only b")}
