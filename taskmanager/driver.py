@@ -18,7 +18,7 @@ import logging
 import math
 import random
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -165,12 +165,7 @@ class RunDriver:
             return result
 
         algorithm = run["algorithm"]
-        optimiser = self.make_optimiser(
-            algorithm["name"],
-            int(run["dimension"]),
-            int(run["seed"]),
-            dict(algorithm.get("options") or {}),
-        )
+        optimiser = run_optimiser(run, self.make_optimiser)
         stored = self._stored_generations()
         if stored:
             log.info(
@@ -197,12 +192,7 @@ class RunDriver:
                 log.info("run %s: optimiser %s stopped by itself", self.run_id, algorithm["name"])
                 break
             vectors = [np.asarray(v, dtype=float) for v in optimiser.ask()]
-            batch = vectors
-            if max_evals is not None and len(vectors) > max_evals - result.evaluations:
-                # The last population would overrun the budget: evaluate only what fits.
-                # It is never told (the run ends here), so optimisers needing whole
-                # populations are not fed a partial one.
-                batch = vectors[: max_evals - result.evaluations]
+            batch = within_budget(vectors, result.evaluations, max_evals)
             existing = stored.pop(generation, None)
             if existing is not None and len(existing) < len(batch):
                 # A batch the server only half stored (it died mid-insert): posting the
@@ -244,7 +234,7 @@ class RunDriver:
             replayed = len(evaluations) == len(ids)
             if not replayed:
                 evaluations.update(self._wait(generation, ids, evaluations))
-            fitnesses = [_fitness(evaluations[i]) for i in ids]
+            fitnesses = [told_fitness(evaluations[i]) for i in ids]
             result.evaluations += len(ids)
             if len(batch) == len(vectors):
                 optimiser.tell(vectors, fitnesses)
@@ -382,7 +372,37 @@ class RunDriver:
             result.best_evaluation_id = best.get("id")
 
 
-def _fitness(evaluation: dict[str, Any]) -> float:
+# The three rules of the loop above that anything replaying a run's history offline
+# (modgait experiment audit --replay) must apply the same way; written once, here.
+
+
+def run_optimiser(
+    run: Mapping[str, Any],
+    make_optimiser: Callable[[str, int, int, dict[str, Any]], Any] = _default_make_optimiser,
+) -> Any:
+    """The optimiser of a run record (``algorithm`` with its stored options, ``dimension``,
+    ``seed``): the run's seed is the optimiser's seed, as is, and the stored options are
+    passed unchanged (run_spec stores them resolved), so a rebuilt one asks what the
+    original asked."""
+    algorithm = run["algorithm"]
+    return make_optimiser(
+        algorithm["name"],
+        int(run["dimension"]),
+        int(run["seed"]),
+        dict(algorithm.get("options") or {}),
+    )
+
+
+def within_budget(vectors: list[np.ndarray], done: int, max_evaluations: int | None) -> list[np.ndarray]:
+    """What of an asked population is evaluated after `done` evaluations: all of it, or
+    only what fits when it would overrun the budget. A cut population is never told (the
+    run ends there), so optimisers needing whole populations are not fed a partial one."""
+    if max_evaluations is not None and len(vectors) > max_evaluations - done:
+        return vectors[: max(0, max_evaluations - done)]
+    return vectors
+
+
+def told_fitness(evaluation: Mapping[str, Any]) -> float:
     """The value told to the optimiser: a failed evaluation is the worst possible."""
     if evaluation["status"] != "done" or evaluation.get("fitness") is None:
         return -math.inf

@@ -4,6 +4,7 @@
     modgait experiment export   # the runs -> experiments/evaluations.jsonl.gz, runs.json, held-out.jsonl
     modgait experiment report   # docs/results.md from those committed files only
     modgait experiment audit    # re-simulate a sample of the committed trials, bit for bit
+    modgait experiment audit --replay  # replay every run's optimiser against its stored vectors
 """
 
 from __future__ import annotations
@@ -242,22 +243,60 @@ def report_cmd(from_dir: Path, report_path: Path, controllers, methods, seeds, d
 @experiment.command("audit")
 @click.option("--from", "from_dir", default="experiments", show_default=True,
               type=click.Path(file_okay=False, exists=True, path_type=Path), help="Folder of the committed data.")
+@click.option("--replay", is_flag=True,
+              help="Instead of re-simulating trials, replay the optimiser of every run (no simulation, all runs): "
+                   "its algorithm, options and seed, told the stored fitnesses in order, must ask exactly the "
+                   "stored vectors. --sample, --seed and --procs do not apply.")
 @click.option("--sample", type=click.IntRange(min=1), default=50, show_default=True,
               help="Trials to re-simulate, drawn at random from the evaluations and held-out records.")
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the draw (the same seed, the same trials).")
 @click.option("--procs", type=click.IntRange(min=1), default=1, show_default=True, help="Local simulation processes.")
 @click.option("-v", "--verbose", count=True)
-def audit_cmd(from_dir: Path, sample: int, seed: int, procs: int, verbose: int) -> None:
-    """Check the committed data against this checkout's simulator: re-simulate a random
-    sample of the stored trials (problem, params, seed) and compare each fitness bit for
-    bit. Exits 1 if any differs (or there is nothing to check)."""
+def audit_cmd(from_dir: Path, replay: bool, sample: int, seed: int, procs: int, verbose: int) -> None:
+    """Check the committed data against this checkout: re-simulate a random sample of the
+    stored trials (problem, params, seed) and compare each fitness bit for bit, or with
+    --replay check that each run's vectors are what its optimiser asks. Exits 1 if any
+    differs (or there is nothing to check)."""
+    _logging(verbose)
+    if replay:
+        ctx = click.get_current_context()
+        given = [f"--{name}" for name in ("sample", "seed", "procs")
+                 if ctx.get_parameter_source(name) is not click.core.ParameterSource.DEFAULT]
+        if given:
+            raise click.UsageError(f"{', '.join(given)} choose the trials to re-simulate; --replay simulates none")
+        _audit_replay(from_dir)
+        return
     from modgait.experiment.audit import audit
 
-    _logging(verbose)
     result = audit(from_dir, sample=sample, seed=seed, procs=procs)
     for trial, fit in result.mismatches:
         click.echo(f"MISMATCH {trial.where} (seed {trial.seed}): committed {trial.fitness!r}, simulated {fit!r}")
     click.echo(f"{len(result.checked)} trials re-simulated, {len(result.mismatches)} differ "
                f"({'the data is reproduced bit for bit' if result.ok else 'NOT reproduced'})")
     if not result.ok:
+        sys.exit(1)
+
+
+def _audit_replay(from_dir: Path) -> None:
+    import time
+
+    from modgait.experiment.audit import Replay, replay
+
+    def line(i: int, total: int, r: Replay) -> None:  # one line per run, as it is replayed
+        where = "ok" if r.ok else f"MISMATCH at evaluation {r.mismatch}: {r.why}"
+        source = f", the first {r.evaluations} of {r.derived_from}" if r.derived_from else ""
+        click.echo(f"[{i}/{total}] {r.run} ({r.algorithm}{source}): {r.checked}/{r.evaluations} vectors asked again, "
+                   f"{where}")
+
+    click.echo(f"replaying the optimiser of every run in {from_dir} ...")
+    started = time.monotonic()
+    results = replay(from_dir, progress=line)
+    bad = [r for r in results if not r.ok]
+    derived = sum(1 for r in results if r.derived_from)
+    click.echo(f"{len(results)} runs replayed{f' ({derived} made of the first evaluations of another)' if derived else ''}, "
+               f"{sum(r.checked for r in results)} of {sum(r.evaluations for r in results)} stored vectors asked "
+               f"again, {len(bad)} runs differ "
+               f"({time.monotonic() - started:.1f} s; "
+               f"{'every vector is what its optimiser asks' if results and not bad else 'NOT reproduced'})")
+    if not results or bad:
         sys.exit(1)

@@ -6,20 +6,30 @@ claim without a server: draw trials at random from ``evaluations.jsonl.gz`` (and
 held-out records), simulate them again and compare. Any difference means the data was not
 made by this code (a changed simulator, a wrong export, an edited file); runs computed by
 checkouts at different commits stay comparable only while this holds.
+
+The optimiser replay (``replay``) checks the other half of the claim, without simulating:
+that each run's vectors are exactly what its algorithm (name and stored options) with its
+seed asks when told the stored fitnesses in order, batch after batch, as the task manager's
+driver asked them (taskmanager.driver: the same optimiser, budget cut and told values).
+A vector edited, reordered or moved to another generation, or a run exported under the
+wrong seed or options, makes the asks diverge at that evaluation.
 """
 
 from __future__ import annotations
 
 import logging
 import random
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from modgait.experiment import dataset
 from modgait.experiment.validate import trial_fitness
+from protocol.status import OPEN_STATUSES
 
 log = logging.getLogger(__name__)
 
@@ -86,3 +96,105 @@ def audit(directory: Path, *, sample: int = 50, seed: int = 0, procs: int = 1) -
         if fit != trial.fitness:
             result.mismatches.append((trial, fit))
     return result
+
+
+@dataclass(frozen=True)
+class Replay:
+    """One run's optimiser replay: how many stored vectors it asked again, and the first
+    evaluation where the stored history leaves what the optimiser asks (None: none)."""
+
+    run: str
+    algorithm: str
+    evaluations: int  # stored evaluations of the run
+    checked: int  # of them asked again, equal to the stored vector
+    mismatch: int | None = None  # index of the first evaluation that does not fit
+    why: str = ""
+    derived_from: str = ""  # a run made of another's first evaluations (dataset.prefix_run)
+
+    @property
+    def ok(self) -> bool:
+        return self.mismatch is None
+
+
+def replay_run(run: dataset.Run) -> Replay:
+    """Ask `run`'s optimiser again, batch after batch, and tell it the stored fitnesses.
+
+    The wire and both stores carry params as JSON, whose floats round-trip exactly, so an
+    asked vector (as the driver posts it: ``np.asarray(v, dtype=float).tolist()``) must
+    equal the stored one float for float: stricter than the driver's own resume check
+    (1e-9), which tolerates what no store here introduces. Each batch must also carry the
+    generation number it was posted under. A batch with evaluations still open at export
+    (pending/running) is compared but not told, so it must be the run's last stored one."""
+    from sim.problem import ProblemError, parse_problem
+    from taskmanager.driver import run_optimiser, told_fitness, within_budget
+    from taskmanager.optimisers import OptimiserError
+
+    n = len(run.params)
+
+    def result(checked: int, at: int | None = None, why: str = "") -> Replay:
+        return Replay(run.name, str(run.algorithm.get("name")), n, checked, at, why,
+                      str(run.meta.get("derived_from") or ""))
+
+    try:
+        dimension = parse_problem(run.problem).dimension
+        optimiser = run_optimiser({"algorithm": run.algorithm, "dimension": dimension, "seed": run.seed})
+    except (ProblemError, OptimiserError) as err:  # OptionsError is an OptimiserError
+        return result(0, 0 if n else None, f"its optimiser cannot be rebuilt: {err}")
+    done = generation = 0
+    while done < n:
+        if done >= run.budget:
+            return result(done, done, f"stored beyond the budget of {run.budget} evaluations")
+        if optimiser.done:
+            return result(done, done, "stored after the optimiser stopped by itself")
+        try:
+            asked = [np.asarray(v, dtype=float) for v in optimiser.ask()]
+        except OptimiserError as err:
+            return result(done, done, f"the optimiser cannot ask: {err}")
+        if not asked:
+            return result(done, done, "the optimiser asks an empty generation")
+        batch = within_budget(asked, done, run.budget)
+        stored = range(done, min(done + len(batch), n))
+        for k, vector in zip(stored, batch, strict=False):
+            if vector.tolist() != run.params[k]:
+                return result(k, k, _differs(vector.tolist(), run.params[k]))
+            if run.generations and run.generations[k] != generation:
+                return result(k, k, f"asked in generation {generation}, stored in generation {run.generations[k]}")
+        done = stored.stop
+        if len(stored) < len(batch):
+            break  # the run's last batch, stored in part (export mid-generation): its prefix fits
+        if any(s in OPEN_STATUSES for s in run.statuses[stored.start:stored.stop]):
+            if done < n:
+                return result(done, done, f"stored after generation {generation}, which was still open")
+            break
+        if len(batch) == len(asked):
+            told = [told_fitness({"status": run.statuses[k] if run.statuses else "done", "fitness": run.fitness[k]})
+                    for k in stored]
+            try:
+                optimiser.tell(asked, told)
+            except OptimiserError as err:
+                return result(done, stored.start, f"the optimiser refuses the stored fitnesses: {err}")
+        elif done < n:
+            return result(done, done, "stored after the budget cut the last generation")
+        generation += 1
+    return result(done)
+
+
+def _differs(asked: list[float], stored: list[float]) -> str:
+    if len(asked) != len(stored):
+        return f"the optimiser asks a {len(asked)}-vector, the stored one has {len(stored)} values"
+    worst = max(range(len(asked)), key=lambda i: abs(asked[i] - stored[i]))
+    return (f"the optimiser asks a different vector (component {worst}: asked {asked[worst]!r}, "
+            f"stored {stored[worst]!r})")
+
+
+def replay(directory: Path, progress: Callable[[int, int, Replay], None] | None = None) -> list[Replay]:
+    """Replay the optimiser of every committed run of `directory` (dataset.load: grid,
+    headline, tuning and separate runs, and the runs derived from a prefix of another,
+    which must replay like that prefix). `progress(i, total, replay)` after each run."""
+    runs = dataset.load(directory) if (directory / dataset.EVALUATIONS).exists() else []
+    out: list[Replay] = []
+    for i, run in enumerate(runs):
+        out.append(replay_run(run))
+        if progress is not None:
+            progress(i + 1, len(runs), out[-1])
+    return out

@@ -74,6 +74,8 @@ class Run:
     trials: list[list[dict[str, Any]]] = field(default_factory=list)
     meta: dict[str, Any] = field(default_factory=dict)  # from runs.json
     held_out: dict[str, Any] | None = None  # from held-out.jsonl
+    statuses: list[str] = field(default_factory=list)  # each evaluation's status at export
+    generations: list[int] = field(default_factory=list)  # the generation (batch) each was posted in
 
     @property
     def status(self) -> str:
@@ -137,6 +139,8 @@ def load(directory: Path) -> list[Run]:
         run.fitness.append(None if row["fitness"] is None else float(row["fitness"]))
         run.params.append([float(x) for x in row["params"]])
         run.trials.append(row["trials"])
+        run.statuses.append(str(row["status"]))
+        run.generations.append(int(row["generation"]))
     meta_path = directory / RUNS
     if meta_path.exists():
         for meta in json.loads(meta_path.read_text()).get("runs", []):
@@ -187,7 +191,8 @@ def prefix_run(source: Run, name: str, budget: int, kind: str = "grid") -> Run |
     meta = dict(source.meta, run=name, status="finished", derived_from=source.name)
     return Run(name, kind, source.controller, source.method, source.origin, source.seed, budget, source.robot, "",
                dict(source.settings), source.problem, source.algorithm, source.trials_per_evaluation,
-               source.fitness[:budget], source.params[:budget], source.trials[:budget], meta)
+               source.fitness[:budget], source.params[:budget], source.trials[:budget], meta,
+               statuses=source.statuses[:budget], generations=source.generations[:budget])
 
 
 def read_meta(directory: Path) -> dict[str, Any]:

@@ -32,6 +32,7 @@ log = logging.getLogger(__name__)
 REPORT_COMMAND = "modgait experiment report --from experiments/"
 SPEED_TARGET_BL_S = 1.0  # issue goal for the best learned gait (held-out mean)
 AUDIT_COMMAND = "modgait experiment audit --from experiments/ --sample 200 --procs 2"
+REPLAY_COMMAND = "modgait experiment audit --from experiments/ --replay"
 
 
 @dataclass
@@ -476,8 +477,11 @@ def reproduce(data: ReportData) -> list[str]:
             "Rewrite this file from the committed data (no simulation, no server):", "",
             "```", REPORT_COMMAND, "```", "",
             "Check that the committed trials are what this checkout's simulator gives (re-simulates a random sample "
-            "of them, problem + params + seed, and compares each fitness bit for bit; exits 1 on any difference):",
-            "", "```", AUDIT_COMMAND, "```", "",
+            "of them, problem + params + seed, and compares each fitness bit for bit), and with `--replay` that every "
+            "run's vectors are what its optimiser asks (rebuilds each run's optimiser from its algorithm, options and "
+            "seed as the task manager does, tells it the stored fitnesses in order and compares every asked vector "
+            "with the stored one, float for float; all runs, no simulation, seconds); each exits 1 on any difference:",
+            "", "```", AUDIT_COMMAND, REPLAY_COMMAND, "```", "",
             "Continue or redo the measurements (a server and workers, then the runs, then the export; finished runs "
             "are reused, interrupted ones resumed):", "",
             "```",

@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import threading
 from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import pytest
@@ -26,9 +28,10 @@ class BenchCell(Cell):
         return {"kind": "benchmark", "function": "sphere", "dimension": 4}
 
 
-@pytest.fixture
-def server(tmp_path) -> Iterator[Any]:
-    with live_server(f"sqlite:///{tmp_path}/modgait.db") as url:
+@contextmanager
+def serving(directory: Path) -> Iterator[str]:
+    """A live server on a SQLite file in `directory`, with two worker threads; its URL."""
+    with live_server(f"sqlite:///{directory}/modgait.db") as url:
         workers = [Worker(lambda: ApiClient(url, retry=FAST_RETRY), f"exp-test-{i}",
                           WorkerConfig(wait_s=0.5, batch=4, final_flush_s=2.0)) for i in range(2)]
         threads = [threading.Thread(target=w.work, daemon=True) for w in workers]
@@ -44,6 +47,12 @@ def server(tmp_path) -> Iterator[Any]:
 
 
 @pytest.fixture
+def server(tmp_path) -> Iterator[Any]:
+    with serving(tmp_path) as url:
+        yield url
+
+
+@pytest.fixture
 def make_client(server):
     return lambda: ApiClient(server, retry=FAST_RETRY)
 
@@ -53,3 +62,26 @@ def bench_cell():
     """``bench_cell(method, seed=0, budget=16)``: a 1-trial sphere cell named like a grid run."""
     return lambda method, seed=0, budget=16: BenchCell("cpg", method, seed, budget, 10.0, 1, "quadruped",
                                                        prefix="t")
+
+
+# (method, seed, budget): the report's GA (population 16 on 4-D, then 8 per generation:
+# 28 = 16 + 8 + 4 cuts the third), CMA-ES (population 8: 20 cuts the third) and the
+# report's sequential simplex
+REPLAY_CELLS = (("ga-report", 3, 28), ("cma-es", 4, 20), ("nm-report", 5, 16))
+
+
+@pytest.fixture(scope="module")
+def exported_grid(tmp_path_factory) -> Path:
+    """A folder of committed data (evaluations.jsonl.gz, runs.json) exported from runs of
+    REPLAY_CELLS driven through a real server and workers; made once per test module."""
+    from modgait.experiment.execute import GridExecutor
+    from modgait.experiment.export import export
+
+    base = tmp_path_factory.mktemp("grid")
+    cells = [BenchCell("cpg", m, seed, budget, 10.0, 1, "quadruped", prefix="t") for m, seed, budget in REPLAY_CELLS]
+    with serving(base) as url:
+        outcomes = GridExecutor(lambda: ApiClient(url, retry=FAST_RETRY), concurrency=3).run(cells)
+        assert all(o.status == "finished" for o in outcomes), outcomes
+        with ApiClient(url, retry=FAST_RETRY) as client:
+            export(client, [("grid", cells)], base / "experiments", server_note="test server", held_out=False)
+    return base / "experiments"

@@ -1,10 +1,13 @@
 import gzip
+import math
+import shutil
 
+import pytest
 from click.testing import CliRunner
 
 from modgait.cli import main
 from modgait.experiment import dataset
-from modgait.experiment.audit import audit, draw, stored_trials
+from modgait.experiment.audit import audit, draw, replay, stored_trials
 from modgait.experiment.validate import held_out
 from protocol.seeds import derive_seed
 from sim.trial import evaluate
@@ -82,3 +85,161 @@ def test_a_wrong_seed_in_the_data_is_a_mismatch(tmp_path):
     result = audit(tmp_path, sample=100)
     assert [t.where for t, _ in result.mismatches] == ["run r evaluation 0 trial 1"]
     assert result.mismatches[0][1] != rows[0]["trials"][1]["fitness"]
+
+
+# -- optimiser replay: runs driven through a real server (conftest.exported_grid) ---------
+
+
+def _copy(src, dst):
+    dst.mkdir(exist_ok=True)
+    for f in src.iterdir():
+        shutil.copy(f, dst / f.name)
+    return dst
+
+
+def _edit(directory, run_method, change):
+    """Apply `change(rows)` to the evaluation rows of the run of method `run_method`."""
+    path = directory / dataset.EVALUATIONS
+    rows = sorted(dataset.read_jsonl_gz(path), key=lambda r: (r["run"], r["index"]))
+    mine = [r for r in rows if r["method"] == run_method]
+    change(mine)
+    dataset.write_jsonl_gz(path, rows)
+    return mine[0]["run"]
+
+
+def _by_method(directory):
+    """Each run's replay, by the run's method (one run per method in exported_grid)."""
+    method = {r.name: r.method for r in dataset.load(directory)}
+    return {method[r.run]: r for r in replay(directory)}
+
+
+def test_runs_driven_through_a_server_replay_exactly(exported_grid):
+    results = _by_method(exported_grid)
+    assert set(results) == {"ga-report", "cma-es", "nm-report"}
+    for method, budget in (("ga-report", 28), ("cma-es", 20), ("nm-report", 16)):
+        r = results[method]
+        assert r.ok, r
+        assert r.checked == r.evaluations == budget  # the GA's and CMA-ES's cut last batch included
+    assert {r.algorithm for r in results.values()} == {"ga", "cma-es", "nelder-mead"}
+    runs = {r.method: r for r in dataset.load(exported_grid)}
+    assert runs["ga-report"].generations[-1] == 2 and runs["cma-es"].generations[-1] == 2  # both cut a third
+    assert max(runs["nm-report"].generations) >= 10  # sequential: (about) one vector per generation
+    out = CliRunner().invoke(main, ["experiment", "audit", "--from", str(exported_grid), "--replay"])
+    assert out.exit_code == 0, out.output
+    assert "3 runs replayed, 64 of 64 stored vectors asked again, 0 runs differ" in out.output
+    assert out.output.count(", ok") == 3
+
+
+# two vectors of the GA's and CMA-ES's second generation, two points of the simplex's run
+@pytest.mark.parametrize(("method", "i", "j"), [("ga-report", 17, 20), ("cma-es", 10, 13), ("nm-report", 6, 9)])
+def test_two_swapped_vectors_are_found_at_the_first_of_them(exported_grid, tmp_path, method, i, j):
+    data = _copy(exported_grid, tmp_path / "data")
+
+    def swap(rows):
+        rows[i]["params"], rows[j]["params"] = rows[j]["params"], rows[i]["params"]
+
+    _edit(data, method, swap)
+    r = _by_method(data)[method]
+    assert (r.ok, r.mismatch, r.checked) == (False, i, i)
+    assert "asks a different vector" in r.why
+    assert all(o.ok for m, o in _by_method(data).items() if m != method)
+
+
+def test_a_vector_off_in_its_last_digit_is_found_and_the_command_fails(exported_grid, tmp_path):
+    data = _copy(exported_grid, tmp_path / "data")
+
+    def nudge(rows):
+        rows[9]["params"][2] = math.nextafter(rows[9]["params"][2], math.inf)
+
+    name = _edit(data, "cma-es", nudge)
+    assert _by_method(data)["cma-es"].mismatch == 9
+    out = CliRunner().invoke(main, ["experiment", "audit", "--from", str(data), "--replay"])
+    assert out.exit_code == 1
+    assert f"{name} (cma-es): 9/20 vectors asked again, MISMATCH at evaluation 9" in out.output
+    assert "1 runs differ" in out.output and "NOT reproduced" in out.output
+
+
+def test_an_edited_fitness_changes_what_the_optimiser_asks_next(exported_grid, tmp_path):
+    # the stored fitnesses are what is told: the GA's selection after its first generation
+    # depends on them, so the vectors of the second no longer fit
+    data = _copy(exported_grid, tmp_path / "data")
+
+    def best_becomes_worst(rows):
+        first = rows[:16]
+        best = max(first, key=lambda r: r["fitness"])
+        best["fitness"] = min(r["fitness"] for r in first) - 1.0
+
+    _edit(data, "ga-report", best_becomes_worst)
+    r = _by_method(data)["ga-report"]
+    assert not r.ok and 16 <= r.mismatch < 24
+
+
+def test_a_wrong_seed_fails_at_the_first_vector(exported_grid, tmp_path):
+    data = _copy(exported_grid, tmp_path / "data")
+
+    def reseed(rows):
+        for row in rows:
+            row["seed"] += 1
+
+    _edit(data, "ga-report", reseed)
+    r = _by_method(data)["ga-report"]
+    assert (r.ok, r.mismatch, r.checked) == (False, 0, 0)
+
+
+def test_a_vector_moved_to_another_generation_or_past_the_budget_is_found(exported_grid, tmp_path):
+    data = _copy(exported_grid, tmp_path / "data")
+
+    def regenerate(rows):
+        rows[16]["generation"] = 0  # same vector, claimed posted with the first population
+
+    _edit(data, "ga-report", regenerate)
+    r = _by_method(data)["ga-report"]
+    assert r.mismatch == 16 and "generation" in r.why
+    data2 = _copy(exported_grid, tmp_path / "data2")
+
+    def lower_budget(rows):
+        for row in rows:
+            row["budget"] = 24  # the third generation would not have been posted at all
+
+    _edit(data2, "ga-report", lower_budget)
+    assert _by_method(data2)["ga-report"].mismatch == 24
+
+
+def test_an_export_in_the_middle_of_a_generation_checks_the_stored_prefix(exported_grid, tmp_path):
+    data = _copy(exported_grid, tmp_path / "data")
+    path = data / dataset.EVALUATIONS
+    rows = sorted(dataset.read_jsonl_gz(path), key=lambda r: (r["run"], r["index"]))
+    cma = [r for r in rows if r["method"] == "cma-es"]
+    for row in cma[8:12]:  # the second population half evaluated, half open
+        row["status"], row["fitness"] = "pending", None
+    keep = [r for r in rows if r["method"] != "cma-es" or r["index"] < 12]  # and only 12 stored
+    dataset.write_jsonl_gz(path, keep)
+    r = _by_method(data)["cma-es"]
+    assert (r.ok, r.checked, r.evaluations) == (True, 12, 12)
+    # an evaluation stored after a generation still open cannot have been asked
+    dataset.write_jsonl_gz(path, [r for r in rows if r["method"] != "cma-es" or r["index"] < 17])
+    assert _by_method(data)["cma-es"].mismatch == 16
+
+
+def test_replay_fails_on_no_data_and_refuses_the_sampling_options(tmp_path):
+    with gzip.open(tmp_path / dataset.EVALUATIONS, "wt") as fh:
+        fh.write("")
+    out = CliRunner().invoke(main, ["experiment", "audit", "--from", str(tmp_path), "--replay"])
+    assert out.exit_code == 1 and "0 runs replayed" in out.output
+    out = CliRunner().invoke(main, ["experiment", "audit", "--from", str(tmp_path), "--replay", "--sample", "5"])
+    assert out.exit_code == 2 and "--sample" in out.output
+
+
+def test_a_failed_evaluation_is_told_as_the_worst_possible(exported_grid, tmp_path):
+    # the GA selects by rank: the first generation's worst stored as failed (told -inf, as
+    # the driver tells it) leaves every later ask the same; its best stored as failed does not
+    for which, ok in ((min, True), (max, False)):
+        data = _copy(exported_grid, tmp_path / which.__name__)
+
+        def fail(rows, which=which):
+            row = which(rows[:16], key=lambda row: row["fitness"])
+            row["status"], row["fitness"] = "failed", None
+
+        _edit(data, "ga-report", fail)
+        r = _by_method(data)["ga-report"]
+        assert r.ok is ok and (ok or 16 <= r.mismatch < 24), r

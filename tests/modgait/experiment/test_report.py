@@ -7,7 +7,7 @@ import pytest
 
 from modgait.experiment import dataset
 from modgait.experiment.grid import GridConfig, TuningConfig, cells, tuning_cells
-from modgait.experiment.report import REPORT_COMMAND, write_report
+from modgait.experiment.report import AUDIT_COMMAND, REPLAY_COMMAND, REPORT_COMMAND, write_report
 from modgait.experiment.validate import write_held_out
 from sim.problem import parse_problem
 from taskmanager.driver import resolved_options
@@ -86,6 +86,7 @@ def data_dir(tmp_path):
 def test_the_report_is_written_from_the_committed_files_alone(data_dir, tmp_path):
     md = write_report(data_dir, tmp_path / "docs" / "results.md", CONFIG, TUNING, plots=False).read_text()
     assert REPORT_COMMAND in md and "test server + 2 workers" in md and "local process pool (2 processes)" in md
+    assert f"{AUDIT_COMMAND}\n{REPLAY_COMMAND}\n" in md  # both checks of the data, side by side
     # cpg / cma-es: final bests 3.5 .. 3.9 -> mean 3.70; held-out means = final best - 0.1
     assert "| cpg | cma-es | ours | 5 | 3.70 ± 0.16 | 3.50 … 3.90 | 3.60 ± 0.16 |" in md
     # held-out speed: 3.60 m / 20 s / 0.5 m body
