@@ -1,7 +1,9 @@
 """The grid through a real server and workers (4-D sphere cells, no pybullet): finished runs
 are reused by name, an interrupted one is resumed without re-evaluating, closed ones skipped."""
 
+from modgait.experiment.audit import replay
 from modgait.experiment.execute import GridExecutor, headline_finished, runs_by_name
+from modgait.experiment.export import export
 from modgait.experiment.grid import GridConfig, headline_cell
 from taskmanager.optimisers import make_optimiser
 
@@ -25,7 +27,7 @@ def test_grid_runs_then_reuses_finished_runs(make_client, bench_cell):
     assert _run_count(make_client) == 3  # nothing new was created
 
 
-def test_interrupted_run_is_resumed_and_stored_evaluations_are_reused(make_client, bench_cell):
+def test_interrupted_run_is_resumed_and_stored_evaluations_are_reused(make_client, bench_cell, tmp_path):
     cell = bench_cell("cma-es", budget=20)
     with make_client() as c:
         run = c.create_run(cell.spec())
@@ -39,6 +41,11 @@ def test_interrupted_run_is_resumed_and_stored_evaluations_are_reused(make_clien
     assert len(evaluations) == 20  # the budget, no evaluation twice
     assert [e["id"] for e in evaluations[: len(first_ids)]] == first_ids
     assert _run_count(make_client) == 1
+    # the resumed run's exported history is what one uninterrupted optimiser asks
+    with make_client() as c:
+        export(c, [("grid", [cell])], tmp_path / "experiments", server_note="test server", held_out=False)
+    [replayed] = replay(tmp_path / "experiments")
+    assert replayed.ok and replayed.checked == 20, replayed
 
 
 def test_cancelled_run_is_skipped_and_names_prefer_finished_runs(make_client, bench_cell):
