@@ -20,7 +20,9 @@ outbox, batched results, heartbeat thread and ``ApiClient`` over ``requests``) w
 zero-cost evaluator (or ``--work-ms`` of sleep per trial); its claim latency is measured
 over the claims that brought jobs (an empty claim is a long poll that waits on purpose).
 ``--server-workers 1 2 4`` repeats everything for each number of gunicorn processes on one
-SQLite file. ``--claim-span`` and ``--result-flush`` set the real workers' claim size (in
+SQLite file. ``--server-session own`` starts the server in a session of its own, as a
+deployed server runs: Linux then shares the CPU between it and the load generator as two
+groups (autogroups) rather than thread by thread. ``--claim-span`` and ``--result-flush`` set the real workers' claim size (in
 seconds of work) and the longest wait of a result.
 
 Fake workers are spread over a few processes (``--client-procs``, threads inside each), so
@@ -284,7 +286,8 @@ def _ms(value: float | None) -> str:
 
 def bench_store(label: str, store_url: str, args: argparse.Namespace, server_procs: int) -> None:
     extra = ["--log-level", "warning"]
-    with server_process(store_url, workers=server_procs, threads=args.threads, extra_args=extra) as url:
+    with server_process(store_url, workers=server_procs, threads=args.threads, extra_args=extra,
+                        new_session=args.server_session == "own") as url:
         print(f"\n== {label}: gunicorn {server_procs} process(es) x {args.threads} threads, "
               f"{args.jobs} jobs per round, {args.work_ms:g} ms of work per trial ==")  # fmt: skip
         print(f"{'client':>9} {'results':>8} {'workers':>8} {'trials':>7} {'trials/s':>9} {'claim p50':>10} "
@@ -325,6 +328,9 @@ def main() -> None:
     parser.add_argument("--result-flush", type=float, default=None,
                         help="real workers: longest wait of a result (WorkerConfig.result_flush_s)")
     parser.add_argument("--client-procs", type=int, default=4, help="processes the fake workers are spread over")
+    parser.add_argument("--server-session", choices=["shared", "own"], default="shared",
+                        help="own: the server in a session of its own, as deployed, so Linux schedules it as one "
+                             "group against the load generator's (shared: thread by thread among its threads)")
     parser.add_argument("--history", type=int, default=100_000, help="evaluations of the history run (0: skip)")
     parser.add_argument("--generations", type=int, default=1000)
     args = parser.parse_args()

@@ -125,9 +125,15 @@ def server_process(
     env: dict[str, str] | None = None,
     log_path: str | None = None,
     startup_timeout_s: float = 30.0,
+    new_session: bool = False,
 ) -> Iterator[LiveServer]:
     """Run ``modgait server`` as a child process on loopback; stopped (SIGTERM, then
-    SIGKILL) on exit. ``.proc`` is the ``Popen`` (tests may kill it themselves)."""
+    SIGKILL) on exit. ``.proc`` is the ``Popen`` (tests may kill it themselves).
+
+    ``new_session`` starts it in a session of its own (``setsid``), as a deployed server
+    runs, apart from the caller's: on Linux it is then scheduled as a group of its own
+    (autogroup) instead of thread by thread among the caller's threads (a load generator's),
+    and a Ctrl-C in the caller's terminal does not reach it (it is still stopped on exit)."""
     port = port or free_port()
     args = [sys.executable, "-c", "from modgait.cli import main; main()", "server",
             "--host", "127.0.0.1", "--port", str(port), "--store", store_url]  # fmt: skip
@@ -143,7 +149,7 @@ def server_process(
     if token:
         child_env["MODGAIT_TOKEN"] = token  # not on the command line, where ps would show it
     out = open(log_path, "ab") if log_path else subprocess.DEVNULL  # noqa: SIM115 - closed below
-    proc = subprocess.Popen(args, env=child_env, stdout=out, stderr=subprocess.STDOUT)
+    proc = subprocess.Popen(args, env=child_env, stdout=out, stderr=subprocess.STDOUT, start_new_session=new_session)
     url = f"http://127.0.0.1:{port}"
     try:
         wait_healthy(url, startup_timeout_s, proc)

@@ -4,13 +4,14 @@ and a smoke run of the load benchmark so it cannot rot."""
 from __future__ import annotations
 
 import importlib.util
+import os
 import uuid
 from pathlib import Path
 
 import pytest
 import requests
 
-from server.embedded import live_server
+from server.embedded import live_server, server_process
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -50,3 +51,10 @@ def test_load_bench_smoke(tmp_path):
             assert result["exactly_once"] and result["trials"] == 60 and result["trials_per_s"] > 0
         h = bench.history_latency(url, f"sqlite:///{tmp_path}/m.db", 2000, 20)
         assert h["evaluations"] == 2000 and h["history_median_ms"] > 0
+
+
+def test_server_process_in_a_session_of_its_own(tmp_path):
+    with server_process(f"sqlite:///{tmp_path}/m.db", threads=4, new_session=True) as srv:
+        assert os.getsid(srv.proc.pid) == srv.proc.pid != os.getsid(0)
+        assert requests.get(f"{srv}/api/v1/health", timeout=5).status_code == 200
+    assert srv.proc.poll() is not None  # stopped on exit all the same
