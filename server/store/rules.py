@@ -17,6 +17,7 @@ from typing import Any, Literal
 
 from protocol.status import (
     CLOSING_RUN_STATUSES,
+    FINAL_EVAL_STATUSES,
     FINAL_TRIAL_STATUSES,
     TERMINAL_RUN_STATUSES,
     EvalStatus,
@@ -116,6 +117,20 @@ def on_lease_expiry(attempt: int, *, max_attempts: int, now: float) -> TrialChan
         fields = {"status": TrialStatus.FAILED.value, "error": f"lease expired {attempt} times", "finished_at": now}
         return TrialChange(fields, final=True)
     return TrialChange(dict(_RELEASED), final=False)
+
+
+def unless_evaluation_final(change: TrialChange, evaluation_status: str | None, *, now: float) -> TrialChange:
+    """A trial handed back to the queue (an error or an expired lease with attempts left)
+    whose evaluation is already final is cancelled instead: its result could no longer
+    change the evaluation, so simulating it again would be for nothing. (A failing
+    evaluation cancels its pending trials; this is for those that were running then and
+    are handed back later. A late *result* of such a trial is still stored.) Any other
+    change is returned as it is."""
+    if (change.final or change.fields.get("status") != TrialStatus.PENDING.value
+            or evaluation_status not in FINAL_EVAL_STATUSES):
+        return change
+    return TrialChange({**change.fields, "status": TrialStatus.CANCELLED.value, "finished_at": now},
+                       final=False, counter=change.counter)
 
 
 # ------------------------------------------------------------- evaluations

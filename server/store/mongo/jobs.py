@@ -124,6 +124,23 @@ class MongoJobs(MongoBase):
             change = rules.on_lease_expiry(attempt, max_attempts=self.max_attempts, now=now)
             self._jobs.update_many({**expired, "_id": {"$in": ids}, "attempt": attempt}, {"$set": change.fields})
             log.info("lease expired jobs=%s attempt=%d", ",".join(ids), attempt)
+            self._cancel_if_evaluation_final(ids, change, now)
+
+    def _cancel_if_evaluation_final(self, job_ids: list[str], change: rules.TrialChange, now: float) -> None:
+        """Trials just handed back (`change`) whose evaluation is already final are cancelled
+        instead (``rules.unless_evaluation_final``). This runs after the hand-back, and a
+        failing evaluation marks itself final before it cancels its pending trials, so of
+        two such writers racing one always sees the other's step: no trial stays queued."""
+        jobs = list(self._jobs.find({"_id": {"$in": job_ids}, "status": TrialStatus.PENDING.value},
+                                    {"evaluation_id": 1}))
+        statuses = {ev["_id"]: ev["status"] for ev in self._evals.find(
+            {"_id": {"$in": sorted({job["evaluation_id"] for job in jobs})}}, {"status": 1})}
+        for job in jobs:
+            cancel = rules.unless_evaluation_final(change, statuses.get(job["evaluation_id"]), now=now)
+            if cancel is not change:
+                self._jobs.update_one({"_id": job["_id"], "status": TrialStatus.PENDING.value}, {"$set": cancel.fields})
+                log.info("trial cancelled job=%s evaluation=%s reason=evaluation already final", job["_id"],
+                         job["evaluation_id"])
 
     # -------------------------------------------------------- heartbeat
     def heartbeat(self, job_id: str, worker_id: str) -> str:
@@ -171,6 +188,8 @@ class MongoJobs(MongoBase):
         if change.final:
             self._record_trial(as_row(new))
             self._settle(new["evaluation_id"], now)
+        else:
+            self._cancel_if_evaluation_final([job_id], change, now)
         log.info(
             "result job=%s run=%s evaluation=%s worker=%s %s",
             job_id, new["run_id"], new["evaluation_id"], worker_id,

@@ -98,11 +98,16 @@ class TrialSet:
         self._best: dict[str, tuple[float, int, str] | None] = {}  # run -> best (fitness, idx, evaluation)
         self._best_changed: set[str] = set()
 
-    def change(self, job_id: str, change: rules.TrialChange) -> None:
-        """Apply a rule's change to a trial read here; settle its evaluation when final."""
+    def change(self, job_id: str, change: rules.TrialChange) -> rules.TrialChange:
+        """Apply a rule's change to a trial read here (a trial handed back to a final
+        evaluation is cancelled instead: ``rules.unless_evaluation_final``); settle its
+        evaluation when final. Returns the change made."""
+        ev = self._evals.get(self.jobs[job_id]["evaluation_id"])
+        change = rules.unless_evaluation_final(change, ev and ev["status"], now=self.now)
         self._set_job(self.jobs[job_id], change.fields)
         if change.final:
             self._settle(self.jobs[job_id]["evaluation_id"])
+        return change
 
     def _set_job(self, job: dict[str, Any], fields: dict[str, Any]) -> None:
         job.update(fields)

@@ -165,6 +165,30 @@ def test_error_results_retry_then_fail(store, make_run):
     assert worker["jobs_failed"] == 3 and worker["jobs_done"] == 0
 
 
+def test_a_trial_handed_back_to_a_failed_evaluation_is_cancelled_not_queued(store, make_run, clock):
+    """Trials still running when their evaluation fails can no longer change it: when one
+    errors or its lease expires it is cancelled, not put back in the queue to be simulated
+    again for nothing; a late result of one is still stored."""
+    run = make_run(trials=4)
+    ids, _ = store.add_evaluations(run["id"], generation=0, params=[V])
+    first, erring, expiring, finishing = store.claim("w-1-0", max_jobs=4)
+    assert store.post_result(first["job_id"], "w-1-0", TrialOutcome(error="boom"))
+    for attempt in (2, 3):  # the first trial fails for good on its third attempt
+        (job,) = store.claim(f"w-{attempt}-0", max_jobs=1)
+        assert job["job_id"] == first["job_id"] and job["attempt"] == attempt
+        assert store.post_result(job["job_id"], f"w-{attempt}-0", TrialOutcome(error="boom"))
+    assert store.get_evaluation(ids[0])["status"] == "failed"
+    assert store.post_result(erring["job_id"], "w-1-0", TrialOutcome(error="late error"))
+    assert store.post_result(finishing["job_id"], "w-1-0", TrialOutcome(fitness=2.0))
+    clock.advance(61)  # the third one's lease runs out
+    assert store.claim("w-9-0", max_jobs=5) == []
+    ev = store.get_evaluation(ids[0])
+    assert ev["status"] == "failed" and ev["fitness"] is None
+    assert [t["status"] for t in ev["trials"]] == ["failed", "cancelled", "cancelled", "done"]
+    worker = {w["worker_id"]: w for w in store.list_workers()}["w-1-0"]
+    assert (worker["jobs_failed"], worker["jobs_done"]) == (2, 1)
+
+
 def test_workers_registry(store, make_run, clock):
     run = make_run(trials=1)
     store.add_evaluations(run["id"], generation=0, params=[V, V])

@@ -186,3 +186,19 @@ def test_a_worker_is_alive_for_two_lease_periods():
     assert rules.worker_alive(NOW - 120, now=NOW, lease_s=60)
     assert not rules.worker_alive(NOW - 120.5, now=NOW, lease_s=60)
     assert not rules.worker_alive(None, now=NOW, lease_s=60)
+
+
+@pytest.mark.parametrize("evaluation", ["failed", "done", "cancelled"])
+def test_a_trial_handed_back_to_a_final_evaluation_is_cancelled(evaluation):
+    for handed_back in (result(error="boom"), rules.on_lease_expiry(1, max_attempts=3, now=NOW)):
+        change = rules.unless_evaluation_final(handed_back, evaluation, now=NOW)
+        assert change.fields["status"] == "cancelled" and change.fields["finished_at"] == NOW
+        assert change.counter == handed_back.counter and not change.final
+
+
+def test_other_changes_are_left_as_they_are():
+    handed_back = result(error="boom")
+    assert rules.unless_evaluation_final(handed_back, "running", now=NOW) is handed_back
+    assert rules.unless_evaluation_final(handed_back, None, now=NOW) is handed_back
+    for final in (result(fitness=1.0), result(attempt=3, error="boom"), rules.on_lease_expiry(3, max_attempts=3, now=NOW)):
+        assert rules.unless_evaluation_final(final, "failed", now=NOW) is final
