@@ -405,9 +405,8 @@ class TrialOutcome(_Body):
     the store as it is (``Store.post_result``), and applied there by ``server.store.rules``.
     """
 
-    model_config = ConfigDict(frozen=True)
-
-    model_config = ConfigDict(json_schema_extra=_given("fitness", "error", exactly_one=True))
+    # frozen: the store applies the very object the API validated, so nothing may change it on the way
+    model_config = ConfigDict(frozen=True, json_schema_extra=_given("fitness", "error", exactly_one=True))
 
     fitness: float | None = None
     metrics: dict[str, Any] | None = None
