@@ -189,6 +189,23 @@ def test_a_trial_handed_back_to_a_failed_evaluation_is_cancelled_not_queued(stor
     assert (worker["jobs_failed"], worker["jobs_done"]) == (2, 1)
 
 
+def test_one_sweep_that_fails_an_evaluation_cancels_its_sibling_expiring_with_it(store, make_run, clock):
+    """Two trials of one evaluation expire together: one on its last attempt (it fails, and
+    the evaluation with it), one on its first. Whatever order the sweep takes them in, the
+    second is cancelled, not handed out again."""
+    run = make_run(trials=2)
+    ids, _ = store.add_evaluations(run["id"], generation=0, params=[V])
+    last, sibling = store.claim("w-1-0", max_jobs=2)
+    for attempt in (2, 3):  # the first trial's earlier attempts end in errors
+        assert store.post_result(last["job_id"], f"w-{attempt - 1}-0", TrialOutcome(error="boom"))
+        (job,) = store.claim(f"w-{attempt}-0", max_jobs=1)
+        assert job["job_id"] == last["job_id"] and job["attempt"] == attempt
+    clock.advance(61)  # both leases run out: attempt 3 of the first, attempt 1 of the sibling
+    assert store.claim("w-9-0", max_jobs=5) == []
+    ev = store.get_evaluation(ids[0])
+    assert ev["status"] == "failed" and [t["status"] for t in ev["trials"]] == ["failed", "cancelled"]
+
+
 def test_workers_registry(store, make_run, clock):
     run = make_run(trials=1)
     store.add_evaluations(run["id"], generation=0, params=[V, V])
