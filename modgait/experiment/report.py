@@ -332,15 +332,17 @@ def verdicts(data: ReportData, stats: Sequence[CellStats]) -> list[str]:
     out += _convergence_lines(data, stats)
     best_per: dict[str, CellStats] = {}
     for controller in ctrls:
-        mine = [s for s in stats if s.controller == controller and (s.held_out_mean or s.final_mean) is not None]
+        # only complete cells compete: a cell with fewer seeds than planned could win on a lucky seed
+        mine = [s for s in stats if s.controller == controller and s.n == len(data.config.seeds)
+                and (s.held_out_mean or s.final_mean) is not None]
         if mine:
             best_per[controller] = max(mine, key=lambda s: (s.held_out_mean if s.held_out_mean is not None
                                                             else s.final_mean) or 0.0)
     out += ["", f"**The CPG learns best; Fourier and the LSM stay below it** ({REPORT_CLAIMS['cpg_best']}); "
-            "best cell of each controller (by held-out mean):", ""]
+            "best complete cell (every planned seed finished) of each controller, by held-out mean:", ""]
     cpg = best_per.get("cpg")
     out += _verdict_lines([_Test(f"cpg vs {c}", cpg, best_per.get(c), f"cpg/{cpg.method}" if cpg else "cpg",
-                                 f"{c}/{best_per[c].method}" if c in best_per else c)
+                                 f"{c}/{best_per[c].method}" if c in best_per else f"{c} (no complete cell)")
                            for c in ctrls if c != "cpg"])
     out += ["", "**Past the report: our variants against the report's GA** (same controller, problem and budget; "
             "one family per controller):", ""]

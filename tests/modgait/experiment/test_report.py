@@ -108,6 +108,17 @@ def test_verdicts_print_the_test_next_to_them(data_dir, tmp_path):
     assert "one-standard" not in md and "clearly ahead" not in md
 
 
+def test_only_complete_cells_compete_for_a_controllers_best(data_dir, tmp_path):
+    md = write_report(data_dir, tmp_path / "r.md", CONFIG, TUNING, plots=False).read_text()
+    assert "- cpg vs fourier: cpg/cma-es 3.60 m vs fourier/cma-es 3.60 m (held-out)" in md
+    # with four of its five seeds gone, fourier's cma-es cell (still the highest mean) no longer competes
+    rows = [r for r in dataset.read_jsonl_gz(data_dir / dataset.EVALUATIONS)
+            if not (r["controller"] == "fourier" and r["method"] == "cma-es" and r["seed"] > 0)]
+    dataset.write_jsonl_gz(data_dir / dataset.EVALUATIONS, rows)
+    md = write_report(data_dir, tmp_path / "r.md", CONFIG, TUNING, plots=False).read_text()
+    assert "- cpg vs fourier: cpg/cma-es 3.60 m vs fourier/ga-report 2.10 m (held-out)" in md
+
+
 def test_the_speed_goal_is_judged_on_the_fastest_cell_held_out(data_dir, tmp_path):
     md = write_report(data_dir, tmp_path / "r.md", CONFIG, TUNING, plots=False).read_text()
     # cpg / cma-es: held-out 3.60 m / 20 s / 0.5 m = 0.360 BL/s, the fastest cell
