@@ -162,7 +162,10 @@ def run_cmd(server: str | None, token: str | None, data_dir: Path, procs: int | 
         else:
             # without the headline in this invocation, a finished headline run on the server
             # still holds the ga-report seed-0 CPG cell's evaluations (grid.prefix_cell)
-            done = not grid_config.headline and headline_finished(ApiClient(url, token), grid_config)
+            done = False
+            if not grid_config.headline:
+                with ApiClient(url, token) as client:
+                    done = headline_finished(client, grid_config)
             todo = cells(grid_config, runnable=True, headline_finished=done)
         progress = GridProgress(len(todo), max(c.budget for c in todo))
         click.echo(f"{'tuning' if tuning else 'grid'}: {len(todo)} runs, {concurrency} at a time, "

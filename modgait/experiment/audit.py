@@ -58,7 +58,7 @@ class AuditResult:
 def stored_trials(directory: Path) -> list[StoredTrial]:
     """Every committed trial with a fitness, in file order: the evaluations' trials, then
     the trials of the held-out records the report uses (read once, as the report reads them)."""
-    runs = dataset.load(directory) if (directory / dataset.EVALUATIONS).exists() else []
+    runs = _committed_runs(directory)
     out: list[StoredTrial] = []
     for run in runs:
         if run.meta.get("derived_from"):
@@ -191,10 +191,15 @@ def replay(directory: Path, progress: Callable[[int, int, Replay], None] | None 
     """Replay the optimiser of every committed run of `directory` (dataset.load: grid,
     headline, tuning and separate runs, and the runs derived from a prefix of another,
     which must replay like that prefix). `progress(i, total, replay)` after each run."""
-    runs = dataset.load(directory) if (directory / dataset.EVALUATIONS).exists() else []
+    runs = _committed_runs(directory)
     out: list[Replay] = []
     for i, run in enumerate(runs):
         out.append(replay_run(run))
         if progress is not None:
             progress(i + 1, len(runs), out[-1])
     return out
+
+
+def _committed_runs(directory: Path) -> list[dataset.Run]:
+    """The runs of `directory` as the report reads them; none when nothing was exported."""
+    return dataset.load(directory) if (directory / dataset.EVALUATIONS).exists() else []

@@ -100,7 +100,8 @@ def runs_by_name(client: ApiClient, cells: Iterable[Cell]) -> dict[str, dict[str
 
 def headline_finished(client: ApiClient, config: GridConfig) -> bool:
     """Whether the server holds a finished headline run of this grid's settings."""
-    run = runs_by_name(client, [headline_cell(config)]).get(headline_cell(config).name)
+    head = headline_cell(config)
+    run = runs_by_name(client, [head]).get(head.name)
     return run is not None and run["status"] == "finished"
 
 
