@@ -31,7 +31,12 @@ server for CPU, so the figures are a lower bound for a server with cores of its 
 workers are processes on other hosts). For the real clients the table also gives the p99
 of the server's own time per claim and of its wait for the SQLite write lock, read from
 each answer's ``Server-Timing`` header: the claim latency less these is the client's and
-the network's part.
+the network's part; "p99 after 2s" is the claim p99 without the claims of the round's first
+2 s (the start-up, when every worker's first claims are small and come at once).
+
+``--pin-server CPU`` puts the server (every thread of its processes) on that CPU alone and
+the load generator on the others (``sched_setaffinity``, Linux): a stand-in, on one
+machine, for a server on a host of its own, whose CPU no worker takes.
 """
 
 from __future__ import annotations
@@ -64,6 +69,8 @@ from worker import Worker, WorkerConfig  # noqa: E402
 
 DIM = 10
 STAGGER_S = 0.5
+STARTUP_S = 2.0  # "claim p99 after start-up" leaves out the claims of a round's first 2 s
+_CPUS = os.sched_getaffinity(0)  # before --pin-server narrows this process' own
 PROBLEM = {"kind": "benchmark", "function": "sphere", "dimension": DIM}
 
 
@@ -84,15 +91,16 @@ class LeanClient:
 
 def _worker_thread(url: str, name: str, batch: int, batched_results: bool, work_s: float, out: list[Any]) -> None:
     client = LeanClient(url)
-    latencies, done = [], []
+    latencies, done, ats = [], [], []
     # workers do not start in the same millisecond in real life: spread the first claims
     time.sleep(random.Random(name).uniform(0, STAGGER_S))
     first, last = time.monotonic(), time.monotonic()
     empty_in_a_row = 0
     while empty_in_a_row < 3:
-        t0 = time.perf_counter()
+        t0, at = time.perf_counter(), time.monotonic()
         status, body = client.post("/api/v1/jobs/claim", {"worker_id": name, "max_jobs": batch, "wait_s": 0})
         latencies.append(time.perf_counter() - t0)
+        ats.append(at)
         jobs = body["jobs"] if status == 200 else []
         if not jobs:
             empty_in_a_row += 1
@@ -113,7 +121,7 @@ def _worker_thread(url: str, name: str, batch: int, batched_results: bool, work_
             if status == 200 and body["accepted"]:
                 done.append(item["job_id"])
         last = time.monotonic()
-    out.append((latencies, done, first, last, []))
+    out.append((latencies, done, first, last, [], ats))
 
 
 def _client_process(
@@ -162,10 +170,11 @@ class TimedClient(ApiClient):
         return resp
 
     def claim_jobs(self, *args: Any, **kwargs: Any) -> dict[str, Any]:
-        t0 = time.perf_counter()
+        t0, at = time.perf_counter(), time.monotonic()
         answer = super().claim_jobs(*args, **kwargs)
         if answer["jobs"]:
             self.record["latencies"].append(time.perf_counter() - t0)
+            self.record["at"].append(at)
             self.record["server"].append(server_timing(self._timing))
             self.record["first"] = min(self.record["first"], time.monotonic())
         return answer
@@ -178,7 +187,7 @@ class TimedClient(ApiClient):
 
 
 def _real_worker_thread(url: str, name: str, work_s: float, tuning: dict[str, float], out: list[Any]) -> None:
-    record: dict[str, Any] = {"latencies": [], "done": [], "first": math.inf, "last": 0.0, "server": []}
+    record: dict[str, Any] = {"latencies": [], "at": [], "done": [], "first": math.inf, "last": 0.0, "server": []}
 
     def evaluate(problem: Any, params: Any, seed: int) -> _Trial:
         if work_s:
@@ -188,7 +197,7 @@ def _real_worker_thread(url: str, name: str, work_s: float, tuning: dict[str, fl
     time.sleep(random.Random(name).uniform(0, STAGGER_S))
     config = WorkerConfig(wait_s=2.0, idle_exit_s=1.5, status_interval_s=1e9, final_flush_s=10.0, **tuning)
     Worker(lambda: TimedClient(url, record), name, config, evaluate=evaluate, host="bench").work()
-    out.append((record["latencies"], record["done"], record["first"], record["last"], record["server"]))
+    out.append((record["latencies"], record["done"], record["first"], record["last"], record["server"], record["at"]))
 
 
 def load_round(
@@ -222,11 +231,14 @@ def load_round(
     latencies = [lat for lats, *_ in threads for lat in lats]
     done = [job for _, ids, *_ in threads for job in ids]
     # where the claims' time went on the server (real clients read the Server-Timing header)
-    server = [t for *_, timings in threads for t in timings]
+    server = [t for thread in threads for t in thread[4]]
     # from the first claim to the last result: the empty claims at the end are not work
     wall = max(t[3] for t in threads) - min(t[2] for t in threads)
     counts = Counter(done)
     run_after = requests.get(f"{api}/runs/{run['id']}", timeout=30).json()
+    # the claims after the start-up (every worker's first, small claims come in its first second)
+    t_first = min(t[2] for t in threads)
+    steady = [lat for thread in threads for lat, at in zip(thread[0], thread[5], strict=True) if at - t_first >= STARTUP_S]
     latencies.sort()
 
     def p99(values: list[float]) -> float | None:
@@ -240,6 +252,7 @@ def load_round(
         "claim_p50_ms": 1000 * statistics.median(latencies),
         "claim_p99_ms": p99(latencies),
         "claims": len(latencies),
+        "steady_p99_ms": p99(steady),
         "server_p99_ms": p99([t.get("app", 0.0) for t in server]),
         "lockwait_p99_ms": p99([t.get("lockwait", 0.0) for t in server]),
         "commit_p99_ms": p99([t.get("commit", 0.0) for t in server]),
@@ -284,14 +297,38 @@ def _ms(value: float | None) -> str:
     return "-" if value is None else f"{value:.1f}ms"
 
 
+def _process_tree(pid: int) -> list[int]:
+    """``pid`` and its descendants (gunicorn's master and the workers it forked)."""
+    tree, todo = [], [pid]
+    while todo:
+        p = todo.pop()
+        tree.append(p)
+        for task in Path(f"/proc/{p}/task").iterdir():
+            todo += [int(c) for c in (task / "children").read_text().split()]
+    return tree
+
+
+def pin_server(pid: int, cpus: set[int]) -> None:
+    """Put every thread of the server's processes on ``cpus``, and this load generator (and
+    the client processes it forks later) on the other CPUs: a server on cores of its own, as
+    on a host of its own, so the load generator's threads no longer take its CPU time."""
+    for proc in _process_tree(pid):
+        for task in Path(f"/proc/{proc}/task").iterdir():
+            os.sched_setaffinity(int(task.name), cpus)
+    os.sched_setaffinity(0, _CPUS - cpus)
+
+
 def bench_store(label: str, store_url: str, args: argparse.Namespace, server_procs: int) -> None:
     extra = ["--log-level", "warning"]
     with server_process(store_url, workers=server_procs, threads=args.threads, extra_args=extra,
                         new_session=args.server_session == "own") as url:
+        if args.pin_server is not None:
+            assert url.proc is not None
+            pin_server(url.proc.pid, {args.pin_server})
         print(f"\n== {label}: gunicorn {server_procs} process(es) x {args.threads} threads, "
               f"{args.jobs} jobs per round, {args.work_ms:g} ms of work per trial ==")  # fmt: skip
         print(f"{'client':>9} {'results':>8} {'workers':>8} {'trials':>7} {'trials/s':>9} {'claim p50':>10} "
-              f"{'claim p99':>10} {'claims':>7}  once {'server p99':>11} {'lock wait p99':>14} {'commit p99':>11}")  # fmt: skip
+              f"{'claim p99':>10} {'claims':>7}  once {'server p99':>11} {'lock wait p99':>14} {'commit p99':>11} {'p99 after 2s':>13}")  # fmt: skip
         rounds = [(c, m) for c in args.clients for m in (["batch"] if c == "real" else args.results)]
         for client, mode in rounds:
             for n in args.workers:
@@ -300,7 +337,7 @@ def bench_store(label: str, store_url: str, args: argparse.Namespace, server_pro
                 what = "worker" if client == "real" else f"synth/{args.batch}"
                 print(f"{what:>9} {mode:>8} {r['workers']:>8} {r['trials']:>7} {r['trials_per_s']:>9.0f} "
                       f"{r['claim_p50_ms']:>8.1f}ms {r['claim_p99_ms']:>8.1f}ms {r['claims']:>7}  "
-                      f"{'yes' if r['exactly_once'] else 'NO':>4} {_ms(r['server_p99_ms']):>11} {_ms(r['lockwait_p99_ms']):>14} {_ms(r.get('commit_p99_ms')):>11}")  # fmt: skip
+                      f"{'yes' if r['exactly_once'] else 'NO':>4} {_ms(r['server_p99_ms']):>11} {_ms(r['lockwait_p99_ms']):>14} {_ms(r.get('commit_p99_ms')):>11} {_ms(r['steady_p99_ms']):>13}")  # fmt: skip
                 sys.stdout.flush()
         if args.history:
             h = history_latency(url, store_url, args.history, args.generations)
@@ -331,6 +368,9 @@ def main() -> None:
     parser.add_argument("--server-session", choices=["shared", "own"], default="shared",
                         help="own: the server in a session of its own, as deployed, so Linux schedules it as one "
                              "group against the load generator's (shared: thread by thread among its threads)")
+    parser.add_argument("--pin-server", type=int, default=None, metavar="CPU",
+                        help="run the server on this CPU alone and the load generator on the others "
+                             "(Linux; a stand-in for a server host of its own)")
     parser.add_argument("--history", type=int, default=100_000, help="evaluations of the history run (0: skip)")
     parser.add_argument("--generations", type=int, default=1000)
     args = parser.parse_args()

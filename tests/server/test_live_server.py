@@ -49,6 +49,7 @@ def test_load_bench_smoke(tmp_path):
         for batched in (False, True):
             result = bench.load_round(url, n_workers=4, jobs=60, batch=4, procs=2, batched=batched)
             assert result["exactly_once"] and result["trials"] == 60 and result["trials_per_s"] > 0
+            assert result["steady_p99_ms"] is None or result["steady_p99_ms"] >= 0
         h = bench.history_latency(url, f"sqlite:///{tmp_path}/m.db", 2000, 20)
         assert h["evaluations"] == 2000 and h["history_median_ms"] > 0
 
@@ -58,3 +59,23 @@ def test_server_process_in_a_session_of_its_own(tmp_path):
         assert os.getsid(srv.proc.pid) == srv.proc.pid != os.getsid(0)
         assert requests.get(f"{srv}/api/v1/health", timeout=5).status_code == 200
     assert srv.proc.poll() is not None  # stopped on exit all the same
+
+
+@pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason="pinning the server apart needs 2 CPUs")
+def test_load_bench_pins_the_server_apart_from_the_load(tmp_path):
+    spec = importlib.util.spec_from_file_location("server_load", ROOT / "bench" / "server_load.py")
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    mine = os.sched_getaffinity(0)
+    cpu = min(mine)
+    try:
+        with server_process(f"sqlite:///{tmp_path}/m.db", workers=2, threads=4) as srv:
+            bench.pin_server(srv.proc.pid, {cpu})
+            procs = bench._process_tree(srv.proc.pid)
+            assert len(procs) >= 3  # gunicorn's master and its two workers
+            threads = [int(t.name) for p in procs for t in Path(f"/proc/{p}/task").iterdir()]
+            assert {frozenset(os.sched_getaffinity(t)) for t in threads} == {frozenset({cpu})}
+            assert os.sched_getaffinity(0) == mine - {cpu}
+            assert requests.get(f"{srv}/api/v1/health", timeout=5).status_code == 200
+    finally:
+        os.sched_setaffinity(0, mine)
