@@ -10,9 +10,11 @@ import logging
 import math
 import os
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from modgait.experiment.aggregate import CellStats, RunHistory, busy_seconds, cell_stats
 from modgait.experiment.dataset import Run
@@ -267,6 +269,7 @@ class _Test:
     b: CellStats | None
     la: str
     lb: str
+    measure: str | None = None  # what the values are, when not the held-out or final best
 
 
 def _verdict_lines(tests: Sequence[_Test]) -> list[str]:
@@ -285,7 +288,7 @@ def _verdict_lines(tests: Sequence[_Test]) -> list[str]:
         if cmp is None:
             out.append(f"- {t.claim}: **not tested yet** ({t.la if t.a is None else t.lb} has no finished run).")
             continue
-        what = "held-out" if held else "final best"
+        what = t.measure or ("held-out" if held else "final best")
         out.append(f"- {t.claim}: {t.la} {cmp.mean_a:.2f} m vs {t.lb} {cmp.mean_b:.2f} m ({what}) — "
                    f"**{cmp.verdict(t.la, t.lb)}** ({cmp.figures()}).")
     return out
@@ -312,6 +315,60 @@ def _convergence_lines(data: ReportData, stats: Sequence[CellStats]) -> list[str
     return out
 
 
+def _controller_lines(data: ReportData, stats: Sequence[CellStats], method: str) -> list[str]:
+    """The CPG against every other controller under one method, as run (held-out where every
+    run has one)."""
+    cpg = _cell(stats, "cpg", method)
+    return _verdict_lines([_Test(f"cpg vs {c}", cpg, _cell(stats, c, method), f"cpg/{method}", f"{c}/{method}")
+                           for c in data.config.controllers if c != "cpg"])
+
+
+def at_budget(s: CellStats | None, budget: int) -> CellStats | None:
+    """The cell as if each run had stopped after `budget` evaluations: per run the best
+    fitness so far then (no held-out score exists for those vectors)."""
+    if s is None:
+        return None
+    finals = [float(np.nanmax(c[:budget])) for c in s.curves]
+    return replace(s, finals=finals, final_mean=float(np.mean(finals)), held_out=[], held_out_mean=None,
+                   held_out_std=None)
+
+
+def _equal_budget_lines(data: ReportData, stats: Sequence[CellStats], method: str) -> list[str]:
+    """The same pairs at the smallest controller budget: a larger budget must not be what
+    puts a controller ahead."""
+    budgets = {c: data.config.budget(c) for c in data.config.controllers}
+    common = min(budgets.values())
+    if len(set(budgets.values())) == 1:
+        return []
+    cpg = at_budget(_cell(stats, "cpg", method), common)
+    measure = f"best within {common} evaluations"
+    return ["", f"The controllers' budgets differ ({', '.join(f'{c} {b}' for c, b in budgets.items())}); the "
+            f"same pairs at equal budget, each run's best fitness within its first {common} evaluations (the "
+            "final best's upward bias, not held-out; one family):", "",
+            *_verdict_lines([_Test(f"cpg vs {c} at {common}", cpg, at_budget(_cell(stats, c, method), common),
+                                   f"cpg/{method}", f"{c}/{method}", measure)
+                             for c in data.config.controllers if c != "cpg"])]
+
+
+def _best_cell_lines(data: ReportData, stats: Sequence[CellStats]) -> list[str]:
+    """Exploratory: each controller's best complete cell, which the held-out means choose."""
+    best_per: dict[str, CellStats] = {}
+    for controller in data.config.controllers:
+        # only complete cells compete: a cell with fewer seeds than planned could win on a lucky seed
+        mine = [s for s in stats if s.controller == controller and s.n == len(data.config.seeds)
+                and (s.held_out_mean or s.final_mean) is not None]
+        if mine:
+            best_per[controller] = max(mine, key=lambda s: (s.held_out_mean if s.held_out_mean is not None
+                                                            else s.final_mean) or 0.0)
+    cpg = best_per.get("cpg")
+    return ["", "Exploratory, not a test of the claim: each controller's best complete cell (every planned seed "
+            "finished) by held-out mean. The same held-out scores choose the cells and then test them, so these "
+            "p-values are optimistic (one family):", "",
+            *_verdict_lines([_Test(f"cpg vs {c}", cpg, best_per.get(c), f"cpg/{cpg.method}" if cpg else "cpg",
+                                   f"{c}/{best_per[c].method}" if c in best_per else f"{c} (no complete cell)")
+                             for c in data.config.controllers if c != "cpg"])]
+
+
 def verdicts(data: ReportData, stats: Sequence[CellStats]) -> list[str]:
     out = ["## The report's claims, tested", "",
            "Each verdict: a two-sided Mann-Whitney U test (scipy.stats.mannwhitneyu) of one value per run, with "
@@ -330,20 +387,12 @@ def verdicts(data: ReportData, stats: Sequence[CellStats]) -> list[str]:
     out += ["", f"**The simplex converges in fewer evaluations** ({REPORT_CLAIMS['nm_faster']}); evaluations until "
             "the best so far reached 90 % of the run's own final best:", ""]
     out += _convergence_lines(data, stats)
-    best_per: dict[str, CellStats] = {}
-    for controller in ctrls:
-        # only complete cells compete: a cell with fewer seeds than planned could win on a lucky seed
-        mine = [s for s in stats if s.controller == controller and s.n == len(data.config.seeds)
-                and (s.held_out_mean or s.final_mean) is not None]
-        if mine:
-            best_per[controller] = max(mine, key=lambda s: (s.held_out_mean if s.held_out_mean is not None
-                                                            else s.final_mean) or 0.0)
-    out += ["", f"**The CPG learns best; Fourier and the LSM stay below it** ({REPORT_CLAIMS['cpg_best']}); "
-            "best complete cell (every planned seed finished) of each controller, by held-out mean:", ""]
-    cpg = best_per.get("cpg")
-    out += _verdict_lines([_Test(f"cpg vs {c}", cpg, best_per.get(c), f"cpg/{cpg.method}" if cpg else "cpg",
-                                 f"{c}/{best_per[c].method}" if c in best_per else f"{c} (no complete cell)")
-                           for c in ctrls if c != "cpg"])
+    out += ["", f"**The CPG learns best; Fourier and the LSM stay below it** ({REPORT_CLAIMS['cpg_best']}).", "",
+            "Tested on the report's own method, `ga-report`, on every controller: the pairs are fixed in advance, "
+            "so no cell is picked by the scores the test then uses (one family):", ""]
+    out += _controller_lines(data, stats, "ga-report")
+    out += _equal_budget_lines(data, stats, "ga-report")
+    out += _best_cell_lines(data, stats)
     out += ["", "**Past the report: our variants against the report's GA** (same controller, problem and budget; "
             "one family per controller):", ""]
     for controller in ctrls:

@@ -3,11 +3,19 @@ them (no server, no simulation), then the report read back."""
 
 import json
 
+import numpy as np
 import pytest
 
 from modgait.experiment import dataset
+from modgait.experiment.aggregate import CellStats
 from modgait.experiment.grid import GridConfig, TuningConfig, cells, tuning_cells
-from modgait.experiment.report import AUDIT_COMMAND, REPLAY_COMMAND, REPORT_COMMAND, write_report
+from modgait.experiment.report import (
+    AUDIT_COMMAND,
+    REPLAY_COMMAND,
+    REPORT_COMMAND,
+    at_budget,
+    write_report,
+)
 from modgait.experiment.validate import write_held_out
 from sim.problem import parse_problem
 from taskmanager.driver import resolved_options
@@ -106,6 +114,30 @@ def test_verdicts_print_the_test_next_to_them(data_dir, tmp_path):
     assert "- cpg: ga-report 2.10 m vs nm-report 2.10 m (held-out) — **ga-report and nm-report are not separated**" in md
     assert "- fourier: **not tested yet** (nm-report has no finished run)." in md
     assert "one-standard" not in md and "clearly ahead" not in md
+
+
+def test_the_cpg_claim_is_tested_on_pairs_fixed_in_advance(data_dir, tmp_path):
+    md = write_report(data_dir, tmp_path / "r.md", CONFIG, TUNING, plots=False).read_text()
+    claim = md[md.index("**The CPG learns best"):md.index("**Past the report")]
+    # the report's own method on both controllers, although cma-es is the CPG's best cell
+    tested, equal_budget, exploratory = claim.split("\n\n- ")[1:4]
+    assert tested.startswith("cpg vs fourier: cpg/ga-report 2.10 m vs fourier/ga-report 2.10 m (held-out)")
+    # the CPG runs 720 evaluations and Fourier 600: the same pair again at 600
+    assert "(cpg 720, fourier 600)" in claim
+    assert equal_budget.startswith("cpg vs fourier at 600: cpg/ga-report 2.20 m vs fourier/ga-report 2.20 m "
+                                   "(best within 600 evaluations)")
+    assert exploratory.startswith("cpg vs fourier: cpg/cma-es 3.60 m vs fourier/cma-es 3.60 m (held-out)")
+    assert "p-values are optimistic" in claim
+
+
+def test_a_cell_cut_to_a_budget_keeps_each_runs_best_so_far_then():
+    curves = [np.array([1.0, 3.0, 2.0, 5.0]), np.array([np.nan, 2.0, 4.0, 4.5])]
+    cell = CellStats("cpg", "ga-report", [0, 1], [5.0, 4.5], 4.75, 0.35, [1, 1], 1.0, [1, 1], curves,
+                     held_out=[4.9, 4.4], held_out_mean=4.65, held_out_std=0.35)
+    cut = at_budget(cell, 3)
+    assert cut.finals == [3.0, 4.0] and cut.final_mean == 3.5
+    assert cut.held_out == [] and cut.held_out_mean is None  # no held-out score for those vectors
+    assert at_budget(None, 3) is None
 
 
 def test_only_complete_cells_compete_for_a_controllers_best(data_dir, tmp_path):
