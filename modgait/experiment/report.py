@@ -496,6 +496,8 @@ def runs_list(data: ReportData) -> list[str]:
     rows = ["| run | kind | status | evaluations | best (m) | held-out (m) | used in |", "|---|---|---|---|---|---|---|"]
     for r in sorted(data.runs, key=lambda r: (r.kind, r.name)):
         where = {"grid": "main table, verdicts", "headline": "headline", "tuning": "tuning table"}.get(r.kind, "")
+        if r.kind == "grid" and r.robot != data.config.robot:
+            where = "other bodies"
         if r.kind == "tuning" and r.seed not in data.tuning_config.seeds:
             where = (f"**left out**: seed {r.seed} is not one of the tuning pass's seeds "
                      f"({', '.join(map(str, data.tuning_config.seeds))})")

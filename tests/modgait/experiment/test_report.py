@@ -216,6 +216,9 @@ def test_other_bodies_get_a_row_each_and_stay_out_of_the_main_table(tmp_path):
     snake = next(x for x in md.splitlines() if x.startswith("| snake |"))
     assert snake.startswith("| snake | cma-es | 2 | 4.00 ± 0.00 | 3.00 ± 0.00 |")
     assert "| cpg | cma-es on the hexapod | 720 | 2 (0, 1) | 2 | — |" in md
+    listed = {x.split("`")[1]: x.rsplit("|", 2)[-2].strip() for x in md.splitlines() if x.startswith("| `cmp-")}
+    assert {where for name, where in listed.items() if "-snake-" in name} == {"other bodies"}
+    assert {where for name, where in listed.items() if "-quadruped-" in name} == {"main table, verdicts"}
 
 
 def test_an_unfinished_separate_run_of_the_prefix_cell_is_listed_not_counted(tmp_path):
