@@ -143,7 +143,8 @@ class Store(ABC):
         params: Sequence[Sequence[float]],
         batch_key: str | None = None,
     ) -> tuple[list[str], bool]:
-        """Create one evaluation per vector, with one pending job per trial.
+        """Create one evaluation per vector, with one pending job per trial. A new batch
+        updates the run (``updated_at``; a re-post creates nothing and changes nothing).
 
         Returns:
             ``(ids, created)``. When ``batch_key`` was seen before for this run, returns
@@ -215,7 +216,7 @@ class Store(ABC):
     def insert_finished_evaluations(self, run_id: str, rows: Iterable[tuple[int, Sequence[float], float]]) -> int:
         """Bulk-insert done evaluations ``(generation, params, fitness)`` whose trials all
         scored ``fitness``, bypassing jobs (benchmarks, fixtures, imports). Updates the
-        run's best. Returns the number inserted."""
+        run's best and ``updated_at``. Returns the number inserted."""
 
     # ------------------------------------------------------------------ jobs
     def claim(

@@ -59,7 +59,7 @@ class MongoEvaluations(MongoBase):
         else:
             created = seen is None
         ids = list(seen["ids"]) if seen is not None else [new_id() for _ in batch.params]
-        self._insert_batch(run, batch, ids, self._index_range(batch.run_id, seen, len(ids)), now)
+        self._insert_batch(run, batch, ids, self._index_range(batch.run_id, seen, len(ids), now), now)
         if seen is not None:
             self._mdb.batches.update_one({"_id": batch_id}, {"$set": {"complete": True}})
         started = rules.status_after_batch(run["status"])
@@ -72,12 +72,15 @@ class MongoEvaluations(MongoBase):
             self._close_run_work(batch.run_id, now)
         return ids, created
 
-    def _index_range(self, run_id: str, seen: dict[str, Any] | None, n: int) -> int:
-        """The first index of a batch of ``n``: taken from the run's counter once, and
-        recorded on a keyed batch (``seen``) so whoever completes a half-written one reuses it."""
+    def _index_range(self, run_id: str, seen: dict[str, Any] | None, n: int, now: float) -> int:
+        """The first index of a batch of ``n``: taken from the run's counter once (a new batch
+        updates the run, as every store does), and recorded on a keyed batch (``seen``) so
+        whoever completes a half-written one reuses it."""
         if seen is not None and seen.get("index_start") is not None:
             return int(seen["index_start"])
-        start = int(self._runs.find_one_and_update({"_id": run_id}, {"$inc": {"next_index": n}})["next_index"])
+        start = int(self._runs.find_one_and_update(
+            {"_id": run_id}, {"$inc": {"next_index": n}, "$set": {"updated_at": now}}
+        )["next_index"])
         if seen is not None:
             batches = self._mdb.batches
             res = batches.update_one({"_id": seen["_id"], "index_start": {"$exists": False}}, {"$set": {"index_start": start}})
@@ -112,7 +115,9 @@ class MongoEvaluations(MongoBase):
         run = self._run_doc(run_id)
         items = list(rows)
         rules.check_dimensions([vec for _, vec, _ in items], run["dimension"])
-        before = self._runs.find_one_and_update({"_id": run_id}, {"$inc": {"next_index": len(items)}})
+        before = self._runs.find_one_and_update(
+            {"_id": run_id}, {"$inc": {"next_index": len(items)}, "$set": {"updated_at": now}}
+        )
         start = before["next_index"]
         evals, jobs = [], []
         best: tuple[float, str, int] | None = None

@@ -6,6 +6,7 @@ import pytest
 
 from protocol.seeds import derive_seed
 from server.store import Conflict, InvalidArgument, NotFound, TrialOutcome
+from server.store.times import iso
 
 
 def _vec(x: float) -> list[float]:
@@ -51,6 +52,26 @@ def test_batch_key_repost_returns_same_ids_and_creates_nothing(store, make_run):
     assert store.get_run(run["id"])["counts"]["pending"] == 2
     jobs = store.claim("w-1-0", max_jobs=100)
     assert len(jobs) == 4
+
+
+def test_every_new_batch_updates_the_run(store, make_run, clock):
+    """Found by the differential fuzz (test_differential.py): MongoDB moved ``updated_at``
+    only for the batch that started the run, and never for inserted finished evaluations
+    that did not become the best; SQLite for every new batch. A re-post creates nothing
+    and leaves it."""
+    run = make_run()
+    store.add_evaluations(run["id"], generation=0, params=[_vec(0.1)])
+    clock.advance(5)
+    store.add_evaluations(run["id"], generation=1, params=[_vec(0.2)], batch_key="g1")
+    assert store.get_run(run["id"])["updated_at"] == iso(clock.now)
+    posted = clock.now
+    clock.advance(5)
+    store.add_evaluations(run["id"], generation=1, params=[_vec(0.2)], batch_key="g1")
+    assert store.get_run(run["id"])["updated_at"] == iso(posted)
+    store.insert_finished_evaluations(run["id"], [(2, _vec(0.3), 1.0)])
+    clock.advance(5)
+    store.insert_finished_evaluations(run["id"], [(2, _vec(0.4), 0.5)])  # not the best
+    assert store.get_run(run["id"])["updated_at"] == iso(clock.now)
 
 
 def test_batch_key_with_other_params_conflicts(store, make_run):
