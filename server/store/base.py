@@ -10,7 +10,8 @@ Invariants every backend keeps (the shared suite in ``tests/server/store`` check
   wire models of ``protocol.wire`` (ids as strings, times as ISO-8601 UTC strings);
   callers may mutate them freely.
 * **Atomic claim.** A job is held by at most one live lease at any moment; an expired lease
-  is reclaimed lazily by the next ``claim`` (attempt + 1), and after ``max_attempts``
+  is reclaimed lazily by the next ``claim`` (attempt + 1; MongoDB sweeps at most once per
+  ``min(1 s, lease_s / 4)`` per process, so there it may be a later one), and after ``max_attempts``
   claims the trial fails, and with it its evaluation.
 * **Idempotent results.** A second result for a finished job returns ``False`` and changes
   nothing. A result or heartbeat from a worker that does not hold the job's lease raises
@@ -230,7 +231,10 @@ class Store(ABC):
         plugins: Iterable[str] | None = None,
     ) -> list[dict[str, Any]]:
         """Atomically lease up to ``max_jobs`` pending jobs, oldest first (of one run when
-        ``run_id`` is given), reclaiming expired leases first. Records the worker as seen.
+        ``run_id`` is given), reclaiming expired leases first. Of jobs posted at the same
+        instant the order is the backend's: SQLite takes them in the order of the posts,
+        MongoDB by (index in the run, trial), so two runs' batches posted at one instant
+        interleave there. Records the worker as seen.
         With ``plugins`` (the ``"kind:name"`` plugins the worker can run), only jobs of runs
         whose ``requires`` are all among them. Returns Jobs (possibly none); never waits."""
         now = self.clock()

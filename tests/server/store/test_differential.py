@@ -73,7 +73,7 @@ def _id_counter() -> Callable[[], str]:
 def attempts_of(seed: int) -> int:
     """The stores' ``max_attempts`` for a seed: 1, 2 or 3 (a first error or expiry fails the
     trial; or the trial is handed back once or twice first)."""
-    return 1 + seed % 3
+    return (2, 3, 2, 1)[seed % 4]
 
 
 @pytest.fixture
@@ -223,11 +223,13 @@ class Model:
     """What the stores hold, as both answered it (the answers, and the state read after
     each step), for the generator to pick plausible arguments from."""
 
+    error_rate: float  # of the results posted: the rest are fitnesses
     runs: dict[str, dict[str, Any]] = field(default_factory=dict)  # id -> dimension, status, batch keys
     evals: list[str] = field(default_factory=list)
     jobs: dict[str, tuple[str, str | None]] = field(default_factory=dict)  # id -> status, worker_id
     posted_now: set[str] = field(default_factory=set)  # runs posted to since the clock last moved
     artifacts: set[tuple[str, str]] = field(default_factory=set)  # (run id, name) put
+    last_claim: list[str] = field(default_factory=list)  # the jobs of the last claim that got any
 
     def learn(self, op: Op, result: Any) -> None:
         name, args = op
@@ -242,6 +244,8 @@ class Model:
             self.runs[value["id"]] = {"dimension": value["dimension"], "status": value["status"], "keys": {}}
         elif name == "legacy_run" and value not in self.runs:
             self.runs[value] = {"dimension": args["dimension"], "status": "created", "keys": {}}
+        elif name == "claim" and value:
+            self.last_claim = [job["job_id"] for job in value]
         elif name == "put_artifact":
             self.artifacts.add((args["run_id"], args["name"]))
         elif name == "add" and args["batch_key"] is not None:
@@ -263,8 +267,8 @@ def _vector(rng: random.Random, dimension: int) -> list[float]:
     return [rng.choice(VALUES) for _ in range(dimension)]
 
 
-def _outcome_spec(rng: random.Random) -> dict[str, Any]:
-    if rng.random() < 0.25:
+def _outcome_spec(rng: random.Random, m: Model) -> dict[str, Any]:
+    if rng.random() < m.error_rate:
         return {"error": rng.choice(("diverged", "pybullet crashed"))}
     spec: dict[str, Any] = {"fitness": rng.choice(FITNESSES)}
     if rng.random() < 0.5:
@@ -289,8 +293,11 @@ def _pick_job(rng: random.Random, m: Model) -> str:
     by_status: dict[str, list[str]] = {}
     for job_id, (status, _) in m.jobs.items():
         by_status.setdefault("finished" if status in ("done", "failed", "cancelled") else status, []).append(job_id)
+    last = [job for job in m.last_claim if m.jobs.get(job, ("",))[0] == "running"]
+    if last and rng.random() < 0.4:  # the jobs of one claim, in any order: siblings of an evaluation
+        return rng.choice(last)
     r = rng.random()
-    for kind, below in (("unknown", 0.05), ("running", 0.6), ("finished", 0.8), ("pending", 1.0)):
+    for kind, below in (("unknown", 0.04), ("running", 0.7), ("finished", 0.86), ("pending", 1.0)):
         if r < below and (kind == "unknown" or by_status.get(kind)):
             return f"{UNKNOWN}-0" if kind == "unknown" else rng.choice(by_status[kind])
     return rng.choice(sorted(m.jobs)) if m.jobs else f"{UNKNOWN}-0"
@@ -306,7 +313,7 @@ def _add(rng: random.Random, m: Model) -> Op:
     run_id = _pick_run(rng, m, open_=0.85)
     run = m.runs.get(run_id, {"dimension": 2, "keys": {}})
     dimension = run["dimension"] + (1 if rng.random() < 0.05 else 0)  # sometimes the wrong one
-    params = [_vector(rng, dimension) for _ in range(rng.randint(1, 3))]
+    params = [_vector(rng, dimension) for _ in range(rng.choice((1, 1, 2, 3)))]
     r, batch_key = rng.random(), None
     if r < 0.3 and run["keys"]:  # a re-post: the same vectors, or (rarely) others
         batch_key = rng.choice(sorted(run["keys"]))
@@ -325,7 +332,7 @@ def _insert_finished(rng: random.Random, m: Model) -> Op:
 
 
 def _claim(rng: random.Random, m: Model) -> Op:
-    args: dict[str, Any] = {"worker": rng.choice(WORKERS), "max_jobs": rng.choice((1, 1, 2, 3, 5))}
+    args: dict[str, Any] = {"worker": rng.choice(WORKERS), "max_jobs": rng.choice((1, 2, 2, 3, 5))}
     r = rng.random()
     if r < 0.2:
         args["run_id"] = _pick_run(rng, m, open_=0.8)
@@ -344,7 +351,7 @@ def _results(rng: random.Random, m: Model) -> Op:
     if rng.random() < 0.3:
         jobs.append(jobs[0])  # the same job twice in one batch
     worker = _worker_for(rng, m, jobs[0])
-    return "results", {"worker": worker, "items": [(job, _outcome_spec(rng)) for job in jobs]}
+    return "results", {"worker": worker, "items": [(job, _outcome_spec(rng, m)) for job in jobs]}
 
 
 def _patch(rng: random.Random, m: Model) -> Op:
@@ -358,7 +365,7 @@ def _patch(rng: random.Random, m: Model) -> Op:
 
 def _spec(rng: random.Random) -> dict[str, Any]:
     return run_spec(
-        name=f"fuzz-{rng.randrange(100)}", dimension=rng.choice((1, 2)), trials=rng.choice((1, 2, 2, 3)),
+        name=f"fuzz-{rng.randrange(100)}", dimension=rng.choice((1, 2)), trials=rng.choice((1, 2, 3, 3)),
         aggregate=rng.choice(("min", "max", "mean", "median")), seed=rng.randrange(100),
         requires=[PLUGIN] if rng.random() < 0.25 else [],
     )  # fmt: skip
@@ -389,27 +396,27 @@ def next_op(rng: random.Random, m: Model) -> Op:
         return "create_run", {"spec": _spec(rng)}
     makers: list[tuple[int, Callable[[], Op]]] = [
         (6 if len(m.open_runs()) < 2 else 1 if len(m.runs) < 6 else 0, lambda: ("create_run", {"spec": _spec(rng)})),
-        (8, lambda: _add(rng, m)),
+        (6, lambda: _add(rng, m)),
         (1, lambda: _insert_finished(rng, m)),
         (14, lambda: _claim(rng, m)),
         (4, lambda: ("heartbeat", {"job_id": (job := _pick_job(rng, m)), "worker": _worker_for(rng, m, job)})),
-        (14, lambda: ("result", {"job_id": (job := _pick_job(rng, m)), "worker": _worker_for(rng, m, job),
-                                 "outcome": _outcome_spec(rng)})),
+        (16, lambda: ("result", {"job_id": (job := _pick_job(rng, m)), "worker": _worker_for(rng, m, job),
+                                 "outcome": _outcome_spec(rng, m)})),
         (6, lambda: _results(rng, m)),
         (9, lambda: ("tick", {"seconds": rng.choice(TICKS)})),
         # a claim of an empty pool: only the sweep of expired leases it starts with
         (2, lambda: ("claim", {"worker": rng.choice(WORKERS), "pool": "nobody-posts-here"})),
         (4, lambda: _patch(rng, m)),
         (1, lambda: ("get_run", {"run_id": _pick_run(rng, m, unknown=0.2)})),
-        (2, lambda: ("list_runs", {"status": rng.choice((None, None, *STATUSES)), "limit": rng.randint(1, 3)})),
+        (1, lambda: ("list_runs", {"status": rng.choice((None, None, *STATUSES)), "limit": rng.randint(1, 3)})),
         (1, lambda: ("list_runs_cursor", {"cursor": rng.choice(("nonsense", f"1e400~{UNKNOWN}", f"-5~{UNKNOWN}"))})),
-        (3, lambda: ("list_evals", {
+        (2, lambda: ("list_evals", {
             "run_id": _pick_run(rng, m), "limit": rng.randint(1, 4), "sort": rng.choice(("index", "fitness", "-fitness")),
             "generation": rng.choice((None, None, 0, 1)), "status": rng.choice((None, None, *EVAL_STATUSES)),
             "with_metrics": rng.random() < 0.5})),
         (1, lambda: ("list_evals_cursor", {"run_id": _pick_run(rng, m), "sort": rng.choice(("index", "fitness", "-fitness")),
                                            "cursor": rng.choice(("n~1", "0.25~0", "1e400~2", "-1e400~0", "x~1"))})),
-        (2, lambda: ("get_evals", {"ids": _some_evals(rng, m), "with_metrics": rng.random() < 0.5})),
+        (1, lambda: ("get_evals", {"ids": _some_evals(rng, m), "with_metrics": rng.random() < 0.5})),
         (1, lambda: ("statuses", {"ids": _some_evals(rng, m)})),
         (1, lambda: ("export", {"run_id": _pick_run(rng, m, unknown=0.1), "chunk": rng.randint(1, 4)})),
         (1, lambda: ("best", {"run_id": _pick_run(rng, m, unknown=0.2)})),
@@ -422,7 +429,7 @@ def next_op(rng: random.Random, m: Model) -> Op:
                                     "dimension": 2})),
         (1, lambda: ("legacy_next", {"problem": rng.choice(LEGACY_PROBLEMS)})),
         (2, lambda: ("legacy_result", {"evaluation_id": rng.choice([*m.evals[-6:], UNKNOWN]),
-                                       "outcome": _outcome_spec(rng)})),
+                                       "outcome": _outcome_spec(rng, m)})),
     ]  # fmt: skip
     weights = [w for w, _ in makers]
     return rng.choices([make for _, make in makers], weights=weights)[0]()
@@ -436,7 +443,7 @@ def _describe(op: Op) -> str:
 
 def play(seed: int, sqlite: Store, mongo: Store, clock: FakeClock, steps: int = STEPS) -> None:
     rng = random.Random(seed)
-    m = Model()
+    m = Model(error_rate=rng.choice((0.2, 0.35, 0.5)))
     trace: list[str] = []
 
     def fail(step: int, what: str, diff: tuple[str, Any, Any]) -> None:
