@@ -1,31 +1,38 @@
-"""Differential fuzz of the store backends: SQLite and mongomock driven by one random
-sequence of store operations, and compared after every step.
+"""Differential fuzz of the store backends: SQLite and MongoDB (mongomock; a live server
+with ``MODGAIT_TEST_MONGO_URI``) driven by one random sequence of store operations, and
+compared after every step.
 
 Both backends implement one contract (``server.store.base``, ``server.store.rules``,
-``docs/api.md``), partly by separate code. Here each seed of ``SEEDS`` drives both stores
-with the same ``STEPS`` operations (``random.Random(seed)``: deterministic, no flakiness):
-runs created, batches posted (new, re-posted with their ``batch_key``, reused with other
-vectors, of the wrong dimension, to closed runs), finished evaluations inserted, claims
-(by run, by plugins, of an empty pool: a bare sweep of expired leases), heartbeats,
-results one at a time and in batches (fitnesses, errors, duplicates, unknown jobs, late
-results after a lease expired, results from workers that do not hold the job), run status
-and generation patches, paged listings of runs and evaluations followed cursor by cursor
-(and a forged cursor), reads by id, artifacts, the legacy API's runs and results, and the
-clock moved on (to just before, at and past a lease's end). After every step the two
-answers (a value, or the error's class, code and message) must be equal, and so must the
-state each store then answers: every run, every evaluation with its trials, each run's
-history, best and artifacts, the workers, and the ``has_claimable`` hints.
+``docs/api.md``), partly by separate code. Each seed of ``SEEDS`` drives both with the same
+``STEPS`` operations (``random.Random(seed)``: deterministic, no flakiness), each sent to
+one of ``PROCESSES`` store objects on the backend's database (server processes, each with
+its own caches): runs created, batches posted (new, re-posted with their ``batch_key``,
+reused with other vectors, of the wrong dimension, to closed runs), finished evaluations
+inserted, claims (by run, by plugins, of a legacy pool, of an empty pool: a bare sweep of
+expired leases), heartbeats, results one at a time and in batches (fitnesses, errors,
+duplicates, unknown jobs, late results after a lease expired, results from workers that
+do not hold the job), run status and generation patches, paged listings of runs and
+evaluations followed cursor by cursor (and forged cursors), reads by id, exports in
+chunks, artifacts, the legacy API's runs, run numbers and results, and the clock moved on
+(to just before, at and past a lease's end). ``max_attempts`` (1-3) and the share of
+error results vary with the seed. After every step the two answers (a value, or the
+error's class, code and message) must be equal, and after every step that may write so
+must the whole state each store answers: every run, every evaluation with its trials,
+each run's history, best and artifacts, the workers, and the ``has_claimable`` hints.
 
 Normalisation: both stores read one fake clock, so times compare as they are; ids are
-random uuids in production, and here both backends draw them from the same counter (the
-``new_id`` of each backend's modules is replaced), so they are equal too and orders that
-break ties by id (runs listed newest first, a worker's ``current_job``) compare exactly.
-Fitnesses are dyadic fractions, so sums and means are exact in both databases.
+random uuids in production, and here both backends draw them from a counter of their own
+(the ``new_id`` of each backend's modules is replaced), so they are equal too and orders
+that break ties by id (runs listed newest first, a worker's ``current_job``) compare
+exactly. Fitnesses are dyadic fractions, so sums and means are exact in both databases
+whatever summation each uses.
 
 A failure names the seed, the step, the first differing path and the operations that led
-there. Not covered: concurrency (``test_concurrency.py``), a live MongoDB (the pair is
-SQLite and mongomock), the server's HTTP layer, and what is left out below, each with the
-reason.
+there. Left out, each because the backends differ there by design (docs/api.md says so):
+clock steps of less than a second (``TICKS``) and two runs' batches posted at one instant
+(``next_ops``). Not covered: concurrency (``test_concurrency.py``), the HTTP layer, a
+crash between MongoDB's steps (``test_evaluations.py``, ``test_runs.py``), fitnesses near
+the float limit (``test_evaluations.py``).
 """
 
 from __future__ import annotations
@@ -41,9 +48,11 @@ import pytest
 
 from server.store import Store, StoreError, TrialOutcome, open_store
 from server.store.legacy import legacy_pool
-from tests.server.store.conftest import FakeClock, run_spec
+from server.store.mongo import MongoStore
+from tests.server.store.conftest import FakeClock, make_store, run_spec
 
 SEEDS = tuple(range(10))
+LIVE_SEEDS = SEEDS[:3]
 STEPS = 120
 LEASE_S = 10.0
 
@@ -53,9 +62,9 @@ PLUGIN = "controller:cpg"
 FITNESSES = (-1.5, 0.0, 0.25, 0.25, 1.0, 2.5)
 VALUES = (-1.0, -0.5, 0.0, 0.5, 1.0)
 # from just after a claim to well past two leases, in whole seconds: MongoDB sweeps expired
-# leases at most once a second per process (docs/scale.md), so a lease that ends less than
-# a second after a sweep is reclaimed by the next claim on SQLite and by the first claim a
-# second later on MongoDB. Whole seconds leave that (documented) difference out.
+# leases at most once per min(1 s, lease / 4) per process (docs/api.md, docs/scale.md), so a
+# lease that ends less than a second after a sweep is reclaimed by the next claim on SQLite
+# and only by a claim up to a second later on MongoDB. Whole seconds leave that out.
 TICKS = (1, 2, 5, int(LEASE_S) - 1, int(LEASE_S), int(LEASE_S) + 1, 2 * int(LEASE_S) + 3)
 UNKNOWN = "f" * 32
 STATUSES = ("created", "running", "finished", "cancelled", "failed")
@@ -76,13 +85,20 @@ def attempts_of(seed: int) -> int:
     return (2, 3, 2, 1)[seed % 4]
 
 
-@pytest.fixture
-def pair(tmp_path: Any, monkeypatch: pytest.MonkeyPatch) -> Iterator[Callable[[int], tuple[Store, Store, FakeClock]]]:
-    """``pair(max_attempts)``: a SQLite and a mongomock store on one fake clock, whose ids
-    come from one counter each."""
-    opened: list[Store] = []
+# a backend as several server processes: store objects on one database, each with its own
+# caches (SQLite's run constants; MongoDB's problems and sweep throttle)
+Processes = list[Store]
+PROCESSES = 2
 
-    def make(max_attempts: int) -> tuple[Store, Store, FakeClock]:
+
+@pytest.fixture
+def pair(tmp_path: Any, monkeypatch: pytest.MonkeyPatch) -> Iterator[Callable[..., tuple[Processes, Processes, FakeClock]]]:
+    """``pair(max_attempts, other)``: SQLite and ``other`` (``mongomock``, or ``mongo``: the
+    live MongoDB of the contract suite), each as ``PROCESSES`` store objects on one
+    database, all on one fake clock; each backend's ids come from one counter."""
+    cleanups: list[Callable[[], None]] = []
+
+    def make(max_attempts: int, other: str = "mongomock") -> tuple[Processes, Processes, FakeClock]:
         sqlite_ids, mongo_ids = _id_counter(), _id_counter()
         for module in ("server.store.sqlite.base", "server.store.sqlite.evaluations"):
             monkeypatch.setattr(f"{module}.new_id", sqlite_ids)
@@ -90,13 +106,20 @@ def pair(tmp_path: Any, monkeypatch: pytest.MonkeyPatch) -> Iterator[Callable[[i
             monkeypatch.setattr(f"{module}.new_id", mongo_ids)
         clock = FakeClock()
         kwargs: dict[str, Any] = {"lease_s": LEASE_S, "max_attempts": max_attempts, "clock": clock}
-        name = uuid.uuid4().hex[:12]
-        opened.extend([open_store(f"sqlite:///{tmp_path}/{name}.db", **kwargs), open_store(f"mongomock://{name}", **kwargs)])
-        return opened[-2], opened[-1], clock
+        first, cleanup = make_store(other, tmp_path, **kwargs)
+        cleanups.append(cleanup)
+        assert isinstance(first, MongoStore)
+        # the other processes share the first one's client (mongomock keeps its data there)
+        mongo: Processes = [first, *(MongoStore(first._client, first._mdb.name, url=first.url, **kwargs)
+                                     for _ in range(PROCESSES - 1))]  # fmt: skip
+        sqlite: Processes = [open_store(f"sqlite:///{tmp_path}/{uuid.uuid4().hex[:12]}.db", **kwargs)]
+        sqlite += [open_store(sqlite[0].url, **kwargs) for _ in range(PROCESSES - 1)]
+        cleanups.extend(store.close for store in sqlite)
+        return sqlite, mongo, clock
 
     yield make
-    for store in opened:
-        store.close()
+    for cleanup in cleanups:
+        cleanup()
 
 
 # -------------------------------------------------------- the operations
@@ -441,7 +464,8 @@ def _describe(op: Op) -> str:
     return f"{name}({', '.join(f'{k}={v!r}' for k, v in args.items())})"
 
 
-def play(seed: int, sqlite: Store, mongo: Store, clock: FakeClock, steps: int = STEPS) -> None:
+def play(seed: int, sqlite: Processes, mongo: Processes, clock: FakeClock, steps: int = STEPS) -> None:
+    """``steps`` operations of ``seed``, each sent to one process (the same on both)."""
     rng = random.Random(seed)
     m = Model(error_rate=rng.choice((0.2, 0.35, 0.5)))
     trace: list[str] = []
@@ -452,7 +476,7 @@ def play(seed: int, sqlite: Store, mongo: Store, clock: FakeClock, steps: int = 
         pytest.fail(
             f"backends diverge: seed={seed} step={step} ({what})\n"
             f"first difference at {path}:\n  sqlite:    {a!r}\n  mongomock: {b!r}\n"
-            f"the operations up to it (last 25 of {len(trace)}):\n{recent}",
+            f"the operations up to it (last 25 of {len(trace)}; pN: the process):\n{recent}",
             pytrace=False,
         )
 
@@ -460,19 +484,21 @@ def play(seed: int, sqlite: Store, mongo: Store, clock: FakeClock, steps: int = 
     held: tuple[dict[str, Any] | None, dict[str, Any] | None] = (None, None)  # each store's last state
     ops = (op for _ in range(steps) for op in next_ops(rng, m))
     for step, op in enumerate(ops):
-        trace.append(f"  {step:3d} t+{clock.now - start:g}: {_describe(op)}")
         if op[0] == "tick":
+            trace.append(f"  {step:3d} t+{clock.now - start:g}: {_describe(op)}")
             clock.advance(op[1]["seconds"])
             m.learn(op, ("ok", None))
             continue
-        a, b = answer(sqlite, op), answer(mongo, op)
+        proc = rng.randrange(len(sqlite))
+        trace.append(f"  {step:3d} t+{clock.now - start:g} p{proc}: {_describe(op)}")
+        a, b = answer(sqlite[proc], op), answer(mongo[proc], op)
         diff = first_difference(a, b)
         if diff:
             fail(step, f"the answers to {op[0]}", diff)
         m.learn(op, a)
         if op[0] in READS:
             continue
-        held = state(sqlite, held[0]), state(mongo, held[1])
+        held = state(sqlite[proc], held[0]), state(mongo[proc], held[1])
         diff = first_difference(*held)
         if diff:
             fail(step, f"the state after {op[0]}", diff)
@@ -480,5 +506,12 @@ def play(seed: int, sqlite: Store, mongo: Store, clock: FakeClock, steps: int = 
 
 
 @pytest.mark.parametrize("seed", SEEDS)
-def test_backends_agree(seed: int, pair: Callable[[int], tuple[Store, Store, FakeClock]]) -> None:
-    play(seed, *pair(attempts_of(seed)))
+def test_sqlite_and_mongomock_agree(seed: int, pair: Callable[..., tuple[Processes, Processes, FakeClock]]) -> None:
+    play(seed, *pair(attempts_of(seed), "mongomock"))
+
+
+@pytest.mark.parametrize("seed", LIVE_SEEDS)
+def test_sqlite_and_live_mongodb_agree(seed: int, pair: Callable[..., tuple[Processes, Processes, FakeClock]]) -> None:
+    """With ``MODGAIT_TEST_MONGO_URI`` (skipped without, as the contract suite): a live
+    server's round trips make a step ~10x dearer, so fewer seeds."""
+    play(seed, *pair(attempts_of(seed), "mongo"))
