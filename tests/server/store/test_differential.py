@@ -183,12 +183,16 @@ READS = frozenset({"get_run", "list_runs", "list_runs_cursor", "list_evals", "li
 
 
 def answer(store: Store, op: Op) -> Any:
-    """What ``store`` answers to ``op``: ``("ok", value)`` or ``("error", class, code, message)``."""
+    """What ``store`` answers to ``op``: ``("ok", value)``, ``("error", class, code,
+    message)`` for the store's errors, or ``("crash", class, message)`` for any other
+    exception (a bug even when both backends crash alike)."""
     name, args = op
     try:
         return ("ok", OPS[name](store, **args))
     except StoreError as exc:
         return ("error", type(exc).__name__, getattr(exc, "code", None), str(exc))
+    except Exception as exc:
+        return ("crash", type(exc).__name__, str(exc))
 
 
 def state(store: Store, before: dict[str, Any] | None = None) -> dict[str, Any]:
@@ -253,6 +257,7 @@ class Model:
     posted_now: set[str] = field(default_factory=set)  # runs posted to since the clock last moved
     artifacts: set[tuple[str, str]] = field(default_factory=set)  # (run id, name) put
     last_claim: list[str] = field(default_factory=list)  # the jobs of the last claim that got any
+    busy_runs: list[str] = field(default_factory=list)  # runs with running trials
 
     def learn(self, op: Op, result: Any) -> None:
         name, args = op
@@ -275,12 +280,14 @@ class Model:
             self.runs[args["run_id"]]["keys"].setdefault(args["batch_key"], args["params"])
 
     def observe(self, state: dict[str, Any]) -> None:
-        self.evals, self.jobs = [], {}
+        self.evals, self.jobs, self.busy_runs = [], {}, []
         for run in state["runs"]:
             self.runs[run["id"]]["status"] = run["status"]
             for ev in state[run["id"]]["evaluations"]:
                 self.evals.append(ev["id"])
                 self.jobs.update((t["job_id"], (t["status"], t["worker_id"])) for t in ev["trials"])
+            if run["counts"]["running"]:
+                self.busy_runs.append(run["id"])
 
     def open_runs(self) -> list[str]:
         return sorted(rid for rid, run in self.runs.items() if run["status"] in ("created", "running"))
@@ -378,9 +385,12 @@ def _results(rng: random.Random, m: Model) -> Op:
 
 
 def _patch(rng: random.Random, m: Model) -> Op:
-    args: dict[str, Any] = {"run_id": _pick_run(rng, m)}
+    """A status and/or generation; half the time of a run with trials running (closing one
+    cancels them under their workers)."""
+    busy = m.busy_runs and rng.random() < 0.5
+    args: dict[str, Any] = {"run_id": rng.choice(m.busy_runs) if busy else _pick_run(rng, m, open_=0.6)}
     if rng.random() < 0.85:
-        args["status"] = rng.choices(STATUSES, weights=(1, 6, 1, 1, 1))[0]
+        args["status"] = rng.choices(STATUSES, weights=(1, 5, 1, 2, 1))[0]
     if rng.random() < 0.4:
         args["generation"] = rng.randrange(5)
     return "patch", args
@@ -429,7 +439,7 @@ def next_op(rng: random.Random, m: Model) -> Op:
         (9, lambda: ("tick", {"seconds": rng.choice(TICKS)})),
         # a claim of an empty pool: only the sweep of expired leases it starts with
         (2, lambda: ("claim", {"worker": rng.choice(WORKERS), "pool": "nobody-posts-here"})),
-        (4, lambda: _patch(rng, m)),
+        (5, lambda: _patch(rng, m)),
         (1, lambda: ("get_run", {"run_id": _pick_run(rng, m, unknown=0.2)})),
         (1, lambda: ("list_runs", {"status": rng.choice((None, None, *STATUSES)), "limit": rng.randint(1, 3)})),
         (1, lambda: ("list_runs_cursor", {"cursor": rng.choice(("nonsense", f"1e400~{UNKNOWN}", f"-5~{UNKNOWN}"))})),
@@ -495,6 +505,8 @@ def play(seed: int, sqlite: Processes, mongo: Processes, clock: FakeClock, steps
         diff = first_difference(a, b)
         if diff:
             fail(step, f"the answers to {op[0]}", diff)
+        if a[0] == "crash":
+            fail(step, f"both crashed on {op[0]}", ("(the answers)", a, b))
         m.learn(op, a)
         if op[0] in READS:
             continue
