@@ -38,6 +38,7 @@ the float limit (``test_evaluations.py``).
 from __future__ import annotations
 
 import itertools
+import os
 import random
 import uuid
 from collections.abc import Callable, Iterator
@@ -474,9 +475,32 @@ def _describe(op: Op) -> str:
     return f"{name}({', '.join(f'{k}={v!r}' for k, v in args.items())})"
 
 
-def play(seed: int, sqlite: Processes, mongo: Processes, clock: FakeClock, steps: int = STEPS) -> None:
-    """``steps`` operations of ``seed``, each sent to one process (the same on both)."""
+def outcome_kind(op: Op, result: Any) -> str:
+    """What kind of answer ``result`` is, e.g. ``claim:jobs``, ``result:lease_lost``."""
+    name = op[0]
+    if result[0] != "ok":
+        return f"{name}:{result[2] or result[1]}"
+    value = result[1]
+    if name == "claim":
+        return "claim:again" if any(job["attempt"] > 1 for job in value) else "claim:jobs" if value else "claim:none"
+    if name == "result":
+        return f"result:{'accepted' if value else 'duplicate'}"
+    if name == "add":
+        return f"add:{'created' if value[1] else 'reposted'}"
+    return name
+
+
+# what every seed must reach, or the fuzz has lost its teeth (a generator that never gets a
+# job claimed, a result accepted, a lease lost or a duplicate answered compares little)
+EVERY_SEED = frozenset({"add:created", "claim:jobs", "result:accepted", "result:duplicate", "result:lease_lost",
+                        "heartbeat:lease_lost", "results"})
+
+
+def play(seed: int, sqlite: Processes, mongo: Processes, clock: FakeClock, steps: int = STEPS) -> set[str]:
+    """``steps`` operations of ``seed``, each sent to one process (the same on both).
+    Returns the kinds of answers seen (``outcome_kind``)."""
     rng = random.Random(seed)
+    kinds: set[str] = set()
     m = Model(error_rate=rng.choice((0.2, 0.35, 0.5)))
     trace: list[str] = []
 
@@ -484,7 +508,8 @@ def play(seed: int, sqlite: Processes, mongo: Processes, clock: FakeClock, steps
         path, a, b = diff
         recent = "\n".join(trace[-25:])
         pytest.fail(
-            f"backends diverge: seed={seed} step={step} ({what})\n"
+            f"backends diverge: seed={seed} step={step} ({what}); rerun with"
+            f" pytest {os.path.relpath(__file__)} -k 'agree and [{seed}]'\n"
             f"first difference at {path}:\n  sqlite:    {a!r}\n  mongomock: {b!r}\n"
             f"the operations up to it (last 25 of {len(trace)}; pN: the process):\n{recent}",
             pytrace=False,
@@ -507,6 +532,7 @@ def play(seed: int, sqlite: Processes, mongo: Processes, clock: FakeClock, steps
             fail(step, f"the answers to {op[0]}", diff)
         if a[0] == "crash":
             fail(step, f"both crashed on {op[0]}", ("(the answers)", a, b))
+        kinds.add(outcome_kind(op, a))
         m.learn(op, a)
         if op[0] in READS:
             continue
@@ -515,15 +541,18 @@ def play(seed: int, sqlite: Processes, mongo: Processes, clock: FakeClock, steps
         if diff:
             fail(step, f"the state after {op[0]}", diff)
         m.observe(held[0])
+    return kinds
 
 
 @pytest.mark.parametrize("seed", SEEDS)
 def test_sqlite_and_mongomock_agree(seed: int, pair: Callable[..., tuple[Processes, Processes, FakeClock]]) -> None:
-    play(seed, *pair(attempts_of(seed), "mongomock"))
+    kinds = play(seed, *pair(attempts_of(seed), "mongomock"))
+    assert kinds >= EVERY_SEED, f"seed {seed} never reached {sorted(EVERY_SEED - kinds)}"
 
 
 @pytest.mark.parametrize("seed", LIVE_SEEDS)
 def test_sqlite_and_live_mongodb_agree(seed: int, pair: Callable[..., tuple[Processes, Processes, FakeClock]]) -> None:
     """With ``MODGAIT_TEST_MONGO_URI`` (skipped without, as the contract suite): a live
     server's round trips make a step ~10x dearer, so fewer seeds."""
-    play(seed, *pair(attempts_of(seed), "mongo"))
+    kinds = play(seed, *pair(attempts_of(seed), "mongo"))
+    assert kinds >= EVERY_SEED, f"seed {seed} never reached {sorted(EVERY_SEED - kinds)}"
