@@ -11,8 +11,8 @@ Invariants every backend keeps (the shared suite in ``tests/server/store`` check
   callers may mutate them freely.
 * **Atomic claim.** A job is held by at most one live lease at any moment; an expired lease
   is reclaimed lazily by the next ``claim`` (attempt + 1; MongoDB sweeps at most once per
-  ``min(1 s, lease_s / 4)`` per process, so there it may be a later one), and after ``max_attempts``
-  claims the trial fails, and with it its evaluation.
+  ``min(1 s, lease_s / 4)`` per process, so there it may be a later one), and after
+  ``max_attempts`` claims the trial fails, and with it its evaluation.
 * **Idempotent results.** A second result for a finished job returns ``False`` and changes
   nothing. A result or heartbeat from a worker that does not hold the job's lease raises
   ``LeaseLost`` and changes nothing.
