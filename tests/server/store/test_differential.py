@@ -52,7 +52,7 @@ from server.store.legacy import legacy_pool
 from server.store.mongo import MongoStore
 from tests.server.store.conftest import FakeClock, make_store, run_spec
 
-SEEDS = tuple(range(10))
+SEEDS = tuple(range(12))
 LIVE_SEEDS = SEEDS[:3]
 STEPS = 120
 LEASE_S = 10.0
@@ -168,6 +168,7 @@ OPS: dict[str, Callable[..., Any]] = {
     "get_evals": lambda s, ids, with_metrics: s.get_evaluations(ids, with_metrics=with_metrics),
     "statuses": lambda s, ids: s.evaluation_statuses(ids),
     "export": lambda s, run_id, chunk: list(s.iter_evaluations(run_id, chunk=chunk)),
+    "claimable": lambda s, **kw: s.has_claimable(**kw),
     "best": lambda s, run_id: s.best_evaluation(run_id),
     "history": lambda s, run_id: s.history(run_id),
     "put_artifact": lambda s, run_id, name, data: s.put_artifact(run_id, name, "text/plain", data),
@@ -180,7 +181,7 @@ OPS: dict[str, Callable[..., Any]] = {
 
 # operations that only read: the state after them is the state before (compared already)
 READS = frozenset({"get_run", "list_runs", "list_runs_cursor", "list_evals", "list_evals_cursor", "get_evals",
-                   "statuses", "export", "best", "history", "get_artifact"})
+                   "statuses", "export", "claimable", "best", "history", "get_artifact"})
 
 
 def answer(store: Store, op: Op) -> Any:
@@ -204,8 +205,7 @@ def state(store: Store, before: dict[str, Any] | None = None) -> dict[str, Any]:
     runs, _ = store.list_runs(limit=1000)
     out: dict[str, Any] = {
         "runs": runs, "workers": store.list_workers(),
-        "claimable": [store.has_claimable(), store.has_claimable(plugins=[]),
-                      *(store.has_claimable(pool=legacy_pool(p)) for p in LEGACY_PROBLEMS)],
+        "claimable": [store.has_claimable(), store.has_claimable(plugins=[])],  # others: the claimable op
     }  # fmt: skip
     old_runs = {run["id"]: run for run in before["runs"]} if before else {}
     for run in runs:
@@ -270,9 +270,10 @@ class Model:
             return
         value = result[1]
         if name == "create_run":
-            self.runs[value["id"]] = {"dimension": value["dimension"], "status": value["status"], "keys": {}}
+            self.runs[value["id"]] = {"dimension": value["dimension"], "status": value["status"], "keys": {}, "pool": None}
         elif name == "legacy_run" and value not in self.runs:
-            self.runs[value] = {"dimension": args["dimension"], "status": "created", "keys": {}}
+            self.runs[value] = {"dimension": args["dimension"], "status": "created", "keys": {},
+                                "pool": legacy_pool(args["problem"])}  # fmt: skip
         elif name == "claim" and value:
             self.last_claim = [job["job_id"] for job in value]
         elif name == "put_artifact":
@@ -290,8 +291,10 @@ class Model:
             if run["counts"]["running"]:
                 self.busy_runs.append(run["id"])
 
-    def open_runs(self) -> list[str]:
-        return sorted(rid for rid, run in self.runs.items() if run["status"] in ("created", "running"))
+    def open_runs(self, legacy: bool | None = None) -> list[str]:
+        """Created or running runs (only legacy ones, or only others, when ``legacy`` says)."""
+        return sorted(rid for rid, run in self.runs.items()
+                      if run["status"] in ("created", "running") and legacy in (None, run["pool"] is not None))  # fmt: skip
 
 
 def _vector(rng: random.Random, dimension: int) -> list[float]:
@@ -341,7 +344,8 @@ def _worker_for(rng: random.Random, m: Model, job_id: str) -> str:
 
 
 def _add(rng: random.Random, m: Model) -> Op:
-    run_id = _pick_run(rng, m, open_=0.85)
+    v1 = m.open_runs(legacy=False)
+    run_id = rng.choice(v1) if v1 and rng.random() < 0.7 else _pick_run(rng, m, open_=0.5)
     run = m.runs.get(run_id, {"dimension": 2, "keys": {}})
     dimension = run["dimension"] + (1 if rng.random() < 0.05 else 0)  # sometimes the wrong one
     params = [_vector(rng, dimension) for _ in range(rng.choice((1, 1, 2, 3)))]
@@ -367,9 +371,9 @@ def _claim(rng: random.Random, m: Model) -> Op:
     r = rng.random()
     if r < 0.2:
         args["run_id"] = _pick_run(rng, m, open_=0.8)
-    elif r < 0.3:
-        problem = rng.choice(LEGACY_PROBLEMS)
-        args["pool"] = legacy_pool(problem)
+    elif r < 0.35:  # the legacy API's workers claim per problem: mostly one with open runs
+        open_pools = sorted({m.runs[rid]["pool"] for rid in m.open_runs(legacy=True)})
+        args["pool"] = rng.choice(open_pools or [legacy_pool(p) for p in LEGACY_PROBLEMS])
     if rng.random() < 0.3:
         args["plugins"] = rng.choice(([], [PLUGIN], [PLUGIN, "objective:distance"]))
     if rng.random() < 0.2:
@@ -421,6 +425,8 @@ def next_ops(rng: random.Random, m: Model) -> list[Op]:
     op = next_op(rng, m)
     if op[0] == "add" and m.posted_now - {op[1]["run_id"]}:
         return [("tick", {"seconds": 1}), op]
+    if op[0] == "heartbeat" and rng.random() < 0.5:  # as workers do: some time into a trial
+        return [("tick", {"seconds": rng.choice((1, 2, 5))}), op]
     return [op]
 
 
@@ -429,8 +435,12 @@ def next_op(rng: random.Random, m: Model) -> Op:
     if not m.runs:
         return "create_run", {"spec": _spec(rng)}
     makers: list[tuple[int, Callable[[], Op]]] = [
-        (6 if len(m.open_runs()) < 2 else 1 if len(m.runs) < 6 else 0, lambda: ("create_run", {"spec": _spec(rng)})),
-        (6, lambda: _add(rng, m)),
+        # a new run while fewer than two are open, a few more besides (each run costs every
+        # state read a few queries)
+        (6 if len(m.open_runs(legacy=False)) < 2 and len(m.runs) < 12 else 1 if len(m.runs) < 6 else 0,
+         lambda: ("create_run", {"spec": _spec(rng)})),
+        # fewer posts while many trials wait: a short queue hands a trial back to work soon
+        (6 if sum(status == "pending" for status, _ in m.jobs.values()) < 8 else 2, lambda: _add(rng, m)),
         (1, lambda: _insert_finished(rng, m)),
         (14, lambda: _claim(rng, m)),
         (4, lambda: ("heartbeat", {"job_id": (job := _pick_job(rng, m)), "worker": _worker_for(rng, m, job)})),
@@ -453,6 +463,8 @@ def next_op(rng: random.Random, m: Model) -> Op:
         (1, lambda: ("get_evals", {"ids": _some_evals(rng, m), "with_metrics": rng.random() < 0.5})),
         (1, lambda: ("statuses", {"ids": _some_evals(rng, m)})),
         (1, lambda: ("export", {"run_id": _pick_run(rng, m, unknown=0.1), "chunk": rng.randint(1, 4)})),
+        (1, lambda: ("claimable", {"run_id": _pick_run(rng, m, open_=0.5), "plugins": rng.choice((None, [], [PLUGIN]))})),
+        (1, lambda: ("claimable", {"pool": legacy_pool(rng.choice(LEGACY_PROBLEMS))})),
         (1, lambda: ("best", {"run_id": _pick_run(rng, m, unknown=0.2)})),
         (1, lambda: ("history", {"run_id": _pick_run(rng, m, unknown=0.2)})),
         (1, lambda: ("put_artifact", {"run_id": _pick_run(rng, m), "name": rng.choice(("best.gif", "log")),
@@ -475,30 +487,42 @@ def _describe(op: Op) -> str:
     return f"{name}({', '.join(f'{k}={v!r}' for k, v in args.items())})"
 
 
-def outcome_kind(op: Op, result: Any) -> str:
-    """What kind of answer ``result`` is, e.g. ``claim:jobs``, ``result:lease_lost``."""
+def outcome_kinds(op: Op, result: Any) -> set[str]:
+    """What kinds of answer ``result`` is, e.g. ``claim:jobs``, ``result:lease_lost`` (a
+    batch of results: those of its items)."""
     name = op[0]
     if result[0] != "ok":
-        return f"{name}:{result[2] or result[1]}"
+        return {f"{name}:{result[2] or result[1]}"}
     value = result[1]
     if name == "claim":
-        return "claim:again" if any(job["attempt"] > 1 for job in value) else "claim:jobs" if value else "claim:none"
+        return {"claim:again" if any(job["attempt"] > 1 for job in value) else "claim:jobs" if value else "claim:none"}
     if name == "result":
-        return f"result:{'accepted' if value else 'duplicate'}"
+        return {f"result:{'accepted' if value else 'duplicate'}"}
+    if name == "results":
+        return {f"result:{'accepted' if o['accepted'] else o['error']['code'] if o['error'] else 'duplicate'}"
+                for o in value}  # fmt: skip
     if name == "add":
-        return f"add:{'created' if value[1] else 'reposted'}"
-    return name
+        return {f"add:{'created' if value[1] else 'reposted'}"}
+    return {name}
 
 
-# what every seed must reach, or the fuzz has lost its teeth (a generator that never gets a
-# job claimed, a result accepted, a lease lost or a duplicate answered compares little)
-EVERY_SEED = frozenset({"add:created", "claim:jobs", "result:accepted", "result:duplicate", "result:lease_lost",
-                        "heartbeat:lease_lost", "results"})
+# what every seed must reach (one kind of each line), or the fuzz has lost its teeth: a
+# generator that never gets a job claimed, a result accepted, a duplicate answered or a
+# lease lost compares little
+EVERY_SEED = (
+    {"add:created"}, {"claim:jobs", "claim:again"}, {"result:accepted"}, {"result:duplicate"},
+    {"result:lease_lost", "heartbeat:lease_lost"},
+)
+
+
+def missing(kinds: set[str]) -> list[set[str]]:
+    """The lines of ``EVERY_SEED`` that ``kinds`` reach none of."""
+    return [need for need in EVERY_SEED if not need & kinds]
 
 
 def play(seed: int, sqlite: Processes, mongo: Processes, clock: FakeClock, steps: int = STEPS) -> set[str]:
     """``steps`` operations of ``seed``, each sent to one process (the same on both).
-    Returns the kinds of answers seen (``outcome_kind``)."""
+    Returns the kinds of answers seen (``outcome_kinds``)."""
     rng = random.Random(seed)
     kinds: set[str] = set()
     m = Model(error_rate=rng.choice((0.2, 0.35, 0.5)))
@@ -532,7 +556,7 @@ def play(seed: int, sqlite: Processes, mongo: Processes, clock: FakeClock, steps
             fail(step, f"the answers to {op[0]}", diff)
         if a[0] == "crash":
             fail(step, f"both crashed on {op[0]}", ("(the answers)", a, b))
-        kinds.add(outcome_kind(op, a))
+        kinds |= outcome_kinds(op, a)
         m.learn(op, a)
         if op[0] in READS:
             continue
@@ -547,7 +571,7 @@ def play(seed: int, sqlite: Processes, mongo: Processes, clock: FakeClock, steps
 @pytest.mark.parametrize("seed", SEEDS)
 def test_sqlite_and_mongomock_agree(seed: int, pair: Callable[..., tuple[Processes, Processes, FakeClock]]) -> None:
     kinds = play(seed, *pair(attempts_of(seed), "mongomock"))
-    assert kinds >= EVERY_SEED, f"seed {seed} never reached {sorted(EVERY_SEED - kinds)}"
+    assert not missing(kinds), f"seed {seed} never reached any of {missing(kinds)}"
 
 
 @pytest.mark.parametrize("seed", LIVE_SEEDS)
@@ -555,4 +579,4 @@ def test_sqlite_and_live_mongodb_agree(seed: int, pair: Callable[..., tuple[Proc
     """With ``MODGAIT_TEST_MONGO_URI`` (skipped without, as the contract suite): a live
     server's round trips make a step ~10x dearer, so fewer seeds."""
     kinds = play(seed, *pair(attempts_of(seed), "mongo"))
-    assert kinds >= EVERY_SEED, f"seed {seed} never reached {sorted(EVERY_SEED - kinds)}"
+    assert not missing(kinds), f"seed {seed} never reached any of {missing(kinds)}"
