@@ -580,3 +580,14 @@ def test_sqlite_and_live_mongodb_agree(seed: int, pair: Callable[..., tuple[Proc
     server's round trips make a step ~10x dearer, so fewer seeds."""
     kinds = play(seed, *pair(attempts_of(seed), "mongo"))
     assert not missing(kinds), f"seed {seed} never reached any of {missing(kinds)}"
+
+
+def test_a_divergence_is_caught(pair: Callable[..., tuple[Processes, Processes, FakeClock]], monkeypatch: pytest.MonkeyPatch) -> None:
+    """The comparison can fail: MongoDB made to forget the trials a worker finished (its
+    ``jobs_done``) diverges at the first accepted result, and the fuzz says where."""
+    from server.store.mongo.jobs import MongoJobs
+
+    touch = MongoJobs._touch_worker
+    monkeypatch.setattr(MongoJobs, "_touch_worker", lambda self, worker_id, now, *, done=0, **kw: touch(self, worker_id, now, **kw))
+    with pytest.raises(pytest.fail.Exception, match=r"seed=0 step=\d+ .*\n.*\['jobs_done'\]"):
+        play(0, *pair(attempts_of(0), "mongomock"))
