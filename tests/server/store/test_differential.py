@@ -4,21 +4,22 @@ compared after every step.
 
 Both backends implement one contract (``server.store.base``, ``server.store.rules``,
 ``docs/api.md``), partly by separate code. Each seed of ``SEEDS`` drives both with the same
-``STEPS`` operations (``random.Random(seed)``: deterministic, no flakiness), each sent to
-one of ``PROCESSES`` store objects on the backend's database (server processes, each with
-its own caches): runs created, batches posted (new, re-posted with their ``batch_key``,
-reused with other vectors, of the wrong dimension, to closed runs), finished evaluations
-inserted, claims (by run, by plugins, of a legacy pool, of an empty pool: a bare sweep of
-expired leases), heartbeats, results one at a time and in batches (fitnesses, errors,
-duplicates, unknown jobs, late results after a lease expired, results from workers that
-do not hold the job), run status and generation patches, paged listings of runs and
-evaluations followed cursor by cursor (and forged cursors), reads by id, exports in
-chunks, artifacts, the legacy API's runs, run numbers and results, and the clock moved on
-(to just before, at and past a lease's end). ``max_attempts`` (1-3) and the share of
-error results vary with the seed. After every step the two answers (a value, or the
-error's class, code and message) must be equal, and after every step that may write so
-must the whole state each store answers: every run, every evaluation with its trials,
-each run's history, best and artifacts, the workers, and the ``has_claimable`` hints.
+``STEPS`` operations (``random.Random(seed)``: deterministic, no flakiness; plus the clock
+ticks ``next_ops`` puts before some), each sent to one of ``PROCESSES`` store objects on
+the backend's database (server processes, each with its own caches): runs created,
+batches posted (new, re-posted with their ``batch_key``, reused with other vectors, of
+the wrong dimension, to closed runs), finished evaluations inserted, claims (by run, by
+plugins, of a legacy pool, of an empty pool: a bare sweep of expired leases), heartbeats,
+results one at a time and in batches (fitnesses, errors, duplicates, unknown jobs, late
+results after a lease expired, results from workers that do not hold the job), run
+status and generation patches, paged listings of runs and evaluations followed cursor by
+cursor (and forged cursors), reads by id, exports in chunks, ``has_claimable``,
+artifacts, the legacy API's runs, run numbers and results, and the clock moved on (to
+just before, at and past a lease's end). ``max_attempts`` (1-3) and the share of error
+results vary with the seed. After every step the two answers (a value, or the error's
+class, code and message) must be equal, and after every step that may write so must the
+whole state each store answers: every run, every evaluation with its trials, each run's
+history, best and artifacts, the workers, and the ``has_claimable`` hints.
 
 Normalisation: both stores read one fake clock, so times compare as they are; ids are
 random uuids in production, and here both backends draw them from a counter of their own
@@ -417,11 +418,15 @@ def _some_evals(rng: random.Random, m: Model) -> list[str]:
 
 
 def next_ops(rng: random.Random, m: Model) -> list[Op]:
-    """The next operation, and before a batch for a run other than those posted to at this
-    instant, a tick of the clock: left out, because the order in which a claim takes the
-    jobs of two runs' batches posted at the same instant is the backend's (SQLite: the order
-    of the posts; MongoDB: by index in the run, (created_at, idx, trial)). Otherwise
-    "oldest first" is one order on both."""
+    """The next operation, after a tick of the clock when it needs one:
+
+    * before a batch for a run other than those posted to at this instant, always: two
+      runs' batches posted at one instant are left out, because the order in which a claim
+      takes their jobs is the backend's (SQLite: the order of the posts; MongoDB: by index
+      in the run, (created_at, idx, trial); docs/api.md). Otherwise "oldest first" is one
+      order on both;
+    * before half the heartbeats, as a worker's come some time into a trial (a heartbeat at
+      the instant of the claim shows nothing of what it records)."""
     op = next_op(rng, m)
     if op[0] == "add" and m.posted_now - {op[1]["run_id"]}:
         return [("tick", {"seconds": 1}), op]
