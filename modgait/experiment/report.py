@@ -343,8 +343,9 @@ def _equal_budget_lines(data: ReportData, stats: Sequence[CellStats], method: st
     cpg = at_budget(_cell(stats, "cpg", method), common)
     measure = f"best within {common} evaluations"
     return ["", f"The controllers' budgets differ ({', '.join(f'{c} {b}' for c, b in budgets.items())}); the "
-            f"same pairs at equal budget, each run's best fitness within its first {common} evaluations (the "
-            "final best's upward bias, not held-out; one family):", "",
+            f"same pairs at equal budget, each run's best fitness within its first {common} evaluations (not "
+            "held-out: no held-out score exists for those vectors, so these values are biased upwards as the final "
+            "best is, on both sides alike; one family):", "",
             *_verdict_lines([_Test(f"cpg vs {c} at {common}", cpg, at_budget(_cell(stats, c, method), common),
                                    f"cpg/{method}", f"{c}/{method}", measure)
                              for c in data.config.controllers if c != "cpg"])]
