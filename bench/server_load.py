@@ -32,7 +32,9 @@ workers are processes on other hosts). For the real clients the table also gives
 of the server's own time per claim and of its wait for the SQLite write lock, read from
 each answer's ``Server-Timing`` header: the claim latency less these is the client's and
 the network's part; "p99 after 2s" is the claim p99 without the claims of the round's first
-2 s (the start-up, when every worker's first claims are small and come at once).
+2 s (the start-up, when every worker's first claims are small and come at once);
+"peak/50ms" is the most claims sent within any 50 ms after those 2 s, with the mean per
+50 ms in brackets (how much the workers' claims bunch; ``--claim-jitter`` spreads them).
 
 ``--pin-server CPU`` puts the server (every thread of its processes) on that CPU alone and
 the load generator on the others (``sched_setaffinity``, Linux): a stand-in, on one
@@ -42,6 +44,7 @@ machine, for a server on a host of its own, whose CPU no worker takes.
 from __future__ import annotations
 
 import argparse
+import bisect
 import http.client
 import json
 import math
@@ -70,6 +73,7 @@ from worker import Worker, WorkerConfig  # noqa: E402
 DIM = 10
 STAGGER_S = 0.5
 STARTUP_S = 2.0  # "claim p99 after start-up" leaves out the claims of a round's first 2 s
+PEAK_WINDOW_S = 0.05  # "peak/50ms": the most claims sent within any 50 ms after start-up
 _CPUS = os.sched_getaffinity(0)  # before --pin-server narrows this process' own
 PROBLEM = {"kind": "benchmark", "function": "sphere", "dimension": DIM}
 
@@ -240,6 +244,11 @@ def load_round(
     t_first = min(t[2] for t in threads)
     steady = [lat for thread in threads for lat, at in zip(thread[0], thread[5], strict=True) if at - t_first >= STARTUP_S]
     latencies.sort()
+    # how much the claims bunch: against the mean per window, the busiest window after start-up
+    steady_at = sorted(at for thread in threads for at in thread[5] if at - t_first >= STARTUP_S)
+    peak = max((bisect.bisect_left(steady_at, at + PEAK_WINDOW_S) - i for i, at in enumerate(steady_at)), default=0)
+    span = steady_at[-1] - steady_at[0] if len(steady_at) > 1 else 0.0
+    mean_per_window = len(steady_at) * PEAK_WINDOW_S / span if span else 0.0
 
     def p99(values: list[float]) -> float | None:
         return 1000 * sorted(values)[min(len(values) - 1, int(0.99 * len(values)))] if values else None
@@ -253,6 +262,8 @@ def load_round(
         "claim_p99_ms": p99(latencies),
         "claims": len(latencies),
         "steady_p99_ms": p99(steady),
+        "claims_peak": peak,
+        "claims_mean_per_window": mean_per_window,
         "server_p99_ms": p99([t.get("app", 0.0) for t in server]),
         "lockwait_p99_ms": p99([t.get("lockwait", 0.0) for t in server]),
         "commit_p99_ms": p99([t.get("commit", 0.0) for t in server]),
@@ -289,7 +300,7 @@ def history_latency(url: str, store_url: str, n: int, generations: int) -> dict[
 
 def _tuning(args: argparse.Namespace) -> dict[str, float]:
     """WorkerConfig settings of the real workers given on the command line."""
-    names = {"claim_span": "claim_span_s", "result_flush": "result_flush_s"}
+    names = {"claim_span": "claim_span_s", "claim_jitter": "claim_jitter", "result_flush": "result_flush_s"}
     return {field: getattr(args, arg) for arg, field in names.items() if getattr(args, arg) is not None}
 
 
@@ -328,7 +339,7 @@ def bench_store(label: str, store_url: str, args: argparse.Namespace, server_pro
         print(f"\n== {label}: gunicorn {server_procs} process(es) x {args.threads} threads, "
               f"{args.jobs} jobs per round, {args.work_ms:g} ms of work per trial ==")  # fmt: skip
         print(f"{'client':>9} {'results':>8} {'workers':>8} {'trials':>7} {'trials/s':>9} {'claim p50':>10} "
-              f"{'claim p99':>10} {'claims':>7}  once {'server p99':>11} {'lock wait p99':>14} {'commit p99':>11} {'p99 after 2s':>13}")  # fmt: skip
+              f"{'claim p99':>10} {'claims':>7}  once {'server p99':>11} {'lock wait p99':>14} {'commit p99':>11} {'p99 after 2s':>13} {'peak/50ms':>10}")  # fmt: skip
         rounds = [(c, m) for c in args.clients for m in (["batch"] if c == "real" else args.results)]
         for client, mode in rounds:
             for n in args.workers:
@@ -337,7 +348,7 @@ def bench_store(label: str, store_url: str, args: argparse.Namespace, server_pro
                 what = "worker" if client == "real" else f"synth/{args.batch}"
                 print(f"{what:>9} {mode:>8} {r['workers']:>8} {r['trials']:>7} {r['trials_per_s']:>9.0f} "
                       f"{r['claim_p50_ms']:>8.1f}ms {r['claim_p99_ms']:>8.1f}ms {r['claims']:>7}  "
-                      f"{'yes' if r['exactly_once'] else 'NO':>4} {_ms(r['server_p99_ms']):>11} {_ms(r['lockwait_p99_ms']):>14} {_ms(r.get('commit_p99_ms')):>11} {_ms(r['steady_p99_ms']):>13}")  # fmt: skip
+                      f"{'yes' if r['exactly_once'] else 'NO':>4} {_ms(r['server_p99_ms']):>11} {_ms(r['lockwait_p99_ms']):>14} {_ms(r.get('commit_p99_ms')):>11} {_ms(r['steady_p99_ms']):>13} {r['claims_peak']:>4} ({r['claims_mean_per_window']:.1f})")  # fmt: skip
                 sys.stdout.flush()
         if args.history:
             h = history_latency(url, store_url, args.history, args.generations)
@@ -362,6 +373,8 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=128, help="threads per gunicorn process")
     parser.add_argument("--claim-span", type=float, default=None,
                         help="real workers: seconds of work per claim (WorkerConfig.claim_span_s)")
+    parser.add_argument("--claim-jitter", type=float, default=None,
+                        help="real workers: relative spread of each claim's span (WorkerConfig.claim_jitter)")
     parser.add_argument("--result-flush", type=float, default=None,
                         help="real workers: longest wait of a result (WorkerConfig.result_flush_s)")
     parser.add_argument("--client-procs", type=int, default=4, help="processes the fake workers are spread over")

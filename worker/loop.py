@@ -63,6 +63,12 @@ class WorkerConfig:
             (at most `max_batch`), so that one claim is not one request per trial.
         max_batch: the most jobs claimed per request.
         claim_span_s: how much work (in trial time) one claim asks for.
+        claim_jitter: each claim asks for `claim_span_s` times a factor drawn uniformly from
+            [1 - claim_jitter, 1 + claim_jitter]. Workers with equal trial times that start
+            together (a cluster's array job) otherwise claim in step, once per span, all
+            at the same moment; a random span lets their claims drift apart (bench/
+            server_load.py: 64 workers at 50 ms a trial, claim p99 about halved by 0.3).
+            Only fast trials feel it: a claim of a slow trial's `batch` is not resized.
         result_flush_s: the longest a finished result waits to be posted with later ones
             (results are posted in one request per batch; the queue is always posted
             before claiming, and at once after a trial that took longer than this).
@@ -79,6 +85,7 @@ class WorkerConfig:
     batch: int = 2
     max_batch: int = 64
     claim_span_s: float = 1.0
+    claim_jitter: float = 0.3
     result_flush_s: float = 0.5
     wait_s: float = 10.0
     run_id: str | None = None
@@ -87,6 +94,10 @@ class WorkerConfig:
     status_interval_s: float = 60.0
     backoff: Retry = Retry(attempts=1, base_s=1.0, max_s=30.0)
     final_flush_s: float = 30.0
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.claim_jitter < 1.0:
+            raise ValueError(f"claim_jitter must be in [0, 1), not {self.claim_jitter}")
 
 
 @dataclass
@@ -219,7 +230,10 @@ class Worker:
         cfg = self.config
         if not self._trial_s:
             return cfg.batch
-        return max(cfg.batch, min(cfg.max_batch, int(cfg.claim_span_s / self._trial_s)))
+        span = cfg.claim_span_s
+        if cfg.claim_jitter:
+            span *= 1.0 + self._rng.uniform(-cfg.claim_jitter, cfg.claim_jitter)
+        return max(cfg.batch, min(cfg.max_batch, int(span / self._trial_s)))
 
     def _claim(self) -> list[dict[str, Any]]:
         want = self._claim_size()

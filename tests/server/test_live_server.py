@@ -50,6 +50,7 @@ def test_load_bench_smoke(tmp_path):
             result = bench.load_round(url, n_workers=4, jobs=60, batch=4, procs=2, batched=batched)
             assert result["exactly_once"] and result["trials"] == 60 and result["trials_per_s"] > 0
             assert result["steady_p99_ms"] is None or result["steady_p99_ms"] >= 0
+            assert result["claims_peak"] >= 0 and result["claims_mean_per_window"] >= 0
         h = bench.history_latency(url, f"sqlite:///{tmp_path}/m.db", 2000, 20)
         assert h["evaluations"] == 2000 and h["history_median_ms"] > 0
 

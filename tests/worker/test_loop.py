@@ -505,3 +505,24 @@ def test_claims_advertise_the_plugins_this_host_can_run():
     assert srv.advertised is not None
     assert {"controller:cpg", "controller:fourier", "controller:lsm", "objective:distance", "objective:directed"} <= set(srv.advertised)
     assert all(p.split(":")[0] in ("controller", "objective") for p in srv.advertised)
+
+
+def _claim_sizes(jitter: float, n: int = 200) -> set[int]:
+    worker = make_worker(FakeServer(0), sphere, max_batch=1000, claim_span_s=1.0, claim_jitter=jitter)
+    worker._trial_s = 0.01  # timed: a claim asks for about 100 trials
+    return {worker._claim_size() for _ in range(n)}
+
+
+def test_claim_sizes_are_spread_so_equal_workers_do_not_claim_in_step():
+    assert _claim_sizes(0.0) == {100}
+    spread = _claim_sizes(0.3)
+    assert len(spread) > 10 and min(spread) >= 70 and max(spread) <= 130
+    # a slow trial's claim stays at the configured minimum, jitter or not
+    worker = make_worker(FakeServer(0), sphere, batch=2, claim_jitter=0.3)
+    worker._trial_s = 20.0
+    assert {worker._claim_size() for _ in range(50)} == {2}
+
+
+def test_claim_jitter_outside_its_range_is_refused():
+    with pytest.raises(ValueError, match="claim_jitter"):
+        WorkerConfig(claim_jitter=1.0)
