@@ -121,11 +121,82 @@ class Run:
         return [float(t["wall_time_s"]) for ts in self.trials for t in ts if t.get("wall_time_s") is not None]
 
 
+SEPARATE_SUFFIX = "-separate"  # the name of an unfinished run of its own of the headline-prefix cell
+
+
+def _index(row: dict[str, Any]) -> int:
+    return int(row["index"])
+
+
+def split_prefix_runs(rows: list[dict[str, Any]], metas: list[dict[str, Any]]
+                      ) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """The rows and run records with every ``run`` value naming one run (one server run).
+
+    The grid's `ga-report` CPG seed-0 cell is the first evaluations of the headline run
+    (grid.prefix_cell): its rows are the headline's first `budget` rows under the cell's
+    name, marked ``derived_from``. An unfinished run the cell made of its own (a grid
+    started without the headline run) keeps its rows under ``<cell>-separate`` (kind
+    ``separate``): listed, never counted. A cell that ran to its end on its own is left
+    as it is. Idempotent, so export (from the server) and load (committed files) both
+    apply it."""
+    from modgait.experiment.grid import HEADLINE_GENERATIONS, GridConfig, prefix_cell
+
+    by_run: dict[str, list[dict[str, Any]]] = {}
+    for row in rows:
+        by_run.setdefault(row["run"], []).append(row)
+    meta_by = {m["run"]: m for m in metas}
+    for name, mine in list(by_run.items()):
+        first = mine[0]
+        if first.get("kind") != "headline" or first.get("tag") != f"{HEADLINE_GENERATIONS}gen":
+            continue
+        cell = prefix_cell(GridConfig(duration_s=float(first["problem"]["sim"]["duration_s"]),
+                                      trials=int(first["trials_per_evaluation"]), robot=first.get("robot", "")))
+        if cell is None:
+            continue
+        own = by_run.get(cell.name)
+        if own is not None and (own[0].get("derived_from") or (meta_by.get(cell.name) or {}).get("status")
+                                == "finished"):
+            continue  # already split, or the cell ran to its end on its own: that run counts
+        prefix = sorted(mine, key=_index)[:cell.budget]
+        if len(prefix) < cell.budget or any(r["trials"] and any(t.get("fitness") is None for t in r["trials"])
+                                            for r in prefix):
+            continue  # the headline has not got that far yet
+        if own is not None:
+            separate = cell.name + SEPARATE_SUFFIX
+            own = sorted(own, key=_index)
+            repeats = len(own) <= len(prefix) and all(
+                a["params"] == b["params"] and (a["fitness"] is None or a["fitness"] == b["fitness"])
+                for a, b in zip(own, prefix, strict=False))
+            by_run[separate] = [dict(r, run=separate, kind="separate") for r in own]
+            own_meta = meta_by.pop(cell.name, {"run": cell.name})
+            meta_by[separate] = dict(own_meta, run=separate, kind="separate", superseded_by=name,
+                                     repeats_prefix=repeats, cell=cell.name)
+        by_run[cell.name] = [dict(r, run=cell.name, kind="grid", budget=cell.budget, tag="", derived_from=name)
+                             for r in prefix]
+        workers = sorted({t["worker_id"] for r in prefix for t in r["trials"] if t.get("worker_id")})
+        meta_by[cell.name] = dict(meta_by.get(name, {}), run=cell.name, kind="grid", status="finished",
+                                  evaluations=cell.budget, workers=workers, derived_from=name)
+    out_rows = [r for name in by_run for r in by_run[name]]
+    return out_rows, list(meta_by.values())
+
+
+def normalise_files(directory: Path) -> None:
+    """Rewrite `directory`'s evaluations and runs.json through `split_prefix_runs` (for
+    files exported before it existed; export applies it itself)."""
+    rows = list(read_jsonl_gz(directory / EVALUATIONS))
+    meta = read_meta(directory)
+    rows, metas = split_prefix_runs(rows, meta.get("runs", []))
+    write_jsonl_gz(directory / EVALUATIONS, rows)
+    meta["runs"] = metas
+    (directory / RUNS).write_text(json.dumps(meta, indent=1, sort_keys=True) + "\n")
+
+
 def load(directory: Path) -> list[Run]:
     """Every run in the committed files of `directory`, in the order first seen."""
     runs: dict[str, Run] = {}
     path = directory / EVALUATIONS
     rows = list(read_jsonl_gz(path)) if path.exists() else []
+    rows, metas = split_prefix_runs(rows, read_meta(directory).get("runs", []))
     rows.sort(key=lambda r: (r["run"], int(r["index"])))
     for row in rows:
         run = runs.get(row["run"])
@@ -141,45 +212,16 @@ def load(directory: Path) -> list[Run]:
         run.trials.append(row["trials"])
         run.statuses.append(str(row["status"]))
         run.generations.append(int(row["generation"]))
-    meta_path = directory / RUNS
-    if meta_path.exists():
-        for meta in json.loads(meta_path.read_text()).get("runs", []):
-            if meta["run"] in runs:
-                runs[meta["run"]].meta = meta
-    from modgait.experiment.grid import HEADLINE_GENERATIONS, GridConfig, prefix_cell
+    for meta in metas:
+        if meta["run"] in runs:
+            runs[meta["run"]].meta = meta
     from modgait.experiment.validate import read_held_out
 
-    for run in [r for r in runs.values() if r.kind == "headline"]:
-        duration = float(run.problem["sim"]["duration_s"])
-        cell = prefix_cell(GridConfig(duration_s=duration, trials=run.trials_per_evaluation, robot=run.robot))
-        if cell is None or run.tag != f"{HEADLINE_GENERATIONS}gen":
-            continue
-        own = runs.get(cell.name)
-        if own is not None and own.finished:
-            continue  # the cell also ran on its own to the end: that run counts
-        derived = prefix_run(run, cell.name, cell.budget)
-        if derived is None:
-            continue
-        if own is not None:
-            # an unfinished run of the cell's own (e.g. a grid started without the headline
-            # run): kept and listed, never counted; the headline's prefix stands for the cell
-            own.name, own.kind = f"{cell.name} (separate)", "separate"
-            own.meta = dict(own.meta, superseded_by=run.name, repeats_prefix=_repeats(own, run))
-            runs[own.name] = own
-        runs[cell.name] = derived
     for name, record in read_held_out(directory / HELD_OUT).items():
         run = runs.get(name)
         if run is not None and run.best_params == record["params"]:
             run.held_out = record
     return list(runs.values())
-
-
-def _repeats(run: Run, source: Run) -> bool:
-    """Whether `run`'s evaluations are `source`'s first ones: the same vectors, and the same
-    fitness wherever `run` has one (a stopped run leaves its last evaluations without)."""
-    return len(run.params) <= len(source.params) and all(
-        p == q and (f is None or f == g)
-        for p, q, f, g in zip(run.params, source.params, run.fitness, source.fitness, strict=False))
 
 
 def prefix_run(source: Run, name: str, budget: int, kind: str = "grid") -> Run | None:

@@ -65,6 +65,9 @@ def export(client: ApiClient, groups: Sequence[tuple[str, Sequence[Cell]]], out_
                           "evaluations": len(mine), "workers": workers, "computed_on": server_note})
             if run["status"] == "finished":
                 finished.append(cell.name)
+    # one run per `run` value: the headline-prefix cell's rows are the headline's first ones,
+    # an unfinished run of that cell's own keeps its rows under a name of its own
+    lines, metas = dataset.split_prefix_runs(lines, metas)
     out_dir.mkdir(parents=True, exist_ok=True)
     n = dataset.write_jsonl_gz(out_dir / dataset.EVALUATIONS, lines)
     from modgait.experiment.machine import machine_info

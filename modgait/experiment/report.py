@@ -9,6 +9,7 @@ import json
 import logging
 import math
 import os
+from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -17,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from modgait.experiment.aggregate import CellStats, RunHistory, busy_seconds, cell_stats
-from modgait.experiment.dataset import Run
+from modgait.experiment.dataset import SEPARATE_SUFFIX, Run
 from modgait.experiment.grid import (
     BUDGETS,
     HEADLINE_GENERATIONS,
@@ -208,7 +209,9 @@ def setup(data: ReportData) -> list[str]:
            "- the `ga-report` CPG cell's seed-0 run is the first 720 evaluations of the headline run: same "
            "problem, options and seed, and neither the GA's asks nor the trial seeds (derived from run seed, "
            "evaluation index and trial) depend on the budget; 720 = 48 + 28 × 24 ends on a generation boundary, so "
-           "a separate run would repeat them exactly (a test checks this through the server)",
+           "a separate run would repeat them exactly (a test checks this through the server); in "
+           "`experiments/evaluations.jsonl.gz` they are written out under the cell's name (key `derived_from` names "
+           "the headline run), so every `run` value there is one run",
            "- **within one controller every method runs on exactly the same problem** (the library defaults "
            "picked by the [tuning pass](#tuning-pass)); the problem of each controller, as stored with its runs:", ""]
     for controller in c.controllers:
@@ -492,6 +495,14 @@ def deviations() -> list[str]:
             "(*Learning walking skills for modular robots*, chapters 3-5).", "", *rows, ""]
 
 
+def _evaluations(run: Run) -> str:
+    """The run's evaluations in the data: their number, and how many were done when some were not."""
+    if run.done == len(run.fitness):
+        return str(run.done)
+    others = Counter(s for s, f in zip(run.statuses, run.fitness, strict=True) if f is None)
+    return f"{len(run.fitness)}: {run.done} done, " + ", ".join(f"{n} {s}" for s, n in sorted(others.items()))
+
+
 def runs_list(data: ReportData) -> list[str]:
     used = {c.name for c in cells(data.config)} | {c.name for c in tuning_cells(data.tuning_config)}
     rows = ["| run | kind | status | evaluations | best (m) | held-out (m) | used in |", "|---|---|---|---|---|---|---|"]
@@ -508,13 +519,15 @@ def runs_list(data: ReportData) -> list[str]:
             where = "left out of tables until finished (counted in the status)"
         if r.kind == "separate":
             same = "are identical to" if r.meta.get("repeats_prefix") else "**differ from**"
-            where = (f"**left out**: an unfinished run of that cell of its own ({r.done} evaluations, from a grid "
-                     f"run started without the headline run); its vectors and fitnesses {same} the first ones of "
-                     f"`{r.meta.get('superseded_by')}`, whose first evaluations stand for the cell")
+            cell = r.meta.get("cell") or r.name.removesuffix(SEPARATE_SUFFIX)
+            where = (f"**left out**: the cell `{cell}`'s own unfinished run ({_evaluations(r)}; from a grid run "
+                     f"started without the headline run), kept under a name of its own; its vectors and fitnesses "
+                     f"{same} the first ones of `{r.meta.get('superseded_by')}`, whose first evaluations stand "
+                     "for the cell under the cell's name")
         if r.meta.get("derived_from"):
             where += (f"; = the first {r.budget} evaluations of `{r.meta['derived_from']}` (same problem, options "
                       "and seed; not run twice, see Setup)")
-        rows.append(f"| `{r.name}` | {r.kind} | {r.status} | {r.done} | {_fmt(r.best)} "
+        rows.append(f"| `{r.name}` | {r.kind} | {r.status} | {_evaluations(r)} | {_fmt(r.best)} "
                     f"| {_fmt(r.held_out_mean)} | {where} |")
     return ["## Every run in the data", "", "Every run in `experiments/evaluations.jsonl.gz`, and where it is used. "
             "The grids of earlier sessions (10 s trials, a separate report-era CPG range for the report's GA, "

@@ -237,12 +237,70 @@ def test_an_unfinished_separate_run_of_the_prefix_cell_is_listed_not_counted(tmp
         {"run": cell.name, "kind": "grid", "status": "cancelled"}]}))
     runs = {r.name: r for r in dataset.load(tmp_path)}
     assert runs[cell.name].finished and runs[cell.name].meta["derived_from"] == head.name
-    separate = runs[f"{cell.name} (separate)"]
+    separate = runs[cell.name + dataset.SEPARATE_SUFFIX]
     assert (separate.kind, separate.done, separate.meta["repeats_prefix"]) == ("separate", 72, True)
     md = write_report(tmp_path, tmp_path / "r.md", config, TUNING, plots=False).read_text()
     assert "| cpg | ga-report | 720 | 1 (0) | 1 | — |" in md  # the prefix counts, the separate run does not
-    assert "**left out**: an unfinished run of that cell of its own (72 evaluations" in md
+    assert f"**left out**: the cell `{cell.name}`'s own unfinished run (80: 72 done, 8 cancelled;" in md
     assert "its vectors and fitnesses are identical to the first ones of" in md
     rows[-20]["params"] = [9.0] * len(rows[-20]["params"])  # one vector that is not the headline's
     dataset.write_jsonl_gz(tmp_path / dataset.EVALUATIONS, rows)
-    assert not {r.name: r for r in dataset.load(tmp_path)}[f"{cell.name} (separate)"].meta["repeats_prefix"]
+    assert not {r.name: r for r in dataset.load(tmp_path)}[cell.name + dataset.SEPARATE_SUFFIX].meta["repeats_prefix"]
+
+
+def test_normalised_files_hold_one_run_per_name_and_load_the_same(tmp_path):
+    from modgait.experiment.grid import headline_cell, prefix_cell
+
+    config = GridConfig(controllers=("cpg",), methods=("ga-report",), seeds=(0,), duration_s=20.0)
+    head, cell = headline_cell(config), prefix_cell(config)
+    fitness = [float(k % 700) for k in range(head.budget)]
+    separate = lines(cell, fitness[:30])
+    for row in separate[20:]:
+        row.update(fitness=None, trials=[], status="cancelled")
+    rows = lines(head, fitness, "headline") + separate
+    dataset.write_jsonl_gz(tmp_path / dataset.EVALUATIONS, rows)
+    (tmp_path / dataset.RUNS).write_text(json.dumps({"runs": [
+        {"run": head.name, "kind": "headline", "status": "finished", "evaluations": head.budget},
+        {"run": cell.name, "kind": "grid", "status": "cancelled", "evaluations": 30}]}))
+    before = {r.name: (r.kind, r.status, r.fitness, r.params) for r in dataset.load(tmp_path)}
+    dataset.normalise_files(tmp_path)
+    dataset.normalise_files(tmp_path)  # idempotent
+    raw = list(dataset.read_jsonl_gz(tmp_path / dataset.EVALUATIONS))
+    assert_one_run_per_name(raw)
+    mine = [r for r in raw if r["run"] == cell.name]
+    assert len(mine) == cell.budget and {r["derived_from"] for r in mine} == {head.name}
+    assert len([r for r in raw if r["run"] == cell.name + dataset.SEPARATE_SUFFIX]) == 30
+    metas = {m["run"]: m for m in json.loads((tmp_path / dataset.RUNS).read_text())["runs"]}
+    assert metas[cell.name]["status"] == "finished"
+    assert metas[cell.name + dataset.SEPARATE_SUFFIX]["status"] == "cancelled"
+    assert {r.name: (r.kind, r.status, r.fitness, r.params) for r in dataset.load(tmp_path)} == before
+
+
+def assert_one_run_per_name(rows):
+    """Every `run` value: one contiguous index sequence 0..n-1 and one (controller, method, seed)."""
+    by: dict[str, list] = {}
+    for row in rows:
+        by.setdefault(row["run"], []).append(row)
+    for name, mine in by.items():
+        assert sorted(int(r["index"]) for r in mine) == list(range(len(mine))), name
+        assert len({(r["controller"], r["method"], r["seed"], r["budget"], r.get("run_id")) for r in mine}) == 1, name
+
+
+def test_the_committed_data_holds_one_run_per_name():
+    from pathlib import Path
+
+    directory = Path(__file__).resolve().parents[3] / "experiments"
+    if not (directory / dataset.EVALUATIONS).exists():
+        pytest.skip("no committed experiment data")
+    raw = list(dataset.read_jsonl_gz(directory / dataset.EVALUATIONS))
+    assert_one_run_per_name(raw)
+    # the runs the report reads are the rows as committed, name for name (no renaming at load),
+    # so recomputing a cell by `run` gives the report's numbers
+    from collections import Counter
+
+    runs = dataset.load(directory)
+    assert {r.name: len(r.fitness) for r in runs} == Counter(row["run"] for row in raw)
+    from modgait.experiment.validate import read_held_out
+
+    held = read_held_out(directory / dataset.HELD_OUT)
+    assert {r.name for r in runs if r.held_out} == set(held)  # every record is its run's best vector
