@@ -29,7 +29,7 @@ from modgait.experiment.grid import (
     tuning_cells,
 )
 from modgait.experiment.quotes import DEVIATIONS, REPORT_CLAIMS
-from modgait.experiment.stats import ALPHA, compare, holm_family
+from modgait.experiment.stats import ALPHA, Comparison, compare, holm_family
 
 log = logging.getLogger(__name__)
 REPORT_COMMAND = "modgait experiment report --from experiments/"
@@ -254,7 +254,10 @@ def main_table(data: ReportData, stats: Sequence[CellStats]) -> list[str]:
             "its runs of that value. *Held-out* = that best vector evaluated again 3 times on trial seeds no run "
             "used, each the min of 3 trials; per run the mean, then mean ± std over the cell's runs (the final "
             "best is the luckiest of hundreds of noisy evaluations and biased upwards; the held-out score is not). "
-            "*Speed* = held-out mean / trial length / body length. Only finished runs count; the "
+            "*Speed* = held-out mean / trial length / body length. *Evals to 90 %* = evaluations until the run's best "
+            "so far reached 90 % of its own final best: a run that stagnates early on a low best also gets a small "
+            "count, so the column measures stagnation as much as convergence (see the caveat under its test). "
+            "Only finished runs count; the "
             "[status](#status-of-the-grid) says which are missing.", "", *rows, ""]
 
 
@@ -273,10 +276,20 @@ class _Test:
     la: str
     lb: str
     measure: str | None = None  # what the values are, when not the held-out or final best
+    note: str = ""  # said right after the verdict
+
+
+CI_NOTE = ("*The bootstrap intervals in this list are unadjusted percentile intervals and too narrow at n = 5 a "
+           "side; the verdict is the Holm-adjusted Mann-Whitney test's, not the interval's.*")
 
 
 def _verdict_lines(tests: Sequence[_Test]) -> list[str]:
-    """One line per test of a family; the verdicts rest on the family's Holm-adjusted p."""
+    return _family(tests)[0]
+
+
+def _family(tests: Sequence[_Test]) -> tuple[list[str], list[Comparison | None]]:
+    """One line per planned test of a family (and the family's comparisons); the verdicts
+    rest on the family's Holm-adjusted p, over every planned test of the list."""
     helds, cmps = [], []
     for t in tests:
         if t.a is None or t.b is None:
@@ -287,14 +300,17 @@ def _verdict_lines(tests: Sequence[_Test]) -> list[str]:
         helds.append(held)
         cmps.append(compare(_values(t.a, held), _values(t.b, held)))
     out = []
-    for t, held, cmp in zip(tests, helds, holm_family(cmps), strict=True):
+    family = holm_family(cmps)
+    for t, held, cmp in zip(tests, helds, family, strict=True):
         if cmp is None:
             out.append(f"- {t.claim}: **not tested yet** ({t.la if t.a is None else t.lb} has no finished run).")
             continue
         what = t.measure or ("held-out" if held else "final best")
         out.append(f"- {t.claim}: {t.la} {cmp.mean_a:.2f} m vs {t.lb} {cmp.mean_b:.2f} m ({what}) — "
-                   f"**{cmp.verdict(t.la, t.lb)}** ({cmp.figures()}).")
-    return out
+                   f"**{cmp.verdict(t.la, t.lb)}** ({cmp.figures()}).{' ' + t.note if t.note else ''}")
+    if any(c is not None and c.ci_low is not None for c in family):
+        out += ["", CI_NOTE]
+    return out, family
 
 
 def _convergence_lines(data: ReportData, stats: Sequence[CellStats]) -> list[str]:
@@ -315,15 +331,49 @@ def _convergence_lines(data: ReportData, stats: Sequence[CellStats]) -> list[str
             verdict = "nm-report needs fewer" if cmp.mean_a < cmp.mean_b else "nm-report needs more"
         out.append(f"- {controller}: nm-report {cmp.mean_a:.0f} vs ga-report {cmp.mean_b:.0f} evaluations — "
                    f"**{verdict}** ({cmp.figures('evaluations')}).")
+    early = []
+    for controller, (nm, _) in zip(ctrls, pairs, strict=True):
+        run = next((r for r in grid_runs(data) if r.controller == controller), None)
+        if nm is None or run is None:
+            continue
+        simplex = _dimension(run) + 1
+        hits = [(seed, v) for seed, v in zip(nm.seeds, nm.evals_to_fraction(0.9), strict=True)
+                if v is not None and v <= 2 * simplex]
+        if hits:
+            early.append(f"{controller}/nm-report " + ", ".join(f"seed {s} at {v}" for s, v in hits)
+                         + f" (its initial simplex alone is {simplex} evaluations)")
+    out += ["", "*Caveat: a run that stagnates early also reaches 90 % of its own (low) final best early, so this "
+            "count measures stagnation as much as convergence; a smaller count is not by itself faster learning."
+            + (f" Runs that reach it within twice their initial simplex: {'; '.join(early)}." if early else "")
+            + "*"]
+    if any(c is not None and c.ci_low is not None for c in cmps):
+        out += ["", CI_NOTE]
     return out
 
 
-def _controller_lines(data: ReportData, stats: Sequence[CellStats], method: str) -> list[str]:
+def _dimension(run: Run) -> int:
+    from sim.problem import parse_problem
+
+    return int(parse_problem(run.problem).dimension)
+
+
+def _ga_generations(data: ReportData, controller: str) -> int | None:
+    """Generations of the report's GA (4n first, then 2n children each) in the controller's budget."""
+    run = next((r for r in grid_runs(data) if r.controller == controller), None)
+    if run is None:
+        return None
+    n = _dimension(run)
+    budget = data.config.budget(controller)
+    return 1 + (budget - 4 * n) // (2 * n) if budget >= 4 * n else 0
+
+
+def _controller_family(data: ReportData, stats: Sequence[CellStats], method: str
+                       ) -> tuple[list[str], list[Comparison | None]]:
     """The CPG against every other controller under one method, as run (held-out where every
     run has one)."""
     cpg = _cell(stats, "cpg", method)
-    return _verdict_lines([_Test(f"cpg vs {c}", cpg, _cell(stats, c, method), f"cpg/{method}", f"{c}/{method}")
-                           for c in data.config.controllers if c != "cpg"])
+    return _family([_Test(f"cpg vs {c}", cpg, _cell(stats, c, method), f"cpg/{method}", f"{c}/{method}")
+                    for c in data.config.controllers if c != "cpg"])
 
 
 def at_budget(s: CellStats | None, budget: int) -> CellStats | None:
@@ -345,8 +395,8 @@ def _equal_budget_lines(data: ReportData, stats: Sequence[CellStats], method: st
         return []
     cpg = at_budget(_cell(stats, "cpg", method), common)
     measure = f"best within {common} evaluations"
-    return ["", f"The controllers' budgets differ ({', '.join(f'{c} {b}' for c, b in budgets.items())}); the "
-            f"same pairs at equal budget, each run's best fitness within its first {common} evaluations (not "
+    return ["", f"*Secondary (equal budget).* The controllers' budgets differ "
+            f"({', '.join(f'{c} {b}' for c, b in budgets.items())}); the same pairs at equal budget, each run's best fitness within its first {common} evaluations (not "
             "held-out: no held-out score exists for those vectors, so these values are biased upwards as the final "
             "best is, on both sides alike; one family):", "",
             *_verdict_lines([_Test(f"cpg vs {c} at {common}", cpg, at_budget(_cell(stats, c, method), common),
@@ -365,7 +415,7 @@ def _best_cell_lines(data: ReportData, stats: Sequence[CellStats]) -> list[str]:
             best_per[controller] = max(mine, key=lambda s: (s.held_out_mean if s.held_out_mean is not None
                                                             else s.final_mean) or 0.0)
     cpg = best_per.get("cpg")
-    return ["", "Exploratory, not a test of the claim: each controller's best complete cell (every planned seed "
+    return ["", "*Secondary, exploratory, not a test of the claim:* each controller's best complete cell (every planned seed "
             "finished) by held-out mean. The same held-out scores choose the cells and then test them, so these "
             "p-values are optimistic (one family):", "",
             *_verdict_lines([_Test(f"cpg vs {c}", cpg, best_per.get(c), f"cpg/{cpg.method}" if cpg else "cpg",
@@ -375,36 +425,78 @@ def _best_cell_lines(data: ReportData, stats: Sequence[CellStats]) -> list[str]:
 
 def verdicts(data: ReportData, stats: Sequence[CellStats]) -> list[str]:
     out = ["## The report's claims, tested", "",
-           "Each verdict: a two-sided Mann-Whitney U test (scipy.stats.mannwhitneyu) of one value per run, with "
-           "the 95 % percentile-bootstrap interval of the difference of means (10,000 resamples, seed 0). Each "
-           "list below is one family of tests: its p-values are adjusted by Holm's step-down method over the "
-           f"tests of the list that ran, and a verdict says \"ahead\" only when the adjusted p is below {ALPHA} "
-           "(a lone test is not adjusted). Scores are held-out where every run of both cells has one, else the "
-           "final best (said each time). With 5 runs a side the smallest possible two-sided p is 0.008, so a "
-           "family of up to 6 tests can still separate cells; with 2 runs a side the smallest p is 0.33 — a cell "
-           "with fewer than 5 seeds can rarely be separated.", ""]
+           "Each verdict: a two-sided Mann-Whitney U test (scipy.stats.mannwhitneyu, method \"auto\": the exact "
+           "null distribution when the two samples share no value, else the normal approximation with tie "
+           "correction, marked \"asymptotic: tied values\" where it happens) of one value per run. Each list below "
+           "is one family of tests: its p-values are adjusted by Holm's step-down method over the m planned tests "
+           "of the list (m = planned: every test the grid plans for that list, run or not; a planned test whose "
+           "data is still missing counts as p = 1, which is conservative), and a verdict says \"ahead\" only when "
+           f"the adjusted p is below {ALPHA} (a family of one is not adjusted). Next to each test, the 95 % "
+           "percentile-bootstrap interval of the difference of means (10,000 resamples, seed 0) is printed for "
+           "scale only: it is not adjusted for the family and it is too narrow at n = 5 a side (the percentile "
+           "bootstrap under-covers with so few values), so an interval that excludes 0 next to a \"not separated\" "
+           "verdict is no contradiction: the verdict is the Holm-adjusted Mann-Whitney test's. Scores are held-out "
+           "where every run of both cells has one, else the final best (said each time). With 5 runs a side the "
+           "smallest possible two-sided p is 0.008, so a family of up to 6 tests can still separate cells; with 2 "
+           "runs a side the smallest p is 0.33 — a cell with fewer than 5 seeds can rarely be separated.", ""]
     ctrls = data.config.controllers
-    out.append(f"**GA ends higher than the simplex** ({REPORT_CLAIMS['ga_vs_nm']}):")
+    out.append(f"**Claim: the GA ends higher than the simplex** ({REPORT_CLAIMS['ga_vs_nm']}):")
     out.append("")
-    out += _verdict_lines([_Test(c, _cell(stats, c, "ga-report"), _cell(stats, c, "nm-report"), "ga-report",
-                                 "nm-report") for c in ctrls])
-    out += ["", f"**The simplex converges in fewer evaluations** ({REPORT_CLAIMS['nm_faster']}); evaluations until "
-            "the best so far reached 90 % of the run's own final best:", ""]
+    tests = []
+    for c in ctrls:
+        gens = _ga_generations(data, c)
+        note = ""
+        report_ga = {"fourier": "the report's GA took \"about 100 generations\" on Fourier (ch. 5.3.1)",
+                     "lsm": "the report's LSM figure for the GA is \"6.0 after 30 generation\" (ch. 5.3.3)"}
+        if c in report_ga and gens is not None:
+            note = (f"At equal cost ({data.config.budget(c)} evaluations = {gens} generations of the GA), not at "
+                    f"the GA's convergence: {report_ga[c]}.")
+        tests.append(_Test(c, _cell(stats, c, "ga-report"), _cell(stats, c, "nm-report"), "ga-report", "nm-report",
+                           note=note))
+    out += _verdict_lines(tests)
+    out += ["", f"**Claim: the simplex converges in fewer evaluations** ({REPORT_CLAIMS['nm_faster']}); evaluations "
+            "until the best so far reached 90 % of the run's own final best:", ""]
     out += _convergence_lines(data, stats)
-    out += ["", f"**The CPG learns best; Fourier and the LSM stay below it** ({REPORT_CLAIMS['cpg_best']}).", "",
-            "Tested on the report's own method, `ga-report`, on every controller: the pairs are fixed in advance, "
-            "so no cell is picked by the scores the test then uses (one family):", ""]
-    out += _controller_lines(data, stats, "ga-report")
+    out += ["", f"**Claim: the CPG learns best; Fourier and the LSM stay below it** ({REPORT_CLAIMS['cpg_best']}).",
+            "", "**Primary test of this claim**, declared before the secondary ones below: the report's own method, "
+            "`ga-report`, on every controller at the report's budgets, on held-out scores; the pairs are fixed in "
+            "advance, so no cell is picked by the scores the test then uses (one family):", ""]
+    lines, primary = _controller_family(data, stats, "ga-report")
+    out += lines
+    out += ["", _claim_summary(data, primary)]
     out += _equal_budget_lines(data, stats, "ga-report")
     out += _best_cell_lines(data, stats)
     out += ["", "**Past the report: our variants against the report's GA** (same controller, problem and budget; "
-            "one family per controller):", ""]
+            "one family per controller, over every variant the grid plans):", ""]
     for controller in ctrls:
         ref = _cell(stats, controller, "ga-report")
         family = [_Test(f"{controller}, {m}", _cell(stats, controller, m), ref, m, "ga-report")
                   for m in data.config.methods if METHODS[m].origin == "ours"]
-        out += _verdict_lines([t for t in family if t.a is not None or t.b is not None])
-    return out + ["", *speed_target(data, stats), ""]
+        out += _verdict_lines(family)
+        out.append("")
+    return out + [*speed_target(data, stats), ""]
+
+
+def _claim_summary(data: ReportData, primary: Sequence[Comparison | None]) -> str:
+    others = [c for c in data.config.controllers if c != "cpg"]
+    parts, ahead = [], 0
+    for controller, cmp in zip(others, primary, strict=True):
+        if cmp is None or cmp.p is None:
+            parts.append(f"vs {controller}: not tested yet")
+            continue
+        v = "cpg ahead" if cmp.significant and cmp.mean_a > cmp.mean_b else (
+            f"{controller} ahead" if cmp.significant else "not separated")
+        ahead += v == "cpg ahead"
+        p = cmp.p_verdict
+        parts.append(f"vs {controller}: {v} (p = {p:.3g}{', Holm' if cmp.family > 1 else ''})")
+    if ahead == len(others):
+        word = "supported"
+    elif all(c is not None and c.p is not None for c in primary):
+        word = "not shown"
+    else:
+        word = "not settled yet"
+    return (f"**The claim by its primary test: {word}** ({'; '.join(parts)}). The two families that follow are "
+            "**secondary**: they are reported for what they show and do not change this verdict.")
 
 
 def speed_target(data: ReportData, stats: Sequence[CellStats]) -> list[str]:

@@ -29,6 +29,7 @@ class Comparison:
     ci_high: float | None
     p_holm: float | None = None  # Holm-adjusted p within its family (see `holm_family`)
     family: int = 1  # tests in that family
+    ties: bool = False  # tied values across the two samples: scipy's p is then the asymptotic one
 
     @property
     def p_verdict(self) -> float | None:
@@ -52,8 +53,11 @@ class Comparison:
         if self.p is None:
             return f"n = {self.n_a} vs {self.n_b}"
         ci = "" if self.ci_low is None else f"; 95 % bootstrap CI of the difference of means [{self.ci_low:+.2f}, {self.ci_high:+.2f}] {unit}"
-        holm = "" if self.family == 1 else f", Holm-adjusted over the {self.family} tests of this list p = {self.p_holm:.3g}"
-        return f"Mann-Whitney U = {self.u:g}, two-sided p = {self.p:.3g}{holm}, n = {self.n_a} vs {self.n_b}{ci}"
+        holm = "" if self.family == 1 else (f", Holm-adjusted over the m = {self.family} planned tests of this list "
+                                            f"p = {self.p_holm:.3g}")
+        kind = " (asymptotic: tied values)" if self.ties else ""
+        return (f"Mann-Whitney U = {self.u:g}, two-sided p = {self.p:.3g}{kind}{holm}, n = {self.n_a} vs {self.n_b}"
+                f"{ci}")
 
 
 def compare(a: Sequence[float], b: Sequence[float]) -> Comparison:
@@ -66,7 +70,9 @@ def compare(a: Sequence[float], b: Sequence[float]) -> Comparison:
         return Comparison(len(xa), len(xb), mean_a, mean_b, None, None, None, None)
     res = mannwhitneyu(xa, xb, alternative="two-sided", method="auto")
     low, high = bootstrap_ci(xa, xb)
-    return Comparison(len(xa), len(xb), mean_a, mean_b, float(res.statistic), float(res.pvalue), low, high)
+    ties = np.unique(np.concatenate([xa, xb])).size < xa.size + xb.size
+    return Comparison(len(xa), len(xb), mean_a, mean_b, float(res.statistic), float(res.pvalue), low, high,
+                      ties=bool(ties))
 
 
 def bootstrap_ci(a: np.ndarray, b: np.ndarray, level: float = 0.95) -> tuple[float, float]:
@@ -92,11 +98,14 @@ def holm(pvalues: Sequence[float]) -> list[float]:
 
 
 def holm_family(comparisons: Sequence[Comparison | None]) -> list[Comparison | None]:
-    """The family's comparisons with their Holm-adjusted p-values; the family is the
-    comparisons that were tested (p not None), the others are returned unchanged."""
-    tested = [i for i, c in enumerate(comparisons) if c is not None and c.p is not None]
-    adjusted = holm([comparisons[i].p for i in tested])  # type: ignore[union-attr,misc]
+    """The family's comparisons with their Holm-adjusted p-values. The family is every
+    PLANNED test of the list, run or not: a test still without data (None, or p None)
+    counts as p = 1, which can only raise the others' adjusted p (conservative), so a
+    verdict cannot turn "ahead" only because fewer of its family's tests have run yet.
+    The untested entries are returned unchanged."""
+    adjusted = holm([1.0 if c is None or c.p is None else c.p for c in comparisons])
     out = list(comparisons)
-    for i, p in zip(tested, adjusted, strict=True):
-        out[i] = replace(comparisons[i], p_holm=p, family=len(tested))  # type: ignore[arg-type]
+    for i, c in enumerate(comparisons):
+        if c is not None and c.p is not None:
+            out[i] = replace(c, p_holm=adjusted[i], family=len(comparisons))
     return out

@@ -107,18 +107,24 @@ def test_verdicts_print_the_test_next_to_them(data_dir, tmp_path):
     # our two variants on the CPG are one family: cma-es (every seed ahead) stays ahead after Holm's
     # correction over the 2 tests; random has ga-report's values
     assert ("- cpg, cma-es: cma-es 3.60 m vs ga-report 2.10 m (held-out) — **cma-es ahead of ga-report** "
-            "(Mann-Whitney U = 25, two-sided p = 0.00794, Holm-adjusted over the 2 tests of this list "
+            "(Mann-Whitney U = 25, two-sided p = 0.00794, Holm-adjusted over the m = 2 planned tests of this list "
             "p = 0.0159, n = 5 vs 5; 95 % bootstrap CI") in md
     assert "- cpg, random: random 2.10 m vs ga-report 2.10 m (held-out) — **random and ga-report are not separated**" in md
     # every seed of nm-report equals ga-report's: not separated, with the p-value
     assert "- cpg: ga-report 2.10 m vs nm-report 2.10 m (held-out) — **ga-report and nm-report are not separated**" in md
     assert "- fourier: **not tested yet** (nm-report has no finished run)." in md
+    # Holm over the planned family: fourier's missing test counts as p = 1, so cpg's lone test is adjusted
+    ga_nm = next(x for x in md.splitlines() if x.startswith("- cpg: ga-report 2.10 m vs nm-report"))
+    assert "Holm-adjusted over the m = 2 planned tests of this list" in ga_nm
+    assert "over the m planned tests" in md and "counts as p = 1" in md
     assert "one-standard" not in md and "clearly ahead" not in md
+    # every family says its bootstrap intervals are not its verdict
+    assert md.count("unadjusted percentile intervals and too narrow at n = 5") >= 5
 
 
 def test_the_cpg_claim_is_tested_on_pairs_fixed_in_advance(data_dir, tmp_path):
     md = write_report(data_dir, tmp_path / "r.md", CONFIG, TUNING, plots=False).read_text()
-    claim = md[md.index("**The CPG learns best"):md.index("**Past the report")]
+    claim = md[md.index("**Claim: the CPG learns best"):md.index("**Past the report")]
     # the report's own method on both controllers, although cma-es is the CPG's best cell
     tested, equal_budget, exploratory = claim.split("\n\n- ")[1:4]
     assert tested.startswith("cpg vs fourier: cpg/ga-report 2.10 m vs fourier/ga-report 2.10 m (held-out)")
@@ -128,6 +134,9 @@ def test_the_cpg_claim_is_tested_on_pairs_fixed_in_advance(data_dir, tmp_path):
                                    "(best within 600 evaluations)")
     assert exploratory.startswith("cpg vs fourier: cpg/cma-es 3.60 m vs fourier/cma-es 3.60 m (held-out)")
     assert "p-values are optimistic" in claim
+    # one primary test, declared; the others labelled secondary and not changing its verdict
+    assert "**Primary test of this claim**" in claim and claim.count("*Secondary") == 2
+    assert "**The claim by its primary test: not shown** (vs fourier: not separated (p = 1))" in claim
 
 
 def test_a_cell_cut_to_a_budget_keeps_each_runs_best_so_far_then():

@@ -37,9 +37,13 @@ def test_a_family_of_tests_can_undo_a_lone_tests_verdict():
     near = compare([4.5, 7.0, 8.0, 9.0, 10.0], [1.0, 2.0, 3.0, 4.0, 5.0])
     assert near.p == pytest.approx(4 / 252, rel=1e-6) and near.verdict("a", "b") == "a ahead of b"
     same = compare([1.0, 2.0, 3.0, 4.0, 5.0], [1.0, 2.0, 3.0, 4.0, 5.0])
-    family = holm_family([near, same, None, same, same])
-    assert family[2] is None and family[0].family == 4 and family[0].p_holm == pytest.approx(4 * 4 / 252)
+    family = holm_family([near, same, same, same])
+    assert family[0].family == 4 and family[0].p_holm == pytest.approx(4 * 4 / 252)
     assert family[0].verdict("a", "b") == "a and b are not separated"
-    assert "Holm-adjusted over the 4 tests of this list p = 0.0635" in family[0].figures()
+    assert "Holm-adjusted over the m = 4 planned tests of this list p = 0.0635" in family[0].figures()
+    # a planned test still without data counts as p = 1: the family stays 4, not 1
+    planned = holm_family([near, None, None, None])
+    assert planned[1] is None and planned[0].family == 4 and planned[0].p_holm == pytest.approx(4 * 4 / 252)
+    assert not planned[0].significant
     [alone] = holm_family([near])  # a family of one: no adjustment, nothing printed
     assert alone.verdict("a", "b") == "a ahead of b" and "Holm" not in alone.figures()
