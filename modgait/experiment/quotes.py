@@ -34,7 +34,10 @@ DEVIATIONS: list[dict[str, str]] = [
      "ours": "`φ̇_i = 2π f + Σ w_ij r_j sin(φ_j − φ_i − φ_ij)` (sim/controllers/cpg.py)",
      "why": "with the report's sign and w_ij > 0 the locked pattern is unstable (two oscillators: "
             "d(φ_i − φ_j − φ_ij)/dt = +2 w r sin(·), the phases are pushed apart); ours is the attractive form of "
-            "the EPFL model the report follows ([2]), so the coupling holds the pattern"},
+            "the EPFL model the report follows ([2]), under which the coupling would pull perturbed phases back to the "
+            "pattern. In every run here the coupling never acts (the phases start locked at their biases and, "
+            "without feedback, nothing perturbs them: see Setup), so neither the sign nor the coupling weight "
+            "changes any result here"},
     {"topic": "CPG integration",
      "report": 'ch. 3.2.1: "we used a runge-kutta 4 integration method, with the same timestep as the simulation"',
      "ours": "one classic RK4 step per control period (control_hz, 100 Hz by default), several physics steps per "
@@ -68,8 +71,11 @@ DEVIATIONS: list[dict[str, str]] = [
             "frequency and weight scale are tuned like the other controllers'"},
     {"topic": "trial length",
      "report": 'ch. 4.4: "A first way to correct this was to take longer sample (about 20 sec of simulation)."',
-     "ours": "the library default `duration_s` (see Setup: the length every run here used)",
-     "why": "as the report unless the physics study (docs/sim.md) showed a shorter trial ranks gaits the same"},
+     "ours": "20 s, the library default `duration_s` (see Setup: the length every run here used)",
+     "why": "as the report. The physics study (docs/sim.md, \"Trial length: 10 s vs 20 s\"; data in "
+            "experiments/physics-settings.json) is finished: on 100 gait vectors and trial seeds disjoint from the "
+            "grid's, 10 s and 20 s trials rank gaits with Spearman rho 0.943 over all vectors (0.813 within the "
+            "random, 0.947 within the learned ones), below its bar of 0.95, so 20 s was kept"},
     {"topic": "min of 3 trials",
      "report": 'ch. 4.1: "compute the results of the fitness function 3 times for each set of Parameters and only '
                'keep the minimum of these 3 test samples"',

@@ -212,6 +212,7 @@ def setup(data: ReportData) -> list[str]:
            "a separate run would repeat them exactly (a test checks this through the server); in "
            "`experiments/evaluations.jsonl.gz` they are written out under the cell's name (key `derived_from` names "
            "the headline run), so every `run` value there is one run",
+           *_coupling_lines(data),
            "- **within one controller every method runs on exactly the same problem** (the library defaults "
            "picked by the [tuning pass](#tuning-pass)); the problem of each controller, as stored with its runs:", ""]
     for controller in c.controllers:
@@ -232,6 +233,36 @@ def setup(data: ReportData) -> list[str]:
             f"`{m.describe()}`"
         out.append(f"| `{name}` | {m.origin} | {shown} | {m.note} | {'; '.join(m.unspecified) or '—'} |")
     return out + [""]
+
+
+INERT_RAD = 1e-9  # joint targets closer than this: the coupling changes nothing a servo could follow
+
+
+def _coupling_lines(data: ReportData) -> list[str]:
+    """Whether the CPG's coupling acts in the committed runs (modgait.experiment.coupling)."""
+    from modgait.experiment.coupling import coupling_check
+
+    check = coupling_check(data.runs)
+    if check is None:
+        return []
+    weights = ", ".join(f"{w:g}" for w in check.weights)
+    if check.max_target_diff_rad >= INERT_RAD:
+        return [f"- the CPG's coupling acts: on the first and best vector of each of the {check.runs} finished CPG "
+                f"runs, the joint targets of a trial with `coupling_weight` {weights} and with 0 differ by up to "
+                f"{check.max_target_diff_rad:.3g} rad (computed by this command, controller only)"]
+    return [f"- **the CPG's coupling never acts in these runs.** Each trial starts the oscillators locked at their "
+            "phase biases (sim/controllers/cpg.py, `reset`: φ(0) = ψ) and with `feedback_gain` 0 nothing perturbs "
+            "them, so the coupling term Σ w_ij r_j sin(φ_j − φ_i − φ_ij) stays zero up to rounding: on the first "
+            f"and the best vector of each of the {check.runs} finished CPG runs in the data ({check.vectors} "
+            f"vectors), the joint targets over a whole trial with `coupling_weight` {weights} and with 0 differ by "
+            f"at most {check.max_target_diff_rad:.1e} rad (computed by this command from the committed vectors, "
+            "controller only). `coupling_weight` and the coupling's sign (see the deviations) are therefore inert "
+            "here: the CPG compared is phase-locked sinusoids with one shared learned frequency, learned phase "
+            "lags, amplitudes and offsets, and the smooth onset of the amplitude and offset dynamics. Whole trials "
+            "can still differ by physics chaos seeded by those rounding-level differences: two single trials with "
+            "sim.evaluate (run once on 2026-12-16, not recomputed by this command) gave 7.0913 m with both weights "
+            "on the best vector of `cmp-quadruped-cpg-cma-es-s3-b720-d20-t3` (bit for bit) and 1.388 vs 1.314 m "
+            "(weight 10 vs 0) on the first vector of `cmp-quadruped-cpg-ga-report-s1-b720-d20-t3`"]
 
 
 def main_table(data: ReportData, stats: Sequence[CellStats]) -> list[str]:

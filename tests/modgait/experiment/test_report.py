@@ -313,3 +313,18 @@ def test_the_committed_data_holds_one_run_per_name():
 
     held = read_held_out(directory / dataset.HELD_OUT)
     assert {r.name for r in runs if r.held_out} == set(held)  # every record is its run's best vector
+
+
+def test_the_setup_says_whether_the_cpg_coupling_acts(data_dir, tmp_path):
+    from modgait.experiment.coupling import coupling_check
+
+    runs = dataset.load(data_dir)
+    check = coupling_check(runs)
+    # phases start locked at their biases and nothing perturbs them: the coupling term is rounding only
+    assert check is not None and check.runs > 0 and check.max_target_diff_rad < 1e-9 and check.weights == (10.0,)
+    md = write_report(data_dir, tmp_path / "r.md", CONFIG, TUNING, plots=False).read_text()
+    assert "**the CPG's coupling never acts in these runs.**" in md
+    assert "neither the sign nor the coupling weight changes any result here" in md
+    for run in runs:  # with sensory feedback the phases are perturbed: not claimed inert
+        run.problem = dict(run.problem, controller=dict(run.problem["controller"], feedback_gain=0.5))
+    assert coupling_check([r for r in runs if r.controller == "cpg"]) is None
