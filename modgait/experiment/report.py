@@ -9,6 +9,7 @@ import json
 import logging
 import math
 import os
+import re
 from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
@@ -107,7 +108,30 @@ def robots_section(data: ReportData) -> list[str]:
                     f"| {_pm(s.held_out_mean, s.held_out_std) if s.held_out else '—'} "
                     f"| {_fmt(speed(s.held_out_mean, mine[0]), 3)} |")
     return ["## Other bodies", "", f"`{c.robot_method}` on the CPG of each body, the CPG budget, seeds "
-            f"{', '.join(map(str, c.seeds))}; speeds in that body's lengths per second.", "", *rows, ""]
+            f"{', '.join(map(str, c.seeds))}; speeds in that body's lengths per second.", "", *rows, "",
+            *_fragile_lines(runs, c.robots)]
+
+
+FRAGILE = 0.85  # held-out mean below this fraction of the final best: say the gaits do not hold up
+
+
+def _fragile_lines(runs: Sequence[Run], robots: Sequence[str]) -> list[str]:
+    out = []
+    for robot in robots:
+        mine = [r for r in runs if r.robot == robot and r.best is not None and r.held_out_mean is not None]
+        if not mine:
+            continue
+        final = sum(r.best for r in mine) / len(mine)  # type: ignore[misc]
+        held = sum(r.held_out_mean for r in mine) / len(mine)  # type: ignore[misc]
+        if held >= FRAGILE * final:
+            continue
+        worst = max(mine, key=lambda r: r.best - r.held_out_mean)  # type: ignore[operator]
+        trials = [float(t) for r in mine for t in (r.held_out or {}).get("trial_fitness", [])]
+        spread = f"; its held-out trials range {min(trials):.2f}-{max(trials):.2f} m" if trials else ""
+        out.append(f"The {robot}'s gaits are fragile under the held-out perturbations: final best {final:.2f} m "
+                   f"against held-out {held:.2f} m on average, seed {worst.seed} {worst.best:.2f} → "
+                   f"{worst.held_out_mean:.2f} m{spread}.")
+    return out + ([""] if out else [])
 
 
 def main_stats(data: ReportData) -> list[CellStats]:
@@ -129,11 +153,32 @@ def _mean(values: Sequence[int | None]) -> float | None:
 # -- sections -------------------------------------------------------------------------------
 
 
+def _pool(run: Run) -> str:
+    """Where the run's held-out score was computed, as its record says (grammar mended)."""
+    note = str((run.held_out or {}).get("computed_on", "") or "not recorded")
+    return note.replace("(1 processes", "(1 process")
+
+
+def _pool_short(run: Run) -> str:
+    if not run.held_out:
+        return "—"
+    m = re.search(r"\((\d+) process", _pool(run))
+    return f"local, {m.group(1)} proc." if m else _pool(run)
+
+
 def provenance(data: ReportData) -> list[str]:
     learned = [r for r in data.runs]
     workers = sorted({w for r in learned for w in r.meta.get("workers", [])})
     notes = sorted({r.meta.get("computed_on", "") for r in learned if r.meta.get("computed_on")})
-    held = sorted({(r.held_out or {}).get("computed_on", "") for r in data.runs if r.held_out})
+    by_pool: dict[str, list[Run]] = {}
+    for r in data.runs:
+        if r.held_out:
+            by_pool.setdefault(_pool(r), []).append(r)
+    held = []
+    for note, runs in sorted(by_pool.items()):
+        kinds = Counter(r.kind for r in runs)
+        held.append(f"{note} for {len(runs)} run(s) ("
+                    + ", ".join(f"{n} {k}" for k, n in sorted(kinds.items())) + ")")
     m = data.machine
     return [
         "## Where every figure was computed", "",
@@ -141,8 +186,9 @@ def provenance(data: ReportData) -> list[str]:
         + (f"; {len(workers)} worker process id(s) computed their trials: " + ", ".join(f"`{w}`" for w in workers)
            if workers else "") + ". Every evaluation, with its trial seeds, fitnesses, wall times and worker, is in "
         "`experiments/evaluations.jsonl.gz`; run status and times in `experiments/runs.json`.",
-        f"- **Held-out scores**: {'; '.join(held) or 'none yet'} — not through the server; the trial seeds are in "
-        "`experiments/held-out.jsonl`.",
+        f"- **Held-out scores**: {'; '.join(held) or 'none yet'} — not through the server; which run used which "
+        "is the column *held-out pool* of [every run in the data](#every-run-in-the-data); the trial seeds and "
+        "each record's pool are in `experiments/held-out.jsonl`.",
         f"- **Machine**: {m.get('cpus', '?')} CPUs ({m.get('cpu_model', '?')}), {m.get('system', '?')}, "
         f"Python {m.get('python', '?')}, shared with other jobs; data exported {m.get('date', '?')}.",
         "- **Everything else** (tables, tests, intervals, curves) is computed by this command from those files; "
@@ -184,7 +230,12 @@ def status(data: ReportData) -> list[str]:
         rate = total_evals / wall if wall > 0 else 0.0
         trials = sum(1 for r in data.runs if not r.meta.get("derived_from")
                      for ts in r.trials for t in ts if t.get("fitness") is not None)
-        out += [f"Compute so far: {total_evals} evaluations ({trials} trials) of every run in the data (grid, "
+        per = {r.trials_per_evaluation for r in data.runs}
+        note = ""
+        if len(per) == 1 and trials != per.copy().pop() * total_evals:
+            note = (f"; the trials include those done for evaluations still unfinished at export, so they are not "
+                    f"{per.pop()} × the evaluations")
+        out += [f"Compute so far: {total_evals} evaluations ({trials} trials{note}) of every run in the data (grid, "
                 f"headline and tuning), in {wall / 60:.1f} min while at least one run was active (the union of "
                 f"the runs' created → last-update spans, so pauses between sittings do not count): {rate:.2f} "
                 f"evaluations/s on the worker processes listed above.", ""]
@@ -193,7 +244,6 @@ def status(data: ReportData) -> list[str]:
 
 def setup(data: ReportData) -> list[str]:
     c = data.config
-    first = {r.controller: r for r in grid_runs(data) + [r for r in data.runs if r.kind == "headline"]}
     out = ["## Setup", "",
            f"- robot `{c.robot}`; one evaluation = the **minimum of {c.trials} trials** (the report, ch. 4.1) of "
            f"**{c.duration_s:g} s** simulated after settling, each trial with its own randomised heading, friction, "
@@ -215,22 +265,24 @@ def setup(data: ReportData) -> list[str]:
            *_coupling_lines(data),
            "- **within one controller every method runs on exactly the same problem** (the library defaults "
            "picked by the [tuning pass](#tuning-pass)); the problem of each controller, as stored with its runs:", ""]
+    quadruped = [r for r in grid_runs(data) + [r for r in data.runs if r.kind == "headline"]
+                 if r.robot == c.robot]
     for controller in c.controllers:
-        run = first.get(controller)
-        if run is not None:
-            ctl = dict(run.problem["controller"])
-            out.append(f"  - {controller}: `{json.dumps(ctl, sort_keys=True)}`; sim `{json.dumps(run.problem['sim'], sort_keys=True)}`")
-        else:
-            out.append(f"  - {controller}: no run yet")
+        out += _problem_lines(controller, [r for r in quadruped if r.controller == controller])
     out += ["", "Methods (*report* = as the report describes it; *ours* = a modgait variant):", "",
-            "| method | origin | optimiser and options (resolved, as stored with the runs) | what it is | "
-            "settings the report does not specify (what we use) |", "|---|---|---|---|---|"]
+            "| method | origin | optimiser and options (as stored with the runs: every option, defaults included) | "
+            "what it is | settings the report does not specify (what we use) |", "|---|---|---|---|---|"]
     algos = {r.method: r.algorithm for r in data.runs if r.kind != "tuning"}
+    dims = {r.controller: _dimension(r) for r in quadruped}
     for name in c.methods:
         m = METHODS[name]
         resolved = algos.get(name)
-        shown = f"`{resolved['name']}` `{json.dumps(resolved.get('options', {}), sort_keys=True)}`" if resolved else \
-            f"`{m.describe()}`"
+        if resolved:
+            shown = (f"`{resolved['name']}` `{json.dumps(resolved.get('options', {}), sort_keys=True)}`"
+                     + _used_values(resolved["name"], resolved.get("options", {}), dims))
+        else:
+            shown = (f"`{m.algorithm}` `{json.dumps(dict(m.options), sort_keys=True)}` (no run yet: the options "
+                     "given, every other one the algorithm's default)")
         out.append(f"| `{name}` | {m.origin} | {shown} | {m.note} | {'; '.join(m.unspecified) or '—'} |")
     return out + [""]
 
@@ -263,6 +315,60 @@ def _coupling_lines(data: ReportData) -> list[str]:
             "sim.evaluate (run once on 2026-12-16, not recomputed by this command) gave 7.0913 m with both weights "
             "on the best vector of `cmp-quadruped-cpg-cma-es-s3-b720-d20-t3` (bit for bit) and 1.388 vs 1.314 m "
             "(weight 10 vs 0) on the first vector of `cmp-quadruped-cpg-ga-report-s1-b720-d20-t3`"]
+
+
+def _problem_lines(controller: str, runs: Sequence[Run]) -> list[str]:
+    """The problem of a controller's runs, as stored: every stored form, and whether they are
+    one problem once parsed (an absent key is its default)."""
+    from sim.problem import parse_problem
+
+    if not runs:
+        return [f"  - {controller}: no run yet"]
+    forms: dict[str, list[Run]] = {}
+    for r in runs:
+        forms.setdefault(json.dumps(r.problem, sort_keys=True), []).append(r)
+    first = next(iter(forms))
+    out = [f"  - {controller}: `{first}`"]
+    if len(forms) > 1:
+        parsed = {json.dumps(parse_problem(json.loads(f)).model_dump(mode="json"), sort_keys=True) for f in forms}
+        counts = "; ".join(f"{len(rs)} run(s) {_form_difference(json.loads(first), json.loads(f))}"
+                           for f, rs in forms.items())
+        same = ("the same problem once parsed (sim.problem fills an absent key with its default, here "
+                f"`{json.dumps(json.loads(next(iter(parsed))).get('objective'), sort_keys=True)}` for `objective`)"
+                if len(parsed) == 1 else "**different problems**")
+        out[0] += f" — stored in {len(forms)} forms ({counts}): {same}"
+    return out
+
+
+def _form_difference(base: dict[str, Any], other: dict[str, Any]) -> str:
+    keys = sorted(k for k in set(base) | set(other) if base.get(k) != other.get(k))
+    if not keys:
+        return "as printed"
+    return ", ".join(f"without `{k}`" if k not in other else f"with `{k}` {json.dumps(other[k], sort_keys=True)}"
+                     for k in keys)
+
+
+def _used_values(algorithm: str, options: dict[str, Any], dims: dict[str, int]) -> str:
+    """The values the optimiser used for the options stored as null (defaults that depend on
+    the problem's dimension), read from the optimiser built as the task manager builds it."""
+    from taskmanager.optimisers import make_optimiser
+
+    nulls = sorted(k for k, v in options.items() if v is None)
+    if not nulls or not dims:
+        return ""
+    parts = []
+    for key in nulls:
+        by_value: dict[str, list[str]] = {}
+        for controller, n in dims.items():
+            opt = make_optimiser(algorithm, n, 0, options)
+            value = getattr(opt, key, None)
+            if value is None:
+                value = opt.state_summary().get(key)
+            shown = "no limit" if value is None and key.startswith("max_") else json.dumps(value)
+            by_value.setdefault(shown, []).append(f"{controller}, n = {n}")
+        parts.append(f"{key} " + ", ".join(f"{v} ({'; '.join(cs)})" for v, cs in by_value.items()))
+    return ("; null = the algorithm's default, resolved per problem when the optimiser is built (values used, "
+            "read from the optimiser built as the task manager builds it): " + "; ".join(parts))
 
 
 def main_table(data: ReportData, stats: Sequence[CellStats]) -> list[str]:
@@ -568,7 +674,10 @@ def headline(data: ReportData) -> list[str]:
             f"- {HEADLINE_GENERATIONS} generations of the report's GA (`ga-report`) on the quadruped's CPG, "
             f"{r.budget} evaluations of the min of {r.trials_per_evaluation} trials of {duration(r):g} s, through "
             f"`modgait server` + `modgait worker` on this machine's {data.machine.get('cpus', '?')} cores "
-            f"({len(workers)} worker process id(s)): **{wall_txt}**, {state} — the report, {quote}",
+            f"({len(workers)} worker process id(s)): **{wall_txt}**, {state} — the report, {quote} By the "
+            "report's own count (every generation evaluated 4n = 36 on its 9 parameters, ch. 5.3.2) its 40 "
+            f"generations were 40 × 36 = 1440 evaluations; ours are {r.budget}, because survivors keep their "
+            "fitness (see the deviations), on 12 parameters.",
             f"- run `{r.name}`: best evaluation {_fmt(r.best)} m; held-out {_fmt(r.held_out_mean)} m "
             f"({_fmt(bls, 3)} body lengths/s).", ""]
 
@@ -583,8 +692,7 @@ def tuning_section(data: ReportData) -> list[str]:
            f"seed {', '.join(map(str, tc.seeds))}, through the same server and workers as the grid; then each run's "
            f"best vector is scored on held-out trial seeds. Rule: {t.get('rule', '—')}. The winners are the library "
            "defaults (docs/sim.md; tests/sim/test_tuned_defaults.py pins them) and so the problem of every grid cell. "
-           "Random search is the tuning method because it is none of the compared learners (at this budget every "
-           "population method would still be in its random first generation anyway).", "",
+           + _tuning_method_text(data), "",
            "| controller | candidate | settings | seeds done | final best (m), mean | held-out (m), per seed | "
            "held-out mean (m) | winner |", "|---|---|---|---|---|---|---|---|"]
     for controller, entry in (t.get("controllers") or {}).items():
@@ -607,7 +715,61 @@ def tuning_section(data: ReportData) -> list[str]:
                    f"test of the verdicts (Mann-Whitney U, two-sided): {', '.join(tests) or 'not testable'}. "
                    + ("With two tuning seeds no p-value can fall below 0.33: the pick is the rule's, not a "
                       "demonstrated difference." if len(win["held_out"]) < 3 else ""))
+    out += _tuning_limits(data)
     return out + [""]
+
+
+def _tuning_method_text(data: ReportData) -> str:
+    from taskmanager.optimisers import make_optimiser
+
+    budget = data.tuning_config.budget
+    dims = {r.controller: _dimension(r) for r in grid_runs(data)}
+    per = []
+    for controller, n in sorted(dims.items()):
+        cma = int(make_optimiser("cma-es", n, 0, {}).state_summary()["popsize"])  # its default population
+        per.append(f"{controller} (n = {n}): the report's GA would still be in its first generation "
+                   f"({'exactly' if budget == 4 * n else 'less than'} one population of 4n = {4 * n}), CMA-ES "
+                   f"(population {cma}) would have told {budget // cma} generations")
+    return ("Random search is the tuning method: one method for every controller, with nothing to adapt that "
+            "could favour one setting's landscape. It is not independent of the comparison (it is also one of the "
+            f"grid's methods, `random`), and at {budget} evaluations it picks settings by the quality of random "
+            "gaits, not by what the learners reach later: " + "; ".join(per) + ".")
+
+
+def _tuning_limits(data: ReportData) -> list[str]:
+    """Winners on the edge of their grid, and what the pass does not tune."""
+    out = []
+    for controller, entry in (data.tuning.get("controllers") or {}).items():
+        win = next((c for c in entry["candidates"] if c["tag"] == entry["winner"]), None)
+        if win is None:
+            continue
+        edges = []
+        for key, value in sorted(win["settings"].items()):
+            tried = sorted({c["settings"].get(key) for c in entry["candidates"] if key in c["settings"]})
+            if len(tried) > 1 and value in (tried[0], tried[-1]):
+                edges.append(f"{key} {value:g} is the {'highest' if value == tried[-1] else 'lowest'} tried "
+                             f"({', '.join(f'{t:g}' for t in tried)})")
+        if edges:
+            out.append(f"- {controller}: the winner `{win['tag']}` sits on the edge of its tuning grid ("
+                       + "; ".join(edges) + "): the best setting may lie outside the grid tried.")
+    first = {r.controller: r.problem["controller"] for r in grid_runs(data)}
+    untuned = []
+    if "lsm" in first:
+        lsm = first["lsm"]
+        untuned.append(f"the LSM's `spectral_radius` ({lsm.get('spectral_radius')}) and its number of neurons "
+                       f"({lsm.get('neurons')}, the report's); the reservoir itself: every LSM run uses the one random "
+                       f"reservoir of `reservoir_seed` {lsm.get('reservoir_seed')}, so the LSM result rests on a single "
+                       "random reservoir")
+    if "fourier" in first:
+        untuned.append(f"the Fourier number of harmonics ({first['fourier'].get('harmonics')}, fixed by the report's "
+                       "20 parameters)")
+    if "cpg" in first:
+        untuned.append(f"the CPG's `convergence_gain` ({first['cpg'].get('convergence_gain')}, the report's a_r = a_x) "
+                       "and `coupling_weight`, which never acts here (Setup)")
+    if untuned:
+        out.append("- **Not tuned** (library defaults, the same for every method; a limitation of the comparison): "
+                   + "; ".join(untuned) + ".")
+    return out
 
 
 def deviations() -> list[str]:
@@ -628,7 +790,8 @@ def _evaluations(run: Run) -> str:
 
 def runs_list(data: ReportData) -> list[str]:
     used = {c.name for c in cells(data.config)} | {c.name for c in tuning_cells(data.tuning_config)}
-    rows = ["| run | kind | status | evaluations | best (m) | held-out (m) | used in |", "|---|---|---|---|---|---|---|"]
+    rows = ["| run | kind | status | evaluations | best (m) | held-out (m) | held-out pool | used in |",
+            "|---|---|---|---|---|---|---|---|"]
     for r in sorted(data.runs, key=lambda r: (r.kind, r.name)):
         where = {"grid": "main table, verdicts", "headline": "headline", "tuning": "tuning table"}.get(r.kind, "")
         if r.kind == "grid" and r.robot != data.config.robot:
@@ -651,7 +814,7 @@ def runs_list(data: ReportData) -> list[str]:
             where += (f"; = the first {r.budget} evaluations of `{r.meta['derived_from']}` (same problem, options "
                       "and seed; not run twice, see Setup)")
         rows.append(f"| `{r.name}` | {r.kind} | {r.status} | {_evaluations(r)} | {_fmt(r.best)} "
-                    f"| {_fmt(r.held_out_mean)} | {where} |")
+                    f"| {_fmt(r.held_out_mean)} | {_pool_short(r)} | {where} |")
     return ["## Every run in the data", "", "Every run in `experiments/evaluations.jsonl.gz`, and where it is used. "
             "The grids of earlier sessions (10 s trials, a separate report-era CPG range for the report's GA, "
             "250-evaluation cells; in the git history before the committed evaluations) are superseded and used "

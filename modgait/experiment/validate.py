@@ -105,7 +105,8 @@ def held_out(
                 "run": run, "params": vec, "seed": seed, "trials_per_evaluation": trials,
                 "trial_seeds": held_out_seeds(seed, per_run), "trial_fitness": mine,
                 "scores": [min(mine[i:i + trials]) for i in range(0, per_run, trials)],
-                "computed_on": f"local process pool ({n} processes, sim.evaluate in-process, no server)",
+                "computed_on": f"local process pool ({n} process{'' if n == 1 else 'es'}, sim.evaluate in-process, "
+                               "no server)",
             }
         write_held_out(path, records)
     return {run: records[run] for run, *_ in items}

@@ -179,7 +179,8 @@ def test_missing_cells_and_foreign_runs_are_said(data_dir, tmp_path):
     assert "| fourier | nm-report | 600 | 0 (—) | 5 | — |" in md
     assert "| cpg | ga-report | 720 | 5 (0, 1, 2, 3, 4) | 5 | — |" in md
     assert "not in the planned grid of this report" in md  # the lsm run of another grid
-    assert "| finished | 2 | 9.00 | 9.00 | **left out**: seed 102 is not one of the tuning pass's seeds (100, 101) |" in md
+    assert ("| finished | 2 | 9.00 | 9.00 | local, 2 proc. | **left out**: seed 102 is not one of the tuning pass's "
+            "seeds (100, 101) |") in md
     assert "modgait experiment run --server http://127.0.0.1:8642 --seeds 5 -j 3" in md
 
 
@@ -328,3 +329,55 @@ def test_the_setup_says_whether_the_cpg_coupling_acts(data_dir, tmp_path):
     for run in runs:  # with sensory feedback the phases are perturbed: not claimed inert
         run.problem = dict(run.problem, controller=dict(run.problem["controller"], feedback_gain=0.5))
     assert coupling_check([r for r in runs if r.controller == "cpg"]) is None
+
+
+def test_held_out_provenance_says_which_run_used_which_pool(data_dir, tmp_path):
+    records = {json.loads(x)["run"]: json.loads(x) for x in (data_dir / dataset.HELD_OUT).read_text().splitlines()}
+    one = sorted(records)[0]
+    records[one]["computed_on"] = "local process pool (1 processes, sim.evaluate in-process, no server)"
+    write_held_out(data_dir / dataset.HELD_OUT, records)
+    md = write_report(data_dir, tmp_path / "r.md", CONFIG, TUNING, plots=False).read_text()
+    pools = next(x for x in md.splitlines() if x.startswith("- **Held-out scores**"))
+    assert "local process pool (1 process, sim.evaluate in-process, no server) for 1 run(s)" in pools
+    assert f"local process pool (2 processes) for {len(records) - 1} run(s)" in pools
+    assert "1 processes" not in md
+    row = next(x for x in md.splitlines() if x.startswith(f"| `{one}` |"))
+    assert "| local, 1 proc. |" in row
+
+
+def test_stored_problem_forms_and_null_options_are_resolved():
+    from modgait.experiment.report import _problem_lines, _used_values
+
+    problem = parse_problem(cells(CONFIG)[0].problem()).model_dump(mode="json")
+    bare = {k: v for k, v in problem.items() if k != "objective"}
+
+    def run(p):
+        return dataset.Run("r", "grid", "cpg", "ga-report", "report", 0, 4, "quadruped", "", {}, p, {}, 3)
+
+    [line] = _problem_lines("cpg", [run(bare), run(bare), run(problem)])
+    assert line.startswith('  - cpg: `{"controller": ') and '"kind": "locomotion"' in line and '"robot": ' in line
+    assert 'stored in 2 forms (2 run(s) as printed; 1 run(s) with `objective` {"name": "distance"' in line
+    assert "the same problem once parsed" in line
+    other = dict(problem, objective={"name": "distance-per-joule", "options": {}})
+    assert "**different problems**" in _problem_lines("cpg", [run(problem), run(other)])[0]
+    used = _used_values("ga", {"population_size": None, "neighbours": None, "elitism": 0}, {"cpg": 12, "lsm": 20})
+    assert "neighbours 13 (cpg, n = 12), 21 (lsm, n = 20); population_size 48 (cpg, n = 12), 80 (lsm, n = 20)" in used
+    assert "popsize 11 (cpg, n = 12)" in _used_values("cma-es", {"popsize": None}, {"cpg": 12})
+    assert "max_restarts no limit" in _used_values("nelder-mead", {"max_restarts": None}, {"cpg": 12})
+
+
+def test_tuning_text_names_edge_winners_and_what_is_not_tuned(data_dir, tmp_path):
+    md = write_report(data_dir, tmp_path / "r.md", CONFIG, TUNING, plots=False).read_text()
+    tuning = md[md.index("## Tuning pass"):md.index("## Deviations")]
+    assert "none of the compared learners" not in tuning and "random first generation anyway" not in tuning
+    assert "it is also one of the grid's methods, `random`" in tuning
+    assert "CMA-ES (population 11) would have told 0 generations" in tuning  # 4 tuning evaluations here
+    # the fixture's last candidate of each controller wins (held-out 1 + k/10): on the edge of its grid
+    assert "sits on the edge of its tuning grid" in tuning
+    assert "the Fourier number of harmonics (2" in tuning
+
+
+def test_compute_line_and_headline_say_how_their_counts_are_made(data_dir, tmp_path):
+    md = write_report(data_dir, tmp_path / "r.md", CONFIG, TUNING, plots=False).read_text()
+    headline = next(x for x in md.splitlines() if "40 generations" in x and "12 hours" in x)
+    assert "40 × 36 = 1440 evaluations" in headline
