@@ -191,8 +191,10 @@ def provenance(data: ReportData) -> list[str]:
         "each record's pool are in `experiments/held-out.jsonl`.",
         f"- **Machine**: {m.get('cpus', '?')} CPUs ({m.get('cpu_model', '?')}), {m.get('system', '?')}, "
         f"Python {m.get('python', '?')}, shared with other jobs; data exported {m.get('date', '?')}.",
-        "- **Everything else** (tables, tests, intervals, curves) is computed by this command from those files; "
-        "no figure here comes from anywhere else.", "",
+        "- **Everything else** (tables, tests, intervals, curves, the CPG coupling check) is computed by this "
+        "command from those files, with two marked exceptions: the two single coupling trials quoted in Setup "
+        "(run once with sim.evaluate), and the physics study's rank correlations in the deviations (from "
+        "`experiments/physics-settings.json`, docs/sim.md).", "",
     ]
 
 
