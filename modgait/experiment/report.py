@@ -422,16 +422,29 @@ CI_NOTE = ("*The bootstrap intervals in this list are unadjusted percentile inte
            "side; the verdict is the Holm-adjusted Mann-Whitney test's, not the interval's.*")
 
 
-def _verdict_lines(tests: Sequence[_Test]) -> list[str]:
-    return _family(tests)[0]
+def _verdict_lines(tests: Sequence[_Test], planned: int) -> list[str]:
+    return _family(tests, planned)[0]
 
 
-def _family(tests: Sequence[_Test]) -> tuple[list[str], list[Comparison | None]]:
+def _not_ready(t: _Test, planned: int) -> str | None:
+    """Why a test waits: a cell without a finished run, or with fewer finished seeds than
+    planned (a verdict on 2 runs against 5 would change as the cell fills up)."""
+    for cell, label in ((t.a, t.la), (t.b, t.lb)):
+        if cell is None:
+            return f"{label} has no finished run"
+        if cell.n < planned:
+            return f"{label}: {cell.n} of {planned} planned seeds finished"
+    return None
+
+
+def _family(tests: Sequence[_Test], planned: int) -> tuple[list[str], list[Comparison | None]]:
     """One line per planned test of a family (and the family's comparisons); the verdicts
-    rest on the family's Holm-adjusted p, over every planned test of the list."""
-    helds, cmps = [], []
+    rest on the family's Holm-adjusted p, over every planned test of the list. A test runs
+    once both its cells have every planned seed finished."""
+    helds, cmps, waits = [], [], []
     for t in tests:
-        if t.a is None or t.b is None:
+        waits.append(_not_ready(t, planned))
+        if waits[-1] is not None or t.a is None or t.b is None:
             helds.append(False)
             cmps.append(None)
             continue
@@ -440,9 +453,9 @@ def _family(tests: Sequence[_Test]) -> tuple[list[str], list[Comparison | None]]
         cmps.append(compare(_values(t.a, held), _values(t.b, held)))
     out = []
     family = holm_family(cmps)
-    for t, held, cmp in zip(tests, helds, family, strict=True):
+    for t, held, cmp, wait in zip(tests, helds, family, waits, strict=True):
         if cmp is None:
-            out.append(f"- {t.claim}: **not tested yet** ({t.la if t.a is None else t.lb} has no finished run).")
+            out.append(f"- {t.claim}: **not tested yet** ({wait}).")
             continue
         what = t.measure or ("held-out" if held else "final best")
         out.append(f"- {t.claim}: {t.la} {cmp.mean_a:.2f} m vs {t.lb} {cmp.mean_b:.2f} m ({what}) — "
@@ -456,13 +469,14 @@ def _convergence_lines(data: ReportData, stats: Sequence[CellStats]) -> list[str
     """The simplex-converges-faster claim: evaluations to 90 % of each run's own final best."""
     ctrls = data.config.controllers
     pairs = [(_cell(stats, c, "nm-report"), _cell(stats, c, "ga-report")) for c in ctrls]
-    cmps = holm_family([None if a is None or b is None else
+    planned = len(data.config.seeds)
+    cmps = holm_family([None if a is None or b is None or min(a.n, b.n) < planned else
                         compare([v for v in a.evals_to_fraction(0.9) if v is not None],
                                 [v for v in b.evals_to_fraction(0.9) if v is not None]) for a, b in pairs])
     out = []
     for controller, cmp in zip(ctrls, cmps, strict=True):
         if cmp is None:
-            out.append(f"- {controller}: **not tested yet**.")
+            out.append(f"- {controller}: **not tested yet** (a cell with fewer finished seeds than planned).")
             continue
         if not cmp.significant:
             verdict = cmp.verdict("nm-report", "ga-report")
@@ -512,7 +526,7 @@ def _controller_family(data: ReportData, stats: Sequence[CellStats], method: str
     run has one)."""
     cpg = _cell(stats, "cpg", method)
     return _family([_Test(f"cpg vs {c}", cpg, _cell(stats, c, method), f"cpg/{method}", f"{c}/{method}")
-                    for c in data.config.controllers if c != "cpg"])
+                    for c in data.config.controllers if c != "cpg"], len(data.config.seeds))
 
 
 def at_budget(s: CellStats | None, budget: int) -> CellStats | None:
@@ -540,7 +554,7 @@ def _equal_budget_lines(data: ReportData, stats: Sequence[CellStats], method: st
             "best is, on both sides alike; one family):", "",
             *_verdict_lines([_Test(f"cpg vs {c} at {common}", cpg, at_budget(_cell(stats, c, method), common),
                                    f"cpg/{method}", f"{c}/{method}", measure)
-                             for c in data.config.controllers if c != "cpg"])]
+                             for c in data.config.controllers if c != "cpg"], len(data.config.seeds))]
 
 
 def _best_cell_lines(data: ReportData, stats: Sequence[CellStats]) -> list[str]:
@@ -559,7 +573,7 @@ def _best_cell_lines(data: ReportData, stats: Sequence[CellStats]) -> list[str]:
             "p-values are optimistic (one family):", "",
             *_verdict_lines([_Test(f"cpg vs {c}", cpg, best_per.get(c), f"cpg/{cpg.method}" if cpg else "cpg",
                                    f"{c}/{best_per[c].method}" if c in best_per else f"{c} (no complete cell)")
-                             for c in data.config.controllers if c != "cpg"])]
+                             for c in data.config.controllers if c != "cpg"], len(data.config.seeds))]
 
 
 def verdicts(data: ReportData, stats: Sequence[CellStats]) -> list[str]:
@@ -576,8 +590,9 @@ def verdicts(data: ReportData, stats: Sequence[CellStats]) -> list[str]:
            "bootstrap under-covers with so few values), so an interval that excludes 0 next to a \"not separated\" "
            "verdict is no contradiction: the verdict is the Holm-adjusted Mann-Whitney test's. Scores are held-out "
            "where every run of both cells has one, else the final best (said each time). With 5 runs a side the "
-           "smallest possible two-sided p is 0.008, so a family of up to 6 tests can still separate cells; with 2 "
-           "runs a side the smallest p is 0.33 — a cell with fewer than 5 seeds can rarely be separated.", ""]
+           "smallest possible two-sided p is 0.008, so a family of up to 6 tests can still separate cells. A test "
+           "runs only once both its cells have every planned seed finished: a verdict on a partial cell would "
+           "change as the cell fills up (the table shows partial cells with their n).", ""]
     ctrls = data.config.controllers
     out.append(f"**Claim: the GA ends higher than the simplex** ({REPORT_CLAIMS['ga_vs_nm']}):")
     out.append("")
@@ -592,7 +607,7 @@ def verdicts(data: ReportData, stats: Sequence[CellStats]) -> list[str]:
                     f"the GA's convergence: {report_ga[c]}.")
         tests.append(_Test(c, _cell(stats, c, "ga-report"), _cell(stats, c, "nm-report"), "ga-report", "nm-report",
                            note=note))
-    out += _verdict_lines(tests)
+    out += _verdict_lines(tests, len(data.config.seeds))
     out += ["", f"**Claim: the simplex converges in fewer evaluations** ({REPORT_CLAIMS['nm_faster']}); evaluations "
             "until the best so far reached 90 % of the run's own final best:", ""]
     out += _convergence_lines(data, stats)
@@ -611,7 +626,7 @@ def verdicts(data: ReportData, stats: Sequence[CellStats]) -> list[str]:
         ref = _cell(stats, controller, "ga-report")
         family = [_Test(f"{controller}, {m}", _cell(stats, controller, m), ref, m, "ga-report")
                   for m in data.config.methods if METHODS[m].origin == "ours"]
-        out += _verdict_lines(family)
+        out += _verdict_lines(family, len(data.config.seeds))
         out.append("")
     return out + [*speed_target(data, stats), ""]
 

@@ -56,6 +56,8 @@ def data_dir(tmp_path):
     for cell in grid.values():
         if cell.controller == "fourier" and cell.method == "nm-report":
             continue  # a cell still to run
+        if cell.controller == "fourier" and cell.method == "random" and cell.seed >= 2:
+            continue  # a cell half run: 2 of 5 seeds
         budget = 4
         if cell.tag:  # the headline run
             fitness = [1.0, 2.0, 2.5, 2.4]
@@ -113,6 +115,9 @@ def test_verdicts_print_the_test_next_to_them(data_dir, tmp_path):
     # every seed of nm-report equals ga-report's: not separated, with the p-value
     assert "- cpg: ga-report 2.10 m vs nm-report 2.10 m (held-out) — **ga-report and nm-report are not separated**" in md
     assert "- fourier: **not tested yet** (nm-report has no finished run)." in md
+    # a partial cell is shown in the table with its n, and not tested until every seed has finished
+    assert "| fourier | random | ours | 2 |" in md
+    assert "- fourier, random: **not tested yet** (random: 2 of 5 planned seeds finished)." in md
     # Holm over the planned family: fourier's missing test counts as p = 1, so cpg's lone test is adjusted
     ga_nm = next(x for x in md.splitlines() if x.startswith("- cpg: ga-report 2.10 m vs nm-report"))
     assert "Holm-adjusted over the m = 2 planned tests of this list" in ga_nm
