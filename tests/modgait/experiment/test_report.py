@@ -3,17 +3,14 @@ them (no server, no simulation), then the report read back."""
 
 import json
 
-import numpy as np
 import pytest
 
 from modgait.experiment import dataset
-from modgait.experiment.aggregate import CellStats
 from modgait.experiment.grid import GridConfig, TuningConfig, cells, tuning_cells
 from modgait.experiment.report import (
     AUDIT_COMMAND,
     REPLAY_COMMAND,
     REPORT_COMMAND,
-    at_budget,
     write_report,
 )
 from modgait.experiment.validate import write_held_out
@@ -142,16 +139,6 @@ def test_the_cpg_claim_is_tested_on_pairs_fixed_in_advance(data_dir, tmp_path):
     # one primary test, declared; the others labelled secondary and not changing its verdict
     assert "**Primary test of this claim**" in claim and claim.count("*Secondary") == 2
     assert "**The claim by its primary test: not shown** (vs fourier: not separated (p = 1))" in claim
-
-
-def test_a_cell_cut_to_a_budget_keeps_each_runs_best_so_far_then():
-    curves = [np.array([1.0, 3.0, 2.0, 5.0]), np.array([np.nan, 2.0, 4.0, 4.5])]
-    cell = CellStats("cpg", "ga-report", [0, 1], [5.0, 4.5], 4.75, 0.35, [1, 1], 1.0, [1, 1], curves,
-                     held_out=[4.9, 4.4], held_out_mean=4.65, held_out_std=0.35)
-    cut = at_budget(cell, 3)
-    assert cut.finals == [3.0, 4.0] and cut.final_mean == 3.5
-    assert cut.held_out == [] and cut.held_out_mean is None  # no held-out score for those vectors
-    assert at_budget(None, 3) is None
 
 
 def test_only_complete_cells_compete_for_a_controllers_best(data_dir, tmp_path):

@@ -1,0 +1,76 @@
+"""What the report and its verdicts both read: the data of one report (ReportData) and the
+small helpers on it (number formats, a run's body length, trial length and speed, the grid's
+finished runs, a cell by controller and method). Below report.py and verdicts.py, so
+neither imports the other for these."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from modgait.experiment.aggregate import CellStats, RunHistory
+from modgait.experiment.dataset import Run
+from modgait.experiment.grid import GridConfig, TuningConfig, cells
+
+SPEED_TARGET_BL_S = 1.0  # issue goal for the best learned gait (held-out mean)
+
+
+@dataclass
+class ReportData:
+    config: GridConfig
+    tuning_config: TuningConfig
+    runs: list[Run]
+    machine: dict[str, str] = field(default_factory=dict)
+    tuning: dict[str, Any] = field(default_factory=dict)
+    plots: dict[str, str] = field(default_factory=dict)  # title -> relative path
+
+
+def _fmt(x: float | None, digits: int = 2) -> str:
+    return "—" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.{digits}f}"
+
+
+def _pm(mean: float | None, std: float | None) -> str:
+    return "—" if mean is None else f"{mean:.2f} ± {_fmt(std)}"
+
+
+def body_length(run: Run) -> float:
+    from modgait.experiment.aggregate import body_length_m
+
+    return body_length_m(run.problem)
+
+
+def duration(run: Run) -> float:
+    return float(run.problem["sim"]["duration_s"])
+
+
+def speed(held_out_mean: float | None, run: Run) -> float | None:
+    """Body lengths per second of a held-out mean scored on `run`'s body and trial length."""
+    return None if held_out_mean is None else held_out_mean / duration(run) / body_length(run)
+
+
+def histories(runs: Sequence[Run]) -> list[RunHistory]:
+    return [RunHistory(r.name, r.controller, r.method, r.seed, r.fitness, problem=r.problem,
+                       best_params=r.best_params, held_out=r.held_out_mean) for r in runs]
+
+
+def grid_runs(data: ReportData) -> list[Run]:
+    """The finished runs of the planned grid (not the headline, not tuning)."""
+    planned = {c.name for c in cells(data.config) if not c.tag and c.robot == data.config.robot}
+    return [r for r in data.runs if r.name in planned and r.finished]
+
+
+def _cell(stats: Sequence[CellStats], controller: str, method: str) -> CellStats | None:
+    return next((s for s in stats if s.controller == controller and s.method == method), None)
+
+
+def _mean(values: Sequence[int | None]) -> float | None:
+    known = [v for v in values if v is not None]
+    return sum(known) / len(known) if known else None
+
+
+def _dimension(run: Run) -> int:
+    from sim.problem import parse_problem
+
+    return int(parse_problem(run.problem).dimension)
