@@ -7,7 +7,6 @@ tuning-pass.json."""
 from __future__ import annotations
 
 import json
-import logging
 import os
 import re
 from collections import Counter
@@ -41,7 +40,6 @@ from modgait.experiment.report_data import (
 from modgait.experiment.stats import compare
 from modgait.experiment.verdicts import verdicts
 
-log = logging.getLogger(__name__)
 REPORT_COMMAND = "modgait experiment report --from experiments/"
 AUDIT_COMMAND = "modgait experiment audit --from experiments/ --sample 200 --procs 2"
 REPLAY_COMMAND = "modgait experiment audit --from experiments/ --replay"
