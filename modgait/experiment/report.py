@@ -28,13 +28,13 @@ from modgait.experiment.grid import (
 from modgait.experiment.quotes import DEVIATIONS, REPORT_CLAIMS
 from modgait.experiment.report_data import (
     ReportData,
-    _dimension,
-    _fmt,
-    _mean,
-    _pm,
     duration,
+    fmt,
     grid_runs,
     histories,
+    mean_of_known,
+    plus_minus,
+    problem_dimension,
     speed,
 )
 from modgait.experiment.stats import compare
@@ -66,9 +66,9 @@ def robots_section(data: ReportData) -> list[str]:
             rows.append(f"| {robot} | {c.robot_method} | 0 | — | — | — |")
             continue
         s = stats[0]
-        rows.append(f"| {robot} | {s.method} | {s.n} | {_pm(s.final_mean, s.final_std)} "
-                    f"| {_pm(s.held_out_mean, s.held_out_std) if s.held_out else '—'} "
-                    f"| {_fmt(speed(s.held_out_mean, mine[0]), 3)} |")
+        rows.append(f"| {robot} | {s.method} | {s.n} | {plus_minus(s.final_mean, s.final_std)} "
+                    f"| {plus_minus(s.held_out_mean, s.held_out_std) if s.held_out else '—'} "
+                    f"| {fmt(speed(s.held_out_mean, mine[0]), 3)} |")
     return ["## Other bodies", "", f"`{c.robot_method}` on the CPG of each body, the CPG budget, seeds "
             f"{', '.join(map(str, c.seeds))}; speeds in that body's lengths per second.", "", *rows, "",
             *_fragile_lines(runs, c.robots)]
@@ -228,7 +228,7 @@ def setup(data: ReportData) -> list[str]:
             "| method | origin | optimiser and options (as stored with the runs: every option, defaults included) | "
             "what it is | settings the report does not specify (what we use) |", "|---|---|---|---|---|"]
     algos = {r.method: r.algorithm for r in data.runs if r.kind != "tuning"}
-    dims = {r.controller: _dimension(r) for r in quadruped}
+    dims = {r.controller: problem_dimension(r) for r in quadruped}
     for name in c.methods:
         m = METHODS[name]
         resolved = algos.get(name)
@@ -336,11 +336,11 @@ def main_table(data: ReportData, stats: Sequence[CellStats]) -> list[str]:
         e90 = s.evals_to_fraction(0.9)
         rows.append(
             f"| {s.controller} | {s.method} | {METHODS[s.method].origin} | {s.n} "
-            f"| {_pm(s.final_mean, s.final_std if s.n > 1 else None)} "
-            f"| {_fmt(min(s.finals) if s.finals else None)} … {_fmt(max(s.finals) if s.finals else None)} "
-            f"| {_pm(s.held_out_mean, s.held_out_std if len(s.held_out) > 1 else None) if s.held_out else '—'} "
-            f"| {_fmt(bls, 3)} "
-            f"| {_fmt(_mean(e90), 0)} ({', '.join('—' if v is None else str(v) for v in e90)}) |")
+            f"| {plus_minus(s.final_mean, s.final_std if s.n > 1 else None)} "
+            f"| {fmt(min(s.finals) if s.finals else None)} … {fmt(max(s.finals) if s.finals else None)} "
+            f"| {plus_minus(s.held_out_mean, s.held_out_std if len(s.held_out) > 1 else None) if s.held_out else '—'} "
+            f"| {fmt(bls, 3)} "
+            f"| {fmt(mean_of_known(e90), 0)} ({', '.join('—' if v is None else str(v) for v in e90)}) |")
     return ["## Final best and held-out scores", "",
             "*Final best* = each run's best `fitness` (the min of its trials); the cell's mean is the mean over "
             "its runs of that value. *Held-out* = that best vector evaluated again 3 times on trial seeds no run "
@@ -378,8 +378,8 @@ def headline(data: ReportData) -> list[str]:
             "report's own count (every generation evaluated 4n = 36 on its 9 parameters, ch. 5.3.2) its 40 "
             f"generations were 40 × 36 = 1440 evaluations; ours are {r.budget}, because survivors keep their "
             "fitness (see the deviations), on 12 parameters.",
-            f"- run `{r.name}`: best evaluation {_fmt(r.best)} m; held-out {_fmt(r.held_out_mean)} m "
-            f"({_fmt(bls, 3)} body lengths/s).", ""]
+            f"- run `{r.name}`: best evaluation {fmt(r.best)} m; held-out {fmt(r.held_out_mean)} m "
+            f"({fmt(bls, 3)} body lengths/s).", ""]
 
 
 def tuning_section(data: ReportData) -> list[str]:
@@ -399,8 +399,8 @@ def tuning_section(data: ReportData) -> list[str]:
         for c in entry["candidates"]:
             fb = sum(c["final_best"]) / len(c["final_best"]) if c["final_best"] else None
             out.append(f"| {controller} | `{c['tag']}` | `{json.dumps(c['settings'], sort_keys=True)}` "
-                       f"| {', '.join(map(str, c['seeds']))} | {_fmt(fb)} | {', '.join(f'{h:.2f}' for h in c['held_out'])} "
-                       f"| {_fmt(c['held_out_mean'])} | {'**yes**' if entry['winner'] == c['tag'] else ''} |")
+                       f"| {', '.join(map(str, c['seeds']))} | {fmt(fb)} | {', '.join(f'{h:.2f}' for h in c['held_out'])} "
+                       f"| {fmt(c['held_out_mean'])} | {'**yes**' if entry['winner'] == c['tag'] else ''} |")
     if not t.get("controllers"):
         out.append("| — | not run yet | | | | | | |")
     out.append("")
@@ -423,7 +423,7 @@ def _tuning_method_text(data: ReportData) -> str:
     from taskmanager.optimisers import make_optimiser
 
     budget = data.tuning_config.budget
-    dims = {r.controller: _dimension(r) for r in grid_runs(data)}
+    dims = {r.controller: problem_dimension(r) for r in grid_runs(data)}
     per = []
     for controller, n in sorted(dims.items()):
         cma = int(make_optimiser("cma-es", n, 0, {}).state_summary()["popsize"])  # its default population
@@ -513,8 +513,8 @@ def runs_list(data: ReportData) -> list[str]:
         if r.meta.get("derived_from"):
             where += (f"; = the first {r.budget} evaluations of `{r.meta['derived_from']}` (same problem, options "
                       "and seed; not run twice, see Setup)")
-        rows.append(f"| `{r.name}` | {r.kind} | {r.status} | {_evaluations(r)} | {_fmt(r.best)} "
-                    f"| {_fmt(r.held_out_mean)} | {_pool_short(r)} | {where} |")
+        rows.append(f"| `{r.name}` | {r.kind} | {r.status} | {_evaluations(r)} | {fmt(r.best)} "
+                    f"| {fmt(r.held_out_mean)} | {_pool_short(r)} | {where} |")
     return ["## Every run in the data", "", "Every run in `experiments/evaluations.jsonl.gz`, and where it is used. "
             "The grids of earlier sessions (10 s trials, a separate report-era CPG range for the report's GA, "
             "250-evaluation cells; in the git history before the committed evaluations) are superseded and used "

@@ -27,12 +27,12 @@ class ReportData:
     plots: dict[str, str] = field(default_factory=dict)  # title -> relative path
 
 
-def _fmt(x: float | None, digits: int = 2) -> str:
+def fmt(x: float | None, digits: int = 2) -> str:
     return "—" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.{digits}f}"
 
 
-def _pm(mean: float | None, std: float | None) -> str:
-    return "—" if mean is None else f"{mean:.2f} ± {_fmt(std)}"
+def plus_minus(mean: float | None, std: float | None) -> str:
+    return "—" if mean is None else f"{mean:.2f} ± {fmt(std)}"
 
 
 def body_length(run: Run) -> float:
@@ -61,16 +61,16 @@ def grid_runs(data: ReportData) -> list[Run]:
     return [r for r in data.runs if r.name in planned and r.finished]
 
 
-def _cell(stats: Sequence[CellStats], controller: str, method: str) -> CellStats | None:
+def find_cell(stats: Sequence[CellStats], controller: str, method: str) -> CellStats | None:
     return next((s for s in stats if s.controller == controller and s.method == method), None)
 
 
-def _mean(values: Sequence[int | None]) -> float | None:
+def mean_of_known(values: Sequence[int | None]) -> float | None:
     known = [v for v in values if v is not None]
     return sum(known) / len(known) if known else None
 
 
-def _dimension(run: Run) -> int:
+def problem_dimension(run: Run) -> int:
     from sim.problem import parse_problem
 
     return int(parse_problem(run.problem).dimension)

@@ -16,9 +16,9 @@ from modgait.experiment.quotes import REPORT_CLAIMS
 from modgait.experiment.report_data import (
     SPEED_TARGET_BL_S,
     ReportData,
-    _cell,
-    _dimension,
+    find_cell,
     grid_runs,
+    problem_dimension,
     speed,
 )
 from modgait.experiment.stats import ALPHA, Comparison, compare, holm_family
@@ -92,7 +92,7 @@ def _family(tests: Sequence[_Test], planned: int) -> tuple[list[str], list[Compa
 def _convergence_lines(data: ReportData, stats: Sequence[CellStats]) -> list[str]:
     """The simplex-converges-faster claim: evaluations to 90 % of each run's own final best."""
     ctrls = data.config.controllers
-    pairs = [(_cell(stats, c, "nm-report"), _cell(stats, c, "ga-report")) for c in ctrls]
+    pairs = [(find_cell(stats, c, "nm-report"), find_cell(stats, c, "ga-report")) for c in ctrls]
     planned = len(data.config.seeds)
     cmps = holm_family([None if a is None or b is None or min(a.n, b.n) < planned else
                         compare([v for v in a.evals_to_fraction(0.9) if v is not None],
@@ -113,7 +113,7 @@ def _convergence_lines(data: ReportData, stats: Sequence[CellStats]) -> list[str
         run = next((r for r in grid_runs(data) if r.controller == controller), None)
         if nm is None or run is None:
             continue
-        simplex = _dimension(run) + 1
+        simplex = problem_dimension(run) + 1
         hits = [(seed, v) for seed, v in zip(nm.seeds, nm.evals_to_fraction(0.9), strict=True)
                 if v is not None and v <= 2 * simplex]
         if hits:
@@ -133,7 +133,7 @@ def _ga_generations(data: ReportData, controller: str) -> int | None:
     run = next((r for r in grid_runs(data) if r.controller == controller), None)
     if run is None:
         return None
-    n = _dimension(run)
+    n = problem_dimension(run)
     budget = data.config.budget(controller)
     return 1 + (budget - 4 * n) // (2 * n) if budget >= 4 * n else 0
 
@@ -142,8 +142,8 @@ def _controller_family(data: ReportData, stats: Sequence[CellStats], method: str
                        ) -> tuple[list[str], list[Comparison | None]]:
     """The CPG against every other controller under one method, as run (held-out where every
     run has one)."""
-    cpg = _cell(stats, "cpg", method)
-    return _family([_Test(f"cpg vs {c}", cpg, _cell(stats, c, method), f"cpg/{method}", f"{c}/{method}")
+    cpg = find_cell(stats, "cpg", method)
+    return _family([_Test(f"cpg vs {c}", cpg, find_cell(stats, c, method), f"cpg/{method}", f"{c}/{method}")
                     for c in data.config.controllers if c != "cpg"], len(data.config.seeds))
 
 
@@ -164,13 +164,13 @@ def _equal_budget_lines(data: ReportData, stats: Sequence[CellStats], method: st
     common = min(budgets.values())
     if len(set(budgets.values())) == 1:
         return []
-    cpg = at_budget(_cell(stats, "cpg", method), common)
+    cpg = at_budget(find_cell(stats, "cpg", method), common)
     measure = f"best within {common} evaluations"
     return ["", f"*Secondary (equal budget).* The controllers' budgets differ "
             f"({', '.join(f'{c} {b}' for c, b in budgets.items())}); the same pairs at equal budget, each run's best fitness within its first {common} evaluations (not "
             "held-out: no held-out score exists for those vectors, so these values are biased upwards as the final "
             "best is, on both sides alike; one family):", "",
-            *_verdict_lines([_Test(f"cpg vs {c} at {common}", cpg, at_budget(_cell(stats, c, method), common),
+            *_verdict_lines([_Test(f"cpg vs {c} at {common}", cpg, at_budget(find_cell(stats, c, method), common),
                                    f"cpg/{method}", f"{c}/{method}", measure)
                              for c in data.config.controllers if c != "cpg"], len(data.config.seeds))]
 
@@ -223,7 +223,7 @@ def verdicts(data: ReportData, stats: Sequence[CellStats]) -> list[str]:
         if c in report_ga and gens is not None:
             note = (f"At equal cost ({data.config.budget(c)} evaluations = {gens} generations of the GA), not at "
                     f"the GA's convergence: {report_ga[c]}.")
-        tests.append(_Test(c, _cell(stats, c, "ga-report"), _cell(stats, c, "nm-report"), "ga-report", "nm-report",
+        tests.append(_Test(c, find_cell(stats, c, "ga-report"), find_cell(stats, c, "nm-report"), "ga-report", "nm-report",
                            note=note))
     out += _verdict_lines(tests, len(data.config.seeds))
     out += ["", f"**Claim: the simplex converges in fewer evaluations** ({REPORT_CLAIMS['nm_faster']}); evaluations "
@@ -241,8 +241,8 @@ def verdicts(data: ReportData, stats: Sequence[CellStats]) -> list[str]:
     out += ["", "**Past the report: our variants against the report's GA** (same controller, problem and budget; "
             "one family per controller, over every variant the grid plans):", ""]
     for controller in ctrls:
-        ref = _cell(stats, controller, "ga-report")
-        family = [_Test(f"{controller}, {m}", _cell(stats, controller, m), ref, m, "ga-report")
+        ref = find_cell(stats, controller, "ga-report")
+        family = [_Test(f"{controller}, {m}", find_cell(stats, controller, m), ref, m, "ga-report")
                   for m in data.config.methods if METHODS[m].origin == "ours"]
         out += _verdict_lines(family, len(data.config.seeds))
         out.append("")
