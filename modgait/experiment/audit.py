@@ -109,7 +109,7 @@ class Replay:
     checked: int  # of them asked again, equal to the stored vector
     mismatch: int | None = None  # index of the first evaluation that does not fit
     why: str = ""
-    derived_from: str = ""  # a run made of another's first evaluations (dataset.prefix_run)
+    derived_from: str = ""  # a run made of another's first evaluations (dataset.split_prefix_runs)
 
     @property
     def ok(self) -> bool:

@@ -137,8 +137,8 @@ def split_prefix_runs(rows: list[dict[str, Any]], metas: list[dict[str, Any]]
     name, marked ``derived_from``. An unfinished run the cell made of its own (a grid
     started without the headline run) keeps its rows under ``<cell>-separate`` (kind
     ``separate``): listed, never counted. A cell that ran to its end on its own is left
-    as it is. Idempotent, so export (from the server) and load (committed files) both
-    apply it."""
+    as it is. Idempotent, so export (from the server) and load (committed files, also
+    those exported before this split existed) both apply it."""
     from modgait.experiment.grid import HEADLINE_GENERATIONS, GridConfig, prefix_cell
 
     by_run: dict[str, list[dict[str, Any]]] = {}
@@ -180,17 +180,6 @@ def split_prefix_runs(rows: list[dict[str, Any]], metas: list[dict[str, Any]]
     return out_rows, list(meta_by.values())
 
 
-def normalise_files(directory: Path) -> None:
-    """Rewrite `directory`'s evaluations and runs.json through `split_prefix_runs` (for
-    files exported before it existed; export applies it itself)."""
-    rows = list(read_jsonl_gz(directory / EVALUATIONS))
-    meta = read_meta(directory)
-    rows, metas = split_prefix_runs(rows, meta.get("runs", []))
-    write_jsonl_gz(directory / EVALUATIONS, rows)
-    meta["runs"] = metas
-    (directory / RUNS).write_text(json.dumps(meta, indent=1, sort_keys=True) + "\n")
-
-
 def load(directory: Path) -> list[Run]:
     """Every run in the committed files of `directory`, in the order first seen."""
     runs: dict[str, Run] = {}
@@ -222,19 +211,6 @@ def load(directory: Path) -> list[Run]:
         if run is not None and run.best_params == record["params"]:
             run.held_out = record
     return list(runs.values())
-
-
-def prefix_run(source: Run, name: str, budget: int, kind: str = "grid") -> Run | None:
-    """The run made of `source`'s first `budget` evaluations (grid.prefix_cell), or None
-    while they are not all done. Its status is finished once they are."""
-    if len(source.fitness) < budget or any(ts and any(t.get("fitness") is None for t in ts)
-                                           for ts in source.trials[:budget]):
-        return None
-    meta = dict(source.meta, run=name, status="finished", derived_from=source.name)
-    return Run(name, kind, source.controller, source.method, source.origin, source.seed, budget, source.robot, "",
-               dict(source.settings), source.problem, source.algorithm, source.trials_per_evaluation,
-               source.fitness[:budget], source.params[:budget], source.trials[:budget], meta,
-               statuses=source.statuses[:budget], generations=source.generations[:budget])
 
 
 def read_meta(directory: Path) -> dict[str, Any]:

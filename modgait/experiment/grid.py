@@ -220,7 +220,7 @@ def prefix_cell(config: GridConfig) -> Cell | None:
     evaluation index and trial) depend on the budget, and the driver cuts a population
     only at the very end. When the CPG budget ends on a generation boundary (720 = 48 +
     28 x 24) the cell's run would repeat the headline's first evaluations exactly, so it
-    is not run again: its evaluations are those of the headline run (dataset.prefix_run).
+    is not run again: its evaluations are those of the headline run (dataset.split_prefix_runs).
     Whether the headline run exists is the caller's question (`cells`).
     """
     if not ("cpg" in config.controllers and "ga-report" in config.methods and 0 in config.seeds):

@@ -187,9 +187,9 @@ def status(data: ReportData) -> list[str]:
                      for ts in r.trials for t in ts if t.get("fitness") is not None)
         per = {r.trials_per_evaluation for r in data.runs}
         note = ""
-        if len(per) == 1 and trials != per.copy().pop() * total_evals:
+        if len(per) == 1 and trials != (k := next(iter(per))) * total_evals:
             note = (f"; the trials include those done for evaluations still unfinished at export, so they are not "
-                    f"{per.pop()} × the evaluations")
+                    f"{k} × the evaluations")
         out += [f"Compute so far: {total_evals} evaluations ({trials} trials{note}) of every run in the data (grid, "
                 f"headline and tuning), in {wall / 60:.1f} min while at least one run was active (the union of "
                 f"the runs' created → last-update spans, so pauses between sittings do not count): {rate:.2f} "
@@ -311,11 +311,12 @@ def _used_values(algorithm: str, options: dict[str, Any], dims: dict[str, int]) 
     nulls = sorted(k for k, v in options.items() if v is None)
     if not nulls or not dims:
         return ""
+    built = {controller: make_optimiser(algorithm, n, 0, options) for controller, n in dims.items()}
     parts = []
     for key in nulls:
         by_value: dict[str, list[str]] = {}
         for controller, n in dims.items():
-            opt = make_optimiser(algorithm, n, 0, options)
+            opt = built[controller]
             value = getattr(opt, key, None)
             if value is None:
                 value = opt.state_summary().get(key)

@@ -68,7 +68,7 @@ def _family(tests: Sequence[_Test], planned: int) -> tuple[list[str], list[Compa
     helds, cmps, waits = [], [], []
     for t in tests:
         waits.append(_not_ready(t, planned))
-        if waits[-1] is not None or t.a is None or t.b is None:
+        if waits[-1] is not None or t.a is None or t.b is None:  # (None is never ready: for the type checker)
             helds.append(False)
             cmps.append(None)
             continue
@@ -94,13 +94,15 @@ def _convergence_lines(data: ReportData, stats: Sequence[CellStats]) -> list[str
     ctrls = data.config.controllers
     pairs = [(find_cell(stats, c, "nm-report"), find_cell(stats, c, "ga-report")) for c in ctrls]
     planned = len(data.config.seeds)
-    cmps = holm_family([None if a is None or b is None or min(a.n, b.n) < planned else
+    waits = [_not_ready(_Test(c, a, b, "nm-report", "ga-report"), planned) for c, (a, b) in zip(ctrls, pairs, strict=True)]
+    cmps = holm_family([None if wait is not None or a is None or b is None else
                         compare([v for v in a.evals_to_fraction(0.9) if v is not None],
-                                [v for v in b.evals_to_fraction(0.9) if v is not None]) for a, b in pairs])
+                                [v for v in b.evals_to_fraction(0.9) if v is not None])
+                        for wait, (a, b) in zip(waits, pairs, strict=True)])
     out = []
-    for controller, cmp in zip(ctrls, cmps, strict=True):
+    for controller, cmp, wait in zip(ctrls, cmps, waits, strict=True):
         if cmp is None:
-            out.append(f"- {controller}: **not tested yet** (a cell with fewer finished seeds than planned).")
+            out.append(f"- {controller}: **not tested yet** ({wait}).")
             continue
         if not cmp.significant:
             verdict = cmp.verdict("nm-report", "ga-report")

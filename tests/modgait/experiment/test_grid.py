@@ -104,7 +104,7 @@ def test_bad_grids_are_refused(kw):
 
 
 def test_the_720_cell_of_the_report_ga_is_the_headline_runs_prefix():
-    from modgait.experiment.dataset import Run, prefix_run
+    from modgait.experiment.dataset import split_prefix_runs
     from modgait.experiment.grid import prefix_cell
 
     config = GridConfig(duration_s=20.0)
@@ -118,14 +118,19 @@ def test_the_720_cell_of_the_report_ga_is_the_headline_runs_prefix():
     assert cell not in cells(bare, runnable=True, headline_finished=True)
     assert headline_cell(bare) not in cells(bare, runnable=True, headline_finished=True)
     head = headline_cell(config)
-    trials = [[{"seed": k, "fitness": float(k)}] for k in range(800)]
-    source = Run(head.name, "headline", "cpg", "ga-report", "report", 0, head.budget, "quadruped", head.tag, {},
-                 head.problem(), {"name": "ga"}, 3, [float(k % 700) for k in range(800)],
-                 [[float(k)] for k in range(800)], trials, {"status": "running"})
-    derived = prefix_run(source, cell.name, 720)
-    assert derived.finished and len(derived.fitness) == 720 and derived.best == 699.0
-    assert derived.meta["derived_from"] == head.name
-    assert prefix_run(source, cell.name, 801) is None
+
+    def headline_rows(n: int) -> list[dict]:
+        return [{"run": head.name, "kind": "headline", "tag": head.tag, "problem": head.problem(), "robot": "quadruped",
+                 "trials_per_evaluation": 3, "index": k, "params": [float(k)], "fitness": float(k % 700),
+                 "trials": [{"seed": k, "fitness": float(k)}]} for k in range(n)]
+
+    rows, metas = split_prefix_runs(headline_rows(800), [{"run": head.name, "status": "running"}])
+    derived = [r for r in rows if r["run"] == cell.name]
+    assert len(derived) == 720 and max(r["fitness"] for r in derived) == 699.0
+    assert {m["run"]: m for m in metas}[cell.name]["status"] == "finished"
+    assert {r["derived_from"] for r in derived} == {head.name}
+    rows, _ = split_prefix_runs(headline_rows(719), [{"run": head.name, "status": "running"}])
+    assert {r["run"] for r in rows} == {head.name}  # the headline has not got that far yet
 
 
 def test_other_bodies_run_last_on_the_cpg_at_its_budget():

@@ -250,7 +250,7 @@ def test_an_unfinished_separate_run_of_the_prefix_cell_is_listed_not_counted(tmp
     assert not {r.name: r for r in dataset.load(tmp_path)}[cell.name + dataset.SEPARATE_SUFFIX].meta["repeats_prefix"]
 
 
-def test_normalised_files_hold_one_run_per_name_and_load_the_same(tmp_path):
+def test_split_files_hold_one_run_per_name_and_load_the_same(tmp_path):
     from modgait.experiment.grid import headline_cell, prefix_cell
 
     config = GridConfig(controllers=("cpg",), methods=("ga-report",), seeds=(0,), duration_s=20.0)
@@ -265,14 +265,15 @@ def test_normalised_files_hold_one_run_per_name_and_load_the_same(tmp_path):
         {"run": head.name, "kind": "headline", "status": "finished", "evaluations": head.budget},
         {"run": cell.name, "kind": "grid", "status": "cancelled", "evaluations": 30}]}))
     before = {r.name: (r.kind, r.status, r.fitness, r.params) for r in dataset.load(tmp_path)}
-    dataset.normalise_files(tmp_path)
-    dataset.normalise_files(tmp_path)  # idempotent
-    raw = list(dataset.read_jsonl_gz(tmp_path / dataset.EVALUATIONS))
+    raw, metas = dataset.split_prefix_runs(rows, json.loads((tmp_path / dataset.RUNS).read_text())["runs"])
+    raw, metas = dataset.split_prefix_runs(raw, metas)  # idempotent
+    dataset.write_jsonl_gz(tmp_path / dataset.EVALUATIONS, raw)
+    (tmp_path / dataset.RUNS).write_text(json.dumps({"runs": metas}))
     assert_one_run_per_name(raw)
     mine = [r for r in raw if r["run"] == cell.name]
     assert len(mine) == cell.budget and {r["derived_from"] for r in mine} == {head.name}
     assert len([r for r in raw if r["run"] == cell.name + dataset.SEPARATE_SUFFIX]) == 30
-    metas = {m["run"]: m for m in json.loads((tmp_path / dataset.RUNS).read_text())["runs"]}
+    metas = {m["run"]: m for m in metas}
     assert metas[cell.name]["status"] == "finished"
     assert metas[cell.name + dataset.SEPARATE_SUFFIX]["status"] == "cancelled"
     assert {r.name: (r.kind, r.status, r.fitness, r.params) for r in dataset.load(tmp_path)} == before
