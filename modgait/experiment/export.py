@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import logging
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -15,6 +16,7 @@ from typing import Any
 from modgait.experiment import dataset
 from modgait.experiment.execute import runs_by_name
 from modgait.experiment.grid import METHODS, Cell
+from modgait.experiment.machine import machine_info, parse_iso
 from protocol.client import ApiClient
 
 log = logging.getLogger(__name__)
@@ -39,7 +41,16 @@ def evaluation_line(cell: Cell, kind: str, run: dict[str, Any], ev: dict[str, An
         "fitness": ev.get("fitness"),
         "trials": [{"seed": t.get("seed"), "fitness": t.get("fitness"), "wall_time_s": t.get("wall_time_s"),
                     "worker_id": t.get("worker_id")} for t in trials],
+        # when a worker started its first trial and when the last one came back: the report's
+        # compute time is the union of these, so pauses between sittings are not counted
+        "started_at": min((t["started_at"] for t in trials if t.get("started_at")), key=_instant, default=None),
+        "finished_at": ev.get("finished_at") if ev.get("status") == "done" else None,
     }
+
+
+def _instant(stamp: str) -> float:
+    parsed = parse_iso(stamp)
+    return parsed.timestamp() if parsed else math.inf
 
 
 def export(client: ApiClient, groups: Sequence[tuple[str, Sequence[Cell]]], out_dir: Path, *,
@@ -70,8 +81,6 @@ def export(client: ApiClient, groups: Sequence[tuple[str, Sequence[Cell]]], out_
     lines, metas = dataset.split_prefix_runs(lines, metas)
     out_dir.mkdir(parents=True, exist_ok=True)
     n = dataset.write_jsonl_gz(out_dir / dataset.EVALUATIONS, lines)
-    from modgait.experiment.machine import machine_info
-
     (out_dir / dataset.RUNS).write_text(json.dumps({"machine": machine_info(), "runs": metas}, indent=1,
                                                    sort_keys=True) + "\n")
     done = 0

@@ -11,6 +11,7 @@ import os
 import re
 from collections import Counter
 from collections.abc import Sequence
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -151,6 +152,31 @@ def provenance(data: ReportData) -> list[str]:
     ]
 
 
+def compute_spans(runs: Sequence[Run]) -> tuple[list[tuple[float, float]], str]:
+    """The intervals the report's compute time is the union of, and what they are: each
+    evaluation's first-trial start → finish where the export recorded them, else (older
+    exports) each run's created → last-update span, which also covers any pause a run
+    was interrupted by."""
+    from modgait.experiment.machine import parse_iso
+
+    def span(a: str | None, b: str | None) -> tuple[float, float] | None:
+        start, end = parse_iso(a), parse_iso(b)
+        return (start.timestamp(), end.timestamp()) if start and end else None
+
+    own = [r for r in runs if not r.meta.get("derived_from")]
+    evals = [s for r in own for s in (span(a, b) for a, b in r.spans) if s]
+    if evals:
+        return evals, ("the union of the evaluations' first-trial-start → finish intervals, so pauses between "
+                       "sittings and idle time do not count")
+    whole = [s for r in own if (s := span(r.meta.get("created_at"), r.meta.get("updated_at")))]
+    return whole, ("the union of the runs' created → last-update spans; a run interrupted between sittings "
+                   "counts the pause")
+
+
+def _utc(epoch: float) -> str:
+    return datetime.fromtimestamp(epoch, UTC).strftime("%Y-%m-%d %H:%M UTC")
+
+
 def status(data: ReportData) -> list[str]:
     planned = [c for c in cells(data.config)]
     by_name = {r.name: r for r in data.runs}
@@ -168,12 +194,7 @@ def status(data: ReportData) -> list[str]:
         label = method + (f" ({tag})" if tag else "") + (f" on the {robot}" if robot != data.config.robot else "")
         rows.append(f"| {controller} | {label} | {budget} | {len(fin)} ({', '.join(map(str, fin)) or '—'}) "
                     f"| {len(members)} | {', '.join(part) or '—'} |")
-    spans = [(r.meta["created_at"], r.meta["updated_at"]) for r in data.runs
-             if r.meta.get("created_at") and r.meta.get("updated_at")]
-    from modgait.experiment.machine import parse_iso
-
-    stamps = [(parse_iso(a), parse_iso(b)) for a, b in spans]
-    known = [(a.timestamp(), b.timestamp()) for a, b in stamps if a and b]
+    known, basis = compute_spans(data.runs)
     total_evals = sum(r.done for r in data.runs if not r.meta.get("derived_from"))
     out = ["## Status of the grid", "",
            ("Every planned cell is complete." if done_all else
@@ -190,10 +211,14 @@ def status(data: ReportData) -> list[str]:
         if len(per) == 1 and trials != (k := next(iter(per))) * total_evals:
             note = (f"; the trials include those done for evaluations still unfinished at export, so they are not "
                     f"{k} × the evaluations")
-        out += [f"Compute so far: {total_evals} evaluations ({trials} trials{note}) of every run in the data (grid, "
-                f"headline and tuning), in {wall / 60:.1f} min while at least one run was active (the union of "
-                f"the runs' created → last-update spans, so pauses between sittings do not count): {rate:.2f} "
-                f"evaluations/s on the worker processes listed above.", ""]
+        first, last = min(a for a, _ in known), max(b for _, b in known)
+        out += [f"{'Compute in all' if done_all else 'Compute so far'}: {total_evals} evaluations ({trials} trials"
+                f"{note}) of every run in the data (grid, headline and tuning), in {wall / 60:.1f} min "
+                f"({wall / 3600:.1f} h) of compute ({basis}): {rate:.2f} evaluations/s on the "
+                f"worker processes listed above, on the machine of [Where every figure was computed]"
+                f"(#where-every-figure-was-computed). From the first of those intervals to the last "
+                f"({_utc(first)} to {_utc(last)}): {(last - first) / 3600:.1f} h, pauses included.",
+                ""]
     return out
 
 

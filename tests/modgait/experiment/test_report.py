@@ -374,3 +374,24 @@ def test_compute_line_and_headline_say_how_their_counts_are_made(data_dir, tmp_p
     md = write_report(data_dir, tmp_path / "r.md", CONFIG, TUNING, plots=False).read_text()
     headline = next(x for x in md.splitlines() if "40 generations" in x and "12 hours" in x)
     assert "40 × 36 = 1440 evaluations" in headline
+
+
+def test_compute_time_is_the_union_of_evaluation_intervals_so_pauses_do_not_count():
+    from modgait.experiment.aggregate import busy_seconds
+    from modgait.experiment.dataset import Run
+    from modgait.experiment.report import compute_spans
+
+    def run(name, spans, meta):
+        r = Run(name, "grid", "cpg", "cma-es", "ours", 0, 2, "quadruped", "", {}, {}, {}, 3)
+        r.spans, r.meta = spans, meta
+        return r
+
+    # one run interrupted for an hour between two sittings, one evaluation in each
+    meta = {"created_at": "2026-01-01T00:00:00Z", "updated_at": "2026-01-01T01:01:00Z"}
+    stamped = run("a", [("2026-01-01T00:00:00Z", "2026-01-01T00:01:00Z"),
+                        ("2026-01-01T01:00:00Z", "2026-01-01T01:01:00Z")], meta)
+    spans, basis = compute_spans([stamped])
+    assert busy_seconds(spans) == 120.0 and "pauses between sittings and idle time do not count" in basis
+    # an older export without the stamps: the run's whole span, and the text says the pause counts
+    spans, basis = compute_spans([run("b", [(None, None), (None, None)], meta)])
+    assert busy_seconds(spans) == 61 * 60.0 and "counts the pause" in basis
