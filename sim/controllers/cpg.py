@@ -12,7 +12,9 @@ so the locked state has phi_i - phi_1 = psi_i: any gait with fixed phase lags (t
 pace, walk, travelling wave) is reachable. The state starts at r = x = 0 (joints
 straight; amplitudes and offsets then converge smoothly) with the phases at their
 biases, and is integrated with classic RK4 over each control period. The coupling pulls
-perturbed phases back to the pattern (and spreads the feedback term to neighbours).
+perturbed phases back to the pattern (and spreads the feedback term to neighbours); only
+the feedback term perturbs them, so with ``feedback_gain`` 0 the phases stay locked from
+the start and the coupling weight changes nothing.
 
 The optional sensory feedback is the report's extra term of eq. 1,
 a_phi (qd_real - qd_des) / (r sin phi) with a_phi = ``feedback_gain`` (regularised near
