@@ -43,18 +43,20 @@ class Method:
 # The report's GA (ch. 4.2): population 4n, uniform initialisation in [-1, 1], tournament
 # elimination of half the population, barycentric cross-over with lambda ~ U[0.5, 1.4],
 # Gaussian mutation with the covariance of the nearest neighbours. No isotropic floor and
-# no elitism: the report has neither (the tournament never loses the single best).
+# no elitism option: the report has neither, and the tournament never loses the single best,
+# so the best is kept by construction (elitism 1 would change only the random draws).
 REPORT_GA = Method(
     "ga", {"min_sigma": 0.0, "elitism": 0}, "report",
     note="the report's GA (ch. 4.2): population 4n, tournament elimination of half, barycentric "
          "cross-over lambda ~ U[0.5, 1.4], Gaussian mutation with the covariance of the nearest neighbours; "
-         "no mutation floor, no elitism",
+         "no mutation floor; the best is kept by construction (it never loses a tournament), so no elitism "
+         "option is needed; survivors keep their fitness, as ch. 4.2 says (its ch. 5.3 counts imply otherwise: "
+         "see the deviations)",
     unspecified=(
         "how many children are mutated (report: 'some elements'; we: each with probability 0.5)",
         "the scale of the mutation step (we: 1.5 x the neighbours' standard deviation)",
         "how many neighbours (report: 'p-nearest neighbours', p not given; we: n + 1)",
         "whether the two tournament contestants may be the same element (we: never)",
-        "that survivors keep their fitness (we do not re-evaluate them: 4n first, then 2n per generation)",
     ),
 )
 # The report's simplex (ch. 4.3): one point at a time (sequential), as its Algorithm 3.
@@ -78,7 +80,11 @@ METHODS: dict[str, Method] = {
     "cma-es": Method("cma-es", {}, note="CMA-ES (pycma) with modgait's defaults (docs/optimisers.md)"),
     "random": Method("random", {}, note="uniform random search (the baseline)"),
     "ga-floor": Method("ga", {}, note="modgait's GA defaults: the report's operators plus an isotropic "
-                                      "mutation floor (min_sigma 0.05) and elitism 1"),
+                                      "mutation floor (min_sigma 0.05), which is what sets it apart from "
+                                      "`ga-report`; its elitism 1 takes the best out of the tournaments, which "
+                                      "it would win anyway: the best survives either way, so elitism 1 changes "
+                                      "only the random draws and who else survives (without it, an element "
+                                      "drawn against the best is always eliminated)"),
     "nm-spec": Method("nelder-mead", {"speculative": True},
                       note="modgait's batched simplex: the four candidate points of an iteration in one batch"),
 }

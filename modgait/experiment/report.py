@@ -30,7 +30,9 @@ from modgait.experiment.quotes import DEVIATIONS, REPORT_CLAIMS
 from modgait.experiment.report_data import (
     ReportData,
     duration,
+    find_cell,
     fmt,
+    grid_complete,
     grid_runs,
     histories,
     mean_of_known,
@@ -71,8 +73,54 @@ def robots_section(data: ReportData) -> list[str]:
                     f"| {plus_minus(s.held_out_mean, s.held_out_std) if s.held_out else '—'} "
                     f"| {fmt(speed(s.held_out_mean, mine[0]), 3)} |")
     return ["## Other bodies", "", f"`{c.robot_method}` on the CPG of each body, the CPG budget, seeds "
-            f"{', '.join(map(str, c.seeds))}; speeds in that body's lengths per second.", "", *rows, "",
+            f"{', '.join(map(str, c.seeds))}; speeds in that body's lengths per second. "
+            + _robot_method_text(data, runs), "", *rows, "",
             *_fragile_lines(runs, c.robots)]
+
+
+# When the other bodies' method was fixed in the grid plan (GridConfig.robot_method; git log)
+ROBOT_METHOD_CHOSEN = ("cbcd3d7", "2026-12-16T07:51:47Z")
+
+
+def _robot_method_text(data: ReportData, runs: Sequence[Run]) -> str:
+    """How and when the other bodies' method was chosen, against this grid's fastest CPG cell,
+    and the controller settings the bodies ran with."""
+    from modgait.experiment.machine import parse_iso
+
+    c = data.config
+
+    def span(rs: Sequence[Run]) -> str:
+        a = [t for r in rs if (t := parse_iso(r.meta.get("created_at")))]
+        b = [t for r in rs if (t := parse_iso(r.meta.get("updated_at")))]
+        return f"{min(a):%H:%M}-{max(b):%H:%M} UTC" if a and b else "at unrecorded times"
+
+    starts = [t for r in data.runs if (t := parse_iso(r.meta.get("created_at")))]
+    chosen = parse_iso(ROBOT_METHOD_CHOSEN[1])
+    out = [f"`{c.robot_method}` was fixed as the other bodies' method when they were added to the grid plan "
+           f"(`GridConfig.robot_method`, commit {ROBOT_METHOD_CHOSEN[0]}, {chosen:%Y-%m-%d %H:%M UTC})"
+           + (", before this data's first run started, so it was not picked from this grid's results"
+              if chosen and starts and chosen < min(starts) else "")
+           + f"; the body runs ran {span(runs)}."]
+    stats = [s for s in main_stats(data) if s.controller == "cpg" and s.n == len(c.seeds)
+             and len(s.held_out) == s.n]
+    mine = find_cell(stats, "cpg", c.robot_method)
+    best = max(stats, key=lambda s: s.held_out_mean or 0.0, default=None)
+    if mine is not None and best is not None and best is not mine:
+        cmp = compare(best.held_out, mine.held_out)
+        best_runs = [r for r in grid_runs(data) if r.controller == "cpg" and r.method == best.method]
+        out.append(f"On the quadruped's CPG the fastest complete cell is `{best.method}` ({best.held_out_mean:.2f} m "
+                   f"held-out, its runs {span(best_runs)}), not `{c.robot_method}` ({mine.held_out_mean:.2f} m); "
+                   f"the two are not told apart by the test of the verdicts (Mann-Whitney U, two-sided p = "
+                   f"{cmp.p:.2g}, n = {cmp.n_a} vs {cmp.n_b}): neither is shown the better."
+                   if cmp.p is not None and not cmp.significant else
+                   f"On the quadruped's CPG the fastest complete cell is `{best.method}` ({best.held_out_mean:.2f} m "
+                   f"held-out), ahead of `{c.robot_method}` ({mine.held_out_mean:.2f} m; {cmp.figures()}).")
+    ranges = {(r.problem["controller"].get("freq_min_hz"), r.problem["controller"].get("freq_max_hz")) for r in runs}
+    if len(ranges) == 1:
+        lo, hi = next(iter(ranges))
+        out.append(f"Every body runs the CPG settings tuned on the quadruped (frequency range {lo:g}-{hi:g} Hz, the "
+                   "tuning pass's winner), not tuned per body.")
+    return " ".join(out)
 
 
 FRAGILE = 0.85  # held-out mean below this fraction of the final best: say the gaits do not hold up
@@ -185,12 +233,11 @@ def status(data: ReportData) -> list[str]:
     groups: dict[tuple[str, str, int, str, str], list[Any]] = {}
     for c in planned:
         groups.setdefault((c.controller, c.method, c.budget, c.tag, c.robot), []).append(c)
-    done_all = True
+    done_all = grid_complete(data)
     for (controller, method, budget, tag, robot), members in groups.items():
         fin = [c.seed for c in members if c.name in by_name and by_name[c.name].finished]
         part = [f"s{c.seed}: {by_name[c.name].done}" for c in members
                 if c.name in by_name and not by_name[c.name].finished]
-        done_all &= len(fin) == len(members)
         label = method + (f" ({tag})" if tag else "") + (f" on the {robot}" if robot != data.config.robot else "")
         rows.append(f"| {controller} | {label} | {budget} | {len(fin)} ({', '.join(map(str, fin)) or '—'}) "
                     f"| {len(members)} | {', '.join(part) or '—'} |")
@@ -199,18 +246,15 @@ def status(data: ReportData) -> list[str]:
     out = ["## Status of the grid", "",
            ("Every planned cell is complete." if done_all else
             "**The grid is not complete.** Cells with fewer finished seeds than planned are still to run; "
-            "rerun the command of [Reproduce](#reproduce) to continue them (finished runs are reused, "
-            "interrupted ones resumed, nothing is computed twice)."), "", *rows, ""]
+            "rerun the command of [Reproduce](#reproduce) to continue them (finished runs are reused and "
+            "interrupted ones resumed, so no finished evaluation is computed again)."
+            + _repeated_note(data.runs)), "", *rows, ""]
     if known:
         wall = busy_seconds(known)
         rate = total_evals / wall if wall > 0 else 0.0
         trials = sum(1 for r in data.runs if not r.meta.get("derived_from")
                      for ts in r.trials for t in ts if t.get("fitness") is not None)
-        per = {r.trials_per_evaluation for r in data.runs}
-        note = ""
-        if len(per) == 1 and trials != (k := next(iter(per))) * total_evals:
-            note = (f"; the trials include those done for evaluations still unfinished at export, so they are not "
-                    f"{k} × the evaluations")
+        note = _trials_note(data.runs, trials, total_evals)
         first, last = min(a for a, _ in known), max(b for _, b in known)
         out += [f"{'Compute in all' if done_all else 'Compute so far'}: {total_evals} evaluations ({trials} trials"
                 f"{note}) of every run in the data (grid, headline and tuning), in {wall / 60:.1f} min "
@@ -220,6 +264,40 @@ def status(data: ReportData) -> list[str]:
                 f"({_utc(first)} to {_utc(last)}): {(last - first) / 3600:.1f} h, pauses included.",
                 ""]
     return out
+
+
+def _repeated_note(runs: Sequence[Run]) -> str:
+    """The evaluations this data did compute twice: the separate runs (dataset.split_prefix_runs)."""
+    seps = [r for r in runs if r.kind == "separate"]
+    if not seps:
+        return ""
+    each = "; ".join(f"`{r.name}`, {r.done} evaluations that {'repeat' if r.meta.get('repeats_prefix') else 'stand beside'} "
+                     f"the first {r.done} of `{r.meta.get('superseded_by')}`" for r in seps)
+    return (f" The exception in this data: {each} (from a grid run started without the headline run, then "
+            "cancelled; counted in the compute below, used nowhere; see [every run](#every-run-in-the-data)).")
+
+
+def _trials_note(runs: Sequence[Run], trials: int, evaluations: int) -> str:
+    """Why the trial count is not trials-per-evaluation × the done evaluations, in the
+    evaluations' own statuses at export (true whether or not the grid is complete)."""
+    per = {r.trials_per_evaluation for r in runs}
+    if len(per) != 1 or trials == (k := next(iter(per))) * evaluations:
+        return ""
+    extra: dict[str, list[int]] = {}  # status -> [evaluations, trials] of the evaluations not done
+    for r in runs:
+        if r.meta.get("derived_from"):
+            continue
+        for status, fit, ts in zip(r.statuses or ["done"] * len(r.fitness), r.fitness, r.trials, strict=True):
+            n = sum(1 for t in ts if t.get("fitness") is not None)
+            if fit is None and n:
+                e = extra.setdefault(status, [0, 0])
+                e[0], e[1] = e[0] + 1, e[1] + n
+    parts = [f"{t} trial(s) of {e} {status} evaluation(s)" for status, (e, t) in sorted(extra.items())]
+    short = k * evaluations + sum(t for _, t in extra.values()) - trials  # done evaluations' missing trials
+    if short > 0:
+        parts.append(f"minus {short} failed trial(s) of done evaluations")
+    return (f"; besides the {k} trials of each done evaluation, the trials include "
+            + ", ".join(parts) + " at export, so they are not " + f"{k} × the evaluations")
 
 
 def setup(data: ReportData) -> list[str]:
@@ -282,19 +360,25 @@ def _coupling_lines(data: ReportData) -> list[str]:
         return [f"- the CPG's coupling acts: on the first and best vector of each of the {check.runs} finished CPG "
                 f"runs, the joint targets of a trial with `coupling_weight` {weights} and with 0 differ by up to "
                 f"{check.max_target_diff_rad:.3g} rad (computed by this command, controller only)"]
-    return [f"- **the CPG's coupling never acts in these runs.** Each trial starts the oscillators locked at their "
+    return [f"- **the CPG's coupling acts only at rounding level in these runs.** Each trial starts the oscillators locked at their "
             "phase biases (sim/controllers/cpg.py, `reset`: φ(0) = ψ) and with `feedback_gain` 0 nothing perturbs "
             "them, so the coupling term Σ w_ij r_j sin(φ_j − φ_i − φ_ij) stays zero up to rounding: on the first "
             f"and the best vector of each of the {check.runs} finished CPG runs in the data ({check.vectors} "
             f"vectors), the joint targets over a whole trial with `coupling_weight` {weights} and with 0 differ by "
             f"at most {check.max_target_diff_rad:.1e} rad (computed by this command from the committed vectors, "
-            "controller only). `coupling_weight` and the coupling's sign (see the deviations) are therefore inert "
-            "here: the CPG compared is phase-locked sinusoids with one shared learned frequency, learned phase "
-            "lags, amplitudes and offsets, and the smooth onset of the amplitude and offset dynamics. Whole trials "
-            "can still differ by physics chaos seeded by those rounding-level differences: two single trials with "
-            "sim.evaluate (run once on 2026-12-16, not recomputed by this command) gave 7.0913 m with both weights "
-            "on the best vector of `cmp-quadruped-cpg-cma-es-s3-b720-d20-t3` (bit for bit) and 1.388 vs 1.314 m "
-            "(weight 10 vs 0) on the first vector of `cmp-quadruped-cpg-ga-report-s1-b720-d20-t3`"]
+            "controller only). So under our (attractive) sign, `coupling_weight` changes the joint targets only at "
+            "rounding level, and the CPG compared is phase-locked sinusoids with one shared learned frequency, "
+            "learned phase lags, amplitudes and offsets, and the smooth onset of the amplitude and offset dynamics. "
+            "Single trials can still differ, not systematically but through contact chaos amplifying those "
+            "rounding-level differences: two single trials with sim.evaluate (run once on 2026-12-16, not "
+            "recomputed by this command) gave 7.0913 m with both weights on the best vector of "
+            "`cmp-quadruped-cpg-cma-es-s3-b720-d20-t3` (bit for bit) and 1.388 vs 1.314 m (weight 10 vs 0) on the "
+            "first vector of `cmp-quadruped-cpg-ga-report-s1-b720-d20-t3`. **The report's coupling sign was not "
+            "run**, and this check says nothing about it: under that sign the locked state is unstable "
+            "(two oscillators: d(φ_i − φ_j − φ_ij)/dt = +2 w r sin(·), see the deviations), so the same "
+            "rounding-level differences would grow exponentially at a rate of order 2 w r (about 10-30 per second at "
+            "weight 10 and amplitudes of 0.5-1.6 rad), from 1e-13 rad to order 1 within a few seconds of a 20 s "
+            "trial, instead of being pulled back: the phase-locked pattern would not hold"]
 
 
 def _problem_lines(controller: str, runs: Sequence[Run]) -> list[str]:
@@ -402,8 +486,10 @@ def headline(data: ReportData) -> list[str]:
             f"`modgait server` + `modgait worker` on this machine's {data.machine.get('cpus', '?')} cores "
             f"({len(workers)} worker process id(s)): **{wall_txt}**, {state} — the report, {quote} By the "
             "report's own count (every generation evaluated 4n = 36 on its 9 parameters, ch. 5.3.2) its 40 "
-            f"generations were 40 × 36 = 1440 evaluations; ours are {r.budget}, because survivors keep their "
-            "fitness (see the deviations), on 12 parameters.",
+            f"generations were 40 × 36 = 1440 evaluations; ours are {r.budget}, on 12 parameters, because "
+            "survivors keep their fitness, as the report's ch. 4.2 says (\"The evaluation step is just running the "
+            "fitness function f over the new elements.\"), which its own counts of ch. 5.3 contradict (see the "
+            "deviations).",
             f"- run `{r.name}`: best evaluation {fmt(r.best)} m; held-out {fmt(r.held_out_mean)} m "
             f"({fmt(bls, 3)} body lengths/s).", ""]
 
@@ -491,7 +577,7 @@ def _tuning_limits(data: ReportData) -> list[str]:
                        "20 parameters)")
     if "cpg" in first:
         untuned.append(f"the CPG's `convergence_gain` ({first['cpg'].get('convergence_gain')}, the report's a_r = a_x) "
-                       "and `coupling_weight`, which never acts here (Setup)")
+                       "and `coupling_weight`, which changes the joint targets only at rounding level here (Setup)")
     if untuned:
         out.append("- **Not tuned** (library defaults, the same for every method; a limitation of the comparison): "
                    + "; ".join(untuned) + ".")
@@ -524,7 +610,7 @@ def runs_list(data: ReportData) -> list[str]:
             where = "other bodies"
         if r.kind == "tuning" and r.seed not in data.tuning_config.seeds:
             where = (f"**left out**: seed {r.seed} is not one of the tuning pass's seeds "
-                     f"({', '.join(map(str, data.tuning_config.seeds))})")
+                     f"({', '.join(map(str, data.tuning_config.seeds))}; see below the table)")
         elif r.name not in used:
             where = "**left out**: not in the planned grid of this report"
         elif not r.finished:
@@ -547,13 +633,52 @@ def runs_list(data: ReportData) -> list[str]:
             "nowhere here: their problems differ from this grid's and their evaluations were never committed, so "
             "none of their figures could be recomputed. `experiments/tuning.json` is the earlier session's CMA-ES tuning "
             "pass on 10 s trials, kept only because bench/physics_settings.py draws gait vectors from it; this report "
-            "does not use it.", "", *rows, ""]
+            "does not use it.", "", *rows, "", *_tuning_cut_lines(data)]
+
+
+# When the tuning pass lost its third seed: the commit that cut TUNING_SEEDS to two (git log)
+TUNING_CUT = ("2277fe6", "2026-12-16T08:26:39Z")
+
+
+def _tuning_cut_lines(data: ReportData) -> list[str]:
+    """Why tuning runs of other seeds are in the data and not used, with their times."""
+    from modgait.experiment.machine import parse_iso
+
+    seeds = data.tuning_config.seeds
+    out_runs = [r for r in data.runs if r.kind == "tuning" and r.seed not in seeds]
+    if not out_runs:
+        return []
+    cut = parse_iso(TUNING_CUT[1])
+    finished = sorted(t for r in out_runs if r.finished and (t := parse_iso(r.meta.get("updated_at"))))
+    stopped = sorted(t for r in out_runs if not r.finished and (t := parse_iso(r.meta.get("updated_at"))))
+    controllers = {r.controller for r in out_runs}
+    last_in = max((t for r in data.runs if r.kind == "tuning" and r.seed in seeds and r.controller in controllers
+                   and (t := parse_iso(r.meta.get("updated_at")))), default=None)
+    hm = "%H:%M UTC"
+    other = ", ".join(str(x) for x in sorted({r.seed for r in out_runs}))
+    done_before = [t for t in finished if cut and t <= cut]
+    when = (f"before any run of seed {other} had finished (the first finished at {finished[0]:{hm}})"
+            if finished and not done_before else
+            f"after {len(done_before)} run(s) of seed {other} had finished" if done_before else
+            f"before any run of seed {other} had finished")
+    held = (f"and before any held-out score of the pass could exist (they need every {'/'.join(sorted(controllers))} "
+            f"run of seeds {', '.join(map(str, seeds))} finished, the last at {last_in:{hm}})"
+            if last_in and cut and last_in > cut else "")
+    listed = "; ".join(f"`{r.name}` {fmt(r.held_out_mean)} m" for r in out_runs if r.held_out_mean is not None)
+    planned = ", ".join(map(str, sorted({*seeds, *(r.seed for r in out_runs)})))
+    cut_txt = f" (commit {TUNING_CUT[0]}, {cut:%Y-%m-%d %H:%M UTC}), {when} {held}".rstrip() if cut else ""
+    return [f"*Tuning runs of seed {other}:* the tuning pass was planned on seeds {planned} and cut to "
+            f"{', '.join(map(str, seeds))} for compute while it ran{cut_txt}; its unfinished runs of seed {other} "
+            "were cancelled" + (f" (by {stopped[-1]:{hm}})" if stopped else "")
+            + (f". Held-out scores of those that finished are listed above and used nowhere: {listed}." if listed
+               else "."), ""]
 
 
 def reproduce(data: ReportData) -> list[str]:
     c = data.config
     return ["## Reproduce", "",
-            "Rewrite this file from the committed data (no simulation, no server):", "",
+            "Rewrite this file, `experiments/tuning-pass.json` and `experiments/curves-*.png` from the committed "
+            "inputs (no simulation, no server):", "",
             "```", REPORT_COMMAND, "```", "",
             "Check that the committed trials are what this checkout's simulator gives (re-simulates a random sample "
             "of them, problem + params + seed, and compares each fitness bit for bit), and with `--replay` that every "
@@ -572,12 +697,22 @@ def reproduce(data: ReportData) -> list[str]:
             REPORT_COMMAND, "```", ""]
 
 
+def _inputs(data: ReportData) -> list[str]:
+    """The files of experiments/ the report reads (dataset.load, read_meta)."""
+    from modgait.experiment import dataset
+
+    return [dataset.EVALUATIONS, dataset.RUNS, dataset.HELD_OUT]
+
+
 def render_markdown(data: ReportData) -> str:
     stats = main_stats(data)
     out = ["# Results: models × learning methods on the quadruped (the report's ch. 5.3, redone)", "",
-           f"Generated by `{REPORT_COMMAND}` from the committed files `experiments/evaluations.jsonl.gz`, "
-           "`experiments/runs.json`, `experiments/held-out.jsonl` and `experiments/tuning-pass.json` only; do not edit by "
-           "hand. Every number below recomputes from them with that one command.", ""]
+           f"Generated by `{REPORT_COMMAND}` from these committed inputs only: "
+           + ", ".join(f"`experiments/{name}`" for name in _inputs(data))
+           + ". The same command also writes its outputs, recomputed from those inputs each time: this file, "
+           "`experiments/tuning-pass.json` (the tuning pass's summary) and `experiments/curves-*.png` (the learning "
+           "curves); do not edit them by hand. Every number below recomputes from the inputs with that one "
+           "command.", ""]
     out += provenance(data) + status(data) + headline(data) + setup(data) + main_table(data, stats)
     out += verdicts(data, stats) + robots_section(data)
     if data.plots:

@@ -61,6 +61,12 @@ def grid_runs(data: ReportData) -> list[Run]:
     return [r for r in data.runs if r.name in planned and r.finished]
 
 
+def grid_complete(data: ReportData) -> bool:
+    """Every planned cell (other bodies and the headline run included) has a finished run."""
+    by_name = {r.name: r for r in data.runs}
+    return all(c.name in by_name and by_name[c.name].finished for c in cells(data.config))
+
+
 def find_cell(stats: Sequence[CellStats], controller: str, method: str) -> CellStats | None:
     return next((s for s in stats if s.controller == controller and s.method == method), None)
 

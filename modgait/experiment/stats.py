@@ -29,7 +29,7 @@ class Comparison:
     ci_high: float | None
     p_holm: float | None = None  # Holm-adjusted p within its family (see `holm_family`)
     family: int = 1  # tests in that family
-    ties: bool = False  # tied values across the two samples: scipy's p is then the asymptotic one
+    ties: bool = False  # two equal values anywhere in the pooled sample: scipy's p is then the asymptotic one
 
     @property
     def p_verdict(self) -> float | None:

@@ -17,6 +17,7 @@ from modgait.experiment.report_data import (
     SPEED_TARGET_BL_S,
     ReportData,
     find_cell,
+    grid_complete,
     grid_runs,
     problem_dimension,
     speed,
@@ -199,8 +200,9 @@ def _best_cell_lines(data: ReportData, stats: Sequence[CellStats]) -> list[str]:
 def verdicts(data: ReportData, stats: Sequence[CellStats]) -> list[str]:
     out = ["## The report's claims, tested", "",
            "Each verdict: a two-sided Mann-Whitney U test (scipy.stats.mannwhitneyu, method \"auto\": the exact "
-           "null distribution when the two samples share no value, else the normal approximation with tie "
-           "correction, marked \"asymptotic: tied values\" where it happens) of one value per run. Each list below "
+           "null distribution when no two of the pooled values are equal (a tie within one sample counts too) and "
+           "a sample has at most 8 values, "
+           "else the normal approximation with tie correction, marked \"asymptotic: tied values\" where it happens) of one value per run. Each list below "
            "is one family of tests: its p-values are adjusted by Holm's step-down method over the m planned tests "
            "of the list (m = planned: every test the grid plans for that list, run or not; a planned test whose "
            "data is still missing counts as p = 1, which is conservative), and a verdict says \"ahead\" only when "
@@ -240,12 +242,18 @@ def verdicts(data: ReportData, stats: Sequence[CellStats]) -> list[str]:
     out += ["", _claim_summary(data, primary)]
     out += _equal_budget_lines(data, stats, "ga-report")
     out += _best_cell_lines(data, stats)
-    out += ["", "**Past the report: our variants against the report's GA** (same controller, problem and budget; "
-            "one family per controller, over every variant the grid plans):", ""]
+    ours = [m for m in data.config.methods if METHODS[m].origin == "ours"]
+    baselines = [m for m in ours if m == "random"]
+    base_txt = (f"; `{baselines[0]}` is not a learning variant but the baseline, a uniform random search: it is "
+                f"counted in each family (m = {len(ours)}) because it is tested against the report's GA like the "
+                "others, which makes the family's adjustment a little stricter for the variants"
+                if baselines else "")
+    out += ["", "**Past the report: our methods against the report's GA** (same controller, problem and budget; "
+            f"one family per controller, over every method of ours the grid plans{base_txt}):", ""]
     for controller in ctrls:
         ref = find_cell(stats, controller, "ga-report")
         family = [_Test(f"{controller}, {m}", find_cell(stats, controller, m), ref, m, "ga-report")
-                  for m in data.config.methods if METHODS[m].origin == "ours"]
+                  for m in ours]
         out += _verdict_lines(family, len(data.config.seeds))
         out.append("")
     return out + [*speed_target(data, stats), ""]
@@ -285,6 +293,6 @@ def speed_target(data: ReportData, stats: Sequence[CellStats]) -> list[str]:
         return [head + "**not tested yet** (no cell has held-out scores)."]
     fastest, best = max(speeds, key=lambda x: x[0])
     met = "**met**" if fastest >= SPEED_TARGET_BL_S else "**not met**"
-    return [head + f"{met} by the grid so far: the fastest cell, {best.controller}/{best.method}, "
+    return [head + f"{met} by the grid{'' if grid_complete(data) else ' so far'}: the fastest cell, {best.controller}/{best.method}, "
             f"{fastest:.3f} BL/s held-out ({best.n} seeds; finished cells only). Searches beyond the grid (local "
             "process pool, seeds disjoint from the grid's) are in [fast-gaits.md](fast-gaits.md)."]

@@ -172,7 +172,8 @@ def test_missing_cells_and_foreign_runs_are_said(data_dir, tmp_path):
     assert "| cpg | ga-report | 720 | 5 (0, 1, 2, 3, 4) | 5 | — |" in md
     assert "not in the planned grid of this report" in md  # the lsm run of another grid
     assert ("| finished | 2 | 9.00 | 9.00 | local, 2 proc. | **left out**: seed 102 is not one of the tuning pass's "
-            "seeds (100, 101) |") in md
+            "seeds (100, 101; see below the table) |") in md
+    assert "*Tuning runs of seed 102:* the tuning pass was planned on seeds 100, 101, 102 and cut to 100, 101" in md
     assert "modgait experiment run --server http://127.0.0.1:8642 --seeds 5 -j 3" in md
 
 
@@ -197,8 +198,14 @@ def test_deviations_quote_the_report(data_dir, tmp_path):
     md = write_report(data_dir, tmp_path / "r.md", CONFIG, TUNING, plots=False).read_text()
     for words in ("a phase bias matrix between nodes", "there is only 9 free parameters",
                   "about 20 sec of simulation", "only keep the minimum of these 3 test samples",
-                  "with the same timestep as the simulation", "sin(φ_i − φ_j − φ_ij)"):
+                  "with the same timestep as the simulation", "sin(φ_i − φ_j − φ_ij)",
+                  "The angles are scaled so that they initially fit in the range",
+                  "A LSM is created from a random recurrent neural network",
+                  "The evaluation step is just running the fitness function f over the new elements.",
+                  "\\frac{\\dot{\\theta_{reali}} - \\dot{\\theta_i}}{r_i * \\sin(\\phi_i)}"):
         assert words in md
+    # the GA's re-evaluation is no longer an unspecified setting: the report speaks to it (twice, inconsistently)
+    assert "that survivors keep their fitness (we do not re-evaluate them" not in md
 
 
 
@@ -221,6 +228,8 @@ def test_other_bodies_get_a_row_each_and_stay_out_of_the_main_table(tmp_path):
     listed = {x.split("`")[1]: x.rsplit("|", 2)[-2].strip() for x in md.splitlines() if x.startswith("| `cmp-")}
     assert {where for name, where in listed.items() if "-snake-" in name} == {"other bodies"}
     assert {where for name, where in listed.items() if "-quadruped-" in name} == {"main table, verdicts"}
+    assert "`cma-es` was fixed as the other bodies' method when they were added to the grid plan" in md
+    assert "Every body runs the CPG settings tuned on the quadruped (frequency range 1.5-3 Hz" in md
 
 
 def test_an_unfinished_separate_run_of_the_prefix_cell_is_listed_not_counted(tmp_path):
@@ -317,8 +326,9 @@ def test_the_setup_says_whether_the_cpg_coupling_acts(data_dir, tmp_path):
     # phases start locked at their biases and nothing perturbs them: the coupling term is rounding only
     assert check is not None and check.runs > 0 and check.max_target_diff_rad < 1e-9 and check.weights == (10.0,)
     md = write_report(data_dir, tmp_path / "r.md", CONFIG, TUNING, plots=False).read_text()
-    assert "**the CPG's coupling never acts in these runs.**" in md
-    assert "neither the sign nor the coupling weight changes any result here" in md
+    assert "**the CPG's coupling acts only at rounding level in these runs.**" in md
+    assert "**The report's coupling sign was not run**" in md and "the sign is not shown inert" in md
+    assert "neither the sign nor the coupling weight changes any result here" not in md
     for run in runs:  # with sensory feedback the phases are perturbed: not claimed inert
         run.problem = dict(run.problem, controller=dict(run.problem["controller"], feedback_gain=0.5))
     assert coupling_check([r for r in runs if r.controller == "cpg"]) is None
@@ -395,3 +405,42 @@ def test_compute_time_is_the_union_of_evaluation_intervals_so_pauses_do_not_coun
     # an older export without the stamps: the run's whole span, and the text says the pause counts
     spans, basis = compute_spans([run("b", [(None, None), (None, None)], meta)])
     assert busy_seconds(spans) == 61 * 60.0 and "counts the pause" in basis
+
+
+def test_the_header_says_which_files_are_inputs_and_which_outputs(data_dir, tmp_path):
+    md = write_report(data_dir, tmp_path / "r.md", CONFIG, TUNING, plots=False).read_text()
+    head = md.split("## ", 2)[0]
+    inputs, outputs = head.split("The same command also writes its outputs")
+    assert "`experiments/evaluations.jsonl.gz`, `experiments/runs.json`, `experiments/held-out.jsonl`." in inputs
+    assert "tuning-pass.json" not in inputs and "curves" not in inputs
+    assert "`experiments/tuning-pass.json`" in outputs and "`experiments/curves-*.png`" in outputs
+
+
+def test_the_trial_count_note_names_the_unfinished_evaluations_statuses(data_dir, tmp_path):
+    path = data_dir / dataset.EVALUATIONS
+    rows = list(dataset.read_jsonl_gz(path))
+    row = next(r for r in rows if r["kind"] == "grid")
+    row["status"], row["fitness"] = "cancelled", None  # cancelled with two of its trials done
+    row["trials"][2]["fitness"] = None
+    dataset.write_jsonl_gz(path, rows)
+    md = write_report(data_dir, tmp_path / "r.md", CONFIG, TUNING, plots=False).read_text()
+    assert ("besides the 3 trials of each done evaluation, the trials include 2 trial(s) of 1 cancelled "
+            "evaluation(s) at export, so they are not 3 × the evaluations") in md
+    assert "still unfinished at export" not in md
+
+
+def test_the_speed_goal_drops_so_far_once_the_grid_is_complete(data_dir, tmp_path, monkeypatch):
+    from modgait.experiment import verdicts
+
+    md = write_report(data_dir, tmp_path / "r.md", CONFIG, TUNING, plots=False).read_text()
+    assert "**not met** by the grid so far:" in md  # the fixture's grid is not complete
+    monkeypatch.setattr(verdicts, "grid_complete", lambda data: True)
+    md = write_report(data_dir, tmp_path / "r.md", CONFIG, TUNING, plots=False).read_text()
+    assert "**not met** by the grid: the fastest cell" in md and "by the grid so far" not in md
+
+
+def test_the_baseline_in_our_family_is_said_and_the_ties_rule_is_the_pooled_one(data_dir, tmp_path):
+    md = write_report(data_dir, tmp_path / "r.md", CONFIG, TUNING, plots=False).read_text()
+    assert "`random` is not a learning variant but the baseline" in md and "(m = 2)" in md
+    assert "when no two of the pooled values are equal (a tie within one sample counts too)" in md
+    assert "share no value" not in md

@@ -127,6 +127,20 @@ def test_elitism_protects_the_top_k(bench) -> None:
         assert any(np.array_equal(x, s) for s in survivors)
 
 
+def test_without_elitism_the_best_still_survives_every_generation(bench) -> None:
+    # the report's GA (elitism 0): the best never loses a tournament, so it is kept by
+    # construction (docs/results.md says so of ga-report and of what elitism 1 adds)
+    rng = np.random.default_rng(0)
+    for seed in range(10):
+        opt = make_optimiser("ga", 3, seed=seed, options={"population_size": 12, "elitism": 0})
+        asked = opt.ask()
+        for _ in range(6):
+            opt.tell(asked, [bench.sphere(x) + rng.normal(0.0, 0.1) for x in asked])  # noisy, as the gaits
+            best = opt._pop[int(np.argmax(opt._fit))]
+            asked = opt.ask()  # selection, then the children
+            assert any(np.array_equal(best, s) for s in opt._survivors[0])
+
+
 def test_invalid_options_are_named() -> None:
     with pytest.raises(OptionsError, match="elitism"):
         make_optimiser("ga", 2, seed=0, options={"population_size": 8, "elitism": 4})
