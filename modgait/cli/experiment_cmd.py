@@ -254,8 +254,14 @@ def report_cmd(from_dir: Path, report_path: Path, controllers, methods, seeds, d
               help="Trials to re-simulate, drawn at random from the evaluations and held-out records.")
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the draw (the same seed, the same trials).")
 @click.option("--procs", type=click.IntRange(min=1), default=1, show_default=True, help="Local simulation processes.")
+@click.option("--per-run", type=click.IntRange(min=0), default=0, show_default=True,
+              help="Also re-simulate this many trials of EVERY run (stratified; deterministic given --seed).")
+@click.option("--out", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Write what was checked to this JSON record (its 'resimulation' or 'replay' part; the other part "
+                   "is kept), e.g. experiments/audit.json, which docs/results.md cites.")
 @click.option("-v", "--verbose", count=True)
-def audit_cmd(from_dir: Path, replay: bool, sample: int, seed: int, procs: int, verbose: int) -> None:
+def audit_cmd(from_dir: Path, replay: bool, sample: int, seed: int, procs: int, per_run: int, out: Path | None,
+              verbose: int) -> None:
     """Check the committed data against this checkout: re-simulate a random sample of the
     stored trials (problem, params, seed) and compare each fitness bit for bit, or with
     --replay check that each run's vectors are what its optimiser asks. Exits 1 if any
@@ -263,15 +269,18 @@ def audit_cmd(from_dir: Path, replay: bool, sample: int, seed: int, procs: int, 
     _logging(verbose)
     if replay:
         ctx = click.get_current_context()
-        given = [f"--{name}" for name in ("sample", "seed", "procs")
+        given = [f"--{name.replace('_', '-')}" for name in ("sample", "seed", "procs", "per_run")
                  if ctx.get_parameter_source(name) is not click.core.ParameterSource.DEFAULT]
         if given:
             raise click.UsageError(f"{', '.join(given)} choose the trials to re-simulate; --replay simulates none")
-        _audit_replay(from_dir)
+        _audit_replay(from_dir, out)
         return
-    from modgait.experiment.audit import audit
+    from modgait.experiment.audit import audit, resimulation_record, write_record
 
-    result = audit(from_dir, sample=sample, seed=seed, procs=procs)
+    result = audit(from_dir, sample=sample, seed=seed, procs=procs, per_run=per_run)
+    if out is not None:
+        write_record(out, "resimulation", resimulation_record(from_dir, result, sample=sample, per_run=per_run,
+                                                              seed=seed))
     for trial, fit in result.mismatches:
         click.echo(f"MISMATCH {trial.where} (seed {trial.seed}): committed {trial.fitness!r}, simulated {fit!r}")
     click.echo(f"{len(result.checked)} trials re-simulated, {len(result.mismatches)} differ "
@@ -280,10 +289,10 @@ def audit_cmd(from_dir: Path, replay: bool, sample: int, seed: int, procs: int, 
         sys.exit(1)
 
 
-def _audit_replay(from_dir: Path) -> None:
+def _audit_replay(from_dir: Path, out: Path | None = None) -> None:
     import time
 
-    from modgait.experiment.audit import Replay, replay
+    from modgait.experiment.audit import Replay, replay, replay_record, write_record
 
     def line(i: int, total: int, r: Replay) -> None:  # one line per run, as it is replayed
         where = "ok" if r.ok else f"MISMATCH at evaluation {r.mismatch}: {r.why}"
@@ -294,6 +303,8 @@ def _audit_replay(from_dir: Path) -> None:
     click.echo(f"replaying the optimiser of every run in {from_dir} ...")
     started = time.monotonic()
     results = replay(from_dir, progress=line)
+    if out is not None:
+        write_record(out, "replay", replay_record(from_dir, results))
     bad = [r for r in results if not r.ok]
     derived = sum(1 for r in results if r.derived_from)
     click.echo(f"{len(results)} runs replayed{f' ({derived} made of the first evaluations of another)' if derived else ''}, "

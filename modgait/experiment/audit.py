@@ -43,6 +43,9 @@ class StoredTrial:
     params: list[float]
     seed: int
     fitness: float
+    run: str = ""
+    evaluation: int | None = None  # None: a held-out trial
+    trial: int = 0
 
 
 @dataclass
@@ -67,13 +70,13 @@ def stored_trials(directory: Path) -> list[StoredTrial]:
             for t, trial in enumerate(trials):
                 if trial.get("fitness") is not None and trial.get("seed") is not None:
                     out.append(StoredTrial(f"run {run.name} evaluation {index} trial {t}", run.problem, params,
-                                           int(trial["seed"]), float(trial["fitness"])))
+                                           int(trial["seed"]), float(trial["fitness"]), run.name, index, t))
     for run in runs:
         record = run.held_out
         if record:
             for t, (seed, fit) in enumerate(zip(record["trial_seeds"], record["trial_fitness"], strict=True)):
                 out.append(StoredTrial(f"held-out {run.name} trial {t}", run.problem,
-                                       [float(x) for x in record["params"]], int(seed), float(fit)))
+                                       [float(x) for x in record["params"]], int(seed), float(fit), run.name, None, t))
     return out
 
 
@@ -84,9 +87,33 @@ def draw(trials: Sequence[StoredTrial], n: int, seed: int) -> list[StoredTrial]:
     return random.Random(seed).sample(unique, min(n, len(unique)))
 
 
-def audit(directory: Path, *, sample: int = 50, seed: int = 0, procs: int = 1) -> AuditResult:
-    """Re-simulate `sample` committed trials of `directory` (local process pool of `procs`)."""
-    chosen = draw(stored_trials(directory), sample, seed)
+def draw_per_run(trials: Sequence[StoredTrial], k: int, seed: int) -> list[StoredTrial]:
+    """`k` distinct evaluation trials of EVERY run (all of a run's if it has fewer), each run
+    drawn with its own RNG (seeded by `seed` and the run's name), so the same data, `k` and
+    `seed` always audit the same trials, and whichever commit computed a run, it is checked."""
+    by_run: dict[str, list[StoredTrial]] = {}
+    for t in trials:
+        if t.evaluation is not None:
+            by_run.setdefault(t.run, []).append(t)
+    out: list[StoredTrial] = []
+    for run, mine in by_run.items():
+        out += random.Random(f"{seed}:{run}").sample(mine, min(k, len(mine)))
+    return out
+
+
+def choose(trials: Sequence[StoredTrial], *, sample: int, per_run: int, seed: int) -> list[StoredTrial]:
+    """`per_run` trials of every run, then `sample` more drawn uniformly from the rest
+    (evaluations and held-out records alike)."""
+    picked = draw_per_run(trials, per_run, seed) if per_run else []
+    taken = {id(t) for t in picked}
+    rest = [t for t in trials if id(t) not in taken]
+    return picked + (draw(rest, sample, seed) if sample else [])
+
+
+def audit(directory: Path, *, sample: int = 50, seed: int = 0, procs: int = 1, per_run: int = 0) -> AuditResult:
+    """Re-simulate committed trials of `directory` (local process pool of `procs`): `per_run`
+    of every run (stratified) and `sample` drawn at random."""
+    chosen = choose(stored_trials(directory), sample=sample, per_run=per_run, seed=seed)
     log.info("re-simulating %d committed trials on %d local processes", len(chosen), procs)
     jobs = [(t.problem, t.params, t.seed) for t in chosen]
     with ProcessPoolExecutor(max_workers=procs) as pool:
@@ -96,6 +123,51 @@ def audit(directory: Path, *, sample: int = 50, seed: int = 0, procs: int = 1) -
         if fit != trial.fitness:
             result.mismatches.append((trial, fit))
     return result
+
+
+RECORD = "audit.json"  # experiments/audit.json: what the last audits checked (write_record)
+
+
+def data_fingerprint(directory: Path) -> dict[str, str]:
+    """sha256 of the committed inputs, so a record says which data it checked."""
+    import hashlib
+
+    return {name: hashlib.sha256((directory / name).read_bytes()).hexdigest()
+            for name in (dataset.EVALUATIONS, dataset.HELD_OUT) if (directory / name).exists()}
+
+
+def resimulation_record(directory: Path, result: AuditResult, *, sample: int, per_run: int, seed: int) -> dict[str, Any]:
+    """What was re-simulated, trial by trial, and the counts the report cites."""
+    fits = {id(t): f for t, f in result.mismatches}
+    runs = {t.run for t in stored_trials(directory) if t.evaluation is not None}
+    return {
+        "options": {"sample": sample, "per_run": per_run, "seed": seed},
+        "data": data_fingerprint(directory),
+        "trials": [{"run": t.run, "evaluation": t.evaluation, "trial": t.trial, "seed": t.seed,
+                    "stored": t.fitness, "resimulated": fits.get(id(t), t.fitness), "equal": id(t) not in fits}
+                   for t in result.checked],
+        "summary": {"trials": len(result.checked), "differ": len(result.mismatches),
+                    "runs": len({t.run for t in result.checked if t.evaluation is not None}),
+                    "runs_in_data": len(runs),
+                    "held_out_trials": sum(1 for t in result.checked if t.evaluation is None)},
+    }
+
+
+def replay_record(directory: Path, results: Sequence[Replay]) -> dict[str, Any]:
+    return {"data": data_fingerprint(directory),
+            "runs": [{"run": r.run, "algorithm": r.algorithm, "evaluations": r.evaluations, "checked": r.checked,
+                      "mismatch": r.mismatch, "why": r.why} for r in results],
+            "summary": {"runs": len(results), "differ": sum(1 for r in results if not r.ok),
+                        "vectors": sum(r.checked for r in results)}}
+
+
+def write_record(path: Path, key: str, value: dict[str, Any]) -> None:
+    """Set `key` ("resimulation" or "replay") of the JSON record at `path`, keeping the other."""
+    import json
+
+    record = json.loads(path.read_text()) if path.exists() else {}
+    record[key] = value
+    path.write_text(json.dumps(record, indent=1, sort_keys=True) + "\n")
 
 
 @dataclass(frozen=True)

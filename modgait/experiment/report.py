@@ -44,8 +44,9 @@ from modgait.experiment.stats import compare
 from modgait.experiment.verdicts import verdicts
 
 REPORT_COMMAND = "modgait experiment report --from experiments/"
-AUDIT_COMMAND = "modgait experiment audit --from experiments/ --sample 200 --procs 2"
-REPLAY_COMMAND = "modgait experiment audit --from experiments/ --replay"
+AUDIT_COMMAND = ("modgait experiment audit --from experiments/ --per-run 2 --sample 200 --procs 2 "
+                 "--out experiments/audit.json")
+REPLAY_COMMAND = "modgait experiment audit --from experiments/ --replay --out experiments/audit.json"
 
 
 def robot_runs(data: ReportData) -> list[Run]:
@@ -188,6 +189,7 @@ def provenance(data: ReportData) -> list[str]:
         + (f"; {len(workers)} worker process id(s) computed their trials: " + ", ".join(f"`{w}`" for w in workers)
            if workers else "") + ". Every evaluation, with its trial seeds, fitnesses, wall times and worker, is in "
         "`experiments/evaluations.jsonl.gz`; run status and times in `experiments/runs.json`.",
+        _audit_line(data),
         f"- **Held-out scores**: {'; '.join(held) or 'none yet'} — not through the server; which run used which "
         "is the column *held-out pool* of [every run in the data](#every-run-in-the-data); the trial seeds and "
         "each record's pool are in `experiments/held-out.jsonl`.",
@@ -198,6 +200,32 @@ def provenance(data: ReportData) -> list[str]:
         "(run once with sim.evaluate), and the physics study's rank correlations in the deviations (from "
         "`experiments/physics-settings.json`, docs/sim.md).", "",
     ]
+
+
+def _audit_line(data: ReportData) -> str:
+    """What the committed audit record (experiments/audit.json) checked, or that none is committed."""
+    rec = data.audit
+    head = "- **Audit of the data against this code** (`modgait experiment audit`, [Reproduce](#reproduce)): "
+    if not rec:
+        return head + ("**no audit record is committed** (`experiments/audit.json`), so the audits the learning "
+                       "runs' note cites are not checkable here.")
+    parts = []
+    stale = False
+    if (r := rec.get("resimulation")):
+        s = r["summary"]
+        every = "all" if s["runs"] == s["runs_in_data"] else f"{s['runs']} of the"
+        parts.append(f"{s['trials']} trials re-simulated ({r['options']['per_run']} or more of {every} "
+                     f"{s['runs_in_data']} runs, {s['held_out_trials']} held-out), {s['differ']} differ"
+                     + (" (bit for bit)" if s["differ"] == 0 else ""))
+        stale |= r.get("data") != data.fingerprint
+    if (r := rec.get("replay")):
+        s = r["summary"]
+        parts.append(f"the optimiser replay asked again {s['vectors']} vectors of {s['runs']} runs, "
+                     f"{s['differ']} runs differ")
+        stale |= r.get("data") != data.fingerprint
+    note = (" **The record was made on other data than the committed inputs** (its sha256 differ): rerun the "
+            "audit.") if stale else ""
+    return head + "; ".join(parts) + " (`experiments/audit.json`)." + note
 
 
 def compute_spans(runs: Sequence[Run]) -> tuple[list[tuple[float, float]], str]:
@@ -680,11 +708,12 @@ def reproduce(data: ReportData) -> list[str]:
             "Rewrite this file, `experiments/tuning-pass.json` and `experiments/curves-*.png` from the committed "
             "inputs (no simulation, no server):", "",
             "```", REPORT_COMMAND, "```", "",
-            "Check that the committed trials are what this checkout's simulator gives (re-simulates a random sample "
-            "of them, problem + params + seed, and compares each fitness bit for bit), and with `--replay` that every "
+            "Check that the committed trials are what this checkout's simulator gives (re-simulates 2 trials of every "
+            "run and a random sample of 200 more, problem + params + seed, and compares each fitness bit for bit), and with `--replay` that every "
             "run's vectors are what its optimiser asks (rebuilds each run's optimiser from its algorithm, options and "
             "seed as the task manager does, tells it the stored fitnesses in order and compares every asked vector "
-            "with the stored one, float for float; all runs, no simulation, seconds); each exits 1 on any difference:",
+            "with the stored one, float for float; all runs, no simulation, seconds); each exits 1 on any difference and "
+            "writes what it checked to `experiments/audit.json`, which the provenance above cites:",
             "", "```", AUDIT_COMMAND, REPLAY_COMMAND, "```", "",
             "Continue or redo the measurements (a server and workers, then the runs, then the export; finished runs "
             "are reused, interrupted ones resumed):", "",
@@ -700,8 +729,9 @@ def reproduce(data: ReportData) -> list[str]:
 def _inputs(data: ReportData) -> list[str]:
     """The files of experiments/ the report reads (dataset.load, read_meta)."""
     from modgait.experiment import dataset
+    from modgait.experiment.audit import RECORD
 
-    return [dataset.EVALUATIONS, dataset.RUNS, dataset.HELD_OUT]
+    return [dataset.EVALUATIONS, dataset.RUNS, dataset.HELD_OUT] + ([RECORD] if data.audit else [])
 
 
 def render_markdown(data: ReportData) -> str:
@@ -734,6 +764,11 @@ def write_report(directory: Path, report_path: Path, config: GridConfig | None =
     tuning_config = tuning_config or TuningConfig(duration_s=config.duration_s)
     data = ReportData(config, tuning_config, runs, dataset.read_meta(directory).get("machine", {}))
     data.tuning = summarise(runs, tuning_config.seeds)
+    from modgait.experiment.audit import RECORD, data_fingerprint
+
+    if (directory / RECORD).exists():
+        data.audit = json.loads((directory / RECORD).read_text())
+    data.fingerprint = data_fingerprint(directory)
     (directory / dataset.TUNING).write_text(json.dumps(data.tuning, indent=1, sort_keys=True) + "\n")
     if plots:
         from modgait.experiment.plots import learning_curves

@@ -25,6 +25,8 @@ class ReportData:
     machine: dict[str, str] = field(default_factory=dict)
     tuning: dict[str, Any] = field(default_factory=dict)
     plots: dict[str, str] = field(default_factory=dict)  # title -> relative path
+    audit: dict[str, Any] = field(default_factory=dict)  # experiments/audit.json, when committed
+    fingerprint: dict[str, str] = field(default_factory=dict)  # sha256 of the inputs (audit.data_fingerprint)
 
 
 def fmt(x: float | None, digits: int = 2) -> str:

@@ -243,3 +243,87 @@ def test_a_failed_evaluation_is_told_as_the_worst_possible(exported_grid, tmp_pa
         _edit(data, "ga-report", fail)
         r = _by_method(data)["ga-report"]
         assert r.ok is ok and (ok or 16 <= r.mismatch < 24), r
+
+
+# -- stratified sample and the committed record (a benchmark problem: no pybullet) ----------
+
+BENCH = {"kind": "benchmark", "function": "sphere", "dimension": 3}
+
+
+def _write_runs(directory, names=("a", "b", "c"), evaluations=4):
+    rows = []
+    for r, name in enumerate(names):
+        for index in range(evaluations):
+            params = [0.1 * (index + r), -0.2, 0.3]
+            ts = [{"seed": derive_seed(r, index, t), "fitness": evaluate(BENCH, params, derive_seed(r, index, t)).fitness}
+                  for t in range(2)]
+            rows.append({"run": name, "kind": "grid", "controller": "cpg", "method": "random", "origin": "ours",
+                         "seed": r, "budget": evaluations, "robot": "quadruped", "tag": "", "settings": {},
+                         "problem": BENCH, "algorithm": {"name": "random", "options": {}}, "trials_per_evaluation": 2,
+                         "index": index, "generation": 0, "status": "done", "params": params, "trials": ts,
+                         "fitness": min(t["fitness"] for t in ts)})
+    dataset.write_jsonl_gz(directory / dataset.EVALUATIONS, rows)
+
+
+def test_per_run_draws_from_every_run_reproducibly(tmp_path):
+    from modgait.experiment.audit import choose, draw_per_run
+
+    _write_runs(tmp_path)
+    trials = stored_trials(tmp_path)
+    picked = draw_per_run(trials, 3, seed=4)
+    assert sorted(t.run for t in picked) == ["a"] * 3 + ["b"] * 3 + ["c"] * 3
+    assert len({(t.run, t.evaluation, t.trial) for t in picked}) == 9  # distinct within a run
+    assert picked == draw_per_run(trials, 3, seed=4) and picked != draw_per_run(trials, 3, seed=5)
+    assert len(draw_per_run(trials, 100, seed=0)) == len(trials)  # a run with fewer: all of it
+    both = choose(trials, sample=2, per_run=1, seed=0)
+    assert len(both) == 5 and {t.run for t in both[:3]} == {"a", "b", "c"}
+    assert len({id(t) for t in both}) == 5  # the random part never repeats a per-run pick
+
+
+def test_the_record_says_what_was_checked_and_the_report_cites_it(tmp_path):
+    import json
+
+    from modgait.experiment.audit import RECORD
+    from modgait.experiment.report import _audit_line
+    from modgait.experiment.report_data import ReportData
+
+    _write_runs(tmp_path)
+    out = tmp_path / RECORD
+    cli = CliRunner().invoke(main, ["experiment", "audit", "--from", str(tmp_path), "--per-run", "2", "--sample", "1",
+                                    "--seed", "3", "--out", str(out)])
+    assert cli.exit_code == 0, cli.output
+    rec = json.loads(out.read_text())["resimulation"]
+    assert rec["options"] == {"sample": 1, "per_run": 2, "seed": 3}
+    assert rec["summary"] == {"trials": 7, "differ": 0, "runs": 3, "runs_in_data": 3, "held_out_trials": 0}
+    first = rec["trials"][0]
+    assert set(first) == {"run", "evaluation", "trial", "seed", "stored", "resimulated", "equal"}
+    assert first["equal"] and first["stored"] == first["resimulated"]
+    assert {t["run"] for t in rec["trials"]} == {"a", "b", "c"}
+    cli = CliRunner().invoke(main, ["experiment", "audit", "--from", str(tmp_path), "--replay", "--out", str(out)])
+    record = json.loads(out.read_text())
+    assert set(record) == {"resimulation", "replay"}  # the replay kept the re-simulation's part
+    assert record["replay"]["summary"]["runs"] == 3
+    from modgait.experiment.audit import data_fingerprint
+    from modgait.experiment.grid import GridConfig, TuningConfig
+
+    data = ReportData(GridConfig(), TuningConfig(), [], audit=record, fingerprint=data_fingerprint(tmp_path))
+    line = _audit_line(data)
+    assert "7 trials re-simulated (2 or more of all 3 runs, 0 held-out), 0 differ (bit for bit)" in line
+    assert "other data" not in line
+    _write_runs(tmp_path, evaluations=3)  # a new export, not audited
+    data.fingerprint = data_fingerprint(tmp_path)
+    assert "**The record was made on other data than the committed inputs**" in _audit_line(data)
+    assert "**no audit record is committed**" in _audit_line(ReportData(GridConfig(), TuningConfig(), []))
+
+
+def test_an_edited_trial_is_found_by_the_per_run_draw(tmp_path):
+    _write_runs(tmp_path)
+    path = tmp_path / dataset.EVALUATIONS
+    rows = list(dataset.read_jsonl_gz(path))
+    for row in rows:
+        if row["run"] == "c":
+            for t in row["trials"]:
+                t["fitness"] += 1e-9
+    dataset.write_jsonl_gz(path, rows)
+    result = audit(tmp_path, sample=0, per_run=1)
+    assert [t.run for t, _ in result.mismatches] == ["c"] and len(result.checked) == 3
