@@ -13,6 +13,10 @@ experiment; ``summary`` reprints the tables from it.
   vector's held-out score exactly as ``modgait.experiment.validate`` computes it (3 fresh
   min-of-3 evaluations on ``held_out_seeds(seed, 9)``, trial seeds no run uses).
 
+* ``spread``: the best vectors of recorded runs (``--labels``), each simulated in ``--n``
+  single trials on the same trial seeds ``derive_seed(SPREAD_ROOT, i, 0)``: the
+  distribution a min-of-3 score is drawn from, and the expected min of 3 trials under it.
+
 Everything runs in a local process pool (``sim.evaluate`` in-process, no server); the
 records say so. Exploration seeds are 200 and up: disjoint from the grid's 0-4 and the
 tuning pass's 100-101. ``--lock FILE`` takes an flock on FILE around chunks of at most
@@ -46,6 +50,7 @@ from protocol.seeds import derive_seed  # noqa: E402
 ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "experiments" / "fast-gait-exploration.jsonl"
 SCAN_ROOT = 300  # scan trial seeds derive_seed(300, i, t): not a grid, tuning or run seed
+SPREAD_ROOT = 301  # spread trial seeds derive_seed(301, i, 0): likewise nobody else's
 BODY_LENGTH_M = 0.5  # the quadruped (modgait.experiment.aggregate.body_length_m)
 TRIALS = 3
 HELD_OUT_EVALS = 3
@@ -248,6 +253,40 @@ def cmd_probe(args: argparse.Namespace) -> None:
                             "computed_on": where(args.procs)})
     for r in rows:
         print(f"f={r['freq']:.2f}: {r['fitness']:6.2f}  {[round(t, 2) for t in r['trials']]}")
+
+
+def expected_min(values: Sequence[float], k: int = TRIALS) -> float:
+    """E[min of k draws with replacement] from the empirical distribution of `values`:
+    the i-th smallest of n is the minimum with probability ((n-i+1)/n)^k - ((n-i)/n)^k."""
+    xs, n = sorted(values), len(values)
+    return sum(x * (((n - i) / n) ** k - ((n - i - 1) / n) ** k) for i, x in enumerate(xs))
+
+
+def cmd_spread(args: argparse.Namespace) -> None:
+    """Single-trial distances of the best vectors of the recorded runs with these labels."""
+    labels = args.labels.split(",")
+    runs = [r for r in read(Path(args.out)) if r["kind"] == "run" and r["label"] in labels]
+    seeds = [derive_seed(SPREAD_ROOT, i, 0) for i in range(args.n)]
+    t0 = time.time()
+    with compute(args) as c:
+        for r in runs:
+            chunks = [seeds[k:k + 4] for k in range(0, len(seeds), 4)]
+            trials = [f for fs in c.map([(r["problem"], r["best_params"], ch) for ch in chunks]) for f in fs]
+            record = {"kind": "spread", "label": r["label"], "seed": r["seed"], "budget": r["budget"],
+                      "problem": r["problem"], "params": r["best_params"], "held_out": r["held_out"],
+                      "trial_seed_root": SPREAD_ROOT, "trials": trials, "wall_s": round(time.time() - t0, 1),
+                      "computed_on": where(args.procs)}
+            append(Path(args.out), record)
+            print(_spread_row(record))
+
+
+def _spread_row(r: dict[str, Any]) -> str:
+    t = r["trials"]
+    q = statistics.quantiles(t, n=10)
+    below = sum(1 for x in t if x < 10.0)
+    return (f"| {r['label']} | {r['seed']} | {r['budget']} | {len(t)} | {min(t):.2f} | {q[0]:.2f} | "
+            f"{statistics.median(t):.2f} | {max(t):.2f} | {statistics.fmean(t):.2f} | {below} | "
+            f"{expected_min(t):.2f} | {r['held_out']:.2f} |")
 
 
 # -- run ----------------------------------------------------------------------------------
@@ -489,6 +528,13 @@ def cmd_summary(args: argparse.Namespace) -> None:
     for r, d in pairs:
         print(f"| {r['label']} | {r['seed']} | {r['budget']} | {r['held_out']:.2f} | {d['held_out']:.2f} "
               f"| {r['held_out'] - d['held_out']:+.2f} |")
+    spreads = [r for r in recs if r["kind"] == "spread"]
+    if spreads:
+        print("\n| run | seed | budget | trials | min (m) | 10th percentile (m) | median (m) | max (m) | mean (m) "
+              "| trials below 10 m | expected min of 3 (m) | held-out (m) |")
+        print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+        for r in spreads:
+            print(_spread_row(r))
     for r in recs:
         if (r["kind"] == "run" and r.get("fitness") and r["algorithm"]["name"] == "cma-es"
                 and r.get("optimiser", {}).get("restarts") == 0 and r.get("around") is None):
@@ -525,9 +571,13 @@ def main(argv: Sequence[str] | None = None) -> None:
     pr.add_argument("--controller", default='{"type": "cpg"}')
     pr.add_argument("--params", required=True)
     pr.add_argument("--freqs", default="2,2.5,3,3.5,4,4.5,5")
+    sp = sub.add_parser("spread", help="single-trial distances of recorded runs' best vectors")
+    sp.add_argument("--labels", required=True, help="comma list of run labels")
+    sp.add_argument("--n", type=int, default=60, help="trials per vector")
     sub.add_parser("summary")
     args = ap.parse_args(argv)
-    {"scan": cmd_scan, "run": cmd_run, "servo": cmd_servo, "probe": cmd_probe, "summary": cmd_summary}[args.cmd](args)
+    {"scan": cmd_scan, "run": cmd_run, "servo": cmd_servo, "probe": cmd_probe, "spread": cmd_spread,
+     "summary": cmd_summary}[args.cmd](args)
 
 
 if __name__ == "__main__":

@@ -24,8 +24,12 @@ def frequency_param(spec: CPGSpec, frequency_hz: float) -> float:
 
 
 def quadruped_cpg_walk(spec: CPGSpec | None = None) -> list[float]:
-    """The hand-made walk as a 12-parameter CPG vector for `spec` (default: CPG defaults);
-    its frequency and phases are encoded for the spec's range and phase span."""
+    """The hand-made walk as a CPG vector for `spec` (default: CPG defaults, 12 parameters);
+    its frequency, offsets and phases are encoded for the spec's range, offset span (one
+    offset with ``shared_offset``: the walk's are equal) and phase span."""
     spec = spec or CPGSpec(type="cpg")
     phases = _WALK_PHASES if spec.phase_span == 1.0 else [p / spec.phase_span for p in _WALK_PHASES]
-    return [frequency_param(spec, WALK_FREQUENCY_HZ), *_WALK_AMPLITUDES, *_WALK_OFFSETS, *phases]
+    offsets = _WALK_OFFSETS[:1] if spec.shared_offset else _WALK_OFFSETS
+    if spec.offset_span != 1.0:
+        offsets = [p / spec.offset_span for p in offsets]
+    return [frequency_param(spec, WALK_FREQUENCY_HZ), *_WALK_AMPLITUDES, *offsets, *phases]

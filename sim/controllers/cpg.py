@@ -22,7 +22,8 @@ sin phi = 0 and clipped to +-4 pi rad/s): with theta' = -r sin(phi) phi', a join
 moves slower than commanded (e.g. a leg pushing on the ground) speeds its oscillator up,
 and its neighbours through the coupling, as the report describes.
 
-Parameters [f, R_1..n, X_1..n, psi_2..n] in [-1, 1] map to f in [freq_min, freq_max],
+Parameters [f, R_1..n, X_1..n, psi_2..n] in [-1, 1] (with ``shared_offset`` one X for
+every DoF) map to f in [freq_min, freq_max],
 R_i in [0, h_i], X_i in [-o h_i/2, o h_i/2], psi_i in [-s pi, s pi] (h_i = joint half range;
 o = ``offset_span`` and s = ``phase_span``, both 1 by default: with o = 2 the offset spans the
 whole joint range, with s = 2 every phase lag is interior to the box).
@@ -54,11 +55,12 @@ class CPGController:
         self._fb_gain = spec.feedback_gain
         half = (upper - lower) / 2.0
         mid = (upper + lower) / 2.0
+        k = 1 if spec.shared_offset else n  # offset coordinates
         p_f, p_r, p_x, p_psi = (
             params[0],
             params[1 : 1 + n],
-            params[1 + n : 1 + 2 * n],
-            params[1 + 2 * n :],
+            np.broadcast_to(params[1 + n : 1 + n + k], (n,)),
+            params[1 + n + k :],
         )
         self.frequency_hz = float(
             spec.freq_min_hz + (p_f + 1.0) / 2.0 * (spec.freq_max_hz - spec.freq_min_hz)

@@ -48,7 +48,8 @@ class FourierSpec(_ControllerBase):
 class CPGSpec(_ControllerBase):
     """EPFL coupled phase oscillators (report ch. 3.2), one per DoF, coupled along the body.
 
-    Parameters (3 n_dofs): [frequency, amplitude_1..n, offset_1..n, phase_2..n]:
+    Parameters (3 n_dofs; 2 n_dofs + 1 with ``shared_offset``: 9 for the quadruped): [frequency, amplitude_1..n,
+    offset_1..n (or one offset), phase_2..n]:
     frequency f = freq_min + (p+1)/2 (freq_max - freq_min) shared by all oscillators;
     amplitude R_j = (p+1)/2 h_j; offset X_j = p offset_span h_j / 2; phase psi_j = p phase_span pi (psi_1 = 0),
     giving phase biases phi_ij = psi_j - psi_i on every coupling edge (so any gait of
@@ -82,6 +83,13 @@ class CPGSpec(_ControllerBase):
     phase_span: float = Field(
         1.0, ge=1.0, le=2.0, description="psi_i = p * phase_span * pi (1: one period; 2: every lag interior)"
     )
+    # The fast quadruped gaits hold every leg at the same offset (all at its bound,
+    # docs/fast-gaits.md), while most runs settle with some legs up and some down: each
+    # offset is its own coordinate, and CMA-ES does not cross the box to flip one. One
+    # shared offset makes the posture a single coordinate. False = one per DoF, bit for bit.
+    shared_offset: bool = Field(
+        False, description="one offset X for every joint (X_i = p offset_span h_i / 2 with one p)"
+    )
 
     @model_validator(mode="after")
     def _freq_order(self) -> CPGSpec:
@@ -90,7 +98,7 @@ class CPGSpec(_ControllerBase):
         return self
 
     def _dimension(self, n_dofs: int) -> int:
-        return 1 + n_dofs + n_dofs + (n_dofs - 1)
+        return 1 + n_dofs + (1 if self.shared_offset else n_dofs) + (n_dofs - 1)
 
 
 class LSMSpec(_ControllerBase):

@@ -256,6 +256,32 @@ def test_cpg_offset_span_reaches_the_whole_joint_range() -> None:
     np.testing.assert_allclose(traj[-1], LOWER, atol=1e-6)
 
 
+def test_cpg_shared_offset_is_one_coordinate_for_every_joint() -> None:
+    """shared_offset: 9 parameters on the quadruped, the one offset given to every joint;
+    the same as the per-DoF vector that repeats it (so the gait family is a subset)."""
+    from sim.problem import parse_problem
+
+    shared = CPGSpec(type="cpg", shared_offset=True)
+    problem = {"kind": "locomotion", "robot": {"preset": "quadruped"},
+               "controller": {"type": "cpg", "shared_offset": True}}
+    assert parse_problem(problem).dimension == 9
+    x = np.random.default_rng(7).uniform(-1, 1, 9)
+    one = make_controller(shared, x, QUAD)
+    full = np.r_[x[:5], [x[5]] * 4, x[6:]]
+    per_dof = make_controller(SPECS["cpg"], full, QUAD)
+    assert np.array_equal(one.offset, per_dof.offset) and np.array_equal(one.phase, per_dof.phase)
+    np.testing.assert_array_equal(run(one, 0.01, 1.0), run(per_dof, 0.01, 1.0))
+    walk = quadruped_cpg_walk(shared)
+    assert len(walk) == 9 and walk[5] == quadruped_cpg_walk()[5]
+
+
+def test_the_walk_keeps_its_offsets_under_a_wider_offset_span() -> None:
+    base, wide = CPGSpec(type="cpg"), CPGSpec(type="cpg", offset_span=2.0)
+    a = make_controller(base, np.array(quadruped_cpg_walk(base)), QUAD)
+    b = make_controller(wide, np.array(quadruped_cpg_walk(wide)), QUAD)
+    np.testing.assert_allclose(a.offset, b.offset)
+
+
 @pytest.mark.parametrize("span", [0.9, 2.1, True])
 def test_cpg_offset_span_is_validated(span: object) -> None:
     from sim.problem import ProblemError, parse_problem
