@@ -14,7 +14,7 @@ straight; amplitudes and offsets then converge smoothly) with the phases at thei
 biases, and is integrated with classic RK4 over each control period. The coupling pulls
 perturbed phases back to the pattern (and spreads the feedback term to neighbours); only
 the feedback term perturbs them, so with ``feedback_gain`` 0 the phases stay locked from
-the start and the coupling weight changes nothing.
+the start and the coupling weight changes the targets only at rounding level (~1e-13 rad).
 
 The optional sensory feedback is the report's extra term of eq. 1,
 a_phi (qd_real - qd_des) / (r sin phi) with a_phi = ``feedback_gain`` (regularised near
