@@ -17,6 +17,11 @@ experiment; ``summary`` reprints the tables from it.
   single trials on the same trial seeds ``derive_seed(SPREAD_ROOT, i, 0)``: the
   distribution a min-of-3 score is drawn from, and the expected min of 3 trials under it.
 
+* ``same-path``: the check that this script runs what the grid runs: its optimiser, built
+  as ``run`` builds it, asks exactly the first population of a committed grid run, the two
+  problems parse equal, and (unless ``--no-sim``) the first vector simulated on the
+  server's trial seeds gives that run's stored trial fitnesses bit for bit.
+
 Everything runs in a local process pool (``sim.evaluate`` in-process, no server); the
 records say so. Exploration seeds are 200 and up: disjoint from the grid's 0-4 and the
 tuning pass's 100-101. ``--lock FILE`` takes an flock on FILE around chunks of at most
@@ -163,7 +168,7 @@ def compute(args: argparse.Namespace) -> Iterator[Compute]:
 
 
 def where(procs: int) -> str:
-    return f"local process pool ({procs} processes, sim.evaluate in-process, no server)"
+    return f"local process pool ({procs} process{'' if procs == 1 else 'es'}, sim.evaluate in-process, no server)"
 
 
 def append(path: Path, record: dict[str, Any]) -> None:
@@ -411,6 +416,51 @@ def cmd_run(args: argparse.Namespace) -> None:
           f"({record['held_out_bl_s']:.3f} BL/s) {scores}")
 
 
+# -- same path ----------------------------------------------------------------------------
+
+def same_path(grid_run: str, data_dir: Path, simulate: bool) -> dict[str, Any]:
+    """Compare this script's run path with a committed grid run of the CPG's cma-es cell (see
+    the module docstring); returns the record ``cmd_same_path`` appends."""
+    from modgait.experiment.dataset import EVALUATIONS, read_jsonl_gz
+    from sim.problem import parse_problem
+    from taskmanager.optimisers import make_optimiser
+
+    rows = sorted((r for r in read_jsonl_gz(data_dir / EVALUATIONS) if r["run"] == grid_run),
+                  key=lambda r: int(r["index"]))
+    if not rows:
+        raise SystemExit(f"same-path: no run {grid_run!r} in {data_dir / EVALUATIONS}")
+    first = rows[0]
+    seed, options = int(first["seed"]), dict(first["algorithm"]["options"])
+    problem = quadruped_problem({"type": "cpg"})  # what `run` builds with its defaults
+    same_problem = (parse_problem(problem).model_dump(mode="json")
+                    == parse_problem(first["problem"]).model_dump(mode="json"))
+    opt = make_optimiser(first["algorithm"]["name"], parse_problem(problem).dimension, seed, {})
+    batch = [[float(v) for v in x] for x in opt.ask()]
+    stored = [r["params"] for r in rows[:len(batch)]]
+    record: dict[str, Any] = {
+        "kind": "same-path", "grid_run": grid_run, "seed": seed, "stored_options": options,
+        "same_problem": same_problem, "asks_compared": len(batch), "asks_equal": batch == stored,
+    }
+    if simulate:
+        seeds = [derive_seed(seed, 0, t) for t in range(len(first["trials"]))]
+        stored_trials = [t["fitness"] for t in first["trials"]]
+        again = _evaluation((problem, batch[0], seeds))
+        record.update({"trial_seeds_equal": seeds == [t["seed"] for t in first["trials"]],
+                       "trials": again, "stored_trials": stored_trials, "trials_equal": again == stored_trials,
+                       "computed_on": where(1)})
+    return record
+
+
+def cmd_same_path(args: argparse.Namespace) -> None:
+    record = same_path(args.grid_run, Path(args.data), simulate=not args.no_sim)
+    record["checked_at"] = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
+    append(Path(args.out), record)
+    print(json.dumps({k: v for k, v in record.items() if k not in ("trials", "stored_trials")}, sort_keys=True))
+    ok = record["same_problem"] and record["asks_equal"] and record.get("trials_equal", True)
+    if not ok:
+        raise SystemExit("same-path: the two paths differ")
+
+
 # -- summary ------------------------------------------------------------------------------
 
 def _restarts(r: dict[str, Any]) -> str:
@@ -574,10 +624,14 @@ def main(argv: Sequence[str] | None = None) -> None:
     sp = sub.add_parser("spread", help="single-trial distances of recorded runs' best vectors")
     sp.add_argument("--labels", required=True, help="comma list of run labels")
     sp.add_argument("--n", type=int, default=60, help="trials per vector")
+    sm = sub.add_parser("same-path", help="check this script's run path against a committed grid run")
+    sm.add_argument("--grid-run", default="cmp-quadruped-cpg-cma-es-s0-b720-d20-t3")
+    sm.add_argument("--data", default=str(ROOT / "experiments"), help="folder of the committed grid data")
+    sm.add_argument("--no-sim", action="store_true", help="compare the asks and problems only")
     sub.add_parser("summary")
     args = ap.parse_args(argv)
     {"scan": cmd_scan, "run": cmd_run, "servo": cmd_servo, "probe": cmd_probe, "spread": cmd_spread,
-     "summary": cmd_summary}[args.cmd](args)
+     "same-path": cmd_same_path, "summary": cmd_summary}[args.cmd](args)
 
 
 if __name__ == "__main__":
