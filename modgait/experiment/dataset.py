@@ -76,8 +76,6 @@ class Run:
     held_out: dict[str, Any] | None = None  # from held-out.jsonl
     statuses: list[str] = field(default_factory=list)  # each evaluation's status at export
     generations: list[int] = field(default_factory=list)  # the generation (batch) each was posted in
-    # each evaluation's (first trial started, finished) ISO stamps; None where not recorded
-    spans: list[tuple[str | None, str | None]] = field(default_factory=list)
 
     @property
     def status(self) -> str:
@@ -203,7 +201,6 @@ def load(directory: Path) -> list[Run]:
         run.trials.append(row["trials"])
         run.statuses.append(str(row["status"]))
         run.generations.append(int(row["generation"]))
-        run.spans.append((row.get("started_at"), row.get("finished_at")))
     for meta in metas:
         if meta["run"] in runs:
             runs[meta["run"]].meta = meta

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import json
 import logging
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -16,7 +15,7 @@ from typing import Any
 from modgait.experiment import dataset
 from modgait.experiment.execute import runs_by_name
 from modgait.experiment.grid import METHODS, Cell
-from modgait.experiment.machine import machine_info, parse_iso
+from modgait.experiment.machine import machine_info
 from protocol.client import ApiClient
 
 log = logging.getLogger(__name__)
@@ -39,18 +38,12 @@ def evaluation_line(cell: Cell, kind: str, run: dict[str, Any], ev: dict[str, An
         "trials_per_evaluation": run.get("trials"), "index": int(ev["index"]),
         "generation": int(ev.get("generation") or 0), "status": ev["status"], "params": ev["params"],
         "fitness": ev.get("fitness"),
+        # each trial's claim -> result stamps: the report's compute time is their union (the
+        # time some worker process was busy), so pauses between sittings are not counted
         "trials": [{"seed": t.get("seed"), "fitness": t.get("fitness"), "wall_time_s": t.get("wall_time_s"),
-                    "worker_id": t.get("worker_id")} for t in trials],
-        # when a worker started its first trial and when the last one came back: the report's
-        # compute time is the union of these, so pauses between sittings are not counted
-        "started_at": min((t["started_at"] for t in trials if t.get("started_at")), key=_instant, default=None),
-        "finished_at": ev.get("finished_at") if ev.get("status") == "done" else None,
+                    "worker_id": t.get("worker_id"), "started_at": t.get("started_at"),
+                    "finished_at": t.get("finished_at")} for t in trials],
     }
-
-
-def _instant(stamp: str) -> float:
-    parsed = parse_iso(stamp)
-    return parsed.timestamp() if parsed else math.inf
 
 
 def export(client: ApiClient, groups: Sequence[tuple[str, Sequence[Cell]]], out_dir: Path, *,

@@ -230,9 +230,9 @@ def _audit_line(data: ReportData) -> str:
 
 def compute_spans(runs: Sequence[Run]) -> tuple[list[tuple[float, float]], str]:
     """The intervals the report's compute time is the union of, and what they are: each
-    evaluation's first-trial start → finish where the export recorded them, else (older
-    exports) each run's created → last-update span, which also covers any pause a run
-    was interrupted by."""
+    trial's claim -> result span where the export recorded it (the time a worker process
+    was busy with it), else (older exports) each run's created -> last-update span, which
+    also covers any pause a run was interrupted by."""
     from modgait.experiment.machine import parse_iso
 
     def span(a: str | None, b: str | None) -> tuple[float, float] | None:
@@ -240,10 +240,10 @@ def compute_spans(runs: Sequence[Run]) -> tuple[list[tuple[float, float]], str]:
         return (start.timestamp(), end.timestamp()) if start and end else None
 
     own = [r for r in runs if not r.meta.get("derived_from")]
-    evals = [s for r in own for s in (span(a, b) for a, b in r.spans) if s]
-    if evals:
-        return evals, ("the union of the evaluations' first-trial-start → finish intervals, so pauses between "
-                       "sittings and idle time do not count")
+    busy = [s for r in own for ts in r.trials for t in ts if (s := span(t.get("started_at"), t.get("finished_at")))]
+    if busy:
+        return busy, ("the union of the trials' claim → result intervals, the time at least one worker process "
+                      "was busy, so pauses between sittings and idle time do not count")
     whole = [s for r in own if (s := span(r.meta.get("created_at"), r.meta.get("updated_at")))]
     return whole, ("the union of the runs' created → last-update spans; a run interrupted between sittings "
                    "counts the pause")

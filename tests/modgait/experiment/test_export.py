@@ -22,8 +22,9 @@ def test_export_writes_every_evaluation_with_its_trials_and_the_held_out_scores(
         assert row["fitness"] == min(t["fitness"] for t in row["trials"])  # min of the trials
         assert row["algorithm"]["name"] in ("ga", "random") and "options" in row["algorithm"]
         assert row["problem"] == {"kind": "benchmark", "function": "sphere", "dimension": 4}
-        start, end = parse_iso(row["started_at"]), parse_iso(row["finished_at"])  # the report's compute time
-        assert start is not None and end is not None and start <= end
+        for t in row["trials"]:  # the report's compute time
+            start, end = parse_iso(t["started_at"]), parse_iso(t["finished_at"])
+            assert start is not None and end is not None and start <= end
     ga = [r for r in rows if r["method"] == "ga-report"]
     assert [r["index"] for r in ga] == list(range(12)) and ga[0]["algorithm"]["options"]["min_sigma"] == 0.0
     runs = {r.name: r for r in dataset.load(tmp_path)}

@@ -386,25 +386,29 @@ def test_compute_line_and_headline_say_how_their_counts_are_made(data_dir, tmp_p
     assert "40 × 36 = 1440 evaluations" in headline
 
 
-def test_compute_time_is_the_union_of_evaluation_intervals_so_pauses_do_not_count():
+def test_compute_time_is_the_union_of_trial_intervals_so_pauses_do_not_count():
     from modgait.experiment.aggregate import busy_seconds
     from modgait.experiment.dataset import Run
     from modgait.experiment.report import compute_spans
 
-    def run(name, spans, meta):
+    def run(name, trials, meta):
         r = Run(name, "grid", "cpg", "cma-es", "ours", 0, 2, "quadruped", "", {}, {}, {}, 3)
-        r.spans, r.meta = spans, meta
+        r.trials, r.meta = trials, meta
         return r
 
-    # one run interrupted for an hour between two sittings, one evaluation in each
-    meta = {"created_at": "2026-01-01T00:00:00Z", "updated_at": "2026-01-01T01:01:00Z"}
-    stamped = run("a", [("2026-01-01T00:00:00Z", "2026-01-01T00:01:00Z"),
-                        ("2026-01-01T01:00:00Z", "2026-01-01T01:01:00Z")], meta)
+    def trial(a, b):
+        return {"seed": 1, "fitness": 1.0, "started_at": f"2026-01-01T{a}Z", "finished_at": f"2026-01-01T{b}Z"}
+
+    # one run interrupted for an hour between two sittings: an evaluation whose first trial
+    # ran before the pause and the other two after it counts 3 busy minutes, not the hour
+    meta = {"created_at": "2026-01-01T00:00:00Z", "updated_at": "2026-01-01T01:02:00Z"}
+    stamped = run("a", [[trial("00:00:00", "00:01:00"), trial("01:00:00", "01:01:00"),
+                         trial("01:00:30", "01:02:00")]], meta)
     spans, basis = compute_spans([stamped])
-    assert busy_seconds(spans) == 120.0 and "pauses between sittings and idle time do not count" in basis
+    assert busy_seconds(spans) == 180.0 and "pauses between sittings and idle time do not count" in basis
     # an older export without the stamps: the run's whole span, and the text says the pause counts
-    spans, basis = compute_spans([run("b", [(None, None), (None, None)], meta)])
-    assert busy_seconds(spans) == 61 * 60.0 and "counts the pause" in basis
+    spans, basis = compute_spans([run("b", [[{"seed": 1, "fitness": 1.0}]], meta)])
+    assert busy_seconds(spans) == 62 * 60.0 and "counts the pause" in basis
 
 
 def test_the_header_says_which_files_are_inputs_and_which_outputs(data_dir, tmp_path):
