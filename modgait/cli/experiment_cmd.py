@@ -249,9 +249,11 @@ def report_cmd(from_dir: Path, report_path: Path, controllers, methods, seeds, d
 @click.option("--replay", is_flag=True,
               help="Instead of re-simulating trials, replay the optimiser of every run (no simulation, all runs): "
                    "its algorithm, options and seed, told the stored fitnesses in order, must ask exactly the "
-                   "stored vectors. --sample, --seed and --procs do not apply.")
-@click.option("--sample", type=click.IntRange(min=1), default=50, show_default=True,
-              help="Trials to re-simulate, drawn at random from the evaluations and held-out records.")
+                   "stored vectors. Cannot be combined with --sample, --per-run, --seed or --procs (they choose "
+                   "and run the re-simulation).")
+@click.option("--sample", type=click.IntRange(min=0), default=50, show_default=True,
+              help="Trials to re-simulate, drawn at random from the evaluations and held-out records (besides "
+                   "--per-run's); 0 for a per-run-only audit.")
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the draw (the same seed, the same trials).")
 @click.option("--procs", type=click.IntRange(min=1), default=1, show_default=True, help="Local simulation processes.")
 @click.option("--per-run", type=click.IntRange(min=0), default=0, show_default=True,
@@ -272,9 +274,13 @@ def audit_cmd(from_dir: Path, replay: bool, sample: int, seed: int, procs: int, 
         given = [f"--{name.replace('_', '-')}" for name in ("sample", "seed", "procs", "per_run")
                  if ctx.get_parameter_source(name) is not click.core.ParameterSource.DEFAULT]
         if given:
-            raise click.UsageError(f"{', '.join(given)} choose the trials to re-simulate; --replay simulates none")
+            raise click.UsageError(f"{', '.join(given)} cannot be combined with --replay: they choose and run "
+                                   "the re-simulation, and --replay simulates nothing")
         _audit_replay(from_dir, out)
         return
+    if sample == 0 and per_run == 0:
+        raise click.UsageError("nothing to check: --sample 0 and --per-run 0 choose no trials (give --per-run 1 "
+                               "or more for a per-run-only audit)")
     from modgait.experiment.audit import audit, resimulation_record, write_record
 
     result = audit(from_dir, sample=sample, seed=seed, procs=procs, per_run=per_run)

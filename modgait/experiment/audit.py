@@ -52,6 +52,7 @@ class StoredTrial:
 class AuditResult:
     checked: list[StoredTrial] = field(default_factory=list)
     mismatches: list[tuple[StoredTrial, float]] = field(default_factory=list)  # (claim, re-simulated)
+    per_run: int = 0  # the first `per_run` of `checked` are the per-run draw, the rest the random sample
 
     @property
     def ok(self) -> bool:
@@ -104,21 +105,29 @@ def draw_per_run(trials: Sequence[StoredTrial], k: int, seed: int) -> list[Store
 def choose(trials: Sequence[StoredTrial], *, sample: int, per_run: int, seed: int) -> list[StoredTrial]:
     """`per_run` trials of every run, then `sample` more drawn uniformly from the rest
     (evaluations and held-out records alike)."""
+    return [t for part in choose_parts(trials, sample=sample, per_run=per_run, seed=seed).values() for t in part]
+
+
+def choose_parts(trials: Sequence[StoredTrial], *, sample: int, per_run: int,
+                 seed: int) -> dict[str, list[StoredTrial]]:
+    """`choose`'s two parts, by how they were drawn: "per-run" and "sample" (the record
+    says which trial came from which, so the report can say exactly what was checked)."""
     picked = draw_per_run(trials, per_run, seed) if per_run else []
     taken = {id(t) for t in picked}
     rest = [t for t in trials if id(t) not in taken]
-    return picked + (draw(rest, sample, seed) if sample else [])
+    return {"per-run": picked, "sample": draw(rest, sample, seed) if sample else []}
 
 
 def audit(directory: Path, *, sample: int = 50, seed: int = 0, procs: int = 1, per_run: int = 0) -> AuditResult:
     """Re-simulate committed trials of `directory` (local process pool of `procs`): `per_run`
     of every run (stratified) and `sample` drawn at random."""
-    chosen = choose(stored_trials(directory), sample=sample, per_run=per_run, seed=seed)
+    parts = choose_parts(stored_trials(directory), sample=sample, per_run=per_run, seed=seed)
+    chosen = parts["per-run"] + parts["sample"]
     log.info("re-simulating %d committed trials on %d local processes", len(chosen), procs)
     jobs = [(t.problem, t.params, t.seed) for t in chosen]
     with ProcessPoolExecutor(max_workers=procs) as pool:
         fits = list(pool.map(trial_fitness, jobs))
-    result = AuditResult(checked=chosen)
+    result = AuditResult(checked=chosen, per_run=len(parts["per-run"]))
     for trial, fit in zip(chosen, fits, strict=True):
         if fit != trial.fitness:
             result.mismatches.append((trial, fit))
@@ -126,6 +135,44 @@ def audit(directory: Path, *, sample: int = 50, seed: int = 0, procs: int = 1, p
 
 
 RECORD = "audit.json"  # experiments/audit.json: what the last audits checked (write_record)
+
+# pyproject's packages: the code that simulates, drives the optimisers and exports the data;
+# a change to any of their tracked files since the commit makes the checkout dirty
+CODE_PACKAGES = ("protocol", "sim", "server", "worker", "taskmanager", "modgait")
+
+
+def code_identity(root: Path | None = None) -> dict[str, Any]:
+    """Which code made a record: the git commit of the checkout this package runs from
+    (`root`, default the directory above the package) and the tracked files of
+    CODE_PACKAGES changed since ("dirty", "changed"), or {"commit": "unknown"} when the
+    package is not in a git checkout of its own (an installed copy, no git, a file tree
+    without its .git), never an error. Stored so the report can print it without git."""
+    import subprocess
+
+    root = (root or Path(__file__).resolve().parents[2]).resolve()
+
+    def git(*args: str) -> str | None:
+        try:
+            done = subprocess.run(["git", "--no-optional-locks", "-C", str(root), *args], capture_output=True, text=True, timeout=60,
+                                  check=False)
+        except (OSError, subprocess.SubprocessError):
+            return None
+        return done.stdout if done.returncode == 0 else None
+
+    top, head = git("rev-parse", "--show-toplevel"), git("rev-parse", "HEAD")
+    # a copy installed inside some other repository (a venv in a checkout) is not that repository's code
+    if top is None or head is None or Path(top.strip()).resolve() != root:
+        return {"commit": "unknown"}
+    status = git("status", "--porcelain", "-z", "--untracked-files=no", "--", *CODE_PACKAGES)
+    if status is None:
+        return {"commit": head.strip(), "dirty": None, "changed": []}
+    changed, entries = [], iter(status.split("\0"))
+    for entry in entries:
+        if entry:
+            changed.append(entry[3:])
+            if entry[0] in "RC":
+                next(entries, None)  # a rename's or copy's source path follows its own entry
+    return {"commit": head.strip(), "dirty": bool(changed), "changed": sorted(changed)}
 
 
 def data_fingerprint(directory: Path) -> dict[str, str]:
@@ -136,16 +183,20 @@ def data_fingerprint(directory: Path) -> dict[str, str]:
             for name in (dataset.EVALUATIONS, dataset.HELD_OUT) if (directory / name).exists()}
 
 
-def resimulation_record(directory: Path, result: AuditResult, *, sample: int, per_run: int, seed: int) -> dict[str, Any]:
-    """What was re-simulated, trial by trial, and the counts the report cites."""
+def resimulation_record(directory: Path, result: AuditResult, *, sample: int, per_run: int, seed: int,
+                        code: dict[str, Any] | None = None) -> dict[str, Any]:
+    """What was re-simulated, trial by trial (with the part it was drawn in: "per-run" or
+    "sample"), the counts the report cites, and which code did it (code_identity)."""
     fits = {id(t): f for t, f in result.mismatches}
     runs = {t.run for t in stored_trials(directory) if t.evaluation is not None}
     return {
         "options": {"sample": sample, "per_run": per_run, "seed": seed},
         "data": data_fingerprint(directory),
+        "code": code if code is not None else code_identity(),
         "trials": [{"run": t.run, "evaluation": t.evaluation, "trial": t.trial, "seed": t.seed,
-                    "stored": t.fitness, "resimulated": fits.get(id(t), t.fitness), "equal": id(t) not in fits}
-                   for t in result.checked],
+                    "stored": t.fitness, "resimulated": fits.get(id(t), t.fitness), "equal": id(t) not in fits,
+                    "drawn": "per-run" if k < result.per_run else "sample"}
+                   for k, t in enumerate(result.checked)],
         "summary": {"trials": len(result.checked), "differ": len(result.mismatches),
                     "runs": len({t.run for t in result.checked if t.evaluation is not None}),
                     "runs_in_data": len(runs),
@@ -153,8 +204,8 @@ def resimulation_record(directory: Path, result: AuditResult, *, sample: int, pe
     }
 
 
-def replay_record(directory: Path, results: Sequence[Replay]) -> dict[str, Any]:
-    return {"data": data_fingerprint(directory),
+def replay_record(directory: Path, results: Sequence[Replay], code: dict[str, Any] | None = None) -> dict[str, Any]:
+    return {"data": data_fingerprint(directory), "code": code if code is not None else code_identity(),
             "runs": [{"run": r.run, "algorithm": r.algorithm, "evaluations": r.evaluations, "checked": r.checked,
                       "mismatch": r.mismatch, "why": r.why} for r in results],
             "summary": {"runs": len(results), "differ": sum(1 for r in results if not r.ok),

@@ -44,7 +44,9 @@ class Method:
 # elimination of half the population, barycentric cross-over with lambda ~ U[0.5, 1.4],
 # Gaussian mutation with the covariance of the nearest neighbours. No isotropic floor and
 # no elitism option: the report has neither, and the tournament never loses the single best,
-# so the best is kept by construction (elitism 1 would change only the random draws).
+# so the best is kept by construction. Elitism 1 would still change the run, not only its
+# random draws: it changes who else survives (ga.py _select: with elitism 0 an element drawn
+# against the best is always eliminated; with elitism 1 the best is out of the tournaments).
 REPORT_GA = Method(
     "ga", {"min_sigma": 0.0, "elitism": 0}, "report",
     note="the report's GA (ch. 4.2): population 4n, tournament elimination of half, barycentric "

@@ -296,7 +296,8 @@ def test_the_record_says_what_was_checked_and_the_report_cites_it(tmp_path):
     assert rec["options"] == {"sample": 1, "per_run": 2, "seed": 3}
     assert rec["summary"] == {"trials": 7, "differ": 0, "runs": 3, "runs_in_data": 3, "held_out_trials": 0}
     first = rec["trials"][0]
-    assert set(first) == {"run", "evaluation", "trial", "seed", "stored", "resimulated", "equal"}
+    assert set(first) == {"run", "evaluation", "trial", "seed", "stored", "resimulated", "equal", "drawn"}
+    assert [t["drawn"] for t in rec["trials"]] == ["per-run"] * 6 + ["sample"]
     assert first["equal"] and first["stored"] == first["resimulated"]
     assert {t["run"] for t in rec["trials"]} == {"a", "b", "c"}
     cli = CliRunner().invoke(main, ["experiment", "audit", "--from", str(tmp_path), "--replay", "--out", str(out)])
@@ -308,7 +309,10 @@ def test_the_record_says_what_was_checked_and_the_report_cites_it(tmp_path):
 
     data = ReportData(GridConfig(), TuningConfig(), [], audit=record, fingerprint=data_fingerprint(tmp_path))
     line = _audit_line(data)
-    assert "7 trials re-simulated (2 or more of all 3 runs, 0 held-out), 0 differ (bit for bit)" in line
+    assert "7 trials re-simulated, " + _made_at(rec["code"]) in line
+    assert "0 differ (bit for bit) — 2 trials of each of the 3 runs, plus 1 drawn at random from the rest (0 of " \
+           "them held-out)" in line
+    assert f"the optimiser replay, {_made_at(record['replay']['code'])}" in line
     assert "other data" not in line
     _write_runs(tmp_path, evaluations=3)  # a new export, not audited
     data.fingerprint = data_fingerprint(tmp_path)
@@ -327,3 +331,166 @@ def test_an_edited_trial_is_found_by_the_per_run_draw(tmp_path):
     dataset.write_jsonl_gz(path, rows)
     result = audit(tmp_path, sample=0, per_run=1)
     assert [t.run for t, _ in result.mismatches] == ["c"] and len(result.checked) == 3
+
+
+def _made_at(code):
+    """The start of what the report prints of a record's code (whatever this checkout is;
+    test_the_line_prints_the_recorded_commit_and_state_without_git checks each form whole)."""
+    if code["commit"] == "unknown":
+        return "made outside a git checkout (commit unknown)"
+    return f"made at commit {code['commit'][:10]} ({'dirty' if code['dirty'] else 'clean'}"
+
+
+def _line(record, tmp_path):
+    from modgait.experiment.audit import data_fingerprint
+    from modgait.experiment.grid import GridConfig, TuningConfig
+    from modgait.experiment.report import _audit_line
+    from modgait.experiment.report_data import ReportData
+
+    return _audit_line(ReportData(GridConfig(), TuningConfig(), [], audit=record,
+                                  fingerprint=data_fingerprint(tmp_path)))
+
+
+def _drop_evaluations(directory, run, keep):
+    path = directory / dataset.EVALUATIONS
+    dataset.write_jsonl_gz(path, [r for r in dataset.read_jsonl_gz(path) if r["run"] != run or r["index"] < keep])
+
+
+def test_the_line_says_exactly_what_was_checked(tmp_path):
+    import json
+
+    _write_runs(tmp_path)
+    _drop_evaluations(tmp_path, "c", 1)  # run c: 1 evaluation, 2 trials
+    out = tmp_path / "audit.json"
+
+    def run(*args):
+        cli = CliRunner().invoke(main, ["experiment", "audit", "--from", str(tmp_path), "--out", str(out), *args])
+        assert cli.exit_code == 0, cli.output
+        return json.loads(out.read_text())
+
+    record = run("--per-run", "3", "--sample", "2")
+    assert record["resimulation"]["summary"]["trials"] == 3 + 3 + 2 + 2
+    line = _line(record, tmp_path)
+    assert ("10 trials re-simulated, " in line and "0 differ (bit for bit) — 3 trials of each of the 3 runs "
+            "(all trials of the 1 run with fewer), plus 2 drawn at random from the rest (0 of them held-out)") in line
+    assert "or more" not in line
+
+    record = run("--per-run", "1", "--sample", "0")  # a per-run-only audit
+    assert [t["drawn"] for t in record["resimulation"]["trials"]] == ["per-run"] * 3
+    line = _line(record, tmp_path)
+    assert "0 differ (bit for bit) — 1 trial of each of the 3 runs (`experiments/audit.json`)." in line
+    assert "plus" not in line and "fewer" not in line
+
+    record = run("--sample", "4")  # --per-run 0: a random sample only, never "0 or more"
+    line = _line(record, tmp_path)
+    assert ("— 4 drawn at random from the evaluations and held-out records (0 of them held-out) "
+            "(`experiments/audit.json`).") in line
+    assert "each of" not in line and "0 or more" not in line
+
+
+def test_nothing_to_check_and_replay_with_trial_options_are_usage_errors(tmp_path):
+    _write_runs(tmp_path)
+    cli = CliRunner().invoke(main, ["experiment", "audit", "--from", str(tmp_path), "--sample", "0"])
+    assert cli.exit_code == 2 and "nothing to check" in cli.output
+    for option in ("--per-run", "--sample", "--seed", "--procs"):
+        cli = CliRunner().invoke(main, ["experiment", "audit", "--from", str(tmp_path), "--replay", option, "1"])
+        assert cli.exit_code == 2 and f"{option} cannot be combined with --replay" in cli.output, cli.output
+    helptext = CliRunner().invoke(main, ["experiment", "audit", "--help"]).output
+    assert "Cannot be combined with --sample, --per-run, --seed or --procs" in " ".join(helptext.split())
+
+
+def _git(root, *args):
+    import subprocess
+
+    subprocess.run(["git", "-C", str(root), "-c", "user.name=t", "-c", "user.email=t@example.org", *args],
+                   check=True, capture_output=True)
+
+
+@pytest.mark.skipif(shutil.which("git") is None, reason="needs git")
+def test_code_identity_is_the_commit_and_the_packages_tracked_changes(tmp_path):
+    import subprocess
+
+    from modgait.experiment.audit import code_identity
+
+    repo = tmp_path / "repo"
+    (repo / "sim").mkdir(parents=True)
+    (repo / "docs").mkdir()
+    (repo / "sim" / "a.py").write_text("x = 1\n")
+    (repo / "docs" / "d.md").write_text("d\n")
+    _git(repo, "init", "-q")
+    _git(repo, "add", ".")
+    _git(repo, "commit", "-q", "-m", "one")
+    head = subprocess.run(["git", "-C", str(repo), "rev-parse", "HEAD"], capture_output=True, text=True,
+                          check=True).stdout.strip()
+    assert code_identity(repo) == {"commit": head, "dirty": False, "changed": []}
+    (repo / "docs" / "d.md").write_text("edited\n")  # not code
+    (repo / "sim" / "new.py").write_text("untracked\n")  # not tracked
+    assert code_identity(repo)["dirty"] is False
+    (repo / "sim" / "a.py").write_text("x = 2\n")
+    assert code_identity(repo) == {"commit": head, "dirty": True, "changed": ["sim/a.py"]}
+    _git(repo, "mv", "sim/a.py", "sim/b.py")  # a staged rename: one entry, the new path
+    assert code_identity(repo) == {"commit": head, "dirty": True, "changed": ["sim/b.py"]}
+    # a copy of the package inside another repository (a venv in a checkout) is not that repository's code
+    assert code_identity(repo / "sim") == {"commit": "unknown"}
+
+
+def test_code_identity_outside_a_checkout_is_unknown_and_the_record_stores_it(tmp_path, monkeypatch):
+    import json
+    import subprocess
+
+    from modgait.experiment.audit import code_identity
+
+    assert code_identity(tmp_path) == {"commit": "unknown"}  # no repository (or no git) there
+    _write_runs(tmp_path)
+    out = tmp_path / "audit.json"
+
+    def no_git(*args, **kwargs):
+        raise FileNotFoundError("git")
+
+    real_run = subprocess.run
+    monkeypatch.setattr(subprocess, "run", no_git)  # git not installed: no crash
+    cli = CliRunner().invoke(main, ["experiment", "audit", "--from", str(tmp_path), "--sample", "2", "--out", str(out)])
+    assert cli.exit_code == 0, cli.output
+    record = json.loads(out.read_text())
+    assert record["resimulation"]["code"] == {"commit": "unknown"}
+    # the report prints the recorded commit without git
+    assert "2 trials re-simulated, made outside a git checkout (commit unknown), 0 differ" in _line(record, tmp_path)
+    monkeypatch.setattr(subprocess, "run", real_run)
+    cli = CliRunner().invoke(main, ["experiment", "audit", "--from", str(tmp_path), "--sample", "2", "--out", str(out)])
+    assert json.loads(out.read_text())["resimulation"]["code"] == code_identity()  # this checkout's
+
+
+def test_the_line_prints_the_recorded_commit_and_state_without_git(tmp_path, monkeypatch):
+    import subprocess
+
+    _write_runs(tmp_path)
+    summary = {"trials": 1, "differ": 0, "runs": 1, "runs_in_data": 3, "held_out_trials": 0}
+    trial = {"run": "a", "evaluation": 0, "trial": 0, "seed": 1, "stored": 1.0, "resimulated": 1.0, "equal": True,
+             "drawn": "sample"}
+
+    def record(code):
+        part = {"options": {"sample": 1, "per_run": 0, "seed": 0}, "trials": [trial], "summary": summary}
+        return {"resimulation": part | ({"code": code} if code is not None else {})}
+
+    def forbidden(*args, **kwargs):
+        raise AssertionError("the report must not run git")
+
+    monkeypatch.setattr(subprocess, "run", forbidden)
+    commit = "0123456789abcdef0123456789abcdef01234567"
+    assert "made at commit 0123456789 (clean)" in _line(record({"commit": commit, "dirty": False, "changed": []}),
+                                                        tmp_path)
+    dirty = _line(record({"commit": commit, "dirty": True, "changed": ["sim/a.py", "worker/b.py"]}), tmp_path)
+    assert "made at commit 0123456789 (dirty: 2 changed tracked files of the packages (sim/a.py, worker/b.py))" \
+        in dirty
+    assert "made outside a git checkout (commit unknown)" in _line(record({"commit": "unknown"}), tmp_path)
+    assert "made at an unrecorded commit" in _line(record(None), tmp_path)
+
+
+def test_the_readme_gives_the_reproduce_commands():
+    from pathlib import Path
+
+    from modgait.experiment.report import AUDIT_COMMAND, REPLAY_COMMAND
+
+    readme = (Path(__file__).resolve().parents[3] / "README.md").read_text()
+    assert AUDIT_COMMAND in readme and REPLAY_COMMAND in readme
+    assert "audit --from experiments/ --sample 200 " not in readme  # the old command

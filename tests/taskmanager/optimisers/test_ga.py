@@ -175,3 +175,26 @@ def test_tuned_mutation_defaults_are_pinned_and_beat_the_reports_bare_operators(
 
     tuned, bare = gap({}), gap({"min_sigma": 0.0, "elitism": 0})
     assert tuned < 0.5 * bare, (tuned, bare)
+
+
+def test_elitism_one_changes_who_else_survives_not_only_the_draws(bench) -> None:
+    # what grid.py says of ga-report vs ga-floor: without elitism the runner-up dies whenever
+    # it is drawn against the best; with elitism 1 the best is out of the tournaments, so
+    # the runner-up is the best of them and always survives
+    lost = 0
+    for seed in range(20):
+        kept = {}
+        for elitism in (0, 1):
+            opt = make_optimiser("ga", 2, seed=seed, options={"population_size": 8, "elitism": elitism})
+            first = opt.ask()
+            fit = [bench.sphere(x) for x in first]
+            opt.tell(first, fit)
+            opt.ask()  # selection
+            order = np.argsort(fit)[::-1]
+            best, runner_up = np.array(first)[order[0]], np.array(first)[order[1]]
+            survivors = opt._survivors[0]
+            assert any(np.array_equal(best, s) for s in survivors)  # kept either way
+            kept[elitism] = any(np.array_equal(runner_up, s) for s in survivors)
+        assert kept[1]
+        lost += not kept[0]
+    assert lost > 0  # elitism 0 loses it in some seeds: a different set of survivors
