@@ -263,24 +263,40 @@ def _audit_line(data: ReportData) -> str:
 
 
 def compute_spans(runs: Sequence[Run]) -> tuple[list[tuple[float, float]], str]:
-    """The intervals the report's compute time is the union of, and what they are: each
-    trial's claim -> result span where the export recorded it (the time a worker process
-    was busy with it), else (older exports) each run's created -> last-update span, which
-    also covers any pause a run was interrupted by."""
+    """The intervals the report's compute time is the union of, and what they are: for each
+    trial that returned a fitness, its result stamp minus its wall time -> its result stamp
+    (the time a worker process spent on it; a claim stamp could predate a pause, and a
+    cancelled trial's spans one), where the export recorded the stamps; a run without them
+    (older exports) counts its created -> last-update span, pauses included."""
     from modgait.experiment.machine import parse_iso
 
-    def span(a: str | None, b: str | None) -> tuple[float, float] | None:
-        start, end = parse_iso(a), parse_iso(b)
-        return (start.timestamp(), end.timestamp()) if start and end else None
+    def stamp(x: str | None) -> float | None:
+        t = parse_iso(x)
+        return t.timestamp() if t else None
 
-    own = [r for r in runs if not r.meta.get("derived_from")]
-    busy = [s for r in own for ts in r.trials for t in ts if (s := span(t.get("started_at"), t.get("finished_at")))]
-    if busy:
-        return busy, ("the union of the trials' claim → result intervals, the time at least one worker process "
-                      "was busy, so pauses between sittings and idle time do not count")
-    whole = [s for r in own if (s := span(r.meta.get("created_at"), r.meta.get("updated_at")))]
-    return whole, ("the union of the runs' created → last-update spans; a run interrupted between sittings "
-                   "counts the pause")
+    spans: list[tuple[float, float]] = []
+    unstamped = 0
+    for r in runs:
+        if r.meta.get("derived_from"):
+            continue  # its evaluations are another run's
+        busy = [(end - float(t["wall_time_s"]), end) for ts in r.trials for t in ts
+                if t.get("fitness") is not None and t.get("wall_time_s") is not None
+                and (end := stamp(t.get("finished_at"))) is not None]
+        if busy:
+            spans += busy
+        elif not any(t.get("fitness") is not None for ts in r.trials for t in ts):
+            continue  # nothing computed (a run cancelled before its first result)
+        elif (a := stamp(r.meta.get("created_at"))) is not None and (b := stamp(r.meta.get("updated_at"))) is not None:
+            spans.append((a, b))
+            unstamped += 1
+    trial_rule = ("the union of the trials' simulation intervals (result time minus wall time), the time at least "
+                  "one worker process was simulating, so pauses between sittings and idle time do not count")
+    run_rule = "the union of the runs' created → last-update spans, pauses included"
+    if not unstamped:
+        return spans, trial_rule
+    if not any(t.get("finished_at") for r in runs for ts in r.trials for t in ts):
+        return spans, run_rule
+    return spans, f"{trial_rule}; {unstamped} run(s) exported without trial stamps count by {run_rule}"
 
 
 def _utc(epoch: float) -> str:
@@ -320,7 +336,7 @@ def status(data: ReportData) -> list[str]:
         first, last = min(a for a, _ in known), max(b for _, b in known)
         out += [f"{'Compute in all' if done_all else 'Compute so far'}: {total_evals} evaluations ({trials} trials"
                 f"{note}) of every run in the data (grid, headline and tuning), in {wall / 60:.1f} min "
-                f"({wall / 3600:.1f} h) of compute ({basis}): {rate:.2f} evaluations/s on the "
+                f"({wall / 3600:.1f} h; {basis}): {rate:.2f} evaluations/s on the "
                 f"worker processes listed above, on the machine of [Where every figure was computed]"
                 f"(#where-every-figure-was-computed). From the first of those intervals to the last "
                 f"({_utc(first)} to {_utc(last)}): {(last - first) / 3600:.1f} h, pauses included.",
@@ -698,12 +714,15 @@ def runs_list(data: ReportData) -> list[str]:
             "does not use it.", "", *rows, "", *_tuning_cut_lines(data)]
 
 
-# When the tuning pass lost its third seed: the commit that cut TUNING_SEEDS to two (git log)
+# When the tuning pass lost its third seed: the commit that cut TUNING_SEEDS to two (git log:
+# author date = when the change was made; it reached main at its commit date, 08:39 UTC)
 TUNING_CUT = ("2277fe6", "2026-12-16T08:26:39Z")
 
 
 def _tuning_cut_lines(data: ReportData) -> list[str]:
-    """Why tuning runs of other seeds are in the data and not used, with their times."""
+    """Why tuning runs of other seeds are in the data and not used: when the cut was made,
+    what the running pass did after it, and whether counting the finished ones would change
+    a winner."""
     from modgait.experiment.machine import parse_iso
 
     seeds = data.tuning_config.seeds
@@ -711,29 +730,44 @@ def _tuning_cut_lines(data: ReportData) -> list[str]:
     if not out_runs:
         return []
     cut = parse_iso(TUNING_CUT[1])
-    finished = sorted(t for r in out_runs if r.finished and (t := parse_iso(r.meta.get("updated_at"))))
-    stopped = sorted(t for r in out_runs if not r.finished and (t := parse_iso(r.meta.get("updated_at"))))
-    controllers = {r.controller for r in out_runs}
-    last_in = max((t for r in data.runs if r.kind == "tuning" and r.seed in seeds and r.controller in controllers
-                   and (t := parse_iso(r.meta.get("updated_at")))), default=None)
-    hm = "%H:%M UTC"
+
+    def at(stamp: str | None) -> str:
+        t = parse_iso(stamp)
+        return f"{t.astimezone(UTC):%H:%M UTC}" if t else "?"
+
     other = ", ".join(str(x) for x in sorted({r.seed for r in out_runs}))
-    done_before = [t for t in finished if cut and t <= cut]
-    when = (f"before any run of seed {other} had finished (the first finished at {finished[0]:{hm}})"
-            if finished and not done_before else
-            f"after {len(done_before)} run(s) of seed {other} had finished" if done_before else
-            f"before any run of seed {other} had finished")
-    held = (f"and before any held-out score of the pass could exist (they need every {'/'.join(sorted(controllers))} "
-            f"run of seeds {', '.join(map(str, seeds))} finished, the last at {last_in:{hm}})"
-            if last_in and cut and last_in > cut else "")
-    listed = "; ".join(f"`{r.name}` {fmt(r.held_out_mean)} m" for r in out_runs if r.held_out_mean is not None)
     planned = ", ".join(map(str, sorted({*seeds, *(r.seed for r in out_runs)})))
-    cut_txt = f" (commit {TUNING_CUT[0]}, {cut:%Y-%m-%d %H:%M UTC}), {when} {held}".rstrip() if cut else ""
-    return [f"*Tuning runs of seed {other}:* the tuning pass was planned on seeds {planned} and cut to "
-            f"{', '.join(map(str, seeds))} for compute while it ran{cut_txt}; its unfinished runs of seed {other} "
-            "were cancelled" + (f" (by {stopped[-1]:{hm}})" if stopped else "")
-            + (f". Held-out scores of those that finished are listed above and used nowhere: {listed}." if listed
-               else "."), ""]
+    started_after = [r for r in out_runs if cut and (t := parse_iso(r.meta.get("created_at"))) and t > cut]
+    finished = sorted((r for r in out_runs if r.finished), key=lambda r: r.meta.get("updated_at") or "")
+    stopped = sorted(r.meta.get("updated_at") or "" for r in out_runs if not r.finished)
+    text = (f"*Tuning runs of seed {other}:* the tuning pass was planned on seeds {planned} and cut to "
+            f"{', '.join(map(str, seeds))} for compute while it ran: the change (commit {TUNING_CUT[0]}) was "
+            f"made at {at(TUNING_CUT[1])}, before any run of seed {other} had finished, but the pass already "
+            "running kept its plan")
+    if started_after:
+        text += f" and started {len(started_after)} more run(s) of seed {other} after it"
+    if finished:
+        text += (f"; {len(finished)} run(s) of seed {other} finished (" + ", ".join(f"`{r.name}` at {at(r.meta.get('updated_at'))}"
+                                                           for r in finished) + ")")
+    if stopped:
+        text += f" before the others were cancelled (by {at(stopped[-1])})"
+    text += ". Those runs are listed above and used nowhere."
+    # would counting them change a winner? (held-out means over every finished seed)
+    for r in finished:
+        if r.held_out_mean is None:
+            continue
+        entry = (data.tuning.get("controllers") or {}).get(r.controller) or {}
+        cand = next((c for c in entry.get("candidates", []) if c.get("tag") == r.tag), None)
+        win = next((c for c in entry.get("candidates", []) if c.get("tag") == entry.get("winner")), None)
+        if cand is None or win is None:
+            continue
+        with_it = [*cand["held_out"], r.held_out_mean]
+        mean = sum(with_it) / len(with_it)
+        verdict = "unchanged" if r.tag == win["tag"] or mean <= win["held_out_mean"] else "changed"
+        text += (f" Counting `{r.name}` ({fmt(r.held_out_mean)} m held-out) would give {r.controller} candidate "
+                 f"`{r.tag}` a mean of {fmt(mean)} m over {len(with_it)} seeds against the winner `{win['tag']}`'s "
+                 f"{fmt(win['held_out_mean'])} m: the winner would be {verdict}.")
+    return [text, ""]
 
 
 def reproduce(data: ReportData) -> list[str]:

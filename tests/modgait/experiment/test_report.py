@@ -173,7 +173,10 @@ def test_missing_cells_and_foreign_runs_are_said(data_dir, tmp_path):
     assert "not in the planned grid of this report" in md  # the lsm run of another grid
     assert ("| finished | 2 | 9.00 | 9.00 | local, 2 proc. | **left out**: seed 102 is not one of the tuning pass's "
             "seeds (100, 101; see below the table) |") in md
-    assert "*Tuning runs of seed 102:* the tuning pass was planned on seeds 100, 101, 102 and cut to 100, 101" in md
+    cut = next(x for x in md.splitlines() if x.startswith("*Tuning runs of seed 102:*"))
+    assert "the tuning pass was planned on seeds 100, 101, 102 and cut to 100, 101" in cut
+    # the fixture's seed-102 run (9.0 m held-out) would lift its candidate past the winner: said
+    assert "1 run(s) of seed 102 finished" in cut and "the winner would be changed." in cut
     assert "modgait experiment run --server http://127.0.0.1:8642 --seeds 5 -j 3" in md
 
 
@@ -206,7 +209,6 @@ def test_deviations_quote_the_report(data_dir, tmp_path):
         assert words in md
     # the GA's re-evaluation is no longer an unspecified setting: the report speaks to it (twice, inconsistently)
     assert "that survivors keep their fitness (we do not re-evaluate them" not in md
-
 
 
 def test_other_bodies_get_a_row_each_and_stay_out_of_the_main_table(tmp_path):
@@ -396,20 +398,24 @@ def test_compute_time_is_the_union_of_trial_intervals_so_pauses_do_not_count():
         r.trials, r.meta = trials, meta
         return r
 
-    def trial(a, b):
-        return {"seed": 1, "fitness": 1.0, "started_at": f"2026-01-01T{a}Z", "finished_at": f"2026-01-01T{b}Z"}
+    def trial(end, wall, fitness=1.0):
+        return {"seed": 1, "fitness": fitness, "wall_time_s": wall, "finished_at": f"2026-01-01T{end}Z",
+                "started_at": "2026-01-01T00:00:00Z"}  # a claim stamp from before the pause: not used
 
-    # one run interrupted for an hour between two sittings: an evaluation whose first trial
-    # ran before the pause and the other two after it counts 3 busy minutes, not the hour
+    # one run interrupted for an hour between two sittings: one trial before the pause, two
+    # after it (overlapping), and a cancelled trial (no fitness) whose span covers the pause
     meta = {"created_at": "2026-01-01T00:00:00Z", "updated_at": "2026-01-01T01:02:00Z"}
-    stamped = run("a", [[trial("00:00:00", "00:01:00"), trial("01:00:00", "01:01:00"),
-                         trial("01:00:30", "01:02:00")]], meta)
+    stamped = run("a", [[trial("00:01:00", 60.0), trial("01:01:00", 60.0), trial("01:02:00", 90.0),
+                         trial("01:02:00", 3600.0, fitness=None)]], meta)
     spans, basis = compute_spans([stamped])
-    assert busy_seconds(spans) == 180.0 and "pauses between sittings and idle time do not count" in basis
-    # an older export without the stamps: the run's whole span, and the text says the pause counts
-    spans, basis = compute_spans([run("b", [[{"seed": 1, "fitness": 1.0}]], meta)])
-    assert busy_seconds(spans) == 62 * 60.0 and "counts the pause" in basis
-
+    assert busy_seconds(spans) == 60.0 + 120.0 and "pauses between sittings and idle time do not count" in basis
+    # an older export without the stamps: the run's whole span, and the text says so
+    old = run("b", [[{"seed": 1, "fitness": 1.0, "wall_time_s": 1.0}]], meta)
+    spans, basis = compute_spans([old])
+    assert busy_seconds(spans) == 62 * 60.0 and basis.endswith("pauses included")
+    # a mix: each run by its own rule, and the text counts the unstamped ones
+    spans, basis = compute_spans([stamped, old])
+    assert len(spans) == 4 and "1 run(s) exported without trial stamps" in basis
 
 def test_the_header_says_which_files_are_inputs_and_which_outputs(data_dir, tmp_path):
     md = write_report(data_dir, tmp_path / "r.md", CONFIG, TUNING, plots=False).read_text()
