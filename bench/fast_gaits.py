@@ -268,13 +268,23 @@ def expected_min(values: Sequence[float], k: int = TRIALS) -> float:
 
 
 def cmd_spread(args: argparse.Namespace) -> None:
-    """Single-trial distances of the best vectors of the recorded runs with these labels."""
+    """Single-trial distances of the best vectors of the recorded runs with these labels
+    (each run once: one already spread with the same trials is skipped)."""
+    if args.n < 2:
+        raise SystemExit("spread: --n must be at least 2 (quantiles need two trials)")
     labels = args.labels.split(",")
-    runs = [r for r in read(Path(args.out)) if r["kind"] == "run" and r["label"] in labels]
+    recs = read(Path(args.out))
+    runs = [r for r in recs if r["kind"] == "run" and r["label"] in labels]
+    if missing := sorted(set(labels) - {r["label"] for r in runs}):
+        raise SystemExit(f"spread: no recorded run with label(s) {', '.join(missing)}")
+    done = {(r["label"], r["seed"], r["budget"]) for r in recs if r["kind"] == "spread" and len(r["trials"]) == args.n}
     seeds = [derive_seed(SPREAD_ROOT, i, 0) for i in range(args.n)]
-    t0 = time.time()
     with compute(args) as c:
         for r in runs:
+            if (r["label"], r["seed"], r["budget"]) in done:
+                print(f"{r['label']} seed {r['seed']} budget {r['budget']}: already spread, skipped")
+                continue
+            t0 = time.time()
             chunks = [seeds[k:k + 4] for k in range(0, len(seeds), 4)]
             trials = [f for fs in c.map([(r["problem"], r["best_params"], ch) for ch in chunks]) for f in fs]
             record = {"kind": "spread", "label": r["label"], "seed": r["seed"], "budget": r["budget"],
@@ -423,13 +433,16 @@ def same_path(grid_run: str, data_dir: Path, simulate: bool) -> dict[str, Any]:
     the module docstring); returns the record ``cmd_same_path`` appends."""
     from modgait.experiment.dataset import EVALUATIONS, read_jsonl_gz
     from sim.problem import parse_problem
-    from taskmanager.optimisers import make_optimiser
+    from taskmanager.optimisers import make_optimiser, resolved_options
 
     rows = sorted((r for r in read_jsonl_gz(data_dir / EVALUATIONS) if r["run"] == grid_run),
                   key=lambda r: int(r["index"]))
     if not rows:
         raise SystemExit(f"same-path: no run {grid_run!r} in {data_dir / EVALUATIONS}")
     first = rows[0]
+    if (first["controller"], first["method"], first.get("robot")) != ("cpg", "cma-es", "quadruped"):
+        # `run` with its defaults is the quadruped's CPG with CMA-ES's default options
+        raise SystemExit(f"same-path: {grid_run!r} is not a quadruped cpg/cma-es grid run")
     seed, options = int(first["seed"]), dict(first["algorithm"]["options"])
     problem = quadruped_problem({"type": "cpg"})  # what `run` builds with its defaults
     same_problem = (parse_problem(problem).model_dump(mode="json")
@@ -439,7 +452,8 @@ def same_path(grid_run: str, data_dir: Path, simulate: bool) -> dict[str, Any]:
     stored = [r["params"] for r in rows[:len(batch)]]
     record: dict[str, Any] = {
         "kind": "same-path", "grid_run": grid_run, "seed": seed, "stored_options": options,
-        "same_problem": same_problem, "asks_compared": len(batch), "asks_equal": batch == stored,
+        "same_problem": same_problem, "options_equal": resolved_options(first["algorithm"]["name"], {}) == options,
+        "asks_compared": len(batch), "asks_equal": batch == stored,
     }
     if simulate:
         seeds = [derive_seed(seed, 0, t) for t in range(len(first["trials"]))]
@@ -456,7 +470,8 @@ def cmd_same_path(args: argparse.Namespace) -> None:
     record["checked_at"] = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
     append(Path(args.out), record)
     print(json.dumps({k: v for k, v in record.items() if k not in ("trials", "stored_trials")}, sort_keys=True))
-    ok = record["same_problem"] and record["asks_equal"] and record.get("trials_equal", True)
+    ok = (record["same_problem"] and record["options_equal"] and record["asks_equal"] and record.get("trials_equal", True)
+          and record.get("trial_seeds_equal", True))
     if not ok:
         raise SystemExit("same-path: the two paths differ")
 

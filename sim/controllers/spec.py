@@ -83,7 +83,7 @@ class CPGSpec(_ControllerBase):
     phase_span: float = Field(
         1.0, ge=1.0, le=2.0, description="psi_i = p * phase_span * pi (1: one period; 2: every lag interior)"
     )
-    # The fast quadruped gaits hold every leg at the same offset (all at its bound,
+    # The fastest quadruped gaits press every leg down (offsets near their bound,
     # docs/fast-gaits.md), while most runs settle with some legs up and some down: each
     # offset is its own coordinate, and CMA-ES does not cross the box to flip one. One
     # shared offset makes the posture a single coordinate. False = one per DoF, bit for bit.

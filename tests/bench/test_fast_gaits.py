@@ -27,7 +27,22 @@ def test_the_exploration_asks_what_the_grids_cma_es_run_asked() -> None:
     """docs/fast-gaits.md pairs its exploration seeds with the grid's on the claim that both
     paths run the same optimiser on the same problem: checked on the committed grid data."""
     record = fast_gaits.same_path("cmp-quadruped-cpg-cma-es-s0-b720-d20-t3", ROOT / "experiments", simulate=False)
-    assert record["same_problem"] and record["asks_equal"] and record["asks_compared"] == 11
+    assert record["same_problem"] and record["options_equal"] and record["asks_equal"]
+    assert record["asks_compared"] == 11
+
+
+def test_same_path_refuses_a_run_outside_the_cpg_cma_es_cell() -> None:
+    with pytest.raises(SystemExit, match="not a quadruped cpg/cma-es grid run"):
+        fast_gaits.same_path("cmp-quadruped-cpg-ga-report-s1-b720-d20-t3", ROOT / "experiments", simulate=False)
+
+
+def test_spread_refuses_unknown_labels_and_too_few_trials(tmp_path: Path) -> None:
+    out = tmp_path / "x.jsonl"
+    out.write_text("")
+    with pytest.raises(SystemExit, match="at least 2"):
+        fast_gaits.main(["--out", str(out), "spread", "--labels", "cma-es-default", "--n", "1"])
+    with pytest.raises(SystemExit, match="no recorded run with label"):
+        fast_gaits.main(["--out", str(out), "spread", "--labels", "nope", "--n", "4"])
 
 
 def test_same_path_refuses_an_unknown_run(tmp_path: Path) -> None:
