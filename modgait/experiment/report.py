@@ -44,8 +44,9 @@ from modgait.experiment.stats import compare
 from modgait.experiment.verdicts import verdicts
 
 REPORT_COMMAND = "modgait experiment report --from experiments/"
-AUDIT_COMMAND = ("modgait experiment audit --from experiments/ --per-run 2 --sample 200 --procs 2 "
-                 "--out experiments/audit.json")
+AUDIT_PER_RUN, AUDIT_SAMPLE = 2, 200  # the Reproduce audit: trials of every run, and a random sample more
+AUDIT_COMMAND = (f"modgait experiment audit --from experiments/ --per-run {AUDIT_PER_RUN} --sample {AUDIT_SAMPLE} "
+                 "--procs 2 --out experiments/audit.json")
 REPLAY_COMMAND = "modgait experiment audit --from experiments/ --replay --out experiments/audit.json"
 
 
@@ -91,9 +92,13 @@ def _robot_method_text(data: ReportData, runs: Sequence[Run]) -> str:
     c = data.config
 
     def span(rs: Sequence[Run]) -> str:
-        a = [t for r in rs if (t := parse_iso(r.meta.get("created_at")))]
-        b = [t for r in rs if (t := parse_iso(r.meta.get("updated_at")))]
-        return f"{min(a):%H:%M}-{max(b):%H:%M} UTC" if a and b else "at unrecorded times"
+        a = [t.astimezone(UTC) for r in rs if (t := parse_iso(r.meta.get("created_at")))]
+        b = [t.astimezone(UTC) for r in rs if (t := parse_iso(r.meta.get("updated_at")))]
+        if not (a and b):
+            return "at unrecorded times"
+        first, last = min(a), max(b)
+        same_day = first.date() == last.date()
+        return f"{first:%H:%M}-{last:%H:%M} UTC" if same_day else f"{first:%Y-%m-%d %H:%M} to {last:%Y-%m-%d %H:%M} UTC"
 
     starts = [t for r in data.runs if (t := parse_iso(r.meta.get("created_at")))]
     chosen = parse_iso(ROBOT_METHOD_CHOSEN[1])
@@ -112,15 +117,23 @@ def _robot_method_text(data: ReportData, runs: Sequence[Run]) -> str:
         out.append(f"On the quadruped's CPG the fastest complete cell is `{best.method}` ({best.held_out_mean:.2f} m "
                    f"held-out, its runs {span(best_runs)}), not `{c.robot_method}` ({mine.held_out_mean:.2f} m); "
                    f"the two are not told apart by the test of the verdicts (Mann-Whitney U, two-sided p = "
-                   f"{cmp.p:.2g}, n = {cmp.n_a} vs {cmp.n_b}): neither is shown the better."
+                   f"{cmp.p:.2g}, n = {cmp.n_a} vs {cmp.n_b}; one test, not adjusted): neither is shown the better."
                    if cmp.p is not None and not cmp.significant else
                    f"On the quadruped's CPG the fastest complete cell is `{best.method}` ({best.held_out_mean:.2f} m "
-                   f"held-out), ahead of `{c.robot_method}` ({mine.held_out_mean:.2f} m; {cmp.figures()}).")
-    ranges = {(r.problem["controller"].get("freq_min_hz"), r.problem["controller"].get("freq_max_hz")) for r in runs}
-    if len(ranges) == 1:
+                   f"held-out), ahead of `{c.robot_method}` ({mine.held_out_mean:.2f} m; {cmp.figures()}; one test, "
+                   "not adjusted, on a cell chosen by the same scores).")
+    from sim.problem import parse_problem
+
+    # the stored problems may leave defaults out: read the ranges off the parsed controller
+    controllers = [parse_problem(r.problem).controller for r in runs]
+    ranges = {(ct.freq_min_hz, ct.freq_max_hz) for ct in controllers if hasattr(ct, "freq_min_hz")}
+    if len(ranges) == 1 and all(hasattr(ct, "freq_min_hz") for ct in controllers):
         lo, hi = next(iter(ranges))
-        out.append(f"Every body runs the CPG settings tuned on the quadruped (frequency range {lo:g}-{hi:g} Hz, the "
-                   "tuning pass's winner), not tuned per body.")
+        won = ((data.tuning.get("controllers") or {}).get("cpg") or {}).get("settings") or {}
+        whose = (", the tuning pass's winner" if (won.get("freq_min_hz"), won.get("freq_max_hz")) == (lo, hi)
+                 else "")
+        out.append(f"Every body runs the CPG with the frequency range tuned on the quadruped ({lo:g}-{hi:g} Hz"
+                   f"{whose}), not tuned per body.")
     return " ".join(out)
 
 
@@ -776,8 +789,8 @@ def reproduce(data: ReportData) -> list[str]:
             "Rewrite this file, `experiments/tuning-pass.json` and `experiments/curves-*.png` from the committed "
             "inputs (no simulation, no server):", "",
             "```", REPORT_COMMAND, "```", "",
-            "Check that the committed trials are what this checkout's simulator gives (re-simulates 2 trials of every "
-            "run and a random sample of 200 more, problem + params + seed, and compares each fitness bit for bit), and with `--replay` that every "
+            "Check that the committed trials are what this checkout's simulator gives (re-simulates "
+            f"{AUDIT_PER_RUN} trials of every run and a random sample of {AUDIT_SAMPLE} more, problem + params + seed, and compares each fitness bit for bit), and with `--replay` that every "
             "run's vectors are what its optimiser asks (rebuilds each run's optimiser from its algorithm, options and "
             "seed as the task manager does, tells it the stored fitnesses in order and compares every asked vector "
             "with the stored one, float for float; all runs, no simulation, seconds); each exits 1 on any difference and "

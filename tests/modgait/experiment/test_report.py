@@ -231,7 +231,7 @@ def test_other_bodies_get_a_row_each_and_stay_out_of_the_main_table(tmp_path):
     assert {where for name, where in listed.items() if "-snake-" in name} == {"other bodies"}
     assert {where for name, where in listed.items() if "-quadruped-" in name} == {"main table, verdicts"}
     assert "`cma-es` was fixed as the other bodies' method when they were added to the grid plan" in md
-    assert "Every body runs the CPG settings tuned on the quadruped (frequency range 1.5-3 Hz" in md
+    assert "Every body runs the CPG with the frequency range tuned on the quadruped (1.5-3 Hz" in md
 
 
 def test_an_unfinished_separate_run_of_the_prefix_cell_is_listed_not_counted(tmp_path):
