@@ -277,10 +277,12 @@ def _audit_line(data: ReportData) -> str:
 
 def compute_spans(runs: Sequence[Run]) -> tuple[list[tuple[float, float]], str]:
     """The intervals the report's compute time is the union of, and what they are: for each
-    trial that returned a fitness, its result stamp minus its wall time -> its result stamp
-    (the time a worker process spent on it; a claim stamp could predate a pause, and a
-    cancelled trial's spans one), where the export recorded the stamps; a run without them
-    (older exports) counts its created -> last-update span, pauses included."""
+    trial that returned a fitness, its claim -> result stamps (the claim that produced the
+    result: a re-claim restamps it, and a cancelled trial, whose span can cover a pause, has
+    no fitness), where the export recorded them; a run without them (older exports) counts
+    its created -> last-update span, pauses included. (Not result time minus wall time: a
+    worker posts a claim's results together, so that would stack a claim's trials on top of
+    one another and undercount.)"""
     from modgait.experiment.machine import parse_iso
 
     def stamp(x: str | None) -> float | None:
@@ -292,8 +294,8 @@ def compute_spans(runs: Sequence[Run]) -> tuple[list[tuple[float, float]], str]:
     for r in runs:
         if r.meta.get("derived_from"):
             continue  # its evaluations are another run's
-        busy = [(end - float(t["wall_time_s"]), end) for ts in r.trials for t in ts
-                if t.get("fitness") is not None and t.get("wall_time_s") is not None
+        busy = [(start, end) for ts in r.trials for t in ts
+                if t.get("fitness") is not None and (start := stamp(t.get("started_at"))) is not None
                 and (end := stamp(t.get("finished_at"))) is not None]
         if busy:
             spans += busy
@@ -302,8 +304,8 @@ def compute_spans(runs: Sequence[Run]) -> tuple[list[tuple[float, float]], str]:
         elif (a := stamp(r.meta.get("created_at"))) is not None and (b := stamp(r.meta.get("updated_at"))) is not None:
             spans.append((a, b))
             unstamped += 1
-    trial_rule = ("the union of the trials' simulation intervals (result time minus wall time), the time at least "
-                  "one worker process was simulating, so pauses between sittings and idle time do not count")
+    trial_rule = ("the union of the done trials' claim → result intervals, the time at least one worker process "
+                  "held a claim it completed, so pauses between sittings and idle time do not count")
     run_rule = "the union of the runs' created → last-update spans, pauses included"
     if not unstamped:
         return spans, trial_rule

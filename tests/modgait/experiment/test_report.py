@@ -398,15 +398,15 @@ def test_compute_time_is_the_union_of_trial_intervals_so_pauses_do_not_count():
         r.trials, r.meta = trials, meta
         return r
 
-    def trial(end, wall, fitness=1.0):
-        return {"seed": 1, "fitness": fitness, "wall_time_s": wall, "finished_at": f"2026-01-01T{end}Z",
-                "started_at": "2026-01-01T00:00:00Z"}  # a claim stamp from before the pause: not used
+    def trial(start, end, fitness=1.0):
+        return {"seed": 1, "fitness": fitness, "wall_time_s": 1.0, "started_at": f"2026-01-01T{start}Z",
+                "finished_at": f"2026-01-01T{end}Z"}
 
     # one run interrupted for an hour between two sittings: one trial before the pause, two
     # after it (overlapping), and a cancelled trial (no fitness) whose span covers the pause
     meta = {"created_at": "2026-01-01T00:00:00Z", "updated_at": "2026-01-01T01:02:00Z"}
-    stamped = run("a", [[trial("00:01:00", 60.0), trial("01:01:00", 60.0), trial("01:02:00", 90.0),
-                         trial("01:02:00", 3600.0, fitness=None)]], meta)
+    stamped = run("a", [[trial("00:00:00", "00:01:00"), trial("01:00:00", "01:01:00"),
+                         trial("01:00:30", "01:02:00"), trial("00:00:30", "01:02:00", fitness=None)]], meta)
     spans, basis = compute_spans([stamped])
     assert busy_seconds(spans) == 60.0 + 120.0 and "pauses between sittings and idle time do not count" in basis
     # an older export without the stamps: the run's whole span, and the text says so
@@ -416,6 +416,7 @@ def test_compute_time_is_the_union_of_trial_intervals_so_pauses_do_not_count():
     # a mix: each run by its own rule, and the text counts the unstamped ones
     spans, basis = compute_spans([stamped, old])
     assert len(spans) == 4 and "1 run(s) exported without trial stamps" in basis
+
 
 def test_the_header_says_which_files_are_inputs_and_which_outputs(data_dir, tmp_path):
     md = write_report(data_dir, tmp_path / "r.md", CONFIG, TUNING, plots=False).read_text()
