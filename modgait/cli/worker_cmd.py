@@ -37,6 +37,15 @@ from modgait.cli.client_options import server_options
     help="Fewest jobs claimed per request by each process (fast trials: about a second's worth).",
 )
 @click.option(
+    "--max-batch",
+    type=click.IntRange(1, 64),
+    default=64,
+    show_default=True,
+    help="Most jobs claimed per request by each process (at least --batch). Fast trials are "
+    "claimed by about a second's worth up to this; a small value spreads a small run's trials "
+    "over every worker.",
+)
+@click.option(
     "--wait",
     "wait_s",
     type=click.FloatRange(0, 30),
@@ -68,6 +77,7 @@ def worker(
     max_jobs: int | None,
     run_id: str | None,
     batch: int,
+    max_batch: int,
     wait_s: float,
     idle_exit_s: float | None,
     status_s: float,
@@ -84,6 +94,9 @@ def worker(
     from worker import PoolConfig, WorkerConfig, run_workers
     from worker.pool import LOG_FORMAT
 
+    if max_batch < batch:
+        raise click.BadParameter(f"{max_batch} is below --batch {batch}", param_hint="'--max-batch'")
+
     level = logging.WARNING if quiet else (logging.DEBUG if verbose > 1 else logging.INFO)
     logging.basicConfig(level=level, format=LOG_FORMAT)
     if verbose < 2:
@@ -94,6 +107,7 @@ def worker(
         procs=procs,
         worker=WorkerConfig(
             batch=batch,
+            max_batch=max_batch,
             wait_s=wait_s,
             run_id=run_id,
             max_jobs=max_jobs,

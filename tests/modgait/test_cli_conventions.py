@@ -69,6 +69,7 @@ def test_every_option_has_its_variable(path: str) -> None:
     ("args", "env", "param", "value"),
     [
         (["worker"], {"MODGAIT_WORKER_BATCH": "5"}, "batch", 5),
+        (["worker"], {"MODGAIT_WORKER_MAX_BATCH": "8"}, "max_batch", 8),
         (["worker"], {"MODGAIT_WORKER_IDLE_EXIT": "30"}, "idle_exit_s", 30.0),
         (["server"], {"MODGAIT_SERVER_LEASE_S": "7"}, "lease_s", 7.0),
         (["server"], {"MODGAIT_SERVER_HTTP_PROCS": "3"}, "workers", 3),

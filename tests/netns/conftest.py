@@ -239,7 +239,10 @@ class Cluster:
         for lab in LABS:
             url = (urls or {}).get(lab, self.url)
             self.workers[lab] = self.spawn(f"worker-{lab}", lab, [
-                *MODGAIT, "worker", "--server", url, "--procs", "1", "--batch", "2",
+                # --max-batch 2: the run's ~30 ms trials would otherwise go to whichever
+                # labs claim first (a second's worth each), and a lab the test must catch
+                # holding a lease could be left without work while a fast machine ends the run
+                *MODGAIT, "worker", "--server", url, "--procs", "1", "--batch", "2", "--max-batch", "2",
                 "--wait", "2", "--status-every", "5",
             ])  # fmt: skip
 

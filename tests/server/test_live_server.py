@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import importlib.util
 import os
+import time
 import uuid
 from pathlib import Path
 
@@ -71,6 +72,10 @@ def test_load_bench_pins_the_server_apart_from_the_load(tmp_path):
     cpu = min(mine)
     try:
         with server_process(f"sqlite:///{tmp_path}/m.db", workers=2, threads=4) as srv:
+            # the server answers once one gunicorn worker is up; the second may fork later
+            deadline = time.monotonic() + 60.0
+            while len(bench._process_tree(srv.proc.pid)) < 3 and time.monotonic() < deadline:
+                time.sleep(0.1)
             bench.pin_server(srv.proc.pid, {cpu})
             procs = bench._process_tree(srv.proc.pid)
             assert len(procs) >= 3  # gunicorn's master and its two workers
