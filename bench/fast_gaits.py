@@ -49,7 +49,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from modgait.experiment.validate import held_out_score, held_out_seeds  # noqa: E402
+from modgait.experiment.validate import held_out_score, held_out_seeds, pool_note  # noqa: E402
 from protocol.seeds import derive_seed  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -167,10 +167,6 @@ def compute(args: argparse.Namespace) -> Iterator[Compute]:
         c.close()
 
 
-def where(procs: int) -> str:
-    return f"local process pool ({procs} process{'' if procs == 1 else 'es'}, sim.evaluate in-process, no server)"
-
-
 def append(path: Path, record: dict[str, Any]) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     with path.open("a") as fh:
@@ -198,7 +194,7 @@ def cmd_scan(args: argparse.Namespace) -> None:
     rows = [{**p, "trials": r, "fitness": min(r)} for p, r in zip(pts, results, strict=True)]
     rows.sort(key=lambda r: -r["fitness"])
     record = {"kind": "scan", "scan": args.name, "problem": problem, "trial_seed_root": SCAN_ROOT,
-              "points": rows, "wall_s": round(time.time() - t0, 1), "computed_on": where(args.procs)}
+              "points": rows, "wall_s": round(time.time() - t0, 1), "computed_on": pool_note(args.procs)}
     append(Path(args.out), record)
     for r in rows[:15]:
         print(f"{r['fitness']:6.2f}  f={r['freq']:.2f} amp={r['amp']:.2f} off={r['offset']:+.1f} {r['pattern']}")
@@ -235,7 +231,7 @@ def cmd_servo(args: argparse.Namespace) -> None:
         results = list(c.pool.map(_servo_evaluation, jobs))
     rows = [{**p, "trials": r, "fitness": min(r)} for p, r in zip(pts, results, strict=True)]
     append(Path(args.out), {"kind": "servo-diagnostic", "problem": problem, "trial_seed_root": SCAN_ROOT,
-                            "points": rows, "wall_s": round(time.time() - t0, 1), "computed_on": where(args.procs)})
+                            "points": rows, "wall_s": round(time.time() - t0, 1), "computed_on": pool_note(args.procs)})
     for r in rows:
         print(f"vmax {r['vmax']:4.0f}  f={r['freq']:.2f} amp={r['amp']:.2f}: {r['fitness']:6.2f}")
 
@@ -255,7 +251,7 @@ def cmd_probe(args: argparse.Namespace) -> None:
     rows = [{"freq": f, "trials": r, "fitness": min(r)} for f, r in zip(freqs, results, strict=True)]
     append(Path(args.out), {"kind": "probe", "label": args.label, "problem": problem, "params": x,
                             "found_at_hz": f0, "trial_seed_root": SCAN_ROOT, "points": rows,
-                            "computed_on": where(args.procs)})
+                            "computed_on": pool_note(args.procs)})
     for r in rows:
         print(f"f={r['freq']:.2f}: {r['fitness']:6.2f}  {[round(t, 2) for t in r['trials']]}")
 
@@ -290,7 +286,7 @@ def cmd_spread(args: argparse.Namespace) -> None:
             record = {"kind": "spread", "label": r["label"], "seed": r["seed"], "budget": r["budget"],
                       "problem": r["problem"], "params": r["best_params"], "held_out": r["held_out"],
                       "trial_seed_root": SPREAD_ROOT, "trials": trials, "wall_s": round(time.time() - t0, 1),
-                      "computed_on": where(args.procs)}
+                      "computed_on": pool_note(args.procs)}
             append(Path(args.out), record)
             print(_spread_row(record))
 
@@ -418,7 +414,7 @@ def cmd_run(args: argparse.Namespace) -> None:
         "held_out_trial_fitness": trials, "held_out_scores": scores, "held_out": held,
         "held_out_bl_s": held / 20.0 / BODY_LENGTH_M,
         "best_so_far": [curve[k - 1] for k in (48, 100, 200, 360, 720, 1000, 1500, 2000, 3000) if k <= len(curve)],
-        "wall_s": round(time.time() - t0, 1), "computed_on": where(args.procs),
+        "wall_s": round(time.time() - t0, 1), "computed_on": pool_note(args.procs),
         "fitness": fitness, "optimiser": opt.state_summary(), "reused": reused,
     }
     append(Path(args.out), record)
@@ -461,7 +457,7 @@ def same_path(grid_run: str, data_dir: Path, simulate: bool) -> dict[str, Any]:
         again = _evaluation((problem, batch[0], seeds))
         record.update({"trial_seeds_equal": seeds == [t["seed"] for t in first["trials"]],
                        "trials": again, "stored_trials": stored_trials, "trials_equal": again == stored_trials,
-                       "computed_on": where(1)})
+                       "computed_on": pool_note(1)})
     return record
 
 

@@ -53,6 +53,7 @@ class AuditResult:
     checked: list[StoredTrial] = field(default_factory=list)
     mismatches: list[tuple[StoredTrial, float]] = field(default_factory=list)  # (claim, re-simulated)
     per_run: int = 0  # the first `per_run` of `checked` are the per-run draw, the rest the random sample
+    runs_in_data: int = 0  # runs with evaluation trials in the data audited
 
     @property
     def ok(self) -> bool:
@@ -121,13 +122,15 @@ def choose_parts(trials: Sequence[StoredTrial], *, sample: int, per_run: int,
 def audit(directory: Path, *, sample: int = 50, seed: int = 0, procs: int = 1, per_run: int = 0) -> AuditResult:
     """Re-simulate committed trials of `directory` (local process pool of `procs`): `per_run`
     of every run (stratified) and `sample` drawn at random."""
-    parts = choose_parts(stored_trials(directory), sample=sample, per_run=per_run, seed=seed)
+    trials = stored_trials(directory)
+    parts = choose_parts(trials, sample=sample, per_run=per_run, seed=seed)
     chosen = parts["per-run"] + parts["sample"]
     log.info("re-simulating %d committed trials on %d local processes", len(chosen), procs)
     jobs = [(t.problem, t.params, t.seed) for t in chosen]
     with ProcessPoolExecutor(max_workers=procs) as pool:
         fits = list(pool.map(trial_fitness, jobs))
-    result = AuditResult(checked=chosen, per_run=len(parts["per-run"]))
+    result = AuditResult(checked=chosen, per_run=len(parts["per-run"]),
+                         runs_in_data=len({t.run for t in trials if t.evaluation is not None}))
     for trial, fit in zip(chosen, fits, strict=True):
         if fit != trial.fitness:
             result.mismatches.append((trial, fit))
@@ -188,7 +191,6 @@ def resimulation_record(directory: Path, result: AuditResult, *, sample: int, pe
     """What was re-simulated, trial by trial (with the part it was drawn in: "per-run" or
     "sample"), the counts the report cites, and which code did it (code_identity)."""
     fits = {id(t): f for t, f in result.mismatches}
-    runs = {t.run for t in stored_trials(directory) if t.evaluation is not None}
     return {
         "options": {"sample": sample, "per_run": per_run, "seed": seed},
         "data": data_fingerprint(directory),
@@ -199,7 +201,7 @@ def resimulation_record(directory: Path, result: AuditResult, *, sample: int, pe
                    for k, t in enumerate(result.checked)],
         "summary": {"trials": len(result.checked), "differ": len(result.mismatches),
                     "runs": len({t.run for t in result.checked if t.evaluation is not None}),
-                    "runs_in_data": len(runs),
+                    "runs_in_data": result.runs_in_data,
                     "held_out_trials": sum(1 for t in result.checked if t.evaluation is None)},
     }
 

@@ -26,6 +26,7 @@ from modgait.experiment.grid import (
     cells,
     tuning_cells,
 )
+from modgait.experiment.machine import parse_iso
 from modgait.experiment.quotes import DEVIATIONS, REPORT_CLAIMS
 from modgait.experiment.report_data import (
     ReportData,
@@ -87,8 +88,6 @@ ROBOT_METHOD_CHOSEN = ("cbcd3d7", "2026-12-16T07:51:47Z")
 def _robot_method_text(data: ReportData, runs: Sequence[Run]) -> str:
     """How and when the other bodies' method was chosen, against this grid's fastest CPG cell,
     and the controller settings the bodies ran with."""
-    from modgait.experiment.machine import parse_iso
-
     c = data.config
 
     def span(rs: Sequence[Run]) -> str:
@@ -283,8 +282,6 @@ def compute_spans(runs: Sequence[Run]) -> tuple[list[tuple[float, float]], str]:
     its created -> last-update span, pauses included. (Not result time minus wall time: a
     worker posts a claim's results together, so that would stack a claim's trials on top of
     one another and undercount.)"""
-    from modgait.experiment.machine import parse_iso
-
     def stamp(x: str | None) -> float | None:
         t = parse_iso(x)
         return t.timestamp() if t else None
@@ -557,8 +554,6 @@ def main_table(data: ReportData, stats: Sequence[CellStats]) -> list[str]:
 
 
 def headline(data: ReportData) -> list[str]:
-    from modgait.experiment.machine import parse_iso
-
     runs = [r for r in data.runs if r.kind == "headline"]
     quote = REPORT_CLAIMS["headline"]
     if not runs:
@@ -738,8 +733,6 @@ def _tuning_cut_lines(data: ReportData) -> list[str]:
     """Why tuning runs of other seeds are in the data and not used: when the cut was made,
     what the running pass did after it, and whether counting the finished ones would change
     a winner."""
-    from modgait.experiment.machine import parse_iso
-
     seeds = data.tuning_config.seeds
     out_runs = [r for r in data.runs if r.kind == "tuning" and r.seed not in seeds]
     if not out_runs:

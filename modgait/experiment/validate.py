@@ -71,6 +71,11 @@ def write_held_out(path: Path, records: dict[str, dict[str, Any]]) -> None:
     path.write_text("".join(json.dumps(records[k], sort_keys=True) + "\n" for k in sorted(records)))
 
 
+
+def pool_note(procs: int) -> str:
+    """Where a locally computed score was computed, as the records say it."""
+    return f"local process pool ({procs} process{'' if procs == 1 else 'es'}, sim.evaluate in-process, no server)"
+
 def held_out(
     items: Sequence[tuple[str, int, dict[str, Any], Sequence[float]]],
     path: Path,
@@ -105,8 +110,7 @@ def held_out(
                 "run": run, "params": vec, "seed": seed, "trials_per_evaluation": trials,
                 "trial_seeds": held_out_seeds(seed, per_run), "trial_fitness": mine,
                 "scores": [min(mine[i:i + trials]) for i in range(0, per_run, trials)],
-                "computed_on": f"local process pool ({n} process{'' if n == 1 else 'es'}, sim.evaluate in-process, "
-                               "no server)",
+                "computed_on": pool_note(n),
             }
         write_held_out(path, records)
     return {run: records[run] for run, *_ in items}
