@@ -402,24 +402,112 @@ def cmd_run(args: argparse.Namespace) -> None:
         assert best_x is not None
         seeds = held_out_seeds(args.seed, args.trials * HELD_OUT_EVALS)
         trials = c.map([(problem, best_x, seeds)])[0]
-    scores = [min(trials[k:k + args.trials]) for k in range(0, len(trials), args.trials)]
-    held = held_out_score(trials, args.trials)
-    curve = np.maximum.accumulate(np.array(fitness)).tolist()
     record = {
         "kind": "run", "label": args.label, "around": x0.tolist() if x0 is not None else None,
         "around_scale": args.scale if x0 is not None else None, "robot": args.robot, "problem": problem,
         "algorithm": {"name": args.algorithm, "options": options}, "seed": args.seed,
-        "budget": args.budget, "evaluations": len(fitness), "trials": args.trials,
-        "best": best_f, "best_params": best_x, "held_out_trial_seeds": seeds,
-        "held_out_trial_fitness": trials, "held_out_scores": scores, "held_out": held,
-        "held_out_bl_s": held / 20.0 / BODY_LENGTH_M,
-        "best_so_far": [curve[k - 1] for k in (48, 100, 200, 360, 720, 1000, 1500, 2000, 3000) if k <= len(curve)],
-        "wall_s": round(time.time() - t0, 1), "computed_on": pool_note(args.procs),
-        "fitness": fitness, "optimiser": opt.state_summary(), "reused": reused,
+        "budget": args.budget, "trials": args.trials, "computed_on": pool_note(args.procs),
+        "optimiser": opt.state_summary(), "reused": reused,
+        **_outcome(fitness, best_f, best_x, seeds, trials, args.trials, t0),
     }
     append(Path(args.out), record)
-    print(f"{args.label} seed {args.seed}: best {best_f:.2f} m, held-out {held:.2f} m "
-          f"({record['held_out_bl_s']:.3f} BL/s) {scores}")
+    _print_outcome(record)
+
+
+def _outcome(fitness: list[float], best_f: float, best_x: list[float], seeds: list[int],
+             trials: list[float], per_evaluation: int, t0: float) -> dict[str, Any]:
+    """The keys every run record shares: its trace, its best and that best's held-out score."""
+    held = held_out_score(trials, per_evaluation)
+    curve = np.maximum.accumulate(np.array(fitness)).tolist()
+    return {
+        "evaluations": len(fitness), "best": best_f, "best_params": best_x, "held_out_trial_seeds": seeds,
+        "held_out_trial_fitness": trials, "held_out": held, "held_out_bl_s": held / 20.0 / BODY_LENGTH_M,
+        "held_out_scores": [min(trials[k:k + per_evaluation]) for k in range(0, len(trials), per_evaluation)],
+        "best_so_far": [curve[k - 1] for k in (48, 100, 200, 360, 720, 1000, 1500, 2000, 3000) if k <= len(curve)],
+        "wall_s": round(time.time() - t0, 1), "fitness": fitness,
+    }
+
+
+def _print_outcome(r: dict[str, Any]) -> None:
+    print(f"{r['label']} seed {r['seed']}: best {r['best']:.2f} m, held-out {r['held_out']:.2f} m "
+          f"({r['held_out_bl_s']:.3f} BL/s) {r['held_out_scores']}")
+
+
+# -- extend -------------------------------------------------------------------------------
+
+def cmd_extend(args: argparse.Namespace) -> None:
+    """A committed grid run continued to ``--budget`` evaluations in the local pool.
+
+    Its optimiser is rebuilt from the stored record (``taskmanager.driver.run_optimiser``)
+    and driven as the task manager drives it (``within_budget``, ``told_fitness``): each
+    stored evaluation must be asked again float for float and is told its stored fitness
+    (simulated through the server and workers when the grid ran), the evaluations past the
+    stored ones are simulated here on the server's trial seeds. The last stored batch is
+    re-simulated before the new ones count: it must give the stored fitnesses bit for bit."""
+    from modgait.experiment import dataset
+    from sim.problem import parse_problem
+    from taskmanager.driver import run_optimiser, told_fitness, within_budget
+
+    run = next((r for r in dataset.load(Path(args.data)) if r.name == args.grid_run), None)
+    if run is None:
+        raise SystemExit(f"extend: no run {args.grid_run!r} in {args.data}")
+    if args.budget <= len(run.params):
+        raise SystemExit(f"extend: {args.grid_run!r} already holds {len(run.params)} evaluations")
+    problem, per = run.problem, run.trials_per_evaluation
+    opt = run_optimiser({"algorithm": run.algorithm, "dimension": parse_problem(problem).dimension,
+                         "seed": run.seed})
+    t0 = time.time()
+    fitness: list[float] = []
+    best_x: list[float] | None = None
+    best_f = -math.inf
+    last_stored: list[int] = []
+    verified = False
+
+    def jobs(indices: Sequence[int], xs: Sequence[list[float]]) -> list[tuple[dict[str, Any], list[float], list[int]]]:
+        return [(problem, x, [derive_seed(run.seed, i, t) for t in range(per)]) for i, x in zip(indices, xs, strict=True)]
+
+    with compute(args) as c:
+        while len(fitness) < args.budget and not opt.done:
+            asked = [np.asarray(v, dtype=float) for v in opt.ask()]
+            batch = [v.tolist() for v in within_budget(asked, len(fitness), args.budget)]
+            base = len(fitness)
+            stored = [i for i in range(base, base + len(batch)) if i < len(run.params)]
+            for i in stored:
+                if batch[i - base] != run.params[i]:
+                    raise SystemExit(f"extend: evaluation {i} asked differs from the stored one")
+            fits = [told_fitness({"status": run.statuses[i], "fitness": run.fitness[i]}) for i in stored]
+            if stored:
+                last_stored = stored
+            if len(stored) < len(batch):
+                if not verified:  # the stored run's last batch, simulated again
+                    again = [min(r) for r in c.map(jobs(last_stored, [run.params[i] for i in last_stored]))]
+                    if again != [run.fitness[i] for i in last_stored]:
+                        raise SystemExit("extend: the re-simulated stored batch differs from the stored fitnesses")
+                    verified = True
+                new = range(base + len(stored), base + len(batch))
+                fits += [min(r) for r in c.map(jobs(new, batch[len(stored):]))]
+            for x, f in zip(batch, fits, strict=True):
+                if f > best_f:
+                    best_f, best_x = f, x
+            fitness += fits
+            if len(batch) < len(asked):
+                break
+            opt.tell(asked, fits)
+            print(f"  {len(fitness):5d} evals  best {best_f:6.2f}", flush=True)
+        assert best_x is not None
+        seeds = held_out_seeds(run.seed, per * HELD_OUT_EVALS)
+        trials = c.map([(problem, best_x, seeds)])[0]
+    record = {
+        "kind": "run", "label": args.label, "around": None, "around_scale": None, "robot": run.robot,
+        "problem": problem, "algorithm": run.algorithm, "method": run.method, "seed": run.seed,
+        "budget": args.budget, "trials": per, "optimiser": opt.state_summary(),
+        "computed_on": f"evaluations 1-{len(run.params)}: the committed grid run {run.name} (server + "
+                       f"workers); the rest and the held-out trials: {pool_note(args.procs)}",
+        "reused": {"grid_run": run.name, "evaluations": len(run.params), "verified_evaluations": len(last_stored)},
+        **_outcome(fitness, best_f, best_x, seeds, trials, per, t0),
+    }
+    append(Path(args.out), record)
+    _print_outcome(record)
 
 
 # -- same path ----------------------------------------------------------------------------
@@ -639,10 +727,15 @@ def main(argv: Sequence[str] | None = None) -> None:
     sm.add_argument("--grid-run", default="cmp-quadruped-cpg-cma-es-s0-b720-d20-t3")
     sm.add_argument("--data", default=str(ROOT / "experiments"), help="folder of the committed grid data")
     sm.add_argument("--no-sim", action="store_true", help="compare the asks and problems only")
+    ex = sub.add_parser("extend", help="continue a committed grid run to a larger budget")
+    ex.add_argument("--grid-run", required=True)
+    ex.add_argument("--label", required=True)
+    ex.add_argument("--budget", type=int, required=True)
+    ex.add_argument("--data", default=str(ROOT / "experiments"), help="folder of the committed grid data")
     sub.add_parser("summary")
     args = ap.parse_args(argv)
     {"scan": cmd_scan, "run": cmd_run, "servo": cmd_servo, "probe": cmd_probe, "spread": cmd_spread,
-     "same-path": cmd_same_path, "summary": cmd_summary}[args.cmd](args)
+     "same-path": cmd_same_path, "extend": cmd_extend, "summary": cmd_summary}[args.cmd](args)
 
 
 if __name__ == "__main__":
