@@ -39,9 +39,10 @@ import os
 import statistics
 import sys
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from contextlib import contextmanager
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -56,6 +57,7 @@ ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "experiments" / "fast-gait-exploration.jsonl"
 SCAN_ROOT = 300  # scan trial seeds derive_seed(300, i, t): not a grid, tuning or run seed
 SPREAD_ROOT = 301  # spread trial seeds derive_seed(301, i, 0): likewise nobody else's
+PHASE_ROOT = 302  # phase-scan trial seeds derive_seed(302, i, t): likewise
 BODY_LENGTH_M = 0.5  # the quadruped (modgait.experiment.aggregate.body_length_m)
 TRIALS = 3
 HELD_OUT_EVALS = 3
@@ -256,6 +258,78 @@ def cmd_probe(args: argparse.Namespace) -> None:
         print(f"f={r['freq']:.2f}: {r['fitness']:6.2f}  {[round(t, 2) for t in r['trials']]}")
 
 
+# -- phase scan ---------------------------------------------------------------------------
+
+# leg permutations of the quadruped's DoFs (left-front, left-back, right-front, right-back):
+# a gait's mirror images have the same phase lags between the mirrored legs
+MIRRORS: dict[str, tuple[int, int, int, int]] = {
+    "left-right": (2, 3, 0, 1), "front-back": (1, 0, 3, 2), "both": (3, 2, 1, 0),
+}
+
+
+def mirrored_phases(psi: Sequence[float], perm: Sequence[int]) -> tuple[float, ...]:
+    """psi_2..4 (in units of pi, psi_1 = 0) of the gait with its legs permuted by `perm`,
+    wrapped to (-1, 1] and made relative to the new first leg."""
+    full = [0.0, *psi]
+    moved = [full[perm[i]] - full[perm[0]] for i in range(1, 4)]
+    return tuple(float(-((-v + 1.0) % 2.0) + 1.0) for v in moved)
+
+
+def phase_lattice(steps: int) -> list[tuple[float, float, float]]:
+    """psi_2..4 on a lattice of `steps` points per period (-1 excluded: it is +1)."""
+    axis = [-1.0 + 2.0 * (k + 1) / steps for k in range(steps)]
+    return list(itertools.product(axis, repeat=3))
+
+
+def cmd_phase_scan(args: argparse.Namespace) -> None:
+    """A recorded quadruped CPG run's best vector with its phases psi_2..4 replaced by every
+    point of a lattice, one trial each (seeds derive_seed(PHASE_ROOT, i, 0)); the best
+    ``--rescore`` points then scored as an evaluation is (min of 3, fresh trial seeds)."""
+    label, seed, budget = args.run.split(":")
+    src = next((r for r in read(Path(args.out)) if r["kind"] == "run" and r["label"] == label
+                and r["seed"] == int(seed) and r["budget"] == int(budget)), None)
+    if src is None or src["robot"] != "quadruped" or src["problem"]["controller"].get("type") != "cpg":
+        raise SystemExit(f"phase-scan: no recorded quadruped CPG run {args.run!r}")
+    problem, base = src["problem"], src["best_params"]
+    lattice = phase_lattice(args.steps)
+    jobs = [(problem, [*base[:-3], *psi], [derive_seed(PHASE_ROOT, i, 0)]) for i, psi in enumerate(lattice)]
+    t0 = time.time()
+    with compute(args) as c:
+        single = [r[0] for r in c.map(jobs)]
+        order = sorted(range(len(lattice)), key=lambda i: -single[i])[:args.rescore]
+        again = c.map([(problem, [*base[:-3], *lattice[i]],
+                        [derive_seed(PHASE_ROOT, len(lattice) + k, t) for t in range(TRIALS)])
+                       for k, i in enumerate(order)])
+    points = sorted(({"psi": list(psi), "fitness": f} for psi, f in zip(lattice, single, strict=True)),
+                    key=lambda p: -p["fitness"])
+    record = {"kind": "phase-scan", "run": args.run, "problem": problem, "params": base, "steps": args.steps,
+              "trial_seed_root": PHASE_ROOT, "points": points,
+              "rescored": [{"psi": list(lattice[i]), "trials": t, "fitness": min(t)} for i, t in zip(order, again, strict=True)],
+              "wall_s": round(time.time() - t0, 1), "computed_on": pool_note(args.procs)}
+    append(Path(args.out), record)
+    print(_phase_scan_line(record))
+
+
+def _phase_scan_line(r: dict[str, Any]) -> str:
+    """One line per scan: its own phases' point, the best points, and the own gait's mirror images."""
+    value = {tuple(p["psi"]): p["fitness"] for p in r["points"]}
+    step = 2.0 / r["steps"]
+
+    def nearest(psi: Sequence[float]) -> tuple[float, ...]:
+        snapped = (round(v / step) * step for v in psi)
+        return tuple(float(-((-v + 1.0) % 2.0) + 1.0) for v in snapped)  # -1 is +1
+
+    own = nearest(r["params"][-3:])
+    fits = [p["fitness"] for p in r["points"]]
+    images = ", ".join(f"{name} {nearest(mirrored_phases(own, perm))} {value[nearest(mirrored_phases(own, perm))]:.2f}"
+                       for name, perm in MIRRORS.items())
+    top = ", ".join(f"{tuple(p['psi'])} {p['fitness']:.2f}" for p in r["points"][:5])
+    rescored = ", ".join(f"{tuple(p['psi'])} {p['fitness']:.2f}" for p in r["rescored"])
+    return (f"phase-scan {r['run']}: {len(fits)} lattice points (one trial each), median {statistics.median(fits):.2f} m, "
+            f"{sum(f >= 10.0 for f in fits)} at 10 m or more; own phases {own} {value[own]:.2f}; mirror images: "
+            f"{images}; best: {top}; best rescored (min of 3): {rescored}")
+
+
 def expected_min(values: Sequence[float], k: int = TRIALS) -> float:
     """E[min of k draws with replacement] from the empirical distribution of `values`:
     the i-th smallest of n is the minimum with probability ((n-i+1)/n)^k - ((n-i)/n)^k."""
@@ -435,18 +509,65 @@ def _print_outcome(r: dict[str, Any]) -> None:
 
 # -- extend -------------------------------------------------------------------------------
 
-def cmd_extend(args: argparse.Namespace) -> None:
-    """A committed grid run continued to ``--budget`` evaluations in the local pool.
+def extend_trace(run: Any, budget: int, dimension: int,
+                 simulate: Callable[[Sequence[int], Sequence[list[float]]], list[float]]) -> Extension:
+    """Drive `run`'s optimiser (a ``modgait.experiment.dataset.Run``) to `budget` evaluations.
 
-    Its optimiser is rebuilt from the stored record (``taskmanager.driver.run_optimiser``)
+    The optimiser is rebuilt from the stored record (``taskmanager.driver.run_optimiser``)
     and driven as the task manager drives it (``within_budget``, ``told_fitness``): each
-    stored evaluation must be asked again float for float and is told its stored fitness
-    (simulated through the server and workers when the grid ran), the evaluations past the
-    stored ones are simulated here on the server's trial seeds. The last stored batch is
-    re-simulated before the new ones count: it must give the stored fitnesses bit for bit."""
+    stored evaluation must be asked again float for float and is told its stored fitness;
+    the evaluations past the stored ones are ``simulate(indices, vectors)``. Before the
+    first new one counts, the last stored batch is simulated again and must give the stored
+    fitnesses bit for bit. So a run extended from budget B to B' asks and tells exactly what
+    a run with budget B' from the start would have."""
+    from taskmanager.driver import run_optimiser, told_fitness, within_budget
+
+    n = len(run.params)
+    opt = run_optimiser({"algorithm": run.algorithm, "dimension": dimension, "seed": run.seed})
+    ext = Extension(opt)
+    last_stored: list[int] = []
+    verified = False
+    while len(ext.fitness) < budget and not opt.done:
+        asked = [np.asarray(v, dtype=float) for v in opt.ask()]
+        batch = [v.tolist() for v in within_budget(asked, len(ext.fitness), budget)]
+        base = len(ext.fitness)
+        stored = [i for i in range(base, base + len(batch)) if i < n]
+        for i in stored:
+            if batch[i - base] != run.params[i]:
+                raise SystemExit(f"extend: evaluation {i} asked differs from the stored one")
+        fits = [told_fitness({"status": run.statuses[i], "fitness": run.fitness[i]}) for i in stored]
+        last_stored = stored or last_stored
+        if len(stored) < len(batch):
+            if not verified:
+                if simulate(last_stored, [run.params[i] for i in last_stored]) != [run.fitness[i] for i in last_stored]:
+                    raise SystemExit("extend: the re-simulated stored batch differs from the stored fitnesses")
+                verified, ext.verified = True, len(last_stored)
+            fits += simulate(range(base + len(stored), base + len(batch)), batch[len(stored):])
+        for x, f in zip(batch, fits, strict=True):
+            if f > ext.best:
+                ext.best, ext.best_params = f, x
+        ext.fitness += fits
+        if len(batch) < len(asked):
+            break
+        opt.tell(asked, fits)
+        print(f"  {len(ext.fitness):5d} evals  best {ext.best:6.2f}", flush=True)
+    return ext
+
+
+@dataclass
+class Extension:
+    optimiser: Any
+    fitness: list[float] = field(default_factory=list)
+    best: float = -math.inf
+    best_params: list[float] | None = None
+    verified: int = 0  # stored evaluations simulated again to check
+
+
+def cmd_extend(args: argparse.Namespace) -> None:
+    """A committed grid run continued to ``--budget`` evaluations in the local pool
+    (``extend_trace``), on the server's trial seeds, then its best vector held out."""
     from modgait.experiment import dataset
     from sim.problem import parse_problem
-    from taskmanager.driver import run_optimiser, told_fitness, within_budget
 
     run = next((r for r in dataset.load(Path(args.data)) if r.name == args.grid_run), None)
     if run is None:
@@ -454,57 +575,25 @@ def cmd_extend(args: argparse.Namespace) -> None:
     if args.budget <= len(run.params):
         raise SystemExit(f"extend: {args.grid_run!r} already holds {len(run.params)} evaluations")
     problem, per = run.problem, run.trials_per_evaluation
-    opt = run_optimiser({"algorithm": run.algorithm, "dimension": parse_problem(problem).dimension,
-                         "seed": run.seed})
     t0 = time.time()
-    fitness: list[float] = []
-    best_x: list[float] | None = None
-    best_f = -math.inf
-    last_stored: list[int] = []
-    verified = False
-
-    def jobs(indices: Sequence[int], xs: Sequence[list[float]]) -> list[tuple[dict[str, Any], list[float], list[int]]]:
-        return [(problem, x, [derive_seed(run.seed, i, t) for t in range(per)]) for i, x in zip(indices, xs, strict=True)]
-
     with compute(args) as c:
-        while len(fitness) < args.budget and not opt.done:
-            asked = [np.asarray(v, dtype=float) for v in opt.ask()]
-            batch = [v.tolist() for v in within_budget(asked, len(fitness), args.budget)]
-            base = len(fitness)
-            stored = [i for i in range(base, base + len(batch)) if i < len(run.params)]
-            for i in stored:
-                if batch[i - base] != run.params[i]:
-                    raise SystemExit(f"extend: evaluation {i} asked differs from the stored one")
-            fits = [told_fitness({"status": run.statuses[i], "fitness": run.fitness[i]}) for i in stored]
-            if stored:
-                last_stored = stored
-            if len(stored) < len(batch):
-                if not verified:  # the stored run's last batch, simulated again
-                    again = [min(r) for r in c.map(jobs(last_stored, [run.params[i] for i in last_stored]))]
-                    if again != [run.fitness[i] for i in last_stored]:
-                        raise SystemExit("extend: the re-simulated stored batch differs from the stored fitnesses")
-                    verified = True
-                new = range(base + len(stored), base + len(batch))
-                fits += [min(r) for r in c.map(jobs(new, batch[len(stored):]))]
-            for x, f in zip(batch, fits, strict=True):
-                if f > best_f:
-                    best_f, best_x = f, x
-            fitness += fits
-            if len(batch) < len(asked):
-                break
-            opt.tell(asked, fits)
-            print(f"  {len(fitness):5d} evals  best {best_f:6.2f}", flush=True)
-        assert best_x is not None
+        def simulate(indices: Sequence[int], xs: Sequence[list[float]]) -> list[float]:
+            jobs = [(problem, x, [derive_seed(run.seed, i, t) for t in range(per)])
+                    for i, x in zip(indices, xs, strict=True)]
+            return [min(r) for r in c.map(jobs)]
+
+        ext = extend_trace(run, args.budget, parse_problem(problem).dimension, simulate)
+        assert ext.best_params is not None
         seeds = held_out_seeds(run.seed, per * HELD_OUT_EVALS)
-        trials = c.map([(problem, best_x, seeds)])[0]
+        trials = c.map([(problem, ext.best_params, seeds)])[0]
     record = {
         "kind": "run", "label": args.label, "around": None, "around_scale": None, "robot": run.robot,
         "problem": problem, "algorithm": run.algorithm, "method": run.method, "seed": run.seed,
-        "budget": args.budget, "trials": per, "optimiser": opt.state_summary(),
+        "budget": args.budget, "trials": per, "optimiser": ext.optimiser.state_summary(),
         "computed_on": f"evaluations 1-{len(run.params)}: the committed grid run {run.name} (server + "
                        f"workers); the rest and the held-out trials: {pool_note(args.procs)}",
-        "reused": {"grid_run": run.name, "evaluations": len(run.params), "verified_evaluations": len(last_stored)},
-        **_outcome(fitness, best_f, best_x, seeds, trials, per, t0),
+        "reused": {"grid_run": run.name, "evaluations": len(run.params), "verified_evaluations": ext.verified},
+        **_outcome(ext.fitness, ext.best, ext.best_params, seeds, trials, per, t0),
     }
     append(Path(args.out), record)
     _print_outcome(record)
@@ -636,6 +725,8 @@ def cmd_summary(args: argparse.Namespace) -> None:
             top = r["points"][0]
             print(f"scan {r['scan']} ({len(r['points'])} gaits, {json.dumps(r['problem']['controller'])}): best "
                   f"{top['fitness']:.2f} m at f={top['freq']} amp={top['amp']} off={top['offset']} {top['pattern']}")
+        elif r["kind"] == "phase-scan":
+            print(_phase_scan_line(r))
         elif r["kind"] in ("probe", "servo-diagnostic"):
             pts = ", ".join(f"{'v' + str(int(p['vmax'])) + ' ' if 'vmax' in p else ''}"
                             f"{p['freq']:g} Hz{' a' + str(p['amp']) if 'amp' in p else ''}: {p['fitness']:.2f}"
@@ -727,6 +818,10 @@ def main(argv: Sequence[str] | None = None) -> None:
     sm.add_argument("--grid-run", default="cmp-quadruped-cpg-cma-es-s0-b720-d20-t3")
     sm.add_argument("--data", default=str(ROOT / "experiments"), help="folder of the committed grid data")
     sm.add_argument("--no-sim", action="store_true", help="compare the asks and problems only")
+    ps = sub.add_parser("phase-scan", help="a recorded run's best vector on a lattice of phase patterns")
+    ps.add_argument("--run", required=True, help="LABEL:SEED:BUDGET of a recorded run")
+    ps.add_argument("--steps", type=int, default=8, help="lattice points per period and phase")
+    ps.add_argument("--rescore", type=int, default=4, help="best points scored again as min of 3")
     ex = sub.add_parser("extend", help="continue a committed grid run to a larger budget")
     ex.add_argument("--grid-run", required=True)
     ex.add_argument("--label", required=True)
@@ -735,7 +830,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     sub.add_parser("summary")
     args = ap.parse_args(argv)
     {"scan": cmd_scan, "run": cmd_run, "servo": cmd_servo, "probe": cmd_probe, "spread": cmd_spread,
-     "same-path": cmd_same_path, "extend": cmd_extend, "summary": cmd_summary}[args.cmd](args)
+     "same-path": cmd_same_path, "extend": cmd_extend, "phase-scan": cmd_phase_scan, "summary": cmd_summary}[args.cmd](args)
 
 
 if __name__ == "__main__":

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import importlib.util
 import sys
+from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -51,3 +53,92 @@ def test_same_path_refuses_an_unknown_run(tmp_path: Path) -> None:
     write_jsonl_gz(tmp_path / EVALUATIONS, [])
     with pytest.raises(SystemExit, match="no run"):
         fast_gaits.same_path("nope", tmp_path, simulate=False)
+
+
+def _stored_run(budget: int, fitness_of: Any) -> Any:
+    """A run as dataset.load gives it, made by driving CMA-ES on a cheap fitness to `budget`."""
+    from modgait.experiment.dataset import Run
+    from taskmanager.optimisers import resolved_options
+
+    empty = Run(name="toy", kind="grid", controller="cpg", method="cma-es", origin="ours", seed=3, budget=budget,
+                robot="quadruped", tag="", settings={}, problem={},
+                algorithm={"name": "cma-es", "options": resolved_options("cma-es", {})}, trials_per_evaluation=3)
+    ext = fast_gaits.extend_trace(empty, budget, 4, lambda _i, xs: [fitness_of(x) for x in xs])
+    params = [[float(v) for v in x] for x in _asked(empty, budget, fitness_of)]
+    return replace(empty, fitness=list(ext.fitness), params=params, statuses=["done"] * len(params))
+
+
+def _asked(run: Any, budget: int, fitness_of: Any) -> list[list[float]]:
+    asked: list[list[float]] = []
+
+    def record(_i: Any, xs: Any) -> list[float]:
+        asked.extend(xs)
+        return [fitness_of(x) for x in xs]
+
+    fast_gaits.extend_trace(run, budget, 4, record)
+    return asked
+
+
+def _sphere(x: list[float]) -> float:
+    return -sum((v - 0.3) ** 2 for v in x)
+
+
+def test_an_extended_run_asks_and_tells_what_a_run_with_the_larger_budget_would() -> None:
+    # 30 evaluations of population 8: the fourth generation was cut by the old budget
+    stored = _stored_run(30, _sphere)
+    calls: list[list[int]] = []
+
+    def simulate(indices: Any, xs: Any) -> list[float]:
+        calls.append(list(indices))
+        return [_sphere(x) for x in xs]
+
+    ext = fast_gaits.extend_trace(stored, 60, 4, simulate)
+    direct = fast_gaits.extend_trace(replace(stored, fitness=[], params=[], statuses=[]), 60, 4,
+                                     lambda _i, xs: [_sphere(x) for x in xs])
+    assert ext.fitness == direct.fitness and ext.best_params == direct.best_params
+    assert ext.fitness[:30] == stored.fitness
+    assert calls[0] == list(range(24, 30))  # the stored part of the cut generation, simulated to check
+    assert calls[1] == [30, 31] and ext.verified == 6
+    assert sum(len(c) for c in calls[1:]) == 30  # every new evaluation simulated once
+
+
+def test_extend_refuses_a_run_its_optimiser_does_not_ask_again() -> None:
+    stored = _stored_run(30, _sphere)
+    moved = [list(p) for p in stored.params]
+    moved[9][2] += 1e-12
+    with pytest.raises(SystemExit, match="evaluation 9 asked differs"):
+        fast_gaits.extend_trace(replace(stored, params=moved), 60, 4, lambda _i, xs: [_sphere(x) for x in xs])
+    with pytest.raises(SystemExit, match="re-simulated stored batch differs"):
+        # the simulation no longer gives the stored fitnesses (other physics, other seeds)
+        fast_gaits.extend_trace(stored, 60, 4, lambda _i, xs: [_sphere(x) + 1e-9 for x in xs])
+
+
+def test_mirror_images_of_a_quadruped_phase_pattern() -> None:
+    fast = (0.5, -0.25, -0.5)  # psi_2..4 / pi of legs left-back, right-front, right-back
+    assert fast_gaits.mirrored_phases(fast, fast_gaits.MIRRORS["left-right"]) == (-0.25, 0.25, 0.75)
+    assert fast_gaits.mirrored_phases(fast, fast_gaits.MIRRORS["front-back"]) == (-0.5, 1.0, -0.75)
+    assert fast_gaits.mirrored_phases(fast, fast_gaits.MIRRORS["both"]) == (0.25, 1.0, 0.5)
+    trot = (1.0, 1.0, 0.0)  # diagonal pairs in phase: its own image under both swaps
+    assert fast_gaits.mirrored_phases(trot, fast_gaits.MIRRORS["both"]) == trot
+
+
+def test_the_phase_lattice_covers_each_period_once() -> None:
+    lattice = fast_gaits.phase_lattice(8)
+    assert len(lattice) == 512 == len(set(lattice))
+    axis = sorted({p[0] for p in lattice})
+    assert axis[0] == -0.75 and axis[-1] == 1.0  # -1 is the same lag as +1
+
+
+def test_phase_scan_line_reads_the_own_pattern_and_its_images() -> None:
+    points = [{"psi": list(p), "fitness": 1.0} for p in fast_gaits.phase_lattice(4)]
+    value = {(0.5, -0.5, -0.5): 9.0, (0.0, 0.5, 1.0): 10.5}
+    for p in points:
+        p["fitness"] = value.get(tuple(p["psi"]), 1.0)
+    points.sort(key=lambda p: -p["fitness"])
+    record = {"run": "x:1:2", "steps": 4, "points": points, "params": [0.0] * 9 + [0.45, -0.55, -0.6],
+              "rescored": [{"psi": [0.0, 0.5, 1.0], "fitness": 10.1}]}
+    line = fast_gaits._phase_scan_line(record)
+    assert "64 lattice points" in line and "1 at 10 m or more" in line
+    assert "own phases (0.5, -0.5, -0.5) 9.00" in line  # snapped to the lattice
+    assert "left-right (0.0, 0.5, 1.0) 10.50" in line
+    assert "(min of 3): (0.0, 0.5, 1.0) 10.10" in line
