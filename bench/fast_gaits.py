@@ -1,4 +1,4 @@
-"""Gaits past 1 body length per second? `python bench/fast_gaits.py {scan,run,summary}`.
+"""Gaits past 1 body length per second? `python bench/fast_gaits.py {scan,run,extend,summary,...}`.
 
 Issue 11, point 7: how fast can the quadruped go with these servos, and which controller
 and method learn it. Every figure of docs/fast-gaits.md comes from the JSON-lines file this
@@ -22,9 +22,17 @@ experiment; ``summary`` reprints the tables from it.
   problems parse equal, and (unless ``--no-sim``) the first vector simulated on the
   server's trial seeds gives that run's stored trial fitnesses bit for bit.
 
+* ``phase-scan``: a recorded quadruped CPG run's best vector with its phase lags on a
+  lattice (one trial per pattern, seeds ``derive_seed(PHASE_ROOT, i, 0)``; the best
+  rescored as min of 3): how many phase patterns walk at that posture, and where.
+
+* ``extend``: a committed grid run (experiments/, simulated through the server and
+  workers) continued to a larger budget here, its optimiser rebuilt and told the stored
+  history first (``extend_trace``); its held-out score as ``run`` computes it.
+
 Everything runs in a local process pool (``sim.evaluate`` in-process, no server); the
 records say so. Exploration seeds are 200 and up: disjoint from the grid's 0-4 and the
-tuning pass's 100-101. ``--lock FILE`` takes an flock on FILE around chunks of at most
+tuning pass's 100-101 (``extend`` continues grid runs, so its seeds are the grid's). ``--lock FILE`` takes an flock on FILE around chunks of at most
 ``--chunk-s`` seconds of compute (released between chunks so other users of the lock get in).
 """
 
@@ -44,7 +52,7 @@ from concurrent.futures import ProcessPoolExecutor
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -52,6 +60,10 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from modgait.experiment.validate import held_out_score, held_out_seeds, pool_note  # noqa: E402
 from protocol.seeds import derive_seed  # noqa: E402
+from protocol.status import OPEN_STATUSES  # noqa: E402
+
+if TYPE_CHECKING:
+    from modgait.experiment.dataset import Run
 
 ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "experiments" / "fast-gait-exploration.jsonl"
@@ -276,7 +288,8 @@ def mirrored_phases(psi: Sequence[float], perm: Sequence[int]) -> tuple[float, .
 
 
 def phase_lattice(steps: int) -> list[tuple[float, float, float]]:
-    """psi_2..4 on a lattice of `steps` points per period (-1 excluded: it is +1)."""
+    """psi_2..4 on a lattice of `steps` points per period (-1 excluded: it is +1); the
+    floats are those ``-1 + 2 (k + 1) / steps`` gives, so look points up by lattice_key."""
     axis = [-1.0 + 2.0 * (k + 1) / steps for k in range(steps)]
     return list(itertools.product(axis, repeat=3))
 
@@ -290,6 +303,10 @@ def cmd_phase_scan(args: argparse.Namespace) -> None:
                 and r["seed"] == int(seed) and r["budget"] == int(budget)), None)
     if src is None or src["robot"] != "quadruped" or src["problem"]["controller"].get("type") != "cpg":
         raise SystemExit(f"phase-scan: no recorded quadruped CPG run {args.run!r}")
+    if src["problem"]["controller"].get("phase_span", 1.0) != 1.0:
+        raise SystemExit("phase-scan: the lattice is in lags of one period (phase_span 1 only)")
+    if args.steps < 2 or args.steps % 2:
+        raise SystemExit("phase-scan: --steps must be even (so lags 0 and pi are lattice points)")
     problem, base = src["problem"], src["best_params"]
     lattice = phase_lattice(args.steps)
     jobs = [(problem, [*base[:-3], *psi], [derive_seed(PHASE_ROOT, i, 0)]) for i, psi in enumerate(lattice)]
@@ -310,23 +327,30 @@ def cmd_phase_scan(args: argparse.Namespace) -> None:
     print(_phase_scan_line(record))
 
 
+def lattice_key(psi: Sequence[float], steps: int) -> tuple[int, ...]:
+    """The lattice point nearest to lags `psi` (units of pi), as integers k with lag
+    2k/steps in (-1, 1]: exact keys, where float lags of one point can differ by rounding."""
+    half = steps // 2
+    return tuple((round(v * half) + half - 1) % steps - half + 1 for v in psi)
+
+
 def _phase_scan_line(r: dict[str, Any]) -> str:
-    """One line per scan: its own phases' point, the best points, and the own gait's mirror images."""
-    value = {tuple(p["psi"]): p["fitness"] for p in r["points"]}
-    step = 2.0 / r["steps"]
+    """One line per scan: its own lags' point, the best points, and the mirror images of its
+    own lags (the phases permuted; each leg's amplitude and offset stay where they are)."""
+    steps = r["steps"]
+    value = {lattice_key(p["psi"], steps): p["fitness"] for p in r["points"]}
 
-    def nearest(psi: Sequence[float]) -> tuple[float, ...]:
-        snapped = (round(v / step) * step for v in psi)
-        return tuple(float(-((-v + 1.0) % 2.0) + 1.0) for v in snapped)  # -1 is +1
+    def lags(key: tuple[int, ...]) -> tuple[float, ...]:
+        return tuple(2.0 * k / steps for k in key)
 
-    own = nearest(r["params"][-3:])
+    own = lattice_key(r["params"][-3:], steps)
     fits = [p["fitness"] for p in r["points"]]
-    images = ", ".join(f"{name} {nearest(mirrored_phases(own, perm))} {value[nearest(mirrored_phases(own, perm))]:.2f}"
-                       for name, perm in MIRRORS.items())
+    images = ", ".join(f"{name} {lags(k)} {value[k]:.2f}" for name, perm in MIRRORS.items()
+                       for k in [lattice_key(mirrored_phases(lags(own), perm), steps)])
     top = ", ".join(f"{tuple(p['psi'])} {p['fitness']:.2f}" for p in r["points"][:5])
     rescored = ", ".join(f"{tuple(p['psi'])} {p['fitness']:.2f}" for p in r["rescored"])
     return (f"phase-scan {r['run']}: {len(fits)} lattice points (one trial each), median {statistics.median(fits):.2f} m, "
-            f"{sum(f >= 10.0 for f in fits)} at 10 m or more; own phases {own} {value[own]:.2f}; mirror images: "
+            f"{sum(f >= 10.0 for f in fits)} at 10 m or more; own phases {lags(own)} {value[own]:.2f}; mirror images: "
             f"{images}; best: {top}; best rescored (min of 3): {rescored}")
 
 
@@ -509,58 +533,78 @@ def _print_outcome(r: dict[str, Any]) -> None:
 
 # -- extend -------------------------------------------------------------------------------
 
-def extend_trace(run: Any, budget: int, dimension: int,
+def extend_trace(run: Run, budget: int, dimension: int,
                  simulate: Callable[[Sequence[int], Sequence[list[float]]], list[float]]) -> Extension:
-    """Drive `run`'s optimiser (a ``modgait.experiment.dataset.Run``) to `budget` evaluations.
+    """Drive `run`'s optimiser to `budget` evaluations.
 
     The optimiser is rebuilt from the stored record (``taskmanager.driver.run_optimiser``)
     and driven as the task manager drives it (``within_budget``, ``told_fitness``): each
-    stored evaluation must be asked again float for float and is told its stored fitness;
-    the evaluations past the stored ones are ``simulate(indices, vectors)``. Before the
-    first new one counts, the last stored batch is simulated again and must give the stored
-    fitnesses bit for bit. So a run extended from budget B to B' asks and tells exactly what
-    a run with budget B' from the start would have."""
+    stored evaluation must be asked again float for float, in the generation it was posted
+    in, and is told its stored fitness; the evaluations past the stored ones are
+    ``simulate(indices, vectors)``. Before the first new one counts, the last stored batch's
+    done evaluations are simulated again and must give the stored fitnesses bit for bit. So
+    a run extended from budget B to B' asks and tells exactly what a run with budget B' from
+    the start would have (``modgait.experiment.audit.replay_run`` accepts the result)."""
     from taskmanager.driver import run_optimiser, told_fitness, within_budget
 
+    if any(s in OPEN_STATUSES for s in run.statuses):
+        raise SystemExit(f"extend: {run.name!r} has evaluations still open at export; extend finished runs")
     n = len(run.params)
     opt = run_optimiser({"algorithm": run.algorithm, "dimension": dimension, "seed": run.seed})
     ext = Extension(opt)
     last_stored: list[int] = []
-    verified = False
+    generation = 0
     while len(ext.fitness) < budget and not opt.done:
         asked = [np.asarray(v, dtype=float) for v in opt.ask()]
         batch = [v.tolist() for v in within_budget(asked, len(ext.fitness), budget)]
         base = len(ext.fitness)
         stored = [i for i in range(base, base + len(batch)) if i < n]
         for i in stored:
-            if batch[i - base] != run.params[i]:
-                raise SystemExit(f"extend: evaluation {i} asked differs from the stored one")
+            if batch[i - base] != run.params[i] or (run.generations and run.generations[i] != generation):
+                raise SystemExit(f"extend: evaluation {i} asked differs from the stored one (or its generation)")
         fits = [told_fitness({"status": run.statuses[i], "fitness": run.fitness[i]}) for i in stored]
         last_stored = stored or last_stored
         if len(stored) < len(batch):
-            if not verified:
-                if simulate(last_stored, [run.params[i] for i in last_stored]) != [run.fitness[i] for i in last_stored]:
-                    raise SystemExit("extend: the re-simulated stored batch differs from the stored fitnesses")
-                verified, ext.verified = True, len(last_stored)
+            if not ext.verified:
+                _verify(run, last_stored, simulate)
+                ext.verified = len(last_stored)
             fits += simulate(range(base + len(stored), base + len(batch)), batch[len(stored):])
         for x, f in zip(batch, fits, strict=True):
             if f > ext.best:
                 ext.best, ext.best_params = f, x
         ext.fitness += fits
+        ext.params += batch
         if len(batch) < len(asked):
             break
         opt.tell(asked, fits)
+        generation += 1
         print(f"  {len(ext.fitness):5d} evals  best {ext.best:6.2f}", flush=True)
+    if len(ext.fitness) <= n:  # the optimiser stopped by itself before its stored history ran out
+        raise SystemExit(f"extend: the optimiser of {run.name!r} stops after {len(ext.fitness)} of its "
+                         f"{n} stored evaluations; nothing to extend")
     return ext
+
+
+def _verify(run: Run, indices: Sequence[int],
+            simulate: Callable[[Sequence[int], Sequence[list[float]]], list[float]]) -> None:
+    """The stored evaluations `indices` that finished, simulated again: the stored fitnesses
+    bit for bit, or the physics, problem or trial seeds here are not the grid's."""
+    done = [i for i in indices if run.statuses[i] == "done"]
+    if simulate(done, [run.params[i] for i in done]) != [run.fitness[i] for i in done]:
+        raise SystemExit("extend: the re-simulated stored batch differs from the stored fitnesses")
 
 
 @dataclass
 class Extension:
+    """What ``extend_trace`` drove: the optimiser, every evaluation's vector and fitness
+    (stored ones first), the best, and how many stored evaluations were simulated again."""
+
     optimiser: Any
     fitness: list[float] = field(default_factory=list)
+    params: list[list[float]] = field(default_factory=list)
     best: float = -math.inf
     best_params: list[float] | None = None
-    verified: int = 0  # stored evaluations simulated again to check
+    verified: int = 0
 
 
 def cmd_extend(args: argparse.Namespace) -> None:
@@ -665,6 +709,9 @@ def _wall(r: dict[str, Any]) -> str:
     reused = r.get("reused")
     if not reused:
         return f"{r['wall_s']:.0f}"
+    if "grid_run" in reused:
+        return (f"{r['wall_s']:.0f} (evaluations 1-{reused['evaluations']} from the grid run, "
+                f"its last {reused['verified_evaluations']} re-simulated to check)")
     return (f"{r['wall_s']:.0f} (evaluations 1-{reused['evaluations']} reused from line {reused['from_line']}, "
             f"its last {reused['verified_evaluations']} re-simulated to check)")
 
@@ -741,7 +788,8 @@ def cmd_summary(args: argparse.Namespace) -> None:
             continue
         at = dict(zip(marks, r["best_so_far"], strict=False))
         ctl = {k: v for k, v in r["problem"]["controller"].items() if k != "type"}
-        print(f"| {r['label']} | `{json.dumps(ctl) if ctl else 'defaults'}` | {r['algorithm']['name']} "
+        shown = "the grid run's" if _grid_run(r) else f"`{json.dumps(ctl)}`" if ctl else "`defaults`"
+        print(f"| {r['label']} | {shown} | {r['algorithm']['name']} "
               f"`{json.dumps(r['algorithm']['options'])}` | {r['seed']} | {r['budget']} | "
               + " / ".join(f"{at[k]:.2f}" if k in at else "—" for k in (360, 720, 1000))
               + f" | {_restarts(r)} | {r['best']:.2f} | {', '.join(f'{v:.2f}' for v in r['held_out_scores'])} "
@@ -775,10 +823,46 @@ def cmd_summary(args: argparse.Namespace) -> None:
         print("|---|---|---|---|---|---|---|---|---|---|---|---|")
         for r in spreads:
             print(_spread_row(r))
+    _extended_tables(recs, Path(args.data))
     for r in recs:
-        if (r["kind"] == "run" and r.get("fitness") and r["algorithm"]["name"] == "cma-es"
+        if (r["kind"] == "run" and r.get("fitness") and r["algorithm"]["name"] == "cma-es" and not _grid_run(r)
                 and r.get("optimiser", {}).get("restarts") == 0 and r.get("around") is None):
             _stop_table(r)
+
+
+def _grid_run(r: dict[str, Any]) -> str | None:
+    """The committed grid run an ``extend`` record continues (None for the others)."""
+    return (r.get("reused") or {}).get("grid_run")
+
+
+def _extended_tables(recs: Sequence[dict[str, Any]], data: Path) -> None:
+    """Grid runs continued (``extend``): each seed's held-out score at the grid's budget
+    (experiments/held-out.jsonl) and at the continued one, and the methods compared at each
+    budget by the grid's test (``modgait.experiment.stats.compare``)."""
+    from modgait.experiment.stats import compare
+
+    ext = [r for r in recs if r["kind"] == "run" and _grid_run(r)]
+    if not ext:
+        return
+    grid = {h["run"]: statistics.fmean(h["scores"]) for h in read(data / "held-out.jsonl")}
+    by: dict[tuple[str, int], dict[int, float]] = {}
+    for r in ext:
+        by.setdefault((r["method"], r["budget"]), {})[r["seed"]] = r["held_out"]
+        by.setdefault((r["method"], r["reused"]["evaluations"]), {})[r["seed"]] = grid[_grid_run(r)]
+    print("\n| method | budget | seeds | held-out per seed (m) | held-out mean (m) | BL/s |")
+    print("|---|---|---|---|---|---|")
+    for (method, budget), held in sorted(by.items()):
+        seeds = sorted(held)
+        mean = statistics.fmean(held.values())
+        print(f"| {method} | {budget} | {', '.join(map(str, seeds))} | {', '.join(f'{held[s]:.2f}' for s in seeds)} "
+              f"| {mean:.2f} | {mean / 20 / BODY_LENGTH_M:.3f} |")
+    methods = sorted({m for m, _ in by})
+    for budget in sorted({b for _, b in by}):
+        if len(methods) == 2 and all((m, budget) in by for m in methods):
+            a, b = (by[(m, budget)] for m in methods)
+            c = compare(list(a.values()), list(b.values()))
+            print(f"{methods[0]} vs {methods[1]} at {budget} evaluations, held-out: {c.verdict(*methods)}; "
+                  f"{c.figures()}")
 
 
 def main(argv: Sequence[str] | None = None) -> None:
@@ -827,7 +911,8 @@ def main(argv: Sequence[str] | None = None) -> None:
     ex.add_argument("--label", required=True)
     ex.add_argument("--budget", type=int, required=True)
     ex.add_argument("--data", default=str(ROOT / "experiments"), help="folder of the committed grid data")
-    sub.add_parser("summary")
+    su = sub.add_parser("summary")
+    su.add_argument("--data", default=str(ROOT / "experiments"), help="folder of the committed grid data")
     args = ap.parse_args(argv)
     {"scan": cmd_scan, "run": cmd_run, "servo": cmd_servo, "probe": cmd_probe, "spread": cmd_spread,
      "same-path": cmd_same_path, "extend": cmd_extend, "phase-scan": cmd_phase_scan, "summary": cmd_summary}[args.cmd](args)

@@ -55,62 +55,64 @@ def test_same_path_refuses_an_unknown_run(tmp_path: Path) -> None:
         fast_gaits.same_path("nope", tmp_path, simulate=False)
 
 
-def _stored_run(budget: int, fitness_of: Any) -> Any:
-    """A run as dataset.load gives it, made by driving CMA-ES on a cheap fitness to `budget`."""
+def _toy_run(budget: int) -> Any:
+    """An empty run record of CMA-ES on the quadruped's CPG (12 parameters, population 11)."""
     from modgait.experiment.dataset import Run
     from taskmanager.optimisers import resolved_options
 
-    empty = Run(name="toy", kind="grid", controller="cpg", method="cma-es", origin="ours", seed=3, budget=budget,
-                robot="quadruped", tag="", settings={}, problem={},
-                algorithm={"name": "cma-es", "options": resolved_options("cma-es", {})}, trials_per_evaluation=3)
-    ext = fast_gaits.extend_trace(empty, budget, 4, lambda _i, xs: [fitness_of(x) for x in xs])
-    params = [[float(v) for v in x] for x in _asked(empty, budget, fitness_of)]
-    return replace(empty, fitness=list(ext.fitness), params=params, statuses=["done"] * len(params))
+    return Run(name="toy", kind="grid", controller="cpg", method="cma-es", origin="ours", seed=3, budget=budget,
+               robot="quadruped", tag="", settings={}, problem=fast_gaits.quadruped_problem({"type": "cpg"}),
+               algorithm={"name": "cma-es", "options": resolved_options("cma-es", {})}, trials_per_evaluation=3)
 
 
-def _asked(run: Any, budget: int, fitness_of: Any) -> list[list[float]]:
-    asked: list[list[float]] = []
-
-    def record(_i: Any, xs: Any) -> list[float]:
-        asked.extend(xs)
-        return [fitness_of(x) for x in xs]
-
-    fast_gaits.extend_trace(run, budget, 4, record)
-    return asked
-
-
-def _sphere(x: list[float]) -> float:
+def _sphere(x: Any) -> float:  # a cheap stand-in for a trial's distance
     return -sum((v - 0.3) ** 2 for v in x)
 
 
+def _cheap(_indices: Any, xs: Any) -> list[float]:
+    return [_sphere(x) for x in xs]
+
+
+def _as_run(run: Any, ext: Any, budget: int) -> Any:
+    return replace(run, budget=budget, fitness=list(ext.fitness), params=list(ext.params),
+                   statuses=["done"] * len(ext.params))
+
+
 def test_an_extended_run_asks_and_tells_what_a_run_with_the_larger_budget_would() -> None:
-    # 30 evaluations of population 8: the fourth generation was cut by the old budget
-    stored = _stored_run(30, _sphere)
+    from modgait.experiment.audit import replay_run
+
+    toy = _toy_run(30)
+    stored = _as_run(toy, fast_gaits.extend_trace(toy, 30, 12, _cheap), 30)  # the last generation cut at 22-29
     calls: list[list[int]] = []
 
     def simulate(indices: Any, xs: Any) -> list[float]:
         calls.append(list(indices))
-        return [_sphere(x) for x in xs]
+        return _cheap(indices, xs)
 
-    ext = fast_gaits.extend_trace(stored, 60, 4, simulate)
-    direct = fast_gaits.extend_trace(replace(stored, fitness=[], params=[], statuses=[]), 60, 4,
-                                     lambda _i, xs: [_sphere(x) for x in xs])
-    assert ext.fitness == direct.fitness and ext.best_params == direct.best_params
-    assert ext.fitness[:30] == stored.fitness
-    assert calls[0] == list(range(24, 30))  # the stored part of the cut generation, simulated to check
-    assert calls[1] == [30, 31] and ext.verified == 6
-    assert sum(len(c) for c in calls[1:]) == 30  # every new evaluation simulated once
+    ext = fast_gaits.extend_trace(stored, 60, 12, simulate)
+    assert ext.fitness[:30] == stored.fitness and ext.params[:30] == stored.params
+    assert calls[0] == list(range(22, 30)) and ext.verified == 8  # the cut generation's stored part, checked
+    assert calls[1] == [30, 31, 32]  # the rest of that generation, then whole ones
+    assert sum(len(c) for c in calls[1:]) == 30
+    # the audit's independent replay of the task manager's driving accepts the extended history
+    replay = replay_run(_as_run(toy, ext, 60))
+    assert replay.ok and replay.checked == 60
 
 
-def test_extend_refuses_a_run_its_optimiser_does_not_ask_again() -> None:
-    stored = _stored_run(30, _sphere)
+def test_extend_refuses_a_history_its_optimiser_does_not_ask_again() -> None:
+    toy = _toy_run(30)
+    stored = _as_run(toy, fast_gaits.extend_trace(toy, 30, 12, _cheap), 30)
     moved = [list(p) for p in stored.params]
     moved[9][2] += 1e-12
     with pytest.raises(SystemExit, match="evaluation 9 asked differs"):
-        fast_gaits.extend_trace(replace(stored, params=moved), 60, 4, lambda _i, xs: [_sphere(x) for x in xs])
+        fast_gaits.extend_trace(replace(stored, params=moved), 60, 12, _cheap)
     with pytest.raises(SystemExit, match="re-simulated stored batch differs"):
         # the simulation no longer gives the stored fitnesses (other physics, other seeds)
-        fast_gaits.extend_trace(stored, 60, 4, lambda _i, xs: [_sphere(x) + 1e-9 for x in xs])
+        fast_gaits.extend_trace(stored, 60, 12, lambda i, xs: [f + 1e-9 for f in _cheap(i, xs)])
+    with pytest.raises(SystemExit, match="still open"):
+        fast_gaits.extend_trace(replace(stored, statuses=["done"] * 29 + ["running"]), 60, 12, _cheap)
+    with pytest.raises(SystemExit, match="or its generation"):
+        fast_gaits.extend_trace(replace(stored, generations=[0] * 30), 60, 12, _cheap)
 
 
 def test_mirror_images_of_a_quadruped_phase_pattern() -> None:
@@ -138,6 +140,7 @@ def test_phase_scan_line_reads_the_own_pattern_and_its_images() -> None:
     record = {"run": "x:1:2", "steps": 4, "points": points, "params": [0.0] * 9 + [0.45, -0.55, -0.6],
               "rescored": [{"psi": [0.0, 0.5, 1.0], "fitness": 10.1}]}
     line = fast_gaits._phase_scan_line(record)
+    assert fast_gaits.lattice_key([-1.0, 0.45, 1 / 3 - 1e-12], 6) == (3, 1, 1)  # -1 is +1; rounding-safe
     assert "64 lattice points" in line and "1 at 10 m or more" in line
     assert "own phases (0.5, -0.5, -0.5) 9.00" in line  # snapped to the lattice
     assert "left-right (0.0, 0.5, 1.0) 10.50" in line
