@@ -32,8 +32,9 @@ experiment; ``summary`` reprints the tables from it.
 
 Everything runs in a local process pool (``sim.evaluate`` in-process, no server); the
 records say so. Exploration seeds are 200 and up: disjoint from the grid's 0-4 and the
-tuning pass's 100-101 (``extend`` continues grid runs, so its seeds are the grid's). ``--lock FILE`` takes an flock on FILE around chunks of at most
-``--chunk-s`` seconds of compute (released between chunks so other users of the lock get in).
+tuning pass's 100-101 (``extend`` continues grid runs, so its seeds are the grid's).
+``--lock FILE`` takes an flock on FILE around chunks of at most ``--chunk-s`` seconds of
+compute (released between chunks so other users of the lock get in).
 """
 
 from __future__ import annotations
@@ -321,7 +322,8 @@ def cmd_phase_scan(args: argparse.Namespace) -> None:
                     key=lambda p: -p["fitness"])
     record = {"kind": "phase-scan", "run": args.run, "problem": problem, "params": base, "steps": args.steps,
               "trial_seed_root": PHASE_ROOT, "points": points,
-              "rescored": [{"psi": list(lattice[i]), "trials": t, "fitness": min(t)} for i, t in zip(order, again, strict=True)],
+              "rescored": [{"psi": list(lattice[i]), "trials": t, "fitness": min(t)}
+                           for i, t in zip(order, again, strict=True)],
               "wall_s": round(time.time() - t0, 1), "computed_on": pool_note(args.procs)}
     append(Path(args.out), record)
     print(_phase_scan_line(record))
@@ -349,9 +351,10 @@ def _phase_scan_line(r: dict[str, Any]) -> str:
                        for k in [lattice_key(mirrored_phases(lags(own), perm), steps)])
     top = ", ".join(f"{tuple(p['psi'])} {p['fitness']:.2f}" for p in r["points"][:5])
     rescored = ", ".join(f"{tuple(p['psi'])} {p['fitness']:.2f}" for p in r["rescored"])
-    return (f"phase-scan {r['run']}: {len(fits)} lattice points (one trial each), median {statistics.median(fits):.2f} m, "
-            f"{sum(f >= 10.0 for f in fits)} at 10 m or more; own phases {lags(own)} {value[own]:.2f}; mirror images: "
-            f"{images}; best: {top}; best rescored (min of 3): {rescored}")
+    return (f"phase-scan {r['run']}: {len(fits)} lattice points (one trial each), "
+            f"median {statistics.median(fits):.2f} m, {sum(f >= 10.0 for f in fits)} at 10 m or more; "
+            f"own phases {lags(own)} {value[own]:.2f}; mirror images: {images}; best: {top}; "
+            f"best rescored (min of 3): {rescored}")
 
 
 def expected_min(values: Sequence[float], k: int = TRIALS) -> float:
@@ -915,7 +918,8 @@ def main(argv: Sequence[str] | None = None) -> None:
     su.add_argument("--data", default=str(ROOT / "experiments"), help="folder of the committed grid data")
     args = ap.parse_args(argv)
     {"scan": cmd_scan, "run": cmd_run, "servo": cmd_servo, "probe": cmd_probe, "spread": cmd_spread,
-     "same-path": cmd_same_path, "extend": cmd_extend, "phase-scan": cmd_phase_scan, "summary": cmd_summary}[args.cmd](args)
+     "same-path": cmd_same_path, "extend": cmd_extend, "phase-scan": cmd_phase_scan,
+     "summary": cmd_summary}[args.cmd](args)
 
 
 if __name__ == "__main__":
