@@ -842,12 +842,14 @@ def _extended_tables(recs: Sequence[dict[str, Any]], data: Path) -> None:
     """Grid runs continued (``extend``): each seed's held-out score at the grid's budget
     (experiments/held-out.jsonl) and at the continued one, and the methods compared at each
     budget by the grid's test (``modgait.experiment.stats.compare``)."""
+    from modgait.experiment.dataset import HELD_OUT
     from modgait.experiment.stats import compare
+    from modgait.experiment.validate import read_held_out
 
     ext = [r for r in recs if r["kind"] == "run" and _grid_run(r)]
     if not ext:
         return
-    grid = {h["run"]: statistics.fmean(h["scores"]) for h in read(data / "held-out.jsonl")}
+    grid = {run: statistics.fmean(h["scores"]) for run, h in read_held_out(data / HELD_OUT).items()}
     by: dict[tuple[str, int], dict[int, float]] = {}
     for r in ext:
         by.setdefault((r["method"], r["budget"]), {})[r["seed"]] = r["held_out"]

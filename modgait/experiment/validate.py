@@ -71,10 +71,10 @@ def write_held_out(path: Path, records: dict[str, dict[str, Any]]) -> None:
     path.write_text("".join(json.dumps(records[k], sort_keys=True) + "\n" for k in sorted(records)))
 
 
-
 def pool_note(procs: int) -> str:
     """Where a locally computed score was computed, as the records say it."""
     return f"local process pool ({procs} process{'' if procs == 1 else 'es'}, sim.evaluate in-process, no server)"
+
 
 def held_out(
     items: Sequence[tuple[str, int, dict[str, Any], Sequence[float]]],
