@@ -71,7 +71,6 @@ OUT = ROOT / "experiments" / "fast-gait-exploration.jsonl"
 SCAN_ROOT = 300  # scan trial seeds derive_seed(300, i, t): not a grid, tuning or run seed
 SPREAD_ROOT = 301  # spread trial seeds derive_seed(301, i, 0): likewise nobody else's
 PHASE_ROOT = 302  # phase-scan trial seeds derive_seed(302, i, t): likewise
-BODY_LENGTH_M = 0.5  # the quadruped (modgait.experiment.aggregate.body_length_m)
 TRIALS = 3
 HELD_OUT_EVALS = 3
 PAIR_WITH = "cma-es-default"  # summary: every other run is paired with this one (same seed, budget)
@@ -509,20 +508,28 @@ def cmd_run(args: argparse.Namespace) -> None:
         "algorithm": {"name": args.algorithm, "options": options}, "seed": args.seed,
         "budget": args.budget, "trials": args.trials, "computed_on": pool_note(args.procs),
         "optimiser": opt.state_summary(), "reused": reused,
-        **_outcome(fitness, best_f, best_x, seeds, trials, args.trials, t0),
+        **_outcome(problem, fitness, best_f, best_x, seeds, trials, args.trials, t0),
     }
     append(Path(args.out), record)
     _print_outcome(record)
 
 
-def _outcome(fitness: list[float], best_f: float, best_x: list[float], seeds: list[int],
-             trials: list[float], per_evaluation: int, t0: float) -> dict[str, Any]:
+def body_lengths_per_s(problem: dict[str, Any], metres: float) -> float:
+    """`metres` covered in one trial of `problem`, in body lengths of its robot per second
+    (as results.md quotes speeds: ``modgait.experiment.aggregate.body_length_m``)."""
+    from modgait.experiment.aggregate import body_length_m
+
+    return metres / float(problem["sim"]["duration_s"]) / body_length_m(problem)
+
+
+def _outcome(problem: dict[str, Any], fitness: list[float], best_f: float, best_x: list[float],
+             seeds: list[int], trials: list[float], per_evaluation: int, t0: float) -> dict[str, Any]:
     """The keys every run record shares: its trace, its best and that best's held-out score."""
     held = held_out_score(trials, per_evaluation)
     curve = np.maximum.accumulate(np.array(fitness)).tolist()
     return {
         "evaluations": len(fitness), "best": best_f, "best_params": best_x, "held_out_trial_seeds": seeds,
-        "held_out_trial_fitness": trials, "held_out": held, "held_out_bl_s": held / 20.0 / BODY_LENGTH_M,
+        "held_out_trial_fitness": trials, "held_out": held, "held_out_bl_s": body_lengths_per_s(problem, held),
         "held_out_scores": [min(trials[k:k + per_evaluation]) for k in range(0, len(trials), per_evaluation)],
         "best_so_far": [curve[k - 1] for k in (48, 100, 200, 360, 720, 1000, 1500, 2000, 3000) if k <= len(curve)],
         "wall_s": round(time.time() - t0, 1), "fitness": fitness,
@@ -640,7 +647,7 @@ def cmd_extend(args: argparse.Namespace) -> None:
         "computed_on": f"evaluations 1-{len(run.params)}: the committed grid run {run.name} (server + "
                        f"workers); the rest and the held-out trials: {pool_note(args.procs)}",
         "reused": {"grid_run": run.name, "evaluations": len(run.params), "verified_evaluations": ext.verified},
-        **_outcome(ext.fitness, ext.best, ext.best_params, seeds, trials, per, t0),
+        **_outcome(problem, ext.fitness, ext.best, ext.best_params, seeds, trials, per, t0),
     }
     append(Path(args.out), record)
     _print_outcome(record)
@@ -801,14 +808,14 @@ def cmd_summary(args: argparse.Namespace) -> None:
     groups: dict[str, list[dict[str, Any]]] = {}
     for r in recs:
         if r["kind"] == "run":
-            groups.setdefault(f"{r['label']} b{r['budget']}", []).append(r)
+            groups.setdefault(f"{r['label']} {r['robot']} b{r['budget']}", []).append(r)
     print("| label | budget | seeds | final best (m) | held-out per seed (m) | held-out mean (m) | BL/s |")
     print("|---|---|---|---|---|---|---|")
     for rs in groups.values():
         held = [r["held_out"] for r in rs]
         print(f"| {rs[0]['label']} | {rs[0]['budget']} | {', '.join(str(r['seed']) for r in rs)} "
               f"| {statistics.fmean(r['best'] for r in rs):.2f} | {', '.join(f'{h:.2f}' for h in held)} "
-              f"| {statistics.fmean(held):.2f} | {statistics.fmean(held) / 20 / BODY_LENGTH_M:.3f} |")
+              f"| {statistics.fmean(held):.2f} | {body_lengths_per_s(rs[0]['problem'], statistics.fmean(held)):.3f} |")
     # paired: the same seed and budget with the library defaults (same first random mean, same
     # trial seeds; a restart variant asks the same vectors as the default until its first restart)
     default = {(r["seed"], r["budget"]): r for r in recs if r["kind"] == "run" and r["label"] == PAIR_WITH}
@@ -839,9 +846,10 @@ def _grid_run(r: dict[str, Any]) -> str | None:
 
 
 def _extended_tables(recs: Sequence[dict[str, Any]], data: Path) -> None:
-    """Grid runs continued (``extend``): each seed's held-out score at the grid's budget
-    (experiments/held-out.jsonl) and at the continued one, and the methods compared at each
-    budget by the grid's test (``modgait.experiment.stats.compare``)."""
+    """Grid runs continued (``extend``): each body's seeds' held-out scores at the grid's budget
+    (experiments/held-out.jsonl) and at the continued one, and, where a body has two methods
+    continued, the methods compared at each budget by the grid's test
+    (``modgait.experiment.stats.compare``)."""
     from modgait.experiment.dataset import HELD_OUT
     from modgait.experiment.stats import compare
     from modgait.experiment.validate import read_held_out
@@ -850,24 +858,31 @@ def _extended_tables(recs: Sequence[dict[str, Any]], data: Path) -> None:
     if not ext:
         return
     grid = {run: statistics.fmean(h["scores"]) for run, h in read_held_out(data / HELD_OUT).items()}
-    by: dict[tuple[str, int], dict[int, float]] = {}
+    by: dict[tuple[str, str, int], dict[int, float]] = {}
+    problem: dict[str, dict[str, Any]] = {}
     for r in ext:
-        by.setdefault((r["method"], r["budget"]), {})[r["seed"]] = r["held_out"]
-        by.setdefault((r["method"], r["reused"]["evaluations"]), {})[r["seed"]] = grid[_grid_run(r)]
-    print("\n| method | budget | seeds | held-out per seed (m) | held-out mean (m) | BL/s |")
-    print("|---|---|---|---|---|---|")
-    for (method, budget), held in sorted(by.items()):
+        problem[r["robot"]] = r["problem"]
+        by.setdefault((r["robot"], r["method"], r["budget"]), {})[r["seed"]] = r["held_out"]
+        by.setdefault((r["robot"], r["method"], r["reused"]["evaluations"]), {})[r["seed"]] = grid[_grid_run(r)]
+    robots = list(problem)  # in the order the records were made: the quadruped first
+    order = sorted(by, key=lambda k: (robots.index(k[0]), k))
+    print("\n| robot | method | budget | seeds | held-out per seed (m) | held-out mean (m) | BL/s |")
+    print("|---|---|---|---|---|---|---|")
+    for robot, method, budget in order:
+        held = by[(robot, method, budget)]
         seeds = sorted(held)
         mean = statistics.fmean(held.values())
-        print(f"| {method} | {budget} | {', '.join(map(str, seeds))} | {', '.join(f'{held[s]:.2f}' for s in seeds)} "
-              f"| {mean:.2f} | {mean / 20 / BODY_LENGTH_M:.3f} |")
-    methods = sorted({m for m, _ in by})
-    for budget in sorted({b for _, b in by}):
-        if len(methods) == 2 and all((m, budget) in by for m in methods):
-            a, b = (by[(m, budget)] for m in methods)
-            c = compare(list(a.values()), list(b.values()))
-            print(f"{methods[0]} vs {methods[1]} at {budget} evaluations, held-out: {c.verdict(*methods)}; "
-                  f"{c.figures()}")
+        print(f"| {robot} | {method} | {budget} | {', '.join(map(str, seeds))} "
+              f"| {', '.join(f'{held[s]:.2f}' for s in seeds)} | {mean:.2f} "
+              f"| {body_lengths_per_s(problem[robot], mean):.3f} |")
+    for robot in robots:
+        methods = sorted({m for r, m, _ in by if r == robot})
+        for budget in sorted({b for r, _, b in by if r == robot}):
+            if len(methods) == 2 and all((robot, m, budget) in by for m in methods):
+                a, b = (by[(robot, m, budget)] for m in methods)
+                c = compare(list(a.values()), list(b.values()))
+                print(f"{robot}: {methods[0]} vs {methods[1]} at {budget} evaluations, held-out: "
+                      f"{c.verdict(*methods)}; {c.figures()}")
 
 
 def main(argv: Sequence[str] | None = None) -> None:

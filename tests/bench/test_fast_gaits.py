@@ -145,3 +145,13 @@ def test_phase_scan_line_reads_the_own_pattern_and_its_images() -> None:
     assert "own phases (0.5, -0.5, -0.5) 9.00" in line  # snapped to the lattice
     assert "left-right (0.0, 0.5, 1.0) 10.50" in line
     assert "(min of 3): (0.0, 0.5, 1.0) 10.10" in line
+
+
+def test_speeds_are_quoted_in_each_robots_own_body_lengths() -> None:
+    """The continued runs of other bodies quote BL/s as results.md does: the run's own body
+    (the 4-segment snake is 0.9 m long, the quadruped 0.5 m) and its own trial length."""
+    quadruped = fast_gaits.quadruped_problem({"type": "cpg"})
+    snake = {**quadruped, "robot": {"preset": "snake", "joint": "hinge", "segments": 4},
+             "sim": {"duration_s": 10.0}}
+    assert fast_gaits.body_lengths_per_s(quadruped, 10.0) == pytest.approx(1.0)
+    assert fast_gaits.body_lengths_per_s(snake, 9.0) == pytest.approx(1.0)
