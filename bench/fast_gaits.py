@@ -437,6 +437,7 @@ def _reusable_prefix(args: argparse.Namespace, problem: dict[str, Any],
 
 def cmd_run(args: argparse.Namespace) -> None:
     from sim.problem import parse_problem
+    from taskmanager.asktell import BudgetLoop
     from taskmanager.optimisers import make_optimiser
 
     controller = json.loads(args.controller)
@@ -472,11 +473,10 @@ def cmd_run(args: argparse.Namespace) -> None:
         reused["verified_evaluations"] = len(xs)
 
     with compute(args) as c:
-        while len(fitness) < args.budget and not opt.done:
-            batch = opt.ask()
-            room = args.budget - len(fitness)
-            base = len(fitness)
-            xs = [vec(x) for x in batch[:room]]
+        loop = BudgetLoop(opt, max_evaluations=args.budget)  # as the task manager's driver drives it
+        while (batch := loop.ask()) is not None:
+            base = batch.start
+            xs = [vec(x) for x in batch.vectors]
             if getattr(opt, "restarts", 0) == 0 and base + len(xs) <= len(prefix):
                 # before the first restart the asks are the source run's (same seed, problem
                 # and sampling options; the stop options only act in stop()): its fitnesses
@@ -493,10 +493,9 @@ def cmd_run(args: argparse.Namespace) -> None:
                 if f > best_f:
                     best_f, best_x = f, x
             fitness += fits
-            if len(fits) < len(batch):  # the budget cut the last batch: the driver does the same
-                break
-            opt.tell(batch, fits)
-            print(f"  {len(fitness):5d} evals  best {best_f:6.2f}", flush=True)
+            loop.tell(fits)
+            if not batch.cut:  # a progress line per told batch (the budget's cut last one is not)
+                print(f"  {len(fitness):5d} evals  best {best_f:6.2f}", flush=True)
         if reused is not None and "verified_evaluations" not in reused:
             verify(c)
         assert best_x is not None
@@ -548,14 +547,16 @@ def extend_trace(run: Run, budget: int, dimension: int,
     """Drive `run`'s optimiser to `budget` evaluations.
 
     The optimiser is rebuilt from the stored record (``taskmanager.driver.run_optimiser``)
-    and driven as the task manager drives it (``within_budget``, ``told_fitness``): each
-    stored evaluation must be asked again float for float, in the generation it was posted
-    in, and is told its stored fitness; the evaluations past the stored ones are
-    ``simulate(indices, vectors)``. Before the first new one counts, the last stored batch's
-    done evaluations are simulated again and must give the stored fitnesses bit for bit. So
-    a run extended from budget B to B' asks and tells exactly what a run with budget B' from
-    the start would have (``modgait.experiment.audit.replay_run`` accepts the result)."""
-    from taskmanager.driver import run_optimiser, told_fitness, within_budget
+    and driven by the task manager's own loop (``taskmanager.asktell``: ``BudgetLoop``,
+    ``told_fitness``): each stored evaluation must be asked again float for float, in the
+    generation it was posted in, and is told its stored fitness; the evaluations past the
+    stored ones are ``simulate(indices, vectors)``. Before the first new one counts, the last
+    stored batch's done evaluations are simulated again and must give the stored fitnesses bit
+    for bit. So a run extended from budget B to B' asks and tells exactly what a run with
+    budget B' from the start would have (``modgait.experiment.audit.replay_run`` accepts the
+    result)."""
+    from taskmanager.asktell import BudgetLoop, told_fitness
+    from taskmanager.driver import run_optimiser
 
     if any(s in OPEN_STATUSES for s in run.statuses):
         raise SystemExit(f"extend: {run.name!r} has evaluations still open at export; extend finished runs")
@@ -563,14 +564,13 @@ def extend_trace(run: Run, budget: int, dimension: int,
     opt = run_optimiser({"algorithm": run.algorithm, "dimension": dimension, "seed": run.seed})
     ext = Extension(opt)
     last_stored: list[int] = []
-    generation = 0
-    while len(ext.fitness) < budget and not opt.done:
-        asked = [np.asarray(v, dtype=float) for v in opt.ask()]
-        batch = [v.tolist() for v in within_budget(asked, len(ext.fitness), budget)]
-        base = len(ext.fitness)
+    loop = BudgetLoop(opt, max_evaluations=budget)
+    while (step := loop.ask()) is not None:
+        batch = [v.tolist() for v in step.vectors]
+        base = step.start
         stored = [i for i in range(base, base + len(batch)) if i < n]
         for i in stored:
-            if batch[i - base] != run.params[i] or (run.generations and run.generations[i] != generation):
+            if batch[i - base] != run.params[i] or (run.generations and run.generations[i] != step.generation):
                 raise SystemExit(f"extend: evaluation {i} asked differs from the stored one (or its generation)")
         fits = [told_fitness({"status": run.statuses[i], "fitness": run.fitness[i]}) for i in stored]
         last_stored = stored or last_stored
@@ -584,11 +584,9 @@ def extend_trace(run: Run, budget: int, dimension: int,
                 ext.best, ext.best_params = f, x
         ext.fitness += fits
         ext.params += batch
-        if len(batch) < len(asked):
-            break
-        opt.tell(asked, fits)
-        generation += 1
-        print(f"  {len(ext.fitness):5d} evals  best {ext.best:6.2f}", flush=True)
+        loop.tell(fits)
+        if not step.cut:  # a progress line per told batch (the budget's cut last one is not)
+            print(f"  {len(ext.fitness):5d} evals  best {ext.best:6.2f}", flush=True)
     if len(ext.fitness) <= n:  # the optimiser stopped by itself before its stored history ran out
         raise SystemExit(f"extend: the optimiser of {run.name!r} stops after {len(ext.fitness)} of its "
                          f"{n} stored evaluations; nothing to extend")

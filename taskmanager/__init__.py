@@ -1,5 +1,6 @@
-"""Task manager: optimisers (pure ask/tell, `taskmanager.optimisers`) and the run driver
-that talks to the server (`taskmanager.driver`), with rendering of the best gait at the end.
+"""Task manager: optimisers (pure ask/tell, `taskmanager.optimisers`), the budget loop that
+drives them (`taskmanager.asktell`) and the run driver that talks to the server
+(`taskmanager.driver`), with rendering of the best gait at the end.
 
     from protocol.client import ApiClient
     from taskmanager import run_spec, run_to_end

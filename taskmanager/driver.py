@@ -15,7 +15,6 @@ evaluated again (re-posting a batch key is idempotent).
 from __future__ import annotations
 
 import logging
-import math
 import random
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -26,6 +25,7 @@ import numpy as np
 
 from protocol.client import ApiClient, ApiError, ServerUnavailable
 from protocol.status import FINAL_EVAL_STATUSES, TERMINAL_RUN_STATUSES
+from taskmanager.asktell import BudgetLoop, told_fitness
 
 log = logging.getLogger(__name__)
 
@@ -180,40 +180,30 @@ class RunDriver:
             )
         current_generation = int(run.get("generation") or 0)
 
-        generation = 0
-        while True:
-            if max_evals is not None and result.evaluations >= max_evals:
-                log.info("run %s: evaluation budget %d reached", self.run_id, max_evals)
-                break
-            if max_gens is not None and generation >= max_gens:
-                log.info("run %s: generation budget %d reached", self.run_id, max_gens)
-                break
-            if optimiser.done:
-                log.info("run %s: optimiser %s stopped by itself", self.run_id, algorithm["name"])
-                break
-            vectors = [np.asarray(v, dtype=float) for v in optimiser.ask()]
-            batch = within_budget(vectors, result.evaluations, max_evals)
+        loop = BudgetLoop(optimiser, max_evaluations=max_evals, max_generations=max_gens)
+        while (batch := loop.ask()) is not None:
+            generation = batch.generation
             existing = stored.pop(generation, None)
-            if existing is not None and len(existing) < len(batch):
+            if existing is not None and len(existing) < len(batch.vectors):
                 # A batch the server only half stored (it died mid-insert): posting the
                 # same batch key again completes it, keeping the evaluations it has.
-                self._check_stored(generation, batch[: len(existing)], existing)
+                self._check_stored(generation, batch.vectors[: len(existing)], existing)
                 log.warning(
                     "run %s: generation %d has %d of %d evaluations stored; completing it",
                     self.run_id,
                     generation,
                     len(existing),
-                    len(batch),
+                    len(batch.vectors),
                 )
                 existing = None
             if existing is not None:
-                ids = self._check_stored(generation, batch, existing)
+                ids = self._check_stored(generation, batch.vectors, existing)
                 result.reused_evaluations += len(ids)
                 evaluations = {e["id"]: e for e in existing if e["status"] in FINAL_EVAL_STATUSES}
             else:
                 ids = self._call(
                     f"post generation {generation}",
-                    lambda g=generation, b=batch: self.client.post_evaluations(
+                    lambda g=generation, b=batch.vectors: self.client.post_evaluations(
                         self.run_id, g, f"g{g}", [v.tolist() for v in b]
                     ),
                 )
@@ -234,18 +224,20 @@ class RunDriver:
             replayed = len(evaluations) == len(ids)
             if not replayed:
                 evaluations.update(self._wait(generation, ids, evaluations))
-            fitnesses = [told_fitness(evaluations[i]) for i in ids]
-            result.evaluations += len(ids)
-            if len(batch) == len(vectors):
-                optimiser.tell(vectors, fitnesses)
+            loop.tell([told_fitness(evaluations[i]) for i in ids])  # a cut batch is not told
+            result.evaluations = loop.evaluations
             report = self._report(generation, ids, evaluations, result, max_evals, replayed)
             result.history.append(report)
             if self.on_generation is not None:
                 self.on_generation(report)
-            generation += 1
-            result.generations = generation
-            if len(batch) < len(vectors):
-                break
+            result.generations = loop.generation
+        if loop.stop == "evaluations":
+            log.info("run %s: evaluation budget %d reached", self.run_id, max_evals)
+        elif loop.stop == "generations":
+            log.info("run %s: generation budget %d reached", self.run_id, max_gens)
+        elif loop.stop == "optimiser":
+            log.info("run %s: optimiser %s stopped by itself", self.run_id, algorithm["name"])
+        # "cut": the budget cut the last batch, which ends the run without a line of its own
         if stored:
             log.warning(
                 "run %s: stored generations %s were not reached by the optimiser and are ignored",
@@ -372,8 +364,9 @@ class RunDriver:
             result.best_evaluation_id = best.get("id")
 
 
-# The three rules of the loop above that anything replaying a run's history offline
-# (modgait experiment audit --replay) must apply the same way; written once, here.
+# How a run record's optimiser is rebuilt, for anything replaying a run's history offline
+# (modgait experiment audit --replay, bench/fast_gaits.py extend) as the loop above does;
+# the loop's own rules (budget cut, told values, when to stop) are taskmanager.asktell's.
 
 
 def run_optimiser(
@@ -391,22 +384,6 @@ def run_optimiser(
         int(run["seed"]),
         dict(algorithm.get("options") or {}),
     )
-
-
-def within_budget(vectors: list[np.ndarray], done: int, max_evaluations: int | None) -> list[np.ndarray]:
-    """What of an asked population is evaluated after `done` evaluations: all of it, or
-    only what fits when it would overrun the budget. A cut population is never told (the
-    run ends there), so optimisers needing whole populations are not fed a partial one."""
-    if max_evaluations is not None and len(vectors) > max_evaluations - done:
-        return vectors[: max(0, max_evaluations - done)]
-    return vectors
-
-
-def told_fitness(evaluation: Mapping[str, Any]) -> float:
-    """The value told to the optimiser: a failed evaluation is the worst possible."""
-    if evaluation["status"] != "done" or evaluation.get("fitness") is None:
-        return -math.inf
-    return float(evaluation["fitness"])
 
 
 def resolved_options(algorithm: str, options: dict[str, Any] | None) -> dict[str, Any]:

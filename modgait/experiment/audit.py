@@ -10,7 +10,8 @@ checkouts at different commits stay comparable only while this holds.
 The optimiser replay (``replay``) checks the other half of the claim, without simulating:
 that each run's vectors are exactly what its algorithm (name and stored options) with its
 seed asks when told the stored fitnesses in order, batch after batch, as the task manager's
-driver asked them (taskmanager.driver: the same optimiser, budget cut and told values).
+driver asked them (the same optimiser, taskmanager.driver.run_optimiser, driven by the
+driver's own loop, taskmanager.asktell.BudgetLoop: the same budget cut, stops and told values).
 A vector edited, reordered or moved to another generation, or a run exported under the
 wrong seed or options, makes the asks diverge at that evaluation.
 """
@@ -24,8 +25,6 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
-
-import numpy as np
 
 from modgait.experiment import dataset
 from modgait.experiment.validate import trial_fitness
@@ -251,7 +250,8 @@ def replay_run(run: dataset.Run) -> Replay:
     generation number it was posted under. A batch with evaluations still open at export
     (pending/running) is compared but not told, so it must be the run's last stored one."""
     from sim.problem import ProblemError, parse_problem
-    from taskmanager.driver import run_optimiser, told_fitness, within_budget
+    from taskmanager.asktell import BudgetLoop, Stop, told_fitness
+    from taskmanager.driver import run_optimiser
     from taskmanager.optimisers import OptimiserError
 
     n = len(run.params)
@@ -265,43 +265,45 @@ def replay_run(run: dataset.Run) -> Replay:
         optimiser = run_optimiser({"algorithm": run.algorithm, "dimension": dimension, "seed": run.seed})
     except (ProblemError, OptimiserError) as err:  # OptionsError is an OptimiserError
         return result(0, 0 if n else None, f"its optimiser cannot be rebuilt: {err}")
-    done = generation = 0
-    while done < n:
-        if done >= run.budget:
-            return result(done, done, f"stored beyond the budget of {run.budget} evaluations")
-        if optimiser.done:
-            return result(done, done, "stored after the optimiser stopped by itself")
+    # the driver's loop stopped where evaluations are still stored: why they should not be
+    # (a run record has an evaluation budget only, so "generations" cannot stop it)
+    stopped: dict[Stop | None, str] = {
+        "cut": "stored after the budget cut the last generation",
+        "evaluations": f"stored beyond the budget of {run.budget} evaluations",
+        "optimiser": "stored after the optimiser stopped by itself",
+    }
+    loop = BudgetLoop(optimiser, max_evaluations=run.budget)
+    while loop.evaluations < n:
+        done = loop.evaluations
         try:
-            asked = [np.asarray(v, dtype=float) for v in optimiser.ask()]
+            batch = loop.ask()
         except OptimiserError as err:
             return result(done, done, f"the optimiser cannot ask: {err}")
-        if not asked:
+        if batch is None:
+            return result(done, done, stopped[loop.stop])
+        if not batch.asked:
             return result(done, done, "the optimiser asks an empty generation")
-        batch = within_budget(asked, done, run.budget)
-        stored = range(done, min(done + len(batch), n))
-        for k, vector in zip(stored, batch, strict=False):
+        generation = batch.generation
+        stored = range(done, min(done + len(batch.vectors), n))
+        for k, vector in zip(stored, batch.vectors, strict=False):
             if vector.tolist() != run.params[k]:
                 return result(k, k, _differs(vector.tolist(), run.params[k]))
             if run.generations and run.generations[k] != generation:
                 return result(k, k, f"asked in generation {generation}, stored in generation {run.generations[k]}")
         done = stored.stop
-        if len(stored) < len(batch):
-            break  # the run's last batch, stored in part (export mid-generation): its prefix fits
+        if len(stored) < len(batch.vectors):
+            return result(done)  # the run's last batch, stored in part (export mid-generation): its prefix fits
         if any(s in OPEN_STATUSES for s in run.statuses[stored.start:stored.stop]):
             if done < n:
                 return result(done, done, f"stored after generation {generation}, which was still open")
-            break
-        if len(batch) == len(asked):
-            told = [told_fitness({"status": run.statuses[k] if run.statuses else "done", "fitness": run.fitness[k]})
-                    for k in stored]
-            try:
-                optimiser.tell(asked, told)
-            except OptimiserError as err:
-                return result(done, stored.start, f"the optimiser refuses the stored fitnesses: {err}")
-        elif done < n:
-            return result(done, done, "stored after the budget cut the last generation")
-        generation += 1
-    return result(done)
+            return result(done)
+        told = [told_fitness({"status": run.statuses[k] if run.statuses else "done", "fitness": run.fitness[k]})
+                for k in stored]
+        try:
+            loop.tell(told)  # to the optimiser only if the budget did not cut the batch
+        except OptimiserError as err:
+            return result(done, stored.start, f"the optimiser refuses the stored fitnesses: {err}")
+    return result(loop.evaluations)
 
 
 def _differs(asked: list[float], stored: list[float]) -> str:
