@@ -43,6 +43,7 @@ from protocol.client import ApiClient  # noqa: E402
 from protocol.seeds import derive_seed  # noqa: E402
 from server.embedded import server_process  # noqa: E402
 from taskmanager import RunDriver, run_spec  # noqa: E402
+from taskmanager.asktell import BudgetLoop  # noqa: E402
 from taskmanager.optimisers import make_optimiser  # noqa: E402
 
 MODGAIT = [sys.executable, "-c", "from modgait.cli import main; main()"]
@@ -100,25 +101,23 @@ def in_process(
         pids = [os.getpid(), *(p.pid for p in pool._pool)]  # type: ignore[attr-defined]
         cpu0 = cpu_seconds(pids)
         started = time.perf_counter()
-        opt = make_optimiser(args.algorithm, dimension, args.seed, {})
-        done, best = 0, -math.inf
-        while done < args.evaluations and not opt.done:
-            vectors = opt.ask()
-            batch = vectors[: args.evaluations - done]
+        # driven as the task manager drives path B (taskmanager.asktell): same asks and tells
+        loop = BudgetLoop(make_optimiser(args.algorithm, dimension, args.seed, {}),
+                          max_evaluations=args.evaluations)
+        best = -math.inf
+        while (batch := loop.ask()) is not None:
             jobs = [
-                (problem, [float(x) for x in v], derive_seed(args.seed, done + i, t))
-                for i, v in enumerate(batch)
+                (problem, v.tolist(), derive_seed(args.seed, batch.start + i, t))
+                for i, v in enumerate(batch.vectors)
                 for t in range(args.trials)
             ]
             trial_fitness = pool.map(_trial, jobs, chunksize=1)
             fitnesses = [
                 min(trial_fitness[i * args.trials : (i + 1) * args.trials])
-                for i in range(len(batch))
+                for i in range(len(batch.vectors))
             ]
-            done += len(batch)
             best = max(best, *fitnesses)
-            if len(batch) == len(vectors):
-                opt.tell(vectors, fitnesses)
+            loop.tell(fitnesses)
         return time.perf_counter() - started, cpu_used(cpu0, pids), best
 
 

@@ -252,7 +252,7 @@ def replay_run(run: dataset.Run) -> Replay:
     from sim.problem import ProblemError, parse_problem
     from taskmanager.asktell import BudgetLoop, Stop, told_fitness
     from taskmanager.driver import run_optimiser
-    from taskmanager.optimisers import OptimiserError
+    from taskmanager.optimisers import OptimiserError, OptionsError
 
     n = len(run.params)
 
@@ -263,7 +263,7 @@ def replay_run(run: dataset.Run) -> Replay:
     try:
         dimension = parse_problem(run.problem).dimension
         optimiser = run_optimiser({"algorithm": run.algorithm, "dimension": dimension, "seed": run.seed})
-    except (ProblemError, OptimiserError) as err:  # OptionsError is an OptimiserError
+    except (ProblemError, OptionsError, OptimiserError) as err:  # OptionsError is a ValueError
         return result(0, 0 if n else None, f"its optimiser cannot be rebuilt: {err}")
     # the driver's loop stopped where evaluations are still stored: why they should not be
     # (a run record has an evaluation budget only, so "generations" cannot stop it)

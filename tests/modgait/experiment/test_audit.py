@@ -205,6 +205,19 @@ def test_a_vector_moved_to_another_generation_or_past_the_budget_is_found(export
     assert _by_method(data2)["ga-report"].mismatch == 24
 
 
+def test_a_run_whose_optimiser_cannot_be_rebuilt_is_a_mismatch_not_a_crash(exported_grid, tmp_path):
+    data = _copy(exported_grid, tmp_path / "data")
+
+    def unknown_option(rows):
+        for row in rows:
+            row["algorithm"] = {**row["algorithm"], "options": {**row["algorithm"]["options"], "nope": 1}}
+
+    _edit(data, "cma-es", unknown_option)
+    r = _by_method(data)["cma-es"]
+    assert (r.ok, r.checked, r.mismatch) == (False, 0, 0) and "cannot be rebuilt" in r.why and "nope" in r.why
+    assert _by_method(data)["ga-report"].ok  # the other runs are still replayed
+
+
 def test_an_export_in_the_middle_of_a_generation_checks_the_stored_prefix(exported_grid, tmp_path):
     data = _copy(exported_grid, tmp_path / "data")
     path = data / dataset.EVALUATIONS
