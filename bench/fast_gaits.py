@@ -52,6 +52,7 @@ from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from contextlib import contextmanager
 from dataclasses import dataclass, field
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -531,8 +532,14 @@ def _outcome(problem: dict[str, Any], fitness: list[float], best_f: float, best_
         "held_out_trial_fitness": trials, "held_out": held, "held_out_bl_s": body_lengths_per_s(problem, held),
         "held_out_scores": [min(trials[k:k + per_evaluation]) for k in range(0, len(trials), per_evaluation)],
         "best_so_far": [curve[k - 1] for k in (48, 100, 200, 360, 720, 1000, 1500, 2000, 3000) if k <= len(curve)],
+        "started_utc": _utc(t0), "finished_utc": _utc(time.time()),
         "wall_s": round(time.time() - t0, 1), "fitness": fitness,
     }
+
+
+def _utc(epoch_s: float) -> str:
+    """A record's time stamp: so a document can say when a run was made from its data alone."""
+    return datetime.fromtimestamp(epoch_s, UTC).isoformat(timespec="seconds")
 
 
 def _print_outcome(r: dict[str, Any]) -> None:
@@ -816,9 +823,12 @@ def cmd_summary(args: argparse.Namespace) -> None:
               f"| {statistics.fmean(held):.2f} | {body_lengths_per_s(rs[0]['problem'], statistics.fmean(held)):.3f} |")
     # paired: the same seed and budget with the library defaults (same first random mean, same
     # trial seeds; a restart variant asks the same vectors as the default until its first restart)
-    default = {(r["seed"], r["budget"]): r for r in recs if r["kind"] == "run" and r["label"] == PAIR_WITH}
-    pairs = [(r, default[(r["seed"], r["budget"])]) for r in recs if r["kind"] == "run"
-             and r["label"] != PAIR_WITH and (r["seed"], r["budget"]) in default]
+    def key(r: dict[str, Any]) -> tuple[str, int, int]:
+        return r["robot"], r["seed"], r["budget"]
+
+    default = {key(r): r for r in recs if r["kind"] == "run" and r["label"] == PAIR_WITH}
+    pairs = [(r, default[key(r)]) for r in recs if r["kind"] == "run"
+             and r["label"] != PAIR_WITH and key(r) in default]
     print(f"\n| label | seed | budget | held-out (m) | {PAIR_WITH} held-out (m) | difference (m) |")
     print("|---|---|---|---|---|---|")
     for r, d in pairs:
@@ -843,6 +853,32 @@ def _grid_run(r: dict[str, Any]) -> str | None:
     return (r.get("reused") or {}).get("grid_run")
 
 
+def mean_interval(values: Sequence[float], level: float = 0.95) -> tuple[float, float]:
+    """Student's t interval of the mean of `values` (one held-out score per seed); NaN
+    with fewer than two values."""
+    from scipy import stats
+
+    if len(values) < 2:
+        return math.nan, math.nan
+    mean, sem = statistics.fmean(values), statistics.stdev(values) / math.sqrt(len(values))
+    half = float(stats.t.ppf(0.5 + level / 2, len(values) - 1)) * sem
+    return mean - half, mean + half
+
+
+def paired_line(after: dict[int, float], before: dict[int, float]) -> str:
+    """`after` against `before` on the seeds both have: how many seeds rose, and the exact
+    two-sided Wilcoxon signed-rank test of the paired differences (scipy)."""
+    from scipy.stats import wilcoxon
+
+    seeds = sorted(set(after) & set(before))
+    diff = [after[s] - before[s] for s in seeds]
+    if len(seeds) < 2:
+        return f"{len(seeds)} seed(s) in both, not tested"
+    p = float(wilcoxon(diff, alternative="two-sided").pvalue)
+    return (f"higher on {sum(d > 0 for d in diff)} of {len(seeds)} seeds, mean difference "
+            f"{statistics.fmean(diff):+.2f} m, Wilcoxon signed-rank two-sided p = {p:.3g}")
+
+
 def _extended_tables(recs: Sequence[dict[str, Any]], data: Path) -> None:
     """Grid runs continued (``extend``): each body's seeds' held-out scores at the grid's budget
     (experiments/held-out.jsonl) and at the continued one, and, where a body has two methods
@@ -864,15 +900,23 @@ def _extended_tables(recs: Sequence[dict[str, Any]], data: Path) -> None:
         by.setdefault((r["robot"], r["method"], r["reused"]["evaluations"]), {})[r["seed"]] = grid[_grid_run(r)]
     robots = list(problem)  # in the order the records were made: the quadruped first
     order = sorted(by, key=lambda k: (robots.index(k[0]), k))
-    print("\n| robot | method | budget | seeds | held-out per seed (m) | held-out mean (m) | BL/s |")
-    print("|---|---|---|---|---|---|---|")
+    print("\n| robot | method | budget | seeds | held-out per seed (m) | held-out mean (m) "
+          "| 95 % t-interval of the mean (m) | BL/s |")
+    print("|---|---|---|---|---|---|---|---|")
     for robot, method, budget in order:
         held = by[(robot, method, budget)]
         seeds = sorted(held)
         mean = statistics.fmean(held.values())
+        low, high = mean_interval(list(held.values()))
+        interval = "—" if math.isnan(low) else f"{low:.2f}-{high:.2f}"
         print(f"| {robot} | {method} | {budget} | {', '.join(map(str, seeds))} "
-              f"| {', '.join(f'{held[s]:.2f}' for s in seeds)} | {mean:.2f} "
+              f"| {', '.join(f'{held[s]:.2f}' for s in seeds)} | {mean:.2f} | {interval} "
               f"| {body_lengths_per_s(problem[robot], mean):.3f} |")
+    for robot, method, budget in order:  # each continued budget against the grid's, seed by seed
+        grid_budget = min(b for r, m, b in by if (r, m) == (robot, method))
+        if budget != grid_budget:
+            print(f"{robot} {method}: {paired_line(by[(robot, method, budget)], by[(robot, method, grid_budget)])} "
+                  f"({budget} against {grid_budget} evaluations, held-out)")
     for robot in robots:
         methods = sorted({m for r, m, _ in by if r == robot})
         for budget in sorted({b for r, _, b in by if r == robot}):

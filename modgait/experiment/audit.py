@@ -252,7 +252,7 @@ def replay_run(run: dataset.Run) -> Replay:
     from sim.problem import ProblemError, parse_problem
     from taskmanager.asktell import BudgetLoop, Stop, told_fitness
     from taskmanager.driver import run_optimiser
-    from taskmanager.optimisers import OptimiserError, OptionsError
+    from taskmanager.optimisers import OptimiserError
 
     n = len(run.params)
 
@@ -263,11 +263,11 @@ def replay_run(run: dataset.Run) -> Replay:
     try:
         dimension = parse_problem(run.problem).dimension
         optimiser = run_optimiser({"algorithm": run.algorithm, "dimension": dimension, "seed": run.seed})
-    except (ProblemError, OptionsError, OptimiserError) as err:  # OptionsError is a ValueError
+    except (ProblemError, ValueError, OptimiserError) as err:  # OptionsError, bad dimension/seed: ValueErrors
         return result(0, 0 if n else None, f"its optimiser cannot be rebuilt: {err}")
     # the driver's loop stopped where evaluations are still stored: why they should not be
     # (a run record has an evaluation budget only, so "generations" cannot stop it)
-    stopped: dict[Stop | None, str] = {
+    stopped: dict[Stop, str] = {
         "cut": "stored after the budget cut the last generation",
         "evaluations": f"stored beyond the budget of {run.budget} evaluations",
         "optimiser": "stored after the optimiser stopped by itself",
@@ -280,7 +280,8 @@ def replay_run(run: dataset.Run) -> Replay:
         except OptimiserError as err:
             return result(done, done, f"the optimiser cannot ask: {err}")
         if batch is None:
-            return result(done, done, stopped[loop.stop])
+            assert loop.stop is not None  # ask() returns None only once stopped
+            return result(done, done, stopped.get(loop.stop, f"stored after the loop stopped ({loop.stop})"))
         if not batch.asked:
             return result(done, done, "the optimiser asks an empty generation")
         generation = batch.generation

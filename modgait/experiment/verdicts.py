@@ -295,5 +295,6 @@ def speed_target(data: ReportData, stats: Sequence[CellStats]) -> list[str]:
     met = "**met**" if fastest >= SPEED_TARGET_BL_S else "**not met**"
     return [head + f"{met} by the grid{'' if grid_complete(data) else ' so far'}: the fastest cell, {best.controller}/{best.method}, "
             f"{fastest:.3f} BL/s held-out ({best.n} seeds; finished cells only). Searches beyond the grid (in a local "
-            "process pool: runs on seeds disjoint from the grid's, and the grid's quadruped CPG runs of cma-es "
-            "and ga-report continued there to twice their budget) are in [fast-gaits.md](fast-gaits.md)."]
+            "process pool: runs on seeds disjoint from the grid's, and the grid's CPG runs continued there to "
+            "twice their budget, the quadruped's cma-es and ga-report and the other bodies' cma-es) are in "
+            "[fast-gaits.md](fast-gaits.md)."]

@@ -155,3 +155,47 @@ def test_speeds_are_quoted_in_each_robots_own_body_lengths() -> None:
              "sim": {"duration_s": 10.0}}
     assert fast_gaits.body_lengths_per_s(quadruped, 10.0) == pytest.approx(1.0)
     assert fast_gaits.body_lengths_per_s(snake, 9.0) == pytest.approx(1.0)
+
+
+def test_the_mean_interval_and_the_paired_test_of_the_continued_runs() -> None:
+    low, high = fast_gaits.mean_interval([1.0, 2.0, 3.0])
+    assert (low, high) == pytest.approx((2.0 - 4.3027 / 3**0.5, 2.0 + 4.3027 / 3**0.5), abs=1e-3)
+    line = fast_gaits.paired_line({s: 1.0 + s for s in range(5)}, {s: 0.5 for s in range(5)})
+    # five rises of five: the exact two-sided signed-rank test's smallest p, 2 / 2^5
+    assert line == "higher on 5 of 5 seeds, mean difference +2.50 m, Wilcoxon signed-rank two-sided p = 0.0625"
+    assert "higher on 1 of 3 seeds" in fast_gaits.paired_line({0: 2.0, 1: 0.0, 2: 0.0, 9: 5.0}, {0: 1.0, 1: 1.0, 2: 2.0})
+
+
+def test_continued_runs_are_tabled_and_tested_per_robot(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Two bodies' continued runs: each body's rows apart, the methods compared only on the
+    body that has two, each continued budget paired seed by seed with the grid's."""
+    import json
+
+    from modgait.experiment.dataset import HELD_OUT
+
+    quadruped = fast_gaits.quadruped_problem({"type": "cpg"})
+    problems = {"quadruped": quadruped, "snake": {**quadruped, "robot": {"preset": "snake", "segments": 4}}}
+    recs, held = [], []
+    for robot, method, base in (("quadruped", "cma-es", 6.0), ("quadruped", "ga-report", 5.0), ("snake", "cma-es", 3.0)):
+        for seed in range(3):
+            grid_run = f"cmp-{robot}-cpg-{method}-s{seed}"
+            held.append({"run": grid_run, "params": [], "scores": [base + seed] * 3})
+            recs.append({"kind": "run", "robot": robot, "method": method, "seed": seed, "budget": 1440,
+                         "problem": problems[robot], "held_out": base + seed + 1.0,
+                         "reused": {"grid_run": grid_run, "evaluations": 720}})
+    (tmp_path / HELD_OUT).write_text("".join(json.dumps(h) + "\n" for h in held))
+    fast_gaits._extended_tables(recs, tmp_path)
+    out = capsys.readouterr().out
+    assert "| quadruped | cma-es | 720 | 0, 1, 2 | 6.00, 7.00, 8.00 | 7.00 |" in out
+    assert "| snake | cma-es | 1440 | 0, 1, 2 | 4.00, 5.00, 6.00 | 5.00 |" in out
+    assert "snake cma-es: higher on 3 of 3 seeds, mean difference +1.00 m" in out
+    assert out.count("cma-es vs ga-report at") == 2 and "quadruped: cma-es vs ga-report at 720" in out  # not the snake
+    rows = [line.split(" | ")[0] for line in out.splitlines() if line.startswith("| ") and "---" not in line]
+    assert rows[1:] == ["| quadruped"] * 4 + ["| snake"] * 2  # header first, then body by body
+
+
+def test_a_run_record_says_when_it_was_made() -> None:
+    out = fast_gaits._outcome(fast_gaits.quadruped_problem({"type": "cpg"}), [1.0, 2.0], 2.0, [0.0], [7],
+                              [5.0, 6.0, 7.0], 3, 1_700_000_000.0)
+    assert out["started_utc"] == "2023-11-14T22:13:20+00:00"
+    assert out["finished_utc"] > out["started_utc"] and out["held_out"] == 5.0 and out["held_out_bl_s"] == 0.5

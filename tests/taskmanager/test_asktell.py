@@ -163,3 +163,25 @@ def test_within_budget_and_told_fitness() -> None:
     assert told_fitness({"status": "done", "fitness": 2.5}) == 2.5
     assert told_fitness({"status": "failed", "fitness": 2.5}) == -math.inf
     assert told_fitness({"status": "done", "fitness": None}) == -math.inf
+
+
+def test_an_ask_that_raises_leaves_the_loop_where_it_was() -> None:
+    class FailsOnce(Fake):
+        def ask(self) -> list[list[float]]:
+            if self.asks == 1 and not getattr(self, "failed", False):
+                self.failed = True
+                raise RuntimeError("the optimiser's ask failed")
+            return super().ask()
+
+    opt = FailsOnce(3)
+    loop = BudgetLoop(opt, max_evaluations=6)
+    first = loop.ask()
+    assert first is not None
+    loop.tell([0.0] * 3)
+    with pytest.raises(RuntimeError, match="ask failed"):
+        loop.ask()
+    assert (loop.evaluations, loop.generation, loop.stop) == (3, 1, None)
+    second = loop.ask()  # asked again: the same generation, nothing counted twice
+    assert second is not None and (second.generation, second.start) == (1, 3)
+    loop.tell([0.0] * 3)
+    assert loop.ask() is None and loop.stop == "evaluations" and loop.evaluations == 6

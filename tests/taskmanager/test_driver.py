@@ -294,3 +294,52 @@ def test_ipop_restarts_through_the_driver_respect_the_budget_and_resume(workers,
     a, b = all_evaluations(client, reference["id"]), all_evaluations(client, run["id"])
     assert [e["params"] for e in a] == [e["params"] for e in b]
     assert resumed.best_fitness == ref.best_fitness
+
+
+def test_a_half_stored_generation_is_posted_again_and_the_run_goes_on(workers, client, caplog):
+    """A generation the driver finds only partly stored (the server died mid-insert; the
+    store's side, completing the batch, is tests/faults' job): the driver checks the stored
+    part against what it asks, posts the same batch key again and drives on to the budget."""
+    spec = run_spec(
+        SPHERE, algorithm="random", options={"batch_size": 4}, max_evaluations=8, trials=1, seed=2
+    )
+    run = client.create_run(spec)
+    first = make_optimiser("random", 3, 2, {"batch_size": 4}).ask()
+    ids = client.post_evaluations(run["id"], 0, "g0", [v.tolist() for v in first])
+
+    class SeesHalf(type(client)):
+        """Reads generation 0 as the half-written batch: its first two evaluations only."""
+
+        def iter_evaluations(self, *a, **kw):
+            return (e for e in super().iter_evaluations(*a, **kw) if e["id"] not in ids[2:])
+
+    posts: list[tuple[int, str, int]] = []
+
+    class Recording(SeesHalf):
+        def post_evaluations(self, run_id, generation, batch_key, params):
+            posts.append((generation, batch_key, len(params)))
+            return super().post_evaluations(run_id, generation, batch_key, params)
+
+    with workers(), Recording(client.server) as half, caplog.at_level("WARNING", logger="taskmanager.driver"):
+        result = RunDriver(half, run["id"], wait_s=5).drive()
+    assert "generation 0 has 2 of 4 evaluations stored; completing it" in caplog.text
+    assert posts == [(0, "g0", 4), (1, "g1", 4)]  # the whole batch again under its key, then on
+    assert result.status == "finished" and result.evaluations == 8
+    assert (result.posted_evaluations, result.reused_evaluations) == (8, 0)
+    evals = all_evaluations(client, run["id"])
+    assert len(evals) == 8 and [e["id"] for e in evals[:4]] == ids  # nothing stored twice
+
+
+def test_a_half_stored_generation_that_differs_is_refused(workers, client):
+    spec = run_spec(
+        SPHERE, algorithm="random", options={"batch_size": 4}, max_evaluations=8, trials=1, seed=2
+    )
+    run = client.create_run(spec)
+    client.post_evaluations(run["id"], 0, "g0", np.zeros((4, 3)).tolist())
+
+    class SeesHalf(type(client)):
+        def iter_evaluations(self, *a, **kw):
+            return (e for e in super().iter_evaluations(*a, **kw) if int(e["index"]) < 2)
+
+    with SeesHalf(client.server) as half, pytest.raises(DriverError, match="differs from the stored"):
+        RunDriver(half, run["id"], wait_s=0.1).drive()
