@@ -60,6 +60,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
+from modgait.experiment.aggregate import body_lengths_per_s  # noqa: E402
 from modgait.experiment.validate import held_out_score, held_out_seeds, pool_note  # noqa: E402
 from protocol.seeds import derive_seed  # noqa: E402
 from protocol.status import OPEN_STATUSES  # noqa: E402
@@ -514,26 +515,18 @@ def cmd_run(args: argparse.Namespace) -> None:
     _print_outcome(record)
 
 
-def body_lengths_per_s(problem: dict[str, Any], metres: float) -> float:
-    """`metres` covered in one trial of `problem`, in body lengths of its robot per second
-    (as results.md quotes speeds: ``modgait.experiment.aggregate.body_length_m``)."""
-    from modgait.experiment.aggregate import body_length_m
-
-    return metres / float(problem["sim"]["duration_s"]) / body_length_m(problem)
-
-
 def _outcome(problem: dict[str, Any], fitness: list[float], best_f: float, best_x: list[float],
              seeds: list[int], trials: list[float], per_evaluation: int, t0: float) -> dict[str, Any]:
     """The keys every run record shares: its trace, its best and that best's held-out score."""
     held = held_out_score(trials, per_evaluation)
     curve = np.maximum.accumulate(np.array(fitness)).tolist()
+    now = time.time()
     return {
         "evaluations": len(fitness), "best": best_f, "best_params": best_x, "held_out_trial_seeds": seeds,
         "held_out_trial_fitness": trials, "held_out": held, "held_out_bl_s": body_lengths_per_s(problem, held),
         "held_out_scores": [min(trials[k:k + per_evaluation]) for k in range(0, len(trials), per_evaluation)],
         "best_so_far": [curve[k - 1] for k in (48, 100, 200, 360, 720, 1000, 1500, 2000, 3000) if k <= len(curve)],
-        "started_utc": _utc(t0), "finished_utc": _utc(time.time()),
-        "wall_s": round(time.time() - t0, 1), "fitness": fitness,
+        "started_utc": _utc(t0), "finished_utc": _utc(now), "wall_s": round(now - t0, 1), "fitness": fitness,
     }
 
 

@@ -163,6 +163,12 @@ def body_length_m(problem: dict) -> float:
     return float(max(extent[0], extent[1]) * DEFAULTS.module_size_m)
 
 
+def body_lengths_per_s(problem: dict, metres: float) -> float:
+    """`metres` covered in one trial of `problem`, in its robot's body lengths per second:
+    the unit every speed of the report and of docs/fast-gaits.md is quoted in."""
+    return metres / float(problem["sim"]["duration_s"]) / body_length_m(problem)
+
+
 def busy_seconds(spans: Iterable[tuple[float, float]]) -> float:
     """Length of the union of (start, end) intervals: the time at least one run was
     active, so a grid finished over several sittings is not charged for the pauses."""

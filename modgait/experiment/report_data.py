@@ -37,19 +37,15 @@ def plus_minus(mean: float | None, std: float | None) -> str:
     return "—" if mean is None else f"{mean:.2f} ± {fmt(std)}"
 
 
-def body_length(run: Run) -> float:
-    from modgait.experiment.aggregate import body_length_m
-
-    return body_length_m(run.problem)
-
-
 def duration(run: Run) -> float:
     return float(run.problem["sim"]["duration_s"])
 
 
 def speed(held_out_mean: float | None, run: Run) -> float | None:
     """Body lengths per second of a held-out mean scored on `run`'s body and trial length."""
-    return None if held_out_mean is None else held_out_mean / duration(run) / body_length(run)
+    from modgait.experiment.aggregate import body_lengths_per_s
+
+    return None if held_out_mean is None else body_lengths_per_s(run.problem, held_out_mean)
 
 
 def histories(runs: Sequence[Run]) -> list[RunHistory]:

@@ -296,26 +296,36 @@ def test_ipop_restarts_through_the_driver_respect_the_budget_and_resume(workers,
     assert resumed.best_fitness == ref.best_fitness
 
 
+HALF_STORED = run_spec(
+    SPHERE, algorithm="random", options={"batch_size": 4}, max_evaluations=8, trials=1, seed=2
+)
+
+
+def _reading_generation_0_half_written(client):
+    """A client of the same server that reads generation 0 as a half-written batch (its
+    first two evaluations only), as after a server that died mid-insert."""
+
+    class SeesHalf(type(client)):
+        def iter_evaluations(self, *a, **kw):
+            return (
+                e
+                for e in super().iter_evaluations(*a, **kw)
+                if int(e["generation"]) != 0 or int(e["index"]) < 2
+            )
+
+    return SeesHalf
+
+
 def test_a_half_stored_generation_is_posted_again_and_the_run_goes_on(workers, client, caplog):
     """A generation the driver finds only partly stored (the server died mid-insert; the
     store's side, completing the batch, is tests/faults' job): the driver checks the stored
     part against what it asks, posts the same batch key again and drives on to the budget."""
-    spec = run_spec(
-        SPHERE, algorithm="random", options={"batch_size": 4}, max_evaluations=8, trials=1, seed=2
-    )
-    run = client.create_run(spec)
+    run = client.create_run(HALF_STORED)
     first = make_optimiser("random", 3, 2, {"batch_size": 4}).ask()
     ids = client.post_evaluations(run["id"], 0, "g0", [v.tolist() for v in first])
-
-    class SeesHalf(type(client)):
-        """Reads generation 0 as the half-written batch: its first two evaluations only."""
-
-        def iter_evaluations(self, *a, **kw):
-            return (e for e in super().iter_evaluations(*a, **kw) if e["id"] not in ids[2:])
-
     posts: list[tuple[int, str, int]] = []
 
-    class Recording(SeesHalf):
+    class Recording(_reading_generation_0_half_written(client)):
         def post_evaluations(self, run_id, generation, batch_key, params):
             posts.append((generation, batch_key, len(params)))
             return super().post_evaluations(run_id, generation, batch_key, params)
@@ -331,15 +341,9 @@ def test_a_half_stored_generation_is_posted_again_and_the_run_goes_on(workers, c
 
 
 def test_a_half_stored_generation_that_differs_is_refused(workers, client):
-    spec = run_spec(
-        SPHERE, algorithm="random", options={"batch_size": 4}, max_evaluations=8, trials=1, seed=2
-    )
-    run = client.create_run(spec)
+    run = client.create_run(HALF_STORED)
     client.post_evaluations(run["id"], 0, "g0", np.zeros((4, 3)).tolist())
-
-    class SeesHalf(type(client)):
-        def iter_evaluations(self, *a, **kw):
-            return (e for e in super().iter_evaluations(*a, **kw) if int(e["index"]) < 2)
-
-    with SeesHalf(client.server) as half, pytest.raises(DriverError, match="differs from the stored"):
+    with _reading_generation_0_half_written(client)(client.server) as half, pytest.raises(
+        DriverError, match="differs from the stored"
+    ):
         RunDriver(half, run["id"], wait_s=0.1).drive()
