@@ -412,15 +412,20 @@ STOP_OPTIONS = ("tolx", "tolfun", "max_restarts", "incpopsize")
 def _reusable_prefix(args: argparse.Namespace, problem: dict[str, Any],
                      options: dict[str, Any]) -> tuple[list[float], dict[str, Any] | None]:
     """``--reuse``: the longest recorded fitness trace of a run that asked the same vectors
-    as this one does before its first restart (same problem, seed, trials, CMA-ES options
-    equal but for STOP_OPTIONS, no restart of its own), and where it came from."""
+    as this one does before its first restart, or for screened-cma-es during its descent
+    (same problem, seed, trials, CMA-ES options equal but for STOP_OPTIONS, no restart of
+    its own), and where it came from."""
     from taskmanager.optimisers import resolved_options
 
-    if args.algorithm != "cma-es" or args.around:
-        raise SystemExit("--reuse is for cma-es runs without --around")
+    if args.algorithm not in ("cma-es", "screened-cma-es") or args.around:
+        raise SystemExit("--reuse is for cma-es and screened-cma-es runs without --around")
 
     def sampling(o: dict[str, Any]) -> dict[str, Any]:
         return {k: v for k, v in resolved_options("cma-es", o).items() if k not in STOP_OPTIONS}
+
+    if args.algorithm == "screened-cma-es":  # its descent is cma-es with its sigma0 and popsize
+        descent = resolved_options("screened-cma-es", options)
+        options = {"sigma0": descent["sigma0"], "popsize": descent["popsize"]}
 
     best: tuple[list[float], dict[str, Any] | None] = ([], None)
     for line, r in enumerate(read(Path(args.out)), start=1):
@@ -479,9 +484,10 @@ def cmd_run(args: argparse.Namespace) -> None:
         while (batch := loop.ask()) is not None:
             base = batch.start
             xs = [vec(x) for x in batch.vectors]
-            if getattr(opt, "restarts", 0) == 0 and base + len(xs) <= len(prefix):
-                # before the first restart the asks are the source run's (same seed, problem
-                # and sampling options; the stop options only act in stop()): its fitnesses
+            if getattr(opt, "on_first_descent", False) and base + len(xs) <= len(prefix):
+                # before the first restart (screened: during the descent) the asks are the
+                # source run's (same seed, problem and sampling options; the stop options
+                # only act in stop()): its fitnesses
                 fits = prefix[base:base + len(xs)]
                 last_reused = (base, xs)
                 reused = {**(source or {}), "evaluations": base + len(xs)}

@@ -10,8 +10,12 @@ from .cmaes import CMAES, CMAESOptions
 from .ga import GAOptions, GeneticAlgorithm
 from .nelder_mead import NelderMead, NelderMeadOptions
 from .random_search import RandomSearch, RandomSearchOptions
+from .screened import ScreenedCMAES, ScreenedCMAESOptions
 
 ga = OptimiserPlugin(GeneticAlgorithm, GAOptions, "Genetic algorithm of the report.")
 nelder_mead = OptimiserPlugin(NelderMead, NelderMeadOptions, "Batched downhill simplex with restarts.")
 random_search = OptimiserPlugin(RandomSearch, RandomSearchOptions, "Uniform random search.")
 cma_es = OptimiserPlugin(CMAES, CMAESOptions, "CMA-ES (pycma) with optional IPOP restarts.")
+screened_cma_es = OptimiserPlugin(
+    ScreenedCMAES, ScreenedCMAESOptions, "CMA-ES descent, a uniform screen of chosen coordinates, a refinement."
+)

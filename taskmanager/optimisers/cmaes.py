@@ -85,9 +85,20 @@ def _isolated_numpy_global_state() -> Iterator[None]:
 class CMAES(Optimiser):
     name = "cma-es"
 
-    def __init__(self, dimension: int, seed: int, options: CMAESOptions | None = None) -> None:
+    def __init__(
+        self,
+        dimension: int,
+        seed: int,
+        options: CMAESOptions | None = None,
+        x0: np.ndarray | None = None,
+    ) -> None:
+        """``x0``: the first strategy's mean, for a caller that starts CMA-ES from a point
+        of its own (screened CMA-ES's refinement); overrides ``start``."""
         super().__init__(dimension, seed)
         self.options = options or CMAESOptions()
+        self._x0 = None if x0 is None else np.clip(np.asarray(x0, dtype=float), LOWER, UPPER)
+        if self._x0 is not None and self._x0.shape != (dimension,):
+            raise ValueError(f"x0 must have {dimension} coordinates, got shape {self._x0.shape}")
         self.restarts = 0
         self.restarted_at: list[int] = []  # evaluations told when each restart fired
         self.failed_batches = 0
@@ -96,11 +107,19 @@ class CMAES(Optimiser):
         self._solutions: list[np.ndarray] = []
         self._es = self._new_strategy(self.options.popsize)
 
+    @property
+    def on_first_descent(self) -> bool:
+        """True until the first restart: every ask so far is what any ``cma-es`` with this
+        seed and these sampling options (all but the stop and restart ones) asks."""
+        return self.restarts == 0
+
     def _randn(self, *shape: int) -> np.ndarray:
         return self.rng.standard_normal(shape)
 
     def _new_strategy(self, popsize: int | None) -> cma.CMAEvolutionStrategy:
-        if self.restarts == 0 and self.options.start == "center":
+        if self.restarts == 0 and self._x0 is not None:
+            x0 = self._x0.copy()
+        elif self.restarts == 0 and self.options.start == "center":
             x0 = np.zeros(self.dimension)
         else:
             x0 = self.rng.uniform(LOWER, UPPER, size=self.dimension)

@@ -1,0 +1,116 @@
+"""Screened CMA-ES: a CMA-ES descent, a uniform screen of chosen coordinates, a refinement.
+
+Made for landscapes where a few coordinates hold narrow, isolated optima that a converging
+CMA-ES does not leave: a CPG's phase lags on a quadruped (docs/fast-gaits.md: at a
+legs-down posture a random lag pattern walks 10 m in about 1 of 300, and a move of 0.1 of
+the box in one lag costs metres). Three stages, each written once here:
+
+1. **descent**: CMA-ES (the ``cma-es`` defaults, or ``sigma0`` / ``popsize``) for whole
+   generations until at least ``descent`` evaluations are told, or until it stops by itself;
+   with the same seed it asks exactly what ``cma-es`` asks;
+2. **screen**: one batch of ``screen`` vectors, each the best vector told so far with the
+   ``coordinates`` redrawn uniformly in [-1, 1] (every coordinate when none are named);
+3. **refine**: a new CMA-ES from the best vector told so far (screen included), step
+   ``refine_sigma``, until the budget (the caller's) or its own stop.
+
+Deterministic: the descent's and the refinement's CMA-ES draw from Generators seeded from
+this optimiser's seed; the screen draws from this optimiser's own Generator.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from .base import LOWER, UPPER, Optimiser
+from .cmaes import CMAES, CMAESOptions
+
+Stage = Literal["descent", "screen", "refine"]
+
+
+class ScreenedCMAESOptions(BaseModel):
+    """Options of screened CMA-ES (all optional)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    descent: int = Field(720, ge=1, description="Evaluations of the first CMA-ES descent (whole generations, at least this many).")
+    screen: int = Field(360, ge=1, description="Vectors of the screen: the best so far with the coordinates redrawn.")
+    coordinates: tuple[int, ...] | None = Field(
+        None, min_length=1, description="0-based coordinates the screen redraws uniformly; default every coordinate."
+    )
+    refine_sigma: float = Field(0.1, gt=0.0, le=2.0, description="Initial step of the refining CMA-ES, in box units.")
+    sigma0: float = Field(0.4, gt=0.0, le=2.0, description="Initial step of the descent, in box units.")
+    popsize: int | None = Field(None, ge=2, description="Population of both CMA-ES stages; default pycma's 4 + floor(3 ln n).")
+
+
+class ScreenedCMAES(Optimiser):
+    name = "screened-cma-es"
+
+    def __init__(self, dimension: int, seed: int, options: ScreenedCMAESOptions | None = None) -> None:
+        super().__init__(dimension, seed)
+        self.options = options or ScreenedCMAESOptions()
+        coordinates = self.options.coordinates or tuple(range(dimension))
+        bad = [c for c in coordinates if not 0 <= c < dimension]
+        if bad or len(set(coordinates)) != len(coordinates):
+            raise ValueError(
+                f"coordinates must be distinct indices in 0..{dimension - 1}, got {list(coordinates)}"
+            )
+        self.coordinates = np.array(sorted(coordinates))
+        self.stage: Stage = "descent"
+        self.stage_starts: dict[str, int] = {"descent": 0}
+        # the descent is cma-es with this seed, so it asks exactly what `cma-es` asks
+        self._cma = CMAES(dimension, seed, self._cma_options(self.options.sigma0))
+        self._screen_base: np.ndarray | None = None
+
+    def _cma_options(self, sigma0: float) -> CMAESOptions:
+        return CMAESOptions(sigma0=sigma0, popsize=self.options.popsize)
+
+    @property
+    def on_first_descent(self) -> bool:
+        """True during the descent: every ask so far is what ``cma-es`` with this seed,
+        ``sigma0`` and ``popsize`` asks."""
+        return self.stage == "descent" and self._cma.on_first_descent
+
+    def _propose(self) -> np.ndarray:
+        if self.stage == "screen":
+            assert self._screen_base is not None
+            batch = np.tile(self._screen_base, (self.options.screen, 1))
+            batch[:, self.coordinates] = self.rng.uniform(
+                LOWER, UPPER, size=(self.options.screen, len(self.coordinates))
+            )
+            return batch
+        return np.array(self._cma.ask())
+
+    def _update(self, vectors: np.ndarray, fitnesses: np.ndarray) -> None:
+        if self.stage == "screen":
+            self._start_refinement()
+            return
+        self._cma.tell(list(vectors), list(fitnesses))
+        if self.stage == "descent" and (self.evaluations >= self.options.descent or self._cma.done):
+            best = self.best
+            # every evaluation failed: screen around the centre of the box
+            self._screen_base = best[0] if best is not None else np.zeros(self.dimension)
+            self.stage = "screen"
+            self.stage_starts["screen"] = self.evaluations
+
+    def _start_refinement(self) -> None:
+        best = self.best
+        start = best[0] if best is not None else self._screen_base
+        seed = int(self.rng.integers(2**31))
+        self._cma = CMAES(self.dimension, seed, self._cma_options(self.options.refine_sigma), x0=start)
+        self.stage = "refine"
+        self.stage_starts["refine"] = self.evaluations
+
+    def _is_done(self) -> bool:
+        return self.stage == "refine" and self._cma.done
+
+    def _summary(self) -> dict[str, Any]:
+        inner = self._cma.state_summary()
+        return {
+            "stage": self.stage,
+            "stage_starts": dict(self.stage_starts),
+            "sigma": inner["sigma"],
+            "popsize": inner["popsize"],
+        }
