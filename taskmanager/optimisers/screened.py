@@ -35,20 +35,40 @@ class ScreenedCMAESOptions(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    descent: int = Field(720, ge=1, description="Evaluations of the first CMA-ES descent (whole generations, at least this many).")
-    screen: int = Field(360, ge=1, description="Vectors of the screen: the best so far with the coordinates redrawn.")
-    coordinates: tuple[int, ...] | None = Field(
-        None, min_length=1, description="0-based coordinates the screen redraws uniformly; default every coordinate."
+    descent: int = Field(
+        720,
+        ge=1,
+        description="Evaluations of the first CMA-ES descent (whole generations, at least this many).",
     )
-    refine_sigma: float = Field(0.1, gt=0.0, le=2.0, description="Initial step of the refining CMA-ES, in box units.")
-    sigma0: float = Field(0.4, gt=0.0, le=2.0, description="Initial step of the descent, in box units.")
-    popsize: int | None = Field(None, ge=2, description="Population of both CMA-ES stages; default pycma's 4 + floor(3 ln n).")
+    screen: int = Field(
+        360,
+        ge=1,
+        description="Vectors of the screen: the best so far with the coordinates redrawn.",
+    )
+    coordinates: list[int] | None = Field(
+        None,
+        min_length=1,
+        description="0-based coordinates the screen redraws uniformly; default every coordinate.",
+    )
+    refine_sigma: float = Field(
+        0.1, gt=0.0, le=2.0, description="Initial step of the refining CMA-ES, in box units."
+    )
+    sigma0: float = Field(
+        0.4, gt=0.0, le=2.0, description="Initial step of the descent, in box units."
+    )
+    popsize: int | None = Field(
+        None,
+        ge=2,
+        description="Population of both CMA-ES stages; default pycma's 4 + floor(3 ln n).",
+    )
 
 
 class ScreenedCMAES(Optimiser):
     name = "screened-cma-es"
 
-    def __init__(self, dimension: int, seed: int, options: ScreenedCMAESOptions | None = None) -> None:
+    def __init__(
+        self, dimension: int, seed: int, options: ScreenedCMAESOptions | None = None
+    ) -> None:
         super().__init__(dimension, seed)
         self.options = options or ScreenedCMAESOptions()
         coordinates = self.options.coordinates or tuple(range(dimension))
@@ -99,7 +119,9 @@ class ScreenedCMAES(Optimiser):
         best = self.best
         start = best[0] if best is not None else self._screen_base
         seed = int(self.rng.integers(2**31))
-        self._cma = CMAES(self.dimension, seed, self._cma_options(self.options.refine_sigma), x0=start)
+        self._cma = CMAES(
+            self.dimension, seed, self._cma_options(self.options.refine_sigma), x0=start
+        )
         self.stage = "refine"
         self.stage_starts["refine"] = self.evaluations
 
