@@ -26,6 +26,11 @@ experiment; ``summary`` reprints the tables from it.
   lattice (one trial per pattern, seeds ``derive_seed(PHASE_ROOT, i, 0)``; the best
   rescored as min of 3): how many phase patterns walk at that posture, and where.
 
+* ``lag-screen``: a posture (a named one of ``POSTURES``, or a recorded run's best vector
+  without its lags) with ``--n`` uniformly drawn phase-lag patterns, one trial each (the
+  same draws and trial seeds for every posture, ``LAG_ROOT``): how often a random lag
+  pattern walks fast at that posture, the screen ``screened-cma-es`` makes.
+
 * ``extend``: a committed grid run (experiments/, simulated through the server and
   workers) continued to a larger budget here, its optimiser rebuilt and told the stored
   history first (``extend_trace``); its held-out score as ``run`` computes it.
@@ -73,9 +78,21 @@ OUT = ROOT / "experiments" / "fast-gait-exploration.jsonl"
 SCAN_ROOT = 300  # scan trial seeds derive_seed(300, i, t): not a grid, tuning or run seed
 SPREAD_ROOT = 301  # spread trial seeds derive_seed(301, i, 0): likewise nobody else's
 PHASE_ROOT = 302  # phase-scan trial seeds derive_seed(302, i, t): likewise
+LAG_ROOT = 303  # lag-screen: its lag draws (Generator 303) and trial seeds derive_seed(303, i, 0)
+# lag-screen postures of the default quadruped CPG: f, R_1..4, X_1..4 in box units
+# (f 0.8 = 2.85 Hz; R 0 = half the joint's half range; X -1 / 0 / 1 = legs down / level / up)
+POSTURES = {
+    "legs-down": [0.8, 0.0, 0.0, 0.0, 0.0, -1.0, -1.0, -1.0, -1.0],
+    "legs-level": [0.8, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    "legs-up": [0.8, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 1.0],
+}
 TRIALS = 3
 HELD_OUT_EVALS = 3
 PAIR_WITH = "cma-es-default"  # summary: every other run is paired with this one (same seed, budget)
+# point 7's comparison: methods on one problem (the CPG with one offset for every leg), the grid's
+# seeds 0-4, one budget; summary tables them and tests each pair (results.md's rule)
+COMPARED = ("screened-cma-es-shared-offset", "cma-es-shared-offset", "ga-report-shared-offset")
+COMPARED_SEEDS = (0, 1, 2, 3, 4)
 
 # phase patterns psi_1..4 / pi of the quadruped's legs (DoF order: left-front, left-back,
 # right-front, right-back)
@@ -328,6 +345,44 @@ def cmd_phase_scan(args: argparse.Namespace) -> None:
               "wall_s": round(time.time() - t0, 1), "computed_on": pool_note(args.procs)}
     append(Path(args.out), record)
     print(_phase_scan_line(record))
+
+
+def cmd_lag_screen(args: argparse.Namespace) -> None:
+    """--posture NAME or --run LABEL:SEED:BUDGET, with --n random lag patterns (one trial each)."""
+    if (args.posture is None) == (args.run is None):
+        raise SystemExit("lag-screen: give one of --posture and --run")
+    if args.run is not None:
+        label, seed, budget = args.run.split(":")
+        src = next((r for r in read(Path(args.out)) if r["kind"] == "run" and r["label"] == label
+                    and r["seed"] == int(seed) and r["budget"] == int(budget)), None)
+        if src is None or src["robot"] != "quadruped" or src["problem"]["controller"].get("type") != "cpg":
+            raise SystemExit(f"lag-screen: no recorded quadruped CPG run {args.run!r}")
+        name, problem, posture = args.run, src["problem"], src["best_params"][:-3]
+    elif args.posture in POSTURES:
+        name, problem, posture = args.posture, quadruped_problem({"type": "cpg"}), POSTURES[args.posture]
+    else:
+        raise SystemExit(f"lag-screen: unknown posture {args.posture!r} (known: {', '.join(POSTURES)})")
+    lags = np.random.default_rng(LAG_ROOT).uniform(-1.0, 1.0, size=(args.n, 3)).tolist()
+    t0 = time.time()
+    with compute(args) as c:
+        fits = [r[0] for r in c.map([(problem, [*posture, *psi], [derive_seed(LAG_ROOT, i, 0)])
+                                     for i, psi in enumerate(lags)])]
+    points = sorted(({"psi": psi, "fitness": f} for psi, f in zip(lags, fits, strict=True)),
+                    key=lambda p: -p["fitness"])
+    record = {"kind": "lag-screen", "name": name, "problem": problem, "posture": posture,
+              "trial_seed_root": LAG_ROOT, "points": points, "wall_s": round(time.time() - t0, 1),
+              "computed_on": pool_note(args.procs)}
+    append(Path(args.out), record)
+    print(_lag_screen_line(record))
+
+
+def _lag_screen_line(r: dict[str, Any]) -> str:
+    fits = np.array([p["fitness"] for p in r["points"]])
+    shares = ", ".join(f">= {t} m: {int(np.sum(fits >= t))}" for t in (6, 8, 9, 10))
+    top = "; ".join(f"{p['fitness']:.2f} m at ({', '.join(f'{v:.2f}' for v in p['psi'])})" for p in r["points"][:3])
+    return (f"lag-screen {r['name']} (posture {', '.join(f'{v:.2f}' for v in r['posture'])}): {len(fits)} lag "
+            f"patterns, one trial each: median {np.median(fits):.2f} m, 90th percentile "
+            f"{np.percentile(fits, 90):.2f} m; {shares}; best {top}")
 
 
 def lattice_key(psi: Sequence[float], steps: int) -> tuple[int, ...]:
@@ -710,8 +765,11 @@ def cmd_same_path(args: argparse.Namespace) -> None:
 # -- summary ------------------------------------------------------------------------------
 
 def _restarts(r: dict[str, Any]) -> str:
-    """Evaluations at which the optimiser restarted (older records did not keep it: —)."""
+    """Evaluations at which the optimiser restarted (older records did not keep it: —), or
+    for screened-cma-es where its screen and refinement began."""
     summary = r.get("optimiser", {})
+    if "stage_starts" in summary:
+        return ", ".join(f"{k} {v}" for k, v in summary["stage_starts"].items() if k != "descent")
     at = summary.get("restarted_at", [] if summary.get("restarts") == 0 else None)
     if at is None:
         return "—"
@@ -788,6 +846,8 @@ def cmd_summary(args: argparse.Namespace) -> None:
                   f"{top['fitness']:.2f} m at f={top['freq']} amp={top['amp']} off={top['offset']} {top['pattern']}")
         elif r["kind"] == "phase-scan":
             print(_phase_scan_line(r))
+        elif r["kind"] == "lag-screen":
+            print(_lag_screen_line(r))
         elif r["kind"] in ("probe", "servo-diagnostic"):
             pts = ", ".join(f"{'v' + str(int(p['vmax'])) + ' ' if 'vmax' in p else ''}"
                             f"{p['freq']:g} Hz{' a' + str(p['amp']) if 'amp' in p else ''}: {p['fitness']:.2f}"
@@ -841,6 +901,7 @@ def cmd_summary(args: argparse.Namespace) -> None:
         for r in spreads:
             print(_spread_row(r))
     _extended_tables(recs, Path(args.data))
+    _compared_table(recs)
     for r in recs:
         if (r["kind"] == "run" and r.get("fitness") and r["algorithm"]["name"] == "cma-es" and not _grid_run(r)
                 and r.get("optimiser", {}).get("restarts") == 0 and r.get("around") is None):
@@ -926,6 +987,38 @@ def _extended_tables(recs: Sequence[dict[str, Any]], data: Path) -> None:
                       f"{c.verdict(*methods)}; {c.figures()}")
 
 
+def _compared_table(recs: Sequence[dict[str, Any]]) -> None:
+    """Point 7's comparison: each COMPARED label's held-out scores on COMPARED_SEEDS per
+    budget, and every pair of labels tested by the grid's rule (``stats.compare``)."""
+    from modgait.experiment.stats import compare
+
+    by: dict[tuple[int, str], dict[int, dict[str, Any]]] = {}
+    for r in recs:
+        if r["kind"] == "run" and r["label"] in COMPARED and r["seed"] in COMPARED_SEEDS:
+            by.setdefault((r["budget"], r["label"]), {})[r["seed"]] = r
+    if not by:
+        return
+    print("\n| label | budget | seeds | held-out per seed (m) | held-out mean (m) "
+          "| 95 % t-interval of the mean (m) | BL/s |")
+    print("|---|---|---|---|---|---|---|")
+    for budget, label in sorted(by, key=lambda k: (k[0], COMPARED.index(k[1]))):
+        runs = by[(budget, label)]
+        held = [runs[s]["held_out"] for s in sorted(runs)]
+        mean = statistics.fmean(held)
+        low, high = mean_interval(held)
+        interval = "—" if math.isnan(low) else f"{low:.2f}-{high:.2f}"
+        problem = next(iter(runs.values()))["problem"]
+        print(f"| {label} | {budget} | {', '.join(map(str, sorted(runs)))} | {', '.join(f'{h:.2f}' for h in held)} "
+              f"| {mean:.2f} | {interval} | {body_lengths_per_s(problem, mean):.3f} |")
+    for budget in sorted({b for b, _ in by}):
+        labels = [lab for lab in COMPARED if (budget, lab) in by]
+        for i, a in enumerate(labels):
+            for b in labels[i + 1:]:
+                ra, rb = by[(budget, a)], by[(budget, b)]
+                c = compare([r["held_out"] for r in ra.values()], [r["held_out"] for r in rb.values()])
+                print(f"{a} vs {b} at {budget} evaluations, held-out: {c.verdict(a, b)}; {c.figures()}")
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=str(OUT))
@@ -967,6 +1060,10 @@ def main(argv: Sequence[str] | None = None) -> None:
     ps.add_argument("--run", required=True, help="LABEL:SEED:BUDGET of a recorded run")
     ps.add_argument("--steps", type=int, default=8, help="lattice points per period and phase")
     ps.add_argument("--rescore", type=int, default=4, help="best points scored again as min of 3")
+    ls = sub.add_parser("lag-screen", help="random phase-lag patterns at one posture, one trial each")
+    ls.add_argument("--posture", default=None, help=f"a named posture: {', '.join(POSTURES)}")
+    ls.add_argument("--run", default=None, help="LABEL:SEED:BUDGET: a recorded run's best vector's posture")
+    ls.add_argument("--n", type=int, default=300, help="lag patterns")
     ex = sub.add_parser("extend", help="continue a committed grid run to a larger budget")
     ex.add_argument("--grid-run", required=True)
     ex.add_argument("--label", required=True)
@@ -977,7 +1074,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     args = ap.parse_args(argv)
     {"scan": cmd_scan, "run": cmd_run, "servo": cmd_servo, "probe": cmd_probe, "spread": cmd_spread,
      "same-path": cmd_same_path, "extend": cmd_extend, "phase-scan": cmd_phase_scan,
-     "summary": cmd_summary}[args.cmd](args)
+     "lag-screen": cmd_lag_screen, "summary": cmd_summary}[args.cmd](args)
 
 
 if __name__ == "__main__":

@@ -32,6 +32,7 @@ from .cmaes import CMAES, CMAESOptions
 from .ga import GAOptions, GeneticAlgorithm
 from .nelder_mead import NelderMead, NelderMeadOptions
 from .random_search import RandomSearch, RandomSearchOptions
+from .screened import ScreenedCMAES, ScreenedCMAESOptions
 
 
 @dataclass(frozen=True)
@@ -55,6 +56,12 @@ ALGORITHMS: dict[str, Algorithm] = {
         ),
         Algorithm("random", RandomSearch, RandomSearchOptions, "Uniform random search."),
         Algorithm("cma-es", CMAES, CMAESOptions, "CMA-ES (pycma) with optional IPOP restarts."),
+        Algorithm(
+            "screened-cma-es",
+            ScreenedCMAES,
+            ScreenedCMAESOptions,
+            "CMA-ES descent, a uniform screen of chosen coordinates, a refinement.",
+        ),
     )
 }
 
@@ -146,6 +153,7 @@ __all__ = [
     "OptimiserError",
     "OptionsError",
     "RandomSearch",
+    "ScreenedCMAES",
     "TellMismatchError",
     "default_options",
     "make_optimiser",

@@ -1,21 +1,22 @@
 """The built-in optimisers as plugin objects, registered through modgait's own entry points
 (``[project.entry-points."modgait.optimisers"]`` in pyproject.toml), exactly as a third-party
-package registers its own (see ``sim.plugins``)."""
+package registers its own (see ``sim.plugins``). Each is its ``ALGORITHMS`` entry, so a class,
+options model and summary are written once."""
 
 from __future__ import annotations
 
 from sim.plugins import OptimiserPlugin
 
-from .cmaes import CMAES, CMAESOptions
-from .ga import GAOptions, GeneticAlgorithm
-from .nelder_mead import NelderMead, NelderMeadOptions
-from .random_search import RandomSearch, RandomSearchOptions
-from .screened import ScreenedCMAES, ScreenedCMAESOptions
+from . import ALGORITHMS
 
-ga = OptimiserPlugin(GeneticAlgorithm, GAOptions, "Genetic algorithm of the report.")
-nelder_mead = OptimiserPlugin(NelderMead, NelderMeadOptions, "Batched downhill simplex with restarts.")
-random_search = OptimiserPlugin(RandomSearch, RandomSearchOptions, "Uniform random search.")
-cma_es = OptimiserPlugin(CMAES, CMAESOptions, "CMA-ES (pycma) with optional IPOP restarts.")
-screened_cma_es = OptimiserPlugin(
-    ScreenedCMAES, ScreenedCMAESOptions, "CMA-ES descent, a uniform screen of chosen coordinates, a refinement."
-)
+
+def _plugin(name: str) -> OptimiserPlugin:
+    algorithm = ALGORITHMS[name]
+    return OptimiserPlugin(algorithm.cls, algorithm.options_model, algorithm.summary)
+
+
+ga = _plugin("ga")
+nelder_mead = _plugin("nelder-mead")
+random_search = _plugin("random")
+cma_es = _plugin("cma-es")
+screened_cma_es = _plugin("screened-cma-es")

@@ -199,3 +199,45 @@ def test_a_run_record_says_when_it_was_made() -> None:
                               [5.0, 6.0, 7.0], 3, 1_700_000_000.0)
     assert out["started_utc"] == "2023-11-14T22:13:20+00:00"
     assert out["finished_utc"] > out["started_utc"] and out["held_out"] == 5.0 and out["held_out_bl_s"] == 0.5
+
+
+def test_reuse_takes_a_screened_runs_descent_from_a_recorded_cma_es_run(tmp_path: Path) -> None:
+    import argparse
+    import json
+
+    problem = fast_gaits.quadruped_problem({"type": "cpg", "shared_offset": True})
+    source = {"kind": "run", "label": "cma-es-shared-offset", "problem": problem, "seed": 4, "trials": 3,
+              "around": None, "algorithm": {"name": "cma-es", "options": {}}, "optimiser": {"restarts": 0},
+              "reused": None, "budget": 720, "fitness": [1.0] * 720}
+    out = tmp_path / "runs.jsonl"
+    out.write_text(json.dumps(source) + "\n")
+
+    def prefix(seed: int, options: dict[str, Any]) -> tuple[list[float], dict[str, Any] | None]:
+        args = argparse.Namespace(algorithm="screened-cma-es", around=None, out=str(out), seed=seed, trials=3)
+        return fast_gaits._reusable_prefix(args, problem, options)
+
+    fitness, origin = prefix(4, {"coordinates": [6, 7, 8], "refine_sigma": 0.05})
+    assert len(fitness) == 720 and origin is not None and origin["from_label"] == "cma-es-shared-offset"
+    with pytest.raises(SystemExit, match="no recorded run"):
+        prefix(4, {"coordinates": [6, 7, 8], "sigma0": 0.6})  # another descent
+    with pytest.raises(SystemExit, match="no recorded run"):
+        prefix(5, {})  # another seed
+
+
+def test_point_7s_comparison_is_tabled_and_tested(capsys: pytest.CaptureFixture[str]) -> None:
+    problem = fast_gaits.quadruped_problem({"type": "cpg", "shared_offset": True})
+
+    def run(label: str, seed: int, held_out: float) -> dict[str, Any]:
+        return {"kind": "run", "label": label, "seed": seed, "budget": 1440, "problem": problem,
+                "held_out": held_out, "optimiser": {"stage_starts": {"descent": 0, "screen": 720, "refine": 1080}}}
+
+    screened, ga = fast_gaits.COMPARED[0], fast_gaits.COMPARED[2]
+    recs = [run(screened, s, 10.0 + 0.1 * s) for s in range(5)] + [run(ga, s, 6.0 + 0.1 * s) for s in range(5)]
+    recs.append(run(screened, 200, 3.0))  # an exploration seed: not in the comparison
+    fast_gaits._compared_table(recs)
+    out = capsys.readouterr().out
+    assert f"| {screened} | 1440 | 0, 1, 2, 3, 4 | 10.00, 10.10, 10.20, 10.30, 10.40 | 10.20 |" in out
+    assert "| 1.020 |" in out  # 10.2 m in 20 s of a 0.5 m body
+    assert f"{screened} vs {ga} at 1440 evaluations, held-out: {screened} ahead of {ga}" in out
+    assert "U = 25, two-sided p = 0.00794" in out
+    assert fast_gaits._restarts(recs[0]) == "screen 720, refine 1080"
