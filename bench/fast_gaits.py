@@ -902,6 +902,7 @@ def cmd_summary(args: argparse.Namespace) -> None:
             print(_spread_row(r))
     _extended_tables(recs, Path(args.data))
     _compared_table(recs)
+    _stages_table(recs)
     for r in recs:
         if (r["kind"] == "run" and r.get("fitness") and r["algorithm"]["name"] == "cma-es" and not _grid_run(r)
                 and r.get("optimiser", {}).get("restarts") == 0 and r.get("around") is None):
@@ -1017,6 +1018,23 @@ def _compared_table(recs: Sequence[dict[str, Any]]) -> None:
                 ra, rb = by[(budget, a)], by[(budget, b)]
                 c = compare([r["held_out"] for r in ra.values()], [r["held_out"] for r in rb.values()])
                 print(f"{a} vs {b} at {budget} evaluations, held-out: {c.verdict(a, b)}; {c.figures()}")
+
+
+def _stages_table(recs: Sequence[dict[str, Any]]) -> None:
+    """What each stage of a screened-cma-es run found: the best fitness told by the end of
+    its descent, in its screen (and how many screened vectors beat the descent's best), and
+    in its refinement; then its held-out score."""
+    runs = [r for r in recs if r["kind"] == "run" and r["algorithm"]["name"] == "screened-cma-es"]
+    if not runs:
+        return
+    print("\n| run | seed | budget | best of the descent (m) | best of the screen (m) | screened above the descent's best "
+          "| best of the refinement (m) | held-out (m) |")
+    print("|---|---|---|---|---|---|---|---|")
+    for r in runs:
+        starts, fit = r["optimiser"]["stage_starts"], np.array(r["fitness"])
+        descent, screen, refine = fit[:starts["screen"]], fit[starts["screen"]:starts["refine"]], fit[starts["refine"]:]
+        print(f"| {r['label']} | {r['seed']} | {r['budget']} | {descent.max():.2f} | {screen.max():.2f} "
+              f"| {int(np.sum(screen > descent.max()))} of {len(screen)} | {refine.max():.2f} | {r['held_out']:.2f} |")
 
 
 def main(argv: Sequence[str] | None = None) -> None:

@@ -51,7 +51,7 @@ class ScreenedCMAESOptions(BaseModel):
         description="0-based coordinates the screen redraws uniformly; default every coordinate.",
     )
     refine_sigma: float = Field(
-        0.1, gt=0.0, le=2.0, description="Initial step of the refining CMA-ES, in box units."
+        0.05, gt=0.0, le=2.0, description="Initial step of the refining CMA-ES, in box units."
     )
     sigma0: float = Field(
         0.4, gt=0.0, le=2.0, description="Initial step of the descent, in box units."

@@ -241,3 +241,12 @@ def test_point_7s_comparison_is_tabled_and_tested(capsys: pytest.CaptureFixture[
     assert f"{screened} vs {ga} at 1440 evaluations, held-out: {screened} ahead of {ga}" in out
     assert "U = 25, two-sided p = 0.00794" in out
     assert fast_gaits._restarts(recs[0]) == "screen 720, refine 1080"
+
+
+def test_a_screened_runs_stages_are_tabled(capsys: pytest.CaptureFixture[str]) -> None:
+    fitness = [1.0, 5.0, 2.0, 6.0, 7.0, 3.0, 9.0, 8.0]  # descent 0-2, screen 3-5, refinement 6-7
+    rec = {"kind": "run", "label": "s", "seed": 3, "budget": 8, "held_out": 8.5, "fitness": fitness,
+           "algorithm": {"name": "screened-cma-es"}, "optimiser": {"stage_starts": {"descent": 0, "screen": 3, "refine": 6}}}
+    fast_gaits._stages_table([rec, {**rec, "algorithm": {"name": "cma-es"}}])
+    rows = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| s |")]
+    assert rows == ["| s | 3 | 8 | 5.00 | 7.00 | 2 of 3 | 9.00 | 8.50 |"]
