@@ -478,9 +478,10 @@ def _reusable_prefix(args: argparse.Namespace, problem: dict[str, Any],
     def sampling(o: dict[str, Any]) -> dict[str, Any]:
         return {k: v for k, v in resolved_options("cma-es", o).items() if k not in STOP_OPTIONS}
 
-    if args.algorithm == "screened-cma-es":  # its descent is cma-es with its sigma0 and popsize
-        descent = resolved_options("screened-cma-es", options)
-        options = {"sigma0": descent["sigma0"], "popsize": descent["popsize"]}
+    if args.algorithm == "screened-cma-es":  # its descent is a cma-es run: compare those options
+        from taskmanager.optimisers import validate_options
+
+        options = validate_options("screened-cma-es", options).descent_options().model_dump()
 
     best: tuple[list[float], dict[str, Any] | None] = ([], None)
     for line, r in enumerate(read(Path(args.out)), start=1):
@@ -940,6 +941,17 @@ def paired_line(after: dict[int, float], before: dict[int, float]) -> str:
             f"{statistics.fmean(diff):+.2f} m, Wilcoxon signed-rank two-sided p = {p:.3g}")
 
 
+def _held_out_cells(held: dict[int, float], problem: dict[str, Any]) -> str:
+    """A held-out table row's cells: seeds, held-out score per seed, their mean, the mean's
+    95 % t-interval and the mean in body lengths per second."""
+    seeds = sorted(held)
+    mean = statistics.fmean(held.values())
+    low, high = mean_interval(list(held.values()))
+    interval = "—" if math.isnan(low) else f"{low:.2f}-{high:.2f}"
+    return (f"{', '.join(map(str, seeds))} | {', '.join(f'{held[s]:.2f}' for s in seeds)} | {mean:.2f} "
+            f"| {interval} | {body_lengths_per_s(problem, mean):.3f}")
+
+
 def _extended_tables(recs: Sequence[dict[str, Any]], data: Path) -> None:
     """Grid runs continued (``extend``): each body's seeds' held-out scores at the grid's budget
     (experiments/held-out.jsonl) and at the continued one, and, where a body has two methods
@@ -965,14 +977,7 @@ def _extended_tables(recs: Sequence[dict[str, Any]], data: Path) -> None:
           "| 95 % t-interval of the mean (m) | BL/s |")
     print("|---|---|---|---|---|---|---|---|")
     for robot, method, budget in order:
-        held = by[(robot, method, budget)]
-        seeds = sorted(held)
-        mean = statistics.fmean(held.values())
-        low, high = mean_interval(list(held.values()))
-        interval = "—" if math.isnan(low) else f"{low:.2f}-{high:.2f}"
-        print(f"| {robot} | {method} | {budget} | {', '.join(map(str, seeds))} "
-              f"| {', '.join(f'{held[s]:.2f}' for s in seeds)} | {mean:.2f} | {interval} "
-              f"| {body_lengths_per_s(problem[robot], mean):.3f} |")
+        print(f"| {robot} | {method} | {budget} | {_held_out_cells(by[(robot, method, budget)], problem[robot])} |")
     for robot, method, budget in order:  # each continued budget against the grid's, seed by seed
         grid_budget = min(b for r, m, b in by if (r, m) == (robot, method))
         if budget != grid_budget:
@@ -1004,13 +1009,8 @@ def _compared_table(recs: Sequence[dict[str, Any]]) -> None:
     print("|---|---|---|---|---|---|---|")
     for budget, label in sorted(by, key=lambda k: (k[0], COMPARED.index(k[1]))):
         runs = by[(budget, label)]
-        held = [runs[s]["held_out"] for s in sorted(runs)]
-        mean = statistics.fmean(held)
-        low, high = mean_interval(held)
-        interval = "—" if math.isnan(low) else f"{low:.2f}-{high:.2f}"
-        problem = next(iter(runs.values()))["problem"]
-        print(f"| {label} | {budget} | {', '.join(map(str, sorted(runs)))} | {', '.join(f'{h:.2f}' for h in held)} "
-              f"| {mean:.2f} | {interval} | {body_lengths_per_s(problem, mean):.3f} |")
+        held = {seed: r["held_out"] for seed, r in runs.items()}
+        print(f"| {label} | {budget} | {_held_out_cells(held, next(iter(runs.values()))['problem'])} |")
     for budget in sorted({b for b, _ in by}):
         labels = [lab for lab in COMPARED if (budget, lab) in by]
         for i, a in enumerate(labels):
@@ -1030,11 +1030,15 @@ def _stages_table(recs: Sequence[dict[str, Any]]) -> None:
     print("\n| run | seed | budget | best of the descent (m) | best of the screen (m) | screened above the descent's best "
           "| best of the refinement (m) | held-out (m) |")
     print("|---|---|---|---|---|---|---|---|")
+    def best(fit: np.ndarray) -> str:
+        return f"{fit.max():.2f}" if fit.size else "—"  # a stage the budget never reached
+
     for r in runs:
         starts, fit = r["optimiser"]["stage_starts"], np.array(r["fitness"])
-        descent, screen, refine = fit[:starts["screen"]], fit[starts["screen"]:starts["refine"]], fit[starts["refine"]:]
-        print(f"| {r['label']} | {r['seed']} | {r['budget']} | {descent.max():.2f} | {screen.max():.2f} "
-              f"| {int(np.sum(screen > descent.max()))} of {len(screen)} | {refine.max():.2f} | {r['held_out']:.2f} |")
+        a, b = starts.get("screen", len(fit)), starts.get("refine", len(fit))
+        descent, screen, refine = fit[:a], fit[a:b], fit[b:]
+        print(f"| {r['label']} | {r['seed']} | {r['budget']} | {best(descent)} | {best(screen)} "
+              f"| {int(np.sum(screen > descent.max()))} of {len(screen)} | {best(refine)} | {r['held_out']:.2f} |")
 
 
 def main(argv: Sequence[str] | None = None) -> None:

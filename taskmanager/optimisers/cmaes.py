@@ -109,9 +109,10 @@ class CMAES(Optimiser):
 
     @property
     def on_first_descent(self) -> bool:
-        """True until the first restart: every ask so far is what any ``cma-es`` with this
-        seed and these sampling options (all but the stop and restart ones) asks."""
-        return self.restarts == 0
+        """True until the first restart of a strategy that started as ``cma-es`` does (not
+        from a caller's ``x0``): every ask so far is what any ``cma-es`` with this seed and
+        these sampling options (all but the stop and restart ones) asks."""
+        return self.restarts == 0 and self._x0 is None
 
     def _randn(self, *shape: int) -> np.ndarray:
         return self.rng.standard_normal(shape)

@@ -1,9 +1,10 @@
 """Screened CMA-ES: a CMA-ES descent, a uniform screen of chosen coordinates, a refinement.
 
 Made for landscapes where a few coordinates hold narrow, isolated optima that a converging
-CMA-ES does not leave: a CPG's phase lags on a quadruped (docs/fast-gaits.md: at a
-legs-down posture a random lag pattern walks 10 m in about 1 of 300, and a move of 0.1 of
-the box in one lag costs metres). Three stages, each written once here:
+CMA-ES does not leave: a CPG's phase lags on a quadruped (docs/fast-gaits.md, "Screened
+CMA-ES": at a legs-down posture 1 random lag pattern in 300 walks 10 m, and a lag moved by
+pi/8 costs metres). Whether the screen pays is the experiment's to say: on the quadruped it
+found little, and the refinement did the climbing (same page). Three stages:
 
 1. **descent**: CMA-ES (the ``cma-es`` defaults, or ``sigma0`` / ``popsize``) for whole
    generations until at least ``descent`` evaluations are told, or until it stops by itself;
@@ -13,8 +14,11 @@ the box in one lag costs metres). Three stages, each written once here:
 3. **refine**: a new CMA-ES from the best vector told so far (screen included), step
    ``refine_sigma``, until the budget (the caller's) or its own stop.
 
-Deterministic: the descent's and the refinement's CMA-ES draw from Generators seeded from
-this optimiser's seed; the screen draws from this optimiser's own Generator.
+Deterministic: the descent's CMA-ES has this optimiser's seed (so it is ``cma-es``'s run);
+the screen and the refinement's seed draw from this optimiser's own Generator, seeded with
+the same seed. Its stream is therefore the descent's again (the screen's first draws are the
+numbers of the descent's random start, in other roles): harmless for a uniform screen, and
+kept so that the committed runs recompute.
 """
 
 from __future__ import annotations
@@ -22,9 +26,9 @@ from __future__ import annotations
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
-from .base import LOWER, UPPER, Optimiser
+from .base import LOWER, UPPER, Optimiser, OptionsError
 from .cmaes import CMAES, CMAESOptions
 
 Stage = Literal["descent", "screen", "refine"]
@@ -62,6 +66,18 @@ class ScreenedCMAESOptions(BaseModel):
         description="Population of both CMA-ES stages; default pycma's 4 + floor(3 ln n).",
     )
 
+    @field_validator("coordinates")
+    @classmethod
+    def _distinct_indices(cls, value: list[int] | None) -> list[int] | None:
+        if value is not None and (min(value) < 0 or len(set(value)) != len(value)):
+            raise ValueError("must be distinct non-negative indices")
+        return value
+
+    def descent_options(self) -> CMAESOptions:
+        """The descent's CMA-ES options: what a recorded ``cma-es`` run must have used for its
+        asks to be this descent's (bench/fast_gaits.py --reuse)."""
+        return CMAESOptions(sigma0=self.sigma0, popsize=self.popsize)
+
 
 class ScreenedCMAES(Optimiser):
     name = "screened-cma-es"
@@ -71,21 +87,18 @@ class ScreenedCMAES(Optimiser):
     ) -> None:
         super().__init__(dimension, seed)
         self.options = options or ScreenedCMAESOptions()
-        coordinates = self.options.coordinates or tuple(range(dimension))
-        bad = [c for c in coordinates if not 0 <= c < dimension]
-        if bad or len(set(coordinates)) != len(coordinates):
-            raise ValueError(
-                f"coordinates must be distinct indices in 0..{dimension - 1}, got {list(coordinates)}"
+        coordinates = self.options.coordinates or list(range(dimension))
+        if max(coordinates) >= dimension:
+            raise OptionsError(
+                f"screened-cma-es: option 'coordinates': indices must be below the dimension "
+                f"{dimension}, got {coordinates}"
             )
         self.coordinates = np.array(sorted(coordinates))
         self.stage: Stage = "descent"
         self.stage_starts: dict[str, int] = {"descent": 0}
         # the descent is cma-es with this seed, so it asks exactly what `cma-es` asks
-        self._cma = CMAES(dimension, seed, self._cma_options(self.options.sigma0))
+        self._cma = CMAES(dimension, seed, self.options.descent_options())
         self._screen_base: np.ndarray | None = None
-
-    def _cma_options(self, sigma0: float) -> CMAESOptions:
-        return CMAESOptions(sigma0=sigma0, popsize=self.options.popsize)
 
     @property
     def on_first_descent(self) -> bool:
@@ -119,9 +132,10 @@ class ScreenedCMAES(Optimiser):
         best = self.best
         start = best[0] if best is not None else self._screen_base
         seed = int(self.rng.integers(2**31))
-        self._cma = CMAES(
-            self.dimension, seed, self._cma_options(self.options.refine_sigma), x0=start
+        refine = self.options.descent_options().model_copy(
+            update={"sigma0": self.options.refine_sigma}
         )
+        self._cma = CMAES(self.dimension, seed, refine, x0=start)
         self.stage = "refine"
         self.stage_starts["refine"] = self.evaluations
 

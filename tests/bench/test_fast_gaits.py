@@ -250,3 +250,7 @@ def test_a_screened_runs_stages_are_tabled(capsys: pytest.CaptureFixture[str]) -
     fast_gaits._stages_table([rec, {**rec, "algorithm": {"name": "cma-es"}}])
     rows = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| s |")]
     assert rows == ["| s | 3 | 8 | 5.00 | 7.00 | 2 of 3 | 9.00 | 8.50 |"]
+    cut = {**rec, "fitness": fitness[:5], "optimiser": {"stage_starts": {"descent": 0, "screen": 3}}}
+    fast_gaits._stages_table([cut])  # a budget that ends inside the screen: no refinement
+    rows = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| s |")]
+    assert rows == ["| s | 3 | 8 | 5.00 | 7.00 | 2 of 2 | — | 8.50 |"]

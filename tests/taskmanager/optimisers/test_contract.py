@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from taskmanager.optimisers import (
+    Optimiser,
     OptimiserDoneError,
     TellMismatchError,
     algorithm_names,
@@ -21,13 +22,21 @@ from taskmanager.optimisers import (
 NAMES = [n for n in algorithm_names() if n != "optuna-gp" or importlib.util.find_spec("torch")]
 
 
+# screened-cma-es with a short descent and screen, so the contract reaches all three stages
+SHORT = {"screened-cma-es": {"descent": 20, "screen": 12}}
+
+
+def make(name: str, dimension: int, seed: int) -> Optimiser:
+    return make_optimiser(name, dimension, seed=seed, options=SHORT.get(name))
+
+
 @pytest.fixture(params=NAMES)
 def name(request: pytest.FixtureRequest) -> str:
     return request.param
 
 
 def test_ask_returns_float_vectors_in_bounds(name: str, bench) -> None:
-    opt = make_optimiser(name, 3, seed=1)
+    opt = make(name, 3, seed=1)
     for _ in range(15):
         batch = opt.ask()
         assert isinstance(batch, list) and batch
@@ -44,7 +53,7 @@ def test_bounds_respected_when_optimum_is_outside_the_box(name: str, bench) -> N
     def outward(x: np.ndarray) -> float:
         return float(np.sum(10.0 * x * np.array([1.0, -1.0, 1.0, -1.0])))
 
-    opt = make_optimiser(name, 4, seed=2)
+    opt = make(name, 4, seed=2)
     batches = bench.drive(opt, outward, 600)
     everything = np.concatenate(batches)
     assert everything.min() >= -1.0 and everything.max() <= 1.0
@@ -57,25 +66,25 @@ def test_same_seed_same_fitnesses_same_vectors(name: str, bench) -> None:
     runs = []
     for global_seed in (0, 12345):
         np.random.seed(global_seed)  # the global numpy state must not matter
-        opt = make_optimiser(name, 4, seed=7)
+        opt = make(name, 4, seed=7)
         runs.append(np.concatenate(bench.drive(opt, bench.rosenbrock, 300)))
     assert runs[0].shape == runs[1].shape
     assert np.array_equal(runs[0], runs[1])
-    other = np.concatenate(bench.drive(make_optimiser(name, 4, seed=8), bench.rosenbrock, 300))
+    other = np.concatenate(bench.drive(make(name, 4, seed=8), bench.rosenbrock, 300))
     assert not np.array_equal(runs[0][:10], other[:10])
 
 
 def test_global_numpy_random_state_untouched(name: str, bench) -> None:
     np.random.seed(99)
     before = np.random.get_state()
-    bench.drive(make_optimiser(name, 3, seed=0), bench.sphere, 200)
+    bench.drive(make(name, 3, seed=0), bench.sphere, 200)
     after = np.random.get_state()
     assert np.array_equal(before[1], after[1]) and before[2] == after[2]
 
 
 def test_ask_again_before_tell_returns_the_same_batch(name: str, bench) -> None:
-    a = make_optimiser(name, 3, seed=5)
-    b = make_optimiser(name, 3, seed=5)
+    a = make(name, 3, seed=5)
+    b = make(name, 3, seed=5)
     for _ in range(10):
         first = a.ask()
         first[0][:] = 0.123  # callers get copies
@@ -90,7 +99,7 @@ def test_ask_again_before_tell_returns_the_same_batch(name: str, bench) -> None:
 
 
 def test_tell_rejects_anything_but_the_last_batch(name: str, bench) -> None:
-    opt = make_optimiser(name, 3, seed=3)
+    opt = make(name, 3, seed=3)
     with pytest.raises(TellMismatchError, match="without a pending ask"):
         opt.tell([np.zeros(3)], [0.0])
     batch = opt.ask()
@@ -130,7 +139,7 @@ def test_failed_evaluations_count_as_worst(name: str, bench) -> None:
             return math.nan
         return bench.sphere(x)
 
-    opt = make_optimiser(name, 3, seed=4)
+    opt = make(name, 3, seed=4)
     while opt.evaluations < 500 and not opt.done:
         batch = opt.ask()
         fit = [flaky(x) for x in batch]
@@ -145,7 +154,7 @@ def test_failed_evaluations_count_as_worst(name: str, bench) -> None:
 
 
 def test_all_failed_leaves_best_empty(name: str) -> None:
-    opt = make_optimiser(name, 2, seed=0)
+    opt = make(name, 2, seed=0)
     for _ in range(3):
         batch = opt.ask()
         opt.tell(batch, [-math.inf] * len(batch))
@@ -154,7 +163,7 @@ def test_all_failed_leaves_best_empty(name: str) -> None:
 
 
 def test_best_is_the_best_ever_told(name: str, bench) -> None:
-    opt = make_optimiser(name, 2, seed=6)
+    opt = make(name, 2, seed=6)
     seen: list[tuple[float, np.ndarray]] = []
     assert opt.best is None
     for _ in range(12):
@@ -169,7 +178,7 @@ def test_best_is_the_best_ever_told(name: str, bench) -> None:
 
 
 def test_state_summary_is_small_json(name: str, bench) -> None:
-    opt = make_optimiser(name, 5, seed=0)
+    opt = make(name, 5, seed=0)
     summary = opt.state_summary()
     assert summary["algorithm"] == name and summary["generation"] == 0
     bench.drive(opt, bench.sphere, 100)
@@ -178,14 +187,14 @@ def test_state_summary_is_small_json(name: str, bench) -> None:
 
 
 def test_replay_rebuilds_the_state_exactly(name: str, bench) -> None:
-    original = make_optimiser(name, 3, seed=11)
+    original = make(name, 3, seed=11)
     history = bench.drive(original, bench.rosenbrock, 250)
     stored = {tuple(np.round(b, 15).ravel()): [bench.rosenbrock(x) for x in b] for b in history}
 
     def lookup(batch: list[np.ndarray]) -> list[float] | None:
         return stored.get(tuple(np.round(np.array(batch), 15).ravel()))
 
-    rebuilt = make_optimiser(name, 3, seed=11)
+    rebuilt = make(name, 3, seed=11)
     assert replay(rebuilt, lookup) == len(history)
     assert rebuilt.generation == original.generation
     assert rebuilt.best[1] == original.best[1]
@@ -206,6 +215,6 @@ def test_ask_after_done_raises() -> None:
 
 
 def test_one_dimension_and_numpy_integers(name: str, bench) -> None:
-    opt = make_optimiser(name, np.int64(1), seed=np.int64(3))
+    opt = make(name, np.int64(1), seed=np.int64(3))
     bench.drive(opt, bench.sphere, 300)
     assert opt.dimension == 1 and opt.best[1] > -1e-2

@@ -18,7 +18,7 @@ from taskmanager.optimisers import (
 
 
 def test_names_are_those_of_the_protocol() -> None:
-    assert sorted(ALGORITHMS) == ["cma-es", "ga", "nelder-mead", "random"]
+    assert sorted(ALGORITHMS) == ["cma-es", "ga", "nelder-mead", "random", "screened-cma-es"]
     assert set(ALGORITHMS) <= set(algorithm_names())  # registered through entry points
     for name, algorithm in ALGORITHMS.items():
         assert algorithm.cls.name == name

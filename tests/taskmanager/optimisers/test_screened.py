@@ -98,12 +98,14 @@ def test_every_failed_descent_screens_around_the_centre() -> None:
     assert np.array_equal(np.array(opt.ask())[:, 0], np.zeros(4))
 
 
-@pytest.mark.parametrize("coordinates", [[3], [-1], [0, 0]])
-def test_bad_coordinates_are_refused(coordinates: list[int]) -> None:
-    with pytest.raises(ValueError, match="coordinates"):
+@pytest.mark.parametrize("coordinates", [[3], [-1], [0, 0], []])
+def test_bad_coordinates_are_refused_naming_the_option(coordinates: list[int]) -> None:
+    with pytest.raises(OptionsError, match="screened-cma-es: option 'coordinates'"):
         make_optimiser("screened-cma-es", 3, seed=0, options={"coordinates": coordinates})
 
 
-def test_empty_coordinates_are_refused_as_an_option() -> None:
-    with pytest.raises(OptionsError, match="coordinates"):
-        make_optimiser("screened-cma-es", 3, seed=0, options={"coordinates": []})
+def test_the_refinement_is_not_taken_for_a_cma_es_run(bench) -> None:
+    opt = make_optimiser("screened-cma-es", 2, seed=0, options={"descent": 6, "screen": 4})
+    bench.drive(opt, bench.sphere, 20)
+    assert opt.state_summary()["stage"] == "refine" and not opt.on_first_descent
+    assert not opt._cma.on_first_descent  # its strategy started at the best vector, not as cma-es
