@@ -1063,8 +1063,8 @@ def main(argv: Sequence[str] | None = None) -> None:
     r.add_argument("--around", default=None, help="diagnostic: search clip(x0 + scale x) around x0 (JSON list)")
     r.add_argument("--scale", type=float, default=0.3)
     r.add_argument("--reuse", action="store_true",
-                   help="cma-es: take the evaluations before the first restart from a recorded run "
-                        "(verified by re-simulating its last reused batch)")
+                   help="cma-es: take the evaluations before the first restart (screened-cma-es: its descent) "
+                        "from a recorded cma-es run (verified by re-simulating its last reused batch)")
     sub.add_parser("servo", help="diagnostic: the walk with faster hypothetical servos")
     pr = sub.add_parser("probe", help="a found vector at other frequencies")
     pr.add_argument("--label", required=True)

@@ -297,4 +297,5 @@ def speed_target(data: ReportData, stats: Sequence[CellStats]) -> list[str]:
             f"{fastest:.3f} BL/s held-out ({best.n} seeds; finished cells only). Searches beyond the grid (in a local "
             "process pool: runs on seeds disjoint from the grid's, and the grid's CPG runs continued there to "
             "twice their budget, the quadruped's cma-es and ga-report and the other bodies' cma-es) are in "
-            "[fast-gaits.md](fast-gaits.md)."]
+            "[fast-gaits.md](fast-gaits.md), with a third method on the quadruped, screened CMA-ES, compared there "
+            "with the report's GA on the CPG with one offset for every leg (seeds 0-4, 1,440 evaluations)."]
