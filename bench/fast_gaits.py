@@ -770,7 +770,8 @@ def _restarts(r: dict[str, Any]) -> str:
     for screened-cma-es where its screen and refinement began."""
     summary = r.get("optimiser", {})
     if "stage_starts" in summary:
-        return ", ".join(f"{k} {v}" for k, v in summary["stage_starts"].items() if k != "descent")
+        starts = sorted(summary["stage_starts"].items(), key=lambda kv: kv[1])  # in stage order
+        return ", ".join(f"{k} {v}" for k, v in starts if k != "descent")
     at = summary.get("restarted_at", [] if summary.get("restarts") == 0 else None)
     if at is None:
         return "—"
