@@ -996,8 +996,9 @@ def _extended_tables(recs: Sequence[dict[str, Any]], data: Path) -> None:
 
 def _compared_table(recs: Sequence[dict[str, Any]]) -> None:
     """Point 7's comparison: each COMPARED label's held-out scores on COMPARED_SEEDS per
-    budget, and every pair of labels tested by the grid's rule (``stats.compare``)."""
-    from modgait.experiment.stats import compare
+    budget, and every pair of labels tested by the grid's rule (``stats.compare``, Holm-adjusted
+    over the pairs of a budget)."""
+    from modgait.experiment.stats import compare, holm_family
 
     by: dict[tuple[int, str], dict[int, dict[str, Any]]] = {}
     for r in recs:
@@ -1013,12 +1014,14 @@ def _compared_table(recs: Sequence[dict[str, Any]]) -> None:
         held = {seed: r["held_out"] for seed, r in runs.items()}
         print(f"| {label} | {budget} | {_held_out_cells(held, next(iter(runs.values()))['problem'])} |")
     for budget in sorted({b for b, _ in by}):
+        # every pair of one budget is one family: each verdict on its Holm-adjusted p
         labels = [lab for lab in COMPARED if (budget, lab) in by]
-        for i, a in enumerate(labels):
-            for b in labels[i + 1:]:
-                ra, rb = by[(budget, a)], by[(budget, b)]
-                c = compare([r["held_out"] for r in ra.values()], [r["held_out"] for r in rb.values()])
-                print(f"{a} vs {b} at {budget} evaluations, held-out: {c.verdict(a, b)}; {c.figures()}")
+        pairs = [(a, b) for i, a in enumerate(labels) for b in labels[i + 1:]]
+        family = holm_family([compare([r["held_out"] for r in by[(budget, a)].values()],
+                                      [r["held_out"] for r in by[(budget, b)].values()]) for a, b in pairs])
+        for (a, b), c in zip(pairs, family, strict=True):
+            assert c is not None
+            print(f"{a} vs {b} at {budget} evaluations, held-out: {c.verdict(a, b)}; {c.figures()}")
 
 
 def _stages_table(recs: Sequence[dict[str, Any]]) -> None:

@@ -240,6 +240,11 @@ def test_point_7s_comparison_is_tabled_and_tested(capsys: pytest.CaptureFixture[
     assert "| 1.020 |" in out  # 10.2 m in 20 s of a 0.5 m body
     assert f"{screened} vs {ga} at 1440 evaluations, held-out: {screened} ahead of {ga}" in out
     assert "U = 25, two-sided p = 0.00794" in out
+    plain = fast_gaits.COMPARED[1]  # a third label: three pairs, each verdict Holm-adjusted over them
+    fast_gaits._compared_table(recs + [run(plain, s, 10.0 + 0.1 * s) for s in range(5)])
+    out = capsys.readouterr().out
+    assert f"{screened} vs {ga} at 1440 evaluations, held-out: {screened} ahead of {ga}" in out  # 0.024
+    assert "Holm-adjusted over the m = 3 planned tests of this list p = 0.0238" in out
     assert fast_gaits._restarts(recs[0]) == "screen 720, refine 1080"
 
 
