@@ -3,8 +3,8 @@
 Made for landscapes where a few coordinates hold narrow, isolated optima that a converging
 CMA-ES does not leave: a CPG's phase lags on a quadruped (docs/fast-gaits.md, "Screened
 CMA-ES": at a legs-down posture 1 random lag pattern in 300 walks 10 m, and a lag moved by
-pi/8 costs metres). Whether the screen pays is the experiment's to say: on the quadruped it
-found little, and the refinement did the climbing (same page). Three stages:
+pi/8 costs metres). Whether the screen pays is the experiment's to say: on the quadruped the
+method did not beat plain ``cma-es`` given the same budget (same page). Three stages:
 
 1. **descent**: CMA-ES (the ``cma-es`` defaults, or ``sigma0`` / ``popsize``) for whole
    generations until at least ``descent`` evaluations are told, or until it stops by itself;
