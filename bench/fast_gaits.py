@@ -313,15 +313,21 @@ def phase_lattice(steps: int) -> list[tuple[float, float, float]]:
     return list(itertools.product(axis, repeat=3))
 
 
-def cmd_phase_scan(args: argparse.Namespace) -> None:
-    """A recorded quadruped CPG run's best vector with its phases psi_2..4 replaced by every
-    point of a lattice, one trial each (seeds derive_seed(PHASE_ROOT, i, 0)); the best
-    ``--rescore`` points then scored as an evaluation is (min of 3, fresh trial seeds)."""
+def recorded_quadruped_cpg_run(args: argparse.Namespace, command: str) -> dict[str, Any]:
+    """The recorded run ``--run LABEL:SEED:BUDGET`` names, which must be a quadruped CPG run."""
     label, seed, budget = args.run.split(":")
     src = next((r for r in read(Path(args.out)) if r["kind"] == "run" and r["label"] == label
                 and r["seed"] == int(seed) and r["budget"] == int(budget)), None)
     if src is None or src["robot"] != "quadruped" or src["problem"]["controller"].get("type") != "cpg":
-        raise SystemExit(f"phase-scan: no recorded quadruped CPG run {args.run!r}")
+        raise SystemExit(f"{command}: no recorded quadruped CPG run {args.run!r}")
+    return src
+
+
+def cmd_phase_scan(args: argparse.Namespace) -> None:
+    """A recorded quadruped CPG run's best vector with its phases psi_2..4 replaced by every
+    point of a lattice, one trial each (seeds derive_seed(PHASE_ROOT, i, 0)); the best
+    ``--rescore`` points then scored as an evaluation is (min of 3, fresh trial seeds)."""
+    src = recorded_quadruped_cpg_run(args, "phase-scan")
     if src["problem"]["controller"].get("phase_span", 1.0) != 1.0:
         raise SystemExit("phase-scan: the lattice is in lags of one period (phase_span 1 only)")
     if args.steps < 2 or args.steps % 2:
@@ -352,11 +358,7 @@ def cmd_lag_screen(args: argparse.Namespace) -> None:
     if (args.posture is None) == (args.run is None):
         raise SystemExit("lag-screen: give one of --posture and --run")
     if args.run is not None:
-        label, seed, budget = args.run.split(":")
-        src = next((r for r in read(Path(args.out)) if r["kind"] == "run" and r["label"] == label
-                    and r["seed"] == int(seed) and r["budget"] == int(budget)), None)
-        if src is None or src["robot"] != "quadruped" or src["problem"]["controller"].get("type") != "cpg":
-            raise SystemExit(f"lag-screen: no recorded quadruped CPG run {args.run!r}")
+        src = recorded_quadruped_cpg_run(args, "lag-screen")
         name, problem, posture = args.run, src["problem"], src["best_params"][:-3]
     elif args.posture in POSTURES:
         name, problem, posture = args.posture, quadruped_problem({"type": "cpg"}), POSTURES[args.posture]
