@@ -469,13 +469,15 @@ STOP_OPTIONS = ("tolx", "tolfun", "max_restarts", "incpopsize")
 def _reusable_prefix(args: argparse.Namespace, problem: dict[str, Any],
                      options: dict[str, Any]) -> tuple[list[float], dict[str, Any] | None]:
     """``--reuse``: the longest recorded fitness trace of a run that asked the same vectors
-    as this one does before its first restart, or for screened-cma-es during its descent
-    (same problem, seed, trials, CMA-ES options equal but for STOP_OPTIONS, no restart of
-    its own), and where it came from."""
+    as this one does, and where it came from. For cma-es that is before its first restart,
+    for screened-cma-es during its descent (same problem, seed, trials, CMA-ES options equal
+    but for STOP_OPTIONS, no restart of its own); for ga the whole run, since a GA's asks
+    never depend on its budget (same problem, seed, trials and resolved options). A record
+    that itself reused holds its whole trace, the reused part verified, so it is a source too."""
     from taskmanager.optimisers import resolved_options
 
-    if args.algorithm not in ("cma-es", "screened-cma-es") or args.around:
-        raise SystemExit("--reuse is for cma-es and screened-cma-es runs without --around")
+    if args.algorithm not in ("cma-es", "screened-cma-es", "ga") or args.around:
+        raise SystemExit("--reuse is for cma-es, screened-cma-es and ga runs without --around")
 
     def sampling(o: dict[str, Any]) -> dict[str, Any]:
         return {k: v for k, v in resolved_options("cma-es", o).items() if k not in STOP_OPTIONS}
@@ -485,19 +487,32 @@ def _reusable_prefix(args: argparse.Namespace, problem: dict[str, Any],
 
         options = validate_options("screened-cma-es", options).descent_options().model_dump()
 
+    def asks_the_same(r: dict[str, Any]) -> bool:
+        name, recorded = r["algorithm"]["name"], r["algorithm"]["options"]
+        if args.algorithm == "ga":
+            return name == "ga" and resolved_options("ga", recorded) == resolved_options("ga", options)
+        return (name == "cma-es" and sampling(recorded) == sampling(options)
+                and r.get("optimiser", {}).get("restarts") == 0)
+
     best: tuple[list[float], dict[str, Any] | None] = ([], None)
     for line, r in enumerate(read(Path(args.out)), start=1):
         if (r["kind"] == "run" and r.get("fitness") and r["problem"] == problem and r["seed"] == args.seed
-                and r["trials"] == args.trials and r.get("around") is None
-                and r["algorithm"]["name"] == "cma-es"
-                and sampling(r["algorithm"]["options"]) == sampling(options)
-                and r.get("optimiser", {}).get("restarts") == 0 and not r.get("reused")
+                and r["trials"] == args.trials and r.get("around") is None and asks_the_same(r)
                 and len(r["fitness"]) > len(best[0])):
             best = (r["fitness"], {"from_line": line, "from_label": r["label"], "from_budget": r["budget"],
                                    "from_options": r["algorithm"]["options"]})
     if best[1] is None:
         raise SystemExit("--reuse: no recorded run with a fitness trace matches this one")
     return best
+
+
+def _asks_what_the_source_asked(opt: Any) -> bool:
+    """Whether the optimiser's next asks are still the reused source run's: a GA's always
+    are (given the same told fitnesses); a CMA-ES's until its first restart, a screened
+    run's during its descent."""
+    from taskmanager.optimisers.ga import GeneticAlgorithm
+
+    return bool(getattr(opt, "on_first_descent", isinstance(opt, GeneticAlgorithm)))
 
 
 def cmd_run(args: argparse.Namespace) -> None:
@@ -542,7 +557,7 @@ def cmd_run(args: argparse.Namespace) -> None:
         while (batch := loop.ask()) is not None:
             base = batch.start
             xs = [vec(x) for x in batch.vectors]
-            if getattr(opt, "on_first_descent", False) and base + len(xs) <= len(prefix):
+            if _asks_what_the_source_asked(opt) and base + len(xs) <= len(prefix):
                 # before the first restart (screened: during the descent) the asks are the
                 # source run's (same seed, problem and sampling options; the stop options
                 # only act in stop()): its fitnesses
@@ -1070,7 +1085,8 @@ def main(argv: Sequence[str] | None = None) -> None:
     r.add_argument("--scale", type=float, default=0.3)
     r.add_argument("--reuse", action="store_true",
                    help="cma-es: take the evaluations before the first restart (screened-cma-es: its descent) "
-                        "from a recorded cma-es run (verified by re-simulating its last reused batch)")
+                        "from a recorded cma-es run; ga: the evaluations of a recorded ga run, whose asks "
+                        "do not depend on its budget (verified by re-simulating the last reused batch)")
     sub.add_parser("servo", help="diagnostic: the walk with faster hypothetical servos")
     pr = sub.add_parser("probe", help="a found vector at other frequencies")
     pr.add_argument("--label", required=True)

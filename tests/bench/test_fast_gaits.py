@@ -224,6 +224,42 @@ def test_reuse_takes_a_screened_runs_descent_from_a_recorded_cma_es_run(tmp_path
         prefix(5, {})  # another seed
 
 
+def test_reuse_takes_a_ga_runs_evaluations_from_a_recorded_ga_run(tmp_path: Path) -> None:
+    import argparse
+    import json
+
+    problem = fast_gaits.quadruped_problem({"type": "cpg", "shared_offset": True})
+    report = {"min_sigma": 0.0, "elitism": 0}
+    short = {"kind": "run", "label": "ga-report-shared-offset", "problem": problem, "seed": 2, "trials": 3,
+             "around": None, "algorithm": {"name": "ga", "options": report}, "optimiser": {},
+             "reused": None, "budget": 720, "fitness": [1.0] * 720}
+    longer = {**short, "budget": 1440, "fitness": [1.0] * 1440, "reused": {"from_line": 1}}  # itself reused
+    out = tmp_path / "runs.jsonl"
+    out.write_text(json.dumps(short) + "\n" + json.dumps(longer) + "\n")
+
+    def prefix(algorithm: str, seed: int, options: dict[str, Any]) -> tuple[list[float], dict[str, Any] | None]:
+        args = argparse.Namespace(algorithm=algorithm, around=None, out=str(out), seed=seed, trials=3)
+        return fast_gaits._reusable_prefix(args, problem, options)
+
+    fitness, origin = prefix("ga", 2, {"elitism": 0, "min_sigma": 0.0})
+    assert len(fitness) == 1440 and origin is not None and origin["from_line"] == 2  # the longest trace
+    with pytest.raises(SystemExit, match="no recorded run"):
+        prefix("ga", 2, {})  # our GA's mutation floor and elitism ask other vectors
+    with pytest.raises(SystemExit, match="no recorded run"):
+        prefix("cma-es", 2, {})  # a GA's trace is no CMA-ES's
+    with pytest.raises(SystemExit, match="no recorded run"):
+        prefix("ga", 3, report)  # another seed
+
+
+def test_a_ga_always_asks_what_its_source_asked_and_a_cma_es_only_before_a_restart() -> None:
+    from taskmanager.optimisers import make_optimiser
+
+    assert fast_gaits._asks_what_the_source_asked(make_optimiser("ga", 9, 0, {}))
+    cma = make_optimiser("cma-es", 9, 0, {})
+    assert fast_gaits._asks_what_the_source_asked(cma) == cma.on_first_descent is True
+    assert not fast_gaits._asks_what_the_source_asked(make_optimiser("random", 9, 0, {}))
+
+
 def test_point_7s_comparison_is_tabled_and_tested(capsys: pytest.CaptureFixture[str]) -> None:
     problem = fast_gaits.quadruped_problem({"type": "cpg", "shared_offset": True})
 
