@@ -69,6 +69,7 @@ from modgait.experiment.aggregate import body_lengths_per_s  # noqa: E402
 from modgait.experiment.validate import held_out_score, held_out_seeds, pool_note  # noqa: E402
 from protocol.seeds import derive_seed  # noqa: E402
 from protocol.status import OPEN_STATUSES  # noqa: E402
+from taskmanager.optimisers.base import SAME_VECTOR_ATOL  # noqa: E402
 
 if TYPE_CHECKING:
     from modgait.experiment.dataset import Run
@@ -500,7 +501,9 @@ def _reusable_prefix(args: argparse.Namespace, problem: dict[str, Any],
                 and r["trials"] == args.trials and r.get("around") is None and asks_the_same(r)
                 and len(r["fitness"]) > len(best[0])):
             best = (r["fitness"], {"from_line": line, "from_label": r["label"], "from_budget": r["budget"],
-                                   "from_options": r["algorithm"]["options"]})
+                                   "from_options": r["algorithm"]["options"],
+                                   "from_best_evaluation": int(np.argmax(r["fitness"])),
+                                   "from_best_params": r["best_params"]})
     if best[1] is None:
         raise SystemExit("--reuse: no recorded run with a fitness trace matches this one")
     return best
@@ -540,17 +543,35 @@ def cmd_run(args: argparse.Namespace) -> None:
     reused: dict[str, Any] | None = None
     last_reused: tuple[int, list[list[float]]] | None = None
 
+    def check_asks(base: int, xs: list[list[float]]) -> None:
+        """The asks must be the source run's: at the source's best evaluation the asked vector
+        is its stored best_params to SAME_VECTOR_ATOL (bit for bit on the source's machine; on
+        a CPU whose BLAS kernel rounds differently, to rounding), or nothing is reused."""
+        assert source is not None and reused is not None
+        k = source["from_best_evaluation"]
+        if base <= k < base + len(xs):
+            diff = float(np.max(np.abs(np.array(xs[k - base]) - np.array(source["from_best_params"]))))
+            if diff > SAME_VECTOR_ATOL:
+                raise SystemExit(f"--reuse: evaluation {k} asks a vector {diff:.3g} away from the source run's")
+            reused["best_vector_max_abs_diff"] = diff
+
     def verify(c: Compute) -> None:
-        """Re-simulate the last reused batch: its fitnesses must be the recorded ones, bit
-        for bit, or the asked vectors were not the source run's and nothing is reused."""
+        """Re-simulate the last reused batch. Bit for bit equal fitnesses prove the asks are the
+        source run's; where the asks were shown equal only to rounding (another CPU), chaotic
+        contact can move a trial, so the count of equal ones is recorded. Asks shown equal bit
+        for bit with fitnesses that differ mean another simulator: nothing is reused."""
         assert last_reused is not None and reused is not None
         base, xs = last_reused
         jobs = [(problem, x, [derive_seed(args.seed, base + i, t) for t in range(args.trials)])
                 for i, x in enumerate(xs)]
         again = [min(r) for r in c.map(jobs)]
-        if again != prefix[base:base + len(xs)]:
+        equal = sum(a == b for a, b in zip(again, prefix[base:base + len(xs)], strict=True))
+        rounding = reused.get("best_vector_max_abs_diff", 0.0) > 0.0
+        if equal < len(xs) and not rounding:
             raise SystemExit("--reuse: the re-simulated batch differs from the source run's fitnesses")
         reused["verified_evaluations"] = len(xs)
+        reused["resimulated_equal"] = equal
+        reused["resimulated_max_abs_diff"] = max(abs(a - b) for a, b in zip(again, prefix[base:], strict=False))
 
     with compute(args) as c:
         loop = BudgetLoop(opt, max_evaluations=args.budget)  # as the task manager's driver drives it
@@ -563,7 +584,9 @@ def cmd_run(args: argparse.Namespace) -> None:
                 # only act in stop()): its fitnesses
                 fits = prefix[base:base + len(xs)]
                 last_reused = (base, xs)
-                reused = {**(source or {}), "evaluations": base + len(xs)}
+                reused = {**(reused or {k: v for k, v in (source or {}).items() if k != "from_best_params"}),
+                          "evaluations": base + len(xs)}
+                check_asks(base, xs)
             else:
                 if reused is not None and "verified_evaluations" not in reused:
                     verify(c)

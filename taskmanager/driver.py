@@ -26,10 +26,9 @@ import numpy as np
 from protocol.client import ApiClient, ApiError, ServerUnavailable
 from protocol.status import FINAL_EVAL_STATUSES, TERMINAL_RUN_STATUSES
 from taskmanager.asktell import BudgetLoop, told_fitness
+from taskmanager.optimisers.base import SAME_VECTOR_ATOL
 
 log = logging.getLogger(__name__)
-
-_MATCH_ATOL = 1e-9
 
 
 class DriverError(RuntimeError):
@@ -287,7 +286,7 @@ class RunDriver:
             )
         for k, (vec, ev) in enumerate(zip(batch, existing, strict=True)):
             stored = np.asarray(ev["params"], dtype=float)
-            if stored.shape != vec.shape or not np.allclose(stored, vec, rtol=0, atol=_MATCH_ATOL):
+            if stored.shape != vec.shape or not np.allclose(stored, vec, rtol=0, atol=SAME_VECTOR_ATOL):
                 raise DriverError(
                     f"run {self.run_id}: generation {generation} vector {k} differs from the "
                     f"stored evaluation {ev['id']}; the optimiser is not reproducing this run"

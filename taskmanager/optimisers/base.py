@@ -33,9 +33,13 @@ import numpy as np
 
 LOWER = -1.0
 UPPER = 1.0
-# Vectors told back may have gone through JSON and a database; both keep float64
-# exactly, but accept tiny differences rather than fail a run on a float32 hop.
-_TELL_ATOL = 1e-9
+# Two vectors are "the same ask" when every component agrees to this. Vectors told back
+# may have gone through JSON and a database; both keep float64 exactly, but accept tiny
+# differences rather than fail a run on a float32 hop. A run's history replayed on another
+# CPU asks what was stored only up to rounding (numpy's BLAS kernel is chosen by the CPU
+# and rounds differently: measured at 1e-15 to 1e-11 on the committed runs), which the
+# task manager's resume check and the bench's --reuse accept through this same bound.
+SAME_VECTOR_ATOL = 1e-9
 
 
 class OptimiserError(RuntimeError):
@@ -155,7 +159,7 @@ class Optimiser(abc.ABC):
             )
         for i, (given, asked) in enumerate(zip(vectors, pending, strict=True)):
             arr = np.asarray(given, dtype=float)
-            if arr.shape != asked.shape or not np.allclose(arr, asked, rtol=0.0, atol=_TELL_ATOL):
+            if arr.shape != asked.shape or not np.allclose(arr, asked, rtol=0.0, atol=SAME_VECTOR_ATOL):
                 raise TellMismatchError(
                     f"tell() vector #{i} is not vector #{i} of the last ask() "
                     "(tell exactly the asked vectors, in the same order)"

@@ -208,7 +208,7 @@ def test_reuse_takes_a_screened_runs_descent_from_a_recorded_cma_es_run(tmp_path
     problem = fast_gaits.quadruped_problem({"type": "cpg", "shared_offset": True})
     source = {"kind": "run", "label": "cma-es-shared-offset", "problem": problem, "seed": 4, "trials": 3,
               "around": None, "algorithm": {"name": "cma-es", "options": {}}, "optimiser": {"restarts": 0},
-              "reused": None, "budget": 720, "fitness": [1.0] * 720}
+              "reused": None, "budget": 720, "fitness": [1.0] * 720, "best_params": [0.0] * 9}
     out = tmp_path / "runs.jsonl"
     out.write_text(json.dumps(source) + "\n")
 
@@ -232,7 +232,7 @@ def test_reuse_takes_a_ga_runs_evaluations_from_a_recorded_ga_run(tmp_path: Path
     report = {"min_sigma": 0.0, "elitism": 0}
     short = {"kind": "run", "label": "ga-report-shared-offset", "problem": problem, "seed": 2, "trials": 3,
              "around": None, "algorithm": {"name": "ga", "options": report}, "optimiser": {},
-             "reused": None, "budget": 720, "fitness": [1.0] * 720}
+             "reused": None, "budget": 720, "fitness": [1.0] * 720, "best_params": [0.0] * 9}
     longer = {**short, "budget": 1440, "fitness": [1.0] * 1440, "reused": {"from_line": 1}}  # itself reused
     out = tmp_path / "runs.jsonl"
     out.write_text(json.dumps(short) + "\n" + json.dumps(longer) + "\n")
