@@ -248,9 +248,13 @@ def report_cmd(from_dir: Path, report_path: Path, controllers, methods, seeds, d
               type=click.Path(file_okay=False, exists=True, path_type=Path), help="Folder of the committed data.")
 @click.option("--replay", is_flag=True,
               help="Instead of re-simulating trials, replay the optimiser of every run (no simulation, all runs): "
-                   "its algorithm, options and seed, told the stored fitnesses in order, must ask exactly the "
-                   "stored vectors. Cannot be combined with --sample, --per-run, --seed or --procs (they choose "
+                   "its algorithm, options and seed, told the stored fitnesses in order, must ask the stored "
+                   "vectors, float for float or (on a CPU whose BLAS kernel rounds otherwise) to rounding, 1e-9, "
+                   "counted apart. Cannot be combined with --sample, --per-run, --seed or --procs (they choose "
                    "and run the re-simulation).")
+@click.option("--exact", is_flag=True,
+              help="With --replay: fail unless every vector is asked float for float (on the data's own kind of "
+                   "CPU and BLAS kernel); without it, a match to rounding passes and is counted.")
 @click.option("--sample", type=click.IntRange(min=0), default=50, show_default=True,
               help="Trials to re-simulate, drawn at random from the evaluations and held-out records (besides "
                    "--per-run's); 0 for a per-run-only audit.")
@@ -262,8 +266,8 @@ def report_cmd(from_dir: Path, report_path: Path, controllers, methods, seeds, d
               help="Write what was checked to this JSON record (its 'resimulation' or 'replay' part; the other part "
                    "is kept), e.g. experiments/audit.json, which docs/results.md cites.")
 @click.option("-v", "--verbose", count=True)
-def audit_cmd(from_dir: Path, replay: bool, sample: int, seed: int, procs: int, per_run: int, out: Path | None,
-              verbose: int) -> None:
+def audit_cmd(from_dir: Path, replay: bool, exact: bool, sample: int, seed: int, procs: int, per_run: int,
+              out: Path | None, verbose: int) -> None:
     """Check the committed data against this checkout: re-simulate a random sample of the
     stored trials (problem, params, seed) and compare each fitness bit for bit, or with
     --replay check that each run's vectors are what its optimiser asks. Exits 1 if any
@@ -276,8 +280,10 @@ def audit_cmd(from_dir: Path, replay: bool, sample: int, seed: int, procs: int, 
         if given:
             raise click.UsageError(f"{', '.join(given)} cannot be combined with --replay: they choose and run "
                                    "the re-simulation, and --replay simulates nothing")
-        _audit_replay(from_dir, out)
+        _audit_replay(from_dir, out, exact)
         return
+    if exact:
+        raise click.UsageError("--exact is for --replay: a re-simulated trial is always compared bit for bit")
     if sample == 0 and per_run == 0:
         raise click.UsageError("nothing to check: --sample 0 and --per-run 0 choose no trials (give --per-run 1 "
                                "or more for a per-run-only audit)")
@@ -295,28 +301,42 @@ def audit_cmd(from_dir: Path, replay: bool, sample: int, seed: int, procs: int, 
         sys.exit(1)
 
 
-def _audit_replay(from_dir: Path, out: Path | None = None) -> None:
+def _audit_replay(from_dir: Path, out: Path | None = None, exact: bool = False) -> None:
     import time
 
-    from modgait.experiment.audit import Replay, replay, replay_record, write_record
+    from modgait.experiment.audit import (
+        Replay,
+        platform_identity,
+        replay,
+        replay_record,
+        write_record,
+    )
 
     def line(i: int, total: int, r: Replay) -> None:  # one line per run, as it is replayed
-        where = "ok" if r.ok else f"MISMATCH at evaluation {r.mismatch}: {r.why}"
+        where = ("ok" if r.exact else f"ok to rounding (max |diff| {r.max_abs_diff:.2g})" if r.ok
+                 else f"MISMATCH at evaluation {r.mismatch}: {r.why}")
         source = f", the first {r.evaluations} of {r.derived_from}" if r.derived_from else ""
         click.echo(f"[{i}/{total}] {r.run} ({r.algorithm}{source}): {r.checked}/{r.evaluations} vectors asked again, "
                    f"{where}")
 
-    click.echo(f"replaying the optimiser of every run in {from_dir} ...")
+    here = platform_identity()
+    click.echo(f"replaying the optimiser of every run in {from_dir} on {here['cpu']} "
+               f"(BLAS kernel {here['blas_core'] or 'unknown'}) ...")
     started = time.monotonic()
     results = replay(from_dir, progress=line)
     if out is not None:
         write_record(out, "replay", replay_record(from_dir, results))
     bad = [r for r in results if not r.ok]
+    rounding = [r for r in results if r.ok and not r.exact]
     derived = sum(1 for r in results if r.derived_from)
+    verdict = ("NOT reproduced" if not results or bad or (exact and rounding) else
+               "every vector is what its optimiser asks" if not rounding else
+               "every vector is what its optimiser asks, to rounding: this CPU's arithmetic is not the data's")
     click.echo(f"{len(results)} runs replayed{f' ({derived} made of the first evaluations of another)' if derived else ''}, "
                f"{sum(r.checked for r in results)} of {sum(r.evaluations for r in results)} stored vectors asked "
-               f"again, {len(bad)} runs differ "
-               f"({time.monotonic() - started:.1f} s; "
-               f"{'every vector is what its optimiser asks' if results and not bad else 'NOT reproduced'})")
-    if not results or bad:
+               f"again, {len(bad)} runs differ"
+               + (f", {len(rounding)} match only to rounding (max |diff| {max(r.max_abs_diff for r in rounding):.2g})"
+                  if rounding else "")
+               + f" ({time.monotonic() - started:.1f} s; {verdict}{'; --exact demands float for float' if exact and rounding else ''})")
+    if not results or bad or (exact and rounding):
         sys.exit(1)

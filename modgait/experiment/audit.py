@@ -14,6 +14,14 @@ driver asked them (the same optimiser, taskmanager.driver.run_optimiser, driven 
 driver's own loop, taskmanager.asktell.BudgetLoop: the same budget cut, stops and told values).
 A vector edited, reordered or moved to another generation, or a run exported under the
 wrong seed or options, makes the asks diverge at that evaluation.
+
+Float for float holds only on the arithmetic the data was made with: numpy picks its BLAS
+kernel by CPU, and another kernel rounds matrix products otherwise (1e-15 to 1e-11 on the
+committed runs). So a replay accepts asks equal to SAME_VECTOR_ATOL, the bound the task
+manager's own resume check uses, says which runs matched only to rounding, and names the
+CPU and kernel it ran on (platform_identity). Rounding can also grow: a CMA-ES whose
+eigendecomposition meets a near tie takes another branch, and its replay then leaves the
+stored run for good; such a run is checkable only on the data's kind of kernel.
 """
 
 from __future__ import annotations
@@ -193,7 +201,7 @@ def resimulation_record(directory: Path, result: AuditResult, *, sample: int, pe
     return {
         "options": {"sample": sample, "per_run": per_run, "seed": seed},
         "data": data_fingerprint(directory),
-        "code": code if code is not None else code_identity(),
+        "code": code if code is not None else code_identity(), "platform": platform_identity(),
         "trials": [{"run": t.run, "evaluation": t.evaluation, "trial": t.trial, "seed": t.seed,
                     "stored": t.fitness, "resimulated": fits.get(id(t), t.fitness), "equal": id(t) not in fits,
                     "drawn": "per-run" if k < result.per_run else "sample"}
@@ -207,9 +215,12 @@ def resimulation_record(directory: Path, result: AuditResult, *, sample: int, pe
 
 def replay_record(directory: Path, results: Sequence[Replay], code: dict[str, Any] | None = None) -> dict[str, Any]:
     return {"data": data_fingerprint(directory), "code": code if code is not None else code_identity(),
+            "platform": platform_identity(),
             "runs": [{"run": r.run, "algorithm": r.algorithm, "evaluations": r.evaluations, "checked": r.checked,
-                      "mismatch": r.mismatch, "why": r.why} for r in results],
+                      "mismatch": r.mismatch, "why": r.why, "max_abs_diff": r.max_abs_diff} for r in results],
             "summary": {"runs": len(results), "differ": sum(1 for r in results if not r.ok),
+                        "exact": sum(1 for r in results if r.exact),
+                        "rounding": sum(1 for r in results if r.ok and not r.exact),
                         "vectors": sum(r.checked for r in results)}}
 
 
@@ -234,31 +245,40 @@ class Replay:
     mismatch: int | None = None  # index of the first evaluation that does not fit
     why: str = ""
     derived_from: str = ""  # a run made of another's first evaluations (dataset.split_prefix_runs)
+    max_abs_diff: float = 0.0  # largest |asked - stored| of the vectors asked again (0: float for float)
 
     @property
     def ok(self) -> bool:
         return self.mismatch is None
 
+    @property
+    def exact(self) -> bool:
+        """Every vector asked again float for float (not only to rounding)."""
+        return self.ok and self.max_abs_diff == 0.0
+
 
 def replay_run(run: dataset.Run) -> Replay:
     """Ask `run`'s optimiser again, batch after batch, and tell it the stored fitnesses.
 
-    The wire and both stores carry params as JSON, whose floats round-trip exactly, so an
-    asked vector (as the driver posts it: ``np.asarray(v, dtype=float).tolist()``) must
-    equal the stored one float for float: stricter than the driver's own resume check
-    (1e-9), which tolerates what no store here introduces. Each batch must also carry the
+    The wire and both stores carry params as JSON, whose floats round-trip exactly, so on
+    the data's own arithmetic an asked vector (as the driver posts it:
+    ``np.asarray(v, dtype=float).tolist()``) equals the stored one float for float; on
+    another BLAS kernel it may only agree to rounding, which is accepted to SAME_VECTOR_ATOL
+    (the driver's resume bound) and recorded as ``max_abs_diff``. Each batch must also carry the
     generation number it was posted under. A batch with evaluations still open at export
     (pending/running) is compared but not told, so it must be the run's last stored one."""
     from sim.problem import ProblemError, parse_problem
     from taskmanager.asktell import BudgetLoop, Stop, told_fitness
     from taskmanager.driver import run_optimiser
     from taskmanager.optimisers import OptimiserError
+    from taskmanager.optimisers.base import SAME_VECTOR_ATOL
 
     n = len(run.params)
+    worst = 0.0  # the largest rounding-level difference so far
 
     def result(checked: int, at: int | None = None, why: str = "") -> Replay:
         return Replay(run.name, str(run.algorithm.get("name")), n, checked, at, why,
-                      str(run.meta.get("derived_from") or ""))
+                      str(run.meta.get("derived_from") or ""), worst)
 
     try:
         dimension = parse_problem(run.problem).dimension
@@ -287,8 +307,10 @@ def replay_run(run: dataset.Run) -> Replay:
         generation = batch.generation
         stored = range(done, min(done + len(batch.vectors), n))
         for k, vector in zip(stored, batch.vectors, strict=False):
-            if vector.tolist() != run.params[k]:
-                return result(k, k, _differs(vector.tolist(), run.params[k]))
+            diff = _max_abs_diff(vector.tolist(), run.params[k])
+            if diff > SAME_VECTOR_ATOL:
+                return result(k, k, _differs(vector.tolist(), run.params[k], worst))
+            worst = max(worst, diff)
             if run.generations and run.generations[k] != generation:
                 return result(k, k, f"asked in generation {generation}, stored in generation {run.generations[k]}")
         done = stored.stop
@@ -307,12 +329,64 @@ def replay_run(run: dataset.Run) -> Replay:
     return result(loop.evaluations)
 
 
-def _differs(asked: list[float], stored: list[float]) -> str:
+def _max_abs_diff(asked: list[float], stored: list[float]) -> float:
+    if len(asked) != len(stored):
+        return float("inf")
+    return max((abs(a - b) for a, b in zip(asked, stored, strict=True)), default=0.0)
+
+
+def _differs(asked: list[float], stored: list[float], rounding: float = 0.0) -> str:
     if len(asked) != len(stored):
         return f"the optimiser asks a {len(asked)}-vector, the stored one has {len(stored)} values"
     worst = max(range(len(asked)), key=lambda i: abs(asked[i] - stored[i]))
-    return (f"the optimiser asks a different vector (component {worst}: asked {asked[worst]!r}, "
-            f"stored {stored[worst]!r})")
+    why = (f"the optimiser asks a different vector (component {worst}: asked {asked[worst]!r}, "
+           f"stored {stored[worst]!r})")
+    if rounding > 0.0:  # the earlier asks matched only to rounding: this CPU's arithmetic is not the data's
+        why += (f", after earlier asks that agreed only to rounding (max |diff| {rounding:.2g}): on this "
+                "CPU's arithmetic the rounding took the optimiser down another branch; check this run on "
+                "the data's kind of CPU and BLAS kernel")
+    return why
+
+
+def platform_identity() -> dict[str, Any]:
+    """Which arithmetic a replay ran on: float-for-float asks hold only on the BLAS kernel
+    the data was made with, which numpy's OpenBLAS picks by CPU (OPENBLAS_CORETYPE overrides)."""
+    import platform
+
+    import numpy as np
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as info:
+            cpu = next((line.split(":", 1)[1].strip() for line in info if line.startswith("model name")), cpu)
+    except OSError:
+        pass
+    return {"machine": platform.machine(), "cpu": cpu, "numpy": np.__version__, "blas_core": _blas_core()}
+
+
+def _blas_core() -> str | None:
+    """The kernel numpy's bundled OpenBLAS runs (e.g. "Haswell", "SkylakeX"); None if unknown."""
+    import ctypes
+
+    import numpy  # noqa: F401  (loads the BLAS library whose kernel is asked)
+
+    try:
+        with open("/proc/self/maps", encoding="utf-8") as maps:
+            libraries = sorted({line.split()[-1] for line in maps if "openblas" in line.lower() and "/" in line})
+    except OSError:
+        return None
+    for path in libraries:
+        try:
+            library = ctypes.CDLL(path)
+        except OSError:
+            continue
+        for symbol in ("scipy_openblas_get_corename64_", "scipy_openblas_get_corename", "openblas_get_corename"):
+            corename = getattr(library, symbol, None)
+            if corename is not None:
+                corename.restype = ctypes.c_char_p
+                name = corename()
+                return name.decode() if name else None
+    return None
 
 
 def replay(directory: Path, progress: Callable[[int, int, Replay], None] | None = None) -> list[Replay]:

@@ -238,7 +238,9 @@ def _audit_line(data: ReportData) -> str:
         state = ("dirty: " + plural(len(changed), "changed tracked file") + " of the packages"
                  + (f" ({', '.join(changed[:3])}{', …' if len(changed) > 3 else ''})" if changed else "")
                  if code.get("dirty") else "clean" if code.get("dirty") is False else "clean state unknown")
-        return f"made at commit {commit[:10]} ({state})"
+        where = part.get("platform")  # records made before it was recorded name no CPU
+        on = f" on {where['cpu']} (BLAS kernel {where.get('blas_core') or 'unknown'})" if where else ""
+        return f"made at commit {commit[:10]} ({state}){on}"
 
     parts = []
     stale = False
@@ -266,8 +268,12 @@ def _audit_line(data: ReportData) -> str:
         stale |= r.get("data") != data.fingerprint
     if (r := rec.get("replay")):
         s = r["summary"]
+        exactness = ("" if "rounding" not in s or (s["differ"] and not s["rounding"]) else
+                     " (float for float)" if not s["rounding"] else
+                     f" ({s['exact']} float for float, {s['rounding']} only to rounding: that CPU's arithmetic is not "
+                     "the data's)")
         parts.append(f"the optimiser replay, {made_at(r)}, asked again {s['vectors']} vectors of {s['runs']} runs, "
-                     f"{s['differ']} runs differ")
+                     f"{s['differ']} runs differ{exactness}")
         stale |= r.get("data") != data.fingerprint
     note = (" **The record was made on other data than the committed inputs** (its sha256 differ): rerun the "
             "audit.") if stale else ""
@@ -788,7 +794,9 @@ def reproduce(data: ReportData) -> list[str]:
             f"{AUDIT_PER_RUN} trials of every run and a random sample of {AUDIT_SAMPLE} more, problem + params + seed, and compares each fitness bit for bit), and with `--replay` that every "
             "run's vectors are what its optimiser asks (rebuilds each run's optimiser from its algorithm, options and "
             "seed as the task manager does, tells it the stored fitnesses in order and compares every asked vector "
-            "with the stored one, float for float; all runs, no simulation, seconds); each exits 1 on any difference and "
+            "with the stored one, float for float on the data's own kind of CPU, to 1e-9 on a CPU whose BLAS kernel rounds "
+            "otherwise, which it counts apart and `--exact` refuses (docs/optimisers.md, \"On another CPU\"); all runs, "
+            "no simulation, seconds); each exits 1 on any difference and "
             "writes what it checked to `experiments/audit.json`, which the provenance above cites:",
             "", "```", AUDIT_COMMAND, REPLAY_COMMAND, "```", "",
             "Continue or redo the measurements (a server and workers, then the runs, then the export; finished runs "

@@ -145,11 +145,33 @@ def test_two_swapped_vectors_are_found_at_the_first_of_them(exported_grid, tmp_p
     assert all(o.ok for m, o in _by_method(data).items() if m != method)
 
 
-def test_a_vector_off_in_its_last_digit_is_found_and_the_command_fails(exported_grid, tmp_path):
+def test_a_vector_off_in_its_last_digit_is_found_and_exact_fails(exported_grid, tmp_path):
+    # a last-digit difference is what another CPU's BLAS kernel makes: counted as a match to
+    # rounding, and --exact (for the data's own kind of CPU) fails on it
     data = _copy(exported_grid, tmp_path / "data")
 
     def nudge(rows):
         rows[9]["params"][2] = math.nextafter(rows[9]["params"][2], math.inf)
+
+    name = _edit(data, "cma-es", nudge)
+    r = _by_method(data)["cma-es"]
+    assert r.ok and not r.exact and r.checked == 20 and 0.0 < r.max_abs_diff < 1e-15
+    out = CliRunner().invoke(main, ["experiment", "audit", "--from", str(data), "--replay"])
+    assert out.exit_code == 0, out.output
+    assert f"{name} (cma-es): 20/20 vectors asked again, ok to rounding (max |diff| " in out.output
+    assert "0 runs differ, 1 match only to rounding" in out.output
+    assert "to rounding: this CPU's arithmetic is not the data's" in out.output
+    out = CliRunner().invoke(main, ["experiment", "audit", "--from", str(data), "--replay", "--exact"])
+    assert out.exit_code == 1 and "NOT reproduced; --exact demands float for float" in out.output
+    out = CliRunner().invoke(main, ["experiment", "audit", "--from", str(exported_grid), "--replay", "--exact"])
+    assert out.exit_code == 0, out.output  # the unedited data, replayed on the arithmetic that made it
+
+
+def test_a_vector_off_past_rounding_is_a_mismatch_and_the_command_fails(exported_grid, tmp_path):
+    data = _copy(exported_grid, tmp_path / "data")
+
+    def nudge(rows):
+        rows[9]["params"][2] += 1e-8  # past SAME_VECTOR_ATOL: no CPU's rounding
 
     name = _edit(data, "cma-es", nudge)
     assert _by_method(data)["cma-es"].mismatch == 9
@@ -157,6 +179,14 @@ def test_a_vector_off_in_its_last_digit_is_found_and_the_command_fails(exported_
     assert out.exit_code == 1
     assert f"{name} (cma-es): 9/20 vectors asked again, MISMATCH at evaluation 9" in out.output
     assert "1 runs differ" in out.output and "NOT reproduced" in out.output
+    assert "agreed only to rounding" not in out.output  # the earlier asks were float for float
+
+
+def test_a_replay_that_left_the_stored_run_after_rounding_says_so() -> None:
+    from modgait.experiment.audit import _differs
+
+    assert "after earlier asks that agreed only to rounding (max |diff| 7e-11)" in _differs([0.5], [0.2], 7e-11)
+    assert "rounding" not in _differs([0.5], [0.2])
 
 
 def test_an_edited_fitness_changes_what_the_optimiser_asks_next(exported_grid, tmp_path):
@@ -317,6 +347,9 @@ def test_the_record_says_what_was_checked_and_the_report_cites_it(tmp_path):
     record = json.loads(out.read_text())
     assert set(record) == {"resimulation", "replay"}  # the replay kept the re-simulation's part
     assert record["replay"]["summary"]["runs"] == 3
+    summary = record["replay"]["summary"]
+    assert summary["exact"] + summary["differ"] == 3 and summary["rounding"] == 0
+    assert set(record["replay"]["platform"]) == {"machine", "cpu", "numpy", "blas_core"}  # which arithmetic
     from modgait.experiment.audit import data_fingerprint
     from modgait.experiment.grid import GridConfig, TuningConfig
 
@@ -326,6 +359,8 @@ def test_the_record_says_what_was_checked_and_the_report_cites_it(tmp_path):
     assert "0 differ (bit for bit) — 2 trials of each of the 3 runs, plus 1 drawn at random from the rest (0 of " \
            "them held-out)" in line
     assert f"the optimiser replay, {_made_at(record['replay']['code'])}" in line
+    assert f" on {record['replay']['platform']['cpu']} (BLAS kernel " in line  # the CPU the replay ran on
+    assert f"3 runs, {summary['differ']} runs differ" + ("" if summary["differ"] else " (float for float)") in line
     assert "other data" not in line
     _write_runs(tmp_path, evaluations=3)  # a new export, not audited
     data.fingerprint = data_fingerprint(tmp_path)
@@ -507,3 +542,20 @@ def test_the_readme_gives_the_reproduce_commands():
     readme = (Path(__file__).resolve().parents[3] / "README.md").read_text()
     assert AUDIT_COMMAND in readme and REPLAY_COMMAND in readme
     assert "audit --from experiments/ --sample 200 " not in readme  # the old command
+
+
+def test_the_report_says_which_runs_replayed_only_to_rounding_and_on_which_cpu():
+    from modgait.experiment.grid import GridConfig, TuningConfig
+    from modgait.experiment.report import _audit_line
+    from modgait.experiment.report_data import ReportData
+
+    replay = {"code": {"commit": "ab" * 20, "dirty": False, "changed": []}, "data": {},
+              "platform": {"machine": "x86_64", "cpu": "AMD EPYC", "numpy": "2.4.6", "blas_core": "Haswell"},
+              "summary": {"runs": 5, "differ": 0, "exact": 3, "rounding": 2, "vectors": 10}}
+    line = _audit_line(ReportData(GridConfig(), TuningConfig(), [], audit={"replay": replay}, fingerprint={}))
+    assert ("the optimiser replay, made at commit ababababab (clean) on AMD EPYC (BLAS kernel Haswell), asked again "
+            "10 vectors of 5 runs, 0 runs differ (3 float for float, 2 only to rounding: that CPU's arithmetic is "
+            "not the data's)") in line
+    del replay["platform"], replay["summary"]["exact"], replay["summary"]["rounding"]  # a record from before
+    line = _audit_line(ReportData(GridConfig(), TuningConfig(), [], audit={"replay": replay}, fingerprint={}))
+    assert "made at commit ababababab (clean), asked again 10 vectors of 5 runs, 0 runs differ (`experiments/audit.json`)." in line
