@@ -826,8 +826,13 @@ def _wall(r: dict[str, Any]) -> str:
     if "grid_run" in reused:
         return (f"{r['wall_s']:.0f} (evaluations 1-{reused['evaluations']} from the grid run, "
                 f"its last {reused['verified_evaluations']} re-simulated to check)")
+    checked = f"its last {reused['verified_evaluations']} re-simulated to check"
+    equal = reused.get("resimulated_equal")
+    if equal is not None and equal < reused["verified_evaluations"]:  # reused on another CPU's arithmetic
+        checked = (f"asks within {reused['best_vector_max_abs_diff']:.2g} of the source's best vector; its last "
+                   f"{reused['verified_evaluations']} re-simulated, {equal} bit for bit")
     return (f"{r['wall_s']:.0f} (evaluations 1-{reused['evaluations']} reused from line {reused['from_line']}, "
-            f"its last {reused['verified_evaluations']} re-simulated to check)")
+            f"{checked})")
 
 
 TOLX = (0.2, 0.15, 0.1, 0.07, 0.05, 0.03, 0.02)

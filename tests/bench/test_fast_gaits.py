@@ -295,3 +295,12 @@ def test_a_screened_runs_stages_are_tabled(capsys: pytest.CaptureFixture[str]) -
     fast_gaits._stages_table([cut])  # a budget that ends inside the screen: no refinement
     rows = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| s |")]
     assert rows == ["| s | 3 | 8 | 5.00 | 7.00 | 2 of 2 | — | 8.50 |"]
+
+
+def test_the_wall_column_says_how_a_reuse_on_another_cpu_was_checked() -> None:
+    same = {"wall_s": 300.4, "reused": {"evaluations": 1440, "from_line": 103, "verified_evaluations": 18,
+                                        "resimulated_equal": 18, "best_vector_max_abs_diff": 0.0}}
+    assert fast_gaits._wall(same) == "300 (evaluations 1-1440 reused from line 103, its last 18 re-simulated to check)"
+    other = {**same, "reused": {**same["reused"], "resimulated_equal": 0, "best_vector_max_abs_diff": 7.5e-15}}
+    assert fast_gaits._wall(other) == ("300 (evaluations 1-1440 reused from line 103, asks within 7.5e-15 of the "
+                                       "source's best vector; its last 18 re-simulated, 0 bit for bit)")
