@@ -799,6 +799,12 @@ def reproduce(data: ReportData) -> list[str]:
             "no simulation, seconds); each exits 1 on any difference and "
             "writes what it checked to `experiments/audit.json`, which the provenance above cites:",
             "", "```", AUDIT_COMMAND, REPLAY_COMMAND, "```", "",
+            "Both hold bit for bit only on the kind of arithmetic that made the data: numpy's OpenBLAS picks its "
+            "kernel by CPU, and another kernel rounds matrix products otherwise. On another kernel the CPG's trials "
+            "still re-simulate bit for bit, the Fourier and LSM trials (whose controllers multiply matrices) differ, "
+            "and the optimisers' asks agree only to rounding, or for a few CMA-ES runs not at all. Both audits of "
+            "this data on an AMD EPYC machine are committed in `experiments/audit-amd-epyc.json`; "
+            "docs/optimisers.md (\"On another CPU\") gives the figures.", "",
             "Continue or redo the measurements (a server and workers, then the runs, then the export; finished runs "
             "are reused, interrupted ones resumed):", "",
             "```",
