@@ -1058,10 +1058,19 @@ def _compared_table(recs: Sequence[dict[str, Any]]) -> None:
         runs = by[(budget, label)]
         held = {seed: r["held_out"] for seed, r in runs.items()}
         print(f"| {label} | {budget} | {_held_out_cells(held, next(iter(runs.values()))['problem'])} |")
+    for label in COMPARED:  # a label's runs at a larger budget continue its runs at the smaller (--reuse)
+        budgets = sorted(b for b, lab in by if lab == label)
+        for low, high in itertools.pairwise(budgets):
+            after = {seed: r["held_out"] for seed, r in by[(high, label)].items()}
+            before = {seed: r["held_out"] for seed, r in by[(low, label)].items()}
+            print(f"{label} at {high} against {low} evaluations, held-out, paired by seed: "
+                  f"{paired_line(after, before)}")
     for budget in sorted({b for b, _ in by}):
         # every pair of one budget is one family: each verdict on its Holm-adjusted p
         labels = [lab for lab in COMPARED if (budget, lab) in by]
         pairs = [(a, b) for i, a in enumerate(labels) for b in labels[i + 1:]]
+        if not pairs:
+            continue
         family = holm_family([compare([r["held_out"] for r in by[(budget, a)].values()],
                                       [r["held_out"] for r in by[(budget, b)].values()]) for a, b in pairs])
         for (a, b), c in zip(pairs, family, strict=True):

@@ -282,6 +282,13 @@ def test_point_7s_comparison_is_tabled_and_tested(capsys: pytest.CaptureFixture[
     assert f"{screened} vs {ga} at 1440 evaluations, held-out: {screened} ahead of {ga}" in out  # 0.024
     assert "Holm-adjusted over the m = 3 planned tests of this list p = 0.0238" in out
     assert fast_gaits._restarts(recs[0]) == "screen 720, refine 1080"
+    longer = [{**run(plain, s, 10.5 + 0.1 * s), "budget": 2880} for s in range(5)]  # the runs continued
+    fast_gaits._compared_table(recs + [run(plain, s, 10.0 + 0.1 * s) for s in range(5)] + longer)
+    out = capsys.readouterr().out
+    assert f"| {plain} | 2880 | 0, 1, 2, 3, 4 | 10.50, 10.60, 10.70, 10.80, 10.90 | 10.70 |" in out
+    assert (f"{plain} at 2880 against 1440 evaluations, held-out, paired by seed: higher on 5 of 5 seeds, "
+            "mean difference +0.50 m, Wilcoxon signed-rank two-sided p = 0.0625") in out
+    assert "at 2880 evaluations, held-out:" not in out  # one label at 2880: no pair to test
 
 
 def test_a_screened_runs_stages_are_tabled(capsys: pytest.CaptureFixture[str]) -> None:
