@@ -509,6 +509,63 @@ def _reusable_prefix(args: argparse.Namespace, problem: dict[str, Any],
     return best
 
 
+@dataclass
+class ReusedPrefix:
+    """``--reuse``'s part of a run: the source run's recorded fitnesses, told for each batch
+    whose asks are still the source's, and how that was checked.
+
+    On the source's own arithmetic the asks are the source's bit for bit, and re-simulating
+    the last reused batch must give its recorded fitnesses bit for bit. On a CPU whose BLAS
+    kernel rounds otherwise the asks are the source's only to rounding, which can grow or
+    branch (docs/optimisers.md, "On another CPU"), and a re-simulated trial can move by
+    contact chaos. The one stored vector of the source, its best, then is the check: the ask
+    at that evaluation must be within SAME_VECTOR_ATOL of it, and nothing after its batch is
+    reused, since nothing after it could be checked."""
+
+    fitness: list[float]  # the source's trace, cut after the best's batch when that matched only to rounding
+    source: dict[str, Any]  # _reusable_prefix's origin: from_line, ..., from_best_evaluation, from_best_params
+    record: dict[str, Any] | None = None  # what the run record says of the reuse; None until a batch is reused
+    last: tuple[int, list[list[float]]] | None = None  # the last reused batch: its start and its asks
+
+    def covers(self, base: int, count: int) -> bool:
+        return base + count <= len(self.fitness)
+
+    def take(self, base: int, xs: list[list[float]]) -> list[float]:
+        """The recorded fitnesses of the batch `xs` asked at evaluation `base`."""
+        if self.record is None:
+            self.record = {k: v for k, v in self.source.items() if k != "from_best_params"}
+        self.record["evaluations"] = base + len(xs)
+        self.last = (base, xs)
+        k = self.source["from_best_evaluation"]
+        if base <= k < base + len(xs):
+            diff = max(abs(a - b) for a, b in zip(xs[k - base], self.source["from_best_params"], strict=True))
+            if not diff <= SAME_VECTOR_ATOL:  # NaN included
+                raise SystemExit(f"--reuse: evaluation {k} asks a vector {diff:.3g} away from the source run's best")
+            self.record["best_vector_max_abs_diff"] = diff
+            if diff > 0.0:  # only to rounding: the asks after this batch cannot be checked, so they are simulated
+                del self.fitness[base + len(xs):]
+        return self.fitness[base:base + len(xs)]
+
+    @property
+    def verified(self) -> bool:
+        return self.record is None or "verified_evaluations" in self.record
+
+    def verify(self, simulate: Callable[[int, list[list[float]]], list[float]]) -> None:
+        """Re-simulate the last reused batch (``simulate(base, xs)`` -> fitnesses) and record
+        how many fitnesses came out bit for bit; on the source's arithmetic all must."""
+        assert self.last is not None and self.record is not None
+        base, xs = self.last
+        again, stored = simulate(base, xs), self.fitness[base:base + len(xs)]
+        equal = sum(a == b for a, b in zip(again, stored, strict=True))
+        if equal < len(xs) and not self.record.get("best_vector_max_abs_diff", 0.0) > 0.0:
+            unchecked = ("" if "best_vector_max_abs_diff" in self.record else
+                         " (the source's best evaluation is not among the reused ones, so on another CPU's "
+                         "arithmetic its asks cannot be checked)")
+            raise SystemExit("--reuse: the re-simulated batch differs from the source run's fitnesses" + unchecked)
+        self.record.update(verified_evaluations=len(xs), resimulated_equal=equal,
+                           resimulated_max_abs_diff=max(abs(a - b) for a, b in zip(again, stored, strict=True)))
+
+
 def _asks_what_the_source_asked(opt: Any) -> bool:
     """Whether the optimiser's next asks are still the reused source run's: a GA's always
     are (given the same told fitnesses); a CMA-ES's until its first restart, a screened
@@ -539,60 +596,24 @@ def cmd_run(args: argparse.Namespace) -> None:
     fitness: list[float] = []
     best_x: list[float] | None = None
     best_f = -math.inf
-    prefix, source = _reusable_prefix(args, problem, options) if args.reuse else ([], None)
-    reused: dict[str, Any] | None = None
-    last_reused: tuple[int, list[list[float]]] | None = None
+    reuse = ReusedPrefix(*_reusable_prefix(args, problem, options)) if args.reuse else None
 
-    def check_asks(base: int, xs: list[list[float]]) -> None:
-        """The asks must be the source run's: at the source's best evaluation the asked vector
-        is its stored best_params to SAME_VECTOR_ATOL (bit for bit on the source's machine; on
-        a CPU whose BLAS kernel rounds differently, to rounding), or nothing is reused."""
-        assert source is not None and reused is not None
-        k = source["from_best_evaluation"]
-        if base <= k < base + len(xs):
-            diff = float(np.max(np.abs(np.array(xs[k - base]) - np.array(source["from_best_params"]))))
-            if diff > SAME_VECTOR_ATOL:
-                raise SystemExit(f"--reuse: evaluation {k} asks a vector {diff:.3g} away from the source run's")
-            reused["best_vector_max_abs_diff"] = diff
-
-    def verify(c: Compute) -> None:
-        """Re-simulate the last reused batch. Bit for bit equal fitnesses prove the asks are the
-        source run's; where the asks were shown equal only to rounding (another CPU), chaotic
-        contact can move a trial, so the count of equal ones is recorded. Asks shown equal bit
-        for bit with fitnesses that differ mean another simulator: nothing is reused."""
-        assert last_reused is not None and reused is not None
-        base, xs = last_reused
+    def simulate(base: int, xs: list[list[float]]) -> list[float]:
         jobs = [(problem, x, [derive_seed(args.seed, base + i, t) for t in range(args.trials)])
                 for i, x in enumerate(xs)]
-        again = [min(r) for r in c.map(jobs)]
-        equal = sum(a == b for a, b in zip(again, prefix[base:base + len(xs)], strict=True))
-        rounding = reused.get("best_vector_max_abs_diff", 0.0) > 0.0
-        if equal < len(xs) and not rounding:
-            raise SystemExit("--reuse: the re-simulated batch differs from the source run's fitnesses")
-        reused["verified_evaluations"] = len(xs)
-        reused["resimulated_equal"] = equal
-        reused["resimulated_max_abs_diff"] = max(abs(a - b) for a, b in zip(again, prefix[base:], strict=False))
+        return [min(r) for r in c.map(jobs)]
 
     with compute(args) as c:
         loop = BudgetLoop(opt, max_evaluations=args.budget)  # as the task manager's driver drives it
         while (batch := loop.ask()) is not None:
             base = batch.start
             xs = [vec(x) for x in batch.vectors]
-            if _asks_what_the_source_asked(opt) and base + len(xs) <= len(prefix):
-                # before the first restart (screened: during the descent) the asks are the
-                # source run's (same seed, problem and sampling options; the stop options
-                # only act in stop()): its fitnesses
-                fits = prefix[base:base + len(xs)]
-                last_reused = (base, xs)
-                reused = {**(reused or {k: v for k, v in (source or {}).items() if k != "from_best_params"}),
-                          "evaluations": base + len(xs)}
-                check_asks(base, xs)
+            if reuse is not None and _asks_what_the_source_asked(opt) and reuse.covers(base, len(xs)):
+                fits = reuse.take(base, xs)
             else:
-                if reused is not None and "verified_evaluations" not in reused:
-                    verify(c)
-                jobs = [(problem, x, [derive_seed(args.seed, base + i, t) for t in range(args.trials)])
-                        for i, x in enumerate(xs)]
-                fits = [min(r) for r in c.map(jobs)]
+                if reuse is not None and not reuse.verified:
+                    reuse.verify(simulate)
+                fits = simulate(base, xs)
             for x, f in zip(xs, fits, strict=True):
                 if f > best_f:
                     best_f, best_x = f, x
@@ -600,8 +621,8 @@ def cmd_run(args: argparse.Namespace) -> None:
             loop.tell(fits)
             if not batch.cut:  # a progress line per told batch (the budget's cut last one is not)
                 print(f"  {len(fitness):5d} evals  best {best_f:6.2f}", flush=True)
-        if reused is not None and "verified_evaluations" not in reused:
-            verify(c)
+        if reuse is not None and not reuse.verified:
+            reuse.verify(simulate)
         assert best_x is not None
         seeds = held_out_seeds(args.seed, args.trials * HELD_OUT_EVALS)
         trials = c.map([(problem, best_x, seeds)])[0]
@@ -610,7 +631,7 @@ def cmd_run(args: argparse.Namespace) -> None:
         "around_scale": args.scale if x0 is not None else None, "robot": args.robot, "problem": problem,
         "algorithm": {"name": args.algorithm, "options": options}, "seed": args.seed,
         "budget": args.budget, "trials": args.trials, "computed_on": pool_note(args.procs),
-        "optimiser": opt.state_summary(), "reused": reused,
+        "optimiser": opt.state_summary(), "reused": reuse.record if reuse is not None else None,
         **_outcome(problem, fitness, best_f, best_x, seeds, trials, args.trials, t0),
     }
     append(Path(args.out), record)
@@ -827,10 +848,9 @@ def _wall(r: dict[str, Any]) -> str:
         return (f"{r['wall_s']:.0f} (evaluations 1-{reused['evaluations']} from the grid run, "
                 f"its last {reused['verified_evaluations']} re-simulated to check)")
     checked = f"its last {reused['verified_evaluations']} re-simulated to check"
-    equal = reused.get("resimulated_equal")
-    if equal is not None and equal < reused["verified_evaluations"]:  # reused on another CPU's arithmetic
+    if reused.get("best_vector_max_abs_diff", 0.0) > 0.0:  # reused on another CPU's arithmetic
         checked = (f"asks within {reused['best_vector_max_abs_diff']:.2g} of the source's best vector; its last "
-                   f"{reused['verified_evaluations']} re-simulated, {equal} bit for bit")
+                   f"{reused['verified_evaluations']} re-simulated, {reused['resimulated_equal']} bit for bit")
     return (f"{r['wall_s']:.0f} (evaluations 1-{reused['evaluations']} reused from line {reused['from_line']}, "
             f"{checked})")
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.util
+import math
 import sys
 from dataclasses import replace
 from pathlib import Path
@@ -256,7 +257,8 @@ def test_a_ga_always_asks_what_its_source_asked_and_a_cma_es_only_before_a_resta
 
     assert fast_gaits._asks_what_the_source_asked(make_optimiser("ga", 9, 0, {}))
     cma = make_optimiser("cma-es", 9, 0, {})
-    assert fast_gaits._asks_what_the_source_asked(cma) == cma.on_first_descent is True
+    assert cma.on_first_descent
+    assert fast_gaits._asks_what_the_source_asked(cma)
     assert not fast_gaits._asks_what_the_source_asked(make_optimiser("random", 9, 0, {}))
 
 
@@ -311,3 +313,59 @@ def test_the_wall_column_says_how_a_reuse_on_another_cpu_was_checked() -> None:
     other = {**same, "reused": {**same["reused"], "resimulated_equal": 0, "best_vector_max_abs_diff": 7.5e-15}}
     assert fast_gaits._wall(other) == ("300 (evaluations 1-1440 reused from line 103, asks within 7.5e-15 of the "
                                        "source's best vector; its last 18 re-simulated, 0 bit for bit)")
+
+
+def _prefix(best_at: int = 5) -> Any:
+    source = {"from_line": 7, "from_label": "src", "from_budget": 8, "from_options": {},
+              "from_best_evaluation": best_at, "from_best_params": [0.5, -0.5]}
+    return fast_gaits.ReusedPrefix([float(i) for i in range(8)], source)
+
+
+def _asks(base: int, best_at: int = 5, off: float = 0.0) -> list[list[float]]:
+    """A batch of two asks from `base`; the one at `best_at` is the source's best, `off` away."""
+    return [[0.5 + off, -0.5] if base + i == best_at else [0.1, 0.1] for i in range(2)]
+
+
+def test_a_reuse_on_the_sources_arithmetic_takes_the_whole_trace_and_checks_it_bit_for_bit() -> None:
+    reuse = _prefix()
+    for base in range(0, 8, 2):
+        assert reuse.covers(base, 2) and reuse.take(base, _asks(base)) == [float(base), float(base + 1)]
+    assert not reuse.verified and reuse.record is not None and "from_best_params" not in reuse.record
+    reuse.verify(lambda base, xs: [float(base), float(base + 1)])
+    assert reuse.verified and reuse.record["evaluations"] == 8 and reuse.record["resimulated_equal"] == 2
+    assert reuse.record["best_vector_max_abs_diff"] == 0.0
+    moved = _prefix()
+    for base in range(0, 8, 2):
+        moved.take(base, _asks(base))
+    with pytest.raises(SystemExit, match="re-simulated batch differs"):  # the asks were exact: another simulator
+        moved.verify(lambda base, xs: [0.0, 0.0])
+
+
+def test_a_reuse_on_another_cpu_stops_after_the_best_and_accepts_moved_trials() -> None:
+    reuse = _prefix()
+    reuse.take(0, _asks(0, off=1e-13))
+    reuse.take(2, _asks(2, off=1e-13))
+    reuse.take(4, _asks(4, off=1e-13))  # the best, 1e-13 off: the asks after it are not checked
+    assert not reuse.covers(6, 2) and reuse.record is not None and reuse.record["evaluations"] == 6
+    reuse.verify(lambda base, xs: [4.25, 5.0])  # contact chaos moved one of the two
+    assert reuse.record["resimulated_equal"] == 1 and reuse.record["resimulated_max_abs_diff"] == 0.25
+    assert fast_gaits._wall({"wall_s": 9.0, "reused": reuse.record}) == (
+        "9 (evaluations 1-6 reused from line 7, asks within 1e-13 of the source's best vector; its last 2 "
+        "re-simulated, 1 bit for bit)")
+
+
+@pytest.mark.parametrize("off", [1e-8, math.nan])
+def test_a_reuse_whose_best_is_asked_past_rounding_is_refused(off: float) -> None:
+    reuse = _prefix()
+    reuse.take(0, _asks(0))
+    reuse.take(2, _asks(2))
+    with pytest.raises(SystemExit, match="evaluation 5 asks a vector"):
+        reuse.take(4, _asks(4, off=off))
+
+
+def test_a_reuse_that_never_reaches_the_best_needs_bit_for_bit_trials() -> None:
+    reuse = _prefix(best_at=7)
+    reuse.take(0, _asks(0, best_at=7))
+    reuse.take(2, _asks(2, best_at=7))  # a screened run's descent ends here, before the source's best
+    with pytest.raises(SystemExit, match="its asks cannot be checked"):
+        reuse.verify(lambda base, xs: [2.5, 3.0])
