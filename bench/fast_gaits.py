@@ -69,7 +69,7 @@ from modgait.experiment.aggregate import body_lengths_per_s  # noqa: E402
 from modgait.experiment.validate import held_out_score, held_out_seeds, pool_note  # noqa: E402
 from protocol.seeds import derive_seed  # noqa: E402
 from protocol.status import OPEN_STATUSES  # noqa: E402
-from taskmanager.optimisers.base import SAME_VECTOR_ATOL  # noqa: E402
+from taskmanager.optimisers.base import SAME_VECTOR_ATOL, max_abs_diff  # noqa: E402
 
 if TYPE_CHECKING:
     from modgait.experiment.dataset import Run
@@ -538,8 +538,8 @@ class ReusedPrefix:
         self.last = (base, xs)
         k = self.source["from_best_evaluation"]
         if base <= k < base + len(xs):
-            diff = max(abs(a - b) for a, b in zip(xs[k - base], self.source["from_best_params"], strict=True))
-            if not diff <= SAME_VECTOR_ATOL:  # NaN included
+            diff = max_abs_diff(xs[k - base], self.source["from_best_params"])
+            if not diff <= SAME_VECTOR_ATOL:
                 raise SystemExit(f"--reuse: evaluation {k} asks a vector {diff:.3g} away from the source run's best")
             self.record["best_vector_max_abs_diff"] = diff
             if diff > 0.0:  # only to rounding: the asks after this batch cannot be checked, so they are simulated

@@ -26,7 +26,7 @@ import numpy as np
 from protocol.client import ApiClient, ApiError, ServerUnavailable
 from protocol.status import FINAL_EVAL_STATUSES, TERMINAL_RUN_STATUSES
 from taskmanager.asktell import BudgetLoop, told_fitness
-from taskmanager.optimisers.base import SAME_VECTOR_ATOL
+from taskmanager.optimisers.base import SAME_VECTOR_ATOL, max_abs_diff
 
 log = logging.getLogger(__name__)
 
@@ -284,13 +284,18 @@ class RunDriver:
                 f"evaluations but the optimiser asks for {len(batch)}; the run's algorithm, "
                 "options or budget do not match its history"
             )
+        rounding = 0.0
         for k, (vec, ev) in enumerate(zip(batch, existing, strict=True)):
-            stored = np.asarray(ev["params"], dtype=float)
-            if stored.shape != vec.shape or not np.allclose(stored, vec, rtol=0, atol=SAME_VECTOR_ATOL):
+            diff = max_abs_diff(ev["params"], vec)
+            if not diff <= SAME_VECTOR_ATOL:
                 raise DriverError(
                     f"run {self.run_id}: generation {generation} vector {k} differs from the "
                     f"stored evaluation {ev['id']}; the optimiser is not reproducing this run"
                 )
+            rounding = max(rounding, diff)
+        if rounding > 0.0:  # another CPU's BLAS kernel (docs/optimisers.md, "On another CPU")
+            log.info("run %s: stored generation %d replayed only to rounding (max |diff| %.2g): this machine's "
+                     "arithmetic is not the one that asked it", self.run_id, generation, rounding)
         return [ev["id"] for ev in existing]
 
     def _wait(

@@ -16,7 +16,7 @@ A vector edited, reordered or moved to another generation, or a run exported und
 wrong seed or options, makes the asks diverge at that evaluation.
 
 Float for float holds only on the arithmetic the data was made with: numpy picks its BLAS
-kernel by CPU, and another kernel rounds matrix products otherwise (1e-15 to 1e-11 on the
+kernel by CPU, and another kernel rounds matrix products otherwise (4e-16 to 5e-10 on the
 committed runs). So a replay accepts asks equal to SAME_VECTOR_ATOL, the bound the task
 manager's own resume check uses, says which runs matched only to rounding, and names the
 CPU and kernel it ran on (platform_identity). Rounding can also grow: a CMA-ES whose
@@ -213,9 +213,10 @@ def resimulation_record(directory: Path, result: AuditResult, *, sample: int, pe
     }
 
 
-def replay_record(directory: Path, results: Sequence[Replay], code: dict[str, Any] | None = None) -> dict[str, Any]:
+def replay_record(directory: Path, results: Sequence[Replay], code: dict[str, Any] | None = None, *,
+                  exact: bool = False, platform: dict[str, Any] | None = None) -> dict[str, Any]:
     return {"data": data_fingerprint(directory), "code": code if code is not None else code_identity(),
-            "platform": platform_identity(),
+            "platform": platform if platform is not None else platform_identity(), "options": {"exact": exact},
             "runs": [{"run": r.run, "algorithm": r.algorithm, "evaluations": r.evaluations, "checked": r.checked,
                       "mismatch": r.mismatch, "why": r.why, "max_abs_diff": r.max_abs_diff} for r in results],
             "summary": {"runs": len(results), "differ": sum(1 for r in results if not r.ok),
@@ -271,7 +272,7 @@ def replay_run(run: dataset.Run) -> Replay:
     from taskmanager.asktell import BudgetLoop, Stop, told_fitness
     from taskmanager.driver import run_optimiser
     from taskmanager.optimisers import OptimiserError
-    from taskmanager.optimisers.base import SAME_VECTOR_ATOL
+    from taskmanager.optimisers.base import SAME_VECTOR_ATOL, max_abs_diff
 
     n = len(run.params)
     worst = 0.0  # the largest rounding-level difference so far
@@ -307,8 +308,8 @@ def replay_run(run: dataset.Run) -> Replay:
         generation = batch.generation
         stored = range(done, min(done + len(batch.vectors), n))
         for k, vector in zip(stored, batch.vectors, strict=False):
-            diff = _max_abs_diff(vector.tolist(), run.params[k])
-            if diff > SAME_VECTOR_ATOL:
+            diff = max_abs_diff(vector, run.params[k])
+            if not diff <= SAME_VECTOR_ATOL:
                 return result(k, k, _differs(vector.tolist(), run.params[k], worst))
             worst = max(worst, diff)
             if run.generations and run.generations[k] != generation:
@@ -329,12 +330,6 @@ def replay_run(run: dataset.Run) -> Replay:
     return result(loop.evaluations)
 
 
-def _max_abs_diff(asked: list[float], stored: list[float]) -> float:
-    if len(asked) != len(stored):
-        return float("inf")
-    return max((abs(a - b) for a, b in zip(asked, stored, strict=True)), default=0.0)
-
-
 def _differs(asked: list[float], stored: list[float], rounding: float = 0.0) -> str:
     if len(asked) != len(stored):
         return f"the optimiser asks a {len(asked)}-vector, the stored one has {len(stored)} values"
@@ -343,8 +338,8 @@ def _differs(asked: list[float], stored: list[float], rounding: float = 0.0) -> 
            f"stored {stored[worst]!r})")
     if rounding > 0.0:  # the earlier asks matched only to rounding: this CPU's arithmetic is not the data's
         why += (f", after earlier asks that agreed only to rounding (max |diff| {rounding:.2g}): on this "
-                "CPU's arithmetic the rounding took the optimiser down another branch; check this run on "
-                "the data's kind of CPU and BLAS kernel")
+                "CPU's arithmetic the rounding grew past the bound or sent the optimiser another way; check "
+                "this run on the data's kind of CPU and BLAS kernel")
     return why
 
 

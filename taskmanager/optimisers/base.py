@@ -43,6 +43,16 @@ UPPER = 1.0
 SAME_VECTOR_ATOL = 1e-9
 
 
+def max_abs_diff(a: Sequence[float] | np.ndarray, b: Sequence[float] | np.ndarray) -> float:
+    """The largest |a_i - b_i|, what SAME_VECTOR_ATOL bounds: inf for vectors of different
+    lengths or with a NaN, so that neither passes for the same ask."""
+    x, y = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if x.shape != y.shape:
+        return math.inf
+    diff = np.abs(x - y)
+    return math.inf if bool(np.isnan(diff).any()) else float(diff.max(initial=0.0))
+
+
 class OptimiserError(RuntimeError):
     """Base class of every error raised by an optimiser at run time."""
 

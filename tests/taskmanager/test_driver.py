@@ -189,6 +189,18 @@ def test_resume_refuses_history_that_does_not_match(workers, client):
         RunDriver(client, run["id"], wait_s=0.1).drive()
 
 
+def test_resume_accepts_a_history_asked_on_other_arithmetic_and_says_so(workers, client, caplog):
+    # what another CPU's BLAS kernel leaves: the stored vectors off the asks in the last digits
+    spec = run_spec(SPHERE, algorithm="random", options={"batch_size": 4}, max_evaluations=8, trials=1, seed=2)
+    run = client.create_run(spec)
+    first = make_optimiser("random", 3, 2, {"batch_size": 4}).ask()
+    client.post_evaluations(run["id"], 0, "g0", [(np.clip(v + 1e-12, -1.0, 1.0)).tolist() for v in first])
+    with workers(), caplog.at_level("INFO", logger="taskmanager.driver"):
+        result = RunDriver(client, run["id"], wait_s=5).drive()
+    assert result.status == "finished" and result.evaluations == 8 and result.reused_evaluations == 4
+    assert "stored generation 0 replayed only to rounding (max |diff| 1e-12)" in caplog.text
+
+
 def test_cancelled_run_stops_the_driver(workers, client):
     run = client.create_run(
         run_spec(SPHERE, algorithm="random", max_evaluations=8, trials=1, seed=2)

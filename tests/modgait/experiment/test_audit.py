@@ -182,6 +182,21 @@ def test_a_vector_off_past_rounding_is_a_mismatch_and_the_command_fails(exported
     assert "agreed only to rounding" not in out.output  # the earlier asks were float for float
 
 
+def test_a_nan_vector_is_a_mismatch(exported_grid, tmp_path):
+    data = _copy(exported_grid, tmp_path / "data")
+
+    def spoil(rows):
+        rows[9]["params"][2] = math.nan
+
+    _edit(data, "cma-es", spoil)
+    assert _by_method(data)["cma-es"].mismatch == 9
+
+
+def test_exact_is_for_the_replay_only(exported_grid):
+    out = CliRunner().invoke(main, ["experiment", "audit", "--from", str(exported_grid), "--exact"])
+    assert out.exit_code == 2 and "--exact is for --replay" in out.output
+
+
 def test_a_replay_that_left_the_stored_run_after_rounding_says_so() -> None:
     from modgait.experiment.audit import _differs
 
@@ -350,6 +365,7 @@ def test_the_record_says_what_was_checked_and_the_report_cites_it(tmp_path):
     summary = record["replay"]["summary"]
     assert summary["exact"] + summary["differ"] == 3 and summary["rounding"] == 0
     assert set(record["replay"]["platform"]) == {"machine", "cpu", "numpy", "blas_core"}  # which arithmetic
+    assert record["replay"]["options"] == {"exact": False}
     from modgait.experiment.audit import data_fingerprint
     from modgait.experiment.grid import GridConfig, TuningConfig
 
