@@ -202,9 +202,14 @@ def compute(args: argparse.Namespace) -> Iterator[Compute]:
 
 
 def append(path: Path, record: dict[str, Any]) -> None:
+    """Add `record` to the JSON-lines file, with the CPU and BLAS kernel it was computed on:
+    Fourier and LSM trials and every optimiser's asks depend on the kernel
+    (docs/optimisers.md, "On another CPU")."""
+    from modgait.experiment.audit import platform_identity
+
     path.parent.mkdir(parents=True, exist_ok=True)
     with path.open("a") as fh:
-        fh.write(json.dumps(record, sort_keys=True) + "\n")
+        fh.write(json.dumps({**record, "platform": platform_identity()}, sort_keys=True) + "\n")
 
 
 def read(path: Path) -> list[dict[str, Any]]:

@@ -369,3 +369,10 @@ def test_a_reuse_that_never_reaches_the_best_needs_bit_for_bit_trials() -> None:
     reuse.take(2, _asks(2, best_at=7))  # a screened run's descent ends here, before the source's best
     with pytest.raises(SystemExit, match="its asks cannot be checked"):
         reuse.verify(lambda base, xs: [2.5, 3.0])
+
+
+def test_every_record_names_the_cpu_and_kernel_it_was_computed_on(tmp_path: Path) -> None:
+    out = tmp_path / "runs.jsonl"
+    fast_gaits.append(out, {"kind": "run", "label": "x"})
+    (record,) = fast_gaits.read(out)
+    assert record["label"] == "x" and set(record["platform"]) == {"machine", "cpu", "numpy", "blas_core"}
