@@ -1091,8 +1091,13 @@ def _compared_table(recs: Sequence[dict[str, Any]]) -> None:
             print(f"{label} at {high} against {low} evaluations, held-out, paired by seed: "
                   f"{paired_line(after, before)}")
     for budget in sorted({b for b, _ in by}):
-        # every pair of one budget is one family: each verdict on its Holm-adjusted p
-        labels = [lab for lab in COMPARED if (budget, lab) in by]
+        # every pair of one budget is one family: each verdict on its Holm-adjusted p; a label
+        # without all COMPARED_SEEDS at this budget is not tested (a test needs the 5 seeds)
+        labels = [lab for lab in COMPARED if len(by.get((budget, lab), {})) == len(COMPARED_SEEDS)]
+        for lab in COMPARED:
+            if (budget, lab) in by and lab not in labels:
+                print(f"{lab} at {budget} evaluations: {len(by[(budget, lab)])} of {len(COMPARED_SEEDS)} seeds, "
+                      "not tested")
         pairs = [(a, b) for i, a in enumerate(labels) for b in labels[i + 1:]]
         if not pairs:
             continue

@@ -291,6 +291,10 @@ def test_point_7s_comparison_is_tabled_and_tested(capsys: pytest.CaptureFixture[
     assert (f"{plain} at 2880 against 1440 evaluations, held-out, paired by seed: higher on 5 of 5 seeds, "
             "mean difference +0.50 m, Wilcoxon signed-rank two-sided p = 0.0625") in out
     assert "at 2880 evaluations, held-out:" not in out  # one label at 2880: no pair to test
+    fast_gaits._compared_table(recs + longer + [{**run(ga, s, 7.0), "budget": 2880} for s in range(2)])
+    out = capsys.readouterr().out
+    assert f"{ga} at 2880 evaluations: 2 of 5 seeds, not tested" in out
+    assert "at 2880 evaluations, held-out:" not in out  # the GA's two seeds are no test
 
 
 def test_a_screened_runs_stages_are_tabled(capsys: pytest.CaptureFixture[str]) -> None:
