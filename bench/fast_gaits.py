@@ -852,10 +852,11 @@ def _wall(r: dict[str, Any]) -> str:
     if "grid_run" in reused:
         return (f"{r['wall_s']:.0f} (evaluations 1-{reused['evaluations']} from the grid run, "
                 f"its last {reused['verified_evaluations']} re-simulated to check)")
-    checked = f"its last {reused['verified_evaluations']} re-simulated to check"
     if reused.get("best_vector_max_abs_diff", 0.0) > 0.0:  # reused on another CPU's arithmetic
         checked = (f"asks within {reused['best_vector_max_abs_diff']:.2g} of the source's best vector; its last "
                    f"{reused['verified_evaluations']} re-simulated, {reused['resimulated_equal']} bit for bit")
+    else:
+        checked = f"its last {reused['verified_evaluations']} re-simulated to check"
     return (f"{r['wall_s']:.0f} (evaluations 1-{reused['evaluations']} reused from line {reused['from_line']}, "
             f"{checked})")
 
@@ -1076,33 +1077,31 @@ def _compared_table(recs: Sequence[dict[str, Any]]) -> None:
             by.setdefault((r["budget"], r["label"]), {})[r["seed"]] = r
     if not by:
         return
+    held = {key: {seed: r["held_out"] for seed, r in runs.items()} for key, runs in by.items()}
     print("\n| label | budget | seeds | held-out per seed (m) | held-out mean (m) "
           "| 95 % t-interval of the mean (m) | BL/s |")
     print("|---|---|---|---|---|---|---|")
     for budget, label in sorted(by, key=lambda k: (k[0], COMPARED.index(k[1]))):
-        runs = by[(budget, label)]
-        held = {seed: r["held_out"] for seed, r in runs.items()}
-        print(f"| {label} | {budget} | {_held_out_cells(held, next(iter(runs.values()))['problem'])} |")
+        problem = next(iter(by[(budget, label)].values()))["problem"]
+        print(f"| {label} | {budget} | {_held_out_cells(held[(budget, label)], problem)} |")
     for label in COMPARED:  # a label's runs at a larger budget continue its runs at the smaller (--reuse)
         budgets = sorted(b for b, lab in by if lab == label)
         for low, high in itertools.pairwise(budgets):
-            after = {seed: r["held_out"] for seed, r in by[(high, label)].items()}
-            before = {seed: r["held_out"] for seed, r in by[(low, label)].items()}
             print(f"{label} at {high} against {low} evaluations, held-out, paired by seed: "
-                  f"{paired_line(after, before)}")
+                  f"{paired_line(held[(high, label)], held[(low, label)])}")
     for budget in sorted({b for b, _ in by}):
         # every pair of one budget is one family: each verdict on its Holm-adjusted p; a label
         # without all COMPARED_SEEDS at this budget is not tested (a test needs the 5 seeds)
-        labels = [lab for lab in COMPARED if len(by.get((budget, lab), {})) == len(COMPARED_SEEDS)]
+        labels = [lab for lab in COMPARED if len(held.get((budget, lab), {})) == len(COMPARED_SEEDS)]
         for lab in COMPARED:
-            if (budget, lab) in by and lab not in labels:
-                print(f"{lab} at {budget} evaluations: {len(by[(budget, lab)])} of {len(COMPARED_SEEDS)} seeds, "
+            if (budget, lab) in held and lab not in labels:
+                print(f"{lab} at {budget} evaluations: {len(held[(budget, lab)])} of {len(COMPARED_SEEDS)} seeds, "
                       "not tested")
         pairs = [(a, b) for i, a in enumerate(labels) for b in labels[i + 1:]]
         if not pairs:
             continue
-        family = holm_family([compare([r["held_out"] for r in by[(budget, a)].values()],
-                                      [r["held_out"] for r in by[(budget, b)].values()]) for a, b in pairs])
+        family = holm_family([compare(list(held[(budget, a)].values()), list(held[(budget, b)].values()))
+                              for a, b in pairs])
         for (a, b), c in zip(pairs, family, strict=True):
             assert c is not None
             print(f"{a} vs {b} at {budget} evaluations, held-out: {c.verdict(a, b)}; {c.figures()}")
@@ -1153,7 +1152,8 @@ def main(argv: Sequence[str] | None = None) -> None:
     r.add_argument("--reuse", action="store_true",
                    help="cma-es: take the evaluations before the first restart (screened-cma-es: its descent) "
                         "from a recorded cma-es run; ga: the evaluations of a recorded ga run, whose asks "
-                        "do not depend on its budget (verified by re-simulating the last reused batch)")
+                        "do not depend on its budget (checked at the source's best vector, to rounding on "
+                        "another CPU, and by re-simulating the last reused batch)")
     sub.add_parser("servo", help="diagnostic: the walk with faster hypothetical servos")
     pr = sub.add_parser("probe", help="a found vector at other frequencies")
     pr.add_argument("--label", required=True)

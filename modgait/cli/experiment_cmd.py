@@ -325,7 +325,7 @@ def _audit_replay(from_dir: Path, out: Path | None = None, exact: bool = False) 
     started = time.monotonic()
     results = replay(from_dir, progress=line)
     if out is not None:
-        write_record(out, "replay", replay_record(from_dir, results, exact=exact, platform=here))
+        write_record(out, "replay", replay_record(from_dir, results, exact=exact))
     bad = [r for r in results if not r.ok]
     rounding = [r for r in results if r.ok and not r.exact]
     derived = sum(1 for r in results if r.derived_from)

@@ -26,6 +26,7 @@ stored run for good; such a run is checkable only on the data's kind of kernel.
 
 from __future__ import annotations
 
+import functools
 import logging
 import random
 from collections.abc import Callable, Sequence
@@ -214,9 +215,9 @@ def resimulation_record(directory: Path, result: AuditResult, *, sample: int, pe
 
 
 def replay_record(directory: Path, results: Sequence[Replay], code: dict[str, Any] | None = None, *,
-                  exact: bool = False, platform: dict[str, Any] | None = None) -> dict[str, Any]:
+                  exact: bool = False) -> dict[str, Any]:
     return {"data": data_fingerprint(directory), "code": code if code is not None else code_identity(),
-            "platform": platform if platform is not None else platform_identity(), "options": {"exact": exact},
+            "platform": platform_identity(), "options": {"exact": exact},
             "runs": [{"run": r.run, "algorithm": r.algorithm, "evaluations": r.evaluations, "checked": r.checked,
                       "mismatch": r.mismatch, "why": r.why, "max_abs_diff": r.max_abs_diff} for r in results],
             "summary": {"runs": len(results), "differ": sum(1 for r in results if not r.ok),
@@ -346,6 +347,11 @@ def _differs(asked: list[float], stored: list[float], rounding: float = 0.0) -> 
 def platform_identity() -> dict[str, Any]:
     """Which arithmetic a replay ran on: float-for-float asks hold only on the BLAS kernel
     the data was made with, which numpy's OpenBLAS picks by CPU (OPENBLAS_CORETYPE overrides)."""
+    return dict(_platform())
+
+
+@functools.cache  # fixed for the process: read /proc and ask OpenBLAS once
+def _platform() -> dict[str, Any]:
     import platform
 
     import numpy as np
