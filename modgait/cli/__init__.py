@@ -12,6 +12,7 @@ import importlib.util
 import click
 
 from modgait.cli.conventions import ENV_PREFIX, apply_envvars
+from modgait.cli.interrupts import interrupts_kept
 
 # subcommand name -> (module, attribute, one-line help shown by `modgait --help`)
 _COMMANDS: dict[str, tuple[str, str, str]] = {
@@ -68,7 +69,8 @@ class LazyGroup(click.Group):
             return None
         module_name, attr, _ = _COMMANDS[name]
         try:
-            module = importlib.import_module(module_name)
+            with interrupts_kept():  # a Ctrl-C while the command's libraries load still stops it
+                module = importlib.import_module(module_name)
         except ModuleNotFoundError as exc:
             err = missing_extra(exc, name)
             if err is None:

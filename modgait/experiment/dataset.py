@@ -182,9 +182,15 @@ def split_prefix_runs(rows: list[dict[str, Any]], metas: list[dict[str, Any]]
 
 def load(directory: Path) -> list[Run]:
     """Every run in the committed files of `directory`, in the order first seen."""
+    path = directory / EVALUATIONS
+    return runs_of_rows(list(read_jsonl_gz(path)) if path.exists() else [], directory)
+
+
+def runs_of_rows(rows: list[dict[str, Any]], directory: Path) -> list[Run]:
+    """The runs of evaluation rows already read from `directory`'s evaluations file, with
+    that directory's run metadata and held-out records (the list is sorted in place)."""
     runs: dict[str, Run] = {}
     path = directory / EVALUATIONS
-    rows = list(read_jsonl_gz(path)) if path.exists() else []
     rows, metas = split_prefix_runs(rows, read_meta(directory).get("runs", []))
     rows.sort(key=lambda r: (r["run"], int(r["index"])))
     for row in rows:

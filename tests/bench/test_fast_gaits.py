@@ -34,9 +34,16 @@ def test_the_exploration_asks_what_the_grids_cma_es_run_asked() -> None:
     assert record["asks_compared"] == 11
 
 
-def test_same_path_refuses_a_run_outside_the_cpg_cma_es_cell() -> None:
+def test_same_path_refuses_a_run_outside_the_cpg_cma_es_cell(tmp_path: Path) -> None:
+    from modgait.experiment.dataset import EVALUATIONS, write_jsonl_gz
+
+    name = "cmp-quadruped-cpg-ga-report-s1-b720-d20-t3"
+    row = {"run": name, "index": 0, "controller": "cpg", "method": "ga-report", "robot": "quadruped"}
+    write_jsonl_gz(tmp_path / EVALUATIONS, [row])
     with pytest.raises(SystemExit, match="not a quadruped cpg/cma-es grid run"):
-        fast_gaits.same_path("cmp-quadruped-cpg-ga-report-s1-b720-d20-t3", ROOT / "experiments", simulate=False)
+        fast_gaits.same_path(name, tmp_path, simulate=False)
+    with pytest.raises(SystemExit, match="no run"):
+        fast_gaits.same_path("cmp-quadruped-cpg-cma-es-s9-b720-d20-t3", tmp_path, simulate=False)
 
 
 def test_spread_refuses_unknown_labels_and_too_few_trials(tmp_path: Path) -> None:

@@ -16,7 +16,15 @@ import pytest
 
 pytestmark = pytest.mark.e2e
 
-MODGAIT = [sys.executable, "-c", "from modgait.cli import main; main()"]
+# Started from a terminal, the demo gets Python's own Ctrl-C handler. A test run started in
+# the background (`pytest &` in a script) passes SIGINT on ignored, and Python keeps it so:
+# give the demo what a terminal gives.
+MODGAIT = [
+    sys.executable,
+    "-c",
+    "import signal; signal.signal(signal.SIGINT, signal.default_int_handler); "
+    "from modgait.cli import main; main()",
+]
 
 
 def session_processes(sid: int) -> list[int]:

@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+import importlib
+import signal
 import sys
 import types
 
 import click
+import pytest
 from click.testing import CliRunner
 
 from modgait.cli import _COMMANDS, main
+from modgait.cli.interrupts import interrupts_kept
 
 
 def test_ctrl_c_in_a_subcommand_exits_130_not_aborted(monkeypatch):
@@ -26,3 +30,51 @@ def test_ctrl_c_in_a_subcommand_exits_130_not_aborted(monkeypatch):
     result = CliRunner().invoke(main, ["boom"])
     assert result.exit_code == 130, result.output
     assert "Aborted" not in result.output and "interrupted" in result.output
+
+
+class _DropsTheInterrupt:
+    """A Ctrl-C whose handler runs inside a finaliser, as it can inside importlib's
+    module-lock callback: Python prints "Exception ignored" and drops the exception."""
+
+    def __del__(self) -> None:
+        signal.raise_signal(signal.SIGINT)  # the handler runs here, inside __del__
+
+
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")  # the drop itself
+def test_ctrl_c_that_python_drops_during_the_lazy_import_still_stops_the_command(monkeypatch):
+    ran = []
+
+    @click.command("quiet")
+    def quiet() -> None:
+        ran.append(True)
+
+    module = types.ModuleType("modgait_test_quiet")
+    module.quiet = quiet  # type: ignore[attr-defined]
+    real_import = importlib.import_module
+
+    def import_dropping_an_interrupt(name: str) -> types.ModuleType:
+        if name == "modgait_test_quiet":
+            _DropsTheInterrupt()  # collected at once
+            return module
+        return real_import(name)
+
+    monkeypatch.setattr(importlib, "import_module", import_dropping_an_interrupt)
+    monkeypatch.setitem(_COMMANDS, "quiet", ("modgait_test_quiet", "quiet", "does nothing"))
+    # as from a terminal (a test run started in the background inherits SIGINT ignored)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        result = CliRunner().invoke(main, ["quiet"])
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # put back
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    assert result.exit_code == 130, result.output
+    assert ran == [] and "interrupted" in result.output
+
+
+def test_a_command_that_ignores_ctrl_c_keeps_ignoring_it(monkeypatch):
+    monkeypatch.setattr(signal, "getsignal", lambda signum: signal.SIG_IGN)
+    installed = []
+    monkeypatch.setattr(signal, "signal", lambda *args: installed.append(args))
+    with interrupts_kept():
+        pass
+    assert installed == []

@@ -312,7 +312,7 @@ def test_the_committed_data_holds_one_run_per_name():
     # so recomputing a cell by `run` gives the report's numbers
     from collections import Counter
 
-    runs = dataset.load(directory)
+    runs = dataset.runs_of_rows(list(raw), directory)  # what dataset.load makes of them, read once
     assert {r.name: len(r.fitness) for r in runs} == Counter(row["run"] for row in raw)
     from modgait.experiment.validate import read_held_out
 

@@ -30,6 +30,13 @@ def make(name: str, dimension: int, seed: int) -> Optimiser:
     return make_optimiser(name, dimension, seed=seed, options=SHORT.get(name))
 
 
+def budget(name: str, evaluations: int) -> int:
+    """The evaluations a test drives `name` for: a third for TPE, whose every ask refits its
+    model to all trials so far (the cost grows with the square of the budget); each check
+    still reaches far past its 10 random start-up trials."""
+    return evaluations // 3 if name == "optuna-tpe" else evaluations
+
+
 @pytest.fixture(params=NAMES)
 def name(request: pytest.FixtureRequest) -> str:
     return request.param
@@ -54,7 +61,7 @@ def test_bounds_respected_when_optimum_is_outside_the_box(name: str, bench) -> N
         return float(np.sum(10.0 * x * np.array([1.0, -1.0, 1.0, -1.0])))
 
     opt = make(name, 4, seed=2)
-    batches = bench.drive(opt, outward, 600)
+    batches = bench.drive(opt, outward, budget(name, 600))
     everything = np.concatenate(batches)
     assert everything.min() >= -1.0 and everything.max() <= 1.0
     if name != "random":
@@ -67,10 +74,10 @@ def test_same_seed_same_fitnesses_same_vectors(name: str, bench) -> None:
     for global_seed in (0, 12345):
         np.random.seed(global_seed)  # the global numpy state must not matter
         opt = make(name, 4, seed=7)
-        runs.append(np.concatenate(bench.drive(opt, bench.rosenbrock, 300)))
+        runs.append(np.concatenate(bench.drive(opt, bench.rosenbrock, budget(name, 300))))
     assert runs[0].shape == runs[1].shape
     assert np.array_equal(runs[0], runs[1])
-    other = np.concatenate(bench.drive(make(name, 4, seed=8), bench.rosenbrock, 300))
+    other = np.concatenate(bench.drive(make(name, 4, seed=8), bench.rosenbrock, budget(name, 300)))
     assert not np.array_equal(runs[0][:10], other[:10])
 
 
@@ -188,7 +195,7 @@ def test_state_summary_is_small_json(name: str, bench) -> None:
 
 def test_replay_rebuilds_the_state_exactly(name: str, bench) -> None:
     original = make(name, 3, seed=11)
-    history = bench.drive(original, bench.rosenbrock, 250)
+    history = bench.drive(original, bench.rosenbrock, budget(name, 250))
     stored = {tuple(np.round(b, 15).ravel()): [bench.rosenbrock(x) for x in b] for b in history}
 
     def lookup(batch: list[np.ndarray]) -> list[float] | None:
