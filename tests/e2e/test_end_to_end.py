@@ -177,7 +177,7 @@ def test_workers_and_task_manager_survive_a_server_restart(procs, store_url, tmp
             "--robot",
             "quadruped",
             "--duration",
-            "3",
+            "1",
             "-a",
             "cma-es",
             "-o",
