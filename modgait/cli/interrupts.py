@@ -39,6 +39,7 @@ def interrupts_kept() -> Iterator[None]:
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, signal.default_int_handler)
+        if signal.getsignal(signal.SIGINT) is note_and_raise:  # the block set none of its own
+            signal.signal(signal.SIGINT, signal.default_int_handler)
     if noted:  # reached only if the block ended without the KeyboardInterrupt
         raise KeyboardInterrupt
