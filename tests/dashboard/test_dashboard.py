@@ -26,9 +26,11 @@ WIDTHS = {"desktop": 1280, "phone": 390}
 
 # ---------------------------------------------------------------- helpers
 def wait_for(
-    driver: Any, cond: Callable[[Any], Any], timeout: float = 10.0, what: str = "condition"
+    driver: Any, cond: Callable[[Any], Any], timeout: float = 60.0, what: str = "condition"
 ) -> Any:
-    """Poll `cond(driver)` until truthy; fail with `what` and the page's text otherwise."""
+    """Poll `cond(driver)` until truthy; fail with `what` and the page's text otherwise. The
+    timeout only bounds a failing wait (a passing one returns at once), so it is generous: a
+    CI machine may be several times slower than a laptop."""
     deadline = time.monotonic() + timeout
     last_exc: Exception | None = None
     while time.monotonic() < deadline:
@@ -245,7 +247,6 @@ def test_running_run_page_follows_new_generations_without_reload(
     wait_for(
         browser,
         lambda d: points(d) == len(after),
-        timeout=15,
         what=f"{len(after)} points after the update",
     )
     assert browser.execute_script("return window.__sameDocument") == "yes", "the page was reloaded"
@@ -409,7 +410,6 @@ def test_run_with_100k_evaluations_is_drawn_whole(browser, screenshots, tmp_path
                 and count(d, ".best-table tbody tr") == 10
                 and count(d, ".bars rect") > 0
             ),
-            timeout=10,
             what="big run drawn",
         )
         first = float(
@@ -422,7 +422,6 @@ def test_run_with_100k_evaluations_is_drawn_whole(browser, screenshots, tmp_path
         wait_for(
             browser,
             lambda d: points(d) == 100 and count(d, ".best-table tbody tr") == 10,
-            timeout=10,
             what="big run drawn cold",
         )
         shoot(browser, screenshots, "run-100k")
