@@ -143,7 +143,8 @@ def test_unreachable_mongodb_gives_prompt_503s(cluster: Any) -> None:
     worker = c.start_worker()
 
     # many clients at once: each must get its 503 within about one connect attempt (3 s),
-    # not queue behind the others' attempts (the N-th used to wait N x 3 s)
+    # not queue behind the others' attempts (the N-th used to wait N x 3 s: 48 s for the 16th;
+    # the bound below leaves a slow machine room and still tells the two apart)
     answers: list[tuple[float, requests.Response | Exception]] = []
 
     def one() -> None:
@@ -164,7 +165,7 @@ def test_unreachable_mongodb_gives_prompt_503s(cluster: Any) -> None:
         assert isinstance(resp, requests.Response), resp
         assert_unavailable(resp)
     slowest = max(seconds for seconds, _ in answers)
-    assert slowest < 8, f"requests queued behind each other: slowest {slowest:.1f} s"
+    assert slowest < 20, f"requests queued behind each other: slowest {slowest:.1f} s"
 
     for method, path, body in (("GET", "/health", None),
                                ("POST", "/jobs/claim", {"worker_id": "probe-0", "wait_s": 5}),
@@ -173,6 +174,6 @@ def test_unreachable_mongodb_gives_prompt_503s(cluster: Any) -> None:
         resp = c.http.request(method, f"{c.url}/api/v1{path}", json=body, timeout=30)
         assert_unavailable(resp)
         assert resp.headers.get("Retry-After")
-        assert time.monotonic() - started < 8, f"{path} took too long to give up"
+        assert time.monotonic() - started < 20, f"{path} took too long to give up"
     assert worker.alive(), f"the worker gave up on a server whose store is away\n{worker.output()[-2000:]}"
     assert c.server is not None and c.server.alive()

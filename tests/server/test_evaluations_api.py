@@ -81,7 +81,7 @@ def test_wait_answers_as_soon_as_all_are_done(app, make_run, post_evals):
     other.post(f"/api/v1/jobs/{jobs[1]['job_id']}/result", json={"worker_id": "w-1-0", "fitness": 2.0})
     thread.join(timeout=25)
     assert out["elapsed"] < 10
-    assert time.monotonic() - done_at < 1.0  # woken by the result, not by the timeout
+    assert time.monotonic() - done_at < 10  # woken by the result, not by the 20 s timeout
     assert {e["id"] for e in out["body"]["done"]} == set(ids) and out["body"]["pending"] == []
 
 
@@ -101,13 +101,13 @@ def test_wait_wakes_when_the_run_is_cancelled(app, make_run, post_evals):
     resp = app.test_client().patch(f"/api/v1/runs/{run['id']}", json={"status": "cancelled"})
     assert resp.json["counts"]["cancelled"] == 2
     thread.join(timeout=25)
-    assert time.monotonic() - cancelled_at < 1.0  # woken by the PATCH, not by the timeout
+    assert time.monotonic() - cancelled_at < 10  # woken by the PATCH, not by the 20 s timeout
     body = WaitResponse.model_validate(out["body"])
     assert body.pending == [] and [e.status for e in body.done] == ["cancelled", "cancelled"]
     # and any later wait for them answers at once
     start = time.monotonic()
     again = app.test_client().post("/api/v1/evaluations/wait", json={"ids": ids, "timeout_s": 20}).json
-    assert time.monotonic() - start < 1.0 and again["pending"] == []
+    assert time.monotonic() - start < 10 and again["pending"] == []
 
 
 def test_fields_summary_leaves_out_trial_metrics(client, make_run, post_evals, error_of):

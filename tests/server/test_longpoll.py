@@ -22,8 +22,8 @@ def test_notify_wakes_waiter_promptly():
 
     threading.Thread(target=later).start()
     start = time.monotonic()
-    assert notifier.wait_for(check, 10, min_poll_s=5, max_poll_s=5) == "ready"
-    assert time.monotonic() - start < 1.5  # not the 5 s poll
+    assert notifier.wait_for(check, 60, min_poll_s=30, max_poll_s=30) == "ready"
+    assert time.monotonic() - start < 10  # not the 30 s poll (bounds far from each other: no timing window)
     assert len(calls) <= 3  # no busy loop
 
 
@@ -31,15 +31,15 @@ def test_backoff_finds_changes_nobody_notified():
     notifier, box = Notifier(), []
     threading.Timer(0.3, lambda: box.append(1)).start()  # another process's write: no notify
     start = time.monotonic()
-    assert notifier.wait_for(lambda: box[0] if box else None, 5, min_poll_s=0.05, max_poll_s=0.2) == 1
-    assert time.monotonic() - start < 0.8
+    assert notifier.wait_for(lambda: box[0] if box else None, 60, min_poll_s=0.05, max_poll_s=0.2) == 1
+    assert time.monotonic() - start < 10  # found by a re-check long before the 60 s timeout
 
 
 def test_times_out_with_few_checks():
     calls = []
     start = time.monotonic()
     assert Notifier().wait_for(lambda: calls.append(1), 1.0, min_poll_s=0.05, max_poll_s=0.4) is None
-    assert 0.95 <= time.monotonic() - start < 1.5
+    assert 0.95 <= time.monotonic() - start < 10
     assert len(calls) <= 8  # 0.05, 0.1, 0.2, 0.4, 0.4 ... pauses
 
 

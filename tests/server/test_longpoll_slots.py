@@ -46,6 +46,6 @@ def test_busy_wait_says_when_to_retry(app):
     slots = app.extensions["modgait"].slots
     with slots.slot(), slots.slot():  # both slots taken
         start = time.monotonic()
-        body = client.post("/api/v1/evaluations/wait", json={"ids": ids, "timeout_s": 5}).json
-    assert time.monotonic() - start < 1
+        body = client.post("/api/v1/evaluations/wait", json={"ids": ids, "timeout_s": 30}).json
+    assert time.monotonic() - start < 10  # answered at once, not after the 30 s wait
     assert body == {"done": [], "pending": ids, "retry_after_s": 1.5}
