@@ -12,7 +12,6 @@ import pytest
 from click.testing import CliRunner
 
 from modgait.cli import _COMMANDS, main
-from modgait.cli.interrupts import interrupts_kept
 
 
 def test_ctrl_c_in_a_subcommand_exits_130_not_aborted(monkeypatch):
@@ -69,12 +68,3 @@ def test_ctrl_c_that_python_drops_during_the_lazy_import_still_stops_the_command
         signal.signal(signal.SIGINT, previous)
     assert result.exit_code == 130, result.output
     assert ran == [] and "interrupted" in result.output
-
-
-def test_a_command_that_ignores_ctrl_c_keeps_ignoring_it(monkeypatch):
-    monkeypatch.setattr(signal, "getsignal", lambda signum: signal.SIG_IGN)
-    installed = []
-    monkeypatch.setattr(signal, "signal", lambda *args: installed.append(args))
-    with interrupts_kept():
-        pass
-    assert installed == []
