@@ -20,6 +20,7 @@ from typing import Any
 import click
 
 from modgait.cli.client_options import fmt_fitness
+from modgait.cli.interrupts import dropped_interrupts_noted
 from protocol.wire import DEFAULT_ALGORITHM
 from sim.plugins import optimisers
 
@@ -93,7 +94,9 @@ def demo(**options: Any) -> None:
     interrupt = _Interrupt()
     interrupt.install()
     try:
-        _demo(interrupt, **options)  # typed there; click checked every value
+        # a dropped Ctrl-C is noted by the handler (`check` raises it again): print nothing
+        with dropped_interrupts_noted(lambda: None):
+            _demo(interrupt, **options)  # typed there; click checked every value
     except KeyboardInterrupt:
         # Everything started has been stopped on the way out (the ExitStack below).
         sys.exit(130)

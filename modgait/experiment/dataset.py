@@ -188,7 +188,7 @@ def load(directory: Path) -> list[Run]:
 
 def runs_of_rows(rows: list[dict[str, Any]], directory: Path) -> list[Run]:
     """The runs of evaluation rows already read from `directory`'s evaluations file, with
-    that directory's run metadata and held-out records (the list is sorted in place)."""
+    that directory's run metadata and held-out records."""
     runs: dict[str, Run] = {}
     path = directory / EVALUATIONS
     rows, metas = split_prefix_runs(rows, read_meta(directory).get("runs", []))

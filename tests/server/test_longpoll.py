@@ -43,6 +43,12 @@ def test_times_out_with_few_checks():
     assert len(calls) <= 8  # 0.05, 0.1, 0.2, 0.4, 0.4 ... pauses
 
 
+def test_the_last_pause_ends_at_the_timeout():
+    start = time.monotonic()
+    assert Notifier().wait_for(lambda: None, 1.0, min_poll_s=5, max_poll_s=5) is None
+    assert 0.95 <= time.monotonic() - start < 4  # not the 5 s pause
+
+
 def test_slots():
     slots = LongPollSlots(1)
     with slots.slot() as first:

@@ -16,22 +16,31 @@ def app_config(tmp_path):
 
 
 def test_slots_limit_waiting_claims(app):
-    results = []
+    slots = app.extensions["modgait"].slots
+    claim = {"worker_id": "w-1-0", "wait_s": 30, "max_jobs": 1}
+    waited = []
 
-    def poll():
-        start = time.monotonic()
-        resp = app.test_client().post("/api/v1/jobs/claim", json={"worker_id": "w-1-0", "wait_s": 1.0})
-        results.append((time.monotonic() - start, resp.json, resp.headers.get("Retry-After")))
+    def wait_for_work():
+        waited.append(app.test_client().post("/api/v1/jobs/claim", json=claim).json)
 
-    threads = [threading.Thread(target=poll) for _ in range(5)]
-    for t in threads:
+    waiters = [threading.Thread(target=wait_for_work) for _ in range(2)]
+    for t in waiters:
         t.start()
-    for t in threads:
-        t.join(timeout=10)
-    waited = [r for r in results if r[1].get("retry_after_s") is None]
-    told = [r for r in results if r[1].get("retry_after_s") is not None]
-    assert len(waited) == 2 and all(r[0] >= 0.9 for r in waited)
-    assert len(told) == 3 and all(r[0] < 0.5 and r[1] == {"jobs": [], "retry_after_s": 1.5} and r[2] == "2" for r in told)
+    deadline = time.monotonic() + 30
+    while slots.waiting < 2:  # both long polls hold their slot (no timing: we wait for the state)
+        assert time.monotonic() < deadline, "the two claims never waited"
+        time.sleep(0.01)
+    client = app.test_client()
+    for _ in range(3):
+        start = time.monotonic()
+        resp = client.post("/api/v1/jobs/claim", json=claim)
+        assert time.monotonic() - start < 10  # told at once, not after its 30 s wait
+        assert resp.json == {"jobs": [], "retry_after_s": 1.5} and resp.headers.get("Retry-After") == "2"
+    run = client.post("/api/v1/runs", json={"problem": {"kind": "benchmark", "function": "sphere", "dimension": 2}}).json
+    client.post(f"/api/v1/runs/{run['id']}/evaluations", json={"params": [[0.0, 0.0], [0.5, 0.5]]})
+    for t in waiters:  # the new work wakes the waiting claims
+        t.join(timeout=25)
+    assert [len(body["jobs"]) for body in waited] == [1, 1]
 
 
 def test_unlimited_by_default(tmp_path):

@@ -3,12 +3,10 @@
 from __future__ import annotations
 
 import importlib
-import signal
 import sys
 import types
 
 import click
-import pytest
 from click.testing import CliRunner
 
 from modgait.cli import _COMMANDS, main
@@ -33,14 +31,13 @@ def test_ctrl_c_in_a_subcommand_exits_130_not_aborted(monkeypatch):
 
 class _DropsTheInterrupt:
     """A Ctrl-C whose handler runs inside a finaliser, as it can inside importlib's
-    module-lock callback: Python prints "Exception ignored" and drops the exception."""
+    module-lock callback: Python drops the exception."""
 
     def __del__(self) -> None:
-        signal.raise_signal(signal.SIGINT)  # the handler runs here, inside __del__
+        raise KeyboardInterrupt
 
 
-@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")  # the drop itself
-def test_ctrl_c_that_python_drops_during_the_lazy_import_still_stops_the_command(monkeypatch):
+def test_ctrl_c_that_python_drops_during_the_lazy_import_still_stops_the_command(monkeypatch, capsys):
     ran = []
 
     @click.command("quiet")
@@ -59,12 +56,7 @@ def test_ctrl_c_that_python_drops_during_the_lazy_import_still_stops_the_command
 
     monkeypatch.setattr(importlib, "import_module", import_dropping_an_interrupt)
     monkeypatch.setitem(_COMMANDS, "quiet", ("modgait_test_quiet", "quiet", "does nothing"))
-    # as from a terminal (a test run started in the background inherits SIGINT ignored)
-    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
-    try:
-        result = CliRunner().invoke(main, ["quiet"])
-        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # put back
-    finally:
-        signal.signal(signal.SIGINT, previous)
+    result = CliRunner().invoke(main, ["quiet"])
     assert result.exit_code == 130, result.output
     assert ran == [] and "interrupted" in result.output
+    assert "Traceback" not in result.output + capsys.readouterr().err  # not printed as "Exception ignored"

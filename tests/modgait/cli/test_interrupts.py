@@ -2,71 +2,85 @@
 
 from __future__ import annotations
 
-import signal
+import sys
 import threading
 
 import pytest
 
-from modgait.cli.interrupts import interrupts_kept
+from modgait.cli.interrupts import dropped_interrupts_noted, interrupts_kept
 
 
-class _DropsTheInterrupt:
+class _Drops:
+    """Raises in its finaliser, as a Ctrl-C handler does when the signal lands in one
+    (importlib's module-lock callback, for one): Python drops the exception."""
+
+    def __init__(self, exc: BaseException) -> None:
+        self.exc = exc
+
     def __del__(self) -> None:
-        signal.raise_signal(signal.SIGINT)  # the handler runs here, inside __del__: dropped
+        raise self.exc
 
 
 @pytest.fixture
-def terminal_sigint():
-    """Python's own Ctrl-C handler, as a terminal gives it (a test run started in the
-    background inherits SIGINT ignored)."""
-    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
-    yield
-    signal.signal(signal.SIGINT, previous)
+def reported(monkeypatch):
+    """What reaches the unraisable hook in place when the block starts (Python's prints
+    "Exception ignored" and a traceback)."""
+    seen: list[type[BaseException]] = []
+    monkeypatch.setattr(sys, "unraisablehook", lambda u: seen.append(u.exc_type))
+    return seen
 
 
-@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")  # the drop itself
-def test_a_dropped_interrupt_is_raised_at_the_blocks_end(terminal_sigint):
+def test_a_dropped_interrupt_is_raised_at_the_blocks_end_and_not_printed(reported):
     after = []
     with pytest.raises(KeyboardInterrupt), interrupts_kept():
-        _DropsTheInterrupt()  # collected at once
+        _Drops(KeyboardInterrupt())  # collected at once
         after.append("the block went on")  # Python dropped it: nothing stopped the block
-    assert after == ["the block went on"]
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert after == ["the block went on"] and reported == []
 
 
-def test_an_interrupt_in_the_block_propagates_as_usual(terminal_sigint):
+def test_other_dropped_exceptions_are_reported_as_before(reported):
+    with interrupts_kept():
+        _Drops(ValueError("in a finaliser"))
+    assert reported == [ValueError]
+
+
+def test_a_dropped_interrupt_wins_over_the_failure_it_caused(reported):
+    with pytest.raises(KeyboardInterrupt) as info, interrupts_kept():
+        _Drops(KeyboardInterrupt())
+        raise ModuleNotFoundError("the import fell back and missed")
+    assert isinstance(info.value.__cause__, ModuleNotFoundError)
+
+
+def test_without_a_drop_exceptions_pass_unchanged(reported):
+    with pytest.raises(ModuleNotFoundError), interrupts_kept():
+        raise ModuleNotFoundError("nothing to do with Ctrl-C")
     with pytest.raises(KeyboardInterrupt), interrupts_kept():
-        signal.raise_signal(signal.SIGINT)
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+        raise KeyboardInterrupt
+    assert reported == []
 
 
-def test_a_handler_the_block_sets_stays(terminal_sigint):
-    def own(signum, frame):
+def test_the_hook_in_place_is_put_back_unless_the_block_set_its_own(reported):
+    before = sys.unraisablehook
+    with interrupts_kept():
+        pass
+    assert sys.unraisablehook is before
+
+    def own(unraisable):
         pass
 
-    with interrupts_kept():
-        signal.signal(signal.SIGINT, own)
-    assert signal.getsignal(signal.SIGINT) is own
+    with dropped_interrupts_noted(lambda: None):
+        sys.unraisablehook = own
+    assert sys.unraisablehook is own
 
 
-def test_ignored_ctrl_c_stays_ignored():
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        with interrupts_kept():
-            assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
-            signal.raise_signal(signal.SIGINT)  # ignored: nothing raised
-    finally:
-        signal.signal(signal.SIGINT, previous)
-
-
-def test_outside_the_main_thread_nothing_is_installed(terminal_sigint):
-    seen = []
+def test_outside_the_main_thread_nothing_is_kept(reported):
+    hooks = []
 
     def body():
         with interrupts_kept():
-            seen.append(signal.getsignal(signal.SIGINT))
+            hooks.append(sys.unraisablehook)
 
     thread = threading.Thread(target=body)
     thread.start()
     thread.join(timeout=10)
-    assert seen == [signal.default_int_handler]
+    assert hooks == [sys.unraisablehook]
