@@ -29,15 +29,7 @@ def test_ctrl_c_in_a_subcommand_exits_130_not_aborted(monkeypatch):
     assert "Aborted" not in result.output and "interrupted" in result.output
 
 
-class _DropsTheInterrupt:
-    """A Ctrl-C whose handler runs inside a finaliser, as it can inside importlib's
-    module-lock callback: Python drops the exception."""
-
-    def __del__(self) -> None:
-        raise KeyboardInterrupt
-
-
-def test_ctrl_c_that_python_drops_during_the_lazy_import_still_stops_the_command(monkeypatch, capsys):
+def test_ctrl_c_that_python_drops_during_the_lazy_import_still_stops_the_command(monkeypatch, capsys, drop_in_finaliser):
     ran = []
 
     @click.command("quiet")
@@ -50,7 +42,7 @@ def test_ctrl_c_that_python_drops_during_the_lazy_import_still_stops_the_command
 
     def import_dropping_an_interrupt(name: str) -> types.ModuleType:
         if name == "modgait_test_quiet":
-            _DropsTheInterrupt()  # collected at once
+            drop_in_finaliser(KeyboardInterrupt())  # as a Ctrl-C landing in importlib's callback
             return module
         return real_import(name)
 

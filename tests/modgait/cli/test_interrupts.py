@@ -10,17 +10,6 @@ import pytest
 from modgait.cli.interrupts import dropped_interrupts_noted, interrupts_kept
 
 
-class _Drops:
-    """Raises in its finaliser, as a Ctrl-C handler does when the signal lands in one
-    (importlib's module-lock callback, for one): Python drops the exception."""
-
-    def __init__(self, exc: BaseException) -> None:
-        self.exc = exc
-
-    def __del__(self) -> None:
-        raise self.exc
-
-
 @pytest.fixture
 def reported(monkeypatch):
     """What reaches the unraisable hook in place when the block starts (Python's prints
@@ -30,23 +19,23 @@ def reported(monkeypatch):
     return seen
 
 
-def test_a_dropped_interrupt_is_raised_at_the_blocks_end_and_not_printed(reported):
+def test_a_dropped_interrupt_is_raised_at_the_blocks_end_and_not_printed(reported, drop_in_finaliser):
     after = []
     with pytest.raises(KeyboardInterrupt), interrupts_kept():
-        _Drops(KeyboardInterrupt())  # collected at once
+        drop_in_finaliser(KeyboardInterrupt())
         after.append("the block went on")  # Python dropped it: nothing stopped the block
     assert after == ["the block went on"] and reported == []
 
 
-def test_other_dropped_exceptions_are_reported_as_before(reported):
+def test_other_dropped_exceptions_are_reported_as_before(reported, drop_in_finaliser):
     with interrupts_kept():
-        _Drops(ValueError("in a finaliser"))
+        drop_in_finaliser(ValueError("in a finaliser"))
     assert reported == [ValueError]
 
 
-def test_a_dropped_interrupt_wins_over_the_failure_it_caused(reported):
+def test_a_dropped_interrupt_wins_over_the_failure_it_caused(reported, drop_in_finaliser):
     with pytest.raises(KeyboardInterrupt) as info, interrupts_kept():
-        _Drops(KeyboardInterrupt())
+        drop_in_finaliser(KeyboardInterrupt())
         raise ModuleNotFoundError("the import fell back and missed")
     assert isinstance(info.value.__cause__, ModuleNotFoundError)
 
