@@ -469,7 +469,7 @@ def _spread_row(r: dict[str, Any]) -> str:
 
 # the CMA-ES options that act only in pycma's stop() or after it (restarts): two runs whose
 # options differ only in these ask the same vectors until the first stop fires
-STOP_OPTIONS = ("tolx", "tolfun", "max_restarts", "incpopsize")
+STOP_OPTIONS = ("tolx", "tolfun", "maxfevals", "max_restarts", "incpopsize")
 
 
 def _reusable_prefix(args: argparse.Namespace, problem: dict[str, Any],
@@ -805,7 +805,9 @@ def same_path(grid_run: str, data_dir: Path, simulate: bool) -> dict[str, Any]:
     stored = [r["params"] for r in rows[:len(batch)]]
     record: dict[str, Any] = {
         "kind": "same-path", "grid_run": grid_run, "seed": seed, "stored_options": options,
-        "same_problem": same_problem, "options_equal": resolved_options(first["algorithm"]["name"], {}) == options,
+        # both sides resolved by today's schema: an option added since (at its default) changes nothing
+        "same_problem": same_problem,
+        "options_equal": resolved_options(first["algorithm"]["name"], {}) == resolved_options(first["algorithm"]["name"], options),
         "asks_compared": len(batch), "asks_equal": batch == stored,
     }
     if simulate:

@@ -10,9 +10,11 @@
   still consumes it in places where the draw does not matter (stochastic rounding of
   an integer number of mirrored samples).
 * Silent: ``verbose=-9``, no console output, no log files, no signals file read.
-* Stop: pycma's ``stop()`` (tolx, tolfun, stagnation, ...) makes the optimiser done,
-  unless ``max_restarts`` allows an IPOP restart: a new strategy from a fresh random
-  mean with the population multiplied by ``incpopsize``.
+* Stop: pycma's ``stop()`` (tolx, tolfun, maxfevals, stagnation, ...) makes the
+  optimiser done, unless ``max_restarts`` allows an IPOP restart: a new strategy from a
+  fresh random mean with the population multiplied by ``incpopsize``. ``maxfevals``
+  counts each strategy's own evaluations, so with ``incpopsize`` 1 it gives restarts on
+  a fixed schedule: independent descents of one length within one run.
 
 Batching: each ask returns one full CMA-ES population (``popsize`` vectors).
 """
@@ -68,6 +70,12 @@ class CMAESOptions(BaseModel):
     tolx: float = Field(1e-11, gt=0.0, description="pycma tolx: stop when steps are this small.")
     tolfun: float = Field(
         1e-11, ge=0.0, description="pycma tolfun: stop when fitness differences are this small."
+    )
+    maxfevals: int | None = Field(
+        None,
+        ge=1,
+        description="pycma maxfevals: stop a strategy once it has been told this many "
+        "evaluations (a fixed descent length; with max_restarts, restarts on a schedule).",
     )
 
 
@@ -136,6 +144,8 @@ class CMAES(Optimiser):
             "tolx": self.options.tolx,
             "tolfun": self.options.tolfun,
         }
+        if self.options.maxfevals is not None:
+            opts["maxfevals"] = self.options.maxfevals
         if popsize is not None:
             opts["popsize"] = popsize
         if self.dimension == 1:

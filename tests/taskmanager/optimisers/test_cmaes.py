@@ -135,3 +135,27 @@ def test_resume_by_replay_across_a_restart_asks_the_same_vectors(bench) -> None:
     assert len(rest) == len(batches) - cut
     assert all(np.array_equal(x, y) for x, y in zip(rest, batches[cut:], strict=True))
     assert fresh.state_summary() == reference.state_summary()
+
+
+def test_maxfevals_restarts_on_a_fixed_schedule_with_the_same_population(bench) -> None:
+    """``maxfevals`` with ``incpopsize`` 1: independent descents of one length. The first
+    descent asks what a plain run with the same seed asks; each descent stops once it has
+    been told ``maxfevals`` evaluations (pycma counts whole generations: 66 = 6 x 11)."""
+    options = {"popsize": 11, "maxfevals": 60, "max_restarts": 2, "incpopsize": 1.0}
+    opt = make_optimiser("cma-es", 3, seed=11, options=options)
+    batches = bench.drive(opt, bench.sphere, 1000)
+    plain = bench.drive(make_optimiser("cma-es", 3, seed=11, options={"popsize": 11}), bench.sphere, 66)
+    assert opt.done and opt.restarts == 2
+    assert opt.state_summary()["restarted_at"] == [66, 132]
+    assert opt.state_summary()["stop"] == {"maxfevals": 60.0}
+    assert {len(b) for b in batches} == {11} and len(batches) == 18
+    assert all(np.array_equal(x, y) for x, y in zip(batches[:6], plain, strict=True))
+    assert not np.allclose(batches[6].mean(axis=0), batches[5].mean(axis=0), atol=0.2)
+
+
+def test_maxfevals_unset_is_no_stop(bench) -> None:
+    with_none = make_optimiser("cma-es", 3, seed=12, options={"maxfevals": None})
+    default = make_optimiser("cma-es", 3, seed=12)
+    a, b = bench.drive(with_none, bench.sphere, 300), bench.drive(default, bench.sphere, 300)
+    assert not with_none.done
+    assert all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
