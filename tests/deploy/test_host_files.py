@@ -137,7 +137,7 @@ def test_refused_worker_exits_2(tmp_path: Path) -> None:
 
     with live_server(f"sqlite:///{tmp_path}/modgait.db", token="the-right-token") as url:
         result = subprocess.run(
-            [sys.executable, "-c", "from modgait.cli import main; main()", "worker", "--server", url, "--procs", "1",
+            [sys.executable, "-m", "modgait", "worker", "--server", url, "--procs", "1",
              "--wait", "0", "--idle-exit", "30"],
             env={**os.environ, "MODGAIT_TOKEN": "a-wrong-token"},
             capture_output=True, text=True, timeout=120,

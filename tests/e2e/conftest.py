@@ -17,7 +17,7 @@ import pytest
 from protocol.client import ApiClient, Retry
 from server.embedded import server_process
 
-MODGAIT = [sys.executable, "-c", "from modgait.cli import main; main()"]
+MODGAIT = [sys.executable, "-m", "modgait"]
 
 
 class Procs:

@@ -23,7 +23,7 @@ from server.embedded import server_process
 
 pytestmark = pytest.mark.e2e
 
-MODGAIT = [sys.executable, "-c", "from modgait.cli import main; main()"]
+MODGAIT = [sys.executable, "-m", "modgait"]
 PROBLEM = {
     "kind": "locomotion",
     "robot": {"preset": "quadruped"},

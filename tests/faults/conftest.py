@@ -39,7 +39,7 @@ RUN_ARGS = [
     "--trials", str(TRIALS), "--seed", str(RUN_SEED), "--no-render",
 ]  # fmt: skip
 EVALUATIONS = 24
-MODGAIT = [sys.executable, "-c", "from modgait.cli import main; main()"]
+MODGAIT = [sys.executable, "-m", "modgait"]
 
 
 class Proc:

@@ -148,7 +148,7 @@ def test_gui_window_on_a_display(run: dict[str, Any], xvfb: str, tmp_path: Path)
     # a process of its own: pybullet allows one GUI per process, and this test process
     # already has a DIRECT client from other tests
     result = subprocess.run(
-        [sys.executable, "-c", "from modgait.cli import main; main()", "replay", run["id"],
+        [sys.executable, "-m", "modgait", "replay", run["id"],
          "--server", run["url"], "--no-hold", "--speed", "4"],
         env={**os.environ, "DISPLAY": xvfb}, capture_output=True, text=True, timeout=240, cwd=tmp_path,
     )

@@ -57,7 +57,7 @@ PROXY_PORT = 8643
 TM_PROXY_PORT = 8644
 LEASE_S = 3.0
 TOKEN = "netns-test-token-" + "5" * 16
-MODGAIT = [sys.executable, "-c", "from modgait.cli import main; main()"]
+MODGAIT = [sys.executable, "-m", "modgait"]
 CLONE_NEWNET = 0x40000000
 
 

@@ -107,7 +107,7 @@ def test_token_never_logged(secured: Any, server_logs: Any, token: str) -> None:
 
 def _modgait_server(args: list[str], env: dict[str, str]) -> subprocess.Popen[str]:
     return subprocess.Popen(
-        [sys.executable, "-c", "from modgait.cli import main; main()", "server", *args],
+        [sys.executable, "-m", "modgait", "server", *args],
         env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
     )
 
