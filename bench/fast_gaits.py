@@ -92,7 +92,8 @@ HELD_OUT_EVALS = 3
 PAIR_WITH = "cma-es-default"  # summary: every other run is paired with this one (same seed, budget)
 # point 7's comparison: methods on one problem (the CPG with one offset for every leg), the grid's
 # seeds 0-4, one budget; summary tables them and tests each pair (results.md's rule)
-COMPARED = ("screened-cma-es-shared-offset", "cma-es-shared-offset", "ga-report-shared-offset")
+COMPARED = ("screened-cma-es-shared-offset", "cma-es-shared-offset", "ga-report-shared-offset",
+            "cma-es-2x1440-shared-offset")
 COMPARED_SEEDS = (0, 1, 2, 3, 4)
 
 # phase patterns psi_1..4 / pi of the quadruped's legs (DoF order: left-front, left-back,
@@ -977,6 +978,7 @@ def cmd_summary(args: argparse.Namespace) -> None:
             print(_spread_row(r))
     _extended_tables(recs, Path(args.data))
     _compared_table(recs)
+    _descents_table(recs)
     _stages_table(recs)
     for r in recs:
         if (r["kind"] == "run" and r.get("fitness") and r["algorithm"]["name"] == "cma-es" and not _grid_run(r)
@@ -1107,6 +1109,27 @@ def _compared_table(recs: Sequence[dict[str, Any]]) -> None:
         for (a, b), c in zip(pairs, family, strict=True):
             assert c is not None
             print(f"{a} vs {b} at {budget} evaluations, held-out: {c.verdict(a, b)}; {c.figures()}")
+
+
+def _descents_table(recs: Sequence[dict[str, Any]]) -> None:
+    """What each descent of a restarting cma-es run found (its strategies, split where the
+    optimiser recorded each restart): the best fitness told in it and at which evaluation,
+    which descent holds the run's best (the vector held out), and the held-out score."""
+    runs = [r for r in recs if r["kind"] == "run" and r["algorithm"]["name"] == "cma-es" and r.get("fitness")
+            and (r.get("optimiser") or {}).get("restarted_at")]
+    if not runs:
+        return
+    print("\n| run | seed | budget | descents (evaluations) | best of each descent (m, at evaluation) "
+          "| descent kept | held-out (m) |")
+    print("|---|---|---|---|---|---|---|")
+    for r in runs:
+        fit = np.array(r["fitness"])
+        edges = [0, *r["optimiser"]["restarted_at"], len(fit)]
+        spans = [(a, b) for a, b in itertools.pairwise(edges) if b > a]
+        bests = [(float(fit[a:b].max()), a + int(np.argmax(fit[a:b])) + 1) for a, b in spans]
+        kept = 1 + max(range(len(bests)), key=lambda i: (bests[i][0], -i))  # the first of equal bests, as the run keeps it
+        print(f"| {r['label']} | {r['seed']} | {r['budget']} | {', '.join(f'{a + 1}-{b}' for a, b in spans)} "
+              f"| {', '.join(f'{f:.2f} ({k})' for f, k in bests)} | {kept} | {r['held_out']:.2f} |")
 
 
 def _stages_table(recs: Sequence[dict[str, Any]]) -> None:

@@ -298,5 +298,7 @@ def speed_target(data: ReportData, stats: Sequence[CellStats]) -> list[str]:
             "process pool: runs on seeds disjoint from the grid's, and the grid's CPG runs continued there to "
             "twice their budget, the quadruped's cma-es and ga-report and the other bodies' cma-es) are in "
             "[fast-gaits.md](fast-gaits.md), with a third method on the quadruped, screened CMA-ES, compared there "
-            "with the report's GA on the CPG with one offset for every leg (seeds 0-4, 1,440 evaluations), and plain "
-            "CMA-ES against the report's GA there at 1,440 and 2,880 evaluations."]
+            "with the report's GA on the CPG with one offset for every leg (seeds 0-4, 1,440 evaluations), plain "
+            "CMA-ES against the report's GA there at 1,440 and 2,880 evaluations, and two CMA-ES descents of 1,440 "
+            "evaluations against both at 2,880; whether a setup there reaches the goal is that page's verdict, "
+            "recomputed by `python bench/fast_gaits.py summary` from experiments/fast-gait-exploration.jsonl."]

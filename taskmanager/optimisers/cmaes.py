@@ -74,8 +74,9 @@ class CMAESOptions(BaseModel):
     maxfevals: int | None = Field(
         None,
         ge=1,
-        description="pycma maxfevals: stop a strategy once it has been told this many "
-        "evaluations (a fixed descent length; with max_restarts, restarts on a schedule).",
+        description="pycma maxfevals: stop a strategy after the first generation that takes "
+        "its evaluations past this count (a fixed descent length; with max_restarts, "
+        "restarts on a schedule).",
     )
 
 

@@ -387,3 +387,14 @@ def test_every_record_names_the_cpu_and_kernel_it_was_computed_on(tmp_path: Path
     fast_gaits.append(out, {"kind": "run", "label": "x"})
     (record,) = fast_gaits.read(out)
     assert record["label"] == "x" and set(record["platform"]) == {"machine", "cpu", "numpy", "blas_core"}
+
+
+def test_each_descent_of_a_restarting_run_is_tabled(capsys: pytest.CaptureFixture[str]) -> None:
+    run = {"kind": "run", "label": "two-descents", "seed": 0, "budget": 6, "algorithm": {"name": "cma-es"},
+           "fitness": [1.0, 2.0, 5.0, 4.0, 5.0, 0.0], "optimiser": {"restarted_at": [3]}, "held_out": 4.5}
+    plain = {**run, "label": "plain", "optimiser": {"restarted_at": []}}
+    fast_gaits._descents_table([run, plain])
+    out = capsys.readouterr().out
+    # the second descent ties the first's best: the run kept the first (a later equal one does not replace it)
+    assert "| two-descents | 0 | 6 | 1-3, 4-6 | 5.00 (3), 5.00 (5) | 1 | 4.50 |" in out
+    assert "| plain |" not in out  # no restart, no descents to table

@@ -140,7 +140,7 @@ def test_resume_by_replay_across_a_restart_asks_the_same_vectors(bench) -> None:
 def test_maxfevals_restarts_on_a_fixed_schedule_with_the_same_population(bench) -> None:
     """``maxfevals`` with ``incpopsize`` 1: independent descents of one length. The first
     descent asks what a plain run with the same seed asks; each descent stops once it has
-    been told ``maxfevals`` evaluations (pycma counts whole generations: 66 = 6 x 11)."""
+    been told more than ``maxfevals`` evaluations (whole generations: 66 = 6 x 11 > 60)."""
     options = {"popsize": 11, "maxfevals": 60, "max_restarts": 2, "incpopsize": 1.0}
     opt = make_optimiser("cma-es", 3, seed=11, options=options)
     batches = bench.drive(opt, bench.sphere, 1000)
