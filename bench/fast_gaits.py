@@ -501,9 +501,15 @@ def _reusable_prefix(args: argparse.Namespace, problem: dict[str, Any],
         return (name == "cma-es" and sampling(recorded) == sampling(options)
                 and r.get("optimiser", {}).get("restarts") == 0)
 
+    from sim.problem import parse_problem
+
+    def normal(p: dict[str, Any]) -> dict[str, Any]:  # a grid run's record stores its problem resolved
+        return parse_problem(p).model_dump(mode="json")
+
+    wanted = normal(problem)
     best: tuple[list[float], dict[str, Any] | None] = ([], None)
     for line, r in enumerate(read(Path(args.out)), start=1):
-        if (r["kind"] == "run" and r.get("fitness") and r["problem"] == problem and r["seed"] == args.seed
+        if (r["kind"] == "run" and r.get("fitness") and normal(r["problem"]) == wanted and r["seed"] == args.seed
                 and r["trials"] == args.trials and r.get("around") is None and asks_the_same(r)
                 and len(r["fitness"]) > len(best[0])):
             best = (r["fitness"], {"from_line": line, "from_label": r["label"], "from_budget": r["budget"],

@@ -232,6 +232,29 @@ def test_reuse_takes_a_screened_runs_descent_from_a_recorded_cma_es_run(tmp_path
         prefix(5, {})  # another seed
 
 
+def test_reuse_matches_a_problem_stored_resolved(tmp_path: Path) -> None:
+    """A grid run continued by `extend` stores its problem resolved (every default written out);
+    `run` builds the same problem from its few settings: the two are one problem."""
+    import argparse
+    import json
+
+    from sim.problem import parse_problem
+
+    problem = fast_gaits.quadruped_problem({"type": "cpg"}, "cross")
+    resolved = parse_problem(problem).model_dump(mode="json")
+    assert resolved != problem
+    source = {"kind": "run", "label": "grid-cma-es-cross", "problem": resolved, "seed": 0, "trials": 3,
+              "algorithm": {"name": "cma-es", "options": {"popsize": None, "sigma0": 0.4}},
+              "optimiser": {"restarts": 0}, "budget": 1440, "fitness": [1.0] * 1440, "best_params": [0.0] * 12}
+    out = tmp_path / "runs.jsonl"
+    out.write_text(json.dumps(source) + "\n")
+    args = argparse.Namespace(algorithm="cma-es", around=None, out=str(out), seed=0, trials=3)
+    fitness, origin = fast_gaits._reusable_prefix(args, problem, {"maxfevals": 1440, "max_restarts": 1})
+    assert len(fitness) == 1440 and origin is not None and origin["from_label"] == "grid-cma-es-cross"
+    with pytest.raises(SystemExit, match="no recorded run"):
+        fast_gaits._reusable_prefix(args, fast_gaits.quadruped_problem({"type": "cpg"}, "snake"), {})
+
+
 def test_reuse_takes_a_ga_runs_evaluations_from_a_recorded_ga_run(tmp_path: Path) -> None:
     import argparse
     import json
