@@ -315,9 +315,14 @@ def test_latency_and_loss_between_hosts(cluster: Any, reference: Any) -> None:
     claims_lost = [d for d in drops if d["when"] == "after" and "/jobs/claim" in d["request"]]
     # a result post whose answer was lost had been stored: the worker posted it again and was
     # told so (already done; lease_lost when the first post was itself a late one)
-    logs = {c.HOSTS[lab]: proc.output() for lab, proc in c.workers.items()}
-    for d in lost_answers:
-        outcomes = {j: late_outcome(logs[d["peer"]], j) for j in d["job_ids"]}
-        assert all(o in ("not accepted: already done", "lease_lost") for o in outcomes.values()), (d, outcomes)
+    # The run can finish while a worker is still in its retry pause: wait for the re-posts.
+    def outcomes() -> list[tuple[dict[str, Any], dict[str, str | None]]] | None:
+        logs = {c.HOSTS[lab]: proc.output() for lab, proc in c.workers.items()}
+        found = [(d, {j: late_outcome(logs[d["peer"]], j) for j in d["job_ids"]}) for d in lost_answers]
+        return found if all(all(o.values()) for _, o in found) else None
+
+    found = c.wait_until(outcomes, 60, "the re-posts of results whose answers were lost", poll_s=0.2) if lost_answers else []
+    for d, outcome in found:
+        assert all(o in ("not accepted: already done", "lease_lost") for o in outcome.values()), (d, outcome)
     print(f"proxy: {len(drops)} connections killed ({len(lost_answers)} result answers lost, "
           f"{len(claims_lost)} claim answers lost); task manager proxy events: {len(c.events(tm_ev))}")  # fmt: skip
