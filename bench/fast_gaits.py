@@ -501,15 +501,12 @@ def _reusable_prefix(args: argparse.Namespace, problem: dict[str, Any],
         return (name == "cma-es" and sampling(recorded) == sampling(options)
                 and r.get("optimiser", {}).get("restarts") == 0)
 
-    from sim.problem import parse_problem
+    from sim.problem import resolved_problem
 
-    def normal(p: dict[str, Any]) -> dict[str, Any]:  # a grid run's record stores its problem resolved
-        return parse_problem(p).model_dump(mode="json")
-
-    wanted = normal(problem)
+    wanted = resolved_problem(problem)  # a grid run's record stores its problem resolved
     best: tuple[list[float], dict[str, Any] | None] = ([], None)
     for line, r in enumerate(read(Path(args.out)), start=1):
-        if (r["kind"] == "run" and r.get("fitness") and normal(r["problem"]) == wanted and r["seed"] == args.seed
+        if (r["kind"] == "run" and r.get("fitness") and resolved_problem(r["problem"]) == wanted and r["seed"] == args.seed
                 and r["trials"] == args.trials and r.get("around") is None and asks_the_same(r)
                 and len(r["fitness"]) > len(best[0])):
             best = (r["fitness"], {"from_line": line, "from_label": r["label"], "from_budget": r["budget"],
@@ -792,7 +789,7 @@ def same_path(grid_run: str, data_dir: Path, simulate: bool) -> dict[str, Any]:
     """Compare this script's run path with a committed grid run of the CPG's cma-es cell (see
     the module docstring); returns the record ``cmd_same_path`` appends."""
     from modgait.experiment.dataset import EVALUATIONS, read_jsonl_gz
-    from sim.problem import parse_problem
+    from sim.problem import parse_problem, resolved_problem
     from taskmanager.optimisers import make_optimiser, resolved_options
 
     rows = sorted((r for r in read_jsonl_gz(data_dir / EVALUATIONS) if r["run"] == grid_run),
@@ -805,8 +802,7 @@ def same_path(grid_run: str, data_dir: Path, simulate: bool) -> dict[str, Any]:
         raise SystemExit(f"same-path: {grid_run!r} is not a quadruped cpg/cma-es grid run")
     seed, options = int(first["seed"]), dict(first["algorithm"]["options"])
     problem = quadruped_problem({"type": "cpg"})  # what `run` builds with its defaults
-    same_problem = (parse_problem(problem).model_dump(mode="json")
-                    == parse_problem(first["problem"]).model_dump(mode="json"))
+    same_problem = resolved_problem(problem) == resolved_problem(first["problem"])
     opt = make_optimiser(first["algorithm"]["name"], parse_problem(problem).dimension, seed, {})
     batch = [[float(v) for v in x] for x in opt.ask()]
     stored = [r["params"] for r in rows[:len(batch)]]

@@ -55,6 +55,7 @@ __all__ = [
     "SimSettings",
     "parse_problem",
     "problem_json_schema",
+    "resolved_problem",
 ]
 
 
@@ -254,6 +255,13 @@ def parse_problem(data: Any) -> LocomotionProblem | BenchmarkProblem:
         if len(details) > 5:
             summary += f"; and {len(details) - 5} more"
         raise ProblemError(f"invalid problem: {summary}", details) from None
+
+
+def resolved_problem(data: Any) -> dict[str, Any]:
+    """A problem as JSON with every default written out: two dicts are the same problem
+    exactly when their resolved forms are equal (one may spell out what the other leaves
+    to its defaults). Raises ``ProblemError`` as ``parse_problem`` does."""
+    return parse_problem(data).model_dump(mode="json")
 
 
 _UNION_TAGS = {

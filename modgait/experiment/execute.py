@@ -47,15 +47,15 @@ def mismatch(run: dict[str, Any], cell: Cell) -> str | None:
     was made with other settings and must not be reused or resumed as if it were new.
     Both sides are normalised with today's schemas before comparing.
     """
-    from sim.problem import ProblemError, parse_problem
+    from sim.problem import ProblemError, resolved_problem
     from taskmanager.optimisers import OptionsError, validate_options
 
     spec = cell.spec()
     try:
-        stored = parse_problem(run.get("problem")).model_dump(mode="json")
+        stored = resolved_problem(run.get("problem"))
     except ProblemError:
         return "its problem no longer validates"
-    if stored != parse_problem(spec["problem"]).model_dump(mode="json"):
+    if stored != resolved_problem(spec["problem"]):
         return "its problem differs"
     algorithm = run.get("algorithm") or {}
     if algorithm.get("name") != cell.algorithm:

@@ -480,7 +480,7 @@ def _coupling_lines(data: ReportData) -> list[str]:
 def _problem_lines(controller: str, runs: Sequence[Run]) -> list[str]:
     """The problem of a controller's runs, as stored: every stored form, and whether they are
     one problem once parsed (an absent key is its default)."""
-    from sim.problem import parse_problem
+    from sim.problem import resolved_problem
 
     if not runs:
         return [f"  - {controller}: no run yet"]
@@ -490,7 +490,7 @@ def _problem_lines(controller: str, runs: Sequence[Run]) -> list[str]:
     first = next(iter(forms))
     out = [f"  - {controller}: `{first}`"]
     if len(forms) > 1:
-        parsed = {json.dumps(parse_problem(json.loads(f)).model_dump(mode="json"), sort_keys=True) for f in forms}
+        parsed = {json.dumps(resolved_problem(json.loads(f)), sort_keys=True) for f in forms}
         counts = "; ".join(f"{len(rs)} run(s) {_form_difference(json.loads(first), json.loads(f))}"
                            for f, rs in forms.items())
         same = ("the same problem once parsed (sim.problem fills an absent key with its default, here "

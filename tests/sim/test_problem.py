@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from sim.problem import ProblemError, parse_problem, problem_json_schema
+from sim.problem import ProblemError, parse_problem, problem_json_schema, resolved_problem
 from sim.robot import Builder, ModuleSpec, RobotError, build_layout
 from sim.robot.presets import quadruped_body, snake_body
 
@@ -269,3 +269,12 @@ def test_integral_floats_are_integers_and_ints_are_floats() -> None:
     assert dumped["robot"]["segments"] == 4 and isinstance(dumped["robot"]["segments"], int)
     assert dumped["sim"]["duration_s"] == 20.0 and isinstance(dumped["sim"]["duration_s"], float)
     assert parse_problem({"kind": "benchmark", "function": "sphere", "dimension": 3.0}).dimension == 3
+
+
+def test_resolved_problem_writes_out_every_default() -> None:
+    short = {"kind": "locomotion", "robot": {"preset": "cross"}, "controller": {"type": "cpg"}}
+    resolved = resolved_problem(short)
+    assert resolved != short and resolved["sim"]["duration_s"] > 0
+    assert resolved_problem(resolved) == resolved  # a resolved problem is its own resolved form
+    other = {**short, "sim": {"duration_s": resolved["sim"]["duration_s"] + 1.0}}
+    assert resolved_problem(other) != resolved
