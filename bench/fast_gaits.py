@@ -95,6 +95,10 @@ PAIR_WITH = "cma-es-default"  # summary: every other run is paired with this one
 COMPARED = ("screened-cma-es-shared-offset", "cma-es-shared-offset", "ga-report-shared-offset",
             "cma-es-2x1440-shared-offset")
 COMPARED_SEEDS = (0, 1, 2, 3, 4)
+# point 7's second half: the quadruped's two-descent method run on the other bodies, each on its
+# default CPG; summary tables them and pairs each run with the one it took its first descent from
+OTHER_BODIES = ("cross", "snake", "hexapod")
+BODY_LABEL = "cma-es-2x1440-{robot}"
 
 # phase patterns psi_1..4 / pi of the quadruped's legs (DoF order: left-front, left-back,
 # right-front, right-back)
@@ -981,6 +985,7 @@ def cmd_summary(args: argparse.Namespace) -> None:
     _extended_tables(recs, Path(args.data))
     _compared_table(recs)
     _descents_table(recs)
+    _bodies_table(recs)
     _stages_table(recs)
     for r in recs:
         if (r["kind"] == "run" and r.get("fitness") and r["algorithm"]["name"] == "cma-es" and not _grid_run(r)
@@ -1132,6 +1137,38 @@ def _descents_table(recs: Sequence[dict[str, Any]]) -> None:
         kept = 1 + max(range(len(bests)), key=lambda i: (bests[i][0], -i))  # the first of equal bests, as the run keeps it
         print(f"| {r['label']} | {r['seed']} | {r['budget']} | {', '.join(f'{a + 1}-{b}' for a, b in spans)} "
               f"| {', '.join(f'{f:.2f} ({k})' for f, k in bests)} | {kept} | {r['held_out']:.2f} |")
+
+
+def _bodies_table(recs: Sequence[dict[str, Any]]) -> None:
+    """Point 7's second half: each other body's BODY_LABEL runs, their held-out scores per
+    seed, and the runs paired by seed with the runs their first descents were reused from
+    (``reused``: from_label at from_budget), so what the second descents bought is tested."""
+    labels = {BODY_LABEL.format(robot=robot): robot for robot in OTHER_BODIES}
+    by: dict[tuple[str, int], dict[int, dict[str, Any]]] = {}
+    for r in recs:
+        if r["kind"] == "run" and r["label"] in labels:
+            by.setdefault((labels[r["label"]], r["budget"]), {})[r["seed"]] = r
+    if not by:
+        return
+    print("\n| robot | label | budget | seeds | held-out per seed (m) | held-out mean (m) "
+          "| 95 % t-interval of the mean (m) | BL/s |")
+    print("|---|---|---|---|---|---|---|---|")
+    order = sorted(by, key=lambda k: (OTHER_BODIES.index(k[0]), k[1]))
+    for robot, budget in order:
+        runs = by[(robot, budget)]
+        held = {seed: r["held_out"] for seed, r in runs.items()}
+        label = BODY_LABEL.format(robot=robot)
+        print(f"| {robot} | {label} | {budget} | {_held_out_cells(held, next(iter(runs.values()))['problem'])} |")
+    for robot, budget in order:
+        sources = {(r["reused"]["from_label"], r["reused"]["from_budget"])
+                   for r in by[(robot, budget)].values() if r.get("reused")}
+        for source, source_budget in sorted(sources):
+            before = {r["seed"]: r["held_out"] for r in recs if r["kind"] == "run" and r["label"] == source
+                      and r["budget"] == source_budget and r.get("robot") == robot}
+            after = {seed: r["held_out"] for seed, r in by[(robot, budget)].items()
+                     if (r.get("reused") or {}).get("from_label") == source}
+            print(f"{robot}: {BODY_LABEL.format(robot=robot)} at {budget} against {source} at {source_budget} "
+                  f"evaluations (its first descents' source), held-out, paired by seed: {paired_line(after, before)}")
 
 
 def _stages_table(recs: Sequence[dict[str, Any]]) -> None:

@@ -421,3 +421,26 @@ def test_each_descent_of_a_restarting_run_is_tabled(capsys: pytest.CaptureFixtur
     # the second descent ties the first's best: the run kept the first (a later equal one does not replace it)
     assert "| two-descents | 0 | 6 | 1-3, 4-6 | 5.00 (3), 5.00 (5) | 1 | 4.50 |" in out
     assert "| plain |" not in out  # no restart, no descents to table
+
+
+def test_the_other_bodies_two_descent_runs_are_tabled_against_their_sources(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    snake = {**fast_gaits.quadruped_problem({"type": "cpg"}), "robot": {"preset": "snake", "segments": 4}}
+
+    def run(label: str, seed: int, budget: int, held_out: float, **extra: Any) -> dict[str, Any]:
+        return {"kind": "run", "label": label, "robot": "snake", "seed": seed, "budget": budget,
+                "problem": snake, "held_out": held_out, **extra}
+
+    label = fast_gaits.BODY_LABEL.format(robot="snake")
+    reused = {"from_label": "grid-cma-es-snake", "from_budget": 1440}
+    recs = ([run("grid-cma-es-snake", s, 1440, 6.0 + s) for s in range(4)]
+            + [run("grid-cma-es-snake", 0, 720, 1.0)]  # another budget of the source label: not the source
+            + [run(label, s, 2880, 6.5 + s, reused=reused) for s in range(3)])
+    fast_gaits._bodies_table(recs)
+    out = capsys.readouterr().out
+    # 9 m in 20 s of the 4-segment snake (0.9 m): its own body lengths
+    assert f"| snake | {label} | 2880 | 0, 1, 2 | 6.50, 7.50, 8.50 | 7.50 |" in out and "| 0.417 |" in out
+    assert (f"snake: {label} at 2880 against grid-cma-es-snake at 1440 evaluations (its first descents' source), "
+            "held-out, paired by seed: higher on 3 of 3 seeds, mean difference +0.50 m") in out
+    fast_gaits._bodies_table([r for r in recs if r["label"] != label])
+    assert capsys.readouterr().out == ""  # no two-descent run of another body: no table
