@@ -6,7 +6,7 @@ script appends to (``--out``, default experiments/fast-gait-exploration.jsonl), 
 experiment; ``summary`` reprints the tables from it.
 
 * ``scan NAME``: a hand-made grid of CPG gaits in physical terms (frequency, amplitude,
-  offset, phase pattern; ``SCANS`` below), each scored like the server scores a vector:
+  offset, phase pattern; ``scan_points``), each scored like the server scores a vector:
   the min of 3 trials of 20 s, trial seeds ``derive_seed(SCAN_ROOT, i, t)``.
 * ``run``: one optimiser run, as the task manager drives it (ask/tell, one evaluation =
   min of ``--trials`` trials with seeds ``derive_seed(seed, index, t)``), then its best
@@ -40,6 +40,9 @@ records say so. Exploration seeds are 200 and up: disjoint from the grid's 0-4 a
 tuning pass's 100-101 (``extend`` continues grid runs, so its seeds are the grid's).
 ``--lock FILE`` takes an flock on FILE around chunks of at most ``--chunk-s`` seconds of
 compute (released between chunks so other users of the lock get in).
+
+The commands live in bench/gait_study/, a module per kind of work (the names above, such as
+``scan_points``, ``SCAN_ROOT``, ``POSTURES`` and ``extend_trace``, are theirs).
 """
 
 from __future__ import annotations

@@ -8,7 +8,7 @@ import fcntl
 import json
 import os
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from contextlib import contextmanager
 from pathlib import Path
@@ -18,6 +18,7 @@ ROOT = Path(__file__).resolve().parents[2]  # the repository
 OUT = ROOT / "experiments" / "fast-gait-exploration.jsonl"
 TRIALS = 3
 HELD_OUT_EVALS = 3
+BEST_SO_FAR_AT = (48, 100, 200, 360, 720, 1000, 1500, 2000, 3000)  # a run record's best_so_far checkpoints
 
 
 def quadruped_problem(controller: dict[str, Any], robot: str = "quadruped",
@@ -61,9 +62,10 @@ class Compute:
             os.close(self._fd)
             self._fd = None
 
-    def map(self, jobs: Sequence[tuple[dict[str, Any], list[float], list[int]]]) -> list[list[float]]:
+    def map(self, jobs: Sequence[Any], task: Callable[[Any], list[float]] = evaluation) -> list[list[float]]:
+        """``task`` (a picklable function, ``evaluation`` unless told) of each job, in the pool."""
         self._hold()
-        return list(self.pool.map(evaluation, jobs))
+        return list(self.pool.map(task, jobs))
 
     def close(self) -> None:
         self.release()

@@ -17,7 +17,7 @@ from modgait.experiment.aggregate import body_lengths_per_s
 from modgait.experiment.validate import held_out_score, held_out_seeds, pool_note
 from protocol.seeds import derive_seed
 
-from .common import HELD_OUT_EVALS, append, compute, quadruped_problem
+from .common import BEST_SO_FAR_AT, HELD_OUT_EVALS, append, compute, quadruped_problem
 from .reuse import ReusedPrefix, asks_what_the_source_asked, reusable_prefix
 
 
@@ -94,7 +94,7 @@ def run_outcome(problem: dict[str, Any], fitness: list[float], best_f: float, be
         "evaluations": len(fitness), "best": best_f, "best_params": best_x, "held_out_trial_seeds": seeds,
         "held_out_trial_fitness": trials, "held_out": held, "held_out_bl_s": body_lengths_per_s(problem, held),
         "held_out_scores": [min(trials[k:k + per_evaluation]) for k in range(0, len(trials), per_evaluation)],
-        "best_so_far": [curve[k - 1] for k in (48, 100, 200, 360, 720, 1000, 1500, 2000, 3000) if k <= len(curve)],
+        "best_so_far": [curve[k - 1] for k in BEST_SO_FAR_AT if k <= len(curve)],
         "started_utc": _utc(t0), "finished_utc": _utc(now), "wall_s": round(now - t0, 1), "fitness": fitness,
     }
 

@@ -128,8 +128,7 @@ def cmd_servo(args: argparse.Namespace) -> None:
             for i, p in enumerate(pts)]
     t0 = time.time()
     with compute(args) as c:
-        c._hold()
-        results = list(c.pool.map(_servo_evaluation, jobs))
+        results = c.map(jobs, task=_servo_evaluation)
     rows = [{**p, "trials": r, "fitness": min(r)} for p, r in zip(pts, results, strict=True)]
     append(Path(args.out), {"kind": "servo-diagnostic", "problem": problem, "trial_seed_root": SCAN_ROOT,
                             "points": rows, "wall_s": round(time.time() - t0, 1), "computed_on": pool_note(args.procs)})

@@ -15,7 +15,7 @@ import numpy as np
 
 from modgait.experiment.aggregate import body_lengths_per_s
 
-from .common import read
+from .common import BEST_SO_FAR_AT, read
 from .comparisons import bodies_table, compared_table, extended_tables, grid_run_of
 from .scans import lag_screen_line, phase_scan_line, spread_row
 
@@ -117,14 +117,13 @@ def cmd_summary(args: argparse.Namespace) -> None:
                             f"{p['freq']:g} Hz{' a' + str(p['amp']) if 'amp' in p else ''}: {p['fitness']:.2f}"
                             for p in r["points"])
             print(f"{r['kind']} {r.get('label', '')} {json.dumps(r['problem']['controller'])}: {pts}")
-    marks = (48, 100, 200, 360, 720, 1000, 1500, 2000, 3000)  # cmd_run's best_so_far checkpoints
     print("\n| run | controller | algorithm | seed | budget | best so far at 360 / 720 / 1000 (m) | restarts at "
           "| final best (m) | held-out scores (m) | held-out (m) | BL/s | wall (s) |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in recs:
         if r["kind"] != "run":
             continue
-        at = dict(zip(marks, r["best_so_far"], strict=False))
+        at = dict(zip(BEST_SO_FAR_AT, r["best_so_far"], strict=False))
         ctl = {k: v for k, v in r["problem"]["controller"].items() if k != "type"}
         shown = "the grid run's" if grid_run_of(r) else f"`{json.dumps(ctl)}`" if ctl else "`defaults`"
         print(f"| {r['label']} | {shown} | {r['algorithm']['name']} "

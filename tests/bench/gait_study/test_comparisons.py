@@ -7,7 +7,7 @@ from typing import Any
 
 import pytest
 
-from bench.gait_study import common, comparisons, summary
+from bench.gait_study import common, comparisons
 from modgait.experiment.aggregate import body_lengths_per_s
 
 
@@ -79,7 +79,6 @@ def test_point_7s_comparison_is_tabled_and_tested(capsys: pytest.CaptureFixture[
     out = capsys.readouterr().out
     assert f"{screened} vs {ga} at 1440 evaluations, held-out: {screened} ahead of {ga}" in out  # 0.024
     assert "Holm-adjusted over the m = 3 planned tests of this list p = 0.0238" in out
-    assert summary._restarts(recs[0]) == "screen 720, refine 1080"
     longer = [{**run(plain, s, 10.5 + 0.1 * s), "budget": 2880} for s in range(5)]  # the runs continued
     comparisons.compared_table(recs + [run(plain, s, 10.0 + 0.1 * s) for s in range(5)] + longer)
     out = capsys.readouterr().out

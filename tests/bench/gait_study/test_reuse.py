@@ -8,7 +8,7 @@ from typing import Any
 
 import pytest
 
-from bench.gait_study import common, reuse, summary
+from bench.gait_study import common, reuse
 
 
 def test_reuse_takes_a_screened_runs_descent_from_a_recorded_cma_es_run(tmp_path: Path) -> None:
@@ -128,9 +128,6 @@ def test_a_reuse_on_another_cpu_stops_after_the_best_and_accepts_moved_trials() 
     assert not reuse.covers(6, 2) and reuse.record is not None and reuse.record["evaluations"] == 6
     reuse.verify(lambda base, xs: [4.25, 5.0])  # contact chaos moved one of the two
     assert reuse.record["resimulated_equal"] == 1 and reuse.record["resimulated_max_abs_diff"] == 0.25
-    assert summary._wall({"wall_s": 9.0, "reused": reuse.record}) == (
-        "9 (evaluations 1-6 reused from line 7, asks within 1e-13 of the source's best vector; its last 2 "
-        "re-simulated, 1 bit for bit)")
 
 
 @pytest.mark.parametrize("off", [1e-8, math.nan])

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from bench.gait_study import summary
+from bench.gait_study import reuse, summary
 
 
 def test_a_screened_runs_stages_are_tabled(capsys: pytest.CaptureFixture[str]) -> None:
@@ -38,3 +38,23 @@ def test_each_descent_of_a_restarting_run_is_tabled(capsys: pytest.CaptureFixtur
     # the second descent ties the first's best: the run kept the first (a later equal one does not replace it)
     assert "| two-descents | 0 | 6 | 1-3, 4-6 | 5.00 (3), 5.00 (5) | 1 | 4.50 |" in out
     assert "| plain |" not in out  # no restart, no descents to table
+
+
+def test_the_wall_column_reads_a_reuse_record_made_on_another_cpu() -> None:
+    source = {"from_line": 7, "from_label": "src", "from_budget": 8, "from_options": {},
+              "from_best_evaluation": 5, "from_best_params": [0.5, -0.5]}
+    prefix = reuse.ReusedPrefix([float(i) for i in range(8)], source)
+    for base in (0, 2, 4):  # the best (evaluation 5) asked 1e-13 off: nothing after its batch is reused
+        prefix.take(base, [[0.5 + 1e-13, -0.5] if base + i == 5 else [0.1, 0.1] for i in range(2)])
+    prefix.verify(lambda base, xs: [4.25, 5.0])  # contact chaos moved one of the two
+    assert summary._wall({"wall_s": 9.0, "reused": prefix.record}) == (
+        "9 (evaluations 1-6 reused from line 7, asks within 1e-13 of the source's best vector; its last 2 "
+        "re-simulated, 1 bit for bit)")
+
+
+def test_the_restarts_column_names_a_screened_runs_stages() -> None:
+    record = {"optimiser": {"stage_starts": {"descent": 0, "refine": 1080, "screen": 720}}}
+    assert summary._restarts(record) == "screen 720, refine 1080"  # in stage order
+    assert summary._restarts({"optimiser": {"restarts": 0}}) == "none"
+    assert summary._restarts({"optimiser": {"restarted_at": [1450]}}) == "1450"
+    assert summary._restarts({}) == "—"  # an older record that did not keep it
