@@ -300,5 +300,6 @@ def speed_target(data: ReportData, stats: Sequence[CellStats]) -> list[str]:
             "[fast-gaits.md](fast-gaits.md), with a third method on the quadruped, screened CMA-ES, compared there "
             "with the report's GA on the CPG with one offset for every leg (seeds 0-4, 1,440 evaluations), plain "
             "CMA-ES against the report's GA there at 1,440 and 2,880 evaluations, and two CMA-ES descents of 1,440 "
-            "evaluations against both at 2,880; whether a setup there reaches the goal is that page's verdict, "
+            "evaluations against both at 2,880, then on the other bodies' CPGs; whether a setup there reaches the "
+            "goal is that page's verdict, "
             "recomputed by `python bench/fast_gaits.py summary` from experiments/fast-gait-exploration.jsonl."]
