@@ -31,6 +31,9 @@ experiment; ``summary`` reprints the tables from it.
   same draws and trial seeds for every posture, ``LAG_ROOT``): how often a random lag
   pattern walks fast at that posture, the screen ``screened-cma-es`` makes.
 
+* ``held-out-again``: recorded runs' best vectors simulated again here on their own held-out
+  trial seeds: whether a stored held-out score is this machine's too.
+
 * ``extend``: a committed grid run (experiments/, simulated through the server and
   workers) continued to a larger budget here, its optimiser rebuilt and told the stored
   history first (``extend_trace``); its held-out score as ``run`` computes it.
@@ -59,6 +62,7 @@ from bench.gait_study.grid_runs import cmd_extend, cmd_same_path  # noqa: E402
 from bench.gait_study.runs import cmd_run  # noqa: E402
 from bench.gait_study.scans import (  # noqa: E402
     POSTURES,
+    cmd_held_out_again,
     cmd_lag_screen,
     cmd_phase_scan,
     cmd_probe,
@@ -121,12 +125,14 @@ def main(argv: Sequence[str] | None = None) -> None:
     ex.add_argument("--label", required=True)
     ex.add_argument("--budget", type=int, required=True)
     ex.add_argument("--data", default=str(ROOT / "experiments"), help="folder of the committed grid data")
+    ho = sub.add_parser("held-out-again", help="recorded runs' best vectors on their own held-out trial seeds, here")
+    ho.add_argument("--lines", required=True, help="comma list of 1-based lines of --out holding run records")
     su = sub.add_parser("summary")
     su.add_argument("--data", default=str(ROOT / "experiments"), help="folder of the committed grid data")
     args = ap.parse_args(argv)
     {"scan": cmd_scan, "run": cmd_run, "servo": cmd_servo, "probe": cmd_probe, "spread": cmd_spread,
      "same-path": cmd_same_path, "extend": cmd_extend, "phase-scan": cmd_phase_scan,
-     "lag-screen": cmd_lag_screen, "summary": cmd_summary}[args.cmd](args)
+     "lag-screen": cmd_lag_screen, "held-out-again": cmd_held_out_again, "summary": cmd_summary}[args.cmd](args)
 
 
 if __name__ == "__main__":

@@ -1,5 +1,6 @@
 """Hand-made gaits and recorded runs' best vectors, scored without an optimiser: the scans,
-the servo diagnostic, the frequency probe, the phase scan, the lag screen and the spreads."""
+the servo diagnostic, the frequency probe, the phase scan, the lag screen, the spreads, and
+stored held-out scores simulated again."""
 
 from __future__ import annotations
 
@@ -324,3 +325,35 @@ def spread_row(r: dict[str, Any]) -> str:
     return (f"| {r['label']} | {r['seed']} | {r['budget']} | {len(t)} | {min(t):.2f} | {q[0]:.2f} | "
             f"{statistics.median(t):.2f} | {max(t):.2f} | {statistics.fmean(t):.2f} | {below} | "
             f"{expected_min(t):.2f} | {r['held_out']:.2f} |")
+
+
+# -- held-out again -----------------------------------------------------------------------
+
+def cmd_held_out_again(args: argparse.Namespace) -> None:
+    """The best vectors of the run records at ``--lines`` (1-based lines of ``--out``),
+    each simulated again here on its own held-out trial seeds: whether a stored held-out
+    score is this machine's too, so that a difference between two records' scores can be
+    put on their vectors or on the physics' arithmetic."""
+    recs = read(Path(args.out))
+    lines = [int(v) for v in args.lines.split(",")]
+    if bad := [n for n in lines if not (1 <= n <= len(recs) and recs[n - 1]["kind"] == "run")]:
+        raise SystemExit(f"held-out-again: no run record at line(s) {', '.join(map(str, bad))}")
+    with compute(args) as c:
+        for n in lines:
+            r = recs[n - 1]
+            t0 = time.time()
+            again = c.map([(r["problem"], r["best_params"], r["held_out_trial_seeds"])])[0]
+            record = {"kind": "held-out-again", "line": n, "label": r["label"], "seed": r["seed"],
+                      "budget": r["budget"], "stored": r["held_out_trial_fitness"], "trials": again,
+                      "stored_platform": r.get("platform"), "wall_s": round(time.time() - t0, 1),
+                      "computed_on": pool_note(args.procs)}
+            append(Path(args.out), record)
+            print(held_out_again_line(record))
+
+
+def held_out_again_line(r: dict[str, Any]) -> str:
+    equal = sum(a == b for a, b in zip(r["trials"], r["stored"], strict=True))
+    where = "a machine not recorded" if r["stored_platform"] is None else json.dumps(r["stored_platform"], sort_keys=True)
+    return (f"held-out-again line {r['line']} ({r['label']} seed {r['seed']} budget {r['budget']}, stored on {where}): "
+            f"{equal} of {len(r['trials'])} held-out trials bit for bit; max difference "
+            f"{max(abs(a - b) for a, b in zip(r['trials'], r['stored'], strict=True)):.3g} m")

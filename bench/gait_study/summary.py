@@ -17,7 +17,7 @@ from modgait.experiment.aggregate import body_lengths_per_s
 
 from .common import BEST_SO_FAR_AT, read
 from .comparisons import bodies_table, compared_table, extended_tables, grid_run_of
-from .scans import lag_screen_line, phase_scan_line, spread_row
+from .scans import held_out_again_line, lag_screen_line, phase_scan_line, spread_row
 
 PAIR_WITH = "cma-es-default"  # every other run is paired with this one (same seed, budget)
 
@@ -112,6 +112,8 @@ def cmd_summary(args: argparse.Namespace) -> None:
             print(phase_scan_line(r))
         elif r["kind"] == "lag-screen":
             print(lag_screen_line(r))
+        elif r["kind"] == "held-out-again":
+            print(held_out_again_line(r))
         elif r["kind"] in ("probe", "servo-diagnostic"):
             pts = ", ".join(f"{'v' + str(int(p['vmax'])) + ' ' if 'vmax' in p else ''}"
                             f"{p['freq']:g} Hz{' a' + str(p['amp']) if 'amp' in p else ''}: {p['fitness']:.2f}"

@@ -44,3 +44,14 @@ def test_phase_scan_line_reads_the_own_pattern_and_its_images() -> None:
     assert "own phases (0.5, -0.5, -0.5) 9.00" in line  # snapped to the lattice
     assert "left-right (0.0, 0.5, 1.0) 10.50" in line
     assert "(min of 3): (0.0, 0.5, 1.0) 10.10" in line
+
+
+def test_held_out_again_says_how_many_trials_repeat_bit_for_bit() -> None:
+    record = {"line": 71, "label": "grid-cma-es-snake", "seed": 0, "budget": 1440, "stored_platform": None,
+              "stored": [10.11, 10.29, 10.05], "trials": [10.11, 10.29, 10.0]}
+    assert scans.held_out_again_line(record) == (
+        "held-out-again line 71 (grid-cma-es-snake seed 0 budget 1440, stored on a machine not recorded): "
+        "2 of 3 held-out trials bit for bit; max difference 0.05 m")
+    here = {**record, "stored_platform": {"cpu": "AMD EPYC"}, "trials": record["stored"]}
+    assert 'stored on {"cpu": "AMD EPYC"}): 3 of 3 held-out trials bit for bit; max difference 0 m' in (
+        scans.held_out_again_line(here))
