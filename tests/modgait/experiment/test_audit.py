@@ -342,8 +342,8 @@ def test_the_record_says_what_was_checked_and_the_report_cites_it(tmp_path):
     import json
 
     from modgait.experiment.audit import RECORD
-    from modgait.experiment.report import _audit_line
-    from modgait.experiment.report_data import ReportData
+    from modgait.experiment.report.data import ReportData
+    from modgait.experiment.report.provenance import _audit_line
 
     _write_runs(tmp_path)
     out = tmp_path / RECORD
@@ -408,8 +408,8 @@ def _made_at(code):
 def _line(record, tmp_path):
     from modgait.experiment.audit import data_fingerprint
     from modgait.experiment.grid import GridConfig, TuningConfig
-    from modgait.experiment.report import _audit_line
-    from modgait.experiment.report_data import ReportData
+    from modgait.experiment.report.data import ReportData
+    from modgait.experiment.report.provenance import _audit_line
 
     return _audit_line(ReportData(GridConfig(), TuningConfig(), [], audit=record,
                                   fingerprint=data_fingerprint(tmp_path)))
@@ -562,8 +562,8 @@ def test_the_readme_gives_the_reproduce_commands():
 
 def test_the_report_says_which_runs_replayed_only_to_rounding_and_on_which_cpu():
     from modgait.experiment.grid import GridConfig, TuningConfig
-    from modgait.experiment.report import _audit_line
-    from modgait.experiment.report_data import ReportData
+    from modgait.experiment.report.data import ReportData
+    from modgait.experiment.report.provenance import _audit_line
 
     replay = {"code": {"commit": "ab" * 20, "dirty": False, "changed": []}, "data": {},
               "platform": {"machine": "x86_64", "cpu": "AMD EPYC", "numpy": "2.4.6", "blas_core": "Haswell"},

@@ -1,7 +1,7 @@
 """What the report and its verdicts both read: the data of one report (ReportData) and the
 small helpers on it (number formats, a run's body length, trial length and speed, the grid's
-finished runs, a cell by controller and method). Below report.py and verdicts.py, so
-neither imports the other for these."""
+finished runs, a cell by controller and method). Below every section module of
+the report, so none imports another for these."""
 
 from __future__ import annotations
 

@@ -1,10 +1,10 @@
-"""The report's verdict machinery (modgait.experiment.verdicts), tested directly; the verdict
-lines as they appear in the written report are tested in test_report.py."""
+"""The report's verdict machinery (modgait.experiment.report.verdicts), tested directly; the verdict
+lines as they appear in the written report are tested in test_render.py."""
 
 import numpy as np
 
 from modgait.experiment.aggregate import CellStats
-from modgait.experiment.verdicts import at_budget
+from modgait.experiment.report.verdicts import at_budget
 
 
 def test_a_cell_cut_to_a_budget_keeps_each_runs_best_so_far_then():

@@ -1,7 +1,7 @@
 """The report's statistical tests of the report's claims: each claim's families of
 Mann-Whitney tests (Holm over the planned family), their verdict lines and the speed goal
-past the report. The section "The report's claims, tested" of docs/results.md; report.py
-places it, the data and helpers come from report_data.py."""
+past the report. The section "The report's claims, tested" of docs/results.md; render.py
+places it, the data and helpers come from data.py."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ import numpy as np
 from modgait.experiment.aggregate import CellStats
 from modgait.experiment.grid import METHODS
 from modgait.experiment.quotes import REPORT_CLAIMS
-from modgait.experiment.report_data import (
+from modgait.experiment.report.data import (
     SPEED_TARGET_BL_S,
     ReportData,
     find_cell,

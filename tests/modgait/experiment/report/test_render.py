@@ -7,12 +7,7 @@ import pytest
 
 from modgait.experiment import dataset
 from modgait.experiment.grid import GridConfig, TuningConfig, cells, tuning_cells
-from modgait.experiment.report import (
-    AUDIT_COMMAND,
-    REPLAY_COMMAND,
-    REPORT_COMMAND,
-    write_report,
-)
+from modgait.experiment.report import AUDIT_COMMAND, REPLAY_COMMAND, REPORT_COMMAND, write_report
 from modgait.experiment.validate import write_held_out
 from sim.problem import parse_problem
 from taskmanager.driver import resolved_options
@@ -303,7 +298,7 @@ def assert_one_run_per_name(rows):
 def test_the_committed_data_holds_one_run_per_name():
     from pathlib import Path
 
-    directory = Path(__file__).resolve().parents[3] / "experiments"
+    directory = Path(__file__).resolve().parents[4] / "experiments"
     if not (directory / dataset.EVALUATIONS).exists():
         pytest.skip("no committed experiment data")
     raw = list(dataset.read_jsonl_gz(directory / dataset.EVALUATIONS))
@@ -350,26 +345,6 @@ def test_held_out_provenance_says_which_run_used_which_pool(data_dir, tmp_path):
     assert "| local, 1 proc. |" in row
 
 
-def test_stored_problem_forms_and_null_options_are_resolved():
-    from modgait.experiment.report import _problem_lines, _used_values
-
-    problem = parse_problem(cells(CONFIG)[0].problem()).model_dump(mode="json")
-    bare = {k: v for k, v in problem.items() if k != "objective"}
-
-    def run(p):
-        return dataset.Run("r", "grid", "cpg", "ga-report", "report", 0, 4, "quadruped", "", {}, p, {}, 3)
-
-    [line] = _problem_lines("cpg", [run(bare), run(bare), run(problem)])
-    assert line.startswith('  - cpg: `{"controller": ') and '"kind": "locomotion"' in line and '"robot": ' in line
-    assert 'stored in 2 forms (2 run(s) as printed; 1 run(s) with `objective` {"name": "distance"' in line
-    assert "the same problem once parsed" in line
-    other = dict(problem, objective={"name": "distance-per-joule", "options": {}})
-    assert "**different problems**" in _problem_lines("cpg", [run(problem), run(other)])[0]
-    used = _used_values("ga", {"population_size": None, "neighbours": None, "elitism": 0}, {"cpg": 12, "lsm": 20})
-    assert "neighbours 13 (cpg, n = 12), 21 (lsm, n = 20); population_size 48 (cpg, n = 12), 80 (lsm, n = 20)" in used
-    assert "popsize 11 (cpg, n = 12)" in _used_values("cma-es", {"popsize": None}, {"cpg": 12})
-    assert "max_restarts no limit" in _used_values("nelder-mead", {"max_restarts": None}, {"cpg": 12})
-
 
 def test_tuning_text_names_edge_winners_and_what_is_not_tuned(data_dir, tmp_path):
     md = write_report(data_dir, tmp_path / "r.md", CONFIG, TUNING, plots=False).read_text()
@@ -387,35 +362,6 @@ def test_compute_line_and_headline_say_how_their_counts_are_made(data_dir, tmp_p
     headline = next(x for x in md.splitlines() if "40 generations" in x and "12 hours" in x)
     assert "40 × 36 = 1440 evaluations" in headline
 
-
-def test_compute_time_is_the_union_of_trial_intervals_so_pauses_do_not_count():
-    from modgait.experiment.aggregate import busy_seconds
-    from modgait.experiment.dataset import Run
-    from modgait.experiment.report import compute_spans
-
-    def run(name, trials, meta):
-        r = Run(name, "grid", "cpg", "cma-es", "ours", 0, 2, "quadruped", "", {}, {}, {}, 3)
-        r.trials, r.meta = trials, meta
-        return r
-
-    def trial(start, end, fitness=1.0):
-        return {"seed": 1, "fitness": fitness, "wall_time_s": 1.0, "started_at": f"2026-01-01T{start}Z",
-                "finished_at": f"2026-01-01T{end}Z"}
-
-    # one run interrupted for an hour between two sittings: one trial before the pause, two
-    # after it (overlapping), and a cancelled trial (no fitness) whose span covers the pause
-    meta = {"created_at": "2026-01-01T00:00:00Z", "updated_at": "2026-01-01T01:02:00Z"}
-    stamped = run("a", [[trial("00:00:00", "00:01:00"), trial("01:00:00", "01:01:00"),
-                         trial("01:00:30", "01:02:00"), trial("00:00:30", "01:02:00", fitness=None)]], meta)
-    spans, basis = compute_spans([stamped])
-    assert busy_seconds(spans) == 60.0 + 120.0 and "pauses between sittings and idle time do not count" in basis
-    # an older export without the stamps: the run's whole span, and the text says so
-    old = run("b", [[{"seed": 1, "fitness": 1.0, "wall_time_s": 1.0}]], meta)
-    spans, basis = compute_spans([old])
-    assert busy_seconds(spans) == 62 * 60.0 and basis.endswith("pauses included")
-    # a mix: each run by its own rule, and the text counts the unstamped ones
-    spans, basis = compute_spans([stamped, old])
-    assert len(spans) == 4 and "1 run(s) exported without trial stamps" in basis
 
 
 def test_the_header_says_which_files_are_inputs_and_which_outputs(data_dir, tmp_path):
@@ -441,7 +387,7 @@ def test_the_trial_count_note_names_the_unfinished_evaluations_statuses(data_dir
 
 
 def test_the_speed_goal_drops_so_far_once_the_grid_is_complete(data_dir, tmp_path, monkeypatch):
-    from modgait.experiment import verdicts
+    from modgait.experiment.report import verdicts
 
     md = write_report(data_dir, tmp_path / "r.md", CONFIG, TUNING, plots=False).read_text()
     assert "**not met** by the grid so far:" in md  # the fixture's grid is not complete
