@@ -2,16 +2,11 @@
 
 from __future__ import annotations
 
-import importlib.util
 from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
-_spec = importlib.util.spec_from_file_location("fast_gaits", ROOT / "bench" / "fast_gaits.py")
-assert _spec is not None and _spec.loader is not None
-fast_gaits = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(fast_gaits)
+from bench import fast_gaits
 
 
 def test_spread_refuses_unknown_labels_and_too_few_trials(tmp_path: Path) -> None:
