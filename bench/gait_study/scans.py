@@ -335,7 +335,10 @@ def cmd_held_out_again(args: argparse.Namespace) -> None:
     score is this machine's too, so that a difference between two records' scores can be
     put on their vectors or on the physics' arithmetic."""
     recs = read(Path(args.out))
-    lines = [int(v) for v in args.lines.split(",")]
+    try:
+        lines = [int(v) for v in args.lines.split(",")]
+    except ValueError:
+        raise SystemExit(f"held-out-again: --lines wants a comma list of line numbers, not {args.lines!r}") from None
     if bad := [n for n in lines if not (1 <= n <= len(recs) and recs[n - 1]["kind"] == "run")]:
         raise SystemExit(f"held-out-again: no run record at line(s) {', '.join(map(str, bad))}")
     with compute(args) as c:
@@ -352,8 +355,7 @@ def cmd_held_out_again(args: argparse.Namespace) -> None:
 
 
 def held_out_again_line(r: dict[str, Any]) -> str:
-    equal = sum(a == b for a, b in zip(r["trials"], r["stored"], strict=True))
+    diffs = [abs(a - b) for a, b in zip(r["trials"], r["stored"], strict=True)]
     where = "a machine not recorded" if r["stored_platform"] is None else json.dumps(r["stored_platform"], sort_keys=True)
     return (f"held-out-again line {r['line']} ({r['label']} seed {r['seed']} budget {r['budget']}, stored on {where}): "
-            f"{equal} of {len(r['trials'])} held-out trials bit for bit; max difference "
-            f"{max(abs(a - b) for a, b in zip(r['trials'], r['stored'], strict=True)):.3g} m")
+            f"{diffs.count(0.0)} of {len(diffs)} held-out trials bit for bit; max difference {max(diffs):.3g} m")

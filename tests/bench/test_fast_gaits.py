@@ -24,3 +24,5 @@ def test_held_out_again_refuses_a_line_without_a_run_record(tmp_path: Path) -> N
     for lines in ("1", "2", "0,1"):
         with pytest.raises(SystemExit, match="no run record at line"):
             fast_gaits.main(["--out", str(out), "held-out-again", "--lines", lines])
+    with pytest.raises(SystemExit, match="comma list of line numbers"):
+        fast_gaits.main(["--out", str(out), "held-out-again", "--lines", "1;2"])
