@@ -6,7 +6,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from datetime import UTC
 
-from modgait.experiment.aggregate import cell_stats
+from modgait.experiment.aggregate import CellStats, cell_stats
 from modgait.experiment.dataset import Run
 from modgait.experiment.grid import cells
 from modgait.experiment.machine import parse_iso
@@ -19,7 +19,6 @@ from modgait.experiment.report.data import (
     plus_minus,
     speed,
 )
-from modgait.experiment.report.main_table import main_stats
 from modgait.experiment.stats import compare
 
 
@@ -29,7 +28,9 @@ def robot_runs(data: ReportData) -> list[Run]:
     return [r for r in data.runs if r.name in planned and r.finished]
 
 
-def robots_section(data: ReportData) -> list[str]:
+def robots_section(data: ReportData, grid_stats: Sequence[CellStats]) -> list[str]:
+    """`grid_stats`: the quadruped grid's cells (main_table.main_stats), which the method's choice is
+    weighed against."""
     c = data.config
     if not c.robots:
         return ["## Other bodies", "", "Not run in this grid: the best method on the snake, the cross and the hexapod "
@@ -49,7 +50,7 @@ def robots_section(data: ReportData) -> list[str]:
                     f"| {fmt(speed(s.held_out_mean, mine[0]), 3)} |")
     return ["## Other bodies", "", f"`{c.robot_method}` on the CPG of each body, the CPG budget, seeds "
             f"{', '.join(map(str, c.seeds))}; speeds in that body's lengths per second. "
-            + _robot_method_text(data, runs), "", *rows, "",
+            + _robot_method_text(data, runs, grid_stats), "", *rows, "",
             *_fragile_lines(runs, c.robots)]
 
 
@@ -57,7 +58,7 @@ def robots_section(data: ReportData) -> list[str]:
 ROBOT_METHOD_CHOSEN = ("cbcd3d7", "2026-12-16T07:51:47Z")
 
 
-def _robot_method_text(data: ReportData, runs: Sequence[Run]) -> str:
+def _robot_method_text(data: ReportData, runs: Sequence[Run], grid_stats: Sequence[CellStats]) -> str:
     """How and when the other bodies' method was chosen, against this grid's fastest CPG cell,
     and the controller settings the bodies ran with."""
     c = data.config
@@ -78,7 +79,7 @@ def _robot_method_text(data: ReportData, runs: Sequence[Run]) -> str:
            + (", before this data's first run started, so it was not picked from this grid's results"
               if chosen and starts and chosen < min(starts) else "")
            + f"; the body runs ran {span(runs)}."]
-    stats = [s for s in main_stats(data) if s.controller == "cpg" and s.n == len(c.seeds)
+    stats = [s for s in grid_stats if s.controller == "cpg" and s.n == len(c.seeds)
              and len(s.held_out) == s.n]
     mine = find_cell(stats, "cpg", c.robot_method)
     best = max(stats, key=lambda s: s.held_out_mean or 0.0, default=None)
