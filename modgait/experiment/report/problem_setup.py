@@ -38,7 +38,7 @@ def setup(data: ReportData) -> list[str]:
     quadruped = [r for r in grid_runs(data) + [r for r in data.runs if r.kind == "headline"]
                  if r.robot == c.robot]
     for controller in c.controllers:
-        out += _problem_lines(controller, [r for r in quadruped if r.controller == controller])
+        out += problem_lines(controller, [r for r in quadruped if r.controller == controller])
     out += ["", "Methods (*report* = as the report describes it; *ours* = a modgait variant):", "",
             "| method | origin | optimiser and options (as stored with the runs: every option, defaults included) | "
             "what it is | settings the report does not specify (what we use) |", "|---|---|---|---|---|"]
@@ -49,7 +49,7 @@ def setup(data: ReportData) -> list[str]:
         resolved = algos.get(name)
         if resolved:
             shown = (f"`{resolved['name']}` `{json.dumps(resolved.get('options', {}), sort_keys=True)}`"
-                     + _used_values(resolved["name"], resolved.get("options", {}), dims))
+                     + used_values(resolved["name"], resolved.get("options", {}), dims))
         else:
             shown = (f"`{m.algorithm}` `{json.dumps(dict(m.options), sort_keys=True)}` (no run yet: the options "
                      "given, every other one the algorithm's default)")
@@ -93,7 +93,7 @@ def _coupling_lines(data: ReportData) -> list[str]:
             "trial, instead of being pulled back: the phase-locked pattern would not hold"]
 
 
-def _problem_lines(controller: str, runs: Sequence[Run]) -> list[str]:
+def problem_lines(controller: str, runs: Sequence[Run]) -> list[str]:
     """The problem of a controller's runs, as stored: every stored form, and whether they are
     one problem once parsed (an absent key is its default)."""
     from sim.problem import resolved_problem
@@ -124,7 +124,7 @@ def _form_difference(base: dict[str, Any], other: dict[str, Any]) -> str:
                      for k in keys)
 
 
-def _used_values(algorithm: str, options: dict[str, Any], dims: dict[str, int]) -> str:
+def used_values(algorithm: str, options: dict[str, Any], dims: dict[str, int]) -> str:
     """The values the optimiser used for the options stored as null (defaults that depend on
     the problem's dimension), read from the optimiser built as the task manager builds it."""
     from taskmanager.optimisers import make_optimiser
