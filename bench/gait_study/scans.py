@@ -345,7 +345,10 @@ def cmd_held_out_again(args: argparse.Namespace) -> None:
         for n in lines:
             r = recs[n - 1]
             t0 = time.time()
-            again = c.map([(r["problem"], r["best_params"], r["held_out_trial_seeds"])])[0]
+            seeds = r["held_out_trial_seeds"]
+            # one task per held-out evaluation, so that every process of the pool has work
+            again = [f for fs in c.map([(r["problem"], r["best_params"], seeds[k:k + TRIALS])
+                                        for k in range(0, len(seeds), TRIALS)]) for f in fs]
             record = {"kind": "held-out-again", "line": n, "label": r["label"], "seed": r["seed"],
                       "budget": r["budget"], "stored": r["held_out_trial_fitness"], "trials": again,
                       "stored_platform": r.get("platform"), "wall_s": round(time.time() - t0, 1),
