@@ -67,6 +67,14 @@ class Compute:
         self._hold()
         return list(self.pool.map(task, jobs))
 
+    def trials(self, problem: dict[str, Any], params: list[float], seeds: Sequence[int],
+               per_task: int = TRIALS) -> list[float]:
+        """The trial fitnesses of one vector on ``seeds``, in their order, ``per_task`` seeds to
+        a pool task so that every process has work (one task of all of them would leave the
+        others idle)."""
+        chunks = [list(seeds[k:k + per_task]) for k in range(0, len(seeds), per_task)]
+        return [f for fs in self.map([(problem, params, ch) for ch in chunks]) for f in fs]
+
     def close(self) -> None:
         self.release()
         self.pool.shutdown()

@@ -117,7 +117,7 @@ def cmd_extend(args: argparse.Namespace) -> None:
         ext = extend_trace(run, args.budget, parse_problem(problem).dimension, simulate)
         assert ext.best_params is not None
         seeds = held_out_seeds(run.seed, per * HELD_OUT_EVALS)
-        trials = c.map([(problem, ext.best_params, seeds)])[0]
+        trials = c.trials(problem, ext.best_params, seeds, per)
     record = {
         "kind": "run", "label": args.label, "around": None, "around_scale": None, "robot": run.robot,
         "problem": problem, "algorithm": run.algorithm, "method": run.method, "seed": run.seed,

@@ -71,7 +71,7 @@ def cmd_run(args: argparse.Namespace) -> None:
             reuse.verify(simulate)
         assert best_x is not None
         seeds = held_out_seeds(args.seed, args.trials * HELD_OUT_EVALS)
-        trials = c.map([(problem, best_x, seeds)])[0]
+        trials = c.trials(problem, best_x, seeds, args.trials)
     record = {
         "kind": "run", "label": args.label, "around": x0.tolist() if x0 is not None else None,
         "around_scale": args.scale if x0 is not None else None, "robot": args.robot, "problem": problem,

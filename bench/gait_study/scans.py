@@ -308,8 +308,7 @@ def cmd_spread(args: argparse.Namespace) -> None:
                 print(f"{r['label']} seed {r['seed']} budget {r['budget']}: already spread, skipped")
                 continue
             t0 = time.time()
-            chunks = [seeds[k:k + 4] for k in range(0, len(seeds), 4)]
-            trials = [f for fs in c.map([(r["problem"], r["best_params"], ch) for ch in chunks]) for f in fs]
+            trials = c.trials(r["problem"], r["best_params"], seeds, per_task=4)
             record = {"kind": "spread", "label": r["label"], "seed": r["seed"], "budget": r["budget"],
                       "problem": r["problem"], "params": r["best_params"], "held_out": r["held_out"],
                       "trial_seed_root": SPREAD_ROOT, "trials": trials, "wall_s": round(time.time() - t0, 1),
@@ -345,10 +344,7 @@ def cmd_held_out_again(args: argparse.Namespace) -> None:
         for n in lines:
             r = recs[n - 1]
             t0 = time.time()
-            seeds = r["held_out_trial_seeds"]
-            # one task per held-out evaluation, so that every process of the pool has work
-            again = [f for fs in c.map([(r["problem"], r["best_params"], seeds[k:k + TRIALS])
-                                        for k in range(0, len(seeds), TRIALS)]) for f in fs]
+            again = c.trials(r["problem"], r["best_params"], r["held_out_trial_seeds"])
             record = {"kind": "held-out-again", "line": n, "label": r["label"], "seed": r["seed"],
                       "budget": r["budget"], "stored": r["held_out_trial_fitness"], "trials": again,
                       "stored_platform": r.get("platform"), "wall_s": round(time.time() - t0, 1),
