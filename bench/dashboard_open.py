@@ -20,8 +20,7 @@ from collections.abc import Callable
 from typing import Any
 
 import requests
-
-from server.embedded import live_server
+from modgait.server.embedded import live_server
 
 FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
          "--disable-background-networking", "--disable-component-update", "--disable-sync",

@@ -39,12 +39,13 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from protocol.client import ApiClient  # noqa: E402
-from protocol.seeds import derive_seed  # noqa: E402
-from server.embedded import server_process  # noqa: E402
-from taskmanager import RunDriver, run_spec  # noqa: E402
-from taskmanager.asktell import BudgetLoop  # noqa: E402
-from taskmanager.optimisers import make_optimiser  # noqa: E402
+from modgait.protocol.client import ApiClient  # noqa: E402
+from modgait.protocol.seeds import derive_seed  # noqa: E402
+from modgait.taskmanager import RunDriver, run_spec  # noqa: E402
+from modgait.taskmanager.asktell import BudgetLoop  # noqa: E402
+from modgait.taskmanager.optimisers import make_optimiser  # noqa: E402
+
+from modgait.local_server import server_process  # noqa: E402
 
 MODGAIT = [sys.executable, "-c", "from modgait.cli import main; main()"]
 
@@ -78,14 +79,14 @@ def cpu_used(before: dict[int, float], pids: list[int]) -> float:
 
 
 def _warm(problem: dict[str, Any]) -> None:
-    import sim
+    from modgait import sim
 
     short = {**problem, "sim": {**problem.get("sim", {}), "duration_s": 0.5}}
     sim.evaluate(short, [0.0] * sim.parse_problem(problem).dimension, 0)
 
 
 def _trial(args: tuple[dict[str, Any], list[float], int]) -> float:
-    import sim
+    from modgait import sim
 
     problem, params, seed = args
     return sim.evaluate(problem, params, seed).fitness
@@ -190,7 +191,7 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=1, help="A/B pairs (alternating order)")
     args = parser.parse_args()
 
-    from sim.problem import parse_problem
+    from modgait.sim.problem import parse_problem
 
     problem = parse_problem(
         {

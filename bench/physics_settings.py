@@ -39,9 +39,10 @@ from scipy.stats import spearmanr
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-import sim  # noqa: E402
-from protocol.seeds import derive_seed  # noqa: E402
-from sim.gaits import quadruped_cpg_walk  # noqa: E402
+from modgait.protocol.seeds import derive_seed  # noqa: E402
+from modgait.sim.gaits import quadruped_cpg_walk  # noqa: E402
+
+from modgait import sim  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 SEED_ROOT = 100  # trial seeds derive_seed(100, i, t): a tuning seed, not the grid's 0-4
@@ -80,7 +81,7 @@ CEILING = "default, other seeds"
 
 def vectors() -> list[dict[str, Any]]:
     """The fixed vector set, each {"kind", "params"}."""
-    from sim.controllers.spec import CPGSpec
+    from modgait.sim.controllers.spec import CPGSpec
 
     dim = 12
     out: list[dict[str, Any]] = []

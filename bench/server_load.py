@@ -65,10 +65,11 @@ import requests
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from protocol.client import ApiClient, Retry  # noqa: E402
-from server.embedded import server_process  # noqa: E402
-from server.store import open_store  # noqa: E402
-from worker import Worker, WorkerConfig  # noqa: E402
+from modgait.protocol.client import ApiClient, Retry  # noqa: E402
+from modgait.server.store import open_store  # noqa: E402
+from modgait.worker import Worker, WorkerConfig  # noqa: E402
+
+from modgait.local_server import server_process  # noqa: E402
 
 DIM = 10
 STAGGER_S = 0.5

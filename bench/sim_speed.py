@@ -24,10 +24,11 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-import sim  # noqa: E402
-from sim.controllers import make_controller  # noqa: E402
-from sim.gaits import quadruped_cpg_walk  # noqa: E402
-from sim.trial import draw_plan  # noqa: E402
+from modgait.sim.controllers import make_controller  # noqa: E402
+from modgait.sim.gaits import quadruped_cpg_walk  # noqa: E402
+from modgait.sim.trial import draw_plan  # noqa: E402
+
+from modgait import sim  # noqa: E402
 
 WALK = quadruped_cpg_walk()  # docs/sim.md: the hand-made walk, for the default CPG
 
@@ -56,7 +57,7 @@ def _batch(args: tuple[str, float, int, int]) -> int:
 
 
 def overheads(controller: str, duration: float, reps: int) -> dict[str, float]:
-    from sim.physics import bare_stepping_time, engine, run_episode
+    from modgait.sim.physics import bare_stepping_time, engine, run_episode
 
     prob = sim.parse_problem(problem(controller, duration))
     walls, sims, ratio_bare, ratio_inside = [], [], [], []

@@ -33,12 +33,13 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-import sim  # noqa: E402
-import sim.physics.episode as episode  # noqa: E402
-from sim.controllers import make_controller  # noqa: E402
-from sim.gaits import quadruped_cpg_walk  # noqa: E402
-from sim.physics import engine, run_episode  # noqa: E402
-from sim.trial import draw_plan  # noqa: E402
+import modgait.sim.physics.episode as episode  # noqa: E402
+from modgait.sim.controllers import make_controller  # noqa: E402
+from modgait.sim.gaits import quadruped_cpg_walk  # noqa: E402
+from modgait.sim.physics import engine, run_episode  # noqa: E402
+from modgait.sim.trial import draw_plan  # noqa: E402
+
+from modgait import sim  # noqa: E402
 
 _FRESH_WORLD = episode.fresh_world
 _SPAWN = episode._spawn

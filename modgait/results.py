@@ -40,7 +40,7 @@ def write_table(
     elif fmt == "parquet":
         if not isinstance(out, Path):
             raise ValueError("parquet is a binary format: give a file, not standard output")
-        from protocol.client import optional_import
+        from modgait.protocol.client import optional_import
 
         pa = optional_import("pyarrow")
         pq = optional_import("pyarrow.parquet")

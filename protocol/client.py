@@ -325,7 +325,7 @@ class ApiClient:
         (``m_distance``, ``m_energy_j``, ...), the columns of ``modgait runs export``.
         See protocol/tables.py for the columns.
         """
-        from protocol import tables
+        from modgait.protocol import tables
 
         pd = optional_import("pandas")
         if per == "trial":

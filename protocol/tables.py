@@ -20,7 +20,7 @@ import math
 from collections.abc import Iterable, Iterator, Sequence
 from typing import Any
 
-from protocol.status import EvalStatus
+from modgait.protocol.status import EvalStatus
 
 __all__ = [
     "EVALUATION_FIELDS",

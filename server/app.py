@@ -90,9 +90,9 @@ def create_app(config: dict[str, Any] | None = None) -> Flask:
         from .legacy import bp as legacy_bp
 
         app.register_blueprint(legacy_bp)
-    if app.config["DASHBOARD"] and importlib.util.find_spec("server.dashboard") is not None:
+    if app.config["DASHBOARD"] and importlib.util.find_spec("modgait.server.dashboard") is not None:
         try:
-            dashboard = importlib.import_module("server.dashboard")
+            dashboard = importlib.import_module("modgait.server.dashboard")
             app.register_blueprint(dashboard.bp)
         except Exception:  # a broken dashboard must not take the API down with it
             log.exception("dashboard failed to load; serving the API only")

@@ -13,9 +13,8 @@ import math
 import re
 
 from flask import Blueprint, Response, jsonify, request
-
-from protocol.status import FINAL_EVAL_STATUSES, EvalStatus
-from protocol.wire import ID_PATTERN, LEGACY_PROBLEM_PATTERN, LegacyPostParams, TrialOutcome
+from modgait.protocol.status import FINAL_EVAL_STATUSES, EvalStatus
+from modgait.protocol.wire import ID_PATTERN, LEGACY_PROBLEM_PATTERN, LegacyPostParams, TrialOutcome
 
 from .api import check_token
 from .errors import ApiError

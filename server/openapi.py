@@ -10,10 +10,9 @@ from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any
 
+from modgait.protocol import wire
 from pydantic import BaseModel
 from pydantic.json_schema import models_json_schema
-
-from protocol import wire
 
 REF = "#/components/schemas/{model}"
 log = logging.getLogger("modgait.server")
@@ -281,7 +280,7 @@ def _plugin_options(registry: Any, name: str, schemas: dict[str, Any]) -> dict[s
     """A plugin's options schema, its integers bounded to 64 bits and its ``$defs`` moved
     to components as ``<Kind>.<name>.<def>``; None (and a warning) for a plugin that fails
     to load, which the document leaves out, as the server refuses runs naming it."""
-    from sim.plugins import PluginError
+    from modgait.sim.plugins import PluginError
 
     try:
         options = registry.options_schema(name)
@@ -332,11 +331,11 @@ def _plugin_schemas(schemas: dict[str, Any]) -> None:
     ``AlgorithmSpec`` is one of the installed optimisers, a problem's ``objective`` one of
     the installed objectives and its ``controller`` one of the installed controllers, each
     with its own options schema."""
-    from sim.plugins import controllers, objectives, optimisers
+    from modgait.sim.plugins import controllers, objectives, optimisers
 
     _named_plugin(schemas["AlgorithmSpec"], optimisers, wire.AlgorithmSpec.model_fields["name"].default, schemas)
     if "ObjectiveSpec" in schemas:
-        from sim.problem import ObjectiveSpec
+        from modgait.sim.problem import ObjectiveSpec
 
         _named_plugin(schemas["ObjectiveSpec"], objectives, ObjectiveSpec.model_fields["name"].default, schemas)
     locomotion = schemas.get("LocomotionProblem", {}).get("properties", {})
@@ -350,7 +349,7 @@ def _document_text(version: str) -> str:
     _, top = models_json_schema(models, ref_template=REF)
     schemas: dict[str, Any] = dict(top.get("$defs", {}))
     try:
-        from sim.problem import problem_json_schema
+        from modgait.sim.problem import problem_json_schema
 
         problem = _rewrite_refs(problem_json_schema())
     except ImportError:  # sim not installed: a problem is any object

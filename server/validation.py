@@ -12,10 +12,9 @@ import math
 from typing import Any, TypeVar
 
 from flask import current_app, request
+from modgait.protocol.wire import ARTIFACT_NAME_PATTERN, EVALUATION_ID_PATTERN, ID_PATTERN
 from pydantic import BaseModel, ValidationError
 from werkzeug.routing import BaseConverter
-
-from protocol.wire import ARTIFACT_NAME_PATTERN, EVALUATION_ID_PATTERN, ID_PATTERN
 
 from .errors import ApiError
 

@@ -1,7 +1,7 @@
 """modgait simulation: robots, controllers and one-trial evaluation in pybullet.
 
 Public API (pybullet is imported only when a locomotion trial is simulated, so
-``import sim`` and ``import sim.problem`` stay light for the server):
+``import modgait.sim`` and ``import modgait.sim.problem`` stay light for the server):
 
 - ``parse_problem(data) -> Problem``, ``ProblemError``, ``problem_json_schema()``
 - ``evaluate(problem, params, seed) -> TrialResult``
@@ -17,8 +17,8 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-from sim.defaults import DEFAULTS, PERTURBATION, PhysicalDefaults
-from sim.problem import (
+from modgait.sim.defaults import DEFAULTS, PERTURBATION, PhysicalDefaults
+from modgait.sim.problem import (
     BenchmarkProblem,
     LocomotionProblem,
     Problem,
@@ -26,18 +26,25 @@ from sim.problem import (
     parse_problem,
     problem_json_schema,
 )
-from sim.robot import PRESET_HELP, PRESET_NAMES, Builder, ModuleSpec, RobotError, build_layout
+from modgait.sim.robot import (
+    PRESET_HELP,
+    PRESET_NAMES,
+    Builder,
+    ModuleSpec,
+    RobotError,
+    build_layout,
+)
 
-# names served lazily from their modules (``sim.render`` pulls in pybullet when used)
+# names served lazily from their modules (``modgait.sim.render`` pulls in pybullet when used)
 _LAZY: dict[str, str] = {
-    "TrialResult": "sim.trial",
-    "evaluate": "sim.trial",
-    "evaluate_many": "sim.trial",
-    "evaluate_min": "sim.trial",
-    "render_gif": "sim.render",
-    "render_mp4": "sim.render",
-    "ffmpeg_path": "sim.render",
-    "replay_gui": "sim.replay",
+    "TrialResult": "modgait.sim.trial",
+    "evaluate": "modgait.sim.trial",
+    "evaluate_many": "modgait.sim.trial",
+    "evaluate_min": "modgait.sim.trial",
+    "render_gif": "modgait.sim.render",
+    "render_mp4": "modgait.sim.render",
+    "ffmpeg_path": "modgait.sim.render",
+    "replay_gui": "modgait.sim.replay",
 }
 
 __all__ = [
@@ -70,4 +77,4 @@ __all__ = [
 def __getattr__(name: str) -> Any:
     if name in _LAZY:
         return getattr(importlib.import_module(_LAZY[name]), name)
-    raise AttributeError(f"module 'sim' has no attribute {name!r}")
+    raise AttributeError(f"module 'modgait.sim' has no attribute {name!r}")

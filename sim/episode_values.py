@@ -8,9 +8,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-
-from sim.problem import SimSettings
-from sim.robot.layout import RobotLayout
+from modgait.sim.problem import SimSettings
+from modgait.sim.robot.layout import RobotLayout
 
 
 @dataclass(frozen=True)

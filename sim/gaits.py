@@ -5,7 +5,7 @@ changes). Used as yardsticks by the tests, the benchmark and the experiment repo
 
 from __future__ import annotations
 
-from sim.controllers.spec import CPGSpec
+from modgait.sim.controllers.spec import CPGSpec
 
 # The four-beat lateral-sequence walk of the quadruped (docs/sim.md): legs a quarter
 # period apart (phases 0, pi/2, pi, -pi/2), full amplitude, legs pressed slightly down.

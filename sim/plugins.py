@@ -41,9 +41,8 @@ from dataclasses import dataclass
 from importlib.metadata import EntryPoint, PackageNotFoundError, entry_points, version
 from typing import Any
 
+from modgait.sim.strict import integral_floats
 from pydantic import BaseModel, ValidationError
-
-from sim.strict import integral_floats
 
 OPTIMISERS_GROUP = "modgait.optimisers"
 CONTROLLERS_GROUP = "modgait.controllers"

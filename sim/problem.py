@@ -12,6 +12,15 @@ from __future__ import annotations
 import math
 from typing import Annotated, Any, Literal
 
+from modgait.sim.controllers import registry as controller_registry
+from modgait.sim.controllers.spec import CONTROLLER_NAMES, CPGSpec, FourierSpec, LSMSpec
+from modgait.sim.defaults import DEFAULTS, PERTURBATION
+from modgait.sim.objectives import DEFAULT_OBJECTIVE
+from modgait.sim.plugins import PluginError, objectives
+from modgait.sim.robot.layout import RobotError, RobotLayout, build_layout
+from modgait.sim.robot.presets import PRESET_NAMES, RobotSpec
+from modgait.sim.robot.spec import ModuleSpec
+from modgait.sim.strict import integral_floats
 from pydantic import (
     BaseModel,
     ConfigDict,
@@ -24,16 +33,6 @@ from pydantic import (
     field_validator,
     model_validator,
 )
-
-from sim.controllers import registry as controller_registry
-from sim.controllers.spec import CONTROLLER_NAMES, CPGSpec, FourierSpec, LSMSpec
-from sim.defaults import DEFAULTS, PERTURBATION
-from sim.objectives import DEFAULT_OBJECTIVE
-from sim.plugins import PluginError, objectives
-from sim.robot.layout import RobotError, RobotLayout, build_layout
-from sim.robot.presets import PRESET_NAMES, RobotSpec
-from sim.robot.spec import ModuleSpec
-from sim.strict import integral_floats
 
 BENCHMARK_FUNCTIONS: tuple[str, ...] = ("sphere", "rosenbrock", "rastrigin")
 MAX_BENCHMARK_DIMENSION = 1000

@@ -17,11 +17,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from modgait.sim.controllers import make_controller
+from modgait.sim.problem import BenchmarkProblem, LocomotionProblem, ProblemError, parse_problem
+from modgait.sim.trial import ProblemLike, draw_plan, result_from_outcome
 from PIL import Image
-
-from sim.controllers import make_controller
-from sim.problem import BenchmarkProblem, LocomotionProblem, ProblemError, parse_problem
-from sim.trial import ProblemLike, draw_plan, result_from_outcome
 
 log = logging.getLogger(__name__)
 
@@ -173,7 +172,7 @@ def _film(
 ) -> Any:
     """Simulate one trial exactly as sim.evaluate does, handing every frame (RGB array) to
     ``on_frame``; returns the trial's result."""
-    from sim.physics import camera_frame, run_episode
+    from modgait.sim.physics import camera_frame, run_episode
 
     prob = _locomotion(problem, duration_s)
     if not (16 <= width <= 1920 and 16 <= height <= 1080):

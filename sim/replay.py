@@ -17,10 +17,9 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
-
-from sim.controllers import make_controller
-from sim.render import _locomotion
-from sim.trial import ProblemLike, draw_plan, result_from_outcome
+from modgait.sim.controllers import make_controller
+from modgait.sim.render import _locomotion
+from modgait.sim.trial import ProblemLike, draw_plan, result_from_outcome
 
 log = logging.getLogger(__name__)
 
@@ -73,7 +72,7 @@ def replay_gui(
     Raises:
         RuntimeError: no window could be opened (see sim.physics.engine.connect_gui).
     """
-    from sim.physics import engine, run_episode
+    from modgait.sim.physics import engine, run_episode
 
     if not 0.05 <= speed <= 20.0:
         raise ValueError("speed must be between 0.05 and 20")

@@ -27,13 +27,12 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-
-from sim import benchmarks
-from sim.controllers import check_params, make_controller
-from sim.defaults import DEFAULTS
-from sim.episode_values import EpisodeOutcome, EpisodePlan
-from sim.objectives import TrialRecord, fitness_of
-from sim.problem import BenchmarkProblem, LocomotionProblem, ObjectiveSpec, parse_problem
+from modgait.sim import benchmarks
+from modgait.sim.controllers import check_params, make_controller
+from modgait.sim.defaults import DEFAULTS
+from modgait.sim.episode_values import EpisodeOutcome, EpisodePlan
+from modgait.sim.objectives import TrialRecord, fitness_of
+from modgait.sim.problem import BenchmarkProblem, LocomotionProblem, ObjectiveSpec, parse_problem
 
 log = logging.getLogger(__name__)
 
@@ -94,7 +93,7 @@ def evaluate(problem: ProblemLike, params: Sequence[float] | np.ndarray, seed: i
 def _locomotion(
     prob: LocomotionProblem, params: Sequence[float] | np.ndarray, seed: int
 ) -> TrialResult:
-    from sim.physics import PhysicsError, run_episode  # pybullet only when simulating
+    from modgait.sim.physics import PhysicsError, run_episode  # pybullet only when simulating
 
     wall0 = time.perf_counter()
     # validates params

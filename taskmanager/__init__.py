@@ -2,15 +2,15 @@
 drives them (`taskmanager.asktell`) and the run driver that talks to the server
 (`taskmanager.driver`), with rendering of the best gait at the end.
 
-    from protocol.client import ApiClient
-    from taskmanager import run_spec, run_to_end
+    from modgait.protocol.client import ApiClient
+    from modgait.taskmanager import run_spec, run_to_end
     client = ApiClient("http://127.0.0.1:8642")
     run = client.create_run(run_spec({"kind": "benchmark", "function": "sphere", "dimension": 4},
                                      algorithm="cma-es", max_evaluations=200, seed=7))
     result = run_to_end(client, run["id"])
 """
 
-from taskmanager.driver import (
+from modgait.taskmanager.driver import (
     DriverError,
     DriveResult,
     GenerationReport,
@@ -18,8 +18,8 @@ from taskmanager.driver import (
     RunStopped,
     run_spec,
 )
-from taskmanager.manager import run_to_end
-from taskmanager.render import NothingToRender, render_best
+from modgait.taskmanager.manager import run_to_end
+from modgait.taskmanager.render import NothingToRender, render_best
 
 __all__ = [
     "DriveResult",

@@ -22,11 +22,10 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-
-from protocol.client import ApiClient, ApiError, ServerUnavailable
-from protocol.status import FINAL_EVAL_STATUSES, TERMINAL_RUN_STATUSES
-from taskmanager.asktell import BudgetLoop, told_fitness
-from taskmanager.optimisers.base import SAME_VECTOR_ATOL, max_abs_diff
+from modgait.protocol.client import ApiClient, ApiError, ServerUnavailable
+from modgait.protocol.status import FINAL_EVAL_STATUSES, TERMINAL_RUN_STATUSES
+from modgait.taskmanager.asktell import BudgetLoop, told_fitness
+from modgait.taskmanager.optimisers.base import SAME_VECTOR_ATOL, max_abs_diff
 
 log = logging.getLogger(__name__)
 
@@ -71,7 +70,7 @@ class DriveResult:
 
 
 def _default_make_optimiser(name: str, dimension: int, seed: int, options: dict[str, Any]) -> Any:
-    from taskmanager.optimisers import make_optimiser
+    from modgait.taskmanager.optimisers import make_optimiser
 
     return make_optimiser(name, dimension, seed, options)
 
@@ -392,7 +391,7 @@ def run_optimiser(
 
 def resolved_options(algorithm: str, options: dict[str, Any] | None) -> dict[str, Any]:
     """`options` validated and completed with the algorithm's defaults (JSON-ready)."""
-    from taskmanager.optimisers import resolved_options as resolve
+    from modgait.taskmanager.optimisers import resolved_options as resolve
 
     return resolve(algorithm, options or {})
 

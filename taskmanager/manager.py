@@ -7,9 +7,9 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from protocol.client import ApiClient, ApiError
-from taskmanager.driver import DriveResult, GenerationReport, RunDriver
-from taskmanager.render import ARTIFACT_NAME, NothingToRender, render_best
+from modgait.protocol.client import ApiClient, ApiError
+from modgait.taskmanager.driver import DriveResult, GenerationReport, RunDriver
+from modgait.taskmanager.render import ARTIFACT_NAME, NothingToRender, render_best
 
 log = logging.getLogger(__name__)
 

@@ -7,7 +7,7 @@ import sys
 import time
 from typing import TextIO
 
-from taskmanager.driver import GenerationReport
+from modgait.taskmanager.driver import GenerationReport
 
 
 def _f(value: float | None) -> str:

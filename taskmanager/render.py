@@ -11,7 +11,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from protocol.client import ApiClient
+from modgait.protocol.client import ApiClient
 
 log = logging.getLogger(__name__)
 
@@ -47,7 +47,7 @@ def render_evaluation(
 ) -> dict[str, Any]:
     """Simulate one trial locally and write its GIF; returns sim.render_gif's summary
     (path, frames, fitness, metrics)."""
-    import sim  # pybullet only in processes that render
+    from modgait import sim  # pybullet only in processes that render
 
     out_path.parent.mkdir(parents=True, exist_ok=True)
     return dict(sim.render_gif(problem, params, seed, out_path, **render_kw) or {})

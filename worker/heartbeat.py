@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from typing import Any
 
-from protocol.client import ApiClient, ApiError, ServerUnavailable
+from modgait.protocol.client import ApiClient, ApiError, ServerUnavailable
 
 log = logging.getLogger(__name__)
 

@@ -26,12 +26,12 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
-from protocol.client import ApiClient, ApiError, Retry, ServerUnavailable
-from protocol.wire import MAX_ERROR_CHARS  # the server refuses longer error texts
-from sim.plugins import runnable as runnable_plugins
-from worker.heartbeat import Heartbeater
-from worker.outbox import Outbox
-from worker.shutdown import ColdShutdown, Shutdown
+from modgait.protocol.client import ApiClient, ApiError, Retry, ServerUnavailable
+from modgait.protocol.wire import MAX_ERROR_CHARS  # the server refuses longer error texts
+from modgait.sim.plugins import runnable as runnable_plugins
+from modgait.worker.heartbeat import Heartbeater
+from modgait.worker.outbox import Outbox
+from modgait.worker.shutdown import ColdShutdown, Shutdown
 
 log = logging.getLogger(__name__)
 
@@ -115,12 +115,12 @@ class SimEvaluator:
     on each trial would be wasted work)."""
 
     def prepare(self, problem: dict[str, Any]) -> Any:
-        import sim  # imported here: pybullet loads only in processes that simulate
+        from modgait import sim  # imported here: pybullet loads only in processes that simulate
 
         return sim.parse_problem(problem)
 
     def __call__(self, problem: Any, params: Sequence[float], seed: int) -> TrialResultLike:
-        import sim
+        from modgait import sim
 
         return sim.evaluate(problem, params, seed)
 

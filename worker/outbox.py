@@ -22,8 +22,8 @@ from collections import OrderedDict, deque
 from dataclasses import dataclass
 from typing import Any
 
-from protocol.client import ApiClient, ApiError, ServerUnavailable
-from protocol.wire import MAX_ERROR_CHARS, MAX_JOBS_PER_CLAIM
+from modgait.protocol.client import ApiClient, ApiError, ServerUnavailable
+from modgait.protocol.wire import MAX_ERROR_CHARS, MAX_JOBS_PER_CLAIM
 
 log = logging.getLogger(__name__)
 

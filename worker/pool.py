@@ -17,9 +17,9 @@ import socket
 from dataclasses import dataclass
 from types import FrameType
 
-from protocol.client import ApiClient
-from worker.loop import FatalWorkerError, Worker, WorkerConfig, WorkerStats
-from worker.shutdown import ColdShutdown, Shutdown
+from modgait.protocol.client import ApiClient
+from modgait.worker.loop import FatalWorkerError, Worker, WorkerConfig, WorkerStats
+from modgait.worker.shutdown import ColdShutdown, Shutdown
 
 log = logging.getLogger(__name__)
 

@@ -29,7 +29,7 @@ def quadruped_problem(controller: dict[str, Any], robot: str = "quadruped",
 
 def evaluation(args: tuple[dict[str, Any], list[float], list[int]]) -> list[float]:
     """Trial fitnesses of one evaluation (a picklable pool task)."""
-    from sim import evaluate
+    from modgait.sim import evaluate
 
     problem, params, seeds = args
     return [float(evaluate(problem, params, s).fitness) for s in seeds]

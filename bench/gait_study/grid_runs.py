@@ -12,9 +12,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from modgait.protocol.seeds import derive_seed
+from modgait.protocol.status import OPEN_STATUSES
+
 from modgait.experiment.validate import held_out_seeds, pool_note
-from protocol.seeds import derive_seed
-from protocol.status import OPEN_STATUSES
 
 from .common import HELD_OUT_EVALS, append, compute, evaluation, quadruped_problem
 from .runs import print_outcome, run_outcome
@@ -35,8 +36,8 @@ def extend_trace(run: Run, budget: int, dimension: int,
     for bit. So a run extended from budget B to B' asks and tells exactly what a run with
     budget B' from the start would have (``modgait.experiment.audit.replay_run`` accepts the
     result)."""
-    from taskmanager.asktell import BudgetLoop, told_fitness
-    from taskmanager.driver import run_optimiser
+    from modgait.taskmanager.asktell import BudgetLoop, told_fitness
+    from modgait.taskmanager.driver import run_optimiser
 
     if any(s in OPEN_STATUSES for s in run.statuses):
         raise SystemExit(f"extend: {run.name!r} has evaluations still open at export; extend finished runs")
@@ -98,8 +99,9 @@ class Extension:
 def cmd_extend(args: argparse.Namespace) -> None:
     """A committed grid run continued to ``--budget`` evaluations in the local pool
     (``extend_trace``), on the server's trial seeds, then its best vector held out."""
+    from modgait.sim.problem import parse_problem
+
     from modgait.experiment import dataset
-    from sim.problem import parse_problem
 
     run = next((r for r in dataset.load(Path(args.data)) if r.name == args.grid_run), None)
     if run is None:
@@ -137,9 +139,10 @@ def same_path(grid_run: str, data_dir: Path, simulate: bool) -> dict[str, Any]:
     """Compare ``run``'s path with a committed grid run of the CPG's cma-es cell (what is
     compared: bench/fast_gaits.py's docstring, ``same-path``); returns the record
     ``cmd_same_path`` appends."""
+    from modgait.sim.problem import parse_problem, resolved_problem
+    from modgait.taskmanager.optimisers import make_optimiser, resolved_options
+
     from modgait.experiment.dataset import EVALUATIONS, read_jsonl_gz
-    from sim.problem import parse_problem, resolved_problem
-    from taskmanager.optimisers import make_optimiser, resolved_options
 
     rows = sorted((r for r in read_jsonl_gz(data_dir / EVALUATIONS) if r["run"] == grid_run),
                   key=lambda r: int(r["index"]))

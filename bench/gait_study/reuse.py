@@ -10,8 +10,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-from taskmanager.optimisers.base import SAME_VECTOR_ATOL, max_abs_diff
+from modgait.taskmanager.optimisers.base import SAME_VECTOR_ATOL, max_abs_diff
 
 from .common import read
 
@@ -28,7 +27,7 @@ def reusable_prefix(args: argparse.Namespace, problem: dict[str, Any],
     but for STOP_OPTIONS, no restart of its own); for ga the whole run, since a GA's asks
     never depend on its budget (same problem, seed, trials and resolved options). A record
     that itself reused holds its whole trace, the reused part verified, so it is a source too."""
-    from taskmanager.optimisers import resolved_options
+    from modgait.taskmanager.optimisers import resolved_options
 
     if args.algorithm not in ("cma-es", "screened-cma-es", "ga") or args.around:
         raise SystemExit("--reuse is for cma-es, screened-cma-es and ga runs without --around")
@@ -37,7 +36,7 @@ def reusable_prefix(args: argparse.Namespace, problem: dict[str, Any],
         return {k: v for k, v in resolved_options("cma-es", o).items() if k not in STOP_OPTIONS}
 
     if args.algorithm == "screened-cma-es":  # its descent is a cma-es run: compare those options
-        from taskmanager.optimisers import validate_options
+        from modgait.taskmanager.optimisers import validate_options
 
         options = validate_options("screened-cma-es", options).descent_options().model_dump()
 
@@ -48,7 +47,7 @@ def reusable_prefix(args: argparse.Namespace, problem: dict[str, Any],
         return (name == "cma-es" and sampling(recorded) == sampling(options)
                 and r.get("optimiser", {}).get("restarts") == 0)
 
-    from sim.problem import resolved_problem
+    from modgait.sim.problem import resolved_problem
 
     wanted = resolved_problem(problem)  # a grid run's record stores its problem resolved
     best: tuple[list[float], dict[str, Any] | None] = ([], None)
@@ -126,6 +125,6 @@ def asks_what_the_source_asked(opt: Any) -> bool:
     """Whether the optimiser's next asks are still the reused source run's: a GA's always
     are (given the same told fitnesses); a CMA-ES's until its first restart, a screened
     run's during its descent."""
-    from taskmanager.optimisers.ga import GeneticAlgorithm
+    from modgait.taskmanager.optimisers.ga import GeneticAlgorithm
 
     return bool(getattr(opt, "on_first_descent", isinstance(opt, GeneticAlgorithm)))

@@ -12,19 +12,19 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from modgait.protocol.seeds import derive_seed
 
 from modgait.experiment.aggregate import body_lengths_per_s
 from modgait.experiment.validate import held_out_score, held_out_seeds, pool_note
-from protocol.seeds import derive_seed
 
 from .common import BEST_SO_FAR_AT, HELD_OUT_EVALS, append, compute, quadruped_problem
 from .reuse import ReusedPrefix, asks_what_the_source_asked, reusable_prefix
 
 
 def cmd_run(args: argparse.Namespace) -> None:
-    from sim.problem import parse_problem
-    from taskmanager.asktell import BudgetLoop
-    from taskmanager.optimisers import make_optimiser
+    from modgait.sim.problem import parse_problem
+    from modgait.taskmanager.asktell import BudgetLoop
+    from modgait.taskmanager.optimisers import make_optimiser
 
     controller = json.loads(args.controller)
     problem = quadruped_problem(controller, args.robot)

@@ -14,9 +14,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from modgait.protocol.seeds import derive_seed
 
 from modgait.experiment.validate import pool_note
-from protocol.seeds import derive_seed
 
 from .common import TRIALS, append, compute, quadruped_problem, read
 
@@ -107,9 +107,9 @@ def _servo_evaluation(args: tuple[float, dict[str, Any], list[float], list[int]]
     gaits, not a setting anything else uses: the robot's servos are 7 rad/s)."""
     import dataclasses
 
-    import sim.physics.episode as episode
-    from sim import evaluate
-    from sim.defaults import DEFAULTS
+    import modgait.sim.physics.episode as episode
+    from modgait.sim import evaluate
+    from modgait.sim.defaults import DEFAULTS
 
     vmax, problem, params, seeds = args
     episode.DEFAULTS = dataclasses.replace(DEFAULTS, servo_max_speed_rad_s=vmax)  # type: ignore[attr-defined]

@@ -60,7 +60,7 @@ def _stop_table(r: dict[str, Any]) -> None:
     """Where pycma's tolx / tolfun would have fired in a recorded restart-free CMA-ES run:
     its fitness trace replayed through the optimiser (no simulation; before the first stop
     the asks are the recorded run's, as for --reuse), and its step sizes on the way."""
-    from taskmanager.optimisers import make_optimiser
+    from modgait.taskmanager.optimisers import make_optimiser
 
     fit = r["fitness"]
 

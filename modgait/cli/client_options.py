@@ -11,7 +11,7 @@ from typing import Any, TypeVar
 
 import click
 
-from protocol.client import DEFAULT_SERVER, ApiClient, ApiError
+from modgait.protocol.client import DEFAULT_SERVER, ApiClient, ApiError
 
 F = TypeVar("F", bound=Callable[..., Any])
 

@@ -21,8 +21,8 @@ import click
 
 from modgait.cli.client_options import fmt_fitness
 from modgait.cli.interrupts import dropped_interrupts_noted
-from protocol.wire import DEFAULT_ALGORITHM
-from sim.plugins import optimisers
+from modgait.protocol.wire import DEFAULT_ALGORITHM
+from modgait.sim.plugins import optimisers
 
 MODGAIT = [sys.executable, "-c", "from modgait.cli import main; main()"]
 
@@ -177,11 +177,11 @@ def _demo(
     no_render: bool,
     port: int,
 ) -> None:
-    from protocol.client import ApiClient
-    from server.embedded import free_port, live_server
-    from taskmanager import run_spec, run_to_end
-    from taskmanager.progress import ProgressPrinter
-    from worker import default_procs
+    from modgait.protocol.client import ApiClient
+    from modgait.server.embedded import free_port, live_server
+    from modgait.taskmanager import run_spec, run_to_end
+    from modgait.taskmanager.progress import ProgressPrinter
+    from modgait.worker import default_procs
 
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     data_dir = data_dir.resolve()

@@ -135,7 +135,7 @@ def run_cmd(server: str | None, token: str | None, data_dir: Path, procs: int | 
     from modgait.experiment.execute import GridExecutor, headline_finished
     from modgait.experiment.grid import cells, tuning_cells
     from modgait.experiment.progress import GridProgress
-    from protocol.client import ApiClient
+    from modgait.protocol.client import ApiClient
 
     _logging(verbose)
     grid_config, tune_config = _configs(controllers, methods, seeds, duration_s, tuning_budget, robots)
@@ -144,7 +144,7 @@ def run_cmd(server: str | None, token: str | None, data_dir: Path, procs: int | 
     with ExitStack() as stack:
         if server is None:
             from modgait.experiment.local import embedded_server, local_workers
-            from worker.pool import default_procs
+            from modgait.worker.pool import default_procs
 
             server = stack.enter_context(embedded_server(data_dir))
             n = default_procs() if procs is None else procs
@@ -204,7 +204,7 @@ def export_cmd(server: str, token: str | None, out_dir: Path, controllers, metho
     files: evaluations.jsonl.gz, runs.json and held-out.jsonl."""
     from modgait.experiment.export import export
     from modgait.experiment.grid import cells, tuning_cells
-    from protocol.client import ApiClient
+    from modgait.protocol.client import ApiClient
 
     _logging(verbose)
     grid_config, tune_config = _configs(controllers, methods, seeds, duration_s, tuning_budget, robots)

@@ -17,8 +17,8 @@ from modgait.cli.problem_options import (
     problem_options,
     split_problem_options,
 )
-from protocol.wire import DEFAULT_ALGORITHM
-from sim.plugins import optimisers
+from modgait.protocol.wire import DEFAULT_ALGORITHM
+from modgait.sim.plugins import optimisers
 
 # every installed optimiser plugin (entry-point metadata only: nothing is imported)
 ALGORITHMS = tuple(optimisers.names())
@@ -34,7 +34,7 @@ def version_drift(run: dict[str, Any]) -> list[str]:
     """How this host differs from what the run was created with (``run["environment"]``):
     a plugin missing here or of another package version, another modgait. A replay through
     a different optimiser version may ask other vectors, which the driver then refuses."""
-    from sim.plugins import REGISTRIES, PluginError, package_version
+    from modgait.sim.plugins import REGISTRIES, PluginError, package_version
 
     env = run.get("environment") or {}
     out = []
@@ -81,8 +81,8 @@ def _drive(
     quiet: bool,
     public_url: str | None = None,
 ) -> None:
-    from taskmanager import RunStopped, run_to_end
-    from taskmanager.progress import ProgressPrinter
+    from modgait.taskmanager import RunStopped, run_to_end
+    from modgait.taskmanager.progress import ProgressPrinter
 
     printer = ProgressPrinter()
     try:
@@ -231,8 +231,8 @@ def optimise(
       modgait optimise --robot quadruped --controller cpg --algorithm ga --budget 2000
       modgait optimise --function rosenbrock --dimension 10 -a cma-es --budget 3000 --trials 1
     """
-    from taskmanager import run_spec
-    from taskmanager.optimisers import OptionsError, make_optimiser
+    from modgait.taskmanager import run_spec
+    from modgait.taskmanager.optimisers import OptionsError, make_optimiser
 
     _logging(verbose, quiet)
     problem_kw, _ = split_problem_options(kw)
@@ -293,8 +293,8 @@ def resume(
     if it has none yet.
     """
     _logging(verbose, quiet)
-    from taskmanager import DriverError
-    from taskmanager.optimisers import OptionsError
+    from modgait.taskmanager import DriverError
+    from modgait.taskmanager.optimisers import OptionsError
 
     with make_client(server, token) as client:
         run = client.get_run(run_id)

@@ -17,7 +17,7 @@ def plugins(as_json: bool) -> None:
     to modgait: install it next to modgait on the server, the task manager's host and the
     workers (see docs/plugins.md and examples/modgait-example-plugins).
     """
-    from sim.plugins import REGISTRIES, PluginError
+    from modgait.sim.plugins import REGISTRIES, PluginError
 
     rows = []
     for kind, registry in REGISTRIES.items():

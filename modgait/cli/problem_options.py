@@ -53,8 +53,8 @@ from typing import Any, TypeVar
 
 import click
 
-from sim.plugins import controllers, objectives
-from sim.robot.presets import PRESET_NAMES
+from modgait.sim.plugins import controllers, objectives
+from modgait.sim.robot.presets import PRESET_NAMES
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -263,7 +263,7 @@ def problem_from_options(**kw: Any) -> dict[str, Any]:
 def parsed_problem_from_options(**kw: Any) -> Any:
     """The validated problem model (``sim.problem``) from ``problem_options`` values, for
     callers that need more than its JSON (its dimension), so it is parsed once."""
-    from sim.problem import ProblemError, parse_problem  # pure: no pybullet
+    from modgait.sim.problem import ProblemError, parse_problem  # pure: no pybullet
 
     if kw.get("problem"):
         data = _load_json(kw["problem"], "--problem")

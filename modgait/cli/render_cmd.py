@@ -83,8 +83,8 @@ def render(
     if params_text is None:
         raise click.UsageError("give a RUN_ID, or --params with the problem options")
     from modgait.cli.sim_cmd import _parse_params
-    from sim.problem import parse_problem
-    from taskmanager.render import render_evaluation
+    from modgait.sim.problem import parse_problem
+    from modgait.taskmanager.render import render_evaluation
 
     problem_kw, _ = split_problem_options(kw)
     problem = problem_from_options(**problem_kw)
@@ -109,7 +109,7 @@ def _render_run(
     upload: bool,
     look: dict[str, Any],
 ) -> None:
-    from taskmanager.render import (
+    from modgait.taskmanager.render import (
         ARTIFACT_NAME,
         NothingToRender,
         render_evaluation,

@@ -91,7 +91,7 @@ def replay(
         raise click.UsageError("--gui shows a window; --out writes a file: give one of them")
     with make_client(server, token) as client:
         run, evaluation = _fetch(client, run_id, evaluation_id)
-    from taskmanager.render import NothingToRender, representative_seed
+    from modgait.taskmanager.render import NothingToRender, representative_seed
 
     try:
         trial_seed = representative_seed(evaluation) if seed is None else seed
@@ -130,7 +130,7 @@ def _fetch(client: Any, run_id: str, evaluation_id: str | None) -> tuple[dict[st
 
 def _window(problem: dict[str, Any], params: list[float], seed: int, speed: float, hold: bool) -> bool:
     """Play in the GUI; False when no window could be opened."""
-    from sim.replay import replay_gui
+    from modgait.sim.replay import replay_gui
 
     if hold:
         click.echo("replaying in the pybullet window; close it (or Ctrl-C) to quit", err=True)
@@ -159,7 +159,7 @@ def _video(
     height: int | None,
     fps: float | None,
 ) -> None:
-    import sim
+    from modgait import sim
 
     ffmpeg = sim.ffmpeg_path()
     if out is None:

@@ -21,7 +21,7 @@ from modgait.cli.client_options import (
     subcommand_server_options,
     table,
 )
-from protocol.status import RunStatus
+from modgait.protocol.status import RunStatus
 
 STATUSES = tuple(RunStatus)
 
@@ -178,7 +178,7 @@ def show(
 
 
 def _artifacts(client: Any, run_id: str) -> list[dict[str, Any]]:
-    from protocol.client import ApiError
+    from modgait.protocol.client import ApiError
 
     try:
         return client.list_artifacts(run_id)
@@ -244,9 +244,9 @@ def export(
     m_flipped, ...; the ground track is left out) and the parameters p0, p1, ...
     In Python, ApiClient(server).dataframe(RUN_ID, per="trial") gives the same table.
     """
+    from modgait.protocol import tables
+    from modgait.protocol.client import MissingExtra
     from modgait.results import write_table
-    from protocol import tables
-    from protocol.client import MissingExtra
 
     server, token = _connection(ctx, server, token)
     target: Path | None = None if out is not None and str(out) == "-" else (

@@ -16,7 +16,7 @@ from typing import Any
 import click
 
 from modgait.cli.conventions import RenamedOption
-from server.store import DEFAULT_STORE_URL, StoreUnavailable, open_store, redact_url
+from modgait.server.store import DEFAULT_STORE_URL, StoreUnavailable, open_store, redact_url
 
 log = logging.getLogger("modgait.server")
 
@@ -50,7 +50,7 @@ def _setup_logging(level: str) -> None:
 def _gunicorn(app_config: dict[str, Any], options: dict[str, Any]) -> None:
     from gunicorn.app.base import BaseApplication
 
-    from server import create_app
+    from modgait.server import create_app
 
     class ModgaitGunicorn(BaseApplication):
         """gunicorn without a config file or import string: the factory is called in each
@@ -146,7 +146,7 @@ def server(
     sys.stdout.flush()
 
     if dev:
-        from server import create_app
+        from modgait.server import create_app
 
         create_app(app_config).run(host=host, port=port, threaded=True, debug=False, use_reloader=False)
         return

@@ -86,7 +86,7 @@ def simulate(params_text: str, seed: int, trials: int, with_path: bool, **kw: An
 
     Example: modgait simulate --robot quadruped --controller cpg --params random --seed 1
     """
-    import sim
+    from modgait import sim
 
     problem_kw, _ = split_problem_options(kw)
     problem = problem_from_options(**problem_kw)
@@ -131,8 +131,8 @@ def robots(ctx: click.Context, as_json: bool) -> None:
     """
     if ctx.invoked_subcommand is not None:
         return
-    from sim.problem import parse_problem
-    from sim.robot import PRESET_HELP, PRESET_NAMES
+    from modgait.sim.problem import parse_problem
+    from modgait.sim.robot import PRESET_HELP, PRESET_NAMES
 
     variants: list[tuple[str, dict[str, Any]]] = []
     for name in PRESET_NAMES:
@@ -199,8 +199,8 @@ def export_robot(name: str, urdf_path: Path, segments: int | None, joint: str | 
     Example: modgait robots export quadruped --urdf quadruped.urdf
     """
     from modgait.cli.problem_options import problem_from_options
-    from sim.physics.urdf import layout_to_urdf
-    from sim.problem import parse_problem
+    from modgait.sim.physics.urdf import layout_to_urdf
+    from modgait.sim.problem import parse_problem
 
     problem = problem_from_options(robot=name, segments=segments, joint=joint)
     layout = parse_problem(problem).layout

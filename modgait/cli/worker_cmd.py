@@ -91,8 +91,8 @@ def worker(
     (a --batch per process) and exits, a second one abandons them at once (their leases
     expire and other workers retry them).
     """
-    from worker import PoolConfig, WorkerConfig, run_workers
-    from worker.pool import LOG_FORMAT
+    from modgait.worker import PoolConfig, WorkerConfig, run_workers
+    from modgait.worker.pool import LOG_FORMAT
 
     if max_batch < batch:
         raise click.BadParameter(f"{max_batch} is below --batch {batch}", param_hint="'--max-batch'")

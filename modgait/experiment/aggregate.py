@@ -154,8 +154,8 @@ def cell_stats(histories: Iterable[RunHistory], grid_best: float | None = None) 
 def body_length_m(problem: dict) -> float:
     """Longest horizontal extent of the robot in its straight posture (module cells x
     module size), e.g. 0.5 m for the quadruped: the body length speeds are quoted in."""
-    from sim import DEFAULTS
-    from sim.problem import parse_problem
+    from modgait.sim import DEFAULTS
+    from modgait.sim.problem import parse_problem
 
     prob = parse_problem(problem)
     cells = np.array([m.cell for m in prob.layout.modules], dtype=float)

@@ -37,7 +37,7 @@ from typing import Any
 
 from modgait.experiment import dataset
 from modgait.experiment.validate import trial_fitness
-from protocol.status import OPEN_STATUSES
+from modgait.protocol.status import OPEN_STATUSES
 
 log = logging.getLogger(__name__)
 
@@ -269,11 +269,11 @@ def replay_run(run: dataset.Run) -> Replay:
     (the driver's resume bound) and recorded as ``max_abs_diff``. Each batch must also carry the
     generation number it was posted under. A batch with evaluations still open at export
     (pending/running) is compared but not told, so it must be the run's last stored one."""
-    from sim.problem import ProblemError, parse_problem
-    from taskmanager.asktell import BudgetLoop, Stop, told_fitness
-    from taskmanager.driver import run_optimiser
-    from taskmanager.optimisers import OptimiserError
-    from taskmanager.optimisers.base import SAME_VECTOR_ATOL, max_abs_diff
+    from modgait.sim.problem import ProblemError, parse_problem
+    from modgait.taskmanager.asktell import BudgetLoop, Stop, told_fitness
+    from modgait.taskmanager.driver import run_optimiser
+    from modgait.taskmanager.optimisers import OptimiserError
+    from modgait.taskmanager.optimisers.base import SAME_VECTOR_ATOL, max_abs_diff
 
     n = len(run.params)
     worst = 0.0  # the largest rounding-level difference so far

@@ -29,8 +29,8 @@ class CouplingCheck:
 def coupling_check(runs: Sequence[Run]) -> CouplingCheck | None:
     """The finished CPG runs without feedback: first and best vector of each, one trial's
     worth of control periods (duration_s x control_hz periods of 1/control_hz)."""
-    from sim.controllers.registry import make_controller
-    from sim.problem import parse_problem
+    from modgait.sim.controllers.registry import make_controller
+    from modgait.sim.problem import parse_problem
 
     mine = [r for r in runs if r.finished and r.problem.get("controller", {}).get("type") == "cpg"
             and float(r.problem["controller"].get("feedback_gain", 0.0)) == 0.0 and r.best_params is not None]

@@ -19,8 +19,8 @@ from dataclasses import dataclass
 from typing import Any
 
 from modgait.experiment.grid import Cell, GridConfig, headline_cell
-from protocol.client import ApiClient, ApiError
-from taskmanager.driver import DriverError, GenerationReport
+from modgait.protocol.client import ApiClient, ApiError
+from modgait.taskmanager.driver import DriverError, GenerationReport
 
 log = logging.getLogger(__name__)
 
@@ -47,8 +47,8 @@ def mismatch(run: dict[str, Any], cell: Cell) -> str | None:
     was made with other settings and must not be reused or resumed as if it were new.
     Both sides are normalised with today's schemas before comparing.
     """
-    from sim.problem import ProblemError, resolved_problem
-    from taskmanager.optimisers import OptionsError, validate_options
+    from modgait.sim.problem import ProblemError, resolved_problem
+    from modgait.taskmanager.optimisers import OptionsError, validate_options
 
     spec = cell.spec()
     try:
@@ -195,7 +195,7 @@ class GridExecutor:
                 self._new_evaluations += report.size
 
     def _one(self, client: ApiClient, cell: Cell, run: dict[str, Any] | None) -> Outcome:
-        from taskmanager.manager import run_to_end
+        from modgait.taskmanager.manager import run_to_end
 
         if run is not None and run["status"] == "finished":
             best = client.best(run["id"])

@@ -16,7 +16,7 @@ from modgait.experiment import dataset
 from modgait.experiment.execute import runs_by_name
 from modgait.experiment.grid import METHODS, Cell
 from modgait.experiment.machine import machine_info
-from protocol.client import ApiClient
+from modgait.protocol.client import ApiClient
 
 log = logging.getLogger(__name__)
 

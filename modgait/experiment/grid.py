@@ -104,7 +104,7 @@ HEADLINE_GENERATIONS = 40  # ch. 5.3.2: "The 40 generation took 12 hours on a 8 
 
 def default_duration_s() -> float:
     """The library's trial length (the report: 'about 20 sec of simulation', ch. 4.4)."""
-    from sim.defaults import DEFAULTS
+    from modgait.sim.defaults import DEFAULTS
 
     return float(DEFAULTS.duration_s)
 
@@ -185,7 +185,7 @@ class Cell:
 
     def spec(self) -> dict[str, Any]:
         """The body of POST /runs for this cell."""
-        from taskmanager.driver import run_spec
+        from modgait.taskmanager.driver import run_spec
 
         return run_spec(
             self.problem(),
@@ -202,8 +202,8 @@ class Cell:
 def generations_budget(problem: dict[str, Any], method: str, generations: int) -> int:
     """Evaluations of `generations` generations of a GA method on `problem`: the first
     generation evaluates the whole population, every later one only the children."""
-    from sim.problem import parse_problem
-    from taskmanager.optimisers import make_optimiser
+    from modgait.sim.problem import parse_problem
+    from modgait.taskmanager.optimisers import make_optimiser
 
     opt = make_optimiser(METHODS[method].algorithm, parse_problem(problem).dimension, 0,
                          METHODS[method].options)

@@ -1,7 +1,7 @@
 """An embedded task server (SQLite in a data folder) and workers on this machine's cores,
 as child processes, for an experiment that is not given a `--server`.
 
-The server is ``modgait server`` started by ``server.embedded.server_process`` (a real
+The server is ``modgait server`` started by ``modgait.local_server.server_process`` (a real
 gunicorn server on loopback, stopped on exit); the workers are one ``modgait worker``
 supervisor (``worker.run_workers``) with one process per core, stopped with SIGTERM
 (warm shutdown: current trials finish).
@@ -26,7 +26,7 @@ def store_url(data_dir: Path) -> str:
 @contextmanager
 def embedded_server(data_dir: Path, *, port: int | None = None) -> Iterator[str]:
     """Start the server on the data folder's SQLite store; yields its URL."""
-    from server.embedded import server_process
+    from modgait.local_server import server_process
 
     data_dir.mkdir(parents=True, exist_ok=True)
     with server_process(

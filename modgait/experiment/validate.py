@@ -23,7 +23,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
-from protocol.seeds import derive_seed
+from modgait.protocol.seeds import derive_seed
 
 log = logging.getLogger(__name__)
 
@@ -48,7 +48,7 @@ def held_out_score(fitness: Sequence[float], trials_per_evaluation: int) -> floa
 
 def trial_fitness(args: tuple[dict[str, Any], list[float], int]) -> float:
     """One trial's fitness from (problem, params, seed): a picklable pool task."""
-    from sim import evaluate
+    from modgait.sim import evaluate
 
     problem, params, seed = args
     return float(evaluate(problem, params, seed).fitness)

@@ -5,8 +5,7 @@ from __future__ import annotations
 import logging
 
 from flask import Response, current_app, jsonify, request
-
-from protocol.wire import ARTIFACT_TYPES
+from modgait.protocol.wire import ARTIFACT_TYPES
 
 from ..errors import ApiError
 from ..state import store

@@ -5,9 +5,8 @@ from __future__ import annotations
 import logging
 
 from flask import current_app, jsonify
-
-from protocol.status import FINAL_EVAL_STATUSES
-from protocol.wire import MAX_TIMEOUT_S, EvaluationsCreate, EvaluationsQuery, WaitRequest
+from modgait.protocol.status import FINAL_EVAL_STATUSES
+from modgait.protocol.wire import MAX_TIMEOUT_S, EvaluationsCreate, EvaluationsQuery, WaitRequest
 
 from ..state import state, store
 from ..validation import parse_body, parse_query

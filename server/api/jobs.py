@@ -5,8 +5,13 @@ from __future__ import annotations
 from typing import Any
 
 from flask import current_app, jsonify
-
-from protocol.wire import MAX_WAIT_S, ClaimRequest, HeartbeatRequest, ResultRequest, ResultsRequest
+from modgait.protocol.wire import (
+    MAX_WAIT_S,
+    ClaimRequest,
+    HeartbeatRequest,
+    ResultRequest,
+    ResultsRequest,
+)
 
 from ..state import state, store
 from ..validation import parse_body

@@ -11,10 +11,9 @@ from collections.abc import Iterator
 from typing import Any
 
 from flask import Response, jsonify, stream_with_context, url_for
-
-from protocol.status import CLOSING_RUN_STATUSES
-from protocol.tables import evaluation_columns, evaluation_row
-from protocol.wire import MAX_SEED, ExportQuery, RunCreate, RunPatch, RunsQuery
+from modgait.protocol.status import CLOSING_RUN_STATUSES
+from modgait.protocol.tables import evaluation_columns, evaluation_row
+from modgait.protocol.wire import MAX_SEED, ExportQuery, RunCreate, RunPatch, RunsQuery
 
 from ..errors import ApiError
 from ..state import state, store
@@ -25,7 +24,10 @@ log = logging.getLogger("modgait.server")
 
 
 def _parse_problem(data: dict[str, Any]) -> Any:
-    from sim.problem import ProblemError, parse_problem  # pure module: never imports pybullet
+    from modgait.sim.problem import (  # pure module: never imports pybullet
+        ProblemError,
+        parse_problem,
+    )
 
     try:
         return parse_problem(data)
@@ -37,7 +39,7 @@ def _algorithm(name: str, options: dict[str, Any]) -> dict[str, Any]:
     """The run's optimiser, checked against the installed plugins; its options validated
     by the plugin's model and completed with its defaults (so a resume replays the same
     even after a default changes). Loads the plugin's options model only."""
-    from sim.plugins import PluginError, PluginOptionsError, UnknownPlugin, optimisers
+    from modgait.sim.plugins import PluginError, PluginOptionsError, UnknownPlugin, optimisers
 
     try:
         return {"name": name, "options": optimisers.resolved_options(name, options)}
@@ -53,7 +55,7 @@ def _plugins_of(problem: Any, algorithm: str) -> tuple[list[str], dict[str, Any]
     """What a worker needs to run the run's trials ("kind:name"), and the versions of
     modgait, pybullet and each plugin's package here (read from package metadata:
     pybullet is never imported by the server)."""
-    from sim.plugins import REGISTRIES, package_version
+    from modgait.sim.plugins import REGISTRIES, package_version
 
     used = [("optimiser", algorithm)]
     requires = []

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from protocol.wire import TrialOutcome
+from modgait.protocol.wire import TrialOutcome
 
 from .base import Store
 from .errors import Conflict, InvalidArgument, LeaseLost, NotFound, StoreError, StoreUnavailable

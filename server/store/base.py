@@ -39,7 +39,7 @@ from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from protocol.wire import TrialOutcome
+from modgait.protocol.wire import TrialOutcome
 
 from .errors import LeaseLost, NotFound
 from .ids import DEFAULT_POOL, params_hash

@@ -13,7 +13,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from protocol.wire import EVAL_CURSOR_PATTERN, RUN_CURSOR_PATTERN
+from modgait.protocol.wire import EVAL_CURSOR_PATTERN, RUN_CURSOR_PATTERN
 
 from .errors import InvalidArgument
 

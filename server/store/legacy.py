@@ -12,7 +12,7 @@ import json
 from abc import ABC, abstractmethod
 from typing import Any
 
-from protocol.wire import TrialOutcome
+from modgait.protocol.wire import TrialOutcome
 
 
 class LegacyStore(ABC):

@@ -15,7 +15,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
-from protocol.status import (
+from modgait.protocol.status import (
     CLOSING_RUN_STATUSES,
     FINAL_EVAL_STATUSES,
     FINAL_TRIAL_STATUSES,
@@ -24,7 +24,7 @@ from protocol.status import (
     RunStatus,
     TrialStatus,
 )
-from protocol.wire import TrialOutcome
+from modgait.protocol.wire import TrialOutcome
 
 from .aggregates import aggregate
 from .errors import Conflict, InvalidArgument, LeaseLost

@@ -8,12 +8,18 @@ plugin's ``Controller``.
 
 from __future__ import annotations
 
-from sim.controllers.base import Controller, check_params
-from sim.controllers.cpg import CPGController
-from sim.controllers.fourier import FourierController
-from sim.controllers.lsm import LSMController
-from sim.controllers.registry import ControllerPlugin, controller_names, make_controller
-from sim.controllers.spec import CONTROLLER_NAMES, ControllerSpec, CPGSpec, FourierSpec, LSMSpec
+from modgait.sim.controllers.base import Controller, check_params
+from modgait.sim.controllers.cpg import CPGController
+from modgait.sim.controllers.fourier import FourierController
+from modgait.sim.controllers.lsm import LSMController
+from modgait.sim.controllers.registry import ControllerPlugin, controller_names, make_controller
+from modgait.sim.controllers.spec import (
+    CONTROLLER_NAMES,
+    ControllerSpec,
+    CPGSpec,
+    FourierSpec,
+    LSMSpec,
+)
 
 __all__ = [
     "CONTROLLER_NAMES",

@@ -7,26 +7,25 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-
-from sim.controllers.registry import ControllerPlugin
-from sim.controllers.spec import CPGSpec, FourierSpec, LSMSpec
-from sim.robot.layout import RobotLayout
+from modgait.sim.controllers.registry import ControllerPlugin
+from modgait.sim.controllers.spec import CPGSpec, FourierSpec, LSMSpec
+from modgait.sim.robot.layout import RobotLayout
 
 
 def _fourier(spec: FourierSpec, params: np.ndarray, layout: RobotLayout) -> Any:
-    from sim.controllers.fourier import FourierController
+    from modgait.sim.controllers.fourier import FourierController
 
     return FourierController(spec, params, *layout.joint_ranges())
 
 
 def _cpg(spec: CPGSpec, params: np.ndarray, layout: RobotLayout) -> Any:
-    from sim.controllers.cpg import CPGController
+    from modgait.sim.controllers.cpg import CPGController
 
     return CPGController(spec, params, *layout.joint_ranges(), layout.edges)
 
 
 def _lsm(spec: LSMSpec, params: np.ndarray, layout: RobotLayout) -> Any:
-    from sim.controllers.lsm import LSMController
+    from modgait.sim.controllers.lsm import LSMController
 
     return LSMController(spec, params, *layout.joint_ranges())
 

@@ -32,8 +32,7 @@ whole joint range, with s = 2 every phase lag is interior to the box).
 from __future__ import annotations
 
 import numpy as np
-
-from sim.controllers.spec import CPGSpec
+from modgait.sim.controllers.spec import CPGSpec
 
 _EPS = 0.05  # regularisation of the feedback term near sin(phi) = 0 (rad)
 _FB_CLIP = 4.0 * np.pi  # bound on the feedback phase-velocity correction (rad/s)

@@ -8,8 +8,7 @@ Parameter layout per DoF j (blocks of 1 + 2H): [c_j, a_j1, b_j1, ..., a_jH, b_jH
 from __future__ import annotations
 
 import numpy as np
-
-from sim.controllers.spec import FourierSpec
+from modgait.sim.controllers.spec import FourierSpec
 
 
 class FourierController:

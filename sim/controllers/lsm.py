@@ -18,8 +18,7 @@ from __future__ import annotations
 from functools import lru_cache
 
 import numpy as np
-
-from sim.controllers.spec import LSMSpec
+from modgait.sim.controllers.spec import LSMSpec
 
 _MAX_CANDIDATES = 500
 

@@ -23,11 +23,10 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from modgait.sim.controllers.base import Controller, check_params
+from modgait.sim.plugins import PluginError, PluginOptionsError, controllers
+from modgait.sim.robot.layout import RobotLayout
 from pydantic import BaseModel
-
-from sim.controllers.base import Controller, check_params
-from sim.plugins import PluginError, PluginOptionsError, controllers
-from sim.robot.layout import RobotLayout
 
 
 @dataclass(frozen=True)

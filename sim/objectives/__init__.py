@@ -20,9 +20,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+from modgait.sim.plugins import objectives
 from pydantic import BaseModel
-
-from sim.plugins import objectives
 
 DEFAULT_OBJECTIVE = "distance"
 

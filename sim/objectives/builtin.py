@@ -6,9 +6,8 @@ from __future__ import annotations
 import math
 from typing import Literal
 
+from modgait.sim.objectives import ObjectivePlugin, TrialRecord
 from pydantic import BaseModel, ConfigDict, Field
-
-from sim.objectives import ObjectivePlugin, TrialRecord
 
 
 class _Options(BaseModel):

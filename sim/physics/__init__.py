@@ -6,8 +6,8 @@
 view for GIFs; ``bare_stepping_time`` is the speed baseline.
 """
 
-from sim.physics.camera import camera_frame
-from sim.physics.episode import PhysicsError, bare_stepping_time, run_episode
+from modgait.sim.physics.camera import camera_frame
+from modgait.sim.physics.episode import PhysicsError, bare_stepping_time, run_episode
 
 __all__ = [
     "PhysicsError",

@@ -19,10 +19,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
-from sim.defaults import DEFAULTS
-from sim.physics import engine
-from sim.robot.layout import RobotLayout
+from modgait.sim.defaults import DEFAULTS
+from modgait.sim.physics import engine
+from modgait.sim.robot.layout import RobotLayout
 
 _JOINT_LEN = DEFAULTS.module_size_m / 2.0
 _COLOURS = {

@@ -3,8 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-
-from sim.physics import engine
+from modgait.sim.physics import engine
 
 
 def camera_frame(

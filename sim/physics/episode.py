@@ -14,14 +14,13 @@ import time
 from collections.abc import Callable
 
 import numpy as np
-
-from sim.controllers.base import Controller
-from sim.defaults import DEFAULTS
-from sim.episode_values import EpisodeOutcome, EpisodePlan
-from sim.physics import engine
-from sim.physics.body import BuiltRobot, build_robot
-from sim.physics.world import fresh_world
-from sim.robot.layout import RobotLayout
+from modgait.sim.controllers.base import Controller
+from modgait.sim.defaults import DEFAULTS
+from modgait.sim.episode_values import EpisodeOutcome, EpisodePlan
+from modgait.sim.physics import engine
+from modgait.sim.physics.body import BuiltRobot, build_robot
+from modgait.sim.physics.world import fresh_world
+from modgait.sim.robot.layout import RobotLayout
 
 FrameHook = Callable[[float, tuple[float, float, float]], None]
 

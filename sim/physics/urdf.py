@@ -18,11 +18,10 @@ import math
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
-
-from sim.defaults import DEFAULTS
-from sim.physics import engine
-from sim.physics.body import _COLOURS, _JOINT_LEN, _Link, _plan_links
-from sim.robot.layout import RobotLayout
+from modgait.sim.defaults import DEFAULTS
+from modgait.sim.physics import engine
+from modgait.sim.physics.body import _COLOURS, _JOINT_LEN, _Link, _plan_links
+from modgait.sim.robot.layout import RobotLayout
 
 _TINY_RADIUS = 0.005
 

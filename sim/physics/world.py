@@ -8,9 +8,9 @@ survives from one trial to the next (the report's "jumping bug").
 
 from __future__ import annotations
 
-from sim.defaults import DEFAULTS
-from sim.physics import engine
-from sim.physics.engine import client, connect_gui, disconnect
+from modgait.sim.defaults import DEFAULTS
+from modgait.sim.physics import engine
+from modgait.sim.physics.engine import client, connect_gui, disconnect
 
 __all__ = ["client", "connect_gui", "disconnect", "fresh_world"]
 

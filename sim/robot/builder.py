@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from sim.robot.spec import FACES_BY_TYPE, ModuleSpec
+from modgait.sim.robot.spec import FACES_BY_TYPE, ModuleSpec
 
 
 @dataclass

@@ -15,9 +15,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
-from sim.defaults import DEFAULTS
-from sim.robot.spec import DOFS_BY_TYPE, FACES_BY_TYPE, ModuleSpec
+from modgait.sim.defaults import DEFAULTS
+from modgait.sim.robot.spec import DOFS_BY_TYPE, FACES_BY_TYPE, ModuleSpec
 
 
 class RobotError(ValueError):

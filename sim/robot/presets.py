@@ -19,11 +19,10 @@ from __future__ import annotations
 from typing import Annotated, Any, Literal
 
 import numpy as np
+from modgait.sim.robot.builder import Builder
+from modgait.sim.robot.layout import FACE_ROTATION, JOINT_AXES, _rx
+from modgait.sim.robot.spec import ModuleSpec
 from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag
-
-from sim.robot.builder import Builder
-from sim.robot.layout import FACE_ROTATION, JOINT_AXES, _rx
-from sim.robot.spec import ModuleSpec
 
 
 def _pitch_orientation(parent_rotation: np.ndarray, face: str) -> int:

@@ -1,6 +1,6 @@
 """Pure ask/tell optimisers: GA, Nelder-Mead, random search, CMA-ES, and any plugin.
 
-    from taskmanager.optimisers import make_optimiser
+    from modgait.taskmanager.optimisers import make_optimiser
     opt = make_optimiser("cma-es", dimension=9, seed=7, options={"popsize": 12})
 
 Names are those of the entry-point group ``modgait.optimisers`` (``algorithm.name`` on the
@@ -16,9 +16,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from modgait.sim.plugins import PluginError, UnknownPlugin, optimisers
 from pydantic import BaseModel
-
-from sim.plugins import PluginError, UnknownPlugin, optimisers
 
 from .base import (
     Optimiser,

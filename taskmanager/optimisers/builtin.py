@@ -5,7 +5,7 @@ options model and summary are written once."""
 
 from __future__ import annotations
 
-from sim.plugins import OptimiserPlugin
+from modgait.sim.plugins import OptimiserPlugin
 
 from . import ALGORITHMS
 

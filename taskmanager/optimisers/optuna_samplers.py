@@ -20,9 +20,8 @@ import warnings
 from typing import Any
 
 import numpy as np
+from modgait.sim.plugins import OptimiserPlugin
 from pydantic import BaseModel, ConfigDict, Field
-
-from sim.plugins import OptimiserPlugin
 
 from .base import Optimiser, OptionsError
 

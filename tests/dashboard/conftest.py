@@ -16,8 +16,7 @@ from types import ModuleType
 from typing import Any
 
 import pytest
-
-from server.embedded import live_server
+from modgait.server.embedded import live_server
 
 SCREENSHOTS = Path(__file__).resolve().parents[2] / "test-output" / "screenshots"
 WIDTHS = {"desktop": 1280, "phone": 390}

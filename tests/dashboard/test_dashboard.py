@@ -14,8 +14,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-
-from server.embedded import live_server
+from modgait.server.embedded import live_server
 
 pytestmark = [pytest.mark.browser, pytest.mark.timeout(120)]
 
@@ -451,7 +450,7 @@ def compare_live(tmp_path_factory, synth):
 def _expected_curve(api, run_id):
     """Best so far per evaluation (protocol.tables.learning_curve) as the page draws it:
     the points where it improves, plus the last evaluation."""
-    from protocol.tables import learning_curve
+    from modgait.protocol.tables import learning_curve
 
     evaluations = api.get(f"/runs/{run_id}/evaluations", limit=1000, fields="summary")["evaluations"]
     curve = learning_curve(evaluations)
@@ -532,7 +531,7 @@ def test_run_page_download_buttons_fetch_the_exports(compare_live, browser) -> N
 
 def test_workers_page_says_why_jobs_wait(browser, screenshots, tmp_path) -> None:
     """A run needing a controller no live worker has: the workers page says so."""
-    from protocol.client import ApiClient
+    from modgait.protocol.client import ApiClient
 
     with live_server(f"sqlite:///{tmp_path}/m.db") as url, ApiClient(str(url)) as client:
         problem = {"kind": "locomotion", "robot": {"preset": "quadruped"}, "controller": {"type": "lsm"}}

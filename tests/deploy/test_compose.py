@@ -159,7 +159,7 @@ def test_server_healthcheck_command_works(compose: dict[str, Any], tmp_path: Any
     import subprocess
     import sys
 
-    from server.embedded import live_server
+    from modgait.server.embedded import live_server
 
     test = compose["services"]["server"]["healthcheck"]["test"]
     assert test[:2] == ["CMD", "python"]

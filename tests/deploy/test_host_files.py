@@ -133,7 +133,7 @@ def test_worker_unit_does_not_restart_a_refused_worker(unit: dict[str, Any]) -> 
 
 
 def test_refused_worker_exits_2(tmp_path: Path) -> None:
-    from server.embedded import live_server
+    from modgait.server.embedded import live_server
 
     with live_server(f"sqlite:///{tmp_path}/modgait.db", token="the-right-token") as url:
         result = subprocess.run(

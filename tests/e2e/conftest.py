@@ -13,9 +13,9 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from modgait.protocol.client import ApiClient, Retry
 
-from protocol.client import ApiClient, Retry
-from server.embedded import server_process
+from modgait.local_server import server_process
 
 MODGAIT = [sys.executable, "-m", "modgait"]
 

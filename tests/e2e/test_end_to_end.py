@@ -162,8 +162,10 @@ def kill_tree(pid: int) -> None:
 
 @pytest.mark.slow
 def test_workers_and_task_manager_survive_a_server_restart(procs, store_url, tmp_path):
-    from protocol.client import ApiClient, Retry
-    from server.embedded import free_port, server_process
+    from modgait.protocol.client import ApiClient, Retry
+    from modgait.server.embedded import free_port
+
+    from modgait.local_server import server_process
 
     port = free_port()
     log = str(tmp_path / "server.log")

@@ -17,7 +17,7 @@ plugin_site = importlib.import_module("plugin_site")
 
 
 def _refresh() -> None:
-    from sim.plugins import REGISTRIES
+    from modgait.sim.plugins import REGISTRIES
 
     for registry in REGISTRIES.values():
         registry.refresh()

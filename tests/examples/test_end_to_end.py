@@ -17,9 +17,9 @@ import time
 from pathlib import Path
 
 import pytest
+from modgait.protocol.client import ApiClient, Retry
 
-from protocol.client import ApiClient, Retry
-from server.embedded import server_process
+from modgait.local_server import server_process
 
 pytestmark = pytest.mark.e2e
 

@@ -20,9 +20,9 @@ QUAD_SINE = {
 
 def test_discovered_through_entry_points(example_plugins) -> None:
     from click.testing import CliRunner
+    from modgait.sim.plugins import controllers, objectives, optimisers
 
     from modgait.cli.plugins_cmd import plugins
-    from sim.plugins import controllers, objectives, optimisers
 
     assert "example-hill-climber" in optimisers.names()
     assert "example-sine" in controllers.names()
@@ -35,8 +35,8 @@ def test_discovered_through_entry_points(example_plugins) -> None:
 
 
 def test_without_the_package_the_names_are_unknown() -> None:
-    from sim.plugins import controllers
-    from sim.problem import ProblemError, parse_problem
+    from modgait.sim.plugins import controllers
+    from modgait.sim.problem import ProblemError, parse_problem
 
     assert "example-sine" not in controllers.names()
     with pytest.raises(ProblemError, match="unknown controller 'example-sine': installed controllers are cpg, fourier, lsm"):
@@ -44,7 +44,7 @@ def test_without_the_package_the_names_are_unknown() -> None:
 
 
 def test_optimiser_contract(example_plugins) -> None:
-    from taskmanager.optimisers import OptionsError, make_optimiser, replay
+    from modgait.taskmanager.optimisers import OptionsError, make_optimiser, replay
 
     def sphere(x: np.ndarray) -> float:
         return -float(np.sum((5.12 * x) ** 2))
@@ -70,9 +70,10 @@ def test_optimiser_contract(example_plugins) -> None:
 
 
 def test_controller_and_objective_contracts(example_plugins) -> None:
-    import sim
-    from sim.controllers import make_controller
-    from sim.problem import ProblemError, parse_problem
+    from modgait.sim.controllers import make_controller
+    from modgait.sim.problem import ProblemError, parse_problem
+
+    from modgait import sim
 
     prob = parse_problem(QUAD_SINE)
     assert prob.dimension == 12 and prob.controller_name == "example-sine"
@@ -102,7 +103,7 @@ def test_controller_and_objective_contracts(example_plugins) -> None:
 
 
 def test_the_server_accepts_and_validates_them(example_plugins, tmp_path) -> None:
-    from server import create_app
+    from modgait.server import create_app
 
     client = create_app({"STORE_URL": f"sqlite:///{tmp_path}/m.db"}).test_client()
     ok = client.post("/api/v1/runs", json={"problem": QUAD_SINE, "algorithm": {"name": "example-hill-climber", "options": {"batch_size": 4}}})
@@ -118,11 +119,11 @@ def test_resume_on_a_host_without_the_optimiser_refuses_clearly(example_plugins,
     import sys
 
     from click.testing import CliRunner
+    from modgait.protocol.client import ApiClient
+    from modgait.server.embedded import live_server
+    from modgait.sim.plugins import REGISTRIES
 
     from modgait.cli.optimise_cmd import resume, version_drift
-    from protocol.client import ApiClient
-    from server.embedded import live_server
-    from sim.plugins import REGISTRIES
 
     with live_server(f"sqlite:///{tmp_path}/m.db") as url:
         with ApiClient(url) as client:

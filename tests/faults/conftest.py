@@ -25,8 +25,7 @@ from typing import Any
 
 import pytest
 import requests
-
-from server.embedded import free_port
+from modgait.server.embedded import free_port
 
 LEASE_S = 2.0  # short leases: a killed worker's trials come back within seconds
 TRIALS = 3

@@ -71,7 +71,7 @@ def trial_of(c: Any, job: dict[str, Any]) -> dict[str, Any]:
 
 
 def test_garbage_from_a_worker_changes_nothing(cluster: Any, reference: Any) -> None:
-    import sim  # the honest client computes trials exactly like a worker
+    from modgait import sim  # the honest client computes trials exactly like a worker
 
     c = cluster
     c.start_server()

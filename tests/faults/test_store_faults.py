@@ -28,9 +28,8 @@ from typing import Any
 
 import pytest
 import requests
-
-from server.embedded import free_port, live_server
-from server.store import StoreUnavailable, open_store
+from modgait.server.embedded import free_port, live_server
+from modgait.server.store import StoreUnavailable, open_store
 
 pytestmark = [pytest.mark.e2e, pytest.mark.timeout(150)]
 

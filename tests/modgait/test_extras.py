@@ -9,8 +9,8 @@ import sys
 import tomllib
 from pathlib import Path
 
-from protocol.client import ApiClient
-from server.embedded import live_server
+from modgait.protocol.client import ApiClient
+from modgait.server.embedded import live_server
 
 ROOT = Path(__file__).resolve().parents[2]
 NOT_ON_A_WORKER = ("flask", "werkzeug", "gunicorn", "pymongo", "bson", "matplotlib", "scipy",

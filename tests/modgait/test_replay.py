@@ -16,13 +16,13 @@ from typing import Any
 
 import pytest
 from click.testing import CliRunner
+from modgait.protocol.client import ApiClient
+from modgait.server.embedded import live_server
+from modgait.sim.gaits import quadruped_cpg_walk
 from PIL import Image
 
-import sim
+from modgait import sim
 from modgait.cli import main
-from protocol.client import ApiClient
-from server.embedded import live_server
-from sim.gaits import quadruped_cpg_walk
 
 WORKER = "replay-host-1-0"
 PROBLEM = {"kind": "locomotion", "robot": {"preset": "quadruped"}, "controller": {"type": "cpg"},

@@ -13,11 +13,11 @@ from typing import Any
 
 import pytest
 from click.testing import CliRunner
+from modgait.protocol import tables
+from modgait.protocol.client import ApiClient, MissingExtra
+from modgait.server.embedded import live_server
 
 from modgait.cli import main
-from protocol import tables
-from protocol.client import ApiClient, MissingExtra
-from server.embedded import live_server
 
 WORKER = "export-host-1-0"
 

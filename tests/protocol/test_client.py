@@ -1,4 +1,4 @@
-"""protocol.client against a scripted loopback HTTP server: URLs, auth, error mapping,
+"""modgait.protocol.client against a scripted loopback HTTP server: URLs, auth, error mapping,
 retries with backoff on 503 and refused connections, no blind retry of non-idempotent calls."""
 
 from __future__ import annotations
@@ -11,8 +11,7 @@ from collections import deque
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 
 import pytest
-
-from protocol.client import ApiClient, ApiError, Retry, ServerUnavailable
+from modgait.protocol.client import ApiClient, ApiError, Retry, ServerUnavailable
 
 FAST = Retry(attempts=4, base_s=0.01, max_s=0.02)
 

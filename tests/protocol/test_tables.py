@@ -1,10 +1,10 @@
-"""protocol.tables: the flat columns of a run's results."""
+"""modgait.protocol.tables: the flat columns of a run's results."""
 
 from __future__ import annotations
 
 import math
 
-from protocol import tables
+from modgait.protocol import tables
 
 
 def _evaluation(index: int, fitness: float | None, status: str = "done") -> dict:

@@ -1,9 +1,8 @@
 """Wire models (protocol/wire.py) that more than one package relies on."""
 
 import pytest
+from modgait.protocol.wire import ResultItem, TrialOutcome
 from pydantic import ValidationError
-
-from protocol.wire import ResultItem, TrialOutcome
 
 
 def test_a_trial_outcome_cannot_be_changed_after_validation():

@@ -11,8 +11,7 @@ from typing import Any
 
 import pytest
 import requests
-
-from server.embedded import live_server
+from modgait.server.embedded import live_server
 
 TOKEN = "sec-tok-5f2a9c81d3e04b7a9e61"
 

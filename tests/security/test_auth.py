@@ -13,8 +13,7 @@ from typing import Any
 
 import pytest
 import requests
-
-from server.embedded import free_port
+from modgait.server.embedded import free_port
 
 # Authorization headers that must all be refused (besides sending none at all).
 WRONG_AUTH = [
@@ -177,7 +176,7 @@ def test_loopback_without_token_starts(tmp_path: Path) -> None:
 def test_token_never_in_the_server_process_output(tmp_path: Path, token: str) -> None:
     """The real `modgait server` (gunicorn, debug logging): banner, event log and error
     log never show the token, whatever the clients send."""
-    from server.embedded import server_process
+    from modgait.local_server import server_process
 
     log = tmp_path / "server.log"
     with server_process(f"sqlite:///{tmp_path}/p.db", token=token, extra_args=["--log-level", "debug"],

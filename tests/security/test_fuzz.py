@@ -32,8 +32,8 @@ import requests
 
 pytest.importorskip("schemathesis", reason="schemathesis is in the test extra")
 
-from server.embedded import live_server  # noqa: E402
-from server.openapi import REFUSALS, openapi_document  # noqa: E402
+from modgait.server.embedded import live_server  # noqa: E402
+from modgait.server.openapi import REFUSALS, openapi_document  # noqa: E402
 
 TOKEN = "fuzz-token-7d41c0e2"
 SEED = 20261216

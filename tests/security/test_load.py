@@ -23,7 +23,7 @@ from typing import Any
 import pytest
 import requests
 
-from server.embedded import server_process
+from modgait.local_server import server_process
 
 pytestmark = [pytest.mark.e2e, pytest.mark.timeout(180)]
 

@@ -6,8 +6,7 @@ from collections.abc import Callable
 from typing import Any
 
 import pytest
-
-from server import create_app
+from modgait.server import create_app
 
 BENCH = {"kind": "benchmark", "function": "sphere", "dimension": 3}
 

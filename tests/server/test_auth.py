@@ -5,8 +5,7 @@ from __future__ import annotations
 import logging
 
 import pytest
-
-from server import create_app
+from modgait.server import create_app
 
 TOKEN = "s3cret-token-value-4242"
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import logging
 import sqlite3
 
-from server import create_app
-from server.store import StoreUnavailable, open_store
+from modgait.server import create_app
+from modgait.server.store import StoreUnavailable, open_store
 
 
 class FlakyStore:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import threading
 import time
 
-from protocol.wire import EvaluationList, WaitResponse
+from modgait.protocol.wire import EvaluationList, WaitResponse
 
 V = [0.1, 0.2, 0.3]
 

@@ -7,7 +7,7 @@ import sys
 
 CODE = """
 import sys
-from server import create_app
+from modgait.server import create_app
 app = create_app({"STORE_URL": "sqlite:///%s/m.db"})
 c = app.test_client()
 r = c.post("/api/v1/runs", json={"problem": {"kind": "locomotion", "robot": {"preset": "quadruped"}, "controller": {"type": "cpg"}}})

@@ -5,7 +5,7 @@ from __future__ import annotations
 import threading
 import time
 
-from protocol.wire import ClaimResponse, WorkerList
+from modgait.protocol.wire import ClaimResponse, WorkerList
 
 V = [0.1, 0.2, 0.3]
 

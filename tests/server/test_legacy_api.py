@@ -5,8 +5,7 @@ from __future__ import annotations
 import math
 
 import pytest
-
-from server import create_app
+from modgait.server import create_app
 
 
 @pytest.fixture

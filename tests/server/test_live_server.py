@@ -11,8 +11,9 @@ from pathlib import Path
 
 import pytest
 import requests
+from modgait.server.embedded import live_server
 
-from server.embedded import live_server, server_process
+from modgait.local_server import server_process
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import threading
 import time
 
-from server.longpoll import LongPollSlots, Notifier
+from modgait.server.longpoll import LongPollSlots, Notifier
 
 
 def test_notify_wakes_waiter_promptly():

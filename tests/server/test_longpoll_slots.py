@@ -6,8 +6,7 @@ import threading
 import time
 
 import pytest
-
-from server import create_app
+from modgait.server import create_app
 
 
 @pytest.fixture

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import re
 
-from protocol import wire
+from modgait.protocol import wire
 
 
 def _doc_paths(app):
@@ -58,7 +58,7 @@ def test_summary_fields_and_cancelled_status_are_documented(client):
 
 
 def test_algorithm_is_one_of_the_installed_optimisers(client):
-    from sim.plugins import optimisers
+    from modgait.sim.plugins import optimisers
 
     spec = client.get("/api/v1/openapi.json").json["components"]["schemas"]["AlgorithmSpec"]
     assert spec["properties"]["name"]["enum"] == optimisers.names()
@@ -97,7 +97,7 @@ def test_evaluations_wait_allows_post_only(client):
 
 
 def test_documented_refusals_are_in_their_operations(client):
-    from server.openapi import REFUSALS
+    from modgait.server.openapi import REFUSALS
 
     doc = client.get("/api/v1/openapi.json").json
     ops = {op["operationId"]: op for ops in doc["paths"].values() for op in ops.values()}
@@ -106,7 +106,7 @@ def test_documented_refusals_are_in_their_operations(client):
 
 
 def test_problem_controller_and_objective_are_the_installed_plugins(client):
-    from sim.plugins import controllers, objectives
+    from modgait.sim.plugins import controllers, objectives
 
     schemas = client.get("/api/v1/openapi.json").json["components"]["schemas"]
     branches = schemas["LocomotionProblem"]["properties"]["controller"]["oneOf"]

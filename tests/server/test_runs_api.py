@@ -7,8 +7,7 @@ import io
 import json
 
 import pytest
-
-from protocol.wire import DEFAULT_ALGORITHM, Evaluation, History, Run, RunList
+from modgait.protocol.wire import DEFAULT_ALGORITHM, Evaluation, History, Run, RunList
 
 
 def test_create_run_validates_and_normalises_problem(client):
@@ -23,7 +22,7 @@ def test_create_run_validates_and_normalises_problem(client):
     assert run["dimension"] > 0 and run["status"] == "created" and run["seed"] == 7
     assert "sim" in run["problem"]  # the normalised problem carries every default
     # options validated by the optimiser plugin and stored with every default filled in
-    from taskmanager.optimisers import default_options
+    from modgait.taskmanager.optimisers import default_options
 
     assert run["algorithm"] == {"name": "ga", "options": {**default_options("ga"), "population_size": 8}}
     assert run["budget"] == {"max_evaluations": 50, "max_generations": None}

@@ -6,9 +6,9 @@ import math
 
 import numpy as np
 import pytest
+from modgait.sim import benchmarks
 
-import sim
-from sim import benchmarks
+from modgait import sim
 
 
 @pytest.mark.parametrize("function", ["sphere", "rosenbrock", "rastrigin"])

@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from sim.controllers import CPGSpec, FourierSpec, LSMSpec, make_controller
-from sim.controllers.lsm import reservoir, run_reservoir
-from sim.gaits import frequency_param, quadruped_cpg_walk
-from sim.robot import build_layout
-from sim.robot.presets import quadruped_body, snake_body
+from modgait.sim.controllers import CPGSpec, FourierSpec, LSMSpec, make_controller
+from modgait.sim.controllers.lsm import reservoir, run_reservoir
+from modgait.sim.gaits import frequency_param, quadruped_cpg_walk
+from modgait.sim.robot import build_layout
+from modgait.sim.robot.presets import quadruped_body, snake_body
 
 QUAD = build_layout(quadruped_body())
 LOWER, UPPER = QUAD.joint_ranges()
@@ -197,7 +196,7 @@ def test_cpg_default_frequency_range_is_the_tuned_one() -> None:
 
 
 def test_hand_made_walk_is_the_same_gait_under_any_frequency_range() -> None:
-    """sim.gaits encodes the walk's 1.55 Hz for the spec it is given, so the yardstick
+    """modgait.sim.gaits encodes the walk's 1.55 Hz for the spec it is given, so the yardstick
     does not change meaning when the default range does."""
     old = CPGSpec(type="cpg", freq_min_hz=0.2, freq_max_hz=2.0)
     assert quadruped_cpg_walk(old) == [0.5, 1, 1, 1, 1, -0.3, -0.3, -0.3, -0.3, 0.5, 1, -0.5]
@@ -235,7 +234,7 @@ def test_cpg_phase_span_two_puts_every_lag_inside_the_box() -> None:
 
 @pytest.mark.parametrize("span", [0.5, 2.5, "2"])
 def test_cpg_phase_span_is_validated(span: object) -> None:
-    from sim.problem import ProblemError, parse_problem
+    from modgait.sim.problem import ProblemError, parse_problem
 
     problem = {"kind": "locomotion", "robot": {"preset": "quadruped"},
                "controller": {"type": "cpg", "phase_span": span}}
@@ -259,7 +258,7 @@ def test_cpg_offset_span_reaches_the_whole_joint_range() -> None:
 def test_cpg_shared_offset_is_one_coordinate_for_every_joint() -> None:
     """shared_offset: 9 parameters on the quadruped, the one offset given to every joint;
     the same as the per-DoF vector that repeats it (so the gait family is a subset)."""
-    from sim.problem import parse_problem
+    from modgait.sim.problem import parse_problem
 
     shared = CPGSpec(type="cpg", shared_offset=True)
     problem = {"kind": "locomotion", "robot": {"preset": "quadruped"},
@@ -284,7 +283,7 @@ def test_the_walk_keeps_its_offsets_under_a_wider_offset_span() -> None:
 
 @pytest.mark.parametrize("span", [0.9, 2.1, True])
 def test_cpg_offset_span_is_validated(span: object) -> None:
-    from sim.problem import ProblemError, parse_problem
+    from modgait.sim.problem import ProblemError, parse_problem
 
     problem = {"kind": "locomotion", "robot": {"preset": "quadruped"},
                "controller": {"type": "cpg", "offset_span": span}}

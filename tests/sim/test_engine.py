@@ -1,4 +1,4 @@
-"""sim.physics.engine: the one module that imports pybullet; everything else goes through it."""
+"""modgait.sim.physics.engine: the one module that imports pybullet; everything else goes through it."""
 
 from __future__ import annotations
 
@@ -30,7 +30,7 @@ def test_episode_values_are_pure() -> None:
     assert not _imports_pybullet(ROOT / "sim" / "episode_values.py")
     tree = ast.parse((ROOT / "sim" / "episode_values.py").read_text())
     modules = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
-    assert not any(m and m.startswith("sim.physics") for m in modules)
+    assert not any(m and m.startswith("modgait.sim.physics") for m in modules)
 
 
 def test_trials_use_the_engine_client_even_if_another_connected_first() -> None:
@@ -41,15 +41,16 @@ def test_trials_use_the_engine_client_even_if_another_connected_first() -> None:
     import subprocess
     import sys
 
-    import sim
-    from sim.gaits import quadruped_cpg_walk
+    from modgait.sim.gaits import quadruped_cpg_walk
+
+    from modgait import sim
 
     prob = {"kind": "locomotion", "robot": {"preset": "quadruped"}, "controller": {"type": "cpg"},
             "sim": {"duration_s": 2.0}}
     code = (
-        "import json, sys, pybullet, sim\n"
+        "import json, sys, pybullet\nfrom modgait import sim\n"
         "pybullet.connect(pybullet.DIRECT)\n"
-        "from sim.gaits import quadruped_cpg_walk\n"
+        "from modgait.sim.gaits import quadruped_cpg_walk\n"
         "print(repr(sim.evaluate(json.loads(sys.argv[1]), quadruped_cpg_walk(), 3).fitness))\n"
     )
     out = subprocess.run([sys.executable, "-c", code, json.dumps(prob)], capture_output=True, text=True,

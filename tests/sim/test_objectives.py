@@ -7,14 +7,14 @@ import math
 
 import numpy as np
 import pytest
+from modgait.sim.controllers import make_controller
+from modgait.sim.gaits import quadruped_cpg_walk
+from modgait.sim.objectives import TrialRecord, objective_names
+from modgait.sim.physics import run_episode
+from modgait.sim.problem import ProblemError, parse_problem
+from modgait.sim.trial import draw_plan
 
-import sim
-from sim.controllers import make_controller
-from sim.gaits import quadruped_cpg_walk
-from sim.objectives import TrialRecord, objective_names
-from sim.physics import run_episode
-from sim.problem import ProblemError, parse_problem
-from sim.trial import draw_plan
+from modgait import sim
 
 WALK = quadruped_cpg_walk()
 
@@ -78,10 +78,10 @@ def test_distance_per_joule() -> None:
 
 
 def test_unphysical_trials_are_penalised_whatever_the_objective() -> None:
-    from sim.defaults import DEFAULTS
-    from sim.episode_values import EpisodeOutcome
-    from sim.objectives import ObjectivePlugin  # noqa: F401  (the contract's helper exists)
-    from sim.trial import result_from_outcome
+    from modgait.sim.defaults import DEFAULTS
+    from modgait.sim.episode_values import EpisodeOutcome
+    from modgait.sim.objectives import ObjectivePlugin  # noqa: F401  (the contract's helper exists)
+    from modgait.sim.trial import result_from_outcome
 
     prob = parse_problem(quad({"name": "directed"}))
     plan = draw_plan(prob, 0)
@@ -90,8 +90,8 @@ def test_unphysical_trials_are_penalised_whatever_the_objective() -> None:
 
 
 def test_record_carries_what_objectives_need() -> None:
-    from sim.episode_values import EpisodeOutcome
-    from sim.trial import trial_record
+    from modgait.sim.episode_values import EpisodeOutcome
+    from modgait.sim.trial import trial_record
 
     prob = parse_problem(quad())
     plan = draw_plan(prob, 0)
@@ -102,10 +102,9 @@ def test_record_carries_what_objectives_need() -> None:
     assert rec.path[-1] == (1.0, 3.0, 4.0) and rec.n_dofs == 4 and rec.duration_s == 2.0
     # the mass pybullet simulates for the nominal robot (perturbations: +-5 % per module)
     import pybullet as pb
-
-    from sim.physics import engine
-    from sim.physics.body import build_robot
-    from sim.physics.world import fresh_world
+    from modgait.sim.physics import engine
+    from modgait.sim.physics.body import build_robot
+    from modgait.sim.physics.world import fresh_world
 
     fresh_world(1 / 240, 9.81, 0.9)
     body = build_robot(prob.layout, (0.0, 0.0, 1.0), (0.0, 0.0, 0.0, 1.0)).body

@@ -1,4 +1,4 @@
-"""sim.problem: validation, normalisation, dimensions, robot structure checks (no physics)."""
+"""modgait.sim.problem: validation, normalisation, dimensions, robot structure checks (no physics)."""
 
 from __future__ import annotations
 
@@ -7,10 +7,9 @@ import subprocess
 import sys
 
 import pytest
-
-from sim.problem import ProblemError, parse_problem, problem_json_schema, resolved_problem
-from sim.robot import Builder, ModuleSpec, RobotError, build_layout
-from sim.robot.presets import quadruped_body, snake_body
+from modgait.sim.problem import ProblemError, parse_problem, problem_json_schema, resolved_problem
+from modgait.sim.robot import Builder, ModuleSpec, RobotError, build_layout
+from modgait.sim.robot.presets import quadruped_body, snake_body
 
 
 def loco(robot: dict, controller: dict | None = None, **extra: object) -> dict:
@@ -226,7 +225,7 @@ def test_schema_is_json() -> None:
 
 def test_importing_sim_does_not_import_pybullet() -> None:
     code = (
-        "import sys, sim, sim.problem\n"
+        "import sys\nfrom modgait import sim\nimport modgait.sim.problem\n"
         "p = sim.parse_problem({'kind': 'locomotion', 'robot': {'preset': 'quadruped'}, 'controller': {'type': 'lsm'}})\n"
         "r = sim.evaluate({'kind': 'benchmark', 'function': 'sphere', 'dimension': 3}, [0, 0, 0], 1)\n"
         "assert p.dimension == 20 and r.fitness == 0.0\n"

@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import pytest
+from modgait.sim.gaits import quadruped_cpg_walk
 from PIL import Image
 
-import sim
-from sim.gaits import quadruped_cpg_walk
+from modgait import sim
 
 WALK = quadruped_cpg_walk()  # docs/sim.md: the hand-made walk, for the default CPG
 
@@ -64,7 +64,7 @@ def test_render_mp4_is_the_evaluated_trial(tmp_path) -> None:
 
 
 def test_render_mp4_without_ffmpeg_says_so(tmp_path, monkeypatch) -> None:
-    import sim.render as render
+    import modgait.sim.render as render
 
     monkeypatch.setattr(render, "ffmpeg_path", lambda: None)
     with pytest.raises(FileNotFoundError, match="ffmpeg"):

@@ -8,12 +8,12 @@ import math
 import subprocess
 import sys
 
+import modgait.sim.physics.episode as episode
 import numpy as np
 import pytest
+from modgait.sim.gaits import quadruped_cpg_walk
 
-import sim
-import sim.physics.episode as episode
-from sim.gaits import quadruped_cpg_walk
+from modgait import sim
 
 WALK = quadruped_cpg_walk()  # docs/sim.md: the hand-made walk, for the default CPG
 
@@ -112,7 +112,7 @@ def test_same_seed_same_result_with_other_trials_in_between() -> None:
 def test_bit_identical_across_processes() -> None:
     prob = quad("cpg", duration_s=2.0)
     code = (
-        "import json, sys, sim\n"
+        "import json, sys\nfrom modgait import sim\n"
         "prob, x = json.loads(sys.argv[1]), json.loads(sys.argv[2])\n"
         "res = sim.evaluate(prob, x, 11)\n"
         "m = {k: v for k, v in res.metrics.items() if k != 'wall_time_s'}\n"
@@ -243,9 +243,8 @@ def test_tree_robot_trial() -> None:
 def test_self_collision_between_parts() -> None:
     """A two-hinge arm folding back onto the core is stopped by the core (not passing through)."""
     import pybullet as pb
-
-    from sim.physics.body import build_robot
-    from sim.physics.world import fresh_world
+    from modgait.sim.physics.body import build_robot
+    from modgait.sim.physics.world import fresh_world
 
     body = (
         sim.Builder()

@@ -7,8 +7,7 @@ import json
 from pathlib import Path
 
 import pytest
-
-from sim.controllers.spec import CPGSpec, FourierSpec, LSMSpec
+from modgait.sim.controllers.spec import CPGSpec, FourierSpec, LSMSpec
 
 ROOT = Path(__file__).resolve().parents[2]
 TUNED = {

@@ -1,4 +1,4 @@
-"""sim.physics.urdf: the URDF of a body loads back into pybullet as the body we simulate."""
+"""modgait.sim.physics.urdf: the URDF of a body loads back into pybullet as the body we simulate."""
 
 from __future__ import annotations
 
@@ -7,11 +7,10 @@ from pathlib import Path
 
 import pybullet as pb
 import pytest
-
-from sim.physics import world
-from sim.physics.body import build_robot
-from sim.physics.urdf import layout_to_urdf
-from sim.problem import parse_problem
+from modgait.sim.physics import world
+from modgait.sim.physics.body import build_robot
+from modgait.sim.physics.urdf import layout_to_urdf
+from modgait.sim.problem import parse_problem
 
 BASE = (0.0, 0.0, 1.0)
 ORN = (0.0, 0.0, 0.0, 1.0)

@@ -8,10 +8,9 @@ from contextlib import contextmanager
 from typing import Any
 
 import pytest
-
-from protocol.client import ApiClient, Retry
-from server.embedded import live_server
-from worker import Worker, WorkerConfig
+from modgait.protocol.client import ApiClient, Retry
+from modgait.server.embedded import live_server
+from modgait.worker import Worker, WorkerConfig
 
 FAST_RETRY = Retry(attempts=3, base_s=0.05, max_s=0.2)
 

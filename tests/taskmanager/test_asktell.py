@@ -1,4 +1,4 @@
-"""taskmanager.asktell: the budget loop every driver of an optimiser shares (the task
+"""modgait.taskmanager.asktell: the budget loop every driver of an optimiser shares (the task
 manager's driver, the audit's replay, the bench's runs), without a server."""
 
 from __future__ import annotations
@@ -8,9 +8,8 @@ from typing import Any
 
 import numpy as np
 import pytest
-
-from taskmanager.asktell import Batch, BudgetLoop, told_fitness, within_budget
-from taskmanager.optimisers import TellMismatchError, make_optimiser
+from modgait.taskmanager.asktell import Batch, BudgetLoop, told_fitness, within_budget
+from modgait.taskmanager.optimisers import TellMismatchError, make_optimiser
 
 
 def sphere(x: np.ndarray) -> float:

@@ -8,10 +8,10 @@ import re
 
 import pytest
 from click.testing import CliRunner
+from modgait.taskmanager import RunDriver, run_spec
 
 from modgait.cli import main
 from modgait.cli.optimise_cmd import parse_key_values
-from taskmanager import RunDriver, run_spec
 
 SPHERE = ["--function", "sphere", "--dimension", "3", "--trials", "1"]
 

@@ -9,10 +9,10 @@ import threading
 
 import numpy as np
 import pytest
+from modgait.taskmanager import DriverError, RunDriver, RunStopped, run_spec
+from modgait.taskmanager.optimisers import make_optimiser
 
-import sim
-from taskmanager import DriverError, RunDriver, RunStopped, run_spec
-from taskmanager.optimisers import make_optimiser
+from modgait import sim
 
 SPHERE = {"kind": "benchmark", "function": "sphere", "dimension": 3}
 
@@ -87,7 +87,7 @@ def test_failed_evaluation_told_as_worst(workers, client):
     def evaluate(problem, params, seed):
         if params[0] > 0:
             raise RuntimeError("simulated crash")
-        from sim import evaluate as real
+        from modgait.sim import evaluate as real
 
         return real(problem, params, seed)
 
@@ -195,7 +195,7 @@ def test_resume_accepts_a_history_asked_on_other_arithmetic_and_says_so(workers,
     run = client.create_run(spec)
     first = make_optimiser("random", 3, 2, {"batch_size": 4}).ask()
     client.post_evaluations(run["id"], 0, "g0", [(np.clip(v + 1e-12, -1.0, 1.0)).tolist() for v in first])
-    with workers(), caplog.at_level("INFO", logger="taskmanager.driver"):
+    with workers(), caplog.at_level("INFO", logger="modgait.taskmanager.driver"):
         result = RunDriver(client, run["id"], wait_s=5).drive()
     assert result.status == "finished" and result.evaluations == 8 and result.reused_evaluations == 4
     assert "stored generation 0 replayed only to rounding (max |diff| 1e-12)" in caplog.text
@@ -234,7 +234,7 @@ def test_finished_run_is_not_driven_again(workers, client):
 
 
 def test_two_task_managers_drive_two_runs_at_once(workers, client, server):
-    from protocol.client import ApiClient
+    from modgait.protocol.client import ApiClient
 
     runs = [
         client.create_run(run_spec(SPHERE, algorithm=alg, max_evaluations=24, trials=2, seed=s))
@@ -258,7 +258,7 @@ def test_two_task_managers_drive_two_runs_at_once(workers, client, server):
 
 
 def test_run_spec_stores_every_option_so_a_later_default_change_cannot_alter_a_run():
-    from taskmanager.optimisers import default_options
+    from modgait.taskmanager.optimisers import default_options
 
     spec = run_spec({"kind": "benchmark", "function": "sphere", "dimension": 3}, algorithm="cma-es",
                     options={"popsize": 6}, max_evaluations=10)
@@ -342,7 +342,7 @@ def test_a_half_stored_generation_is_posted_again_and_the_run_goes_on(workers, c
             posts.append((generation, batch_key, len(params)))
             return super().post_evaluations(run_id, generation, batch_key, params)
 
-    with workers(), Recording(client.server) as half, caplog.at_level("WARNING", logger="taskmanager.driver"):
+    with workers(), Recording(client.server) as half, caplog.at_level("WARNING", logger="modgait.taskmanager.driver"):
         result = RunDriver(half, run["id"], wait_s=5).drive()
     assert "generation 0 has 2 of 4 evaluations stored; completing it" in caplog.text
     assert posts == [(0, "g0", 4), (1, "g1", 4)]  # the whole batch again under its key, then on

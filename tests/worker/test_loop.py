@@ -13,11 +13,10 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import pytest
-
-from protocol.client import ApiError, Retry, ServerUnavailable
-from protocol.wire import ResultsRequest
-from worker import Shutdown, Worker, WorkerConfig
-from worker.heartbeat import heartbeat_interval
+from modgait.protocol.client import ApiError, Retry, ServerUnavailable
+from modgait.protocol.wire import ResultsRequest
+from modgait.worker import Shutdown, Worker, WorkerConfig
+from modgait.worker.heartbeat import heartbeat_interval
 
 QUICK = Retry(attempts=1, base_s=0.01, max_s=0.05)
 
@@ -196,7 +195,7 @@ def test_unsent_results_survive_a_stop_during_outage_until_final_flush():
 def test_result_that_can_never_be_delivered_is_dropped_not_retried_forever(caplog):
     srv = FakeServer(2)
     srv.reject_results.add("j0")
-    with caplog.at_level(logging.WARNING, logger="worker.outbox"):
+    with caplog.at_level(logging.WARNING, logger="modgait.worker.outbox"):
         stats = make_worker(srv, sphere, max_jobs=2).work()
     assert stats.unsent == 0
     assert list(srv.results) == ["j1"]
@@ -281,7 +280,7 @@ def test_heartbeats_sent_while_simulating():
         seen["beats"] = srv.beats.count("j0")
         return Trial(1.0)
 
-    import worker.heartbeat as hb
+    import modgait.worker.heartbeat as hb
 
     old = hb.DEFAULT_INTERVAL_S
     hb.DEFAULT_INTERVAL_S = 0.2
@@ -481,7 +480,7 @@ def test_busy_server_retry_after_is_honoured():
 
 def test_claims_answered_at_once_without_jobs_are_paced_not_a_busy_loop():
     # --wait 0: the server answers every claim at once; the worker must not hammer it
-    from worker.loop import MIN_EMPTY_CLAIM_S
+    from modgait.worker.loop import MIN_EMPTY_CLAIM_S
 
     srv = FakeServer(0)
     worker = Worker(srv.client, "h-1-0", WorkerConfig(wait_s=0.0, backoff=QUICK), evaluate=sphere)

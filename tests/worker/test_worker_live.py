@@ -8,11 +8,10 @@ import time
 from dataclasses import dataclass, field
 
 import pytest
-
-from protocol.client import ApiClient, Retry
-from server.embedded import live_server
-from worker import Worker, WorkerConfig
-from worker.heartbeat import Heartbeater
+from modgait.protocol.client import ApiClient, Retry
+from modgait.server.embedded import live_server
+from modgait.worker import Worker, WorkerConfig
+from modgait.worker.heartbeat import Heartbeater
 
 FAST = Retry(attempts=3, base_s=0.05, max_s=0.2)
 SPHERE = {"kind": "benchmark", "function": "sphere", "dimension": 2}
@@ -125,7 +124,7 @@ def test_result_with_metrics_over_the_limit_is_stored_at_the_first_attempt(serve
     """Metrics over the server's 1 MB limit are refused (400); the worker sends the
     result again without them, so the fitness lands at once instead of the trial failing
     after its leases expire."""
-    from protocol.wire import MAX_METRICS_BYTES
+    from modgait.protocol.wire import MAX_METRICS_BYTES
 
     client = ApiClient(server, retry=FAST)
     eid = one_evaluation(client)

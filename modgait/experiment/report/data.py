@@ -75,6 +75,6 @@ def mean_of_known(values: Sequence[int | None]) -> float | None:
 
 
 def problem_dimension(run: Run) -> int:
-    from sim.problem import parse_problem
+    from modgait.sim.problem import parse_problem
 
     return int(parse_problem(run.problem).dimension)

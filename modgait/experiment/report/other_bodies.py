@@ -94,7 +94,7 @@ def _robot_method_text(data: ReportData, runs: Sequence[Run], grid_stats: Sequen
                    f"On the quadruped's CPG the fastest complete cell is `{best.method}` ({best.held_out_mean:.2f} m "
                    f"held-out), ahead of `{c.robot_method}` ({mine.held_out_mean:.2f} m; {cmp.figures()}; one test, "
                    "not adjusted, on a cell chosen by the same scores).")
-    from sim.problem import parse_problem
+    from modgait.sim.problem import parse_problem
 
     # the stored problems may leave defaults out: read the ranges off the parsed controller
     controllers = [parse_problem(r.problem).controller for r in runs]

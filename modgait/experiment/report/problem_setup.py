@@ -96,7 +96,7 @@ def _coupling_lines(data: ReportData) -> list[str]:
 def problem_lines(controller: str, runs: Sequence[Run]) -> list[str]:
     """The problem of a controller's runs, as stored: every stored form, and whether they are
     one problem once parsed (an absent key is its default)."""
-    from sim.problem import resolved_problem
+    from modgait.sim.problem import resolved_problem
 
     if not runs:
         return [f"  - {controller}: no run yet"]
@@ -127,7 +127,7 @@ def _form_difference(base: dict[str, Any], other: dict[str, Any]) -> str:
 def used_values(algorithm: str, options: dict[str, Any], dims: dict[str, int]) -> str:
     """The values the optimiser used for the options stored as null (defaults that depend on
     the problem's dimension), read from the optimiser built as the task manager builds it."""
-    from taskmanager.optimisers import make_optimiser
+    from modgait.taskmanager.optimisers import make_optimiser
 
     nulls = sorted(k for k, v in options.items() if v is None)
     if not nulls or not dims:

@@ -48,7 +48,7 @@ def tuning_section(data: ReportData) -> list[str]:
 
 
 def _tuning_method_text(data: ReportData) -> str:
-    from taskmanager.optimisers import make_optimiser
+    from modgait.taskmanager.optimisers import make_optimiser
 
     budget = data.tuning_config.budget
     dims = {r.controller: problem_dimension(r) for r in grid_runs(data)}

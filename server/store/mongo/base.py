@@ -13,8 +13,7 @@ from typing import Any
 
 import pymongo
 import pymongo.errors
-
-from protocol.status import CLOSING_RUN_STATUSES, OPEN_STATUSES
+from modgait.protocol.status import CLOSING_RUN_STATUSES, OPEN_STATUSES
 
 from .. import rules
 from ..base import Store

@@ -6,9 +6,8 @@ from collections.abc import Sequence
 from typing import Any
 
 import pymongo.errors
-
-from protocol.seeds import derive_seed
-from protocol.status import EvalStatus, TrialStatus
+from modgait.protocol.seeds import derive_seed
+from modgait.protocol.status import EvalStatus, TrialStatus
 
 from ..ids import job_id_for
 

@@ -13,16 +13,15 @@ import json
 import logging
 from typing import Any
 
-from pymongo import ReturnDocument
-
-from protocol.status import (
+from modgait.protocol.status import (
     FINAL_EVAL_STATUSES,
     FINAL_TRIAL_STATUSES,
     TERMINAL_RUN_STATUSES,
     EvalStatus,
     TrialStatus,
 )
-from protocol.wire import TrialOutcome
+from modgait.protocol.wire import TrialOutcome
+from pymongo import ReturnDocument
 
 from .. import rules
 from ..base import Claim

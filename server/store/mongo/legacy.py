@@ -5,9 +5,8 @@ from __future__ import annotations
 import json
 
 import pymongo.errors
+from modgait.protocol.wire import TrialOutcome
 from pymongo import ReturnDocument
-
-from protocol.wire import TrialOutcome
 
 from ..errors import NotFound
 from ..legacy import LEGACY_WORKER, LegacyStore, legacy_key, legacy_pool, legacy_run_spec

@@ -7,7 +7,7 @@ import sqlite3
 from collections.abc import Iterable, Iterator, Sequence
 from typing import Any
 
-from protocol.seeds import derive_seed
+from modgait.protocol.seeds import derive_seed
 
 from .. import rules
 from ..aggregates import finite_stats

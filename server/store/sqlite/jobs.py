@@ -12,8 +12,8 @@ import sqlite3
 from collections.abc import Sequence
 from typing import Any, Literal
 
-from protocol.status import TERMINAL_RUN_STATUSES
-from protocol.wire import TrialOutcome
+from modgait.protocol.status import TERMINAL_RUN_STATUSES
+from modgait.protocol.wire import TrialOutcome
 
 from .. import rules
 from ..base import Claim

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import sqlite3
 
-from protocol.wire import TrialOutcome
+from modgait.protocol.wire import TrialOutcome
 
 from ..errors import NotFound
 from ..legacy import LEGACY_WORKER, LegacyStore, legacy_key, legacy_pool, legacy_run_spec

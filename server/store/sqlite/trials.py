@@ -23,7 +23,7 @@ import sqlite3
 from collections.abc import Callable, Iterable
 from typing import Any
 
-from protocol.status import FINAL_EVAL_STATUSES, EvalStatus, TrialStatus
+from modgait.protocol.status import FINAL_EVAL_STATUSES, EvalStatus, TrialStatus
 
 from .. import rules
 

@@ -43,8 +43,9 @@ def test_same_path_refuses_an_unknown_run(tmp_path: Path) -> None:
 
 def _toy_run(budget: int) -> Any:
     """An empty run record of CMA-ES on the quadruped's CPG (12 parameters, population 11)."""
+    from modgait.taskmanager.optimisers import resolved_options
+
     from modgait.experiment.dataset import Run
-    from taskmanager.optimisers import resolved_options
 
     return Run(name="toy", kind="grid", controller="cpg", method="cma-es", origin="ours", seed=3, budget=budget,
                robot="quadruped", tag="", settings={}, problem=common.quadruped_problem({"type": "cpg"}),

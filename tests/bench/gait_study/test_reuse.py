@@ -40,7 +40,7 @@ def test_reuse_matches_a_problem_stored_resolved(tmp_path: Path) -> None:
     import argparse
     import json
 
-    from sim.problem import parse_problem
+    from modgait.sim.problem import parse_problem
 
     problem = common.quadruped_problem({"type": "cpg"}, "cross")
     resolved = parse_problem(problem).model_dump(mode="json")
@@ -85,7 +85,7 @@ def test_reuse_takes_a_ga_runs_evaluations_from_a_recorded_ga_run(tmp_path: Path
 
 
 def test_a_ga_always_asks_what_its_source_asked_and_a_cma_es_only_before_a_restart() -> None:
-    from taskmanager.optimisers import make_optimiser
+    from modgait.taskmanager.optimisers import make_optimiser
 
     assert reuse.asks_what_the_source_asked(make_optimiser("ga", 9, 0, {}))
     cma = make_optimiser("cma-es", 9, 0, {})

@@ -10,7 +10,7 @@ import requests
 from click.testing import CliRunner
 
 from modgait.cli.server_cmd import is_loopback, longpoll_slots, server
-from server.embedded import server_process
+from modgait.local_server import server_process
 
 
 def test_refuses_public_host_without_token(tmp_path):

@@ -165,8 +165,7 @@ def test_problem_from_options_ignores_other_keywords() -> None:
 
 def test_robots_export_writes_a_urdf_pybullet_loads(tmp_path) -> None:
     import pybullet as pb
-
-    from sim.problem import parse_problem
+    from modgait.sim.problem import parse_problem
 
     out = tmp_path / "snake.urdf"
     res = CliRunner().invoke(robots, ["export", "snake", "--segments", "3", "--joint", "vertebra", "--urdf", str(out)])

@@ -11,7 +11,7 @@ from modgait.cli import main
 
 
 def test_max_batch_reaches_the_worker_config(monkeypatch: pytest.MonkeyPatch) -> None:
-    import worker
+    from modgait import worker
 
     seen: list[Any] = []
     monkeypatch.setattr(worker, "run_workers", lambda config: seen.append(config) or 0)
@@ -22,7 +22,7 @@ def test_max_batch_reaches_the_worker_config(monkeypatch: pytest.MonkeyPatch) ->
 
 
 def test_max_batch_below_batch_is_a_usage_error(monkeypatch: pytest.MonkeyPatch) -> None:
-    import worker
+    from modgait import worker
 
     monkeypatch.setattr(worker, "run_workers", lambda config: pytest.fail("must not start"))
     result = CliRunner().invoke(main, ["worker", "--batch", "4", "--max-batch", "2"])

@@ -4,13 +4,13 @@ import shutil
 
 import pytest
 from click.testing import CliRunner
+from modgait.protocol.seeds import derive_seed
+from modgait.sim.trial import evaluate
 
 from modgait.cli import main
 from modgait.experiment import dataset
 from modgait.experiment.audit import audit, draw, replay, stored_trials
 from modgait.experiment.validate import held_out
-from protocol.seeds import derive_seed
-from sim.trial import evaluate
 
 # a real gait simulation, short enough for a unit test: the audit must see the trial seed
 PROBLEM = {"kind": "locomotion", "robot": {"preset": "quadruped"}, "controller": {"type": "cpg"},

@@ -1,4 +1,6 @@
 import pytest
+from modgait.sim.problem import parse_problem
+from modgait.taskmanager.optimisers import make_optimiser
 
 from modgait.experiment.grid import (
     BUDGETS,
@@ -14,8 +16,6 @@ from modgait.experiment.grid import (
     headline_cell,
     tuning_cells,
 )
-from sim.problem import parse_problem
-from taskmanager.optimisers import make_optimiser
 
 
 def test_default_grid_runs_every_method_on_one_problem_per_controller():

@@ -1,11 +1,12 @@
 """The grid through a real server and workers (4-D sphere cells, no pybullet): finished runs
 are reused by name, an interrupted one is resumed without re-evaluating, closed ones skipped."""
 
+from modgait.taskmanager.optimisers import make_optimiser
+
 from modgait.experiment.audit import replay
 from modgait.experiment.execute import GridExecutor, headline_finished, runs_by_name
 from modgait.experiment.export import export
 from modgait.experiment.grid import GridConfig, headline_cell
-from taskmanager.optimisers import make_optimiser
 
 
 def _run_count(make_client):

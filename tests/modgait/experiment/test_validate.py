@@ -1,10 +1,10 @@
 
 import pytest
+from modgait.protocol.seeds import derive_seed
+from modgait.sim.trial import evaluate
 
 from modgait.experiment import validate
 from modgait.experiment.validate import held_out, held_out_score, held_out_seeds, read_held_out
-from protocol.seeds import derive_seed
-from sim.trial import evaluate
 
 SPHERE = {"kind": "benchmark", "function": "sphere", "dimension": 2}
 

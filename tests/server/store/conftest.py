@@ -14,8 +14,7 @@ from typing import Any
 from urllib.parse import urlsplit, urlunsplit
 
 import pytest
-
-from server.store import Store, TrialOutcome, open_store
+from modgait.server.store import Store, TrialOutcome, open_store
 
 MONGO_URI = os.environ.get("MODGAIT_TEST_MONGO_URI")
 BACKENDS = ["sqlite", "mongomock", "mongo"]
@@ -36,8 +35,7 @@ class FakeClock:
 
 def _mongo_store(**kwargs: Any) -> tuple[Store, Callable[[], None]]:
     import pymongo
-
-    from server.store.mongo import MongoStore
+    from modgait.server.store.mongo import MongoStore
 
     client = pymongo.MongoClient(MONGO_URI, serverSelectionTimeoutMS=3000)
     name = f"modgait_test_{uuid.uuid4().hex[:12]}"
@@ -145,7 +143,7 @@ def reopen_work() -> Callable[[Store, list[str]], None]:
     (MongoDB closes in steps), or a database written by an older server."""
 
     def reopen(store: Store, ids: list[str]) -> None:
-        from server.store.sqlite import SqliteStore
+        from modgait.server.store.sqlite import SqliteStore
 
         if isinstance(store, SqliteStore):
             marks = ",".join("?" * len(ids))

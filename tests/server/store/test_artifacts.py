@@ -5,8 +5,7 @@ from __future__ import annotations
 import os
 
 import pytest
-
-from server.store import NotFound
+from modgait.server.store import NotFound
 
 
 def test_put_get_list_replace(store, make_run):

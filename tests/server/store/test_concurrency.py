@@ -11,8 +11,7 @@ import threading
 from collections import Counter
 
 import pytest
-
-from server.store import TrialOutcome, open_store
+from modgait.server.store import TrialOutcome, open_store
 
 SPEC = {
     "name": "concurrency",

@@ -47,10 +47,10 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import pytest
+from modgait.server.store import Store, StoreError, TrialOutcome, open_store
+from modgait.server.store.legacy import legacy_pool
+from modgait.server.store.mongo import MongoStore
 
-from server.store import Store, StoreError, TrialOutcome, open_store
-from server.store.legacy import legacy_pool
-from server.store.mongo import MongoStore
 from tests.server.store.conftest import FakeClock, make_store, run_spec
 
 SEEDS = tuple(range(12))
@@ -102,9 +102,9 @@ def pair(tmp_path: Any, monkeypatch: pytest.MonkeyPatch) -> Iterator[Callable[..
 
     def make(max_attempts: int, other: str = "mongomock") -> tuple[Processes, Processes, FakeClock]:
         sqlite_ids, mongo_ids = _id_counter(), _id_counter()
-        for module in ("server.store.sqlite.base", "server.store.sqlite.evaluations"):
+        for module in ("modgait.server.store.sqlite.base", "modgait.server.store.sqlite.evaluations"):
             monkeypatch.setattr(f"{module}.new_id", sqlite_ids)
-        for module in ("server.store.mongo.base", "server.store.mongo.evaluations"):
+        for module in ("modgait.server.store.mongo.base", "modgait.server.store.mongo.evaluations"):
             monkeypatch.setattr(f"{module}.new_id", mongo_ids)
         clock = FakeClock()
         kwargs: dict[str, Any] = {"lease_s": LEASE_S, "max_attempts": max_attempts, "clock": clock}
@@ -590,7 +590,7 @@ def test_sqlite_and_live_mongodb_agree(seed: int, pair: Callable[..., tuple[Proc
 def test_a_divergence_is_caught(pair: Callable[..., tuple[Processes, Processes, FakeClock]], monkeypatch: pytest.MonkeyPatch) -> None:
     """The comparison can fail: MongoDB made to forget the trials a worker finished (its
     ``jobs_done``) diverges at the first accepted result, and the fuzz says where."""
-    from server.store.mongo.jobs import MongoJobs
+    from modgait.server.store.mongo.jobs import MongoJobs
 
     touch = MongoJobs._touch_worker
     monkeypatch.setattr(MongoJobs, "_touch_worker", lambda self, worker_id, now, *, done=0, **kw: touch(self, worker_id, now, **kw))

@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import pytest
-
-from protocol.seeds import derive_seed
-from server.store import Conflict, InvalidArgument, NotFound, TrialOutcome
-from server.store.times import iso
+from modgait.protocol.seeds import derive_seed
+from modgait.server.store import Conflict, InvalidArgument, NotFound, TrialOutcome
+from modgait.server.store.times import iso
 
 
 def _vec(x: float) -> list[float]:
@@ -251,7 +250,7 @@ def test_evaluations_without_metrics(store, make_run):
 
 @pytest.mark.parametrize("cursor", ["n~" + "9" * 19, "0~-1", "0~1.5", "nan~0", "inf~0", "0.5~", "~3", "AAAA"])
 def test_cursor_outside_its_grammar_is_refused(store, make_run, cursor):
-    """protocol.wire's pattern is the grammar (an index of at most 18 digits fits SQLite
+    """modgait.protocol.wire's pattern is the grammar (an index of at most 18 digits fits SQLite
     and BSON); anything else is refused before a query sees it."""
     run = make_run()
     with pytest.raises(InvalidArgument):
@@ -280,10 +279,9 @@ def test_mongo_post_interrupted_before_its_jobs_is_repaired(store_factory, spec_
     """A server dying between inserting a batch's evaluations and their jobs must not leave
     evaluations pending forever: the next claims give them their jobs (exactly once)."""
     import pymongo.errors
-
-    from server.store import StoreUnavailable
-    from server.store.mongo import base as mongo_base
-    from server.store.mongo import evaluations as mongo_evals
+    from modgait.server.store import StoreUnavailable
+    from modgait.server.store.mongo import base as mongo_base
+    from modgait.server.store.mongo import evaluations as mongo_evals
 
     store = store_factory("mongomock", clock=clock, lease_s=600.0)
     run = store.create_run(spec_factory(trials=2))
@@ -315,8 +313,7 @@ def test_mongo_post_interrupted_before_its_jobs_is_repaired(store_factory, spec_
 
 def test_mongo_post_retries_a_dropped_connection_without_duplicates(store_factory, spec_factory, monkeypatch):
     import pymongo.errors
-
-    from server.store.mongo import evaluations as mongo_evals
+    from modgait.server.store.mongo import evaluations as mongo_evals
 
     store = store_factory("mongomock")
     run = store.create_run(spec_factory(trials=3))

@@ -5,8 +5,7 @@ from __future__ import annotations
 import statistics
 
 import pytest
-
-from server.store import LeaseLost, NotFound, TrialOutcome
+from modgait.server.store import LeaseLost, NotFound, TrialOutcome
 
 V = [0.1, 0.2, 0.3]
 

@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import pytest
-
-from server.store import InvalidArgument
-from server.store.cursors import eval_cursor
-from server.store.listing import EvalListing, Phase
+from modgait.server.store import InvalidArgument
+from modgait.server.store.cursors import eval_cursor
+from modgait.server.store.listing import EvalListing, Phase
 
 
 def plan(sort: str = "index", cursor: str | None = None, limit: int = 3) -> EvalListing:

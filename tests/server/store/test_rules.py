@@ -5,8 +5,7 @@ from __future__ import annotations
 import json
 
 import pytest
-
-from server.store import Conflict, InvalidArgument, LeaseLost, TrialOutcome, rules
+from modgait.server.store import Conflict, InvalidArgument, LeaseLost, TrialOutcome, rules
 
 NOW = 1_800_000_000.0
 

@@ -3,8 +3,7 @@
 from __future__ import annotations
 
 import pytest
-
-from server.store import Conflict, InvalidArgument, LeaseLost, NotFound, TrialOutcome
+from modgait.server.store import Conflict, InvalidArgument, LeaseLost, NotFound, TrialOutcome
 
 
 def test_create_and_get_round_trip(store, make_run):

@@ -9,8 +9,8 @@ import time
 from typing import Any
 
 import pytest
+from modgait.server.store.sqlite.connection import Database
 
-from server.store.sqlite.connection import Database
 from tests.server.store.test_sqlite_connection import FailingCommit
 
 

@@ -6,8 +6,7 @@ import sqlite3
 from typing import Any
 
 import pytest
-
-from server.store.sqlite.connection import Database
+from modgait.server.store.sqlite.connection import Database
 
 
 class FailingCommit:

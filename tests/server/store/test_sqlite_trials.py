@@ -8,9 +8,9 @@ import sqlite3
 from typing import Any
 
 import pytest
+from modgait.server.store import Store, TrialOutcome
+from modgait.server.store.sqlite import trials
 
-from server.store import Store, TrialOutcome
-from server.store.sqlite import trials
 from tests.server.store.conftest import FakeClock, make_store, run_spec
 
 V = [0.1, 0.2, 0.3]

@@ -11,8 +11,7 @@ from collections.abc import Callable
 
 import numpy as np
 import pytest
-
-from taskmanager.optimisers import Optimiser
+from modgait.taskmanager.optimisers import Optimiser
 
 ROSENBROCK_SCALE = 2.048
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from taskmanager.optimisers.base import SAME_VECTOR_ATOL, max_abs_diff
+from modgait.taskmanager.optimisers.base import SAME_VECTOR_ATOL, max_abs_diff
 
 
 def test_max_abs_diff_is_what_the_same_vector_bound_compares() -> None:

@@ -6,8 +6,7 @@ import math
 import os
 
 import numpy as np
-
-from taskmanager.optimisers import make_optimiser, replay
+from modgait.taskmanager.optimisers import make_optimiser, replay
 
 
 def test_popsize_and_sigma0_options(bench) -> None:

@@ -8,8 +8,7 @@ import math
 
 import numpy as np
 import pytest
-
-from taskmanager.optimisers import (
+from modgait.taskmanager.optimisers import (
     Optimiser,
     OptimiserDoneError,
     TellMismatchError,

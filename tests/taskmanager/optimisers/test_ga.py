@@ -4,9 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from taskmanager.optimisers import OptionsError, make_optimiser
-from taskmanager.optimisers.ga import GAOptions, GeneticAlgorithm
+from modgait.taskmanager.optimisers import OptionsError, make_optimiser
+from modgait.taskmanager.optimisers.ga import GAOptions, GeneticAlgorithm
 
 
 @pytest.mark.parametrize(("n", "population"), [(1, 4), (2, 8), (9, 36)])

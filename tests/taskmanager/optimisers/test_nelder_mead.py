@@ -4,9 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from taskmanager.optimisers import OptimiserDoneError, make_optimiser
-from taskmanager.optimisers.nelder_mead import NelderMead, NelderMeadOptions
+from modgait.taskmanager.optimisers import OptimiserDoneError, make_optimiser
+from modgait.taskmanager.optimisers.nelder_mead import NelderMead, NelderMeadOptions
 
 
 def _start(n: int, fitness, **options) -> tuple[NelderMead, np.ndarray]:

@@ -5,8 +5,7 @@ from __future__ import annotations
 import json
 
 import pytest
-
-from taskmanager.optimisers import (
+from modgait.taskmanager.optimisers import (
     ALGORITHMS,
     OptionsError,
     algorithm_names,

@@ -6,8 +6,7 @@ import importlib.util
 
 import numpy as np
 import pytest
-
-from taskmanager.optimisers import (
+from modgait.taskmanager.optimisers import (
     OptionsError,
     algorithm_names,
     make_optimiser,

@@ -9,8 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from taskmanager.optimisers import make_optimiser
+from modgait.taskmanager.optimisers import make_optimiser
 
 # (function, dimension, budget) -> largest acceptable f(best) per method
 CASES = {

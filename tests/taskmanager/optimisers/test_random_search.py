@@ -3,8 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-
-from taskmanager.optimisers import make_optimiser
+from modgait.taskmanager.optimisers import make_optimiser
 
 
 def test_batch_size_default_and_option(bench) -> None:

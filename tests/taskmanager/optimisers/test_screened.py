@@ -4,8 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from taskmanager.optimisers import OptionsError, make_optimiser, replay
+from modgait.taskmanager.optimisers import OptionsError, make_optimiser, replay
 
 
 def _needle(x: np.ndarray) -> float:

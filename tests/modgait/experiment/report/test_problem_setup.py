@@ -1,10 +1,11 @@
 """The Setup section's pieces: each controller's stored problem forms, and the values an
 optimiser used for options stored as null."""
 
+from modgait.sim.problem import parse_problem
+
 from modgait.experiment import dataset
 from modgait.experiment.grid import GridConfig, cells
 from modgait.experiment.report.problem_setup import problem_lines, used_values
-from sim.problem import parse_problem
 
 
 def test_stored_problem_forms_and_null_options_are_resolved():

@@ -4,13 +4,13 @@ them (no server, no simulation), then the report read back."""
 import json
 
 import pytest
+from modgait.sim.problem import parse_problem
+from modgait.taskmanager.driver import resolved_options
 
 from modgait.experiment import dataset
 from modgait.experiment.grid import GridConfig, TuningConfig, cells, tuning_cells
 from modgait.experiment.report import AUDIT_COMMAND, REPLAY_COMMAND, REPORT_COMMAND, write_report
 from modgait.experiment.validate import write_held_out
-from sim.problem import parse_problem
-from taskmanager.driver import resolved_options
 
 CONFIG = GridConfig(controllers=("cpg", "fourier"), methods=("ga-report", "cma-es", "nm-report", "random"),
                     seeds=(0, 1, 2, 3, 4), duration_s=20.0)
