@@ -90,10 +90,8 @@ def test_every_package_and_the_readme_are_copied(kit: Any, root: Path) -> None:
     sources = {s.rstrip("/") for s in copy_sources(kit)}
     assert "pyproject.toml" in sources
     assert pyproject["project"]["readme"] in sources, "pip needs the readme to build the wheel"
-    for include in pyproject["tool"]["setuptools"]["packages"]["find"]["include"]:
-        package = include.rstrip("*")
-        assert package in sources, f"package {package} is missing from the image"
-    # ...and every top-level package directory that exists is one of them.
+    assert "setup.py" in sources, "setup.py maps the folders under modgait"
+    # every top-level package directory that exists (setup.py installs each under modgait)
     for init in root.glob("*/__init__.py"):
         assert init.parent.name in sources, f"{init.parent.name}/ is a package the image lacks"
 
