@@ -48,7 +48,7 @@ _SPAWN = episode._spawn
 def patched(setup_acc: list[float] | None = None) -> None:
     """Wrap the episode's world reset and robot spawn to time them (None: unwrap)."""
 
-    def fresh_world(*a: object, **k: object) -> int:
+    def fresh_world(*a: object, **k: object) -> object:
         t0 = time.perf_counter()
         plane = _FRESH_WORLD(*a, **k)
         if setup_acc is not None:

@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from modgait.sim.problem import SimSettings
 from modgait.sim.robot.layout import RobotLayout
+from modgait.sim.terrain import FlatGround, Ground
 
 
 @dataclass(frozen=True)
@@ -23,6 +24,7 @@ class EpisodePlan:
     joint_noise: np.ndarray  # added to the initial joint angles (rad), per DoF
     module_mass_factors: np.ndarray  # per module (all links of a module share it)
     torque_factors: np.ndarray  # per DoF
+    ground: Ground = field(default_factory=FlatGround)  # drawn from the trial seed (sim.terrain)
 
 
 @dataclass

@@ -21,6 +21,7 @@ from modgait.sim.robot.layout import RobotError, RobotLayout, build_layout
 from modgait.sim.robot.presets import PRESET_NAMES, RobotSpec
 from modgait.sim.robot.spec import ModuleSpec
 from modgait.sim.strict import integral_floats
+from modgait.sim.terrain import TERRAIN_TYPES, AnyTerrain, FlatTerrain, TerrainSpec, dump_terrain
 from pydantic import (
     BaseModel,
     ConfigDict,
@@ -105,7 +106,11 @@ class SimSettings(_Strict):
     )
     friction: float = Field(DEFAULTS.friction, gt=0.0, le=5.0)
     gravity_m_s2: float = Field(DEFAULTS.gravity_m_s2, ge=0.0, le=30.0)
-    terrain: Literal["flat"] = "flat"
+    terrain: TerrainSpec = Field(
+        default_factory=FlatTerrain,
+        json_schema_extra={"default": "flat"},
+        description='"flat" or {"type": flat | rough | slope | steps, ...} (sim.terrain)',
+    )
     perturbation: PerturbationSpec = Field(default_factory=PerturbationSpec)
 
     @model_validator(mode="after")
@@ -116,6 +121,10 @@ class SimSettings(_Strict):
                 f"({1.0 / self.timestep_s:g})"
             )
         return self
+
+    @field_serializer("terrain")
+    def _dump_terrain(self, spec: AnyTerrain) -> str | dict[str, Any]:
+        return dump_terrain(spec)
 
 
 _CONTROLLER_SCHEMA = {
@@ -267,6 +276,7 @@ _UNION_TAGS = {
     "": ("locomotion", "benchmark"),
     "robot": (*PRESET_NAMES, "tree"),
     "controller": CONTROLLER_NAMES,
+    "terrain": TERRAIN_TYPES,
 }
 
 

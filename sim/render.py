@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 from modgait.sim.controllers import make_controller
 from modgait.sim.problem import BenchmarkProblem, LocomotionProblem, ProblemError, parse_problem
+from modgait.sim.terrain import Ground
 from modgait.sim.trial import ProblemLike, draw_plan, result_from_outcome
 from PIL import Image
 
@@ -186,15 +187,22 @@ def _film(
     focus: list[float] = []
 
     def hook(t: float, pos: tuple[float, float, float]) -> None:
+        # the camera looks 5 cm above the ground under the core (the terrain's height there)
+        aim = (pos[0], pos[1], camera_height(plan.ground, pos))
         if not focus:  # pybullet draws the ground plane as a checkerboard already
-            focus[:] = [pos[0], pos[1]]
+            focus[:] = aim
         # exponential smoothing of the camera target (time constant ~0.5 s at 10 fps)
-        focus[0] += 0.2 * (pos[0] - focus[0])
-        focus[1] += 0.2 * (pos[1] - focus[1])
-        on_frame(camera_frame((focus[0], focus[1], pos[2]), width, height, distance_m, yaw_deg, pitch_deg))
+        for i in range(3):
+            focus[i] += 0.2 * (aim[i] - focus[i])
+        on_frame(camera_frame((focus[0], focus[1], focus[2]), width, height, distance_m, yaw_deg, pitch_deg))
 
     out = run_episode(plan, controller, frame_hook=hook, frame_interval_s=1.0 / fps)
     return result_from_outcome(out, plan, time.perf_counter() - wall0, seed, prob.objective)
+
+
+def camera_height(ground: Ground, pos: tuple[float, float, float]) -> float:
+    """Where a camera following the robot aims: 5 cm above the ground under the core."""
+    return ground.height_at(pos[0], pos[1]) + 0.05
 
 
 def _locomotion(problem: ProblemLike, duration_s: float | None) -> LocomotionProblem:

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 from modgait.sim.controllers import make_controller
-from modgait.sim.render import _locomotion
+from modgait.sim.render import _locomotion, camera_height
 from modgait.sim.trial import ProblemLike, draw_plan, result_from_outcome
 
 log = logging.getLogger(__name__)
@@ -96,7 +96,8 @@ def replay_gui(
                 raise _WindowClosed
             if not start:
                 start.append(time.perf_counter() - t / speed)
-            engine.point_gui_camera(distance_m, yaw_deg, pitch_deg, (pos[0], pos[1], 0.05))
+            aim = (pos[0], pos[1], camera_height(plan.ground, pos))
+            engine.point_gui_camera(distance_m, yaw_deg, pitch_deg, aim)
             ahead = start[0] + t / speed - time.perf_counter()
             if ahead > 0:
                 time.sleep(ahead)

@@ -14,6 +14,9 @@ initial heading +-heading_rad, ground friction x (1 +- friction_rel), initial jo
 angles +-joint_angle_rad, mass of each module x (1 +- mass_rel), torque limit of each
 servo x (1 +- torque_rel). Same problem + params + seed -> bit-identical result.
 
+The ground (``sim.terrain``) is drawn from a stream of its own derived from ``seed``
+(``sim.terrain.ground_rng``), so the draws above are the same on every ground.
+
 Benchmark problems return -f(x) without pybullet (see ``sim.benchmarks``).
 """
 
@@ -33,6 +36,7 @@ from modgait.sim.defaults import DEFAULTS
 from modgait.sim.episode_values import EpisodeOutcome, EpisodePlan
 from modgait.sim.objectives import TrialRecord, fitness_of
 from modgait.sim.problem import BenchmarkProblem, LocomotionProblem, ObjectiveSpec, parse_problem
+from modgait.sim.terrain import draw_ground
 
 log = logging.getLogger(__name__)
 
@@ -57,6 +61,7 @@ def draw_plan(problem: LocomotionProblem, seed: int) -> EpisodePlan:
     joints = u(-1.0, 1.0, n_dofs)
     masses = u(-1.0, 1.0, n_modules)
     torques = u(-1.0, 1.0, n_dofs)
+    ground = draw_ground(problem.sim.terrain, seed)  # its own stream: the draws above stay put
     if not pert.enabled:  # nominal values (exactly: no -0.0 from scaling by zero)
         return EpisodePlan(
             layout,
@@ -66,6 +71,7 @@ def draw_plan(problem: LocomotionProblem, seed: int) -> EpisodePlan:
             np.zeros(n_dofs),
             np.ones(n_modules),
             np.ones(n_dofs),
+            ground,
         )
     return EpisodePlan(
         layout=layout,
@@ -75,6 +81,7 @@ def draw_plan(problem: LocomotionProblem, seed: int) -> EpisodePlan:
         joint_noise=pert.joint_angle_rad * joints,
         module_mass_factors=1.0 + pert.mass_rel * masses,
         torque_factors=1.0 + pert.torque_rel * torques,
+        ground=ground,
     )
 
 

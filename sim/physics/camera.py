@@ -15,8 +15,6 @@ def camera_frame(
     pitch_deg: float = -30.0,
 ) -> np.ndarray:
     """An RGB image (height, width, 3) uint8 looking at ``target``."""
-    rgba = engine.camera_image_rgba(
-        (target[0], target[1], 0.05), width, height, distance, yaw_deg, pitch_deg
-    )
+    rgba = engine.camera_image_rgba(target, width, height, distance, yaw_deg, pitch_deg)
     img = np.reshape(np.asarray(rgba, dtype=np.uint8), (height, width, 4))
     return img[:, :, :3].copy()

@@ -93,6 +93,103 @@ def add_ground_plane(friction: float) -> int:
     return plane
 
 
+def _hidden_visual() -> int:
+    # a body without a visual shape gets one generated from its collision shape, which for
+    # a heightfield costs more than the trial (~50 ms for 26k vertices): headless trials
+    # give terrain this invisible speck instead
+    return pb.createVisualShape(
+        pb.GEOM_SPHERE, radius=1e-4, rgbaColor=[0.0, 0.0, 0.0, 0.0], physicsClientId=_cid()
+    )
+
+
+def _static_ground(shape: int, position: Vec3, friction: float, visual: int | None) -> int:
+    cid = _cid()
+    body = pb.createMultiBody(
+        0.0,
+        shape,
+        _hidden_visual() if visual is None else visual,
+        basePosition=list(position),
+        physicsClientId=cid,
+    )
+    pb.changeDynamics(body, -1, lateralFriction=friction, restitution=0.0, physicsClientId=cid)
+    return body
+
+
+def add_tilted_plane(pitch_rad: float, friction: float) -> int:
+    """An endless plane through the origin, turned by ``pitch_rad`` about the y axis
+    (positive: rising along +x); the body is turned, not the shape's normal, so that its
+    drawn checkerboard turns with it."""
+    cid = _cid()
+    shape = pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=cid)
+    body = pb.createMultiBody(
+        0.0,
+        shape,
+        baseOrientation=pb.getQuaternionFromEuler((0.0, -pitch_rad, 0.0)),
+        physicsClientId=cid,
+    )
+    pb.changeDynamics(body, -1, lateralFriction=friction, restitution=0.0, physicsClientId=cid)
+    return body
+
+
+def add_heightfield(
+    heights: Sequence[float], n_x: int, n_y: int, cell_m: float, friction: float, visible: bool
+) -> int:
+    """A heightfield of ``n_x`` by ``n_y`` vertices ``cell_m`` apart, centred on the origin
+    in x and y; ``heights[ix + iy * n_x]`` is the vertex's z in the world."""
+    cid = _cid()
+    shape = pb.createCollisionShape(
+        pb.GEOM_HEIGHTFIELD,
+        meshScale=[cell_m, cell_m, 1.0],
+        heightfieldData=list(heights),
+        numHeightfieldRows=n_x,
+        numHeightfieldColumns=n_y,
+        physicsClientId=cid,
+    )
+    # bullet centres the field on its height range: lift it back to the heights given
+    z_mid = 0.5 * (min(heights) + max(heights))
+    body = _static_ground(shape, (0.0, 0.0, z_mid), friction, -1 if visible else None)
+    if visible:
+        pb.changeVisualShape(body, -1, rgbaColor=[0.62, 0.56, 0.45, 1.0], physicsClientId=cid)
+    return body
+
+
+# pybullet's createCollisionShapeArray takes at most this many shapes (MAX_COMPOUND_COLLISION_SHAPES)
+_MAX_COMPOUND = 16
+
+
+def add_boxes(
+    half_extents: Sequence[Vec3],
+    centres: Sequence[Vec3],
+    friction: float,
+    colours: Sequence[Sequence[float]] | None,
+) -> list[int]:
+    """Static axis-aligned boxes (a staircase), grouped into bodies of up to 16 boxes;
+    ``colours`` (RGBA per box) gives them a drawn shape."""
+    cid = _cid()
+    bodies = []
+    for start in range(0, len(centres), _MAX_COMPOUND):
+        part = slice(start, start + _MAX_COMPOUND)
+        halves = [list(h) for h in half_extents[part]]
+        where = [list(c) for c in centres[part]]
+        shape = pb.createCollisionShapeArray(
+            [pb.GEOM_BOX] * len(where),
+            halfExtents=halves,
+            collisionFramePositions=where,
+            physicsClientId=cid,
+        )
+        visual = None
+        if colours is not None:
+            visual = pb.createVisualShapeArray(
+                [pb.GEOM_BOX] * len(where),
+                halfExtents=halves,
+                visualFramePositions=where,
+                rgbaColors=[list(c) for c in colours[part]],
+                physicsClientId=cid,
+            )
+        bodies.append(_static_ground(shape, (0.0, 0.0, 0.0), friction, visual))
+    return bodies
+
+
 def step() -> None:
     pb.stepSimulation(physicsClientId=_cid())
 
@@ -147,10 +244,17 @@ def reset_joint(body: int, joint: int, angle: float) -> None:
     pb.resetJointState(body, joint, angle, physicsClientId=_cid())
 
 
-def lowest_point(body: int, n_links: int) -> float:
-    """Lowest z of the bounding boxes of the base (-1) and every link."""
+def link_boxes(body: int, n_links: int) -> list[tuple[Vec3, Vec3]]:
+    """(lower, upper) corners of the bounding box of the base (-1) and every link."""
     cid = _cid()
-    return min(pb.getAABB(body, link, physicsClientId=cid)[0][2] for link in range(-1, n_links))
+    return [pb.getAABB(body, link, physicsClientId=cid) for link in range(-1, n_links)]
+
+
+def closest_distance(body: int, other: int, max_distance: float) -> float | None:
+    """Smallest distance between two bodies' shapes (negative: they overlap), or None when
+    they are farther apart than ``max_distance``."""
+    points = pb.getClosestPoints(body, other, max_distance, physicsClientId=_cid())
+    return min(p[8] for p in points) if points else None
 
 
 def reset_base_pose(body: int, position: Vec3, orientation: Quat) -> None:

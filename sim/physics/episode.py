@@ -19,6 +19,7 @@ from modgait.sim.defaults import DEFAULTS
 from modgait.sim.episode_values import EpisodeOutcome, EpisodePlan
 from modgait.sim.physics import engine
 from modgait.sim.physics.body import BuiltRobot, build_robot
+from modgait.sim.physics.ground import rest_on_ground
 from modgait.sim.physics.world import fresh_world
 from modgait.sim.robot.layout import RobotLayout
 
@@ -73,7 +74,7 @@ class _Servos:
 
 
 def _spawn(
-    plan: EpisodePlan, controller: Controller, visual: bool
+    plan: EpisodePlan, controller: Controller, visual: bool, ground_bodies: list[int]
 ) -> tuple[BuiltRobot, np.ndarray]:
     layout = plan.layout
     link_modules = _link_modules(layout)
@@ -88,11 +89,7 @@ def _spawn(
     for j, q in zip(built.joint_indices, q0, strict=True):
         engine.reset_joint(built.body, j, float(q))
     # start just above the ground: lowest point of any part at the clearance height
-    min_z = engine.lowest_point(built.body, built.n_links)
-    pos, orn = engine.base_pose(built.body)
-    engine.reset_base_pose(
-        built.body, (pos[0], pos[1], pos[2] - min_z + DEFAULTS.spawn_clearance_m), orn
-    )
+    rest_on_ground(built.body, built.n_links, plan.ground, ground_bodies)
     return built, q_hold
 
 
@@ -136,8 +133,9 @@ def _run_episode(
     wall0 = time.perf_counter()
     s = plan.settings
     dt = s.timestep_s
-    fresh_world(dt, s.gravity_m_s2, plan.friction, s.solver_iterations)
-    built, q_hold = _spawn(plan, controller, visual=frame_hook is not None)
+    visual = frame_hook is not None
+    ground = fresh_world(dt, s.gravity_m_s2, plan.friction, s.solver_iterations, plan.ground, visual)
+    built, q_hold = _spawn(plan, controller, visual, ground)
     body, joints = built.body, built.joint_indices
     servos = _Servos(built, plan.layout, plan)
     out = EpisodeOutcome()
@@ -274,8 +272,8 @@ def bare_stepping_time(plan: EpisodePlan, controller: Controller, n_steps: int) 
     """Wall time of ``n_steps`` bare stepSimulation calls on the same freshly built robot
     (servos holding the initial posture); the baseline of bench/sim_speed.py."""
     s = plan.settings
-    fresh_world(s.timestep_s, s.gravity_m_s2, plan.friction, s.solver_iterations)
-    built, q_hold = _spawn(plan, controller, visual=False)
+    ground = fresh_world(s.timestep_s, s.gravity_m_s2, plan.friction, s.solver_iterations, plan.ground)
+    built, q_hold = _spawn(plan, controller, False, ground)
     servos = _Servos(built, plan.layout, plan)
     servos.command(q_hold, np.zeros(len(q_hold)), np.zeros(len(q_hold)), 0.01)
     step = engine.step

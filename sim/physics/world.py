@@ -2,7 +2,7 @@
 
 One client per process (DIRECT, or a GUI window for ``modgait replay``; see
 ``sim.physics.engine``) is reused across trials, but every trial starts with a reset and
-rebuilds the plane and the robot from scratch, so no hidden contact or solver state
+rebuilds the ground and the robot from scratch, so no hidden contact or solver state
 survives from one trial to the next (the report's "jumping bug").
 """
 
@@ -11,8 +11,12 @@ from __future__ import annotations
 from modgait.sim.defaults import DEFAULTS
 from modgait.sim.physics import engine
 from modgait.sim.physics.engine import client, connect_gui, disconnect
+from modgait.sim.physics.ground import build_ground
+from modgait.sim.terrain import FlatGround, Ground
 
 __all__ = ["client", "connect_gui", "disconnect", "fresh_world"]
+
+FLAT = FlatGround()  # the default ground
 
 
 def fresh_world(
@@ -20,8 +24,10 @@ def fresh_world(
     gravity_m_s2: float,
     friction: float,
     solver_iterations: int = DEFAULTS.solver_iterations,
-) -> int:
-    """Reset to an empty world with a flat ground plane; returns the plane's body id."""
+    ground: Ground = FLAT,
+    visible: bool = False,
+) -> list[int]:
+    """Reset to an empty world with this ground (``sim.terrain``; default the flat plane);
+    returns the ground's body ids. ``visible``: give the terrain its drawn shape."""
     engine.reset_world(timestep_s, gravity_m_s2, solver_iterations)
-    # pybullet multiplies the two bodies' frictions: robot links get 1, the ground mu
-    return engine.add_ground_plane(friction)
+    return build_ground(ground, friction, visible)

@@ -70,3 +70,25 @@ def test_render_mp4_without_ffmpeg_says_so(tmp_path, monkeypatch) -> None:
     with pytest.raises(FileNotFoundError, match="ffmpeg"):
         render.render_mp4({"kind": "locomotion", "robot": {"preset": "quadruped"},
                            "controller": {"type": "cpg"}}, WALK, 1, tmp_path / "x.mp4")
+
+
+@pytest.mark.parametrize(
+    "terrain",
+    [{"type": "rough", "height_m": 0.05}, {"type": "slope", "angle_deg": 20.0}, {"type": "steps", "height_m": 0.05}],
+    ids=["rough", "slope", "steps"],
+)
+def test_render_draws_the_terrain_of_the_evaluated_trial(tmp_path, terrain: dict) -> None:
+    """The picture shows the ground (not flat pybullet's checkerboard) and the trial is sim.evaluate's."""
+    def prob(ground: object) -> dict:
+        return {"kind": "locomotion", "robot": {"preset": "quadruped"}, "controller": {"type": "cpg"},
+                "sim": {"duration_s": 0.3, "terrain": ground}}
+
+    frames = {}
+    for name, ground in (("flat", "flat"), ("terrain", terrain)):
+        info = sim.render_gif(prob(ground), WALK, 2, tmp_path / f"{name}.gif", width=96, height=72, duration_s=0.3)
+        with Image.open(info["path"]) as im:
+            frames[name] = list(im.convert("L").getdata())
+        if name == "terrain":
+            assert info["fitness"] == sim.evaluate(prob(terrain), WALK, 2).fitness
+    changed = sum(abs(a - b) > 24 for a, b in zip(frames["flat"], frames["terrain"], strict=True))
+    assert changed > 0.2 * len(frames["flat"])  # a fifth of the picture at least: the ground

@@ -283,3 +283,29 @@ def test_pybullet_failure_is_penalised(monkeypatch: pytest.MonkeyPatch) -> None:
     res = sim.evaluate(quad(duration_s=1.0), WALK, 1)
     assert res.fitness == sim.DEFAULTS.penalty_fitness
     assert res.metrics["unphysical"].startswith("physics_error: simulated solver failure")
+
+
+# a problem as the grid stored it (docs/results.md), shortened to 2 s
+STORED_FLAT = {
+    "controller": {"convergence_gain": 20.0, "coupling_weight": 10.0, "feedback_gain": 0.0, "freq_max_hz": 3.0,
+                   "freq_min_hz": 1.5, "type": "cpg"},
+    "kind": "locomotion",
+    "robot": {"preset": "quadruped"},
+    "sim": {"control_hz": 100.0, "duration_s": 2.0, "friction": 0.9, "gravity_m_s2": 9.81,
+            "perturbation": {"enabled": True, "friction_rel": 0.1, "heading_rad": 3.141592653589793,
+                             "joint_angle_rad": 0.05, "mass_rel": 0.05, "torque_rel": 0.05},
+            "servo": "position", "settle_max_s": 1.5, "solver_iterations": 10, "terrain": "flat",
+            "timestep_s": 0.004166666666666667},
+}
+
+
+@pytest.mark.parametrize("terrain", ["flat", {"type": "flat"}, None])
+def test_flat_ground_simulates_bit_for_bit_as_before(terrain: object) -> None:
+    """The fitnesses this stored problem gave before terrain became an object (2026-12-25)."""
+    prob = json.loads(json.dumps(STORED_FLAT))
+    if terrain is None:
+        del prob["sim"]["terrain"]
+    else:
+        prob["sim"]["terrain"] = terrain
+    assert sim.evaluate(prob, WALK, 7).fitness == 0.24522337989411644
+    assert sim.evaluate(prob, WALK, 123456).fitness == 0.514845556242192
