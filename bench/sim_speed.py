@@ -8,6 +8,8 @@ For the quadruped with each controller it prints:
   and (b) the time spent inside ``stepSimulation`` during the trial itself. (b) is the
   fair measure of controller + bookkeeping cost: (a) differs in how many contacts the
   resting robot has (a robot lying flat has more contacts than one walking).
+Then the default CPG walk's trial on rough ground (``sim.terrain`` rough, its defaults) against
+the same trial on flat ground, the two alternated in one run (issue 31: at most 1.5x).
 Figures are medians over repetitions; on a shared machine compare ratios, not absolutes.
 """
 
@@ -33,12 +35,15 @@ from modgait import sim  # noqa: E402
 WALK = quadruped_cpg_walk()  # docs/sim.md: the hand-made walk, for the default CPG
 
 
-def problem(controller: str, duration: float) -> dict:
+ROUGH = {"type": "rough"}  # sim.terrain's defaults: 3 cm bumps, 0.1 m cells, 16 m field
+
+
+def problem(controller: str, duration: float, terrain: object = "flat") -> dict:
     return {
         "kind": "locomotion",
         "robot": {"preset": "quadruped"},
         "controller": {"type": controller},
-        "sim": {"duration_s": duration},
+        "sim": {"duration_s": duration, "terrain": terrain},
     }
 
 
@@ -91,6 +96,22 @@ def overheads(controller: str, duration: float, reps: int) -> dict[str, float]:
     }
 
 
+def terrain_cost(duration: float, reps: int) -> dict[str, float]:
+    """Median wall time of the CPG walk's trial on flat and on rough ground, alternated
+    trial by trial on the same seeds (so a busy moment of the machine hits both)."""
+    flat = sim.parse_problem(problem("cpg", duration))
+    rough = sim.parse_problem(problem("cpg", duration, ROUGH))
+    walls: dict[str, list[float]] = {"flat": [], "rough": []}
+    for k in range(reps):
+        for name, prob in (("flat", flat), ("rough", rough)):
+            t0 = time.perf_counter()
+            sim.evaluate(prob, WALK, k)
+            walls[name].append(time.perf_counter() - t0)
+    out = {name: statistics.median(w) for name, w in walls.items()}
+    out["ratio"] = statistics.median(r / f for f, r in zip(walls["flat"], walls["rough"], strict=True))
+    return out
+
+
 def throughput(controller: str, duration: float, trials: int, procs: int) -> float:
     if procs == 1:
         t0 = time.perf_counter()
@@ -126,6 +147,11 @@ def main() -> None:
             f"{o['ratio_bare']:>11.2f}{o['ratio_inside']:>13.2f}",
             flush=True,
         )
+    cost = terrain_cost(args.duration, 3 * args.reps)
+    print(
+        f"cpg walk, flat vs rough ground {ROUGH}: trial wall s {cost['flat']:.3f} flat, "
+        f"{cost['rough']:.3f} rough; rough/flat {cost['ratio']:.2f} (median of {3 * args.reps} pairs)"
+    )
 
 
 if __name__ == "__main__":

@@ -11,6 +11,7 @@ from functools import lru_cache
 from typing import Any
 
 from modgait.protocol import wire
+from modgait.sim.terrain import MAX_FIELD_VERTICES, MAX_STEPS
 from pydantic import BaseModel
 from pydantic.json_schema import models_json_schema
 
@@ -52,6 +53,10 @@ REFUSALS: tuple[Refusal, ...] = (
             "a `robot.body` tree that breaks the module rules: a core at the root and nowhere else, only "
             "the faces of each module type, no two modules in one grid cell, at least one joint, at most "
             "the module and degree-of-freedom limits (400 invalid_problem, `loc` robot)"),
+    Refusal("create_run", "invalid_problem", r"^sim\.terrain: field too large",
+            f"a rough or steps `sim.terrain` too large to build: more than {MAX_FIELD_VERTICES:,} heightfield "
+            f"vertices (`size_m` / `cell_m`) or {MAX_STEPS} treads (`size_m` / `depth_m`) (400 invalid_problem, "
+            "`loc` sim.terrain)"),
 )  # fmt: skip
 
 

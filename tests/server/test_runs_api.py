@@ -8,6 +8,7 @@ import json
 
 import pytest
 from modgait.protocol.wire import DEFAULT_ALGORITHM, Evaluation, History, Run, RunList
+from modgait.server.openapi import REFUSALS
 
 
 def test_create_run_validates_and_normalises_problem(client):
@@ -44,6 +45,28 @@ def test_invalid_problem_names_the_field(client, error_of):
     assert "function" in err["message"]
     resp = client.post("/api/v1/runs", json={"problem": {"kind": "locomotion", "robot": {"preset": "octopus"}}})
     error_of(resp, 400, "invalid_problem")
+
+
+@pytest.mark.parametrize(
+    ("terrain", "field"),
+    [
+        ({"type": "hills"}, "sim.terrain"),
+        ({"type": "rough", "height_m": -0.02}, "sim.terrain.height_m"),
+        ({"type": "steps", "height_m": -0.02}, "sim.terrain.height_m"),
+        ({"type": "slope", "angle_deg": 50}, "sim.terrain.angle_deg"),
+        ({"type": "rough", "cell_m": 0.02, "size_m": 100}, "sim.terrain"),
+    ],
+)
+def test_bad_terrain_is_refused_at_creation_and_nothing_stored(client, error_of, terrain, field):
+    problem = {"kind": "locomotion", "robot": {"preset": "quadruped"}, "controller": {"type": "cpg"},
+               "sim": {"terrain": terrain}}
+    err = error_of(client.post("/api/v1/runs", json={"problem": problem}), 400, "invalid_problem")
+    assert f"{field}:" in err["message"] and [d["loc"] for d in err["details"]] == [field]
+    if "field too large" in err["message"]:  # a rule the schema cannot state: a documented refusal
+        assert any(r.matches("create_run", {"code": "invalid_problem", **err}) for r in REFUSALS)
+    assert client.get("/api/v1/runs").json["runs"] == []
+    good = client.post("/api/v1/runs", json={"problem": {**problem, "sim": {"terrain": {"type": "rough"}}}})
+    assert good.status_code == 201 and good.json["problem"]["sim"]["terrain"]["cell_m"] == 0.1
 
 
 def test_get_list_patch(client, make_run, error_of):
