@@ -35,7 +35,7 @@ from modgait import sim  # noqa: E402
 WALK = quadruped_cpg_walk()  # docs/sim.md: the hand-made walk, for the default CPG
 
 
-ROUGH = {"type": "rough"}  # sim.terrain's defaults: 3 cm bumps, 0.1 m cells, 16 m field
+ROUGH = {"type": "rough"}  # sim.terrain's defaults: 3 cm bumps, 0.2 m cells, a 24 m field
 
 
 def problem(controller: str, duration: float, terrain: object = "flat") -> dict:

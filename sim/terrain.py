@@ -67,8 +67,10 @@ class RoughTerrain(_Strict):
 
     type: Literal["rough"]
     height_m: float = Field(0.03, ge=0.0, le=0.2, description="largest bump height")
-    cell_m: float = Field(0.1, ge=0.02, le=2.0, description="distance between heightfield vertices")
-    size_m: float = Field(16.0, gt=0.0, le=200.0, description="side of the square field, centred on the spawn")
+    # 0.2 m: two modules; 0.1 m cells are rougher but cost ~1.5x a flat trial (docs/sim.md)
+    cell_m: float = Field(0.2, ge=0.02, le=2.0, description="distance between heightfield vertices")
+    # 24 m: the fastest gaits so far walk ~11 m in 20 s, from the centre in any direction
+    size_m: float = Field(24.0, gt=0.0, le=200.0, description="side of the square field, centred on the spawn")
 
     @model_validator(mode="after")
     def _field_size(self) -> RoughTerrain:
@@ -99,7 +101,7 @@ class StepsTerrain(_Strict):
     type: Literal["steps"]
     height_m: float = Field(0.02, ge=0.0, le=0.2, description="riser height")
     depth_m: float = Field(0.3, ge=0.05, le=10.0, description="tread depth along x")
-    size_m: float = Field(16.0, gt=0.0, le=200.0, description="length of the staircase, centred on the spawn")
+    size_m: float = Field(24.0, gt=0.0, le=200.0, description="length of the staircase, centred on the spawn")
 
     @model_validator(mode="after")
     def _field_size(self) -> StepsTerrain:

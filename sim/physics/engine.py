@@ -132,21 +132,20 @@ def add_tilted_plane(pitch_rad: float, friction: float) -> int:
 
 
 def add_heightfield(
-    heights: Sequence[float], n_x: int, n_y: int, cell_m: float, friction: float, visible: bool
+    heights: list[float], n_x: int, n_y: int, cell_m: float, z_mid: float, friction: float, visible: bool
 ) -> int:
     """A heightfield of ``n_x`` by ``n_y`` vertices ``cell_m`` apart, centred on the origin
-    in x and y; ``heights[ix + iy * n_x]`` is the vertex's z in the world."""
+    in x and y; ``heights[ix + iy * n_x]`` is the vertex's z in the world and ``z_mid`` the
+    middle of their range (bullet centres a field on its height range: this lifts it back)."""
     cid = _cid()
     shape = pb.createCollisionShape(
         pb.GEOM_HEIGHTFIELD,
         meshScale=[cell_m, cell_m, 1.0],
-        heightfieldData=list(heights),
+        heightfieldData=heights,
         numHeightfieldRows=n_x,
         numHeightfieldColumns=n_y,
         physicsClientId=cid,
     )
-    # bullet centres the field on its height range: lift it back to the heights given
-    z_mid = 0.5 * (min(heights) + max(heights))
     body = _static_ground(shape, (0.0, 0.0, z_mid), friction, -1 if visible else None)
     if visible:
         pb.changeVisualShape(body, -1, rgbaColor=[0.62, 0.56, 0.45, 1.0], physicsClientId=cid)

@@ -30,10 +30,11 @@ def build_ground(ground: Ground, friction: float, visible: bool) -> list[int]:
     if isinstance(ground, FlatGround):
         return [plane]
     if isinstance(ground, RoughGround):
-        n = ground.heights.shape[0]
+        h = ground.heights
+        z_mid = 0.5 * (float(h.min()) + float(h.max()))
         # heights[iy, ix] flattened row by row is pybullet's ix + iy * n_x order
         field = engine.add_heightfield(
-            ground.heights.ravel().tolist(), n, n, ground.cell_m, friction, visible
+            h.ravel().tolist(), h.shape[1], h.shape[0], ground.cell_m, z_mid, friction, visible
         )
         return [plane, field]
     raise TypeError(f"not a ground: {ground!r}")

@@ -66,7 +66,7 @@ def test_bad_terrain_is_refused_at_creation_and_nothing_stored(client, error_of,
         assert any(r.matches("create_run", {"code": "invalid_problem", **err}) for r in REFUSALS)
     assert client.get("/api/v1/runs").json["runs"] == []
     good = client.post("/api/v1/runs", json={"problem": {**problem, "sim": {"terrain": {"type": "rough"}}}})
-    assert good.status_code == 201 and good.json["problem"]["sim"]["terrain"]["cell_m"] == 0.1
+    assert good.status_code == 201 and good.json["problem"]["sim"]["terrain"]["cell_m"] == 0.2
 
 
 def test_get_list_patch(client, make_run, error_of):

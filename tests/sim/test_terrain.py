@@ -32,9 +32,9 @@ def test_flat_has_one_form_the_stored_string() -> None:
 @pytest.mark.parametrize(
     ("terrain", "resolved"),
     [
-        ({"type": "rough"}, {"type": "rough", "height_m": 0.03, "cell_m": 0.1, "size_m": 16.0}),
+        ({"type": "rough"}, {"type": "rough", "height_m": 0.03, "cell_m": 0.2, "size_m": 24.0}),
         ({"type": "slope", "angle_deg": 10}, {"type": "slope", "angle_deg": 10.0}),
-        ({"type": "steps", "depth_m": 0.5}, {"type": "steps", "height_m": 0.02, "depth_m": 0.5, "size_m": 16.0}),
+        ({"type": "steps", "depth_m": 0.5}, {"type": "steps", "height_m": 0.02, "depth_m": 0.5, "size_m": 24.0}),
     ],
 )
 def test_terrain_objects_are_normalised(terrain: dict, resolved: dict) -> None:
