@@ -34,6 +34,8 @@ Usage (the signature is stable)::
 --settle [settle]              longest settle phase in seconds
 --servo [servo]                position | pid
 --friction [friction]          ground friction coefficient
+--terrain [terrain]            flat | rough | slope | steps (default flat)
+--terrain-option [terrain_options]  KEY=VALUE terrain options (repeatable), e.g. height_m=0.03
 --no-perturbation [no_perturbation]  switch the per-trial perturbations off
 --function [function]          sphere | rosenbrock | rastrigin: a benchmark problem instead
 --dimension [dimension]        benchmark dimension (default 10)
@@ -55,6 +57,7 @@ import click
 
 from modgait.sim.plugins import controllers, objectives
 from modgait.sim.robot.presets import PRESET_NAMES
+from modgait.sim.terrain import TERRAIN_TYPES
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -94,6 +97,8 @@ PROBLEM_OPTION_KEYS: tuple[str, ...] = (
     "settle",
     "servo",
     "friction",
+    "terrain",
+    "terrain_options",
     "no_perturbation",
     "function",
     "dimension",
@@ -210,6 +215,20 @@ def problem_options(func: F) -> F:
         ),
         click.option(
             "--friction", type=float, default=None, help="Ground friction coefficient [0.9]."
+        ),
+        click.option(
+            "--terrain",
+            type=click.Choice(TERRAIN_TYPES),
+            default=None,
+            help="Ground [flat]: rough (a seeded heightfield), slope or steps; see docs/sim.md.",
+        ),
+        click.option(
+            "--terrain-option",
+            "terrain_options",
+            multiple=True,
+            metavar="KEY=VALUE",
+            help="Terrain option (repeatable), e.g. --terrain rough --terrain-option height_m=0.03 "
+            "--terrain-option cell_m=0.2; slope: angle_deg; steps: height_m, depth_m.",
         ),
         click.option(
             "--no-perturbation",
@@ -333,6 +352,13 @@ def _locomotion(kw: dict[str, Any]) -> dict[str, Any]:
     ):
         if kw.get(opt) is not None:
             sim_opts[field] = kw[opt]
+    if kw.get("terrain_options") and not kw.get("terrain"):
+        raise click.UsageError("--terrain-option needs --terrain rough, slope or steps")
+    if kw.get("terrain"):
+        sim_opts["terrain"] = {
+            "type": kw["terrain"],
+            **key_values(kw.get("terrain_options") or (), "--terrain-option"),
+        }
     if kw.get("no_perturbation"):
         sim_opts["perturbation"] = {"enabled": False}
     controller.update(key_values(kw.get("controller_options") or (), "--controller-option"))

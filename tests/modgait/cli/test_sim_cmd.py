@@ -151,11 +151,33 @@ def test_problem_options_build_problems(tmp_path) -> None:
         (["--controller", "fourier", "--freq-range", "1,2"], "does not apply to the fourier"),
         (["--freq-range", "2"], "MIN,MAX"),
         (["--freq-range", "3,2"], "freq_min_hz must be smaller"),
+        (["--terrain-option", "height_m=0.03"], "needs --terrain"),
+        (["--terrain", "rough", "--terrain-option", "height_m=-1"], "sim.terrain.height_m"),
+        (["--terrain", "slope", "--terrain-option", "angle_deg=60"], "sim.terrain.angle_deg"),
+        (["--terrain", "flat", "--terrain-option", "angle_deg=5"], "sim.terrain.angle_deg: Extra inputs"),
+        (["--terrain", "hills"], "hills"),
     ],
 )
 def test_problem_options_errors(args: list[str], message: str) -> None:
     with pytest.raises(click.UsageError, match=message):
         _options(args)
+
+
+def test_terrain_options() -> None:
+    assert _options([])["sim"]["terrain"] == "flat"
+    assert _options(["--terrain", "flat"])["sim"]["terrain"] == "flat"
+    rough = _options(["--terrain", "rough", "--terrain-option", "height_m=0.05", "--terrain-option", "cell_m=0.25"])
+    assert rough["sim"]["terrain"] == {"type": "rough", "height_m": 0.05, "cell_m": 0.25, "size_m": 24.0}
+    slope = _options(["--terrain", "slope", "--terrain-option", "angle_deg=12"])
+    assert slope["sim"]["terrain"] == {"type": "slope", "angle_deg": 12.0}
+
+
+def test_simulate_on_rough_ground() -> None:
+    args = ["--params", "random", "--trials", "1", "--duration", "1", "--terrain", "rough"]
+    res = CliRunner().invoke(simulate, args)
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.stdout)
+    assert out["problem"]["sim"]["terrain"]["type"] == "rough" and out["trials"][0]["metrics"]["settled"]
 
 
 def test_problem_from_options_ignores_other_keywords() -> None:
