@@ -236,17 +236,6 @@ class ApiClient:
     def health(self) -> dict[str, Any]:
         return self._json("GET", "/health")
 
-    def wait_until_up(self, timeout_s: float = 30.0) -> dict[str, Any]:
-        """Poll `/health` until the server answers (used right after starting one)."""
-        deadline = time.monotonic() + timeout_s
-        while True:
-            try:
-                return self._json("GET", "/health", retry=NO_RETRY, read_timeout_s=5.0)
-            except ServerUnavailable:
-                if time.monotonic() > deadline:
-                    raise
-                time.sleep(0.1)
-
     # -- runs -------------------------------------------------------------------------
 
     def create_run(self, spec: dict[str, Any]) -> dict[str, Any]:

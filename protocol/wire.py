@@ -81,7 +81,7 @@ ARTIFACT_NAME_PATTERN = r"^[A-Za-z0-9._-]{1,64}$"
 ARTIFACT_TYPES = ("image/gif", "image/png", "text/csv", "application/json")
 LEGACY_PROBLEM_PATTERN = r"^[A-Za-z0-9._:-]{1,128}$"
 Vector = Annotated[list[float], Field(min_length=1, max_length=100_000)]
-# protocol.md: "All parameters live in [-1, 1]; the controller maps them to physical values."
+# docs/api.md: all parameters live in [-1, 1]; the controller maps them to physical values.
 UnitVector = Annotated[
     list[Annotated[float, Field(ge=-1.0, le=1.0)]], Field(min_length=1, max_length=100_000)
 ]

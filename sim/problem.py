@@ -1,4 +1,4 @@
-"""The problem JSON of protocol.md as pydantic models (pure: no pybullet).
+"""The problem JSON of docs/api.md as pydantic models (pure: no pybullet).
 
 ``parse_problem(data)`` validates and normalises a problem (defaults filled in, unknown
 fields refused, strict types: no strings or booleans for numbers), ``Problem.dimension`` is the length of its parameter vectors and

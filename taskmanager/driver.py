@@ -408,7 +408,7 @@ def run_spec(
     seed: int | None = None,
     name: str | None = None,
 ) -> dict[str, Any]:
-    """The body of ``POST /runs`` (protocol.md, Runs)."""
+    """The body of ``POST /runs`` (docs/api.md, Runs)."""
     if max_evaluations is None and max_generations is None:
         raise ValueError("a run needs a budget: max_evaluations and/or max_generations")
     spec: dict[str, Any] = {

@@ -27,28 +27,6 @@ def machine_info() -> dict[str, str]:
     }
 
 
-def quote_table(md_path: Path, heading: str) -> str | None:
-    """The first Markdown table after the first heading containing `heading` (case-
-    insensitive) in `md_path`, or None (file or section missing)."""
-    try:
-        lines = md_path.read_text().splitlines()
-    except OSError:
-        return None
-    start = next((k for k, line in enumerate(lines)
-                  if line.startswith("#") and heading.lower() in line.lower()), None)
-    if start is None:
-        return None
-    table: list[str] = []
-    for line in lines[start + 1:]:
-        if line.startswith("#") and not table:
-            return None  # next section began without a table
-        if line.startswith("|"):
-            table.append(line)
-        elif table:
-            break
-    return "\n".join(table) if table else None
-
-
 def parse_iso(stamp: str | None) -> datetime | None:
     if not stamp:
         return None

@@ -13,7 +13,7 @@ from typing import Any
 
 import pytest
 
-LONGEST_POLL_S = 60  # evaluations/wait answers within 60 s at the latest (protocol.md)
+LONGEST_POLL_S = 60  # evaluations/wait answers within 60 s at the latest (docs/api.md)
 
 
 def unit_sections(path: Path) -> dict[str, dict[str, list[str]]]:

@@ -177,7 +177,7 @@ def test_wrong_method(client, error_of):
 
 
 def test_params_outside_the_unit_box_are_refused(client, error_of):
-    """protocol.md: all parameters live in [-1, 1]; a vector outside is a 400, not a trial."""
+    """docs/api.md: all parameters live in [-1, 1]; a vector outside is a 400, not a trial."""
     run = client.post(
         "/api/v1/runs", json={"problem": {"kind": "benchmark", "function": "sphere", "dimension": 2}}
     ).get_json()
