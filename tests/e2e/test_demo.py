@@ -46,7 +46,7 @@ def session_processes(sid: int) -> list[int]:
 
 def worker_pids_of(data_dir: Path) -> set[int]:
     log = (data_dir / "workers.log").read_text() if (data_dir / "workers.log").exists() else ""
-    return {int(p) for p in re.findall(r"\[(\d+)\] worker\.", log)}  # supervisor + worker processes
+    return {int(p) for p in re.findall(r"\[(\d+)\] modgait\.worker\.", log)}  # supervisor + worker processes
 
 
 def alive(pid: int) -> bool:
