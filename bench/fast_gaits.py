@@ -1,7 +1,7 @@
 """Gaits past 1 body length per second? `python bench/fast_gaits.py {scan,run,extend,summary,...}`.
 
 Issue 11, point 7: how fast can the quadruped go with these servos, and which controller
-and method learn it. Every figure of docs/fast-gaits.md comes from the JSON-lines file this
+and method learn it. Every figure of experiments/fast-gaits.md comes from the JSON-lines file this
 script appends to (``--out``, default experiments/fast-gait-exploration.jsonl), one line per
 experiment; ``summary`` reprints the tables from it.
 

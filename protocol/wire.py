@@ -180,7 +180,7 @@ class ErrorResponse(_Out):
 
 
 # --------------------------------------------------------------------- runs
-# The default optimiser: the one docs/results.md shows learning best (CMA-ES led on every
+# The default optimiser: the one experiments/results.md shows learning best (CMA-ES led on every
 # controller of the models x methods grid of 2026-12-13; docs/optimisers.md, "Default").
 # One place: the API, `modgait optimise` and the demo.
 DEFAULT_ALGORITHM = "cma-es"

@@ -1,4 +1,4 @@
-"""``summary``: every table and one-line result of docs/fast-gaits.md, reprinted from the
+"""``summary``: every table and one-line result of experiments/fast-gaits.md, reprinted from the
 records."""
 
 from __future__ import annotations

@@ -1,8 +1,8 @@
-"""`modgait experiment`: the models x methods comparison (docs/results.md).
+"""`modgait experiment`: the models x methods comparison (experiments/results.md).
 
     modgait experiment run      # the grid (or --tuning: the tuning pass) through a server + workers
     modgait experiment export   # the runs -> experiments/evaluations.jsonl.gz, runs.json, held-out.jsonl
-    modgait experiment report   # docs/results.md from those committed files only
+    modgait experiment report   # experiments/results.md from those committed files only
     modgait experiment audit    # re-simulate a sample of the committed trials, bit for bit
     modgait experiment audit --replay  # replay every run's optimiser against its stored vectors
 """
@@ -103,7 +103,7 @@ def _grid_options(f):  # type: ignore[no-untyped-def]
 @click.group("experiment")
 def experiment() -> None:
     """The models x methods comparison of the report (ch. 5.3): run it, export the
-    data, write docs/results.md from the committed data."""
+    data, write experiments/results.md from the committed data."""
 
 
 @experiment.command("run")
@@ -226,13 +226,13 @@ def export_cmd(server: str, token: str | None, out_dir: Path, controllers, metho
 @experiment.command("report")
 @click.option("--from", "from_dir", default="experiments", show_default=True,
               type=click.Path(file_okay=False, exists=True, path_type=Path), help="Folder of the committed data.")
-@click.option("--out", "report_path", default="docs/results.md", show_default=True,
+@click.option("--out", "report_path", default="experiments/results.md", show_default=True,
               type=click.Path(dir_okay=False, path_type=Path), help="Markdown report to write.")
 @_grid_options
 @click.option("--no-plots", is_flag=True, help="Do not draw the learning curves.")
 def report_cmd(from_dir: Path, report_path: Path, controllers, methods, seeds, duration_s, tuning_budget, robots,
                no_plots: bool) -> None:
-    """Write docs/results.md (and tuning-pass.json) from the committed data alone: no server,
+    """Write experiments/results.md (and tuning-pass.json) from the committed data alone: no server,
     no simulation."""
     from modgait.experiment.report import write_report
 
@@ -264,7 +264,7 @@ def report_cmd(from_dir: Path, report_path: Path, controllers, methods, seeds, d
               help="Also re-simulate this many trials of EVERY run (stratified; deterministic given --seed).")
 @click.option("--out", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Write what was checked to this JSON record (its 'resimulation' or 'replay' part; the other part "
-                   "is kept), e.g. experiments/audit.json, which docs/results.md cites.")
+                   "is kept), e.g. experiments/audit.json, which experiments/results.md cites.")
 @click.option("-v", "--verbose", count=True)
 def audit_cmd(from_dir: Path, replay: bool, exact: bool, sample: int, seed: int, procs: int, per_run: int,
               out: Path | None, verbose: int) -> None:

@@ -165,7 +165,7 @@ def body_length_m(problem: dict) -> float:
 
 def body_lengths_per_s(problem: dict, metres: float) -> float:
     """`metres` covered in one trial of `problem`, in its robot's body lengths per second:
-    the unit every speed of the report and of docs/fast-gaits.md is quoted in."""
+    the unit every speed of the report and of experiments/fast-gaits.md is quoted in."""
     return metres / float(problem["sim"]["duration_s"]) / body_length_m(problem)
 
 

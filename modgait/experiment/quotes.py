@@ -74,7 +74,7 @@ DEVIATIONS: list[dict[str, str]] = [
                '\\sin(\\phi_i)}$$"',
      "ours": "a_φ (θ̇_real − θ̇_i) s / (s² + ε²) with s = r_i sin φ_i and ε = 0.05 rad, clipped to ±4π rad/s "
              "(sim/controllers/cpg.py; a_φ = `feedback_gain`); `feedback_gain` is 0 in every run of this report, so "
-             "the term is off here (it is used only in docs/fast-gaits.md)",
+             "the term is off here (it is used only in experiments/fast-gaits.md)",
      "why": "the plain term is unbounded where sin φ_i = 0 (twice per cycle) and where r_i = 0 (the start of every "
             "trial, as the amplitudes rise from 0); the regularised term equals it away from those points"},
     {"topic": "Fourier base frequency",

@@ -75,7 +75,7 @@ class CPGSpec(_ControllerBase):
     # "through" it to -pi. A span of 2 maps [-1, 1] onto two periods, so every lag is
     # inside the box (twice). 1 = the report-era mapping, bit for bit.
     # The fast quadruped gaits press every leg down as far as the offset allows (X = -h/2,
-    # docs/fast-gaits.md); a span of 2 lets the offset reach the whole joint range.
+    # experiments/fast-gaits.md); a span of 2 lets the offset reach the whole joint range.
     # 1 = the report-era mapping, bit for bit.
     offset_span: float = Field(
         1.0, ge=1.0, le=2.0, description="X_i = p * offset_span * h_i / 2 (1: half the range; 2: all of it)"
@@ -84,7 +84,7 @@ class CPGSpec(_ControllerBase):
         1.0, ge=1.0, le=2.0, description="psi_i = p * phase_span * pi (1: one period; 2: every lag interior)"
     )
     # The fastest quadruped gaits press every leg down (offsets near their bound,
-    # docs/fast-gaits.md), while most runs settle with some legs up and some down: each
+    # experiments/fast-gaits.md), while most runs settle with some legs up and some down: each
     # offset is its own coordinate, and CMA-ES does not cross the box to flip one. One
     # shared offset makes the posture a single coordinate. False = one per DoF, bit for bit.
     shared_offset: bool = Field(

@@ -1,7 +1,7 @@
 """Screened CMA-ES: a CMA-ES descent, a uniform screen of chosen coordinates, a refinement.
 
 Made for landscapes where a few coordinates hold narrow, isolated optima that a converging
-CMA-ES does not leave: a CPG's phase lags on a quadruped (docs/fast-gaits.md, "Screened
+CMA-ES does not leave: a CPG's phase lags on a quadruped (experiments/fast-gaits.md, "Screened
 CMA-ES": at a legs-down posture 1 random lag pattern in 300 walks 10 m, and a lag moved by
 pi/8 costs metres). Whether the screen pays is the experiment's to say: on the quadruped the
 method did not beat plain ``cma-es`` given the same budget (same page). Three stages:

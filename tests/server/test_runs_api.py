@@ -32,7 +32,7 @@ def test_create_run_defaults(client):
     resp = client.post("/api/v1/runs", json={"problem": {"kind": "benchmark", "function": "rastrigin", "dimension": 4}})
     run = resp.json
     assert resp.status_code == 201
-    # the default optimiser is the one docs/results.md shows learning best
+    # the default optimiser is the one experiments/results.md shows learning best
     assert run["algorithm"]["name"] == DEFAULT_ALGORITHM == "cma-es"
     assert (run["name"], run["trials"], run["aggregate"], run["dimension"]) == ("benchmark-cma-es", 3, "min", 4)
     assert 0 <= run["seed"] < 2**31

@@ -186,7 +186,7 @@ def test_vertebra_snake_dimensions() -> None:
 
 
 def test_cpg_default_frequency_range_is_the_tuned_one() -> None:
-    """1.5-3 Hz (docs/results.md, Tuning pass): the range the tuning pass picked; changing it
+    """1.5-3 Hz (experiments/results.md, Tuning pass): the range the tuning pass picked; changing it
     changes what every stored-by-default vector means, so it is pinned here, in
     tests/sim/test_tuned_defaults.py and in docs/sim.md."""
     spec = CPGSpec(type="cpg")

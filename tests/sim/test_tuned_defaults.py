@@ -1,4 +1,4 @@
-"""The controller defaults are the tuning pass's winners (docs/results.md, Tuning pass;
+"""The controller defaults are the tuning pass's winners (experiments/results.md, Tuning pass;
 docs/sim.md). Changing a default changes what every stored-by-default parameter vector
 means and the problem of every comparison cell, so the values are pinned here, and
 checked against the committed tuning summary they came from."""

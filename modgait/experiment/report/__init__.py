@@ -1,4 +1,4 @@
-"""docs/results.md, written from the committed data alone (modgait.experiment.dataset): the
+"""experiments/results.md, written from the committed data alone (modgait.experiment.dataset): the
 grid's status, the main table, every verdict with its test, the headline run, the tuning pass
 and the deviations from the report. One module per section of the document; `render` places
 them in order, `data` is what they all read (ReportData and its small helpers)."""

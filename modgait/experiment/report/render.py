@@ -1,4 +1,4 @@
-"""docs/results.md as a whole: `render_markdown` (pure) places the sections in order;
+"""experiments/results.md as a whole: `render_markdown` (pure) places the sections in order;
 `write_report` reads the committed files, draws the learning curves and writes the report and
 tuning-pass.json."""
 

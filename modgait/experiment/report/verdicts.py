@@ -1,6 +1,6 @@
 """The report's statistical tests of the report's claims: each claim's families of
 Mann-Whitney tests (Holm over the planned family), their verdict lines and the speed goal
-past the report. The section "The report's claims, tested" of docs/results.md; render.py
+past the report. The section "The report's claims, tested" of experiments/results.md; render.py
 places it, the data and helpers come from data.py."""
 
 from __future__ import annotations

@@ -14,7 +14,7 @@ ROOT = Path(__file__).resolve().parents[3]
 
 
 def test_the_exploration_asks_what_the_grids_cma_es_run_asked() -> None:
-    """docs/fast-gaits.md pairs its exploration seeds with the grid's on the claim that both
+    """experiments/fast-gaits.md pairs its exploration seeds with the grid's on the claim that both
     paths run the same optimiser on the same problem: checked on the committed grid data."""
     record = grid_runs.same_path("cmp-quadruped-cpg-cma-es-s0-b720-d20-t3", ROOT / "experiments", simulate=False)
     assert record["same_problem"] and record["options_equal"] and record["asks_equal"]

@@ -128,7 +128,7 @@ def test_elitism_protects_the_top_k(bench) -> None:
 
 def test_without_elitism_the_best_still_survives_every_generation(bench) -> None:
     # the report's GA (elitism 0): the best never loses a tournament, so it is kept by
-    # construction (docs/results.md says so of ga-report and of what elitism 1 adds)
+    # construction (experiments/results.md says so of ga-report and of what elitism 1 adds)
     rng = np.random.default_rng(0)
     for seed in range(10):
         opt = make_optimiser("ga", 3, seed=seed, options={"population_size": 12, "elitism": 0})

@@ -1,4 +1,4 @@
-"""docs/results.md from committed data alone: synthetic runs written as the export writes
+"""experiments/results.md from committed data alone: synthetic runs written as the export writes
 them (no server, no simulation), then the report read back."""
 
 import json
