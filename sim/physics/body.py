@@ -72,99 +72,57 @@ def _quat(r: np.ndarray) -> tuple[float, float, float, float]:
     return (float(q[0]), float(q[1]), float(q[2]), float(q[3]))
 
 
+_IDENTITY = (0.0, 0.0, 0.0, 1.0)
+_TINY_MASS_KG = 0.005  # the massless-in-effect link between two DoFs of one module
+
+
 def _plan_links(layout: RobotLayout) -> tuple[list[_Link], list[int]]:
-    """Links (excluding the base) and, per DoF, the index of its link."""
-    size = DEFAULTS.module_size_m
+    """Links (excluding the base) and, per DoF, the index of its link.
+
+    Every module hangs off the link that carries its parent's children (`distal`); a block is
+    one fixed link, a joint module a fixed half, then one revolute link per DoF. Each link
+    belongs to a rigid group (links joined by fixed joints), which decides self-collisions.
+    """
     links: list[_Link] = []
     distal: dict[int, int] = {}  # module index -> link carrying its children (-1 = base)
     group_of: dict[int, int] = {-1: 0}
     dof_links: list[int] = []
-    n_groups = 1
-    ident = (0.0, 0.0, 0.0, 1.0)
     dofs_by_module: dict[int, list[int]] = {}
     for d in layout.dofs:
         dofs_by_module.setdefault(d.module, []).append(d.index)
+
+    def add(link: _Link) -> int:
+        links.append(link)
+        group_of[len(links) - 1] = link.group
+        return len(links) - 1
+
     for m in layout.modules:
         if m.parent is None:
             distal[m.index] = -1
             continue
         pm = layout.modules[m.parent]
         parent_link = distal[pm.index]
-        rel_pos = pm.rotation.T @ (np.array(m.cell) - np.array(pm.cell)) * size
+        rel_pos = pm.rotation.T @ (np.array(m.cell) - np.array(pm.cell)) * DEFAULTS.module_size_m
         rel_orn = _quat(pm.rotation.T @ m.rotation)
         group = group_of[parent_link]
         if m.type == "block":
-            links.append(
-                _Link(
-                    parent_link,
-                    engine.JOINT_FIXED,
-                    (0, 0, 1),
-                    rel_pos,
-                    rel_orn,
-                    DEFAULTS.block_mass_kg,
-                    "cube",
-                    m.type,
-                    group,
-                )
-            )
-            distal[m.index] = len(links) - 1
-            group_of[len(links) - 1] = group
+            distal[m.index] = add(_Link(parent_link, engine.JOINT_FIXED, (0, 0, 1), rel_pos, rel_orn,
+                                        DEFAULTS.block_mass_kg, "cube", m.type, group))
             continue
-        half_mass = (
-            DEFAULTS.hinge_half_mass_kg if m.type == "hinge" else DEFAULTS.vertebra_half_mass_kg
-        )
-        links.append(
-            _Link(
-                parent_link,
-                engine.JOINT_FIXED,
-                (0, 0, 1),
-                rel_pos,
-                rel_orn,
-                half_mass,
-                "half_a",
-                m.type,
-                group,
-            )
-        )
-        prev = len(links) - 1
-        group_of[prev] = group
+        half_mass = DEFAULTS.hinge_half_mass_kg if m.type == "hinge" else DEFAULTS.vertebra_half_mass_kg
+        prev = add(_Link(parent_link, engine.JOINT_FIXED, (0, 0, 1), rel_pos, rel_orn, half_mass,
+                         "half_a", m.type, group))
         dof_ids = dofs_by_module[m.index]
         for k, dof_index in enumerate(dof_ids):
             axis = tuple(float(a) for a in layout.dofs[dof_index].axis)
-            last = k == len(dof_ids) - 1
-            new_group = n_groups
-            n_groups += 1
-            if last:
-                links.append(
-                    _Link(
-                        prev,
-                        engine.JOINT_REVOLUTE,
-                        axis,
-                        np.zeros(3),
-                        ident,
-                        half_mass,
-                        "half_b",
-                        m.type,
-                        new_group,
-                    )
-                )
+            new_group = len(dof_links) + 1  # each DoF's link starts a rigid group of its own
+            if k == len(dof_ids) - 1:  # the last DoF carries the module's second half
+                link = _Link(prev, engine.JOINT_REVOLUTE, axis, np.zeros(3), _IDENTITY, half_mass,
+                             "half_b", m.type, new_group)
             else:
-                links.append(
-                    _Link(
-                        prev,
-                        engine.JOINT_REVOLUTE,
-                        axis,
-                        np.zeros(3),
-                        ident,
-                        0.005,
-                        "tiny",
-                        m.type,
-                        new_group,
-                        collides=False,
-                    )
-                )
-            prev = len(links) - 1
-            group_of[prev] = new_group
+                link = _Link(prev, engine.JOINT_REVOLUTE, axis, np.zeros(3), _IDENTITY, _TINY_MASS_KG,
+                             "tiny", m.type, new_group, collides=False)
+            prev = add(link)
             dof_links.append(prev)
         distal[m.index] = prev
     return links, dof_links
