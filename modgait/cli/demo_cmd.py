@@ -179,15 +179,14 @@ def _demo(
 ) -> None:
     from modgait.protocol.client import ApiClient
     from modgait.server.embedded import free_port, live_server
-    from modgait.taskmanager import run_spec, run_to_end
+    from modgait.taskmanager import run_to_end
     from modgait.taskmanager.progress import ProgressPrinter
     from modgait.worker import default_procs
 
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     data_dir = data_dir.resolve()
     data_dir.mkdir(parents=True, exist_ok=True)
-    store_url = f"sqlite:///{data_dir / 'modgait.db'}"
-    procs = procs or default_procs()
+    store_url, procs = f"sqlite:///{data_dir / 'modgait.db'}", procs or default_procs()
     started = time.monotonic()
     run_id: str | None = None
     with ExitStack() as stack:
@@ -199,29 +198,11 @@ def _demo(
                 stack.callback(_stop_workers, workers)
             click.echo(f"workers  {procs} process(es), log {data_dir / 'workers.log'}")
             client = stack.enter_context(ApiClient(url))
-            problem = {
-                "kind": "locomotion",
-                "robot": {"preset": "quadruped"},
-                "controller": {"type": "cpg"},
-                "sim": {"duration_s": duration},
-            }
-            run = client.create_run(
-                run_spec(
-                    problem,
-                    algorithm=algorithm,
-                    max_evaluations=budget,
-                    trials=trials,
-                    aggregate="min",
-                    seed=seed,
-                    name="demo-quadruped-cpg",
-                )
-            )
+            run = _create_run(client, algorithm, budget, trials, duration, seed)
             run_id = run["id"]
             interrupt.check()
-            click.echo(
-                f"run      {run_id}: quadruped + CPG ({run['dimension']} parameters), {algorithm}, "
-                f"{budget} evaluations x {trials} trials of {duration:g} s"
-            )
+            click.echo(f"run      {run_id}: quadruped + CPG ({run['dimension']} parameters), {algorithm}, "
+                       f"{budget} evaluations x {trials} trials of {duration:g} s")
             click.echo(f"watch    {url}/#/runs/{run_id}\n")
             gif = data_dir / f"{run_id}-best.gif"
             printer = ProgressPrinter()
@@ -242,23 +223,39 @@ def _demo(
             if run_id is not None:
                 _hint_resume(store_url, run_id)
             raise
-        elapsed = time.monotonic() - started
-        click.echo("")
-        click.echo(
-            f"best fitness  {fmt_fitness(result.best_fitness)} m walked in {duration:g} s "
-            f"(worst of {trials} trials, evaluation {result.best_evaluation_id})"
-        )
-        click.echo(
-            f"run id        {run_id}  ({result.generations} generations, {result.evaluations} evaluations, "
-            f"{elapsed:.0f} s)"
-        )
-        if result.gif_path:
-            click.echo(f"best gait     {result.gif_path}")
-        click.echo(f"history       {data_dir / 'modgait.db'} (SQLite); to browse it again:")
-        click.echo(f"                modgait server --store {store_url}")
-        click.echo(
-            f"              then open http://127.0.0.1:8642/#/runs/{run_id}  or  modgait runs show {run_id}"
-        )
+        _print_summary(result, run_id, data_dir, store_url, trials, duration, time.monotonic() - started)
+
+
+def _create_run(client: Any, algorithm: str, budget: int, trials: int, duration: float, seed: int) -> dict[str, Any]:
+    """The demo's run: the quadruped's default CPG, trials of `duration` seconds."""
+    from modgait.taskmanager import run_spec
+
+    problem = {
+        "kind": "locomotion",
+        "robot": {"preset": "quadruped"},
+        "controller": {"type": "cpg"},
+        "sim": {"duration_s": duration},
+    }
+    return client.create_run(run_spec(problem, algorithm=algorithm, max_evaluations=budget, trials=trials,
+                                      aggregate="min", seed=seed, name="demo-quadruped-cpg"))
+
+
+def _print_summary(result: Any, run_id: str, data_dir: Path, store_url: str, trials: int, duration: float,
+                   elapsed: float) -> None:
+    click.echo("")
+    click.echo(
+        f"best fitness  {fmt_fitness(result.best_fitness)} m walked in {duration:g} s "
+        f"(worst of {trials} trials, evaluation {result.best_evaluation_id})"
+    )
+    click.echo(
+        f"run id        {run_id}  ({result.generations} generations, {result.evaluations} evaluations, "
+        f"{elapsed:.0f} s)"
+    )
+    if result.gif_path:
+        click.echo(f"best gait     {result.gif_path}")
+    click.echo(f"history       {data_dir / 'modgait.db'} (SQLite); to browse it again:")
+    click.echo(f"                modgait server --store {store_url}")
+    click.echo(f"              then open http://127.0.0.1:8642/#/runs/{run_id}  or  modgait runs show {run_id}")
 
 
 def _start_workers(url: str, procs: int, log_path: Path) -> subprocess.Popen[bytes]:
