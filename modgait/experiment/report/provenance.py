@@ -57,6 +57,62 @@ def provenance(data: ReportData) -> list[str]:
     ]
 
 
+def _plural(n: int, word: str) -> str:
+    return f"{n} {word}{'' if n == 1 else 's'}"
+
+
+def _made_at(part: dict[str, Any]) -> str:
+    """Which code (commit, clean or not) and CPU made one part of the audit record."""
+    code = part.get("code") or {}
+    commit = str(code.get("commit") or "")
+    if not commit:
+        return "made at an unrecorded commit"
+    if commit == "unknown":
+        return "made outside a git checkout (commit unknown)"
+    changed = list(code.get("changed") or [])
+    state = ("dirty: " + _plural(len(changed), "changed tracked file") + " of the packages"
+             + (f" ({', '.join(changed[:3])}{', …' if len(changed) > 3 else ''})" if changed else "")
+             if code.get("dirty") else "clean" if code.get("dirty") is False else "clean state unknown")
+    where = part.get("platform")  # records made before it was recorded name no CPU
+    on = f" on {where['cpu']} (BLAS kernel {where.get('blas_core') or 'unknown'})" if where else ""
+    return f"made at commit {commit[:10]} ({state}){on}"
+
+
+def _resimulation_part(r: dict[str, Any]) -> str:
+    """The re-simulation's line: how many trials, drawn how, and how many differ."""
+    s, trials, k = r["summary"], r.get("trials", []), int(r["options"]["per_run"])
+    per_run: dict[str, int] = {}
+    for t in trials:
+        if t.get("drawn") == "per-run":
+            per_run[t["run"]] = per_run.get(t["run"], 0) + 1
+    sampled = [t for t in trials if t.get("drawn") != "per-run"]
+    held = sum(1 for t in sampled if t.get("evaluation") is None)
+    what = []
+    if per_run:
+        each = (f"each of the {s['runs_in_data']} runs" if len(per_run) == s["runs_in_data"]
+                else f"each of {len(per_run)} of the {s['runs_in_data']} runs")
+        fewer = sum(1 for n in per_run.values() if n < k)
+        what.append(f"{_plural(k, 'trial')} of {each}"
+                    + (f" (all trials of the {_plural(fewer, 'run')} with fewer)" if fewer else ""))
+    if sampled or not per_run:
+        what.append(f"{'plus ' if per_run else ''}{len(sampled)} drawn at random from the "
+                    + ("rest" if per_run else "evaluations and held-out records")
+                    + f" ({held} of them held-out)")
+    return (f"{s['trials']} trials re-simulated, {_made_at(r)}, {s['differ']} differ"
+            + (" (bit for bit)" if s["differ"] == 0 else "") + f" — {', '.join(what)}")
+
+
+def _replay_part(r: dict[str, Any]) -> str:
+    """The optimiser replay's line: vectors asked again, runs that differ, to what precision."""
+    s = r["summary"]
+    exactness = ("" if "rounding" not in s or (s["differ"] and not s["rounding"]) else
+                 " (float for float)" if not s["rounding"] else
+                 f" ({s['exact']} float for float, {s['rounding']} only to rounding: that CPU's arithmetic is not "
+                 "the data's)")
+    return (f"the optimiser replay, {_made_at(r)}, asked again {s['vectors']} vectors of {s['runs']} runs, "
+            f"{s['differ']} runs differ{exactness}")
+
+
 def _audit_line(data: ReportData) -> str:
     """What the committed audit record (experiments/audit.json) checked and at which commit,
     or that none is committed. Everything comes from the record (no git: the report must
@@ -66,57 +122,13 @@ def _audit_line(data: ReportData) -> str:
     if not rec:
         return head + ("**no audit record is committed** (`experiments/audit.json`), so the audits the learning "
                        "runs' note cites are not checkable here.")
-
-    def plural(n: int, word: str) -> str:
-        return f"{n} {word}{'' if n == 1 else 's'}"
-
-    def made_at(part: dict[str, Any]) -> str:
-        code = part.get("code") or {}
-        commit = str(code.get("commit") or "")
-        if not commit:
-            return "made at an unrecorded commit"
-        if commit == "unknown":
-            return "made outside a git checkout (commit unknown)"
-        changed = list(code.get("changed") or [])
-        state = ("dirty: " + plural(len(changed), "changed tracked file") + " of the packages"
-                 + (f" ({', '.join(changed[:3])}{', …' if len(changed) > 3 else ''})" if changed else "")
-                 if code.get("dirty") else "clean" if code.get("dirty") is False else "clean state unknown")
-        where = part.get("platform")  # records made before it was recorded name no CPU
-        on = f" on {where['cpu']} (BLAS kernel {where.get('blas_core') or 'unknown'})" if where else ""
-        return f"made at commit {commit[:10]} ({state}){on}"
-
     parts = []
     stale = False
     if (r := rec.get("resimulation")):
-        s, trials, k = r["summary"], r.get("trials", []), int(r["options"]["per_run"])
-        per_run: dict[str, int] = {}
-        for t in trials:
-            if t.get("drawn") == "per-run":
-                per_run[t["run"]] = per_run.get(t["run"], 0) + 1
-        sampled = [t for t in trials if t.get("drawn") != "per-run"]
-        held = sum(1 for t in sampled if t.get("evaluation") is None)
-        what = []
-        if per_run:
-            each = (f"each of the {s['runs_in_data']} runs" if len(per_run) == s["runs_in_data"]
-                    else f"each of {len(per_run)} of the {s['runs_in_data']} runs")
-            fewer = sum(1 for n in per_run.values() if n < k)
-            what.append(f"{plural(k, 'trial')} of {each}"
-                        + (f" (all trials of the {plural(fewer, 'run')} with fewer)" if fewer else ""))
-        if sampled or not per_run:
-            what.append(f"{'plus ' if per_run else ''}{len(sampled)} drawn at random from the "
-                        + ("rest" if per_run else "evaluations and held-out records")
-                        + f" ({held} of them held-out)")
-        parts.append(f"{s['trials']} trials re-simulated, {made_at(r)}, {s['differ']} differ"
-                     + (" (bit for bit)" if s["differ"] == 0 else "") + f" — {', '.join(what)}")
+        parts.append(_resimulation_part(r))
         stale |= r.get("data") != data.fingerprint
     if (r := rec.get("replay")):
-        s = r["summary"]
-        exactness = ("" if "rounding" not in s or (s["differ"] and not s["rounding"]) else
-                     " (float for float)" if not s["rounding"] else
-                     f" ({s['exact']} float for float, {s['rounding']} only to rounding: that CPU's arithmetic is not "
-                     "the data's)")
-        parts.append(f"the optimiser replay, {made_at(r)}, asked again {s['vectors']} vectors of {s['runs']} runs, "
-                     f"{s['differ']} runs differ{exactness}")
+        parts.append(_replay_part(r))
         stale |= r.get("data") != data.fingerprint
     note = (" **The record was made on other data than the committed inputs** (its sha256 differ): rerun the "
             "audit.") if stale else ""
