@@ -168,7 +168,7 @@ class FlatGround:
         return 0.0
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # an array field: compared by identity, never hashed by value
 class RoughGround:
     """``heights[iy, ix]`` is the vertex at x = origin + ix*cell, y = origin + iy*cell."""
 

@@ -109,8 +109,9 @@ def test_same_seed_same_result_with_other_trials_in_between() -> None:
     assert other_seed.fitness != first.fitness  # the seed perturbs the trial
 
 
-def test_bit_identical_across_processes() -> None:
-    prob = quad("cpg", duration_s=2.0)
+@pytest.mark.parametrize("terrain", ["flat", {"type": "rough", "height_m": 0.04}], ids=["flat", "rough"])
+def test_bit_identical_across_processes(terrain: object) -> None:
+    prob = quad("cpg", duration_s=2.0, terrain=terrain)
     code = (
         "import json, sys\nfrom modgait import sim\n"
         "prob, x = json.loads(sys.argv[1]), json.loads(sys.argv[2])\n"
