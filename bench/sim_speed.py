@@ -8,8 +8,9 @@ For the quadruped with each controller it prints:
   and (b) the time spent inside ``stepSimulation`` during the trial itself. (b) is the
   fair measure of controller + bookkeeping cost: (a) differs in how many contacts the
   resting robot has (a robot lying flat has more contacts than one walking).
-Then the default CPG walk's trial on rough ground (``sim.terrain`` rough, its defaults) against
-the same trial on flat ground, the two alternated in one run (issue 31: at most 1.5x).
+Then the default CPG walk's trial on rough ground (``sim.terrain`` rough: its defaults, and
+with 0.1 m cells) against the same trial on flat ground, alternated in one run (issue 31:
+at most 1.5x at the defaults).
 Figures are medians over repetitions; on a shared machine compare ratios, not absolutes.
 """
 
@@ -35,7 +36,10 @@ from modgait import sim  # noqa: E402
 WALK = quadruped_cpg_walk()  # docs/sim.md: the hand-made walk, for the default CPG
 
 
-ROUGH = {"type": "rough"}  # sim.terrain's defaults: 3 cm bumps, 0.2 m cells, a 24 m field
+ROUGH = {
+    "rough": {"type": "rough"},  # sim.terrain's defaults: 3 cm bumps, 0.2 m cells, a 24 m field
+    "fine-rough": {"type": "rough", "cell_m": 0.1},  # a vertex per module: rougher, dearer
+}
 
 
 def problem(controller: str, duration: float, terrain: object = "flat") -> dict:
@@ -96,19 +100,28 @@ def overheads(controller: str, duration: float, reps: int) -> dict[str, float]:
     }
 
 
-def terrain_cost(duration: float, reps: int) -> dict[str, float]:
-    """Median wall time of the CPG walk's trial on flat and on rough ground, alternated
-    trial by trial on the same seeds (so a busy moment of the machine hits both)."""
-    flat = sim.parse_problem(problem("cpg", duration))
-    rough = sim.parse_problem(problem("cpg", duration, ROUGH))
-    walls: dict[str, list[float]] = {"flat": [], "rough": []}
+def terrain_cost(duration: float, reps: int) -> dict[str, dict[str, float]]:
+    """Median wall and CPU time of the CPG walk's trial on flat ground and on each rough
+    ground, alternated trial by trial on the same seeds (a busy moment of the machine hits
+    all; CPU time, this process's own, is the steadier figure on a shared machine), and
+    each rough ground's median ratio to flat in both."""
+    grounds = {"flat": "flat", **ROUGH}
+    probs = {name: sim.parse_problem(problem("cpg", duration, t)) for name, t in grounds.items()}
+    times: dict[str, list[tuple[float, float]]] = {name: [] for name in grounds}
     for k in range(reps):
-        for name, prob in (("flat", flat), ("rough", rough)):
-            t0 = time.perf_counter()
+        for name, prob in probs.items():
+            w0, c0 = time.perf_counter(), time.process_time()
             sim.evaluate(prob, WALK, k)
-            walls[name].append(time.perf_counter() - t0)
-    out = {name: statistics.median(w) for name, w in walls.items()}
-    out["ratio"] = statistics.median(r / f for f, r in zip(walls["flat"], walls["rough"], strict=True))
+            times[name].append((time.perf_counter() - w0, time.process_time() - c0))
+    out = {}
+    for name in ROUGH:
+        pairs = list(zip(times["flat"], times[name], strict=True))
+        out[name] = {
+            "flat": statistics.median(w for w, _ in times["flat"]),
+            "rough": statistics.median(w for w, _ in times[name]),
+            "wall_ratio": statistics.median(r[0] / f[0] for f, r in pairs),
+            "cpu_ratio": statistics.median(r[1] / f[1] for f, r in pairs),
+        }
     return out
 
 
@@ -147,12 +160,12 @@ def main() -> None:
             f"{o['ratio_bare']:>11.2f}{o['ratio_inside']:>13.2f}",
             flush=True,
         )
-    cost = terrain_cost(args.duration, 3 * args.reps)
-    print(
-        f"cpg walk, flat vs rough ground {ROUGH}: trial wall s {cost['flat']:.3f} flat, "
-        f"{cost['rough']:.3f} rough; rough/flat {cost['ratio']:.2f} (median of {3 * args.reps} pairs)"
-    )
-
+    for name, cost in terrain_cost(args.duration, 3 * args.reps).items():
+        print(
+            f"cpg walk, flat vs {name} ground {ROUGH[name]}: trial wall s {cost['flat']:.3f} flat, "
+            f"{cost['rough']:.3f} {name}; {name}/flat {cost['wall_ratio']:.2f} in wall time, "
+            f"{cost['cpu_ratio']:.2f} in CPU time (medians of {3 * args.reps} trials each, alternated)"
+        )
 
 if __name__ == "__main__":
     main()

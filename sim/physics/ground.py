@@ -25,7 +25,7 @@ def build_ground(ground: Ground, friction: float, visible: bool) -> list[int]:
         return [engine.add_tilted_plane(ground.angle_rad, friction)]  # z = x tan(angle)
     if isinstance(ground, StepsGround):
         return _staircase(ground, friction, visible)  # it covers the plane: no plane under it
-    # pybullet multiplies the two bodies' frictions: robot links get 1, the ground mu
+    # pybullet multiplies the two bodies' frictions (the robot's links keep its default 0.5)
     plane = engine.add_ground_plane(friction)
     if isinstance(ground, FlatGround):
         return [plane]
