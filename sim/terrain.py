@@ -33,8 +33,8 @@ from pydantic import (
 from pydantic.json_schema import JsonSchemaValue
 
 TERRAIN_TYPES: tuple[str, ...] = ("flat", "rough", "slope", "steps")
-# a heightfield of more vertices than this is refused: building it would cost more than
-# the trial (pybullet builds ~2 million vertices a second), and its JSON-free size is RAM
+# a larger heightfield is refused: every trial builds its own, at ~1 million vertices a
+# second, so 250,000 already cost about as much as a whole flat trial
 MAX_FIELD_VERTICES = 250_000
 MAX_STEPS = 500  # treads; pybullet groups boxes 16 to a body
 # the ground stream's key: default_rng([seed, key]) is independent of default_rng(seed)
