@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 from modgait.sim.gaits import quadruped_cpg_walk
 from PIL import Image
@@ -87,8 +88,8 @@ def test_render_draws_the_terrain_of_the_evaluated_trial(tmp_path, terrain: dict
     for name, ground in (("flat", "flat"), ("terrain", terrain)):
         info = sim.render_gif(prob(ground), WALK, 2, tmp_path / f"{name}.gif", width=96, height=72, duration_s=0.3)
         with Image.open(info["path"]) as im:
-            frames[name] = list(im.convert("L").getdata())
+            frames[name] = np.asarray(im.convert("L"), dtype=int)
         if name == "terrain":
             assert info["fitness"] == sim.evaluate(prob(terrain), WALK, 2).fitness
-    changed = sum(abs(a - b) > 24 for a, b in zip(frames["flat"], frames["terrain"], strict=True))
-    assert changed > 0.2 * len(frames["flat"])  # a fifth of the picture at least: the ground
+    changed = np.abs(frames["flat"] - frames["terrain"]) > 24
+    assert changed.mean() > 0.2  # a fifth of the picture at least: the ground
