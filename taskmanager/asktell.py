@@ -32,6 +32,7 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
+from modgait.protocol.status import EvalStatus
 
 # Why a loop stopped, in the order the checks are made.
 Stop = Literal["cut", "evaluations", "generations", "optimiser"]
@@ -48,7 +49,7 @@ def within_budget(vectors: list[np.ndarray], done: int, max_evaluations: int | N
 
 def told_fitness(evaluation: Mapping[str, Any]) -> float:
     """The value told to the optimiser: a failed evaluation is the worst possible."""
-    if evaluation["status"] != "done" or evaluation.get("fitness") is None:
+    if evaluation["status"] != EvalStatus.DONE or evaluation.get("fitness") is None:
         return -math.inf
     return float(evaluation["fitness"])
 

@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from modgait.protocol.client import ApiClient, ApiError
+from modgait.protocol.status import RunStatus
 from modgait.taskmanager.driver import DriveResult, GenerationReport, RunDriver
 from modgait.taskmanager.render import ARTIFACT_NAME, NothingToRender, render_best
 
@@ -32,7 +33,7 @@ def run_to_end(
     if make_optimiser is not None:
         kwargs["make_optimiser"] = make_optimiser
     result = RunDriver(client, run_id, **kwargs).drive()
-    if render and result.status == "finished":
+    if render and result.status == RunStatus.FINISHED:
         result.gif_path = _render(client, run_id, gif_path)
     return result
 

@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from modgait.protocol.client import ApiClient
+from modgait.protocol.status import EvalStatus
 
 log = logging.getLogger(__name__)
 
@@ -25,7 +26,7 @@ class NothingToRender(RuntimeError):
 def representative_seed(evaluation: dict[str, Any]) -> int:
     """The seed of the trial whose fitness is the evaluation's (with min aggregation, the
     worst trial), so the GIF shows the gait the stored fitness stands for."""
-    trials = [t for t in evaluation.get("trials") or [] if t.get("status") == "done"]
+    trials = [t for t in evaluation.get("trials") or [] if t.get("status") == EvalStatus.DONE]
     if not trials:
         raise NothingToRender(f"evaluation {evaluation.get('id')} has no done trial")
     target = evaluation.get("fitness")

@@ -21,7 +21,7 @@ from modgait.cli.client_options import (
     subcommand_server_options,
     table,
 )
-from modgait.protocol.status import RunStatus
+from modgait.protocol.status import EvalStatus, RunStatus
 
 STATUSES = tuple(RunStatus)
 
@@ -81,7 +81,7 @@ def runs(
 
 def _run_row(run: dict[str, Any]) -> list[str]:
     counts = run.get("counts") or {}
-    done = int(counts.get("done", 0)) + int(counts.get("failed", 0))
+    done = int(counts.get(EvalStatus.DONE, 0)) + int(counts.get(EvalStatus.FAILED, 0))
     budget = (run.get("budget") or {}).get("max_evaluations")
     best = (run.get("best") or {}).get("fitness") if run.get("best") else None
     return [
@@ -146,7 +146,7 @@ def show(
     )
     click.echo(
         "  counts      "
-        + ", ".join(f"{k} {counts.get(k, 0)}" for k in ("pending", "running", "done", "failed"))
+        + ", ".join(f"{k} {counts.get(k, 0)}" for k in (EvalStatus.PENDING, EvalStatus.RUNNING, EvalStatus.DONE, EvalStatus.FAILED))
     )
     if best is not None:
         params = ", ".join(f"{x:.3f}" for x in best.get("params") or [])
@@ -197,7 +197,7 @@ def cancel(ctx: click.Context, run_id: str, server: str | None, token: str | Non
     """Cancel a run: its task manager stops at its next check, pending jobs stay unclaimed."""
     server, token = _connection(ctx, server, token)
     with make_client(server, token) as client:
-        run = client.patch_run(run_id, status="cancelled")
+        run = client.patch_run(run_id, status=RunStatus.CANCELLED)
     click.echo(f"run {run['id']} is {run['status']}")
 
 

@@ -11,6 +11,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from modgait.protocol.status import EvalStatus
+
 
 @dataclass
 class RunHistory:
@@ -42,7 +44,7 @@ def parse_export_csv(text: str) -> list[float | None]:
     out: list[float | None] = []
     for row in rows:
         value = row.get("fitness") or ""
-        out.append(float(value) if row.get("status") == "done" and value != "" else None)
+        out.append(float(value) if row.get("status") == EvalStatus.DONE and value != "" else None)
     return out
 
 

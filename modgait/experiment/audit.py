@@ -37,7 +37,7 @@ from typing import Any
 
 from modgait.experiment import dataset
 from modgait.experiment.validate import trial_fitness
-from modgait.protocol.status import OPEN_STATUSES
+from modgait.protocol.status import OPEN_STATUSES, EvalStatus
 
 log = logging.getLogger(__name__)
 
@@ -322,7 +322,7 @@ def replay_run(run: dataset.Run) -> Replay:
             if done < n:
                 return result(done, done, f"stored after generation {generation}, which was still open")
             return result(done)
-        told = [told_fitness({"status": run.statuses[k] if run.statuses else "done", "fitness": run.fitness[k]})
+        told = [told_fitness({"status": run.statuses[k] if run.statuses else EvalStatus.DONE, "fitness": run.fitness[k]})
                 for k in stored]
         try:
             loop.tell(told)  # to the optimiser only if the budget did not cut the batch

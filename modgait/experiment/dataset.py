@@ -22,6 +22,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from modgait.protocol.status import RunStatus
+
 EVALUATIONS = "evaluations.jsonl.gz"
 RUNS = "runs.json"
 HELD_OUT = "held-out.jsonl"
@@ -79,11 +81,11 @@ class Run:
 
     @property
     def status(self) -> str:
-        return str(self.meta.get("status") or ("finished" if len(self.fitness) >= self.budget else "running"))
+        return str(self.meta.get("status") or (RunStatus.FINISHED if len(self.fitness) >= self.budget else RunStatus.RUNNING))
 
     @property
     def finished(self) -> bool:
-        return self.status == "finished"
+        return self.status == RunStatus.FINISHED
 
     @property
     def best_index(self) -> int | None:
@@ -174,7 +176,7 @@ def split_prefix_runs(rows: list[dict[str, Any]], metas: list[dict[str, Any]]
         by_run[cell.name] = [dict(r, run=cell.name, kind="grid", budget=cell.budget, tag="", derived_from=name)
                              for r in prefix]
         workers = sorted({t["worker_id"] for r in prefix for t in r["trials"] if t.get("worker_id")})
-        meta_by[cell.name] = dict(meta_by.get(name, {}), run=cell.name, kind="grid", status="finished",
+        meta_by[cell.name] = dict(meta_by.get(name, {}), run=cell.name, kind="grid", status=str(RunStatus.FINISHED),
                                   evaluations=cell.budget, workers=workers, derived_from=name)
     out_rows = [r for name in by_run for r in by_run[name]]
     return out_rows, list(meta_by.values())

@@ -20,11 +20,12 @@ from typing import Any
 
 from modgait.experiment.grid import Cell, GridConfig, headline_cell
 from modgait.protocol.client import ApiClient, ApiError
+from modgait.protocol.status import CLOSING_RUN_STATUSES, EvalStatus, RunStatus
 from modgait.taskmanager.driver import DriverError, GenerationReport
 
 log = logging.getLogger(__name__)
 
-_TERMINAL_BAD = ("cancelled", "failed")
+_TERMINAL_BAD = CLOSING_RUN_STATUSES  # a cell whose run ended so is not redone by itself
 
 
 @dataclass
@@ -80,7 +81,7 @@ def runs_by_name(client: ApiClient, cells: Iterable[Cell]) -> dict[str, dict[str
     cell's (see `mismatch`) is stale and never chosen. With duplicates (e.g. a run created
     twice by hand) a finished run wins, then a live one, then the newest."""
     wanted = {c.name: c for c in cells}
-    rank = {"finished": 3, "running": 2, "created": 2}
+    rank = {RunStatus.FINISHED: 3, RunStatus.RUNNING: 2, RunStatus.CREATED: 2}
     found: dict[str, dict[str, Any]] = {}
     for run in client.iter_runs():
         cell = wanted.get(run.get("name"))  # type: ignore[arg-type]
@@ -102,7 +103,7 @@ def headline_finished(client: ApiClient, config: GridConfig) -> bool:
     """Whether the server holds a finished headline run of this grid's settings."""
     head = headline_cell(config)
     run = runs_by_name(client, [head]).get(head.name)
-    return run is not None and run["status"] == "finished"
+    return run is not None and run["status"] == RunStatus.FINISHED
 
 
 class GridExecutor:
@@ -197,9 +198,9 @@ class GridExecutor:
     def _one(self, client: ApiClient, cell: Cell, run: dict[str, Any] | None) -> Outcome:
         from modgait.taskmanager.manager import run_to_end
 
-        if run is not None and run["status"] == "finished":
+        if run is not None and run["status"] == RunStatus.FINISHED:
             best = client.best(run["id"])
-            return Outcome(cell, "reused", run["id"], "finished", _done(run),
+            return Outcome(cell, "reused", run["id"], RunStatus.FINISHED, _done(run),
                            best.get("fitness") if best else None)
         if run is not None and run["status"] in _TERMINAL_BAD:
             return Outcome(cell, "skipped", run["id"], run["status"],
@@ -218,4 +219,4 @@ class GridExecutor:
 
 def _done(run: dict[str, Any]) -> int:
     counts = run.get("counts") or {}
-    return int(counts.get("done", 0)) + int(counts.get("failed", 0))
+    return int(counts.get(EvalStatus.DONE, 0)) + int(counts.get(EvalStatus.FAILED, 0))

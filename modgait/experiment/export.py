@@ -17,6 +17,7 @@ from modgait.experiment.execute import runs_by_name
 from modgait.experiment.grid import METHODS, Cell
 from modgait.experiment.machine import machine_info
 from modgait.protocol.client import ApiClient
+from modgait.protocol.status import RunStatus
 
 log = logging.getLogger(__name__)
 
@@ -67,7 +68,7 @@ def export(client: ApiClient, groups: Sequence[tuple[str, Sequence[Cell]]], out_
             metas.append({"run": cell.name, "run_id": run["id"], "kind": kind, "status": run["status"],
                           "created_at": run.get("created_at"), "updated_at": run.get("updated_at"),
                           "evaluations": len(mine), "workers": workers, "computed_on": server_note})
-            if run["status"] == "finished":
+            if run["status"] == RunStatus.FINISHED:
                 finished.append(cell.name)
     # one run per `run` value: the headline-prefix cell's rows are the headline's first ones,
     # an unfinished run of that cell's own keeps its rows under a name of its own

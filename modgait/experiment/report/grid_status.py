@@ -12,6 +12,7 @@ from modgait.experiment.dataset import Run
 from modgait.experiment.grid import cells
 from modgait.experiment.machine import parse_iso
 from modgait.experiment.report.data import ReportData, grid_complete
+from modgait.protocol.status import EvalStatus
 
 
 def compute_spans(runs: Sequence[Run]) -> tuple[list[tuple[float, float]], str]:
@@ -117,7 +118,7 @@ def _trials_note(runs: Sequence[Run], trials: int, evaluations: int) -> str:
     for r in runs:
         if r.meta.get("derived_from"):
             continue
-        for status, fit, ts in zip(r.statuses or ["done"] * len(r.fitness), r.fitness, r.trials, strict=True):
+        for status, fit, ts in zip(r.statuses or [EvalStatus.DONE] * len(r.fitness), r.fitness, r.trials, strict=True):
             n = sum(1 for t in ts if t.get("fitness") is not None)
             if fit is None and n:
                 e = extra.setdefault(status, [0, 0])

@@ -7,6 +7,7 @@ from modgait.experiment.grid import HEADLINE_GENERATIONS
 from modgait.experiment.machine import parse_iso
 from modgait.experiment.quotes import REPORT_CLAIMS
 from modgait.experiment.report.data import ReportData, duration, fmt, speed
+from modgait.protocol.status import RunStatus
 
 
 def headline(data: ReportData) -> list[str]:
@@ -19,7 +20,7 @@ def headline(data: ReportData) -> list[str]:
     a, b = parse_iso(r.meta.get("created_at")), parse_iso(r.meta.get("updated_at"))
     wall = (b - a).total_seconds() if a and b else None
     workers = r.meta.get("workers", [])
-    state = "finished" if r.finished else f"**not finished** ({r.done} of {r.budget} evaluations so far)"
+    state = RunStatus.FINISHED.value if r.finished else f"**not finished** ({r.done} of {r.budget} evaluations so far)"
     bls = speed(r.held_out_mean, r)
     wall_txt = f"{wall / 60:.1f} min ({wall / 3600:.2f} h) wall" if wall is not None else "an unknown wall time"
     if wall is not None and not r.finished:
