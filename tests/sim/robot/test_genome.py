@@ -215,3 +215,24 @@ def test_limits_are_checked():
         g.BodyLimits(max_modules=1)
     with pytest.raises(ValueError, match="max_dofs"):
         g.BodyLimits(max_dofs=0)
+
+
+def test_evolved_bodies_are_problems_that_simulate_the_same_twice():
+    from modgait import sim
+
+    rng = np.random.default_rng(34)
+    body = quadruped_body()
+    for _ in range(6):
+        body = g.mutate(body, rng)
+    bodies = [body, g.crossover(quadruped_body(), hexapod_body(), rng), g.random_body(rng)]
+    for child in bodies:
+        problem = {
+            "kind": "locomotion",
+            "robot": {"body": child.model_dump(mode="json")},
+            "controller": {"type": "cpg"},
+            "sim": {"duration_s": 1.0},
+        }
+        parsed = sim.parse_problem(problem)  # what the server checks at a run's creation
+        params = rng.uniform(-1, 1, parsed.dimension)
+        first, second = sim.evaluate(problem, params, 1), sim.evaluate(problem, params, 1)
+        assert np.isfinite(first.fitness) and first.fitness == second.fitness
