@@ -414,11 +414,13 @@ def random_body(
         grown: ModuleSpec | None = None
         for i in rng.permutation(len(growers)):
             try:
-                grown = growers[int(i)](body, rng, limits)
+                candidate = growers[int(i)](body, rng, limits)
             except GenomeError:
                 continue
-            break
-        if grown is None or len(module_paths(grown)) > target:
+            if len(module_paths(candidate)) <= target:  # a limb may overshoot: try the other
+                grown = candidate
+                break
+        if grown is None:
             break
         body = grown
     check_body(body, limits)
