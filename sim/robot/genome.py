@@ -61,12 +61,17 @@ class BodyLimits:
     max_dofs: int = DEFAULTS.max_dofs
 
     def __post_init__(self) -> None:
-        if self.max_modules < 2:
+        # a body past the problem's own limits would build here and be refused as a problem
+        if not 2 <= self.max_modules <= DEFAULTS.max_modules:
             raise ValueError(
-                f"max_modules must be at least 2 (a core and a joint), got {self.max_modules}"
+                f"max_modules must be in 2..{DEFAULTS.max_modules} (a core and a joint, "
+                f"up to a problem's limit), got {self.max_modules}"
             )
-        if self.max_dofs < 1:
-            raise ValueError(f"max_dofs must be at least 1, got {self.max_dofs}")
+        if not 1 <= self.max_dofs <= DEFAULTS.max_dofs:
+            raise ValueError(
+                f"max_dofs must be in 1..{DEFAULTS.max_dofs} (a problem's limit), "
+                f"got {self.max_dofs}"
+            )
 
 
 def check_body(body: ModuleSpec, limits: BodyLimits = BodyLimits()) -> RobotLayout:

@@ -19,6 +19,7 @@ back with the body's children in ``pending_parents``, for a Lamarckian inner loo
 from __future__ import annotations
 
 import abc
+import copy
 import json
 import math
 from collections.abc import Sequence
@@ -26,6 +27,7 @@ from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
+from modgait.sim.defaults import DEFAULTS
 from modgait.sim.robot.genome import BodyLimits, GenomeError, crossover, mutate, random_body
 from modgait.sim.robot.spec import ModuleSpec
 from modgait.taskmanager.optimisers.base import TellMismatchError, as_fitness_array
@@ -49,9 +51,17 @@ class BodyLoopOptions(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     max_modules: int = Field(
-        BodyLimits().max_modules, ge=2, description="module limit of every body"
+        DEFAULTS.max_modules,
+        ge=2,
+        le=DEFAULTS.max_modules,
+        description="module limit of every body (at most a problem's)",
     )
-    max_dofs: int = Field(BodyLimits().max_dofs, ge=1, description="DoF limit of every body")
+    max_dofs: int = Field(
+        DEFAULTS.max_dofs,
+        ge=1,
+        le=DEFAULTS.max_dofs,
+        description="DoF limit of every body (at most a problem's)",
+    )
     crossover_rate: float = Field(
         0.5,
         ge=0.0,
@@ -96,10 +106,10 @@ def _check_payload(payload: Payload, index: int) -> Payload:
     if not isinstance(payload, dict):
         raise TellMismatchError(f"payload #{index} must be a JSON object or None")
     try:
-        json.dumps(payload, allow_nan=False)
+        text = json.dumps(payload, allow_nan=False)
     except (TypeError, ValueError) as exc:
         raise TellMismatchError(f"payload #{index} is not plain JSON data: {exc}") from exc
-    return payload
+    return json.loads(text)  # the loop's own copy: the caller's later edits cannot reach it
 
 
 class BodyLoop(abc.ABC):
@@ -133,7 +143,7 @@ class BodyLoop(abc.ABC):
         """The payload of each pending child's first parent (None for a random body)."""
         self.ask()
         assert self._pending is not None
-        return [payload for _, payload in self._pending]
+        return [copy.deepcopy(payload) for _, payload in self._pending]
 
     def tell(
         self,

@@ -215,6 +215,10 @@ def test_limits_are_checked():
         g.BodyLimits(max_modules=1)
     with pytest.raises(ValueError, match="max_dofs"):
         g.BodyLimits(max_dofs=0)
+    with pytest.raises(ValueError, match="max_modules must be in 2..40"):
+        g.BodyLimits(max_modules=41)  # a problem would refuse such a body
+    with pytest.raises(ValueError, match="max_dofs must be in 1..24"):
+        g.BodyLimits(max_dofs=25)
 
 
 def test_evolved_bodies_are_problems_that_simulate_the_same_twice():

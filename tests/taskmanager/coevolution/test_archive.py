@@ -71,6 +71,7 @@ def test_children_are_drawn_from_the_elites():
         ({"bins": [0, 10]}, "bins[0]"),
         ({"batch_size": 0}, "batch_size"),
         ({"max_dofs": 0}, "max_dofs"),
+        ({"max_modules": 41}, "max_modules"),
         ({"grid": 3}, "grid"),
     ],
 )

@@ -116,6 +116,11 @@ def test_children_carry_their_first_parents_payload(name):
     parents = loop.pending_parents
     assert parents and all(p is None or p in kept for p in parents)
     assert any(p is not None for p in parents)
+    before = json.dumps([s.payload for s in loop._kept()])
+    for p in parents:
+        if p is not None:
+            p["n"] = -1  # the caller's edit of its copy stays its own
+    assert json.dumps([s.payload for s in loop._kept()]) == before
 
 
 def test_a_state_that_does_not_restore_names_its_field():
