@@ -21,7 +21,7 @@ from modgait.sim.robot.layout import RobotError, RobotLayout, build_layout
 from modgait.sim.robot.presets import PRESET_NAMES, RobotSpec
 from modgait.sim.robot.spec import ModuleSpec
 from modgait.sim.strict import integral_floats
-from modgait.sim.terrain import TERRAIN_TYPES, AnyTerrain, FlatTerrain, TerrainSpec, dump_terrain
+from modgait.sim.terrain import FLAT, TERRAIN_TYPES, AnyTerrain, TerrainSpec, dump_terrain
 from pydantic import (
     BaseModel,
     ConfigDict,
@@ -107,7 +107,7 @@ class SimSettings(_Strict):
     friction: float = Field(DEFAULTS.friction, gt=0.0, le=5.0)
     gravity_m_s2: float = Field(DEFAULTS.gravity_m_s2, ge=0.0, le=30.0)
     terrain: TerrainSpec = Field(
-        default_factory=FlatTerrain,
+        default=FLAT,
         json_schema_extra={"default": "flat"},
         description='"flat" or {"type": flat | rough | slope | steps, ...} (sim.terrain)',
     )

@@ -48,7 +48,7 @@ class _Strict(BaseModel):
 class FlatTerrain(_Strict):
     """A horizontal plane at z = 0 (the JSON string ``"flat"`` is the same ground)."""
 
-    type: Literal["flat"] = "flat"
+    type: Literal["flat"]  # required, as every terrain's: {} names no ground
 
     @model_validator(mode="before")
     @classmethod
@@ -132,6 +132,7 @@ TerrainSpec = Annotated[
     ),
 ]
 AnyTerrain = FlatTerrain | RoughTerrain | SlopeTerrain | StepsTerrain
+FLAT = FlatTerrain(type="flat")
 
 
 def dump_terrain(spec: AnyTerrain) -> str | dict[str, Any]:

@@ -47,6 +47,7 @@ def test_terrain_objects_are_normalised(terrain: dict, resolved: dict) -> None:
     ("terrain", "loc", "words"),
     [
         ({"type": "hills"}, "sim.terrain", "unknown terrain"),
+        ({}, "sim.terrain", "unknown terrain"),  # no type names no ground (the schema requires it)
         ("rough", "sim.terrain", "unknown terrain"),
         (3, "sim.terrain", "unknown terrain"),
         ({"type": "rough", "height_m": -0.01}, "sim.terrain.height_m", "greater than or equal to 0"),
@@ -72,7 +73,10 @@ def test_schema_takes_the_string_and_the_objects() -> None:
     assert terrain["default"] == "flat"
     assert {r["$ref"].rsplit("/", 1)[1] for r in terrain["oneOf"]} == {
         "FlatTerrain", "RoughTerrain", "SlopeTerrain", "StepsTerrain"}
-    assert {"const": "flat", "type": "string"} in schema["$defs"]["FlatTerrain"]["anyOf"]
+    flat_string, flat_object = schema["$defs"]["FlatTerrain"]["anyOf"]
+    assert flat_string == {"const": "flat", "type": "string"} and flat_object["required"] == ["type"]
+    for name in ("RoughTerrain", "SlopeTerrain", "StepsTerrain"):
+        assert schema["$defs"][name]["required"] == ["type"]
 
 
 def test_the_ground_is_the_trial_seeds() -> None:
