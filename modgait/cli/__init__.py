@@ -38,6 +38,7 @@ EXTRA_OF: dict[str, str] = {
     "flask": "server",
     "werkzeug": "server",
     "gunicorn": "server",
+    "waitress": "server",
     "pymongo": "server",
     "bson": "server",
     "matplotlib": "experiment",

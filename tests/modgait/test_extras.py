@@ -13,7 +13,7 @@ from modgait.protocol.client import ApiClient
 from modgait.server.embedded import live_server
 
 ROOT = Path(__file__).resolve().parents[2]
-NOT_ON_A_WORKER = ("flask", "werkzeug", "gunicorn", "pymongo", "bson", "matplotlib", "scipy",
+NOT_ON_A_WORKER = ("flask", "werkzeug", "gunicorn", "waitress", "pymongo", "bson", "matplotlib", "scipy",
                    "pandas", "pyarrow")
 
 # a Python that cannot import NOT_ON_A_WORKER, as on a host with the core alone
