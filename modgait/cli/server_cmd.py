@@ -1,9 +1,10 @@
-"""`modgait server`: the task server under gunicorn (threaded workers), or Flask's own
-server with ``--dev``.
+"""`modgait server`: the task server under gunicorn processes whose HTTP I/O is waitress'
+(``modgait.server.serving``), or Flask's own server with ``--dev``.
 
-Long polls hold a request (and a thread) for up to 30 s, so each gunicorn process runs the
-``gthread`` worker with many threads, and the app is told how many of them long polls may
-occupy (the rest stay free for ordinary requests).
+A request gets a thread only once it has been read whole, so slow and idle connections cost
+no thread. Long polls hold a request (and a thread) for up to 30 s, so each process runs
+many threads, and the app is told how many of them long polls may occupy (the rest stay
+free for ordinary requests).
 """
 
 from __future__ import annotations
@@ -16,6 +17,8 @@ from typing import Any
 import click
 
 from modgait.cli.conventions import RenamedOption
+from modgait.server.app import DEFAULTS
+from modgait.server.serving import ServingLimits
 from modgait.server.store import DEFAULT_STORE_URL, StoreUnavailable, open_store, redact_url
 
 log = logging.getLogger("modgait.server")
@@ -47,10 +50,13 @@ def _setup_logging(level: str) -> None:
     )
 
 
-def _gunicorn(app_config: dict[str, Any], options: dict[str, Any]) -> None:
+def _gunicorn(app_config: dict[str, Any], options: dict[str, Any], limits: ServingLimits) -> None:
     from gunicorn.app.base import BaseApplication
 
     from modgait.server import create_app
+    from modgait.server.serving import worker_class
+
+    options = {**options, "worker_class": worker_class(limits)}
 
     class ModgaitGunicorn(BaseApplication):
         """gunicorn without a config file or import string: the factory is called in each
@@ -84,10 +90,25 @@ def _gunicorn(app_config: dict[str, Any], options: dict[str, Any]) -> None:
 @click.option("--http-procs", "--workers", "workers", cls=RenamedOption, old=("--workers",),
               type=click.IntRange(1, 64), default=1, show_default=True,
               envvar=["MODGAIT_SERVER_HTTP_PROCS", "MODGAIT_SERVER_WORKERS"], show_envvar=True,
-              help="HTTP server (gunicorn) processes.")
+              help="HTTP server processes (gunicorn supervises them; they share the port).")
 @click.option("--threads", type=click.IntRange(2, 2048), default=128, show_default=True,
               envvar="MODGAIT_SERVER_THREADS", show_envvar=True,
-              help="Threads per HTTP server process (each long poll holds one).")
+              help="Request threads per HTTP server process. A request gets one only once it has been "
+                   "read whole; each waiting long poll holds one.")
+@click.option("--header-timeout", "header_timeout_s", type=click.FloatRange(0.1, 3600), default=10.0, show_default=True,
+              envvar="MODGAIT_SERVER_HEADER_TIMEOUT", show_envvar=True,
+              help="Seconds a client has to send a request's line and headers (from its first byte); "
+                   "then 408 and the connection is closed.")
+@click.option("--body-timeout", "body_timeout_s", type=click.FloatRange(0.1, 3600), default=60.0, show_default=True,
+              envvar="MODGAIT_SERVER_BODY_TIMEOUT", show_envvar=True,
+              help="Seconds a client has to send a request's body (from the end of its headers); then 408 and close.")
+@click.option("--idle-timeout", "idle_timeout_s", type=click.IntRange(1, 3600), default=30, show_default=True,
+              envvar="MODGAIT_SERVER_IDLE_TIMEOUT", show_envvar=True,
+              help="Seconds a connection may stay silent with no request in flight (keep-alive) before it is closed.")
+@click.option("--conns-per-addr", type=click.IntRange(0, 1_000_000), default=256, show_default=True,
+              envvar="MODGAIT_SERVER_CONNS_PER_ADDR", show_envvar=True,
+              help="Open connections one client address may have per HTTP process; more are closed at once. "
+                   "0: no cap (behind a reverse proxy, which then caps them).")
 @click.option("--lease-s", type=click.FloatRange(1, 86400), default=60.0, show_default=True,
               help="Seconds a claimed job stays leased without a heartbeat.")
 @click.option("--max-attempts", type=click.IntRange(1, 100), default=3, show_default=True,
@@ -104,6 +125,10 @@ def server(
     token: str | None,
     workers: int,
     threads: int,
+    header_timeout_s: float,
+    body_timeout_s: float,
+    idle_timeout_s: int,
+    conns_per_addr: int,
     lease_s: float,
     max_attempts: int,
     legacy_api: bool,
@@ -138,11 +163,15 @@ def server(
         "LONGPOLL_SLOTS": None if dev else longpoll_slots(threads),
     }
     shown_host = f"[{host}]" if ":" in host else host
-    mode = "flask dev server" if dev else f"gunicorn gthread, {workers} process(es) x {threads} threads"
+    mode = "flask dev server" if dev else f"gunicorn + waitress, {workers} process(es) x {threads} threads"
     click.echo(f"modgait server on http://{shown_host}:{port}/  ({mode})")
     click.echo(f"  store: {redact_url(store_url)}")
     click.echo(f"  auth:  {'on (bearer token)' if token else 'off (loopback only)'}")
     click.echo(f"  lease: {lease_s:g} s, max attempts {max_attempts}; legacy API {'on' if legacy_api else 'off'}")
+    if not dev:
+        cap = f"{conns_per_addr} connections per address" if conns_per_addr else "no cap per address"
+        click.echo(f"  http:  headers within {header_timeout_s:g} s, body within {body_timeout_s:g} s, "
+                   f"idle {idle_timeout_s} s; {cap}")
     sys.stdout.flush()
 
     if dev:
@@ -150,22 +179,28 @@ def server(
 
         create_app(app_config).run(host=host, port=port, threaded=True, debug=False, use_reloader=False)
         return
+    limits = ServingLimits(
+        header_timeout_s=header_timeout_s,
+        body_timeout_s=body_timeout_s,
+        idle_timeout_s=idle_timeout_s,
+        conns_per_addr=conns_per_addr,
+        # waitress answers a longer body with 413 before any thread reads it
+        max_body_bytes=DEFAULTS["MAX_CONTENT_LENGTH"],
+    )
     _gunicorn(
         app_config,
         {
             "bind": f"{shown_host}:{port}",
             "workers": workers,
-            "worker_class": "gthread",
             "threads": threads,
-            # gthread's timeout is the worker's liveness heartbeat, not a request limit, so
-            # long polls are fine; it only has to exceed a stalled-store wait
+            # the worker's liveness heartbeat (its I/O loop beats twice a second), not a
+            # request limit: it only has to exceed a stalled loop
             "timeout": 120,
             "graceful_timeout": 10,
-            "keepalive": 30,
-            "worker_connections": 4 * threads,
             "accesslog": None,
             "errorlog": "-",
             "loglevel": "warning" if log_level == "info" else log_level,
             "proc_name": "modgait-server",
         },
+        limits,
     )

@@ -1,9 +1,12 @@
-"""`modgait server`: flags, refusal of a public address without a token, real gunicorn."""
+"""`modgait server`: flags, refusal of a public address without a token, the real server
+(gunicorn processes, waitress I/O): long polls, slow clients, header deadline, address cap."""
 
 from __future__ import annotations
 
 import concurrent.futures
+import socket
 import time
+from contextlib import ExitStack
 
 import pytest
 import requests
@@ -72,3 +75,58 @@ def test_gunicorn_serves_more_long_polls_than_threads(tmp_path):
         assert all(0 <= done_at - posted < 1.5 for done_at, body in results if body["jobs"])
         assert busy, "with 2x8 threads some of 24 polls must have been told to come back"
         assert requests.get(f"{api}/health", timeout=5).json()["status"] == "ok"
+
+
+def _open_slow(url: str, source: str = "127.0.0.1") -> socket.socket:
+    """A connection that has sent a request line and one header, and not the blank line."""
+    host, port = url.rsplit("//", 1)[1].split(":")
+    sock = socket.create_connection((host, int(port)), timeout=30, source_address=(source, 0))
+    sock.sendall(b"POST /api/v1/jobs/claim HTTP/1.1\r\nHost: 127.0.0.1\r\n")
+    return sock
+
+
+def _closed_by_server(sock: socket.socket) -> bytes:
+    """What the server sent before it closed the connection (waits up to the socket timeout)."""
+    chunks = []
+    try:
+        while chunk := sock.recv(65536):
+            chunks.append(chunk)
+    except ConnectionResetError:
+        pass
+    return b"".join(chunks)
+
+
+@pytest.mark.e2e
+def test_partial_headers_are_closed_after_the_header_timeout(tmp_path):
+    with server_process(f"sqlite:///{tmp_path}/m.db", extra_args=["--header-timeout", "1"]) as url, \
+            _open_slow(url) as sock:  # fmt: skip
+        answer = _closed_by_server(sock)  # 30 s socket timeout: TimeoutError if never closed
+        assert answer.startswith(b"HTTP/1.1 408 "), answer
+        assert requests.get(f"{url}/api/v1/health", timeout=10).status_code == 200
+
+
+@pytest.mark.e2e
+def test_health_and_claims_answer_with_more_slow_connections_than_threads(tmp_path):
+    """8 request threads and 40 connections that never finish their headers (the old
+    gthread setup gave each a thread, and froze): other clients are still answered."""
+    with server_process(f"sqlite:///{tmp_path}/m.db", threads=8, extra_args=["--header-timeout", "600"]) as url, \
+            ExitStack() as stack:  # fmt: skip
+        slow = [stack.enter_context(_open_slow(url, "127.0.0.2")) for _ in range(40)]
+        for sock in slow:
+            sock.sendall(b"X-Slow: 1\r\n")  # still sending, still not finished
+        assert requests.get(f"{url}/api/v1/health", timeout=10).json()["status"] == "ok"
+        claim = requests.post(f"{url}/api/v1/jobs/claim", json={"worker_id": "w-probe-0", "wait_s": 0}, timeout=10)
+        assert claim.status_code == 200 and claim.json() == {"jobs": []}
+
+
+@pytest.mark.e2e
+def test_connections_over_the_cap_per_address_are_closed(tmp_path):
+    log = tmp_path / "server.log"
+    with server_process(f"sqlite:///{tmp_path}/m.db", extra_args=["--conns-per-addr", "4"], log_path=str(log)) as url, \
+            ExitStack() as stack:  # fmt: skip
+        for _ in range(4):
+            stack.enter_context(_open_slow(url, "127.0.0.2"))
+        with _open_slow(url, "127.0.0.2") as extra:
+            assert _closed_by_server(extra) == b""  # closed unanswered
+        assert requests.get(f"{url}/api/v1/health", timeout=10).status_code == 200  # from 127.0.0.1
+    assert "refusing connections from 127.0.0.2" in log.read_text()
