@@ -22,6 +22,7 @@ from modgait.server.serving import ServingLimits
 from modgait.server.store import DEFAULT_STORE_URL, StoreUnavailable, open_store, redact_url
 
 log = logging.getLogger("modgait.server")
+HTTP_DEFAULTS = ServingLimits()  # the flags' defaults: one place, modgait.server.serving
 
 
 def is_loopback(host: str) -> bool:
@@ -95,18 +96,18 @@ def _gunicorn(app_config: dict[str, Any], options: dict[str, Any], limits: Servi
               envvar="MODGAIT_SERVER_THREADS", show_envvar=True,
               help="Request threads per HTTP server process. A request gets one only once it has been "
                    "read whole; each waiting long poll holds one.")
-@click.option("--header-timeout", "header_timeout_s", type=click.FloatRange(0.1, 3600), default=10.0, show_default=True,
-              envvar="MODGAIT_SERVER_HEADER_TIMEOUT", show_envvar=True,
+@click.option("--header-timeout", "header_timeout_s", type=click.FloatRange(0.1, 3600), default=HTTP_DEFAULTS.header_timeout_s,
+              show_default=True, envvar="MODGAIT_SERVER_HEADER_TIMEOUT", show_envvar=True,
               help="Seconds a client has to send a request's line and headers (from its first byte); "
                    "then 408 and the connection is closed.")
-@click.option("--body-timeout", "body_timeout_s", type=click.FloatRange(0.1, 3600), default=60.0, show_default=True,
-              envvar="MODGAIT_SERVER_BODY_TIMEOUT", show_envvar=True,
+@click.option("--body-timeout", "body_timeout_s", type=click.FloatRange(0.1, 3600), default=HTTP_DEFAULTS.body_timeout_s,
+              show_default=True, envvar="MODGAIT_SERVER_BODY_TIMEOUT", show_envvar=True,
               help="Seconds a client has to send a request's body (from the end of its headers); then 408 and close.")
-@click.option("--idle-timeout", "idle_timeout_s", type=click.IntRange(1, 3600), default=30, show_default=True,
-              envvar="MODGAIT_SERVER_IDLE_TIMEOUT", show_envvar=True,
+@click.option("--idle-timeout", "idle_timeout_s", type=click.IntRange(1, 3600), default=HTTP_DEFAULTS.idle_timeout_s,
+              show_default=True, envvar="MODGAIT_SERVER_IDLE_TIMEOUT", show_envvar=True,
               help="Seconds a connection may stay silent with no request in flight (keep-alive) before it is closed.")
-@click.option("--conns-per-addr", type=click.IntRange(0, 1_000_000), default=256, show_default=True,
-              envvar="MODGAIT_SERVER_CONNS_PER_ADDR", show_envvar=True,
+@click.option("--conns-per-addr", type=click.IntRange(0, 1_000_000), default=HTTP_DEFAULTS.conns_per_addr,
+              show_default=True, envvar="MODGAIT_SERVER_CONNS_PER_ADDR", show_envvar=True,
               help="Open connections one client address may have per HTTP process; more are closed at once. "
                    "0: no cap (behind a reverse proxy, which then caps them).")
 @click.option("--lease-s", type=click.FloatRange(1, 86400), default=60.0, show_default=True,
