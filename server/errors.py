@@ -17,14 +17,16 @@ from .store import Conflict, InvalidArgument, NotFound, StoreUnavailable
 
 log = logging.getLogger("modgait.server")
 
-_HTTP_CODES = {
+HTTP_CODES = {
     400: "bad_request",
     401: "unauthorized",
     404: "not_found",
     405: "method_not_allowed",
+    408: "request_timeout",  # from the HTTP layer (server/serving.py): a request not read in time
     409: "conflict",
     413: "payload_too_large",
     415: "unsupported_media_type",
+    431: "headers_too_large",  # from the HTTP layer
     503: "store_unavailable",
 }
 
@@ -40,8 +42,13 @@ class ApiError(Exception):
         self.details = details
 
 
+def error_body(code: str, message: str, details: Any = None) -> dict[str, Any]:
+    """The one shape of every error answer (also written by the HTTP layer, outside Flask)."""
+    return {"error": {"code": code, "message": message, "details": details}}
+
+
 def error_response(status: int, code: str, message: str, details: Any = None) -> tuple[Response, int]:
-    return jsonify({"error": {"code": code, "message": message, "details": details}}), status
+    return jsonify(error_body(code, message, details)), status
 
 
 def register_error_handlers(app: Flask) -> None:
@@ -74,7 +81,7 @@ def register_error_handlers(app: Flask) -> None:
     @app.errorhandler(HTTPException)
     def _http(exc: HTTPException):
         status = exc.code or 500
-        code = _HTTP_CODES.get(status, "http_error")
+        code = HTTP_CODES.get(status, "http_error")
         message = exc.description or exc.name
         if status == 413:
             message = "request body too large"

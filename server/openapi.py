@@ -70,8 +70,9 @@ def _json(model: type[BaseModel] | str) -> dict[str, Any]:
 
 
 def _errors(*statuses: int) -> dict[str, Any]:
-    text = {400: "invalid input", 401: "missing or wrong token", 404: "unknown id", 409: "conflict",
-            413: "body too large", 415: "wrong content type", 503: "store unreachable"}  # fmt: skip
+    text = {400: "invalid input", 401: "missing or wrong token", 404: "unknown id", 408: "request not sent in time",
+            409: "conflict", 413: "body too large", 415: "wrong content type", 431: "request headers too large",
+            503: "store unreachable"}  # fmt: skip
     return {str(s): {"description": text[s], "content": _json(wire.ErrorResponse)} for s in statuses}
 
 
@@ -184,7 +185,8 @@ def _op(
     if op_id in _LINKS:
         for status in (ok, *(extra_ok or {})):
             responses[status]["links"] = _LINKS[op_id]
-    statuses = set(errors) | ({400, 413, 415} if body is not None else set())
+    # 408 and 431: modgait server's HTTP layer (server/serving.py) may answer any request so
+    statuses = set(errors) | {408, 431} | ({400, 413, 415} if body is not None else set())
     if params and any(p["in"] == "query" for p in params):
         statuses.add(400)
     if params and any(p["in"] == "path" for p in params):

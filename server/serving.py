@@ -16,6 +16,7 @@ socket, are restarted if they die, and stop gracefully on SIGTERM.
 from __future__ import annotations
 
 import collections
+import json
 import logging
 import os
 import resource
@@ -28,12 +29,11 @@ from waitress import wasyncore
 from waitress.adjustments import Adjustments
 from waitress.channel import HTTPChannel
 from waitress.server import TcpWSGIServer
-from waitress.task import ThreadedTaskDispatcher
+from waitress.task import ErrorTask, ThreadedTaskDispatcher
+
+from .errors import HTTP_CODES, error_body
 
 log = logging.getLogger("modgait.server.http")
-
-# the answer to a request not read in time (nginx's too); the connection is then closed
-REQUEST_TIMEOUT = b"HTTP/1.1 408 Request Timeout\r\nConnection: close\r\nContent-Length: 0\r\n\r\n"
 # file descriptors kept for the store, logs and temporary files when sizing connection_limit
 RESERVED_FDS = 128
 LOOP_TIMEOUT_S = 0.5  # how often the I/O loop checks for shutdown and tells gunicorn it lives
@@ -50,8 +50,36 @@ class ServingLimits:
     max_body_bytes: int = 1 << 30  # refused with 413 by waitress before any thread sees it
 
 
+def error_json(status: int, message: str) -> bytes:
+    return json.dumps(error_body(HTTP_CODES.get(status, "bad_request"), message)).encode()
+
+
+def request_timeout_answer(message: str) -> bytes:
+    """408 (nginx answers a request not read in time so too); the connection is then closed."""
+    body = error_json(408, message)
+    head = (f"HTTP/1.1 408 Request Timeout\r\nContent-Type: application/json\r\nContent-Length: {len(body)}\r\n"
+            "Connection: close\r\n\r\n")
+    return head.encode() + body
+
+
+class JsonErrorTask(ErrorTask):
+    """waitress' own refusals (a body over the limit: 413, headers over 256 KB: 431, a
+    malformed request: 400) in the contract's error JSON instead of waitress' text."""
+
+    def execute(self) -> None:
+        error = self.request.error
+        body = error_json(error.code, f"{error.reason}: {error.body}")
+        self.status = f"{error.code} {error.reason}"
+        self.response_headers.append(("Content-Type", "application/json"))
+        self.set_close_on_finish()
+        self.content_length = len(body)
+        self.write(body)
+
+
 class GuardedChannel(HTTPChannel):
     """A waitress connection that times the reading of each request."""
+
+    error_task_class = JsonErrorTask
 
     client = ""
     counted = False  # included in the server's per-address count
@@ -84,12 +112,13 @@ class GuardedChannel(HTTPChannel):
             return "headers" if now - self.request_started > limits.header_timeout_s else None
         return "body" if now - self.headers_done > limits.body_timeout_s else None
 
-    def answer_timeout(self) -> None:
+    def answer_timeout(self, message: str) -> None:
         """408 and close, from the I/O loop (no task is running on this channel)."""
+        answer = request_timeout_answer(message)
         with self.outbuf_lock:
-            self.outbufs[-1].append(REQUEST_TIMEOUT)
-            self.current_outbuf_count += len(REQUEST_TIMEOUT)
-            self.total_outbufs_len += len(REQUEST_TIMEOUT)
+            self.outbufs[-1].append(answer)
+            self.current_outbuf_count += len(answer)
+            self.total_outbufs_len += len(answer)
         self.request = self._timed = None
         self.close_when_flushed = True
 
@@ -144,9 +173,9 @@ class GuardedServer(TcpWSGIServer):
             overdue = channel.read_overdue(now, self.limits) if isinstance(channel, GuardedChannel) else None
             if overdue:
                 limit = self.limits.header_timeout_s if overdue == "headers" else self.limits.body_timeout_s
-                log.info("closing connection from %s: request %s not received within %g s (408)",
-                         channel.client, overdue, limit)
-                channel.answer_timeout()
+                message = f"request {overdue} not received within {limit:g} s"
+                log.info("closing connection from %s: %s (408)", channel.client, message)
+                channel.answer_timeout(message)
 
 
 def build_servers(

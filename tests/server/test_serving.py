@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import contextlib
 import http.client
+import json
 import socket
 import threading
 import time
@@ -67,11 +68,26 @@ def read_all(sock: socket.socket) -> bytes:
     return b"".join(chunks)
 
 
+def error_of(answer: bytes) -> dict:
+    """The contract's error JSON of a raw HTTP answer."""
+    return json.loads(answer.split(b"\r\n\r\n", 1)[1])["error"]
+
+
 def test_partial_headers_are_answered_408_and_closed():
     with serving(ServingLimits(header_timeout_s=0.5)) as port, connect(port) as sock:
         sock.sendall(b"GET / HTTP/1.1\r\nHost: x\r\n")  # never the blank line
         answer = read_all(sock)  # returns once the server closes it (socket timeout: 30 s)
     assert answer.startswith(b"HTTP/1.1 408 ")
+    assert error_of(answer) == {"code": "request_timeout", "message": "request headers not received within 0.5 s",
+                                "details": None}  # fmt: skip
+
+
+def test_waitress_refusals_are_the_contracts_error_json():
+    with serving(ServingLimits(max_body_bytes=1000)) as port, connect(port) as sock:
+        sock.sendall(b"POST / HTTP/1.1\r\nHost: x\r\nContent-Length: 5000\r\n\r\n")  # refused before the body
+        answer = read_all(sock)
+    assert answer.startswith(b"HTTP/1.1 413 ") and b"Content-Type: application/json" in answer
+    assert error_of(answer)["code"] == "payload_too_large"
 
 
 def test_trickled_headers_do_not_reset_the_header_deadline():
@@ -98,7 +114,9 @@ def test_trickled_headers_do_not_reset_the_header_deadline():
 def test_a_body_not_sent_in_time_is_answered_408():
     with serving(ServingLimits(body_timeout_s=0.5)) as port, connect(port) as sock:
         sock.sendall(b"POST / HTTP/1.1\r\nHost: x\r\nContent-Length: 100\r\n\r\n0123456789")
-        assert read_all(sock).startswith(b"HTTP/1.1 408 ")
+        answer = read_all(sock)
+    assert answer.startswith(b"HTTP/1.1 408 ")
+    assert error_of(answer)["message"] == "request body not received within 0.5 s"
 
 
 def test_a_kept_alive_connection_between_requests_is_not_timed():
