@@ -10,7 +10,8 @@ hosts would; each polls again as soon as it is answered). Then, for at most ``--
 seconds, it sends ``--probes`` health requests and as many claims of a run that has jobs
 (each on a new connection from 127.0.0.1, as another client), and prints their p50 / p99 /
 max latency and how many got no answer within ``--probe-timeout`` seconds (counted at the
-timeout in the percentiles).
+timeout in the percentiles), and the server's threads and resident memory (its processes
+together) at the end of the probes.
 
 Setups: ``new`` is ``modgait server`` with its defaults (as the README starts it); ``old``
 is the serving setup it replaced, gunicorn's ``gthread`` worker with the same app and
@@ -190,6 +191,24 @@ class IdlePolls:
                 self.stop.wait(1.0)
 
 
+def server_footprint(pid: int) -> str:
+    """Threads and resident memory of a server and its child processes (Linux /proc)."""
+    pids, threads, rss_kb = [pid], 0, 0
+    try:
+        while pids:
+            current = pids.pop()
+            for line in Path(f"/proc/{current}/status").read_text().splitlines():
+                if line.startswith("Threads:"):
+                    threads += int(line.split()[1])
+                elif line.startswith("VmRSS:"):
+                    rss_kb += int(line.split()[1])
+            for task in Path(f"/proc/{current}/task").iterdir():
+                pids += [int(child) for child in (task / "children").read_text().split()]
+    except (OSError, ValueError):
+        return "?"
+    return f"{threads} threads, {rss_kb / 1024:.0f} MB"
+
+
 def percentile(values: list[float], q: float) -> float:
     ordered = sorted(values)
     return ordered[min(len(ordered) - 1, int(round(q / 100 * (len(ordered) - 1))))]
@@ -219,7 +238,7 @@ def probe(url: str, busy_run: str, count: int, limit_s: float, timeout: float) -
 
 def bench(setup: str, args: argparse.Namespace, folder: str) -> list[str]:
     rows = []
-    with running(setup, folder) as (url, _proc):
+    with running(setup, folder) as (url, proc):
         _, idle = call(url, "POST", "/api/v1/runs", {"problem": PROBLEM, "trials": 1})
         _, busy = call(url, "POST", "/api/v1/runs", {"problem": PROBLEM, "trials": 1})
         call(url, "POST", f"/api/v1/runs/{busy['id']}/evaluations", {"params": [[0.1, 0.2]] * (2 * args.probes + 10)})
@@ -231,6 +250,7 @@ def bench(setup: str, args: argparse.Namespace, folder: str) -> list[str]:
         time.sleep(args.settle_s)  # every slow connection open, every poll waiting
         open_before = slow.open_count()
         results = probe(url, busy["id"], args.probes, args.probe_s, args.probe_timeout)
+        footprint = server_footprint(proc.pid)
         try:  # the server's own count of the long polls waiting now (the others were told to retry)
             waiting = str(call(url, "GET", "/api/v1/health", timeout=args.probe_timeout)[1]["long_polls_waiting"])
         except (OSError, KeyError, TypeError):
@@ -246,7 +266,8 @@ def bench(setup: str, args: argparse.Namespace, folder: str) -> list[str]:
                 f"| {setup} | {kind} | {len(answered)}/{len(values)} | {1000 * statistics.median(counted):.0f} ms "
                 f"| {1000 * percentile(counted, 99):.0f} ms | {1000 * max(counted):.0f} ms "
                 f"| {open_before} open, {slow.opened} opened, {slow.closed_by_server} closed by server "
-                f"| {waiting} waiting; {polls.answers} answers ({polls.busy} 'retry later'), {polls.errors} errors |"
+                f"| {waiting} waiting; {polls.answers} answers ({polls.busy} 'retry later'), {polls.errors} errors "
+                f"| {footprint} |"
             )
         slow.thread.join(timeout=10)
     return rows
@@ -265,8 +286,8 @@ def main() -> None:
     args = parser.parse_args()
     if not 0 < args.polls <= 500:
         parser.error("--polls must be 1-500 (one loopback address each)")
-    header = ["| setup | probe | answered | p50 | p99 | max | slow connections | idle long polls |",
-              "| --- | --- | --- | --- | --- | --- | --- | --- |"]  # fmt: skip
+    header = ["| setup | probe | answered | p50 | p99 | max | slow connections | idle long polls | server under load |",
+              "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]  # fmt: skip
     rows = []
     with tempfile.TemporaryDirectory(prefix="modgait-slow-") as folder:
         for setup in args.setups:
