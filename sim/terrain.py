@@ -168,6 +168,9 @@ class FlatGround:
     def height_at(self, x: float, y: float) -> float:
         return 0.0
 
+    def covers(self, x: float, y: float) -> bool:
+        return True
+
 
 @dataclass(frozen=True, eq=False)  # an array field: compared by identity, never hashed by value
 class RoughGround:
@@ -198,6 +201,11 @@ class RoughGround:
         iy = int(round((y - self.origin_m) / self.cell_m))
         return float(self.heights[iy, ix]) if 0 <= ix < n and 0 <= iy < n else 0.0
 
+    def covers(self, x: float, y: float) -> bool:
+        """Whether (x, y) is on the field (beyond it the ground is flat)."""
+        half = -self.origin_m
+        return abs(x) <= half and abs(y) <= half
+
 
 @dataclass(frozen=True)
 class SlopeGround:
@@ -208,6 +216,9 @@ class SlopeGround:
 
     def height_at(self, x: float, y: float) -> float:
         return x * math.tan(self.angle_rad)
+
+    def covers(self, x: float, y: float) -> bool:
+        return True  # endless
 
 
 @dataclass(frozen=True)
@@ -230,6 +241,10 @@ class StepsGround:
 
     def height_at(self, x: float, y: float) -> float:
         return self.tread(x) * self.height_m
+
+    def covers(self, x: float, y: float) -> bool:
+        """Whether (x, y) is on the staircase (beyond it the end treads are flat)."""
+        return self.offset_m + self.first * self.depth_m <= x <= self.offset_m + (self.last + 1) * self.depth_m
 
 
 Ground = FlatGround | RoughGround | SlopeGround | StepsGround

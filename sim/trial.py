@@ -36,7 +36,7 @@ from modgait.sim.defaults import DEFAULTS
 from modgait.sim.episode_values import EpisodeOutcome, EpisodePlan
 from modgait.sim.objectives import TrialRecord, fitness_of
 from modgait.sim.problem import BenchmarkProblem, LocomotionProblem, ObjectiveSpec, parse_problem
-from modgait.sim.terrain import draw_ground
+from modgait.sim.terrain import FlatGround, Ground, draw_ground
 
 log = logging.getLogger(__name__)
 
@@ -206,7 +206,18 @@ def result_from_outcome(
     }
     if invalid:
         metrics["objective_invalid"] = invalid
+    if not isinstance(plan.ground, FlatGround):  # flat trials' metrics stay as they were
+        metrics["left_terrain"] = _left_terrain(out, plan.ground)
+        if metrics["left_terrain"]:
+            log.warning("trial seed=%s: the core left the terrain's field (flat beyond it)", seed)
     return TrialResult(float(fitness), metrics)
+
+
+def _left_terrain(out: EpisodeOutcome, ground: Ground) -> bool:
+    """Whether the core's track (path points, relative to the settled position) left the
+    built terrain: the rest of that trial walked on flat ground."""
+    x0, y0 = out.start_xy
+    return not all(ground.covers(x0 + p[1], y0 + p[2]) for p in out.path if all(map(math.isfinite, p)))
 
 
 def evaluate_many(

@@ -115,3 +115,11 @@ def test_highest_ground_under_a_footprint() -> None:
     assert steps.max_height(Box(-0.05, 0.15, 0.0, 1.0)) == pytest.approx(0.0)  # tread 0 starts at x = 0.1
     assert steps.max_height(Box(-0.05, 0.05, 0.0, 1.0)) == pytest.approx(-0.02)
     assert steps.height_at(50.0, 0.0) == pytest.approx(0.06)  # the last tread runs on
+
+
+def test_where_a_ground_was_built() -> None:
+    rough = RoughGround(np.zeros((5, 5)), 0.1)  # -0.2..0.2 m
+    assert rough.covers(0.2, -0.2) and not rough.covers(0.21, 0.0) and not rough.covers(0.0, -0.3)
+    steps = StepsGround(height_m=0.02, depth_m=0.3, offset_m=0.1, first=-2, last=1)  # x -0.5..0.7
+    assert steps.covers(-0.5, 99.0) and steps.covers(0.7, 0.0) and not steps.covers(0.71, 0.0)
+    assert FlatGround().covers(1e6, 1e6) and SlopeGround(0.1).covers(-1e6, 0.0)

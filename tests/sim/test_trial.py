@@ -310,3 +310,14 @@ def test_flat_ground_simulates_bit_for_bit_as_before(terrain: object) -> None:
         prob["sim"]["terrain"] = terrain
     assert sim.evaluate(prob, WALK, 7).fitness == 0.24522337989411644
     assert sim.evaluate(prob, WALK, 123456).fitness == 0.514845556242192
+
+
+def test_a_trial_says_when_it_left_the_terrain() -> None:
+    """Beyond a rough field or a staircase the ground is flat: the metrics say a trial got there."""
+    def left(terrain: object) -> object:
+        return sim.evaluate(quad(terrain=terrain), WALK, 1).metrics.get("left_terrain", "absent")
+
+    assert left({"type": "rough"}) is False and left({"type": "slope"}) is False
+    assert left({"type": "rough", "size_m": 0.4}) is True  # the walk covers ~0.6 m in 3 s
+    assert left({"type": "steps", "size_m": 0.3}) is True
+    assert left("flat") == "absent"  # flat trials' metrics are as they were
