@@ -33,6 +33,21 @@ class PhysicalDefaults:
     servo_velocity_gain: float = 1.0
     # top speed of the servo (a hobby servo turns 60 deg in ~0.15 s)
     servo_max_speed_rad_s: float = 7.0
+    # the servo with a torque-speed envelope (``servo: "envelope"``, the default of new
+    # problems), after a Dynamixel XL430-W250-T at 12 V (ROBOTIS e-Manual: stall torque
+    # 1.5 N·m, no-load speed 61 rpm). Its stall torque is the module's torque above
+    # (hinge_torque_nm, vertebra_torque_nm); no stronger or faster than the position servo.
+    envelope_servo_model: str = "Dynamixel XL430-W250-T at 12 V"
+    envelope_no_load_speed_rad_s: float = 61.0 * 2.0 * math.pi / 60.0  # 6.39 rad/s
+    # its position loop: speed demand = gain x position error, in 1/s (72/s is the position
+    # servo's gain of 0.3 per step at 1/240 s: a firmware-like stiffness, not a soft PID)
+    envelope_position_gain_per_s: float = 72.0
+    # the envelope is evaluated this share of the no-load speed above the motor's target
+    # speed, so that the iterative solver's residue stays inside it
+    envelope_margin: float = 0.02
+    # the smallest lead of the motor's target speed over the joint's speed (share of the
+    # no-load speed): a stalled joint gets 1 - margin - lead of its stall torque
+    envelope_min_lead: float = 0.01
     # optional PID servo (report ch. 3.1), run at the control rate:
     # torque = kp*e + ki*int(e) - kd*qd (derivative on the measured speed), torque-limited
     pid_kp: float = 2.0

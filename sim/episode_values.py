@@ -41,3 +41,10 @@ class EpisodeOutcome:
     path: list[list[float]] = field(default_factory=list)
     wall_time_s: float = 0.0
     final_height_m: float = 0.0
+    # the joints' positive mechanical power tau * w (W): its peak over ticks and joints, and
+    # its mean per joint over the run; shares of run ticks with a joint within 2 % of the
+    # servo's top speed and with a joint within 2 % of its torque bound (sim.physics.servos)
+    joint_power_peak_w: float = 0.0
+    joint_power_mean_w: float = 0.0
+    speed_limit_frac: float = 0.0
+    torque_limit_frac: float = 0.0

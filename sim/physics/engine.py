@@ -204,6 +204,22 @@ def motors_off(body: int, joints: Sequence[int]) -> None:
     )
 
 
+def velocity_motors(
+    body: int, joints: Sequence[int], velocities: Sequence[float], forces: Sequence[float]
+) -> None:
+    """pybullet's VELOCITY_CONTROL motors: each joint is driven toward its target speed with
+    at most its force, as an implicit constraint solved with the contacts in every step
+    (the targets and forces stay until the next call)."""
+    pb.setJointMotorControlArray(
+        body,
+        joints,
+        pb.VELOCITY_CONTROL,
+        targetVelocities=velocities,
+        forces=forces,
+        physicsClientId=_cid(),
+    )
+
+
 def apply_torques(body: int, joints: Sequence[int], torques: Sequence[float]) -> None:
     """Torques for the next step only (pybullet clears TORQUE_CONTROL after every step)."""
     pb.setJointMotorControlArray(

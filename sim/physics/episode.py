@@ -19,6 +19,7 @@ from modgait.sim.defaults import DEFAULTS
 from modgait.sim.episode_values import EpisodeOutcome, EpisodePlan
 from modgait.sim.physics import engine
 from modgait.sim.physics.body import BuiltRobot, build_robot
+from modgait.sim.physics.servos import Servos, make_servos
 from modgait.sim.physics.world import fresh_world
 from modgait.sim.robot.layout import RobotLayout
 
@@ -28,48 +29,6 @@ FrameHook = Callable[[float, tuple[float, float, float]], None]
 def _tick_boundaries(n_ticks: int, ratio: float) -> list[int]:
     """Physics step index at which each control tick starts (ratio = steps per tick)."""
     return [int(math.floor(k * ratio + 1e-9)) for k in range(n_ticks + 1)]
-
-
-class _Servos:
-    """Joint servos: pybullet's torque-limited position motor, or the report's PID."""
-
-    def __init__(self, built: BuiltRobot, layout: RobotLayout, plan: EpisodePlan) -> None:
-        self.body = built.body
-        self.joints = built.joint_indices
-        self.torque = np.array([d.torque for d in layout.dofs]) * plan.torque_factors
-        self.pid = plan.settings.servo == "pid"
-        n = len(self.joints)
-        self._forces = self.torque.tolist()
-        self._integral = np.zeros(n)
-        self.hold = np.zeros(n)  # PID torque held over the control period
-        if self.pid:  # switch pybullet's default velocity motors off
-            engine.motors_off(self.body, self.joints)
-
-    def command(self, targets: np.ndarray, q: np.ndarray, qd: np.ndarray, dt: float) -> None:
-        if not self.pid:
-            # per joint, because only setJointMotorControl2 takes the servo's top speed
-            servo = engine.position_servo
-            kp, kd, vmax = (
-                DEFAULTS.servo_position_gain,
-                DEFAULTS.servo_velocity_gain,
-                DEFAULTS.servo_max_speed_rad_s,
-            )
-            for j, target, force in zip(self.joints, targets.tolist(), self._forces, strict=True):
-                servo(self.body, j, target, force, kp, kd, vmax)
-            return
-        err = targets - q
-        self._integral = np.clip(self._integral + err * dt, -1.0, 1.0)
-        tau = DEFAULTS.pid_kp * err + DEFAULTS.pid_ki * self._integral - DEFAULTS.pid_kd * qd
-        tau = np.clip(tau, -self.torque, self.torque)
-        # DC-motor torque-speed curve: no drive torque left at the servo's top speed
-        driving = tau * qd > 0.0
-        fade = np.clip(1.0 - np.abs(qd) / DEFAULTS.servo_max_speed_rad_s, 0.0, 1.0)
-        self.hold = np.where(driving, tau * fade, tau)
-
-    def before_step(self) -> None:
-        # pybullet clears TORQUE_CONTROL after every step: re-apply the held torque
-        if self.pid:
-            engine.apply_torques(self.body, self.joints, self.hold.tolist())
 
 
 def _spawn(
@@ -139,7 +98,7 @@ def _run_episode(
     fresh_world(dt, s.gravity_m_s2, plan.friction, s.solver_iterations)
     built, q_hold = _spawn(plan, controller, visual=frame_hook is not None)
     body, joints = built.body, built.joint_indices
-    servos = _Servos(built, plan.layout, plan)
+    servos = make_servos(built, plan.layout, plan)
     out = EpisodeOutcome()
     ratio = 1.0 / (s.control_hz * dt)
     n = len(joints)
@@ -168,6 +127,7 @@ def _run_episode(
         DEFAULTS.max_core_height_m,
     )
     energy, max_qd = 0.0, 0.0
+    work, peak_power, speed_ticks, torque_ticks, ticks = 0.0, 0.0, 0, 0, 0
     q, qd = np.zeros(n), np.zeros(n)
     prev = pos
     done_steps = 0
@@ -202,7 +162,15 @@ def _run_episode(
             break
         if tick_qd > max_qd:
             max_qd = tick_qd
-        if servos.pid or controller.uses_feedback:
+        servos.observe(states)
+        tick_work, tick_peak, at_speed, at_torque = servos.tick_stats(states)
+        work += tick_work * period
+        if tick_peak > peak_power:
+            peak_power = tick_peak
+        speed_ticks += at_speed
+        torque_ticks += at_torque
+        ticks += 1
+        if servos.needs_state or controller.uses_feedback:
             q = np.array([st[0] for st in states])
             qd = np.array([st[1] for st in states])
         if (k + 1) % stride == 0 or k == n_ticks - 1:
@@ -221,6 +189,11 @@ def _run_episode(
     out.steps = steps + done_steps
     out.energy_j = energy
     out.max_joint_speed = max_qd
+    run_time = done_steps * dt
+    out.joint_power_peak_w = peak_power
+    out.joint_power_mean_w = work / (run_time * n) if run_time > 0.0 and n else 0.0
+    out.speed_limit_frac = speed_ticks / ticks if ticks else 0.0
+    out.torque_limit_frac = torque_ticks / ticks if ticks else 0.0
     out.wall_time_s = time.perf_counter() - wall0
     return out
 
@@ -228,7 +201,7 @@ def _run_episode(
 def _settle(
     out: EpisodeOutcome,
     plan: EpisodePlan,
-    servos: _Servos,
+    servos: Servos,
     q_hold: np.ndarray,
     ratio: float,
     step: Callable[[], None],
@@ -251,8 +224,9 @@ def _settle(
         steps = bounds[k + 1]
         lin, ang = engine.base_velocity(body)
         speed, spin = math.hypot(*lin), math.hypot(*ang)
-        if servos.pid:
+        if servos.needs_state:
             states = engine.joint_states(body, servos.joints)
+            servos.observe(states)
             q = np.array([st[0] for st in states])
             qd = np.array([st[1] for st in states])
             servos.command(q_hold, q, qd, (bounds[k + 1] - bounds[k]) * dt)
@@ -276,7 +250,7 @@ def bare_stepping_time(plan: EpisodePlan, controller: Controller, n_steps: int) 
     s = plan.settings
     fresh_world(s.timestep_s, s.gravity_m_s2, plan.friction, s.solver_iterations)
     built, q_hold = _spawn(plan, controller, visual=False)
-    servos = _Servos(built, plan.layout, plan)
+    servos = make_servos(built, plan.layout, plan)
     servos.command(q_hold, np.zeros(len(q_hold)), np.zeros(len(q_hold)), 0.01)
     step = engine.step
     t0 = time.perf_counter()
