@@ -53,9 +53,18 @@ __all__ = [
     "ProblemError",
     "SimSettings",
     "parse_problem",
+    "new_problem",
     "problem_json_schema",
     "resolved_problem",
 ]
+
+# What a new run's problem gets where it says nothing, written out when the run is created
+# (``new_problem``). The schema's own defaults stay those of the problems stored before,
+# so a stored problem keeps its meaning: a real servo instead of the idealised motor, and a
+# CPG offset that can reach the whole joint range (learned optima sat on the half range's
+# bound, -0.785 rad, on all five seeds of the headline).
+NEW_PROBLEM_SIM: dict[str, Any] = {"servo": "envelope"}
+NEW_PROBLEM_CONTROLLER: dict[str, dict[str, Any]] = {"cpg": {"offset_span": 2.0}}
 
 
 class ProblemError(ValueError):
@@ -100,8 +109,13 @@ class SimSettings(_Strict):
     settle_max_s: float = Field(
         DEFAULTS.settle_max_s, ge=0.0, le=10.0, description="longest settle phase before the run"
     )
-    servo: Literal["position", "pid"] = Field(
-        "position", description="pybullet position servo or the report's PID"
+    # absent means "position", the model of every problem stored before "envelope" existed;
+    # a new run's problem gets "envelope" written out instead (new_problem)
+    servo: Literal["envelope", "position", "pid"] = Field(
+        "position",
+        description="joint servo: envelope (a real servo's torque-speed envelope, the default of new "
+        "runs), position (idealised: full torque at any speed up to 7 rad/s; the meaning of an absent "
+        "servo, as in runs stored before envelope) or the report's pid",
     )
     friction: float = Field(DEFAULTS.friction, gt=0.0, le=5.0)
     gravity_m_s2: float = Field(DEFAULTS.gravity_m_s2, ge=0.0, le=30.0)
@@ -254,6 +268,22 @@ def parse_problem(data: Any) -> LocomotionProblem | BenchmarkProblem:
         if len(details) > 5:
             summary += f"; and {len(details) - 5} more"
         raise ProblemError(f"invalid problem: {summary}", details) from None
+
+
+def new_problem(data: Any) -> LocomotionProblem | BenchmarkProblem:
+    """``parse_problem`` for a problem a new run is created from (the server's POST /runs,
+    the CLI's problem options): what a locomotion problem leaves out of ``NEW_PROBLEM_SIM``
+    and ``NEW_PROBLEM_CONTROLLER`` gets those values, which its normalised form then spells
+    out. Raises ``ProblemError`` as ``parse_problem`` does."""
+    if isinstance(data, dict) and data.get("kind") == "locomotion":
+        data = dict(data)
+        sim = data.get("sim", {})
+        if isinstance(sim, dict):
+            data["sim"] = {**NEW_PROBLEM_SIM, **sim}
+        controller = data.get("controller")
+        if isinstance(controller, dict) and isinstance(controller.get("type"), str):
+            data["controller"] = {**NEW_PROBLEM_CONTROLLER.get(controller["type"], {}), **controller}
+    return parse_problem(data)
 
 
 def resolved_problem(data: Any) -> dict[str, Any]:

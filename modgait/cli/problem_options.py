@@ -263,7 +263,9 @@ def problem_from_options(**kw: Any) -> dict[str, Any]:
 def parsed_problem_from_options(**kw: Any) -> Any:
     """The validated problem model (``sim.problem``) from ``problem_options`` values, for
     callers that need more than its JSON (its dimension), so it is parsed once."""
-    from modgait.sim.problem import ProblemError, parse_problem  # pure: no pybullet
+    # a problem described here is a new one: what it leaves out gets the defaults of new
+    # runs (a real servo), as on the server
+    from modgait.sim.problem import ProblemError, new_problem  # pure: no pybullet
 
     if kw.get("problem"):
         data = _load_json(kw["problem"], "--problem")
@@ -276,7 +278,7 @@ def parsed_problem_from_options(**kw: Any) -> Any:
     else:
         data = _locomotion(kw)
     try:
-        return parse_problem(data)
+        return new_problem(data)
     except ProblemError as exc:
         raise click.UsageError(str(exc)) from None
 

@@ -184,11 +184,14 @@ class Cell:
         }
 
     def spec(self) -> dict[str, Any]:
-        """The body of POST /runs for this cell."""
+        """The body of POST /runs for this cell. Its problem goes with every default written
+        out: the server fills what a problem leaves out with the defaults of new runs (a real
+        servo, sim.problem.new_problem), and this grid is the study it was when it ran."""
+        from modgait.sim.problem import resolved_problem
         from modgait.taskmanager.driver import run_spec
 
         return run_spec(
-            self.problem(),
+            resolved_problem(self.problem()),
             algorithm=self.algorithm,
             options=self.options,
             max_evaluations=self.budget,

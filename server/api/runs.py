@@ -24,13 +24,15 @@ log = logging.getLogger("modgait.server")
 
 
 def _parse_problem(data: dict[str, Any]) -> Any:
+    """The new run's problem: what it leaves out gets the defaults of new runs (a real
+    servo; ``sim.problem.new_problem``), written out in the stored, normalised form."""
     from modgait.sim.problem import (  # pure module: never imports pybullet
         ProblemError,
-        parse_problem,
+        new_problem,
     )
 
     try:
-        return parse_problem(data)
+        return new_problem(data)
     except ProblemError as exc:
         raise ApiError(400, "invalid_problem", str(exc), getattr(exc, "details", None)) from None
 

@@ -28,6 +28,15 @@ def test_create_run_validates_and_normalises_problem(client):
     assert run["budget"] == {"max_evaluations": 50, "max_generations": None}
 
 
+def test_a_new_run_gets_the_real_servo_written_out_and_keeps_a_named_one(client):
+    loco = {"kind": "locomotion", "robot": {"preset": "quadruped"}, "controller": {"type": "cpg"}}
+    new = client.post("/api/v1/runs", json={"problem": loco}).json["problem"]
+    assert new["sim"]["servo"] == "envelope" and new["controller"]["offset_span"] == 2.0
+    named = {**loco, "sim": {"servo": "position"}, "controller": {"type": "cpg", "offset_span": 1.0}}
+    kept = client.post("/api/v1/runs", json={"problem": named}).json["problem"]
+    assert kept["sim"]["servo"] == "position" and kept["controller"]["offset_span"] == 1.0
+
+
 def test_create_run_defaults(client):
     resp = client.post("/api/v1/runs", json={"problem": {"kind": "benchmark", "function": "rastrigin", "dimension": 4}})
     run = resp.json

@@ -7,7 +7,7 @@ import subprocess
 import sys
 
 import pytest
-from modgait.sim.problem import ProblemError, parse_problem, problem_json_schema, resolved_problem
+from modgait.sim.problem import ProblemError, new_problem, parse_problem, problem_json_schema, resolved_problem
 from modgait.sim.robot import Builder, ModuleSpec, RobotError, build_layout
 from modgait.sim.robot.presets import quadruped_body, snake_body
 
@@ -277,3 +277,28 @@ def test_resolved_problem_writes_out_every_default() -> None:
     assert resolved_problem(resolved) == resolved  # a resolved problem is its own resolved form
     other = {**short, "sim": {"duration_s": resolved["sim"]["duration_s"] + 1.0}}
     assert resolved_problem(other) != resolved
+
+
+def test_an_absent_servo_is_the_idealised_motor_of_stored_problems() -> None:
+    # problems stored before the envelope servo (as given, or normalised with "position"
+    # written out) keep their motor; only a new run's problem gets the real servo
+    stored = {"kind": "locomotion", "robot": {"preset": "quadruped"}, "controller": {"type": "cpg"}}
+    assert parse_problem(stored).sim.servo == "position"
+    assert parse_problem(stored).controller.offset_span == 1.0
+    new = new_problem(stored)
+    assert new.sim.servo == "envelope" and new.controller.offset_span == 2.0
+    assert resolved_problem(new.model_dump(mode="json")) == new.model_dump(mode="json")  # written out
+    assert stored == {"kind": "locomotion", "robot": {"preset": "quadruped"}, "controller": {"type": "cpg"}}
+
+
+def test_a_new_problem_keeps_what_it_says() -> None:
+    said = {"kind": "locomotion", "robot": {"preset": "quadruped"},
+            "controller": {"type": "cpg", "offset_span": 1.0}, "sim": {"servo": "position", "duration_s": 5.0}}
+    new = new_problem(said)
+    assert (new.sim.servo, new.sim.duration_s, new.controller.offset_span) == ("position", 5.0, 1.0)
+    fourier = new_problem({"kind": "locomotion", "robot": {"preset": "quadruped"}, "controller": {"type": "fourier"}})
+    assert fourier.sim.servo == "envelope"
+    assert new_problem({"kind": "benchmark", "function": "sphere", "dimension": 3}).dimension == 3
+    with pytest.raises(ProblemError, match="sim"):
+        new_problem({"kind": "locomotion", "robot": {"preset": "quadruped"}, "controller": {"type": "cpg"},
+                     "sim": {"servo": "stepper"}})
