@@ -28,11 +28,12 @@ Usage (the signature is stable)::
 --reservoir-seed [reservoir_seed]  lsm: reservoir seed
 --feedback-gain [feedback_gain]    cpg: sensory feedback gain (0 = off)
 --freq-range [freq_range]      cpg: oscillator frequency range "MIN,MAX" in Hz (default 1.5,3)
+--offset-span [offset_span]    cpg: offset range, 1 = half the joint range, 2 = all of it
 --duration [duration]          run time in seconds (default 20)
 --timestep [timestep]          physics timestep in seconds (default 1/240)
 --control-hz [control_hz]      control rate (default 100; the report also used 30)
 --settle [settle]              longest settle phase in seconds
---servo [servo]                position | pid
+--servo [servo]                envelope | position | pid (a new problem's default: envelope)
 --friction [friction]          ground friction coefficient
 --no-perturbation [no_perturbation]  switch the per-trial perturbations off
 --function [function]          sphere | rosenbrock | rastrigin: a benchmark problem instead
@@ -47,18 +48,29 @@ raise ``click.BadParameter`` / ``click.UsageError`` with the validator's message
 from __future__ import annotations
 
 import json
+import typing
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeVar
 
 import click
+from pydantic import BaseModel
 
+from modgait.sim.controllers.spec import CPGSpec, FourierSpec, LSMSpec
 from modgait.sim.plugins import controllers, objectives
-from modgait.sim.robot.presets import PRESET_NAMES
+from modgait.sim.problem import NEW_PROBLEM_CONTROLLER, NEW_PROBLEM_SIM, SimSettings
+from modgait.sim.robot.presets import PRESET_NAMES, SnakeRobot
 
 F = TypeVar("F", bound=Callable[..., Any])
 
 PRESETS = PRESET_NAMES
+SERVOS: tuple[str, ...] = typing.get_args(SimSettings.model_fields["servo"].annotation)
+
+
+def _default(model: type[BaseModel], field: str) -> str:
+    """A field's default as help text shows it (``[2]``, ``[1.5]``): from the model itself, so
+    the help cannot drift from what a problem gets."""
+    return f"{model.model_fields[field].default:g}"
 
 
 def _freq_range(ctx: click.Context, param: click.Parameter, value: str | None) -> tuple[float, float] | None:
@@ -88,6 +100,7 @@ PROBLEM_OPTION_KEYS: tuple[str, ...] = (
     "reservoir_seed",
     "feedback_gain",
     "freq_range",
+    "offset_span",
     "duration",
     "timestep",
     "control_hz",
@@ -121,13 +134,13 @@ def problem_options(func: F) -> F:
             "--segments",
             type=click.IntRange(1, 12),
             default=None,
-            help="snake: number of segments [4].",
+            help=f"snake: number of segments [{_default(SnakeRobot, 'segments')}].",
         ),
         click.option(
             "--joint",
             type=click.Choice(["hinge", "vertebra"]),
             default=None,
-            help="snake: joint module [hinge].",
+            help=f"snake: joint module [{SnakeRobot.model_fields['joint'].default}].",
         ),
         click.option(
             "--controller",
@@ -160,56 +173,85 @@ def problem_options(func: F) -> F:
             "--harmonics",
             type=click.IntRange(1, 8),
             default=None,
-            help="fourier: harmonics per joint [2].",
+            help=f"fourier: harmonics per joint [{_default(FourierSpec, 'harmonics')}].",
         ),
         click.option(
-            "--frequency", type=float, default=None, help="fourier/lsm: base frequency in Hz [1]."
+            "--frequency",
+            type=float,
+            default=None,
+            help=f"fourier/lsm: base frequency in Hz [fourier {_default(FourierSpec, 'frequency_hz')}, "
+            f"lsm {_default(LSMSpec, 'frequency_hz')}].",
         ),
         click.option(
             "--neurons",
             type=click.IntRange(2, 64),
             default=None,
-            help="lsm: reservoir neurons [5].",
+            help=f"lsm: reservoir neurons [{_default(LSMSpec, 'neurons')}].",
         ),
         click.option(
             "--reservoir-seed",
             type=click.IntRange(0, 2**31 - 1),
             default=None,
-            help="lsm: reservoir seed [0].",
+            help=f"lsm: reservoir seed [{_default(LSMSpec, 'reservoir_seed')}].",
         ),
         click.option(
             "--freq-range",
             callback=_freq_range,
             default=None,
             metavar="MIN,MAX",
-            help="cpg: frequency range in Hz the frequency parameter spans [1,2.5].",
+            help=f"cpg: frequency range in Hz the frequency parameter spans "
+            f"[{_default(CPGSpec, 'freq_min_hz')},{_default(CPGSpec, 'freq_max_hz')}].",
+        ),
+        click.option(
+            "--offset-span",
+            type=click.FloatRange(1.0, 2.0),
+            default=None,
+            help="cpg: the offset's range as a share of the joint range, 1 = half of it, 2 = all of it "
+            f"[{NEW_PROBLEM_CONTROLLER['cpg']['offset_span']:g}; absent from a stored problem: "
+            f"{_default(CPGSpec, 'offset_span')}].",
         ),
         click.option(
             "--feedback-gain",
             type=float,
             default=None,
-            help="cpg: sensory feedback gain, 0 = off [0].",
+            help=f"cpg: sensory feedback gain, 0 = off [{_default(CPGSpec, 'feedback_gain')}].",
         ),
         click.option(
-            "--duration", type=float, default=None, help="Run time of a trial in seconds [20]."
+            "--duration",
+            type=float,
+            default=None,
+            help=f"Run time of a trial in seconds [{_default(SimSettings, 'duration_s')}].",
         ),
         click.option(
-            "--timestep", type=float, default=None, help="Physics timestep in seconds [1/240]."
+            "--timestep",
+            type=float,
+            default=None,
+            help=f"Physics timestep in seconds [1/{1.0 / SimSettings.model_fields['timestep_s'].default:g}].",
         ),
         click.option(
-            "--control-hz", type=float, default=None, help="Servo/controller rate in Hz [100]."
+            "--control-hz",
+            type=float,
+            default=None,
+            help=f"Servo/controller rate in Hz [{_default(SimSettings, 'control_hz')}].",
         ),
         click.option(
-            "--settle", type=float, default=None, help="Longest settle phase in seconds [1.5]."
+            "--settle",
+            type=float,
+            default=None,
+            help=f"Longest settle phase in seconds [{_default(SimSettings, 'settle_max_s')}].",
         ),
         click.option(
             "--servo",
-            type=click.Choice(["position", "pid"]),
+            type=click.Choice(SERVOS),
             default=None,
-            help="Joint servo model [position].",
+            help=f"Joint servo: envelope is a real servo's torque-speed envelope, position the idealised "
+            f"motor of runs stored before it, pid the report's [{NEW_PROBLEM_SIM['servo']}].",
         ),
         click.option(
-            "--friction", type=float, default=None, help="Ground friction coefficient [0.9]."
+            "--friction",
+            type=float,
+            default=None,
+            help=f"Ground friction coefficient [{_default(SimSettings, 'friction')}].",
         ),
         click.option(
             "--no-perturbation",
@@ -310,10 +352,10 @@ def _locomotion(kw: dict[str, Any]) -> dict[str, Any]:
             "frequency": "frequency_hz",
             "reservoir_seed": "reservoir_seed",
         },
-        "cpg": {"feedback_gain": "feedback_gain", "freq_range": "freq_range"},
+        "cpg": {"feedback_gain": "feedback_gain", "freq_range": "freq_range", "offset_span": "offset_span"},
     }
     allowed = per_type.get(controller["type"], {})
-    for opt in ("harmonics", "frequency", "neurons", "reservoir_seed", "feedback_gain", "freq_range"):
+    for opt in ("harmonics", "frequency", "neurons", "reservoir_seed", "feedback_gain", "freq_range", "offset_span"):
         if kw.get(opt) is None:
             continue
         if opt not in allowed:
