@@ -84,6 +84,8 @@ def finish_jobs(api: Api, jobs: list[dict[str, Any]], kind: str) -> None:
         f = _trial_fitness(ev["generation"], ev["index"], job["trial"], kind)
         metrics: dict[str, Any] = {"distance": f, "energy_j": 10.0 + ev["index"], "flipped": False}
         if kind == "locomotion":
+            metrics.update(joint_power_peak_w=2.3 + 0.01 * ev["index"], joint_power_mean_w=0.8,
+                           speed_limit_frac=0.12, torque_limit_frac=0.31)
             metrics["path"] = _path(
                 f, heading=0.4 * math.sin(ev["index"]), wiggle=0.3 + 0.1 * job["trial"]
             )

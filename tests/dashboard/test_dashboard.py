@@ -217,6 +217,10 @@ def test_best_row_opens_the_evaluation(live, browser, screenshots) -> None:
         assert str(t["seed"]) in row and WORKER in row
     assert count(browser, ".track") == 3
     assert count(browser, ".params-table tbody tr") == run["dimension"]
+    # the servo's load: power and limit shares of every trial, in units
+    servo = [tr.text for tr in css(browser, ".servo-table tbody tr")]
+    assert len(servo) == 4 and servo[0].startswith("peak joint power") and servo[0].endswith(" W")
+    assert servo[3].startswith("ticks with a joint at its torque limit") and "31.0 %" in servo[3]
     shoot(browser, screenshots, "evaluation")
     assert console_errors(browser) == []
 

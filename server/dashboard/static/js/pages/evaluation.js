@@ -54,6 +54,36 @@ function metricsTable(ev) {
       trials.map((t) => h("td", { class: "num" }, metricValue((t.metrics || {})[k]))))))));
 }
 
+// The servo's load in each trial (sim/physics/servos.py): how much power its joints drew and
+// how often a joint was at the servo's speed or torque limit.
+const SERVO_METRICS = [
+  ["joint_power_peak_w", "peak joint power", (v) => `${fmt.fixed(v, 2)} W`],
+  ["joint_power_mean_w", "mean joint power", (v) => `${fmt.fixed(v, 2)} W`],
+  ["speed_limit_frac", "ticks with a joint at its top speed", (v) => `${fmt.fixed(100 * v, 1)} %`],
+  ["torque_limit_frac", "ticks with a joint at its torque limit", (v) => `${fmt.fixed(100 * v, 1)} %`],
+];
+const SERVO_MODELS = {
+  envelope: "a real servo's torque-speed envelope (its joint power peaks at stall torque × no-load speed / 4)",
+  position: "the idealised motor: full torque at any speed up to its cap",
+  pid: "the report's PID servo",
+};
+
+function servoTable(ev, servo) {
+  const trials = ev.trials || [];
+  const shown = SERVO_METRICS.filter(([k]) => trials.some((t) => typeof (t.metrics || {})[k] === "number"));
+  if (shown.length === 0) return empty("These trials reported no servo metrics (simulated before they existed).");
+  return h("div", {},
+    h("p", { class: "muted" }, `Servo: ${servo}, ${SERVO_MODELS[servo] || "a servo model of a plugin"}.`),
+    h("div", { class: "table-wrap" }, h("table", { class: "table servo-table" },
+      h("thead", {}, h("tr", {}, h("th", { scope: "col" }, "servo"),
+        trials.map((t) => h("th", { scope: "col", class: "num" }, `trial ${t.trial}`)))),
+      h("tbody", {}, shown.map(([k, label, show]) => h("tr", { dataset: { metric: k } }, h("th", { scope: "row" }, label),
+        trials.map((t) => {
+          const v = (t.metrics || {})[k];
+          return h("td", { class: "num" }, typeof v === "number" ? show(v) : "—");
+        })))))));
+}
+
 export async function render(ctx, [evaluationId]) {
   const opts = { signal: ctx.signal };
   let ev = await api(`/evaluations/${enc(evaluationId)}`, opts);
@@ -63,10 +93,12 @@ export async function render(ctx, [evaluationId]) {
   const summary = card(null);
   const trials = card("Trials");
   const metrics = card("Trial metrics");
+  const servo = card("Servo load");
   const track = card("Ground tracks");
   const params = card("Parameters");
   trials.classList.add("span-2");
-  replace(ctx.root, head, summary, h("div", { class: "grid" }, trials, track, metrics, params));
+  const locomotion = run.problem?.kind !== "benchmark";
+  replace(ctx.root, head, summary, h("div", { class: "grid" }, trials, track, ...(locomotion ? [servo] : []), metrics, params));
   let unmount = null;
   ctx.onClose(() => unmount && unmount());
 
@@ -83,6 +115,7 @@ export async function render(ctx, [evaluationId]) {
       h("div", { class: "stat stat-wide" }, h("span", { class: "stat-value stat-small" }, ev.id), h("span", { class: "stat-label" }, "evaluation id"))));
     replace(trials.body, trialsTable(ev, run.aggregate));
     replace(metrics.body, metricsTable(ev));
+    if (locomotion) replace(servo.body, servoTable(ev, run.problem?.sim?.servo || "position"));
     replace(params.body, h("p", { class: "muted" }, `${ev.params.length} values; the controller maps each from [-1, 1] to a physical value.`),
       paramsTable(ev.params),
       h("details", {}, h("summary", {}, "As JSON"), h("pre", { class: "json" }, JSON.stringify(ev.params))));
