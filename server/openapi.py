@@ -358,7 +358,11 @@ def _document_text(version: str) -> str:
     schemas["Problem"] = problem
     _plugin_schemas(schemas)
     for name in ("RunCreate",):
-        schemas[name]["properties"]["problem"] = {**_ref("Problem"), "description": "what one trial evaluates"}
+        schemas[name]["properties"]["problem"] = {
+            **_ref("Problem"),
+            "description": "what one trial evaluates; stored normalised, with what it leaves out filled in "
+            "by the defaults of new runs (sim.servo envelope, a CPG's offset_span 2; docs/api.md)",
+        }
     doc = {
         "openapi": "3.1.0",
         "info": {"title": "modgait task server", "version": version,
