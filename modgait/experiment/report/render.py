@@ -36,7 +36,7 @@ def render_markdown(data: ReportData, stats: Sequence[CellStats] | None = None) 
            + ". The same command also writes its outputs, recomputed from those inputs each time: this file, "
            "`experiments/tuning-pass.json` (the tuning pass's summary) and `experiments/curves-*.png` (the learning "
            "curves); do not edit them by hand. Every number below recomputes from the inputs with that one "
-           "command.", ""]
+           "command.", "", motor(data), ""]
     out += provenance(data) + status(data) + headline(data) + setup(data) + main_table(data, stats)
     out += verdicts(data, stats) + robots_section(data, stats)
     if data.plots:
@@ -45,6 +45,24 @@ def render_markdown(data: ReportData, stats: Sequence[CellStats] | None = None) 
             out += [f"![{title}]({path})", ""]
     out += tuning_section(data) + deviations() + runs_list(data) + reproduce(data)
     return "\n".join(out).rstrip() + "\n"
+
+
+SERVO_MEANING = {
+    "position": "the idealised motor (`sim.servo: \"position\"`: its full torque at any speed up to 7 rad/s)",
+    "envelope": "the real servo's torque-speed envelope (`sim.servo: \"envelope\"`)",
+    "pid": "the report's PID servo (`sim.servo: \"pid\"`)",
+}
+
+
+def motor(data: ReportData) -> str:
+    """Which servo model the runs' numbers assume, read from their stored problems."""
+    from modgait.sim.problem import parse_problem
+
+    servos = sorted({parse_problem(r.problem).sim.servo for r in data.runs if r.problem.get("kind") == "locomotion"})
+    if servos == ["position"]:
+        return ("Every run here simulates " + SERVO_MEANING["position"] + ", not the real servo new runs get "
+                "(docs/sim.md, Servos): the numbers hold for that motor.")
+    return "The runs here simulate " + "; ".join(SERVO_MEANING.get(s, f"`{s}`") for s in servos) + " (docs/sim.md, Servos)."
 
 
 def write_report(directory: Path, report_path: Path, config: GridConfig | None = None,

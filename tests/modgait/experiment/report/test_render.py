@@ -401,3 +401,16 @@ def test_the_baseline_in_our_family_is_said_and_the_ties_rule_is_the_pooled_one(
     assert "`random` is not a learning variant but the baseline" in md and "(m = 2)" in md
     assert "when no two of the pooled values are equal (a tie within one sample counts too)" in md
     assert "share no value" not in md
+
+
+def test_the_report_says_which_motor_its_numbers_assume():
+    from types import SimpleNamespace
+
+    from modgait.experiment.report.render import motor
+
+    loco = {"kind": "locomotion", "robot": {"preset": "quadruped"}, "controller": {"type": "cpg"}}
+    stored = SimpleNamespace(runs=[SimpleNamespace(problem=loco)])  # as stored before the envelope servo
+    assert motor(stored).startswith('Every run here simulates the idealised motor (`sim.servo: "position"`')
+    both = SimpleNamespace(runs=[SimpleNamespace(problem=loco),
+                                 SimpleNamespace(problem={**loco, "sim": {"servo": "envelope"}})])
+    assert "torque-speed envelope" in motor(both) and "idealised motor" in motor(both)
