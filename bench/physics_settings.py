@@ -19,7 +19,12 @@ experiments/tuning.json (optimiser-found gaits; their frequency parameter re-enc
 the default CPG range so each is the same physical gait); the hand-made walk
 (sim.gaits) and 16 perturbations of it (Gaussian, sigma 0.05-0.4, clipped).
 
-Resumable: finished (setting, duration, vector) scores are appended to ``--cache``
+``--servo envelope`` (or ``pid``) runs every setting with that servo model instead of the
+idealised ``position`` motor the committed study used (docs/sim.md, Servos); its scores are
+cached under their own keys, so one cache holds both. The rows ``1/480 s`` and ``1/960 s``
+are the fine-step references of a redo (issue 31, point 5).
+
+Resumable: finished (servo, setting, duration, vector) scores are appended to ``--cache``
 (JSON lines) and reused. ``--from-json FILE`` reprints the table from a committed output.
 """
 
@@ -73,7 +78,11 @@ SETTINGS: dict[str, tuple[dict[str, float], int]] = {
     "1/120 s, 60 Hz": _row(timestep_s=1 / 120, control_hz=60.0),
     "1/100 s, 100 Hz": _row(timestep_s=1 / 100),
     "1/60 s, 60 Hz": _row(timestep_s=1 / 60, control_hz=60.0),
+    "1/480 s, 100 Hz, 10 it": _row(timestep_s=1 / 480, solver_iterations=10),
+    "1/960 s, 100 Hz, 10 it": _row(timestep_s=1 / 960, solver_iterations=10),
 }
+SERVOS = ("position", "envelope", "pid")
+STUDY_SERVO = "position"  # the committed study's: its cache keys carry no servo
 DEFAULT = next(iter(SETTINGS))
 TIMING_VECTORS = range(0, 100, 5)  # 20 vectors (random, tuned, walk family) for the speed-up
 CEILING = "default, other seeds"
@@ -104,22 +113,24 @@ def vectors() -> list[dict[str, Any]]:
     return out
 
 
-def problem(setting: str, duration: float) -> sim.LocomotionProblem:
+def problem(setting: str, duration: float, servo: str = STUDY_SERVO) -> sim.LocomotionProblem:
     overrides = SETTINGS[setting][0]
     return sim.parse_problem(
         {
             "kind": "locomotion",
             "robot": {"preset": "quadruped"},
             "controller": {"type": "cpg"},
-            "sim": {"duration_s": duration, **overrides},
+            "sim": {"duration_s": duration, "servo": servo, **overrides},
         }
     )
 
 
-def _score(setting: str, duration: float, index: int, params: list[float]) -> dict[str, Any]:
+def _score(
+    setting: str, duration: float, index: int, params: list[float], servo: str = STUDY_SERVO
+) -> dict[str, Any]:
     """Min-of-3 fitness of one vector (index >= WALK_INDEX: the walk, WALK_SEEDS trials)."""
     root = SETTINGS[setting][1]
-    prob = problem(setting, duration)
+    prob = problem(setting, duration, servo)
     if index >= WALK_INDEX:
         seeds = [derive_seed(root, WALK_INDEX + k, 0) for k in range(WALK_SEEDS)]
     else:
@@ -128,6 +139,7 @@ def _score(setting: str, duration: float, index: int, params: list[float]) -> di
     fits = [sim.evaluate(prob, params, s).fitness for s in seeds]
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     return {
+        **({} if servo == STUDY_SERVO else {"servo": servo}),
         "setting": setting,
         "duration": duration,
         "index": index,
@@ -139,7 +151,7 @@ def _score(setting: str, duration: float, index: int, params: list[float]) -> di
     }
 
 
-def _timing_task(index: int, params: list[float]) -> list[dict[str, Any]]:
+def _timing_task(index: int, params: list[float], servo: str) -> list[dict[str, Any]]:
     """Every setting on one vector, back to back in one process (the order rotated per
     vector so no setting always runs first): the speed-up is a ratio of CPU seconds
     measured side by side, which other jobs on a shared machine disturb far less than
@@ -148,35 +160,39 @@ def _timing_task(index: int, params: list[float]) -> list[dict[str, Any]]:
     k = index % len(names)
     out = []
     for setting in names[k:] + names[:k]:
-        r = _score(setting, 20.0, index, params)
+        r = _score(setting, 20.0, index, params, servo)
         r["setting"] = f"timing:{setting}"
         out.append(r)
     return out
 
 
-def _task(args: tuple[int, list[float], list[tuple[str, float]]]) -> list[dict[str, Any]]:
-    index, params, runs = args
+def _task(args: tuple[int, list[float], list[tuple[str, float]], str]) -> list[dict[str, Any]]:
+    index, params, runs, servo = args
     if runs == [("timing", 0.0)]:
-        return _timing_task(index, params)
-    return [_score(setting, duration, index, params) for setting, duration in runs]
+        return _timing_task(index, params, servo)
+    return [_score(setting, duration, index, params, servo) for setting, duration in runs]
 
 
 def _key(setting: str, duration: float, index: int) -> str:
     return f"{setting}|{duration:g}|{index}"
 
 
-def load_cache(path: Path) -> dict[str, dict[str, Any]]:
+def load_cache(path: Path, servo: str = STUDY_SERVO) -> dict[str, dict[str, Any]]:
+    """The cached scores of one servo model (a record without "servo" is the study's)."""
     done: dict[str, dict[str, Any]] = {}
     if path.exists():
         for line in path.read_text().splitlines():
             if line.strip():
                 r = json.loads(line)
-                done[_key(r["setting"], r["duration"], r["index"])] = r
+                if r.get("servo", STUDY_SERVO) == servo:
+                    done[_key(r["setting"], r["duration"], r["index"])] = r
     return done
 
 
-def run(cache: Path, runs: list[tuple[str, float]], procs: int) -> dict[str, dict[str, Any]]:
-    done = load_cache(cache)
+def run(
+    cache: Path, runs: list[tuple[str, float]], procs: int, servo: str = STUDY_SERVO
+) -> dict[str, dict[str, Any]]:
+    done = load_cache(cache, servo)
     vecs = vectors()
     walk = next(v["params"] for v in vecs if v["kind"] == "walk")
     jobs = [(i, v["params"]) for i, v in enumerate(vecs)] + [(WALK_INDEX, walk)]
@@ -184,10 +200,10 @@ def run(cache: Path, runs: list[tuple[str, float]], procs: int) -> dict[str, dic
     for index, params in jobs:
         todo = [(s, d) for s, d in runs if _key(s, d, index) not in done]
         if todo:
-            tasks.append((index, params, todo))
+            tasks.append((index, params, todo, servo))
     for index in TIMING_VECTORS:
         if not all(_key(f"timing:{s}", 20.0, index) in done for s in SETTINGS):
-            tasks.append((index, vecs[index]["params"], [("timing", 0.0)]))
+            tasks.append((index, vecs[index]["params"], [("timing", 0.0)], servo))
     print(f"{len(tasks)} vector tasks to run ({len(done)} scores cached)", flush=True)
     with ProcessPoolExecutor(procs) as pool, cache.open("a") as fh:
         futures = [pool.submit(_task, t) for t in tasks]
@@ -201,7 +217,9 @@ def run(cache: Path, runs: list[tuple[str, float]], procs: int) -> dict[str, dic
     return done
 
 
-def summarise(done: dict[str, dict[str, Any]], length_setting: str | None) -> dict[str, Any]:
+def summarise(
+    done: dict[str, dict[str, Any]], length_setting: str | None, servo: str = STUDY_SERVO
+) -> dict[str, Any]:
     n = len(vectors())
     kinds = [v["kind"] for v in vectors()]
 
@@ -241,6 +259,7 @@ def summarise(done: dict[str, dict[str, Any]], length_setting: str | None) -> di
             }
         )
     out: dict[str, Any] = {
+        "servo": servo,
         "vectors": n,
         "kinds": kinds,
         "trials": TRIALS,
@@ -268,7 +287,7 @@ def summarise(done: dict[str, dict[str, Any]], length_setting: str | None) -> di
 def print_table(summary: dict[str, Any]) -> None:
     print(
         f"\n{summary['vectors']} vectors, min of {summary['trials']} trials, 20 s, "
-        f"seeds derive_seed({summary['seed_root']}, i, t)"
+        f"seeds derive_seed({summary['seed_root']}, i, t), servo {summary.get('servo', STUDY_SERVO)}"
     )
     print("| setting | rho (all) | rho (random) | rho (learned) | speed-up | walk m | walk vs default | penalised trials |")
     print("|---|---|---|---|---|---|---|---|")
@@ -295,6 +314,8 @@ def main() -> None:
     ap.add_argument("--settings", nargs="*", help="subset of the settings (default: all)")
     ap.add_argument("--trial-length", metavar="SETTING", help="also run 10 s trials of SETTING")
     ap.add_argument("--procs", type=int, default=2)
+    ap.add_argument("--servo", choices=SERVOS, default=STUDY_SERVO,
+                    help="servo model of every setting (default: the committed study's idealised motor)")
     args = ap.parse_args()
     if args.from_json:
         print_table(json.loads(args.from_json.read_text()))
@@ -306,8 +327,8 @@ def main() -> None:
     runs = [(s, 20.0) for s in dict.fromkeys([DEFAULT, *chosen])]
     if args.trial_length:
         runs += [(args.trial_length, 10.0), (args.trial_length, 20.0)]
-    done = run(args.cache, list(dict.fromkeys(runs)), args.procs)
-    summary = summarise(done, args.trial_length)
+    done = run(args.cache, list(dict.fromkeys(runs)), args.procs, args.servo)
+    summary = summarise(done, args.trial_length, args.servo)
     print_table(summary)
     if args.json:
         args.json.write_text(json.dumps(summary, indent=1) + "\n")

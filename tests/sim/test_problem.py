@@ -7,7 +7,13 @@ import subprocess
 import sys
 
 import pytest
-from modgait.sim.problem import ProblemError, new_problem, parse_problem, problem_json_schema, resolved_problem
+from modgait.sim.problem import (
+    ProblemError,
+    new_problem,
+    parse_problem,
+    problem_json_schema,
+    resolved_problem,
+)
 from modgait.sim.robot import Builder, ModuleSpec, RobotError, build_layout
 from modgait.sim.robot.presets import quadruped_body, snake_body
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import click
 from click.testing import CliRunner
+
 from modgait.cli.problem_options import problem_from_options, problem_options
 
 
