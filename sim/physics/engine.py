@@ -9,7 +9,8 @@ reads, ``step``) run thousands of times per trial.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import functools
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import pybullet as pb
@@ -97,6 +98,12 @@ def step() -> None:
     pb.stepSimulation(physicsClientId=_cid())
 
 
+def stepper() -> Callable[[], Any]:
+    """``step`` bound to this process's client: one C call per physics step and no Python
+    frame around it (an episode calls it ~5,000 times)."""
+    return functools.partial(pb.stepSimulation, physicsClientId=_cid())
+
+
 # --- building bodies -----------------------------------------------------------------
 
 
@@ -173,28 +180,32 @@ def joint_states(body: int, joints: Sequence[int]) -> list[tuple[Any, ...]]:
     return pb.getJointStates(body, joints, physicsClientId=_cid())
 
 
-def position_servo(
+def position_servos(
     body: int,
-    joint: int,
-    target: float,
-    force: float,
+    joints: Sequence[int],
+    forces: Sequence[float],
     position_gain: float,
     velocity_gain: float,
     max_velocity: float,
-) -> None:
-    """pybullet's torque- and speed-limited POSITION_CONTROL motor on one joint (only the
-    per-joint call takes the top speed)."""
-    pb.setJointMotorControl2(
-        body,
-        joint,
-        pb.POSITION_CONTROL,
-        targetPosition=target,
-        force=force,
-        positionGain=position_gain,
-        velocityGain=velocity_gain,
-        maxVelocity=max_velocity,
-        physicsClientId=_cid(),
-    )
+) -> list[Callable[..., Any]]:
+    """pybullet's torque- and speed-limited POSITION_CONTROL motor, bound to each joint with
+    its force and the gains (only the per-joint call takes the top speed): a call with
+    ``targetPosition=`` is then one C call (the episode sends targets every tick)."""
+    cid = _cid()
+    return [
+        functools.partial(
+            pb.setJointMotorControl2,
+            body,
+            joint,
+            pb.POSITION_CONTROL,
+            force=force,
+            positionGain=position_gain,
+            velocityGain=velocity_gain,
+            maxVelocity=max_velocity,
+            physicsClientId=cid,
+        )
+        for joint, force in zip(joints, forces, strict=True)
+    ]
 
 
 def motors_off(body: int, joints: Sequence[int]) -> None:
@@ -216,6 +227,19 @@ def velocity_motors(
         pb.VELOCITY_CONTROL,
         targetVelocities=velocities,
         forces=forces,
+        physicsClientId=_cid(),
+    )
+
+
+def torque_applier(body: int, joints: Sequence[int], torques: list[float]) -> Callable[[], Any]:
+    """A call that applies ``torques`` to the joints for the next step, like ``apply_torques``;
+    the list is read at every call, so its owner updates it in place between calls."""
+    return functools.partial(
+        pb.setJointMotorControlArray,
+        body,
+        list(joints),
+        pb.TORQUE_CONTROL,
+        forces=torques,
         physicsClientId=_cid(),
     )
 

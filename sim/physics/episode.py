@@ -102,7 +102,7 @@ def _run_episode(
     out = EpisodeOutcome()
     ratio = 1.0 / (s.control_hz * dt)
     n = len(joints)
-    step = step_fn or engine.step
+    step = step_fn or engine.stepper()
 
     steps = _settle(out, plan, servos, q_hold, ratio, step)
     pos, _ = engine.base_pose(body)
@@ -145,7 +145,7 @@ def _run_episode(
         states = engine.joint_states(body, joints)
         pos, _ = engine.base_pose(body)
         # plain floats: for a handful of joints this beats numpy's per-call overhead
-        tick_energy = sum(abs(st[1] * st[3]) for st in states)
+        tick_energy, tick_work, tick_peak, at_speed, at_torque = servos.tick_stats(states)
         tick_qd = max(abs(st[1]) for st in states)
         energy += tick_energy * period
         core_speed = math.dist(pos, prev) / period
@@ -163,7 +163,6 @@ def _run_episode(
         if tick_qd > max_qd:
             max_qd = tick_qd
         servos.observe(states)
-        tick_work, tick_peak, at_speed, at_torque = servos.tick_stats(states)
         work += tick_work * period
         if tick_peak > peak_power:
             peak_power = tick_peak

@@ -3,7 +3,7 @@
 ``make_servos`` picks the model of the problem. Every model is driven the same way by the
 episode loop: ``command(targets, q, qd, period)`` once per control tick, ``before_step()``
 before every physics step, ``observe(states)`` with the joint states read at the end of a
-tick, and ``tick_stats(states)`` for the trial's power and limit metrics.
+tick, and ``tick_stats(states)`` for the trial's energy, power and limit metrics.
 
 - ``position`` (idealised; the model of every problem stored before the envelope servo):
   pybullet's POSITION_CONTROL motor, its full torque at any speed up to 7 rad/s.
@@ -69,18 +69,21 @@ class IdealServos:
         self.hold = np.zeros(n)  # PID torque held over the control period
         if self.pid:  # switch pybullet's default velocity motors off
             engine.motors_off(self.body, self.joints)
-
-    def command(self, targets: np.ndarray, q: np.ndarray, qd: np.ndarray, dt: float) -> None:
-        if not self.pid:
-            # per joint, because only setJointMotorControl2 takes the servo's top speed
-            servo = engine.position_servo
-            kp, kd, vmax = (
+        else:
+            self._position_servos = engine.position_servos(
+                self.body,
+                self.joints,
+                self._forces,
                 DEFAULTS.servo_position_gain,
                 DEFAULTS.servo_velocity_gain,
                 DEFAULTS.servo_max_speed_rad_s,
             )
-            for j, target, force in zip(self.joints, targets.tolist(), self._forces, strict=True):
-                servo(self.body, j, target, force, kp, kd, vmax)
+
+    def command(self, targets: np.ndarray, q: np.ndarray, qd: np.ndarray, dt: float) -> None:
+        if not self.pid:
+            # per joint, because only setJointMotorControl2 takes the servo's top speed
+            for servo, target in zip(self._position_servos, targets.tolist(), strict=True):
+                servo(targetPosition=target)
             return
         err = targets - q
         self._integral = np.clip(self._integral + err * dt, -1.0, 1.0)
@@ -100,9 +103,12 @@ class IdealServos:
     def observe(self, states: JointStates) -> None:
         """Nothing to learn from the joint states (the loop hands PID its q and qd)."""
 
-    def tick_stats(self, states: JointStates) -> tuple[float, float, bool, bool]:
+    def tick_stats(self, states: JointStates) -> tuple[float, float, float, bool, bool]:
+        # the energy rate as trials have always summed it (pybullet's reported motor torque,
+        # which is 0 for pid's TORQUE_CONTROL): stored metrics and energy objectives unchanged
+        energy = sum(abs(st[1] * st[3]) for st in states)
         torques = self.hold.tolist() if self.pid else [st[3] for st in states]
-        return _stats(states, torques, torques, self._limits, self.top_speed)
+        return (energy, *_stats(states, torques, torques, self._limits, self.top_speed)[1:])
 
 
 class EnvelopeServos:
@@ -127,6 +133,9 @@ class EnvelopeServos:
         self._half = list(self.stall)  # the motors' force bounds of the last command
         self._bias = [0.0] * n  # the constant torque added in every step
         self._states: JointStates = ()
+        # pybullet clears TORQUE_CONTROL after every step: the constant part is applied again
+        # before each one (a bound C call: this runs ~5,000 times a trial)
+        self.before_step = engine.torque_applier(self.body, self.joints, self._bias)
 
     def observe(self, states: JointStates) -> None:
         self._states = states
@@ -134,31 +143,40 @@ class EnvelopeServos:
     def command(self, targets: np.ndarray, q: np.ndarray, qd: np.ndarray, dt: float) -> None:
         states = self._states or engine.joint_states(self.body, self.joints)
         w0, gain, margin = self.top_speed, self._gain, self._margin
+        min_lead, max_lead = self._min_lead, self._max_lead
         lead, start, speed = self._lead, self._start, self._speed
         half, bias = self._half, self._bias
-        # plain floats: for a handful of joints this beats numpy's per-call overhead
+        # plain floats and branches: for a handful of joints this beats numpy's (and min/max's)
+        # per-call overhead
         for j, (target, st, stall) in enumerate(zip(targets.tolist(), states, self.stall, strict=True)):
-            angle, w = st[0], st[1]
+            w = st[1]
             asked = speed[j] - start[j]
             # the joint got less than half the way to the motor's target speed with the motor
             # at its bound: a loaded or blocked joint (short of it with the motor below its
             # bound is the contact solver's inexactness, no reason to ask for less)
-            if abs(asked) > 1e-9 and (w - start[j]) / asked < 0.5 and abs(st[3]) >= 0.9 * half[j]:
-                lead[j] = max(0.5 * abs(asked), self._min_lead)
+            if (asked > 1e-9 or asked < -1e-9) and (w - start[j]) / asked < 0.5 and abs(st[3]) >= 0.9 * half[j]:
+                step = 0.5 * abs(asked)
+                step = step if step > min_lead else min_lead
             else:
-                lead[j] = min(2.0 * lead[j], self._max_lead)
-            want = min(max(gain * (target - angle), -w0), w0)
-            v = w + min(max(want - w, -lead[j]), lead[j])
-            drive = stall * max(0.0, 1.0 - (abs(v) + margin) / w0)
-            hi, lo = (drive, -stall) if v > 0.0 else (stall, -drive) if v < 0.0 else (stall, -stall)
+                step = 2.0 * lead[j]
+                step = step if step < max_lead else max_lead
+            lead[j] = step
+            want = gain * (target - st[0])
+            want = w0 if want > w0 else -w0 if want < -w0 else want
+            dv = want - w
+            v = w + (step if dv > step else -step if dv < -step else dv)
+            room = 1.0 - ((v if v >= 0.0 else -v) + margin) / w0
+            drive = stall * room if room > 0.0 else 0.0
+            if v > 0.0:
+                hi, lo = drive, -stall
+            elif v < 0.0:
+                hi, lo = stall, -drive
+            else:
+                hi, lo = stall, -stall
             start[j], speed[j], half[j], bias[j] = w, v, 0.5 * (hi - lo), 0.5 * (hi + lo)
         engine.velocity_motors(self.body, self.joints, speed, half)
 
-    def before_step(self) -> None:
-        # pybullet clears TORQUE_CONTROL after every step: re-apply the constant part
-        engine.apply_torques(self.body, self.joints, self._bias)
-
-    def tick_stats(self, states: JointStates) -> tuple[float, float, bool, bool]:
+    def tick_stats(self, states: JointStates) -> tuple[float, float, float, bool, bool]:
         motor = [st[3] for st in states]
         torques = [m + b for m, b in zip(motor, self._bias, strict=True)]
         # at its torque limit = the motor at its bound (the joint's torque at hi or lo)
@@ -185,20 +203,25 @@ def _stats(
     bounded: Sequence[float],
     bounds: Sequence[float],
     top_speed: float,
-) -> tuple[float, float, bool, bool]:
-    """(sum and max over joints of the positive mechanical power tau * w, whether a joint is
-    within 2 % of the top speed, whether a joint's bounded torque is within 2 % of its
-    bound). ``torques`` are the joints' torques, ``bounded`` the part a bound limits."""
-    total, peak, at_speed, at_torque = 0.0, 0.0, False, False
+) -> tuple[float, float, float, bool, bool]:
+    """Over the joints: the sum of |tau * w| (the energy rate), the sum and the max of the
+    positive mechanical power tau * w, whether a joint is within 2 % of the top speed, and
+    whether a joint's bounded torque is within 2 % of its bound. ``torques`` are the joints'
+    torques, ``bounded`` the part a bound limits."""
+    energy, total, peak, at_speed, at_torque = 0.0, 0.0, 0.0, False, False
     speed_bound = LIMIT_SHARE * top_speed
     for st, tau, part, bound in zip(states, torques, bounded, bounds, strict=True):
-        p = tau * st[1]
+        w = st[1]
+        p = tau * w
         if p > 0.0:
+            energy += p
             total += p
             if p > peak:
                 peak = p
-        if abs(st[1]) >= speed_bound:
+        else:
+            energy -= p
+        if w >= speed_bound or w <= -speed_bound:
             at_speed = True
-        if abs(part) >= LIMIT_SHARE * bound:
+        if part >= LIMIT_SHARE * bound or part <= -LIMIT_SHARE * bound:
             at_torque = True
-    return total, peak, at_speed, at_torque
+    return energy, total, peak, at_speed, at_torque
