@@ -169,7 +169,7 @@ def _run_episode(
         speed_ticks += at_speed
         torque_ticks += at_torque
         ticks += 1
-        if servos.needs_state or controller.uses_feedback:
+        if servos.pid or controller.uses_feedback:  # (the envelope servo reads observe's states)
             q = np.array([st[0] for st in states])
             qd = np.array([st[1] for st in states])
         if (k + 1) % stride == 0 or k == n_ticks - 1:

@@ -53,7 +53,7 @@ class IdealServos:
     """``position`` and ``pid``: the servos of every problem stored before ``envelope``
     (the code of both is unchanged: a stored problem simulates bit for bit as before)."""
 
-    needs_state: bool
+    needs_state: bool  # to be commanded every settle tick (the PID), with q and qd
 
     def __init__(self, built: BuiltRobot, layout: RobotLayout, plan: EpisodePlan) -> None:
         self.body = built.body
@@ -114,7 +114,8 @@ class IdealServos:
 class EnvelopeServos:
     """``envelope``: the torque-speed envelope of a DC servo (module docstring)."""
 
-    needs_state = True
+    needs_state = True  # commanded every settle tick with the states it observed
+    pid = False
 
     def __init__(self, built: BuiltRobot, layout: RobotLayout, plan: EpisodePlan) -> None:
         self.body = built.body
