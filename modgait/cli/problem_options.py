@@ -121,7 +121,8 @@ def problem_options(func: F) -> F:
             "problem",
             default=None,
             metavar="JSON|@FILE",
-            help="Whole problem as JSON (or @file.json); overrides the options below.",
+            help="Whole problem as JSON (or @file.json), taken as given like a stored one (no sim.servo: the "
+            "idealised motor); overrides the options below, which describe a new problem.",
         ),
         click.option(
             "--robot",
@@ -305,10 +306,12 @@ def problem_from_options(**kw: Any) -> dict[str, Any]:
 def parsed_problem_from_options(**kw: Any) -> Any:
     """The validated problem model (``sim.problem``) from ``problem_options`` values, for
     callers that need more than its JSON (its dimension), so it is parsed once."""
-    # a problem described here is a new one: what it leaves out gets the defaults of new
-    # runs (a real servo), as on the server
-    from modgait.sim.problem import ProblemError, new_problem  # pure: no pybullet
+    from modgait.sim.problem import ProblemError, new_problem, parse_problem  # pure: no pybullet
 
+    # a problem described by the options is a new one: what it leaves out gets the defaults
+    # of new runs (a real servo), as on the server; a whole problem given with --problem is
+    # taken as given (often a stored one: without a servo it is the idealised motor)
+    parse = parse_problem if kw.get("problem") else new_problem
     if kw.get("problem"):
         data = _load_json(kw["problem"], "--problem")
     elif kw.get("function"):
@@ -320,7 +323,7 @@ def parsed_problem_from_options(**kw: Any) -> Any:
     else:
         data = _locomotion(kw)
     try:
-        return new_problem(data)
+        return parse(data)
     except ProblemError as exc:
         raise click.UsageError(str(exc)) from None
 

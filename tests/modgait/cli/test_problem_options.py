@@ -29,3 +29,9 @@ def test_offset_span_and_servo_reach_the_problem() -> None:
     assert problem["controller"]["offset_span"] == 1.5 and problem["sim"]["servo"] == "position"
     new = problem_from_options(controller="cpg")
     assert new["controller"]["offset_span"] == 2.0 and new["sim"]["servo"] == "envelope"
+
+
+def test_a_whole_problem_is_taken_as_given_like_a_stored_one() -> None:
+    stored = '{"kind": "locomotion", "robot": {"preset": "quadruped"}, "controller": {"type": "cpg"}}'
+    problem = problem_from_options(problem=stored)
+    assert problem["sim"]["servo"] == "position" and problem["controller"]["offset_span"] == 1.0
