@@ -180,6 +180,17 @@ def joint_states(body: int, joints: Sequence[int]) -> list[tuple[Any, ...]]:
     return pb.getJointStates(body, joints, physicsClientId=_cid())
 
 
+def state_readers(
+    body: int, joints: Sequence[int]
+) -> tuple[Callable[[], list[tuple[Any, ...]]], Callable[[], tuple[Vec3, Quat]]]:
+    """``joint_states`` and ``base_pose`` of one body as bound C calls (read every tick)."""
+    cid = _cid()
+    return (
+        functools.partial(pb.getJointStates, body, list(joints), physicsClientId=cid),
+        functools.partial(pb.getBasePositionAndOrientation, body, physicsClientId=cid),
+    )
+
+
 def position_servos(
     body: int,
     joints: Sequence[int],

@@ -116,7 +116,8 @@ def _run_episode(
     periods = np.array(counts, dtype=float) * dt
     # open-loop controllers are evaluated for the whole run at once (same numbers as
     # stepping them tick by tick); feedback controllers step inside the loop
-    planned = None if controller.uses_feedback else controller.plan_targets(periods)
+    # (as lists of floats, what the servos send pybullet: one conversion for the whole run)
+    planned = None if controller.uses_feedback else controller.plan_targets(periods).tolist()
     stride = max(1, math.ceil(n_ticks / (DEFAULTS.path_points - 2)))
     frame_every = max(1, int(round(frame_interval_s * s.control_hz)))
     if frame_hook is not None:
@@ -131,6 +132,7 @@ def _run_episode(
     q, qd = np.zeros(n), np.zeros(n)
     prev = pos
     done_steps = 0
+    read_joints, read_pose = engine.state_readers(body, joints)
     for k in range(n_ticks if out.unphysical is None else 0):
         n_steps = counts[k]
         if n_steps <= 0:
@@ -142,11 +144,10 @@ def _run_episode(
             servos.before_step()
             step()
         done_steps = bounds[k + 1]
-        states = engine.joint_states(body, joints)
-        pos, _ = engine.base_pose(body)
+        states = read_joints()
+        pos, _ = read_pose()
         # plain floats: for a handful of joints this beats numpy's per-call overhead
-        tick_energy, tick_work, tick_peak, at_speed, at_torque = servos.tick_stats(states)
-        tick_qd = max(abs(st[1]) for st in states)
+        tick_energy, tick_work, tick_peak, tick_qd, at_speed, at_torque = servos.tick_stats(states)
         energy += tick_energy * period
         core_speed = math.dist(pos, prev) / period
         prev = pos

@@ -79,12 +79,13 @@ class IdealServos:
                 DEFAULTS.servo_max_speed_rad_s,
             )
 
-    def command(self, targets: np.ndarray, q: np.ndarray, qd: np.ndarray, dt: float) -> None:
+    def command(self, targets: np.ndarray | list[float], q: np.ndarray, qd: np.ndarray, dt: float) -> None:
         if not self.pid:
             # per joint, because only setJointMotorControl2 takes the servo's top speed
-            for servo, target in zip(self._position_servos, targets.tolist(), strict=True):
+            for servo, target in zip(self._position_servos, _floats(targets), strict=True):
                 servo(targetPosition=target)
             return
+        targets = np.asarray(targets)
         err = targets - q
         self._integral = np.clip(self._integral + err * dt, -1.0, 1.0)
         tau = DEFAULTS.pid_kp * err + DEFAULTS.pid_ki * self._integral - DEFAULTS.pid_kd * qd
@@ -103,11 +104,16 @@ class IdealServos:
     def observe(self, states: JointStates) -> None:
         """Nothing to learn from the joint states (the loop hands PID its q and qd)."""
 
-    def tick_stats(self, states: JointStates) -> tuple[float, float, float, bool, bool]:
-        # the energy rate as trials have always summed it (pybullet's reported motor torque,
-        # which is 0 for pid's TORQUE_CONTROL): stored metrics and energy objectives unchanged
-        energy = sum(abs(st[1] * st[3]) for st in states)
-        torques = self.hold.tolist() if self.pid else [st[3] for st in states]
+    def tick_stats(self, states: JointStates) -> tuple[float, float, float, float, bool, bool]:
+        if not self.pid:
+            torques = [st[3] for st in states]
+            return _stats(states, torques, torques, self._limits, self.top_speed)
+        # the energy rate as trials have always summed it, from pybullet's reported motor
+        # torque (0 under pid's TORQUE_CONTROL): stored metrics and energy objectives unchanged
+        energy = 0.0
+        for st in states:
+            energy += abs(st[1] * st[3])
+        torques = self.hold.tolist()
         return (energy, *_stats(states, torques, torques, self._limits, self.top_speed)[1:])
 
 
@@ -141,7 +147,7 @@ class EnvelopeServos:
     def observe(self, states: JointStates) -> None:
         self._states = states
 
-    def command(self, targets: np.ndarray, q: np.ndarray, qd: np.ndarray, dt: float) -> None:
+    def command(self, targets: np.ndarray | list[float], q: np.ndarray, qd: np.ndarray, dt: float) -> None:
         states = self._states or engine.joint_states(self.body, self.joints)
         w0, gain, margin = self.top_speed, self._gain, self._margin
         min_lead, max_lead = self._min_lead, self._max_lead
@@ -149,7 +155,7 @@ class EnvelopeServos:
         half, bias = self._half, self._bias
         # plain floats and branches: for a handful of joints this beats numpy's (and min/max's)
         # per-call overhead
-        for j, (target, st, stall) in enumerate(zip(targets.tolist(), states, self.stall, strict=True)):
+        for j, (target, st, stall) in enumerate(zip(_floats(targets), states, self.stall, strict=True)):
             w = st[1]
             asked = speed[j] - start[j]
             # the joint got less than half the way to the motor's target speed with the motor
@@ -177,7 +183,7 @@ class EnvelopeServos:
             start[j], speed[j], half[j], bias[j] = w, v, 0.5 * (hi - lo), 0.5 * (hi + lo)
         engine.velocity_motors(self.body, self.joints, speed, half)
 
-    def tick_stats(self, states: JointStates) -> tuple[float, float, float, bool, bool]:
+    def tick_stats(self, states: JointStates) -> tuple[float, float, float, float, bool, bool]:
         motor = [st[3] for st in states]
         torques = [m + b for m, b in zip(motor, self._bias, strict=True)]
         # at its torque limit = the motor at its bound (the joint's torque at hi or lo)
@@ -185,6 +191,11 @@ class EnvelopeServos:
 
 
 Servos = IdealServos | EnvelopeServos
+
+
+def _floats(targets: np.ndarray | list[float]) -> list[float]:
+    """The targets as plain floats (a planned run hands a list, a feedback controller numpy)."""
+    return targets if isinstance(targets, list) else targets.tolist()
 
 
 def make_servos(built: BuiltRobot, layout: RobotLayout, plan: EpisodePlan) -> Servos:
@@ -204,25 +215,27 @@ def _stats(
     bounded: Sequence[float],
     bounds: Sequence[float],
     top_speed: float,
-) -> tuple[float, float, float, bool, bool]:
-    """Over the joints: the sum of |tau * w| (the energy rate), the sum and the max of the
-    positive mechanical power tau * w, whether a joint is within 2 % of the top speed, and
-    whether a joint's bounded torque is within 2 % of its bound. ``torques`` are the joints'
-    torques, ``bounded`` the part a bound limits."""
-    energy, total, peak, at_speed, at_torque = 0.0, 0.0, 0.0, False, False
+) -> tuple[float, float, float, float, bool, bool]:
+    """Over the joints: the sum of |tau * w| (the energy rate, summed in joint order as the
+    episode always has), the sum and the max of the positive mechanical power tau * w, the
+    largest |w|, whether a joint is within 2 % of the top speed, and whether a joint's
+    bounded torque is within 2 % of its bound. ``torques`` are the joints' torques,
+    ``bounded`` the part a bound limits. A NaN speed or torque makes the energy rate NaN."""
+    energy, total, peak, fastest, at_speed, at_torque = 0.0, 0.0, 0.0, 0.0, False, False
     speed_bound = LIMIT_SHARE * top_speed
     for st, tau, part, bound in zip(states, torques, bounded, bounds, strict=True):
         w = st[1]
-        p = tau * w
+        p = w * tau
+        energy += abs(p)
         if p > 0.0:
-            energy += p
             total += p
             if p > peak:
                 peak = p
-        else:
-            energy -= p
-        if w >= speed_bound or w <= -speed_bound:
+        speed = abs(w)
+        if speed > fastest:
+            fastest = speed
+        if speed >= speed_bound:
             at_speed = True
-        if part >= LIMIT_SHARE * bound or part <= -LIMIT_SHARE * bound:
+        if abs(part) >= LIMIT_SHARE * bound:
             at_torque = True
-    return energy, total, peak, at_speed, at_torque
+    return energy, total, peak, fastest, at_speed, at_torque
