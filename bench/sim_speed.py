@@ -1,6 +1,7 @@
 """Speed of one locomotion trial: `python bench/sim_speed.py [--duration 20] [--trials 6]`.
 
-For the quadruped with each controller it prints:
+For the quadruped with each controller and each servo (``position``, the idealised motor of
+the stored runs, and ``envelope``, the real servo of new runs; ``--servos`` picks) it prints:
 - simulated seconds per wall second (settle + run) and wall time of one trial;
 - trials per second in 1 and in 2 processes;
 - overhead: a full trial's wall time divided by (a) bare ``stepSimulation`` of the same
@@ -8,6 +9,8 @@ For the quadruped with each controller it prints:
   and (b) the time spent inside ``stepSimulation`` during the trial itself. (b) is the
   fair measure of controller + bookkeeping cost: (a) differs in how many contacts the
   resting robot has (a robot lying flat has more contacts than one walking).
+- the envelope servo's trial wall time over the idealised one's (same controller, same
+  trial seeds and parameters), measured in the same run.
 Figures are medians over repetitions; on a shared machine compare ratios, not absolutes.
 """
 
@@ -33,12 +36,15 @@ from modgait import sim  # noqa: E402
 WALK = quadruped_cpg_walk()  # docs/sim.md: the hand-made walk, for the default CPG
 
 
-def problem(controller: str, duration: float) -> dict:
+SERVOS = ("position", "envelope")
+
+
+def problem(controller: str, duration: float, servo: str = "position") -> dict:
     return {
         "kind": "locomotion",
         "robot": {"preset": "quadruped"},
         "controller": {"type": controller},
-        "sim": {"duration_s": duration},
+        "sim": {"duration_s": duration, "servo": servo},
     }
 
 
@@ -48,18 +54,18 @@ def params_for(controller: str, dimension: int, k: int) -> list[float]:
     return np.random.default_rng(100 + k).uniform(-1, 1, dimension).tolist()
 
 
-def _batch(args: tuple[str, float, int, int]) -> int:
-    controller, duration, start, count = args
-    prob = sim.parse_problem(problem(controller, duration))
+def _batch(args: tuple[str, float, int, int, str]) -> int:
+    controller, duration, start, count, servo = args
+    prob = sim.parse_problem(problem(controller, duration, servo))
     for k in range(start, start + count):
         sim.evaluate(prob, params_for(controller, prob.dimension, k), k)
     return count
 
 
-def overheads(controller: str, duration: float, reps: int) -> dict[str, float]:
+def overheads(controller: str, duration: float, reps: int, servo: str) -> dict[str, float]:
     from modgait.sim.physics import bare_stepping_time, engine, run_episode
 
-    prob = sim.parse_problem(problem(controller, duration))
+    prob = sim.parse_problem(problem(controller, duration, servo))
     walls, sims, ratio_bare, ratio_inside = [], [], [], []
     for k in range(reps):
         x = params_for(controller, prob.dimension, k)
@@ -91,16 +97,16 @@ def overheads(controller: str, duration: float, reps: int) -> dict[str, float]:
     }
 
 
-def throughput(controller: str, duration: float, trials: int, procs: int) -> float:
+def throughput(controller: str, duration: float, trials: int, procs: int, servo: str) -> float:
     if procs == 1:
         t0 = time.perf_counter()
-        _batch((controller, duration, 0, trials))
+        _batch((controller, duration, 0, trials, servo))
         return trials / (time.perf_counter() - t0)
     per = trials // procs
     with ProcessPoolExecutor(procs) as pool:
-        list(pool.map(_batch, [(controller, duration, 0, 1)] * procs))  # warm up imports/clients
+        list(pool.map(_batch, [(controller, duration, 0, 1, servo)] * procs))  # warm up imports/clients
         t0 = time.perf_counter()
-        done = sum(pool.map(_batch, [(controller, duration, i * per, per) for i in range(procs)]))
+        done = sum(pool.map(_batch, [(controller, duration, i * per, per, servo) for i in range(procs)]))
         return done / (time.perf_counter() - t0)
 
 
@@ -109,23 +115,33 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=20.0, help="run time of a trial (s)")
     ap.add_argument("--trials", type=int, default=6, help="trials per throughput measurement")
     ap.add_argument("--reps", type=int, default=3, help="repetitions of the overhead measurement")
+    ap.add_argument("--servos", default=",".join(SERVOS), help="comma list of servo models to time")
+    ap.add_argument("--no-throughput", action="store_true", help="skip the 1- and 2-process throughput")
     args = ap.parse_args()
+    servos = [s for s in args.servos.split(",") if s]
     print(
         f"quadruped, {args.duration:g} s trials, timestep 1/240 s, control 100 Hz, cpus={os.cpu_count()}"
     )
     print(
-        f"{'controller':<11}{'trial wall s':>13}{'sim s/wall s':>14}{'trials/s 1p':>13}{'trials/s 2p':>13}"
-        f"{'full/bare':>11}{'full/inside':>13}"
+        f"{'controller':<11}{'servo':<10}{'trial wall s':>13}{'sim s/wall s':>14}{'trials/s 1p':>13}"
+        f"{'trials/s 2p':>13}{'full/bare':>11}{'full/inside':>13}{'wall/position':>15}"
     )
     for controller in ("cpg", "fourier", "lsm"):
-        o = overheads(controller, args.duration, args.reps)
-        t1 = throughput(controller, args.duration, args.trials, 1)
-        t2 = throughput(controller, args.duration, 2 * args.trials, 2)
-        print(
-            f"{controller:<11}{o['wall']:>13.3f}{o['sim_per_wall']:>14.1f}{t1:>13.2f}{t2:>13.2f}"
-            f"{o['ratio_bare']:>11.2f}{o['ratio_inside']:>13.2f}",
-            flush=True,
-        )
+        walls: dict[str, float] = {}
+        for servo in servos:
+            o = overheads(controller, args.duration, args.reps, servo)
+            walls[servo] = o["wall"]
+            if args.no_throughput:
+                t1 = t2 = float("nan")
+            else:
+                t1 = throughput(controller, args.duration, args.trials, 1, servo)
+                t2 = throughput(controller, args.duration, 2 * args.trials, 2, servo)
+            versus = f"{o['wall'] / walls['position']:>15.2f}" if "position" in walls else f"{'':>15}"
+            print(
+                f"{controller:<11}{servo:<10}{o['wall']:>13.3f}{o['sim_per_wall']:>14.1f}{t1:>13.2f}{t2:>13.2f}"
+                f"{o['ratio_bare']:>11.2f}{o['ratio_inside']:>13.2f}{versus}",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":
