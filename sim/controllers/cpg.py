@@ -130,6 +130,10 @@ class CPGController:
 
     def step(self, dt: float, qd: np.ndarray | None = None) -> np.ndarray:
         """One classic RK4 step of length dt (phases coupled to the linear r, x stages)."""
+        self._advance(dt, qd)
+        return self._theta()
+
+    def _advance(self, dt: float, qd: np.ndarray | None = None) -> None:
         stages, prop = self._propagators(dt)
         u = self._u
         if self.uses_feedback and qd is not None:
@@ -159,7 +163,15 @@ class CPGController:
             self._u = u + dt * (self._omega + fb)
         self._yr = prop @ self._yr
         self._yx = prop @ self._yx
-        return self._theta()
 
     def plan_targets(self, periods: np.ndarray) -> np.ndarray:
-        return np.array([self.step(float(dt)) for dt in periods]).reshape(len(periods), self.n_dofs)
+        # the state advances period by period as ``step`` does; the targets, elementwise in
+        # it (theta = x + r cos(u + psi), clipped), are then computed for all ticks at once:
+        # the same numbers as step's, without a dozen numpy calls per tick
+        n = len(periods)
+        x, r, u = np.empty((n, self.n_dofs)), np.empty((n, self.n_dofs)), np.empty((n, self.n_dofs))
+        for k, dt in enumerate(periods.tolist()):
+            self._advance(dt)
+            x[k], r[k], u[k] = self._yx[0], self._yr[0], self._u
+        theta = x + r * np.cos(u + self.phase)
+        return np.minimum(np.maximum(theta, self._lower), self._upper)
