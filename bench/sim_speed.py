@@ -9,8 +9,11 @@ the stored runs, and ``envelope``, the real servo of new runs; ``--servos`` pick
   and (b) the time spent inside ``stepSimulation`` during the trial itself. (b) is the
   fair measure of controller + bookkeeping cost: (a) differs in how many contacts the
   resting robot has (a robot lying flat has more contacts than one walking).
-- the envelope servo's trial wall time over the idealised one's (same controller, same
-  trial seeds and parameters), measured in the same run.
+- the envelope servo's trial cost over the idealised one's (same controller, trial seeds
+  and parameters): CPU seconds of the two run back to back per repetition, the order
+  alternating, which other jobs on a shared machine disturb far less than wall time
+  (``cpu env/pos``; ``steps env/pos`` is the same ratio of the CPU time inside
+  ``stepSimulation``: what a gait's contacts cost, not the servo's own code).
 Figures are medians over repetitions; on a shared machine compare ratios, not absolutes.
 """
 
@@ -97,6 +100,29 @@ def overheads(controller: str, duration: float, reps: int, servo: str) -> dict[s
     }
 
 
+def servo_cost(controller: str, duration: float, reps: int) -> dict[str, float]:
+    """CPU seconds of a trial (and inside its stepSimulation) with the envelope servo over
+    the idealised one, the two run back to back on the same vector and trial seed."""
+    from modgait.sim.physics import engine, run_episode
+
+    cpu = {servo: 0.0 for servo in SERVOS}
+    inside = {servo: 0.0 for servo in SERVOS}
+    for k in range(reps):
+        for servo in SERVOS if k % 2 == 0 else SERVOS[::-1]:
+            prob = sim.parse_problem(problem(controller, duration, servo))
+            x = params_for(controller, prob.dimension, k)
+
+            def timed_step(servo: str = servo) -> None:
+                t0 = time.process_time()
+                engine.step()
+                inside[servo] += time.process_time() - t0
+
+            c0 = time.process_time()
+            run_episode(draw_plan(prob, k), make_controller(prob.controller, x, prob.layout), step_fn=timed_step)
+            cpu[servo] += time.process_time() - c0
+    return {"cpu": cpu["envelope"] / cpu["position"], "steps": inside["envelope"] / inside["position"]}
+
+
 def throughput(controller: str, duration: float, trials: int, procs: int, servo: str) -> float:
     if procs == 1:
         t0 = time.perf_counter()
@@ -117,6 +143,7 @@ def main() -> None:
     ap.add_argument("--reps", type=int, default=3, help="repetitions of the overhead measurement")
     ap.add_argument("--servos", default=",".join(SERVOS), help="comma list of servo models to time")
     ap.add_argument("--no-throughput", action="store_true", help="skip the 1- and 2-process throughput")
+    ap.add_argument("--cost-reps", type=int, default=6, help="repetitions of the envelope/position CPU ratio")
     args = ap.parse_args()
     servos = [s for s in args.servos.split(",") if s]
     print(
@@ -142,6 +169,10 @@ def main() -> None:
                 f"{o['ratio_bare']:>11.2f}{o['ratio_inside']:>13.2f}{versus}",
                 flush=True,
             )
+        if set(SERVOS) <= set(servos) and args.cost_reps > 0:
+            c = servo_cost(controller, args.duration, args.cost_reps)
+            print(f"{controller:<11}envelope over position, side by side: cpu env/pos {c['cpu']:.2f}, "
+                  f"steps env/pos {c['steps']:.2f}", flush=True)
 
 
 if __name__ == "__main__":
