@@ -3,6 +3,7 @@ run whose task manager stopped)."""
 
 from __future__ import annotations
 
+import json
 import logging
 import sys
 from pathlib import Path
@@ -13,15 +14,19 @@ import click
 from modgait.cli.client_options import api_errors, fmt_fitness, make_client, server_options
 from modgait.cli.problem_options import (
     key_values,
-    parsed_problem_from_options,
+    parse_problem_document,
+    problem_document_from_options,
     problem_options,
     split_problem_options,
 )
 from modgait.protocol.wire import DEFAULT_ALGORITHM
+from modgait.recipes import recipes
 from modgait.sim.plugins import optimisers
 
-# every installed optimiser plugin (entry-point metadata only: nothing is imported)
+# every installed optimiser plugin and recipe (entry-point metadata only: nothing is imported)
 ALGORITHMS = tuple(optimisers.names())
+RECIPES = tuple(recipes.names())
+DEFAULT_BUDGET = 500
 AGGREGATES = ("min", "mean", "median", "max")
 
 
@@ -117,6 +122,18 @@ def _drive(
     click.echo(f"  dashboard: {dashboard_url(client.server, run_id, public_url)}")
 
 
+def _method(recipe: str | None, problem: dict[str, Any], algorithm: str | None,
+            options: dict[str, Any], budget: int | None) -> Any:
+    """The recipe (if any) merged with the explicit flags: ``modgait.recipes.ResolvedMethod``."""
+    from modgait.recipes import RecipeError, resolve
+
+    try:
+        return resolve(recipe, problem, algorithm=algorithm or (None if recipe else DEFAULT_ALGORITHM),
+                       options=options, budget=budget)
+    except RecipeError as err:
+        raise click.BadParameter(str(err), param_hint="--recipe") from err
+
+
 _common = [
     click.option(
         "--no-render", is_flag=True, help="Do not render the best gait to best.gif at the end."
@@ -155,9 +172,18 @@ def common_options(func: Any) -> Any:
     "--algorithm",
     "-a",
     type=click.Choice(ALGORITHMS),
-    default=DEFAULT_ALGORITHM,
-    show_default=True,
+    default=None,
+    show_default=f"{DEFAULT_ALGORITHM}, or the recipe's",
     help="Optimiser: any installed optimiser plugin (`modgait plugins` lists them).",
+)
+@click.option(
+    "--recipe",
+    "-r",
+    type=click.Choice(RECIPES),
+    default=None,
+    help="A named method setup (optimiser, options, budget, maybe a controller option; "
+    "`modgait plugins` lists them). --algorithm, -o, --budget and controller options given "
+    "explicitly win over the recipe's.",
 )
 @click.option(
     "--option",
@@ -171,7 +197,8 @@ def common_options(func: Any) -> Any:
     "--budget",
     type=click.IntRange(min=1),
     default=None,
-    help="Stop after this many evaluations (parameter vectors).  [default: 500 unless --generations]",
+    help=f"Stop after this many evaluations (parameter vectors).  [default: the recipe's, else "
+    f"{DEFAULT_BUDGET} unless --generations]",
 )
 @click.option(
     "--generations",
@@ -205,7 +232,8 @@ def common_options(func: Any) -> Any:
 def optimise(
     server: str,
     token: str | None,
-    algorithm: str,
+    algorithm: str | None,
+    recipe: str | None,
     algo_options: tuple[str, ...],
     budget: int | None,
     generations: int | None,
@@ -230,17 +258,22 @@ def optimise(
     Examples:
       modgait optimise --robot quadruped --controller cpg --algorithm ga --budget 2000
       modgait optimise --function rosenbrock --dimension 10 -a cma-es --budget 3000 --trials 1
+      modgait optimise --robot quadruped --recipe fast-gait --seed 0
     """
     from modgait.taskmanager import run_spec
     from modgait.taskmanager.optimisers import OptionsError, make_optimiser
 
     _logging(verbose, quiet)
     problem_kw, _ = split_problem_options(kw)
-    parsed = parsed_problem_from_options(**problem_kw)
+    method = _method(recipe, problem_document_from_options(**problem_kw), algorithm,
+                     parse_key_values(algo_options), budget)
+    parsed = parse_problem_document(method.problem)
     problem = parsed.model_dump(mode="json")
-    options = parse_key_values(algo_options)
+    algorithm, options, budget = method.algorithm, method.options, method.budget
     if budget is None and generations is None:
-        budget = 500
+        budget = DEFAULT_BUDGET
+    if recipe and not name:  # the run stores what the recipe resolved to; its name says which
+        name = f"{problem.get('kind', 'run')}-recipe-{recipe}"
     try:  # refuse bad options here, before a run exists
         make_optimiser(algorithm, parsed.dimension, seed or 0, options)
     except (OptionsError, ValueError) as err:
@@ -260,7 +293,9 @@ def optimise(
         run = client.create_run(spec)
         run_id = run["id"]
         click.echo(
-            f"created run {run_id} ({run['name']}): {algorithm}, dimension {run['dimension']}, "
+            f"created run {run_id} ({run['name']}): {algorithm}"
+            + (f" (recipe {recipe}: {json.dumps(options, sort_keys=True)})" if recipe else "")
+            + f", dimension {run['dimension']}, "
             f"seed {run['seed']}, budget {budget or '-'} evaluations"
             + (f" / {generations} generations" if generations else "")
         )

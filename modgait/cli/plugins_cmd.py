@@ -1,4 +1,4 @@
-"""`modgait plugins`: the optimisers, controllers and objectives installed here."""
+"""`modgait plugins`: the optimisers, controllers, objectives and recipes installed here."""
 
 from __future__ import annotations
 
@@ -11,16 +11,18 @@ import click
 @click.option("--json", "as_json", is_flag=True, help="Print JSON instead of a table.")
 def plugins(as_json: bool) -> None:
     """List the installed plugins (entry-point groups modgait.optimisers, modgait.controllers,
-    modgait.objectives) with the package and version that provide each.
+    modgait.objectives, and the named recipes of modgait.recipes) with the package and
+    version that provide each and a one-line description.
 
     A lab's package that declares entry points in these groups is picked up with no change
     to modgait: install it next to modgait on the server, the task manager's host and the
     workers (see docs/plugins.md and examples/modgait-example-plugins).
     """
+    from modgait.recipes import recipes
     from modgait.sim.plugins import REGISTRIES, PluginError
 
     rows = []
-    for kind, registry in REGISTRIES.items():
+    for kind, registry in {**REGISTRIES, recipes.kind: recipes}.items():
         for name in registry.names():
             info = registry.info(name)
             try:

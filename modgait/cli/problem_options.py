@@ -263,18 +263,27 @@ def problem_from_options(**kw: Any) -> dict[str, Any]:
 def parsed_problem_from_options(**kw: Any) -> Any:
     """The validated problem model (``sim.problem``) from ``problem_options`` values, for
     callers that need more than its JSON (its dimension), so it is parsed once."""
-    from modgait.sim.problem import ProblemError, parse_problem  # pure: no pybullet
+    return parse_problem_document(problem_document_from_options(**kw))
 
+
+def problem_document_from_options(**kw: Any) -> dict[str, Any]:
+    """The problem document as the options give it, before validation and defaults (what
+    a recipe adds its problem change to: ``modgait.recipes.apply_to_problem``)."""
     if kw.get("problem"):
-        data = _load_json(kw["problem"], "--problem")
-    elif kw.get("function"):
-        data = {
+        return _load_json(kw["problem"], "--problem")  # type: ignore[no-any-return]
+    if kw.get("function"):
+        return {
             "kind": "benchmark",
             "function": kw["function"],
             "dimension": kw.get("dimension") or 10,
         }
-    else:
-        data = _locomotion(kw)
+    return _locomotion(kw)
+
+
+def parse_problem_document(data: Any) -> Any:
+    """The validated problem model of a problem document; a usage error if it is invalid."""
+    from modgait.sim.problem import ProblemError, parse_problem  # pure: no pybullet
+
     try:
         return parse_problem(data)
     except ProblemError as exc:

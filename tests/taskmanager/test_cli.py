@@ -76,6 +76,28 @@ def test_bad_algorithm_option_refused_before_a_run_exists(server, client):
     assert list(client.iter_runs()) == []
 
 
+def test_optimise_with_a_recipe_stores_what_it_resolved_to(workers, server, client):
+    with workers():
+        out = invoke("optimise", "--server", server, *SPHERE, "--recipe", "cma-es-two-descents",
+                     "-o", "maxfevals=14", "--budget", "21", "--seed", "4", "--no-render")
+    assert out.exit_code == 0, out.output
+    run = client.get_run(re.search(r"created run (\w+)", out.output).group(1))
+    assert run["name"] == "benchmark-recipe-cma-es-two-descents"  # the recipe, for the record
+    options = run["algorithm"]["options"]
+    assert run["algorithm"]["name"] == "cma-es"
+    assert (options["maxfevals"], options["max_restarts"], options["incpopsize"]) == (14, 1, 1.0)
+    assert run["budget"]["max_evaluations"] == 21 and run["status"] == "finished"
+
+
+def test_recipe_for_another_controller_refused_before_a_run_exists(server, client):
+    out = CliRunner().invoke(main, ["optimise", "--server", server, *SPHERE, "--recipe", "fast-gait"])
+    assert out.exit_code == 2 and "sets cpg controller options" in out.output
+    out = CliRunner().invoke(main, ["optimise", "--server", server, "--controller", "fourier",
+                                    "--recipe", "fast-gait"])
+    assert out.exit_code == 2 and "fourier controller" in out.output
+    assert list(client.iter_runs()) == []
+
+
 def test_resume_of_finished_run_reuses_everything(workers, server, client):
     run = client.create_run(
         run_spec(
