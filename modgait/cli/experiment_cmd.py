@@ -1,8 +1,10 @@
-"""`modgait experiment`: the models x methods comparison (experiments/results.md).
+"""`modgait experiment`: the models x methods comparison (experiments/results.md), and
+studies declared in a file (modgait.experiment.study).
 
     modgait experiment run      # the grid (or --tuning: the tuning pass) through a server + workers
     modgait experiment export   # the runs -> experiments/evaluations.jsonl.gz, runs.json, held-out.jsonl
     modgait experiment report   # experiments/results.md from those committed files only
+    modgait experiment run|export|report STUDY.json  # the same for a study file's cells
     modgait experiment audit    # re-simulate a sample of the committed trials, bit for bit
     modgait experiment audit --replay  # replay every run's optimiser against its stored vectors
 """
@@ -79,6 +81,35 @@ def _configs(controllers, methods, seeds, duration_s, tuning_budget, robots=None
     return grid, tune
 
 
+GRID_OPTIONS = ("controllers", "methods", "seeds", "duration_s", "tuning_budget", "robots", "tuning",
+                "no_headline", "tuning_seeds")
+
+
+def _study(path: Path | None):  # type: ignore[no-untyped-def]
+    """The study of a STUDY argument (None without one); the grid's options do not apply to it."""
+    if path is None:
+        return None
+    from modgait.experiment.study import StudyError, load_study
+
+    ctx = click.get_current_context()
+    given = [f"--{name.replace('_', '-')}" for name in GRID_OPTIONS if name in ctx.params
+             and ctx.get_parameter_source(name) is not click.core.ParameterSource.DEFAULT]
+    if given:
+        raise click.UsageError(f"{', '.join(given)} choose the built-in grid's runs; a study file declares its own")
+    try:
+        return load_study(path)
+    except StudyError as err:
+        raise click.BadParameter(str(err), param_hint="STUDY") from None
+
+
+def _given(name: str) -> bool:
+    return click.get_current_context().get_parameter_source(name) is not click.core.ParameterSource.DEFAULT
+
+
+_study_argument = click.argument("study_path", metavar="[STUDY]", required=False,
+                                 type=click.Path(dir_okay=False, path_type=Path))
+
+
 def _grid_options(f):  # type: ignore[no-untyped-def]
     from modgait.experiment.grid import CONTROLLERS, METHODS
 
@@ -102,11 +133,16 @@ def _grid_options(f):  # type: ignore[no-untyped-def]
 
 @click.group("experiment")
 def experiment() -> None:
-    """The models x methods comparison of the report (ch. 5.3): run it, export the
-    data, write experiments/results.md from the committed data."""
+    """The models x methods comparison of the report (ch. 5.3), or a study file: run it,
+    export the data, write its page from the committed data.
+
+    A study file (JSON or TOML: problems x methods x seeds x budgets, methods by algorithm
+    or by recipe) is given as STUDY to run, export and report; docs/studies.md.
+    """
 
 
 @experiment.command("run")
+@_study_argument
 @click.option("--server", envvar="MODGAIT_SERVER", default=None, show_envvar=True,
               help="Use this task server (and its workers) instead of an embedded one.")
 @click.option("--token", envvar="MODGAIT_TOKEN", default=None, show_envvar=True, help="Bearer token of --server.")
@@ -124,12 +160,13 @@ def experiment() -> None:
 @click.option("--concurrency", "-j", type=click.IntRange(1, 64), default=3, show_default=True,
               help="Runs driven at the same time.")
 @click.option("-v", "--verbose", count=True, help="Log what the task managers do (-vv: debug).")
-def run_cmd(server: str | None, token: str | None, data_dir: Path, procs: int | None, controllers, methods, seeds,
+def run_cmd(study_path: Path | None, server: str | None, token: str | None, data_dir: Path, procs: int | None, controllers, methods, seeds,
             duration_s, tuning_budget, robots, tuning: bool, no_headline: bool, concurrency: int, verbose: int) -> None:
-    """Run the grid (or the tuning pass) through a task server and workers. Runs are
-    named after their settings: rerunning reuses finished runs and resumes interrupted
-    ones. The order is the priority: the headline run, then per controller the methods
-    two at a time over all seeds."""
+    """Run the grid (or the tuning pass, or the cells of a STUDY file) through a task
+    server and workers. Runs are named after their settings: rerunning reuses finished
+    runs and resumes interrupted ones. The grid's order is the priority: the headline run,
+    then per controller the methods two at a time over all seeds; a study's is per problem
+    and budget, seed by seed, all methods of a seed together."""
     from dataclasses import replace
 
     from modgait.experiment.execute import GridExecutor, headline_finished
@@ -138,6 +175,7 @@ def run_cmd(server: str | None, token: str | None, data_dir: Path, procs: int | 
     from modgait.protocol.client import ApiClient
 
     _logging(verbose)
+    study = _study(study_path)
     grid_config, tune_config = _configs(controllers, methods, seeds, duration_s, tuning_budget, robots)
     if no_headline:
         grid_config = replace(grid_config, headline=False)
@@ -157,7 +195,9 @@ def run_cmd(server: str | None, token: str | None, data_dir: Path, procs: int | 
             data_dir.mkdir(parents=True, exist_ok=True)
             stack.enter_context(local_workers(server, procs, data_dir, token))
         url = server
-        if tuning:
+        if study is not None:
+            todo = study.cells()
+        elif tuning:
             todo = tuning_cells(tune_config)
         else:
             # without the headline in this invocation, a finished headline run on the server
@@ -167,8 +207,9 @@ def run_cmd(server: str | None, token: str | None, data_dir: Path, procs: int | 
                 with ApiClient(url, token) as client:
                     done = headline_finished(client, grid_config)
             todo = cells(grid_config, runnable=True, headline_finished=done)
-        progress = GridProgress(len(todo), max(c.budget for c in todo))
-        click.echo(f"{'tuning' if tuning else 'grid'}: {len(todo)} runs, {concurrency} at a time, "
+        what = f"study {study.name}" if study is not None else "tuning" if tuning else "grid"
+        progress = GridProgress(len(todo), max(c.budget for c in todo), what=what if study is not None else "grid")
+        click.echo(f"{what}: {len(todo)} runs, {concurrency} at a time, "
                    f"{sum(c.budget for c in todo)} evaluations in all")
         executor = GridExecutor(lambda: ApiClient(url, token), concurrency=concurrency,
                                 on_outcome=progress.outcome, on_tick=progress.tick)
@@ -181,10 +222,12 @@ def run_cmd(server: str | None, token: str | None, data_dir: Path, procs: int | 
 
 
 @experiment.command("export")
+@_study_argument
 @click.option("--server", envvar="MODGAIT_SERVER", required=True, show_envvar=True, help="The task server.")
 @click.option("--token", envvar="MODGAIT_TOKEN", default=None, show_envvar=True, help="Bearer token of --server.")
 @click.option("--to", "out_dir", default="experiments", show_default=True,
-              type=click.Path(file_okay=False, path_type=Path), help="Folder of the committed data.")
+              type=click.Path(file_okay=False, path_type=Path),
+              help="Folder of the committed data [a study's: a folder named after it, beside its file].")
 @_grid_options
 @click.option("--tuning/--no-tuning", default=True, show_default=True, help="Export the tuning runs too.")
 @click.option("--tuning-seeds", default=None, callback=_seeds,
@@ -198,19 +241,28 @@ def run_cmd(server: str | None, token: str | None, data_dir: Path, procs: int | 
               help="What computed the runs, for the report [default: 'modgait server at URL + modgait worker "
                    "processes'].")
 @click.option("-v", "--verbose", count=True)
-def export_cmd(server: str, token: str | None, out_dir: Path, controllers, methods, seeds, duration_s, tuning_budget,
+def export_cmd(study_path: Path | None, server: str, token: str | None, out_dir: Path, controllers, methods, seeds, duration_s, tuning_budget,
                robots, tuning: bool, tuning_seeds, held_out: bool, procs: int | None, computed_on: str | None, verbose: int) -> None:
-    """Write the grid's (and the tuning pass's) runs from the server into the committed
-    files: evaluations.jsonl.gz, runs.json and held-out.jsonl."""
+    """Write the grid's (and the tuning pass's) runs, or a STUDY's, from the server into the
+    committed files: evaluations.jsonl.gz, runs.json and held-out.jsonl (and a study's
+    study.json, the study as read)."""
     from modgait.experiment.export import export
     from modgait.experiment.grid import cells, tuning_cells
     from modgait.protocol.client import ApiClient
 
     _logging(verbose)
+    study = _study(study_path)
     grid_config, tune_config = _configs(controllers, methods, seeds, duration_s, tuning_budget, robots)
     all_cells = cells(grid_config)
     groups = [("headline", [c for c in all_cells if c.tag]), ("grid", [c for c in all_cells if not c.tag])]
-    if tuning:
+    if study is not None:
+        from modgait.experiment.study import write_study_record
+
+        groups = [("study", study.cells())]
+        if not _given("out_dir"):
+            out_dir = study.data_dir()
+        write_study_record(study, out_dir)
+    elif tuning:
         if tuning_seeds:
             from dataclasses import replace
 
@@ -224,22 +276,47 @@ def export_cmd(server: str, token: str | None, out_dir: Path, controllers, metho
 
 
 @experiment.command("report")
+@_study_argument
 @click.option("--from", "from_dir", default="experiments", show_default=True,
-              type=click.Path(file_okay=False, exists=True, path_type=Path), help="Folder of the committed data.")
+              type=click.Path(file_okay=False, path_type=Path),
+              help="Folder of the committed data [a study's: a folder named after it, beside its file].")
 @click.option("--out", "report_path", default="experiments/results.md", show_default=True,
-              type=click.Path(dir_okay=False, path_type=Path), help="Markdown report to write.")
+              type=click.Path(dir_okay=False, path_type=Path),
+              help="Markdown report to write [a study's: results.md in its data folder].")
 @_grid_options
 @click.option("--no-plots", is_flag=True, help="Do not draw the learning curves.")
-def report_cmd(from_dir: Path, report_path: Path, controllers, methods, seeds, duration_s, tuning_budget, robots,
+def report_cmd(study_path: Path | None, from_dir: Path, report_path: Path, controllers, methods, seeds, duration_s, tuning_budget, robots,
                no_plots: bool) -> None:
-    """Write experiments/results.md (and tuning-pass.json) from the committed data alone: no server,
-    no simulation."""
+    """Write experiments/results.md (and tuning-pass.json), or a STUDY's page, from the
+    committed data alone: no server, no simulation."""
+    study = _study(study_path)
+    if study is not None:
+        _study_report(study, study_path, from_dir, report_path)
+        return
+    if not from_dir.is_dir():
+        raise click.BadParameter(f"directory {str(from_dir)!r} does not exist", param_hint="'--from'")
     from modgait.experiment.report import write_report
 
     config = tune = None
     if any(v is not None for v in (controllers, methods, seeds, duration_s, tuning_budget, robots)):
         config, tune = _configs(controllers, methods, seeds, duration_s, tuning_budget, robots)
     path = write_report(from_dir, report_path, config, tune, plots=not no_plots)
+    click.echo(f"wrote {path}")
+
+
+def _study_report(study, study_path: Path, from_dir: Path, report_path: Path) -> None:  # type: ignore[no-untyped-def]
+    from modgait.experiment.study import STUDY_FILE
+    from modgait.experiment.study_report import write_study_report
+
+    if not _given("from_dir"):
+        from_dir = study.data_dir()
+    if not (from_dir / STUDY_FILE).is_file():
+        raise click.UsageError(f"{from_dir} holds no exported study ({STUDY_FILE}): run `modgait experiment export "
+                               f"{study_path} --server URL` first")
+    page = report_path if _given("report_path") else from_dir / "results.md"
+    # the page names the study file as given (a relative path), never this machine's absolute path
+    shown = study_path.name if study_path.is_absolute() else study_path.as_posix()
+    path = write_study_report(from_dir, page, f"modgait experiment report {shown}")
     click.echo(f"wrote {path}")
 
 

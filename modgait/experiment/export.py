@@ -14,7 +14,7 @@ from typing import Any
 
 from modgait.experiment import dataset
 from modgait.experiment.execute import runs_by_name
-from modgait.experiment.grid import METHODS, Cell
+from modgait.experiment.grid import Cell
 from modgait.experiment.machine import machine_info
 from modgait.protocol.client import ApiClient
 from modgait.protocol.status import RunStatus
@@ -34,7 +34,7 @@ def evaluation_line(cell: Cell, kind: str, run: dict[str, Any], ev: dict[str, An
     trials = sorted(ev.get("trials") or [], key=lambda t: int(t.get("trial", 0)))
     return {
         "run": cell.name, "run_id": run["id"], "kind": kind, "controller": cell.controller, "method": cell.method,
-        "origin": METHODS[cell.method].origin, "seed": cell.seed, "budget": cell.budget, "robot": cell.robot,
+        "origin": cell.origin, "seed": cell.seed, "budget": cell.budget, "robot": cell.robot,
         "tag": cell.tag, "settings": dict(cell.settings), "problem": run["problem"], "algorithm": run["algorithm"],
         "trials_per_evaluation": run.get("trials"), "index": int(ev["index"]),
         "generation": int(ev.get("generation") or 0), "status": ev["status"], "params": ev["params"],

@@ -145,7 +145,11 @@ class GridConfig:
 @dataclass(frozen=True)
 class Cell:
     """One run. ``settings`` = controller settings given explicitly (tuning candidates;
-    the grid itself runs on the library defaults); ``tag`` names them in the run name."""
+    the grid itself runs on the library defaults); ``tag`` names them in the run name.
+
+    The executor (``execute``) and the export use a cell only through ``name``,
+    ``algorithm``, ``options``, ``origin``, ``problem()`` and ``spec()``, so another
+    experiment's cells (``study.StudyCell``) run and export the same way."""
 
     controller: str
     method: str
@@ -174,6 +178,11 @@ class Cell:
     @property
     def options(self) -> dict[str, Any]:
         return dict(METHODS[self.method].options)
+
+    @property
+    def origin(self) -> str:
+        """Whose method it is (``Method.origin``), for the exported rows."""
+        return METHODS[self.method].origin
 
     def problem(self) -> dict[str, Any]:
         return {

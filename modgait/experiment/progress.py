@@ -1,4 +1,4 @@
-"""Progress of a grid: one line per finished run and a periodic overall line."""
+"""Progress of a grid (or a study): one line per finished run and a periodic overall line."""
 
 from __future__ import annotations
 
@@ -14,7 +14,8 @@ def _f(value: float | None) -> str:
 
 
 class GridProgress:
-    def __init__(self, total: int, budget: int, stream: TextIO | None = None) -> None:
+    def __init__(self, total: int, budget: int, stream: TextIO | None = None, what: str = "grid") -> None:
+        self.what = what  # "grid", "tuning" or "study NAME": the summary line says which
         self.total = total
         self.budget = budget
         self.stream = stream or sys.stdout
@@ -50,6 +51,6 @@ class GridProgress:
     def summary(self, outcomes: list[Outcome]) -> None:
         bad = [o for o in outcomes if o.action in ("error", "skipped")]
         self._write(
-            f"grid done in {(time.monotonic() - self.started) / 60:.1f} min: {len(outcomes) - len(bad)} runs "
+            f"{self.what} done in {(time.monotonic() - self.started) / 60:.1f} min: {len(outcomes) - len(bad)} runs "
             f"finished ({self.new_runs} driven now), {len(bad)} not"
         )
