@@ -15,16 +15,16 @@ from modgait.experiment import dataset
 from modgait.experiment.study import StudyError, load_study
 
 # 2 cells x 1 seed: plain CMA-ES and the two-descent recipe with shorter descents (its
-# maxfevals given explicitly wins), 8 evaluations of one 1 s trial each
+# maxfevals given explicitly wins), 6 evaluations of one 1 s trial each
 TINY = {
     "name": "tiny",
     "description": "A tiny study for the tests.",
     "problems": {"quad": {"robot": {"preset": "quadruped"}, "controller": {"type": "cpg"},
                           "sim": {"duration_s": 1.0, "settle_max_s": 0.5}}},
-    "methods": {"cma": {"algorithm": "cma-es", "options": {"popsize": 4}},
-                "two": {"recipe": "cma-es-two-descents", "options": {"popsize": 4, "maxfevals": 4}}},
+    "methods": {"cma": {"algorithm": "cma-es", "options": {"popsize": 3}},
+                "two": {"recipe": "cma-es-two-descents", "options": {"popsize": 3, "maxfevals": 3}}},
     "seeds": [0],
-    "budgets": [8],
+    "budgets": [6],
     "trials": 1,
 }
 
@@ -48,12 +48,12 @@ def test_study_runs_through_workers_reuses_its_runs_and_reports_from_the_export(
     assert first.output.count(" created ") == 2 and "study tiny done" in first.output
     with ApiClient(server) as client:
         runs = {r["name"]: r for r in client.iter_runs()}
-    assert set(runs) == {"tiny-quad-cma-s0-b8-t1", "tiny-quad-two-s0-b8-t1"}
-    two = runs["tiny-quad-two-s0-b8-t1"]
+    assert set(runs) == {"tiny-quad-cma-s0-b6-t1", "tiny-quad-two-s0-b6-t1"}
+    two = runs["tiny-quad-two-s0-b6-t1"]
     assert two["status"] == "finished" and two["algorithm"]["options"]["max_restarts"] == 1  # the recipe's
-    assert two["algorithm"]["options"]["maxfevals"] == 4  # the study's explicit option won
+    assert two["algorithm"]["options"]["maxfevals"] == 3  # the study's explicit option won
     stored = _trials_on(server)
-    assert len(stored) == 16
+    assert len(stored) == 12
 
     again = invoke("experiment", "run", str(path), "--server", server)
     assert again.exit_code == 0, again.output
@@ -70,7 +70,7 @@ def test_study_runs_through_workers_reuses_its_runs_and_reports_from_the_export(
     page = invoke("experiment", "report", str(path))
     assert page.exit_code == 0, page.output
     text = (data / "results.md").read_text()
-    assert text.startswith("# Study tiny\n") and "| quad | 8 | two | 1 of 1 |" in text
+    assert text.startswith("# Study tiny\n") and "| quad | 6 | two | 1 of 1 |" in text
     assert f"modgait experiment report {path.name}" in text and str(tmp_path) not in text
     path.unlink()  # the page needs the export alone ... (a study file to name the folder)
     (tmp_path / "tiny.json").write_text(json.dumps(TINY))
@@ -79,12 +79,31 @@ def test_study_runs_through_workers_reuses_its_runs_and_reports_from_the_export(
     assert (data / "results.md").read_text() == text  # the same files, the same page
 
 
-def test_a_changed_method_is_not_mistaken_for_the_stored_run(tmp_path):
-    base = load_study(_write(tmp_path / "a.json", TINY)).cells()
-    changed = dict(TINY, methods={**TINY["methods"], "cma": {"algorithm": "cma-es", "options": {"popsize": 6}}})
-    other = load_study(_write(tmp_path / "b.json", changed)).cells()
-    assert [c.name for c in base] == [c.name for c in other]
-    assert base[0].spec()["algorithm"] != other[0].spec()["algorithm"]  # execute.mismatch tells them apart
+SPHERE = dict(TINY, problems={"sphere": {"kind": "benchmark", "function": "sphere", "dimension": 4}},
+              budgets=[9])
+
+
+def test_an_interrupted_study_run_is_resumed_and_a_changed_method_gets_a_new_run(make_client, tmp_path):
+    from modgait.taskmanager.optimisers import make_optimiser
+
+    from modgait.experiment.execute import GridExecutor
+
+    cma, two = load_study(_write(tmp_path / "s.json", SPHERE)).cells()
+    with make_client() as client:  # what a task manager killed after its first generation leaves
+        run = client.create_run(cma.spec())
+        batch = make_optimiser("cma-es", 4, 0, cma.options).ask()
+        first = client.post_evaluations(run["id"], 0, "g0", [v.tolist() for v in batch])
+    outcomes = GridExecutor(make_client).run([cma, two])
+    assert [o.action for o in outcomes] == ["resumed", "created"] and outcomes[0].run_id == run["id"]
+    with make_client() as client:
+        evaluations = list(client.iter_evaluations(run["id"]))
+    assert len(evaluations) == 9 and [e["id"] for e in evaluations[:3]] == first  # nothing evaluated twice
+    changed = dict(SPHERE, methods={**SPHERE["methods"], "cma": {"algorithm": "cma-es", "options": {"popsize": 6}}})
+    cma6, two_again = load_study(_write(tmp_path / "t.json", changed)).cells()
+    assert cma6.name == cma.name
+    again = GridExecutor(make_client).run([cma6, two_again])
+    assert [o.action for o in again] == ["created", "reused"]  # same name, other options: not that run
+    assert again[0].run_id != run["id"]
 
 
 @pytest.mark.parametrize(("change", "message"), [
