@@ -29,11 +29,16 @@ class BenchCell(Cell):
 
 
 @contextmanager
-def serving(directory: Path) -> Iterator[str]:
-    """A live server on a SQLite file in `directory`, with two worker threads; its URL."""
+def serving(directory: Path, workers: int = 2) -> Iterator[str]:
+    """A live server on a SQLite file in `directory`, with `workers` worker threads; its URL.
+
+    Threads share one process, and pybullet is not thread-safe (two trials simulated at once
+    in one process give other fitnesses): a test that simulates robots needs one thread.
+    `modgait worker` runs one process per worker."""
+    n_workers = workers
     with live_server(f"sqlite:///{directory}/modgait.db") as url:
         workers = [Worker(lambda: ApiClient(url, retry=FAST_RETRY), f"exp-test-{i}",
-                          WorkerConfig(wait_s=0.5, batch=4, final_flush_s=2.0)) for i in range(2)]
+                          WorkerConfig(wait_s=0.5, batch=4, final_flush_s=2.0)) for i in range(n_workers)]
         threads = [threading.Thread(target=w.work, daemon=True) for w in workers]
         for t in threads:
             t.start()
@@ -49,6 +54,13 @@ def serving(directory: Path) -> Iterator[str]:
 @pytest.fixture
 def server(tmp_path) -> Iterator[Any]:
     with serving(tmp_path) as url:
+        yield url
+
+
+@pytest.fixture
+def robot_server(tmp_path) -> Iterator[Any]:
+    """A live server with one worker thread, for tests that simulate robots (see `serving`)."""
+    with serving(tmp_path, workers=1) as url:
         yield url
 
 

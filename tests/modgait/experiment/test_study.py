@@ -12,19 +12,20 @@ from modgait.protocol.client import ApiClient
 
 from modgait.cli import main
 from modgait.experiment import dataset
+from modgait.experiment.audit import audit
 from modgait.experiment.study import StudyError, load_study
 
 # 2 cells x 1 seed: plain CMA-ES and the two-descent recipe with shorter descents (its
-# maxfevals given explicitly wins), 6 evaluations of one 1 s trial each
+# maxfevals given explicitly wins), 2 generations of 2 evaluations of one 1 s trial each
 TINY = {
     "name": "tiny",
     "description": "A tiny study for the tests.",
     "problems": {"quad": {"robot": {"preset": "quadruped"}, "controller": {"type": "cpg"},
                           "sim": {"duration_s": 1.0, "settle_max_s": 0.5}}},
-    "methods": {"cma": {"algorithm": "cma-es", "options": {"popsize": 3}},
-                "two": {"recipe": "cma-es-two-descents", "options": {"popsize": 3, "maxfevals": 3}}},
+    "methods": {"cma": {"algorithm": "cma-es", "options": {"popsize": 2}},
+                "two": {"recipe": "cma-es-two-descents", "options": {"popsize": 2, "maxfevals": 2}}},
     "seeds": [0],
-    "budgets": [6],
+    "budgets": [4],
     "trials": 1,
 }
 
@@ -40,7 +41,8 @@ def _trials_on(url: str) -> dict[str, list[tuple[int, str | None]]]:
                 for run in client.iter_runs() for ev in client.iter_evaluations(run["id"])}
 
 
-def test_study_runs_through_workers_reuses_its_runs_and_reports_from_the_export(server, tmp_path):
+def test_study_runs_through_workers_reuses_its_runs_and_reports_from_the_export(robot_server, tmp_path):
+    server = robot_server
     path = tmp_path / "tiny.json"
     path.write_text(json.dumps(TINY))
     first = invoke("experiment", "run", str(path), "--server", server, "-j", "2")
@@ -48,12 +50,12 @@ def test_study_runs_through_workers_reuses_its_runs_and_reports_from_the_export(
     assert first.output.count(" created ") == 2 and "study tiny done" in first.output
     with ApiClient(server) as client:
         runs = {r["name"]: r for r in client.iter_runs()}
-    assert set(runs) == {"tiny-quad-cma-s0-b6-t1", "tiny-quad-two-s0-b6-t1"}
-    two = runs["tiny-quad-two-s0-b6-t1"]
+    assert set(runs) == {"tiny-quad-cma-s0-b4-t1", "tiny-quad-two-s0-b4-t1"}
+    two = runs["tiny-quad-two-s0-b4-t1"]
     assert two["status"] == "finished" and two["algorithm"]["options"]["max_restarts"] == 1  # the recipe's
-    assert two["algorithm"]["options"]["maxfevals"] == 3  # the study's explicit option won
+    assert two["algorithm"]["options"]["maxfevals"] == 2  # the study's explicit option won
     stored = _trials_on(server)
-    assert len(stored) == 12
+    assert len(stored) == 8
 
     again = invoke("experiment", "run", str(path), "--server", server)
     assert again.exit_code == 0, again.output
@@ -66,11 +68,13 @@ def test_study_runs_through_workers_reuses_its_runs_and_reports_from_the_export(
     assert {p.name for p in data.iterdir()} >= {"study.json", dataset.EVALUATIONS, dataset.RUNS, dataset.HELD_OUT}
     assert {m["kind"] for m in json.loads((data / dataset.RUNS).read_text())["runs"]} == {"study"}
     assert all(r.held_out_mean is not None for r in dataset.load(data))
+    checked = audit(data, sample=0, per_run=1)  # what the workers stored is what sim.evaluate gives
+    assert checked.ok and len(checked.checked) == 2, checked.mismatches
 
     page = invoke("experiment", "report", str(path))
     assert page.exit_code == 0, page.output
     text = (data / "results.md").read_text()
-    assert text.startswith("# Study tiny\n") and "| quad | 6 | two | 1 of 1 |" in text
+    assert text.startswith("# Study tiny\n") and "| quad | 4 | two | 1 of 1 |" in text
     assert f"modgait experiment report {path.name}" in text and str(tmp_path) not in text
     path.unlink()  # the page needs the export alone ... (a study file to name the folder)
     (tmp_path / "tiny.json").write_text(json.dumps(TINY))
@@ -80,7 +84,7 @@ def test_study_runs_through_workers_reuses_its_runs_and_reports_from_the_export(
 
 
 SPHERE = dict(TINY, problems={"sphere": {"kind": "benchmark", "function": "sphere", "dimension": 4}},
-              budgets=[9])
+              budgets=[6])
 
 
 def test_an_interrupted_study_run_is_resumed_and_a_changed_method_gets_a_new_run(make_client, tmp_path):
@@ -97,7 +101,7 @@ def test_an_interrupted_study_run_is_resumed_and_a_changed_method_gets_a_new_run
     assert [o.action for o in outcomes] == ["resumed", "created"] and outcomes[0].run_id == run["id"]
     with make_client() as client:
         evaluations = list(client.iter_evaluations(run["id"]))
-    assert len(evaluations) == 9 and [e["id"] for e in evaluations[:3]] == first  # nothing evaluated twice
+    assert len(evaluations) == 6 and [e["id"] for e in evaluations[:2]] == first  # nothing evaluated twice
     changed = dict(SPHERE, methods={**SPHERE["methods"], "cma": {"algorithm": "cma-es", "options": {"popsize": 6}}})
     cma6, two_again = load_study(_write(tmp_path / "t.json", changed)).cells()
     assert cma6.name == cma.name
