@@ -62,11 +62,11 @@ def _result_rows(study: dict[str, Any], runs: list[dataset.Run]) -> list[str]:
                 scores = [r.held_out_mean for r in done if r.held_out_mean is not None]
                 held[method] = scores
                 ci = t_interval(scores)
-                interval = "—" if ci is None else f"{ci[0]:.2f}-{ci[1]:.2f}"
+                interval = "—" if ci is None else f"[{ci[0]:.2f}, {ci[1]:.2f}]"
                 seeds = ", ".join(f"s{r.seed} {_fmt(r.held_out_mean)}" for r in done) or "—"
                 against = "—"
                 if method != methods[0] and scores and held.get(methods[0]):
-                    against = compare(scores, held[methods[0]]).figures()
+                    against = compare(scores, held[methods[0]]).figures(unit="").rstrip()  # any objective's unit
                 rows.append(f"| {problem} | {budget} | {method} | {len(done)} of {len(mine)} | {_fmt(_mean(best))} "
                             f"| {_fmt(_mean(scores))} | {interval} | {seeds} | {against} |")
     return rows
