@@ -109,8 +109,9 @@ def test_same_seed_same_result_with_other_trials_in_between() -> None:
     assert other_seed.fitness != first.fitness  # the seed perturbs the trial
 
 
-def test_bit_identical_across_processes() -> None:
-    prob = quad("cpg", duration_s=2.0)
+@pytest.mark.parametrize("terrain", ["flat", {"type": "rough", "height_m": 0.04}], ids=["flat", "rough"])
+def test_bit_identical_across_processes(terrain: object) -> None:
+    prob = quad("cpg", duration_s=2.0, terrain=terrain)
     code = (
         "import json, sys\nfrom modgait import sim\n"
         "prob, x = json.loads(sys.argv[1]), json.loads(sys.argv[2])\n"
@@ -283,3 +284,40 @@ def test_pybullet_failure_is_penalised(monkeypatch: pytest.MonkeyPatch) -> None:
     res = sim.evaluate(quad(duration_s=1.0), WALK, 1)
     assert res.fitness == sim.DEFAULTS.penalty_fitness
     assert res.metrics["unphysical"].startswith("physics_error: simulated solver failure")
+
+
+# a problem as the grid stored it (docs/results.md), shortened to 2 s
+STORED_FLAT = {
+    "controller": {"convergence_gain": 20.0, "coupling_weight": 10.0, "feedback_gain": 0.0, "freq_max_hz": 3.0,
+                   "freq_min_hz": 1.5, "type": "cpg"},
+    "kind": "locomotion",
+    "robot": {"preset": "quadruped"},
+    "sim": {"control_hz": 100.0, "duration_s": 2.0, "friction": 0.9, "gravity_m_s2": 9.81,
+            "perturbation": {"enabled": True, "friction_rel": 0.1, "heading_rad": 3.141592653589793,
+                             "joint_angle_rad": 0.05, "mass_rel": 0.05, "torque_rel": 0.05},
+            "servo": "position", "settle_max_s": 1.5, "solver_iterations": 10, "terrain": "flat",
+            "timestep_s": 0.004166666666666667},
+}
+
+
+@pytest.mark.parametrize("terrain", ["flat", {"type": "flat"}, None])
+def test_flat_ground_simulates_bit_for_bit_as_before(terrain: object) -> None:
+    """The fitnesses this stored problem gave before terrain became an object (2026-12-25)."""
+    prob = json.loads(json.dumps(STORED_FLAT))
+    if terrain is None:
+        del prob["sim"]["terrain"]
+    else:
+        prob["sim"]["terrain"] = terrain
+    assert sim.evaluate(prob, WALK, 7).fitness == 0.24522337989411644
+    assert sim.evaluate(prob, WALK, 123456).fitness == 0.514845556242192
+
+
+def test_a_trial_says_when_it_left_the_terrain() -> None:
+    """Beyond a rough field or a staircase the ground is flat: the metrics say a trial got there."""
+    def left(terrain: object) -> object:
+        return sim.evaluate(quad(terrain=terrain), WALK, 1).metrics.get("left_terrain", "absent")
+
+    assert left({"type": "rough"}) is False and left({"type": "slope"}) is False
+    assert left({"type": "rough", "size_m": 0.4}) is True  # the walk covers ~0.6 m in 3 s
+    assert left({"type": "steps", "size_m": 0.3}) is True
+    assert left("flat") == "absent"  # flat trials' metrics are as they were
