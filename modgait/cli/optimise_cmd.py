@@ -134,6 +134,24 @@ def _method(recipe: str | None, problem: dict[str, Any], algorithm: str | None,
         raise click.BadParameter(str(err), param_hint="--recipe") from err
 
 
+def _spec(method: Any, *, budget: int | None, generations: int | None, trials: int, aggregate: str,
+          seed: int | None, name: str | None) -> dict[str, Any]:
+    """The body of POST /runs for a resolved method; bad options refused before a run exists."""
+    from modgait.taskmanager import run_spec
+    from modgait.taskmanager.optimisers import OptionsError, make_optimiser
+
+    parsed = parse_problem_document(method.problem)
+    problem = parsed.model_dump(mode="json")
+    if method.recipe and not name:  # the run stores what the recipe resolved to; its name says which
+        name = f"{problem.get('kind', 'run')}-recipe-{method.recipe}"
+    try:
+        make_optimiser(method.algorithm, parsed.dimension, seed or 0, method.options)
+    except (OptionsError, ValueError) as err:
+        raise click.BadParameter(str(err), param_hint="--option") from err
+    return run_spec(problem, algorithm=method.algorithm, options=method.options, max_evaluations=budget,
+                    max_generations=generations, trials=trials, aggregate=aggregate, seed=seed, name=name)
+
+
 _common = [
     click.option(
         "--no-render", is_flag=True, help="Do not render the best gait to best.gif at the end."
@@ -260,35 +278,14 @@ def optimise(
       modgait optimise --function rosenbrock --dimension 10 -a cma-es --budget 3000 --trials 1
       modgait optimise --robot quadruped --recipe fast-gait --seed 0
     """
-    from modgait.taskmanager import run_spec
-    from modgait.taskmanager.optimisers import OptionsError, make_optimiser
-
     _logging(verbose, quiet)
     problem_kw, _ = split_problem_options(kw)
     method = _method(recipe, problem_document_from_options(**problem_kw), algorithm,
                      parse_key_values(algo_options), budget)
-    parsed = parse_problem_document(method.problem)
-    problem = parsed.model_dump(mode="json")
-    algorithm, options, budget = method.algorithm, method.options, method.budget
-    if budget is None and generations is None:
-        budget = DEFAULT_BUDGET
-    if recipe and not name:  # the run stores what the recipe resolved to; its name says which
-        name = f"{problem.get('kind', 'run')}-recipe-{recipe}"
-    try:  # refuse bad options here, before a run exists
-        make_optimiser(algorithm, parsed.dimension, seed or 0, options)
-    except (OptionsError, ValueError) as err:
-        raise click.BadParameter(str(err), param_hint="--option") from err
-    spec = run_spec(
-        problem,
-        algorithm=algorithm,
-        options=options,
-        max_evaluations=budget,
-        max_generations=generations,
-        trials=trials,
-        aggregate=aggregate,
-        seed=seed,
-        name=name,
-    )
+    budget = method.budget if method.budget is not None or generations else DEFAULT_BUDGET
+    spec = _spec(method, budget=budget, generations=generations, trials=trials, aggregate=aggregate,
+                 seed=seed, name=name)
+    algorithm, options = method.algorithm, spec["algorithm"]["options"]
     with make_client(server, token) as client:
         run = client.create_run(spec)
         run_id = run["id"]
