@@ -74,15 +74,21 @@ class ResolvedMethod:
 
 
 def load_recipe(name: str) -> Recipe:
-    """The recipe registered as ``name``; ``RecipeError`` listing the installed ones if none."""
+    """The recipe registered as ``name``, as a checked ``Recipe`` (a plugin may register any
+    object with its attributes); ``RecipeError`` listing the installed ones if none."""
     try:
         obj = recipes.load(name)
     except PluginError as err:
         raise RecipeError(str(err)) from err
-    missing = [attr for attr in ("algorithm", "summary") if not hasattr(obj, attr)]
-    if missing:
-        raise RecipeError(f"recipe {name!r} ({recipes.info(name).target}) has no {', '.join(missing)}")
-    return obj  # type: ignore[no-any-return]
+    if isinstance(obj, Recipe):
+        return obj
+    try:
+        return Recipe(obj.algorithm, obj.summary, dict(getattr(obj, "options", None) or {}),
+                      getattr(obj, "budget", None), getattr(obj, "controller", None),
+                      dict(getattr(obj, "controller_options", None) or {}))
+    except (AttributeError, TypeError, ValueError) as err:
+        raise RecipeError(f"recipe {name!r} is not a recipe (modgait.recipes.Recipe has the attributes): "
+                          f"{type(err).__name__}: {err}") from err
 
 
 def apply_to_problem(recipe: Recipe, problem: Mapping[str, Any], name: str = "") -> dict[str, Any]:

@@ -19,7 +19,9 @@ plugin_site = importlib.import_module("plugin_site")
 def _refresh() -> None:
     from modgait.sim.plugins import REGISTRIES
 
-    for registry in REGISTRIES.values():
+    from modgait.recipes import recipes
+
+    for registry in (*REGISTRIES.values(), recipes):
         registry.refresh()
     importlib.invalidate_caches()
 

@@ -32,6 +32,18 @@ def test_discovered_through_entry_points(example_plugins) -> None:
     row = rows[("controller", "example-sine")]
     assert (row["package"], row["version"]) == ("modgait-example-plugins", "0.1.0")
     assert rows[("optimiser", "ga")]["package"] == "modgait"
+    recipe = rows[("recipe", "example-careful-climb")]
+    assert recipe["package"] == "modgait-example-plugins" and "first step of 0.1" in recipe["summary"]
+
+
+def test_a_lab_recipe_resolves_like_a_builtin(example_plugins) -> None:
+    from modgait.recipes import resolve
+
+    problem = {"kind": "benchmark", "function": "sphere", "dimension": 3}
+    method = resolve("example-careful-climb", problem, options={"batch_size": 4})
+    assert (method.algorithm, method.options, method.budget) == (
+        "example-hill-climber", {"step": 0.1, "batch_size": 4}, 400)
+    assert method.problem == problem
 
 
 def test_without_the_package_the_names_are_unknown() -> None:
