@@ -325,22 +325,34 @@ def problem_from_options(**kw: Any) -> dict[str, Any]:
 def parsed_problem_from_options(**kw: Any) -> Any:
     """The validated problem model (``sim.problem``) from ``problem_options`` values, for
     callers that need more than its JSON (its dimension), so it is parsed once."""
-    from modgait.sim.problem import ProblemError, new_problem, parse_problem  # pure: no pybullet
-
     # a problem described by the options is a new one: what it leaves out gets the defaults
     # of new runs (a real servo), as on the server; a whole problem given with --problem is
     # taken as given (often a stored one: without a servo it is the idealised motor)
-    parse = parse_problem if kw.get("problem") else new_problem
+    return parse_problem_document(problem_document_from_options(**kw), as_given=bool(kw.get("problem")))
+
+
+def problem_document_from_options(**kw: Any) -> dict[str, Any]:
+    """The problem document as the options give it, before validation and defaults (what
+    a recipe adds its problem change to: ``modgait.recipes.apply_to_problem``)."""
     if kw.get("problem"):
-        data = _load_json(kw["problem"], "--problem")
-    elif kw.get("function"):
-        data = {
+        return _load_json(kw["problem"], "--problem")  # type: ignore[no-any-return]
+    if kw.get("function"):
+        return {
             "kind": "benchmark",
             "function": kw["function"],
             "dimension": kw.get("dimension") or 10,
         }
-    else:
-        data = _locomotion(kw)
+    return _locomotion(kw)
+
+
+def parse_problem_document(data: Any, *, as_given: bool = False) -> Any:
+    """The validated problem model of a problem document; a usage error if it is invalid.
+
+    A new problem (``as_given`` false) gets the defaults of new runs where it is silent; one
+    taken as given (a whole ``--problem``, often a stored one) keeps the stored meaning."""
+    from modgait.sim.problem import ProblemError, new_problem, parse_problem  # pure: no pybullet
+
+    parse = parse_problem if as_given else new_problem
     try:
         return parse(data)
     except ProblemError as exc:

@@ -1,0 +1,155 @@
+"""Studies as data: a study file's cells run through a real server and workers (pybullet,
+1 s trials), a second invocation simulates nothing, and the page comes from the export."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+from modgait.protocol.client import ApiClient
+
+from modgait.cli import main
+from modgait.experiment import dataset
+from modgait.experiment.audit import audit
+from modgait.experiment.study import StudyError, load_study
+
+# 2 cells x 1 seed: plain CMA-ES and the two-descent recipe with shorter descents (its
+# maxfevals given explicitly wins), 2 generations of 2 evaluations of one 1 s trial each
+TINY = {
+    "name": "tiny",
+    "description": "A tiny study for the tests.",
+    "problems": {"quad": {"robot": {"preset": "quadruped"}, "controller": {"type": "cpg"},
+                          "sim": {"duration_s": 1.0, "settle_max_s": 0.5}}},
+    "methods": {"cma": {"algorithm": "cma-es", "options": {"popsize": 2}},
+                "two": {"recipe": "cma-es-two-descents", "options": {"popsize": 2, "maxfevals": 2}}},
+    "seeds": [0],
+    "budgets": [4],
+    "trials": 1,
+}
+
+
+def invoke(*args: str):
+    return CliRunner().invoke(main, list(args), catch_exceptions=False)
+
+
+def _trials_on(url: str) -> dict[str, list[tuple[int, str | None]]]:
+    """Every stored trial of every run: (trial, finished_at) by evaluation id."""
+    with ApiClient(url) as client:
+        return {ev["id"]: [(t["trial"], t.get("finished_at")) for t in ev.get("trials") or []]
+                for run in client.iter_runs() for ev in client.iter_evaluations(run["id"])}
+
+
+def test_study_runs_through_workers_reuses_its_runs_and_reports_from_the_export(robot_server, tmp_path):
+    server = robot_server
+    path = tmp_path / "tiny.json"
+    path.write_text(json.dumps(TINY))
+    first = invoke("experiment", "run", str(path), "--server", server, "-j", "2")
+    assert first.exit_code == 0, first.output
+    assert first.output.count(" created ") == 2 and "study tiny done" in first.output
+    with ApiClient(server) as client:
+        runs = {r["name"]: r for r in client.iter_runs()}
+    assert set(runs) == {"tiny-quad-cma-s0-b4-t1", "tiny-quad-two-s0-b4-t1"}
+    two = runs["tiny-quad-two-s0-b4-t1"]
+    assert two["status"] == "finished" and two["algorithm"]["options"]["max_restarts"] == 1  # the recipe's
+    assert two["algorithm"]["options"]["maxfevals"] == 2  # the study's explicit option won
+    stored = _trials_on(server)
+    assert len(stored) == 8
+
+    again = invoke("experiment", "run", str(path), "--server", server)
+    assert again.exit_code == 0, again.output
+    assert again.output.count(" reused ") == 2 and "(0 driven now)" in again.output
+    assert _trials_on(server) == stored  # not one trial simulated again
+
+    exported = invoke("experiment", "export", str(path), "--server", server, "--procs", "1")
+    assert exported.exit_code == 0, exported.output
+    data = tmp_path / "tiny"  # beside the study file, named after it
+    assert {p.name for p in data.iterdir()} >= {"study.json", dataset.EVALUATIONS, dataset.RUNS, dataset.HELD_OUT}
+    assert {m["kind"] for m in json.loads((data / dataset.RUNS).read_text())["runs"]} == {"study"}
+    assert all(r.held_out_mean is not None for r in dataset.load(data))
+    checked = audit(data, sample=0, per_run=1)  # what the workers stored is what sim.evaluate gives
+    assert checked.ok and len(checked.checked) == 2, checked.mismatches
+
+    page = invoke("experiment", "report", str(path))
+    assert page.exit_code == 0, page.output
+    text = (data / "results.md").read_text()
+    assert text.startswith("# Study tiny\n") and "| quad | 4 | two | 1 of 1 |" in text
+    assert f"modgait experiment report {path.name}" in text and str(tmp_path) not in text
+    path.unlink()  # the page needs the export alone ... (a study file to name the folder)
+    (tmp_path / "tiny.json").write_text(json.dumps(TINY))
+    (data / "results.md").unlink()
+    assert invoke("experiment", "report", str(tmp_path / "tiny.json")).exit_code == 0
+    assert (data / "results.md").read_text() == text  # the same files, the same page
+
+
+SPHERE = dict(TINY, problems={"sphere": {"kind": "benchmark", "function": "sphere", "dimension": 4}},
+              budgets=[6])
+
+
+def test_an_interrupted_study_run_is_resumed_and_a_changed_method_gets_a_new_run(make_client, tmp_path):
+    from modgait.taskmanager.optimisers import make_optimiser
+
+    from modgait.experiment.execute import GridExecutor
+
+    cma, two = load_study(_write(tmp_path / "s.json", SPHERE)).cells()
+    with make_client() as client:  # what a task manager killed after its first generation leaves
+        run = client.create_run(cma.spec())
+        batch = make_optimiser("cma-es", 4, 0, cma.options).ask()
+        first = client.post_evaluations(run["id"], 0, "g0", [v.tolist() for v in batch])
+    outcomes = GridExecutor(make_client).run([cma, two])
+    assert [o.action for o in outcomes] == ["resumed", "created"] and outcomes[0].run_id == run["id"]
+    with make_client() as client:
+        evaluations = list(client.iter_evaluations(run["id"]))
+    assert len(evaluations) == 6 and [e["id"] for e in evaluations[:2]] == first  # nothing evaluated twice
+    changed = dict(SPHERE, methods={**SPHERE["methods"], "cma": {"algorithm": "cma-es", "options": {"popsize": 6}}})
+    cma6, two_again = load_study(_write(tmp_path / "t.json", changed)).cells()
+    assert cma6.name == cma.name
+    again = GridExecutor(make_client).run([cma6, two_again])
+    assert [o.action for o in again] == ["created", "reused"]  # same name, other options: not that run
+    assert again[0].run_id != run["id"]
+
+
+@pytest.mark.parametrize(("change", "message"), [
+    ({"seeds": []}, "seeds"),
+    ({"methods": {"x": {}}}, "algorithm or a recipe"),
+    ({"methods": {"x": {"recipe": "nope"}}}, "unknown recipe 'nope'"),
+    ({"methods": {"x": {"algorithm": "cma-es", "options": {"turbo": 1}}}}, "turbo"),
+    ({"methods": {"x": {"recipe": "fast-gait"}}, "problems": {"f": {"controller": {"type": "fourier"}}}},
+     "fourier controller"),
+    ({"problems": {"Bad Name": {}}}, "problems"),
+    ({"budgets": None, "methods": {"x": {"algorithm": "random"}}}, "no budget"),
+    ({"problems": {"p": {"controller": {"type": "cpg", "gain": 1}}}}, "gain"),
+    ({"extra": 1}, "extra"),
+])
+def test_a_bad_study_is_refused_before_any_run_exists(tmp_path, change, message):
+    with pytest.raises(StudyError, match=message):
+        load_study(_write(tmp_path / "s.json", dict(TINY, **change)))
+
+
+def test_toml_and_the_example_study(tmp_path):
+    example = load_study(Path(__file__).resolve().parents[3] / "examples" / "studies" / "two-descents.toml")
+    cells = example.cells()
+    assert len(cells) == 10 and {c.budget for c in cells} == {2880}
+    two = next(c for c in cells if c.method == "two-descents")
+    assert (two.options["maxfevals"], two.options["max_restarts"]) == (1440, 1)
+    assert two.problem()["controller"] == {"type": "cpg", "shared_offset": True}
+    bad = tmp_path / "s.toml"
+    bad.write_text("name = ")
+    with pytest.raises(StudyError, match="not valid TOML"):
+        load_study(bad)
+    with pytest.raises(StudyError, match=".json or .toml"):
+        load_study(_write(tmp_path / "s.yaml", TINY))
+
+
+def test_grid_options_do_not_apply_to_a_study(tmp_path):
+    path = _write(tmp_path / "tiny.json", TINY)
+    out = CliRunner().invoke(main, ["experiment", "run", str(path), "--methods", "cma-es"])
+    assert out.exit_code == 2 and "a study file declares its own" in out.output
+    out = CliRunner().invoke(main, ["experiment", "report", str(path)])
+    assert out.exit_code == 2 and "holds no exported study" in out.output
+
+
+def _write(path: Path, study: dict) -> Path:
+    path.write_text(json.dumps(study))
+    return path
