@@ -133,7 +133,10 @@ def test_toml_and_the_example_study(tmp_path):
     assert len(cells) == 10 and {c.budget for c in cells} == {2880}
     two = next(c for c in cells if c.method == "two-descents")
     assert (two.options["maxfevals"], two.options["max_restarts"]) == (1440, 1)
-    assert two.problem()["controller"] == {"type": "cpg", "shared_offset": True}
+    controller = two.problem()["controller"]
+    assert (controller["type"], controller["shared_offset"]) == ("cpg", True)
+    # a study's problem is a new one: the defaults of new runs, written out as the server stores them
+    assert two.problem()["sim"]["servo"] == "envelope"
     bad = tmp_path / "s.toml"
     bad.write_text("name = ")
     with pytest.raises(StudyError, match="not valid TOML"):
