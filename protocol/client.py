@@ -320,27 +320,21 @@ class ApiClient:
         ``pip install 'modgait[data]'``).
 
         ``per="evaluation"``: one row per evaluation (fitness, each trial's fitness and
-        seed, the parameters ``p0..``), the columns of the server's CSV export.
+        seed, the parameters under their names: ``run["parameters"]``), the columns of
+        the server's CSV export.
         ``per="trial"``: one row per trial with every scalar metric the worker recorded
         (``m_distance``, ``m_energy_j``, ...), the columns of ``modgait runs export``.
         See protocol/tables.py for the columns.
         """
         from modgait.protocol import tables
 
+        if per not in ("evaluation", "trial"):
+            raise ValueError(f"per must be 'evaluation' or 'trial', not {per!r}")
         pd = optional_import("pandas")
-        if per == "trial":
-            rows = list(tables.trial_rows(self.iter_export(run_id)))
-            return pd.DataFrame(rows, columns=tables.trial_columns(rows))
-        if per == "evaluation":
-            run = self.get_run(run_id)
-            trials = int(run["trials"])
-            columns = tables.evaluation_columns(trials, int(run["dimension"]))
-            values = [
-                tables.evaluation_row(ev, trials)
-                for ev in self.iter_evaluations(run_id, fields="summary")
-            ]
-            return pd.DataFrame(values, columns=columns)
-        raise ValueError(f"per must be 'evaluation' or 'trial', not {per!r}")
+        run = self.get_run(run_id)
+        evaluations = self.iter_export(run_id) if per == "trial" else self.iter_evaluations(run_id, fields="summary")
+        columns, rows = tables.run_table(run, evaluations, per)
+        return pd.DataFrame(rows, columns=columns)
 
     # -- evaluations ------------------------------------------------------------------
 

@@ -6,10 +6,13 @@ Two shapes:
 - **per trial** (`trial_rows`): one row per trial, with its evaluation's fields, the
   trial's own fields, every scalar the worker recorded in its metrics (`m_<key>`; short
   lists such as the displacement become `m_<key>_0`, `m_<key>_1`, ...; long series such
-  as the ground track are left out: they are not table data) and the parameter vector
-  (`p0`, `p1`, ...).
+  as the ground track are left out: they are not table data) and the parameter vector.
 - **per evaluation** (`evaluation_columns` / `evaluation_row`): one row per evaluation with
-  each trial's fitness and seed, as the server's `export?format=csv` has always written.
+  each trial's fitness and seed, as the server's `export?format=csv` writes.
+
+Both start with `run_id`. The parameter columns are the run's parameter names (the API's
+`run.parameters`: `frequency`, `amplitude.core/left/right#0`, ...) or, without them,
+`p0`, `p1`, ...; a name that would clash with another column gets the prefix `param.`.
 
 Pure Python (no pandas), so the server and a worker host can use it.
 """
@@ -24,12 +27,16 @@ from modgait.protocol.status import EvalStatus
 
 __all__ = [
     "EVALUATION_FIELDS",
+    "EVALUATION_TABLE_FIELDS",
     "MAX_LIST_METRIC",
     "TRIAL_FIELDS",
     "evaluation_columns",
     "evaluation_row",
     "flatten_metrics",
     "learning_curve",
+    "parameter_columns",
+    "run_parameter_names",
+    "run_table",
     "trial_columns",
     "trial_rows",
 ]
@@ -37,6 +44,8 @@ __all__ = [
 # The evaluation's and the trial's own fields, in column order.
 EVALUATION_FIELDS = ("run_id", "evaluation_id", "generation", "index", "evaluation_status",
                      "evaluation_fitness")
+# The per-evaluation table's own fields (then each trial's fitness and seed).
+EVALUATION_TABLE_FIELDS = ("run_id", "evaluation_id", "generation", "index", "status", "fitness")
 TRIAL_FIELDS = ("trial", "job_id", "seed", "status", "fitness", "worker_id", "attempts",
                 "error", "started_at", "finished_at")
 
@@ -74,9 +83,43 @@ def flatten_metrics(metrics: dict[str, Any] | None, prefix: str = METRIC_PREFIX)
     return out
 
 
-def trial_rows(evaluations: Iterable[dict[str, Any]]) -> Iterator[dict[str, Scalar]]:
+def parameter_columns(names: Sequence[str] | int) -> list[str]:
+    """Column names of a parameter vector: its names (``run.parameters``' ``name``s), or
+    ``p0..`` for a count. A name equal to another column of the tables, or starting with
+    the metrics' ``m_``, becomes ``param.<name>`` so no column is overwritten."""
+    if isinstance(names, int):
+        return [f"p{i}" for i in range(names)]
+    taken = {*EVALUATION_FIELDS, *TRIAL_FIELDS, *EVALUATION_TABLE_FIELDS}
+    return [
+        f"param.{name}" if name in taken or name.startswith(METRIC_PREFIX) or _is_trial_column(name) else name
+        for name in names
+    ]
+
+
+def _is_trial_column(name: str) -> bool:
+    # trial_<t>_fitness / trial_<t>_seed of the per-evaluation table
+    head, _, tail = name.partition("_")
+    t, _, kind = tail.partition("_")
+    return head == "trial" and t.isdigit() and kind in ("fitness", "seed")
+
+
+def run_parameter_names(run: dict[str, Any]) -> list[str] | int:
+    """A run document's parameter names (``run.parameters``), or its dimension when the
+    server sent none (an older server)."""
+    names = [p.get("name") for p in run.get("parameters") or [] if isinstance(p, dict)]
+    dimension = int(run.get("dimension") or 0)
+    if len(names) == dimension and all(isinstance(n, str) for n in names):
+        return names
+    return dimension
+
+
+def trial_rows(
+    evaluations: Iterable[dict[str, Any]], names: Sequence[str] | None = None
+) -> Iterator[dict[str, Scalar]]:
     """One flat row per trial of each evaluation (API Evaluation objects), in the order
-    given. An evaluation without trials (never the case on a server) gives no row."""
+    given; the parameters under ``parameter_columns(names)`` (``p0..`` without names).
+    An evaluation without trials (never the case on a server) gives no row."""
+    columns: list[str] | None = parameter_columns(list(names)) if names is not None else None
     for ev in evaluations:
         head: dict[str, Scalar] = {
             "run_id": ev.get("run_id"),
@@ -86,7 +129,9 @@ def trial_rows(evaluations: Iterable[dict[str, Any]]) -> Iterator[dict[str, Scal
             "evaluation_status": ev.get("status"),
             "evaluation_fitness": ev.get("fitness"),
         }
-        params = {f"p{i}": float(x) for i, x in enumerate(ev.get("params") or [])}
+        vector = ev.get("params") or []
+        keys = columns if columns is not None and len(columns) == len(vector) else parameter_columns(len(vector))
+        params = {key: float(x) for key, x in zip(keys, vector, strict=True)}
         for trial in sorted(ev.get("trials") or [], key=lambda t: t.get("trial", 0)):
             row = dict(head)
             row.update({name: trial.get(name) for name in TRIAL_FIELDS})
@@ -95,11 +140,15 @@ def trial_rows(evaluations: Iterable[dict[str, Any]]) -> Iterator[dict[str, Scal
             yield row
 
 
-def trial_columns(rows: Sequence[dict[str, Any]]) -> list[str]:
+def trial_columns(rows: Sequence[dict[str, Any]], names: Sequence[str] | None = None) -> list[str]:
     """Column order of a table of trial rows: the fixed fields, the metric columns (sorted
     by name; the union over all rows, since trials may record different metrics), then the
-    parameters in vector order."""
+    parameters in vector order (``names``, as given to ``trial_rows``; else ``p0..``)."""
     fixed = [*EVALUATION_FIELDS, *TRIAL_FIELDS]
+    if names is not None:
+        named = parameter_columns(list(names))
+        metric_names = {k for row in rows for k in row if k.startswith(METRIC_PREFIX)} - set(named)
+        return [*fixed, *sorted(metric_names), *named]
     seen_fixed = set(fixed)
     metrics: set[str] = set()
     params = 0
@@ -114,24 +163,42 @@ def trial_columns(rows: Sequence[dict[str, Any]]) -> list[str]:
     return [*fixed, *sorted(metrics), *(f"p{i}" for i in range(params))]
 
 
-def evaluation_columns(trials: int, dimension: int) -> list[str]:
-    """Columns of the per-evaluation table of a run with `trials` trials per evaluation."""
+def evaluation_columns(trials: int, names: Sequence[str] | int) -> list[str]:
+    """Columns of the per-evaluation table of a run with `trials` trials per evaluation and
+    these parameter names (or this dimension: `p0..`)."""
     return [
-        "evaluation_id", "generation", "index", "status", "fitness",
+        *EVALUATION_TABLE_FIELDS,
         *(f"trial_{t}_fitness" for t in range(trials)),
         *(f"trial_{t}_seed" for t in range(trials)),
-        *(f"p{i}" for i in range(dimension)),
+        *parameter_columns(names if isinstance(names, int) else list(names)),
     ]
 
 
 def evaluation_row(ev: dict[str, Any], trials: int) -> list[Scalar]:
     """An evaluation as the values of `evaluation_columns` (None where a trial is missing)."""
     by_trial = {t["trial"]: t for t in ev.get("trials") or []}
-    row: list[Scalar] = [ev["id"], ev["generation"], ev["index"], ev["status"], ev["fitness"]]
+    row: list[Scalar] = [ev.get("run_id"), ev["id"], ev["generation"], ev["index"], ev["status"], ev["fitness"]]
     row += [by_trial.get(t, {}).get("fitness") for t in range(trials)]
     row += [by_trial[t]["seed"] if t in by_trial else None for t in range(trials)]
     row += [float(x) for x in ev["params"]]
     return row
+
+
+def run_table(
+    run: dict[str, Any], evaluations: Iterable[dict[str, Any]], per: str
+) -> tuple[list[str], list[dict[str, Scalar]]]:
+    """(columns, rows) of a run's table, one row per ``"trial"`` (the evaluations with their
+    trials' metrics, as the JSON-lines export has them) or per ``"evaluation"`` (summaries
+    will do), the parameters named as in the run document (``run_parameter_names``)."""
+    names = run_parameter_names(run)
+    if per == "trial":
+        rows = list(trial_rows(evaluations, None if isinstance(names, int) else names))
+        return trial_columns(rows, None if isinstance(names, int) else names), rows
+    if per == "evaluation":
+        trials = int(run["trials"])
+        columns = evaluation_columns(trials, names)
+        return columns, [dict(zip(columns, evaluation_row(ev, trials), strict=True)) for ev in evaluations]
+    raise ValueError(f"per must be 'evaluation' or 'trial', not {per!r}")
 
 
 def learning_curve(evaluations: Iterable[dict[str, Any]]) -> list[tuple[int, float]]:

@@ -238,6 +238,11 @@ class BestRef(_Out):
     params: list[float]
 
 
+class ParameterName(_Out):
+    name: str = Field(description="what the coordinate controls, e.g. frequency, amplitude.core/left/right#0")
+    unit: str | None = Field(description="unit of the physical value the coordinate maps to (rad, Hz), or null")
+
+
 class Run(_Out):
     id: str
     name: str
@@ -255,6 +260,11 @@ class Run(_Out):
     requires: list[str] = Field(default_factory=list, description='"kind:name" plugins a worker needs to run this run\'s trials')
     environment: dict[str, Any] | None = Field(
         default=None, description="versions of modgait, pybullet and each plugin's package on the server when the run was created"
+    )
+    parameters: list[ParameterName] = Field(
+        default_factory=list,
+        description="one name per coordinate of the run's parameter vectors, in order (from its controller; "
+        "p0, p1, ... when it names none); the vectors themselves stay positional",
     )
     created_at: str
     updated_at: str

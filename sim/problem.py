@@ -9,10 +9,13 @@ created, not when the first worker simulates it.
 
 from __future__ import annotations
 
+import json
 import math
+from functools import lru_cache
 from typing import Annotated, Any, Literal
 
 from modgait.sim.controllers import registry as controller_registry
+from modgait.sim.controllers.parameters import Parameter, positional
 from modgait.sim.controllers.spec import CONTROLLER_NAMES, CPGSpec, FourierSpec, LSMSpec
 from modgait.sim.defaults import DEFAULTS, PERTURBATION
 from modgait.sim.objectives import DEFAULT_OBJECTIVE
@@ -184,9 +187,12 @@ class LocomotionProblem(_Strict):
         except RobotError as exc:
             raise ValueError(f"robot: {exc}") from None
         try:
-            controller_registry.dimension(problem.controller, problem._layout)
+            # the dimension, and names that fit it (a plugin's names are checked here, once)
+            controller_registry.parameter_names(problem.controller, problem._layout)
         except (TypeError, ValueError) as exc:
             raise ValueError(f"controller: {exc}") from None
+        except Exception as exc:  # a plugin's bug is a refusal naming it, not a server error
+            raise ValueError(f"controller {name!r}: {type(exc).__name__}: {exc}") from None
         return problem
 
     @field_serializer("controller")
@@ -206,11 +212,21 @@ class LocomotionProblem(_Strict):
     def dimension(self) -> int:
         return controller_registry.dimension(self.controller, self._layout)
 
+    @property
+    def parameters(self) -> tuple[Parameter, ...]:
+        """What each coordinate of a parameter vector controls (``sim.controllers.parameters``)."""
+        return controller_registry.parameter_names(self.controller, self._layout)
+
 
 class BenchmarkProblem(_Strict):
     kind: Literal["benchmark"]
     function: Literal["sphere", "rosenbrock", "rastrigin"]
     dimension: int = Field(ge=1, le=MAX_BENCHMARK_DIMENSION)
+
+    @property
+    def parameters(self) -> tuple[Parameter, ...]:
+        """The function's coordinates, ``p0..`` (they have no other name)."""
+        return positional(self.dimension)
 
 
 Problem = Annotated[LocomotionProblem | BenchmarkProblem, Field(discriminator="kind")]
@@ -284,3 +300,25 @@ def _clean_loc(loc: tuple[int | str, ...]) -> str:
 def problem_json_schema() -> dict[str, Any]:
     """JSON schema of a problem (a discriminated union on ``kind``)."""
     return _ADAPTER.json_schema()
+
+
+def stored_parameters(data: Any, dimension: int) -> tuple[Parameter, ...]:
+    """The parameter names of a stored run's problem (``data``, its JSON) with vectors of
+    ``dimension``: the problem's, or ``p0..`` when it no longer parses here (a controller
+    plugin uninstalled) or its dimension changed. Cached: the server names every run it
+    sends."""
+    try:
+        key = json.dumps(data, sort_keys=True, allow_nan=False)
+    except (TypeError, ValueError):
+        return positional(dimension)
+    return _stored_parameters(key, dimension)
+
+
+@lru_cache(maxsize=256)
+def _stored_parameters(key: str, dimension: int) -> tuple[Parameter, ...]:
+    try:
+        problem = parse_problem(json.loads(key))
+        names = problem.parameters
+    except Exception:  # noqa: BLE001 - any plugin failure: the vector keeps positional names
+        return positional(dimension)
+    return names if len(names) == dimension else positional(dimension)

@@ -149,12 +149,12 @@ def show(
         + ", ".join(f"{k} {counts.get(k, 0)}" for k in ("pending", "running", "done", "failed"))
     )
     if best is not None:
-        params = ", ".join(f"{x:.3f}" for x in best.get("params") or [])
         click.echo(
             f"  best        {fmt_fitness(best.get('fitness'))} (evaluation {best['id']}, "
             f"generation {best.get('generation')})"
         )
-        click.echo(f"  best params [{params}]")
+        click.echo("  best params (in [-1, 1]; the unit is that of the value each maps to)")
+        click.echo(_params_table(run, best.get("params") or []))
     else:
         click.echo("  best        - (no evaluation done yet)")
     if artifacts:
@@ -175,6 +175,18 @@ def show(
             for h in history
         ]
         click.echo(table(["gen", "evals", "best", "mean", "median", "worst", "best so far"], rows))
+
+
+def _params_table(run: dict[str, Any], params: list[float]) -> str:
+    """A vector as one indented line per parameter: name, value, unit."""
+    described = [p for p in run.get("parameters") or [] if isinstance(p, dict)]
+    if len(described) != len(params):  # an older server: no names
+        described = [{"name": f"p{i}", "unit": None} for i in range(len(params))]
+    width = max((len(str(p.get("name"))) for p in described), default=0)
+    return "\n".join(
+        f"    {str(p.get('name')):<{width}}  {x:+.4f}" + (f"  {p['unit']}" if p.get("unit") else "")
+        for p, x in zip(described, params, strict=True)
+    )
 
 
 def _artifacts(client: Any, run_id: str) -> list[dict[str, Any]]:
@@ -241,7 +253,8 @@ def export(
     Per trial (default): run_id, evaluation_id, generation, index, evaluation_status,
     evaluation_fitness, trial, job_id, seed, status, fitness, worker_id, attempts, error,
     started_at, finished_at, the trial's metrics as m_* columns (m_distance, m_energy_j,
-    m_flipped, ...; the ground track is left out) and the parameters p0, p1, ...
+    m_flipped, ...; the ground track is left out) and the parameters under their names
+    (frequency, amplitude.<joint>, ...; p0, p1, ... for a controller that names none).
     In Python, ApiClient(server).dataframe(RUN_ID, per="trial") gives the same table.
     """
     from modgait.protocol import tables
@@ -255,17 +268,11 @@ def export(
     if target is None and fmt == "parquet":
         raise click.UsageError("parquet is binary: give --out FILE, not '-'")
     with make_client(server, token) as client:
-        if per == "trial":
-            rows = list(tables.trial_rows(client.iter_export(run_id)))
-            columns = tables.trial_columns(rows)
-        else:
-            run = client.get_run(run_id)
-            trials = int(run["trials"])
-            columns = tables.evaluation_columns(trials, int(run["dimension"]))
-            rows = [
-                dict(zip(columns, tables.evaluation_row(ev, trials), strict=True))
-                for ev in client.iter_evaluations(run_id, fields="summary")
-            ]
+        run = client.get_run(run_id)
+        evaluations = (
+            client.iter_export(run_id) if per == "trial" else client.iter_evaluations(run_id, fields="summary")
+        )
+        columns, rows = tables.run_table(run, evaluations, per)
     try:
         write_table(rows, columns, fmt, target if target is not None else sys.stdout)
     except MissingExtra as err:

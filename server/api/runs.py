@@ -23,6 +23,16 @@ from . import bp
 log = logging.getLogger("modgait.server")
 
 
+def named(run: dict[str, Any]) -> dict[str, Any]:
+    """The run document with ``parameters``: the names of its vectors' coordinates, computed
+    from its stored problem by sim.problem (pure; never pybullet), ``p0..`` when its
+    controller plugin is not installed here."""
+    from modgait.sim.problem import stored_parameters
+
+    names = stored_parameters(run.get("problem"), int(run["dimension"]))
+    return {**run, "parameters": [p.to_json() for p in names]}
+
+
 def _parse_problem(data: dict[str, Any]) -> Any:
     from modgait.sim.problem import (  # pure module: never imports pybullet
         ProblemError,
@@ -88,7 +98,7 @@ def create_run():
     }
     run = store().create_run(spec)
     log.info("run created run=%s name=%r dimension=%d algorithm=%s", run["id"], run["name"], run["dimension"], body.algorithm.name)
-    resp = jsonify(run)
+    resp = jsonify(named(run))
     resp.status_code = 201
     resp.headers["Location"] = url_for("api.get_run", run_id=run["id"])
     return resp
@@ -98,12 +108,12 @@ def create_run():
 def list_runs():
     q = parse_query(RunsQuery)
     runs, cursor = store().list_runs(status=q.status, limit=q.limit, cursor=q.cursor)
-    return jsonify({"runs": runs, "next_cursor": cursor})
+    return jsonify({"runs": [named(run) for run in runs], "next_cursor": cursor})
 
 
 @bp.get("/runs/<id:run_id>")
 def get_run(run_id: str):
-    return jsonify(store().get_run(run_id))
+    return jsonify(named(store().get_run(run_id)))
 
 
 @bp.patch("/runs/<id:run_id>")
@@ -114,7 +124,7 @@ def patch_run(run_id: str):
         # its open evaluations are now cancelled: wake the task managers waiting for them
         state().results_changed.notify()
     log.info("run updated run=%s status=%s generation=%s", run_id, run["status"], run["generation"])
-    return jsonify(run)
+    return jsonify(named(run))
 
 
 @bp.get("/runs/<id:run_id>/history")
@@ -135,7 +145,7 @@ def _csv_lines(run: dict[str, Any], evaluations: Iterator[dict[str, Any]]) -> It
     trials = run["trials"]
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
-    writer.writerow(evaluation_columns(trials, run["dimension"]))
+    writer.writerow(evaluation_columns(trials, [p["name"] for p in named(run)["parameters"]]))
     for n, ev in enumerate(evaluations, 1):
         writer.writerow(evaluation_row(ev, trials))  # None -> "", floats as repr
         if n % 500 == 0:  # hand the WSGI server reasonably sized pieces

@@ -7,6 +7,8 @@ A controller plugin object has:
   should be refused: ``extra="forbid"``). Its instances have ``dimension(layout) -> int``,
   the parameter count for a robot (``sim.robot.layout.RobotLayout``: ``n_dofs``, ``dofs``
   with joint ranges, coupling ``edges``). The problem JSON is ``{"type": NAME, **options}``.
+  Optionally ``parameter_names(layout)``: one name per parameter (a ``str`` or a
+  ``sim.controllers.parameters.Parameter`` with a unit); without it they are ``p0..``.
 * ``make(spec, params, layout)`` -> a stateful controller (``sim.controllers.base.Controller``:
   ``initial_targets()``, ``step(dt, qd)``, ``plan_targets(periods)``, ``n_dofs``,
   ``uses_feedback``), ``params`` already checked (length ``dimension``, finite, clipped to
@@ -24,6 +26,7 @@ from typing import Any
 
 import numpy as np
 from modgait.sim.controllers.base import Controller, check_params
+from modgait.sim.controllers.parameters import Parameter, parameters
 from modgait.sim.plugins import PluginError, PluginOptionsError, controllers
 from modgait.sim.robot.layout import RobotLayout
 from pydantic import BaseModel
@@ -89,6 +92,12 @@ def dimension(spec: Any, layout: RobotLayout) -> int:
     if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
         raise ValueError(f"controller dimension must be a positive integer, got {value!r}")
     return int(value)
+
+
+def parameter_names(spec: Any, layout: RobotLayout) -> tuple[Parameter, ...]:
+    """The spec's names for its parameters on this robot (``p0..`` when it gives none).
+    Raises ``ValueError`` when the spec's names do not fit its dimension."""
+    return parameters(spec, layout, dimension(spec, layout))
 
 
 def make_controller(

@@ -1,6 +1,7 @@
 """Controller specifications: the ``controller`` part of a problem (no physics, no state).
 
-Each spec knows its parameter count for a robot (``dimension(layout)``); the stateful
+Each spec knows its parameter count for a robot (``dimension(layout)``) and names its
+parameters (``parameter_names(layout)``, see ``sim.controllers.parameters``); the stateful
 controllers live in ``sim.controllers.fourier`` / ``cpg`` / ``lsm`` and are created by
 ``sim.controllers.make_controller``. Parameters are always in [-1, 1]; the mapping to
 physical values is documented on each model and in docs/sim.md.
@@ -10,6 +11,7 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
+from modgait.sim.controllers.parameters import Parameter, joint_names, named
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 
@@ -43,6 +45,16 @@ class FourierSpec(_ControllerBase):
 
     def _dimension(self, n_dofs: int) -> int:
         return n_dofs * (1 + 2 * self.harmonics)
+
+    def parameter_names(self, layout: Any) -> list[Parameter]:
+        """Per joint: ``offset.<joint>``, then ``cos<k>.<joint>``, ``sin<k>.<joint>`` for
+        k = 1..H (radians of joint angle: c_j h_j / 2 and a_jk h_j / H at +1)."""
+        out: list[Parameter] = []
+        for joint in joint_names(layout):
+            out.append(Parameter(f"offset.{joint}", "rad"))
+            for k in range(1, self.harmonics + 1):
+                out += [Parameter(f"cos{k}.{joint}", "rad"), Parameter(f"sin{k}.{joint}", "rad")]
+        return out
 
 
 class CPGSpec(_ControllerBase):
@@ -100,6 +112,19 @@ class CPGSpec(_ControllerBase):
     def _dimension(self, n_dofs: int) -> int:
         return 1 + n_dofs + (1 if self.shared_offset else n_dofs) + (n_dofs - 1)
 
+    def parameter_names(self, layout: Any) -> list[Parameter]:
+        """``frequency`` (Hz), ``amplitude.<joint>``, ``offset.<joint>`` (or one ``offset``)
+        and ``lag.<joint>`` for every joint but the first (radians; the first joint's phase
+        is the reference, 0)."""
+        joints = joint_names(layout)
+        offsets = [Parameter("offset", "rad")] if self.shared_offset else named("offset", joints, "rad")
+        return [
+            Parameter("frequency", "Hz"),
+            *named("amplitude", joints, "rad"),
+            *offsets,
+            *named("lag", joints[1:], "rad"),
+        ]
+
 
 class LSMSpec(_ControllerBase):
     """Echo-state reservoir (report ch. 3.3) with learned output weights.
@@ -122,6 +147,13 @@ class LSMSpec(_ControllerBase):
 
     def _dimension(self, n_dofs: int) -> int:
         return n_dofs * self.neurons
+
+    def parameter_names(self, layout: Any) -> list[Parameter]:
+        """``weight.<joint>.n<k>``: the output weight from reservoir neuron k to the joint
+        (row-major W_o; no unit)."""
+        return [
+            Parameter(f"weight.{joint}.n{k}") for joint in joint_names(layout) for k in range(self.neurons)
+        ]
 
 
 ControllerSpec = Annotated[FourierSpec | CPGSpec | LSMSpec, Field(discriminator="type")]

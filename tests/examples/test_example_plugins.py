@@ -110,6 +110,9 @@ def test_the_server_accepts_and_validates_them(example_plugins, tmp_path) -> Non
     assert ok.status_code == 201, ok.get_json()
     run = ok.get_json()
     assert run["dimension"] == 12
+    # the plugin names its parameters (docs/plugins.md): the run document carries them
+    assert [p["name"] for p in run["parameters"][:3]] == [
+        "amplitude.core/left/right#0", "offset.core/left/right#0", "phase.core/left/right#0"]
     assert run["algorithm"]["options"] == {"batch_size": 4, "step": 0.3, "shrink": 0.85, "min_step": 1e-6}
     bad = client.post("/api/v1/runs", json={"problem": QUAD_SINE, "algorithm": {"name": "example-hill-climber", "options": {"step": -1}}})
     assert bad.status_code == 400 and bad.get_json()["error"]["code"] == "invalid_options"

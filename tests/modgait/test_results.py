@@ -66,7 +66,7 @@ def run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Any]]:
                     client.post_result(job["job_id"], body)
         client.patch_run(created["id"], status="finished")
         stored = [client.get_evaluation(e["id"]) for e in client.iter_evaluations(created["id"])]
-        yield {"url": url, "id": created["id"], "stored": stored, "dimension": dim}
+        yield {"url": url, "id": created["id"], "stored": stored, "dimension": dim, "doc": client.get_run(created["id"])}
         client.close()
 
 
@@ -80,8 +80,8 @@ def _export(run: dict[str, Any], tmp_path: Path, fmt: str, *extra: str) -> Path:
 
 
 def _expected(run: dict[str, Any]) -> tuple[list[dict[str, Any]], list[str]]:
-    rows = list(tables.trial_rows(run["stored"]))
-    return rows, tables.trial_columns(rows)
+    columns, rows = tables.run_table(run["doc"], run["stored"], "trial")
+    return rows, columns
 
 
 def test_the_run_has_what_the_export_must_carry(run: dict[str, Any]) -> None:
@@ -89,6 +89,9 @@ def test_the_run_has_what_the_export_must_carry(run: dict[str, Any]) -> None:
     assert len(rows) == 12
     assert {"m_distance", "m_displacement_0", "m_displacement_1", "m_flipped", "m_unphysical"} <= set(columns)
     assert not [c for c in columns if c.startswith("m_path")], "the ground track is not table data"
+    # the CPG's parameters under their names (the robot's joints), after every other column
+    assert columns[-run["dimension"]:][:2] == ["frequency", "amplitude.core/left/right#0"]
+    assert "lag.core/right/right#0" in columns and "p0" not in columns
     failed = [r for r in rows if r["status"] == "failed"]
     assert len(failed) == 1 and failed[0]["error"] == "simulation exploded"
     assert failed[0]["evaluation_status"] == "failed" and failed[0]["fitness"] is None
@@ -171,7 +174,9 @@ def test_per_evaluation_export_and_dataframe(run: dict[str, Any], tmp_path: Path
     out = _export(run, tmp_path, "csv", "--per", "evaluation")
     back = pd.read_csv(out)
     frame = ApiClient(run["url"]).dataframe(run["id"])
-    assert list(back.columns) == list(frame.columns) == tables.evaluation_columns(2, run["dimension"])
+    names = [p["name"] for p in run["doc"]["parameters"]]
+    assert list(back.columns) == list(frame.columns) == tables.evaluation_columns(2, names)
+    assert list(frame.columns)[:2] == ["run_id", "evaluation_id"] and (frame["run_id"] == run["id"]).all()
     assert _normalised(back) == _normalised(frame)
     assert len(frame) == 6
     fitness = {e["id"]: e["fitness"] for e in run["stored"]}

@@ -55,8 +55,41 @@ def test_evaluation_row_matches_its_columns() -> None:
     row = dict(zip(columns, tables.evaluation_row(ev, 2), strict=True))
     assert row["trial_0_fitness"] == 1.0 and row["trial_1_fitness"] == 2.0
     assert row["trial_1_seed"] == 301 and row["p1"] == -0.25
+    assert columns[0] == "run_id" and row["run_id"] == "r"
     # a run with 3 trials per evaluation whose third trial is missing
-    assert tables.evaluation_row(ev, 3)[7] is None
+    by_name = dict(zip(tables.evaluation_columns(3, 2), tables.evaluation_row(ev, 3), strict=True))
+    assert by_name["trial_2_fitness"] is None and by_name["trial_2_seed"] is None
+
+
+def test_parameter_columns_use_the_names_and_never_overwrite_another_column() -> None:
+    assert tables.parameter_columns(3) == ["p0", "p1", "p2"]
+    names = ["frequency", "fitness", "m_gain", "trial_0_seed", "run_id", "lag.core/left#0"]
+    assert tables.parameter_columns(names) == [
+        "frequency", "param.fitness", "param.m_gain", "param.trial_0_seed", "param.run_id", "lag.core/left#0"]
+
+
+def _run(parameters: list[dict] | None) -> dict:
+    run = {"id": "r", "trials": 2, "dimension": 2}
+    return run if parameters is None else {**run, "parameters": parameters}
+
+
+def test_run_table_names_the_parameters_in_both_shapes() -> None:
+    run = _run([{"name": "frequency", "unit": "Hz"}, {"name": "amplitude.core/left#0", "unit": "rad"}])
+    columns, rows = tables.run_table(run, [_evaluation(0, 2.0)], "trial")
+    assert columns[-2:] == ["frequency", "amplitude.core/left#0"] and "p0" not in columns
+    assert rows[0]["frequency"] == 0.5 and rows[1]["amplitude.core/left#0"] == -0.25
+    assert columns[0] == "run_id" and all(r["run_id"] == "r" for r in rows)
+    columns, rows = tables.run_table(run, [_evaluation(0, 2.0)], "evaluation")
+    assert columns[0] == "run_id" and columns[-2:] == ["frequency", "amplitude.core/left#0"]
+    assert rows == [dict(zip(columns, tables.evaluation_row(_evaluation(0, 2.0), 2), strict=True))]
+
+
+def test_run_table_falls_back_to_positions_without_names() -> None:
+    # an older server sends no parameters; names of the wrong length are not trusted
+    for run in (_run(None), _run([{"name": "frequency", "unit": "Hz"}])):
+        columns, _ = tables.run_table(run, [_evaluation(0, 2.0)], "trial")
+        assert columns[-2:] == ["p0", "p1"]
+        assert tables.run_table(run, [], "evaluation")[0][-2:] == ["p0", "p1"]
 
 
 def test_learning_curve_is_the_running_best_over_evaluations() -> None:

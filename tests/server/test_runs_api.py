@@ -151,3 +151,26 @@ def test_optimiser_options_are_strict_like_the_problem(client):
     assert resp.status_code == 400 and resp.get_json()["error"]["code"] == "invalid_options"
     ok = client.post("/api/v1/runs", json={"problem": BENCH, "algorithm": {"name": "random", "options": {"batch_size": 4.0}}})
     assert ok.status_code == 201 and ok.get_json()["algorithm"]["options"] == {"batch_size": 4}
+
+
+def test_a_run_names_its_parameters_everywhere_it_is_sent(client, make_run, post_evals):
+    problem = {"kind": "locomotion", "robot": {"preset": "quadruped"}, "controller": {"type": "cpg"}}
+    created = make_run(problem=problem, trials=1)
+    names = [p["name"] for p in created["parameters"]]
+    assert len(names) == created["dimension"] == 12
+    assert created["parameters"][:2] == [{"name": "frequency", "unit": "Hz"}, {"name": "amplitude.core/left/right#0", "unit": "rad"}]
+    got = Run.model_validate(client.get(f"/api/v1/runs/{created['id']}").json)
+    assert [p.name for p in got.parameters] == names
+    listed = RunList.model_validate(client.get("/api/v1/runs").json).runs
+    assert [p.name for p in listed[0].parameters] == names
+    patched = client.patch(f"/api/v1/runs/{created['id']}", json={"generation": 1}).json
+    assert [p["name"] for p in patched["parameters"]] == names
+    # the CSV export: run_id first, the parameters under their names
+    post_evals(created["id"], [[0.25] * 12])
+    text = client.get(f"/api/v1/runs/{created['id']}/export?format=csv").get_data(as_text=True)
+    header, row = list(csv.reader(io.StringIO(text)))
+    assert header[0] == "run_id" and row[0] == created["id"]
+    assert header[-12:] == names and row[header.index("frequency")] == "0.25"
+    # a benchmark's coordinates have no other names
+    bench = make_run()
+    assert [p["name"] for p in bench["parameters"]] == [f"p{i}" for i in range(bench["dimension"])]

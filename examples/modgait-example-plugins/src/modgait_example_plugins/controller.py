@@ -5,8 +5,9 @@ Contract (docs/plugins.md): the plugin object has
 * ``options_model``: the controller's *spec*, a pydantic model of its options (the
   problem's ``{"type": "example-sine", ...options}``); its instances have
   ``dimension(layout)``, the length of the parameter vector for a robot
-  (``layout.n_dofs``, ``layout.joint_ranges()``, ``layout.edges``...). The server loads
-  this module to validate problems: keep physics imports out of it.
+  (``layout.n_dofs``, ``layout.joint_ranges()``, ``layout.edges``...), and optionally
+  ``parameter_names(layout)``, one name per parameter (else ``p0``, ``p1``, ...). The
+  server loads this module to validate problems: keep physics imports out of it.
 * ``make(spec, params, layout)`` -> a stateful controller with ``n_dofs``,
   ``uses_feedback``, ``initial_targets()``, ``step(dt, qd)`` and ``plan_targets(periods)``
   (joint targets in radians, inside the joint ranges), deterministic in its inputs.
@@ -33,6 +34,10 @@ class SineSpec(BaseModel):
 
     def dimension(self, layout: Any) -> int:
         return 3 * int(layout.n_dofs)
+
+    def parameter_names(self, layout: Any) -> list[str]:
+        """Optional: what each parameter controls, in vector order (else p0, p1, ...)."""
+        return [f"{what}.{dof.name}" for dof in layout.dofs for what in ("amplitude", "offset", "phase")]
 
 
 class SineController:
