@@ -217,6 +217,11 @@ def test_best_row_opens_the_evaluation(live, browser, screenshots) -> None:
         assert str(t["seed"]) in row and WORKER in row
     assert count(browser, ".track") == 3
     assert count(browser, ".params-table tbody tr") == run["dimension"]
+    # named after the CPG's coordinates and the robot's joints, with the unit each maps to
+    names = [p["name"] for p in run["parameters"]]
+    cells = [tr.text for tr in css(browser, ".params-table tbody tr")]
+    assert [c.split()[0] for c in cells] == names and names[0] == "frequency"
+    assert cells[0].endswith("Hz") and "amplitude.core/left/right#0" in cells[1]
     shoot(browser, screenshots, "evaluation")
     assert console_errors(browser) == []
 

@@ -93,4 +93,19 @@ export function params(vec, max = 4) {
   return `[${shown.join(", ")}${vec.length > max ? ", …" : ""}]`;
 }
 
+// The names of a run's parameters ({name, unit}, from the API's run.parameters), one per
+// coordinate of a vector of length n; p0, p1, ... when the server sent none that fit.
+export function parameterNames(run, n) {
+  const given = (run && Array.isArray(run.parameters)) ? run.parameters : [];
+  if (given.length === n) return given;
+  return Array.from({ length: n }, (_, i) => ({ name: `p${i}`, unit: null }));
+}
+
+// "name=value" per coordinate, for a tooltip.
+export function namedParams(run, vec) {
+  if (!Array.isArray(vec)) return "";
+  const names = parameterNames(run, vec.length);
+  return vec.map((v, i) => `${names[i].name}=${v.toFixed(4)}`).join("\n");
+}
+
 export const LIVE_STATUSES = new Set(["created", "running"]);

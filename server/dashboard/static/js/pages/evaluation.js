@@ -8,13 +8,15 @@ import { statusBadge } from "./runs.js";
 
 const POLL_MS = 2000;
 
-function paramsTable(params) {
+function paramsTable(params, run) {
+  const names = fmt.parameterNames(run, params.length);
   return h("div", { class: "table-wrap" }, h("table", { class: "table params-table" },
-    h("thead", {}, h("tr", {}, h("th", { scope: "col" }, "i"), h("th", { scope: "col", class: "num" }, "value"),
-      h("th", { scope: "col" }, "in [-1, 1]"))),
-    h("tbody", {}, params.map((v, i) => h("tr", {},
-      h("td", {}, String(i)), h("td", { class: "num" }, v.toFixed(4)),
-      h("td", {}, h("meter", { min: -1, max: 1, value: v, "aria-label": `parameter ${i}` })))))));
+    h("thead", {}, h("tr", {}, h("th", { scope: "col" }, "parameter"), h("th", { scope: "col", class: "num" }, "value"),
+      h("th", { scope: "col" }, "in [-1, 1]"), h("th", { scope: "col" }, "maps to"))),
+    h("tbody", {}, params.map((v, i) => h("tr", { dataset: { parameter: names[i].name } },
+      h("td", {}, h("code", {}, names[i].name)), h("td", { class: "num" }, v.toFixed(4)),
+      h("td", {}, h("meter", { min: -1, max: 1, value: v, "aria-label": names[i].name })),
+      h("td", { class: "muted" }, names[i].unit || "—"))))));
 }
 
 function trialsTable(ev, aggregate) {
@@ -83,8 +85,8 @@ export async function render(ctx, [evaluationId]) {
       h("div", { class: "stat stat-wide" }, h("span", { class: "stat-value stat-small" }, ev.id), h("span", { class: "stat-label" }, "evaluation id"))));
     replace(trials.body, trialsTable(ev, run.aggregate));
     replace(metrics.body, metricsTable(ev));
-    replace(params.body, h("p", { class: "muted" }, `${ev.params.length} values; the controller maps each from [-1, 1] to a physical value.`),
-      paramsTable(ev.params),
+    replace(params.body, h("p", { class: "muted" }, `${ev.params.length} values; the controller maps each from [-1, 1] to a physical value in the unit shown (docs/sim.md).`),
+      paramsTable(ev.params, run),
       h("details", {}, h("summary", {}, "As JSON"), h("pre", { class: "json" }, JSON.stringify(ev.params))));
     if (unmount) unmount();
     unmount = null;

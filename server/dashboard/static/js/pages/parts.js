@@ -100,7 +100,7 @@ export function workersOf(ev) {
   return ids.length ? ids.join(", ") : "—";
 }
 
-export function bestTable(evaluations) {
+export function bestTable(evaluations, run) {
   const rows = evaluations.map((ev, i) => {
     const href = `#/evaluations/${encodeURIComponent(ev.id)}`;
     const tr = h("tr", { class: "clickable", dataset: { evaluationId: ev.id } },
@@ -108,7 +108,7 @@ export function bestTable(evaluations) {
       h("td", { "data-label": "Fitness", class: "num" },
         h("span", { class: "fitness", dataset: { fitness: ev.fitness } }, fmt.fitness(ev.fitness))),
       h("td", { "data-label": "Trials (fitness, seed)" }, trialsCell(ev)),
-      h("td", { "data-label": "Params", class: "params", title: JSON.stringify(ev.params) },
+      h("td", { "data-label": "Params", class: "params", title: fmt.namedParams(run, ev.params) },
         h("code", {}, fmt.params(ev.params)), h("span", { class: "muted" }, ` ${(ev.params || []).length} values`)),
       h("td", { "data-label": "Worker", class: "worker" }, workersOf(ev)),
       h("td", { "data-label": "Gen / index", class: "num" }, `${ev.generation} / ${ev.index}`));

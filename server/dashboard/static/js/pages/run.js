@@ -130,7 +130,7 @@ export async function render(ctx, [runId]) {
       replace(trk.body, empty("Ground tracks appear when the first evaluations are done."));
       return;
     }
-    replace(best.body, parts.bestTable(evs), h("p", { class: "muted" },
+    replace(best.body, parts.bestTable(evs, run), h("p", { class: "muted" },
       "Fitness is the ", h("code", {}, run.aggregate), ` of the ${run.trials} trials. Click a row for the full evaluation.`),
     downloads(run, notice));
     if (!robotic) return;
