@@ -281,6 +281,11 @@ class ApiClient:
     def history(self, run_id: str) -> list[dict[str, Any]]:
         return self._json("GET", f"/runs/{_seg(run_id)}/history")["generations"]
 
+    def failures(self, run_id: str) -> dict[str, Any]:
+        """Why the run's evaluations failed: ``{"failed", "examined", "errors": [{"message",
+        "trials", "evaluations", "example_evaluation_id"}]}`` (docs/api.md)."""
+        return self._json("GET", f"/runs/{_seg(run_id)}/failures")
+
     def best(self, run_id: str) -> dict[str, Any] | None:
         """The run's best evaluation, or None while none is done (the run must exist:
         ApiError 404 otherwise)."""

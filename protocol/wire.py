@@ -39,6 +39,7 @@ MAX_TIMEOUT_S = 60.0  # evaluations/wait long poll cap
 MAX_TRIALS = 20
 MAX_SEED = 2**31 - 1
 MAX_ERROR_CHARS = 4000
+MAX_FAILURES_EXAMINED = 2000  # failed evaluations GET /runs/{id}/failures reads to count errors
 MAX_METRICS_BYTES = 1024 * 1024  # a 200-point path is ~6 KB
 MAX_INT = 2**63 - 1  # SQLite INTEGER and BSON int64: larger ints would crash the store (500)
 
@@ -295,6 +296,19 @@ class History(_Out):
     generations: list[HistoryRow]
 
 
+class ErrorCount(_Out):
+    message: str = Field(description="the first line of the trials' error (the exception and its message)")
+    trials: int = Field(description="failed trials with this message")
+    evaluations: int = Field(description="failed evaluations with at least one such trial")
+    example_evaluation_id: str = Field(description="the first such evaluation, by index")
+
+
+class Failures(_Out):
+    failed: int = Field(description="the run's failed evaluations (counts.failed)")
+    examined: int = Field(description="failed evaluations read for the counts (the first MAX_FAILURES_EXAMINED by index)")
+    errors: list[ErrorCount] = Field(description="errors by message, most frequent first")
+
+
 class ExportQuery(_Query):
     format: ExportFormat = "jsonl"
 
@@ -530,6 +544,6 @@ REQUEST_MODELS: tuple[type[BaseModel], ...] = (
     ResultsRequest,
 )  # fmt: skip
 RESPONSE_MODELS: tuple[type[BaseModel], ...] = (
-    ErrorResponse, Run, RunList, History, IdList, Evaluation, EvaluationList, WaitResponse, ClaimResponse,
+    ErrorResponse, Run, RunList, History, Failures, IdList, Evaluation, EvaluationList, WaitResponse, ClaimResponse,
     HeartbeatResponse, ResultResponse, ResultsResponse, WorkerList, Artifact, ArtifactList, Health,
 )  # fmt: skip

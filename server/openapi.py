@@ -114,6 +114,7 @@ _RUN_LINKS = {name: _link(op, f"this run's {what}", {"run_id": RUN_ID}) for name
     ("History", "run_history", "statistics"), ("Export", "export_run", "evaluations, streamed"),
     ("ListArtifacts", "list_artifacts", "artifacts"), ("PutArtifact", "put_artifact", "new artifact"),
     ("Best", "run_best", "best evaluation (204 while none is done)"),
+    ("Failures", "run_failures", "failed trials' errors, counted by message"),
 )}  # fmt: skip
 _LINKS: dict[str, dict[str, dict[str, Any]]] = {
     "create_run": _RUN_LINKS,
@@ -222,6 +223,8 @@ def _paths() -> dict[str, Any]:
         "/api/v1/runs/{run_id}/history": {"get": _op("run_history", "Per-generation statistics", resp=w.History, params=run)},
         "/api/v1/runs/{run_id}/best": {"get": _op("run_best", "The best done evaluation", resp=w.Evaluation, params=run,
                                                    extra_ok={"204": {"description": "no evaluation of the run is done yet"}})},
+        "/api/v1/runs/{run_id}/failures": {"get": _op("run_failures", "Why evaluations failed: errors by message",
+                                                       resp=w.Failures, params=run)},
         "/api/v1/runs/{run_id}/export": {"get": _op(
             "export_run", "Every evaluation, streamed",
             resp={"text/csv": {"schema": {"type": "string"}}, "application/x-ndjson": {"schema": {"type": "string"}}},

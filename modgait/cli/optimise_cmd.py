@@ -11,12 +11,14 @@ from typing import Any
 import click
 
 from modgait.cli.client_options import api_errors, fmt_fitness, make_client, server_options
+from modgait.cli.failures import failure_lines
 from modgait.cli.problem_options import (
     key_values,
     parsed_problem_from_options,
     problem_options,
     split_problem_options,
 )
+from modgait.protocol.status import TERMINAL_RUN_STATUSES
 from modgait.protocol.wire import DEFAULT_ALGORITHM
 from modgait.sim.plugins import optimisers
 
@@ -80,7 +82,10 @@ def _drive(
     gif: Path | None,
     quiet: bool,
     public_url: str | None = None,
+    already_closed: str | None = None,
 ) -> None:
+    """Drive a run to its end and say how it ended (``already_closed``: the status of a run
+    that had ended before a resume)."""
     from modgait.taskmanager import RunStopped, run_to_end
     from modgait.taskmanager.progress import ProgressPrinter
 
@@ -102,11 +107,27 @@ def _drive(
         sys.exit(130)
     except RunStopped as err:
         raise click.ClickException(str(err)) from err
-    click.echo(
-        f"run {run_id} {result.status}: {result.generations} generations, {result.evaluations} evaluations, "
-        f"best fitness {fmt_fitness(result.best_fitness)}"
-        + (f" (evaluation {result.best_evaluation_id})" if result.best_evaluation_id else "")
-    )
+    run = client.get_run(run_id)
+    why = failure_lines(client, run)
+    best = (run.get("best") or {}).get("fitness")
+    if already_closed is not None:  # resume of a run that had ended: nothing was run again
+        counts = run.get("counts") or {}
+        spent = int(counts.get("done", 0)) + int(counts.get("failed", 0))
+        line = (
+            f"run {run_id} was already {already_closed} (generation {run.get('generation', 0)}, "
+            f"{spent} evaluations, best fitness {fmt_fitness(best)}); nothing left to run"
+        )
+    else:
+        line = (
+            f"run {run_id} {result.status}: {result.generations} generations, {result.evaluations} evaluations, "
+            f"best fitness {fmt_fitness(result.best_fitness)}"
+            + (f" (evaluation {result.best_evaluation_id})" if result.best_evaluation_id else "")
+        )
+    if why and best is None:  # nothing succeeded: the reason belongs on the result's line
+        line, why = f"{line}; {why[0]}", why[1:]
+    click.echo(line)
+    for extra in why:
+        click.echo(f"  {extra}")
     if result.reused_evaluations:
         click.echo(
             f"  {result.reused_evaluations} stored evaluations reused, {result.posted_evaluations} new"
@@ -311,6 +332,7 @@ def resume(
                 gif=gif,
                 quiet=quiet,
                 public_url=public_url,
+                already_closed=run["status"] if run["status"] in TERMINAL_RUN_STATUSES else None,
             )
         except (DriverError, OptionsError) as err:  # e.g. its optimiser plugin is not installed here
             raise click.ClickException(str(err)) from err

@@ -21,6 +21,7 @@ from modgait.cli.client_options import (
     subcommand_server_options,
     table,
 )
+from modgait.cli.failures import failure_lines
 from modgait.protocol.status import RunStatus
 
 STATUSES = tuple(RunStatus)
@@ -120,9 +121,10 @@ def show(
         history = client.history(run_id)
         best = client.best(run_id)
         artifacts = _artifacts(client, run_id)
+        why = failure_lines(client, run)
     if as_json:
         click.echo(
-            json.dumps({"run": run, "history": history, "best": best, "artifacts": artifacts})
+            json.dumps({"run": run, "history": history, "best": best, "artifacts": artifacts, "failures": why})
         )
         return
     counts = run.get("counts") or {}
@@ -148,6 +150,8 @@ def show(
         "  counts      "
         + ", ".join(f"{k} {counts.get(k, 0)}" for k in ("pending", "running", "done", "failed"))
     )
+    for n, line in enumerate(why):
+        click.echo(("  failures    " if n == 0 else "              ") + line)
     if best is not None:
         click.echo(
             f"  best        {fmt_fitness(best.get('fitness'))} (evaluation {best['id']}, "
@@ -156,7 +160,7 @@ def show(
         click.echo("  best params (in [-1, 1]; the unit is that of the value each maps to)")
         click.echo(_params_table(run, best.get("params") or []))
     else:
-        click.echo("  best        - (no evaluation done yet)")
+        click.echo("  best        - (" + ("no evaluation succeeded: see failures" if why else "no evaluation done yet") + ")")
     if artifacts:
         click.echo("  artifacts   " + ", ".join(a.get("name", "?") for a in artifacts))
     click.echo(f"  created     {run.get('created_at')}   updated {run.get('updated_at')}")

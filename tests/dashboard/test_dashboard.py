@@ -377,6 +377,27 @@ def test_runs_are_paged_and_a_waiting_run_says_what_to_do(
         assert console_errors(browser) == []
 
 
+def test_a_run_whose_every_evaluation_failed_says_why(browser, screenshots, tmp_path, synth) -> None:
+    with live_server(f"sqlite:///{tmp_path}/failed.db", config={"MAX_ATTEMPTS": 1}) as url:
+        api = synth.Api(url)
+        run = api.post("/runs", {"name": "all-failed", "trials": 2,
+                                 "problem": {"kind": "benchmark", "function": "sphere", "dimension": 3}})
+        synth.post_generation(api, run, 0, 3)
+        for job in api.claim(run["id"], 10):
+            api.post(f"/jobs/{job['job_id']}/result", {"worker_id": WORKER, "error": "ZeroDivisionError: division by zero\nmore"})
+        api.patch_run(run["id"], status="finished")
+        open_page(browser, f"{url}/#/runs/{run['id']}")
+        table = wait_for(browser, lambda d: css(d, ".failures-table"), what="the failures table")[0]
+        row = table.find_elements("css selector", "tbody tr")
+        assert len(row) == 1 and "ZeroDivisionError: division by zero" in row[0].text and "more" not in row[0].text
+        assert row[0].text.split()[-3:] == ["6", "3", "open"]  # trials, evaluations, link
+        text = browser.execute_script("return document.body.innerText")
+        assert "No evaluation succeeded: 3 failed" in text
+        assert "has not posted a generation" not in text and "modgait resume" not in text
+        shoot(browser, screenshots, "run-all-failed")
+        assert console_errors(browser) == []
+
+
 @pytest.mark.slow
 def test_run_with_100k_evaluations_is_drawn_whole(browser, screenshots, tmp_path, synth) -> None:
     with live_server(f"sqlite:///{tmp_path}/big.db") as url:

@@ -91,7 +91,8 @@ def test_resume_of_finished_run_reuses_everything(workers, server, client):
         RunDriver(client, run["id"], wait_s=2).drive()
     out = invoke("resume", run["id"], "--server", server)
     assert out.exit_code == 0, out.output
-    assert f"run {run['id']} finished" in out.output
+    assert f"run {run['id']} was already finished (generation 1, 8 evaluations, best fitness " in out.output
+    assert "nothing left to run" in out.output and "0 generations" not in out.output
 
 
 def test_cancel_and_unknown_run(server, client):

@@ -123,8 +123,32 @@ export function bestTable(evaluations, run) {
     h("tbody", {}, rows)));
 }
 
+// Why evaluations failed (GET /runs/{id}/failures): each first error line with its counts.
+export function failures(report) {
+  const errors = report.errors || [];
+  const scope = report.examined < report.failed
+    ? ` (counted over the first ${fmt.int(report.examined)} of ${fmt.int(report.failed)} failed evaluations)` : "";
+  return [
+    h("div", { class: "table-wrap" }, h("table", { class: "table failures-table" },
+      h("thead", {}, h("tr", {}, ["Error (first line)", "Trials", "Evaluations", "Example"]
+        .map((c) => h("th", { scope: "col", class: ["Trials", "Evaluations"].includes(c) ? "num" : null }, c)))),
+      h("tbody", {}, errors.map((e) => h("tr", {},
+        h("td", { "data-label": "Error" }, h("code", { class: "error-message" }, e.message)),
+        h("td", { "data-label": "Trials", class: "num" }, fmt.int(e.trials)),
+        h("td", { "data-label": "Evaluations", class: "num" }, fmt.int(e.evaluations)),
+        h("td", { "data-label": "Example" }, h("a", { href: `#/evaluations/${encodeURIComponent(e.example_evaluation_id)}` }, "open"))))))),
+    h("p", { class: "muted" }, `${fmt.int(report.failed)} failed evaluations${scope}. A trial's full error is on its evaluation's page and in the export's error column.`),
+  ];
+}
+
 export function waitingForWorkers(run, workerCmd, workersAlive, resumeCmd) {
   const c = run.counts || {};
+  if ((c.failed || 0) > 0 && (c.pending || 0) === 0 && (c.running || 0) === 0) {
+    return empty(`No evaluation succeeded: ${fmt.int(c.failed)} failed. Why is listed under “Why evaluations failed”.`);
+  }
+  if (!fmt.LIVE_STATUSES.has(run.status)) {
+    return empty(`The run is ${run.status} without a finished evaluation.`);
+  }
   if ((c.pending || 0) === 0) {
     return empty("No evaluation has finished yet. The task manager has not posted a generation; is it running?",
       command(resumeCmd));

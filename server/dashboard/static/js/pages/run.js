@@ -41,12 +41,15 @@ export async function render(ctx, [runId]) {
   const best = card("Best evaluations");
   const gait = card("Best gait");
   const conf = card("Settings");
+  const fails = card("Why evaluations failed");
+  fails.hidden = true; // shown once the run has a failed evaluation
+  fails.classList.add("span-2", "failures");
   curve.classList.add("span-2");
   best.classList.add("span-2");
   // a benchmark function has no robot: no ground tracks and no gait to show
   const robotic = run.problem?.kind !== "benchmark";
   replace(ctx.root, head, notice, summary, h("div", { class: "grid" },
-    robotic ? [curve, dist, trk, best, gait, conf] : [curve, dist, conf, best]));
+    robotic ? [fails, curve, dist, trk, best, gait, conf] : [fails, curve, dist, conf, best]));
 
   const unmounts = new Map(); // card -> function that stops its chart's resize observer
   ctx.onClose(() => { for (const u of unmounts.values()) if (u) u(); });
@@ -141,6 +144,20 @@ export async function render(ctx, [runId]) {
     }
   };
 
+  let failuresShown = null; // the failed count the card shows
+  const loadFailures = async () => {
+    const failed = run.counts?.failed || 0;
+    if (failed === failuresShown) return;
+    if (failed === 0) {
+      fails.hidden = true;
+    } else {
+      const report = await api(`${path}/failures`, opts);
+      replace(fails.body, parts.failures(report));
+      fails.hidden = false;
+    }
+    failuresShown = failed;
+  };
+
   let gifUrl = null;
   let gifShown = false;
   ctx.onClose(() => { if (gifUrl) URL.revokeObjectURL(gifUrl); });
@@ -197,6 +214,7 @@ export async function render(ctx, [runId]) {
       stale.best = false;
     }
     shown = { ...shown, generation: run.generation, status: run.status, bestId };
+    if ((run.counts?.failed || 0) !== failuresShown) jobs.push(loadFailures());
     if (jobs.length === 0) return;
     if (robotic && !hasGif) jobs.push(loadArtifacts().then((g) => { hasGif = g; }));
     const results = await Promise.allSettled(jobs);
