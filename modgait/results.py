@@ -17,9 +17,10 @@ FORMATS = ("csv", "jsonl", "parquet")
 
 
 def write_table(
-    rows: Sequence[dict[str, Any]], columns: Sequence[str], fmt: str, out: Path | IO[str]
+    rows: Sequence[dict[str, Any]], columns: Sequence[str], fmt: str, out: Path | IO[str] | IO[bytes]
 ) -> None:
-    """Write `rows` (dicts; a missing key is an empty cell) with `columns` in that order.
+    """Write `rows` (dicts; a missing key is an empty cell) with `columns` in that order,
+    to a file or an open stream (a text stream for csv and jsonl, a binary one for parquet).
 
     csv: a header line, empty cells for None, floats written exactly (`repr`).
     jsonl: one JSON object per row with every column (null where missing; NaN and
@@ -38,8 +39,6 @@ def write_table(
                 f.write(json.dumps({c: _json_safe(row.get(c)) for c in columns}, allow_nan=False))
                 f.write("\n")
     elif fmt == "parquet":
-        if not isinstance(out, Path):
-            raise ValueError("parquet is a binary format: give a file, not standard output")
         from modgait.protocol.client import optional_import
 
         pa = optional_import("pyarrow")
@@ -47,7 +46,13 @@ def write_table(
         table = pa.Table.from_pylist([{c: row.get(c) for c in columns} for row in rows])
         if not rows:  # from_pylist of nothing has no columns: keep the header anyway
             table = pa.table({c: pa.array([], type=pa.null()) for c in columns})
-        pq.write_table(table, out)
+        if isinstance(out, Path):
+            pq.write_table(table, out)
+        else:  # a binary stream (standard output redirected to a file or a pipe)
+            sink = pa.BufferOutputStream()
+            pq.write_table(table, sink)
+            out.write(sink.getvalue().to_pybytes())
+            out.flush()
     else:
         raise ValueError(f"format must be one of {', '.join(FORMATS)}, not {fmt!r}")
 

@@ -239,7 +239,8 @@ def cancel(ctx: click.Context, run_id: str, server: str | None, token: str | Non
     "--out",
     type=click.Path(dir_okay=False, allow_dash=True, path_type=Path),
     default=None,
-    help="File to write; '-' for standard output (csv, jsonl)  [default: run-RUN_ID-PER.FORMAT].",
+    help="File to write; '-' for standard output  [default: standard output when it is "
+    "redirected or piped, else run-RUN_ID-PER.FORMAT].",
 )
 @click.pass_context
 @api_errors
@@ -254,11 +255,16 @@ def export(
 ) -> None:
     """Write a run's results as a table: CSV, JSON lines or Parquet.
 
+    `modgait runs export RUN_ID > run.csv` writes to the redirect; on a terminal the table
+    goes to run-RUN_ID-trials.csv (the command says so at once).
+
     Per trial (default): run_id, evaluation_id, generation, index, evaluation_status,
     evaluation_fitness, trial, job_id, seed, status, fitness, worker_id, attempts, error,
     started_at, finished_at, the trial's metrics as m_* columns (m_distance, m_energy_j,
     m_flipped, ...; the ground track is left out) and the parameters under their names
     (frequency, amplitude.<joint>, ...; p0, p1, ... for a controller that names none).
+    Per evaluation: run_id, evaluation_id, generation, index, status, fitness, each trial's
+    fitness and seed, the parameters.
     In Python, ApiClient(server).dataframe(RUN_ID, per="trial") gives the same table.
     """
     from modgait.protocol import tables
@@ -266,20 +272,26 @@ def export(
     from modgait.results import write_table
 
     server, token = _connection(ctx, server, token)
-    target: Path | None = None if out is not None and str(out) == "-" else (
-        out or Path(f"run-{run_id}-{per}s.{fmt}")
-    )
-    if target is None and fmt == "parquet":
-        raise click.UsageError("parquet is binary: give --out FILE, not '-'")
+    to_stdout = str(out) == "-" if out is not None else not _stdout_is_terminal()
+    target: Path | None = None if to_stdout else (out or Path(f"run-{run_id}-{per}s.{fmt}"))
+    if to_stdout and fmt == "parquet" and _stdout_is_terminal():
+        raise click.UsageError("parquet is binary: give --out FILE or redirect standard output to a file")
+    if target is not None and out is None:  # say where it goes before the download starts
+        click.echo(f"writing {target} (standard output is a terminal; --out - prints the table)", err=True)
     with make_client(server, token) as client:
         run = client.get_run(run_id)
         evaluations = (
             client.iter_export(run_id) if per == "trial" else client.iter_evaluations(run_id, fields="summary")
         )
         columns, rows = tables.run_table(run, evaluations, per)
+    stream: Any = sys.stdout.buffer if fmt == "parquet" else sys.stdout
     try:
-        write_table(rows, columns, fmt, target if target is not None else sys.stdout)
+        write_table(rows, columns, fmt, target if target is not None else stream)
     except MissingExtra as err:
         raise click.ClickException(str(err)) from err
     if target is not None:
         click.echo(f"wrote {target}: {len(rows)} rows x {len(columns)} columns ({per}s of run {run_id})", err=True)
+
+
+def _stdout_is_terminal() -> bool:
+    return sys.stdout.isatty()

@@ -190,10 +190,41 @@ def test_stdout_and_bad_choices(run: dict[str, Any]) -> None:
     result = runner.invoke(main, ["runs", "export", run["id"], "--server", run["url"], "--format", "jsonl", "--out", "-"])
     assert result.exit_code == 0, result.output
     assert len([line for line in result.output.splitlines() if line.startswith("{")]) == 12
-    result = runner.invoke(main, ["runs", "export", run["id"], "--server", run["url"], "--format", "parquet", "--out", "-"])
-    assert result.exit_code == 2 and "parquet is binary" in result.output
+    result = runner.invoke(main, ["runs", "export", "nope", "--server", run["url"], "--format", "bogus"])
+    assert result.exit_code == 2 and "bogus" in result.output
     result = runner.invoke(main, ["runs", "export", "nope", "--server", run["url"], "--out", "-"])
     assert result.exit_code == 1 and "Traceback" not in result.output
+
+
+def test_export_follows_standard_output(run: dict[str, Any], tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """`modgait runs export RUN > file` writes the table to the redirect (the issue's empty
+    file); on a terminal it goes to the default file and says so before downloading."""
+    from modgait.cli import runs_cmd
+
+    monkeypatch.chdir(tmp_path)
+    rows, columns = _expected(run)
+    piped = CliRunner().invoke(main, ["runs", "export", run["id"], "--server", run["url"]])  # stdout is no tty
+    assert piped.exit_code == 0, piped.output
+    assert piped.stdout.splitlines()[0] == ",".join(columns) and len(piped.stdout.splitlines()) == len(rows) + 1
+    assert list(tmp_path.iterdir()) == []
+    monkeypatch.setattr(runs_cmd, "_stdout_is_terminal", lambda: True)
+    shown = CliRunner().invoke(main, ["runs", "export", run["id"], "--server", run["url"]])
+    assert shown.exit_code == 0, shown.output
+    default = f"run-{run['id']}-trials.csv"
+    assert shown.stderr.splitlines()[0] == f"writing {default} (standard output is a terminal; --out - prints the table)"
+    assert (tmp_path / default).read_text().splitlines()[0] == ",".join(columns)
+    refused = CliRunner().invoke(main, ["runs", "export", run["id"], "--server", run["url"], "--format", "parquet", "--out", "-"])
+    assert refused.exit_code == 2 and "parquet is binary" in refused.output
+
+
+def test_parquet_to_a_redirected_standard_output(run: dict[str, Any]) -> None:
+    pq = pytest.importorskip("pyarrow.parquet", reason="pyarrow is in the data extra")
+    import pyarrow as pa
+
+    out = CliRunner().invoke(main, ["runs", "export", run["id"], "--server", run["url"], "--format", "parquet"])
+    assert out.exit_code == 0, out.output
+    table = pq.read_table(pa.BufferReader(out.stdout_bytes))
+    assert table.column_names == _expected(run)[1]
 
 
 def test_missing_pandas_or_pyarrow_is_a_clear_error(
