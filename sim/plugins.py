@@ -36,6 +36,7 @@ This module imports nothing of ours but ``sim.strict``, and no physics.
 from __future__ import annotations
 
 import threading
+import time
 from collections.abc import Mapping
 from dataclasses import dataclass
 from importlib.metadata import EntryPoint, PackageNotFoundError, entry_points, version
@@ -111,11 +112,21 @@ def package_version(package: str) -> str | None:
         return None
 
 
+# A name nobody registers makes the registry look at the installed packages again (a
+# package installed after the process started is found), at most this often (seconds).
+RESCAN_INTERVAL_S = 2.0
+
+
 class Registry:
     """The plugins of one entry-point group, loaded on first use and cached.
 
     Names are unique: two packages declaring the same name make that name unusable (the
     error names both), since which one ran would otherwise depend on install order.
+
+    A package installed while the process runs is found (an unknown name rescans the
+    entry points). A plugin already loaded keeps the code it was loaded with: Python
+    cannot reliably re-import a package, so after an upgrade the process must be restarted;
+    ``stale()`` says which loaded plugins' packages changed version since.
     """
 
     def __init__(self, kind: str, group: str) -> None:
@@ -124,12 +135,15 @@ class Registry:
         self._lock = threading.Lock()
         self._points: dict[str, list[EntryPoint]] | None = None
         self._loaded: dict[str, Any] = {}
+        self._loaded_from: dict[str, tuple[str | None, str | None]] = {}  # name -> (package, version)
+        self._scanned_at = 0.0
 
     def refresh(self) -> None:
         """Forget what was found (after installing a package into a running process)."""
         with self._lock:
             self._points = None
             self._loaded = {}
+            self._loaded_from = {}
 
     def _entry_points(self) -> dict[str, list[EntryPoint]]:
         with self._lock:
@@ -140,7 +154,17 @@ class Registry:
                     if all(other.value != ep.value for other in same):  # a dist seen twice
                         same.append(ep)
                 self._points = points
+                self._scanned_at = time.monotonic()
             return self._points
+
+    def _rescan(self) -> bool:
+        """Look at the installed packages again (keeping what is loaded); False when the
+        last look was under RESCAN_INTERVAL_S ago."""
+        with self._lock:
+            if time.monotonic() - self._scanned_at < RESCAN_INTERVAL_S:
+                return False
+            self._points = None
+        return True
 
     def names(self) -> list[str]:
         """Names of the installed plugins, sorted."""
@@ -151,6 +175,8 @@ class Registry:
 
     def _entry_point(self, name: str) -> EntryPoint:
         points = self._entry_points().get(name) if isinstance(name, str) else None
+        if not points and isinstance(name, str) and self._rescan():  # installed since?
+            points = self._entry_points().get(name)
         if not points:
             installed = self.names()
             raise UnknownPlugin(
@@ -188,9 +214,26 @@ class Registry:
                 name=name,
                 installed=self.names(),
             ) from exc
+        dist = _dist_name(ep)
         with self._lock:
             self._loaded[name] = obj
+            self._loaded_from[name] = (dist, package_version(dist) if dist else None)
         return obj
+
+    def stale(self, process: str = "this process") -> list[str]:
+        """One sentence per loaded plugin whose package's installed version is not the one
+        this process loaded (upgraded since): it runs the old code until a restart."""
+        with self._lock:
+            loaded = dict(self._loaded_from)
+        out = []
+        for name, (dist, was) in sorted(loaded.items()):
+            now = package_version(dist) if dist else None
+            if dist and now != was:
+                out.append(
+                    f"{self.kind} {name!r} was loaded from {dist} {was or '?'}, but {dist} "
+                    f"{now or '(uninstalled)'} is installed now: restart {process} to load it"
+                )
+        return out
 
     def info(self, name: str) -> PluginInfo:
         ep = self._entry_point(name)
@@ -267,6 +310,11 @@ REGISTRIES: dict[str, Registry] = {
     "controller": controllers,
     "objective": objectives,
 }
+
+
+def stale_plugins(process: str = "this process") -> list[str]:
+    """``Registry.stale`` of every kind: the loaded plugins upgraded since they were loaded."""
+    return [line for registry in REGISTRIES.values() for line in registry.stale(process)]
 
 
 def runnable(kinds: tuple[str, ...] = ("controller", "objective")) -> list[str]:

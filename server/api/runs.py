@@ -42,7 +42,16 @@ def _parse_problem(data: dict[str, Any]) -> Any:
     try:
         return parse_problem(data)
     except ProblemError as exc:
-        raise ApiError(400, "invalid_problem", str(exc), getattr(exc, "details", None)) from None
+        raise ApiError(400, "invalid_problem", _restart_note(str(exc)), getattr(exc, "details", None)) from None
+
+
+def _restart_note(message: str) -> str:
+    """A plugin refusal, with a note when a plugin this server loaded was upgraded since:
+    the server runs the code it loaded until it is restarted (docs/plugins.md)."""
+    from modgait.sim.plugins import stale_plugins
+
+    stale = stale_plugins("the server")
+    return f"{message} (note: {'; '.join(stale)})" if stale else message
 
 
 def _algorithm(name: str, options: dict[str, Any]) -> dict[str, Any]:
@@ -54,11 +63,11 @@ def _algorithm(name: str, options: dict[str, Any]) -> dict[str, Any]:
     try:
         return {"name": name, "options": optimisers.resolved_options(name, options)}
     except UnknownPlugin as exc:
-        raise ApiError(400, "unknown_plugin", str(exc), {"kind": "optimiser", "name": name, "installed": exc.installed}) from None
+        raise ApiError(400, "unknown_plugin", _restart_note(str(exc)), {"kind": "optimiser", "name": name, "installed": exc.installed}) from None
     except PluginOptionsError as exc:
-        raise ApiError(400, "invalid_options", f"algorithm.options: {exc}", exc.details) from None
+        raise ApiError(400, "invalid_options", _restart_note(f"algorithm.options: {exc}"), exc.details) from None
     except PluginError as exc:  # installed but broken (fails to import, name registered twice)
-        raise ApiError(400, "plugin_unavailable", str(exc), {"kind": "optimiser", "name": name}) from None
+        raise ApiError(400, "plugin_unavailable", _restart_note(str(exc)), {"kind": "optimiser", "name": name}) from None
 
 
 def _plugins_of(problem: Any, algorithm: str) -> tuple[list[str], dict[str, Any]]:

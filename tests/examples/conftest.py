@@ -5,7 +5,7 @@ from __future__ import annotations
 import importlib
 import os
 import sys
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
@@ -42,6 +42,28 @@ def example_plugins(tmp_path: Path) -> Iterator[list[str]]:
             os.environ.pop("PYTHONPATH", None)
         else:
             os.environ["PYTHONPATH"] = old_env
+        for mod in [m for m in sys.modules if m.startswith("modgait_example_plugins")]:
+            del sys.modules[mod]
+        _refresh()
+
+
+@pytest.fixture
+def install_later(tmp_path: Path) -> Iterator[Callable[[], Path]]:
+    """``install()`` puts the example package on sys.path *without* telling the registries
+    (as ``pip install`` beside a running server would); returns its dist-info folder.
+    Everything is removed again afterwards."""
+    old_path = list(sys.path)
+    _refresh()
+
+    def install() -> Path:
+        sys.path[:0] = plugin_site.write_site(tmp_path / "site")
+        importlib.invalidate_caches()
+        return next((tmp_path / "site").glob("*.dist-info"))
+
+    try:
+        yield install
+    finally:
+        sys.path[:] = old_path
         for mod in [m for m in sys.modules if m.startswith("modgait_example_plugins")]:
             del sys.modules[mod]
         _refresh()

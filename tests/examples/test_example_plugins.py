@@ -144,3 +144,29 @@ def test_resume_on_a_host_without_the_optimiser_refuses_clearly(example_plugins,
         assert out.exit_code == 1, out.output
         assert "unknown algorithm 'example-hill-climber'" in out.output
         assert "Traceback" not in out.output
+
+
+def test_a_package_installed_beside_a_running_server_is_found_and_an_upgrade_is_named(
+    install_later, tmp_path, monkeypatch
+) -> None:
+    from modgait.server import create_app
+    from modgait.sim import plugins
+
+    monkeypatch.setattr(plugins, "RESCAN_INTERVAL_S", 0.0)  # no waiting between rescans here
+    client = create_app({"STORE_URL": f"sqlite:///{tmp_path}/m.db"}).test_client()
+    body = {"problem": {"kind": "benchmark", "function": "sphere", "dimension": 2},
+            "algorithm": {"name": "example-hill-climber", "options": {"batch_size": 4}}}
+    before = client.post("/api/v1/runs", json=body)
+    assert before.status_code == 400 and before.get_json()["error"]["code"] == "unknown_plugin"
+    info = install_later()  # pip install beside the running server: found, no restart
+    assert client.post("/api/v1/runs", json=body).status_code == 201
+    # pip install --upgrade: the server keeps the code it loaded, and its refusals say so
+    metadata = info / "METADATA"
+    metadata.write_text(metadata.read_text().replace("Version: 0.1.0", "Version: 0.2.0"))
+    assert plugins.stale_plugins() == [
+        "optimiser 'example-hill-climber' was loaded from modgait-example-plugins 0.1.0, but "
+        "modgait-example-plugins 0.2.0 is installed now: restart this process to load it"]
+    refused = client.post("/api/v1/runs", json={**body, "algorithm": {"name": "example-hill-climber", "options": {"new_option": 1}}})
+    message = refused.get_json()["error"]["message"]
+    assert refused.status_code == 400 and "option 'new_option': unknown option" in message
+    assert "0.2.0 is installed now: restart the server to load it" in message
