@@ -471,6 +471,12 @@ class ApiClient:
         body = {"worker_id": worker_id, "results": list(results)}
         return self._json("POST", "/jobs/results", json=body)["results"]
 
+    def worker_exit(self, worker_id: str) -> dict[str, Any]:
+        """Tell the server this worker stops (it is then no longer listed as alive). One
+        try with a short timeout: a stopping worker does not wait for an absent server."""
+        resp = self.request("POST", "/workers/exit", json={"worker_id": worker_id}, retry=NO_RETRY, read_timeout_s=5.0)
+        return resp.json()
+
     def list_workers(self) -> list[dict[str, Any]]:
         return self._json("GET", "/workers")["workers"]
 

@@ -495,6 +495,13 @@ class Worker(_Out):
     current_job: str | None
     running_jobs: int
     plugins: list[str] | None = Field(default=None, description='"kind:name" plugins it advertised at its last claim')
+    exited_at: str | None = Field(
+        default=None, description="when it said it stops (a clean exit), if it has not been seen since"
+    )
+
+
+class WorkerExit(_Body):
+    worker_id: WorkerId
 
 
 class WaitingRun(_Out):
@@ -541,9 +548,9 @@ class LegacyPostParams(_Body):
 
 REQUEST_MODELS: tuple[type[BaseModel], ...] = (
     RunCreate, RunPatch, EvaluationsCreate, WaitRequest, ClaimRequest, HeartbeatRequest, ResultRequest,
-    ResultsRequest,
+    ResultsRequest, WorkerExit,
 )  # fmt: skip
 RESPONSE_MODELS: tuple[type[BaseModel], ...] = (
     ErrorResponse, Run, RunList, History, Failures, IdList, Evaluation, EvaluationList, WaitResponse, ClaimResponse,
-    HeartbeatResponse, ResultResponse, ResultsResponse, WorkerList, Artifact, ArtifactList, Health,
+    HeartbeatResponse, ResultResponse, ResultsResponse, Worker, WorkerList, Artifact, ArtifactList, Health,
 )  # fmt: skip

@@ -194,6 +194,7 @@ class Worker:
         finally:
             self._heartbeat.stop()
             self._final_flush()
+            self._say_exit()
             self._client.close()
         self.stats.unsent = len(self.outbox)
         log.info(
@@ -414,6 +415,14 @@ class Worker:
                 self.worker_id,
                 len(self.outbox),
             )
+
+    def _say_exit(self) -> None:
+        """Tell the server this worker stops, so the workers page stops listing it as alive
+        (otherwise it would for two lease periods). Best effort: one quick try."""
+        try:
+            self._client.worker_exit(self.worker_id)
+        except (ApiError, ColdShutdown) as err:  # never seen here (404), the server away, Ctrl-C again
+            log.debug("worker %s: could not say it exits: %s", self.worker_id, err)
 
     def _status_line(self) -> None:
         now = time.monotonic()

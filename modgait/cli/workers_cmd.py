@@ -22,7 +22,7 @@ def workers(server: str, token: str | None, show_all: bool) -> None:
     if rows:
         click.echo(table(
             ["worker", "state", "host", "seen", "done", "failed", "plugins"],
-            [[w["worker_id"], "alive" if w["alive"] else "gone", w.get("host") or "-", fmt_age(w["last_seen"]),
+            [[w["worker_id"], "alive" if w["alive"] else "exited" if w.get("exited_at") else "gone", w.get("host") or "-", fmt_age(w["last_seen"]),
               str(w["jobs_done"]), str(w["jobs_failed"]),
               "any" if w.get("plugins") is None else ", ".join(p for p in w["plugins"])] for w in rows],
         ))  # fmt: skip

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 from typing import Any
 
 from flask import current_app, jsonify
@@ -11,11 +12,14 @@ from modgait.protocol.wire import (
     HeartbeatRequest,
     ResultRequest,
     ResultsRequest,
+    WorkerExit,
 )
 
 from ..state import state, store
 from ..validation import parse_body
 from . import bp
+
+log = logging.getLogger("modgait.server")
 
 
 @bp.post("/jobs/claim")
@@ -75,6 +79,16 @@ def post_results():
         if any(item.error is not None for item in body.results):
             srv.jobs_changed.notify()
     return jsonify({"results": outcomes})
+
+
+@bp.post("/workers/exit")
+def worker_exit():
+    """A worker stopping cleanly says so, so it is not listed as alive until its last
+    sign of life is two leases old (it is alive again when it claims with the same id)."""
+    body = parse_body(WorkerExit)
+    worker = store().worker_exited(body.worker_id)  # 404 for a worker never seen
+    log.info("worker exited worker=%s", body.worker_id)
+    return jsonify(worker)
 
 
 @bp.get("/workers")

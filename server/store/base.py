@@ -295,6 +295,12 @@ class Store(ABC):
         ``jobs_failed``, ``current_job``, ``running_jobs``, ``alive``
         (``rules.worker_alive``)."""
 
+    @abstractmethod
+    def worker_exited(self, worker_id: str) -> dict[str, Any]:
+        """Record that the worker stops (it said so: a clean exit), so it is no longer
+        listed as alive; it counts as alive again once it claims or heartbeats. Returns
+        its record (``list_workers``' shape). Raises ``NotFound`` for a worker never seen."""
+
     # ------------------------------------------------------------- artifacts
     @abstractmethod
     def put_artifact(self, run_id: str, name: str, content_type: str, data: bytes) -> dict[str, Any]:

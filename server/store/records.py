@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 from typing import Any
 
+from . import rules
 from .times import iso
 
 COUNT_KEYS = ("pending", "running", "done", "failed")
@@ -118,6 +119,8 @@ def worker_record(row: dict[str, Any], alive: bool, running: tuple[str | None, i
         "current_job": running[0],
         "running_jobs": running[1],
         "alive": alive,
+        # when it said it exits (a clean stop); None while it works or after it came back
+        "exited_at": iso(row.get("exited_at")) if rules.worker_exited(row.get("last_seen"), row.get("exited_at")) else None,
         # what it advertised at its last claim ("kind:name"); None: it did not say
         "plugins": loads(row["plugins"]) if row.get("plugins") else None,
     }

@@ -230,6 +230,15 @@ def status_after_batch(current: str) -> str:
 
 
 # ------------------------------------------------------------------ workers
-def worker_alive(last_seen: float | None, *, now: float, lease_s: float) -> bool:
-    """A worker is alive when seen within two lease periods."""
+def worker_alive(last_seen: float | None, *, now: float, lease_s: float, exited_at: float | None = None) -> bool:
+    """A worker is alive when seen within two lease periods and its last word was not
+    that it exits (``exited_at`` at or after ``last_seen``; a worker that comes back
+    with the same id is seen again after it)."""
+    if worker_exited(last_seen, exited_at):
+        return False
     return last_seen is not None and now - last_seen <= 2 * lease_s
+
+
+def worker_exited(last_seen: float | None, exited_at: float | None) -> bool:
+    """The worker said it exits and has not been seen since."""
+    return exited_at is not None and (last_seen is None or exited_at >= last_seen)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import threading
 import time
 
-from modgait.protocol.wire import ClaimResponse, WorkerList
+from modgait.protocol.wire import ClaimResponse, Worker, WorkerList
 
 V = [0.1, 0.2, 0.3]
 
@@ -115,3 +115,15 @@ def test_answers_say_where_their_time_went(client, make_run, post_evals):
     assert float(parts["app"]) >= float(parts["lockwait"]) + float(parts["lock"]) + float(parts["commit"])
     health = client.get("/api/v1/health").headers["Server-Timing"]
     assert health.startswith("app;dur=")  # no store write: only the request's time
+
+
+def test_a_worker_says_it_exits(client, make_run, post_evals, error_of):
+    run = make_run(trials=1)
+    post_evals(run["id"], [V])
+    _claim(client, worker="lab-1-0")
+    assert [w["alive"] for w in client.get("/api/v1/workers").json["workers"]] == [True]
+    gone = Worker.model_validate(client.post("/api/v1/workers/exit", json={"worker_id": "lab-1-0"}).json)
+    assert not gone.alive and gone.exited_at is not None
+    assert [w["alive"] for w in client.get("/api/v1/workers").json["workers"]] == [False]
+    error_of(client.post("/api/v1/workers/exit", json={"worker_id": "nobody-1-0"}), 404, "not_found")
+    error_of(client.post("/api/v1/workers/exit", json={"worker_id": "bad id"}), 400, "invalid_body")

@@ -57,6 +57,7 @@ class FakeServer:
         self.broken_results: set[str] = set()  # results of these jobs always answer 500
         self.too_large: set[str] = set()  # these jobs' results answer 413 unless slimmed
         self.requests = 0  # result requests
+        self.exits: list[tuple[str, int]] = []  # (worker id, results posted by then) per exit said
 
     def client(self) -> FakeClient:
         return FakeClient(self)
@@ -114,6 +115,11 @@ class FakeClient:
                 self.srv.results[job_id] = {"worker_id": worker_id, **{k: v for k, v in item.items() if k != "job_id"}}
             outcomes.append({"job_id": job_id, "accepted": accepted, "error": None})
         return outcomes
+
+    def worker_exit(self, worker_id):
+        self._check()
+        self.srv.exits.append((worker_id, len(self.srv.results)))
+        return {"worker_id": worker_id, "alive": False}
 
     def close(self):
         pass
@@ -239,6 +245,16 @@ def test_max_jobs_limits_claims():
     assert stats.done == 5
     assert len(srv.results) == 5
     assert len(srv.pending) == 5  # never claimed more than it would run
+
+
+def test_a_stopping_worker_says_so_after_its_last_results():
+    srv = FakeServer(6)
+    stats = make_worker(srv, sphere, batch=4, max_jobs=6).work()
+    assert stats.done == 6 and srv.exits == [("host-1-0", 6)]  # after every result was delivered
+    gone = FakeServer(0)
+    gone.away = True
+    make_worker(gone, sphere, idle_exit_s=0.0).work()  # saying it exits to nobody is no error
+    assert gone.exits == []
 
 
 def test_warm_shutdown_finishes_current_job():

@@ -118,6 +118,8 @@ def test_worker_registry_sees_the_worker(server):
     t.join(5)
     (entry,) = [x for x in client.list_workers() if x["worker_id"] == "labpc-42-0"]
     assert entry["jobs_done"] == 3 and entry["jobs_failed"] == 0
+    # it stopped cleanly and said so: not listed as alive for the next two lease periods
+    assert not entry["alive"] and entry["exited_at"] is not None
 
 
 def test_result_with_metrics_over_the_limit_is_stored_at_the_first_attempt(server):

@@ -256,6 +256,11 @@ class MongoJobs(MongoBase):
             update["$setOnInsert"]["host"] = host_of(worker_id)
         self._mdb.workers.update_one({"_id": worker_id}, update, upsert=True)
 
+    def worker_exited(self, worker_id: str) -> dict[str, Any]:
+        if self._mdb.workers.update_one({"_id": worker_id}, {"$set": {"exited_at": self.clock()}}).matched_count == 0:
+            raise NotFound("worker", worker_id)
+        return next(w for w in self.list_workers() if w["worker_id"] == worker_id)
+
     def list_workers(self) -> list[dict[str, Any]]:
         current = {
             row["_id"]: (row["job"], row["n"])
@@ -268,7 +273,8 @@ class MongoJobs(MongoBase):
         }
         now = self.clock()
         return [
-            worker_record(row, rules.worker_alive(row["last_seen"], now=now, lease_s=self.lease_s),
+            worker_record(row, rules.worker_alive(row["last_seen"], now=now, lease_s=self.lease_s,
+                                                  exited_at=row.get("exited_at")),
                           current.get(row["worker_id"], (None, 0)))
             for row in ({**doc, "worker_id": doc["_id"]} for doc in self._mdb.workers.find().sort([("last_seen", -1), ("_id", 1)]))
         ]  # fmt: skip

@@ -106,7 +106,8 @@ CREATE TABLE IF NOT EXISTS workers (
     jobs_done   INTEGER NOT NULL DEFAULT 0,
     jobs_failed INTEGER NOT NULL DEFAULT 0,
     current_job TEXT,
-    plugins     TEXT
+    plugins     TEXT,
+    exited_at   REAL
 );
 
 CREATE TABLE IF NOT EXISTS artifacts (
@@ -178,7 +179,7 @@ class Database:
         them (its runs require no plugin and record no environment)."""
         conn = self.conn()
         added = (("runs", "requires", "TEXT NOT NULL DEFAULT '[]'"), ("runs", "environment", "TEXT"),
-                 ("workers", "plugins", "TEXT"))  # fmt: skip
+                 ("workers", "plugins", "TEXT"), ("workers", "exited_at", "REAL"))  # fmt: skip
         for table, name, decl in added:
             have = {row[1] for row in conn.execute(f"PRAGMA table_info({table})")}
             if name not in have:

@@ -242,6 +242,16 @@ class SqliteJobs(SqliteBase):
             (worker_id, host or host_of(worker_id), now, now, done, failed, can, host, can),
         )
 
+    def worker_exited(self, worker_id: str) -> dict[str, Any]:
+        now = self.clock()
+
+        def mark(conn: sqlite3.Connection) -> None:
+            if conn.execute("UPDATE workers SET exited_at = ? WHERE worker_id = ?", (now, worker_id)).rowcount == 0:
+                raise NotFound("worker", worker_id)
+
+        self._db.run(mark)
+        return next(w for w in self.list_workers() if w["worker_id"] == worker_id)
+
     def list_workers(self) -> list[dict[str, Any]]:
         with self._db.read() as conn:
             rows = conn.execute("SELECT * FROM workers ORDER BY last_seen DESC, worker_id").fetchall()
@@ -253,7 +263,8 @@ class SqliteJobs(SqliteBase):
             }
         now = self.clock()
         return [
-            worker_record(dict(row), rules.worker_alive(row["last_seen"], now=now, lease_s=self.lease_s),
+            worker_record(dict(row), rules.worker_alive(row["last_seen"], now=now, lease_s=self.lease_s,
+                                                        exited_at=row["exited_at"]),
                           current.get(row["worker_id"], (None, 0)))
             for row in rows
         ]  # fmt: skip

@@ -220,6 +220,24 @@ def test_workers_registry(store, make_run, clock):
     assert not any(w["alive"] for w in store.list_workers())
 
 
+def test_a_worker_that_says_it_exits_is_not_alive_until_it_claims_again(store, make_run, clock):
+    run = make_run(trials=1)
+    store.add_evaluations(run["id"], generation=0, params=[V])
+    (job,) = store.claim("lab-pc-1-0", max_jobs=1)
+    store.post_result(job["job_id"], "lab-pc-1-0", TrialOutcome(fitness=1.0))
+    clock.advance(1)
+    gone = store.worker_exited("lab-pc-1-0")
+    assert not gone["alive"] and gone["exited_at"] is not None and gone["jobs_done"] == 1
+    (listed,) = store.list_workers()
+    assert listed == gone
+    clock.advance(1)
+    store.claim("lab-pc-1-0", max_jobs=1)  # restarted with the same id: seen again
+    (back,) = store.list_workers()
+    assert back["alive"] and back["exited_at"] is None
+    with pytest.raises(NotFound):
+        store.worker_exited("never-seen-1-0")
+
+
 def test_legacy_pool_is_separate(store):
     run_id = store.legacy_run("rosen", 0, 3)
     assert store.legacy_run("rosen", 0, 3) == run_id

@@ -185,6 +185,9 @@ def test_a_worker_is_alive_for_two_lease_periods():
     assert rules.worker_alive(NOW - 120, now=NOW, lease_s=60)
     assert not rules.worker_alive(NOW - 120.5, now=NOW, lease_s=60)
     assert not rules.worker_alive(None, now=NOW, lease_s=60)
+    # a worker that said it exits is not alive, until it is seen again after that
+    assert not rules.worker_alive(NOW - 5, now=NOW, lease_s=60, exited_at=NOW - 5)
+    assert rules.worker_alive(NOW - 5, now=NOW, lease_s=60, exited_at=NOW - 6)
 
 
 @pytest.mark.parametrize("evaluation", ["failed", "done", "cancelled"])
