@@ -24,6 +24,9 @@ from PIL import Image
 
 log = logging.getLogger(__name__)
 
+# progress(t, duration_s): simulated seconds filmed so far, of the trial's run time
+Progress = Callable[[float, float], None]
+
 
 def render_gif(
     problem: ProblemLike,
@@ -38,10 +41,12 @@ def render_gif(
     distance_m: float = 1.2,
     yaw_deg: float = 45.0,
     pitch_deg: float = -30.0,
+    progress: Progress | None = None,
 ) -> dict[str, Any]:
     """Simulate one trial and write it to ``out_path`` as a looping GIF.
 
     ``duration_s`` overrides the problem's run time (the settle phase is not shown).
+    ``progress(t, duration_s)`` is called after every frame (simulated seconds done, of).
     Returns ``{"path": str, "frames": int, "fitness": float, "metrics": {...}}``.
     """
     if not (16 <= width <= 1280 and 16 <= height <= 960):  # a GIF holds every frame in memory
@@ -55,7 +60,7 @@ def render_gif(
 
     wall0 = time.perf_counter()
     result = _film(problem, params, seed, keep, width, height, fps, duration_s,
-                   (distance_m, yaw_deg, pitch_deg))
+                   (distance_m, yaw_deg, pitch_deg), progress)
     path = Path(out_path)
     path.parent.mkdir(parents=True, exist_ok=True)
     frames[0].save(
@@ -102,9 +107,11 @@ def render_mp4(
     yaw_deg: float = 45.0,
     pitch_deg: float = -30.0,
     ffmpeg: str | None = None,
+    progress: Progress | None = None,
 ) -> dict[str, Any]:
     """Simulate one trial and write it as an H.264 MP4 (MPEG-4 part 2 where this ffmpeg has
-    no libx264), frames piped to ffmpeg as they are rendered. Same return as render_gif.
+    no libx264), frames piped to ffmpeg as they are rendered. ``progress`` and the return
+    as for render_gif.
 
     Raises:
         FileNotFoundError: no ffmpeg (see ffmpeg_path).
@@ -135,7 +142,7 @@ def render_mp4(
 
     try:
         result = _film(problem, params, seed, send, width, height, fps, duration_s,
-                       (distance_m, yaw_deg, pitch_deg))
+                       (distance_m, yaw_deg, pitch_deg), progress)
     except BaseException:
         proc.kill()
         proc.wait()
@@ -169,9 +176,10 @@ def _film(
     fps: float,
     duration_s: float | None,
     camera: tuple[float, float, float],
+    progress: Progress | None = None,
 ) -> Any:
     """Simulate one trial exactly as sim.evaluate does, handing every frame (RGB array) to
-    ``on_frame``; returns the trial's result."""
+    ``on_frame`` (then ``progress(t, duration)``); returns the trial's result."""
     from modgait.sim.physics import camera_frame, run_episode
 
     prob = _locomotion(problem, duration_s)
@@ -180,6 +188,7 @@ def _film(
     if not 1.0 <= fps <= 60.0:
         raise ValueError("fps must be between 1 and 60")
     distance_m, yaw_deg, pitch_deg = camera
+    total = float(prob.sim.duration_s)
     wall0 = time.perf_counter()
     controller = make_controller(prob.controller, params, prob.layout, prob.controller_name)
     plan = draw_plan(prob, seed)
@@ -192,6 +201,8 @@ def _film(
         focus[0] += 0.2 * (pos[0] - focus[0])
         focus[1] += 0.2 * (pos[1] - focus[1])
         on_frame(camera_frame((focus[0], focus[1], pos[2]), width, height, distance_m, yaw_deg, pitch_deg))
+        if progress is not None:
+            progress(t, total)
 
     out = run_episode(plan, controller, frame_hook=hook, frame_interval_s=1.0 / fps)
     return result_from_outcome(out, plan, time.perf_counter() - wall0, seed, prob.objective)

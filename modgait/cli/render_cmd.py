@@ -11,6 +11,7 @@ from typing import Any
 import click
 
 from modgait.cli.client_options import api_errors, fmt_fitness, make_client, server_options
+from modgait.cli.film_progress import FilmProgress
 from modgait.cli.problem_options import problem_from_options, problem_options, split_problem_options
 
 
@@ -84,8 +85,6 @@ def render(
         raise click.UsageError("give a RUN_ID, or --params with the problem options")
     from modgait.cli.sim_cmd import _parse_params
     from modgait.sim.problem import parse_problem
-    from modgait.taskmanager.render import render_evaluation
-
     problem_kw, _ = split_problem_options(kw)
     problem = problem_from_options(**problem_kw)
     parsed = parse_problem(problem)
@@ -94,7 +93,7 @@ def render(
     seed = 1 if seed is None else seed
     params = _parse_params(params_text, parsed.dimension, seed)
     out = out or Path("gait.gif")
-    info = render_evaluation(problem, params, seed, out, **look)
+    info = _filmed(problem, params, seed, out, look)
     click.echo(
         f"wrote {out} ({info.get('frames', '?')} frames, walked {fmt_fitness(info.get('fitness'))})"
     )
@@ -109,12 +108,7 @@ def _render_run(
     upload: bool,
     look: dict[str, Any],
 ) -> None:
-    from modgait.taskmanager.render import (
-        ARTIFACT_NAME,
-        NothingToRender,
-        render_evaluation,
-        representative_seed,
-    )
+    from modgait.taskmanager.render import ARTIFACT_NAME, NothingToRender, representative_seed
 
     with make_client(server, token) as client:
         run = client.get_run(run_id)
@@ -134,7 +128,7 @@ def _render_run(
             f"seed {trial_seed}) ...",
             err=True,
         )
-        info = render_evaluation(run["problem"], list(best["params"]), trial_seed, out, **look)
+        info = _filmed(run["problem"], list(best["params"]), trial_seed, out, look)
         click.echo(
             f"wrote {out} ({info.get('frames', '?')} frames, walked {fmt_fitness(info.get('fitness'))})"
         )
@@ -143,3 +137,14 @@ def _render_run(
             click.echo(
                 f"uploaded as {client.server}/api/v1/runs/{run_id}/artifacts/{ARTIFACT_NAME}"
             )
+
+
+def _filmed(problem: dict[str, Any], params: list[float], seed: int, out: Path, look: dict[str, Any]) -> dict[str, Any]:
+    """render_evaluation with a progress line on standard error."""
+    from modgait.taskmanager.render import render_evaluation
+
+    progress = FilmProgress(f"rendering {out}")
+    try:
+        return render_evaluation(problem, params, seed, out, progress=progress, **look)
+    finally:
+        progress.done()

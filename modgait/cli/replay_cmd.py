@@ -13,6 +13,7 @@ from typing import Any
 import click
 
 from modgait.cli.client_options import api_errors, fmt_fitness, make_client, server_options
+from modgait.cli.film_progress import FilmProgress
 
 
 @click.command("replay")
@@ -167,14 +168,18 @@ def _video(
         if not ffmpeg:
             click.echo("no ffmpeg found (apt-get install ffmpeg for MP4): writing a GIF", err=True)
     suffix = out.suffix.lower()
-    if suffix == ".mp4":
-        if not ffmpeg:
-            raise click.ClickException("MP4 needs ffmpeg (apt-get install ffmpeg, or pip install imageio-ffmpeg); use a .gif name")
-        look = {"width": width or 640, "height": height or 480, "fps": fps or 30.0}
-        info = sim.render_mp4(problem, params, seed, out, ffmpeg=ffmpeg, **look)
-    elif suffix == ".gif":
-        look = {"width": min(width or 320, 1280), "height": min(height or 240, 960), "fps": min(fps or 10.0, 50.0)}
-        info = sim.render_gif(problem, params, seed, out, **look)
-    else:
+    if suffix not in (".mp4", ".gif"):
         raise click.UsageError(f"--out must end in .mp4 or .gif, not {out.suffix or 'nothing'}")
+    if suffix == ".mp4" and not ffmpeg:
+        raise click.ClickException("MP4 needs ffmpeg (apt-get install ffmpeg, or pip install imageio-ffmpeg); use a .gif name")
+    progress = FilmProgress(f"filming {out}")
+    try:
+        if suffix == ".mp4":
+            look = {"width": width or 640, "height": height or 480, "fps": fps or 30.0}
+            info = sim.render_mp4(problem, params, seed, out, ffmpeg=ffmpeg, progress=progress, **look)
+        else:
+            look = {"width": min(width or 320, 1280), "height": min(height or 240, 960), "fps": min(fps or 10.0, 50.0)}
+            info = sim.render_gif(problem, params, seed, out, progress=progress, **look)
+    finally:
+        progress.done()
     click.echo(f"wrote {out} ({info['frames']} frames, walked {fmt_fitness(info.get('fitness'))})")

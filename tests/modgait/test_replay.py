@@ -81,6 +81,9 @@ def test_gif_of_a_chosen_evaluation(run: dict[str, Any], tmp_path: Path) -> None
     assert result.exit_code == 0, result.output
     with Image.open(out) as im:
         assert im.format == "GIF" and im.size == (64, 48) and im.n_frames == 5  # 0.4 s at 10 fps
+    # not live (no terminal): a progress line at every quarter of the trial, the last at 100 %
+    progress = [line for line in result.stderr.splitlines() if line.startswith(f"filming {out}: ")]
+    assert progress and progress[-1].startswith(f"filming {out}: 0.4 of 0.4 s simulated (100%)")
     trial_fitness = [t["fitness"] for t in other["trials"]]
     assert min(trial_fitness) == other["fitness"]
     assert _walked(result.output) == pytest.approx(other["fitness"], abs=5e-5)

@@ -14,8 +14,13 @@ WALK = quadruped_cpg_walk()  # docs/sim.md: the hand-made walk, for the default 
 def test_render_gif(tmp_path) -> None:
     prob = {"kind": "locomotion", "robot": {"preset": "quadruped"}, "controller": {"type": "cpg"}}
     out = tmp_path / "sub" / "gait.gif"
-    info = sim.render_gif(prob, WALK, 1, out, width=64, height=48, fps=10, duration_s=0.6)
+    seen: list[tuple[float, float]] = []
+    info = sim.render_gif(prob, WALK, 1, out, width=64, height=48, fps=10, duration_s=0.6,
+                          progress=lambda t, total: seen.append((t, total)))
     assert info["frames"] == 7 and out.exists()
+    # one progress call per frame, simulated time rising to the run time
+    assert len(seen) == 7 and {total for _, total in seen} == {0.6}
+    assert [t for t, _ in seen] == sorted(t for t, _ in seen) and seen[-1][0] == pytest.approx(0.6)
     with Image.open(out) as im:
         assert im.format == "GIF" and im.size == (64, 48) and im.n_frames == 7
         first = im.convert("RGB").getextrema()

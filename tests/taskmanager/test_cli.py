@@ -178,6 +178,7 @@ def test_render_run_and_local(workers, server, client, tmp_path):
     )
     assert out.exit_code == 0, out.output
     assert local.read_bytes()[:3] == b"GIF"
+    assert f"rendering {local}: 0.5 of 0.5 s simulated (100%)" in out.stderr  # progress, on stderr
 
     bench = CliRunner().invoke(main, ["render", "--function", "sphere", "--params", "zeros"])
     assert bench.exit_code != 0 and "benchmark" in bench.output
