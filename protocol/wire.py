@@ -267,6 +267,9 @@ class Run(_Out):
         description="one name per coordinate of the run's parameter vectors, in order (from its controller; "
         "p0, p1, ... when it names none); the vectors themselves stay positional",
     )
+    fitness_unit: str | None = Field(
+        default=None, description="unit of the fitness (its objective's: m for distance, m/J for distance-per-joule), or null"
+    )
     created_at: str
     updated_at: str
 

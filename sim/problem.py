@@ -302,6 +302,17 @@ def problem_json_schema() -> dict[str, Any]:
     return _ADAPTER.json_schema()
 
 
+def stored_fitness_unit(data: Any) -> str | None:
+    """The unit of a stored problem's fitness: its objective's (``sim.objectives.
+    objective_unit``); None for a benchmark function or an objective without one."""
+    from modgait.sim.objectives import objective_unit
+
+    if not isinstance(data, dict) or data.get("kind") != "locomotion":
+        return None
+    name = (data.get("objective") or {}).get("name", DEFAULT_OBJECTIVE)
+    return objective_unit(name) if isinstance(name, str) else None
+
+
 def stored_parameters(data: Any, dimension: int) -> tuple[Parameter, ...]:
     """The parameter names of a stored run's problem (``data``, its JSON) with vectors of
     ``dimension``: the problem's, or ``p0..`` when it no longer parses here (a controller

@@ -26,11 +26,11 @@ log = logging.getLogger("modgait.server")
 def named(run: dict[str, Any]) -> dict[str, Any]:
     """The run document with ``parameters``: the names of its vectors' coordinates, computed
     from its stored problem by sim.problem (pure; never pybullet), ``p0..`` when its
-    controller plugin is not installed here."""
-    from modgait.sim.problem import stored_parameters
+    controller plugin is not installed here; and ``fitness_unit``, its objective's."""
+    from modgait.sim.problem import stored_fitness_unit, stored_parameters
 
     names = stored_parameters(run.get("problem"), int(run["dimension"]))
-    return {**run, "parameters": [p.to_json() for p in names]}
+    return {**run, "parameters": [p.to_json() for p in names], "fitness_unit": stored_fitness_unit(run.get("problem"))}
 
 
 def _parse_problem(data: dict[str, Any]) -> Any:

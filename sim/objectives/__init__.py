@@ -8,7 +8,7 @@ target heading) and ``distance-per-joule``.
 
 An objective plugin object has ``fitness(record, options) -> float`` (maximised; it must be
 deterministic in the record and options) and optionally ``options_model``, a pydantic
-model of its options. ``record`` is a ``TrialRecord``. A trial the physics flagged as
+model of its options, and ``unit``, the unit of its fitness. ``record`` is a ``TrialRecord``. A trial the physics flagged as
 unphysical gets ``DEFAULTS.penalty_fitness`` whatever the objective says, and so does a
 non-finite objective value (``metrics["objective_invalid"]`` says so).
 """
@@ -20,7 +20,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from modgait.sim.plugins import objectives
+from modgait.sim.plugins import PluginError, objectives
 from pydantic import BaseModel
 
 DEFAULT_OBJECTIVE = "distance"
@@ -63,6 +63,17 @@ class ObjectivePlugin:
     fitness: Callable[[TrialRecord, Any], float]
     options_model: type[BaseModel] | None = None
     summary: str = ""
+    unit: str | None = None  # of the fitness ("m", "m/J"), shown on the dashboard's axes
+
+
+def objective_unit(name: str) -> str | None:
+    """The unit of an objective's fitness (its plugin's optional ``unit``); None when it
+    gives none (or not a short string) or the plugin is not installed here."""
+    try:
+        unit = getattr(objectives.load(name), "unit", None)
+    except PluginError:
+        return None
+    return unit if isinstance(unit, str) and 0 < len(unit) <= 20 else None
 
 
 def objective_names() -> list[str]:

@@ -63,8 +63,10 @@ def _distance_per_joule(record: TrialRecord, options: DistancePerJouleOptions) -
     return record.distance / (record.energy_j + options.energy_floor_j)
 
 
-distance = ObjectivePlugin(_distance, DistanceOptions, "Planar distance of the core from its settled position (m).")
-directed = ObjectivePlugin(_directed, DirectedOptions, "Displacement along a target heading (m), optionally minus lateral drift.")
+distance = ObjectivePlugin(_distance, DistanceOptions, "Planar distance of the core from its settled position (m).", "m")
+directed = ObjectivePlugin(
+    _directed, DirectedOptions, "Displacement along a target heading (m), optionally minus lateral drift.", "m"
+)
 distance_per_joule = ObjectivePlugin(
-    _distance_per_joule, DistancePerJouleOptions, "Distance per joule of joint work (m/J)."
+    _distance_per_joule, DistancePerJouleOptions, "Distance per joule of joint work (m/J).", "m/J"
 )

@@ -392,7 +392,7 @@ def test_a_run_whose_every_evaluation_failed_says_why(browser, screenshots, tmp_
         assert len(row) == 1 and "ZeroDivisionError: division by zero" in row[0].text and "more" not in row[0].text
         assert row[0].text.split()[-3:] == ["6", "3", "open"]  # trials, evaluations, link
         text = browser.execute_script("return document.body.innerText")
-        assert "No evaluation succeeded: 3 failed" in text
+        assert "No evaluation succeeded: 3 failed" in text and "No evaluation is done yet" not in text
         assert "has not posted a generation" not in text and "modgait resume" not in text
         shoot(browser, screenshots, "run-all-failed")
         assert console_errors(browser) == []
@@ -519,6 +519,44 @@ def test_compare_page_overlays_learning_curves_against_evaluations(compare_live,
         path = css(browser, f".series[data-series='{run['id']}'] path")[0].get_attribute("d")
         assert path.count("H") == len(history) - 1
     assert console_errors(browser) == []
+
+
+def test_compare_page_warns_when_the_runs_problems_differ(browser, screenshots, tmp_path, synth) -> None:
+    loco = {"kind": "locomotion", "robot": {"preset": "quadruped"}, "controller": {"type": "cpg"}}
+    with live_server(f"sqlite:///{tmp_path}/differ.db") as url:
+        api = synth.Api(url)
+        far = api.post("/runs", {"name": "far", "problem": {**loco, "sim": {"duration_s": 10.0}}})
+        thrifty = api.post("/runs", {"name": "thrifty", "problem": {**loco, "sim": {"duration_s": 4.0},
+                                                                  "objective": {"name": "distance-per-joule"}}})
+        same = api.post("/runs", {"name": "same", "problem": {**loco, "sim": {"duration_s": 10.0}}})
+        open_page(browser, f"{url}/#/compare?runs={far['id']},{thrifty['id']}")
+        box = wait_for(browser, lambda d: css(d, ".notice .warning"), what="the warning")[0]
+        assert "score different objectives" in box.text
+        assert "sim.duration_s: 10 (far) · 4 (thrifty)" in box.text
+        assert "objective.name: distance (far) · distance-per-joule (thrifty)" in box.text
+        shoot(browser, screenshots, "compare-different-problems")
+        open_page(browser, f"{url}/#/compare?runs={far['id']},{same['id']}")
+        wait_for(browser, lambda d: css(d, ".compare-table tbody tr"), what="the runs table")
+        assert css(browser, ".notice .warning") == []  # the same problem: nothing to say
+        assert console_errors(browser) == []
+
+
+def test_a_single_evaluation_is_a_narrow_bar_with_units_on_the_axes(browser, tmp_path, synth) -> None:
+    loco = {"kind": "locomotion", "robot": {"preset": "quadruped"}, "controller": {"type": "cpg"}}
+    with live_server(f"sqlite:///{tmp_path}/one.db") as url:
+        api = synth.Api(url)
+        run = api.post("/runs", {"name": "one-per-gen", "problem": loco, "trials": 1})
+        synth.post_generation(api, run, 0, 1)
+        synth.complete_jobs(api, run["id"], "locomotion")
+        open_page(browser, f"{url}/#/runs/{run['id']}")
+        wait_for(browser, lambda d: count(d, ".bars rect") == 1, what="the histogram's one bar")
+        plot = float(browser.execute_script(
+            "return document.querySelector('.bars').closest('svg').getBoundingClientRect().width"))
+        bar = float(css(browser, ".bars rect")[0].get_attribute("width"))
+        assert bar < plot / 5, "one value is one narrow bar, not the whole width"
+        labels = [t.text for t in css(browser, ".axis .label")]
+        assert "fitness (m)" in labels and labels.count("fitness (m)") == 2  # curve's y, histogram's x
+        assert console_errors(browser) == []
 
 
 def test_compare_picker_chooses_runs(compare_live, browser) -> None:

@@ -171,6 +171,9 @@ def test_a_run_names_its_parameters_everywhere_it_is_sent(client, make_run, post
     header, row = list(csv.reader(io.StringIO(text)))
     assert header[0] == "run_id" and row[0] == created["id"]
     assert header[-12:] == names and row[header.index("frequency")] == "0.25"
-    # a benchmark's coordinates have no other names
+    # a benchmark's coordinates have no other names, and its fitness no unit
     bench = make_run()
     assert [p["name"] for p in bench["parameters"]] == [f"p{i}" for i in range(bench["dimension"])]
+    assert created["fitness_unit"] == "m" and bench["fitness_unit"] is None
+    per_joule = make_run(problem={**problem, "objective": {"name": "distance-per-joule"}})
+    assert per_joule["fitness_unit"] == "m/J"

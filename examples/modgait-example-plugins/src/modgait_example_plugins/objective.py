@@ -26,6 +26,7 @@ class DistanceMinusEnergyOptions(BaseModel):
 class _Plugin:
     options_model = DistanceMinusEnergyOptions
     summary = "Example plugin: distance minus a weight times the joints' work (m)."
+    unit = "m"  # optional: the fitness's unit, on the dashboard's axes
 
     @staticmethod
     def fitness(record: Any, options: DistanceMinusEnergyOptions) -> float:

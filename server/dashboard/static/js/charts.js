@@ -172,7 +172,9 @@ export function histogram(width, values, { xLabel = "fitness", height = 240, col
   const ht = height - M.top - M.bottom;
   const finite = values.filter(Number.isFinite);
   let [lo, hi] = extent(finite, 0);
-  const nb = Math.max(1, Math.min(30, Math.ceil(Math.sqrt(finite.length))));
+  // at least 10 bins: with a handful of values (one evaluation per generation) the square-root
+  // rule gives one bin, a single full-width bar that shows nothing of where the values lie
+  const nb = Math.max(10, Math.min(30, Math.ceil(Math.sqrt(finite.length))));
   if (lo === hi) { lo -= 0.5; hi += 0.5; }
   const bw = (hi - lo) / nb;
   const counts = new Array(nb).fill(0);

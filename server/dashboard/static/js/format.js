@@ -93,6 +93,31 @@ export function params(vec, max = 4) {
   return `[${shown.join(", ")}${vec.length > max ? ", …" : ""}]`;
 }
 
+// An axis label for fitness values with the run's unit (run.fitness_unit: its objective's).
+export function withUnit(label, unit) {
+  return unit ? `${label} (${unit})` : label;
+}
+
+// Where runs' problems differ: [{key, values}] over every setting of their problems
+// (robot, controller, objective, sim, ...), so a page can say the runs are not comparable.
+export function problemDifferences(runs) {
+  const flat = runs.map((r) => {
+    const out = new Map();
+    const walk = (obj, prefix) => {
+      for (const [k, v] of Object.entries(obj || {})) {
+        const key = prefix ? `${prefix}.${k}` : k;
+        if (v && typeof v === "object" && !Array.isArray(v)) walk(v, key);
+        else out.set(key, JSON.stringify(v));
+      }
+    };
+    walk(r.problem, "");
+    return out;
+  });
+  const keys = [...new Set(flat.flatMap((m) => [...m.keys()]))].sort();
+  return keys.map((key) => ({ key, values: flat.map((m) => (m.has(key) ? JSON.parse(m.get(key)) : undefined)) }))
+    .filter((d) => new Set(d.values.map((v) => JSON.stringify(v ?? null))).size > 1);
+}
+
 // The names of a run's parameters ({name, unit}, from the API's run.parameters), one per
 // coordinate of a vector of length n; p0, p1, ... when the server sent none that fit.
 export function parameterNames(run, n) {

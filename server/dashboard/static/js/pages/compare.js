@@ -105,6 +105,24 @@ function picker(runs, ids, x) {
   return form;
 }
 
+// The warning above the chart when the runs do not solve the same problem: their curves
+// are then not comparable (a 10 s distance beside a 4 s drift-penalised one), so say how.
+const SHOWN_DIFFERENCES = 6;
+
+function mismatch(differences, loaded) {
+  const objective = differences.some((d) => d.key.startsWith("objective"));
+  const label = (l) => l.run.name || l.run.id;
+  const show = (v) => (v === undefined ? "—" : typeof v === "string" ? v : JSON.stringify(v));
+  const items = differences.slice(0, SHOWN_DIFFERENCES).map((d) => h("li", {}, h("code", {}, d.key), ": ",
+    d.values.map((v, i) => `${show(v)} (${label(loaded[i])})`).join(" · ")));
+  return h("div", { class: "warning", role: "status", dataset: { differences: String(differences.length) } },
+    h("strong", {}, objective
+      ? "These runs score different objectives: their fitness values are not comparable."
+      : "These runs solve different problems: compare their curves with care."),
+    h("ul", {}, items),
+    differences.length > SHOWN_DIFFERENCES ? h("p", { class: "muted" }, `and ${differences.length - SHOWN_DIFFERENCES} more settings`) : null);
+}
+
 export async function render(ctx, _params, query) {
   const { ids, x } = parseQuery(query);
   const opts = { signal: ctx.signal };
@@ -144,7 +162,10 @@ export async function render(ctx, _params, query) {
   results.forEach((r, i) => (r.status === "fulfilled" ? loaded.push(r.value) : failed.push([ids[i], r.reason])));
   const abort = failed.find(([, e]) => e.name === "AbortError");
   if (abort) throw abort[1];
-  replace(notice, failed.map(([id, err]) => errorBox(err, `Run ${id}`)));
+  const differ = loaded.length > 1 ? fmt.problemDifferences(loaded.map((l) => l.run)) : [];
+  replace(notice, failed.map(([id, err]) => errorBox(err, `Run ${id}`)), differ.length ? mismatch(differ, loaded) : null);
+  const units = new Set(loaded.map((l) => l.run.fitness_unit || null));
+  const unit = units.size === 1 ? [...units][0] : null;
 
   const series = loaded.map((l, i) => ({ key: l.run.id, label: l.run.name || l.run.id, color: PALETTE[i % PALETTE.length],
     points: l.points, step: true }));
@@ -161,7 +182,8 @@ export async function render(ctx, _params, query) {
         const note = xv > end ? ` (its last, at ${fmt.int(end)})` : "";
         return [h("br"), `${sr.label}: ${fmt.fitness(valueAt(sr.points, xv))}${note}`];
       })];
-    ctx.onClose(mount(host, (w) => lineChart(w, { series: drawable, xLabel, yLabel: "best fitness so far", tooltip,
+    ctx.onClose(mount(host, (w) => lineChart(w, { series: drawable, xLabel,
+      yLabel: fmt.withUnit("best fitness so far", unit), tooltip,
       height: w < 500 ? 260 : 340 })));
     chartCard.body.append(h("p", { class: "muted" }, x === "generations"
       ? "Best so far at the end of each generation (from each run's history)."

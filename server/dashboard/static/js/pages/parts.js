@@ -52,7 +52,7 @@ export function counts(run) {
       h("span", { class: "stat-label" }, "best fitness")));
 }
 
-export function learningCurve(target, generations) {
+export function learningCurve(target, generations, unit = null) {
   const pts = (key) => generations.map((g) => ({ x: g.generation, y: g[key] }));
   const byGen = new Map(generations.map((g) => [g.generation, g]));
   const series = [
@@ -69,12 +69,12 @@ export function learningCurve(target, generations) {
       `median ${fmt.fitness(g.median)} · worst ${fmt.fitness(g.worst)}`, h("br"),
       `best so far ${fmt.fitness(g.best_so_far)}`];
   };
-  return mount(target, (w) => lineChart(w, { series, xLabel: "generation", yLabel: "fitness", tooltip,
+  return mount(target, (w) => lineChart(w, { series, xLabel: "generation", yLabel: fmt.withUnit("fitness", unit), tooltip,
     height: w < 500 ? 240 : 300 }));
 }
 
-export function distribution(target, values) {
-  return mount(target, (w) => histogram(w, values, { height: w < 500 ? 200 : 240 }));
+export function distribution(target, values, unit = null) {
+  return mount(target, (w) => histogram(w, values, { xLabel: fmt.withUnit("fitness", unit), height: w < 500 ? 200 : 240 }));
 }
 
 // Ground tracks of the given evaluations' trials (`metrics.path`), one colour each.

@@ -104,11 +104,13 @@ export async function render(ctx, [runId]) {
       }
       replace(curve.body, parts.waitingForWorkers(run, workerCommand(), workersAlive,
         `modgait resume ${run.id} ${serverArgs()}`));
-      replace(dist.body, empty("The distribution appears when the first generation is done."));
+      replace(dist.body, empty(nothingSucceeded(run)
+        ? "No evaluation succeeded, so there is no fitness to show."
+        : "The distribution appears when the first generation is done."));
       curve.body.dataset.points = "0";
       return;
     }
-    setChart(curve, (t) => parts.learningCurve(t, gens));
+    setChart(curve, (t) => parts.learningCurve(t, gens, run.fitness_unit));
     curve.body.dataset.points = String(gens.length);
     const latest = gens[gens.length - 1];
     const key = JSON.stringify([latest.generation, latest.evaluations]);
@@ -118,7 +120,7 @@ export async function render(ctx, [runId]) {
     const values = page.evaluations.map((e) => e.fitness).filter(Number.isFinite);
     dist.querySelector(".card-title").textContent =
       `Fitness distribution, generation ${latest.generation}`;
-    setChart(dist, (t) => parts.distribution(t, values));
+    setChart(dist, (t) => parts.distribution(t, values, run.fitness_unit));
     dist.body.append(h("p", { class: "muted" }, values.length < latest.evaluations
       ? `${fmt.int(values.length)} of ${fmt.int(latest.evaluations)} evaluations shown`
       : `${fmt.int(values.length)} evaluations, ${fmt.fitness(latest.worst)} to ${fmt.fitness(latest.best)}`));
@@ -129,7 +131,7 @@ export async function render(ctx, [runId]) {
     const page = await api(`${path}/evaluations${qs({ status: "done", sort: "-fitness", limit: BEST_N })}`, opts);
     const evs = page.evaluations;
     if (evs.length === 0) {
-      replace(best.body, empty("No evaluation is done yet."));
+      replace(best.body, empty(nothingSucceeded(run) ? "No evaluation succeeded." : "No evaluation is done yet."));
       replace(trk.body, empty("Ground tracks appear when the first evaluations are done."));
       return;
     }
@@ -249,6 +251,12 @@ export async function render(ctx, [runId]) {
     }
     return false;
   });
+}
+
+// Every evaluation that finished failed, and none is left to run.
+function nothingSucceeded(run) {
+  const c = run.counts || {};
+  return (c.failed || 0) > 0 && !(c.done || 0) && !(c.pending || 0) && !(c.running || 0);
 }
 
 // Every evaluation of the run as a file: the server's export, fetched with the token.
