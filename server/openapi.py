@@ -251,7 +251,7 @@ def _paths() -> dict[str, Any]:
                                              resp=w.ResultsResponse, body=w.ResultsRequest)},
         "/api/v1/workers": {"get": _op("list_workers", "Workers seen", resp=w.WorkerList)},
         "/api/v1/workers/exit": {"post": _op("worker_exit", "A worker says it stops (a clean exit)", resp=w.Worker,
-                                             body=w.WorkerExit)},
+                                             body=w.WorkerExit, errors=(401, 404, 503))},
         "/api/v1/runs/{run_id}/artifacts": {"get": _op("list_artifacts", "A run's artifacts", resp=w.ArtifactList, params=run)},
         "/api/v1/runs/{run_id}/artifacts/{name}": {
             "put": {**_op("put_artifact", "Store an artifact (raw bytes, at most 20 MB)", ok="201", resp=w.Artifact,

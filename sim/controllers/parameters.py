@@ -19,8 +19,10 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-# Printable, no whitespace or quotes: a name is a table column and a CSV header cell.
-_NAME = re.compile(r"^[A-Za-z0-9_.:/#\[\]+-]{1,120}$")
+# Printable, no whitespace or quotes: a name is a table column and a CSV header cell. Long
+# enough for a joint at the end of the deepest chain of modules a robot may have.
+MAX_NAME_CHARS = 1000
+_NAME = re.compile(rf"^[A-Za-z0-9_.:/#\[\]+-]{{1,{MAX_NAME_CHARS}}}$")
 
 
 @dataclass(frozen=True)
@@ -63,8 +65,8 @@ def check_parameters(items: Any, dimension: int) -> tuple[Parameter, ...]:
             raise ValueError(f"parameter_names: {item!r} is neither a str nor a Parameter")
         if not _NAME.match(param.name):
             raise ValueError(
-                f"parameter_names: {param.name!r} is not a valid name (1-120 letters, digits "
-                "and _ . : / # [ ] + -)"
+                f"parameter_names: {param.name[:200]!r} is not a valid name (1-{MAX_NAME_CHARS} "
+                "letters, digits and _ . : / # [ ] + -)"
             )
         if param.unit is not None and (not isinstance(param.unit, str) or not 0 < len(param.unit) <= 20):
             raise ValueError(f"parameter_names: {param.name}: unit must be a short str or None")

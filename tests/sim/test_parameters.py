@@ -124,3 +124,17 @@ def test_stored_problem_names_fall_back_to_positions(named_plugin: str) -> None:
     assert stored_parameters({"kind": float("nan")}, 1) == (Parameter("p0"),)
     stored = _problem({"type": named_plugin, "names": ["a", "b", "c", "d"]})
     assert [p.name for p in stored_parameters(stored, 4)] == ["a", "b", "c", "d"]
+
+
+def test_the_deepest_robot_allowed_still_gets_its_names() -> None:
+    # a chain of the most modules a robot may have: the last joint's path is the longest
+    # name a built-in gives (the fuzzer found the first limit too short)
+    from modgait.sim.defaults import DEFAULTS
+
+    node: dict[str, Any] = {"type": "block"}
+    for k in range(DEFAULTS.max_modules - 2):
+        node = {"type": "hinge" if k % 2 == 0 else "block", "children": {"front": node}}
+    body = {"type": "core", "children": {"front": node}}
+    problem = parse_problem({"kind": "locomotion", "robot": {"body": body}, "controller": {"type": "cpg"}})
+    longest = max((p.name for p in problem.parameters), key=len)
+    assert len(problem.layout.modules) == DEFAULTS.max_modules and len(longest) > 200
