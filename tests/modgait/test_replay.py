@@ -97,6 +97,7 @@ def test_mp4(run: dict[str, Any], tmp_path: Path) -> None:
     assert result.exit_code == 0, result.output
     assert out.read_bytes()[4:8] == b"ftyp", "an MP4 container"
     assert "9 frames" in result.output  # 0.4 s at 20 fps, plus the first
+    assert f"filming {out}: 0.4 of 0.4 s simulated (100%)" in result.stderr  # the MP4 path reports too
 
 
 def test_refusals(run: dict[str, Any], tmp_path: Path) -> None:
