@@ -43,13 +43,14 @@ export async function render(ctx, [runId]) {
   const conf = card("Settings");
   const fails = card("Why evaluations failed");
   fails.hidden = true; // shown once the run has a failed evaluation
-  fails.classList.add("span-2", "failures");
+  fails.classList.add("failures");
   curve.classList.add("span-2");
   best.classList.add("span-2");
   // a benchmark function has no robot: no ground tracks and no gait to show
   const robotic = run.problem?.kind !== "benchmark";
-  replace(ctx.root, head, notice, summary, h("div", { class: "grid" },
-    robotic ? [fails, curve, dist, trk, best, gait, conf] : [fails, curve, dist, conf, best]));
+  // the failures card sits between the counts and the charts, full width, when there are any
+  replace(ctx.root, head, notice, summary, fails, h("div", { class: "grid" },
+    robotic ? [curve, dist, trk, best, gait, conf] : [curve, dist, conf, best]));
 
   const unmounts = new Map(); // card -> function that stops its chart's resize observer
   ctx.onClose(() => { for (const u of unmounts.values()) if (u) u(); });
