@@ -93,7 +93,7 @@ def _run_row(run: dict[str, Any]) -> list[str]:
         str((run.get("algorithm") or {}).get("name", "")),
         str(run.get("generation", 0)),
         f"{done}/{budget}" if budget else str(done),
-        fmt_fitness(best),
+        fmt_fitness(best) + (" (all failed)" if best is None and int(counts.get("failed", 0)) else ""),
         fmt_age(run.get("created_at")),
     ]
 

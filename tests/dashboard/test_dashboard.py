@@ -395,6 +395,9 @@ def test_a_run_whose_every_evaluation_failed_says_why(browser, screenshots, tmp_
         assert "No evaluation succeeded: 3 failed" in text and "No evaluation is done yet" not in text
         assert "has not posted a generation" not in text and "modgait resume" not in text
         shoot(browser, screenshots, "run-all-failed")
+        open_page(browser, f"{url}/#/runs")
+        row = wait_for(browser, lambda d: css(d, f"tr[data-run-id='{run['id']}']"), what="the run's row")[0]
+        assert "all failed" in row.text
         assert console_errors(browser) == []
 
 

@@ -35,3 +35,11 @@ def test_show_names_the_best_parameters(failed_run) -> None:
     assert rows[0] == ["frequency", "+0.2500", "Hz"]
     assert rows[1] == ["amplitude.core/left/right#0", "+0.2500", "rad"]
     assert [r[0] for r in rows] == [p["name"] for p in run["parameters"]]
+
+
+def test_the_list_marks_a_run_whose_every_evaluation_failed(failed_run) -> None:
+    url, run_id = failed_run
+    out = CliRunner().invoke(main, ["runs", "--server", url])
+    assert out.exit_code == 0, out.output
+    (row,) = [line for line in out.output.splitlines() if line.startswith(run_id)]
+    assert "- (all failed)" in row

@@ -42,7 +42,9 @@ function row(run) {
     ["Algorithm", fmt.algorithm(run)],
     ["Progress", progressBar(run)],
     ["Best fitness", h("span", { class: "num", dataset: { fitness: run.best ? run.best.fitness : "" } },
-      fmt.fitness(run.best ? run.best.fitness : null))],
+      fmt.fitness(run.best ? run.best.fitness : null),
+      !run.best && (run.counts?.failed || 0) > 0
+        ? h("span", { class: "badge status-failed", title: "no evaluation succeeded: the run page says why" }, "all failed") : null)],
     ["Age", h("span", { title: fmt.localTime(run.created_at) }, fmt.ago(run.created_at))],
   ];
   const tr = h("tr", { class: "clickable", dataset: { runId: run.id } },
