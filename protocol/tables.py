@@ -86,14 +86,17 @@ def flatten_metrics(metrics: dict[str, Any] | None, prefix: str = METRIC_PREFIX)
 def parameter_columns(names: Sequence[str] | int) -> list[str]:
     """Column names of a parameter vector: its names (``run.parameters``' ``name``s), or
     ``p0..`` for a count. A name equal to another column of the tables, or starting with
-    the metrics' ``m_``, becomes ``param.<name>`` so no column is overwritten."""
+    the metrics' ``m_``, becomes ``param.<name>`` so no column is overwritten (and should
+    that make two alike, every column is positional)."""
     if isinstance(names, int):
         return [f"p{i}" for i in range(names)]
     taken = {*EVALUATION_FIELDS, *TRIAL_FIELDS, *EVALUATION_TABLE_FIELDS}
-    return [
+    columns = [
         f"param.{name}" if name in taken or name.startswith(METRIC_PREFIX) or _is_trial_column(name) else name
         for name in names
     ]
+    # "fitness" and "param.fitness" both named: positions are the only unambiguous columns
+    return columns if len(set(columns)) == len(columns) else parameter_columns(len(columns))
 
 
 def _is_trial_column(name: str) -> bool:

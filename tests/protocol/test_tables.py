@@ -66,6 +66,7 @@ def test_parameter_columns_use_the_names_and_never_overwrite_another_column() ->
     names = ["frequency", "fitness", "m_gain", "trial_0_seed", "run_id", "lag.core/left#0"]
     assert tables.parameter_columns(names) == [
         "frequency", "param.fitness", "param.m_gain", "param.trial_0_seed", "param.run_id", "lag.core/left#0"]
+    assert tables.parameter_columns(["fitness", "param.fitness"]) == ["p0", "p1"]  # never two alike
 
 
 def _run(parameters: list[dict] | None) -> dict:
