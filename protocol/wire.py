@@ -262,10 +262,11 @@ class Run(_Out):
     environment: dict[str, Any] | None = Field(
         default=None, description="versions of modgait, pybullet and each plugin's package on the server when the run was created"
     )
-    parameters: list[ParameterName] = Field(
-        default_factory=list,
+    parameters: list[ParameterName] | None = Field(
+        default=None,
         description="one name per coordinate of the run's parameter vectors, in order (from its controller; "
-        "p0, p1, ... when it names none); the vectors themselves stay positional",
+        "p0, p1, ... when it names none); the vectors themselves stay positional. In the run's own document "
+        "(GET/PATCH /runs/{run_id}, POST /runs), not in the list",
     )
     fitness_unit: str | None = Field(
         default=None, description="unit of the fitness (its objective's: m for distance, m/J for distance-per-joule), or null"

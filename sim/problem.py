@@ -9,9 +9,7 @@ created, not when the first worker simulates it.
 
 from __future__ import annotations
 
-import json
 import math
-from functools import lru_cache
 from typing import Annotated, Any, Literal
 
 from modgait.sim.controllers import registry as controller_registry
@@ -316,20 +314,9 @@ def stored_fitness_unit(data: Any) -> str | None:
 def stored_parameters(data: Any, dimension: int) -> tuple[Parameter, ...]:
     """The parameter names of a stored run's problem (``data``, its JSON) with vectors of
     ``dimension``: the problem's, or ``p0..`` when it no longer parses here (a controller
-    plugin uninstalled) or its dimension changed. Cached: the server names every run it
-    sends."""
+    plugin uninstalled) or its dimension changed."""
     try:
-        key = json.dumps(data, sort_keys=True, allow_nan=False)
-    except (TypeError, ValueError):
-        return positional(dimension)
-    return _stored_parameters(key, dimension)
-
-
-@lru_cache(maxsize=256)
-def _stored_parameters(key: str, dimension: int) -> tuple[Parameter, ...]:
-    try:
-        problem = parse_problem(json.loads(key))
-        names = problem.parameters
+        names = parse_problem(data).parameters
     except Exception:  # noqa: BLE001 - any plugin failure: the vector keeps positional names
         return positional(dimension)
     return names if len(names) == dimension else positional(dimension)

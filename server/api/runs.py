@@ -23,14 +23,30 @@ from . import bp
 log = logging.getLogger("modgait.server")
 
 
-def named(run: dict[str, Any]) -> dict[str, Any]:
+# run id -> (parameters, fitness unit): a run's problem never changes, so its labels are
+# computed once per server process (the dashboard polls the run list); bounded
+_LABELS: dict[str, tuple[list[dict[str, Any]], str | None]] = {}
+_MAX_LABELS = 4096
+
+
+def named(run: dict[str, Any], *, parameters: bool = True) -> dict[str, Any]:
     """The run document with ``parameters``: the names of its vectors' coordinates, computed
     from its stored problem by sim.problem (pure; never pybullet), ``p0..`` when its
-    controller plugin is not installed here; and ``fitness_unit``, its objective's."""
+    controller plugin is not installed here; and ``fitness_unit``, its objective's.
+    ``parameters=False`` (the run list) leaves the names out: they would double a page's
+    size (30 names of a hexapod's lsm), and whoever needs them reads the run."""
     from modgait.sim.problem import stored_fitness_unit, stored_parameters
 
-    names = stored_parameters(run.get("problem"), int(run["dimension"]))
-    return {**run, "parameters": [p.to_json() for p in names], "fitness_unit": stored_fitness_unit(run.get("problem"))}
+    labels = _LABELS.get(run["id"])
+    if labels is None or len(labels[0]) != run["dimension"]:
+        names = stored_parameters(run.get("problem"), int(run["dimension"]))
+        labels = ([p.to_json() for p in names], stored_fitness_unit(run.get("problem")))
+        if len(_LABELS) >= _MAX_LABELS:
+            _LABELS.clear()
+        _LABELS[run["id"]] = labels
+    if not parameters:
+        return {**run, "fitness_unit": labels[1]}
+    return {**run, "parameters": [dict(p) for p in labels[0]], "fitness_unit": labels[1]}
 
 
 def _parse_problem(data: dict[str, Any]) -> Any:
@@ -117,7 +133,7 @@ def create_run():
 def list_runs():
     q = parse_query(RunsQuery)
     runs, cursor = store().list_runs(status=q.status, limit=q.limit, cursor=q.cursor)
-    return jsonify({"runs": [named(run) for run in runs], "next_cursor": cursor})
+    return jsonify({"runs": [named(run, parameters=False) for run in runs], "next_cursor": cursor})
 
 
 @bp.get("/runs/<id:run_id>")

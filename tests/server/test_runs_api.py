@@ -162,7 +162,7 @@ def test_a_run_names_its_parameters_everywhere_it_is_sent(client, make_run, post
     got = Run.model_validate(client.get(f"/api/v1/runs/{created['id']}").json)
     assert [p.name for p in got.parameters] == names
     listed = RunList.model_validate(client.get("/api/v1/runs").json).runs
-    assert [p.name for p in listed[0].parameters] == names
+    assert listed[0].parameters is None and listed[0].fitness_unit == "m"  # the list stays small
     patched = client.patch(f"/api/v1/runs/{created['id']}", json={"generation": 1}).json
     assert [p["name"] for p in patched["parameters"]] == names
     # the CSV export: run_id first, the parameters under their names
