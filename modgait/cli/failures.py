@@ -5,6 +5,8 @@ from __future__ import annotations
 
 from typing import Any
 
+from modgait.protocol.status import EvalStatus
+
 SHOWN = 3  # distinct messages printed; the rest are summed up in one line
 
 
@@ -13,10 +15,10 @@ def failure_lines(client: Any, run: dict[str, Any]) -> list[str]:
     the endpoint (older than this client) gets a pointer to the export instead."""
     from modgait.protocol.client import ApiError
 
-    failed = int((run.get("counts") or {}).get("failed", 0))
+    failed = int((run.get("counts") or {}).get(EvalStatus.FAILED, 0))
     if failed == 0:
         return []
-    done = int((run.get("counts") or {}).get("done", 0))
+    done = int((run.get("counts") or {}).get(EvalStatus.DONE, 0))
     head = f"every evaluation failed ({failed})" if done == 0 else f"{failed} evaluations failed"
     try:
         report = client.failures(run["id"])

@@ -18,7 +18,7 @@ from modgait.cli.problem_options import (
     problem_options,
     split_problem_options,
 )
-from modgait.protocol.status import TERMINAL_RUN_STATUSES
+from modgait.protocol.status import TERMINAL_RUN_STATUSES, EvalStatus
 from modgait.protocol.wire import DEFAULT_ALGORITHM
 from modgait.sim.plugins import optimisers
 
@@ -112,7 +112,7 @@ def _drive(
     best = (run.get("best") or {}).get("fitness")
     if already_closed is not None:  # resume of a run that had ended: nothing was run again
         counts = run.get("counts") or {}
-        spent = int(counts.get("done", 0)) + int(counts.get("failed", 0))
+        spent = int(counts.get(EvalStatus.DONE, 0)) + int(counts.get(EvalStatus.FAILED, 0))
         line = (
             f"run {run_id} was already {already_closed} (generation {run.get('generation', 0)}, "
             f"{spent} evaluations, best fitness {fmt_fitness(best)}); nothing left to run"

@@ -22,7 +22,7 @@ from modgait.cli.client_options import (
     table,
 )
 from modgait.cli.failures import failure_lines
-from modgait.protocol.status import RunStatus
+from modgait.protocol.status import EvalStatus, RunStatus
 
 STATUSES = tuple(RunStatus)
 
@@ -82,7 +82,7 @@ def runs(
 
 def _run_row(run: dict[str, Any]) -> list[str]:
     counts = run.get("counts") or {}
-    done = int(counts.get("done", 0)) + int(counts.get("failed", 0))
+    done = int(counts.get(EvalStatus.DONE, 0)) + int(counts.get(EvalStatus.FAILED, 0))
     budget = (run.get("budget") or {}).get("max_evaluations")
     best = (run.get("best") or {}).get("fitness") if run.get("best") else None
     return [
@@ -93,7 +93,7 @@ def _run_row(run: dict[str, Any]) -> list[str]:
         str((run.get("algorithm") or {}).get("name", "")),
         str(run.get("generation", 0)),
         f"{done}/{budget}" if budget else str(done),
-        fmt_fitness(best) + (" (all failed)" if best is None and int(counts.get("failed", 0)) else ""),
+        fmt_fitness(best) + (" (all failed)" if best is None and int(counts.get(EvalStatus.FAILED, 0)) else ""),
         fmt_age(run.get("created_at")),
     ]
 
@@ -148,7 +148,7 @@ def show(
     )
     click.echo(
         "  counts      "
-        + ", ".join(f"{k} {counts.get(k, 0)}" for k in ("pending", "running", "done", "failed"))
+        + ", ".join(f"{k} {counts.get(k, 0)}" for k in (EvalStatus.PENDING, EvalStatus.RUNNING, EvalStatus.DONE, EvalStatus.FAILED))
     )
     for n, line in enumerate(why):
         click.echo(("  failures    " if n == 0 else "              ") + line)
@@ -213,7 +213,7 @@ def cancel(ctx: click.Context, run_id: str, server: str | None, token: str | Non
     """Cancel a run: its task manager stops at its next check, pending jobs stay unclaimed."""
     server, token = _connection(ctx, server, token)
     with make_client(server, token) as client:
-        run = client.patch_run(run_id, status="cancelled")
+        run = client.patch_run(run_id, status=RunStatus.CANCELLED)
     click.echo(f"run {run['id']} is {run['status']}")
 
 
