@@ -16,7 +16,7 @@ from modgait.sim.controllers import registry as controller_registry
 from modgait.sim.controllers.parameters import Parameter, positional
 from modgait.sim.controllers.spec import CONTROLLER_NAMES, CPGSpec, FourierSpec, LSMSpec
 from modgait.sim.defaults import DEFAULTS, PERTURBATION
-from modgait.sim.objectives import DEFAULT_OBJECTIVE
+from modgait.sim.objectives import DEFAULT_OBJECTIVE, objective_unit
 from modgait.sim.plugins import PluginError, objectives
 from modgait.sim.robot.layout import RobotError, RobotLayout, build_layout
 from modgait.sim.robot.presets import PRESET_NAMES, RobotSpec
@@ -303,11 +303,10 @@ def problem_json_schema() -> dict[str, Any]:
 def stored_fitness_unit(data: Any) -> str | None:
     """The unit of a stored problem's fitness: its objective's (``sim.objectives.
     objective_unit``); None for a benchmark function or an objective without one."""
-    from modgait.sim.objectives import objective_unit
-
     if not isinstance(data, dict) or data.get("kind") != "locomotion":
         return None
-    name = (data.get("objective") or {}).get("name", DEFAULT_OBJECTIVE)
+    objective = data.get("objective")
+    name = objective.get("name", DEFAULT_OBJECTIVE) if isinstance(objective, dict) else DEFAULT_OBJECTIVE
     return objective_unit(name) if isinstance(name, str) else None
 
 
