@@ -24,7 +24,7 @@ log = logging.getLogger("modgait.server")
 
 
 # run id -> (parameters, fitness unit): a run's problem never changes, so its labels are
-# computed once per server process (the dashboard polls the run list); bounded
+# computed once per server process (the dashboard polls a live run every 2 s); bounded
 _LABELS: dict[str, tuple[list[dict[str, Any]], str | None]] = {}
 _MAX_LABELS = 4096
 
