@@ -1,6 +1,7 @@
 """Speed of one locomotion trial: `python bench/sim_speed.py [--duration 20] [--trials 6]`.
 
-For the quadruped with each controller it prints:
+For the quadruped with each controller and each servo (``position``, the idealised motor of
+the stored runs, and ``envelope``, the real servo of new runs; ``--servos`` picks) it prints:
 - simulated seconds per wall second (settle + run) and wall time of one trial;
 - trials per second in 1 and in 2 processes;
 - overhead: a full trial's wall time divided by (a) bare ``stepSimulation`` of the same
@@ -8,6 +9,14 @@ For the quadruped with each controller it prints:
   and (b) the time spent inside ``stepSimulation`` during the trial itself. (b) is the
   fair measure of controller + bookkeeping cost: (a) differs in how many contacts the
   resting robot has (a robot lying flat has more contacts than one walking).
+- the envelope servo's trial cost over the idealised one's (same controller, trial seeds
+  and parameters): CPU seconds of the two run back to back per repetition, the order
+  alternating, which other jobs on a shared machine disturb far less than wall time
+  (``cpu env/pos``; ``steps env/pos`` is the same ratio of the CPU time inside
+  ``stepSimulation``: what a gait's contacts cost, not the servo's own code).
+Then the default CPG walk's trial on rough ground (``sim.terrain`` rough: its defaults, and
+with 0.1 m cells) against the same trial on flat ground, alternated in one run (issue 31:
+at most 1.5x at the defaults).
 Figures are medians over repetitions; on a shared machine compare ratios, not absolutes.
 """
 
@@ -33,12 +42,19 @@ from modgait import sim  # noqa: E402
 WALK = quadruped_cpg_walk()  # docs/sim.md: the hand-made walk, for the default CPG
 
 
-def problem(controller: str, duration: float) -> dict:
+ROUGH = {
+    "rough": {"type": "rough"},  # sim.terrain's defaults: 3 cm bumps, 0.2 m cells, a 24 m field
+    "fine-rough": {"type": "rough", "cell_m": 0.1},  # a vertex per module: rougher, dearer
+}
+SERVOS = ("position", "envelope")
+
+
+def problem(controller: str, duration: float, servo: str = "position", terrain: object = "flat") -> dict:
     return {
         "kind": "locomotion",
         "robot": {"preset": "quadruped"},
         "controller": {"type": controller},
-        "sim": {"duration_s": duration},
+        "sim": {"duration_s": duration, "servo": servo, "terrain": terrain},
     }
 
 
@@ -48,18 +64,18 @@ def params_for(controller: str, dimension: int, k: int) -> list[float]:
     return np.random.default_rng(100 + k).uniform(-1, 1, dimension).tolist()
 
 
-def _batch(args: tuple[str, float, int, int]) -> int:
-    controller, duration, start, count = args
-    prob = sim.parse_problem(problem(controller, duration))
+def _batch(args: tuple[str, float, int, int, str]) -> int:
+    controller, duration, start, count, servo = args
+    prob = sim.parse_problem(problem(controller, duration, servo))
     for k in range(start, start + count):
         sim.evaluate(prob, params_for(controller, prob.dimension, k), k)
     return count
 
 
-def overheads(controller: str, duration: float, reps: int) -> dict[str, float]:
+def overheads(controller: str, duration: float, reps: int, servo: str) -> dict[str, float]:
     from modgait.sim.physics import bare_stepping_time, engine, run_episode
 
-    prob = sim.parse_problem(problem(controller, duration))
+    prob = sim.parse_problem(problem(controller, duration, servo))
     walls, sims, ratio_bare, ratio_inside = [], [], [], []
     for k in range(reps):
         x = params_for(controller, prob.dimension, k)
@@ -91,16 +107,64 @@ def overheads(controller: str, duration: float, reps: int) -> dict[str, float]:
     }
 
 
-def throughput(controller: str, duration: float, trials: int, procs: int) -> float:
+def terrain_cost(duration: float, reps: int) -> dict[str, dict[str, float]]:
+    """Median wall and CPU time of the CPG walk's trial on flat ground and on each rough
+    ground, alternated trial by trial on the same seeds (a busy moment of the machine hits
+    all; CPU time, this process's own, is the steadier figure on a shared machine), and
+    each rough ground's median ratio to flat in both."""
+    grounds = {"flat": "flat", **ROUGH}
+    probs = {name: sim.parse_problem(problem("cpg", duration, terrain=t)) for name, t in grounds.items()}
+    times: dict[str, list[tuple[float, float]]] = {name: [] for name in grounds}
+    for k in range(reps):
+        for name, prob in probs.items():
+            w0, c0 = time.perf_counter(), time.process_time()
+            sim.evaluate(prob, WALK, k)
+            times[name].append((time.perf_counter() - w0, time.process_time() - c0))
+    out = {}
+    for name in ROUGH:
+        pairs = list(zip(times["flat"], times[name], strict=True))
+        out[name] = {
+            "flat": statistics.median(w for w, _ in times["flat"]),
+            "rough": statistics.median(w for w, _ in times[name]),
+            "wall_ratio": statistics.median(r[0] / f[0] for f, r in pairs),
+            "cpu_ratio": statistics.median(r[1] / f[1] for f, r in pairs),
+        }
+    return out
+
+
+def servo_cost(controller: str, duration: float, reps: int) -> dict[str, float]:
+    """CPU seconds of a trial (and inside its stepSimulation) with the envelope servo over
+    the idealised one, the two run back to back on the same vector and trial seed."""
+    from modgait.sim.physics import engine, run_episode
+
+    cpu = {servo: 0.0 for servo in SERVOS}
+    inside = {servo: 0.0 for servo in SERVOS}
+    for k in range(reps):
+        for servo in SERVOS if k % 2 == 0 else SERVOS[::-1]:
+            prob = sim.parse_problem(problem(controller, duration, servo))
+            x = params_for(controller, prob.dimension, k)
+
+            def timed_step(servo: str = servo) -> None:
+                t0 = time.process_time()
+                engine.step()
+                inside[servo] += time.process_time() - t0
+
+            c0 = time.process_time()
+            run_episode(draw_plan(prob, k), make_controller(prob.controller, x, prob.layout), step_fn=timed_step)
+            cpu[servo] += time.process_time() - c0
+    return {"cpu": cpu["envelope"] / cpu["position"], "steps": inside["envelope"] / inside["position"]}
+
+
+def throughput(controller: str, duration: float, trials: int, procs: int, servo: str) -> float:
     if procs == 1:
         t0 = time.perf_counter()
-        _batch((controller, duration, 0, trials))
+        _batch((controller, duration, 0, trials, servo))
         return trials / (time.perf_counter() - t0)
     per = trials // procs
     with ProcessPoolExecutor(procs) as pool:
-        list(pool.map(_batch, [(controller, duration, 0, 1)] * procs))  # warm up imports/clients
+        list(pool.map(_batch, [(controller, duration, 0, 1, servo)] * procs))  # warm up imports/clients
         t0 = time.perf_counter()
-        done = sum(pool.map(_batch, [(controller, duration, i * per, per) for i in range(procs)]))
+        done = sum(pool.map(_batch, [(controller, duration, i * per, per, servo) for i in range(procs)]))
         return done / (time.perf_counter() - t0)
 
 
@@ -109,24 +173,44 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=20.0, help="run time of a trial (s)")
     ap.add_argument("--trials", type=int, default=6, help="trials per throughput measurement")
     ap.add_argument("--reps", type=int, default=3, help="repetitions of the overhead measurement")
+    ap.add_argument("--servos", default=",".join(SERVOS), help="comma list of servo models to time")
+    ap.add_argument("--no-throughput", action="store_true", help="skip the 1- and 2-process throughput")
+    ap.add_argument("--cost-reps", type=int, default=6, help="repetitions of the envelope/position CPU ratio")
     args = ap.parse_args()
+    servos = [s for s in args.servos.split(",") if s]
     print(
         f"quadruped, {args.duration:g} s trials, timestep 1/240 s, control 100 Hz, cpus={os.cpu_count()}"
     )
     print(
-        f"{'controller':<11}{'trial wall s':>13}{'sim s/wall s':>14}{'trials/s 1p':>13}{'trials/s 2p':>13}"
-        f"{'full/bare':>11}{'full/inside':>13}"
+        f"{'controller':<11}{'servo':<10}{'trial wall s':>13}{'sim s/wall s':>14}{'trials/s 1p':>13}"
+        f"{'trials/s 2p':>13}{'full/bare':>11}{'full/inside':>13}{'wall/position':>15}"
     )
     for controller in ("cpg", "fourier", "lsm"):
-        o = overheads(controller, args.duration, args.reps)
-        t1 = throughput(controller, args.duration, args.trials, 1)
-        t2 = throughput(controller, args.duration, 2 * args.trials, 2)
+        walls: dict[str, float] = {}
+        for servo in servos:
+            o = overheads(controller, args.duration, args.reps, servo)
+            walls[servo] = o["wall"]
+            if args.no_throughput:
+                t1 = t2 = float("nan")
+            else:
+                t1 = throughput(controller, args.duration, args.trials, 1, servo)
+                t2 = throughput(controller, args.duration, 2 * args.trials, 2, servo)
+            versus = f"{o['wall'] / walls['position']:>15.2f}" if "position" in walls else f"{'':>15}"
+            print(
+                f"{controller:<11}{servo:<10}{o['wall']:>13.3f}{o['sim_per_wall']:>14.1f}{t1:>13.2f}{t2:>13.2f}"
+                f"{o['ratio_bare']:>11.2f}{o['ratio_inside']:>13.2f}{versus}",
+                flush=True,
+            )
+        if set(SERVOS) <= set(servos) and args.cost_reps > 0:
+            c = servo_cost(controller, args.duration, args.cost_reps)
+            print(f"{controller:<11}envelope over position, side by side: cpu env/pos {c['cpu']:.2f}, "
+                  f"steps env/pos {c['steps']:.2f}", flush=True)
+    for name, cost in terrain_cost(args.duration, 3 * args.reps).items():
         print(
-            f"{controller:<11}{o['wall']:>13.3f}{o['sim_per_wall']:>14.1f}{t1:>13.2f}{t2:>13.2f}"
-            f"{o['ratio_bare']:>11.2f}{o['ratio_inside']:>13.2f}",
-            flush=True,
+            f"cpg walk, flat vs {name} ground {ROUGH[name]}: trial wall s {cost['flat']:.3f} flat, "
+            f"{cost['rough']:.3f} {name}; {name}/flat {cost['wall_ratio']:.2f} in wall time, "
+            f"{cost['cpu_ratio']:.2f} in CPU time (medians of {3 * args.reps} trials each, alternated)"
         )
-
 
 if __name__ == "__main__":
     main()

@@ -9,7 +9,8 @@ reads, ``step``) run thousands of times per trial.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import functools
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import pybullet as pb
@@ -93,8 +94,110 @@ def add_ground_plane(friction: float) -> int:
     return plane
 
 
+def _hidden_visual() -> int:
+    # a body without a visual shape gets one generated from its collision shape, which for
+    # a heightfield costs more than the trial (~50 ms for 26k vertices): headless trials
+    # give terrain this invisible speck instead
+    return pb.createVisualShape(
+        pb.GEOM_SPHERE, radius=1e-4, rgbaColor=[0.0, 0.0, 0.0, 0.0], physicsClientId=_cid()
+    )
+
+
+def _static_ground(shape: int, position: Vec3, friction: float, visual: int | None) -> int:
+    cid = _cid()
+    body = pb.createMultiBody(
+        0.0,
+        shape,
+        _hidden_visual() if visual is None else visual,
+        basePosition=list(position),
+        physicsClientId=cid,
+    )
+    pb.changeDynamics(body, -1, lateralFriction=friction, restitution=0.0, physicsClientId=cid)
+    return body
+
+
+def add_tilted_plane(pitch_rad: float, friction: float) -> int:
+    """An endless plane through the origin, turned by ``pitch_rad`` about the y axis
+    (positive: rising along +x); the body is turned, not the shape's normal, so that its
+    drawn checkerboard turns with it."""
+    cid = _cid()
+    shape = pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=cid)
+    body = pb.createMultiBody(
+        0.0,
+        shape,
+        baseOrientation=pb.getQuaternionFromEuler((0.0, -pitch_rad, 0.0)),
+        physicsClientId=cid,
+    )
+    pb.changeDynamics(body, -1, lateralFriction=friction, restitution=0.0, physicsClientId=cid)
+    return body
+
+
+def add_heightfield(
+    heights: list[float], n_x: int, n_y: int, cell_m: float, z_mid: float, friction: float, visible: bool
+) -> int:
+    """A heightfield of ``n_x`` by ``n_y`` vertices ``cell_m`` apart, centred on the origin
+    in x and y; ``heights[ix + iy * n_x]`` is the vertex's z in the world and ``z_mid`` the
+    middle of their range (bullet centres a field on its height range: this lifts it back)."""
+    cid = _cid()
+    shape = pb.createCollisionShape(
+        pb.GEOM_HEIGHTFIELD,
+        meshScale=[cell_m, cell_m, 1.0],
+        heightfieldData=heights,
+        numHeightfieldRows=n_x,
+        numHeightfieldColumns=n_y,
+        physicsClientId=cid,
+    )
+    body = _static_ground(shape, (0.0, 0.0, z_mid), friction, -1 if visible else None)
+    if visible:
+        pb.changeVisualShape(body, -1, rgbaColor=[0.62, 0.56, 0.45, 1.0], physicsClientId=cid)
+    return body
+
+
+# pybullet's createCollisionShapeArray takes at most this many shapes (MAX_COMPOUND_COLLISION_SHAPES)
+_MAX_COMPOUND = 16
+
+
+def add_boxes(
+    half_extents: Sequence[Vec3],
+    centres: Sequence[Vec3],
+    friction: float,
+    colours: Sequence[Sequence[float]] | None,
+) -> list[int]:
+    """Static axis-aligned boxes (a staircase), grouped into bodies of up to 16 boxes;
+    ``colours`` (RGBA per box) gives them a drawn shape."""
+    cid = _cid()
+    bodies = []
+    for start in range(0, len(centres), _MAX_COMPOUND):
+        part = slice(start, start + _MAX_COMPOUND)
+        halves = [list(h) for h in half_extents[part]]
+        where = [list(c) for c in centres[part]]
+        shape = pb.createCollisionShapeArray(
+            [pb.GEOM_BOX] * len(where),
+            halfExtents=halves,
+            collisionFramePositions=where,
+            physicsClientId=cid,
+        )
+        visual = None
+        if colours is not None:
+            visual = pb.createVisualShapeArray(
+                [pb.GEOM_BOX] * len(where),
+                halfExtents=halves,
+                visualFramePositions=where,
+                rgbaColors=[list(c) for c in colours[part]],
+                physicsClientId=cid,
+            )
+        bodies.append(_static_ground(shape, (0.0, 0.0, 0.0), friction, visual))
+    return bodies
+
+
 def step() -> None:
     pb.stepSimulation(physicsClientId=_cid())
+
+
+def stepper() -> Callable[[], Any]:
+    """``step`` bound to this process's client: one C call per physics step and no Python
+    frame around it (an episode calls it ~5,000 times)."""
+    return functools.partial(pb.stepSimulation, physicsClientId=_cid())
 
 
 # --- building bodies -----------------------------------------------------------------
@@ -147,10 +250,17 @@ def reset_joint(body: int, joint: int, angle: float) -> None:
     pb.resetJointState(body, joint, angle, physicsClientId=_cid())
 
 
-def lowest_point(body: int, n_links: int) -> float:
-    """Lowest z of the bounding boxes of the base (-1) and every link."""
+def link_boxes(body: int, n_links: int) -> list[tuple[Vec3, Vec3]]:
+    """(lower, upper) corners of the bounding box of the base (-1) and every link."""
     cid = _cid()
-    return min(pb.getAABB(body, link, physicsClientId=cid)[0][2] for link in range(-1, n_links))
+    return [pb.getAABB(body, link, physicsClientId=cid) for link in range(-1, n_links)]
+
+
+def closest_distance(body: int, other: int, max_distance: float) -> float | None:
+    """Smallest distance between two bodies' shapes (negative: they overlap), or None when
+    they are farther apart than ``max_distance``."""
+    points = pb.getClosestPoints(body, other, max_distance, physicsClientId=_cid())
+    return min(p[8] for p in points) if points else None
 
 
 def reset_base_pose(body: int, position: Vec3, orientation: Quat) -> None:
@@ -173,34 +283,78 @@ def joint_states(body: int, joints: Sequence[int]) -> list[tuple[Any, ...]]:
     return pb.getJointStates(body, joints, physicsClientId=_cid())
 
 
-def position_servo(
+def state_readers(
+    body: int, joints: Sequence[int]
+) -> tuple[Callable[[], list[tuple[Any, ...]]], Callable[[], tuple[Vec3, Quat]]]:
+    """``joint_states`` and ``base_pose`` of one body as bound C calls (read every tick)."""
+    cid = _cid()
+    return (
+        functools.partial(pb.getJointStates, body, list(joints), physicsClientId=cid),
+        functools.partial(pb.getBasePositionAndOrientation, body, physicsClientId=cid),
+    )
+
+
+def position_servos(
     body: int,
-    joint: int,
-    target: float,
-    force: float,
+    joints: Sequence[int],
+    forces: Sequence[float],
     position_gain: float,
     velocity_gain: float,
     max_velocity: float,
-) -> None:
-    """pybullet's torque- and speed-limited POSITION_CONTROL motor on one joint (only the
-    per-joint call takes the top speed)."""
-    pb.setJointMotorControl2(
-        body,
-        joint,
-        pb.POSITION_CONTROL,
-        targetPosition=target,
-        force=force,
-        positionGain=position_gain,
-        velocityGain=velocity_gain,
-        maxVelocity=max_velocity,
-        physicsClientId=_cid(),
-    )
+) -> list[Callable[..., Any]]:
+    """pybullet's torque- and speed-limited POSITION_CONTROL motor, bound to each joint with
+    its force and the gains (only the per-joint call takes the top speed): a call with
+    ``targetPosition=`` is then one C call (the episode sends targets every tick)."""
+    cid = _cid()
+    return [
+        functools.partial(
+            pb.setJointMotorControl2,
+            body,
+            joint,
+            pb.POSITION_CONTROL,
+            force=force,
+            positionGain=position_gain,
+            velocityGain=velocity_gain,
+            maxVelocity=max_velocity,
+            physicsClientId=cid,
+        )
+        for joint, force in zip(joints, forces, strict=True)
+    ]
 
 
 def motors_off(body: int, joints: Sequence[int]) -> None:
     """Switch pybullet's default velocity motors off (before driving joints by torque)."""
     pb.setJointMotorControlArray(
         body, joints, pb.VELOCITY_CONTROL, forces=[0.0] * len(joints), physicsClientId=_cid()
+    )
+
+
+def velocity_motors(
+    body: int, joints: Sequence[int], velocities: Sequence[float], forces: Sequence[float]
+) -> None:
+    """pybullet's VELOCITY_CONTROL motors: each joint is driven toward its target speed with
+    at most its force, as an implicit constraint solved with the contacts in every step
+    (the targets and forces stay until the next call)."""
+    pb.setJointMotorControlArray(
+        body,
+        joints,
+        pb.VELOCITY_CONTROL,
+        targetVelocities=velocities,
+        forces=forces,
+        physicsClientId=_cid(),
+    )
+
+
+def torque_applier(body: int, joints: Sequence[int], torques: list[float]) -> Callable[[], Any]:
+    """A call that applies ``torques`` to the joints for the next step, like ``apply_torques``;
+    the list is read at every call, so its owner updates it in place between calls."""
+    return functools.partial(
+        pb.setJointMotorControlArray,
+        body,
+        list(joints),
+        pb.TORQUE_CONTROL,
+        forces=torques,
+        physicsClientId=_cid(),
     )
 
 

@@ -222,6 +222,10 @@ def test_best_row_opens_the_evaluation(live, browser, screenshots) -> None:
     cells = [tr.text for tr in css(browser, ".params-table tbody tr")]
     assert [c.split()[0] for c in cells] == names and names[0] == "frequency"
     assert cells[0].endswith("Hz") and "amplitude.core/left/right#0" in cells[1]
+    # the servo's load: power and limit shares of every trial, in units
+    servo = [tr.text for tr in css(browser, ".servo-table tbody tr")]
+    assert len(servo) == 4 and servo[0].startswith("peak joint power") and servo[0].endswith(" W")
+    assert servo[3].startswith("ticks with a joint at its torque limit") and "31.0 %" in servo[3]
     shoot(browser, screenshots, "evaluation")
     assert console_errors(browser) == []
 
