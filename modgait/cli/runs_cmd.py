@@ -21,6 +21,7 @@ from modgait.cli.client_options import (
     subcommand_server_options,
     table,
 )
+from modgait.cli.failures import failure_lines
 from modgait.protocol.status import EvalStatus, RunStatus
 
 STATUSES = tuple(RunStatus)
@@ -92,7 +93,7 @@ def _run_row(run: dict[str, Any]) -> list[str]:
         str((run.get("algorithm") or {}).get("name", "")),
         str(run.get("generation", 0)),
         f"{done}/{budget}" if budget else str(done),
-        fmt_fitness(best),
+        fmt_fitness(best) + (" (all failed)" if best is None and int(counts.get(EvalStatus.FAILED, 0)) else ""),
         fmt_age(run.get("created_at")),
     ]
 
@@ -120,9 +121,10 @@ def show(
         history = client.history(run_id)
         best = client.best(run_id)
         artifacts = _artifacts(client, run_id)
+        why = failure_lines(client, run)
     if as_json:
         click.echo(
-            json.dumps({"run": run, "history": history, "best": best, "artifacts": artifacts})
+            json.dumps({"run": run, "history": history, "best": best, "artifacts": artifacts, "failures": why})
         )
         return
     counts = run.get("counts") or {}
@@ -148,15 +150,17 @@ def show(
         "  counts      "
         + ", ".join(f"{k} {counts.get(k, 0)}" for k in (EvalStatus.PENDING, EvalStatus.RUNNING, EvalStatus.DONE, EvalStatus.FAILED))
     )
+    for n, line in enumerate(why):
+        click.echo(("  failures    " if n == 0 else "              ") + line)
     if best is not None:
-        params = ", ".join(f"{x:.3f}" for x in best.get("params") or [])
         click.echo(
             f"  best        {fmt_fitness(best.get('fitness'))} (evaluation {best['id']}, "
             f"generation {best.get('generation')})"
         )
-        click.echo(f"  best params [{params}]")
+        click.echo("  best params (in [-1, 1]; the unit is that of the value each maps to)")
+        click.echo(_params_table(run, best.get("params") or []))
     else:
-        click.echo("  best        - (no evaluation done yet)")
+        click.echo("  best        - (" + ("no evaluation succeeded: see failures" if why else "no evaluation done yet") + ")")
     if artifacts:
         click.echo("  artifacts   " + ", ".join(a.get("name", "?") for a in artifacts))
     click.echo(f"  created     {run.get('created_at')}   updated {run.get('updated_at')}")
@@ -175,6 +179,18 @@ def show(
             for h in history
         ]
         click.echo(table(["gen", "evals", "best", "mean", "median", "worst", "best so far"], rows))
+
+
+def _params_table(run: dict[str, Any], params: list[float]) -> str:
+    """A vector as one indented line per parameter: name, value, unit."""
+    described = [p for p in run.get("parameters") or [] if isinstance(p, dict)]
+    if len(described) != len(params):  # an older server: no names
+        described = [{"name": f"p{i}", "unit": None} for i in range(len(params))]
+    width = max((len(str(p.get("name"))) for p in described), default=0)
+    return "\n".join(
+        f"    {str(p.get('name')):<{width}}  {x:+.4f}" + (f"  {p['unit']}" if p.get("unit") else "")
+        for p, x in zip(described, params, strict=True)
+    )
 
 
 def _artifacts(client: Any, run_id: str) -> list[dict[str, Any]]:
@@ -223,7 +239,8 @@ def cancel(ctx: click.Context, run_id: str, server: str | None, token: str | Non
     "--out",
     type=click.Path(dir_okay=False, allow_dash=True, path_type=Path),
     default=None,
-    help="File to write; '-' for standard output (csv, jsonl)  [default: run-RUN_ID-PER.FORMAT].",
+    help="File to write; '-' for standard output  [default: standard output when it is "
+    "redirected or piped, else run-RUN_ID-PER.FORMAT].",
 )
 @click.pass_context
 @api_errors
@@ -238,10 +255,16 @@ def export(
 ) -> None:
     """Write a run's results as a table: CSV, JSON lines or Parquet.
 
+    `modgait runs export RUN_ID > run.csv` writes to the redirect; on a terminal the table
+    goes to run-RUN_ID-trials.csv (the command says so at once).
+
     Per trial (default): run_id, evaluation_id, generation, index, evaluation_status,
     evaluation_fitness, trial, job_id, seed, status, fitness, worker_id, attempts, error,
     started_at, finished_at, the trial's metrics as m_* columns (m_distance, m_energy_j,
-    m_flipped, ...; the ground track is left out) and the parameters p0, p1, ...
+    m_flipped, ...; the ground track is left out) and the parameters under their names
+    (frequency, amplitude.<joint>, ...; p0, p1, ... for a controller that names none).
+    Per evaluation: run_id, evaluation_id, generation, index, status, fitness, each trial's
+    fitness and seed, the parameters.
     In Python, ApiClient(server).dataframe(RUN_ID, per="trial") gives the same table.
     """
     from modgait.protocol import tables
@@ -249,26 +272,26 @@ def export(
     from modgait.results import write_table
 
     server, token = _connection(ctx, server, token)
-    target: Path | None = None if out is not None and str(out) == "-" else (
-        out or Path(f"run-{run_id}-{per}s.{fmt}")
-    )
-    if target is None and fmt == "parquet":
-        raise click.UsageError("parquet is binary: give --out FILE, not '-'")
+    to_stdout = str(out) == "-" if out is not None else not _stdout_is_terminal()
+    target: Path | None = None if to_stdout else (out or Path(f"run-{run_id}-{per}s.{fmt}"))
+    if to_stdout and fmt == "parquet" and _stdout_is_terminal():
+        raise click.UsageError("parquet is binary: give --out FILE or redirect standard output to a file")
+    if target is not None and out is None:  # say where it goes before the download starts
+        click.echo(f"writing {target} (standard output is a terminal; --out - prints the table)", err=True)
     with make_client(server, token) as client:
-        if per == "trial":
-            rows = list(tables.trial_rows(client.iter_export(run_id)))
-            columns = tables.trial_columns(rows)
-        else:
-            run = client.get_run(run_id)
-            trials = int(run["trials"])
-            columns = tables.evaluation_columns(trials, int(run["dimension"]))
-            rows = [
-                dict(zip(columns, tables.evaluation_row(ev, trials), strict=True))
-                for ev in client.iter_evaluations(run_id, fields="summary")
-            ]
+        run = client.get_run(run_id)
+        evaluations = (
+            client.iter_export(run_id) if per == "trial" else client.iter_evaluations(run_id, fields="summary")
+        )
+        columns, rows = tables.run_table(run, evaluations, per)
+    stream: Any = sys.stdout.buffer if fmt == "parquet" else sys.stdout
     try:
-        write_table(rows, columns, fmt, target if target is not None else sys.stdout)
+        write_table(rows, columns, fmt, target if target is not None else stream)
     except MissingExtra as err:
         raise click.ClickException(str(err)) from err
     if target is not None:
         click.echo(f"wrote {target}: {len(rows)} rows x {len(columns)} columns ({per}s of run {run_id})", err=True)
+
+
+def _stdout_is_terminal() -> bool:
+    return sys.stdout.isatty()

@@ -23,6 +23,32 @@ from . import bp
 log = logging.getLogger("modgait.server")
 
 
+# run id -> (parameters, fitness unit): a run's problem never changes, so its labels are
+# computed once per server process (the dashboard polls a live run every 2 s); bounded
+_LABELS: dict[str, tuple[list[dict[str, Any]], str | None]] = {}
+_MAX_LABELS = 4096
+
+
+def named(run: dict[str, Any], *, parameters: bool = True) -> dict[str, Any]:
+    """The run document with ``parameters``: the names of its vectors' coordinates, computed
+    from its stored problem by sim.problem (pure; never pybullet), ``p0..`` when its
+    controller plugin is not installed here; and ``fitness_unit``, its objective's.
+    ``parameters=False`` (the run list) leaves the names out: they would double a page's
+    size (30 names of a hexapod's lsm), and whoever needs them reads the run."""
+    from modgait.sim.problem import stored_fitness_unit, stored_parameters
+
+    labels = _LABELS.get(run["id"])
+    if labels is None or len(labels[0]) != run["dimension"]:
+        names = stored_parameters(run.get("problem"), int(run["dimension"]))
+        labels = ([p.to_json() for p in names], stored_fitness_unit(run.get("problem")))
+        if len(_LABELS) >= _MAX_LABELS:
+            _LABELS.clear()
+        _LABELS[run["id"]] = labels
+    if not parameters:
+        return {**run, "fitness_unit": labels[1]}
+    return {**run, "parameters": [dict(p) for p in labels[0]], "fitness_unit": labels[1]}
+
+
 def _parse_problem(data: dict[str, Any]) -> Any:
     """The new run's problem: what it leaves out gets the defaults of new runs (a real
     servo; ``sim.problem.new_problem``), written out in the stored, normalised form."""
@@ -34,7 +60,16 @@ def _parse_problem(data: dict[str, Any]) -> Any:
     try:
         return new_problem(data)
     except ProblemError as exc:
-        raise ApiError(400, "invalid_problem", str(exc), getattr(exc, "details", None)) from None
+        raise ApiError(400, "invalid_problem", _restart_note(str(exc)), getattr(exc, "details", None)) from None
+
+
+def _restart_note(message: str) -> str:
+    """A plugin refusal, with a note when a plugin this server loaded was upgraded since:
+    the server runs the code it loaded until it is restarted (docs/plugins.md)."""
+    from modgait.sim.plugins import stale_plugins
+
+    stale = stale_plugins("the server")
+    return f"{message} (note: {'; '.join(stale)})" if stale else message
 
 
 def _algorithm(name: str, options: dict[str, Any]) -> dict[str, Any]:
@@ -46,11 +81,11 @@ def _algorithm(name: str, options: dict[str, Any]) -> dict[str, Any]:
     try:
         return {"name": name, "options": optimisers.resolved_options(name, options)}
     except UnknownPlugin as exc:
-        raise ApiError(400, "unknown_plugin", str(exc), {"kind": "optimiser", "name": name, "installed": exc.installed}) from None
+        raise ApiError(400, "unknown_plugin", _restart_note(str(exc)), {"kind": "optimiser", "name": name, "installed": exc.installed}) from None
     except PluginOptionsError as exc:
-        raise ApiError(400, "invalid_options", f"algorithm.options: {exc}", exc.details) from None
+        raise ApiError(400, "invalid_options", _restart_note(f"algorithm.options: {exc}"), exc.details) from None
     except PluginError as exc:  # installed but broken (fails to import, name registered twice)
-        raise ApiError(400, "plugin_unavailable", str(exc), {"kind": "optimiser", "name": name}) from None
+        raise ApiError(400, "plugin_unavailable", _restart_note(str(exc)), {"kind": "optimiser", "name": name}) from None
 
 
 def _plugins_of(problem: Any, algorithm: str) -> tuple[list[str], dict[str, Any]]:
@@ -90,7 +125,7 @@ def create_run():
     }
     run = store().create_run(spec)
     log.info("run created run=%s name=%r dimension=%d algorithm=%s", run["id"], run["name"], run["dimension"], body.algorithm.name)
-    resp = jsonify(run)
+    resp = jsonify(named(run))
     resp.status_code = 201
     resp.headers["Location"] = url_for("api.get_run", run_id=run["id"])
     return resp
@@ -100,12 +135,12 @@ def create_run():
 def list_runs():
     q = parse_query(RunsQuery)
     runs, cursor = store().list_runs(status=q.status, limit=q.limit, cursor=q.cursor)
-    return jsonify({"runs": runs, "next_cursor": cursor})
+    return jsonify({"runs": [named(run, parameters=False) for run in runs], "next_cursor": cursor})
 
 
 @bp.get("/runs/<id:run_id>")
 def get_run(run_id: str):
-    return jsonify(store().get_run(run_id))
+    return jsonify(named(store().get_run(run_id)))
 
 
 @bp.patch("/runs/<id:run_id>")
@@ -116,7 +151,7 @@ def patch_run(run_id: str):
         # its open evaluations are now cancelled: wake the task managers waiting for them
         state().results_changed.notify()
     log.info("run updated run=%s status=%s generation=%s", run_id, run["status"], run["generation"])
-    return jsonify(run)
+    return jsonify(named(run))
 
 
 @bp.get("/runs/<id:run_id>/history")
@@ -137,7 +172,7 @@ def _csv_lines(run: dict[str, Any], evaluations: Iterator[dict[str, Any]]) -> It
     trials = run["trials"]
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
-    writer.writerow(evaluation_columns(trials, run["dimension"]))
+    writer.writerow(evaluation_columns(trials, [p["name"] for p in named(run)["parameters"]]))
     for n, ev in enumerate(evaluations, 1):
         writer.writerow(evaluation_row(ev, trials))  # None -> "", floats as repr
         if n % 500 == 0:  # hand the WSGI server reasonably sized pieces

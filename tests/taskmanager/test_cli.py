@@ -113,7 +113,8 @@ def test_resume_of_finished_run_reuses_everything(workers, server, client):
         RunDriver(client, run["id"], wait_s=2).drive()
     out = invoke("resume", run["id"], "--server", server)
     assert out.exit_code == 0, out.output
-    assert f"run {run['id']} finished" in out.output
+    assert f"run {run['id']} was already finished (generation 1, 8 evaluations, best fitness " in out.output
+    assert "nothing left to run" in out.output and "0 generations" not in out.output
 
 
 def test_cancel_and_unknown_run(server, client):
@@ -199,6 +200,7 @@ def test_render_run_and_local(workers, server, client, tmp_path):
     )
     assert out.exit_code == 0, out.output
     assert local.read_bytes()[:3] == b"GIF"
+    assert f"rendering {local}: 0.5 of 0.5 s simulated (100%)" in out.stderr  # progress, on stderr
 
     bench = CliRunner().invoke(main, ["render", "--function", "sphere", "--params", "zeros"])
     assert bench.exit_code != 0 and "benchmark" in bench.output

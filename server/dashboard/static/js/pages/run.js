@@ -41,11 +41,15 @@ export async function render(ctx, [runId]) {
   const best = card("Best evaluations");
   const gait = card("Best gait");
   const conf = card("Settings");
+  const fails = card("Why evaluations failed");
+  fails.hidden = true; // shown once the run has a failed evaluation
+  fails.classList.add("failures");
   curve.classList.add("span-2");
   best.classList.add("span-2");
   // a benchmark function has no robot: no ground tracks and no gait to show
   const robotic = run.problem?.kind !== "benchmark";
-  replace(ctx.root, head, notice, summary, h("div", { class: "grid" },
+  // the failures card sits between the counts and the charts, full width, when there are any
+  replace(ctx.root, head, notice, summary, fails, h("div", { class: "grid" },
     robotic ? [curve, dist, trk, best, gait, conf] : [curve, dist, conf, best]));
 
   const unmounts = new Map(); // card -> function that stops its chart's resize observer
@@ -101,11 +105,13 @@ export async function render(ctx, [runId]) {
       }
       replace(curve.body, parts.waitingForWorkers(run, workerCommand(), workersAlive,
         `modgait resume ${run.id} ${serverArgs()}`));
-      replace(dist.body, empty("The distribution appears when the first generation is done."));
+      replace(dist.body, empty(nothingSucceeded(run)
+        ? "No evaluation succeeded, so there is no fitness to show."
+        : "The distribution appears when the first generation is done."));
       curve.body.dataset.points = "0";
       return;
     }
-    setChart(curve, (t) => parts.learningCurve(t, gens));
+    setChart(curve, (t) => parts.learningCurve(t, gens, run.fitness_unit));
     curve.body.dataset.points = String(gens.length);
     const latest = gens[gens.length - 1];
     const key = JSON.stringify([latest.generation, latest.evaluations]);
@@ -115,7 +121,7 @@ export async function render(ctx, [runId]) {
     const values = page.evaluations.map((e) => e.fitness).filter(Number.isFinite);
     dist.querySelector(".card-title").textContent =
       `Fitness distribution, generation ${latest.generation}`;
-    setChart(dist, (t) => parts.distribution(t, values));
+    setChart(dist, (t) => parts.distribution(t, values, run.fitness_unit));
     dist.body.append(h("p", { class: "muted" }, values.length < latest.evaluations
       ? `${fmt.int(values.length)} of ${fmt.int(latest.evaluations)} evaluations shown`
       : `${fmt.int(values.length)} evaluations, ${fmt.fitness(latest.worst)} to ${fmt.fitness(latest.best)}`));
@@ -126,11 +132,11 @@ export async function render(ctx, [runId]) {
     const page = await api(`${path}/evaluations${qs({ status: "done", sort: "-fitness", limit: BEST_N })}`, opts);
     const evs = page.evaluations;
     if (evs.length === 0) {
-      replace(best.body, empty("No evaluation is done yet."));
+      replace(best.body, empty(nothingSucceeded(run) ? "No evaluation succeeded." : "No evaluation is done yet."));
       replace(trk.body, empty("Ground tracks appear when the first evaluations are done."));
       return;
     }
-    replace(best.body, parts.bestTable(evs), h("p", { class: "muted" },
+    replace(best.body, parts.bestTable(evs, run), h("p", { class: "muted" },
       "Fitness is the ", h("code", {}, run.aggregate), ` of the ${run.trials} trials. Click a row for the full evaluation.`),
     downloads(run, notice));
     if (!robotic) return;
@@ -139,6 +145,20 @@ export async function render(ctx, [runId]) {
     if (u === null) {
       replace(trk.body, empty("The best evaluations' trials carry no ground track (metrics.path). Workers of this version send it with every locomotion trial."));
     }
+  };
+
+  let failuresShown = null; // the failed count the card shows
+  const loadFailures = async () => {
+    const failed = run.counts?.failed || 0;
+    if (failed === failuresShown) return;
+    if (failed === 0) {
+      fails.hidden = true;
+    } else {
+      const report = await api(`${path}/failures`, opts);
+      replace(fails.body, parts.failures(report));
+      fails.hidden = false;
+    }
+    failuresShown = failed;
   };
 
   let gifUrl = null;
@@ -197,6 +217,7 @@ export async function render(ctx, [runId]) {
       stale.best = false;
     }
     shown = { ...shown, generation: run.generation, status: run.status, bestId };
+    if ((run.counts?.failed || 0) !== failuresShown) jobs.push(loadFailures());
     if (jobs.length === 0) return;
     if (robotic && !hasGif) jobs.push(loadArtifacts().then((g) => { hasGif = g; }));
     const results = await Promise.allSettled(jobs);
@@ -231,6 +252,12 @@ export async function render(ctx, [runId]) {
     }
     return false;
   });
+}
+
+// Every evaluation that finished failed, and none is left to run.
+function nothingSucceeded(run) {
+  const c = run.counts || {};
+  return (c.failed || 0) > 0 && !(c.done || 0) && !(c.pending || 0) && !(c.running || 0);
 }
 
 // Every evaluation of the run as a file: the server's export, fetched with the token.
