@@ -25,15 +25,18 @@ import contextlib
 import math
 import warnings
 from collections.abc import Iterator
-from typing import TYPE_CHECKING, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_serializer
 
-from .base import LOWER, UPPER, Optimiser
+from .base import LOWER, UPPER, Optimiser, OptionsError
 
 if TYPE_CHECKING:
     import cma
+
+# the longest x0 accepted: a problem's largest dimension is far below this
+MAX_X0 = 10_000
 
 
 def _cma() -> Any:
@@ -78,6 +81,22 @@ class CMAESOptions(BaseModel):
         "its evaluations past this count (a fixed descent length; with max_restarts, "
         "restarts on a schedule).",
     )
+    x0: list[Annotated[float, Field(ge=LOWER, le=UPPER, allow_inf_nan=False)]] | None = Field(
+        None,
+        min_length=1,
+        max_length=MAX_X0,
+        description="The first strategy's mean (one value in [-1, 1] per coordinate, as many "
+        "as the run's dimension); overrides start. E.g. a co-evolved child's inherited brain.",
+    )
+
+    @model_serializer(mode="wrap")
+    def _without_unset_x0(self, handler: Any) -> dict[str, Any]:
+        # A run stores its options resolved; leaving x0 out when it is not given keeps the
+        # stored options of every run without one exactly as they were before x0 existed.
+        data = handler(self)
+        if data.get("x0") is None:
+            data.pop("x0", None)
+        return data
 
 
 @contextlib.contextmanager
@@ -102,12 +121,17 @@ class CMAES(Optimiser):
         x0: np.ndarray | None = None,
     ) -> None:
         """``x0``: the first strategy's mean, for a caller that starts CMA-ES from a point
-        of its own (screened CMA-ES's refinement); overrides ``start``."""
+        of its own (screened CMA-ES's refinement); overrides ``start`` and the ``x0``
+        option (a run's stored start, e.g. a Lamarckian child's)."""
         super().__init__(dimension, seed)
         self.options = options or CMAESOptions()
+        if x0 is None and self.options.x0 is not None:
+            x0 = np.asarray(self.options.x0, dtype=float)
         self._x0 = None if x0 is None else np.clip(np.asarray(x0, dtype=float), LOWER, UPPER)
         if self._x0 is not None and self._x0.shape != (dimension,):
-            raise ValueError(f"x0 must have {dimension} coordinates, got shape {self._x0.shape}")
+            raise OptionsError(
+                f"cma-es: x0 must have {dimension} coordinates (the dimension), got {self._x0.size}"
+            )
         self.restarts = 0
         self.restarted_at: list[int] = []  # evaluations told when each restart fired
         self.failed_batches = 0

@@ -6,7 +6,8 @@ import math
 import os
 
 import numpy as np
-from modgait.taskmanager.optimisers import make_optimiser, replay
+import pytest
+from modgait.taskmanager.optimisers import OptionsError, make_optimiser, replay, resolved_options
 
 
 def test_popsize_and_sigma0_options(bench) -> None:
@@ -24,6 +25,27 @@ def test_center_start_samples_around_zero() -> None:
     batch = np.array(opt.ask())
     assert np.allclose(batch.mean(axis=0), 0.0, atol=0.02)
     assert np.allclose(batch.std(axis=0), 0.05, rtol=0.2)
+
+
+def test_x0_option_is_the_first_mean_and_overrides_start() -> None:
+    x0 = [0.5, -0.25, 0.75]
+    opt = make_optimiser(
+        "cma-es", 3, seed=0, options={"x0": x0, "start": "center", "sigma0": 0.05, "popsize": 200}
+    )
+    assert np.allclose(np.array(opt.ask()).mean(axis=0), x0, atol=0.02)
+    assert not opt.on_first_descent  # its asks are not a plain cma-es run's
+
+
+def test_x0_is_stored_only_when_given_and_checked_against_the_dimension() -> None:
+    # a run without x0 stores the options it stored before x0 existed
+    assert "x0" not in resolved_options("cma-es", {})
+    assert resolved_options("cma-es", {"x0": [0.5, 0.0]})["x0"] == [0.5, 0.0]
+    with pytest.raises(OptionsError, match="x0 must have 3 coordinates"):
+        make_optimiser("cma-es", 3, seed=0, options={"x0": [0.5, 0.0]})
+    with pytest.raises(OptionsError, match="x0"):
+        resolved_options("cma-es", {"x0": [1.5]})
+    with pytest.raises(OptionsError, match="x0"):
+        resolved_options("cma-es", {"x0": []})
 
 
 def test_silent_and_writes_no_files(bench, tmp_path, monkeypatch, capfd) -> None:

@@ -57,7 +57,10 @@ def test_schema_and_defaults_describe_every_option(name: str) -> None:
     schema = options_schema(name)
     defaults = default_options(name)
     assert schema["additionalProperties"] is False
-    assert set(schema["properties"]) == set(defaults)
+    assert set(defaults) <= set(schema["properties"])
+    # an option left out of the defaults is one stored only when given (cma-es's x0)
+    for field in set(schema["properties"]) - set(defaults):
+        assert schema["properties"][field]["default"] is None, f"{name}.{field} has no default"
     for field, spec in schema["properties"].items():
         assert spec.get("description"), f"{name}.{field} has no description"
     json.dumps(schema)
