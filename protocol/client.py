@@ -118,6 +118,7 @@ class ApiClient:
         self.timeout_s = timeout_s
         self.connect_timeout_s = connect_timeout_s
         self.retry = retry or Retry()
+        self._token = token
         self._session = requests.Session()
         self._session.headers["Accept"] = "application/json"
         self._session.headers["User-Agent"] = "modgait-client"
@@ -128,6 +129,17 @@ class ApiClient:
 
     def close(self) -> None:
         self._session.close()
+
+    def clone(self) -> ApiClient:
+        """A new client to the same server with the same token, timeouts and retry policy,
+        e.g. for another thread (a requests session is not to be shared between threads)."""
+        return ApiClient(
+            self.server,
+            self._token or "",
+            timeout_s=self.timeout_s,
+            connect_timeout_s=self.connect_timeout_s,
+            retry=self.retry,
+        )
 
     def __enter__(self) -> ApiClient:
         return self

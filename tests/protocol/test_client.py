@@ -106,6 +106,21 @@ def test_no_token_sends_no_auth_header(srv, monkeypatch):
     assert srv.seen[0]["path"] == "/api/v1/runs?status=running&limit=100"
 
 
+def test_a_clone_has_the_token_and_policy_but_its_own_session(srv, monkeypatch):
+    monkeypatch.setenv("MODGAIT_TOKEN", "from-env")
+    srv.answer(200, {"runs": [], "next_cursor": None})
+    srv.answer(200, {"runs": [], "next_cursor": None})
+    original = ApiClient(srv.url, "s3cret", timeout_s=7.0, retry=FAST)
+    clone = original.clone()
+    assert clone._session is not original._session
+    assert (clone.server, clone.timeout_s, clone.retry) == (original.server, 7.0, FAST)
+    clone.list_runs()
+    assert srv.seen[0]["headers"]["Authorization"] == "Bearer s3cret"
+    monkeypatch.delenv("MODGAIT_TOKEN")
+    ApiClient(srv.url, "", retry=FAST).clone().list_runs()  # no token stays no token
+    assert "Authorization" not in srv.seen[1]["headers"]
+
+
 def test_error_body_becomes_api_error(srv):
     srv.answer(
         409, {"error": {"code": "lease_lost", "message": "job taken over", "details": {"x": 1}}}
