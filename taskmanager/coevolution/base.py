@@ -181,6 +181,11 @@ class BodyLoop(abc.ABC):
         kept = [s for s in self._kept() if math.isfinite(s.fitness)]
         return max(kept, key=lambda s: s.fitness) if kept else None
 
+    @property
+    def kept(self) -> list[Scored]:
+        """The bodies the loop keeps now (the archive's elites, the GA's population)."""
+        return list(self._kept())
+
     def to_state(self) -> dict[str, Any]:
         """Everything a restored loop needs, as plain JSON data (no pickle)."""
         return {
