@@ -20,6 +20,7 @@ _COMMANDS: dict[str, tuple[str, str, str]] = {
     "worker": ("modgait.cli.worker_cmd", "worker", "Run worker processes that simulate trials."),
     "optimise": ("modgait.cli.optimise_cmd", "optimise", "Create a run and drive it with an optimiser."),
     "resume": ("modgait.cli.optimise_cmd", "resume", "Continue a run whose task manager stopped."),
+    "coevolve": ("modgait.cli.coevolve_cmd", "coevolve", "Co-evolve robot bodies and their brains on the server."),
     "runs": ("modgait.cli.runs_cmd", "runs", "List runs, or show one run's history."),
     "simulate": ("modgait.cli.sim_cmd", "simulate", "Simulate trials of one parameter vector locally."),
     "render": ("modgait.cli.render_cmd", "render", "Render a gait to an animated GIF."),

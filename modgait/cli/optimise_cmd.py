@@ -290,7 +290,8 @@ def resume(
     The optimiser is rebuilt from the run's algorithm and seed and replays the stored
     generations, so the run reaches the same result as without the interruption and no
     stored evaluation is computed again. A finished run only gets its best gait rendered
-    if it has none yet.
+    if it has none yet. A co-evolution (`modgait coevolve`) continues from its stored
+    archive, its unfinished body runs resumed, to the same archive.
     """
     _logging(verbose, quiet)
     from modgait.taskmanager import DriverError
@@ -298,6 +299,13 @@ def resume(
 
     with make_client(server, token) as client:
         run = client.get_run(run_id)
+        if _is_coevolution(client, run_id):
+            from modgait.cli.coevolve_cmd import drive_coevolution
+
+            click.echo(f"resuming co-evolution {run_id} ({run['name']}), status {run['status']}, "
+                       f"outer generation {run['generation']}")
+            drive_coevolution(client, run_id, quiet=quiet)
+            return
         click.echo(
             f"resuming run {run_id} ({run['name']}), status {run['status']}, generation {run['generation']}"
         )
@@ -314,3 +322,10 @@ def resume(
             )
         except (DriverError, OptionsError) as err:  # e.g. its optimiser plugin is not installed here
             raise click.ClickException(str(err)) from err
+
+
+def _is_coevolution(client: Any, run_id: str) -> bool:
+    """An umbrella run of `modgait coevolve` (it carries the co-evolution's document)."""
+    from modgait.taskmanager.coevolution.driver import is_coevolution
+
+    return is_coevolution(client, run_id)
