@@ -203,6 +203,7 @@ class CoevolutionDriver:
         self.client_factory = client_factory or client.clone
         self.on_generation = on_generation
         self.wait_s = wait_s
+        self._created_one = False  # a generation of body runs created by this driver
 
     def drive(self) -> CoevolutionResult:
         run = self.client.get_run(self.run_id)
@@ -303,7 +304,10 @@ class CoevolutionDriver:
     ) -> list[str]:
         """One CMA-ES run per body; a run created before a crash (same name) is reused."""
         names = [body_run_name(self.run_id, loop.generation, k) for k in range(len(bodies))]
-        existing = self._runs_named(set(names))
+        # Only the first generation this process creates can have been created in part by a
+        # task manager that crashed before storing the document: look for its runs once.
+        existing = {} if self._created_one else self._runs_named(set(names))
+        self._created_one = True
         parents = loop.pending_parents
         seed = int(run["seed"])
         ids = []

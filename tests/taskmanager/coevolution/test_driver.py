@@ -135,6 +135,43 @@ def test_a_cancelled_coevolution_cancels_its_open_body_runs_and_starts_no_more(c
     assert len(client.list_runs()["runs"]) == 1 + 3  # the umbrella and generation 0's bodies
 
 
+def test_body_runs_created_before_a_crash_are_found_by_name_not_created_again(
+    client, monkeypatch
+) -> None:
+    from modgait.taskmanager.coevolution import driver as driver_module
+
+    run_id = _coevolve(client)
+    store = driver_module._put_document
+
+    def crash_before_storing_pending(client_: Any, rid: str, document: dict[str, Any]) -> None:
+        if document["pending"] is not None:
+            raise Crash("task manager dies after creating the body runs")
+        store(client_, rid, document)
+
+    monkeypatch.setattr(driver_module, "_put_document", crash_before_storing_pending)
+    with pytest.raises(Crash):
+        _driver(client, run_id).drive()
+    monkeypatch.setattr(driver_module, "_put_document", store)
+    created = {r["id"] for r in client.list_runs()["runs"] if r["id"] != run_id}
+    assert len(created) == 3 and read_document(client, run_id)["pending"] is None
+
+    thread = threading.Thread(target=_stopped_drive(client, run_id))
+    thread.start()  # no workers: the resumed generation's runs stay open until cancelled
+    pending = _wait_for(lambda: read_document(client, run_id)["pending"])
+    client.patch_run(run_id, status="cancelled")
+    thread.join(timeout=30)
+    assert set(pending["runs"]) == created
+    assert len(client.list_runs()["runs"]) == 1 + 3
+
+
+def _stopped_drive(client: ApiClient, run_id: str) -> Any:
+    def drive() -> None:
+        with pytest.raises(RunStopped):
+            _driver(client, run_id).drive()
+
+    return drive
+
+
 def _wait_for(predicate: Any, timeout_s: float = 20.0) -> Any:
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
