@@ -7,7 +7,8 @@
     loop = restore(json.loads(json.dumps(loop.to_state())))   # the identical loop
 
 The bodies are ``sim.robot.genome``'s trees; learning each body's brain (the inner loop)
-and running the jobs on the service are the caller's (not built yet; docs/coevolution.md).
+on the service is ``taskmanager.coevolution.driver``'s (``modgait coevolve``;
+docs/coevolution.md).
 """
 
 from __future__ import annotations
