@@ -1,5 +1,5 @@
 """`modgait coevolve`: bad input refused naming the option before anything is stored; a
-tiny co-evolution through the command; `modgait resume` recognises an umbrella run."""
+tiny body-GA co-evolution through the command; `modgait resume` recognises an umbrella run."""
 
 from __future__ import annotations
 
@@ -16,6 +16,7 @@ from modgait.server.embedded import live_server
 
 from modgait.cli import main
 
+# 0.3 s trials, one trial per evaluation, bodies of at most 3 joints, CMA-ES population 4
 TINY = [
     "--duration",
     "0.3",
@@ -25,15 +26,14 @@ TINY = [
     "1",
     "--seed",
     "3",
-    "--loop-option",
-    "initial_size=3",
+    "--inner-option",
+    "popsize=4",
     "--loop-option",
     "max_modules=6",
     "--loop-option",
     "max_dofs=3",
-    "--inner-option",
-    "popsize=4",
 ]
+MAP_ELITES = [*TINY, "--loop-option", "initial_size=3"]
 
 
 @pytest.fixture
@@ -47,37 +47,35 @@ def _runs(url: str) -> list[dict]:
         return client.list_runs()["runs"]
 
 
+def _coevolve(server: str, args: list[str]) -> object:
+    return CliRunner().invoke(main, ["coevolve", "--server", server, *args])
+
+
 @pytest.mark.parametrize(
     ("args", "message"),
     [
         (
-            ["--budget", "12", "--inner-budget", "3"],
+            "--budget 12 --inner-budget 3",
             "Invalid value for --inner-budget: inner_budget: 3 is smaller than one CMA-ES generation",
         ),
         (
-            ["--budget", "11", "--inner-budget", "4"],
+            "--budget 11 --inner-budget 4",
             "Invalid value for --budget: budget: 11 evaluations do not cover",
         ),
         (
-            ["--budget", "12", "--inner-budget", "4", "--loop-option", "ranges=[[0.5,0.5],[0,1]]"],
+            "--budget 12 --inner-budget 4 --loop-option ranges=[[0.5,0.5],[0,1]]",
             "Invalid value for --loop-option: loop options: ranges[0]: [0.5, 0.5] is empty",
         ),
         (
-            ["--budget", "12", "--inner-budget", "4", "--function", "sphere"],
+            "--budget 12 --inner-budget 4 --loop body-ga --loop-option initial_size=3",
+            "Invalid value for --loop-option: loop options: initial_size: Extra inputs",
+        ),
+        (
+            "--budget 12 --inner-budget 4 --function sphere",
             "co-evolution needs a locomotion problem",
         ),
         (
-            [
-                "--budget",
-                "12",
-                "--inner-budget",
-                "4",
-                "--controller",
-                "fourier",
-                "--lamarckian",
-                "--inner-option",
-                "x0=[0]",
-            ],
+            "--budget 12 --inner-budget 4 --inner-option x0=[0]",
             "inner_options.x0: set by the driver",
         ),
     ],
@@ -85,7 +83,7 @@ def _runs(url: str) -> list[dict]:
 def test_bad_input_is_refused_naming_the_option_and_nothing_is_stored(
     server, args, message
 ) -> None:
-    result = CliRunner().invoke(main, ["coevolve", "--server", server, *TINY, *args])
+    result = _coevolve(server, [*MAP_ELITES, *args.split()])
     assert result.exit_code == 2, result.output
     assert message in " ".join(result.output.split())
     assert _runs(server) == []
@@ -95,51 +93,27 @@ def test_a_tiny_coevolution_through_the_command_then_resume_recognises_it(server
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     env.pop("MODGAIT_TOKEN", None)
     workers = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "modgait",
-            "worker",
-            "--server",
-            server,
-            "--procs",
-            "2",
-            "--batch",
-            "1",
-            "--wait",
-            "0.5",
-            "-q",
-        ],
+        [sys.executable, "-m", "modgait", "worker", "--server", server]
+        + ["--procs", "2", "--batch", "1", "--wait", "0.5", "-q"],
         env=env,
     )
     try:
-        result = CliRunner().invoke(
-            main,
-            [
-                "coevolve",
-                "--server",
-                server,
-                *TINY,
-                "--budget",
-                "12",
-                "--inner-budget",
-                "4",
-                "--name",
-                "tiny",
-            ],
+        # the body GA's first generation of 3 bodies (3 x 4 evaluations); its next would overrun
+        args = "--loop body-ga --loop-option population_size=3 --loop-option elitism=1"
+        result = _coevolve(
+            server,
+            [*TINY, *args.split(), "--budget", "16", "--inner-budget", "4", "--name", "tiny"],
         )
     finally:
         workers.send_signal(signal.SIGTERM)
         workers.wait(timeout=20)
     assert result.exit_code == 0, result.output
     umbrella = next(r for r in _runs(server) if r["name"] == "tiny")
-    assert (
-        f"co-evolution {umbrella['id']} finished (budget): 1 generations, 12 evaluations"
-        in result.output
-    )
-    assert len(_runs(server)) == 1 + 3  # the umbrella and its three body runs
+    done = f"co-evolution {umbrella['id']} finished (budget): 1 generations, 12 evaluations"
+    assert done in result.output
+    assert len(_runs(server)) == 1 + 3  # the umbrella and its body runs
     again = CliRunner().invoke(main, ["resume", umbrella["id"], "--server", server])
     assert again.exit_code == 0, again.output
     assert f"resuming co-evolution {umbrella['id']} (tiny), status finished" in again.output
-    assert f"co-evolution {umbrella['id']} finished (budget): 1 generations" in again.output
+    assert done in again.output
     assert len(_runs(server)) == 1 + 3  # nothing evaluated again
