@@ -184,8 +184,9 @@ def _hint(message: str) -> str:
 
 def drive_coevolution(client: Any, run_id: str, *, quiet: bool) -> None:
     """Drive (or resume) a co-evolution to its end, printing a line per outer generation."""
+    from modgait.taskmanager.coevolution.config import CoevolutionConfigError
     from modgait.taskmanager.coevolution.driver import CoevolutionDriver, OuterReport
-    from modgait.taskmanager.driver import RunStopped
+    from modgait.taskmanager.driver import DriverError
 
     started = time.monotonic()
 
@@ -207,7 +208,7 @@ def drive_coevolution(client: Any, run_id: str, *, quiet: bool) -> None:
             err=True,
         )
         sys.exit(130)
-    except RunStopped as err:
+    except (DriverError, CoevolutionConfigError) as err:  # RunStopped (cancelled) included
         raise click.ClickException(str(err)) from err
     click.echo(
         f"co-evolution {run_id} {result.status} ({result.stop or '-'}): {result.generations} "

@@ -225,31 +225,12 @@ class CoevolutionDriver:
         )
         if run["status"] in TERMINAL_RUN_STATUSES:
             log.info("co-evolution %s is already %s", self.run_id, run["status"])
-            return self._fill_best(result, loop, document)
+            return self._fill_best(result, document)
         if run["status"] != RunStatus.RUNNING:
             self.client.patch_run(self.run_id, status=RunStatus.RUNNING)
         started = time.monotonic()
-        while True:
+        while (run_ids := self._generation_runs(run, config, loop, document, started)) is not None:
             bodies = loop.ask()
-            pending = document["pending"]
-            if pending is not None and pending["generation"] == loop.generation:
-                run_ids = pending["runs"]
-                log.info(
-                    "co-evolution %s: resuming generation %d (%d body runs)",
-                    self.run_id,
-                    loop.generation,
-                    len(run_ids),
-                )
-            else:
-                self._check_open()  # a cancelled co-evolution starts no generation
-                stop = self._stop(config, document, len(bodies), started)
-                if stop is not None:
-                    document["stop"] = stop
-                    break
-                run_ids = self._create_body_runs(run, config, loop, bodies)
-                document["pending"] = {"generation": loop.generation, "runs": run_ids}
-                document["loop"] = loop.to_state()
-                _put_document(self.client, self.run_id, document)
             outcomes = self._drive_bodies(run_ids)
             self._tell(loop, document, bodies, run_ids, outcomes)
             _put_document(self.client, self.run_id, document)
@@ -281,9 +262,41 @@ class CoevolutionDriver:
         result.generations = loop.generation
         result.evaluations = document["evaluations"]
         result.stop = document["stop"]
-        return self._fill_best(result, loop, document)
+        return self._fill_best(result, document)
 
     # -- one generation ----------------------------------------------------------------
+
+    def _generation_runs(
+        self,
+        run: dict[str, Any],
+        config: CoevolutionConfig,
+        loop: BodyLoop,
+        document: dict[str, Any],
+        started: float,
+    ) -> list[str] | None:
+        """The body runs of the loop's pending generation: those the document lists (a
+        resumed generation), or new ones, stored in the document before they are driven;
+        None (and the document's ``stop`` set) when no further generation starts."""
+        bodies = loop.ask()
+        pending = document["pending"]
+        if pending is not None and pending["generation"] == loop.generation:
+            log.info(
+                "co-evolution %s: resuming generation %d (%d body runs)",
+                self.run_id,
+                loop.generation,
+                len(pending["runs"]),
+            )
+            return list(pending["runs"])
+        self._check_open()  # a cancelled co-evolution starts no generation
+        stop = self._stop(config, document, len(bodies), started)
+        if stop is not None:
+            document["stop"] = stop
+            return None
+        run_ids = self._create_body_runs(run, config, loop, bodies)
+        document["pending"] = {"generation": loop.generation, "runs": run_ids}
+        document["loop"] = loop.to_state()
+        _put_document(self.client, self.run_id, document)
+        return run_ids
 
     def _stop(
         self, config: CoevolutionConfig, document: dict[str, Any], size: int, started: float
@@ -490,9 +503,7 @@ class CoevolutionDriver:
             kept=len(loop.kept),
         )
 
-    def _fill_best(
-        self, result: CoevolutionResult, loop: BodyLoop, document: dict[str, Any]
-    ) -> CoevolutionResult:
+    def _fill_best(self, result: CoevolutionResult, document: dict[str, Any]) -> CoevolutionResult:
         told = [t for t in document["told"] if t["fitness"] is not None]
         if told:
             top = max(told, key=lambda t: t["fitness"])
