@@ -203,10 +203,14 @@ class Registry:
     def options_model(self, name: str) -> type[BaseModel] | None:
         return getattr(self.load(name), "options_model", None)
 
-    def validate_options(self, name: str, options: Mapping[str, Any] | None) -> Any:
+    def validate_options(
+        self, name: str, options: Mapping[str, Any] | None, *, dimension: int | None = None
+    ) -> Any:
         """``options`` validated by the plugin's options model: the model instance, or the
         dict itself for a plugin without one. Always strict, as the problem and the HTTP
         document are: no strings or booleans for numbers, 32.0 is 32 (``sim.strict``).
+        ``dimension`` (the run's, when known) is handed to the model as validation context
+        ``{"dimension": n}``, for options that depend on it (cma-es's ``x0``).
         Raises ``PluginOptionsError`` naming every offending option, ``UnknownPlugin`` for
         a name nobody registers."""
         model = self.options_model(name)
@@ -222,7 +226,8 @@ class Registry:
         if model is None:
             return dict(options)
         try:
-            return model.model_validate(integral_floats(dict(options)), strict=True)
+            context = None if dimension is None else {"dimension": dimension}
+            return model.model_validate(integral_floats(dict(options)), strict=True, context=context)
         except ValidationError as exc:
             details = []
             for err in exc.errors(include_url=False, include_input=False, include_context=False):
@@ -236,10 +241,12 @@ class Registry:
                 f"{name}: {text}", kind=self.kind, name=name, details=details
             ) from None
 
-    def resolved_options(self, name: str, options: Mapping[str, Any] | None) -> dict[str, Any]:
+    def resolved_options(
+        self, name: str, options: Mapping[str, Any] | None, *, dimension: int | None = None
+    ) -> dict[str, Any]:
         """Validated options with every default filled in, as JSON (what a run stores, so
         it replays the same after a plugin's default changes)."""
-        validated = self.validate_options(name, options)
+        validated = self.validate_options(name, options, dimension=dimension)
         if isinstance(validated, BaseModel):
             return validated.model_dump(mode="json")
         return validated

@@ -35,14 +35,15 @@ def _parse_problem(data: dict[str, Any]) -> Any:
         raise ApiError(400, "invalid_problem", str(exc), getattr(exc, "details", None)) from None
 
 
-def _algorithm(name: str, options: dict[str, Any]) -> dict[str, Any]:
+def _algorithm(name: str, options: dict[str, Any], dimension: int) -> dict[str, Any]:
     """The run's optimiser, checked against the installed plugins; its options validated
-    by the plugin's model and completed with its defaults (so a resume replays the same
-    even after a default changes). Loads the plugin's options model only."""
+    by the plugin's model (which is told the run's dimension) and completed with its
+    defaults (so a resume replays the same even after a default changes). Loads the
+    plugin's options model only."""
     from modgait.sim.plugins import PluginError, PluginOptionsError, UnknownPlugin, optimisers
 
     try:
-        return {"name": name, "options": optimisers.resolved_options(name, options)}
+        return {"name": name, "options": optimisers.resolved_options(name, options, dimension=dimension)}
     except UnknownPlugin as exc:
         raise ApiError(400, "unknown_plugin", str(exc), {"kind": "optimiser", "name": name, "installed": exc.installed}) from None
     except PluginOptionsError as exc:
@@ -71,7 +72,7 @@ def _plugins_of(problem: Any, algorithm: str) -> tuple[list[str], dict[str, Any]
 def create_run():
     body = parse_body(RunCreate)
     problem = _parse_problem(body.problem)
-    algorithm = _algorithm(body.algorithm.name, body.algorithm.options)
+    algorithm = _algorithm(body.algorithm.name, body.algorithm.options, int(problem.dimension))
     requires, environment = _plugins_of(problem, algorithm["name"])
     normalised = problem.model_dump(mode="json")
     spec = {

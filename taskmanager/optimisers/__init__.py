@@ -75,7 +75,9 @@ def _registry_error(exc: PluginError) -> OptionsError:
     return OptionsError(str(exc))
 
 
-def validate_options(name: str, options: Mapping[str, Any] | None = None) -> Any:
+def validate_options(
+    name: str, options: Mapping[str, Any] | None = None, *, dimension: int | None = None
+) -> Any:
     """Validate ``options`` for the algorithm ``name`` (any registered optimiser plugin);
     returns its options model (or the dict, for a plugin without a model).
 
@@ -84,7 +86,7 @@ def validate_options(name: str, options: Mapping[str, Any] | None = None) -> Any
             names the algorithm and every offending option.
     """
     try:
-        return optimisers.validate_options(name, options)
+        return optimisers.validate_options(name, options, dimension=dimension)
     except PluginError as exc:
         raise _registry_error(exc) from None
 
@@ -105,7 +107,7 @@ def make_optimiser(
             are invalid for this dimension, e.g. GA elitism >= survivors).
         ValueError: bad dimension or seed.
     """
-    model = validate_options(name, options)
+    model = validate_options(name, options, dimension=dimension)
     try:
         plugin = optimisers.load(name)
     except PluginError as exc:

@@ -28,7 +28,7 @@ from collections.abc import Iterator
 from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, model_serializer
+from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator, model_serializer
 
 from .base import LOWER, UPPER, Optimiser, OptionsError
 
@@ -88,6 +88,17 @@ class CMAESOptions(BaseModel):
         description="The first strategy's mean (one value in [-1, 1] per coordinate, as many "
         "as the run's dimension); overrides start. E.g. a co-evolved child's inherited brain.",
     )
+
+    @field_validator("x0")
+    @classmethod
+    def _x0_fits_the_dimension(
+        cls, x0: list[float] | None, info: ValidationInfo
+    ) -> list[float] | None:
+        # the run's dimension, when the validator is told it (a run's creation, make_optimiser)
+        dimension = (info.context or {}).get("dimension")
+        if x0 is not None and dimension is not None and len(x0) != dimension:
+            raise ValueError(f"{len(x0)} values for a problem of dimension {dimension}")
+        return x0
 
     @model_serializer(mode="wrap")
     def _without_unset_x0(self, handler: Any) -> dict[str, Any]:

@@ -146,6 +146,18 @@ def test_unknown_optimiser_is_refused_naming_the_installed_ones(client):
     assert bad.status_code == 400 and bad.get_json()["error"]["code"] == "invalid_body"
 
 
+def test_an_x0_that_does_not_fit_the_problem_is_refused_naming_it(client):
+    # cma-es's start vector (a co-evolved child's inherited brain) must match the dimension
+    resp = client.post("/api/v1/runs", json={"problem": BENCH, "algorithm": {"name": "cma-es", "options": {"x0": [0.5, 0.0]}}})
+    assert resp.status_code == 400
+    err = resp.get_json()["error"]
+    assert err["code"] == "invalid_options"
+    assert err["details"] == [{"loc": "x0", "msg": "2 values for a problem of dimension 3"}]
+    assert client.get("/api/v1/runs").get_json()["runs"] == []
+    resp = client.post("/api/v1/runs", json={"problem": BENCH, "algorithm": {"name": "cma-es", "options": {"x0": [0.5, 0.0, -1]}}})
+    assert resp.status_code == 201 and resp.get_json()["algorithm"]["options"]["x0"] == [0.5, 0.0, -1.0]
+
+
 def test_optimiser_options_are_strict_like_the_problem(client):
     resp = client.post("/api/v1/runs", json={"problem": BENCH, "algorithm": {"name": "random", "options": {"batch_size": "4"}}})
     assert resp.status_code == 400 and resp.get_json()["error"]["code"] == "invalid_options"

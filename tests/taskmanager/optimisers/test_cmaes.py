@@ -8,6 +8,7 @@ import os
 import numpy as np
 import pytest
 from modgait.taskmanager.optimisers import OptionsError, make_optimiser, replay, resolved_options
+from modgait.taskmanager.optimisers.cmaes import CMAES, CMAESOptions
 
 
 def test_popsize_and_sigma0_options(bench) -> None:
@@ -40,8 +41,10 @@ def test_x0_is_stored_only_when_given_and_checked_against_the_dimension() -> Non
     # a run without x0 stores the options it stored before x0 existed
     assert "x0" not in resolved_options("cma-es", {})
     assert resolved_options("cma-es", {"x0": [0.5, 0.0]})["x0"] == [0.5, 0.0]
-    with pytest.raises(OptionsError, match="x0 must have 3 coordinates"):
+    with pytest.raises(OptionsError, match="'x0': 2 values for a problem of dimension 3"):
         make_optimiser("cma-es", 3, seed=0, options={"x0": [0.5, 0.0]})
+    with pytest.raises(OptionsError, match="x0 must have 3 coordinates"):  # built by hand
+        CMAES(3, 0, CMAESOptions(x0=[0.5, 0.0]))
     with pytest.raises(OptionsError, match="x0"):
         resolved_options("cma-es", {"x0": [1.5]})
     with pytest.raises(OptionsError, match="x0"):
