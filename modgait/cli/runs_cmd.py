@@ -175,6 +175,45 @@ def show(
             for h in history
         ]
         click.echo(table(["gen", "evals", "best", "mean", "median", "worst", "best so far"], rows))
+    if artifacts:
+        from modgait.taskmanager.coevolution.driver import DOCUMENT
+
+        if any(a.get("name") == DOCUMENT for a in artifacts):
+            with make_client(server, token) as client:
+                _show_coevolution(client, run_id)
+
+
+def _show_coevolution(client: Any, run_id: str) -> None:
+    """The outer loop of a co-evolution's umbrella run, from its document."""
+    from modgait.taskmanager.coevolution.driver import outer_history, read_document
+
+    document = read_document(client, run_id)
+    config = document["config"]
+    rows = outer_history(document)
+    click.echo("")
+    click.echo(
+        f"co-evolution {config['loop']}: {document['evaluations']}/{config['budget']} evaluations, "
+        f"{config['inner_budget']} per body, lamarckian {str(config['lamarckian']).lower()}, "
+        f"stop {document['stop'] or '-'}"
+    )
+    if rows:
+        click.echo(f"  best body run {rows[-1]['best_run_id'] or '-'}")
+        click.echo(
+            table(
+                ["outer gen", "bodies", "evals", "best", "best so far"],
+                [
+                    [
+                        str(r["generation"]),
+                        str(r["bodies"]),
+                        str(r["evaluations"]),
+                        fmt_fitness(r["best"]),
+                        fmt_fitness(r["best_so_far"]),
+                    ]
+                    for r in rows
+                ],
+            )
+        )
+
 
 
 def _artifacts(client: Any, run_id: str) -> list[dict[str, Any]]:

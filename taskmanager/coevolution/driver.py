@@ -166,6 +166,30 @@ def read_document(client: ApiClient, run_id: str) -> dict[str, Any]:
     return document
 
 
+def outer_history(document: dict[str, Any]) -> list[dict[str, Any]]:
+    """Per told outer generation: bodies, evaluations, its best fitness, the best so far
+    and the body run that holds it (from the document alone)."""
+    rows: list[dict[str, Any]] = []
+    best: tuple[float, str] | None = None
+    for generation in sorted({t["generation"] for t in document["told"]}):
+        told = [t for t in document["told"] if t["generation"] == generation]
+        scored = [(t["fitness"], t["run_id"]) for t in told if t["fitness"] is not None]
+        top = max(scored) if scored else None
+        if top is not None and (best is None or top[0] > best[0]):
+            best = top
+        rows.append(
+            {
+                "generation": generation,
+                "bodies": len(told),
+                "evaluations": sum(t["evaluations"] for t in told),
+                "best": None if top is None else top[0],
+                "best_so_far": None if best is None else best[0],
+                "best_run_id": None if best is None else best[1],
+            }
+        )
+    return rows
+
+
 def is_coevolution(client: ApiClient, run_id: str) -> bool:
     return any(a.get("name") == DOCUMENT for a in client.list_artifacts(run_id))
 

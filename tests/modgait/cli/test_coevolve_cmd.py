@@ -1,5 +1,6 @@
 """`modgait coevolve`: bad input refused naming the option before anything is stored; a
-tiny body-GA co-evolution through the command; `modgait resume` recognises an umbrella run."""
+tiny body-GA co-evolution through the command; `modgait resume` recognises an umbrella run
+and `modgait runs show` prints its outer loop."""
 
 from __future__ import annotations
 
@@ -117,3 +118,7 @@ def test_a_tiny_coevolution_through_the_command_then_resume_recognises_it(server
     assert f"resuming co-evolution {umbrella['id']} (tiny), status finished" in again.output
     assert done in again.output
     assert len(_runs(server)) == 1 + 3  # nothing evaluated again
+    shown = CliRunner().invoke(main, ["runs", "show", umbrella["id"], "--server", server])
+    assert shown.exit_code == 0, shown.output
+    assert "co-evolution body-ga: 12/16 evaluations, 4 per body, lamarckian false" in shown.output
+    assert "outer gen" in shown.output and "best body run " in shown.output
