@@ -118,181 +118,184 @@ PROBLEM_OPTION_KEYS: tuple[str, ...] = (
 )
 
 
+# The problem options, in --help order (data, not logic: one click.option each).
+_OPTIONS = [
+    click.option(
+        "--problem",
+        "problem",
+        default=None,
+        metavar="JSON|@FILE",
+        help="Whole problem as JSON (or @file.json), taken as given like a stored one (no sim.servo: the "
+        "idealised motor); overrides the options below, which describe a new problem.",
+    ),
+    click.option(
+        "--robot",
+        default="quadruped",
+        show_default=True,
+        metavar="PRESET|@FILE",
+        help=f"Robot preset ({'|'.join(PRESETS)}) or @file.json with a robot body tree.",
+    ),
+    click.option(
+        "--segments",
+        type=click.IntRange(1, 12),
+        default=None,
+        help=f"snake: number of segments [{_default(SnakeRobot, 'segments')}].",
+    ),
+    click.option(
+        "--joint",
+        type=click.Choice(["hinge", "vertebra"]),
+        default=None,
+        help=f"snake: joint module [{SnakeRobot.model_fields['joint'].default}].",
+    ),
+    click.option(
+        "--controller",
+        type=click.Choice(CONTROLLERS),
+        default="cpg",
+        show_default=True,
+        help="Controller: any installed controller plugin (`modgait plugins` lists them).",
+    ),
+    click.option(
+        "--controller-option",
+        "controller_options",
+        multiple=True,
+        metavar="KEY=VALUE",
+        help="Controller option (repeatable; values read as JSON when they parse), e.g. for a plugin's controller.",
+    ),
+    click.option(
+        "--objective",
+        type=click.Choice(OBJECTIVES),
+        default=None,
+        help="Objective that scores a trial [distance]; e.g. directed, distance-per-joule.",
+    ),
+    click.option(
+        "--objective-option",
+        "objective_options",
+        multiple=True,
+        metavar="KEY=VALUE",
+        help="Objective option (repeatable), e.g. --objective directed --objective-option heading_rad=1.57.",
+    ),
+    click.option(
+        "--harmonics",
+        type=click.IntRange(1, 8),
+        default=None,
+        help=f"fourier: harmonics per joint [{_default(FourierSpec, 'harmonics')}].",
+    ),
+    click.option(
+        "--frequency",
+        type=float,
+        default=None,
+        help=f"fourier/lsm: base frequency in Hz [fourier {_default(FourierSpec, 'frequency_hz')}, "
+        f"lsm {_default(LSMSpec, 'frequency_hz')}].",
+    ),
+    click.option(
+        "--neurons",
+        type=click.IntRange(2, 64),
+        default=None,
+        help=f"lsm: reservoir neurons [{_default(LSMSpec, 'neurons')}].",
+    ),
+    click.option(
+        "--reservoir-seed",
+        type=click.IntRange(0, 2**31 - 1),
+        default=None,
+        help=f"lsm: reservoir seed [{_default(LSMSpec, 'reservoir_seed')}].",
+    ),
+    click.option(
+        "--freq-range",
+        callback=_freq_range,
+        default=None,
+        metavar="MIN,MAX",
+        help=f"cpg: frequency range in Hz the frequency parameter spans "
+        f"[{_default(CPGSpec, 'freq_min_hz')},{_default(CPGSpec, 'freq_max_hz')}].",
+    ),
+    click.option(
+        "--offset-span",
+        type=click.FloatRange(1.0, 2.0),
+        default=None,
+        help="cpg: the offset's range as a share of the joint range, 1 = half of it, 2 = all of it "
+        f"[{NEW_PROBLEM_CONTROLLER['cpg']['offset_span']:g}; absent from a stored problem: "
+        f"{_default(CPGSpec, 'offset_span')}].",
+    ),
+    click.option(
+        "--feedback-gain",
+        type=float,
+        default=None,
+        help=f"cpg: sensory feedback gain, 0 = off [{_default(CPGSpec, 'feedback_gain')}].",
+    ),
+    click.option(
+        "--duration",
+        type=float,
+        default=None,
+        help=f"Run time of a trial in seconds [{_default(SimSettings, 'duration_s')}].",
+    ),
+    click.option(
+        "--timestep",
+        type=float,
+        default=None,
+        help=f"Physics timestep in seconds [1/{1.0 / SimSettings.model_fields['timestep_s'].default:g}].",
+    ),
+    click.option(
+        "--control-hz",
+        type=float,
+        default=None,
+        help=f"Servo/controller rate in Hz [{_default(SimSettings, 'control_hz')}].",
+    ),
+    click.option(
+        "--settle",
+        type=float,
+        default=None,
+        help=f"Longest settle phase in seconds [{_default(SimSettings, 'settle_max_s')}].",
+    ),
+    click.option(
+        "--servo",
+        type=click.Choice(SERVOS),
+        default=None,
+        help=f"Joint servo: envelope is a real servo's torque-speed envelope, position the idealised "
+        f"motor of runs stored before it, pid the report's [{NEW_PROBLEM_SIM['servo']}].",
+    ),
+    click.option(
+        "--friction",
+        type=float,
+        default=None,
+        help=f"Ground friction coefficient [{_default(SimSettings, 'friction')}].",
+    ),
+    click.option(
+        "--terrain",
+        type=click.Choice(TERRAIN_TYPES),
+        default=None,
+        help="Ground [flat]: rough (a seeded heightfield), slope or steps; see docs/sim.md.",
+    ),
+    click.option(
+        "--terrain-option",
+        "terrain_options",
+        multiple=True,
+        metavar="KEY=VALUE",
+        help="Terrain option (repeatable), e.g. --terrain rough --terrain-option height_m=0.03 "
+        "--terrain-option cell_m=0.2; slope: angle_deg; steps: height_m, depth_m.",
+    ),
+    click.option(
+        "--no-perturbation",
+        is_flag=True,
+        default=False,
+        help="Switch per-trial perturbations off.",
+    ),
+    click.option(
+        "--function",
+        type=click.Choice(FUNCTIONS),
+        default=None,
+        help="Benchmark function: evaluate it instead of a robot.",
+    ),
+    click.option(
+        "--dimension",
+        type=click.IntRange(1, 1000),
+        default=None,
+        help="Benchmark dimension [10].",
+    ),
+]
+
+
 def problem_options(func: F) -> F:
     """Add the problem options listed in this module's docstring to a click command."""
-    opts = [
-        click.option(
-            "--problem",
-            "problem",
-            default=None,
-            metavar="JSON|@FILE",
-            help="Whole problem as JSON (or @file.json), taken as given like a stored one (no sim.servo: the "
-            "idealised motor); overrides the options below, which describe a new problem.",
-        ),
-        click.option(
-            "--robot",
-            default="quadruped",
-            show_default=True,
-            metavar="PRESET|@FILE",
-            help=f"Robot preset ({'|'.join(PRESETS)}) or @file.json with a robot body tree.",
-        ),
-        click.option(
-            "--segments",
-            type=click.IntRange(1, 12),
-            default=None,
-            help=f"snake: number of segments [{_default(SnakeRobot, 'segments')}].",
-        ),
-        click.option(
-            "--joint",
-            type=click.Choice(["hinge", "vertebra"]),
-            default=None,
-            help=f"snake: joint module [{SnakeRobot.model_fields['joint'].default}].",
-        ),
-        click.option(
-            "--controller",
-            type=click.Choice(CONTROLLERS),
-            default="cpg",
-            show_default=True,
-            help="Controller: any installed controller plugin (`modgait plugins` lists them).",
-        ),
-        click.option(
-            "--controller-option",
-            "controller_options",
-            multiple=True,
-            metavar="KEY=VALUE",
-            help="Controller option (repeatable; values read as JSON when they parse), e.g. for a plugin's controller.",
-        ),
-        click.option(
-            "--objective",
-            type=click.Choice(OBJECTIVES),
-            default=None,
-            help="Objective that scores a trial [distance]; e.g. directed, distance-per-joule.",
-        ),
-        click.option(
-            "--objective-option",
-            "objective_options",
-            multiple=True,
-            metavar="KEY=VALUE",
-            help="Objective option (repeatable), e.g. --objective directed --objective-option heading_rad=1.57.",
-        ),
-        click.option(
-            "--harmonics",
-            type=click.IntRange(1, 8),
-            default=None,
-            help=f"fourier: harmonics per joint [{_default(FourierSpec, 'harmonics')}].",
-        ),
-        click.option(
-            "--frequency",
-            type=float,
-            default=None,
-            help=f"fourier/lsm: base frequency in Hz [fourier {_default(FourierSpec, 'frequency_hz')}, "
-            f"lsm {_default(LSMSpec, 'frequency_hz')}].",
-        ),
-        click.option(
-            "--neurons",
-            type=click.IntRange(2, 64),
-            default=None,
-            help=f"lsm: reservoir neurons [{_default(LSMSpec, 'neurons')}].",
-        ),
-        click.option(
-            "--reservoir-seed",
-            type=click.IntRange(0, 2**31 - 1),
-            default=None,
-            help=f"lsm: reservoir seed [{_default(LSMSpec, 'reservoir_seed')}].",
-        ),
-        click.option(
-            "--freq-range",
-            callback=_freq_range,
-            default=None,
-            metavar="MIN,MAX",
-            help=f"cpg: frequency range in Hz the frequency parameter spans "
-            f"[{_default(CPGSpec, 'freq_min_hz')},{_default(CPGSpec, 'freq_max_hz')}].",
-        ),
-        click.option(
-            "--offset-span",
-            type=click.FloatRange(1.0, 2.0),
-            default=None,
-            help="cpg: the offset's range as a share of the joint range, 1 = half of it, 2 = all of it "
-            f"[{NEW_PROBLEM_CONTROLLER['cpg']['offset_span']:g}; absent from a stored problem: "
-            f"{_default(CPGSpec, 'offset_span')}].",
-        ),
-        click.option(
-            "--feedback-gain",
-            type=float,
-            default=None,
-            help=f"cpg: sensory feedback gain, 0 = off [{_default(CPGSpec, 'feedback_gain')}].",
-        ),
-        click.option(
-            "--duration",
-            type=float,
-            default=None,
-            help=f"Run time of a trial in seconds [{_default(SimSettings, 'duration_s')}].",
-        ),
-        click.option(
-            "--timestep",
-            type=float,
-            default=None,
-            help=f"Physics timestep in seconds [1/{1.0 / SimSettings.model_fields['timestep_s'].default:g}].",
-        ),
-        click.option(
-            "--control-hz",
-            type=float,
-            default=None,
-            help=f"Servo/controller rate in Hz [{_default(SimSettings, 'control_hz')}].",
-        ),
-        click.option(
-            "--settle",
-            type=float,
-            default=None,
-            help=f"Longest settle phase in seconds [{_default(SimSettings, 'settle_max_s')}].",
-        ),
-        click.option(
-            "--servo",
-            type=click.Choice(SERVOS),
-            default=None,
-            help=f"Joint servo: envelope is a real servo's torque-speed envelope, position the idealised "
-            f"motor of runs stored before it, pid the report's [{NEW_PROBLEM_SIM['servo']}].",
-        ),
-        click.option(
-            "--friction",
-            type=float,
-            default=None,
-            help=f"Ground friction coefficient [{_default(SimSettings, 'friction')}].",
-        ),
-        click.option(
-            "--terrain",
-            type=click.Choice(TERRAIN_TYPES),
-            default=None,
-            help="Ground [flat]: rough (a seeded heightfield), slope or steps; see docs/sim.md.",
-        ),
-        click.option(
-            "--terrain-option",
-            "terrain_options",
-            multiple=True,
-            metavar="KEY=VALUE",
-            help="Terrain option (repeatable), e.g. --terrain rough --terrain-option height_m=0.03 "
-            "--terrain-option cell_m=0.2; slope: angle_deg; steps: height_m, depth_m.",
-        ),
-        click.option(
-            "--no-perturbation",
-            is_flag=True,
-            default=False,
-            help="Switch per-trial perturbations off.",
-        ),
-        click.option(
-            "--function",
-            type=click.Choice(FUNCTIONS),
-            default=None,
-            help="Benchmark function: evaluate it instead of a robot.",
-        ),
-        click.option(
-            "--dimension",
-            type=click.IntRange(1, 1000),
-            default=None,
-            help="Benchmark dimension [10].",
-        ),
-    ]
-    for opt in reversed(opts):
+    for opt in reversed(_OPTIONS):
         func = opt(func)
     return func
 
@@ -359,7 +362,30 @@ def parse_problem_document(data: Any, *, as_given: bool = False) -> Any:
         raise click.UsageError(str(exc)) from None
 
 
+# the controller flags each built-in controller takes: flag -> its field in the controller
+_CONTROLLER_FLAGS: dict[str, dict[str, str]] = {
+    "fourier": {"harmonics": "harmonics", "frequency": "frequency_hz"},
+    "lsm": {"neurons": "neurons", "frequency": "frequency_hz", "reservoir_seed": "reservoir_seed"},
+    "cpg": {"feedback_gain": "feedback_gain", "freq_range": "freq_range", "offset_span": "offset_span"},
+}
+_ALL_CONTROLLER_FLAGS = ("harmonics", "frequency", "neurons", "reservoir_seed", "feedback_gain", "freq_range",
+                         "offset_span")
+# sim flag -> its field in the problem's `sim`
+_SIM_FLAGS = (("duration", "duration_s"), ("timestep", "timestep_s"), ("control_hz", "control_hz"),
+              ("settle", "settle_max_s"), ("servo", "servo"), ("friction", "friction"))
+
+
 def _locomotion(kw: dict[str, Any]) -> dict[str, Any]:
+    problem = {"kind": "locomotion", "robot": _robot(kw), "controller": _controller(kw), "sim": _sim(kw)}
+    if kw.get("objective") or kw.get("objective_options"):
+        problem["objective"] = {
+            "name": kw.get("objective") or "distance",
+            "options": key_values(kw.get("objective_options") or (), "--objective-option"),
+        }
+    return problem
+
+
+def _robot(kw: dict[str, Any]) -> Any:
     robot_arg = kw.get("robot") or "quadruped"
     if robot_arg.startswith("@"):
         robot = _load_json(robot_arg, "--robot")
@@ -378,18 +404,13 @@ def _locomotion(kw: dict[str, Any]) -> dict[str, Any]:
                 robot[key] = kw[key]
     elif kw.get("segments") is not None or kw.get("joint") is not None:
         raise click.UsageError("--segments and --joint apply to the snake preset only")
+    return robot
+
+
+def _controller(kw: dict[str, Any]) -> dict[str, Any]:
     controller: dict[str, Any] = {"type": kw.get("controller") or "cpg"}
-    per_type = {
-        "fourier": {"harmonics": "harmonics", "frequency": "frequency_hz"},
-        "lsm": {
-            "neurons": "neurons",
-            "frequency": "frequency_hz",
-            "reservoir_seed": "reservoir_seed",
-        },
-        "cpg": {"feedback_gain": "feedback_gain", "freq_range": "freq_range", "offset_span": "offset_span"},
-    }
-    allowed = per_type.get(controller["type"], {})
-    for opt in ("harmonics", "frequency", "neurons", "reservoir_seed", "feedback_gain", "freq_range", "offset_span"):
+    allowed = _CONTROLLER_FLAGS.get(controller["type"], {})
+    for opt in _ALL_CONTROLLER_FLAGS:
         if kw.get(opt) is None:
             continue
         if opt not in allowed:
@@ -400,17 +421,12 @@ def _locomotion(kw: dict[str, Any]) -> dict[str, Any]:
             controller["freq_min_hz"], controller["freq_max_hz"] = kw[opt]
         else:
             controller[allowed[opt]] = kw[opt]
-    sim_opts: dict[str, Any] = {}
-    for opt, field in (
-        ("duration", "duration_s"),
-        ("timestep", "timestep_s"),
-        ("control_hz", "control_hz"),
-        ("settle", "settle_max_s"),
-        ("servo", "servo"),
-        ("friction", "friction"),
-    ):
-        if kw.get(opt) is not None:
-            sim_opts[field] = kw[opt]
+    controller.update(key_values(kw.get("controller_options") or (), "--controller-option"))
+    return controller
+
+
+def _sim(kw: dict[str, Any]) -> dict[str, Any]:
+    sim_opts: dict[str, Any] = {field: kw[opt] for opt, field in _SIM_FLAGS if kw.get(opt) is not None}
     if kw.get("terrain_options") and not kw.get("terrain"):
         raise click.UsageError("--terrain-option needs --terrain rough, slope or steps")
     if kw.get("terrain"):
@@ -420,14 +436,7 @@ def _locomotion(kw: dict[str, Any]) -> dict[str, Any]:
         }
     if kw.get("no_perturbation"):
         sim_opts["perturbation"] = {"enabled": False}
-    controller.update(key_values(kw.get("controller_options") or (), "--controller-option"))
-    problem = {"kind": "locomotion", "robot": robot, "controller": controller, "sim": sim_opts}
-    if kw.get("objective") or kw.get("objective_options"):
-        problem["objective"] = {
-            "name": kw.get("objective") or "distance",
-            "options": key_values(kw.get("objective_options") or (), "--objective-option"),
-        }
-    return problem
+    return sim_opts
 
 
 def key_values(pairs: tuple[str, ...] | list[str], hint: str) -> dict[str, Any]:
