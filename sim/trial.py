@@ -162,7 +162,7 @@ def result_from_outcome(
 ) -> TrialResult:
     objective = objective or ObjectiveSpec()
     record = trial_record(out, plan)
-    (dx, dy), distance = record.displacement, record.distance
+    distance = record.distance
     finite = all(
         math.isfinite(v) for v in (distance, out.energy_j, out.max_joint_speed, out.end_yaw)
     )
@@ -181,33 +181,8 @@ def result_from_outcome(
             "trial seed=%s unphysical=%s at t=%.2fs: penalised", seed, unphysical, out.sim_time_s
         )
 
-    def num(v: float, nd: int = 6) -> float | None:
-        return round(float(v), nd) if math.isfinite(v) else None
-
-    metrics: dict[str, Any] = {
-        "distance": num(distance) if finite else None,
-        "displacement": [num(dx), num(dy)],
-        "heading_rad": num(out.end_yaw),
-        "initial_heading_rad": num(plan.heading_rad),
-        "travel_direction_rad": num(math.atan2(dy, dx)) if distance > 1e-9 else None,
-        "energy_j": num(out.energy_j),
-        "max_joint_speed_rad_s": num(out.max_joint_speed),
-        "joint_power_peak_w": num(out.joint_power_peak_w),
-        "joint_power_mean_w": num(out.joint_power_mean_w),
-        "speed_limit_frac": num(out.speed_limit_frac),
-        "torque_limit_frac": num(out.torque_limit_frac),
-        "flipped": bool(out.flipped),
-        "final_height_m": num(out.final_height_m),
-        "settled": bool(out.settled),
-        "settle_time_s": num(out.settle_time_s),
-        "sim_time_s": num(out.sim_time_s),
-        "sim_steps": int(out.steps),
-        "wall_time_s": round(wall_s, 4),
-        "unphysical": unphysical,
-        "friction": num(plan.friction),
-        "path": [p for p in out.path if all(math.isfinite(v) for v in p)][: DEFAULTS.path_points],
-        "objective": objective.name,
-    }
+    metrics = _metrics(out, plan, record, wall_s, finite, unphysical)
+    metrics["objective"] = objective.name
     if invalid:
         metrics["objective_invalid"] = invalid
     if not isinstance(plan.ground, FlatGround):  # flat trials' metrics stay as they were
@@ -215,6 +190,39 @@ def result_from_outcome(
         if metrics["left_terrain"]:
             log.warning("trial seed=%s: the core left the terrain's field (flat beyond it)", seed)
     return TrialResult(float(fitness), metrics)
+
+
+def _num(v: float, nd: int = 6) -> float | None:
+    return round(float(v), nd) if math.isfinite(v) else None
+
+
+def _metrics(out: EpisodeOutcome, plan: EpisodePlan, record: TrialRecord, wall_s: float, finite: bool,
+             unphysical: str | None) -> dict[str, Any]:
+    """A trial's JSON-safe metrics (docs/sim.md): every scalar the episode measured."""
+    (dx, dy), distance = record.displacement, record.distance
+    return {
+        "distance": _num(distance) if finite else None,
+        "displacement": [_num(dx), _num(dy)],
+        "heading_rad": _num(out.end_yaw),
+        "initial_heading_rad": _num(plan.heading_rad),
+        "travel_direction_rad": _num(math.atan2(dy, dx)) if distance > 1e-9 else None,
+        "energy_j": _num(out.energy_j),
+        "max_joint_speed_rad_s": _num(out.max_joint_speed),
+        "joint_power_peak_w": _num(out.joint_power_peak_w),
+        "joint_power_mean_w": _num(out.joint_power_mean_w),
+        "speed_limit_frac": _num(out.speed_limit_frac),
+        "torque_limit_frac": _num(out.torque_limit_frac),
+        "flipped": bool(out.flipped),
+        "final_height_m": _num(out.final_height_m),
+        "settled": bool(out.settled),
+        "settle_time_s": _num(out.settle_time_s),
+        "sim_time_s": _num(out.sim_time_s),
+        "sim_steps": int(out.steps),
+        "wall_time_s": round(wall_s, 4),
+        "unphysical": unphysical,
+        "friction": _num(plan.friction),
+        "path": [p for p in out.path if all(math.isfinite(v) for v in p)][: DEFAULTS.path_points],
+    }
 
 
 def _left_terrain(out: EpisodeOutcome, ground: Ground) -> bool:
