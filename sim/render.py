@@ -94,6 +94,18 @@ def ffmpeg_path() -> str | None:
         return None
 
 
+def _ffmpeg_command(exe: str, path: Path, width: int, height: int, fps: float) -> list[str]:
+    """ffmpeg reading raw RGB frames on stdin and writing an MP4 (libx264 where it has it)."""
+    codec = ["-c:v", "libx264", "-pix_fmt", "yuv420p"] if _has_encoder(exe, "libx264") else [
+        "-c:v", "mpeg4", "-q:v", "3", "-pix_fmt", "yuv420p"]
+    return [
+        exe, "-hide_banner", "-loglevel", "error", "-y",
+        "-f", "rawvideo", "-pix_fmt", "rgb24", "-s", f"{width}x{height}", "-r", f"{fps:g}", "-i", "-",
+        "-an", "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2",  # yuv420p needs even sizes
+        *codec, "-movflags", "+faststart", str(path),
+    ]
+
+
 def render_mp4(
     problem: ProblemLike,
     params: Sequence[float] | np.ndarray,
@@ -122,16 +134,9 @@ def render_mp4(
         raise FileNotFoundError("ffmpeg is needed for MP4 (apt-get install ffmpeg, or pip install imageio-ffmpeg)")
     path = Path(out_path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    codec = ["-c:v", "libx264", "-pix_fmt", "yuv420p"] if _has_encoder(exe, "libx264") else [
-        "-c:v", "mpeg4", "-q:v", "3", "-pix_fmt", "yuv420p"]
-    cmd = [
-        exe, "-hide_banner", "-loglevel", "error", "-y",
-        "-f", "rawvideo", "-pix_fmt", "rgb24", "-s", f"{width}x{height}", "-r", f"{fps:g}", "-i", "-",
-        "-an", "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2",  # yuv420p needs even sizes
-        *codec, "-movflags", "+faststart", str(path),
-    ]
     wall0 = time.perf_counter()
-    proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(_ffmpeg_command(exe, path, width, height, fps), stdin=subprocess.PIPE,
+                            stderr=subprocess.PIPE)
     assert proc.stdin is not None
     count = 0
 
