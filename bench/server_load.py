@@ -113,7 +113,8 @@ def _worker_thread(url: str, name: str, batch: int, batched_results: bool, work_
             continue
         last = time.monotonic()
         empty_in_a_row = 0
-        results = [{"job_id": job["job_id"], "fitness": -sum(x * x for x in job["params"])} for job in jobs]
+        results = [{"job_id": job["job_id"], "lease_token": job["lease_token"], "fitness": -sum(x * x for x in job["params"])}
+                   for job in jobs]
         if work_s:
             time.sleep(work_s * len(jobs))  # stands for simulating the trials elsewhere
         if batched_results:
@@ -122,7 +123,8 @@ def _worker_thread(url: str, name: str, batch: int, batched_results: bool, work_
             last = time.monotonic()
             continue
         for item in results:
-            status, body = client.post(f"/api/v1/jobs/{item['job_id']}/result", {"worker_id": name, "fitness": item["fitness"]})
+            post = {"worker_id": name, "lease_token": item["lease_token"], "fitness": item["fitness"]}
+            status, body = client.post(f"/api/v1/jobs/{item['job_id']}/result", post)
             if status == 200 and body["accepted"]:
                 done.append(item["job_id"])
         last = time.monotonic()

@@ -455,18 +455,21 @@ class ApiClient:
             "retry_after_s": answer.get("retry_after_s"),
         }
 
-    def heartbeat(self, job_id: str, worker_id: str) -> dict[str, Any]:
-        """Extend a job's lease. Raises ApiError 409 when the lease was lost."""
-        return self._json("POST", f"/jobs/{_seg(job_id)}/heartbeat", json={"worker_id": worker_id})
+    def heartbeat(self, job_id: str, worker_id: str, lease_token: str) -> dict[str, Any]:
+        """Extend a job's lease (``lease_token``: the secret its claim's Job carries).
+        Raises ApiError 409 when the lease was lost."""
+        body = {"worker_id": worker_id, "lease_token": lease_token}
+        return self._json("POST", f"/jobs/{_seg(job_id)}/heartbeat", json=body)
 
     def post_result(self, job_id: str, body: dict[str, Any]) -> bool:
-        """Post a job's result body (`worker_id` + `fitness`/`metrics`/`wall_time_s`, or
-        `worker_id` + `error`). Idempotent on the server; returns whether it was accepted."""
+        """Post a job's result body (`worker_id` + `lease_token` + `fitness`/`metrics`/
+        `wall_time_s`, or `worker_id` + `lease_token` + `error`). Idempotent on the server;
+        returns whether it was accepted."""
         return bool(self._json("POST", f"/jobs/{_seg(job_id)}/result", json=body)["accepted"])
 
     def post_results(self, worker_id: str, results: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
         """Post several results in one request (`/jobs/results`; each item is `job_id` plus
-        the fields of `post_result`'s body without `worker_id`). Idempotent on the server.
+        the fields of `post_result`'s body without `worker_id`, its `lease_token` included). Idempotent on the server.
         Returns each item's outcome: ``{"job_id", "accepted", "error": None | {"code",
         "message"}}`` (`not_found` or `lease_lost` for a result that can never be stored)."""
         body = {"worker_id": worker_id, "results": list(results)}

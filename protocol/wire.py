@@ -67,6 +67,12 @@ ID_PATTERN = r"^[A-Za-z0-9_-]{1,64}$"
 EVALUATION_ID_PATTERN = r"^(?!wait$)[A-Za-z0-9_-]{1,64}$"
 Id = Annotated[str, StringConstraints(pattern=ID_PATTERN)]
 WorkerId = Annotated[str, StringConstraints(pattern=r"^[A-Za-z0-9._:@-]{1,128}$")]
+# the secret of one lease (the server makes 43 URL-safe characters; any length here may match none)
+LeaseToken = Annotated[
+    str,
+    StringConstraints(pattern=r"^[A-Za-z0-9_-]{1,128}$"),
+    Field(description="the secret of the lease, from the claim's Job; proves the poster holds it"),
+]
 BatchKey = Annotated[str, StringConstraints(pattern=r"^[A-Za-z0-9._:-]{1,128}$")]
 # Page cursors are positions, written as text so that their grammar is the document's
 # pattern: every string that matches names a position (server.store.common reads them).
@@ -381,6 +387,9 @@ class Job(_Out):
     problem: dict[str, Any]
     attempt: int
     lease_expires_at: str
+    lease_token: str = Field(
+        description="this lease's secret: send it with every heartbeat and the result; a new one each claim"
+    )
 
 
 class ClaimResponse(_Out):
@@ -392,6 +401,7 @@ class ClaimResponse(_Out):
 
 class HeartbeatRequest(_Body):
     worker_id: WorkerId
+    lease_token: LeaseToken
 
 
 class HeartbeatResponse(_Out):
@@ -429,10 +439,12 @@ class TrialOutcome(_Body):
 
 class ResultRequest(TrialOutcome):
     worker_id: WorkerId
+    lease_token: LeaseToken
 
 
 class ResultItem(TrialOutcome):
     job_id: Id
+    lease_token: LeaseToken
 
 
 class ResultsRequest(_Body):

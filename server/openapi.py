@@ -144,12 +144,13 @@ _LINKS: dict[str, dict[str, dict[str, Any]]] = {
     },
     "claim_jobs": {
         "Heartbeat": _link("heartbeat", "extend the first lease", {"job_id": "$response.body#/jobs/0/job_id"},
-                           {"worker_id": "$request.body#/worker_id"}),
+                           {"worker_id": "$request.body#/worker_id", "lease_token": "$response.body#/jobs/0/lease_token"}),
         "PostResult": _link("post_result", "the first job's result", {"job_id": "$response.body#/jobs/0/job_id"},
-                            {"worker_id": "$request.body#/worker_id"}),
+                            {"worker_id": "$request.body#/worker_id", "lease_token": "$response.body#/jobs/0/lease_token"}),
         "PostResults": _link("post_results", "the first job's result, batched", body={
             "worker_id": "$request.body#/worker_id",
-            "results": [{"job_id": "$response.body#/jobs/0/job_id", "fitness": 0.5}]}),
+            "results": [{"job_id": "$response.body#/jobs/0/job_id", "lease_token": "$response.body#/jobs/0/lease_token",
+                         "fitness": 0.5}]}),
         "GetEvaluation": _link("get_evaluation", "the first job's evaluation",
                                {"evaluation_id": "$response.body#/jobs/0/evaluation_id"}),
         "Wait": _link("wait_evaluations", "wait for the first job's evaluation",
@@ -159,7 +160,8 @@ _LINKS: dict[str, dict[str, dict[str, Any]]] = {
         "Best": _link("run_best", "the first job's run's best evaluation", {"run_id": "$response.body#/jobs/0/run_id"}),
     },
     "post_result": {"Heartbeat": _link("heartbeat", "a lease after its result (409 lease_lost)",
-                                       {"job_id": "$request.path.job_id"}, {"worker_id": "$request.body#/worker_id"})},
+                                       {"job_id": "$request.path.job_id"}, {"worker_id": "$request.body#/worker_id",
+                                                                            "lease_token": "$request.body#/lease_token"})},
     "list_artifacts": {"GetArtifact": _link("get_artifact", "the first artifact", {
         "run_id": "$request.path.run_id", "name": "$response.body#/artifacts/0/name"})},
     "put_artifact": {"GetArtifact": _link("get_artifact", "the stored artifact", {

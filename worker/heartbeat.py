@@ -108,7 +108,7 @@ class Heartbeater(threading.Thread):
             if self._halt.is_set():
                 return
             try:
-                answer = client.heartbeat(job_id, self.worker_id)
+                answer = client.heartbeat(job_id, self.worker_id, held.job["lease_token"])
             except ServerUnavailable as err:
                 # Retry soon: the lease is still running on the server's side.
                 held.due = time.monotonic() + min(held.interval_s, 1.0)

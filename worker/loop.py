@@ -335,7 +335,7 @@ class Worker:
             self.stats.done += 1
             log.info("job %s %s: fitness %.6g in %.2fs", job_id, label, body["fitness"], wall)
         self._last_job = time.monotonic()
-        self.outbox.add(job_id, body, label)
+        self.outbox.add(job, body, label)
 
     def _problem_of(self, job: dict[str, Any]) -> Any:
         """The job's problem, prepared by the evaluator once per run."""

@@ -33,7 +33,7 @@ _BODY_REFUSED = {400, 413}
 
 @dataclass
 class _Item:
-    body: dict[str, Any]  # job_id + fitness/metrics/wall_time_s, or job_id + error
+    body: dict[str, Any]  # job_id + lease_token + fitness/metrics/wall_time_s, or job_id + lease_token + error
     label: str
     added: float
     refusals: int = 0  # how many times the server refused this result's body
@@ -55,7 +55,7 @@ def degrade(body: dict[str, Any], refusals: int, reason: str) -> dict[str, Any] 
         }
     if "error" not in body:
         error = f"the server refused this trial's result: {reason}"[:MAX_ERROR_CHARS]
-        return {"job_id": body["job_id"], "error": error}
+        return {"job_id": body["job_id"], "lease_token": body["lease_token"], "error": error}
     return None
 
 
@@ -73,8 +73,11 @@ class Outbox:
     def __len__(self) -> int:
         return len(self._items)
 
-    def add(self, job_id: str, body: dict[str, Any], label: str = "") -> None:
-        self._items[job_id] = _Item({"job_id": job_id, **body}, label, time.monotonic())
+    def add(self, job: dict[str, Any], body: dict[str, Any], label: str = "") -> None:
+        """Queue ``body`` (the trial's outcome) as the result of ``job``, with the secret of
+        its lease, without which the server refuses it."""
+        item = {"job_id": job["job_id"], "lease_token": job["lease_token"], **body}
+        self._items[job["job_id"]] = _Item(item, label, time.monotonic())
 
     def oldest_age(self) -> float:
         """Seconds the oldest waiting result has waited (0 when empty)."""

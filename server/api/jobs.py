@@ -48,13 +48,13 @@ def claim_jobs():
 @bp.post("/jobs/<id:job_id>/heartbeat")
 def heartbeat(job_id: str):
     body = parse_body(HeartbeatRequest)
-    return jsonify({"lease_expires_at": store().heartbeat(job_id, body.worker_id)})
+    return jsonify({"lease_expires_at": store().heartbeat(job_id, body.worker_id, body.lease_token)})
 
 
 @bp.post("/jobs/<id:job_id>/result")
 def post_result(job_id: str):
     body = parse_body(ResultRequest)  # a TrialOutcome, handed to the store as it is
-    accepted = store().post_result(job_id, body.worker_id, body)
+    accepted = store().post_result(job_id, body.worker_id, body.lease_token, body)
     if accepted:
         srv = state()
         srv.results_changed.notify()
@@ -68,7 +68,7 @@ def post_results():
     """Extension of the contract: many results in one request; each item's outcome is
     reported on its own (accepted / duplicate / not_found / lease_lost)."""
     body = parse_body(ResultsRequest)
-    outcomes = store().post_results(body.worker_id, [(item.job_id, item) for item in body.results])
+    outcomes = store().post_results(body.worker_id, [(item.job_id, item.lease_token, item) for item in body.results])
     if any(o["accepted"] for o in outcomes):
         srv = state()
         srv.results_changed.notify()

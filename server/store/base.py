@@ -14,8 +14,12 @@ Invariants every backend keeps (the shared suite in ``tests/server/store`` check
   ``min(1 s, lease_s / 4)`` per process, so there it may be a later one), and after
   ``max_attempts`` claims the trial fails, and with it its evaluation.
 * **Idempotent results.** A second result for a finished job returns ``False`` and changes
-  nothing. A result or heartbeat from a worker that does not hold the job's lease raises
+  nothing. A result or heartbeat from a worker that does not hold the job's lease, or does
+  not present the lease's secret (``lease_token``, new with every claim), raises
   ``LeaseLost`` and changes nothing.
+* **Bounded leases.** A claim leases no more than what is left under the caps on live
+  leases per worker and per client address (``rules.claim_allowance``); heartbeats never
+  move a lease past ``max_lease_s`` after its claim (``rules.lease_end``).
 * **One set of rules.** What a result or an expired lease does to a trial, when an
   evaluation settles, which evaluation is the best, what a batch must satisfy and which
   run status changes are allowed are the pure functions of ``server.store.rules``; a
@@ -33,6 +37,7 @@ Invariants every backend keeps (the shared suite in ``tests/server/store`` check
 from __future__ import annotations
 
 import logging
+import secrets
 import time
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterable, Iterator, Sequence
@@ -41,12 +46,17 @@ from typing import Any
 
 from modgait.protocol.wire import TrialOutcome
 
+from . import rules
 from .errors import LeaseLost, NotFound
 from .ids import DEFAULT_POOL, params_hash
 from .listing import EvalListing
 from .records import result_outcome
 
 Page = tuple[list[dict[str, Any]], str | None]
+
+DEFAULT_MAX_LEASE_S = 3600.0  # an hour: far longer than any trial modgait ships
+DEFAULT_MAX_LEASED_PER_WORKER = 100  # one claim's worth (MAX_JOBS_PER_CLAIM)
+DEFAULT_MAX_LEASED_PER_ADDRESS = 1000  # a host (or a proxy) of many workers
 
 log = logging.getLogger("modgait.store")
 
@@ -76,6 +86,13 @@ class Claim:
     lease: float
     # "kind:name" plugins the worker can run; None: any (workers that do not say)
     plugins: frozenset[str] | None = None
+    # the client's network address (None: not known, no per-address cap)
+    address: str | None = None
+
+
+def new_lease_token() -> str:
+    """The secret of one lease: 32 random bytes, URL-safe (like an SQS receipt handle)."""
+    return secrets.token_urlsafe(32)
 
 
 class Store(ABC):
@@ -84,6 +101,9 @@ class Store(ABC):
     Args:
         lease_s: seconds a claim holds a job before it may be handed to another worker.
         max_attempts: claims of one trial (expiries and error results) before it fails.
+        max_lease_s: the longest a lease may last, heartbeats included, without a result.
+        max_leased_per_worker: live leases one worker id may hold at once.
+        max_leased_per_address: live leases the workers of one client address may hold.
         clock: returns the current time in epoch seconds (tests pass a fake one).
     """
 
@@ -94,14 +114,24 @@ class Store(ABC):
         *,
         lease_s: float = 60.0,
         max_attempts: int = 3,
+        max_lease_s: float = DEFAULT_MAX_LEASE_S,
+        max_leased_per_worker: int = DEFAULT_MAX_LEASED_PER_WORKER,
+        max_leased_per_address: int = DEFAULT_MAX_LEASED_PER_ADDRESS,
         clock: Callable[[], float] = time.time,
     ) -> None:
         if lease_s <= 0:
             raise ValueError("lease_s must be positive")
         if max_attempts < 1:
             raise ValueError("max_attempts must be at least 1")
+        if max_lease_s < lease_s:
+            raise ValueError("max_lease_s must be at least lease_s")
+        if max_leased_per_worker < 1 or max_leased_per_address < 1:
+            raise ValueError("the lease caps must be at least 1")
         self.lease_s = float(lease_s)
         self.max_attempts = int(max_attempts)
+        self.max_lease_s = float(max_lease_s)
+        self.max_leased_per_worker = int(max_leased_per_worker)
+        self.max_leased_per_address = int(max_leased_per_address)
         self.clock = clock
 
     # ------------------------------------------------------------------ runs
@@ -229,17 +259,21 @@ class Store(ABC):
         host: str | None = None,
         pool: str = DEFAULT_POOL,
         plugins: Iterable[str] | None = None,
+        address: str | None = None,
     ) -> list[dict[str, Any]]:
-        """Atomically lease up to ``max_jobs`` pending jobs, oldest first (of one run when
+        """Atomically lease up to ``max_jobs`` pending jobs (fewer when the worker, or the
+        client ``address`` when given, holds leases near its cap), oldest first (of one run when
         ``run_id`` is given), reclaiming expired leases first. Of jobs posted at the same
         instant the order is the backend's: SQLite takes them in the order of the posts,
         MongoDB by (index in the run, trial), so two runs' batches posted at one instant
         interleave there. Records the worker as seen.
         With ``plugins`` (the ``"kind:name"`` plugins the worker can run), only jobs of runs
-        whose ``requires`` are all among them. Returns Jobs (possibly none); never waits."""
+        whose ``requires`` are all among them. Each Job carries its lease's secret,
+        ``lease_token``, which its heartbeats and result must present. Returns Jobs
+        (possibly none); never waits."""
         now = self.clock()
         can = None if plugins is None else frozenset(plugins)
-        jobs = self._claim(Claim(worker_id, max_jobs, run_id, host, pool, now, now + self.lease_s, can))
+        jobs = self._claim(Claim(worker_id, max_jobs, run_id, host, pool, now, now + self.lease_s, can, address))
         for job in jobs:
             log.info(
                 "claim job=%s run=%s evaluation=%s worker=%s attempt=%d",
@@ -259,13 +293,22 @@ class Store(ABC):
         except for races a later re-check resolves. The default always says True."""
         return True
 
-    @abstractmethod
-    def heartbeat(self, job_id: str, worker_id: str) -> str:
-        """Extend the lease. Returns the new ``lease_expires_at``. Raises ``NotFound``,
-        ``LeaseLost``."""
+    def _allowance(self, claim: Claim, held_by_worker: int, held_by_address: int | None) -> int:
+        """``rules.claim_allowance`` of a claim, given the live leases its worker and its
+        address hold (None: the claim has no address)."""
+        return rules.claim_allowance(
+            claim.max_jobs, held_by_worker=held_by_worker, held_by_address=held_by_address,
+            max_per_worker=self.max_leased_per_worker, max_per_address=self.max_leased_per_address,
+        )
 
     @abstractmethod
-    def post_result(self, job_id: str, worker_id: str, outcome: TrialOutcome) -> bool:
+    def heartbeat(self, job_id: str, worker_id: str, lease_token: str) -> str:
+        """Extend the lease (``rules.lease_end``: never beyond ``max_lease_s`` after the
+        claim). Returns the new ``lease_expires_at``. Raises ``NotFound``; ``LeaseLost``
+        (``rules.check_lease``) also once the lease's lifetime is over."""
+
+    @abstractmethod
+    def post_result(self, job_id: str, worker_id: str, lease_token: str, outcome: TrialOutcome) -> bool:
         """Record a trial's outcome (``rules.on_result``): a fitness finishes the trial; an
         error puts it back to pending until ``max_attempts`` is reached, then fails the
         trial and its evaluation.
@@ -273,18 +316,19 @@ class Store(ABC):
         Returns:
             True when recorded; False when the job was already finished (nothing changes).
         Raises:
-            ``NotFound``; ``LeaseLost`` when another worker holds it or it is pending.
+            ``NotFound``; ``LeaseLost`` when another worker holds it, it is pending, or
+            ``lease_token`` is not its lease's secret.
         """
 
-    def post_results(self, worker_id: str, results: Sequence[tuple[str, TrialOutcome]]) -> list[dict[str, Any]]:
-        """Several results of one worker, as ``(job_id, outcome)``. Never raises
+    def post_results(self, worker_id: str, results: Sequence[tuple[str, str, TrialOutcome]]) -> list[dict[str, Any]]:
+        """Several results of one worker, as ``(job_id, lease_token, outcome)``. Never raises
         ``NotFound``/``LeaseLost``: each item's outcome is reported as
         ``{"job_id", "accepted", "error": None | {"code", "message"}}``. Backends may apply
         the batch in one transaction; the default posts one by one."""
         outcomes = []
-        for job_id, outcome in results:
+        for job_id, lease_token, outcome in results:
             try:
-                outcomes.append(result_outcome(job_id, self.post_result(job_id, worker_id, outcome)))
+                outcomes.append(result_outcome(job_id, self.post_result(job_id, worker_id, lease_token, outcome)))
             except (NotFound, LeaseLost) as exc:
                 outcomes.append(result_outcome(job_id, False, exc))
         return outcomes

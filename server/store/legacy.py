@@ -27,17 +27,27 @@ class LegacyStore(ABC):
     @abstractmethod
     def legacy_post_result(self, evaluation_id: str, outcome: TrialOutcome) -> None:
         """Record ``outcome`` (a fitness, or an error: a failed attempt) for every unfinished
-        trial of an evaluation, whoever posts it (legacy workers have no identity); finished
-        trials keep theirs. Raises ``NotFound``."""
+        trial of a legacy evaluation (one of a legacy pool), whoever posts it (legacy workers
+        have no identity and no lease secret: a forced result); finished trials keep theirs.
+        Raises ``NotFound``, also for an evaluation of a v1 run."""
 
 
 def legacy_key(optim_problem: str, optim_run: int) -> str:
     return json.dumps([optim_problem, optim_run])
 
 
+LEGACY_POOL_PREFIX = "legacy:"
+# the legacy pools, as a LIKE pattern (the prefix has no LIKE wildcard to escape)
+LEGACY_POOL_LIKE = f"{LEGACY_POOL_PREFIX}%"
+
+
 def legacy_pool(optim_problem: str) -> str:
     """Legacy runs of one problem share a job pool: a legacy worker asks per problem."""
-    return f"legacy:{optim_problem}"
+    return f"{LEGACY_POOL_PREFIX}{optim_problem}"
+
+
+def is_legacy_pool(pool: str) -> bool:
+    return pool.startswith(LEGACY_POOL_PREFIX)
 
 
 # the poster of every legacy result (the trial's worker_id)

@@ -103,6 +103,7 @@ def job_record(job: dict[str, Any], params: list[float], problem: dict[str, Any]
         "problem": problem,
         "attempt": job["attempt"],
         "lease_expires_at": iso(job["lease_expires_at"]),
+        "lease_token": job["lease_token"],  # the lease's secret: only its claimer sees it
     }
 
 

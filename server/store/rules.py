@@ -10,6 +10,7 @@ guarded by the state the rule was given (so a concurrent writer makes them match
 
 from __future__ import annotations
 
+import hmac
 import json
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -36,7 +37,10 @@ __all__ = [
     "TrialOutcome",
     "check_batch",
     "check_dimensions",
+    "check_lease",
+    "claim_allowance",
     "is_better",
+    "lease_end",
     "on_lease_expiry",
     "on_result",
     "run_transition",
@@ -68,30 +72,46 @@ class TrialChange:
         return {"done": int(self.counter == "done"), "failed": int(self.counter == "failed")}
 
 
+def check_lease(
+    job_id: str, *, status: str, holder: str | None, held_token: str | None, worker_id: str, token: str
+) -> None:
+    """Does the poster hold the job's lease? Only if the job is running, leased to
+    ``worker_id``, and ``token`` is the secret that lease was handed out with (ids are
+    public, ``GET /workers`` shows who holds which job: the secret is the proof, as an SQS
+    receipt handle is). Compared in constant time. Raises ``LeaseLost``."""
+    if status != TrialStatus.RUNNING or holder != worker_id or not held_token:
+        raise LeaseLost(job_id)
+    if not hmac.compare_digest(held_token.encode(), token.encode()):
+        raise LeaseLost(job_id)
+
+
 def on_result(
     job_id: str,
     *,
     status: str,
     holder: str | None,
+    held_token: str | None,
     attempt: int,
     worker_id: str,
+    token: str,
     outcome: TrialOutcome,
     max_attempts: int,
     now: float,
     force: bool = False,
 ) -> TrialChange | None:
-    """A result for a trial in state (``status``, ``holder``, ``attempt``).
+    """A result for a trial in state (``status``, ``holder``, ``held_token``, ``attempt``).
 
     Returns ``None`` when the trial is already final: a duplicate, answered ``False``, that
-    changes nothing. Raises ``LeaseLost`` when ``worker_id`` does not hold the lease (it
-    expired and was reclaimed, or the job is pending), unless ``force`` (the legacy API's
-    workers have no identity). An error puts the trial back to pending until the trial has
-    been claimed ``max_attempts`` times; then it fails.
+    changes nothing. Raises ``LeaseLost`` when the poster does not hold the lease
+    (``check_lease``: it expired and was reclaimed, the job is pending, or the secret is
+    wrong), unless ``force``: the legacy API's workers have no identity and no secret, and
+    the legacy API applies it to jobs of legacy pools only. An error puts the trial back to
+    pending until the trial has been claimed ``max_attempts`` times; then it fails.
     """
     if status in FINAL_TRIAL_STATUSES:
         return None
-    if not force and (status != TrialStatus.RUNNING or holder != worker_id):
-        raise LeaseLost(job_id)
+    if not force:
+        check_lease(job_id, status=status, holder=holder, held_token=held_token, worker_id=worker_id, token=token)
     if outcome.error is None:
         fields = {
             "status": TrialStatus.DONE.value, "worker_id": worker_id, "fitness": outcome.fitness,
@@ -106,8 +126,29 @@ def on_result(
     return TrialChange({**_RELEASED, "error": outcome.error}, final=False, counter="failed")
 
 
-# a trial handed back: anyone may claim it again
-_RELEASED: dict[str, Any] = {"status": TrialStatus.PENDING.value, "worker_id": None, "lease_expires_at": None}
+# a trial handed back: anyone may claim it again (and its lease's secret proves nothing)
+_RELEASED: dict[str, Any] = {"status": TrialStatus.PENDING.value, "worker_id": None, "lease_expires_at": None,
+                             "lease_token": None}
+
+
+def lease_end(*, now: float, started_at: float, lease_s: float, max_lease_s: float) -> float:
+    """Where a heartbeat at ``now`` moves the end of a lease taken at ``started_at``: one
+    lease period on, but never past ``max_lease_s`` after the claim. A worker that holds a
+    job without a result cannot keep it for ever by heartbeats alone (a hoarder, or a
+    simulation stuck in a loop): at the lifetime's end the job goes back to the queue."""
+    return min(now + lease_s, started_at + max_lease_s)
+
+
+def claim_allowance(want: int, *, held_by_worker: int, held_by_address: int | None, max_per_worker: int,
+                    max_per_address: int) -> int:
+    """How many jobs a claim of ``want`` may lease: what is left under the cap on live
+    leases per worker and per client address (one client with many worker ids is still
+    one address; ``held_by_address`` None: the address is not known, not capped). Zero
+    when a cap is reached."""
+    left = min(want, max_per_worker - held_by_worker)
+    if held_by_address is not None:
+        left = min(left, max_per_address - held_by_address)
+    return max(0, left)
 
 
 def on_lease_expiry(attempt: int, *, max_attempts: int, now: float) -> TrialChange:

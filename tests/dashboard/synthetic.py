@@ -87,7 +87,7 @@ def finish_jobs(api: Api, jobs: list[dict[str, Any]], kind: str) -> None:
             metrics["path"] = _path(
                 f, heading=0.4 * math.sin(ev["index"]), wiggle=0.3 + 0.1 * job["trial"]
             )
-        body = {"worker_id": WORKER, "fitness": f, "metrics": metrics, "wall_time_s": 0.01}
+        body = {"worker_id": WORKER, "lease_token": job["lease_token"], "fitness": f, "metrics": metrics, "wall_time_s": 0.01}
         assert api.post(f"/jobs/{job['job_id']}/result", body)["accepted"]
 
 

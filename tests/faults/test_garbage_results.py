@@ -20,28 +20,31 @@ pytestmark = [pytest.mark.e2e, pytest.mark.timeout(150)]
 EVIL = "evil-host-1-0"
 HONEST = "honest-host-2-0"
 
-# (raw JSON body, expected status) for a result on a job `evil` holds.
+# (raw JSON body, expected status) for a result on a job `evil` holds (%(w)s: its worker id,
+# %(t)s: its lease's secret).
 GARBAGE_RESULTS = [
-    ('{"worker_id": "%s", "fitness": NaN}', 400),
-    ('{"worker_id": "%s", "fitness": Infinity}', 400),
-    ('{"worker_id": "%s", "fitness": -Infinity}', 400),
-    ('{"worker_id": "%s", "fitness": 1e999}', 400),  # parses to inf
-    ('{"worker_id": "%s", "fitness": "0.5"}', 400),
-    ('{"worker_id": "%s", "fitness": true}', 400),
-    ('{"worker_id": "%s", "fitness": [0.5]}', 400),
-    ('{"worker_id": "%s", "fitness": {"$gt": 0}}', 400),
-    ('{"worker_id": "%s", "fitness": 0.5, "error": "both"}', 400),
-    ('{"worker_id": "%s"}', 400),
-    ('{"worker_id": "%s", "fitness": 0.5, "metrics": {"distance": NaN}}', 400),
-    ('{"worker_id": "%s", "fitness": 0.5, "metrics": [1, 2]}', 400),
-    ('{"worker_id": "%s", "fitness": 0.5, "wall_time_s": -1}', 400),
-    ('{"worker_id": "%s", "fitness": 0.5, "status": "done"}', 400),
-    ('{"worker_id": "%s", "error": ""}', 400),
-    ('{"worker_id": {"$gt": ""}, "fitness": 0.5}', 400),
-    ('{"worker_id": "%s", "fitness": 0.5', 400),  # truncated
+    ('{"worker_id": "%(w)s", "lease_token": "%(t)s", "fitness": NaN}', 400),
+    ('{"worker_id": "%(w)s", "lease_token": "%(t)s", "fitness": Infinity}', 400),
+    ('{"worker_id": "%(w)s", "lease_token": "%(t)s", "fitness": -Infinity}', 400),
+    ('{"worker_id": "%(w)s", "lease_token": "%(t)s", "fitness": 1e999}', 400),  # parses to inf
+    ('{"worker_id": "%(w)s", "lease_token": "%(t)s", "fitness": "0.5"}', 400),
+    ('{"worker_id": "%(w)s", "lease_token": "%(t)s", "fitness": true}', 400),
+    ('{"worker_id": "%(w)s", "lease_token": "%(t)s", "fitness": [0.5]}', 400),
+    ('{"worker_id": "%(w)s", "lease_token": "%(t)s", "fitness": {"$gt": 0}}', 400),
+    ('{"worker_id": "%(w)s", "lease_token": "%(t)s", "fitness": 0.5, "error": "both"}', 400),
+    ('{"worker_id": "%(w)s", "lease_token": "%(t)s"}', 400),
+    ('{"worker_id": "%(w)s", "lease_token": "%(t)s", "fitness": 0.5, "metrics": {"distance": NaN}}', 400),
+    ('{"worker_id": "%(w)s", "lease_token": "%(t)s", "fitness": 0.5, "metrics": [1, 2]}', 400),
+    ('{"worker_id": "%(w)s", "lease_token": "%(t)s", "fitness": 0.5, "wall_time_s": -1}', 400),
+    ('{"worker_id": "%(w)s", "lease_token": "%(t)s", "fitness": 0.5, "status": "done"}', 400),
+    ('{"worker_id": "%(w)s", "lease_token": "%(t)s", "error": ""}', 400),
+    ('{"worker_id": {"$gt": ""}, "lease_token": "%(t)s", "fitness": 0.5}', 400),
+    ('{"worker_id": "%(w)s", "fitness": 0.5}', 400),  # no lease secret
+    ('{"worker_id": "%(w)s", "lease_token": {"$ne": ""}, "fitness": 0.5}', 400),
+    ('{"worker_id": "%(w)s", "lease_token": "%(t)s", "fitness": 0.5', 400),  # truncated
     ("[]", 400),
     ("null", 400),
-    ('"%s"', 400),
+    ('"%(w)s"', 400),
 ]
 
 
@@ -82,22 +85,25 @@ def test_garbage_from_a_worker_changes_nothing(cluster: Any, reference: Any) -> 
     (job,) = claim(c, EVIL, run_id, 1)
     job_id = job["job_id"]
     for template, status in GARBAGE_RESULTS:
-        body = template % EVIL if "%s" in template else template
+        body = template % {"w": EVIL, "t": job["lease_token"]} if "%(" in template else template
         resp = post(c, f"/jobs/{job_id}/result", body)
         assert resp.status_code == status, f"{body}: {resp.status_code} {resp.text}"
         error_code(resp)
 
     # jobs that do not exist, or are not evil's
-    unknown = post(c, f"/jobs/{'0' * 32}-0/result", {"worker_id": EVIL, "fitness": 0.5})
+    evil = {"worker_id": EVIL, "lease_token": job["lease_token"]}
+    unknown = post(c, f"/jobs/{'0' * 32}-0/result", {**evil, "fitness": 0.5})
     assert unknown.status_code == 404 and error_code(unknown) == "not_found"
     for bad_id in ("..%2F..%2Fetc%2Fpasswd", "%24gt", "x" * 300):
-        resp = post(c, f"/jobs/{bad_id}/result", {"worker_id": EVIL, "fitness": 0.5})
+        resp = post(c, f"/jobs/{bad_id}/result", {**evil, "fitness": 0.5})
         assert resp.status_code == 404, (bad_id, resp.status_code, resp.text)
         error_code(resp)
     for path in (f"/jobs/{job_id}/result", f"/jobs/{job_id}/heartbeat"):
-        body = {"worker_id": "mallory-3-0", "fitness": 0.5} if path.endswith("result") else {"worker_id": "mallory-3-0"}
-        resp = post(c, path, body)
-        assert resp.status_code == 409 and error_code(resp) == "lease_lost", resp.text
+        # another worker id with evil's secret, or evil's id with a made-up secret
+        for lease in ({**evil, "worker_id": "mallory-3-0"}, {**evil, "lease_token": "A" * 43}):
+            body = {**lease, "fitness": 0.5} if path.endswith("result") else lease
+            resp = post(c, path, body)
+            assert resp.status_code == 409 and error_code(resp) == "lease_lost", resp.text
 
     held = trial_of(c, job)
     assert (held["status"], held["fitness"], held["worker_id"], held["attempts"]) == ("running", None, EVIL, 1)
@@ -108,20 +114,21 @@ def test_garbage_from_a_worker_changes_nothing(cluster: Any, reference: Any) -> 
     retaken = [j for j in jobs if j["job_id"] == job_id]
     assert retaken and retaken[0]["attempt"] == 2, "the expired lease went to the next claim"
 
-    late = post(c, f"/jobs/{job_id}/result", {"worker_id": EVIL, "fitness": 1e6})
+    late = post(c, f"/jobs/{job_id}/result", {**evil, "fitness": 1e6})
     assert late.status_code == 409 and error_code(late) == "lease_lost", late.text
-    beat = post(c, f"/jobs/{job_id}/heartbeat", {"worker_id": EVIL})
+    beat = post(c, f"/jobs/{job_id}/heartbeat", evil)
     assert beat.status_code == 409 and error_code(beat) == "lease_lost"
 
     for j in jobs:
         result = sim.evaluate(j["problem"], j["params"], j["seed"])
         resp = post(c, f"/jobs/{j['job_id']}/result",
-                    {"worker_id": HONEST, "fitness": result.fitness, "metrics": result.metrics})
+                    {"worker_id": HONEST, "lease_token": j["lease_token"], "fitness": result.fitness,
+                     "metrics": result.metrics})
         assert resp.status_code == 200 and resp.json() == {"accepted": True}, resp.text
 
     # results for a finished job are acknowledged and ignored
-    for body in ({"worker_id": EVIL, "fitness": 1e6}, {"worker_id": EVIL, "error": "boom"},
-                 {"worker_id": HONEST, "fitness": -5.0}):
+    for body in ({**evil, "fitness": 1e6}, {**evil, "error": "boom"},
+                 {"worker_id": HONEST, "lease_token": retaken[0]["lease_token"], "fitness": -5.0}):
         resp = post(c, f"/jobs/{job_id}/result", body)
         assert resp.status_code == 200 and resp.json() == {"accepted": False}, resp.text
 

@@ -44,7 +44,7 @@ def run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Any]]:
         while jobs := client.claim_jobs(WORKER, 10, wait_s=0, run_id=created["id"])["jobs"]:
             for job in jobs:
                 res = sim.evaluate(job["problem"], job["params"], job["seed"])
-                client.post_result(job["job_id"], {"worker_id": WORKER, "fitness": res.fitness,
+                client.post_result(job["job_id"], {"worker_id": WORKER, "lease_token": job["lease_token"], "fitness": res.fitness,
                                                    "metrics": {"distance": res.fitness}})
         evaluations = [client.get_evaluation(e["id"]) for e in client.iter_evaluations(created["id"])]
         yield {"url": url, "id": created["id"], "evaluations": evaluations,

@@ -63,7 +63,7 @@ def run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Any]]:
                         m = _metrics(ev["index"], job["trial"])
                         body = {"worker_id": WORKER, "fitness": m["distance"], "metrics": m,
                                 "wall_time_s": 0.25}
-                    client.post_result(job["job_id"], body)
+                    client.post_result(job["job_id"], {**body, "lease_token": job["lease_token"]})
         client.patch_run(created["id"], status="finished")
         stored = [client.get_evaluation(e["id"]) for e in client.iter_evaluations(created["id"])]
         yield {"url": url, "id": created["id"], "stored": stored, "dimension": dim}

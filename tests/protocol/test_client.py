@@ -111,7 +111,7 @@ def test_error_body_becomes_api_error(srv):
         409, {"error": {"code": "lease_lost", "message": "job taken over", "details": {"x": 1}}}
     )
     with pytest.raises(ApiError) as info:
-        ApiClient(srv.url, retry=FAST).heartbeat("j1", "w")
+        ApiClient(srv.url, retry=FAST).heartbeat("j1", "w", "secret")
     err = info.value
     assert (err.status, err.code, err.message, err.details) == (
         409,

@@ -10,7 +10,7 @@ def test_a_trial_outcome_cannot_be_changed_after_validation():
     outcome = TrialOutcome(fitness=1.0)
     with pytest.raises(ValidationError):
         outcome.fitness = 2.0  # type: ignore[misc]
-    item = ResultItem(job_id="j-0", error="boom")
+    item = ResultItem(job_id="j-0", lease_token="secret", error="boom")
     with pytest.raises(ValidationError):
         item.error = None  # type: ignore[misc]
     assert (outcome.fitness, item.error) == (1.0, "boom")

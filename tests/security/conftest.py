@@ -89,7 +89,7 @@ def seed_data(url: str) -> dict[str, str]:
     jobs = s.post(f"{url}/api/v1/jobs/claim", json={"worker_id": "w-sec-0", "max_jobs": 2}, timeout=10).json()["jobs"]
     assert len(jobs) == 2
     done = s.post(f"{url}/api/v1/jobs/{jobs[1]['job_id']}/result",
-                  json={"worker_id": "w-sec-0", "fitness": -0.14}, timeout=10)
+                  json={"lease_token": jobs[1]["lease_token"], "worker_id": "w-sec-0", "fitness": -0.14}, timeout=10)
     assert done.json() == {"accepted": True}
     art = s.put(f"{url}/api/v1/runs/{run_id}/artifacts/plot.png", data=b"\x89PNG\r\n\x1a\nfake",
                 headers={"Content-Type": "image/png"}, timeout=10)

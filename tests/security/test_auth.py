@@ -96,7 +96,7 @@ def test_token_never_logged(secured: Any, server_logs: Any, token: str) -> None:
     secured.api("GET", f"/runs/{secured.run_id}/history")
     secured.raw("GET", "/api/v1/runs", headers={"Authorization": f"Bearer {token}x"})
     secured.api("POST", "/jobs/claim", json={"worker_id": "w-log-0", "max_jobs": 1})
-    secured.api("POST", f"/jobs/{secured.job_id}/result", json={"worker_id": "intruder", "fitness": 1.0})
+    secured.api("POST", f"/jobs/{secured.job_id}/result", json={"worker_id": "intruder", "lease_token": "A" * 43, "fitness": 1.0})
     secured.api("GET", "/evaluations/doesnotexist")
     secured.api("POST", "/runs", data=b"{not json", headers={"Content-Type": "application/json"})
     assert server_logs.lines, "the server logs its events (otherwise this test proves nothing)"

@@ -152,8 +152,8 @@ CASES: list[tuple[str, str, str, dict[str, Any], set[int]]] = [
     ("patch unknown run", "PATCH", "/runs/nosuchrun", {"json": {"status": "cancelled"}}, {404}),
     ("unknown evaluation", "GET", "/evaluations/nosuchevaluation", {}, {404}),
     ("wait unknown ids", "POST", "/evaluations/wait", {"json": {"ids": ["nosuchevaluation"], "timeout_s": 0}}, {404}),
-    ("heartbeat unknown job", "POST", "/jobs/nosuchjob/heartbeat", {"json": {"worker_id": "w"}}, {404}),
-    ("result unknown job", "POST", "/jobs/nosuchjob/result", {"json": {"worker_id": "w", "fitness": 1.0}}, {404}),
+    ("heartbeat unknown job", "POST", "/jobs/nosuchjob/heartbeat", {"json": {"worker_id": "w", "lease_token": "t"}}, {404}),
+    ("result unknown job", "POST", "/jobs/nosuchjob/result", {"json": {"worker_id": "w", "lease_token": "t", "fitness": 1.0}}, {404}),
     ("artifacts unknown run", "GET", "/runs/nosuchrun/artifacts", {}, {404}),
     ("unknown artifact", "GET", "/runs/{run}/artifacts/nothing.gif", {}, {404}),
     ("put artifact unknown run", "PUT", "/runs/nosuchrun/artifacts/a.gif", {"data": b"GIF89a", "headers": {"Content-Type": "image/gif"}}, {404}),
@@ -163,7 +163,10 @@ CASES: list[tuple[str, str, str, dict[str, Any], set[int]]] = [
     ("delete run", "DELETE", "/runs/{run}", {}, {405}),
     ("unknown route", "GET", "/nope", {}, {404}),
     ("unknown query parameter", "GET", "/runs", {"params": {"where": "1=1"}}, {400}),
-    ("lease of another worker", "POST", "/jobs/{job}/heartbeat", {"json": {"worker_id": "intruder"}}, {409}),
+    ("lease of another worker", "POST", "/jobs/{job}/heartbeat", {"json": {"worker_id": "intruder", "lease_token": "A" * 43}}, {409}),
+    ("lease without its secret", "POST", "/jobs/{job}/result", {"json": {"worker_id": "w-sec-0", "fitness": 1e308}}, {400}),
+    ("lease with a made-up secret", "POST", "/jobs/{job}/result",
+     {"json": {"worker_id": "w-sec-0", "lease_token": "A" * 43, "fitness": 1e308}}, {409}),
 ]
 
 

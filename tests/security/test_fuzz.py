@@ -58,7 +58,7 @@ def seed_work(url: str) -> None:
     jobs = s.post(f"{url}/api/v1/jobs/claim", json={"worker_id": "seed-0", "max_jobs": 2, "run_id": run.json()["id"]},
                   timeout=10).json()["jobs"]  # fmt: skip
     for job in jobs:
-        done = s.post(f"{url}/api/v1/jobs/{job['job_id']}/result", json={"worker_id": "seed-0", "fitness": -0.05},
+        done = s.post(f"{url}/api/v1/jobs/{job['job_id']}/result", json={"lease_token": job["lease_token"], "worker_id": "seed-0", "fitness": -0.05},
                       timeout=10)  # fmt: skip
         assert done.json() == {"accepted": True}
 

@@ -44,7 +44,7 @@ while True:
         time.sleep(0.05)  # a slow trial: it nearly always holds a lease
         x = job["params"]
         r = s.post(f"{url}/api/v1/jobs/{job['job_id']}/result",
-                   json={"worker_id": "victim-0", "fitness": -sum(v * v for v in x)}, timeout=30).json()
+                   json={"lease_token": job["lease_token"], "worker_id": "victim-0", "fitness": -sum(v * v for v in x)}, timeout=30).json()
         if r.get("accepted"):
             print(job["evaluation_id"], job["trial"], flush=True)
 """
@@ -86,7 +86,7 @@ def fake_worker(url: str, run_id: str, wid: str, tally: Tally, finished: threadi
                 fitness = -sum(v * v for v in job["params"])
                 t0 = time.perf_counter()
                 r = s.post(f"{url}/api/v1/jobs/{job['job_id']}/result", timeout=30,
-                           json={"worker_id": wid, "fitness": fitness})
+                           json={"worker_id": wid, "lease_token": job["lease_token"], "fitness": fitness})
                 with tally.lock:
                     tally.result_ms.append((time.perf_counter() - t0) * 1000)
                     if r.status_code == 200 and r.json()["accepted"]:

@@ -74,11 +74,11 @@ def test_wait_answers_as_soon_as_all_are_done(app, make_run, post_evals):
     time.sleep(0.3)
     other = app.test_client()
     jobs = other.post("/api/v1/jobs/claim", json={"worker_id": "w-1-0", "max_jobs": 5}).json["jobs"]
-    other.post(f"/api/v1/jobs/{jobs[0]['job_id']}/result", json={"worker_id": "w-1-0", "fitness": 1.0})
+    other.post(f"/api/v1/jobs/{jobs[0]['job_id']}/result", json={"lease_token": jobs[0]["lease_token"], "worker_id": "w-1-0", "fitness": 1.0})
     time.sleep(0.2)
     assert "body" not in out  # one of two done: still waiting
     done_at = time.monotonic()
-    other.post(f"/api/v1/jobs/{jobs[1]['job_id']}/result", json={"worker_id": "w-1-0", "fitness": 2.0})
+    other.post(f"/api/v1/jobs/{jobs[1]['job_id']}/result", json={"lease_token": jobs[1]["lease_token"], "worker_id": "w-1-0", "fitness": 2.0})
     thread.join(timeout=25)
     assert out["elapsed"] < 10
     assert time.monotonic() - done_at < 10  # woken by the result, not by the 20 s timeout
@@ -116,7 +116,7 @@ def test_fields_summary_leaves_out_trial_metrics(client, make_run, post_evals, e
     jobs = client.post("/api/v1/jobs/claim", json={"worker_id": "w-1-0", "max_jobs": 4}).json["jobs"]
     path = [[0.1 * i, 0.0, 0.0] for i in range(200)]
     for job in jobs:
-        client.post(f"/api/v1/jobs/{job['job_id']}/result", json={"worker_id": "w-1-0", "fitness": 0.5, "metrics": {"path": path}})
+        client.post(f"/api/v1/jobs/{job['job_id']}/result", json={"lease_token": job["lease_token"], "worker_id": "w-1-0", "fitness": 0.5, "metrics": {"path": path}})
     url = f"/api/v1/runs/{run['id']}/evaluations"
     full = client.get(url + "?status=done")
     summary = client.get(url + "?status=done&fields=summary")

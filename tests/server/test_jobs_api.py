@@ -22,15 +22,17 @@ def test_claim_heartbeat_result_cycle(client, make_run, post_evals, error_of):
     jobs = _claim(client, max_jobs=4)
     assert len(jobs) == 2 and all(j["problem"] == {"kind": "benchmark", "function": "sphere", "dimension": 3} for j in jobs)
     job = jobs[0]
-    hb = client.post(f"/api/v1/jobs/{job['job_id']}/heartbeat", json={"worker_id": "w-1-0"})
+    lease = {"worker_id": "w-1-0", "lease_token": job["lease_token"]}
+    hb = client.post(f"/api/v1/jobs/{job['job_id']}/heartbeat", json=lease)
     assert hb.status_code == 200 and hb.json["lease_expires_at"] >= job["lease_expires_at"]
-    error_of(client.post(f"/api/v1/jobs/{job['job_id']}/heartbeat", json={"worker_id": "w-2-0"}), 409, "lease_lost")
-    error_of(client.post(f"/api/v1/jobs/{job['job_id']}/result", json={"worker_id": "w-2-0", "fitness": 1.0}), 409, "lease_lost")
-    body = {"worker_id": "w-1-0", "fitness": 0.8, "metrics": {"path": [[0.0, 0.0, 0.0], [1.0, 0.1, 0.0]]}, "wall_time_s": 0.4}
+    other = {"worker_id": "w-2-0", "lease_token": job["lease_token"]}
+    error_of(client.post(f"/api/v1/jobs/{job['job_id']}/heartbeat", json=other), 409, "lease_lost")
+    error_of(client.post(f"/api/v1/jobs/{job['job_id']}/result", json={**other, "fitness": 1.0}), 409, "lease_lost")
+    body = {**lease, "fitness": 0.8, "metrics": {"path": [[0.0, 0.0, 0.0], [1.0, 0.1, 0.0]]}, "wall_time_s": 0.4}
     assert client.post(f"/api/v1/jobs/{job['job_id']}/result", json=body).json == {"accepted": True}
     assert client.post(f"/api/v1/jobs/{job['job_id']}/result", json=body).json == {"accepted": False}
-    error_of(client.post(f"/api/v1/jobs/{job['job_id']}/heartbeat", json={"worker_id": "w-1-0"}), 409, "lease_lost")
-    error_of(client.post(f"/api/v1/jobs/{'a' * 32}-0/result", json={"worker_id": "w-1-0", "fitness": 1.0}), 404, "not_found")
+    error_of(client.post(f"/api/v1/jobs/{job['job_id']}/heartbeat", json=lease), 409, "lease_lost")
+    error_of(client.post(f"/api/v1/jobs/{'a' * 32}-0/result", json={**lease, "fitness": 1.0}), 404, "not_found")
     workers = WorkerList.model_validate(client.get("/api/v1/workers").json).model_dump()["workers"]
     assert [(w["worker_id"], w["jobs_done"], w["alive"], w["current_job"]) for w in workers] == [
         ("w-1-0", 1, True, jobs[1]["job_id"])
@@ -72,7 +74,8 @@ def test_error_result_requeues(client, make_run, post_evals):
     run = make_run(trials=1)
     ids = post_evals(run["id"], [V])
     job = _claim(client)[0]
-    assert client.post(f"/api/v1/jobs/{job['job_id']}/result", json={"worker_id": "w-1-0", "error": "sim blew up"}).json == {"accepted": True}
+    body = {"worker_id": "w-1-0", "lease_token": job["lease_token"], "error": "sim blew up"}
+    assert client.post(f"/api/v1/jobs/{job['job_id']}/result", json=body).json == {"accepted": True}
     again = _claim(client, worker="w-2-0")
     assert again[0]["job_id"] == job["job_id"] and again[0]["attempt"] == 2
     trial = client.get(f"/api/v1/evaluations/{ids[0]}").json["trials"][0]
@@ -83,10 +86,10 @@ def test_batched_results(client, make_run, post_evals, error_of):
     run = make_run(trials=2)
     post_evals(run["id"], [V, V])
     jobs = _claim(client, max_jobs=3)
-    items = [{"job_id": jobs[0]["job_id"], "fitness": 1.0, "metrics": {"x": 1}},
-             {"job_id": jobs[1]["job_id"], "fitness": 2.0},
-             {"job_id": jobs[2]["job_id"], "error": "segfault"},
-             {"job_id": "0123abcd-0", "fitness": 1.0}]  # fmt: skip
+    items = [{"job_id": jobs[0]["job_id"], "lease_token": jobs[0]["lease_token"], "fitness": 1.0, "metrics": {"x": 1}},
+             {"job_id": jobs[1]["job_id"], "lease_token": jobs[1]["lease_token"], "fitness": 2.0},
+             {"job_id": jobs[2]["job_id"], "lease_token": jobs[2]["lease_token"], "error": "segfault"},
+             {"job_id": "0123abcd-0", "lease_token": jobs[0]["lease_token"], "fitness": 1.0}]  # fmt: skip
     body = client.post("/api/v1/jobs/results", json={"worker_id": "w-1-0", "results": items}).json["results"]
     assert [(o["accepted"], o["error"] and o["error"]["code"]) for o in body] == [
         (True, None), (True, None), (True, None), (False, "not_found")
@@ -100,7 +103,31 @@ def test_batched_results(client, make_run, post_evals, error_of):
     first = client.get(f"/api/v1/evaluations/{jobs[0]['evaluation_id']}").json
     assert first["status"] == "done" and first["fitness"] == 1.0
     error_of(client.post("/api/v1/jobs/results", json={"worker_id": "w-1-0", "results": []}), 400, "invalid_body")
-    error_of(client.post("/api/v1/jobs/results", json={"worker_id": "w-1-0", "results": [{"job_id": "a", "fitness": 1, "error": "x"}]}), 400, "invalid_body")
+    both = [{"job_id": "a", "lease_token": "t", "fitness": 1, "error": "x"}]
+    error_of(client.post("/api/v1/jobs/results", json={"worker_id": "w-1-0", "results": both}), 400, "invalid_body")
+
+
+def test_a_result_or_heartbeat_without_the_lease_secret_is_refused_and_stores_nothing(client, make_run, post_evals, error_of):
+    """Issue 33, item 2: ids are public (``GET /workers`` names each worker's job), so a post
+    with only the job and the holder's id, or with a made-up secret, must not count."""
+    run = make_run(trials=1)
+    (ev,) = post_evals(run["id"], [V])
+    (job,) = _claim(client, worker="honest-1-0")
+    workers = client.get("/api/v1/workers").get_data(as_text=True)
+    assert job["job_id"] in workers and job["lease_token"] not in workers  # who holds what is public, the secret not
+    forged = {"worker_id": "honest-1-0", "fitness": 1.797e308}
+    error_of(client.post(f"/api/v1/jobs/{job['job_id']}/result", json=forged), 400, "invalid_body")
+    error_of(client.post(f"/api/v1/jobs/{job['job_id']}/heartbeat", json={"worker_id": "honest-1-0"}), 400, "invalid_body")
+    error_of(client.post("/api/v1/jobs/results", json={"worker_id": "honest-1-0",
+                                                       "results": [{"job_id": job["job_id"], "fitness": 1.797e308}]}),
+             400, "invalid_body")  # fmt: skip
+    guessed = {**forged, "lease_token": "A" * 43}
+    error_of(client.post(f"/api/v1/jobs/{job['job_id']}/result", json=guessed), 409, "lease_lost")
+    assert client.get(f"/api/v1/evaluations/{ev}").json["status"] == "running"
+    assert client.get(f"/api/v1/runs/{run['id']}").json["best"] is None
+    honest = {"worker_id": "honest-1-0", "lease_token": job["lease_token"], "fitness": 0.5}
+    assert client.post(f"/api/v1/jobs/{job['job_id']}/result", json=honest).json == {"accepted": True}
+    assert client.get(f"/api/v1/runs/{run['id']}").json["best"]["fitness"] == 0.5
 
 
 def test_answers_say_where_their_time_went(client, make_run, post_evals):

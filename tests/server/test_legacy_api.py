@@ -76,6 +76,19 @@ def test_legacy_results_of_a_cancelled_run_are_final_too(client):
     assert client.get(f"/get_results?id={eid}").json == {"res": "nan", "status": "cancelled"}
 
 
+def test_legacy_results_touch_legacy_evaluations_only(client, error_of):
+    """Issue 33, item 2: a forced legacy result for a v1 evaluation (pending, or held by a
+    v1 worker) is refused and changes nothing."""
+    run = client.post("/api/v1/runs", json={"problem": {"kind": "benchmark", "function": "sphere", "dimension": 1},
+                                           "algorithm": {"name": "random"}, "trials": 1}).json  # fmt: skip
+    held, pending = client.post(f"/api/v1/runs/{run['id']}/evaluations", json={"params": [[0.1], [0.2]]}).json["ids"]
+    assert len(client.post("/api/v1/jobs/claim", json={"worker_id": "w-1-0"}).json["jobs"]) == 1
+    for eid in (held, pending):
+        error_of(client.get(f"/post_results?id={eid}&res=1.79e308"), 404, "not_found")
+    assert [client.get(f"/api/v1/evaluations/{e}").json["status"] for e in (held, pending)] == ["running", "pending"]
+    assert client.get(f"/api/v1/runs/{run['id']}").json["best"] is None
+
+
 def test_legacy_off_by_default(tmp_path, error_of):
     client = create_app({"STORE_URL": f"sqlite:///{tmp_path}/m.db"}).test_client()
     error_of(client.get("/get_run_num?optim_problem=p"), 404, "not_found")

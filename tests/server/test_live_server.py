@@ -34,7 +34,7 @@ def test_full_cycle_over_http(tmp_path, backend):
         assert len(jobs) == 6
         for job in jobs:
             r = requests.post(f"{api}/jobs/{job['job_id']}/result",
-                              json={"worker_id": "w-1-0", "fitness": float(job["trial"]) - job["params"][0]}, headers=h, timeout=5)  # fmt: skip
+                              json={"lease_token": job["lease_token"], "worker_id": "w-1-0", "fitness": float(job["trial"]) - job["params"][0]}, headers=h, timeout=5)  # fmt: skip
             assert r.json() == {"accepted": True}
         waited = requests.post(f"{api}/evaluations/wait", json={"ids": ids, "timeout_s": 5}, headers=h, timeout=10).json()
         assert waited["pending"] == [] and [e["fitness"] for e in waited["done"]] == [0.0, -0.5]

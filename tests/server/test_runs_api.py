@@ -89,7 +89,7 @@ def _run_with_results(client, make_run, post_evals):
     jobs = client.post("/api/v1/jobs/claim", json={"worker_id": "w-1-0", "max_jobs": 10}).json["jobs"]
     for job in jobs:
         fitness = -sum(x * x for x in job["params"])
-        assert client.post(f"/api/v1/jobs/{job['job_id']}/result", json={"worker_id": "w-1-0", "fitness": fitness}).json == {"accepted": True}
+        assert client.post(f"/api/v1/jobs/{job['job_id']}/result", json={"lease_token": job["lease_token"], "worker_id": "w-1-0", "fitness": fitness}).json == {"accepted": True}
     return run
 
 

@@ -14,7 +14,7 @@ def ids(client, make_run, post_evals):
     run = make_run(trials=1)
     ev = post_evals(run["id"], [V])[0]
     job = client.post("/api/v1/jobs/claim", json={"worker_id": "w-1-0"}).json["jobs"][0]
-    return {"run": run["id"], "ev": ev, "job": job["job_id"]}
+    return {"run": run["id"], "ev": ev, "job": job["job_id"], "token": job["lease_token"]}
 
 
 RUN_OK = {"problem": {"kind": "benchmark", "function": "sphere", "dimension": 3}}
@@ -83,7 +83,8 @@ def test_patch_needs_a_field_that_is_not_null(client, ids, error_of):
 
 def test_metrics_integers_beyond_64_bits_become_doubles(client, ids):
     resp = client.post(f"/api/v1/jobs/{ids['job']}/result",
-                       json={"worker_id": "w-1-0", "fitness": 1.0, "metrics": {"n": 2**70, "m": [-(2**64)]}})  # fmt: skip
+                       json={"worker_id": "w-1-0", "lease_token": ids["token"], "fitness": 1.0,
+                             "metrics": {"n": 2**70, "m": [-(2**64)]}})  # fmt: skip
     assert resp.json == {"accepted": True}
     trial = client.get(f"/api/v1/evaluations/{ids['ev']}").json["trials"][0]
     assert trial["metrics"] == {"n": float(2**70), "m": [-float(2**64)]}
@@ -97,6 +98,8 @@ def test_json_artifacts_must_be_json(client, ids, error_of):
 
 @pytest.mark.parametrize(("path", "body", "code"), BAD_BODIES)
 def test_bad_bodies(client, ids, error_of, path, body, code):
+    if path.startswith("/api/v1/jobs/{job}") and isinstance(body, dict):
+        body = {"lease_token": ids["token"], **body}  # refused for what the case is about, not for a missing secret
     resp = client.post(path.format(**ids), data=json.dumps(body), content_type="application/json")
     error_of(resp, 400, code)
 
@@ -141,7 +144,8 @@ def test_body_over_hard_limit(app, client, error_of):
 
 
 def test_huge_metrics_refused(client, ids, error_of):
-    body = {"worker_id": "w-1-0", "fitness": 1.0, "metrics": {"path": [[0.123456, 0.123456, 0.123456]] * 60_000}}
+    body = {"worker_id": "w-1-0", "lease_token": ids["token"], "fitness": 1.0,
+            "metrics": {"path": [[0.123456, 0.123456, 0.123456]] * 60_000}}
     error_of(client.post(f"/api/v1/jobs/{ids['job']}/result", json=body), 400, "invalid_body")
 
 

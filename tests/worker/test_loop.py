@@ -43,6 +43,7 @@ class FakeServer:
                 "problem": {"kind": "benchmark"},
                 "attempt": 1,
                 "lease_expires_at": None,
+                "lease_token": f"secret{i}",
             }
             for i in range(jobs)
         ]
@@ -82,8 +83,10 @@ class FakeClient:
             time.sleep(min(wait_s, 0.01))
         return {"jobs": got, "retry_after_s": None}
 
-    def heartbeat(self, job_id, worker_id):
+    def heartbeat(self, job_id, worker_id, lease_token):
         self._check()
+        if lease_token != f"secret{job_id[1:]}":
+            raise ApiError(409, "lease_lost", "not this lease's secret")
         self.srv.beats.append(job_id)
         return {"lease_expires_at": None}
 
@@ -104,14 +107,15 @@ class FakeClient:
             raise ApiError(500, "internal_error", "the server failed")
         outcomes = []
         for job_id, item in zip(ids, items, strict=True):
-            if job_id in self.srv.reject_results:
+            if job_id in self.srv.reject_results or item["lease_token"] != f"secret{job_id[1:]}":
                 outcomes.append({"job_id": job_id, "accepted": False,
                                  "error": {"code": "lease_lost", "message": "job belongs to another worker"}})  # fmt: skip
                 continue
             self.srv.posts.append(job_id)
             accepted = job_id not in self.srv.results
             if accepted:
-                self.srv.results[job_id] = {"worker_id": worker_id, **{k: v for k, v in item.items() if k != "job_id"}}
+                self.srv.results[job_id] = {"worker_id": worker_id,
+                                            **{k: v for k, v in item.items() if k not in ("job_id", "lease_token")}}
             outcomes.append({"job_id": job_id, "accepted": accepted, "error": None})
         return outcomes
 

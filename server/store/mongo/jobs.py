@@ -24,7 +24,7 @@ from modgait.protocol.wire import TrialOutcome
 from pymongo import ReturnDocument
 
 from .. import rules
-from ..base import Claim
+from ..base import Claim, new_lease_token
 from ..errors import LeaseLost, NotFound
 from ..ids import DEFAULT_POOL
 from ..records import host_of, job_record, worker_record
@@ -49,10 +49,20 @@ class MongoJobs(MongoBase):
             self._sweep_expired(now)
             self._repair_staged(now)
         query = self._pending_query(claim.pool, claim.run_id, claim.plugins)
-        take = {"$set": {"status": TrialStatus.RUNNING.value, "worker_id": claim.worker_id,
-                         "lease_expires_at": claim.lease, "started_at": now}, "$inc": {"attempt": 1}}  # fmt: skip
+        live = {"status": TrialStatus.RUNNING.value, "lease_expires_at": {"$gte": now}}
+        held_by_address = None
+        if claim.address is not None:
+            held_by_address = self._jobs.count_documents({**live, "client_addr": claim.address})
+        # counted before the claim: concurrent claims of one worker or address may each see
+        # the same count, so on MongoDB a cap can be passed by what those claims take at once
+        allowed = self._allowance(claim, self._jobs.count_documents({**live, "worker_id": claim.worker_id}), held_by_address)
         jobs = []
-        for _ in range(claim.max_jobs):
+        # a secret per job it may lease, drawn up front as SQLite does: both hand out the
+        # same number of draws per claim (the differential test relies on it)
+        for token in [new_lease_token() for _ in range(allowed)]:
+            take = {"$set": {"status": TrialStatus.RUNNING.value, "worker_id": claim.worker_id,
+                             "lease_expires_at": claim.lease, "started_at": now, "lease_token": token,
+                             "client_addr": claim.address}, "$inc": {"attempt": 1}}  # fmt: skip
             doc = self._jobs.find_one_and_update(query, take, sort=_CLAIM_ORDER, return_document=ReturnDocument.AFTER)
             if doc is None:
                 break
@@ -142,25 +152,29 @@ class MongoJobs(MongoBase):
                          job["evaluation_id"])
 
     # -------------------------------------------------------- heartbeat
-    def heartbeat(self, job_id: str, worker_id: str) -> str:
+    def heartbeat(self, job_id: str, worker_id: str, lease_token: str) -> str:
         now = self.clock()
-        lease = now + self.lease_s
-        doc = self._jobs.find_one_and_update(
-            {"_id": job_id, "status": "running", "worker_id": worker_id}, {"$set": {"lease_expires_at": lease}}
-        )
-        if doc is None:
-            if self._jobs.count_documents({"_id": job_id}, limit=1) == 0:
-                raise NotFound("job", job_id)
+        job = self._jobs.find_one({"_id": job_id}, {"status": 1, "worker_id": 1, "lease_token": 1, "started_at": 1})
+        if job is None:
+            raise NotFound("job", job_id)
+        rules.check_lease(job_id, status=job["status"], holder=job.get("worker_id"), held_token=job.get("lease_token"),
+                          worker_id=worker_id, token=lease_token)  # fmt: skip
+        lease = rules.lease_end(now=now, started_at=job["started_at"], lease_s=self.lease_s, max_lease_s=self.max_lease_s)
+        if lease <= now:
+            raise LeaseLost(job_id)  # its lifetime is over: the next sweep takes it back
+        # guarded by the lease the rule judged: a lease that ended meanwhile is not extended
+        judged = {"_id": job_id, "status": TrialStatus.RUNNING.value, "worker_id": worker_id, "lease_token": job["lease_token"]}
+        if self._jobs.find_one_and_update(judged, {"$set": {"lease_expires_at": lease}}) is None:
             raise LeaseLost(job_id)
         self._touch_worker(worker_id, now)
         return iso(lease)
 
     # ----------------------------------------------------------- result
-    def post_result(self, job_id: str, worker_id: str, outcome: TrialOutcome) -> bool:
-        return self._apply_result(job_id, worker_id, outcome) is not None
+    def post_result(self, job_id: str, worker_id: str, lease_token: str, outcome: TrialOutcome) -> bool:
+        return self._apply_result(job_id, worker_id, lease_token, outcome) is not None
 
     def _apply_result(
-        self, job_id: str, worker_id: str, outcome: TrialOutcome, *, force: bool = False
+        self, job_id: str, worker_id: str, lease_token: str, outcome: TrialOutcome, *, force: bool = False
     ) -> rules.TrialChange | None:
         """Apply one result (``rules.on_result``): the job's update is guarded by the state
         the rule judged, so of two writers racing only one moves it. Returns the change made,
@@ -170,13 +184,15 @@ class MongoJobs(MongoBase):
         if job is None:
             raise NotFound("job", job_id)
         change = rules.on_result(
-            job_id, status=job["status"], holder=job.get("worker_id"), attempt=job["attempt"], worker_id=worker_id,
-            outcome=outcome, max_attempts=self.max_attempts, now=now, force=force,
+            job_id, status=job["status"], holder=job.get("worker_id"), held_token=job.get("lease_token"),
+            attempt=job["attempt"], worker_id=worker_id, token=lease_token, outcome=outcome,
+            max_attempts=self.max_attempts, now=now, force=force,
         )  # fmt: skip
         if change is None:
             self._repair(job, now)
             return None
-        judged = {"_id": job_id, "status": job["status"], "worker_id": job.get("worker_id"), "attempt": job["attempt"]}
+        judged = {"_id": job_id, "status": job["status"], "worker_id": job.get("worker_id"), "attempt": job["attempt"],
+                  "lease_token": job.get("lease_token")}
         new = self._jobs.find_one_and_update(judged, {"$set": change.fields}, return_document=ReturnDocument.AFTER)
         if new is None:  # lost a race with another writer since our read
             current = self._jobs.find_one({"_id": job_id})

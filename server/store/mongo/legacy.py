@@ -9,7 +9,14 @@ from modgait.protocol.wire import TrialOutcome
 from pymongo import ReturnDocument
 
 from ..errors import NotFound
-from ..legacy import LEGACY_WORKER, LegacyStore, legacy_key, legacy_pool, legacy_run_spec
+from ..legacy import (
+    LEGACY_WORKER,
+    LegacyStore,
+    is_legacy_pool,
+    legacy_key,
+    legacy_pool,
+    legacy_run_spec,
+)
 from .jobs import MongoJobs
 
 
@@ -40,8 +47,11 @@ class MongoLegacy(MongoJobs, LegacyStore):
         return int(doc["next_run"])
 
     def legacy_post_result(self, evaluation_id: str, outcome: TrialOutcome) -> None:
-        ids = [doc["_id"] for doc in self._jobs.find({"evaluation_id": evaluation_id}, {"_id": 1}).sort("trial", 1)]
+        jobs = self._jobs.find({"evaluation_id": evaluation_id}, {"_id": 1, "pool": 1}).sort("trial", 1)
+        # only jobs of legacy pools: a v1 evaluation is not a legacy evaluation (forced
+        # results must never reach a job a v1 worker holds or will hold)
+        ids = [doc["_id"] for doc in jobs if is_legacy_pool(doc["pool"])]
         if not ids:
             raise NotFound("evaluation", evaluation_id)
         for job_id in ids:
-            self._apply_result(job_id, LEGACY_WORKER, outcome, force=True)
+            self._apply_result(job_id, LEGACY_WORKER, "", outcome, force=True)  # no secret: forced

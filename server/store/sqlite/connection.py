@@ -91,7 +91,9 @@ CREATE TABLE IF NOT EXISTS jobs (
     error            TEXT,
     wall_time_s      REAL,
     started_at       REAL,
-    finished_at      REAL
+    finished_at      REAL,
+    lease_token      TEXT,
+    client_addr      TEXT
 );
 CREATE INDEX IF NOT EXISTS jobs_pending ON jobs (pool, status, seq);
 CREATE INDEX IF NOT EXISTS jobs_pending_by_run ON jobs (run_id, status, seq);
@@ -178,7 +180,8 @@ class Database:
         them (its runs require no plugin and record no environment)."""
         conn = self.conn()
         added = (("runs", "requires", "TEXT NOT NULL DEFAULT '[]'"), ("runs", "environment", "TEXT"),
-                 ("workers", "plugins", "TEXT"))  # fmt: skip
+                 ("workers", "plugins", "TEXT"), ("jobs", "lease_token", "TEXT"),
+                 ("jobs", "client_addr", "TEXT"))  # fmt: skip
         for table, name, decl in added:
             have = {row[1] for row in conn.execute(f"PRAGMA table_info({table})")}
             if name not in have:

@@ -16,7 +16,7 @@ from modgait.protocol.status import TERMINAL_RUN_STATUSES
 from modgait.protocol.wire import TrialOutcome
 
 from .. import rules
-from ..base import Claim
+from ..base import Claim, new_lease_token
 from ..errors import LeaseLost, NotFound
 from ..ids import DEFAULT_POOL
 from ..records import host_of, job_record, result_outcome, worker_record
@@ -62,6 +62,12 @@ class SqliteJobs(SqliteBase):
         evaluations' params and their runs' problems, as stored."""
         now, lease, worker_id = claim.now, claim.lease, claim.worker_id
         self._sweep_expired(conn, now)
+        held_by_worker, held_by_address = conn.execute(
+            "SELECT COUNT(*) FILTER (WHERE worker_id = ?), COUNT(*) FILTER (WHERE client_addr = ?)"
+            " FROM jobs WHERE status = 'running'",
+            (worker_id, claim.address),
+        ).fetchone()
+        allowed = self._allowance(claim, held_by_worker, None if claim.address is None else held_by_address)
         where, args = pending_filter(claim.pool, claim.run_id, claim.plugins)
         # the jobs with their evaluations' params in one statement, and each table written
         # in one statement for the whole claim: few rounds through sqlite3 under the lock
@@ -69,16 +75,21 @@ class SqliteJobs(SqliteBase):
             "SELECT pick.*, evaluations.params FROM"
             f" (SELECT id, run_id, evaluation_id, trial, seed, attempt, seq FROM jobs WHERE {where} ORDER BY seq LIMIT ?)"
             " AS pick JOIN evaluations ON evaluations.id = pick.evaluation_id ORDER BY pick.seq",
-            [*args, claim.max_jobs],
+            [*args, allowed],
         ).fetchall()
+        # a secret per job it may lease, drawn up front as MongoDB does (one draw per place)
+        tokens = [new_lease_token() for _ in range(allowed)]
         jobs = [{**row, "status": "running", "worker_id": worker_id, "attempt": row["attempt"] + 1,
-                 "lease_expires_at": lease} for row in map(dict, rows)]  # fmt: skip
+                 "lease_expires_at": lease, "lease_token": token} for row, token in zip(map(dict, rows), tokens, strict=False)]  # fmt: skip
         params = {job["evaluation_id"]: job.pop("params") for job in jobs}
         if jobs:
+            # each job its own secret, still one statement: the tokens as one JSON object by job id
             conn.execute(
                 "UPDATE jobs SET status = 'running', worker_id = ?, attempt = attempt + 1, lease_expires_at = ?,"
-                " started_at = ? WHERE id IN (SELECT value FROM json_each(?))",
-                (worker_id, lease, now, json.dumps([job["id"] for job in jobs])),
+                " started_at = ?, client_addr = ?, lease_token = json_extract(?, '$.\"' || id || '\"')"
+                " WHERE id IN (SELECT value FROM json_each(?))",
+                (worker_id, lease, now, claim.address, json.dumps({job["id"]: job["lease_token"] for job in jobs}),
+                 json.dumps([job["id"] for job in jobs])),
             )
             conn.execute(
                 "UPDATE evaluations SET status = 'running', updated_at = ?"
@@ -142,28 +153,30 @@ class SqliteJobs(SqliteBase):
         )  # fmt: skip
 
     # -------------------------------------------------------- heartbeat
-    def heartbeat(self, job_id: str, worker_id: str) -> str:
+    def heartbeat(self, job_id: str, worker_id: str, lease_token: str) -> str:
         now = self.clock()
-        lease = now + self.lease_s
 
-        def extend(conn: sqlite3.Connection) -> None:
-            row = conn.execute("SELECT status, worker_id FROM jobs WHERE id = ?", (job_id,)).fetchone()
+        def extend(conn: sqlite3.Connection) -> float:
+            row = conn.execute("SELECT status, worker_id, lease_token, started_at FROM jobs WHERE id = ?", (job_id,)).fetchone()
             if row is None:
                 raise NotFound("job", job_id)
-            if row["status"] != "running" or row["worker_id"] != worker_id:
-                raise LeaseLost(job_id)
+            rules.check_lease(job_id, status=row["status"], holder=row["worker_id"], held_token=row["lease_token"],
+                              worker_id=worker_id, token=lease_token)  # fmt: skip
+            lease = rules.lease_end(now=now, started_at=row["started_at"], lease_s=self.lease_s, max_lease_s=self.max_lease_s)
+            if lease <= now:
+                raise LeaseLost(job_id)  # its lifetime is over: the next claim takes it back
             conn.execute("UPDATE jobs SET lease_expires_at = ? WHERE id = ?", (lease, job_id))
             self._touch_worker(conn, worker_id, now)
+            return lease
 
-        self._db.run(extend)
-        return iso(lease)
+        return iso(self._db.run(extend))
 
     # ----------------------------------------------------------- result
-    def post_result(self, job_id: str, worker_id: str, outcome: TrialOutcome) -> bool:
+    def post_result(self, job_id: str, worker_id: str, lease_token: str, outcome: TrialOutcome) -> bool:
         now = self.clock()
 
         def record(conn: sqlite3.Connection) -> bool:
-            (change,) = self._apply_results(conn, now, worker_id, [(job_id, outcome)])
+            (change,) = self._apply_results(conn, now, worker_id, [(job_id, lease_token, outcome)])
             if isinstance(change, Exception):
                 raise change
             if change is not None:
@@ -172,14 +185,14 @@ class SqliteJobs(SqliteBase):
 
         return self._db.run(record)
 
-    def post_results(self, worker_id: str, results: Sequence[tuple[str, TrialOutcome]]) -> list[dict[str, Any]]:
+    def post_results(self, worker_id: str, results: Sequence[tuple[str, str, TrialOutcome]]) -> list[dict[str, Any]]:
         # one transaction for the whole batch: one lock hand-over and one commit
         now = self.clock()
 
         def record(conn: sqlite3.Connection) -> list[dict[str, Any]]:
             outcomes = []
             tally = {"done": 0, "failed": 0}
-            for (job_id, _), change in zip(results, self._apply_results(conn, now, worker_id, results), strict=True):
+            for (job_id, _, _), change in zip(results, self._apply_results(conn, now, worker_id, results), strict=True):
                 if isinstance(change, Exception):
                     outcomes.append(result_outcome(job_id, False, change))
                     continue
@@ -193,7 +206,7 @@ class SqliteJobs(SqliteBase):
         return self._db.run(record)
 
     def _apply_results(
-        self, conn: sqlite3.Connection, now: float, worker_id: str, results: Sequence[tuple[str, TrialOutcome]],
+        self, conn: sqlite3.Connection, now: float, worker_id: str, results: Sequence[tuple[str, str, TrialOutcome]],
         *, force: bool = False,
     ) -> list[rules.TrialChange | None | NotFound | LeaseLost]:
         """Apply results in their order (``rules.on_result``) inside the caller's transaction,
@@ -201,17 +214,18 @@ class SqliteJobs(SqliteBase):
         (``TrialSet``: read in one statement, written back in a few). Returns per result
         the change made, None for a duplicate, or the error it is refused with; the caller
         counts the changes for the worker."""
-        trials = self._trial_set(conn, now, [job_id for job_id, _ in results])
+        trials = self._trial_set(conn, now, [job_id for job_id, _, _ in results])
         applied: list[rules.TrialChange | None | NotFound | LeaseLost] = []
-        for job_id, outcome in results:
+        for job_id, lease_token, outcome in results:
             job = trials.jobs.get(job_id)
             if job is None:
                 applied.append(NotFound("job", job_id))
                 continue
             try:
                 change = rules.on_result(
-                    job_id, status=job["status"], holder=job["worker_id"], attempt=job["attempt"], worker_id=worker_id,
-                    outcome=outcome, max_attempts=self.max_attempts, now=now, force=force,
+                    job_id, status=job["status"], holder=job["worker_id"], held_token=job["lease_token"],
+                    attempt=job["attempt"], worker_id=worker_id, token=lease_token, outcome=outcome,
+                    max_attempts=self.max_attempts, now=now, force=force,
                 )  # fmt: skip
             except LeaseLost as exc:
                 applied.append(exc)

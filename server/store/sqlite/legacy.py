@@ -8,7 +8,14 @@ import sqlite3
 from modgait.protocol.wire import TrialOutcome
 
 from ..errors import NotFound
-from ..legacy import LEGACY_WORKER, LegacyStore, legacy_key, legacy_pool, legacy_run_spec
+from ..legacy import (
+    LEGACY_POOL_LIKE,
+    LEGACY_WORKER,
+    LegacyStore,
+    legacy_key,
+    legacy_pool,
+    legacy_run_spec,
+)
 from .jobs import SqliteJobs
 
 
@@ -45,11 +52,16 @@ class SqliteLegacy(SqliteJobs, LegacyStore):
     def legacy_post_result(self, evaluation_id: str, outcome: TrialOutcome) -> None:
         now = self.clock()
         with self._db.write() as conn:
-            ids = [row["id"] for row in conn.execute("SELECT id FROM jobs WHERE evaluation_id = ? ORDER BY trial", (evaluation_id,))]
+            # only jobs of legacy pools: a v1 evaluation is not a legacy evaluation (forced
+            # results must never reach a job a v1 worker holds or will hold)
+            ids = [row["id"] for row in conn.execute(
+                "SELECT id FROM jobs WHERE evaluation_id = ? AND pool LIKE ? ORDER BY trial",
+                (evaluation_id, LEGACY_POOL_LIKE))]  # fmt: skip
             if not ids:
                 raise NotFound("evaluation", evaluation_id)
             tally = {"done": 0, "failed": 0}
-            for change in self._apply_results(conn, now, LEGACY_WORKER, [(job_id, outcome) for job_id in ids], force=True):
+            posts = [(job_id, "", outcome) for job_id in ids]  # no secret: forced (legacy workers have none)
+            for change in self._apply_results(conn, now, LEGACY_WORKER, posts, force=True):
                 assert not isinstance(change, Exception)  # the jobs exist, and force takes any holder
                 if change is not None:
                     tally = {key: n + change.tally[key] for key, n in tally.items()}

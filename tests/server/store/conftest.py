@@ -111,7 +111,7 @@ def finish() -> Callable[..., None]:
 
     def post(store: Store, jobs: list[dict[str, Any]], worker: str, fitness_of: Callable[[dict[str, Any]], float]) -> None:
         for job in jobs:
-            assert store.post_result(job["job_id"], worker, TrialOutcome(fitness=fitness_of(job), metrics={"trial": job["trial"]}))
+            assert store.post_result(job["job_id"], worker, job["lease_token"], TrialOutcome(fitness=fitness_of(job), metrics={"trial": job["trial"]}))
 
     return post
 

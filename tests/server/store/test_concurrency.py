@@ -41,7 +41,7 @@ def _worker_loop(store, worker, max_jobs, claimed, barrier):
             return
         for job in jobs:
             claimed.append(job["job_id"])
-            assert store.post_result(job["job_id"], worker, TrialOutcome(fitness=_fitness(job)))
+            assert store.post_result(job["job_id"], worker, job["lease_token"], TrialOutcome(fitness=_fitness(job)))
 
 
 def test_threads_claim_every_job_exactly_once(shared):
@@ -78,7 +78,7 @@ def test_last_two_trials_finishing_together_give_one_aggregate(shared):
         barrier.wait()
         for job in by_trial[trial]:
             # both trials were claimed by a-1-0; post as that worker from two threads
-            shared.post_result(job["job_id"], "a-1-0", TrialOutcome(fitness=_fitness(job)))
+            shared.post_result(job["job_id"], "a-1-0", job["lease_token"], TrialOutcome(fitness=_fitness(job)))
 
     threads = [threading.Thread(target=finish, args=(t,)) for t in (0, 1)]
     for t in threads:
@@ -101,7 +101,7 @@ def _process_main(url, worker, queue, start):
             break
         for job in jobs:
             mine.append(job["job_id"])
-            store.post_result(job["job_id"], worker, TrialOutcome(fitness=_fitness(job)))
+            store.post_result(job["job_id"], worker, job["lease_token"], TrialOutcome(fitness=_fitness(job)))
     queue.put(mine)
     store.close()
 

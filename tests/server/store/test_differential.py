@@ -106,6 +106,9 @@ def pair(tmp_path: Any, monkeypatch: pytest.MonkeyPatch) -> Iterator[Callable[..
             monkeypatch.setattr(f"{module}.new_id", sqlite_ids)
         for module in ("modgait.server.store.mongo.base", "modgait.server.store.mongo.evaluations"):
             monkeypatch.setattr(f"{module}.new_id", mongo_ids)
+        # lease secrets too: both backends hand out the same ones for the same claims
+        monkeypatch.setattr("modgait.server.store.sqlite.jobs.new_lease_token", _id_counter())
+        monkeypatch.setattr("modgait.server.store.mongo.jobs.new_lease_token", _id_counter())
         clock = FakeClock()
         kwargs: dict[str, Any] = {"lease_s": LEASE_S, "max_attempts": max_attempts, "clock": clock}
         first, cleanup = make_store(other, tmp_path, **kwargs)
@@ -155,9 +158,9 @@ OPS: dict[str, Callable[..., Any]] = {
     ),
     "insert_finished": lambda s, run_id, rows: s.insert_finished_evaluations(run_id, rows),
     "claim": lambda s, worker, **kw: s.claim(worker, **kw),
-    "heartbeat": lambda s, job_id, worker: s.heartbeat(job_id, worker),
-    "result": lambda s, job_id, worker, outcome: s.post_result(job_id, worker, _outcome(outcome)),
-    "results": lambda s, worker, items: s.post_results(worker, [(j, _outcome(o)) for j, o in items]),
+    "heartbeat": lambda s, job_id, worker, token: s.heartbeat(job_id, worker, token),
+    "result": lambda s, job_id, worker, token, outcome: s.post_result(job_id, worker, token, _outcome(outcome)),
+    "results": lambda s, worker, items: s.post_results(worker, [(j, t, _outcome(o)) for j, t, o in items]),
     "patch": lambda s, run_id, **kw: s.update_run(run_id, **kw),
     "get_run": lambda s, run_id: s.get_run(run_id),
     "list_runs": lambda s, status, limit: _pages(lambda c: s.list_runs(status=status, limit=limit, cursor=c)),
@@ -259,6 +262,7 @@ class Model:
     posted_now: set[str] = field(default_factory=set)  # runs posted to since the clock last moved
     artifacts: set[tuple[str, str]] = field(default_factory=set)  # (run id, name) put
     last_claim: list[str] = field(default_factory=list)  # the jobs of the last claim that got any
+    tokens: dict[str, str] = field(default_factory=dict)  # job id -> the secret of its last lease
     busy_runs: list[str] = field(default_factory=list)  # runs with running trials
 
     def learn(self, op: Op, result: Any) -> None:
@@ -277,6 +281,7 @@ class Model:
                                 "pool": legacy_pool(args["problem"])}  # fmt: skip
         elif name == "claim" and value:
             self.last_claim = [job["job_id"] for job in value]
+            self.tokens.update((job["job_id"], job["lease_token"]) for job in value)
         elif name == "put_artifact":
             self.artifacts.add((args["run_id"], args["name"]))
         elif name == "add" and args["batch_key"] is not None:
@@ -344,6 +349,18 @@ def _worker_for(rng: random.Random, m: Model, job_id: str) -> str:
     return holder if holder is not None and rng.random() < 0.8 else rng.choice(WORKERS)
 
 
+def _token_for(rng: random.Random, m: Model, job_id: str) -> str:
+    """Mostly the secret of the job's last lease (which may be over), else a forged one."""
+    token = m.tokens.get(job_id)
+    return token if token is not None and rng.random() < 0.9 else "forged-secret"
+
+
+def _lease(rng: random.Random, m: Model) -> dict[str, str]:
+    """A job, a worker and a lease secret for a heartbeat or a result."""
+    job = _pick_job(rng, m)
+    return {"job_id": job, "worker": _worker_for(rng, m, job), "token": _token_for(rng, m, job)}
+
+
 def _add(rng: random.Random, m: Model) -> Op:
     v1 = m.open_runs(legacy=False)
     run_id = rng.choice(v1) if v1 and rng.random() < 0.7 else _pick_run(rng, m, open_=0.5)
@@ -387,7 +404,7 @@ def _results(rng: random.Random, m: Model) -> Op:
     if rng.random() < 0.3:
         jobs.append(jobs[0])  # the same job twice in one batch
     worker = _worker_for(rng, m, jobs[0])
-    return "results", {"worker": worker, "items": [(job, _outcome_spec(rng, m)) for job in jobs]}
+    return "results", {"worker": worker, "items": [(job, _token_for(rng, m, job), _outcome_spec(rng, m)) for job in jobs]}
 
 
 def _patch(rng: random.Random, m: Model) -> Op:
@@ -448,9 +465,8 @@ def next_op(rng: random.Random, m: Model) -> Op:
         (6 if sum(status == "pending" for status, _ in m.jobs.values()) < 8 else 2, lambda: _add(rng, m)),
         (1, lambda: _insert_finished(rng, m)),
         (14, lambda: _claim(rng, m)),
-        (4, lambda: ("heartbeat", {"job_id": (job := _pick_job(rng, m)), "worker": _worker_for(rng, m, job)})),
-        (16, lambda: ("result", {"job_id": (job := _pick_job(rng, m)), "worker": _worker_for(rng, m, job),
-                                 "outcome": _outcome_spec(rng, m)})),
+        (4, lambda: ("heartbeat", _lease(rng, m))),
+        (16, lambda: ("result", {**_lease(rng, m), "outcome": _outcome_spec(rng, m)})),
         (6, lambda: _results(rng, m)),
         (9, lambda: ("tick", {"seconds": rng.choice(TICKS)})),
         # a claim of an empty pool: only the sweep of expired leases it starts with

@@ -117,7 +117,7 @@ def _finish_all(store, fitness_by_index):
     for job in jobs:
         index = store.get_evaluation(job["evaluation_id"])["index"]
         if index in fitness_by_index:  # others stay running
-            store.post_result(job["job_id"], "w-1-0", TrialOutcome(fitness=fitness_by_index[index]))
+            store.post_result(job["job_id"], "w-1-0", job["lease_token"], TrialOutcome(fitness=fitness_by_index[index]))
 
 
 def test_list_sorted_by_fitness_pages_through_done_then_pending(store, make_run):
@@ -147,7 +147,7 @@ def test_list_filters(store, make_run):
     gen1, _ = store.list_evaluations(run["id"], generation=1)
     assert [e["index"] for e in gen1] == [2, 3, 4]
     job = store.claim("w-1-0")[0]
-    store.post_result(job["job_id"], "w-1-0", TrialOutcome(fitness=1.0))
+    store.post_result(job["job_id"], "w-1-0", job["lease_token"], TrialOutcome(fitness=1.0))
     done, _ = store.list_evaluations(run["id"], status="done")
     pending, _ = store.list_evaluations(run["id"], status="pending")
     assert [e["index"] for e in done] == [0] and len(pending) == 4
@@ -187,7 +187,7 @@ def test_best_of_equally_fit_evaluations_is_the_lowest_index_whatever_finishes_f
     store.add_evaluations(run["id"], generation=0, params=[_vec(0.1), _vec(0.2), _vec(0.3)])
     jobs = {store.get_evaluation(j["evaluation_id"])["index"]: j for j in store.claim("w-1-0", max_jobs=3)}
     for index in (2, 1, 0):  # the last-indexed one first
-        store.post_result(jobs[index]["job_id"], "w-1-0", TrialOutcome(fitness=4.0 if index else 1.0))
+        store.post_result(jobs[index]["job_id"], "w-1-0", jobs[index]["lease_token"], TrialOutcome(fitness=4.0 if index else 1.0))
     best = store.get_run(run["id"])["best"]
     assert best["fitness"] == 4.0 and best["params"] == _vec(0.2)
     assert store.best_evaluation(run["id"])["index"] == 1
@@ -201,7 +201,7 @@ def test_fitness_near_the_float_limit_gives_finite_aggregates_and_history(store,
     run = make_run(trials=2, aggregate=aggregate)
     store.add_evaluations(run["id"], generation=0, params=[_vec(0.1), _vec(0.2)])
     for job in store.claim("w-1-0", max_jobs=4):
-        assert store.post_result(job["job_id"], "w-1-0", TrialOutcome(fitness=big))
+        assert store.post_result(job["job_id"], "w-1-0", job["lease_token"], TrialOutcome(fitness=big))
     evaluations, _ = store.list_evaluations(run["id"])
     assert [ev["fitness"] for ev in evaluations] == [big, big]
     (row,) = store.history(run["id"])
@@ -234,7 +234,7 @@ def test_evaluations_without_metrics(store, make_run):
     run = make_run(trials=2)
     ids, _ = store.add_evaluations(run["id"], generation=0, params=[_vec(0.1), _vec(0.2)])
     for job in store.claim("w-1-0", max_jobs=4):
-        store.post_result(job["job_id"], "w-1-0", TrialOutcome(fitness=0.5, metrics={"path": [[0.0, 0.1, 0.2]] * 50}, wall_time_s=0.1))
+        store.post_result(job["job_id"], "w-1-0", job["lease_token"], TrialOutcome(fitness=0.5, metrics={"path": [[0.0, 0.1, 0.2]] * 50}, wall_time_s=0.1))
     full, _ = store.list_evaluations(run["id"])
     summary, _ = store.list_evaluations(run["id"], with_metrics=False)
     assert all(t["metrics"]["path"] for e in full for t in e["trials"])

@@ -38,11 +38,11 @@ def test_heartbeat_extends_lease(store, make_run, clock):
     store.add_evaluations(run["id"], generation=0, params=[V])
     job = store.claim("w-1-0")[0]
     clock.advance(50)
-    new_lease = store.heartbeat(job["job_id"], "w-1-0")
+    new_lease = store.heartbeat(job["job_id"], "w-1-0", job["lease_token"])
     assert new_lease > job["lease_expires_at"]
     clock.advance(50)  # 100 s after the claim, 50 s after the heartbeat: still held
     assert store.claim("w-2-0") == []
-    assert store.post_result(job["job_id"], "w-1-0", TrialOutcome(fitness=1.0))
+    assert store.post_result(job["job_id"], "w-1-0", job["lease_token"], TrialOutcome(fitness=1.0))
 
 
 def test_heartbeat_errors(store, make_run):
@@ -50,21 +50,21 @@ def test_heartbeat_errors(store, make_run):
     store.add_evaluations(run["id"], generation=0, params=[V])
     job = store.claim("w-1-0")[0]
     with pytest.raises(LeaseLost):
-        store.heartbeat(job["job_id"], "w-2-0")
+        store.heartbeat(job["job_id"], "w-2-0", job["lease_token"])
     with pytest.raises(NotFound):
-        store.heartbeat("nope", "w-1-0")
-    store.post_result(job["job_id"], "w-1-0", TrialOutcome(fitness=1.0))
+        store.heartbeat("nope", "w-1-0", job["lease_token"])
+    store.post_result(job["job_id"], "w-1-0", job["lease_token"], TrialOutcome(fitness=1.0))
     with pytest.raises(LeaseLost):
-        store.heartbeat(job["job_id"], "w-1-0")
+        store.heartbeat(job["job_id"], "w-1-0", job["lease_token"])
 
 
 def test_results_are_idempotent(store, make_run):
     run = make_run(trials=1)
     store.add_evaluations(run["id"], generation=0, params=[V])
     job = store.claim("w-1-0")[0]
-    assert store.post_result(job["job_id"], "w-1-0", TrialOutcome(fitness=2.0, metrics={"path": [[0, 0, 0]]}, wall_time_s=0.4))
-    assert not store.post_result(job["job_id"], "w-1-0", TrialOutcome(fitness=9.0))
-    assert not store.post_result(job["job_id"], "w-9-0", TrialOutcome(error="late"))
+    assert store.post_result(job["job_id"], "w-1-0", job["lease_token"], TrialOutcome(fitness=2.0, metrics={"path": [[0, 0, 0]]}, wall_time_s=0.4))
+    assert not store.post_result(job["job_id"], "w-1-0", job["lease_token"], TrialOutcome(fitness=9.0))
+    assert not store.post_result(job["job_id"], "w-9-0", job["lease_token"], TrialOutcome(error="late"))
     ev = store.get_evaluation(job["evaluation_id"])
     assert ev["fitness"] == 2.0 and ev["status"] == "done"
     trial = ev["trials"][0]
@@ -78,12 +78,12 @@ def test_result_from_non_holder_changes_nothing(store, make_run):
     store.add_evaluations(run["id"], generation=0, params=[V, V])
     job = store.claim("w-1-0")[0]
     with pytest.raises(LeaseLost):
-        store.post_result(job["job_id"], "w-2-0", TrialOutcome(fitness=5.0))
+        store.post_result(job["job_id"], "w-2-0", job["lease_token"], TrialOutcome(fitness=5.0))
     pending = store.get_evaluations([e["id"] for e in store.list_evaluations(run["id"])[0]])[1]
     with pytest.raises(LeaseLost):  # nobody holds a pending job
-        store.post_result(pending["trials"][0]["job_id"], "w-1-0", TrialOutcome(fitness=1.0))
+        store.post_result(pending["trials"][0]["job_id"], "w-1-0", job["lease_token"], TrialOutcome(fitness=1.0))
     with pytest.raises(NotFound):
-        store.post_result("nope", "w-1-0", TrialOutcome(fitness=1.0))
+        store.post_result("nope", "w-1-0", job["lease_token"], TrialOutcome(fitness=1.0))
     assert store.get_evaluation(job["evaluation_id"])["status"] == "running"
     assert store.get_run(run["id"])["counts"] == {"pending": 1, "running": 1, "done": 0, "failed": 0}
 
@@ -99,7 +99,7 @@ def test_aggregate(store, make_run, name, fn):
     for job in store.claim("w-1-0", max_jobs=4):
         ev = store.get_evaluation(job["evaluation_id"])
         assert ev["status"] == "running" and ev["fitness"] is None
-        store.post_result(job["job_id"], "w-1-0", TrialOutcome(fitness=values[job["trial"]]))
+        store.post_result(job["job_id"], "w-1-0", job["lease_token"], TrialOutcome(fitness=values[job["trial"]]))
     ev = store.get_evaluation(job["evaluation_id"])
     assert ev["status"] == "done"
     assert ev["fitness"] == pytest.approx(fn(values))
@@ -114,10 +114,10 @@ def test_expired_lease_is_reclaimed_with_next_attempt(store, make_run, clock):
     assert [j["job_id"] for j in second] == [first["job_id"]]
     assert second[0]["attempt"] == 2 and second[0]["seed"] == first["seed"]
     with pytest.raises(LeaseLost):
-        store.post_result(first["job_id"], "w-1-0", TrialOutcome(fitness=1.0))
+        store.post_result(first["job_id"], "w-1-0", first["lease_token"], TrialOutcome(fitness=1.0))
     with pytest.raises(LeaseLost):
-        store.heartbeat(first["job_id"], "w-1-0")
-    assert store.post_result(first["job_id"], "w-2-0", TrialOutcome(fitness=3.0))
+        store.heartbeat(first["job_id"], "w-1-0", first["lease_token"])
+    assert store.post_result(first["job_id"], "w-2-0", second[0]["lease_token"], TrialOutcome(fitness=3.0))
     trial = store.get_evaluation(first["evaluation_id"])["trials"][0]
     assert (trial["worker_id"], trial["attempts"], trial["fitness"]) == ("w-2-0", 2, 3.0)
 
@@ -127,7 +127,7 @@ def test_late_result_before_anyone_reclaims_is_accepted(store, make_run, clock):
     store.add_evaluations(run["id"], generation=0, params=[V])
     job = store.claim("w-1-0")[0]
     clock.advance(120)  # expired, but no claim has swept it: still this worker's
-    assert store.post_result(job["job_id"], "w-1-0", TrialOutcome(fitness=1.0))
+    assert store.post_result(job["job_id"], "w-1-0", job["lease_token"], TrialOutcome(fitness=1.0))
 
 
 def test_max_attempts_of_expiries_fails_trial_and_evaluation(store, make_run, clock):
@@ -150,12 +150,12 @@ def test_error_results_retry_then_fail(store, make_run):
     for attempt in (1, 2):
         job = store.claim("w-1-0")[0]
         assert job["attempt"] == attempt
-        assert store.post_result(job["job_id"], "w-1-0", TrialOutcome(error="boom"))
+        assert store.post_result(job["job_id"], "w-1-0", job["lease_token"], TrialOutcome(error="boom"))
         with pytest.raises(LeaseLost):  # a retransmitted error is not a second error
-            store.post_result(job["job_id"], "w-1-0", TrialOutcome(error="boom"))
+            store.post_result(job["job_id"], "w-1-0", job["lease_token"], TrialOutcome(error="boom"))
         assert store.get_evaluation(ids[0])["status"] == "running"
     job = store.claim("w-1-0")[0]
-    assert store.post_result(job["job_id"], "w-1-0", TrialOutcome(error="boom again"))
+    assert store.post_result(job["job_id"], "w-1-0", job["lease_token"], TrialOutcome(error="boom again"))
     ev = store.get_evaluation(ids[0])
     assert ev["status"] == "failed"
     assert ev["trials"][0]["error"] == "boom again" and ev["trials"][0]["status"] == "failed"
@@ -171,14 +171,14 @@ def test_a_trial_handed_back_to_a_failed_evaluation_is_cancelled_not_queued(stor
     run = make_run(trials=4)
     ids, _ = store.add_evaluations(run["id"], generation=0, params=[V])
     first, erring, expiring, finishing = store.claim("w-1-0", max_jobs=4)
-    assert store.post_result(first["job_id"], "w-1-0", TrialOutcome(error="boom"))
+    assert store.post_result(first["job_id"], "w-1-0", first["lease_token"], TrialOutcome(error="boom"))
     for attempt in (2, 3):  # the first trial fails for good on its third attempt
         (job,) = store.claim(f"w-{attempt}-0", max_jobs=1)
         assert job["job_id"] == first["job_id"] and job["attempt"] == attempt
-        assert store.post_result(job["job_id"], f"w-{attempt}-0", TrialOutcome(error="boom"))
+        assert store.post_result(job["job_id"], f"w-{attempt}-0", job["lease_token"], TrialOutcome(error="boom"))
     assert store.get_evaluation(ids[0])["status"] == "failed"
-    assert store.post_result(erring["job_id"], "w-1-0", TrialOutcome(error="late error"))
-    assert store.post_result(finishing["job_id"], "w-1-0", TrialOutcome(fitness=2.0))
+    assert store.post_result(erring["job_id"], "w-1-0", erring["lease_token"], TrialOutcome(error="late error"))
+    assert store.post_result(finishing["job_id"], "w-1-0", finishing["lease_token"], TrialOutcome(fitness=2.0))
     clock.advance(61)  # the third one's lease runs out
     assert store.claim("w-9-0", max_jobs=5) == []
     ev = store.get_evaluation(ids[0])
@@ -195,9 +195,11 @@ def test_one_sweep_that_fails_an_evaluation_cancels_its_sibling_expiring_with_it
     run = make_run(trials=2)
     ids, _ = store.add_evaluations(run["id"], generation=0, params=[V])
     last, sibling = store.claim("w-1-0", max_jobs=2)
+    held = last
     for attempt in (2, 3):  # the first trial's earlier attempts end in errors
-        assert store.post_result(last["job_id"], f"w-{attempt - 1}-0", TrialOutcome(error="boom"))
-        (job,) = store.claim(f"w-{attempt}-0", max_jobs=1)
+        assert store.post_result(last["job_id"], f"w-{attempt - 1}-0", held["lease_token"], TrialOutcome(error="boom"))
+        (held,) = store.claim(f"w-{attempt}-0", max_jobs=1)
+        job = held
         assert job["job_id"] == last["job_id"] and job["attempt"] == attempt
     clock.advance(61)  # both leases run out: attempt 3 of the first, attempt 1 of the sibling
     assert store.claim("w-9-0", max_jobs=5) == []
@@ -210,7 +212,7 @@ def test_workers_registry(store, make_run, clock):
     store.add_evaluations(run["id"], generation=0, params=[V, V])
     jobs = store.claim("lab-pc.local-1234-0", max_jobs=2)
     assert store.claim("idle-host-7-0") == []
-    store.post_result(jobs[0]["job_id"], "lab-pc.local-1234-0", TrialOutcome(fitness=1.0))
+    store.post_result(jobs[0]["job_id"], "lab-pc.local-1234-0", jobs[0]["lease_token"], TrialOutcome(fitness=1.0))
     workers = {w["worker_id"]: w for w in store.list_workers()}
     busy = workers["lab-pc.local-1234-0"]
     assert busy["host"] == "lab-pc.local" and busy["jobs_done"] == 1 and busy["alive"]
@@ -247,8 +249,9 @@ def test_batched_results_report_each_outcome(store, make_run):
     store.add_evaluations(run["id"], generation=0, params=[V, V, V])
     jobs = store.claim("w-1-0", max_jobs=2)
     other = store.claim("w-2-0", max_jobs=1)[0]
-    items = [(jobs[0]["job_id"], TrialOutcome(fitness=1.0)), (other["job_id"], TrialOutcome(fitness=5.0)),
-             ("nope", TrialOutcome(fitness=1.0)), (jobs[1]["job_id"], TrialOutcome(error="boom"))]  # fmt: skip
+    items = [(jobs[0]["job_id"], jobs[0]["lease_token"], TrialOutcome(fitness=1.0)),
+             (other["job_id"], other["lease_token"], TrialOutcome(fitness=5.0)),
+             ("nope", "x", TrialOutcome(fitness=1.0)), (jobs[1]["job_id"], jobs[1]["lease_token"], TrialOutcome(error="boom"))]  # fmt: skip
     out = store.post_results("w-1-0", items)
     assert [(o["accepted"], o["error"] and o["error"]["code"]) for o in out] == [
         (True, None), (False, "lease_lost"), (False, "not_found"), (True, None)

@@ -10,10 +10,11 @@ from modgait.server.store import Conflict, InvalidArgument, LeaseLost, TrialOutc
 NOW = 1_800_000_000.0
 
 
-def result(status="running", holder="w-1", attempt=1, worker="w-1", max_attempts=3, force=False, **outcome):
+def result(status="running", holder="w-1", attempt=1, worker="w-1", max_attempts=3, force=False, held_token="s3cret",
+           token="s3cret", **outcome):
     return rules.on_result(
-        "j-0", status=status, holder=holder, attempt=attempt, worker_id=worker, outcome=TrialOutcome(**outcome),
-        max_attempts=max_attempts, now=NOW, force=force,
+        "j-0", status=status, holder=holder, held_token=held_token, attempt=attempt, worker_id=worker, token=token,
+        outcome=TrialOutcome(**outcome), max_attempts=max_attempts, now=NOW, force=force,
     )  # fmt: skip
 
 
@@ -44,6 +45,27 @@ def test_a_result_from_a_non_holder_loses_the_lease(status, holder):
         result(status=status, holder=holder, fitness=1.0)
 
 
+@pytest.mark.parametrize(("held", "given"), [("s3cret", "s3cre"), ("s3cret", ""), (None, ""), (None, "s3cret")])
+def test_a_result_without_the_lease_secret_loses_the_lease(held, given):
+    with pytest.raises(LeaseLost):
+        result(held_token=held, token=given, fitness=1.0)
+    with pytest.raises(LeaseLost):
+        rules.check_lease("j-0", status="running", holder="w-1", held_token=held, worker_id="w-1", token=given)
+
+
+def test_a_heartbeat_never_moves_a_lease_past_its_lifetime():
+    assert rules.lease_end(now=NOW, started_at=NOW - 10, lease_s=60, max_lease_s=600) == NOW + 60
+    assert rules.lease_end(now=NOW, started_at=NOW - 580, lease_s=60, max_lease_s=600) == NOW + 20
+
+
+def test_a_claim_gets_what_is_left_under_the_caps():
+    allow = rules.claim_allowance
+    assert allow(10, held_by_worker=0, held_by_address=None, max_per_worker=4, max_per_address=1) == 4
+    assert allow(10, held_by_worker=1, held_by_address=5, max_per_worker=4, max_per_address=7) == 2
+    assert allow(3, held_by_worker=0, held_by_address=0, max_per_worker=100, max_per_address=100) == 3
+    assert allow(3, held_by_worker=9, held_by_address=0, max_per_worker=4, max_per_address=100) == 0
+
+
 def test_force_accepts_any_poster_of_an_unfinished_trial():
     change = result(status="pending", holder=None, worker="legacy", force=True, fitness=1.0)
     assert change is not None and change.fields["worker_id"] == "legacy"
@@ -53,7 +75,8 @@ def test_force_accepts_any_poster_of_an_unfinished_trial():
 def test_an_error_hands_the_trial_back_until_the_last_attempt():
     retry = result(attempt=2, error="boom")
     assert retry is not None and not retry.final and retry.counter == "failed"
-    assert retry.fields == {"status": "pending", "worker_id": None, "lease_expires_at": None, "error": "boom"}
+    assert retry.fields == {"status": "pending", "worker_id": None, "lease_expires_at": None, "lease_token": None,
+                            "error": "boom"}
     last = result(attempt=3, error="boom", wall_time_s=1.5)
     assert last is not None and last.final and last.counter == "failed"
     assert last.fields == {"status": "failed", "error": "boom", "wall_time_s": 1.5, "finished_at": NOW}
@@ -70,7 +93,7 @@ def test_the_outcome_is_one_of_fitness_and_error():
 def test_an_expired_lease_hands_the_trial_back():
     change = rules.on_lease_expiry(2, max_attempts=3, now=NOW)
     assert not change.final and change.counter is None
-    assert change.fields == {"status": "pending", "worker_id": None, "lease_expires_at": None}
+    assert change.fields == {"status": "pending", "worker_id": None, "lease_expires_at": None, "lease_token": None}
 
 
 def test_an_expired_last_attempt_fails_the_trial():

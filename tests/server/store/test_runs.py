@@ -116,8 +116,8 @@ def test_closing_run_cancels_open_evaluations_and_jobs(store, make_run, closing)
     run = make_run(trials=2)
     ids, _ = store.add_evaluations(run["id"], generation=0, params=[[0.1, 0.2, 0.3]] * 3)
     jobs = store.claim("w-1-0", max_jobs=3)  # evaluation 0 fully claimed, evaluation 1 half
-    assert store.post_result(jobs[0]["job_id"], "w-1-0", TrialOutcome(fitness=1.0))
-    assert store.post_result(jobs[1]["job_id"], "w-1-0", TrialOutcome(fitness=2.0))  # evaluation 0 done
+    assert store.post_result(jobs[0]["job_id"], "w-1-0", jobs[0]["lease_token"], TrialOutcome(fitness=1.0))
+    assert store.post_result(jobs[1]["job_id"], "w-1-0", jobs[1]["lease_token"], TrialOutcome(fitness=2.0))  # evaluation 0 done
     closed = store.update_run(run["id"], status=closing)
     assert closed["counts"] == {"pending": 0, "running": 0, "done": 1, "failed": 0, "cancelled": 2}
     assert store.evaluation_statuses(ids) == {ids[0]: "done", ids[1]: "cancelled", ids[2]: "cancelled"}
@@ -127,8 +127,8 @@ def test_closing_run_cancels_open_evaluations_and_jobs(store, make_run, closing)
     assert [t["status"] for t in ev2["trials"]] == ["cancelled", "cancelled"]
     # the worker still holding a trial of the closed run learns it and nothing changes
     with pytest.raises(LeaseLost):
-        store.heartbeat(jobs[2]["job_id"], "w-1-0")
-    assert store.post_result(jobs[2]["job_id"], "w-1-0", TrialOutcome(fitness=3.0)) is False
+        store.heartbeat(jobs[2]["job_id"], "w-1-0", jobs[2]["lease_token"])
+    assert store.post_result(jobs[2]["job_id"], "w-1-0", jobs[2]["lease_token"], TrialOutcome(fitness=3.0)) is False
     assert store.get_evaluation(ids[1])["status"] == "cancelled"
     assert store.claim("w-1-0", max_jobs=10) == []
     listed, _ = store.list_evaluations(run["id"], status="cancelled")

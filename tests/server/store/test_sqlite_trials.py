@@ -42,11 +42,13 @@ def play(store: Store, one_at_a_time: bool) -> tuple[list[list[tuple[bool, str |
     store.add_evaluations(run["id"], generation=0, params=[V] * 5)
     jobs = store.claim("w1", max_jobs=13)  # evaluations 0-3 and the first trial of 4
     job = {(j["evaluation_id"], j["trial"]): j["job_id"] for j in jobs}
+    token = {j["job_id"]: j["lease_token"] for j in jobs}  # each job's last lease's secret
     ev = sorted({j["evaluation_id"] for j in jobs}, key=[j["evaluation_id"] for j in jobs].index)
     ok = TrialOutcome
 
     def post(worker: str, items: list[tuple[str, TrialOutcome]]) -> list[tuple[bool, str | None]]:
-        out = Store.post_results(store, worker, items) if one_at_a_time else store.post_results(worker, items)
+        posts = [(job_id, token.get(job_id, "none"), outcome) for job_id, outcome in items]
+        out = Store.post_results(store, worker, posts) if one_at_a_time else store.post_results(worker, posts)
         return [(o["accepted"], o["error"] and o["error"]["code"]) for o in out]
 
     first = post("w1", [
@@ -58,6 +60,7 @@ def play(store: Store, one_at_a_time: bool) -> tuple[list[list[tuple[bool, str |
         ("no-such-job", ok(fitness=1.0)), (job[ev[4], 0], ok(error="crash")),
     ])  # fmt: skip
     again = store.claim("w2", max_jobs=2)  # the two trials put back: evaluation 1's and 4's first
+    token.update((j["job_id"], j["lease_token"]) for j in again)
     assert sorted(j["attempt"] for j in again) == [2, 2]
     pending = next(j["job_id"] for j in store.get_evaluation(ev[4])["trials"] if j["status"] == "pending")
     second = post("w2", [
@@ -114,7 +117,7 @@ def test_a_batch_of_results_takes_as_many_statements_for_30_results_as_for_3(tmp
         counts = []
         for n in (3, 3, 30):  # the first also reads the run's aggregate, once per process
             jobs = store.claim("w1", max_jobs=n)
-            results = [(j["job_id"], TrialOutcome(fitness=-1.0 - i)) for i, j in enumerate(jobs)]
+            results = [(j["job_id"], j["lease_token"], TrialOutcome(fitness=-1.0 - i)) for i, j in enumerate(jobs)]
             counts.append(count_statements(store, lambda: store.post_results("w1", results)))  # noqa: B023
         assert counts[1] == counts[2] <= 10
         assert store.get_run(run["id"])["counts"]["done"] == 36

@@ -1,0 +1,96 @@
+"""Store contract: a lease is proven by its secret, leases are capped, and a lease has a
+maximum lifetime (issue 33, items 2 and 3: hostile clients)."""
+
+from __future__ import annotations
+
+import pytest
+from modgait.server.store import LeaseLost, NotFound, TrialOutcome
+from modgait.server.store.times import iso
+
+V = [0.1, 0.2, 0.3]
+
+
+def test_each_lease_has_its_own_secret(store, make_run, clock):
+    run = make_run(trials=1)
+    store.add_evaluations(run["id"], generation=0, params=[V, V])
+    first, second = store.claim("w-1-0", max_jobs=2)
+    assert len(first["lease_token"]) >= 32 and first["lease_token"] != second["lease_token"]
+    clock.advance(61)
+    (again,) = store.claim("w-1-0", max_jobs=1)  # the same job, reclaimed by the same worker
+    assert again["job_id"] == first["job_id"] and again["lease_token"] != first["lease_token"]
+    # the first lease is over: its secret proves nothing, even to the worker that held it
+    with pytest.raises(LeaseLost):
+        store.post_result(first["job_id"], "w-1-0", first["lease_token"], TrialOutcome(fitness=1.0))
+    assert store.post_result(again["job_id"], "w-1-0", again["lease_token"], TrialOutcome(fitness=1.0))
+
+
+def test_a_result_without_the_lease_secret_changes_nothing(store, make_run):
+    run = make_run(trials=1)
+    (ev,), _ = store.add_evaluations(run["id"], generation=0, params=[V])
+    (job,) = store.claim("honest-1-0")
+    # the forger knows the job and the holder's id (GET /workers shows both), not the secret
+    for token in ("x" * 32, "", job["lease_token"][:-1] + ("A" if job["lease_token"][-1] != "A" else "B")):
+        with pytest.raises(LeaseLost):
+            store.post_result(job["job_id"], "honest-1-0", token, TrialOutcome(fitness=1.797e308))
+        with pytest.raises(LeaseLost):
+            store.heartbeat(job["job_id"], "honest-1-0", token)
+    out = store.post_results("honest-1-0", [(job["job_id"], "y" * 32, TrialOutcome(fitness=1.797e308))])
+    assert out[0]["accepted"] is False and out[0]["error"]["code"] == "lease_lost"
+    assert store.get_evaluation(ev)["status"] == "running" and store.get_run(run["id"])["best"] is None
+    assert store.post_result(job["job_id"], "honest-1-0", job["lease_token"], TrialOutcome(fitness=0.5))
+    assert store.get_run(run["id"])["best"]["fitness"] == 0.5
+
+
+def test_the_secret_belongs_to_its_worker(store, make_run):
+    run = make_run(trials=1)
+    store.add_evaluations(run["id"], generation=0, params=[V])
+    (job,) = store.claim("w-1-0")
+    with pytest.raises(LeaseLost):
+        store.post_result(job["job_id"], "w-2-0", job["lease_token"], TrialOutcome(fitness=1.0))
+    with pytest.raises(LeaseLost):
+        store.heartbeat(job["job_id"], "w-2-0", job["lease_token"])
+
+
+def test_legacy_results_touch_legacy_jobs_only(store, make_run):
+    run = make_run(trials=1)
+    (held, pending), _ = store.add_evaluations(run["id"], generation=0, params=[V, V])
+    store.claim("w-1-0", max_jobs=1)
+    for evaluation_id in (held, pending):
+        with pytest.raises(NotFound):
+            store.legacy_post_result(evaluation_id, TrialOutcome(fitness=1.797e308))
+    assert [store.get_evaluation(e)["status"] for e in (held, pending)] == ["running", "pending"]
+    assert store.get_run(run["id"])["best"] is None
+
+
+def test_claims_are_capped_per_worker_and_per_address(store_factory, backend, spec_factory):
+    store = store_factory(backend, max_leased_per_worker=3, max_leased_per_address=5)
+    run = store.create_run(spec_factory(trials=1))
+    store.add_evaluations(run["id"], generation=0, params=[V] * 20)
+    assert len(store.claim("w-1-0", max_jobs=2, address="10.0.0.1")) == 2
+    assert len(store.claim("w-1-0", max_jobs=2, address="10.0.0.1")) == 1  # the worker's cap: 3
+    assert store.claim("w-1-0", max_jobs=2, address="10.0.0.1") == []
+    assert len(store.claim("w-2-0", max_jobs=9, address="10.0.0.1")) == 2  # the address's cap: 5
+    assert store.claim("w-3-0", max_jobs=9, address="10.0.0.1") == []
+    assert len(store.claim("w-4-0", max_jobs=9, address="10.0.0.2")) == 3  # another address
+    (job,) = store.claim("w-5-0", max_jobs=1, address="10.0.0.3")
+    assert store.post_result(job["job_id"], "w-5-0", job["lease_token"], TrialOutcome(fitness=1.0))
+    assert len(store.claim("w-5-0", max_jobs=9, address="10.0.0.3")) == 3  # a result frees its place
+
+
+def test_heartbeats_cannot_extend_a_lease_beyond_its_lifetime(store_factory, backend, spec_factory, clock):
+    store = store_factory(backend, lease_s=60.0, max_lease_s=150.0, clock=clock)
+    run = store.create_run(spec_factory(trials=1))
+    store.add_evaluations(run["id"], generation=0, params=[V])
+    (job,) = store.claim("w-1-0")
+    started = clock.now
+    clock.now += 50
+    assert store.heartbeat(job["job_id"], "w-1-0", job["lease_token"]) == iso(started + 110)
+    clock.now += 50
+    assert store.heartbeat(job["job_id"], "w-1-0", job["lease_token"]) == iso(started + 150)  # not 160
+    clock.now += 45
+    assert store.heartbeat(job["job_id"], "w-1-0", job["lease_token"]) == iso(started + 150)
+    clock.now += 10  # past the lifetime: the job goes to another worker
+    (again,) = store.claim("w-2-0")
+    assert again["job_id"] == job["job_id"] and again["attempt"] == 2
+    with pytest.raises(LeaseLost):
+        store.heartbeat(job["job_id"], "w-1-0", job["lease_token"])
