@@ -18,6 +18,11 @@ from .errors import register_error_handlers
 from .longpoll import LongPollSlots
 from .state import ServerState, StoreHolder
 from .store import DEFAULT_STORE_URL, redact_url, timing
+from .store.base import (
+    DEFAULT_MAX_LEASE_S,
+    DEFAULT_MAX_LEASED_PER_ADDRESS,
+    DEFAULT_MAX_LEASED_PER_WORKER,
+)
 from .validation import ArtifactNameConverter, EvaluationIdConverter, IdConverter
 
 log = logging.getLogger("modgait.server")
@@ -30,6 +35,9 @@ DEFAULTS: dict[str, Any] = {
     "TOKEN": None,  # bearer token; None: no auth (the CLI then binds to loopback only)
     "LEASE_S": 60.0,  # seconds a claim holds a job
     "MAX_ATTEMPTS": 3,  # claims of a trial before it fails
+    "MAX_LEASE_S": DEFAULT_MAX_LEASE_S,  # the longest lease, heartbeats included, without a result
+    "MAX_LEASED_PER_WORKER": DEFAULT_MAX_LEASED_PER_WORKER,  # live leases of one worker id
+    "MAX_LEASED_PER_ADDRESS": DEFAULT_MAX_LEASED_PER_ADDRESS,  # live leases of one client address
     "LEGACY_API": False,  # serve the original optim_server endpoints too
     "MAX_ARTIFACT_BYTES": 20 * MB,
     "MAX_JSON_BYTES": 8 * MB,
@@ -76,7 +84,13 @@ def create_app(config: dict[str, Any] | None = None) -> Flask:
     app.url_map.converters["artifact"] = ArtifactNameConverter
     app.url_map.strict_slashes = False
 
-    store_kwargs = {"lease_s": float(app.config["LEASE_S"]), "max_attempts": int(app.config["MAX_ATTEMPTS"])}
+    if float(app.config["MAX_LEASE_S"]) < float(app.config["LEASE_S"]):
+        raise ValueError(f"MAX_LEASE_S {app.config['MAX_LEASE_S']} is shorter than LEASE_S {app.config['LEASE_S']}")
+    store_kwargs = {
+        "lease_s": float(app.config["LEASE_S"]), "max_attempts": int(app.config["MAX_ATTEMPTS"]),
+        "max_lease_s": float(app.config["MAX_LEASE_S"]), "max_leased_per_worker": int(app.config["MAX_LEASED_PER_WORKER"]),
+        "max_leased_per_address": int(app.config["MAX_LEASED_PER_ADDRESS"]),
+    }  # fmt: skip
     holder = StoreHolder(app.config["STORE_URL"], store_kwargs, store=app.config["STORE"])
     app.extensions["modgait"] = ServerState(store_holder=holder, slots=LongPollSlots(app.config["LONGPOLL_SLOTS"]))
 

@@ -17,6 +17,11 @@ import click
 
 from modgait.cli.conventions import RenamedOption
 from modgait.server.store import DEFAULT_STORE_URL, StoreUnavailable, open_store, redact_url
+from modgait.server.store.base import (
+    DEFAULT_MAX_LEASE_S,
+    DEFAULT_MAX_LEASED_PER_ADDRESS,
+    DEFAULT_MAX_LEASED_PER_WORKER,
+)
 
 log = logging.getLogger("modgait.server")
 
@@ -92,6 +97,13 @@ def _gunicorn(app_config: dict[str, Any], options: dict[str, Any]) -> None:
               help="Seconds a claimed job stays leased without a heartbeat.")
 @click.option("--max-attempts", type=click.IntRange(1, 100), default=3, show_default=True,
               help="Claims of a trial (expiries or errors) before it fails.")
+@click.option("--max-lease-s", type=click.FloatRange(1, 7 * 86400), default=DEFAULT_MAX_LEASE_S, show_default=True,
+              help="The longest a job stays leased without a result, heartbeats or not (at least --lease-s).")
+@click.option("--max-leased-per-worker", type=click.IntRange(1, 1_000_000), default=DEFAULT_MAX_LEASED_PER_WORKER,
+              show_default=True, help="Jobs one worker id may hold leased at once.")
+@click.option("--max-leased-per-address", type=click.IntRange(1, 10_000_000), default=DEFAULT_MAX_LEASED_PER_ADDRESS,
+              show_default=True, help="Jobs the workers of one client address may hold leased at once "
+                                      "(behind a proxy every worker has the proxy's address).")
 @click.option("--legacy-api", is_flag=True, help="Also serve the original optim_server endpoints.")
 @click.option("--dev", is_flag=True, help="Flask's development server (one process) instead of gunicorn.")
 @click.option("--log-level", type=click.Choice(["debug", "info", "warning", "error"]), default="info",
@@ -106,6 +118,9 @@ def server(
     threads: int,
     lease_s: float,
     max_attempts: int,
+    max_lease_s: float,
+    max_leased_per_worker: int,
+    max_leased_per_address: int,
     legacy_api: bool,
     dev: bool,
     log_level: str,
@@ -117,6 +132,8 @@ def server(
             f"refusing to listen on {host} without a token: anyone on the network could use the "
             "server. Set MODGAIT_TOKEN (or --token), or listen on 127.0.0.1."
         )
+    if max_lease_s < lease_s:
+        raise click.BadParameter(f"{max_lease_s:g} is shorter than --lease-s {lease_s:g}", param_hint="--max-lease-s")
     store_url = store_url or _default_store(data_dir)
     _setup_logging(log_level)
     # open once up front: creates the schema before any worker starts, and reports a bad
@@ -134,6 +151,9 @@ def server(
         "TOKEN": token,
         "LEASE_S": lease_s,
         "MAX_ATTEMPTS": max_attempts,
+        "MAX_LEASE_S": max_lease_s,
+        "MAX_LEASED_PER_WORKER": max_leased_per_worker,
+        "MAX_LEASED_PER_ADDRESS": max_leased_per_address,
         "LEGACY_API": legacy_api,
         "LONGPOLL_SLOTS": None if dev else longpoll_slots(threads),
     }
@@ -142,7 +162,9 @@ def server(
     click.echo(f"modgait server on http://{shown_host}:{port}/  ({mode})")
     click.echo(f"  store: {redact_url(store_url)}")
     click.echo(f"  auth:  {'on (bearer token)' if token else 'off (loopback only)'}")
-    click.echo(f"  lease: {lease_s:g} s, max attempts {max_attempts}; legacy API {'on' if legacy_api else 'off'}")
+    click.echo(f"  lease: {lease_s:g} s (at most {max_lease_s:g} s), max attempts {max_attempts}; "
+               f"at most {max_leased_per_worker} leased per worker, {max_leased_per_address} per address; "
+               f"legacy API {'on' if legacy_api else 'off'}")
     sys.stdout.flush()
 
     if dev:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from flask import current_app, jsonify
+from flask import current_app, jsonify, request
 from modgait.protocol.wire import (
     MAX_WAIT_S,
     ClaimRequest,
@@ -24,8 +24,13 @@ def claim_jobs():
     st, srv = store(), state()
     wait = min(body.wait_s, current_app.config.get("WAIT_CAP_S", MAX_WAIT_S))
 
+    # the peer's address caps what all worker ids of one client may hold (issue 33: one client
+    # under many worker ids took every job)
+    address = request.remote_addr
+
     def claim() -> list | None:
-        return st.claim(body.worker_id, max_jobs=body.max_jobs, run_id=body.run_id, host=body.host, plugins=body.plugins) or None
+        return st.claim(body.worker_id, max_jobs=body.max_jobs, run_id=body.run_id, host=body.host, plugins=body.plugins,
+                        address=address) or None
 
     def claim_if_any() -> list | None:
         # waiting claims re-check with a read first: idle workers cost no write transactions

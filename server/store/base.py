@@ -56,7 +56,9 @@ Page = tuple[list[dict[str, Any]], str | None]
 
 DEFAULT_MAX_LEASE_S = 3600.0  # an hour: far longer than any trial modgait ships
 DEFAULT_MAX_LEASED_PER_WORKER = 100  # one claim's worth (MAX_JOBS_PER_CLAIM)
-DEFAULT_MAX_LEASED_PER_ADDRESS = 1000  # a host (or a proxy) of many workers
+# a host of many workers (each prefetching up to 64 jobs) fits; one client under many worker
+# ids cannot take a whole queue. Behind a proxy every worker has the proxy's address: raise it.
+DEFAULT_MAX_LEASED_PER_ADDRESS = 512
 
 log = logging.getLogger("modgait.store")
 

@@ -142,3 +142,29 @@ def test_answers_say_where_their_time_went(client, make_run, post_evals):
     assert float(parts["app"]) >= float(parts["lockwait"]) + float(parts["lock"]) + float(parts["commit"])
     health = client.get("/api/v1/health").headers["Server-Timing"]
     assert health.startswith("app;dur=")  # no store write: only the request's time
+
+
+def test_one_client_under_many_worker_ids_cannot_take_every_job(tmp_path, error_of):
+    """Issue 33, item 3: five claims of 100 under five worker ids took all 500 jobs. The cap
+    per client address leaves work for an honest worker elsewhere."""
+    from modgait.server import create_app
+
+    app = create_app({"STORE_URL": f"sqlite:///{tmp_path}/m.db", "MAX_LEASED_PER_WORKER": 100, "MAX_LEASED_PER_ADDRESS": 150})
+    client = app.test_client()
+    run = client.post("/api/v1/runs", json={"problem": {"kind": "benchmark", "function": "sphere", "dimension": 1},
+                                           "algorithm": {"name": "random"}, "trials": 1}).json  # fmt: skip
+    assert client.post(f"/api/v1/runs/{run['id']}/evaluations", json={"params": [[0.1]] * 500}).status_code == 201
+    hoard = [len(_claim(client, worker=f"hoarder-{i}", max_jobs=100)) for i in range(5)]
+    assert hoard == [100, 50, 0, 0, 0]
+    honest = app.test_client()
+    honest.environ_base["REMOTE_ADDR"] = "192.0.2.7"
+    assert len(_claim(honest, worker="honest-1-0", max_jobs=100)) == 100
+    app.extensions["modgait"].store_holder.close()
+
+
+def test_a_lease_longer_than_the_longest_lease_is_refused(tmp_path):
+    import pytest
+    from modgait.server import create_app
+
+    with pytest.raises(ValueError, match="MAX_LEASE_S"):
+        create_app({"STORE_URL": f"sqlite:///{tmp_path}/m.db", "LEASE_S": 600.0, "MAX_LEASE_S": 300.0})

@@ -72,3 +72,23 @@ def test_gunicorn_serves_more_long_polls_than_threads(tmp_path):
         assert all(0 <= done_at - posted < 1.5 for done_at, body in results if body["jobs"])
         assert busy, "with 2x8 threads some of 24 polls must have been told to come back"
         assert requests.get(f"{api}/health", timeout=5).json()["status"] == "ok"
+
+
+def test_lease_limits_are_flags_and_environment_variables(tmp_path, monkeypatch):
+    """Issue 33, item 3: the caps on leases per worker and per address, and the longest
+    lease, reach the app (flags, or MODGAIT_SERVER_* variables through the group)."""
+    import modgait.cli.server_cmd as server_cmd
+    from modgait.cli import main as cli
+
+    seen: list[dict] = []
+    monkeypatch.setattr(server_cmd, "_gunicorn", lambda app_config, options: seen.append(app_config))
+    store = ["--store", f"sqlite:///{tmp_path}/m.db"]
+    flags = ["--max-lease-s", "900", "--max-leased-per-worker", "7", "--max-leased-per-address", "70"]
+    assert CliRunner().invoke(server, [*store, *flags]).exit_code == 0
+    env = {"MODGAIT_SERVER_MAX_LEASE_S": "901", "MODGAIT_SERVER_MAX_LEASED_PER_WORKER": "8",
+           "MODGAIT_SERVER_MAX_LEASED_PER_ADDRESS": "80"}  # fmt: skip
+    assert CliRunner().invoke(cli, ["server", *store], env=env).exit_code == 0
+    limits = [(c["MAX_LEASE_S"], c["MAX_LEASED_PER_WORKER"], c["MAX_LEASED_PER_ADDRESS"]) for c in seen]
+    assert limits == [(900.0, 7, 70), (901.0, 8, 80)]
+    refused = CliRunner().invoke(server, [*store, "--lease-s", "600", "--max-lease-s", "300"])
+    assert refused.exit_code == 2 and "--max-lease-s" in refused.output
