@@ -15,6 +15,7 @@ from typing import Any
 from flask import Flask, Response
 
 from .errors import register_error_handlers
+from .hosts import register_host_check
 from .longpoll import LongPollSlots
 from .state import ServerState, StoreHolder
 from .store import DEFAULT_STORE_URL, redact_url, timing
@@ -33,6 +34,8 @@ DEFAULTS: dict[str, Any] = {
     "STORE_URL": DEFAULT_STORE_URL,  # where the data lives (see server.store.open_store)
     "STORE": None,  # or a ready Store object (tests)
     "TOKEN": None,  # bearer token; None: no auth (the CLI then binds to loopback only)
+    # Host names answered besides the loopback ones, with a token (none given: any); see hosts.py
+    "PUBLIC_HOSTS": (),
     "LEASE_S": 60.0,  # seconds a claim holds a job
     "MAX_ATTEMPTS": 3,  # claims of a trial before it fails
     "MAX_LEASE_S": DEFAULT_MAX_LEASE_S,  # the longest lease, heartbeats included, without a result
@@ -95,6 +98,7 @@ def create_app(config: dict[str, Any] | None = None) -> Flask:
     app.extensions["modgait"] = ServerState(store_holder=holder, slots=LongPollSlots(app.config["LONGPOLL_SLOTS"]))
 
     register_error_handlers(app)
+    register_host_check(app)
     register_server_timing(app)
 
     from .api import bp as api_bp

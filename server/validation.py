@@ -69,9 +69,16 @@ def read_body(limit: int, what: str) -> bytes:
     return data
 
 
+# the media types a page on another site can POST without the browser asking first (CORS
+# "simple requests": a form or fetch with no preflight); never taken as JSON
+CROSS_SITE_TYPES = frozenset({"text/plain", "application/x-www-form-urlencoded", "multipart/form-data"})
+
+
 def read_json(*, require_type: bool = True) -> Any:
-    """The request's JSON document, size-checked (413) and parsed strictly (400/415)."""
-    if require_type and request.mimetype != "application/json":
+    """The request's JSON document, size-checked (413) and parsed strictly (400/415).
+    ``require_type=False`` (the legacy API: original clients may send no type) still
+    refuses the types another site's page can send (``CROSS_SITE_TYPES``)."""
+    if (require_type and request.mimetype != "application/json") or request.mimetype in CROSS_SITE_TYPES:
         raise ApiError(415, "unsupported_media_type", "send the body as application/json")
     return loads_strict(read_body(current_app.config["MAX_JSON_BYTES"], "JSON bodies"))
 

@@ -84,6 +84,10 @@ def _gunicorn(app_config: dict[str, Any], options: dict[str, Any]) -> None:
 @click.option("--token", envvar="MODGAIT_TOKEN", default=None, show_envvar=True,
               help="Require this bearer token on the API (prefer the environment variable: "
                    "command lines are visible to other users).")
+@click.option("--public-host", "public_hosts", multiple=True, envvar="MODGAIT_PUBLIC_HOST", show_envvar=True,
+              help="With a token: a Host name the server answers besides the loopback names (repeat it, or "
+                   "separate names by spaces in the variable); none given: any. Without a token only "
+                   "loopback names are answered (against DNS rebinding).")
 # `--http-procs`, not `--workers`: in modgait a worker is a simulator process (`modgait worker`,
 # `--procs`); the old spelling and MODGAIT_SERVER_WORKERS still work.
 @click.option("--http-procs", "--workers", "workers", cls=RenamedOption, old=("--workers",),
@@ -114,6 +118,7 @@ def server(
     store_url: str | None,
     data_dir: str | None,
     token: str | None,
+    public_hosts: tuple[str, ...],
     workers: int,
     threads: int,
     lease_s: float,
@@ -132,6 +137,9 @@ def server(
             f"refusing to listen on {host} without a token: anyone on the network could use the "
             "server. Set MODGAIT_TOKEN (or --token), or listen on 127.0.0.1."
         )
+    public_hosts = tuple(name for value in public_hosts for name in value.replace(",", " ").split())
+    if public_hosts and not token:
+        raise click.UsageError("--public-host needs a token: a server reached by a public name is reachable from elsewhere")
     if max_lease_s < lease_s:
         raise click.BadParameter(f"{max_lease_s:g} is shorter than --lease-s {lease_s:g}", param_hint="--max-lease-s")
     store_url = store_url or _default_store(data_dir)
@@ -149,6 +157,7 @@ def server(
     app_config = {
         "STORE_URL": store_url,
         "TOKEN": token,
+        "PUBLIC_HOSTS": public_hosts,
         "LEASE_S": lease_s,
         "MAX_ATTEMPTS": max_attempts,
         "MAX_LEASE_S": max_lease_s,

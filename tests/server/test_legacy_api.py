@@ -89,6 +89,15 @@ def test_legacy_results_touch_legacy_evaluations_only(client, error_of):
     assert client.get(f"/api/v1/runs/{run['id']}").json["best"] is None
 
 
+@pytest.mark.parametrize("media_type", ["text/plain", "application/x-www-form-urlencoded", "multipart/form-data; boundary=x"])
+def test_legacy_post_params_takes_no_body_another_site_could_send(client, error_of, media_type):
+    """Issue 33, item 5: a page elsewhere can POST these types without a preflight."""
+    body = '{"params": [0.1], "optim_problem": "p"}'
+    error_of(client.post("/post_params", data=body, content_type=media_type), 415, "unsupported_media_type")
+    assert client.get("/api/v1/runs").json["runs"] == []
+    assert client.post("/post_params", data=body, content_type="").status_code == 200  # an original client's untyped body
+
+
 def test_legacy_off_by_default(tmp_path, error_of):
     client = create_app({"STORE_URL": f"sqlite:///{tmp_path}/m.db"}).test_client()
     error_of(client.get("/get_run_num?optim_problem=p"), 404, "not_found")

@@ -92,3 +92,19 @@ def test_lease_limits_are_flags_and_environment_variables(tmp_path, monkeypatch)
     assert limits == [(900.0, 7, 70), (901.0, 8, 80)]
     refused = CliRunner().invoke(server, [*store, "--lease-s", "600", "--max-lease-s", "300"])
     assert refused.exit_code == 2 and "--max-lease-s" in refused.output
+
+
+def test_public_hosts_reach_the_app_and_need_a_token(tmp_path, monkeypatch):
+    """Issue 33, item 5: the Host names answered besides loopback ones."""
+    import modgait.cli.server_cmd as server_cmd
+
+    seen: list[dict] = []
+    monkeypatch.setattr(server_cmd, "_gunicorn", lambda app_config, options: seen.append(app_config))
+    store = ["--store", f"sqlite:///{tmp_path}/m.db"]
+    env = {"MODGAIT_TOKEN": "t0k3n-for-the-test", "MODGAIT_PUBLIC_HOST": "lab.example.org 10.0.0.5"}
+    assert CliRunner().invoke(server, store, env=env).exit_code == 0
+    assert CliRunner().invoke(server, [*store, "--public-host", "a.example", "--public-host", "b.example"],
+                              env={"MODGAIT_TOKEN": "t0k3n-for-the-test"}).exit_code == 0  # fmt: skip
+    assert [c["PUBLIC_HOSTS"] for c in seen] == [("lab.example.org", "10.0.0.5"), ("a.example", "b.example")]
+    refused = CliRunner().invoke(server, [*store, "--public-host", "a.example"], env={"MODGAIT_TOKEN": ""})
+    assert refused.exit_code == 2 and "needs a token" in refused.output
