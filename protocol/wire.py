@@ -39,7 +39,12 @@ MAX_TIMEOUT_S = 60.0  # evaluations/wait long poll cap
 MAX_TRIALS = 20
 MAX_SEED = 2**31 - 1
 MAX_ERROR_CHARS = 4000
-MAX_METRICS_BYTES = 1024 * 1024  # a 200-point path is ~6 KB
+MAX_METRICS_BYTES = 64 * 1024  # per trial; a 200-point path (what sim records) is ~6 KB
+# a result body: its metrics (twice, for whitespace and escapes) and the other fields
+MAX_RESULT_BODY_BYTES = 2 * MAX_METRICS_BYTES + 16 * 1024
+# bytes of JSON text allowed per parameter in a batch post: a double's longest repr (24)
+# with its comma and some indentation
+BATCH_BYTES_PER_NUMBER = 32
 MAX_INT = 2**63 - 1  # SQLite INTEGER and BSON int64: larger ints would crash the store (500)
 
 RunStatus = RunStatusName
@@ -296,6 +301,12 @@ class ExportQuery(_Query):
 
 
 # -------------------------------------------------------------- evaluations
+def batch_body_bytes(dimension: int) -> int:
+    """The most bytes a batch post for a run of ``dimension`` needs: ``MAX_BATCH`` vectors
+    of it. A longer body cannot be valid, so it is refused unread (not parsed first)."""
+    return 4096 + MAX_BATCH * (dimension * BATCH_BYTES_PER_NUMBER + 8)
+
+
 class EvaluationsCreate(_Body):
     generation: Int(0, MAX_INT) = 0
     batch_key: BatchKey | None = None

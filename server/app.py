@@ -14,6 +14,7 @@ from typing import Any
 
 from flask import Flask, Response
 
+from .admission import register_large_request_bound
 from .errors import register_error_handlers
 from .hosts import register_host_check
 from .longpoll import LongPollSlots
@@ -45,6 +46,8 @@ DEFAULTS: dict[str, Any] = {
     "MAX_ARTIFACT_BYTES": 20 * MB,
     "MAX_JSON_BYTES": 8 * MB,
     "MAX_CONTENT_LENGTH": 20 * MB + 64 * 1024,  # werkzeug's hard cap on any body (413)
+    "LARGE_BODY_BYTES": 1 * MB,  # a body over this is a large request (admission.py) ...
+    "LARGE_REQUESTS": 4,  # ... and this many are served at once per process (others: 503)
     "LONGPOLL_SLOTS": None,  # long polls that may wait at once per process (None: no limit)
     "WAIT_CAP_S": 30.0,  # jobs/claim wait_s cap
     "TIMEOUT_CAP_S": 60.0,  # evaluations/wait timeout_s cap
@@ -99,6 +102,7 @@ def create_app(config: dict[str, Any] | None = None) -> Flask:
 
     register_error_handlers(app)
     register_host_check(app)
+    register_large_request_bound(app)
     register_server_timing(app)
 
     from .api import bp as api_bp

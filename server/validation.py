@@ -63,7 +63,7 @@ def read_body(limit: int, what: str) -> bytes:
     The declared length is checked first, so an oversized upload is refused unread."""
     if request.content_length is not None and request.content_length > limit:
         raise ApiError(413, "payload_too_large", f"{what} are limited to {limit} bytes")
-    data = request.get_data(cache=False)
+    data = request.stream.read(limit + 1)  # a body without a length (chunked) is read no further either
     if len(data) > limit:
         raise ApiError(413, "payload_too_large", f"{what} are limited to {limit} bytes")
     return data
@@ -74,13 +74,15 @@ def read_body(limit: int, what: str) -> bytes:
 CROSS_SITE_TYPES = frozenset({"text/plain", "application/x-www-form-urlencoded", "multipart/form-data"})
 
 
-def read_json(*, require_type: bool = True) -> Any:
+def read_json(*, require_type: bool = True, limit: int | None = None) -> Any:
     """The request's JSON document, size-checked (413) and parsed strictly (400/415).
     ``require_type=False`` (the legacy API: original clients may send no type) still
-    refuses the types another site's page can send (``CROSS_SITE_TYPES``)."""
+    refuses the types another site's page can send (``CROSS_SITE_TYPES``). ``limit``: a
+    tighter byte budget than ``MAX_JSON_BYTES`` for this route."""
     if (require_type and request.mimetype != "application/json") or request.mimetype in CROSS_SITE_TYPES:
         raise ApiError(415, "unsupported_media_type", "send the body as application/json")
-    return loads_strict(read_body(current_app.config["MAX_JSON_BYTES"], "JSON bodies"))
+    cap = current_app.config["MAX_JSON_BYTES"]
+    return loads_strict(read_body(cap if limit is None else min(cap, limit), "JSON bodies" if limit is None else "these bodies"))
 
 
 def _errors(exc: ValidationError) -> list[dict[str, str]]:
@@ -98,9 +100,10 @@ def _summary(details: list[dict[str, str]]) -> str:
     return f"{where}{first['msg']}{more}"
 
 
-def parse_body(model: type[M], *, require_type: bool = True) -> M:
-    """Validate the JSON body against ``model`` (400 ``invalid_body`` with details)."""
-    data = read_json(require_type=require_type)
+def parse_body(model: type[M], *, require_type: bool = True, limit: int | None = None) -> M:
+    """Validate the JSON body against ``model`` (400 ``invalid_body`` with details); a body
+    over ``limit`` bytes (or ``MAX_JSON_BYTES``) is ``413`` before it is parsed."""
+    data = read_json(require_type=require_type, limit=limit)
     try:
         return model.model_validate(data)
     except ValidationError as exc:

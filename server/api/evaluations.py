@@ -6,7 +6,13 @@ import logging
 
 from flask import current_app, jsonify
 from modgait.protocol.status import FINAL_EVAL_STATUSES
-from modgait.protocol.wire import MAX_TIMEOUT_S, EvaluationsCreate, EvaluationsQuery, WaitRequest
+from modgait.protocol.wire import (
+    MAX_TIMEOUT_S,
+    EvaluationsCreate,
+    EvaluationsQuery,
+    WaitRequest,
+    batch_body_bytes,
+)
 
 from ..state import state, store
 from ..validation import parse_body, parse_query
@@ -17,7 +23,10 @@ log = logging.getLogger("modgait.server")
 
 @bp.post("/runs/<id:run_id>/evaluations")
 def post_evaluations(run_id: str):
-    body = parse_body(EvaluationsCreate)
+    # the run first: its dimension bounds what a valid body can weigh (issue 33: an 8 MB
+    # body of params cost seconds of CPU and 280 MB before its vectors were found too long)
+    dimension = store().get_run(run_id)["dimension"]
+    body = parse_body(EvaluationsCreate, limit=batch_body_bytes(dimension))
     ids, created = store().add_evaluations(
         run_id, generation=body.generation, params=body.params, batch_key=body.batch_key
     )

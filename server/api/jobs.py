@@ -6,6 +6,7 @@ from typing import Any
 
 from flask import current_app, jsonify, request
 from modgait.protocol.wire import (
+    MAX_RESULT_BODY_BYTES,
     MAX_WAIT_S,
     ClaimRequest,
     HeartbeatRequest,
@@ -58,7 +59,7 @@ def heartbeat(job_id: str):
 
 @bp.post("/jobs/<id:job_id>/result")
 def post_result(job_id: str):
-    body = parse_body(ResultRequest)  # a TrialOutcome, handed to the store as it is
+    body = parse_body(ResultRequest, limit=MAX_RESULT_BODY_BYTES)  # a TrialOutcome, handed to the store as it is
     accepted = store().post_result(job_id, body.worker_id, body.lease_token, body)
     if accepted:
         srv = state()

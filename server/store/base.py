@@ -36,6 +36,7 @@ Invariants every backend keeps (the shared suite in ``tests/server/store`` check
 
 from __future__ import annotations
 
+import json
 import logging
 import secrets
 import time
@@ -53,6 +54,9 @@ from .listing import EvalListing
 from .records import result_outcome
 
 Page = tuple[list[dict[str, Any]], str | None]
+
+# the metrics one page of evaluations may carry (each trial's up to MAX_METRICS_BYTES)
+MAX_PAGE_METRICS_BYTES = 8 * 1024 * 1024
 
 DEFAULT_MAX_LEASE_S = 3600.0  # an hour: far longer than any trial modgait ships
 DEFAULT_MAX_LEASED_PER_WORKER = 100  # one claim's worth (MAX_JOBS_PER_CLAIM)
@@ -220,10 +224,36 @@ class Store(ABC):
     ) -> Page:
         """A page of a run's evaluations. ``sort`` is ``index``, ``fitness`` or
         ``-fitness``; evaluations without fitness come last, by index. ``with_metrics`` as
-        in ``get_evaluations``. Raises ``NotFound``, ``InvalidArgument``."""
+        in ``get_evaluations``; a page with metrics ends early (with a ``next_cursor``)
+        once they weigh ``MAX_PAGE_METRICS_BYTES``, and at least one evaluation is on it.
+        Raises ``NotFound``, ``InvalidArgument``."""
         listing = EvalListing.of(run_id, generation=generation, status=status, sort=sort, limit=limit, cursor=cursor)
-        records, more = self._list_evaluations(listing, with_metrics)
-        return records, listing.next_cursor(records, more)
+        bare, more = self._list_evaluations(listing, False)
+        if not with_metrics:
+            return bare, listing.next_cursor(bare, more)
+        records, cut = self._with_metrics_within_budget(bare)
+        # the cursor of the page as it was listed: an evaluation that finished since has
+        # another fitness, and a cursor made from that could skip or repeat evaluations
+        return records, listing.next_cursor(bare[: len(records)], more or cut)
+
+    def _with_metrics_within_budget(self, bare: list[dict[str, Any]]) -> tuple[list[dict[str, Any]], bool]:
+        """The evaluations of ``bare`` with their metrics, read a few at a time, as many as
+        fit ``MAX_PAGE_METRICS_BYTES`` (and at least one); and whether some were left off.
+        Metrics are what can make a page huge (up to 64 KB per trial): reading them only
+        up to the budget keeps the work proportional to what the answer may hold."""
+        records: list[dict[str, Any]] = []
+        spent, chunk = 0, 16
+        while len(records) < len(bare):
+            ids = [ev["id"] for ev in bare[len(records) : len(records) + chunk]]
+            for ev in self.get_evaluations(ids, with_metrics=True):
+                size = sum(len(json.dumps(trial["metrics"])) for trial in ev["trials"] if trial["metrics"] is not None)
+                if records and spent + size > MAX_PAGE_METRICS_BYTES:
+                    return records, True
+                records.append(ev)
+                spent += size
+            per_evaluation = max(1, spent // len(records))
+            chunk = max(1, min(200, (MAX_PAGE_METRICS_BYTES - spent) // per_evaluation))
+        return records, False
 
     @abstractmethod
     def _list_evaluations(self, listing: EvalListing, with_metrics: bool) -> tuple[list[dict[str, Any]], bool]:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import threading
 import time
 
@@ -134,3 +135,29 @@ def test_fields_summary_leaves_out_trial_metrics(client, make_run, post_evals, e
     assert waited["done"] == summary.json["evaluations"]
     error_of(client.get(url + "?fields=metrics"), 400, "invalid_query")
     error_of(client.post("/api/v1/evaluations/wait", json={"ids": ids, "fields": "none"}), 400, "invalid_body")
+
+
+def test_a_batch_heavier_than_its_run_allows_is_refused_before_it_is_parsed(client, make_run, error_of, monkeypatch):
+    """Issue 33, item 4: an 8.4 MB body of params took 3.4 s of CPU and 278 MB before it was
+    refused. A run's dimension bounds what a valid batch weighs: more is 413, unparsed."""
+    import modgait.server.validation as validation
+    from modgait.protocol.wire import batch_body_bytes
+
+    run = make_run()  # dimension 3
+    body = json.dumps({"params": [[0.123456789] * 3] * 40_000})
+    assert batch_body_bytes(3) < len(body) < 8 * 1024 * 1024
+    parsed = []
+    monkeypatch.setattr(validation, "loads_strict", lambda data: parsed.append(1))
+    resp = client.post(f"/api/v1/runs/{run['id']}/evaluations", data=body, content_type="application/json")
+    error_of(resp, 413, "payload_too_large")
+    assert parsed == []
+
+
+def test_metrics_over_64_kb_are_refused(client, make_run, post_evals, error_of):
+    run = make_run(trials=1)
+    post_evals(run["id"], [V])
+    job = client.post("/api/v1/jobs/claim", json={"worker_id": "w-1-0"}).json["jobs"][0]
+    body = {"worker_id": "w-1-0", "lease_token": job["lease_token"], "fitness": 1.0, "metrics": {"blob": "x" * 70_000}}
+    error_of(client.post(f"/api/v1/jobs/{job['job_id']}/result", json=body), 400, "invalid_body")
+    body["metrics"] = {"blob": "x" * 60_000}
+    assert client.post(f"/api/v1/jobs/{job['job_id']}/result", json=body).json == {"accepted": True}

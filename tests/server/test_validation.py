@@ -135,7 +135,8 @@ def test_wrong_content_type(client, error_of):
 def test_oversized_body(app, client, error_of):
     app.config["MAX_JSON_BYTES"] = 1000
     big = {"params": [[0.123456789] * 3] * 200}
-    error_of(client.post("/api/v1/runs/abc/evaluations", json=big), 413, "payload_too_large")
+    error_of(client.post("/api/v1/runs", json=big), 413, "payload_too_large")
+    error_of(client.post("/api/v1/runs/abc/evaluations", json=big), 404, "not_found")  # no run: no body read
 
 
 def test_body_over_hard_limit(app, client, error_of):
@@ -146,7 +147,8 @@ def test_body_over_hard_limit(app, client, error_of):
 def test_huge_metrics_refused(client, ids, error_of):
     body = {"worker_id": "w-1-0", "lease_token": ids["token"], "fitness": 1.0,
             "metrics": {"path": [[0.123456, 0.123456, 0.123456]] * 60_000}}
-    error_of(client.post(f"/api/v1/jobs/{ids['job']}/result", json=body), 400, "invalid_body")
+    # 2 MB: over what any valid result weighs, refused unparsed
+    error_of(client.post(f"/api/v1/jobs/{ids['job']}/result", json=body), 413, "payload_too_large")
 
 
 def test_huge_lists_refused(client, ids, error_of):
@@ -190,3 +192,19 @@ def test_params_outside_the_unit_box_are_refused(client, error_of):
         error_of(resp, 400)
     ok = client.post(f"/api/v1/runs/{run['id']}/evaluations", json={"params": [[1.0, -1.0]]})
     assert ok.status_code == 201
+
+
+def test_large_requests_in_flight_are_bounded(app, client, ids, error_of):
+    """Issue 33, item 4: eight 8 MB bodies at once took 1.46 GB and a 30 s stall. Only
+    LARGE_REQUESTS are served at once; the next answers 503 at once, unread."""
+    app.config["LARGE_BODY_BYTES"] = 10_000
+    slots = app.extensions["modgait.large_requests"]
+    taken = [slots.acquire(blocking=False) for _ in range(app.config["LARGE_REQUESTS"])]
+    assert all(taken)  # as if that many large bodies were being parsed right now
+    big = json.dumps({"params": [V] * 2_000})
+    resp = client.post(f"/api/v1/runs/{ids['run']}/evaluations", data=big, content_type="application/json")
+    error_of(resp, 503, "server_busy")
+    assert resp.headers["Retry-After"] == "1"
+    assert client.get("/api/v1/health").status_code == 200  # small requests are served
+    slots.release()
+    assert client.post(f"/api/v1/runs/{ids['run']}/evaluations", data=big, content_type="application/json").status_code == 201

@@ -94,3 +94,26 @@ def test_heartbeats_cannot_extend_a_lease_beyond_its_lifetime(store_factory, bac
     assert again["job_id"] == job["job_id"] and again["attempt"] == 2
     with pytest.raises(LeaseLost):
         store.heartbeat(job["job_id"], "w-1-0", job["lease_token"])
+
+
+def test_a_page_with_metrics_ends_at_its_byte_budget(store, make_run, monkeypatch):
+    """Issue 33, item 4: 60 trials of 1 MB of metrics made one page 59 MB. A page with
+    metrics ends once they weigh the budget, its cursor leads on, and no evaluation is lost."""
+    import modgait.server.store.base as base
+
+    monkeypatch.setattr(base, "MAX_PAGE_METRICS_BYTES", 10_000)
+    run = make_run(trials=1)
+    ids, _ = store.add_evaluations(run["id"], generation=0, params=[V] * 7)
+    for job in store.claim("w-1-0", max_jobs=7):
+        metrics = {"blob": "x" * 3000}
+        assert store.post_result(job["job_id"], "w-1-0", job["lease_token"], TrialOutcome(fitness=1.0, metrics=metrics))
+    pages, cursor = [], None
+    while True:
+        page, cursor = store.list_evaluations(run["id"], limit=100, cursor=cursor)
+        pages.append([ev["id"] for ev in page])
+        assert all(ev["trials"][0]["metrics"] == {"blob": "x" * 3000} for ev in page)
+        if cursor is None:
+            break
+    assert [len(p) for p in pages] == [3, 3, 1] and [i for p in pages for i in p] == ids
+    bare, cursor = store.list_evaluations(run["id"], limit=100, with_metrics=False)  # no metrics: no cut
+    assert len(bare) == 7 and cursor is None
