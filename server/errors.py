@@ -14,6 +14,7 @@ from flask import Flask, Response, jsonify
 from werkzeug.exceptions import HTTPException
 
 from .store import Conflict, InvalidArgument, NotFound, StoreUnavailable
+from .store.errors import StoreFull
 
 log = logging.getLogger("modgait.server")
 
@@ -66,8 +67,12 @@ def register_error_handlers(app: Flask) -> None:
 
     @app.errorhandler(StoreUnavailable)
     def _unavailable(exc: StoreUnavailable):
-        log.warning("store unavailable: %s", exc)
-        resp, status = error_response(503, "store_unavailable", "the store is unreachable; retry shortly")
+        if isinstance(exc, StoreFull):
+            log.error("store full (writes fail until space is freed): %s", exc)
+            resp, status = error_response(503, "store_full", "the store's disk is full; retry once space is freed")
+        else:
+            log.warning("store unavailable: %s", exc)
+            resp, status = error_response(503, "store_unavailable", "the store is unreachable; retry shortly")
         resp.headers["Retry-After"] = "1"
         return resp, status
 

@@ -6,10 +6,11 @@ from importlib.metadata import PackageNotFoundError, version
 
 from flask import current_app, jsonify
 
+from ..errors import ApiError
 from ..openapi import openapi_document
 from ..state import state
 from ..store import redact_url
-from . import bp
+from . import bp, check_token
 
 
 def server_version() -> str:
@@ -21,8 +22,14 @@ def server_version() -> str:
 
 @bp.get("/health")
 def health():
+    """Open, for probes: without the token (on a server that has one) it says only up or
+    down; the store's URL, the version and the load are for those who hold the token."""
     srv = state()
-    srv.store.ping()  # StoreUnavailable -> 503 with the error JSON
+    srv.store.ping()  # StoreUnavailable -> 503 with the error JSON (naming no URL)
+    try:
+        check_token()
+    except ApiError:
+        return jsonify({"status": "ok"})
     return jsonify({
         "status": "ok",
         "store": redact_url(srv.store_holder.url),

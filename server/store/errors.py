@@ -17,6 +17,20 @@ class StoreUnavailable(StoreError):
     """The database cannot be reached or is locked for too long (HTTP 503)."""
 
 
+class StoreFull(StoreUnavailable):
+    """The database's disk is full (HTTP 503 ``store_full``): writes fail until space is
+    freed; reads still work. Said as such, so that an operator looks at the disk."""
+
+
+# how drivers say a disk is full: SQLite's SQLITE_FULL and the OS's ENOSPC, MongoDB's
+# OutOfDiskSpace (error code 14031)
+_FULL_MARKERS = ("database or disk is full", "no space left on device", "outofdiskspace", "out of disk space")
+
+
+def is_disk_full(exc: BaseException) -> bool:
+    return getattr(exc, "code", None) == 14031 or any(marker in str(exc).lower() for marker in _FULL_MARKERS)
+
+
 class InvalidArgument(StoreError, ValueError):
     """A request the store refuses as malformed, e.g. a forged cursor or a vector of the
     wrong dimension (HTTP 400). The HTTP layer validates first; this is the last line."""

@@ -7,7 +7,7 @@ import inspect
 from collections.abc import Callable
 from typing import Any, TypeVar, cast
 
-from .errors import StoreError, StoreUnavailable
+from .errors import StoreError, StoreFull, StoreUnavailable, is_disk_full
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -23,6 +23,8 @@ def translate_errors(
     """
 
     def unavailable(exc: BaseException) -> StoreUnavailable:
+        if is_disk_full(exc):
+            return StoreFull(f"store full: {type(exc).__name__}: {str(exc)[:200]}")
         return StoreUnavailable(f"store unavailable: {type(exc).__name__}")
 
     def wrap(fn: F) -> F:

@@ -41,9 +41,14 @@ def test_legacy_endpoints_require_token_too(client, error_of):
     assert ok.status_code == 200
 
 
-def test_health_is_open(client):
+def test_health_is_open_and_says_only_up_or_down_without_the_token(client):
+    """Issue 33, item 6: /health showed the store's URL to anyone."""
     resp = client.get("/api/v1/health")
-    assert resp.status_code == 200 and resp.json["auth"] is True and resp.json["status"] == "ok"
+    assert resp.status_code == 200 and resp.json == {"status": "ok"}
+    wrong = client.get("/api/v1/health", headers={"Authorization": "Bearer nope"})
+    assert wrong.status_code == 200 and wrong.json == {"status": "ok"}
+    full = client.get("/api/v1/health", headers={"Authorization": f"Bearer {TOKEN}"}).json
+    assert full["status"] == "ok" and full["auth"] is True and full["store"].startswith("sqlite:///")
 
 
 def test_right_token_passes_and_is_never_logged(client, caplog):
@@ -59,3 +64,4 @@ def test_right_token_passes_and_is_never_logged(client, caplog):
 def test_no_token_configured_means_open(tmp_path):
     app = create_app({"STORE_URL": f"sqlite:///{tmp_path}/m.db"})
     assert app.test_client().get("/api/v1/runs").status_code == 200
+

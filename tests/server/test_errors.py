@@ -77,3 +77,20 @@ def test_unexpected_error_is_generic_500(tmp_path, caplog, error_of):
     err = error_of(resp, 500, "internal_error")
     assert "secret" not in resp.get_data(as_text=True) and err["message"] == "internal server error"
     assert "secret internal detail" in caplog.text  # logged for the operator
+
+
+def test_a_full_disk_is_said_as_such_and_writes_come_back(tmp_path, error_of, caplog):
+    """Issue 33, item 6: a full disk was reported as "store is unreachable"."""
+    from tests.server.store.test_sqlite_connection import FailingCommit
+
+    store = open_store(f"sqlite:///{tmp_path}/m.db")
+    client = create_app({"STORE": store}).test_client()
+    body = {"problem": {"kind": "benchmark", "function": "sphere", "dimension": 1}}
+    conn = FailingCommit(store._db.conn())
+    store._db.conn = lambda: conn  # this thread's writes: the next COMMIT fails as on a full disk
+    with caplog.at_level(logging.ERROR, logger="modgait.server"):
+        error = error_of(client.post("/api/v1/runs", json=body), 503, "store_full")
+    assert "disk is full" in error["message"]
+    assert [r.getMessage() for r in caplog.records if r.levelno >= logging.ERROR][0].startswith("store full")
+    assert client.post("/api/v1/runs", json=body).status_code == 201  # space again: writes work
+    assert len(client.get("/api/v1/runs").json["runs"]) == 1

@@ -129,7 +129,21 @@ CREATE TABLE IF NOT EXISTS legacy_counters (
 
 
 CHECKPOINT_S = 1.0
+# the WAL is cut back to this size whenever it is reset (SQLite keeps a WAL file as large as
+# it ever grew otherwise, so a burst of writes kept its disk space for good: on a full disk
+# freeing space elsewhere then did not bring writes back)
+JOURNAL_SIZE_LIMIT = 4 * 1024 * 1024
 T = TypeVar("T")
+
+
+def checkpoint(conn: sqlite3.Connection) -> None:
+    """Fold the WAL back into the database file (PASSIVE: never blocks anyone), and when it
+    has grown past ``JOURNAL_SIZE_LIMIT`` and is all folded back, truncate it (TRUNCATE
+    waits for readers of the old WAL, a moment, and holds writers off that long)."""
+    busy, log_pages, done_pages = conn.execute("PRAGMA wal_checkpoint(PASSIVE)").fetchone()
+    page_size = conn.execute("PRAGMA page_size").fetchone()[0]
+    if not busy and log_pages > 0 and log_pages == done_pages and log_pages * page_size > JOURNAL_SIZE_LIMIT:
+        conn.execute("PRAGMA wal_checkpoint(TRUNCATE)").fetchone()
 
 
 def _run_in_savepoint(conn: sqlite3.Connection, slot: Slot) -> None:
@@ -206,6 +220,7 @@ class Database:
         # no checkpoint inside a request's COMMIT (it fsyncs the database file, which can
         # take long on a busy disk, while writers wait): a background thread does them
         conn.execute("PRAGMA wal_autocheckpoint = 0")
+        conn.execute(f"PRAGMA journal_size_limit = {JOURNAL_SIZE_LIMIT}")
         return conn
 
     def _connect(self) -> sqlite3.Connection:
@@ -246,7 +261,7 @@ class Database:
         while not self._closed.wait(CHECKPOINT_S) and os.getpid() == pid:
             try:
                 conn = conn or self._open()
-                conn.execute("PRAGMA wal_checkpoint(PASSIVE)").fetchone()
+                checkpoint(conn)
             except sqlite3.Error:
                 if conn is not None:
                     with suppress(sqlite3.Error):

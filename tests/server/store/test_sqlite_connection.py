@@ -39,3 +39,25 @@ def test_failed_commit_rolls_back_and_the_next_write_works(tmp_path: Any, monkey
     assert names == ["b"]
     monkeypatch.undo()
     db.close()
+
+
+def test_the_wal_is_bounded_and_truncated_after_a_burst(tmp_path: Any) -> None:
+    """Issue 33, item 6: the WAL kept the size of its largest burst for good (no
+    journal_size_limit), so freeing disk space elsewhere did not bring writes back."""
+    import os
+
+    from modgait.server.store.sqlite.connection import JOURNAL_SIZE_LIMIT, checkpoint
+
+    db = Database(str(tmp_path / "t.db"))
+    assert db.conn().execute("PRAGMA journal_size_limit").fetchone()[0] == JOURNAL_SIZE_LIMIT
+    blob = os.urandom(1024 * 1024)
+    for i in range(3):  # 3 transactions of 3 MB: a WAL of about 9 MB
+        with db.write() as c:
+            c.executemany("INSERT INTO artifacts VALUES ('r', ?, 'x', 1, ?, 0)", [(f"{i}-{k}", blob) for k in range(3)])
+    wal = tmp_path / "t.db-wal"
+    assert wal.stat().st_size > 2 * JOURNAL_SIZE_LIMIT
+    checkpoint(db.conn())
+    assert wal.stat().st_size <= JOURNAL_SIZE_LIMIT
+    with db.write() as c:  # and writing goes on
+        c.execute("INSERT INTO legacy_counters (optim_problem, next_run) VALUES ('a', 1)")
+    db.close()
