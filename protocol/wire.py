@@ -46,6 +46,7 @@ MAX_RESULT_BODY_BYTES = 2 * MAX_METRICS_BYTES + 16 * 1024
 # with its comma and some indentation
 BATCH_BYTES_PER_NUMBER = 32
 MAX_INT = 2**63 - 1  # SQLite INTEGER and BSON int64: larger ints would crash the store (500)
+MAX_GENERATION = 1_000_000  # far beyond any run's; a bound, so generation + 1 never overflows
 
 RunStatus = RunStatusName
 EvalStatus = EvalStatusName
@@ -226,7 +227,7 @@ class RunPatch(_Body):
     model_config = ConfigDict(json_schema_extra=_given("status", "generation", exactly_one=False))
 
     status: RunStatus | None = None
-    generation: Int(0, MAX_INT) | None = None
+    generation: Int(0, MAX_GENERATION) | None = None
 
     @model_validator(mode="after")
     def _something(self) -> RunPatch:
@@ -308,7 +309,7 @@ def batch_body_bytes(dimension: int) -> int:
 
 
 class EvaluationsCreate(_Body):
-    generation: Int(0, MAX_INT) = 0
+    generation: Int(0, MAX_GENERATION) = 0
     batch_key: BatchKey | None = None
     params: Annotated[list[UnitVector], Field(min_length=1, max_length=MAX_BATCH)]
 
@@ -348,7 +349,7 @@ class EvaluationList(_Out):
 
 
 class EvaluationsQuery(_Query):
-    generation: Annotated[int, Field(ge=0, le=MAX_INT)] | None = None
+    generation: Annotated[int, Field(ge=0, le=MAX_GENERATION)] | None = None
     status: EvalStatus | None = None
     sort: EvalSort = "index"
     limit: Annotated[int, Field(ge=1, le=1000)] = 100

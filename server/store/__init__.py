@@ -35,14 +35,34 @@ def open_store(url: str, **kwargs: Any) -> Store:
     raise ValueError(f"unknown store URL {url!r}: use sqlite:///path.db or mongodb://host/db")
 
 
+# query options that carry a secret: MongoDB's tlsCertificateKeyFilePassword (and the older
+# sslPEMKeyPassword), authMechanismProperties (e.g. AWS_SESSION_TOKEN:...), and anything named
+# like a password, secret or token
+_SECRET_OPTION_WORDS = ("password", "secret", "token", "authmechanismproperties")
+
+
 def redact_url(url: str) -> str:
-    """The URL with any password replaced, fit for logs and the startup banner."""
-    if "@" not in url or "://" not in url:
+    """The URL with every secret replaced (the password of its user, and the values of
+    query options that carry one), fit for logs, the startup banner and ``/health``."""
+    if "://" not in url:
         return url
     scheme, rest = url.split("://", 1)
-    creds, host = rest.rsplit("@", 1)
-    user = creds.split(":", 1)[0]
-    return f"{scheme}://{user}:***@{host}"
+    rest, hash_, fragment = rest.partition("#")
+    rest, question, query = rest.partition("?")
+    if "@" in rest:
+        creds, host = rest.rsplit("@", 1)
+        user = creds.split(":", 1)[0]
+        rest = f"{user}:***@{host}"
+    if query:
+        query = "&".join(_redact_option(part) for part in query.split("&"))
+    return f"{scheme}://{rest}{question}{query}{hash_}{fragment}"
+
+
+def _redact_option(part: str) -> str:
+    name, eq, value = part.partition("=")
+    if eq and value and any(word in name.lower() for word in _SECRET_OPTION_WORDS):
+        return f"{name}=***"
+    return part
 
 
 __all__ = [

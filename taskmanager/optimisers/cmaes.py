@@ -28,6 +28,7 @@ from collections.abc import Iterator
 from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
+from modgait.protocol.wire import MAX_BATCH
 from pydantic import BaseModel, ConfigDict, Field
 
 from .base import LOWER, UPPER, Optimiser
@@ -53,7 +54,7 @@ class CMAESOptions(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     popsize: int | None = Field(
-        None, ge=2, description="Population per generation; default pycma's 4 + floor(3 ln n)."
+        None, ge=2, le=MAX_BATCH, description="Population per generation; default pycma's 4 + floor(3 ln n)."
     )
     sigma0: float = Field(
         0.4, gt=0.0, le=2.0, description="Initial step size, in box units (range is 2)."
@@ -62,7 +63,7 @@ class CMAESOptions(BaseModel):
         "random", description="Initial mean: a uniform random point, or the centre 0."
     )
     max_restarts: int = Field(
-        0, ge=0, description="IPOP restarts after pycma stops (0 = done at the first stop)."
+        0, ge=0, le=1000, description="IPOP restarts after pycma stops (0 = done at the first stop)."
     )
     incpopsize: float = Field(
         2.0, ge=1.0, description="Population multiplier applied at each restart."

@@ -24,6 +24,7 @@ import math
 from typing import Any, Literal
 
 import numpy as np
+from modgait.protocol.wire import MAX_BATCH
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from .base import Optimiser, OptionsError, clip, uniform
@@ -37,6 +38,7 @@ class GAOptions(BaseModel):
     population_size: int | None = Field(
         None,
         ge=4,
+        le=MAX_BATCH,  # a generation is one batch post
         description="Individuals per generation; default 4 * dimension (at least 4).",
     )
     lambda_min: float = Field(0.5, description="Lower end of the cross-over lambda range.")

@@ -9,6 +9,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from modgait.protocol.wire import MAX_BATCH
 from pydantic import BaseModel, ConfigDict, Field
 
 from .base import Optimiser, uniform
@@ -20,7 +21,7 @@ class RandomSearchOptions(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     batch_size: int | None = Field(
-        None, ge=1, description="Points per ask; default 4 * dimension (at least 4)."
+        None, ge=1, le=MAX_BATCH, description="Points per ask; default 4 * dimension (at least 4)."
     )
 
 

@@ -26,6 +26,7 @@ from __future__ import annotations
 from typing import Any, Literal
 
 import numpy as np
+from modgait.protocol.wire import MAX_BATCH
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from .base import LOWER, UPPER, Optimiser, OptionsError
@@ -63,6 +64,7 @@ class ScreenedCMAESOptions(BaseModel):
     popsize: int | None = Field(
         None,
         ge=2,
+        le=MAX_BATCH,  # a generation is one batch post
         description="Population of both CMA-ES stages; default pycma's 4 + floor(3 ln n).",
     )
 

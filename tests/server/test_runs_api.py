@@ -151,3 +151,20 @@ def test_optimiser_options_are_strict_like_the_problem(client):
     assert resp.status_code == 400 and resp.get_json()["error"]["code"] == "invalid_options"
     ok = client.post("/api/v1/runs", json={"problem": BENCH, "algorithm": {"name": "random", "options": {"batch_size": 4.0}}})
     assert ok.status_code == 201 and ok.get_json()["algorithm"]["options"] == {"batch_size": 4}
+
+
+def test_optimiser_sizes_and_generations_are_bounded(client, make_run, error_of):
+    """Issue 33, item 6: cma-es took popsize 1e9 and PATCH generation 2^63 - 1."""
+    from modgait.protocol.wire import MAX_BATCH, MAX_GENERATION
+
+    problem = {"kind": "benchmark", "function": "sphere", "dimension": 3}
+    for algorithm in ({"name": "cma-es", "options": {"popsize": 10**9}}, {"name": "ga", "options": {"population_size": MAX_BATCH + 1}},
+                      {"name": "random", "options": {"batch_size": 10**9}}, {"name": "cma-es", "options": {"max_restarts": 10**9}}):  # fmt: skip
+        error_of(client.post("/api/v1/runs", json={"problem": problem, "algorithm": algorithm}), 400, "invalid_options")
+    ok = client.post("/api/v1/runs", json={"problem": problem, "algorithm": {"name": "cma-es", "options": {"popsize": MAX_BATCH}}})
+    assert ok.status_code == 201
+    run = make_run()
+    error_of(client.patch(f"/api/v1/runs/{run['id']}", json={"generation": 2**63 - 1}), 400, "invalid_body")
+    error_of(client.post(f"/api/v1/runs/{run['id']}/evaluations", json={"generation": MAX_GENERATION + 1, "params": [[0.1, 0.2, 0.3]]}),
+             400, "invalid_body")  # fmt: skip
+    assert client.patch(f"/api/v1/runs/{run['id']}", json={"generation": MAX_GENERATION}).json["generation"] == MAX_GENERATION
