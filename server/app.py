@@ -24,6 +24,8 @@ from .store.base import (
     DEFAULT_MAX_LEASE_S,
     DEFAULT_MAX_LEASED_PER_ADDRESS,
     DEFAULT_MAX_LEASED_PER_WORKER,
+    DEFAULT_MAX_RUN_ARTIFACT_BYTES,
+    DEFAULT_MAX_RUN_ARTIFACTS,
 )
 from .validation import ArtifactNameConverter, EvaluationIdConverter, IdConverter
 
@@ -44,6 +46,8 @@ DEFAULTS: dict[str, Any] = {
     "MAX_LEASED_PER_ADDRESS": DEFAULT_MAX_LEASED_PER_ADDRESS,  # live leases of one client address
     "LEGACY_API": False,  # serve the original optim_server endpoints too
     "MAX_ARTIFACT_BYTES": 20 * MB,
+    "MAX_RUN_ARTIFACT_BYTES": DEFAULT_MAX_RUN_ARTIFACT_BYTES,  # all artifacts of one run
+    "MAX_RUN_ARTIFACTS": DEFAULT_MAX_RUN_ARTIFACTS,
     "MAX_JSON_BYTES": 8 * MB,
     "MAX_CONTENT_LENGTH": 20 * MB + 64 * 1024,  # werkzeug's hard cap on any body (413)
     "LARGE_BODY_BYTES": 1 * MB,  # a body over this is a large request (admission.py) ...
@@ -96,6 +100,8 @@ def create_app(config: dict[str, Any] | None = None) -> Flask:
         "lease_s": float(app.config["LEASE_S"]), "max_attempts": int(app.config["MAX_ATTEMPTS"]),
         "max_lease_s": float(app.config["MAX_LEASE_S"]), "max_leased_per_worker": int(app.config["MAX_LEASED_PER_WORKER"]),
         "max_leased_per_address": int(app.config["MAX_LEASED_PER_ADDRESS"]),
+        "max_run_artifact_bytes": int(app.config["MAX_RUN_ARTIFACT_BYTES"]),
+        "max_run_artifacts": int(app.config["MAX_RUN_ARTIFACTS"]),
     }  # fmt: skip
     holder = StoreHolder(app.config["STORE_URL"], store_kwargs, store=app.config["STORE"])
     app.extensions["modgait"] = ServerState(store_holder=holder, slots=LongPollSlots(app.config["LONGPOLL_SLOTS"]))

@@ -10,7 +10,7 @@ from __future__ import annotations
 import logging
 from typing import Any
 
-from flask import Flask, Response, jsonify
+from flask import Flask, Response, jsonify, request
 from werkzeug.exceptions import HTTPException
 
 from .store import Conflict, InvalidArgument, NotFound, StoreUnavailable
@@ -45,25 +45,37 @@ def error_response(status: int, code: str, message: str, details: Any = None) ->
     return jsonify({"error": {"code": code, "message": message, "details": details}}), status
 
 
+def refused(status: int, code: str, message: str, details: Any = None) -> tuple[Response, int]:
+    """The answer to a request refused for what it asked (4xx), and its one log line: what,
+    from where, why; never its body, a traceback or the token (a hostile client could
+    otherwise fill the log)."""
+    log.info(
+        "refused %s %r status=%d code=%s from=%s: %s",
+        request.method, request.path[:200], status, code, request.remote_addr, message[:200],
+    )  # fmt: skip
+    return error_response(status, code, message, details)
+
+
 def register_error_handlers(app: Flask) -> None:
     @app.errorhandler(ApiError)
     def _api_error(exc: ApiError):
-        resp, status = error_response(exc.status, exc.code, exc.message, exc.details)
+        answer = refused if exc.status < 500 else error_response
+        resp, status = answer(exc.status, exc.code, exc.message, exc.details)
         if exc.status == 401:
             resp.headers["WWW-Authenticate"] = "Bearer"
         return resp, status
 
     @app.errorhandler(NotFound)
     def _not_found(exc: NotFound):
-        return error_response(404, "not_found", str(exc), {"kind": exc.kind, "id": exc.ident})
+        return refused(404, "not_found", str(exc), {"kind": exc.kind, "id": exc.ident})
 
     @app.errorhandler(Conflict)
     def _conflict(exc: Conflict):
-        return error_response(409, exc.code, str(exc))
+        return refused(409, exc.code, str(exc))
 
     @app.errorhandler(InvalidArgument)
     def _invalid(exc: InvalidArgument):
-        return error_response(400, "invalid_argument", str(exc))
+        return refused(400, "invalid_argument", str(exc))
 
     @app.errorhandler(StoreUnavailable)
     def _unavailable(exc: StoreUnavailable):
@@ -83,7 +95,7 @@ def register_error_handlers(app: Flask) -> None:
         message = exc.description or exc.name
         if status == 413:
             message = "request body too large"
-        resp, status = error_response(status, code, message)
+        resp, status = (refused if status < 500 else error_response)(status, code, message)
         valid = getattr(exc, "valid_methods", None)
         if status == 405 and valid:
             resp.headers["Allow"] = ", ".join(valid)

@@ -15,12 +15,32 @@ from typing import Any
 _INT64 = 2**63
 
 
-def integral_floats(value: Any) -> Any:
-    """A copy of the JSON value ``value`` with every integral float (within 64 bits) an int."""
+def _leaf(value: Any) -> Any:
     if isinstance(value, float) and value.is_integer() and abs(value) < _INT64:
         return int(value)
-    if isinstance(value, dict):
-        return {k: integral_floats(v) for k, v in value.items()}
-    if isinstance(value, list):
-        return [integral_floats(v) for v in value]
     return value
+
+
+def integral_floats(value: Any) -> Any:
+    """A copy of the JSON value ``value`` with every integral float (within 64 bits) an int.
+
+    Iterative, with a stack of its own: a value nested deeper than Python's recursion limit
+    (a 5 KB body can nest 1,000 levels) is copied like any other, never a RecursionError."""
+    if not isinstance(value, dict | list):
+        return _leaf(value)
+    root: Any = {} if isinstance(value, dict) else []
+    stack: list[tuple[Any, Any]] = [(value, root)]  # (source container, its copy to fill)
+    while stack:
+        source, copy = stack.pop()
+        items = source.items() if isinstance(source, dict) else enumerate(source)
+        for key, item in items:
+            if isinstance(item, dict | list):
+                child: Any = {} if isinstance(item, dict) else []
+                stack.append((item, child))
+            else:
+                child = _leaf(item)
+            if isinstance(copy, dict):
+                copy[key] = child
+            else:
+                copy.append(child)
+    return root

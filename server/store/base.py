@@ -58,6 +58,8 @@ Page = tuple[list[dict[str, Any]], str | None]
 # the metrics one page of evaluations may carry (each trial's up to MAX_METRICS_BYTES)
 MAX_PAGE_METRICS_BYTES = 8 * 1024 * 1024
 
+DEFAULT_MAX_RUN_ARTIFACT_BYTES = 500 * 1024 * 1024  # 25 artifacts of the 20 MB maximum
+DEFAULT_MAX_RUN_ARTIFACTS = 1000
 DEFAULT_MAX_LEASE_S = 3600.0  # an hour: far longer than any trial modgait ships
 DEFAULT_MAX_LEASED_PER_WORKER = 100  # one claim's worth (MAX_JOBS_PER_CLAIM)
 # a host of many workers (each prefetching up to 64 jobs) fits; one client under many worker
@@ -110,6 +112,7 @@ class Store(ABC):
         max_lease_s: the longest a lease may last, heartbeats included, without a result.
         max_leased_per_worker: live leases one worker id may hold at once.
         max_leased_per_address: live leases the workers of one client address may hold.
+        max_run_artifact_bytes, max_run_artifacts: one run's artifacts, in bytes and count.
         clock: returns the current time in epoch seconds (tests pass a fake one).
     """
 
@@ -123,6 +126,8 @@ class Store(ABC):
         max_lease_s: float = DEFAULT_MAX_LEASE_S,
         max_leased_per_worker: int = DEFAULT_MAX_LEASED_PER_WORKER,
         max_leased_per_address: int = DEFAULT_MAX_LEASED_PER_ADDRESS,
+        max_run_artifact_bytes: int = DEFAULT_MAX_RUN_ARTIFACT_BYTES,
+        max_run_artifacts: int = DEFAULT_MAX_RUN_ARTIFACTS,
         clock: Callable[[], float] = time.time,
     ) -> None:
         if lease_s <= 0:
@@ -138,6 +143,8 @@ class Store(ABC):
         self.max_lease_s = float(max_lease_s)
         self.max_leased_per_worker = int(max_leased_per_worker)
         self.max_leased_per_address = int(max_leased_per_address)
+        self.max_run_artifact_bytes = int(max_run_artifact_bytes)
+        self.max_run_artifacts = int(max_run_artifacts)
         self.clock = clock
 
     # ------------------------------------------------------------------ runs
@@ -375,7 +382,8 @@ class Store(ABC):
     @abstractmethod
     def put_artifact(self, run_id: str, name: str, content_type: str, data: bytes) -> dict[str, Any]:
         """Store (or replace) a run's artifact. Returns its metadata (``name``,
-        ``content_type``, ``size``, ``created_at``). Raises ``NotFound``."""
+        ``content_type``, ``size``, ``created_at``). Raises ``NotFound``; ``Conflict``
+        (``artifact_quota``, ``rules.check_artifact_quota``) past the run's quota."""
 
     @abstractmethod
     def get_artifact(self, run_id: str, name: str) -> tuple[dict[str, Any], bytes]:

@@ -37,6 +37,7 @@ __all__ = [
     "TrialOutcome",
     "check_batch",
     "check_dimensions",
+    "check_artifact_quota",
     "check_lease",
     "claim_allowance",
     "is_better",
@@ -268,6 +269,20 @@ def run_transition(run_id: str, current: str, new: str | None) -> RunTransition:
 def status_after_batch(current: str) -> str:
     """The first batch starts a created run."""
     return RunStatus.RUNNING.value if current == RunStatus.CREATED else current
+
+
+# ---------------------------------------------------------------- artifacts
+def check_artifact_quota(run_id: str, name: str, size: int, stored: Sequence[tuple[str, int]], *,
+                         max_bytes: int, max_count: int) -> None:
+    """May ``name`` (``size`` bytes) be stored among a run's ``stored`` artifacts (name,
+    size)? Replacing one frees its size first. Raises ``Conflict`` (``artifact_quota``) past
+    ``max_count`` artifacts or ``max_bytes`` in all."""
+    others = [(n, s) for n, s in stored if n != name]
+    if len(others) + 1 > max_count:
+        raise Conflict("artifact_quota", f"run {run_id!r} has {len(others)} artifacts; at most {max_count} per run")
+    total = sum(s for _, s in others) + size
+    if total > max_bytes:
+        raise Conflict("artifact_quota", f"run {run_id!r}'s artifacts would take {total} bytes; at most {max_bytes} per run")
 
 
 # ------------------------------------------------------------------ workers

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import logging
 
 import pytest
 
@@ -208,3 +209,21 @@ def test_large_requests_in_flight_are_bounded(app, client, ids, error_of):
     assert client.get("/api/v1/health").status_code == 200  # small requests are served
     slots.release()
     assert client.post(f"/api/v1/runs/{ids['run']}/evaluations", data=big, content_type="application/json").status_code == 201
+
+
+@pytest.mark.parametrize("where", ["problem", "options"])
+def test_deep_nesting_is_a_400_with_one_log_line(client, error_of, caplog, where):
+    """Issue 33, item 6: a problem or options nested 500-950 levels (a 5.5 KB body) was a
+    500 from a RecursionError in sim/strict.py, with ~177 KB of traceback logged per request."""
+    nested = "[" * 950 + "1" + "]" * 950
+    problem = '{"kind": "benchmark", "function": "sphere", "dimension": 2'
+    if where == "problem":
+        body = '{"problem": ' + problem + ', "x": ' + nested + "}}"
+    else:
+        body = '{"problem": ' + problem + '}, "algorithm": {"name": "random", "options": {"batch_size": ' + nested + "}}}"
+    with caplog.at_level(logging.DEBUG):
+        resp = client.post("/api/v1/runs", data=body, content_type="application/json")
+    error_of(resp, 400)
+    lines = [r for r in caplog.records if r.name.startswith("modgait")]
+    assert len(lines) == 1 and lines[0].getMessage().startswith("refused POST '/api/v1/runs' status=400")
+    assert not any(r.exc_info for r in caplog.records) and len(caplog.text) < 2000

@@ -6,6 +6,7 @@ from typing import Any
 
 from bson import Binary
 
+from .. import rules
 from ..errors import NotFound
 from ..ids import new_id
 from ..records import artifact_record
@@ -17,6 +18,11 @@ CHUNK_BYTES = 4 * 1024 * 1024
 class MongoArtifacts(MongoBase):
     def put_artifact(self, run_id: str, name: str, content_type: str, data: bytes) -> dict[str, Any]:
         self._check_run(run_id)
+        # read before the write: two puts racing may each see the other's absent, so on
+        # MongoDB the quota can be passed by what concurrent puts add at once
+        stored = [(doc["name"], doc["size"]) for doc in self._mdb.artifacts.find({"run_id": run_id}, {"name": 1, "size": 1})]
+        rules.check_artifact_quota(run_id, name, len(data), stored,
+                                   max_bytes=self.max_run_artifact_bytes, max_count=self.max_run_artifacts)  # fmt: skip
         now = self.clock()
         art_id = f"{run_id}/{name}"
         version = new_id()

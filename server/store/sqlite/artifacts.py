@@ -5,6 +5,7 @@ from __future__ import annotations
 import sqlite3
 from typing import Any
 
+from .. import rules
 from ..errors import NotFound
 from ..records import artifact_record
 from .base import SqliteBase
@@ -15,6 +16,9 @@ class SqliteArtifacts(SqliteBase):
         now = self.clock()
         with self._db.write() as conn:
             self._check_run(conn, run_id)
+            stored = conn.execute("SELECT name, size FROM artifacts WHERE run_id = ?", (run_id,)).fetchall()
+            rules.check_artifact_quota(run_id, name, len(data), [(row["name"], row["size"]) for row in stored],
+                                       max_bytes=self.max_run_artifact_bytes, max_count=self.max_run_artifacts)  # fmt: skip
             conn.execute(
                 "INSERT INTO artifacts (run_id, name, content_type, size, data, created_at) VALUES (?, ?, ?, ?, ?, ?)"
                 " ON CONFLICT (run_id, name) DO UPDATE SET content_type = excluded.content_type,"

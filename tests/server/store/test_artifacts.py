@@ -44,3 +44,23 @@ def test_unknown(store, make_run):
         store.put_artifact("nope", "a.gif", "image/gif", b"x")
     with pytest.raises(NotFound):
         store.list_artifacts("nope")
+
+
+def test_a_run_has_an_artifact_quota(store_factory, backend, spec_factory):
+    """Issue 33, item 6: no artifact quota per run (20 MB each, any number of them)."""
+    from modgait.server.store import Conflict
+
+    store = store_factory(backend, max_run_artifact_bytes=100, max_run_artifacts=3)
+    run = store.create_run(spec_factory())
+    store.put_artifact(run["id"], "a", "text/plain", b"x" * 60)
+    with pytest.raises(Conflict) as info:
+        store.put_artifact(run["id"], "b", "text/plain", b"x" * 41)  # 101 bytes in all
+    assert info.value.code == "artifact_quota"
+    store.put_artifact(run["id"], "a", "text/plain", b"x" * 90)  # a replacement frees its old size first
+    store.put_artifact(run["id"], "b", "text/plain", b"x" * 10)
+    store.put_artifact(run["id"], "c", "text/plain", b"")
+    with pytest.raises(Conflict):
+        store.put_artifact(run["id"], "d", "text/plain", b"")  # a fourth
+    assert [a["name"] for a in store.list_artifacts(run["id"])] == ["a", "b", "c"]
+    other = store.create_run(spec_factory())
+    store.put_artifact(other["id"], "a", "text/plain", b"x" * 100)  # per run
