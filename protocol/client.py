@@ -476,7 +476,14 @@ class ApiClient:
         return self._json("POST", "/jobs/results", json=body)["results"]
 
     def list_workers(self) -> list[dict[str, Any]]:
-        return self._json("GET", "/workers")["workers"]
+        """Every worker, following the pages of `/workers`."""
+        workers, cursor = [], None
+        while True:
+            page = self._json("GET", "/workers", params={"cursor": cursor} if cursor else None)
+            workers += page["workers"]
+            cursor = page.get("next_cursor")
+            if not cursor:
+                return workers
 
     def workers_overview(self) -> dict[str, Any]:
         """``{"workers": [...], "waiting": [...]}``: the workers, and the runs whose work

@@ -87,7 +87,9 @@ BatchKey = Annotated[str, StringConstraints(pattern=r"^[A-Za-z0-9._:-]{1,128}$")
 CURSOR_NUMBER = r"-?[0-9]{1,17}(?:\.[0-9]{1,20})?(?:e[+-]?[0-9]{1,3})?"
 RUN_CURSOR_PATTERN = rf"^({CURSOR_NUMBER})~([A-Za-z0-9_-]{{1,64}})$"  # created_at ~ id
 EVAL_CURSOR_PATTERN = rf"^(n|{CURSOR_NUMBER})~([0-9]{{1,18}})$"  # fitness ~ index
+WORKER_CURSOR_PATTERN = rf"^({CURSOR_NUMBER})~([A-Za-z0-9._:@-]{{1,128}})$"  # last_seen ~ worker_id
 RunCursor = Annotated[str, StringConstraints(pattern=RUN_CURSOR_PATTERN)]
+WorkerCursor = Annotated[str, StringConstraints(pattern=WORKER_CURSOR_PATTERN)]
 EvalCursor = Annotated[str, StringConstraints(pattern=EVAL_CURSOR_PATTERN)]
 ARTIFACT_NAME_PATTERN = r"^[A-Za-z0-9._-]{1,64}$"
 ARTIFACT_TYPES = ("image/gif", "image/png", "text/csv", "application/json")
@@ -505,8 +507,14 @@ class WaitingRun(_Out):
     missing: list[str] = Field(description="required plugins that no live worker advertises")
 
 
+class WorkersQuery(_Query):
+    limit: Annotated[int, Field(ge=1, le=1000)] = 1000
+    cursor: WorkerCursor | None = Field(default=None, description="next_cursor of the previous page")
+
+
 class WorkerList(_Out):
     workers: list[Worker]
+    next_cursor: str | None = Field(default=None, description="the next page's cursor; null on the last page")
     waiting: list[WaitingRun] = Field(
         default_factory=list, description="open runs with waiting work that no live worker can run, and why"
     )

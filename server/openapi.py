@@ -248,7 +248,8 @@ def _paths() -> dict[str, Any]:
                                                      errors=(401, 409, 503))},
         "/api/v1/jobs/results": {"post": _op("post_results", "Extension: post several results in one request",
                                              resp=w.ResultsResponse, body=w.ResultsRequest)},
-        "/api/v1/workers": {"get": _op("list_workers", "Workers seen", resp=w.WorkerList)},
+        "/api/v1/workers": {"get": _op("list_workers", "Workers seen, newest activity first", resp=w.WorkerList,
+                                       params=_query(w.WorkersQuery))},
         "/api/v1/runs/{run_id}/artifacts": {"get": _op("list_artifacts", "A run's artifacts", resp=w.ArtifactList, params=run)},
         "/api/v1/runs/{run_id}/artifacts/{name}": {
             "put": {**_op("put_artifact", "Store an artifact (raw bytes, at most 20 MB)", ok="201", resp=w.Artifact,

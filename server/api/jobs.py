@@ -12,10 +12,11 @@ from modgait.protocol.wire import (
     HeartbeatRequest,
     ResultRequest,
     ResultsRequest,
+    WorkersQuery,
 )
 
 from ..state import state, store
-from ..validation import parse_body
+from ..validation import parse_body, parse_query
 from . import bp
 
 
@@ -85,8 +86,12 @@ def post_results():
 
 @bp.get("/workers")
 def list_workers():
-    workers = store().list_workers()
-    return jsonify({"workers": workers, "waiting": waiting_runs(workers)})
+    q = parse_query(WorkersQuery)
+    st = store()
+    workers, cursor = st.workers_page(limit=q.limit, cursor=q.cursor)
+    # what no live worker can run is a question about all of them, not one page
+    everyone = st.list_workers() if cursor is not None or q.cursor is not None else workers
+    return jsonify({"workers": workers, "waiting": waiting_runs(everyone), "next_cursor": cursor})
 
 
 def waiting_runs(workers: list[dict[str, Any]]) -> list[dict[str, Any]]:

@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import json
 import logging
+import math
 import secrets
 import time
 from abc import ABC, abstractmethod
@@ -48,7 +49,7 @@ from typing import Any
 from modgait.protocol.wire import TrialOutcome
 
 from . import rules
-from .errors import LeaseLost, NotFound
+from .errors import InvalidArgument, LeaseLost, NotFound
 from .ids import DEFAULT_POOL, params_hash
 from .listing import EvalListing
 from .records import result_outcome
@@ -60,6 +61,8 @@ MAX_PAGE_METRICS_BYTES = 8 * 1024 * 1024
 
 DEFAULT_MAX_RUN_ARTIFACT_BYTES = 500 * 1024 * 1024  # 25 artifacts of the 20 MB maximum
 DEFAULT_MAX_RUN_ARTIFACTS = 1000
+DEFAULT_WORKER_RETENTION_S = 7 * 86400.0  # a worker unseen this long (holding nothing) is forgotten
+PRUNE_EVERY_S = 60.0  # how often (per process) claims prune the worker registry
 DEFAULT_MAX_LEASE_S = 3600.0  # an hour: far longer than any trial modgait ships
 DEFAULT_MAX_LEASED_PER_WORKER = 100  # one claim's worth (MAX_JOBS_PER_CLAIM)
 # a host of many workers (each prefetching up to 64 jobs) fits; one client under many worker
@@ -103,6 +106,18 @@ def new_lease_token() -> str:
     return secrets.token_urlsafe(32)
 
 
+def worker_position(cursor: str) -> tuple[float, str]:
+    """The ``(last_seen, worker_id)`` a workers cursor names. Raises ``InvalidArgument``."""
+    seen, sep, worker_id = cursor.partition("~")
+    try:
+        last_seen = float(seen)
+    except ValueError:
+        last_seen = float("nan")
+    if not sep or not worker_id or not math.isfinite(last_seen):
+        raise InvalidArgument("cursor is not a workers cursor")
+    return last_seen, worker_id
+
+
 class Store(ABC):
     """Abstract store. Construct backends through ``server.store.open_store(url)``.
 
@@ -113,6 +128,7 @@ class Store(ABC):
         max_leased_per_worker: live leases one worker id may hold at once.
         max_leased_per_address: live leases the workers of one client address may hold.
         max_run_artifact_bytes, max_run_artifacts: one run's artifacts, in bytes and count.
+        worker_retention_s: how long a worker unseen (and holding no job) stays registered.
         clock: returns the current time in epoch seconds (tests pass a fake one).
     """
 
@@ -128,6 +144,7 @@ class Store(ABC):
         max_leased_per_address: int = DEFAULT_MAX_LEASED_PER_ADDRESS,
         max_run_artifact_bytes: int = DEFAULT_MAX_RUN_ARTIFACT_BYTES,
         max_run_artifacts: int = DEFAULT_MAX_RUN_ARTIFACTS,
+        worker_retention_s: float = DEFAULT_WORKER_RETENTION_S,
         clock: Callable[[], float] = time.time,
     ) -> None:
         if lease_s <= 0:
@@ -145,6 +162,8 @@ class Store(ABC):
         self.max_leased_per_address = int(max_leased_per_address)
         self.max_run_artifact_bytes = int(max_run_artifact_bytes)
         self.max_run_artifacts = int(max_run_artifacts)
+        self.worker_retention_s = float(worker_retention_s)
+        self._next_prune = 0.0  # when claims prune the worker registry next (this process)
         self.clock = clock
 
     # ------------------------------------------------------------------ runs
@@ -311,6 +330,11 @@ class Store(ABC):
         ``lease_token``, which its heartbeats and result must present. Returns Jobs
         (possibly none); never waits."""
         now = self.clock()
+        if now >= self._next_prune:
+            # throttled per process: a registry flooded with made-up worker ids shrinks
+            # back without every claim paying for it
+            self._next_prune = now + PRUNE_EVERY_S
+            self.prune_workers(now - self.worker_retention_s)
         can = None if plugins is None else frozenset(plugins)
         jobs = self._claim(Claim(worker_id, max_jobs, run_id, host, pool, now, now + self.lease_s, can, address))
         for job in jobs:
@@ -372,11 +396,30 @@ class Store(ABC):
                 outcomes.append(result_outcome(job_id, False, exc))
         return outcomes
 
-    @abstractmethod
     def list_workers(self) -> list[dict[str, Any]]:
-        """Every worker seen: ``worker_id``, ``host``, ``last_seen``, ``jobs_done``,
-        ``jobs_failed``, ``current_job``, ``running_jobs``, ``alive``
-        (``rules.worker_alive``)."""
+        """Every registered worker, newest activity first (then by id): ``worker_id``,
+        ``host``, ``last_seen``, ``jobs_done``, ``jobs_failed``, ``current_job``,
+        ``running_jobs``, ``alive`` (``rules.worker_alive``)."""
+        return [record for _, record in self._worker_rows(None, None)]
+
+    def workers_page(self, *, limit: int, cursor: str | None = None) -> Page:
+        """A page of ``list_workers`` and the cursor of the next (None on the last page):
+        ``<last_seen>~<worker_id>`` of the page's last worker. Raises ``InvalidArgument``
+        for a cursor of another shape."""
+        rows = self._worker_rows(limit + 1, worker_position(cursor) if cursor else None)
+        if len(rows) <= limit:
+            return [record for _, record in rows], None
+        last_seen, last = rows[limit - 1]
+        return [record for _, record in rows[:limit]], f"{last_seen!r}~{last['worker_id']}"
+
+    @abstractmethod
+    def _worker_rows(self, limit: int | None, after: tuple[float, str] | None) -> list[tuple[float, dict[str, Any]]]:
+        """``(last_seen as stored, Worker)`` in ``list_workers`` order: at most ``limit``,
+        strictly after the position ``after`` (``(last_seen, worker_id)``)."""
+
+    @abstractmethod
+    def prune_workers(self, before: float) -> int:
+        """Forget the workers last seen before ``before`` that hold no job. Returns how many."""
 
     # ------------------------------------------------------------- artifacts
     @abstractmethod

@@ -168,3 +168,16 @@ def test_a_lease_longer_than_the_longest_lease_is_refused(tmp_path):
 
     with pytest.raises(ValueError, match="MAX_LEASE_S"):
         create_app({"STORE_URL": f"sqlite:///{tmp_path}/m.db", "LEASE_S": 600.0, "MAX_LEASE_S": 300.0})
+
+
+def test_workers_are_paged(client, error_of):
+    for i in range(3):
+        _claim(client, worker=f"w-{i}-0")
+    first = client.get("/api/v1/workers?limit=2").json
+    assert len(first["workers"]) == 2 and first["next_cursor"]
+    rest = client.get("/api/v1/workers", query_string={"limit": 2, "cursor": first["next_cursor"]}).json
+    assert len(rest["workers"]) == 1 and rest["next_cursor"] is None
+    assert {w["worker_id"] for w in first["workers"] + rest["workers"]} == {"w-0-0", "w-1-0", "w-2-0"}
+    assert client.get("/api/v1/workers").json["next_cursor"] is None  # up to 1,000 on one page
+    error_of(client.get("/api/v1/workers?cursor=nonsense"), 400, "invalid_query")
+    error_of(client.get("/api/v1/workers?limit=1001"), 400, "invalid_query")

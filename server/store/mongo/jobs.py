@@ -272,7 +272,21 @@ class MongoJobs(MongoBase):
             update["$setOnInsert"]["host"] = host_of(worker_id)
         self._mdb.workers.update_one({"_id": worker_id}, update, upsert=True)
 
-    def list_workers(self) -> list[dict[str, Any]]:
+    def prune_workers(self, before: float) -> int:
+        holding = [w for w in self._jobs.distinct("worker_id", {"status": TrialStatus.RUNNING.value}) if w is not None]
+        gone = self._mdb.workers.delete_many({"last_seen": {"$lt": before}, "_id": {"$nin": holding}}).deleted_count
+        if gone:
+            log.info("workers pruned count=%d (unseen since %s)", gone, iso(before))
+        return gone
+
+    def _worker_rows(self, limit: int | None, after: tuple[float, str] | None) -> list[tuple[float, dict[str, Any]]]:
+        query: dict[str, Any] = {}
+        if after is not None:  # values of a parsed cursor (a float and a string), never operators
+            query = {"$or": [{"last_seen": {"$lt": after[0]}}, {"last_seen": after[0], "_id": {"$gt": after[1]}}]}
+        docs = self._mdb.workers.find(query).sort([("last_seen", -1), ("_id", 1)])
+        if limit is not None:
+            docs = docs.limit(limit)
+        docs = list(docs)
         current = {
             row["_id"]: (row["job"], row["n"])
             for row in self._jobs.aggregate(
@@ -284,7 +298,7 @@ class MongoJobs(MongoBase):
         }
         now = self.clock()
         return [
-            worker_record(row, rules.worker_alive(row["last_seen"], now=now, lease_s=self.lease_s),
-                          current.get(row["worker_id"], (None, 0)))
-            for row in ({**doc, "worker_id": doc["_id"]} for doc in self._mdb.workers.find().sort([("last_seen", -1), ("_id", 1)]))
+            (row["last_seen"], worker_record(row, rules.worker_alive(row["last_seen"], now=now, lease_s=self.lease_s),
+                                             current.get(row["worker_id"], (None, 0))))
+            for row in ({**doc, "worker_id": doc["_id"]} for doc in docs)
         ]  # fmt: skip

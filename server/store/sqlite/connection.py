@@ -138,12 +138,20 @@ T = TypeVar("T")
 
 def checkpoint(conn: sqlite3.Connection) -> None:
     """Fold the WAL back into the database file (PASSIVE: never blocks anyone), and when it
-    has grown past ``JOURNAL_SIZE_LIMIT`` and is all folded back, truncate it (TRUNCATE
-    waits for readers of the old WAL, a moment, and holds writers off that long)."""
+    has grown past ``JOURNAL_SIZE_LIMIT`` and is all folded back, truncate it if that can be
+    done at once."""
     busy, log_pages, done_pages = conn.execute("PRAGMA wal_checkpoint(PASSIVE)").fetchone()
     page_size = conn.execute("PRAGMA page_size").fetchone()[0]
     if not busy and log_pages > 0 and log_pages == done_pages and log_pages * page_size > JOURNAL_SIZE_LIMIT:
-        conn.execute("PRAGMA wal_checkpoint(TRUNCATE)").fetchone()
+        # without waiting: TRUNCATE takes the write lock and then waits for readers of the
+        # old WAL, so a busy handler would hold every writer off meanwhile; busy now, the
+        # next round tries again
+        (timeout,) = conn.execute("PRAGMA busy_timeout").fetchone()
+        conn.execute("PRAGMA busy_timeout = 0")
+        try:
+            conn.execute("PRAGMA wal_checkpoint(TRUNCATE)").fetchone()
+        finally:
+            conn.execute(f"PRAGMA busy_timeout = {int(timeout)}")
 
 
 def _run_in_savepoint(conn: sqlite3.Connection, slot: Slot) -> None:

@@ -256,9 +256,25 @@ class SqliteJobs(SqliteBase):
             (worker_id, host or host_of(worker_id), now, now, done, failed, can, host, can),
         )
 
-    def list_workers(self) -> list[dict[str, Any]]:
+    def prune_workers(self, before: float) -> int:
+        with self._db.write() as conn:
+            gone = conn.execute(
+                "DELETE FROM workers WHERE last_seen < ?"
+                " AND worker_id NOT IN (SELECT worker_id FROM jobs WHERE status = 'running' AND worker_id IS NOT NULL)",
+                (before,),
+            ).rowcount
+        if gone:
+            log.info("workers pruned count=%d (unseen since %s)", gone, iso(before))
+        return gone
+
+    def _worker_rows(self, limit: int | None, after: tuple[float, str] | None) -> list[tuple[float, dict[str, Any]]]:
+        where, args = "", []
+        if after is not None:
+            where, args = " WHERE last_seen < ? OR (last_seen = ? AND worker_id > ?)", [after[0], after[0], after[1]]
         with self._db.read() as conn:
-            rows = conn.execute("SELECT * FROM workers ORDER BY last_seen DESC, worker_id").fetchall()
+            rows = conn.execute(
+                f"SELECT * FROM workers{where} ORDER BY last_seen DESC, worker_id LIMIT ?", [*args, -1 if limit is None else limit]
+            ).fetchall()
             current = {
                 wid: (job, n)
                 for wid, job, n in conn.execute(
@@ -267,7 +283,7 @@ class SqliteJobs(SqliteBase):
             }
         now = self.clock()
         return [
-            worker_record(dict(row), rules.worker_alive(row["last_seen"], now=now, lease_s=self.lease_s),
-                          current.get(row["worker_id"], (None, 0)))
+            (row["last_seen"], worker_record(dict(row), rules.worker_alive(row["last_seen"], now=now, lease_s=self.lease_s),
+                                             current.get(row["worker_id"], (None, 0))))
             for row in rows
         ]  # fmt: skip

@@ -117,3 +117,32 @@ def test_a_page_with_metrics_ends_at_its_byte_budget(store, make_run, monkeypatc
     assert [len(p) for p in pages] == [3, 3, 1] and [i for p in pages for i in p] == ids
     bare, cursor = store.list_evaluations(run["id"], limit=100, with_metrics=False)  # no metrics: no cut
     assert len(bare) == 7 and cursor is None
+
+
+def test_the_worker_registry_is_paged_and_pruned(store_factory, backend, spec_factory, clock):
+    """Issue 33, item 6: 3,000 made-up worker ids stayed registered for good and /workers
+    listed them all in one answer."""
+    from modgait.server.store import InvalidArgument
+
+    store = store_factory(backend, worker_retention_s=3600.0, lease_s=7200.0, max_lease_s=7200.0, clock=clock)
+    run = store.create_run(spec_factory(trials=1))
+    store.add_evaluations(run["id"], generation=0, params=[V])
+    (held,) = store.claim("holder-1-0")  # holds its job: kept, however long it is silent
+    for i in range(5):
+        clock.advance(1)
+        store.claim(f"fake-{i}-0")
+    pages, cursor = [], None
+    while True:
+        page, cursor = store.workers_page(limit=2, cursor=cursor)
+        pages.append([w["worker_id"] for w in page])
+        if cursor is None:
+            break
+    assert pages == [["fake-4-0", "fake-3-0"], ["fake-2-0", "fake-1-0"], ["fake-0-0", "holder-1-0"]]
+    for forged in ("nonsense", "nan~x", "1~"):
+        with pytest.raises(InvalidArgument):
+            store.workers_page(limit=2, cursor=forged)
+    clock.advance(3600 + 61)  # past the retention, and past the claims' pruning interval
+    store.claim("fresh-1-0")  # a claim prunes (at most once a minute per process)
+    assert sorted(w["worker_id"] for w in store.list_workers()) == ["fresh-1-0", "holder-1-0"]
+    assert store.prune_workers(clock.now + 1) == 1  # the fresh one (it holds nothing), not the holder
+    assert [w["worker_id"] for w in store.list_workers()] == ["holder-1-0"] and held["job_id"]
