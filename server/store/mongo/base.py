@@ -47,7 +47,12 @@ INDEXES: dict[str, list[tuple[list[tuple[str, int]], dict[str, Any]]]] = {
         ([("run_id", ASC), ("status", ASC), ("created_at", ASC), ("idx", ASC), ("trial", ASC)], {}),
         ([("status", ASC), ("lease_expires_at", ASC)], {}),
         ([("evaluation_id", ASC), ("trial", ASC)], {}),
+        # the leases a worker or a client address holds (the claim caps count them)
+        ([("status", ASC), ("worker_id", ASC)], {}),
+        ([("status", ASC), ("client_addr", ASC)], {}),
     ],
+    "workers": [([("last_seen", DESC), ("_id", ASC)], {})],  # GET /workers pages, the pruning
+    "artifacts": [([("run_id", ASC)], {})],  # a run's artifacts (the quota check)
     "artifact_chunks": [([("artifact", ASC), ("version", ASC), ("n", ASC)], {})],
 }
 
