@@ -72,7 +72,7 @@ def post_params():
 @bp.get("/get_params")
 def get_params():
     problem = _arg("optim_problem", LEGACY_PROBLEM_PATTERN)
-    jobs = store().claim(LEGACY_WORKER, max_jobs=1, pool=legacy_pool(problem))
+    jobs = store().claim(LEGACY_WORKER, max_jobs=1, pool=legacy_pool(problem), address=request.remote_addr)
     if not jobs:
         return jsonify(None)
     job = jobs[0]

@@ -51,6 +51,7 @@ from modgait.protocol.wire import TrialOutcome
 from . import rules
 from .errors import InvalidArgument, LeaseLost, NotFound
 from .ids import DEFAULT_POOL, params_hash
+from .legacy import is_legacy_pool
 from .listing import EvalListing
 from .records import result_outcome
 
@@ -358,10 +359,12 @@ class Store(ABC):
 
     def _allowance(self, claim: Claim, held_by_worker: int, held_by_address: int | None) -> int:
         """``rules.claim_allowance`` of a claim, given the live leases its worker and its
-        address hold (None: the claim has no address)."""
+        address hold (None: the claim has no address). The legacy API's workers all claim
+        under one id, so in legacy pools only the cap per address applies."""
         return rules.claim_allowance(
             claim.max_jobs, held_by_worker=held_by_worker, held_by_address=held_by_address,
-            max_per_worker=self.max_leased_per_worker, max_per_address=self.max_leased_per_address,
+            max_per_worker=None if is_legacy_pool(claim.pool) else self.max_leased_per_worker,
+            max_per_address=self.max_leased_per_address,
         )
 
     @abstractmethod

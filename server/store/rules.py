@@ -140,13 +140,13 @@ def lease_end(*, now: float, started_at: float, lease_s: float, max_lease_s: flo
     return min(now + lease_s, started_at + max_lease_s)
 
 
-def claim_allowance(want: int, *, held_by_worker: int, held_by_address: int | None, max_per_worker: int,
+def claim_allowance(want: int, *, held_by_worker: int, held_by_address: int | None, max_per_worker: int | None,
                     max_per_address: int) -> int:
     """How many jobs a claim of ``want`` may lease: what is left under the cap on live
     leases per worker and per client address (one client with many worker ids is still
-    one address; ``held_by_address`` None: the address is not known, not capped). Zero
-    when a cap is reached."""
-    left = min(want, max_per_worker - held_by_worker)
+    one address; ``held_by_address`` None: the address is not known, not capped;
+    ``max_per_worker`` None: no cap per worker). Zero when a cap is reached."""
+    left = want if max_per_worker is None else min(want, max_per_worker - held_by_worker)
     if held_by_address is not None:
         left = min(left, max_per_address - held_by_address)
     return max(0, left)

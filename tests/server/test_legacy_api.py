@@ -101,3 +101,16 @@ def test_legacy_post_params_takes_no_body_another_site_could_send(client, error_
 def test_legacy_off_by_default(tmp_path, error_of):
     client = create_app({"STORE_URL": f"sqlite:///{tmp_path}/m.db"}).test_client()
     error_of(client.get("/get_run_num?optim_problem=p"), 404, "not_found")
+
+
+def test_legacy_workers_share_one_id_so_only_their_address_is_capped(tmp_path):
+    """Original workers all claim as "legacy": the cap per worker id would cap them all
+    together; the cap per client address applies to them as to any client."""
+    app = create_app({"STORE_URL": f"sqlite:///{tmp_path}/m.db", "LEGACY_API": True,
+                      "MAX_LEASED_PER_WORKER": 2, "MAX_LEASED_PER_ADDRESS": 3})  # fmt: skip
+    client = app.test_client()
+    for x in (0.1, 0.2, 0.3, 0.4):
+        client.post("/post_params", json={"params": [x], "optim_problem": "p"})
+    got = [client.get("/get_params?optim_problem=p").json for _ in range(4)]
+    assert [g is not None for g in got] == [True, True, True, False]
+    app.extensions["modgait"].store_holder.close()

@@ -64,6 +64,7 @@ def test_a_claim_gets_what_is_left_under_the_caps():
     assert allow(10, held_by_worker=1, held_by_address=5, max_per_worker=4, max_per_address=7) == 2
     assert allow(3, held_by_worker=0, held_by_address=0, max_per_worker=100, max_per_address=100) == 3
     assert allow(3, held_by_worker=9, held_by_address=0, max_per_worker=4, max_per_address=100) == 0
+    assert allow(3, held_by_worker=9, held_by_address=0, max_per_worker=None, max_per_address=100) == 3
 
 
 def test_force_accepts_any_poster_of_an_unfinished_trial():
