@@ -14,6 +14,9 @@ initial heading +-heading_rad, ground friction x (1 +- friction_rel), initial jo
 angles +-joint_angle_rad, mass of each module x (1 +- mass_rel), torque limit of each
 servo x (1 +- torque_rel). Same problem + params + seed -> bit-identical result.
 
+The ground (``sim.terrain``) is drawn from a stream of its own derived from ``seed``
+(``sim.terrain.ground_rng``), so the draws above are the same on every ground.
+
 Benchmark problems return -f(x) without pybullet (see ``sim.benchmarks``).
 """
 
@@ -33,6 +36,7 @@ from modgait.sim.defaults import DEFAULTS
 from modgait.sim.episode_values import EpisodeOutcome, EpisodePlan
 from modgait.sim.objectives import TrialRecord, fitness_of
 from modgait.sim.problem import BenchmarkProblem, LocomotionProblem, ObjectiveSpec, parse_problem
+from modgait.sim.terrain import FlatGround, Ground, draw_ground
 
 log = logging.getLogger(__name__)
 
@@ -57,6 +61,7 @@ def draw_plan(problem: LocomotionProblem, seed: int) -> EpisodePlan:
     joints = u(-1.0, 1.0, n_dofs)
     masses = u(-1.0, 1.0, n_modules)
     torques = u(-1.0, 1.0, n_dofs)
+    ground = draw_ground(problem.sim.terrain, seed)  # its own stream: the draws above stay put
     if not pert.enabled:  # nominal values (exactly: no -0.0 from scaling by zero)
         return EpisodePlan(
             layout,
@@ -66,6 +71,7 @@ def draw_plan(problem: LocomotionProblem, seed: int) -> EpisodePlan:
             np.zeros(n_dofs),
             np.ones(n_modules),
             np.ones(n_dofs),
+            ground,
         )
     return EpisodePlan(
         layout=layout,
@@ -75,6 +81,7 @@ def draw_plan(problem: LocomotionProblem, seed: int) -> EpisodePlan:
         joint_noise=pert.joint_angle_rad * joints,
         module_mass_factors=1.0 + pert.mass_rel * masses,
         torque_factors=1.0 + pert.torque_rel * torques,
+        ground=ground,
     )
 
 
@@ -185,6 +192,10 @@ def result_from_outcome(
         "travel_direction_rad": num(math.atan2(dy, dx)) if distance > 1e-9 else None,
         "energy_j": num(out.energy_j),
         "max_joint_speed_rad_s": num(out.max_joint_speed),
+        "joint_power_peak_w": num(out.joint_power_peak_w),
+        "joint_power_mean_w": num(out.joint_power_mean_w),
+        "speed_limit_frac": num(out.speed_limit_frac),
+        "torque_limit_frac": num(out.torque_limit_frac),
         "flipped": bool(out.flipped),
         "final_height_m": num(out.final_height_m),
         "settled": bool(out.settled),
@@ -199,7 +210,18 @@ def result_from_outcome(
     }
     if invalid:
         metrics["objective_invalid"] = invalid
+    if not isinstance(plan.ground, FlatGround):  # flat trials' metrics stay as they were
+        metrics["left_terrain"] = _left_terrain(out, plan.ground)
+        if metrics["left_terrain"]:
+            log.warning("trial seed=%s: the core left the terrain's field (flat beyond it)", seed)
     return TrialResult(float(fitness), metrics)
+
+
+def _left_terrain(out: EpisodeOutcome, ground: Ground) -> bool:
+    """Whether the core's track (path points, relative to the settled position) left the
+    built terrain: the rest of that trial walked on flat ground."""
+    x0, y0 = out.start_xy
+    return not all(ground.covers(x0 + p[1], y0 + p[2]) for p in out.path if all(map(math.isfinite, p)))
 
 
 def evaluate_many(
