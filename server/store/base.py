@@ -108,13 +108,15 @@ def new_lease_token() -> str:
 
 
 def worker_position(cursor: str) -> tuple[float, str]:
-    """The ``(last_seen, worker_id)`` a workers cursor names. Raises ``InvalidArgument``."""
+    """The ``(last_seen, worker_id)`` a workers cursor names: every string of its pattern is
+    a position (a number beyond a double's range is before or after everything), as for the
+    other cursors. Raises ``InvalidArgument`` for another shape."""
     seen, sep, worker_id = cursor.partition("~")
     try:
         last_seen = float(seen)
     except ValueError:
         last_seen = float("nan")
-    if not sep or not worker_id or not math.isfinite(last_seen):
+    if not sep or not worker_id or math.isnan(last_seen):
         raise InvalidArgument("cursor is not a workers cursor")
     return last_seen, worker_id
 

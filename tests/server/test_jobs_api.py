@@ -180,4 +180,5 @@ def test_workers_are_paged(client, error_of):
     assert {w["worker_id"] for w in first["workers"] + rest["workers"]} == {"w-0-0", "w-1-0", "w-2-0"}
     assert client.get("/api/v1/workers").json["next_cursor"] is None  # up to 1,000 on one page
     error_of(client.get("/api/v1/workers?cursor=nonsense"), 400, "invalid_query")
+    assert client.get("/api/v1/workers?cursor=-34e462~g.").json["workers"] == []  # schemathesis' find: a position too
     error_of(client.get("/api/v1/workers?limit=1001"), 400, "invalid_query")

@@ -141,6 +141,8 @@ def test_the_worker_registry_is_paged_and_pruned(store_factory, backend, spec_fa
     for forged in ("nonsense", "nan~x", "1~"):
         with pytest.raises(InvalidArgument):
             store.workers_page(limit=2, cursor=forged)
+    assert store.workers_page(limit=2, cursor="-1e400~a") == ([], None)  # beyond a double: after everything
+    assert len(store.workers_page(limit=9, cursor="1e400~a")[0]) == 6  # before everything
     clock.advance(3600 + 61)  # past the retention, and past the claims' pruning interval
     store.claim("fresh-1-0")  # a claim prunes (at most once a minute per process)
     assert sorted(w["worker_id"] for w in store.list_workers()) == ["fresh-1-0", "holder-1-0"]
