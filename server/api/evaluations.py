@@ -78,7 +78,13 @@ def wait_evaluations():
         statuses = st.evaluation_statuses(ids)
     done_ids = [eid for eid in ids if statuses[eid] in FINAL_EVAL_STATUSES]
     pending = [eid for eid in ids if statuses[eid] not in FINAL_EVAL_STATUSES]
-    done = st.get_evaluations(done_ids, with_metrics=body.fields == "full") if done_ids else []
+    if body.fields == "full":
+        # at most a page's worth of metrics: finished ones beyond it are answered as pending,
+        # and the next wait (which then answers at once) brings them
+        done = st.get_evaluations_within_budget(done_ids) if done_ids else []
+        pending += done_ids[len(done) :]
+    else:
+        done = st.get_evaluations(done_ids, with_metrics=False) if done_ids else []
     body = {"done": done, "pending": pending}
     if busy:  # no long-poll slot was free: tell the caller when to ask again
         body["retry_after_s"] = current_app.config["BUSY_RETRY_S"]

@@ -260,29 +260,30 @@ class Store(ABC):
         bare, more = self._list_evaluations(listing, False)
         if not with_metrics:
             return bare, listing.next_cursor(bare, more)
-        records, cut = self._with_metrics_within_budget(bare)
+        records = self.get_evaluations_within_budget([ev["id"] for ev in bare])
+        cut = len(records) < len(bare)
         # the cursor of the page as it was listed: an evaluation that finished since has
         # another fitness, and a cursor made from that could skip or repeat evaluations
         return records, listing.next_cursor(bare[: len(records)], more or cut)
 
-    def _with_metrics_within_budget(self, bare: list[dict[str, Any]]) -> tuple[list[dict[str, Any]], bool]:
-        """The evaluations of ``bare`` with their metrics, read a few at a time, as many as
-        fit ``MAX_PAGE_METRICS_BYTES`` (and at least one); and whether some were left off.
-        Metrics are what can make a page huge (up to 64 KB per trial): reading them only
-        up to the budget keeps the work proportional to what the answer may hold."""
+    def get_evaluations_within_budget(self, ids: Sequence[str]) -> list[dict[str, Any]]:
+        """The first of the Evaluations of ``ids``, with their metrics, that fit
+        ``MAX_PAGE_METRICS_BYTES`` of metrics (at least one), read a few at a time. Metrics
+        are what can make an answer huge (up to 64 KB per trial): reading them only up to
+        the budget keeps the work proportional to what the answer may hold. Raises
+        ``NotFound`` for an unknown id among those read."""
         records: list[dict[str, Any]] = []
         spent, chunk = 0, 16
-        while len(records) < len(bare):
-            ids = [ev["id"] for ev in bare[len(records) : len(records) + chunk]]
-            for ev in self.get_evaluations(ids, with_metrics=True):
+        while len(records) < len(ids):
+            for ev in self.get_evaluations(ids[len(records) : len(records) + chunk], with_metrics=True):
                 size = sum(len(json.dumps(trial["metrics"])) for trial in ev["trials"] if trial["metrics"] is not None)
                 if records and spent + size > MAX_PAGE_METRICS_BYTES:
-                    return records, True
+                    return records
                 records.append(ev)
                 spent += size
             per_evaluation = max(1, spent // len(records))
             chunk = max(1, min(200, (MAX_PAGE_METRICS_BYTES - spent) // per_evaluation))
-        return records, False
+        return records
 
     @abstractmethod
     def _list_evaluations(self, listing: EvalListing, with_metrics: bool) -> tuple[list[dict[str, Any]], bool]:

@@ -161,3 +161,27 @@ def test_metrics_over_64_kb_are_refused(client, make_run, post_evals, error_of):
     error_of(client.post(f"/api/v1/jobs/{job['job_id']}/result", json=body), 400, "invalid_body")
     body["metrics"] = {"blob": "x" * 60_000}
     assert client.post(f"/api/v1/jobs/{job['job_id']}/result", json=body).json == {"accepted": True}
+
+
+def test_a_wait_answers_at_most_a_page_of_metrics(client, make_run, post_evals, monkeypatch):
+    """Issue 33, item 4: a wait for 10,000 finished evaluations answered all their metrics
+    at once. Beyond the budget they are pending, and the next wait brings them."""
+    import modgait.server.store.base as base
+
+    monkeypatch.setattr(base, "MAX_PAGE_METRICS_BYTES", 10_000)
+    run = make_run(trials=1)
+    ids = post_evals(run["id"], [V] * 5)
+    jobs = client.post("/api/v1/jobs/claim", json={"worker_id": "w-1-0", "max_jobs": 5}).json["jobs"]
+    results = [{"job_id": j["job_id"], "lease_token": j["lease_token"], "fitness": 1.0, "metrics": {"b": "x" * 4000}}
+               for j in jobs]  # fmt: skip
+    client.post("/api/v1/jobs/results", json={"worker_id": "w-1-0", "results": results})
+    seen: list[str] = []
+    for _ in range(5):
+        answer = client.post("/api/v1/evaluations/wait", json={"ids": [i for i in ids if i not in seen], "timeout_s": 0}).json
+        seen += [ev["id"] for ev in answer["done"]]
+        assert len(answer["done"]) <= 2
+        if not answer["pending"]:
+            break
+    assert sorted(seen) == sorted(ids)
+    summary = client.post("/api/v1/evaluations/wait", json={"ids": ids, "timeout_s": 0, "fields": "summary"}).json
+    assert len(summary["done"]) == 5  # no metrics: no budget to spend
