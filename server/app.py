@@ -14,10 +14,19 @@ from typing import Any
 
 from flask import Flask, Response
 
+from .admission import register_large_request_bound
 from .errors import register_error_handlers
+from .hosts import register_host_check
 from .longpoll import LongPollSlots
 from .state import ServerState, StoreHolder
 from .store import DEFAULT_STORE_URL, redact_url, timing
+from .store.base import (
+    DEFAULT_MAX_LEASE_S,
+    DEFAULT_MAX_LEASED_PER_ADDRESS,
+    DEFAULT_MAX_LEASED_PER_WORKER,
+    DEFAULT_MAX_RUN_ARTIFACT_BYTES,
+    DEFAULT_MAX_RUN_ARTIFACTS,
+)
 from .validation import ArtifactNameConverter, EvaluationIdConverter, IdConverter
 
 log = logging.getLogger("modgait.server")
@@ -28,12 +37,21 @@ DEFAULTS: dict[str, Any] = {
     "STORE_URL": DEFAULT_STORE_URL,  # where the data lives (see server.store.open_store)
     "STORE": None,  # or a ready Store object (tests)
     "TOKEN": None,  # bearer token; None: no auth (the CLI then binds to loopback only)
+    # Host names answered besides the loopback ones, with a token (none given: any); see hosts.py
+    "PUBLIC_HOSTS": (),
     "LEASE_S": 60.0,  # seconds a claim holds a job
     "MAX_ATTEMPTS": 3,  # claims of a trial before it fails
+    "MAX_LEASE_S": DEFAULT_MAX_LEASE_S,  # the longest lease, heartbeats included, without a result
+    "MAX_LEASED_PER_WORKER": DEFAULT_MAX_LEASED_PER_WORKER,  # live leases of one worker id
+    "MAX_LEASED_PER_ADDRESS": DEFAULT_MAX_LEASED_PER_ADDRESS,  # live leases of one client address
     "LEGACY_API": False,  # serve the original optim_server endpoints too
     "MAX_ARTIFACT_BYTES": 20 * MB,
+    "MAX_RUN_ARTIFACT_BYTES": DEFAULT_MAX_RUN_ARTIFACT_BYTES,  # all artifacts of one run
+    "MAX_RUN_ARTIFACTS": DEFAULT_MAX_RUN_ARTIFACTS,
     "MAX_JSON_BYTES": 8 * MB,
     "MAX_CONTENT_LENGTH": 20 * MB + 64 * 1024,  # werkzeug's hard cap on any body (413)
+    "LARGE_BODY_BYTES": 1 * MB,  # a body over this is a large request (admission.py) ...
+    "LARGE_REQUESTS": 4,  # ... and this many are served at once per process (others: 503)
     "LONGPOLL_SLOTS": None,  # long polls that may wait at once per process (None: no limit)
     "WAIT_CAP_S": 30.0,  # jobs/claim wait_s cap
     "TIMEOUT_CAP_S": 60.0,  # evaluations/wait timeout_s cap
@@ -76,11 +94,21 @@ def create_app(config: dict[str, Any] | None = None) -> Flask:
     app.url_map.converters["artifact"] = ArtifactNameConverter
     app.url_map.strict_slashes = False
 
-    store_kwargs = {"lease_s": float(app.config["LEASE_S"]), "max_attempts": int(app.config["MAX_ATTEMPTS"])}
+    if float(app.config["MAX_LEASE_S"]) < float(app.config["LEASE_S"]):
+        raise ValueError(f"MAX_LEASE_S {app.config['MAX_LEASE_S']} is shorter than LEASE_S {app.config['LEASE_S']}")
+    store_kwargs = {
+        "lease_s": float(app.config["LEASE_S"]), "max_attempts": int(app.config["MAX_ATTEMPTS"]),
+        "max_lease_s": float(app.config["MAX_LEASE_S"]), "max_leased_per_worker": int(app.config["MAX_LEASED_PER_WORKER"]),
+        "max_leased_per_address": int(app.config["MAX_LEASED_PER_ADDRESS"]),
+        "max_run_artifact_bytes": int(app.config["MAX_RUN_ARTIFACT_BYTES"]),
+        "max_run_artifacts": int(app.config["MAX_RUN_ARTIFACTS"]),
+    }  # fmt: skip
     holder = StoreHolder(app.config["STORE_URL"], store_kwargs, store=app.config["STORE"])
     app.extensions["modgait"] = ServerState(store_holder=holder, slots=LongPollSlots(app.config["LONGPOLL_SLOTS"]))
 
     register_error_handlers(app)
+    register_host_check(app)
+    register_large_request_bound(app)
     register_server_timing(app)
 
     from .api import bp as api_bp

@@ -5,18 +5,20 @@ from __future__ import annotations
 import logging
 from typing import Any
 
-from flask import current_app, jsonify
+from flask import current_app, jsonify, request
 from modgait.protocol.wire import (
+    MAX_RESULT_BODY_BYTES,
     MAX_WAIT_S,
     ClaimRequest,
     HeartbeatRequest,
     ResultRequest,
     ResultsRequest,
     WorkerExit,
+    WorkersQuery,
 )
 
 from ..state import state, store
-from ..validation import parse_body
+from ..validation import parse_body, parse_query
 from . import bp
 
 log = logging.getLogger("modgait.server")
@@ -28,8 +30,13 @@ def claim_jobs():
     st, srv = store(), state()
     wait = min(body.wait_s, current_app.config.get("WAIT_CAP_S", MAX_WAIT_S))
 
+    # the peer's address caps what all worker ids of one client may hold (issue 33: one client
+    # under many worker ids took every job)
+    address = request.remote_addr
+
     def claim() -> list | None:
-        return st.claim(body.worker_id, max_jobs=body.max_jobs, run_id=body.run_id, host=body.host, plugins=body.plugins) or None
+        return st.claim(body.worker_id, max_jobs=body.max_jobs, run_id=body.run_id, host=body.host, plugins=body.plugins,
+                        address=address) or None
 
     def claim_if_any() -> list | None:
         # waiting claims re-check with a read first: idle workers cost no write transactions
@@ -52,13 +59,13 @@ def claim_jobs():
 @bp.post("/jobs/<id:job_id>/heartbeat")
 def heartbeat(job_id: str):
     body = parse_body(HeartbeatRequest)
-    return jsonify({"lease_expires_at": store().heartbeat(job_id, body.worker_id)})
+    return jsonify({"lease_expires_at": store().heartbeat(job_id, body.worker_id, body.lease_token)})
 
 
 @bp.post("/jobs/<id:job_id>/result")
 def post_result(job_id: str):
-    body = parse_body(ResultRequest)  # a TrialOutcome, handed to the store as it is
-    accepted = store().post_result(job_id, body.worker_id, body)
+    body = parse_body(ResultRequest, limit=MAX_RESULT_BODY_BYTES)  # a TrialOutcome, handed to the store as it is
+    accepted = store().post_result(job_id, body.worker_id, body.lease_token, body)
     if accepted:
         srv = state()
         srv.results_changed.notify()
@@ -72,7 +79,7 @@ def post_results():
     """Extension of the contract: many results in one request; each item's outcome is
     reported on its own (accepted / duplicate / not_found / lease_lost)."""
     body = parse_body(ResultsRequest)
-    outcomes = store().post_results(body.worker_id, [(item.job_id, item) for item in body.results])
+    outcomes = store().post_results(body.worker_id, [(item.job_id, item.lease_token, item) for item in body.results])
     if any(o["accepted"] for o in outcomes):
         srv = state()
         srv.results_changed.notify()
@@ -93,8 +100,12 @@ def worker_exit():
 
 @bp.get("/workers")
 def list_workers():
-    workers = store().list_workers()
-    return jsonify({"workers": workers, "waiting": waiting_runs(workers)})
+    q = parse_query(WorkersQuery)
+    st = store()
+    workers, cursor = st.workers_page(limit=q.limit, cursor=q.cursor)
+    # what no live worker can run is a question about all of them, not one page
+    everyone = st.list_workers() if cursor is not None or q.cursor is not None else workers
+    return jsonify({"workers": workers, "waiting": waiting_runs(everyone), "next_cursor": cursor})
 
 
 def waiting_runs(workers: list[dict[str, Any]]) -> list[dict[str, Any]]:

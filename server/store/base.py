@@ -14,8 +14,12 @@ Invariants every backend keeps (the shared suite in ``tests/server/store`` check
   ``min(1 s, lease_s / 4)`` per process, so there it may be a later one), and after
   ``max_attempts`` claims the trial fails, and with it its evaluation.
 * **Idempotent results.** A second result for a finished job returns ``False`` and changes
-  nothing. A result or heartbeat from a worker that does not hold the job's lease raises
+  nothing. A result or heartbeat from a worker that does not hold the job's lease, or does
+  not present the lease's secret (``lease_token``, new with every claim), raises
   ``LeaseLost`` and changes nothing.
+* **Bounded leases.** A claim leases no more than what is left under the caps on live
+  leases per worker and per client address (``rules.claim_allowance``); heartbeats never
+  move a lease past ``max_lease_s`` after its claim (``rules.lease_end``).
 * **One set of rules.** What a result or an expired lease does to a trial, when an
   evaluation settles, which evaluation is the best, what a batch must satisfy and which
   run status changes are allowed are the pure functions of ``server.store.rules``; a
@@ -32,7 +36,10 @@ Invariants every backend keeps (the shared suite in ``tests/server/store`` check
 
 from __future__ import annotations
 
+import json
 import logging
+import math
+import secrets
 import time
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterable, Iterator, Sequence
@@ -41,12 +48,27 @@ from typing import Any
 
 from modgait.protocol.wire import TrialOutcome
 
-from .errors import LeaseLost, NotFound
+from . import rules
+from .errors import InvalidArgument, LeaseLost, NotFound
 from .ids import DEFAULT_POOL, params_hash
+from .legacy import is_legacy_pool
 from .listing import EvalListing
 from .records import result_outcome
 
 Page = tuple[list[dict[str, Any]], str | None]
+
+# the metrics one page of evaluations may carry (each trial's up to MAX_METRICS_BYTES)
+MAX_PAGE_METRICS_BYTES = 8 * 1024 * 1024
+
+DEFAULT_MAX_RUN_ARTIFACT_BYTES = 500 * 1024 * 1024  # 25 artifacts of the 20 MB maximum
+DEFAULT_MAX_RUN_ARTIFACTS = 1000
+DEFAULT_WORKER_RETENTION_S = 7 * 86400.0  # a worker unseen this long (holding nothing) is forgotten
+PRUNE_EVERY_S = 60.0  # how often (per process) claims prune the worker registry
+DEFAULT_MAX_LEASE_S = 3600.0  # an hour: far longer than any trial modgait ships
+DEFAULT_MAX_LEASED_PER_WORKER = 100  # one claim's worth (MAX_JOBS_PER_CLAIM)
+# a host of many workers (each prefetching up to 64 jobs) fits; one client under many worker
+# ids cannot take a whole queue. Behind a proxy every worker has the proxy's address: raise it.
+DEFAULT_MAX_LEASED_PER_ADDRESS = 512
 
 log = logging.getLogger("modgait.store")
 
@@ -76,6 +98,27 @@ class Claim:
     lease: float
     # "kind:name" plugins the worker can run; None: any (workers that do not say)
     plugins: frozenset[str] | None = None
+    # the client's network address (None: not known, no per-address cap)
+    address: str | None = None
+
+
+def new_lease_token() -> str:
+    """The secret of one lease: 32 random bytes, URL-safe (like an SQS receipt handle)."""
+    return secrets.token_urlsafe(32)
+
+
+def worker_position(cursor: str) -> tuple[float, str]:
+    """The ``(last_seen, worker_id)`` a workers cursor names: every string of its pattern is
+    a position (a number beyond a double's range is before or after everything), as for the
+    other cursors. Raises ``InvalidArgument`` for another shape."""
+    seen, sep, worker_id = cursor.partition("~")
+    try:
+        last_seen = float(seen)
+    except ValueError:
+        last_seen = float("nan")
+    if not sep or not worker_id or math.isnan(last_seen):
+        raise InvalidArgument("cursor is not a workers cursor")
+    return last_seen, worker_id
 
 
 class Store(ABC):
@@ -84,6 +127,11 @@ class Store(ABC):
     Args:
         lease_s: seconds a claim holds a job before it may be handed to another worker.
         max_attempts: claims of one trial (expiries and error results) before it fails.
+        max_lease_s: the longest a lease may last, heartbeats included, without a result.
+        max_leased_per_worker: live leases one worker id may hold at once.
+        max_leased_per_address: live leases the workers of one client address may hold.
+        max_run_artifact_bytes, max_run_artifacts: one run's artifacts, in bytes and count.
+        worker_retention_s: how long a worker unseen (and holding no job) stays registered.
         clock: returns the current time in epoch seconds (tests pass a fake one).
     """
 
@@ -94,14 +142,31 @@ class Store(ABC):
         *,
         lease_s: float = 60.0,
         max_attempts: int = 3,
+        max_lease_s: float = DEFAULT_MAX_LEASE_S,
+        max_leased_per_worker: int = DEFAULT_MAX_LEASED_PER_WORKER,
+        max_leased_per_address: int = DEFAULT_MAX_LEASED_PER_ADDRESS,
+        max_run_artifact_bytes: int = DEFAULT_MAX_RUN_ARTIFACT_BYTES,
+        max_run_artifacts: int = DEFAULT_MAX_RUN_ARTIFACTS,
+        worker_retention_s: float = DEFAULT_WORKER_RETENTION_S,
         clock: Callable[[], float] = time.time,
     ) -> None:
         if lease_s <= 0:
             raise ValueError("lease_s must be positive")
         if max_attempts < 1:
             raise ValueError("max_attempts must be at least 1")
+        if max_lease_s < lease_s:
+            raise ValueError("max_lease_s must be at least lease_s")
+        if max_leased_per_worker < 1 or max_leased_per_address < 1:
+            raise ValueError("the lease caps must be at least 1")
         self.lease_s = float(lease_s)
         self.max_attempts = int(max_attempts)
+        self.max_lease_s = float(max_lease_s)
+        self.max_leased_per_worker = int(max_leased_per_worker)
+        self.max_leased_per_address = int(max_leased_per_address)
+        self.max_run_artifact_bytes = int(max_run_artifact_bytes)
+        self.max_run_artifacts = int(max_run_artifacts)
+        self.worker_retention_s = float(worker_retention_s)
+        self._next_prune = 0.0  # when claims prune the worker registry next (this process)
         self.clock = clock
 
     # ------------------------------------------------------------------ runs
@@ -188,10 +253,37 @@ class Store(ABC):
     ) -> Page:
         """A page of a run's evaluations. ``sort`` is ``index``, ``fitness`` or
         ``-fitness``; evaluations without fitness come last, by index. ``with_metrics`` as
-        in ``get_evaluations``. Raises ``NotFound``, ``InvalidArgument``."""
+        in ``get_evaluations``; a page with metrics ends early (with a ``next_cursor``)
+        once they weigh ``MAX_PAGE_METRICS_BYTES``, and at least one evaluation is on it.
+        Raises ``NotFound``, ``InvalidArgument``."""
         listing = EvalListing.of(run_id, generation=generation, status=status, sort=sort, limit=limit, cursor=cursor)
-        records, more = self._list_evaluations(listing, with_metrics)
-        return records, listing.next_cursor(records, more)
+        bare, more = self._list_evaluations(listing, False)
+        if not with_metrics:
+            return bare, listing.next_cursor(bare, more)
+        records = self.get_evaluations_within_budget([ev["id"] for ev in bare])
+        cut = len(records) < len(bare)
+        # the cursor of the page as it was listed: an evaluation that finished since has
+        # another fitness, and a cursor made from that could skip or repeat evaluations
+        return records, listing.next_cursor(bare[: len(records)], more or cut)
+
+    def get_evaluations_within_budget(self, ids: Sequence[str]) -> list[dict[str, Any]]:
+        """The first of the Evaluations of ``ids``, with their metrics, that fit
+        ``MAX_PAGE_METRICS_BYTES`` of metrics (at least one), read a few at a time. Metrics
+        are what can make an answer huge (up to 64 KB per trial): reading them only up to
+        the budget keeps the work proportional to what the answer may hold. Raises
+        ``NotFound`` for an unknown id among those read."""
+        records: list[dict[str, Any]] = []
+        spent, chunk = 0, 16
+        while len(records) < len(ids):
+            for ev in self.get_evaluations(ids[len(records) : len(records) + chunk], with_metrics=True):
+                size = sum(len(json.dumps(trial["metrics"])) for trial in ev["trials"] if trial["metrics"] is not None)
+                if records and spent + size > MAX_PAGE_METRICS_BYTES:
+                    return records
+                records.append(ev)
+                spent += size
+            per_evaluation = max(1, spent // len(records))
+            chunk = max(1, min(200, (MAX_PAGE_METRICS_BYTES - spent) // per_evaluation))
+        return records
 
     @abstractmethod
     def _list_evaluations(self, listing: EvalListing, with_metrics: bool) -> tuple[list[dict[str, Any]], bool]:
@@ -229,17 +321,26 @@ class Store(ABC):
         host: str | None = None,
         pool: str = DEFAULT_POOL,
         plugins: Iterable[str] | None = None,
+        address: str | None = None,
     ) -> list[dict[str, Any]]:
-        """Atomically lease up to ``max_jobs`` pending jobs, oldest first (of one run when
+        """Atomically lease up to ``max_jobs`` pending jobs (fewer when the worker, or the
+        client ``address`` when given, holds leases near its cap), oldest first (of one run when
         ``run_id`` is given), reclaiming expired leases first. Of jobs posted at the same
         instant the order is the backend's: SQLite takes them in the order of the posts,
         MongoDB by (index in the run, trial), so two runs' batches posted at one instant
         interleave there. Records the worker as seen.
         With ``plugins`` (the ``"kind:name"`` plugins the worker can run), only jobs of runs
-        whose ``requires`` are all among them. Returns Jobs (possibly none); never waits."""
+        whose ``requires`` are all among them. Each Job carries its lease's secret,
+        ``lease_token``, which its heartbeats and result must present. Returns Jobs
+        (possibly none); never waits."""
         now = self.clock()
+        if now >= self._next_prune:
+            # throttled per process: a registry flooded with made-up worker ids shrinks
+            # back without every claim paying for it
+            self._next_prune = now + PRUNE_EVERY_S
+            self.prune_workers(now - self.worker_retention_s)
         can = None if plugins is None else frozenset(plugins)
-        jobs = self._claim(Claim(worker_id, max_jobs, run_id, host, pool, now, now + self.lease_s, can))
+        jobs = self._claim(Claim(worker_id, max_jobs, run_id, host, pool, now, now + self.lease_s, can, address))
         for job in jobs:
             log.info(
                 "claim job=%s run=%s evaluation=%s worker=%s attempt=%d",
@@ -259,13 +360,24 @@ class Store(ABC):
         except for races a later re-check resolves. The default always says True."""
         return True
 
-    @abstractmethod
-    def heartbeat(self, job_id: str, worker_id: str) -> str:
-        """Extend the lease. Returns the new ``lease_expires_at``. Raises ``NotFound``,
-        ``LeaseLost``."""
+    def _allowance(self, claim: Claim, held_by_worker: int, held_by_address: int | None) -> int:
+        """``rules.claim_allowance`` of a claim, given the live leases its worker and its
+        address hold (None: the claim has no address). The legacy API's workers all claim
+        under one id, so in legacy pools only the cap per address applies."""
+        return rules.claim_allowance(
+            claim.max_jobs, held_by_worker=held_by_worker, held_by_address=held_by_address,
+            max_per_worker=None if is_legacy_pool(claim.pool) else self.max_leased_per_worker,
+            max_per_address=self.max_leased_per_address,
+        )
 
     @abstractmethod
-    def post_result(self, job_id: str, worker_id: str, outcome: TrialOutcome) -> bool:
+    def heartbeat(self, job_id: str, worker_id: str, lease_token: str) -> str:
+        """Extend the lease (``rules.lease_end``: never beyond ``max_lease_s`` after the
+        claim). Returns the new ``lease_expires_at``. Raises ``NotFound``; ``LeaseLost``
+        (``rules.check_lease``) also once the lease's lifetime is over."""
+
+    @abstractmethod
+    def post_result(self, job_id: str, worker_id: str, lease_token: str, outcome: TrialOutcome) -> bool:
         """Record a trial's outcome (``rules.on_result``): a fitness finishes the trial; an
         error puts it back to pending until ``max_attempts`` is reached, then fails the
         trial and its evaluation.
@@ -273,27 +385,47 @@ class Store(ABC):
         Returns:
             True when recorded; False when the job was already finished (nothing changes).
         Raises:
-            ``NotFound``; ``LeaseLost`` when another worker holds it or it is pending.
+            ``NotFound``; ``LeaseLost`` when another worker holds it, it is pending, or
+            ``lease_token`` is not its lease's secret.
         """
 
-    def post_results(self, worker_id: str, results: Sequence[tuple[str, TrialOutcome]]) -> list[dict[str, Any]]:
-        """Several results of one worker, as ``(job_id, outcome)``. Never raises
+    def post_results(self, worker_id: str, results: Sequence[tuple[str, str, TrialOutcome]]) -> list[dict[str, Any]]:
+        """Several results of one worker, as ``(job_id, lease_token, outcome)``. Never raises
         ``NotFound``/``LeaseLost``: each item's outcome is reported as
         ``{"job_id", "accepted", "error": None | {"code", "message"}}``. Backends may apply
         the batch in one transaction; the default posts one by one."""
         outcomes = []
-        for job_id, outcome in results:
+        for job_id, lease_token, outcome in results:
             try:
-                outcomes.append(result_outcome(job_id, self.post_result(job_id, worker_id, outcome)))
+                outcomes.append(result_outcome(job_id, self.post_result(job_id, worker_id, lease_token, outcome)))
             except (NotFound, LeaseLost) as exc:
                 outcomes.append(result_outcome(job_id, False, exc))
         return outcomes
 
-    @abstractmethod
     def list_workers(self) -> list[dict[str, Any]]:
-        """Every worker seen: ``worker_id``, ``host``, ``last_seen``, ``jobs_done``,
-        ``jobs_failed``, ``current_job``, ``running_jobs``, ``alive``
-        (``rules.worker_alive``)."""
+        """Every registered worker, newest activity first (then by id): ``worker_id``,
+        ``host``, ``last_seen``, ``jobs_done``, ``jobs_failed``, ``current_job``,
+        ``running_jobs``, ``alive`` (``rules.worker_alive``)."""
+        return [record for _, record in self._worker_rows(None, None)]
+
+    def workers_page(self, *, limit: int, cursor: str | None = None) -> Page:
+        """A page of ``list_workers`` and the cursor of the next (None on the last page):
+        ``<last_seen>~<worker_id>`` of the page's last worker. Raises ``InvalidArgument``
+        for a cursor of another shape."""
+        rows = self._worker_rows(limit + 1, worker_position(cursor) if cursor else None)
+        if len(rows) <= limit:
+            return [record for _, record in rows], None
+        last_seen, last = rows[limit - 1]
+        return [record for _, record in rows[:limit]], f"{last_seen!r}~{last['worker_id']}"
+
+    @abstractmethod
+    def _worker_rows(self, limit: int | None, after: tuple[float, str] | None) -> list[tuple[float, dict[str, Any]]]:
+        """``(last_seen as stored, Worker)`` in ``list_workers`` order: at most ``limit``,
+        strictly after the position ``after`` (``(last_seen, worker_id)``)."""
+
+    @abstractmethod
+    def prune_workers(self, before: float) -> int:
+        """Forget the workers last seen before ``before`` that hold no job. Returns how many."""
 
     @abstractmethod
     def worker_exited(self, worker_id: str) -> dict[str, Any]:
@@ -305,7 +437,8 @@ class Store(ABC):
     @abstractmethod
     def put_artifact(self, run_id: str, name: str, content_type: str, data: bytes) -> dict[str, Any]:
         """Store (or replace) a run's artifact. Returns its metadata (``name``,
-        ``content_type``, ``size``, ``created_at``). Raises ``NotFound``."""
+        ``content_type``, ``size``, ``created_at``). Raises ``NotFound``; ``Conflict``
+        (``artifact_quota``, ``rules.check_artifact_quota``) past the run's quota."""
 
     @abstractmethod
     def get_artifact(self, run_id: str, name: str) -> tuple[dict[str, Any], bytes]:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import threading
 import time
 
@@ -74,11 +75,11 @@ def test_wait_answers_as_soon_as_all_are_done(app, make_run, post_evals):
     time.sleep(0.3)
     other = app.test_client()
     jobs = other.post("/api/v1/jobs/claim", json={"worker_id": "w-1-0", "max_jobs": 5}).json["jobs"]
-    other.post(f"/api/v1/jobs/{jobs[0]['job_id']}/result", json={"worker_id": "w-1-0", "fitness": 1.0})
+    other.post(f"/api/v1/jobs/{jobs[0]['job_id']}/result", json={"lease_token": jobs[0]["lease_token"], "worker_id": "w-1-0", "fitness": 1.0})
     time.sleep(0.2)
     assert "body" not in out  # one of two done: still waiting
     done_at = time.monotonic()
-    other.post(f"/api/v1/jobs/{jobs[1]['job_id']}/result", json={"worker_id": "w-1-0", "fitness": 2.0})
+    other.post(f"/api/v1/jobs/{jobs[1]['job_id']}/result", json={"lease_token": jobs[1]["lease_token"], "worker_id": "w-1-0", "fitness": 2.0})
     thread.join(timeout=25)
     assert out["elapsed"] < 10
     assert time.monotonic() - done_at < 10  # woken by the result, not by the 20 s timeout
@@ -116,7 +117,7 @@ def test_fields_summary_leaves_out_trial_metrics(client, make_run, post_evals, e
     jobs = client.post("/api/v1/jobs/claim", json={"worker_id": "w-1-0", "max_jobs": 4}).json["jobs"]
     path = [[0.1 * i, 0.0, 0.0] for i in range(200)]
     for job in jobs:
-        client.post(f"/api/v1/jobs/{job['job_id']}/result", json={"worker_id": "w-1-0", "fitness": 0.5, "metrics": {"path": path}})
+        client.post(f"/api/v1/jobs/{job['job_id']}/result", json={"lease_token": job["lease_token"], "worker_id": "w-1-0", "fitness": 0.5, "metrics": {"path": path}})
     url = f"/api/v1/runs/{run['id']}/evaluations"
     full = client.get(url + "?status=done")
     summary = client.get(url + "?status=done&fields=summary")
@@ -134,3 +135,53 @@ def test_fields_summary_leaves_out_trial_metrics(client, make_run, post_evals, e
     assert waited["done"] == summary.json["evaluations"]
     error_of(client.get(url + "?fields=metrics"), 400, "invalid_query")
     error_of(client.post("/api/v1/evaluations/wait", json={"ids": ids, "fields": "none"}), 400, "invalid_body")
+
+
+def test_a_batch_heavier_than_its_run_allows_is_refused_before_it_is_parsed(client, make_run, error_of, monkeypatch):
+    """Issue 33, item 4: an 8.4 MB body of params took 3.4 s of CPU and 278 MB before it was
+    refused. A run's dimension bounds what a valid batch weighs: more is 413, unparsed."""
+    import modgait.server.validation as validation
+    from modgait.protocol.wire import batch_body_bytes
+
+    run = make_run()  # dimension 3
+    body = json.dumps({"params": [[0.123456789] * 3] * 40_000})
+    assert batch_body_bytes(3) < len(body) < 8 * 1024 * 1024
+    parsed = []
+    monkeypatch.setattr(validation, "loads_strict", lambda data: parsed.append(1))
+    resp = client.post(f"/api/v1/runs/{run['id']}/evaluations", data=body, content_type="application/json")
+    error_of(resp, 413, "payload_too_large")
+    assert parsed == []
+
+
+def test_metrics_over_64_kb_are_refused(client, make_run, post_evals, error_of):
+    run = make_run(trials=1)
+    post_evals(run["id"], [V])
+    job = client.post("/api/v1/jobs/claim", json={"worker_id": "w-1-0"}).json["jobs"][0]
+    body = {"worker_id": "w-1-0", "lease_token": job["lease_token"], "fitness": 1.0, "metrics": {"blob": "x" * 70_000}}
+    error_of(client.post(f"/api/v1/jobs/{job['job_id']}/result", json=body), 400, "invalid_body")
+    body["metrics"] = {"blob": "x" * 60_000}
+    assert client.post(f"/api/v1/jobs/{job['job_id']}/result", json=body).json == {"accepted": True}
+
+
+def test_a_wait_answers_at_most_a_page_of_metrics(client, make_run, post_evals, monkeypatch):
+    """Issue 33, item 4: a wait for 10,000 finished evaluations answered all their metrics
+    at once. Beyond the budget they are pending, and the next wait brings them."""
+    import modgait.server.store.base as base
+
+    monkeypatch.setattr(base, "MAX_PAGE_METRICS_BYTES", 10_000)
+    run = make_run(trials=1)
+    ids = post_evals(run["id"], [V] * 5)
+    jobs = client.post("/api/v1/jobs/claim", json={"worker_id": "w-1-0", "max_jobs": 5}).json["jobs"]
+    results = [{"job_id": j["job_id"], "lease_token": j["lease_token"], "fitness": 1.0, "metrics": {"b": "x" * 4000}}
+               for j in jobs]  # fmt: skip
+    client.post("/api/v1/jobs/results", json={"worker_id": "w-1-0", "results": results})
+    seen: list[str] = []
+    for _ in range(5):
+        answer = client.post("/api/v1/evaluations/wait", json={"ids": [i for i in ids if i not in seen], "timeout_s": 0}).json
+        seen += [ev["id"] for ev in answer["done"]]
+        assert len(answer["done"]) <= 2
+        if not answer["pending"]:
+            break
+    assert sorted(seen) == sorted(ids)
+    summary = client.post("/api/v1/evaluations/wait", json={"ids": ids, "timeout_s": 0, "fields": "summary"}).json
+    assert len(summary["done"]) == 5  # no metrics: no budget to spend

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import logging
 
 import pytest
 
@@ -14,7 +15,7 @@ def ids(client, make_run, post_evals):
     run = make_run(trials=1)
     ev = post_evals(run["id"], [V])[0]
     job = client.post("/api/v1/jobs/claim", json={"worker_id": "w-1-0"}).json["jobs"][0]
-    return {"run": run["id"], "ev": ev, "job": job["job_id"]}
+    return {"run": run["id"], "ev": ev, "job": job["job_id"], "token": job["lease_token"]}
 
 
 RUN_OK = {"problem": {"kind": "benchmark", "function": "sphere", "dimension": 3}}
@@ -83,7 +84,8 @@ def test_patch_needs_a_field_that_is_not_null(client, ids, error_of):
 
 def test_metrics_integers_beyond_64_bits_become_doubles(client, ids):
     resp = client.post(f"/api/v1/jobs/{ids['job']}/result",
-                       json={"worker_id": "w-1-0", "fitness": 1.0, "metrics": {"n": 2**70, "m": [-(2**64)]}})  # fmt: skip
+                       json={"worker_id": "w-1-0", "lease_token": ids["token"], "fitness": 1.0,
+                             "metrics": {"n": 2**70, "m": [-(2**64)]}})  # fmt: skip
     assert resp.json == {"accepted": True}
     trial = client.get(f"/api/v1/evaluations/{ids['ev']}").json["trials"][0]
     assert trial["metrics"] == {"n": float(2**70), "m": [-float(2**64)]}
@@ -97,6 +99,8 @@ def test_json_artifacts_must_be_json(client, ids, error_of):
 
 @pytest.mark.parametrize(("path", "body", "code"), BAD_BODIES)
 def test_bad_bodies(client, ids, error_of, path, body, code):
+    if path.startswith("/api/v1/jobs/{job}") and isinstance(body, dict):
+        body = {"lease_token": ids["token"], **body}  # refused for what the case is about, not for a missing secret
     resp = client.post(path.format(**ids), data=json.dumps(body), content_type="application/json")
     error_of(resp, 400, code)
 
@@ -132,7 +136,8 @@ def test_wrong_content_type(client, error_of):
 def test_oversized_body(app, client, error_of):
     app.config["MAX_JSON_BYTES"] = 1000
     big = {"params": [[0.123456789] * 3] * 200}
-    error_of(client.post("/api/v1/runs/abc/evaluations", json=big), 413, "payload_too_large")
+    error_of(client.post("/api/v1/runs", json=big), 413, "payload_too_large")
+    error_of(client.post("/api/v1/runs/abc/evaluations", json=big), 404, "not_found")  # no run: no body read
 
 
 def test_body_over_hard_limit(app, client, error_of):
@@ -141,8 +146,10 @@ def test_body_over_hard_limit(app, client, error_of):
 
 
 def test_huge_metrics_refused(client, ids, error_of):
-    body = {"worker_id": "w-1-0", "fitness": 1.0, "metrics": {"path": [[0.123456, 0.123456, 0.123456]] * 60_000}}
-    error_of(client.post(f"/api/v1/jobs/{ids['job']}/result", json=body), 400, "invalid_body")
+    body = {"worker_id": "w-1-0", "lease_token": ids["token"], "fitness": 1.0,
+            "metrics": {"path": [[0.123456, 0.123456, 0.123456]] * 60_000}}
+    # 2 MB: over what any valid result weighs, refused unparsed
+    error_of(client.post(f"/api/v1/jobs/{ids['job']}/result", json=body), 413, "payload_too_large")
 
 
 def test_huge_lists_refused(client, ids, error_of):
@@ -186,3 +193,37 @@ def test_params_outside_the_unit_box_are_refused(client, error_of):
         error_of(resp, 400)
     ok = client.post(f"/api/v1/runs/{run['id']}/evaluations", json={"params": [[1.0, -1.0]]})
     assert ok.status_code == 201
+
+
+def test_large_requests_in_flight_are_bounded(app, client, ids, error_of):
+    """Issue 33, item 4: eight 8 MB bodies at once took 1.46 GB and a 30 s stall. Only
+    LARGE_REQUESTS are served at once; the next answers 503 at once, unread."""
+    app.config["LARGE_BODY_BYTES"] = 10_000
+    slots = app.extensions["modgait.large_requests"]
+    taken = [slots.acquire(blocking=False) for _ in range(app.config["LARGE_REQUESTS"])]
+    assert all(taken)  # as if that many large bodies were being parsed right now
+    big = json.dumps({"params": [V] * 2_000})
+    resp = client.post(f"/api/v1/runs/{ids['run']}/evaluations", data=big, content_type="application/json")
+    error_of(resp, 503, "server_busy")
+    assert resp.headers["Retry-After"] == "1"
+    assert client.get("/api/v1/health").status_code == 200  # small requests are served
+    slots.release()
+    assert client.post(f"/api/v1/runs/{ids['run']}/evaluations", data=big, content_type="application/json").status_code == 201
+
+
+@pytest.mark.parametrize("where", ["problem", "options"])
+def test_deep_nesting_is_a_400_with_one_log_line(client, error_of, caplog, where):
+    """Issue 33, item 6: a problem or options nested 500-950 levels (a 5.5 KB body) was a
+    500 from a RecursionError in sim/strict.py, with ~177 KB of traceback logged per request."""
+    nested = "[" * 950 + "1" + "]" * 950
+    problem = '{"kind": "benchmark", "function": "sphere", "dimension": 2'
+    if where == "problem":
+        body = '{"problem": ' + problem + ', "x": ' + nested + "}}"
+    else:
+        body = '{"problem": ' + problem + '}, "algorithm": {"name": "random", "options": {"batch_size": ' + nested + "}}}"
+    with caplog.at_level(logging.DEBUG):
+        resp = client.post("/api/v1/runs", data=body, content_type="application/json")
+    error_of(resp, 400)
+    lines = [r for r in caplog.records if r.name.startswith("modgait")]
+    assert len(lines) == 1 and lines[0].getMessage().startswith("refused POST '/api/v1/runs' status=400")
+    assert not any(r.exc_info for r in caplog.records) and len(caplog.text) < 2000

@@ -91,7 +91,9 @@ CREATE TABLE IF NOT EXISTS jobs (
     error            TEXT,
     wall_time_s      REAL,
     started_at       REAL,
-    finished_at      REAL
+    finished_at      REAL,
+    lease_token      TEXT,
+    client_addr      TEXT
 );
 CREATE INDEX IF NOT EXISTS jobs_pending ON jobs (pool, status, seq);
 CREATE INDEX IF NOT EXISTS jobs_pending_by_run ON jobs (run_id, status, seq);
@@ -128,7 +130,29 @@ CREATE TABLE IF NOT EXISTS legacy_counters (
 
 
 CHECKPOINT_S = 1.0
+# the WAL is cut back to this size whenever it is reset (SQLite keeps a WAL file as large as
+# it ever grew otherwise, so a burst of writes kept its disk space for good: on a full disk
+# freeing space elsewhere then did not bring writes back)
+JOURNAL_SIZE_LIMIT = 4 * 1024 * 1024
 T = TypeVar("T")
+
+
+def checkpoint(conn: sqlite3.Connection) -> None:
+    """Fold the WAL back into the database file (PASSIVE: never blocks anyone), and when it
+    has grown past ``JOURNAL_SIZE_LIMIT`` and is all folded back, truncate it if that can be
+    done at once."""
+    busy, log_pages, done_pages = conn.execute("PRAGMA wal_checkpoint(PASSIVE)").fetchone()
+    page_size = conn.execute("PRAGMA page_size").fetchone()[0]
+    if not busy and log_pages > 0 and log_pages == done_pages and log_pages * page_size > JOURNAL_SIZE_LIMIT:
+        # without waiting: TRUNCATE takes the write lock and then waits for readers of the
+        # old WAL, so a busy handler would hold every writer off meanwhile; busy now, the
+        # next round tries again
+        (timeout,) = conn.execute("PRAGMA busy_timeout").fetchone()
+        conn.execute("PRAGMA busy_timeout = 0")
+        try:
+            conn.execute("PRAGMA wal_checkpoint(TRUNCATE)").fetchone()
+        finally:
+            conn.execute(f"PRAGMA busy_timeout = {int(timeout)}")
 
 
 def _run_in_savepoint(conn: sqlite3.Connection, slot: Slot) -> None:
@@ -179,7 +203,8 @@ class Database:
         them (its runs require no plugin and record no environment)."""
         conn = self.conn()
         added = (("runs", "requires", "TEXT NOT NULL DEFAULT '[]'"), ("runs", "environment", "TEXT"),
-                 ("workers", "plugins", "TEXT"), ("workers", "exited_at", "REAL"))  # fmt: skip
+                 ("workers", "plugins", "TEXT"), ("workers", "exited_at", "REAL"), ("jobs", "lease_token", "TEXT"),
+                 ("jobs", "client_addr", "TEXT"))  # fmt: skip
         for table, name, decl in added:
             have = {row[1] for row in conn.execute(f"PRAGMA table_info({table})")}
             if name not in have:
@@ -204,6 +229,7 @@ class Database:
         # no checkpoint inside a request's COMMIT (it fsyncs the database file, which can
         # take long on a busy disk, while writers wait): a background thread does them
         conn.execute("PRAGMA wal_autocheckpoint = 0")
+        conn.execute(f"PRAGMA journal_size_limit = {JOURNAL_SIZE_LIMIT}")
         return conn
 
     def _connect(self) -> sqlite3.Connection:
@@ -244,7 +270,7 @@ class Database:
         while not self._closed.wait(CHECKPOINT_S) and os.getpid() == pid:
             try:
                 conn = conn or self._open()
-                conn.execute("PRAGMA wal_checkpoint(PASSIVE)").fetchone()
+                checkpoint(conn)
             except sqlite3.Error:
                 if conn is not None:
                     with suppress(sqlite3.Error):
