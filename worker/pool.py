@@ -2,8 +2,11 @@
 
 The children ignore SIGINT: a Ctrl-C in the terminal reaches the whole process group, and
 it is the supervisor that turns each SIGINT/SIGTERM it gets into one SIGTERM per child, so
-that the first Ctrl-C is a warm shutdown everywhere and the second a cold one. Children
-also stop when their supervisor disappears (e.g. killed with SIGKILL).
+that the first Ctrl-C is a warm shutdown everywhere and the second a cold one. A SIGTERM
+sent to the whole group (Slurm's scancel, systemd) reaches a child both directly and through
+the supervisor; the children count the supervisor's forwards so that it stays one request
+(Shutdown.stop_requests). Children also stop when their supervisor disappears (e.g. killed
+with SIGKILL).
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ import re
 import signal
 import socket
 from dataclasses import dataclass
+from multiprocessing.sharedctypes import Synchronized
 from types import FrameType
 
 from modgait.protocol.client import ApiClient
@@ -59,10 +63,12 @@ def run_workers(config: PoolConfig) -> int:
     if procs == 1:
         return _run_one(config, 0, supervisor, in_child=False)
     ctx = multiprocessing.get_context("spawn")  # fresh interpreters: no pybullet state forked
+    # stop signals passed on so far, read by the children (Shutdown.stop_requests)
+    forwarded = ctx.Value("i", 0)
     children = [
         ctx.Process(
             target=_child_main,
-            args=(config, slot, supervisor),
+            args=(config, slot, supervisor, forwarded),
             name=f"worker-{slot}",
             daemon=False,
         )
@@ -77,14 +83,18 @@ def run_workers(config: PoolConfig) -> int:
         log.info(
             "%s shutdown of %d worker process(es) (%s)", what, procs, signal.Signals(signum).name
         )
+        with forwarded.get_lock():
+            forwarded.value += 1  # before the signal, so that a child never sees it uncounted
         for child in children:
             if child.pid is not None and child.is_alive():
                 os.kill(child.pid, signal.SIGTERM)
 
     # A stop signal that comes while the children are being started must reach every one
     # of them, not only those started before it: it is held back (blocked) until all have
-    # started. (A child that gets it before its handlers are in place simply ends: it holds
-    # no job yet.)
+    # started. The children inherit the blocked mask and unblock once their handlers are
+    # in place (_run_one), so a signal aimed at a child meanwhile waits for its handler.
+    # (ctx.Value above has already started multiprocessing's resource tracker, whose start
+    # would otherwise unblock the signals in this process in the middle of this.)
     signal.pthread_sigmask(signal.SIG_BLOCK, _STOP_SIGNALS)
     previous = {s: signal.signal(s, forward) for s in _STOP_SIGNALS}
     try:
@@ -109,15 +119,27 @@ def run_workers(config: PoolConfig) -> int:
     return max(codes, key=abs) if any(codes) else 0
 
 
-def _child_main(config: PoolConfig, slot: int, supervisor: int) -> None:
+def _child_main(config: PoolConfig, slot: int, supervisor: int, forwarded: Synchronized[int]) -> None:
     logging.basicConfig(level=config.log_level, format=LOG_FORMAT)
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the supervisor forwards Ctrl-C as SIGTERM
-    raise SystemExit(_run_one(config, slot, supervisor, in_child=True))
+    raise SystemExit(_run_one(config, slot, supervisor, in_child=True, forwarded=forwarded))
 
 
-def _run_one(config: PoolConfig, slot: int, supervisor: int, *, in_child: bool) -> int:
-    shutdown = Shutdown()
+def _run_one(
+    config: PoolConfig,
+    slot: int,
+    supervisor: int,
+    *,
+    in_child: bool,
+    forwarded: Synchronized[int] | None = None,
+) -> int:
+    shutdown = Shutdown(forwarded=(lambda: forwarded.value) if forwarded is not None else None)
     shutdown.install((signal.SIGTERM,) if in_child else (signal.SIGTERM, signal.SIGINT))
+    if in_child:
+        # A child starts with the stop signals blocked, as its supervisor had them while
+        # starting the children (the mask is inherited across exec); a signal held back
+        # meanwhile is delivered here, to the handler just installed.
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, _STOP_SIGNALS)
 
     def orphaned() -> str | None:
         return "supervisor gone" if in_child and os.getppid() != supervisor else None

@@ -13,6 +13,7 @@ from __future__ import annotations
 import logging
 import signal
 import threading
+from collections.abc import Callable
 from types import FrameType
 
 log = logging.getLogger(__name__)
@@ -34,10 +35,25 @@ class Shutdown:
     the user why the worker does not stop immediately.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, forwarded: Callable[[], int] | None = None) -> None:
+        """`forwarded`, in a child of `modgait worker --procs N`: how many stop signals its
+        supervisor has passed on to the children so far (see `stop_requests`)."""
         self.requested = threading.Event()
         self.signals = 0
         self.claiming = False
+        self._forwarded = forwarded
+
+    def stop_requests(self) -> int:
+        """How many times this process was asked to stop.
+
+        A signal sent to the whole process group at once (Slurm's `scancel`, systemd's
+        stop, `kill -- -PGID`) reaches a child twice: directly, and passed on by the
+        supervisor that got it too. Counting signals would make that one request a cold
+        shutdown. So a child counts the supervisor's forwards and the signals that came on
+        top of them, whichever is more: one group-wide signal is one request, two are two,
+        and two sent to the child alone are two as well."""
+        forwarded = self._forwarded() if self._forwarded is not None else 0
+        return max(forwarded, self.signals - forwarded)
 
     def request(self, reason: str = "requested") -> None:
         if not self.requested.is_set():
@@ -52,7 +68,7 @@ class Shutdown:
     def _handle(self, signum: int, frame: FrameType | None) -> None:
         self.signals += 1
         name = signal.Signals(signum).name
-        if self.signals == 1:
+        if self.stop_requests() <= 1:
             self.request(name)
             if self.claiming:
                 log.info(
