@@ -6,9 +6,9 @@
 #   docker compose run --rm taskmanager             # an example run (profile "manual")
 #
 # Workers on other machines need only the server's URL and the token (docs/deploy.md).
-# No Docker engine runs where this file is tested: tests/deploy/ checks that it parses,
-# that every command is a real `modgait` command with real flags, and that ports,
-# hosts and environment line up.
+# Tested: tests/deploy/ checks that it parses, that every command is a real `modgait`
+# command with real flags, and that ports, hosts and environment line up; .ci/run-deploy
+# brings it up with podman-compose (all but mongo, docs/deploy.md "With podman").
 name: modgait
 
 x-logging: &logging

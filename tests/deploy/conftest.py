@@ -1,8 +1,9 @@
 """Helpers for the deployment tests: the compose file, its interpolation and the CLI.
 
-No Docker engine runs where these tests run, so they check what can be checked without
+Most of these tests run without a container engine and check what can be checked without
 one: the files parse, every command is a real `modgait` command with real flags (parsed by
 the real click group), and hosts, ports and environment agree across services.
+test_slurm_cluster.py and test_compose_podman.py run the real thing (a Slurm cluster, podman).
 """
 
 from __future__ import annotations

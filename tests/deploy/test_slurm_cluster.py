@@ -173,13 +173,13 @@ def api(server: Any) -> Iterator[ApiClient]:
 def workers(slurm: Slurm, tasks: str, *, cpus: int, idle_exit_s: int = IDLE_EXIT_S) -> str:
     return slurm.sbatch(
         "modgait-workers.sbatch",
-        options=(f"--array={tasks}", f"--cpus-per-task={cpus}", "--mem-per-cpu=500M", "--time=10:00"),
+        options=(f"--array={tasks}", f"--cpus-per-task={cpus}"),
         env={"IDLE_EXIT_S": str(idle_exit_s)},
     )
 
 
 def task_manager(slurm: Slurm, *args: str) -> str:
-    return slurm.sbatch("modgait-taskmanager.sbatch", *args, options=("--time=10:00",))
+    return slurm.sbatch("modgait-taskmanager.sbatch", *args)
 
 
 def run_id_of(slurm: Slurm, job_id: str) -> str:
