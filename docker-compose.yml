@@ -71,11 +71,11 @@ services:
     stop_grace_period: 15s
     healthcheck:
       # python:3.11-slim has no curl; /health needs no token and reports the store.
+      # One shell line (CMD-SHELL): podman-compose 1.0.3 garbles the ["CMD", ...] form.
       test:
-        - CMD
-        - python
-        - -c
-        - "import sys, urllib.request; sys.exit(0 if urllib.request.urlopen('http://127.0.0.1:8642/api/v1/health', timeout=4).status == 200 else 1)"
+        - CMD-SHELL
+        - >-
+          python -c "import sys, urllib.request; sys.exit(0 if urllib.request.urlopen('http://127.0.0.1:8642/api/v1/health', timeout=4).status == 200 else 1)"
       interval: 10s
       timeout: 5s
       retries: 3

@@ -156,14 +156,17 @@ def test_interpolation_semantics(kit: Any) -> None:
 def test_server_healthcheck_command_works(compose: dict[str, Any], tmp_path: Any) -> None:
     """Run the server's healthcheck as written (with this interpreter as `python`, and the
     live test server's port): healthy while the server answers, failing once it is gone."""
+    import shlex
     import subprocess
     import sys
 
     from modgait.server.embedded import live_server
 
     test = compose["services"]["server"]["healthcheck"]["test"]
-    assert test[:2] == ["CMD", "python"]
-    argv = [sys.executable, *test[2:]]
+    assert test[0] == "CMD-SHELL" and len(test) == 2, test  # one line, as /bin/sh -c runs it
+    words = shlex.split(test[1])
+    assert words[0] == "python"
+    argv = [sys.executable, *words[1:]]
     with live_server(f"sqlite:///{tmp_path}/h.db", token="t0ken") as url:
         port = url.rsplit(":", 1)[1]
         live = [arg.replace("127.0.0.1:8642", f"127.0.0.1:{port}") for arg in argv]

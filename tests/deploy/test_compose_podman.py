@@ -6,8 +6,8 @@ finishes, and the run is still there after `down` and `up` (the server's named v
 No image registry is reachable where this runs, so the mongo service (mongo:7.0) cannot be
 pulled: the compose file is run as it is except that the mongo service is left out and the
 server's `--store` points at SQLite on its volume (derived_compose below says exactly what
-changes, with the health test spelled for podman-compose 1.0.3). Everything else, image,
-commands, environment, ports, volume, health check command, init, is the user's file.
+changes). Everything else, image, commands, environment, ports, volume, health check,
+init, is the user's file.
 
 Minutes of building come first, so this test runs only when asked: `.ci/run-deploy`
 (MODGAIT_TEST_IMAGE=1, after build-image.sh).
@@ -19,7 +19,6 @@ import copy
 import json
 import os
 import secrets
-import shlex
 import shutil
 import subprocess
 import time
@@ -63,8 +62,7 @@ def _needs_namespace() -> bool:
 def derived_compose(compose: dict[str, Any]) -> dict[str, Any]:
     """docker-compose.yml without MongoDB: the mongo service, its volume and the server's
     dependency on it are dropped and the server's --store is SQLite on /data (its named
-    volume). The build context is made absolute, since this file lives elsewhere, and the
-    server's health test is written as the shell line it is (see below)."""
+    volume). The build context is made absolute, since this file lives elsewhere."""
     derived = copy.deepcopy(compose)
     derived["services"].pop("mongo")
     derived["volumes"].pop("mongo-data")
@@ -72,11 +70,6 @@ def derived_compose(compose: dict[str, Any]) -> dict[str, Any]:
     command = server["command"]
     command[command.index("--store") + 1] = SQLITE_STORE
     server.pop("depends_on")
-    # podman-compose 1.0.3 turns a ["CMD", ...] health test into a broken shell line (its
-    # words glued with quotes: always unhealthy); the same command as CMD-SHELL runs as is
-    test = server["healthcheck"]["test"]
-    if test[0] == "CMD":
-        server["healthcheck"] = {**server["healthcheck"], "test": ["CMD-SHELL", shlex.join(test[1:])]}
     for service in derived["services"].values():
         if "build" in service:
             service["build"] = {**service["build"], "context": str(ROOT)}
@@ -91,10 +84,7 @@ def test_derived_compose_changes_only_the_store(compose_raw: dict[str, Any]) -> 
         original = compose_raw["services"][name]
         if name == "server":
             changed = {k for k in {*service, *original} if service.get(k) != original.get(k)}
-            assert changed <= {"command", "depends_on", "build", "healthcheck"}, changed
-            test = original["healthcheck"]["test"]
-            assert service["healthcheck"]["test"] == ["CMD-SHELL", shlex.join(test[1:])]
-            assert shlex.split(service["healthcheck"]["test"][1]) == test[1:]
+            assert changed <= {"command", "depends_on", "build"}, changed
             store = original["command"][original["command"].index("--store") + 1]
             assert [a if a != SQLITE_STORE else store for a in service["command"]] == original["command"]
         else:
