@@ -193,6 +193,11 @@ def run_id_of(slurm: Slurm, job_id: str) -> str:
     raise AssertionError(f"job {job_id} created no run\n{slurm.logs()}")
 
 
+def posted(api: ApiClient, run_id: str, slurm: Slurm) -> None:
+    """Wait until the task manager has posted its first generation."""
+    wait_for(lambda: api.get_run(run_id)["counts"]["pending"], 120, "the first generation posted", slurm.logs)
+
+
 def worker_ids(slurm: Slurm, task: str, procs: int) -> set[str]:
     """The worker ids of one array task, from its log, once all its processes started."""
     name = f"modgait-workers-{task}.out"
@@ -249,10 +254,12 @@ def snapshot(api: ApiClient, run_id: str) -> Snapshot:
 @pytest.fixture(scope="module")
 def reference(slurm: Slurm, api: ApiClient) -> Snapshot:
     """The run done undisturbed: an array of two workers and a task manager job."""
-    array = workers(slurm, "0-1", cpus=1)
     tm = task_manager(slurm, "optimise", *RUN_ARGS, "--name", "reference")
+    run_id = run_id_of(slurm, tm)
+    posted(api, run_id, slurm)  # workers that found no work would leave after IDLE_EXIT_S
+    array = workers(slurm, "0-1", cpus=1)
     slurm.wait_state(tm, {"COMPLETED"}, 240, logs=slurm.logs)
-    snap = snapshot(api, run_id_of(slurm, tm))
+    snap = snapshot(api, run_id)
     snap.check_complete(trials=TRIALS, evaluations=EVALUATIONS)
     # idle workers leave by themselves (IDLE_EXIT_S), and the node is free again
     states = slurm.wait_state(array, {"COMPLETED"}, 60 + IDLE_EXIT_S, logs=slurm.logs)
@@ -272,9 +279,10 @@ def test_an_array_of_workers_completes_a_run_and_leaves_when_idle(reference: Sna
 def test_task_manager_job_cancelled_then_resumed_by_a_second_job(
     slurm: Slurm, api: ApiClient, reference: Snapshot
 ) -> None:
-    array = workers(slurm, "0-1", cpus=1, idle_exit_s=30)
     tm = task_manager(slurm, "optimise", *RUN_ARGS, "--name", "resumed")
     run_id = run_id_of(slurm, tm)
+    posted(api, run_id, slurm)
+    array = workers(slurm, "0-1", cpus=1, idle_exit_s=30)  # they wait out the gap between the two jobs
     wait_for(lambda: api.get_run(run_id)["counts"]["done"] >= 8, 180, "8 evaluations done", slurm.logs)
     slurm.run("scancel", tm)
     slurm.wait_state(tm, {"CANCELLED"}, 60, logs=slurm.logs)
@@ -297,11 +305,12 @@ def test_worker_tasks_stopped_by_scancel_finish_their_trials_and_killed_ones_los
     slurm: Slurm, api: ApiClient, reference: Snapshot
 ) -> None:
     procs = 2  # two processes per task: the supervisor passes Slurm's signal on to both
+    tm = task_manager(slurm, "optimise", *RUN_ARGS, "--name", "faults")
+    run_id = run_id_of(slurm, tm)
+    posted(api, run_id, slurm)
     array = workers(slurm, "0-1", cpus=procs)
     warm_task, killed_task = f"{array}_0", f"{array}_1"
     warm_ids, killed_ids = worker_ids(slurm, warm_task, procs), worker_ids(slurm, killed_task, procs)
-    tm = task_manager(slurm, "optimise", *RUN_ARGS, "--name", "faults")
-    run_id = run_id_of(slurm, tm)
 
     # scancel: Slurm sends SIGTERM, the workers finish what they hold, post it and exit
     wait_for(lambda: held_trials(api, run_id, warm_ids), 120, "the first task holding trials", slurm.logs)
@@ -322,7 +331,8 @@ def test_worker_tasks_stopped_by_scancel_finish_their_trials_and_killed_ones_los
     log = slurm.output(f"modgait-workers-{killed_task}.out")
     assert "shutdown" not in log and "stopped:" not in log, log[-3000:]
 
-    rescue = workers(slurm, "0", cpus=1)  # nobody else is left to take the expired leases
+    # nobody else is left to take the expired leases (which may take a few seconds to come back)
+    rescue = workers(slurm, "0", cpus=1, idle_exit_s=2 * IDLE_EXIT_S)
     slurm.wait_state(tm, {"COMPLETED"}, 240, logs=slurm.logs)
     snap = snapshot(api, run_id)
     snap.check_complete(trials=TRIALS, evaluations=EVALUATIONS)
@@ -332,4 +342,4 @@ def test_worker_tasks_stopped_by_scancel_finish_their_trials_and_killed_ones_los
         assert trials[key]["worker_id"] in warm_ids and trials[key]["attempts"] == 1, trials[key]
     for key in held_killed:
         assert trials[key]["worker_id"] not in killed_ids and trials[key]["attempts"] >= 2, trials[key]
-    slurm.wait_state(f"{rescue}_0", {"COMPLETED"}, 60 + IDLE_EXIT_S, logs=slurm.logs)
+    slurm.wait_state(f"{rescue}_0", {"COMPLETED"}, 60 + 2 * IDLE_EXIT_S, logs=slurm.logs)
