@@ -11,10 +11,13 @@
 # sbatch does not export the environment can put both variables in a file readable only
 # by its owner and point MODGAIT_ENV_FILE at it.
 #
-# The workers are stateless: a task that is preempted, cancelled or hits its time limit
-# loses at most the trials it holds, and their leases expire on the server so other
-# workers redo them. Size the array to the queue you are allowed; add tasks at any time
-# with another sbatch, stop them with `scancel JOBID`.
+# The workers are stateless. `scancel JOBID` (or the time limit) sends SIGTERM: they finish
+# the trials they hold, post them and exit, within the site's KillWait before SIGKILL. A
+# task killed outright (node failure, OOM killer) loses at most the trials it holds: their
+# leases expire on the server and other workers redo them. Size the array to the queue you
+# are allowed; add tasks at any time with another sbatch. The task manager can run as a
+# job too: modgait-taskmanager.sbatch. (All of this is tested on a real single-node
+# cluster: tests/deploy/test_slurm_cluster.py, docs/scale.md.)
 #
 #SBATCH --job-name=modgait-workers
 #SBATCH --array=0-3
