@@ -126,3 +126,24 @@ def test_env_file_is_read(root: Path, tmp_path: Path) -> None:
     result = _run(root, tmp_path, {"MODGAIT_ENV_FILE": str(env_file)})
     assert result.returncode == 0, result.stderr
     assert "server: http://from-file:8642" in result.stdout and "token: file-token" in result.stdout
+
+
+def test_task_manager_script_runs_modgait_with_its_arguments_and_is_never_requeued(root: Path, tmp_path: Path) -> None:
+    script = root / "deploy" / "slurm" / "modgait-taskmanager.sbatch"
+    text = script.read_text()
+    assert subprocess.run(["bash", "-n", str(script)], capture_output=True, timeout=30).returncode == 0
+    # a requeued `optimise` would create a second run: a stopped run is resumed instead
+    assert "no-requeue" in sbatch_options(text) and "requeue" not in sbatch_options(text)
+    fake = tmp_path / "bin" / "modgait"
+    fake.parent.mkdir()
+    fake.write_text('#!/bin/bash\necho "argv: $*"\n')
+    fake.chmod(0o755)
+    env = {"PATH": f"{fake.parent}:/usr/bin:/bin", "HOME": str(tmp_path),
+           "MODGAIT_SERVER": "http://198.18.0.1:8642", "MODGAIT_TOKEN": "secret-y"}  # fmt: skip
+    result = subprocess.run(["bash", str(script), "resume", "abc123"], env=env, capture_output=True, text=True, timeout=30)
+    assert result.returncode == 0 and "argv: resume abc123" in result.stdout, result.stderr
+    result = subprocess.run(["bash", str(script)], env=env, capture_output=True, text=True, timeout=30)
+    assert result.returncode == 64 and "usage" in result.stderr
+    del env["MODGAIT_TOKEN"]
+    result = subprocess.run(["bash", str(script), "resume", "abc123"], env=env, capture_output=True, text=True, timeout=30)
+    assert result.returncode != 0 and "MODGAIT_TOKEN" in result.stderr and "argv:" not in result.stdout
