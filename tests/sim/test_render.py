@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 from modgait.sim.gaits import quadruped_cpg_walk
 from PIL import Image
@@ -70,3 +71,25 @@ def test_render_mp4_without_ffmpeg_says_so(tmp_path, monkeypatch) -> None:
     with pytest.raises(FileNotFoundError, match="ffmpeg"):
         render.render_mp4({"kind": "locomotion", "robot": {"preset": "quadruped"},
                            "controller": {"type": "cpg"}}, WALK, 1, tmp_path / "x.mp4")
+
+
+@pytest.mark.parametrize(
+    "terrain",
+    [{"type": "rough", "height_m": 0.05}, {"type": "slope", "angle_deg": 20.0}, {"type": "steps", "height_m": 0.05}],
+    ids=["rough", "slope", "steps"],
+)
+def test_render_draws_the_terrain_of_the_evaluated_trial(tmp_path, terrain: dict) -> None:
+    """The picture shows the ground (not flat pybullet's checkerboard) and the trial is sim.evaluate's."""
+    def prob(ground: object) -> dict:
+        return {"kind": "locomotion", "robot": {"preset": "quadruped"}, "controller": {"type": "cpg"},
+                "sim": {"duration_s": 0.3, "terrain": ground}}
+
+    frames = {}
+    for name, ground in (("flat", "flat"), ("terrain", terrain)):
+        info = sim.render_gif(prob(ground), WALK, 2, tmp_path / f"{name}.gif", width=96, height=72, duration_s=0.3)
+        with Image.open(info["path"]) as im:
+            frames[name] = np.asarray(im.convert("L"), dtype=int)
+        if name == "terrain":
+            assert info["fitness"] == sim.evaluate(prob(terrain), WALK, 2).fitness
+    changed = np.abs(frames["flat"] - frames["terrain"]) > 24
+    assert changed.mean() > 0.2  # a fifth of the picture at least: the ground
