@@ -7,10 +7,10 @@
 #   export SLURM_CONF=DIR/slurm.conf                # sbatch, squeue, scancel use this cluster
 #   deploy/slurm/single-node-cluster.sh stop DIR    # stops the daemons (DIR stays, with the logs)
 #
-# The node is this host as `slurmd -C` describes it, except CPUS (default 8): the node
-# offers that many CPUs whatever the machine has (SlurmdParameters=config_overrides), so a
-# 2-core machine can run an array of workers and a task manager job at once; nothing binds
-# tasks to cores (TaskPlugin=task/none). Ports: SLURMCTLD_PORT / SLURMD_PORT (default: free
+# The node is this host as `slurmd -C` describes it, except CPUS (default 8; CPUS= keeps
+# the machine's): the node offers that many CPUs whatever the machine has
+# (SlurmdParameters=config_overrides), so a 2-core machine can run an array of workers and
+# a task manager job at once; nothing binds tasks to cores (TaskPlugin=task/none). Ports: SLURMCTLD_PORT / SLURMD_PORT (default: free
 # ones). Its own munge key and socket, so it leaves a site's munge and Slurm alone.
 set -euo pipefail
 
@@ -74,8 +74,9 @@ start() {
     host=$(hostname -s)
     # CPUs, boards, sockets, cores, threads and memory as slurmd finds them; CPUS overrides
     node=$(slurmd -C | head -1 | sed -E "s/^NodeName=\S+ //")
-    if [[ -n "${CPUS:-8}" ]]; then
-        node=$(sed -E "s/CPUs=[0-9]+/CPUs=${CPUS:-8}/; s/ (Boards|SocketsPerBoard|CoresPerSocket|ThreadsPerCore)=[0-9]+//g" <<<"$node")
+    local cpus="${CPUS-8}"
+    if [[ -n "$cpus" ]]; then
+        node=$(sed -E "s/CPUs=[0-9]+/CPUs=$cpus/; s/ (Boards|SocketsPerBoard|CoresPerSocket|ThreadsPerCore)=[0-9]+//g" <<<"$node")
     fi
     cat >"$dir/slurm.conf" <<CONF
 # written by deploy/slurm/single-node-cluster.sh
