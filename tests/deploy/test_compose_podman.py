@@ -173,8 +173,9 @@ def test_compose_up_run_and_data_survive_down_up(stack: tuple[Compose, str]) -> 
     assert api.health()["store"] == SQLITE_STORE
 
     c.compose("up", "-d", "--no-deps", "worker")
-    registered = wait_for(lambda: api.list_workers(), 120, "the worker container registering", lambda: c.logs("worker"))
-    assert len(registered) == 2, registered  # MODGAIT_WORKER_PROCS=2 processes in one container
+    # MODGAIT_WORKER_PROCS=2: both processes of the one worker container register
+    wait_for(lambda: len(api.list_workers()) == 2, 120, "the worker container registering", lambda: c.logs("worker"))
+    assert {w["host"] for w in api.list_workers()} == {c.podman("podman", "inspect", "-f", "{{.Config.Hostname}}", c.container("worker")).stdout.strip()}
 
     run = c.compose(
         "run", "--rm", "--no-deps", "taskmanager",
