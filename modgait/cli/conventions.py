@@ -28,6 +28,7 @@ SHARED_ENVVARS: dict[str, str] = {
     "--store": "MODGAIT_STORE",
     "--data-dir": "MODGAIT_DATA_DIR",
     "--public-url": "MODGAIT_PUBLIC_URL",
+    "--public-host": "MODGAIT_PUBLIC_HOST",
 }
 
 

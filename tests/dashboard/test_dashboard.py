@@ -388,7 +388,8 @@ def test_a_run_whose_every_evaluation_failed_says_why(browser, screenshots, tmp_
                                  "problem": {"kind": "benchmark", "function": "sphere", "dimension": 3}})
         synth.post_generation(api, run, 0, 3)
         for job in api.claim(run["id"], 10):
-            api.post(f"/jobs/{job['job_id']}/result", {"worker_id": WORKER, "error": "ZeroDivisionError: division by zero\nmore"})
+            api.post(f"/jobs/{job['job_id']}/result", {"worker_id": WORKER, "lease_token": job["lease_token"],
+                                                    "error": "ZeroDivisionError: division by zero\nmore"})
         api.patch_run(run["id"], status="finished")
         open_page(browser, f"{url}/#/runs/{run['id']}")
         table = wait_for(browser, lambda d: css(d, ".failures-table"), what="the failures table")[0]

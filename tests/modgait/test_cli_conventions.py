@@ -141,7 +141,9 @@ def test_readme_documents_the_scheme_and_the_glossary() -> None:
 
 # variables the docs name that are not command options: the test suite's, compose's
 # interpolation and the Slurm script's own
-NOT_OPTIONS = {"MODGAIT_TEST_MONGO_URI", "MODGAIT_PUBLISH", "MODGAIT_VENV", "MODGAIT_ENV_FILE"}
+NOT_OPTIONS = {"MODGAIT_TEST_MONGO_URI", "MODGAIT_PUBLISH", "MODGAIT_VENV", "MODGAIT_ENV_FILE",
+               # the podman scripts' own settings (deploy/podman/), read by the scripts, not by modgait
+               "MODGAIT_BASE_REBUILD", "MODGAIT_IMAGE", "MODGAIT_PODMAN_DIR", "MODGAIT_PODMAN_NS"}
 
 
 def test_every_variable_the_docs_name_is_read_by_a_command() -> None:

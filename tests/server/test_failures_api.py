@@ -17,7 +17,7 @@ def _fail_all(client, errors_of_trial) -> None:
     for job in jobs:
         ev = client.get(f"/api/v1/evaluations/{job['evaluation_id']}").json
         error = errors_of_trial(ev["index"], job["trial"])
-        body = {"worker_id": "w-1-0", **({"error": error} if error else {"fitness": 1.0})}
+        body = {"worker_id": "w-1-0", "lease_token": job["lease_token"], **({"error": error} if error else {"fitness": 1.0})}
         assert client.post(f"/api/v1/jobs/{job['job_id']}/result", json=body).json == {"accepted": True}
 
 

@@ -47,7 +47,7 @@ def failed_run(tmp_path_factory: pytest.TempPathFactory):
         for job in client.claim_jobs("cli-host-1-0", 10, wait_s=0, run_id=run["id"])["jobs"]:
             ev = client.get_evaluation(job["evaluation_id"])
             error = "RuntimeError: boom" if (ev["index"], job["trial"]) == (2, 1) else "ZeroDivisionError: division by zero"
-            client.post_result(job["job_id"], {"worker_id": "cli-host-1-0", "error": error})
+            client.post_result(job["job_id"], {"worker_id": "cli-host-1-0", "lease_token": job["lease_token"], "error": error})
         client.patch_run(run["id"], status="finished")
         yield url, run["id"]
         client.close()

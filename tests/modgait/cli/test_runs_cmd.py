@@ -27,7 +27,7 @@ def test_show_names_the_best_parameters(failed_run) -> None:
                                          "controller": {"type": "cpg"}}, "trials": 1})
     client.post_evaluations(run["id"], 0, "g0", [[0.25] * 12])
     (job,) = client.claim_jobs("cli-host-1-0", 10, wait_s=0, run_id=run["id"])["jobs"]
-    client.post_result(job["job_id"], {"worker_id": "cli-host-1-0", "fitness": 1.5})
+    client.post_result(job["job_id"], {"worker_id": "cli-host-1-0", "lease_token": job["lease_token"], "fitness": 1.5})
     out = CliRunner().invoke(main, ["runs", "show", run["id"], "--server", url])
     assert out.exit_code == 0, out.output
     assert "failures" not in out.output
