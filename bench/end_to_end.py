@@ -39,6 +39,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from modgait.protocol.aggregates import aggregate_groups  # noqa: E402
 from modgait.protocol.client import ApiClient  # noqa: E402
 from modgait.protocol.seeds import derive_seed  # noqa: E402
 from modgait.taskmanager import RunDriver, run_spec  # noqa: E402
@@ -113,10 +114,7 @@ def in_process(
                 for t in range(args.trials)
             ]
             trial_fitness = pool.map(_trial, jobs, chunksize=1)
-            fitnesses = [
-                min(trial_fitness[i * args.trials : (i + 1) * args.trials])
-                for i in range(len(batch.vectors))
-            ]
+            fitnesses = aggregate_groups("min", trial_fitness, args.trials)  # the server's rule
             best = max(best, *fitnesses)
             loop.tell(fitnesses)
         return time.perf_counter() - started, cpu_used(cpu0, pids), best

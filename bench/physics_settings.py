@@ -39,6 +39,7 @@ from scipy.stats import spearmanr
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
+from modgait.protocol.aggregates import aggregate  # noqa: E402
 from modgait.protocol.seeds import derive_seed  # noqa: E402
 from modgait.sim.gaits import quadruped_cpg_walk  # noqa: E402
 
@@ -131,7 +132,7 @@ def _score(setting: str, duration: float, index: int, params: list[float]) -> di
         "setting": setting,
         "duration": duration,
         "index": index,
-        "fitness": min(fits),
+        "fitness": aggregate("min", fits),
         "mean": float(np.mean(fits)),
         "penalised": sum(f < 0 for f in fits),
         "wall_s": wall,

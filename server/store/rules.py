@@ -15,6 +15,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
+from modgait.protocol.aggregates import aggregate
 from modgait.protocol.status import (
     CLOSING_RUN_STATUSES,
     FINAL_EVAL_STATUSES,
@@ -26,7 +27,6 @@ from modgait.protocol.status import (
 )
 from modgait.protocol.wire import TrialOutcome
 
-from .aggregates import aggregate
 from .errors import Conflict, InvalidArgument, LeaseLost
 
 __all__ = [

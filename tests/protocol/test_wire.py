@@ -14,3 +14,18 @@ def test_a_trial_outcome_cannot_be_changed_after_validation():
     with pytest.raises(ValidationError):
         item.error = None  # type: ignore[misc]
     assert (outcome.fitness, item.error) == (1.0, "boom")
+
+
+def test_the_wire_accepts_exactly_the_aggregates_the_rule_knows() -> None:
+    import typing
+
+    from modgait.protocol.aggregates import AGGREGATES, aggregate, aggregate_groups
+    from modgait.protocol.wire import Aggregate
+
+    assert typing.get_args(Aggregate) == AGGREGATES
+    for name in AGGREGATES:
+        aggregate(name, [1.0, 2.0])
+    assert aggregate_groups("min", [3.0, 1.0, 2.0, 5.0, 4.0, 6.0], 3) == [1.0, 4.0]
+    assert aggregate_groups("mean", [1.0, 3.0], 2) == [2.0]
+    with pytest.raises(ValueError):
+        aggregate_groups("min", [1.0, 2.0], 3)
