@@ -5,8 +5,8 @@ Public API (pybullet is imported only when a locomotion trial is simulated, so
 
 - ``parse_problem(data) -> Problem``, ``ProblemError``, ``problem_json_schema()``
 - ``evaluate(problem, params, seed) -> TrialResult``
-- ``evaluate_many(problem, params, seeds) -> list[TrialResult]`` and
-  ``evaluate_min(problem, params, seeds) -> (fitness, [TrialResult])`` (min of N trials)
+- ``evaluate_many(problem, params, seeds) -> list[TrialResult]`` (an evaluation's fitness from
+  its trials is the run's aggregate, ``modgait.protocol.aggregates``; ``modgait.offline`` scores them)
 - ``render_gif(problem, params, seed, out_path, ...)``, ``render_mp4(...)`` (with ffmpeg)
 - ``replay_gui(problem, params, seed)``: the trial in pybullet's GUI window (a desktop)
 - ``PRESET_NAMES``, ``PRESET_HELP``, ``Builder``, ``build_layout``, ``DEFAULTS``
@@ -40,7 +40,6 @@ _LAZY: dict[str, str] = {
     "TrialResult": "modgait.sim.trial",
     "evaluate": "modgait.sim.trial",
     "evaluate_many": "modgait.sim.trial",
-    "evaluate_min": "modgait.sim.trial",
     "render_gif": "modgait.sim.render",
     "render_mp4": "modgait.sim.render",
     "ffmpeg_path": "modgait.sim.render",
@@ -64,7 +63,6 @@ __all__ = [
     "build_layout",
     "evaluate",
     "evaluate_many",
-    "evaluate_min",
     "parse_problem",
     "problem_json_schema",
     "ffmpeg_path",

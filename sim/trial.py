@@ -209,12 +209,3 @@ def evaluate_many(
     prob = parse_problem(problem)
     return [evaluate(prob, params, s) for s in seeds]
 
-
-def evaluate_min(
-    problem: ProblemLike, params: Sequence[float] | np.ndarray, seeds: Sequence[int]
-) -> tuple[float, list[TrialResult]]:
-    """The min-of-N fitness (robust, not lucky) and the individual trials."""
-    if not seeds:
-        raise ValueError("evaluate_min needs at least one seed")
-    results = evaluate_many(problem, params, seeds)
-    return min(r.fitness for r in results), results

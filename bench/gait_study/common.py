@@ -9,10 +9,11 @@ import json
 import os
 import time
 from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
+
+from modgait.offline import TrialPool, trial_fitnesses
 
 ROOT = Path(__file__).resolve().parents[2]  # the repository
 OUT = ROOT / "experiments" / "fast-gait-exploration.jsonl"
@@ -27,23 +28,15 @@ def quadruped_problem(controller: dict[str, Any], robot: str = "quadruped",
             "sim": {"duration_s": duration_s}}
 
 
-def evaluation(args: tuple[dict[str, Any], list[float], list[int]]) -> list[float]:
-    """Trial fitnesses of one evaluation (a picklable pool task)."""
-    from modgait.sim import evaluate
-
-    problem, params, seeds = args
-    return [float(evaluate(problem, params, s).fitness) for s in seeds]
-
-
-class Compute:
-    """A local process pool with an optional flock held in bounded chunks."""
+class Compute(TrialPool):
+    """The product's local trial pool (``modgait.offline.TrialPool``) holding an optional
+    flock in bounded chunks, so a study shares the machine with other users of the lock."""
 
     def __init__(self, procs: int, lock: str | None, chunk_s: float) -> None:
-        self.pool = ProcessPoolExecutor(max_workers=procs)
+        super().__init__(procs)
         self.lock_path, self.chunk_s = lock, chunk_s
         self._fd: int | None = None
         self._since = 0.0
-        self.procs = procs
 
     def _hold(self) -> None:
         if self.lock_path is None:
@@ -62,22 +55,14 @@ class Compute:
             os.close(self._fd)
             self._fd = None
 
-    def map(self, jobs: Sequence[Any], task: Callable[[Any], list[float]] = evaluation) -> list[list[float]]:
-        """``task`` (a picklable function, ``evaluation`` unless told) of each job, in the pool."""
+    def map(self, tasks: Sequence[Any], task: Callable[[Any], list[float]] = trial_fitnesses) -> list[list[float]]:
+        """``task`` (a picklable function, ``trial_fitnesses`` unless told) of each task, in the pool."""
         self._hold()
-        return list(self.pool.map(task, jobs))
-
-    def trials(self, problem: dict[str, Any], params: list[float], seeds: Sequence[int],
-               per_task: int = TRIALS) -> list[float]:
-        """The trial fitnesses of one vector on ``seeds``, in their order, ``per_task`` seeds to
-        a pool task so that every process has work (one task of all of them would leave the
-        others idle)."""
-        chunks = [list(seeds[k:k + per_task]) for k in range(0, len(seeds), per_task)]
-        return [f for fs in self.map([(problem, params, ch) for ch in chunks]) for f in fs]
+        return super().map(tasks, task)
 
     def close(self) -> None:
         self.release()
-        self.pool.shutdown()
+        super().close()
 
 
 @contextmanager

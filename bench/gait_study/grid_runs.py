@@ -15,9 +15,10 @@ from typing import TYPE_CHECKING, Any
 from modgait.protocol.seeds import derive_seed
 from modgait.protocol.status import OPEN_STATUSES
 
-from modgait.experiment.validate import held_out_seeds, pool_note
+from modgait.experiment.validate import held_out_seeds
+from modgait.offline import pool_note, trial_fitnesses
 
-from .common import HELD_OUT_EVALS, append, compute, evaluation, quadruped_problem
+from .common import HELD_OUT_EVALS, append, compute, quadruped_problem
 from .runs import print_outcome, run_outcome
 
 if TYPE_CHECKING:
@@ -112,9 +113,7 @@ def cmd_extend(args: argparse.Namespace) -> None:
     t0 = time.time()
     with compute(args) as c:
         def simulate(indices: Sequence[int], xs: Sequence[list[float]]) -> list[float]:
-            jobs = [(problem, x, [derive_seed(run.seed, i, t) for t in range(per)])
-                    for i, x in zip(indices, xs, strict=True)]
-            return [min(r) for r in c.map(jobs)]
+            return c.fitnesses(problem, xs, run_seed=run.seed, indices=indices, trials=per)
 
         ext = extend_trace(run, args.budget, parse_problem(problem).dimension, simulate)
         assert ext.best_params is not None
@@ -168,7 +167,7 @@ def same_path(grid_run: str, data_dir: Path, simulate: bool) -> dict[str, Any]:
     if simulate:
         seeds = [derive_seed(seed, 0, t) for t in range(len(first["trials"]))]
         stored_trials = [t["fitness"] for t in first["trials"]]
-        again = evaluation((problem, batch[0], seeds))
+        again = trial_fitnesses((problem, batch[0], seeds))
         record.update({"trial_seeds_equal": seeds == [t["seed"] for t in first["trials"]],
                        "trials": again, "stored_trials": stored_trials, "trials_equal": again == stored_trials,
                        "computed_on": pool_note(1)})

@@ -12,10 +12,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from modgait.protocol.seeds import derive_seed
+from modgait.protocol.aggregates import aggregate_groups
 
 from modgait.experiment.aggregate import body_lengths_per_s
-from modgait.experiment.validate import held_out_score, held_out_seeds, pool_note
+from modgait.experiment.validate import held_out_score, held_out_seeds
+from modgait.offline import pool_note
 
 from .common import BEST_SO_FAR_AT, HELD_OUT_EVALS, append, compute, quadruped_problem
 from .reuse import ReusedPrefix, asks_what_the_source_asked, reusable_prefix
@@ -45,9 +46,7 @@ def cmd_run(args: argparse.Namespace) -> None:
     reuse = ReusedPrefix(*reusable_prefix(args, problem, options)) if args.reuse else None
 
     def simulate(base: int, xs: list[list[float]]) -> list[float]:
-        jobs = [(problem, x, [derive_seed(args.seed, base + i, t) for t in range(args.trials)])
-                for i, x in enumerate(xs)]
-        return [min(r) for r in c.map(jobs)]
+        return c.fitnesses(problem, xs, run_seed=args.seed, indices=range(base, base + len(xs)), trials=args.trials)
 
     with compute(args) as c:
         loop = BudgetLoop(opt, max_evaluations=args.budget)  # as the task manager's driver drives it
@@ -93,7 +92,7 @@ def run_outcome(problem: dict[str, Any], fitness: list[float], best_f: float, be
     return {
         "evaluations": len(fitness), "best": best_f, "best_params": best_x, "held_out_trial_seeds": seeds,
         "held_out_trial_fitness": trials, "held_out": held, "held_out_bl_s": body_lengths_per_s(problem, held),
-        "held_out_scores": [min(trials[k:k + per_evaluation]) for k in range(0, len(trials), per_evaluation)],
+        "held_out_scores": aggregate_groups("min", trials, per_evaluation),
         "best_so_far": [curve[k - 1] for k in BEST_SO_FAR_AT if k <= len(curve)],
         "started_utc": _utc(t0), "finished_utc": _utc(now), "wall_s": round(now - t0, 1), "fitness": fitness,
     }

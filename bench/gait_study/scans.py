@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 from modgait.protocol.seeds import derive_seed
 
-from modgait.experiment.validate import pool_note
+from modgait.offline import pool_note
 
 from .common import TRIALS, append, compute, quadruped_problem, read
 

@@ -30,13 +30,12 @@ import functools
 import logging
 import random
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from modgait.experiment import dataset
-from modgait.experiment.validate import trial_fitness
+from modgait.offline import TrialPool
 from modgait.protocol.status import OPEN_STATUSES
 
 log = logging.getLogger(__name__)
@@ -134,9 +133,8 @@ def audit(directory: Path, *, sample: int = 50, seed: int = 0, procs: int = 1, p
     parts = choose_parts(trials, sample=sample, per_run=per_run, seed=seed)
     chosen = parts["per-run"] + parts["sample"]
     log.info("re-simulating %d committed trials on %d local processes", len(chosen), procs)
-    jobs = [(t.problem, t.params, t.seed) for t in chosen]
-    with ProcessPoolExecutor(max_workers=procs) as pool:
-        fits = list(pool.map(trial_fitness, jobs))
+    with TrialPool(procs) as pool:
+        fits = [f for task in pool.map([(t.problem, t.params, [t.seed]) for t in chosen]) for f in task]
     result = AuditResult(checked=chosen, per_run=len(parts["per-run"]),
                          runs_in_data=len({t.run for t in trials if t.evaluation is not None}))
     for trial, fit in zip(chosen, fits, strict=True):

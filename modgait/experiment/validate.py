@@ -16,13 +16,13 @@ from __future__ import annotations
 
 import json
 import logging
-import os
 import statistics
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
+from modgait.offline import TrialPool, pool_note
+from modgait.protocol.aggregates import aggregate_groups
 from modgait.protocol.seeds import derive_seed
 
 log = logging.getLogger(__name__)
@@ -37,21 +37,10 @@ def held_out_seeds(run_seed: int, trials: int) -> list[int]:
     return [derive_seed(HELD_OUT_ROOT + int(run_seed), 0, t) for t in range(trials)]
 
 
-def held_out_score(fitness: Sequence[float], trials_per_evaluation: int) -> float:
+def held_out_score(fitness: Sequence[float], trials_per_evaluation: int, aggregate: str = "min") -> float:
     """Mean over consecutive groups of `trials_per_evaluation` trials of each group's
-    minimum: the held-out evaluations scored like the run's own (min of N)."""
-    n = trials_per_evaluation
-    if n < 1 or not fitness or len(fitness) % n:
-        raise ValueError(f"{len(fitness)} trials do not make whole evaluations of {n}")
-    return statistics.fmean(min(fitness[k : k + n]) for k in range(0, len(fitness), n))
-
-
-def trial_fitness(args: tuple[dict[str, Any], list[float], int]) -> float:
-    """One trial's fitness from (problem, params, seed): a picklable pool task."""
-    from modgait.sim import evaluate
-
-    problem, params, seed = args
-    return float(evaluate(problem, params, seed).fitness)
+    aggregate: the held-out evaluations scored like the run's own (min of N)."""
+    return statistics.fmean(aggregate_groups(aggregate, fitness, trials_per_evaluation))
 
 
 def read_held_out(path: Path) -> dict[str, dict[str, Any]]:
@@ -69,11 +58,6 @@ def read_held_out(path: Path) -> dict[str, dict[str, Any]]:
 def write_held_out(path: Path, records: dict[str, dict[str, Any]]) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text("".join(json.dumps(records[k], sort_keys=True) + "\n" for k in sorted(records)))
-
-
-def pool_note(procs: int) -> str:
-    """Where a locally computed score was computed, as the records say it."""
-    return f"local process pool ({procs} process{'' if procs == 1 else 'es'}, sim.evaluate in-process, no server)"
 
 
 def held_out(
@@ -98,19 +82,21 @@ def held_out(
                 or len(old["scores"]) != evaluations:
             todo.append((run, int(seed), problem, vec))
     if todo:
-        n = procs or os.cpu_count() or 1
         per_run = trials * evaluations
-        log.info("held-out re-evaluation of %d runs x %d trials on %d local processes", len(todo), per_run, n)
-        jobs = [(problem, vec, s) for _, seed, problem, vec in todo for s in held_out_seeds(seed, per_run)]
-        with ProcessPoolExecutor(max_workers=n) as pool:
-            fits = list(pool.map(trial_fitness, jobs, chunksize=trials))
+        with TrialPool(procs) as pool:
+            log.info("held-out re-evaluation of %d runs x %d trials on %d local processes", len(todo), per_run,
+                     pool.procs)
+            # one pool task per held-out evaluation, every run's in one map so that all processes have work
+            tasks = [(problem, vec, seeds[i:i + trials]) for _, seed, problem, vec in todo
+                     for seeds in [held_out_seeds(seed, per_run)] for i in range(0, per_run, trials)]
+            fits = [f for task in pool.map(tasks) for f in task]
         for k, (run, seed, _problem, vec) in enumerate(todo):
             mine = fits[k * per_run:(k + 1) * per_run]
             records[run] = {
                 "run": run, "params": vec, "seed": seed, "trials_per_evaluation": trials,
                 "trial_seeds": held_out_seeds(seed, per_run), "trial_fitness": mine,
-                "scores": [min(mine[i:i + trials]) for i in range(0, per_run, trials)],
-                "computed_on": pool_note(n),
+                "scores": aggregate_groups("min", mine, trials),
+                "computed_on": pool_note(pool.procs),
             }
         write_held_out(path, records)
     return {run: records[run] for run, *_ in items}

@@ -30,12 +30,13 @@ def test_held_out_again_refuses_a_line_without_a_run_record(tmp_path: Path) -> N
 
 
 def test_held_out_again_gives_a_records_trials_back_in_their_order(tmp_path: Path) -> None:
-    from bench.gait_study.common import evaluation, quadruped_problem
+    from bench.gait_study.common import quadruped_problem
+    from modgait.offline import trial_fitnesses
 
     problem = quadruped_problem({"type": "cpg"}, duration_s=0.5)  # short trials: the test is the bookkeeping
     params = [0.3 * ((-1) ** i) for i in range(12)]
     seeds = list(range(11, 20))
-    stored = evaluation((problem, params, seeds))
+    stored = trial_fitnesses((problem, params, seeds))
     stored[4] += 1.0  # one stored trial that this machine does not repeat
     run = {"kind": "run", "label": "t", "seed": 0, "budget": 1, "problem": problem, "best_params": params,
            "held_out_trial_seeds": seeds, "held_out_trial_fitness": stored}

@@ -146,13 +146,6 @@ def test_hand_made_walk_beats_random() -> None:
     assert min(walk) > 2.0 * float(np.mean(rand))
 
 
-def test_evaluate_min_is_min_of_trials() -> None:
-    fit, results = sim.evaluate_min(quad(duration_s=1.0), WALK, [1, 2, 3])
-    assert len(results) == 3 and fit == min(r.fitness for r in results)
-    with pytest.raises(ValueError):
-        sim.evaluate_min(quad(), WALK, [])
-
-
 def test_unphysical_is_penalised_not_raised(monkeypatch: pytest.MonkeyPatch) -> None:
     strict = dataclasses.replace(episode.DEFAULTS, max_joint_speed_rad_s=0.5)
     monkeypatch.setattr(episode, "DEFAULTS", strict)

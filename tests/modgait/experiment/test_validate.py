@@ -3,7 +3,7 @@ import pytest
 from modgait.protocol.seeds import derive_seed
 from modgait.sim.trial import evaluate
 
-from modgait.experiment import validate
+from modgait import offline
 from modgait.experiment.validate import held_out, held_out_score, held_out_seeds, read_held_out
 
 SPHERE = {"kind": "benchmark", "function": "sphere", "dimension": 2}
@@ -37,7 +37,7 @@ def test_records_are_computed_once_then_read_from_the_file(tmp_path, monkeypatch
     def boom(*a, **k):
         raise AssertionError("simulated again although recorded")
 
-    monkeypatch.setattr(validate, "ProcessPoolExecutor", boom)
+    monkeypatch.setattr(offline, "ProcessPoolExecutor", boom)
     assert held_out(items, path, trials=3) == got
     # other params of the same run are re-evaluated
     monkeypatch.undo()
