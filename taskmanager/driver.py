@@ -25,7 +25,7 @@ import numpy as np
 from modgait.protocol.client import ApiClient, ApiError, ServerUnavailable
 from modgait.protocol.status import FINAL_EVAL_STATUSES, TERMINAL_RUN_STATUSES
 from modgait.taskmanager.asktell import BudgetLoop, told_fitness
-from modgait.taskmanager.optimisers.base import SAME_VECTOR_ATOL, max_abs_diff
+from modgait.taskmanager.replay import check_asks
 
 log = logging.getLogger(__name__)
 
@@ -275,23 +275,22 @@ class RunDriver:
     def _check_stored(
         self, generation: int, batch: Sequence[np.ndarray], existing: list[dict[str, Any]]
     ) -> list[str]:
-        """The replayed optimiser must ask exactly what was stored, or resuming would
-        silently diverge from the original run."""
+        """The replayed optimiser must ask what was stored (``replay.check_asks``: the one
+        tolerance every replay uses), or resuming would silently diverge from the original run."""
         if len(existing) != len(batch):
             raise DriverError(
                 f"run {self.run_id}: stored generation {generation} has {len(existing)} "
                 f"evaluations but the optimiser asks for {len(batch)}; the run's algorithm, "
                 "options or budget do not match its history"
             )
-        rounding = 0.0
-        for k, (vec, ev) in enumerate(zip(batch, existing, strict=True)):
-            diff = max_abs_diff(ev["params"], vec)
-            if not diff <= SAME_VECTOR_ATOL:
-                raise DriverError(
-                    f"run {self.run_id}: generation {generation} vector {k} differs from the "
-                    f"stored evaluation {ev['id']}; the optimiser is not reproducing this run"
-                )
-            rounding = max(rounding, diff)
+        check = check_asks(batch, [ev["params"] for ev in existing])
+        if check.mismatch is not None:
+            k = check.mismatch
+            raise DriverError(
+                f"run {self.run_id}: generation {generation} vector {k} differs from the "
+                f"stored evaluation {existing[k]['id']}; the optimiser is not reproducing this run"
+            )
+        rounding = check.max_abs_diff
         if rounding > 0.0:  # another CPU's BLAS kernel (docs/optimisers.md, "On another CPU")
             log.info("run %s: stored generation %d replayed only to rounding (max |diff| %.2g): this machine's "
                      "arithmetic is not the one that asked it", self.run_id, generation, rounding)

@@ -28,48 +28,59 @@ def extend_trace(run: Run, budget: int, dimension: int,
                  simulate: Callable[[Sequence[int], Sequence[list[float]]], list[float]]) -> Extension:
     """Drive `run`'s optimiser to `budget` evaluations.
 
-    The optimiser is rebuilt from the stored record (``taskmanager.driver.run_optimiser``)
-    and driven by the task manager's own loop (``taskmanager.asktell``: ``BudgetLoop``,
-    ``told_fitness``): each stored evaluation must be asked again float for float, in the
-    generation it was posted in, and is told its stored fitness; the evaluations past the
-    stored ones are ``simulate(indices, vectors)``. Before the first new one counts, the last
-    stored batch's done evaluations are simulated again and must give the stored fitnesses bit
-    for bit. So a run extended from budget B to B' asks and tells exactly what a run with
-    budget B' from the start would have (``modgait.experiment.audit.replay_run`` accepts the
-    result)."""
-    from modgait.taskmanager.asktell import BudgetLoop, told_fitness
+    The optimiser is rebuilt from the stored record (``taskmanager.driver.run_optimiser``),
+    driven by the task manager's own loop (``taskmanager.asktell.BudgetLoop``) and told the
+    stored history by the product's replay (``taskmanager.replay.replay_history``): each
+    stored evaluation must be asked again float for float (its exact check), in the
+    generation it was posted in, and is told its stored fitness;
+    the evaluations past the stored ones are ``simulate(indices, vectors)``. Before the first
+    new one counts, the last stored batch's done evaluations are simulated again and must give
+    the stored fitnesses bit for bit. So a run extended from budget B to B' asks and tells
+    exactly what a run with budget B' from the start would have
+    (``modgait.experiment.audit.replay_run`` accepts the result)."""
+    from modgait.taskmanager.asktell import Batch, BudgetLoop, told_fitness
     from modgait.taskmanager.driver import run_optimiser
+    from modgait.taskmanager.replay import StoredHistory, replay_history
 
     if any(s in OPEN_STATUSES for s in run.statuses):
         raise SystemExit(f"extend: {run.name!r} has evaluations still open at export; extend finished runs")
     n = len(run.params)
     opt = run_optimiser({"algorithm": run.algorithm, "dimension": dimension, "seed": run.seed})
     ext = Extension(opt)
-    last_stored: list[int] = []
     loop = BudgetLoop(opt, max_evaluations=budget)
-    while (step := loop.ask()) is not None:
+
+    def told(step: Batch, fits: list[float]) -> None:
         batch = [v.tolist() for v in step.vectors]
-        base = step.start
-        stored = [i for i in range(base, base + len(batch)) if i < n]
-        for i in stored:
-            if batch[i - base] != run.params[i] or (run.generations and run.generations[i] != step.generation):
-                raise SystemExit(f"extend: evaluation {i} asked differs from the stored one (or its generation)")
-        fits = [told_fitness({"status": run.statuses[i], "fitness": run.fitness[i]}) for i in stored]
-        last_stored = stored or last_stored
-        if len(stored) < len(batch):
-            if not ext.verified:
-                _verify(run, last_stored, simulate)
-                ext.verified = len(last_stored)
-            fits += simulate(range(base + len(stored), base + len(batch)), batch[len(stored):])
         for x, f in zip(batch, fits, strict=True):
             if f > ext.best:
                 ext.best, ext.best_params = f, x
         ext.fitness += fits
         ext.params += batch
-        loop.tell(fits)
         if not step.cut:  # a progress line per told batch (the budget's cut last one is not)
             print(f"  {len(ext.fitness):5d} evals  best {ext.best:6.2f}", flush=True)
-    if len(ext.fitness) <= n:  # the optimiser stopped by itself before its stored history ran out
+
+    # exact: an extension is the longer run only if it asks what the stored one asked, float for float
+    replayed = replay_history(loop, StoredHistory(run.params, run.fitness, run.statuses, run.generations), told,
+                              exact=True)
+    if replayed.mismatch is not None and loop.stop is not None:  # the optimiser stopped before its history ran out
+        raise SystemExit(f"extend: the optimiser of {run.name!r} stops after {replayed.checked} of its "
+                         f"{n} stored evaluations; nothing to extend")
+    if replayed.mismatch is not None:
+        raise SystemExit(f"extend: evaluation {replayed.mismatch} asked differs from the stored one "
+                         f"(or its generation): {replayed.why}")
+    step = replayed.open_batch or loop.ask()  # the last stored batch's unstored rest, or the first new batch
+    if step is not None:
+        _verify(run, list(replayed.last), simulate)
+        ext.verified = len(replayed.last)
+    while step is not None:
+        stored = [i for i in range(step.start, step.start + len(step.vectors)) if i < n]
+        fits = [told_fitness({"status": run.statuses[i], "fitness": run.fitness[i]}) for i in stored]
+        fits += simulate(range(step.start + len(stored), step.start + len(step.vectors)),
+                         [v.tolist() for v in step.vectors[len(stored):]])
+        loop.tell(fits)
+        told(step, fits)
+        step = loop.ask()
+    if len(ext.fitness) <= n:  # the optimiser stopped by itself when its stored history ran out
         raise SystemExit(f"extend: the optimiser of {run.name!r} stops after {len(ext.fitness)} of its "
                          f"{n} stored evaluations; nothing to extend")
     return ext

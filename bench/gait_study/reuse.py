@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from modgait.taskmanager.optimisers.base import SAME_VECTOR_ATOL, max_abs_diff
+from modgait.taskmanager.replay import check_asks
 
 from .common import read
 
@@ -93,8 +93,9 @@ class ReusedPrefix:
         self.last = (base, xs)
         k = self.source["from_best_evaluation"]
         if base <= k < base + len(xs):
-            diff = max_abs_diff(xs[k - base], self.source["from_best_params"])
-            if not diff <= SAME_VECTOR_ATOL:
+            check = check_asks([xs[k - base]], [self.source["from_best_params"]])  # the product's replay check
+            diff = check.diffs[0]
+            if check.mismatch is not None:
                 raise SystemExit(f"--reuse: evaluation {k} asks a vector {diff:.3g} away from the source run's best")
             self.record["best_vector_max_abs_diff"] = diff
             if diff > 0.0:  # only to rounding: the asks after this batch cannot be checked, so they are simulated

@@ -36,7 +36,6 @@ from typing import Any
 
 from modgait.experiment import dataset
 from modgait.offline import TrialPool
-from modgait.protocol.status import OPEN_STATUSES
 
 log = logging.getLogger(__name__)
 
@@ -258,7 +257,8 @@ class Replay:
 
 
 def replay_run(run: dataset.Run) -> Replay:
-    """Ask `run`'s optimiser again, batch after batch, and tell it the stored fitnesses.
+    """Ask `run`'s optimiser again, batch after batch, and tell it the stored fitnesses
+    (``taskmanager.replay.replay_history``, what the driver's resume checks too).
 
     The wire and both stores carry params as JSON, whose floats round-trip exactly, so on
     the data's own arithmetic an asked vector (as the driver posts it:
@@ -268,15 +268,14 @@ def replay_run(run: dataset.Run) -> Replay:
     generation number it was posted under. A batch with evaluations still open at export
     (pending/running) is compared but not told, so it must be the run's last stored one."""
     from modgait.sim.problem import ProblemError, parse_problem
-    from modgait.taskmanager.asktell import BudgetLoop, Stop, told_fitness
+    from modgait.taskmanager.asktell import BudgetLoop
     from modgait.taskmanager.driver import run_optimiser
     from modgait.taskmanager.optimisers import OptimiserError
-    from modgait.taskmanager.optimisers.base import SAME_VECTOR_ATOL, max_abs_diff
+    from modgait.taskmanager.replay import StoredHistory, replay_history
 
     n = len(run.params)
-    worst = 0.0  # the largest rounding-level difference so far
 
-    def result(checked: int, at: int | None = None, why: str = "") -> Replay:
+    def result(checked: int, at: int | None = None, why: str = "", worst: float = 0.0) -> Replay:
         return Replay(run.name, str(run.algorithm.get("name")), n, checked, at, why,
                       str(run.meta.get("derived_from") or ""), worst)
 
@@ -285,61 +284,10 @@ def replay_run(run: dataset.Run) -> Replay:
         optimiser = run_optimiser({"algorithm": run.algorithm, "dimension": dimension, "seed": run.seed})
     except (ProblemError, ValueError, OptimiserError) as err:  # OptionsError, bad dimension/seed: ValueErrors
         return result(0, 0 if n else None, f"its optimiser cannot be rebuilt: {err}")
-    # the driver's loop stopped where evaluations are still stored: why they should not be
-    # (a run record has an evaluation budget only, so "generations" cannot stop it)
-    stopped: dict[Stop, str] = {
-        "cut": "stored after the budget cut the last generation",
-        "evaluations": f"stored beyond the budget of {run.budget} evaluations",
-        "optimiser": "stored after the optimiser stopped by itself",
-    }
-    loop = BudgetLoop(optimiser, max_evaluations=run.budget)
-    while loop.evaluations < n:
-        done = loop.evaluations
-        try:
-            batch = loop.ask()
-        except OptimiserError as err:
-            return result(done, done, f"the optimiser cannot ask: {err}")
-        if batch is None:
-            assert loop.stop is not None  # ask() returns None only once stopped
-            return result(done, done, stopped.get(loop.stop, f"stored after the loop stopped ({loop.stop})"))
-        if not batch.asked:
-            return result(done, done, "the optimiser asks an empty generation")
-        generation = batch.generation
-        stored = range(done, min(done + len(batch.vectors), n))
-        for k, vector in zip(stored, batch.vectors, strict=False):
-            diff = max_abs_diff(vector, run.params[k])
-            if not diff <= SAME_VECTOR_ATOL:
-                return result(k, k, _differs(vector.tolist(), run.params[k], worst))
-            worst = max(worst, diff)
-            if run.generations and run.generations[k] != generation:
-                return result(k, k, f"asked in generation {generation}, stored in generation {run.generations[k]}")
-        done = stored.stop
-        if len(stored) < len(batch.vectors):
-            return result(done)  # the run's last batch, stored in part (export mid-generation): its prefix fits
-        if any(s in OPEN_STATUSES for s in run.statuses[stored.start:stored.stop]):
-            if done < n:
-                return result(done, done, f"stored after generation {generation}, which was still open")
-            return result(done)
-        told = [told_fitness({"status": run.statuses[k] if run.statuses else "done", "fitness": run.fitness[k]})
-                for k in stored]
-        try:
-            loop.tell(told)  # to the optimiser only if the budget did not cut the batch
-        except OptimiserError as err:
-            return result(done, stored.start, f"the optimiser refuses the stored fitnesses: {err}")
-    return result(loop.evaluations)
-
-
-def _differs(asked: list[float], stored: list[float], rounding: float = 0.0) -> str:
-    if len(asked) != len(stored):
-        return f"the optimiser asks a {len(asked)}-vector, the stored one has {len(stored)} values"
-    worst = max(range(len(asked)), key=lambda i: abs(asked[i] - stored[i]))
-    why = (f"the optimiser asks a different vector (component {worst}: asked {asked[worst]!r}, "
-           f"stored {stored[worst]!r})")
-    if rounding > 0.0:  # the earlier asks matched only to rounding: this CPU's arithmetic is not the data's
-        why += (f", after earlier asks that agreed only to rounding (max |diff| {rounding:.2g}): on this "
-                "CPU's arithmetic the rounding grew past the bound or sent the optimiser another way; check "
-                "this run on the data's kind of CPU and BLAS kernel")
-    return why
+    # a run record has an evaluation budget only, so "generations" cannot stop the loop
+    replayed = replay_history(BudgetLoop(optimiser, max_evaluations=run.budget),
+                              StoredHistory(run.params, run.fitness, run.statuses, run.generations))
+    return result(replayed.checked, replayed.mismatch, replayed.why, replayed.max_abs_diff)
 
 
 def platform_identity() -> dict[str, Any]:

@@ -198,7 +198,7 @@ def test_exact_is_for_the_replay_only(exported_grid):
 
 
 def test_a_replay_that_left_the_stored_run_after_rounding_says_so() -> None:
-    from modgait.experiment.audit import _differs
+    from modgait.taskmanager.replay import differs as _differs
 
     assert "after earlier asks that agreed only to rounding (max |diff| 7e-11)" in _differs([0.5], [0.2], 7e-11)
     assert "rounding" not in _differs([0.5], [0.2])
