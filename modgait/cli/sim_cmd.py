@@ -12,6 +12,7 @@ from typing import Any
 
 import click
 
+from modgait.cli.client_options import api_errors, server_options
 from modgait.cli.problem_options import problem_from_options, problem_options, split_problem_options
 
 log = logging.getLogger(__name__)
@@ -47,6 +48,44 @@ def _parse_params(text: str, dimension: int, seed: int) -> list[float]:
     return [float(v) for v in raw]
 
 
+def _stored_evaluation(client: Any, run_id: str, index: int) -> dict[str, Any]:
+    """Evaluation `index` of a run (its stored trials with their seeds and fitnesses)."""
+    for ev in client.iter_evaluations(run_id, fields="summary"):
+        if ev["index"] == index:
+            return ev
+        if ev["index"] > index:
+            break
+    raise click.UsageError(f"run {run_id} has no evaluation {index}")
+
+
+def _stored_trials(server: str, token: str | None, run_id: str, index: int,
+                   trial: int | None) -> tuple[dict[str, Any], list[float], list[int], str, dict[str, Any]]:
+    """What the server stored of trial `trial` (None: every trial) of evaluation `index`:
+    (problem, params, trial numbers, aggregate, the stored record to compare with)."""
+    from modgait.cli.client_options import make_client
+
+    with make_client(server, token) as client:
+        run = client.get_run(run_id)
+        ev = _stored_evaluation(client, run_id, index)
+    numbers = list(range(int(run["trials"]))) if trial is None else [trial]
+    if trial is not None and trial >= int(run["trials"]):
+        raise click.BadParameter(f"run {run_id} has {run['trials']} trials per evaluation (0-{int(run['trials']) - 1})",
+                                 param_hint="--trial")
+    stored = {"run": run_id, "evaluation": index, "evaluation_id": ev["id"], "seed": run["seed"],
+              "fitness": ev["fitness"], "status": ev["status"],
+              "trials": [{"trial": t["trial"], "seed": t["seed"], "fitness": t["fitness"], "status": t["status"]}
+                         for t in ev["trials"] if t["trial"] in numbers]}
+    return run["problem"], [float(v) for v in ev["params"]], numbers, str(run["aggregate"]), stored
+
+
+def _explicit(ctx: click.Context, names: list[str]) -> list[str]:
+    """The flags of the parameters `names` that were given on the command line."""
+    from click.core import ParameterSource
+
+    flags = {p.name: p.opts[0] for p in ctx.command.params}
+    return [flags.get(n, n) for n in names if ctx.get_parameter_source(n) == ParameterSource.COMMANDLINE]
+
+
 @click.command("simulate")
 @problem_options
 @click.option(
@@ -62,7 +101,7 @@ def _parse_params(text: str, dimension: int, seed: int) -> list[float]:
     type=int,
     default=1,
     show_default=True,
-    help="Seed of the first trial; trial i uses seed + i.",
+    help="Seed of the first trial; trial i uses seed + i (a stored trial: --run).",
 )
 @click.option(
     "--trials",
@@ -77,46 +116,85 @@ def _parse_params(text: str, dimension: int, seed: int) -> list[float]:
     default=False,
     help="Include each trial's ground track in the output.",
 )
-def simulate(params_text: str, seed: int, trials: int, with_path: bool, **kw: Any) -> None:
+@click.option("--run", "run_id", default=None, metavar="RUN_ID",
+              help="Simulate a stored trial again: the run's problem, the evaluation's params and the worker's trial seed.")
+@click.option("--evaluation", type=click.IntRange(0), default=None, metavar="N",
+              help="With --run: the evaluation's index in the run (0-based, as the export numbers them).")
+@click.option("--trial", type=click.IntRange(0), default=None, metavar="K",
+              help="With --run: only trial K of the evaluation (default: all of its trials).")
+@server_options
+@click.pass_context
+@api_errors
+def simulate(ctx: click.Context, params_text: str, seed: int, trials: int, with_path: bool, run_id: str | None,
+             evaluation: int | None, trial: int | None, server: str, token: str | None, **kw: Any) -> None:
     """Simulate trials of one parameter vector locally and print JSON.
 
     Prints one JSON object: the normalised problem, its dimension, the params, every
     trial (seed, fitness, metrics) and the aggregate (min, as the server does, plus mean
     and max). Progress goes to stderr.
 
+    With --run RUN --evaluation N (and --trial K) it fetches the run's problem and the
+    evaluation's params from --server and simulates the stored trials again on the seeds the
+    workers had (``derive_seed``): the output adds "stored" (what the server holds) and
+    "same" (every trial bit for bit); the exit status is 1 when a trial differs.
+
+    \b
     Example: modgait simulate --robot quadruped --controller cpg --params random --seed 1
+    Example: modgait simulate --server http://127.0.0.1:8000 --run RUN_ID --evaluation 12 --trial 2
     """
     from modgait import sim
+    from modgait.offline import evaluation_seeds, score_trials
 
-    problem_kw, _ = split_problem_options(kw)
-    problem = problem_from_options(**problem_kw)
-    parsed = sim.parse_problem(problem)
-    params = _parse_params(params_text, parsed.dimension, seed)
+    stored: dict[str, Any] | None = None
+    if run_id is None:
+        if evaluation is not None or trial is not None:
+            raise click.UsageError("--evaluation and --trial need --run")
+        problem_kw, _ = split_problem_options(kw)
+        problem = problem_from_options(**problem_kw)
+        parsed = sim.parse_problem(problem)
+        params = _parse_params(params_text, parsed.dimension, seed)
+        numbers, seeds, rule = list(range(trials)), [seed + i for i in range(trials)], "min"
+    else:
+        if evaluation is None:
+            raise click.UsageError("--run needs --evaluation N (the evaluation's index in the run)")
+        clash = _explicit(ctx, ["params_text", "seed", "trials", *split_problem_options(kw)[0]])
+        if clash:
+            raise click.UsageError(f"--run takes the problem, params and seeds from the server; drop {', '.join(clash)}")
+        problem, params, numbers, rule, stored = _stored_trials(server, token, run_id, evaluation, trial)
+        parsed = sim.parse_problem(problem)
+        every = evaluation_seeds(stored["seed"], evaluation, max(numbers) + 1)
+        seeds = [every[t] for t in numbers]
+
+    def progress(i: int, res: Any) -> None:
+        wall = res.metrics.get("wall_time_s")
+        click.echo(f"trial {numbers[i]} ({i + 1}/{len(seeds)}) seed={seeds[i]} fitness={res.fitness:.4f}"
+                   + (f" ({wall:.2f} s)" if wall is not None else ""), err=True)
+
+    scored = score_trials(problem, params, seeds, rule, progress)
     results: list[dict[str, Any]] = []
-    for i in range(trials):
-        trial_seed = seed + i
-        res = sim.evaluate(parsed, params, trial_seed)
+    for number, trial_seed, res in zip(numbers, seeds, scored.results, strict=True):
         metrics = dict(res.metrics)
         if not with_path:
             metrics.pop("path", None)
-        results.append({"trial": i, "seed": trial_seed, "fitness": res.fitness, "metrics": metrics})
-        wall = metrics.get("wall_time_s")
-        click.echo(
-            f"trial {i + 1}/{trials} seed={trial_seed} fitness={res.fitness:.4f}"
-            + (f" ({wall:.2f} s)" if wall is not None else ""),
-            err=True,
-        )
+        results.append({"trial": number, "seed": trial_seed, "fitness": res.fitness, "metrics": metrics})
     fits = [r["fitness"] for r in results]
-    out = {
+    out: dict[str, Any] = {
         "problem": problem,
         "dimension": parsed.dimension,
         "params": params,
         "trials": results,
         "aggregate": {"min": min(fits), "mean": statistics.fmean(fits), "max": max(fits)},
-        "fitness": min(fits),
+        "fitness": scored.fitness,
     }
+    if stored is not None:
+        again = {(r["trial"], r["seed"]): r["fitness"] for r in results}
+        out["stored"] = stored
+        out["same"] = all(again.get((t["trial"], t["seed"])) == t["fitness"] for t in stored["trials"]) and \
+            len(stored["trials"]) == len(results)
     json.dump(out, sys.stdout, indent=2)
     sys.stdout.write("\n")
+    if stored is not None and not out["same"]:
+        raise click.ClickException("a trial simulated here differs from the stored one (or was not stored done)")
 
 
 @click.group("robots", invoke_without_command=True)

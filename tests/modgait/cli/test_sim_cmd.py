@@ -190,3 +190,78 @@ def test_robots_export_refuses_an_unknown_body(tmp_path) -> None:
     assert not (tmp_path / "x.urdf").exists()
     res = CliRunner().invoke(robots, ["export", "quadruped", "--urdf", "-"])
     assert res.exit_code == 0 and res.stdout.startswith("<?xml")
+
+
+# -- a stored trial simulated again (--run) ------------------------------------------------
+
+SHORT_WALK = {"kind": "locomotion", "robot": {"preset": "quadruped"}, "controller": {"type": "cpg"},
+              "sim": {"duration_s": 1.0}}
+
+
+@pytest.fixture(scope="module")
+def stored_run(tmp_path_factory):
+    """A live server whose run has two evaluations of three trials, simulated by a worker
+    (the real ``Worker`` loop, in a thread): (url, run id)."""
+    import threading
+
+    from modgait.protocol.client import ApiClient
+    from modgait.server.embedded import live_server
+    from modgait.taskmanager import run_spec
+    from modgait.worker import Worker, WorkerConfig
+
+    db = tmp_path_factory.mktemp("stored") / "modgait.db"
+    with live_server(f"sqlite:///{db}") as url, ApiClient(url) as client:
+        run = client.create_run(run_spec(SHORT_WALK, algorithm="random", max_evaluations=2, trials=3, seed=11))
+        ids = client.post_evaluations(run["id"], 0, "g0", [[0.3] * 12, [-0.2, 0.5] * 6])
+        worker = Worker(lambda: ApiClient(url), "test-sim-0", WorkerConfig(wait_s=0.5, batch=2, final_flush_s=2.0))
+        thread = threading.Thread(target=worker.work, daemon=True)
+        thread.start()
+        try:
+            pending = ids
+            while pending:
+                pending = client.wait_evaluations(pending, 20.0, fields="summary")["pending"]
+        finally:
+            worker.shutdown.request("test over")
+            thread.join(timeout=10)
+        yield url, run["id"]
+
+
+def test_a_stored_trial_is_simulated_again_bit_for_bit(stored_run) -> None:
+    from modgait.protocol.client import ApiClient
+
+    url, run_id = stored_run
+    with ApiClient(url) as client:
+        ev = next(e for e in client.iter_evaluations(run_id) if e["index"] == 1)
+    res = CliRunner().invoke(simulate, ["--server", url, "--run", run_id, "--evaluation", "1", "--trial", "2"])
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.stdout)
+    (trial,) = out["trials"]
+    stored = next(t for t in ev["trials"] if t["trial"] == 2)
+    assert trial["seed"] == stored["seed"] and trial["fitness"] == stored["fitness"] and out["same"] is True
+    assert out["params"] == ev["params"] and out["problem"]["sim"]["duration_s"] == 1.0
+    whole = json.loads(CliRunner().invoke(simulate, ["--server", url, "--run", run_id, "--evaluation", "1"]).stdout)
+    assert [t["fitness"] for t in whole["trials"]] == [t["fitness"] for t in ev["trials"]]
+    assert whole["fitness"] == ev["fitness"] and whole["same"] is True  # the run's aggregate, as the server
+
+
+def test_the_stored_trial_options_are_checked(stored_run) -> None:
+    url, run_id = stored_run
+    alone = CliRunner().invoke(simulate, ["--evaluation", "1"])
+    assert alone.exit_code == 2 and "need --run" in alone.output
+    clash = CliRunner().invoke(simulate, ["--server", url, "--run", run_id, "--evaluation", "0", "--robot", "snake"])
+    assert clash.exit_code == 2 and "--robot" in clash.output
+    missing = CliRunner().invoke(simulate, ["--server", url, "--run", run_id, "--evaluation", "7"])
+    assert missing.exit_code == 2 and "no evaluation 7" in missing.output
+    trial = CliRunner().invoke(simulate, ["--server", url, "--run", run_id, "--evaluation", "0", "--trial", "3"])
+    assert trial.exit_code == 2 and "3 trials per evaluation" in trial.output
+    unknown = CliRunner().invoke(simulate, ["--server", url, "--run", "nope", "--evaluation", "0"])
+    assert unknown.exit_code == 1 and "Traceback" not in unknown.output
+
+
+def test_a_trial_that_does_not_repeat_fails_the_command(stored_run, monkeypatch) -> None:
+    from modgait import offline
+
+    url, run_id = stored_run
+    monkeypatch.setattr(offline, "derive_seed", lambda s, i, t: s + i + t)  # not the workers' seeds
+    res = CliRunner().invoke(simulate, ["--server", url, "--run", run_id, "--evaluation", "0", "--trial", "1"])
+    assert res.exit_code == 1 and json.loads(res.stdout)["same"] is False and "differs" in res.stderr
