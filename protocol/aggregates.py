@@ -38,6 +38,13 @@ def aggregate_groups(name: str, values: Sequence[float], per_group: int) -> list
     return [aggregate(name, values[k : k + per_group]) for k in range(0, len(values), per_group)]
 
 
+def held_out_score(name: str, values: Sequence[float], per_evaluation: int) -> float:
+    """A vector's held-out score from its held-out trials: the mean of its held-out
+    evaluations' fitnesses (each the run's aggregate of `per_evaluation` consecutive trials),
+    so it is on the run's own scale. Server validations and local re-evaluations share it."""
+    return safe_mean(aggregate_groups(name, values, per_evaluation))
+
+
 # Every fitness is finite, but the sum (or the middle pair) of values near the float limit
 # is not: fsum would raise (a 500) and an average come out infinite (invalid JSON). These
 # give the usual result, and divide before adding only when the usual way overflows.

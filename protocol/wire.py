@@ -253,11 +253,55 @@ class Run(_Out):
     counts: RunCounts
     best: BestRef | None
     requires: list[str] = Field(default_factory=list, description='"kind:name" plugins a worker needs to run this run\'s trials')
+    validates: str | None = Field(default=None, description="a validation run (held-out trials): the id of the run it validates")
     environment: dict[str, Any] | None = Field(
         default=None, description="versions of modgait, pybullet and each plugin's package on the server when the run was created"
     )
     created_at: str
     updated_at: str
+
+
+# ---------------------------------------------------------------- validations
+MAX_VALIDATION_TOP = 100
+MAX_VALIDATION_TRIALS = 100
+HELD_OUT = "held-out"  # the algorithm name of a validation run, and the batch key of its one batch
+ValidationStatus = Literal["running", "done", "failed"]
+
+
+class ValidationCreate(_Body):
+    top: Int(1, MAX_VALIDATION_TOP) = Field(default=1, description="validate the run's best `top` done evaluations")
+    trials: Int(1, MAX_VALIDATION_TRIALS) | None = Field(
+        default=None, description="held-out trials per vector, a multiple of the run's trials (default: 3 evaluations' worth)"
+    )
+
+
+class HeldOutVector(_Out):
+    rank: int = Field(description="1: the run's best evaluation, 2: the next, ...")
+    evaluation_id: str = Field(description="the run's evaluation that was validated")
+    index: int
+    fitness: float = Field(description="its fitness in the run (training, biased upwards by selection)")
+    params: list[float]
+    evaluations: list[str] = Field(description="its held-out evaluations, in the validation run")
+    trials: list[float | None] = Field(description="held-out trial fitnesses, in order (null: not done)")
+    scores: list[float | None] = Field(description="each held-out evaluation's fitness (the run's aggregate of its trials)")
+    score: float | None = Field(description="the mean of scores once every held-out evaluation is done: the held-out score")
+    status: ValidationStatus
+
+
+class Validation(_Out):
+    id: str = Field(description="the validation run's id: its held-out evaluations and trials are a run's")
+    run_id: str = Field(description="the run validated")
+    top: int
+    trials: int = Field(description="held-out trials per vector")
+    trials_per_evaluation: int
+    seed: int = Field(description="the validation run's seed: protocol.seeds.held_out_run_seed of the run's")
+    status: ValidationStatus
+    vectors: list[HeldOutVector]
+    created_at: str
+
+
+class ValidationList(_Out):
+    validations: list[Validation]
 
 
 class RunList(_Out):
@@ -517,9 +561,10 @@ class LegacyPostParams(_Body):
 
 REQUEST_MODELS: tuple[type[BaseModel], ...] = (
     RunCreate, RunPatch, EvaluationsCreate, WaitRequest, ClaimRequest, HeartbeatRequest, ResultRequest,
-    ResultsRequest,
+    ResultsRequest, ValidationCreate,
 )  # fmt: skip
 RESPONSE_MODELS: tuple[type[BaseModel], ...] = (
     ErrorResponse, Run, RunList, History, IdList, Evaluation, EvaluationList, WaitResponse, ClaimResponse,
     HeartbeatResponse, ResultResponse, ResultsResponse, WorkerList, Artifact, ArtifactList, Health,
+    Validation, ValidationList,
 )  # fmt: skip

@@ -16,31 +16,31 @@ from __future__ import annotations
 
 import json
 import logging
-import statistics
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 from modgait.offline import TrialPool, pool_note
 from modgait.protocol.aggregates import aggregate_groups
-from modgait.protocol.seeds import derive_seed
+from modgait.protocol.aggregates import held_out_score as shared_held_out_score
+from modgait.protocol.seeds import derive_seed, held_out_run_seed
 
 log = logging.getLogger(__name__)
 
-# Held-out trial seeds are the server's derivation for a run seed offset by this root:
-# grid and tuning runs use seeds below it, so their trials never see these seeds.
-HELD_OUT_ROOT = 9_000_000
 HELD_OUT_EVALUATIONS = 3
 
 
 def held_out_seeds(run_seed: int, trials: int) -> list[int]:
-    return [derive_seed(HELD_OUT_ROOT + int(run_seed), 0, t) for t in range(trials)]
+    """The committed records' held-out trial seeds: `trials` trials of one evaluation of the
+    run's held-out seed (``protocol.seeds.held_out_run_seed``; a server validation numbers its
+    held-out evaluations instead, so its seeds are others, as unused by any run)."""
+    return [derive_seed(held_out_run_seed(run_seed), 0, t) for t in range(trials)]
 
 
 def held_out_score(fitness: Sequence[float], trials_per_evaluation: int, aggregate: str = "min") -> float:
     """Mean over consecutive groups of `trials_per_evaluation` trials of each group's
     aggregate: the held-out evaluations scored like the run's own (min of N)."""
-    return statistics.fmean(aggregate_groups(aggregate, fitness, trials_per_evaluation))
+    return shared_held_out_score(aggregate, fitness, trials_per_evaluation)
 
 
 def read_held_out(path: Path) -> dict[str, dict[str, Any]]:

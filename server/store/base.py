@@ -39,9 +39,10 @@ from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from modgait.protocol.wire import TrialOutcome
+from modgait.protocol.wire import HELD_OUT, TrialOutcome
 
-from .errors import LeaseLost, NotFound
+from . import validation
+from .errors import Conflict, LeaseLost, NotFound
 from .ids import DEFAULT_POOL, params_hash
 from .listing import EvalListing
 from .records import result_outcome
@@ -134,6 +135,61 @@ class Store(ABC):
         unless a crash interrupted the first close). Raises ``NotFound``; ``Conflict``
         (``run_closed``) when changing the status of a finished/cancelled/failed run,
         (``invalid_transition``) when a started run is set back to created."""
+
+    # ----------------------------------------------------------- validations
+    def create_validation(self, run_id: str, *, top: int = 1, trials: int | None = None) -> tuple[dict[str, Any], bool]:
+        """The held-out validation of the closed run's best `top` done evaluations on
+        `trials` held-out trials each (default three evaluations' worth): a linked run
+        (``server.store.validation``) whose one batch is those vectors, each posted once per
+        held-out evaluation. Idempotent: the same (run, top, trials) again returns the same
+        validation run and completes its batch if a crash cut its creation short.
+
+        Returns:
+            ``(validation run, created)``.
+        Raises:
+            ``NotFound``; ``Conflict`` (``run_open``) while the run is still open,
+            (``nothing_to_validate``) when none of its evaluations is done;
+            ``InvalidArgument`` for trials that are not whole evaluations or a validation run.
+        """
+        run = self.get_run(run_id)
+        n = validation.held_out_trials(run, top, trials)
+        made = self._find_validation(validation.validation_key(run_id, top, n))
+        created = False
+        if made is None:
+            sources, _ = self.list_evaluations(run_id, status="done", sort="-fitness", limit=top, with_metrics=False)
+            if not sources:
+                raise Conflict("nothing_to_validate", f"run {run_id!r} has no done evaluation to validate")
+            made, created = self._insert_validation(validation.validation_spec(run, sources, top, n))
+        sources = self.get_evaluations(made["algorithm"]["options"]["evaluations"], with_metrics=False)
+        batch = validation.held_out_batch(made, [ev["params"] for ev in sources])
+        self.add_evaluations(made["id"], generation=0, params=batch, batch_key=HELD_OUT)
+        return self.get_run(made["id"]), created
+
+    def validations(self, run_id: str) -> list[dict[str, Any]]:
+        """The validations of a run, oldest first, each summarised (``validation.summary``:
+        its vectors' held-out trials and scores). Raises ``NotFound``."""
+        out = []
+        for made in self._validation_runs(run_id):
+            evaluations, cursor = self.list_evaluations(made["id"], limit=1000, with_metrics=False)
+            while cursor is not None:
+                page, cursor = self.list_evaluations(made["id"], limit=1000, cursor=cursor, with_metrics=False)
+                evaluations += page
+            out.append(validation.summary(made, evaluations))
+        return out
+
+    @abstractmethod
+    def _insert_validation(self, spec: dict[str, Any]) -> tuple[dict[str, Any], bool]:
+        """Insert the validation run of ``spec`` unless one with its ``validation_key``
+        exists (atomically: of two concurrent inserts one wins, the other gets its run).
+        Returns ``(run, created)``."""
+
+    @abstractmethod
+    def _find_validation(self, key: str) -> dict[str, Any] | None:
+        """The validation run with ``validation_key`` `key`, or None."""
+
+    @abstractmethod
+    def _validation_runs(self, run_id: str) -> list[dict[str, Any]]:
+        """The validation runs of `run_id`, oldest first. Raises ``NotFound``."""
 
     # ----------------------------------------------------------- evaluations
     def add_evaluations(

@@ -54,6 +54,9 @@ def run_record(row: dict[str, Any], counts: dict[str, int], best_params: list[fl
         "environment": loads(row["environment"]) if row.get("environment") else None,
         "created_at": iso(row["created_at"]),
         "updated_at": iso(row["updated_at"]),
+        # listed only on a validation run (server.store.validation), so every other run's
+        # record keeps its keys
+        **({"validates": row["validates"]} if row.get("validates") else {}),
     }
 
 

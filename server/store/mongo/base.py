@@ -33,6 +33,8 @@ INDEXES: dict[str, list[tuple[list[tuple[str, int]], dict[str, Any]]]] = {
     "runs": [
         ([("created_at", DESC), ("_id", DESC)], {}),
         ([("status", ASC), ("created_at", DESC), ("_id", DESC)], {}),
+        ([("validates", ASC), ("created_at", ASC)], {"sparse": True}),  # only validation runs have it
+        ([("validation_key", ASC)], {"unique": True, "sparse": True}),
         ([("legacy_key", ASC)], {"unique": True, "sparse": True}),
     ],
     "evaluations": [
@@ -163,6 +165,8 @@ class MongoBase(Store):
         }
         if legacy_key is not None:
             doc["legacy_key"] = legacy_key  # only legacy runs carry it (sparse unique index)
+        if spec.get("validates"):  # only validation runs carry these (sparse indexes, the key unique)
+            doc["validates"], doc["validation_key"] = spec["validates"], spec["validation_key"]
         self._runs.insert_one(doc)
         return self._run_records([doc])[0]
 

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from typing import Any
 
+import pymongo.errors
+
 from .. import rules
 from ..base import Page
 from ..cursors import RUN_CURSOR, decode_cursor, run_cursor
@@ -19,6 +21,23 @@ STATUS_ROUNDS = 4
 class MongoRuns(MongoBase):
     def create_run(self, spec: dict[str, Any]) -> dict[str, Any]:
         return self._insert_run(spec, pool=DEFAULT_POOL, legacy_key=None)
+
+    def _insert_validation(self, spec: dict[str, Any]) -> tuple[dict[str, Any], bool]:
+        try:
+            return self._insert_run(spec, pool=DEFAULT_POOL, legacy_key=None), True
+        except pymongo.errors.DuplicateKeyError:  # a concurrent twin inserted it first: its run is this one
+            found = self._find_validation(spec["validation_key"])
+            if found is None:
+                raise
+            return found, False
+
+    def _find_validation(self, key: str) -> dict[str, Any] | None:
+        doc = self._runs.find_one({"validation_key": key})
+        return None if doc is None else self._run_records([doc])[0]
+
+    def _validation_runs(self, run_id: str) -> list[dict[str, Any]]:
+        self._check_run(run_id)
+        return self._run_records(list(self._runs.find({"validates": run_id}).sort([("created_at", 1), ("_id", 1)])))
 
     def get_run(self, run_id: str) -> dict[str, Any]:
         return self._run_records([self._run_doc(run_id)])[0]

@@ -77,22 +77,26 @@ class SqliteBase(Store):
         return [run_record(dict(row), counts[row["id"]], best_params.get(row["best_eval"])) for row in rows]
 
     def _insert_run(self, spec: dict[str, Any], *, pool: str, legacy_key: str | None) -> dict[str, Any]:
+        with self._db.write() as conn:
+            return self._run_records(conn, [self._run_row(conn, self._insert_run_row(conn, spec, pool, legacy_key))])[0]
+
+    def _insert_run_row(self, conn: sqlite3.Connection, spec: dict[str, Any], pool: str, legacy_key: str | None) -> str:
         now = self.clock()
         run_id = new_id()
-        with self._db.write() as conn:
-            conn.execute(
-                "INSERT INTO runs (id, name, status, problem, dimension, algorithm, budget, trials,"
-                " aggregate, seed, pool, legacy_key, created_at, updated_at, requires, environment)"
-                " VALUES (?, ?, 'created', ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
-                (
-                    run_id, spec["name"], json.dumps(spec["problem"]), int(spec["dimension"]),
-                    json.dumps(spec["algorithm"]), json.dumps(spec["budget"]), int(spec["trials"]),
-                    spec["aggregate"], int(spec["seed"]), pool, legacy_key, now, now,
-                    json.dumps(sorted(spec.get("requires") or [])),
-                    None if spec.get("environment") is None else json.dumps(spec["environment"]),
-                ),
-            )  # fmt: skip
-            return self._run_records(conn, [self._run_row(conn, run_id)])[0]
+        conn.execute(
+            "INSERT INTO runs (id, name, status, problem, dimension, algorithm, budget, trials,"
+            " aggregate, seed, pool, legacy_key, created_at, updated_at, requires, environment, validates, validation_key)"
+            " VALUES (?, ?, 'created', ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+            (
+                run_id, spec["name"], json.dumps(spec["problem"]), int(spec["dimension"]),
+                json.dumps(spec["algorithm"]), json.dumps(spec["budget"]), int(spec["trials"]),
+                spec["aggregate"], int(spec["seed"]), pool, legacy_key, now, now,
+                json.dumps(sorted(spec.get("requires") or [])),
+                None if spec.get("environment") is None else json.dumps(spec["environment"]),
+                spec.get("validates"), spec.get("validation_key"),
+            ),
+        )  # fmt: skip
+        return run_id
 
     def _current_best(self, conn: sqlite3.Connection, run_id: str) -> tuple[float, int] | None:
         """A run's best as ``rules.is_better`` takes it: (fitness, index), or None."""

@@ -43,7 +43,9 @@ CREATE TABLE IF NOT EXISTS runs (
     created_at   REAL NOT NULL,
     updated_at   REAL NOT NULL,
     requires     TEXT NOT NULL DEFAULT '[]',
-    environment  TEXT
+    environment  TEXT,
+    validates    TEXT,
+    validation_key TEXT
 );
 CREATE INDEX IF NOT EXISTS runs_by_created ON runs (created_at, id);
 CREATE INDEX IF NOT EXISTS runs_by_status ON runs (status, created_at, id);
@@ -178,12 +180,15 @@ class Database:
         them (its runs require no plugin and record no environment)."""
         conn = self.conn()
         added = (("runs", "requires", "TEXT NOT NULL DEFAULT '[]'"), ("runs", "environment", "TEXT"),
-                 ("workers", "plugins", "TEXT"))  # fmt: skip
+                 ("workers", "plugins", "TEXT"), ("runs", "validates", "TEXT"), ("runs", "validation_key", "TEXT"))  # fmt: skip
         for table, name, decl in added:
             have = {row[1] for row in conn.execute(f"PRAGMA table_info({table})")}
             if name not in have:
                 with suppress(sqlite3.OperationalError):  # another process added it first
                     conn.execute(f"ALTER TABLE {table} ADD COLUMN {name} {decl}")
+        # on the added columns, so after them (a NULL key, every other run's, is never a duplicate)
+        conn.execute("CREATE INDEX IF NOT EXISTS runs_by_validates ON runs (validates, created_at)")
+        conn.execute("CREATE UNIQUE INDEX IF NOT EXISTS runs_by_validation_key ON runs (validation_key)")
 
     def _open(self) -> sqlite3.Connection:
         # isolation_level=None: we issue BEGIN/COMMIT ourselves; check_same_thread=False

@@ -34,6 +34,25 @@ class SqliteRuns(SqliteBase):
     def create_run(self, spec: dict[str, Any]) -> dict[str, Any]:
         return self._insert_run(spec, pool=DEFAULT_POOL, legacy_key=None)
 
+    def _insert_validation(self, spec: dict[str, Any]) -> tuple[dict[str, Any], bool]:
+        # the look-up and the insert in one write transaction: a concurrent twin waits, then finds it
+        with self._db.write() as conn:
+            row = conn.execute("SELECT id FROM runs WHERE validation_key = ?", (spec["validation_key"],)).fetchone()
+            created = row is None
+            run_id = self._insert_run_row(conn, spec, DEFAULT_POOL, None) if created else row["id"]
+            return self._run_records(conn, [self._run_row(conn, run_id)])[0], created
+
+    def _find_validation(self, key: str) -> dict[str, Any] | None:
+        with self._db.read() as conn:
+            rows = conn.execute("SELECT * FROM runs WHERE validation_key = ?", (key,)).fetchall()
+            return self._run_records(conn, rows)[0] if rows else None
+
+    def _validation_runs(self, run_id: str) -> list[dict[str, Any]]:
+        with self._db.read() as conn:
+            self._check_run(conn, run_id)
+            rows = conn.execute("SELECT * FROM runs WHERE validates = ? ORDER BY created_at, id", (run_id,)).fetchall()
+            return self._run_records(conn, rows)
+
     def get_run(self, run_id: str) -> dict[str, Any]:
         with self._db.read() as conn:
             return self._run_records(conn, [self._run_row(conn, run_id)])[0]

@@ -1,0 +1,114 @@
+"""Held-out validation of a run, the same on every backend: which of its vectors, the
+linked run whose evaluations re-evaluate them on held-out trials, and the summary.
+
+A validation is a run of its own (``validates`` names the run it validates) rather than
+more evaluations of the validated run: that run's evaluations stay exactly the vectors its
+optimiser tested with their fitnesses (its history, best, export and replay untouched),
+while the held-out trials go through the same jobs, leases, workers and aggregate as every
+other trial. Its seed is ``protocol.seeds.held_out_run_seed`` of the run's, so its trial
+seeds are none the optimisation used; each vector is posted ``trials / run trials`` times,
+each copy one held-out evaluation scored by the run's own aggregate.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+from modgait.protocol.aggregates import held_out_score
+from modgait.protocol.seeds import held_out_run_seed
+from modgait.protocol.status import FINAL_EVAL_STATUSES, TERMINAL_RUN_STATUSES, EvalStatus
+from modgait.protocol.wire import HELD_OUT
+
+from .errors import Conflict, InvalidArgument
+
+HELD_OUT_EVALUATIONS = 3  # held-out evaluations per vector unless the request says otherwise
+
+
+def validation_key(run_id: str, top: int, trials: int) -> str:
+    """One validation per (run, top, trials): asking again finds it (idempotent)."""
+    return f"{run_id}:{top}:{trials}"
+
+
+def held_out_trials(run: dict[str, Any], top: int, trials: int | None) -> int:
+    """The held-out trials per vector of a validation of `run`, checked: the run is closed
+    (its best no longer moves) and not itself a validation, and the trials make whole
+    evaluations of the run's trials."""
+    if run.get("validates"):
+        raise InvalidArgument(f"run {run['id']!r} is a validation run; validate the run it validates")
+    if run["status"] not in TERMINAL_RUN_STATUSES:
+        raise Conflict("run_open", f"run {run['id']!r} is {run['status']}: validate it once it has ended (its best may still change)")
+    per = int(run["trials"])
+    n = HELD_OUT_EVALUATIONS * per if trials is None else int(trials)
+    if n % per:
+        raise InvalidArgument(f"trials must be a multiple of the run's {per} trials per evaluation, not {n}")
+    if top < 1:
+        raise InvalidArgument("top must be at least 1")
+    return n
+
+
+def validation_spec(run: dict[str, Any], sources: Sequence[dict[str, Any]], top: int, trials: int) -> dict[str, Any]:
+    """The linked run of a validation of `run`'s best `sources` (done evaluations, best first)."""
+    copies = trials // int(run["trials"])
+    return {
+        "name": f"{run['name']} {HELD_OUT}"[:200],
+        "problem": run["problem"],
+        "dimension": run["dimension"],
+        "algorithm": {"name": HELD_OUT, "options": {
+            "top": top, "trials": trials, "evaluations": [ev["id"] for ev in sources],
+            "indices": [ev["index"] for ev in sources], "fitness": [ev["fitness"] for ev in sources],
+        }},
+        "budget": {"max_evaluations": copies * len(sources), "max_generations": 1},
+        "trials": run["trials"],
+        "aggregate": run["aggregate"],
+        "seed": held_out_run_seed(run["seed"]),
+        "requires": run.get("requires") or [],
+        "environment": run.get("environment"),
+        "validates": run["id"],
+        "validation_key": validation_key(run["id"], top, trials),
+    }
+
+
+def held_out_batch(validation: dict[str, Any], params: Sequence[Sequence[float]]) -> list[list[float]]:
+    """The validation run's one batch: each source vector (`params`, best first) posted once
+    per held-out evaluation, consecutively."""
+    options = validation["algorithm"]["options"]
+    copies = int(options["trials"]) // int(validation["trials"])
+    return [list(p) for p in params for _ in range(copies)]
+
+
+def _status(statuses: Sequence[str]) -> str:
+    if any(s in (EvalStatus.FAILED, EvalStatus.CANCELLED) for s in statuses):
+        return "failed"
+    if statuses and all(s in FINAL_EVAL_STATUSES for s in statuses):
+        return "done"
+    return "running"
+
+
+def summary(validation: dict[str, Any], evaluations: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """The wire ``Validation`` of a validation run and its evaluations (any order)."""
+    options = validation["algorithm"]["options"]
+    per = int(validation["trials"])
+    copies = int(options["trials"]) // per
+    by_index = {ev["index"]: ev for ev in evaluations}
+    vectors = []
+    for rank, (source, index, fitness) in enumerate(zip(options["evaluations"], options["indices"], options["fitness"],
+                                                        strict=True)):
+        mine = [by_index[k] for k in range(rank * copies, (rank + 1) * copies) if k in by_index]
+        trials = [t["fitness"] for ev in mine for t in sorted(ev["trials"], key=lambda t: t["trial"])]
+        status = _status([ev["status"] for ev in mine]) if len(mine) == copies else "running"
+        done = status == "done"
+        vectors.append({
+            "rank": rank + 1, "evaluation_id": source, "index": index, "fitness": fitness,
+            "params": mine[0]["params"] if mine else [],
+            "evaluations": [ev["id"] for ev in mine], "trials": trials,
+            "scores": [ev["fitness"] for ev in mine],
+            "score": held_out_score(validation["aggregate"], trials, per) if done else None,
+            "status": status,
+        })
+    return {
+        "id": validation["id"], "run_id": validation["validates"], "top": int(options["top"]),
+        "trials": int(options["trials"]), "trials_per_evaluation": per, "seed": validation["seed"],
+        "status": _status([v["status"] for v in vectors]) if vectors else "running",
+        "vectors": vectors, "created_at": validation["created_at"],
+    }
