@@ -342,6 +342,19 @@ class ApiClient:
             return pd.DataFrame(values, columns=columns)
         raise ValueError(f"per must be 'evaluation' or 'trial', not {per!r}")
 
+    def validate(self, run_id: str, top: int = 1, trials: int | None = None) -> dict[str, Any]:
+        """POST /runs/{id}/validations: re-evaluate the closed run's best `top` vectors on
+        `trials` held-out trials each (default three evaluations' worth), through the workers.
+        Idempotent: the same (top, trials) again returns that validation. Returns the Validation."""
+        body: dict[str, Any] = {"top": int(top)}
+        if trials is not None:
+            body["trials"] = int(trials)
+        return self._json("POST", f"/runs/{_seg(run_id)}/validations", json=body)
+
+    def validations(self, run_id: str) -> list[dict[str, Any]]:
+        """The run's validations, oldest first, with their held-out trials and scores."""
+        return self._json("GET", f"/runs/{_seg(run_id)}/validations")["validations"]
+
     # -- evaluations ------------------------------------------------------------------
 
     def post_evaluations(

@@ -114,11 +114,14 @@ _RUN_LINKS = {name: _link(op, f"this run's {what}", {"run_id": RUN_ID}) for name
     ("History", "run_history", "statistics"), ("Export", "export_run", "evaluations, streamed"),
     ("ListArtifacts", "list_artifacts", "artifacts"), ("PutArtifact", "put_artifact", "new artifact"),
     ("Best", "run_best", "best evaluation (204 while none is done)"),
+    ("ListValidations", "list_validations", "held-out validations"),
 )}  # fmt: skip
 _LINKS: dict[str, dict[str, dict[str, Any]]] = {
     "create_run": _RUN_LINKS,
     "get_run": _RUN_LINKS,
     "patch_run": {k: v for k, v in _RUN_LINKS.items() if k in ("GetRun", "PostEvaluations")},
+    "create_validation": {"GetValidationRun": _link("get_run", "the validation run (its held-out evaluations)",
+                                                    {"run_id": "$response.body#/id"})},
     "list_runs": {"GetRun": _link("get_run", "the first run of the page", {"run_id": "$response.body#/runs/0/id"})},
     "post_evaluations": {
         "GetEvaluation": _link("get_evaluation", "the first posted evaluation",
@@ -226,6 +229,14 @@ def _paths() -> dict[str, Any]:
             "export_run", "Every evaluation, streamed",
             resp={"text/csv": {"schema": {"type": "string"}}, "application/x-ndjson": {"schema": {"type": "string"}}},
             params=run + _query(w.ExportQuery))},
+        "/api/v1/runs/{run_id}/validations": {
+            "post": _op("create_validation", "Validate the run's best vectors on held-out trials (idempotent)",
+                        ok="201", resp=w.Validation, body=w.ValidationCreate, params=run, errors=(401, 409, 503),
+                        extra_ok={"200": {"description": "asked before (same top and trials): that validation",
+                                          "content": _json(w.Validation)}}),
+            "get": _op("list_validations", "The run's validations with their held-out scores", resp=w.ValidationList,
+                       params=run),
+        },
         "/api/v1/runs/{run_id}/evaluations": {
             "post": _op("post_evaluations", "Post a batch of parameter vectors (idempotent per batch_key)",
                         ok="201", resp=w.IdList, body=w.EvaluationsCreate, params=run, errors=(401, 409, 503),

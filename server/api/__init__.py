@@ -30,4 +30,4 @@ def _auth() -> None:
         check_token()
 
 
-from . import artifacts, evaluations, jobs, runs, service  # noqa: E402,F401  (registers the routes)
+from . import artifacts, evaluations, jobs, runs, service, validations  # noqa: E402,F401  (registers the routes)

@@ -1,0 +1,51 @@
+"""Validations endpoints: a run's best vectors re-evaluated by workers on held-out trials."""
+
+from __future__ import annotations
+
+from modgait.protocol.wire import Validation, ValidationList
+
+
+def _finished(client, make_run, post_evals, fits):
+    """A finished run of one evaluation per fitness (each trial of it that fitness)."""
+    run = make_run(trials=2)
+    ids = post_evals(run["id"], [[f / 10, 0.0, 0.0] for f in fits])
+    fitness = dict(zip(ids, fits, strict=True))
+    jobs = client.post("/api/v1/jobs/claim", json={"worker_id": "w-1-0", "max_jobs": 100}).json["jobs"]
+    for job in jobs:
+        body = {"worker_id": "w-1-0", "fitness": fitness[job["evaluation_id"]]}
+        assert client.post(f"/api/v1/jobs/{job['job_id']}/result", json=body).json == {"accepted": True}
+    assert client.patch(f"/api/v1/runs/{run['id']}", json={"status": "finished"}).status_code == 200
+    return run
+
+
+def test_a_validation_is_posted_worked_by_workers_and_listed_with_its_scores(client, make_run, post_evals):
+    run = _finished(client, make_run, post_evals, [1.0, 2.0, 0.5])
+    resp = client.post(f"/api/v1/runs/{run['id']}/validations", json={"top": 2, "trials": 4})
+    assert resp.status_code == 201
+    made = Validation.model_validate(resp.json).model_dump()
+    assert made["run_id"] == run["id"] and made["status"] == "running" and [v["index"] for v in made["vectors"]] == [1, 0]
+    again = client.post(f"/api/v1/runs/{run['id']}/validations", json={"top": 2, "trials": 4})
+    assert again.status_code == 200 and again.json["id"] == made["id"]
+    linked = client.get(f"/api/v1/runs/{made['id']}").json
+    assert linked["validates"] == run["id"] and linked["algorithm"]["name"] == "held-out"
+    jobs = client.post("/api/v1/jobs/claim", json={"worker_id": "w-2-0", "max_jobs": 100}).json["jobs"]
+    assert len(jobs) == 8 and {job["run_id"] for job in jobs} == {made["id"]}
+    for job in jobs:
+        body = {"worker_id": "w-2-0", "fitness": 1.0 + job["trial"]}
+        client.post(f"/api/v1/jobs/{job['job_id']}/result", json=body)
+    listed = ValidationList.model_validate(client.get(f"/api/v1/runs/{run['id']}/validations").json).model_dump()
+    (done,) = listed["validations"]
+    assert done["status"] == "done" and [v["score"] for v in done["vectors"]] == [1.0, 1.0]  # min of (1, 2), twice
+    assert client.get(f"/api/v1/runs/{run['id']}").json["counts"]["done"] == 3  # the run's own evaluations only
+
+
+def test_bad_validation_requests_get_clear_errors(client, make_run, post_evals, error_of):
+    open_run = make_run(trials=2)
+    error_of(client.post(f"/api/v1/runs/{open_run['id']}/validations", json={}), 409, "run_open")
+    run = _finished(client, make_run, post_evals, [1.0])
+    error_of(client.post(f"/api/v1/runs/{run['id']}/validations", json={"trials": 3}), 400, "invalid_argument")
+    error_of(client.post(f"/api/v1/runs/{run['id']}/validations", json={"top": 0}), 400, "invalid_body")
+    error_of(client.post(f"/api/v1/runs/{run['id']}/validations", json={"top": "1"}), 400, "invalid_body")
+    error_of(client.post(f"/api/v1/runs/{run['id']}/validations", json={"$where": 1}), 400, "invalid_body")
+    error_of(client.post(f"/api/v1/runs/{'0' * 32}/validations", json={}), 404, "not_found")
+    error_of(client.get(f"/api/v1/runs/{'0' * 32}/validations"), 404, "not_found")
