@@ -22,6 +22,7 @@ _COMMANDS: dict[str, tuple[str, str, str]] = {
     "resume": ("modgait.cli.optimise_cmd", "resume", "Continue a run whose task manager stopped."),
     "runs": ("modgait.cli.runs_cmd", "runs", "List runs, or show one run's history."),
     "simulate": ("modgait.cli.sim_cmd", "simulate", "Simulate trials of one parameter vector locally."),
+    "validate": ("modgait.cli.validate_cmd", "validate", "Re-evaluate a run's best vectors on held-out trials."),
     "render": ("modgait.cli.render_cmd", "render", "Render a gait to an animated GIF."),
     "replay": ("modgait.cli.replay_cmd", "replay", "Watch a stored gait: GUI window, or MP4/GIF headless."),
     "robots": ("modgait.cli.sim_cmd", "robots", "List robot presets; export one as URDF."),

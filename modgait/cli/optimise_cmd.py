@@ -200,6 +200,16 @@ def common_options(func: Any) -> Any:
     help="Run seed (optimiser + trial seeds); default: drawn by the server.",
 )
 @click.option("--name", default=None, help="Run name shown in listings.")
+@click.option(
+    "--validate",
+    "validate_trials",
+    type=click.IntRange(0, 100),
+    default=0,
+    show_default=True,
+    metavar="N",
+    help="When the run ends, re-evaluate its best vector on N held-out trials through the workers "
+    "(a multiple of --trials; 0: no validation; later: `modgait validate RUN_ID`).",
+)
 @common_options
 @api_errors
 def optimise(
@@ -213,6 +223,7 @@ def optimise(
     aggregate: str,
     seed: int | None,
     name: str | None,
+    validate_trials: int,
     no_render: bool,
     gif: Path | None,
     verbose: int,
@@ -228,6 +239,7 @@ def optimise(
 
     \b
     Examples:
+      modgait optimise --robot quadruped --controller cpg --budget 720 --validate 9
       modgait optimise --robot quadruped --controller cpg --algorithm ga --budget 2000
       modgait optimise --function rosenbrock --dimension 10 -a cma-es --budget 3000 --trials 1
     """
@@ -241,6 +253,9 @@ def optimise(
     options = parse_key_values(algo_options)
     if budget is None and generations is None:
         budget = 500
+    if validate_trials % trials:  # refused here, not by the server once the run has ended
+        raise click.BadParameter(f"{validate_trials} held-out trials are not whole evaluations of {trials} trials",
+                                 param_hint="--validate")
     try:  # refuse bad options here, before a run exists
         make_optimiser(algorithm, parsed.dimension, seed or 0, options)
     except (OptionsError, ValueError) as err:
@@ -268,6 +283,26 @@ def optimise(
         _drive(
             client, run_id, render=not no_render, gif=gif, quiet=quiet, public_url=public_url
         )
+        if validate_trials:
+            _validate(client, run_id, validate_trials, quiet)
+
+
+def _validate(client: Any, run_id: str, trials: int, quiet: bool) -> None:
+    """``--validate N``: the ended run's best on N held-out trials, its score printed."""
+    from modgait.cli.validate_cmd import print_progress, validation_lines
+    from modgait.taskmanager import RunStopped
+    from modgait.taskmanager.validation import validate_run
+
+    click.echo(f"validating the best vector on {trials} held-out trials")
+    try:
+        done = validate_run(client, run_id, trials=trials, on_wait=None if quiet else print_progress)
+    except KeyboardInterrupt:
+        click.echo(f"\ninterrupted; continue the validation with: modgait validate {run_id} --trials {trials}", err=True)
+        sys.exit(130)
+    except RunStopped as err:
+        raise click.ClickException(str(err)) from err
+    for line in validation_lines(done):
+        click.echo(f"  {line}".replace("\n", "\n  "))
 
 
 @click.command("resume")

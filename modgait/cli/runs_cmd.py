@@ -120,9 +120,11 @@ def show(
         history = client.history(run_id)
         best = client.best(run_id)
         artifacts = _artifacts(client, run_id)
+        validations = client.validations(run_id)
     if as_json:
         click.echo(
-            json.dumps({"run": run, "history": history, "best": best, "artifacts": artifacts})
+            json.dumps({"run": run, "history": history, "best": best, "artifacts": artifacts,
+                        "validations": validations})
         )
         return
     counts = run.get("counts") or {}
@@ -159,6 +161,12 @@ def show(
         click.echo("  best        - (no evaluation done yet)")
     if artifacts:
         click.echo("  artifacts   " + ", ".join(a.get("name", "?") for a in artifacts))
+    if run.get("validates"):
+        click.echo(f"  validates   run {run['validates']} (held-out trials of its best vectors)")
+    for v in validations:
+        best_score = v["vectors"][0]["score"] if v["vectors"] else None
+        click.echo(f"  held-out    {fmt_fitness(best_score)} (best vector, {v['trials']} trials; validation {v['id']}, "
+                   f"{v['status']}, top {v['top']})")
     click.echo(f"  created     {run.get('created_at')}   updated {run.get('updated_at')}")
     if history:
         click.echo("")

@@ -180,3 +180,32 @@ def test_render_run_and_local(workers, server, client, tmp_path):
 
     bench = CliRunner().invoke(main, ["render", "--function", "sphere", "--params", "zeros"])
     assert bench.exit_code != 0 and "benchmark" in bench.output
+
+
+def test_optimise_validate_then_validate_and_show_read_the_stored_scores(workers, server, client):
+    with workers():
+        out = invoke("optimise", "--server", server, *SPHERE, "-a", "random", "--budget", "6", "--seed", "2",
+                     "--no-render", "--validate", "3")
+    assert out.exit_code == 0, out.output
+    run_id = re.search(r"created run (\w+)", out.output).group(1)
+    (made,) = client.validations(run_id)
+    best = client.best(run_id)
+    # a benchmark ignores the trial seed: each held-out trial, and so the score, is the best's fitness
+    assert made["status"] == "done" and made["vectors"][0]["score"] == best["fitness"] and made["trials"] == 3
+    assert "validating the best vector on 3 held-out trials" in out.output and made["id"] in out.output
+    again = invoke("validate", run_id, "--server", server, "--trials", "3", "--json")  # no workers: nothing to do
+    assert again.exit_code == 0 and json.loads(again.output) == made
+    show = invoke("runs", "show", run_id, "--server", server)
+    assert f"held-out    {best['fitness']:.4g} (best vector, 3 trials; validation {made['id']}, done, top 1)" in show.output
+    assert json.loads(invoke("runs", "show", run_id, "--server", server, "--json").output)["validations"] == [made]
+    linked = invoke("runs", "show", made["id"], "--server", server)
+    assert f"validates   run {run_id}" in linked.output
+
+
+def test_validate_refuses_what_cannot_be_validated(server, client):
+    run = client.create_run(run_spec({"kind": "benchmark", "function": "sphere", "dimension": 3}, algorithm="random",
+                                     max_evaluations=4, trials=2))
+    open_run = CliRunner().invoke(main, ["validate", run["id"], "--server", server])
+    assert open_run.exit_code == 1 and "validate it once it has ended" in open_run.output
+    bad = CliRunner().invoke(main, ["optimise", "--server", server, *SPHERE, "--trials", "2", "--validate", "3"])
+    assert bad.exit_code == 2 and "not whole evaluations of 2 trials" in bad.output

@@ -1,0 +1,72 @@
+"""`modgait validate RUN_ID`: a run's best vectors re-evaluated by the workers on held-out
+trials, the scores stored with the run."""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+import click
+
+from modgait.cli.client_options import api_errors, fmt_fitness, make_client, server_options, table
+
+
+def validation_lines(validation: dict[str, Any]) -> list[str]:
+    """A validation as `modgait validate` and `modgait runs show` print it."""
+    head = (f"validation {validation['id']}: {validation['status']}, {validation['trials']} held-out trials per vector "
+            f"({validation['trials'] // validation['trials_per_evaluation']} evaluations), seed {validation['seed']}")
+    rows = [[str(v["rank"]), str(v["index"]), fmt_fitness(v["fitness"]), fmt_fitness(v["score"]),
+             " ".join(fmt_fitness(s) for s in v["scores"]), v["status"]] for v in validation["vectors"]]
+    return [head, table(["rank", "evaluation", "training", "held-out", "held-out evaluations", "status"], rows)]
+
+
+def print_progress(done: int, total: int) -> None:
+    click.echo(f"  held-out evaluations {done}/{total}", err=True)
+
+
+@click.command("validate")
+@click.argument("run_id")
+@server_options
+@click.option("--top", type=click.IntRange(1, 100), default=1, show_default=True,
+              help="Validate the run's best K done evaluations.")
+@click.option("--trials", type=click.IntRange(1, 100), default=None,
+              help="Held-out trials per vector, a multiple of the run's trials.  [default: three evaluations' worth]")
+@click.option("--wait/--no-wait", default=True, show_default=True,
+              help="Wait for the workers and print the scores, or only ask for the validation.")
+@click.option("--json", "as_json", is_flag=True, help="Print the validation as JSON.")
+@click.option("-q", "--quiet", is_flag=True, help="No progress lines.")
+@api_errors
+def validate(run_id: str, server: str, token: str | None, top: int, trials: int | None, wait: bool,
+             as_json: bool, quiet: bool) -> None:
+    """Re-evaluate an ended run's best vector (or its best K) on held-out trials.
+
+    A run's best fitness is the highest of many noisy evaluations, so it is optimistic. The
+    server's workers simulate the best vectors again on trial seeds no optimisation used
+    (each held-out evaluation scored like the run's own, its aggregate of the run's trials
+    per evaluation); the held-out score is their mean, stored with the run (`modgait runs
+    show`, the dashboard, GET /api/v1/runs/RUN_ID/validations). Asking again with the same
+    --top and --trials finds the same validation: an interrupted one continues, a finished
+    one is printed, nothing is simulated twice.
+
+    \b
+    Example: modgait validate RUN_ID --server http://127.0.0.1:8642 --top 3 --trials 9
+    """
+    from modgait.taskmanager import RunStopped
+    from modgait.taskmanager.validation import validate_run
+
+    with make_client(server, token) as client:
+        if wait:
+            try:
+                done = validate_run(client, run_id, top=top, trials=trials,
+                                    on_wait=None if quiet or as_json else print_progress)
+            except RunStopped as err:
+                raise click.ClickException(str(err)) from err
+        else:
+            done = client.validate(run_id, top, trials)
+    if as_json:
+        click.echo(json.dumps(done))
+        return
+    for line in validation_lines(done):
+        click.echo(line)
+    if done["status"] == "failed":
+        raise click.ClickException("a held-out trial failed: its vector has no held-out score")
