@@ -323,6 +323,7 @@ class ApiClient:
         seed, the parameters ``p0..``), the columns of the server's CSV export.
         ``per="trial"``: one row per trial with every scalar metric the worker recorded
         (``m_distance``, ``m_energy_j``, ...), the columns of ``modgait runs export``.
+        ``per="held-out"``: one row per held-out trial of the run's validations (``validate``).
         See protocol/tables.py for the columns.
         """
         from modgait.protocol import tables
@@ -331,6 +332,8 @@ class ApiClient:
         if per == "trial":
             rows = list(tables.trial_rows(self.iter_export(run_id)))
             return pd.DataFrame(rows, columns=tables.trial_columns(rows))
+        if per == "held-out":
+            return pd.DataFrame(list(tables.held_out_rows(self.validations(run_id))), columns=tables.HELD_OUT_COLUMNS)
         if per == "evaluation":
             run = self.get_run(run_id)
             trials = int(run["trials"])
@@ -340,7 +343,7 @@ class ApiClient:
                 for ev in self.iter_evaluations(run_id, fields="summary")
             ]
             return pd.DataFrame(values, columns=columns)
-        raise ValueError(f"per must be 'evaluation' or 'trial', not {per!r}")
+        raise ValueError(f"per must be 'evaluation', 'trial' or 'held-out', not {per!r}")
 
     def validate(self, run_id: str, top: int = 1, trials: int | None = None) -> dict[str, Any]:
         """POST /runs/{id}/validations: re-evaluate the closed run's best `top` vectors on

@@ -26,8 +26,10 @@ __all__ = [
     "EVALUATION_FIELDS",
     "MAX_LIST_METRIC",
     "TRIAL_FIELDS",
+    "HELD_OUT_COLUMNS",
     "evaluation_columns",
     "evaluation_row",
+    "held_out_rows",
     "flatten_metrics",
     "learning_curve",
     "trial_columns",
@@ -39,6 +41,11 @@ EVALUATION_FIELDS = ("run_id", "evaluation_id", "generation", "index", "evaluati
                      "evaluation_fitness")
 TRIAL_FIELDS = ("trial", "job_id", "seed", "status", "fitness", "worker_id", "attempts",
                 "error", "started_at", "finished_at")
+
+# A held-out trial of a validation (docs/api.md, "Validations"), in column order.
+HELD_OUT_COLUMNS = ("run_id", "validation_id", "rank", "evaluation_id", "index", "training_fitness", "held_out_score",
+                    "held_out_evaluation_id", "held_out_evaluation_fitness", "trial", "seed", "fitness")
+
 
 # A metric list up to this long (a displacement, a heading vector) is spread over columns;
 # longer ones (the ground track, joint series) are not table data and are left out.
@@ -151,3 +158,20 @@ def learning_curve(evaluations: Iterable[dict[str, Any]]) -> list[tuple[int, flo
         if best > -math.inf:
             points.append((spent, best))
     return points
+
+
+def held_out_rows(validations: Iterable[dict[str, Any]]) -> Iterator[dict[str, Any]]:
+    """One row per held-out trial of a run's validations (``HELD_OUT_COLUMNS``): which of the
+    run's vectors, its training fitness and held-out score, and the trial's evaluation, seed
+    and fitness."""
+    for v in validations:
+        for vector in v["vectors"]:
+            per = int(v["trials_per_evaluation"])
+            for k, (seed, fitness) in enumerate(zip(vector["trial_seeds"], vector["trials"], strict=True)):
+                e = k // per
+                yield {"run_id": v["run_id"], "validation_id": v["id"], "rank": vector["rank"],
+                       "evaluation_id": vector["evaluation_id"], "index": vector["index"],
+                       "training_fitness": vector["fitness"], "held_out_score": vector["score"],
+                       "held_out_evaluation_id": vector["evaluations"][e] if e < len(vector["evaluations"]) else None,
+                       "held_out_evaluation_fitness": vector["scores"][e] if e < len(vector["scores"]) else None,
+                       "trial": k % per, "seed": seed, "fitness": fitness}

@@ -283,6 +283,7 @@ class HeldOutVector(_Out):
     params: list[float]
     evaluations: list[str] = Field(description="its held-out evaluations, in the validation run")
     trials: list[float | None] = Field(description="held-out trial fitnesses, in order (null: not done)")
+    trial_seeds: list[int] = Field(description="their trial seeds, in the same order")
     scores: list[float | None] = Field(description="each held-out evaluation's fitness (the run's aggregate of its trials)")
     score: float | None = Field(description="the mean of scores once every held-out evaluation is done: the held-out score")
     status: ValidationStatus

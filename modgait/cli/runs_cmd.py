@@ -222,10 +222,11 @@ def cancel(ctx: click.Context, run_id: str, server: str | None, token: str | Non
 )
 @click.option(
     "--per",
-    type=click.Choice(["trial", "evaluation"]),
+    type=click.Choice(["trial", "evaluation", "held-out"]),
     default="trial",
     show_default=True,
-    help="One row per trial (with every scalar metric the worker recorded) or per evaluation.",
+    help="One row per trial (with every scalar metric the worker recorded), per evaluation, or per held-out "
+    "trial of the run's validations (`modgait validate`).",
 )
 @click.option(
     "--out",
@@ -250,6 +251,8 @@ def export(
     evaluation_fitness, trial, job_id, seed, status, fitness, worker_id, attempts, error,
     started_at, finished_at, the trial's metrics as m_* columns (m_distance, m_energy_j,
     m_flipped, ...; the ground track is left out) and the parameters p0, p1, ...
+    Per held-out trial: the run's validations, one row per held-out trial (its vector's rank,
+    evaluation, training fitness and held-out score, the held-out evaluation, seed and fitness).
     In Python, ApiClient(server).dataframe(RUN_ID, per="trial") gives the same table.
     """
     from modgait.protocol import tables
@@ -266,6 +269,8 @@ def export(
         if per == "trial":
             rows = list(tables.trial_rows(client.iter_export(run_id)))
             columns = tables.trial_columns(rows)
+        elif per == "held-out":
+            rows, columns = list(tables.held_out_rows(client.validations(run_id))), list(tables.HELD_OUT_COLUMNS)
         else:
             run = client.get_run(run_id)
             trials = int(run["trials"])

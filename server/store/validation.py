@@ -95,13 +95,14 @@ def summary(validation: dict[str, Any], evaluations: Sequence[dict[str, Any]]) -
     for rank, (source, index, fitness) in enumerate(zip(options["evaluations"], options["indices"], options["fitness"],
                                                         strict=True)):
         mine = [by_index[k] for k in range(rank * copies, (rank + 1) * copies) if k in by_index]
-        trials = [t["fitness"] for ev in mine for t in sorted(ev["trials"], key=lambda t: t["trial"])]
+        ordered = [t for ev in mine for t in sorted(ev["trials"], key=lambda t: t["trial"])]
+        trials = [t["fitness"] for t in ordered]
         status = _status([ev["status"] for ev in mine]) if len(mine) == copies else "running"
         done = status == "done"
         vectors.append({
             "rank": rank + 1, "evaluation_id": source, "index": index, "fitness": fitness,
             "params": mine[0]["params"] if mine else [],
-            "evaluations": [ev["id"] for ev in mine], "trials": trials,
+            "evaluations": [ev["id"] for ev in mine], "trials": trials, "trial_seeds": [t["seed"] for t in ordered],
             "scores": [ev["fitness"] for ev in mine],
             "score": held_out_score(validation["aggregate"], trials, per) if done else None,
             "status": status,

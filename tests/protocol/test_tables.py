@@ -64,3 +64,14 @@ def test_learning_curve_is_the_running_best_over_evaluations() -> None:
            _evaluation(3, 3.0), _evaluation(4, None, "pending"), _evaluation(5, -math.inf)]
     assert tables.learning_curve(evs) == [(1, 1.0), (2, 1.0), (3, 1.0), (4, 3.0), (5, 3.0)]
     assert tables.learning_curve([_evaluation(0, None, "failed")]) == []
+
+
+def test_held_out_rows_number_the_trials_of_each_held_out_evaluation() -> None:
+    from modgait.protocol.tables import HELD_OUT_COLUMNS, held_out_rows
+
+    vector = {"rank": 1, "evaluation_id": "e", "index": 4, "fitness": 2.0, "score": 1.5, "evaluations": ["h0", "h1"],
+              "scores": [1.0, 2.0], "trials": [1.0, 3.0, 2.0, 4.0], "trial_seeds": [10, 11, 12, 13]}
+    rows = list(held_out_rows([{"id": "v", "run_id": "r", "trials_per_evaluation": 2, "vectors": [vector]}]))
+    assert all(tuple(row) == HELD_OUT_COLUMNS for row in rows)
+    assert [(r["held_out_evaluation_id"], r["held_out_evaluation_fitness"], r["trial"], r["seed"]) for r in rows] == [
+        ("h0", 1.0, 0, 10), ("h0", 1.0, 1, 11), ("h1", 2.0, 0, 12), ("h1", 2.0, 1, 13)]

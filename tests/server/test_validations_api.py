@@ -30,12 +30,14 @@ def test_a_validation_is_posted_worked_by_workers_and_listed_with_its_scores(cli
     assert linked["validates"] == run["id"] and linked["algorithm"]["name"] == "held-out"
     jobs = client.post("/api/v1/jobs/claim", json={"worker_id": "w-2-0", "max_jobs": 100}).json["jobs"]
     assert len(jobs) == 8 and {job["run_id"] for job in jobs} == {made["id"]}
+    seeds = {job["job_id"]: job["seed"] for job in jobs}
     for job in jobs:
         body = {"worker_id": "w-2-0", "fitness": 1.0 + job["trial"]}
         client.post(f"/api/v1/jobs/{job['job_id']}/result", json=body)
     listed = ValidationList.model_validate(client.get(f"/api/v1/runs/{run['id']}/validations").json).model_dump()
     (done,) = listed["validations"]
     assert done["status"] == "done" and [v["score"] for v in done["vectors"]] == [1.0, 1.0]  # min of (1, 2), twice
+    assert sorted(s for v in done["vectors"] for s in v["trial_seeds"]) == sorted(seeds.values())
     assert client.get(f"/api/v1/runs/{run['id']}").json["counts"]["done"] == 3  # the run's own evaluations only
 
 

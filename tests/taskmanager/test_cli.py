@@ -200,6 +200,15 @@ def test_optimise_validate_then_validate_and_show_read_the_stored_scores(workers
     assert json.loads(invoke("runs", "show", run_id, "--server", server, "--json").output)["validations"] == [made]
     linked = invoke("runs", "show", made["id"], "--server", server)
     assert f"validates   run {run_id}" in linked.output
+    export = invoke("runs", "export", run_id, "--server", server, "--per", "held-out", "--format", "jsonl", "--out", "-")
+    rows = [json.loads(line) for line in export.output.splitlines()]
+    vector = made["vectors"][0]
+    # one trial per evaluation (--trials 1): three held-out evaluations of trial 0
+    assert [(r["trial"], r["seed"], r["fitness"]) for r in rows] == list(zip([0, 0, 0], vector["trial_seeds"], vector["trials"],
+                                                                                strict=True))
+    assert [r["held_out_evaluation_id"] for r in rows] == vector["evaluations"]
+    assert {(r["validation_id"], r["evaluation_id"], r["held_out_score"]) for r in rows} == {
+        (made["id"], best["id"], vector["score"])}
 
 
 def test_validate_refuses_what_cannot_be_validated(server, client):
