@@ -192,14 +192,17 @@ def run_cmd(server: str | None, token: str | None, data_dir: Path, procs: int | 
                    "seeds are exported too so that every run made is in the data, and the report lists them as "
                    "left out.")
 @click.option("--held-out/--no-held-out", default=True, show_default=True,
-              help="Re-evaluate each finished run's best vector on held-out seeds (local process pool).")
-@click.option("--procs", type=click.IntRange(min=1), default=None, help="Processes of the held-out pool.")
+              help="Re-evaluate each finished run's best vector on held-out seeds.")
+@click.option("--held-out-on", type=click.Choice(["local", "server"]), default="local", show_default=True,
+              help="Where: a local process pool, or the server's workers (`modgait validate`, stored with the run).")
+@click.option("--procs", type=click.IntRange(min=1), default=None, help="Processes of the local held-out pool.")
 @click.option("--computed-on", default=None,
               help="What computed the runs, for the report [default: 'modgait server at URL + modgait worker "
                    "processes'].")
 @click.option("-v", "--verbose", count=True)
 def export_cmd(server: str, token: str | None, out_dir: Path, controllers, methods, seeds, duration_s, tuning_budget,
-               robots, tuning: bool, tuning_seeds, held_out: bool, procs: int | None, computed_on: str | None, verbose: int) -> None:
+               robots, tuning: bool, tuning_seeds, held_out: bool, held_out_on: str, procs: int | None,
+               computed_on: str | None, verbose: int) -> None:
     """Write the grid's (and the tuning pass's) runs from the server into the committed
     files: evaluations.jsonl.gz, runs.json and held-out.jsonl."""
     from modgait.experiment.export import export
@@ -218,7 +221,8 @@ def export_cmd(server: str, token: str | None, out_dir: Path, controllers, metho
         groups.append(("tuning", tuning_cells(tune_config)))
     note = computed_on or f"`modgait server` (embedded SQLite store) at {server} + `modgait worker` processes"
     with ApiClient(server, token) as client:
-        summary = export(client, groups, out_dir, server_note=note, held_out=held_out, procs=procs)
+        summary = export(client, groups, out_dir, server_note=note, held_out=held_out, procs=procs,
+                         held_out_on=held_out_on)
     click.echo(f"exported {summary.runs} runs ({summary.finished} finished, {summary.evaluations} evaluations) "
                f"to {out_dir}; held-out records for {summary.held_out} runs")
 

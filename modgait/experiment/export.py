@@ -47,9 +47,12 @@ def evaluation_line(cell: Cell, kind: str, run: dict[str, Any], ev: dict[str, An
 
 
 def export(client: ApiClient, groups: Sequence[tuple[str, Sequence[Cell]]], out_dir: Path, *,
-           server_note: str, held_out: bool = True, procs: int | None = None) -> ExportSummary:
+           server_note: str, held_out: bool = True, procs: int | None = None, held_out_on: str = "local") -> ExportSummary:
     """Write evaluations.jsonl.gz and runs.json for the runs of `groups` ((kind, cells)
-    pairs) found on the server, then held-out.jsonl for the finished ones.
+    pairs) found on the server, then held-out.jsonl for the finished ones: `held_out_on`
+    "local" simulates them in a local pool of `procs`, "server" has the server's workers
+    validate each run (``validate.held_out_on_server``; a run derived from a prefix of
+    another has no server run of its own and is held out locally).
     `server_note` says what computed the runs (written into runs.json)."""
     lines: list[dict[str, Any]] = []
     metas: list[dict[str, Any]] = []
@@ -83,6 +86,15 @@ def export(client: ApiClient, groups: Sequence[tuple[str, Sequence[Cell]]], out_
         # read back as the report reads it, so runs derived from a prefix of the headline
         # run (grid.prefix_cell) get their own held-out score too
         runs = [r for r in dataset.load(out_dir) if r.finished and r.best_params is not None]
+        if held_out_on == "server":
+            from modgait.experiment.validate import held_out_on_server
+
+            own = [r for r in runs if not r.meta.get("derived_from") and r.meta.get("run_id")]
+            for n_trials in sorted({r.trials_per_evaluation for r in own}):
+                mine = [(r.name, str(r.meta["run_id"]), r.seed, r.best_params) for r in own
+                        if r.trials_per_evaluation == n_trials]
+                done += len(held_out_on_server(client, mine, out_dir / dataset.HELD_OUT, trials=n_trials))
+            runs = [r for r in runs if r.name not in {o.name for o in own}]
         items = [(r.name, r.seed, r.problem, r.best_params) for r in runs]
         trials = {r.trials_per_evaluation for r in runs}
         for n_trials in sorted(trials):

@@ -8,8 +8,10 @@ held-out score is on the runs' own scale: the mean of ``HELD_OUT_EVALUATIONS`` f
 evaluations, each the minimum of the run's trials per evaluation.
 
 The records are kept in experiments/held-out.jsonl (committed), so the report reads them
-and never simulates; the trials run in a local process pool (sim is pure and
-deterministic, so a record can never go stale for the same run and params).
+and never simulates. The trials run in a local process pool (``held_out``; sim is pure and
+deterministic, so a record can never go stale for the same run and params), or through the
+server's workers as the run's validation (``held_out_on_server``: ``modgait validate``, the
+scores stored with the run), which the record then names.
 """
 
 from __future__ import annotations
@@ -99,4 +101,35 @@ def held_out(
                 "computed_on": pool_note(pool.procs),
             }
         write_held_out(path, records)
+    return {run: records[run] for run, *_ in items}
+
+
+def held_out_on_server(client: Any, items: Sequence[tuple[str, str, int, Sequence[float]]], path: Path, *,
+                       trials: int = 3, evaluations: int = HELD_OUT_EVALUATIONS) -> dict[str, dict[str, Any]]:
+    """Held-out records of runs (items: run name, server run id, run seed, best params) made
+    by the server's workers: each run's validation of its best on `trials` x `evaluations`
+    held-out trials (``taskmanager.validation.validate_run``; asked again, it is found, not
+    simulated again), kept in `path` as ``held_out`` keeps the local ones. A run already
+    there with the same params and shape is not asked again."""
+    from modgait.taskmanager.validation import validate_run
+
+    records = read_held_out(path)
+    for run, run_id, seed, params in items:
+        vec = [float(x) for x in params]
+        old = records.get(run)
+        if old is not None and old["params"] == vec and old.get("trials_per_evaluation") == trials \
+                and len(old["scores"]) == evaluations:
+            continue
+        done = validate_run(client, run_id, top=1, trials=trials * evaluations)
+        (vector,) = done["vectors"]
+        if done["status"] != "done" or vector["params"] != vec:
+            raise RuntimeError(f"run {run}: validation {done['id']} is {done['status']} of vector {vector['params']}, "
+                               f"not done of the run's best {vec}")
+        records[run] = {
+            "run": run, "params": vec, "seed": int(seed), "trials_per_evaluation": trials,
+            "trial_seeds": vector["trial_seeds"], "trial_fitness": vector["trials"], "scores": vector["scores"],
+            "computed_on": f"the server's workers (validation run {done['id']}, seed {done['seed']})",
+            "validation": done["id"],
+        }
+        write_held_out(path, records)  # after each run: an interrupted export keeps what it made
     return {run: records[run] for run, *_ in items}

@@ -37,3 +37,25 @@ def test_export_writes_every_evaluation_with_its_trials_and_the_held_out_scores(
     with make_client() as c:
         export(c, [("grid", grid)], tmp_path, server_note="test server", procs=1)
     assert (tmp_path / dataset.EVALUATIONS).read_bytes() == before  # the unfinished run had no evaluation
+
+
+def test_held_out_scores_can_come_from_the_servers_validations(make_client, bench_cell, tmp_path):
+    from modgait.experiment import audit
+
+    grid = [bench_cell("random", seed=3, budget=8)]
+    GridExecutor(make_client, concurrency=1).run(grid)
+    with make_client() as c:
+        summary = export(c, [("grid", grid)], tmp_path, server_note="test server", held_out_on="server")
+        run = next(r for r in dataset.load(tmp_path) if r.name == grid[0].name)
+        (validation,) = c.validations(run.meta["run_id"])
+    held = run.held_out
+    assert summary.held_out == 1 and held["validation"] == validation["id"] and "server's workers" in held["computed_on"]
+    vector = validation["vectors"][0]
+    assert held["params"] == run.best_params == vector["params"] and held["scores"] == vector["scores"]
+    assert held["trial_seeds"] == vector["trial_seeds"] and len(held["trial_fitness"]) == 3
+    # the audit re-simulates the held-out trials the workers made: the same fitness bit for bit
+    result = audit.audit(tmp_path, sample=100, procs=1)
+    assert result.ok and any(t.evaluation is None for t in result.checked)
+    with make_client() as c:  # exported again: recorded, the server is not asked for another validation
+        export(c, [("grid", grid)], tmp_path, server_note="test server", held_out_on="server")
+        assert len(c.validations(run.meta["run_id"])) == 1
