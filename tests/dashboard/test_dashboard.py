@@ -544,3 +544,46 @@ def test_workers_page_says_why_jobs_wait(browser, screenshots, tmp_path) -> None
         assert "lsm-waits" in box.text and "controller:lsm" in box.text and "2 evaluations waiting" in box.text
         shoot(browser, screenshots, "workers-waiting")
         assert console_errors(browser) == []
+
+
+# ---------------------------------------------------------------- held-out validations
+@pytest.fixture(scope="module")
+def validated_live(tmp_path_factory, synth):
+    """Two finished benchmark runs, the first validated (its best two on held-out trials)."""
+    db = tmp_path_factory.mktemp("validated") / "modgait.db"
+    with live_server(f"sqlite:///{db}") as url:
+        api = synth.Api(url)
+        runs = []
+        for name, seed in (("validated", 1), ("plain", 2)):
+            run = api.post("/runs", {"name": name, "problem": {"kind": "benchmark", "function": "sphere", "dimension": 3},
+                                     "algorithm": {"name": "random", "options": {}}, "budget": {"max_evaluations": 8},
+                                     "trials": 2, "seed": seed})
+            synth.post_generation(api, run, 0, 8)
+            synth.complete_jobs(api, run["id"], "benchmark")
+            api.patch_run(run["id"], status="finished")
+            runs.append(api.get(f"/runs/{run['id']}"))
+        made = api.post(f"/runs/{runs[0]['id']}/validations", {"top": 2})
+        synth.complete_jobs(api, made["id"], "benchmark")
+        (done,) = api.get(f"/runs/{runs[0]['id']}/validations")["validations"]
+        yield {"url": str(url), "runs": runs, "validation": done}
+
+
+def test_run_and_compare_pages_show_the_held_out_scores(validated_live, browser, screenshots) -> None:
+    (a, b), done = validated_live["runs"], validated_live["validation"]
+    url = validated_live["url"]
+    open_page(browser, f"{url}/#/runs/{a['id']}")
+    wait_for(browser, lambda d: count(d, ".validation-table tbody tr") == 2, what="the validation table")
+    scores = [r.get_attribute("data-score") for r in css(browser, ".validation-table tbody tr")]
+    assert done["status"] == "done" and scores == [str(v["score"]) for v in done["vectors"]]
+    shoot(browser, screenshots, "run-validated", ready=lambda d: count(d, ".validation-table tbody tr") == 2)
+    open_page(browser, f"{url}/#/runs/{b['id']}")
+    wait_for(browser, lambda d: f"modgait validate {b['id']}" in d.find_element("css selector", "body").text,
+             what="the validate command")
+    open_page(browser, f"{url}/#/runs/{done['id']}")
+    wait_for(browser, lambda d: count(d, f".validates a[href='#/runs/{a['id']}']") == 1, what="the link to the validated run")
+    open_page(browser, f"{url}/#/compare?runs={a['id']},{b['id']}")
+    wait_for(browser, lambda d: count(d, ".compare-table tbody tr") == 2, what="the compare table")
+    held = {r.get_attribute("data-run-id"): r.find_element("css selector", "[data-held-out]").get_attribute("data-held-out")
+            for r in css(browser, ".compare-table tbody tr")}
+    assert held == {a["id"]: str(done["vectors"][0]["score"]), b["id"]: ""}
+    assert console_errors(browser) == []

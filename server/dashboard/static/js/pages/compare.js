@@ -64,8 +64,20 @@ async function loadEvaluations(runId, signal) {
   return { evaluations: out.slice(0, MAX_EVALS), cut: Boolean(cursor) || out.length > MAX_EVALS };
 }
 
+// The held-out score of a run's best vector, from its latest done validation (null: none).
+async function heldOut(id, signal) {
+  const list = (await api(`/runs/${enc(id)}/validations`, { signal })).validations || [];
+  const done = list.filter((v) => v.status === "done" && v.vectors.length);
+  const last = done[done.length - 1];
+  return last ? { score: last.vectors[0].score, trials: last.trials } : null;
+}
+
 async function loadRun(id, x, signal) {
-  const run = await api(`/runs/${enc(id)}`, { signal });
+  const [run, held] = await Promise.all([api(`/runs/${enc(id)}`, { signal }), heldOut(id, signal)]);
+  return { held, ...(await loadCurve(run, id, x, signal)) };
+}
+
+async function loadCurve(run, id, x, signal) {
   if (x === "generations") {
     const hist = await api(`/runs/${enc(id)}/history`, { signal });
     const gens = hist.generations || [];
@@ -175,10 +187,13 @@ export async function render(ctx, _params, query) {
     h("td", { "data-label": "Algorithm" }, fmt.algorithm(l.run)),
     h("td", { "data-label": "Problem" }, `${fmt.robot(l.run.problem)} · ${fmt.controller(l.run.problem)}`),
     h("td", { "data-label": "Evaluations", class: "num" }, fmt.int(l.spent), l.cut ? h("span", { class: "muted" }, ` (first ${fmt.int(MAX_EVALS)})`) : null),
-    h("td", { "data-label": "Best so far", class: "num" }, fmt.fitness(l.best))));
+    h("td", { "data-label": "Best so far", class: "num" }, fmt.fitness(l.best)),
+    h("td", { "data-label": "Held-out", class: "num", dataset: { heldOut: l.held?.score ?? "" },
+      title: l.held ? `the best vector on ${l.held.trials} held-out trials` : "not validated: modgait validate RUN_ID" },
+    l.held ? fmt.fitness(l.held.score) : "–")));
   replace(tableCard.body, h("div", { class: "table-wrap" }, h("table", { class: "table compare-table" },
-    h("thead", {}, h("tr", {}, ["Run", "Status", "Algorithm", "Problem", "Evaluations", "Best so far"].map((t) =>
-      h("th", { class: t === "Evaluations" || t === "Best so far" ? "num" : null }, t)))),
+    h("thead", {}, h("tr", {}, ["Run", "Status", "Algorithm", "Problem", "Evaluations", "Best so far", "Held-out"].map((t) =>
+      h("th", { class: ["Evaluations", "Best so far", "Held-out"].includes(t) ? "num" : null }, t)))),
     h("tbody", {}, rows))));
   for (const dot of tableCard.querySelectorAll(".swatch-dot")) dot.style.color = dot.dataset.color;
   await listing;

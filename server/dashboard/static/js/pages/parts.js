@@ -123,6 +123,23 @@ export function bestTable(evaluations) {
     h("tbody", {}, rows)));
 }
 
+// A run's held-out validations: each vector's training fitness beside its held-out score.
+export function validations(list) {
+  const rows = list.flatMap((v) => v.vectors.map((x) => h("tr", { dataset: { validationId: v.id, rank: String(x.rank), score: x.score ?? "" } },
+    h("td", { "data-label": "#", class: "num" }, String(x.rank)),
+    h("td", { "data-label": "Evaluation" }, h("a", { href: `#/evaluations/${encodeURIComponent(x.evaluation_id)}` }, `index ${x.index}`)),
+    h("td", { "data-label": "Training", class: "num" }, fmt.fitness(x.fitness)),
+    h("td", { "data-label": "Held-out", class: "num" }, h("strong", {}, fmt.fitness(x.score))),
+    h("td", { "data-label": "Held-out evaluations" }, x.scores.map(fmt.fitness).join(" · ")),
+    h("td", { "data-label": "Trials", class: "num" }, `${v.trials} (seed ${v.seed})`),
+    h("td", { "data-label": "Status" }, h("a", { href: `#/runs/${encodeURIComponent(v.id)}` }, x.status)))));
+  return h("div", {}, h("div", { class: "table-wrap" }, h("table", { class: "table validation-table" },
+    h("thead", {}, h("tr", {}, ["#", "Evaluation", "Training", "Held-out", "Held-out evaluations", "Trials", "Status"]
+      .map((c) => h("th", { scope: "col", class: ["#", "Training", "Held-out", "Trials"].includes(c) ? "num" : null }, c)))),
+    h("tbody", {}, rows))),
+  h("p", { class: "muted" }, "Held-out: the mean of fresh evaluations on trial seeds no optimisation used, each scored like the run's own."));
+}
+
 export function waitingForWorkers(run, workerCmd, workersAlive, resumeCmd) {
   const c = run.counts || {};
   if ((c.pending || 0) === 0) {

@@ -41,12 +41,14 @@ export async function render(ctx, [runId]) {
   const best = card("Best evaluations");
   const gait = card("Best gait");
   const conf = card("Settings");
+  const held = card("Held-out validation");
   curve.classList.add("span-2");
   best.classList.add("span-2");
+  held.classList.add("span-2");
   // a benchmark function has no robot: no ground tracks and no gait to show
   const robotic = run.problem?.kind !== "benchmark";
   replace(ctx.root, head, notice, summary, h("div", { class: "grid" },
-    robotic ? [curve, dist, trk, best, gait, conf] : [curve, dist, conf, best]));
+    robotic ? [curve, dist, trk, best, held, gait, conf] : [curve, dist, conf, best, held]));
 
   const unmounts = new Map(); // card -> function that stops its chart's resize observer
   ctx.onClose(() => { for (const u of unmounts.values()) if (u) u(); });
@@ -73,7 +75,9 @@ export async function render(ctx, [runId]) {
       } }, "Cancel run")
       : null;
     replace(head,
-      h("div", {}, h("p", { class: "crumbs" }, h("a", { href: "#/runs" }, "Runs"), " / ", run.id),
+      h("div", {}, h("p", { class: "crumbs" }, h("a", { href: "#/runs" }, "Runs"), " / ", run.id,
+        run.validates ? h("span", { class: "validates" }, " · held-out trials of run ",
+          h("a", { href: `#/runs/${enc(run.validates)}` }, run.validates)) : null),
         h("h1", {}, run.name || run.id, " ", statusBadge(run.status))),
       h("div", { class: "head-meta" },
         h("span", { title: fmt.localTime(run.created_at) }, `created ${fmt.ago(run.created_at)}`),
@@ -141,6 +145,20 @@ export async function render(ctx, [runId]) {
     }
   };
 
+  // the run's held-out validations (docs/api.md, "Validations"): read once the run has ended
+  const loadValidations = async () => {
+    if (run.validates) {
+      replace(held.body, empty("This run is the held-out validation of another run: its evaluations are held-out trials."));
+      return;
+    }
+    const list = (await api(`${path}/validations`, opts)).validations || [];
+    replace(held.body, list.length ? parts.validations(list) : empty(fmt.LIVE_STATUSES.has(run.status)
+      ? "When the run has ended, re-evaluate its best vectors on held-out trials with:"
+      : "The best fitness is the highest of many noisy evaluations, so it is optimistic. Score the best on held-out trials with:",
+    command(`modgait validate ${run.id} ${serverArgs()}`)));
+    held.body.dataset.validations = String(list.length);
+  };
+
   let gifUrl = null;
   let gifShown = false;
   ctx.onClose(() => { if (gifUrl) URL.revokeObjectURL(gifUrl); });
@@ -192,7 +210,7 @@ export async function render(ctx, [runId]) {
       stale.history = false;
     }
     if (force || turned || bestId !== shown.bestId || (stale.best && now - shown.best >= BEST_MS)) {
-      jobs.push(loadBest());
+      jobs.push(loadBest(), loadValidations());
       shown.best = now;
       stale.best = false;
     }
