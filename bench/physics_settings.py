@@ -30,7 +30,6 @@ import json
 import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
 
@@ -44,6 +43,7 @@ from modgait.protocol.seeds import derive_seed  # noqa: E402
 from modgait.sim.gaits import quadruped_cpg_walk  # noqa: E402
 
 from modgait import sim  # noqa: E402
+from modgait.offline import TrialPool  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 SEED_ROOT = 100  # trial seeds derive_seed(100, i, t): a tuning seed, not the grid's 0-4
@@ -190,15 +190,17 @@ def run(cache: Path, runs: list[tuple[str, float]], procs: int) -> dict[str, dic
         if not all(_key(f"timing:{s}", 20.0, index) in done for s in SETTINGS):
             tasks.append((index, vecs[index]["params"], [("timing", 0.0)]))
     print(f"{len(tasks)} vector tasks to run ({len(done)} scores cached)", flush=True)
-    with ProcessPoolExecutor(procs) as pool, cache.open("a") as fh:
-        futures = [pool.submit(_task, t) for t in tasks]
-        for n, fut in enumerate(as_completed(futures), 1):
-            for r in fut.result():
+    def progress(n: int, total: int) -> None:
+        if n % 10 == 0:
+            print(f"  {n}/{total} tasks", flush=True)
+
+    # the product's local pool (modgait.offline); each result cached as it arrives, in task order
+    with TrialPool(procs, progress=progress) as pool, cache.open("a") as fh:
+        for results in pool.imap(tasks, task=_task):
+            for r in results:
                 done[_key(r["setting"], r["duration"], r["index"])] = r
                 fh.write(json.dumps(r) + "\n")
             fh.flush()
-            if n % 10 == 0:
-                print(f"  {n}/{len(tasks)} tasks", flush=True)
     return done
 
 

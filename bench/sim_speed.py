@@ -18,7 +18,6 @@ import os
 import statistics
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
@@ -29,6 +28,7 @@ from modgait.sim.gaits import quadruped_cpg_walk  # noqa: E402
 from modgait.sim.trial import draw_plan  # noqa: E402
 
 from modgait import sim  # noqa: E402
+from modgait.offline import TrialPool  # noqa: E402
 
 WALK = quadruped_cpg_walk()  # docs/sim.md: the hand-made walk, for the default CPG
 
@@ -97,10 +97,10 @@ def throughput(controller: str, duration: float, trials: int, procs: int) -> flo
         _batch((controller, duration, 0, trials))
         return trials / (time.perf_counter() - t0)
     per = trials // procs
-    with ProcessPoolExecutor(procs) as pool:
-        list(pool.map(_batch, [(controller, duration, 0, 1)] * procs))  # warm up imports/clients
+    with TrialPool(procs) as pool:  # the product's local pool (modgait.offline), as every study uses it
+        pool.map([(controller, duration, 0, 1)] * procs, task=_batch)  # warm up imports/clients
         t0 = time.perf_counter()
-        done = sum(pool.map(_batch, [(controller, duration, i * per, per) for i in range(procs)]))
+        done = sum(pool.map([(controller, duration, i * per, per) for i in range(procs)], task=_batch))
         return done / (time.perf_counter() - t0)
 
 

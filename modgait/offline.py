@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import logging
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -89,19 +89,22 @@ class TrialPool:
         self.progress = progress
         self._pool: Executor | None = None
 
-    def map(self, tasks: Sequence[Any], task: Callable[[Any], list[float]] = trial_fitnesses) -> list[list[float]]:
+    def map(self, tasks: Sequence[Any], task: Callable[[Any], Any] = trial_fitnesses) -> list[Any]:
         """Each task's trial fitnesses (``task`` of it: a picklable function, ``trial_fitnesses``
         unless told), in the tasks' order."""
+        return list(self.imap(tasks, task))
+
+    def imap(self, tasks: Sequence[Any], task: Callable[[Any], Any] = trial_fitnesses) -> Iterator[Any]:
+        """``map``, each result as soon as it and those before it are done (so a caller can
+        keep what is done if it is interrupted)."""
         if not tasks:
-            return []
+            return
         if self._pool is None:
             self._pool = ProcessPoolExecutor(max_workers=self.procs)
-        out: list[list[float]] = []
-        for fits in self._pool.map(task, tasks):
-            out.append(fits)
+        for done, result in enumerate(self._pool.map(task, tasks), start=1):
             if self.progress is not None:
-                self.progress(len(out), len(tasks))
-        return out
+                self.progress(done, len(tasks))
+            yield result
 
     def trials(self, problem: dict[str, Any], params: Sequence[float], seeds: Sequence[int],
                per_task: int = 3) -> list[float]:

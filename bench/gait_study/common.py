@@ -55,10 +55,11 @@ class Compute(TrialPool):
             os.close(self._fd)
             self._fd = None
 
-    def map(self, tasks: Sequence[Any], task: Callable[[Any], list[float]] = trial_fitnesses) -> list[list[float]]:
-        """``task`` (a picklable function, ``trial_fitnesses`` unless told) of each task, in the pool."""
+    def imap(self, tasks: Sequence[Any], task: Callable[[Any], Any] = trial_fitnesses) -> Iterator[Any]:
+        """``task`` (a picklable function, ``trial_fitnesses`` unless told) of each task, in the
+        pool, holding the lock."""
         self._hold()
-        return super().map(tasks, task)
+        return super().imap(tasks, task)
 
     def close(self) -> None:
         self.release()
