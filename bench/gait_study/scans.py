@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from modgait.protocol.aggregates import aggregate
 from modgait.protocol.seeds import derive_seed
 
 from modgait.offline import pool_note
@@ -93,7 +94,7 @@ def cmd_scan(args: argparse.Namespace) -> None:
     with compute(args) as c:
         for k in range(0, len(jobs), 8 * args.procs):
             results += c.map(jobs[k:k + 8 * args.procs])
-    rows = [{**p, "trials": r, "fitness": min(r)} for p, r in zip(pts, results, strict=True)]
+    rows = [{**p, "trials": r, "fitness": aggregate("min", r)} for p, r in zip(pts, results, strict=True)]
     rows.sort(key=lambda r: -r["fitness"])
     record = {"kind": "scan", "scan": args.name, "problem": problem, "trial_seed_root": SCAN_ROOT,
               "points": rows, "wall_s": round(time.time() - t0, 1), "computed_on": pool_note(args.procs)}
@@ -130,7 +131,7 @@ def cmd_servo(args: argparse.Namespace) -> None:
     t0 = time.time()
     with compute(args) as c:
         results = c.map(jobs, task=_servo_evaluation)
-    rows = [{**p, "trials": r, "fitness": min(r)} for p, r in zip(pts, results, strict=True)]
+    rows = [{**p, "trials": r, "fitness": aggregate("min", r)} for p, r in zip(pts, results, strict=True)]
     append(Path(args.out), {"kind": "servo-diagnostic", "problem": problem, "trial_seed_root": SCAN_ROOT,
                             "points": rows, "wall_s": round(time.time() - t0, 1), "computed_on": pool_note(args.procs)})
     for r in rows:
@@ -149,7 +150,7 @@ def cmd_probe(args: argparse.Namespace) -> None:
             for i, f in enumerate(freqs)]
     with compute(args) as c:
         results = c.map(jobs)
-    rows = [{"freq": f, "trials": r, "fitness": min(r)} for f, r in zip(freqs, results, strict=True)]
+    rows = [{"freq": f, "trials": r, "fitness": aggregate("min", r)} for f, r in zip(freqs, results, strict=True)]
     append(Path(args.out), {"kind": "probe", "label": args.label, "problem": problem, "params": x,
                             "found_at_hz": f0, "trial_seed_root": SCAN_ROOT, "points": rows,
                             "computed_on": pool_note(args.procs)})
@@ -214,7 +215,7 @@ def cmd_phase_scan(args: argparse.Namespace) -> None:
                     key=lambda p: -p["fitness"])
     record = {"kind": "phase-scan", "run": args.run, "problem": problem, "params": base, "steps": args.steps,
               "trial_seed_root": PHASE_ROOT, "points": points,
-              "rescored": [{"psi": list(lattice[i]), "trials": t, "fitness": min(t)}
+              "rescored": [{"psi": list(lattice[i]), "trials": t, "fitness": aggregate("min", t)}
                            for i, t in zip(order, again, strict=True)],
               "wall_s": round(time.time() - t0, 1), "computed_on": pool_note(args.procs)}
     append(Path(args.out), record)
