@@ -11,6 +11,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from modgait.protocol.status import EvalStatus
+
 
 @dataclass
 class RunHistory:
@@ -42,7 +44,7 @@ def parse_export_csv(text: str) -> list[float | None]:
     out: list[float | None] = []
     for row in rows:
         value = row.get("fitness") or ""
-        out.append(float(value) if row.get("status") == "done" and value != "" else None)
+        out.append(float(value) if row.get("status") == EvalStatus.DONE and value != "" else None)
     return out
 
 
@@ -165,7 +167,7 @@ def body_length_m(problem: dict) -> float:
 
 def body_lengths_per_s(problem: dict, metres: float) -> float:
     """`metres` covered in one trial of `problem`, in its robot's body lengths per second:
-    the unit every speed of the report and of docs/fast-gaits.md is quoted in."""
+    the unit every speed of the report and of experiments/fast-gaits.md is quoted in."""
     return metres / float(problem["sim"]["duration_s"]) / body_length_m(problem)
 
 
