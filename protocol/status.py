@@ -26,6 +26,15 @@ class EvalStatus(StrEnum):
     CANCELLED = "cancelled"
 
 
+class ValidationStatus(StrEnum):
+    """Of a held-out validation and of each vector it validates (docs/api.md, "Validations"):
+    running until every held-out evaluation is final; failed if one failed or was cancelled."""
+
+    RUNNING = "running"
+    DONE = "done"
+    FAILED = "failed"
+
+
 # A trial (job) moves through the same states as its evaluation.
 TrialStatus = EvalStatus
 
@@ -42,3 +51,4 @@ OPEN_STATUSES = (EvalStatus.PENDING, EvalStatus.RUNNING)
 # models take the plain JSON strings; the OpenAPI document lists them as an enum).
 RunStatusName = Literal[tuple(s.value for s in RunStatus)]  # type: ignore[valid-type]
 EvalStatusName = Literal[tuple(s.value for s in EvalStatus)]  # type: ignore[valid-type]
+ValidationStatusName = Literal[tuple(s.value for s in ValidationStatus)]  # type: ignore[valid-type]

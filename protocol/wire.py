@@ -28,7 +28,7 @@ from pydantic import (
     model_validator,
 )
 
-from .status import EvalStatusName, RunStatusName
+from .status import EvalStatusName, RunStatusName, ValidationStatusName
 
 # -------------------------------------------------------------------- limits
 MAX_BATCH = 10_000  # vectors in one POST .../evaluations
@@ -265,7 +265,7 @@ class Run(_Out):
 MAX_VALIDATION_TOP = 100
 MAX_VALIDATION_TRIALS = 100
 HELD_OUT = "held-out"  # the algorithm name of a validation run, and the batch key of its one batch
-ValidationStatus = Literal["running", "done", "failed"]
+ValidationStatus = ValidationStatusName
 
 
 class ValidationCreate(_Body):

@@ -15,7 +15,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from modgait.protocol.status import OPEN_STATUSES
+from modgait.protocol.status import OPEN_STATUSES, EvalStatus
 from modgait.taskmanager.asktell import Batch, BudgetLoop, Stop, told_fitness
 from modgait.taskmanager.optimisers import OptimiserError
 from modgait.taskmanager.optimisers.base import SAME_VECTOR_ATOL, max_abs_diff
@@ -142,7 +142,7 @@ def replay_history(loop: BudgetLoop, history: StoredHistory,
                                         f"{history.generations[moved]}")
         if len(stored) < len(batch.vectors):
             return result(stored.stop, batch=batch)  # the history ends in this batch (stored mid-generation)
-        statuses = [history.statuses[k] if history.statuses else "done" for k in stored]
+        statuses = [history.statuses[k] if history.statuses else EvalStatus.DONE for k in stored]
         if any(s in OPEN_STATUSES for s in statuses):
             if stored.stop < n:
                 return result(stored.stop, stored.stop, f"stored after generation {batch.generation}, which was still open")

@@ -9,6 +9,7 @@ from typing import Any
 import click
 
 from modgait.cli.client_options import api_errors, fmt_fitness, make_client, server_options, table
+from modgait.protocol.status import ValidationStatus
 
 
 def validation_lines(validation: dict[str, Any]) -> list[str]:
@@ -68,5 +69,5 @@ def validate(run_id: str, server: str, token: str | None, top: int, trials: int 
         return
     for line in validation_lines(done):
         click.echo(line)
-    if done["status"] == "failed":
+    if done["status"] == ValidationStatus.FAILED:
         raise click.ClickException("a held-out trial failed: its vector has no held-out score")

@@ -111,6 +111,7 @@ def held_out_on_server(client: Any, items: Sequence[tuple[str, str, int, Sequenc
     held-out trials (``taskmanager.validation.validate_run``; asked again, it is found, not
     simulated again), kept in `path` as ``held_out`` keeps the local ones. A run already
     there with the same params and shape is not asked again."""
+    from modgait.protocol.status import ValidationStatus
     from modgait.taskmanager.validation import validate_run
 
     records = read_held_out(path)
@@ -122,7 +123,7 @@ def held_out_on_server(client: Any, items: Sequence[tuple[str, str, int, Sequenc
             continue
         done = validate_run(client, run_id, top=1, trials=trials * evaluations)
         (vector,) = done["vectors"]
-        if done["status"] != "done" or vector["params"] != vec:
+        if done["status"] != ValidationStatus.DONE or vector["params"] != vec:
             raise RuntimeError(f"run {run}: validation {done['id']} is {done['status']} of vector {vector['params']}, "
                                f"not done of the run's best {vec}")
         records[run] = {

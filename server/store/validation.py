@@ -17,7 +17,12 @@ from typing import Any
 
 from modgait.protocol.aggregates import held_out_score
 from modgait.protocol.seeds import held_out_run_seed
-from modgait.protocol.status import FINAL_EVAL_STATUSES, TERMINAL_RUN_STATUSES, EvalStatus
+from modgait.protocol.status import (
+    FINAL_EVAL_STATUSES,
+    TERMINAL_RUN_STATUSES,
+    EvalStatus,
+    ValidationStatus,
+)
 from modgait.protocol.wire import HELD_OUT
 
 from .errors import Conflict, InvalidArgument
@@ -77,12 +82,13 @@ def held_out_batch(validation: dict[str, Any], params: Sequence[Sequence[float]]
     return [list(p) for p in params for _ in range(copies)]
 
 
-def _status(statuses: Sequence[str]) -> str:
-    if any(s in (EvalStatus.FAILED, EvalStatus.CANCELLED) for s in statuses):
-        return "failed"
-    if statuses and all(s in FINAL_EVAL_STATUSES for s in statuses):
-        return "done"
-    return "running"
+def _status(statuses: Sequence[str]) -> ValidationStatus:
+    """Of held-out evaluations (or of the vectors, whose statuses are these too)."""
+    if any(s in (EvalStatus.FAILED, EvalStatus.CANCELLED, ValidationStatus.FAILED) for s in statuses):
+        return ValidationStatus.FAILED
+    if statuses and all(s in FINAL_EVAL_STATUSES or s == ValidationStatus.DONE for s in statuses):
+        return ValidationStatus.DONE
+    return ValidationStatus.RUNNING
 
 
 def summary(validation: dict[str, Any], evaluations: Sequence[dict[str, Any]]) -> dict[str, Any]:
@@ -97,19 +103,19 @@ def summary(validation: dict[str, Any], evaluations: Sequence[dict[str, Any]]) -
         mine = [by_index[k] for k in range(rank * copies, (rank + 1) * copies) if k in by_index]
         ordered = [t for ev in mine for t in sorted(ev["trials"], key=lambda t: t["trial"])]
         trials = [t["fitness"] for t in ordered]
-        status = _status([ev["status"] for ev in mine]) if len(mine) == copies else "running"
-        done = status == "done"
+        status = _status([ev["status"] for ev in mine]) if len(mine) == copies else ValidationStatus.RUNNING
+        done = status == ValidationStatus.DONE
         vectors.append({
             "rank": rank + 1, "evaluation_id": source, "index": index, "fitness": fitness,
             "params": mine[0]["params"] if mine else [],
             "evaluations": [ev["id"] for ev in mine], "trials": trials, "trial_seeds": [t["seed"] for t in ordered],
             "scores": [ev["fitness"] for ev in mine],
             "score": held_out_score(validation["aggregate"], trials, per) if done else None,
-            "status": status,
+            "status": status.value,
         })
     return {
         "id": validation["id"], "run_id": validation["validates"], "top": int(options["top"]),
         "trials": int(options["trials"]), "trials_per_evaluation": per, "seed": validation["seed"],
-        "status": _status([v["status"] for v in vectors]) if vectors else "running",
+        "status": (_status([v["status"] for v in vectors]) if vectors else ValidationStatus.RUNNING).value,
         "vectors": vectors, "created_at": validation["created_at"],
     }
