@@ -90,3 +90,15 @@ def test_a_creation_cut_short_before_its_batch_is_completed(store, make_run, fin
     assert half["counts"]["pending"] == 0
     made, created = store.create_validation(run["id"])
     assert not created and made["id"] == half["id"] and made["counts"]["pending"] == 3
+
+
+def test_of_two_inserts_of_one_validation_the_second_gets_the_first(store, make_run, finish) -> None:
+    from modgait.server.store import validation
+
+    run = _finished_run(store, make_run, finish, [1.0])
+    sources, _ = store.list_evaluations(run["id"], status="done", sort="-fitness", limit=1, with_metrics=False)
+    spec = validation.validation_spec(run, sources, 1, 6)
+    first, made = store._insert_validation(spec)
+    second, again = store._insert_validation(spec)  # as a concurrent twin whose look-up found nothing
+    assert made and not again and second["id"] == first["id"]
+    assert [r["id"] for r in store._validation_runs(run["id"])] == [first["id"]]
