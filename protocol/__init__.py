@@ -2,8 +2,9 @@
 
 It holds what every side of the HTTP contract must agree on and nothing else: the wire
 models (`protocol.wire`), the status vocabularies with their final sets
-(`protocol.status`), the HTTP client (`protocol.client`) and the trial-seed derivation
-(`protocol.seeds`). It imports no other modgait package.
+(`protocol.status`), the HTTP client (`protocol.client`), the trial-seed derivation
+(`protocol.seeds`) and the aggregate rule that makes an evaluation's fitness from its
+trials (`protocol.aggregates`). It imports no other modgait package.
 """
 
 __version__ = "0.1.0"

@@ -1,6 +1,8 @@
 """Task manager: optimisers (pure ask/tell, `taskmanager.optimisers`), the budget loop that
-drives them (`taskmanager.asktell`) and the run driver that talks to the server
-(`taskmanager.driver`), with rendering of the best gait at the end.
+drives them (`taskmanager.asktell`), the replay of a stored history through a rebuilt
+optimiser (`taskmanager.replay`), the run driver that talks to the server
+(`taskmanager.driver`), with rendering of the best gait at the end, and the held-out
+validation of an ended run through the workers (`taskmanager.validation`).
 
     from modgait.protocol.client import ApiClient
     from modgait.taskmanager import run_spec, run_to_end
