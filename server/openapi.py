@@ -203,6 +203,18 @@ def _op(
     return operation
 
 
+def _validations(run: list[dict[str, Any]]) -> dict[str, Any]:
+    w = wire
+    return {
+        "post": _op("create_validation", "Validate the run's best vectors on held-out trials (idempotent)",
+                    ok="201", resp=w.Validation, body=w.ValidationCreate, params=run, errors=(401, 409, 503),
+                    extra_ok={"200": {"description": "asked before (same top and trials): that validation",
+                                      "content": _json(w.Validation)}}),
+        "get": _op("list_validations", "The run's validations with their held-out scores", resp=w.ValidationList,
+                   params=run),
+    }
+
+
 def _paths() -> dict[str, Any]:
     w = wire
     run, ev, job = _path("run_id"), _path("evaluation_id"), _path("job_id")
@@ -229,14 +241,7 @@ def _paths() -> dict[str, Any]:
             "export_run", "Every evaluation, streamed",
             resp={"text/csv": {"schema": {"type": "string"}}, "application/x-ndjson": {"schema": {"type": "string"}}},
             params=run + _query(w.ExportQuery))},
-        "/api/v1/runs/{run_id}/validations": {
-            "post": _op("create_validation", "Validate the run's best vectors on held-out trials (idempotent)",
-                        ok="201", resp=w.Validation, body=w.ValidationCreate, params=run, errors=(401, 409, 503),
-                        extra_ok={"200": {"description": "asked before (same top and trials): that validation",
-                                          "content": _json(w.Validation)}}),
-            "get": _op("list_validations", "The run's validations with their held-out scores", resp=w.ValidationList,
-                       params=run),
-        },
+        "/api/v1/runs/{run_id}/validations": _validations(run),
         "/api/v1/runs/{run_id}/evaluations": {
             "post": _op("post_evaluations", "Post a batch of parameter vectors (idempotent per batch_key)",
                         ok="201", resp=w.IdList, body=w.EvaluationsCreate, params=run, errors=(401, 409, 503),

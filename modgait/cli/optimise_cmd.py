@@ -253,9 +253,7 @@ def optimise(
     options = parse_key_values(algo_options)
     if budget is None and generations is None:
         budget = 500
-    if validate_trials % trials:  # refused here, not by the server once the run has ended
-        raise click.BadParameter(f"{validate_trials} held-out trials are not whole evaluations of {trials} trials",
-                                 param_hint="--validate")
+    _check_validate(validate_trials, trials)
     try:  # refuse bad options here, before a run exists
         make_optimiser(algorithm, parsed.dimension, seed or 0, options)
     except (OptionsError, ValueError) as err:
@@ -285,6 +283,13 @@ def optimise(
         )
         if validate_trials:
             _validate(client, run_id, validate_trials, quiet)
+
+
+def _check_validate(validate_trials: int, trials: int) -> None:
+    """``--validate N`` refused here, not by the server once the run has ended."""
+    if validate_trials % trials:
+        raise click.BadParameter(f"{validate_trials} held-out trials are not whole evaluations of {trials} trials",
+                                 param_hint="--validate")
 
 
 def _validate(client: Any, run_id: str, trials: int, quiet: bool) -> None:

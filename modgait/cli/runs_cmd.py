@@ -161,12 +161,7 @@ def show(
         click.echo("  best        - (no evaluation done yet)")
     if artifacts:
         click.echo("  artifacts   " + ", ".join(a.get("name", "?") for a in artifacts))
-    if run.get("validates"):
-        click.echo(f"  validates   run {run['validates']} (held-out trials of its best vectors)")
-    for v in validations:
-        best_score = v["vectors"][0]["score"] if v["vectors"] else None
-        click.echo(f"  held-out    {fmt_fitness(best_score)} (best vector, {v['trials']} trials; validation {v['id']}, "
-                   f"{v['status']}, top {v['top']})")
+    _echo_validations(run, validations)
     click.echo(f"  created     {run.get('created_at')}   updated {run.get('updated_at')}")
     if history:
         click.echo("")
@@ -183,6 +178,17 @@ def show(
             for h in history
         ]
         click.echo(table(["gen", "evals", "best", "mean", "median", "worst", "best so far"], rows))
+
+
+def _echo_validations(run: dict[str, Any], validations: list[dict[str, Any]]) -> None:
+    """`runs show`'s held-out lines: the run a validation run validates, or the best vector's
+    held-out score of each of the run's validations."""
+    if run.get("validates"):
+        click.echo(f"  validates   run {run['validates']} (held-out trials of its best vectors)")
+    for v in validations:
+        best_score = v["vectors"][0]["score"] if v["vectors"] else None
+        click.echo(f"  held-out    {fmt_fitness(best_score)} (best vector, {v['trials']} trials; validation {v['id']}, "
+                   f"{v['status']}, top {v['top']})")
 
 
 def _artifacts(client: Any, run_id: str) -> list[dict[str, Any]]:

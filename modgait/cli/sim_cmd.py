@@ -7,6 +7,7 @@ import logging
 import math
 import statistics
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -58,24 +59,26 @@ def _stored_evaluation(client: Any, run_id: str, index: int) -> dict[str, Any]:
     raise click.UsageError(f"run {run_id} has no evaluation {index}")
 
 
-def _stored_trials(server: str, token: str | None, run_id: str, index: int,
-                   trial: int | None) -> tuple[dict[str, Any], list[float], list[int], str, dict[str, Any]]:
-    """What the server stored of trial `trial` (None: every trial) of evaluation `index`:
-    (problem, params, trial numbers, aggregate, the stored record to compare with)."""
+def _stored_trials(server: str, token: str | None, run_id: str, index: int, trial: int | None) -> _Trials:
+    """Trial `trial` (None: every trial) of evaluation `index` of a stored run, on the seeds the
+    workers had, with what the server stored of them to compare with."""
     from modgait.cli.client_options import make_client
+    from modgait.offline import evaluation_seeds
 
     with make_client(server, token) as client:
         run = client.get_run(run_id)
         ev = _stored_evaluation(client, run_id, index)
-    numbers = list(range(int(run["trials"]))) if trial is None else [trial]
-    if trial is not None and trial >= int(run["trials"]):
-        raise click.BadParameter(f"run {run_id} has {run['trials']} trials per evaluation (0-{int(run['trials']) - 1})",
-                                 param_hint="--trial")
+    per = int(run["trials"])
+    if trial is not None and trial >= per:
+        raise click.BadParameter(f"run {run_id} has {per} trials per evaluation (0-{per - 1})", param_hint="--trial")
+    numbers = list(range(per)) if trial is None else [trial]
     stored = {"run": run_id, "evaluation": index, "evaluation_id": ev["id"], "seed": run["seed"],
               "fitness": ev["fitness"], "status": ev["status"],
               "trials": [{"trial": t["trial"], "seed": t["seed"], "fitness": t["fitness"], "status": t["status"]}
                          for t in ev["trials"] if t["trial"] in numbers]}
-    return run["problem"], [float(v) for v in ev["params"]], numbers, str(run["aggregate"]), stored
+    every = evaluation_seeds(run["seed"], index, per)
+    return _Trials(run["problem"], [float(v) for v in ev["params"]], numbers, [every[t] for t in numbers],
+                   str(run["aggregate"]), stored)
 
 
 def _explicit(ctx: click.Context, names: list[str]) -> list[str]:
@@ -142,59 +145,78 @@ def simulate(ctx: click.Context, params_text: str, seed: int, trials: int, with_
     Example: modgait simulate --robot quadruped --controller cpg --params random --seed 1
     Example: modgait simulate --server http://127.0.0.1:8000 --run RUN_ID --evaluation 12 --trial 2
     """
-    from modgait import sim
-    from modgait.offline import evaluation_seeds, score_trials
+    from modgait.offline import score_trials
 
-    stored: dict[str, Any] | None = None
     if run_id is None:
         if evaluation is not None or trial is not None:
             raise click.UsageError("--evaluation and --trial need --run")
-        problem_kw, _ = split_problem_options(kw)
-        problem = problem_from_options(**problem_kw)
-        parsed = sim.parse_problem(problem)
-        params = _parse_params(params_text, parsed.dimension, seed)
-        numbers, seeds, rule = list(range(trials)), [seed + i for i in range(trials)], "min"
+        what = _local_trials(params_text, seed, trials, kw)
     else:
         if evaluation is None:
             raise click.UsageError("--run needs --evaluation N (the evaluation's index in the run)")
         clash = _explicit(ctx, ["params_text", "seed", "trials", *split_problem_options(kw)[0]])
         if clash:
             raise click.UsageError(f"--run takes the problem, params and seeds from the server; drop {', '.join(clash)}")
-        problem, params, numbers, rule, stored = _stored_trials(server, token, run_id, evaluation, trial)
-        parsed = sim.parse_problem(problem)
-        every = evaluation_seeds(stored["seed"], evaluation, max(numbers) + 1)
-        seeds = [every[t] for t in numbers]
+        what = _stored_trials(server, token, run_id, evaluation, trial)
 
     def progress(i: int, res: Any) -> None:
         wall = res.metrics.get("wall_time_s")
-        click.echo(f"trial {numbers[i]} ({i + 1}/{len(seeds)}) seed={seeds[i]} fitness={res.fitness:.4f}"
+        click.echo(f"trial {what.numbers[i]} ({i + 1}/{len(what.seeds)}) seed={what.seeds[i]} fitness={res.fitness:.4f}"
                    + (f" ({wall:.2f} s)" if wall is not None else ""), err=True)
 
-    scored = score_trials(problem, params, seeds, rule, progress)
+    out = _output(what, score_trials(what.problem, what.params, what.seeds, what.aggregate, progress), with_path)
+    json.dump(out, sys.stdout, indent=2)
+    sys.stdout.write("\n")
+    if what.stored is not None and not out["same"]:
+        raise click.ClickException("a trial simulated here differs from the stored one (or was not stored done)")
+
+
+@dataclass(frozen=True)
+class _Trials:
+    """What `simulate` simulates: a problem, a vector, which trials on which seeds, the
+    aggregate, and (--run) what the server stored of them."""
+
+    problem: dict[str, Any]
+    params: list[float]
+    numbers: list[int]
+    seeds: list[int]
+    aggregate: str = "min"
+    stored: dict[str, Any] | None = None
+
+
+def _local_trials(params_text: str, seed: int, trials: int, kw: dict[str, Any]) -> _Trials:
+    from modgait import sim
+
+    problem = problem_from_options(**split_problem_options(kw)[0])
+    params = _parse_params(params_text, sim.parse_problem(problem).dimension, seed)
+    return _Trials(problem, params, list(range(trials)), [seed + i for i in range(trials)])
+
+
+def _output(what: _Trials, scored: Any, with_path: bool) -> dict[str, Any]:
+    """simulate's JSON: the trials with their metrics, the aggregate and (--run) the stored ones."""
+    from modgait import sim
+
     results: list[dict[str, Any]] = []
-    for number, trial_seed, res in zip(numbers, seeds, scored.results, strict=True):
+    for number, trial_seed, res in zip(what.numbers, what.seeds, scored.results, strict=True):
         metrics = dict(res.metrics)
         if not with_path:
             metrics.pop("path", None)
         results.append({"trial": number, "seed": trial_seed, "fitness": res.fitness, "metrics": metrics})
     fits = [r["fitness"] for r in results]
     out: dict[str, Any] = {
-        "problem": problem,
-        "dimension": parsed.dimension,
-        "params": params,
+        "problem": what.problem,
+        "dimension": sim.parse_problem(what.problem).dimension,
+        "params": what.params,
         "trials": results,
         "aggregate": {"min": min(fits), "mean": statistics.fmean(fits), "max": max(fits)},
         "fitness": scored.fitness,
     }
-    if stored is not None:
+    if what.stored is not None:
         again = {(r["trial"], r["seed"]): r["fitness"] for r in results}
-        out["stored"] = stored
-        out["same"] = all(again.get((t["trial"], t["seed"])) == t["fitness"] for t in stored["trials"]) and \
-            len(stored["trials"]) == len(results)
-    json.dump(out, sys.stdout, indent=2)
-    sys.stdout.write("\n")
-    if stored is not None and not out["same"]:
-        raise click.ClickException("a trial simulated here differs from the stored one (or was not stored done)")
+        out["stored"] = what.stored
+        out["same"] = len(what.stored["trials"]) == len(results) and all(
+            again.get((t["trial"], t["seed"])) == t["fitness"] for t in what.stored["trials"])
+    return out
 
 
 @click.group("robots", invoke_without_command=True)
