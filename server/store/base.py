@@ -39,6 +39,7 @@ from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from modgait.protocol.status import CLOSING_RUN_STATUSES
 from modgait.protocol.wire import HELD_OUT, TrialOutcome
 
 from . import validation
@@ -149,6 +150,7 @@ class Store(ABC):
         Raises:
             ``NotFound``; ``Conflict`` (``run_open``) while the run is still open,
             (``nothing_to_validate``) when none of its evaluations is done;
+            (``validation_closed``) when that validation was cancelled or failed;
             ``InvalidArgument`` for trials that are not whole evaluations or a validation run.
         """
         run = self.get_run(run_id)
@@ -160,6 +162,9 @@ class Store(ABC):
             if not sources:
                 raise Conflict("nothing_to_validate", f"run {run_id!r} has no done evaluation to validate")
             made, created = self._insert_validation(validation.validation_spec(run, sources, top, n))
+        elif made["status"] in CLOSING_RUN_STATUSES:
+            raise Conflict("validation_closed", f"validation run {made['id']!r} of run {run_id!r} (top {top}, {n} trials) "
+                                                f"was {made['status']}; ask for another top or number of trials")
         sources = self.get_evaluations(made["algorithm"]["options"]["evaluations"], with_metrics=False)
         batch = validation.held_out_batch(made, [ev["params"] for ev in sources])
         self.add_evaluations(made["id"], generation=0, params=batch, batch_key=HELD_OUT)

@@ -75,6 +75,11 @@ def test_what_cannot_be_validated_is_refused(store, make_run, finish) -> None:
     store.update_run(made["id"], status="finished")
     with pytest.raises(InvalidArgument, match="validation run"):
         store.create_validation(made["id"])
+    cancelled, _ = store.create_validation(run["id"], trials=2)
+    store.update_run(cancelled["id"], status="cancelled")
+    with pytest.raises(Conflict) as err:
+        store.create_validation(run["id"], trials=2)
+    assert err.value.code == "validation_closed" and cancelled["id"] in str(err.value)
     with pytest.raises(NotFound):
         store.create_validation("0" * 32)
     with pytest.raises(NotFound):
