@@ -13,6 +13,7 @@ import statistics
 from collections.abc import Sequence
 
 AGGREGATES = ("min", "mean", "max", "median")  # what a run's ``aggregate`` may name (wire.Aggregate)
+HELD_OUT_EVALUATIONS = 3  # held-out evaluations of a vector unless told otherwise (server and local alike)
 
 
 def aggregate(name: str, values: Sequence[float]) -> float:

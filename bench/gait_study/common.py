@@ -13,12 +13,14 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
+from modgait.protocol.aggregates import HELD_OUT_EVALUATIONS
+
 from modgait.offline import TrialPool, trial_fitnesses
 
 ROOT = Path(__file__).resolve().parents[2]  # the repository
 OUT = ROOT / "experiments" / "fast-gait-exploration.jsonl"
 TRIALS = 3
-HELD_OUT_EVALS = 3
+HELD_OUT_EVALS = HELD_OUT_EVALUATIONS  # the product's held-out evaluations per vector
 BEST_SO_FAR_AT = (48, 100, 200, 360, 720, 1000, 1500, 2000, 3000)  # a run record's best_so_far checkpoints
 
 

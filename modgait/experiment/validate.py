@@ -23,13 +23,12 @@ from pathlib import Path
 from typing import Any
 
 from modgait.offline import TrialPool, pool_note
-from modgait.protocol.aggregates import aggregate_groups
+from modgait.protocol.aggregates import HELD_OUT_EVALUATIONS, aggregate_groups
 from modgait.protocol.aggregates import held_out_score as shared_held_out_score
 from modgait.protocol.seeds import derive_seed, held_out_run_seed
 
 log = logging.getLogger(__name__)
 
-HELD_OUT_EVALUATIONS = 3
 
 
 def held_out_seeds(run_seed: int, trials: int) -> list[int]:

@@ -15,7 +15,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-from modgait.protocol.aggregates import held_out_score
+from modgait.protocol.aggregates import HELD_OUT_EVALUATIONS, held_out_score
 from modgait.protocol.seeds import held_out_run_seed
 from modgait.protocol.status import (
     FINAL_EVAL_STATUSES,
@@ -26,8 +26,6 @@ from modgait.protocol.status import (
 from modgait.protocol.wire import HELD_OUT
 
 from .errors import Conflict, InvalidArgument
-
-HELD_OUT_EVALUATIONS = 3  # held-out evaluations per vector unless the request says otherwise
 
 
 def validation_key(run_id: str, top: int, trials: int) -> str:
