@@ -41,8 +41,16 @@ def test_the_best_is_validated_on_held_out_seeds_and_asking_again_simulates_noth
 
 
 def test_a_validation_closed_by_someone_else_stops_the_wait(client, workers) -> None:
+    from modgait.protocol.client import ApiError
+
     run_id = _ended_run(client, workers)
-    made = client.validate(run_id)
-    client.patch_run(made["id"], status="cancelled")
+
+    def cancel_it(_done: int, _total: int) -> None:  # while it waits (no workers: it would wait forever)
+        (made,) = client.validations(run_id)
+        client.patch_run(made["id"], status="cancelled")
+
     with pytest.raises(RunStopped, match="was cancelled by someone else"):
+        validate_run(client, run_id, wait_s=0.1, on_wait=cancel_it)
+    with pytest.raises(ApiError) as err:  # asked again: refused, not waited for
         validate_run(client, run_id, wait_s=0.1)
+    assert err.value.status == 409 and err.value.code == "validation_closed"
