@@ -145,7 +145,11 @@ class GridConfig:
 @dataclass(frozen=True)
 class Cell:
     """One run. ``settings`` = controller settings given explicitly (tuning candidates;
-    the grid itself runs on the library defaults); ``tag`` names them in the run name."""
+    the grid itself runs on the library defaults); ``tag`` names them in the run name.
+
+    The executor (``execute``) and the export use a cell only through ``name``,
+    ``algorithm``, ``options``, ``origin``, ``problem()`` and ``spec()``, so another
+    experiment's cells (``study.StudyCell``) run and export the same way."""
 
     controller: str
     method: str
@@ -175,6 +179,11 @@ class Cell:
     def options(self) -> dict[str, Any]:
         return dict(METHODS[self.method].options)
 
+    @property
+    def origin(self) -> str:
+        """Whose method it is (``Method.origin``), for the exported rows."""
+        return METHODS[self.method].origin
+
     def problem(self) -> dict[str, Any]:
         return {
             "kind": "locomotion",
@@ -184,11 +193,14 @@ class Cell:
         }
 
     def spec(self) -> dict[str, Any]:
-        """The body of POST /runs for this cell."""
+        """The body of POST /runs for this cell. Its problem goes with every default written
+        out: the server fills what a problem leaves out with the defaults of new runs (a real
+        servo, sim.problem.new_problem), and this grid is the study it was when it ran."""
+        from modgait.sim.problem import resolved_problem
         from modgait.taskmanager.driver import run_spec
 
         return run_spec(
-            self.problem(),
+            resolved_problem(self.problem()),
             algorithm=self.algorithm,
             options=self.options,
             max_evaluations=self.budget,
