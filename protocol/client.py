@@ -118,6 +118,7 @@ class ApiClient:
         self.timeout_s = timeout_s
         self.connect_timeout_s = connect_timeout_s
         self.retry = retry or Retry()
+        self._token = token
         self._session = requests.Session()
         self._session.headers["Accept"] = "application/json"
         self._session.headers["User-Agent"] = "modgait-client"
@@ -128,6 +129,17 @@ class ApiClient:
 
     def close(self) -> None:
         self._session.close()
+
+    def clone(self) -> ApiClient:
+        """A new client to the same server with the same token, timeouts and retry policy,
+        e.g. for another thread (a requests session is not to be shared between threads)."""
+        return ApiClient(
+            self.server,
+            self._token or "",
+            timeout_s=self.timeout_s,
+            connect_timeout_s=self.connect_timeout_s,
+            retry=self.retry,
+        )
 
     def __enter__(self) -> ApiClient:
         return self
@@ -270,6 +282,11 @@ class ApiClient:
     def history(self, run_id: str) -> list[dict[str, Any]]:
         return self._json("GET", f"/runs/{_seg(run_id)}/history")["generations"]
 
+    def failures(self, run_id: str) -> dict[str, Any]:
+        """Why the run's evaluations failed: ``{"failed", "examined", "errors": [{"message",
+        "trials", "evaluations", "example_evaluation_id"}]}`` (docs/api.md)."""
+        return self._json("GET", f"/runs/{_seg(run_id)}/failures")
+
     def best(self, run_id: str) -> dict[str, Any] | None:
         """The run's best evaluation, or None while none is done (the run must exist:
         ApiError 404 otherwise)."""
@@ -309,7 +326,8 @@ class ApiClient:
         ``pip install 'modgait[data]'``).
 
         ``per="evaluation"``: one row per evaluation (fitness, each trial's fitness and
-        seed, the parameters ``p0..``), the columns of the server's CSV export.
+        seed, the parameters under their names: ``run["parameters"]``), the columns of
+        the server's CSV export.
         ``per="trial"``: one row per trial with every scalar metric the worker recorded
         (``m_distance``, ``m_energy_j``, ...), the columns of ``modgait runs export``.
         ``per="held-out"``: one row per held-out trial of the run's validations (``validate``).
@@ -317,22 +335,15 @@ class ApiClient:
         """
         from modgait.protocol import tables
 
+        if per not in ("evaluation", "trial", "held-out"):
+            raise ValueError(f"per must be 'evaluation', 'trial' or 'held-out', not {per!r}")
         pd = optional_import("pandas")
-        if per == "trial":
-            rows = list(tables.trial_rows(self.iter_export(run_id)))
-            return pd.DataFrame(rows, columns=tables.trial_columns(rows))
         if per == "held-out":
             return pd.DataFrame(list(tables.held_out_rows(self.validations(run_id))), columns=tables.HELD_OUT_COLUMNS)
-        if per == "evaluation":
-            run = self.get_run(run_id)
-            trials = int(run["trials"])
-            columns = tables.evaluation_columns(trials, int(run["dimension"]))
-            values = [
-                tables.evaluation_row(ev, trials)
-                for ev in self.iter_evaluations(run_id, fields="summary")
-            ]
-            return pd.DataFrame(values, columns=columns)
-        raise ValueError(f"per must be 'evaluation', 'trial' or 'held-out', not {per!r}")
+        run = self.get_run(run_id)
+        evaluations = self.iter_export(run_id) if per == "trial" else self.iter_evaluations(run_id, fields="summary")
+        columns, rows = tables.run_table(run, evaluations, per)
+        return pd.DataFrame(rows, columns=columns)
 
     def validate(self, run_id: str, top: int = 1, trials: int | None = None) -> dict[str, Any]:
         """POST /runs/{id}/validations: re-evaluate the closed run's best `top` vectors on
@@ -476,6 +487,12 @@ class ApiClient:
         "message"}}`` (`not_found` or `lease_lost` for a result that can never be stored)."""
         body = {"worker_id": worker_id, "results": list(results)}
         return self._json("POST", "/jobs/results", json=body)["results"]
+
+    def worker_exit(self, worker_id: str) -> dict[str, Any]:
+        """Tell the server this worker stops (it is then no longer listed as alive). One
+        try with a short timeout: a stopping worker does not wait for an absent server."""
+        resp = self.request("POST", "/workers/exit", json={"worker_id": worker_id}, retry=NO_RETRY, read_timeout_s=5.0)
+        return resp.json()
 
     def list_workers(self) -> list[dict[str, Any]]:
         return self._json("GET", "/workers")["workers"]

@@ -39,6 +39,7 @@ MAX_TIMEOUT_S = 60.0  # evaluations/wait long poll cap
 MAX_TRIALS = 20
 MAX_SEED = 2**31 - 1
 MAX_ERROR_CHARS = 4000
+MAX_FAILURES_EXAMINED = 2000  # failed evaluations GET /runs/{id}/failures reads to count errors
 MAX_METRICS_BYTES = 1024 * 1024  # a 200-point path is ~6 KB
 MAX_INT = 2**63 - 1  # SQLite INTEGER and BSON int64: larger ints would crash the store (500)
 
@@ -238,6 +239,11 @@ class BestRef(_Out):
     params: list[float]
 
 
+class ParameterName(_Out):
+    name: str = Field(description="what the coordinate controls, e.g. frequency, amplitude.core/left/right#0")
+    unit: str | None = Field(description="unit of the physical value the coordinate maps to (rad, Hz), or null")
+
+
 class Run(_Out):
     id: str
     name: str
@@ -256,6 +262,15 @@ class Run(_Out):
     validates: str | None = Field(default=None, description="a validation run (held-out trials): the id of the run it validates")
     environment: dict[str, Any] | None = Field(
         default=None, description="versions of modgait, pybullet and each plugin's package on the server when the run was created"
+    )
+    parameters: list[ParameterName] | None = Field(
+        default=None,
+        description="one name per coordinate of the run's parameter vectors, in order (from its controller; "
+        "p0, p1, ... when it names none); the vectors themselves stay positional. In the run's own document "
+        "(GET/PATCH /runs/{run_id}, POST /runs), not in the list",
+    )
+    fitness_unit: str | None = Field(
+        default=None, description="unit of the fitness (its objective's: m for distance, m/J for distance-per-joule), or null"
     )
     created_at: str
     updated_at: str
@@ -328,6 +343,19 @@ class HistoryRow(_Out):
 
 class History(_Out):
     generations: list[HistoryRow]
+
+
+class ErrorCount(_Out):
+    message: str = Field(description="the first line of the trials' error (the exception and its message)")
+    trials: int = Field(description="failed trials with this message")
+    evaluations: int = Field(description="failed evaluations with at least one such trial")
+    example_evaluation_id: str = Field(description="the first such evaluation, by index")
+
+
+class Failures(_Out):
+    failed: int = Field(description="the run's failed evaluations (counts.failed)")
+    examined: int = Field(description="failed evaluations read for the counts (the first MAX_FAILURES_EXAMINED by index)")
+    errors: list[ErrorCount] = Field(description="errors by message, most frequent first")
 
 
 class ExportQuery(_Query):
@@ -516,6 +544,13 @@ class Worker(_Out):
     current_job: str | None
     running_jobs: int
     plugins: list[str] | None = Field(default=None, description='"kind:name" plugins it advertised at its last claim')
+    exited_at: str | None = Field(
+        default=None, description="when it said it stops (a clean exit), if it has not been seen since"
+    )
+
+
+class WorkerExit(_Body):
+    worker_id: WorkerId
 
 
 class WaitingRun(_Out):
@@ -562,10 +597,10 @@ class LegacyPostParams(_Body):
 
 REQUEST_MODELS: tuple[type[BaseModel], ...] = (
     RunCreate, RunPatch, EvaluationsCreate, WaitRequest, ClaimRequest, HeartbeatRequest, ResultRequest,
-    ResultsRequest, ValidationCreate,
+    ResultsRequest, WorkerExit, ValidationCreate,
 )  # fmt: skip
 RESPONSE_MODELS: tuple[type[BaseModel], ...] = (
-    ErrorResponse, Run, RunList, History, IdList, Evaluation, EvaluationList, WaitResponse, ClaimResponse,
-    HeartbeatResponse, ResultResponse, ResultsResponse, WorkerList, Artifact, ArtifactList, Health,
+    ErrorResponse, Run, RunList, History, Failures, IdList, Evaluation, EvaluationList, WaitResponse, ClaimResponse,
+    HeartbeatResponse, ResultResponse, ResultsResponse, Worker, WorkerList, Artifact, ArtifactList, Health,
     Validation, ValidationList,
 )  # fmt: skip

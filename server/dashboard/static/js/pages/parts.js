@@ -52,7 +52,7 @@ export function counts(run) {
       h("span", { class: "stat-label" }, "best fitness")));
 }
 
-export function learningCurve(target, generations) {
+export function learningCurve(target, generations, unit = null) {
   const pts = (key) => generations.map((g) => ({ x: g.generation, y: g[key] }));
   const byGen = new Map(generations.map((g) => [g.generation, g]));
   const series = [
@@ -69,12 +69,12 @@ export function learningCurve(target, generations) {
       `median ${fmt.fitness(g.median)} · worst ${fmt.fitness(g.worst)}`, h("br"),
       `best so far ${fmt.fitness(g.best_so_far)}`];
   };
-  return mount(target, (w) => lineChart(w, { series, xLabel: "generation", yLabel: "fitness", tooltip,
+  return mount(target, (w) => lineChart(w, { series, xLabel: "generation", yLabel: fmt.withUnit("fitness", unit), tooltip,
     height: w < 500 ? 240 : 300 }));
 }
 
-export function distribution(target, values) {
-  return mount(target, (w) => histogram(w, values, { height: w < 500 ? 200 : 240 }));
+export function distribution(target, values, unit = null) {
+  return mount(target, (w) => histogram(w, values, { xLabel: fmt.withUnit("fitness", unit), height: w < 500 ? 200 : 240 }));
 }
 
 // Ground tracks of the given evaluations' trials (`metrics.path`), one colour each.
@@ -100,7 +100,7 @@ export function workersOf(ev) {
   return ids.length ? ids.join(", ") : "—";
 }
 
-export function bestTable(evaluations) {
+export function bestTable(evaluations, run) {
   const rows = evaluations.map((ev, i) => {
     const href = `#/evaluations/${encodeURIComponent(ev.id)}`;
     const tr = h("tr", { class: "clickable", dataset: { evaluationId: ev.id } },
@@ -108,7 +108,7 @@ export function bestTable(evaluations) {
       h("td", { "data-label": "Fitness", class: "num" },
         h("span", { class: "fitness", dataset: { fitness: ev.fitness } }, fmt.fitness(ev.fitness))),
       h("td", { "data-label": "Trials (fitness, seed)" }, trialsCell(ev)),
-      h("td", { "data-label": "Params", class: "params", title: JSON.stringify(ev.params) },
+      h("td", { "data-label": "Params", class: "params", title: fmt.namedParams(run, ev.params) },
         h("code", {}, fmt.params(ev.params)), h("span", { class: "muted" }, ` ${(ev.params || []).length} values`)),
       h("td", { "data-label": "Worker", class: "worker" }, workersOf(ev)),
       h("td", { "data-label": "Gen / index", class: "num" }, `${ev.generation} / ${ev.index}`));
@@ -140,8 +140,32 @@ export function validations(list) {
   h("p", { class: "muted" }, "Held-out: the mean of fresh evaluations on trial seeds no optimisation used, each scored like the run's own."));
 }
 
+// Why evaluations failed (GET /runs/{id}/failures): each first error line with its counts.
+export function failures(report) {
+  const errors = report.errors || [];
+  const scope = report.examined < report.failed
+    ? ` (counted over the first ${fmt.int(report.examined)} of ${fmt.int(report.failed)} failed evaluations)` : "";
+  return [
+    h("div", { class: "table-wrap" }, h("table", { class: "table failures-table" },
+      h("thead", {}, h("tr", {}, ["Error (first line)", "Trials", "Evaluations", "Example"]
+        .map((c) => h("th", { scope: "col", class: ["Trials", "Evaluations"].includes(c) ? "num" : null }, c)))),
+      h("tbody", {}, errors.map((e) => h("tr", {},
+        h("td", { "data-label": "Error" }, h("code", { class: "error-message" }, e.message)),
+        h("td", { "data-label": "Trials", class: "num" }, fmt.int(e.trials)),
+        h("td", { "data-label": "Evaluations", class: "num" }, fmt.int(e.evaluations)),
+        h("td", { "data-label": "Example" }, h("a", { href: `#/evaluations/${encodeURIComponent(e.example_evaluation_id)}` }, "open"))))))),
+    h("p", { class: "muted" }, `${fmt.int(report.failed)} failed evaluations${scope}. A trial's full error is on its evaluation's page and in the export's error column.`),
+  ];
+}
+
 export function waitingForWorkers(run, workerCmd, workersAlive, resumeCmd) {
   const c = run.counts || {};
+  if ((c.failed || 0) > 0 && (c.pending || 0) === 0 && (c.running || 0) === 0) {
+    return empty(`No evaluation succeeded: ${fmt.int(c.failed)} failed. Why is listed under “Why evaluations failed”.`);
+  }
+  if (!fmt.LIVE_STATUSES.has(run.status)) {
+    return empty(`The run is ${run.status} without a finished evaluation.`);
+  }
   if ((c.pending || 0) === 0) {
     return empty("No evaluation has finished yet. The task manager has not posted a generation; is it running?",
       command(resumeCmd));
