@@ -40,8 +40,14 @@ MAX_TRIALS = 20
 MAX_SEED = 2**31 - 1
 MAX_ERROR_CHARS = 4000
 MAX_FAILURES_EXAMINED = 2000  # failed evaluations GET /runs/{id}/failures reads to count errors
-MAX_METRICS_BYTES = 1024 * 1024  # a 200-point path is ~6 KB
+MAX_METRICS_BYTES = 64 * 1024  # per trial; a 200-point path (what sim records) is ~6 KB
+# a result body: its metrics (twice, for whitespace and escapes) and the other fields
+MAX_RESULT_BODY_BYTES = 2 * MAX_METRICS_BYTES + 16 * 1024
+# bytes of JSON text allowed per parameter in a batch post: a double's longest repr (24)
+# with its comma and some indentation
+BATCH_BYTES_PER_NUMBER = 32
 MAX_INT = 2**63 - 1  # SQLite INTEGER and BSON int64: larger ints would crash the store (500)
+MAX_GENERATION = 1_000_000  # far beyond any run's; a bound, so generation + 1 never overflows
 
 RunStatus = RunStatusName
 EvalStatus = EvalStatusName
@@ -68,6 +74,12 @@ ID_PATTERN = r"^[A-Za-z0-9_-]{1,64}$"
 EVALUATION_ID_PATTERN = r"^(?!wait$)[A-Za-z0-9_-]{1,64}$"
 Id = Annotated[str, StringConstraints(pattern=ID_PATTERN)]
 WorkerId = Annotated[str, StringConstraints(pattern=r"^[A-Za-z0-9._:@-]{1,128}$")]
+# the secret of one lease (the server makes 43 URL-safe characters; any length here may match none)
+LeaseToken = Annotated[
+    str,
+    StringConstraints(pattern=r"^[A-Za-z0-9_-]{1,128}$"),
+    Field(description="the secret of the lease, from the claim's Job; proves the poster holds it"),
+]
 BatchKey = Annotated[str, StringConstraints(pattern=r"^[A-Za-z0-9._:-]{1,128}$")]
 # Page cursors are positions, written as text so that their grammar is the document's
 # pattern: every string that matches names a position (server.store.common reads them).
@@ -76,7 +88,9 @@ BatchKey = Annotated[str, StringConstraints(pattern=r"^[A-Za-z0-9._:-]{1,128}$")
 CURSOR_NUMBER = r"-?[0-9]{1,17}(?:\.[0-9]{1,20})?(?:e[+-]?[0-9]{1,3})?"
 RUN_CURSOR_PATTERN = rf"^({CURSOR_NUMBER})~([A-Za-z0-9_-]{{1,64}})$"  # created_at ~ id
 EVAL_CURSOR_PATTERN = rf"^(n|{CURSOR_NUMBER})~([0-9]{{1,18}})$"  # fitness ~ index
+WORKER_CURSOR_PATTERN = rf"^({CURSOR_NUMBER})~([A-Za-z0-9._:@-]{{1,128}})$"  # last_seen ~ worker_id
 RunCursor = Annotated[str, StringConstraints(pattern=RUN_CURSOR_PATTERN)]
+WorkerCursor = Annotated[str, StringConstraints(pattern=WORKER_CURSOR_PATTERN)]
 EvalCursor = Annotated[str, StringConstraints(pattern=EVAL_CURSOR_PATTERN)]
 ARTIFACT_NAME_PATTERN = r"^[A-Za-z0-9._-]{1,64}$"
 ARTIFACT_TYPES = ("image/gif", "image/png", "text/csv", "application/json")
@@ -216,7 +230,7 @@ class RunPatch(_Body):
     model_config = ConfigDict(json_schema_extra=_given("status", "generation", exactly_one=False))
 
     status: RunStatus | None = None
-    generation: Int(0, MAX_INT) | None = None
+    generation: Int(0, MAX_GENERATION) | None = None
 
     @model_validator(mode="after")
     def _something(self) -> RunPatch:
@@ -363,8 +377,14 @@ class ExportQuery(_Query):
 
 
 # -------------------------------------------------------------- evaluations
+def batch_body_bytes(dimension: int) -> int:
+    """The most bytes a batch post for a run of ``dimension`` needs: ``MAX_BATCH`` vectors
+    of it. A longer body cannot be valid, so it is refused unread (not parsed first)."""
+    return 4096 + MAX_BATCH * (dimension * BATCH_BYTES_PER_NUMBER + 8)
+
+
 class EvaluationsCreate(_Body):
-    generation: Int(0, MAX_INT) = 0
+    generation: Int(0, MAX_GENERATION) = 0
     batch_key: BatchKey | None = None
     params: Annotated[list[UnitVector], Field(min_length=1, max_length=MAX_BATCH)]
 
@@ -404,7 +424,7 @@ class EvaluationList(_Out):
 
 
 class EvaluationsQuery(_Query):
-    generation: Annotated[int, Field(ge=0, le=MAX_INT)] | None = None
+    generation: Annotated[int, Field(ge=0, le=MAX_GENERATION)] | None = None
     status: EvalStatus | None = None
     sort: EvalSort = "index"
     limit: Annotated[int, Field(ge=1, le=1000)] = 100
@@ -454,6 +474,9 @@ class Job(_Out):
     problem: dict[str, Any]
     attempt: int
     lease_expires_at: str
+    lease_token: str = Field(
+        description="this lease's secret: send it with every heartbeat and the result; a new one each claim"
+    )
 
 
 class ClaimResponse(_Out):
@@ -465,6 +488,7 @@ class ClaimResponse(_Out):
 
 class HeartbeatRequest(_Body):
     worker_id: WorkerId
+    lease_token: LeaseToken
 
 
 class HeartbeatResponse(_Out):
@@ -502,10 +526,12 @@ class TrialOutcome(_Body):
 
 class ResultRequest(TrialOutcome):
     worker_id: WorkerId
+    lease_token: LeaseToken
 
 
 class ResultItem(TrialOutcome):
     job_id: Id
+    lease_token: LeaseToken
 
 
 class ResultsRequest(_Body):
@@ -561,8 +587,14 @@ class WaitingRun(_Out):
     missing: list[str] = Field(description="required plugins that no live worker advertises")
 
 
+class WorkersQuery(_Query):
+    limit: Annotated[int, Field(ge=1, le=1000)] = 1000
+    cursor: WorkerCursor | None = Field(default=None, description="next_cursor of the previous page")
+
+
 class WorkerList(_Out):
     workers: list[Worker]
+    next_cursor: str | None = Field(default=None, description="the next page's cursor; null on the last page")
     waiting: list[WaitingRun] = Field(
         default_factory=list, description="open runs with waiting work that no live worker can run, and why"
     )

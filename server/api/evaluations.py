@@ -6,7 +6,13 @@ import logging
 
 from flask import current_app, jsonify
 from modgait.protocol.status import FINAL_EVAL_STATUSES
-from modgait.protocol.wire import MAX_TIMEOUT_S, EvaluationsCreate, EvaluationsQuery, WaitRequest
+from modgait.protocol.wire import (
+    MAX_TIMEOUT_S,
+    EvaluationsCreate,
+    EvaluationsQuery,
+    WaitRequest,
+    batch_body_bytes,
+)
 
 from ..state import state, store
 from ..validation import parse_body, parse_query
@@ -17,7 +23,10 @@ log = logging.getLogger("modgait.server")
 
 @bp.post("/runs/<id:run_id>/evaluations")
 def post_evaluations(run_id: str):
-    body = parse_body(EvaluationsCreate)
+    # the run first: its dimension bounds what a valid body can weigh (issue 33: an 8 MB
+    # body of params cost seconds of CPU and 280 MB before its vectors were found too long)
+    dimension = store().get_run(run_id)["dimension"]
+    body = parse_body(EvaluationsCreate, limit=batch_body_bytes(dimension))
     ids, created = store().add_evaluations(
         run_id, generation=body.generation, params=body.params, batch_key=body.batch_key
     )
@@ -69,7 +78,13 @@ def wait_evaluations():
         statuses = st.evaluation_statuses(ids)
     done_ids = [eid for eid in ids if statuses[eid] in FINAL_EVAL_STATUSES]
     pending = [eid for eid in ids if statuses[eid] not in FINAL_EVAL_STATUSES]
-    done = st.get_evaluations(done_ids, with_metrics=body.fields == "full") if done_ids else []
+    if body.fields == "full":
+        # at most a page's worth of metrics: finished ones beyond it are answered as pending,
+        # and the next wait (which then answers at once) brings them
+        done = st.get_evaluations_within_budget(done_ids) if done_ids else []
+        pending += done_ids[len(done) :]
+    else:
+        done = st.get_evaluations(done_ids, with_metrics=False) if done_ids else []
     body = {"done": done, "pending": pending}
     if busy:  # no long-poll slot was free: tell the caller when to ask again
         body["retry_after_s"] = current_app.config["BUSY_RETRY_S"]

@@ -76,6 +76,41 @@ def test_legacy_results_of_a_cancelled_run_are_final_too(client):
     assert client.get(f"/get_results?id={eid}").json == {"res": "nan", "status": "cancelled"}
 
 
+def test_legacy_results_touch_legacy_evaluations_only(client, error_of):
+    """Issue 33, item 2: a forced legacy result for a v1 evaluation (pending, or held by a
+    v1 worker) is refused and changes nothing."""
+    run = client.post("/api/v1/runs", json={"problem": {"kind": "benchmark", "function": "sphere", "dimension": 1},
+                                           "algorithm": {"name": "random"}, "trials": 1}).json  # fmt: skip
+    held, pending = client.post(f"/api/v1/runs/{run['id']}/evaluations", json={"params": [[0.1], [0.2]]}).json["ids"]
+    assert len(client.post("/api/v1/jobs/claim", json={"worker_id": "w-1-0"}).json["jobs"]) == 1
+    for eid in (held, pending):
+        error_of(client.get(f"/post_results?id={eid}&res=1.79e308"), 404, "not_found")
+    assert [client.get(f"/api/v1/evaluations/{e}").json["status"] for e in (held, pending)] == ["running", "pending"]
+    assert client.get(f"/api/v1/runs/{run['id']}").json["best"] is None
+
+
+@pytest.mark.parametrize("media_type", ["text/plain", "application/x-www-form-urlencoded", "multipart/form-data; boundary=x"])
+def test_legacy_post_params_takes_no_body_another_site_could_send(client, error_of, media_type):
+    """Issue 33, item 5: a page elsewhere can POST these types without a preflight."""
+    body = '{"params": [0.1], "optim_problem": "p"}'
+    error_of(client.post("/post_params", data=body, content_type=media_type), 415, "unsupported_media_type")
+    assert client.get("/api/v1/runs").json["runs"] == []
+    assert client.post("/post_params", data=body, content_type="").status_code == 200  # an original client's untyped body
+
+
 def test_legacy_off_by_default(tmp_path, error_of):
     client = create_app({"STORE_URL": f"sqlite:///{tmp_path}/m.db"}).test_client()
     error_of(client.get("/get_run_num?optim_problem=p"), 404, "not_found")
+
+
+def test_legacy_workers_share_one_id_so_only_their_address_is_capped(tmp_path):
+    """Original workers all claim as "legacy": the cap per worker id would cap them all
+    together; the cap per client address applies to them as to any client."""
+    app = create_app({"STORE_URL": f"sqlite:///{tmp_path}/m.db", "LEGACY_API": True,
+                      "MAX_LEASED_PER_WORKER": 2, "MAX_LEASED_PER_ADDRESS": 3})  # fmt: skip
+    client = app.test_client()
+    for x in (0.1, 0.2, 0.3, 0.4):
+        client.post("/post_params", json={"params": [x], "optim_problem": "p"})
+    got = [client.get("/get_params?optim_problem=p").json for _ in range(4)]
+    assert [g is not None for g in got] == [True, True, True, False]
+    app.extensions["modgait"].store_holder.close()

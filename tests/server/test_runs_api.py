@@ -121,7 +121,7 @@ def _run_with_results(client, make_run, post_evals):
     jobs = client.post("/api/v1/jobs/claim", json={"worker_id": "w-1-0", "max_jobs": 10}).json["jobs"]
     for job in jobs:
         fitness = -sum(x * x for x in job["params"])
-        assert client.post(f"/api/v1/jobs/{job['job_id']}/result", json={"worker_id": "w-1-0", "fitness": fitness}).json == {"accepted": True}
+        assert client.post(f"/api/v1/jobs/{job['job_id']}/result", json={"lease_token": job["lease_token"], "worker_id": "w-1-0", "fitness": fitness}).json == {"accepted": True}
     return run
 
 
@@ -221,3 +221,20 @@ def test_a_run_names_its_parameters_everywhere_it_is_sent(client, make_run, post
     assert created["fitness_unit"] == "m" and bench["fitness_unit"] is None
     per_joule = make_run(problem={**problem, "objective": {"name": "distance-per-joule"}})
     assert per_joule["fitness_unit"] == "m/J"
+
+
+def test_optimiser_sizes_and_generations_are_bounded(client, make_run, error_of):
+    """Issue 33, item 6: cma-es took popsize 1e9 and PATCH generation 2^63 - 1."""
+    from modgait.protocol.wire import MAX_BATCH, MAX_GENERATION
+
+    problem = {"kind": "benchmark", "function": "sphere", "dimension": 3}
+    for algorithm in ({"name": "cma-es", "options": {"popsize": 10**9}}, {"name": "ga", "options": {"population_size": MAX_BATCH + 1}},
+                      {"name": "random", "options": {"batch_size": 10**9}}, {"name": "cma-es", "options": {"max_restarts": 10**9}}):  # fmt: skip
+        error_of(client.post("/api/v1/runs", json={"problem": problem, "algorithm": algorithm}), 400, "invalid_options")
+    ok = client.post("/api/v1/runs", json={"problem": problem, "algorithm": {"name": "cma-es", "options": {"popsize": MAX_BATCH}}})
+    assert ok.status_code == 201
+    run = make_run()
+    error_of(client.patch(f"/api/v1/runs/{run['id']}", json={"generation": 2**63 - 1}), 400, "invalid_body")
+    error_of(client.post(f"/api/v1/runs/{run['id']}/evaluations", json={"generation": MAX_GENERATION + 1, "params": [[0.1, 0.2, 0.3]]}),
+             400, "invalid_body")  # fmt: skip
+    assert client.patch(f"/api/v1/runs/{run['id']}", json={"generation": MAX_GENERATION}).json["generation"] == MAX_GENERATION

@@ -12,7 +12,7 @@ def _finished(client, make_run, post_evals, fits):
     fitness = dict(zip(ids, fits, strict=True))
     jobs = client.post("/api/v1/jobs/claim", json={"worker_id": "w-1-0", "max_jobs": 100}).json["jobs"]
     for job in jobs:
-        body = {"worker_id": "w-1-0", "fitness": fitness[job["evaluation_id"]]}
+        body = {"worker_id": "w-1-0", "lease_token": job["lease_token"], "fitness": fitness[job["evaluation_id"]]}
         assert client.post(f"/api/v1/jobs/{job['job_id']}/result", json=body).json == {"accepted": True}
     assert client.patch(f"/api/v1/runs/{run['id']}", json={"status": "finished"}).status_code == 200
     return run
@@ -32,7 +32,7 @@ def test_a_validation_is_posted_worked_by_workers_and_listed_with_its_scores(cli
     assert len(jobs) == 8 and {job["run_id"] for job in jobs} == {made["id"]}
     seeds = {job["job_id"]: job["seed"] for job in jobs}
     for job in jobs:
-        body = {"worker_id": "w-2-0", "fitness": 1.0 + job["trial"]}
+        body = {"worker_id": "w-2-0", "lease_token": job["lease_token"], "fitness": 1.0 + job["trial"]}
         client.post(f"/api/v1/jobs/{job['job_id']}/result", json=body)
     listed = ValidationList.model_validate(client.get(f"/api/v1/runs/{run['id']}/validations").json).model_dump()
     (done,) = listed["validations"]

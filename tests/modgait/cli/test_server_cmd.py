@@ -77,6 +77,42 @@ def test_gunicorn_serves_more_long_polls_than_threads(tmp_path):
         assert requests.get(f"{api}/health", timeout=5).json()["status"] == "ok"
 
 
+def test_lease_limits_are_flags_and_environment_variables(tmp_path, monkeypatch):
+    """Issue 33, item 3: the caps on leases per worker and per address, and the longest
+    lease, reach the app (flags, or MODGAIT_SERVER_* variables through the group)."""
+    import modgait.cli.server_cmd as server_cmd
+    from modgait.cli import main as cli
+
+    seen: list[dict] = []
+    monkeypatch.setattr(server_cmd, "_gunicorn", lambda app_config, options, limits: seen.append(app_config))
+    store = ["--store", f"sqlite:///{tmp_path}/m.db"]
+    flags = ["--max-lease-s", "900", "--max-leased-per-worker", "7", "--max-leased-per-address", "70"]
+    assert CliRunner().invoke(server, [*store, *flags]).exit_code == 0
+    env = {"MODGAIT_SERVER_MAX_LEASE_S": "901", "MODGAIT_SERVER_MAX_LEASED_PER_WORKER": "8",
+           "MODGAIT_SERVER_MAX_LEASED_PER_ADDRESS": "80"}  # fmt: skip
+    assert CliRunner().invoke(cli, ["server", *store], env=env).exit_code == 0
+    limits = [(c["MAX_LEASE_S"], c["MAX_LEASED_PER_WORKER"], c["MAX_LEASED_PER_ADDRESS"]) for c in seen]
+    assert limits == [(900.0, 7, 70), (901.0, 8, 80)]
+    refused = CliRunner().invoke(server, [*store, "--lease-s", "600", "--max-lease-s", "300"])
+    assert refused.exit_code == 2 and "--max-lease-s" in refused.output
+
+
+def test_public_hosts_reach_the_app_and_need_a_token(tmp_path, monkeypatch):
+    """Issue 33, item 5: the Host names answered besides loopback ones."""
+    import modgait.cli.server_cmd as server_cmd
+
+    seen: list[dict] = []
+    monkeypatch.setattr(server_cmd, "_gunicorn", lambda app_config, options, limits: seen.append(app_config))
+    store = ["--store", f"sqlite:///{tmp_path}/m.db"]
+    env = {"MODGAIT_TOKEN": "t0k3n-for-the-test", "MODGAIT_PUBLIC_HOST": "lab.example.org 10.0.0.5"}
+    assert CliRunner().invoke(server, store, env=env).exit_code == 0
+    assert CliRunner().invoke(server, [*store, "--public-host", "a.example", "--public-host", "b.example"],
+                              env={"MODGAIT_TOKEN": "t0k3n-for-the-test"}).exit_code == 0  # fmt: skip
+    assert [c["PUBLIC_HOSTS"] for c in seen] == [("lab.example.org", "10.0.0.5"), ("a.example", "b.example")]
+    refused = CliRunner().invoke(server, [*store, "--public-host", "a.example"], env={"MODGAIT_TOKEN": ""})
+    assert refused.exit_code == 2 and "needs a token" in refused.output
+
+
 def _open_slow(url: str, source: str = "127.0.0.1") -> socket.socket:
     """A connection that has sent a request line and one header, and not the blank line."""
     host, port = url.rsplit("//", 1)[1].split(":")
