@@ -6,9 +6,9 @@
 #   docker compose run --rm taskmanager             # an example run (profile "manual")
 #
 # Workers on other machines need only the server's URL and the token (docs/deploy.md).
-# No Docker engine runs where this file is tested: tests/deploy/ checks that it parses,
-# that every command is a real `modgait` command with real flags, and that ports,
-# hosts and environment line up.
+# Tested: tests/deploy/ checks that it parses, that every command is a real `modgait`
+# command with real flags, and that ports, hosts and environment line up; .ci/run-deploy
+# brings it up with podman-compose (all but mongo, docs/deploy.md "With podman").
 name: modgait
 
 x-logging: &logging
@@ -71,11 +71,11 @@ services:
     stop_grace_period: 15s
     healthcheck:
       # python:3.11-slim has no curl; /health needs no token and reports the store.
+      # One shell line (CMD-SHELL): podman-compose 1.0.3 garbles the ["CMD", ...] form.
       test:
-        - CMD
-        - python
-        - -c
-        - "import sys, urllib.request; sys.exit(0 if urllib.request.urlopen('http://127.0.0.1:8642/api/v1/health', timeout=4).status == 200 else 1)"
+        - CMD-SHELL
+        - >-
+          python -c "import sys, urllib.request; sys.exit(0 if urllib.request.urlopen('http://127.0.0.1:8642/api/v1/health', timeout=4).status == 200 else 1)"
       interval: 10s
       timeout: 5s
       retries: 3

@@ -226,7 +226,7 @@ def test_a_worker_that_says_it_exits_is_not_alive_until_it_claims_again(store, m
     run = make_run(trials=1)
     store.add_evaluations(run["id"], generation=0, params=[V])
     (job,) = store.claim("lab-pc-1-0", max_jobs=1)
-    store.post_result(job["job_id"], "lab-pc-1-0", TrialOutcome(fitness=1.0))
+    store.post_result(job["job_id"], "lab-pc-1-0", job["lease_token"], TrialOutcome(fitness=1.0))
     clock.advance(1)
     gone = store.worker_exited("lab-pc-1-0")
     assert not gone["alive"] and gone["exited_at"] is not None and gone["jobs_done"] == 1
