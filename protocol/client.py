@@ -330,17 +330,33 @@ class ApiClient:
         the server's CSV export.
         ``per="trial"``: one row per trial with every scalar metric the worker recorded
         (``m_distance``, ``m_energy_j``, ...), the columns of ``modgait runs export``.
+        ``per="held-out"``: one row per held-out trial of the run's validations (``validate``).
         See protocol/tables.py for the columns.
         """
         from modgait.protocol import tables
 
-        if per not in ("evaluation", "trial"):
-            raise ValueError(f"per must be 'evaluation' or 'trial', not {per!r}")
+        if per not in ("evaluation", "trial", "held-out"):
+            raise ValueError(f"per must be 'evaluation', 'trial' or 'held-out', not {per!r}")
         pd = optional_import("pandas")
+        if per == "held-out":
+            return pd.DataFrame(list(tables.held_out_rows(self.validations(run_id))), columns=tables.HELD_OUT_COLUMNS)
         run = self.get_run(run_id)
         evaluations = self.iter_export(run_id) if per == "trial" else self.iter_evaluations(run_id, fields="summary")
         columns, rows = tables.run_table(run, evaluations, per)
         return pd.DataFrame(rows, columns=columns)
+
+    def validate(self, run_id: str, top: int = 1, trials: int | None = None) -> dict[str, Any]:
+        """POST /runs/{id}/validations: re-evaluate the closed run's best `top` vectors on
+        `trials` held-out trials each (default three evaluations' worth), through the workers.
+        Idempotent: the same (top, trials) again returns that validation. Returns the Validation."""
+        body: dict[str, Any] = {"top": int(top)}
+        if trials is not None:
+            body["trials"] = int(trials)
+        return self._json("POST", f"/runs/{_seg(run_id)}/validations", json=body)
+
+    def validations(self, run_id: str) -> list[dict[str, Any]]:
+        """The run's validations, oldest first, with their held-out trials and scores."""
+        return self._json("GET", f"/runs/{_seg(run_id)}/validations")["validations"]
 
     # -- evaluations ------------------------------------------------------------------
 

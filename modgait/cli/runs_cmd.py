@@ -121,10 +121,12 @@ def show(
         history = client.history(run_id)
         best = client.best(run_id)
         artifacts = _artifacts(client, run_id)
+        validations = client.validations(run_id)
         why = failure_lines(client, run)
     if as_json:
         click.echo(
-            json.dumps({"run": run, "history": history, "best": best, "artifacts": artifacts, "failures": why})
+            json.dumps({"run": run, "history": history, "best": best, "artifacts": artifacts, "failures": why,
+                        "validations": validations})
         )
         return
     counts = run.get("counts") or {}
@@ -163,6 +165,7 @@ def show(
         click.echo("  best        - (" + ("no evaluation succeeded: see failures" if why else "no evaluation done yet") + ")")
     if artifacts:
         click.echo("  artifacts   " + ", ".join(a.get("name", "?") for a in artifacts))
+    _echo_validations(run, validations)
     click.echo(f"  created     {run.get('created_at')}   updated {run.get('updated_at')}")
     if history:
         click.echo("")
@@ -232,6 +235,17 @@ def _params_table(run: dict[str, Any], params: list[float]) -> str:
     )
 
 
+def _echo_validations(run: dict[str, Any], validations: list[dict[str, Any]]) -> None:
+    """`runs show`'s held-out lines: the run a validation run validates, or the best vector's
+    held-out score of each of the run's validations."""
+    if run.get("validates"):
+        click.echo(f"  validates   run {run['validates']} (held-out trials of its best vectors)")
+    for v in validations:
+        best_score = v["vectors"][0]["score"] if v["vectors"] else None
+        click.echo(f"  held-out    {fmt_fitness(best_score)} (best vector, {v['trials']} trials; validation {v['id']}, "
+                   f"{v['status']}, top {v['top']})")
+
+
 def _artifacts(client: Any, run_id: str) -> list[dict[str, Any]]:
     from modgait.protocol.client import ApiError
 
@@ -269,10 +283,11 @@ def cancel(ctx: click.Context, run_id: str, server: str | None, token: str | Non
 )
 @click.option(
     "--per",
-    type=click.Choice(["trial", "evaluation"]),
+    type=click.Choice(["trial", "evaluation", "held-out"]),
     default="trial",
     show_default=True,
-    help="One row per trial (with every scalar metric the worker recorded) or per evaluation.",
+    help="One row per trial (with every scalar metric the worker recorded), per evaluation, or per held-out "
+    "trial of the run's validations (`modgait validate`).",
 )
 @click.option(
     "--out",
@@ -304,6 +319,8 @@ def export(
     (frequency, amplitude.<joint>, ...; p0, p1, ... for a controller that names none).
     Per evaluation: run_id, evaluation_id, generation, index, status, fitness, each trial's
     fitness and seed, the parameters.
+    Per held-out trial: the run's validations, one row per held-out trial (its vector's rank,
+    evaluation, training fitness and held-out score, the held-out evaluation, seed and fitness).
     In Python, ApiClient(server).dataframe(RUN_ID, per="trial") gives the same table.
     """
     from modgait.protocol import tables
@@ -318,11 +335,14 @@ def export(
     if target is not None and out is None:  # say where it goes before the download starts
         click.echo(f"writing {target} (standard output is a terminal; --out - prints the table)", err=True)
     with make_client(server, token) as client:
-        run = client.get_run(run_id)
-        evaluations = (
-            client.iter_export(run_id) if per == "trial" else client.iter_evaluations(run_id, fields="summary")
-        )
-        columns, rows = tables.run_table(run, evaluations, per)
+        if per == "held-out":
+            rows, columns = list(tables.held_out_rows(client.validations(run_id))), list(tables.HELD_OUT_COLUMNS)
+        else:
+            run = client.get_run(run_id)
+            evaluations = (
+                client.iter_export(run_id) if per == "trial" else client.iter_evaluations(run_id, fields="summary")
+            )
+            columns, rows = tables.run_table(run, evaluations, per)
     stream: Any = sys.stdout.buffer if fmt == "parquet" else sys.stdout
     try:
         write_table(rows, columns, fmt, target if target is not None else stream)

@@ -8,50 +8,40 @@ held-out score is on the runs' own scale: the mean of ``HELD_OUT_EVALUATIONS`` f
 evaluations, each the minimum of the run's trials per evaluation.
 
 The records are kept in experiments/held-out.jsonl (committed), so the report reads them
-and never simulates; the trials run in a local process pool (sim is pure and
-deterministic, so a record can never go stale for the same run and params).
+and never simulates. The trials run in a local process pool (``held_out``; sim is pure and
+deterministic, so a record can never go stale for the same run and params), or through the
+server's workers as the run's validation (``held_out_on_server``: ``modgait validate``, the
+scores stored with the run), which the record then names.
 """
 
 from __future__ import annotations
 
 import json
 import logging
-import os
-import statistics
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
-from modgait.protocol.seeds import derive_seed
+from modgait.offline import TrialPool, pool_note
+from modgait.protocol.aggregates import HELD_OUT_EVALUATIONS, aggregate_groups
+from modgait.protocol.aggregates import held_out_score as shared_held_out_score
+from modgait.protocol.seeds import derive_seed, held_out_run_seed
 
 log = logging.getLogger(__name__)
 
-# Held-out trial seeds are the server's derivation for a run seed offset by this root:
-# grid and tuning runs use seeds below it, so their trials never see these seeds.
-HELD_OUT_ROOT = 9_000_000
-HELD_OUT_EVALUATIONS = 3
 
 
 def held_out_seeds(run_seed: int, trials: int) -> list[int]:
-    return [derive_seed(HELD_OUT_ROOT + int(run_seed), 0, t) for t in range(trials)]
+    """The committed records' held-out trial seeds: `trials` trials of one evaluation of the
+    run's held-out seed (``protocol.seeds.held_out_run_seed``; a server validation numbers its
+    held-out evaluations instead, so its seeds are others, as unused by any run)."""
+    return [derive_seed(held_out_run_seed(run_seed), 0, t) for t in range(trials)]
 
 
-def held_out_score(fitness: Sequence[float], trials_per_evaluation: int) -> float:
+def held_out_score(fitness: Sequence[float], trials_per_evaluation: int, aggregate: str = "min") -> float:
     """Mean over consecutive groups of `trials_per_evaluation` trials of each group's
-    minimum: the held-out evaluations scored like the run's own (min of N)."""
-    n = trials_per_evaluation
-    if n < 1 or not fitness or len(fitness) % n:
-        raise ValueError(f"{len(fitness)} trials do not make whole evaluations of {n}")
-    return statistics.fmean(min(fitness[k : k + n]) for k in range(0, len(fitness), n))
-
-
-def trial_fitness(args: tuple[dict[str, Any], list[float], int]) -> float:
-    """One trial's fitness from (problem, params, seed): a picklable pool task."""
-    from modgait.sim import evaluate
-
-    problem, params, seed = args
-    return float(evaluate(problem, params, seed).fitness)
+    aggregate: the held-out evaluations scored like the run's own (min of N)."""
+    return shared_held_out_score(aggregate, fitness, trials_per_evaluation)
 
 
 def read_held_out(path: Path) -> dict[str, dict[str, Any]]:
@@ -69,11 +59,6 @@ def read_held_out(path: Path) -> dict[str, dict[str, Any]]:
 def write_held_out(path: Path, records: dict[str, dict[str, Any]]) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text("".join(json.dumps(records[k], sort_keys=True) + "\n" for k in sorted(records)))
-
-
-def pool_note(procs: int) -> str:
-    """Where a locally computed score was computed, as the records say it."""
-    return f"local process pool ({procs} process{'' if procs == 1 else 'es'}, sim.evaluate in-process, no server)"
 
 
 def held_out(
@@ -98,19 +83,53 @@ def held_out(
                 or len(old["scores"]) != evaluations:
             todo.append((run, int(seed), problem, vec))
     if todo:
-        n = procs or os.cpu_count() or 1
         per_run = trials * evaluations
-        log.info("held-out re-evaluation of %d runs x %d trials on %d local processes", len(todo), per_run, n)
-        jobs = [(problem, vec, s) for _, seed, problem, vec in todo for s in held_out_seeds(seed, per_run)]
-        with ProcessPoolExecutor(max_workers=n) as pool:
-            fits = list(pool.map(trial_fitness, jobs, chunksize=trials))
+        with TrialPool(procs) as pool:
+            log.info("held-out re-evaluation of %d runs x %d trials on %d local processes", len(todo), per_run,
+                     pool.procs)
+            # one pool task per held-out evaluation, every run's in one map so that all processes have work
+            tasks = [(problem, vec, seeds[i:i + trials]) for _, seed, problem, vec in todo
+                     for seeds in [held_out_seeds(seed, per_run)] for i in range(0, per_run, trials)]
+            fits = [f for task in pool.map(tasks) for f in task]
         for k, (run, seed, _problem, vec) in enumerate(todo):
             mine = fits[k * per_run:(k + 1) * per_run]
             records[run] = {
                 "run": run, "params": vec, "seed": seed, "trials_per_evaluation": trials,
                 "trial_seeds": held_out_seeds(seed, per_run), "trial_fitness": mine,
-                "scores": [min(mine[i:i + trials]) for i in range(0, per_run, trials)],
-                "computed_on": pool_note(n),
+                "scores": aggregate_groups("min", mine, trials),
+                "computed_on": pool_note(pool.procs),
             }
         write_held_out(path, records)
+    return {run: records[run] for run, *_ in items}
+
+
+def held_out_on_server(client: Any, items: Sequence[tuple[str, str, int, Sequence[float]]], path: Path, *,
+                       trials: int = 3, evaluations: int = HELD_OUT_EVALUATIONS) -> dict[str, dict[str, Any]]:
+    """Held-out records of runs (items: run name, server run id, run seed, best params) made
+    by the server's workers: each run's validation of its best on `trials` x `evaluations`
+    held-out trials (``taskmanager.validation.validate_run``; asked again, it is found, not
+    simulated again), kept in `path` as ``held_out`` keeps the local ones. A run already
+    there with the same params and shape is not asked again."""
+    from modgait.protocol.status import ValidationStatus
+    from modgait.taskmanager.validation import validate_run
+
+    records = read_held_out(path)
+    for run, run_id, seed, params in items:
+        vec = [float(x) for x in params]
+        old = records.get(run)
+        if old is not None and old["params"] == vec and old.get("trials_per_evaluation") == trials \
+                and len(old["scores"]) == evaluations:
+            continue
+        done = validate_run(client, run_id, top=1, trials=trials * evaluations)
+        (vector,) = done["vectors"]
+        if done["status"] != ValidationStatus.DONE or vector["params"] != vec:
+            raise RuntimeError(f"run {run}: validation {done['id']} is {done['status']} of vector {vector['params']}, "
+                               f"not done of the run's best {vec}")
+        records[run] = {
+            "run": run, "params": vec, "seed": int(seed), "trials_per_evaluation": trials,
+            "trial_seeds": vector["trial_seeds"], "trial_fitness": vector["trials"], "scores": vector["scores"],
+            "computed_on": f"the server's workers (validation run {done['id']}, seed {done['seed']})",
+            "validation": done["id"],
+        }
+        write_held_out(path, records)  # after each run: an interrupted export keeps what it made
     return {run: records[run] for run, *_ in items}

@@ -41,16 +41,18 @@ export async function render(ctx, [runId]) {
   const best = card("Best evaluations");
   const gait = card("Best gait");
   const conf = card("Settings");
+  const held = card("Held-out validation");
   const fails = card("Why evaluations failed");
   fails.hidden = true; // shown once the run has a failed evaluation
   fails.classList.add("failures");
   curve.classList.add("span-2");
   best.classList.add("span-2");
+  held.classList.add("span-2");
   // a benchmark function has no robot: no ground tracks and no gait to show
   const robotic = run.problem?.kind !== "benchmark";
   // the failures card sits between the counts and the charts, full width, when there are any
   replace(ctx.root, head, notice, summary, fails, h("div", { class: "grid" },
-    robotic ? [curve, dist, trk, best, gait, conf] : [curve, dist, conf, best]));
+    robotic ? [curve, dist, trk, best, held, gait, conf] : [curve, dist, conf, best, held]));
 
   const unmounts = new Map(); // card -> function that stops its chart's resize observer
   ctx.onClose(() => { for (const u of unmounts.values()) if (u) u(); });
@@ -77,7 +79,9 @@ export async function render(ctx, [runId]) {
       } }, "Cancel run")
       : null;
     replace(head,
-      h("div", {}, h("p", { class: "crumbs" }, h("a", { href: "#/runs" }, "Runs"), " / ", run.id),
+      h("div", {}, h("p", { class: "crumbs" }, h("a", { href: "#/runs" }, "Runs"), " / ", run.id,
+        run.validates ? h("span", { class: "validates" }, " · held-out trials of run ",
+          h("a", { href: `#/runs/${enc(run.validates)}` }, run.validates)) : null),
         h("h1", {}, run.name || run.id, " ", statusBadge(run.status))),
       h("div", { class: "head-meta" },
         h("span", { title: fmt.localTime(run.created_at) }, `created ${fmt.ago(run.created_at)}`),
@@ -147,6 +151,20 @@ export async function render(ctx, [runId]) {
     }
   };
 
+  // the run's held-out validations (docs/api.md, "Validations"): read once the run has ended
+  const loadValidations = async () => {
+    if (run.validates) {
+      replace(held.body, empty("This run is the held-out validation of another run: its evaluations are held-out trials."));
+      return;
+    }
+    const list = (await api(`${path}/validations`, opts)).validations || [];
+    replace(held.body, list.length ? parts.validations(list) : empty(fmt.LIVE_STATUSES.has(run.status)
+      ? "When the run has ended, re-evaluate its best vectors on held-out trials with:"
+      : "The best fitness is the highest of many noisy evaluations, so it is optimistic. Score the best on held-out trials with:",
+    command(`modgait validate ${run.id} ${serverArgs()}`)));
+    held.body.dataset.validations = String(list.length);
+  };
+
   let failuresShown = null; // the failed count the card shows
   const loadFailures = async () => {
     const failed = run.counts?.failed || 0;
@@ -212,7 +230,7 @@ export async function render(ctx, [runId]) {
       stale.history = false;
     }
     if (force || turned || bestId !== shown.bestId || (stale.best && now - shown.best >= BEST_MS)) {
-      jobs.push(loadBest());
+      jobs.push(loadBest(), loadValidations());
       shown.best = now;
       stale.best = false;
     }
