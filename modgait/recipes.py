@@ -23,6 +23,7 @@ the experiment application needs recipes (the server and the workers never see o
 from __future__ import annotations
 
 import copy
+import json
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -93,7 +94,8 @@ def load_recipe(name: str) -> Recipe:
 
 def apply_to_problem(recipe: Recipe, problem: Mapping[str, Any], name: str = "") -> dict[str, Any]:
     """``problem`` (a raw problem document) with the recipe's controller options set where
-    the problem does not set them. A recipe without a problem change returns a copy."""
+    the problem does not set them; ``RecipeError`` where it sets them to something else. A
+    recipe without a problem change returns a copy."""
     out = copy.deepcopy(dict(problem))
     if not recipe.controller_options:
         return out
@@ -106,6 +108,16 @@ def apply_to_problem(recipe: Recipe, problem: Mapping[str, Any], name: str = "")
             f"recipe {name or '?'} sets {recipe.controller} controller options "
             f"({', '.join(sorted(recipe.controller_options))}); this problem has {what}"
         )
+    # A problem that already says otherwise is refused, not overridden or kept silently: a
+    # written-out problem (a stored one, `--problem`) names every option, so "set where it
+    # is silent" would leave the recipe's change out without a word.
+    clashes = {key: controller[key] for key, value in recipe.controller_options.items()
+               if key in controller and controller[key] != value}
+    if clashes:
+        said = ", ".join(f"{key}={json.dumps(controller[key])} (the recipe: "
+                         f"{json.dumps(recipe.controller_options[key])})" for key in sorted(clashes))
+        raise RecipeError(f"recipe {name or '?'} changes the problem, which already sets {said}: "
+                          "drop those from the problem or choose another recipe")
     for key, value in recipe.controller_options.items():
         controller.setdefault(key, copy.deepcopy(value))
     return out

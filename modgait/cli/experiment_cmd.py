@@ -219,6 +219,8 @@ def run_cmd(study_path: Path | None, server: str | None, token: str | None, data
             click.echo("\ninterrupted; rerun the same command to resume", err=True)
             sys.exit(130)
         progress.summary(outcomes)
+        if any(o.action == "error" for o in outcomes):
+            sys.exit(1)  # a script (or CI) must see that cells failed, not only read it
 
 
 @experiment.command("export")

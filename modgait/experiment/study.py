@@ -165,7 +165,7 @@ def _cell(spec: StudySpec, problem_name: str, problem: dict[str, Any], method_na
           seed: int, budget: int | None) -> StudyCell:
     from modgait.recipes import RecipeError, resolve
     from modgait.sim.problem import ProblemError, new_problem
-    from modgait.taskmanager.optimisers import OptionsError, validate_options
+    from modgait.taskmanager.optimisers import OptionsError, make_optimiser, validate_options
 
     where = f"problem {problem_name!r} x method {method_name!r}"
     document = {"kind": "locomotion", **problem}
@@ -176,6 +176,10 @@ def _cell(spec: StudySpec, problem_name: str, problem: dict[str, Any], method_na
         # real servo), written out, so the run the server stores is the cell's problem exactly
         parsed = new_problem(resolved.problem)
         options = validate_options(resolved.algorithm, resolved.options).model_dump(mode="json")
+        # built once as a run would build it: options that only fail against the problem's
+        # dimension (an x0 of the wrong length, a GA's elitism past its survivors) fail here,
+        # before any run exists
+        make_optimiser(resolved.algorithm, parsed.dimension, seed, resolved.options)
     except (RecipeError, ProblemError, OptionsError, ValueError) as err:
         raise StudyError(f"{where}: {err}") from None
     if resolved.budget is None:

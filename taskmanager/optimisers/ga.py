@@ -25,7 +25,7 @@ from typing import Any, Literal
 
 import numpy as np
 from modgait.protocol.wire import MAX_BATCH
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, model_validator
 
 from .base import Optimiser, OptionsError, clip, uniform
 
@@ -79,6 +79,32 @@ class GAOptions(BaseModel):
             )
         return self
 
+    @model_validator(mode="after")
+    def _check_elitism(self, info: ValidationInfo) -> GAOptions:
+        # Told the run's dimension (the server, a study), the survivors are known before a
+        # run exists, so an elitism the GA would refuse at its first ask is refused here.
+        dimension = (info.context or {}).get("dimension")
+        if dimension is not None:
+            survivors = survivor_count(self.population_size or population_size(dimension))
+            if self.elitism >= survivors:
+                raise ValueError(f"elitism ({self.elitism}) must be smaller than the number of survivors "
+                                 f"({survivors} = population_size // 2)")
+        return self
+
+
+def population_size(dimension: int) -> int:
+    """The report's 4n (at least 4, the smallest population the operators work with)."""
+    return max(4, 4 * dimension)
+
+
+def survivor_count(population: int) -> int:
+    return population // 2
+
+
+def elitism_message(elitism: int, survivors: int) -> str:
+    return (f"ga: option 'elitism' ({elitism}) must be smaller than the number of survivors "
+            f"({survivors} = population_size // 2)")
+
 
 class GeneticAlgorithm(Optimiser):
     name = "ga"
@@ -86,14 +112,10 @@ class GeneticAlgorithm(Optimiser):
     def __init__(self, dimension: int, seed: int, options: GAOptions | None = None) -> None:
         super().__init__(dimension, seed)
         self.options = options or GAOptions()
-        # the report's 4n (at least 4, the smallest population the operators work with)
-        self.population_size = self.options.population_size or max(4, 4 * dimension)
-        self.survivor_count = self.population_size // 2
+        self.population_size = self.options.population_size or population_size(dimension)
+        self.survivor_count = survivor_count(self.population_size)
         if self.options.elitism >= self.survivor_count:
-            raise OptionsError(
-                f"ga: option 'elitism' ({self.options.elitism}) must be smaller than the "
-                f"number of survivors ({self.survivor_count} = population_size // 2)"
-            )
+            raise OptionsError(elitism_message(self.options.elitism, self.survivor_count))
         self.neighbours = self.options.neighbours or dimension + 1  # capped by survivors
         self._pop: np.ndarray | None = None  # (p, n) evaluated population
         self._fit: np.ndarray | None = None  # (p,)

@@ -41,11 +41,10 @@ def test_fast_gait_resolves_to_the_documented_run():
 
 
 def test_explicit_choices_win_over_the_recipe():
-    problem = {**QUADRUPED_CPG, "controller": {"type": "cpg", "shared_offset": False}}
-    method = resolve("fast-gait", problem, options={"maxfevals": 720}, budget=1440)
+    method = resolve("fast-gait", QUADRUPED_CPG, options={"maxfevals": 720}, budget=1440)
     assert method.options == {**TWO_DESCENTS, "maxfevals": 720}
     assert method.budget == 1440
-    assert method.problem["controller"]["shared_offset"] is False
+    assert method.problem["controller"]["shared_offset"] is True
     # another algorithm: the recipe's options belong to CMA-ES and are dropped
     other = resolve("cma-es-two-descents", SPHERE, algorithm="random", options={"batch": 8})
     assert (other.algorithm, other.options, other.budget) == ("random", {"batch": 8}, 2880)
@@ -84,3 +83,16 @@ def test_plugins_lists_recipes_with_their_description():
     assert fast["package"] == "modgait" and "shared_offset" in fast["summary"]
     table = CliRunner().invoke(main, ["plugins"]).output
     assert any(line.startswith("recipe") and "cma-es-two-descents" in line for line in table.splitlines())
+
+
+def test_a_problem_that_already_says_otherwise_is_refused_not_silently_kept():
+    # a written-out problem (a stored one, `--problem`) names every controller option: the
+    # recipe's change must not be left out without a word
+    written_out = parse_problem({"kind": "locomotion", "robot": {"preset": "quadruped"},
+                                 "controller": {"type": "cpg"}}).model_dump(mode="json")
+    assert written_out["controller"]["shared_offset"] is False
+    with pytest.raises(RecipeError, match="already sets shared_offset=false"):
+        resolve("fast-gait", written_out)
+    agreeing = json.loads(json.dumps(written_out))
+    agreeing["controller"]["shared_offset"] = True
+    assert resolve("fast-gait", agreeing).problem["controller"]["shared_offset"] is True

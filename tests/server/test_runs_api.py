@@ -238,3 +238,11 @@ def test_optimiser_sizes_and_generations_are_bounded(client, make_run, error_of)
     error_of(client.post(f"/api/v1/runs/{run['id']}/evaluations", json={"generation": MAX_GENERATION + 1, "params": [[0.1, 0.2, 0.3]]}),
              400, "invalid_body")  # fmt: skip
     assert client.patch(f"/api/v1/runs/{run['id']}", json={"generation": MAX_GENERATION}).json["generation"] == MAX_GENERATION
+
+
+def test_a_ga_elitism_past_its_survivors_is_refused_at_creation(client, error_of):
+    # the GA's constructor refused it at the first ask, after the run was stored
+    problem = {"kind": "benchmark", "function": "sphere", "dimension": 3}  # 12 individuals, 6 survivors
+    error_of(client.post("/api/v1/runs", json={"problem": problem, "algorithm": {"name": "ga", "options": {"elitism": 6}}}),
+             400, "invalid_options")
+    assert client.post("/api/v1/runs", json={"problem": problem, "algorithm": {"name": "ga", "options": {"elitism": 5}}}).status_code == 201

@@ -156,3 +156,13 @@ def test_grid_options_do_not_apply_to_a_study(tmp_path):
 def _write(path: Path, study: dict) -> Path:
     path.write_text(json.dumps(study))
     return path
+
+
+def test_options_that_fail_only_against_the_problem_are_refused_when_the_study_is_read(tmp_path):
+    # an x0 of the wrong length or a GA elitism past its survivors passed the file check, and
+    # `experiment run` then left runs on the server that failed at every rerun
+    for method in ({"algorithm": "cma-es", "options": {"x0": [0.0, 0.0]}},
+                   {"algorithm": "ga", "options": {"elitism": 100}}):
+        study = {**TINY, "methods": {"bad": method}}
+        with pytest.raises(StudyError, match="bad"):
+            load_study(_write(tmp_path / "bad.json", study)).cells()
