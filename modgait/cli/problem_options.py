@@ -338,6 +338,12 @@ def problem_document_from_options(**kw: Any) -> dict[str, Any]:
     """The problem document as the options give it, before validation and defaults (what
     a recipe adds its problem change to: ``modgait.recipes.apply_to_problem``)."""
     if kw.get("problem"):
+        # --robot and --controller always carry their defaults, so they cannot be told apart
+        ignored = [f"--{key.replace('_', '-')}" for key in PROBLEM_OPTION_KEYS
+                   if key not in ("problem", "robot", "controller") and kw.get(key) not in (None, False, ())]
+        if ignored:
+            raise click.UsageError(f"--problem is the whole problem; {', '.join(ignored)} would be ignored: "
+                                   "put them into the problem instead")
         return _load_json(kw["problem"], "--problem")  # type: ignore[no-any-return]
     if kw.get("function"):
         return {

@@ -35,3 +35,14 @@ def test_a_whole_problem_is_taken_as_given_like_a_stored_one() -> None:
     stored = '{"kind": "locomotion", "robot": {"preset": "quadruped"}, "controller": {"type": "cpg"}}'
     problem = problem_from_options(problem=stored)
     assert problem["sim"]["servo"] == "position" and problem["controller"]["offset_span"] == 1.0
+
+
+def test_problem_flags_beside_a_whole_problem_are_refused_not_ignored():
+    from click.testing import CliRunner
+
+    from modgait.cli import main
+
+    whole = '{"kind": "benchmark", "function": "sphere", "dimension": 2}'
+    out = CliRunner().invoke(main, ["simulate", "--problem", whole, "--servo", "envelope", "--params", "zeros"])
+    assert out.exit_code == 2 and "--servo would be ignored" in out.output
+    assert CliRunner().invoke(main, ["simulate", "--problem", whole, "--params", "zeros"]).exit_code == 0
