@@ -1,4 +1,4 @@
-"""Click options that describe a problem, shared by simulate / render / optimise / experiment.
+"""Click options that describe a problem, shared by simulate / render / optimise / coevolve.
 
 Usage (the signature is stable)::
 

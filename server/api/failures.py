@@ -62,7 +62,7 @@ def run_failures(run_id: str):
         if cursor is None:
             break
     return jsonify({
-        "failed": int((run.get("counts") or {}).get("failed", 0)),
+        "failed": int((run.get("counts") or {}).get(EvalStatus.FAILED, 0)),
         "examined": len(examined),
         "errors": count_errors(examined),
     })
