@@ -26,6 +26,7 @@ A cancelled umbrella cancels its open body runs.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import logging
@@ -127,7 +128,7 @@ def create_coevolution(
         name=name or f"coevolve-{config.loop}",
     )
     run = client.create_run(spec)
-    document = {
+    document: dict[str, Any] = {
         "format": DOCUMENT_FORMAT,
         "version": DOCUMENT_VERSION,
         "config": config.model_dump(mode="json"),
@@ -137,7 +138,14 @@ def create_coevolution(
         "pending": None,
         "stop": None,
     }
-    _put_document(client, run["id"], document)
+    try:
+        _put_document(client, run["id"], document)
+    except BaseException:
+        # without its document the umbrella would resume as plain CMA-ES on the base body:
+        # close it (a kill -9 between the two calls still leaves that window, one request wide)
+        with contextlib.suppress(Exception):
+            client.patch_run(run["id"], status=RunStatus.CANCELLED)
+        raise
     log.info(
         "co-evolution %s created: %s, budget %d, inner budget %d",
         run["id"],
