@@ -309,11 +309,37 @@ def print_table(summary: dict[str, Any]) -> None:
         )
 
 
+def print_against(summary: dict[str, Any], reference: str) -> None:
+    """Each setting against a reference row (issue 31, point 5: the 1/960 s row): per kind of
+    vector, Spearman's rho with the reference's fitness and the mean distance over the
+    reference's (a setting whose learned gaits walk within 5 % of the reference converged)."""
+    from scipy.stats import spearmanr
+
+    rows = {r["setting"]: np.asarray(r["fitness"], dtype=float) for r in summary["rows"]}
+    if reference not in rows:
+        raise SystemExit(f"no row {reference!r} in the summary; rows: {list(rows)}")
+    ref, kinds = rows[reference], np.asarray(summary["kinds"])
+    print(f"\nagainst {reference} (servo {summary.get('servo', STUDY_SERVO)}): rho / mean over the reference's")
+    print("| setting | " + " | ".join(sorted(set(kinds))) + " | all |")
+    print("|---|" + "---|" * (len(set(kinds)) + 1))
+    for setting, fit in rows.items():
+        if setting == reference:
+            continue
+        cells = []
+        for kind in [*sorted(set(kinds)), None]:
+            mask = np.ones(len(kinds), bool) if kind is None else kinds == kind
+            rho = spearmanr(fit[mask], ref[mask])[0] if mask.sum() > 2 else float("nan")
+            cells.append(f"{rho:.3f} / {fit[mask].mean() / ref[mask].mean():.3f}")
+        print(f"| {setting} | " + " | ".join(cells) + " |")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cache", type=Path, default=Path("physics-settings.cache.jsonl"))
     ap.add_argument("--json", type=Path, help="write the summary (with per-vector fitness)")
     ap.add_argument("--from-json", type=Path, help="only reprint the table of a summary")
+    ap.add_argument("--against", metavar="SETTING",
+                    help="also compare every setting with this row (e.g. '1/960 s, 100 Hz, 10 it')")
     ap.add_argument("--settings", nargs="*", help="subset of the settings (default: all)")
     ap.add_argument("--trial-length", metavar="SETTING", help="also run 10 s trials of SETTING")
     ap.add_argument("--procs", type=int, default=2)
@@ -321,7 +347,10 @@ def main() -> None:
                     help="servo model of every setting (default: the committed study's idealised motor)")
     args = ap.parse_args()
     if args.from_json:
-        print_table(json.loads(args.from_json.read_text()))
+        summary = json.loads(args.from_json.read_text())
+        print_table(summary)
+        if args.against:
+            print_against(summary, args.against)
         return
     chosen = args.settings or list(SETTINGS)
     for s in [*chosen, args.trial_length or DEFAULT]:
@@ -333,6 +362,8 @@ def main() -> None:
     done = run(args.cache, list(dict.fromkeys(runs)), args.procs, args.servo)
     summary = summarise(done, args.trial_length, args.servo)
     print_table(summary)
+    if args.against:
+        print_against(summary, args.against)
     if args.json:
         args.json.write_text(json.dumps(summary, indent=1) + "\n")
 
