@@ -13,7 +13,7 @@ from typing import Any
 import click
 
 from modgait.cli.client_options import api_errors, fmt_fitness, make_client, server_options
-from modgait.cli.optimise_cmd import AGGREGATES, _logging
+from modgait.cli.optimise_cmd import _logging, aggregate_option, trials_option
 from modgait.cli.problem_options import (
     key_values,
     parsed_problem_from_options,
@@ -76,20 +76,8 @@ LOOP_NAMES = ("map-elites", "body-ga")
     show_default=True,
     help="Start each child's CMA-ES mean from its parent's learned brain, mapped onto its joints.",
 )
-@click.option(
-    "--trials",
-    type=click.IntRange(1, 20),
-    default=3,
-    show_default=True,
-    help="Trials (perturbed simulations) per evaluation.",
-)
-@click.option(
-    "--aggregate",
-    type=click.Choice(AGGREGATES),
-    default="min",
-    show_default=True,
-    help="How an evaluation's fitness is made from its trials.",
-)
+@trials_option
+@aggregate_option
 @click.option(
     "--seed",
     type=click.IntRange(0, 2**31 - 1),

@@ -20,6 +20,7 @@ from modgait.cli.problem_options import (
     problem_options,
     split_problem_options,
 )
+from modgait.protocol.aggregates import AGGREGATES
 from modgait.protocol.status import TERMINAL_RUN_STATUSES, EvalStatus
 from modgait.protocol.wire import DEFAULT_ALGORITHM
 from modgait.recipes import recipes
@@ -29,7 +30,22 @@ from modgait.sim.plugins import optimisers
 ALGORITHMS = tuple(optimisers.names())
 RECIPES = tuple(recipes.names())
 DEFAULT_BUDGET = 500
-AGGREGATES = ("min", "mean", "median", "max")
+
+# the evaluation options every command that creates runs shares (optimise, coevolve)
+trials_option = click.option(
+    "--trials",
+    type=click.IntRange(1, 20),
+    default=3,
+    show_default=True,
+    help="Trials (perturbed simulations) per evaluation.",
+)
+aggregate_option = click.option(
+    "--aggregate",
+    type=click.Choice(AGGREGATES),
+    default="min",
+    show_default=True,
+    help="How an evaluation's fitness is made from its trials.",
+)
 
 
 def parse_key_values(pairs: tuple[str, ...]) -> dict[str, Any]:
@@ -245,20 +261,8 @@ def common_options(func: Any) -> Any:
     default=None,
     help="Stop after this many generations.",
 )
-@click.option(
-    "--trials",
-    type=click.IntRange(1, 20),
-    default=3,
-    show_default=True,
-    help="Trials (perturbed simulations) per evaluation.",
-)
-@click.option(
-    "--aggregate",
-    type=click.Choice(AGGREGATES),
-    default="min",
-    show_default=True,
-    help="How an evaluation's fitness is made from its trials.",
-)
+@trials_option
+@aggregate_option
 @click.option(
     "--seed",
     type=click.IntRange(0, 2**31 - 1),
