@@ -56,6 +56,22 @@ def _setup_logging(level: str) -> None:
     )
 
 
+def _gunicorn_options(bind: str, workers: int, threads: int, log_level: str) -> dict[str, Any]:
+    return {
+        "bind": bind,
+        "workers": workers,
+        "threads": threads,
+        # the worker's liveness heartbeat (its I/O loop beats twice a second), not a
+        # request limit: it only has to exceed a stalled loop
+        "timeout": 120,
+        "graceful_timeout": 10,
+        "accesslog": None,
+        "errorlog": "-",
+        "loglevel": "warning" if log_level == "info" else log_level,
+        "proc_name": "modgait-server",
+    }
+
+
 def _gunicorn(app_config: dict[str, Any], options: dict[str, Any], limits: ServingLimits) -> None:
     from gunicorn.app.base import BaseApplication
 
@@ -76,6 +92,38 @@ def _gunicorn(app_config: dict[str, Any], options: dict[str, Any], limits: Servi
             return create_app(app_config)
 
     ModgaitGunicorn().run()
+
+
+
+def _checked_access(host: str, token: str | None, public_hosts: tuple[str, ...]) -> tuple[str, ...]:
+    """The public host names, after refusing setups that would expose a server without a token."""
+    if not token and not is_loopback(host):
+        raise click.UsageError(
+            f"refusing to listen on {host} without a token: anyone on the network could use the "
+            "server. Set MODGAIT_TOKEN (or --token), or listen on 127.0.0.1."
+        )
+    names = tuple(name for value in public_hosts for name in value.replace(",", " ").split())
+    if names and not token:
+        raise click.UsageError("--public-host needs a token: a server reached by a public name is reachable from elsewhere")
+    return names
+
+
+def _open_once(store_url: str) -> None:
+    """Open the store once up front: it creates the schema before any worker starts and
+    reports a bad URL at once; an unreachable database is only a warning (the server answers
+    503 until it is back)."""
+    try:
+        open_store(store_url).close()
+    except ValueError as exc:
+        raise click.BadParameter(str(exc), param_hint="--store") from exc
+    except StoreUnavailable as exc:
+        click.echo(f"warning: store not reachable yet ({exc}); serving 503 until it is", err=True)
+
+
+def _echo_limits(limits: ServingLimits) -> None:
+    cap = f"{limits.conns_per_addr} connections per address" if limits.conns_per_addr else "no cap per address"
+    click.echo(f"  http:  headers within {limits.header_timeout_s:g} s, body within {limits.body_timeout_s:g} s, "
+               f"idle {limits.idle_timeout_s} s; {cap}")
 
 
 @click.command("server")
@@ -134,51 +182,21 @@ def _gunicorn(app_config: dict[str, Any], options: dict[str, Any], limits: Servi
 @click.option("--dev", is_flag=True, help="Flask's development server (one process) instead of gunicorn.")
 @click.option("--log-level", type=click.Choice(["debug", "info", "warning", "error"]), default="info",
               show_default=True, help="Log level of the server's event log.")
-def server(
-    host: str,
-    port: int,
-    store_url: str | None,
-    data_dir: str | None,
-    token: str | None,
-    public_hosts: tuple[str, ...],
-    workers: int,
-    threads: int,
-    header_timeout_s: float,
-    body_timeout_s: float,
-    idle_timeout_s: int,
-    conns_per_addr: int,
-    lease_s: float,
-    max_attempts: int,
-    max_lease_s: float,
-    max_leased_per_worker: int,
-    max_leased_per_address: int,
-    legacy_api: bool,
-    dev: bool,
-    log_level: str,
+def server(  # one parameter per option above, in their order
+    host: str, port: int, store_url: str | None, data_dir: str | None, token: str | None,
+    public_hosts: tuple[str, ...], workers: int, threads: int, header_timeout_s: float,
+    body_timeout_s: float, idle_timeout_s: int, conns_per_addr: int, lease_s: float, max_attempts: int,
+    max_lease_s: float, max_leased_per_worker: int, max_leased_per_address: int, legacy_api: bool,
+    dev: bool, log_level: str,
 ) -> None:
     """Run the task server: the v1 API, the dashboard at /, and (optionally) the legacy API."""
     token = token or None
-    if not token and not is_loopback(host):
-        raise click.UsageError(
-            f"refusing to listen on {host} without a token: anyone on the network could use the "
-            "server. Set MODGAIT_TOKEN (or --token), or listen on 127.0.0.1."
-        )
-    public_hosts = tuple(name for value in public_hosts for name in value.replace(",", " ").split())
-    if public_hosts and not token:
-        raise click.UsageError("--public-host needs a token: a server reached by a public name is reachable from elsewhere")
+    public_hosts = _checked_access(host, token, public_hosts)
     if max_lease_s < lease_s:
         raise click.BadParameter(f"{max_lease_s:g} is shorter than --lease-s {lease_s:g}", param_hint="--max-lease-s")
     store_url = store_url or _default_store(data_dir)
     _setup_logging(log_level)
-    # open once up front: creates the schema before any worker starts, and reports a bad
-    # URL at once; an unreachable database is only a warning (the server answers 503
-    # until it is back)
-    try:
-        open_store(store_url).close()
-    except ValueError as exc:
-        raise click.BadParameter(str(exc), param_hint="--store") from exc
-    except StoreUnavailable as exc:
-        click.echo(f"warning: store not reachable yet ({exc}); serving 503 until it is", err=True)
+    _open_once(store_url)
 
     app_config = {
         "STORE_URL": store_url,
@@ -200,17 +218,6 @@ def server(
     click.echo(f"  lease: {lease_s:g} s (at most {max_lease_s:g} s), max attempts {max_attempts}; "
                f"at most {max_leased_per_worker} leased per worker, {max_leased_per_address} per address; "
                f"legacy API {'on' if legacy_api else 'off'}")
-    if not dev:
-        cap = f"{conns_per_addr} connections per address" if conns_per_addr else "no cap per address"
-        click.echo(f"  http:  headers within {header_timeout_s:g} s, body within {body_timeout_s:g} s, "
-                   f"idle {idle_timeout_s} s; {cap}")
-    sys.stdout.flush()
-
-    if dev:
-        from modgait.server import create_app
-
-        create_app(app_config).run(host=host, port=port, threaded=True, debug=False, use_reloader=False)
-        return
     limits = ServingLimits(
         header_timeout_s=header_timeout_s,
         body_timeout_s=body_timeout_s,
@@ -219,20 +226,13 @@ def server(
         # waitress answers a longer body with 413 before any thread reads it
         max_body_bytes=DEFAULTS["MAX_CONTENT_LENGTH"],
     )
-    _gunicorn(
-        app_config,
-        {
-            "bind": f"{shown_host}:{port}",
-            "workers": workers,
-            "threads": threads,
-            # the worker's liveness heartbeat (its I/O loop beats twice a second), not a
-            # request limit: it only has to exceed a stalled loop
-            "timeout": 120,
-            "graceful_timeout": 10,
-            "accesslog": None,
-            "errorlog": "-",
-            "loglevel": "warning" if log_level == "info" else log_level,
-            "proc_name": "modgait-server",
-        },
-        limits,
-    )
+    if not dev:
+        _echo_limits(limits)
+    sys.stdout.flush()
+
+    if dev:
+        from modgait.server import create_app
+
+        create_app(app_config).run(host=host, port=port, threaded=True, debug=False, use_reloader=False)
+        return
+    _gunicorn(app_config, _gunicorn_options(f"{shown_host}:{port}", workers, threads, log_level), limits)
