@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 from modgait.protocol.client import ApiClient, ApiError, ServerUnavailable
-from modgait.protocol.status import FINAL_EVAL_STATUSES, TERMINAL_RUN_STATUSES
+from modgait.protocol.status import FINAL_EVAL_STATUSES, TERMINAL_RUN_STATUSES, RunStatus
 from modgait.taskmanager.asktell import BudgetLoop, told_fitness
 from modgait.taskmanager.replay import check_asks
 
@@ -154,70 +154,29 @@ class RunDriver:
     def drive(self) -> DriveResult:
         run = self._call("get run", lambda: self.client.get_run(self.run_id))
         budget = run.get("budget") or {}
-        max_evals = budget.get("max_evaluations")
-        max_gens = budget.get("max_generations")
+        max_evals, max_gens = budget.get("max_evaluations"), budget.get("max_generations")
         result = DriveResult(self.run_id, run["status"], 0, 0, None, None, None)
         if run["status"] in TERMINAL_RUN_STATUSES:
             log.info("run %s is already %s", self.run_id, run["status"])
             self._fill_best(result)
             return result
 
-        algorithm = run["algorithm"]
         optimiser = run_optimiser(run, self.make_optimiser)
         stored = self._stored_generations()
         if stored:
-            log.info(
-                "run %s: replaying %d stored generation(s) (%d evaluations)",
-                self.run_id,
-                len(stored),
-                sum(len(v) for v in stored.values()),
-            )
-        if run["status"] != "running":
-            run = self._call(
-                "mark running", lambda: self.client.patch_run(self.run_id, status="running")
-            )
+            log.info("run %s: replaying %d stored generation(s) (%d evaluations)", self.run_id, len(stored),
+                     sum(len(v) for v in stored.values()))
+        if run["status"] != RunStatus.RUNNING:
+            run = self._call("mark running", lambda: self.client.patch_run(self.run_id, status=RunStatus.RUNNING))
         current_generation = int(run.get("generation") or 0)
 
         loop = BudgetLoop(optimiser, max_evaluations=max_evals, max_generations=max_gens)
         while (batch := loop.ask()) is not None:
             generation = batch.generation
-            existing = stored.pop(generation, None)
-            if existing is not None and len(existing) < len(batch.vectors):
-                # A batch the server only half stored (it died mid-insert): posting the
-                # same batch key again completes it, keeping the evaluations it has.
-                self._check_stored(generation, batch.vectors[: len(existing)], existing)
-                log.warning(
-                    "run %s: generation %d has %d of %d evaluations stored; completing it",
-                    self.run_id,
-                    generation,
-                    len(existing),
-                    len(batch.vectors),
-                )
-                existing = None
-            if existing is not None:
-                ids = self._check_stored(generation, batch.vectors, existing)
-                result.reused_evaluations += len(ids)
-                evaluations = {e["id"]: e for e in existing if e["status"] in FINAL_EVAL_STATUSES}
-            else:
-                ids = self._call(
-                    f"post generation {generation}",
-                    lambda g=generation, b=batch.vectors: self.client.post_evaluations(
-                        self.run_id, g, f"g{g}", [v.tolist() for v in b]
-                    ),
-                )
-                result.posted_evaluations += len(ids)
-                evaluations = {}
-                log.info(
-                    "run %s: posted generation %d (%d evaluations)",
-                    self.run_id,
-                    generation,
-                    len(ids),
-                )
+            ids, evaluations = self._generation_evaluations(generation, batch.vectors, stored.pop(generation, None),
+                                                            result)
             if generation > current_generation:  # replayed generations are already recorded
-                self._call(
-                    "record generation",
-                    lambda g=generation: self.client.patch_run(self.run_id, generation=g),
-                )
+                self._call("record generation", lambda g=generation: self.client.patch_run(self.run_id, generation=g))
                 current_generation = generation
             replayed = len(evaluations) == len(ids)
             if not replayed:
@@ -229,29 +188,52 @@ class RunDriver:
             if self.on_generation is not None:
                 self.on_generation(report)
             result.generations = loop.generation
-        if loop.stop == "evaluations":
-            log.info("run %s: evaluation budget %d reached", self.run_id, max_evals)
-        elif loop.stop == "generations":
-            log.info("run %s: generation budget %d reached", self.run_id, max_gens)
-        elif loop.stop == "optimiser":
-            log.info("run %s: optimiser %s stopped by itself", self.run_id, algorithm["name"])
-        # "cut": the budget cut the last batch, which ends the run without a line of its own
-        if stored:
-            log.warning(
-                "run %s: stored generations %s were not reached by the optimiser and are ignored",
-                self.run_id,
-                sorted(stored),
-            )
-        self._call("mark finished", lambda: self.client.patch_run(self.run_id, status="finished"))
-        result.status = "finished"
-        log.info(
-            "run %s finished: %d generations, %d evaluations",
-            self.run_id,
-            result.generations,
-            result.evaluations,
-        )
+        self._log_stop(loop.stop, max_evals, max_gens, run["algorithm"]["name"], stored)
+        self._call("mark finished", lambda: self.client.patch_run(self.run_id, status=RunStatus.FINISHED))
+        result.status = RunStatus.FINISHED
+        log.info("run %s finished: %d generations, %d evaluations", self.run_id, result.generations,
+                 result.evaluations)
         self._fill_best(result)
         return result
+
+    def _generation_evaluations(
+        self, generation: int, vectors: Sequence[np.ndarray], existing: list[dict[str, Any]] | None,
+        result: DriveResult,
+    ) -> tuple[list[str], dict[str, dict[str, Any]]]:
+        """The evaluation ids of an asked generation and those already final: the stored
+        ones (checked against the asks) when the server has the generation, else posted now."""
+        if existing is not None and len(existing) < len(vectors):
+            # A batch the server only half stored (it died mid-insert): posting the same
+            # batch key again completes it, keeping the evaluations it has.
+            self._check_stored(generation, vectors[: len(existing)], existing)
+            log.warning("run %s: generation %d has %d of %d evaluations stored; completing it", self.run_id,
+                        generation, len(existing), len(vectors))
+            existing = None
+        if existing is not None:
+            ids = self._check_stored(generation, vectors, existing)
+            result.reused_evaluations += len(ids)
+            return ids, {e["id"]: e for e in existing if e["status"] in FINAL_EVAL_STATUSES}
+        ids = self._call(
+            f"post generation {generation}",
+            lambda: self.client.post_evaluations(self.run_id, generation, f"g{generation}",
+                                                 [v.tolist() for v in vectors]),
+        )
+        result.posted_evaluations += len(ids)
+        log.info("run %s: posted generation %d (%d evaluations)", self.run_id, generation, len(ids))
+        return ids, {}
+
+    def _log_stop(self, stop: str | None, max_evals: int | None, max_gens: int | None, algorithm: str,
+                  unreached: dict[int, list[dict[str, Any]]]) -> None:
+        if stop == "evaluations":
+            log.info("run %s: evaluation budget %d reached", self.run_id, max_evals)
+        elif stop == "generations":
+            log.info("run %s: generation budget %d reached", self.run_id, max_gens)
+        elif stop == "optimiser":
+            log.info("run %s: optimiser %s stopped by itself", self.run_id, algorithm)
+        # "cut": the budget cut the last batch, which ends the run without a line of its own
+        if unreached:
+            log.warning("run %s: stored generations %s were not reached by the optimiser and are ignored",
+                        self.run_id, sorted(unreached))
 
     # -- pieces -----------------------------------------------------------------------
 
