@@ -88,23 +88,10 @@ LOOP_NAMES = ("map-elites", "body-ga")
 @click.option("-v", "--verbose", count=True, help="Log what the task manager does (-vv: debug).")
 @click.option("-q", "--quiet", is_flag=True, help="No progress lines, only the summary.")
 @api_errors
-def coevolve(
-    server: str,
-    token: str | None,
-    budget: int,
-    inner_budget: int,
-    duration_s: float | None,
-    loop: str,
-    loop_options: tuple[str, ...],
-    inner_options: tuple[str, ...],
-    lamarckian: bool,
-    trials: int,
-    aggregate: str,
-    seed: int | None,
-    name: str | None,
-    verbose: int,
-    quiet: bool,
-    **kw: Any,
+def coevolve(  # one parameter per option above, the problem options in **kw
+    server: str, token: str | None, budget: int, inner_budget: int, duration_s: float | None, loop: str,
+    loop_options: tuple[str, ...], inner_options: tuple[str, ...], lamarckian: bool, trials: int,
+    aggregate: str, seed: int | None, name: str | None, verbose: int, quiet: bool, **kw: Any,
 ) -> None:
     """Co-evolve robot bodies and their brains on the server.
 
@@ -144,13 +131,9 @@ def coevolve(
             )
         except CoevolutionConfigError as err:
             raise click.BadParameter(str(err), param_hint=_hint(str(err))) from err
-        click.echo(
-            f"created co-evolution {run['id']} ({run['name']}): {loop}, budget {budget} "
-            f"evaluations, {inner_budget} per body, seed {run['seed']}"
-        )
-        click.echo(
-            f"  its archive: modgait runs show {run['id']} (artifact coevolution.json)", err=True
-        )
+        click.echo(f"created co-evolution {run['id']} ({run['name']}): {loop}, budget {budget} "
+                   f"evaluations, {inner_budget} per body, seed {run['seed']}")
+        click.echo(f"  its archive: modgait runs show {run['id']} (artifact coevolution.json)", err=True)
         drive_coevolution(client, run["id"], quiet=quiet)
 
 

@@ -15,6 +15,7 @@ import logging
 import sys
 from contextlib import ExitStack
 from pathlib import Path
+from typing import Any
 
 import click
 
@@ -169,8 +170,7 @@ def run_cmd(study_path: Path | None, server: str | None, token: str | None, data
     and budget, seed by seed, all methods of a seed together."""
     from dataclasses import replace
 
-    from modgait.experiment.execute import GridExecutor, headline_finished
-    from modgait.experiment.grid import cells, tuning_cells
+    from modgait.experiment.execute import GridExecutor
     from modgait.experiment.progress import GridProgress
     from modgait.protocol.client import ApiClient
 
@@ -195,18 +195,7 @@ def run_cmd(study_path: Path | None, server: str | None, token: str | None, data
             data_dir.mkdir(parents=True, exist_ok=True)
             stack.enter_context(local_workers(server, procs, data_dir, token))
         url = server
-        if study is not None:
-            todo = study.cells()
-        elif tuning:
-            todo = tuning_cells(tune_config)
-        else:
-            # without the headline in this invocation, a finished headline run on the server
-            # still holds the ga-report seed-0 CPG cell's evaluations (grid.prefix_cell)
-            done = False
-            if not grid_config.headline:
-                with ApiClient(url, token) as client:
-                    done = headline_finished(client, grid_config)
-            todo = cells(grid_config, runnable=True, headline_finished=done)
+        todo = _cells_to_run(study, tuning, grid_config, tune_config, url, token)
         what = f"study {study.name}" if study is not None else "tuning" if tuning else "grid"
         progress = GridProgress(len(todo), max(c.budget for c in todo), what=what if study is not None else "grid")
         click.echo(f"{what}: {len(todo)} runs, {concurrency} at a time, "
@@ -221,6 +210,26 @@ def run_cmd(study_path: Path | None, server: str | None, token: str | None, data
         progress.summary(outcomes)
         if any(o.action == "error" for o in outcomes):
             sys.exit(1)  # a script (or CI) must see that cells failed, not only read it
+
+
+def _cells_to_run(study: Any, tuning: bool, grid_config: Any, tune_config: Any, url: str,
+                  token: str | None) -> list[Any]:
+    """The cells of this invocation: the study's, the tuning pass's or the grid's."""
+    from modgait.experiment.execute import headline_finished
+    from modgait.experiment.grid import cells, tuning_cells
+    from modgait.protocol.client import ApiClient
+
+    if study is not None:
+        return study.cells()  # type: ignore[no-any-return]
+    if tuning:
+        return tuning_cells(tune_config)
+    # without the headline in this invocation, a finished headline run on the server still
+    # holds the ga-report seed-0 CPG cell's evaluations (grid.prefix_cell)
+    done = False
+    if not grid_config.headline:
+        with ApiClient(url, token) as client:
+            done = headline_finished(client, grid_config)
+    return cells(grid_config, runnable=True, headline_finished=done)
 
 
 @experiment.command("export")

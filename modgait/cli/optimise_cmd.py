@@ -131,19 +131,7 @@ def _drive(
     run = client.get_run(run_id)
     why = failure_lines(client, run)
     best = (run.get("best") or {}).get("fitness")
-    if already_closed is not None:  # resume of a run that had ended: nothing was run again
-        counts = run.get("counts") or {}
-        spent = int(counts.get(EvalStatus.DONE, 0)) + int(counts.get(EvalStatus.FAILED, 0))
-        line = (
-            f"run {run_id} was already {already_closed} (generation {run.get('generation', 0)}, "
-            f"{spent} evaluations, best fitness {fmt_fitness(best)}); nothing left to run"
-        )
-    else:
-        line = (
-            f"run {run_id} {result.status}: {result.generations} generations, {result.evaluations} evaluations, "
-            f"best fitness {fmt_fitness(result.best_fitness)}"
-            + (f" (evaluation {result.best_evaluation_id})" if result.best_evaluation_id else "")
-        )
+    line = _ended_line(run, already_closed) if already_closed is not None else _result_line(result)
     if why and best is None:  # nothing succeeded: the reason belongs on the result's line
         line, why = f"{line}; {why[0]}", why[1:]
     click.echo(line)
@@ -157,6 +145,21 @@ def _drive(
         click.echo(f"  best gait: {result.gif_path}")
     click.echo(f"  history: modgait runs show {run_id} --server {client.server}")
     click.echo(f"  dashboard: {dashboard_url(client.server, run_id, public_url)}")
+
+
+def _ended_line(run: dict[str, Any], status: str) -> str:
+    """A resume of a run that had ended: nothing was run again."""
+    counts = run.get("counts") or {}
+    spent = int(counts.get(EvalStatus.DONE, 0)) + int(counts.get(EvalStatus.FAILED, 0))
+    best = (run.get("best") or {}).get("fitness")
+    return (f"run {run['id']} was already {status} (generation {run.get('generation', 0)}, "
+            f"{spent} evaluations, best fitness {fmt_fitness(best)}); nothing left to run")
+
+
+def _result_line(result: Any) -> str:
+    return (f"run {result.run_id} {result.status}: {result.generations} generations, {result.evaluations} "
+            f"evaluations, best fitness {fmt_fitness(result.best_fitness)}"
+            + (f" (evaluation {result.best_evaluation_id})" if result.best_evaluation_id else ""))
 
 
 def _method(recipe: str | None, problem: dict[str, Any], algorithm: str | None,
