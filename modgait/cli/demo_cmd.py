@@ -6,9 +6,7 @@ stops everything it started, also on Ctrl-C."""
 from __future__ import annotations
 
 import logging
-import os
 import signal
-import subprocess
 import sys
 import time
 from collections.abc import Callable, Iterator
@@ -21,10 +19,9 @@ import click
 
 from modgait.cli.client_options import fmt_fitness
 from modgait.cli.interrupts import dropped_interrupts_noted
+from modgait.local_workers import start_workers, stop_workers
 from modgait.protocol.wire import DEFAULT_ALGORITHM
 from modgait.sim.plugins import optimisers
-
-MODGAIT = [sys.executable, "-c", "from modgait.cli import main; main()"]
 
 
 @click.command("demo")
@@ -194,8 +191,8 @@ def _demo(
             url = stack.enter_context(live_server(store_url, port=port or free_port()))
             click.echo(f"server   {url}  (store {store_url})")
             with interrupt.shielded():  # the workers' stop is registered as they start
-                workers = _start_workers(url, procs, data_dir / "workers.log")
-                stack.callback(_stop_workers, workers)
+                workers = start_workers(url, procs, data_dir / "workers.log")
+                stack.callback(stop_workers, workers)
             click.echo(f"workers  {procs} process(es), log {data_dir / 'workers.log'}")
             client = stack.enter_context(ApiClient(url))
             run = _create_run(client, algorithm, budget, trials, duration, seed)
@@ -256,52 +253,6 @@ def _print_summary(result: Any, run_id: str, data_dir: Path, store_url: str, tri
     click.echo(f"history       {data_dir / 'modgait.db'} (SQLite); to browse it again:")
     click.echo(f"                modgait server --store {store_url}")
     click.echo(f"              then open http://127.0.0.1:8642/#/runs/{run_id}  or  modgait runs show {run_id}")
-
-
-def _start_workers(url: str, procs: int, log_path: Path) -> subprocess.Popen[bytes]:
-    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    env.pop("MODGAIT_TOKEN", None)
-    with open(log_path, "ab") as log:
-        # Own session: a Ctrl-C in the terminal reaches only this process, which then
-        # stops the workers itself (warm first). --idle-exit ends them even if the demo
-        # were killed outright.
-        return subprocess.Popen(
-            [
-                *MODGAIT,
-                "worker",
-                "--server",
-                url,
-                "--procs",
-                str(procs),
-                "--wait",
-                "2",
-                "--idle-exit",
-                "120",
-                "--status-every",
-                "30",
-            ],
-            stdout=log,
-            stderr=subprocess.STDOUT,
-            env=env,
-            start_new_session=True,
-        )
-
-
-def _stop_workers(proc: subprocess.Popen[Any]) -> None:
-    if proc.poll() is not None:
-        return
-    proc.send_signal(signal.SIGTERM)  # warm: finish the claimed trials
-    try:
-        proc.wait(timeout=15)
-        return
-    except subprocess.TimeoutExpired:
-        pass
-    proc.send_signal(signal.SIGTERM)  # cold
-    try:
-        proc.wait(timeout=5)
-    except subprocess.TimeoutExpired:
-        os.killpg(proc.pid, signal.SIGKILL)
-        proc.wait(timeout=5)
 
 
 def _hint_resume(store_url: str, run_id: str) -> None:
