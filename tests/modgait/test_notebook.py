@@ -88,7 +88,8 @@ def test_a_short_locomotion_run(tmp_path: Path) -> None:
     assert table["fitness"].max() == result.best
 
 
-def test_an_interrupt_stops_the_workers_and_the_server(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_an_interrupt_stops_the_workers_and_the_server(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                       caplog: pytest.LogCaptureFixture) -> None:
     started: list[Any] = []
 
     def interrupt(report: Any) -> None:
@@ -105,6 +106,8 @@ def test_an_interrupt_stops_the_workers_and_the_server(tmp_path: Path, monkeypat
         assert workers.poll() is not None
         with pytest.raises(requests.ConnectionError):
             requests.get(f"{url}/api/v1/health", timeout=2)
+        (warning,) = [r for r in caplog.records if r.name == "modgait.notebook"]
+        assert "interrupted" in warning.getMessage() and "modgait resume" in warning.getMessage()
     else:
         pytest.fail("the interrupt was not raised again")
 
