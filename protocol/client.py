@@ -175,57 +175,55 @@ class ApiClient:
         if params:
             params = {k: v for k, v in params.items() if v is not None}
         timeout = (self.connect_timeout_s, read_timeout_s or self.timeout_s)
+        send = {"json": json, "params": params, "data": data, "headers": headers, "timeout": timeout,
+                "stream": stream}
         last: ApiError | None = None
         for attempt in range(policy.attempts):
             if attempt:
                 pause = policy.delay(attempt - 1)
                 log.debug("retrying %s %s in %.2fs (%s)", method, path, pause, last)
                 time.sleep(pause)
-            try:
-                resp = self._session.request(
-                    method,
-                    url,
-                    json=json,
-                    params=params,
-                    data=data,
-                    headers=headers,
-                    timeout=timeout,
-                    stream=stream,
-                )
-            except (requests.ConnectionError, requests.exceptions.ChunkedEncodingError) as exc:
-                # A refused connection never reached the server, so even a non-idempotent
-                # request is safe to repeat; a connection dropped mid-answer is not. (An
-                # answer cut off mid-body, a server killed while sending it, is the latter.)
-                refused = isinstance(exc, requests.ConnectionError) and _is_refused(exc)
-                last = ServerUnavailable(
-                    0, "unreachable", f"cannot reach {self.server}: {_short(exc)}"
-                )
-                if idempotent or refused:
-                    continue
-                raise last from exc
-            except requests.Timeout as exc:
-                last = ServerUnavailable(0, "timeout", f"{self.server} did not answer in time")
-                if idempotent:
-                    continue
-                raise last from exc
-            if resp.status_code == 503:
-                err = _error_from(resp)
-                last = ServerUnavailable(err.status, err.code, err.message, err.details)
-                continue
-            if resp.status_code in _GATEWAY_ERRORS:
-                # a reverse proxy (TLS in front, docs/deploy.md) whose server is away: the
-                # same outage as no answer at all; after a 504 the request may have run, so
-                # only idempotent requests are repeated
-                err = _error_from(resp)
-                last = ServerUnavailable(err.status, err.code, err.message, err.details)
-                if idempotent:
-                    continue
-                raise last
-            if resp.status_code >= 400:
-                raise _error_from(resp)
-            return resp
+            resp, last = self._attempt(method, url, send, idempotent)
+            if resp is not None:
+                return resp
         assert last is not None
         raise last
+
+    def _attempt(self, method: str, url: str, send: dict[str, Any],
+                 idempotent: bool) -> tuple[requests.Response | None, ServerUnavailable | None]:
+        """One try: ``(the 2xx response, None)``, or ``(None, the outage)`` when another try
+        may cure it; raises what no retry can."""
+        try:
+            resp = self._session.request(method, url, **send)
+        except (requests.ConnectionError, requests.exceptions.ChunkedEncodingError) as exc:
+            # A refused connection never reached the server, so even a non-idempotent
+            # request is safe to repeat; a connection dropped mid-answer is not. (An
+            # answer cut off mid-body, a server killed while sending it, is the latter.)
+            refused = isinstance(exc, requests.ConnectionError) and _is_refused(exc)
+            last = ServerUnavailable(0, "unreachable", f"cannot reach {self.server}: {_short(exc)}")
+            if idempotent or refused:
+                return None, last
+            raise last from exc
+        except requests.Timeout as exc:
+            last = ServerUnavailable(0, "timeout", f"{self.server} did not answer in time")
+            if idempotent:
+                return None, last
+            raise last from exc
+        if resp.status_code == 503:
+            err = _error_from(resp)
+            return None, ServerUnavailable(err.status, err.code, err.message, err.details)
+        if resp.status_code in _GATEWAY_ERRORS:
+            # a reverse proxy (TLS in front, docs/deploy.md) whose server is away: the same
+            # outage as no answer at all; after a 504 the request may have run, so only
+            # idempotent requests are repeated
+            err = _error_from(resp)
+            last = ServerUnavailable(err.status, err.code, err.message, err.details)
+            if idempotent:
+                return None, last
+            raise last
+        if resp.status_code >= 400:
+            raise _error_from(resp)
+        return resp, None
 
     def _json(self, method: str, path: str, **kw: Any) -> Any:
         resp = self.request(method, path, **kw)
