@@ -226,6 +226,7 @@ def _validations(run: list[dict[str, Any]]) -> dict[str, Any]:
 
 
 def _paths() -> dict[str, Any]:
+    # Over 60 lines because it is the route table itself: one entry per path, data not logic.
     w = wire
     run, ev, job = _path("run_id"), _path("evaluation_id"), _path("job_id")
     # what each artifact type's bytes are: a JSON artifact is checked to be JSON when stored

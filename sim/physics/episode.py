@@ -89,6 +89,8 @@ def _run_episode(
     frame_interval_s: float,
     step_fn: Callable[[], None] | None,
 ) -> EpisodeOutcome:
+    # Kept whole (over 60 lines) on purpose: the per-step calls are bound to locals once and
+    # the loop body runs 4,800 times a 20 s trial; split into calls it costs time (docs/sim.md, Speed).
     wall0 = time.perf_counter()
     s = plan.settings
     dt = s.timestep_s
