@@ -81,34 +81,19 @@ def replay_gui(
     if problem_text is not None:
         raise RuntimeError(f"no window: {problem_text}")
     engine.connect_gui()
-    closed = False
     try:
         engine.hide_gui_panels()
         controller = make_controller(prob.controller, params, prob.layout, prob.controller_name)
         plan = draw_plan(prob, seed)
         wall0 = time.perf_counter()
-        start: list[float] = []
-
-        def hook(t: float, pos: tuple[float, float, float]) -> None:
-            nonlocal closed
-            if not engine.is_connected():
-                closed = True
-                raise _WindowClosed
-            if not start:
-                start.append(time.perf_counter() - t / speed)
-            aim = (pos[0], pos[1], camera_height(plan.ground, pos))
-            engine.point_gui_camera(distance_m, yaw_deg, pitch_deg, aim)
-            ahead = start[0] + t / speed - time.perf_counter()
-            if ahead > 0:
-                time.sleep(ahead)
-
+        hook = _real_time_hook(plan, speed, (distance_m, yaw_deg, pitch_deg))
         try:
             out = run_episode(plan, controller, frame_hook=hook, frame_interval_s=FRAME_S)
         except _WindowClosed:
-            return {"fitness": None, "metrics": {}, "sim_time_s": None, "closed_by_user": True}
+            return _closed()
         except engine.EngineError:  # the window closed between our check and pybullet's next call
             if not engine.is_connected():
-                return {"fitness": None, "metrics": {}, "sim_time_s": None, "closed_by_user": True}
+                return _closed()
             raise
         result = result_from_outcome(out, plan, time.perf_counter() - wall0, seed, prob.objective)
         while hold is not None and engine.is_connected() and hold():
@@ -126,3 +111,27 @@ def replay_gui(
 
 class _WindowClosed(Exception):
     """The user closed the GUI window mid-trial."""
+
+
+def _closed() -> dict[str, Any]:
+    return {"fitness": None, "metrics": {}, "sim_time_s": None, "closed_by_user": True}
+
+
+def _real_time_hook(plan: Any, speed: float, view: tuple[float, float, float]) -> Callable[..., None]:
+    """The frame hook that follows the robot with the camera and sleeps the trial down to
+    ``speed`` x real time; raises _WindowClosed once the window is gone."""
+    from modgait.sim.physics import engine
+
+    start: list[float] = []
+
+    def hook(t: float, pos: tuple[float, float, float]) -> None:
+        if not engine.is_connected():
+            raise _WindowClosed
+        if not start:
+            start.append(time.perf_counter() - t / speed)
+        engine.point_gui_camera(*view, (pos[0], pos[1], camera_height(plan.ground, pos)))
+        ahead = start[0] + t / speed - time.perf_counter()
+        if ahead > 0:
+            time.sleep(ahead)
+
+    return hook

@@ -58,7 +58,7 @@ def default_procs() -> int:
 
 def run_workers(config: PoolConfig) -> int:
     """Run the workers until they stop; returns a process exit code (0 = clean)."""
-    # Kept whole (61 lines): the order of blocking the stop signals, installing the forwarder,
+    # Kept whole (over 60 lines): the order of blocking the stop signals, installing the forwarder,
     # starting the children and unblocking is the correctness of a stop during start-up; one scope shows it.
     procs = config.procs or default_procs()
     supervisor = os.getpid()
