@@ -13,6 +13,7 @@ from typing import Any
 from modgait.experiment.aggregate import CellStats, RunHistory
 from modgait.experiment.dataset import Run
 from modgait.experiment.grid import GridConfig, TuningConfig, cells
+from modgait.experiment.history import DatasetHistory
 
 SPEED_TARGET_BL_S = 1.0  # issue goal for the best learned gait (held-out mean)
 
@@ -27,6 +28,7 @@ class ReportData:
     plots: dict[str, str] = field(default_factory=dict)  # title -> relative path
     audit: dict[str, Any] = field(default_factory=dict)  # experiments/audit.json, when committed
     fingerprint: dict[str, str] = field(default_factory=dict)  # sha256 of the inputs (audit.data_fingerprint)
+    history: DatasetHistory = field(default_factory=DatasetHistory)  # the data's history.json, when committed
 
 
 def fmt(x: float | None, digits: int = 2) -> str:

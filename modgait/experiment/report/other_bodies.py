@@ -54,10 +54,6 @@ def robots_section(data: ReportData, grid_stats: Sequence[CellStats]) -> list[st
             *_fragile_lines(runs, c.robots)]
 
 
-# When the other bodies' method was fixed in the grid plan (GridConfig.robot_method; git log)
-ROBOT_METHOD_CHOSEN = ("cbcd3d7", "2026-12-16T07:51:47Z")
-
-
 def _robot_method_text(data: ReportData, runs: Sequence[Run], grid_stats: Sequence[CellStats]) -> str:
     """How and when the other bodies' method was chosen, against this grid's fastest CPG cell,
     and the controller settings the bodies ran with."""
@@ -73,12 +69,17 @@ def _robot_method_text(data: ReportData, runs: Sequence[Run], grid_stats: Sequen
         return f"{first:%H:%M}-{last:%H:%M} UTC" if same_day else f"{first:%Y-%m-%d %H:%M} to {last:%Y-%m-%d %H:%M} UTC"
 
     starts = [t for r in data.runs if (t := parse_iso(r.meta.get("created_at")))]
-    chosen = parse_iso(ROBOT_METHOD_CHOSEN[1])
-    out = [f"`{c.robot_method}` was fixed as the other bodies' method when they were added to the grid plan "
-           f"(`GridConfig.robot_method`, commit {ROBOT_METHOD_CHOSEN[0]}, {chosen:%Y-%m-%d %H:%M UTC})"
-           + (", before this data's first run started, so it was not picked from this grid's results"
-              if chosen and starts and chosen < min(starts) else "")
-           + f"; the body runs ran {span(runs)}."]
+    milestone = data.history.robot_method_chosen  # when the data's history records it
+    chosen = parse_iso(milestone.at) if milestone else None
+    if milestone and chosen:
+        out = [f"`{c.robot_method}` was fixed as the other bodies' method when they were added to the grid plan "
+               f"(`GridConfig.robot_method`, commit {milestone.commit}, {chosen:%Y-%m-%d %H:%M UTC})"
+               + (", before this data's first run started, so it was not picked from this grid's results"
+                  if starts and chosen < min(starts) else "")
+               + f"; the body runs ran {span(runs)}."]
+    else:
+        out = [f"`{c.robot_method}` is the other bodies' method (`GridConfig.robot_method`); the body runs ran "
+               f"{span(runs)}."]
     stats = [s for s in grid_stats if s.controller == "cpg" and s.n == len(c.seeds)
              and len(s.held_out) == s.n]
     mine = find_cell(stats, "cpg", c.robot_method)

@@ -69,12 +69,14 @@ def write_report(directory: Path, report_path: Path, config: GridConfig | None =
                  tuning_config: TuningConfig | None = None, *, plots: bool = True) -> Path:
     """Read the committed files in `directory`, write tuning-pass.json there and the report."""
     from modgait.experiment import dataset
+    from modgait.experiment.history import read_history
     from modgait.experiment.tuning import summarise
 
     runs = dataset.load(directory)
     config = config or _config_from(runs)
     tuning_config = tuning_config or TuningConfig(duration_s=config.duration_s)
-    data = ReportData(config, tuning_config, runs, dataset.read_meta(directory).get("machine", {}))
+    data = ReportData(config, tuning_config, runs, dataset.read_meta(directory).get("machine", {}),
+                      history=read_history(directory))
     data.tuning = summarise(runs, tuning_config.seeds)
     from modgait.experiment.audit import RECORD, data_fingerprint
 

@@ -56,20 +56,16 @@ def runs_list(data: ReportData) -> list[str]:
             "does not use it.", "", *rows, "", *_tuning_cut_lines(data)]
 
 
-# When the tuning pass lost its third seed: the commit that cut TUNING_SEEDS to two (git log:
-# author date = when the change was made; it reached main at its commit date, 08:39 UTC)
-TUNING_CUT = ("2277fe6", "2026-12-16T08:26:39Z")
-
-
 def _tuning_cut_lines(data: ReportData) -> list[str]:
     """Why tuning runs of other seeds are in the data and not used: when the cut was made,
-    what the running pass did after it, and whether counting the finished ones would change
-    a winner."""
+    what the running pass did after it (when the data's history records the cut), and whether
+    counting the finished ones would change a winner."""
     seeds = data.tuning_config.seeds
     out_runs = [r for r in data.runs if r.kind == "tuning" and r.seed not in seeds]
     if not out_runs:
         return []
-    cut = parse_iso(TUNING_CUT[1])
+    milestone = data.history.tuning_cut
+    cut = parse_iso(milestone.at) if milestone else None
 
     def at(stamp: str | None) -> str:
         t = parse_iso(stamp)
@@ -80,10 +76,13 @@ def _tuning_cut_lines(data: ReportData) -> list[str]:
     started_after = [r for r in out_runs if cut and (t := parse_iso(r.meta.get("created_at"))) and t > cut]
     finished = sorted((r for r in out_runs if r.finished), key=lambda r: r.meta.get("updated_at") or "")
     stopped = sorted(r.meta.get("updated_at") or "" for r in out_runs if not r.finished)
-    text = (f"*Tuning runs of seed {other}:* the tuning pass was planned on seeds {planned} and cut to "
-            f"{', '.join(map(str, seeds))} for compute while it ran: the change (commit {TUNING_CUT[0]}) was "
-            f"made at {at(TUNING_CUT[1])}, before any run of seed {other} had finished, but the pass already "
-            "running kept its plan")
+    if milestone:
+        text = (f"*Tuning runs of seed {other}:* the tuning pass was planned on seeds {planned} and cut to "
+                f"{', '.join(map(str, seeds))} for compute while it ran: the change (commit {milestone.commit}) was "
+                f"made at {at(milestone.at)}, before any run of seed {other} had finished, but the pass already "
+                "running kept its plan")
+    else:  # no history of this data says when or why: only what the data shows
+        text = f"*Tuning runs of seed {other}:* the tuning pass's seeds are {', '.join(map(str, seeds))}"
     if started_after:
         text += f" and started {len(started_after)} more run(s) of seed {other} after it"
     if finished:

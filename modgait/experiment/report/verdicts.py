@@ -293,13 +293,6 @@ def speed_target(data: ReportData, stats: Sequence[CellStats]) -> list[str]:
         return [head + "**not tested yet** (no cell has held-out scores)."]
     fastest, best = max(speeds, key=lambda x: x[0])
     met = "**met**" if fastest >= SPEED_TARGET_BL_S else "**not met**"
+    beyond = f" {data.history.beyond_grid}" if data.history.beyond_grid else ""  # the data's history.json
     return [head + f"{met} by the grid{'' if grid_complete(data) else ' so far'}: the fastest cell, {best.controller}/{best.method}, "
-            f"{fastest:.3f} BL/s held-out ({best.n} seeds; finished cells only). Searches beyond the grid (in a local "
-            "process pool: runs on seeds disjoint from the grid's, and the grid's CPG runs continued there to "
-            "twice their budget, the quadruped's cma-es and ga-report and the other bodies' cma-es) are in "
-            "[fast-gaits.md](fast-gaits.md), with a third method on the quadruped, screened CMA-ES, compared there "
-            "with the report's GA on the CPG with one offset for every leg (seeds 0-4, 1,440 evaluations), plain "
-            "CMA-ES against the report's GA there at 1,440 and 2,880 evaluations, and two CMA-ES descents of 1,440 "
-            "evaluations against both at 2,880, then on the other bodies' CPGs; whether a setup there reaches the "
-            "goal is that page's verdict, "
-            "recomputed by `python bench/fast_gaits.py summary` from experiments/fast-gait-exploration.jsonl."]
+            f"{fastest:.3f} BL/s held-out ({best.n} seeds; finished cells only)." + beyond]

@@ -9,6 +9,7 @@ from modgait.taskmanager.driver import resolved_options
 
 from modgait.experiment import dataset
 from modgait.experiment.grid import GridConfig, TuningConfig, cells, tuning_cells
+from modgait.experiment.history import HISTORY
 from modgait.experiment.report import AUDIT_COMMAND, REPLAY_COMMAND, REPORT_COMMAND, write_report
 from modgait.experiment.validate import write_held_out
 
@@ -150,7 +151,11 @@ def test_only_complete_cells_compete_for_a_controllers_best(data_dir, tmp_path):
 def test_the_speed_goal_is_judged_on_the_fastest_cell_held_out(data_dir, tmp_path):
     md = write_report(data_dir, tmp_path / "r.md", CONFIG, TUNING, plots=False).read_text()
     # cpg / cma-es: held-out 3.60 m / 20 s / 0.5 m = 0.360 BL/s, the fastest cell
-    assert ("**not met** by the grid so far: the fastest cell, cpg/cma-es, 0.360 BL/s held-out (5 seeds;" in md)
+    assert ("**not met** by the grid so far: the fastest cell, cpg/cma-es, 0.360 BL/s held-out (5 seeds; "
+            "finished cells only).\n") in md  # nothing beyond the grid without a history saying so
+    (data_dir / HISTORY).write_text(json.dumps({"beyond_grid": "See the other study."}))
+    md = write_report(data_dir, tmp_path / "r.md", CONFIG, TUNING, plots=False).read_text()
+    assert "0.360 BL/s held-out (5 seeds; finished cells only). See the other study.\n" in md
     records = {r["run"]: r for r in map(json.loads, (data_dir / dataset.HELD_OUT).read_text().splitlines())}
     for name, record in records.items():
         if "-cpg-cma-es-" in name:
@@ -169,7 +174,12 @@ def test_missing_cells_and_foreign_runs_are_said(data_dir, tmp_path):
     assert ("| finished | 2 | 9.00 | 9.00 | local, 2 proc. | **left out**: seed 102 is not one of the tuning pass's "
             "seeds (100, 101; see below the table) |") in md
     cut = next(x for x in md.splitlines() if x.startswith("*Tuning runs of seed 102:*"))
+    assert "the tuning pass's seeds are 100, 101" in cut and "commit" not in cut  # no history: no when or why
+    (data_dir / HISTORY).write_text(json.dumps({"tuning_cut": {"commit": "abc1234", "at": "2026-01-01T00:05:00Z"}}))
+    md = write_report(data_dir, tmp_path / "r.md", CONFIG, TUNING, plots=False).read_text()
+    cut = next(x for x in md.splitlines() if x.startswith("*Tuning runs of seed 102:*"))
     assert "the tuning pass was planned on seeds 100, 101, 102 and cut to 100, 101" in cut
+    assert "the change (commit abc1234) was made at 00:05 UTC" in cut
     # the fixture's seed-102 run (9.0 m held-out) would lift its candidate past the winner: said
     assert "1 run(s) of seed 102 finished" in cut and "the winner would be changed." in cut
     assert "modgait experiment run --server http://127.0.0.1:8642 --seeds 5 -j 3" in md
@@ -225,7 +235,13 @@ def test_other_bodies_get_a_row_each_and_stay_out_of_the_main_table(tmp_path):
     listed = {x.split("`")[1]: x.rsplit("|", 2)[-2].strip() for x in md.splitlines() if x.startswith("| `cmp-")}
     assert {where for name, where in listed.items() if "-snake-" in name} == {"other bodies"}
     assert {where for name, where in listed.items() if "-quadruped-" in name} == {"main table, verdicts"}
-    assert "`cma-es` was fixed as the other bodies' method when they were added to the grid plan" in md
+    assert "`cma-es` is the other bodies' method (`GridConfig.robot_method`); the body runs ran" in md
+    assert "was fixed as" not in md  # no history says when
+    (tmp_path / HISTORY).write_text(json.dumps({"robot_method_chosen": {"commit": "abc1234",
+                                                                        "at": "2025-12-31T23:00:00Z"}}))
+    md = write_report(tmp_path, tmp_path / "r.md", config, TUNING, plots=False).read_text()
+    assert ("`cma-es` was fixed as the other bodies' method when they were added to the grid plan "
+            "(`GridConfig.robot_method`, commit abc1234, 2025-12-31 23:00 UTC)") in md
     assert "Every body runs the CPG with the frequency range tuned on the quadruped (1.5-3 Hz" in md
 
 
