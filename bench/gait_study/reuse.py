@@ -10,13 +10,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from modgait.taskmanager.optimisers.cmaes import sampling_options
 from modgait.taskmanager.replay import check_asks
 
 from .common import read
-
-# the CMA-ES options that act only in pycma's stop() or after it (restarts): two runs whose
-# options differ only in these ask the same vectors until the first stop fires
-STOP_OPTIONS = ("tolx", "tolfun", "maxfevals", "max_restarts", "incpopsize")
 
 
 def reusable_prefix(args: argparse.Namespace, problem: dict[str, Any],
@@ -24,20 +21,18 @@ def reusable_prefix(args: argparse.Namespace, problem: dict[str, Any],
     """``--reuse``: the longest recorded fitness trace of a run that asked the same vectors
     as this one does, and where it came from. For cma-es that is before its first restart,
     for screened-cma-es during its descent (same problem, seed, trials, CMA-ES options equal
-    but for STOP_OPTIONS, no restart of its own); for ga the whole run, since a GA's asks
+    but for cmaes.STOP_OPTIONS, no restart of its own); for ga the whole run, since a GA's asks
     never depend on its budget (same problem, seed, trials and resolved options). A record
     that itself reused holds its whole trace, the reused part verified, so it is a source too."""
-    from modgait.taskmanager.optimisers import resolved_options
+    from modgait.taskmanager.optimisers import resolved_options, validate_options
 
     if args.algorithm not in ("cma-es", "screened-cma-es", "ga") or args.around:
         raise SystemExit("--reuse is for cma-es, screened-cma-es and ga runs without --around")
 
     def sampling(o: dict[str, Any]) -> dict[str, Any]:
-        return {k: v for k, v in resolved_options("cma-es", o).items() if k not in STOP_OPTIONS}
+        return sampling_options(validate_options("cma-es", o))
 
     if args.algorithm == "screened-cma-es":  # its descent is a cma-es run: compare those options
-        from modgait.taskmanager.optimisers import validate_options
-
         options = validate_options("screened-cma-es", options).descent_options().model_dump()
 
     def asks_the_same(r: dict[str, Any]) -> bool:

@@ -76,8 +76,9 @@ class ScreenedCMAESOptions(BaseModel):
         return value
 
     def descent_options(self) -> CMAESOptions:
-        """The descent's CMA-ES options: what a recorded ``cma-es`` run must have used for its
-        asks to be this descent's (bench/fast_gaits.py --reuse)."""
+        """The descent's CMA-ES options: a stored ``cma-es`` run with the same seed and the
+        same ``sampling_options`` asked what this descent asks, so its first descent can
+        stand for this one's (see ``on_first_descent``)."""
         return CMAESOptions(sigma0=self.sigma0, popsize=self.popsize)
 
 

@@ -183,3 +183,21 @@ def test_maxfevals_unset_is_no_stop(bench) -> None:
     a, b = bench.drive(with_none, bench.sphere, 300), bench.drive(default, bench.sphere, 300)
     assert not with_none.done
     assert all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
+
+
+def test_runs_with_equal_sampling_options_ask_the_same_first_descent() -> None:
+    from modgait.taskmanager.optimisers.cmaes import STOP_OPTIONS, sampling_options
+
+    plain = CMAESOptions(popsize=6)
+    scheduled = CMAESOptions(popsize=6, maxfevals=30, max_restarts=2, incpopsize=1, tolx=1e-6, tolfun=1e-6)
+    assert sampling_options(plain) == sampling_options(scheduled)
+    assert not set(STOP_OPTIONS) & set(sampling_options(plain))
+    assert sampling_options(plain) != sampling_options(CMAESOptions(popsize=6, sigma0=0.2))
+    a, b = CMAES(4, seed=3, options=plain), CMAES(4, seed=3, options=scheduled)
+    while b.on_first_descent:
+        batch = a.ask()
+        assert np.array_equal(b.ask(), batch)
+        fitness = [-float(np.sum(np.square(x))) for x in batch]
+        a.tell(batch, fitness)
+        b.tell(batch, fitness)
+    assert b.restarts == 1 and a.on_first_descent  # b's schedule restarted it; a goes on
