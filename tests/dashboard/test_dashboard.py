@@ -567,6 +567,38 @@ def test_a_single_evaluation_is_a_narrow_bar_with_units_on_the_axes(browser, tmp
         assert console_errors(browser) == []
 
 
+def test_ground_tracks_are_drawn_in_each_trials_start_frame(browser, screenshots, tmp_path, synth) -> None:
+    # three trials walking 1 m straight ahead from three different random start headings:
+    # in world axes they point three ways; in their start frames all end 1 m forward
+    loco = {"kind": "locomotion", "robot": {"preset": "quadruped"}, "controller": {"type": "cpg"}}
+    headings = [0.0, 2.0, -2.5]
+    with live_server(f"sqlite:///{tmp_path}/frame.db") as url:
+        api = synth.Api(url)
+        run = api.post("/runs", {"name": "headings", "problem": loco, "trials": 3})
+        (ev_id,) = synth.post_generation(api, run, 0, 1)
+        for job in api.claim(run["id"], 3):
+            a = headings[job["trial"]]
+            path = [[2.0 * k, 0.1 * k * math.cos(a), 0.1 * k * math.sin(a)] for k in range(11)]
+            metrics = {"distance": 1.0, "path": path, "initial_heading_rad": a}
+            body = {"worker_id": WORKER, "lease_token": job["lease_token"], "fitness": 1.0,
+                    "metrics": metrics, "wall_time_s": 0.01}
+            assert api.post(f"/jobs/{job['job_id']}/result", body)["accepted"]
+        open_page(browser, f"{url}/#/evaluations/{ev_id}")
+        wait_for(browser, lambda d: count(d, ".track") == 3, what="3 ground tracks")
+        origin = css(browser, "path.origin")[0].get_attribute("d")  # "M{x-6},{y}h12M{x},{y-6}v12"
+        ox, oy = (float(v) for v in origin.split("h")[0][1:].split(","))
+        ox += 6
+        ends = [track.find_elements("css selector", "circle")[1] for track in css(browser, ".track")]
+        at = [(float(e.get_attribute("cx")), float(e.get_attribute("cy"))) for e in ends]
+        assert all(abs(cy - oy) < 1.0 and cx > ox + 10 for cx, cy in at), f"every trial ends ahead: {at}"
+        assert all("ended 1.00 m forward" in e.get_attribute("textContent") for e in ends)
+        labels = [t.text for t in css(browser, ".axis .label")]
+        assert "forward (m)" in labels and "left (m)" in labels
+        assert "start frame" in css(browser, "figcaption")[0].text
+        shoot(browser, screenshots, "evaluation-start-frame")
+        assert console_errors(browser) == []
+
+
 def test_compare_picker_chooses_runs(compare_live, browser) -> None:
     a, b, c = compare_live["runs"]
     open_page(browser, f"{compare_live['url']}/#/compare")

@@ -201,8 +201,10 @@ export function histogram(width, values, { xLabel = "fitness", height = 240, col
       "aria-label": `histogram of ${finite.length} fitness values` }, g)));
 }
 
-// traces: [{label, color, paths: [[[t, x, y], ...], ...]}] drawn with equal x/y scale.
-const TRACKS_CAPTION = "Seen from above; hollow dot = start, filled dot = end; solid, dashed, dotted = trials 0, 1, 2; + = origin.";
+// traces: [{label, color, paths: [[[t, forward, left], ...], ...]}] in each trial's start frame
+// (see parts.startFrame), drawn with equal scale on both axes.
+export const TRACKS_FRAME = "Seen from above in each trial's start frame (forward = right, left = up)";
+const TRACKS_CAPTION = `${TRACKS_FRAME}; hollow dot = start, filled dot = end; solid, dashed, dotted = trials 0, 1, 2; + = origin.`;
 
 export function tracks(width, traces, { maxHeight = 460, caption = TRACKS_CAPTION } = {}) {
   const pts = traces.flatMap((tr) => tr.paths.flat()).filter((p) => Array.isArray(p) && p.length >= 3);
@@ -232,7 +234,7 @@ export function tracks(width, traces, { maxHeight = 460, caption = TRACKS_CAPTIO
   yt.values = yt.values.filter((v) => v >= vy[0] && v <= vy[1]);
   const height = ht + M.top + M.bottom;
   const g = s("g", { transform: `translate(${M.left},${M.top})` });
-  axes(g, { x, y, xt, yt, w, ht, xLabel: "x (m)", yLabel: "y (m)" });
+  axes(g, { x, y, xt, yt, w, ht, xLabel: "forward (m)", yLabel: "left (m)" });
   g.append(s("path", { class: "origin", d: `M${x(0) - 6},${y(0)}h12M${x(0)},${y(0) - 6}v12` }));
   const lines = s("g", { class: "tracks" });
   traces.forEach((tr, ti) => {
@@ -246,7 +248,7 @@ export function tracks(width, traces, { maxHeight = 460, caption = TRACKS_CAPTIO
           "stroke-dasharray": pi === 0 ? null : pi === 1 ? "6 3" : "2 3" }),
         s("circle", { cx: x(ok[0][1]), cy: y(ok[0][2]), r: 3.5, fill: "#fff", stroke: tr.color, "stroke-width": 1.5 }),
         s("circle", { cx: x(last[1]), cy: y(last[2]), r: 4, fill: tr.color },
-          s("title", {}, `${tr.label}, trial ${pi}: ended at (${last[1].toFixed(2)}, ${last[2].toFixed(2)}) m after ${Number(last[0]).toFixed(1)} s`))));
+          s("title", {}, `${tr.label}, trial ${pi}: ended ${last[1].toFixed(2)} m forward, ${last[2].toFixed(2)} m left after ${Number(last[0]).toFixed(1)} s`))));
     });
   });
   g.append(lines);

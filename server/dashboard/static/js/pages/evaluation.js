@@ -1,6 +1,7 @@
 // Evaluation: one parameter vector with each of its trials (seed, worker, metrics, track).
 
 import { api, enc } from "../api.js";
+import { TRACKS_FRAME } from "../charts.js";
 import { card, empty, h, replace } from "../dom.js";
 import * as fmt from "../format.js";
 import * as parts from "./parts.js";
@@ -132,7 +133,7 @@ export async function render(ctx, [evaluationId]) {
     // one colour per trial here: the point is to compare the trials of one vector
     const perTrial = (ev.trials || []).map((t) => ({ trials: [t], fitness: t.fitness, trial: t.trial }));
     unmount = parts.groundTracks(target, perTrial, (x) => `trial ${x.trial} · ${fmt.fitness(x.fitness)}`,
-      "Seen from above; hollow dot = start, filled dot = end; + = origin.");
+      `${TRACKS_FRAME}; hollow dot = start, filled dot = end; + = origin.`);
     if (unmount === null) replace(track.body, empty("No trial has reported a ground track (metrics.path) yet."));
   };
   draw();

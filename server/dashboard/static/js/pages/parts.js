@@ -1,6 +1,6 @@
 // Pieces of the run and evaluation pages: settings list, counts, charts, tables.
 
-import { PALETTE, histogram, lineChart, mount, tracks } from "../charts.js";
+import { PALETTE, TRACKS_FRAME, histogram, lineChart, mount, tracks } from "../charts.js";
 import { command, empty, h } from "../dom.js";
 import * as fmt from "../format.js";
 
@@ -77,12 +77,27 @@ export function distribution(target, values, unit = null) {
   return mount(target, (w) => histogram(w, values, { xLabel: fmt.withUnit("fitness", unit), height: w < 500 ? 200 : 240 }));
 }
 
+// A trial's path ([[t, x, y], ...] in world axes, relative to the settled start) turned by
+// -headingRad into the robot's start frame, [[t, forward, left], ...]: the start heading is
+// random per trial, so only in this frame does "forward" point the same way for every track.
+export function startFrame(path, headingRad) {
+  const a = Number.isFinite(headingRad) ? headingRad : 0;
+  const c = Math.cos(a);
+  const sn = Math.sin(a);
+  return path.map((p) => (Array.isArray(p) && p.length >= 3 ? [p[0], c * p[1] + sn * p[2], -sn * p[1] + c * p[2]] : p));
+}
+
+function trialTrack(t) {
+  const m = t.metrics || {};
+  return Array.isArray(m.path) ? startFrame(m.path, m.initial_heading_rad) : [];
+}
+
 // Ground tracks of the given evaluations' trials (`metrics.path`), one colour each.
 export function groundTracks(target, evaluations, labelOf, caption) {
   const traces = evaluations.map((ev, i) => ({
     label: labelOf(ev, i),
     color: PALETTE[i % PALETTE.length],
-    paths: (ev.trials || []).map((t) => (t.metrics && Array.isArray(t.metrics.path) ? t.metrics.path : [])),
+    paths: (ev.trials || []).map(trialTrack),
   })).filter((tr) => tr.paths.some((p) => p.length > 0));
   if (traces.length === 0) return null;
   return mount(target, (w) => tracks(w, traces, { maxHeight: w < 500 ? 360 : 440, caption }));
