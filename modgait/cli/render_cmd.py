@@ -13,6 +13,7 @@ import click
 from modgait.cli.client_options import api_errors, fmt_fitness, make_client, server_options
 from modgait.cli.film_progress import FilmProgress
 from modgait.cli.problem_options import problem_from_options, problem_options, split_problem_options
+from modgait.cli.umbrella import best_evaluation
 
 
 @click.command("render")
@@ -116,19 +117,17 @@ def _render_run(
             raise click.ClickException(
                 f"run {run_id} optimises a benchmark function: no gait to render"
             )
-        best = client.best(run_id)
-        if best is None:
-            raise click.ClickException(f"run {run_id} has no done evaluation yet")
+        shown, best = best_evaluation(client, run)
         try:
             trial_seed = representative_seed(best) if seed is None else seed
         except NothingToRender as err:
             raise click.ClickException(str(err)) from err
         click.echo(
-            f"rendering evaluation {best['id']} of run {run_id} (fitness {fmt_fitness(best.get('fitness'))}, "
+            f"rendering evaluation {best['id']} of run {shown['id']} (fitness {fmt_fitness(best.get('fitness'))}, "
             f"seed {trial_seed}) ...",
             err=True,
         )
-        info = _filmed(run["problem"], list(best["params"]), trial_seed, out, look)
+        info = _filmed(shown["problem"], list(best["params"]), trial_seed, out, look)
         click.echo(
             f"wrote {out} ({info.get('frames', '?')} frames, walked {fmt_fitness(info.get('fitness'))})"
         )

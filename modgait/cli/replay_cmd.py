@@ -14,6 +14,7 @@ import click
 
 from modgait.cli.client_options import api_errors, fmt_fitness, make_client, server_options
 from modgait.cli.film_progress import FilmProgress
+from modgait.cli.umbrella import best_evaluation
 
 
 @click.command("replay")
@@ -100,7 +101,7 @@ def replay(
         raise click.ClickException(str(err)) from err
     params = list(evaluation["params"])
     click.echo(
-        f"evaluation {evaluation['id']} of run {run_id} (generation {evaluation.get('generation')}, "
+        f"evaluation {evaluation['id']} of run {run['id']} (generation {evaluation.get('generation')}, "
         f"fitness {fmt_fitness(evaluation.get('fitness'))}), trial seed {trial_seed}",
         err=True,
     )
@@ -111,7 +112,7 @@ def replay(
         if gui:  # asked for explicitly: no silent fallback
             raise click.ClickException("could not open the pybullet window (is DISPLAY a working X display?)")
         click.echo("no window could be opened: writing a video instead", err=True)
-    _video(run["problem"], params, trial_seed, out, run_id, evaluation["id"], width, height, fps)
+    _video(run["problem"], params, trial_seed, out, run["id"], evaluation["id"], width, height, fps)
 
 
 def _fetch(client: Any, run_id: str, evaluation_id: str | None) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -119,10 +120,7 @@ def _fetch(client: Any, run_id: str, evaluation_id: str | None) -> tuple[dict[st
     if (run.get("problem") or {}).get("kind") != "locomotion":
         raise click.ClickException(f"run {run_id} optimises a benchmark function: no gait to replay")
     if evaluation_id is None:
-        evaluation = client.best(run_id)
-        if evaluation is None:
-            raise click.ClickException(f"run {run_id} has no done evaluation yet")
-        return run, evaluation
+        return best_evaluation(client, run)
     evaluation = client.get_evaluation(evaluation_id)
     if evaluation.get("run_id") != run_id:
         raise click.ClickException(f"evaluation {evaluation_id} belongs to run {evaluation.get('run_id')}, not {run_id}")

@@ -22,6 +22,7 @@ from modgait.cli.client_options import (
     table,
 )
 from modgait.cli.failures import failure_lines
+from modgait.cli.umbrella import coevolution_document
 from modgait.protocol.status import EvalStatus, RunStatus
 
 STATUSES = tuple(RunStatus)
@@ -123,10 +124,11 @@ def show(
         artifacts = _artifacts(client, run_id)
         validations = client.validations(run_id)
         why = failure_lines(client, run)
+        coevolution = coevolution_document(client, run_id) if artifacts else None
     if as_json:
         click.echo(
             json.dumps({"run": run, "history": history, "best": best, "artifacts": artifacts, "failures": why,
-                        "validations": validations})
+                        "validations": validations, "coevolution": coevolution})
         )
         return
     counts = run.get("counts") or {}
@@ -148,10 +150,17 @@ def show(
         f"  trials      {run.get('trials')} per evaluation, aggregate {run.get('aggregate')}, "
         f"seed {run.get('seed')}"
     )
-    click.echo(
-        "  counts      "
-        + ", ".join(f"{k} {counts.get(k, 0)}" for k in (EvalStatus.PENDING, EvalStatus.RUNNING, EvalStatus.DONE, EvalStatus.FAILED))
-    )
+    if coevolution is not None:
+        # the umbrella's own counts are all 0: its evaluations are its body runs'
+        click.echo(
+            f"  kind        co-evolution umbrella run: no evaluations of its own, {coevolution['evaluations']} "
+            f"in its {len(coevolution['told'])} finished body runs"
+        )
+    else:
+        click.echo(
+            "  counts      "
+            + ", ".join(f"{k} {counts.get(k, 0)}" for k in (EvalStatus.PENDING, EvalStatus.RUNNING, EvalStatus.DONE, EvalStatus.FAILED))
+        )
     for n, line in enumerate(why):
         click.echo(("  failures    " if n == 0 else "              ") + line)
     if best is not None:
@@ -161,6 +170,14 @@ def show(
         )
         click.echo("  best params (in [-1, 1]; the unit is that of the value each maps to)")
         click.echo(_params_table(run, best.get("params") or []))
+    elif coevolution is not None:
+        from modgait.taskmanager.coevolution.driver import best_body_run
+
+        top = best_body_run(coevolution)
+        click.echo(
+            "  best        - (no body run scored yet)" if top is None
+            else f"  best        {fmt_fitness(top[1])} (best body run {top[0]}: modgait runs show {top[0]})"
+        )
     else:
         click.echo("  best        - (" + ("no evaluation succeeded: see failures" if why else "no evaluation done yet") + ")")
     if artifacts:
@@ -182,19 +199,14 @@ def show(
             for h in history
         ]
         click.echo(table(["gen", "evals", "best", "mean", "median", "worst", "best so far"], rows))
-    if artifacts:
-        from modgait.taskmanager.coevolution.driver import DOCUMENT
-
-        if any(a.get("name") == DOCUMENT for a in artifacts):
-            with make_client(server, token) as client:
-                _show_coevolution(client, run_id)
+    if coevolution is not None:
+        _show_coevolution(coevolution)
 
 
-def _show_coevolution(client: Any, run_id: str) -> None:
+def _show_coevolution(document: dict[str, Any]) -> None:
     """The outer loop of a co-evolution's umbrella run, from its document."""
-    from modgait.taskmanager.coevolution.driver import outer_history, read_document
+    from modgait.taskmanager.coevolution.driver import outer_history
 
-    document = read_document(client, run_id)
     config = document["config"]
     rows = outer_history(document)
     click.echo("")

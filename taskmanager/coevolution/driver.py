@@ -198,6 +198,15 @@ def outer_history(document: dict[str, Any]) -> list[dict[str, Any]]:
     return rows
 
 
+def best_body_run(document: dict[str, Any]) -> tuple[str, float] | None:
+    """The body run holding the best told body and its fitness; None before any is scored."""
+    told = [t for t in document["told"] if t["fitness"] is not None]
+    if not told:
+        return None
+    top = max(told, key=lambda t: t["fitness"])
+    return top["run_id"], top["fitness"]
+
+
 def is_coevolution(client: ApiClient, run_id: str) -> bool:
     return any(a.get("name") == DOCUMENT for a in client.list_artifacts(run_id))
 
@@ -536,10 +545,9 @@ class CoevolutionDriver:
         )
 
     def _fill_best(self, result: CoevolutionResult, document: dict[str, Any]) -> CoevolutionResult:
-        told = [t for t in document["told"] if t["fitness"] is not None]
-        if told:
-            top = max(told, key=lambda t: t["fitness"])
-            result.best_fitness, result.best_run_id = top["fitness"], top["run_id"]
+        best = best_body_run(document)
+        if best is not None:
+            result.best_run_id, result.best_fitness = best
         return result
 
 

@@ -4,6 +4,7 @@ and `modgait runs show` prints its outer loop."""
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -90,7 +91,7 @@ def test_bad_input_is_refused_naming_the_option_and_nothing_is_stored(
     assert _runs(server) == []
 
 
-def test_a_tiny_coevolution_through_the_command_then_resume_recognises_it(server) -> None:
+def test_a_tiny_coevolution_through_the_command_then_resume_recognises_it(server, tmp_path) -> None:
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     env.pop("MODGAIT_TOKEN", None)
     workers = subprocess.Popen(
@@ -122,3 +123,33 @@ def test_a_tiny_coevolution_through_the_command_then_resume_recognises_it(server
     assert shown.exit_code == 0, shown.output
     assert "co-evolution body-ga: 12/16 evaluations, 4 per body, lamarckian false" in shown.output
     assert "outer gen" in shown.output and "best body run " in shown.output
+    # the umbrella has no evaluations of its own: it says so and names its best body run
+    # instead of "no evaluation done yet" and counts of 0
+    best_run = max(
+        (r for r in _runs(server) if r["id"] != umbrella["id"]),
+        key=lambda r: r["best"]["fitness"],
+    )
+    assert "no evaluation done yet" not in shown.output and "done 0" not in shown.output
+    assert "co-evolution umbrella run: no evaluations of its own, 12 in its 3 finished body runs" in shown.output
+    assert f"(best body run {best_run['id']}: modgait runs show {best_run['id']})" in shown.output
+    as_json = CliRunner().invoke(main, ["runs", "show", umbrella["id"], "--server", server, "--json"])
+    assert as_json.exit_code == 0, as_json.output
+    document = json.loads(as_json.output)["coevolution"]
+    assert document["format"] == "modgait-coevolution" and len(document["told"]) == 3
+
+    # render and replay of the umbrella film its best body run's best evaluation, saying so
+    said = (
+        f"run {umbrella['id']} is a co-evolution umbrella run (no evaluations of its own): "
+        f"using its best body run {best_run['id']}"
+    )
+    for command in ("render", "replay"):
+        out = tmp_path / f"{command}.gif"
+        filmed = CliRunner().invoke(
+            main,
+            [command, umbrella["id"], "--server", server, "--out", str(out)]
+            + ["--width", "32", "--height", "24", "--fps", "5"],
+        )
+        assert filmed.exit_code == 0, filmed.output
+        assert said in " ".join(filmed.output.split())
+        assert f"evaluation {best_run['best']['evaluation_id']} of run {best_run['id']}" in filmed.output
+        assert out.stat().st_size > 0

@@ -1,0 +1,49 @@
+"""A co-evolution's umbrella run, as the commands that show a run's best gait see it.
+
+The umbrella has no evaluations of its own (its bodies learn in body runs, see
+docs/coevolution.md), so "its best evaluation" is its best body run's best evaluation.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import click
+
+
+def coevolution_document(client: Any, run_id: str) -> dict[str, Any] | None:
+    """The run's co-evolution document, or None when the run is no umbrella."""
+    from modgait.taskmanager.coevolution.driver import DOCUMENT, read_document
+
+    if not any(a.get("name") == DOCUMENT for a in client.list_artifacts(run_id)):
+        return None
+    return read_document(client, run_id)
+
+
+def best_evaluation(client: Any, run: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The run whose best evaluation stands for ``run`` and that evaluation: the run itself,
+    or for an umbrella its best body run (said on stderr). ClickException when there is none."""
+    best = client.best(run["id"])
+    if best is not None:
+        return run, best
+    document = coevolution_document(client, run["id"])
+    if document is None:
+        raise click.ClickException(f"run {run['id']} has no done evaluation yet")
+    from modgait.taskmanager.coevolution.driver import best_body_run
+
+    top = best_body_run(document)
+    if top is None:
+        raise click.ClickException(
+            f"run {run['id']} is a co-evolution umbrella run and none of its body runs has a "
+            "done evaluation yet"
+        )
+    body_run = client.get_run(top[0])
+    best = client.best(body_run["id"])
+    if best is None:  # the document says it has one: the body run was deleted since
+        raise click.ClickException(f"run {run['id']}'s best body run {top[0]} has no done evaluation")
+    click.echo(
+        f"run {run['id']} is a co-evolution umbrella run (no evaluations of its own): "
+        f"using its best body run {body_run['id']}",
+        err=True,
+    )
+    return body_run, best
