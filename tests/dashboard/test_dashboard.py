@@ -7,6 +7,7 @@ width go to test-output/screenshots/.
 
 from __future__ import annotations
 
+import json
 import math
 import time
 from collections.abc import Callable
@@ -596,6 +597,34 @@ def test_ground_tracks_are_drawn_in_each_trials_start_frame(browser, screenshots
         assert "forward (m)" in labels and "left (m)" in labels
         assert "start frame" in css(browser, "figcaption")[0].text
         shoot(browser, screenshots, "evaluation-start-frame")
+        assert console_errors(browser) == []
+
+
+def test_a_coevolution_umbrella_run_says_what_it_is_and_links_its_best_body_run(
+    browser, screenshots, tmp_path, synth
+) -> None:
+    # the umbrella has no evaluations of its own; its document names the body runs' scores
+    loco = {"kind": "locomotion", "robot": {"preset": "quadruped"}, "controller": {"type": "cpg"}}
+    with live_server(f"sqlite:///{tmp_path}/umbrella.db") as url:
+        api = synth.Api(url)
+        umbrella = api.post("/runs", {"name": "coevolve", "problem": loco, "trials": 1})
+        bodies = [api.post("/runs", {"name": f"{umbrella['id']}/g0/b{k}", "problem": loco, "trials": 1})
+                  for k in range(2)]
+        told = [{"generation": 0, "run_id": b["id"], "fitness": f, "evaluations": 4}
+                for b, f in zip(bodies, [0.4, 0.9], strict=True)]
+        document = {"format": "modgait-coevolution", "config": {"loop": "map-elites"},
+                    "evaluations": 8, "told": told}
+        api.put_artifact(umbrella["id"], "coevolution.json", json.dumps(document).encode(), "application/json")
+        open_page(browser, f"{url}/#/runs/{umbrella['id']}")
+        wait_for(browser, lambda d: count(d, ".umbrella a.best-body-run") == 1, what="best body run link")
+        line = css(browser, ".umbrella")[0].text
+        assert "umbrella run of a co-evolution (map-elites): it has no evaluations of its own" in line
+        assert "2 finished, 8 evaluations" in line and f"Best body run: {bodies[1]['id']} (fitness 0.9" in line
+        shoot(browser, screenshots, "run-coevolution-umbrella")
+        css(browser, ".umbrella a.best-body-run")[0].click()
+        wait_for(browser, lambda d: d.current_url.endswith(f"#/runs/{bodies[1]['id']}"), what="body run URL")
+        wait_for(browser, lambda d: "g0/b1" in css(d, "h1")[0].text, what="body run page")
+        assert count(browser, ".umbrella p") == 0, "a body run is no umbrella"
         assert console_errors(browser) == []
 
 

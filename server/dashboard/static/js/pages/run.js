@@ -22,6 +22,7 @@ const BEST_MS = 10000;
 const DIST_MAX = { benchmark: 1000, locomotion: 1000 };
 // After a run ends the task manager may still upload best.gif; look for it this long.
 const GIF_GRACE_MS = 10 * 60 * 1000;
+const COEVOLUTION_DOCUMENT = "coevolution.json"; // taskmanager.coevolution.driver.DOCUMENT
 
 function signature(run) {
   return JSON.stringify([run.status, run.generation, run.counts, run.best && run.best.fitness, run.updated_at]);
@@ -34,6 +35,7 @@ export async function render(ctx, [runId]) {
 
   const head = h("div", { class: "page-head" });
   const notice = h("div", { class: "notice" });
+  const umbrella = h("div", { class: "umbrella" }); // what a co-evolution's umbrella run is
   const summary = card(null);
   const curve = card("Learning curve");
   const dist = card("Fitness distribution");
@@ -51,7 +53,7 @@ export async function render(ctx, [runId]) {
   // a benchmark function has no robot: no ground tracks and no gait to show
   const robotic = run.problem?.kind !== "benchmark";
   // the failures card sits between the counts and the charts, full width, when there are any
-  replace(ctx.root, head, notice, summary, fails, h("div", { class: "grid" },
+  replace(ctx.root, head, notice, umbrella, summary, fails, h("div", { class: "grid" },
     robotic ? [curve, dist, trk, best, held, gait, conf] : [curve, dist, conf, best, held]));
 
   const unmounts = new Map(); // card -> function that stops its chart's resize observer
@@ -179,6 +181,19 @@ export async function render(ctx, [runId]) {
     failuresShown = failed;
   };
 
+  // A co-evolution's umbrella run has no evaluations of its own: its bodies learn in body
+  // runs, the best of which its document (coevolution.json) names.
+  const showUmbrella = async () => {
+    const doc = await api(`${path}/artifacts/${COEVOLUTION_DOCUMENT}`, opts);
+    const told = (doc.told || []).filter((t) => Number.isFinite(t.fitness));
+    const top = told.reduce((a, t) => (a === null || t.fitness > a.fitness ? t : a), null);
+    replace(umbrella, h("p", {},
+      `This is the umbrella run of a co-evolution (${doc.config?.loop || "?"}): it has no evaluations of its own; `
+        + `its bodies learn in body runs (${(doc.told || []).length} finished, ${doc.evaluations ?? 0} evaluations). `,
+      top ? ["Best body run: ", h("a", { href: `#/runs/${enc(top.run_id)}`, class: "best-body-run" }, top.run_id),
+        ` (fitness ${fmt.fitness(top.fitness)}).`] : "No body run has been scored yet."));
+  };
+
   let gifUrl = null;
   let gifShown = false;
   ctx.onClose(() => { if (gifUrl) URL.revokeObjectURL(gifUrl); });
@@ -186,6 +201,7 @@ export async function render(ctx, [runId]) {
     const list = await api(`${path}/artifacts`, opts);
     const items = list.artifacts || [];
     const gif = items.find((a) => a.name === "best.gif");
+    if (items.some((a) => a.name === COEVOLUTION_DOCUMENT)) await showUmbrella();
     const others = items.filter((a) => a.name !== "best.gif");
     const links = others.length ? h("ul", { class: "artifacts" }, others.map((a) => h("li", {},
       h("a", { href: `/api/v1/runs/${enc(run.id)}/artifacts/${enc(a.name)}`, class: "artifact-link",
