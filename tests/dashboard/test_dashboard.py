@@ -620,6 +620,12 @@ def test_a_coevolution_umbrella_run_says_what_it_is_and_links_its_best_body_run(
         line = css(browser, ".umbrella")[0].text
         assert "umbrella run of a co-evolution (map-elites): it has no evaluations of its own" in line
         assert "2 finished, 8 evaluations" in line and f"Best body run: {bodies[1]['id']} (fitness 0.9" in line
+        # its curve card points at the outer loop, not at a task manager that "has not posted"
+        def page(d: Any) -> str:
+            return d.find_element("tag name", "body").text
+
+        wait_for(browser, lambda d: "the outer loop's learning curve is printed by" in page(d), what="curve note")
+        assert "has not posted a generation" not in page(browser)
         shoot(browser, screenshots, "run-coevolution-umbrella")
         css(browser, ".umbrella a.best-body-run")[0].click()
         wait_for(browser, lambda d: d.current_url.endswith(f"#/runs/{bodies[1]['id']}"), what="body run URL")

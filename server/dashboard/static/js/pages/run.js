@@ -109,7 +109,7 @@ export async function render(ctx, [runId]) {
           if (err.name === "AbortError") throw err;
         }
       }
-      replace(curve.body, parts.waitingForWorkers(run, workerCommand(), workersAlive,
+      replace(curve.body, umbrellaDoc ? umbrellaCurve() : parts.waitingForWorkers(run, workerCommand(), workersAlive,
         `modgait resume ${run.id} ${serverArgs()}`));
       replace(dist.body, empty(nothingSucceeded(run)
         ? "No evaluation succeeded, so there is no fitness to show."
@@ -183,8 +183,14 @@ export async function render(ctx, [runId]) {
 
   // A co-evolution's umbrella run has no evaluations of its own: its bodies learn in body
   // runs, the best of which its document (coevolution.json) names.
+  let umbrellaDoc = null;
+  const umbrellaCurve = () => empty("An umbrella run's evaluations are its body runs'; the outer loop's learning curve is printed by:",
+    command(`modgait runs show ${run.id} ${serverArgs()}`));
   const showUmbrella = async () => {
     const doc = await api(`${path}/artifacts/${COEVOLUTION_DOCUMENT}`, opts);
+    umbrellaDoc = doc;
+    // not "has the task manager posted a generation?": an umbrella never posts one itself
+    if (curve.body.dataset.points === "0") replace(curve.body, umbrellaCurve());
     const told = (doc.told || []).filter((t) => Number.isFinite(t.fitness));
     const top = told.reduce((a, t) => (a === null || t.fitness > a.fitness ? t : a), null);
     replace(umbrella, h("p", {},
