@@ -7,6 +7,7 @@ width go to test-output/screenshots/.
 
 from __future__ import annotations
 
+import json
 import math
 import time
 from collections.abc import Callable
@@ -564,6 +565,72 @@ def test_a_single_evaluation_is_a_narrow_bar_with_units_on_the_axes(browser, tmp
         assert bar < plot / 5, "one value is one narrow bar, not the whole width"
         labels = [t.text for t in css(browser, ".axis .label")]
         assert "fitness (m)" in labels and labels.count("fitness (m)") == 2  # curve's y, histogram's x
+        assert console_errors(browser) == []
+
+
+def test_ground_tracks_are_drawn_in_each_trials_start_frame(browser, screenshots, tmp_path, synth) -> None:
+    # three trials walking 1 m straight ahead from three different random start headings:
+    # in world axes they point three ways; in their start frames all end 1 m forward
+    loco = {"kind": "locomotion", "robot": {"preset": "quadruped"}, "controller": {"type": "cpg"}}
+    headings = [0.0, 2.0, -2.5]
+    with live_server(f"sqlite:///{tmp_path}/frame.db") as url:
+        api = synth.Api(url)
+        run = api.post("/runs", {"name": "headings", "problem": loco, "trials": 3})
+        (ev_id,) = synth.post_generation(api, run, 0, 1)
+        for job in api.claim(run["id"], 3):
+            a = headings[job["trial"]]
+            path = [[2.0 * k, 0.1 * k * math.cos(a), 0.1 * k * math.sin(a)] for k in range(11)]
+            metrics = {"distance": 1.0, "path": path, "initial_heading_rad": a}
+            body = {"worker_id": WORKER, "lease_token": job["lease_token"], "fitness": 1.0,
+                    "metrics": metrics, "wall_time_s": 0.01}
+            assert api.post(f"/jobs/{job['job_id']}/result", body)["accepted"]
+        open_page(browser, f"{url}/#/evaluations/{ev_id}")
+        wait_for(browser, lambda d: count(d, ".track") == 3, what="3 ground tracks")
+        origin = css(browser, "path.origin")[0].get_attribute("d")  # "M{x-6},{y}h12M{x},{y-6}v12"
+        ox, oy = (float(v) for v in origin.split("h")[0][1:].split(","))
+        ox += 6
+        ends = [track.find_elements("css selector", "circle")[1] for track in css(browser, ".track")]
+        at = [(float(e.get_attribute("cx")), float(e.get_attribute("cy"))) for e in ends]
+        assert all(abs(cy - oy) < 1.0 and cx > ox + 10 for cx, cy in at), f"every trial ends ahead: {at}"
+        assert all("ended 1.00 m forward" in e.get_attribute("textContent") for e in ends)
+        labels = [t.text for t in css(browser, ".axis .label")]
+        assert "forward (m)" in labels and "left (m)" in labels
+        assert "start frame" in css(browser, "figcaption")[0].text
+        shoot(browser, screenshots, "evaluation-start-frame")
+        assert console_errors(browser) == []
+
+
+def test_a_coevolution_umbrella_run_says_what_it_is_and_links_its_best_body_run(
+    browser, screenshots, tmp_path, synth
+) -> None:
+    # the umbrella has no evaluations of its own; its document names the body runs' scores
+    loco = {"kind": "locomotion", "robot": {"preset": "quadruped"}, "controller": {"type": "cpg"}}
+    with live_server(f"sqlite:///{tmp_path}/umbrella.db") as url:
+        api = synth.Api(url)
+        umbrella = api.post("/runs", {"name": "coevolve", "problem": loco, "trials": 1})
+        bodies = [api.post("/runs", {"name": f"{umbrella['id']}/g0/b{k}", "problem": loco, "trials": 1})
+                  for k in range(2)]
+        told = [{"generation": 0, "run_id": b["id"], "fitness": f, "evaluations": 4}
+                for b, f in zip(bodies, [0.4, 0.9], strict=True)]
+        document = {"format": "modgait-coevolution", "config": {"loop": "map-elites"},
+                    "evaluations": 8, "told": told}
+        api.put_artifact(umbrella["id"], "coevolution.json", json.dumps(document).encode(), "application/json")
+        open_page(browser, f"{url}/#/runs/{umbrella['id']}")
+        wait_for(browser, lambda d: count(d, ".umbrella a.best-body-run") == 1, what="best body run link")
+        line = css(browser, ".umbrella")[0].text
+        assert "umbrella run of a co-evolution (map-elites): it has no evaluations of its own" in line
+        assert "2 finished, 8 evaluations" in line and f"Best body run: {bodies[1]['id']} (fitness 0.9" in line
+        # its curve card points at the outer loop, not at a task manager that "has not posted"
+        def page(d: Any) -> str:
+            return d.find_element("tag name", "body").text
+
+        wait_for(browser, lambda d: "the outer loop's learning curve is printed by" in page(d), what="curve note")
+        assert "has not posted a generation" not in page(browser)
+        shoot(browser, screenshots, "run-coevolution-umbrella")
+        css(browser, ".umbrella a.best-body-run")[0].click()
+        wait_for(browser, lambda d: d.current_url.endswith(f"#/runs/{bodies[1]['id']}"), what="body run URL")
+        wait_for(browser, lambda d: "g0/b1" in css(d, "h1")[0].text, what="body run page")
+        assert count(browser, ".umbrella p") == 0, "a body run is no umbrella"
         assert console_errors(browser) == []
 
 
