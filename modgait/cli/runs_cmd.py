@@ -131,76 +131,64 @@ def show(
                         "validations": validations, "coevolution": coevolution})
         )
         return
-    counts = run.get("counts") or {}
-    budget = run.get("budget") or {}
-    algorithm = run.get("algorithm") or {}
-    click.echo(f"run {run['id']}  {run.get('name') or ''}".rstrip())
-    click.echo(f"  status      {run['status']} (generation {run.get('generation', 0)})")
-    click.echo(
-        f"  problem     {problem_label(run.get('problem') or {})}  dimension {run.get('dimension')}"
-    )
-    click.echo(
-        f"  algorithm   {algorithm.get('name')} {json.dumps(algorithm.get('options') or {})}"
-    )
-    click.echo(
-        f"  budget      max_evaluations={budget.get('max_evaluations')} "
-        f"max_generations={budget.get('max_generations')}"
-    )
-    click.echo(
-        f"  trials      {run.get('trials')} per evaluation, aggregate {run.get('aggregate')}, "
-        f"seed {run.get('seed')}"
-    )
-    if coevolution is not None:
-        # the umbrella's own counts are all 0: its evaluations are its body runs'
-        click.echo(
-            f"  kind        co-evolution umbrella run: no evaluations of its own, {coevolution['evaluations']} "
-            f"in its {len(coevolution['told'])} finished body runs"
-        )
-    else:
-        click.echo(
-            "  counts      "
-            + ", ".join(f"{k} {counts.get(k, 0)}" for k in (EvalStatus.PENDING, EvalStatus.RUNNING, EvalStatus.DONE, EvalStatus.FAILED))
-        )
+    _show_settings(run)
+    _show_counts(run, coevolution)
     for n, line in enumerate(why):
         click.echo(("  failures    " if n == 0 else "              ") + line)
-    if best is not None:
-        click.echo(
-            f"  best        {fmt_fitness(best.get('fitness'))} (evaluation {best['id']}, "
-            f"generation {best.get('generation')})"
-        )
-        click.echo("  best params (in [-1, 1]; the unit is that of the value each maps to)")
-        click.echo(_params_table(run, best.get("params") or []))
-    elif coevolution is not None:
-        from modgait.taskmanager.coevolution.driver import best_body_run
-
-        top = best_body_run(coevolution)
-        click.echo(
-            "  best        - (no body run scored yet)" if top is None
-            else f"  best        {fmt_fitness(top[1])} (best body run {top[0]}: modgait runs show {top[0]})"
-        )
-    else:
-        click.echo("  best        - (" + ("no evaluation succeeded: see failures" if why else "no evaluation done yet") + ")")
+    _show_best(run, best, coevolution, why)
     if artifacts:
         click.echo("  artifacts   " + ", ".join(a.get("name", "?") for a in artifacts))
     _echo_validations(run, validations)
     click.echo(f"  created     {run.get('created_at')}   updated {run.get('updated_at')}")
     if history:
         click.echo("")
-        rows = [
-            [
-                str(h.get("generation")),
-                str(h.get("evaluations")),
-                fmt_fitness(h.get("best")),
-                fmt_fitness(h.get("mean")),
-                fmt_fitness(h.get("median")),
-                fmt_fitness(h.get("worst")),
-                fmt_fitness(h.get("best_so_far")),
-            ]
-            for h in history
-        ]
+        rows = [[str(h.get("generation")), str(h.get("evaluations"))]
+                + [fmt_fitness(h.get(k)) for k in ("best", "mean", "median", "worst", "best_so_far")]
+                for h in history]
         click.echo(table(["gen", "evals", "best", "mean", "median", "worst", "best so far"], rows))
     if coevolution is not None:
         _show_coevolution(coevolution)
+
+
+def _show_settings(run: dict[str, Any]) -> None:
+    budget = run.get("budget") or {}
+    algorithm = run.get("algorithm") or {}
+    click.echo(f"run {run['id']}  {run.get('name') or ''}".rstrip())
+    click.echo(f"  status      {run['status']} (generation {run.get('generation', 0)})")
+    click.echo(f"  problem     {problem_label(run.get('problem') or {})}  dimension {run.get('dimension')}")
+    click.echo(f"  algorithm   {algorithm.get('name')} {json.dumps(algorithm.get('options') or {})}")
+    click.echo(f"  budget      max_evaluations={budget.get('max_evaluations')} "
+               f"max_generations={budget.get('max_generations')}")
+    click.echo(f"  trials      {run.get('trials')} per evaluation, aggregate {run.get('aggregate')}, "
+               f"seed {run.get('seed')}")
+
+
+def _show_counts(run: dict[str, Any], coevolution: dict[str, Any] | None) -> None:
+    if coevolution is not None:
+        # the umbrella's own counts are all 0: its evaluations are its body runs'
+        click.echo(f"  kind        co-evolution umbrella run: no evaluations of its own, {coevolution['evaluations']} "
+                   f"in its {len(coevolution['told'])} finished body runs")
+        return
+    counts = run.get("counts") or {}
+    statuses = (EvalStatus.PENDING, EvalStatus.RUNNING, EvalStatus.DONE, EvalStatus.FAILED)
+    click.echo("  counts      " + ", ".join(f"{k} {counts.get(k, 0)}" for k in statuses))
+
+
+def _show_best(run: dict[str, Any], best: dict[str, Any] | None, coevolution: dict[str, Any] | None,
+               why: list[str]) -> None:
+    if best is not None:
+        click.echo(f"  best        {fmt_fitness(best.get('fitness'))} (evaluation {best['id']}, "
+                   f"generation {best.get('generation')})")
+        click.echo("  best params (in [-1, 1]; the unit is that of the value each maps to)")
+        click.echo(_params_table(run, best.get("params") or []))
+    elif coevolution is not None:
+        from modgait.taskmanager.coevolution.driver import best_body_run
+
+        top = best_body_run(coevolution)
+        click.echo("  best        - (no body run scored yet)" if top is None
+                   else f"  best        {fmt_fitness(top[1])} (best body run {top[0]}: modgait runs show {top[0]})")
+    else:
+        click.echo("  best        - (" + ("no evaluation succeeded: see failures" if why else "no evaluation done yet") + ")")
 
 
 def _show_coevolution(document: dict[str, Any]) -> None:
