@@ -67,6 +67,17 @@ fi
 
 echo "== $image from $repo/Dockerfile =="
 build_start=$(seconds)
-podman build --isolation chroot --network host --pull=never -t "$image" "$repo"
+# --no-cache: podman 4.3 (buildah) leaves the wheels bind-mounted from the build stage out of
+# the runtime stage's cache key, so a cached `pip install` layer would keep the previous
+# build's modgait even after its sources changed (Docker's BuildKit keys on them)
+podman build --isolation chroot --network host --pull=never --no-cache -t "$image" "$repo"
 echo "image built in $(( $(seconds) - build_start )) s (all: $(( $(seconds) - start )) s)"
+# the image must carry this checkout's code, not an older build's
+inside=$(podman run --rm --network host --entrypoint python "$image" -c \
+  "import hashlib, modgait.sim.problem as m; print(hashlib.sha256(open(m.__file__, 'rb').read()).hexdigest())")
+here=$(sha256sum "$repo/sim/problem.py" | cut -d' ' -f1)
+if [ "$inside" != "$here" ]; then
+  echo "$image holds another modgait than $repo (sim/problem.py differs)" >&2
+  exit 1
+fi
 podman image ls --format '{{.Repository}}:{{.Tag}} {{.Size}}' | grep -E "^(localhost/)?(modgait|python)" || true
