@@ -39,6 +39,18 @@ def aggregate_groups(name: str, values: Sequence[float], per_group: int) -> list
     return [aggregate(name, values[k : k + per_group]) for k in range(0, len(values), per_group)]
 
 
+def aggregate_objectives(name: str, vectors: Sequence[Sequence[float]]) -> list[float]:
+    """A multi-objective evaluation's values from its trials' values (one vector per trial,
+    one value per objective): the run's aggregate of each objective on its own, so the
+    minimum of 3 is each objective's worst trial (the trials need not be the same one)."""
+    if not vectors:
+        raise ValueError("aggregate of no values")
+    width = len(vectors[0])
+    if any(len(v) != width for v in vectors):
+        raise ValueError("trials carry different numbers of objective values")
+    return [aggregate(name, [v[k] for v in vectors]) for k in range(width)]
+
+
 def held_out_score(name: str, values: Sequence[float], per_evaluation: int) -> float:
     """A vector's held-out score from its held-out trials: the mean of its held-out
     evaluations' fitnesses (each the run's aggregate of `per_evaluation` consecutive trials),

@@ -48,6 +48,7 @@ MAX_RESULT_BODY_BYTES = 2 * MAX_METRICS_BYTES + 16 * 1024
 BATCH_BYTES_PER_NUMBER = 32
 MAX_INT = 2**63 - 1  # SQLite INTEGER and BSON int64: larger ints would crash the store (500)
 MAX_GENERATION = 1_000_000  # far beyond any run's; a bound, so generation + 1 never overflows
+MAX_OBJECTIVES = 3  # objectives of one multi-objective run (a problem's "objectives": 2 to 3)
 
 RunStatus = RunStatusName
 EvalStatus = EvalStatusName
@@ -253,6 +254,11 @@ class BestRef(_Out):
     params: list[float]
 
 
+class ObjectiveName(_Out):
+    name: str = Field(description="the objective plugin: distance, energy, distance-per-joule, ...")
+    unit: str | None = Field(description="unit of its values (m, J), or null")
+
+
 class ParameterName(_Out):
     name: str = Field(description="what the coordinate controls, e.g. frequency, amplitude.core/left/right#0")
     unit: str | None = Field(description="unit of the physical value the coordinate maps to (rad, Hz), or null")
@@ -285,6 +291,11 @@ class Run(_Out):
     )
     fitness_unit: str | None = Field(
         default=None, description="unit of the fitness (its objective's: m for distance, m/J for distance-per-joule), or null"
+    )
+    objectives: list[ObjectiveName] | None = Field(
+        default=None,
+        description="a multi-objective run's objectives, in the order of every fitnesses list (the first is the one "
+        "fitness, best and history follow); absent for a single-objective run",
     )
     created_at: str
     updated_at: str
@@ -372,6 +383,21 @@ class Failures(_Out):
     errors: list[ErrorCount] = Field(description="errors by message, most frequent first")
 
 
+class FrontPoint(_Out):
+    evaluation_id: str
+    index: int
+    generation: int
+    fitnesses: list[float] = Field(description="the evaluation's value of each objective, in the run's order")
+    front: bool = Field(description="no other done evaluation of the run dominates it")
+
+
+class Front(_Out):
+    objectives: list[ObjectiveName]
+    evaluations: int = Field(description="done evaluations with every objective's value (the points)")
+    front_size: int = Field(description="points on the non-dominated front")
+    points: list[FrontPoint] = Field(description="every done evaluation, by index")
+
+
 class ExportQuery(_Query):
     format: ExportFormat = "jsonl"
 
@@ -399,6 +425,7 @@ class Trial(_Out):
     seed: int
     status: TrialStatus
     fitness: float | None
+    fitnesses: list[float] | None = Field(default=None, description="a multi-objective run's done trial: each objective's value")
     worker_id: str | None
     attempts: int
     metrics: dict[str, Any] | None = Field(default=None, description="what the worker sent; left out with fields=summary")
@@ -415,6 +442,11 @@ class Evaluation(_Out):
     params: list[float]
     status: EvalStatus
     fitness: float | None
+    fitnesses: list[float] | None = Field(
+        default=None,
+        description="a multi-objective run's done evaluation: the run's aggregate of each objective over its trials "
+        "(each on its own: min of 3 is each objective's worst trial); absent for a single-objective run",
+    )
     trials: list[Trial]
 
 
@@ -506,6 +538,11 @@ class TrialOutcome(_Body):
     model_config = ConfigDict(frozen=True, json_schema_extra=_given("fitness", "error", exactly_one=True))
 
     fitness: float | None = None
+    fitnesses: Annotated[list[float], Field(min_length=2, max_length=MAX_OBJECTIVES)] | None = Field(
+        default=None,
+        description="a multi-objective run's trial: every objective's value, in the run's order (maximised); "
+        "fitness is the first of them. Left out for a single-objective run",
+    )
     metrics: dict[str, Any] | None = None
     wall_time_s: Annotated[float, Field(ge=0)] | None = None
     error: Annotated[str, StringConstraints(min_length=1, max_length=MAX_ERROR_CHARS)] | None = None
@@ -521,6 +558,8 @@ class TrialOutcome(_Body):
     def _one_outcome(self) -> TrialOutcome:
         if (self.fitness is None) == (self.error is None):
             raise ValueError("give exactly one of fitness and error")
+        if self.fitnesses is not None and (self.fitness is None or self.fitnesses[0] != self.fitness):
+            raise ValueError("fitnesses: its first value is the fitness (give both, the first equal to fitness)")
         return self
 
 
@@ -632,7 +671,7 @@ REQUEST_MODELS: tuple[type[BaseModel], ...] = (
     ResultsRequest, WorkerExit, ValidationCreate,
 )  # fmt: skip
 RESPONSE_MODELS: tuple[type[BaseModel], ...] = (
-    ErrorResponse, Run, RunList, History, Failures, IdList, Evaluation, EvaluationList, WaitResponse, ClaimResponse,
+    ErrorResponse, Run, RunList, History, Failures, Front, IdList, Evaluation, EvaluationList, WaitResponse, ClaimResponse,
     HeartbeatResponse, ResultResponse, ResultsResponse, Worker, WorkerList, Artifact, ArtifactList, Health,
     Validation, ValidationList,
 )  # fmt: skip

@@ -28,16 +28,20 @@ from pydantic import (
     ConfigDict,
     Field,
     PrivateAttr,
+    SerializerFunctionWrapHandler,
     TypeAdapter,
     ValidationError,
     WithJsonSchema,
     field_serializer,
     field_validator,
+    model_serializer,
     model_validator,
 )
 
 BENCHMARK_FUNCTIONS: tuple[str, ...] = ("sphere", "rosenbrock", "rastrigin")
 MAX_BENCHMARK_DIMENSION = 1000
+# a multi-objective problem's objectives (protocol.wire.MAX_OBJECTIVES: sim imports nothing of ours)
+MIN_OBJECTIVES, MAX_OBJECTIVES = 2, 3
 
 __all__ = [
     "BENCHMARK_FUNCTIONS",
@@ -180,9 +184,44 @@ class LocomotionProblem(_Strict):
     # a controller plugin's spec (``sim.controllers.registry``); JSON {"type": NAME, ...}
     controller: Annotated[Any, WithJsonSchema(_CONTROLLER_SCHEMA)]
     objective: ObjectiveSpec = Field(default_factory=ObjectiveSpec)
+    # several objectives (a multi-objective run): absent on every single-objective problem,
+    # so their stored form is what it always was
+    objectives: Annotated[list[ObjectiveSpec], Field(min_length=MIN_OBJECTIVES, max_length=MAX_OBJECTIVES)] | None = Field(
+        default=None,
+        description="2 or 3 objectives, each maximised (energy is -J), of distinct names; the first is also "
+        "'objective' (the trial's fitness). Absent: one objective",
+    )
     sim: SimSettings = Field(default_factory=SimSettings)
     _layout: RobotLayout = PrivateAttr()
     _controller_name: str = PrivateAttr()
+
+    @model_validator(mode="after")
+    def _objectives(self) -> LocomotionProblem:
+        """Several objectives: distinct names, and ``objective`` is the first (given or not),
+        so everything that reads one fitness reads the first objective's."""
+        if self.objectives is None:
+            return self
+        names = [spec.name for spec in self.objectives]
+        twice = sorted({name for name in names if names.count(name) > 1})
+        if twice:
+            raise ValueError(f"objectives: {', '.join(map(repr, twice))} named more than once")
+        first = self.objectives[0]
+        if "objective" in self.model_fields_set and self.objective != first:
+            raise ValueError("objectives: give objective or objectives, or objective equal to objectives[0]")
+        object.__setattr__(self, "objective", first)
+        return self
+
+    @model_serializer(mode="wrap")
+    def _dump(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
+        data = handler(self)
+        if data.get("objectives") is None:
+            data.pop("objectives", None)  # a single-objective problem's JSON keeps its keys
+        return data
+
+    @property
+    def objective_specs(self) -> tuple[ObjectiveSpec, ...]:
+        """Every objective of the problem, the first being ``objective`` (one when single)."""
+        return tuple(self.objectives) if self.objectives else (self.objective,)
 
     @field_validator("controller", mode="before")
     @classmethod
@@ -275,16 +314,18 @@ def parse_problem(data: Any) -> LocomotionProblem | BenchmarkProblem:
             if isinstance(cause, PluginError) and cause.details:
                 # a plugin's options model names the option: keep it in the location
                 # (objective options live under "objective.options")
-                where = f"{loc}.options" if loc == "objective" else loc
+                one_of = loc.startswith("objectives.") and loc.count(".") == 1  # objectives.<i>
+                where = f"{loc}.options" if loc == "objective" or one_of else loc
                 details.extend(
                     {"loc": f"{where}.{d['loc']}" if d["loc"] != "options" else where, "msg": d["msg"]}
                     for d in cause.details
                 )
                 continue
             details.append({"loc": loc, "msg": err["msg"].removeprefix("Value error, ")})
-        for d in details:  # model-level robot checks carry their field in the message
-            if not d["loc"] and d["msg"].startswith("robot: "):
-                d["loc"], d["msg"] = "robot", d["msg"][len("robot: ") :]
+        for d in details:  # model-level robot and objectives checks carry their field in the message
+            for field in ("robot", "objectives"):
+                if not d["loc"] and d["msg"].startswith(f"{field}: "):
+                    d["loc"], d["msg"] = field, d["msg"][len(field) + 2 :]
         summary = "; ".join(
             f"{d['loc']}: {d['msg']}" if d["loc"] else d["msg"] for d in details[:5]
         )
@@ -338,6 +379,15 @@ def _clean_loc(loc: tuple[int | str, ...]) -> str:
 def problem_json_schema() -> dict[str, Any]:
     """JSON schema of a problem (a discriminated union on ``kind``)."""
     return _ADAPTER.json_schema()
+
+
+def stored_objectives(data: Any) -> list[dict[str, Any]] | None:
+    """A stored multi-objective problem's objectives as ``{"name", "unit"}`` (the units of
+    the plugins installed here); None for a problem of one objective or a benchmark."""
+    if not isinstance(data, dict) or data.get("kind") != "locomotion" or not isinstance(data.get("objectives"), list):
+        return None
+    names = [spec.get("name") if isinstance(spec, dict) else None for spec in data["objectives"]]
+    return [{"name": name, "unit": objective_unit(name)} for name in names if isinstance(name, str)] or None
 
 
 def stored_fitness_unit(data: Any) -> str | None:

@@ -47,6 +47,8 @@ ProblemLike = dict[str, Any] | LocomotionProblem | BenchmarkProblem
 class TrialResult:
     fitness: float  # maximised, always finite
     metrics: dict[str, Any] = field(default_factory=dict)  # JSON-safe
+    # a multi-objective problem's trial: every objective's value (the first is fitness)
+    fitnesses: tuple[float, ...] | None = None
 
 
 def draw_plan(problem: LocomotionProblem, seed: int) -> EpisodePlan:
@@ -111,7 +113,8 @@ def _locomotion(
     except PhysicsError as exc:  # never kill a worker over one trial: penalise and flag it
         log.error("trial seed=%s: pybullet failed: %s", seed, exc)
         out = EpisodeOutcome(unphysical=f"physics_error: {exc}"[:200])
-    return result_from_outcome(out, plan, time.perf_counter() - wall0, seed, prob.objective)
+    return result_from_outcome(out, plan, time.perf_counter() - wall0, seed, prob.objective,
+                               objectives=prob.objectives)
 
 
 def _module_mass_kg(kind: str) -> float:
@@ -159,7 +162,11 @@ def result_from_outcome(
     wall_s: float,
     seed: int,
     objective: ObjectiveSpec | None = None,
+    *,
+    objectives: Sequence[ObjectiveSpec] | None = None,
 ) -> TrialResult:
+    """``objectives`` (a multi-objective problem's, the first being ``objective``): the
+    result carries each one's value as ``fitnesses``, each penalised on its own terms."""
     objective = objective or ObjectiveSpec()
     record = trial_record(out, plan)
     distance = record.distance
@@ -167,15 +174,17 @@ def result_from_outcome(
         math.isfinite(v) for v in (distance, out.energy_j, out.max_joint_speed, out.end_yaw)
     )
     unphysical = out.unphysical or (None if finite else "nan")
-    invalid = None
-    if unphysical:
-        fitness = DEFAULTS.penalty_fitness
-    else:
-        fitness = fitness_of(objective.name, objective.validated_options, record)
-        if not math.isfinite(fitness):  # a plugin's bad value must not reach the optimiser
-            invalid = f"objective {objective.name!r} gave {fitness!r}"
-            log.warning("trial seed=%s: %s: penalised", seed, invalid)
-            fitness = DEFAULTS.penalty_fitness
+    values, invalid = [], []
+    for spec in objectives or (objective,):
+        value = DEFAULTS.penalty_fitness
+        if not unphysical:
+            value = fitness_of(spec.name, spec.validated_options, record)
+            if not math.isfinite(value):  # a plugin's bad value must not reach the optimiser
+                invalid.append(f"objective {spec.name!r} gave {value!r}")
+                log.warning("trial seed=%s: %s: penalised", seed, invalid[-1])
+                value = DEFAULTS.penalty_fitness
+        values.append(float(value))
+    fitness = values[0]
     if unphysical:
         log.warning(
             "trial seed=%s unphysical=%s at t=%.2fs: penalised", seed, unphysical, out.sim_time_s
@@ -184,12 +193,12 @@ def result_from_outcome(
     metrics = _metrics(out, plan, record, wall_s, finite, unphysical)
     metrics["objective"] = objective.name
     if invalid:
-        metrics["objective_invalid"] = invalid
+        metrics["objective_invalid"] = "; ".join(invalid)
     if not isinstance(plan.ground, FlatGround):  # flat trials' metrics stay as they were
         metrics["left_terrain"] = _left_terrain(out, plan.ground)
         if metrics["left_terrain"]:
             log.warning("trial seed=%s: the core left the terrain's field (flat beyond it)", seed)
-    return TrialResult(float(fitness), metrics)
+    return TrialResult(float(fitness), metrics, tuple(values) if objectives else None)
 
 
 def _num(v: float, nd: int = 6) -> float | None:

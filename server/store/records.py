@@ -61,6 +61,13 @@ def run_record(row: dict[str, Any], counts: dict[str, int], best_params: list[fl
     }
 
 
+def _fitnesses(row: dict[str, Any]) -> dict[str, Any]:
+    """``{"fitnesses": [...]}`` for a multi-objective trial or evaluation that has them, else
+    nothing: a single-objective record keeps its keys."""
+    values = rules.trial_fitnesses(row.get("fitnesses"))
+    return {} if values is None else {"fitnesses": values}
+
+
 def trial_record(job: dict[str, Any], with_metrics: bool = True) -> dict[str, Any]:
     record = {
         "job_id": job["id"],
@@ -68,6 +75,7 @@ def trial_record(job: dict[str, Any], with_metrics: bool = True) -> dict[str, An
         "seed": job["seed"],
         "status": job["status"],
         "fitness": job.get("fitness"),
+        **_fitnesses(job),
         "worker_id": job.get("worker_id"),
         "attempts": job.get("attempt", 0),
         "metrics": loads(job.get("metrics")),
@@ -90,6 +98,7 @@ def evaluation_record(ev: dict[str, Any], trials: list[dict[str, Any]], with_met
         "params": ev["params"],
         "status": ev["status"],
         "fitness": ev.get("fitness"),
+        **_fitnesses(ev),
         "trials": [trial_record(job, with_metrics) for job in sorted(trials, key=lambda j: j["trial"])],
         "created_at": iso(ev["created_at"]),
         "finished_at": iso(ev.get("finished_at")),

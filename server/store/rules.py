@@ -16,7 +16,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
-from modgait.protocol.aggregates import aggregate
+from modgait.protocol.aggregates import aggregate, aggregate_objectives
 from modgait.protocol.status import (
     CLOSING_RUN_STATUSES,
     FINAL_EVAL_STATUSES,
@@ -118,6 +118,8 @@ def on_result(
             "status": TrialStatus.DONE.value, "worker_id": worker_id, "fitness": outcome.fitness,
             "metrics": json.dumps(outcome.metrics or {}), "wall_time_s": outcome.wall_time_s, "error": None,
             "finished_at": now,
+            # a multi-objective trial's values; the column stays unset on every other trial
+            **({"fitnesses": json.dumps(outcome.fitnesses)} if outcome.fitnesses is not None else {}),
         }  # fmt: skip
         return TrialChange(fields, final=True, counter="done")
     if attempt >= max_attempts:
@@ -183,17 +185,41 @@ class Settlement:
 
     status: Literal["done", "failed"]
     fitness: float | None = None
+    fitnesses: list[float] | None = None  # a multi-objective evaluation's, one per objective
+
+    @property
+    def fields(self) -> dict[str, Any]:
+        """The evaluation's columns it sets (``fitnesses`` as JSON text, and only when it
+        has them, so a single-objective evaluation's writes are what they always were)."""
+        out: dict[str, Any] = {"status": self.status, "fitness": self.fitness}
+        if self.fitnesses is not None:
+            out["fitnesses"] = json.dumps(self.fitnesses)
+        return out
 
 
-def settle(done: Sequence[float], *, failed: int, trials: int, aggregate_name: str) -> Settlement | None:
+def settle(done: Sequence[float], *, failed: int, trials: int, aggregate_name: str,
+           vectors: Sequence[Sequence[float] | None] = ()) -> Settlement | None:
     """An evaluation of ``trials`` trials, of which those in ``done`` finished with these
     fitnesses and ``failed`` failed. One failed trial fails it; with every trial done its
-    fitness is the run's aggregate; otherwise it is not finished (``None``)."""
+    fitness is the run's aggregate; otherwise it is not finished (``None``). ``vectors``:
+    the done trials' objective values (multi-objective runs; None for a trial without):
+    when every done trial has them the evaluation gets each objective's aggregate
+    (``protocol.aggregates.aggregate_objectives``)."""
     if failed:
         return Settlement(EvalStatus.FAILED.value)
     if len(done) < trials:
         return None
-    return Settlement(EvalStatus.DONE.value, aggregate(aggregate_name, done))
+    fitnesses = None
+    if vectors and len(vectors) == len(done) and all(v is not None for v in vectors):
+        fitnesses = aggregate_objectives(aggregate_name, [list(v) for v in vectors if v is not None])
+    return Settlement(EvalStatus.DONE.value, aggregate(aggregate_name, done), fitnesses)
+
+
+def trial_fitnesses(value: Any) -> list[float] | None:
+    """A stored trial's objective values (JSON text, or a list) as floats; None without."""
+    if isinstance(value, str):
+        value = json.loads(value)
+    return None if value is None else [float(v) for v in value]
 
 
 def is_better(fitness: float, index: int, best: tuple[float, int] | None) -> bool:

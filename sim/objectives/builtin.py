@@ -63,10 +63,23 @@ def _distance_per_joule(record: TrialRecord, options: DistancePerJouleOptions) -
     return record.distance / (record.energy_j + options.energy_floor_j)
 
 
+class EnergyOptions(_Options):
+    """The energy objective has no options."""
+
+
+def _energy(record: TrialRecord, options: EnergyOptions) -> float:
+    # every objective is maximised: the joints' mechanical work negated, so the most
+    # economical gait scores highest (a still robot scores 0, its best: pair it with distance)
+    return -record.energy_j
+
+
 distance = ObjectivePlugin(_distance, DistanceOptions, "Planar distance of the core from its settled position (m).", "m")
 directed = ObjectivePlugin(
     _directed, DirectedOptions, "Displacement along a target heading (m), optionally minus lateral drift.", "m"
 )
 distance_per_joule = ObjectivePlugin(
     _distance_per_joule, DistancePerJouleOptions, "Distance per joule of joint work (m/J).", "m/J"
+)
+energy = ObjectivePlugin(
+    _energy, EnergyOptions, "Mechanical work of the joints, negated (-J): maximising it minimises energy.", "J"
 )

@@ -29,3 +29,24 @@ def test_the_wire_accepts_exactly_the_aggregates_the_rule_knows() -> None:
     assert aggregate_groups("mean", [1.0, 3.0], 2) == [2.0]
     with pytest.raises(ValueError):
         aggregate_groups("min", [1.0, 2.0], 3)
+
+
+def test_a_multi_objective_outcome_carries_its_fitness_first() -> None:
+    from modgait.protocol.aggregates import aggregate_objectives
+
+    assert TrialOutcome(fitness=2.0, fitnesses=[2.0, -3.0]).fitnesses == [2.0, -3.0]
+    for bad in ({"fitness": 1.0, "fitnesses": [2.0, -3.0]}, {"error": "x", "fitnesses": [1.0, 2.0]},
+                {"fitness": 1.0, "fitnesses": [1.0]}, {"fitness": 1.0, "fitnesses": [1.0, 2.0, 3.0, 4.0]},
+                {"fitness": 1.0, "fitnesses": [1.0, float("nan")]}):
+        with pytest.raises(ValidationError):
+            TrialOutcome.model_validate(bad)
+    assert aggregate_objectives("min", [[2.0, -5.0], [1.0, -3.0], [3.0, -9.0]]) == [1.0, -9.0]
+
+
+def test_the_front_is_every_point_no_other_dominates() -> None:
+    from modgait.protocol.pareto import dominates, non_dominated
+
+    points = [[1.0, 1.0], [2.0, 0.0], [0.5, 0.5], [0.0, 2.0], [2.0, 0.0], [1.0, 0.9]]
+    assert non_dominated(points) == [0, 1, 3, 4]  # equal points are both on it
+    assert dominates([1.0, 1.0], [1.0, 0.9]) and not dominates([1.0, 1.0], [1.0, 1.0])
+    assert non_dominated([]) == []

@@ -135,3 +135,15 @@ def test_benchmark_problems_have_no_objective() -> None:
     with pytest.raises(ProblemError):
         parse_problem({"kind": "benchmark", "function": "sphere", "dimension": 2, "objective": {"name": "distance"}})
     assert np.isfinite(sim.evaluate({"kind": "benchmark", "function": "sphere", "dimension": 2}, [0.1, 0.2], 0).fitness)
+
+
+def test_several_objectives_give_each_value_and_the_first_as_fitness() -> None:
+    seed = 4
+    base = sim.evaluate(quad(), WALK, seed)
+    several = {**quad(), "objectives": [{"name": "distance"}, {"name": "energy"}]}
+    res = sim.evaluate(several, WALK, seed)
+    assert res.fitness == base.fitness and res.fitnesses is not None
+    assert res.fitnesses[0] == base.fitness
+    # energy is maximised, so it is the joints' work negated (exactly what was recorded, up to its rounding)
+    assert res.fitnesses[1] == pytest.approx(-base.metrics["energy_j"], abs=1e-5) and res.fitnesses[1] < 0
+    assert base.fitnesses is None  # a single-objective trial carries no list

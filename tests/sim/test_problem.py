@@ -308,3 +308,38 @@ def test_a_new_problem_keeps_what_it_says() -> None:
     with pytest.raises(ProblemError, match="sim"):
         new_problem({"kind": "locomotion", "robot": {"preset": "quadruped"}, "controller": {"type": "cpg"},
                      "sim": {"servo": "stepper"}})
+
+
+QUAD = {"preset": "quadruped"}
+
+
+def test_several_objectives_normalise_with_the_first_as_objective() -> None:
+    problem = new_problem(loco(QUAD, objectives=[{"name": "distance"}, {"name": "energy"}]))
+    dumped = problem.model_dump(mode="json")
+    assert dumped["objective"] == {"name": "distance", "options": {}}
+    assert [o["name"] for o in dumped["objectives"]] == ["distance", "energy"]
+    assert parse_problem(dumped).model_dump(mode="json") == dumped  # the stored form parses to itself
+    # a single-objective problem's stored form has no objectives key (stored runs keep their JSON)
+    assert "objectives" not in new_problem(loco(QUAD)).model_dump(mode="json")
+
+
+@pytest.mark.parametrize(
+    ("objectives", "loc"),
+    [
+        ([{"name": "distance"}, {"name": "distance"}], "objectives"),
+        ([{"name": "distance"}], "objectives"),
+        ([{"name": "distance"}, {"name": "energy"}, {"name": "directed"}, {"name": "distance-per-joule"}], "objectives"),
+        ([{"name": "distance"}, {"name": "no-such-objective"}], "objectives.1"),
+        ([{"name": "distance"}, {"name": "directed", "options": {"x": 1}}], "objectives.1.options.x"),
+    ],
+)
+def test_bad_objectives_lists_are_refused_naming_the_field(objectives: list, loc: str) -> None:
+    with pytest.raises(ProblemError) as err:
+        new_problem(loco(QUAD, objectives=objectives))
+    assert [d["loc"] for d in err.value.details] == [loc]
+
+
+def test_an_objective_other_than_the_first_of_objectives_is_refused() -> None:
+    with pytest.raises(ProblemError) as err:
+        new_problem(loco(QUAD, objective={"name": "energy"}, objectives=[{"name": "distance"}, {"name": "energy"}]))
+    assert err.value.details[0]["loc"] == "objectives"

@@ -19,7 +19,7 @@ from ..records import evaluation_record
 from .base import MongoBase
 from .documents import as_row, eval_doc, insert_ignoring_duplicates, job_docs
 
-_EVAL_FIELDS = {"tf": 0, "batch_key": 0, "staging": 0}
+_EVAL_FIELDS = {"tf": 0, "tfs": 0, "batch_key": 0, "staging": 0}
 WRITE_RETRIES = 2  # of a batch's inserts after a dropped connection (they are idempotent)
 
 

@@ -222,9 +222,12 @@ class MongoJobs(MongoBase):
     def _record_trial(self, job: dict[str, Any]) -> None:
         key = f"tf.{job['trial']}"
         counter = "n_done" if job["status"] == TrialStatus.DONE else "n_failed"
+        values = {key: job.get("fitness")}
+        if job.get("fitnesses") is not None:  # a multi-objective trial's values, beside its fitness
+            values[f"tfs.{job['trial']}"] = job["fitnesses"]
         self._evals.update_one(
             {"_id": job["evaluation_id"], key: {"$exists": False}},
-            {"$set": {key: job.get("fitness")}, "$inc": {counter: 1}},
+            {"$set": values, "$inc": {counter: 1}},
         )
 
     def _settle(self, evaluation_id: str, now: float) -> None:
@@ -233,15 +236,17 @@ class MongoJobs(MongoBase):
         ev = self._evals.find_one({"_id": evaluation_id})
         if ev is None or ev["status"] in FINAL_EVAL_STATUSES:
             return
+        done = {trial: v for trial, v in ev["tf"].items() if v is not None}
+        vectors = ev.get("tfs") or {}
         result = rules.settle(
-            [float(v) for v in ev["tf"].values() if v is not None], failed=ev["n_failed"], trials=ev["trials"],
-            aggregate_name=ev["aggregate"],
+            [float(v) for v in done.values()], failed=ev["n_failed"], trials=ev["trials"],
+            aggregate_name=ev["aggregate"], vectors=[rules.trial_fitnesses(vectors.get(trial)) for trial in done],
         )  # fmt: skip
         if result is None:
             return
         res = self._evals.update_one(
             {"_id": evaluation_id, "status": {"$nin": _FINAL}},
-            {"$set": {"status": result.status, "fitness": result.fitness, "updated_at": now, "finished_at": now}},
+            {"$set": {**result.fields, "updated_at": now, "finished_at": now}},
         )
         if not res.modified_count:
             return

@@ -58,6 +58,7 @@ CREATE TABLE IF NOT EXISTS evaluations (
     params      TEXT NOT NULL,
     status      TEXT NOT NULL,
     fitness     REAL,
+    fitnesses   TEXT,
     batch_key   TEXT,
     created_at  REAL NOT NULL,
     updated_at  REAL NOT NULL,
@@ -89,6 +90,7 @@ CREATE TABLE IF NOT EXISTS jobs (
     worker_id        TEXT,
     lease_expires_at REAL,
     fitness          REAL,
+    fitnesses        TEXT,
     metrics          TEXT,
     error            TEXT,
     wall_time_s      REAL,
@@ -206,7 +208,8 @@ class Database:
         conn = self.conn()
         added = (("runs", "requires", "TEXT NOT NULL DEFAULT '[]'"), ("runs", "environment", "TEXT"),
                  ("workers", "plugins", "TEXT"), ("workers", "exited_at", "REAL"), ("jobs", "lease_token", "TEXT"),
-                 ("jobs", "client_addr", "TEXT"), ("runs", "validates", "TEXT"), ("runs", "validation_key", "TEXT"))  # fmt: skip
+                 ("jobs", "client_addr", "TEXT"), ("runs", "validates", "TEXT"), ("runs", "validation_key", "TEXT"),
+                 ("jobs", "fitnesses", "TEXT"), ("evaluations", "fitnesses", "TEXT"))  # fmt: skip
         for table, name, decl in added:
             have = {row[1] for row in conn.execute(f"PRAGMA table_info({table})")}
             if name not in have:

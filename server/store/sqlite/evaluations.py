@@ -18,8 +18,9 @@ from ..listing import EvalListing, Phase
 from ..records import evaluation_record
 from .base import SqliteBase
 
-_EVAL_COLS = "id, run_id, generation, idx, params, status, fitness, created_at, finished_at"
-_TRIAL_COLS = "id, evaluation_id, trial, seed, status, attempt, worker_id, fitness, error, wall_time_s, started_at, finished_at"
+_EVAL_COLS = "id, run_id, generation, idx, params, status, fitness, fitnesses, created_at, finished_at"
+_TRIAL_COLS = ("id, evaluation_id, trial, seed, status, attempt, worker_id, fitness, fitnesses, error, wall_time_s, started_at,"
+               " finished_at")
 
 
 class SqliteEvaluations(SqliteBase):

@@ -119,16 +119,17 @@ class TrialSet:
         if ev is None or ev["status"] in FINAL_EVAL_STATUSES:
             return
         trials = self._trials[evaluation_id]
+        done = [t for t in trials if t["status"] == TrialStatus.DONE]
         result = rules.settle(
-            [t["fitness"] for t in trials if t["status"] == TrialStatus.DONE],
+            [t["fitness"] for t in done],
             failed=sum(t["status"] == TrialStatus.FAILED for t in trials), trials=len(trials),
             aggregate_name=self._aggregate_of(ev["run_id"]),
+            vectors=[rules.trial_fitnesses(t.get("fitnesses")) for t in done],
         )  # fmt: skip
         if result is None:
             return
         ev["status"] = result.status
-        self._eval_changes[evaluation_id] = {"status": result.status, "fitness": result.fitness,
-                                             "updated_at": self.now, "finished_at": self.now}  # fmt: skip
+        self._eval_changes[evaluation_id] = {**result.fields, "updated_at": self.now, "finished_at": self.now}
         if result.status == EvalStatus.FAILED:
             for trial in trials:
                 if trial["status"] == TrialStatus.PENDING:
