@@ -57,6 +57,10 @@ REFUSALS: tuple[Refusal, ...] = (
             f"a rough or steps `sim.terrain` too large to build: more than {MAX_FIELD_VERTICES:,} heightfield "
             f"vertices (`size_m` / `cell_m`) or {MAX_STEPS} treads (`size_m` / `depth_m`) (400 invalid_problem, "
             "`loc` sim.terrain)"),
+    Refusal("create_run", "invalid_objectives", r"^(problem\.objectives|algorithm\.name|algorithm\.options\.objectives): ",
+            "a multi-objective optimiser (optuna-nsga2) for a problem of one objective (`loc` problem.objectives), a "
+            "single-objective optimiser for a problem of several (`loc` algorithm.name), or an `algorithm.options."
+            "objectives` other than the problem's count (400 invalid_objectives)"),
 )  # fmt: skip
 
 
@@ -122,6 +126,7 @@ _RUN_LINKS = {name: _link(op, f"this run's {what}", {"run_id": RUN_ID}) for name
     ("Best", "run_best", "best evaluation (204 while none is done)"),
     ("ListValidations", "list_validations", "held-out validations"),
     ("Failures", "run_failures", "failed trials' errors, counted by message"),
+    ("Front", "run_front", "Pareto front (a multi-objective run; 409 single_objective otherwise)"),
 )}  # fmt: skip
 _LINKS: dict[str, dict[str, dict[str, Any]]] = {
     "create_run": _RUN_LINKS,
@@ -248,6 +253,9 @@ def _paths() -> dict[str, Any]:
         "/api/v1/runs/{run_id}/history": {"get": _op("run_history", "Per-generation statistics", resp=w.History, params=run)},
         "/api/v1/runs/{run_id}/best": {"get": _op("run_best", "The best done evaluation", resp=w.Evaluation, params=run,
                                                    extra_ok={"204": {"description": "no evaluation of the run is done yet"}})},
+        "/api/v1/runs/{run_id}/front": {"get": _op("run_front", "A multi-objective run's Pareto front: every done "
+                                                    "evaluation's objectives, the non-dominated ones marked",
+                                                    resp=w.Front, params=run, errors=(401, 409, 503))},
         "/api/v1/runs/{run_id}/failures": {"get": _op("run_failures", "Why evaluations failed: errors by message",
                                                        resp=w.Failures, params=run)},
         "/api/v1/runs/{run_id}/export": {"get": _op(

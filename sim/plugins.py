@@ -102,6 +102,9 @@ class OptimiserPlugin:
     make: Any  # (dimension: int, seed: int, options) -> ask/tell optimiser
     options_model: type[BaseModel] | None = None
     summary: str = ""
+    # a multi-objective optimiser: told one value per objective of each vector, for a run
+    # of 2-3 objectives; its options model has an ``objectives`` count the server fills in
+    multi_objective: bool = False
 
 
 def package_version(package: str) -> str | None:

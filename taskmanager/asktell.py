@@ -54,6 +54,18 @@ def told_fitness(evaluation: Mapping[str, Any]) -> float:
     return float(evaluation["fitness"])
 
 
+def told_values(evaluation: Mapping[str, Any], objectives: int = 1) -> float | list[float] | None:
+    """What a stored evaluation tells an optimiser of `objectives` values per vector: the
+    fitness (``told_fitness``) for one; for several the evaluation's ``fitnesses`` (each
+    objective's aggregate), or None, a failed evaluation, when it is not done with them."""
+    if objectives == 1:
+        return told_fitness(evaluation)
+    values = evaluation.get("fitnesses")
+    if evaluation["status"] != EvalStatus.DONE or not isinstance(values, list) or len(values) != objectives:
+        return None
+    return [float(v) for v in values]
+
+
 @dataclass(frozen=True)
 class Batch:
     """One asked generation and what of it is evaluated."""
@@ -122,7 +134,7 @@ class BudgetLoop:
         )
         return self._pending
 
-    def tell(self, fitnesses: Sequence[float]) -> None:
+    def tell(self, fitnesses: Sequence[Any]) -> None:
         """The fitnesses of the last batch's `vectors`: told to the optimiser if the batch
         is whole (a cut one is not told), then counted as its evaluations and a generation."""
         batch = self._pending

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 from modgait.protocol.client import ApiClient, ApiError, ServerUnavailable
 from modgait.protocol.status import FINAL_EVAL_STATUSES, TERMINAL_RUN_STATUSES, RunStatus
-from modgait.taskmanager.asktell import BudgetLoop, told_fitness
+from modgait.taskmanager.asktell import BudgetLoop, told_values
 from modgait.taskmanager.replay import check_asks
 
 log = logging.getLogger(__name__)
@@ -170,6 +170,7 @@ class RunDriver:
             run = self._call("mark running", lambda: self.client.patch_run(self.run_id, status=RunStatus.RUNNING))
         current_generation = int(run.get("generation") or 0)
 
+        objectives = int(getattr(optimiser, "objectives", 1))
         loop = BudgetLoop(optimiser, max_evaluations=max_evals, max_generations=max_gens)
         while (batch := loop.ask()) is not None:
             generation = batch.generation
@@ -181,7 +182,8 @@ class RunDriver:
             replayed = len(evaluations) == len(ids)
             if not replayed:
                 evaluations.update(self._wait(generation, ids, evaluations))
-            loop.tell([told_fitness(evaluations[i]) for i in ids])  # a cut batch is not told
+            # a cut batch is not told; a multi-objective optimiser is told each objective's value
+            loop.tell([told_values(evaluations[i], objectives) for i in ids])
             result.evaluations = loop.evaluations
             report = self._report(generation, ids, evaluations, result, max_evals, replayed)
             result.history.append(report)

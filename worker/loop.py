@@ -368,6 +368,9 @@ class Worker:
         # sim times its own trials too; the job's wall_time_s (set by _perform, which also
         # counts the worker's part) is the figure kept, so the copy in the metrics goes
         metrics.pop("wall_time_s", None)
+        fitnesses = getattr(result, "fitnesses", None)  # a multi-objective problem's trial
+        if fitnesses is not None:
+            return {"fitness": result.fitness, "fitnesses": list(fitnesses), "metrics": metrics}
         return {"fitness": result.fitness, "metrics": metrics}
 
     # -- delivering results -----------------------------------------------------------

@@ -23,30 +23,33 @@ from . import bp
 log = logging.getLogger("modgait.server")
 
 
-# run id -> (parameters, fitness unit): a run's problem never changes, so its labels are
-# computed once per server process (the dashboard polls a live run every 2 s); bounded
-_LABELS: dict[str, tuple[list[dict[str, Any]], str | None]] = {}
+# run id -> (parameters, fitness unit, objectives): a run's problem never changes, so its
+# labels are computed once per server process (the dashboard polls a live run every 2 s); bounded
+_LABELS: dict[str, tuple[list[dict[str, Any]], str | None, list[dict[str, Any]] | None]] = {}
 _MAX_LABELS = 4096
 
 
 def named(run: dict[str, Any], *, parameters: bool = True) -> dict[str, Any]:
     """The run document with ``parameters``: the names of its vectors' coordinates, computed
     from its stored problem by sim.problem (pure; never pybullet), ``p0..`` when its
-    controller plugin is not installed here; and ``fitness_unit``, its objective's.
+    controller plugin is not installed here; ``fitness_unit``, its objective's; and for a
+    multi-objective run ``objectives``, each one's name and unit (absent otherwise).
     ``parameters=False`` (the run list) leaves the names out: they would double a page's
     size (30 names of a hexapod's lsm), and whoever needs them reads the run."""
-    from modgait.sim.problem import stored_fitness_unit, stored_parameters
+    from modgait.sim.problem import stored_fitness_unit, stored_objectives, stored_parameters
 
     labels = _LABELS.get(run["id"])
     if labels is None or len(labels[0]) != run["dimension"]:
         names = stored_parameters(run.get("problem"), int(run["dimension"]))
-        labels = ([p.to_json() for p in names], stored_fitness_unit(run.get("problem")))
+        problem = run.get("problem")
+        labels = ([p.to_json() for p in names], stored_fitness_unit(problem), stored_objectives(problem))
         if len(_LABELS) >= _MAX_LABELS:
             _LABELS.clear()
         _LABELS[run["id"]] = labels
+    several = {} if labels[2] is None else {"objectives": [dict(o) for o in labels[2]]}
     if not parameters:
-        return {**run, "fitness_unit": labels[1]}
-    return {**run, "parameters": [dict(p) for p in labels[0]], "fitness_unit": labels[1]}
+        return {**run, "fitness_unit": labels[1], **several}
+    return {**run, "parameters": [dict(p) for p in labels[0]], "fitness_unit": labels[1], **several}
 
 
 def _parse_problem(data: dict[str, Any]) -> Any:
@@ -89,6 +92,43 @@ def _algorithm(name: str, options: dict[str, Any], dimension: int) -> dict[str, 
         raise ApiError(400, "plugin_unavailable", _restart_note(str(exc)), {"kind": "optimiser", "name": name}) from None
 
 
+def _objectives_options(name: str, options: dict[str, Any], problem: Any) -> dict[str, Any]:
+    """The rule between a run's objectives and its optimiser, checked before anything is
+    stored: a multi-objective optimiser (its plugin's ``multi_objective``) needs a problem
+    of 2-3 objectives and is told their count (``options.objectives``, filled in when left
+    out); a single-objective optimiser is refused several objectives (modgait does not
+    scalarise them behind the user's back: docs/optimisers.md, "Several objectives")."""
+    from modgait.sim.plugins import optimisers
+
+    count = len(problem.objective_specs) if hasattr(problem, "objective_specs") else 1
+    multi = _is_multi(name)  # unknown or broken: False, and _algorithm says why
+    if multi and count == 1:
+        raise ApiError(400, "invalid_objectives", f"problem.objectives: optimiser {name!r} is multi-objective; give the "
+                       "problem 2 or 3 objectives (problem.objectives)", [{"loc": "problem.objectives", "msg": "needs 2-3 objectives"}])
+    if not multi and count > 1:
+        many = sorted(n for n in optimisers.names() if _is_multi(n))
+        raise ApiError(400, "invalid_objectives", f"algorithm.name: optimiser {name!r} has one objective and the problem "
+                       f"{count}; use a multi-objective optimiser ({', '.join(many) or 'none installed'}) or one objective",
+                       [{"loc": "algorithm.name", "msg": "single-objective optimiser for several objectives"}])
+    if not multi:
+        return options
+    given = options.get("objectives", count)
+    if given != count:
+        raise ApiError(400, "invalid_objectives", f"algorithm.options.objectives: {given!r}, but the problem has {count} "
+                       "objectives (leave it out: the server fills it in)",
+                       [{"loc": "algorithm.options.objectives", "msg": f"must be {count}"}])
+    return {**options, "objectives": count}
+
+
+def _is_multi(name: str) -> bool:
+    from modgait.sim.plugins import PluginError, optimisers
+
+    try:
+        return bool(getattr(optimisers.load(name), "multi_objective", False))
+    except PluginError:
+        return False
+
+
 def _plugins_of(problem: Any, algorithm: str) -> tuple[list[str], dict[str, Any]]:
     """What a worker needs to run the run's trials ("kind:name"), and the versions of
     modgait, pybullet and each plugin's package here (read from package metadata:
@@ -98,8 +138,8 @@ def _plugins_of(problem: Any, algorithm: str) -> tuple[list[str], dict[str, Any]
     used = [("optimiser", algorithm)]
     requires = []
     if hasattr(problem, "controller_name"):  # a locomotion problem
-        used += [("controller", problem.controller_name), ("objective", problem.objective.name)]
-        requires = [f"controller:{problem.controller_name}", f"objective:{problem.objective.name}"]
+        used += [("controller", problem.controller_name)] + [("objective", o.name) for o in problem.objective_specs]
+        requires = [f"{kind}:{name}" for kind, name in used[1:]]
     plugins = {kind: REGISTRIES[kind].info(name).to_json() for kind, name in used}
     environment = {"modgait": package_version("modgait"), "pybullet": package_version("pybullet"), "plugins": plugins}
     return requires, environment
@@ -109,7 +149,8 @@ def _plugins_of(problem: Any, algorithm: str) -> tuple[list[str], dict[str, Any]
 def create_run():
     body = parse_body(RunCreate)
     problem = _parse_problem(body.problem)
-    algorithm = _algorithm(body.algorithm.name, body.algorithm.options, int(problem.dimension))
+    options = _objectives_options(body.algorithm.name, body.algorithm.options, problem)
+    algorithm = _algorithm(body.algorithm.name, options, int(problem.dimension))
     requires, environment = _plugins_of(problem, algorithm["name"])
     normalised = problem.model_dump(mode="json")
     spec = {
@@ -158,6 +199,37 @@ def patch_run(run_id: str):
 @bp.get("/runs/<id:run_id>/history")
 def run_history(run_id: str):
     return jsonify({"generations": store().history(run_id)})
+
+
+def front_of(run: dict[str, Any], evaluations: Iterator[dict[str, Any]]) -> dict[str, Any]:
+    """A multi-objective run's Pareto front (``protocol.pareto``): every done evaluation with
+    all of its objectives' values, by index, each marked whether it is on the front."""
+    from modgait.protocol.pareto import non_dominated
+
+    width = len(run["objectives"])
+    done = [ev for ev in evaluations
+            if ev.get("status") == "done" and isinstance(ev.get("fitnesses"), list) and len(ev["fitnesses"]) == width]
+    on_front = set(non_dominated([ev["fitnesses"] for ev in done]))
+    points = [{"evaluation_id": ev["id"], "index": ev["index"], "generation": ev["generation"],
+               "fitnesses": ev["fitnesses"], "front": k in on_front} for k, ev in enumerate(done)]
+    return {"objectives": run["objectives"], "evaluations": len(points), "front_size": len(on_front), "points": points}
+
+
+def _done_evaluations(run_id: str) -> Iterator[dict[str, Any]]:
+    cursor: str | None = None
+    while True:
+        page, cursor = store().list_evaluations(run_id, status="done", limit=1000, cursor=cursor, with_metrics=False)
+        yield from page
+        if cursor is None:
+            return
+
+
+@bp.get("/runs/<id:run_id>/front")
+def run_front(run_id: str):
+    run = named(store().get_run(run_id), parameters=False)  # NotFound (404) for an unknown run
+    if not run.get("objectives"):
+        raise ApiError(409, "single_objective", f"run {run_id!r} has one objective: it has a best, not a front")
+    return jsonify(front_of(run, _done_evaluations(run_id)))
 
 
 @bp.get("/runs/<id:run_id>/best")

@@ -20,6 +20,9 @@ history through a fresh optimiser):
   callers get copies, so mutating them cannot corrupt the optimiser.
 * Fitness is MAXIMISED. ``None``, NaN and ``-inf`` mean "failed evaluation" and are
   treated as the worst possible value; ``+inf`` is rejected.
+* A multi-objective optimiser (``objectives`` > 1) is told one sequence of values per
+  vector, one per objective, each maximised (``None`` for a failed evaluation); its
+  ``best`` follows the first objective, as the run's best does.
 """
 
 from __future__ import annotations
@@ -109,6 +112,24 @@ def as_fitness_array(fitnesses: Sequence[float | None], expected: int) -> np.nda
     return out
 
 
+def as_objective_array(values: Sequence[Sequence[float] | None], expected: int, objectives: int) -> np.ndarray:
+    """Validate told objective vectors, shape ``(expected, objectives)``; a failed
+    evaluation (None, or a vector with a None/NaN/-inf) is a row of ``-inf``."""
+    rows = list(values)
+    if len(rows) != expected:
+        raise TellMismatchError(f"tell() got {len(rows)} objective vectors for a batch of {expected} vectors")
+    out = np.full((expected, objectives), -math.inf)
+    for i, row in enumerate(rows):
+        if row is None:
+            continue
+        if isinstance(row, str | bytes) or not isinstance(row, Sequence | np.ndarray) or len(row) != objectives:
+            raise TellMismatchError(f"tell() value #{i} is not {objectives} objective values: {row!r}")
+        told = as_fitness_array(list(row), objectives)
+        if np.isfinite(told).all():
+            out[i] = told
+    return out
+
+
 class Optimiser(abc.ABC):
     """Base class: batch bookkeeping, tell validation and best-ever tracking.
 
@@ -119,6 +140,7 @@ class Optimiser(abc.ABC):
     """
 
     name: str = "optimiser"
+    objectives: int = 1  # values told per vector (a multi-objective optimiser sets its count)
 
     def __init__(self, dimension: int, seed: int) -> None:
         if not _is_int(dimension) or dimension < 1:
@@ -151,12 +173,13 @@ class Optimiser(abc.ABC):
             self._pending = clip(batch)
         return [row.copy() for row in self._pending]
 
-    def tell(self, vectors: Sequence[Sequence[float]], fitnesses: Sequence[float | None]) -> None:
+    def tell(self, vectors: Sequence[Sequence[float]], fitnesses: Sequence[Any]) -> None:
         """Report the fitnesses of the last asked batch.
 
         Args:
             vectors: exactly the vectors of the last ``ask()``, in the same order.
-            fitnesses: one value per vector, maximised; None/NaN/-inf = failed.
+            fitnesses: one value per vector, maximised; None/NaN/-inf = failed (a
+                multi-objective optimiser: one sequence of ``objectives`` values per vector).
 
         Raises:
             TellMismatchError: nothing was asked, or vectors/fitnesses do not match.
@@ -175,10 +198,14 @@ class Optimiser(abc.ABC):
                     f"tell() vector #{i} is not vector #{i} of the last ask() "
                     "(tell exactly the asked vectors, in the same order)"
                 )
-        values = as_fitness_array(fitnesses, len(pending))
+        if self.objectives > 1:
+            values = as_objective_array(fitnesses, len(pending), self.objectives)  # type: ignore[arg-type]
+            firsts = values[:, 0]
+        else:
+            values = firsts = as_fitness_array(fitnesses, len(pending))
         # State is updated from our own copies, so round-trip noise never leaks in.
         self._pending = None
-        for x, f in zip(pending, values, strict=True):
+        for x, f in zip(pending, firsts, strict=True):
             if f > self._best_f:
                 self._best_f = float(f)
                 self._best_x = x.copy()

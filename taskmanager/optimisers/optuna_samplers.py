@@ -53,6 +53,22 @@ class CmaEsOptions(_Options):
     n_startup_trials: int = Field(0, ge=0, description="Random trials before CMA-ES starts.")
 
 
+class NSGAIIOptions(BaseModel):
+    """Options of Optuna's NSGA-II sampler, a multi-objective optimiser (all optional)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    objectives: int = Field(
+        2, ge=2, le=3, description="Objectives told per vector: the server sets the run's problem's count."
+    )
+    population_size: int = Field(8, ge=2, le=10_000, description="Vectors per generation (asked as one batch).")
+    crossover_prob: float = Field(0.9, ge=0.0, le=1.0, description="Probability that a child is a crossover.")
+    swapping_prob: float = Field(0.5, ge=0.0, le=1.0, description="Uniform crossover: a gene's chance to come from the other parent.")
+    mutation_prob: float | None = Field(
+        None, ge=0.0, le=1.0, description="A gene's chance to be mutated; default 1/dimension (Optuna's)."
+    )
+
+
 class GPOptions(_Options):
     """Options of Optuna's Gaussian-process sampler (all optional; needs torch)."""
 
@@ -76,16 +92,18 @@ class OptunaOptimiser(Optimiser):
 
     name = "optuna"
 
-    def __init__(self, dimension: int, seed: int, options: _Options, sampler: Any, batch_size: int) -> None:
+    def __init__(self, dimension: int, seed: int, options: BaseModel, sampler: Any, batch_size: int,
+                 objectives: int = 1) -> None:
         super().__init__(dimension, seed)
         optuna = _optuna()
         self.options = options
         self.batch_size = batch_size
+        self.objectives = objectives
         self._optuna = optuna
         self._distributions = {
             f"x{i}": optuna.distributions.FloatDistribution(-1.0, 1.0) for i in range(dimension)
         }
-        self._study = optuna.create_study(direction="maximize", sampler=sampler)
+        self._study = optuna.create_study(directions=["maximize"] * objectives, sampler=sampler)
         self._trials: list[Any] = []
 
     def _propose(self) -> np.ndarray:
@@ -100,8 +118,9 @@ class OptunaOptimiser(Optimiser):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             for trial, f in zip(self._trials, fitnesses, strict=True):
-                if math.isfinite(f):
-                    self._study.tell(trial, float(f))
+                values = np.atleast_1d(f)  # one value, or one per objective
+                if np.isfinite(values).all():
+                    self._study.tell(trial, [float(v) for v in values] if self.objectives > 1 else float(values[0]))
                 else:
                     self._study.tell(trial, state=fail)
         self._trials = []
@@ -162,6 +181,27 @@ def _make_gp(dimension: int, seed: int, options: GPOptions) -> OptunaOptimiser:
     return opt
 
 
+def _make_nsga2(dimension: int, seed: int, options: NSGAIIOptions) -> OptunaOptimiser:
+    optuna = _optuna()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        sampler = optuna.samplers.NSGAIISampler(
+            seed=seed,
+            population_size=options.population_size,
+            mutation_prob=options.mutation_prob,
+            crossover_prob=options.crossover_prob,
+            swapping_prob=options.swapping_prob,
+        )
+    # one batch is one generation: NSGA-II selects parents among whole generations
+    opt = OptunaOptimiser(dimension, seed, options, sampler, options.population_size, options.objectives)
+    opt.name = "optuna-nsga2"
+    return opt
+
+
 tpe = OptimiserPlugin(_make_tpe, TPEOptions, "Optuna's TPE sampler (pip install 'modgait[optuna]').")
 cmaes = OptimiserPlugin(_make_cmaes, CmaEsOptions, "Optuna's CMA-ES sampler (pip install 'modgait[optuna]').")
 gp = OptimiserPlugin(_make_gp, GPOptions, "Optuna's Gaussian-process sampler (needs optuna and torch).")
+nsga2 = OptimiserPlugin(
+    _make_nsga2, NSGAIIOptions, "Optuna's NSGA-II: several objectives, a Pareto front (pip install 'modgait[optuna]').",
+    multi_objective=True,
+)

@@ -1,0 +1,74 @@
+"""A multi-objective run over the API: what POST /runs refuses (naming the field, storing
+nothing), the run's objectives, and GET /runs/{id}/front, the dashboard's data."""
+
+from __future__ import annotations
+
+import pytest
+from modgait.protocol.wire import Front, Run
+from modgait.server.openapi import REFUSALS
+
+LOCO = {"kind": "locomotion", "robot": {"preset": "quadruped"}, "controller": {"type": "cpg"}}
+TWO = {**LOCO, "objectives": [{"name": "distance"}, {"name": "energy"}]}
+NSGA2 = {"name": "optuna-nsga2", "options": {"population_size": 4}}
+
+
+def _runs(client) -> int:
+    return len(client.get("/api/v1/runs").json["runs"])
+
+
+@pytest.mark.parametrize(
+    ("body", "loc"),
+    [
+        ({"problem": TWO, "algorithm": {"name": "cma-es"}}, "algorithm.name"),
+        ({"problem": LOCO, "algorithm": NSGA2}, "problem.objectives"),
+        ({"problem": {"kind": "benchmark", "function": "sphere", "dimension": 3}, "algorithm": NSGA2}, "problem.objectives"),
+        ({"problem": TWO, "algorithm": {"name": "optuna-nsga2", "options": {"objectives": 3}}}, "algorithm.options.objectives"),
+        ({"problem": {**LOCO, "objectives": [{"name": "distance"}, {"name": "distance"}]}, "algorithm": NSGA2}, "objectives"),
+        ({"problem": {**LOCO, "objectives": [{"name": "distance"}, {"name": "nope"}]}, "algorithm": NSGA2}, "objectives.1"),
+        ({"problem": {**LOCO, "objectives": [{"name": n} for n in ("distance", "energy", "directed", "distance-per-joule")]},
+          "algorithm": NSGA2}, "objectives"),
+    ],
+)
+def test_bad_objective_setups_are_refused_naming_the_field_and_nothing_is_stored(client, error_of, body, loc):
+    error = error_of(client.post("/api/v1/runs", json=body), 400)
+    assert [d["loc"] for d in error["details"]] == [loc]
+    assert error["message"].startswith(f"{loc}: ") or f"{loc}: " in error["message"]
+    if error["code"] == "invalid_objectives":
+        assert any(r.matches("create_run", error) for r in REFUSALS)  # documented in the OpenAPI
+    assert _runs(client) == 0
+
+
+def test_a_multi_objective_run_names_its_objectives_and_its_optimiser_their_count(client):
+    resp = client.post("/api/v1/runs", json={"problem": TWO, "algorithm": NSGA2, "seed": 1})
+    assert resp.status_code == 201, resp.json
+    run = Run.model_validate(resp.json).model_dump()
+    assert run["objectives"] == [{"name": "distance", "unit": "m"}, {"name": "energy", "unit": "J"}]
+    assert run["algorithm"]["options"]["objectives"] == 2 and run["fitness_unit"] == "m"
+    assert {"objective:distance", "objective:energy"} <= set(run["requires"])
+    single = client.post("/api/v1/runs", json={"problem": LOCO}).json
+    assert "objectives" not in single and "objectives" not in single["problem"]
+
+
+def _finish(client, run_id: str, values: list[list[float]]) -> list[str]:
+    dimension = client.get(f"/api/v1/runs/{run_id}").json["dimension"]
+    ids = client.post(f"/api/v1/runs/{run_id}/evaluations",
+                      json={"params": [[0.1 * k] * dimension for k in range(len(values))]}).json["ids"]
+    jobs = client.post("/api/v1/jobs/claim", json={"worker_id": "w-1-0", "max_jobs": 100}).json["jobs"]
+    for job in jobs:
+        v = values[ids.index(job["evaluation_id"])]
+        body = {"worker_id": "w-1-0", "lease_token": job["lease_token"], "fitness": v[0], "fitnesses": v}
+        assert client.post(f"/api/v1/jobs/{job['job_id']}/result", json=body).json == {"accepted": True}
+    return ids
+
+
+def test_the_front_marks_the_non_dominated_evaluations(client, error_of):
+    run = client.post("/api/v1/runs", json={"problem": TWO, "algorithm": NSGA2, "trials": 1}).json
+    ids = _finish(client, run["id"], [[1.0, -2.0], [2.0, -1.0], [0.5, -3.0], [3.0, -5.0]])
+    front = Front.model_validate(client.get(f"/api/v1/runs/{run['id']}/front").json).model_dump()
+    assert front["objectives"] == run["objectives"] and front["evaluations"] == 4 and front["front_size"] == 2
+    assert [(p["evaluation_id"], p["front"]) for p in front["points"]] == [
+        (ids[0], False), (ids[1], True), (ids[2], False), (ids[3], True)]
+    assert front["points"][1]["fitnesses"] == [2.0, -1.0]
+    single = client.post("/api/v1/runs", json={"problem": LOCO}).json
+    error_of(client.get(f"/api/v1/runs/{single['id']}/front"), 409, "single_objective")
+    error_of(client.get(f"/api/v1/runs/{'x' * 20}/front"), 404, "not_found")
