@@ -285,6 +285,12 @@ class ApiClient:
         "trials", "evaluations", "example_evaluation_id"}]}`` (docs/api.md)."""
         return self._json("GET", f"/runs/{_seg(run_id)}/failures")
 
+    def front(self, run_id: str) -> dict[str, Any]:
+        """A multi-objective run's Pareto front: ``{"objectives", "evaluations", "front_size",
+        "points": [{"evaluation_id", "index", "generation", "fitnesses", "front"}]}``
+        (docs/api.md); ``ApiError`` 409 ``single_objective`` for a run of one objective."""
+        return self._json("GET", f"/runs/{_seg(run_id)}/front")
+
     def best(self, run_id: str) -> dict[str, Any] | None:
         """The run's best evaluation, or None while none is done (the run must exist:
         ApiError 404 otherwise)."""

@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 import pytest
+from modgait.sim.plugins import optimisers
 from modgait.taskmanager.optimisers import (
     Optimiser,
     OptimiserDoneError,
@@ -17,8 +18,11 @@ from modgait.taskmanager.optimisers import (
     replay,
 )
 
-# every registered optimiser: ours and the optuna-* plugins (optuna-gp needs torch)
-NAMES = [n for n in algorithm_names() if n != "optuna-gp" or importlib.util.find_spec("torch")]
+# every registered single-objective optimiser: ours and the optuna-* plugins (optuna-gp needs
+# torch); the multi-objective ones are told one vector of values per vector, and
+# test_nsga2.py checks the same contract for them
+NAMES = [n for n in algorithm_names()
+         if (n != "optuna-gp" or importlib.util.find_spec("torch")) and not getattr(optimisers.load(n), "multi_objective", False)]
 
 
 # screened-cma-es with a short descent and screen, so the contract reaches all three stages
