@@ -726,3 +726,32 @@ def test_run_and_compare_pages_show_the_held_out_scores(validated_live, browser,
             for r in css(browser, ".compare-table tbody tr")}
     assert held == {a["id"]: str(done["vectors"][0]["score"]), b["id"]: ""}
     assert console_errors(browser) == []
+
+
+def test_a_multi_objective_run_shows_its_pareto_front_with_units(browser, tmp_path, synth) -> None:
+    loco = {"kind": "locomotion", "robot": {"preset": "quadruped"}, "controller": {"type": "cpg"},
+            "objectives": [{"name": "distance"}, {"name": "energy"}, {"name": "distance-per-joule"}]}
+    # (distance, -energy, distance-per-joule): 0, 1 and 3 on the 3-D front, 2 dominated by 1
+    values = [[1.0, -1.0, 0.2], [2.0, -2.0, 0.5], [1.5, -3.0, 0.4], [3.0, -6.0, 0.45]]
+    with live_server(f"sqlite:///{tmp_path}/front.db") as url:
+        api = synth.Api(url)
+        run = api.post("/runs", {"name": "speed-vs-energy", "problem": loco, "trials": 1,
+                                 "algorithm": {"name": "optuna-nsga2", "options": {"population_size": 4}}})
+        ids = synth.post_generation(api, run, 0, 4)
+        for job in api.claim(run["id"], 4):
+            v = values[ids.index(job["evaluation_id"])]
+            api.post(f"/jobs/{job['job_id']}/result",
+                     {"worker_id": synth.WORKER, "lease_token": job["lease_token"], "fitness": v[0], "fitnesses": v})
+        open_page(browser, f"{url}/#/runs/{run['id']}")
+        wait_for(browser, lambda d: count(d, ".dots circle") == 4, what="the front's four points")
+        assert count(browser, ".dots circle.front") == 3 and count(browser, ".dots circle.dominated") == 1
+        assert css(browser, ".front-line")[0].get_attribute("d").startswith("M")
+        labels = [t.text for t in css(browser, ".axis .label")]
+        assert "distance (m)" in labels and "energy (J)" in labels
+        # three objectives: the axes are chosen; the y axis switched to distance per joule
+        from selenium.webdriver.support.ui import Select
+
+        Select(css(browser, "select[name='front-y']")[0]).select_by_index(2)
+        wait_for(browser, lambda d: "distance-per-joule (m/J)" in [t.text for t in css(d, ".axis .label")],
+                 what="the chosen y axis")
+        assert console_errors(browser) == []

@@ -201,6 +201,54 @@ export function histogram(width, values, { xLabel = "fitness", height = 240, col
       "aria-label": `histogram of ${finite.length} fitness values` }, g)));
 }
 
+// The 2-D non-dominated points of `pts` ({x, y}, both maximised), by x: the staircase of the
+// chosen pair of objectives (with three objectives the full front has more members).
+export function front2d(pts) {
+  const sorted = [...pts].sort((a, b) => b.x - a.x || b.y - a.y);
+  const out = [];
+  let bestY = -Infinity;
+  for (const p of sorted) {
+    if (p.y > bestY) { out.push(p); bestY = p.y; }
+  }
+  return out.reverse();
+}
+
+// points: [{x, y, front, label}]; the front members coloured, the rest grey, and the 2-D
+// front of the chosen axes drawn as a staircase (every objective is maximised).
+export function scatter(width, points, { xLabel, yLabel, height = 320 } = {}) {
+  const w = Math.max(120, width - M.left - M.right);
+  const ht = height - M.top - M.bottom;
+  const ok = points.filter((p) => Number.isFinite(p.x) && Number.isFinite(p.y));
+  const [x0, x1] = extent(ok.map((p) => p.x));
+  const [y0, y1] = extent(ok.map((p) => p.y));
+  const x = (v) => ((v - x0) / (x1 - x0)) * w;
+  const y = (v) => ht - ((v - y0) / (y1 - y0)) * ht;
+  const xt = ticks(x0, x1, Math.max(2, Math.floor(w / 80)));
+  xt.values = xt.values.filter((v) => v >= x0 && v <= x1);
+  const yt = ticks(y0, y1, Math.max(3, Math.floor(ht / 45)));
+  yt.values = yt.values.filter((v) => v >= y0 && v <= y1);
+  const g = s("g", { transform: `translate(${M.left},${M.top})` });
+  axes(g, { x, y, xt, yt, w, ht, xLabel, yLabel });
+  const stairs = front2d(ok);
+  let d = "";
+  // from each front point down to the next one's value, then across to it: the staircase that
+  // bounds what the front dominates (beyond a point's x only the points further right count)
+  stairs.forEach((p, i) => { d += i ? `V${y(p.y).toFixed(1)}H${x(p.x).toFixed(1)}` : `M${x(p.x).toFixed(1)},${y(p.y).toFixed(1)}`; });
+  g.append(s("path", { class: "front-line", d, fill: "none", stroke: PALETTE[1], "stroke-width": 2 }));
+  const r = ok.length > 300 ? 2 : 3.5;
+  const dots = s("g", { class: "dots" });
+  for (const p of [...ok.filter((q) => !q.front), ...ok.filter((q) => q.front)]) {
+    dots.append(s("circle", { class: p.front ? "front" : "dominated", cx: x(p.x).toFixed(1), cy: y(p.y).toFixed(1), r,
+      fill: p.front ? PALETTE[0] : "#b8c0c8" }, s("title", {}, p.label)));
+  }
+  g.append(dots);
+  const items = [{ label: "on the Pareto front", color: PALETTE[0] }, { label: "dominated", color: "#b8c0c8" },
+    { label: "front of these two axes", color: PALETTE[1] }];
+  return h("figure", { class: "chart" }, legend(items), h("div", { class: "chart-plot" },
+    s("svg", { class: "chart-svg", width, height, viewBox: `0 0 ${width} ${height}`, role: "img",
+      "aria-label": `${yLabel} against ${xLabel}: ${ok.length} evaluations` }, g)));
+}
+
 // traces: [{label, color, paths: [[[t, forward, left], ...], ...]}] in each trial's start frame
 // (see parts.startFrame), drawn with equal scale on both axes.
 export const TRACKS_FRAME = "Seen from above in each trial's start frame (forward = right, left = up)";

@@ -1,6 +1,6 @@
 // Pieces of the run and evaluation pages: settings list, counts, charts, tables.
 
-import { PALETTE, TRACKS_FRAME, histogram, lineChart, mount, tracks } from "../charts.js";
+import { PALETTE, TRACKS_FRAME, histogram, lineChart, mount, scatter, tracks } from "../charts.js";
 import { command, empty, h } from "../dom.js";
 import * as fmt from "../format.js";
 
@@ -71,6 +71,16 @@ export function learningCurve(target, generations, unit = null) {
   };
   return mount(target, (w) => lineChart(w, { series, xLabel: "generation", yLabel: fmt.withUnit("fitness", unit), tooltip,
     height: w < 500 ? 240 : 300 }));
+}
+
+// A multi-objective run's front (GET /runs/{id}/front): objective `xi` against `yi`.
+export function paretoFront(target, front, xi, yi) {
+  const o = front.objectives;
+  const points = front.points.map((p) => ({ x: p.fitnesses[xi], y: p.fitnesses[yi], front: p.front,
+    label: `evaluation ${p.index} (generation ${p.generation})${p.front ? ", on the front" : ""}: `
+      + o.map((obj, k) => `${obj.name} ${fmt.fitness(p.fitnesses[k])}`).join(", ") }));
+  return mount(target, (w) => scatter(w, points, { xLabel: fmt.withUnit(o[xi].name, o[xi].unit),
+    yLabel: fmt.withUnit(o[yi].name, o[yi].unit), height: w < 500 ? 260 : 320 }));
 }
 
 export function distribution(target, values, unit = null) {

@@ -45,6 +45,10 @@ export async function render(ctx, [runId]) {
   const conf = card("Settings");
   const held = card("Held-out validation");
   const fails = card("Why evaluations failed");
+  // a multi-objective run: its Pareto front, two of its objectives at a time
+  const objectives = run.objectives || [];
+  const pareto = objectives.length > 1 ? card("Pareto front") : null;
+  if (pareto) pareto.classList.add("span-2");
   fails.hidden = true; // shown once the run has a failed evaluation
   fails.classList.add("failures");
   curve.classList.add("span-2");
@@ -54,7 +58,7 @@ export async function render(ctx, [runId]) {
   const robotic = run.problem?.kind !== "benchmark";
   // the failures card sits between the counts and the charts, full width, when there are any
   replace(ctx.root, head, notice, umbrella, summary, fails, h("div", { class: "grid" },
-    robotic ? [curve, dist, trk, best, held, gait, conf] : [curve, dist, conf, best, held]));
+    [pareto, ...(robotic ? [curve, dist, trk, best, held, gait, conf] : [curve, dist, conf, best, held])]));
 
   const unmounts = new Map(); // card -> function that stops its chart's resize observer
   ctx.onClose(() => { for (const u of unmounts.values()) if (u) u(); });
@@ -132,6 +136,32 @@ export async function render(ctx, [runId]) {
       ? `${fmt.int(values.length)} of ${fmt.int(latest.evaluations)} evaluations shown`
       : `${fmt.int(values.length)} evaluations, ${fmt.fitness(latest.worst)} to ${fmt.fitness(latest.best)}`));
     lastLatest = key;
+  };
+
+  // the axes chosen for the front (objective indices), kept across refreshes
+  const axes = { x: 0, y: 1 };
+  let frontShown = null;
+  const loadFront = async () => {
+    const front = await api(`${path}/front`, opts);
+    frontShown = front;
+    drawFront();
+  };
+  const drawFront = () => {
+    const front = frontShown;
+    if (!front) return;
+    if (front.evaluations === 0) {
+      replace(pareto.body, empty("The front appears when the first evaluation is done."));
+      return;
+    }
+    const pick = (key) => h("label", { class: "axis-pick" }, `${key} axis `, h("select", {
+      name: `front-${key}`, onchange: (ev) => { axes[key] = Number(ev.target.value); drawFront(); } },
+    objectives.map((o, k) => h("option", { value: k, selected: axes[key] === k }, fmt.withUnit(o.name, o.unit)))));
+    setChart(pareto, (t) => parts.paretoFront(t, front, axes.x, axes.y));
+    pareto.body.dataset.front = String(front.front_size);
+    pareto.body.append(h("p", { class: "muted" },
+      `${fmt.int(front.front_size)} of ${fmt.int(front.evaluations)} evaluations on the front (every objective is `
+      + "maximised: energy is −J); the best in the other cards is the first objective's. ",
+      objectives.length > 2 ? [pick("x"), " ", pick("y")] : null));
   };
 
   const loadBest = async () => {
@@ -248,6 +278,7 @@ export async function render(ctx, [runId]) {
     const jobs = [];
     if (force || turned || (stale.history && now - shown.history >= HISTORY_MS)) {
       jobs.push(loadHistory());
+      if (pareto) jobs.push(loadFront());
       shown.history = now;
       stale.history = false;
     }
