@@ -10,7 +10,9 @@ Two shapes:
 - **per evaluation** (`evaluation_columns` / `evaluation_row`): one row per evaluation with
   each trial's fitness and seed, as the server's `export?format=csv` writes.
 
-Both start with `run_id`. The parameter columns are the run's parameter names (the API's
+Both start with `run_id`. A multi-objective run's tables add each objective's value after
+the fitness (which is the first objective's): `fitness.<objective>` per evaluation, and per
+trial `evaluation_fitness.<objective>` and `fitness.<objective>`. The parameter columns are the run's parameter names (the API's
 `run.parameters`: `frequency`, `amplitude.core/left/right#0`, ...) or, without them,
 `p0`, `p1`, ...; a name that would clash with another column gets the prefix `param.`.
 
@@ -37,6 +39,7 @@ __all__ = [
     "flatten_metrics",
     "learning_curve",
     "parameter_columns",
+    "run_objective_names",
     "run_parameter_names",
     "run_table",
     "trial_columns",
@@ -123,12 +126,26 @@ def run_parameter_names(run: dict[str, Any]) -> list[str] | int:
     return dimension
 
 
+def run_objective_names(run: dict[str, Any]) -> list[str]:
+    """A multi-objective run's objective names, in the order of its ``fitnesses`` lists;
+    empty for a single-objective run."""
+    return [o["name"] for o in run.get("objectives") or [] if isinstance(o, dict) and isinstance(o.get("name"), str)]
+
+
+def _per_objective(prefix: str, objectives: Sequence[str], values: Any) -> dict[str, Scalar]:
+    """``{prefix.<objective>: value}`` (None where the record has no values)."""
+    known = values if isinstance(values, list) and len(values) == len(objectives) else [None] * len(objectives)
+    return {f"{prefix}.{name}": value for name, value in zip(objectives, known, strict=True)}
+
+
 def trial_rows(
-    evaluations: Iterable[dict[str, Any]], names: Sequence[str] | None = None
+    evaluations: Iterable[dict[str, Any]], names: Sequence[str] | None = None, objectives: Sequence[str] = ()
 ) -> Iterator[dict[str, Scalar]]:
     """One flat row per trial of each evaluation (API Evaluation objects), in the order
-    given; the parameters under ``parameter_columns(names)`` (``p0..`` without names).
-    An evaluation without trials (never the case on a server) gives no row."""
+    given; the parameters under ``parameter_columns(names)`` (``p0..`` without names); a
+    multi-objective run's values under ``evaluation_fitness.<objective>`` and
+    ``fitness.<objective>``. An evaluation without trials (never the case on a server)
+    gives no row."""
     columns: list[str] | None = parameter_columns(list(names)) if names is not None else None
     for ev in evaluations:
         head: dict[str, Scalar] = {
@@ -144,17 +161,22 @@ def trial_rows(
         params = {key: float(x) for key, x in zip(keys, vector, strict=True)}
         for trial in sorted(ev.get("trials") or [], key=lambda t: t.get("trial", 0)):
             row = dict(head)
+            row.update(_per_objective("evaluation_fitness", objectives, ev.get("fitnesses")))
             row.update({name: trial.get(name) for name in TRIAL_FIELDS})
+            row.update(_per_objective("fitness", objectives, trial.get("fitnesses")))
             row.update(flatten_metrics(trial.get("metrics")))
             row.update(params)
             yield row
 
 
-def trial_columns(rows: Sequence[dict[str, Any]], names: Sequence[str] | None = None) -> list[str]:
-    """Column order of a table of trial rows: the fixed fields, the metric columns (sorted
-    by name; the union over all rows, since trials may record different metrics), then the
-    parameters in vector order (``names``, as given to ``trial_rows``; else ``p0..``)."""
-    fixed = [*EVALUATION_FIELDS, *TRIAL_FIELDS]
+def trial_columns(rows: Sequence[dict[str, Any]], names: Sequence[str] | None = None,
+                  objectives: Sequence[str] = ()) -> list[str]:
+    """Column order of a table of trial rows: the fixed fields (with a multi-objective run's
+    per-objective values after each fitness), the metric columns (sorted by name; the union
+    over all rows, since trials may record different metrics), then the parameters in
+    vector order (``names``, as given to ``trial_rows``; else ``p0..``)."""
+    fixed = [*EVALUATION_FIELDS, *(f"evaluation_fitness.{o}" for o in objectives), *TRIAL_FIELDS[:5],
+             *(f"fitness.{o}" for o in objectives), *TRIAL_FIELDS[5:]]
     if names is not None:
         named = parameter_columns(list(names))
         metric_names = {k for row in rows for k in row if k.startswith(METRIC_PREFIX)} - set(named)
@@ -173,21 +195,24 @@ def trial_columns(rows: Sequence[dict[str, Any]], names: Sequence[str] | None = 
     return [*fixed, *sorted(metrics), *(f"p{i}" for i in range(params))]
 
 
-def evaluation_columns(trials: int, names: Sequence[str] | int) -> list[str]:
+def evaluation_columns(trials: int, names: Sequence[str] | int, objectives: Sequence[str] = ()) -> list[str]:
     """Columns of the per-evaluation table of a run with `trials` trials per evaluation and
-    these parameter names (or this dimension: `p0..`)."""
+    these parameter names (or this dimension: `p0..`); a multi-objective run's
+    ``fitness.<objective>`` after the fitness."""
     return [
         *EVALUATION_TABLE_FIELDS,
+        *(f"fitness.{name}" for name in objectives),
         *(f"trial_{t}_fitness" for t in range(trials)),
         *(f"trial_{t}_seed" for t in range(trials)),
         *parameter_columns(names if isinstance(names, int) else list(names)),
     ]
 
 
-def evaluation_row(ev: dict[str, Any], trials: int) -> list[Scalar]:
+def evaluation_row(ev: dict[str, Any], trials: int, objectives: Sequence[str] = ()) -> list[Scalar]:
     """An evaluation as the values of `evaluation_columns` (None where a trial is missing)."""
     by_trial = {t["trial"]: t for t in ev.get("trials") or []}
     row: list[Scalar] = [ev.get("run_id"), ev["id"], ev["generation"], ev["index"], ev["status"], ev["fitness"]]
+    row += list(_per_objective("fitness", objectives, ev.get("fitnesses")).values())
     row += [by_trial.get(t, {}).get("fitness") for t in range(trials)]
     row += [by_trial[t]["seed"] if t in by_trial else None for t in range(trials)]
     row += [float(x) for x in ev["params"]]
@@ -200,14 +225,14 @@ def run_table(
     """(columns, rows) of a run's table, one row per ``"trial"`` (the evaluations with their
     trials' metrics, as the JSON-lines export has them) or per ``"evaluation"`` (summaries
     will do), the parameters named as in the run document (``run_parameter_names``)."""
-    names = run_parameter_names(run)
+    names, objectives = run_parameter_names(run), run_objective_names(run)
     if per == "trial":
-        rows = list(trial_rows(evaluations, None if isinstance(names, int) else names))
-        return trial_columns(rows, None if isinstance(names, int) else names), rows
+        rows = list(trial_rows(evaluations, None if isinstance(names, int) else names, objectives))
+        return trial_columns(rows, None if isinstance(names, int) else names, objectives), rows
     if per == "evaluation":
         trials = int(run["trials"])
-        columns = evaluation_columns(trials, names)
-        return columns, [dict(zip(columns, evaluation_row(ev, trials), strict=True)) for ev in evaluations]
+        columns = evaluation_columns(trials, names, objectives)
+        return columns, [dict(zip(columns, evaluation_row(ev, trials, objectives), strict=True)) for ev in evaluations]
     raise ValueError(f"per must be 'evaluation' or 'trial', not {per!r}")
 
 

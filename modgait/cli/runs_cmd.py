@@ -125,10 +125,12 @@ def show(
         validations = client.validations(run_id)
         why = failure_lines(client, run)
         coevolution = coevolution_document(client, run_id) if artifacts else None
+        front = client.front(run_id) if run.get("objectives") else None
     if as_json:
         click.echo(
             json.dumps({"run": run, "history": history, "best": best, "artifacts": artifacts, "failures": why,
-                        "validations": validations, "coevolution": coevolution})
+                        "validations": validations, "coevolution": coevolution,
+                        **({"front": front} if front is not None else {})})
         )
         return
     _show_settings(run)
@@ -136,6 +138,8 @@ def show(
     for n, line in enumerate(why):
         click.echo(("  failures    " if n == 0 else "              ") + line)
     _show_best(run, best, coevolution, why)
+    if front is not None:
+        _show_front(front)
     if artifacts:
         click.echo("  artifacts   " + ", ".join(a.get("name", "?") for a in artifacts))
     _echo_validations(run, validations)
@@ -177,8 +181,9 @@ def _show_counts(run: dict[str, Any], coevolution: dict[str, Any] | None) -> Non
 def _show_best(run: dict[str, Any], best: dict[str, Any] | None, coevolution: dict[str, Any] | None,
                why: list[str]) -> None:
     if best is not None:
+        first = f"; the first objective, {run['objectives'][0]['name']}" if run.get("objectives") else ""
         click.echo(f"  best        {fmt_fitness(best.get('fitness'))} (evaluation {best['id']}, "
-                   f"generation {best.get('generation')})")
+                   f"generation {best.get('generation')}{first})")
         click.echo("  best params (in [-1, 1]; the unit is that of the value each maps to)")
         click.echo(_params_table(run, best.get("params") or []))
     elif coevolution is not None:
@@ -189,6 +194,26 @@ def _show_best(run: dict[str, Any], best: dict[str, Any] | None, coevolution: di
                    else f"  best        {fmt_fitness(top[1])} (best body run {top[0]}: modgait runs show {top[0]})")
     else:
         click.echo("  best        - (" + ("no evaluation succeeded: see failures" if why else "no evaluation done yet") + ")")
+
+
+# front members listed by `runs show` (the rest: the dashboard, or runs show --json)
+SHOWN_FRONT = 20
+
+
+def _show_front(front: dict[str, Any]) -> None:
+    """A multi-objective run's front: its size and its members, best first objective first
+    (the run's best above is the first objective's)."""
+    names = [o["name"] + (f" ({o['unit']})" if o.get("unit") else "") for o in front["objectives"]]
+    members = sorted((p for p in front["points"] if p["front"]), key=lambda p: (-p["fitnesses"][0], p["index"]))
+    click.echo(f"  front       {front['front_size']} of {front['evaluations']} done evaluations are non-dominated "
+               f"({', '.join(names)}; each maximised)")
+    if not members:
+        return
+    rows = [[str(p["index"]), str(p["generation"]), *(fmt_fitness(v) for v in p["fitnesses"]), p["evaluation_id"]]
+            for p in members[:SHOWN_FRONT]]
+    click.echo(table(["index", "gen", *names, "evaluation"], rows))
+    if len(members) > SHOWN_FRONT:
+        click.echo(f"  ... and {len(members) - SHOWN_FRONT} more (modgait runs show --json, or the dashboard)")
 
 
 def _show_coevolution(document: dict[str, Any]) -> None:

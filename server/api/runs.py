@@ -12,7 +12,7 @@ from typing import Any
 
 from flask import Response, jsonify, stream_with_context, url_for
 from modgait.protocol.status import CLOSING_RUN_STATUSES
-from modgait.protocol.tables import evaluation_columns, evaluation_row
+from modgait.protocol.tables import evaluation_columns, evaluation_row, run_objective_names
 from modgait.protocol.wire import MAX_SEED, ExportQuery, RunCreate, RunPatch, RunsQuery
 
 from ..errors import ApiError
@@ -245,9 +245,11 @@ def _csv_lines(run: dict[str, Any], evaluations: Iterator[dict[str, Any]]) -> It
     trials = run["trials"]
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
-    writer.writerow(evaluation_columns(trials, [p["name"] for p in named(run)["parameters"]]))
+    labelled = named(run)
+    objectives = run_objective_names(labelled)
+    writer.writerow(evaluation_columns(trials, [p["name"] for p in labelled["parameters"]], objectives))
     for n, ev in enumerate(evaluations, 1):
-        writer.writerow(evaluation_row(ev, trials))  # None -> "", floats as repr
+        writer.writerow(evaluation_row(ev, trials, objectives))  # None -> "", floats as repr
         if n % 500 == 0:  # hand the WSGI server reasonably sized pieces
             yield buf.getvalue()
             buf.seek(0)

@@ -72,3 +72,23 @@ def test_the_front_marks_the_non_dominated_evaluations(client, error_of):
     single = client.post("/api/v1/runs", json={"problem": LOCO}).json
     error_of(client.get(f"/api/v1/runs/{single['id']}/front"), 409, "single_objective")
     error_of(client.get(f"/api/v1/runs/{'x' * 20}/front"), 404, "not_found")
+
+
+def test_exports_have_a_column_per_objective(client):
+    import csv
+    import io
+
+    from modgait.protocol.tables import run_table
+
+    run = client.post("/api/v1/runs", json={"problem": TWO, "algorithm": NSGA2, "trials": 1}).json
+    ids = _finish(client, run["id"], [[1.0, -2.0], [2.0, -1.0]])
+    rows = list(csv.DictReader(io.StringIO(client.get(f"/api/v1/runs/{run['id']}/export?format=csv").get_data(as_text=True))))
+    assert [(r["evaluation_id"], r["fitness"], r["fitness.distance"], r["fitness.energy"]) for r in rows] == [
+        (ids[0], "1.0", "1.0", "-2.0"), (ids[1], "2.0", "2.0", "-1.0")]
+    evaluations = client.get(f"/api/v1/runs/{run['id']}/evaluations").json["evaluations"]
+    columns, trials = run_table(run, evaluations, "trial")
+    assert columns.index("evaluation_fitness.energy") < columns.index("trial") < columns.index("fitness.energy")
+    assert [(t["evaluation_fitness.energy"], t["fitness.energy"]) for t in trials] == [(-2.0, -2.0), (-1.0, -1.0)]
+    # a single-objective run's tables keep their columns
+    single = client.post("/api/v1/runs", json={"problem": LOCO}).json
+    assert not [c for c in run_table(single, [], "evaluation")[0] if c.startswith("fitness.")]

@@ -43,3 +43,28 @@ def test_the_list_marks_a_run_whose_every_evaluation_failed(failed_run) -> None:
     assert out.exit_code == 0, out.output
     (row,) = [line for line in out.output.splitlines() if line.startswith(run_id)]
     assert "- (all failed)" in row
+
+
+def test_show_lists_a_multi_objective_runs_front(failed_run) -> None:
+    import json
+
+    from modgait.protocol.client import ApiClient
+
+    url, _ = failed_run
+    client = ApiClient(url)
+    problem = {"kind": "locomotion", "robot": {"preset": "quadruped"}, "controller": {"type": "cpg"},
+               "objectives": [{"name": "distance"}, {"name": "energy"}]}
+    run = client.create_run({"problem": problem, "trials": 1, "algorithm": {"name": "optuna-nsga2"}})
+    values = [[1.0, -2.0], [2.0, -4.0], [0.5, -3.0]]  # the third is dominated by the first
+    ids = client.post_evaluations(run["id"], 0, "g0", [[0.1 * k] * 12 for k in range(3)])
+    for job in client.claim_jobs("cli-host-1-0", 10, wait_s=0, run_id=run["id"])["jobs"]:
+        v = values[ids.index(job["evaluation_id"])]
+        client.post_result(job["job_id"], {"worker_id": "cli-host-1-0", "lease_token": job["lease_token"],
+                                           "fitness": v[0], "fitnesses": v})
+    out = CliRunner().invoke(main, ["runs", "show", run["id"], "--server", url])
+    assert out.exit_code == 0, out.output
+    assert "  front       2 of 3 done evaluations are non-dominated (distance (m), energy (J); each maximised)" in out.output
+    members = [line.split() for line in out.output.splitlines() if line.strip().endswith((ids[0], ids[1], ids[2]))]
+    assert [(m[0], m[-1]) for m in members] == [("1", ids[1]), ("0", ids[0])]  # best first objective first
+    as_json = json.loads(CliRunner().invoke(main, ["runs", "show", run["id"], "--server", url, "--json"]).output)
+    assert as_json["front"]["front_size"] == 2
