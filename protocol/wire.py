@@ -327,6 +327,14 @@ class HeldOutVector(_Out):
     scores: list[float | None] = Field(description="each held-out evaluation's fitness (the run's aggregate of its trials)")
     score: float | None = Field(description="the mean of scores once every held-out evaluation is done: the held-out score")
     status: ValidationStatus
+    fitnesses: list[float] | None = Field(
+        default=None, description="a multi-objective run's vector: its training value of each objective (absent otherwise)"
+    )
+    objective_scores: list[float | None] | None = Field(
+        default=None,
+        description="a multi-objective run's vector: each objective's held-out score, as score is the first's "
+        "(null until done; absent otherwise)",
+    )
 
 
 class Validation(_Out):

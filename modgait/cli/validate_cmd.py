@@ -12,13 +12,24 @@ from modgait.cli.client_options import api_errors, fmt_fitness, make_client, ser
 from modgait.protocol.status import ValidationStatus
 
 
-def validation_lines(validation: dict[str, Any]) -> list[str]:
-    """A validation as `modgait validate` and `modgait runs show` print it."""
+def validation_lines(validation: dict[str, Any], objectives: list[str] | None = None) -> list[str]:
+    """A validation as `modgait validate` and `modgait optimise` print it (``objectives``: a
+    multi-objective run's names, for the table of each objective's scores)."""
     head = (f"validation {validation['id']}: {validation['status']}, {validation['trials']} held-out trials per vector "
             f"({validation['trials'] // validation['trials_per_evaluation']} evaluations), seed {validation['seed']}")
     rows = [[str(v["rank"]), str(v["index"]), fmt_fitness(v["fitness"]), fmt_fitness(v["score"]),
              " ".join(fmt_fitness(s) for s in v["scores"]), v["status"]] for v in validation["vectors"]]
-    return [head, table(["rank", "evaluation", "training", "held-out", "held-out evaluations", "status"], rows)]
+    lines = [head, table(["rank", "evaluation", "training", "held-out", "held-out evaluations", "status"], rows)]
+    if validation["vectors"] and validation["vectors"][0].get("objective_scores") is not None:
+        # a multi-objective run: each objective's training value and held-out score (the
+        # table above is the first objective's, which chose the vectors)
+        per = [[str(v["rank"]), *(f"{fmt_fitness(t)} -> {fmt_fitness(s)}" for t, s in
+                                  zip(v.get("fitnesses") or [], v.get("objective_scores") or [], strict=False))]
+               for v in validation["vectors"]]
+        width = max(len(row) for row in per) - 1
+        names = objectives if objectives and len(objectives) == width else [f"objective {k}" for k in range(width)]
+        lines.append(table(["rank", *(f"{name} (training -> held-out)" for name in names)], per))
+    return lines
 
 
 def print_progress(done: int, total: int) -> None:
@@ -64,10 +75,11 @@ def validate(run_id: str, server: str, token: str | None, top: int, trials: int 
                 raise click.ClickException(str(err)) from err
         else:
             done = client.validate(run_id, top, trials)
+        objectives = [o["name"] for o in client.get_run(run_id).get("objectives") or []]
     if as_json:
         click.echo(json.dumps(done))
         return
-    for line in validation_lines(done):
+    for line in validation_lines(done, objectives):
         click.echo(line)
     if done["status"] == ValidationStatus.FAILED:
         raise click.ClickException("a held-out trial failed: its vector has no held-out score")

@@ -60,6 +60,9 @@ def validation_spec(run: dict[str, Any], sources: Sequence[dict[str, Any]], top:
         "algorithm": {"name": HELD_OUT, "options": {
             "top": top, "trials": trials, "evaluations": [ev["id"] for ev in sources],
             "indices": [ev["index"] for ev in sources], "fitness": [ev["fitness"] for ev in sources],
+            # a multi-objective run's: each source's value of every objective (training)
+            **({"fitnesses": [ev["fitnesses"] for ev in sources]} if all(ev.get("fitnesses") for ev in sources)
+               and sources else {}),
         }},
         "budget": {"max_evaluations": copies * len(sources), "max_generations": 1},
         "trials": run["trials"],
@@ -89,6 +92,22 @@ def _status(statuses: Sequence[str]) -> ValidationStatus:
     return ValidationStatus.RUNNING
 
 
+def _objective_scores(validation: dict[str, Any], rank: int, ordered: Sequence[dict[str, Any]],
+                      done: bool) -> dict[str, Any]:
+    """A multi-objective run's vector: its training value of each objective (``fitnesses``)
+    and each objective's held-out score (``objective_scores``: ``held_out_score`` of that
+    objective's values, None until done); nothing for a single-objective run."""
+    training = validation["algorithm"]["options"].get("fitnesses")
+    if not training:
+        return {}
+    width, per = len(training[rank]), int(validation["trials"])
+    values = [t.get("fitnesses") for t in ordered]
+    complete = done and bool(values) and all(isinstance(v, list) and len(v) == width for v in values)
+    scores = [held_out_score(validation["aggregate"], [v[k] for v in values], per) if complete else None
+              for k in range(width)]
+    return {"fitnesses": training[rank], "objective_scores": scores}
+
+
 def summary(validation: dict[str, Any], evaluations: Sequence[dict[str, Any]]) -> dict[str, Any]:
     """The wire ``Validation`` of a validation run and its evaluations (any order)."""
     options = validation["algorithm"]["options"]
@@ -110,6 +129,7 @@ def summary(validation: dict[str, Any], evaluations: Sequence[dict[str, Any]]) -
             "scores": [ev["fitness"] for ev in mine],
             "score": held_out_score(validation["aggregate"], trials, per) if done else None,
             "status": status.value,
+            **_objective_scores(validation, rank, ordered, done),
         })
     return {
         "id": validation["id"], "run_id": validation["validates"], "top": int(options["top"]),

@@ -83,3 +83,17 @@ def test_an_interrupted_run_resumes_to_the_same_history(client: ApiClient, refer
     resumed = RunDriver(client, run["id"], wait_s=5).drive()
     assert resumed.status == "finished" and resumed.reused_evaluations == 8 and resumed.posted_evaluations == 4
     assert _history(client, run["id"]) == _history(client, reference["id"])
+
+
+def test_held_out_validation_scores_each_objective(client: ApiClient, reference: dict) -> None:
+    from modgait.taskmanager.validation import validate_run
+
+    from modgait.cli.validate_cmd import validation_lines
+
+    done = validate_run(client, reference["id"], top=1, trials=2, wait_s=5)
+    (vector,) = done["vectors"]
+    assert done["status"] == "done" and vector["evaluation_id"] == reference["best"]["evaluation_id"]
+    assert len(vector["fitnesses"]) == len(vector["objective_scores"]) == 2
+    assert vector["objective_scores"][0] == vector["score"] and vector["objective_scores"][1] < 0  # -J
+    assert "objective 1 (training -> held-out)" in "\n".join(validation_lines(done))
+    assert "energy (training -> held-out)" in "\n".join(validation_lines(done, ["distance", "energy"]))

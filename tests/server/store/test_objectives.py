@@ -48,3 +48,21 @@ def test_a_single_objective_evaluation_has_no_fitnesses(store, make_run):
     store.post_result(job["job_id"], "w-1-0", job["lease_token"], TrialOutcome(fitness=1.5))
     ev = store.get_evaluation(eid)
     assert ev["fitness"] == 1.5 and "fitnesses" not in ev and "fitnesses" not in ev["trials"][0]
+
+
+def test_a_validation_scores_each_objective_on_the_held_out_trials(store, make_run):
+    run = make_run(trials=1)
+    store.add_evaluations(run["id"], generation=0, params=[[0.1, 0.2, 0.3], [0.3, 0.2, 0.1]])
+    for job in store.claim("w-1-0", max_jobs=2):
+        values = [1.0, -4.0] if job["trial"] == 0 and store.get_evaluation(job["evaluation_id"])["index"] == 0 else [2.0, -6.0]
+        store.post_result(job["job_id"], "w-1-0", job["lease_token"], TrialOutcome(fitness=values[0], fitnesses=values))
+    store.update_run(run["id"], status="finished")
+    made, _ = store.create_validation(run["id"], top=1, trials=2)  # the best by the first objective: index 1
+    held = {0: [1.5, -5.0], 1: [2.5, -7.0]}  # by held-out evaluation
+    index_of = {ev["id"]: ev["index"] for ev in store.list_evaluations(made["id"], with_metrics=False)[0]}
+    for job in store.claim("w-1-0", max_jobs=10):
+        values = held[index_of[job["evaluation_id"]]]
+        store.post_result(job["job_id"], "w-1-0", job["lease_token"], TrialOutcome(fitness=values[0], fitnesses=values))
+    ((vector,),) = [v["vectors"] for v in store.validations(run["id"])]
+    assert vector["index"] == 1 and vector["fitnesses"] == [2.0, -6.0]
+    assert vector["score"] == 2.0 and vector["objective_scores"] == [2.0, -6.0]  # each the mean of 2 held-out evaluations
