@@ -22,6 +22,7 @@ Usage (the signature is stable)::
 --controller-option [controller_options]  KEY=VALUE controller options (repeatable)
 --objective [objective]        an installed objective plugin: distance | directed | distance-per-joule | ...
 --objective-option [objective_options]    KEY=VALUE objective options (repeatable)
+--objectives [objectives]      2-3 comma-separated objectives (a multi-objective run), e.g. distance,energy
 --harmonics [harmonics]        fourier: harmonics per joint
 --frequency [frequency]        fourier / lsm: base frequency in Hz
 --neurons [neurons]            lsm: reservoir size
@@ -97,6 +98,7 @@ PROBLEM_OPTION_KEYS: tuple[str, ...] = (
     "controller_options",
     "objective",
     "objective_options",
+    "objectives",
     "harmonics",
     "frequency",
     "neurons",
@@ -173,6 +175,13 @@ _OPTIONS = [
         multiple=True,
         metavar="KEY=VALUE",
         help="Objective option (repeatable), e.g. --objective directed --objective-option heading_rad=1.57.",
+    ),
+    click.option(
+        "--objectives",
+        default=None,
+        metavar="NAME,NAME[,NAME]",
+        help="Several objectives, comma-separated, each with its default options (a multi-objective run: "
+        "--algorithm optuna-nsga2), e.g. distance,energy; the first is the fitness. Options: --problem.",
     ),
     click.option(
         "--harmonics",
@@ -388,6 +397,10 @@ def _locomotion(kw: dict[str, Any]) -> dict[str, Any]:
             "name": kw.get("objective") or "distance",
             "options": key_values(kw.get("objective_options") or (), "--objective-option"),
         }
+    if kw.get("objectives"):
+        if kw.get("objective") or kw.get("objective_options"):
+            raise click.UsageError("give --objective or --objectives, not both (--objectives' first is the fitness)")
+        problem["objectives"] = [{"name": name.strip()} for name in str(kw["objectives"]).split(",")]
     return problem
 
 

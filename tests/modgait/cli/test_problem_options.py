@@ -46,3 +46,15 @@ def test_problem_flags_beside_a_whole_problem_are_refused_not_ignored():
     out = CliRunner().invoke(main, ["simulate", "--problem", whole, "--servo", "envelope", "--params", "zeros"])
     assert out.exit_code == 2 and "--servo would be ignored" in out.output
     assert CliRunner().invoke(main, ["simulate", "--problem", whole, "--params", "zeros"]).exit_code == 0
+
+
+def test_objectives_make_a_multi_objective_problem() -> None:
+    import pytest
+
+    problem = problem_from_options(objectives="distance, energy")
+    assert [o["name"] for o in problem["objectives"]] == ["distance", "energy"]
+    assert problem["objective"]["name"] == "distance"  # the first is the fitness
+    with pytest.raises(click.UsageError, match="not both"):
+        problem_from_options(objectives="distance,energy", objective="directed")
+    with pytest.raises(click.UsageError, match="objectives"):
+        problem_from_options(objectives="distance")
