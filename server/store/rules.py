@@ -210,8 +210,11 @@ def settle(done: Sequence[float], *, failed: int, trials: int, aggregate_name: s
     if len(done) < trials:
         return None
     fitnesses = None
-    if vectors and len(vectors) == len(done) and all(v is not None for v in vectors):
-        fitnesses = aggregate_objectives(aggregate_name, [list(v) for v in vectors if v is not None])
+    given = [list(v) for v in vectors if v is not None]
+    # every done trial with as many values (a worker's mix of widths is no vector: the
+    # evaluation keeps its fitness and goes without, which the front and NSGA-II skip)
+    if given and len(given) == len(done) and len({len(v) for v in given}) == 1:
+        fitnesses = aggregate_objectives(aggregate_name, given)
     return Settlement(EvalStatus.DONE.value, aggregate(aggregate_name, done), fitnesses)
 
 

@@ -115,6 +115,15 @@ def test_settle_aggregates_the_done_trials(name, fitness):
     assert rules.settle([2.0, 1.0, 4.0], failed=0, trials=3, aggregate_name=name) == rules.Settlement("done", pytest.approx(fitness))
 
 
+def test_settle_aggregates_each_objective_and_never_a_mix_of_widths():
+    both = rules.settle([2.0, 1.0], failed=0, trials=2, aggregate_name="min", vectors=[[2.0, -1.0], [1.0, -3.0]])
+    assert both == rules.Settlement("done", 1.0, [1.0, -3.0])
+    assert both.fields == {"status": "done", "fitness": 1.0, "fitnesses": "[1.0, -3.0]"}
+    for vectors in ([[2.0, -1.0], [1.0, -3.0, 0.0]], [[2.0, -1.0], None], []):  # a mix, one missing, none
+        settled = rules.settle([2.0, 1.0], failed=0, trials=2, aggregate_name="min", vectors=vectors)
+        assert settled == rules.Settlement("done", 1.0) and "fitnesses" not in settled.fields
+
+
 def test_one_failed_trial_fails_the_evaluation_at_once():
     assert rules.settle([1.0], failed=1, trials=3, aggregate_name="min") == rules.Settlement("failed", None)
 
