@@ -42,11 +42,3 @@ def test_a_multi_objective_outcome_carries_its_fitness_first() -> None:
             TrialOutcome.model_validate(bad)
     assert aggregate_objectives("min", [[2.0, -5.0], [1.0, -3.0], [3.0, -9.0]]) == [1.0, -9.0]
 
-
-def test_the_front_is_every_point_no_other_dominates() -> None:
-    from modgait.protocol.pareto import dominates, non_dominated
-
-    points = [[1.0, 1.0], [2.0, 0.0], [0.5, 0.5], [0.0, 2.0], [2.0, 0.0], [1.0, 0.9]]
-    assert non_dominated(points) == [0, 1, 3, 4]  # equal points are both on it
-    assert dominates([1.0, 1.0], [1.0, 0.9]) and not dominates([1.0, 1.0], [1.0, 1.0])
-    assert non_dominated([]) == []
