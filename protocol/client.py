@@ -343,7 +343,9 @@ class ApiClient:
             raise ValueError(f"per must be 'evaluation', 'trial' or 'held-out', not {per!r}")
         pd = optional_import("pandas")
         if per == "held-out":
-            return pd.DataFrame(list(tables.held_out_rows(self.validations(run_id))), columns=tables.HELD_OUT_COLUMNS)
+            objectives = tables.run_objective_names(self.get_run(run_id))
+            return pd.DataFrame(list(tables.held_out_rows(self.validations(run_id), objectives)),
+                                columns=tables.held_out_columns(objectives))
         run = self.get_run(run_id)
         evaluations = self.iter_export(run_id) if per == "trial" else self.iter_evaluations(run_id, fields="summary")
         columns, rows = tables.run_table(run, evaluations, per)

@@ -35,6 +35,7 @@ __all__ = [
     "HELD_OUT_COLUMNS",
     "evaluation_columns",
     "evaluation_row",
+    "held_out_columns",
     "held_out_rows",
     "flatten_metrics",
     "learning_curve",
@@ -255,12 +256,22 @@ def learning_curve(evaluations: Iterable[dict[str, Any]]) -> list[tuple[int, flo
     return points
 
 
-def held_out_rows(validations: Iterable[dict[str, Any]]) -> Iterator[dict[str, Any]]:
-    """One row per held-out trial of a run's validations (``HELD_OUT_COLUMNS``): which of the
-    run's vectors, its training fitness and held-out score, and the trial's evaluation, seed
-    and fitness."""
+def held_out_columns(objectives: Sequence[str] = ()) -> list[str]:
+    """``HELD_OUT_COLUMNS``, and for a multi-objective run each objective's training value and
+    held-out score of the trial's vector (``training_fitness.<objective>``,
+    ``held_out_score.<objective>``)."""
+    per = [f"{what}.{name}" for name in objectives for what in ("training_fitness", "held_out_score")]
+    return [*HELD_OUT_COLUMNS, *per]
+
+
+def held_out_rows(validations: Iterable[dict[str, Any]], objectives: Sequence[str] = ()) -> Iterator[dict[str, Any]]:
+    """One row per held-out trial of a run's validations (``held_out_columns``): which of the
+    run's vectors, its training fitness and held-out score (and each objective's, for a
+    multi-objective run), and the trial's evaluation, seed and fitness."""
     for v in validations:
         for vector in v["vectors"]:
+            extra = {**_per_objective("training_fitness", objectives, vector.get("fitnesses")),
+                     **_per_objective("held_out_score", objectives, vector.get("objective_scores"))}
             per = int(v["trials_per_evaluation"])
             for k, (seed, fitness) in enumerate(zip(vector["trial_seeds"], vector["trials"], strict=True)):
                 e = k // per
@@ -269,4 +280,4 @@ def held_out_rows(validations: Iterable[dict[str, Any]]) -> Iterator[dict[str, A
                        "training_fitness": vector["fitness"], "held_out_score": vector["score"],
                        "held_out_evaluation_id": vector["evaluations"][e] if e < len(vector["evaluations"]) else None,
                        "held_out_evaluation_fitness": vector["scores"][e] if e < len(vector["scores"]) else None,
-                       "trial": k % per, "seed": seed, "fitness": fitness}
+                       "trial": k % per, "seed": seed, "fitness": fitness, **extra}

@@ -346,6 +346,8 @@ def export(
     fitness and seed, the parameters.
     Per held-out trial: the run's validations, one row per held-out trial (its vector's rank,
     evaluation, training fitness and held-out score, the held-out evaluation, seed and fitness).
+    A run of several objectives adds each one's values: fitness.<objective> (and per trial
+    evaluation_fitness.<objective>), training_fitness.<objective> and held_out_score.<objective>.
     In Python, ApiClient(server).dataframe(RUN_ID, per="trial") gives the same table.
     """
     from modgait.protocol import tables
@@ -361,7 +363,9 @@ def export(
         click.echo(f"writing {target} (standard output is a terminal; --out - prints the table)", err=True)
     with make_client(server, token) as client:
         if per == "held-out":
-            rows, columns = list(tables.held_out_rows(client.validations(run_id))), list(tables.HELD_OUT_COLUMNS)
+            objectives = tables.run_objective_names(client.get_run(run_id))
+            rows = list(tables.held_out_rows(client.validations(run_id), objectives))
+            columns = tables.held_out_columns(objectives)
         else:
             run = client.get_run(run_id)
             evaluations = (

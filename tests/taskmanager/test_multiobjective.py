@@ -97,3 +97,29 @@ def test_held_out_validation_scores_each_objective(client: ApiClient, reference:
     assert vector["objective_scores"][0] == vector["score"] and vector["objective_scores"][1] < 0  # -J
     assert "objective 1 (training -> held-out)" in "\n".join(validation_lines(done))
     assert "energy (training -> held-out)" in "\n".join(validation_lines(done, ["distance", "energy"]))
+
+
+def test_runs_export_has_each_objectives_columns(client: ApiClient, reference: dict) -> None:
+    import csv
+    import io
+
+    from click.testing import CliRunner
+
+    from modgait.cli import main
+
+    def export(per: str) -> list[dict[str, str]]:
+        out = CliRunner().invoke(main, ["runs", "export", reference["id"], "--server", client.server, "--per", per,
+                                        "--format", "csv", "--out", "-"])
+        assert out.exit_code == 0, out.output
+        return list(csv.DictReader(io.StringIO(out.output)))
+
+    evaluations = export("evaluation")
+    assert len(evaluations) == 12 and all(r["fitness"] == r["fitness.distance"] for r in evaluations)
+    assert all(float(r["fitness.energy"]) < 0 for r in evaluations)
+    trials = export("trial")
+    assert all(float(r["fitness.energy"]) == float(r["evaluation_fitness.energy"]) for r in trials)  # one trial each
+    validate = CliRunner().invoke(main, ["validate", reference["id"], "--server", client.server, "--trials", "2"])
+    assert validate.exit_code == 0 and "energy (training -> held-out)" in validate.output, validate.output
+    held_out = export("held-out")
+    assert held_out and all(r["held_out_score.distance"] == r["held_out_score"] for r in held_out)
+    assert all(float(r["training_fitness.energy"]) < 0 and float(r["held_out_score.energy"]) < 0 for r in held_out)
