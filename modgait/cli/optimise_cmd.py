@@ -143,6 +143,11 @@ def _drive(
         )
     if result.gif_path:
         click.echo(f"  best gait: {result.gif_path}")
+    if run.get("objectives"):  # several objectives: the best above is the first one's
+        front = client.front(run_id)
+        names = ", ".join(o["name"] for o in run["objectives"])
+        click.echo(f"  front: {front['front_size']} of {front['evaluations']} evaluations non-dominated ({names}; "
+                   f"best above: {run['objectives'][0]['name']})")
     click.echo(f"  history: modgait runs show {run_id} --server {client.server}")
     click.echo(f"  dashboard: {dashboard_url(client.server, run_id, public_url)}")
 

@@ -123,3 +123,16 @@ def test_runs_export_has_each_objectives_columns(client: ApiClient, reference: d
     held_out = export("held-out")
     assert held_out and all(r["held_out_score.distance"] == r["held_out_score"] for r in held_out)
     assert all(float(r["training_fitness.energy"]) < 0 and float(r["held_out_score.energy"]) < 0 for r in held_out)
+
+
+def test_optimise_says_how_large_the_front_is(client: ApiClient) -> None:
+    from click.testing import CliRunner
+
+    from modgait.cli import main
+
+    out = CliRunner().invoke(main, ["optimise", "--server", client.server, "--objectives", "distance,energy",
+                                    "--algorithm", "optuna-nsga2", "--option", "population_size=2", "--budget", "2",
+                                    "--trials", "1", "--duration", "1", "--seed", "3", "--quiet"])
+    assert out.exit_code == 0, out.output
+    (line,) = [x for x in out.output.splitlines() if x.startswith("  front: ")]
+    assert line.endswith("of 2 evaluations non-dominated (distance, energy; best above: distance)")
