@@ -101,7 +101,9 @@ def _objectives_options(name: str, options: dict[str, Any], problem: Any) -> dic
     from modgait.sim.plugins import optimisers
 
     count = len(problem.objective_specs) if hasattr(problem, "objective_specs") else 1
-    multi = _is_multi(name)  # unknown or broken: False, and _algorithm says why
+    if name not in optimisers.names():
+        return options  # unknown: _algorithm says so, naming the installed ones
+    multi = _is_multi(name)  # broken: False, and _algorithm says why
     if multi and count == 1:
         raise ApiError(400, "invalid_objectives", f"problem.objectives: optimiser {name!r} is multi-objective; give the "
                        "problem 2 or 3 objectives (problem.objectives)", [{"loc": "problem.objectives", "msg": "needs 2-3 objectives"}])

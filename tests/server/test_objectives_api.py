@@ -92,3 +92,8 @@ def test_exports_have_a_column_per_objective(client):
     # a single-objective run's tables keep their columns
     single = client.post("/api/v1/runs", json={"problem": LOCO}).json
     assert not [c for c in run_table(single, [], "evaluation")[0] if c.startswith("fitness.")]
+
+
+def test_an_unknown_optimiser_for_several_objectives_is_refused_as_unknown(client, error_of):
+    error_of(client.post("/api/v1/runs", json={"problem": TWO, "algorithm": {"name": "no-such-optimiser"}}), 400,
+             "unknown_plugin")
