@@ -61,3 +61,21 @@ def test_the_wal_is_bounded_and_truncated_after_a_burst(tmp_path: Any) -> None:
     with db.write() as c:  # and writing goes on
         c.execute("INSERT INTO legacy_counters (optim_problem, next_run) VALUES ('a', 1)")
     db.close()
+
+
+def test_a_database_from_before_several_objectives_gets_their_columns(tmp_path: Any) -> None:
+    path = str(tmp_path / "old.db")
+    conn = sqlite3.connect(path)
+    conn.executescript(_without_fitnesses())  # the schema as an older modgait made it
+    conn.close()
+    conn = Database(path).conn()
+    for table in ("jobs", "evaluations"):
+        assert "fitnesses" in {row[1] for row in conn.execute(f"PRAGMA table_info({table})")}
+
+
+def _without_fitnesses() -> str:
+    from modgait.server.store.sqlite.connection import SCHEMA
+
+    lines = [line for line in SCHEMA.splitlines() if not line.strip().startswith("fitnesses ")]
+    assert len(lines) == len(SCHEMA.splitlines()) - 2
+    return "\n".join(lines)
