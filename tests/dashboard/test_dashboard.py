@@ -755,3 +755,11 @@ def test_a_multi_objective_run_shows_its_pareto_front_with_units(browser, tmp_pa
         wait_for(browser, lambda d: "distance-per-joule (m/J)" in [t.text for t in css(d, ".axis .label")],
                  what="the chosen y axis")
         assert console_errors(browser) == []
+        # an evaluation's page gives each objective's value with its unit
+        open_page(browser, f"{url}/#/evaluations/{ids[1]}")
+        wait_for(browser, lambda d: count(d, ".stat.objective") == 3, what="the objectives' values")
+        labels = browser.execute_script(  # as written: the stats' labels are shown in capitals by CSS
+            "return [...document.querySelectorAll('.stat.objective .stat-label')].map((e) => e.textContent)")
+        assert labels == ["distance (m)", "energy (J)", "distance-per-joule (m/J)"]
+        assert [t.text for t in css(browser, ".stat.objective .stat-value")][1].startswith("-2")
+        assert console_errors(browser) == []

@@ -113,6 +113,10 @@ export async function render(ctx, [evaluationId]) {
     replace(summary.body, h("div", { class: "stats" },
       h("div", { class: "stat stat-wide" }, h("span", { class: "stat-value", dataset: { fitness: ev.fitness ?? "" } }, fmt.fitness(ev.fitness)),
         h("span", { class: "stat-label" }, `fitness (${run.aggregate} of ${(ev.trials || []).length} trials)`)),
+      // a multi-objective run: each objective's value (the run's aggregate of its trials, on its own)
+      (run.objectives || []).map((o, k) => h("div", { class: "stat objective" },
+        h("span", { class: "stat-value" }, fmt.fitness(ev.fitnesses ? ev.fitnesses[k] : null)),
+        h("span", { class: "stat-label" }, fmt.withUnit(o.name, o.unit)))),
       h("div", { class: "stat" }, h("span", { class: "stat-value" }, String(ev.generation)), h("span", { class: "stat-label" }, "generation")),
       h("div", { class: "stat" }, h("span", { class: "stat-value" }, String(ev.index)), h("span", { class: "stat-label" }, "index")),
       h("div", { class: "stat stat-wide" }, h("span", { class: "stat-value stat-small" }, ev.id), h("span", { class: "stat-label" }, "evaluation id"))));
