@@ -57,6 +57,12 @@ REFUSALS: tuple[Refusal, ...] = (
             f"a rough or steps `sim.terrain` too large to build: more than {MAX_FIELD_VERTICES:,} heightfield "
             f"vertices (`size_m` / `cell_m`) or {MAX_STEPS} treads (`size_m` / `depth_m`) (400 invalid_problem, "
             "`loc` sim.terrain)"),
+    Refusal("create_run", "invalid_problem", r"^objectives: ",
+            "a problem's `objectives` naming one objective twice, or an `objective` other than `objectives[0]` "
+            "(400 invalid_problem, `loc` objectives)"),
+    *(Refusal(op, "invalid_body", r"fitnesses: its first value is the fitness",
+              "`fitnesses` whose first value is not `fitness`, or `fitnesses` with an `error` (400 invalid_body)")
+      for op in ("post_result", "post_results")),
     Refusal("create_run", "invalid_objectives", r"^(problem\.objectives|algorithm\.name|algorithm\.options\.objectives): ",
             "a multi-objective optimiser (optuna-nsga2) for a problem of one objective (`loc` problem.objectives), a "
             "single-objective optimiser for a problem of several (`loc` algorithm.name), or an `algorithm.options."
