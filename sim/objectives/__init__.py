@@ -4,7 +4,9 @@ A problem names its objective, ``"objective": {"name": "distance", "options": {}
 (the default: the planar distance of the core, as before objectives existed). Objectives
 are plugins of the entry-point group ``modgait.objectives`` (``sim.plugins``); the
 built-ins (``sim.objectives.builtin``): ``distance``, ``directed`` (displacement along a
-target heading) and ``distance-per-joule``.
+target heading), ``distance-per-joule`` and ``energy`` (the joints' work negated, -J: every
+objective is maximised). A problem's ``"objectives"`` names 2-3 of them for a
+multi-objective run (``sim.problem.LocomotionProblem.objective_specs``).
 
 An objective plugin object has ``fitness(record, options) -> float`` (maximised; it must be
 deterministic in the record and options) and optionally ``options_model``, a pydantic
