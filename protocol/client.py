@@ -343,13 +343,17 @@ class ApiClient:
         columns, rows = tables.run_table(run, evaluations, per)
         return pd.DataFrame(rows, columns=columns)
 
-    def validate(self, run_id: str, top: int = 1, trials: int | None = None) -> dict[str, Any]:
+    def validate(self, run_id: str, top: int = 1, trials: int | None = None,
+                 problem_patch: dict[str, Any] | None = None) -> dict[str, Any]:
         """POST /runs/{id}/validations: re-evaluate the closed run's best `top` vectors on
-        `trials` held-out trials each (default three evaluations' worth), through the workers.
-        Idempotent: the same (top, trials) again returns that validation. Returns the Validation."""
+        `trials` held-out trials each (default three evaluations' worth), through the workers,
+        on the run's problem with `problem_patch` merged in (e.g. other ground; default none).
+        Idempotent: the same (top, trials, problem) again returns that validation. Returns the Validation."""
         body: dict[str, Any] = {"top": int(top)}
         if trials is not None:
             body["trials"] = int(trials)
+        if problem_patch:
+            body["problem_patch"] = problem_patch
         return self._json("POST", f"/runs/{_seg(run_id)}/validations", json=body)
 
     def validations(self, run_id: str) -> list[dict[str, Any]]:

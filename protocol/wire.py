@@ -302,6 +302,13 @@ class ValidationCreate(_Body):
     trials: Int(1, MAX_VALIDATION_TRIALS) | None = Field(
         default=None, description="held-out trials per vector, a multiple of the run's trials (default: 3 evaluations' worth)"
     )
+    problem_patch: dict[str, Any] = Field(
+        default_factory=dict,
+        description="merged into the run's problem for this validation (objects key by key, other values replace; "
+        "no nulls), e.g. {\"sim\": {\"terrain\": {\"type\": \"rough\", \"height_m\": 0.025}}}: the vectors held out on "
+        "other ground. The result must be a valid problem of the same kind and dimension (else 400 invalid_problem). "
+        "Default {}: the run's own problem",
+    )
 
 
 class HeldOutVector(_Out):
@@ -325,6 +332,11 @@ class Validation(_Out):
     trials: int = Field(description="held-out trials per vector")
     trials_per_evaluation: int
     seed: int = Field(description="the validation run's seed: protocol.seeds.held_out_run_seed of the run's")
+    problem_patch: dict[str, Any] = Field(
+        default_factory=dict,
+        description="the patch its problem is the run's with ({}: the run's own problem; GET /runs/{id} of the "
+        "validation run has the problem simulated)",
+    )
     status: ValidationStatus
     vectors: list[HeldOutVector]
     created_at: str

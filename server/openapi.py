@@ -216,9 +216,11 @@ def _op(
 def _validations(run: list[dict[str, Any]]) -> dict[str, Any]:
     w = wire
     return {
-        "post": _op("create_validation", "Validate the run's best vectors on held-out trials (idempotent)",
+        "post": _op("create_validation", "Validate the run's best vectors on held-out trials, on its problem or a "
+                    "patched one (idempotent)",
                     ok="201", resp=w.Validation, body=w.ValidationCreate, params=run, errors=(401, 409, 503),
-                    extra_ok={"200": {"description": "asked before (same top and trials): that validation",
+                    extra_ok={"200": {"description": "asked before (same top, trials and patched problem): that "
+                                                     "validation",
                                       "content": _json(w.Validation)}}),
         "get": _op("list_validations", "The run's validations with their held-out scores", resp=w.ValidationList,
                    params=run),

@@ -57,6 +57,7 @@ __all__ = [
     "parse_problem",
     "new_problem",
     "problem_json_schema",
+    "patched_problem",
     "resolved_problem",
 ]
 
@@ -314,6 +315,50 @@ def resolved_problem(data: Any) -> dict[str, Any]:
     exactly when their resolved forms are equal (one may spell out what the other leaves
     to its defaults). Raises ``ProblemError`` as ``parse_problem`` does."""
     return parse_problem(data).model_dump(mode="json")
+
+
+def merge_patch(target: Any, patch: Any) -> Any:
+    """`target` with `patch` merged in: objects key by key, recursively; any other value of
+    the patch (a number, a string, a list) replaces the target's. JSON merge patch (RFC 7396)
+    without its deletions: a patch sets values, it cannot unset one."""
+    if not isinstance(patch, dict):
+        return patch
+    out = dict(target) if isinstance(target, dict) else {}
+    for key, value in patch.items():
+        out[key] = merge_patch(out.get(key), value)
+    return out
+
+
+def patched_problem(stored: Any, patch: dict[str, Any]) -> dict[str, Any]:
+    """A stored problem with `patch` merged in (``merge_patch``), validated and normalised as
+    a stored problem (the schema's defaults, not a new run's: what the stored problem says is
+    kept exactly), for re-evaluating its runs' vectors elsewhere, e.g. a held-out validation
+    on rough ground. Raises ``ProblemError`` naming the field for a patch that makes an
+    invalid problem, sets a field to null, or changes the problem's kind or dimension (the
+    vectors would not fit)."""
+    nulls = _null_paths(patch)
+    if nulls:
+        raise ProblemError(f"invalid problem patch: {nulls[0]}: null cannot be applied (a patch sets values; "
+                           "give the value wanted)", [{"loc": n, "msg": "null"} for n in nulls])
+    before = parse_problem(stored)
+    if "kind" in patch and patch["kind"] != before.kind:
+        raise ProblemError(f"invalid problem patch: kind: {patch['kind']!r} is not the problem's {before.kind!r}",
+                           [{"loc": "kind", "msg": "changed"}])
+    after = parse_problem(merge_patch(stored, patch))
+    if after.dimension != before.dimension:
+        raise ProblemError(f"invalid problem patch: it changes the problem's dimension from {before.dimension} to "
+                           f"{after.dimension}, so the run's vectors do not fit it", [{"loc": "", "msg": "dimension"}])
+    return after.model_dump(mode="json")
+
+
+def _null_paths(patch: Any, prefix: str = "") -> list[str]:
+    if not isinstance(patch, dict):
+        return []
+    out = []
+    for key, value in patch.items():
+        where = f"{prefix}.{key}" if prefix else str(key)
+        out += [where] if value is None else _null_paths(value, where)
+    return out
 
 
 _UNION_TAGS = {

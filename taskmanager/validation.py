@@ -21,15 +21,17 @@ from modgait.taskmanager.driver import RunStopped
 log = logging.getLogger(__name__)
 
 
-def validate_run(client: ApiClient, run_id: str, *, top: int = 1, trials: int | None = None, wait_s: float = 30.0,
+def validate_run(client: ApiClient, run_id: str, *, top: int = 1, trials: int | None = None,
+                 problem_patch: dict[str, Any] | None = None, wait_s: float = 30.0,
                  on_wait: Callable[[int, int], None] | None = None) -> dict[str, Any]:
-    """Validate the ended run `run_id`'s best `top` vectors on `trials` held-out trials each
-    and wait until every held-out evaluation is final; ``on_wait(done, total)`` after each
-    wait. Returns the Validation (wire model), ``status`` done or failed."""
-    made = client.validate(run_id, top, trials)
+    """Validate the ended run `run_id`'s best `top` vectors on `trials` held-out trials each,
+    on its problem with `problem_patch` merged in (default none: its own problem), and wait
+    until every held-out evaluation is final; ``on_wait(done, total)`` after each wait.
+    Returns the Validation (wire model), ``status`` done or failed."""
+    made = client.validate(run_id, top, trials, problem_patch)
     ids = [e for vector in made["vectors"] for e in vector["evaluations"]]
-    log.info("run %s: validation %s of %d vectors, %d held-out evaluations", run_id, made["id"],
-             len(made["vectors"]), len(ids))
+    log.info("run %s: validation %s of %d vectors, %d held-out evaluations, problem patch %s", run_id, made["id"],
+             len(made["vectors"]), len(ids), made.get("problem_patch") or {})
     pending = list(ids)
     while pending:
         answer = client.wait_evaluations(pending[:MAX_WAIT_IDS], wait_s, fields="summary")

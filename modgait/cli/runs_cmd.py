@@ -242,8 +242,10 @@ def _echo_validations(run: dict[str, Any], validations: list[dict[str, Any]]) ->
         click.echo(f"  validates   run {run['validates']} (held-out trials of its best vectors)")
     for v in validations:
         best_score = v["vectors"][0]["score"] if v["vectors"] else None
+        patch = v.get("problem_patch")
+        on = f"; problem patched with {json.dumps(patch, sort_keys=True)}" if patch else ""
         click.echo(f"  held-out    {fmt_fitness(best_score)} (best vector, {v['trials']} trials; validation {v['id']}, "
-                   f"{v['status']}, top {v['top']})")
+                   f"{v['status']}, top {v['top']}{on})")
 
 
 def _artifacts(client: Any, run_id: str) -> list[dict[str, Any]]:

@@ -15,10 +15,24 @@ from modgait.protocol.status import ValidationStatus
 def validation_lines(validation: dict[str, Any]) -> list[str]:
     """A validation as `modgait validate` and `modgait runs show` print it."""
     head = (f"validation {validation['id']}: {validation['status']}, {validation['trials']} held-out trials per vector "
-            f"({validation['trials'] // validation['trials_per_evaluation']} evaluations), seed {validation['seed']}")
+            f"({validation['trials'] // validation['trials_per_evaluation']} evaluations), seed {validation['seed']}"
+            + (f", problem patched with {json.dumps(validation['problem_patch'], sort_keys=True)}"
+               if validation.get("problem_patch") else ""))
     rows = [[str(v["rank"]), str(v["index"]), fmt_fitness(v["fitness"]), fmt_fitness(v["score"]),
              " ".join(fmt_fitness(s) for s in v["scores"]), v["status"]] for v in validation["vectors"]]
     return [head, table(["rank", "evaluation", "training", "held-out", "held-out evaluations", "status"], rows)]
+
+
+def _patch(value: str | None) -> dict[str, Any] | None:
+    if value is None:
+        return None
+    try:
+        patch = json.loads(value)
+    except json.JSONDecodeError as err:
+        raise click.BadParameter(f"not JSON: {err}") from None
+    if not isinstance(patch, dict):
+        raise click.BadParameter("give a JSON object, e.g. '{\"sim\": {\"friction\": 0.6}}'")
+    return patch
 
 
 def print_progress(done: int, total: int) -> None:
@@ -32,13 +46,18 @@ def print_progress(done: int, total: int) -> None:
               help="Validate the run's best K done evaluations.")
 @click.option("--trials", type=click.IntRange(1, 100), default=None,
               help="Held-out trials per vector, a multiple of the run's trials.  [default: three evaluations' worth]")
+@click.option("--problem-patch", "problem_patch", default=None, callback=lambda ctx, param, value: _patch(value),
+              metavar="JSON",
+              help="Merge this JSON object into the run's problem for the held-out trials, e.g. "
+                   "'{\"sim\": {\"terrain\": {\"type\": \"rough\", \"height_m\": 0.025}}}' (other ground).  "
+                   "[default: the run's own problem]")
 @click.option("--wait/--no-wait", default=True, show_default=True,
               help="Wait for the workers and print the scores, or only ask for the validation.")
 @click.option("--json", "as_json", is_flag=True, help="Print the validation as JSON.")
 @click.option("-q", "--quiet", is_flag=True, help="No progress lines.")
 @api_errors
-def validate(run_id: str, server: str, token: str | None, top: int, trials: int | None, wait: bool,
-             as_json: bool, quiet: bool) -> None:
+def validate(run_id: str, server: str, token: str | None, top: int, trials: int | None,
+             problem_patch: dict[str, Any] | None, wait: bool, as_json: bool, quiet: bool) -> None:
     """Re-evaluate an ended run's best vector (or its best K) on held-out trials.
 
     A run's best fitness is the highest of many noisy evaluations, so it is optimistic. The
@@ -47,7 +66,8 @@ def validate(run_id: str, server: str, token: str | None, top: int, trials: int 
     per evaluation); the held-out score is their mean, stored with the run (`modgait runs
     show`, the dashboard, GET /api/v1/runs/RUN_ID/validations). Asking again with the same
     --top and --trials finds the same validation: an interrupted one continues, a finished
-    one is printed, nothing is simulated twice.
+    one is printed, nothing is simulated twice. With --problem-patch the vectors are held out
+    on the run's problem changed so (a validation of its own, on the same trial seeds).
 
     \b
     Example: modgait validate RUN_ID --server http://127.0.0.1:8642 --top 3 --trials 9
@@ -58,12 +78,12 @@ def validate(run_id: str, server: str, token: str | None, top: int, trials: int 
     with make_client(server, token) as client:
         if wait:
             try:
-                done = validate_run(client, run_id, top=top, trials=trials,
+                done = validate_run(client, run_id, top=top, trials=trials, problem_patch=problem_patch,
                                     on_wait=None if quiet or as_json else print_progress)
             except RunStopped as err:
                 raise click.ClickException(str(err)) from err
         else:
-            done = client.validate(run_id, top, trials)
+            done = client.validate(run_id, top, trials, problem_patch)
     if as_json:
         click.echo(json.dumps(done))
         return

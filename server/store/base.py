@@ -202,12 +202,16 @@ class Store(ABC):
         (``invalid_transition``) when a started run is set back to created."""
 
     # ----------------------------------------------------------- validations
-    def create_validation(self, run_id: str, *, top: int = 1, trials: int | None = None) -> tuple[dict[str, Any], bool]:
+    def create_validation(self, run_id: str, *, top: int = 1, trials: int | None = None,
+                          problem: dict[str, Any] | None = None, problem_patch: dict[str, Any] | None = None
+                          ) -> tuple[dict[str, Any], bool]:
         """The held-out validation of the closed run's best `top` done evaluations on
         `trials` held-out trials each (default three evaluations' worth): a linked run
         (``server.store.validation``) whose one batch is those vectors, each posted once per
-        held-out evaluation. Idempotent: the same (run, top, trials) again returns the same
-        validation run and completes its batch if a crash cut its creation short.
+        held-out evaluation. Idempotent: the same (run, top, trials, problem) again returns
+        the same validation run and completes its batch if a crash cut its creation short.
+        `problem` (None: the run's own) is the run's with `problem_patch` merged in, already
+        validated by the caller (same kind and dimension); the patch is kept with it.
 
         Returns:
             ``(validation run, created)``.
@@ -219,13 +223,14 @@ class Store(ABC):
         """
         run = self.get_run(run_id)
         n = validation.held_out_trials(run, top, trials)
-        made = self._find_validation(validation.validation_key(run_id, top, n))
+        made = self._find_validation(validation.validation_key(run_id, top, n, problem))
         created = False
         if made is None:
             sources, _ = self.list_evaluations(run_id, status="done", sort="-fitness", limit=top, with_metrics=False)
             if not sources:
                 raise Conflict("nothing_to_validate", f"run {run_id!r} has no done evaluation to validate")
-            made, created = self._insert_validation(validation.validation_spec(run, sources, top, n))
+            made, created = self._insert_validation(validation.validation_spec(run, sources, top, n, problem,
+                                                                               problem_patch))
         elif made["status"] in CLOSING_RUN_STATUSES:
             raise Conflict("validation_closed", f"validation run {made['id']!r} of run {run_id!r} (top {top}, {n} trials) "
                                                 f"was {made['status']}; ask for another top or number of trials")

@@ -8,10 +8,18 @@ while the held-out trials go through the same jobs, leases, workers and aggregat
 other trial. Its seed is ``protocol.seeds.held_out_run_seed`` of the run's, so its trial
 seeds are none the optimisation used; each vector is posted ``trials / run trials`` times,
 each copy one held-out evaluation scored by the run's own aggregate.
+
+A validation may simulate another problem than the run's: the run's with a patch merged in
+(other ground, say). The caller validates that problem (the store knows no problem schema;
+the API does it with ``sim.problem.patched_problem``); the store keeps the patch with the
+validation and makes the problem part of its key, so the same vectors held out on flat and
+on rough ground are two validations, each found again when asked again.
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 from collections.abc import Sequence
 from typing import Any
 
@@ -28,9 +36,14 @@ from modgait.protocol.wire import HELD_OUT
 from .errors import Conflict, InvalidArgument
 
 
-def validation_key(run_id: str, top: int, trials: int) -> str:
-    """One validation per (run, top, trials): asking again finds it (idempotent)."""
-    return f"{run_id}:{top}:{trials}"
+def validation_key(run_id: str, top: int, trials: int, problem: dict[str, Any] | None = None) -> str:
+    """One validation per (run, top, trials, problem): asking again finds it (idempotent).
+    `problem` None is the run's own, whose key is the one validations had before patches."""
+    key = f"{run_id}:{top}:{trials}"
+    if problem is None:
+        return key
+    digest = hashlib.sha256(json.dumps(problem, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+    return f"{key}:{digest[:32]}"
 
 
 def held_out_trials(run: dict[str, Any], top: int, trials: int | None) -> int:
@@ -50,17 +63,23 @@ def held_out_trials(run: dict[str, Any], top: int, trials: int | None) -> int:
     return n
 
 
-def validation_spec(run: dict[str, Any], sources: Sequence[dict[str, Any]], top: int, trials: int) -> dict[str, Any]:
-    """The linked run of a validation of `run`'s best `sources` (done evaluations, best first)."""
+def validation_spec(run: dict[str, Any], sources: Sequence[dict[str, Any]], top: int, trials: int,
+                    problem: dict[str, Any] | None = None, problem_patch: dict[str, Any] | None = None
+                    ) -> dict[str, Any]:
+    """The linked run of a validation of `run`'s best `sources` (done evaluations, best first),
+    on `problem` (the run's with `problem_patch` merged in) or, None, on the run's own."""
     copies = trials // int(run["trials"])
+    options: dict[str, Any] = {
+        "top": top, "trials": trials, "evaluations": [ev["id"] for ev in sources],
+        "indices": [ev["index"] for ev in sources], "fitness": [ev["fitness"] for ev in sources],
+    }
+    if problem is not None:  # only then: a validation of the run's own problem is stored as before patches
+        options["problem_patch"] = problem_patch or {}
     return {
         "name": f"{run['name']} {HELD_OUT}"[:200],
-        "problem": run["problem"],
+        "problem": run["problem"] if problem is None else problem,
         "dimension": run["dimension"],
-        "algorithm": {"name": HELD_OUT, "options": {
-            "top": top, "trials": trials, "evaluations": [ev["id"] for ev in sources],
-            "indices": [ev["index"] for ev in sources], "fitness": [ev["fitness"] for ev in sources],
-        }},
+        "algorithm": {"name": HELD_OUT, "options": options},
         "budget": {"max_evaluations": copies * len(sources), "max_generations": 1},
         "trials": run["trials"],
         "aggregate": run["aggregate"],
@@ -68,7 +87,7 @@ def validation_spec(run: dict[str, Any], sources: Sequence[dict[str, Any]], top:
         "requires": run.get("requires") or [],
         "environment": run.get("environment"),
         "validates": run["id"],
-        "validation_key": validation_key(run["id"], top, trials),
+        "validation_key": validation_key(run["id"], top, trials, problem),
     }
 
 
@@ -114,6 +133,7 @@ def summary(validation: dict[str, Any], evaluations: Sequence[dict[str, Any]]) -
     return {
         "id": validation["id"], "run_id": validation["validates"], "top": int(options["top"]),
         "trials": int(options["trials"]), "trials_per_evaluation": per, "seed": validation["seed"],
+        "problem_patch": options.get("problem_patch") or {},
         "status": (_status([v["status"] for v in vectors]) if vectors else ValidationStatus.RUNNING).value,
         "vectors": vectors, "created_at": validation["created_at"],
     }

@@ -51,3 +51,41 @@ def test_bad_validation_requests_get_clear_errors(client, make_run, post_evals, 
     error_of(client.post(f"/api/v1/runs/{run['id']}/validations", json={"$where": 1}), 400, "invalid_body")
     error_of(client.post(f"/api/v1/runs/{'0' * 32}/validations", json={}), 404, "not_found")
     error_of(client.get(f"/api/v1/runs/{'0' * 32}/validations"), 404, "not_found")
+
+
+QUADRUPED = {"kind": "locomotion", "robot": {"preset": "quadruped"}, "controller": {"type": "cpg"},
+             "sim": {"terrain": "flat"}}
+ROUGH = {"sim": {"terrain": {"type": "rough", "height_m": 0.025}}}
+
+
+def test_a_validation_on_other_ground_is_its_own_and_a_bad_patch_stores_nothing(client, make_run, post_evals,
+                                                                                 error_of):
+    run = make_run(problem=QUADRUPED, trials=1)
+    post_evals(run["id"], [[0.0] * run["dimension"]])
+    job = client.post("/api/v1/jobs/claim", json={"worker_id": "w-1-0", "max_jobs": 1}).json["jobs"][0]
+    client.post(f"/api/v1/jobs/{job['job_id']}/result",
+                json={"worker_id": "w-1-0", "lease_token": job["lease_token"], "fitness": 1.0})
+    assert client.patch(f"/api/v1/runs/{run['id']}", json={"status": "finished"}).status_code == 200
+    url = f"/api/v1/runs/{run['id']}/validations"
+    for patch, field in (({"sim": {"terrain": {"type": "rough", "height_m": -0.01}}}, "sim.terrain.height_m"),
+                         ({"sim": {"terrain": {"type": "ice"}}}, "sim.terrain"),
+                         ({"sim": {"frobnicate": 1}}, "sim.frobnicate"),
+                         ({"sim": {"friction": None}}, "sim.friction"),
+                         ({"controller": {"shared_offset": True}}, "dimension"),
+                         ({"kind": "benchmark", "function": "sphere", "dimension": run["dimension"]}, "kind")):
+        error = error_of(client.post(url, json={"problem_patch": patch}), 400, "invalid_problem")
+        assert field in error["message"] and "problem_patch" in error["message"], (patch, error)
+    error_of(client.post(url, json={"problem_patch": []}), 400, "invalid_body")
+    assert client.get(url).json == {"validations": []}  # nothing stored
+    assert len(client.get("/api/v1/runs").json["runs"]) == 1
+
+    own = client.post(url, json={})
+    rough = client.post(url, json={"problem_patch": ROUGH})
+    assert (own.status_code, rough.status_code) == (201, 201) and own.json["id"] != rough.json["id"]
+    assert (own.json["problem_patch"], rough.json["problem_patch"]) == ({}, ROUGH)
+    terrain = client.get(f"/api/v1/runs/{rough.json['id']}").json["problem"]["sim"]["terrain"]
+    assert terrain["type"] == "rough" and terrain["height_m"] == 0.025
+    as_is = client.post(url, json={"problem_patch": {"sim": {"terrain": "flat"}}})  # the run's own problem
+    assert as_is.status_code == 200 and as_is.json["id"] == own.json["id"]
+    again = client.post(url, json={"problem_patch": ROUGH})
+    assert again.status_code == 200 and again.json["id"] == rough.json["id"]

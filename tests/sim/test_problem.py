@@ -308,3 +308,15 @@ def test_a_new_problem_keeps_what_it_says() -> None:
     with pytest.raises(ProblemError, match="sim"):
         new_problem({"kind": "locomotion", "robot": {"preset": "quadruped"}, "controller": {"type": "cpg"},
                      "sim": {"servo": "stepper"}})
+
+
+def test_a_patched_problem_keeps_what_the_stored_problem_says():
+    from modgait.sim.problem import merge_patch, patched_problem
+
+    assert merge_patch({"a": {"b": 1, "c": 2}, "d": "x"}, {"a": {"b": 3}, "d": {"e": 1}}) == {"a": {"b": 3, "c": 2},
+                                                                                            "d": {"e": 1}}
+    stored = {"kind": "locomotion", "robot": {"preset": "quadruped"}, "controller": {"type": "cpg"}}  # before servos
+    rough = patched_problem(stored, {"sim": {"terrain": {"type": "rough", "height_m": 0.025}}})
+    assert rough["sim"]["servo"] == "position"  # the stored meaning of no servo, not a new run's envelope
+    assert rough["sim"]["terrain"]["height_m"] == 0.025 and rough["controller"]["offset_span"] == 1.0
+    assert patched_problem(rough, {"sim": {"terrain": "flat"}})["sim"]["terrain"] == "flat"

@@ -54,3 +54,19 @@ def test_a_validation_closed_by_someone_else_stops_the_wait(client, workers) -> 
     with pytest.raises(ApiError) as err:  # asked again: refused, not waited for
         validate_run(client, run_id, wait_s=0.1)
     assert err.value.status == 409 and err.value.code == "validation_closed"
+
+
+def test_a_patched_validation_is_simulated_on_the_patched_problem(client, workers) -> None:
+    run_id = _ended_run(client, workers)
+
+    def by_function(problem, params, seed):  # noqa: ANN001, ANN202
+        from modgait.sim import TrialResult
+
+        return TrialResult({"sphere": 1.0, "rastrigin": 2.0}[problem["function"]], {})
+
+    with workers(evaluate=by_function):
+        own = validate_run(client, run_id, trials=2)
+        other = validate_run(client, run_id, trials=2, problem_patch={"function": "rastrigin"})
+    assert (own["vectors"][0]["score"], other["vectors"][0]["score"]) == (1.0, 2.0)
+    assert other["problem_patch"] == {"function": "rastrigin"} and own["problem_patch"] == {}
+    assert other["vectors"][0]["trial_seeds"] == own["vectors"][0]["trial_seeds"]

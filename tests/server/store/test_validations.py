@@ -107,3 +107,21 @@ def test_of_two_inserts_of_one_validation_the_second_gets_the_first(store, make_
     second, again = store._insert_validation(spec)  # as a concurrent twin whose look-up found nothing
     assert made and not again and second["id"] == first["id"]
     assert [r["id"] for r in store._validation_runs(run["id"])] == [first["id"]]
+
+
+def test_a_validation_on_a_patched_problem_is_one_of_its_own(store, make_run, finish, clock) -> None:
+    run = _finished_run(store, make_run, finish, [1.0, 2.0])
+    own, _ = store.create_validation(run["id"])
+    clock.advance(1.0)
+    rastrigin = {**run["problem"], "function": "rastrigin"}  # as the API's sim.problem.patched_problem makes it
+    patch = {"function": "rastrigin"}
+    made, created = store.create_validation(run["id"], problem=rastrigin, problem_patch=patch)
+    assert created and made["id"] != own["id"] and made["problem"] == rastrigin
+    assert made["seed"] == own["seed"]  # the same held-out trial seeds: the grounds are compared pair by pair
+    again, twice = store.create_validation(run["id"], problem=rastrigin, problem_patch=patch)
+    assert not twice and again["id"] == made["id"]
+    assert store.get_run(own["id"])["problem"] == run["problem"]
+    assert [(v["id"], v["problem_patch"]) for v in store.validations(run["id"])] == [(own["id"], {}),
+                                                                                     (made["id"], patch)]
+    jobs = store.claim("w-1", max_jobs=100, run_id=made["id"])
+    assert len(jobs) == 6 and {job["problem"]["function"] for job in jobs} == {"rastrigin"}

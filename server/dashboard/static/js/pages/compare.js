@@ -64,10 +64,12 @@ async function loadEvaluations(runId, signal) {
   return { evaluations: out.slice(0, MAX_EVALS), cut: Boolean(cursor) || out.length > MAX_EVALS };
 }
 
-// The held-out score of a run's best vector, from its latest done validation (null: none).
+// The held-out score of a run's best vector, from its latest done validation on its own problem
+// (one on a patched problem, e.g. other ground, is another question; null: none).
 async function heldOut(id, signal) {
   const list = (await api(`/runs/${enc(id)}/validations`, { signal })).validations || [];
-  const done = list.filter((v) => v.status === "done" && v.vectors.length);
+  const own = (v) => !v.problem_patch || Object.keys(v.problem_patch).length === 0;
+  const done = list.filter((v) => v.status === "done" && v.vectors.length && own(v));
   const last = done[done.length - 1];
   return last ? { score: last.vectors[0].score, trials: last.trials } : null;
 }

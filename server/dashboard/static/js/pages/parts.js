@@ -146,7 +146,8 @@ export function validations(list) {
     h("td", { "data-label": "Training", class: "num" }, fmt.fitness(x.fitness)),
     h("td", { "data-label": "Held-out", class: "num" }, h("strong", {}, fmt.fitness(x.score))),
     h("td", { "data-label": "Held-out evaluations" }, x.scores.map(fmt.fitness).join(" · ")),
-    h("td", { "data-label": "Trials", class: "num" }, `${v.trials} (seed ${v.seed})`),
+    h("td", { "data-label": "Trials", class: "num" }, `${v.trials} (seed ${v.seed})`
+      + (v.problem_patch && Object.keys(v.problem_patch).length ? `, problem patched with ${JSON.stringify(v.problem_patch)}` : "")),
     h("td", { "data-label": "Status" }, h("a", { href: `#/runs/${encodeURIComponent(v.id)}` }, x.status)))));
   return h("div", {}, h("div", { class: "table-wrap" }, h("table", { class: "table validation-table" },
     h("thead", {}, h("tr", {}, ["#", "Evaluation", "Training", "Held-out", "Held-out evaluations", "Trials", "Status"]
