@@ -167,7 +167,9 @@ def run_cmd(study_path: Path | None, server: str | None, token: str | None, data
     server and workers. Runs are named after their settings: rerunning reuses finished
     runs and resumes interrupted ones. The grid's order is the priority: the headline run,
     then per controller the methods two at a time over all seeds; a study's is per problem
-    and budget, seed by seed, all methods of a seed together."""
+    and budget, seed by seed, all methods of a seed together. A study's finished runs are
+    then validated by the workers on each of its held-out grounds (stored with the run;
+    a validation already stored is reused)."""
     from dataclasses import replace
 
     from modgait.experiment.execute import GridExecutor
@@ -248,8 +250,10 @@ def _cells_to_run(study: Any, tuning: bool, grid_config: Any, tune_config: Any, 
 @click.option("--held-out/--no-held-out", default=True, show_default=True,
               help="Re-evaluate each finished run's best vector on held-out seeds.")
 @click.option("--held-out-on", type=click.Choice(["local", "server"]), default="local", show_default=True,
-              help="Where: a local process pool, or the server's workers (`modgait validate`, stored with the run).")
-@click.option("--procs", type=click.IntRange(min=1), default=None, help="Processes of the local held-out pool.")
+              help="Where: a local process pool, or the server's workers (`modgait validate`, stored with the run). "
+                   "Not for a STUDY: its runs' stored validations are read.")
+@click.option("--procs", type=click.IntRange(min=1), default=None,
+              help="Processes of the local held-out pool (not for a STUDY).")
 @click.option("--computed-on", default=None,
               help="What computed the runs, for the report [default: 'modgait server at URL + modgait worker "
                    "processes'].")
@@ -259,7 +263,8 @@ def export_cmd(study_path: Path | None, server: str, token: str | None, out_dir:
                computed_on: str | None, verbose: int) -> None:
     """Write the grid's (and the tuning pass's) runs, or a STUDY's, from the server into the
     committed files: evaluations.jsonl.gz, runs.json and held-out.jsonl (and a study's
-    study.json, the study as read)."""
+    study.json, the study as read). A study's held-out.jsonl is read from the validations
+    stored with its runs (on each of its held-out grounds): nothing is simulated."""
     from modgait.experiment.export import export
     from modgait.experiment.grid import cells, tuning_cells
     from modgait.protocol.client import ApiClient
@@ -272,6 +277,11 @@ def export_cmd(study_path: Path | None, server: str, token: str | None, out_dir:
     if study is not None:
         from modgait.experiment.study import write_study_record
 
+        given = [f"--{name.replace('_', '-')}" for name in ("held_out_on", "procs") if _given(name)]
+        if given:
+            raise click.UsageError(f"{', '.join(given)}: a study's held-out scores are the validations `modgait "
+                                   "experiment run` had the workers make; its export reads them and simulates nothing")
+        held_out_on = "stored"
         groups = [("study", study.cells())]
         if not _given("out_dir"):
             out_dir = study.data_dir()

@@ -4,6 +4,8 @@ with its own API client, so the workers stay busy while one GA waits for its slo
 For every cell the server's runs are looked up by the cell's deterministic name:
 a finished run is reused as it is, a created/running one is resumed (the driver replays
 its stored generations, so no evaluation is computed twice), and a missing one is created.
+A finished run of a cell with held-out grounds (a study's) is then validated through the
+workers on each (``Cell.held_out_grounds``; a stored validation is found, not redone).
 A cancelled or failed run with that name is reported and left alone (delete it or change
 the grid to redo it).
 """
@@ -15,7 +17,7 @@ import queue
 import threading
 import time
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from modgait.experiment.grid import Cell, GridConfig, headline_cell
@@ -38,6 +40,7 @@ class Outcome:
     best_fitness: float | None = None
     wall_s: float = 0.0
     message: str = ""
+    held_out: dict[str, float | None] = field(default_factory=dict)  # ground -> the best vector's held-out score
 
 
 def mismatch(run: dict[str, Any], cell: Cell) -> str | None:
@@ -196,6 +199,30 @@ class GridExecutor:
                 self._new_evaluations += report.size
 
     def _one(self, client: ApiClient, cell: Cell, run: dict[str, Any] | None) -> Outcome:
+        outcome = self._drive(client, cell, run)
+        if outcome.status == RunStatus.FINISHED and outcome.run_id is not None:
+            outcome.held_out = self._validate(client, cell, outcome.run_id)
+            failed = [ground or "its own problem" for ground, score in outcome.held_out.items() if score is None]
+            if failed:
+                outcome.action, outcome.message = "error", f"held-out validation failed on {', '.join(failed)}"
+        return outcome
+
+    def _validate(self, client: ApiClient, cell: Cell, run_id: str) -> dict[str, float | None]:
+        """The finished run's best vector validated by the workers on each of the cell's
+        held-out grounds (``taskmanager.validation``): a validation already stored is found
+        and not simulated again, an interrupted one continues."""
+        from modgait.protocol.status import ValidationStatus
+        from modgait.taskmanager.validation import validate_run
+
+        scores: dict[str, float | None] = {}
+        for ground, patch in cell.held_out_grounds.items():
+            done = validate_run(client, run_id, problem_patch=patch or None)
+            scores[ground] = done["vectors"][0]["score"] if done["status"] == ValidationStatus.DONE else None
+            log.info("cell %s: held out on %s: validation %s %s, score %s", cell.name, ground or "its own problem",
+                     done["id"], done["status"], scores[ground])
+        return scores
+
+    def _drive(self, client: ApiClient, cell: Cell, run: dict[str, Any] | None) -> Outcome:
         from modgait.taskmanager.manager import run_to_end
 
         if run is not None and run["status"] == RunStatus.FINISHED:

@@ -53,7 +53,9 @@ def export(client: ApiClient, groups: Sequence[tuple[str, Sequence[Cell]]], out_
     pairs) found on the server, then held-out.jsonl for the finished ones: `held_out_on`
     "local" simulates them in a local pool of `procs`, "server" has the server's workers
     validate each run (``validate.held_out_on_server``; a run derived from a prefix of
-    another has no server run of its own and is held out locally).
+    another has no server run of its own and is held out locally), "stored" reads the
+    validations the server already holds on each cell's ``held_out_grounds`` (a study's:
+    ``validate.stored_held_out``, nothing simulated).
     `server_note` says what computed the runs (written into runs.json)."""
     lines: list[dict[str, Any]] = []
     metas: list[dict[str, Any]] = []
@@ -87,6 +89,13 @@ def export(client: ApiClient, groups: Sequence[tuple[str, Sequence[Cell]]], out_
         # read back as the report reads it, so runs derived from a prefix of the headline
         # run (grid.prefix_cell) get their own held-out score too
         runs = [r for r in dataset.load(out_dir) if r.finished and r.best_params is not None]
+        if held_out_on == "stored":  # a study's: validated by `experiment run`, read back here
+            from modgait.experiment.validate import stored_held_out
+
+            grounds = {c.name: c.held_out_grounds for _, cells in groups for c in cells}
+            mine = [(r.name, str(r.meta["run_id"]), r.seed, r.trials_per_evaluation, r.problem, r.best_params,
+                     grounds.get(r.name) or {"": {}}) for r in runs if r.meta.get("run_id")]
+            return _summary(metas, finished, n, len(stored_held_out(client, mine, out_dir / dataset.HELD_OUT)))
         if held_out_on == "server":
             from modgait.experiment.validate import held_out_on_server
 
@@ -101,6 +110,11 @@ def export(client: ApiClient, groups: Sequence[tuple[str, Sequence[Cell]]], out_
         for n_trials in sorted(trials):
             mine = [it for it, r in zip(items, runs, strict=True) if r.trials_per_evaluation == n_trials]
             done += len(held_out_records(mine, out_dir / dataset.HELD_OUT, trials=n_trials, procs=procs))
-    log.info("exported %d runs (%d finished), %d evaluations", len(metas), len(finished), n)
-    return ExportSummary(len(metas), len(finished), n, done)
+    return _summary(metas, finished, n, done)
+
+
+def _summary(metas: list[dict[str, Any]], finished: list[str], evaluations: int, held_out: int) -> ExportSummary:
+    log.info("exported %d runs (%d finished), %d evaluations, held-out records for %d", len(metas), len(finished),
+             evaluations, held_out)
+    return ExportSummary(len(metas), len(finished), evaluations, held_out)
 

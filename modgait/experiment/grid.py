@@ -184,6 +184,13 @@ class Cell:
         """Whose method it is (``Method.origin``), for the exported rows."""
         return METHODS[self.method].origin
 
+    @property
+    def held_out_grounds(self) -> dict[str, dict[str, Any]]:
+        """Where the executor has the server's workers validate the finished run's best vector:
+        ground name -> patch of the run's problem. None for the grid's cells: their held-out
+        scores are the export's (``validate.held_out``)."""
+        return {}
+
     def problem(self) -> dict[str, Any]:
         return {
             "kind": "locomotion",

@@ -32,6 +32,8 @@ class GridProgress:
         if o.action in ("created", "resumed"):
             self.new_runs += 1
         extra = f"  {o.message}" if o.message else ""
+        if o.held_out:
+            extra = "  held-out " + ", ".join(f"{ground or 'own'} {_f(score)}" for ground, score in o.held_out.items()) + extra
         self._write(
             f"[{self.finished:>3}/{self.total}] {o.cell.name:<48} {o.action:<8} {o.status or '-':<9} "
             f"evals {o.evaluations:>5}  best {_f(o.best_fitness)}  {o.wall_s:6.0f}s"

@@ -20,13 +20,21 @@ A study file is JSON (``.json``) or TOML (``.toml``)::
 A problem is a problem document (docs/sim.md; ``kind`` defaults to locomotion). A method
 is an optimiser with options, a recipe (``modgait.recipes``), or a recipe with explicit
 ``algorithm``/``options`` that win over the recipe's. ``budgets`` may be left out when every
-method's recipe has a budget. Every cell is checked when the file is read (problem,
-recipe, options), so a study with a typo fails before any run exists.
+method's recipe has a budget. A method may list its own ``budgets`` and the ``problems`` it
+runs on, and ``cells`` may narrow one problem's methods and budgets
+(``{"quadruped-rough": {"methods": ["cma-es"], "budgets": [720]}}``). ``held_out`` names
+the grounds each finished run's best vector is validated on, each a patch of the run's
+problem (``{"flat": {}, "rough": {"sim": {"terrain": {"type": "rough", "height_m": 0.025}}}}``;
+``sim.problem.patched_problem``); without it, a run is held out on its own problem. Every
+cell and ground is checked when the file is read (problem, recipe, options, patches), so a
+study with a typo fails before any run exists.
 
 Each cell is one run named ``<study>-<problem>-<method>-s<seed>-b<budget>-t<trials>``; the
 grid's executor (``execute.GridExecutor``) reuses a finished run of that name whose stored
-settings are the cell's, resumes an unfinished one and creates a missing one. The export
-(``export.export``, kind ``study``) adds ``study.json``, the study as read, so the page
+settings are the cell's, resumes an unfinished one and creates a missing one, then has the
+server's workers validate its best vector on each held-out ground (a validation already
+stored is found, not simulated again). The export (``export.export``, kind ``study``) reads
+those validations into held-out.jsonl and adds ``study.json``, the study as read, so the page
 (``study_report``) is written from the exported folder alone.
 """
 
@@ -50,6 +58,7 @@ from pydantic import (
 from modgait.experiment.grid import Cell
 
 STUDY_FILE = "study.json"  # the study as read, in its exported folder
+OWN = ""  # the one held-out ground of a study without `held_out`: each run's own problem
 NAME_PATTERN = r"^[a-z0-9][a-z0-9_-]{0,39}$"  # goes into run names and file names
 Name = Annotated[str, StringConstraints(pattern=NAME_PATTERN)]
 
@@ -58,8 +67,12 @@ class StudyError(ValueError):
     """A study file that cannot be run as written; the message says where and why."""
 
 
+Budget = Annotated[int, Field(ge=1)]
+
+
 class MethodSpec(BaseModel):
-    """An optimiser with options, or a named recipe (explicit algorithm/options win)."""
+    """An optimiser with options, or a named recipe (explicit algorithm/options win), and
+    the budgets and problems it runs on (default: the study's budgets, every problem)."""
 
     model_config = ConfigDict(extra="forbid")
 
@@ -67,12 +80,24 @@ class MethodSpec(BaseModel):
     options: dict[str, Any] = Field(default_factory=dict)
     recipe: str | None = None
     note: str = ""
+    budgets: Annotated[list[Budget], Field(min_length=1)] | None = None
+    problems: Annotated[list[Name], Field(min_length=1)] | None = None
 
     @model_validator(mode="after")
     def _something(self) -> MethodSpec:
         if self.algorithm is None and self.recipe is None:
             raise ValueError("give an algorithm or a recipe")
         return self
+
+
+class ProblemCells(BaseModel):
+    """Which cells one problem has when not all: its methods (default: every method that
+    runs on it) and budgets (default: each method's)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    methods: Annotated[list[Name], Field(min_length=1)] | None = None
+    budgets: Annotated[list[Budget], Field(min_length=1)] | None = None
 
 
 class StudySpec(BaseModel):
@@ -85,16 +110,52 @@ class StudySpec(BaseModel):
     problems: Annotated[dict[Name, dict[str, Any]], Field(min_length=1)]
     methods: Annotated[dict[Name, MethodSpec], Field(min_length=1)]
     seeds: Annotated[list[Annotated[int, Field(ge=0, le=2**31 - 1)]], Field(min_length=1)]
-    budgets: Annotated[list[Annotated[int, Field(ge=1)]], Field(min_length=1)] | None = None
+    budgets: Annotated[list[Budget], Field(min_length=1)] | None = None
     trials: Annotated[int, Field(ge=1, le=20)] = 3
     aggregate: Literal["min", "mean", "median", "max"] = "min"
+    # held-out grounds: a name -> a patch merged into each run's problem for its validation
+    # ({} is the problem as trained); absent, each run is held out on its own problem
+    held_out: Annotated[dict[Name, dict[str, Any]], Field(min_length=1)] | None = None
+    cells: dict[Name, ProblemCells] = Field(default_factory=dict)
 
     @model_validator(mode="after")
     def _unique(self) -> StudySpec:
-        for what, values in (("seeds", self.seeds), ("budgets", self.budgets or [])):
+        lists = [("seeds", self.seeds), ("budgets", self.budgets or [])]
+        lists += [(f"methods.{m}.{key}", getattr(spec, key) or []) for m, spec in self.methods.items()
+                  for key in ("budgets", "problems")]
+        lists += [(f"cells.{p}.{key}", getattr(spec, key) or []) for p, spec in self.cells.items()
+                  for key in ("methods", "budgets")]
+        for what, values in lists:
             if len(set(values)) != len(values):
                 raise ValueError(f"{what} repeat a value")
         return self
+
+    @model_validator(mode="after")
+    def _names(self) -> StudySpec:
+        """Every problem and method named by a method's `problems` or by `cells` is the study's."""
+        for m, spec in self.methods.items():
+            for p in spec.problems or []:
+                if p not in self.problems:
+                    raise ValueError(f"methods.{m}.problems: {p!r} is none of the study's problems")
+        for p, spec in self.cells.items():
+            if p not in self.problems:
+                raise ValueError(f"cells.{p}: {p!r} is none of the study's problems")
+            for m in spec.methods or []:
+                if m not in self.methods:
+                    raise ValueError(f"cells.{p}.methods: {m!r} is none of the study's methods")
+                if p not in (self.methods[m].problems or self.problems):
+                    raise ValueError(f"cells.{p}.methods: method {m!r} does not run on {p!r} (its problems)")
+        return self
+
+    def budgets_of(self, method: MethodSpec) -> list[int | None]:
+        """A method's budgets: its own, else the study's (None: its recipe's)."""
+        return list(method.budgets or self.budgets or [None])
+
+    def runs_on(self, problem: str, method_name: str) -> bool:
+        method = self.methods[method_name]
+        chosen = self.cells.get(problem)
+        return (problem in (method.problems or self.problems)
+                and (chosen is None or chosen.methods is None or method_name in chosen.methods))
 
 
 @dataclass(frozen=True)
@@ -108,6 +169,7 @@ class StudyCell(Cell):
     problem_json: str = "{}"
     aggregate: str = "min"
     recipe: str = ""
+    held_out_json: str = "{}"  # the study's held-out grounds: name -> problem patch ({"": {}} without any)
 
     @property
     def name(self) -> str:
@@ -127,6 +189,12 @@ class StudyCell(Cell):
 
     def problem(self) -> dict[str, Any]:
         return json.loads(self.problem_json)  # type: ignore[no-any-return]
+
+    @property
+    def held_out_grounds(self) -> dict[str, dict[str, Any]]:
+        """Where its best vector is held out: ground name -> patch of its problem (``OWN``: the
+        run's own problem, for a study without ``held_out``)."""
+        return json.loads(self.held_out_json)  # type: ignore[no-any-return]
 
     def spec(self) -> dict[str, Any]:
         from modgait.taskmanager.driver import run_spec
@@ -149,20 +217,42 @@ class Study:
         """Where its export goes by default: a folder named after it, beside the file."""
         return self.path.parent / self.spec.name
 
+    def grounds(self) -> dict[str, dict[str, Any]]:
+        """The held-out grounds (name -> patch); ``{OWN: {}}`` without ``held_out``."""
+        return dict(self.spec.held_out) if self.spec.held_out is not None else {OWN: {}}
+
     def cells(self) -> list[StudyCell]:
         """Every run, in the order they are run: per problem and budget, seed by seed, all
-        methods of a seed together (an interrupted study has whole comparisons)."""
+        methods of a seed together (an interrupted study has whole comparisons). A method
+        runs at its budgets on its problems, and a problem's ``cells`` may narrow both."""
+        spec = self.spec
+        budgets = list(dict.fromkeys([b for m in spec.methods.values() for b in spec.budgets_of(m)]))
+        budgets.sort(key=lambda b: (spec.budgets or []).index(b) if b in (spec.budgets or []) else len(budgets))
+        grounds = json.dumps(self.grounds(), sort_keys=True)
         out = []
-        for problem_name, problem in self.spec.problems.items():
-            for budget in self.spec.budgets or [None]:
-                for seed in self.spec.seeds:
-                    for method_name, method in self.spec.methods.items():
-                        out.append(_cell(self.spec, problem_name, problem, method_name, method, seed, budget))
+        for problem_name, problem in spec.problems.items():
+            chosen = spec.cells.get(problem_name)
+            for budget in budgets:
+                for seed in spec.seeds:
+                    for method_name, method in spec.methods.items():
+                        if not spec.runs_on(problem_name, method_name) or budget not in spec.budgets_of(method):
+                            continue
+                        cell = _cell(spec, problem_name, problem, method_name, method, seed, budget, grounds)
+                        if chosen is None or chosen.budgets is None or cell.budget in chosen.budgets:
+                            out.append(cell)
+        for problem_name, chosen in spec.cells.items():
+            mine = {c.budget for c in out if c.tag == problem_name}
+            missing = sorted(set(chosen.budgets or []) - mine)
+            if missing:
+                raise StudyError(f"cells.{problem_name}.budgets: no method of it runs at {missing}")
+        for problem_name in spec.problems:
+            if not any(c.tag == problem_name for c in out):
+                raise StudyError(f"problems.{problem_name}: no method runs on it")
         return out
 
 
 def _cell(spec: StudySpec, problem_name: str, problem: dict[str, Any], method_name: str, method: MethodSpec,
-          seed: int, budget: int | None) -> StudyCell:
+          seed: int, budget: int | None, grounds: str = "{}") -> StudyCell:
     from modgait.recipes import RecipeError, resolve
     from modgait.sim.problem import ProblemError, new_problem
     from modgait.taskmanager.optimisers import OptionsError, make_optimiser, validate_options
@@ -192,7 +282,7 @@ def _cell(spec: StudySpec, problem_name: str, problem: dict[str, Any], method_na
                      tag=problem_name, study=spec.name, method_algorithm=resolved.algorithm,
                      options_json=json.dumps(options, sort_keys=True),
                      problem_json=json.dumps(normal, sort_keys=True), aggregate=spec.aggregate,
-                     recipe=method.recipe or "")
+                     recipe=method.recipe or "", held_out_json=grounds)
 
 
 def parse_study(data: Any, path: Path) -> Study:
@@ -205,10 +295,25 @@ def parse_study(data: Any, path: Path) -> Study:
         raise StudyError(f"{path}: {problems}") from None
     study = Study(spec, path)
     try:
-        study.cells()  # every cell checked now, before any run exists
+        cells = study.cells()  # every cell checked now, before any run exists
+        _check_grounds(study, cells)
     except StudyError as err:
         raise StudyError(f"{path}: {err}") from None
     return study
+
+
+def _check_grounds(study: Study, cells: list[StudyCell]) -> None:
+    """Each held-out ground makes a valid problem of each problem's runs, as the server will
+    check it when the validation is asked (``sim.problem.patched_problem``)."""
+    from modgait.sim.problem import ProblemError, patched_problem
+
+    problems = {c.tag: c.problem() for c in cells}
+    for ground, patch in study.grounds().items():
+        for name, problem in problems.items():
+            try:
+                patched_problem(problem, patch)
+            except ProblemError as err:
+                raise StudyError(f"held_out.{ground}: on problem {name!r}: {err}") from None
 
 
 def load_study(path: Path) -> Study:

@@ -11,7 +11,16 @@ The records are kept in experiments/held-out.jsonl (committed), so the report re
 and never simulates. The trials run in a local process pool (``held_out``; sim is pure and
 deterministic, so a record can never go stale for the same run and params), or through the
 server's workers as the run's validation (``held_out_on_server``: ``modgait validate``, the
-scores stored with the run), which the record then names.
+scores stored with the run), which the record then names. A study's runs are validated by
+``modgait experiment run`` on each of its held-out grounds; ``stored_held_out`` reads those
+validations back, simulating nothing.
+
+A record is one JSON line per run: ``run, params, seed, trials_per_evaluation`` and, for
+the held-out trials on the run's own problem, ``trial_seeds, trial_fitness, scores,
+computed_on`` (and ``validation``, the server's validation run). A study with named grounds
+adds ``grounds``: ground name -> ``{"problem_patch", "trial_seeds", "trial_fitness",
+"scores", "computed_on", "validation"}``; the ground that leaves the run's problem as it is
+(flat for a flat-trained run) is also the record's own-problem fields.
 """
 
 from __future__ import annotations
@@ -133,3 +142,54 @@ def held_out_on_server(client: Any, items: Sequence[tuple[str, str, int, Sequenc
         }
         write_held_out(path, records)  # after each run: an interrupted export keeps what it made
     return {run: records[run] for run, *_ in items}
+
+
+def _validation_fields(done: dict[str, Any], patch: dict[str, Any]) -> dict[str, Any]:
+    (vector,) = done["vectors"]
+    return {"problem_patch": patch, "trial_seeds": vector["trial_seeds"], "trial_fitness": vector["trials"],
+            "scores": vector["scores"],
+            "computed_on": f"the server's workers (validation run {done['id']}, seed {done['seed']})",
+            "validation": done["id"]}
+
+
+def stored_held_out(client: Any, items: Sequence[tuple[str, str, int, int, dict[str, Any], Sequence[float],
+                                                       dict[str, dict[str, Any]]]],
+                    path: Path, *, evaluations: int = HELD_OUT_EVALUATIONS) -> dict[str, dict[str, Any]]:
+    """Held-out records of runs (items: run name, server run id, run seed, trials per
+    evaluation, problem, best params, grounds: name -> problem patch) read from the
+    validations the server stores with each run (``modgait experiment run`` asked them):
+    nothing is simulated or asked. A ground is the done validation of the best vector (top 1,
+    `evaluations` held-out evaluations) whose problem is the run's patched so; a ground not
+    validated yet is left out of the record (logged), and a run with none gets no record."""
+    from modgait.protocol.status import ValidationStatus
+    from modgait.sim.problem import patched_problem, resolved_problem
+
+    records = read_held_out(path)
+    out: dict[str, dict[str, Any]] = {}
+    for run, run_id, seed, per, problem, params, grounds in items:
+        vec = [float(x) for x in params]
+        own = resolved_problem(problem)
+        found: dict[str, dict[str, Any]] = {}
+        candidates = [v for v in client.validations(run_id) if v["status"] == ValidationStatus.DONE
+                      and v["top"] == 1 and v["trials"] == evaluations * per and v["vectors"][0]["params"] == vec]
+        problems = {v["id"]: resolved_problem(client.get_run(v["id"])["problem"]) for v in candidates}
+        for ground, patch in grounds.items():
+            want = patched_problem(problem, patch)
+            match = [v for v in candidates if problems[v["id"]] == want]
+            if match:
+                found[ground] = _validation_fields(match[-1], patch)
+            else:
+                log.warning("run %s: no done validation of its best on held-out ground %r yet (modgait experiment "
+                            "run validates it)", run, ground or "its own problem")
+        if not found:
+            records.pop(run, None)
+            continue
+        record: dict[str, Any] = {"run": run, "params": vec, "seed": int(seed), "trials_per_evaluation": per}
+        as_trained = [g for g, patch in grounds.items() if g in found and patched_problem(problem, patch) == own]
+        if as_trained:
+            record.update({k: v for k, v in found[as_trained[0]].items() if k != "problem_patch"})
+        if set(grounds) != {""}:  # named grounds (a study's held_out); "" alone is the run's own problem
+            record["grounds"] = found
+        records[run] = out[run] = record
+    write_held_out(path, records)
+    return out

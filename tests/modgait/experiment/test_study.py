@@ -50,20 +50,22 @@ def test_study_runs_through_workers_reuses_its_runs_and_reports_from_the_export(
     assert first.output.count(" created ") == 2 and "study tiny done" in first.output
     with ApiClient(server) as client:
         runs = {r["name"]: r for r in client.iter_runs()}
-    assert set(runs) == {"tiny-quad-cma-s0-b4-t1", "tiny-quad-two-s0-b4-t1"}
+    assert {n for n, r in runs.items() if not r.get("validates")} == {"tiny-quad-cma-s0-b4-t1", "tiny-quad-two-s0-b4-t1"}
     two = runs["tiny-quad-two-s0-b4-t1"]
     assert two["status"] == "finished" and two["algorithm"]["options"]["max_restarts"] == 1  # the recipe's
     assert two["algorithm"]["options"]["maxfevals"] == 2  # the study's explicit option won
     stored = _trials_on(server)
-    assert len(stored) == 8
+    # 2 runs x 4 evaluations, and each run's best held out on its own problem: 3 evaluations of 1 trial
+    assert len(stored) == 8 + 2 * 3 and first.output.count("held-out own ") == 2
 
     again = invoke("experiment", "run", str(path), "--server", server)
     assert again.exit_code == 0, again.output
     assert again.output.count(" reused ") == 2 and "(0 driven now)" in again.output
     assert _trials_on(server) == stored  # not one trial simulated again
 
-    exported = invoke("experiment", "export", str(path), "--server", server, "--procs", "1")
+    exported = invoke("experiment", "export", str(path), "--server", server)
     assert exported.exit_code == 0, exported.output
+    assert _trials_on(server) == stored  # the held-out scores are read, not simulated
     data = tmp_path / "tiny"  # beside the study file, named after it
     assert {p.name for p in data.iterdir()} >= {"study.json", dataset.EVALUATIONS, dataset.RUNS, dataset.HELD_OUT}
     assert {m["kind"] for m in json.loads((data / dataset.RUNS).read_text())["runs"]} == {"study"}
@@ -121,6 +123,22 @@ def test_an_interrupted_study_run_is_resumed_and_a_changed_method_gets_a_new_run
     ({"budgets": None, "methods": {"x": {"algorithm": "random"}}}, "no budget"),
     ({"problems": {"p": {"controller": {"type": "cpg", "gain": 1}}}}, "gain"),
     ({"extra": 1}, "extra"),
+    ({"methods": {"x": {"algorithm": "random", "budgets": [0]}}}, r"methods\.x\.budgets\.0"),
+    ({"methods": {"x": {"algorithm": "random", "budgets": [4, 4]}}}, r"methods\.x\.budgets repeat"),
+    ({"methods": {"x": {"algorithm": "random", "problems": ["nope"]}}}, r"methods\.x\.problems: 'nope' is none"),
+    ({"methods": {"x": {"algorithm": "random", "runs_on": ["quad"]}}}, r"methods\.x\.runs_on: Extra inputs"),
+    ({"cells": {"nope": {"methods": ["cma"]}}}, r"cells\.nope: 'nope' is none of the study's problems"),
+    ({"cells": {"quad": {"methods": ["nope"]}}}, r"cells\.quad\.methods: 'nope' is none"),
+    ({"cells": {"quad": {"budgets": [99]}}}, r"cells\.quad\.budgets: no method of it runs at \[99\]"),
+    ({"cells": {"quad": {"seeds": [0]}}}, r"cells\.quad\.seeds: Extra inputs"),
+    ({"problems": {**TINY["problems"], "other": TINY["problems"]["quad"]},
+      "methods": {"cma": {"algorithm": "cma-es", "problems": ["quad"]}}}, r"problems\.other: no method runs on it"),
+    ({"held_out": {}}, "held_out"),
+    ({"held_out": {"Rough": {}}}, "held_out"),
+    ({"held_out": {"rough": {"sim": {"terrain": {"type": "rough", "height_m": -1}}}}},
+     r"held_out\.rough: on problem 'quad': .*sim\.terrain\.height_m"),
+    ({"held_out": {"ice": {"sim": {"friction": None}}}}, r"held_out\.ice: .*sim\.friction: null"),
+    ({"held_out": {"wide": {"controller": {"shared_offset": True}}}}, r"held_out\.wide: .*dimension"),
 ])
 def test_a_bad_study_is_refused_before_any_run_exists(tmp_path, change, message):
     with pytest.raises(StudyError, match=message):
@@ -166,3 +184,80 @@ def test_options_that_fail_only_against_the_problem_are_refused_when_the_study_i
         study = {**TINY, "methods": {"bad": method}}
         with pytest.raises(StudyError, match="bad"):
             load_study(_write(tmp_path / "bad.json", study)).cells()
+
+
+ROUGH = {"type": "rough", "height_m": 0.025}
+QUAD_SHORT = {"robot": {"preset": "quadruped"}, "controller": {"type": "cpg", "shared_offset": True},
+           "sim": {"duration_s": 0.5, "settle_max_s": 0.25}}
+# 2 seeds x (CMA-ES on flat, CMA-ES on rough), 2 evaluations of one 0.5 s trial each; every run
+# held out on flat and on rough ground (3 evaluations of 1 trial each)
+GROUNDS = {
+    "name": "grounds",
+    "problems": {"flat": QUAD_SHORT, "rough": {**QUAD_SHORT, "sim": {**QUAD_SHORT["sim"], "terrain": ROUGH}}},
+    "methods": {"cma": {"algorithm": "cma-es", "options": {"popsize": 2}}},
+    "seeds": [0, 1],
+    "budgets": [2],
+    "trials": 1,
+    "held_out": {"flat": {"sim": {"terrain": "flat"}}, "rough": {"sim": {"terrain": ROUGH}}},
+}
+
+
+def test_a_study_is_held_out_on_each_ground_by_the_workers_and_its_page_reads_them(robot_server, tmp_path):
+    server = robot_server
+    path = _write(tmp_path / "grounds.json", GROUNDS)
+    first = invoke("experiment", "run", str(path), "--server", server, "-j", "2")
+    assert first.exit_code == 0, first.output
+    assert first.output.count(" created ") == 4 and first.output.count("held-out flat ") == 4
+    stored = _trials_on(server)
+    assert len(stored) == 4 * 2 + 4 * 2 * 3  # each run's 2 evaluations, then 3 held-out ones per ground
+    with ApiClient(server) as client:
+        runs = {r["name"]: r for r in client.iter_runs() if not r.get("validates")}
+        by_ground = {}
+        for name, run in runs.items():
+            for v in client.validations(run["id"]):
+                terrain = client.get_run(v["id"])["problem"]["sim"]["terrain"]
+                by_ground[name, "flat" if terrain == "flat" else terrain["type"]] = v
+    flat_run, rough_run = "grounds-flat-cma-s0-b2-t1", "grounds-rough-cma-s0-b2-t1"
+    # the ground a run was trained on is its own problem: the validation `modgait validate` makes
+    assert by_ground[flat_run, "flat"]["problem_patch"] == {} and by_ground[rough_run, "rough"]["problem_patch"] == {}
+    assert by_ground[rough_run, "flat"]["problem_patch"] == {"sim": {"terrain": "flat"}}
+    assert by_ground[flat_run, "rough"]["vectors"][0]["trial_seeds"] == by_ground[flat_run, "flat"]["vectors"][0]["trial_seeds"]
+
+    again = invoke("experiment", "run", str(path), "--server", server)
+    assert again.exit_code == 0 and again.output.count(" reused ") == 4, again.output
+    assert _trials_on(server) == stored  # the stored validations are found, nothing simulated again
+
+    exported = invoke("experiment", "export", str(path), "--server", server)
+    assert exported.exit_code == 0 and "held-out records for 4 runs" in exported.output, exported.output
+    assert _trials_on(server) == stored
+    data = tmp_path / "grounds"
+    records = {json.loads(line)["run"]: json.loads(line) for line in (data / dataset.HELD_OUT).read_text().splitlines()}
+    for (name, ground), v in by_ground.items():
+        assert records[name]["grounds"][ground]["scores"] == v["vectors"][0]["scores"]
+        assert records[name]["grounds"][ground]["validation"] == v["id"]
+    # the record's own-problem fields are the ground it was trained on, as the grid's records are
+    assert records[rough_run]["scores"] == records[rough_run]["grounds"]["rough"]["scores"]
+    assert records[flat_run]["scores"] == records[flat_run]["grounds"]["flat"]["scores"]
+    bad = CliRunner().invoke(main, ["experiment", "export", str(path), "--server", server, "--procs", "2"])
+    assert bad.exit_code == 2 and "simulates nothing" in bad.output
+
+
+def test_methods_and_problems_choose_their_cells_and_the_headline_keeps_its_run_names():
+    headline = load_study(Path(__file__).resolve().parents[3] / "experiments" / "headline.toml")
+    cells = headline.cells()
+    count: dict[tuple[str, int, str], int] = {}
+    for c in cells:
+        count[c.tag, c.budget, c.method] = count.get((c.tag, c.budget, c.method), 0) + 1
+    assert count == {(p, b, m): 10 for p, b, m in [
+        ("quadruped-flat", 720, "cma-es"), ("quadruped-flat", 720, "ga-report"), ("quadruped-flat", 720, "random"),
+        ("quadruped-flat", 720, "optuna-tpe"), ("quadruped-flat", 2880, "cma-es"),
+        ("quadruped-flat", 2880, "two-descents"), ("quadruped-rough", 720, "cma-es")]}
+    # the 720 cells of the study started before these keys: the same names, run first, seed by seed
+    assert [c.name for c in cells[:5]] == [f"headline-quadruped-flat-{m}-s10-b720-t3" for m in
+                                           ("cma-es", "ga-report", "random", "optuna-tpe")] + [
+        "headline-quadruped-flat-cma-es-s11-b720-t3"]
+    two = next(c for c in cells if c.method == "two-descents")
+    assert two.budget == 2880 and two.options["max_restarts"] == 1
+    rough = next(c for c in cells if c.tag == "quadruped-rough")
+    assert rough.problem()["sim"]["terrain"] == {**rough.problem()["sim"]["terrain"], "type": "rough", "height_m": 0.025}
+    assert set(rough.held_out_grounds) == {"flat", "rough"}
