@@ -241,6 +241,14 @@ def test_a_study_is_held_out_on_each_ground_by_the_workers_and_its_page_reads_th
     bad = CliRunner().invoke(main, ["experiment", "export", str(path), "--server", server, "--procs", "2"])
     assert bad.exit_code == 2 and "simulates nothing" in bad.output
 
+    assert invoke("experiment", "report", str(path)).exit_code == 0
+    page = (data / "results.md").read_text()
+    run = next(r for r in dataset.load(data) if r.name == rough_run)
+    flat, rough = (sum(records[rough_run]["grounds"][g]["scores"]) / 3 for g in ("flat", "rough"))
+    assert f"| {rough_run} | finished | 2 | {run.best:.2f} | {flat:.2f} | {rough:.2f} |" in page
+    assert "## Retention on rough (rough / flat held-out speed, each run's)" in page
+    assert flat <= 0 or "| rough | 2 | cma | 2 | " in page and f"s0 {100 * rough / flat:.1f} %" in page
+
 
 def test_methods_and_problems_choose_their_cells_and_the_headline_keeps_its_run_names():
     headline = load_study(Path(__file__).resolve().parents[3] / "experiments" / "headline.toml")
