@@ -82,9 +82,26 @@ def stored_trials(directory: Path) -> list[StoredTrial]:
     for run in runs:
         record = run.held_out
         if record:
-            for t, (seed, fit) in enumerate(zip(record["trial_seeds"], record["trial_fitness"], strict=True)):
-                out.append(StoredTrial(f"held-out {run.name} trial {t}", run.problem,
-                                       [float(x) for x in record["params"]], int(seed), float(fit), run.name, None, t))
+            out += _held_out_trials(run, record)
+    return out
+
+
+def _held_out_trials(run: Any, record: dict[str, Any]) -> list[StoredTrial]:
+    """A held-out record's trials: on the run's own problem, then on each of a study's other
+    grounds (the run's problem patched as its validation was: ``sim.problem.patched_problem``)."""
+    from modgait.sim.problem import patched_problem
+
+    params = [float(x) for x in record["params"]]
+    out = [StoredTrial(f"held-out {run.name} trial {t}", run.problem, params, int(seed), float(fit), run.name, None, t)
+           for t, (seed, fit) in enumerate(zip(record.get("trial_seeds") or [], record.get("trial_fitness") or [],
+                                               strict=True))]
+    for ground, fields in sorted((record.get("grounds") or {}).items()):
+        if fields.get("validation") is not None and fields.get("validation") == record.get("validation"):
+            continue  # the run's own problem: its trials are the record's own, listed above
+        problem = patched_problem(run.problem, fields["problem_patch"])
+        out += [StoredTrial(f"held-out {run.name} on {ground} trial {t}", problem, params, int(seed), float(fit),
+                            run.name, None, t)
+                for t, (seed, fit) in enumerate(zip(fields["trial_seeds"], fields["trial_fitness"], strict=True))]
     return out
 
 

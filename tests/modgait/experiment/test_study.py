@@ -9,10 +9,11 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 from modgait.protocol.client import ApiClient
+from modgait.sim import evaluate
 
 from modgait.cli import main
 from modgait.experiment import dataset
-from modgait.experiment.audit import audit
+from modgait.experiment.audit import audit, stored_trials
 from modgait.experiment.study import StudyError, load_study
 
 # 2 cells x 1 seed: plain CMA-ES and the two-descent recipe with shorter descents (its
@@ -238,6 +239,12 @@ def test_a_study_is_held_out_on_each_ground_by_the_workers_and_its_page_reads_th
     # the record's own-problem fields are the ground it was trained on, as the grid's records are
     assert records[rough_run]["scores"] == records[rough_run]["grounds"]["rough"]["scores"]
     assert records[flat_run]["scores"] == records[flat_run]["grounds"]["flat"]["scores"]
+    # the audit lists the held-out trials on the patched grounds too, and each is what sim.evaluate
+    # gives on the run's problem patched so (one per run re-simulated here, bit for bit)
+    patched = [t for t in stored_trials(data) if " on rough trial " in t.where or " on flat trial " in t.where]
+    assert len(patched) == 4 * 3
+    for trial in patched[::3]:
+        assert evaluate(trial.problem, trial.params, trial.seed).fitness == trial.fitness, trial.where
     bad = CliRunner().invoke(main, ["experiment", "export", str(path), "--server", server, "--procs", "2"])
     assert bad.exit_code == 2 and "simulates nothing" in bad.output
 
