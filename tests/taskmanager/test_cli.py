@@ -8,7 +8,7 @@ import re
 
 import pytest
 from click.testing import CliRunner
-from modgait.taskmanager import RunDriver, run_spec
+from modgait.taskmanager import RunDriver, run_spec, run_to_end
 
 from modgait.cli import main
 from modgait.cli.optimise_cmd import parse_key_values
@@ -242,3 +242,20 @@ def test_validate_refuses_what_cannot_be_validated(server, client):
     assert open_run.exit_code == 1 and "validate it once it has ended" in open_run.output
     bad = CliRunner().invoke(main, ["optimise", "--server", server, *SPHERE, "--trials", "2", "--validate", "3"])
     assert bad.exit_code == 2 and "not whole evaluations of 2 trials" in bad.output
+
+
+def test_validate_on_a_patched_problem(workers, server, client):
+    run = client.create_run(run_spec({"kind": "benchmark", "function": "sphere", "dimension": 3}, algorithm="random",
+                                     max_evaluations=2, trials=1))
+    with workers():
+        run_to_end(client, run["id"], render=False)
+        out = invoke("validate", run["id"], "--server", server, "--problem-patch", '{"function": "rastrigin"}')
+    assert out.exit_code == 0, out.output
+    (made,) = client.validations(run["id"])
+    assert made["problem_patch"] == {"function": "rastrigin"} and made["status"] == "done"
+    assert 'problem patched with {"function": "rastrigin"}' in out.output
+    assert client.get_run(made["id"])["problem"]["function"] == "rastrigin"
+    bad = CliRunner().invoke(main, ["validate", run["id"], "--server", server, "--problem-patch", "[1]"])
+    assert bad.exit_code == 2 and "give a JSON object" in bad.output
+    wide = CliRunner().invoke(main, ["validate", run["id"], "--server", server, "--problem-patch", '{"dimension": 4}'])
+    assert wide.exit_code == 1 and "dimension from 3 to 4" in wide.output
