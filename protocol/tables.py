@@ -19,6 +19,7 @@ Pure Python (no pandas), so the server and a worker host can use it.
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Iterable, Iterator, Sequence
 from typing import Any
@@ -53,7 +54,8 @@ TRIAL_FIELDS = ("trial", "job_id", "seed", "status", "fitness", "worker_id", "at
 
 # A held-out trial of a validation (docs/api.md, "Validations"), in column order.
 HELD_OUT_COLUMNS = ("run_id", "validation_id", "rank", "evaluation_id", "index", "training_fitness", "held_out_score",
-                    "held_out_evaluation_id", "held_out_evaluation_fitness", "trial", "seed", "fitness")
+                    "held_out_evaluation_id", "held_out_evaluation_fitness", "trial", "seed", "fitness",
+                    "problem_patch")
 
 
 # A metric list up to this long (a displacement, a heading vector) is spread over columns;
@@ -233,8 +235,9 @@ def learning_curve(evaluations: Iterable[dict[str, Any]]) -> list[tuple[int, flo
 def held_out_rows(validations: Iterable[dict[str, Any]]) -> Iterator[dict[str, Any]]:
     """One row per held-out trial of a run's validations (``HELD_OUT_COLUMNS``): which of the
     run's vectors, its training fitness and held-out score, and the trial's evaluation, seed
-    and fitness."""
+    and fitness, and the validation's problem patch as JSON text ("{}": the run's own problem)."""
     for v in validations:
+        patch = json.dumps(v.get("problem_patch") or {}, sort_keys=True)
         for vector in v["vectors"]:
             per = int(v["trials_per_evaluation"])
             for k, (seed, fitness) in enumerate(zip(vector["trial_seeds"], vector["trials"], strict=True)):
@@ -244,4 +247,4 @@ def held_out_rows(validations: Iterable[dict[str, Any]]) -> Iterator[dict[str, A
                        "training_fitness": vector["fitness"], "held_out_score": vector["score"],
                        "held_out_evaluation_id": vector["evaluations"][e] if e < len(vector["evaluations"]) else None,
                        "held_out_evaluation_fitness": vector["scores"][e] if e < len(vector["scores"]) else None,
-                       "trial": k % per, "seed": seed, "fitness": fitness}
+                       "trial": k % per, "seed": seed, "fitness": fitness, "problem_patch": patch}

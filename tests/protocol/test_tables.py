@@ -109,3 +109,8 @@ def test_held_out_rows_number_the_trials_of_each_held_out_evaluation() -> None:
     assert all(tuple(row) == HELD_OUT_COLUMNS for row in rows)
     assert [(r["held_out_evaluation_id"], r["held_out_evaluation_fitness"], r["trial"], r["seed"]) for r in rows] == [
         ("h0", 1.0, 0, 10), ("h0", 1.0, 1, 11), ("h1", 2.0, 0, 12), ("h1", 2.0, 1, 13)]
+    assert {r["problem_patch"] for r in rows} == {"{}"}
+    rough = {"id": "w", "run_id": "r", "trials_per_evaluation": 2, "vectors": [vector],
+             "problem_patch": {"sim": {"terrain": {"type": "rough", "height_m": 0.025}}}}
+    assert {r["problem_patch"] for r in held_out_rows([rough])} == {
+        '{"sim": {"terrain": {"height_m": 0.025, "type": "rough"}}}'}
