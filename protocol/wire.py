@@ -293,6 +293,7 @@ class Run(_Out):
 # ---------------------------------------------------------------- validations
 MAX_VALIDATION_TOP = 100
 MAX_VALIDATION_TRIALS = 100
+MAX_PATCH_DEPTH = 16  # levels of objects in a validation's problem patch
 HELD_OUT = "held-out"  # the algorithm name of a validation run, and the batch key of its one batch
 ValidationStatus = ValidationStatusName
 
@@ -309,6 +310,17 @@ class ValidationCreate(_Body):
         "other ground. The result must be a valid problem of the same kind and dimension (else 400 invalid_problem). "
         "Default {}: the run's own problem",
     )
+
+    @field_validator("problem_patch")
+    @classmethod
+    def _storable(cls, value: dict[str, Any]) -> dict[str, Any]:
+        stack = [(value, 1)]
+        while stack:  # a problem is a few levels deep; a patch nested deeper is no patch of one
+            item, depth = stack.pop()
+            if depth > MAX_PATCH_DEPTH:
+                raise ValueError(f"nested deeper than {MAX_PATCH_DEPTH} levels")
+            stack += [(v, depth + 1) for v in item.values() if isinstance(v, dict)] if isinstance(item, dict) else []
+        return storable_json(value, "problem_patch")  # type: ignore[no-any-return]
 
 
 class HeldOutVector(_Out):

@@ -76,6 +76,10 @@ def test_a_validation_on_other_ground_is_its_own_and_a_bad_patch_stores_nothing(
         error = error_of(client.post(url, json={"problem_patch": patch}), 400, "invalid_problem")
         assert field in error["message"] and "problem_patch" in error["message"], (patch, error)
     error_of(client.post(url, json={"problem_patch": []}), 400, "invalid_body")
+    deep: dict = {}
+    for _ in range(500):
+        deep = {"sim": deep}
+    error_of(client.post(url, json={"problem_patch": deep}), 400, "invalid_body")
     assert client.get(url).json == {"validations": []}  # nothing stored
     assert len(client.get("/api/v1/runs").json["runs"]) == 1
 
