@@ -5,7 +5,8 @@ report uses (grid, headline and tuning runs; finished or not), with at least the
 ``run, controller, method, seed, budget, problem, algorithm, index, params, fitness,
 trials`` (see ``EVALUATION_KEYS``). ``experiments/runs.json``: one object per run (its
 status, times and the workers that computed it). ``experiments/held-out.jsonl``: the
-held-out re-evaluation of each finished run's best vector (modgait.experiment.validate).
+held-out re-evaluation of each finished run's best vector (modgait.experiment.validate; a
+study's records add ``grounds``, its held-out scores on each named ground).
 
 The report is written from these files alone (``modgait experiment report --from
 experiments/``), so every figure in it recomputes from what is committed.
