@@ -47,6 +47,19 @@ class CoevolutionConfig(BaseModel):
     duration_s: float | None = Field(
         None, gt=0, description="start no outer generation after this many seconds"
     )
+    validate_top: int = Field(
+        0, ge=0, le=100, description="elites whose brains get held-out scores at the end"
+    )
+    validate_trials: int | None = Field(
+        None,
+        ge=1,
+        le=100,
+        description="held-out trials per elite, a multiple of the trials per evaluation "
+        "(None: the server's default, three evaluations' worth)",
+    )
+    render_top: int = Field(
+        0, ge=0, le=100, description="elites whose learned gait is rendered to best.gif at the end"
+    )
 
 
 def default_popsize(dimension: int) -> int:

@@ -53,6 +53,8 @@ from .config import (
     check_config,
     make_loop,
 )
+from .elites import VIEW_ARTIFACT, archive_stats, archive_view, elites
+from .held_out import validate_elites
 
 log = logging.getLogger(__name__)
 
@@ -117,6 +119,11 @@ def create_coevolution(
     """Check everything (CoevolutionConfigError naming the field: nothing is stored), then
     create the umbrella run and store its document. Returns the umbrella run."""
     inner = check_config(config, problem)
+    if config.validate_trials is not None and config.validate_trials % trials:
+        raise CoevolutionConfigError(
+            f"validate_trials: {config.validate_trials} held-out trials are not whole "
+            f"evaluations of {trials} trials"
+        )
     spec = run_spec(
         problem,
         algorithm=INNER_ALGORITHM,
@@ -137,6 +144,8 @@ def create_coevolution(
         "told": [],
         "pending": None,
         "stop": None,
+        "curve": [],  # per told outer generation: best, coverage, QD-score (elites.archive_stats)
+        "held_out": {},  # body run -> its elite's held-out score (held_out.validate_elites)
     }
     try:
         _put_document(client, run["id"], document)
@@ -212,10 +221,15 @@ def is_coevolution(client: ApiClient, run_id: str) -> bool:
 
 
 def _put_document(client: ApiClient, run_id: str, document: dict[str, Any]) -> None:
+    """Store the document and, once the loop exists, the dashboard's view of its archive
+    (``elites.archive_view``, derived from the document alone)."""
     # not sort_keys: the genome lists edits in the order of a body's children, which a sorted
     # dump would change, and the restored loop would ask other children
     data = json.dumps(document, allow_nan=False).encode()
     client.put_artifact(run_id, DOCUMENT, data, "application/json")
+    if document["loop"] is not None:
+        view = json.dumps(archive_view(document), allow_nan=False).encode()
+        client.put_artifact(run_id, VIEW_ARTIFACT, view, "application/json")
 
 
 class CoevolutionDriver:
@@ -291,6 +305,7 @@ class CoevolutionDriver:
                 self.on_generation(report)
         document["loop"] = loop.to_state()
         _put_document(self.client, self.run_id, document)
+        self._finish_elites(config, document)
         self.client.patch_run(self.run_id, status=RunStatus.FINISHED)
         log.info(
             "co-evolution %s finished (%s): %d generations, %d evaluations",
@@ -320,6 +335,8 @@ class CoevolutionDriver:
         None (and the document's ``stop`` set) when no further generation starts."""
         bodies = loop.ask()
         pending = document["pending"]
+        if document["stop"] is not None:  # stopped before a crash (while validating its elites)
+            return None
         if pending is not None and pending["generation"] == loop.generation:
             log.info(
                 "co-evolution %s: resuming generation %d (%d body runs)",
@@ -523,6 +540,40 @@ class CoevolutionDriver:
         document["evaluations"] += sum(o["evaluations"] for o in outcomes)
         document["pending"] = None
         document["loop"] = loop.to_state()
+        scores = [f for f in fitnesses if f is not None]
+        document.setdefault("curve", []).append(
+            {"generation": generation, "best": max(scores) if scores else None, **archive_stats(loop)}
+        )
+
+    def _finish_elites(self, config: CoevolutionConfig, document: dict[str, Any]) -> None:
+        """Held-out scores for the best ``validate_top`` elites, then ``render_top`` of
+        their gaits rendered to their body runs' best.gif; both resume where they stopped."""
+        def store() -> None:
+            _put_document(self.client, self.run_id, document)
+
+        validate_elites(
+            self.client,
+            document,
+            top=config.validate_top,
+            trials=config.validate_trials,
+            store=store,
+            check_open=self._check_open,
+            wait_s=self.wait_s,
+        )
+        for elite in [e for e in elites(document) if e["run_id"] is not None][: config.render_top]:
+            self._render(elite["run_id"])
+
+    def _render(self, body_run_id: str) -> None:
+        """The body run's best gait as its best.gif (kept if it has one: a resumed run does
+        not render again). A failed render is logged, never fails the co-evolution."""
+        from modgait.taskmanager.render import ARTIFACT_NAME, NothingToRender, render_best
+
+        if any(a.get("name") == ARTIFACT_NAME for a in self.client.list_artifacts(body_run_id)):
+            return
+        try:
+            render_best(self.client, body_run_id)
+        except (NothingToRender, RuntimeError, OSError) as err:
+            log.warning("co-evolution %s: body run %s not rendered: %s", self.run_id, body_run_id, err)
 
     def _report(
         self,

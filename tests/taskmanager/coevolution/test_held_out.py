@@ -1,0 +1,82 @@
+"""Held-out scores of a co-evolution's elites: validated through the workers, stored in the
+document and the dashboard's view, and resumed after a crash without validating again."""
+
+from __future__ import annotations
+
+import json
+import math
+from typing import Any
+
+import pytest
+from modgait.protocol.client import ApiClient
+from modgait.taskmanager.coevolution import held_out as held_out_module
+from modgait.taskmanager.coevolution import restore
+from modgait.taskmanager.coevolution.config import CoevolutionConfigError
+from modgait.taskmanager.coevolution.driver import create_coevolution, read_document
+from modgait.taskmanager.coevolution.elites import VIEW_ARTIFACT, archive_stats, elites
+
+from .test_driver import CONFIG, PROBLEM, Crash, _driver
+
+# one outer generation (3 bodies of 4 evaluations), then its best 2 elites validated
+VALIDATED = CONFIG.model_copy(update={"budget": 12, "validate_top": 2})
+
+
+@pytest.mark.parametrize("server", ["sqlite"], indirect=True)
+def test_the_best_elites_get_held_out_scores_and_a_crash_mid_validation_resumes(
+    client, worker_processes, monkeypatch
+) -> None:
+    run_id = create_coevolution(client, PROBLEM, VALIDATED, seed=11, trials=1)["id"]
+    validate_run = held_out_module.validate_run
+    calls: list[str] = []
+
+    def crash_on_the_second(client_: ApiClient, rid: str, **kw: Any) -> dict[str, Any]:
+        calls.append(rid)
+        if len(calls) == 2:
+            raise Crash("task manager dies while validating the second elite")
+        return validate_run(client_, rid, **kw)
+
+    with worker_processes(n=2):
+        monkeypatch.setattr(held_out_module, "validate_run", crash_on_the_second)
+        with pytest.raises(Crash):
+            _driver(client, run_id).drive()
+        first = read_document(client, run_id)["held_out"]
+        assert list(first) == [calls[0]] and client.get_run(run_id)["status"] == "running"
+        monkeypatch.setattr(held_out_module, "validate_run", validate_run)
+        result = _driver(client, run_id).drive()
+
+    assert result.status == "finished" and result.evaluations == 12  # no generation more
+    document = read_document(client, run_id)
+    top = [e for e in elites(document)][:2]
+    assert list(document["held_out"]) == [e["run_id"] for e in top]
+    assert document["held_out"][calls[0]] == first[calls[0]]  # kept, not validated again
+    for elite in top:
+        held = elite["held_out"]
+        assert held["status"] == "done" and held["trials"] == 3 and len(held["scores"]) == 3
+        assert math.isfinite(held["score"]) and held["score"] == pytest.approx(sum(held["scores"]) / 3)
+        (validation,) = client.validations(elite["run_id"])  # one validation, asked twice at most
+        assert validation["id"] == held["validation_id"] and validation["vectors"][0]["score"] == held["score"]
+    # the curve: one point per outer generation; its last is the final archive's
+    loop = restore(document["loop"])
+    assert [c["generation"] for c in document["curve"]] == [0]
+    assert {k: document["curve"][-1][k] for k in archive_stats(loop)} == archive_stats(loop)
+
+    # the dashboard's data for the archive grid: an artifact of the umbrella, read by the page
+    data, content_type = client.get_artifact(run_id, VIEW_ARTIFACT)
+    view = json.loads(data)
+    assert content_type.startswith("application/json")
+    assert view["grid"] == {"descriptors": ["limbs", "length_of_limbs"], "bins": [4, 4],
+                            "ranges": [[0.0, 1.0], [0.0, 1.0]], "own": True}
+    assert [(e["cell"], e["run_id"]) for e in view["elites"]] == [(e["cell"], e["run_id"]) for e in elites(document)]
+    assert sorted(tuple(e["cell"]) for e in view["elites"]) == sorted(loop.elites)
+    assert [e["held_out"] is not None for e in view["elites"]][:2] == [True, True]
+    assert all(e["modules"][0][3] == "core" for e in view["elites"])
+    assert view["curve"] == document["curve"]
+
+
+def test_held_out_trials_that_are_not_whole_evaluations_are_refused_before_anything_is_stored(
+    client,
+) -> None:
+    config = CONFIG.model_copy(update={"validate_top": 1, "validate_trials": 4})
+    with pytest.raises(CoevolutionConfigError, match=r"validate_trials: 4 held-out trials are not whole evaluations of 3"):
+        create_coevolution(client, PROBLEM, config, seed=1, trials=3)
+    assert client.list_runs()["runs"] == []
