@@ -76,6 +76,30 @@ LOOP_NAMES = ("map-elites", "body-ga")
     show_default=True,
     help="Start each child's CMA-ES mean from its parent's learned brain, mapped onto its joints.",
 )
+@click.option(
+    "--validate-top",
+    type=click.IntRange(0, 100),
+    default=3,
+    show_default=True,
+    metavar="K",
+    help="At the end, re-evaluate the best K elites' brains on held-out trials through the workers "
+    "(0: none); `modgait runs show` prints their held-out scores.",
+)
+@click.option(
+    "--validate-trials",
+    type=click.IntRange(1, 100),
+    default=None,
+    metavar="N",
+    help="Held-out trials per elite, a multiple of --trials  [default: three evaluations' worth].",
+)
+@click.option(
+    "--render-top",
+    type=click.IntRange(0, 100),
+    default=1,
+    show_default=True,
+    metavar="K",
+    help="At the end, render the best K elites' learned gaits to their body runs' best.gif (0: none).",
+)
 @trials_option
 @aggregate_option
 @click.option(
@@ -90,7 +114,8 @@ LOOP_NAMES = ("map-elites", "body-ga")
 @api_errors
 def coevolve(  # one parameter per option above, the problem options in **kw
     server: str, token: str | None, budget: int, inner_budget: int, duration_s: float | None, loop: str,
-    loop_options: tuple[str, ...], inner_options: tuple[str, ...], lamarckian: bool, trials: int,
+    loop_options: tuple[str, ...], inner_options: tuple[str, ...], lamarckian: bool,
+    validate_top: int, validate_trials: int | None, render_top: int, trials: int,
     aggregate: str, seed: int | None, name: str | None, verbose: int, quiet: bool, **kw: Any,
 ) -> None:
     """Co-evolve robot bodies and their brains on the server.
@@ -103,6 +128,9 @@ def coevolve(  # one parameter per option above, the problem options in **kw
     cancel it with `modgait runs cancel RUN_ID` (its body runs are cancelled too) and
     continue it after a crash with `modgait resume RUN_ID`, to the same archive. The
     robot option is ignored but for its problem's other settings: every body replaces it.
+    At the end the best --validate-top elites get held-out scores and the best
+    --render-top gaits a GIF; `modgait runs export RUN_ID` writes every elite's body (JSON
+    and URDF), brain and scores.
 
     \b
     Examples:
@@ -123,6 +151,9 @@ def coevolve(  # one parameter per option above, the problem options in **kw
         inner_options=key_values(inner_options, "--inner-option"),
         lamarckian=lamarckian,
         duration_s=duration_s,
+        validate_top=validate_top,
+        validate_trials=validate_trials,
+        render_top=render_top,
     )
     with make_client(server, token) as client:
         try:
@@ -145,6 +176,7 @@ _HINTS = {
     "inner_options": "--inner-option",
     "lamarckian": "--lamarckian",
     "problem": "problem options",
+    "validate_trials": "--validate-trials",
 }
 
 
@@ -156,7 +188,7 @@ def _hint(message: str) -> str:
 def drive_coevolution(client: Any, run_id: str, *, quiet: bool) -> None:
     """Drive (or resume) a co-evolution to its end, printing a line per outer generation."""
     from modgait.taskmanager.coevolution.config import CoevolutionConfigError
-    from modgait.taskmanager.coevolution.driver import CoevolutionDriver, OuterReport
+    from modgait.taskmanager.coevolution.driver import CoevolutionDriver, OuterReport, read_document
     from modgait.taskmanager.driver import DriverError
 
     started = time.monotonic()
@@ -190,3 +222,9 @@ def drive_coevolution(client: Any, run_id: str, *, quiet: bool) -> None:
         click.echo(
             f"  best body's gait: modgait render {result.best_run_id} --server {client.server}"
         )
+        from modgait.cli.umbrella import held_out_lines
+
+        for line in held_out_lines(read_document(client, run_id)):
+            click.echo(f"  {line}")
+        click.echo(f"  its bodies, brains and scores: modgait runs export {run_id} --server {client.server}")
+

@@ -22,7 +22,7 @@ from modgait.cli.client_options import (
     table,
 )
 from modgait.cli.failures import failure_lines
-from modgait.cli.umbrella import coevolution_document
+from modgait.cli.umbrella import coevolution_document, held_out_lines
 from modgait.protocol.status import EvalStatus, RunStatus
 
 STATUSES = tuple(RunStatus)
@@ -204,10 +204,12 @@ def _show_coevolution(document: dict[str, Any]) -> None:
         f"stop {document['stop'] or '-'}"
     )
     if rows:
+        # coverage and QD-score per generation: documents written before they were kept have none
+        curve = {c["generation"]: c for c in document.get("curve") or []}
         click.echo(f"  best body run {rows[-1]['best_run_id'] or '-'}")
         click.echo(
             table(
-                ["outer gen", "bodies", "evals", "best", "best so far"],
+                ["outer gen", "bodies", "evals", "best", "best so far", "cells", "coverage", "QD-score"],
                 [
                     [
                         str(r["generation"]),
@@ -215,11 +217,20 @@ def _show_coevolution(document: dict[str, Any]) -> None:
                         str(r["evaluations"]),
                         fmt_fitness(r["best"]),
                         fmt_fitness(r["best_so_far"]),
+                        *_curve_cells(curve.get(r["generation"])),
                     ]
                     for r in rows
                 ],
             )
         )
+    for line in held_out_lines(document):
+        click.echo(f"  held-out    {line}")
+
+
+def _curve_cells(point: dict[str, Any] | None) -> list[str]:
+    if point is None:
+        return ["-", "-", "-"]
+    return [str(point["cells"]), f"{100 * point['coverage']:.0f} %", fmt_fitness(point["qd_score"])]
 
 
 
@@ -291,10 +302,11 @@ def cancel(ctx: click.Context, run_id: str, server: str | None, token: str | Non
 )
 @click.option(
     "--out",
-    type=click.Path(dir_okay=False, allow_dash=True, path_type=Path),
+    type=click.Path(allow_dash=True, path_type=Path),  # a folder for a co-evolution (checked below)
     default=None,
     help="File to write; '-' for standard output  [default: standard output when it is "
-    "redirected or piped, else run-RUN_ID-PER.FORMAT].",
+    "redirected or piped, else run-RUN_ID-PER.FORMAT]. For a co-evolution: the folder to "
+    "write its elites to  [default: coevolution-RUN_ID].",
 )
 @click.pass_context
 @api_errors
@@ -322,13 +334,26 @@ def export(
     Per held-out trial: the run's validations, one row per held-out trial (its vector's rank,
     evaluation, training fitness and held-out score, the held-out evaluation, seed and fitness).
     In Python, ApiClient(server).dataframe(RUN_ID, per="trial") gives the same table.
+
+    A co-evolution's umbrella run (`modgait coevolve`) has no evaluations of its own: its
+    export is a folder (--out, default coevolution-RUN_ID) with coevolution.json (the run,
+    its grid and every elite's scores) and per elite, best first, elite-001/ ...: body.json
+    (the genome), problem.json, robot.urdf, brain.json (the learned parameters by name)
+    and scores.json (training and held-out). Export a body run for its evaluations.
     """
     from modgait.protocol import tables
     from modgait.protocol.client import MissingExtra
     from modgait.results import write_table
 
     server, token = _connection(ctx, server, token)
+    with make_client(server, token) as client:
+        document = coevolution_document(client, run_id)
+        if document is not None:
+            _export_coevolution(ctx, client, run_id, document, out)
+            return
     to_stdout = str(out) == "-" if out is not None else not _stdout_is_terminal()
+    if out is not None and out.is_dir():
+        raise click.BadParameter(f"{out} is a folder: a run's table is a file", param_hint="--out")
     target: Path | None = None if to_stdout else (out or Path(f"run-{run_id}-{per}s.{fmt}"))
     if to_stdout and fmt == "parquet" and _stdout_is_terminal():
         raise click.UsageError("parquet is binary: give --out FILE or redirect standard output to a file")
@@ -350,6 +375,30 @@ def export(
         raise click.ClickException(str(err)) from err
     if target is not None:
         click.echo(f"wrote {target}: {len(rows)} rows x {len(columns)} columns ({per}s of run {run_id})", err=True)
+
+
+def _export_coevolution(
+    ctx: click.Context, client: Any, run_id: str, document: dict[str, Any], out: Path | None
+) -> None:
+    """`runs export UMBRELLA`: the co-evolution's elites as a folder of files."""
+    from modgait.coevolution_export import ExportError, export_coevolution
+
+    for name in ("fmt", "per"):
+        if ctx.get_parameter_source(name) is not click.core.ParameterSource.DEFAULT:
+            raise click.UsageError(
+                f"run {run_id} is a co-evolution umbrella run: its export is a folder of bodies, "
+                f"without --{'format' if name == 'fmt' else name} (a body run exports its evaluations)"
+            )
+    if out is not None and str(out) == "-":
+        raise click.UsageError("a co-evolution exports a folder: give --out DIR, not '-'")
+    target = out or Path(f"coevolution-{run_id}")
+    try:
+        rows = export_coevolution(client, run_id, document, target)
+    except ExportError as err:
+        raise click.ClickException(str(err)) from err
+    validated = sum(1 for r in rows if r["held_out"] is not None)
+    click.echo(f"wrote {target}: {len(rows)} elites of co-evolution {run_id} (body, URDF, brain and scores each; "
+               f"{validated} with a held-out score)", err=True)
 
 
 def _stdout_is_terminal() -> bool:

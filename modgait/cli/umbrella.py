@@ -10,6 +10,8 @@ from typing import Any
 
 import click
 
+from modgait.cli.client_options import fmt_fitness
+
 
 def coevolution_document(client: Any, run_id: str) -> dict[str, Any] | None:
     """The run's co-evolution document, or None when the run is no umbrella."""
@@ -47,3 +49,18 @@ def best_evaluation(client: Any, run: dict[str, Any]) -> tuple[dict[str, Any], d
         err=True,
     )
     return body_run, best
+
+
+def held_out_lines(document: dict[str, Any]) -> list[str]:
+    """The validated elites' training and held-out scores, best first (`runs show` too)."""
+    from modgait.taskmanager.coevolution.elites import elites
+
+    lines = []
+    for e in elites(document):
+        held = e["held_out"]
+        if held is None:
+            continue
+        score = fmt_fitness(held["score"]) if held["score"] is not None else f"- ({held['status']})"
+        lines.append(f"elite {e['rank']} cell {tuple(e['cell'])}: training {fmt_fitness(e['fitness'])}, "
+                     f"held-out {score} on {held['trials'] or 'default'} trials (body run {e['run_id']})")
+    return lines
