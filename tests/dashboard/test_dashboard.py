@@ -634,6 +634,70 @@ def test_a_coevolution_umbrella_run_says_what_it_is_and_links_its_best_body_run(
         assert console_errors(browser) == []
 
 
+def test_a_coevolution_shows_its_archive_grid_best_bodies_and_outer_curve(
+    browser, screenshots, tmp_path, synth
+) -> None:
+    # the umbrella's view artifact as the driver writes it, from a loop told four preset bodies
+    from modgait.sim.robot.presets import cross_body, hexapod_body, quadruped_body, snake_body
+    from modgait.taskmanager.coevolution import MapElites, MapElitesOptions
+    from modgait.taskmanager.coevolution.elites import archive_stats, archive_view
+
+    loco = {"kind": "locomotion", "robot": {"preset": "quadruped"}, "controller": {"type": "cpg"}}
+    presets = [snake_body(4), quadruped_body(), cross_body(), hexapod_body()]
+    fitnesses = [0.1, -0.2, 0.5, 0.9]
+    loop = MapElites(0, MapElitesOptions(bins=(6, 6)))
+    with live_server(f"sqlite:///{tmp_path}/archive.db") as url:
+        api = synth.Api(url)
+        umbrella = api.post("/runs", {"name": "coevolve", "problem": loco, "trials": 1})
+        bodies = [api.post("/runs", {"name": f"{umbrella['id']}/g0/b{k}", "problem": loco, "trials": 1})
+                  for k in range(4)]
+        loop._pending = [(b, None) for b in presets]
+        loop.tell(presets, fitnesses, [{"params": [0.0], "fitness": f} for f in fitnesses])
+        told = [{"generation": 0, "index": k, "run_id": b["id"], "fitness": f, "evaluations": 4}
+                for k, (b, f) in enumerate(zip(bodies, fitnesses, strict=True))]
+        document = {"format": "modgait-coevolution", "version": 1, "config": {"loop": "map-elites", "budget": 16},
+                    "loop": loop.to_state(), "evaluations": 16, "told": told, "stop": "budget",
+                    "curve": [{"generation": 0, "best": 0.9, **archive_stats(loop)}],
+                    "held_out": {bodies[3]["id"]: {"validation_id": None, "trials": 3, "status": "done",
+                                                   "score": 0.8, "scores": [0.8, 0.8, 0.8]}}}
+        view = archive_view(document)
+        api.put_artifact(umbrella["id"], "coevolution.json", json.dumps(document).encode(), "application/json")
+        api.put_artifact(umbrella["id"], "coevolution-archive.json", json.dumps(view).encode(), "application/json")
+        api.put_artifact(bodies[3]["id"], "best.gif", synth.tiny_gif(), "image/gif")
+        open_page(browser, f"{url}/#/runs/{umbrella['id']}")
+
+        # the grid: 6 x 6 cells, the 4 elites' cells filled, each with its body drawn small
+        wait_for(browser, lambda d: count(d, ".archive .archive-cell") == 4, what="the archive's cells")
+        assert count(browser, ".archive .archive-empty") == 36
+        cells = {c.get_attribute("data-cell"): c for c in css(browser, ".archive .archive-cell")}
+        assert set(cells) == {",".join(map(str, e["cell"])) for e in view["elites"]}
+        hexapod = next(e for e in view["elites"] if e["run_id"] == bodies[3]["id"])
+        drawn = cells[",".join(map(str, hexapod["cell"]))]
+        assert len(drawn.find_elements("css selector", ".body-sketch rect")) == len(hexapod["modules"])
+        colours = {c.get_attribute("data-fitness"): c.find_element("css selector", "rect").get_attribute("fill")
+                   for c in cells.values()}
+        assert colours["0.9"] == "rgb(253,231,37)" and colours["-0.2"] == "rgb(68,1,84)"  # the legend's ends
+        legend = css(browser, ".archive-legend")[0].text
+        assert "fitness -0.2" in legend and "0.9" in legend and "hinge" in legend
+        assert "4 of 36 cells hold an elite" in css(browser, ".archive")[0].text
+        # the best bodies: best first, with held-out score and the rendered gait where there is one
+        wait_for(browser, lambda d: count(d, ".best-body img.gait-small") == 1, what="the best body's gait")
+        ranked = css(browser, ".best-body")
+        assert [b.get_attribute("data-run-id") for b in ranked] == [bodies[3]["id"], bodies[2]["id"], bodies[0]["id"]]
+        assert "held-out 0.8 (3 trials)" in ranked[0].text and "no held-out score" in ranked[1].text
+        assert f"modgait render {bodies[2]['id']}" in ranked[1].text
+        # the outer loop's curve replaces the pointer to `runs show`
+        curve = next(c for c in css(browser, ".card") if "Learning curve of the outer loop" in c.text)
+        wait_for(browser, lambda d: len(curve.find_elements("css selector", "[data-series='qd_score'] circle")) == 1,
+                 what="the QD-score point")
+        assert "the outer loop's learning curve is printed by" not in curve.text
+        shoot(browser, screenshots, "run-coevolution-archive")
+        # the screenshots' widths redrew the grid: find the cell again
+        css(browser, f".archive .archive-cell[data-run-id='{bodies[3]['id']}']")[0].click()
+        wait_for(browser, lambda d: d.current_url.endswith(f"#/runs/{bodies[3]['id']}"), what="the cell's body run")
+        assert console_errors(browser) == []
+
+
 def test_compare_picker_chooses_runs(compare_live, browser) -> None:
     a, b, c = compare_live["runs"]
     open_page(browser, f"{compare_live['url']}/#/compare")

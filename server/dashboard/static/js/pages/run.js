@@ -9,6 +9,7 @@
 import { api, enc, qs } from "../api.js";
 import { card, command, empty, errorBox, h, replace } from "../dom.js";
 import * as fmt from "../format.js";
+import * as coevolution from "./coevolution.js";
 import * as parts from "./parts.js";
 import { serverArgs, statusBadge, workerCommand } from "./runs.js";
 
@@ -44,6 +45,12 @@ export async function render(ctx, [runId]) {
   const gait = card("Best gait");
   const conf = card("Settings");
   const held = card("Held-out validation");
+  const archive = card("Archive of bodies");
+  const bodies = card("Best bodies and their learned gaits");
+  archive.hidden = true; // shown on a co-evolution's umbrella run
+  bodies.hidden = true;
+  archive.classList.add("span-2", "archive");
+  bodies.classList.add("span-2", "bodies");
   const fails = card("Why evaluations failed");
   fails.hidden = true; // shown once the run has a failed evaluation
   fails.classList.add("failures");
@@ -54,7 +61,7 @@ export async function render(ctx, [runId]) {
   const robotic = run.problem?.kind !== "benchmark";
   // the failures card sits between the counts and the charts, full width, when there are any
   replace(ctx.root, head, notice, umbrella, summary, fails, h("div", { class: "grid" },
-    robotic ? [curve, dist, trk, best, held, gait, conf] : [curve, dist, conf, best, held]));
+    robotic ? [archive, curve, bodies, dist, trk, best, held, gait, conf] : [curve, dist, conf, best, held]));
 
   const unmounts = new Map(); // card -> function that stops its chart's resize observer
   ctx.onClose(() => { for (const u of unmounts.values()) if (u) u(); });
@@ -108,6 +115,10 @@ export async function render(ctx, [runId]) {
         } catch (err) {
           if (err.name === "AbortError") throw err;
         }
+      }
+      if (umbrellaDoc && umbrellaView?.curve?.length) {
+        curve.body.dataset.points = "0";
+        return; // the umbrella's card shows the outer loop's curve (showView)
       }
       replace(curve.body, umbrellaDoc ? umbrellaCurve() : parts.waitingForWorkers(run, workerCommand(), workersAlive,
         `modgait resume ${run.id} ${serverArgs()}`));
@@ -184,13 +195,32 @@ export async function render(ctx, [runId]) {
   // A co-evolution's umbrella run has no evaluations of its own: its bodies learn in body
   // runs, the best of which its document (coevolution.json) names.
   let umbrellaDoc = null;
+  let umbrellaView = null; // coevolution-archive.json: the archive grid, best bodies and outer curve
+  let viewKey = null;
+  const gifUrls = [];
+  ctx.onClose(() => { for (const u of gifUrls) URL.revokeObjectURL(u); });
+  const showView = async () => {
+    const view = await api(`${path}/artifacts/${coevolution.VIEW_ARTIFACT}`, opts);
+    const key = JSON.stringify([view.evaluations, view.curve.length, view.elites.map((e) => [e.run_id, e.held_out?.score ?? null])]);
+    if (key === viewKey) return;
+    viewKey = key;
+    umbrellaView = view;
+    archive.hidden = false;
+    bodies.hidden = false;
+    setChart(archive, (t) => coevolution.archive(t, view));
+    coevolution.bestBodies(bodies.body, view, { signal: ctx.signal, gifUrls, serverArgs: serverArgs() });
+    curve.querySelector(".card-title").textContent = "Learning curve of the outer loop";
+    if (view.curve.length) setChart(curve, (t) => coevolution.outerCurve(t, view.curve, run.fitness_unit));
+  };
   const umbrellaCurve = () => empty("An umbrella run's evaluations are its body runs'; the outer loop's learning curve is printed by:",
     command(`modgait runs show ${run.id} ${serverArgs()}`));
   const showUmbrella = async () => {
     const doc = await api(`${path}/artifacts/${COEVOLUTION_DOCUMENT}`, opts);
     umbrellaDoc = doc;
     // not "has the task manager posted a generation?": an umbrella never posts one itself
-    if (curve.body.dataset.points === "0") replace(curve.body, umbrellaCurve());
+    if (curve.body.dataset.points === "0" && !umbrellaView?.curve?.length) replace(curve.body, umbrellaCurve());
+    // its evaluations are its body runs': the cards of a run's own evaluations stay empty
+    for (const c of [dist, trk, best, held]) c.hidden = true;
     const told = (doc.told || []).filter((t) => Number.isFinite(t.fitness));
     const top = told.reduce((a, t) => (a === null || t.fitness > a.fitness ? t : a), null);
     replace(umbrella, h("p", {},
@@ -208,6 +238,7 @@ export async function render(ctx, [runId]) {
     const items = list.artifacts || [];
     const gif = items.find((a) => a.name === "best.gif");
     if (items.some((a) => a.name === COEVOLUTION_DOCUMENT)) await showUmbrella();
+    if (items.some((a) => a.name === coevolution.VIEW_ARTIFACT)) await showView();
     const others = items.filter((a) => a.name !== "best.gif");
     const links = others.length ? h("ul", { class: "artifacts" }, others.map((a) => h("li", {},
       h("a", { href: `/api/v1/runs/${enc(run.id)}/artifacts/${enc(a.name)}`, class: "artifact-link",
