@@ -7,6 +7,7 @@
         problem.json          the problem its brain was learned on (the base problem with this body)
         robot.urdf            the body as URDF (sim.physics.urdf, the simulated multibody's links and joints)
         brain.json            the learned controller parameters, by name, and the raw vector in [-1, 1]
+        params.json           that vector alone: modgait simulate --problem @problem.json --params @params.json
         scores.json           training fitness, held-out score, grid cell, descriptors, body run
       elite-002/ ...
 
@@ -82,7 +83,9 @@ def export_coevolution(
         _write_json(target / "body.json", row["body"])
         _write_json(target / "problem.json", problem)
         (target / "robot.urdf").write_text(layout_to_urdf(layout, f"{run_id}-{folder}"), encoding="utf-8")
-        _write_json(target / "brain.json", _brain(client, row, problem))
+        brain = _brain(client, row, problem)
+        _write_json(target / "brain.json", brain)
+        _write_json(target / "params.json", brain["params"])
         scores = {
             "rank": row["rank"],
             "training": {

@@ -195,6 +195,7 @@ def _check_export(server: str, umbrella_id: str, best_run: dict, out: Path) -> N
             brain = json.loads((folder / "brain.json").read_text())
             assert [p["name"] for p in brain["parameters"]] == [p.name for p in parse_problem(problem).parameters]
             assert [p["value"] for p in brain["parameters"]] == brain["params"]
+            assert json.loads((folder / "params.json").read_text()) == brain["params"]
             scores = json.loads((folder / "scores.json").read_text())
             assert scores["training"]["fitness"] == entry["fitness"] and scores["run_id"] == entry["run_id"]
             assert (scores["held_out"] or {}).get("score") == entry["held_out"]
