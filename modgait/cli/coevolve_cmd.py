@@ -202,7 +202,12 @@ def drive_coevolution(client: Any, run_id: str, *, quiet: bool) -> None:
             err=True,
         )
 
-    driver = CoevolutionDriver(client, run_id, on_generation=None if quiet else progress)
+    def held_out(elite: dict[str, Any], record: dict[str, Any]) -> None:
+        click.echo(f"held-out elite {elite['rank']} (body run {elite['run_id']}): training "
+                   f"{fmt_fitness(elite['fitness'])}, held-out {fmt_fitness(record['score'])} ({record['status']})", err=True)
+
+    driver = CoevolutionDriver(client, run_id, on_generation=None if quiet else progress,
+                               on_held_out=None if quiet else held_out)
     try:
         result = driver.drive()
     except KeyboardInterrupt:

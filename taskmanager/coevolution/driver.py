@@ -240,6 +240,7 @@ class CoevolutionDriver:
         run_id: the umbrella run.
         client_factory: a fresh client per body-run thread (default: one like ``client``).
         on_generation: called after every told and stored outer generation.
+        on_held_out: called with (elite, held-out record) after each stored held-out score.
         wait_s: long-poll length of each body run's waits, and how often the umbrella's
             status (cancelled?) is checked.
     """
@@ -251,12 +252,14 @@ class CoevolutionDriver:
         *,
         client_factory: Callable[[], ApiClient] | None = None,
         on_generation: Callable[[OuterReport], None] | None = None,
+        on_held_out: Callable[[dict[str, Any], dict[str, Any]], None] | None = None,
         wait_s: float = 10.0,
     ) -> None:
         self.client = client
         self.run_id = run_id
         self.client_factory = client_factory or client.clone
         self.on_generation = on_generation
+        self.on_held_out = on_held_out
         self.wait_s = wait_s
         self._created_one = False  # a generation of body runs created by this driver
 
@@ -553,11 +556,13 @@ class CoevolutionDriver:
 
         validate_elites(
             self.client,
+            self.run_id,
             document,
             top=config.validate_top,
             trials=config.validate_trials,
             store=store,
             check_open=self._check_open,
+            on_score=self.on_held_out,
             wait_s=self.wait_s,
         )
         for elite in [e for e in elites(document) if e["run_id"] is not None][: config.render_top]:

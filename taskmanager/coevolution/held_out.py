@@ -45,16 +45,19 @@ def _record(validation: dict[str, Any]) -> dict[str, Any]:
 
 def validate_elites(
     client: ApiClient,
+    run_id: str,
     document: dict[str, Any],
     *,
     top: int,
     trials: int | None,
     store: Callable[[], None],
     check_open: Callable[[], None],
+    on_score: Callable[[dict[str, Any], dict[str, Any]], None] | None = None,
     wait_s: float = 10.0,
 ) -> None:
-    """Validate the best ``top`` elites (``trials`` held-out trials each; None: the server's
-    default), writing each result into ``document["held_out"]`` and calling ``store()``.
+    """Validate the best ``top`` elites of the co-evolution ``run_id`` (``trials`` held-out
+    trials each; None: the server's default), writing each result into
+    ``document["held_out"]``, then calling ``store()`` and ``on_score(elite, record)``.
     ``check_open()`` raises when the co-evolution was cancelled meanwhile. A validation the
     server refuses (e.g. cancelled by hand) is stored as failed with the reason."""
     todo = to_validate(document, top)
@@ -69,7 +72,8 @@ def validate_elites(
             if err.status not in (400, 409):
                 raise
             refused[elite["run_id"]] = err.message
-    log.info("validating %d elites on held-out trials: %s", len(todo), ", ".join(e["run_id"] for e in todo))
+    log.info("co-evolution %s: validating %d elites on held-out trials (body runs %s)", run_id, len(todo),
+             ", ".join(e["run_id"] for e in todo))
     for elite in todo:
         rid = elite["run_id"]
         check_open()
@@ -82,6 +86,9 @@ def validate_elites(
             except RunStopped as err:  # its validation run was cancelled by hand
                 held[rid] = {"validation_id": None, "trials": trials, "status": "failed", "score": None,
                              "scores": [], "error": str(err)}
-        log.info("elite %d (body run %s): training %s, held-out %s (%s)", elite["rank"], rid,
-                 elite["fitness"], held[rid]["score"], held[rid]["status"])
+        log.info("co-evolution %s: elite %d (body run %s, validation %s): training %s, held-out %s (%s)", run_id,
+                 elite["rank"], rid, held[rid]["validation_id"], elite["fitness"], held[rid]["score"],
+                 held[rid]["status"])
         store()
+        if on_score is not None:
+            on_score(elite, held[rid])

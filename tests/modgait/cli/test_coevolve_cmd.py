@@ -140,6 +140,7 @@ def test_a_tiny_coevolution_through_the_command_then_resume_recognises_it(server
     assert len(held) == 2 and "held-out    elite 1 cell" in held[0] and f"(body run {best_run['id']})" in held[0]
     assert "on 3 trials" in held[0] and "held-out -" not in held[0]
     assert "elite 1 cell" in result.output  # the command prints them when it ends
+    assert "held-out elite 1 (body run" in result.output and "held-out elite 2 (body run" in result.output
     # the best body's gait was rendered to its body run's best.gif at the end
     with ApiClient(server) as client:
         assert "best.gif" in {a["name"] for a in client.list_artifacts(best_run["id"])}
