@@ -21,6 +21,32 @@ def validation_lines(validation: dict[str, Any]) -> list[str]:
     return [head, table(["rank", "evaluation", "training", "held-out", "held-out evaluations", "status"], rows)]
 
 
+def _validate_coevolution(client: Any, run_id: str, document: dict[str, Any], top: int, trials: int | None,
+                          *, wait: bool, as_json: bool) -> None:
+    """`validate UMBRELLA`: the ended co-evolution's best `top` elites, scores stored in its document."""
+    from modgait.cli.umbrella import held_out_lines
+    from modgait.protocol.status import TERMINAL_RUN_STATUSES
+    from modgait.taskmanager.coevolution.driver import store_document
+    from modgait.taskmanager.coevolution.held_out import validate_elites
+
+    run = client.get_run(run_id)
+    if run["status"] not in TERMINAL_RUN_STATUSES:
+        raise click.ClickException(f"run {run_id} is a co-evolution that is {run['status']}: it validates its best "
+                                   "elites itself when it ends (modgait coevolve --validate-top K)")
+    if not wait:
+        raise click.UsageError("a co-evolution's elites are validated with --wait: their scores are stored as they come in")
+    if trials is not None and trials % int(run["trials"]):
+        raise click.BadParameter(f"{trials} held-out trials are not whole evaluations of {run['trials']} trials",
+                                 param_hint="--trials")
+    validate_elites(client, run_id, document, top=top, trials=trials,
+                    store=lambda: store_document(client, run_id, document), check_open=lambda: None)
+    if as_json:
+        click.echo(json.dumps(document.get("held_out") or {}))
+        return
+    for line in held_out_lines(document):
+        click.echo(line)
+
+
 def print_progress(done: int, total: int) -> None:
     click.echo(f"  held-out evaluations {done}/{total}", err=True)
 
@@ -50,12 +76,22 @@ def validate(run_id: str, server: str, token: str | None, top: int, trials: int 
     one is printed, nothing is simulated twice.
 
     \b
+    A co-evolution's umbrella run (`modgait coevolve`, once it has ended) validates its best
+    --top elites instead, each its body run's best vector, and stores their scores with the
+    co-evolution; elites that have a score keep it, so --top K adds the next ones.
+
+    \b
     Example: modgait validate RUN_ID --server http://127.0.0.1:8642 --top 3 --trials 9
     """
+    from modgait.cli.umbrella import coevolution_document
     from modgait.taskmanager import RunStopped
     from modgait.taskmanager.validation import validate_run
 
     with make_client(server, token) as client:
+        document = coevolution_document(client, run_id)
+        if document is not None:
+            _validate_coevolution(client, run_id, document, top, trials, wait=wait, as_json=as_json)
+            return
         if wait:
             try:
                 done = validate_run(client, run_id, top=top, trials=trials,

@@ -220,6 +220,11 @@ def is_coevolution(client: ApiClient, run_id: str) -> bool:
     return any(a.get("name") == DOCUMENT for a in client.list_artifacts(run_id))
 
 
+def store_document(client: ApiClient, run_id: str, document: dict[str, Any]) -> None:
+    """Store the umbrella's document (and its dashboard view) as the driver does."""
+    _put_document(client, run_id, document)
+
+
 def _put_document(client: ApiClient, run_id: str, document: dict[str, Any]) -> None:
     """Store the document and, once the loop exists, the dashboard's view of its archive
     (``elites.archive_view``, derived from the document alone)."""

@@ -69,7 +69,7 @@ def validate_elites(
         try:
             client.validate(elite["run_id"], 1, trials)
         except ApiError as err:
-            if err.status not in (400, 409):
+            if err.status != 409:  # closed by hand, nothing to validate: said, not asked again
                 raise
             refused[elite["run_id"]] = err.message
     log.info("co-evolution %s: validating %d elites on held-out trials (body runs %s)", run_id, len(todo),
