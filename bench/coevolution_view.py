@@ -28,7 +28,7 @@ from modgait.sim.robot.layout import build_layout
 from modgait.sim.robot.spec import ModuleSpec
 from modgait.taskmanager.coevolution import MapElites, MapElitesOptions
 from modgait.taskmanager.coevolution.driver import body_problem
-from modgait.taskmanager.coevolution.elites import archive_stats, archive_view, elites
+from modgait.taskmanager.coevolution.elites import archive_stats, archive_view, body_key, elites
 
 BASE = {"kind": "locomotion", "robot": {"preset": "quadruped"}, "controller": {"type": "cpg"}}
 
@@ -45,7 +45,8 @@ def filled_document(generations: int, max_modules: int, seed: int) -> dict:
                      "fitness": f} for b, f in zip(bodies, fitnesses, strict=True)]
         loop.tell(bodies, fitnesses, payloads)
         told += [{"generation": generation, "index": k, "run_id": f"{generation:04d}{k:04d}" + "0" * 24,
-                  "fitness": f, "evaluations": 160} for k, f in enumerate(fitnesses)]
+                  "fitness": f, "evaluations": 160, "body_key": body_key(b)}
+                 for k, (b, f) in enumerate(zip(bodies, fitnesses, strict=True))]
         curve.append({"generation": generation, "best": max(fitnesses), **archive_stats(loop)})
     return {"format": "modgait-coevolution", "version": 1,
             "config": {"loop": "map-elites", "budget": 160 * len(told)}, "loop": loop.to_state(),

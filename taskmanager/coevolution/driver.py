@@ -53,7 +53,7 @@ from .config import (
     check_config,
     make_loop,
 )
-from .elites import VIEW_ARTIFACT, archive_stats, archive_view, elites
+from .elites import VIEW_ARTIFACT, archive_stats, archive_view, body_key, elites
 from .held_out import validate_elites
 
 log = logging.getLogger(__name__)
@@ -535,7 +535,7 @@ class CoevolutionDriver:
             for body, o in zip(bodies, outcomes, strict=True)
         ]
         loop.tell(bodies, fitnesses, payloads)
-        for k, (rid, o) in enumerate(zip(run_ids, outcomes, strict=True)):
+        for k, (body, rid, o) in enumerate(zip(bodies, run_ids, outcomes, strict=True)):
             document["told"].append(
                 {
                     "generation": generation,
@@ -543,6 +543,7 @@ class CoevolutionDriver:
                     "run_id": rid,
                     "fitness": o["fitness"],
                     "evaluations": o["evaluations"],
+                    "body_key": body_key(body),  # which elite it is (elites.body_key)
                 }
             )
         document["evaluations"] += sum(o["evaluations"] for o in outcomes)

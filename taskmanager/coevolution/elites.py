@@ -16,6 +16,8 @@ body that walks backwards adds nothing), so it never falls as the archive grows.
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 from typing import Any
 
@@ -62,16 +64,21 @@ def archive_stats(loop: BodyLoop) -> dict[str, Any]:
     }
 
 
-def _told_by_fitness(document: dict[str, Any]) -> dict[float, dict[str, Any]]:
-    """Told bodies by fitness, the first told of equal ones. The loop's state keeps an
-    elite's body and fitness, not its run; a fitness is a float the elite and its told
-    entry share exactly (both are the body run's best), and two body runs on different
-    seeds do not reach the same float."""
-    told: dict[float, dict[str, Any]] = {}
-    for t in document["told"]:
-        if t["fitness"] is not None:
-            told.setdefault(float(t["fitness"]), t)
-    return told
+def body_key(body: ModuleSpec) -> str:
+    """A short digest of a body, the same for equal trees (children in any order)."""
+    text = json.dumps(body.model_dump(mode="json"), sort_keys=True, separators=(",", ":"))
+    return hashlib.blake2b(text.encode(), digest_size=8).hexdigest()
+
+
+def _source(document: dict[str, Any], entry: Scored) -> dict[str, Any] | None:
+    """The told entry an elite came from. The loop's state keeps an elite's body and
+    fitness, not its run; the told entry keeps its run, its fitness (the same float: both
+    are the body run's best) and its body's key. Documents written before told entries
+    kept a key are matched by fitness alone (the first told of equal ones)."""
+    key = body_key(entry.body)
+    by_fitness = [t for t in document["told"] if t["fitness"] is not None and float(t["fitness"]) == entry.fitness]
+    keyed = [t for t in by_fitness if t.get("body_key", key) == key]
+    return keyed[0] if keyed else None
 
 
 def elites(document: dict[str, Any]) -> list[dict[str, Any]]:
@@ -82,12 +89,11 @@ def elites(document: dict[str, Any]) -> list[dict[str, Any]]:
         return []
     loop = restore(document["loop"])
     grid = grid_of(loop)
-    told = _told_by_fitness(document)
     held_out = document.get("held_out") or {}
     kept = sorted((s for s in loop.kept if math.isfinite(s.fitness)), key=lambda s: -s.fitness)
     rows = []
     for rank, entry in enumerate(kept, start=1):
-        source = told.get(entry.fitness)
+        source = _source(document, entry)
         run_id = None if source is None else source["run_id"]
         rows.append(
             {

@@ -8,7 +8,13 @@ import json
 import pytest
 from modgait.sim.robot.presets import cross_body, hexapod_body, quadruped_body, snake_body
 from modgait.taskmanager.coevolution import BodyGA, BodyGAOptions, MapElites, MapElitesOptions
-from modgait.taskmanager.coevolution.elites import archive_stats, archive_view, elites, sketch
+from modgait.taskmanager.coevolution.elites import (
+    archive_stats,
+    archive_view,
+    body_key,
+    elites,
+    sketch,
+)
 
 PRESETS = [snake_body(4), quadruped_body(), cross_body(), hexapod_body()]
 
@@ -35,6 +41,21 @@ def test_elites_are_ranked_placed_and_matched_to_their_body_runs():
     assert [r["cell"] for r in rows] == [[5, 4], [1, 9], [4, 4]]
     assert rows[0]["held_out"] == {"score": 0.7, "status": "done"} and rows[1]["held_out"] is None
     assert rows[0]["params"] == [3.0] and set(rows[0]["descriptors"]) >= {"limbs", "length_of_limbs"}
+
+
+def test_elites_of_equal_fitness_are_told_apart_by_their_bodies():
+    loop = MapElites(0, MapElitesOptions())
+    _told(loop, PRESETS, [1.0, 1.0, 1.0, 1.0])
+    document = _document(loop, [1.0] * 4)
+    for t, body in zip(document["told"], PRESETS, strict=True):
+        t["body_key"] = body_key(body)
+    runs = {tuple(r["cell"]): r["run_id"] for r in elites(document)}
+    assert sorted(runs.values()) == ["run0", "run1", "run2", "run3"]
+    assert body_key(quadruped_body()) == body_key(quadruped_body()) != body_key(cross_body())
+    # a document whose told entries have no key: matched by fitness alone, the first told
+    for t in document["told"]:
+        del t["body_key"]
+    assert {r["run_id"] for r in elites(document)} == {"run0"}
 
 
 def test_coverage_and_qd_score_clip_fitness_at_zero():

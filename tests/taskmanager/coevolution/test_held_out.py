@@ -10,11 +10,12 @@ from typing import Any
 import pytest
 from click.testing import CliRunner
 from modgait.protocol.client import ApiClient
+from modgait.sim.robot.spec import ModuleSpec
 from modgait.taskmanager.coevolution import held_out as held_out_module
 from modgait.taskmanager.coevolution import restore
 from modgait.taskmanager.coevolution.config import CoevolutionConfigError
 from modgait.taskmanager.coevolution.driver import create_coevolution, read_document
-from modgait.taskmanager.coevolution.elites import VIEW_ARTIFACT, archive_stats, elites
+from modgait.taskmanager.coevolution.elites import VIEW_ARTIFACT, archive_stats, body_key, elites
 
 from modgait.cli import main
 
@@ -57,6 +58,10 @@ def test_the_best_elites_get_held_out_scores_and_a_crash_mid_validation_resumes(
     assert result.status == "finished" and result.evaluations == 12  # no generation more
     document = read_document(client, run_id)
     assert len(elites(document)) == 3  # three bodies, three cells
+    bodies = {e["run_id"]: e["body"] for e in elites(document)}
+    for t in document["told"]:  # each told entry names its body: the elite it is
+        assert t["body_key"] == body_key(ModuleSpec.model_validate(client.get_run(t["run_id"])["problem"]["robot"]["body"]))
+        assert ModuleSpec.model_validate(bodies[t["run_id"]]) == ModuleSpec.model_validate(client.get_run(t["run_id"])["problem"]["robot"]["body"])
     top = elites(document)
     assert list(document["held_out"]) == [e["run_id"] for e in top]
     assert document["held_out"][calls[0]] == first[calls[0]]  # kept, not validated again
