@@ -583,7 +583,7 @@ class CoevolutionDriver:
             return
         try:
             render_best(self.client, body_run_id)
-        except (NothingToRender, RuntimeError, OSError) as err:
+        except (NothingToRender, ApiError, RuntimeError, OSError) as err:
             log.warning("co-evolution %s: body run %s not rendered: %s", self.run_id, body_run_id, err)
 
     def _report(
