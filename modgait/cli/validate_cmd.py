@@ -55,7 +55,7 @@ def print_progress(done: int, total: int) -> None:
 @click.argument("run_id")
 @server_options
 @click.option("--top", type=click.IntRange(1, 100), default=1, show_default=True,
-              help="Validate the run's best K done evaluations.")
+              help="Validate the run's best K done evaluations (a co-evolution's: its best K elites).")
 @click.option("--trials", type=click.IntRange(1, 100), default=None,
               help="Held-out trials per vector, a multiple of the run's trials.  [default: three evaluations' worth]")
 @click.option("--wait/--no-wait", default=True, show_default=True,
@@ -75,7 +75,6 @@ def validate(run_id: str, server: str, token: str | None, top: int, trials: int 
     --top and --trials finds the same validation: an interrupted one continues, a finished
     one is printed, nothing is simulated twice.
 
-    \b
     A co-evolution's umbrella run (`modgait coevolve`, once it has ended) validates its best
     --top elites instead, each its body run's best vector, and stores their scores with the
     co-evolution; elites that have a score keep it, so --top K adds the next ones.
