@@ -359,14 +359,19 @@ class ApiClient:
     # -- evaluations ------------------------------------------------------------------
 
     def post_evaluations(
-        self, run_id: str, generation: int, batch_key: str, params: Sequence[Sequence[float]]
+        self, run_id: str, generation: int, batch_key: str, params: Sequence[Sequence[float]],
+        prune_below: float | None = None,
     ) -> list[str]:
-        """Post one batch of parameter vectors; idempotent per `batch_key`. Returns the ids."""
-        body = {
+        """Post one batch of parameter vectors; idempotent per `batch_key`. Returns the ids.
+        With `prune_below` (runs with aggregate min), an evaluation is pruned once one of its
+        trials scores below it (docs/api.md, "Pruning")."""
+        body: dict[str, Any] = {
             "generation": generation,
             "batch_key": batch_key,
             "params": [[float(x) for x in vec] for vec in params],
         }
+        if prune_below is not None:
+            body["prune_below"] = float(prune_below)
         return self._json("POST", f"/runs/{_seg(run_id)}/evaluations", json=body)["ids"]
 
     def list_evaluations(

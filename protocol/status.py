@@ -24,6 +24,9 @@ class EvalStatus(StrEnum):
     FAILED = "failed"
     # the run was cancelled or failed before the evaluation finished
     CANCELLED = "cancelled"
+    # of an evaluation only: a trial scored below the batch's prune_below, so its remaining
+    # trials were skipped; its upper_bound (the min of the trials run) is not a fitness
+    PRUNED = "pruned"
 
 
 class ValidationStatus(StrEnum):
@@ -42,8 +45,11 @@ TERMINAL_RUN_STATUSES = frozenset({RunStatus.FINISHED, RunStatus.CANCELLED, RunS
 # Closing a run with one of these stops its work: open evaluations and jobs are cancelled.
 # ("finished" does not: the task manager finishes a run once its work is done.)
 CLOSING_RUN_STATUSES = frozenset({RunStatus.CANCELLED, RunStatus.FAILED})
-FINAL_EVAL_STATUSES = frozenset({EvalStatus.DONE, EvalStatus.FAILED, EvalStatus.CANCELLED})
+FINAL_EVAL_STATUSES = frozenset({EvalStatus.DONE, EvalStatus.FAILED, EvalStatus.CANCELLED, EvalStatus.PRUNED})
 FINAL_TRIAL_STATUSES = FINAL_EVAL_STATUSES
+# of evaluations: those that spent their share of a run's evaluation budget (a cancelled one
+# was cut short by the run's close, not by its own trials)
+SPENT_EVAL_STATUSES = (EvalStatus.DONE, EvalStatus.FAILED, EvalStatus.PRUNED)
 # of evaluations and trials: not final yet
 OPEN_STATUSES = (EvalStatus.PENDING, EvalStatus.RUNNING)
 

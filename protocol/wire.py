@@ -245,6 +245,7 @@ class RunCounts(_Out):
     done: int
     failed: int
     cancelled: int = Field(default=0, description="listed only when non-zero (a cancelled or failed run)")
+    pruned: int = Field(default=0, description="listed only when non-zero (a run whose batches set prune_below)")
 
 
 class BestRef(_Out):
@@ -387,6 +388,11 @@ class EvaluationsCreate(_Body):
     generation: Int(0, MAX_GENERATION) = 0
     batch_key: BatchKey | None = None
     params: Annotated[list[UnitVector], Field(min_length=1, max_length=MAX_BATCH)]
+    prune_below: float | None = Field(
+        default=None,
+        description="runs with aggregate min only: an evaluation is pruned (its remaining trials skipped) once one of its"
+        " trials scores strictly below this finite number; a re-post keeps the batch's first value",
+    )
 
 
 class IdList(_Out):
@@ -414,7 +420,11 @@ class Evaluation(_Out):
     index: int
     params: list[float]
     status: EvalStatus
-    fitness: float | None
+    fitness: float | None = Field(description="the run's aggregate of the trials; null unless done")
+    upper_bound: float | None = Field(
+        default=None, description="of a pruned evaluation: the min of the trials run, which its fitness could not exceed"
+    )
+    prune_below: float | None = Field(default=None, description="the threshold its batch was posted with, or null")
     trials: list[Trial]
 
 
@@ -441,7 +451,7 @@ class WaitRequest(_Body):
 
 
 class WaitResponse(_Out):
-    done: list[Evaluation] = Field(description="the finished (done, failed or cancelled) evaluations")
+    done: list[Evaluation] = Field(description="the finished (done, failed, pruned or cancelled) evaluations")
     pending: list[str]
     retry_after_s: float | None = Field(
         default=None, description="set when the server answered early because it is busy: wait this long"

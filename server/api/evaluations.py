@@ -28,13 +28,14 @@ def post_evaluations(run_id: str):
     dimension = store().get_run(run_id)["dimension"]
     body = parse_body(EvaluationsCreate, limit=batch_body_bytes(dimension))
     ids, created = store().add_evaluations(
-        run_id, generation=body.generation, params=body.params, batch_key=body.batch_key
+        run_id, generation=body.generation, params=body.params, batch_key=body.batch_key, prune_below=body.prune_below
     )
     if created:
         state().jobs_changed.notify()
     log.info(
-        "evaluations %s run=%s generation=%d batch_key=%s count=%d",
+        "evaluations %s run=%s generation=%d batch_key=%s count=%d prune_below=%s",
         "posted" if created else "re-posted (no change)", run_id, body.generation, body.batch_key, len(ids),
+        body.prune_below,
     )
     return jsonify({"ids": ids}), 201 if created else 200
 

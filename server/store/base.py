@@ -84,6 +84,7 @@ class Batch:
     params: Sequence[Sequence[float]]
     batch_key: str | None
     digest: str
+    prune_below: float | None = None  # the batch's pruning threshold (``rules.settle``)
 
 
 @dataclass(frozen=True)
@@ -268,9 +269,15 @@ class Store(ABC):
         generation: int,
         params: Sequence[Sequence[float]],
         batch_key: str | None = None,
+        prune_below: float | None = None,
     ) -> tuple[list[str], bool]:
         """Create one evaluation per vector, with one pending job per trial. A new batch
         updates the run (``updated_at``; a re-post creates nothing and changes nothing).
+        With ``prune_below`` an evaluation is pruned once a trial scores below it
+        (``rules.settle``), and the batch's jobs are handed out trial by trial
+        (``rules.claim_order``: trial 0 of every evaluation before any trial 1), so that the
+        later trials are still queued when the first results arrive and those of a pruned
+        evaluation are cancelled unrun.
 
         Returns:
             ``(ids, created)``. When ``batch_key`` was seen before for this run, returns
@@ -278,9 +285,10 @@ class Store(ABC):
         Raises:
             ``NotFound``; ``Conflict`` (``run_closed``) for a closed run, or
             (``batch_key_conflict``) when the key was used with different vectors;
-            ``InvalidArgument`` for a vector of the wrong dimension (``rules.check_batch``).
+            ``InvalidArgument`` for a vector of the wrong dimension, or ``prune_below`` for a
+            run whose aggregate is not min (``rules.check_batch``).
         """
-        return self._add_evaluations(Batch(run_id, generation, params, batch_key, params_hash(params)))
+        return self._add_evaluations(Batch(run_id, generation, params, batch_key, params_hash(params), prune_below))
 
     @abstractmethod
     def _add_evaluations(self, batch: Batch) -> tuple[list[str], bool]:
@@ -385,10 +393,10 @@ class Store(ABC):
     ) -> list[dict[str, Any]]:
         """Atomically lease up to ``max_jobs`` pending jobs (fewer when the worker, or the
         client ``address`` when given, holds leases near its cap), oldest first (of one run when
-        ``run_id`` is given), reclaiming expired leases first. Of jobs posted at the same
-        instant the order is the backend's: SQLite takes them in the order of the posts,
-        MongoDB by (index in the run, trial), so two runs' batches posted at one instant
-        interleave there. Records the worker as seen.
+        ``run_id`` is given), reclaiming expired leases first; of one batch in
+        ``rules.claim_order``. Of jobs posted at the same instant the order is the backend's:
+        SQLite takes them in the order of the posts, MongoDB by (index in the run, trial), so
+        two runs' batches posted at one instant interleave there. Records the worker as seen.
         With ``plugins`` (the ``"kind:name"`` plugins the worker can run), only jobs of runs
         whose ``requires`` are all among them. Each Job carries its lease's secret,
         ``lease_token``, which its heartbeats and result must present. Returns Jobs

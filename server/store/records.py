@@ -14,9 +14,9 @@ from . import rules
 from .times import iso
 
 COUNT_KEYS = ("pending", "running", "done", "failed")
-# listed only when non-zero (runs that were cancelled or failed), so the counts of every
-# other run keep their original four keys
-OPTIONAL_COUNT_KEYS = ("cancelled",)
+# listed only when non-zero (runs that were cancelled or failed, runs whose batches set
+# prune_below), so the counts of every other run keep their original four keys
+OPTIONAL_COUNT_KEYS = ("cancelled", "pruned")
 
 
 def loads(text: str | None) -> Any:
@@ -90,6 +90,10 @@ def evaluation_record(ev: dict[str, Any], trials: list[dict[str, Any]], with_met
         "params": ev["params"],
         "status": ev["status"],
         "fitness": ev.get("fitness"),
+        # a pruned evaluation's only score: the min of the trials run when it was pruned, an
+        # upper bound of the fitness it would have had (never a fitness: `fitness` stays null)
+        "upper_bound": ev.get("upper_bound"),
+        "prune_below": ev.get("prune_below"),  # its batch's threshold, or null
         "trials": [trial_record(job, with_metrics) for job in sorted(trials, key=lambda j: j["trial"])],
         "created_at": iso(ev["created_at"]),
         "finished_at": iso(ev.get("finished_at")),

@@ -40,6 +40,8 @@ __all__ = [
     "check_artifact_quota",
     "check_lease",
     "claim_allowance",
+    "claim_order",
+    "claim_round",
     "is_better",
     "lease_end",
     "on_lease_expiry",
@@ -178,19 +180,33 @@ def unless_evaluation_final(change: TrialChange, evaluation_status: str | None, 
 # ------------------------------------------------------------- evaluations
 @dataclass(frozen=True)
 class Settlement:
-    """How an evaluation finishes: ``done`` with a fitness, or ``failed`` (its still pending
-    trials are then cancelled)."""
+    """How an evaluation finishes: ``done`` with a fitness, ``failed``, or ``pruned`` with an
+    upper bound and no fitness (the still pending trials of a failed or pruned one are then
+    cancelled: ``cancels_pending``)."""
 
-    status: Literal["done", "failed"]
+    status: Literal["done", "failed", "pruned"]
     fitness: float | None = None
+    upper_bound: float | None = None
+
+    @property
+    def cancels_pending(self) -> bool:
+        return self.status != EvalStatus.DONE
 
 
-def settle(done: Sequence[float], *, failed: int, trials: int, aggregate_name: str) -> Settlement | None:
+def settle(
+    done: Sequence[float], *, failed: int, trials: int, aggregate_name: str, prune_below: float | None = None
+) -> Settlement | None:
     """An evaluation of ``trials`` trials, of which those in ``done`` finished with these
-    fitnesses and ``failed`` failed. One failed trial fails it; with every trial done its
-    fitness is the run's aggregate; otherwise it is not finished (``None``)."""
+    fitnesses and ``failed`` failed. One failed trial fails it; one done trial strictly below
+    ``prune_below`` (a ``min`` run's batch threshold) prunes it, with the min of the done
+    trials as its upper bound, whether or not the other trials ran (so whether an evaluation
+    is pruned depends on its trials' fitnesses only, never on the order they finished in);
+    with every trial done its fitness is the run's aggregate; otherwise it is not finished
+    (``None``)."""
     if failed:
         return Settlement(EvalStatus.FAILED.value)
+    if prune_below is not None and done and min(done) < prune_below:
+        return Settlement(EvalStatus.PRUNED.value, upper_bound=float(min(done)))
     if len(done) < trials:
         return None
     return Settlement(EvalStatus.DONE.value, aggregate(aggregate_name, done))
@@ -222,17 +238,23 @@ def check_batch(
     batch_key: str | None,
     seen_hash: str | None,
     digest: str,
+    aggregate_name: str = "min",
+    prune_below: float | None = None,
 ) -> None:
     """A batch post, in this order: a ``batch_key`` seen before (``seen_hash``) with other
     vectors conflicts (``batch_key_conflict``), with the same ones it is a re-post, accepted
-    whatever the run's status since; a new batch for a finished/cancelled/failed run is
-    refused (``run_closed``); every vector has the run's dimension."""
+    whatever the run's status since (and keeping its first threshold); a new batch for a
+    finished/cancelled/failed run is refused (``run_closed``); every vector has the run's
+    dimension; ``prune_below`` is for runs whose aggregate is ``min`` only (one trial bounds
+    a min, not a mean, median or max)."""
     if seen_hash is not None:
         if seen_hash != digest:
             raise Conflict("batch_key_conflict", f"batch_key {batch_key!r} was already used with different params")
     elif run_status in TERMINAL_RUN_STATUSES:
         raise Conflict("run_closed", f"run {run_id!r} is {run_status}; it takes no new evaluations")
     check_dimensions(params, dimension)
+    if prune_below is not None and aggregate_name != "min":
+        raise InvalidArgument(f"prune_below needs a run whose aggregate is min; run {run_id!r}'s is {aggregate_name}")
 
 
 # --------------------------------------------------------------------- runs
@@ -264,6 +286,22 @@ def run_transition(run_id: str, current: str, new: str | None) -> RunTransition:
     if current in TERMINAL_RUN_STATUSES:
         raise Conflict("run_closed", f"run {run_id!r} is {current}; its status cannot change")
     return RunTransition(write=True, close=new in CLOSING_RUN_STATUSES)
+
+
+def claim_order(evaluations: int, trials: int, prune_below: float | None) -> list[tuple[int, int]]:
+    """The order a batch's jobs are handed out in, as (evaluation in the batch, trial): with
+    a pruning threshold trial by trial (every evaluation's trial 0, then every trial 1, ...),
+    so that its later trials are still queued when the first results can prune them;
+    otherwise evaluation by evaluation, so that evaluations finish one after the other."""
+    if prune_below is not None:
+        return [(i, t) for t in range(trials) for i in range(evaluations)]
+    return [(i, t) for i in range(evaluations) for t in range(trials)]
+
+
+def claim_round(trial: int, prune_below: float | None) -> int:
+    """`claim_order` as a sort key that comes before (index, trial) (MongoDB's): a pruning
+    batch's jobs are ranked by trial first, any other's all alike."""
+    return trial if prune_below is not None else 0
 
 
 def status_after_batch(current: str) -> str:

@@ -45,8 +45,9 @@ INDEXES: dict[str, list[tuple[list[tuple[str, int]], dict[str, Any]]]] = {
         ([("staging", ASC)], {"sparse": True}),  # only evaluations of a post in progress
     ],
     "jobs": [
-        ([("pool", ASC), ("status", ASC), ("created_at", ASC), ("idx", ASC), ("trial", ASC)], {}),
-        ([("run_id", ASC), ("status", ASC), ("created_at", ASC), ("idx", ASC), ("trial", ASC)], {}),
+        # the claim order (jobs._CLAIM_ORDER)
+        ([("pool", ASC), ("status", ASC), ("created_at", ASC), ("round", ASC), ("idx", ASC), ("trial", ASC)], {}),
+        ([("run_id", ASC), ("status", ASC), ("created_at", ASC), ("round", ASC), ("idx", ASC), ("trial", ASC)], {}),
         ([("status", ASC), ("lease_expires_at", ASC)], {}),
         ([("evaluation_id", ASC), ("trial", ASC)], {}),
         # the leases a worker or a client address holds (the claim caps count them)
@@ -206,7 +207,8 @@ class MongoBase(Store):
         for doc in list(self._evals.find({"staging": True, "created_at": {"$lt": cutoff}}).limit(100)):
             run = self._runs.find_one({"_id": doc["run_id"]})
             if run is not None and doc["status"] in OPEN_STATUSES and run["status"] not in CLOSING_RUN_STATUSES:
-                insert_ignoring_duplicates(self._jobs, job_docs(run, doc["_id"], doc["idx"], doc["created_at"]))
+                insert_ignoring_duplicates(self._jobs, job_docs(run, doc["_id"], doc["idx"], doc["created_at"],
+                                                                doc.get("prune_below")))
                 if self._is_closing(run["_id"]):
                     self._close_run_work(run["_id"], now)
             self._evals.update_one({"_id": doc["_id"]}, {"$unset": {"staging": ""}})

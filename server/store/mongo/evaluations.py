@@ -44,6 +44,7 @@ class MongoEvaluations(MongoBase):
         rules.check_batch(
             batch.run_id, run_status=run["status"], dimension=run["dimension"], params=batch.params,
             batch_key=batch.batch_key, seen_hash=seen["params_hash"] if seen is not None else None, digest=batch.digest,
+            aggregate_name=run["aggregate"], prune_below=batch.prune_below,
         )  # fmt: skip
         if seen is not None and seen.get("complete"):
             return list(seen["ids"]), False
@@ -95,10 +96,10 @@ class MongoEvaluations(MongoBase):
         duplicating any of it."""
         evals, jobs = [], []
         for i, (eid, vec) in enumerate(zip(ids, batch.params, strict=True)):
-            doc = eval_doc(run, eid, start + i, batch.generation, vec, now)
+            doc = eval_doc(run, eid, start + i, batch.generation, vec, now, batch.prune_below)
             doc["staging"] = True  # until its jobs are in: see _repair_staged
             evals.append(doc)
-            jobs.extend(job_docs(run, eid, start + i, now))
+            jobs.extend(job_docs(run, eid, start + i, now, batch.prune_below))
         for attempt in range(WRITE_RETRIES + 1):
             try:
                 insert_ignoring_duplicates(self._evals, evals)

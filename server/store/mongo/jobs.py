@@ -34,7 +34,9 @@ from .documents import as_row
 
 log = logging.getLogger("modgait.store")
 
-_CLAIM_ORDER = [("created_at", 1), ("idx", 1), ("trial", 1)]
+# "round" puts a pruning batch's jobs trial by trial (rules.claim_round); jobs stored before
+# it existed lack it, alike within their batch (one created_at), so their order is as before
+_CLAIM_ORDER = [("created_at", 1), ("round", 1), ("idx", 1), ("trial", 1)]
 _FINAL = sorted(FINAL_EVAL_STATUSES)
 
 
@@ -235,22 +237,27 @@ class MongoJobs(MongoBase):
             return
         result = rules.settle(
             [float(v) for v in ev["tf"].values() if v is not None], failed=ev["n_failed"], trials=ev["trials"],
-            aggregate_name=ev["aggregate"],
+            aggregate_name=ev["aggregate"], prune_below=ev.get("prune_below"),
         )  # fmt: skip
         if result is None:
             return
         res = self._evals.update_one(
             {"_id": evaluation_id, "status": {"$nin": _FINAL}},
-            {"$set": {"status": result.status, "fitness": result.fitness, "updated_at": now, "finished_at": now}},
+            {"$set": {"status": result.status, "fitness": result.fitness, "upper_bound": result.upper_bound,
+                      "updated_at": now, "finished_at": now}},
         )
         if not res.modified_count:
             return
-        if result.status == EvalStatus.FAILED:
+        if result.cancels_pending:
             self._jobs.update_many(
                 {"evaluation_id": evaluation_id, "status": TrialStatus.PENDING.value},
                 {"$set": {"status": TrialStatus.CANCELLED.value, "finished_at": now}},
             )
-            log.warning("evaluation failed evaluation=%s run=%s", evaluation_id, ev["run_id"])
+            if result.status == EvalStatus.FAILED:
+                log.warning("evaluation failed evaluation=%s run=%s", evaluation_id, ev["run_id"])
+            else:
+                log.info("evaluation pruned evaluation=%s run=%s upper_bound=%s prune_below=%s", evaluation_id,
+                         ev["run_id"], result.upper_bound, ev.get("prune_below"))
             return
         assert result.fitness is not None  # a done settlement always has one
         self._offer_best(ev["run_id"], evaluation_id, ev["idx"], result.fitness, now)

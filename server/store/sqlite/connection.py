@@ -61,7 +61,9 @@ CREATE TABLE IF NOT EXISTS evaluations (
     batch_key   TEXT,
     created_at  REAL NOT NULL,
     updated_at  REAL NOT NULL,
-    finished_at REAL
+    finished_at REAL,
+    prune_below REAL,
+    upper_bound REAL
 );
 CREATE UNIQUE INDEX IF NOT EXISTS evals_by_index ON evaluations (run_id, idx);
 CREATE INDEX IF NOT EXISTS evals_by_generation ON evaluations (run_id, generation, fitness);
@@ -206,7 +208,8 @@ class Database:
         conn = self.conn()
         added = (("runs", "requires", "TEXT NOT NULL DEFAULT '[]'"), ("runs", "environment", "TEXT"),
                  ("workers", "plugins", "TEXT"), ("workers", "exited_at", "REAL"), ("jobs", "lease_token", "TEXT"),
-                 ("jobs", "client_addr", "TEXT"), ("runs", "validates", "TEXT"), ("runs", "validation_key", "TEXT"))  # fmt: skip
+                 ("jobs", "client_addr", "TEXT"), ("runs", "validates", "TEXT"), ("runs", "validation_key", "TEXT"),
+                 ("evaluations", "prune_below", "REAL"), ("evaluations", "upper_bound", "REAL"))  # fmt: skip
         for table, name, decl in added:
             have = {row[1] for row in conn.execute(f"PRAGMA table_info({table})")}
             if name not in have:

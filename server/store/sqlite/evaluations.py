@@ -18,7 +18,7 @@ from ..listing import EvalListing, Phase
 from ..records import evaluation_record
 from .base import SqliteBase
 
-_EVAL_COLS = "id, run_id, generation, idx, params, status, fitness, created_at, finished_at"
+_EVAL_COLS = "id, run_id, generation, idx, params, status, fitness, upper_bound, prune_below, created_at, finished_at"
 _TRIAL_COLS = "id, evaluation_id, trial, seed, status, attempt, worker_id, fitness, error, wall_time_s, started_at, finished_at"
 
 
@@ -57,6 +57,7 @@ class SqliteEvaluations(SqliteBase):
             rules.check_batch(
                 batch.run_id, run_status=run["status"], dimension=run["dimension"], params=batch.params,
                 batch_key=batch.batch_key, seen_hash=seen["params_hash"] if seen is not None else None, digest=batch.digest,
+                aggregate_name=run["aggregate"], prune_below=batch.prune_below,
             )  # fmt: skip
             if seen is not None:
                 return json.loads(seen["ids"]), False
@@ -67,20 +68,20 @@ class SqliteEvaluations(SqliteBase):
         start, run_id = run["next_index"], batch.run_id
         ids = [new_id() for _ in batch.params]
         conn.executemany(
-            "INSERT INTO evaluations (id, run_id, generation, idx, params, status, batch_key, created_at, updated_at)"
-            " VALUES (?, ?, ?, ?, ?, 'pending', ?, ?, ?)",
+            "INSERT INTO evaluations (id, run_id, generation, idx, params, status, batch_key, prune_below, created_at,"
+            " updated_at) VALUES (?, ?, ?, ?, ?, 'pending', ?, ?, ?, ?)",
             [
-                (eid, run_id, batch.generation, start + i, json.dumps([float(x) for x in row]), batch.batch_key, now, now)
+                (eid, run_id, batch.generation, start + i, json.dumps([float(x) for x in row]), batch.batch_key,
+                 batch.prune_below, now, now)
                 for i, (eid, row) in enumerate(zip(ids, batch.params, strict=True))
             ],
         )
+        # claims take jobs in the order of their rows: a pruning batch's trial by trial
+        # (Store.add_evaluations), any other's evaluation by evaluation
+        order = rules.claim_order(len(ids), run["trials"], batch.prune_below)
         conn.executemany(
             "INSERT INTO jobs (id, run_id, evaluation_id, trial, seed, pool, status) VALUES (?, ?, ?, ?, ?, ?, 'pending')",
-            [
-                (job_id_for(eid, t), run_id, eid, t, derive_seed(run["seed"], start + i, t), run["pool"])
-                for i, eid in enumerate(ids)
-                for t in range(run["trials"])
-            ],
+            [(job_id_for(ids[i], t), run_id, ids[i], t, derive_seed(run["seed"], start + i, t), run["pool"]) for i, t in order],
         )
         conn.execute(
             "UPDATE runs SET next_index = ?, status = ?, updated_at = ? WHERE id = ?",

@@ -80,7 +80,8 @@ class TrialSet:
         self._trials: dict[str, list[dict[str, Any]]] = {}  # evaluation id -> its jobs
         self._evals: dict[str, dict[str, Any]] = {}  # evaluation id -> run_id, status, idx
         rows = conn.execute(
-            "SELECT jobs.*, evaluations.status AS ev_status, evaluations.idx AS ev_idx FROM jobs"
+            "SELECT jobs.*, evaluations.status AS ev_status, evaluations.idx AS ev_idx,"
+            " evaluations.prune_below AS ev_prune_below FROM jobs"
             " LEFT JOIN evaluations ON evaluations.id = jobs.evaluation_id"
             " WHERE jobs.evaluation_id IN (SELECT evaluation_id FROM jobs WHERE id IN (SELECT value FROM json_each(?)))"
             " ORDER BY jobs.evaluation_id, jobs.trial",
@@ -88,11 +89,12 @@ class TrialSet:
         ).fetchall()
         for row in rows:
             job = dict(row)
-            ev_status, ev_idx = job.pop("ev_status"), job.pop("ev_idx")
+            ev_status, ev_idx, prune_below = job.pop("ev_status"), job.pop("ev_idx"), job.pop("ev_prune_below")
             self.jobs[job["id"]] = job
             self._trials.setdefault(job["evaluation_id"], []).append(job)
             if ev_status is not None:
-                self._evals[job["evaluation_id"]] = {"run_id": job["run_id"], "status": ev_status, "idx": ev_idx}
+                self._evals[job["evaluation_id"]] = {"run_id": job["run_id"], "status": ev_status, "idx": ev_idx,
+                                                     "prune_below": prune_below}
         self._job_changes: dict[str, dict[str, Any]] = {}
         self._eval_changes: dict[str, dict[str, Any]] = {}
         self._best: dict[str, tuple[float, int, str] | None] = {}  # run -> best (fitness, idx, evaluation)
@@ -122,18 +124,23 @@ class TrialSet:
         result = rules.settle(
             [t["fitness"] for t in trials if t["status"] == TrialStatus.DONE],
             failed=sum(t["status"] == TrialStatus.FAILED for t in trials), trials=len(trials),
-            aggregate_name=self._aggregate_of(ev["run_id"]),
+            aggregate_name=self._aggregate_of(ev["run_id"]), prune_below=ev["prune_below"],
         )  # fmt: skip
         if result is None:
             return
         ev["status"] = result.status
         self._eval_changes[evaluation_id] = {"status": result.status, "fitness": result.fitness,
-                                             "updated_at": self.now, "finished_at": self.now}  # fmt: skip
-        if result.status == EvalStatus.FAILED:
+                                             "upper_bound": result.upper_bound, "updated_at": self.now,
+                                             "finished_at": self.now}  # fmt: skip
+        if result.cancels_pending:
             for trial in trials:
                 if trial["status"] == TrialStatus.PENDING:
                     self._set_job(trial, {"status": TrialStatus.CANCELLED.value, "finished_at": self.now})
-            log.warning("evaluation failed evaluation=%s run=%s", evaluation_id, ev["run_id"])
+            if result.status == EvalStatus.FAILED:
+                log.warning("evaluation failed evaluation=%s run=%s", evaluation_id, ev["run_id"])
+            else:
+                log.info("evaluation pruned evaluation=%s run=%s upper_bound=%s prune_below=%s", evaluation_id,
+                         ev["run_id"], result.upper_bound, ev["prune_below"])
             return
         assert result.fitness is not None  # a done settlement always has one
         self._offer_best(ev["run_id"], evaluation_id, ev["idx"], result.fitness)

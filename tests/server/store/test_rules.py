@@ -119,6 +119,24 @@ def test_one_failed_trial_fails_the_evaluation_at_once():
     assert rules.settle([1.0], failed=1, trials=3, aggregate_name="min") == rules.Settlement("failed", None)
 
 
+def test_one_trial_below_the_threshold_prunes_the_evaluation_with_the_min_as_its_bound():
+    assert rules.settle([3.0, 1.0], failed=0, trials=3, aggregate_name="min", prune_below=2.0) == rules.Settlement(
+        "pruned", None, 1.0)
+    # every trial run and one below: pruned too, so the status never depends on the finishing order
+    assert rules.settle([3.0, 1.0, 4.0], failed=0, trials=3, aggregate_name="min", prune_below=2.0).status == "pruned"
+    assert rules.settle([2.0], failed=0, trials=3, aggregate_name="min", prune_below=2.0) is None  # not below
+    assert rules.settle([2.0, 3.0], failed=0, trials=2, aggregate_name="min", prune_below=2.0) == rules.Settlement(
+        "done", 2.0)
+    assert rules.settle([1.0], failed=1, trials=3, aggregate_name="min", prune_below=2.0).status == "failed"
+
+
+def test_a_pruning_batch_is_handed_out_trial_by_trial():
+    assert rules.claim_order(2, 3, 1.0) == [(0, 0), (1, 0), (0, 1), (1, 1), (0, 2), (1, 2)]
+    assert rules.claim_order(2, 3, None) == [(0, 0), (0, 1), (0, 2), (1, 0), (1, 1), (1, 2)]
+    assert [rules.claim_round(t, 1.0) for t in range(3)] == [0, 1, 2]
+    assert [rules.claim_round(t, None) for t in range(3)] == [0, 0, 0]
+
+
 def test_the_best_is_the_fittest_then_the_lowest_index():
     assert rules.is_better(1.0, 5, None)
     assert rules.is_better(2.0, 9, (1.0, 0))
