@@ -48,14 +48,49 @@ def _finite_float(text: str) -> float:
     return value
 
 
+class _NonFinite(float):
+    """A number the strict reader refuses, kept to say where it is (``_where_non_finite``)."""
+
+
+def _lenient_float(text: str) -> float:
+    value = float(text)
+    return value if math.isfinite(value) else _NonFinite(value)
+
+
+def _non_finite_at(value: Any, path: str = "") -> str | None:
+    """The path (``prune_below``, ``params[0][2]``) of the first non-finite number in a body
+    read leniently, or None."""
+    if isinstance(value, _NonFinite):
+        return path or "the body"
+    items = value.items() if isinstance(value, dict) else enumerate(value) if isinstance(value, list) else ()
+    for key, item in items:
+        found = _non_finite_at(item, f"{path}[{key}]" if isinstance(key, int) else f"{path}.{key}" if path else str(key))
+        if found is not None:
+            return found
+    return None
+
+
+def _where_non_finite(data: bytes | str) -> str:
+    """`` (at <field>)`` for a body refused for a non-finite number, so the error names the
+    field as a validation error would; empty when it cannot be told."""
+    try:
+        lenient = json.loads(data, parse_constant=_NonFinite, parse_float=_lenient_float)
+    except (ValueError, RecursionError):
+        return ""
+    where = _non_finite_at(lenient)
+    return f" (at {where})" if where else ""
+
+
 def loads_strict(data: bytes | str) -> Any:
-    """``json.loads`` that refuses non-finite numbers. Raises ``ApiError`` (400)."""
+    """``json.loads`` that refuses non-finite numbers, naming where one is. Raises
+    ``ApiError`` (400)."""
     try:
         return json.loads(data, parse_constant=_reject_constant, parse_float=_finite_float)
     except RecursionError:
         raise ApiError(400, "invalid_json", "JSON nested too deeply") from None
     except ValueError as exc:  # includes JSONDecodeError and UnicodeDecodeError
-        raise ApiError(400, "invalid_json", f"body is not valid JSON: {str(exc)[:200]}") from None
+        where = _where_non_finite(data) if not isinstance(exc, json.JSONDecodeError) else ""
+        raise ApiError(400, "invalid_json", f"body is not valid JSON: {str(exc)[:200]}{where}") from None
 
 
 def read_body(limit: int, what: str) -> bytes:

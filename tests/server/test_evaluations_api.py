@@ -185,3 +185,20 @@ def test_a_wait_answers_at_most_a_page_of_metrics(client, make_run, post_evals, 
     assert sorted(seen) == sorted(ids)
     summary = client.post("/api/v1/evaluations/wait", json={"ids": ids, "timeout_s": 0, "fields": "summary"}).json
     assert len(summary["done"]) == 5  # no metrics: no budget to spend
+
+
+def test_prune_below_is_a_finite_number_of_a_min_run(client, make_run, error_of):
+    run = make_run()
+    url = f"/api/v1/runs/{run['id']}/evaluations"
+    for bad, code in [("NaN", "invalid_json"), ("Infinity", "invalid_json"), ("-1e999", "invalid_json"),
+                      ('"1.0"', "invalid_body"), ("true", "invalid_body"), ("[1.0]", "invalid_body")]:
+        body = '{"params": [[0.1, 0.2, 0.3]], "prune_below": ' + bad + '}'  # as a client's JSON library may write it
+        err = error_of(client.post(url, data=body, content_type="application/json"), 400, code)
+        assert "prune_below" in json.dumps(err), bad
+    posted = client.post(url, json={"params": [V], "prune_below": -2})
+    assert posted.status_code == 201
+    assert client.get(f"/api/v1/evaluations/{posted.json['ids'][0]}").json["prune_below"] == -2.0
+    mean = make_run(aggregate="mean")
+    err = error_of(client.post(f"/api/v1/runs/{mean['id']}/evaluations", json={"params": [V], "prune_below": 1.0}),
+                   400, "invalid_argument")
+    assert "aggregate is min" in err["message"]
