@@ -487,6 +487,11 @@ class Job(_Out):
     lease_token: str = Field(
         description="this lease's secret: send it with every heartbeat and the result; a new one each claim"
     )
+    prune_below: float | None = Field(
+        default=None,
+        description="its evaluation's threshold, or null: once one trial of the evaluation scores below it the server"
+        " cancels the others (a result of theirs is answered accepted: false), so a worker skips those it holds",
+    )
 
 
 class ClaimResponse(_Out):

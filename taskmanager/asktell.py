@@ -48,10 +48,23 @@ def within_budget(vectors: list[np.ndarray], done: int, max_evaluations: int | N
 
 
 def told_fitness(evaluation: Mapping[str, Any]) -> float:
-    """The value told to the optimiser: a failed evaluation is the worst possible."""
+    """The value told to the optimiser: a failed evaluation is the worst possible; a pruned
+    one its upper bound, below the threshold its optimiser asked for (``prune_below``), so
+    any value there gives the same decision."""
+    if evaluation["status"] == EvalStatus.PRUNED and evaluation.get("upper_bound") is not None:
+        return float(evaluation["upper_bound"])
     if evaluation["status"] != EvalStatus.DONE or evaluation.get("fitness") is None:
         return -math.inf
     return float(evaluation["fitness"])
+
+
+def prune_threshold(optimiser: Any, aggregate_name: str) -> float | None:
+    """The ``prune_below`` a batch is posted with: the optimiser's threshold for its pending
+    batch (``Optimiser.prune_below``; None from one without it, a plugin's), for a run whose
+    aggregate is ``min`` only (one trial bounds a min, not a mean)."""
+    ask = getattr(optimiser, "prune_below", None)
+    value = ask() if aggregate_name == "min" and ask is not None else None
+    return float(value) if value is not None and math.isfinite(value) else None
 
 
 @dataclass(frozen=True)

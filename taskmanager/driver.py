@@ -23,8 +23,13 @@ from typing import Any
 
 import numpy as np
 from modgait.protocol.client import ApiClient, ApiError, ServerUnavailable
-from modgait.protocol.status import FINAL_EVAL_STATUSES, TERMINAL_RUN_STATUSES, RunStatus
-from modgait.taskmanager.asktell import BudgetLoop, told_fitness
+from modgait.protocol.status import (
+    FINAL_EVAL_STATUSES,
+    TERMINAL_RUN_STATUSES,
+    EvalStatus,
+    RunStatus,
+)
+from modgait.taskmanager.asktell import BudgetLoop, prune_threshold, told_fitness
 from modgait.taskmanager.replay import check_asks
 
 log = logging.getLogger(__name__)
@@ -52,6 +57,7 @@ class GenerationReport:
     mean: float | None
     best_so_far: float | None
     replayed: bool
+    pruned: int = 0  # evaluations pruned (a trial below the batch's prune_below)
 
 
 @dataclass
@@ -173,8 +179,9 @@ class RunDriver:
         loop = BudgetLoop(optimiser, max_evaluations=max_evals, max_generations=max_gens)
         while (batch := loop.ask()) is not None:
             generation = batch.generation
+            threshold = prune_threshold(optimiser, run["aggregate"])
             ids, evaluations = self._generation_evaluations(generation, batch.vectors, stored.pop(generation, None),
-                                                            result)
+                                                            result, threshold)
             if generation > current_generation:  # replayed generations are already recorded
                 self._call("record generation", lambda g=generation: self.client.patch_run(self.run_id, generation=g))
                 current_generation = generation
@@ -198,10 +205,11 @@ class RunDriver:
 
     def _generation_evaluations(
         self, generation: int, vectors: Sequence[np.ndarray], existing: list[dict[str, Any]] | None,
-        result: DriveResult,
+        result: DriveResult, prune_below: float | None,
     ) -> tuple[list[str], dict[str, dict[str, Any]]]:
         """The evaluation ids of an asked generation and those already final: the stored
-        ones (checked against the asks) when the server has the generation, else posted now."""
+        ones (checked against the asks) when the server has the generation, else posted now
+        (with the optimiser's pruning threshold, ``prune_below``)."""
         if existing is not None and len(existing) < len(vectors):
             # A batch the server only half stored (it died mid-insert): posting the same
             # batch key again completes it, keeping the evaluations it has.
@@ -216,10 +224,11 @@ class RunDriver:
         ids = self._call(
             f"post generation {generation}",
             lambda: self.client.post_evaluations(self.run_id, generation, f"g{generation}",
-                                                 [v.tolist() for v in vectors]),
+                                                 [v.tolist() for v in vectors], prune_below=prune_below),
         )
         result.posted_evaluations += len(ids)
-        log.info("run %s: posted generation %d (%d evaluations)", self.run_id, generation, len(ids))
+        log.info("run %s: posted generation %d (%d evaluations%s)", self.run_id, generation, len(ids),
+                 "" if prune_below is None else f", pruned below {prune_below:.6g}")
         return ids, {}
 
     def _log_stop(self, stop: str | None, max_evals: int | None, max_gens: int | None, algorithm: str,
@@ -333,7 +342,8 @@ class RunDriver:
             evaluations_done=result.evaluations,
             max_evaluations=max_evals,
             size=len(ids),
-            failed=sum(1 for i in ids if evaluations[i]["status"] == "failed"),
+            failed=sum(1 for i in ids if evaluations[i]["status"] == EvalStatus.FAILED),
+            pruned=sum(1 for i in ids if evaluations[i]["status"] == EvalStatus.PRUNED),
             best=row.get("best"),
             mean=row.get("mean"),
             best_so_far=row.get("best_so_far"),

@@ -105,6 +105,7 @@ class WorkerStats:
     done: int = 0
     failed: int = 0
     lost_leases: int = 0
+    skipped: int = 0  # held trials of evaluations pruned by another of their trials
     unsent: int = 0
     started: float = field(default_factory=time.monotonic)
 
@@ -184,9 +185,15 @@ class Worker:
                 self._deliver()
                 # Jobs already claimed are finished even after a warm shutdown request:
                 # abandoning them would leave them leased to nobody until the lease ends.
+                pruned: set[str] = set()  # evaluations this claim's own results prune
                 for job in self._claim():
-                    self._perform(job)
-                    if self._results_due():
+                    if job.get("evaluation_id") in pruned:
+                        self._skip(job)
+                        continue
+                    if self._perform(job):
+                        pruned.add(str(job.get("evaluation_id")))
+                        self._deliver()  # at once: the server cancels its queued trials on it
+                    elif self._results_due():
                         self._deliver()
                 self._status_line()
         except ColdShutdown:
@@ -314,7 +321,18 @@ class Worker:
 
     # -- running one trial ------------------------------------------------------------
 
-    def _perform(self, job: dict[str, Any]) -> None:
+    def _skip(self, job: dict[str, Any]) -> None:
+        """A held trial of an evaluation that an earlier trial of this claim prunes: the
+        server cancels it when that result arrives (``rules.cancelled_with``), so it is not
+        simulated and no result is sent."""
+        self._heartbeat.release(job["job_id"])
+        self.stats.skipped += 1
+        log.info("job %s (run %s evaluation %s trial %s) skipped: its evaluation is pruned", job["job_id"],
+                 job.get("run_id"), job.get("evaluation_id"), job.get("trial"))
+
+    def _perform(self, job: dict[str, Any]) -> bool:
+        """Simulate a job and queue its result. Returns True when the trial scored below its
+        evaluation's ``prune_below``, which prunes the evaluation."""
         job_id = job["job_id"]
         label = f"(run {job.get('run_id')} evaluation {job.get('evaluation_id')} trial {job.get('trial')})"
         self._current = f"simulating job {job_id}"
@@ -337,6 +355,8 @@ class Worker:
             log.info("job %s %s: fitness %.6g in %.2fs", job_id, label, body["fitness"], wall)
         self._last_job = time.monotonic()
         self.outbox.add(job, body, label)
+        threshold = job.get("prune_below")
+        return threshold is not None and "fitness" in body and body["fitness"] < threshold
 
     def _problem_of(self, job: dict[str, Any]) -> Any:
         """The job's problem, prepared by the evaluator once per run."""
@@ -431,10 +451,11 @@ class Worker:
         self._last_status = now
         up = now - self.stats.started
         log.info(
-            "status %s: %d done, %d failed, %d unsent, %d leases lost, up %.0fs, %s",
+            "status %s: %d done, %d failed, %d skipped, %d unsent, %d leases lost, up %.0fs, %s",
             self.worker_id,
             self.stats.done,
             self.stats.failed,
+            self.stats.skipped,
             len(self.outbox),
             self.stats.lost_leases,
             up,

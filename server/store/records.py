@@ -112,6 +112,9 @@ def job_record(job: dict[str, Any], params: list[float], problem: dict[str, Any]
         "attempt": job["attempt"],
         "lease_expires_at": iso(job["lease_expires_at"]),
         "lease_token": job["lease_token"],  # the lease's secret: only its claimer sees it
+        # its evaluation's threshold: a worker holding several of its trials skips the rest
+        # once one scores below it (the server prunes the evaluation on that result)
+        "prune_below": job.get("prune_below"),
     }
 
 

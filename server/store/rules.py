@@ -42,6 +42,7 @@ __all__ = [
     "claim_allowance",
     "claim_order",
     "claim_round",
+    "cancelled_with",
     "is_better",
     "lease_end",
     "on_lease_expiry",
@@ -181,8 +182,8 @@ def unless_evaluation_final(change: TrialChange, evaluation_status: str | None, 
 @dataclass(frozen=True)
 class Settlement:
     """How an evaluation finishes: ``done`` with a fitness, ``failed``, or ``pruned`` with an
-    upper bound and no fitness (the still pending trials of a failed or pruned one are then
-    cancelled: ``cancels_pending``)."""
+    upper bound and no fitness (some of the trials of a failed or pruned one are then
+    cancelled: ``cancels_pending``, ``cancelled_with``)."""
 
     status: Literal["done", "failed", "pruned"]
     fitness: float | None = None
@@ -191,6 +192,20 @@ class Settlement:
     @property
     def cancels_pending(self) -> bool:
         return self.status != EvalStatus.DONE
+
+
+def cancelled_with(settlement: Settlement) -> frozenset[str]:
+    """The trial statuses an evaluation's settlement cancels. A failed one cancels its
+    pending trials; a late result of one running then is still stored. A pruned one cancels
+    its running trials too: a result of theirs is refused (``False``, nothing stored, as for
+    a closed run's), since the pruned evaluation is final and told with its bound, and the
+    worker that scored the low trial skips the other trials of it that it holds unrun
+    (``worker.loop``); another worker's simulation of one is not stopped, only not kept."""
+    if settlement.status == EvalStatus.PRUNED:
+        return frozenset({TrialStatus.PENDING.value, TrialStatus.RUNNING.value})
+    if settlement.cancels_pending:
+        return frozenset({TrialStatus.PENDING.value})
+    return frozenset()
 
 
 def settle(

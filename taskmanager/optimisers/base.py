@@ -20,6 +20,13 @@ history through a fresh optimiser):
   callers get copies, so mutating them cannot corrupt the optimiser.
 * Fitness is MAXIMISED. ``None``, NaN and ``-inf`` mean "failed evaluation" and are
   treated as the worst possible value; ``+inf`` is rejected.
+* ``prune_below()`` (after ``ask()``) may name a score such that telling any value below
+  it, instead of an evaluation's true fitness below it, changes nothing the optimiser does
+  (its asks, its best): the task manager then lets the server prune an evaluation once one
+  of its trials is below it, and tells the pruned evaluation its upper bound (the min of the
+  trials run, below the threshold). Exact pruning is on by default; an optimiser for which
+  such a score is an approximation offers it only behind an option (docs/optimisers.md,
+  "Pruning").
 """
 
 from __future__ import annotations
@@ -185,6 +192,12 @@ class Optimiser(abc.ABC):
         self.evaluations += len(pending)
         self.generation += 1
         self._update(pending, values)
+
+    def prune_below(self) -> float | None:
+        """The pending batch's pruning threshold (module docstring): a finite score below
+        which an evaluation's exact value cannot change this optimiser's next decision, or
+        None (no pruning: the default, right for any optimiser that ranks every point)."""
+        return None
 
     @property
     def done(self) -> bool:

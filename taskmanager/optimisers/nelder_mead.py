@@ -66,6 +66,11 @@ class NelderMeadOptions(BaseModel):
     max_restarts: int | None = Field(
         None, ge=0, description="Restarts allowed before done; default unlimited."
     )
+    prune: bool = Field(
+        True,
+        description="Skip a candidate's remaining trials once one scores below what could "
+        "change the step (exact: the run is the same; a min run only).",
+    )
 
 
 class NelderMead(Optimiser):
@@ -141,6 +146,22 @@ class NelderMead(Optimiser):
             self._decide(self._fr, {key: float(fitnesses[0])})
         if self._phase not in ("expand", "outside", "inside", "shrink"):
             self._finish_step(previous_best)
+
+    def prune_below(self) -> float | None:
+        """Exact thresholds of the pending batch (``_decide``): a candidate scoring below the
+        worst vertex decides nothing by its value (a reflection there means the inside
+        contraction, an expansion or contraction there is rejected) and never enters the
+        simplex; in sequential mode an expansion or outside contraction only competes with the
+        reflection's fitness. A start and a shrink keep every value: no pruning."""
+        if not self.options.prune or not self.pending or self._f is None:
+            return None
+        if self._phase in ("iterate", "inside"):
+            bound = float(self._f[-1])
+        elif self._phase in ("expand", "outside"):
+            bound = self._fr
+        else:
+            return None
+        return bound if math.isfinite(bound) else None
 
     # -- the simplex rules ---------------------------------------------------------
 

@@ -6,6 +6,7 @@ Each ask returns ``batch_size`` fresh points; it never stops by itself.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -22,6 +23,11 @@ class RandomSearchOptions(BaseModel):
 
     batch_size: int | None = Field(
         None, ge=1, le=MAX_BATCH, description="Points per ask; default 4 * dimension (at least 4)."
+    )
+    prune: bool = Field(
+        True,
+        description="Skip a vector's remaining trials once one scores below the best so far "
+        "(exact: the result is the same; a min run only).",
     )
 
 
@@ -40,6 +46,13 @@ class RandomSearch(Optimiser):
 
     def _update(self, vectors: np.ndarray, fitnesses: np.ndarray) -> None:
         # Nothing to learn: the base class already tracks the best ever seen.
+        return None
+
+    def prune_below(self) -> float | None:
+        # Exact: the only decision is the best, and a vector scoring below the best of the
+        # batches before cannot become it (a tie neither: the earlier evaluation keeps it).
+        if self.options.prune and self.pending and math.isfinite(self._best_f):
+            return self._best_f
         return None
 
     def _summary(self) -> dict[str, Any]:

@@ -23,6 +23,7 @@ kept so that the committed runs recompute.
 
 from __future__ import annotations
 
+import math
 from typing import Any, Literal
 
 import numpy as np
@@ -66,6 +67,11 @@ class ScreenedCMAESOptions(BaseModel):
         ge=2,
         le=MAX_BATCH,  # a generation is one batch post
         description="Population of both CMA-ES stages; default pycma's 4 + floor(3 ln n).",
+    )
+    prune: bool = Field(
+        True,
+        description="In the screen, skip a vector's remaining trials once one scores below the "
+        "best so far (exact: only the best goes on; a min run only).",
     )
 
     @field_validator("coordinates")
@@ -141,6 +147,13 @@ class ScreenedCMAES(Optimiser):
         self._cma = CMAES(self.dimension, seed, refine, x0=start)
         self.stage = "refine"
         self.stage_starts["refine"] = self.evaluations
+
+    def prune_below(self) -> float | None:
+        # The screen is exact to prune: the refinement starts from its best, nothing else of
+        # it is kept. The descent and the refinement are CMA-ES, which ranks every point.
+        if self.options.prune and self.pending and self.stage == "screen" and math.isfinite(self._best_f):
+            return self._best_f
+        return None
 
     def _is_done(self) -> bool:
         return self.stage == "refine" and self._cma.done

@@ -76,8 +76,9 @@ class MongoJobs(MongoBase):
         self._evals.update_many(
             {"_id": {"$in": eval_ids}, "status": "pending"}, {"$set": {"status": "running", "updated_at": now}}
         )
-        params = {doc["_id"]: doc["params"] for doc in self._evals.find({"_id": {"$in": eval_ids}}, {"params": 1})}
-        return [job_record(job, params[job["evaluation_id"]], self._problem(job["run_id"])) for job in jobs]
+        evals = {doc["_id"]: doc for doc in self._evals.find({"_id": {"$in": eval_ids}}, {"params": 1, "prune_below": 1})}
+        return [job_record({**job, "prune_below": evals[job["evaluation_id"]].get("prune_below")},
+                           evals[job["evaluation_id"]]["params"], self._problem(job["run_id"])) for job in jobs]
 
     def _pending_query(self, pool: str, run_id: str | None, plugins: frozenset[str] | None) -> dict[str, Any]:
         """Pending jobs of a pool (of one run; of runs whose ``requires`` are all in
@@ -250,7 +251,7 @@ class MongoJobs(MongoBase):
             return
         if result.cancels_pending:
             self._jobs.update_many(
-                {"evaluation_id": evaluation_id, "status": TrialStatus.PENDING.value},
+                {"evaluation_id": evaluation_id, "status": {"$in": sorted(rules.cancelled_with(result))}},
                 {"$set": {"status": TrialStatus.CANCELLED.value, "finished_at": now}},
             )
             if result.status == EvalStatus.FAILED:

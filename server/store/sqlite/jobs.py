@@ -72,7 +72,7 @@ class SqliteJobs(SqliteBase):
         # the jobs with their evaluations' params in one statement, and each table written
         # in one statement for the whole claim: few rounds through sqlite3 under the lock
         rows = conn.execute(
-            "SELECT pick.*, evaluations.params FROM"
+            "SELECT pick.*, evaluations.params, evaluations.prune_below FROM"
             f" (SELECT id, run_id, evaluation_id, trial, seed, attempt, seq FROM jobs WHERE {where} ORDER BY seq LIMIT ?)"
             " AS pick JOIN evaluations ON evaluations.id = pick.evaluation_id ORDER BY pick.seq",
             [*args, allowed],

@@ -133,8 +133,9 @@ class TrialSet:
                                              "upper_bound": result.upper_bound, "updated_at": self.now,
                                              "finished_at": self.now}  # fmt: skip
         if result.cancels_pending:
+            cancelled = rules.cancelled_with(result)
             for trial in trials:
-                if trial["status"] == TrialStatus.PENDING:
+                if trial["status"] in cancelled:
                     self._set_job(trial, {"status": TrialStatus.CANCELLED.value, "finished_at": self.now})
             if result.status == EvalStatus.FAILED:
                 log.warning("evaluation failed evaluation=%s run=%s", evaluation_id, ev["run_id"])

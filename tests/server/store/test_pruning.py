@@ -43,8 +43,8 @@ def test_a_pruned_evaluation_is_never_a_fitness(store, make_run, finish):
     run = make_run(trials=2)
     ids, _ = store.add_evaluations(run["id"], generation=0, params=[V, V], prune_below=5.0)
     jobs = store.claim("w-1-0", max_jobs=4)
-    finish(store, jobs, "w-1-0", lambda j: {(ids[0], 0): 4.0, (ids[0], 1): 9.0, (ids[1], 0): 6.0, (ids[1], 1): 7.0}[
-        (j["evaluation_id"], j["trial"])])
+    assert _post(store, jobs[0], 4.0)  # (ids[0], 0): prunes it, and cancels (ids[0], 1)
+    finish(store, [j for j in jobs if j["evaluation_id"] == ids[1]], "w-1-0", lambda j: 6.0 + j["trial"])
     assert [store.get_evaluation(i)["status"] for i in ids] == ["pruned", "done"]
     assert store.best_evaluation(run["id"])["id"] == ids[1]
     assert store.get_run(run["id"])["best"]["fitness"] == 6.0
@@ -56,15 +56,17 @@ def test_a_pruned_evaluation_is_never_a_fitness(store, make_run, finish):
     assert [ev["id"] for ev in by_fitness] == [ids[1], ids[0]]  # no fitness: last
 
 
-def test_a_running_trial_of_a_pruned_evaluation_is_stored_but_leaves_the_bound(store, make_run):
-    run = make_run(trials=2)
+def test_a_pruned_evaluation_cancels_its_running_trials_and_refuses_their_results(store, make_run):
+    run = make_run(trials=3)
     ids, _ = store.add_evaluations(run["id"], generation=0, params=[V], prune_below=2.0)
     t0, t1 = store.claim("w-1-0", max_jobs=2)
+    assert (t0["prune_below"], t1["prune_below"]) == (2.0, 2.0)  # so a holder can skip the rest
     assert _post(store, t0, 1.0)
-    assert _post(store, t1, 0.5)  # accepted: the trial ran
+    assert not _post(store, t1, 0.5)  # refused: the evaluation was final and told before it came
     ev = store.get_evaluation(ids[0])
     assert (ev["status"], ev["upper_bound"]) == ("pruned", 1.0)
-    assert [(t["status"], t["fitness"]) for t in ev["trials"]] == [("done", 1.0), ("done", 0.5)]
+    assert [(t["status"], t["fitness"]) for t in ev["trials"]] == [("done", 1.0), ("cancelled", None), ("cancelled", None)]
+    assert store.get_run(run["id"])["counts"]["running"] == 0
 
 
 def test_without_a_trial_below_it_an_evaluation_is_done_as_ever(store, make_run, finish):
