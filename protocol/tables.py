@@ -23,7 +23,7 @@ import math
 from collections.abc import Iterable, Iterator, Sequence
 from typing import Any
 
-from modgait.protocol.status import EvalStatus
+from modgait.protocol.status import SPENT_EVAL_STATUSES, EvalStatus
 
 __all__ = [
     "EVALUATION_FIELDS",
@@ -214,12 +214,13 @@ def run_table(
 def learning_curve(evaluations: Iterable[dict[str, Any]]) -> list[tuple[int, float]]:
     """Best fitness so far against evaluations done, in index order (the order the
     optimiser asked for them): ``[(evaluations, best_so_far), ...]``, one point per done
-    evaluation with a finite fitness, counting failed ones as spent budget."""
+    evaluation with a finite fitness, counting failed and pruned ones as spent budget (a
+    pruned one's upper bound is no fitness)."""
     points: list[tuple[int, float]] = []
     best = -math.inf
     spent = 0
     for ev in sorted(evaluations, key=lambda e: e.get("index", 0)):
-        if ev.get("status") not in (EvalStatus.DONE, EvalStatus.FAILED):
+        if ev.get("status") not in SPENT_EVAL_STATUSES:
             continue
         spent += 1
         fitness = ev.get("fitness")

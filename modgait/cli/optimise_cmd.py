@@ -21,7 +21,7 @@ from modgait.cli.problem_options import (
     split_problem_options,
 )
 from modgait.protocol.aggregates import AGGREGATES
-from modgait.protocol.status import TERMINAL_RUN_STATUSES, EvalStatus
+from modgait.protocol.status import SPENT_EVAL_STATUSES, TERMINAL_RUN_STATUSES
 from modgait.protocol.wire import DEFAULT_ALGORITHM
 from modgait.recipes import recipes
 from modgait.sim.plugins import optimisers
@@ -150,7 +150,7 @@ def _drive(
 def _ended_line(run: dict[str, Any], status: str) -> str:
     """A resume of a run that had ended: nothing was run again."""
     counts = run.get("counts") or {}
-    spent = int(counts.get(EvalStatus.DONE, 0)) + int(counts.get(EvalStatus.FAILED, 0))
+    spent = sum(int(counts.get(status, 0)) for status in SPENT_EVAL_STATUSES)
     best = (run.get("best") or {}).get("fitness")
     return (f"run {run['id']} was already {status} (generation {run.get('generation', 0)}, "
             f"{spent} evaluations, best fitness {fmt_fitness(best)}); nothing left to run")

@@ -23,7 +23,7 @@ from modgait.cli.client_options import (
 )
 from modgait.cli.failures import failure_lines
 from modgait.cli.umbrella import coevolution_document
-from modgait.protocol.status import EvalStatus, RunStatus
+from modgait.protocol.status import SPENT_EVAL_STATUSES, EvalStatus, RunStatus
 
 STATUSES = tuple(RunStatus)
 
@@ -83,7 +83,7 @@ def runs(
 
 def _run_row(run: dict[str, Any]) -> list[str]:
     counts = run.get("counts") or {}
-    done = int(counts.get(EvalStatus.DONE, 0)) + int(counts.get(EvalStatus.FAILED, 0))
+    done = sum(int(counts.get(status, 0)) for status in SPENT_EVAL_STATUSES)
     budget = (run.get("budget") or {}).get("max_evaluations")
     best = (run.get("best") or {}).get("fitness") if run.get("best") else None
     return [
@@ -171,7 +171,8 @@ def _show_counts(run: dict[str, Any], coevolution: dict[str, Any] | None) -> Non
         return
     counts = run.get("counts") or {}
     statuses = (EvalStatus.PENDING, EvalStatus.RUNNING, EvalStatus.DONE, EvalStatus.FAILED)
-    click.echo("  counts      " + ", ".join(f"{k} {counts.get(k, 0)}" for k in statuses))
+    pruned = f", pruned {counts['pruned']} (a trial below its batch's prune_below)" if counts.get("pruned") else ""
+    click.echo("  counts      " + ", ".join(f"{k} {counts.get(k, 0)}" for k in statuses) + pruned)
 
 
 def _show_best(run: dict[str, Any], best: dict[str, Any] | None, coevolution: dict[str, Any] | None,

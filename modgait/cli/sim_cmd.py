@@ -15,6 +15,7 @@ import click
 
 from modgait.cli.client_options import api_errors, server_options
 from modgait.cli.problem_options import problem_from_options, problem_options, split_problem_options
+from modgait.protocol.status import EvalStatus, TrialStatus
 
 log = logging.getLogger(__name__)
 
@@ -73,7 +74,7 @@ def _stored_trials(server: str, token: str | None, run_id: str, index: int, tria
         raise click.BadParameter(f"run {run_id} has {per} trials per evaluation (0-{per - 1})", param_hint="--trial")
     numbers = list(range(per)) if trial is None else [trial]
     stored = {"run": run_id, "evaluation": index, "evaluation_id": ev["id"], "seed": run["seed"],
-              "fitness": ev["fitness"], "status": ev["status"],
+              "fitness": ev["fitness"], "status": ev["status"], "upper_bound": ev.get("upper_bound"),
               "trials": [{"trial": t["trial"], "seed": t["seed"], "fitness": t["fitness"], "status": t["status"]}
                          for t in ev["trials"] if t["trial"] in numbers]}
     every = evaluation_seeds(run["seed"], index, per)
@@ -139,7 +140,9 @@ def simulate(ctx: click.Context, params_text: str, seed: int, trials: int, with_
     With --run RUN --evaluation N (and --trial K) it fetches the run's problem and the
     evaluation's params from --server and simulates the stored trials again on the seeds the
     workers had (``derive_seed``): the output adds "stored" (what the server holds) and
-    "same" (every trial bit for bit); the exit status is 1 when a trial differs.
+    "same" (every trial bit for bit); the exit status is 1 when a trial differs. A pruned
+    evaluation's skipped trials are simulated too, so "fitness" is its full score (the
+    server stored only an upper bound) and "same" compares the trials that ran.
 
     \b
     Example: modgait simulate --robot quadruped --controller cpg --params random --seed 1
@@ -169,6 +172,14 @@ def simulate(ctx: click.Context, params_text: str, seed: int, trials: int, with_
     sys.stdout.write("\n")
     if what.stored is not None and not out["same"]:
         raise click.ClickException("a trial simulated here differs from the stored one (or was not stored done)")
+
+
+def _compared(stored: dict[str, Any]) -> list[dict[str, Any]]:
+    """The stored trials a run again must repeat: all, but of a pruned evaluation only those
+    that ran (the others were skipped, cancelled unrun: simulated here, they complete it)."""
+    if stored["status"] == EvalStatus.PRUNED:
+        return [t for t in stored["trials"] if t["status"] != TrialStatus.CANCELLED]
+    return list(stored["trials"])
 
 
 @dataclass(frozen=True)
@@ -215,7 +226,7 @@ def _output(what: _Trials, scored: Any, with_path: bool) -> dict[str, Any]:
         again = {(r["trial"], r["seed"]): r["fitness"] for r in results}
         out["stored"] = what.stored
         out["same"] = len(what.stored["trials"]) == len(results) and all(
-            again.get((t["trial"], t["seed"])) == t["fitness"] for t in what.stored["trials"])
+            again.get((t["trial"], t["seed"])) == t["fitness"] for t in _compared(what.stored))
     return out
 
 

@@ -20,7 +20,7 @@ from typing import Any
 
 from modgait.experiment.grid import Cell, GridConfig, headline_cell
 from modgait.protocol.client import ApiClient, ApiError
-from modgait.protocol.status import CLOSING_RUN_STATUSES, EvalStatus, RunStatus
+from modgait.protocol.status import CLOSING_RUN_STATUSES, SPENT_EVAL_STATUSES, RunStatus
 from modgait.taskmanager.driver import DriverError, GenerationReport
 
 log = logging.getLogger(__name__)
@@ -219,4 +219,4 @@ class GridExecutor:
 
 def _done(run: dict[str, Any]) -> int:
     counts = run.get("counts") or {}
-    return int(counts.get(EvalStatus.DONE, 0)) + int(counts.get(EvalStatus.FAILED, 0))
+    return sum(int(counts.get(status, 0)) for status in SPENT_EVAL_STATUSES)

@@ -254,7 +254,8 @@ def test_two_task_managers_drive_two_runs_at_once(workers, client, server):
             t.join(timeout=60)
     for r in runs:
         assert results[r["id"]].status == "finished"
-        assert client.get_run(r["id"])["counts"]["done"] == 24
+        counts = client.get_run(r["id"])["counts"]
+        assert counts["done"] + counts.get("pruned", 0) == 24  # nelder-mead prunes (docs/optimisers.md, "Pruning")
 
 
 def test_run_spec_stores_every_option_so_a_later_default_change_cannot_alter_a_run():
@@ -338,9 +339,9 @@ def test_a_half_stored_generation_is_posted_again_and_the_run_goes_on(workers, c
     posts: list[tuple[int, str, int]] = []
 
     class Recording(_reading_generation_0_half_written(client)):
-        def post_evaluations(self, run_id, generation, batch_key, params):
+        def post_evaluations(self, run_id, generation, batch_key, params, prune_below=None):
             posts.append((generation, batch_key, len(params)))
-            return super().post_evaluations(run_id, generation, batch_key, params)
+            return super().post_evaluations(run_id, generation, batch_key, params, prune_below=prune_below)
 
     with workers(), Recording(client.server) as half, caplog.at_level("WARNING", logger="modgait.taskmanager.driver"):
         result = RunDriver(half, run["id"], wait_s=5).drive()

@@ -222,8 +222,8 @@ SHORT_WALK = {"kind": "locomotion", "robot": {"preset": "quadruped"}, "controlle
 
 @pytest.fixture(scope="module")
 def stored_run(tmp_path_factory):
-    """A live server whose run has two evaluations of three trials, simulated by a worker
-    (the real ``Worker`` loop, in a thread): (url, run id)."""
+    """A live server whose run has two evaluations of three trials and a third pruned after
+    its first trial, simulated by a worker (the real ``Worker`` loop, in a thread): (url, run id)."""
     import threading
 
     from modgait.protocol.client import ApiClient
@@ -235,6 +235,7 @@ def stored_run(tmp_path_factory):
     with live_server(f"sqlite:///{db}") as url, ApiClient(url) as client:
         run = client.create_run(run_spec(SHORT_WALK, algorithm="random", max_evaluations=2, trials=3, seed=11))
         ids = client.post_evaluations(run["id"], 0, "g0", [[0.3] * 12, [-0.2, 0.5] * 6])
+        ids += client.post_evaluations(run["id"], 1, "g1", [[0.1] * 12], prune_below=1e6)  # below it at once
         worker = Worker(lambda: ApiClient(url), "test-sim-0", WorkerConfig(wait_s=0.5, batch=2, final_flush_s=2.0))
         thread = threading.Thread(target=worker.work, daemon=True)
         thread.start()
@@ -264,6 +265,19 @@ def test_a_stored_trial_is_simulated_again_bit_for_bit(stored_run) -> None:
     whole = json.loads(CliRunner().invoke(simulate, ["--server", url, "--run", run_id, "--evaluation", "1"]).stdout)
     assert [t["fitness"] for t in whole["trials"]] == [t["fitness"] for t in ev["trials"]]
     assert whole["fitness"] == ev["fitness"] and whole["same"] is True  # the run's aggregate, as the server
+
+
+def test_a_pruned_evaluation_is_simulated_whole_and_its_trials_that_ran_compared(stored_run) -> None:
+    url, run_id = stored_run
+    res = CliRunner().invoke(simulate, ["--server", url, "--run", run_id, "--evaluation", "2"])
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.stdout)
+    stored = out["stored"]
+    assert stored["status"] == "pruned" and stored["fitness"] is None
+    assert [t["status"] for t in stored["trials"]] == ["done", "cancelled", "cancelled"]
+    assert out["trials"][0]["fitness"] == stored["trials"][0]["fitness"] == stored["upper_bound"]
+    assert out["fitness"] == min(t["fitness"] for t in out["trials"]) <= stored["upper_bound"]  # the full score
+    assert out["same"] is True
 
 
 def test_the_stored_trial_options_are_checked(stored_run) -> None:

@@ -72,10 +72,10 @@ export function algorithm(run) {
   return (run.algorithm && run.algorithm.name) || "—";
 }
 
-// Evaluations done (and failed: they also use up budget) against the budget.
+// Evaluations done (and failed or pruned: they also use up budget) against the budget.
 export function progress(run) {
   const c = run.counts || {};
-  const done = (c.done || 0) + (c.failed || 0);
+  const done = (c.done || 0) + (c.failed || 0) + (c.pruned || 0);
   const b = run.budget || {};
   if (b.max_evaluations) {
     return { done, total: b.max_evaluations, label: `${int(done)} / ${int(b.max_evaluations)}` };

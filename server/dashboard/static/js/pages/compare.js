@@ -4,7 +4,7 @@
 //
 // Against evaluations the curve is computed here from the runs' evaluations (fields=summary,
 // in index order: the order the optimiser asked for them), with the rule of
-// protocol/tables.py `learning_curve`: done and failed evaluations both spend budget, the
+// protocol/tables.py `learning_curve`: done, failed and pruned evaluations spend budget, the
 // best so far is the maximum fitness of the done ones. At most MAX_EVALS evaluations of
 // each run are read, so the page stays quick; the table says when a run was cut.
 
@@ -40,7 +40,7 @@ export function curveByEvaluations(evaluations) {
   let best = -Infinity;
   let spent = 0;
   for (const ev of sorted) {
-    if (ev.status !== "done" && ev.status !== "failed") continue;
+    if (ev.status !== "done" && ev.status !== "failed" && ev.status !== "pruned") continue;
     spent += 1;
     if (ev.status === "done" && Number.isFinite(ev.fitness) && ev.fitness > best) {
       best = ev.fitness;

@@ -111,8 +111,12 @@ export async function render(ctx, [evaluationId]) {
         h("a", { href: `#/runs/${enc(run.id)}` }, run.name || run.id), " / evaluation"),
       h("h1", {}, `Evaluation ${ev.index} of generation ${ev.generation} `, statusBadge(ev.status))));
     replace(summary.body, h("div", { class: "stats" },
-      h("div", { class: "stat stat-wide" }, h("span", { class: "stat-value", dataset: { fitness: ev.fitness ?? "" } }, fmt.fitness(ev.fitness)),
-        h("span", { class: "stat-label" }, `fitness (${run.aggregate} of ${(ev.trials || []).length} trials)`)),
+      ev.status === "pruned"
+        ? h("div", { class: "stat stat-wide" }, h("span", { class: "stat-value", dataset: { bound: ev.upper_bound ?? "" } },
+          `≤ ${fmt.fitness(ev.upper_bound)}`),
+        h("span", { class: "stat-label" }, `upper bound, not a fitness: a trial scored below ${fmt.fitness(ev.prune_below)}, so the others were skipped`))
+        : h("div", { class: "stat stat-wide" }, h("span", { class: "stat-value", dataset: { fitness: ev.fitness ?? "" } }, fmt.fitness(ev.fitness)),
+          h("span", { class: "stat-label" }, `fitness (${run.aggregate} of ${(ev.trials || []).length} trials)`)),
       h("div", { class: "stat" }, h("span", { class: "stat-value" }, String(ev.generation)), h("span", { class: "stat-label" }, "generation")),
       h("div", { class: "stat" }, h("span", { class: "stat-value" }, String(ev.index)), h("span", { class: "stat-label" }, "index")),
       h("div", { class: "stat stat-wide" }, h("span", { class: "stat-value stat-small" }, ev.id), h("span", { class: "stat-label" }, "evaluation id"))));
@@ -138,7 +142,7 @@ export async function render(ctx, [evaluationId]) {
   };
   draw();
   await ctx.every(POLL_MS, async () => {
-    if (ev.status === "done" || ev.status === "failed") return false;
+    if (["done", "failed", "pruned", "cancelled"].includes(ev.status)) return false;
     ev = await api(`/evaluations/${enc(evaluationId)}`, opts);
     draw();
     return true;

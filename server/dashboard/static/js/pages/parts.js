@@ -44,6 +44,8 @@ export function counts(run) {
     stat("running", c.running || 0, "st-running"),
     stat("done", c.done || 0, "st-done"),
     stat("failed", c.failed || 0, "st-failed"),
+    // only in runs that prune (docs/optimisers.md, "Pruning"): a pruned evaluation has no fitness
+    ...(c.pruned ? [stat("pruned", c.pruned, "st-pruned")] : []),
     h("div", { class: "stat" }, h("span", { class: "stat-value" }, String(run.generation ?? 0)), h("span", { class: "stat-label" }, "generation")),
     h("div", { class: "stat stat-wide" }, h("span", { class: "stat-value" }, p.label), h("span", { class: "stat-label" }, "progress (evaluations)")),
     h("div", { class: "stat stat-wide" },
