@@ -194,7 +194,7 @@ def test_optimiser_options_are_strict_like_the_problem(client):
     resp = client.post("/api/v1/runs", json={"problem": BENCH, "algorithm": {"name": "random", "options": {"batch_size": "4"}}})
     assert resp.status_code == 400 and resp.get_json()["error"]["code"] == "invalid_options"
     ok = client.post("/api/v1/runs", json={"problem": BENCH, "algorithm": {"name": "random", "options": {"batch_size": 4.0}}})
-    assert ok.status_code == 201 and ok.get_json()["algorithm"]["options"] == {"batch_size": 4}
+    assert ok.status_code == 201 and ok.get_json()["algorithm"]["options"] == {"batch_size": 4, "prune": True}
 
 
 def test_a_run_names_its_parameters_everywhere_it_is_sent(client, make_run, post_evals):

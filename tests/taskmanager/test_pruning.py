@@ -105,3 +105,24 @@ def test_a_resumed_run_with_pruned_evaluations_replays_its_history(workers, clie
         (e["params"], e["status"], e["fitness"], e["prune_below"]) for e in b]
     assert [r["best_so_far"] for r in client.history(reference["id"])] == [
         r["best_so_far"] for r in client.history(run["id"])]
+
+
+WALK = {"kind": "locomotion", "robot": {"preset": "snake"}, "controller": {"type": "cpg"}, "sim": {"duration_s": 0.5}}
+
+
+def test_a_pruned_walk_asks_and_ends_as_the_full_one(workers, client):
+    """The real thing, small: random search on short snake trials simulated in pybullet by
+    the worker loop (one thread: pybullet is not thread-safe), with and without pruning."""
+    runs = {}
+    with workers(n=1, evaluate=None):
+        for prune in (True, False):
+            spec = run_spec(WALK, algorithm="random", options={"batch_size": 4, "prune": prune}, max_evaluations=8,
+                            trials=3, seed=3)
+            run = client.create_run(spec)
+            result = RunDriver(client, run["id"], wait_s=5).drive()
+            runs[prune] = (result, _evaluations(client, run["id"]), client.get_run(run["id"])["counts"])
+    (pruned, pruned_evs, counts), (full, full_evs, _) = runs[True], runs[False]
+    assert [ev["params"] for ev in pruned_evs] == [ev["params"] for ev in full_evs]
+    assert (pruned.best_fitness, pruned.best_params) == (full.best_fitness, full.best_params)
+    assert counts.get("pruned", 0) > 0
+    assert _trials_run(pruned_evs) < _trials_run(full_evs) == 24

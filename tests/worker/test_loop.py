@@ -545,3 +545,28 @@ def test_claim_sizes_are_spread_so_equal_workers_do_not_claim_in_step():
 def test_claim_jitter_outside_its_range_is_refused():
     with pytest.raises(ValueError, match="claim_jitter"):
         WorkerConfig(claim_jitter=1.0)
+
+
+def test_held_trials_of_an_evaluation_its_own_trial_pruned_are_skipped(caplog):
+    """Two evaluations of three trials held in one claim, in the server's order for a pruning
+    batch (trial by trial): e0's first trial is below its prune_below, so its other two are
+    not simulated (the server cancels them on that result); e1's all run."""
+    srv = FakeServer(0)
+    srv.pending = [
+        {"job_id": f"j{3 * e + t}", "run_id": "r", "evaluation_id": f"e{e}", "trial": t, "seed": 3 * e + t,
+         "params": [0.9 if e == 0 else 0.1], "problem": {"kind": "benchmark"}, "attempt": 1, "lease_expires_at": None,
+         "lease_token": f"secret{3 * e + t}", "prune_below": -0.5}
+        for t in range(3) for e in range(2)
+    ]
+    simulated: list[int] = []
+
+    def evaluate(problem, params, seed):
+        simulated.append(seed)
+        return sphere(problem, params, seed)
+
+    with caplog.at_level(logging.INFO, logger="modgait.worker.loop"):
+        stats = make_worker(srv, evaluate, batch=6, idle_exit_s=0.3).work()  # one claim of all six
+    assert sorted(simulated) == [0, 3, 4, 5]  # e0's trial 0, then all of e1
+    assert (stats.done, stats.skipped) == (4, 2)
+    assert sorted(srv.results) == ["j0", "j3", "j4", "j5"]
+    assert "skipped: its evaluation is pruned" in caplog.text
