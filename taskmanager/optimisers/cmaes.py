@@ -89,6 +89,14 @@ class CMAESOptions(BaseModel):
         description="The first strategy's mean (one value in [-1, 1] per coordinate, as many "
         "as the run's dimension); overrides start. E.g. a co-evolved child's inherited brain.",
     )
+    prune_quantile: float | None = Field(
+        None,
+        gt=0.0,
+        lt=1.0,
+        description="Approximate pruning, off by default: skip a vector's remaining trials once one "
+        "scores below this quantile of the previous generation's fitnesses (a min run only). Not "
+        "exact: pruned points are ranked among themselves by their upper bounds.",
+    )
 
     @field_validator("x0")
     @classmethod
@@ -106,8 +114,9 @@ class CMAESOptions(BaseModel):
         # A run stores its options resolved; leaving x0 out when it is not given keeps the
         # stored options of every run without one exactly as they were before x0 existed.
         data = handler(self)
-        if data.get("x0") is None:
-            data.pop("x0", None)
+        for optional in ("x0", "prune_quantile"):  # likewise for runs from before prune_quantile
+            if data.get(optional) is None:
+                data.pop(optional, None)
         return data
 
 
@@ -163,6 +172,7 @@ class CMAES(Optimiser):
         self.last_stop: dict[str, Any] = {}
         self._stopped = False
         self._solutions: list[np.ndarray] = []
+        self._last_fitnesses: np.ndarray | None = None  # the finite ones of the last batch told
         self._es = self._new_strategy(self.options.popsize)
 
     @property
@@ -213,7 +223,17 @@ class CMAES(Optimiser):
             self._solutions = self._es.ask()
         return np.array(self._solutions, dtype=float)
 
+    def prune_below(self) -> float | None:
+        # Opt-in and approximate (docs/optimisers.md, "Pruning"): CMA-ES ranks every point,
+        # and active CMA weighs the worst ones too, so a bound in place of a value can move
+        # a pruned point's rank among the pruned ones.
+        q = self.options.prune_quantile
+        if q is None or not self.pending or self._last_fitnesses is None or not len(self._last_fitnesses):
+            return None
+        return float(np.quantile(self._last_fitnesses, q))
+
     def _update(self, vectors: np.ndarray, fitnesses: np.ndarray) -> None:
+        self._last_fitnesses = fitnesses[np.isfinite(fitnesses)]
         costs = -fitnesses
         finite = costs[np.isfinite(costs)]
         if len(finite) == 0:

@@ -126,3 +126,18 @@ def test_a_pruned_walk_asks_and_ends_as_the_full_one(workers, client):
     assert (pruned.best_fitness, pruned.best_params) == (full.best_fitness, full.best_params)
     assert counts.get("pruned", 0) > 0
     assert _trials_run(pruned_evs) < _trials_run(full_evs) == 24
+
+
+def test_cma_es_prunes_only_when_asked_and_below_the_previous_generations_quantile():
+    from modgait.taskmanager.optimisers import make_optimiser, resolved_options
+
+    assert "prune_quantile" not in resolved_options("cma-es", {})  # a default run stores what it always did
+    plain = make_optimiser("cma-es", 3, 1, {"popsize": 6})
+    opted = make_optimiser("cma-es", 3, 1, {"popsize": 6, "prune_quantile": 0.5})
+    for opt in (plain, opted):
+        opt.ask()
+        assert opt.prune_below() is None  # no generation told yet
+        opt.tell(opt.ask(), [1.0, 2.0, 3.0, 4.0, 5.0, float("-inf")])
+        opt.ask()
+    assert plain.prune_below() is None
+    assert opted.prune_below() == 3.0  # the median of the finite fitnesses told
