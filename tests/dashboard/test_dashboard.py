@@ -726,3 +726,29 @@ def test_run_and_compare_pages_show_the_held_out_scores(validated_live, browser,
             for r in css(browser, ".compare-table tbody tr")}
     assert held == {a["id"]: str(done["vectors"][0]["score"]), b["id"]: ""}
     assert console_errors(browser) == []
+
+
+def test_a_pruned_evaluation_shows_its_bound_as_a_bound(browser, screenshots, tmp_path, synth) -> None:
+    """A run whose batch set prune_below: the run page counts the pruned evaluation and the
+    evaluation page gives its upper bound as a bound, never as its fitness."""
+    with live_server(f"sqlite:///{tmp_path}/pruned.db") as url:
+        api = synth.Api(url)
+        run = api.post("/runs", {"name": "pruned", "trials": 3,
+                                 "problem": {"kind": "benchmark", "function": "sphere", "dimension": 3}})
+        ids = api.post(f"/runs/{run['id']}/evaluations", {"params": [[0.1] * 3, [0.2] * 3], "prune_below": -1.0})["ids"]
+        for job in api.claim(run["id"], 6):  # both first trials, then the second one's others
+            fitness = -3.5 if job["evaluation_id"] == ids[0] else -0.5
+            api.post(f"/jobs/{job['job_id']}/result", {"worker_id": WORKER, "lease_token": job["lease_token"],
+                                                    "fitness": fitness})
+        api.patch_run(run["id"], status="finished")
+        open_page(browser, f"{url}/#/runs/{run['id']}")
+        wait_for(browser, lambda d: css(d, "[data-count='pruned']"), what="the pruned count")
+        assert css(browser, "[data-count='pruned']")[0].text == "1"
+        assert css(browser, "#best-fitness")[0].get_attribute("data-fitness") == "-0.5"
+        open_page(browser, f"{url}/#/evaluations/{ids[0]}")
+        bound = wait_for(browser, lambda d: css(d, "[data-bound]"), what="the upper bound")[0]
+        assert bound.text == "≤ -3.5" and bound.get_attribute("data-bound") == "-3.5"
+        assert "upper bound, not a fitness" in browser.execute_script("return document.body.textContent")
+        assert not css(browser, "[data-fitness]")
+        shoot(browser, screenshots, "evaluation-pruned")
+        assert console_errors(browser) == []
