@@ -25,6 +25,7 @@ class ProgressPrinter:
     def generation(self, report: GenerationReport) -> None:
         budget = f"/{report.max_evaluations}" if report.max_evaluations else ""
         failed = f"  failed {report.failed}" if report.failed else ""
+        failed += f"  pruned {report.pruned}" if report.pruned else ""  # a trial below prune_below
         replay = "  (stored)" if report.replayed else ""
         self._clear()
         self.stream.write(
