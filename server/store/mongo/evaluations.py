@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Iterable, Iterator, Sequence
 from typing import Any
@@ -51,7 +52,7 @@ class MongoEvaluations(MongoBase):
         if batch.batch_key is not None and seen is None:
             # claim the key first: of two concurrent identical posts exactly one inserts
             seen = {"_id": batch_id, "run_id": batch.run_id, "ids": [new_id() for _ in batch.params],
-                    "params_hash": batch.digest, "complete": False}  # fmt: skip
+                    "params_hash": batch.digest, "complete": False, "prune_below": batch.prune_below}  # fmt: skip
             try:
                 self._mdb.batches.insert_one(seen)
             except pymongo.errors.DuplicateKeyError:
@@ -60,6 +61,8 @@ class MongoEvaluations(MongoBase):
         else:
             created = seen is None
         ids = list(seen["ids"]) if seen is not None else [new_id() for _ in batch.params]
+        if seen is not None and "prune_below" in seen:  # completing a half-written batch: its first threshold
+            batch = dataclasses.replace(batch, prune_below=seen["prune_below"])
         self._insert_batch(run, batch, ids, self._index_range(batch.run_id, seen, len(ids), now), now)
         if seen is not None:
             self._mdb.batches.update_one({"_id": batch_id}, {"$set": {"complete": True}})

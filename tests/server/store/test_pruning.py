@@ -90,3 +90,26 @@ def test_a_repost_keeps_the_first_threshold(store, make_run):
     again, created = store.add_evaluations(run["id"], generation=0, params=[V], batch_key="g0", prune_below=3.0)
     assert (again, created) == (ids, False)
     assert store.get_evaluation(ids[0])["prune_below"] == 1.0
+
+
+def test_mongo_completes_a_half_written_pruning_batch_with_its_first_threshold(store_factory, spec_factory, monkeypatch):
+    """A keyed post that died once it had claimed its key, before its evaluations, posted again
+    without a threshold: the batch is completed as it was first posted (threshold and claim order)."""
+    from modgait.server.store.mongo import evaluations as mongo_evals
+
+    store = store_factory("mongomock")
+    run = store.create_run(spec_factory(trials=2))
+    real = mongo_evals.insert_ignoring_duplicates
+
+    def dies(collection, docs):
+        raise RuntimeError("server killed")
+
+    monkeypatch.setattr(mongo_evals, "insert_ignoring_duplicates", dies)
+    with pytest.raises(RuntimeError):
+        store.add_evaluations(run["id"], generation=0, params=[V, V], batch_key="g0", prune_below=1.0)
+    monkeypatch.setattr(mongo_evals, "insert_ignoring_duplicates", real)
+    ids, _ = store.add_evaluations(run["id"], generation=0, params=[V, V], batch_key="g0")
+    assert [store.get_evaluation(i)["prune_below"] for i in ids] == [1.0, 1.0]
+    jobs = store.claim("w-1-0", max_jobs=4)
+    assert [(j["evaluation_id"], j["trial"], j["prune_below"]) for j in jobs] == [
+        (ids[0], 0, 1.0), (ids[1], 0, 1.0), (ids[0], 1, 1.0), (ids[1], 1, 1.0)]
