@@ -8,7 +8,13 @@ from typing import Any
 
 import numpy as np
 import pytest
-from modgait.taskmanager.asktell import Batch, BudgetLoop, told_fitness, within_budget
+from modgait.taskmanager.asktell import (
+    Batch,
+    BudgetLoop,
+    prune_threshold,
+    told_fitness,
+    within_budget,
+)
 from modgait.taskmanager.optimisers import TellMismatchError, make_optimiser
 
 
@@ -162,6 +168,18 @@ def test_within_budget_and_told_fitness() -> None:
     assert told_fitness({"status": "done", "fitness": 2.5}) == 2.5
     assert told_fitness({"status": "failed", "fitness": 2.5}) == -math.inf
     assert told_fitness({"status": "done", "fitness": None}) == -math.inf
+    # a pruned evaluation is told its bound, below the threshold its optimiser sent
+    assert told_fitness({"status": "pruned", "fitness": None, "upper_bound": -1.5}) == -1.5
+
+
+def test_a_threshold_is_posted_for_min_runs_only() -> None:
+    class Pruning:
+        def prune_below(self) -> float | None:
+            return 2.0
+
+    assert prune_threshold(Pruning(), "min") == 2.0
+    assert prune_threshold(Pruning(), "mean") is None
+    assert prune_threshold(object(), "min") is None  # an optimiser without prune_below (a plugin's)
 
 
 def test_an_ask_that_raises_leaves_the_loop_where_it_was() -> None:
