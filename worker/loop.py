@@ -324,7 +324,8 @@ class Worker:
     def _skip(self, job: dict[str, Any]) -> None:
         """A held trial of an evaluation that an earlier trial of this claim prunes: the
         server cancels it when that result arrives (``rules.cancelled_with``), so it is not
-        simulated and no result is sent."""
+        simulated and no result is sent. (Should that result be refused, its lease lost, the
+        skipped trial's lease, no longer heartbeaten, expires and the trial is handed out again.)"""
         self._heartbeat.release(job["job_id"])
         self.stats.skipped += 1
         log.info("job %s (run %s evaluation %s trial %s) skipped: its evaluation is pruned", job["job_id"],
