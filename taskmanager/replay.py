@@ -76,6 +76,7 @@ class StoredHistory:
     fitness: Sequence[float | None]
     statuses: Sequence[str] = ()  # empty: every evaluation done
     generations: Sequence[int] = ()  # empty: the generation each was posted in is not known
+    upper_bounds: Sequence[float | None] = ()  # a pruned evaluation's bound (told as the driver told it)
 
 
 @dataclass(frozen=True)
@@ -147,7 +148,9 @@ def replay_history(loop: BudgetLoop, history: StoredHistory,
             if stored.stop < n:
                 return result(stored.stop, stored.stop, f"stored after generation {batch.generation}, which was still open")
             return result(stored.stop, batch=batch)
-        told = [told_fitness({"status": s, "fitness": history.fitness[k]}) for s, k in zip(statuses, stored, strict=True)]
+        told = [told_fitness({"status": s, "fitness": history.fitness[k],
+                              "upper_bound": history.upper_bounds[k] if history.upper_bounds else None})
+                for s, k in zip(statuses, stored, strict=True)]
         try:
             loop.tell(told)  # to the optimiser only if the budget did not cut the batch
         except OptimiserError as err:

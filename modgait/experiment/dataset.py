@@ -78,6 +78,7 @@ class Run:
     held_out: dict[str, Any] | None = None  # from held-out.jsonl
     statuses: list[str] = field(default_factory=list)  # each evaluation's status at export
     generations: list[int] = field(default_factory=list)  # the generation (batch) each was posted in
+    upper_bounds: list[float | None] = field(default_factory=list)  # a pruned evaluation's bound, else None
 
     @property
     def status(self) -> str:
@@ -209,6 +210,7 @@ def runs_of_rows(rows: list[dict[str, Any]], directory: Path) -> list[Run]:
         run.trials.append(row["trials"])
         run.statuses.append(str(row["status"]))
         run.generations.append(int(row["generation"]))
+        run.upper_bounds.append(None if row.get("upper_bound") is None else float(row["upper_bound"]))
     for meta in metas:
         if meta["run"] in runs:
             runs[meta["run"]].meta = meta

@@ -39,6 +39,9 @@ def evaluation_line(cell: Cell, kind: str, run: dict[str, Any], ev: dict[str, An
         "trials_per_evaluation": run.get("trials"), "index": int(ev["index"]),
         "generation": int(ev.get("generation") or 0), "status": ev["status"], "params": ev["params"],
         "fitness": ev.get("fitness"),
+        # a pruned evaluation's bound, what its optimiser was told; only when there is one, so
+        # the lines of every other evaluation are as they always were
+        **({"upper_bound": ev["upper_bound"]} if ev.get("upper_bound") is not None else {}),
         # each trial's claim -> result stamps: the report's compute time is their union (the
         # time some worker process was busy), so pauses between sittings are not counted
         "trials": [{"seed": t.get("seed"), "fitness": t.get("fitness"), "wall_time_s": t.get("wall_time_s"),

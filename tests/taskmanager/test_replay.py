@@ -62,3 +62,16 @@ def test_a_history_ending_mid_generation_or_still_open_hands_its_batch_back_unto
     assert early.mismatch is not None and "still open" in early.why
     beyond = _replay(params, fitness, budget=30)
     assert beyond.mismatch == 30 and "budget of 30" in beyond.why
+
+
+def test_a_pruned_evaluation_is_told_its_stored_bound_again() -> None:
+    params, fitness, generations = _history(12)
+    statuses = ["done"] * 12
+    statuses[3], bounds = "pruned", [None] * 12
+    bounds[3] = fitness[3]  # what the run was told for it (its fitness is not stored)
+    told: list[list[float]] = []
+    loop = BudgetLoop(make_optimiser("ga", 3, 7, {}), max_evaluations=12)
+    stored = StoredHistory(params, [None if k == 3 else f for k, f in enumerate(fitness)], statuses, generations,
+                           bounds)
+    assert replay_history(loop, stored, lambda b, f: told.append(list(f))).ok  # the GA asks as the run did
+    assert told[0][3] == fitness[3]
