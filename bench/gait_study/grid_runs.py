@@ -60,8 +60,8 @@ def extend_trace(run: Run, budget: int, dimension: int,
             print(f"  {len(ext.fitness):5d} evals  best {ext.best:6.2f}", flush=True)
 
     # exact: an extension is the longer run only if it asks what the stored one asked, float for float
-    replayed = replay_history(loop, StoredHistory(run.params, run.fitness, run.statuses, run.generations), told,
-                              exact=True)
+    replayed = replay_history(loop, StoredHistory(run.params, run.fitness, run.statuses, run.generations,
+                                                  run.upper_bounds), told, exact=True)
     if replayed.mismatch is not None and loop.stop is not None:  # the optimiser stopped before its history ran out
         raise SystemExit(f"extend: the optimiser of {run.name!r} stops after {replayed.checked} of its "
                          f"{n} stored evaluations; nothing to extend")
