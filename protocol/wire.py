@@ -246,6 +246,7 @@ class RunCounts(_Out):
     done: int
     failed: int
     cancelled: int = Field(default=0, description="listed only when non-zero (a cancelled or failed run)")
+    pruned: int = Field(default=0, description="listed only when non-zero (a run whose batches set prune_below)")
 
 
 class BestRef(_Out):
@@ -304,6 +305,7 @@ class Run(_Out):
 # ---------------------------------------------------------------- validations
 MAX_VALIDATION_TOP = 100
 MAX_VALIDATION_TRIALS = 100
+MAX_PATCH_DEPTH = 16  # levels of objects in a validation's problem patch
 HELD_OUT = "held-out"  # the algorithm name of a validation run, and the batch key of its one batch
 ValidationStatus = ValidationStatusName
 
@@ -313,6 +315,24 @@ class ValidationCreate(_Body):
     trials: Int(1, MAX_VALIDATION_TRIALS) | None = Field(
         default=None, description="held-out trials per vector, a multiple of the run's trials (default: 3 evaluations' worth)"
     )
+    problem_patch: dict[str, Any] = Field(
+        default_factory=dict,
+        description="merged into the run's problem for this validation (objects key by key, other values replace; "
+        "no nulls), e.g. {\"sim\": {\"terrain\": {\"type\": \"rough\", \"height_m\": 0.025}}}: the vectors held out on "
+        "other ground. The result must be a valid problem of the same kind and dimension (else 400 invalid_problem). "
+        "Default {}: the run's own problem",
+    )
+
+    @field_validator("problem_patch")
+    @classmethod
+    def _storable(cls, value: dict[str, Any]) -> dict[str, Any]:
+        stack = [(value, 1)]
+        while stack:  # a problem is a few levels deep; a patch nested deeper is no patch of one
+            item, depth = stack.pop()
+            if depth > MAX_PATCH_DEPTH:
+                raise ValueError(f"nested deeper than {MAX_PATCH_DEPTH} levels")
+            stack += [(v, depth + 1) for v in item.values() if isinstance(v, dict)] if isinstance(item, dict) else []
+        return storable_json(value, "problem_patch")  # type: ignore[no-any-return]
 
 
 class HeldOutVector(_Out):
@@ -344,6 +364,11 @@ class Validation(_Out):
     trials: int = Field(description="held-out trials per vector")
     trials_per_evaluation: int
     seed: int = Field(description="the validation run's seed: protocol.seeds.held_out_run_seed of the run's")
+    problem_patch: dict[str, Any] = Field(
+        default_factory=dict,
+        description="the patch its problem is the run's with ({}: the run's own problem; GET /runs/{id} of the "
+        "validation run has the problem simulated)",
+    )
     status: ValidationStatus
     vectors: list[HeldOutVector]
     created_at: str
@@ -421,6 +446,11 @@ class EvaluationsCreate(_Body):
     generation: Int(0, MAX_GENERATION) = 0
     batch_key: BatchKey | None = None
     params: Annotated[list[UnitVector], Field(min_length=1, max_length=MAX_BATCH)]
+    prune_below: float | None = Field(
+        default=None,
+        description="runs with aggregate min only: an evaluation is pruned (its remaining trials skipped) once one of its"
+        " trials scores strictly below this finite number; a re-post keeps the batch's first value",
+    )
 
 
 class IdList(_Out):
@@ -449,12 +479,16 @@ class Evaluation(_Out):
     index: int
     params: list[float]
     status: EvalStatus
-    fitness: float | None
+    fitness: float | None = Field(description="the run's aggregate of the trials; null unless done")
     fitnesses: list[float] | None = Field(
         default=None,
         description="a multi-objective run's done evaluation: the run's aggregate of each objective over its trials "
         "(each on its own: min of 3 is each objective's worst trial); absent for a single-objective run",
     )
+    upper_bound: float | None = Field(
+        default=None, description="of a pruned evaluation: the min of the trials run, which its fitness could not exceed"
+    )
+    prune_below: float | None = Field(default=None, description="the threshold its batch was posted with, or null")
     trials: list[Trial]
 
 
@@ -481,7 +515,7 @@ class WaitRequest(_Body):
 
 
 class WaitResponse(_Out):
-    done: list[Evaluation] = Field(description="the finished (done, failed or cancelled) evaluations")
+    done: list[Evaluation] = Field(description="the finished (done, failed, pruned or cancelled) evaluations")
     pending: list[str]
     retry_after_s: float | None = Field(
         default=None, description="set when the server answered early because it is busy: wait this long"
@@ -516,6 +550,11 @@ class Job(_Out):
     lease_expires_at: str
     lease_token: str = Field(
         description="this lease's secret: send it with every heartbeat and the result; a new one each claim"
+    )
+    prune_below: float | None = Field(
+        default=None,
+        description="its evaluation's threshold, or null: once one trial of the evaluation scores below it the server"
+        " cancels the others (a result of theirs is answered accepted: false), so a worker skips those it holds",
     )
 
 

@@ -343,3 +343,15 @@ def test_an_objective_other_than_the_first_of_objectives_is_refused() -> None:
     with pytest.raises(ProblemError) as err:
         new_problem(loco(QUAD, objective={"name": "energy"}, objectives=[{"name": "distance"}, {"name": "energy"}]))
     assert err.value.details[0]["loc"] == "objectives"
+
+
+def test_a_patched_problem_keeps_what_the_stored_problem_says():
+    from modgait.sim.problem import merge_patch, patched_problem
+
+    assert merge_patch({"a": {"b": 1, "c": 2}, "d": "x"}, {"a": {"b": 3}, "d": {"e": 1}}) == {"a": {"b": 3, "c": 2},
+                                                                                            "d": {"e": 1}}
+    stored = {"kind": "locomotion", "robot": {"preset": "quadruped"}, "controller": {"type": "cpg"}}  # before servos
+    rough = patched_problem(stored, {"sim": {"terrain": {"type": "rough", "height_m": 0.025}}})
+    assert rough["sim"]["servo"] == "position"  # the stored meaning of no servo, not a new run's envelope
+    assert rough["sim"]["terrain"]["height_m"] == 0.025 and rough["controller"]["offset_span"] == 1.0
+    assert patched_problem(rough, {"sim": {"terrain": "flat"}})["sim"]["terrain"] == "flat"
