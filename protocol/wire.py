@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from collections.abc import Callable
 from typing import Annotated, Any, Literal
 
@@ -226,17 +227,72 @@ class RunCreate(_Body):
     seed: Int(0, MAX_SEED) | None = None
 
 
+# A run's tags, note and archive flag: what people keep about a run (the store never reads
+# them to schedule work). A tag is a word a filter can match exactly (no spaces, no "$" or
+# ".": never taken for a query operator or a field path).
+TAG_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_:+-]{0,39}$"
+MAX_TAGS = 20
+MAX_NOTE_CHARS = 4000
+Tag = Annotated[str, StringConstraints(pattern=TAG_PATTERN)]
+
+
+def run_tags(tags: list[str]) -> list[str]:
+    """A run's tags as stored: each matching ``TAG_PATTERN``, at most ``MAX_TAGS`` distinct
+    ones, sorted. Raises ValueError naming the first bad tag (the API's 400 and the
+    store's ``InvalidArgument`` both come from here)."""
+    for tag in tags:
+        if not isinstance(tag, str) or not re.match(TAG_PATTERN, tag):
+            raise ValueError(f"tag {str(tag)[:60]!r} is not 1-40 letters, digits and _ : + - (starting with a letter or digit)")
+    distinct = sorted(set(tags))
+    if len(distinct) > MAX_TAGS:
+        raise ValueError(f"{len(distinct)} tags; a run has at most {MAX_TAGS}")
+    return distinct
+
+
+def run_note(note: str) -> str:
+    """A run's note as stored (``""``: none). Raises ValueError past ``MAX_NOTE_CHARS``."""
+    if not isinstance(note, str) or len(note) > MAX_NOTE_CHARS:
+        raise ValueError(f"the note must be a string of at most {MAX_NOTE_CHARS} characters")
+    return note
+
+
 class RunPatch(_Body):
-    model_config = ConfigDict(json_schema_extra=_given("status", "generation", exactly_one=False))
+    model_config = ConfigDict(
+        json_schema_extra=_given("status", "generation", "tags", "note", "archived", exactly_one=False)
+    )
 
     status: RunStatus | None = None
     generation: Int(0, MAX_GENERATION) | None = None
+    tags: Annotated[list[Tag], Field(max_length=MAX_TAGS)] | None = Field(
+        default=None, description=f"the run's tags, replacing its old ones ([] clears them); at most {MAX_TAGS}, "
+        "each 1-40 letters, digits and _ : + -; stored sorted, without duplicates")
+    note: Annotated[str, StringConstraints(max_length=MAX_NOTE_CHARS)] | None = Field(
+        default=None, description=f"the run's note, replacing the old one (\"\" clears it); at most {MAX_NOTE_CHARS} characters")
+    archived: bool | None = Field(
+        default=None, description="true: hide the run from the default run list (GET /runs?archived=true shows it); false: show it again")
+
+    @field_validator("tags")
+    @classmethod
+    def _tags(cls, value: list[str] | None) -> list[str] | None:
+        return None if value is None else run_tags(value)
 
     @model_validator(mode="after")
     def _something(self) -> RunPatch:
-        if self.status is None and self.generation is None:
-            raise ValueError("give status and/or generation")
+        if all(getattr(self, name) is None for name in ("status", "generation", "tags", "note", "archived")):
+            raise ValueError("give status, generation, tags, note and/or archived")
         return self
+
+    def labels(self) -> dict[str, Any]:
+        """The tags, note and archived flag given (what ``Store.label_run`` changes)."""
+        return {name: getattr(self, name) for name in ("tags", "note", "archived") if getattr(self, name) is not None}
+
+
+class RunDelete(_Query):
+    confirm: Id = Field(description="the run's id again: a delete removes the run and everything of it for good")
+
+
+class RunDeleted(_Out):
+    deleted: list[str] = Field(description="the ids of the runs removed: the run's, then its validation runs'")
 
 
 class RunCounts(_Out):
@@ -286,6 +342,9 @@ class Run(_Out):
     fitness_unit: str | None = Field(
         default=None, description="unit of the fitness (its objective's: m for distance, m/J for distance-per-joule), or null"
     )
+    tags: list[str] = Field(default_factory=list, description="the run's tags, sorted (PATCH sets them)")
+    note: str = Field(default="", description='the run\'s note ("": none)')
+    archived: bool = Field(default=False, description="hidden from the default run list")
     created_at: str
     updated_at: str
 
@@ -341,8 +400,29 @@ class RunList(_Out):
 
 class RunsQuery(_Query):
     status: RunStatus | None = None
+    tag: Tag | None = Field(default=None, description="only runs with this tag")
+    archived: bool = Field(default=False, description="list archived runs too (they are left out by default)")
     limit: Annotated[int, Field(ge=1, le=1000)] = 100
     cursor: RunCursor | None = Field(default=None, description="next_cursor of the previous page")
+
+
+class ParameterImportance(_Out):
+    name: str = Field(description="the parameter's name (Run.parameters)")
+    unit: str | None
+    index: int = Field(description="its coordinate in the parameter vectors")
+    importance: float = Field(description="its share of the score's variance (fANOVA); the importances sum to 1")
+
+
+MIN_IMPORTANCE_EVALUATIONS = 20  # fewer done evaluations: 409 too_few_evaluations
+MAX_IMPORTANCE_EVALUATIONS = 1000  # the first this many done evaluations (by index) are used (bench/importance.py)
+
+
+class Importance(_Out):
+    method: str = Field(description="how the importances were computed: optuna's FanovaImportanceEvaluator (a seeded random forest)")
+    evaluations: int = Field(description=f"done evaluations the importances were computed from (the first {MAX_IMPORTANCE_EVALUATIONS} by index)")
+    done: int = Field(description="done evaluations of the run")
+    seed: int = Field(description="the forest's seed (the run's): the same evaluations give the same importances")
+    parameters: list[ParameterImportance] = Field(description="most important first")
 
 
 class HistoryRow(_Out):
@@ -632,7 +712,7 @@ REQUEST_MODELS: tuple[type[BaseModel], ...] = (
     ResultsRequest, WorkerExit, ValidationCreate,
 )  # fmt: skip
 RESPONSE_MODELS: tuple[type[BaseModel], ...] = (
-    ErrorResponse, Run, RunList, History, Failures, IdList, Evaluation, EvaluationList, WaitResponse, ClaimResponse,
+    ErrorResponse, Run, RunList, RunDeleted, History, Failures, Importance, IdList, Evaluation, EvaluationList, WaitResponse, ClaimResponse,
     HeartbeatResponse, ResultResponse, ResultsResponse, Worker, WorkerList, Artifact, ArtifactList, Health,
     Validation, ValidationList,
 )  # fmt: skip

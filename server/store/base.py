@@ -187,9 +187,57 @@ class Store(ABC):
         """Returns the Run. Raises ``NotFound``."""
 
     @abstractmethod
-    def list_runs(self, *, status: str | None = None, limit: int = 100, cursor: str | None = None) -> Page:
-        """Runs, newest first. Returns ``(runs, next_cursor)``; ``next_cursor`` is None on
-        the last page. Raises ``InvalidArgument`` for a cursor it did not produce."""
+    def list_runs(
+        self,
+        *,
+        status: str | None = None,
+        limit: int = 100,
+        cursor: str | None = None,
+        tag: str | None = None,
+        include_archived: bool = True,
+    ) -> Page:
+        """Runs, newest first; with ``tag``, only runs with that tag; without
+        ``include_archived``, no archived run. Returns ``(runs, next_cursor)``;
+        ``next_cursor`` is None on the last page. Raises ``InvalidArgument`` for a cursor it
+        did not produce or a tag ``protocol.wire.run_tags`` refuses."""
+
+    def label_run(
+        self, run_id: str, *, tags: Sequence[str] | None = None, note: str | None = None, archived: bool | None = None
+    ) -> dict[str, Any]:
+        """Set what is given of a run's tags (replacing them), note (``""`` clears it) and
+        archived flag, whatever the run's status; ``updated_at`` stays (they are about the
+        run, not its progress). Returns the Run. Raises ``NotFound``; ``InvalidArgument``
+        for tags or a note ``protocol.wire.run_tags``/``run_note`` refuse."""
+        labels = rules.run_labels(tags, note, archived)
+        if not labels:
+            return self.get_run(run_id)
+        return self._label_run(run_id, labels)
+
+    @abstractmethod
+    def _label_run(self, run_id: str, labels: dict[str, Any]) -> dict[str, Any]:
+        """``label_run`` of checked ``labels`` (``tags``: a sorted list, ``note``: str,
+        ``archived``: bool; only those given)."""
+
+    def delete_run(self, run_id: str) -> list[str]:
+        """Remove a closed run for good with its evaluations, trials (jobs), batches,
+        artifacts and validation runs (theirs too). Returns the ids of the runs removed,
+        the run's first. A crash midway leaves the run listed; deleting it again finishes.
+        Raises ``NotFound``; ``Conflict`` (``run_open``, ``rules.check_deletable``) while
+        the run or one of its validations is created or running."""
+        run = self.get_run(run_id)
+        doomed = [run, *self._validation_runs(run_id)]
+        for each in doomed:
+            rules.check_deletable(run_id, each)
+        # the validations first: the run, removed last, stays findable until its parts are gone
+        for each in doomed[::-1]:
+            self._delete_run(each["id"])
+        log.info("run deleted run=%s with %d validation run(s)", run_id, len(doomed) - 1)
+        return [each["id"] for each in doomed]
+
+    @abstractmethod
+    def _delete_run(self, run_id: str) -> None:
+        """Remove one run and everything stored under its id; the run's own record last.
+        Idempotent (an unknown id removes nothing)."""
 
     @abstractmethod
     def update_run(self, run_id: str, *, status: str | None = None, generation: int | None = None) -> dict[str, Any]:

@@ -24,6 +24,7 @@ def loads(text: str | None) -> Any:
 
 
 def _requires(value: Any) -> list[str]:
+    """A list of strings a backend stored: JSON text (SQLite) or a list (MongoDB)."""
     if isinstance(value, str):  # SQLite keeps JSON text, MongoDB a list
         return list(loads(value))
     return list(value or [])
@@ -53,6 +54,10 @@ def run_record(row: dict[str, Any], counts: dict[str, int], best_params: list[fl
         # "kind:name" plugins a worker needs for this run's trials; what the server had
         "requires": _requires(row.get("requires")),
         "environment": loads(row["environment"]) if row.get("environment") else None,
+        # people's labels (label_run); a run stored before them has none
+        "tags": _requires(row.get("tags")),
+        "note": row.get("note") or "",
+        "archived": bool(row.get("archived")),
         "created_at": iso(row["created_at"]),
         "updated_at": iso(row["updated_at"]),
         # listed only on a validation run (server.store.validation), so every other run's

@@ -26,7 +26,7 @@ from modgait.protocol.status import (
     RunStatus,
     TrialStatus,
 )
-from modgait.protocol.wire import TrialOutcome
+from modgait.protocol.wire import TrialOutcome, run_note, run_tags
 
 from .errors import Conflict, InvalidArgument, LeaseLost
 
@@ -38,6 +38,9 @@ __all__ = [
     "check_batch",
     "check_dimensions",
     "check_artifact_quota",
+    "check_deletable",
+    "check_tag_filter",
+    "run_labels",
     "check_lease",
     "claim_allowance",
     "is_better",
@@ -264,6 +267,40 @@ def run_transition(run_id: str, current: str, new: str | None) -> RunTransition:
     if current in TERMINAL_RUN_STATUSES:
         raise Conflict("run_closed", f"run {run_id!r} is {current}; its status cannot change")
     return RunTransition(write=True, close=new in CLOSING_RUN_STATUSES)
+
+
+def run_labels(tags: Sequence[str] | None, note: str | None, archived: bool | None) -> dict[str, Any]:
+    """The labels of a ``label_run`` as every backend stores them: only those given, tags
+    sorted without duplicates (``protocol.wire.run_tags``). Raises ``InvalidArgument``."""
+    labels: dict[str, Any] = {}
+    try:
+        if tags is not None:
+            labels["tags"] = run_tags(list(tags))
+        if note is not None:
+            labels["note"] = run_note(note)
+    except ValueError as exc:
+        raise InvalidArgument(str(exc)) from None
+    if archived is not None:
+        labels["archived"] = bool(archived)
+    return labels
+
+
+def check_tag_filter(tag: str) -> str:
+    """A tag to list runs by: one ``run_tags`` accepts (so it is a plain word in a query,
+    never an operator). Raises ``InvalidArgument``."""
+    try:
+        return run_tags([tag])[0]
+    except ValueError as exc:
+        raise InvalidArgument(str(exc)) from None
+
+
+def check_deletable(run_id: str, run: dict[str, Any]) -> None:
+    """A run (or a validation run of ``run_id``) may be deleted once closed: a created or
+    running one still has a task manager or workers using it. Raises ``Conflict``
+    (``run_open``)."""
+    if run["status"] not in TERMINAL_RUN_STATUSES:
+        what = f"run {run_id!r}" if run["id"] == run_id else f"validation run {run['id']!r} of run {run_id!r}"
+        raise Conflict("run_open", f"{what} is {run['status']}; cancel it first (modgait runs cancel {run['id']})")
 
 
 def status_after_batch(current: str) -> str:

@@ -36,6 +36,7 @@ INDEXES: dict[str, list[tuple[list[tuple[str, int]], dict[str, Any]]]] = {
         ([("validates", ASC), ("created_at", ASC)], {"sparse": True}),  # only validation runs have it
         ([("validation_key", ASC)], {"unique": True, "sparse": True}),
         ([("legacy_key", ASC)], {"unique": True, "sparse": True}),
+        ([("tags", ASC)], {"sparse": True}),  # GET /runs?tag= (only labelled runs have tags)
     ],
     "evaluations": [
         ([("run_id", ASC), ("idx", ASC)], {"unique": True}),

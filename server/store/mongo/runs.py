@@ -9,7 +9,7 @@ import pymongo.errors
 from .. import rules
 from ..base import Page
 from ..cursors import RUN_CURSOR, decode_cursor, run_cursor
-from ..errors import StoreUnavailable
+from ..errors import NotFound, StoreUnavailable
 from ..ids import DEFAULT_POOL
 from .base import MongoBase
 
@@ -42,10 +42,22 @@ class MongoRuns(MongoBase):
     def get_run(self, run_id: str) -> dict[str, Any]:
         return self._run_records([self._run_doc(run_id)])[0]
 
-    def list_runs(self, *, status: str | None = None, limit: int = 100, cursor: str | None = None) -> Page:
+    def list_runs(
+        self,
+        *,
+        status: str | None = None,
+        limit: int = 100,
+        cursor: str | None = None,
+        tag: str | None = None,
+        include_archived: bool = True,
+    ) -> Page:
         query: dict[str, Any] = {}
         if status is not None:
             query["status"] = status
+        if tag is not None:
+            query["tags"] = rules.check_tag_filter(tag)  # a plain word (never a dict: no operator)
+        if not include_archived:
+            query["archived"] = {"$ne": True}  # runs stored before archiving have no flag
         if cursor is not None:
             state = decode_cursor(cursor, RUN_CURSOR)
             query["$or"] = [
@@ -77,3 +89,22 @@ class MongoRuns(MongoBase):
         if generation is not None:
             self._runs.update_one({"_id": run_id}, {"$set": {"generation": generation, "updated_at": now}})
         return self.get_run(run_id)
+
+    def _label_run(self, run_id: str, labels: dict[str, Any]) -> dict[str, Any]:
+        # the keys are rules.run_labels' own; the values a sorted list of checked words, a str, a bool
+        if self._runs.update_one({"_id": run_id}, {"$set": labels}).matched_count == 0:
+            raise NotFound("run", run_id)
+        return self.get_run(run_id)
+
+    def _delete_run(self, run_id: str) -> None:
+        # the parts first, the run document last: a crash midway leaves the run listed, and
+        # deleting it again removes what is left
+        self._jobs.delete_many({"run_id": run_id})
+        self._evals.delete_many({"run_id": run_id})
+        self._mdb.batches.delete_many({"run_id": run_id})
+        names = [doc["_id"] for doc in self._mdb.artifacts.find({"run_id": run_id}, {"_id": 1})]
+        if names:
+            self._mdb.artifact_chunks.delete_many({"artifact": {"$in": names}})
+            self._mdb.artifacts.delete_many({"run_id": run_id})
+        self._runs.delete_one({"_id": run_id})
+        self._problems.pop(run_id, None)

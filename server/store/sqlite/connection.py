@@ -45,7 +45,10 @@ CREATE TABLE IF NOT EXISTS runs (
     requires     TEXT NOT NULL DEFAULT '[]',
     environment  TEXT,
     validates    TEXT,
-    validation_key TEXT
+    validation_key TEXT,
+    tags         TEXT NOT NULL DEFAULT '[]',
+    note         TEXT,
+    archived     INTEGER NOT NULL DEFAULT 0
 );
 CREATE INDEX IF NOT EXISTS runs_by_created ON runs (created_at, id);
 CREATE INDEX IF NOT EXISTS runs_by_status ON runs (status, created_at, id);
@@ -206,7 +209,9 @@ class Database:
         conn = self.conn()
         added = (("runs", "requires", "TEXT NOT NULL DEFAULT '[]'"), ("runs", "environment", "TEXT"),
                  ("workers", "plugins", "TEXT"), ("workers", "exited_at", "REAL"), ("jobs", "lease_token", "TEXT"),
-                 ("jobs", "client_addr", "TEXT"), ("runs", "validates", "TEXT"), ("runs", "validation_key", "TEXT"))  # fmt: skip
+                 ("jobs", "client_addr", "TEXT"), ("runs", "validates", "TEXT"), ("runs", "validation_key", "TEXT"),
+                 ("runs", "tags", "TEXT NOT NULL DEFAULT '[]'"), ("runs", "note", "TEXT"),
+                 ("runs", "archived", "INTEGER NOT NULL DEFAULT 0"))  # fmt: skip
         for table, name, decl in added:
             have = {row[1] for row in conn.execute(f"PRAGMA table_info({table})")}
             if name not in have:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import sqlite3
 from typing import Any
 
@@ -57,12 +58,25 @@ class SqliteRuns(SqliteBase):
         with self._db.read() as conn:
             return self._run_records(conn, [self._run_row(conn, run_id)])[0]
 
-    def list_runs(self, *, status: str | None = None, limit: int = 100, cursor: str | None = None) -> Page:
+    def list_runs(
+        self,
+        *,
+        status: str | None = None,
+        limit: int = 100,
+        cursor: str | None = None,
+        tag: str | None = None,
+        include_archived: bool = True,
+    ) -> Page:
         where: list[str] = []
         args: list[Any] = []
         if status is not None:
             where.append("status = ?")
             args.append(status)
+        if tag is not None:
+            where.append("EXISTS (SELECT 1 FROM json_each(runs.tags) WHERE json_each.value = ?)")
+            args.append(rules.check_tag_filter(tag))
+        if not include_archived:
+            where.append("archived = 0")
         if cursor is not None:
             state = decode_cursor(cursor, RUN_CURSOR)
             where.append("(created_at < ? OR (created_at = ? AND id < ?))")
@@ -90,3 +104,21 @@ class SqliteRuns(SqliteBase):
             if generation is not None:
                 conn.execute("UPDATE runs SET generation = ?, updated_at = ? WHERE id = ?", (generation, now, run_id))
             return self._run_records(conn, [self._run_row(conn, run_id)])[0]
+
+    def _label_run(self, run_id: str, labels: dict[str, Any]) -> dict[str, Any]:
+        stored = {"tags": json.dumps(labels["tags"]) if "tags" in labels else None,
+                  "note": labels.get("note"), "archived": int(labels["archived"]) if "archived" in labels else None}
+        # the column names are this code's own (the keys of rules.run_labels), never the caller's
+        columns = [name for name in ("tags", "note", "archived") if name in labels]
+        with self._db.write() as conn:
+            self._check_run(conn, run_id)
+            conn.execute(f"UPDATE runs SET {', '.join(f'{c} = ?' for c in columns)} WHERE id = ?",
+                         [stored[c] for c in columns] + [run_id])  # fmt: skip
+            return self._run_records(conn, [self._run_row(conn, run_id)])[0]
+
+    def _delete_run(self, run_id: str) -> None:
+        # one transaction: the run and all of it go at once, or (a crash) none of it
+        with self._db.write() as conn:
+            for table in ("jobs", "evaluations", "batches", "artifacts"):
+                conn.execute(f"DELETE FROM {table} WHERE run_id = ?", (run_id,))
+            conn.execute("DELETE FROM runs WHERE id = ?", (run_id,))
