@@ -253,29 +253,44 @@ class ApiClient:
         return self._json("POST", "/runs", json=spec, idempotent=False)
 
     def list_runs(
-        self, status: str | None = None, limit: int = 100, cursor: str | None = None
+        self, status: str | None = None, limit: int = 100, cursor: str | None = None,
+        tag: str | None = None, archived: bool = False,
     ) -> dict[str, Any]:
+        """A page of runs, newest first; archived runs only with ``archived=True``."""
         return self._json(
-            "GET", "/runs", params={"status": status, "limit": limit, "cursor": cursor}
+            "GET", "/runs", params={"status": status, "limit": limit, "cursor": cursor, "tag": tag,
+                                    "archived": "true" if archived else None},
         )
 
     def iter_runs(
-        self, status: str | None = None, page_size: int = 100
+        self, status: str | None = None, page_size: int = 100, tag: str | None = None, archived: bool = False
     ) -> Iterator[dict[str, Any]]:
-        return self._pages("/runs", "runs", {"status": status, "limit": page_size})
+        """Every run, newest first; archived runs only with ``archived=True``."""
+        return self._pages("/runs", "runs", {"status": status, "limit": page_size, "tag": tag,
+                                             "archived": "true" if archived else None})
 
     def get_run(self, run_id: str) -> dict[str, Any]:
         return self._json("GET", f"/runs/{_seg(run_id)}")
 
     def patch_run(
-        self, run_id: str, *, status: str | None = None, generation: int | None = None
+        self, run_id: str, *, status: str | None = None, generation: int | None = None,
+        tags: Sequence[str] | None = None, note: str | None = None, archived: bool | None = None,
     ) -> dict[str, Any]:
-        body: dict[str, Any] = {}
-        if status is not None:
-            body["status"] = status
-        if generation is not None:
-            body["generation"] = generation
-        return self._json("PATCH", f"/runs/{_seg(run_id)}", json=body)
+        """PATCH what is given: ``tags`` replace the run's, ``note=""`` clears it."""
+        given = {"status": status, "generation": generation, "tags": None if tags is None else list(tags),
+                 "note": note, "archived": archived}
+        return self._json("PATCH", f"/runs/{_seg(run_id)}", json={k: v for k, v in given.items() if v is not None})
+
+    def delete_run(self, run_id: str) -> list[str]:
+        """Delete a closed run for good (with its evaluations, artifacts and validations);
+        returns the ids of the runs removed."""
+        return self._json("DELETE", f"/runs/{_seg(run_id)}", params={"confirm": run_id}, idempotent=False)["deleted"]
+
+    def importance(self, run_id: str) -> dict[str, Any]:
+        """The run's parameter importance (fANOVA): ``{"method", "evaluations", "done",
+        "seed", "parameters": [{"name", "unit", "index", "importance"}]}``, most important
+        first; ApiError 409 ``too_few_evaluations`` while it has too few done evaluations."""
+        return self._json("GET", f"/runs/{_seg(run_id)}/importance")
 
     def history(self, run_id: str) -> list[dict[str, Any]]:
         return self._json("GET", f"/runs/{_seg(run_id)}/history")["generations"]

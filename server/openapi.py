@@ -42,6 +42,8 @@ class Refusal:
 REFUSALS: tuple[Refusal, ...] = (
     Refusal("post_evaluations", "invalid_argument", r"^params vectors must have dimension \d+",
             "a vector whose length is not its run's `dimension` (400 invalid_argument)"),
+    Refusal("delete_run", "confirm_mismatch", r"^confirm: must be the run's id",
+            "a `confirm` that is not the run's id: the id repeated is the confirmation (400 confirm_mismatch)"),
     Refusal("create_run", "invalid_options", r"^options: ",
             "`algorithm.options` that break a rule across options of the optimiser, e.g. ga's "
             "`lambda_min` above its `lambda_max` (400 invalid_options, `loc` options)"),
@@ -87,6 +89,11 @@ def _query(model: type[BaseModel]) -> list[dict[str, Any]]:
         {"name": name, "in": "query", "required": False, "schema": prop}
         for name, prop in schema.get("properties", {}).items()
     ]
+
+
+def _confirm() -> list[dict[str, Any]]:
+    """DELETE's ``confirm``: required (the one query parameter that is)."""
+    return [{**p, "required": True} for p in _query(wire.RunDelete)]
 
 
 _PATH_PATTERNS = {"name": wire.ARTIFACT_NAME_PATTERN, "evaluation_id": wire.EVALUATION_ID_PATTERN}
@@ -242,9 +249,14 @@ def _paths() -> dict[str, Any]:
         },
         "/api/v1/runs/{run_id}": {
             "get": _op("get_run", "A run", resp=w.Run, params=run),
-            "patch": _op("patch_run", "Change a run's status or generation", resp=w.Run, body=w.RunPatch,
-                         params=run, errors=(401, 409, 503)),
+            "patch": _op("patch_run", "Change a run's status or generation, set its tags, note or archived flag",
+                         resp=w.Run, body=w.RunPatch, params=run, errors=(401, 409, 503)),
+            "delete": _op("delete_run", "Delete a closed run with its evaluations, trials, artifacts and validations",
+                          resp=w.RunDeleted, params=run + _confirm(), errors=(401, 409, 503)),
         },
+        "/api/v1/runs/{run_id}/importance": {"get": _op(
+            "run_importance", "Parameter importance (fANOVA) of the run's done evaluations", resp=w.Importance,
+            params=run, errors=(401, 409, 503))},
         "/api/v1/runs/{run_id}/history": {"get": _op("run_history", "Per-generation statistics", resp=w.History, params=run)},
         "/api/v1/runs/{run_id}/best": {"get": _op("run_best", "The best done evaluation", resp=w.Evaluation, params=run,
                                                    extra_ok={"204": {"description": "no evaluation of the run is done yet"}})},

@@ -83,7 +83,7 @@ def runs_by_name(client: ApiClient, cells: Iterable[Cell]) -> dict[str, dict[str
     wanted = {c.name: c for c in cells}
     rank = {RunStatus.FINISHED: 3, RunStatus.RUNNING: 2, RunStatus.CREATED: 2}
     found: dict[str, dict[str, Any]] = {}
-    for run in client.iter_runs():
+    for run in client.iter_runs(archived=True):  # an archived run is still a cell's run
         cell = wanted.get(run.get("name"))  # type: ignore[arg-type]
         if cell is None:
             continue

@@ -1,4 +1,5 @@
-"""Runs: create, list, read, patch, history, best, export."""
+"""Runs: create, list, read, patch (status, generation, tags, note, archived), delete,
+history, best, parameter importance, export."""
 
 from __future__ import annotations
 
@@ -13,7 +14,15 @@ from typing import Any
 from flask import Response, jsonify, stream_with_context, url_for
 from modgait.protocol.status import CLOSING_RUN_STATUSES
 from modgait.protocol.tables import evaluation_columns, evaluation_row
-from modgait.protocol.wire import MAX_SEED, ExportQuery, RunCreate, RunPatch, RunsQuery
+from modgait.protocol.wire import (
+    MAX_IMPORTANCE_EVALUATIONS,
+    MAX_SEED,
+    ExportQuery,
+    RunCreate,
+    RunDelete,
+    RunPatch,
+    RunsQuery,
+)
 
 from ..errors import ApiError
 from ..state import state, store
@@ -135,7 +144,9 @@ def create_run():
 @bp.get("/runs")
 def list_runs():
     q = parse_query(RunsQuery)
-    runs, cursor = store().list_runs(status=q.status, limit=q.limit, cursor=q.cursor)
+    runs, cursor = store().list_runs(
+        status=q.status, limit=q.limit, cursor=q.cursor, tag=q.tag, include_archived=q.archived
+    )
     return jsonify({"runs": [named(run, parameters=False) for run in runs], "next_cursor": cursor})
 
 
@@ -147,12 +158,58 @@ def get_run(run_id: str):
 @bp.patch("/runs/<id:run_id>")
 def patch_run(run_id: str):
     body = parse_body(RunPatch)
-    run = store().update_run(run_id, status=body.status, generation=body.generation)
-    if body.status in CLOSING_RUN_STATUSES:
-        # its open evaluations are now cancelled: wake the task managers waiting for them
-        state().results_changed.notify()
-    log.info("run updated run=%s status=%s generation=%s", run_id, run["status"], run["generation"])
+    if body.status is not None or body.generation is not None:
+        run = store().update_run(run_id, status=body.status, generation=body.generation)
+        if body.status in CLOSING_RUN_STATUSES:
+            # its open evaluations are now cancelled: wake the task managers waiting for them
+            state().results_changed.notify()
+        log.info("run updated run=%s status=%s generation=%s", run_id, run["status"], run["generation"])
+    labels = body.labels()
+    if labels:
+        run = store().label_run(run_id, **labels)
+        log.info("run labelled run=%s %s", run_id, " ".join(f"{k}={_short(v)}" for k, v in labels.items()))
     return jsonify(named(run))
+
+
+def _short(value: Any) -> str:
+    """A label as its log line shows it: a note by its length (it is free text)."""
+    if isinstance(value, str):
+        return f"<{len(value)} chars>"
+    return ",".join(value) if isinstance(value, list) else str(value).lower()
+
+
+@bp.delete("/runs/<id:run_id>")
+def delete_run(run_id: str):
+    q = parse_query(RunDelete)
+    if q.confirm != run_id:
+        raise ApiError(400, "confirm_mismatch", f"to delete run {run_id!r} for good, repeat its id: ?confirm={run_id}",
+                       [{"loc": "confirm", "msg": "must be the run's id"}])  # fmt: skip
+    deleted = store().delete_run(run_id)
+    _LABELS.pop(run_id, None)
+    log.info("run deleted run=%s runs=%s", run_id, ",".join(deleted))
+    return jsonify({"deleted": deleted})
+
+
+@bp.get("/runs/<id:run_id>/importance")
+def run_importance(run_id: str):
+    from ..importance import METHOD, TooFewEvaluations, importances
+
+    st = store()
+    run = named(st.get_run(run_id))
+    rows: list[tuple[list[float], float]] = []
+    cursor = None
+    while len(rows) < MAX_IMPORTANCE_EVALUATIONS:
+        page, cursor = st.list_evaluations(run_id, status="done", limit=1000, cursor=cursor, with_metrics=False)
+        rows += [(ev["params"], ev["fitness"]) for ev in page if ev["fitness"] is not None]
+        if cursor is None:
+            break
+    rows = rows[:MAX_IMPORTANCE_EVALUATIONS]
+    try:
+        ranked = importances(run["parameters"], rows, int(run["seed"]))
+    except TooFewEvaluations as exc:
+        raise ApiError(409, "too_few_evaluations", f"run {run_id!r}: {exc}", {"done": run["counts"]["done"]}) from None
+    return jsonify({"method": METHOD, "evaluations": len(rows), "done": run["counts"]["done"],
+                    "seed": int(run["seed"]), "parameters": ranked})  # fmt: skip
 
 
 @bp.get("/runs/<id:run_id>/history")

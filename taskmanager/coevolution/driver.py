@@ -407,7 +407,7 @@ class CoevolutionDriver:
         if not names:
             return {}
         found = {}
-        for r in self.client.iter_runs(page_size=1000):
+        for r in self.client.iter_runs(page_size=1000, archived=True):
             if r["name"] in names:
                 found[r["name"]] = r["id"]
         return found
