@@ -53,6 +53,12 @@ def make_client(server: str, token: str | None) -> ApiClient:
     return ApiClient(server, token)
 
 
+def group_connection(ctx: click.Context, server: str | None, token: str | None) -> tuple[str, str | None]:
+    """A `modgait runs` subcommand's server and token: its own, else the group's."""
+    parent = ctx.obj or {}
+    return server or parent.get("server"), token if token is not None else parent.get("token")
+
+
 def api_errors(func: F) -> F:
     """Turn API errors into a one-line message and exit status 1, not a traceback."""
 

@@ -1,6 +1,7 @@
-"""`modgait runs`: list a server's runs; `modgait runs show RUN_ID`: one run's status, best
-evaluation and per-generation history; `modgait runs cancel RUN_ID`; `modgait runs export
-RUN_ID`: its results as a CSV, JSON-lines or Parquet table."""
+"""`modgait runs`: list a server's runs (by tag, archived ones on request); `modgait runs show
+RUN_ID`: one run's status, best evaluation and per-generation history; `modgait runs cancel
+RUN_ID`; `modgait runs export RUN_ID`: its results as a CSV, JSON-lines or Parquet table.
+Tags, notes, archive, delete and parameter importance are in ``runs_manage``."""
 
 from __future__ import annotations
 
@@ -15,6 +16,7 @@ from modgait.cli.client_options import (
     api_errors,
     fmt_age,
     fmt_fitness,
+    group_connection,
     make_client,
     problem_label,
     server_options,
@@ -22,6 +24,7 @@ from modgait.cli.client_options import (
     table,
 )
 from modgait.cli.failures import failure_lines
+from modgait.cli.runs_manage import COMMANDS
 from modgait.cli.umbrella import coevolution_document
 from modgait.protocol.status import EvalStatus, RunStatus
 
@@ -40,6 +43,8 @@ STATUSES = tuple(RunStatus)
     show_default=True,
     help="Show at most this many runs (newest first).",
 )
+@click.option("--tag", default=None, help="Only runs with this tag (`modgait runs tag RUN_ID TAG`).")
+@click.option("--archived", is_flag=True, help="List archived runs too (`modgait runs archive RUN_ID` hides one).")
 @click.option("--json", "as_json", is_flag=True, help="Print the runs as JSON lines.")
 @click.pass_context
 @api_errors
@@ -49,15 +54,23 @@ def runs(
     token: str | None,
     status: str | None,
     limit: int,
+    tag: str | None,
+    archived: bool,
     as_json: bool,
 ) -> None:
-    """List runs (newest first) with status, progress and best fitness."""
+    """List runs (newest first) with status, progress, best fitness and tags; or, with a
+    subcommand, show, label, export or delete one."""
     ctx.obj = {"server": server, "token": token}
     if ctx.invoked_subcommand is not None:
         return
+    _list_runs(server, token, status=status, limit=limit, tag=tag, archived=archived, as_json=as_json)
+
+
+def _list_runs(server: str, token: str | None, *, status: str | None, limit: int, tag: str | None, archived: bool,
+               as_json: bool) -> None:
     with make_client(server, token) as client:
         found: list[dict[str, Any]] = []
-        for run in client.iter_runs(status=status, page_size=min(limit, 1000)):
+        for run in client.iter_runs(status=status, page_size=min(limit, 1000), tag=tag, archived=archived):
             found.append(run)
             if len(found) >= limit:
                 break
@@ -66,19 +79,38 @@ def runs(
             click.echo(json.dumps(run))
         return
     if not found:
+        which = [f"status {status}"] * bool(status) + [f"tag {tag}"] * bool(tag)
         click.echo(
             "no runs"
-            + (f" with status {status}" if status else "")
+            + (f" with {' and '.join(which)}" if which else "")
+            + ("" if archived else " (archived runs are left out: --archived lists them)")
             + "; start one with: modgait optimise --robot quadruped --controller cpg"
         )
         return
     rows = [_run_row(run) for run in found]
     click.echo(
         table(
-            ["id", "name", "status", "problem", "algorithm", "gen", "evaluations", "best", "age"],
+            ["id", "name", "status", "problem", "algorithm", "gen", "evaluations", "best", "age", "tags"],
             rows,
         )
     )
+
+
+@runs.command("list")
+@subcommand_server_options
+@click.option("--status", type=click.Choice(STATUSES), default=None, help="Only runs with this status.")
+@click.option("--limit", type=click.IntRange(1, 100000), default=50, show_default=True,
+              help="Show at most this many runs (newest first).")
+@click.option("--tag", default=None, help="Only runs with this tag.")
+@click.option("--archived", is_flag=True, help="List archived runs too.")
+@click.option("--json", "as_json", is_flag=True, help="Print the runs as JSON lines.")
+@click.pass_context
+@api_errors
+def list_cmd(ctx: click.Context, server: str | None, token: str | None, status: str | None, limit: int,
+             tag: str | None, archived: bool, as_json: bool) -> None:
+    """List runs, as `modgait runs` alone does."""
+    server, token = group_connection(ctx, server, token)
+    _list_runs(server, token, status=status, limit=limit, tag=tag, archived=archived, as_json=as_json)
 
 
 def _run_row(run: dict[str, Any]) -> list[str]:
@@ -96,14 +128,8 @@ def _run_row(run: dict[str, Any]) -> list[str]:
         f"{done}/{budget}" if budget else str(done),
         fmt_fitness(best) + (" (all failed)" if best is None and int(counts.get(EvalStatus.FAILED, 0)) else ""),
         fmt_age(run.get("created_at")),
+        " ".join(run.get("tags") or []) + (" (archived)" if run.get("archived") else ""),
     ]
-
-
-def _connection(
-    ctx: click.Context, server: str | None, token: str | None
-) -> tuple[str, str | None]:
-    parent = ctx.obj or {}
-    return server or parent.get("server"), token if token is not None else parent.get("token")
 
 
 @runs.command("show")
@@ -116,7 +142,7 @@ def show(
     ctx: click.Context, run_id: str, server: str | None, token: str | None, as_json: bool
 ) -> None:
     """A run's settings, status, best evaluation and per-generation history."""
-    server, token = _connection(ctx, server, token)
+    server, token = group_connection(ctx, server, token)
     with make_client(server, token) as client:
         run = client.get_run(run_id)
         history = client.history(run_id)
@@ -161,6 +187,10 @@ def _show_settings(run: dict[str, Any]) -> None:
                f"max_generations={budget.get('max_generations')}")
     click.echo(f"  trials      {run.get('trials')} per evaluation, aggregate {run.get('aggregate')}, "
                f"seed {run.get('seed')}")
+    if run.get("tags") or run.get("archived"):
+        click.echo(f"  tags        {' '.join(run.get('tags') or []) or '-'}" + ("  (archived)" if run.get("archived") else ""))
+    if run.get("note"):
+        click.echo(f"  note        {run['note']}")
 
 
 def _show_counts(run: dict[str, Any], coevolution: dict[str, Any] | None) -> None:
@@ -264,7 +294,7 @@ def _artifacts(client: Any, run_id: str) -> list[dict[str, Any]]:
 @api_errors
 def cancel(ctx: click.Context, run_id: str, server: str | None, token: str | None) -> None:
     """Cancel a run: its task manager stops at its next check, pending jobs stay unclaimed."""
-    server, token = _connection(ctx, server, token)
+    server, token = group_connection(ctx, server, token)
     with make_client(server, token) as client:
         run = client.patch_run(run_id, status=RunStatus.CANCELLED)
     click.echo(f"run {run['id']} is {run['status']}")
@@ -327,7 +357,7 @@ def export(
     from modgait.protocol.client import MissingExtra
     from modgait.results import write_table
 
-    server, token = _connection(ctx, server, token)
+    server, token = group_connection(ctx, server, token)
     to_stdout = str(out) == "-" if out is not None else not _stdout_is_terminal()
     target: Path | None = None if to_stdout else (out or Path(f"run-{run_id}-{per}s.{fmt}"))
     if to_stdout and fmt == "parquet" and _stdout_is_terminal():
@@ -354,3 +384,7 @@ def export(
 
 def _stdout_is_terminal() -> bool:
     return sys.stdout.isatty()
+
+
+for _command in COMMANDS:  # tag, note, archive, unarchive, delete, importance
+    runs.add_command(_command)
