@@ -4,7 +4,6 @@ against a live server."""
 from __future__ import annotations
 
 import json
-import random
 
 import pytest
 from click.testing import CliRunner
