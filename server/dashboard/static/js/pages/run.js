@@ -9,6 +9,9 @@
 import { api, enc, qs } from "../api.js";
 import { card, command, empty, errorBox, h, replace } from "../dom.js";
 import * as fmt from "../format.js";
+import { importanceBars, parallel, slices } from "../analysis.js";
+import { mount } from "../charts.js";
+import { labels, tagChips } from "./labels.js";
 import * as parts from "./parts.js";
 import { serverArgs, statusBadge, workerCommand } from "./runs.js";
 
@@ -23,6 +26,12 @@ const DIST_MAX = { benchmark: 1000, locomotion: 1000 };
 // After a run ends the task manager may still upload best.gif; look for it this long.
 const GIF_GRACE_MS = 10 * 60 * 1000;
 const COEVOLUTION_DOCUMENT = "coevolution.json"; // taskmanager.coevolution.driver.DOCUMENT
+// The analysis cards (importance, slices, parallel coordinates) use the run's first
+// ANALYSIS_N done evaluations by index: the ones GET /runs/{id}/importance uses
+// (protocol.wire.MAX_IMPORTANCE_EVALUATIONS); a live run's are reloaded at most this often.
+const ANALYSIS_N = 1000;
+const ANALYSIS_MS = 30000;
+const MIN_IMPORTANCE = 20; // protocol.wire.MIN_IMPORTANCE_EVALUATIONS
 
 function signature(run) {
   return JSON.stringify([run.status, run.generation, run.counts, run.best && run.best.fitness, run.updated_at]);
@@ -45,6 +54,12 @@ export async function render(ctx, [runId]) {
   const conf = card("Settings");
   const held = card("Held-out validation");
   const fails = card("Why evaluations failed");
+  const labelled = card("Tags and note");
+  const imp = card("Parameter importance");
+  const sliced = card("Fitness against each parameter");
+  const par = card("Parallel coordinates");
+  labelled.classList.add("labels");
+  for (const c of [imp, sliced, par]) c.classList.add("span-2", "analysis");
   fails.hidden = true; // shown once the run has a failed evaluation
   fails.classList.add("failures");
   curve.classList.add("span-2");
@@ -54,7 +69,8 @@ export async function render(ctx, [runId]) {
   const robotic = run.problem?.kind !== "benchmark";
   // the failures card sits between the counts and the charts, full width, when there are any
   replace(ctx.root, head, notice, umbrella, summary, fails, h("div", { class: "grid" },
-    robotic ? [curve, dist, trk, best, held, gait, conf] : [curve, dist, conf, best, held]));
+    robotic ? [curve, dist, trk, best, imp, sliced, par, held, gait, conf, labelled]
+      : [curve, dist, conf, labelled, best, imp, sliced, par, held]));
 
   const unmounts = new Map(); // card -> function that stops its chart's resize observer
   ctx.onClose(() => { for (const u of unmounts.values()) if (u) u(); });
@@ -89,9 +105,60 @@ export async function render(ctx, [runId]) {
         h("span", { title: fmt.localTime(run.created_at) }, `created ${fmt.ago(run.created_at)}`),
         h("span", { title: fmt.localTime(run.updated_at) }, `updated ${fmt.ago(run.updated_at)}`),
         fmt.LIVE_STATUSES.has(run.status) ? h("span", { class: "live" }, "live") : null,
+        run.archived ? h("span", { class: "badge archived" }, "archived") : null,
+        tagChips(run.tags),
         cancel));
     replace(summary.body, parts.counts(run));
     replace(conf.body, parts.settings(run));
+    // redrawn only when the labels change, so a note being typed survives the polls
+    const sig = JSON.stringify([run.tags, run.note, run.archived, fmt.LIVE_STATUSES.has(run.status)]);
+    if (sig !== labelsShown) {
+      labelsShown = sig;
+      labels(labelled.body, run, { signal: ctx.signal,
+        changed: (next) => { run = next; drawHead(); },
+        deleted: () => { location.hash = "#/runs"; } });
+    }
+  };
+  let labelsShown = null;
+
+  // importance, slices and parallel coordinates, from the run's first ANALYSIS_N done evaluations
+  let analysisShown = { done: null, at: 0 };
+  const analysisDue = () => (run.counts?.done || 0) !== analysisShown.done
+    && (analysisShown.done === null || Date.now() - analysisShown.at >= ANALYSIS_MS);
+  const loadAnalysis = async () => {
+    const done = run.counts?.done || 0;
+    analysisShown = { done, at: Date.now() };
+    if (done === 0) {
+      for (const c of [imp, sliced, par]) replace(c.body, empty("These charts appear when evaluations are done."));
+      return;
+    }
+    const page = await api(`${path}/evaluations${qs({ status: "done", sort: "index", limit: ANALYSIS_N, fields: "summary" })}`, opts);
+    const pts = page.evaluations.filter((e) => Number.isFinite(e.fitness)).map((e) => ({ index: e.index, params: e.params, fitness: e.fitness }));
+    const params = fmt.parameterNames(run, run.dimension);
+    const bestIndex = pts.reduce((b, e) => (b === null || e.fitness > b.fitness ? e : b), null)?.index ?? null;
+    const shown = h("p", { class: "muted" }, pts.length < done
+      ? `The first ${fmt.int(pts.length)} of ${fmt.int(done)} done evaluations (by index).`
+      : `${fmt.int(pts.length)} done evaluations.`);
+    setChart(sliced, (t) => mount(t, (w) => slices(w, params, pts, { unit: run.fitness_unit, best: bestIndex })));
+    sliced.body.append(shown.cloneNode(true));
+    setChart(par, (t) => mount(t, (w) => parallel(w, params, pts, { unit: run.fitness_unit, best: bestIndex })));
+    par.body.append(shown.cloneNode(true));
+    sliced.body.dataset.points = par.body.dataset.points = String(pts.length);
+    if (done < MIN_IMPORTANCE) {  // asked anyway the server would answer 409 too_few_evaluations
+      replace(imp.body, empty(`${fmt.int(done)} done evaluation${done === 1 ? "" : "s"}; parameter importance needs at least ${MIN_IMPORTANCE}.`));
+      return;
+    }
+    try {
+      const found = await api(`${path}/importance`, opts);
+      setChart(imp, (t) => mount(t, (w) => importanceBars(w, found.parameters)));
+      imp.body.append(h("p", { class: "muted" }, `Share of the fitness's variance each parameter explains (fANOVA, Optuna's, `
+        + `seeded with the run's seed) over ${fmt.int(found.evaluations)} of ${fmt.int(found.done)} done evaluations. `,
+      "In a terminal: ", h("code", {}, `modgait runs importance ${run.id}`)));
+      imp.body.dataset.ranked = found.parameters.map((p) => p.name).join(" ");
+    } catch (err) {
+      if (err.name === "AbortError" || err.status !== 409) throw err;
+      replace(imp.body, empty(err.message));
+    }
   };
 
   let lastLatest = null; // [generation, evaluations] of the distribution shown
@@ -258,6 +325,7 @@ export async function render(ctx, [runId]) {
     }
     shown = { ...shown, generation: run.generation, status: run.status, bestId };
     if ((run.counts?.failed || 0) !== failuresShown) jobs.push(loadFailures());
+    if (analysisDue()) jobs.push(loadAnalysis());
     if (jobs.length === 0) return;
     if (robotic && !hasGif) jobs.push(loadArtifacts().then((g) => { hasGif = g; }));
     const results = await Promise.allSettled(jobs);

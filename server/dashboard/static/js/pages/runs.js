@@ -1,8 +1,10 @@
-// Runs: every run, newest first, filterable by status, paged with the API's cursors.
+// Runs: every run, newest first, filterable by status and tag (archived runs on request),
+// paged with the API's cursors.
 
 import { api, hasToken, qs } from "../api.js";
 import { command, empty, errorBox, h, replace } from "../dom.js";
 import * as fmt from "../format.js";
+import { tagChips } from "./labels.js";
 
 const STATUSES = ["running", "created", "finished", "cancelled", "failed"];
 const PAGE_SIZE = 50;
@@ -35,7 +37,9 @@ export function workerCommand() {
 function row(run) {
   const href = `#/runs/${encodeURIComponent(run.id)}`;
   const cells = [
-    ["Run", h("a", { href, class: "run-name" }, run.name || run.id)],
+    ["Run", [h("a", { href, class: "run-name" }, run.name || run.id),
+      run.archived ? [" ", h("span", { class: "badge archived" }, "archived")] : null,
+      run.tags && run.tags.length ? h("span", { class: "run-tags" }, tagChips(run.tags)) : null]],
     ["Status", statusBadge(run.status)],
     ["Robot", fmt.robot(run.problem)],
     ["Controller", fmt.controller(run.problem)],
@@ -56,19 +60,28 @@ function row(run) {
   return tr;
 }
 
-function filters(status) {
+// filter: {status, tag, archived} of the list shown
+function filters({ status, tag, archived }) {
   const link = (value, label) => h("a", {
-    href: value ? `#/runs?status=${value}` : "#/runs",
+    href: `#/runs${qs({ status: value, tag, archived: archived ? "true" : "" })}`,
     class: ["chip", (status || "") === value ? "active" : null],
     "aria-current": (status || "") === value ? "page" : null,
   }, label);
+  const toggle = h("a", {
+    href: `#/runs${qs({ status, tag, archived: archived ? "" : "true" })}`, class: ["chip", "archived-toggle", archived ? "active" : null],
+    title: archived ? "leave archived runs out again" : "list archived runs too", dataset: { toggle: "archived" },
+  }, archived ? "archived shown" : "show archived");
+  const tagged = tag ? h("a", { href: `#/runs${qs({ status, archived: archived ? "true" : "" })}`, class: "chip active",
+    title: "show runs of every tag", dataset: { filter: "tag" } }, `tag: ${tag} ×`) : null;
   return h("nav", { class: "filters", "aria-label": "Filter by status" },
-    link("", "all"), STATUSES.map((st) => link(st, st)));
+    link("", "all"), STATUSES.map((st) => link(st, st)), tagged, toggle);
 }
 
-function emptyState(status) {
-  if (status) {
-    return empty(`No run has status “${status}”.`, h("p", {}, h("a", { href: "#/runs" }, "Show all runs.")));
+function emptyState({ status, tag, archived }) {
+  if (status || tag) {
+    const what = [status ? `status “${status}”` : null, tag ? `tag “${tag}”` : null].filter(Boolean).join(" and ");
+    return empty(`No run has ${what}${archived ? "" : " (archived runs are left out: “show archived” lists them)"}.`,
+      h("p", {}, h("a", { href: "#/runs" }, "Show all runs.")));
   }
   return empty("No runs yet. Start an optimisation run against this server:",
     command(`modgait optimise ${serverArgs()} --robot quadruped --controller cpg --algorithm ga --budget 2000`),
@@ -79,10 +92,14 @@ function emptyState(status) {
 
 export async function render(ctx, _args, query) {
   const status = query.get("status") || "";
+  const tag = query.get("tag") || "";
+  const archived = query.get("archived") === "true";
+  const filter = { status, tag, archived };
   const cursor = query.get("cursor") || "";
-  const stack = back.get(status) || [];
+  const key = JSON.stringify([status, tag, archived]);
+  const stack = back.get(key) || [];
   if (!cursor) stack.length = 0;
-  back.set(status, stack);
+  back.set(key, stack);
 
   const tbody = h("tbody");
   const table = h("table", { class: "table runs-table" },
@@ -93,18 +110,18 @@ export async function render(ctx, _args, query) {
   const pager = h("div", { class: "pager" });
   const notice = h("div");
   replace(ctx.root,
-    h("div", { class: "page-head" }, h("h1", {}, "Runs"), filters(status)),
+    h("div", { class: "page-head" }, h("h1", {}, "Runs"), filters(filter)),
     notice, body, pager);
 
   const go = (c) => {
-    const q = qs({ status, cursor: c });
+    const q = qs({ status, tag, archived: archived ? "true" : "", cursor: c });
     location.hash = `#/runs${q}`;
   };
 
   await ctx.every(POLL_MS, async () => {
     let page;
     try {
-      page = await api(`/runs${qs({ status, limit: PAGE_SIZE, cursor })}`, { signal: ctx.signal });
+      page = await api(`/runs${qs({ status, tag, archived: archived ? "true" : "", limit: PAGE_SIZE, cursor })}`, { signal: ctx.signal });
     } catch (err) {
       if (err.name === "AbortError") throw err;
       replace(notice, errorBox(err, "Could not load the runs"));
@@ -112,7 +129,7 @@ export async function render(ctx, _args, query) {
     }
     replace(notice);
     if (page.runs.length === 0 && !cursor) {
-      replace(body, emptyState(status));
+      replace(body, emptyState(filter));
     } else {
       replace(tbody, page.runs.map(row));
       if (!body.contains(table)) replace(body, h("div", { class: "table-wrap" }, table));
