@@ -97,8 +97,9 @@ class _Runs:
     def __init__(self, *runs):
         self.runs = runs
 
-    def iter_runs(self):
-        return iter(self.runs)
+    def iter_runs(self, archived=False):
+        # as the server lists them: archived runs only when asked
+        return iter([run for run in self.runs if archived or not run.get("archived")])
 
 
 def _stored(cell, status, **changes):
@@ -113,3 +114,10 @@ def test_only_a_finished_headline_run_of_the_same_settings_counts_as_finished():
     assert not headline_finished(_Runs(_stored(head, "running")), config)
     assert not headline_finished(_Runs(), config)
     assert not headline_finished(_Runs(_stored(head, "finished", seed=7)), config)  # another run's settings
+
+
+def test_an_archived_run_is_still_its_cells_run():
+    """Archiving hides a run from the default list; the grid must not make it again."""
+    config = GridConfig(duration_s=20.0, headline=False)
+    head = headline_cell(config)
+    assert headline_finished(_Runs(_stored(head, "finished", archived=True)), config)
