@@ -44,6 +44,8 @@ REFUSALS: tuple[Refusal, ...] = (
             "a vector whose length is not its run's `dimension` (400 invalid_argument)"),
     Refusal("delete_run", "confirm_mismatch", r"^confirm: must be the run's id",
             "a `confirm` that is not the run's id: the id repeated is the confirmation (400 confirm_mismatch)"),
+    Refusal("create_validation", "invalid_argument", r"^trials must be a multiple of the run's \d+ trials per evaluation",
+            "`trials` that is not a multiple of the run's `trials` (whole held-out evaluations; 400 invalid_argument)"),
     Refusal("create_run", "invalid_options", r"^options: ",
             "`algorithm.options` that break a rule across options of the optimiser, e.g. ga's "
             "`lambda_min` above its `lambda_max` (400 invalid_options, `loc` options)"),
