@@ -807,8 +807,8 @@ def test_a_multi_objective_run_shows_its_pareto_front_with_units(browser, tmp_pa
             api.post(f"/jobs/{job['job_id']}/result",
                      {"worker_id": synth.WORKER, "lease_token": job["lease_token"], "fitness": v[0], "fitnesses": v})
         open_page(browser, f"{url}/#/runs/{run['id']}")
-        wait_for(browser, lambda d: count(d, ".dots circle") == 4, what="the front's four points")
-        assert count(browser, ".dots circle.front") == 3 and count(browser, ".dots circle.dominated") == 1
+        wait_for(browser, lambda d: count(d, ".front-dots circle") == 4, what="the front's four points")
+        assert count(browser, ".front-dots circle.front") == 3 and count(browser, ".front-dots circle.dominated") == 1
         assert css(browser, ".front-line")[0].get_attribute("d").startswith("M")
         labels = [t.text for t in css(browser, ".axis .label")]
         assert "distance (m)" in labels and "energy (J)" in labels

@@ -236,7 +236,7 @@ export function scatter(width, points, { xLabel, yLabel, height = 320 } = {}) {
   stairs.forEach((p, i) => { d += i ? `V${y(p.y).toFixed(1)}H${x(p.x).toFixed(1)}` : `M${x(p.x).toFixed(1)},${y(p.y).toFixed(1)}`; });
   g.append(s("path", { class: "front-line", d, fill: "none", stroke: PALETTE[1], "stroke-width": 2 }));
   const r = ok.length > 300 ? 2 : 3.5;
-  const dots = s("g", { class: "dots" });
+  const dots = s("g", { class: "dots front-dots" });
   for (const p of [...ok.filter((q) => !q.front), ...ok.filter((q) => q.front)]) {
     dots.append(s("circle", { class: p.front ? "front" : "dominated", cx: x(p.x).toFixed(1), cy: y(p.y).toFixed(1), r,
       fill: p.front ? PALETTE[0] : "#b8c0c8" }, s("title", {}, p.label)));
