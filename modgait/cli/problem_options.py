@@ -22,13 +22,8 @@ Usage (the signature is stable)::
 --controller-option [controller_options]  KEY=VALUE controller options (repeatable)
 --objective [objective]        an installed objective plugin: distance | directed | distance-per-joule | ...
 --objective-option [objective_options]    KEY=VALUE objective options (repeatable)
---harmonics [harmonics]        fourier: harmonics per joint
---frequency [frequency]        fourier / lsm: base frequency in Hz
---neurons [neurons]            lsm: reservoir size
---reservoir-seed [reservoir_seed]  lsm: reservoir seed
---feedback-gain [feedback_gain]    cpg: sensory feedback gain (0 = off)
---freq-range [freq_range]      cpg: oscillator frequency range "MIN,MAX" in Hz (default 1.5,3)
---offset-span [offset_span]    cpg: offset range, 1 = half the joint range, 2 = all of it
+--CONTROLLER-FIELD             one flag per field of every installed controller's spec, e.g.
+                               --cpg-offset-span, --fourier-harmonics (modgait.cli.controller_options)
 --duration [duration]          run time in seconds (default 20)
 --timestep [timestep]          physics timestep in seconds (default 1/240)
 --control-hz [control_hz]      control rate (default 100; the report also used 30)
@@ -58,9 +53,9 @@ from typing import Any, TypeVar
 import click
 from pydantic import BaseModel
 
-from modgait.sim.controllers.spec import CPGSpec, FourierSpec, LSMSpec
+from modgait.cli.controller_options import ControllerOptions, controller_specs
 from modgait.sim.plugins import controllers, objectives
-from modgait.sim.problem import NEW_PROBLEM_CONTROLLER, NEW_PROBLEM_SIM, SimSettings
+from modgait.sim.problem import NEW_PROBLEM_SIM, SimSettings
 from modgait.sim.robot.presets import PRESET_NAMES, SnakeRobot
 from modgait.sim.terrain import TERRAIN_TYPES
 
@@ -76,19 +71,11 @@ def _default(model: type[BaseModel], field: str) -> str:
     return f"{model.model_fields[field].default:g}"
 
 
-def _freq_range(ctx: click.Context, param: click.Parameter, value: str | None) -> tuple[float, float] | None:
-    if value is None:
-        return None
-    try:
-        low, high = (float(x) for x in value.split(","))
-    except ValueError:
-        raise click.BadParameter("give MIN,MAX in Hz, e.g. 1,2.5") from None
-    return low, high
 # every installed controller / objective plugin (entry-point metadata only)
 CONTROLLERS = tuple(controllers.names())
 OBJECTIVES = tuple(objectives.names())
 FUNCTIONS = ("sphere", "rosenbrock", "rastrigin")
-PROBLEM_OPTION_KEYS: tuple[str, ...] = (
+_FIXED_KEYS: tuple[str, ...] = (
     "problem",
     "robot",
     "segments",
@@ -97,13 +84,6 @@ PROBLEM_OPTION_KEYS: tuple[str, ...] = (
     "controller_options",
     "objective",
     "objective_options",
-    "harmonics",
-    "frequency",
-    "neurons",
-    "reservoir_seed",
-    "feedback_gain",
-    "freq_range",
-    "offset_span",
     "duration",
     "timestep",
     "control_hz",
@@ -173,53 +153,6 @@ _OPTIONS = [
         multiple=True,
         metavar="KEY=VALUE",
         help="Objective option (repeatable), e.g. --objective directed --objective-option heading_rad=1.57.",
-    ),
-    click.option(
-        "--harmonics",
-        type=click.IntRange(1, 8),
-        default=None,
-        help=f"fourier: harmonics per joint [{_default(FourierSpec, 'harmonics')}].",
-    ),
-    click.option(
-        "--frequency",
-        type=float,
-        default=None,
-        help=f"fourier/lsm: base frequency in Hz [fourier {_default(FourierSpec, 'frequency_hz')}, "
-        f"lsm {_default(LSMSpec, 'frequency_hz')}].",
-    ),
-    click.option(
-        "--neurons",
-        type=click.IntRange(2, 64),
-        default=None,
-        help=f"lsm: reservoir neurons [{_default(LSMSpec, 'neurons')}].",
-    ),
-    click.option(
-        "--reservoir-seed",
-        type=click.IntRange(0, 2**31 - 1),
-        default=None,
-        help=f"lsm: reservoir seed [{_default(LSMSpec, 'reservoir_seed')}].",
-    ),
-    click.option(
-        "--freq-range",
-        callback=_freq_range,
-        default=None,
-        metavar="MIN,MAX",
-        help=f"cpg: frequency range in Hz the frequency parameter spans "
-        f"[{_default(CPGSpec, 'freq_min_hz')},{_default(CPGSpec, 'freq_max_hz')}].",
-    ),
-    click.option(
-        "--offset-span",
-        type=click.FloatRange(1.0, 2.0),
-        default=None,
-        help="cpg: the offset's range as a share of the joint range, 1 = half of it, 2 = all of it "
-        f"[{NEW_PROBLEM_CONTROLLER['cpg']['offset_span']:g}; absent from a stored problem: "
-        f"{_default(CPGSpec, 'offset_span')}].",
-    ),
-    click.option(
-        "--feedback-gain",
-        type=float,
-        default=None,
-        help=f"cpg: sensory feedback gain, 0 = off [{_default(CPGSpec, 'feedback_gain')}].",
     ),
     click.option(
         "--duration",
@@ -293,9 +226,17 @@ _OPTIONS = [
 ]
 
 
+# the flags generated from the controllers' specs, after the fixed ones in --help; a generated
+# spelling never takes a fixed one's (--KEY, and the repeatable --*-option flags)
+_TAKEN = {f"--{key.replace('_', '-')}" for key in _FIXED_KEYS} | {"--controller-option", "--objective-option",
+                                                                   "--terrain-option"}
+CONTROLLER_OPTIONS = ControllerOptions(controller_specs(), _TAKEN)
+PROBLEM_OPTION_KEYS: tuple[str, ...] = _FIXED_KEYS + CONTROLLER_OPTIONS.keys
+
+
 def problem_options(func: F) -> F:
     """Add the problem options listed in this module's docstring to a click command."""
-    for opt in reversed(_OPTIONS):
+    for opt in reversed(_OPTIONS + CONTROLLER_OPTIONS.options):
         func = opt(func)
     return func
 
@@ -339,7 +280,7 @@ def problem_document_from_options(**kw: Any) -> dict[str, Any]:
     a recipe adds its problem change to: ``modgait.recipes.apply_to_problem``)."""
     if kw.get("problem"):
         # --robot and --controller always carry their defaults, so they cannot be told apart
-        ignored = [f"--{key.replace('_', '-')}" for key in PROBLEM_OPTION_KEYS
+        ignored = [CONTROLLER_OPTIONS.flag_of_key(key) for key in PROBLEM_OPTION_KEYS
                    if key not in ("problem", "robot", "controller") and kw.get(key) not in (None, False, ())]
         if ignored:
             raise click.UsageError(f"--problem is the whole problem; {', '.join(ignored)} would be ignored: "
@@ -368,14 +309,6 @@ def parse_problem_document(data: Any, *, as_given: bool = False) -> Any:
         raise click.UsageError(str(exc)) from None
 
 
-# the controller flags each built-in controller takes: flag -> its field in the controller
-_CONTROLLER_FLAGS: dict[str, dict[str, str]] = {
-    "fourier": {"harmonics": "harmonics", "frequency": "frequency_hz"},
-    "lsm": {"neurons": "neurons", "frequency": "frequency_hz", "reservoir_seed": "reservoir_seed"},
-    "cpg": {"feedback_gain": "feedback_gain", "freq_range": "freq_range", "offset_span": "offset_span"},
-}
-_ALL_CONTROLLER_FLAGS = ("harmonics", "frequency", "neurons", "reservoir_seed", "feedback_gain", "freq_range",
-                         "offset_span")
 # sim flag -> its field in the problem's `sim`
 _SIM_FLAGS = (("duration", "duration_s"), ("timestep", "timestep_s"), ("control_hz", "control_hz"),
               ("settle", "settle_max_s"), ("servo", "servo"), ("friction", "friction"))
@@ -415,18 +348,7 @@ def _robot(kw: dict[str, Any]) -> Any:
 
 def _controller(kw: dict[str, Any]) -> dict[str, Any]:
     controller: dict[str, Any] = {"type": kw.get("controller") or "cpg"}
-    allowed = _CONTROLLER_FLAGS.get(controller["type"], {})
-    for opt in _ALL_CONTROLLER_FLAGS:
-        if kw.get(opt) is None:
-            continue
-        if opt not in allowed:
-            raise click.UsageError(
-                f"--{opt.replace('_', '-')} does not apply to the {controller['type']} controller"
-            )
-        if opt == "freq_range":
-            controller["freq_min_hz"], controller["freq_max_hz"] = kw[opt]
-        else:
-            controller[allowed[opt]] = kw[opt]
+    controller.update(CONTROLLER_OPTIONS.values(controller["type"], kw))
     controller.update(key_values(kw.get("controller_options") or (), "--controller-option"))
     return controller
 

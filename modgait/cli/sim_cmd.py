@@ -270,9 +270,14 @@ def robots(ctx: click.Context, as_json: bool) -> None:
         click.echo(
             f"{r['preset']:<18}{r['modules']:>8}{r['dofs']:>6}{d['cpg']:>6}{d['fourier']:>9}{d['lsm']:>6}  {r['description']}"
         )
+    from modgait.sim.controllers.spec import FourierSpec, LSMSpec
+    from modgait.sim.robot.presets import SnakeRobot
+
+    # the defaults read from the models, so the footnote cannot drift from them
     click.echo(
-        "dimensions use the controller defaults (fourier: 2 harmonics, lsm: 5 neurons); "
-        "snake: 4 segments (--segments)"
+        f"dimensions use the controller defaults (fourier: {FourierSpec.model_fields['harmonics'].default} "
+        f"harmonics, lsm: {LSMSpec.model_fields['neurons'].default} neurons); "
+        f"snake: {SnakeRobot.model_fields['segments'].default} segments (--segments)"
     )
 
 

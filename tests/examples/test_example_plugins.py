@@ -5,6 +5,9 @@ the server, run by sim and the task manager's optimiser code, replayed for resum
 from __future__ import annotations
 
 import json
+import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -182,3 +185,20 @@ def test_a_package_installed_beside_a_running_server_is_found_and_an_upgrade_is_
     message = refused.get_json()["error"]["message"]
     assert refused.status_code == 400 and "option 'new_option': unknown option" in message
     assert "0.2.0 is installed now: restart the server to load it" in message
+
+
+def test_the_cli_gets_flags_from_the_plugin_controllers_spec(example_plugins) -> None:
+    """The sine controller's spec field ``frequency_hz`` becomes ``--example-sine-frequency-hz``
+    with the spec's description and default, in a process started with the package installed."""
+    def modgait(*args: str) -> subprocess.CompletedProcess[str]:
+        return subprocess.run([sys.executable, "-m", "modgait", *args], capture_output=True, text=True,
+                              timeout=120, env={**os.environ, "COLUMNS": "400"})
+
+    helps = " ".join(modgait("simulate", "--help").stdout.split())
+    assert "--example-sine-frequency-hz FLOAT RANGE example-sine: Frequency of every joint's sine [1.5]" in helps
+    out = modgait("simulate", "--controller", "example-sine", "--example-sine-frequency-hz", "1.2",
+                  "--duration", "0.5", "--trials", "1", "--params", "zeros", "--objective", "distance")
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout)["problem"]["controller"] == {"type": "example-sine", "frequency_hz": 1.2}
+    wrong = modgait("simulate", "--controller", "example-sine", "--example-sine-frequency-hz", "50")
+    assert wrong.returncode == 2 and "Invalid value for '--example-sine-frequency-hz'" in wrong.stderr

@@ -17,15 +17,16 @@ def show(**kw: object) -> None:
 
 def test_help_shows_the_models_defaults() -> None:
     text = " ".join(CliRunner().invoke(show, ["--help"], terminal_width=400).output.split())
-    assert "frequency parameter spans [1.5,3]" in text
-    assert "base frequency in Hz [fourier 1.5, lsm 2]" in text
+    assert "--cpg-freq-min-hz FLOAT RANGE cpg: frequency at parameter -1 (Hz) [1.5]" in text
+    assert "--fourier-frequency-hz FLOAT RANGE fourier: base frequency f [1.5]" in text
+    assert "--lsm-frequency-hz FLOAT RANGE lsm: target oscillation frequency [2]" in text
     assert "[envelope]" in text and "[envelope|position|pid]" in text
-    assert "2 = all of it [2; absent from a stored problem: 1]" in text
+    assert "2: all of it) [2; absent from a stored problem: 1]" in text
     assert "Physics timestep in seconds [1/240]" in text
 
 
 def test_offset_span_and_servo_reach_the_problem() -> None:
-    problem = problem_from_options(controller="cpg", offset_span=1.5, servo="position")
+    problem = problem_from_options(controller="cpg", controller__cpg__offset_span=1.5, servo="position")
     assert problem["controller"]["offset_span"] == 1.5 and problem["sim"]["servo"] == "position"
     new = problem_from_options(controller="cpg")
     assert new["controller"]["offset_span"] == 2.0 and new["sim"]["servo"] == "envelope"
