@@ -1,8 +1,8 @@
 """The ask/tell budget loop: how an optimiser is driven under a budget, written once.
 
 The task manager's driver (``taskmanager.driver.RunDriver.drive``), the audit's offline
-replay of a stored run (``modgait.experiment.audit.replay_run``) and the bench's local runs
-(``bench/fast_gaits.py``: ``run`` and ``extend``) all drive an optimiser through
+replay of a stored run (``modgait.experiment.audit.replay_run``) and a study's local runs
+(experiments/fast_gaits: ``run`` and ``extend``) all drive an optimiser through
 `BudgetLoop`, so that a run resumed, audited or continued is asked and told exactly what
 the original run was::
 

@@ -349,7 +349,7 @@ class RunDriver:
 
 
 # How a run record's optimiser is rebuilt, for anything replaying a run's history offline
-# (modgait experiment audit --replay, bench/fast_gaits.py extend) as the loop above does;
+# (modgait experiment audit --replay, a study continuing a run) as the loop above does;
 # the loop's own rules (budget cut, told values, when to stop) are taskmanager.asktell's.
 
 

@@ -5,8 +5,8 @@ seed and told the stored fitnesses in order, asks the stored vectors again. Ever
 relies on that checks it here, to one tolerance (``SAME_VECTOR_ATOL``: float for float on
 the arithmetic that made the data, within rounding on another CPU's BLAS kernel): the
 driver resuming a run (``taskmanager.driver``), the audit's replay of committed runs
-(``modgait.experiment.audit.replay_run``) and the studies that continue or reuse a recorded
-run (bench/gait_study).
+(``modgait.experiment.audit.replay_run``) and any study that continues or reuses a recorded
+run offline.
 """
 
 from __future__ import annotations

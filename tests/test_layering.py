@@ -1,7 +1,8 @@
 """The package graph, bottom to top, with no cycles (README, "Architecture"):
 
 modgait.protocol, modgait.sim  ->  modgait.server, .worker, .taskmanager  ->  modgait (CLI,
-experiment application)  ->  bench/ (benchmarks, which nothing imports)
+experiment application)  ->  bench/ (benchmarks) and experiments/ (a study's notebook code
+beside its data), which nothing imports, not even each other
 
 Everything imports as ``modgait.*``; the folders (``sim/``, ``server/``, ...) are where each
 layer's files live. Each layer may import only the layers listed for it below. Read from the
@@ -29,7 +30,9 @@ ALLOWED = {
     "taskmanager": {"protocol", "sim"},
     TOP: {"protocol", "sim", "server", "worker", "taskmanager"},
     "bench": {"protocol", "sim", "server", "worker", "taskmanager", TOP},
+    "experiments": {"protocol", "sim", "server", "worker", "taskmanager", TOP},
 }
+LABS = ("bench", "experiments")  # the folders above the product, which are not installed
 # the import names before everything moved under modgait: nothing may use them any more
 OLD_NAMES = set(LAYERS)
 
@@ -37,8 +40,8 @@ OLD_NAMES = set(LAYERS)
 def layer_of(module: str, names: tuple[str, ...] = ()) -> set[str]:
     """The layers an import of `module` (``from module import names``) reaches."""
     parts = module.split(".")
-    if parts[0] == "bench":
-        return {"bench"}
+    if parts[0] in LABS:
+        return {parts[0]}
     if parts[0] != "modgait":
         return set()
     if len(parts) > 1:
@@ -72,8 +75,8 @@ def imports_in(tree: ast.AST) -> Iterator[tuple[str, tuple[str, ...]]]:
 def files_of(layer: str, root: Path) -> list[Path]:
     if layer == TOP:
         folder = root / "modgait"
-    elif layer == "bench":
-        folder = root / "bench"
+    elif layer in LABS:
+        folder = root / layer
     else:
         folder = root / layer
     return sorted(folder.rglob("*.py"))
@@ -136,10 +139,16 @@ def test_the_checker_sees_imports_a_subprocess_runs(tmp_path: Path) -> None:
     assert imported_layers("server", root=tmp_path) == {TOP: {"server/child.py"}, "worker": {"server/child.py"}}
 
 
-def test_the_checker_sees_a_product_module_naming_bench(tmp_path: Path) -> None:
+def test_the_checker_sees_a_product_module_naming_the_lab(tmp_path: Path) -> None:
     (tmp_path / "modgait").mkdir()
-    (tmp_path / "modgait" / "lab.py").write_text("from bench.gait_study import common\n")
-    assert imported_layers(TOP, root=tmp_path) == {"bench": {"modgait/lab.py"}}
+    (tmp_path / "modgait" / "lab.py").write_text("from bench import sim_speed\nfrom experiments.fast_gaits import common\n")
+    assert imported_layers(TOP, root=tmp_path) == {"bench": {"modgait/lab.py"}, "experiments": {"modgait/lab.py"}}
+
+
+def test_the_studies_notebook_code_lives_with_its_data_not_in_bench() -> None:
+    # bench/ keeps benchmarks: a study's pipeline is under experiments/, beside the records it wrote
+    assert not (ROOT / "bench" / "gait_study").exists()
+    assert (ROOT / "experiments" / "fast_gaits" / "cli.py").exists()
 
 
 def test_setup_installs_one_top_level_name(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -39,7 +39,7 @@ UPPER = 1.0
 # CPU asks what was stored only up to rounding (numpy's BLAS kernel is chosen by the CPU
 # and rounds differently: measured 4e-16 to 5e-10 on the committed runs, and two CMA-ES
 # runs drifted past it), which the task manager's resume check, the audit's --replay and
-# the bench's --reuse accept through this same bound (docs/optimisers.md, "On another CPU").
+# any offline replay (taskmanager.replay) accept through this same bound (docs/optimisers.md, "On another CPU").
 SAME_VECTOR_ATOL = 1e-9
 
 

@@ -1,8 +1,8 @@
-"""bench/gait_study/runs.py: the keys every run record shares."""
+"""experiments/fast_gaits/runs.py: the keys every run record shares."""
 
 from __future__ import annotations
 
-from bench.gait_study import common, runs
+from experiments.fast_gaits import common, runs
 
 
 def test_a_run_record_says_when_it_was_made() -> None:

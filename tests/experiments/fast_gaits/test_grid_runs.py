@@ -1,4 +1,4 @@
-"""bench/gait_study/grid_runs.py: continuing a committed grid run, and checking ``run`` against one."""
+"""experiments/fast_gaits/grid_runs.py: continuing a committed grid run, and checking ``run`` against one."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from typing import Any
 
 import pytest
 
-from bench.gait_study import common, grid_runs
+from experiments.fast_gaits import common, grid_runs
 
 ROOT = Path(__file__).resolve().parents[3]
 

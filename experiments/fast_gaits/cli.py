@@ -1,4 +1,4 @@
-"""Gaits past 1 body length per second? `python bench/fast_gaits.py {scan,run,extend,summary,...}`.
+"""Gaits past 1 body length per second? `python -m experiments.fast_gaits {scan,run,extend,summary,...}`.
 
 Issue 11, point 7: how fast can the quadruped go with these servos, and which controller
 and method learn it. Every figure of experiments/fast-gaits.md comes from the JSON-lines file this
@@ -44,23 +44,20 @@ tuning pass's 100-101 (``extend`` continues grid runs, so its seeds are the grid
 ``--lock FILE`` takes an flock on FILE around chunks of at most ``--chunk-s`` seconds of
 compute (released between chunks so other users of the lock get in).
 
-The commands live in bench/gait_study/, a module per kind of work (the names above, such as
+Run it from the repository's root. The commands live beside this module in
+experiments/fast_gaits/, a module per kind of work (the names above, such as
 ``scan_points``, ``SCAN_ROOT``, ``POSTURES`` and ``extend_trace``, are theirs).
 """
 
 from __future__ import annotations
 
 import argparse
-import os
-import sys
 from collections.abc import Sequence
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-
-from bench.gait_study.common import OUT, ROOT, TRIALS  # noqa: E402
-from bench.gait_study.grid_runs import cmd_extend, cmd_same_path  # noqa: E402
-from bench.gait_study.runs import cmd_run  # noqa: E402
-from bench.gait_study.scans import (  # noqa: E402
+from .common import OUT, ROOT, TRIALS
+from .grid_runs import cmd_extend, cmd_same_path
+from .runs import cmd_run
+from .scans import (
     POSTURES,
     cmd_held_out_again,
     cmd_lag_screen,
@@ -70,11 +67,11 @@ from bench.gait_study.scans import (  # noqa: E402
     cmd_servo,
     cmd_spread,
 )
-from bench.gait_study.summary import cmd_summary  # noqa: E402
+from .summary import cmd_summary
 
 
 def main(argv: Sequence[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="python -m experiments.fast_gaits", description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=str(OUT))
     ap.add_argument("--procs", type=int, default=2)
     ap.add_argument("--lock", default=None, help="flock this file around compute chunks")
@@ -133,7 +130,3 @@ def main(argv: Sequence[str] | None = None) -> None:
     {"scan": cmd_scan, "run": cmd_run, "servo": cmd_servo, "probe": cmd_probe, "spread": cmd_spread,
      "same-path": cmd_same_path, "extend": cmd_extend, "phase-scan": cmd_phase_scan,
      "lag-screen": cmd_lag_screen, "held-out-again": cmd_held_out_again, "summary": cmd_summary}[args.cmd](args)
-
-
-if __name__ == "__main__":
-    main()

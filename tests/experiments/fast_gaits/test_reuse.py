@@ -1,4 +1,4 @@
-"""bench/gait_study/reuse.py: what ``run --reuse`` takes from a recorded run, and how it checks it."""
+"""experiments/fast_gaits/reuse.py: what ``run --reuse`` takes from a recorded run, and how it checks it."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from typing import Any
 
 import pytest
 
-from bench.gait_study import common, reuse
+from experiments.fast_gaits import common, reuse
 
 
 def test_reuse_takes_a_screened_runs_descent_from_a_recorded_cma_es_run(tmp_path: Path) -> None:

@@ -1,4 +1,4 @@
-"""bench/gait_study/comparisons.py: the held-out comparisons and their tests."""
+"""experiments/fast_gaits/comparisons.py: the held-out comparisons and their tests."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from typing import Any
 
 import pytest
 
-from bench.gait_study import common, comparisons
+from experiments.fast_gaits import common, comparisons
 from modgait.experiment.aggregate import body_lengths_per_s
 
 

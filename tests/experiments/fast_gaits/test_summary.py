@@ -1,10 +1,10 @@
-"""bench/gait_study/summary.py: the optimiser tables ``summary`` prints."""
+"""experiments/fast_gaits/summary.py: the optimiser tables ``summary`` prints."""
 
 from __future__ import annotations
 
 import pytest
 
-from bench.gait_study import reuse, summary
+from experiments.fast_gaits import reuse, summary
 
 
 def test_a_screened_runs_stages_are_tabled(capsys: pytest.CaptureFixture[str]) -> None:

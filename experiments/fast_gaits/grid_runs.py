@@ -147,7 +147,7 @@ def cmd_extend(args: argparse.Namespace) -> None:
 
 def same_path(grid_run: str, data_dir: Path, simulate: bool) -> dict[str, Any]:
     """Compare ``run``'s path with a committed grid run of the CPG's cma-es cell (what is
-    compared: bench/fast_gaits.py's docstring, ``same-path``); returns the record
+    compared: cli.py's docstring, ``same-path``); returns the record
     ``cmd_same_path`` appends."""
     from modgait.sim.problem import parse_problem, resolved_problem
     from modgait.taskmanager.optimisers import make_optimiser, resolved_options

@@ -1,10 +1,10 @@
-"""bench/gait_study/scans.py: the scans' arithmetic and their one-line results."""
+"""experiments/fast_gaits/scans.py: the scans' arithmetic and their one-line results."""
 
 from __future__ import annotations
 
 import pytest
 
-from bench.gait_study import scans
+from experiments.fast_gaits import scans
 
 
 def test_expected_min_of_three_is_the_order_statistic_mean() -> None:

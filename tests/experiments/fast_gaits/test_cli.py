@@ -1,4 +1,4 @@
-"""bench/fast_gaits.py: the command line of the fast-gait study."""
+"""experiments/fast_gaits/cli.py: the command line of the fast-gait study."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from bench import fast_gaits
+from experiments.fast_gaits import cli as fast_gaits
 
 
 def test_spread_refuses_unknown_labels_and_too_few_trials(tmp_path: Path) -> None:
@@ -30,7 +30,7 @@ def test_held_out_again_refuses_a_line_without_a_run_record(tmp_path: Path) -> N
 
 
 def test_held_out_again_gives_a_records_trials_back_in_their_order(tmp_path: Path) -> None:
-    from bench.gait_study.common import quadruped_problem
+    from experiments.fast_gaits.common import quadruped_problem
     from modgait.offline import trial_fitnesses
 
     problem = quadruped_problem({"type": "cpg"}, duration_s=0.5)  # short trials: the test is the bookkeeping

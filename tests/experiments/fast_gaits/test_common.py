@@ -1,10 +1,10 @@
-"""bench/gait_study/common.py: the records every command appends."""
+"""experiments/fast_gaits/common.py: the records every command appends."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from bench.gait_study import common
+from experiments.fast_gaits import common
 
 
 def test_every_record_names_the_cpu_and_kernel_it_was_computed_on(tmp_path: Path) -> None:
