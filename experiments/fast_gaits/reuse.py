@@ -10,10 +10,19 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from modgait.taskmanager.optimisers.cmaes import sampling_options
 from modgait.taskmanager.replay import check_asks
 
 from .common import read
+
+# The cma-es options that act only in pycma's stop() or after it (the restarts): two runs whose
+# options differ only in these, with one seed and told the same fitnesses, ask the same vectors
+# until the first stop fires (tests/experiments/fast_gaits/test_reuse.py checks it on cma-es).
+STOP_OPTIONS = ("tolx", "tolfun", "maxfevals", "max_restarts", "incpopsize")
+
+
+def sampling_options(options: Any) -> dict[str, Any]:
+    """The cma-es options (the validated model) that decide a run's asks before its first stop."""
+    return {k: v for k, v in options.model_dump(mode="json").items() if k not in STOP_OPTIONS}
 
 
 def reusable_prefix(args: argparse.Namespace, problem: dict[str, Any],
@@ -21,7 +30,7 @@ def reusable_prefix(args: argparse.Namespace, problem: dict[str, Any],
     """``--reuse``: the longest recorded fitness trace of a run that asked the same vectors
     as this one does, and where it came from. For cma-es that is before its first restart,
     for screened-cma-es during its descent (same problem, seed, trials, CMA-ES options equal
-    but for cmaes.STOP_OPTIONS, no restart of its own); for ga the whole run, since a GA's asks
+    but for STOP_OPTIONS, no restart of its own); for ga the whole run, since a GA's asks
     never depend on its budget (same problem, seed, trials and resolved options). A record
     that itself reused holds its whole trace, the reused part verified, so it is a source too."""
     from modgait.taskmanager.optimisers import resolved_options, validate_options
@@ -120,7 +129,14 @@ class ReusedPrefix:
 def asks_what_the_source_asked(opt: Any) -> bool:
     """Whether the optimiser's next asks are still the reused source run's: a GA's always
     are (given the same told fitnesses); a CMA-ES's until its first restart, a screened
-    run's during its descent."""
+    run's during its descent (a cma-es run of its ``descent_options``, which never restarts).
+    The runs that reuse start from no ``x0`` of their own (``--reuse`` refuses ``--around``)."""
+    from modgait.taskmanager.optimisers.cmaes import CMAES
     from modgait.taskmanager.optimisers.ga import GeneticAlgorithm
+    from modgait.taskmanager.optimisers.screened import ScreenedCMAES
 
-    return bool(getattr(opt, "on_first_descent", isinstance(opt, GeneticAlgorithm)))
+    if isinstance(opt, ScreenedCMAES):
+        return opt.stage == "descent"
+    if isinstance(opt, CMAES):
+        return opt.restarts == 0
+    return isinstance(opt, GeneticAlgorithm)

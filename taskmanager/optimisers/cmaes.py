@@ -111,19 +111,6 @@ class CMAESOptions(BaseModel):
         return data
 
 
-# The options that act only in pycma's stop() or after it (the restarts): two runs whose
-# options differ only in these ask the same vectors until the first stop fires.
-STOP_OPTIONS = ("tolx", "tolfun", "maxfevals", "max_restarts", "incpopsize")
-
-
-def sampling_options(options: CMAESOptions) -> dict[str, Any]:
-    """The options that decide a run's asks before its first stop: two ``cma-es`` runs with
-    equal sampling options and seed, told the same fitnesses, ask the same vectors while both
-    are ``on_first_descent``, so a stored run's first descent can be reused or extended by a
-    run with another budget or schedule."""
-    return {k: v for k, v in options.model_dump(mode="json").items() if k not in STOP_OPTIONS}
-
-
 @contextlib.contextmanager
 def _isolated_numpy_global_state() -> Iterator[None]:
     state = np.random.get_state()
@@ -164,13 +151,6 @@ class CMAES(Optimiser):
         self._stopped = False
         self._solutions: list[np.ndarray] = []
         self._es = self._new_strategy(self.options.popsize)
-
-    @property
-    def on_first_descent(self) -> bool:
-        """True until the first restart of a strategy that started as ``cma-es`` does (not
-        from a caller's ``x0``): every ask so far is what any ``cma-es`` with this seed and
-        these ``sampling_options`` (all but STOP_OPTIONS) asks."""
-        return self.restarts == 0 and self._x0 is None
 
     def _randn(self, *shape: int) -> np.ndarray:
         return self.rng.standard_normal(shape)

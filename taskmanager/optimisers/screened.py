@@ -76,9 +76,8 @@ class ScreenedCMAESOptions(BaseModel):
         return value
 
     def descent_options(self) -> CMAESOptions:
-        """The descent's CMA-ES options: a stored ``cma-es`` run with the same seed and the
-        same ``sampling_options`` asked what this descent asks, so its first descent can
-        stand for this one's (see ``on_first_descent``)."""
+        """The descent's CMA-ES options (the refinement's too, with ``refine_sigma``): a
+        ``cma-es`` run with this seed, ``sigma0`` and ``popsize`` asks what the descent asks."""
         return CMAESOptions(sigma0=self.sigma0, popsize=self.popsize)
 
 
@@ -102,12 +101,6 @@ class ScreenedCMAES(Optimiser):
         # the descent is cma-es with this seed, so it asks exactly what `cma-es` asks
         self._cma = CMAES(dimension, seed, self.options.descent_options())
         self._screen_base: np.ndarray | None = None
-
-    @property
-    def on_first_descent(self) -> bool:
-        """True during the descent: every ask so far is what ``cma-es`` with this seed,
-        ``sigma0`` and ``popsize`` asks."""
-        return self.stage == "descent" and self._cma.on_first_descent
 
     def _propose(self) -> np.ndarray:
         if self.stage == "screen":

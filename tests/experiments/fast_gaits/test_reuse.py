@@ -89,9 +89,25 @@ def test_a_ga_always_asks_what_its_source_asked_and_a_cma_es_only_before_a_resta
 
     assert reuse.asks_what_the_source_asked(make_optimiser("ga", 9, 0, {}))
     cma = make_optimiser("cma-es", 9, 0, {})
-    assert cma.on_first_descent
     assert reuse.asks_what_the_source_asked(cma)
+    cma.restarts = 1
+    assert not reuse.asks_what_the_source_asked(cma)
+    screened = make_optimiser("screened-cma-es", 9, 0, {})
+    assert reuse.asks_what_the_source_asked(screened)
+    screened.stage = "refine"
+    assert not reuse.asks_what_the_source_asked(screened)
     assert not reuse.asks_what_the_source_asked(make_optimiser("random", 9, 0, {}))
+
+
+def test_the_sampling_options_leave_out_exactly_the_stop_options() -> None:
+    from modgait.taskmanager.optimisers.cmaes import CMAESOptions
+
+    plain = CMAESOptions(popsize=6)
+    scheduled = CMAESOptions(popsize=6, maxfevals=30, max_restarts=2, incpopsize=1, tolx=1e-6, tolfun=1e-6)
+    assert reuse.sampling_options(plain) == reuse.sampling_options(scheduled)
+    assert not set(reuse.STOP_OPTIONS) & set(reuse.sampling_options(plain))
+    assert set(reuse.STOP_OPTIONS) <= set(CMAESOptions.model_fields)  # no name of an option cma-es lost
+    assert reuse.sampling_options(plain) != reuse.sampling_options(CMAESOptions(popsize=6, sigma0=0.2))
 
 
 def _prefix(best_at: int = 5) -> Any:

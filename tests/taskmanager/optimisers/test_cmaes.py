@@ -34,7 +34,6 @@ def test_x0_option_is_the_first_mean_and_overrides_start() -> None:
         "cma-es", 3, seed=0, options={"x0": x0, "start": "center", "sigma0": 0.05, "popsize": 200}
     )
     assert np.allclose(np.array(opt.ask()).mean(axis=0), x0, atol=0.02)
-    assert not opt.on_first_descent  # its asks are not a plain cma-es run's
 
 
 def test_x0_is_stored_only_when_given_and_checked_against_the_dimension() -> None:
@@ -185,19 +184,16 @@ def test_maxfevals_unset_is_no_stop(bench) -> None:
     assert all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
 
 
-def test_runs_with_equal_sampling_options_ask_the_same_first_descent() -> None:
-    from modgait.taskmanager.optimisers.cmaes import STOP_OPTIONS, sampling_options
-
+def test_options_that_act_at_a_stop_leave_the_first_descent_as_it_is() -> None:
+    # tolx, tolfun, maxfevals, max_restarts and incpopsize act only in pycma's stop() or
+    # after it: until the first restart a run with them asks what a run without them asks
     plain = CMAESOptions(popsize=6)
     scheduled = CMAESOptions(popsize=6, maxfevals=30, max_restarts=2, incpopsize=1, tolx=1e-6, tolfun=1e-6)
-    assert sampling_options(plain) == sampling_options(scheduled)
-    assert not set(STOP_OPTIONS) & set(sampling_options(plain))
-    assert sampling_options(plain) != sampling_options(CMAESOptions(popsize=6, sigma0=0.2))
     a, b = CMAES(4, seed=3, options=plain), CMAES(4, seed=3, options=scheduled)
-    while b.on_first_descent:
+    while b.restarts == 0:
         batch = a.ask()
         assert np.array_equal(b.ask(), batch)
         fitness = [-float(np.sum(np.square(x))) for x in batch]
         a.tell(batch, fitness)
         b.tell(batch, fitness)
-    assert b.restarts == 1 and a.on_first_descent  # b's schedule restarted it; a goes on
+    assert b.restarts == 1 and a.restarts == 0  # b's schedule restarted it; a goes on

@@ -19,13 +19,11 @@ def test_descent_asks_exactly_what_cma_es_asks(bench) -> None:
     screened = make_optimiser("screened-cma-es", 4, seed=5, options={"descent": 40})
     plain = make_optimiser("cma-es", 4, seed=5)
     while screened.state_summary()["stage"] == "descent":
-        assert screened.on_first_descent
         batch, same = screened.ask(), plain.ask()
         assert all(np.array_equal(a, b) for a, b in zip(batch, same, strict=True))
         fitnesses = [bench.rosenbrock(x) for x in batch]
         screened.tell(batch, fitnesses)
         plain.tell(same, fitnesses)
-    assert not screened.on_first_descent
     # whole generations of 8 (4 + floor(3 ln 4)) until at least 40 evaluations
     assert screened.state_summary()["stage_starts"]["screen"] == 40
 
@@ -106,5 +104,4 @@ def test_bad_coordinates_are_refused_naming_the_option(coordinates: list[int]) -
 def test_the_refinement_is_not_taken_for_a_cma_es_run(bench) -> None:
     opt = make_optimiser("screened-cma-es", 2, seed=0, options={"descent": 6, "screen": 4})
     bench.drive(opt, bench.sphere, 20)
-    assert opt.state_summary()["stage"] == "refine" and not opt.on_first_descent
-    assert not opt._cma.on_first_descent  # its strategy started at the best vector, not as cma-es
+    assert opt.state_summary()["stage"] == "refine"
