@@ -243,7 +243,7 @@ class Replay:
     checked: int  # of them asked again, equal to the stored vector
     mismatch: int | None = None  # index of the first evaluation that does not fit
     why: str = ""
-    derived_from: str = ""  # a run made of another's first evaluations (dataset.split_prefix_runs)
+    derived_from: str = ""  # a run made of another's first evaluations (grid.split_prefix_runs)
     max_abs_diff: float = 0.0  # largest |asked - stored| of the vectors asked again (0: float for float)
 
     @property

@@ -59,7 +59,7 @@ class Run:
     """One run as committed: its settings and its evaluations in index order."""
 
     name: str
-    kind: str  # "grid" | "headline" | "tuning" | "separate" (see load)
+    kind: str  # "grid" | "headline" | "tuning" | "separate" (grid.split_prefix_runs)
     controller: str
     method: str
     origin: str
@@ -126,62 +126,6 @@ class Run:
 SEPARATE_SUFFIX = "-separate"  # the name of an unfinished run of its own of the headline-prefix cell
 
 
-def _index(row: dict[str, Any]) -> int:
-    return int(row["index"])
-
-
-def split_prefix_runs(rows: list[dict[str, Any]], metas: list[dict[str, Any]]
-                      ) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
-    """The rows and run records with every ``run`` value naming one run (one server run).
-
-    The grid's `ga-report` CPG seed-0 cell is the first evaluations of the headline run
-    (grid.prefix_cell): its rows are the headline's first `budget` rows under the cell's
-    name, marked ``derived_from``. An unfinished run the cell made of its own (a grid
-    started without the headline run) keeps its rows under ``<cell>-separate`` (kind
-    ``separate``): listed, never counted. A cell that ran to its end on its own is left
-    as it is. Idempotent, so export (from the server) and load (committed files, also
-    those exported before this split existed) both apply it."""
-    from modgait.experiment.grid import HEADLINE_GENERATIONS, GridConfig, prefix_cell
-
-    by_run: dict[str, list[dict[str, Any]]] = {}
-    for row in rows:
-        by_run.setdefault(row["run"], []).append(row)
-    meta_by = {m["run"]: m for m in metas}
-    for name, mine in list(by_run.items()):
-        first = mine[0]
-        if first.get("kind") != "headline" or first.get("tag") != f"{HEADLINE_GENERATIONS}gen":
-            continue
-        cell = prefix_cell(GridConfig(duration_s=float(first["problem"]["sim"]["duration_s"]),
-                                      trials=int(first["trials_per_evaluation"]), robot=first.get("robot", "")))
-        if cell is None:
-            continue
-        own = by_run.get(cell.name)
-        if own is not None and (own[0].get("derived_from") or (meta_by.get(cell.name) or {}).get("status")
-                                == "finished"):
-            continue  # already split, or the cell ran to its end on its own: that run counts
-        prefix = sorted(mine, key=_index)[:cell.budget]
-        if len(prefix) < cell.budget or any(r["trials"] and any(t.get("fitness") is None for t in r["trials"])
-                                            for r in prefix):
-            continue  # the headline has not got that far yet
-        if own is not None:
-            separate = cell.name + SEPARATE_SUFFIX
-            own = sorted(own, key=_index)
-            repeats = len(own) <= len(prefix) and all(
-                a["params"] == b["params"] and (a["fitness"] is None or a["fitness"] == b["fitness"])
-                for a, b in zip(own, prefix, strict=False))
-            by_run[separate] = [dict(r, run=separate, kind="separate") for r in own]
-            own_meta = meta_by.pop(cell.name, {"run": cell.name})
-            meta_by[separate] = dict(own_meta, run=separate, kind="separate", superseded_by=name,
-                                     repeats_prefix=repeats, cell=cell.name)
-        by_run[cell.name] = [dict(r, run=cell.name, kind="grid", budget=cell.budget, tag="", derived_from=name)
-                             for r in prefix]
-        workers = sorted({t["worker_id"] for r in prefix for t in r["trials"] if t.get("worker_id")})
-        meta_by[cell.name] = dict(meta_by.get(name, {}), run=cell.name, kind="grid", status=str(RunStatus.FINISHED),
-                                  evaluations=cell.budget, workers=workers, derived_from=name)
-    out_rows = [r for name in by_run for r in by_run[name]]
-    return out_rows, list(meta_by.values())
-
-
 def load(directory: Path) -> list[Run]:
     """Every run in the committed files of `directory`, in the order first seen."""
     path = directory / EVALUATIONS
@@ -193,7 +137,7 @@ def runs_of_rows(rows: list[dict[str, Any]], directory: Path) -> list[Run]:
     that directory's run metadata and held-out records."""
     runs: dict[str, Run] = {}
     path = directory / EVALUATIONS
-    rows, metas = split_prefix_runs(rows, read_meta(directory).get("runs", []))
+    metas = read_meta(directory).get("runs", [])
     rows.sort(key=lambda r: (r["run"], int(r["index"])))
     for row in rows:
         run = runs.get(row["run"])

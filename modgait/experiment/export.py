@@ -14,7 +14,7 @@ from typing import Any
 
 from modgait.experiment import dataset
 from modgait.experiment.execute import runs_by_name
-from modgait.experiment.grid import Cell
+from modgait.experiment.grid import Cell, split_prefix_runs
 from modgait.experiment.machine import machine_info
 from modgait.protocol.client import ApiClient
 from modgait.protocol.status import RunStatus
@@ -75,7 +75,7 @@ def export(client: ApiClient, groups: Sequence[tuple[str, Sequence[Cell]]], out_
                 finished.append(cell.name)
     # one run per `run` value: the headline-prefix cell's rows are the headline's first ones,
     # an unfinished run of that cell's own keeps its rows under a name of its own
-    lines, metas = dataset.split_prefix_runs(lines, metas)
+    lines, metas = split_prefix_runs(lines, metas)
     out_dir.mkdir(parents=True, exist_ok=True)
     n = dataset.write_jsonl_gz(out_dir / dataset.EVALUATIONS, lines)
     (out_dir / dataset.RUNS).write_text(json.dumps({"machine": machine_info(), "runs": metas}, indent=1,

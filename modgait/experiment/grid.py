@@ -18,6 +18,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
+from modgait.experiment.dataset import SEPARATE_SUFFIX
+from modgait.protocol.status import RunStatus
+
 CONTROLLERS: tuple[str, ...] = ("cpg", "fourier", "lsm")
 
 
@@ -240,7 +243,7 @@ def prefix_cell(config: GridConfig) -> Cell | None:
     evaluation index and trial) depend on the budget, and the driver cuts a population
     only at the very end. When the CPG budget ends on a generation boundary (720 = 48 +
     28 x 24) the cell's run would repeat the headline's first evaluations exactly, so it
-    is not run again: its evaluations are those of the headline run (dataset.split_prefix_runs).
+    is not run again: its evaluations are those of the headline run (split_prefix_runs).
     Whether the headline run exists is the caller's question (`cells`).
     """
     if not ("cpg" in config.controllers and "ga-report" in config.methods and 0 in config.seeds):
@@ -340,3 +343,58 @@ def tuning_cells(config: TuningConfig) -> list[Cell]:
                  config.prefix, tuple(sorted(settings.items())), tag)
             for controller in config.controllers for seed in config.seeds
             for tag, settings in TUNING_CANDIDATES[controller].items()]
+
+
+def _index(row: dict[str, Any]) -> int:
+    return int(row["index"])
+
+
+def split_prefix_runs(rows: list[dict[str, Any]], metas: list[dict[str, Any]]
+                      ) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """An export's evaluation rows and run records with every ``run`` value naming one run.
+
+    The grid's `ga-report` CPG seed-0 cell is the first evaluations of the headline run
+    (``prefix_cell``): its rows are the headline's first `budget` rows under the cell's
+    name, marked ``derived_from``. An unfinished run the cell made of its own (a grid
+    started without the headline run) keeps its rows under ``<cell>-separate`` (kind
+    ``separate``): listed, never counted. A cell that ran to its end on its own is left
+    as it is. The export applies it (``modgait.experiment.export``), so the committed files
+    hold its result and are read as they are; idempotent."""
+
+    by_run: dict[str, list[dict[str, Any]]] = {}
+    for row in rows:
+        by_run.setdefault(row["run"], []).append(row)
+    meta_by = {m["run"]: m for m in metas}
+    for name, mine in list(by_run.items()):
+        first = mine[0]
+        if first.get("kind") != "headline" or first.get("tag") != f"{HEADLINE_GENERATIONS}gen":
+            continue
+        cell = prefix_cell(GridConfig(duration_s=float(first["problem"]["sim"]["duration_s"]),
+                                      trials=int(first["trials_per_evaluation"]), robot=first.get("robot", "")))
+        if cell is None:
+            continue
+        own = by_run.get(cell.name)
+        if own is not None and (own[0].get("derived_from") or (meta_by.get(cell.name) or {}).get("status")
+                                == RunStatus.FINISHED):
+            continue  # already split, or the cell ran to its end on its own: that run counts
+        prefix = sorted(mine, key=_index)[:cell.budget]
+        if len(prefix) < cell.budget or any(r["trials"] and any(t.get("fitness") is None for t in r["trials"])
+                                            for r in prefix):
+            continue  # the headline has not got that far yet
+        if own is not None:
+            separate = cell.name + SEPARATE_SUFFIX
+            own = sorted(own, key=_index)
+            repeats = len(own) <= len(prefix) and all(
+                a["params"] == b["params"] and (a["fitness"] is None or a["fitness"] == b["fitness"])
+                for a, b in zip(own, prefix, strict=False))
+            by_run[separate] = [dict(r, run=separate, kind="separate") for r in own]
+            own_meta = meta_by.pop(cell.name, {"run": cell.name})
+            meta_by[separate] = dict(own_meta, run=separate, kind="separate", superseded_by=name,
+                                     repeats_prefix=repeats, cell=cell.name)
+        by_run[cell.name] = [dict(r, run=cell.name, kind="grid", budget=cell.budget, tag="", derived_from=name)
+                             for r in prefix]
+        workers = sorted({t["worker_id"] for r in prefix for t in r["trials"] if t.get("worker_id")})
+        meta_by[cell.name] = dict(meta_by.get(name, {}), run=cell.name, kind="grid", status=str(RunStatus.FINISHED),
+                                  evaluations=cell.budget, workers=workers, derived_from=name)
+    out_rows = [r for name in by_run for r in by_run[name]]
+    return out_rows, list(meta_by.values())

@@ -98,7 +98,7 @@ def status(data: ReportData) -> list[str]:
 
 
 def _repeated_note(runs: Sequence[Run]) -> str:
-    """The evaluations this data did compute twice: the separate runs (dataset.split_prefix_runs)."""
+    """The evaluations this data did compute twice: the separate runs (grid.split_prefix_runs)."""
     seps = [r for r in runs if r.kind == "separate"]
     if not seps:
         return ""

@@ -104,8 +104,7 @@ def test_bad_grids_are_refused(kw):
 
 
 def test_the_720_cell_of_the_report_ga_is_the_headline_runs_prefix():
-    from modgait.experiment.dataset import split_prefix_runs
-    from modgait.experiment.grid import prefix_cell
+    from modgait.experiment.grid import prefix_cell, split_prefix_runs
 
     config = GridConfig(duration_s=20.0)
     cell = prefix_cell(config)

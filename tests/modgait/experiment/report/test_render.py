@@ -8,7 +8,7 @@ from modgait.sim.problem import parse_problem
 from modgait.taskmanager.driver import resolved_options
 
 from modgait.experiment import dataset
-from modgait.experiment.grid import GridConfig, TuningConfig, cells, tuning_cells
+from modgait.experiment.grid import GridConfig, TuningConfig, cells, split_prefix_runs, tuning_cells
 from modgait.experiment.history import HISTORY
 from modgait.experiment.report import AUDIT_COMMAND, REPLAY_COMMAND, REPORT_COMMAND, write_report
 from modgait.experiment.validate import write_held_out
@@ -255,10 +255,15 @@ def test_an_unfinished_separate_run_of_the_prefix_cell_is_listed_not_counted(tmp
     for row in separate[72:]:
         row.update(fitness=None, trials=[], status="cancelled")
     rows = lines(head, fitness, "headline") + separate
-    dataset.write_jsonl_gz(tmp_path / dataset.EVALUATIONS, rows)
-    (tmp_path / dataset.RUNS).write_text(json.dumps({"runs": [
-        {"run": head.name, "kind": "headline", "status": "finished"},
-        {"run": cell.name, "kind": "grid", "status": "cancelled"}]}))
+    metas = [{"run": head.name, "kind": "headline", "status": "finished"},
+             {"run": cell.name, "kind": "grid", "status": "cancelled"}]
+
+    def export(rows):  # what the export writes: one run per name
+        split, split_metas = split_prefix_runs(rows, metas)
+        dataset.write_jsonl_gz(tmp_path / dataset.EVALUATIONS, split)
+        (tmp_path / dataset.RUNS).write_text(json.dumps({"runs": split_metas}))
+
+    export(rows)
     runs = {r.name: r for r in dataset.load(tmp_path)}
     assert runs[cell.name].finished and runs[cell.name].meta["derived_from"] == head.name
     separate = runs[cell.name + dataset.SEPARATE_SUFFIX]
@@ -268,11 +273,11 @@ def test_an_unfinished_separate_run_of_the_prefix_cell_is_listed_not_counted(tmp
     assert f"**left out**: the cell `{cell.name}`'s own unfinished run (80: 72 done, 8 cancelled;" in md
     assert "its vectors and fitnesses are identical to the first ones of" in md
     rows[-20]["params"] = [9.0] * len(rows[-20]["params"])  # one vector that is not the headline's
-    dataset.write_jsonl_gz(tmp_path / dataset.EVALUATIONS, rows)
+    export(rows)
     assert not {r.name: r for r in dataset.load(tmp_path)}[cell.name + dataset.SEPARATE_SUFFIX].meta["repeats_prefix"]
 
 
-def test_split_files_hold_one_run_per_name_and_load_the_same(tmp_path):
+def test_the_export_splits_once_and_the_files_are_read_as_they_are(tmp_path):
     from modgait.experiment.grid import headline_cell, prefix_cell
 
     config = GridConfig(controllers=("cpg",), methods=("ga-report",), seeds=(0,), duration_s=20.0)
@@ -282,13 +287,10 @@ def test_split_files_hold_one_run_per_name_and_load_the_same(tmp_path):
     for row in separate[20:]:
         row.update(fitness=None, trials=[], status="cancelled")
     rows = lines(head, fitness, "headline") + separate
-    dataset.write_jsonl_gz(tmp_path / dataset.EVALUATIONS, rows)
-    (tmp_path / dataset.RUNS).write_text(json.dumps({"runs": [
-        {"run": head.name, "kind": "headline", "status": "finished", "evaluations": head.budget},
-        {"run": cell.name, "kind": "grid", "status": "cancelled", "evaluations": 30}]}))
-    before = {r.name: (r.kind, r.status, r.fitness, r.params) for r in dataset.load(tmp_path)}
-    raw, metas = dataset.split_prefix_runs(rows, json.loads((tmp_path / dataset.RUNS).read_text())["runs"])
-    raw, metas = dataset.split_prefix_runs(raw, metas)  # idempotent
+    unsplit = [{"run": head.name, "kind": "headline", "status": "finished", "evaluations": head.budget},
+               {"run": cell.name, "kind": "grid", "status": "cancelled", "evaluations": 30}]
+    raw, metas = split_prefix_runs(rows, unsplit)
+    assert split_prefix_runs(raw, metas) == (raw, metas)  # idempotent
     dataset.write_jsonl_gz(tmp_path / dataset.EVALUATIONS, raw)
     (tmp_path / dataset.RUNS).write_text(json.dumps({"runs": metas}))
     assert_one_run_per_name(raw)
@@ -298,7 +300,21 @@ def test_split_files_hold_one_run_per_name_and_load_the_same(tmp_path):
     metas = {m["run"]: m for m in metas}
     assert metas[cell.name]["status"] == "finished"
     assert metas[cell.name + dataset.SEPARATE_SUFFIX]["status"] == "cancelled"
-    assert {r.name: (r.kind, r.status, r.fitness, r.params) for r in dataset.load(tmp_path)} == before
+    loaded = {r.name: r for r in dataset.load(tmp_path)}
+    assert loaded[cell.name].meta["derived_from"] == head.name and loaded[cell.name].finished
+    assert loaded[cell.name + dataset.SEPARATE_SUFFIX].kind == "separate"
+
+
+def test_the_committed_export_holds_its_split_itself():
+    # the load does not repair files: the committed runs name the prefix cell and its separate run
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[4] / "experiments"
+    metas = {m["run"]: m for m in dataset.read_meta(root)["runs"]}
+    separate = [m for m in metas.values() if m.get("kind") == "separate"]
+    assert separate and all(m["run"].endswith(dataset.SEPARATE_SUFFIX) for m in separate)
+    for m in separate:
+        assert metas[m["cell"]]["derived_from"] == m["superseded_by"]
 
 
 def assert_one_run_per_name(rows):
