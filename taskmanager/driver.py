@@ -23,7 +23,12 @@ from typing import Any
 
 import numpy as np
 from modgait.protocol.client import ApiClient, ApiError, ServerUnavailable
-from modgait.protocol.status import FINAL_EVAL_STATUSES, TERMINAL_RUN_STATUSES, RunStatus
+from modgait.protocol.status import (
+    FINAL_EVAL_STATUSES,
+    TERMINAL_RUN_STATUSES,
+    EvalStatus,
+    RunStatus,
+)
 from modgait.taskmanager.asktell import BudgetLoop, told_fitness
 from modgait.taskmanager.replay import check_asks
 
@@ -333,7 +338,7 @@ class RunDriver:
             evaluations_done=result.evaluations,
             max_evaluations=max_evals,
             size=len(ids),
-            failed=sum(1 for i in ids if evaluations[i]["status"] == "failed"),
+            failed=sum(1 for i in ids if evaluations[i]["status"] == EvalStatus.FAILED),
             best=row.get("best"),
             mean=row.get("mean"),
             best_so_far=row.get("best_so_far"),

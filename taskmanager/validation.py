@@ -14,7 +14,7 @@ from collections.abc import Callable
 from typing import Any
 
 from modgait.protocol.client import ApiClient
-from modgait.protocol.status import CLOSING_RUN_STATUSES, FINAL_EVAL_STATUSES
+from modgait.protocol.status import CLOSING_RUN_STATUSES, FINAL_EVAL_STATUSES, RunStatus
 from modgait.protocol.wire import MAX_WAIT_IDS
 from modgait.taskmanager.driver import RunStopped
 
@@ -40,7 +40,7 @@ def validate_run(client: ApiClient, run_id: str, *, top: int = 1, trials: int | 
         if pending:
             _check_open(client, made["id"])
     _check_open(client, made["id"])  # closing it cancelled its open evaluations, which ended the wait
-    client.patch_run(made["id"], status="finished")  # its work is done (again: a no-op)
+    client.patch_run(made["id"], status=RunStatus.FINISHED.value)  # its work is done (again: a no-op)
     done = next(v for v in client.validations(run_id) if v["id"] == made["id"])
     log.info("run %s: validation %s %s: held-out scores %s", run_id, done["id"], done["status"],
              [v["score"] for v in done["vectors"]])

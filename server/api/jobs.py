@@ -6,6 +6,7 @@ import logging
 from typing import Any
 
 from flask import current_app, jsonify, request
+from modgait.protocol.status import EvalStatus, RunStatus
 from modgait.protocol.wire import (
     MAX_RESULT_BODY_BYTES,
     MAX_WAIT_S,
@@ -113,15 +114,15 @@ def waiting_runs(workers: list[dict[str, Any]]) -> list[dict[str, Any]]:
     the run's plugins), with the plugins no live worker advertises. A worker that did not
     say what it can run (an older one) is taken to run anything."""
     alive = [w for w in workers if w["alive"]]
-    runs, _ = store().list_runs(status="running", limit=1000)
+    runs, _ = store().list_runs(status=RunStatus.RUNNING, limit=1000)
     out = []
     for run in runs:
         need = set(run.get("requires") or [])
-        if not need or not run["counts"]["pending"]:
+        if not need or not run["counts"][EvalStatus.PENDING]:
             continue
         if any(w.get("plugins") is None or need <= set(w["plugins"]) for w in alive):
             continue
         have = set().union(*(w["plugins"] for w in alive)) if alive else set()
-        out.append({"run_id": run["id"], "name": run["name"], "pending": run["counts"]["pending"],
+        out.append({"run_id": run["id"], "name": run["name"], "pending": run["counts"][EvalStatus.PENDING],
                     "requires": sorted(need), "missing": sorted(need - have)})  # fmt: skip
     return out

@@ -46,7 +46,7 @@ from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from modgait.protocol.status import CLOSING_RUN_STATUSES
+from modgait.protocol.status import CLOSING_RUN_STATUSES, EvalStatus
 from modgait.protocol.wire import HELD_OUT, TrialOutcome
 
 from . import rules, validation
@@ -222,7 +222,7 @@ class Store(ABC):
         made = self._find_validation(validation.validation_key(run_id, top, n))
         created = False
         if made is None:
-            sources, _ = self.list_evaluations(run_id, status="done", sort="-fitness", limit=top, with_metrics=False)
+            sources, _ = self.list_evaluations(run_id, status=EvalStatus.DONE, sort="-fitness", limit=top, with_metrics=False)
             if not sources:
                 raise Conflict("nothing_to_validate", f"run {run_id!r} has no done evaluation to validate")
             made, created = self._insert_validation(validation.validation_spec(run, sources, top, n))

@@ -13,7 +13,13 @@ from typing import Any
 
 import pymongo
 import pymongo.errors
-from modgait.protocol.status import CLOSING_RUN_STATUSES, OPEN_STATUSES
+from modgait.protocol.status import (
+    CLOSING_RUN_STATUSES,
+    OPEN_STATUSES,
+    EvalStatus,
+    RunStatus,
+    TrialStatus,
+)
 
 from .. import rules
 from ..base import Store
@@ -134,8 +140,8 @@ class MongoBase(Store):
         evaluation update is guarded by status, so a finished evaluation stays finished.
         """
         open_ = {"run_id": run_id, "status": {"$in": list(OPEN_STATUSES)}}
-        self._jobs.update_many(open_, {"$set": {"status": "cancelled", "finished_at": now}})
-        self._evals.update_many(open_, {"$set": {"status": "cancelled", "updated_at": now, "finished_at": now}})
+        self._jobs.update_many(open_, {"$set": {"status": TrialStatus.CANCELLED.value, "finished_at": now}})
+        self._evals.update_many(open_, {"$set": {"status": EvalStatus.CANCELLED.value, "updated_at": now, "finished_at": now}})
 
     def _check_run(self, run_id: str) -> None:
         if self._runs.count_documents({"_id": run_id}, limit=1) == 0:
@@ -146,7 +152,7 @@ class MongoBase(Store):
         doc: dict[str, Any] = {
             "_id": new_id(),
             "name": spec["name"],
-            "status": "created",
+            "status": RunStatus.CREATED.value,
             # user-supplied structures are stored as JSON text: their keys can never be
             # taken for operators, and nothing queries inside them
             "problem": json.dumps(spec["problem"]),

@@ -8,6 +8,7 @@ from typing import Any
 
 import pymongo
 import pymongo.errors
+from modgait.protocol.status import EvalStatus, TrialStatus
 
 from .. import rules
 from ..aggregates import cumulative_best, finite_stats
@@ -124,11 +125,11 @@ class MongoEvaluations(MongoBase):
         for i, (generation, vec, fitness) in enumerate(items):
             eid, f = new_id(), float(fitness)
             doc = eval_doc(run, eid, start + i, generation, vec, now)
-            doc.update(status="done", fitness=f, n_done=run["trials"], finished_at=now,
+            doc.update(status=EvalStatus.DONE.value, fitness=f, n_done=run["trials"], finished_at=now,
                        tf={str(t): f for t in range(run["trials"])})  # fmt: skip
             evals.append(doc)
             for job in job_docs(run, eid, start + i, now):
-                job.update(status="done", attempt=1, fitness=f, started_at=now, finished_at=now)
+                job.update(status=TrialStatus.DONE.value, attempt=1, fitness=f, started_at=now, finished_at=now)
                 jobs.append(job)
             if rules.is_better(f, start + i, best and (best[0], best[2])):
                 best = (f, eid, start + i)

@@ -72,7 +72,8 @@ class MongoJobs(MongoBase):
             return []
         eval_ids = sorted({job["evaluation_id"] for job in jobs})
         self._evals.update_many(
-            {"_id": {"$in": eval_ids}, "status": "pending"}, {"$set": {"status": "running", "updated_at": now}}
+            {"_id": {"$in": eval_ids}, "status": EvalStatus.PENDING},
+            {"$set": {"status": EvalStatus.RUNNING.value, "updated_at": now}},
         )
         params = {doc["_id"]: doc["params"] for doc in self._evals.find({"_id": {"$in": eval_ids}}, {"params": 1})}
         return [job_record(job, params[job["evaluation_id"]], self._problem(job["run_id"])) for job in jobs]
@@ -97,7 +98,7 @@ class MongoJobs(MongoBase):
         query = self._pending_query(pool, run_id, None if plugins is None else frozenset(plugins))
         if self._jobs.count_documents(query, limit=1):
             return True
-        return bool(self._jobs.count_documents({"status": "running", "lease_expires_at": {"$lt": self.clock()}}, limit=1))
+        return bool(self._jobs.count_documents({"status": TrialStatus.RUNNING, "lease_expires_at": {"$lt": self.clock()}}, limit=1))
 
     def _problem(self, run_id: str) -> Any:
         text = self._problems.get(run_id)
@@ -296,7 +297,7 @@ class MongoJobs(MongoBase):
             row["_id"]: (row["job"], row["n"])
             for row in self._jobs.aggregate(
                 [
-                    {"$match": {"status": "running"}},
+                    {"$match": {"status": TrialStatus.RUNNING}},
                     {"$group": {"_id": "$worker_id", "job": {"$min": "$_id"}, "n": {"$sum": 1}}},
                 ]
             )

@@ -12,7 +12,7 @@ import sqlite3
 from collections.abc import Sequence
 from typing import Any, Literal
 
-from modgait.protocol.status import TERMINAL_RUN_STATUSES
+from modgait.protocol.status import TERMINAL_RUN_STATUSES, TrialStatus
 from modgait.protocol.wire import TrialOutcome
 
 from .. import rules
@@ -79,7 +79,7 @@ class SqliteJobs(SqliteBase):
         ).fetchall()
         # a secret per job it may lease, drawn up front as MongoDB does (one draw per place)
         tokens = [new_lease_token() for _ in range(allowed)]
-        jobs = [{**row, "status": "running", "worker_id": worker_id, "attempt": row["attempt"] + 1,
+        jobs = [{**row, "status": TrialStatus.RUNNING.value, "worker_id": worker_id, "attempt": row["attempt"] + 1,
                  "lease_expires_at": lease, "lease_token": token} for row, token in zip(map(dict, rows), tokens, strict=False)]  # fmt: skip
         params = {job["evaluation_id"]: job.pop("params") for job in jobs}
         if jobs:
