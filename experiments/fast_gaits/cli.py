@@ -70,7 +70,8 @@ from .scans import (
 from .summary import cmd_summary
 
 
-def main(argv: Sequence[str] | None = None) -> None:
+def parser() -> argparse.ArgumentParser:
+    """The command line of every command (parsing only: tests/docs checks the quoted commands)."""
     ap = argparse.ArgumentParser(prog="python -m experiments.fast_gaits", description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=str(OUT))
     ap.add_argument("--procs", type=int, default=2)
@@ -126,7 +127,11 @@ def main(argv: Sequence[str] | None = None) -> None:
     ho.add_argument("--lines", required=True, help="comma list of 1-based lines of --out holding run records")
     su = sub.add_parser("summary")
     su.add_argument("--data", default=str(ROOT / "experiments"), help="folder of the committed grid data")
-    args = ap.parse_args(argv)
+    return ap
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    args = parser().parse_args(argv)
     {"scan": cmd_scan, "run": cmd_run, "servo": cmd_servo, "probe": cmd_probe, "spread": cmd_spread,
      "same-path": cmd_same_path, "extend": cmd_extend, "phase-scan": cmd_phase_scan,
      "lag-screen": cmd_lag_screen, "held-out-again": cmd_held_out_again, "summary": cmd_summary}[args.cmd](args)

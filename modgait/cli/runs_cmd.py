@@ -25,7 +25,9 @@ from modgait.cli.failures import failure_lines
 from modgait.cli.umbrella import coevolution_document
 from modgait.protocol.status import EvalStatus, RunStatus
 
-STATUSES = tuple(RunStatus)
+# the values, not the members: click matches an enum Choice by member name (RUNNING), and the
+# wire's statuses are the values (running)
+STATUSES = tuple(s.value for s in RunStatus)
 
 
 @click.group("runs", invoke_without_command=True)
