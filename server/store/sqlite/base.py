@@ -11,6 +11,8 @@ import sqlite3
 from collections.abc import Sequence
 from typing import Any
 
+from modgait.protocol.status import RunStatus
+
 from .. import rules
 from ..base import Store
 from ..errors import NotFound, StoreUnavailable
@@ -86,7 +88,7 @@ class SqliteBase(Store):
         conn.execute(
             "INSERT INTO runs (id, name, status, problem, dimension, algorithm, budget, trials,"
             " aggregate, seed, pool, legacy_key, created_at, updated_at, requires, environment, validates, validation_key)"
-            " VALUES (?, ?, 'created', ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+            f" VALUES (?, ?, '{RunStatus.CREATED}', ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
             (
                 run_id, spec["name"], json.dumps(spec["problem"]), int(spec["dimension"]),
                 json.dumps(spec["algorithm"]), json.dumps(spec["budget"]), int(spec["trials"]),

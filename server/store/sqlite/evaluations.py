@@ -8,6 +8,7 @@ from collections.abc import Iterable, Iterator, Sequence
 from typing import Any
 
 from modgait.protocol.seeds import derive_seed
+from modgait.protocol.status import EvalStatus, TrialStatus
 
 from .. import rules
 from ..aggregates import finite_stats
@@ -68,14 +69,14 @@ class SqliteEvaluations(SqliteBase):
         ids = [new_id() for _ in batch.params]
         conn.executemany(
             "INSERT INTO evaluations (id, run_id, generation, idx, params, status, batch_key, created_at, updated_at)"
-            " VALUES (?, ?, ?, ?, ?, 'pending', ?, ?, ?)",
+            f" VALUES (?, ?, ?, ?, ?, '{EvalStatus.PENDING}', ?, ?, ?)",
             [
                 (eid, run_id, batch.generation, start + i, json.dumps([float(x) for x in row]), batch.batch_key, now, now)
                 for i, (eid, row) in enumerate(zip(ids, batch.params, strict=True))
             ],
         )
         conn.executemany(
-            "INSERT INTO jobs (id, run_id, evaluation_id, trial, seed, pool, status) VALUES (?, ?, ?, ?, ?, ?, 'pending')",
+            f"INSERT INTO jobs (id, run_id, evaluation_id, trial, seed, pool, status) VALUES (?, ?, ?, ?, ?, ?, '{TrialStatus.PENDING}')",
             [
                 (job_id_for(eid, t), run_id, eid, t, derive_seed(run["seed"], start + i, t), run["pool"])
                 for i, eid in enumerate(ids)
@@ -112,12 +113,12 @@ class SqliteEvaluations(SqliteBase):
                 count += 1
             conn.executemany(
                 "INSERT INTO evaluations (id, run_id, generation, idx, params, status, fitness, created_at, updated_at, finished_at)"
-                " VALUES (?, ?, ?, ?, ?, 'done', ?, ?, ?, ?)",
+                f" VALUES (?, ?, ?, ?, ?, '{EvalStatus.DONE}', ?, ?, ?, ?)",
                 evals,
             )
             conn.executemany(
                 "INSERT INTO jobs (id, run_id, evaluation_id, trial, seed, pool, status, attempt, fitness, started_at, finished_at)"
-                " VALUES (?, ?, ?, ?, ?, ?, 'done', 1, ?, ?, ?)",
+                f" VALUES (?, ?, ?, ?, ?, ?, '{EvalStatus.DONE}', 1, ?, ?, ?)",
                 jobs,
             )
             conn.execute("UPDATE runs SET next_index = ?, updated_at = ? WHERE id = ?", (start + count, now, run_id))

@@ -12,7 +12,7 @@ import sqlite3
 from collections.abc import Sequence
 from typing import Any, Literal
 
-from modgait.protocol.status import TERMINAL_RUN_STATUSES, TrialStatus
+from modgait.protocol.status import TERMINAL_RUN_STATUSES, EvalStatus, TrialStatus
 from modgait.protocol.wire import TrialOutcome
 
 from .. import rules
@@ -35,9 +35,9 @@ def pending_filter(pool: str, run_id: str | None, plugins: frozenset[str] | None
     ``requires`` are all in ``plugins`` when that is given), in the column order of the
     index that answers it."""
     if run_id is None:
-        where, args = "pool = ? AND status = 'pending'", [pool]
+        where, args = f"pool = ? AND status = '{TrialStatus.PENDING}'", [pool]
     else:
-        where, args = "run_id = ? AND status = 'pending' AND pool = ?", [run_id, pool]
+        where, args = f"run_id = ? AND status = '{TrialStatus.PENDING}' AND pool = ?", [run_id, pool]
     if plugins is not None:
         where += (
             " AND run_id NOT IN (SELECT runs.id FROM runs, json_each(runs.requires) AS need"
@@ -64,7 +64,7 @@ class SqliteJobs(SqliteBase):
         self._sweep_expired(conn, now)
         held_by_worker, held_by_address = conn.execute(
             "SELECT COUNT(*) FILTER (WHERE worker_id = ?), COUNT(*) FILTER (WHERE client_addr = ?)"
-            " FROM jobs WHERE status = 'running'",
+            f" FROM jobs WHERE status = '{TrialStatus.RUNNING}'",
             (worker_id, claim.address),
         ).fetchone()
         allowed = self._allowance(claim, held_by_worker, None if claim.address is None else held_by_address)
@@ -85,15 +85,15 @@ class SqliteJobs(SqliteBase):
         if jobs:
             # each job its own secret, still one statement: the tokens as one JSON object by job id
             conn.execute(
-                "UPDATE jobs SET status = 'running', worker_id = ?, attempt = attempt + 1, lease_expires_at = ?,"
+                f"UPDATE jobs SET status = '{TrialStatus.RUNNING}', worker_id = ?, attempt = attempt + 1, lease_expires_at = ?,"
                 " started_at = ?, client_addr = ?, lease_token = json_extract(?, '$.\"' || id || '\"')"
                 " WHERE id IN (SELECT value FROM json_each(?))",
                 (worker_id, lease, now, claim.address, json.dumps({job["id"]: job["lease_token"] for job in jobs}),
                  json.dumps([job["id"] for job in jobs])),
             )
             conn.execute(
-                "UPDATE evaluations SET status = 'running', updated_at = ?"
-                " WHERE id IN (SELECT value FROM json_each(?)) AND status = 'pending'",
+                f"UPDATE evaluations SET status = '{EvalStatus.RUNNING}', updated_at = ?"
+                f" WHERE id IN (SELECT value FROM json_each(?)) AND status = '{EvalStatus.PENDING}'",
                 (now, json.dumps(sorted(params))),
             )
         self._touch_worker(conn, worker_id, now, host=claim.host, plugins=claim.plugins)
@@ -105,7 +105,7 @@ class SqliteJobs(SqliteBase):
         where, args = pending_filter(pool, run_id, None if plugins is None else frozenset(plugins))
         pending = conn.execute(f"SELECT 1 FROM jobs WHERE {where} LIMIT 1", args).fetchone()
         expired = conn.execute(
-            "SELECT 1 FROM jobs WHERE status = 'running' AND lease_expires_at < ? LIMIT 1", (self.clock(),)
+            f"SELECT 1 FROM jobs WHERE status = '{TrialStatus.RUNNING}' AND lease_expires_at < ? LIMIT 1", (self.clock(),)
         ).fetchone()
         return pending is not None or expired is not None
 
@@ -122,7 +122,7 @@ class SqliteJobs(SqliteBase):
         """Lazily reclaim expired leases (``rules.on_lease_expiry``)."""
         expired = conn.execute(
             "SELECT id, run_id, evaluation_id, attempt, worker_id FROM jobs"
-            " WHERE status = 'running' AND lease_expires_at < ? LIMIT 1000",
+            f" WHERE status = '{TrialStatus.RUNNING}' AND lease_expires_at < ? LIMIT 1000",
             (now,),
         ).fetchall()
         if not expired:
@@ -270,7 +270,7 @@ class SqliteJobs(SqliteBase):
         with self._db.write() as conn:
             gone = conn.execute(
                 "DELETE FROM workers WHERE last_seen < ?"
-                " AND worker_id NOT IN (SELECT worker_id FROM jobs WHERE status = 'running' AND worker_id IS NOT NULL)",
+                f" AND worker_id NOT IN (SELECT worker_id FROM jobs WHERE status = '{TrialStatus.RUNNING}' AND worker_id IS NOT NULL)",
                 (before,),
             ).rowcount
         if gone:
@@ -288,7 +288,7 @@ class SqliteJobs(SqliteBase):
             current = {
                 wid: (job, n)
                 for wid, job, n in conn.execute(
-                    "SELECT worker_id, MIN(id), COUNT(*) FROM jobs WHERE status = 'running' GROUP BY worker_id"
+                    f"SELECT worker_id, MIN(id), COUNT(*) FROM jobs WHERE status = '{TrialStatus.RUNNING}' GROUP BY worker_id"
                 )
             }
         now = self.clock()

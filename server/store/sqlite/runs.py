@@ -5,11 +5,16 @@ from __future__ import annotations
 import sqlite3
 from typing import Any
 
+from modgait.protocol.status import OPEN_STATUSES, EvalStatus, TrialStatus
+
 from .. import rules
 from ..base import Page
 from ..cursors import RUN_CURSOR, decode_cursor, run_cursor
 from ..ids import DEFAULT_POOL
 from .base import SqliteBase
+
+# the open statuses as an SQL list: ('pending', 'running')
+_OPEN = ", ".join(f"'{status}'" for status in OPEN_STATUSES)
 
 
 def close_run_work(conn: sqlite3.Connection, run_id: str, now: float) -> None:
@@ -20,12 +25,12 @@ def close_run_work(conn: sqlite3.Connection, run_id: str, now: float) -> None:
     and a task manager waiting for the evaluations gets them at once, as ``cancelled``.
     """
     conn.execute(
-        "UPDATE jobs SET status = 'cancelled', finished_at = ? WHERE run_id = ? AND status IN ('pending', 'running')",
+        f"UPDATE jobs SET status = '{TrialStatus.CANCELLED}', finished_at = ? WHERE run_id = ? AND status IN ({_OPEN})",
         (now, run_id),
     )
     conn.execute(
-        "UPDATE evaluations SET status = 'cancelled', updated_at = ?, finished_at = ?"
-        " WHERE run_id = ? AND status IN ('pending', 'running')",
+        f"UPDATE evaluations SET status = '{EvalStatus.CANCELLED}', updated_at = ?, finished_at = ?"
+        f" WHERE run_id = ? AND status IN ({_OPEN})",
         (now, now, run_id),
     )
 
