@@ -68,6 +68,8 @@ def _coupling_lines(data: ReportData) -> list[str]:
     if check is None:
         return []
     weights = ", ".join(f"{w:g}" for w in check.weights)
+    # a one-off measurement on this data's vectors: its history's, not the report's code
+    single = f": {data.history.coupling_single_trials}" if data.history.coupling_single_trials else ""
     if check.max_target_diff_rad >= INERT_RAD:
         return [f"- the CPG's coupling acts: on the first and best vector of each of the {check.runs} finished CPG "
                 f"runs, the joint targets of a trial with `coupling_weight` {weights} and with 0 differ by up to "
@@ -82,10 +84,7 @@ def _coupling_lines(data: ReportData) -> list[str]:
             "rounding level, and the CPG compared is phase-locked sinusoids with one shared learned frequency, "
             "learned phase lags, amplitudes and offsets, and the smooth onset of the amplitude and offset dynamics. "
             "Single trials can still differ, not systematically but through contact chaos amplifying those "
-            "rounding-level differences: two single trials with sim.evaluate (run once on 2026-12-16, not "
-            "recomputed by this command) gave 7.0913 m with both weights on the best vector of "
-            "`cmp-quadruped-cpg-cma-es-s3-b720-d20-t3` (bit for bit) and 1.388 vs 1.314 m (weight 10 vs 0) on the "
-            "first vector of `cmp-quadruped-cpg-ga-report-s1-b720-d20-t3`. **The report's coupling sign was not "
+            f"rounding-level differences{single}. **The report's coupling sign was not "
             "run**, and this check says nothing about it: under that sign the locked state is unstable "
             "(two oscillators: d(φ_i − φ_j − φ_ij)/dt = +2 w r sin(·), see the deviations), so the same "
             "rounding-level differences would grow exponentially at a rate of order 2 w r (about 10-30 per second at "

@@ -358,6 +358,10 @@ def test_the_setup_says_whether_the_cpg_coupling_acts(data_dir, tmp_path):
     assert "**the CPG's coupling acts only at rounding level in these runs.**" in md
     assert "**The report's coupling sign was not run**" in md and "the sign is not shown inert" in md
     assert "neither the sign nor the coupling weight changes any result here" not in md
+    assert "rounding-level differences. **The report's coupling sign" in md  # no history: no one-off measurement
+    (data_dir / HISTORY).write_text(json.dumps({"coupling_single_trials": "one trial gave 1.25 m with both weights"}))
+    md = write_report(data_dir, tmp_path / "r.md", CONFIG, TUNING, plots=False).read_text()
+    assert "rounding-level differences: one trial gave 1.25 m with both weights. **The report's coupling" in md
     for run in runs:  # with sensory feedback the phases are perturbed: not claimed inert
         run.problem = dict(run.problem, controller=dict(run.problem["controller"], feedback_gain=0.5))
     assert coupling_check([r for r in runs if r.controller == "cpg"]) is None
