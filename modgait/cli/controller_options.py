@@ -19,7 +19,6 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-import annotated_types
 import click
 from pydantic import BaseModel
 from pydantic.fields import FieldInfo
@@ -73,31 +72,38 @@ def _key(controller: str, field: str) -> str:
     return KEY_PREFIX + f"{controller}__{field}".replace("-", "_")
 
 
+# pydantic keeps Field(ge=..., lt=...) as metadata objects with these attributes
+_BOUNDS = {"ge": ("min", False), "gt": ("min", True), "le": ("max", False), "lt": ("max", True)}
+
+
 def _bounds(field: FieldInfo) -> dict[str, Any]:
     """A numeric field's ge/gt/le/lt as click range arguments."""
     out: dict[str, Any] = {}
     for item in field.metadata:
-        for attr, (side, is_open) in {"ge": ("min", False), "gt": ("min", True),
-                                      "le": ("max", False), "lt": ("max", True)}.items():
+        for attr, (side, is_open) in _BOUNDS.items():
             value = getattr(item, attr, None)
-            if isinstance(item, annotated_types.BaseMetadata) and value is not None:
+            if value is not None:
                 out[side], out[f"{side}_open"] = value, is_open
     return out
 
 
+def json_or_text(raw: str) -> Any:
+    """A command-line value read as JSON when it parses (numbers, true, lists), as the
+    plain string otherwise."""
+    try:
+        return json.loads(raw)
+    except json.JSONDecodeError:
+        return raw
+
+
 class JsonValue(click.ParamType):
-    """A value read as JSON when it parses (numbers, lists, objects), as a string otherwise:
-    for fields of types click has no name for; the spec validates it."""
+    """A value read by ``json_or_text``: for fields of types click has no name for; the spec
+    validates it."""
 
     name = "json"
 
     def convert(self, value: Any, param: click.Parameter | None, ctx: click.Context | None) -> Any:
-        if not isinstance(value, str):
-            return value
-        try:
-            return json.loads(value)
-        except json.JSONDecodeError:
-            return value
+        return json_or_text(value) if isinstance(value, str) else value
 
 
 def _click_type(field: FieldInfo) -> click.ParamType:

@@ -53,7 +53,7 @@ from typing import Any, TypeVar
 import click
 from pydantic import BaseModel
 
-from modgait.cli.controller_options import ControllerOptions, controller_specs
+from modgait.cli.controller_options import ControllerOptions, controller_specs, json_or_text
 from modgait.sim.plugins import controllers, objectives
 from modgait.sim.problem import NEW_PROBLEM_SIM, SimSettings
 from modgait.sim.robot.presets import PRESET_NAMES, SnakeRobot
@@ -376,8 +376,5 @@ def key_values(pairs: tuple[str, ...] | list[str], hint: str) -> dict[str, Any]:
         key = key.strip()
         if not sep or not key:
             raise click.BadParameter(f"expected key=value, got {pair!r}", param_hint=hint)
-        try:
-            options[key] = json.loads(raw)
-        except json.JSONDecodeError:
-            options[key] = raw
+        options[key] = json_or_text(raw)
     return options
