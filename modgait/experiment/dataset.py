@@ -27,7 +27,7 @@ from modgait.protocol.status import RunStatus
 EVALUATIONS = "evaluations.jsonl.gz"
 RUNS = "runs.json"
 HELD_OUT = "held-out.jsonl"
-TUNING = "tuning-pass.json"  # experiments/tuning.json is the earlier CMA-ES pass (bench/physics_settings.py reads it)
+TUNING = "tuning-pass.json"  # not experiments/tuning.json, an earlier session's pass (history.json: earlier_data)
 EVALUATION_KEYS = ("run", "kind", "controller", "method", "origin", "seed", "budget", "robot", "tag",
                    "settings", "problem", "algorithm", "trials_per_evaluation", "index", "generation",
                    "status", "params", "fitness", "trials")

@@ -31,6 +31,8 @@ class DatasetHistory(BaseModel):
     tuning_cut: Milestone | None = Field(None, description="when the tuning pass's seeds were cut while it ran")
     robot_method_chosen: Milestone | None = Field(None, description="when GridConfig.robot_method was fixed")
     beyond_grid: str = Field("", description="the report's pointer to searches beyond the grid (its last sentence)")
+    earlier_data: str = Field("", description="what earlier sessions left beside this data and why the report does "
+                              "not use it (after the run list's first sentence)")
     coupling_single_trials: str = Field("", description="single trials of this data's vectors with and without the "
                                         "CPG coupling, measured once; quoted after the coupling check")
     notes: dict[str, str] = Field(default_factory=dict, description="for readers of the file only; the report "

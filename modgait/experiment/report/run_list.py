@@ -47,13 +47,9 @@ def runs_list(data: ReportData) -> list[str]:
                       "and seed; not run twice, see Setup)")
         rows.append(f"| `{r.name}` | {r.kind} | {r.status} | {_evaluations(r)} | {fmt(r.best)} "
                     f"| {fmt(r.held_out_mean)} | {held_out_pool_short(r)} | {where} |")
-    return ["## Every run in the data", "", "Every run in `experiments/evaluations.jsonl.gz`, and where it is used. "
-            "The grids of earlier sessions (10 s trials, a separate report-era CPG range for the report's GA, "
-            "250-evaluation cells; in the git history before the committed evaluations) are superseded and used "
-            "nowhere here: their problems differ from this grid's and their evaluations were never committed, so "
-            "none of their figures could be recomputed. `experiments/tuning.json` is the earlier session's CMA-ES tuning "
-            "pass on 10 s trials, kept only because bench/physics_settings.py draws gait vectors from it; this report "
-            "does not use it.", "", *rows, "", *_tuning_cut_lines(data)]
+    earlier = f" {data.history.earlier_data}" if data.history.earlier_data else ""  # the data's history.json
+    return ["## Every run in the data", "", f"Every run in `experiments/evaluations.jsonl.gz`, and where it is used.{earlier}",
+            "", *rows, "", *_tuning_cut_lines(data)]
 
 
 def _tuning_cut_lines(data: ReportData) -> list[str]:

@@ -237,9 +237,12 @@ def test_other_bodies_get_a_row_each_and_stay_out_of_the_main_table(tmp_path):
     assert {where for name, where in listed.items() if "-quadruped-" in name} == {"main table, verdicts"}
     assert "`cma-es` is the other bodies' method (`GridConfig.robot_method`); the body runs ran" in md
     assert "was fixed as" not in md  # no history says when
+    assert "Every run in `experiments/evaluations.jsonl.gz`, and where it is used.\n" in md  # nor what came before
     (tmp_path / HISTORY).write_text(json.dumps({"robot_method_chosen": {"commit": "abc1234",
-                                                                        "at": "2025-12-31T23:00:00Z"}}))
+                                                                        "at": "2025-12-31T23:00:00Z"},
+                                                "earlier_data": "An older grid is superseded."}))
     md = write_report(tmp_path, tmp_path / "r.md", config, TUNING, plots=False).read_text()
+    assert "Every run in `experiments/evaluations.jsonl.gz`, and where it is used. An older grid is superseded.\n" in md
     assert ("`cma-es` was fixed as the other bodies' method when they were added to the grid plan "
             "(`GridConfig.robot_method`, commit abc1234, 2025-12-31 23:00 UTC)") in md
     assert "Every body runs the CPG with the frequency range tuned on the quadruped (1.5-3 Hz" in md
