@@ -33,19 +33,11 @@ from modgait.taskmanager.coevolution.driver import (
     read_document,
 )
 
+from modgait.experiment.aggregate import busy_seconds
+
 
 def _seconds(stamp: str) -> float:
     return datetime.fromisoformat(stamp).timestamp()
-
-
-def _union(intervals: list[tuple[float, float]]) -> float:
-    total, end = 0.0, float("-inf")
-    for a, b in sorted(intervals):
-        if b <= end:
-            continue
-        total += b - max(a, end)
-        end = b
-    return total
 
 
 def generation_utilisation(client: ApiClient, run_ids: list[str]) -> dict[str, Any]:
@@ -59,7 +51,7 @@ def generation_utilisation(client: ApiClient, run_ids: list[str]) -> dict[str, A
                     held.setdefault(trial["worker_id"], []).append(span)
     spans = [s for v in held.values() for s in v]
     start, end = min(a for a, _ in spans), max(b for _, b in spans)
-    busy = {w: _union(v) / (end - start) for w, v in sorted(held.items())}
+    busy = {w: busy_seconds(v) / (end - start) for w, v in sorted(held.items())}
     return {"window_s": end - start, "busy": busy, "jobs": len(spans)}
 
 
