@@ -54,8 +54,9 @@ import click
 from pydantic import BaseModel
 
 from modgait.cli.controller_options import ControllerOptions, controller_specs, json_or_text
+from modgait.sim.objectives import DEFAULT_OBJECTIVE
 from modgait.sim.plugins import controllers, objectives
-from modgait.sim.problem import NEW_PROBLEM_SIM, SimSettings
+from modgait.sim.problem import NEW_PROBLEM_SIM, BenchmarkProblem, SimSettings
 from modgait.sim.robot.presets import PRESET_NAMES, SnakeRobot
 from modgait.sim.terrain import TERRAIN_TYPES
 
@@ -74,7 +75,8 @@ def _default(model: type[BaseModel], field: str) -> str:
 # every installed controller / objective plugin (entry-point metadata only)
 CONTROLLERS = tuple(controllers.names())
 OBJECTIVES = tuple(objectives.names())
-FUNCTIONS = ("sphere", "rosenbrock", "rastrigin")
+FUNCTIONS: tuple[str, ...] = typing.get_args(BenchmarkProblem.model_fields["function"].annotation)
+JOINTS: tuple[str, ...] = typing.get_args(SnakeRobot.model_fields["joint"].annotation)
 _FIXED_KEYS: tuple[str, ...] = (
     "problem",
     "robot",
@@ -123,7 +125,7 @@ _OPTIONS = [
     ),
     click.option(
         "--joint",
-        type=click.Choice(["hinge", "vertebra"]),
+        type=click.Choice(JOINTS),
         default=None,
         help=f"snake: joint module [{SnakeRobot.model_fields['joint'].default}].",
     ),
@@ -145,7 +147,7 @@ _OPTIONS = [
         "--objective",
         type=click.Choice(OBJECTIVES),
         default=None,
-        help="Objective that scores a trial [distance]; e.g. directed, distance-per-joule.",
+        help=f"Objective that scores a trial [{DEFAULT_OBJECTIVE}]; e.g. directed, distance-per-joule.",
     ),
     click.option(
         "--objective-option",
@@ -318,7 +320,7 @@ def _locomotion(kw: dict[str, Any]) -> dict[str, Any]:
     problem = {"kind": "locomotion", "robot": _robot(kw), "controller": _controller(kw), "sim": _sim(kw)}
     if kw.get("objective") or kw.get("objective_options"):
         problem["objective"] = {
-            "name": kw.get("objective") or "distance",
+            "name": kw.get("objective") or DEFAULT_OBJECTIVE,
             "options": key_values(kw.get("objective_options") or (), "--objective-option"),
         }
     return problem

@@ -14,7 +14,13 @@ from typing import Any
 import click
 
 from modgait.cli.client_options import api_errors, server_options
-from modgait.cli.problem_options import problem_from_options, problem_options, split_problem_options
+from modgait.cli.problem_options import (
+    JOINTS,
+    problem_from_options,
+    problem_options,
+    split_problem_options,
+)
+from modgait.sim.robot.presets import SnakeRobot
 
 log = logging.getLogger(__name__)
 
@@ -271,7 +277,6 @@ def robots(ctx: click.Context, as_json: bool) -> None:
             f"{r['preset']:<18}{r['modules']:>8}{r['dofs']:>6}{d['cpg']:>6}{d['fourier']:>9}{d['lsm']:>6}  {r['description']}"
         )
     from modgait.sim.controllers.spec import FourierSpec, LSMSpec
-    from modgait.sim.robot.presets import SnakeRobot
 
     # the defaults read from the models, so the footnote cannot drift from them
     click.echo(
@@ -290,10 +295,9 @@ def robots(ctx: click.Context, as_json: bool) -> None:
     required=True,
     help="URDF file to write ('-': standard output).",
 )
-@click.option("--segments", type=click.IntRange(1, 12), default=None, help="snake: segments [4].")
-@click.option(
-    "--joint", type=click.Choice(["hinge", "vertebra"]), default=None, help="snake: joint module."
-)
+@click.option("--segments", type=click.IntRange(1, 12), default=None,
+              help=f"snake: segments [{SnakeRobot.model_fields['segments'].default}].")
+@click.option("--joint", type=click.Choice(JOINTS), default=None, help="snake: joint module.")
 def export_robot(name: str, urdf_path: Path, segments: int | None, joint: str | None) -> None:
     """Write a robot body as URDF: its links, joints (revolute with the servo's limits and
     torque), masses, inertias and boxes, as the simulation builds it.
