@@ -19,11 +19,12 @@ Pure Python (no pandas), so the server and a worker host can use it.
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Iterable, Iterator, Sequence
 from typing import Any
 
-from modgait.protocol.status import EvalStatus
+from modgait.protocol.status import SPENT_EVAL_STATUSES, EvalStatus
 
 __all__ = [
     "EVALUATION_FIELDS",
@@ -53,7 +54,8 @@ TRIAL_FIELDS = ("trial", "job_id", "seed", "status", "fitness", "worker_id", "at
 
 # A held-out trial of a validation (docs/api.md, "Validations"), in column order.
 HELD_OUT_COLUMNS = ("run_id", "validation_id", "rank", "evaluation_id", "index", "training_fitness", "held_out_score",
-                    "held_out_evaluation_id", "held_out_evaluation_fitness", "trial", "seed", "fitness")
+                    "held_out_evaluation_id", "held_out_evaluation_fitness", "trial", "seed", "fitness",
+                    "problem_patch")
 
 
 # A metric list up to this long (a displacement, a heading vector) is spread over columns;
@@ -214,12 +216,13 @@ def run_table(
 def learning_curve(evaluations: Iterable[dict[str, Any]]) -> list[tuple[int, float]]:
     """Best fitness so far against evaluations done, in index order (the order the
     optimiser asked for them): ``[(evaluations, best_so_far), ...]``, one point per done
-    evaluation with a finite fitness, counting failed ones as spent budget."""
+    evaluation with a finite fitness, counting failed and pruned ones as spent budget (a
+    pruned one's upper bound is no fitness)."""
     points: list[tuple[int, float]] = []
     best = -math.inf
     spent = 0
     for ev in sorted(evaluations, key=lambda e: e.get("index", 0)):
-        if ev.get("status") not in (EvalStatus.DONE, EvalStatus.FAILED):
+        if ev.get("status") not in SPENT_EVAL_STATUSES:
             continue
         spent += 1
         fitness = ev.get("fitness")
@@ -233,8 +236,9 @@ def learning_curve(evaluations: Iterable[dict[str, Any]]) -> list[tuple[int, flo
 def held_out_rows(validations: Iterable[dict[str, Any]]) -> Iterator[dict[str, Any]]:
     """One row per held-out trial of a run's validations (``HELD_OUT_COLUMNS``): which of the
     run's vectors, its training fitness and held-out score, and the trial's evaluation, seed
-    and fitness."""
+    and fitness, and the validation's problem patch as JSON text ("{}": the run's own problem)."""
     for v in validations:
+        patch = json.dumps(v.get("problem_patch") or {}, sort_keys=True)
         for vector in v["vectors"]:
             per = int(v["trials_per_evaluation"])
             for k, (seed, fitness) in enumerate(zip(vector["trial_seeds"], vector["trials"], strict=True)):
@@ -244,4 +248,4 @@ def held_out_rows(validations: Iterable[dict[str, Any]]) -> Iterator[dict[str, A
                        "training_fitness": vector["fitness"], "held_out_score": vector["score"],
                        "held_out_evaluation_id": vector["evaluations"][e] if e < len(vector["evaluations"]) else None,
                        "held_out_evaluation_fitness": vector["scores"][e] if e < len(vector["scores"]) else None,
-                       "trial": k % per, "seed": seed, "fitness": fitness}
+                       "trial": k % per, "seed": seed, "fitness": fitness, "problem_patch": patch}

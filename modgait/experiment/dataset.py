@@ -5,7 +5,8 @@ report uses (grid, headline and tuning runs; finished or not), with at least the
 ``run, controller, method, seed, budget, problem, algorithm, index, params, fitness,
 trials`` (see ``EVALUATION_KEYS``). ``experiments/runs.json``: one object per run (its
 status, times and the workers that computed it). ``experiments/held-out.jsonl``: the
-held-out re-evaluation of each finished run's best vector (modgait.experiment.validate).
+held-out re-evaluation of each finished run's best vector (modgait.experiment.validate; a
+study's records add ``grounds``, its held-out scores on each named ground).
 
 The report is written from these files alone (``modgait experiment report --from
 experiments/``), so every figure in it recomputes from what is committed.
@@ -78,6 +79,7 @@ class Run:
     held_out: dict[str, Any] | None = None  # from held-out.jsonl
     statuses: list[str] = field(default_factory=list)  # each evaluation's status at export
     generations: list[int] = field(default_factory=list)  # the generation (batch) each was posted in
+    upper_bounds: list[float | None] = field(default_factory=list)  # a pruned evaluation's bound, else None
 
     @property
     def status(self) -> str:
@@ -153,6 +155,7 @@ def runs_of_rows(rows: list[dict[str, Any]], directory: Path) -> list[Run]:
         run.trials.append(row["trials"])
         run.statuses.append(str(row["status"]))
         run.generations.append(int(row["generation"]))
+        run.upper_bounds.append(None if row.get("upper_bound") is None else float(row["upper_bound"]))
     for meta in metas:
         if meta["run"] in runs:
             runs[meta["run"]].meta = meta

@@ -84,6 +84,7 @@ class Batch:
     params: Sequence[Sequence[float]]
     batch_key: str | None
     digest: str
+    prune_below: float | None = None  # the batch's pruning threshold (``rules.settle``)
 
 
 @dataclass(frozen=True)
@@ -202,12 +203,16 @@ class Store(ABC):
         (``invalid_transition``) when a started run is set back to created."""
 
     # ----------------------------------------------------------- validations
-    def create_validation(self, run_id: str, *, top: int = 1, trials: int | None = None) -> tuple[dict[str, Any], bool]:
+    def create_validation(self, run_id: str, *, top: int = 1, trials: int | None = None,
+                          problem: dict[str, Any] | None = None, problem_patch: dict[str, Any] | None = None
+                          ) -> tuple[dict[str, Any], bool]:
         """The held-out validation of the closed run's best `top` done evaluations on
         `trials` held-out trials each (default three evaluations' worth): a linked run
         (``server.store.validation``) whose one batch is those vectors, each posted once per
-        held-out evaluation. Idempotent: the same (run, top, trials) again returns the same
-        validation run and completes its batch if a crash cut its creation short.
+        held-out evaluation. Idempotent: the same (run, top, trials, problem) again returns
+        the same validation run and completes its batch if a crash cut its creation short.
+        `problem` (None: the run's own) is the run's with `problem_patch` merged in, already
+        validated by the caller (same kind and dimension); the patch is kept with it.
 
         Returns:
             ``(validation run, created)``.
@@ -219,13 +224,14 @@ class Store(ABC):
         """
         run = self.get_run(run_id)
         n = validation.held_out_trials(run, top, trials)
-        made = self._find_validation(validation.validation_key(run_id, top, n))
+        made = self._find_validation(validation.validation_key(run_id, top, n, problem))
         created = False
         if made is None:
             sources, _ = self.list_evaluations(run_id, status=EvalStatus.DONE, sort="-fitness", limit=top, with_metrics=False)
             if not sources:
                 raise Conflict("nothing_to_validate", f"run {run_id!r} has no done evaluation to validate")
-            made, created = self._insert_validation(validation.validation_spec(run, sources, top, n))
+            made, created = self._insert_validation(validation.validation_spec(run, sources, top, n, problem,
+                                                                               problem_patch))
         elif made["status"] in CLOSING_RUN_STATUSES:
             raise Conflict("validation_closed", f"validation run {made['id']!r} of run {run_id!r} (top {top}, {n} trials) "
                                                 f"was {made['status']}; ask for another top or number of trials")
@@ -268,9 +274,15 @@ class Store(ABC):
         generation: int,
         params: Sequence[Sequence[float]],
         batch_key: str | None = None,
+        prune_below: float | None = None,
     ) -> tuple[list[str], bool]:
         """Create one evaluation per vector, with one pending job per trial. A new batch
         updates the run (``updated_at``; a re-post creates nothing and changes nothing).
+        With ``prune_below`` an evaluation is pruned once a trial scores below it
+        (``rules.settle``), and the batch's jobs are handed out trial by trial
+        (``rules.claim_order``: trial 0 of every evaluation before any trial 1), so that the
+        later trials are still queued when the first results arrive and those of a pruned
+        evaluation are cancelled unrun.
 
         Returns:
             ``(ids, created)``. When ``batch_key`` was seen before for this run, returns
@@ -278,9 +290,10 @@ class Store(ABC):
         Raises:
             ``NotFound``; ``Conflict`` (``run_closed``) for a closed run, or
             (``batch_key_conflict``) when the key was used with different vectors;
-            ``InvalidArgument`` for a vector of the wrong dimension (``rules.check_batch``).
+            ``InvalidArgument`` for a vector of the wrong dimension, or ``prune_below`` for a
+            run whose aggregate is not min (``rules.check_batch``).
         """
-        return self._add_evaluations(Batch(run_id, generation, params, batch_key, params_hash(params)))
+        return self._add_evaluations(Batch(run_id, generation, params, batch_key, params_hash(params), prune_below))
 
     @abstractmethod
     def _add_evaluations(self, batch: Batch) -> tuple[list[str], bool]:
@@ -385,10 +398,10 @@ class Store(ABC):
     ) -> list[dict[str, Any]]:
         """Atomically lease up to ``max_jobs`` pending jobs (fewer when the worker, or the
         client ``address`` when given, holds leases near its cap), oldest first (of one run when
-        ``run_id`` is given), reclaiming expired leases first. Of jobs posted at the same
-        instant the order is the backend's: SQLite takes them in the order of the posts,
-        MongoDB by (index in the run, trial), so two runs' batches posted at one instant
-        interleave there. Records the worker as seen.
+        ``run_id`` is given), reclaiming expired leases first; of one batch in
+        ``rules.claim_order``. Of jobs posted at the same instant the order is the backend's:
+        SQLite takes them in the order of the posts, MongoDB by (index in the run, trial), so
+        two runs' batches posted at one instant interleave there. Records the worker as seen.
         With ``plugins`` (the ``"kind:name"`` plugins the worker can run), only jobs of runs
         whose ``requires`` are all among them. Each Job carries its lease's secret,
         ``lease_token``, which its heartbeats and result must present. Returns Jobs

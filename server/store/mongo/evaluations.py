@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Iterable, Iterator, Sequence
 from typing import Any
@@ -45,13 +46,14 @@ class MongoEvaluations(MongoBase):
         rules.check_batch(
             batch.run_id, run_status=run["status"], dimension=run["dimension"], params=batch.params,
             batch_key=batch.batch_key, seen_hash=seen["params_hash"] if seen is not None else None, digest=batch.digest,
+            aggregate_name=run["aggregate"], prune_below=batch.prune_below,
         )  # fmt: skip
         if seen is not None and seen.get("complete"):
             return list(seen["ids"]), False
         if batch.batch_key is not None and seen is None:
             # claim the key first: of two concurrent identical posts exactly one inserts
             seen = {"_id": batch_id, "run_id": batch.run_id, "ids": [new_id() for _ in batch.params],
-                    "params_hash": batch.digest, "complete": False}  # fmt: skip
+                    "params_hash": batch.digest, "complete": False, "prune_below": batch.prune_below}  # fmt: skip
             try:
                 self._mdb.batches.insert_one(seen)
             except pymongo.errors.DuplicateKeyError:
@@ -60,6 +62,8 @@ class MongoEvaluations(MongoBase):
         else:
             created = seen is None
         ids = list(seen["ids"]) if seen is not None else [new_id() for _ in batch.params]
+        if seen is not None and "prune_below" in seen:  # completing a half-written batch: its first threshold
+            batch = dataclasses.replace(batch, prune_below=seen["prune_below"])
         self._insert_batch(run, batch, ids, self._index_range(batch.run_id, seen, len(ids), now), now)
         if seen is not None:
             self._mdb.batches.update_one({"_id": batch_id}, {"$set": {"complete": True}})
@@ -96,10 +100,10 @@ class MongoEvaluations(MongoBase):
         duplicating any of it."""
         evals, jobs = [], []
         for i, (eid, vec) in enumerate(zip(ids, batch.params, strict=True)):
-            doc = eval_doc(run, eid, start + i, batch.generation, vec, now)
+            doc = eval_doc(run, eid, start + i, batch.generation, vec, now, batch.prune_below)
             doc["staging"] = True  # until its jobs are in: see _repair_staged
             evals.append(doc)
-            jobs.extend(job_docs(run, eid, start + i, now))
+            jobs.extend(job_docs(run, eid, start + i, now, batch.prune_below))
         for attempt in range(WRITE_RETRIES + 1):
             try:
                 insert_ignoring_duplicates(self._evals, evals)

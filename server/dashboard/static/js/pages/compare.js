@@ -4,7 +4,7 @@
 //
 // Against evaluations the curve is computed here from the runs' evaluations (fields=summary,
 // in index order: the order the optimiser asked for them), with the rule of
-// protocol/tables.py `learning_curve`: done and failed evaluations both spend budget, the
+// protocol/tables.py `learning_curve`: done, failed and pruned evaluations spend budget, the
 // best so far is the maximum fitness of the done ones. At most MAX_EVALS evaluations of
 // each run are read, so the page stays quick; the table says when a run was cut.
 
@@ -40,7 +40,7 @@ export function curveByEvaluations(evaluations) {
   let best = -Infinity;
   let spent = 0;
   for (const ev of sorted) {
-    if (ev.status !== "done" && ev.status !== "failed") continue;
+    if (ev.status !== "done" && ev.status !== "failed" && ev.status !== "pruned") continue;
     spent += 1;
     if (ev.status === "done" && Number.isFinite(ev.fitness) && ev.fitness > best) {
       best = ev.fitness;
@@ -64,10 +64,12 @@ async function loadEvaluations(runId, signal) {
   return { evaluations: out.slice(0, MAX_EVALS), cut: Boolean(cursor) || out.length > MAX_EVALS };
 }
 
-// The held-out score of a run's best vector, from its latest done validation (null: none).
+// The held-out score of a run's best vector, from its latest done validation on its own problem
+// (one on a patched problem, e.g. other ground, is another question; null: none).
 async function heldOut(id, signal) {
   const list = (await api(`/runs/${enc(id)}/validations`, { signal })).validations || [];
-  const done = list.filter((v) => v.status === "done" && v.vectors.length);
+  const own = (v) => !v.problem_patch || Object.keys(v.problem_patch).length === 0;
+  const done = list.filter((v) => v.status === "done" && v.vectors.length && own(v));
   const last = done[done.length - 1];
   return last ? { score: last.vectors[0].score, trials: last.trials } : null;
 }

@@ -44,6 +44,8 @@ export function counts(run) {
     stat("running", c.running || 0, "st-running"),
     stat("done", c.done || 0, "st-done"),
     stat("failed", c.failed || 0, "st-failed"),
+    // only in runs that prune (docs/optimisers.md, "Pruning"): a pruned evaluation has no fitness
+    ...(c.pruned ? [stat("pruned", c.pruned, "st-pruned")] : []),
     h("div", { class: "stat" }, h("span", { class: "stat-value" }, String(run.generation ?? 0)), h("span", { class: "stat-label" }, "generation")),
     h("div", { class: "stat stat-wide" }, h("span", { class: "stat-value" }, p.label), h("span", { class: "stat-label" }, "progress (evaluations)")),
     h("div", { class: "stat stat-wide" },
@@ -146,7 +148,8 @@ export function validations(list) {
     h("td", { "data-label": "Training", class: "num" }, fmt.fitness(x.fitness)),
     h("td", { "data-label": "Held-out", class: "num" }, h("strong", {}, fmt.fitness(x.score))),
     h("td", { "data-label": "Held-out evaluations" }, x.scores.map(fmt.fitness).join(" · ")),
-    h("td", { "data-label": "Trials", class: "num" }, `${v.trials} (seed ${v.seed})`),
+    h("td", { "data-label": "Trials", class: "num" }, `${v.trials} (seed ${v.seed})`
+      + (v.problem_patch && Object.keys(v.problem_patch).length ? `, problem patched with ${JSON.stringify(v.problem_patch)}` : "")),
     h("td", { "data-label": "Status" }, h("a", { href: `#/runs/${encodeURIComponent(v.id)}` }, x.status)))));
   return h("div", {}, h("div", { class: "table-wrap" }, h("table", { class: "table validation-table" },
     h("thead", {}, h("tr", {}, ["#", "Evaluation", "Training", "Held-out", "Held-out evaluations", "Trials", "Status"]
