@@ -17,6 +17,7 @@ from collections.abc import Callable
 from typing import Any
 
 from modgait.protocol.client import ApiClient, ApiError
+from modgait.protocol.status import ValidationStatus
 from modgait.taskmanager.driver import RunStopped
 from modgait.taskmanager.validation import validate_run
 
@@ -78,14 +79,14 @@ def validate_elites(
         rid = elite["run_id"]
         check_open()
         if rid in refused:
-            held[rid] = {"validation_id": None, "trials": trials, "status": "failed", "score": None,
-                         "scores": [], "error": refused[rid]}
+            held[rid] = {"validation_id": None, "trials": trials, "status": ValidationStatus.FAILED.value,
+                         "score": None, "scores": [], "error": refused[rid]}
         else:
             try:
                 held[rid] = _record(validate_run(client, rid, top=1, trials=trials, wait_s=wait_s))
             except RunStopped as err:  # its validation run was cancelled by hand
-                held[rid] = {"validation_id": None, "trials": trials, "status": "failed", "score": None,
-                             "scores": [], "error": str(err)}
+                held[rid] = {"validation_id": None, "trials": trials, "status": ValidationStatus.FAILED.value,
+                             "score": None, "scores": [], "error": str(err)}
         log.info("co-evolution %s: elite %d (body run %s, validation %s): training %s, held-out %s (%s)", run_id,
                  elite["rank"], rid, held[rid]["validation_id"], elite["fitness"], held[rid]["score"],
                  held[rid]["status"])
