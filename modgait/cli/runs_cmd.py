@@ -203,7 +203,8 @@ def _show_counts(run: dict[str, Any], coevolution: dict[str, Any] | None) -> Non
         return
     counts = run.get("counts") or {}
     statuses = (EvalStatus.PENDING, EvalStatus.RUNNING, EvalStatus.DONE, EvalStatus.FAILED)
-    pruned = f", pruned {counts['pruned']} (a trial below its batch's prune_below)" if counts.get("pruned") else ""
+    n_pruned = counts.get(EvalStatus.PRUNED)
+    pruned = f", pruned {n_pruned} (a trial below its batch's prune_below)" if n_pruned else ""
     click.echo("  counts      " + ", ".join(f"{k} {counts.get(k, 0)}" for k in statuses) + pruned)
 
 

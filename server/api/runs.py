@@ -12,7 +12,7 @@ from collections.abc import Iterator
 from typing import Any
 
 from flask import Response, jsonify, stream_with_context, url_for
-from modgait.protocol.status import CLOSING_RUN_STATUSES
+from modgait.protocol.status import CLOSING_RUN_STATUSES, EvalStatus
 from modgait.protocol.tables import evaluation_columns, evaluation_row
 from modgait.protocol.wire import (
     MAX_IMPORTANCE_EVALUATIONS,
@@ -199,7 +199,7 @@ def run_importance(run_id: str):
     rows: list[tuple[list[float], float]] = []
     cursor = None
     while len(rows) < MAX_IMPORTANCE_EVALUATIONS:
-        page, cursor = st.list_evaluations(run_id, status="done", limit=1000, cursor=cursor, with_metrics=False)
+        page, cursor = st.list_evaluations(run_id, status=EvalStatus.DONE, limit=1000, cursor=cursor, with_metrics=False)
         rows += [(ev["params"], ev["fitness"]) for ev in page if ev["fitness"] is not None]
         if cursor is None:
             break
