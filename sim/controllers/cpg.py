@@ -37,6 +37,7 @@ from modgait.sim.controllers.spec import CPGSpec
 _EPS = 0.05  # regularisation of the feedback term near sin(phi) = 0 (rad)
 _FB_CLIP = 4.0 * np.pi  # bound on the feedback phase-velocity correction (rad/s)
 _LOCK_TOL = 1e-10  # rad/s: coupling this small no longer changes the phases
+_NO_FEEDBACK = 0.0  # the feedback term of a tick without feedback
 
 
 class CPGController:
@@ -79,6 +80,9 @@ class CPGController:
         for i, j in edges:
             w[i, j] = w[j, i] = spec.coupling_weight
         self._W = w
+        # the same matrix as complex numbers: matmul casts W to complex on every call
+        # otherwise (the product is the same either way)
+        self._W_complex = w.astype(complex)
         self._coupled = bool(edges) and spec.coupling_weight > 0.0
         self._lower, self._upper = lower, upper
         self.reset()
@@ -112,7 +116,7 @@ class CPGController:
 
     def _phase_rate(self, u: np.ndarray, r: np.ndarray) -> np.ndarray:
         e = np.exp(1j * u)
-        return self._omega + (e.conj() * (self._W @ (r * e))).imag
+        return self._omega + (e.conj() * (self._W_complex @ (r * e))).imag
 
     def _theta(self) -> np.ndarray:
         theta = self._yx[0] + self._yr[0] * np.cos(self._u + self.phase)
@@ -143,21 +147,28 @@ class CPGController:
             fb = np.clip(self._fb_gain * err * s / (s * s + _EPS * _EPS), -_FB_CLIP, _FB_CLIP)
             self._locked = False
         else:
-            fb = 0.0
+            fb = _NO_FEEDBACK
         if self._coupled and not self._locked:
             rs = stages @ self._yr  # r at the four RK4 stages
-            k1 = self._phase_rate(u, rs[0]) + fb
-            k2 = self._phase_rate(u + dt / 2 * k1, rs[1]) + fb
-            k3 = self._phase_rate(u + dt / 2 * k2, rs[2]) + fb
-            k4 = self._phase_rate(u + dt * k3, rs[3]) + fb
+            rate = self._phase_rate
+            if fb is _NO_FEEDBACK:  # adding 0.0 to a rate (never -0.0: omega > 0) changes nothing
+                k1 = rate(u, rs[0])
+                k2 = rate(u + dt / 2 * k1, rs[1])
+                k3 = rate(u + dt / 2 * k2, rs[2])
+                k4 = rate(u + dt * k3, rs[3])
+            else:
+                k1 = rate(u, rs[0]) + fb
+                k2 = rate(u + dt / 2 * k1, rs[1]) + fb
+                k3 = rate(u + dt / 2 * k2, rs[2]) + fb
+                k4 = rate(u + dt * k3, rs[3]) + fb
             self._u = u + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
             # once phase-locked with settled amplitudes (and no feedback) every RK4 stage
             # returns omega to within 1e-10 rad/s: skip the coupling from then on
             self._locked = (
                 not self.uses_feedback
-                and float(np.max(np.abs(k1 - self._omega))) < _LOCK_TOL
-                and float(np.max(np.abs(self._yr[1]))) < _LOCK_TOL
-                and float(np.max(np.abs(self._yr[0] - self.amplitude))) < _LOCK_TOL
+                and float(np.abs(k1 - self._omega).max()) < _LOCK_TOL
+                and float(np.abs(self._yr[1]).max()) < _LOCK_TOL
+                and float(np.abs(self._yr[0] - self.amplitude).max()) < _LOCK_TOL
             )
         else:
             self._u = u + dt * (self._omega + fb)
@@ -167,11 +178,71 @@ class CPGController:
     def plan_targets(self, periods: np.ndarray) -> np.ndarray:
         # the state advances period by period as ``step`` does; the targets, elementwise in
         # it (theta = x + r cos(u + psi), clipped), are then computed for all ticks at once:
-        # the same numbers as step's, without a dozen numpy calls per tick
+        # the same numbers as step's, without a dozen numpy calls per tick. Once the phases
+        # are locked (or uncoupled) every tick is the uncoupled update, done in bulk, bit for
+        # bit: the phases as one cumulative sum (numpy accumulates in order) and the linear
+        # amplitude/offset state until it repeats itself with the periods (_linear_ticks)
         n = len(periods)
         x, r, u = np.empty((n, self.n_dofs)), np.empty((n, self.n_dofs)), np.empty((n, self.n_dofs))
-        for k, dt in enumerate(periods.tolist()):
-            self._advance(dt)
+        dts = periods.tolist()
+        k = 0
+        while k < n and self._coupled and not self._locked:
+            self._advance(dts[k])
             x[k], r[k], u[k] = self._yx[0], self._yr[0], self._u
+            k += 1
+        if k < n:
+            # the uncoupled branch of _advance: u + dt * (omega + 0.0), tick after tick
+            phases = np.empty((n - k + 1, self.n_dofs))
+            phases[0] = self._u
+            phases[1:] = (np.asarray(periods[k:], dtype=float) * (self._omega + 0.0))[:, None]
+            phases = np.cumsum(phases, axis=0)
+            u[k:] = phases[1:]
+            self._u = phases[-1].copy()
+            self._linear_ticks(dts, k, x, r)
         theta = x + r * np.cos(u + self.phase)
         return np.minimum(np.maximum(theta, self._lower), self._upper)
+
+    def _linear_ticks(self, dts: list[float], k: int, x: np.ndarray, r: np.ndarray) -> None:
+        """Ticks k.. of the amplitude/offset state (x, r: their first rows), as _advance steps
+        it. In floating point the state never settles on a fixed point, but it does fall into
+        a cycle with the periods' own (2, 2, 3, 2, 3 steps at 1/240 s and 100 Hz): once the
+        state after a tick equals the one p ticks before and the periods repeat with period
+        p, every later tick repeats the one p before, exactly (the step is a pure function
+        of the state and the period), so those rows are copied instead of computed."""
+        n = len(dts)
+        p = _period(dts[k : n - 1])
+        keys: list[bytes] = []
+        states: list[tuple[np.ndarray, np.ndarray]] = []
+        t = k
+        while t < n:
+            _, prop = self._propagators(dts[t])
+            self._yr = prop @ self._yr
+            self._yx = prop @ self._yx
+            x[t], r[t] = self._yx[0], self._yr[0]
+            states.append((self._yr, self._yx))
+            keys.append(self._yr.tobytes() + self._yx.tobytes())
+            j = t - k
+            t += 1
+            if p and j >= p and keys[j] == keys[j - p]:
+                # the state after tick t - 1 is the state after tick t - 1 - p: tick t + q
+                # repeats tick t - p + q while the periods repeat
+                m = 0
+                while t + m < n and dts[t + m] == dts[t + m - p]:
+                    m += 1
+                if m:
+                    src = (t - p) + np.arange(m) % p
+                    x[t : t + m], r[t : t + m] = x[src], r[src]
+                    last = (t - p + (m - 1) % p) - k  # the state after the last copied tick
+                    self._yr, self._yx = states[last]
+                    t += m
+                    keys.clear()
+                    states.clear()
+                    k = t  # indices of keys/states restart here
+
+
+def _period(dts: list[float], longest: int = 64) -> int:
+    """The smallest p <= longest with dts[i] == dts[i + p] for every i (0: none)."""
+    for p in range(1, min(longest, len(dts) - 1) + 1):
+        if all(a == b for a, b in zip(dts[:-p], dts[p:], strict=True)):
+            return p
+    return 0

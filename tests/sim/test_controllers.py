@@ -128,6 +128,35 @@ def test_plan_equals_stepping(name: str) -> None:
     np.testing.assert_allclose(b.plan_targets(periods), stepped, rtol=0, atol=1e-12)
 
 
+@pytest.mark.parametrize("counts", [[2, 2, 3, 2, 3], [8], [4, 5, 5, 5, 5]])
+@pytest.mark.parametrize("shared", [False, True])
+def test_cpg_plan_state_is_stepped_state_bit_for_bit(counts: list[int], shared: bool) -> None:
+    """plan_targets does the locked ticks in bulk (the phases as one cumulative sum, the
+    amplitude/offset state copied once it cycles with the periods): every tick's x, r, u
+    and the final state are those of stepping tick by tick, bit for bit, over a 20 s run
+    whose last period is short (the cycle breaks there)."""
+    spec = CPGSpec(type="cpg", shared_offset=shared, offset_span=2.0 if shared else 1.0)
+    x = np.random.default_rng(4).uniform(-1, 1, spec.dimension(4))
+    steps_per_s = 480 if counts == [4, 5, 5, 5, 5] else 240  # 1/480 s at 100 Hz, else 1/240 s
+    n = int(20 * steps_per_s / np.mean(counts))
+    periods = np.array((counts * n)[:n] + [1], float) / steps_per_s
+    stepped = make_controller(spec, x, QUAD)
+    stepped.initial_targets()
+    rows = []
+    for dt in periods.tolist():
+        stepped._advance(dt)
+        rows.append((stepped._yx[0].copy(), stepped._yr[0].copy(), stepped._u.copy()))
+    planned = make_controller(spec, x, QUAD)
+    planned.initial_targets()
+    theta = planned.plan_targets(periods)
+    assert planned._locked and stepped._locked  # the bulk path ran
+    for a, b in ((planned._u, stepped._u), (planned._yr, stepped._yr), (planned._yx, stepped._yx)):
+        assert a.tobytes() == b.tobytes()
+    xs, rs, us = (np.array(c) for c in zip(*rows, strict=True))
+    expect = np.minimum(np.maximum(xs + rs * np.cos(us + planned.phase), LOWER), UPPER)
+    assert theta.tobytes() == expect.tobytes()
+
+
 @pytest.mark.parametrize("neurons", [5, 20])
 @pytest.mark.parametrize("seed", range(6))
 def test_reservoir_keeps_oscillating(neurons: int, seed: int) -> None:
