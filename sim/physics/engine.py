@@ -294,6 +294,15 @@ def state_readers(
     )
 
 
+# The per-tick calls below pass pybullet every argument by position: a keyword argument
+# costs a dict per call (and functools.partial with stored keywords merges one), which for
+# these calls is more than the call itself (a POSITION_CONTROL command of four joints: about
+# 30 us with keywords, 10 us without, on the 2-core study machine). The values are the ones
+# the keyword forms passed, and pybullet ignores the arrays a mode does not use (targets in
+# TORQUE_CONTROL, target positions and position gains in VELOCITY_CONTROL), so every motor
+# command is the same as before, bit for bit.
+
+
 def position_servos(
     body: int,
     joints: Sequence[int],
@@ -301,25 +310,20 @@ def position_servos(
     position_gain: float,
     velocity_gain: float,
     max_velocity: float,
-) -> list[Callable[..., Any]]:
-    """pybullet's torque- and speed-limited POSITION_CONTROL motor, bound to each joint with
-    its force and the gains (only the per-joint call takes the top speed): a call with
-    ``targetPosition=`` is then one C call (the episode sends targets every tick)."""
+) -> Callable[[Sequence[float]], None]:
+    """pybullet's torque- and speed-limited POSITION_CONTROL motors of the joints, with their
+    forces and the gains: ``command(targets)`` sends every joint its target angle (one
+    setJointMotorControl2 per joint: only the per-joint call takes the top speed; target
+    speed 0, pybullet's default)."""
     cid = _cid()
-    return [
-        functools.partial(
-            pb.setJointMotorControl2,
-            body,
-            joint,
-            pb.POSITION_CONTROL,
-            force=force,
-            positionGain=position_gain,
-            velocityGain=velocity_gain,
-            maxVelocity=max_velocity,
-            physicsClientId=cid,
-        )
-        for joint, force in zip(joints, forces, strict=True)
-    ]
+    mode, send = pb.POSITION_CONTROL, pb.setJointMotorControl2
+    motors = list(zip(list(joints), [float(f) for f in forces], strict=True))
+
+    def command(targets: Sequence[float]) -> None:
+        for (joint, force), target in zip(motors, targets, strict=True):
+            send(body, joint, mode, target, 0.0, force, position_gain, velocity_gain, max_velocity, cid)
+
+    return command
 
 
 def motors_off(body: int, joints: Sequence[int]) -> None:
@@ -335,26 +339,32 @@ def velocity_motors(
     """pybullet's VELOCITY_CONTROL motors: each joint is driven toward its target speed with
     at most its force, as an implicit constraint solved with the contacts in every step
     (the targets and forces stay until the next call)."""
-    pb.setJointMotorControlArray(
-        body,
-        joints,
-        pb.VELOCITY_CONTROL,
-        targetVelocities=velocities,
-        forces=forces,
-        physicsClientId=_cid(),
-    )
+    velocity_commander(body, joints)(velocities, forces)
+
+
+def velocity_commander(
+    body: int, joints: Sequence[int]
+) -> Callable[[Sequence[float], Sequence[float]], None]:
+    """``velocity_motors`` of these joints as a call ``command(velocities, forces)`` (sent
+    every control tick), with pybullet's default velocity gain 1.0 spelt out."""
+    cid, mode, send = _cid(), pb.VELOCITY_CONTROL, pb.setJointMotorControlArray
+    joints = list(joints)
+    unused, gains = [0.0] * len(joints), [1.0] * len(joints)
+
+    def command(velocities: Sequence[float], forces: Sequence[float]) -> None:
+        send(body, joints, mode, unused, velocities, forces, unused, gains, cid)
+
+    return command
 
 
 def torque_applier(body: int, joints: Sequence[int], torques: list[float]) -> Callable[[], Any]:
     """A call that applies ``torques`` to the joints for the next step, like ``apply_torques``;
-    the list is read at every call, so its owner updates it in place between calls."""
+    the list is read at every call, so its owner updates it in place between calls (one C
+    call, no Python frame: it runs before every physics step)."""
+    unused = [0.0] * len(joints)
     return functools.partial(
-        pb.setJointMotorControlArray,
-        body,
-        list(joints),
-        pb.TORQUE_CONTROL,
-        forces=torques,
-        physicsClientId=_cid(),
+        pb.setJointMotorControlArray, body, list(joints), pb.TORQUE_CONTROL, unused, unused, torques,
+        unused, unused, _cid(),
     )
 
 

@@ -133,21 +133,30 @@ def _run_episode(
     prev = pos
     done_steps = 0
     read_joints, read_pose = engine.state_readers(body, joints)
+    # the per-tick calls as locals; a servo without per-step work has no before_step call
+    command, tick_stats, observe = servos.command, servos.tick_stats, servos.observe
+    before_step = servos.before_step if servos.steps_work else None
+    reads_q = servos.pid or controller.uses_feedback  # (the envelope servo reads observe's states)
+    last_tick = n_ticks - 1
     for k in range(n_ticks if out.unphysical is None else 0):
         n_steps = counts[k]
         if n_steps <= 0:
             continue
         period = n_steps * dt
         targets = planned[k] if planned is not None else controller.step(period, qd)
-        servos.command(targets, q, qd, period)
-        for _ in range(n_steps):
-            servos.before_step()
-            step()
+        command(targets, q, qd, period)
+        if before_step is None:
+            for _ in range(n_steps):
+                step()
+        else:
+            for _ in range(n_steps):
+                before_step()
+                step()
         done_steps = bounds[k + 1]
         states = read_joints()
         pos, _ = read_pose()
         # plain floats: for a handful of joints this beats numpy's per-call overhead
-        tick_energy, tick_work, tick_peak, tick_qd, at_speed, at_torque = servos.tick_stats(states)
+        tick_energy, tick_work, tick_peak, tick_qd, at_speed, at_torque = tick_stats(states)
         energy += tick_energy * period
         core_speed = math.dist(pos, prev) / period
         prev = pos
@@ -163,17 +172,17 @@ def _run_episode(
             break
         if tick_qd > max_qd:
             max_qd = tick_qd
-        servos.observe(states)
+        observe(states)
         work += tick_work * period
         if tick_peak > peak_power:
             peak_power = tick_peak
         speed_ticks += at_speed
         torque_ticks += at_torque
         ticks += 1
-        if servos.pid or controller.uses_feedback:  # (the envelope servo reads observe's states)
+        if reads_q:
             q = np.array([st[0] for st in states])
             qd = np.array([st[1] for st in states])
-        if (k + 1) % stride == 0 or k == n_ticks - 1:
+        if (k + 1) % stride == 0 or k == last_tick:
             out.path.append(
                 [round(done_steps * dt, 4), round(pos[0] - x0, 5), round(pos[1] - y0, 5)]
             )

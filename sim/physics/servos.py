@@ -54,6 +54,7 @@ class IdealServos:
     (the code of both is unchanged: a stored problem simulates bit for bit as before)."""
 
     needs_state: bool  # to be commanded every settle tick (the PID), with q and qd
+    steps_work: bool  # before_step does something (the PID re-applies its torque)
 
     def __init__(self, built: BuiltRobot, layout: RobotLayout, plan: EpisodePlan) -> None:
         self.body = built.body
@@ -61,10 +62,12 @@ class IdealServos:
         self.torque = np.array([d.torque for d in layout.dofs]) * plan.torque_factors
         self.pid = plan.settings.servo == "pid"
         self.needs_state = self.pid
+        self.steps_work = self.pid
         self.top_speed = DEFAULTS.servo_max_speed_rad_s
         n = len(self.joints)
         self._forces = self.torque.tolist()
         self._limits = self._forces  # the torque bound of the last command, per joint
+        self._no_bias = [0.0] * n  # the position motor's torque is the joint's
         self._integral = np.zeros(n)
         self.hold = np.zeros(n)  # PID torque held over the control period
         if self.pid:  # switch pybullet's default velocity motors off
@@ -81,9 +84,7 @@ class IdealServos:
 
     def command(self, targets: np.ndarray | list[float], q: np.ndarray, qd: np.ndarray, dt: float) -> None:
         if not self.pid:
-            # per joint, because only setJointMotorControl2 takes the servo's top speed
-            for servo, target in zip(self._position_servos, _floats(targets), strict=True):
-                servo(targetPosition=target)
+            self._position_servos(_floats(targets))
             return
         targets = np.asarray(targets)
         err = targets - q
@@ -106,8 +107,7 @@ class IdealServos:
 
     def tick_stats(self, states: JointStates) -> tuple[float, float, float, float, bool, bool]:
         if not self.pid:
-            torques = [st[3] for st in states]
-            return _stats(states, torques, torques, self._limits, self.top_speed)
+            return _motor_stats(states, self._no_bias, self._limits, self.top_speed)
         # the energy rate as trials have always summed it, from pybullet's reported motor
         # torque (0 under pid's TORQUE_CONTROL): stored metrics and energy objectives unchanged
         energy = 0.0
@@ -121,6 +121,7 @@ class EnvelopeServos:
     """``envelope``: the torque-speed envelope of a DC servo (module docstring)."""
 
     needs_state = True  # commanded every settle tick with the states it observed
+    steps_work = True  # the constant torque, applied before every step
     pid = False
 
     def __init__(self, built: BuiltRobot, layout: RobotLayout, plan: EpisodePlan) -> None:
@@ -143,6 +144,7 @@ class EnvelopeServos:
         # pybullet clears TORQUE_CONTROL after every step: the constant part is applied again
         # before each one (a bound C call: this runs ~5,000 times a trial)
         self.before_step = engine.torque_applier(self.body, self.joints, self._bias)
+        self._send = engine.velocity_commander(self.body, self.joints)
 
     def observe(self, states: JointStates) -> None:
         self._states = states
@@ -157,11 +159,12 @@ class EnvelopeServos:
         # per-call overhead
         for j, (target, st, stall) in enumerate(zip(_floats(targets), states, self.stall, strict=True)):
             w = st[1]
-            asked = speed[j] - start[j]
+            was = start[j]
+            asked = speed[j] - was
             # the joint got less than half the way to the motor's target speed with the motor
             # at its bound: a loaded or blocked joint (short of it with the motor below its
             # bound is the contact solver's inexactness, no reason to ask for less)
-            if (asked > 1e-9 or asked < -1e-9) and (w - start[j]) / asked < 0.5 and abs(st[3]) >= 0.9 * half[j]:
+            if (asked > 1e-9 or asked < -1e-9) and (w - was) / asked < 0.5 and abs(st[3]) >= 0.9 * half[j]:
                 step = 0.5 * abs(asked)
                 step = step if step > min_lead else min_lead
             else:
@@ -169,25 +172,25 @@ class EnvelopeServos:
                 step = step if step < max_lead else max_lead
             lead[j] = step
             want = gain * (target - st[0])
-            want = w0 if want > w0 else -w0 if want < -w0 else want
-            dv = want - w
+            dv = (w0 if want > w0 else -w0 if want < -w0 else want) - w
             v = w + (step if dv > step else -step if dv < -step else dv)
             room = 1.0 - ((v if v >= 0.0 else -v) + margin) / w0
             drive = stall * room if room > 0.0 else 0.0
+            start[j], speed[j] = w, v
+            # half = (hi - lo) / 2 and bias = (hi + lo) / 2 of the bounds [lo, hi] (x - (-y)
+            # is x + y exactly): hi = drive, lo = -stall driving forward, mirrored backward
             if v > 0.0:
-                hi, lo = drive, -stall
+                half[j], bias[j] = 0.5 * (drive + stall), 0.5 * (drive - stall)
             elif v < 0.0:
-                hi, lo = stall, -drive
+                half[j], bias[j] = 0.5 * (stall + drive), 0.5 * (stall - drive)
             else:
-                hi, lo = stall, -stall
-            start[j], speed[j], half[j], bias[j] = w, v, 0.5 * (hi - lo), 0.5 * (hi + lo)
-        engine.velocity_motors(self.body, self.joints, speed, half)
+                half[j], bias[j] = 0.5 * (stall + stall), 0.5 * (stall - stall)
+        self._send(speed, half)
 
     def tick_stats(self, states: JointStates) -> tuple[float, float, float, float, bool, bool]:
-        motor = [st[3] for st in states]
-        torques = [m + b for m, b in zip(motor, self._bias, strict=True)]
-        # at its torque limit = the motor at its bound (the joint's torque at hi or lo)
-        return _stats(states, torques, motor, self._half, self.top_speed)
+        # the joint's torque is the motor's plus the constant part; at its torque limit = the
+        # motor at its bound (the joint's torque at hi or lo)
+        return _motor_stats(states, self._bias, self._half, self.top_speed)
 
 
 Servos = IdealServos | EnvelopeServos
@@ -207,6 +210,32 @@ def make_servos(built: BuiltRobot, layout: RobotLayout, plan: EpisodePlan) -> Se
         engine.velocity_motors(built.body, built.joint_indices, [0.0] * n, servos.stall)
         return servos
     return IdealServos(built, layout, plan)
+
+
+def _motor_stats(
+    states: JointStates, bias: Sequence[float], bounds: Sequence[float], top_speed: float
+) -> tuple[float, float, float, float, bool, bool]:
+    """``_stats`` of joints driven by pybullet's motor plus a constant torque ``bias`` (the
+    joint's torque is motor + bias, the motor's part is bounded): the same sums in the same
+    order, in one loop (it runs every control tick)."""
+    energy, total, peak, fastest, at_speed, at_torque = 0.0, 0.0, 0.0, 0.0, False, False
+    speed_bound = LIMIT_SHARE * top_speed
+    for st, b, bound in zip(states, bias, bounds, strict=True):
+        w, motor = st[1], st[3]
+        p = w * (motor + b)
+        energy += abs(p)
+        if p > 0.0:
+            total += p
+            if p > peak:
+                peak = p
+        speed = abs(w)
+        if speed > fastest:
+            fastest = speed
+        if speed >= speed_bound:
+            at_speed = True
+        if abs(motor) >= LIMIT_SHARE * bound:
+            at_torque = True
+    return energy, total, peak, fastest, at_speed, at_torque
 
 
 def _stats(
