@@ -193,27 +193,34 @@ def summarise(vectors: list[dict[str, Any]], done: dict[str, dict[str, Any]]) ->
             "terrains": TERRAINS, "reference": REFERENCE, "vectors": rows}
 
 
+def _ratio(a: np.ndarray, b: np.ndarray, rng: np.random.Generator) -> str:
+    """mean(a) / mean(b) with its 95 % bootstrap interval over the vectors."""
+    boots = [a[i].mean() / b[i].mean() for i in (rng.integers(0, len(a), len(a)) for _ in range(4000))]
+    return f"{a.mean() / b.mean():.3f} [{np.percentile(boots, 2.5):.2f}, {np.percentile(boots, 97.5):.2f}]"
+
+
 def print_tables(summary: dict[str, Any]) -> None:
     rows = summary["vectors"]
     sources = list(dict.fromkeys(r["source"] for r in rows))
     settings = list(summary["settings"])
+    rng = np.random.default_rng(0)  # the bootstrap's draws: a reprint prints the same intervals
     print(f"{len(rows)} vectors, min of {summary['trials']} trials of {summary['duration_s']:g} s, seeds "
-          f"derive_seed({summary['seed_root']}, i, t); mean fitness over the {REFERENCE} (and {FINE}) reference's, "
-          f"Spearman rho with the {REFERENCE} reference")
-    print("| terrain | vectors | n | " + " | ".join(f"{s}: mean m" for s in settings) + " | "
-          + " | ".join(f"{s} / {REFERENCE}" for s in settings if s != REFERENCE)
-          + f" | 1/240 s / {FINE} | rho 1/240 s |")
-    print("|---|---|---|" + "---|" * (2 * len(settings) + 1))
+          f"derive_seed({summary['seed_root']}, i, t). Per setting the vectors' mean fitness (m); then the "
+          f"mean over the {REFERENCE} reference's with a 95 % bootstrap interval over the vectors, the same "
+          f"for the trials' mean distance, and Spearman's rho with the reference")
+    print("| terrain | vectors | n | " + " | ".join(f"{s}: m" for s in settings)
+          + f" | 1/240 s / {REFERENCE} | {FINE} / {REFERENCE} | 1/240 s / {REFERENCE}, trial means | rho 1/240 s |")
+    print("|---|---|---|" + "---|" * (len(settings) + 4))
     for terrain in summary["terrains"]:
         for source in [*sources, "all"]:
             sel = [r for r in rows if source in ("all", r["source"])]
             fit = {s: np.array([r[f"{terrain}|{s}"]["fitness"] for r in sel]) for s in settings}
-            ref = fit[REFERENCE].mean()
+            mean = {s: np.array([r[f"{terrain}|{s}"]["mean"] for r in sel]) for s in settings}
             cells = [f"{fit[s].mean():.2f}" for s in settings]
-            cells += [f"{fit[s].mean() / ref:.3f}" for s in settings if s != REFERENCE]
-            cells.append(f"{fit['1/240 s'].mean() / fit[FINE].mean():.3f}")
+            cells += [_ratio(fit["1/240 s"], fit[REFERENCE], rng), _ratio(fit[FINE], fit[REFERENCE], rng),
+                      _ratio(mean["1/240 s"], mean[REFERENCE], rng)]
             rho = spearmanr(fit["1/240 s"], fit[REFERENCE]).statistic if len(sel) > 2 else float("nan")
-            cells.append(f"{rho:.3f}")
+            cells.append(f"{rho:.2f}")
             print(f"| {terrain} | {source} | {len(sel)} | " + " | ".join(cells) + " |")
     pen = sum(r[f"{t}|{s}"]["penalised"] for r in rows for t in summary["terrains"] for s in settings)
     print(f"penalised trials: {pen}")

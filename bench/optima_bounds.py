@@ -7,7 +7,7 @@ frequency f_min .. f_max, amplitude 0 .. the joint's half range, offset -+ offse
 range / 2, lag -+ phase_span x pi). A parameter whose optima pile up on a bound is cut off
 by the box there; a lag on -+pi is not (both ends are the same lag).
 
-    python bench/optima_bounds.py --server URL [--prefix headline-] [--json OUT]
+    python bench/optima_bounds.py --server URL [--server URL2] [--prefix headline-] [--json OUT]
     python bench/optima_bounds.py --export experiments/DIR [--json OUT]   # runs.json + evaluations.jsonl.gz
     python bench/optima_bounds.py --from-json OUT                        # reprint
 
@@ -129,7 +129,7 @@ def print_table(summary: dict[str, Any]) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     src = ap.add_mutually_exclusive_group(required=True)
-    src.add_argument("--server", help="a task server (read with GETs only)")
+    src.add_argument("--server", action="append", help="a task server (read with GETs only; repeatable)")
     src.add_argument("--export", type=Path, help="an experiment export folder (evaluations.jsonl.gz)")
     src.add_argument("--from-json", type=Path, help="reprint a summary written with --json")
     ap.add_argument("--prefix", default="", help="only runs whose name starts with this")
@@ -138,7 +138,7 @@ def main() -> None:
     if args.from_json:
         summary = json.loads(args.from_json.read_text())
     else:
-        runs = from_server(args.server, args.prefix) if args.server else from_export(args.export)
+        runs = [r for url in args.server for r in from_server(url, args.prefix)] if args.server else from_export(args.export)
         runs = [r for r in runs if r["run"].startswith(args.prefix)]
         summary = summarise(runs)
     print_table(summary)
