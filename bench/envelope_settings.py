@@ -195,7 +195,8 @@ def summarise(vectors: list[dict[str, Any]], done: dict[str, dict[str, Any]]) ->
 
 def _ratio(a: np.ndarray, b: np.ndarray, rng: np.random.Generator) -> str:
     """mean(a) / mean(b) with its 95 % bootstrap interval over the vectors."""
-    boots = [a[i].mean() / b[i].mean() for i in (rng.integers(0, len(a), len(a)) for _ in range(4000))]
+    draws = rng.integers(0, len(a), (4000, len(a)))
+    boots = a[draws].mean(axis=1) / b[draws].mean(axis=1)
     return f"{a.mean() / b.mean():.3f} [{np.percentile(boots, 2.5):.2f}, {np.percentile(boots, 97.5):.2f}]"
 
 
