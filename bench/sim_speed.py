@@ -14,6 +14,9 @@ the stored runs, and ``envelope``, the real servo of new runs; ``--servos`` pick
   alternating, which other jobs on a shared machine disturb far less than wall time
   (``cpu env/pos``; ``steps env/pos`` is the same ratio of the CPU time inside
   ``stepSimulation``: what a gait's contacts cost, not the servo's own code).
+- what a trial costs outside ``stepSimulation``, measured directly: CPU milliseconds of the same
+  trial with a physics step that does nothing (``outside_cost``), steadier than ``full/inside``
+  on a busy machine.
 Then the default CPG walk's trial on rough ground (``sim.terrain`` rough: its defaults, and
 with 0.1 m cells) against the same trial on flat ground, alternated in one run (issue 31:
 at most 1.5x at the defaults).
@@ -105,6 +108,24 @@ def overheads(controller: str, duration: float, reps: int, servo: str) -> dict[s
         "ratio_bare": statistics.median(ratio_bare),
         "ratio_inside": statistics.median(ratio_inside),
     }
+
+
+def outside_cost(controller: str, duration: float, reps: int, servo: str) -> float:
+    """CPU seconds of a trial whose physics step does nothing (the robot never moves): the
+    world build, the settle and every tick's controller, servo commands, state reads, checks
+    and metrics, i.e. what a trial costs outside ``stepSimulation``. The minimum over
+    ``reps`` trials: other jobs only ever add to it."""
+    from modgait.sim.physics import run_episode
+
+    prob = sim.parse_problem(problem(controller, duration, servo))
+    best = float("inf")
+    for k in range(reps):
+        x = params_for(controller, prob.dimension, k)
+        plan, ctrl = draw_plan(prob, k), make_controller(prob.controller, x, prob.layout)
+        c0 = time.process_time()
+        run_episode(plan, ctrl, step_fn=lambda: None)
+        best = min(best, time.process_time() - c0)
+    return best
 
 
 def terrain_cost(duration: float, reps: int) -> dict[str, dict[str, float]]:
@@ -201,6 +222,9 @@ def main() -> None:
                 f"{o['ratio_bare']:>11.2f}{o['ratio_inside']:>13.2f}{versus}",
                 flush=True,
             )
+        outside = {servo: outside_cost(controller, args.duration, 2 * args.reps, servo) for servo in servos}
+        print(f"{controller:<11}outside stepSimulation (a trial with the step skipped, CPU ms, min of "
+              f"{2 * args.reps}): " + ", ".join(f"{servo} {1e3 * t:.1f}" for servo, t in outside.items()), flush=True)
         if set(SERVOS) <= set(servos) and args.cost_reps > 0:
             c = servo_cost(controller, args.duration, args.cost_reps)
             print(f"{controller:<11}envelope over position, side by side: cpu env/pos {c['cpu']:.2f}, "
