@@ -23,13 +23,8 @@ Usage (the signature is stable)::
 --objective [objective]        an installed objective plugin: distance | directed | distance-per-joule | ...
 --objective-option [objective_options]    KEY=VALUE objective options (repeatable)
 --objectives [objectives]      2-3 comma-separated objectives (a multi-objective run), e.g. distance,energy
---harmonics [harmonics]        fourier: harmonics per joint
---frequency [frequency]        fourier / lsm: base frequency in Hz
---neurons [neurons]            lsm: reservoir size
---reservoir-seed [reservoir_seed]  lsm: reservoir seed
---feedback-gain [feedback_gain]    cpg: sensory feedback gain (0 = off)
---freq-range [freq_range]      cpg: oscillator frequency range "MIN,MAX" in Hz (default 1.5,3)
---offset-span [offset_span]    cpg: offset range, 1 = half the joint range, 2 = all of it
+--CONTROLLER-FIELD             one flag per field of every installed controller's spec, e.g.
+                               --cpg-offset-span, --fourier-harmonics (modgait.cli.controller_options)
 --duration [duration]          run time in seconds (default 20)
 --timestep [timestep]          physics timestep in seconds (default 1/240)
 --control-hz [control_hz]      control rate (default 100; the report also used 30)
@@ -59,9 +54,10 @@ from typing import Any, TypeVar
 import click
 from pydantic import BaseModel
 
-from modgait.sim.controllers.spec import CPGSpec, FourierSpec, LSMSpec
+from modgait.cli.controller_options import ControllerOptions, controller_specs, json_or_text
+from modgait.sim.objectives import DEFAULT_OBJECTIVE
 from modgait.sim.plugins import controllers, objectives
-from modgait.sim.problem import NEW_PROBLEM_CONTROLLER, NEW_PROBLEM_SIM, SimSettings
+from modgait.sim.problem import NEW_PROBLEM_SIM, BenchmarkProblem, SimSettings
 from modgait.sim.robot.presets import PRESET_NAMES, SnakeRobot
 from modgait.sim.terrain import TERRAIN_TYPES
 
@@ -77,19 +73,12 @@ def _default(model: type[BaseModel], field: str) -> str:
     return f"{model.model_fields[field].default:g}"
 
 
-def _freq_range(ctx: click.Context, param: click.Parameter, value: str | None) -> tuple[float, float] | None:
-    if value is None:
-        return None
-    try:
-        low, high = (float(x) for x in value.split(","))
-    except ValueError:
-        raise click.BadParameter("give MIN,MAX in Hz, e.g. 1,2.5") from None
-    return low, high
 # every installed controller / objective plugin (entry-point metadata only)
 CONTROLLERS = tuple(controllers.names())
 OBJECTIVES = tuple(objectives.names())
-FUNCTIONS = ("sphere", "rosenbrock", "rastrigin")
-PROBLEM_OPTION_KEYS: tuple[str, ...] = (
+FUNCTIONS: tuple[str, ...] = typing.get_args(BenchmarkProblem.model_fields["function"].annotation)
+JOINTS: tuple[str, ...] = typing.get_args(SnakeRobot.model_fields["joint"].annotation)
+_FIXED_KEYS: tuple[str, ...] = (
     "problem",
     "robot",
     "segments",
@@ -99,13 +88,6 @@ PROBLEM_OPTION_KEYS: tuple[str, ...] = (
     "objective",
     "objective_options",
     "objectives",
-    "harmonics",
-    "frequency",
-    "neurons",
-    "reservoir_seed",
-    "feedback_gain",
-    "freq_range",
-    "offset_span",
     "duration",
     "timestep",
     "control_hz",
@@ -145,7 +127,7 @@ _OPTIONS = [
     ),
     click.option(
         "--joint",
-        type=click.Choice(["hinge", "vertebra"]),
+        type=click.Choice(JOINTS),
         default=None,
         help=f"snake: joint module [{SnakeRobot.model_fields['joint'].default}].",
     ),
@@ -167,7 +149,7 @@ _OPTIONS = [
         "--objective",
         type=click.Choice(OBJECTIVES),
         default=None,
-        help="Objective that scores a trial [distance]; e.g. directed, distance-per-joule.",
+        help=f"Objective that scores a trial [{DEFAULT_OBJECTIVE}]; e.g. directed, distance-per-joule.",
     ),
     click.option(
         "--objective-option",
@@ -182,53 +164,6 @@ _OPTIONS = [
         metavar="NAME,NAME[,NAME]",
         help="Several objectives, comma-separated, each with its default options (a multi-objective run: "
         "--algorithm optuna-nsga2), e.g. distance,energy; the first is the fitness. Options: --problem.",
-    ),
-    click.option(
-        "--harmonics",
-        type=click.IntRange(1, 8),
-        default=None,
-        help=f"fourier: harmonics per joint [{_default(FourierSpec, 'harmonics')}].",
-    ),
-    click.option(
-        "--frequency",
-        type=float,
-        default=None,
-        help=f"fourier/lsm: base frequency in Hz [fourier {_default(FourierSpec, 'frequency_hz')}, "
-        f"lsm {_default(LSMSpec, 'frequency_hz')}].",
-    ),
-    click.option(
-        "--neurons",
-        type=click.IntRange(2, 64),
-        default=None,
-        help=f"lsm: reservoir neurons [{_default(LSMSpec, 'neurons')}].",
-    ),
-    click.option(
-        "--reservoir-seed",
-        type=click.IntRange(0, 2**31 - 1),
-        default=None,
-        help=f"lsm: reservoir seed [{_default(LSMSpec, 'reservoir_seed')}].",
-    ),
-    click.option(
-        "--freq-range",
-        callback=_freq_range,
-        default=None,
-        metavar="MIN,MAX",
-        help=f"cpg: frequency range in Hz the frequency parameter spans "
-        f"[{_default(CPGSpec, 'freq_min_hz')},{_default(CPGSpec, 'freq_max_hz')}].",
-    ),
-    click.option(
-        "--offset-span",
-        type=click.FloatRange(1.0, 2.0),
-        default=None,
-        help="cpg: the offset's range as a share of the joint range, 1 = half of it, 2 = all of it "
-        f"[{NEW_PROBLEM_CONTROLLER['cpg']['offset_span']:g}; absent from a stored problem: "
-        f"{_default(CPGSpec, 'offset_span')}].",
-    ),
-    click.option(
-        "--feedback-gain",
-        type=float,
-        default=None,
-        help=f"cpg: sensory feedback gain, 0 = off [{_default(CPGSpec, 'feedback_gain')}].",
     ),
     click.option(
         "--duration",
@@ -302,9 +237,17 @@ _OPTIONS = [
 ]
 
 
+# the flags generated from the controllers' specs, after the fixed ones in --help; a generated
+# spelling never takes a fixed one's (--KEY, and the repeatable --*-option flags)
+_TAKEN = {f"--{key.replace('_', '-')}" for key in _FIXED_KEYS} | {"--controller-option", "--objective-option",
+                                                                   "--terrain-option"}
+CONTROLLER_OPTIONS = ControllerOptions(controller_specs(), _TAKEN)
+PROBLEM_OPTION_KEYS: tuple[str, ...] = _FIXED_KEYS + CONTROLLER_OPTIONS.keys
+
+
 def problem_options(func: F) -> F:
     """Add the problem options listed in this module's docstring to a click command."""
-    for opt in reversed(_OPTIONS):
+    for opt in reversed(_OPTIONS + CONTROLLER_OPTIONS.options):
         func = opt(func)
     return func
 
@@ -348,7 +291,7 @@ def problem_document_from_options(**kw: Any) -> dict[str, Any]:
     a recipe adds its problem change to: ``modgait.recipes.apply_to_problem``)."""
     if kw.get("problem"):
         # --robot and --controller always carry their defaults, so they cannot be told apart
-        ignored = [f"--{key.replace('_', '-')}" for key in PROBLEM_OPTION_KEYS
+        ignored = [CONTROLLER_OPTIONS.flag_of_key(key) for key in PROBLEM_OPTION_KEYS
                    if key not in ("problem", "robot", "controller") and kw.get(key) not in (None, False, ())]
         if ignored:
             raise click.UsageError(f"--problem is the whole problem; {', '.join(ignored)} would be ignored: "
@@ -377,14 +320,6 @@ def parse_problem_document(data: Any, *, as_given: bool = False) -> Any:
         raise click.UsageError(str(exc)) from None
 
 
-# the controller flags each built-in controller takes: flag -> its field in the controller
-_CONTROLLER_FLAGS: dict[str, dict[str, str]] = {
-    "fourier": {"harmonics": "harmonics", "frequency": "frequency_hz"},
-    "lsm": {"neurons": "neurons", "frequency": "frequency_hz", "reservoir_seed": "reservoir_seed"},
-    "cpg": {"feedback_gain": "feedback_gain", "freq_range": "freq_range", "offset_span": "offset_span"},
-}
-_ALL_CONTROLLER_FLAGS = ("harmonics", "frequency", "neurons", "reservoir_seed", "feedback_gain", "freq_range",
-                         "offset_span")
 # sim flag -> its field in the problem's `sim`
 _SIM_FLAGS = (("duration", "duration_s"), ("timestep", "timestep_s"), ("control_hz", "control_hz"),
               ("settle", "settle_max_s"), ("servo", "servo"), ("friction", "friction"))
@@ -394,7 +329,7 @@ def _locomotion(kw: dict[str, Any]) -> dict[str, Any]:
     problem = {"kind": "locomotion", "robot": _robot(kw), "controller": _controller(kw), "sim": _sim(kw)}
     if kw.get("objective") or kw.get("objective_options"):
         problem["objective"] = {
-            "name": kw.get("objective") or "distance",
+            "name": kw.get("objective") or DEFAULT_OBJECTIVE,
             "options": key_values(kw.get("objective_options") or (), "--objective-option"),
         }
     if kw.get("objectives"):
@@ -428,18 +363,7 @@ def _robot(kw: dict[str, Any]) -> Any:
 
 def _controller(kw: dict[str, Any]) -> dict[str, Any]:
     controller: dict[str, Any] = {"type": kw.get("controller") or "cpg"}
-    allowed = _CONTROLLER_FLAGS.get(controller["type"], {})
-    for opt in _ALL_CONTROLLER_FLAGS:
-        if kw.get(opt) is None:
-            continue
-        if opt not in allowed:
-            raise click.UsageError(
-                f"--{opt.replace('_', '-')} does not apply to the {controller['type']} controller"
-            )
-        if opt == "freq_range":
-            controller["freq_min_hz"], controller["freq_max_hz"] = kw[opt]
-        else:
-            controller[allowed[opt]] = kw[opt]
+    controller.update(CONTROLLER_OPTIONS.values(controller["type"], kw))
     controller.update(key_values(kw.get("controller_options") or (), "--controller-option"))
     return controller
 
@@ -467,8 +391,5 @@ def key_values(pairs: tuple[str, ...] | list[str], hint: str) -> dict[str, Any]:
         key = key.strip()
         if not sep or not key:
             raise click.BadParameter(f"expected key=value, got {pair!r}", param_hint=hint)
-        try:
-            options[key] = json.loads(raw)
-        except json.JSONDecodeError:
-            options[key] = raw
+        options[key] = json_or_text(raw)
     return options

@@ -28,7 +28,9 @@ from modgait.cli.runs_manage import COMMANDS
 from modgait.cli.umbrella import coevolution_document, held_out_lines
 from modgait.protocol.status import SPENT_EVAL_STATUSES, EvalStatus, RunStatus
 
-STATUSES = tuple(RunStatus)
+# the values, not the members: click matches an enum Choice by member name (RUNNING), and the
+# wire's statuses are the values (running)
+STATUSES = tuple(s.value for s in RunStatus)
 
 
 @click.group("runs", invoke_without_command=True)
@@ -205,7 +207,8 @@ def _show_counts(run: dict[str, Any], coevolution: dict[str, Any] | None) -> Non
         return
     counts = run.get("counts") or {}
     statuses = (EvalStatus.PENDING, EvalStatus.RUNNING, EvalStatus.DONE, EvalStatus.FAILED)
-    pruned = f", pruned {counts['pruned']} (a trial below its batch's prune_below)" if counts.get("pruned") else ""
+    n_pruned = counts.get(EvalStatus.PRUNED)
+    pruned = f", pruned {n_pruned} (a trial below its batch's prune_below)" if n_pruned else ""
     click.echo("  counts      " + ", ".join(f"{k} {counts.get(k, 0)}" for k in statuses) + pruned)
 
 

@@ -8,6 +8,7 @@ from collections.abc import Iterable, Iterator, Sequence
 from typing import Any
 
 from modgait.protocol.seeds import derive_seed
+from modgait.protocol.status import EvalStatus, TrialStatus
 
 from .. import rules
 from ..aggregates import finite_stats
@@ -70,7 +71,7 @@ class SqliteEvaluations(SqliteBase):
         ids = [new_id() for _ in batch.params]
         conn.executemany(
             "INSERT INTO evaluations (id, run_id, generation, idx, params, status, batch_key, prune_below, created_at,"
-            " updated_at) VALUES (?, ?, ?, ?, ?, 'pending', ?, ?, ?, ?)",
+            f" updated_at) VALUES (?, ?, ?, ?, ?, '{EvalStatus.PENDING}', ?, ?, ?, ?)",
             [
                 (eid, run_id, batch.generation, start + i, json.dumps([float(x) for x in row]), batch.batch_key,
                  batch.prune_below, now, now)
@@ -81,7 +82,7 @@ class SqliteEvaluations(SqliteBase):
         # (Store.add_evaluations), any other's evaluation by evaluation
         order = rules.claim_order(len(ids), run["trials"], batch.prune_below)
         conn.executemany(
-            "INSERT INTO jobs (id, run_id, evaluation_id, trial, seed, pool, status) VALUES (?, ?, ?, ?, ?, ?, 'pending')",
+            f"INSERT INTO jobs (id, run_id, evaluation_id, trial, seed, pool, status) VALUES (?, ?, ?, ?, ?, ?, '{TrialStatus.PENDING}')",
             [(job_id_for(ids[i], t), run_id, ids[i], t, derive_seed(run["seed"], start + i, t), run["pool"]) for i, t in order],
         )
         conn.execute(
@@ -114,12 +115,12 @@ class SqliteEvaluations(SqliteBase):
                 count += 1
             conn.executemany(
                 "INSERT INTO evaluations (id, run_id, generation, idx, params, status, fitness, created_at, updated_at, finished_at)"
-                " VALUES (?, ?, ?, ?, ?, 'done', ?, ?, ?, ?)",
+                f" VALUES (?, ?, ?, ?, ?, '{EvalStatus.DONE}', ?, ?, ?, ?)",
                 evals,
             )
             conn.executemany(
                 "INSERT INTO jobs (id, run_id, evaluation_id, trial, seed, pool, status, attempt, fitness, started_at, finished_at)"
-                " VALUES (?, ?, ?, ?, ?, ?, 'done', 1, ?, ?, ?)",
+                f" VALUES (?, ?, ?, ?, ?, ?, '{EvalStatus.DONE}', 1, ?, ?, ?)",
                 jobs,
             )
             conn.execute("UPDATE runs SET next_index = ?, updated_at = ? WHERE id = ?", (start + count, now, run_id))

@@ -8,7 +8,7 @@ from modgait.sim.problem import parse_problem
 from modgait.taskmanager.driver import resolved_options
 
 from modgait.experiment import dataset
-from modgait.experiment.grid import GridConfig, TuningConfig, cells, tuning_cells
+from modgait.experiment.grid import GridConfig, TuningConfig, cells, split_prefix_runs, tuning_cells
 from modgait.experiment.history import HISTORY
 from modgait.experiment.report import AUDIT_COMMAND, REPLAY_COMMAND, REPORT_COMMAND, write_report
 from modgait.experiment.validate import write_held_out
@@ -237,9 +237,12 @@ def test_other_bodies_get_a_row_each_and_stay_out_of_the_main_table(tmp_path):
     assert {where for name, where in listed.items() if "-quadruped-" in name} == {"main table, verdicts"}
     assert "`cma-es` is the other bodies' method (`GridConfig.robot_method`); the body runs ran" in md
     assert "was fixed as" not in md  # no history says when
+    assert "Every run in `experiments/evaluations.jsonl.gz`, and where it is used.\n" in md  # nor what came before
     (tmp_path / HISTORY).write_text(json.dumps({"robot_method_chosen": {"commit": "abc1234",
-                                                                        "at": "2025-12-31T23:00:00Z"}}))
+                                                                        "at": "2025-12-31T23:00:00Z"},
+                                                "earlier_data": "An older grid is superseded."}))
     md = write_report(tmp_path, tmp_path / "r.md", config, TUNING, plots=False).read_text()
+    assert "Every run in `experiments/evaluations.jsonl.gz`, and where it is used. An older grid is superseded.\n" in md
     assert ("`cma-es` was fixed as the other bodies' method when they were added to the grid plan "
             "(`GridConfig.robot_method`, commit abc1234, 2025-12-31 23:00 UTC)") in md
     assert "Every body runs the CPG with the frequency range tuned on the quadruped (1.5-3 Hz" in md
@@ -255,10 +258,15 @@ def test_an_unfinished_separate_run_of_the_prefix_cell_is_listed_not_counted(tmp
     for row in separate[72:]:
         row.update(fitness=None, trials=[], status="cancelled")
     rows = lines(head, fitness, "headline") + separate
-    dataset.write_jsonl_gz(tmp_path / dataset.EVALUATIONS, rows)
-    (tmp_path / dataset.RUNS).write_text(json.dumps({"runs": [
-        {"run": head.name, "kind": "headline", "status": "finished"},
-        {"run": cell.name, "kind": "grid", "status": "cancelled"}]}))
+    metas = [{"run": head.name, "kind": "headline", "status": "finished"},
+             {"run": cell.name, "kind": "grid", "status": "cancelled"}]
+
+    def export(rows):  # what the export writes: one run per name
+        split, split_metas = split_prefix_runs(rows, metas)
+        dataset.write_jsonl_gz(tmp_path / dataset.EVALUATIONS, split)
+        (tmp_path / dataset.RUNS).write_text(json.dumps({"runs": split_metas}))
+
+    export(rows)
     runs = {r.name: r for r in dataset.load(tmp_path)}
     assert runs[cell.name].finished and runs[cell.name].meta["derived_from"] == head.name
     separate = runs[cell.name + dataset.SEPARATE_SUFFIX]
@@ -268,11 +276,11 @@ def test_an_unfinished_separate_run_of_the_prefix_cell_is_listed_not_counted(tmp
     assert f"**left out**: the cell `{cell.name}`'s own unfinished run (80: 72 done, 8 cancelled;" in md
     assert "its vectors and fitnesses are identical to the first ones of" in md
     rows[-20]["params"] = [9.0] * len(rows[-20]["params"])  # one vector that is not the headline's
-    dataset.write_jsonl_gz(tmp_path / dataset.EVALUATIONS, rows)
+    export(rows)
     assert not {r.name: r for r in dataset.load(tmp_path)}[cell.name + dataset.SEPARATE_SUFFIX].meta["repeats_prefix"]
 
 
-def test_split_files_hold_one_run_per_name_and_load_the_same(tmp_path):
+def test_the_export_splits_once_and_the_files_are_read_as_they_are(tmp_path):
     from modgait.experiment.grid import headline_cell, prefix_cell
 
     config = GridConfig(controllers=("cpg",), methods=("ga-report",), seeds=(0,), duration_s=20.0)
@@ -282,13 +290,10 @@ def test_split_files_hold_one_run_per_name_and_load_the_same(tmp_path):
     for row in separate[20:]:
         row.update(fitness=None, trials=[], status="cancelled")
     rows = lines(head, fitness, "headline") + separate
-    dataset.write_jsonl_gz(tmp_path / dataset.EVALUATIONS, rows)
-    (tmp_path / dataset.RUNS).write_text(json.dumps({"runs": [
-        {"run": head.name, "kind": "headline", "status": "finished", "evaluations": head.budget},
-        {"run": cell.name, "kind": "grid", "status": "cancelled", "evaluations": 30}]}))
-    before = {r.name: (r.kind, r.status, r.fitness, r.params) for r in dataset.load(tmp_path)}
-    raw, metas = dataset.split_prefix_runs(rows, json.loads((tmp_path / dataset.RUNS).read_text())["runs"])
-    raw, metas = dataset.split_prefix_runs(raw, metas)  # idempotent
+    unsplit = [{"run": head.name, "kind": "headline", "status": "finished", "evaluations": head.budget},
+               {"run": cell.name, "kind": "grid", "status": "cancelled", "evaluations": 30}]
+    raw, metas = split_prefix_runs(rows, unsplit)
+    assert split_prefix_runs(raw, metas) == (raw, metas)  # idempotent
     dataset.write_jsonl_gz(tmp_path / dataset.EVALUATIONS, raw)
     (tmp_path / dataset.RUNS).write_text(json.dumps({"runs": metas}))
     assert_one_run_per_name(raw)
@@ -298,7 +303,21 @@ def test_split_files_hold_one_run_per_name_and_load_the_same(tmp_path):
     metas = {m["run"]: m for m in metas}
     assert metas[cell.name]["status"] == "finished"
     assert metas[cell.name + dataset.SEPARATE_SUFFIX]["status"] == "cancelled"
-    assert {r.name: (r.kind, r.status, r.fitness, r.params) for r in dataset.load(tmp_path)} == before
+    loaded = {r.name: r for r in dataset.load(tmp_path)}
+    assert loaded[cell.name].meta["derived_from"] == head.name and loaded[cell.name].finished
+    assert loaded[cell.name + dataset.SEPARATE_SUFFIX].kind == "separate"
+
+
+def test_the_committed_export_holds_its_split_itself():
+    # the load does not repair files: the committed runs name the prefix cell and its separate run
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[4] / "experiments"
+    metas = {m["run"]: m for m in dataset.read_meta(root)["runs"]}
+    separate = [m for m in metas.values() if m.get("kind") == "separate"]
+    assert separate and all(m["run"].endswith(dataset.SEPARATE_SUFFIX) for m in separate)
+    for m in separate:
+        assert metas[m["cell"]]["derived_from"] == m["superseded_by"]
 
 
 def assert_one_run_per_name(rows):
@@ -342,6 +361,10 @@ def test_the_setup_says_whether_the_cpg_coupling_acts(data_dir, tmp_path):
     assert "**the CPG's coupling acts only at rounding level in these runs.**" in md
     assert "**The report's coupling sign was not run**" in md and "the sign is not shown inert" in md
     assert "neither the sign nor the coupling weight changes any result here" not in md
+    assert "rounding-level differences. **The report's coupling sign" in md  # no history: no one-off measurement
+    (data_dir / HISTORY).write_text(json.dumps({"coupling_single_trials": "one trial gave 1.25 m with both weights"}))
+    md = write_report(data_dir, tmp_path / "r.md", CONFIG, TUNING, plots=False).read_text()
+    assert "rounding-level differences: one trial gave 1.25 m with both weights. **The report's coupling" in md
     for run in runs:  # with sensory feedback the phases are perturbed: not claimed inert
         run.problem = dict(run.problem, controller=dict(run.problem["controller"], feedback_gain=0.5))
     assert coupling_check([r for r in runs if r.controller == "cpg"]) is None
