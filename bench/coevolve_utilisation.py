@@ -15,10 +15,6 @@ at least 90 % busy during a generation.
 from __future__ import annotations
 
 import argparse
-import os
-import signal
-import subprocess
-import sys
 import tempfile
 import time
 from datetime import datetime
@@ -32,6 +28,8 @@ from modgait.taskmanager.coevolution.driver import (
     create_coevolution,
     read_document,
 )
+
+from modgait.local_workers import start_workers, stop_workers
 
 
 def _seconds(stamp: str) -> float:
@@ -98,26 +96,7 @@ def main() -> None:
         "sim": {"duration_s": args.duration},
     }
     with tempfile.TemporaryDirectory() as tmp, live_server(f"sqlite:///{tmp}/modgait.db") as url:
-        env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-        env.pop("MODGAIT_TOKEN", None)
-        workers = subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                "modgait",
-                "worker",
-                "--server",
-                url,
-                "--procs",
-                str(args.workers),
-                "--batch",
-                "1",
-                "--wait",
-                "1",
-                "-q",
-            ],
-            env=env,
-        )
+        workers = start_workers(url, args.workers, batch=1, wait_s=1, quiet=True)
         try:
             with ApiClient(url) as client:
                 run = create_coevolution(
@@ -142,8 +121,7 @@ def main() -> None:
                         f"(per worker: {shares})"
                     )
         finally:
-            workers.send_signal(signal.SIGTERM)
-            workers.wait(timeout=30)
+            stop_workers(workers)
 
 
 if __name__ == "__main__":

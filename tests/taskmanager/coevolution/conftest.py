@@ -3,16 +3,15 @@ against it: pybullet simulations are not to share a process's threads."""
 
 from __future__ import annotations
 
-import os
-import signal
 import subprocess
-import sys
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any
 
 import pytest
 from modgait.server.embedded import live_server
+
+from modgait.local_workers import start_workers, stop_workers
 
 
 @pytest.fixture(params=["sqlite", "mongomock"])
@@ -28,35 +27,12 @@ def server(request, tmp_path) -> Iterator[str]:
 
 @contextmanager
 def worker_procs(url: str, n: int = 2) -> Iterator[subprocess.Popen[bytes]]:
-    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    env.pop("MODGAIT_TOKEN", None)
-    proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "modgait",
-            "worker",
-            "--server",
-            url,
-            "--procs",
-            str(n),
-            "--batch",
-            "1",
-            "--wait",
-            "0.5",
-            "-q",
-        ],
-        env=env,
-    )
+    """`n` processes claiming one job at a time, so that a small generation spreads over them."""
+    proc = start_workers(url, n, batch=1, wait_s=0.5, quiet=True)
     try:
         yield proc
     finally:
-        proc.send_signal(signal.SIGTERM)  # the supervisor stops its workers and exits
-        try:
-            proc.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+        stop_workers(proc)  # warm: the supervisor stops its workers and exits
 
 
 @pytest.fixture
