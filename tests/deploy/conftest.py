@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import os
 import re
-from collections.abc import Mapping
+import time
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -169,6 +170,29 @@ def _leftover(ctx: click.Context) -> list[str]:
     if protected is None:
         protected = ctx.protected_args
     return [*protected, *ctx.args]
+
+
+def wait_for(
+    predicate: Callable[[], Any],
+    timeout_s: float,
+    what: str | Callable[[], str],
+    logs: Callable[[], str],
+    *,
+    every_s: float = 0.2,
+) -> Any:
+    """Poll `predicate` every `every_s` until it returns something true, and return that;
+    after `timeout_s`, fail naming `what` (a callable: what it says then, e.g. the last state
+    seen) with `logs()`, the processes' output that tells why. The real-deployment tests
+    (test_compose_podman.py, test_slurm_cluster.py) wait for containers and jobs with it."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        value = predicate()
+        if value:
+            return value
+        if time.monotonic() >= deadline:
+            described = what() if callable(what) else what
+            raise AssertionError(f"timed out after {timeout_s} s waiting for {described}\n{logs()}")
+        time.sleep(every_s)
 
 
 @pytest.fixture(scope="session")

@@ -21,8 +21,7 @@ import os
 import secrets
 import shutil
 import subprocess
-import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -30,11 +29,14 @@ import pytest
 from modgait.protocol.client import ApiClient
 from modgait.server.embedded import free_port
 
+from tests.deploy.conftest import wait_for
+
 ROOT = Path(__file__).resolve().parents[2]
 IN_PODMAN_ENV = ROOT / "deploy" / "podman" / "in-podman-env.sh"
 PROJECT = "modgait-composetest"  # not the user's project name: its volumes stay apart
 SQLITE_STORE = "sqlite:////data/modgait.db"
 IMAGE = "modgait:latest"
+POLL_S = 0.5  # each look is a podman command
 
 pytestmark = [pytest.mark.e2e, pytest.mark.timeout(900)]
 
@@ -121,16 +123,6 @@ class Compose:
         return self.podman("podman", "logs", self.container(service), check=False).stdout[-3000:]
 
 
-def wait_for(predicate: Callable[[], Any], timeout_s: float, what: str, logs: Callable[[], str]) -> Any:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        value = predicate()
-        if value:
-            return value
-        time.sleep(0.5)
-    raise AssertionError(f"timed out after {timeout_s} s waiting for {what}\n{logs()}")
-
-
 @pytest.fixture(scope="module")
 def stack(tmp_path_factory: pytest.TempPathFactory, compose_raw: dict[str, Any]) -> Iterator[tuple[Compose, str]]:
     reason = _why_not()
@@ -168,13 +160,13 @@ def health_check_passes(c: Compose) -> bool:
 def test_compose_up_run_and_data_survive_down_up(stack: tuple[Compose, str]) -> None:
     c, url = stack
     c.compose("up", "-d", "server")
-    wait_for(lambda: health_check_passes(c), 120, "the server's health check", lambda: c.logs("server"))
+    wait_for(lambda: health_check_passes(c), 120, "the server's health check", lambda: c.logs("server"), every_s=POLL_S)
     api = ApiClient(url, c.env["MODGAIT_TOKEN"])
     assert api.health()["store"] == SQLITE_STORE
 
     c.compose("up", "-d", "--no-deps", "worker")
     # MODGAIT_WORKER_PROCS=2: both processes of the one worker container register
-    wait_for(lambda: len(api.list_workers()) == 2, 120, "the worker container registering", lambda: c.logs("worker"))
+    wait_for(lambda: len(api.list_workers()) == 2, 120, "the worker container registering", lambda: c.logs("worker"), every_s=POLL_S)
     assert {w["host"] for w in api.list_workers()} == {c.podman("podman", "inspect", "-f", "{{.Config.Hostname}}", c.container("worker")).stdout.strip()}
 
     run = c.compose(
@@ -192,6 +184,6 @@ def test_compose_up_run_and_data_survive_down_up(stack: tuple[Compose, str]) -> 
     c.compose("down", timeout=180)
     assert c.podman("podman", "container", "exists", c.container("server"), check=False).returncode != 0
     c.compose("up", "-d", "server")
-    wait_for(lambda: health_check_passes(c), 120, "the server's health check after up", lambda: c.logs("server"))
+    wait_for(lambda: health_check_passes(c), 120, "the server's health check after up", lambda: c.logs("server"), every_s=POLL_S)
     assert json.dumps(api.history(listed["id"]), sort_keys=True) == before
     assert api.get_run(listed["id"])["status"] == "finished"

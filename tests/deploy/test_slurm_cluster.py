@@ -33,6 +33,7 @@ import pytest
 from modgait.protocol.client import ApiClient
 
 from modgait.local_server import server_process
+from tests.deploy.conftest import wait_for
 from tests.faults.conftest import Snapshot
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -97,14 +98,14 @@ class Slurm:
 
     def wait_state(self, job_id: str, wanted: set[str], timeout_s: float, *, logs: Callable[[], str]) -> dict[str, str]:
         """Wait until every task of the job is in one of `wanted` (e.g. COMPLETED)."""
-        deadline = time.monotonic() + timeout_s
-        states: dict[str, str] = {}
-        while time.monotonic() < deadline:
-            states = self.states(job_id)
-            if states and set(states.values()) <= wanted:
-                return states
-            time.sleep(0.2)
-        raise AssertionError(f"job {job_id} still {states} after {timeout_s} s, not {wanted}\n{logs()}")
+        seen: dict[str, str] = {}
+
+        def arrived() -> dict[str, str] | None:
+            seen.clear()
+            seen.update(self.states(job_id))
+            return seen if seen and set(seen.values()) <= wanted else None
+
+        return wait_for(arrived, timeout_s, lambda: f"job {job_id} in {wanted}, still {seen}", logs)
 
     def kill_outright(self, task: str) -> None:
         """SIGKILL every process of a job or array task, as `scontrol listpids` lists them."""
@@ -184,13 +185,9 @@ def task_manager(slurm: Slurm, *args: str) -> str:
 
 def run_id_of(slurm: Slurm, job_id: str) -> str:
     """The run a task manager job created, from the first line of its log."""
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline:
-        match = re.search(r"created run (\w+)", slurm.output(f"modgait-taskmanager-{job_id}.out"))
-        if match:
-            return match[1]
-        time.sleep(0.2)
-    raise AssertionError(f"job {job_id} created no run\n{slurm.logs()}")
+    log = f"modgait-taskmanager-{job_id}.out"
+    match = wait_for(lambda: re.search(r"created run (\w+)", slurm.output(log)), 120, f"job {job_id} to create a run", slurm.logs)
+    return match[1]
 
 
 def posted(api: ApiClient, run_id: str, slurm: Slurm) -> None:
@@ -200,14 +197,12 @@ def posted(api: ApiClient, run_id: str, slurm: Slurm) -> None:
 
 def worker_ids(slurm: Slurm, task: str, procs: int) -> set[str]:
     """The worker ids of one array task, from its log, once all its processes started."""
-    name = f"modgait-workers-{task}.out"
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline:
-        ids = set(re.findall(r"worker (\S+) started on", slurm.output(name)))
-        if len(ids) == procs:
-            return ids
-        time.sleep(0.2)
-    raise AssertionError(f"task {task} did not start {procs} workers\n{slurm.logs()}")
+
+    def started() -> set[str] | None:
+        ids = set(re.findall(r"worker (\S+) started on", slurm.output(f"modgait-workers-{task}.out")))
+        return ids if len(ids) == procs else None
+
+    return wait_for(started, 120, f"task {task} to start {procs} workers", slurm.logs)
 
 
 def held_trials(api: ApiClient, run_id: str, ids: set[str]) -> set[tuple[str, int]]:
@@ -235,16 +230,6 @@ def freeze_holding(slurm: Slurm, api: ApiClient, run_id: str, task: str, ids: se
         slurm.run("scancel", "--full", "--signal=CONT", task)
         time.sleep(0.1)
     raise AssertionError(f"never caught {task} holding trials\n{slurm.logs()}")
-
-
-def wait_for(predicate: Callable[[], Any], timeout_s: float, what: str, logs: Callable[[], str]) -> Any:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        value = predicate()
-        if value:
-            return value
-        time.sleep(0.05)
-    raise AssertionError(f"timed out after {timeout_s} s waiting for {what}\n{logs()}")
 
 
 def snapshot(api: ApiClient, run_id: str) -> Snapshot:
