@@ -7,7 +7,7 @@ from __future__ import annotations
 import json
 import sys
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import click
 
@@ -22,7 +22,7 @@ from modgait.cli.client_options import (
     table,
 )
 from modgait.cli.failures import failure_lines
-from modgait.cli.umbrella import coevolution_document
+from modgait.cli.umbrella import coevolution_document, may_be_umbrella, umbrella_evaluations
 from modgait.protocol.status import EvalStatus, RunStatus
 
 STATUSES = tuple(RunStatus)
@@ -61,6 +61,7 @@ def runs(
             found.append(run)
             if len(found) >= limit:
                 break
+        umbrellas = {} if as_json else _umbrellas(client, found)
     if as_json:
         for run in found:
             click.echo(json.dumps(run))
@@ -72,7 +73,7 @@ def runs(
             + "; start one with: modgait optimise --robot quadruped --controller cpg"
         )
         return
-    rows = [_run_row(run) for run in found]
+    rows = [_run_row(run, umbrellas.get(run["id"])) for run in found]
     click.echo(
         table(
             ["id", "name", "status", "problem", "algorithm", "gen", "evaluations", "best", "age"],
@@ -81,17 +82,48 @@ def runs(
     )
 
 
-def _run_row(run: dict[str, Any]) -> list[str]:
+class _Umbrella(NamedTuple):
+    """What the list shows of a co-evolution umbrella run, from its document and body runs."""
+
+    loop: str
+    evaluations: int
+    best: float | None
+
+
+def _umbrellas(client: Any, found: list[dict[str, Any]]) -> dict[str, _Umbrella]:
+    """The listed co-evolution umbrellas by run id; only runs without evaluations of their
+    own are looked at (one artifact listing each)."""
+    from modgait.taskmanager.coevolution.driver import DriverError, best_body_run
+
+    umbrellas = {}
+    for run in found:
+        try:
+            document = coevolution_document(client, run["id"]) if may_be_umbrella(run) else None
+        except DriverError:  # an artifact of that name that is no document: listed as a run
+            document = None
+        if document is not None:
+            top = best_body_run(document)
+            umbrellas[run["id"]] = _Umbrella(str((document.get("config") or {}).get("loop", "?")),
+                                             umbrella_evaluations(client, document), None if top is None else top[1])
+    return umbrellas
+
+
+def _run_row(run: dict[str, Any], umbrella: _Umbrella | None = None) -> list[str]:
+    """One row of the list; an umbrella's progress is its body runs' evaluations, its best
+    its best body run's."""
     counts = run.get("counts") or {}
     done = int(counts.get(EvalStatus.DONE, 0)) + int(counts.get(EvalStatus.FAILED, 0))
-    budget = (run.get("budget") or {}).get("max_evaluations")
+    algorithm = str((run.get("algorithm") or {}).get("name", ""))
     best = (run.get("best") or {}).get("fitness") if run.get("best") else None
+    if umbrella is not None:
+        algorithm, done, best = f"co-evolution {umbrella.loop}", umbrella.evaluations, umbrella.best
+    budget = (run.get("budget") or {}).get("max_evaluations")
     return [
         str(run["id"]),
         str(run.get("name") or ""),
         str(run["status"]),
         problem_label(run.get("problem") or {}),
-        str((run.get("algorithm") or {}).get("name", "")),
+        algorithm,
         str(run.get("generation", 0)),
         f"{done}/{budget}" if budget else str(done),
         fmt_fitness(best) + (" (all failed)" if best is None and int(counts.get(EvalStatus.FAILED, 0)) else ""),

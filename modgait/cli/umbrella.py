@@ -10,6 +10,9 @@ from typing import Any
 
 import click
 
+from modgait.protocol.client import ApiError
+from modgait.protocol.status import EvalStatus
+
 
 def coevolution_document(client: Any, run_id: str) -> dict[str, Any] | None:
     """The run's co-evolution document, or None when the run is no umbrella."""
@@ -18,6 +21,29 @@ def coevolution_document(client: Any, run_id: str) -> dict[str, Any] | None:
     if not any(a.get("name") == DOCUMENT for a in client.list_artifacts(run_id)):
         return None
     return read_document(client, run_id)
+
+
+def may_be_umbrella(run: dict[str, Any]) -> bool:
+    """Whether `run` can be an umbrella, from the run alone: it has no evaluations of its own.
+    Only such runs are worth the artifact lookup of `coevolution_document`."""
+    return not run.get("best") and not any((run.get("counts") or {}).values()) and not run.get("validates")
+
+
+def umbrella_evaluations(client: Any, document: dict[str, Any]) -> int:
+    """The evaluations an umbrella's body runs have used, its progress against its budget:
+    those of its told body runs (the document adds them up as each generation is told) and
+    the done and failed ones so far of the generation being driven (what a run's progress
+    counts). The dashboard's runs list (pages/runs.js, umbrellaProgress) counts the same."""
+    used = int(document.get("evaluations") or 0)
+    for run_id in (document.get("pending") or {}).get("runs") or []:
+        try:
+            counts = client.get_run(run_id)["counts"]
+        except ApiError as err:
+            if err.status != 404:  # a body run deleted by hand counts nothing
+                raise
+            continue
+        used += int(counts.get(EvalStatus.DONE, 0)) + int(counts.get(EvalStatus.FAILED, 0))
+    return used
 
 
 def best_evaluation(client: Any, run: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:

@@ -407,6 +407,42 @@ def test_a_run_whose_every_evaluation_failed_says_why(browser, screenshots, tmp_
         assert console_errors(browser) == []
 
 
+def test_the_runs_list_shows_an_umbrella_as_a_coevolution_with_its_body_runs_progress(
+    browser, screenshots, tmp_path, synth
+) -> None:
+    # 8 evaluations in its told body runs, 3 done so far in the one being driven, of 20
+    sphere = {"kind": "benchmark", "function": "sphere", "dimension": 3}
+    with live_server(f"sqlite:///{tmp_path}/umbrellas.db") as url:
+        api = synth.Api(url)
+        spec = {"problem": sphere, "trials": 1, "budget": {"max_evaluations": 20}}
+        umbrella = api.post("/runs", {**spec, "name": "coevolve"})
+        plain = api.post("/runs", {**spec, "name": "plain"})  # no evaluations either, and no umbrella
+        told = [api.post("/runs", {**spec, "name": f"{umbrella['id']}/g0/b{k}"}) for k in range(2)]
+        driven = api.post("/runs", {**spec, "name": f"{umbrella['id']}/g1/b0"})
+        synth.post_generation(api, driven, 0, 3)
+        assert synth.complete_jobs(api, driven["id"], "benchmark") == 3
+        document = {"format": "modgait-coevolution", "version": 1, "config": {"loop": "map-elites"}, "evaluations": 8,
+                    "told": [{"generation": 0, "index": k, "run_id": r["id"], "fitness": f, "evaluations": 4}
+                             for k, (r, f) in enumerate(zip(told, [0.4, 0.9], strict=True))],
+                    "pending": {"generation": 1, "runs": [driven["id"]]}}
+        api.put_artifact(umbrella["id"], "coevolution.json", json.dumps(document).encode(), "application/json")
+        open_page(browser, f"{url}/#/runs")
+        row = wait_for(browser, lambda d: css(d, "tr.umbrella-run"), what="the umbrella's row")
+        assert [r.get_attribute("data-run-id") for r in row] == [umbrella["id"]]
+
+        def cell(run: dict[str, Any], label: str) -> Any:
+            return css(browser, f"tr[data-run-id='{run['id']}'] td[data-label='{label}']")[0]
+
+        assert cell(umbrella, "Algorithm").text == "co-evolution · map-elites · 3 body runs"
+        assert cell(umbrella, "Progress").text == "11 / 20"
+        assert float(cell(umbrella, "Progress").find_element("css selector", "progress").get_attribute("value")) == 550
+        assert cell(umbrella, "Best fitness").text.startswith("0.9")
+        assert (cell(plain, "Algorithm").text, cell(plain, "Progress").text) == ("cma-es", "0 / 20")
+        assert cell(driven, "Progress").text == "3 / 20"
+        shoot(browser, screenshots, "runs-coevolution-umbrella")
+        assert console_errors(browser) == []
+
+
 @pytest.mark.slow
 def test_run_with_100k_evaluations_is_drawn_whole(browser, screenshots, tmp_path, synth) -> None:
     with live_server(f"sqlite:///{tmp_path}/big.db") as url:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 from click.testing import CliRunner
 
 from modgait.cli import main
@@ -43,3 +45,41 @@ def test_the_list_marks_a_run_whose_every_evaluation_failed(failed_run) -> None:
     assert out.exit_code == 0, out.output
     (row,) = [line for line in out.output.splitlines() if line.startswith(run_id)]
     assert "- (all failed)" in row
+
+
+def _finish(client: Any, run_id: str, fitnesses: list[float]) -> None:
+    """Post one evaluation per fitness to `run_id` and their results by hand (no simulation)."""
+    client.post_evaluations(run_id, 0, "g0", [[0.1] * 3] * len(fitnesses))
+    jobs = client.claim_jobs("cli-host-1-0", 10, wait_s=0, run_id=run_id)["jobs"]
+    for job, fitness in zip(jobs, fitnesses, strict=True):
+        client.post_result(job["job_id"], {"worker_id": "cli-host-1-0", "lease_token": job["lease_token"], "fitness": fitness})
+
+
+def test_the_list_shows_an_umbrella_runs_progress_from_its_body_runs(tmp_path) -> None:
+    import json
+
+    from modgait.protocol.client import ApiClient
+    from modgait.server.embedded import live_server
+
+    sphere = {"kind": "benchmark", "function": "sphere", "dimension": 3}
+    with live_server(f"sqlite:///{tmp_path}/modgait.db") as url, ApiClient(url) as client:
+        spec = {"problem": sphere, "trials": 1, "budget": {"max_evaluations": 20}}
+        umbrella = client.create_run({**spec, "name": "coevolve"})
+        plain = client.create_run({**spec, "name": "plain"})  # no evaluations yet either: no umbrella
+        told = [client.create_run({**spec, "name": f"{umbrella['id']}/g0/b{k}"}) for k in range(2)]
+        driven = client.create_run({**spec, "name": f"{umbrella['id']}/g1/b0"})
+        _finish(client, driven["id"], [-0.5, -0.25, -0.75])  # 3 of the generation being driven
+        document = {"format": "modgait-coevolution", "version": 1, "config": {"loop": "map-elites"}, "evaluations": 8,
+                    "told": [{"generation": 0, "index": k, "run_id": r["id"], "fitness": f, "evaluations": 4}
+                             for k, (r, f) in enumerate(zip(told, [-0.4, -0.2], strict=True))],
+                    "pending": {"generation": 1, "runs": [driven["id"]]}}
+        client.put_artifact(umbrella["id"], "coevolution.json", json.dumps(document).encode(), "application/json")
+        out = CliRunner().invoke(main, ["runs", "--server", url])
+    assert out.exit_code == 0, out.output
+    rows = {line.split()[0]: line.split() for line in out.output.splitlines()[1:]}
+    # 8 evaluations of the told body runs and 3 done in the one being driven, of the 20;
+    # its best is its best told body's
+    assert rows[umbrella["id"]][4:6] == ["co-evolution", "map-elites"]
+    assert rows[umbrella["id"]][-4:-1] == ["0", "11/20", "-0.2"]
+    assert rows[plain["id"]][4:] == ["cma-es", "0", "0/20", "-", rows[plain["id"]][-1]]
+    assert rows[driven["id"]][4:7] == ["cma-es", "0", "3/20"]

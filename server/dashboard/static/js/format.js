@@ -72,10 +72,11 @@ export function algorithm(run) {
   return (run.algorithm && run.algorithm.name) || "—";
 }
 
-// Evaluations done (and failed: they also use up budget) against the budget.
-export function progress(run) {
+// Evaluations done (and failed: they also use up budget) against the budget; `used`, when
+// given, stands for the run's own (a co-evolution umbrella's: its body runs' evaluations).
+export function progress(run, used = null) {
   const c = run.counts || {};
-  const done = (c.done || 0) + (c.failed || 0);
+  const done = used ?? (c.done || 0) + (c.failed || 0);
   const b = run.budget || {};
   if (b.max_evaluations) {
     return { done, total: b.max_evaluations, label: `${int(done)} / ${int(b.max_evaluations)}` };

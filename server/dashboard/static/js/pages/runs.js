@@ -1,6 +1,6 @@
 // Runs: every run, newest first, filterable by status, paged with the API's cursors.
 
-import { api, hasToken, qs } from "../api.js";
+import { api, enc, hasToken, qs } from "../api.js";
 import { command, empty, errorBox, h, replace } from "../dom.js";
 import * as fmt from "../format.js";
 
@@ -11,12 +11,78 @@ const POLL_MS = 5000;
 // Cursors of the pages before the current one, per status filter, for "Previous".
 const back = new Map();
 
+// A co-evolution's umbrella run (docs/coevolution.md) has no evaluations of its own: its
+// bodies learn in body runs, which its document lists. The list says what it is and shows
+// its progress from its body runs, as `modgait runs` does (modgait/cli/umbrella.py).
+const COEVOLUTION_DOCUMENT = "coevolution.json"; // taskmanager.coevolution.driver.DOCUMENT
+const umbrellas = new Map(); // run id -> what the list shows of that umbrella (see umbrellaOf)
+const notUmbrellas = new Set(); // ids of runs without evaluations of their own found to be none
+
+// Only a run without evaluations of its own can be an umbrella (may_be_umbrella in
+// modgait/cli/umbrella.py): only those cost an artifact listing, once each.
+function mayBeUmbrella(run) {
+  return !run.best && !Object.values(run.counts || {}).some(Boolean) && !run.validates;
+}
+
+// The evaluations an umbrella's body runs have used (umbrella_evaluations in
+// modgait/cli/umbrella.py): the told body runs' (counted in the document) and the done and
+// failed ones so far of the generation being driven.
+async function umbrellaEvaluations(doc, opts) {
+  let used = doc.evaluations || 0;
+  for (const id of doc.pending?.runs || []) {
+    try {
+      const body = await api(`/runs/${enc(id)}`, opts);
+      used += (body.counts?.done || 0) + (body.counts?.failed || 0);
+    } catch (err) {
+      if (err.status !== 404) throw err; // a body run deleted by hand counts nothing
+    }
+  }
+  return used;
+}
+
+// {loop, bodyRuns, evaluations, best} of an umbrella run, null for any other run. A live
+// umbrella's document is read again on every poll; an ended one's is kept.
+async function umbrellaOf(run, opts) {
+  const known = umbrellas.get(run.id);
+  if (known && known.ended) return known;
+  if (!known) {
+    if (notUmbrellas.has(run.id) || !mayBeUmbrella(run)) return null;
+    const list = await api(`/runs/${enc(run.id)}/artifacts`, opts);
+    if (!(list.artifacts || []).some((a) => a.name === COEVOLUTION_DOCUMENT)) {
+      // a just created umbrella stores its document a moment later: ask again while created
+      if (run.status !== "created") notUmbrellas.add(run.id);
+      return null;
+    }
+  }
+  const doc = await api(`/runs/${enc(run.id)}/artifacts/${COEVOLUTION_DOCUMENT}`, opts);
+  const told = doc.told || [];
+  const scored = told.filter((t) => Number.isFinite(t.fitness));
+  const umbrella = {
+    loop: doc.config?.loop || "?",
+    bodyRuns: told.length + (doc.pending?.runs || []).length,
+    evaluations: await umbrellaEvaluations(doc, opts),
+    best: scored.length ? Math.max(...scored.map((t) => t.fitness)) : null,
+    ended: !fmt.LIVE_STATUSES.has(run.status),
+  };
+  umbrellas.set(run.id, umbrella);
+  return umbrella;
+}
+
+// what the list shows of each run that is an umbrella, by run id; a lookup that fails
+// leaves that run an ordinary row rather than the whole list unshown
+async function umbrellasOf(runs, signal) {
+  const found = await Promise.all(runs.map((run) => umbrellaOf(run, { signal }).catch((err) => {
+    if (err.name === "AbortError") throw err;
+    return null;
+  })));
+  return new Map(runs.map((run, i) => [run.id, found[i]]).filter(([, u]) => u));
+}
+
 export function statusBadge(status) {
   return h("span", { class: ["badge", `status-${status}`] }, status);
 }
 
-export function progressBar(run) {
-  const p = fmt.progress(run);
+export function progressBar(run, p = fmt.progress(run)) {
   const frac = p.total ? Math.min(1, p.done / p.total) : null;
   const bar = frac === null ? null
     : h("progress", { max: 1000, value: Math.round(frac * 1000), "aria-label": `progress ${p.label}` });
@@ -32,22 +98,27 @@ export function workerCommand() {
   return `modgait worker ${serverArgs()}`;
 }
 
-function row(run) {
+function row(run, umbrella = null) {
   const href = `#/runs/${encodeURIComponent(run.id)}`;
+  const bestFitness = umbrella ? umbrella.best : run.best ? run.best.fitness : null;
   const cells = [
     ["Run", h("a", { href, class: "run-name" }, run.name || run.id)],
     ["Status", statusBadge(run.status)],
     ["Robot", fmt.robot(run.problem)],
     ["Controller", fmt.controller(run.problem)],
-    ["Algorithm", fmt.algorithm(run)],
-    ["Progress", progressBar(run)],
-    ["Best fitness", h("span", { class: "num", dataset: { fitness: run.best ? run.best.fitness : "" } },
-      fmt.fitness(run.best ? run.best.fitness : null),
-      !run.best && (run.counts?.failed || 0) > 0
-        ? h("span", { class: "badge status-failed", title: "no evaluation succeeded: the run page says why" }, "all failed") : null)],
+    ["Algorithm", umbrella
+      ? h("span", { class: "umbrella-kind", title: "the umbrella run of a co-evolution: its bodies learn in body runs" },
+        `co-evolution · ${umbrella.loop}`, h("span", { class: "muted" }, ` · ${fmt.int(umbrella.bodyRuns)} body runs`))
+      : fmt.algorithm(run)],
+    ["Progress", umbrella ? progressBar(run, fmt.progress(run, umbrella.evaluations)) : progressBar(run)],
+    ["Best fitness", h("span", { class: "num", dataset: { fitness: bestFitness ?? "" },
+      title: umbrella ? "its best body run's" : null },
+    fmt.fitness(bestFitness),
+    !umbrella && !run.best && (run.counts?.failed || 0) > 0
+      ? h("span", { class: "badge status-failed", title: "no evaluation succeeded: the run page says why" }, "all failed") : null)],
     ["Age", h("span", { title: fmt.localTime(run.created_at) }, fmt.ago(run.created_at))],
   ];
-  const tr = h("tr", { class: "clickable", dataset: { runId: run.id } },
+  const tr = h("tr", { class: ["clickable", umbrella ? "umbrella-run" : null], dataset: { runId: run.id } },
     cells.map(([label, v]) => h("td", { "data-label": label, class: label === "Best fitness" ? "num" : null }, v)));
   tr.addEventListener("click", (ev) => {
     if (ev.target.closest("a")) return;
@@ -114,7 +185,8 @@ export async function render(ctx, _args, query) {
     if (page.runs.length === 0 && !cursor) {
       replace(body, emptyState(status));
     } else {
-      replace(tbody, page.runs.map(row));
+      const found = await umbrellasOf(page.runs, ctx.signal);
+      replace(tbody, page.runs.map((run) => row(run, found.get(run.id))));
       if (!body.contains(table)) replace(body, h("div", { class: "table-wrap" }, table));
     }
     const prev = stack.length || cursor
