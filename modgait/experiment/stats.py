@@ -7,6 +7,8 @@ of any false "ahead" in a family stays at most ALPHA however many tests it holds
 
 from __future__ import annotations
 
+import math
+import statistics
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
@@ -109,3 +111,16 @@ def holm_family(comparisons: Sequence[Comparison | None]) -> list[Comparison | N
         if c is not None and c.p is not None:
             out[i] = replace(c, p_holm=adjusted[i], family=len(comparisons))
     return out
+
+
+def t_interval(values: Sequence[float], level: float = 0.95) -> tuple[float, float] | None:
+    """The t-interval of the mean (Student's t, n - 1 degrees of freedom), or None with fewer
+    than 2 values. Unlike the percentile bootstrap it does not under-cover at n = 5, but it
+    assumes roughly normal values, which so few cannot check."""
+    if len(values) < 2:
+        return None
+    from scipy import stats
+
+    mean = statistics.fmean(values)
+    half = stats.t.ppf(0.5 + level / 2, len(values) - 1) * statistics.stdev(values) / math.sqrt(len(values))
+    return mean - half, mean + half

@@ -5,27 +5,15 @@ committed and the same files always give the same bytes."""
 from __future__ import annotations
 
 import json
-import math
 import statistics
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 from modgait.experiment import dataset
-from modgait.experiment.stats import compare
+from modgait.experiment.stats import compare, t_interval
 from modgait.experiment.study import STUDY_FILE
 from modgait.experiment.validate import HELD_OUT_EVALUATIONS
-
-
-def t_interval(values: Sequence[float], level: float = 0.95) -> tuple[float, float] | None:
-    """The t-interval of the mean, or None with fewer than 2 values."""
-    if len(values) < 2:
-        return None
-    from scipy import stats
-
-    mean = statistics.fmean(values)
-    half = stats.t.ppf(0.5 + level / 2, len(values) - 1) * statistics.stdev(values) / math.sqrt(len(values))
-    return mean - half, mean + half
 
 
 def _fmt(value: float | None) -> str:

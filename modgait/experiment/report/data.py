@@ -39,6 +39,15 @@ def plus_minus(mean: float | None, std: float | None) -> str:
     return "—" if mean is None else f"{mean:.2f} ± {fmt(std)}"
 
 
+def held_out_interval(stats: CellStats) -> str:
+    """The 95 % t-interval of a cell's held-out mean over its runs, '[low, high]' ('—' below
+    2 runs with a held-out score): what a reader quoting the cell needs beside its mean ± std."""
+    from modgait.experiment.stats import t_interval
+
+    ci = t_interval(stats.held_out)
+    return "—" if ci is None else f"[{ci[0]:.2f}, {ci[1]:.2f}]"
+
+
 def duration(run: Run) -> float:
     return float(run.problem["sim"]["duration_s"])
 

@@ -15,6 +15,7 @@ from modgait.experiment.report.data import (
     find_cell,
     fmt,
     grid_runs,
+    held_out_interval,
     histories,
     plus_minus,
     speed,
@@ -35,21 +36,23 @@ def robots_section(data: ReportData, grid_stats: Sequence[CellStats]) -> list[st
     if not c.robots:
         return ["## Other bodies", "", "Not run in this grid: the best method on the snake, the cross and the hexapod "
                 "(`GridConfig.robots`) is still to do.", ""]
-    rows = ["| robot | method | n | final best (m), mean ± std | held-out (m), mean ± std | held-out speed (BL/s) |",
-            "|---|---|---|---|---|---|"]
+    rows = ["| robot | method | n | final best (m), mean ± std | held-out (m), mean ± std | held-out 95 % interval (m) "
+            "| held-out speed (BL/s) |",
+            "|---|---|---|---|---|---|---|"]
     runs = robot_runs(data)
     for robot in c.robots:
         mine = [r for r in runs if r.robot == robot]
         stats = cell_stats(histories(mine))
         if not stats:
-            rows.append(f"| {robot} | {c.robot_method} | 0 | — | — | — |")
+            rows.append(f"| {robot} | {c.robot_method} | 0 | — | — | — | — |")
             continue
         s = stats[0]
         rows.append(f"| {robot} | {s.method} | {s.n} | {plus_minus(s.final_mean, s.final_std)} "
                     f"| {plus_minus(s.held_out_mean, s.held_out_std) if s.held_out else '—'} "
-                    f"| {fmt(speed(s.held_out_mean, mine[0]), 3)} |")
+                    f"| {held_out_interval(s)} | {fmt(speed(s.held_out_mean, mine[0]), 3)} |")
     return ["## Other bodies", "", f"`{c.robot_method}` on the CPG of each body, the CPG budget, seeds "
-            f"{', '.join(map(str, c.seeds))}; speeds in that body's lengths per second. "
+            f"{', '.join(map(str, c.seeds))}; speeds in that body's lengths per second; the interval is the "
+            "t-interval of the held-out mean, as in the main table. "
             + _robot_method_text(data, runs, grid_stats), "", *rows, "",
             *_fragile_lines(runs, c.robots)]
 

@@ -1,6 +1,6 @@
 import pytest
 
-from modgait.experiment.stats import compare, holm, holm_family
+from modgait.experiment.stats import compare, holm, holm_family, t_interval
 
 
 def test_separated_samples_are_a_verdict_with_their_p_value_and_interval():
@@ -47,3 +47,9 @@ def test_a_family_of_tests_can_undo_a_lone_tests_verdict():
     assert not planned[0].significant
     [alone] = holm_family([near])  # a family of one: no adjustment, nothing printed
     assert alone.verdict("a", "b") == "a ahead of b" and "Holm" not in alone.figures()
+
+
+def test_t_interval():
+    low, high = t_interval([1.0, 2.0, 3.0])
+    assert (low, high) == pytest.approx((2 - 2.4841, 2 + 2.4841), abs=1e-4)
+    assert t_interval([1.0]) is None

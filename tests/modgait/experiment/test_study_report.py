@@ -5,11 +5,9 @@ from __future__ import annotations
 
 import json
 
-import pytest
-
 from modgait.experiment import dataset
 from modgait.experiment.study import STUDY_FILE
-from modgait.experiment.study_report import render, t_interval
+from modgait.experiment.study_report import render
 
 STUDY = {"name": "s", "description": "Two methods.", "problems": {"sph": {"kind": "benchmark"}},
          "methods": {"a": {"algorithm": "random"}, "b": {"recipe": "cma-es-two-descents"}},
@@ -52,9 +50,3 @@ def test_the_page_reads_the_export(tmp_path):
     assert "Mann-Whitney U = 6, two-sided p = 0.2, n = 2 vs 3" in row_b and row_b.endswith("[+0.23, +0.47] |")
     assert "| s-sph-b-s2-b2-t1 | running | 1 | -1.00 | — |" in page
     assert render(tmp_path, "modgait experiment report s.json") == page  # the same files, the same page
-
-
-def test_t_interval():
-    low, high = t_interval([1.0, 2.0, 3.0])
-    assert (low, high) == pytest.approx((2 - 2.4841, 2 + 2.4841), abs=1e-4)
-    assert t_interval([1.0]) is None

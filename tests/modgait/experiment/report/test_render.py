@@ -92,6 +92,10 @@ def test_the_report_is_written_from_the_committed_files_alone(data_dir, tmp_path
     assert f"{AUDIT_COMMAND}\n{REPLAY_COMMAND}\n" in md  # both checks of the data, side by side
     # cpg / cma-es: final bests 3.5 .. 3.9 -> mean 3.70; held-out means = final best - 0.1
     assert "| cpg | cma-es | ours | 5 | 3.70 ± 0.16 | 3.50 … 3.90 | 3.60 ± 0.16 |" in md
+    # its held-out 95 % interval: 3.60 ± t(0.975, 4) 2.776 × 0.158 / √5
+    assert "| 3.60 ± 0.16 | [3.40, 3.80] |" in md
+    # a cell half run gets one from its 2 runs: 1.95 ± t(0.975, 1) 12.71 × 0.0707 / √2
+    assert "| fourier | random | ours | 2 |" in md and "| 1.95 ± 0.07 | [1.31, 2.59] |" in md
     # held-out speed: 3.60 m / 20 s / 0.5 m body
     assert "| 0.360 |" in md
     assert "| cpg | ga-report | report | 5 | 2.20 ± 0.16 |" in md
@@ -230,7 +234,7 @@ def test_other_bodies_get_a_row_each_and_stay_out_of_the_main_table(tmp_path):
     md = write_report(tmp_path, tmp_path / "r.md", config, TUNING, plots=False).read_text()
     assert "| cpg | cma-es | ours | 2 | 2.00 ± 0.00 |" in md  # the quadruped's runs only
     snake = next(x for x in md.splitlines() if x.startswith("| snake |"))
-    assert snake.startswith("| snake | cma-es | 2 | 4.00 ± 0.00 | 3.00 ± 0.00 |")
+    assert snake.startswith("| snake | cma-es | 2 | 4.00 ± 0.00 | 3.00 ± 0.00 | [3.00, 3.00] |")
     assert "| cpg | cma-es on the hexapod | 720 | 2 (0, 1) | 2 | — |" in md
     listed = {x.split("`")[1]: x.rsplit("|", 2)[-2].strip() for x in md.splitlines() if x.startswith("| `cmp-")}
     assert {where for name, where in listed.items() if "-snake-" in name} == {"other bodies"}
