@@ -42,8 +42,8 @@ def held(run_name, fitness, scores, dim):
             "computed_on": "local process pool (2 processes)"}
 
 
-@pytest.fixture
-def data_dir(tmp_path):
+def write_data(tmp_path):
+    """The synthetic committed files in `tmp_path`, returned."""
     rows, metas, records = [], [], {}
     grid = {c.name: c for c in cells(CONFIG)}
     for cell in grid.values():
@@ -86,8 +86,23 @@ def data_dir(tmp_path):
     return tmp_path
 
 
-def test_the_report_is_written_from_the_committed_files_alone(data_dir, tmp_path):
-    md = write_report(data_dir, tmp_path / "docs" / "results.md", CONFIG, TUNING, plots=False).read_text()
+@pytest.fixture
+def data_dir(tmp_path):
+    """The synthetic data, for a test that changes it."""
+    return write_data(tmp_path)
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory):
+    """(data folder, report) of the unchanged synthetic data, written once for the tests that
+    only read it: each render takes seconds."""
+    directory = write_data(tmp_path_factory.mktemp("data"))
+    md = write_report(directory, directory / "docs" / "results.md", CONFIG, TUNING, plots=False).read_text()
+    return directory, md
+
+
+def test_the_report_is_written_from_the_committed_files_alone(report):
+    _, md = report
     assert REPORT_COMMAND in md and "test server + 2 workers" in md and "local process pool (2 processes)" in md
     assert f"{AUDIT_COMMAND}\n{REPLAY_COMMAND}\n" in md  # both checks of the data, side by side
     # cpg / cma-es: final bests 3.5 .. 3.9 -> mean 3.70; held-out means = final best - 0.1
@@ -101,8 +116,8 @@ def test_the_report_is_written_from_the_committed_files_alone(data_dir, tmp_path
     assert "| cpg | ga-report | report | 5 | 2.20 ± 0.16 |" in md
 
 
-def test_verdicts_print_the_test_next_to_them(data_dir, tmp_path):
-    md = write_report(data_dir, tmp_path / "r.md", CONFIG, TUNING, plots=False).read_text()
+def test_verdicts_print_the_test_next_to_them(report):
+    _, md = report
     # our two variants on the CPG are one family: cma-es (every seed ahead) stays ahead after Holm's
     # correction over the 2 tests; random has ga-report's values
     assert ("- cpg, cma-es: cma-es 3.60 m vs ga-report 2.10 m (held-out) — **cma-es ahead of ga-report** "
@@ -124,8 +139,8 @@ def test_verdicts_print_the_test_next_to_them(data_dir, tmp_path):
     assert md.count("unadjusted percentile intervals and too narrow at n = 5") >= 5
 
 
-def test_the_cpg_claim_is_tested_on_pairs_fixed_in_advance(data_dir, tmp_path):
-    md = write_report(data_dir, tmp_path / "r.md", CONFIG, TUNING, plots=False).read_text()
+def test_the_cpg_claim_is_tested_on_pairs_fixed_in_advance(report):
+    _, md = report
     claim = md[md.index("**Claim: the CPG learns best"):md.index("**Past the report")]
     # the report's own method on both controllers, although cma-es is the CPG's best cell
     tested, equal_budget, exploratory = claim.split("\n\n- ")[1:4]
@@ -141,8 +156,8 @@ def test_the_cpg_claim_is_tested_on_pairs_fixed_in_advance(data_dir, tmp_path):
     assert "**The claim by its primary test: not shown** (vs fourier: not separated (p = 1))" in claim
 
 
-def test_only_complete_cells_compete_for_a_controllers_best(data_dir, tmp_path):
-    md = write_report(data_dir, tmp_path / "r.md", CONFIG, TUNING, plots=False).read_text()
+def test_only_complete_cells_compete_for_a_controllers_best(report, data_dir, tmp_path):
+    _, md = report
     assert "- cpg vs fourier: cpg/cma-es 3.60 m vs fourier/cma-es 3.60 m (held-out)" in md
     # with four of its five seeds gone, fourier's cma-es cell (still the highest mean) no longer competes
     rows = [r for r in dataset.read_jsonl_gz(data_dir / dataset.EVALUATIONS)
@@ -152,8 +167,8 @@ def test_only_complete_cells_compete_for_a_controllers_best(data_dir, tmp_path):
     assert "- cpg vs fourier: cpg/cma-es 3.60 m vs fourier/ga-report 2.10 m (held-out)" in md
 
 
-def test_the_speed_goal_is_judged_on_the_fastest_cell_held_out(data_dir, tmp_path):
-    md = write_report(data_dir, tmp_path / "r.md", CONFIG, TUNING, plots=False).read_text()
+def test_the_speed_goal_is_judged_on_the_fastest_cell_held_out(report, data_dir, tmp_path):
+    _, md = report
     # cpg / cma-es: held-out 3.60 m / 20 s / 0.5 m = 0.360 BL/s, the fastest cell
     assert ("**not met** by the grid so far: the fastest cell, cpg/cma-es, 0.360 BL/s held-out (5 seeds; "
             "finished cells only).\n") in md  # nothing beyond the grid without a history saying so
@@ -169,8 +184,8 @@ def test_the_speed_goal_is_judged_on_the_fastest_cell_held_out(data_dir, tmp_pat
     assert "**met** by the grid so far: the fastest cell, cpg/cma-es, 1.050 BL/s held-out" in md
 
 
-def test_missing_cells_and_foreign_runs_are_said(data_dir, tmp_path):
-    md = write_report(data_dir, tmp_path / "r.md", CONFIG, TUNING, plots=False).read_text()
+def test_missing_cells_and_foreign_runs_are_said(report, data_dir, tmp_path):
+    _, md = report
     assert "**The grid is not complete.**" in md
     assert "| fourier | nm-report | 600 | 0 (—) | 5 | — |" in md
     assert "| cpg | ga-report | 720 | 5 (0, 1, 2, 3, 4) | 5 | — |" in md
@@ -189,14 +204,14 @@ def test_missing_cells_and_foreign_runs_are_said(data_dir, tmp_path):
     assert "modgait experiment run --server http://127.0.0.1:8642 --seeds 5 -j 3" in md
 
 
-def test_headline_wall_time_sits_next_to_the_reports_12_hours(data_dir, tmp_path):
-    md = write_report(data_dir, tmp_path / "r.md", CONFIG, TUNING, plots=False).read_text()
+def test_headline_wall_time_sits_next_to_the_reports_12_hours(report):
+    _, md = report
     line = next(x for x in md.splitlines() if "40 generations" in x and "12 hours" in x)
     assert "**10.0 min (0.17 h) wall**" in line and "The 40 generation took 12 hours on a 8 processor machine" in line
 
 
-def test_tuning_winner_is_the_best_mean_held_out_and_is_written(data_dir, tmp_path):
-    md = write_report(data_dir, tmp_path / "r.md", CONFIG, TUNING, plots=False).read_text()
+def test_tuning_winner_is_the_best_mean_held_out_and_is_written(report):
+    data_dir, md = report
     tuning = json.loads((data_dir / dataset.TUNING).read_text())
     # the last candidate of each controller has the highest held-out scores on both seeds
     assert tuning["controllers"]["cpg"]["winner"] == "f1p5-3"
@@ -206,8 +221,8 @@ def test_tuning_winner_is_the_best_mean_held_out_and_is_written(data_dir, tmp_pa
     assert "| cpg | `f1p5-3` |" in md and "**yes**" in md
 
 
-def test_deviations_quote_the_report(data_dir, tmp_path):
-    md = write_report(data_dir, tmp_path / "r.md", CONFIG, TUNING, plots=False).read_text()
+def test_deviations_quote_the_report(report):
+    _, md = report
     for words in ("a phase bias matrix between nodes", "there is only 9 free parameters",
                   "about 20 sec of simulation", "only keep the minimum of these 3 test samples",
                   "with the same timestep as the simulation", "sin(φ_i − φ_j − φ_ij)",
@@ -335,14 +350,14 @@ def test_the_committed_data_holds_one_run_per_name():
     assert {r.name for r in runs if r.held_out} == set(held)  # every record is its run's best vector
 
 
-def test_the_setup_says_whether_the_cpg_coupling_acts(data_dir, tmp_path):
+def test_the_setup_says_whether_the_cpg_coupling_acts(report):
     from modgait.experiment.coupling import coupling_check
 
+    data_dir, md = report
     runs = dataset.load(data_dir)
     check = coupling_check(runs)
     # phases start locked at their biases and nothing perturbs them: the coupling term is rounding only
     assert check is not None and check.runs > 0 and check.max_target_diff_rad < 1e-9 and check.weights == (10.0,)
-    md = write_report(data_dir, tmp_path / "r.md", CONFIG, TUNING, plots=False).read_text()
     assert "**the CPG's coupling acts only at rounding level in these runs.**" in md
     assert "**The report's coupling sign was not run**" in md and "the sign is not shown inert" in md
     assert "neither the sign nor the coupling weight changes any result here" not in md
@@ -366,8 +381,8 @@ def test_held_out_provenance_says_which_run_used_which_pool(data_dir, tmp_path):
 
 
 
-def test_tuning_text_names_edge_winners_and_what_is_not_tuned(data_dir, tmp_path):
-    md = write_report(data_dir, tmp_path / "r.md", CONFIG, TUNING, plots=False).read_text()
+def test_tuning_text_names_edge_winners_and_what_is_not_tuned(report):
+    _, md = report
     tuning = md[md.index("## Tuning pass"):md.index("## Deviations")]
     assert "none of the compared learners" not in tuning and "random first generation anyway" not in tuning
     assert "it is also one of the grid's methods, `random`" in tuning
@@ -377,15 +392,15 @@ def test_tuning_text_names_edge_winners_and_what_is_not_tuned(data_dir, tmp_path
     assert "the Fourier number of harmonics (2" in tuning
 
 
-def test_compute_line_and_headline_say_how_their_counts_are_made(data_dir, tmp_path):
-    md = write_report(data_dir, tmp_path / "r.md", CONFIG, TUNING, plots=False).read_text()
+def test_compute_line_and_headline_say_how_their_counts_are_made(report):
+    _, md = report
     headline = next(x for x in md.splitlines() if "40 generations" in x and "12 hours" in x)
     assert "40 × 36 = 1440 evaluations" in headline
 
 
 
-def test_the_header_says_which_files_are_inputs_and_which_outputs(data_dir, tmp_path):
-    md = write_report(data_dir, tmp_path / "r.md", CONFIG, TUNING, plots=False).read_text()
+def test_the_header_says_which_files_are_inputs_and_which_outputs(report):
+    _, md = report
     head = md.split("## ", 2)[0]
     inputs, outputs = head.split("The same command also writes its outputs")
     assert "`experiments/evaluations.jsonl.gz`, `experiments/runs.json`, `experiments/held-out.jsonl`." in inputs
@@ -406,18 +421,18 @@ def test_the_trial_count_note_names_the_unfinished_evaluations_statuses(data_dir
     assert "still unfinished at export" not in md
 
 
-def test_the_speed_goal_drops_so_far_once_the_grid_is_complete(data_dir, tmp_path, monkeypatch):
+def test_the_speed_goal_drops_so_far_once_the_grid_is_complete(report, data_dir, tmp_path, monkeypatch):
     from modgait.experiment.report import verdicts
 
-    md = write_report(data_dir, tmp_path / "r.md", CONFIG, TUNING, plots=False).read_text()
+    _, md = report
     assert "**not met** by the grid so far:" in md  # the fixture's grid is not complete
     monkeypatch.setattr(verdicts, "grid_complete", lambda data: True)
     md = write_report(data_dir, tmp_path / "r.md", CONFIG, TUNING, plots=False).read_text()
     assert "**not met** by the grid: the fastest cell" in md and "by the grid so far" not in md
 
 
-def test_the_baseline_in_our_family_is_said_and_the_ties_rule_is_the_pooled_one(data_dir, tmp_path):
-    md = write_report(data_dir, tmp_path / "r.md", CONFIG, TUNING, plots=False).read_text()
+def test_the_baseline_in_our_family_is_said_and_the_ties_rule_is_the_pooled_one(report):
+    _, md = report
     assert "`random` is not a learning variant but the baseline" in md and "(m = 2)" in md
     assert "when no two of the pooled values are equal (a tie within one sample counts too)" in md
     assert "share no value" not in md
