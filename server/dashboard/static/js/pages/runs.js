@@ -28,16 +28,13 @@ function mayBeUmbrella(run) {
 // modgait/cli/umbrella.py): the told body runs' (counted in the document) and the done and
 // failed ones so far of the generation being driven.
 async function umbrellaEvaluations(doc, opts) {
-  let used = doc.evaluations || 0;
-  for (const id of doc.pending?.runs || []) {
-    try {
-      const body = await api(`/runs/${enc(id)}`, opts);
-      used += (body.counts?.done || 0) + (body.counts?.failed || 0);
-    } catch (err) {
+  const driven = await Promise.all((doc.pending?.runs || []).map((id) => api(`/runs/${enc(id)}`, opts)
+    .then((body) => (body.counts?.done || 0) + (body.counts?.failed || 0))
+    .catch((err) => {
       if (err.status !== 404) throw err; // a body run deleted by hand counts nothing
-    }
-  }
-  return used;
+      return 0;
+    })));
+  return driven.reduce((a, b) => a + b, doc.evaluations || 0);
 }
 
 // {loop, bodyRuns, evaluations, best} of an umbrella run, null for any other run. A live
