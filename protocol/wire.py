@@ -293,6 +293,7 @@ class Run(_Out):
 # ---------------------------------------------------------------- validations
 MAX_VALIDATION_TOP = 100
 MAX_VALIDATION_TRIALS = 100
+MAX_PATCH_DEPTH = 16  # levels of objects in a validation's problem patch
 HELD_OUT = "held-out"  # the algorithm name of a validation run, and the batch key of its one batch
 ValidationStatus = ValidationStatusName
 
@@ -302,6 +303,24 @@ class ValidationCreate(_Body):
     trials: Int(1, MAX_VALIDATION_TRIALS) | None = Field(
         default=None, description="held-out trials per vector, a multiple of the run's trials (default: 3 evaluations' worth)"
     )
+    problem_patch: dict[str, Any] = Field(
+        default_factory=dict,
+        description="merged into the run's problem for this validation (objects key by key, other values replace; "
+        "no nulls), e.g. {\"sim\": {\"terrain\": {\"type\": \"rough\", \"height_m\": 0.025}}}: the vectors held out on "
+        "other ground. The result must be a valid problem of the same kind and dimension (else 400 invalid_problem). "
+        "Default {}: the run's own problem",
+    )
+
+    @field_validator("problem_patch")
+    @classmethod
+    def _storable(cls, value: dict[str, Any]) -> dict[str, Any]:
+        stack = [(value, 1)]
+        while stack:  # a problem is a few levels deep; a patch nested deeper is no patch of one
+            item, depth = stack.pop()
+            if depth > MAX_PATCH_DEPTH:
+                raise ValueError(f"nested deeper than {MAX_PATCH_DEPTH} levels")
+            stack += [(v, depth + 1) for v in item.values() if isinstance(v, dict)] if isinstance(item, dict) else []
+        return storable_json(value, "problem_patch")  # type: ignore[no-any-return]
 
 
 class HeldOutVector(_Out):
@@ -325,6 +344,11 @@ class Validation(_Out):
     trials: int = Field(description="held-out trials per vector")
     trials_per_evaluation: int
     seed: int = Field(description="the validation run's seed: protocol.seeds.held_out_run_seed of the run's")
+    problem_patch: dict[str, Any] = Field(
+        default_factory=dict,
+        description="the patch its problem is the run's with ({}: the run's own problem; GET /runs/{id} of the "
+        "validation run has the problem simulated)",
+    )
     status: ValidationStatus
     vectors: list[HeldOutVector]
     created_at: str
