@@ -78,16 +78,26 @@ def open_page(driver: Any, url: str) -> None:
     driver.get(url)
 
 
+def drawn(driver: Any) -> None:
+    """Return once two frames have been drawn: the charts' ResizeObservers redraw them in the
+    frame after a resize (charts.mount), so they fit the window by then, however slow the
+    machine (a fixed sleep is either too long or, on a busy machine, too short)."""
+    driver.execute_async_script(
+        "const done = arguments[arguments.length - 1];"
+        "requestAnimationFrame(() => requestAnimationFrame(() => done()));"
+    )
+
+
 def shoot(driver: Any, folder: Path, name: str, ready: Callable[[Any], Any] | None = None) -> None:
     """Full-page screenshots at each width, after the charts have redrawn for it."""
     for label, width in WIDTHS.items():
         driver.set_window_size(width, 900)
-        time.sleep(0.25)
+        drawn(driver)
         if ready:
             wait_for(driver, ready, what=f"{name} ready at {width} px")
         height = driver.execute_script("return document.documentElement.scrollHeight")
         driver.set_window_size(width, min(int(height) + 100, 6000))
-        time.sleep(0.2)
+        drawn(driver)
         assert driver.save_screenshot(str(folder / f"{name}-{label}.png"))
         overflow = driver.execute_script(
             "return document.documentElement.scrollWidth - document.documentElement.clientWidth"
