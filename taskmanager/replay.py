@@ -5,8 +5,8 @@ seed and told the stored fitnesses in order, asks the stored vectors again. Ever
 relies on that checks it here, to one tolerance (``SAME_VECTOR_ATOL``: float for float on
 the arithmetic that made the data, within rounding on another CPU's BLAS kernel): the
 driver resuming a run (``taskmanager.driver``), the audit's replay of committed runs
-(``modgait.experiment.audit.replay_run``) and the studies that continue or reuse a recorded
-run (bench/gait_study).
+(``modgait.experiment.audit.replay_run``) and any study that continues or reuses a recorded
+run offline.
 """
 
 from __future__ import annotations
@@ -76,6 +76,7 @@ class StoredHistory:
     fitness: Sequence[float | None]
     statuses: Sequence[str] = ()  # empty: every evaluation done
     generations: Sequence[int] = ()  # empty: the generation each was posted in is not known
+    upper_bounds: Sequence[float | None] = ()  # a pruned evaluation's bound (told as the driver told it)
 
 
 @dataclass(frozen=True)
@@ -147,7 +148,9 @@ def replay_history(loop: BudgetLoop, history: StoredHistory,
             if stored.stop < n:
                 return result(stored.stop, stored.stop, f"stored after generation {batch.generation}, which was still open")
             return result(stored.stop, batch=batch)
-        told = [told_fitness({"status": s, "fitness": history.fitness[k]}) for s, k in zip(statuses, stored, strict=True)]
+        told = [told_fitness({"status": s, "fitness": history.fitness[k],
+                              "upper_bound": history.upper_bounds[k] if history.upper_bounds else None})
+                for s, k in zip(statuses, stored, strict=True)]
         try:
             loop.tell(told)  # to the optimiser only if the budget did not cut the batch
         except OptimiserError as err:

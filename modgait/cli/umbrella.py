@@ -12,7 +12,7 @@ import click
 
 from modgait.cli.client_options import fmt_fitness
 from modgait.protocol.client import ApiError
-from modgait.protocol.status import EvalStatus
+from modgait.protocol.status import SPENT_EVAL_STATUSES
 
 
 def coevolution_document(client: Any, run_id: str) -> dict[str, Any] | None:
@@ -33,8 +33,8 @@ def may_be_umbrella(run: dict[str, Any]) -> bool:
 def umbrella_evaluations(client: Any, document: dict[str, Any]) -> int:
     """The evaluations an umbrella's body runs have used, its progress against its budget:
     those of its told body runs (the document adds them up as each generation is told) and
-    the done and failed ones so far of the generation being driven (what a run's progress
-    counts). The dashboard's runs list (pages/runs.js, umbrellaProgress) counts the same."""
+    the spent ones so far (done, failed, pruned) of the generation being driven (what a
+    run's progress counts). The dashboard's runs list (pages/runs.js, umbrellaProgress) counts the same."""
     used = int(document.get("evaluations") or 0)
     for run_id in (document.get("pending") or {}).get("runs") or []:
         try:
@@ -43,7 +43,7 @@ def umbrella_evaluations(client: Any, document: dict[str, Any]) -> int:
             if err.status != 404:  # a body run deleted by hand counts nothing
                 raise
             continue
-        used += int(counts.get(EvalStatus.DONE, 0)) + int(counts.get(EvalStatus.FAILED, 0))
+        used += sum(int(counts.get(status, 0)) for status in SPENT_EVAL_STATUSES)
     return used
 
 

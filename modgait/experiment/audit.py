@@ -260,7 +260,7 @@ class Replay:
     checked: int  # of them asked again, equal to the stored vector
     mismatch: int | None = None  # index of the first evaluation that does not fit
     why: str = ""
-    derived_from: str = ""  # a run made of another's first evaluations (dataset.split_prefix_runs)
+    derived_from: str = ""  # a run made of another's first evaluations (grid.split_prefix_runs)
     max_abs_diff: float = 0.0  # largest |asked - stored| of the vectors asked again (0: float for float)
 
     @property
@@ -303,7 +303,7 @@ def replay_run(run: dataset.Run) -> Replay:
         return result(0, 0 if n else None, f"its optimiser cannot be rebuilt: {err}")
     # a run record has an evaluation budget only, so "generations" cannot stop the loop
     replayed = replay_history(BudgetLoop(optimiser, max_evaluations=run.budget),
-                              StoredHistory(run.params, run.fitness, run.statuses, run.generations))
+                              StoredHistory(run.params, run.fitness, run.statuses, run.generations, run.upper_bounds))
     return result(replayed.checked, replayed.mismatch, replayed.why, replayed.max_abs_diff)
 
 

@@ -22,7 +22,7 @@ from typing import Any
 
 from modgait.experiment.grid import Cell, GridConfig, headline_cell
 from modgait.protocol.client import ApiClient, ApiError
-from modgait.protocol.status import CLOSING_RUN_STATUSES, EvalStatus, RunStatus
+from modgait.protocol.status import CLOSING_RUN_STATUSES, SPENT_EVAL_STATUSES, RunStatus
 from modgait.taskmanager.driver import DriverError, GenerationReport
 
 log = logging.getLogger(__name__)
@@ -86,7 +86,7 @@ def runs_by_name(client: ApiClient, cells: Iterable[Cell]) -> dict[str, dict[str
     wanted = {c.name: c for c in cells}
     rank = {RunStatus.FINISHED: 3, RunStatus.RUNNING: 2, RunStatus.CREATED: 2}
     found: dict[str, dict[str, Any]] = {}
-    for run in client.iter_runs():
+    for run in client.iter_runs(archived=True):  # an archived run is still a cell's run
         cell = wanted.get(run.get("name"))  # type: ignore[arg-type]
         if cell is None:
             continue
@@ -246,4 +246,4 @@ class GridExecutor:
 
 def _done(run: dict[str, Any]) -> int:
     counts = run.get("counts") or {}
-    return int(counts.get(EvalStatus.DONE, 0)) + int(counts.get(EvalStatus.FAILED, 0))
+    return sum(int(counts.get(status, 0)) for status in SPENT_EVAL_STATUSES)

@@ -14,7 +14,7 @@ from typing import Any
 
 from modgait.experiment import dataset
 from modgait.experiment.execute import runs_by_name
-from modgait.experiment.grid import Cell
+from modgait.experiment.grid import Cell, split_prefix_runs
 from modgait.experiment.machine import machine_info
 from modgait.protocol.client import ApiClient
 from modgait.protocol.status import RunStatus
@@ -39,6 +39,9 @@ def evaluation_line(cell: Cell, kind: str, run: dict[str, Any], ev: dict[str, An
         "trials_per_evaluation": run.get("trials"), "index": int(ev["index"]),
         "generation": int(ev.get("generation") or 0), "status": ev["status"], "params": ev["params"],
         "fitness": ev.get("fitness"),
+        # a pruned evaluation's bound, what its optimiser was told; only when there is one, so
+        # the lines of every other evaluation are as they always were
+        **({"upper_bound": ev["upper_bound"]} if ev.get("upper_bound") is not None else {}),
         # each trial's claim -> result stamps: the report's compute time is their union (the
         # time some worker process was busy), so pauses between sittings are not counted
         "trials": [{"seed": t.get("seed"), "fitness": t.get("fitness"), "wall_time_s": t.get("wall_time_s"),
@@ -77,7 +80,7 @@ def export(client: ApiClient, groups: Sequence[tuple[str, Sequence[Cell]]], out_
                 finished.append(cell.name)
     # one run per `run` value: the headline-prefix cell's rows are the headline's first ones,
     # an unfinished run of that cell's own keeps its rows under a name of its own
-    lines, metas = dataset.split_prefix_runs(lines, metas)
+    lines, metas = split_prefix_runs(lines, metas)
     out_dir.mkdir(parents=True, exist_ok=True)
     n = dataset.write_jsonl_gz(out_dir / dataset.EVALUATIONS, lines)
     (out_dir / dataset.RUNS).write_text(json.dumps({"machine": machine_info(), "runs": metas}, indent=1,

@@ -46,7 +46,7 @@ from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from modgait.protocol.status import CLOSING_RUN_STATUSES
+from modgait.protocol.status import CLOSING_RUN_STATUSES, EvalStatus
 from modgait.protocol.wire import HELD_OUT, TrialOutcome
 
 from . import rules, validation
@@ -84,6 +84,7 @@ class Batch:
     params: Sequence[Sequence[float]]
     batch_key: str | None
     digest: str
+    prune_below: float | None = None  # the batch's pruning threshold (``rules.settle``)
 
 
 @dataclass(frozen=True)
@@ -187,9 +188,57 @@ class Store(ABC):
         """Returns the Run. Raises ``NotFound``."""
 
     @abstractmethod
-    def list_runs(self, *, status: str | None = None, limit: int = 100, cursor: str | None = None) -> Page:
-        """Runs, newest first. Returns ``(runs, next_cursor)``; ``next_cursor`` is None on
-        the last page. Raises ``InvalidArgument`` for a cursor it did not produce."""
+    def list_runs(
+        self,
+        *,
+        status: str | None = None,
+        limit: int = 100,
+        cursor: str | None = None,
+        tag: str | None = None,
+        include_archived: bool = True,
+    ) -> Page:
+        """Runs, newest first; with ``tag``, only runs with that tag; without
+        ``include_archived``, no archived run. Returns ``(runs, next_cursor)``;
+        ``next_cursor`` is None on the last page. Raises ``InvalidArgument`` for a cursor it
+        did not produce or a tag ``protocol.wire.run_tags`` refuses."""
+
+    def label_run(
+        self, run_id: str, *, tags: Sequence[str] | None = None, note: str | None = None, archived: bool | None = None
+    ) -> dict[str, Any]:
+        """Set what is given of a run's tags (replacing them), note (``""`` clears it) and
+        archived flag, whatever the run's status; ``updated_at`` stays (they are about the
+        run, not its progress). Returns the Run. Raises ``NotFound``; ``InvalidArgument``
+        for tags or a note ``protocol.wire.run_tags``/``run_note`` refuse."""
+        labels = rules.run_labels(tags, note, archived)
+        if not labels:
+            return self.get_run(run_id)
+        return self._label_run(run_id, labels)
+
+    @abstractmethod
+    def _label_run(self, run_id: str, labels: dict[str, Any]) -> dict[str, Any]:
+        """``label_run`` of checked ``labels`` (``tags``: a sorted list, ``note``: str,
+        ``archived``: bool; only those given)."""
+
+    def delete_run(self, run_id: str) -> list[str]:
+        """Remove a closed run for good with its evaluations, trials (jobs), batches,
+        artifacts and validation runs (theirs too). Returns the ids of the runs removed,
+        the run's first. A crash midway leaves the run listed; deleting it again finishes.
+        Raises ``NotFound``; ``Conflict`` (``run_open``, ``rules.check_deletable``) while
+        the run or one of its validations is created or running."""
+        run = self.get_run(run_id)
+        doomed = [run, *self._validation_runs(run_id)]
+        for each in doomed:
+            rules.check_deletable(run_id, each)
+        # the validations first: the run, removed last, stays findable until its parts are gone
+        for each in doomed[::-1]:
+            self._delete_run(each["id"])
+        log.info("run deleted run=%s with %d validation run(s)", run_id, len(doomed) - 1)
+        return [each["id"] for each in doomed]
+
+    @abstractmethod
+    def _delete_run(self, run_id: str) -> None:
+        """Remove one run and everything stored under its id; the run's own record last.
+        Idempotent (an unknown id removes nothing)."""
 
     @abstractmethod
     def update_run(self, run_id: str, *, status: str | None = None, generation: int | None = None) -> dict[str, Any]:
@@ -226,7 +275,7 @@ class Store(ABC):
         made = self._find_validation(validation.validation_key(run_id, top, n, problem))
         created = False
         if made is None:
-            sources, _ = self.list_evaluations(run_id, status="done", sort="-fitness", limit=top, with_metrics=False)
+            sources, _ = self.list_evaluations(run_id, status=EvalStatus.DONE, sort="-fitness", limit=top, with_metrics=False)
             if not sources:
                 raise Conflict("nothing_to_validate", f"run {run_id!r} has no done evaluation to validate")
             made, created = self._insert_validation(validation.validation_spec(run, sources, top, n, problem,
@@ -273,9 +322,15 @@ class Store(ABC):
         generation: int,
         params: Sequence[Sequence[float]],
         batch_key: str | None = None,
+        prune_below: float | None = None,
     ) -> tuple[list[str], bool]:
         """Create one evaluation per vector, with one pending job per trial. A new batch
         updates the run (``updated_at``; a re-post creates nothing and changes nothing).
+        With ``prune_below`` an evaluation is pruned once a trial scores below it
+        (``rules.settle``), and the batch's jobs are handed out trial by trial
+        (``rules.claim_order``: trial 0 of every evaluation before any trial 1), so that the
+        later trials are still queued when the first results arrive and those of a pruned
+        evaluation are cancelled unrun.
 
         Returns:
             ``(ids, created)``. When ``batch_key`` was seen before for this run, returns
@@ -283,9 +338,10 @@ class Store(ABC):
         Raises:
             ``NotFound``; ``Conflict`` (``run_closed``) for a closed run, or
             (``batch_key_conflict``) when the key was used with different vectors;
-            ``InvalidArgument`` for a vector of the wrong dimension (``rules.check_batch``).
+            ``InvalidArgument`` for a vector of the wrong dimension, or ``prune_below`` for a
+            run whose aggregate is not min (``rules.check_batch``).
         """
-        return self._add_evaluations(Batch(run_id, generation, params, batch_key, params_hash(params)))
+        return self._add_evaluations(Batch(run_id, generation, params, batch_key, params_hash(params), prune_below))
 
     @abstractmethod
     def _add_evaluations(self, batch: Batch) -> tuple[list[str], bool]:
@@ -390,10 +446,10 @@ class Store(ABC):
     ) -> list[dict[str, Any]]:
         """Atomically lease up to ``max_jobs`` pending jobs (fewer when the worker, or the
         client ``address`` when given, holds leases near its cap), oldest first (of one run when
-        ``run_id`` is given), reclaiming expired leases first. Of jobs posted at the same
-        instant the order is the backend's: SQLite takes them in the order of the posts,
-        MongoDB by (index in the run, trial), so two runs' batches posted at one instant
-        interleave there. Records the worker as seen.
+        ``run_id`` is given), reclaiming expired leases first; of one batch in
+        ``rules.claim_order``. Of jobs posted at the same instant the order is the backend's:
+        SQLite takes them in the order of the posts, MongoDB by (index in the run, trial), so
+        two runs' batches posted at one instant interleave there. Records the worker as seen.
         With ``plugins`` (the ``"kind:name"`` plugins the worker can run), only jobs of runs
         whose ``requires`` are all among them. Each Job carries its lease's secret,
         ``lease_token``, which its heartbeats and result must present. Returns Jobs

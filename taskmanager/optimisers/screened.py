@@ -23,6 +23,7 @@ kept so that the committed runs recompute.
 
 from __future__ import annotations
 
+import math
 from typing import Any, Literal
 
 import numpy as np
@@ -67,6 +68,11 @@ class ScreenedCMAESOptions(BaseModel):
         le=MAX_BATCH,  # a generation is one batch post
         description="Population of both CMA-ES stages; default pycma's 4 + floor(3 ln n).",
     )
+    prune: bool = Field(
+        True,
+        description="In the screen, skip a vector's remaining trials once one scores below the "
+        "best so far (exact: only the best goes on; a min run only).",
+    )
 
     @field_validator("coordinates")
     @classmethod
@@ -76,9 +82,8 @@ class ScreenedCMAESOptions(BaseModel):
         return value
 
     def descent_options(self) -> CMAESOptions:
-        """The descent's CMA-ES options: a stored ``cma-es`` run with the same seed and the
-        same ``sampling_options`` asked what this descent asks, so its first descent can
-        stand for this one's (see ``on_first_descent``)."""
+        """The descent's CMA-ES options (the refinement's too, with ``refine_sigma``): a
+        ``cma-es`` run with this seed, ``sigma0`` and ``popsize`` asks what the descent asks."""
         return CMAESOptions(sigma0=self.sigma0, popsize=self.popsize)
 
 
@@ -102,12 +107,6 @@ class ScreenedCMAES(Optimiser):
         # the descent is cma-es with this seed, so it asks exactly what `cma-es` asks
         self._cma = CMAES(dimension, seed, self.options.descent_options())
         self._screen_base: np.ndarray | None = None
-
-    @property
-    def on_first_descent(self) -> bool:
-        """True during the descent: every ask so far is what ``cma-es`` with this seed,
-        ``sigma0`` and ``popsize`` asks."""
-        return self.stage == "descent" and self._cma.on_first_descent
 
     def _propose(self) -> np.ndarray:
         if self.stage == "screen":
@@ -141,6 +140,13 @@ class ScreenedCMAES(Optimiser):
         self._cma = CMAES(self.dimension, seed, refine, x0=start)
         self.stage = "refine"
         self.stage_starts["refine"] = self.evaluations
+
+    def prune_below(self) -> float | None:
+        # The screen is exact to prune: the refinement starts from its best, nothing else of
+        # it is kept. The descent and the refinement are CMA-ES, which ranks every point.
+        if self.options.prune and self.pending and self.stage == "screen" and math.isfinite(self._best_f):
+            return self._best_f
+        return None
 
     def _is_done(self) -> bool:
         return self.stage == "refine" and self._cma.done

@@ -13,7 +13,13 @@ from typing import Any
 
 import pymongo
 import pymongo.errors
-from modgait.protocol.status import CLOSING_RUN_STATUSES, OPEN_STATUSES
+from modgait.protocol.status import (
+    CLOSING_RUN_STATUSES,
+    OPEN_STATUSES,
+    EvalStatus,
+    RunStatus,
+    TrialStatus,
+)
 
 from .. import rules
 from ..base import Store
@@ -36,6 +42,7 @@ INDEXES: dict[str, list[tuple[list[tuple[str, int]], dict[str, Any]]]] = {
         ([("validates", ASC), ("created_at", ASC)], {"sparse": True}),  # only validation runs have it
         ([("validation_key", ASC)], {"unique": True, "sparse": True}),
         ([("legacy_key", ASC)], {"unique": True, "sparse": True}),
+        ([("tags", ASC)], {"sparse": True}),  # GET /runs?tag= (only labelled runs have tags)
     ],
     "evaluations": [
         ([("run_id", ASC), ("idx", ASC)], {"unique": True}),
@@ -45,8 +52,9 @@ INDEXES: dict[str, list[tuple[list[tuple[str, int]], dict[str, Any]]]] = {
         ([("staging", ASC)], {"sparse": True}),  # only evaluations of a post in progress
     ],
     "jobs": [
-        ([("pool", ASC), ("status", ASC), ("created_at", ASC), ("idx", ASC), ("trial", ASC)], {}),
-        ([("run_id", ASC), ("status", ASC), ("created_at", ASC), ("idx", ASC), ("trial", ASC)], {}),
+        # the claim order (jobs._CLAIM_ORDER)
+        ([("pool", ASC), ("status", ASC), ("created_at", ASC), ("round", ASC), ("idx", ASC), ("trial", ASC)], {}),
+        ([("run_id", ASC), ("status", ASC), ("created_at", ASC), ("round", ASC), ("idx", ASC), ("trial", ASC)], {}),
         ([("status", ASC), ("lease_expires_at", ASC)], {}),
         ([("evaluation_id", ASC), ("trial", ASC)], {}),
         # the leases a worker or a client address holds (the claim caps count them)
@@ -134,8 +142,8 @@ class MongoBase(Store):
         evaluation update is guarded by status, so a finished evaluation stays finished.
         """
         open_ = {"run_id": run_id, "status": {"$in": list(OPEN_STATUSES)}}
-        self._jobs.update_many(open_, {"$set": {"status": "cancelled", "finished_at": now}})
-        self._evals.update_many(open_, {"$set": {"status": "cancelled", "updated_at": now, "finished_at": now}})
+        self._jobs.update_many(open_, {"$set": {"status": TrialStatus.CANCELLED.value, "finished_at": now}})
+        self._evals.update_many(open_, {"$set": {"status": EvalStatus.CANCELLED.value, "updated_at": now, "finished_at": now}})
 
     def _check_run(self, run_id: str) -> None:
         if self._runs.count_documents({"_id": run_id}, limit=1) == 0:
@@ -146,7 +154,7 @@ class MongoBase(Store):
         doc: dict[str, Any] = {
             "_id": new_id(),
             "name": spec["name"],
-            "status": "created",
+            "status": RunStatus.CREATED.value,
             # user-supplied structures are stored as JSON text: their keys can never be
             # taken for operators, and nothing queries inside them
             "problem": json.dumps(spec["problem"]),
@@ -206,7 +214,8 @@ class MongoBase(Store):
         for doc in list(self._evals.find({"staging": True, "created_at": {"$lt": cutoff}}).limit(100)):
             run = self._runs.find_one({"_id": doc["run_id"]})
             if run is not None and doc["status"] in OPEN_STATUSES and run["status"] not in CLOSING_RUN_STATUSES:
-                insert_ignoring_duplicates(self._jobs, job_docs(run, doc["_id"], doc["idx"], doc["created_at"]))
+                insert_ignoring_duplicates(self._jobs, job_docs(run, doc["_id"], doc["idx"], doc["created_at"],
+                                                                doc.get("prune_below")))
                 if self._is_closing(run["_id"]):
                     self._close_run_work(run["_id"], now)
             self._evals.update_one({"_id": doc["_id"]}, {"$unset": {"staging": ""}})

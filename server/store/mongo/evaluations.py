@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Iterable, Iterator, Sequence
 from typing import Any
 
 import pymongo
 import pymongo.errors
+from modgait.protocol.status import EvalStatus, TrialStatus
 
 from .. import rules
 from ..aggregates import cumulative_best, finite_stats
@@ -44,13 +46,14 @@ class MongoEvaluations(MongoBase):
         rules.check_batch(
             batch.run_id, run_status=run["status"], dimension=run["dimension"], params=batch.params,
             batch_key=batch.batch_key, seen_hash=seen["params_hash"] if seen is not None else None, digest=batch.digest,
+            aggregate_name=run["aggregate"], prune_below=batch.prune_below,
         )  # fmt: skip
         if seen is not None and seen.get("complete"):
             return list(seen["ids"]), False
         if batch.batch_key is not None and seen is None:
             # claim the key first: of two concurrent identical posts exactly one inserts
             seen = {"_id": batch_id, "run_id": batch.run_id, "ids": [new_id() for _ in batch.params],
-                    "params_hash": batch.digest, "complete": False}  # fmt: skip
+                    "params_hash": batch.digest, "complete": False, "prune_below": batch.prune_below}  # fmt: skip
             try:
                 self._mdb.batches.insert_one(seen)
             except pymongo.errors.DuplicateKeyError:
@@ -59,6 +62,8 @@ class MongoEvaluations(MongoBase):
         else:
             created = seen is None
         ids = list(seen["ids"]) if seen is not None else [new_id() for _ in batch.params]
+        if seen is not None and "prune_below" in seen:  # completing a half-written batch: its first threshold
+            batch = dataclasses.replace(batch, prune_below=seen["prune_below"])
         self._insert_batch(run, batch, ids, self._index_range(batch.run_id, seen, len(ids), now), now)
         if seen is not None:
             self._mdb.batches.update_one({"_id": batch_id}, {"$set": {"complete": True}})
@@ -95,10 +100,10 @@ class MongoEvaluations(MongoBase):
         duplicating any of it."""
         evals, jobs = [], []
         for i, (eid, vec) in enumerate(zip(ids, batch.params, strict=True)):
-            doc = eval_doc(run, eid, start + i, batch.generation, vec, now)
+            doc = eval_doc(run, eid, start + i, batch.generation, vec, now, batch.prune_below)
             doc["staging"] = True  # until its jobs are in: see _repair_staged
             evals.append(doc)
-            jobs.extend(job_docs(run, eid, start + i, now))
+            jobs.extend(job_docs(run, eid, start + i, now, batch.prune_below))
         for attempt in range(WRITE_RETRIES + 1):
             try:
                 insert_ignoring_duplicates(self._evals, evals)
@@ -124,11 +129,11 @@ class MongoEvaluations(MongoBase):
         for i, (generation, vec, fitness) in enumerate(items):
             eid, f = new_id(), float(fitness)
             doc = eval_doc(run, eid, start + i, generation, vec, now)
-            doc.update(status="done", fitness=f, n_done=run["trials"], finished_at=now,
+            doc.update(status=EvalStatus.DONE.value, fitness=f, n_done=run["trials"], finished_at=now,
                        tf={str(t): f for t in range(run["trials"])})  # fmt: skip
             evals.append(doc)
             for job in job_docs(run, eid, start + i, now):
-                job.update(status="done", attempt=1, fitness=f, started_at=now, finished_at=now)
+                job.update(status=TrialStatus.DONE.value, attempt=1, fitness=f, started_at=now, finished_at=now)
                 jobs.append(job)
             if rules.is_better(f, start + i, best and (best[0], best[2])):
                 best = (f, eid, start + i)

@@ -34,7 +34,9 @@ from .documents import as_row
 
 log = logging.getLogger("modgait.store")
 
-_CLAIM_ORDER = [("created_at", 1), ("idx", 1), ("trial", 1)]
+# "round" puts a pruning batch's jobs trial by trial (rules.claim_round); jobs stored before
+# it existed lack it, alike within their batch (one created_at), so their order is as before
+_CLAIM_ORDER = [("created_at", 1), ("round", 1), ("idx", 1), ("trial", 1)]
 _FINAL = sorted(FINAL_EVAL_STATUSES)
 
 
@@ -72,10 +74,12 @@ class MongoJobs(MongoBase):
             return []
         eval_ids = sorted({job["evaluation_id"] for job in jobs})
         self._evals.update_many(
-            {"_id": {"$in": eval_ids}, "status": "pending"}, {"$set": {"status": "running", "updated_at": now}}
+            {"_id": {"$in": eval_ids}, "status": EvalStatus.PENDING},
+            {"$set": {"status": EvalStatus.RUNNING.value, "updated_at": now}},
         )
-        params = {doc["_id"]: doc["params"] for doc in self._evals.find({"_id": {"$in": eval_ids}}, {"params": 1})}
-        return [job_record(job, params[job["evaluation_id"]], self._problem(job["run_id"])) for job in jobs]
+        evals = {doc["_id"]: doc for doc in self._evals.find({"_id": {"$in": eval_ids}}, {"params": 1, "prune_below": 1})}
+        return [job_record({**job, "prune_below": evals[job["evaluation_id"]].get("prune_below")},
+                           evals[job["evaluation_id"]]["params"], self._problem(job["run_id"])) for job in jobs]
 
     def _pending_query(self, pool: str, run_id: str | None, plugins: frozenset[str] | None) -> dict[str, Any]:
         """Pending jobs of a pool (of one run; of runs whose ``requires`` are all in
@@ -97,7 +101,7 @@ class MongoJobs(MongoBase):
         query = self._pending_query(pool, run_id, None if plugins is None else frozenset(plugins))
         if self._jobs.count_documents(query, limit=1):
             return True
-        return bool(self._jobs.count_documents({"status": "running", "lease_expires_at": {"$lt": self.clock()}}, limit=1))
+        return bool(self._jobs.count_documents({"status": TrialStatus.RUNNING, "lease_expires_at": {"$lt": self.clock()}}, limit=1))
 
     def _problem(self, run_id: str) -> Any:
         text = self._problems.get(run_id)
@@ -235,22 +239,27 @@ class MongoJobs(MongoBase):
             return
         result = rules.settle(
             [float(v) for v in ev["tf"].values() if v is not None], failed=ev["n_failed"], trials=ev["trials"],
-            aggregate_name=ev["aggregate"],
+            aggregate_name=ev["aggregate"], prune_below=ev.get("prune_below"),
         )  # fmt: skip
         if result is None:
             return
         res = self._evals.update_one(
             {"_id": evaluation_id, "status": {"$nin": _FINAL}},
-            {"$set": {"status": result.status, "fitness": result.fitness, "updated_at": now, "finished_at": now}},
+            {"$set": {"status": result.status, "fitness": result.fitness, "upper_bound": result.upper_bound,
+                      "updated_at": now, "finished_at": now}},
         )
         if not res.modified_count:
             return
-        if result.status == EvalStatus.FAILED:
+        if result.cancels_pending:
             self._jobs.update_many(
-                {"evaluation_id": evaluation_id, "status": TrialStatus.PENDING.value},
+                {"evaluation_id": evaluation_id, "status": {"$in": sorted(rules.cancelled_with(result))}},
                 {"$set": {"status": TrialStatus.CANCELLED.value, "finished_at": now}},
             )
-            log.warning("evaluation failed evaluation=%s run=%s", evaluation_id, ev["run_id"])
+            if result.status == EvalStatus.FAILED:
+                log.warning("evaluation failed evaluation=%s run=%s", evaluation_id, ev["run_id"])
+            else:
+                log.info("evaluation pruned evaluation=%s run=%s upper_bound=%s prune_below=%s", evaluation_id,
+                         ev["run_id"], result.upper_bound, ev.get("prune_below"))
             return
         assert result.fitness is not None  # a done settlement always has one
         self._offer_best(ev["run_id"], evaluation_id, ev["idx"], result.fitness, now)
@@ -296,7 +305,7 @@ class MongoJobs(MongoBase):
             row["_id"]: (row["job"], row["n"])
             for row in self._jobs.aggregate(
                 [
-                    {"$match": {"status": "running"}},
+                    {"$match": {"status": TrialStatus.RUNNING}},
                     {"$group": {"_id": "$worker_id", "job": {"$min": "$_id"}, "n": {"$sum": 1}}},
                 ]
             )

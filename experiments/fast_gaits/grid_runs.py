@@ -60,8 +60,8 @@ def extend_trace(run: Run, budget: int, dimension: int,
             print(f"  {len(ext.fitness):5d} evals  best {ext.best:6.2f}", flush=True)
 
     # exact: an extension is the longer run only if it asks what the stored one asked, float for float
-    replayed = replay_history(loop, StoredHistory(run.params, run.fitness, run.statuses, run.generations), told,
-                              exact=True)
+    replayed = replay_history(loop, StoredHistory(run.params, run.fitness, run.statuses, run.generations,
+                                                  run.upper_bounds), told, exact=True)
     if replayed.mismatch is not None and loop.stop is not None:  # the optimiser stopped before its history ran out
         raise SystemExit(f"extend: the optimiser of {run.name!r} stops after {replayed.checked} of its "
                          f"{n} stored evaluations; nothing to extend")
@@ -147,7 +147,7 @@ def cmd_extend(args: argparse.Namespace) -> None:
 
 def same_path(grid_run: str, data_dir: Path, simulate: bool) -> dict[str, Any]:
     """Compare ``run``'s path with a committed grid run of the CPG's cma-es cell (what is
-    compared: bench/fast_gaits.py's docstring, ``same-path``); returns the record
+    compared: cli.py's docstring, ``same-path``); returns the record
     ``cmd_same_path`` appends."""
     from modgait.sim.problem import parse_problem, resolved_problem
     from modgait.taskmanager.optimisers import make_optimiser, resolved_options
