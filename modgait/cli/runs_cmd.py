@@ -8,7 +8,7 @@ from __future__ import annotations
 import json
 import sys
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import click
 
@@ -25,7 +25,12 @@ from modgait.cli.client_options import (
 )
 from modgait.cli.failures import failure_lines
 from modgait.cli.runs_manage import COMMANDS
-from modgait.cli.umbrella import coevolution_document, held_out_lines
+from modgait.cli.umbrella import (
+    coevolution_document,
+    held_out_lines,
+    may_be_umbrella,
+    umbrella_evaluations,
+)
 from modgait.protocol.status import SPENT_EVAL_STATUSES, EvalStatus, RunStatus
 
 # the values, not the members: click matches an enum Choice by member name (RUNNING), and the
@@ -76,6 +81,7 @@ def _list_runs(server: str, token: str | None, *, status: str | None, limit: int
             found.append(run)
             if len(found) >= limit:
                 break
+        umbrellas = {} if as_json else _umbrellas(client, found)
     if as_json:
         for run in found:
             click.echo(json.dumps(run))
@@ -89,7 +95,7 @@ def _list_runs(server: str, token: str | None, *, status: str | None, limit: int
             + "; start one with: modgait optimise --robot quadruped --controller cpg"
         )
         return
-    rows = [_run_row(run) for run in found]
+    rows = [_run_row(run, umbrellas.get(run["id"])) for run in found]
     click.echo(
         table(
             ["id", "name", "status", "problem", "algorithm", "gen", "evaluations", "best", "age", "tags"],
@@ -115,17 +121,48 @@ def list_cmd(ctx: click.Context, server: str | None, token: str | None, status: 
     _list_runs(server, token, status=status, limit=limit, tag=tag, archived=archived, as_json=as_json)
 
 
-def _run_row(run: dict[str, Any]) -> list[str]:
+class _Umbrella(NamedTuple):
+    """What the list shows of a co-evolution umbrella run, from its document and body runs."""
+
+    loop: str
+    evaluations: int
+    best: float | None
+
+
+def _umbrellas(client: Any, found: list[dict[str, Any]]) -> dict[str, _Umbrella]:
+    """The listed co-evolution umbrellas by run id; only runs without evaluations of their
+    own are looked at (one artifact listing each)."""
+    from modgait.taskmanager.coevolution.driver import DriverError, best_body_run
+
+    umbrellas = {}
+    for run in found:
+        try:
+            document = coevolution_document(client, run["id"]) if may_be_umbrella(run) else None
+        except DriverError:  # an artifact of that name that is no document: listed as a run
+            document = None
+        if document is not None:
+            top = best_body_run(document)
+            umbrellas[run["id"]] = _Umbrella(str((document.get("config") or {}).get("loop", "?")),
+                                             umbrella_evaluations(client, document), None if top is None else top[1])
+    return umbrellas
+
+
+def _run_row(run: dict[str, Any], umbrella: _Umbrella | None = None) -> list[str]:
+    """One row of the list; an umbrella's progress is its body runs' evaluations, its best
+    its best body run's."""
     counts = run.get("counts") or {}
     done = sum(int(counts.get(status, 0)) for status in SPENT_EVAL_STATUSES)
-    budget = (run.get("budget") or {}).get("max_evaluations")
+    algorithm = str((run.get("algorithm") or {}).get("name", ""))
     best = (run.get("best") or {}).get("fitness") if run.get("best") else None
+    if umbrella is not None:
+        algorithm, done, best = f"co-evolution {umbrella.loop}", umbrella.evaluations, umbrella.best
+    budget = (run.get("budget") or {}).get("max_evaluations")
     return [
         str(run["id"]),
         str(run.get("name") or ""),
         str(run["status"]),
         problem_label(run.get("problem") or {}),
-        str((run.get("algorithm") or {}).get("name", "")),
+        algorithm,
         str(run.get("generation", 0)),
         f"{done}/{budget}" if budget else str(done),
         fmt_fitness(best) + (" (all failed)" if best is None and int(counts.get(EvalStatus.FAILED, 0)) else ""),
