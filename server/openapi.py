@@ -44,6 +44,9 @@ REFUSALS: tuple[Refusal, ...] = (
             "a vector whose length is not its run's `dimension` (400 invalid_argument)"),
     Refusal("delete_run", "confirm_mismatch", r"^confirm: must be the run's id",
             "a `confirm` that is not the run's id: the id repeated is the confirmation (400 confirm_mismatch)"),
+    Refusal("create_validation", "invalid_problem", r"",
+            "a `problem_patch` that leaves the run's problem invalid, sets a value to null, or changes its kind or "
+            "dimension (400 invalid_problem, `loc` the patched field)"),
     Refusal("create_validation", "invalid_argument", r"^trials must be a multiple of the run's \d+ trials per evaluation",
             "`trials` that is not a multiple of the run's `trials` (whole held-out evaluations; 400 invalid_argument)"),
     Refusal("create_run", "invalid_options", r"^options: ",

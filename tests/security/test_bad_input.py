@@ -160,7 +160,7 @@ CASES: list[tuple[str, str, str, dict[str, Any], set[int]]] = [
     ("unicode id", "GET", "/runs/%C3%A9t%C3%A9", {}, {404}),
     ("legacy unknown id", "GET", "/get_results", {"params": {"id": "0" * 24}, "legacy": True}, {404, 400}),
     # ---- other
-    ("delete run", "DELETE", "/runs/{run}", {}, {405}),
+    ("delete run without its confirmation", "DELETE", "/runs/{run}", {}, {400}),
     ("unknown route", "GET", "/nope", {}, {404}),
     ("unknown query parameter", "GET", "/runs", {"params": {"where": "1=1"}}, {400}),
     ("lease of another worker", "POST", "/jobs/{job}/heartbeat", {"json": {"worker_id": "intruder", "lease_token": "A" * 43}}, {409}),

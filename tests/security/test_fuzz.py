@@ -116,7 +116,12 @@ def is_documented_refusal(failure: dict[str, Any], op_ids: dict[str, str]) -> bo
     if failure["check"] != "positive_data_acceptance" or failure["status"] != 400 or not isinstance(body, dict):
         return False
     op_id = op_ids.get(failure["operation"], "")
-    return any(r.matches(op_id, body.get("error") or {}) for r in REFUSALS)
+    error = body.get("error") or {}
+    details = error.get("details")
+    if isinstance(details, list) and len(details) > 1:
+        # one request may break several documented rules at once: each detail must be one of them
+        return all(any(r.matches(op_id, {**error, "details": [d]}) for r in REFUSALS) for d in details)
+    return any(r.matches(op_id, error) for r in REFUSALS)
 
 
 def test_documented_refusals_are_operations_of_the_document():
@@ -133,6 +138,12 @@ def test_refusal_matching_needs_every_detail_documented():
     one = {"loc": "sim", "msg": "control_hz (100) cannot exceed the physics rate 1/timestep_s (50)"}
     assert rate.matches("create_run", {"code": "invalid_problem", "details": [one]})
     assert not rate.matches("create_run", {"code": "invalid_problem", "details": [one, {"loc": "sim.friction", "msg": "x"}]})
+    freq = {"loc": "controller", "msg": "freq_min_hz must be smaller than freq_max_hz"}
+    both = {"check": "positive_data_acceptance", "status": 400, "operation": "POST /api/v1/runs",
+            "body": {"error": {"code": "invalid_problem", "details": [one, freq]}}}
+    assert is_documented_refusal(both, operation_ids())
+    both["body"]["error"]["details"].append({"loc": "sim.friction", "msg": "x"})
+    assert not is_documented_refusal(both, operation_ids())
 
 
 @pytest.mark.slow
