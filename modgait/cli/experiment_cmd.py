@@ -249,9 +249,10 @@ def _cells_to_run(study: Any, tuning: bool, grid_config: Any, tune_config: Any, 
                    "left out.")
 @click.option("--held-out/--no-held-out", default=True, show_default=True,
               help="Re-evaluate each finished run's best vector on held-out seeds.")
-@click.option("--held-out-on", type=click.Choice(["local", "server"]), default="local", show_default=True,
-              help="Where: a local process pool, or the server's workers (`modgait validate`, stored with the run). "
-                   "Not for a STUDY: its runs' stored validations are read.")
+@click.option("--held-out-on", type=click.Choice(["server", "local"]), default="server", show_default=True,
+              help="Where: the server's workers (`modgait validate`, stored with the run, so the run's page and "
+                   "`runs show` carry the same scores), or a local process pool (how the committed grid's scores "
+                   "were made, docs/results.md). Not for a STUDY: its runs' stored validations are read.")
 @click.option("--procs", type=click.IntRange(min=1), default=None,
               help="Processes of the local held-out pool (not for a STUDY).")
 @click.option("--computed-on", default=None,
