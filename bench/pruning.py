@@ -90,7 +90,7 @@ def replay(run: dataset.Run, tally: Tally, workers: Sequence[int]) -> None:
         if check.mismatch is not None:
             same = False
             break
-        threshold = prune_threshold(optimiser, "min")
+        threshold = prune_threshold(optimiser, "min", run.trials_per_evaluation)
         told, trials, walls = [], [], []
         for j in stored:
             values = [float(t["fitness"]) for t in run.trials[j] if t.get("fitness") is not None]

@@ -70,12 +70,14 @@ def told_values(evaluation: Mapping[str, Any], objectives: int = 1) -> float | l
     return [float(v) for v in values]
 
 
-def prune_threshold(optimiser: Any, aggregate_name: str) -> float | None:
+def prune_threshold(optimiser: Any, aggregate_name: str, trials: int) -> float | None:
     """The ``prune_below`` a batch is posted with: the optimiser's threshold for its pending
     batch (``Optimiser.prune_below``; None from one without it, a plugin's), for a run whose
-    aggregate is ``min`` only (one trial bounds a min, not a mean)."""
+    aggregate is ``min`` (one trial bounds a min, not a mean) and whose evaluations have
+    more than one trial (with one there is no trial to skip: pruning would only store an
+    upper bound where the full score is known)."""
     ask = getattr(optimiser, "prune_below", None)
-    value = ask() if aggregate_name == "min" and ask is not None else None
+    value = ask() if aggregate_name == "min" and trials > 1 and ask is not None else None
     return float(value) if value is not None and math.isfinite(value) else None
 
 

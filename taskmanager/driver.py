@@ -180,7 +180,7 @@ class RunDriver:
         loop = BudgetLoop(optimiser, max_evaluations=max_evals, max_generations=max_gens)
         while (batch := loop.ask()) is not None:
             generation = batch.generation
-            threshold = prune_threshold(optimiser, run["aggregate"])
+            threshold = prune_threshold(optimiser, run["aggregate"], int(run["trials"]))
             ids, evaluations = self._generation_evaluations(generation, batch.vectors, stored.pop(generation, None),
                                                             result, threshold)
             if generation > current_generation:  # replayed generations are already recorded

@@ -90,6 +90,8 @@ def test_locomotion_run_with_gait_rendering(procs, server, client, tmp_path):
         "random",
         "-o",
         "batch_size=4",
+        "-o",
+        "prune=false",  # every evaluation complete: assert_complete checks each trial
         "--budget",
         "8",
         "--trials",

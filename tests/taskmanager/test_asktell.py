@@ -177,9 +177,10 @@ def test_a_threshold_is_posted_for_min_runs_only() -> None:
         def prune_below(self) -> float | None:
             return 2.0
 
-    assert prune_threshold(Pruning(), "min") == 2.0
-    assert prune_threshold(Pruning(), "mean") is None
-    assert prune_threshold(object(), "min") is None  # an optimiser without prune_below (a plugin's)
+    assert prune_threshold(Pruning(), "min", 3) == 2.0
+    assert prune_threshold(Pruning(), "mean", 3) is None
+    assert prune_threshold(Pruning(), "min", 1) is None  # one trial: nothing to skip, the full score is kept
+    assert prune_threshold(object(), "min", 3) is None  # an optimiser without prune_below (a plugin's)
 
 
 def test_an_ask_that_raises_leaves_the_loop_where_it_was() -> None:
