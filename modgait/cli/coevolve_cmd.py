@@ -13,7 +13,7 @@ from typing import Any
 import click
 
 from modgait.cli.client_options import api_errors, fmt_fitness, make_client, server_options
-from modgait.cli.optimise_cmd import _logging, aggregate_option, trials_option
+from modgait.cli.optimise_cmd import _logging, aggregate_option, seed_option, trials_option
 from modgait.cli.problem_options import (
     key_values,
     parsed_problem_from_options,
@@ -102,12 +102,7 @@ LOOP_NAMES = ("map-elites", "body-ga")
 )
 @trials_option
 @aggregate_option
-@click.option(
-    "--seed",
-    type=click.IntRange(0, 2**31 - 1),
-    default=None,
-    help="Seed of the outer loop and of every body run; default: drawn by the server.",
-)
+@seed_option("Seed of the outer loop and of every body run; default: drawn by the server.")
 @click.option("--name", default=None, help="Name of the umbrella run shown in listings.")
 @click.option("-v", "--verbose", count=True, help="Log what the task manager does (-vv: debug).")
 @click.option("-q", "--quiet", is_flag=True, help="No progress lines, only the summary.")

@@ -48,6 +48,11 @@ aggregate_option = click.option(
 )
 
 
+def seed_option(help: str) -> Any:
+    """``--seed``: the run seeds the server accepts, default drawn by the server."""
+    return click.option("--seed", type=click.IntRange(0, 2**31 - 1), default=None, help=help)
+
+
 def parse_key_values(pairs: tuple[str, ...]) -> dict[str, Any]:
     """``key=value`` pairs of ``--option`` (see ``problem_options.key_values``)."""
     return key_values(pairs, "--option")
@@ -271,12 +276,7 @@ def common_options(func: Any) -> Any:
 )
 @trials_option
 @aggregate_option
-@click.option(
-    "--seed",
-    type=click.IntRange(0, 2**31 - 1),
-    default=None,
-    help="Run seed (optimiser + trial seeds); default: drawn by the server.",
-)
+@seed_option("Run seed (optimiser + trial seeds); default: drawn by the server.")
 @click.option("--name", default=None, help="Run name shown in listings.")
 @click.option(
     "--validate",
