@@ -29,6 +29,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from modgait.protocol.aggregates import prunes
 from modgait.protocol.status import EvalStatus
 from modgait.server.store.rules import claim_order
 from modgait.sim.problem import parse_problem
@@ -56,7 +57,7 @@ class Tally:
 
 def first_below(fitnesses: Sequence[float], threshold: float) -> int | None:
     """The index of the first trial strictly below the threshold (the one that prunes)."""
-    return next((t for t, f in enumerate(fitnesses) if f < threshold), None)
+    return next((t for t, f in enumerate(fitnesses) if prunes(f, threshold)), None)
 
 
 def scheduled_skips(trials: list[list[float]], walls: list[list[float]], threshold: float, workers: int) -> int:
@@ -66,7 +67,7 @@ def scheduled_skips(trials: list[list[float]], walls: list[list[float]], thresho
     skipped = 0
     for i, t in claim_order(len(trials), len(trials[0]) if trials else 0, threshold):
         now = heapq.heappop(free)
-        if any(at <= now and f < threshold for at, f in done[i]):
+        if any(at <= now and prunes(f, threshold) for at, f in done[i]):
             skipped += 1
             heapq.heappush(free, now)
             continue

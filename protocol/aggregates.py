@@ -16,6 +16,13 @@ AGGREGATES = ("min", "mean", "max", "median")  # what a run's ``aggregate`` may 
 HELD_OUT_EVALUATIONS = 3  # held-out evaluations of a vector unless told otherwise (server and local alike)
 
 
+def prunes(fitness: float, prune_below: float | None) -> bool:
+    """Does a trial of this fitness prune its evaluation (a ``min`` run's batch posted with
+    ``prune_below``)? Strictly below: a tie could still be the best. The server settles
+    evaluations by it and a worker skips the held trials of one it prunes."""
+    return prune_below is not None and fitness < prune_below
+
+
 def aggregate(name: str, values: Sequence[float]) -> float:
     """The evaluation fitness from its trial fitnesses."""
     if not values:

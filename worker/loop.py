@@ -26,6 +26,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
+from modgait.protocol.aggregates import prunes
 from modgait.protocol.client import ApiClient, ApiError, Retry, ServerUnavailable
 from modgait.protocol.wire import MAX_ERROR_CHARS  # the server refuses longer error texts
 from modgait.sim.plugins import runnable as runnable_plugins
@@ -356,8 +357,7 @@ class Worker:
             log.info("job %s %s: fitness %.6g in %.2fs", job_id, label, body["fitness"], wall)
         self._last_job = time.monotonic()
         self.outbox.add(job, body, label)
-        threshold = job.get("prune_below")
-        return threshold is not None and "fitness" in body and body["fitness"] < threshold
+        return "fitness" in body and prunes(body["fitness"], job.get("prune_below"))
 
     def _problem_of(self, job: dict[str, Any]) -> Any:
         """The job's problem, prepared by the evaluator once per run."""

@@ -16,7 +16,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
-from modgait.protocol.aggregates import aggregate, aggregate_objectives
+from modgait.protocol.aggregates import aggregate, aggregate_objectives, prunes
 from modgait.protocol.status import (
     CLOSING_RUN_STATUSES,
     FINAL_EVAL_STATUSES,
@@ -238,7 +238,7 @@ def settle(
     objective's aggregate (``protocol.aggregates.aggregate_objectives``)."""
     if failed:
         return Settlement(EvalStatus.FAILED.value)
-    if prune_below is not None and done and min(done) < prune_below:
+    if done and prunes(min(done), prune_below):
         return Settlement(EvalStatus.PRUNED.value, upper_bound=float(min(done)))
     if len(done) < trials:
         return None
