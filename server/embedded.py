@@ -22,7 +22,7 @@ from contextlib import contextmanager
 from typing import Any
 
 import requests
-from werkzeug.serving import make_server
+from werkzeug.serving import ThreadedWSGIServer
 
 from .app import create_app
 
@@ -48,6 +48,37 @@ class LiveServer(str):
     def headers(self) -> dict[str, str]:
         """Authorization header for this server's token (empty without one)."""
         return {"Authorization": f"Bearer {self.token}"} if self.token else {}
+
+
+class _JoinableServer(ThreadedWSGIServer):
+    """werkzeug's threaded server, keeping its request threads so that stopping can wait
+    for them. They stay daemon threads (a stuck client never blocks the exit), but a
+    request left running when the interpreter finalises is cut off mid-call; inside a
+    compiled extension (pydantic-core) that aborts the whole process ("FATAL: exception
+    not rethrown")."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._handlers: set[threading.Thread] = set()
+        self._handlers_lock = threading.Lock()
+
+    def process_request_thread(self, request: Any, client_address: Any) -> None:
+        me = threading.current_thread()
+        with self._handlers_lock:
+            self._handlers.add(me)
+        try:
+            super().process_request_thread(request, client_address)
+        finally:
+            with self._handlers_lock:
+                self._handlers.discard(me)
+
+    def join_handlers(self, timeout_s: float) -> None:
+        """Wait up to ``timeout_s`` in all for the requests in flight to end."""
+        deadline = time.monotonic() + timeout_s
+        with self._handlers_lock:
+            handlers = list(self._handlers)
+        for thread in handlers:
+            thread.join(max(0.0, deadline - time.monotonic()))
 
 
 def free_port(host: str = "127.0.0.1") -> int:
@@ -93,8 +124,7 @@ def live_server(
         settings["STORE_URL"] = store_url
     app = create_app(settings)
     logging.getLogger("werkzeug").setLevel(logging.WARNING)
-    server = make_server(host, port, app, threaded=True)
-    server.daemon_threads = True  # a long poll in flight never blocks shutdown
+    server = _JoinableServer(host, port, app)
     thread = threading.Thread(target=server.serve_forever, name="modgait-live-server", daemon=True)
     thread.start()
     url = f"http://{host}:{server.server_port}"
@@ -102,8 +132,10 @@ def live_server(
     try:
         yield LiveServer(url, token=token, app=app, store=holder.get())
     finally:
+        app.extensions["modgait"].end_long_polls()  # waiting claims answer now
         server.shutdown()
         server.server_close()
         thread.join(timeout=5)
+        server.join_handlers(timeout_s=10)  # before the store closes under them
         if settings.get("STORE") is None:
             holder.close()

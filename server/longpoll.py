@@ -28,9 +28,18 @@ class Notifier:
     def __init__(self) -> None:
         self._cond = threading.Condition()
         self._version = 0
+        self._closed = False
 
     def notify(self) -> None:
         with self._cond:
+            self._version += 1
+            self._cond.notify_all()
+
+    def close(self) -> None:
+        """The server is stopping: every waiter checks once more and answers now, and
+        later waits do not wait (so in-flight requests end and can be joined)."""
+        with self._cond:
+            self._closed = True
             self._version += 1
             self._cond.notify_all()
 
@@ -53,7 +62,7 @@ class Notifier:
             if result is not None:
                 return result
             remaining = deadline - time.monotonic()
-            if remaining <= 0:
+            if remaining <= 0 or self._closed:
                 return None
             with self._cond:
                 if self._version == seen:

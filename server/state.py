@@ -69,6 +69,11 @@ class ServerState:
     def store(self) -> Store:
         return self.store_holder.get()
 
+    def end_long_polls(self) -> None:
+        """Answer every waiting long poll now (the server is stopping)."""
+        self.jobs_changed.close()
+        self.results_changed.close()
+
 
 def state() -> ServerState:
     return current_app.extensions["modgait"]

@@ -86,3 +86,28 @@ def test_load_bench_pins_the_server_apart_from_the_load(tmp_path):
             assert requests.get(f"{srv}/api/v1/health", timeout=5).status_code == 200
     finally:
         os.sched_setaffinity(0, mine)
+
+
+def test_stopping_answers_long_polls_and_waits_for_requests_in_flight(tmp_path):
+    """Leaving ``live_server`` ends the claims that wait (instead of leaving them to be cut
+    off when the interpreter exits, which aborts a process inside pydantic-core) and
+    returns only once the requests in flight have answered."""
+    import threading
+
+    answers: list[int] = []
+    with live_server(f"sqlite:///{tmp_path}/m.db") as srv:
+        def claim() -> None:
+            r = requests.post(f"{srv}/api/v1/jobs/claim", json={"worker_id": "w-1-0", "max_jobs": 1, "wait_s": 30}, timeout=60)
+            answers.append(r.status_code)
+
+        waiter = threading.Thread(target=claim)
+        waiter.start()
+        deadline = time.monotonic() + 30
+        while srv.app.extensions["modgait"].slots.waiting == 0 and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert srv.app.extensions["modgait"].slots.waiting == 1
+        started = time.monotonic()
+    assert time.monotonic() - started < 20  # the 30 s wait was cut short
+    waiter.join(timeout=10)
+    assert answers == [200]
+    assert srv.app.extensions["modgait"].slots.waiting == 0

@@ -58,3 +58,15 @@ def test_slots():
     assert slots.waiting == 0
     with LongPollSlots(None).slot() as unlimited:
         assert unlimited
+
+
+def test_close_answers_a_waiter_now_and_later_waits_do_not_wait():
+    notifier, answers = Notifier(), []
+    waiter = threading.Thread(target=lambda: answers.append(notifier.wait_for(lambda: None, 60, min_poll_s=30, max_poll_s=30)))
+    waiter.start()
+    time.sleep(0.2)
+    notifier.close()
+    waiter.join(timeout=20)
+    assert not waiter.is_alive() and answers == [None]  # not the 60 s timeout
+    calls = []
+    assert notifier.wait_for(lambda: calls.append(1), 60) is None and calls == [1]  # checked once, no wait
