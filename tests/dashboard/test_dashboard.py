@@ -653,7 +653,7 @@ def test_a_coevolution_umbrella_run_says_what_it_is_and_links_its_best_body_run(
     loco = {"kind": "locomotion", "robot": {"preset": "quadruped"}, "controller": {"type": "cpg"}}
     with live_server(f"sqlite:///{tmp_path}/umbrella.db") as url:
         api = synth.Api(url)
-        umbrella = api.post("/runs", {"name": "coevolve", "problem": loco, "trials": 1})
+        umbrella = api.post("/runs", {"name": "coevolve", "problem": loco, "trials": 1, "budget": {"max_evaluations": 20}})
         bodies = [api.post("/runs", {"name": f"{umbrella['id']}/g0/b{k}", "problem": loco, "trials": 1})
                   for k in range(2)]
         told = [{"generation": 0, "run_id": b["id"], "fitness": f, "evaluations": 4}
@@ -666,6 +666,11 @@ def test_a_coevolution_umbrella_run_says_what_it_is_and_links_its_best_body_run(
         line = css(browser, ".umbrella")[0].text
         assert "umbrella run of a co-evolution (map-elites): it has no evaluations of its own" in line
         assert "2 finished, 8 evaluations" in line and f"Best body run: {bodies[1]['id']} (fitness 0.9" in line
+        # its counts are its body runs', not the zeros of a run that has no evaluations
+        stats = wait_for(browser, lambda d: css(d, ".umbrella-counts"), what="the umbrella's counts")[0].text.lower()
+        assert "8 / 20" in stats and "progress (body runs' evaluations)" in stats and "pending" not in stats
+        assert css(browser, "[data-count='body runs finished']")[0].text == "2"
+        assert css(browser, "#best-fitness")[0].text.startswith("0.9")
         # its curve card points at the outer loop, not at a task manager that "has not posted"
         def page(d: Any) -> str:
             return d.find_element("tag name", "body").text

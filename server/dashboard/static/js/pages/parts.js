@@ -54,6 +54,22 @@ export function counts(run) {
       h("span", { class: "stat-label" }, "best fitness")));
 }
 
+// An umbrella run's counts are its body runs' (it has no evaluations of its own): how many
+// have finished and are learning, the evaluations they used of its budget, the best score.
+export function umbrellaCounts(run, { finished, learning, evaluations, best }) {
+  const stat = (label, value, cls = null) => h("div", { class: ["stat", cls] },
+    h("span", { class: "stat-value", dataset: { count: label } }, value), h("span", { class: "stat-label" }, label));
+  const p = fmt.progress(run, evaluations);
+  return h("div", { class: "stats umbrella-counts" },
+    stat("body runs finished", fmt.int(finished), "st-done"),
+    stat("body runs learning", fmt.int(learning), "st-running"),
+    h("div", { class: "stat stat-wide" }, h("span", { class: "stat-value" }, p.label),
+      h("span", { class: "stat-label" }, "progress (body runs' evaluations)")),
+    h("div", { class: "stat stat-wide" },
+      h("span", { class: "stat-value", id: "best-fitness", dataset: { fitness: best ?? "" } }, fmt.fitness(best)),
+      h("span", { class: "stat-label" }, "best body run's fitness")));
+}
+
 export function learningCurve(target, generations, unit = null) {
   const pts = (key) => generations.map((g) => ({ x: g.generation, y: g[key] }));
   const byGen = new Map(generations.map((g) => [g.generation, g]));

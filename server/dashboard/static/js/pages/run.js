@@ -14,7 +14,7 @@ import { importanceBars, parallel, slices } from "../analysis.js";
 import { mount } from "../charts.js";
 import { labels, tagChips } from "./labels.js";
 import * as parts from "./parts.js";
-import { serverArgs, statusBadge, workerCommand } from "./runs.js";
+import { serverArgs, statusBadge, umbrellaEvaluations, workerCommand } from "./runs.js";
 
 const POLL_MS = 2000;
 const BEST_N = 10;
@@ -47,6 +47,7 @@ export async function render(ctx, [runId]) {
   const notice = h("div", { class: "notice" });
   const umbrella = h("div", { class: "umbrella" }); // what a co-evolution's umbrella run is
   const summary = card(null);
+  let umbrellaCounts = null; // what the counts card shows of an umbrella run (parts.umbrellaCounts)
   const curve = card("Learning curve");
   const dist = card("Fitness distribution");
   const trk = card("Ground tracks of the best evaluations");
@@ -119,7 +120,7 @@ export async function render(ctx, [runId]) {
         run.archived ? h("span", { class: "badge archived" }, "archived") : null,
         tagChips(run.tags),
         cancel));
-    replace(summary.body, parts.counts(run));
+    replace(summary.body, umbrellaCounts ? parts.umbrellaCounts(run, umbrellaCounts) : parts.counts(run));
     replace(conf.body, parts.settings(run));
     // redrawn only when the labels change, so a note being typed survives the polls
     const sig = JSON.stringify([run.tags, run.note, run.archived, fmt.LIVE_STATUSES.has(run.status)]);
@@ -320,6 +321,9 @@ export async function render(ctx, [runId]) {
     for (const c of [dist, trk, best, held]) c.hidden = true;
     const told = (doc.told || []).filter((t) => Number.isFinite(t.fitness));
     const top = told.reduce((a, t) => (a === null || t.fitness > a.fitness ? t : a), null);
+    umbrellaCounts = { finished: (doc.told || []).length, learning: (doc.pending?.runs || []).length,
+      evaluations: await umbrellaEvaluations(doc, opts), best: top ? top.fitness : null };
+    replace(summary.body, parts.umbrellaCounts(run, umbrellaCounts));
     replace(umbrella, h("p", {},
       `This is the umbrella run of a co-evolution (${doc.config?.loop || "?"}): it has no evaluations of its own; `
         + `its bodies learn in body runs (${(doc.told || []).length} finished, ${doc.evaluations ?? 0} evaluations). `,

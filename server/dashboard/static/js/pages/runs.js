@@ -29,7 +29,7 @@ function mayBeUmbrella(run) {
 // The evaluations an umbrella's body runs have used (umbrella_evaluations in
 // modgait/cli/umbrella.py): the told body runs' (counted in the document) and the spent ones
 // so far of the generation being driven (what fmt.progress counts of a run).
-async function umbrellaEvaluations(doc, opts) {
+export async function umbrellaEvaluations(doc, opts) {
   const driven = await Promise.all((doc.pending?.runs || []).map((id) => api(`/runs/${enc(id)}`, opts)
     .then((body) => fmt.progress(body).done)
     .catch((err) => {
