@@ -79,6 +79,23 @@ def mismatch(run: dict[str, Any], cell: Cell) -> str | None:
     return None
 
 
+def _coevolution_mismatch(client: ApiClient, run: dict[str, Any], cell: Cell) -> str | None:
+    """Why a run named as a co-evolution cell is not its umbrella (None: it is): the run's
+    settings say nothing of the outer loop, its document does."""
+    config = getattr(cell, "coevolution", None)
+    if config is None:
+        return None
+    from modgait.taskmanager.coevolution.driver import read_document
+
+    try:
+        document = read_document(client, run["id"])
+    except DriverError:
+        return "it is no co-evolution (it has no co-evolution document)"
+    if document["config"] != config.model_dump(mode="json"):
+        return "its co-evolution configuration differs"
+    return None
+
+
 def runs_by_name(client: ApiClient, cells: Iterable[Cell]) -> dict[str, dict[str, Any]]:
     """The server's run for each cell, by name. A run whose settings differ from the
     cell's (see `mismatch`) is stale and never chosen. With duplicates (e.g. a run created
@@ -90,7 +107,7 @@ def runs_by_name(client: ApiClient, cells: Iterable[Cell]) -> dict[str, dict[str
         cell = wanted.get(run.get("name"))  # type: ignore[arg-type]
         if cell is None:
             continue
-        why = mismatch(run, cell)
+        why = mismatch(run, cell) or _coevolution_mismatch(client, run, cell)
         if why is not None:
             log.warning("run %s (%s) is stale: %s; a new run will be made for this cell", run["id"],
                         cell.name, why)
@@ -199,9 +216,12 @@ class GridExecutor:
                 self._new_evaluations += report.size
 
     def _one(self, client: ApiClient, cell: Cell, run: dict[str, Any] | None) -> Outcome:
-        outcome = self._drive(client, cell, run)
+        coevolution = getattr(cell, "coevolution", None) is not None
+        outcome = self._coevolve(client, cell, run) if coevolution else self._drive(client, cell, run)
         if outcome.status == RunStatus.FINISHED and outcome.run_id is not None:
-            outcome.held_out = self._validate(client, cell, outcome.run_id)
+            held = outcome.run_id if not coevolution else self._best_body_run(client, outcome)
+            outcome.held_out = self._validate(client, cell, held) if held else {
+                ground: None for ground in cell.held_out_grounds}
             failed = [ground or "its own problem" for ground, score in outcome.held_out.items() if score is None]
             if failed:
                 outcome.action, outcome.message = "error", f"held-out validation failed on {', '.join(failed)}"
@@ -221,6 +241,58 @@ class GridExecutor:
             log.info("cell %s: held out on %s: validation %s %s, score %s", cell.name, ground or "its own problem",
                      done["id"], done["status"], scores[ground])
         return scores
+
+    @staticmethod
+    def _best_body_run(client: ApiClient, outcome: Outcome) -> str | None:
+        """A finished co-evolution's best body run: its best body's brain is what is held out,
+        as a fixed-body run's best vector is (None: no body walked at all)."""
+        from modgait.taskmanager.coevolution.driver import best_body_run, read_document
+
+        best = best_body_run(read_document(client, outcome.run_id))  # type: ignore[arg-type]
+        if best is None:
+            outcome.message = "no body of the co-evolution has a score"
+        return None if best is None else best[0]
+
+    def _coevolve(self, client: ApiClient, cell: Cell, run: dict[str, Any] | None) -> Outcome:
+        """A co-evolution cell: its umbrella run created, resumed or reused as ``modgait
+        coevolve`` and ``modgait resume`` drive it (``taskmanager.coevolution.driver``), with
+        the cell's budget as its total evaluations."""
+        from modgait.taskmanager.coevolution.driver import (
+            CoevolutionDriver,
+            OuterReport,
+            best_body_run,
+            create_coevolution,
+            read_document,
+        )
+
+        config = cell.coevolution  # type: ignore[attr-defined]
+        if run is not None and run["status"] in _TERMINAL_BAD:
+            return Outcome(cell, "skipped", run["id"], run["status"],
+                           message=f"run {run['id']} is {run['status']}; delete it to redo this cell")
+        if run is None:
+            run = create_coevolution(client, cell.problem(), config, seed=cell.seed, trials=cell.trials,
+                                     aggregate=cell.aggregate, name=cell.name)  # type: ignore[attr-defined]
+            action = "created"
+            log.info("cell %s: created co-evolution %s", cell.name, run["id"])
+        elif run["status"] == RunStatus.FINISHED:
+            action = "reused"
+        else:
+            action = "resumed"
+            log.info("cell %s: resuming co-evolution %s (%s)", cell.name, run["id"], run["status"])
+        document = read_document(client, run["id"])
+        if action == "reused":
+            best = best_body_run(document)
+            return Outcome(cell, action, run["id"], RunStatus.FINISHED, int(document["evaluations"]),
+                           None if best is None else best[1])
+        counted = [int(document["evaluations"])]
+
+        def count(report: OuterReport) -> None:  # evaluations of the generations told in this session
+            with self._lock:
+                self._new_evaluations += report.evaluations - counted[0]
+            counted[0] = report.evaluations
+
+        result = CoevolutionDriver(client, run["id"], client_factory=self.make_client, on_generation=count).drive()
+        return Outcome(cell, action, run["id"], result.status, result.evaluations, result.best_fitness)
 
     def _drive(self, client: ApiClient, cell: Cell, run: dict[str, Any] | None) -> Outcome:
         from modgait.taskmanager.manager import run_to_end

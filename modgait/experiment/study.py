@@ -44,7 +44,7 @@ import json
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 from pydantic import (
     BaseModel,
@@ -57,7 +57,11 @@ from pydantic import (
 
 from modgait.experiment.grid import Cell
 
+if TYPE_CHECKING:
+    from modgait.taskmanager.coevolution.config import CoevolutionConfig
+
 STUDY_FILE = "study.json"  # the study as read, in its exported folder
+EVOLVED = "evolved"  # a co-evolution cell's robot: its bodies are evolved, the problem's robot is replaced
 OWN = ""  # the one held-out ground of a study without `held_out`: each run's own problem
 NAME_PATTERN = r"^[a-z0-9][a-z0-9_-]{0,39}$"  # goes into run names and file names
 Name = Annotated[str, StringConstraints(pattern=NAME_PATTERN)]
@@ -70,23 +74,46 @@ class StudyError(ValueError):
 Budget = Annotated[int, Field(ge=1)]
 
 
+class CoevolveSpec(BaseModel):
+    """A method that co-evolves bodies and brains (``modgait coevolve``'s settings): the outer
+    loop, each body's CMA-ES budget and options, Lamarckian starts, and how many elites the
+    co-evolution validates on its own problem at its end. Its total budget is the cell's."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    loop: Literal["map-elites", "body-ga"]
+    inner_budget: Budget
+    lamarckian: bool = False
+    loop_options: dict[str, Any] = Field(default_factory=dict)
+    inner_options: dict[str, Any] = Field(default_factory=dict)
+    validate_top: Annotated[int, Field(ge=1, le=100)] = 3
+
+
 class MethodSpec(BaseModel):
-    """An optimiser with options, or a named recipe (explicit algorithm/options win), and
-    the budgets and problems it runs on (default: the study's budgets, every problem)."""
+    """An optimiser with options, a named recipe (explicit algorithm/options win), or a
+    co-evolution (``coevolve``), and the budgets and problems it runs on (default: the
+    study's budgets, every problem)."""
 
     model_config = ConfigDict(extra="forbid")
 
     algorithm: str | None = None
     options: dict[str, Any] = Field(default_factory=dict)
     recipe: str | None = None
+    coevolve: CoevolveSpec | None = None
     note: str = ""
     budgets: Annotated[list[Budget], Field(min_length=1)] | None = None
     problems: Annotated[list[Name], Field(min_length=1)] | None = None
 
     @model_validator(mode="after")
     def _something(self) -> MethodSpec:
-        if self.algorithm is None and self.recipe is None:
-            raise ValueError("give an algorithm or a recipe")
+        if self.coevolve is not None:
+            given = [key for key in ("algorithm", "recipe", "options") if getattr(self, key)]
+            if given:
+                # every body's brain is learned by CMA-ES: its options are coevolve.inner_options
+                raise ValueError(f"{', '.join(given)}: a co-evolution method has none (its bodies learn by "
+                                 "CMA-ES; give its options as coevolve.inner_options)")
+        elif self.algorithm is None and self.recipe is None:
+            raise ValueError("give an algorithm or a recipe (or coevolve, for a co-evolution)")
         return self
 
 
@@ -170,6 +197,7 @@ class StudyCell(Cell):
     aggregate: str = "min"
     recipe: str = ""
     held_out_json: str = "{}"  # the study's held-out grounds: name -> problem patch ({"": {}} without any)
+    coevolve_json: str = ""  # a co-evolution cell's CoevolutionConfig (its budget the cell's); "" for others
 
     @property
     def name(self) -> str:
@@ -196,9 +224,27 @@ class StudyCell(Cell):
         run's own problem, for a study without ``held_out``)."""
         return json.loads(self.held_out_json)  # type: ignore[no-any-return]
 
+    @property
+    def coevolution(self) -> CoevolutionConfig | None:
+        """A co-evolution cell's configuration (one umbrella run, ``taskmanager.coevolution``);
+        None for an ordinary run."""
+        if not self.coevolve_json:
+            return None
+        from modgait.taskmanager.coevolution.config import CoevolutionConfig
+
+        return CoevolutionConfig.model_validate_json(self.coevolve_json)
+
     def spec(self) -> dict[str, Any]:
+        """The body of POST /runs for this cell; a co-evolution's umbrella run as
+        ``modgait coevolve`` makes it (``coevolution.driver.umbrella_spec``)."""
         from modgait.taskmanager.driver import run_spec
 
+        config = self.coevolution
+        if config is not None:
+            from modgait.taskmanager.coevolution.driver import umbrella_spec
+
+            return umbrella_spec(self.problem(), config, seed=self.seed, trials=self.trials,
+                                 aggregate=self.aggregate, name=self.name)
         return run_spec(self.problem(), algorithm=self.algorithm, options=self.options,
                         max_evaluations=self.budget, trials=self.trials, aggregate=self.aggregate,
                         seed=self.seed, name=self.name)
@@ -259,6 +305,8 @@ def _cell(spec: StudySpec, problem_name: str, problem: dict[str, Any], method_na
 
     where = f"problem {problem_name!r} x method {method_name!r}"
     document = {"kind": "locomotion", **problem}
+    if method.coevolve is not None:
+        return _coevolution_cell(spec, problem_name, document, method_name, method.coevolve, seed, budget, grounds)
     try:
         resolved = resolve(method.recipe, document, algorithm=method.algorithm, options=method.options,
                            budget=budget)
@@ -283,6 +331,44 @@ def _cell(spec: StudySpec, problem_name: str, problem: dict[str, Any], method_na
                      options_json=json.dumps(options, sort_keys=True),
                      problem_json=json.dumps(normal, sort_keys=True), aggregate=spec.aggregate,
                      recipe=method.recipe or "", held_out_json=grounds)
+
+
+def _coevolution_cell(spec: StudySpec, problem_name: str, document: dict[str, Any], method_name: str,
+                      coevolve: CoevolveSpec, seed: int, budget: int | None, grounds: str) -> StudyCell:
+    """A co-evolution's cell: one umbrella run over the problem (its robot replaced by every
+    body), checked as ``modgait coevolve`` checks it before anything is stored."""
+    from modgait.sim.problem import ProblemError, new_problem
+    from modgait.taskmanager.coevolution.config import (
+        INNER_ALGORITHM,
+        CoevolutionConfig,
+        CoevolutionConfigError,
+        check_config,
+    )
+
+    where = f"problem {problem_name!r} x method {method_name!r}"
+    if budget is None:
+        raise StudyError(f"{where}: no budget (a co-evolution's is the study's or the method's budgets)")
+    try:
+        parsed = new_problem(document)
+    except ProblemError as err:
+        raise StudyError(f"{where}: {err}") from None
+    normal = parsed.model_dump(mode="json")
+    try:
+        config = CoevolutionConfig(**coevolve.model_dump(), budget=budget)
+        inner = check_config(config, normal)
+    except ValidationError as exc:
+        raise StudyError(f"{where}: coevolve: {exc.errors(include_url=False)[0]['msg']}") from None
+    except CoevolutionConfigError as err:
+        # its message names the configuration's field: budget is the cell's, the rest coevolve's
+        field = str(err) if str(err).startswith("budget") else f"coevolve.{err}"
+        raise StudyError(f"{where}: {field}") from None
+    controller = (normal.get("controller") or {}).get("type") or normal["kind"]
+    duration = float((normal.get("sim") or {}).get("duration_s") or 0.0)
+    return StudyCell(controller, method_name, seed, budget, duration, spec.trials, EVOLVED, spec.name,
+                     tag=problem_name, study=spec.name, method_algorithm=INNER_ALGORITHM,
+                     options_json=json.dumps(inner, sort_keys=True), problem_json=json.dumps(normal, sort_keys=True),
+                     aggregate=spec.aggregate, held_out_json=grounds,
+                     coevolve_json=config.model_dump_json())
 
 
 def parse_study(data: Any, path: Path) -> Study:

@@ -106,6 +106,36 @@ def body_problem(base: dict[str, Any], body: ModuleSpec) -> dict[str, Any]:
     return {**base, "robot": {"body": body.model_dump(mode="json")}}
 
 
+def umbrella_spec(
+    problem: dict[str, Any],
+    config: CoevolutionConfig,
+    *,
+    seed: int | None = None,
+    trials: int = 3,
+    aggregate: str = "min",
+    name: str | None = None,
+) -> dict[str, Any]:
+    """The umbrella run's body of POST /runs (the base problem, the inner CMA-ES with its
+    options resolved, the total budget), after every check of ``check_config``
+    (CoevolutionConfigError naming the field). A study's co-evolution cell is this run too."""
+    inner = check_config(config, problem)
+    if config.validate_trials is not None and config.validate_trials % trials:
+        raise CoevolutionConfigError(
+            f"validate_trials: {config.validate_trials} held-out trials are not whole "
+            f"evaluations of {trials} trials"
+        )
+    return run_spec(
+        problem,
+        algorithm=INNER_ALGORITHM,
+        options=inner,
+        max_evaluations=config.budget,
+        trials=trials,
+        aggregate=aggregate,
+        seed=seed,
+        name=name or f"coevolve-{config.loop}",
+    )
+
+
 def create_coevolution(
     client: ApiClient,
     problem: dict[str, Any],
@@ -118,22 +148,7 @@ def create_coevolution(
 ) -> dict[str, Any]:
     """Check everything (CoevolutionConfigError naming the field: nothing is stored), then
     create the umbrella run and store its document. Returns the umbrella run."""
-    inner = check_config(config, problem)
-    if config.validate_trials is not None and config.validate_trials % trials:
-        raise CoevolutionConfigError(
-            f"validate_trials: {config.validate_trials} held-out trials are not whole "
-            f"evaluations of {trials} trials"
-        )
-    spec = run_spec(
-        problem,
-        algorithm=INNER_ALGORITHM,
-        options=inner,
-        max_evaluations=config.budget,
-        trials=trials,
-        aggregate=aggregate,
-        seed=seed,
-        name=name or f"coevolve-{config.loop}",
-    )
+    spec = umbrella_spec(problem, config, seed=seed, trials=trials, aggregate=aggregate, name=name)
     run = client.create_run(spec)
     document: dict[str, Any] = {
         "format": DOCUMENT_FORMAT,

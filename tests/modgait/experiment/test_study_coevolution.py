@@ -1,0 +1,107 @@
+"""Co-evolution in a study file: a co-evolution cell (one umbrella run, as `modgait coevolve`
+makes it) beside a fixed-body cell at the same budget, through a live server and a worker,
+reused by a rerun, exported with its body runs and reported per arm."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+from modgait.protocol.client import ApiClient
+
+from modgait.cli import main
+from modgait.experiment.study import StudyError, load_study
+
+SHORT = {"duration_s": 0.3, "settle_max_s": 0.0}
+# one co-evolution of 2 bodies (1 random, then 1 child) of 4 evaluations each, against CMA-ES on
+# the quadruped at the same 8 evaluations; one 0.3 s trial per evaluation, held out on flat ground
+COEVOLUTION = {
+    "name": "coevo",
+    "problems": {
+        "evolved": {"robot": {"preset": "quadruped"}, "controller": {"type": "cpg"}, "sim": SHORT},
+        "quadruped": {"robot": {"preset": "quadruped"}, "controller": {"type": "cpg"}, "sim": SHORT},
+    },
+    "methods": {
+        "map-elites": {"coevolve": {"loop": "map-elites", "inner_budget": 4, "lamarckian": True,
+                                    "inner_options": {"popsize": 4},
+                                    "loop_options": {"initial_size": 1, "batch_size": 1, "bins": [4, 4],
+                                                     "max_modules": 5, "max_dofs": 2}},
+                       "problems": ["evolved"]},
+        "cma-es": {"algorithm": "cma-es", "options": {"popsize": 4}, "problems": ["quadruped"]},
+    },
+    "seeds": [0],
+    "budgets": [8],
+    "trials": 1,
+    "held_out": {"flat": {"sim": {"terrain": "flat"}}},
+}
+
+
+def invoke(*args: str):
+    return CliRunner().invoke(main, list(args), catch_exceptions=False)
+
+
+def _write(path: Path, study: dict) -> Path:
+    path.write_text(json.dumps(study))
+    return path
+
+
+def _trials_on(url: str) -> dict[str, list[tuple[int, str | None]]]:
+    with ApiClient(url) as client:
+        return {ev["id"]: [(t["trial"], t.get("finished_at")) for t in ev.get("trials") or []]
+                for run in client.iter_runs() for ev in client.iter_evaluations(run["id"])}
+
+
+def test_a_coevolution_cell_runs_beside_a_fixed_body_cell_and_a_rerun_reuses_both(robot_server, tmp_path):
+    server = robot_server
+    path = _write(tmp_path / "coevo.json", COEVOLUTION)
+    first = invoke("experiment", "run", str(path), "--server", server, "-j", "2")
+    assert first.exit_code == 0, first.output
+    assert first.output.count(" created ") == 2 and first.output.count("held-out flat ") == 2, first.output
+    with ApiClient(server) as client:
+        runs = {r["name"]: r for r in client.iter_runs() if not r.get("validates")}
+        umbrella = runs["coevo-evolved-map-elites-s0-b8-t1"]
+        from modgait.taskmanager.coevolution.driver import read_document
+
+        document = read_document(client, umbrella["id"])
+        best_body = max(document["told"], key=lambda t: t["fitness"])["run_id"]
+        validated = {v["id"]: v for v in client.validations(best_body)}
+    assert umbrella["status"] == "finished" and umbrella["budget"]["max_evaluations"] == 8
+    assert document["config"]["budget"] == 8 and document["evaluations"] == 8  # the cell's budget, all of it
+    assert len(document["told"]) == 2 and runs["coevo-quadruped-cma-es-s0-b8-t1"]["status"] == "finished"
+    assert len(validated) == 1  # the study's flat ground is the body's own problem: the driver's validation
+    stored = _trials_on(server)
+
+    again = invoke("experiment", "run", str(path), "--server", server)
+    assert again.exit_code == 0 and again.output.count(" reused ") == 2, again.output
+    assert "(0 driven now)" in again.output and _trials_on(server) == stored
+
+
+ME = COEVOLUTION["methods"]["map-elites"]
+
+
+def _coevolve(**change) -> dict:
+    return {**COEVOLUTION, "methods": {"map-elites": {**ME, "coevolve": {**ME["coevolve"], **change}}}}
+
+
+@pytest.mark.parametrize(("study", "message"), [
+    (_coevolve(loop="cma-me"), r"methods\.map-elites\.coevolve\.loop: Input should be 'map-elites' or 'body-ga'"),
+    (_coevolve(inner_budget=0), r"methods\.map-elites\.coevolve\.inner_budget: Input should be greater"),
+    (_coevolve(inner_budget=3), r"'map-elites': coevolve\.inner_budget: 3 is smaller than one CMA-ES generation"),
+    (_coevolve(turbo=True), r"methods\.map-elites\.coevolve\.turbo: Extra inputs"),
+    (_coevolve(loop_options={"bins": [4, 4], "max_modules": 99}), r"coevolve\.loop options: max_modules"),
+    (_coevolve(inner_options={"x0": [0.0]}), r"coevolve\.inner_options\.x0: set by the driver"),
+    (_coevolve(inner_options={"turbo": 1}), r"coevolve\.inner_options: .*turbo"),
+    ({**COEVOLUTION, "budgets": [3]}, r"'map-elites': budget: 3 evaluations do not cover the first generation"),
+    ({**COEVOLUTION, "methods": {"map-elites": {**ME, "algorithm": "cma-es"}}},
+     r"methods\.map-elites: .*algorithm: a co-evolution method has none"),
+    ({**COEVOLUTION, "methods": {"map-elites": {**ME, "options": {"popsize": 4}}}},
+     r"options: a co-evolution method has none .*coevolve\.inner_options"),
+    ({**COEVOLUTION, "problems": {"evolved": {"kind": "benchmark", "function": "sphere", "dimension": 4}},
+      "methods": {"map-elites": {k: v for k, v in ME.items() if k != "problems"}}},
+     r"coevolve\.problem: co-evolution needs a locomotion problem"),
+])
+def test_bad_coevolution_keys_are_refused_naming_the_field(tmp_path, study, message):
+    with pytest.raises(StudyError, match=message):
+        load_study(_write(tmp_path / "s.json", study))
