@@ -12,6 +12,7 @@ from click.testing import CliRunner
 from modgait.protocol.client import ApiClient
 
 from modgait.cli import main
+from modgait.experiment.execute import runs_by_name
 from modgait.experiment.study import StudyError, load_study
 
 SHORT = {"duration_s": 0.3, "settle_max_s": 0.0}
@@ -54,11 +55,24 @@ def _trials_on(url: str) -> dict[str, list[tuple[int, str | None]]]:
 
 
 def test_a_coevolution_cell_runs_beside_a_fixed_body_cell_and_a_rerun_reuses_both(robot_server, tmp_path):
+    from modgait.taskmanager.coevolution.driver import CoevolutionDriver, create_coevolution
+
     server = robot_server
     path = _write(tmp_path / "coevo.json", COEVOLUTION)
+    cell = next(c for c in load_study(path).cells() if c.coevolution is not None)
+    with ApiClient(server) as client:  # what a task manager killed after the first outer generation leaves
+        crashed = create_coevolution(client, cell.problem(), cell.coevolution, seed=cell.seed, trials=1,
+                                     name=cell.name)
+
+        def crash(report):
+            raise KeyboardInterrupt
+
+        with pytest.raises(KeyboardInterrupt):
+            CoevolutionDriver(client, crashed["id"], wait_s=0.5, on_generation=crash).drive()
     first = invoke("experiment", "run", str(path), "--server", server, "-j", "2")
     assert first.exit_code == 0, first.output
-    assert first.output.count(" created ") == 2 and first.output.count("held-out flat ") == 2, first.output
+    assert first.output.count(" resumed ") == 1 and first.output.count(" created ") == 1, first.output
+    assert first.output.count("held-out flat ") == 2, first.output
     with ApiClient(server) as client:
         runs = {r["name"]: r for r in client.iter_runs() if not r.get("validates")}
         umbrella = runs["coevo-evolved-map-elites-s0-b8-t1"]
@@ -67,6 +81,7 @@ def test_a_coevolution_cell_runs_beside_a_fixed_body_cell_and_a_rerun_reuses_bot
         document = read_document(client, umbrella["id"])
         best_body = max(document["told"], key=lambda t: t["fitness"])["run_id"]
         validated = {v["id"]: v for v in client.validations(best_body)}
+    assert umbrella["id"] == crashed["id"]  # resumed, not made again
     assert umbrella["status"] == "finished" and umbrella["budget"]["max_evaluations"] == 8
     assert document["config"]["budget"] == 8 and document["evaluations"] == 8  # the cell's budget, all of it
     assert len(document["told"]) == 2 and runs["coevo-quadruped-cma-es-s0-b8-t1"]["status"] == "finished"
@@ -77,12 +92,20 @@ def test_a_coevolution_cell_runs_beside_a_fixed_body_cell_and_a_rerun_reuses_bot
     assert again.exit_code == 0 and again.output.count(" reused ") == 2, again.output
     assert "(0 driven now)" in again.output and _trials_on(server) == stored
 
+    # the same name with another outer loop's settings is not that co-evolution
+    changed = _write(tmp_path / "changed.json", _coevolve(lamarckian=False))
+    (changed_cell,) = [c for c in load_study(changed).cells() if c.coevolution is not None]
+    assert changed_cell.name == cell.name
+    with ApiClient(server) as client:
+        assert runs_by_name(client, [changed_cell]) == {}
+        assert runs_by_name(client, [cell])[cell.name]["id"] == crashed["id"]
+
 
 ME = COEVOLUTION["methods"]["map-elites"]
 
 
 def _coevolve(**change) -> dict:
-    return {**COEVOLUTION, "methods": {"map-elites": {**ME, "coevolve": {**ME["coevolve"], **change}}}}
+    return {**COEVOLUTION, "methods": {**COEVOLUTION["methods"], "map-elites": {**ME, "coevolve": {**ME["coevolve"], **change}}}}
 
 
 @pytest.mark.parametrize(("study", "message"), [
