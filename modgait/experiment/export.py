@@ -63,11 +63,22 @@ def export(client: ApiClient, groups: Sequence[tuple[str, Sequence[Cell]]], out_
     lines: list[dict[str, Any]] = []
     metas: list[dict[str, Any]] = []
     finished: list[str] = []
+    best_bodies: dict[str, str] = {}  # a finished co-evolution cell's best body run (its export name) -> the cell
     for kind, cells in groups:
         found = runs_by_name(client, cells)
         for cell in cells:
             run = found.get(cell.name)
             if run is None:
+                continue
+            if getattr(cell, "coevolution", None) is not None:
+                from modgait.experiment.coevolution_data import export_coevolution
+
+                body_lines, body_metas, best = export_coevolution(client, cell, run, server_note, evaluation_line)
+                lines += body_lines
+                metas += body_metas
+                if best is not None:
+                    best_bodies[best] = cell.name
+                    finished.append(best)
                 continue
             evs = [ev for ev in client.iter_evaluations(run["id"], fields="summary")]
             mine = [evaluation_line(cell, kind, run, ev) for ev in evs]
@@ -96,8 +107,11 @@ def export(client: ApiClient, groups: Sequence[tuple[str, Sequence[Cell]]], out_
             from modgait.experiment.validate import stored_held_out
 
             grounds = {c.name: c.held_out_grounds for _, cells in groups for c in cells}
+            # a co-evolution is held out by its best body's brain (the cell's grounds); its
+            # other body runs are not held out
+            grounds |= {body: grounds[cell] for body, cell in best_bodies.items()}
             mine = [(r.name, str(r.meta["run_id"]), r.seed, r.trials_per_evaluation, r.problem, r.best_params,
-                     grounds.get(r.name) or {"": {}}) for r in runs if r.meta.get("run_id")]
+                     grounds[r.name] or {"": {}}) for r in runs if r.meta.get("run_id") and r.name in grounds]
             return _summary(metas, finished, n, len(stored_held_out(client, mine, out_dir / dataset.HELD_OUT)))
         if held_out_on == "server":
             from modgait.experiment.validate import held_out_on_server

@@ -91,6 +91,13 @@ def _method_rows(study: dict[str, Any], runs: list[dataset.Run]) -> list[str]:
     rows = ["| method | recipe | algorithm | budgets | problems | options as stored (resolved) |",
             "|---|---|---|---|---|---|"]
     for name, method in study["methods"].items():
+        if method.get("coevolve"):
+            coevolve = method["coevolve"]
+            problems = ", ".join(method.get("problems") or study["problems"])
+            budgets = ", ".join(str(b) for b in method.get("budgets") or study.get("budgets") or [])
+            rows.append(f"| {name} | — | co-evolution {coevolve['loop']} (every body's brain by cma-es) | {budgets} "
+                        f"| {problems} | `{json.dumps(coevolve, sort_keys=True)}` |")
+            continue
         mine = [r for r in runs if r.method == name]
         stored = mine[0].algorithm if mine else {"name": method.get("algorithm") or "?", "options": {}}
         options = json.dumps(stored.get("options") or {}, sort_keys=True)
@@ -186,8 +193,11 @@ def _held_out_note(study: dict[str, Any]) -> list[str]:
 
 def render(directory: Path, command: str) -> str:
     """The page's Markdown from an exported study folder; `command` recomputes it."""
+    from modgait.experiment.coevolution_report import section
+
     study = json.loads((directory / STUDY_FILE).read_text())
-    runs = [r for r in dataset.load(directory) if r.kind == "study"]
+    loaded = dataset.load(directory)
+    runs = [r for r in loaded if r.kind == "study"]
     grounds = grounds_of(study)
     lines = [f"# Study {study['name']}", ""]
     if study.get("description"):
@@ -203,6 +213,7 @@ def render(directory: Path, command: str) -> str:
         "## Problems", "",
         *(f"- `{p}`: `{json.dumps(doc, sort_keys=True)}`" for p, doc in study["problems"].items()), "",
         *_results(study, runs),
+        *section(study, loaded, dataset.read_meta(directory).get("runs", [])),
         "## Runs", "",
         "| run | status | evaluations | best | " + " | ".join(f"held-out on {ground_label(g)}" for g in grounds) + " |",
         "|---|---|---|---|" + "---|" * len(grounds),

@@ -10,8 +10,12 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 from modgait.protocol.client import ApiClient
+from modgait.sim.problem import parse_problem
 
 from modgait.cli import main
+from modgait.experiment import dataset
+from modgait.experiment.aggregate import body_lengths_per_s
+from modgait.experiment.coevolution_report import Arm, target_lines
 from modgait.experiment.execute import runs_by_name
 from modgait.experiment.study import StudyError, load_study
 
@@ -92,6 +96,36 @@ def test_a_coevolution_cell_runs_beside_a_fixed_body_cell_and_a_rerun_reuses_bot
     assert again.exit_code == 0 and again.output.count(" reused ") == 2, again.output
     assert "(0 driven now)" in again.output and _trials_on(server) == stored
 
+    exported = invoke("experiment", "export", str(path), "--server", server)
+    assert exported.exit_code == 0, exported.output
+    assert "held-out records for 2 runs" in exported.output and _trials_on(server) == stored
+    data = tmp_path / "coevo"
+    metas = {m["run"]: m for m in json.loads((data / dataset.RUNS).read_text())["runs"]}
+    kinds = sorted(m["kind"] for m in metas.values())
+    assert kinds == ["body", "body", "study", "umbrella"]
+    record = metas[cell.name]
+    told = {f"{cell.name}/g{t['generation']}/b{t['index']}": t for t in document["told"]}
+    best_name = next(name for name, t in told.items() if t["run_id"] == best_body)
+    assert record["coevolution"]["best_body"] == best_name and record["coevolution"]["evaluations"] == 8
+    assert all(metas[name]["umbrella"] == cell.name and metas[name]["run_id"] == t["run_id"] for name, t in told.items())
+    loaded = {r.name: r for r in dataset.load(data)}
+    assert {loaded[name].kind for name in told} == {"body"} and all(loaded[name].done == 4 for name in told)
+    (validation,) = validated.values()
+    assert loaded[best_name].held_out["grounds"]["flat"]["scores"] == validation["vectors"][0]["scores"]
+    assert loaded[best_name].best_params == validation["vectors"][0]["params"]
+
+    page = invoke("experiment", "report", str(path))
+    assert page.exit_code == 0, page.output
+    text = (data / "results.md").read_text()
+    metres = sum(validation["vectors"][0]["scores"]) / 3
+    modules = len(parse_problem(loaded[best_name].problem).layout.modules)
+    row = (f"| map-elites on evolved, 8 evaluations | co-evolved (map-elites) | 5 | s0 {modules} | 1 of 1 | 8 "
+           f"| {metres / 0.3:.3f} | — | {body_lengths_per_s(loaded[best_name].problem, metres):.3f} | — |")
+    assert row in text, text
+    assert "| cma-es on quadruped, 8 evaluations | fixed | 11 | s0 11 | 1 of 1 | 8 |" in text
+    assert "**Target** (a co-evolved body at least 15 % faster held out than the best fixed body" in text
+    assert "not met: " in text and "fewer than 2 seeds" in text  # one seed: no interval, so no claim
+
     # the same name with another outer loop's settings is not that co-evolution
     changed = _write(tmp_path / "changed.json", _coevolve(lamarckian=False))
     (changed_cell,) = [c for c in load_study(changed).cells() if c.coevolution is not None]
@@ -128,3 +162,24 @@ def _coevolve(**change) -> dict:
 def test_bad_coevolution_keys_are_refused_naming_the_field(tmp_path, study, message):
     with pytest.raises(StudyError, match=message):
         load_study(_write(tmp_path / "s.json", study))
+
+
+def _arm(label: str, coevolved: bool, metres: list[float]) -> Arm:
+    """An arm of runs held out on flat ground at these distances (1 s trials: m = m/s)."""
+    runs = [dataset.Run(f"{label}-s{k}", "study", "cpg", label, "study", k, 4, "quadruped", "", {},
+                        {"kind": "locomotion", "sim": {"duration_s": 1.0}}, {}, 1, fitness=[m], params=[[0.0]],
+                        meta={"status": "finished"}, held_out={"grounds": {"flat": {"scores": [m, m, m]}}})
+            for k, m in enumerate(metres)]
+    return Arm(label, coevolved, 11, seeds=list(range(len(metres))), runs=runs, evaluations=[4] * len(metres))
+
+
+@pytest.mark.parametrize(("coevolved", "verdict"), [
+    ([1.00, 1.02, 1.01], "met: "),  # clear of 1.15 x the fixed interval's high end
+    ([0.58, 0.59, 0.60], "not met: "),  # 15 % faster on the means, not from the intervals
+    ([0.30, 1.00, 0.70], "not met: "),  # 31 % faster on the means, an interval too wide to claim it
+])
+def test_the_target_is_met_only_from_the_intervals_never_from_the_means(coevolved, verdict):
+    fixed = [_arm("spider", False, [0.30, 0.31, 0.29]), _arm("quadruped", False, [0.50, 0.51, 0.52])]
+    lines = target_lines([_arm("map-elites", True, coevolved), *fixed], "flat")
+    assert lines[1].startswith(verdict) and "against the best fixed, quadruped" in lines[2]
+    assert all(len(line) <= 200 for line in lines)
