@@ -183,3 +183,24 @@ def test_the_target_is_met_only_from_the_intervals_never_from_the_means(coevolve
     lines = target_lines([_arm("map-elites", True, coevolved), *fixed], "flat")
     assert lines[1].startswith(verdict) and "against the best fixed, quadruped" in lines[2]
     assert all(len(line) <= 200 for line in lines)
+
+
+def test_the_committed_study_gives_every_arm_the_same_evaluations_and_module_budget():
+    from modgait.taskmanager.coevolution.config import make_loop
+
+    study = load_study(Path(__file__).resolve().parents[3] / "experiments" / "coevolution.toml")
+    cells = study.cells()
+    assert len(cells) == 5 * 3 and {c.seed for c in cells} == {20, 21, 22} and {c.budget for c in cells} == {4000}
+    assert {(c.problem()["sim"]["servo"], c.problem()["sim"]["duration_s"], c.trials) for c in cells} == {
+        ("envelope", 20.0, 3)}
+    fixed = {c.tag: len(parse_problem(c.problem()).layout.modules) for c in cells if c.coevolution is None}
+    assert fixed == {"quadruped": 11, "gecko": 13, "spider": 17}
+    for cell in (c for c in cells if c.coevolution is not None):
+        config = cell.coevolution
+        loop = make_loop(config, cell.seed)
+        assert loop.limits.max_modules == max(fixed.values())  # equal module budget: the largest fixed body's
+        used = 0
+        while used + len(bodies := loop.ask()) * config.inner_budget <= config.budget:  # the driver's stop rule
+            used += len(bodies) * config.inner_budget
+            loop.tell(bodies, [float(k) for k in range(len(bodies))], [None] * len(bodies))
+        assert used == 4000, cell.name  # its bodies use the whole budget, as the fixed bodies' runs do
