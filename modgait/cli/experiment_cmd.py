@@ -169,7 +169,9 @@ def run_cmd(study_path: Path | None, server: str | None, token: str | None, data
     then per controller the methods two at a time over all seeds; a study's is per problem
     and budget, seed by seed, all methods of a seed together. A study's finished runs are
     then validated by the workers on each of its held-out grounds (stored with the run;
-    a validation already stored is reused)."""
+    a validation already stored is reused). A study's co-evolution method is one umbrella
+    run per seed, driven as `modgait coevolve` drives it (and resumed as `modgait resume`
+    does); its best body's brain is what is held out."""
     from dataclasses import replace
 
     from modgait.experiment.execute import GridExecutor

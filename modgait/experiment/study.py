@@ -18,8 +18,10 @@ A study file is JSON (``.json``) or TOML (``.toml``)::
     }
 
 A problem is a problem document (docs/sim.md; ``kind`` defaults to locomotion). A method
-is an optimiser with options, a recipe (``modgait.recipes``), or a recipe with explicit
-``algorithm``/``options`` that win over the recipe's. ``budgets`` may be left out when every
+is an optimiser with options, a recipe (``modgait.recipes``), a recipe with explicit
+``algorithm``/``options`` that win over the recipe's, or a co-evolution of bodies and
+brains (``coevolve``: ``modgait coevolve``'s settings, its total budget the cell's; one
+umbrella run per seed, ``taskmanager.coevolution``, whose best body is what is held out). ``budgets`` may be left out when every
 method's recipe has a budget. A method may list its own ``budgets`` and the ``problems`` it
 runs on, and ``cells`` may narrow one problem's methods and budgets
 (``{"quadruped-rough": {"methods": ["cma-es"], "budgets": [720]}}``). ``held_out`` names

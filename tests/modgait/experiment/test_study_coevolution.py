@@ -15,6 +15,7 @@ from modgait.sim.problem import parse_problem
 from modgait.cli import main
 from modgait.experiment import dataset
 from modgait.experiment.aggregate import body_lengths_per_s
+from modgait.experiment.audit import audit, replay
 from modgait.experiment.coevolution_report import Arm, target_lines
 from modgait.experiment.execute import runs_by_name
 from modgait.experiment.study import StudyError, load_study
@@ -113,6 +114,13 @@ def test_a_coevolution_cell_runs_beside_a_fixed_body_cell_and_a_rerun_reuses_bot
     (validation,) = validated.values()
     assert loaded[best_name].held_out["grounds"]["flat"]["scores"] == validation["vectors"][0]["scores"]
     assert loaded[best_name].best_params == validation["vectors"][0]["params"]
+
+    # the body runs' rows are what sim.evaluate gives, and what their CMA-ES (a Lamarckian child's x0
+    # included) asks when told the stored fitnesses: the export keeps each body run's own settings
+    checked = audit(data, sample=0, per_run=1)
+    assert checked.ok and len(checked.checked) == 3, checked.mismatches  # one trial of each run
+    replayed = replay(data)
+    assert len(replayed) == 3 and all(r.ok for r in replayed), replayed
 
     page = invoke("experiment", "report", str(path))
     assert page.exit_code == 0, page.output
