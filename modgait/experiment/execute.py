@@ -219,9 +219,11 @@ class GridExecutor:
         coevolution = getattr(cell, "coevolution", None) is not None
         outcome = self._coevolve(client, cell, run) if coevolution else self._drive(client, cell, run)
         if outcome.status == RunStatus.FINISHED and outcome.run_id is not None:
-            held = outcome.run_id if not coevolution else self._best_body_run(client, outcome)
-            outcome.held_out = self._validate(client, cell, held) if held else {
-                ground: None for ground in cell.held_out_grounds}
+            held = outcome.run_id if not coevolution else self._best_body_run(client, outcome.run_id)
+            if held is None:  # a co-evolution none of whose bodies has a score: nothing to hold out
+                outcome.action, outcome.message = "error", "no body of the co-evolution has a score to hold out"
+                return outcome
+            outcome.held_out = self._validate(client, cell, held)
             failed = [ground or "its own problem" for ground, score in outcome.held_out.items() if score is None]
             if failed:
                 outcome.action, outcome.message = "error", f"held-out validation failed on {', '.join(failed)}"
@@ -243,14 +245,12 @@ class GridExecutor:
         return scores
 
     @staticmethod
-    def _best_body_run(client: ApiClient, outcome: Outcome) -> str | None:
+    def _best_body_run(client: ApiClient, umbrella_id: str) -> str | None:
         """A finished co-evolution's best body run: its best body's brain is what is held out,
-        as a fixed-body run's best vector is (None: no body walked at all)."""
+        as a fixed-body run's best vector is (None: no body has a score)."""
         from modgait.taskmanager.coevolution.driver import best_body_run, read_document
 
-        best = best_body_run(read_document(client, outcome.run_id))  # type: ignore[arg-type]
-        if best is None:
-            outcome.message = "no body of the co-evolution has a score"
+        best = best_body_run(read_document(client, umbrella_id))
         return None if best is None else best[0]
 
     def _coevolve(self, client: ApiClient, cell: Cell, run: dict[str, Any] | None) -> Outcome:
