@@ -76,9 +76,9 @@ def export(client: ApiClient, groups: Sequence[tuple[str, Sequence[Cell]]], out_
                 body_lines, body_metas, best = export_coevolution(client, cell, run, server_note, evaluation_line)
                 lines += body_lines
                 metas += body_metas
-                if best is not None:
+                if best is not None:  # a finished co-evolution: its cell is finished, its best body held out
                     best_bodies[best] = cell.name
-                    finished.append(best)
+                    finished.append(cell.name)
                 continue
             evs = [ev for ev in client.iter_evaluations(run["id"], fields="summary")]
             mine = [evaluation_line(cell, kind, run, ev) for ev in evs]
