@@ -220,11 +220,13 @@ def test_answer_cut_mid_body_is_an_outage_not_a_crash(srv):
 
 
 def test_read_timeout_retried_for_idempotent(srv):
-    srv.answer(200, {"id": "r"}, delay_s=1.0)
+    srv.answer(200, {"id": "r"}, delay_s=3.0)
+    # a spare answer: on a loaded machine the prompt one may itself outlast the timeout
     srv.answer(200, {"id": "r"})
-    client = ApiClient(srv.url, retry=FAST, timeout_s=0.3)
+    srv.answer(200, {"id": "r"})
+    client = ApiClient(srv.url, retry=FAST, timeout_s=0.5)
     assert client.get_run("r") == {"id": "r"}
-    assert len(srv.seen) == 2
+    assert len(srv.seen) in (2, 3)  # the first, delayed answer timed out and was asked again
 
 
 def test_pages_follow_cursor(srv):

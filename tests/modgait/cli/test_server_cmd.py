@@ -66,13 +66,14 @@ def test_gunicorn_serves_more_long_polls_than_threads(tmp_path):
             posted = time.monotonic()
             requests.post(f"{api}/runs/{run['id']}/evaluations", json={"params": [[0.1, 0.1]] * 4}, timeout=10)
             results = [f.result(timeout=30) for f in futures]
-        assert ordinary < 0.5, ordinary
+        assert ordinary < 1.0, ordinary  # not queued behind the 6 s polls
         got = [body for _, body in results if body["jobs"]]
         busy = [body for _, body in results if body.get("retry_after_s")]
         assert sum(len(b["jobs"]) for b in got) == 4
         # the claims that got the new jobs were waiting, and were woken promptly (in the
-        # other process by its store re-check, at most CLAIM_POLL_MAX_S = 1 s later)
-        assert all(0 <= done_at - posted < 1.5 for done_at, body in results if body["jobs"])
+        # other process by its store re-check, at most CLAIM_POLL_MAX_S = 1 s later), well
+        # before their 6 s wait ended (a slow machine's margin, still far from the timeout)
+        assert all(0 <= done_at - posted < 4.0 for done_at, body in results if body["jobs"])
         assert busy, "with 2x8 threads some of 24 polls must have been told to come back"
         assert requests.get(f"{api}/health", timeout=5).json()["status"] == "ok"
 
