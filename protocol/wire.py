@@ -668,7 +668,8 @@ class TrialOutcome(_Body):
     fitnesses: Annotated[list[float], Field(min_length=2, max_length=MAX_OBJECTIVES)] | None = Field(
         default=None,
         description="a multi-objective run's trial: every objective's value, in the run's order (maximised); "
-        "fitness is the first of them. Left out for a single-objective run",
+        "fitness is the first of them. Left out for a single-objective run. A done trial's result whose values are "
+        "not one per objective of its run is refused (invalid_fitnesses): nothing is stored, the lease is kept",
     )
     metrics: dict[str, Any] | None = None
     wall_time_s: Annotated[float, Field(ge=0)] | None = None
@@ -707,15 +708,25 @@ class ResultsRequest(_Body):
     results: Annotated[list[ResultItem], Field(min_length=1, max_length=MAX_JOBS_PER_CLAIM)]
 
 
+# the code of a result whose fitnesses do not fit its run (400 for one result, an item's
+# outcome in a batch): nothing stored, the lease kept, so the worker may post it corrected
+INVALID_FITNESSES = "invalid_fitnesses"
+
+
 class ItemError(_Out):
-    code: str
+    code: str = Field(description=f"not_found, lease_lost or {INVALID_FITNESSES}")
     message: str
 
 
 class ResultOutcome(_Out):
     job_id: str
     accepted: bool
-    error: ItemError | None = Field(description="not_found or lease_lost for this item; null otherwise")
+    error: ItemError | None = Field(
+        description=f"not_found or lease_lost for this item (it can never be stored), or {INVALID_FITNESSES}: its "
+        "fitnesses are not one value per objective of its run (none for a single-objective run), the message says "
+        "what the run expects; nothing of it is stored and its lease is kept, so a corrected result may follow. "
+        "null otherwise"
+    )
 
 
 class ResultsResponse(_Out):

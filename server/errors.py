@@ -13,7 +13,7 @@ from typing import Any
 from flask import Flask, Response, jsonify, request
 from werkzeug.exceptions import HTTPException
 
-from .store import Conflict, InvalidArgument, NotFound, StoreUnavailable
+from .store import Conflict, InvalidArgument, InvalidResult, NotFound, StoreUnavailable
 from .store.errors import StoreFull
 
 log = logging.getLogger("modgait.server")
@@ -79,6 +79,11 @@ def register_error_handlers(app: Flask) -> None:
     @app.errorhandler(Conflict)
     def _conflict(exc: Conflict):
         return refused(409, exc.code, str(exc))
+
+    @app.errorhandler(InvalidResult)
+    def _invalid_result(exc: InvalidResult):
+        # a result the run cannot take (rules.check_fitnesses): the field and what the run expects
+        return refused(400, exc.code, str(exc), [{"loc": exc.field, "msg": str(exc).removeprefix(f"{exc.field}: ")}])
 
     @app.errorhandler(InvalidArgument)
     def _invalid(exc: InvalidArgument):

@@ -70,6 +70,10 @@ REFUSALS: tuple[Refusal, ...] = (
     *(Refusal(op, "invalid_body", r"fitnesses: its first value is the fitness",
               "`fitnesses` whose first value is not `fitness`, or `fitnesses` with an `error` (400 invalid_body)")
       for op in ("post_result", "post_results")),
+    Refusal("post_result", wire.INVALID_FITNESSES, r"^fitnesses: the run of job .* has (one objective|\d objectives)",
+            "a fitness whose `fitnesses` are not one value per objective of the job's run, or any `fitnesses` for a "
+            "run of one objective (400 invalid_fitnesses, `loc` fitnesses, the message saying what the run expects; "
+            "nothing stored, the lease kept; in a batch that item's outcome)"),
     Refusal("create_run", "invalid_objectives", r"^(problem\.objectives|algorithm\.name|algorithm\.options\.objectives): ",
             "a multi-objective optimiser (optuna-nsga2) for a problem of one objective (`loc` problem.objectives), a "
             "single-objective optimiser for a problem of several (`loc` algorithm.name), or an `algorithm.options."

@@ -14,7 +14,15 @@ from typing import Any
 from modgait.protocol.wire import TrialOutcome
 
 from .base import Store
-from .errors import Conflict, InvalidArgument, LeaseLost, NotFound, StoreError, StoreUnavailable
+from .errors import (
+    Conflict,
+    InvalidArgument,
+    InvalidResult,
+    LeaseLost,
+    NotFound,
+    StoreError,
+    StoreUnavailable,
+)
 from .legacy import LegacyStore
 
 DEFAULT_STORE_URL = "sqlite:///./modgait-data/modgait.db"
@@ -69,6 +77,7 @@ __all__ = [
     "DEFAULT_STORE_URL",
     "Conflict",
     "InvalidArgument",
+    "InvalidResult",
     "LeaseLost",
     "LegacyStore",
     "NotFound",

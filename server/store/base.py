@@ -50,7 +50,7 @@ from modgait.protocol.status import CLOSING_RUN_STATUSES, EvalStatus
 from modgait.protocol.wire import HELD_OUT, TrialOutcome
 
 from . import rules, validation
-from .errors import Conflict, InvalidArgument, LeaseLost, NotFound
+from .errors import Conflict, InvalidArgument, InvalidResult, LeaseLost, NotFound
 from .ids import DEFAULT_POOL, params_hash
 from .legacy import is_legacy_pool
 from .listing import EvalListing
@@ -507,19 +507,22 @@ class Store(ABC):
             True when recorded; False when the job was already finished (nothing changes).
         Raises:
             ``NotFound``; ``LeaseLost`` when another worker holds it, it is pending, or
-            ``lease_token`` is not its lease's secret.
+            ``lease_token`` is not its lease's secret; ``InvalidResult`` when a fitness
+            comes with ``fitnesses`` that do not fit the run (``rules.check_fitnesses``):
+            nothing changes and the lease stays the poster's.
         """
 
     def post_results(self, worker_id: str, results: Sequence[tuple[str, str, TrialOutcome]]) -> list[dict[str, Any]]:
         """Several results of one worker, as ``(job_id, lease_token, outcome)``. Never raises
-        ``NotFound``/``LeaseLost``: each item's outcome is reported as
-        ``{"job_id", "accepted", "error": None | {"code", "message"}}``. Backends may apply
+        ``NotFound``/``LeaseLost``/``InvalidResult``: each item's outcome is reported as
+        ``{"job_id", "accepted", "error": None | {"code", "message"}}`` (an invalid item
+        changes nothing and keeps its lease; the others are applied). Backends may apply
         the batch in one transaction; the default posts one by one."""
         outcomes = []
         for job_id, lease_token, outcome in results:
             try:
                 outcomes.append(result_outcome(job_id, self.post_result(job_id, worker_id, lease_token, outcome)))
-            except (NotFound, LeaseLost) as exc:
+            except (NotFound, LeaseLost, InvalidResult) as exc:
                 outcomes.append(result_outcome(job_id, False, exc))
         return outcomes
 

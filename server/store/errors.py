@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from collections.abc import Container, Iterable
 
+from modgait.protocol.wire import INVALID_FITNESSES
+
 
 class StoreError(Exception):
     """Base class of every store error."""
@@ -34,6 +36,19 @@ def is_disk_full(exc: BaseException) -> bool:
 class InvalidArgument(StoreError, ValueError):
     """A request the store refuses as malformed, e.g. a forged cursor or a vector of the
     wrong dimension (HTTP 400). The HTTP layer validates first; this is the last line."""
+
+
+class InvalidResult(InvalidArgument):
+    """A trial result whose ``fitnesses`` do not fit its run (``rules.check_fitnesses``):
+    HTTP 400 ``invalid_fitnesses`` for one result, that item's outcome in a batch. Nothing
+    is stored and the lease stays the poster's, so a corrected result may follow."""
+
+    code = INVALID_FITNESSES
+    field = "fitnesses"
+
+    def __init__(self, job_id: str, message: str) -> None:
+        super().__init__(message)
+        self.job_id = job_id
 
 
 class NotFound(StoreError):

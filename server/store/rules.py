@@ -28,7 +28,7 @@ from modgait.protocol.status import (
 )
 from modgait.protocol.wire import TrialOutcome, run_note, run_tags
 
-from .errors import Conflict, InvalidArgument, LeaseLost
+from .errors import Conflict, InvalidArgument, InvalidResult, LeaseLost
 
 __all__ = [
     "RunTransition",
@@ -36,6 +36,7 @@ __all__ = [
     "TrialChange",
     "TrialOutcome",
     "check_batch",
+    "check_fitnesses",
     "check_dimensions",
     "check_artifact_quota",
     "check_deletable",
@@ -48,6 +49,7 @@ __all__ = [
     "cancelled_with",
     "is_better",
     "lease_end",
+    "objective_names",
     "on_lease_expiry",
     "on_result",
     "run_transition",
@@ -104,21 +106,26 @@ def on_result(
     outcome: TrialOutcome,
     max_attempts: int,
     now: float,
+    objectives: Sequence[str],
     force: bool = False,
 ) -> TrialChange | None:
-    """A result for a trial in state (``status``, ``holder``, ``held_token``, ``attempt``).
+    """A result for a trial in state (``status``, ``holder``, ``held_token``, ``attempt``)
+    of a run with these ``objectives`` (``objective_names``; none for a single-objective run).
 
     Returns ``None`` when the trial is already final: a duplicate, answered ``False``, that
     changes nothing. Raises ``LeaseLost`` when the poster does not hold the lease
     (``check_lease``: it expired and was reclaimed, the job is pending, or the secret is
     wrong), unless ``force``: the legacy API's workers have no identity and no secret, and
-    the legacy API applies it to jobs of legacy pools only. An error puts the trial back to
-    pending until the trial has been claimed ``max_attempts`` times; then it fails.
+    the legacy API applies it to jobs of legacy pools only. Raises ``InvalidResult`` when
+    a fitness comes with ``fitnesses`` that do not fit the run (``check_fitnesses``), only
+    to the lease's holder: nothing changes and the lease stays its. An error puts the trial
+    back to pending until the trial has been claimed ``max_attempts`` times; then it fails.
     """
     if status in FINAL_TRIAL_STATUSES:
         return None
     if not force:
         check_lease(job_id, status=status, holder=holder, held_token=held_token, worker_id=worker_id, token=token)
+    check_fitnesses(job_id, outcome, objectives)
     if outcome.error is None:
         fields = {
             "status": TrialStatus.DONE.value, "worker_id": worker_id, "fitness": outcome.fitness,
@@ -133,6 +140,40 @@ def on_result(
                   "finished_at": now}  # fmt: skip
         return TrialChange(fields, final=True, counter="failed")
     return TrialChange({**_RELEASED, "error": outcome.error}, final=False, counter="failed")
+
+
+def objective_names(problem: Any) -> tuple[str, ...]:
+    """The objectives of a run with this stored problem (its JSON text or its dict), whose
+    every done trial carries one value each: a multi-objective problem's ``objectives``
+    (2-3, ``sim.problem``), none for any other problem (its trials have a fitness only).
+    Read from the JSON as stored, so the store needs no plugin to know them."""
+    data = json.loads(problem) if isinstance(problem, str) else problem
+    specs = data.get("objectives") if isinstance(data, dict) else None
+    if not isinstance(specs, list):
+        return ()
+    return tuple(str(spec.get("name")) if isinstance(spec, dict) else str(spec) for spec in specs)
+
+
+def check_fitnesses(job_id: str, outcome: TrialOutcome, objectives: Sequence[str]) -> None:
+    """Does a result's ``fitnesses`` fit its run? A done trial of a run with N objectives
+    carries exactly N values (one per objective, in the run's order), one of a
+    single-objective run none; an error needs none (the wire model refuses values beside an
+    error). Without this check a vector of another width would be stored on the trial and
+    dropped by ``settle``, so the evaluation would go without: a lost result. Raises
+    ``InvalidResult``."""
+    if outcome.error is not None:
+        return
+    given = None if outcome.fitnesses is None else len(outcome.fitnesses)
+    if not objectives:
+        if given is not None:
+            raise InvalidResult(job_id, f"fitnesses: the run of job {job_id!r} has one objective, so its results "
+                                        f"carry fitness only; leave fitnesses out (got {given} values)")
+        return
+    if given != len(objectives):
+        got = "none" if given is None else f"{given} values"
+        raise InvalidResult(job_id, f"fitnesses: the run of job {job_id!r} has {len(objectives)} objectives "
+                                    f"({', '.join(objectives)}), so a done trial's result carries {len(objectives)} "
+                                    f"fitnesses in that order; got {got}")
 
 
 # a trial handed back: anyone may claim it again (and its lease's secret proves nothing)
@@ -244,8 +285,9 @@ def settle(
         return None
     fitnesses = None
     given = [list(v) for v in vectors if v is not None]
-    # every done trial with as many values (a worker's mix of widths is no vector: the
-    # evaluation keeps its fitness and goes without, which the front and NSGA-II skip)
+    # every done trial with as many values (check_fitnesses refuses a result of another
+    # width; trials stored before it may mix widths, which is no vector: the evaluation
+    # keeps its fitness and goes without, which the front and NSGA-II skip)
     if given and len(given) == len(done) and len({len(v) for v in given}) == 1:
         fitnesses = aggregate_objectives(aggregate_name, given)
     return Settlement(EvalStatus.DONE.value, aggregate(aggregate_name, done), fitnesses=fitnesses)

@@ -97,3 +97,46 @@ def test_exports_have_a_column_per_objective(client):
 def test_an_unknown_optimiser_for_several_objectives_is_refused_as_unknown(client, error_of):
     error_of(client.post("/api/v1/runs", json={"problem": TWO, "algorithm": {"name": "no-such-optimiser"}}), 400,
              "unknown_plugin")
+
+
+def _claimed(client, problem: dict, trials: int = 1) -> tuple[dict, list[dict]]:
+    algorithm = NSGA2 if "objectives" in problem else {"name": "random"}
+    run = client.post("/api/v1/runs", json={"problem": problem, "algorithm": algorithm, "trials": trials}).json
+    client.post(f"/api/v1/runs/{run['id']}/evaluations", json={"params": [[0.1] * run["dimension"]]})
+    jobs = client.post("/api/v1/jobs/claim", json={"worker_id": "w-1-0", "max_jobs": 10}).json["jobs"]
+    return run, sorted(jobs, key=lambda j: j["trial"])
+
+
+@pytest.mark.parametrize(("problem", "values", "expects"), [
+    (TWO, None, "has 2 objectives (distance, energy)"),
+    (TWO, [1.0, -2.0, 3.0], "has 2 objectives (distance, energy)"),
+    (LOCO, [1.0, -2.0], "has one objective"),
+])
+def test_a_result_whose_fitnesses_do_not_fit_its_run_is_a_400_naming_the_field(client, error_of, problem, values, expects):
+    run, (job,) = _claimed(client, problem)
+    lease = {"worker_id": "w-1-0", "lease_token": job["lease_token"]}
+    body = {**lease, "fitness": 1.0, **({} if values is None else {"fitnesses": values})}
+    error = error_of(client.post(f"/api/v1/jobs/{job['job_id']}/result", json=body), 400, "invalid_fitnesses")
+    assert [d["loc"] for d in error["details"]] == ["fitnesses"] and expects in error["message"]
+    assert any(r.matches("post_result", error) for r in REFUSALS)  # documented in the OpenAPI
+    trial = client.get(f"/api/v1/evaluations/{job['evaluation_id']}").json["trials"][0]
+    assert trial["status"] == "running" and trial["fitness"] is None  # nothing stored
+    assert client.post(f"/api/v1/jobs/{job['job_id']}/heartbeat", json=lease).status_code == 200  # the lease kept
+    fixed = {**lease, "fitness": 1.0, **({"fitnesses": [1.0, -2.0]} if "objectives" in problem else {})}
+    assert client.post(f"/api/v1/jobs/{job['job_id']}/result", json=fixed).json == {"accepted": True}
+
+
+def test_a_batch_answers_a_misshaped_item_on_its_own(client):
+    from modgait.protocol.wire import ResultsResponse
+
+    run, jobs = _claimed(client, TWO, trials=2)
+    items = [{"job_id": jobs[0]["job_id"], "lease_token": jobs[0]["lease_token"], "fitness": 1.0, "fitnesses": [1.0, -2.0]},
+             {"job_id": jobs[1]["job_id"], "lease_token": jobs[1]["lease_token"], "fitness": 1.5}]
+    resp = client.post("/api/v1/jobs/results", json={"worker_id": "w-1-0", "results": items})
+    assert resp.status_code == 200, resp.json
+    first, second = ResultsResponse.model_validate(resp.json).model_dump()["results"]
+    assert first == {"job_id": jobs[0]["job_id"], "accepted": True, "error": None}
+    assert not second["accepted"] and second["error"]["code"] == "invalid_fitnesses"
+    assert second["error"]["message"].startswith("fitnesses: ") and "got none" in second["error"]["message"]
+    trials = client.get(f"/api/v1/evaluations/{jobs[0]['evaluation_id']}").json["trials"]
+    assert [t["status"] for t in trials] == ["done", "running"]

@@ -83,6 +83,7 @@ class MongoBase(Store):
         # marked running, and a secondary may not have them yet (read-your-writes)
         self._mdb = client.get_database(db_name, read_preference=pymongo.ReadPreference.PRIMARY)
         self._problems: dict[str, str] = {}  # a run's problem never changes
+        self._objectives: dict[str, tuple[str, ...]] = {}  # nor its objectives (rules.objective_names)
         self._next_sweep = 0.0
         try:
             for coll, specs in INDEXES.items():

@@ -25,7 +25,7 @@ from pymongo import ReturnDocument
 
 from .. import rules
 from ..base import Claim, new_lease_token
-from ..errors import LeaseLost, NotFound
+from ..errors import InvalidResult, LeaseLost, NotFound
 from ..ids import DEFAULT_POOL
 from ..records import host_of, job_record, worker_record
 from ..times import iso
@@ -110,6 +110,14 @@ class MongoJobs(MongoBase):
             self._problems[run_id] = text
         return json.loads(text)
 
+    def _run_objectives(self, run_id: str) -> tuple[str, ...]:
+        """A run's objectives (``rules.objective_names``), from its problem read once per
+        process: no round trip per result."""
+        names = self._objectives.get(run_id)
+        if names is None:
+            names = self._objectives[run_id] = rules.objective_names(self._problem(run_id))
+        return names
+
     def _sweep_expired(self, now: float) -> None:
         """Lazily reclaim expired leases (``rules.on_lease_expiry``). Each update is guarded
         by the state the rule judged (still running, expired, same attempt), so a job that
@@ -182,16 +190,22 @@ class MongoJobs(MongoBase):
     ) -> rules.TrialChange | None:
         """Apply one result (``rules.on_result``): the job's update is guarded by the state
         the rule judged, so of two writers racing only one moves it. Returns the change made,
-        or None for a duplicate (whose follow-up steps are redone, see ``_repair``)."""
+        or None for a duplicate (whose follow-up steps are redone, see ``_repair``). Raises
+        ``InvalidResult`` before any write (``rules.check_fitnesses``)."""
         now = self.clock()
         job = self._jobs.find_one({"_id": job_id})
         if job is None:
             raise NotFound("job", job_id)
-        change = rules.on_result(
-            job_id, status=job["status"], holder=job.get("worker_id"), held_token=job.get("lease_token"),
-            attempt=job["attempt"], worker_id=worker_id, token=lease_token, outcome=outcome,
-            max_attempts=self.max_attempts, now=now, force=force,
-        )  # fmt: skip
+        try:
+            change = rules.on_result(
+                job_id, status=job["status"], holder=job.get("worker_id"), held_token=job.get("lease_token"),
+                attempt=job["attempt"], worker_id=worker_id, token=lease_token, outcome=outcome,
+                max_attempts=self.max_attempts, now=now, objectives=self._run_objectives(job["run_id"]), force=force,
+            )  # fmt: skip
+        except InvalidResult as exc:
+            log.warning("result refused job=%s run=%s evaluation=%s worker=%s: %s",
+                        job_id, job["run_id"], job["evaluation_id"], worker_id, exc)
+            raise
         if change is None:
             self._repair(job, now)
             return None

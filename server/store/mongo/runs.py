@@ -108,3 +108,4 @@ class MongoRuns(MongoBase):
             self._mdb.artifacts.delete_many({"run_id": run_id})
         self._runs.delete_one({"_id": run_id})
         self._problems.pop(run_id, None)
+        self._objectives.pop(run_id, None)

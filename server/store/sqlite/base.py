@@ -36,6 +36,8 @@ class SqliteBase(Store):
         self.url = f"sqlite:///{path}"
         # (run id, column) -> a column of a run that never changes (see SqliteJobs._run_constant)
         self._constants: dict[tuple[str, str], str] = {}
+        # run id -> its objectives (rules.objective_names of its problem), for every result
+        self._objectives: dict[str, tuple[str, ...]] = {}
         try:
             self._db = Database(path, busy_timeout_ms=busy_timeout_ms)
         except sqlite3.Error as exc:

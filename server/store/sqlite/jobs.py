@@ -17,7 +17,7 @@ from modgait.protocol.wire import TrialOutcome
 
 from .. import rules
 from ..base import Claim, new_lease_token
-from ..errors import LeaseLost, NotFound
+from ..errors import InvalidResult, LeaseLost, NotFound
 from ..ids import DEFAULT_POOL
 from ..records import host_of, job_record, result_outcome, worker_record
 from ..times import iso
@@ -118,6 +118,14 @@ class SqliteJobs(SqliteBase):
             self._constants[(run_id, column)] = value
         return value
 
+    def _run_objectives(self, conn: sqlite3.Connection, run_id: str) -> tuple[str, ...]:
+        """A run's objectives (``rules.objective_names``), from its problem read once per
+        process: no statement per result."""
+        names = self._objectives.get(run_id)
+        if names is None:
+            names = self._objectives[run_id] = rules.objective_names(self._run_constant(conn, run_id, "problem"))
+        return names
+
     def _sweep_expired(self, conn: sqlite3.Connection, now: float) -> None:
         """Lazily reclaim expired leases (``rules.on_lease_expiry``)."""
         expired = conn.execute(
@@ -208,14 +216,15 @@ class SqliteJobs(SqliteBase):
     def _apply_results(
         self, conn: sqlite3.Connection, now: float, worker_id: str, results: Sequence[tuple[str, str, TrialOutcome]],
         *, force: bool = False,
-    ) -> list[rules.TrialChange | None | NotFound | LeaseLost]:
+    ) -> list[rules.TrialChange | None | NotFound | LeaseLost | InvalidResult]:
         """Apply results in their order (``rules.on_result``) inside the caller's transaction,
         which holds the write lock: the state the rule judged is the state written over
         (``TrialSet``: read in one statement, written back in a few). Returns per result
-        the change made, None for a duplicate, or the error it is refused with; the caller
-        counts the changes for the worker."""
+        the change made, None for a duplicate, or the error it is refused with (a result
+        whose fitnesses do not fit its run changes nothing: ``rules.check_fitnesses``); the
+        caller counts the changes for the worker."""
         trials = self._trial_set(conn, now, [job_id for job_id, _, _ in results])
-        applied: list[rules.TrialChange | None | NotFound | LeaseLost] = []
+        applied: list[rules.TrialChange | None | NotFound | LeaseLost | InvalidResult] = []
         for job_id, lease_token, outcome in results:
             job = trials.jobs.get(job_id)
             if job is None:
@@ -225,8 +234,14 @@ class SqliteJobs(SqliteBase):
                 change = rules.on_result(
                     job_id, status=job["status"], holder=job["worker_id"], held_token=job["lease_token"],
                     attempt=job["attempt"], worker_id=worker_id, token=lease_token, outcome=outcome,
-                    max_attempts=self.max_attempts, now=now, force=force,
+                    max_attempts=self.max_attempts, now=now, objectives=self._run_objectives(conn, job["run_id"]),
+                    force=force,
                 )  # fmt: skip
+            except InvalidResult as exc:
+                log.warning("result refused job=%s run=%s evaluation=%s worker=%s: %s",
+                            job_id, job["run_id"], job["evaluation_id"], worker_id, exc)
+                applied.append(exc)
+                continue
             except LeaseLost as exc:
                 applied.append(exc)
                 continue

@@ -3,18 +3,26 @@
 from __future__ import annotations
 
 import json
+import re
 
 import pytest
-from modgait.server.store import Conflict, InvalidArgument, LeaseLost, TrialOutcome, rules
+from modgait.server.store import (
+    Conflict,
+    InvalidArgument,
+    InvalidResult,
+    LeaseLost,
+    TrialOutcome,
+    rules,
+)
 
 NOW = 1_800_000_000.0
 
 
 def result(status="running", holder="w-1", attempt=1, worker="w-1", max_attempts=3, force=False, held_token="s3cret",
-           token="s3cret", **outcome):
+           token="s3cret", objectives=(), **outcome):
     return rules.on_result(
         "j-0", status=status, holder=holder, held_token=held_token, attempt=attempt, worker_id=worker, token=token,
-        outcome=TrialOutcome(**outcome), max_attempts=max_attempts, now=NOW, force=force,
+        outcome=TrialOutcome(**outcome), max_attempts=max_attempts, now=NOW, objectives=objectives, force=force,
     )  # fmt: skip
 
 
@@ -88,6 +96,54 @@ def test_the_outcome_is_one_of_fitness_and_error():
         TrialOutcome(fitness=1.0, error="both")
     with pytest.raises(ValueError, match="exactly one"):
         TrialOutcome()
+
+
+# ------------------------------------------------------------- objectives
+TWO = ("distance", "energy")
+
+
+def test_a_multi_objective_result_carries_one_value_per_objective():
+    change = result(fitness=2.0, fitnesses=[2.0, -5.0], objectives=TWO)
+    assert change is not None and json.loads(change.fields["fitnesses"]) == [2.0, -5.0]
+    assert "fitnesses" not in result(fitness=2.0).fields  # a single-objective trial's columns as ever
+
+
+@pytest.mark.parametrize(("fitnesses", "objectives", "said"), [
+    (None, TWO, "has 2 objectives (distance, energy), so a done trial's result carries 2 fitnesses in that order; got none"),
+    ([2.0, -5.0, 1.0], TWO, "got 3 values"),
+    ([2.0, -5.0, 1.0], ("distance", "energy", "directed", "x"), "got 3 values"),
+    ([2.0, -5.0], (), "has one objective, so its results carry fitness only; leave fitnesses out (got 2 values)"),
+])
+def test_fitnesses_that_do_not_fit_the_run_are_refused(fitnesses, objectives, said):
+    with pytest.raises(InvalidResult, match=re.escape(said)) as caught:
+        result(fitness=2.0, fitnesses=fitnesses, objectives=objectives)
+    assert str(caught.value).startswith("fitnesses: ") and caught.value.code == "invalid_fitnesses"
+    assert caught.value.job_id == "j-0"
+
+
+def test_the_fitnesses_check_comes_after_the_lease_and_a_duplicate_and_spares_errors():
+    with pytest.raises(LeaseLost):  # a poster without the lease learns nothing of the run
+        result(holder="w-2", fitness=2.0, objectives=TWO)
+    assert result(status="done", fitness=2.0, objectives=TWO) is None  # a duplicate, as ever
+    assert result(error="diverged", objectives=TWO) is not None  # an error needs no values
+
+
+def test_a_runs_objectives_are_read_from_its_stored_problem():
+    two = {"kind": "locomotion", "objectives": [{"name": "distance", "options": {}}, {"name": "energy"}]}
+    assert rules.objective_names(two) == TWO
+    assert rules.objective_names(json.dumps(two)) == TWO  # as SQLite keeps it
+    assert rules.objective_names({"kind": "locomotion", "objective": {"name": "distance"}}) == ()
+    assert rules.objective_names({"kind": "benchmark", "function": "sphere", "dimension": 3}) == ()
+    assert rules.objective_names(None) == ()
+
+
+def test_the_store_reads_the_objectives_the_api_names():
+    from modgait.sim.problem import new_problem, stored_objectives
+
+    problem = new_problem({"kind": "locomotion", "robot": {"preset": "quadruped"}, "controller": {"type": "cpg"},
+                           "objectives": [{"name": "distance"}, {"name": "energy"}]})
+    stored = problem.model_dump(mode="json")  # what POST /runs stores
+    assert rules.objective_names(stored) == tuple(o["name"] for o in stored_objectives(stored))
 
 
 # ------------------------------------------------------------------- expiry
