@@ -510,14 +510,17 @@ class ApiClient:
     def post_result(self, job_id: str, body: dict[str, Any]) -> bool:
         """Post a job's result body (`worker_id` + `lease_token` + `fitness`/`metrics`/
         `wall_time_s`, or `worker_id` + `lease_token` + `error`). Idempotent on the server;
-        returns whether it was accepted."""
+        returns whether it was accepted. Raises ApiError 400 `invalid_fitnesses` when the
+        body's `fitnesses` do not fit the job's run (nothing stored, the lease kept)."""
         return bool(self._json("POST", f"/jobs/{_seg(job_id)}/result", json=body)["accepted"])
 
     def post_results(self, worker_id: str, results: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
         """Post several results in one request (`/jobs/results`; each item is `job_id` plus
         the fields of `post_result`'s body without `worker_id`, its `lease_token` included). Idempotent on the server.
         Returns each item's outcome: ``{"job_id", "accepted", "error": None | {"code",
-        "message"}}`` (`not_found` or `lease_lost` for a result that can never be stored)."""
+        "message"}}`` (`not_found` or `lease_lost` for a result that can never be stored;
+        `invalid_fitnesses` for one whose `fitnesses` do not fit its run: nothing of it is
+        stored and its lease is kept, so it may be posted again corrected)."""
         body = {"worker_id": worker_id, "results": list(results)}
         return self._json("POST", "/jobs/results", json=body)["results"]
 

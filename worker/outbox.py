@@ -11,7 +11,9 @@ answered about. A request whose body the server refuses (400: e.g. metrics the s
 not accept; 413: too large) is not retried as it was: the batch is split until the refused
 result is alone, then that result goes down one step, without its metrics and finally as an
 error naming the refusal, so the trial is recorded (as failed at worst) instead of hanging
-until its lease ends.
+until its lease ends. A result whose ``fitnesses`` do not fit its run (an item answered
+``invalid_fitnesses``: nothing stored, the lease kept) is sent again once, at once, as an
+error naming the refusal: a failed attempt the server retries elsewhere.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from modgait.protocol.client import ApiClient, ApiError, ServerUnavailable
-from modgait.protocol.wire import MAX_ERROR_CHARS, MAX_JOBS_PER_CLAIM
+from modgait.protocol.wire import INVALID_FITNESSES, MAX_ERROR_CHARS, MAX_JOBS_PER_CLAIM
 
 log = logging.getLogger(__name__)
 
@@ -54,9 +56,14 @@ def degrade(body: dict[str, Any], refusals: int, reason: str) -> dict[str, Any] 
             "metrics": {"metrics_dropped": f"the server refused the full result ({reason})"}
         }
     if "error" not in body:
-        error = f"the server refused this trial's result: {reason}"[:MAX_ERROR_CHARS]
-        return {"job_id": body["job_id"], "lease_token": body["lease_token"], "error": error}
+        return as_error(body, reason)
     return None
+
+
+def as_error(body: dict[str, Any], reason: str) -> dict[str, Any]:
+    """A refused result as an error naming the refusal: a failed attempt of the trial."""
+    error = f"the server refused this trial's result: {reason}"[:MAX_ERROR_CHARS]
+    return {"job_id": body["job_id"], "lease_token": body["lease_token"], "error": error}
 
 
 class Outbox:
@@ -124,27 +131,41 @@ class Outbox:
                     self._refused(chunk[0], err, report)
                     todo.appendleft(chunk)  # its smaller form, at once
                 continue
-            for outcome in outcomes:
-                self._settled(outcome, report)
+            again = [outcome["job_id"] for outcome in outcomes if self._settled(outcome, report)]
+            if again:
+                todo.appendleft(again)  # their error form, at once
         return report
 
-    def _settled(self, outcome: dict[str, Any], report: FlushReport) -> None:
+    def _settled(self, outcome: dict[str, Any], report: FlushReport) -> bool:
+        """Take the server's answer about one result. True when the result is to be posted
+        again at once in another form (its fitnesses did not fit its run)."""
         job_id = outcome["job_id"]
+        error = outcome.get("error") or {}
+        if error.get("code") == INVALID_FITNESSES and job_id in self._items and "error" not in self._items[job_id].body:
+            # the simulation gave values the run does not take (a plugin's objectives are
+            # not the run's): the lease is still ours, so record the trial as a failed
+            # attempt naming why, once, rather than leaving it to its lease or retrying it
+            item = self._items[job_id]
+            log.warning("result of job %s %s refused (%s): sending it as an error", job_id, item.label,
+                        error.get("message"))
+            item.body = as_error(item.body, f"{error.get('code')}: {error.get('message')}")
+            return True
         item = self._items.pop(job_id, None)
         if item is None:
-            return
+            return False
         if outcome.get("error"):
             # not_found / lease_lost: this result can never be stored (the job went to
             # another worker after the lease expired, or is gone)
             error = outcome["error"]
             log.warning("result of job %s %s dropped: %s (%s)", job_id, item.label, error.get("message"), error.get("code"))
             report.dropped += 1
-            return
+            return False
         body = item.body
         kind = "error" if "error" in body else f"fitness {body.get('fitness'):.6g}"
         accepted = "" if outcome.get("accepted") else " (not accepted: already done)"
         log.info("posted job %s %s: %s%s", job_id, item.label, kind, accepted)
         report.posted += 1
+        return False
 
     def _refused(self, job_id: str, err: ApiError, report: FlushReport) -> None:
         item = self._items[job_id]

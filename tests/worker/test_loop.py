@@ -57,6 +57,7 @@ class FakeServer:
         self.result_errors = 0  # the next this many result posts answer 500
         self.broken_results: set[str] = set()  # results of these jobs always answer 500
         self.too_large: set[str] = set()  # these jobs' results answer 413 unless slimmed
+        self.objectives: dict[str, int] = {}  # job -> its run's objectives, when several
         self.requests = 0  # result requests
         self.exits: list[tuple[str, int]] = []  # (worker id, results posted by then) per exit said
 
@@ -111,6 +112,11 @@ class FakeClient:
             if job_id in self.srv.reject_results or item["lease_token"] != f"secret{job_id[1:]}":
                 outcomes.append({"job_id": job_id, "accepted": False,
                                  "error": {"code": "lease_lost", "message": "job belongs to another worker"}})  # fmt: skip
+                continue
+            width = self.srv.objectives.get(job_id, 0)
+            if "error" not in item and len(item.get("fitnesses") or []) != width:
+                outcomes.append({"job_id": job_id, "accepted": False, "error": {
+                    "code": "invalid_fitnesses", "message": f"fitnesses: the run of job {job_id!r} has {width} objectives"}})
                 continue
             self.srv.posts.append(job_id)
             accepted = job_id not in self.srv.results
@@ -223,6 +229,21 @@ def test_result_refused_as_too_large_is_stored_without_its_metrics():
     assert stats.unsent == 0 and sorted(srv.results) == ["j0", "j1"]
     assert srv.results["j0"]["fitness"] == 0.0 and "413" in srv.results["j0"]["metrics"]["metrics_dropped"]
     assert srv.results["j1"]["metrics"] == {"seed": 1}
+
+
+def test_result_whose_fitnesses_do_not_fit_its_run_is_sent_once_more_as_an_error(caplog):
+    """The server keeps the lease of a result it refuses for its fitnesses: the worker
+    records the trial as a failed attempt naming why (retried elsewhere), once, instead of
+    retrying the same values or leaving the job to its lease."""
+    srv = FakeServer(2)
+    srv.objectives["j0"] = 2  # the evaluator gives one value; the run wants two
+    with caplog.at_level(logging.WARNING, logger="modgait.worker.outbox"):
+        stats = make_worker(srv, sphere, max_jobs=2).work()
+    assert stats.unsent == 0 and sorted(srv.results) == ["j0", "j1"]
+    assert srv.results["j0"]["error"].startswith("the server refused this trial's result: invalid_fitnesses: fitnesses: ")
+    assert srv.results["j1"]["fitness"] == -0.0001 and srv.posts.count("j0") == 1
+    (line,) = [r.getMessage() for r in caplog.records if "refused" in r.getMessage()]
+    assert line.startswith("result of job j0 (run r evaluation e0 trial 0) refused (fitnesses: ") and "as an error" in line
 
 
 def test_result_answered_with_a_server_error_is_kept_and_posted_later():
