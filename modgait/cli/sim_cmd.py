@@ -71,6 +71,7 @@ def _stored_trials(server: str, token: str | None, run_id: str, index: int, tria
     workers had, with what the server stored of them to compare with."""
     from modgait.cli.client_options import make_client
     from modgait.offline import evaluation_seeds
+    from modgait.protocol.tables import run_objective_names
 
     with make_client(server, token) as client:
         run = client.get_run(run_id)
@@ -79,9 +80,12 @@ def _stored_trials(server: str, token: str | None, run_id: str, index: int, tria
     if trial is not None and trial >= per:
         raise click.BadParameter(f"run {run_id} has {per} trials per evaluation (0-{per - 1})", param_hint="--trial")
     numbers = list(range(per)) if trial is None else [trial]
+    # a multi-objective run's objectives and each trial's values of them, to compare every one
+    several = {"objectives": objectives} if (objectives := run_objective_names(run)) else {}
     stored = {"run": run_id, "evaluation": index, "evaluation_id": ev["id"], "seed": run["seed"],
-              "fitness": ev["fitness"], "status": ev["status"], "upper_bound": ev.get("upper_bound"),
-              "trials": [{"trial": t["trial"], "seed": t["seed"], "fitness": t["fitness"], "status": t["status"]}
+              "fitness": ev["fitness"], "status": ev["status"], "upper_bound": ev.get("upper_bound"), **several,
+              "trials": [{"trial": t["trial"], "seed": t["seed"], "fitness": t["fitness"], "status": t["status"],
+                          **({"fitnesses": t["fitnesses"]} if t.get("fitnesses") is not None else {})}
                          for t in ev["trials"] if t["trial"] in numbers]}
     every = evaluation_seeds(run["seed"], index, per)
     return _Trials(run["problem"], [float(v) for v in ev["params"]], numbers, [every[t] for t in numbers],
@@ -145,8 +149,9 @@ def simulate(ctx: click.Context, params_text: str, seed: int, trials: int, with_
 
     With --run RUN --evaluation N (and --trial K) it fetches the run's problem and the
     evaluation's params from --server and simulates the stored trials again on the seeds the
-    workers had (``derive_seed``): the output adds "stored" (what the server holds) and
-    "same" (every trial bit for bit); the exit status is 1 when a trial differs. A pruned
+    workers had (``derive_seed``): the output adds "stored" (what the server holds), "same"
+    (every trial bit for bit: every objective of a multi-objective run) and "differs" (each
+    trial and objective that is not); the exit status is 1 when a trial differs. A pruned
     evaluation's skipped trials are simulated too, so "fitness" is its full score (the
     server stored only an upper bound) and "same" compares the trials that ran.
 
@@ -177,7 +182,31 @@ def simulate(ctx: click.Context, params_text: str, seed: int, trials: int, with_
     json.dump(out, sys.stdout, indent=2)
     sys.stdout.write("\n")
     if what.stored is not None and not out["same"]:
-        raise click.ClickException("a trial simulated here differs from the stored one (or was not stored done)")
+        said = "; ".join(f"trial {d['trial']} {d['objective']}: stored {d['stored']}, here {d['simulated']}"
+                         for d in out["differs"][:6])
+        raise click.ClickException("a trial simulated here differs from the stored one (or was not stored done)"
+                                   + (f": {said}" if said else ""))
+
+
+def differences(stored: dict[str, Any], results: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Each value a stored trial holds that its simulation here does not repeat bit for bit:
+    ``{"trial", "seed", "objective", "stored", "simulated"}``. A multi-objective run's trial
+    is compared on every objective it stored (``objective`` named as the run names it), any
+    other on its fitness (``objective`` "fitness"); a trial not stored done differs."""
+    names = list(stored.get("objectives") or [])
+    again = {(r["trial"], r["seed"]): r for r in results}
+    out: list[dict[str, Any]] = []
+    for t in _compared(stored):
+        here = again.get((t["trial"], t["seed"])) or {}
+        if t.get("fitnesses") is not None:
+            simulated = list(here.get("fitnesses") or [])
+            pairs = [(names[k] if k < len(names) else f"objective {k}", v, simulated[k] if k < len(simulated) else None)
+                     for k, v in enumerate(t["fitnesses"])]
+        else:
+            pairs = [("fitness", t["fitness"], here.get("fitness"))]
+        out += [{"trial": t["trial"], "seed": t["seed"], "objective": name, "stored": value, "simulated": sim}
+                for name, value, sim in pairs if value is None or sim is None or value != sim]
+    return out
 
 
 def _compared(stored: dict[str, Any]) -> list[dict[str, Any]]:
@@ -218,7 +247,8 @@ def _output(what: _Trials, scored: Any, with_path: bool) -> dict[str, Any]:
         metrics = dict(res.metrics)
         if not with_path:
             metrics.pop("path", None)
-        results.append({"trial": number, "seed": trial_seed, "fitness": res.fitness, "metrics": metrics})
+        several = {} if res.fitnesses is None else {"fitnesses": list(res.fitnesses)}
+        results.append({"trial": number, "seed": trial_seed, "fitness": res.fitness, **several, "metrics": metrics})
     fits = [r["fitness"] for r in results]
     out: dict[str, Any] = {
         "problem": what.problem,
@@ -229,10 +259,9 @@ def _output(what: _Trials, scored: Any, with_path: bool) -> dict[str, Any]:
         "fitness": scored.fitness,
     }
     if what.stored is not None:
-        again = {(r["trial"], r["seed"]): r["fitness"] for r in results}
         out["stored"] = what.stored
-        out["same"] = len(what.stored["trials"]) == len(results) and all(
-            again.get((t["trial"], t["seed"])) == t["fitness"] for t in _compared(what.stored))
+        out["differs"] = differences(what.stored, results)
+        out["same"] = len(what.stored["trials"]) == len(results) and not out["differs"]
     return out
 
 

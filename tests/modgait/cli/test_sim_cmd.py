@@ -301,3 +301,78 @@ def test_a_trial_that_does_not_repeat_fails_the_command(stored_run, monkeypatch)
     monkeypatch.setattr(offline, "derive_seed", lambda s, i, t: s + i + t)  # not the workers' seeds
     res = CliRunner().invoke(simulate, ["--server", url, "--run", run_id, "--evaluation", "0", "--trial", "1"])
     assert res.exit_code == 1 and json.loads(res.stdout)["same"] is False and "differs" in res.stderr
+
+
+SHORT_TWO = {**SHORT_WALK, "objectives": [{"name": "distance"}, {"name": "energy"}]}
+
+
+@pytest.fixture(scope="module")
+def stored_multi(tmp_path_factory):
+    """A live server whose run of two objectives has one evaluation of two trials,
+    simulated by a worker (the real ``Worker`` loop, in a thread): (url, run id)."""
+    import threading
+
+    from modgait.protocol.client import ApiClient
+    from modgait.server.embedded import live_server
+    from modgait.taskmanager import run_spec
+    from modgait.worker import Worker, WorkerConfig
+
+    db = tmp_path_factory.mktemp("multi") / "modgait.db"
+    with live_server(f"sqlite:///{db}") as url, ApiClient(url) as client:
+        run = client.create_run(run_spec(SHORT_TWO, algorithm="optuna-nsga2", max_evaluations=1, trials=2, seed=5))
+        pending = client.post_evaluations(run["id"], 0, "g0", [[0.3] * 12])
+        worker = Worker(lambda: ApiClient(url), "test-multi-0", WorkerConfig(wait_s=0.5, batch=2, final_flush_s=2.0))
+        thread = threading.Thread(target=worker.work, daemon=True)
+        thread.start()
+        try:
+            while pending:
+                pending = client.wait_evaluations(pending, 20.0, fields="summary")["pending"]
+        finally:
+            worker.shutdown.request("test over")
+            thread.join(timeout=10)
+        yield url, run["id"]
+
+
+def test_a_multi_objective_trial_is_compared_on_every_objective(stored_multi, monkeypatch) -> None:
+    import dataclasses
+
+    from modgait import sim
+
+    url, run_id = stored_multi
+    res = CliRunner().invoke(simulate, ["--server", url, "--run", run_id, "--evaluation", "0"])
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.stdout)
+    assert out["stored"]["objectives"] == ["distance", "energy"]
+    assert [t["fitnesses"] for t in out["trials"]] == [t["fitnesses"] for t in out["stored"]["trials"]]
+    assert out["same"] is True and out["differs"] == []
+    # energy alone no longer repeats (another physics, say): the first objective still does
+    evaluate = sim.evaluate
+
+    def other_energy(problem, params, seed):
+        got = evaluate(problem, params, seed)
+        return dataclasses.replace(got, fitnesses=(got.fitnesses[0], got.fitnesses[1] - 1.0))
+
+    monkeypatch.setattr(sim, "evaluate", other_energy)
+    res = CliRunner().invoke(simulate, ["--server", url, "--run", run_id, "--evaluation", "0", "--trial", "1"])
+    assert res.exit_code == 1
+    out = json.loads(res.stdout)
+    (differs,) = out["differs"]
+    assert out["same"] is False and out["trials"][0]["fitness"] == out["stored"]["trials"][0]["fitness"]
+    assert (differs["trial"], differs["objective"]) == (1, "energy")
+    assert differs["simulated"] == differs["stored"] - 1.0
+    assert "trial 1 energy: stored " in res.stderr
+
+
+def test_differences_name_the_trial_and_objective_that_do_not_repeat() -> None:
+    from modgait.cli.sim_cmd import differences
+
+    stored = {"status": "done", "objectives": ["distance", "energy"], "trials": [
+        {"trial": 0, "seed": 3, "fitness": 1.0, "fitnesses": [1.0, -2.0], "status": "done"},
+        {"trial": 1, "seed": 4, "fitness": 1.5, "fitnesses": [1.5, -3.0], "status": "done"}]}
+    here = [{"trial": 0, "seed": 3, "fitness": 1.0, "fitnesses": [1.0, -2.0]},
+            {"trial": 1, "seed": 4, "fitness": 1.5, "fitnesses": [1.5, -3.5]}]
+    assert differences(stored, here) == [{"trial": 1, "seed": 4, "objective": "energy", "stored": -3.0, "simulated": -3.5}]
+    assert differences(stored, here[:1])[0] == {"trial": 1, "seed": 4, "objective": "distance", "stored": 1.5, "simulated": None}
+    single = {"status": "done", "trials": [{"trial": 0, "seed": 3, "fitness": 1.0, "status": "done"}]}
+    assert differences(single, [{"trial": 0, "seed": 3, "fitness": 1.0}]) == []
+    assert differences(single, [{"trial": 0, "seed": 3, "fitness": 0.5}])[0]["objective"] == "fitness"
