@@ -8,7 +8,8 @@ Two shapes:
   lists such as the displacement become `m_<key>_0`, `m_<key>_1`, ...; long series such
   as the ground track are left out: they are not table data) and the parameter vector.
 - **per evaluation** (`evaluation_columns` / `evaluation_row`): one row per evaluation with
-  each trial's fitness and seed, as the server's `export?format=csv` writes.
+  each trial's fitness and seed, then the parameters and, last, a pruned evaluation's
+  `upper_bound` (empty for the others), as the server's `export?format=csv` writes.
 
 Both start with `run_id`. A multi-objective run's tables add each objective's value after
 the fitness (which is the first objective's): `fitness.<objective>` per evaluation, and per
@@ -31,6 +32,7 @@ from modgait.protocol.status import SPENT_EVAL_STATUSES, EvalStatus
 __all__ = [
     "EVALUATION_FIELDS",
     "EVALUATION_TABLE_FIELDS",
+    "EVALUATION_TABLE_TAIL",
     "MAX_LIST_METRIC",
     "TRIAL_FIELDS",
     "HELD_OUT_COLUMNS",
@@ -51,8 +53,12 @@ __all__ = [
 # The evaluation's and the trial's own fields, in column order.
 EVALUATION_FIELDS = ("run_id", "evaluation_id", "generation", "index", "evaluation_status",
                      "evaluation_fitness")
-# The per-evaluation table's own fields (then each trial's fitness and seed).
+# The per-evaluation table's own fields (then each trial's fitness and seed, the parameters
+# and the tail).
 EVALUATION_TABLE_FIELDS = ("run_id", "evaluation_id", "generation", "index", "status", "fitness")
+# Its last columns, added after the parameters so that every earlier column keeps its place:
+# a pruned evaluation's upper bound (its only score: its fitness is empty), empty for others.
+EVALUATION_TABLE_TAIL = ("upper_bound",)
 TRIAL_FIELDS = ("trial", "job_id", "seed", "status", "fitness", "worker_id", "attempts",
                 "error", "started_at", "finished_at")
 
@@ -103,7 +109,7 @@ def parameter_columns(names: Sequence[str] | int) -> list[str]:
     that make two alike, every column is positional)."""
     if isinstance(names, int):
         return [f"p{i}" for i in range(names)]
-    taken = {*EVALUATION_FIELDS, *TRIAL_FIELDS, *EVALUATION_TABLE_FIELDS}
+    taken = {*EVALUATION_FIELDS, *TRIAL_FIELDS, *EVALUATION_TABLE_FIELDS, *EVALUATION_TABLE_TAIL}
     columns = [
         f"param.{name}" if name in taken or name.startswith(METRIC_PREFIX) or _is_trial_column(name) else name
         for name in names
@@ -201,24 +207,28 @@ def trial_columns(rows: Sequence[dict[str, Any]], names: Sequence[str] | None = 
 def evaluation_columns(trials: int, names: Sequence[str] | int, objectives: Sequence[str] = ()) -> list[str]:
     """Columns of the per-evaluation table of a run with `trials` trials per evaluation and
     these parameter names (or this dimension: `p0..`); a multi-objective run's
-    ``fitness.<objective>`` after the fitness."""
+    ``fitness.<objective>`` after the fitness; last ``EVALUATION_TABLE_TAIL`` (added after
+    the others, so their order is as it always was)."""
     return [
         *EVALUATION_TABLE_FIELDS,
         *(f"fitness.{name}" for name in objectives),
         *(f"trial_{t}_fitness" for t in range(trials)),
         *(f"trial_{t}_seed" for t in range(trials)),
         *parameter_columns(names if isinstance(names, int) else list(names)),
+        *EVALUATION_TABLE_TAIL,
     ]
 
 
 def evaluation_row(ev: dict[str, Any], trials: int, objectives: Sequence[str] = ()) -> list[Scalar]:
-    """An evaluation as the values of `evaluation_columns` (None where a trial is missing)."""
+    """An evaluation as the values of `evaluation_columns` (None where a trial is missing,
+    and for the upper bound of an evaluation that was not pruned)."""
     by_trial = {t["trial"]: t for t in ev.get("trials") or []}
     row: list[Scalar] = [ev.get("run_id"), ev["id"], ev["generation"], ev["index"], ev["status"], ev["fitness"]]
     row += list(_per_objective("fitness", objectives, ev.get("fitnesses")).values())
     row += [by_trial.get(t, {}).get("fitness") for t in range(trials)]
     row += [by_trial[t]["seed"] if t in by_trial else None for t in range(trials)]
     row += [float(x) for x in ev["params"]]
+    row += [ev.get("upper_bound")]
     return row
 
 

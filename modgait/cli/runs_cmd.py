@@ -428,7 +428,8 @@ def export(
     m_flipped, ...; the ground track is left out) and the parameters under their names
     (frequency, amplitude.<joint>, ...; p0, p1, ... for a controller that names none).
     Per evaluation: run_id, evaluation_id, generation, index, status, fitness, each trial's
-    fitness and seed, the parameters.
+    fitness and seed, the parameters, then upper_bound (a pruned evaluation's bound; empty
+    for the others).
     Per held-out trial: the run's validations, one row per held-out trial (its vector's rank,
     evaluation, training fitness and held-out score, the held-out evaluation, seed and fitness).
     A run of several objectives adds each one's values: fitness.<objective> (and per trial

@@ -61,6 +61,20 @@ def test_evaluation_row_matches_its_columns() -> None:
     assert by_name["trial_2_fitness"] is None and by_name["trial_2_seed"] is None
 
 
+def test_a_pruned_evaluation_keeps_its_upper_bound_in_a_column_appended_last() -> None:
+    before = [*tables.EVALUATION_TABLE_FIELDS, "trial_0_fitness", "trial_1_fitness", "trial_0_seed", "trial_1_seed",
+              "p0", "p1"]
+    columns = tables.evaluation_columns(2, 2)
+    assert columns == [*before, "upper_bound"]  # every earlier column where it was
+    pruned = {**_evaluation(4, None, "pruned"), "upper_bound": 0.75}
+    pruned["trials"][0]["fitness"], pruned["trials"][1]["fitness"] = 0.75, None  # one trial ran, one was skipped
+    row = dict(zip(columns, tables.evaluation_row(pruned, 2), strict=True))
+    assert row["status"] == "pruned" and row["fitness"] is None and row["upper_bound"] == 0.75
+    done = dict(zip(columns, tables.evaluation_row(_evaluation(3, 1.0), 2), strict=True))
+    assert done["upper_bound"] is None and done["fitness"] == 1.0
+    assert tables.parameter_columns(["upper_bound"]) == ["param.upper_bound"]  # never overwritten by a parameter
+
+
 def test_parameter_columns_use_the_names_and_never_overwrite_another_column() -> None:
     assert tables.parameter_columns(3) == ["p0", "p1", "p2"]
     names = ["frequency", "fitness", "m_gain", "trial_0_seed", "run_id", "lag.core/left#0"]
@@ -81,7 +95,7 @@ def test_run_table_names_the_parameters_in_both_shapes() -> None:
     assert rows[0]["frequency"] == 0.5 and rows[1]["amplitude.core/left#0"] == -0.25
     assert columns[0] == "run_id" and all(r["run_id"] == "r" for r in rows)
     columns, rows = tables.run_table(run, [_evaluation(0, 2.0)], "evaluation")
-    assert columns[0] == "run_id" and columns[-2:] == ["frequency", "amplitude.core/left#0"]
+    assert columns[0] == "run_id" and columns[-3:] == ["frequency", "amplitude.core/left#0", "upper_bound"]
     assert rows == [dict(zip(columns, tables.evaluation_row(_evaluation(0, 2.0), 2), strict=True))]
 
 
@@ -90,7 +104,7 @@ def test_run_table_falls_back_to_positions_without_names() -> None:
     for run in (_run(None), _run([{"name": "frequency", "unit": "Hz"}])):
         columns, _ = tables.run_table(run, [_evaluation(0, 2.0)], "trial")
         assert columns[-2:] == ["p0", "p1"]
-        assert tables.run_table(run, [], "evaluation")[0][-2:] == ["p0", "p1"]
+        assert tables.run_table(run, [], "evaluation")[0][-3:] == ["p0", "p1", "upper_bound"]
 
 
 def test_learning_curve_is_the_running_best_over_evaluations() -> None:

@@ -214,7 +214,8 @@ def test_a_run_names_its_parameters_everywhere_it_is_sent(client, make_run, post
     text = client.get(f"/api/v1/runs/{created['id']}/export?format=csv").get_data(as_text=True)
     header, row = list(csv.reader(io.StringIO(text)))
     assert header[0] == "run_id" and row[0] == created["id"]
-    assert header[-12:] == names and row[header.index("frequency")] == "0.25"
+    assert header[-13:-1] == names and row[header.index("frequency")] == "0.25"
+    assert header[-1] == "upper_bound" and row[-1] == ""  # appended; empty: not pruned
     # a benchmark's coordinates have no other names, and its fitness no unit
     bench = make_run()
     assert [p["name"] for p in bench["parameters"]] == [f"p{i}" for i in range(bench["dimension"])]
@@ -246,3 +247,22 @@ def test_a_ga_elitism_past_its_survivors_is_refused_at_creation(client, error_of
     error_of(client.post("/api/v1/runs", json={"problem": problem, "algorithm": {"name": "ga", "options": {"elitism": 6}}}),
              400, "invalid_options")
     assert client.post("/api/v1/runs", json={"problem": problem, "algorithm": {"name": "ga", "options": {"elitism": 5}}}).status_code == 201
+
+
+def test_the_csv_export_keeps_a_pruned_evaluations_upper_bound(client, make_run):
+    run = make_run(trials=2)
+    url = f"/api/v1/runs/{run['id']}/evaluations"
+    (pruned,) = client.post(url, json={"params": [[0.1, 0.2, 0.3]], "prune_below": 0.0}).json["ids"]
+    (done,) = client.post(url, json={"params": [[0.3, 0.2, 0.1]]}).json["ids"]
+    jobs = client.post("/api/v1/jobs/claim", json={"worker_id": "w-1-0", "max_jobs": 10}).json["jobs"]
+    for job in jobs:
+        if job["evaluation_id"] == pruned and job["trial"] == 1:
+            continue  # never run: the first trial's -1.5 prunes the evaluation
+        body = {"worker_id": "w-1-0", "lease_token": job["lease_token"], "fitness": -1.5 if job["evaluation_id"] == pruned else 2.0}
+        assert client.post(f"/api/v1/jobs/{job['job_id']}/result", json=body).json == {"accepted": True}
+    text = client.get(f"/api/v1/runs/{run['id']}/export?format=csv").get_data(as_text=True)
+    header, *rows = list(csv.reader(io.StringIO(text)))
+    assert header[-1] == "upper_bound" and header[:6] == ["run_id", "evaluation_id", "generation", "index", "status", "fitness"]
+    by_id = {row[1]: dict(zip(header, row, strict=True)) for row in rows}
+    assert (by_id[pruned]["status"], by_id[pruned]["fitness"], by_id[pruned]["upper_bound"]) == ("pruned", "", "-1.5")
+    assert (by_id[done]["status"], by_id[done]["fitness"], by_id[done]["upper_bound"]) == ("done", "2.0", "")
