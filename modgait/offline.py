@@ -45,6 +45,19 @@ def trial_fitnesses(task: TrialTask) -> list[float]:
     return [float(evaluate(problem, list(params), int(s)).fitness) for s in seeds]
 
 
+def trial_values(task: TrialTask) -> list[tuple[float, list[float] | None]]:
+    """Each trial of one task (a picklable pool task) as its fitness and, for a
+    multi-objective problem, every objective's value (None otherwise): ``sim.evaluate``."""
+    from modgait.sim import evaluate
+
+    problem, params, seeds = task
+    out: list[tuple[float, list[float] | None]] = []
+    for seed in seeds:
+        result = evaluate(problem, list(params), int(seed))
+        out.append((float(result.fitness), None if result.fitnesses is None else [float(v) for v in result.fitnesses]))
+    return out
+
+
 @dataclass(frozen=True)
 class ScoredTrials:
     """One vector's trials simulated in this process: each trial's result, in seed order,

@@ -396,8 +396,10 @@ def audit_cmd(from_dir: Path, replay: bool, exact: bool, sample: int, seed: int,
     if out is not None:
         write_record(out, "resimulation", resimulation_record(from_dir, result, sample=sample, per_run=per_run,
                                                               seed=seed))
-    for trial, fit in result.mismatches:
-        click.echo(f"MISMATCH {trial.where} (seed {trial.seed}): committed {trial.fitness!r}, simulated {fit!r}")
+    for m in result.mismatches:
+        objectives = "".join(f"; {name}: committed {value!r}, simulated {here!r}" for name, value, here in m.objectives)
+        click.echo(f"MISMATCH {m.trial.where} (seed {m.trial.seed}): committed {m.trial.fitness!r}, simulated "
+                   f"{m.fitness!r}{objectives}")
     click.echo(f"{len(result.checked)} trials re-simulated, {len(result.mismatches)} differ "
                f"({'the data is reproduced bit for bit' if result.ok else 'NOT reproduced'})")
     if not result.ok:

@@ -1,7 +1,7 @@
 """Re-simulate a random sample of the committed trials and compare them bit for bit.
 
-The committed data claims that each stored trial fitness is what ``sim.evaluate(problem,
-params, seed)`` gives. A trial is fully determined by those three, so anyone can check the
+The committed data claims that each stored trial fitness (and a multi-objective run's
+trial's value of every objective) is what ``sim.evaluate(problem, params, seed)`` gives. A trial is fully determined by those three, so anyone can check the
 claim without a server: draw trials at random from ``evaluations.jsonl.gz`` (and from the
 held-out records), simulate them again and compare. Any difference means the data was not
 made by this code (a changed simulator, a wrong export, an edited file); runs computed by
@@ -35,7 +35,7 @@ from pathlib import Path
 from typing import Any
 
 from modgait.experiment import dataset
-from modgait.offline import TrialPool
+from modgait.offline import TrialPool, trial_values
 
 log = logging.getLogger(__name__)
 
@@ -52,12 +52,41 @@ class StoredTrial:
     run: str = ""
     evaluation: int | None = None  # None: a held-out trial
     trial: int = 0
+    # a multi-objective run's trial: every objective's value as committed, and their names
+    fitnesses: tuple[float, ...] | None = None
+    objectives: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class Mismatch:
+    """A committed trial that its re-simulation does not repeat: the claim, the fitness
+    simulated here and, for a multi-objective trial, each objective whose value differs
+    as (objective, committed, simulated)."""
+
+    trial: StoredTrial
+    fitness: float
+    objectives: tuple[tuple[str, float, float | None], ...] = ()
+
+
+def compare(trial: StoredTrial, fitness: float, fitnesses: Sequence[float] | None) -> Mismatch | None:
+    """`trial` re-simulated (its fitness and, multi-objective, every objective's value):
+    None when it repeats bit for bit, on its fitness and on every objective it committed."""
+    differ: list[tuple[str, float, float | None]] = []
+    if trial.fitnesses is not None:
+        again = list(fitnesses or [])
+        for k, value in enumerate(trial.fitnesses):
+            here = again[k] if k < len(again) else None
+            if here != value:
+                differ.append((trial.objectives[k] if k < len(trial.objectives) else f"objective {k}", value, here))
+    if fitness == trial.fitness and not differ:
+        return None
+    return Mismatch(trial, fitness, tuple(differ))
 
 
 @dataclass
 class AuditResult:
     checked: list[StoredTrial] = field(default_factory=list)
-    mismatches: list[tuple[StoredTrial, float]] = field(default_factory=list)  # (claim, re-simulated)
+    mismatches: list[Mismatch] = field(default_factory=list)
     per_run: int = 0  # the first `per_run` of `checked` are the per-run draw, the rest the random sample
     runs_in_data: int = 0  # runs with evaluation trials in the data audited
 
@@ -69,16 +98,21 @@ class AuditResult:
 def stored_trials(directory: Path) -> list[StoredTrial]:
     """Every committed trial with a fitness, in file order: the evaluations' trials, then
     the trials of the held-out records the report uses (read once, as the report reads them)."""
+    from modgait.sim.problem import stored_objectives
+
     runs = _committed_runs(directory)
     out: list[StoredTrial] = []
     for run in runs:
         if run.meta.get("derived_from"):
             continue  # the first evaluations of another run: its trials are that run's
+        names = tuple(o["name"] for o in stored_objectives(run.problem) or [])
         for index, (params, trials) in enumerate(zip(run.params, run.trials, strict=True)):
             for t, trial in enumerate(trials):
                 if trial.get("fitness") is not None and trial.get("seed") is not None:
+                    values = trial.get("fitnesses")
                     out.append(StoredTrial(f"run {run.name} evaluation {index} trial {t}", run.problem, params,
-                                           int(trial["seed"]), float(trial["fitness"]), run.name, index, t))
+                                           int(trial["seed"]), float(trial["fitness"]), run.name, index, t,
+                                           None if values is None else tuple(float(v) for v in values), names))
     for run in runs:
         record = run.held_out
         if record:
@@ -150,12 +184,13 @@ def audit(directory: Path, *, sample: int = 50, seed: int = 0, procs: int = 1, p
     chosen = parts["per-run"] + parts["sample"]
     log.info("re-simulating %d committed trials on %d local processes", len(chosen), procs)
     with TrialPool(procs) as pool:
-        fits = [f for task in pool.map([(t.problem, t.params, [t.seed]) for t in chosen]) for f in task]
+        values = [v for task in pool.map([(t.problem, t.params, [t.seed]) for t in chosen], trial_values) for v in task]
     result = AuditResult(checked=chosen, per_run=len(parts["per-run"]),
                          runs_in_data=len({t.run for t in trials if t.evaluation is not None}))
-    for trial, fit in zip(chosen, fits, strict=True):
-        if fit != trial.fitness:
-            result.mismatches.append((trial, fit))
+    for trial, (fit, fitnesses) in zip(chosen, values, strict=True):
+        mismatch = compare(trial, fit, fitnesses)
+        if mismatch is not None:
+            result.mismatches.append(mismatch)
     return result
 
 
@@ -212,13 +247,24 @@ def resimulation_record(directory: Path, result: AuditResult, *, sample: int, pe
                         code: dict[str, Any] | None = None) -> dict[str, Any]:
     """What was re-simulated, trial by trial (with the part it was drawn in: "per-run" or
     "sample"), the counts the report cites, and which code did it (code_identity)."""
-    fits = {id(t): f for t, f in result.mismatches}
+    differ = {id(m.trial): m for m in result.mismatches}
+
+    def objectives(t: StoredTrial) -> dict[str, Any]:
+        # a multi-objective trial's objectives that differ (only for one: every other
+        # trial's entry keeps its keys)
+        if t.fitnesses is None:
+            return {}
+        found = differ[id(t)].objectives if id(t) in differ else ()
+        return {"objectives_differ": [{"objective": name, "stored": value, "resimulated": here}
+                                      for name, value, here in found]}
+
     return {
         "options": {"sample": sample, "per_run": per_run, "seed": seed},
         "data": data_fingerprint(directory),
         "code": code if code is not None else code_identity(), "platform": platform_identity(),
         "trials": [{"run": t.run, "evaluation": t.evaluation, "trial": t.trial, "seed": t.seed,
-                    "stored": t.fitness, "resimulated": fits.get(id(t), t.fitness), "equal": id(t) not in fits,
+                    "stored": t.fitness, "resimulated": differ[id(t)].fitness if id(t) in differ else t.fitness,
+                    "equal": id(t) not in differ, **objectives(t),
                     "drawn": "per-run" if k < result.per_run else "sample"}
                    for k, t in enumerate(result.checked)],
         "summary": {"trials": len(result.checked), "differ": len(result.mismatches),

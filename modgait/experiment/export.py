@@ -44,9 +44,12 @@ def evaluation_line(cell: Cell, kind: str, run: dict[str, Any], ev: dict[str, An
         **({"upper_bound": ev["upper_bound"]} if ev.get("upper_bound") is not None else {}),
         # each trial's claim -> result stamps: the report's compute time is their union (the
         # time some worker process was busy), so pauses between sittings are not counted
-        "trials": [{"seed": t.get("seed"), "fitness": t.get("fitness"), "wall_time_s": t.get("wall_time_s"),
-                    "worker_id": t.get("worker_id"), "started_at": t.get("started_at"),
-                    "finished_at": t.get("finished_at")} for t in trials],
+        # (a multi-objective run's trial adds every objective's value, which the audit checks
+        # too; only when it has them, so every other trial's line is as it always was)
+        "trials": [{"seed": t.get("seed"), "fitness": t.get("fitness"),
+                    **({"fitnesses": t["fitnesses"]} if t.get("fitnesses") is not None else {}),
+                    "wall_time_s": t.get("wall_time_s"), "worker_id": t.get("worker_id"),
+                    "started_at": t.get("started_at"), "finished_at": t.get("finished_at")} for t in trials],
     }
 
 

@@ -60,7 +60,7 @@ def test_an_edited_fitness_is_found_and_the_command_fails(tmp_path):
     _tamper(tmp_path)
     result = audit(tmp_path, sample=100)
     assert not result.ok
-    assert [t.where for t, _ in result.mismatches] == ["run r evaluation 1 trial 0"]
+    assert [m.trial.where for m in result.mismatches] == ["run r evaluation 1 trial 0"]
     out = CliRunner().invoke(main, ["experiment", "audit", "--from", str(tmp_path), "--sample", "100"])
     assert out.exit_code == 1
     assert "MISMATCH run r evaluation 1 trial 0" in out.output and "1 differ" in out.output
@@ -83,8 +83,8 @@ def test_a_wrong_seed_in_the_data_is_a_mismatch(tmp_path):
     rows[0]["trials"][1]["seed"] += 1  # the fitness no longer belongs to this seed
     dataset.write_jsonl_gz(tmp_path / dataset.EVALUATIONS, rows)
     result = audit(tmp_path, sample=100)
-    assert [t.where for t, _ in result.mismatches] == ["run r evaluation 0 trial 1"]
-    assert result.mismatches[0][1] != rows[0]["trials"][1]["fitness"]
+    assert [m.trial.where for m in result.mismatches] == ["run r evaluation 0 trial 1"]
+    assert result.mismatches[0].fitness != rows[0]["trials"][1]["fitness"]
 
 
 # -- optimiser replay: runs driven through a real server (conftest.exported_grid) ---------
@@ -394,7 +394,7 @@ def test_an_edited_trial_is_found_by_the_per_run_draw(tmp_path):
                 t["fitness"] += 1e-9
     dataset.write_jsonl_gz(path, rows)
     result = audit(tmp_path, sample=0, per_run=1)
-    assert [t.run for t, _ in result.mismatches] == ["c"] and len(result.checked) == 3
+    assert [m.trial.run for m in result.mismatches] == ["c"] and len(result.checked) == 3
 
 
 def _made_at(code):
@@ -575,3 +575,37 @@ def test_the_report_says_which_runs_replayed_only_to_rounding_and_on_which_cpu()
     del replay["platform"], replay["summary"]["exact"], replay["summary"]["rounding"]  # a record from before
     line = _audit_line(ReportData(GridConfig(), TuningConfig(), [], audit={"replay": replay}, fingerprint={}))
     assert "made at commit ababababab (clean), asked again 10 vectors of 5 runs, 0 runs differ (`experiments/audit.json`)." in line
+
+
+TWO = {**PROBLEM, "objectives": [{"name": "distance"}, {"name": "energy"}]}
+
+
+def _write_two_objectives(directory):
+    ts = []
+    for t in range(2):
+        result = evaluate(TWO, PARAMS[0], derive_seed(7, 0, t))
+        ts.append({"seed": derive_seed(7, 0, t), "fitness": result.fitness, "fitnesses": list(result.fitnesses)})
+    row = {"run": "m", "kind": "study", "controller": "cpg", "method": "nsga2", "origin": "ours", "seed": 7, "budget": 1,
+           "robot": "quadruped", "tag": "", "settings": {}, "problem": TWO,
+           "algorithm": {"name": "optuna-nsga2", "options": {}}, "trials_per_evaluation": 2, "index": 0,
+           "generation": 0, "status": "done", "params": PARAMS[0], "trials": ts, "fitness": min(t["fitness"] for t in ts)}
+    dataset.write_jsonl_gz(directory / dataset.EVALUATIONS, [row])
+    return row
+
+
+def test_a_multi_objective_trial_is_audited_on_every_objective(tmp_path):
+    from modgait.experiment.audit import resimulation_record
+
+    row = _write_two_objectives(tmp_path)
+    assert [t.fitnesses for t in stored_trials(tmp_path)] == [tuple(t["fitnesses"]) for t in row["trials"]]
+    assert audit(tmp_path, sample=10).ok
+    row["trials"][1]["fitnesses"][1] += 1e-9  # energy edited, the fitness (distance) left alone
+    dataset.write_jsonl_gz(tmp_path / dataset.EVALUATIONS, [row])
+    result = audit(tmp_path, sample=10)
+    (m,) = result.mismatches
+    assert m.trial.where == "run m evaluation 0 trial 1" and m.fitness == m.trial.fitness
+    assert [(name, value) for name, value, _ in m.objectives] == [("energy", row["trials"][1]["fitnesses"][1])]
+    record = resimulation_record(tmp_path, result, sample=10, per_run=0, seed=0, code={"commit": "x"})
+    assert [t["objectives_differ"] for t in sorted(record["trials"], key=lambda t: t["trial"])][1][0]["objective"] == "energy"
+    out = CliRunner().invoke(main, ["experiment", "audit", "--from", str(tmp_path), "--sample", "10"])
+    assert out.exit_code == 1 and "MISMATCH run m evaluation 0 trial 1" in out.output and "; energy: committed" in out.output

@@ -59,3 +59,17 @@ def test_held_out_scores_can_come_from_the_servers_validations(make_client, benc
     with make_client() as c:  # exported again: recorded, the server is not asked for another validation
         export(c, [("grid", grid)], tmp_path, server_note="test server", held_out_on="server")
         assert len(c.validations(run.meta["run_id"])) == 1
+
+
+def test_a_multi_objective_trial_keeps_every_objectives_value_and_any_other_its_keys():
+    from modgait.experiment.export import evaluation_line
+    from modgait.experiment.grid import Cell
+
+    cell = Cell("cpg", "random", 1, 2, 1.0, 1, "quadruped")
+    run = {"id": "r1", "problem": {"kind": "locomotion"}, "algorithm": {"name": "optuna-nsga2"}, "trials": 1}
+    ev = {"index": 0, "generation": 0, "status": "done", "params": [0.1], "fitness": 1.0, "fitnesses": [1.0, -2.0],
+          "trials": [{"trial": 0, "seed": 3, "fitness": 1.0, "fitnesses": [1.0, -2.0]}]}
+    (trial,) = evaluation_line(cell, "grid", run, ev)["trials"]
+    assert trial["fitnesses"] == [1.0, -2.0]
+    (single,) = evaluation_line(cell, "grid", run, {**ev, "trials": [{"trial": 0, "seed": 3, "fitness": 1.0}]})["trials"]
+    assert list(single) == ["seed", "fitness", "wall_time_s", "worker_id", "started_at", "finished_at"]
