@@ -88,7 +88,7 @@ class CoevolveSpec(BaseModel):
     lamarckian: bool = False
     loop_options: dict[str, Any] = Field(default_factory=dict)
     inner_options: dict[str, Any] = Field(default_factory=dict)
-    validate_top: Annotated[int, Field(ge=1, le=100)] = 3
+    validate_top: Annotated[int, Field(ge=0, le=100)] = 3  # the study holds out the best body whatever it is
 
 
 class MethodSpec(BaseModel):
