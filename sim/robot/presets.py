@@ -11,7 +11,18 @@ cross      core on top of a block; four legs (hinge + block) in a cross around  
            the block, bending up/down
 hexapod    core between a front and a back block; six sideways legs               6
            (hinge + block) bending up/down
+gecko      Revolve2's gecko: two up/down front legs, a spine of two sideways      6
+           hinges, two up/down back legs
+spider     Revolve2's spider: four legs of a sideways hip and an up/down knee     8
 =========  =====================================================================  ==========
+
+Revolve2's bodies (``revolve2.standards.modular_robots_v1``: ``gecko_v1``, ``spider_v1``)
+are written module for module. Its active hinge turns about its frame's y axis (x pointing
+away from the parent, z up), so at rotation 0 it bends up/down and at pi/2 sideways; a
+modgait hinge bends sideways at orientation 0 and up/down at 90 (``JOINT_AXES``), so a
+Revolve2 rotation r is orientation r + 90 here. Revolve2's bricks rotated by -pi/2 only undo
+their parent hinge's roll, which a modgait orientation (rolling the module alone with its
+subtree) needs no module for.
 """
 
 from __future__ import annotations
@@ -81,6 +92,30 @@ def hexapod_body() -> ModuleSpec:
     return b.build()
 
 
+def _limb(*chain: tuple[str, int]) -> dict[str, Any]:
+    """A chain of (hinge at orientation, block) pairs hanging from a face, as JSON."""
+    (kind, orientation), rest = chain[0], chain[1:]
+    block: dict[str, Any] = {"type": "block"}
+    if rest:
+        block["children"] = {"front": _limb(*rest)}
+    return {"type": kind, "orientation": orientation, "children": {"front": block}}
+
+
+def gecko_body() -> ModuleSpec:
+    """Revolve2's ``gecko_v1``: 13 modules, 6 hinges."""
+    back_legs = {"type": "block", "children": {"left": _limb(("hinge", 90)), "right": _limb(("hinge", 90))}}
+    spine = {"type": "hinge", "orientation": 0, "children": {"front": {"type": "block", "children": {
+        "front": {"type": "hinge", "orientation": 0, "children": {"front": back_legs}}}}}}
+    return ModuleSpec.model_validate({"type": "core", "children": {
+        "left": _limb(("hinge", 90)), "right": _limb(("hinge", 90)), "back": spine}})
+
+
+def spider_body() -> ModuleSpec:
+    """Revolve2's ``spider_v1``: 17 modules, 8 hinges (hip sideways, knee up/down)."""
+    leg = _limb(("hinge", 0), ("hinge", 90))
+    return ModuleSpec.model_validate({"type": "core", "children": {face: leg for face in ("left", "right", "front", "back")}})
+
+
 class _RobotBase(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
@@ -118,6 +153,20 @@ class HexapodRobot(_RobotBase):
         return hexapod_body()
 
 
+class GeckoRobot(_RobotBase):
+    preset: Literal["gecko"]
+
+    def body(self) -> ModuleSpec:
+        return gecko_body()
+
+
+class SpiderRobot(_RobotBase):
+    preset: Literal["spider"]
+
+    def body(self) -> ModuleSpec:
+        return spider_body()
+
+
 class TreeRobot(_RobotBase):
     """Any robot, given as its module tree (see ``sim.robot.spec``)."""
 
@@ -141,20 +190,26 @@ RobotSpec = Annotated[
     | Annotated[QuadrupedRobot, Tag("quadruped")]
     | Annotated[CrossRobot, Tag("cross")]
     | Annotated[HexapodRobot, Tag("hexapod")]
+    | Annotated[GeckoRobot, Tag("gecko")]
+    | Annotated[SpiderRobot, Tag("spider")]
     | Annotated[TreeRobot, Tag("tree")],
     Discriminator(_robot_tag),
 ]
 
-PRESET_NAMES: tuple[str, ...] = ("snake", "quadruped", "cross", "hexapod")
+PRESET_NAMES: tuple[str, ...] = ("snake", "quadruped", "cross", "hexapod", "gecko", "spider")
 PRESET_MODELS: dict[str, type[_RobotBase]] = {
     "snake": SnakeRobot,
     "quadruped": QuadrupedRobot,
     "cross": CrossRobot,
     "hexapod": HexapodRobot,
+    "gecko": GeckoRobot,
+    "spider": SpiderRobot,
 }
 PRESET_HELP: dict[str, str] = {
     "snake": "core + N x (joint + block) in a line (default N=4, hinges alternate sideways/up-down)",
     "quadruped": "flat body (block-core-block) with four hinge+block legs bending up/down",
     "cross": "core on top of a block with four hinge+block legs in a cross",
     "hexapod": "core between two blocks with six sideways hinge+block legs",
+    "gecko": "Revolve2's gecko: up/down front legs, a spine of two sideways hinges, up/down back legs",
+    "spider": "Revolve2's spider: four legs of a sideways hip and an up/down knee",
 }
