@@ -14,7 +14,7 @@ Usage (the signature is stable)::
 ``problem_options`` adds these options (keyword names in brackets):
 
 --problem [problem]            a whole problem as JSON text or @file.json; overrides the rest
---robot [robot]                preset name (snake|quadruped|cross|hexapod) or @file.json holding a
+--robot [robot]                preset name (snake|quadruped|...|spider: `modgait robots`) or @file.json holding a
                                robot ({"body": {...}} or {"preset": ...}); default quadruped
 --segments [segments]          snake: number of segments
 --joint [joint]                snake: hinge | vertebra

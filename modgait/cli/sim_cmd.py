@@ -342,7 +342,7 @@ def export_robot(name: str, urdf_path: Path, segments: int | None, joint: str | 
     """Write a robot body as URDF: its links, joints (revolute with the servo's limits and
     torque), masses, inertias and boxes, as the simulation builds it.
 
-    NAME is a preset (snake, quadruped, cross, hexapod) or @file.json with a robot body.
+    NAME is a preset (snake, quadruped, cross, hexapod, gecko, spider) or @file.json with a robot body.
 
     \b
     Example: modgait robots export quadruped --urdf quadruped.urdf
