@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from modgait.protocol.status import OPEN_STATUSES, EvalStatus
-from modgait.taskmanager.asktell import Batch, BudgetLoop, Stop, told_fitness
+from modgait.taskmanager.asktell import Batch, BudgetLoop, Stop, told_values
 from modgait.taskmanager.optimisers import OptimiserError
 from modgait.taskmanager.optimisers.base import SAME_VECTOR_ATOL, max_abs_diff
 
@@ -77,6 +77,9 @@ class StoredHistory:
     statuses: Sequence[str] = ()  # empty: every evaluation done
     generations: Sequence[int] = ()  # empty: the generation each was posted in is not known
     upper_bounds: Sequence[float | None] = ()  # a pruned evaluation's bound (told as the driver told it)
+    # a multi-objective run's: each evaluation's value of every objective (None: failed or
+    # without), told as the driver tells them (``told_values``) to an optimiser of several
+    fitnesses: Sequence[Sequence[float] | None] = ()
 
 
 @dataclass(frozen=True)
@@ -109,12 +112,14 @@ def replay_history(loop: BudgetLoop, history: StoredHistory,
                    on_told: Callable[[Batch, list[float]], None] | None = None, *, exact: bool = False) -> Replayed:
     """Drive `loop` through `history`: every batch it asks must be the stored vectors (to
     SAME_VECTOR_ATOL, in the generation they were stored under) and is told their stored
-    fitnesses (``told_fitness``: a failed one is the worst possible); ``on_told(batch,
+    fitnesses (``told_values``: a failed one is the worst possible; a multi-objective
+    optimiser is told each objective's value); ``on_told(batch,
     fitnesses)`` after each tell. Stops at the first evaluation that does not fit, or when
     the history runs out; a last batch stored only in part, or with evaluations still open
     (pending/running), is compared but not told and handed back as ``open_batch``. `exact`:
     the asks must be the stored vectors float for float (``check_asks``)."""
     n, worst, last = len(history.params), 0.0, range(0)
+    objectives = int(getattr(loop.optimiser, "objectives", 1))  # as the driver asks it
 
     def result(checked: int, at: int | None = None, why: str = "", batch: Batch | None = None) -> Replayed:
         return Replayed(checked, at, why, worst, last, batch)
@@ -148,8 +153,10 @@ def replay_history(loop: BudgetLoop, history: StoredHistory,
             if stored.stop < n:
                 return result(stored.stop, stored.stop, f"stored after generation {batch.generation}, which was still open")
             return result(stored.stop, batch=batch)
-        told = [told_fitness({"status": s, "fitness": history.fitness[k],
-                              "upper_bound": history.upper_bounds[k] if history.upper_bounds else None})
+        told = [told_values({"status": s, "fitness": history.fitness[k],
+                             "upper_bound": history.upper_bounds[k] if history.upper_bounds else None,
+                             "fitnesses": list(f) if (f := history.fitnesses[k] if history.fitnesses else None) else None},
+                            objectives)
                 for s, k in zip(statuses, stored, strict=True)]
         try:
             loop.tell(told)  # to the optimiser only if the budget did not cut the batch

@@ -349,7 +349,8 @@ def replay_run(run: dataset.Run) -> Replay:
         return result(0, 0 if n else None, f"its optimiser cannot be rebuilt: {err}")
     # a run record has an evaluation budget only, so "generations" cannot stop the loop
     replayed = replay_history(BudgetLoop(optimiser, max_evaluations=run.budget),
-                              StoredHistory(run.params, run.fitness, run.statuses, run.generations, run.upper_bounds))
+                              StoredHistory(run.params, run.fitness, run.statuses, run.generations, run.upper_bounds,
+                                            run.fitnesses))
     return result(replayed.checked, replayed.mismatch, replayed.why, replayed.max_abs_diff)
 
 

@@ -80,6 +80,7 @@ class Run:
     statuses: list[str] = field(default_factory=list)  # each evaluation's status at export
     generations: list[int] = field(default_factory=list)  # the generation (batch) each was posted in
     upper_bounds: list[float | None] = field(default_factory=list)  # a pruned evaluation's bound, else None
+    fitnesses: list[list[float] | None] = field(default_factory=list)  # a multi-objective evaluation's, else None
 
     @property
     def status(self) -> str:
@@ -156,6 +157,7 @@ def runs_of_rows(rows: list[dict[str, Any]], directory: Path) -> list[Run]:
         run.statuses.append(str(row["status"]))
         run.generations.append(int(row["generation"]))
         run.upper_bounds.append(None if row.get("upper_bound") is None else float(row["upper_bound"]))
+        run.fitnesses.append(None if row.get("fitnesses") is None else [float(v) for v in row["fitnesses"]])
     for meta in metas:
         if meta["run"] in runs:
             runs[meta["run"]].meta = meta

@@ -42,6 +42,9 @@ def evaluation_line(cell: Cell, kind: str, run: dict[str, Any], ev: dict[str, An
         # a pruned evaluation's bound, what its optimiser was told; only when there is one, so
         # the lines of every other evaluation are as they always were
         **({"upper_bound": ev["upper_bound"]} if ev.get("upper_bound") is not None else {}),
+        # a multi-objective evaluation's aggregate of each objective, what its optimiser was told
+        # (the audit's replay tells them again); only when it has them, as above
+        **({"fitnesses": ev["fitnesses"]} if ev.get("fitnesses") is not None else {}),
         # each trial's claim -> result stamps: the report's compute time is their union (the
         # time some worker process was busy), so pauses between sittings are not counted
         # (a multi-objective run's trial adds every objective's value, which the audit checks

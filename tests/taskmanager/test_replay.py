@@ -75,3 +75,30 @@ def test_a_pruned_evaluation_is_told_its_stored_bound_again() -> None:
                            bounds)
     assert replay_history(loop, stored, lambda b, f: told.append(list(f))).ok  # the GA asks as the run did
     assert told[0][3] == fitness[3]
+
+
+def test_a_multi_objective_history_is_told_each_objective_again() -> None:
+    import pytest
+
+    pytest.importorskip("optuna", reason="optuna-nsga2 needs optuna (the test extra installs it)")
+
+    def values(v: np.ndarray) -> list[float]:
+        return [-float(np.sum((v - 0.5) ** 2)), -float(np.sum((v + 0.5) ** 2))]
+
+    def nsga2() -> BudgetLoop:
+        return BudgetLoop(make_optimiser("optuna-nsga2", 2, 5, {"population_size": 4}), max_evaluations=16)
+
+    loop, params, generations, stored = nsga2(), [], [], []
+    while (batch := loop.ask()) is not None:
+        params += [v.tolist() for v in batch.vectors]
+        generations += [batch.generation] * len(batch.vectors)
+        told = [values(v) for v in batch.vectors]
+        stored += told
+        loop.tell(told)
+    first = [f[0] for f in stored]  # the evaluations' fitness: the first objective
+    replayed = replay_history(nsga2(), StoredHistory(params, first, (), generations, (), stored))
+    assert replayed.ok and replayed.checked == 16 and replayed.max_abs_diff == 0.0
+    # without the objectives' values every evaluation is told as failed: the second generation
+    # is asked differently (an export written before evaluation lines carried the values)
+    alone = replay_history(nsga2(), StoredHistory(params, first, (), generations))
+    assert not alone.ok and alone.mismatch == 4 and "different vector" in alone.why

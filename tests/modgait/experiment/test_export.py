@@ -69,7 +69,10 @@ def test_a_multi_objective_trial_keeps_every_objectives_value_and_any_other_its_
     run = {"id": "r1", "problem": {"kind": "locomotion"}, "algorithm": {"name": "optuna-nsga2"}, "trials": 1}
     ev = {"index": 0, "generation": 0, "status": "done", "params": [0.1], "fitness": 1.0, "fitnesses": [1.0, -2.0],
           "trials": [{"trial": 0, "seed": 3, "fitness": 1.0, "fitnesses": [1.0, -2.0]}]}
-    (trial,) = evaluation_line(cell, "grid", run, ev)["trials"]
+    line = evaluation_line(cell, "grid", run, ev)
+    (trial,) = line["trials"]
     assert trial["fitnesses"] == [1.0, -2.0]
+    assert line["fitnesses"] == [1.0, -2.0]  # what its optimiser was told, which the audit's replay tells again
+    assert "fitnesses" not in evaluation_line(cell, "grid", run, {k: v for k, v in ev.items() if k != "fitnesses"})
     (single,) = evaluation_line(cell, "grid", run, {**ev, "trials": [{"trial": 0, "seed": 3, "fitness": 1.0}]})["trials"]
     assert list(single) == ["seed", "fitness", "wall_time_s", "worker_id", "started_at", "finished_at"]
