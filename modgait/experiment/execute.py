@@ -259,7 +259,6 @@ class GridExecutor:
         the cell's budget as its total evaluations."""
         from modgait.taskmanager.coevolution.driver import (
             CoevolutionDriver,
-            OuterReport,
             best_body_run,
             create_coevolution,
             read_document,
@@ -284,14 +283,10 @@ class GridExecutor:
             best = best_body_run(document)
             return Outcome(cell, action, run["id"], RunStatus.FINISHED, int(document["evaluations"]),
                            None if best is None else best[1])
-        counted = [int(document["evaluations"])]
-
-        def count(report: OuterReport) -> None:  # evaluations of the generations told in this session
-            with self._lock:
-                self._new_evaluations += report.evaluations - counted[0]
-            counted[0] = report.evaluations
-
-        result = CoevolutionDriver(client, run["id"], client_factory=self.make_client, on_generation=count).drive()
+        # progress as the bodies learn: each body run's generations (the replayed ones of a
+        # resumed body run not counted), not once per outer generation, which takes hours
+        result = CoevolutionDriver(client, run["id"], client_factory=self.make_client,
+                                   on_body_generation=self._count).drive()
         return Outcome(cell, action, run["id"], result.status, result.evaluations, result.best_fitness)
 
     def _drive(self, client: ApiClient, cell: Cell, run: dict[str, Any] | None) -> Outcome:

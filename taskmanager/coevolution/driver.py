@@ -43,7 +43,13 @@ from modgait.protocol.status import TERMINAL_RUN_STATUSES, RunStatus
 from modgait.sim.controllers.inherit import inherit_params
 from modgait.sim.problem import parse_problem
 from modgait.sim.robot.spec import ModuleSpec
-from modgait.taskmanager.driver import DriverError, RunDriver, RunStopped, run_spec
+from modgait.taskmanager.driver import (
+    DriverError,
+    GenerationReport,
+    RunDriver,
+    RunStopped,
+    run_spec,
+)
 
 from . import BodyLoop, restore
 from .config import (
@@ -261,6 +267,8 @@ class CoevolutionDriver:
         client_factory: a fresh client per body-run thread (default: one like ``client``).
         on_generation: called after every told and stored outer generation.
         on_held_out: called with (elite, held-out record) after each stored held-out score.
+        on_body_generation: called after every generation of every body run (from the
+            body runs' threads, at once: it must be thread-safe), as ``RunDriver`` reports it.
         wait_s: long-poll length of each body run's waits, and how often the umbrella's
             status (cancelled?) is checked.
     """
@@ -273,12 +281,14 @@ class CoevolutionDriver:
         client_factory: Callable[[], ApiClient] | None = None,
         on_generation: Callable[[OuterReport], None] | None = None,
         on_held_out: Callable[[dict[str, Any], dict[str, Any]], None] | None = None,
+        on_body_generation: Callable[[GenerationReport], None] | None = None,
         wait_s: float = 10.0,
     ) -> None:
         self.client = client
         self.run_id = run_id
         self.client_factory = client_factory or client.clone
         self.on_generation = on_generation
+        self.on_body_generation = on_body_generation
         self.on_held_out = on_held_out
         self.wait_s = wait_s
         self._created_one = False  # a generation of body runs created by this driver
@@ -482,7 +492,7 @@ class CoevolutionDriver:
             try:
                 with self.client_factory() as c:
                     try:
-                        RunDriver(c, rid, wait_s=self.wait_s).drive()
+                        RunDriver(c, rid, wait_s=self.wait_s, on_generation=self.on_body_generation).drive()
                     except RunStopped as err:  # cancelled by hand: it keeps what it learned
                         log.warning(
                             "co-evolution %s: body run %s stopped: %s", self.run_id, rid, err

@@ -72,7 +72,8 @@ def test_coevolution_runs_every_body_as_a_run_and_resumes_to_the_identical_archi
 ) -> None:
     with worker_processes(n=2):
         whole = _coevolve(client, name="whole")
-        result = _driver(client, whole).drive()
+        body_reports: list[Any] = []  # the bodies' own generations, as they are told (progress)
+        result = _driver(client, whole, on_body_generation=body_reports.append).drive()
 
         crashed = _coevolve(client, name="crashed")
 
@@ -86,6 +87,7 @@ def test_coevolution_runs_every_body_as_a_run_and_resumes_to_the_identical_archi
 
     # 3 + 2 bodies of 4 evaluations: the budget of 20, then no generation fits
     assert (result.status, result.generations, result.evaluations) == ("finished", 2, 20)
+    assert sum(r.size for r in body_reports) == 20 and len({r.run_id for r in body_reports}) == 5
     assert result.stop == "budget"
     document = read_document(client, whole)
     told = [(t["generation"], t["index"]) for t in document["told"]]
