@@ -103,14 +103,18 @@ def learn(seeds: list[int], budget: int, top: int, procs: int, out_path: Path) -
         out_path.write_text(json.dumps(out, indent=1) + "\n")
 
 
-def collect(server: str, prefix: str, top: int, label: str) -> list[dict[str, Any]]:
-    """The ``top`` best distinct vectors of every run named ``prefix...`` on ``server`` (GETs)."""
+def collect(server: str, prefix: str, top: int, label: str, finished_only: bool = False) -> list[dict[str, Any]]:
+    """The ``top`` best distinct vectors of every learning run named ``prefix...`` on
+    ``server`` (GETs; a run's held-out validations are no learning runs), of the finished
+    ones only with ``finished_only``."""
     from modgait.protocol.client import ApiClient
 
     out = []
     with ApiClient(server) as client:
         for run in client.iter_runs():
-            if not run["name"].startswith(prefix) or run["problem"].get("kind") != "locomotion":
+            if not run["name"].startswith(prefix) or run["problem"].get("kind") != "locomotion" or run.get("validates"):
+                continue
+            if finished_only and run["status"] != "finished":
                 continue
             evaluations = list(client.iter_evaluations(run["id"], status="done", fields="summary"))
             done = sum(run["counts"].get(k, 0) for k in ("done", "failed"))
@@ -256,6 +260,7 @@ def main() -> None:
     cp.add_argument("--prefix", default="headline-", help="run names that start with this")
     cp.add_argument("--top", type=int, default=3)
     cp.add_argument("--label", default="the headline study", help="the vectors' source in the tables")
+    cp.add_argument("--finished", action="store_true", help="only runs that have finished")
     cp.add_argument("--out", type=Path, required=True)
     sp = sub.add_parser("score", help="re-simulate the vectors under each setting and terrain")
     sp.add_argument("vectors", type=Path, nargs="+")
@@ -268,7 +273,7 @@ def main() -> None:
     elif args.command == "learn":
         learn(args.seeds, args.budget, args.top, args.procs, args.out)
     elif args.command == "collect":
-        args.out.write_text(json.dumps(collect(args.server, args.prefix, args.top, args.label), indent=1) + "\n")
+        args.out.write_text(json.dumps(collect(args.server, args.prefix, args.top, args.label, args.finished), indent=1) + "\n")
     elif args.command == "score":
         vectors = _read_vectors(args.vectors)
         summary = summarise(vectors, score(vectors, args.cache, args.procs))

@@ -31,5 +31,5 @@ def test_the_committed_study_reprints(capsys) -> None:
     summary = json.loads((ROOT / "experiments" / "physics-settings-learned.json").read_text())
     es.print_tables(summary)
     out = capsys.readouterr().out
-    assert "| flat | all | 25 | 3.31 | 3.33 | 3.34 | 0.989 [0.96, 1.02]" in out
-    assert "| rough | all | 25 | 1.09 | 1.06 | 1.06 | 1.031 [" in out and "penalised trials: 0" in out
+    assert "| flat | all | 49 | 3.47 | 3.49 | 3.48 | 0.996 [0.97, 1.02]" in out
+    assert "| rough | all | 49 | 0.90 | 0.87 | 0.83 | 1.084 [0.96, 1.25]" in out and "penalised trials: 0" in out
