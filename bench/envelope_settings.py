@@ -117,7 +117,7 @@ def collect(server: str, prefix: str, top: int, label: str, finished_only: bool 
             if finished_only and run["status"] != "finished":
                 continue
             evaluations = list(client.iter_evaluations(run["id"], status="done", fields="summary"))
-            done = sum(run["counts"].get(k, 0) for k in ("done", "failed"))
+            done = sum(run["counts"].get(k, 0) for k in ("done", "failed", "pruned"))
             for rank, e in enumerate(_top_distinct(evaluations, top)):
                 out.append({"source": f"{label} at {_step_name(run['problem'])}",
                             "run": run["name"], "run_id": run["id"], "rank": rank,

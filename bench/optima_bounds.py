@@ -36,7 +36,7 @@ from modgait import sim  # noqa: E402
 NEAR = 0.04  # 2 % of the box's width (2) in the optimiser's coordinates
 
 
-def from_server(url: str, prefix: str) -> list[dict[str, Any]]:
+def from_server(url: str, prefix: str, finished_only: bool = False) -> list[dict[str, Any]]:
     from modgait.protocol.client import ApiClient
 
     out = []
@@ -45,7 +45,9 @@ def from_server(url: str, prefix: str) -> list[dict[str, Any]]:
             best = run.get("best")
             if not run["name"].startswith(prefix) or not best or run["problem"].get("controller", {}).get("type") != "cpg":
                 continue
-            done = sum(run["counts"].get(k, 0) for k in ("done", "failed"))
+            if run.get("validates") or (finished_only and run["status"] != "finished"):
+                continue  # a held-out validation is no learning run (its best is another run's)
+            done = sum(run["counts"].get(k, 0) for k in ("done", "failed", "pruned"))
             out.append({"run": run["name"], "status": run["status"], "evaluations": done,
                         "budget": (run.get("budget") or {}).get("max_evaluations"), "problem": run["problem"],
                         "fitness": best["fitness"], "params": best["params"]})
@@ -133,12 +135,13 @@ def main() -> None:
     src.add_argument("--export", type=Path, help="an experiment export folder (evaluations.jsonl.gz)")
     src.add_argument("--from-json", type=Path, help="reprint a summary written with --json")
     ap.add_argument("--prefix", default="", help="only runs whose name starts with this")
+    ap.add_argument("--finished", action="store_true", help="only runs that have finished (--server)")
     ap.add_argument("--json", type=Path, help="write the summary (every run's best vector)")
     args = ap.parse_args()
     if args.from_json:
         summary = json.loads(args.from_json.read_text())
     else:
-        runs = [r for url in args.server for r in from_server(url, args.prefix)] if args.server else from_export(args.export)
+        runs = [r for url in args.server for r in from_server(url, args.prefix, args.finished)] if args.server else from_export(args.export)
         runs = [r for r in runs if r["run"].startswith(args.prefix)]
         summary = summarise(runs)
     print_table(summary)

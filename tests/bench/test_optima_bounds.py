@@ -36,4 +36,4 @@ def test_the_committed_table_reprints(capsys) -> None:
     summary = json.loads((ROOT / "experiments" / "optima-bounds.json").read_text())
     ob.print_table(summary)
     out = capsys.readouterr().out
-    assert "| frequency | 1.5 .. 3 Hz | 5 |" in out and "| offset | -1.57 .. 1.57 rad | 5 | 0 % | 0 % |" in out
+    assert "| frequency | 1.5 .. 3 Hz | 8 | 0 % | 0 % |" in out and "| offset | -1.57 .. 1.57 rad | 8 | 12 % | 0 % |" in out
