@@ -96,10 +96,18 @@ def test_lease_lost_result_is_dropped_and_worker_goes_on(server, monkeypatch):
         time.sleep(1.5)
         return Trial(1.0)
 
-    lazy, t1 = start(server, "host-8-0", slow, idle_exit_s=3.0)
+    lazy, t1 = start(server, "host-8-0", slow)
     time.sleep(0.3)
-    rival, t2 = start(server, "host-8-1", lambda p, x, s: Trial(2.0), idle_exit_s=3.0)
+    rival, t2 = start(server, "host-8-1", lambda p, x, s: Trial(2.0))
     ev = wait_done(client, eid)
+    # the lazy worker's late result is sent and refused; it goes on working (it is then
+    # stopped, not left to idle out)
+    deadline = time.monotonic() + 15
+    while not (lazy.stats.done == 1 and len(lazy.outbox) == 0) and time.monotonic() < deadline:
+        time.sleep(0.02)
+    assert t1.is_alive() and t2.is_alive()
+    for w in (lazy, rival):
+        w.shutdown.request("test over")
     t1.join(10)
     t2.join(10)
     assert not t1.is_alive() and not t2.is_alive()
