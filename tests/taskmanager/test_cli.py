@@ -8,6 +8,7 @@ import re
 
 import pytest
 from click.testing import CliRunner
+from modgait.protocol.client import Retry
 from modgait.taskmanager import RunDriver, run_spec, run_to_end
 
 from modgait.cli import main
@@ -136,12 +137,16 @@ def test_cancel_and_unknown_run(server, client):
     )
 
 
-def test_unreachable_server_is_a_clear_error():
+def test_unreachable_server_is_a_clear_error(monkeypatch):
+    # the client's retries are all made, only without their seconds of backoff
+    pauses: list[int] = []
+    monkeypatch.setattr(Retry, "delay", lambda self, attempt, rng=None: pauses.append(attempt) or 0.0)
     out = CliRunner().invoke(
         main, ["runs", "--server", "http://127.0.0.1:9"]
     )  # nothing listens on 9
     assert out.exit_code == 1 and "cannot reach http://127.0.0.1:9" in out.output
     assert "Traceback" not in out.output
+    assert pauses == list(range(Retry().attempts - 1)), "it gave up only after the retries"
 
 
 def test_render_run_and_local(workers, server, client, tmp_path):
