@@ -206,6 +206,9 @@ def test_workers_and_task_manager_survive_a_server_restart(procs, store_url, tmp
         tm.wait(timeout=120)
         assert tm.returncode == 0, procs.log("tm.log")
         assert_complete(client, run_id, 36, 2)
+        # the workers first, as the `server` fixture does: their long polls on kept-alive
+        # connections would otherwise hold the server's graceful stop for its whole 10 s
+        procs.stop_all()
     assert "server away" in procs.log("workers.log")
     assert "server unavailable" in procs.log("tm.log")
 
