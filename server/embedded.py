@@ -49,6 +49,13 @@ class LiveServer(str):
         """Authorization header for this server's token (empty without one)."""
         return {"Authorization": f"Bearer {self.token}"} if self.token else {}
 
+    def end_long_polls(self) -> None:
+        """An in-process server that is about to stop answers every waiting long poll now,
+        and later ones without waiting: the warm stop of workers parked in a claim then
+        does not wait out the claim's poll. Nothing for a child process."""
+        if self.app is not None:
+            self.app.extensions["modgait"].end_long_polls()
+
 
 class _JoinableServer(ThreadedWSGIServer):
     """werkzeug's threaded server, keeping its request threads so that stopping can wait

@@ -193,6 +193,9 @@ def _demo(
             with interrupt.shielded():  # the workers' stop is registered as they start
                 workers = start_workers(url, procs, data_dir / "workers.log")
                 stack.callback(stop_workers, workers)
+                # first of all (last in): the claims the idle workers hold open are answered
+                # now, so their warm stop does not wait out the poll (2 s) before the server's
+                stack.callback(url.end_long_polls)
             click.echo(f"workers  {procs} process(es), log {data_dir / 'workers.log'}")
             client = stack.enter_context(ApiClient(url))
             run = _create_run(client, algorithm, budget, trials, duration, seed)

@@ -111,3 +111,26 @@ def test_stopping_answers_long_polls_and_waits_for_requests_in_flight(tmp_path):
     waiter.join(timeout=10)
     assert answers == [200]
     assert srv.app.extensions["modgait"].slots.waiting == 0
+
+
+def test_end_long_polls_answers_a_waiting_claim_while_the_server_runs_on(tmp_path):
+    """``LiveServer.end_long_polls`` (what `modgait demo` calls before stopping its workers)
+    answers a claim parked in its 30 s poll at once, and the server goes on answering."""
+    import threading
+
+    answers: list[dict] = []
+    with live_server(f"sqlite:///{tmp_path}/m.db") as srv:
+        def claim() -> None:
+            r = requests.post(f"{srv}/api/v1/jobs/claim", json={"worker_id": "w-1-0", "max_jobs": 1, "wait_s": 30}, timeout=60)
+            answers.append(r.json())
+
+        waiter = threading.Thread(target=claim)
+        waiter.start()
+        deadline = time.monotonic() + 30
+        while srv.app.extensions["modgait"].slots.waiting == 0 and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert srv.app.extensions["modgait"].slots.waiting == 1
+        srv.end_long_polls()
+        waiter.join(timeout=20)  # far below the poll's 30 s: answered by end_long_polls
+        assert not waiter.is_alive() and answers == [{"jobs": []}]
+        assert requests.get(f"{srv}/api/v1/health", timeout=5).status_code == 200
