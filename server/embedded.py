@@ -18,7 +18,7 @@ import subprocess
 import threading
 import time
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from typing import Any
 
 import requests
@@ -66,25 +66,33 @@ class _JoinableServer(ThreadedWSGIServer):
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
-        self._handlers: set[threading.Thread] = set()
+        self._handlers: dict[threading.Thread, socket.socket] = {}  # each with its connection
         self._handlers_lock = threading.Lock()
 
     def process_request_thread(self, request: Any, client_address: Any) -> None:
         me = threading.current_thread()
         with self._handlers_lock:
-            self._handlers.add(me)
+            self._handlers[me] = request
         try:
             super().process_request_thread(request, client_address)
         finally:
             with self._handlers_lock:
-                self._handlers.discard(me)
+                self._handlers.pop(me, None)
 
     def join_handlers(self, timeout_s: float) -> None:
-        """Wait up to ``timeout_s`` in all for the requests in flight to end."""
+        """Wait up to ``timeout_s`` in all for the requests in flight to end.
+
+        Every connection stops being read first (answers still go out): a kept-alive one
+        whose next request never comes would otherwise hold its thread, and the stop, for
+        all of ``timeout_s``. A client interrupted in the middle of a request (Ctrl-C in
+        ``modgait demo``) keeps its socket open until its exception is done with."""
         deadline = time.monotonic() + timeout_s
         with self._handlers_lock:
-            handlers = list(self._handlers)
-        for thread in handlers:
+            handlers = list(self._handlers.items())
+        for _, connection in handlers:
+            with suppress(OSError):  # already closed by its handler
+                connection.shutdown(socket.SHUT_RD)
+        for thread, _ in handlers:
             thread.join(max(0.0, deadline - time.monotonic()))
 
 

@@ -134,3 +134,32 @@ def test_end_long_polls_answers_a_waiting_claim_while_the_server_runs_on(tmp_pat
         waiter.join(timeout=20)  # far below the poll's 30 s: answered by end_long_polls
         assert not waiter.is_alive() and answers == [{"jobs": []}]
         assert requests.get(f"{srv}/api/v1/health", timeout=5).status_code == 200
+
+
+
+def test_stopping_ends_a_connection_whose_request_never_comes(tmp_path):
+    """A client interrupted between connecting and sending its request (Ctrl-C in
+    `modgait demo` lands there often) keeps its socket open until its exception is done
+    with; leaving ``live_server`` ends that connection instead of waiting for it for the
+    10 s allowed to requests in flight."""
+    import socket
+    import threading
+
+    def handlers() -> list[threading.Thread]:
+        return [t for t in threading.enumerate() if "process_request_thread" in t.name]
+
+    with live_server(f"sqlite:///{tmp_path}/m.db") as srv:
+        host, port = srv.rsplit("//", 1)[1].split(":")
+        conn = socket.create_connection((host, int(port)), timeout=30)
+        conn.sendall(b"GET /api/v1/health HTTP/1.1\r\n")  # and never the rest
+        deadline = time.monotonic() + 30
+        while not handlers() and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert handlers(), "the server took the connection"
+    conn.settimeout(5)  # a server that waited for the request still holds it open here
+    try:
+        while conn.recv(65536):  # the truncated request may get its 400 first
+            pass
+    finally:
+        conn.close()  # the end of the stream came: the server closed it
+    assert handlers() == []
