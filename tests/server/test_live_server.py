@@ -145,21 +145,23 @@ def test_stopping_ends_a_connection_whose_request_never_comes(tmp_path):
     import socket
     import threading
 
-    def handlers() -> list[threading.Thread]:
-        return [t for t in threading.enumerate() if "process_request_thread" in t.name]
+    def handlers() -> set[threading.Thread]:
+        return {t for t in threading.enumerate() if "process_request_thread" in t.name}
 
     with live_server(f"sqlite:///{tmp_path}/m.db") as srv:
         host, port = srv.rsplit("//", 1)[1].split(":")
+        before = handlers()
         conn = socket.create_connection((host, int(port)), timeout=30)
         conn.sendall(b"GET /api/v1/health HTTP/1.1\r\n")  # and never the rest
         deadline = time.monotonic() + 30
-        while not handlers() and time.monotonic() < deadline:
+        while not handlers() - before and time.monotonic() < deadline:
             time.sleep(0.02)
-        assert handlers(), "the server took the connection"
+        mine = handlers() - before
+        assert mine, "the server took the connection"
     conn.settimeout(5)  # a server that waited for the request still holds it open here
     try:
         while conn.recv(65536):  # the truncated request may get its 400 first
             pass
     finally:
         conn.close()  # the end of the stream came: the server closed it
-    assert handlers() == []
+    assert not any(t.is_alive() for t in mine)
