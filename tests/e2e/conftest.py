@@ -104,14 +104,23 @@ def store_url(tmp_path) -> str:
     return f"sqlite:///{tmp_path}/modgait.db"
 
 
-@pytest.fixture
-def server(store_url, tmp_path, procs) -> Iterator[Any]:
-    with server_process(store_url, lease_s=5, log_path=str(tmp_path / "server.log")) as url:
+@pytest.fixture(scope="module")
+def server(tmp_path_factory) -> Iterator[Any]:
+    """One server for a module's tests (starting and stopping one takes seconds): `client`
+    leaves it as each test found it, with no client connected and no run under way."""
+    folder = tmp_path_factory.mktemp("server")
+    with server_process(f"sqlite:///{folder}/modgait.db", lease_s=5, log_path=str(folder / "server.log")) as url:
         yield url
-        procs.stop_all()  # clients first, so that no long poll holds the server's shutdown up
 
 
 @pytest.fixture
-def client(server) -> Iterator[ApiClient]:
+def client(server, procs) -> Iterator[ApiClient]:
     with ApiClient(server, retry=Retry(attempts=5, base_s=0.1, max_s=1.0)) as c:
         yield c
+        # the test's clients first (no long poll then holds the server's shutdown up), and
+        # its runs left unfinished cancelled: their pending trials never reach the next
+        # test's workers
+        procs.stop_all()
+        for status in ("created", "running"):
+            for run in c.iter_runs(status=status):
+                c.patch_run(run["id"], status="cancelled")
