@@ -247,17 +247,35 @@ class WaitressWorker(Worker):
             wasyncore.close_all(socket_map)
 
     def _drain(self, servers: list[GuardedServer], socket_map: dict[int, Any]) -> None:
-        """Graceful stop: accept nothing more, and let requests in flight finish for up to
-        gunicorn's ``graceful_timeout``."""
+        """Graceful stop: accept nothing more, answer the waiting long polls now, and let
+        requests in flight finish for up to gunicorn's ``graceful_timeout``. A kept-alive
+        connection is closed as soon as it has no request in flight: otherwise workers'
+        next claims keep arriving on it and the stop always takes the whole timeout (and a
+        ``docker stop``'s grace ends in SIGKILL). A client whose next request finds it
+        closed connects again, to another server process or to the restarted server."""
         for server in servers:
             server.accepting = False
+        state = getattr(self.wsgi, "extensions", {}).get("modgait")
+        if state is not None:
+            state.end_long_polls()
         deadline = time.monotonic() + self.cfg.graceful_timeout
-        while time.monotonic() < deadline and any(
-            getattr(ch, "requests", None) or getattr(ch, "total_outbufs_len", 0)
-            for server in servers for ch in server.active_channels.values()
-        ):  # fmt: skip
+        while time.monotonic() < deadline and _close_idle_channels(servers):
             self.notify()
             wasyncore.loop(timeout=LOOP_TIMEOUT_S, map=socket_map, use_poll=True, count=1)
+
+
+def _close_idle_channels(servers: list[GuardedServer]) -> bool:
+    """Mark every connection with nothing in flight to be closed (waitress closes it at
+    its next write turn, reading nothing more); True while some connection is still busy:
+    a request queued or being read, or an answer not yet sent."""
+    busy = False
+    for server in servers:
+        for ch in list(server.active_channels.values()):
+            if getattr(ch, "requests", None) or getattr(ch, "request", None) is not None or getattr(ch, "total_outbufs_len", 0):
+                busy = True
+            else:
+                ch.will_close = True
+    return busy
 
 
 def worker_class(limits: ServingLimits) -> type[WaitressWorker]:

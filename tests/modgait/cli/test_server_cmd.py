@@ -167,3 +167,57 @@ def test_connections_over_the_cap_per_address_are_closed(tmp_path):
             assert _closed_by_server(extra) == b""  # closed unanswered
         assert requests.get(f"{url}/api/v1/health", timeout=10).status_code == 200  # from 127.0.0.1
     assert "refusing connections from 127.0.0.2" in log.read_text()
+
+
+def test_sigterm_answers_a_waiting_claim(tmp_path):
+    """A stopping server answers the long polls in flight (instead of holding them until its
+    10 s graceful timeout and then dropping them): the worker is told 'no job' and connects
+    again later. Timing-free: the claim waits 30 s, longer than the graceful timeout, so
+    only an answer given by the drain itself can reach the client."""
+    import os
+    import signal
+    import threading
+
+    with server_process(f"sqlite:///{tmp_path}/m.db", threads=4) as srv:
+        session = requests.Session()  # one kept-alive connection for both requests
+        assert session.get(f"{srv}/api/v1/health", timeout=10).status_code == 200
+        answers: list[object] = []
+
+        def claim() -> None:
+            try:
+                answers.append(session.post(f"{srv}/api/v1/jobs/claim", json={"worker_id": "w-1-0", "wait_s": 30}, timeout=60))
+            except requests.RequestException as err:
+                answers.append(err)
+
+        waiter = threading.Thread(target=claim)
+        waiter.start()
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline and requests.get(f"{srv}/api/v1/health", timeout=10).json()["long_polls_waiting"] < 1:
+            time.sleep(0.05)
+        os.kill(srv.proc.pid, signal.SIGTERM)
+        waiter.join(timeout=60)
+        assert srv.proc.wait(timeout=60) == 0
+    (answer,) = answers
+    assert isinstance(answer, requests.Response), answer
+    assert answer.status_code == 200 and answer.json()["jobs"] == []
+
+
+def test_the_drain_closes_idle_connections_and_waits_for_busy_ones():
+    """What the graceful stop does to each open connection (``serving._close_idle_channels``):
+    one with nothing in flight is closed (a kept-alive worker connection would otherwise
+    bring its next claim and keep the stop busy to its timeout); one with a request queued,
+    one being read and one with an answer not yet sent are left to finish."""
+    from types import SimpleNamespace
+
+    from modgait.server.serving import _close_idle_channels
+
+    def channel(**state):
+        return SimpleNamespace(**{"requests": [], "request": None, "total_outbufs_len": 0, "will_close": False, **state})
+
+    idle, queued, reading, sending = channel(), channel(requests=[object()]), channel(request=object()), channel()
+    sending.total_outbufs_len = 10
+    servers = [SimpleNamespace(active_channels={1: idle, 2: queued}), SimpleNamespace(active_channels={3: reading, 4: sending})]
+    assert _close_idle_channels(servers) is True
+    assert [c.will_close for c in (idle, queued, reading, sending)] == [True, False, False, False]
+    queued.requests, reading.request, sending.total_outbufs_len = [], None, 0
+    assert _close_idle_channels(servers) is False and all(c.will_close for c in (queued, reading, sending))
