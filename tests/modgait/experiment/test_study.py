@@ -275,4 +275,6 @@ def test_methods_and_problems_choose_their_cells_and_the_headline_keeps_its_run_
     assert two.budget == 2880 and two.options["max_restarts"] == 1
     rough = next(c for c in cells if c.tag == "quadruped-rough")
     assert rough.problem()["sim"]["terrain"] == {**rough.problem()["sim"]["terrain"], "type": "rough", "height_m": 0.025}
-    assert set(rough.held_out_grounds) == {"flat", "rough"}
+    assert set(rough.held_out_grounds) == {"flat", "rough", "rough-960"}
+    # the rough ground again at the 1/960 s reference step (docs/sim.md: 1/240 s not shown converged there)
+    assert rough.held_out_grounds["rough-960"]["sim"]["timestep_s"] == 1 / 960
