@@ -13,14 +13,17 @@ only when the co-evolved interval's low end clears 1.15 x the fixed interval's h
 
 from __future__ import annotations
 
-import statistics
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 from modgait.experiment import dataset
 from modgait.experiment.coevolution_data import UMBRELLA
 from modgait.experiment.stats import compare, holm_family, t_interval
+from modgait.experiment.study_report import (  # the study page's own, at 3 digits here
+    _fmt,
+    _interval,
+    _mean,
+)
 
 TARGET = 1.15  # issue 34: a co-evolved body beats the best preset's held-out speed by >= 15 %
 
@@ -103,19 +106,6 @@ def arms(study: dict[str, Any], runs: list[dataset.Run], metas: list[dict[str, A
     return out
 
 
-def _fmt(value: float | None, digits: int = 3) -> str:
-    return "—" if value is None else f"{value:.{digits}f}"
-
-
-def _interval(values: Sequence[float], digits: int = 3) -> str:
-    ci = t_interval(values)
-    return "—" if ci is None else f"[{ci[0]:.{digits}f}, {ci[1]:.{digits}f}]"
-
-
-def _mean(values: Sequence[float]) -> float | None:
-    return statistics.fmean(values) if values else None
-
-
 def _arm_rows(all_arms: list[Arm], ground: str, n_seeds: int) -> list[str]:
     rows = ["| arm | body | bodies' modules (max) | best body's modules per seed | runs with a held-out best "
             "| evaluations used, mean | held-out speed (m/s), mean | 95 % t-interval | held-out speed (BL/s), mean "
@@ -128,12 +118,12 @@ def _arm_rows(all_arms: list[Arm], ground: str, n_seeds: int) -> list[str]:
         speeds, lengths = arm.speeds(ground), arm.body_lengths(ground)
         modules = ", ".join(f"s{seed} {_modules(run.problem)}" for seed, run in zip(arm.seeds, arm.runs, strict=True)
                             if run is not None) or "—"
-        per_seed = ", ".join(f"s{seed} {m / _duration(run):.3f}, {_fmt(in_body_lengths(run, m))}"
+        per_seed = ", ".join(f"s{seed} {m / _duration(run):.3f}, {_fmt(in_body_lengths(run, m), 3)}"
                              for seed, run, m in metres) or "—"
         used = _mean([float(e) for e in arm.evaluations])
         rows.append(f"| {arm.label} | {f'co-evolved ({arm.loop})' if arm.coevolved else 'fixed'} | {arm.max_modules} | {modules} "
-                    f"| {len(metres)} of {n_seeds} | {_fmt(used, 0)} | {_fmt(_mean(speeds))} | {_interval(speeds)} "
-                    f"| {_fmt(_mean(lengths))} | {_interval(lengths)} | {per_seed} |")
+                    f"| {len(metres)} of {n_seeds} | {_fmt(used, 0)} | {_fmt(_mean(speeds), 3)} | {_interval(speeds, 3)} "
+                    f"| {_fmt(_mean(lengths), 3)} | {_interval(lengths, 3)} | {per_seed} |")
     return rows
 
 
